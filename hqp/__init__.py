@@ -1,0 +1,67 @@
+"""hqp: task-priority inverse kinematics for redundant robots and virtual humans.
+
+Schemes (see :func:`make_scheme`): ``"global"`` (one weighted, SVD-filtered
+pseudoinverse of all tasks), ``"stack"`` (strict priorities by null-space
+projection, a filter per level), ``"hqp"`` (a lexicographic cascade of QPs
+with joint limits as hard constraints and inequality tasks) and ``"placo"``
+(the same stack handed to placo, an outside comparator).
+"""
+
+from hqp.errors import (
+    BackendNotFound,
+    BoundsError,
+    CaptureFormatError,
+    ConfigurationError,
+    EmptyLevelError,
+    FrameNotFound,
+    HqpError,
+    InvalidInputError,
+    JointNotFound,
+    MarkerMissingError,
+    ModelError,
+    NoSolutionFound,
+    NonFiniteError,
+    PluginError,
+    SchemeNotFound,
+    ShapeError,
+    TargetNotSet,
+    TaskDefinitionError,
+    TaskNotFound,
+    UnsupportedTaskError,
+)
+from hqp.filtering import Filter, available_profiles, filtered_pinv, register_profile
+from hqp.limits import JointLimitAvoidance, PostureAttraction, StepBounds
+from hqp.problem import LevelProblem, LevelReport, StepResult
+from hqp.registry import (
+    available_schemes,
+    available_tasks,
+    make_scheme,
+    make_task,
+    scheme_class,
+    task_class,
+)
+from hqp.robot import Robot
+from hqp.schemes.base import Scheme
+from hqp.solve import solve_levels
+from hqp.stack import Level, Stack
+from hqp.task import Task, TaskTerm, as_rotation, as_vector
+
+# Imported last and by name: the function ``hqp.manikin`` deliberately shadows
+# the submodule of the same name (``from hqp.manikin import ...`` still works).
+from hqp.manikin import manikin, manikin_urdf, write_manikin_urdf  # noqa: E402
+from hqp.manikin import rest_configuration as manikin_rest_configuration  # noqa: E402
+
+__version__ = "0.1.0"
+
+
+__all__ = [
+    "BackendNotFound", "BoundsError", "CaptureFormatError", "ConfigurationError",
+    "EmptyLevelError", "Filter", "FrameNotFound", "HqpError", "InvalidInputError",
+    "JointLimitAvoidance", "JointNotFound", "Level", "LevelProblem", "LevelReport",
+    "MarkerMissingError", "ModelError", "NoSolutionFound", "NonFiniteError", "PluginError",
+    "PostureAttraction", "Robot", "Scheme", "SchemeNotFound", "ShapeError", "Stack",
+    "StepBounds", "StepResult", "TargetNotSet", "Task", "TaskDefinitionError", "TaskNotFound",
+    "TaskTerm", "UnsupportedTaskError", "__version__", "as_rotation", "as_vector",
+    "available_profiles", "available_schemes", "available_tasks", "filtered_pinv", "make_scheme",
+    "make_task", "manikin", "manikin_rest_configuration", "manikin_urdf", "register_profile", "scheme_class", "solve_levels", "task_class", "write_manikin_urdf",
+]

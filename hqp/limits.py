@@ -1,0 +1,132 @@
+"""Joint limits as step bounds, and null-space terms for the analytic schemes.
+
+Step bounds (DESIGN §4.4, level 0 of the hierarchical QP)::
+
+    max(k_lim (q_min − q), −v_max dt) ≤ δq ≤ min(k_lim (q_max − q), v_max dt)
+
+``k_lim`` in (0, 1] is the fraction of the remaining distance to a limit that
+one step may use (Kanoun 2012; pink's ConfigurationLimit uses 0.5). A joint
+already outside its range gets a positive lower (or negative upper) bound and
+is pulled back inside; when the speed bound cannot allow the full pull-back,
+the step is pinned at ``±v_max dt`` toward the range, so the problem is never
+infeasible and the joint moves monotonically back.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hqp.errors import InvalidInputError
+from hqp.robot import Robot
+
+DEFAULT_LIMIT_GAIN = 0.5
+"""Default ``k_lim``: half the remaining distance per step at most."""
+
+
+class StepBounds:
+    """Turns a robot's joint limits into bounds on δq.
+
+    Args:
+        robot: The robot; only joints with one q entry per dof and finite
+            limits are bounded.
+        limit_gain: ``k_lim`` in (0, 1].
+        dt: Time step [s]; when given, speed limits ``|δq| ≤ v_max dt`` apply.
+    """
+
+    def __init__(self, robot: Robot, limit_gain: float = DEFAULT_LIMIT_GAIN,
+                 dt: float | None = None):
+        if not (0.0 < limit_gain <= 1.0):
+            raise InvalidInputError(f"limit_gain (k_lim) must be in (0, 1], got {limit_gain!r}")
+        if dt is not None and not (np.isfinite(dt) and dt > 0):
+            raise InvalidInputError(f"dt must be a positive time step [s], got {dt!r}")
+        self.robot = robot
+        self.limit_gain = float(limit_gain)
+        self.dt = dt
+        model = robot.model
+        idx_q, idx_v = [], []
+        for jid in range(1, model.njoints):
+            joint = model.joints[jid]
+            if joint.nq == 1 and joint.nv == 1:
+                idx_q.append(joint.idx_q)
+                idx_v.append(joint.idx_v)
+        self.idx_q = np.array(idx_q, dtype=int)
+        self.idx_v = np.array(idx_v, dtype=int)
+        self.q_min = robot.lower[self.idx_q]
+        self.q_max = robot.upper[self.idx_q]
+        vmax = robot.velocity_limit[self.idx_v]
+        self.step_max = np.full(len(idx_v), np.inf) if dt is None else vmax * dt
+
+    def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds ``(lower, upper)`` on δq, each (nv,), at configuration ``q``."""
+        n = self.robot.nv
+        lower = np.full(n, -np.inf)
+        upper = np.full(n, np.inf)
+        qj = q[self.idx_q]
+        with np.errstate(invalid="ignore"):  # inf - inf for unbounded joints
+            lo = self.limit_gain * (self.q_min - qj)
+            hi = self.limit_gain * (self.q_max - qj)
+        lo = np.where(np.isnan(lo), -np.inf, lo)
+        hi = np.where(np.isnan(hi), np.inf, hi)
+        lo = np.maximum(lo, -self.step_max)
+        hi = np.minimum(hi, self.step_max)
+        # Outside the range with a speed limit too small for the pull-back:
+        # pin the step at the fastest move back toward the range.
+        conflict = lo > hi
+        if np.any(conflict):
+            pinned = np.where(qj < self.q_min, self.step_max, -self.step_max)
+            lo = np.where(conflict, pinned, lo)
+            hi = np.where(conflict, pinned, hi)
+        lower[self.idx_v] = lo
+        upper[self.idx_v] = hi
+        return lower, upper
+
+
+class JointLimitAvoidance:
+    """Null-space term: gradient step away from the joint limits (DESIGN §4.3).
+
+    Criterion ``H(q) = Σ ((q_j − q̄_j) / (q_max_j − q_min_j))²`` with ``q̄`` the
+    middle of each range; ``z = −gain ∇H``. Use with the ``global`` and
+    ``stack`` schemes' ``null_space=`` argument.
+
+    Args:
+        gain: Step size of the gradient descent [rad² per unit of H] (> 0).
+    """
+
+    def __init__(self, gain: float = 0.1):
+        if not (np.isfinite(gain) and gain > 0):
+            raise InvalidInputError(f"gain must be > 0, got {gain!r}")
+        self.gain = float(gain)
+        self._cache: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def __call__(self, robot: Robot, q: np.ndarray) -> np.ndarray:
+        """``z`` (nv,) at ``q``."""
+        if self._cache is None or self._cache[0] != id(robot):
+            b = StepBounds(robot)
+            finite = np.isfinite(b.q_min) & np.isfinite(b.q_max)
+            span = np.where(finite, b.q_max - b.q_min, 1.0)
+            mid = np.where(finite, 0.5 * (b.q_max + b.q_min), 0.0)
+            self._cache = (id(robot), b, mid, np.where(finite, 1.0 / span**2, 0.0))
+        _, b, mid, inv_span2 = self._cache
+        z = np.zeros(robot.nv)
+        z[b.idx_v] = -self.gain * 2.0 * (q[b.idx_q] - mid) * inv_span2
+        return z
+
+
+class PostureAttraction:
+    """Null-space term: attraction to a reference posture, ``z = gain (q_ref ⊖ q)``.
+
+    Args:
+        reference: Reference configuration (nq,).
+        gain: Fraction of the posture error removed per step, in (0, 1].
+    """
+
+    def __init__(self, reference: np.ndarray, gain: float = 0.1):
+        if not (0.0 < gain <= 1.0):
+            raise InvalidInputError(f"gain must be in (0, 1], got {gain!r}")
+        self.reference = np.array(reference, dtype=float)
+        self.gain = float(gain)
+
+    def __call__(self, robot: Robot, q: np.ndarray) -> np.ndarray:
+        """``z`` (nv,) at ``q``."""
+        ref = robot.check_configuration(self.reference, "reference posture")
+        return self.gain * robot.difference(q, ref)

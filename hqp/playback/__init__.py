@@ -1,0 +1,61 @@
+"""Motion-capture play-back: capture readers and segment orientations.
+
+* :mod:`hqp.playback.vicon`: Vicon "Trajectories" CSV exports
+  (:func:`read_vicon_csv` -> :class:`MarkerData`, metres, NaN in gaps),
+  gap filling, the UE-ADL lab angles and subject sheet.
+* :mod:`hqp.playback.bvh`: BVH files (:func:`read_bvh`, :func:`write_bvh`,
+  :func:`bvh_from_rotations`) and their forward kinematics.
+* :mod:`hqp.playback.segments`: anatomical segment frames from marker
+  clusters calibrated on a static trial (:func:`segment_orientations`), in
+  the axis convention of the manikin (documented there).
+"""
+
+from hqp.playback.bvh import BVH_CHANNELS, BvhMotion, bvh_from_rotations, read_bvh, write_bvh
+from hqp.playback.segments import (
+    HQP_TO_ISB,
+    SEGMENTS,
+    AnatomicalFrame,
+    AnatomicalFrames,
+    SegmentOrientations,
+    SegmentReport,
+    elbow_angles,
+    elbow_flexion,
+    forearm_pronation,
+    rigid_fit,
+    segment_orientations,
+)
+from hqp.playback.vicon import (
+    GapReport,
+    MarkerData,
+    SubjectNotFound,
+    fill_gaps,
+    read_lab_angles,
+    read_subject_info,
+    read_vicon_csv,
+)
+
+__all__ = [
+    "BVH_CHANNELS",
+    "HQP_TO_ISB",
+    "SEGMENTS",
+    "AnatomicalFrame",
+    "AnatomicalFrames",
+    "BvhMotion",
+    "GapReport",
+    "MarkerData",
+    "SegmentOrientations",
+    "SegmentReport",
+    "SubjectNotFound",
+    "bvh_from_rotations",
+    "elbow_angles",
+    "elbow_flexion",
+    "fill_gaps",
+    "forearm_pronation",
+    "read_bvh",
+    "read_lab_angles",
+    "read_subject_info",
+    "read_vicon_csv",
+    "rigid_fit",
+    "segment_orientations",
+    "write_bvh",
+]

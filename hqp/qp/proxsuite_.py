@@ -1,0 +1,67 @@
+"""proxsuite (ProxQP, dense) back-end."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import proxsuite
+
+from hqp.qp.backend import QpBackend, QpResult
+
+_SOLVED = {
+    proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED,
+}
+
+
+class ProxsuiteBackend(QpBackend):
+    """Dense ProxQP, warm-started from ``x0``.
+
+    A new solver object is built for each solve with its settings set before
+    ``init``: changing settings after ``init`` and then calling ``update`` +
+    ``solve`` crashes proxsuite 0.8.0 with a segmentation fault.
+
+    Args:
+        eps_abs: Absolute primal/dual tolerance.
+        max_iter: Iteration cap.
+    """
+
+    name = "proxsuite"
+
+    def __init__(self, eps_abs: float = 1e-9, max_iter: int = 10_000):
+        self.eps_abs = float(eps_abs)
+        self.max_iter = int(max_iter)
+
+    def solve(self, H, g, C, l, u, x0=None) -> QpResult:
+        """Solve ``min ½xᵀHx + gᵀx, l ≤ Cx ≤ u`` (see :class:`QpBackend`)."""
+        n, n_in = H.shape[0], C.shape[0]
+        qp = proxsuite.proxqp.dense.QP(n, 0, n_in)
+        qp.settings.eps_abs = self.eps_abs
+        qp.settings.eps_rel = 0.0
+        qp.settings.max_iter = self.max_iter
+        qp.settings.verbose = False
+        # The cascade only builds feasible QPs (the point the levels above
+        # reached is feasible); the default 1e-4 infeasibility test misfires on
+        # their thin feasible sets once bounds are active.
+        # Likewise its early infeasibility exit: with primal-infeasibility
+        # solving on, a truly infeasible QP ends as
+        # SOLVED_CLOSEST_PRIMAL_FEASIBLE, which we still report as a failure.
+        qp.settings.eps_primal_inf = 1e-12
+        qp.settings.eps_dual_inf = 1e-12
+        qp.settings.primal_infeasibility_solving = True
+        if x0 is not None:
+            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START
+        # proxsuite wants finite-ish bounds; it treats ±1e20 as infinite.
+        big = 1e20
+        qp.init(H, g, None, None, C, np.clip(l, -big, big), np.clip(u, -big, big))
+        start = time.perf_counter()
+        if x0 is not None:
+            qp.solve(np.asarray(x0, dtype=float), None, None)
+        else:
+            qp.solve()
+        elapsed = time.perf_counter() - start
+        info = qp.results.info
+        ok = info.status in _SOLVED
+        x = np.array(qp.results.x) if ok else None
+        return QpResult(x=x, success=ok, status=str(info.status).split(".")[-1],
+                        iterations=int(info.iter), solve_time=elapsed)

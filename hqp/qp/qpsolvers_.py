@@ -1,0 +1,53 @@
+"""Any qpsolvers solver as a back-end (``"qpsolvers:<solver>"``)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import qpsolvers
+
+from hqp.qp.backend import QpBackend, QpResult
+
+
+class QpsolversBackend(QpBackend):
+    """A qpsolvers solver, through ``qpsolvers.solve_problem``.
+
+    Two-sided rows ``l ≤ Cx ≤ u`` become ``G x ≤ h`` rows (infinite sides
+    dropped); rows with ``l = u`` become equalities.
+
+    Args:
+        solver: A name from ``qpsolvers.available_solvers``.
+        **options: Passed to the solver.
+    """
+
+    def __init__(self, solver: str, **options):
+        self.solver = solver
+        self.name = f"qpsolvers:{solver}"
+        self.options = options
+
+    def solve(self, H, g, C, l, u, x0=None) -> QpResult:
+        """Solve the QP (see :class:`QpBackend`)."""
+        eq = np.isfinite(l) & np.isfinite(u) & (l == u)
+        up = np.isfinite(u) & ~eq
+        lo = np.isfinite(l) & ~eq
+        G = np.vstack([C[up], -C[lo]])
+        h = np.concatenate([u[up], -l[lo]])
+        problem = qpsolvers.Problem(
+            P=H, q=g,
+            G=G if G.shape[0] else None, h=h if h.shape[0] else None,
+            A=C[eq] if eq.any() else None, b=l[eq] if eq.any() else None,
+        )
+        start = time.perf_counter()
+        try:
+            solution = qpsolvers.solve_problem(problem, solver=self.solver, initvals=x0,
+                                               **self.options)
+        except Exception as exc:  # solver-specific exceptions: report as a failure
+            return QpResult(x=None, success=False, status=f"{type(exc).__name__}: {exc}",
+                            solve_time=time.perf_counter() - start)
+        elapsed = time.perf_counter() - start
+        ok = bool(solution.found) and solution.x is not None and np.all(np.isfinite(solution.x))
+        iters = solution.extras.get("iter", 0) if isinstance(solution.extras, dict) else 0
+        status = "solved" if ok else "not found"
+        return QpResult(x=np.asarray(solution.x) if ok else None, success=ok, status=status,
+                        iterations=int(iters) if np.isscalar(iters) else 0, solve_time=elapsed)

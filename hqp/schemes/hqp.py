@@ -1,0 +1,316 @@
+"""The hierarchical QP (DESIGN §4.4): strict priorities with joint limits.
+
+Level 0 is hard: the step bounds ``lower ≤ δq ≤ upper`` (joint limits, see
+:class:`hqp.StepBounds`). Levels 1..k follow lexicographically (Kanoun et al.
+2011): each minimises
+
+    ½‖J_e δq − δX_e‖² + ½ δqᵀ D δq + ½‖w‖²
+
+(equality rows ``e``, the level's SVD filter ``D``, slacks ``w`` of its
+inequality rows ``lower ≤ J_I δq − δX_I − w ≤ upper``) subject to the bounds
+and to every higher level keeping what it achieved. A last level,
+``min ½ δqᵀ W δq``, makes δq unique.
+
+How. In the W metric (``W = L Lᵀ``, ``δq = L⁻ᵀ y``) the cost is Euclidean.
+What a level achieves on its equality rows is kept exactly by restricting the
+lower levels to the kernel of its projected Jacobian: an orthonormal basis
+``Z`` shrinks level by level, as in the analytic stack, so no QP ever sees
+linearly dependent equalities (rank-deficient and conflicting stacks are
+fine). This holds even when bounds are active: the level's cost depends on δq
+only through ``J_e Z u``, so its optimal set is ``{J_e δq = J_e δq*}``.
+Inequality rows are carried down as constraints with their optimal slack
+fixed. At each level the unconstrained optimum (the analytic stack's step) is
+tried first; only when it leaves the bounds does a QP run. Hence, with no
+bound active and ``W = I``, ``hqp`` equals ``stack``.
+
+QP back-ends: ``"proxsuite"`` (default) or ``"qpsolvers:<solver>"``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hqp.errors import NoSolutionFound
+from hqp.filtering import metric_root_inverse
+from hqp.limits import DEFAULT_LIMIT_GAIN, StepBounds
+from hqp.linalg import numerical_rank, svd
+from hqp.problem import LevelProblem, LevelReport, StepResult, check_bounds, check_levels
+from hqp.qp.backend import QpBackend, make_backend
+from hqp.schemes.base import Scheme
+
+FEASIBILITY_TOLERANCE = 1e-10
+"""Constraint violation accepted for the unconstrained optimum [task units]."""
+
+CLIP_TOLERANCE = 1e-6
+"""Largest bound violation of a QP solution treated as solver noise and
+clipped; a larger one is a failure (:class:`hqp.NoSolutionFound`)."""
+
+QP_RELAXATION = 1e-7
+"""Slack added to both sides of every QP row (see ``_Cascade._qp``)."""
+
+TIE_BREAK = 1e-6
+"""Weight of ``‖u‖²`` on the kernel of a level's equality rows. The level's
+cost is flat there; this makes each QP strictly convex for solvers that need
+it without changing what the level achieves (lower levels re-optimise those
+directions anyway)."""
+
+
+@dataclass
+class HqpState:
+    """Warm-start memory of the cascade: the previous step's y per level."""
+
+    y: dict[int, np.ndarray] = field(default_factory=dict)
+
+
+def solve_hqp(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
+              lower: np.ndarray | None = None, upper: np.ndarray | None = None,
+              backend: str | QpBackend = "proxsuite", joint_names: Sequence[str] | None = None,
+              state: HqpState | None = None) -> StepResult:
+    """Solve a hierarchy of levels under step bounds, lexicographically.
+
+    Args:
+        levels: Priority levels, highest first; equality and inequality rows.
+        W: Joint-space metric (nv, nv) or None for the identity.
+        lower: Lower step bounds (nv,) on δq, or None.
+        upper: Upper step bounds (nv,) on δq, or None.
+        backend: QP back-end name or instance.
+        joint_names: Names for the active-bound report (indices otherwise).
+        state: Warm-start memory, updated only when the whole step succeeds.
+
+    Returns:
+        The step, with per-level reports including QP status and active
+        bounds; ``extras["regularization"]`` reports the last level.
+
+    Raises:
+        NoSolutionFound: A back-end failed; carries the level, the QP and the
+            solver's status. ``state`` is left as it was.
+        BoundsError: lower > upper somewhere.
+    """
+    levels = list(levels)
+    n = check_levels(levels)
+    lb, ub = check_bounds(lower, upper, n)
+    solver = make_backend(backend)
+    names = list(joint_names) if joint_names is not None else [str(i) for i in range(n)]
+    cascade = _Cascade(n, metric_root_inverse(W, n), lb, ub, solver, names,
+                       state.y if state is not None else {})
+    reports = [cascade.level(i, lv) for i, lv in enumerate(levels, start=1)]
+    reg = cascade.regularize(len(levels) + 1)
+    dq = cascade.dq()
+    if lb is not None:
+        dq = cascade.clip(dq, len(levels) + 1)
+    for lv, rep in zip(levels, reports, strict=True):
+        rep.residual = _residual(lv, dq)
+    if state is not None:
+        state.y = cascade.solutions
+    return StepResult(dq=dq, levels=reports, scheme="hqp",
+                      extras={"regularization": reg, "lower": lb, "upper": ub})
+
+
+class _Cascade:
+    """State of the lexicographic cascade while one step is solved."""
+
+    def __init__(self, n, S, lb, ub, solver, names, warm):
+        self.n, self.S, self.lb, self.ub = n, S, lb, ub
+        self.solver, self.names, self.warm = solver, names, warm
+        self.y = np.zeros(n)
+        self.Z = np.eye(n)
+        # Carried inequality rows on δq: lo ≤ C δq ≤ hi.
+        self.C = np.zeros((0, n))
+        self.c_lo = np.zeros(0)
+        self.c_hi = np.zeros(0)
+        self.solutions: dict[int, np.ndarray] = {}
+
+    # ------------------------------------------------------------ helpers
+    def to_dq(self, y: np.ndarray) -> np.ndarray:
+        return y if self.S is None else self.S @ y
+
+    def dq(self) -> np.ndarray:
+        return self.to_dq(self.y)
+
+    def _rows_in_u(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Constraints of the current level on u: l ≤ M u ≤ h (box + carried)."""
+        SZ = self.Z if self.S is None else self.S @ self.Z
+        dq0 = self.dq()
+        blocks, lo, hi = [], [], []
+        if self.lb is not None:
+            blocks.append(SZ)
+            lo.append(self.lb - dq0)
+            hi.append(self.ub - dq0)
+        if self.C.shape[0]:
+            blocks.append(self.C @ SZ)
+            shift = self.C @ dq0
+            lo.append(self.c_lo - shift)
+            hi.append(self.c_hi - shift)
+        if not blocks:
+            r = self.Z.shape[1]
+            return np.zeros((0, r)), np.zeros(0), np.zeros(0)
+        return np.vstack(blocks), np.concatenate(lo), np.concatenate(hi)
+
+    def _active(self, dq: np.ndarray) -> tuple[str, ...]:
+        if self.lb is None:
+            return ()
+        tol = 1e-9
+        hit = (np.isfinite(self.lb) & (dq <= self.lb + tol)) | \
+              (np.isfinite(self.ub) & (dq >= self.ub - tol))
+        return tuple(self.names[i] for i in np.flatnonzero(hit))
+
+    # -------------------------------------------------------------- levels
+    def level(self, index: int, lv: LevelProblem) -> LevelReport:
+        eq = lv.equality_rows
+        Jt = lv.J if self.S is None else lv.J @ self.S
+        r = self.Z.shape[1]
+        A_full = Jt @ self.Z
+        A_e = A_full[eq]
+        r_e = lv.dx[eq] - Jt[eq] @ self.y
+        U, s, Vt = svd(A_e)
+        gains, alpha2 = lv.filter.gains(s)
+        p = s.size
+        rank = numerical_rank(s)
+        u = Vt[:p].T @ (gains * (U[:, :p].T @ r_e))
+        ineq = ~eq
+        J_I, r_I = Jt[ineq] @ self.Z, lv.dx[ineq] - Jt[ineq] @ self.y
+        lo_I = (lv.lower[ineq] + r_I) if ineq.any() else np.zeros(0)
+        hi_I = (lv.upper[ineq] + r_I) if ineq.any() else np.zeros(0)
+        M, m_lo, m_hi = self._rows_in_u()
+        w = np.zeros(int(ineq.sum()))
+        status, iters, elapsed, skipped = "unconstrained", 0, 0.0, True
+        if r and not (_within(M @ u, m_lo, m_hi) and _within(J_I @ u, lo_I, hi_I)):
+            H = A_e.T @ A_e
+            if p:
+                Vp = Vt[:p].T
+                H += (Vp * alpha2) @ Vp.T
+            N = Vt[rank:].T
+            H += TIE_BREAK * (N @ N.T)
+            g = -A_e.T @ r_e
+            u, w, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, J_I, lo_I, hi_I)
+            skipped = False
+        self.y = self.y + self.Z @ u
+        self.solutions[index] = self.y.copy()
+        if ineq.any():
+            J_dq = lv.J[ineq]
+            self.C = np.vstack([self.C, J_dq])
+            self.c_lo = np.concatenate([self.c_lo, lv.lower[ineq] + lv.dx[ineq] + w])
+            self.c_hi = np.concatenate([self.c_hi, lv.upper[ineq] + lv.dx[ineq] + w])
+        self.Z = self.Z @ Vt[rank:].T
+        s_report = s if not ineq.any() else np.linalg.svd(A_full, compute_uv=False)
+        a_report = alpha2 if not ineq.any() else np.zeros_like(s_report)
+        return LevelReport(
+            name=lv.name, dim=lv.dim, residual=0.0, singular_values=s_report,
+            rank=rank if not ineq.any() else numerical_rank(s_report), damping=a_report,
+            threshold=lv.filter.threshold, active_bounds=self._active(self.dq()),
+            status=status, iterations=iters, solve_time=elapsed, qp_skipped=skipped,
+        )
+
+    def regularize(self, index: int) -> LevelReport:
+        """Last level: min ½‖y‖² over the remaining freedom."""
+        r = self.Z.shape[1]
+        u = -self.Z.T @ self.y
+        M, m_lo, m_hi = self._rows_in_u()
+        status, iters, elapsed, skipped = "unconstrained", 0, 0.0, True
+        if r and not _within(M @ u, m_lo, m_hi):
+            empty = np.zeros((0, r))
+            u, _, status, iters, elapsed = self._qp(index, np.eye(r), self.Z.T @ self.y, M,
+                                                    m_lo, m_hi, empty, np.zeros(0), np.zeros(0))
+            skipped = False
+        if r:
+            self.y = self.y + self.Z @ u
+        return LevelReport(name="regularization", dim=r, residual=float(np.linalg.norm(self.y)),
+                           singular_values=np.ones(r), rank=r, damping=np.zeros(r),
+                           active_bounds=self._active(self.dq()), status=status,
+                           iterations=iters, solve_time=elapsed, qp_skipped=skipped)
+
+    def _qp(self, index, H, g, M, m_lo, m_hi, J_I, lo_I, hi_I):
+        """Solve the level's QP in (u, w); returns u, w and solver info."""
+        r, k = H.shape[0], J_I.shape[0]
+        # u = 0 is the point the levels above reached; where it violates a row
+        # only by solver noise, widen that row so the QP stays feasible. Every
+        # row is also relaxed by QP_RELAXATION: once bounds are active the
+        # feasible set can shrink to a sliver of the solver's tolerance, which
+        # interior and ALM solvers misreport as infeasible. The final step is
+        # clipped back into the exact bounds.
+        m_lo = np.where((m_lo > 0) & (m_lo <= CLIP_TOLERANCE), 0.0, m_lo) - QP_RELAXATION
+        m_hi = np.where((m_hi < 0) & (m_hi >= -CLIP_TOLERANCE), 0.0, m_hi) + QP_RELAXATION
+        if k:
+            H = np.block([[H, np.zeros((r, k))], [np.zeros((k, r)), np.eye(k)]])
+            g = np.concatenate([g, np.zeros(k)])
+            M = np.hstack([M, np.zeros((M.shape[0], k))])
+            M = np.vstack([M, np.hstack([J_I, -np.eye(k)])])
+            m_lo = np.concatenate([m_lo, lo_I])
+            m_hi = np.concatenate([m_hi, hi_I])
+        x0 = None
+        if index in self.warm and self.warm[index].shape == (self.n,):
+            x0 = np.concatenate([self.Z.T @ (self.warm[index] - self.y), np.zeros(k)])
+        result = self.solver.solve(H, g, M, m_lo, m_hi, x0)
+        x = result.x
+        if (not result.success or x is None or not np.all(np.isfinite(x))
+                or not _within(M @ x, m_lo, m_hi, CLIP_TOLERANCE)):
+            raise NoSolutionFound(
+                f"QP back-end {self.solver.name!r} failed at level {index} "
+                f"(status: {result.status}); the previous steps are unaffected. Try another "
+                "back-end (backend='qpsolvers:<solver>') or check the level's inequalities",
+                level=index, problem={"H": H, "g": g, "C": M, "l": m_lo, "u": m_hi},
+                status=result.status, backend=self.solver.name)
+        return x[:r], x[r:], result.status, result.iterations, result.solve_time
+
+    def clip(self, dq: np.ndarray, index: int) -> np.ndarray:
+        """Clip solver noise (≤ CLIP_TOLERANCE) off the step bounds."""
+        excess = np.maximum(self.lb - dq, dq - self.ub).max(initial=0.0)
+        if excess > CLIP_TOLERANCE:
+            raise NoSolutionFound(f"the step leaves its bounds by {excess:.2e}; the QP "
+                                  "back-end's tolerance is too loose", level=index,
+                                  status="bound violation", backend=self.solver.name)
+        return np.clip(dq, self.lb, self.ub)
+
+
+def _within(v: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+            tol: float = FEASIBILITY_TOLERANCE) -> bool:
+    return bool(np.all(v >= lo - tol) and np.all(v <= hi + tol))
+
+
+def _residual(lv: LevelProblem, dq: np.ndarray) -> float:
+    v = lv.J @ dq - lv.dx
+    if lv.lower is None:
+        return float(np.linalg.norm(v))
+    excess = np.maximum(np.maximum(lv.lower - v, v - lv.upper), 0.0)
+    return float(np.linalg.norm(excess))
+
+
+class HqpScheme(Scheme):
+    """Hierarchical QP with joint limits as hard constraints (level 0).
+
+    Args:
+        robot: The robot.
+        stack: Priority levels; inequality tasks (e.g. ``half_space``)
+            allowed at any level.
+        W: Joint-space metric of the filter and of the last (regularisation)
+            level (see :class:`~hqp.schemes.stack.StackScheme`).
+        filter: Default filter for levels that set none.
+        limit_gain: ``k_lim`` in (0, 1] of the joint-position bounds.
+        dt: Time step [s]; when set, joint speed limits apply too.
+        joint_limits: False to drop level 0 (then hqp equals stack).
+        backend: ``"proxsuite"`` or ``"qpsolvers:<solver>"``.
+        null_space: Not used by hqp (add a posture task as the last level
+            instead); accepted so schemes are interchangeable, must be None.
+    """
+
+    name = "hqp"
+
+    def __init__(self, robot, stack, *, W=None, filter=None, limit_gain=DEFAULT_LIMIT_GAIN,
+                 dt=None, joint_limits: bool = True, backend="proxsuite", null_space=None):
+        if null_space is not None:
+            from hqp.errors import InvalidInputError
+
+            raise InvalidInputError("the hqp scheme takes no null_space term; put a posture "
+                                    "task in the last level instead")
+        super().__init__(robot, stack, W=W, filter=filter)
+        self.bounds = StepBounds(robot, limit_gain=limit_gain, dt=dt) if joint_limits else None
+        self.backend = make_backend(backend)
+        self.state = HqpState()
+
+    def _solve(self, q, problems, W, z):
+        lower, upper = self.bounds(q) if self.bounds is not None else (None, None)
+        return solve_hqp(problems, W=W, lower=lower, upper=upper, backend=self.backend,
+                         joint_names=self.robot.joint_names, state=self.state)

@@ -1,0 +1,186 @@
+"""The task plugin contract.
+
+A task maps a configuration to an error ``e(q)`` (m,) and its Jacobian
+``J = ∂e/∂q`` (m, nv) in the tangent space, world frame unless the task says
+otherwise.
+
+Sign convention (followed everywhere in hqp): a step asks for
+``J δq = δX`` with ``δX = −gain · e``. In closed loop toward a fixed target
+this is a proportional step; along a trajectory, set the target to the next
+desired value and keep ``gain = 1``: ``δX`` is then the displacement from
+the current value to the next one.
+
+An *inequality* task also returns bounds: it asks for
+``lower ≤ J δq − δX ≤ upper`` instead of equality (only the ``hqp`` scheme
+honours them).
+
+To write a plugin, subclass :class:`Task`, implement :meth:`Task.compute`
+(and :meth:`Task.bind` when the task looks up frames), give it a
+``name`` class attribute, and register the class in your package's
+``pyproject.toml``::
+
+    [project.entry-points."hqp.tasks"]
+    my_task = "my_package.module:MyTask"
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import TYPE_CHECKING, ClassVar, NamedTuple
+
+import numpy as np
+
+from hqp.errors import NonFiniteError, ShapeError, TaskDefinitionError
+
+if TYPE_CHECKING:
+    from hqp.robot import Robot
+
+
+class TaskTerm(NamedTuple):
+    """A task evaluated at one configuration.
+
+    Attributes:
+        error: e(q), shape (m,).
+        jacobian: ∂e/∂q, shape (m, nv).
+        lower: For inequality tasks, lower bound of ``J δq − δX`` (m,);
+            None for an equality task.
+        upper: Upper bound of ``J δq − δX`` (m,); None for equality.
+    """
+
+    error: np.ndarray
+    jacobian: np.ndarray
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
+
+
+class Task(abc.ABC):
+    """Base class of every task plugin.
+
+    Args:
+        gain: Proportional gain in (0, 1]: ``δX = −gain · e``.
+        weight: Weight (> 0) of this task among the tasks sharing its level;
+            rows are scaled by ``sqrt(weight)``.
+        label: Name used in reports; defaults to the plugin name.
+
+    Raises:
+        TaskDefinitionError: gain not in (0, 1] or weight not > 0.
+    """
+
+    name: ClassVar[str] = "task"
+    """Registry name of the plugin (the entry-point name)."""
+
+    def __init__(self, *, gain: float = 1.0, weight: float = 1.0, label: str | None = None):
+        self.gain = gain
+        self.weight = weight
+        self.label = label or self.name
+
+    # -------------------------------------------------------------- settings
+    @property
+    def gain(self) -> float:
+        """Proportional gain in (0, 1]."""
+        return self._gain
+
+    @gain.setter
+    def gain(self, value: float) -> None:
+        value = float(value)
+        if not (0.0 < value <= 1.0):
+            raise TaskDefinitionError(
+                f"{type(self).__name__}: gain must be in (0, 1], got {value!r}; "
+                "a gain of 1 asks for the whole error to be removed in one step"
+            )
+        self._gain = value
+
+    @property
+    def weight(self) -> float:
+        """Weight among the tasks of the same level (> 0)."""
+        return self._weight
+
+    @weight.setter
+    def weight(self, value: float) -> None:
+        value = float(value)
+        if not (np.isfinite(value) and value > 0.0):
+            raise TaskDefinitionError(f"{type(self).__name__}: weight must be finite and > 0, "
+                                      f"got {value!r}")
+        self._weight = value
+
+    # -------------------------------------------------------------- contract
+    @property
+    @abc.abstractmethod
+    def dim(self) -> int:
+        """Number of task rows m."""
+
+    def bind(self, robot: Robot) -> None:  # noqa: B027 - optional hook, no-op by default
+        """Resolve names (frames, joints) against ``robot``; called once by a scheme.
+
+        Raise :class:`hqp.FrameNotFound` (or another HqpError) for names the
+        robot lacks, so a bad task fails when the scheme is built, not mid-run.
+        """
+
+    @abc.abstractmethod
+    def compute(self, robot: Robot) -> TaskTerm:
+        """Evaluate error and Jacobian at the robot's last :meth:`Robot.update`.
+
+        Read kinematics with ``robot.frame_placement(frame_id)`` and
+        ``robot.frame_jacobian(frame_id)``; never run forward kinematics here.
+        """
+
+    @property
+    def is_inequality(self) -> bool:
+        """True when :meth:`compute` returns bounds (an inequality task)."""
+        return False
+
+    # ------------------------------------------------------------- helpers
+    def desired_step(self, error: np.ndarray) -> np.ndarray:
+        """``δX = −gain · e`` (m,)."""
+        return -self._gain * error
+
+    def evaluate(self, robot: Robot) -> TaskTerm:
+        """:meth:`compute` plus a check of shapes and finiteness."""
+        term = self.compute(robot)
+        m, nv = self.dim, robot.nv
+        e = np.asarray(term.error)
+        J = np.asarray(term.jacobian)
+        if e.shape != (m,) or J.shape != (m, nv):
+            raise ShapeError(f"{self!r} returned error {e.shape} and Jacobian {J.shape}; "
+                             f"expected ({m},) and ({m}, {nv})")
+        if not (np.all(np.isfinite(e)) and np.all(np.isfinite(J))):
+            raise NonFiniteError(f"{self!r} returned a non-finite error or Jacobian")
+        return term
+
+    def _params(self) -> str:
+        return ""
+
+    def __repr__(self) -> str:
+        extra = self._params()
+        extra = f"{extra}, " if extra else ""
+        return (f"{type(self).__name__}({extra}gain={self._gain:g}, weight={self._weight:g}"
+                + (f", label={self.label!r}" if self.label != self.name else "") + ")")
+
+
+def as_vector(value, size: int, what: str, owner: str) -> np.ndarray:
+    """Validate a finite vector of a given size (a copy), for task setters."""
+    arr = np.array(value, dtype=float).reshape(-1) if np.ndim(value) else None
+    if arr is None or arr.shape != (size,):
+        shape = np.shape(value)
+        raise ShapeError(f"{owner}: {what} has shape {shape}, expected ({size},)")
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{owner}: {what} has non-finite entries: {arr}")
+    return arr
+
+
+def as_rotation(value, what: str, owner: str) -> np.ndarray:
+    """Validate a rotation matrix (a copy); accepts a (3, 3) array or a pin.SE3."""
+    rot = getattr(value, "rotation", value)
+    arr = np.array(rot, dtype=float)
+    if arr.shape != (3, 3):
+        raise ShapeError(f"{owner}: {what} has shape {arr.shape}, expected a (3, 3) rotation")
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{owner}: {what} has non-finite entries")
+    err = np.abs(arr.T @ arr - np.eye(3)).max()
+    if err > 1e-6 or np.linalg.det(arr) < 0:
+        raise TaskDefinitionError(
+            f"{owner}: {what} is not a rotation (|RᵀR − I| = {err:.1e}, det = "
+            f"{np.linalg.det(arr):.3f}); re-orthonormalise it, e.g. with "
+            "scipy.spatial.transform.Rotation.from_matrix(R).as_matrix()"
+        )
+    return arr

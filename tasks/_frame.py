@@ -1,0 +1,45 @@
+"""Shared helper of the frame-based task plugins: a frame point and its Jacobian."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import hqp
+
+
+class FramePoint:
+    """A point fixed in a robot frame: its world position and Jacobian.
+
+    Args:
+        frame: Frame name.
+        offset: Point in the frame's coordinates (3,) [m].
+        owner: Name of the task using it (for messages).
+    """
+
+    def __init__(self, frame: str, offset, owner: str):
+        if not isinstance(frame, str):
+            raise hqp.TaskDefinitionError(f"{owner}: frame must be a frame name (str), "
+                                          f"got {frame!r}")
+        self.frame = frame
+        self.offset = hqp.as_vector(offset, 3, "offset", owner)
+        self.frame_id: int | None = None
+
+    def bind(self, robot: hqp.Robot) -> None:
+        """Resolve the frame name (raises hqp.FrameNotFound)."""
+        self.frame_id = robot.frame_id(self.frame)
+
+    def position_and_jacobian(self, robot: hqp.Robot) -> tuple[np.ndarray, np.ndarray]:
+        """World position (3,) [m] and its Jacobian (3, nv) [m/rad]."""
+        if self.frame_id is None:
+            self.bind(robot)
+        pose = robot.frame_placement(self.frame_id)
+        J6 = robot.frame_jacobian(self.frame_id)  # world-aligned, at the frame origin
+        arm = pose.rotation @ self.offset
+        p = pose.translation + arm
+        # ṗ = v_o + ω × arm = v_o − [arm]× ω
+        J = J6[:3] - _skew(arm) @ J6[3:]
+        return p, J
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])

@@ -1,0 +1,131 @@
+"""Gaze task: the head's sight axis on a target point."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+import hqp
+
+_MODES = ("look_at", "axis")
+
+
+class Gaze(hqp.Task):
+    """Point a frame's sight axis at a target point.
+
+    Let ``n`` be the unit vector from the frame origin to the target, in frame
+    coordinates, ``a`` the sight axis, ``u`` the up axis (orthogonalised
+    against ``a``) and ``l = u × a`` the lateral axis (all local).
+
+    * ``mode="axis"`` (2 rows): ``e = (lᵀn, uᵀn)`` — zero when the target is on
+      the sight axis (or behind it: keep targets in front). Rank 2.
+    * ``mode="look_at"`` (3 rows, default): the two rows above plus
+      ``e₃ = z_worldᵀ R l``, "head upright" (the lateral axis horizontal).
+      Full rank 3, as the paper's 9-dimensional global task needs.
+
+    Errors are direction cosines (≈ rad for small errors); Jacobians are
+    exact.
+
+    Args:
+        frame: Frame name (e.g. ``"head"``).
+        target: Target point in the world (3,) [m].
+        sight_axis: Sight axis in frame coordinates (3,), default +x.
+        up_axis: Up axis in frame coordinates (3,), default +z.
+        mode: ``"look_at"`` or ``"axis"``.
+        gain, weight, label: See :class:`hqp.Task`.
+    """
+
+    name = "gaze"
+
+    def __init__(self, frame: str, target=None, *, sight_axis=(1.0, 0.0, 0.0),
+                 up_axis=(0.0, 0.0, 1.0), mode: str = "look_at", gain: float = 1.0,
+                 weight: float = 1.0, label: str | None = None):
+        super().__init__(gain=gain, weight=weight, label=label)
+        owner = "Gaze"
+        if mode not in _MODES:
+            raise hqp.TaskDefinitionError(f"Gaze: unknown mode {mode!r}; expected one of {_MODES}")
+        if not isinstance(frame, str):
+            raise hqp.TaskDefinitionError(f"Gaze: frame must be a name, got {frame!r}")
+        a = hqp.as_vector(sight_axis, 3, "sight_axis", owner)
+        u = hqp.as_vector(up_axis, 3, "up_axis", owner)
+        if np.linalg.norm(a) < 1e-9:
+            raise hqp.TaskDefinitionError("Gaze: sight_axis must be non-zero")
+        a = a / np.linalg.norm(a)
+        u = u - a * (a @ u)
+        if np.linalg.norm(u) < 1e-6:
+            raise hqp.TaskDefinitionError("Gaze: up_axis must not be parallel to sight_axis")
+        u = u / np.linalg.norm(u)
+        self.frame = frame
+        self.mode = mode
+        self.sight_axis, self.up_axis = a, u
+        self.lateral_axis = np.cross(u, a)
+        self._basis = np.vstack([self.lateral_axis, self.up_axis])  # (2, 3)
+        self.frame_id: int | None = None
+        self._target: np.ndarray | None = None
+        if target is not None:
+            self.set_target(target)
+
+    @property
+    def dim(self) -> int:
+        """3 rows in ``look_at`` mode, 2 in ``axis`` mode."""
+        return 3 if self.mode == "look_at" else 2
+
+    @property
+    def target(self) -> np.ndarray | None:
+        """Target point (3,) [m] (a copy), or None."""
+        return None if self._target is None else self._target.copy()
+
+    def set_target(self, point) -> None:
+        """Set the target point (3,) [m] in the world."""
+        self._target = hqp.as_vector(point, 3, "target", "Gaze")
+
+    def bind(self, robot: hqp.Robot) -> None:
+        """Resolve the frame."""
+        self.frame_id = robot.frame_id(self.frame)
+
+    def gaze_point(self, robot: hqp.Robot) -> np.ndarray:
+        """Point of the sight line nearest to the target (3,) [m]."""
+        if self.frame_id is None:
+            self.bind(robot)
+        pose = robot.frame_placement(self.frame_id)
+        axis = pose.rotation @ self.sight_axis
+        target = pose.translation + axis if self._target is None else self._target
+        depth = max(float(axis @ (target - pose.translation)), 0.0)
+        return pose.translation + depth * axis
+
+    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
+        """Error and Jacobian at the robot's last update."""
+        if self._target is None:
+            raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(point)")
+        if self.frame_id is None:
+            self.bind(robot)
+        pose = robot.frame_placement(self.frame_id)
+        R = pose.rotation
+        v = R.T @ (self._target - pose.translation)
+        dist = float(np.linalg.norm(v))
+        if dist < 1e-9:
+            raise hqp.TaskDefinitionError(
+                "Gaze: the target coincides with the eye point; move the target away"
+            )
+        n = v / dist
+        J_local = robot.frame_jacobian(self.frame_id, pin.LOCAL)
+        # v = Rᵀ(t − o): dv = [v]× ω_local − v_local; dn = (I − n nᵀ) dv / |v|
+        dv = _skew(v) @ J_local[3:] - J_local[:3]
+        dn = (dv - np.outer(n, n @ dv)) / dist
+        e = self._basis @ n
+        J = self._basis @ dn
+        if self.mode == "axis":
+            return hqp.TaskTerm(e, J)
+        lateral_world = R @ self.lateral_axis
+        e3 = lateral_world[2]
+        # d(R l) = ω_world × (R l); ω_world = R ω_local
+        J3 = -(_skew(lateral_world) @ (R @ J_local[3:]))[2]
+        return hqp.TaskTerm(np.append(e, e3), np.vstack([J, J3]))
+
+    def _params(self) -> str:
+        return (f"frame={self.frame!r}, mode={self.mode!r}, "
+                f"sight_axis={self.sight_axis.tolist()}")
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])

@@ -1,0 +1,76 @@
+"""Half-space task (an inequality): keep a frame point on one side of a plane."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import hqp
+from tasks._frame import FramePoint
+
+
+class HalfSpace(hqp.Task):
+    """Keep a point fixed in a frame on the positive side of a plane.
+
+    Constraint ``nᵀ(p(q) − p₀) ≥ margin``: e.g. the hand above the table top
+    (``normal=(0, 0, 1)``, ``point`` on the table) or the elbow out of the
+    trunk. Error ``e = nᵀ(p − p₀) − margin`` (1,) [m], Jacobian ``nᵀ J_p``.
+    As an inequality, the step asks ``J δq − δX ≥ 0`` with ``δX = −gain·e``,
+    i.e. the linearised distance after the step stays above ``(1 − gain)·e``:
+    ``gain = 1`` allows reaching the plane in one step, smaller gains slow the
+    approach (a velocity damper). Only the ``hqp`` scheme honours it.
+
+    Args:
+        frame: Frame name.
+        normal: Plane normal in the world (3,), pointing to the allowed side.
+        point: A point of the plane in the world (3,) [m].
+        offset: The constrained point in frame coordinates (3,) [m].
+        margin: Required clearance [m].
+        gain, weight, label: See :class:`hqp.Task`.
+    """
+
+    name = "half_space"
+
+    def __init__(self, frame: str, normal=(0.0, 0.0, 1.0), point=(0.0, 0.0, 0.0),
+                 offset=(0.0, 0.0, 0.0), margin: float = 0.0, *, gain: float = 1.0,
+                 weight: float = 1.0, label: str | None = None):
+        super().__init__(gain=gain, weight=weight, label=label)
+        owner = "HalfSpace"
+        self.point = FramePoint(frame, offset, owner)
+        n = hqp.as_vector(normal, 3, "normal", owner)
+        if np.linalg.norm(n) < 1e-12:
+            raise hqp.TaskDefinitionError("HalfSpace: normal must be non-zero")
+        self.normal = n / np.linalg.norm(n)
+        self.plane_point = hqp.as_vector(point, 3, "point", owner)
+        if not np.isfinite(margin):
+            raise hqp.TaskDefinitionError(f"HalfSpace: margin must be finite, got {margin!r}")
+        self.margin = float(margin)
+
+    @property
+    def dim(self) -> int:
+        """1 row (signed distance)."""
+        return 1
+
+    @property
+    def is_inequality(self) -> bool:
+        """Always True."""
+        return True
+
+    def bind(self, robot: hqp.Robot) -> None:
+        """Resolve the frame."""
+        self.point.bind(robot)
+
+    def distance(self, robot: hqp.Robot) -> float:
+        """Signed distance of the point above the plane [m] (margin not removed)."""
+        p, _ = self.point.position_and_jacobian(robot)
+        return float(self.normal @ (p - self.plane_point))
+
+    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
+        """Error, Jacobian and bounds ``0 ≤ J δq − δX ≤ +inf``."""
+        p, Jp = self.point.position_and_jacobian(robot)
+        e = np.array([self.normal @ (p - self.plane_point) - self.margin])
+        J = (self.normal @ Jp)[None, :]
+        return hqp.TaskTerm(e, J, lower=np.zeros(1), upper=np.full(1, np.inf))
+
+    def _params(self) -> str:
+        return (f"frame={self.point.frame!r}, normal={self.normal.tolist()}, "
+                f"point={self.plane_point.tolist()}, margin={self.margin:g}")

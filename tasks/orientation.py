@@ -1,0 +1,75 @@
+"""Orientation task: a frame's orientation to a target rotation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+import hqp
+
+
+class Orientation(hqp.Task):
+    """Orientation of a frame.
+
+    Error ``e = log(R R*ᵀ)`` (3,) [rad], a rotation vector in world axes
+    (equal to ``R* log(R*ᵀ R)``); Jacobian
+    ``J = R* Jlog3(R*ᵀ R) J_ω,local`` (3, nv) [rad/rad], exact (it reduces to
+    the world angular-velocity Jacobian at the target).
+
+    Args:
+        frame: Frame name (e.g. ``"right_hand"``).
+        target: Target rotation (3, 3) or a pinocchio SE3 (its rotation).
+        gain, weight, label: See :class:`hqp.Task`.
+    """
+
+    name = "orientation"
+
+    def __init__(self, frame: str, target=None, *, gain: float = 1.0, weight: float = 1.0,
+                 label: str | None = None):
+        super().__init__(gain=gain, weight=weight, label=label)
+        if not isinstance(frame, str):
+            raise hqp.TaskDefinitionError(f"Orientation: frame must be a name, got {frame!r}")
+        self.frame = frame
+        self.frame_id: int | None = None
+        self._target: np.ndarray | None = None
+        if target is not None:
+            self.set_target(target)
+
+    @property
+    def dim(self) -> int:
+        """3 rows (rotation vector)."""
+        return 3
+
+    @property
+    def target(self) -> np.ndarray | None:
+        """Target rotation (3, 3) (a copy), or None."""
+        return None if self._target is None else self._target.copy()
+
+    def set_target(self, rotation) -> None:
+        """Set the target rotation (3, 3) or SE3 (copied)."""
+        self._target = hqp.as_rotation(rotation, "target", "Orientation")
+
+    def set_target_from_configuration(self, robot: hqp.Robot, q) -> None:
+        """Set the target to the frame's current orientation at ``q``."""
+        self.set_target(robot.frame_pose(q, self.frame).rotation)
+
+    def bind(self, robot: hqp.Robot) -> None:
+        """Resolve the frame."""
+        self.frame_id = robot.frame_id(self.frame)
+
+    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
+        """Error and Jacobian at the robot's last update."""
+        if self._target is None:
+            raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(rotation)")
+        if self.frame_id is None:
+            self.bind(robot)
+        R = robot.frame_placement(self.frame_id).rotation
+        Rd = self._target
+        rel = Rd.T @ R
+        e_local = pin.log3(rel)
+        J_local = robot.frame_jacobian(self.frame_id, pin.LOCAL)[3:]
+        J = Rd @ (pin.Jlog3(rel) @ J_local)
+        return hqp.TaskTerm(Rd @ e_local, J)
+
+    def _params(self) -> str:
+        return f"frame={self.frame!r}"
