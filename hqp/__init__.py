@@ -7,6 +7,7 @@ with joint limits as hard constraints and inequality tasks) and ``"placo"``
 (the same stack handed to placo, an outside comparator).
 """
 
+from hqp import geometry, metrics
 from hqp.errors import (
     BackendNotFound,
     BoundsError,
@@ -19,8 +20,8 @@ from hqp.errors import (
     JointNotFound,
     MarkerMissingError,
     ModelError,
-    NoSolutionFound,
     NonFiniteError,
+    NoSolutionFound,
     PluginError,
     SchemeNotFound,
     ShapeError,
@@ -31,6 +32,11 @@ from hqp.errors import (
 )
 from hqp.filtering import Filter, available_profiles, filtered_pinv, register_profile
 from hqp.limits import JointLimitAvoidance, PostureAttraction, StepBounds
+
+# Imported last and by name: the function ``hqp.manikin`` deliberately shadows
+# the submodule of the same name (``from hqp.manikin import ...`` still works).
+from hqp.manikin import manikin, manikin_urdf, write_manikin_urdf  # noqa: E402
+from hqp.manikin import rest_configuration as manikin_rest_configuration  # noqa: E402
 from hqp.problem import LevelProblem, LevelReport, StepResult
 from hqp.registry import (
     available_schemes,
@@ -46,11 +52,6 @@ from hqp.solve import solve_levels
 from hqp.stack import Level, Stack
 from hqp.task import Task, TaskTerm, as_rotation, as_vector
 
-# Imported last and by name: the function ``hqp.manikin`` deliberately shadows
-# the submodule of the same name (``from hqp.manikin import ...`` still works).
-from hqp.manikin import manikin, manikin_urdf, write_manikin_urdf  # noqa: E402
-from hqp.manikin import rest_configuration as manikin_rest_configuration  # noqa: E402
-
 __version__ = "0.1.0"
 
 
@@ -59,9 +60,10 @@ __all__ = [
     "EmptyLevelError", "Filter", "FrameNotFound", "HqpError", "InvalidInputError",
     "JointLimitAvoidance", "JointNotFound", "Level", "LevelProblem", "LevelReport",
     "MarkerMissingError", "ModelError", "NoSolutionFound", "NonFiniteError", "PluginError",
-    "PostureAttraction", "Robot", "Scheme", "SchemeNotFound", "ShapeError", "Stack",
-    "StepBounds", "StepResult", "TargetNotSet", "Task", "TaskDefinitionError", "TaskNotFound",
-    "TaskTerm", "UnsupportedTaskError", "__version__", "as_rotation", "as_vector",
-    "available_profiles", "available_schemes", "available_tasks", "filtered_pinv", "make_scheme",
-    "make_task", "manikin", "manikin_rest_configuration", "manikin_urdf", "register_profile", "scheme_class", "solve_levels", "task_class", "write_manikin_urdf",
+    "PostureAttraction", "Robot", "Scheme", "SchemeNotFound", "ShapeError", "Stack", "StepBounds",
+    "StepResult", "TargetNotSet", "Task", "TaskDefinitionError", "TaskNotFound", "TaskTerm",
+    "UnsupportedTaskError", "__version__", "as_rotation", "as_vector", "available_profiles",
+    "available_schemes", "available_tasks", "filtered_pinv", "geometry", "make_scheme",
+    "make_task", "manikin", "manikin_rest_configuration", "manikin_urdf", "metrics",
+    "register_profile", "scheme_class", "solve_levels", "task_class", "write_manikin_urdf",
 ]

@@ -197,7 +197,11 @@ class Robot:
             ConfigurationError: Wrong length or not a vector.
             NonFiniteError: NaN or inf entries.
         """
-        arr = np.asarray(q, dtype=float)
+        try:
+            arr = np.asarray(q, dtype=float)
+        except (TypeError, ValueError):
+            raise ConfigurationError(f"{name} must be an array of {self.nq} floats, got "
+                                     f"{type(q).__name__} {q!r:.40}") from None
         if arr.shape != (self.nq,):
             raise ConfigurationError(
                 f"{name} has shape {arr.shape}, expected ({self.nq},) for this robot "

@@ -61,18 +61,27 @@ class Task(abc.ABC):
         weight: Weight (> 0) of this task among the tasks sharing its level;
             rows are scaled by ``sqrt(weight)``.
         label: Name used in reports; defaults to the plugin name.
+        max_step: Largest norm of ``δX`` per step, in task units (None: no
+            clamp). Far targets otherwise ask for steps too large for the
+            linearisation; the clamp keeps the direction.
 
     Raises:
-        TaskDefinitionError: gain not in (0, 1] or weight not > 0.
+        TaskDefinitionError: gain not in (0, 1], weight not > 0 or max_step
+            not > 0.
     """
 
     name: ClassVar[str] = "task"
     """Registry name of the plugin (the entry-point name)."""
 
-    def __init__(self, *, gain: float = 1.0, weight: float = 1.0, label: str | None = None):
+    def __init__(self, *, gain: float = 1.0, weight: float = 1.0, label: str | None = None,
+                 max_step: float | None = None):
         self.gain = gain
         self.weight = weight
         self.label = label or self.name
+        if max_step is not None and not (np.isfinite(max_step) and max_step > 0):
+            raise TaskDefinitionError(f"{type(self).__name__}: max_step must be > 0 or None, "
+                                      f"got {max_step!r}")
+        self.max_step = max_step
 
     # -------------------------------------------------------------- settings
     @property
@@ -124,6 +133,20 @@ class Task(abc.ABC):
         ``robot.frame_jacobian(frame_id)``; never run forward kinematics here.
         """
 
+    @classmethod
+    def example(cls, robot: Robot, rng: np.random.Generator) -> Task | None:
+        """An instance on ``robot`` with a random target, for contract tests.
+
+        The contract test suite builds every registered task through this
+        hook (shapes, finite values, Jacobian against finite differences,
+        zero error at the target). Plugins should override it; returning None
+        makes the contract test fail with a message saying so.
+        """
+        return None
+
+    def set_target_from_configuration(self, robot: Robot, q: np.ndarray) -> None:  # noqa: B027
+        """Make the task's error zero at ``q`` (override where it makes sense)."""
+
     @property
     def is_inequality(self) -> bool:
         """True when :meth:`compute` returns bounds (an inequality task)."""
@@ -131,8 +154,13 @@ class Task(abc.ABC):
 
     # ------------------------------------------------------------- helpers
     def desired_step(self, error: np.ndarray) -> np.ndarray:
-        """``δX = −gain · e`` (m,)."""
-        return -self._gain * error
+        """``δX = −gain · e`` (m,), its norm clamped to ``max_step`` if set."""
+        dx = -self._gain * error
+        if self.max_step is not None:
+            norm = float(np.linalg.norm(dx))
+            if norm > self.max_step:
+                dx *= self.max_step / norm
+        return dx
 
     def evaluate(self, robot: Robot) -> TaskTerm:
         """:meth:`compute` plus a check of shapes and finiteness."""

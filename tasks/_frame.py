@@ -40,6 +40,11 @@ class FramePoint:
         J = J6[:3] - _skew(arm) @ J6[3:]
         return p, J
 
+def pick_frame(robot: hqp.Robot, preferred: str) -> str:
+    """``preferred`` if the robot has it, else the model's last frame (for examples)."""
+    names = robot.frame_names
+    return preferred if preferred in names else names[-1]
+
 
 def _skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])

@@ -20,8 +20,9 @@ class Gaze(hqp.Task):
     * ``mode="axis"`` (2 rows): ``e = (lᵀn, uᵀn)`` — zero when the target is on
       the sight axis (or behind it: keep targets in front). Rank 2.
     * ``mode="look_at"`` (3 rows, default): the two rows above plus
-      ``e₃ = z_worldᵀ R l``, "head upright" (the lateral axis horizontal).
-      Full rank 3, as the paper's 9-dimensional global task needs.
+      ``e₃ = z_worldᵀ R l − roll*``, the head's roll: the height of the
+      lateral axis, 0 when upright (``roll*`` defaults to 0, "look at, head
+      upright"). Full rank 3, as the paper's 9-dimensional global task needs.
 
     Errors are direction cosines (≈ rad for small errors); Jacobians are
     exact.
@@ -32,15 +33,18 @@ class Gaze(hqp.Task):
         sight_axis: Sight axis in frame coordinates (3,), default +x.
         up_axis: Up axis in frame coordinates (3,), default +z.
         mode: ``"look_at"`` or ``"axis"``.
-        gain, weight, label: See :class:`hqp.Task`.
+        roll: ``roll*``, the target height of the unit lateral axis (sine of
+            the head roll angle), in [-1, 1]; 0 keeps the head upright.
+        gain, weight, label, max_step: See :class:`hqp.Task`.
     """
 
     name = "gaze"
 
     def __init__(self, frame: str, target=None, *, sight_axis=(1.0, 0.0, 0.0),
-                 up_axis=(0.0, 0.0, 1.0), mode: str = "look_at", gain: float = 1.0,
-                 weight: float = 1.0, label: str | None = None):
-        super().__init__(gain=gain, weight=weight, label=label)
+                 up_axis=(0.0, 0.0, 1.0), mode: str = "look_at", roll: float = 0.0,
+                 gain: float = 1.0,
+                 weight: float = 1.0, label: str | None = None, max_step: float | None = None):
+        super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         owner = "Gaze"
         if mode not in _MODES:
             raise hqp.TaskDefinitionError(f"Gaze: unknown mode {mode!r}; expected one of {_MODES}")
@@ -55,8 +59,11 @@ class Gaze(hqp.Task):
         if np.linalg.norm(u) < 1e-6:
             raise hqp.TaskDefinitionError("Gaze: up_axis must not be parallel to sight_axis")
         u = u / np.linalg.norm(u)
+        if not (np.isfinite(roll) and -1.0 <= roll <= 1.0):
+            raise hqp.TaskDefinitionError(f"Gaze: roll must be in [-1, 1], got {roll!r}")
         self.frame = frame
         self.mode = mode
+        self.roll = float(roll)
         self.sight_axis, self.up_axis = a, u
         self.lateral_axis = np.cross(u, a)
         self._basis = np.vstack([self.lateral_axis, self.up_axis])  # (2, 3)
@@ -78,6 +85,20 @@ class Gaze(hqp.Task):
     def set_target(self, point) -> None:
         """Set the target point (3,) [m] in the world."""
         self._target = hqp.as_vector(point, 3, "target", "Gaze")
+
+    @classmethod
+    def example(cls, robot: hqp.Robot, rng: np.random.Generator) -> Gaze:
+        """The head (or last) frame looking at a random point, random mode."""
+        frame = "head" if "head" in robot.frame_names else robot.frame_names[-1]
+        mode = str(rng.choice(_MODES))
+        return cls(frame, target=rng.uniform(-1.0, 1.0, 3) + [2.0, 0.0, 0.0], mode=mode,
+                   roll=float(rng.uniform(-0.3, 0.3)))
+
+    def set_target_from_configuration(self, robot: hqp.Robot, q) -> None:
+        """Put the target 1 m along the sight axis at ``q`` and keep its roll."""
+        pose = robot.frame_pose(q, self.frame)
+        self.set_target(pose.translation + pose.rotation @ self.sight_axis)
+        self.roll = float((pose.rotation @ self.lateral_axis)[2])
 
     def bind(self, robot: hqp.Robot) -> None:
         """Resolve the frame."""
@@ -117,7 +138,7 @@ class Gaze(hqp.Task):
         if self.mode == "axis":
             return hqp.TaskTerm(e, J)
         lateral_world = R @ self.lateral_axis
-        e3 = lateral_world[2]
+        e3 = lateral_world[2] - self.roll
         # d(R l) = ω_world × (R l); ω_world = R ω_local
         J3 = -(_skew(lateral_world) @ (R @ J_local[3:]))[2]
         return hqp.TaskTerm(np.append(e, e3), np.vstack([J, J3]))

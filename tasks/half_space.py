@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 import hqp
-from tasks._frame import FramePoint
+from tasks._frame import FramePoint, pick_frame
 
 
 class HalfSpace(hqp.Task):
@@ -25,15 +25,15 @@ class HalfSpace(hqp.Task):
         point: A point of the plane in the world (3,) [m].
         offset: The constrained point in frame coordinates (3,) [m].
         margin: Required clearance [m].
-        gain, weight, label: See :class:`hqp.Task`.
+        gain, weight, label, max_step: See :class:`hqp.Task`.
     """
 
     name = "half_space"
 
     def __init__(self, frame: str, normal=(0.0, 0.0, 1.0), point=(0.0, 0.0, 0.0),
                  offset=(0.0, 0.0, 0.0), margin: float = 0.0, *, gain: float = 1.0,
-                 weight: float = 1.0, label: str | None = None):
-        super().__init__(gain=gain, weight=weight, label=label)
+                 weight: float = 1.0, label: str | None = None, max_step: float | None = None):
+        super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         owner = "HalfSpace"
         self.point = FramePoint(frame, offset, owner)
         n = hqp.as_vector(normal, 3, "normal", owner)
@@ -54,6 +54,18 @@ class HalfSpace(hqp.Task):
     def is_inequality(self) -> bool:
         """Always True."""
         return True
+
+    @classmethod
+    def example(cls, robot: hqp.Robot, rng: np.random.Generator) -> HalfSpace:
+        """A random plane and a point of the hand (or last) frame."""
+        return cls(pick_frame(robot, "right_palm"), normal=rng.normal(size=3),
+                   point=rng.uniform(-0.3, 0.3, 3), offset=rng.uniform(-0.05, 0.05, 3))
+
+    def set_target_from_configuration(self, robot: hqp.Robot, q) -> None:
+        """Move the plane (along its normal) through the point at ``q``, margin included."""
+        pose = robot.frame_pose(q, self.point.frame)
+        p = pose.translation + pose.rotation @ self.point.offset
+        self.plane_point = p - self.margin * self.normal
 
     def bind(self, robot: hqp.Robot) -> None:
         """Resolve the frame."""

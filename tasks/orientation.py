@@ -19,14 +19,14 @@ class Orientation(hqp.Task):
     Args:
         frame: Frame name (e.g. ``"right_hand"``).
         target: Target rotation (3, 3) or a pinocchio SE3 (its rotation).
-        gain, weight, label: See :class:`hqp.Task`.
+        gain, weight, label, max_step: See :class:`hqp.Task`.
     """
 
     name = "orientation"
 
     def __init__(self, frame: str, target=None, *, gain: float = 1.0, weight: float = 1.0,
-                 label: str | None = None):
-        super().__init__(gain=gain, weight=weight, label=label)
+                 label: str | None = None, max_step: float | None = None):
+        super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         if not isinstance(frame, str):
             raise hqp.TaskDefinitionError(f"Orientation: frame must be a name, got {frame!r}")
         self.frame = frame
@@ -52,6 +52,12 @@ class Orientation(hqp.Task):
     def set_target_from_configuration(self, robot: hqp.Robot, q) -> None:
         """Set the target to the frame's current orientation at ``q``."""
         self.set_target(robot.frame_pose(q, self.frame).rotation)
+
+    @classmethod
+    def example(cls, robot: hqp.Robot, rng: np.random.Generator) -> Orientation:
+        """The hand (or last) frame toward a random rotation."""
+        frame = "right_hand" if "right_hand" in robot.frame_names else robot.frame_names[-1]
+        return cls(frame, target=pin.exp3(rng.uniform(-np.pi, np.pi, 3) / np.sqrt(3)))
 
     def bind(self, robot: hqp.Robot) -> None:
         """Resolve the frame."""

@@ -20,14 +20,14 @@ class Posture(hqp.Task):
     Args:
         target: Reference configuration (nq,); set later if None.
         joints: Joint names to include (default: every dof).
-        gain, weight, label: See :class:`hqp.Task`.
+        gain, weight, label, max_step: See :class:`hqp.Task`.
     """
 
     name = "posture"
 
     def __init__(self, target=None, joints: Sequence[str] | None = None, *, gain: float = 1.0,
-                 weight: float = 1.0, label: str | None = None):
-        super().__init__(gain=gain, weight=weight, label=label)
+                 weight: float = 1.0, label: str | None = None, max_step: float | None = None):
+        super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         self.joints = None if joints is None else list(joints)
         self._target: np.ndarray | None = None
         self._rows: np.ndarray | None = None
@@ -58,6 +58,11 @@ class Posture(hqp.Task):
     def set_target_from_configuration(self, robot: hqp.Robot, q) -> None:
         """Use ``q`` as the reference."""
         self.set_target(robot.check_configuration(q))
+
+    @classmethod
+    def example(cls, robot: hqp.Robot, rng: np.random.Generator) -> Posture:
+        """A random reference inside the limits, on every joint."""
+        return cls(target=robot.random_configuration(rng))
 
     def bind(self, robot: hqp.Robot) -> None:
         """Select the rows and check the target against the robot."""

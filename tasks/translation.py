@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 import hqp
-from tasks._frame import FramePoint
+from tasks._frame import FramePoint, pick_frame
 
 
 class Translation(hqp.Task):
@@ -18,14 +18,15 @@ class Translation(hqp.Task):
         target: Target position in the world (3,) [m]; set later with
             :meth:`set_target` if None.
         offset: The point (TCP) in frame coordinates (3,) [m].
-        gain, weight, label: See :class:`hqp.Task`.
+        gain, weight, label, max_step: See :class:`hqp.Task`.
     """
 
     name = "translation"
 
     def __init__(self, frame: str, target=None, offset=(0.0, 0.0, 0.0), *,
-                 gain: float = 1.0, weight: float = 1.0, label: str | None = None):
-        super().__init__(gain=gain, weight=weight, label=label)
+                 gain: float = 1.0, weight: float = 1.0, label: str | None = None,
+                 max_step: float | None = None):
+        super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         self.point = FramePoint(frame, offset, type(self).__name__)
         self._target: np.ndarray | None = None
         if target is not None:
@@ -49,6 +50,12 @@ class Translation(hqp.Task):
         """Set the target to the point's current position at ``q``."""
         pose = robot.frame_pose(q, self.point.frame)
         self.set_target(pose.translation + pose.rotation @ self.point.offset)
+
+    @classmethod
+    def example(cls, robot: hqp.Robot, rng: np.random.Generator) -> Translation:
+        """A TCP offset on the hand (or last) frame, random target."""
+        return cls(pick_frame(robot, "right_hand"), target=rng.uniform(-0.5, 0.5, 3),
+                   offset=rng.uniform(-0.05, 0.05, 3))
 
     def bind(self, robot: hqp.Robot) -> None:
         """Resolve the frame."""
