@@ -61,6 +61,9 @@ _PROFILES: dict[str, ProfileFunction] = {
 }
 
 
+_BUILTIN = frozenset(_PROFILES.values())
+
+
 class ProfileNotFound(NameNotFound):
     """No singular-value filter profile of this name is registered."""
 
@@ -120,6 +123,8 @@ class Filter:
         """Return α² for each singular value (same shape as ``sigma``)."""
         fn = _PROFILES[self.profile] if isinstance(self.profile, str) else self.profile
         alpha2 = np.asarray(fn(sigma, self.threshold, self.max_damping), dtype=float)
+        if fn in _BUILTIN:  # known to be well-formed; skip the checks in the hot path
+            return alpha2
         if alpha2.shape != sigma.shape or not np.all(np.isfinite(alpha2)) or np.any(alpha2 < 0):
             raise InvalidInputError(
                 f"filter profile {self.profile!r} returned {alpha2!r} for sigma {sigma!r}; "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import lapack
 
 from hqp.filtering import RANK_TOLERANCE
 
@@ -16,7 +17,14 @@ def svd(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     m, r = A.shape
     if m == 0 or r == 0:
         return np.eye(m), np.zeros(0), np.eye(r)
-    return np.linalg.svd(A, full_matrices=True)
+    # LAPACK's divide-and-conquer driver directly: half the cost of
+    # numpy.linalg.svd's wrapper on the small matrices of a step.
+    U, s, Vt, info = lapack.dgesdd(A, full_matrices=1)
+    if info != 0:
+        # dgesdd did not converge (rare); the QR-iteration driver is slower but
+        # more robust. numpy raises LinAlgError if that fails too.
+        return np.linalg.svd(A, full_matrices=True)
+    return U, s, Vt
 
 
 def numerical_rank(s: np.ndarray, tol: float = RANK_TOLERANCE) -> int:

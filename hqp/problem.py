@@ -73,6 +73,19 @@ class LevelProblem:
                               f"(lower={lo[rows]}, upper={hi[rows]}); swap or fix them")
         self.lower, self.upper = lo, hi
 
+    @classmethod
+    def trusted(cls, J: np.ndarray, dx: np.ndarray, filter: Filter, lower=None, upper=None,
+                name: str = "") -> LevelProblem:
+        """Build without validation, for schemes that have checked the arrays.
+
+        The step loop checks finiteness once per level on the stacked arrays
+        (see :meth:`hqp.Scheme.build_levels`); this skips the per-field checks.
+        """
+        obj = cls.__new__(cls)
+        obj.J, obj.dx, obj.filter, obj.lower, obj.upper, obj.name = (
+            J, dx, filter, lower, upper, name)
+        return obj
+
     @property
     def dim(self) -> int:
         """Number of rows m."""

@@ -248,6 +248,10 @@ class Robot:
         the cached results for ``q``.
         """
         q = self.check_configuration(q)
+        self._update_checked(q)
+
+    def _update_checked(self, q: np.ndarray) -> None:
+        """:meth:`update` for a ``q`` the caller has validated (the step loop)."""
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
         self._q = q.copy()

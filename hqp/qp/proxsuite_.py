@@ -12,6 +12,7 @@ from hqp.qp.backend import QpBackend, QpResult
 _SOLVED = {
     proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED,
 }
+_CLOSEST = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE
 
 
 class ProxsuiteBackend(QpBackend):
@@ -61,7 +62,17 @@ class ProxsuiteBackend(QpBackend):
             qp.solve()
         elapsed = time.perf_counter() - start
         info = qp.results.info
+        status = str(info.status).split(".")[-1]
         ok = info.status in _SOLVED
-        x = np.array(qp.results.x) if ok else None
-        return QpResult(x=x, success=ok, status=str(info.status).split(".")[-1],
+        x = np.array(qp.results.x)
+        if not ok and info.status == _CLOSEST and np.all(np.isfinite(x)):
+            # With primal-infeasibility solving on, proxsuite 0.8 sometimes ends
+            # a feasible problem with this status although its iterate is
+            # optimal. Accept it only when we verify both: primal feasibility
+            # here, and the dual residual proxsuite reports.
+            viol = max(float(np.max(C @ x - u, initial=-np.inf)),
+                       float(np.max(l - C @ x, initial=-np.inf)), 0.0)
+            if viol <= self.eps_abs * 10 and info.dua_res <= max(self.eps_abs * 1e3, 1e-6):
+                ok, status = True, f"{status} (verified feasible and optimal)"
+        return QpResult(x=x if ok else None, success=ok, status=status,
                         iterations=int(info.iter), solve_time=elapsed)

@@ -9,6 +9,16 @@ import qpsolvers
 
 from hqp.qp.backend import QpBackend, QpResult
 
+# Tolerances the cascade needs (its QPs are small and often degenerate once
+# bounds are active): solver defaults such as daqp's primal_tol 1e-6 leave the
+# bounds by more than the clipping tolerance. Quirks as data, per solver.
+SOLVER_OPTIONS: dict[str, dict] = {
+    "daqp": {"primal_tol": 1e-10},
+    "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0},
+    "osqp": {"eps_abs": 1e-9, "eps_rel": 0.0, "polishing": True},
+    "clarabel": {"tol_feas": 1e-10, "tol_gap_abs": 1e-10},
+}
+
 
 class QpsolversBackend(QpBackend):
     """A qpsolvers solver, through ``qpsolvers.solve_problem``.
@@ -18,13 +28,14 @@ class QpsolversBackend(QpBackend):
 
     Args:
         solver: A name from ``qpsolvers.available_solvers``.
-        **options: Passed to the solver.
+        **options: Passed to the solver, over the defaults in
+            :data:`SOLVER_OPTIONS`.
     """
 
     def __init__(self, solver: str, **options):
         self.solver = solver
         self.name = f"qpsolvers:{solver}"
-        self.options = options
+        self.options = {**SOLVER_OPTIONS.get(solver, {}), **options}
 
     def solve(self, H, g, C, l, u, x0=None) -> QpResult:
         """Solve the QP (see :class:`QpBackend`)."""

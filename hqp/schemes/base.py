@@ -63,20 +63,32 @@ class Scheme(abc.ABC):
         return self._W_fixed
 
     def build_levels(self) -> list[LevelProblem]:
-        """Evaluate every task at the robot's last update and build the levels."""
+        """Evaluate every task at the robot's last update and build the levels.
+
+        Raises:
+            ShapeError: A task returned arrays of the wrong shape.
+            NonFiniteError: A task returned NaN or inf (the task is named).
+        """
         problems = []
+        nv = self.robot.nv
         for level in self.stack.levels:
             Js, dxs, los, his = [], [], [], []
             inequality = False
             for task in level.tasks:
-                term = task.evaluate(self.robot)
-                scale = np.sqrt(task.weight)
-                dx = task.desired_step(np.asarray(term.error, dtype=float))
-                Js.append(scale * np.asarray(term.jacobian, dtype=float))
-                dxs.append(scale * dx)
-                m = dx.shape[0]
+                term = task.compute(self.robot)
+                e, J = term.error, term.jacobian
+                m = task.dim
+                if e.shape != (m,) or J.shape != (m, nv):
+                    task.evaluate(self.robot)  # raises with the details
+                dx = task.desired_step(e)
+                if task.weight != 1.0:
+                    scale = np.sqrt(task.weight)
+                    J, dx = scale * J, scale * dx
+                Js.append(J)
+                dxs.append(dx)
                 if term.lower is not None or term.upper is not None:
                     inequality = True
+                    scale = np.sqrt(task.weight)
                     los.append(scale * (np.full(m, -np.inf) if term.lower is None
                                         else np.asarray(term.lower, float)))
                     his.append(scale * (np.full(m, np.inf) if term.upper is None
@@ -85,14 +97,21 @@ class Scheme(abc.ABC):
                     los.append(np.zeros(m))
                     his.append(np.zeros(m))
             single = len(Js) == 1
-            problems.append(LevelProblem(
-                J=Js[0] if single else np.vstack(Js),
-                dx=dxs[0] if single else np.concatenate(dxs),
-                filter=level.filter or self.default_filter,
-                lower=(los[0] if single else np.concatenate(los)) if inequality else None,
-                upper=(his[0] if single else np.concatenate(his)) if inequality else None,
-                name=level.name,
-            ))
+            J = Js[0] if single else np.vstack(Js)
+            dx = dxs[0] if single else np.concatenate(dxs)
+            # One finiteness test per level: a NaN or inf anywhere makes the sum
+            # non-finite (finite entries would need ~1e308 to overflow).
+            if not np.isfinite(J.sum() + dx.sum()):
+                for task in level.tasks:
+                    task.evaluate(self.robot)  # raises NonFiniteError naming the task
+            if inequality:
+                lower = los[0] if single else np.concatenate(los)
+                upper = his[0] if single else np.concatenate(his)
+                problems.append(LevelProblem(J, dx, level.filter or self.default_filter,
+                                             lower, upper, level.name))
+            else:
+                problems.append(LevelProblem.trusted(J, dx, level.filter or self.default_filter,
+                                                     name=level.name))
         return problems
 
     def step(self, q: np.ndarray) -> StepResult:
@@ -112,7 +131,7 @@ class Scheme(abc.ABC):
             HqpError: A task or the solver failed (see the subclass).
         """
         q = self.robot.check_configuration(q)
-        self.robot.update(q)
+        self.robot._update_checked(q)
         problems = self.build_levels()
         z = None
         if self.null_space is not None:

@@ -212,9 +212,17 @@ class _Cascade:
         status, iters, elapsed, skipped = "unconstrained", 0, 0.0, True
         if r and not _within(M @ u, m_lo, m_hi):
             empty = np.zeros((0, r))
-            u, _, status, iters, elapsed = self._qp(index, np.eye(r), self.Z.T @ self.y, M,
-                                                    m_lo, m_hi, empty, np.zeros(0), np.zeros(0))
             skipped = False
+            try:
+                u, _, status, iters, elapsed = self._qp(index, np.eye(r), self.Z.T @ self.y, M,
+                                                        m_lo, m_hi, empty, np.zeros(0),
+                                                        np.zeros(0))
+            except NoSolutionFound as exc:
+                # Every level and bound is already met by the current point;
+                # this level only picks the smallest such step. Keep the point
+                # and say so in the report rather than fail the whole step.
+                u = np.zeros(r)
+                status = f"kept the levels' point (regularization QP failed: {exc.status})"
         if r:
             self.y = self.y + self.Z @ u
         return LevelReport(name="regularization", dim=r, residual=float(np.linalg.norm(self.y)),
