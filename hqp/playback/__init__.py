@@ -10,6 +10,20 @@
   the axis convention of the manikin (documented there).
 """
 
+from hqp.playback.adapt import (
+    DEFAULT_FILTER,
+    PLAYBACK_SEGMENTS,
+    PlaybackResult,
+    SegmentNotFound,
+    UntrackedSegmentError,
+    adapt,
+    calibration_offsets,
+    manikin_bvh,
+    manikin_for_subject,
+    recording_from_trajectory,
+    segment_frame,
+    segment_rotations,
+)
 from hqp.playback.bvh import BVH_CHANNELS, BvhMotion, bvh_from_rotations, read_bvh, write_bvh
 from hqp.playback.segments import (
     HQP_TO_ISB,
@@ -36,6 +50,18 @@ from hqp.playback.vicon import (
 
 __all__ = [
     "BVH_CHANNELS",
+    "DEFAULT_FILTER",
+    "PLAYBACK_SEGMENTS",
+    "PlaybackResult",
+    "SegmentNotFound",
+    "UntrackedSegmentError",
+    "adapt",
+    "calibration_offsets",
+    "manikin_bvh",
+    "manikin_for_subject",
+    "recording_from_trajectory",
+    "segment_frame",
+    "segment_rotations",
     "HQP_TO_ISB",
     "SEGMENTS",
     "AnatomicalFrame",
