@@ -51,8 +51,7 @@ class EmptyLevelError(InvalidInputError):
 
 
 class UnsupportedTaskError(HqpError):
-    """A scheme was handed a task it cannot honour (e.g. an inequality task in
-    an analytic scheme)."""
+    """A scheme was handed a task it cannot honour (an inequality in ``stack``)."""
 
 
 class ModelError(HqpError):

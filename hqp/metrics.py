@@ -461,3 +461,105 @@ def movement_onsets(speed: Any, threshold_fraction: float = 0.03) -> list[int]:
         return []
     above = v > threshold_fraction * v.max()
     return (np.flatnonzero(above[1:] & ~above[:-1]) + 1).tolist()
+
+
+# ------------------------------------------------------------- movements
+def _movement_index(index: Any, count: int | None) -> tuple[np.ndarray, int]:
+    """Validate a per-row movement index (k,) of integers >= 0; return it and M."""
+    idx = _as_array(index, "index")
+    if idx.ndim != 1:
+        raise ShapeError(f"index must have shape (k,) (one movement number per row), "
+                         f"got shape {idx.shape}")
+    _require_finite(idx, "index")
+    if idx.size and (np.any(idx < 0) or np.any(idx != np.round(idx))):
+        raise InvalidInputError("index must hold integers >= 0 (movement numbers)")
+    idx = idx.astype(np.int64)
+    if idx.size and np.any(np.diff(idx) < 0):
+        raise InvalidInputError("index must be non-decreasing: movements follow one another")
+    top = int(idx.max()) + 1 if idx.size else 0
+    if count is None:
+        count = top
+    elif count < top:
+        raise InvalidInputError(f"count={count} but index holds movement {top - 1}")
+    return idx, int(count)
+
+
+def movement_starts(index: Any, count: int | None = None) -> np.ndarray:
+    """First row of each movement (the paper's Table VII, 0-based).
+
+    Args:
+        index: Movement number of each row, shape ``(k,)``, non-decreasing
+            integers >= 0 (e.g. ``Recording.movement``).
+        count: Number of movements M; default ``max(index) + 1``.
+
+    Returns:
+        Shape ``(M,)`` int: the first row of movement m, or -1 if it has no
+        row. Add 1 for the paper's 1-based step numbers.
+    """
+    idx, count = _movement_index(index, count)
+    starts = np.full(count, -1, dtype=np.int64)
+    if idx.size:
+        first = np.flatnonzero(np.r_[True, np.diff(idx) != 0])
+        starts[idx[first]] = first
+    return starts
+
+
+def movement_spans(index: Any, count: int | None = None) -> list[tuple[int, int]]:
+    """(first, last) row of each movement's path, ``last`` inclusive.
+
+    A movement's path runs from its first row to the first row of the next
+    movement, which is the state its last step reached; the last movement
+    runs to the last row. A movement with no row gives (-1, -1).
+
+    Args:
+        index: Movement number of each row, as :func:`movement_starts`.
+        count: Number of movements M; default ``max(index) + 1``.
+
+    Returns:
+        M pairs of row indices.
+    """
+    idx, count = _movement_index(index, count)
+    starts = movement_starts(idx, count)
+    spans = []
+    for m in range(count):
+        if starts[m] < 0:
+            spans.append((-1, -1))
+            continue
+        later = starts[m + 1:]
+        later = later[later >= 0]
+        last = int(later[0]) if later.size else int(idx.size - 1)
+        spans.append((int(starts[m]), last))
+    return spans
+
+
+def movement_deviations(positions: Any, rotations: Any, index: Any, count: int | None = None,
+                        reference: str = "line") -> list[PathDeviation | None]:
+    """LI and DI of every movement of a recorded sequence.
+
+    Args:
+        positions: Hand positions [m], shape ``(k, 3)``.
+        rotations: Hand orientations, shape ``(k, 3, 3)``.
+        index: Movement number of each row, shape ``(k,)`` (see
+            :func:`movement_spans` for which rows make a movement's path).
+        count: Number of movements M; default ``max(index) + 1``.
+        reference: ``"line"`` or ``"segment"``, see :func:`linearity_index`.
+
+    Returns:
+        One :class:`PathDeviation` per movement (its ends are its first and
+        last path samples), or None for a movement with fewer than two rows.
+    """
+    points = _as_array(positions, "positions")
+    idx, count = _movement_index(index, count)
+    if points.shape[:1] != idx.shape:
+        raise ShapeError(f"positions has {points.shape[0]} rows but index has {idx.size}")
+    rots = _as_array(rotations, "rotations")
+    if rots.shape[:1] != idx.shape:
+        raise ShapeError(f"rotations has {rots.shape[0]} rows but index has {idx.size}")
+    out: list[PathDeviation | None] = []
+    for first, last in movement_spans(idx, count):
+        if first < 0 or last <= first:
+            out.append(None)
+            continue
+        out.append(path_deviation(points[first:last + 1], rots[first:last + 1],
+                                  reference=reference))
+    return out

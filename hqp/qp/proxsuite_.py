@@ -50,6 +50,15 @@ class ProxsuiteBackend(QpBackend):
         qp.settings.eps_primal_inf = 1e-12
         qp.settings.eps_dual_inf = 1e-12
         qp.settings.primal_infeasibility_solving = True
+        # Stop on the duality gap too. Without it proxsuite 0.8 reports
+        # PROXQP_SOLVED once the primal and dual residuals are small, which
+        # on the cascade's rank-deficient Hessians (J_eᵀJ_e plus a 1e-6
+        # tie-break) happens at non-complementary points: objectives 1e-5 to
+        # 1e-3 above the optimum, i.e. a level not as well met as it could be
+        # (found by comparing each level with an independent dense QP).
+        qp.settings.check_duality_gap = True
+        qp.settings.eps_duality_gap_abs = self.eps_abs
+        qp.settings.eps_duality_gap_rel = 0.0
         if x0 is not None:
             qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START
         # proxsuite wants finite-ish bounds; it treats ±1e20 as infinite.
@@ -72,7 +81,9 @@ class ProxsuiteBackend(QpBackend):
             # here, and the dual residual proxsuite reports.
             viol = max(float(np.max(C @ x - u, initial=-np.inf)),
                        float(np.max(l - C @ x, initial=-np.inf)), 0.0)
-            if viol <= self.eps_abs * 10 and info.dua_res <= max(self.eps_abs * 1e3, 1e-6):
+            loose = max(self.eps_abs * 1e3, 1e-6)
+            if viol <= self.eps_abs * 10 and info.dua_res <= loose and \
+                    abs(info.duality_gap) <= loose:
                 ok, status = True, f"{status} (verified feasible and optimal)"
         return QpResult(x=x if ok else None, success=ok, status=status,
                         iterations=int(info.iter), solve_time=elapsed)

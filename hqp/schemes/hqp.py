@@ -51,6 +51,14 @@ clipped; a larger one is a failure (:class:`hqp.NoSolutionFound`)."""
 QP_RELAXATION = 1e-7
 """Slack added to both sides of every QP row (see ``_Cascade._qp``)."""
 
+ACTIVE_TOLERANCE = FEASIBILITY_TOLERANCE
+"""A row whose bound lies within this of the current point counts as active
+when looking for implicit equalities (see ``_locked_rows``)."""
+
+LOCK_TOLERANCE = 1e-6
+"""Slack below which the implicit-equality LP declares a row locked (its
+rows are unit-norm and its slacks are capped at 1)."""
+
 TIE_BREAK = 1e-6
 """Weight of ``‖u‖²`` on the kernel of a level's equality rows. The level's
 cost is flat there; this makes each QP strictly convex for solvers that need
@@ -122,6 +130,10 @@ class _Cascade:
         self.c_lo = np.zeros(0)
         self.c_hi = np.zeros(0)
         self.solutions: dict[int, np.ndarray] = {}
+        # False until a level has produced a point: before that the current
+        # point is δq = 0, which violates the bounds of joints outside their
+        # limits by a genuine pull-back, not by solver noise (see _qp).
+        self.reached = False
 
     # ------------------------------------------------------------ helpers
     def to_dq(self, y: np.ndarray) -> np.ndarray:
@@ -188,6 +200,7 @@ class _Cascade:
             u, w, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, J_I, lo_I, hi_I)
             skipped = False
         self.y = self.y + self.Z @ u
+        self.reached = True
         self.solutions[index] = self.y.copy()
         if ineq.any():
             J_dq = lv.J[ineq]
@@ -239,8 +252,38 @@ class _Cascade:
         # feasible set can shrink to a sliver of the solver's tolerance, which
         # interior and ALM solvers misreport as infeasible. The final step is
         # clipped back into the exact bounds.
-        m_lo = np.where((m_lo > 0) & (m_lo <= CLIP_TOLERANCE), 0.0, m_lo) - QP_RELAXATION
-        m_hi = np.where((m_hi < 0) & (m_hi >= -CLIP_TOLERANCE), 0.0, m_hi) + QP_RELAXATION
+        # Not at the first level: there u = 0 is δq = 0, and a joint outside
+        # its range has a positive lower (negative upper) bound, its pull-back,
+        # which may be as small as the noise (k_lim × a tiny overshoot).
+        # Widening it would let the QP skip the pull-back and the final clip
+        # fail with "bound violation" (starts outside the limits, once they
+        # were nearly back: 2 episodes in 200 on random manikin runs).
+        if self.reached:
+            m_lo = np.where((m_lo > 0) & (m_lo <= CLIP_TOLERANCE), 0.0, m_lo)
+            m_hi = np.where((m_hi < 0) & (m_hi >= -CLIP_TOLERANCE), 0.0, m_hi)
+        # Implicit equalities. Once several joints sit on their bounds, the
+        # levels above can leave them no room: bound rows active at u = 0 may
+        # admit only directions on which they stay exactly at 0 (16 active
+        # rows of rank 11 in 14 dimensions, say). The feasible set is then a
+        # lower-dimensional face, thickened only by QP_RELAXATION, and ALM
+        # and active-set solvers misreport it (proxsuite: closest-feasible,
+        # primal infeasible or max-iter; daqp: not found). Every feasible u
+        # keeps those rows at 0, so restrict u to their null space (u = B v)
+        # and drop them: same optimum, a QP with a proper interior.
+        B = _free_basis(M, m_lo, m_hi)
+        if B is not None and B.shape[1] == 0:
+            # Every direction is locked: u = 0 is the only feasible point; the
+            # slacks of the level's inequality rows follow in closed form.
+            w = -np.clip(0.0, lo_I, hi_I)
+            return np.zeros(r), w, "locked by the bounds (no QP needed)", 0, 0.0
+        if B is not None:
+            H, g = B.T @ H @ B, B.T @ g
+            M, J_I = M @ B, J_I @ B
+            keep = np.linalg.norm(M, axis=1) > 1e-12  # the locked rows vanish
+            M, m_lo, m_hi = M[keep], m_lo[keep], m_hi[keep]
+            r = B.shape[1]
+        m_lo = m_lo - QP_RELAXATION
+        m_hi = m_hi + QP_RELAXATION
         if k:
             H = np.block([[H, np.zeros((r, k))], [np.zeros((k, r)), np.eye(k)]])
             g = np.concatenate([g, np.zeros(k)])
@@ -250,7 +293,8 @@ class _Cascade:
             m_hi = np.concatenate([m_hi, hi_I])
         x0 = None
         if index in self.warm and self.warm[index].shape == (self.n,):
-            x0 = np.concatenate([self.Z.T @ (self.warm[index] - self.y), np.zeros(k)])
+            u0 = self.Z.T @ (self.warm[index] - self.y)
+            x0 = np.concatenate([u0 if B is None else B.T @ u0, np.zeros(k)])
         result = self.solver.solve(H, g, M, m_lo, m_hi, x0)
         x = result.x
         if (not result.success or x is None or not np.all(np.isfinite(x))
@@ -259,9 +303,11 @@ class _Cascade:
                 f"QP back-end {self.solver.name!r} failed at level {index} "
                 f"(status: {result.status}); the previous steps are unaffected. Try another "
                 "back-end (backend='qpsolvers:<solver>') or check the level's inequalities",
-                level=index, problem={"H": H, "g": g, "C": M, "l": m_lo, "u": m_hi},
+                level=index, problem={"H": H, "g": g, "C": M, "l": m_lo, "u": m_hi,
+                                      "basis": B},
                 status=result.status, backend=self.solver.name)
-        return x[:r], x[r:], result.status, result.iterations, result.solve_time
+        u = x[:r] if B is None else B @ x[:r]
+        return u, x[r:], result.status, result.iterations, result.solve_time
 
     def clip(self, dq: np.ndarray, index: int) -> np.ndarray:
         """Clip solver noise (≤ CLIP_TOLERANCE) off the step bounds."""
@@ -271,6 +317,45 @@ class _Cascade:
                                   "back-end's tolerance is too loose", level=index,
                                   status="bound violation", backend=self.solver.name)
         return np.clip(dq, self.lb, self.ub)
+
+
+def _free_basis(M: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
+    """Orthonormal basis of the directions that keep every locked row at 0.
+
+    The rows of ``l ≤ M u ≤ h`` active at ``u = 0`` (within
+    :data:`ACTIVE_TOLERANCE`) define the cone of feasible directions
+    ``{u : a_i u ≤ 0}`` (rows sign-adjusted). A row is an *implicit equality*
+    (locked) when ``a_i u = 0`` on the whole cone. When the active rows are
+    linearly independent the cone has an interior and none is locked, so the
+    common case costs one small SVD; otherwise one LP finds them:
+    ``max Σ t_i  s.t.  a_i u + t_i ≤ 0, 0 ≤ t_i ≤ 1`` (the cone is
+    homogeneous, so every row that can leave its bound reaches ``t_i = 1``
+    and the locked ones stay at 0).
+
+    Returns:
+        ``B`` (r, r') with orthonormal columns spanning the null space of the
+        locked rows, or None when no row is locked.
+    """
+    act_hi = hi <= ACTIVE_TOLERANCE
+    act_lo = lo >= -ACTIVE_TOLERANCE
+    A = np.vstack([M[act_hi], -M[act_lo]])
+    norms = np.linalg.norm(A, axis=1)
+    A = A[norms > 1e-12] / norms[norms > 1e-12, None]
+    k, r = A.shape
+    if k < 2 or numerical_rank(np.linalg.svd(A, compute_uv=False)) == k:
+        return None
+    from scipy.optimize import linprog
+
+    lp = linprog(np.concatenate([np.zeros(r), -np.ones(k)]),
+                 A_ub=np.hstack([A, np.eye(k)]), b_ub=np.zeros(k),
+                 bounds=[(-1e3, 1e3)] * r + [(0.0, 1.0)] * k, method="highs")
+    if lp.status != 0:  # cannot happen for this bounded, feasible LP; be safe
+        return None
+    locked = A[lp.x[r:] < LOCK_TOLERANCE]
+    if not locked.shape[0]:
+        return None
+    _, s, Vt = svd(locked)
+    return Vt[numerical_rank(s):].T
 
 
 def _within(v: np.ndarray, lo: np.ndarray, hi: np.ndarray,

@@ -1,0 +1,191 @@
+"""``python -m benchmarks`` (or ``hqp-bench``): the paper's experiment and its calibration.
+
+Commands::
+
+    python -m benchmarks [paper] [--quick] [--out DIR] [--settings FILE] ...
+    python -m benchmarks calibrate [--quick] [--out DIR] [--budget N] [--workers N]
+    python -m benchmarks speed ...      # benchmarks.speed.main (per-step timing)
+    python -m benchmarks playback ...   # benchmarks.playback.main (capture play-back)
+
+Exit status: 0 when everything ran and was written; 1 when a run failed
+(its scheme raised mid-sequence) or an output could not be written; 2 for a
+usage error or an output folder that cannot be written; 3 when a point of
+the scene is out of reach (the runs still go on and are reported).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+from collections.abc import Sequence
+
+import hqp
+from benchmarks.runs import RunSpec, Settings, default_runs
+from benchmarks.scenario import Placement, Scenario
+
+DEFAULT_OUT = os.path.join("benchmarks", "results")
+COMMANDS = ("paper", "calibrate")
+#: Commands implemented by their own module's ``main(argv)``.
+DELEGATED = {"speed": "benchmarks.speed", "playback": "benchmarks.playback"}
+
+EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, EXIT_UNREACHABLE = 0, 1, 2, 3
+
+
+def _common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--quick", action="store_true",
+                        help="smoke test: one movement (E→A) per run, a few seconds")
+    parser.add_argument("--out", default=DEFAULT_OUT, metavar="DIR",
+                        help=f"output folder (default: {DEFAULT_OUT})")
+    parser.add_argument("--settings", metavar="FILE",
+                        help="JSON settings (a settings.json or calibration.json) to use "
+                             "instead of the defaults")
+    parser.add_argument("--origin", nargs=2, type=float, metavar=("X", "Y"),
+                        help="world x y [m] of the paper's point E (table placement)")
+    parser.add_argument("--height", type=float, metavar="Z",
+                        help="world z [m] of the TCP plane (table placement)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (``paper`` is the default command)."""
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks",
+        description="Reproduce the experiment of Datas, Chiron & Fourquet (ICARCV 2012) with "
+                    "the hqp schemes. Without a command, runs 'paper'. The commands 'speed' "
+                    "and 'playback' are handled by benchmarks.speed and benchmarks.playback.")
+    sub = parser.add_subparsers(dest="command")
+    p = sub.add_parser("paper", help="the full experiment: every scheme and priority order, "
+                                     "report.md, figures, data, animations")
+    _common(p)
+    p.add_argument("--runs", metavar="LABELS",
+                   help="comma-separated subset of runs, e.g. stack-2,hqp-3,global")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--no-animations", action="store_true", help="skip the HTML animations")
+    c = sub.add_parser("calibrate", help="search filter thresholds/damping and the hqp "
+                                         "joint-limit gain toward the captured LI/DI")
+    _common(c)
+    c.add_argument("--budget", type=int, default=None, metavar="N",
+                   help="maximum number of evaluations (default 60, 8 with --quick)")
+    c.add_argument("--workers", type=int, default=2, metavar="N",
+                   help="worker processes (default 2; 0 runs in this process)")
+    c.add_argument("--scheme", default="hqp", choices=("stack", "hqp"),
+                   help="scheme simulated by the objective (default hqp)")
+    c.add_argument("--case", type=int, default=2, choices=(1, 2, 3, 4),
+                   help="priority order simulated by the objective (default 2, G/T/O)")
+    return parser
+
+
+def _settings(path: str | None) -> Settings:
+    if path is None:
+        return Settings()
+    with open(path, encoding="utf-8") as f:
+        return Settings.from_json(f.read())
+
+
+def _scenario(args) -> Scenario:
+    base = Placement()
+    placement = Placement(origin=tuple(args.origin) if args.origin else base.origin,
+                          height=args.height if args.height is not None else base.height,
+                          yaw=base.yaw)
+    return Scenario(placement=placement)
+
+
+def _runs(text: str | None, settings: Settings) -> list[RunSpec] | None:
+    if not text:
+        return None
+    known = {r.label: r for r in default_runs(settings)}
+    out = []
+    for label in (s.strip() for s in text.split(",") if s.strip()):
+        if label not in known:
+            raise hqp.InvalidInputError(f"unknown run {label!r}; known: {', '.join(known)}")
+        out.append(known[label])
+    return out
+
+
+def _error(message: str) -> None:
+    print(f"hqp-bench: error: {message}", file=sys.stderr)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the exit status (see the module docstring)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in DELEGATED:
+        import importlib
+
+        try:
+            module = importlib.import_module(DELEGATED[argv[0]])
+        except ImportError as exc:
+            _error(f"command {argv[0]!r} is not available: {exc}")
+            return EXIT_USAGE
+        return int(module.main(argv[1:]) or 0)
+    if not argv or (argv[0] not in COMMANDS and argv[0] not in ("-h", "--help")):
+        argv = ["paper", *argv]
+    args = build_parser().parse_args(argv)
+    command = "python -m benchmarks " + shlex.join(argv)
+    try:
+        settings = _settings(args.settings)
+        scenario = _scenario(args)
+    except (OSError, hqp.HqpError) as exc:
+        _error(f"bad --settings/--origin/--height: {exc}")
+        return EXIT_USAGE
+    if args.command == "calibrate":
+        return _calibrate(args, settings, scenario, command)
+    return _paper(args, settings, scenario, command)
+
+
+def _paper(args, settings: Settings, scenario: Scenario, command: str) -> int:
+    from benchmarks.experiment import run_experiment
+
+    try:
+        runs = _runs(args.runs, settings)
+    except hqp.HqpError as exc:
+        _error(str(exc))
+        return EXIT_USAGE
+    try:
+        exp = run_experiment(args.out, settings=settings, scenario=scenario, quick=args.quick,
+                             runs=runs, figures=not args.no_figures,
+                             animations=not args.no_animations, show_progress=not args.quiet,
+                             command=command, settings_source=args.settings or "")
+    except OSError as exc:
+        _error(f"{exc}; choose another folder with --out DIR")
+        return EXIT_USAGE
+    report = os.path.join(args.out, "report.md")
+    for r in exp.failed:
+        where = f" in movement {r.movement} (row {r.row})" if r.movement else ""
+        _error(f"scheme {r.spec.scheme!r} ({r.spec.title}) failed{where}: {r.error}")
+    for r in exp.unavailable:
+        print(f"hqp-bench: note: {r.spec.title} unavailable: {r.error}", file=sys.stderr)
+    for p in exp.problems:
+        _error(p)
+    print(f"hqp-bench: report written to {report} ({exp.elapsed:.1f} s)", file=sys.stderr)
+    if exp.reach_error:
+        return EXIT_UNREACHABLE
+    if exp.failed or any(not p.startswith("unreachable") for p in exp.problems):
+        return EXIT_RUN_FAILED
+    return EXIT_OK
+
+
+def _calibrate(args, settings: Settings, scenario: Scenario, command: str) -> int:
+    from benchmarks.calibrate import CalibrationError, run_calibration
+
+    try:
+        result = run_calibration(args.out, settings=settings, scenario=scenario,
+                                 quick=args.quick, budget=args.budget, workers=args.workers,
+                                 scheme=args.scheme, case=args.case,
+                                 show_progress=not args.quiet, command=command)
+    except OSError as exc:
+        _error(f"{exc}; choose another folder with --out DIR")
+        return EXIT_USAGE
+    except CalibrationError as exc:
+        _error(str(exc))
+        return EXIT_RUN_FAILED
+    print(f"hqp-bench: calibration written to {result.path} (best distance "
+          f"{result.best.distance:.3f}, {len(result.evaluations)} evaluations, "
+          f"{result.elapsed:.1f} s)", file=sys.stderr)
+    return EXIT_RUN_FAILED if result.failures else EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,452 @@
+"""``report.md``: our numbers beside the paper's, section by section.
+
+Every section heading is always written, so the report's structure does not
+depend on which runs succeeded (missing values are shown as "—" and the
+reason is given under "Failures and unavailable runs").
+"""
+
+from __future__ import annotations
+
+import datetime
+import math
+import os
+import platform
+from importlib import metadata
+
+import numpy as np
+
+import hqp
+from benchmarks import paper
+from benchmarks.experiment import Experiment, level_spectrum, movement_metrics, sequence_rows
+from benchmarks.runs import order_code
+
+#: Section headings, in order (tests check that each one is present).
+SECTIONS = (
+    "## Status",
+    "## Setup",
+    "## Table II analogue: E→A",
+    "## Table III analogue: D→F",
+    "## LI and DI of every movement",
+    "## Table VII analogue: start step of each movement",
+    "## Singular values",
+    "## Joint-limit violations",
+    "## Failures and unavailable runs",
+    "## Figures",
+    "## Animations",
+    "## Data",
+    "## Environment",
+)
+
+_DASH = "—"
+
+
+def _pct(x: float | None, digits: int = 2) -> str:
+    if x is None or not np.isfinite(x):
+        return _DASH
+    return f"{100 * x:.{digits}f} %"
+
+
+def _num(x: float | None, digits: int = 2) -> str:
+    if x is None or not np.isfinite(x):
+        return _DASH
+    return f"{x:.{digits}f}"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    out += ["| " + " | ".join(r) + " |" for r in rows]
+    return out
+
+
+def render(exp: Experiment) -> str:
+    """The whole report as Markdown text."""
+    lines = [
+        "# hqp benchmark: the experiment of Datas, Chiron & Fourquet (ICARCV 2012)",
+        "",
+        f"Mode **{exp.mode}**"
+        + (" (only rest → E and E→A; D→F and the rest of the sequence are not run)"
+           if exp.mode == "quick" else " (the full sequence (7))")
+        + f". Command: `{exp.command or 'python -m benchmarks'}`. "
+        f"Generated {datetime.datetime.now().astimezone().isoformat(timespec='seconds')}; "
+        f"run time {exp.elapsed:.1f} s.",
+        "",
+        "Percentages are LI = D_max / LT and DI = dr_max / DT (paper eq. 8) of the simulated "
+        "hand path, each movement taken from its first state to the state its last step "
+        "reached (a settle phase included). The paper's values are transcribed from its "
+        "Tables II, III and VII and §V.B; nothing here is fitted to them silently (the "
+        "filters' origin is stated under Setup).",
+        "",
+    ]
+    for section in (_status, _setup, _table_ii, _table_iii, _all_movements, _table_vii,
+                    _singular_values, _violations, _failures, _figures, _animations, _data,
+                    _environment):
+        lines += section(exp)
+        lines.append("")
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------ sections
+def _status(exp: Experiment) -> list[str]:
+    out = ["## Status", ""]
+    ok = [r for r in exp.results if r.status == "ok"]
+    out.append(f"{len(ok)} of {len(exp.results)} runs completed"
+               + (f", {len(exp.failed)} failed" if exp.failed else "")
+               + (f", {len(exp.unavailable)} unavailable" if exp.unavailable else "") + ".")
+    for r in exp.failed:
+        where = f" in movement {r.movement} at row {r.row}" if r.movement else ""
+        out.append(f"- **{r.spec.label} failed**{where}: {r.error}")
+    for r in exp.unavailable:
+        out.append(f"- **{r.spec.label} unavailable**: {r.error}")
+    for p in exp.problems:
+        out.append(f"- **problem**: {p}")
+    return out
+
+
+def _setup(exp: Experiment) -> list[str]:
+    sc, st, pl = exp.scenario, exp.settings, exp.scenario.placement
+    out = ["## Setup", "",
+           f"- Manikin: `hqp.manikin(stature=1.75)`, {exp.robot.nv} dof, seated, pelvis fixed; "
+           "every run starts at `hqp.manikin_rest_configuration` (upper arms 0.2 rad forward, "
+           "forearms horizontal, palms half down).",
+           f"- Table plane: the paper's (X, Y) [cm] maps to world "
+           f"`({pl.origin[0]:.2f}, {pl.origin[1]:.2f}, {pl.height:.2f}) + (Y, -X, 0)/100` m "
+           f"(paper frame rotated by {pl.yaw:g}° about the vertical): X to the subject's right, "
+           "Y away from the subject; world x forward, y left, z up, origin at the hip-centre "
+           "midpoint on the seat. E (0, 0) is "
+           f"{100 * pl.origin[0]:.0f} cm in front of the hips and "
+           f"{-100 * pl.origin[1]:.0f} cm right of the midline; the TCP plane is "
+           f"{100 * pl.height:.0f} cm above the hip centres.",
+           f"- Hand orientation at yaw θ: palm down, fingers (hand x) horizontal at θ from "
+           "straight ahead (counter-clockwise seen from above), rolled "
+           f"{sc.hand.tilt:g}° thumb-up about the finger axis: R(θ) = Rz(θ) Rx(π) "
+           f"Rx({sc.hand.tilt:g}°). The orientation task drives frame `right_hand`, the "
+           "translation task the TCP `right_palm`.",
+           f"- Gaze: frame `head`, `look_at` mode (3 rows), sight axis tilted "
+           f"{sc.gaze_depression:g}° below the head's x axis (eyes looking down in the head); it "
+           f"moves to each movement's target during the first {100 * st.gaze_lead:.0f} % of "
+           "the movement (minimum jerk) and stays there.",
+           f"- Trajectories: straight TCP line and SO(3) geodesic of the hand orientation on one "
+           f"`{st.time_law}` time law; duration {st.steps_per_cm:g} step(s) per cm of straight "
+           f"line (Table VII); the first movement (rest → {exp.sequence[0]}) takes "
+           f"{st.first_steps if st.first_steps is not None else 'steps-per-cm'} steps. Each "
+           "step sets every target to the next sample (gain 1). After each movement a settle "
+           f"phase holds the end targets until every task error is below "
+           f"{st.settle_tolerance:g} (m, rad), at most {st.settle_max_steps} steps. "
+           f"dt = {st.dt:g} s (labels only).",
+           f"- Null space: posture attraction to the rest posture with gain {st.posture_gain:g} "
+           "(`PostureAttraction` P z for stack and global; a lowest-priority posture task for "
+           "hqp and placo). Metric W: "
+           f"{'identity' if st.metric is None else st.metric}.",
+           "",
+           "Thresholds and filters used (continuous profile α² = λ_max² (1 − (σ/ε)²) below ε):",
+           ""]
+    out += _table(["level / scheme", "filter"], [
+        ["translation level (stack, hqp, placo)", st.translation.describe()],
+        ["orientation level (stack, hqp, placo)", st.orientation.describe()],
+        ["gaze level (stack, hqp, placo)", st.gaze.describe()],
+        ["global scheme (all 9 rows)", st.global_filter.describe()],
+        ["hqp joint-limit gain k_lim", f"{st.limit_gain:g}"],
+    ])
+    if exp.settings_source:
+        origin = f"These settings were read from `{exp.settings_source}`."
+    else:
+        origin = ("These are the `Settings` defaults. They come from a coarse calibration "
+                  "(`python -m benchmarks calibrate`, see `calibration.md`) that moves the "
+                  "simulated LI/DI of E→A and D→F (hqp, case 2) toward the captured values "
+                  "while the hand still reaches each target; the paper does not publish its "
+                  "thresholds. Pass `--settings FILE.json` to use others.")
+    out += ["", origin, "",
+            "Reachability of the points (static pose, hqp with joint limits, from rest):", ""]
+    rows = []
+    for p in exp.reach:
+        w = sc.waypoint(p.name).position
+        rows.append([p.name, f"({w[0]:.3f}, {w[1]:.3f}, {w[2]:.3f})",
+                     "yes" if p.reached else "**no**", f"{1000 * p.position_error:.2f} mm",
+                     f"{math.degrees(p.orientation_error):.2f}°", f"{p.gaze_error:.3f}",
+                     f"{100 * p.margin:.1f} %", ", ".join(p.at_limits) or _DASH])
+    out += _table(["point", "world TCP [m]", "reached", "TCP error", "orientation error",
+                   "gaze error", "min joint margin", "joints within 2 % of a limit"], rows)
+    if exp.reach_error:
+        out += ["", f"**Unreachable placement:** {exp.reach_error}"]
+    return out
+
+
+def _labels(exp: Experiment) -> list:
+    return list(exp.results)
+
+
+def _end_error(exp: Experiment, rec, move: str) -> str:
+    """TCP and orientation error to the target at the end of a movement."""
+    last = rec.rows(move).stop - 1
+    goal = exp.scenario.waypoint(move.split("→")[1])
+    ep = float(np.linalg.norm(rec.hand_position[last] - goal.position))
+    eo = hqp.geometry.rotation_angle(rec.hand_rotation[last], goal.rotation)
+    return f"{1000 * ep:.1f} mm, {math.degrees(eo):.1f}°"
+
+
+def _deviation_table(exp: Experiment, move: str) -> list[str]:
+    cap = paper.CAPTURED[move]
+    rows = [["captured, 8 subjects (paper)", _DASH, _pct(cap[0]), _DASH, _pct(cap[1]), _DASH,
+             _DASH]]
+    for r in exp.results:
+        case = r.spec.case
+        sim = paper.STACK_SIMULATED.get(case, {}).get(move) if (
+            case is not None and r.spec.scheme in ("stack", "hqp")) else None
+        ok = r.status == "ok" and r.recording is not None
+        d = movement_metrics(r.recording, move) if ok else None
+        rows.append([r.spec.label, order_code(case) if case and r.spec.scheme != "global"
+                     else "(no priorities)" if r.spec.scheme == "global" else _DASH,
+                     _pct(sim[0]) if sim else _DASH,
+                     _pct(d.li) if d else _status_cell(r, move),
+                     _pct(sim[1]) if sim else _DASH,
+                     _pct(d.di) if d else _status_cell(r, move),
+                     _end_error(exp, r.recording, move) if d else _DASH])
+    return _table(["run", "order", "LI paper (sim.)", "LI ours", "DI paper (sim.)", "DI ours",
+                   "end error (ours)"], rows)
+
+
+def _status_cell(r, move: str) -> str:
+    if r.status == "unavailable":
+        return "unavailable"
+    if r.status == "failed":
+        return "failed"
+    return "not run"
+
+
+def _table_ii(exp: Experiment) -> list[str]:
+    out = ["## Table II analogue: E→A", "",
+           "The paper's simulated values are for its stack of tasks; they are shown beside both "
+           "our `stack` and `hqp` runs of the same order (hqp = stack plus joint limits). The "
+           "paper gives no values for the global scheme or placo.", ""]
+    return out + _deviation_table(exp, "E→A")
+
+
+def _table_iii(exp: Experiment) -> list[str]:
+    return ["## Table III analogue: D→F", ""] + _deviation_table(exp, "D→F")
+
+
+def _all_movements(exp: Experiment) -> list[str]:
+    moves = [f"{a}→{b}" for a, b in zip(exp.sequence[:-1], exp.sequence[1:], strict=True)]
+    out = ["## LI and DI of every movement", "",
+           "LI / DI per movement; DI is undefined (n/a) where the target orientations coincide "
+           "(E→B and F→C, θ unchanged), however far the recorded ends differ by lag.", ""]
+    rows = []
+    for r in exp.results:
+        cells = [r.spec.label]
+        for m in moves:
+            done = r.status == "ok" or (r.movement is not None and m != r.movement
+                                        and moves.index(m) < moves.index(r.movement)
+                                        if r.movement in moves else False)
+            d = movement_metrics(r.recording, m) if (r.recording is not None and done) else None
+            if d is None:
+                cells.append(_status_cell(r, m))
+                continue
+            a, b = m.split("→")
+            same = exp.scenario.points[a][2] == exp.scenario.points[b][2]
+            di = "n/a" if same or not np.isfinite(d.di) else _pct(d.di, 1)
+            cells.append(f"{_pct(d.li, 1)} / {di}")
+        rows.append(cells)
+    return out + _table(["run"] + moves, rows)
+
+
+def _table_vii(exp: Experiment) -> list[str]:
+    names = list(paper.MOVEMENTS) + ["end"]
+    out = ["## Table VII analogue: start step of each movement", "",
+           "Steps counted from 1 like the paper; step 1 is the rest posture, the first "
+           f"movement (rest → {exp.sequence[0]}) comes before E→B. Durations are "
+           f"{exp.settings.steps_per_cm:g} step/cm; settle steps shift later starts.", ""]
+    rows = [["captured (paper)"] + [str(paper.START_STEPS_CAPTURED[n]) for n in names],
+            ["simulated (paper)"] + [str(paper.START_STEPS_SIMULATED[n]) for n in names]]
+    for r in exp.results:
+        rec = r.recording
+        if rec is None:
+            rows.append([r.spec.label] + [_status_cell(r, n) for n in names])
+            continue
+        starts = dict(zip(rec.movement_names, rec.movement_starts(), strict=True))
+        cells = [r.spec.label + ("" if r.status == "ok" else f" ({r.status})")]
+        for n in names:
+            if n == "end":
+                cells.append(str(len(rec)) if r.status == "ok" else _DASH)
+            else:
+                s = starts.get(n, -1)
+                cells.append(str(int(s) + 1) if s >= 0 else _DASH)
+        rows.append(cells)
+    return out + _table(["situation"] + names, rows)
+
+
+def _spectrum_stats(values: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    if values is None or values.size == 0:
+        nan = np.full(1, np.nan)
+        return nan, nan, nan
+    s = hqp.metrics.singular_value_summary(values)
+    return s["mean"], s["min"], s["max"]
+
+
+def _singular_values(exp: Experiment) -> list[str]:
+    out = ["## Singular values", "",
+           "Over the sequence (the first movement from rest excluded). Units: translation rows "
+           "in m/rad, orientation and gaze rows in rad/rad (or direction cosines per rad).", "",
+           "### Global Jacobian (translation, orientation and gaze stacked: 9 values)", "",
+           "The paper (Table VI) sees three groups of three for captured and simulated motion: "
+           "about 2.1 (2.4, 2.1, 1.9), 1.3 (1.4, 1.3, 1.1) and 0.4 (0.5, 0.4, 0.3).", ""]
+    runs = [lab for lab in ("global", "stack-2", "stack-3", "hqp-2") if exp.recording(lab)]
+    header = ["σ", "paper"] + [f"{lab}: mean (min–max)" for lab in runs]
+    members = [m for _, group in paper.GLOBAL_GROUPS for m in group]
+    stats = {}
+    for lab in runs:
+        rec = exp.recording(lab)
+        stats[lab] = _spectrum_stats(rec.global_singular_values[sequence_rows(rec)])
+    rows = []
+    for i in range(9):
+        cells = [str(i + 1), f"{members[i]:g}"]
+        for lab in runs:
+            mean, lo, hi = stats[lab]
+            cells.append(f"{_num(mean[i])} ({_num(lo[i])}–{_num(hi[i])})" if i < mean.size
+                         else _DASH)
+        rows.append(cells)
+    out += _table(header, rows)
+    out += ["", "Group means (σ1–3, σ4–6, σ7–9):", ""]
+    grows = []
+    for g, (centre, _) in enumerate(paper.GLOBAL_GROUPS):
+        cells = [f"group {g + 1}", f"≈ {centre:g}"]
+        for lab in runs:
+            mean = stats[lab][0]
+            cells.append(_num(float(np.mean(mean[3 * g:3 * g + 3]))) if mean.size >= 9
+                         else _DASH)
+        grows.append(cells)
+    out += _table(["group", "paper"] + runs, grows)
+    out += ["", "### Level Jacobians J_i P_(i-1) of the stack (paper Tables VIII–IX)", "",
+            "Range = smallest σ3 to largest σ1 over the sequence; the paper gives the ranges "
+            "for cases 2 and 3.", ""]
+    lrows = []
+    for level in ("translation", "orientation", "gaze"):
+        for case in paper.CASES:
+            rec = exp.recording(f"stack-{case}")
+            spec = level_spectrum(rec, level) if rec is not None else None
+            mean, lo, hi = _spectrum_stats(spec)
+            ref = paper.LEVEL_RANGES.get(level, {}).get(case)
+            ours = (f"{_num(np.nanmin(lo))}–{_num(np.nanmax(hi))}" if spec is not None
+                    else _DASH)
+            means = ", ".join(_num(m) for m in mean) if spec is not None else _DASH
+            lrows.append([level, f"{case} ({order_code(case)})",
+                          f"{ref[0]:g}–{ref[1]:g}" if ref else _DASH, ours, means])
+    out += _table(["level", "case", "paper range", "ours range", "ours mean σ1, σ2, σ3"], lrows)
+    return out
+
+
+def _violations(exp: Experiment) -> list[str]:
+    out = ["## Joint-limit violations", "",
+           "Configurations beyond a joint limit by more than 1e-9 rad, over the whole run "
+           "(hqp keeps every joint inside by construction; stack, global and placo may not).",
+           ""]
+    rows = []
+    robot = exp.robot
+    for r in exp.results:
+        if r.recording is None:
+            rows.append([r.spec.label, _status_cell(r, ""), _DASH, _DASH, _DASH])
+            continue
+        v = hqp.metrics.joint_limit_violations(r.recording.q, robot.lower, robot.upper)
+        rows.append([r.spec.label + ("" if r.status == "ok" else f" ({r.status})"),
+                     str(v.count), str(v.steps), f"{math.degrees(v.worst):.2f}",
+                     robot.joint_names[v.worst_joint] if v.worst_joint is not None else _DASH])
+    return out + _table(["run", "violations (state × joint)", "states", "worst excess [deg]",
+                         "worst joint"], rows)
+
+
+def _failures(exp: Experiment) -> list[str]:
+    out = ["## Failures and unavailable runs", ""]
+    if not exp.failed and not exp.unavailable and not exp.problems:
+        return out + ["None: every run completed and every output was written."]
+    for r in exp.failed:
+        where = (f"in movement **{r.movement}** at row {r.row}" if r.movement
+                 else "before the first step")
+        keep = f"; partial data kept in `{r.data_file}`" if r.data_file else ""
+        out.append(f"- scheme **{r.spec.scheme}** ({r.spec.title}) failed {where}: "
+                   f"{r.error}{keep}.")
+    for r in exp.unavailable:
+        out.append(f"- scheme **{r.spec.scheme}** ({r.spec.title}) is unavailable: {r.error}")
+    for p in exp.problems:
+        out.append(f"- {p}")
+    return out
+
+
+_FIGURE_TEXT = {
+    "hand_paths": "TCP path in the table plane per run, straight segments dashed "
+                  "(paper Fig. 2 / Table IV)",
+    "global_singular_values": "the 9 global singular values over the sequence (Table VI)",
+    "level_singular_values": "translation and orientation level singular values, stack cases "
+                             "2 and 3 (Tables VIII–IX)",
+    "orientation_E-A": "E→A hand yaw / pitch / roll against the geodesic",
+    "orientation_D-F": "D→F hand yaw / pitch / roll against the geodesic",
+    "li_di": "LI and DI of E→A and D→F per run, with the captured value and the paper's stack "
+             "range",
+}
+
+
+def _figures(exp: Experiment) -> list[str]:
+    out = ["## Figures", ""]
+    if not exp.figures:
+        return out + ["No figure was written (see Status)."]
+    for key, path in exp.figures.items():
+        out += [f"- `{path}`: {_FIGURE_TEXT.get(key, key)}", "", f"  ![{key}]({path})", ""]
+    return out
+
+
+def _animations(exp: Experiment) -> list[str]:
+    out = ["## Animations", ""]
+    if not exp.animations:
+        return out + ["No animation was written (see Status)."]
+    out.append("Self-contained meshcat HTML files (viewer script embedded, no server, open "
+               "offline in a WebGL browser); each scheme's runs play side by side, 1.2 m apart "
+               "along the world −y axis, with the points, straight segments, table and the "
+               "recorded TCP path.")
+    out.append("")
+    for path, titles in exp.animations.values():
+        size = _size(os.path.join(exp.out, path))
+        out.append(f"- `{path}` ({size}): " + "; ".join(
+            f"{t} at y = {-1.2 * i + 0.0:.1f} m" for i, t in enumerate(titles)))
+    return out
+
+
+def _data(exp: Experiment) -> list[str]:
+    out = ["## Data", "",
+           "Every run's per-step recording, loadable with "
+           "`hqp.simulate.Recording.load(path)` (arrays: time, q, dq, hand_position, "
+           "hand_rotation, gaze_point, residuals, level_singular_values, level_damping, "
+           "active_bounds, global_singular_values, manipulability, movement, ...). The "
+           "settings used are in `settings.json`.", ""]
+    for r in exp.results:
+        if r.data_file:
+            out.append(f"- `{r.data_file}` ({_size(os.path.join(exp.out, r.data_file))}): "
+                       f"{r.spec.title}, {len(r.recording)} states, simulated in "
+                       f"{r.seconds:.2f} s")
+    return out
+
+
+def _size(path: str) -> str:
+    try:
+        n = os.path.getsize(path)
+    except OSError:
+        return "?"
+    return f"{n / 1e6:.2f} MB" if n >= 1e5 else f"{n / 1e3:.0f} kB"
+
+
+def _version(dist: str) -> str:
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return "not installed"
+
+
+def _environment(exp: Experiment) -> list[str]:
+    rows = [[name, _version(dist)] for name, dist in (
+        ("hqp", "hqp"), ("pinocchio", "pin"), ("proxsuite", "proxsuite"), ("placo", "placo"),
+        ("numpy", "numpy"), ("scipy", "scipy"), ("matplotlib", "matplotlib"),
+        ("meshcat", "meshcat"))]
+    rows += [["python", platform.python_version()],
+             ["platform", platform.platform()],
+             ["machine", f"{platform.machine()}, {os.cpu_count()} CPU(s)"],
+             ["date", datetime.datetime.now().astimezone().isoformat(timespec="seconds")],
+             ["run time", f"{exp.elapsed:.1f} s (simulations "
+                          f"{sum(r.seconds for r in exp.results):.1f} s)"]]
+    return ["## Environment", ""] + _table(["item", "value"], rows)

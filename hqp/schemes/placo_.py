@@ -1,0 +1,312 @@
+"""The ``placo`` scheme: the same stack handed to placo, as an outside comparator.
+
+`placo <https://github.com/Rhoban/placo>`_ (Rhoban) solves one QP per step
+with ``hard`` tasks (equality constraints) and ``soft`` tasks (weighted
+costs). This scheme loads the robot's URDF into ``placo.RobotWrapper`` and
+maps the stack onto a ``placo.KinematicsSolver``:
+
+* level 1 is **hard**; levels 2..k are **soft**, with decreasing weights
+  (``1, 1e-2, 1e-4, ...`` by default, see ``weights``/``weight_ratio``),
+  times each task's own ``weight``;
+* joint limits are on (``enable_joint_limits(True)``); with ``dt`` the joint
+  speed limits too; placo's floating base is masked (``mask_fbase(True)``).
+
+**placo is not a strict hierarchy.** Only the first level is protected;
+lower levels trade against each other by their weights, so a lower level can
+disturb a higher soft one, and a weight ratio only approximates priority. Its
+joint limits are the full range per step (hqp's ``k_lim = 1``), and a start
+outside the limits makes its QP infeasible (:class:`hqp.NoSolutionFound`).
+It has no SVD filter and no joint-space metric: ``filter`` is used for the
+report only, and ``W`` must be the identity. It is the comparator the
+benchmark runs beside ``global``, ``stack`` and ``hqp``.
+
+Task mapping (placo has no task gain: each placo task is given, every step,
+an intermediate target one hqp step away, ``δX = task.desired_step(e)``, so
+the task's gain and ``max_step`` carry over):
+
+* ``translation`` → ``add_position_task`` on a frame whose origin is the TCP:
+  the task's own frame when its offset is zero, else another frame of the
+  same body whose origin is at the offset (the manikin's ``right_palm`` for
+  ``right_hand`` plus the palm offset); otherwise
+  :class:`hqp.UnsupportedTaskError`;
+* ``orientation`` → ``add_orientation_task``;
+* ``gaze`` → ``add_axisalign_task``: the head's sight axis aligned with the
+  world direction toward an intermediate point (updated each step from the
+  eye position to the target). Axis alignment has **rank 2**: placo's gaze is
+  hqp's ``mode="axis"``; in ``"look_at"`` mode the third row (head roll) is
+  not given to placo (the report still measures it);
+* ``posture`` → ``add_joints_task`` on the task's joints;
+* inequality tasks (``half_space``) and any other task →
+  :class:`hqp.UnsupportedTaskError`.
+
+The report (``StepResult.levels``) is computed with hqp's own task
+Jacobians: residual ``‖J_i δq − δX_i‖``, singular values and rank of
+``J_i`` projected into the null space of the levels above (identity metric,
+as placo), no damping, status ``"placo"``.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from hqp.errors import InvalidInputError, ModelError, NoSolutionFound, UnsupportedTaskError
+from hqp.linalg import null_space_basis, numerical_rank, svd
+from hqp.problem import LevelProblem, LevelReport, StepResult
+from hqp.schemes.base import Scheme
+
+DEFAULT_WEIGHT_RATIO = 1e-2
+"""Weight of soft level i+1 relative to soft level i (level 2 weighs 1)."""
+
+FRAME_MATCH_TOLERANCE = 1e-9
+"""How close [m] a frame's origin must be to a TCP offset to stand for it."""
+
+ACTIVE_TOLERANCE = 1e-9
+"""Distance [rad] to a limit below which a joint is reported active."""
+
+_SUPPORTED = ("translation", "orientation", "gaze", "posture")
+
+
+class PlacoScheme(Scheme):
+    """The stack solved by placo's ``KinematicsSolver`` (level 1 hard, the rest soft).
+
+    Args:
+        robot: The robot; it must carry its URDF text (``robot.urdf``, as the
+            manikin and :meth:`hqp.Robot.from_urdf` robots do) and have only
+            one-dof joints.
+        stack: Priority levels of built-in equality tasks (see the module doc).
+        W: Must be None or ``"identity"`` (placo has no joint-space metric).
+        filter: Default filter, used only to fill the reports' thresholds
+            (placo applies no SVD filtering).
+        weights: Weights of levels 2..k (one per soft level); None for
+            ``weight_ratio ** (i - 2)`` at level i.
+        weight_ratio: Ratio of successive soft-level weights, in (0, 1].
+        joint_limits: Keep placo's joint-limit constraints (default True).
+        dt: Time step [s]; when set, placo's joint speed limits apply too.
+        null_space: Not supported; must be None.
+
+    Raises:
+        UnsupportedTaskError: An inequality task, an unknown task type, or a
+            translation offset that no frame's origin carries.
+        ModelError: The robot has no URDF text or a multi-dof joint.
+        InvalidInputError: Bad weights, a non-identity W or a null_space term.
+    """
+
+    name = "placo"
+
+    def __init__(self, robot, stack, *, W=None, filter=None,
+                 weights: Sequence[float] | None = None,
+                 weight_ratio: float = DEFAULT_WEIGHT_RATIO, joint_limits: bool = True,
+                 dt: float | None = None, null_space=None):
+        if null_space is not None:
+            raise InvalidInputError("the placo scheme takes no null_space term; put a posture "
+                                    "task in the last level instead")
+        if not (W is None or (isinstance(W, str) and W == "identity")):
+            raise InvalidInputError("the placo scheme has no joint-space metric: W must be None "
+                                    "or 'identity' (use 'stack' or 'hqp' for a weighted metric)")
+        super().__init__(robot, stack, W=None, filter=filter)
+        if not (np.isfinite(weight_ratio) and 0.0 < weight_ratio <= 1.0):
+            raise InvalidInputError(f"weight_ratio must be in (0, 1], got {weight_ratio!r}")
+        n_soft = len(self.stack) - 1
+        if weights is None:
+            weights = [weight_ratio**i for i in range(n_soft)]
+        weights = [float(w) for w in weights]
+        if len(weights) != n_soft or not all(np.isfinite(w) and w > 0 for w in weights):
+            raise InvalidInputError(f"weights must be {n_soft} positive numbers (one per level "
+                                    f"below the first), got {weights!r}")
+        if dt is not None and not (np.isfinite(dt) and dt > 0):
+            raise InvalidInputError(f"dt must be a positive time step [s], got {dt!r}")
+        self.level_weights = [1.0, *weights]
+        self.joint_limits = bool(joint_limits)
+        self.dt = dt
+        for task in self.stack.tasks:
+            _check_supported(task)
+        self._load(robot)
+        self._mappings = [[self._add_task(task, i) for task in level.tasks]
+                          for i, level in enumerate(self.stack.levels)]
+
+    # ------------------------------------------------------------ set-up
+    def _load(self, robot) -> None:
+        import placo
+
+        if robot.urdf is None:
+            raise ModelError("the placo scheme needs the robot's URDF text (robot.urdf); build "
+                             "the robot with hqp.Robot.from_urdf(path) or hqp.manikin()")
+        model = robot.model
+        bad = [model.names[j] for j in range(1, model.njoints)
+               if model.joints[j].nq != 1 or model.joints[j].nv != 1]
+        if bad:
+            raise ModelError(f"the placo scheme maps one-dof joints by name; joints {bad} have "
+                             "several coordinates")
+        with tempfile.TemporaryDirectory(prefix="hqp_placo_") as tmp:
+            path = os.path.join(tmp, "robot.urdf")
+            with open(path, "w", encoding="utf-8") as f:
+                f.write(robot.urdf)
+            try:
+                self.placo_robot = placo.RobotWrapper(path, placo.Flags.ignore_collisions)
+            except Exception as exc:  # placo raises plain RuntimeError
+                raise ModelError(f"placo could not load the robot's URDF: {exc}") from exc
+        self.joint_names = list(robot.joint_names)
+        missing = set(self.joint_names) - set(self.placo_robot.joint_names())
+        if missing:
+            raise ModelError(f"placo's model lacks joints {sorted(missing)}")
+        solver = placo.KinematicsSolver(self.placo_robot)
+        solver.mask_fbase(True)
+        solver.enable_joint_limits(self.joint_limits)
+        if self.dt is not None:
+            solver.dt = self.dt
+            solver.enable_velocity_limits(True)
+        self.solver = solver
+
+    def _add_task(self, task, level: int) -> _Mapping:
+        hard = level == 0
+        weight = self.level_weights[level] * task.weight
+        kind = task.name
+        if kind == "translation":
+            frame = self._tcp_frame(task)
+            placo_task = self.solver.add_position_task(frame, np.zeros(3))
+        elif kind == "orientation":
+            placo_task = self.solver.add_orientation_task(task.frame, np.eye(3))
+        elif kind == "gaze":
+            placo_task = self.solver.add_axisalign_task(task.frame, np.asarray(task.sight_axis),
+                                                        np.asarray(task.sight_axis))
+        else:  # posture
+            placo_task = self.solver.add_joints_task()
+        placo_task.configure(f"{task.label}@{level + 1}", "hard" if hard else "soft", weight)
+        return _Mapping(task, placo_task)
+
+    def _tcp_frame(self, task) -> str:
+        """A frame whose origin is the translation task's point (its TCP)."""
+        frame, offset = task.point.frame, np.asarray(task.point.offset, dtype=float)
+        if np.linalg.norm(offset) <= FRAME_MATCH_TOLERANCE:
+            return frame
+        model = self.robot.model
+        fid = self.robot.frame_id(frame)
+        parent = model.frames[fid].parentJoint
+        data = model.createData()
+        q = self.robot.neutral()
+        pin.framesForwardKinematics(model, data, q)
+        point = data.oMf[fid].act(offset)
+        found = [f for i, f in enumerate(model.frames)
+                 if f.parentJoint == parent and i != fid
+                 and np.linalg.norm(data.oMf[i].translation - point) <= FRAME_MATCH_TOLERANCE]
+        if found:  # a body frame (a link) rather than the fixed joint's frame
+            found.sort(key=lambda f: f.type != pin.FrameType.BODY)
+            return found[0].name
+        raise UnsupportedTaskError(
+            f"placo's position task acts on a frame origin, and no frame of the body of "
+            f"{frame!r} has its origin at the TCP offset {offset.tolist()}; add such a frame to "
+            "the URDF (a fixed joint) or use a zero offset on a frame at the TCP")
+
+    # ------------------------------------------------------------- step
+    def _solve(self, q, problems: list[LevelProblem], W, z) -> StepResult:
+        robot = self.placo_robot
+        for name, value in zip(self.joint_names, q, strict=True):
+            robot.set_joint(name, float(value))
+        robot.update_kinematics()
+        for level in self._mappings:
+            for mapping in level:
+                mapping.update(self.robot, q, self.joint_names)
+        before = np.array([robot.get_joint(n) for n in self.joint_names])
+        start = time.perf_counter()
+        try:
+            self.solver.solve(True)
+        except Exception as exc:  # placo's QPError arrives as a RuntimeError
+            raise NoSolutionFound(
+                f"placo failed to solve the step ({exc}); its first level is hard: check that "
+                "it is feasible and full rank, and that q is inside the joint limits",
+                level=1, problem={"levels": problems}, status=str(exc), backend="placo",
+            ) from exc
+        elapsed = time.perf_counter() - start
+        after = np.array([robot.get_joint(n) for n in self.joint_names])
+        dq = after - before
+        return StepResult(dq=dq, levels=self._reports(q, problems, dq, elapsed), scheme="placo",
+                          extras={"solve_time": elapsed, "level_weights": self.level_weights})
+
+    def _reports(self, q, problems, dq, elapsed) -> list[LevelReport]:
+        q_new = q + dq
+        lo, hi = self.robot.lower, self.robot.upper
+        hit = (q_new <= lo + ACTIVE_TOLERANCE) | (q_new >= hi - ACTIVE_TOLERANCE)
+        active = tuple(self.joint_names[i] for i in np.flatnonzero(hit))
+        n = self.robot.nv
+        Z = np.eye(n)
+        reports = []
+        for i, (lv, level) in enumerate(zip(problems, self.stack.levels, strict=True)):
+            _, s, Vt = svd(lv.J @ Z)
+            rank = numerical_rank(s)
+            reports.append(LevelReport(
+                name=lv.name, dim=lv.dim, residual=float(np.linalg.norm(lv.J @ dq - lv.dx)),
+                singular_values=s, rank=rank, damping=np.zeros_like(s),
+                threshold=(level.filter or self.default_filter).threshold,
+                active_bounds=active, status="placo", iterations=0,
+                solve_time=elapsed if i == 0 else 0.0, qp_skipped=False,
+            ))
+            Z = Z @ null_space_basis(Vt, rank)
+        return reports
+
+
+class _Mapping:
+    """One hqp task and the placo task standing for it; sets placo's target each step."""
+
+    def __init__(self, task, placo_task):
+        self.task = task
+        self.placo_task = placo_task
+
+    def update(self, robot, q: np.ndarray, joint_names: list[str]) -> None:
+        """Give placo the intermediate target one hqp step (δX) away."""
+        task = self.task
+        e = np.asarray(task.compute(robot).error, dtype=float)
+        dx = task.desired_step(e)
+        kind = task.name
+        if kind == "translation":
+            p = e + task.target  # e = p − p*
+            self.placo_task.target_world = p + dx
+        elif kind == "orientation":
+            R = robot.frame_placement(robot.frame_id(task.frame)).rotation
+            # e = log(R R*ᵀ) in world axes; with δX = −e this is R*.
+            self.placo_task.R_world_frame = pin.exp3(dx) @ R
+        elif kind == "gaze":
+            self.placo_task.targetAxis_world = _gaze_axis(robot, task, e, dx)
+        else:  # posture
+            rows = np.arange(len(joint_names)) if task.joints is None else \
+                np.array([robot.joint_index_v(j) for j in task.joints], dtype=int)
+            self.placo_task.set_joints({joint_names[j]: float(q[j] + d)
+                                        for j, d in zip(rows, dx, strict=True)})
+
+
+def _gaze_axis(robot, task, e: np.ndarray, dx: np.ndarray) -> np.ndarray:
+    """World axis one step from the current sight axis toward the target direction.
+
+    The angle θ between the sight axis and the target direction shrinks by
+    the ratio of the step to the error on the two sight rows (``gain``, or
+    less when ``max_step`` clamps), as hqp's gaze task asks.
+    """
+    pose = robot.frame_placement(robot.frame_id(task.frame))
+    axis = pose.rotation @ np.asarray(task.sight_axis)
+    direction = task.target - pose.translation
+    direction = direction / np.linalg.norm(direction)
+    err = float(np.linalg.norm(e[:2]))
+    normal = np.cross(axis, direction)
+    sin_t, cos_t = float(np.linalg.norm(normal)), float(axis @ direction)
+    if err < 1e-12 or sin_t < 1e-12:
+        return direction
+    theta = np.arctan2(sin_t, cos_t)
+    phi = theta * min(float(np.linalg.norm(dx[:2])) / err, 1.0)
+    k = normal / sin_t
+    return np.cos(phi) * axis + np.sin(phi) * np.cross(k, axis)
+
+
+def _check_supported(task) -> None:
+    if task.is_inequality:
+        raise UnsupportedTaskError(
+            f"the placo scheme cannot take the inequality task {task!r}: placo's tasks are "
+            "equalities here; use the 'hqp' scheme for inequality tasks")
+    if task.name not in _SUPPORTED:
+        raise UnsupportedTaskError(
+            f"the placo scheme has no placo equivalent for task {task.name!r}; supported: "
+            f"{', '.join(_SUPPORTED)}")

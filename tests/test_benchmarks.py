@@ -1,0 +1,234 @@
+"""Tests of the benchmark suite: the paper's scene, the CLI, failures and calibration."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+import hqp
+from benchmarks import paper
+from benchmarks.__main__ import main
+from benchmarks.calibrate import run_calibration
+from benchmarks.report import SECTIONS
+from benchmarks.runs import Settings
+from benchmarks.scenario import Placement, Scenario
+
+TABLE_I = {"A": (-25, 30, 90), "B": (0, 25, 45), "C": (30, 29, -45),
+           "D": (-30, 0, 90), "E": (0, 0, 45), "F": (30, 0, -45)}
+
+
+# ------------------------------------------------------------------ scene
+def test_scenario_points_are_table_i():
+    """The scene's points are Table I exactly, in the paper's cm and degrees."""
+    assert Scenario().points == {k: tuple(float(v) for v in p) for k, p in TABLE_I.items()}
+    assert paper.POINTS == Scenario().points
+
+
+def test_sequence_is_paper_sequence_7():
+    """The sequence is E→B→D→F→C→E→A→F."""
+    assert Scenario().sequence == ("E", "B", "D", "F", "C", "E", "A", "F")
+    assert paper.MOVEMENTS == ("E→B", "B→D", "D→F", "F→C", "C→E", "E→A", "A→F")
+
+
+def test_placement_maps_paper_coordinates_and_back():
+    """World positions map back to the paper's (X, Y) [cm]; X is the subject's right."""
+    pl = Placement(origin=(0.3, -0.1), height=0.2, yaw=10.0)
+    for X, Y, _ in TABLE_I.values():
+        np.testing.assert_allclose(pl.to_paper(pl.to_world(X, Y))[0], (X, Y), atol=1e-12)
+    flat = Placement(origin=(0.3, -0.1), height=0.2)
+    np.testing.assert_allclose(flat.to_world(30, 0), (0.3, -0.4, 0.2))  # right = world -y
+    np.testing.assert_allclose(flat.to_world(0, 25), (0.55, -0.1, 0.2))  # away = world +x
+
+
+def test_hand_orientation_is_a_yaw_of_the_grasp():
+    """Between two points the hand orientation differs by a pure yaw of Δθ."""
+    sc = Scenario()
+    RA, RE = sc.waypoint("A").rotation, sc.waypoint("E").rotation
+    axis_angle = hqp.geometry.log3(RE.T @ RA)
+    world_axis = RE @ axis_angle
+    np.testing.assert_allclose(world_axis, (0, 0, math.radians(45)), atol=1e-12)
+    fingers = sc.waypoint("D").rotation[:, 0]  # θ = +90°: fingers to the left (world +y)
+    np.testing.assert_allclose(fingers, (0, 1, 0), atol=1e-12)
+
+
+def test_settings_round_trip_through_json():
+    """Settings.to_json then from_json gives equal settings."""
+    st = Settings().replace(limit_gain=0.3, translation={"threshold": 0.5, "max_damping": 0.2})
+    assert Settings.from_json(st.to_json()) == st
+
+
+# -------------------------------------------------------------------- CLI
+@pytest.fixture(scope="module")
+def quick_out(tmp_path_factory):
+    out = tmp_path_factory.mktemp("quick")
+    code = main(["--quick", "--out", str(out), "--quiet"])
+    return out, code
+
+
+def test_quick_run_writes_every_report_section(quick_out):
+    """python -m benchmarks --quick writes report.md with every section heading."""
+    out, code = quick_out
+    report = (out / "report.md").read_text(encoding="utf-8")
+    for heading in SECTIONS:
+        assert heading in report, heading
+    assert code in (0, 1)  # 1 only if the concurrently developed placo run fails
+
+
+def test_quick_run_writes_the_figures_data_and_animations(quick_out):
+    """The figures, the npz data and the meshcat HTML files exist and are named in the report."""
+    out, _ = quick_out
+    report = (out / "report.md").read_text(encoding="utf-8")
+    for name in ("hand_paths", "global_singular_values", "level_singular_values",
+                 "orientation_E-A", "li_di"):
+        path = out / "figures" / f"{name}.png"
+        assert path.stat().st_size > 1000, name
+        assert f"figures/{name}.png" in report
+    assert (out / "data" / "stack-2.npz").exists()
+    html = (out / "animations" / "stack.html").read_text(encoding="utf-8")
+    assert "MeshCat.Viewer" in html and "handle_command_bytearray" in html
+
+
+def test_quick_run_data_load_back(quick_out):
+    """Each npz file written by the run loads as a Recording."""
+    out, _ = quick_out
+    rec = hqp.simulate.Recording.load(out / "data" / "hqp-3.npz")
+    assert rec.movement_names == ["rest→E", "E→A"]
+    assert rec.meta["run"] == "hqp-3"
+
+
+def _inject_failure(monkeypatch, scheme_name: str, after: int):
+    real = hqp.make_scheme
+
+    def make_scheme(name, robot, stack, **kwargs):
+        scheme = real(name, robot, stack, **kwargs)
+        if name == scheme_name:
+            inner, calls = scheme.step, {"n": 0}
+
+            def step(q):
+                calls["n"] += 1
+                if calls["n"] > after:
+                    raise hqp.NoSolutionFound("injected QP failure", level=1, status="injected")
+                return inner(q)
+
+            scheme.step = step
+        return scheme
+
+    monkeypatch.setattr(hqp, "make_scheme", make_scheme)
+
+
+def test_a_failing_scheme_gives_nonzero_exit_names_it_and_keeps_the_rest(
+        tmp_path, monkeypatch, capsys):
+    """A scheme raising mid-run: exit ≠ 0, the scheme and movement are named, others kept."""
+    _inject_failure(monkeypatch, "global", after=30)
+    code = main(["--quick", "--out", str(tmp_path), "--quiet", "--runs", "stack-2,global",
+                 "--no-animations"])
+    assert code != 0
+    err = capsys.readouterr().err
+    assert "global" in err and "E→A" in err and "injected QP failure" in err
+    report = (tmp_path / "report.md").read_text(encoding="utf-8")
+    assert "scheme **global**" in report and "**E→A**" in report
+    assert (tmp_path / "data" / "stack-2.npz").exists()
+    assert (tmp_path / "data" / "global.partial.npz").exists()
+    assert (tmp_path / "figures" / "hand_paths.png").exists()
+
+
+def test_an_unwritable_out_folder_is_a_clear_error(tmp_path, capsys):
+    """--out below a regular file: a message naming the folder and exit status 2."""
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("not a folder")
+    code = main(["--quick", "--out", str(blocker / "results"), "--quiet"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "cannot write results" in err and "file.txt" in err
+
+
+def test_an_unreachable_placement_is_reported_with_nonzero_exit(tmp_path, capsys):
+    """Points out of reach: the report names them and the exit status is 3."""
+    code = main(["--quick", "--out", str(tmp_path), "--quiet", "--origin", "1.6", "0.0",
+                 "--runs", "stack-2", "--no-figures", "--no-animations"])
+    assert code == 3
+    report = (tmp_path / "report.md").read_text(encoding="utf-8")
+    assert "Unreachable placement" in report
+    assert "out of the right hand's reach" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------- calibration
+def test_calibrate_quick_runs_on_a_thread_pool(tmp_path):
+    """run_calibration accepts any Executor and writes calibration.md and .json."""
+    with ThreadPoolExecutor(2) as pool:
+        result = run_calibration(str(tmp_path), quick=True, budget=4, executor=pool,
+                                 show_progress=False)
+    assert len(result.evaluations) == 4
+    text = (tmp_path / "calibration.md").read_text(encoding="utf-8")
+    assert "## Best settings" in text and "## Sensitivity" in text
+    data = json.loads((tmp_path / "calibration.json").read_text(encoding="utf-8"))
+    assert Settings.from_json(json.dumps(data)).translation.threshold == pytest.approx(
+        result.best.params["translation_threshold"])
+
+
+def test_calibrate_cli_quick_uses_the_default_pool(tmp_path):
+    """python -m benchmarks calibrate --quick (process pool) writes calibration.md."""
+    code = main(["calibrate", "--quick", "--out", str(tmp_path), "--budget", "3", "--quiet"])
+    assert code == 0
+    assert os.path.getsize(tmp_path / "calibration.md") > 500
+
+
+# -------------------------------------------------------------- animation
+def _decode_html(path):
+    import base64
+    import re
+
+    import umsgpack
+
+    text = open(path, encoding="utf-8").read()
+    return [umsgpack.unpackb(base64.b64decode(b))
+            for b in re.findall(r'run\("([A-Za-z0-9+/=]+)"\);', text)]
+
+
+def _quat_matrix(x, y, z, w):
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def test_animation_scene_graph_reproduces_forward_kinematics(tmp_path):
+    """Composing the HTML's node transforms and rotation tracks gives pinocchio's joint poses."""
+    import pinocchio as pin
+
+    from hqp import viz
+
+    robot = hqp.manikin()
+    q0 = hqp.manikin_rest_configuration(robot)
+    rng = np.random.default_rng(3)
+    qs = np.array([q0 + 0.2 * rng.standard_normal(robot.nq) for _ in range(4)])
+    path = viz.export_animation_html(robot, {"run": qs}, tmp_path / "a.html",
+                                     offsets={"run": (0.0, -1.2, 0.0)})
+    cmds = _decode_html(path)
+    local = {c["path"]: np.array(c["matrix"]).reshape(4, 4).T
+             for c in cmds if c["type"] == "set_transform"}
+    anim = next(c for c in cmds if c["type"] == "set_animation")["animations"]
+    tracks = {a["path"]: a["clip"]["tracks"][0]["keys"] for a in anim}
+    wrist = robot.model.getJointId("right_wrist_deviation")
+    chain, j = [], wrist
+    while j:
+        chain.append(j)
+        j = robot.model.parents[j]
+    data = robot.model.createData()
+    for f, q in enumerate(qs):
+        pin.forwardKinematics(robot.model, data, q)
+        T = local["/meshcat/run"].copy()
+        node = "/meshcat/run"
+        for j in reversed(chain):
+            node += f"/j{j}"
+            M = local[node].copy()
+            if node in tracks:
+                M[:3, :3] = _quat_matrix(*tracks[node][f]["value"])
+            T = T @ M
+        expect = data.oMi[wrist].homogeneous.copy()
+        expect[1, 3] -= 1.2
+        np.testing.assert_allclose(T, expect, atol=1e-5)  # float32 in the file

@@ -1,0 +1,404 @@
+"""The hierarchical QP scheme (DESIGN §4.4): equivalences, lexicographic optimality, limits."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import qpsolvers
+
+import hqp
+from hqp.qp import QpBackend, QpResult, available_backends, make_backend
+from hqp.schemes.hqp import CLIP_TOLERANCE, QP_RELAXATION, TIE_BREAK, solve_hqp
+
+FILTERS = [hqp.Filter(), hqp.Filter(0.3, 0.1), hqp.Filter(0.3, 0.1, profile="step")]
+
+
+# ----------------------------------------------------------------- helpers
+def random_levels(rng, n=10, dims=(3, 4, 5), conflict=True, filt=None):
+    """Levels with ranks from 1 to full; level 2 repeats a row of level 1 with another target."""
+    levels = []
+    for i, m in enumerate(dims):
+        rank = int(rng.integers(1, m + 1))
+        J = rng.normal(size=(m, rank)) @ rng.normal(size=(rank, n))
+        dx = rng.normal(size=m)
+        if conflict and i == 1:
+            J[0] = 1.5 * levels[0].J[0]
+        levels.append(hqp.LevelProblem(J, dx, filter=filt or hqp.Filter()))
+    return levels
+
+
+def tight_bounds(rng, n):
+    """Small step bounds, most joints at one of their limits (lower = 0 or upper = 0)."""
+    span = rng.uniform(0.05, 0.5, n)
+    pos = rng.uniform(0.0, 1.0, n)
+    at = rng.random(n) < 0.6
+    pos[at] = rng.choice([0.0, 1.0], int(at.sum()))
+    return -pos * span, (1.0 - pos) * span
+
+
+def level_value(lv, dq):
+    return 0.5 * float(np.sum((lv.J @ dq - lv.dx) ** 2))
+
+
+def reference_level_optimum(levels, i, dq, lower, upper):
+    """Level i alone as one dense QP on the whole δq, by daqp directly (not hqp's cascade).
+
+    ``min ½‖J_i x − δX_i‖²`` subject to ``J_j x = J_j δq`` for j < i (the values hqp's
+    higher levels achieved, rows made independent by one SVD) and ``lower ≤ x ≤ upper``.
+    Returns None when daqp gives up (degenerate active sets), else the optimal value.
+    """
+    n = dq.size
+    J, dx = levels[i].J, levels[i].dx
+    A = b = None
+    if i:
+        above = np.vstack([lv.J for lv in levels[:i]])
+        U, s, _ = np.linalg.svd(above, full_matrices=False)
+        A = U[:, s > 1e-9 * s[0]].T @ above
+        b = A @ dq
+    # daqp needs P > 0: the 1e-12 shift moves the optimal value by < 1e-12.
+    x = qpsolvers.solve_qp(J.T @ J + 1e-12 * np.eye(n), -J.T @ dx, A=A, b=b, lb=lower,
+                           ub=upper, solver="daqp", primal_tol=1e-12)
+    return None if x is None else level_value(levels[i], x)
+
+
+def manikin_pool(robot, rng, q_target):
+    """Every manikin task type, with targets read at a reachable configuration."""
+    tasks = []
+    for frame in ("right_palm", "left_palm"):
+        t = hqp.make_task("translation", frame, gain=float(rng.uniform(0.1, 1.0)))
+        t.set_target_from_configuration(robot, q_target)
+        tasks.append(t)
+    t = hqp.make_task("orientation", "right_hand", gain=float(rng.uniform(0.1, 1.0)))
+    t.set_target_from_configuration(robot, q_target)
+    tasks.append(t)
+    head = robot.frame_pose(q_target, "head")
+    tasks.append(hqp.make_task("gaze", "head", target=head.act(np.array([0.6, 0.0, 0.0])),
+                               mode=str(rng.choice(["look_at", "axis"])),
+                               gain=float(rng.uniform(0.1, 1.0))))
+    tasks.append(hqp.make_task("posture", target=hqp.manikin_rest_configuration(robot),
+                               gain=float(rng.uniform(0.05, 0.5))))
+    return tasks
+
+
+def random_start(robot, rng, outside):
+    """Uniform inside the limits with half the joints at (or, if outside, beyond) a limit."""
+    lo, hi = robot.lower, robot.upper
+    span = hi - lo
+    q = robot.random_configuration(rng)
+    pick = rng.random(robot.nq) < 0.5
+    side = rng.random(robot.nq) < 0.5
+    shift = rng.uniform(0.01, 0.1, robot.nq) * span if outside else 1e-4 * span
+    beyond = -1.0 if outside else 1.0
+    q[pick] = np.where(side, lo + beyond * shift, hi - beyond * shift)[pick]
+    return q
+
+
+# --------------------------------------------------- equivalences (no bound active)
+@pytest.mark.parametrize("filt", FILTERS, ids=["exact", "continuous", "step"])
+def test_unbounded_hqp_equals_stack_on_random_problems(rng, filt):
+    """With no bound and W = I, hqp equals stack to 1e-8 (ranks 1..full, conflicting rows)."""
+    for _ in range(30):
+        levels = random_levels(rng, filt=filt)
+        a = hqp.solve_levels(levels, scheme="stack").dq
+        b = hqp.solve_levels(levels, scheme="hqp").dq
+        np.testing.assert_allclose(b, a, atol=1e-8)
+
+
+def test_far_bounds_hqp_equals_stack_and_skips_every_qp(rng):
+    """Bounds that are never reached change nothing: hqp equals stack and runs no QP."""
+    for _ in range(20):
+        levels = random_levels(rng, filt=hqp.Filter(0.3, 0.1))
+        stack = hqp.solve_levels(levels, scheme="stack").dq
+        res = hqp.solve_levels(levels, scheme="hqp", lower=np.full(10, -1e3),
+                               upper=np.full(10, 1e3))
+        np.testing.assert_allclose(res.dq, stack, atol=1e-8)
+        assert all(lv.qp_skipped for lv in res.levels)
+
+
+def test_unbounded_hqp_equals_stack_on_the_manikin(manikin):
+    """On the manikin without joint limits, hqp and stack give the same step, every step."""
+    q = hqp.manikin_rest_configuration(manikin)
+    palm = manikin.frame_pose(q, "right_palm")
+    target = palm.translation + [0.15, 0.1, 0.1]
+    stack = [[hqp.make_task("translation", "right_palm", target=target, gain=0.3)],
+             [hqp.make_task("gaze", "head", target=target, gain=0.3)],
+             [hqp.make_task("orientation", "right_hand", target=palm.rotation, gain=0.3)],
+             [hqp.make_task("posture", target=manikin.neutral(), gain=0.1)]]
+    filt = hqp.Filter(0.2, 0.05)
+    a = hqp.make_scheme("stack", manikin, stack, filter=filt)
+    b = hqp.make_scheme("hqp", manikin, stack, filter=filt, joint_limits=False)
+    for _ in range(20):
+        da, db = a.step(q).dq, b.step(q).dq
+        np.testing.assert_allclose(db, da, atol=1e-8)
+        q = manikin.integrate(q, da)
+
+
+@pytest.mark.parametrize("filt", FILTERS, ids=["exact", "continuous", "step"])
+def test_single_level_hqp_equals_global(rng, filt):
+    """With one level and no bound, hqp equals global (to 1e-8)."""
+    for _ in range(20):
+        levels = random_levels(rng, dims=(7,), conflict=False, filt=filt)
+        a = hqp.solve_levels(levels, scheme="global").dq
+        b = hqp.solve_levels(levels, scheme="hqp").dq
+        np.testing.assert_allclose(b, a, atol=1e-8)
+
+
+# ------------------------------------------------ lexicographic optimality (bounds active)
+def test_every_level_is_optimal_given_the_levels_above(rng):
+    """With bounds active, each level's value equals its optimum under the higher levels' values.
+
+    Reference: the level alone as one dense QP on δq (daqp directly), with ``J_j δq`` of
+    the levels above fixed at what hqp achieved, and the bounds. Tolerance 1e-6 (relative):
+    QP rows are relaxed by QP_RELAXATION (1e-7) and the step is clipped by up to
+    CLIP_TOLERANCE (1e-6), each moving a level's value by about its gradient times that.
+    """
+    assert QP_RELAXATION <= 1e-7 and CLIP_TOLERANCE <= 1e-6
+    compared = qps = 0
+    for _ in range(40):
+        levels = random_levels(rng, n=10, dims=(2, 3, 4))
+        lower, upper = -rng.uniform(0.02, 0.3, 10), rng.uniform(0.02, 0.3, 10)
+        res = hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper)
+        dq = res.dq
+        assert np.all(dq >= lower) and np.all(dq <= upper)
+        qps += sum(not lv.qp_skipped for lv in res.levels)
+        for i, lv in enumerate(levels):
+            best = reference_level_optimum(levels, i, dq, lower, upper)
+            if best is None:  # daqp's own failure on a degenerate face, not hqp's
+                continue
+            compared += 1
+            assert abs(level_value(lv, dq) - best) <= 1e-6 * (1.0 + best), (i, best)
+    assert qps > 40 and compared > 60  # the bounds did bite; most levels were checked
+
+
+# ----------------------------------------------------------- closed loop on the manikin
+def test_ten_thousand_random_steps_respect_the_joint_limits(manikin):
+    """100 episodes x 100 steps, random stacks of 1-4 manikin levels and targets.
+
+    Starts inside (near the limits) never leave them beyond 1e-9; starts outside move
+    monotonically back and end inside; δq is always finite.
+    """
+    rng = np.random.default_rng(3)
+    steps = 0
+    for episode in range(100):
+        q_target = manikin.random_configuration(rng, margin=0.05)
+        pool = manikin_pool(manikin, rng, q_target)
+        order = rng.permutation(len(pool))[: int(rng.integers(1, 5))]
+        scheme = hqp.make_scheme("hqp", manikin, [[pool[i]] for i in order], limit_gain=0.5)
+        outside = episode % 2 == 1
+        q = random_start(manikin, rng, outside)
+        distance = manikin.limit_violation(q).max()
+        assert (distance > 0) == outside
+        for _ in range(100):
+            dq = scheme.step(q).dq
+            assert np.all(np.isfinite(dq))
+            q = manikin.integrate(q, dq)
+            new = manikin.limit_violation(q).max()
+            if outside:
+                assert new <= distance + 1e-12  # never farther out
+            else:
+                assert new <= 1e-9
+            distance = new
+            steps += 1
+        assert distance <= 1e-9  # back inside
+    assert steps == 10_000
+
+
+# ---------------------------------------------------------------------- back-ends
+def bounded_problem(rng):
+    """Two levels of total rank < n with bounds active; the last level makes δq unique."""
+    levels = random_levels(rng, n=10, dims=(3, 3), conflict=True)
+    lower, upper = tight_bounds(rng, 10)
+    return levels, lower, upper
+
+
+@pytest.mark.parametrize("backend", [b for b in available_backends() if b != "proxsuite"])
+def test_every_backend_gives_the_proxsuite_step(rng, backend):
+    """Each installed qpsolvers back-end gives proxsuite's δq to 1e-6 on bounded problems."""
+    for _ in range(10):
+        levels, lower, upper = bounded_problem(rng)
+        ref = hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper)
+        assert not all(lv.qp_skipped for lv in ref.levels)
+        res = hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper, backend=backend)
+        np.testing.assert_allclose(res.dq, ref.dq, atol=1e-6)
+
+
+class FlakyBackend(QpBackend):
+    """proxsuite, except that the calls listed in ``fail_at`` report a failure."""
+
+    name = "flaky"
+
+    def __init__(self, fail_at=()):
+        self.inner = make_backend("proxsuite")
+        self.fail_at = set(fail_at)
+        self.calls = 0
+
+    def solve(self, H, g, C, l, u, x0=None):
+        self.calls += 1
+        if self.calls in self.fail_at:
+            return QpResult(x=None, success=False, status="injected failure")
+        return self.inner.solve(H, g, C, l, u, x0)
+
+
+def far_reach(robot):
+    """A hand target 1 m ahead at gain 1: level 1's unconstrained step leaves the bounds."""
+    q = hqp.manikin_rest_configuration(robot)
+    palm = robot.frame_pose(q, "right_palm").translation
+    T = hqp.make_task("translation", "right_palm", target=palm + [1.0, -0.3, 0.2])
+    G = hqp.make_task("gaze", "head", target=palm + [1.0, -0.3, 0.2], gain=0.5)
+    return q, [[T], [G]]
+
+
+def test_failing_backend_raises_with_level_problem_and_status(manikin):
+    """A back-end failure raises NoSolutionFound with the level, the QP and the status."""
+    q, stack = far_reach(manikin)
+    scheme = hqp.make_scheme("hqp", manikin, stack, backend=FlakyBackend(fail_at={1}))
+    with pytest.raises(hqp.NoSolutionFound) as info:
+        scheme.step(q)
+    err = info.value
+    assert err.level == 1 and err.status == "injected failure" and err.backend == "flaky"
+    assert {"H", "g", "C", "l", "u"} <= set(err.problem)
+    assert "level 1" in str(err) and "injected failure" in str(err)
+
+
+def test_scheme_stays_usable_after_a_backend_failure(manikin):
+    """After a failed step the warm start is intact: the retried step equals an unbroken run."""
+    q, stack = far_reach(manikin)
+    plain = hqp.make_scheme("hqp", manikin, stack)
+    dq1 = plain.step(q).dq
+    q2 = manikin.integrate(q, dq1)
+    expected = plain.step(q2).dq
+    flaky = FlakyBackend()
+    scheme = hqp.make_scheme("hqp", manikin, stack, backend=flaky)
+    np.testing.assert_allclose(scheme.step(q).dq, dq1, atol=1e-12)
+    flaky.fail_at = {flaky.calls + 1}
+    with pytest.raises(hqp.NoSolutionFound):
+        scheme.step(q2)
+    np.testing.assert_allclose(scheme.step(q2).dq, expected, atol=1e-12)
+
+
+# ------------------------------------------------------------------ inequality tasks
+def test_half_space_keeps_the_hand_above_the_table(manikin):
+    """Level 1 keeps the palm above the table; level 2's target below it is met in x-y."""
+    q = hqp.manikin_rest_configuration(manikin)
+    palm = manikin.frame_pose(q, "right_palm").translation
+    z_table = palm[2] - 0.05
+    target = palm + [0.08, -0.05, -0.15]  # 10 cm under the table top
+    table = hqp.make_task("half_space", "right_palm", normal=(0, 0, 1), point=(0, 0, z_table),
+                          gain=0.5)
+    reach = hqp.make_task("translation", "right_palm", target=target, gain=0.3)
+    scheme = hqp.make_scheme("hqp", manikin, [[table], [reach]])
+    for _ in range(150):
+        q = manikin.integrate(q, scheme.step(q).dq)
+        z = manikin.frame_pose(q, "right_palm").translation[2]
+        assert z >= z_table - 1e-4  # linearisation error only
+    p = manikin.frame_pose(q, "right_palm").translation
+    assert abs(p[2] - z_table) < 1e-3  # ends on the plane
+    np.testing.assert_allclose(p[:2], target[:2], atol=1e-2)
+    assert manikin.limit_violation(q).max() <= 1e-9
+
+
+def test_inequality_rows_at_a_lower_level_leave_higher_levels_untouched(rng):
+    """A satisfiable inequality level under an equality level: J_1 δq is unchanged."""
+    for _ in range(20):
+        top = random_levels(rng, n=10, dims=(4,), conflict=False)
+        J = rng.normal(size=(3, 10))
+        ineq = hqp.LevelProblem(J, rng.normal(size=3), lower=np.array([-0.1, 0.0, -np.inf]),
+                                upper=np.array([0.1, np.inf, 0.2]))
+        eq = random_levels(rng, n=10, dims=(3,), conflict=False)
+        alone = hqp.solve_levels(top, scheme="hqp").dq
+        res = hqp.solve_levels([*top, ineq, *eq], scheme="hqp")
+        np.testing.assert_allclose(top[0].J @ res.dq, top[0].J @ alone, atol=1e-9)
+        # It holds up to 1e-5: the level's QP trades its slack against the TIE_BREAK (1e-6)
+        # weight on ‖u‖², and lower levels may use QP_RELAXATION (1e-7) on carried rows.
+        assert res.levels[1].residual <= 10 * TIE_BREAK
+
+
+def test_unsatisfiable_inequality_level_keeps_higher_levels_and_reports_slack(rng):
+    """An inequality level that conflicts with level 1 takes a slack; level 1 is untouched."""
+    for _ in range(20):
+        n = 8
+        top = random_levels(rng, n=n, dims=(3,), conflict=False)
+        lower, upper = tight_bounds(rng, n)
+        alone = hqp.solve_levels(top, scheme="hqp", lower=lower, upper=upper).dq
+        row = top[0].J[:1]
+        value = float((row @ alone)[0])
+        # Ask row·δq ≥ value + 1: impossible without changing level 1.
+        ineq = hqp.LevelProblem(row, np.array([value + 1.0]), lower=np.zeros(1),
+                                upper=np.full(1, np.inf))
+        res = hqp.solve_levels([*top, ineq], scheme="hqp", lower=lower, upper=upper)
+        np.testing.assert_allclose(top[0].J @ res.dq, top[0].J @ alone, atol=1e-7)
+        assert res.levels[1].residual == pytest.approx(1.0, abs=1e-6)  # the slack
+
+
+# ---------------------------------------------------------------------- bad input
+def test_inconsistent_bounds_raise_bounds_error(rng):
+    """Step bounds with lower > upper raise BoundsError naming the joints."""
+    levels = random_levels(rng, dims=(3,))
+    lower, upper = -np.ones(10), np.ones(10)
+    lower[4] = 2.0
+    with pytest.raises(hqp.BoundsError, match="4"):
+        hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper)
+
+
+@pytest.mark.parametrize("where", ["J", "dx"])
+def test_nan_in_a_level_raises_non_finite_error(rng, where):
+    """NaN in J or δX raises NonFiniteError before any solve."""
+    J, dx = rng.normal(size=(3, 10)), rng.normal(size=3)
+    if where == "J":
+        J[1, 2] = np.nan
+    else:
+        dx[1] = np.nan
+    with pytest.raises(hqp.NonFiniteError):
+        hqp.solve_levels([hqp.LevelProblem(J, dx)], scheme="hqp")
+
+
+def test_mismatched_shapes_raise_shape_error(rng):
+    """J/δX of different lengths, levels of different nv or bounds of the wrong size."""
+    with pytest.raises(hqp.ShapeError):
+        hqp.LevelProblem(rng.normal(size=(3, 10)), rng.normal(size=4))
+    levels = [hqp.LevelProblem(rng.normal(size=(3, 10)), rng.normal(size=3)),
+              hqp.LevelProblem(rng.normal(size=(3, 9)), rng.normal(size=3))]
+    with pytest.raises(hqp.ShapeError):
+        hqp.solve_levels(levels, scheme="hqp")
+    with pytest.raises(hqp.ShapeError):
+        hqp.solve_levels(levels[:1], scheme="hqp", lower=-np.ones(9), upper=np.ones(9))
+
+
+def test_unknown_backend_lists_installed_ones_and_how_to_install(rng):
+    """An unknown back-end name raises BackendNotFound listing the installed ones."""
+    with pytest.raises(hqp.BackendNotFound) as info:
+        hqp.solve_levels(random_levels(rng, dims=(3,)), scheme="hqp", backend="gurobix")
+    msg = str(info.value)
+    assert "proxsuite" in msg and "pip install" in msg
+    assert set(info.value.available) == set(available_backends())
+
+
+@pytest.mark.parametrize("scheme", ["stack", "global"])
+def test_analytic_schemes_reject_inequality_levels(rng, scheme):
+    """stack and global raise UnsupportedTaskError for an inequality level."""
+    ineq = hqp.LevelProblem(rng.normal(size=(1, 10)), np.zeros(1), lower=np.zeros(1),
+                            upper=np.full(1, np.inf))
+    with pytest.raises(hqp.UnsupportedTaskError):
+        hqp.solve_levels([ineq], scheme=scheme)
+
+
+# --------------------------------------------------------------------------- reports
+def test_reports_name_active_bounds_and_qp_statistics(manikin):
+    """Each level reports active joints by name, QP status, iterations, time, qp_skipped."""
+    q, stack = far_reach(manikin)
+    res = hqp.make_scheme("hqp", manikin, stack).step(q)
+    first = res.levels[0]
+    assert not first.qp_skipped and first.status == "PROXQP_SOLVED"
+    assert first.iterations > 0 and first.solve_time > 0.0
+    assert first.active_bounds and set(first.active_bounds) <= set(manikin.joint_names)
+    lower, upper = res.extras["lower"], res.extras["upper"]
+    for name in first.active_bounds:
+        j = manikin.joint_names.index(name)
+        assert min(abs(res.dq[j] - lower[j]), abs(res.dq[j] - upper[j])) <= 1e-9
+    # A step with nothing to do skips every QP and says so.
+    calm = solve_hqp([hqp.LevelProblem(np.eye(3), np.zeros(3))], lower=-np.ones(3),
+                     upper=np.ones(3))
+    rep = calm.levels[0]
+    assert rep.qp_skipped and rep.status == "unconstrained" and rep.iterations == 0
+    assert rep.solve_time == 0.0 and rep.active_bounds == ()
+    assert "active bounds" in res.summary()

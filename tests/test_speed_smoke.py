@@ -1,0 +1,98 @@
+"""Smoke test of the speed benchmark (issue 5): a tiny run writes its tables.
+
+No timing assertions: the times depend on the machine and its load.
+"""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+
+from benchmarks import speed
+
+STEPS = 30
+
+
+def test_quick_run_writes_the_tables(tmp_path, capsys):
+    rc = speed.main(["--quick", "--steps", str(STEPS), "--warmup", "5", "--out", str(tmp_path)])
+    assert rc == 0
+
+    md = (tmp_path / "speed.md").read_text(encoding="utf-8")
+    for heading in ("## Machine", "## One problem, every solver", "## Targets (issue 5)",
+                    "## Growth with the number of levels", "## Growth with the number of dof",
+                    "## What limits them"):
+        assert heading in md
+    for row in ("| stack |", "| hqp |", "| global |", "| placo |", "| pink (daqp) |"):
+        assert row in md
+
+    with open(tmp_path / "speed.csv", newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert {r["section"] for r in rows} == {"main", "levels", "dof"}
+    main = [r for r in rows if r["section"] == "main"]
+    for solver in ("stack", "hqp", "global"):
+        ours = [r for r in main if r["solver"] == solver]
+        assert len(ours) == 2  # the free reach and the reach at the limits
+        for r in ours:
+            assert r["status"] == "ok"
+            assert int(r["steps"]) == STEPS
+            assert float(r["median_us"]) > 0
+            assert float(r["pos_err_mm"]) < 50  # it tracks (a loose sanity bound)
+    levels = [r for r in rows if r["section"] == "levels" and r["solver"] == "hqp"]
+    assert [int(r["case"]) for r in levels] == [1, 2, 3, 4, 5, 6]
+    dof = {int(r["nv"]) for r in rows if r["section"] == "dof"}
+    assert {23, 60} <= dof
+
+    with open(tmp_path / "speed_profile.csv", newline="", encoding="utf-8") as f:
+        profile = list(csv.DictReader(f))
+    assert {r["scheme"] for r in profile} >= {"stack", "hqp"}
+
+    out = capsys.readouterr().out
+    assert "median µs" in out and "where the step goes" in out
+
+
+def test_options():
+    args = speed.parse_args(["--quick"])
+    assert (args.steps, args.warmup, args.rounds) == (200, 20, 4)
+    args = speed.parse_args(["--steps", "2500", "--only", "table", "--only", "profile"])
+    assert args.steps == 2500 and args.warmup == 200 and args.sections == ("table", "profile")
+
+
+def test_chain_model_matches_its_urdf():
+    """The 60-dof chain built in pinocchio and the URDF given to placo are one model."""
+    import pinocchio as pin
+
+    model = speed.chain_model(60)
+    other = pin.buildModelFromXML(speed.chain_urdf(60))
+    assert (model.nq, model.nv) == (other.nq, other.nv) == (60, 60)
+    q = np.random.default_rng(0).uniform(-1.0, 1.0, 60)
+    poses = []
+    for m in (model, other):
+        data = m.createData()
+        pin.framesForwardKinematics(m, data, q)
+        poses.append([data.oMf[m.getFrameId(name)] for name in ("tip", "eye")])
+    for a, b in zip(*poses, strict=True):
+        assert np.allclose(a.homogeneous, b.homogeneous, atol=1e-12)
+
+
+def test_look_at_task_jacobian_matches_finite_differences():
+    """The pink look-at task used as pink's gaze has the Jacobian of its error."""
+    if speed.pink is None:
+        import pytest
+
+        pytest.skip("pink is not installed")
+    import hqp
+
+    robot = hqp.manikin()
+    q = hqp.manikin_rest_configuration(robot)
+    task = speed.LookAtTask("head", cost=1.0, roll=0.1)
+    task.set_target([0.5, -0.2, 0.1])
+
+    def at(qq):
+        return speed.pink.Configuration(robot.model, robot.model.createData(), qq)
+
+    J = task.compute_jacobian(at(q))
+    h = 1e-6
+    fd = np.column_stack([(task.compute_error(at(q + h * e)) - task.compute_error(at(q - h * e)))
+                          / (2 * h) for e in np.eye(robot.nv)])
+    assert np.allclose(J, fd, atol=1e-6)
