@@ -9,7 +9,6 @@ them into a non-zero exit status.
 
 from __future__ import annotations
 
-import math
 import os
 import time
 import traceback
@@ -18,7 +17,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import hqp
-from benchmarks import paper
 from benchmarks.progress import Progress
 from benchmarks.runs import RunSpec, RunUnavailable, Settings, default_runs, run_one
 from benchmarks.scenario import (
@@ -284,9 +282,4 @@ def level_spectrum(rec: Recording, level: str) -> np.ndarray | None:
     return rec.level_singular_values[sequence_rows(rec), i, :3]
 
 
-def degrees(x: float) -> float:
-    """Radians to degrees."""
-    return math.degrees(x)
-
-
-__all__ = ["Experiment", "RunResult", "run_experiment", "prepare_output", "paper"]
+__all__ = ["Experiment", "RunResult", "prepare_output", "run_experiment"]

@@ -171,10 +171,6 @@ def _setup(exp: Experiment) -> list[str]:
     return out
 
 
-def _labels(exp: Experiment) -> list:
-    return list(exp.results)
-
-
 def _end_error(exp: Experiment, rec, move: str) -> str:
     """TCP and orientation error to the target at the end of a movement."""
     last = rec.rows(move).stop - 1

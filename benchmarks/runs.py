@@ -66,10 +66,10 @@ class Settings:
 
     The filter defaults are the result of ``python -m benchmarks calibrate``
     (hqp, case 2, the sequence up to E→A; see ``benchmarks/results/
-    calibration.md``): they move LI/DI of E→A and D→F toward the captured
-    values while the hand still reaches each target. The global scheme's one
-    filter uses the translation values. The paper's own thresholds are not
-    published.
+    calibration.md``), rounded to two decimals: they move LI/DI of E→A and
+    D→F toward the captured values while the hand still reaches each target.
+    The global scheme's one filter uses the translation values. The paper's
+    own thresholds are not published.
 
     Attributes:
         translation: Filter of the translation level (singular values in m/rad).
@@ -92,10 +92,10 @@ class Settings:
         placo_case: Priority order handed to placo.
     """
 
-    translation: FilterSetting = field(default_factory=lambda: FilterSetting(0.7, 1.0))
+    translation: FilterSetting = field(default_factory=lambda: FilterSetting(0.52, 1.16))
     orientation: FilterSetting = field(default_factory=lambda: FilterSetting(2.5, 3.5))
     gaze: FilterSetting = field(default_factory=FilterSetting)
-    global_filter: FilterSetting = field(default_factory=lambda: FilterSetting(0.7, 1.0))
+    global_filter: FilterSetting = field(default_factory=lambda: FilterSetting(0.52, 1.16))
     limit_gain: float = 0.5
     posture_gain: float = 0.05
     steps_per_cm: float = 1.0

@@ -28,7 +28,11 @@ The solvers
       ``solve(True)`` per step. The axis-align task keeps the sight axis on
       the target (2 rows: placo has no look-at task with a roll row); its
       target axis is recomputed from the head position each step, outside
-      the timed region.
+      the timed region. Its Jacobian treats that axis as a fixed world
+      direction (the head's translation is ignored); with the target
+      0.65–0.8 m from the eyes, that feedback lets placo's gaze diverge for
+      a few steps in parts of the lap (with the same directions 20× farther
+      away it tracks within 0.01°). A regularisation task (1e-4) is added.
     * ``pink``: ``pink.solve_ik`` with one weighted QP: a ``FrameTask`` on
       ``right_palm`` with position and orientation costs (``right_palm`` has
       the axes of ``right_hand``, so one frame task carries both the
@@ -1404,8 +1408,14 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
                "`hqp.JointLimitAvoidance`; `hqp` takes them as hard step bounds (k_lim 0.5, "
                "the gain of pink's ConfigurationLimit), on every installed QP back-end. "
                "`placo`: placo's own KinematicsSolver — position hard, orientation and "
-               "axis-align (gaze, 2 rows: no roll) soft with weights 0.1 and 0.01, joint "
-               "limits on, `update_kinematics()` + `solve(True)` per step. `placo (via hqp)`: "
+               "axis-align (gaze, 2 rows: no roll) soft with weights 0.1 and 0.01, a "
+               f"regularisation task ({PLACO_REGULARIZATION:g}), joint limits on, "
+               "`update_kinematics()` + `solve(True)` per step. Its axis-align task treats "
+               "the target axis as a fixed world direction (the head's translation is not "
+               "in its Jacobian); with the target 0.65–0.8 m from the eyes this lets its gaze "
+               "(and for a few steps even its hard position task) diverge in parts of the "
+               "lap, hence its larger mean errors; with the same directions 20× farther away "
+               "it tracks within 0.01°. Its step time does not depend on that. `placo (via hqp)`: "
                "hqp's placo scheme. `pink`: `solve_ik`, one weighted QP — a FrameTask on "
                "right_palm (position cost 1, orientation cost 0.32; right_palm has the axes of "
                "right_hand) and a LookAtTask (cost 0.1), a small pink Task subclass in this "
