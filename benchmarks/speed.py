@@ -9,8 +9,10 @@ The problem
     The manikin (23 dof) tracks a moving reach: the right palm follows a slow
     3-D figure (0.1 m, 400 steps a lap), the right hand's orientation swings
     about a moving axis (up to ~0.5 rad) and the head looks at the hand
-    target. Three strict levels: translation (3 rows), orientation (3) and
-    gaze (3), joint limits on. Every solver sees the same target sequence;
+    target (its gaze target glides there from straight ahead during the
+    first :data:`GAZE_RAMP` steps, inside the warm-up). Three strict
+    levels: translation (3 rows), orientation (3) and gaze (3), joint
+    limits on. Every solver sees the same target sequence;
     each step asks for the next sample with gain 1 (tracking). A second
     variant swings the orientation :data:`SWING_AT_LIMITS` times wider, which
     keeps the forearm and wrist at their limits (``hqp`` then solves QPs in
@@ -46,8 +48,10 @@ The solvers
       limits by ~1e-6 rad, which pink's next check would raise on).
 
 Timing
-    ``time.perf_counter_ns`` around the step only (targets are set outside);
-    the garbage collector is off while timing. After a warm-up, the steps
+    ``time.perf_counter_ns`` around the step only (targets are set outside),
+    and this thread's CPU clock around the same interval (it leaves out the
+    time the process was descheduled, which dominates the wall p95 on a
+    loaded machine); the garbage collector is off while timing. After a warm-up, the steps
     are split into blocks and the solvers run their blocks interleaved, in
     a new random order each round, so that slow phases of a shared machine
     spread over all solvers. Medians and 95th percentiles over all timed
@@ -440,9 +444,34 @@ class Runner(abc.ABC):
         self.qp_steps = 0
         self.evaluate = Evaluator(problem)
 
+    def step(self) -> tuple[int, int]:
+        """Set step ``k``'s targets, take one timed step.
+
+        Returns:
+            The wall time and the CPU time of this thread [ns] of the timed
+            region (:meth:`advance`); the CPU clock excludes the time the
+            thread was descheduled (~0.8 µs of its own reading cost included).
+        """
+        self.prepare()
+        c0 = time.thread_time_ns()
+        w0 = time.perf_counter_ns()
+        self.advance()
+        w1 = time.perf_counter_ns()
+        c1 = time.thread_time_ns()
+        self.finish()
+        self.k += 1
+        return w1 - w0, c1 - c0
+
     @abc.abstractmethod
-    def step(self) -> int:
-        """Set step ``k``'s targets, take one timed step, return its wall time [ns]."""
+    def prepare(self) -> None:
+        """Untimed: set step ``k``'s targets."""
+
+    @abc.abstractmethod
+    def advance(self) -> None:
+        """Timed: solve the step and integrate it (kinematics included)."""
+
+    def finish(self) -> None:  # noqa: B027 - optional hook
+        """Untimed: bookkeeping after the step."""
 
     @abc.abstractmethod
     def configuration(self) -> np.ndarray:
@@ -483,24 +512,25 @@ class HqpRunner(Runner):
             task.set_target(spec.targets[0])
         return task
 
-    def step(self) -> int:
-        """See :meth:`Runner.step`."""
-        k = self.k
+    def prepare(self) -> None:
+        """See :meth:`Runner.prepare`."""
         for spec, task in zip(self.problem.tasks, self.tasks, strict=True):
             if spec.kind != "posture":
-                task.set_target(spec.targets[k])
+                task.set_target(spec.targets[self.k])
         if self.profiler is not None:
             self.profiler.enable()
-        t0 = time.perf_counter_ns()
-        result = self.scheme.step(self.q)
-        self.q = self.robot.integrate(self.q, result.dq)
-        elapsed = time.perf_counter_ns() - t0
+
+    def advance(self) -> None:
+        """``scheme.step(q)`` and ``robot.integrate``."""
+        self.result = self.scheme.step(self.q)
+        self.q = self.robot.integrate(self.q, self.result.dq)
+
+    def finish(self) -> None:
+        """Count the steps in which a QP ran."""
         if self.profiler is not None:
             self.profiler.disable()
-        if any(not getattr(lv, "qp_skipped", True) for lv in result.levels):
+        if any(not getattr(lv, "qp_skipped", True) for lv in self.result.levels):
             self.qp_steps += 1
-        self.k += 1
-        return elapsed
 
     def configuration(self) -> np.ndarray:
         """See :meth:`Runner.configuration`."""
@@ -643,24 +673,26 @@ class PinkRunner(Runner):
             task.set_target(pin.SE3(R, p))
         return set_target
 
-    def step(self) -> int:
-        """See :meth:`Runner.step`."""
+    def prepare(self) -> None:
+        """See :meth:`Runner.prepare`."""
         for setter in self.setters:
             setter(self.k)
         # safety_break=False: ProxQP's default tolerance lets q leave its limits by a
         # few 1e-6 rad, which pink's check would turn into an exception; its warning
         # is silenced (the limit violation is reported with the tracking errors).
-        muted = logging.root.manager.disable
+        self._muted = logging.root.manager.disable
         logging.disable(logging.WARNING)
-        t0 = time.perf_counter_ns()
+
+    def advance(self) -> None:
+        """``solve_ik`` and ``integrate_inplace`` (which runs the kinematics)."""
         velocity = pink.solve_ik(self.config, self.tasks, 1.0, solver=self.solver,
                                  limits=self.limits, safety_break=False)
         self.config.integrate_inplace(velocity, 1.0)
-        elapsed = time.perf_counter_ns() - t0
-        logging.disable(muted)
+
+    def finish(self) -> None:
+        """Restore logging."""
+        logging.disable(self._muted)
         self.qp_steps += 1
-        self.k += 1
-        return elapsed
 
     def configuration(self) -> np.ndarray:
         """See :meth:`Runner.configuration`."""
@@ -729,19 +761,20 @@ class PlacoRunner(Runner):
         d = point - eye
         return d / np.linalg.norm(d)
 
-    def step(self) -> int:
-        """See :meth:`Runner.step` (the target update between the two calls is untimed)."""
-        t0 = time.perf_counter_ns()
+    def prepare(self) -> None:
+        """Untimed kinematics for the gaze direction, then the targets."""
         self.robot.update_kinematics()
-        t1 = time.perf_counter_ns()
         for setter in self.setters:
             setter(self.k)
-        t2 = time.perf_counter_ns()
+
+    def advance(self) -> None:
+        """``update_kinematics()`` (timed again, as every solver's) + ``solve(True)``."""
+        self.robot.update_kinematics()
         self.solver.solve(True)
-        t3 = time.perf_counter_ns()
+
+    def finish(self) -> None:
+        """Count the QP."""
         self.qp_steps += 1
-        self.k += 1
-        return (t1 - t0) + (t3 - t2)
 
     def configuration(self) -> np.ndarray:
         """See :meth:`Runner.configuration`."""
@@ -755,7 +788,8 @@ class Timing:
 
     Attributes:
         label: Solver name.
-        times_ns: Timed steps [ns].
+        times_ns: Wall time of the timed steps [ns].
+        cpu_ns: Thread CPU time of the same steps [ns].
         qp_steps: Timed steps in which a QP ran.
         errors: Sampled tracking errors (n, 4): position [mm], orientation
             [deg], gaze [deg], largest joint-limit violation [deg].
@@ -764,6 +798,7 @@ class Timing:
 
     label: str
     times_ns: list[int] = field(default_factory=list)
+    cpu_ns: list[int] = field(default_factory=list)
     qp_steps: int = 0
     errors: list[tuple[float, float, float, float]] = field(default_factory=list)
     status: str = "ok"
@@ -773,11 +808,17 @@ class Timing:
         """True when the runner ran every step."""
         return self.status == "ok" and bool(self.times_ns)
 
-    def stat(self, name: str) -> float:
-        """``median``, ``p95``, ``mean``, ``min`` or ``max`` of the step time [µs]; nan if none."""
-        if not self.times_ns:
+    def stat(self, name: str, clock: str = "wall") -> float:
+        """``median``, ``p95``, ``mean``, ``min`` or ``max`` of the step time [µs]; nan if none.
+
+        Args:
+            name: The statistic.
+            clock: ``"wall"`` or ``"cpu"`` (this thread's CPU time).
+        """
+        data = self.times_ns if clock == "wall" else self.cpu_ns
+        if not data:
             return float("nan")
-        t = np.asarray(self.times_ns, dtype=float) / 1e3
+        t = np.asarray(data, dtype=float) / 1e3
         return float({"median": np.median, "p95": lambda a: np.percentile(a, 95),
                       "mean": np.mean, "min": np.min, "max": np.max}[name](t))
 
@@ -856,7 +897,9 @@ def measure(factories: dict[Key, Factory], steps: int, warmup: int, rounds: int,
                 qp_before = runner.qp_steps
                 try:
                     for _ in range(size):
-                        timing.times_ns.append(runner.step())
+                        wall, cpu = runner.step()
+                        timing.times_ns.append(wall)
+                        timing.cpu_ns.append(cpu)
                         if len(timing.times_ns) % error_every == 0:
                             timing.errors.append(runner.errors())
                 except Exception as exc:  # noqa: BLE001
@@ -1079,7 +1122,7 @@ def profile_scheme(label: str, make: Callable[[], HqpRunner], steps: int, warmup
 
     runner = fresh()
     with _gc_off():
-        plain = [runner.step() for _ in range(steps)]
+        plain = [runner.step()[0] for _ in range(steps)]
     runner = fresh()
     timer = PhaseTimer()
     qp_before = runner.qp_steps
@@ -1199,9 +1242,9 @@ def _refs(case: Case) -> dict[str, float]:
     return {k: case.median(k) for k in (PLACO_REFERENCE, PINK_DAQP, PINK_PROXQP)}
 
 
-MAIN_HEADER = ["solver", "median µs", "p95 µs", "min µs", "max µs", "× placo", "× pink daqp",
-               "× pink proxqp", "QP steps %", "pos err mm", "ori err °", "gaze err °",
-               "limit viol. °", "status"]
+MAIN_HEADER = ["solver", "median µs", "p95 µs", "min µs", "max µs", "CPU median µs",
+               "CPU p95 µs", "× placo", "× pink daqp", "× pink proxqp", "QP steps %",
+               "pos err mm", "ori err °", "gaze err °", "limit viol. °", "status"]
 
 
 def main_rows(case: Case) -> list[list[str]]:
@@ -1212,6 +1255,7 @@ def main_rows(case: Case) -> list[list[str]]:
         med = t.stat("median")
         rows.append([
             t.label, _fmt(med), _fmt(t.stat("p95")), _fmt(t.stat("min")), _fmt(t.stat("max"), 0),
+            _fmt(t.stat("median", "cpu")), _fmt(t.stat("p95", "cpu")),
             _fmt(_ratio(med, ref[PLACO_REFERENCE]), 2), _fmt(_ratio(med, ref[PINK_DAQP]), 2),
             _fmt(_ratio(med, ref[PINK_PROXQP]), 2), _fmt(100.0 * t.qp_fraction, 0),
             _fmt(t.error(0), 2), _fmt(t.error(1), 2), _fmt(t.error(2), 2), _fmt(t.error(3), 2),
@@ -1385,7 +1429,11 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
           f"{args.warmup} warm-up steps, in {args.rounds} interleaved blocks (a new random "
           "solver order per block), garbage collector off while timing. A step is solve + "
           "integrate (+ forward kinematics); the targets are set outside the timed region. "
-          "Medians, 95th percentiles, minima and maxima over all timed steps.", "",
+          "Medians, 95th percentiles, minima and maxima of the wall time over all timed "
+          "steps; `CPU` columns: the same steps on this thread's CPU clock, which leaves out "
+          "the time the process was descheduled (on a loaded machine the wall p95 and max "
+          "mostly measure the other processes; the CPU clock costs ~0.8 µs per reading, "
+          "half of it inside the measured interval).", "",
           "## Machine", ""]
     md += [f"- {k}: {v}" for k, v in info.items()]
     md += ["", "On a shared or loaded machine the times are noisy: compare the rows of one "
@@ -1472,9 +1520,9 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
 
 
 CSV_HEADER = ["section", "case", "solver", "nv", "task_rows", "steps", "median_us", "p95_us",
-              "mean_us", "min_us", "max_us", "ratio_placo", "ratio_pink_daqp",
-              "ratio_pink_proxqp", "qp_step_fraction", "pos_err_mm", "ori_err_deg",
-              "gaze_err_deg", "max_limit_violation_deg", "status"]
+              "mean_us", "min_us", "max_us", "cpu_median_us", "cpu_p95_us", "ratio_placo",
+              "ratio_pink_daqp", "ratio_pink_proxqp", "qp_step_fraction", "pos_err_mm",
+              "ori_err_deg", "gaze_err_deg", "max_limit_violation_deg", "status"]
 
 
 def _write_csv(path: Path, cases: Sequence[Case]) -> None:
@@ -1488,6 +1536,7 @@ def _write_csv(path: Path, cases: Sequence[Case]) -> None:
                 w.writerow([case.section, case.name, solver, case.nv, case.rows,
                             len(t.times_ns)]
                            + [f"{t.stat(s):.2f}" for s in ("median", "p95", "mean", "min", "max")]
+                           + [f"{t.stat(s, 'cpu'):.2f}" for s in ("median", "p95")]
                            + [f"{_ratio(med, ref[k]):.3f}"
                               for k in (PLACO_REFERENCE, PINK_DAQP, PINK_PROXQP)]
                            + [f"{t.qp_fraction:.3f}"]
@@ -1614,7 +1663,7 @@ def _print_console(info: dict[str, str], main_cases: Sequence[Case],
           "(end)")
     for case in main_cases:
         print(f"\n{case.name}, 3 strict levels, joint limits on (µs per step):")
-        _print_table(MAIN_HEADER[:9], [r[:9] for r in main_rows(case)])
+        _print_table(MAIN_HEADER[:11], [r[:11] for r in main_rows(case)])
         for line in _verdict_lines(case):
             print(line.replace("**", ""))
     if level_cases:

@@ -18,7 +18,8 @@ def solve_levels(levels: Sequence[LevelProblem], scheme: str = "stack", W=None,
                  lower: np.ndarray | None = None, upper: np.ndarray | None = None,
                  z: np.ndarray | None = None, *, literal: bool = False,
                  filter: Filter | None = None, backend="proxsuite",
-                 joint_names: Sequence[str] | None = None) -> StepResult:
+                 joint_names: Sequence[str] | None = None,
+                 null_damping: float | None = None) -> StepResult:
     """Solve one step given the levels as matrices.
 
     Args:
@@ -32,6 +33,8 @@ def solve_levels(levels: Sequence[LevelProblem], scheme: str = "stack", W=None,
         filter: ``global`` only: the single filter (first level's if None).
         backend: ``hqp`` only: QP back-end name.
         joint_names: ``hqp`` only: names for the active-bound report.
+        null_damping: ``hqp`` only: free-motion damping μ (None: the
+            default; 0: the exact lexicographic optimum).
 
     Raises:
         SchemeNotFound: Unknown scheme.
@@ -50,7 +53,7 @@ def solve_levels(levels: Sequence[LevelProblem], scheme: str = "stack", W=None,
         from hqp.schemes.hqp import solve_hqp
 
         return solve_hqp(levels, W=Wm, lower=lower, upper=upper, backend=backend,
-                         joint_names=joint_names)
+                         joint_names=joint_names, null_damping=null_damping)
     if lower is not None or upper is not None:
         raise InvalidInputError(f"scheme {scheme!r} cannot honour step bounds; use "
                                 "scheme='hqp' for bounds")

@@ -157,7 +157,8 @@ def test_every_level_is_optimal_given_the_levels_above(rng):
     for _ in range(40):
         levels = random_levels(rng, n=10, dims=(2, 3, 4))
         lower, upper = -rng.uniform(0.02, 0.3, 10), rng.uniform(0.02, 0.3, 10)
-        res = hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper)
+        res = hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper,
+                               null_damping=0.0)  # the exact lexicographic optimum
         dq = res.dq
         assert np.all(dq >= lower) and np.all(dq <= upper)
         qps += sum(not lv.qp_skipped for lv in res.levels)
@@ -391,8 +392,12 @@ def test_reports_name_active_bounds_and_qp_statistics(manikin):
     assert not first.qp_skipped and first.status == "PROXQP_SOLVED"
     assert first.iterations > 0 and first.solve_time > 0.0
     assert first.active_bounds and set(first.active_bounds) <= set(manikin.joint_names)
+    # Lower levels may move a joint off a bound level 1 hit; the last report
+    # (regularization) names the bounds active in the final step.
     lower, upper = res.extras["lower"], res.extras["upper"]
-    for name in first.active_bounds:
+    final = res.extras["regularization"].active_bounds
+    assert final
+    for name in final:
         j = manikin.joint_names.index(name)
         assert min(abs(res.dq[j] - lower[j]), abs(res.dq[j] - upper[j])) <= 1e-9
     # A step with nothing to do skips every QP and says so.
@@ -402,3 +407,29 @@ def test_reports_name_active_bounds_and_qp_statistics(manikin):
     assert rep.qp_skipped and rep.status == "unconstrained" and rep.iterations == 0
     assert rep.solve_time == 0.0 and rep.active_bounds == ()
     assert "active bounds" in res.summary()
+
+
+def test_null_damping_keeps_steps_small_toward_a_far_target(manikin):
+    """Toward an unreachable target with bounds active, the default free-motion damping keeps
+    every step below 0.5 rad and the hand error from jumping; with null_damping=0 the exact
+    lexicographic optimum takes steps above 1 rad (the behaviour the damping exists to fix)."""
+    q0 = hqp.manikin_rest_configuration(manikin)
+    target = manikin.frame_pose(q0, "right_palm").translation + [2.0, -0.5, 0.3]
+
+    def run(**kw):
+        T = hqp.make_task("translation", "right_palm", target=target, gain=0.3, max_step=0.03)
+        G = hqp.make_task("gaze", "head", target=target, gain=0.3)
+        scheme = hqp.make_scheme("hqp", manikin, [[T], [G]], filter=hqp.Filter(0.05, 0.05),
+                                 **kw)
+        q, largest, errors = q0.copy(), 0.0, []
+        for _ in range(150):
+            dq = scheme.step(q).dq
+            largest = max(largest, float(np.abs(dq).max()))
+            q = manikin.integrate(q, dq)
+            errors.append(np.linalg.norm(manikin.frame_pose(q, "right_palm").translation - target))
+        return largest, float(np.max(np.diff(errors)))
+
+    damped_step, damped_jump = run()
+    exact_step, _ = run(null_damping=0.0)
+    assert damped_step < 0.5 and damped_jump < 0.01
+    assert exact_step > 1.0

@@ -36,7 +36,7 @@ def test_quick_run_writes_the_tables(tmp_path, capsys):
         for r in ours:
             assert r["status"] == "ok"
             assert int(r["steps"]) == STEPS
-            assert float(r["median_us"]) > 0
+            assert float(r["median_us"]) > 0 and float(r["cpu_median_us"]) > 0
             assert float(r["pos_err_mm"]) < 50  # it tracks (a loose sanity bound)
     levels = [r for r in rows if r["section"] == "levels" and r["solver"] == "hqp"]
     assert [int(r["case"]) for r in levels] == [1, 2, 3, 4, 5, 6]

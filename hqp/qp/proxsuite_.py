@@ -34,7 +34,22 @@ class ProxsuiteBackend(QpBackend):
         self.max_iter = int(max_iter)
 
     def solve(self, H, g, C, l, u, x0=None) -> QpResult:
-        """Solve ``min ½xᵀHx + gᵀx, l ≤ Cx ≤ u`` (see :class:`QpBackend`)."""
+        """Solve ``min ½xᵀHx + gᵀx, l ≤ Cx ≤ u`` (see :class:`QpBackend`).
+
+        A warm start is a hint: when the warm-started solve fails, the same
+        problem is solved once more from a cold start (proxsuite 0.8 can stall
+        at MAX_ITER from a previous step's point), and the status says so.
+        """
+        result = self._solve_once(H, g, C, l, u, x0)
+        if x0 is not None and not result.success:
+            cold = self._solve_once(H, g, C, l, u, None)
+            cold.status = f"{cold.status} (cold restart after warm start: {result.status})"
+            cold.iterations += result.iterations
+            cold.solve_time += result.solve_time
+            return cold
+        return result
+
+    def _solve_once(self, H, g, C, l, u, x0) -> QpResult:
         n, n_in = H.shape[0], C.shape[0]
         qp = proxsuite.proxqp.dense.QP(n, 0, n_in)
         qp.settings.eps_abs = self.eps_abs

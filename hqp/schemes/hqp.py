@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hqp.errors import NoSolutionFound
+from hqp.errors import InvalidInputError, NoSolutionFound
 from hqp.filtering import metric_root_inverse
 from hqp.limits import DEFAULT_LIMIT_GAIN, StepBounds
 from hqp.linalg import numerical_rank, svd
@@ -47,6 +47,17 @@ FEASIBILITY_TOLERANCE = 1e-10
 CLIP_TOLERANCE = 1e-6
 """Largest bound violation of a QP solution treated as solver noise and
 clipped; a larger one is a failure (:class:`hqp.NoSolutionFound`)."""
+
+NULL_DAMPING = 1e-3
+"""Default μ of ``½ μ ‖δq_free‖²`` in each level's QP (only when a QP runs).
+
+A strict hierarchy is indifferent to joint motion that none of a level's rows
+see; once bounds are active the QP then moves joints by up to k_lim of their
+range (> 1 rad on the manikin) to gain a marginal residual, which breaks the
+linearisation (the hand error jumps by tens of cm from one step to the next
+on a far target). μ = 1e-3 trades 1 rad² of such motion against 0.5 mm² of
+task residual. It changes nothing when no bound is active (no QP runs, hqp
+equals stack); ``null_damping=0`` gives the exact lexicographic optimum."""
 
 QP_RELAXATION = 1e-7
 """Slack added to both sides of every QP row (see ``_Cascade._qp``)."""
@@ -76,7 +87,8 @@ class HqpState:
 def solve_hqp(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
               lower: np.ndarray | None = None, upper: np.ndarray | None = None,
               backend: str | QpBackend = "proxsuite", joint_names: Sequence[str] | None = None,
-              state: HqpState | None = None) -> StepResult:
+              state: HqpState | None = None,
+              null_damping: float | None = None) -> StepResult:
     """Solve a hierarchy of levels under step bounds, lexicographically.
 
     Args:
@@ -87,6 +99,10 @@ def solve_hqp(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
         backend: QP back-end name or instance.
         joint_names: Names for the active-bound report (indices otherwise).
         state: Warm-start memory, updated only when the whole step succeeds.
+        null_damping: μ ≥ 0, weight of ``½ μ ‖δq_free‖²`` in each level's QP,
+            ``δq_free`` the part of the step that moves none of the level's
+            rows (see :data:`NULL_DAMPING`). 0 gives the exact lexicographic
+            optimum (up to :data:`TIE_BREAK`). None: :data:`NULL_DAMPING`.
 
     Returns:
         The step, with per-level reports including QP status and active
@@ -102,8 +118,11 @@ def solve_hqp(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
     lb, ub = check_bounds(lower, upper, n)
     solver = make_backend(backend)
     names = list(joint_names) if joint_names is not None else [str(i) for i in range(n)]
+    mu = NULL_DAMPING if null_damping is None else float(null_damping)
+    if not (np.isfinite(mu) and mu >= 0):
+        raise InvalidInputError(f"null_damping must be finite and >= 0, got {null_damping!r}")
     cascade = _Cascade(n, metric_root_inverse(W, n), lb, ub, solver, names,
-                       state.y if state is not None else {})
+                       state.y if state is not None else {}, max(mu, TIE_BREAK))
     reports = [cascade.level(i, lv) for i, lv in enumerate(levels, start=1)]
     reg = cascade.regularize(len(levels) + 1)
     dq = cascade.dq()
@@ -120,7 +139,8 @@ def solve_hqp(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
 class _Cascade:
     """State of the lexicographic cascade while one step is solved."""
 
-    def __init__(self, n, S, lb, ub, solver, names, warm):
+    def __init__(self, n, S, lb, ub, solver, names, warm, null_damping):
+        self.null_damping = null_damping
         self.n, self.S, self.lb, self.ub = n, S, lb, ub
         self.solver, self.names, self.warm = solver, names, warm
         self.y = np.zeros(n)
@@ -194,8 +214,12 @@ class _Cascade:
             if p:
                 Vp = Vt[:p].T
                 H += (Vp * alpha2) @ Vp.T
-            N = Vt[rank:].T
-            H += TIE_BREAK * (N @ N.T)
+            # Damp only directions that move none of this level's rows: they cost
+            # the level nothing, and left free a strict hierarchy spends any
+            # amount of joint motion there for a marginal gain once bounds are
+            # active. Inequality rows are excluded so slacks stay exact.
+            N = Vt[rank:].T if not ineq.any() else _kernel(np.vstack([A_e, J_I]))
+            H += self.null_damping * (N @ N.T)
             g = -A_e.T @ r_e
             u, w, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, J_I, lo_I, hi_I)
             skipped = False
@@ -358,6 +382,12 @@ def _free_basis(M: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | N
     return Vt[numerical_rank(s):].T
 
 
+def _kernel(A: np.ndarray) -> np.ndarray:
+    """Orthonormal basis of the kernel of A (r, r − rank)."""
+    _, s, Vt = svd(A)
+    return Vt[numerical_rank(s):].T
+
+
 def _within(v: np.ndarray, lo: np.ndarray, hi: np.ndarray,
             tol: float = FEASIBILITY_TOLERANCE) -> bool:
     return bool(np.all(v >= lo - tol) and np.all(v <= hi + tol))
@@ -385,6 +415,8 @@ class HqpScheme(Scheme):
         dt: Time step [s]; when set, joint speed limits apply too.
         joint_limits: False to drop level 0 (then hqp equals stack).
         backend: ``"proxsuite"`` or ``"qpsolvers:<solver>"``.
+        null_damping: μ of the free-motion damping in each QP (see
+            :data:`NULL_DAMPING`); 0 for the exact lexicographic optimum.
         null_space: Not used by hqp (add a posture task as the last level
             instead); accepted so schemes are interchangeable, must be None.
     """
@@ -392,18 +424,21 @@ class HqpScheme(Scheme):
     name = "hqp"
 
     def __init__(self, robot, stack, *, W=None, filter=None, limit_gain=DEFAULT_LIMIT_GAIN,
-                 dt=None, joint_limits: bool = True, backend="proxsuite", null_space=None):
+                 dt=None, joint_limits: bool = True, backend="proxsuite",
+                 null_damping: float = NULL_DAMPING, null_space=None):
         if null_space is not None:
-            from hqp.errors import InvalidInputError
-
             raise InvalidInputError("the hqp scheme takes no null_space term; put a posture "
                                     "task in the last level instead")
         super().__init__(robot, stack, W=W, filter=filter)
         self.bounds = StepBounds(robot, limit_gain=limit_gain, dt=dt) if joint_limits else None
         self.backend = make_backend(backend)
         self.state = HqpState()
+        if not (np.isfinite(null_damping) and null_damping >= 0):
+            raise InvalidInputError(f"null_damping must be finite and >= 0, got {null_damping!r}")
+        self.null_damping = float(null_damping)
 
     def _solve(self, q, problems, W, z):
         lower, upper = self.bounds(q) if self.bounds is not None else (None, None)
         return solve_hqp(problems, W=W, lower=lower, upper=upper, backend=self.backend,
-                         joint_names=self.robot.joint_names, state=self.state)
+                         joint_names=self.robot.joint_names, state=self.state,
+                         null_damping=self.null_damping)
