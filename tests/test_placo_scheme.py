@@ -145,3 +145,23 @@ def test_options_are_validated(manikin):
                    {"W": "inertia"}, {"null_space": lambda robot, q: np.zeros(robot.nv)}):
         with pytest.raises(hqp.InvalidInputError):
             hqp.make_scheme("placo", manikin, stack, **kwargs)
+
+
+@pytest.mark.parametrize("roll", [0.0, 0.25, -0.3])
+def test_look_at_rotation_zeroes_every_gaze_row(manikin, roll):
+    """The head orientation handed to placo in look_at mode makes all three gaze rows zero."""
+    from hqp.schemes.placo_ import look_at_rotation
+
+    rng = np.random.default_rng(7)
+    gaze = hqp.make_task("gaze", "head", target=[0.5, -0.2, 0.1], roll=roll,
+                         sight_axis=[1.0, 0.0, -0.5])
+    gaze.bind(manikin)
+    for _ in range(5):
+        manikin.update(manikin.random_configuration(rng, margin=0.1))
+        eye = manikin.frame_placement(gaze.frame_id).translation
+        R = look_at_rotation(gaze, eye)
+        n = R.T @ (gaze.target - eye)
+        n /= np.linalg.norm(n)
+        rows = [gaze.lateral_axis @ n, gaze.up_axis @ n, (R @ gaze.lateral_axis)[2] - roll]
+        np.testing.assert_allclose(rows, 0.0, atol=1e-12)
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)

@@ -30,11 +30,14 @@ the task's gain and ``max_step`` carry over):
   ``right_hand`` plus the palm offset); otherwise
   :class:`hqp.UnsupportedTaskError`;
 * ``orientation`` → ``add_orientation_task``;
-* ``gaze`` → ``add_axisalign_task``: the head's sight axis aligned with the
-  world direction toward an intermediate point (updated each step from the
-  eye position to the target). Axis alignment has **rank 2**: placo's gaze is
-  hqp's ``mode="axis"``; in ``"look_at"`` mode the third row (head roll) is
-  not given to placo (the report still measures it);
+* ``gaze`` in ``"look_at"`` mode (3 rows) → ``add_orientation_task`` on the
+  head toward the "look at, head roll ``roll*``" orientation (sight axis on
+  the direction from the eye to the target, lateral axis at height
+  ``roll*``), recomputed each step from the eye position, one hqp step away;
+  in ``"axis"`` mode (2 rows) → ``add_axisalign_task`` (rank 2). Mapping
+  ``look_at`` to axis-align alone left the head roll free: the neck then
+  wandered to its limits and placo's hard level became infeasible
+  mid-sequence;
 * ``posture`` → ``add_joints_task`` on the task's joints;
 * inequality tasks (``half_space``) and any other task →
   :class:`hqp.UnsupportedTaskError`.
@@ -172,6 +175,8 @@ class PlacoScheme(Scheme):
             placo_task = self.solver.add_position_task(frame, np.zeros(3))
         elif kind == "orientation":
             placo_task = self.solver.add_orientation_task(task.frame, np.eye(3))
+        elif kind == "gaze" and task.mode == "look_at":
+            placo_task = self.solver.add_orientation_task(task.frame, np.eye(3))
         elif kind == "gaze":
             placo_task = self.solver.add_axisalign_task(task.frame, np.asarray(task.sight_axis),
                                                         np.asarray(task.sight_axis))
@@ -270,6 +275,8 @@ class _Mapping:
             R = robot.frame_placement(robot.frame_id(task.frame)).rotation
             # e = log(R R*ᵀ) in world axes; with δX = −e this is R*.
             self.placo_task.R_world_frame = pin.exp3(dx) @ R
+        elif kind == "gaze" and task.mode == "look_at":
+            self.placo_task.R_world_frame = _look_at_step(robot, task, e, dx)
         elif kind == "gaze":
             self.placo_task.targetAxis_world = _gaze_axis(robot, task, e, dx)
         else:  # posture
@@ -277,6 +284,36 @@ class _Mapping:
                 np.array([robot.joint_index_v(j) for j in task.joints], dtype=int)
             self.placo_task.set_joints({joint_names[j]: float(q[j] + d)
                                         for j, d in zip(rows, dx, strict=True)})
+
+
+def look_at_rotation(task, eye: np.ndarray) -> np.ndarray:
+    """Orientation (3, 3) of a gaze task's frame that zeroes its three rows.
+
+    The sight axis points from ``eye`` to the target and the lateral axis has
+    height ``task.roll`` (0: head upright).
+    """
+    d = task.target - eye
+    d = d / np.linalg.norm(d)
+    horizontal = np.cross([0.0, 0.0, 1.0], d)
+    if np.linalg.norm(horizontal) < 1e-9:  # looking straight up or down
+        horizontal = np.cross([1.0, 0.0, 0.0], d)
+    l0 = horizontal / np.linalg.norm(horizontal)
+    u0 = np.cross(d, l0)
+    # Rotate the lateral axis about d until its height is roll*: l·z = sin φ (u0·z).
+    sin_phi = float(np.clip(task.roll / max(u0[2], 1e-9), -1.0, 1.0))
+    lateral = np.sqrt(1.0 - sin_phi**2) * l0 + sin_phi * u0
+    world = np.column_stack([d, lateral, np.cross(d, lateral)])
+    local = np.column_stack([task.sight_axis, task.lateral_axis, task.up_axis])
+    return world @ local.T
+
+
+def _look_at_step(robot, task, e: np.ndarray, dx: np.ndarray) -> np.ndarray:
+    """Head orientation one hqp step from the current one toward the look-at one."""
+    R = robot.frame_placement(robot.frame_id(task.frame)).rotation
+    R_goal = look_at_rotation(task, robot.frame_placement(robot.frame_id(task.frame)).translation)
+    err = float(np.linalg.norm(e))
+    ratio = 1.0 if err < 1e-12 else min(float(np.linalg.norm(dx)) / err, 1.0)
+    return pin.exp3(ratio * pin.log3(R_goal @ R.T)) @ R
 
 
 def _gaze_axis(robot, task, e: np.ndarray, dx: np.ndarray) -> np.ndarray:
