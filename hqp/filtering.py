@@ -138,6 +138,8 @@ class Filter:
         Singular values at or below :data:`RANK_TOLERANCE` get zero gain
         unless they are damped (then the gain is ``σ/(σ²+α²)``, tiny anyway).
         """
+        if sigma.size <= _SCALAR_PATH_MAX and self.profile in _SCALAR_PROFILES:
+            return self._scalar_gains(sigma)
         alpha2 = self.damping(sigma)
         denom = sigma * sigma + alpha2
         safe = denom > RANK_TOLERANCE**2
@@ -146,6 +148,39 @@ class Filter:
         gains[(sigma <= RANK_TOLERANCE) & (alpha2 == 0.0)] = 0.0
         return gains, alpha2
 
+
+    def _scalar_gains(self, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`gains` in plain floats: on a level's handful of singular
+        values this is several times cheaper than a chain of numpy calls.
+        """
+        alpha = _SCALAR_PROFILES[self.profile]
+        eps, lam2 = self.threshold, self.max_damping * self.max_damping
+        g, a = [], []
+        for s in sigma.tolist():
+            a2 = alpha(s, eps, lam2)
+            d = s * s + a2
+            g.append(0.0 if (d <= _TINY or (s <= RANK_TOLERANCE and a2 == 0.0)) else s / d)
+            a.append(a2)
+        return np.array(g), np.array(a)
+
+
+def _continuous_scalar(s: float, eps: float, lam2: float) -> float:
+    return lam2 * (1.0 - (s / eps) ** 2) if 0.0 < eps and s < eps else 0.0
+
+
+def _step_scalar(s: float, eps: float, lam2: float) -> float:
+    return lam2 if s < eps else 0.0
+
+
+def _none_scalar(s: float, eps: float, lam2: float) -> float:
+    return 0.0
+
+
+# Scalar twins of the built-in profiles (same formulas; tests check they agree).
+_SCALAR_PROFILES = {"continuous": _continuous_scalar, "step": _step_scalar,
+                    "none": _none_scalar}
+_SCALAR_PATH_MAX = 12
+_TINY = RANK_TOLERANCE**2
 
 NO_FILTER = Filter()
 """The exact pseudoinverse (no damping)."""

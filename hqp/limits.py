@@ -55,27 +55,35 @@ class StepBounds:
         self.q_max = robot.upper[self.idx_q]
         vmax = robot.velocity_limit[self.idx_v]
         self.step_max = np.full(len(idx_v), np.inf) if dt is None else vmax * dt
+        self._has_unbounded = not (np.all(np.isfinite(self.q_min))
+                                   and np.all(np.isfinite(self.q_max)))
+        # Every dof is a bounded 1-dof joint in order (the manikin, most arms):
+        # the bounds need no scatter into an nv vector.
+        self._identity_map = (len(idx_v) == robot.nv
+                              and np.array_equal(self.idx_v, np.arange(robot.nv)))
 
     def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Bounds ``(lower, upper)`` on δq, each (nv,), at configuration ``q``."""
-        n = self.robot.nv
-        lower = np.full(n, -np.inf)
-        upper = np.full(n, np.inf)
         qj = q[self.idx_q]
         with np.errstate(invalid="ignore"):  # inf - inf for unbounded joints
             lo = self.limit_gain * (self.q_min - qj)
             hi = self.limit_gain * (self.q_max - qj)
-        lo = np.where(np.isnan(lo), -np.inf, lo)
-        hi = np.where(np.isnan(hi), np.inf, hi)
-        lo = np.maximum(lo, -self.step_max)
-        hi = np.minimum(hi, self.step_max)
+        if self._has_unbounded:
+            lo[np.isnan(lo)] = -np.inf
+            hi[np.isnan(hi)] = np.inf
+        np.maximum(lo, -self.step_max, out=lo)
+        np.minimum(hi, self.step_max, out=hi)
         # Outside the range with a speed limit too small for the pull-back:
         # pin the step at the fastest move back toward the range.
         conflict = lo > hi
-        if np.any(conflict):
+        if conflict.any():
             pinned = np.where(qj < self.q_min, self.step_max, -self.step_max)
             lo = np.where(conflict, pinned, lo)
             hi = np.where(conflict, pinned, hi)
+        if self._identity_map:
+            return lo, hi
+        lower = np.full(self.robot.nv, -np.inf)
+        upper = np.full(self.robot.nv, np.inf)
         lower[self.idx_v] = lo
         upper[self.idx_v] = hi
         return lower, upper

@@ -91,3 +91,16 @@ def test_bad_filter_parameters(kwargs):
     """Negative or NaN filter parameters raise InvalidInputError."""
     with pytest.raises(hqp.InvalidInputError):
         hqp.Filter(**kwargs)
+
+
+@pytest.mark.parametrize("profile", ["continuous", "step", "none"])
+def test_scalar_and_vector_gain_paths_agree(profile, rng):
+    """The small-size scalar path of Filter.gains equals the numpy path."""
+    f = hqp.Filter(0.8, 0.3, profile=profile)
+    sigma = np.sort(np.concatenate([rng.uniform(0, 2, 20), [0.0, 1e-12, 0.8]]))[::-1]
+    vec_g, vec_a = f.gains(sigma)  # 23 values: the numpy path
+    for chunk in np.array_split(sigma, 4):  # ≤ 6 values: the scalar path
+        g, a = f.gains(chunk)
+        idx = np.searchsorted(-sigma, -chunk)
+        np.testing.assert_allclose(g, vec_g[idx], rtol=1e-14, atol=0)
+        np.testing.assert_allclose(a, vec_a[idx], rtol=1e-14, atol=0)

@@ -5,7 +5,8 @@ Every back-end solves the dense problem::
     minimise ½ xᵀ H x + gᵀ x   subject to   l ≤ C x ≤ u
 
 (rows with ``l = −inf`` or ``u = +inf`` are one-sided). Names:
-``"proxsuite"`` (default, warm-started) and ``"qpsolvers:<solver>"`` for any
+``"proxsuite"`` (default, warm-started), ``"daqp"`` (DAQP called directly) and
+``"qpsolvers:<solver>"`` for any
 solver that qpsolvers finds installed (``qpsolvers.available_solvers``).
 """
 
@@ -62,6 +63,12 @@ def available_backends() -> list[str]:
     except ImportError:
         pass
     try:
+        import daqp  # noqa: F401
+
+        names.append("daqp")
+    except ImportError:
+        pass
+    try:
         import qpsolvers
 
         names += [f"qpsolvers:{s}" for s in qpsolvers.available_solvers]
@@ -88,6 +95,10 @@ def make_backend(name: str | QpBackend = "proxsuite") -> QpBackend:
         from hqp.qp.proxsuite_ import ProxsuiteBackend
 
         return ProxsuiteBackend()
+    if name == "daqp":
+        from hqp.qp.daqp_ import DaqpBackend
+
+        return DaqpBackend()
     from hqp.qp.qpsolvers_ import QpsolversBackend
 
     return QpsolversBackend(name.split(":", 1)[1])

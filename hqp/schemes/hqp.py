@@ -154,8 +154,29 @@ class _Cascade:
         # point is δq = 0, which violates the bounds of joints outside their
         # limits by a genuine pull-back, not by solver noise (see _qp).
         self.reached = False
+        if lb is not None:  # fixed for the step: precomputed for the hot checks
+            self._lo_tol = lb - FEASIBILITY_TOLERANCE
+            self._hi_tol = ub + FEASIBILITY_TOLERANCE
+            self._at_lo = np.isfinite(lb)
+            self._at_hi = np.isfinite(ub)
 
     # ------------------------------------------------------------ helpers
+    def _feasible(self, step: np.ndarray) -> bool:
+        """Whether the current δq plus ``step`` (nv,) meets the box and carried rows.
+
+        The same test as ``l ≤ M u ≤ h`` on the QP rows, without building M:
+        the common case (the analytic step is feasible) stays cheap.
+        """
+        dq = self.dq() + step
+        if self.lb is not None and not ((dq >= self._lo_tol).all()
+                                        and (dq <= self._hi_tol).all()):
+            return False
+        if self.C.shape[0]:
+            v = self.C @ dq
+            return bool((v >= self.c_lo - FEASIBILITY_TOLERANCE).all()
+                        and (v <= self.c_hi + FEASIBILITY_TOLERANCE).all())
+        return True
+
     def to_dq(self, y: np.ndarray) -> np.ndarray:
         return y if self.S is None else self.S @ y
 
@@ -185,12 +206,15 @@ class _Cascade:
         if self.lb is None:
             return ()
         tol = 1e-9
-        hit = (np.isfinite(self.lb) & (dq <= self.lb + tol)) | \
-              (np.isfinite(self.ub) & (dq >= self.ub - tol))
+        hit = (self._at_lo & (dq <= self.lb + tol)) | (self._at_hi & (dq >= self.ub - tol))
+        if not hit.any():
+            return ()
         return tuple(self.names[i] for i in np.flatnonzero(hit))
 
     # -------------------------------------------------------------- levels
     def level(self, index: int, lv: LevelProblem) -> LevelReport:
+        if lv.lower is None:
+            return self._equality_level(index, lv)
         eq = lv.equality_rows
         Jt = lv.J if self.S is None else lv.J @ self.S
         r = self.Z.shape[1]
@@ -206,20 +230,12 @@ class _Cascade:
         J_I, r_I = Jt[ineq] @ self.Z, lv.dx[ineq] - Jt[ineq] @ self.y
         lo_I = (lv.lower[ineq] + r_I) if ineq.any() else np.zeros(0)
         hi_I = (lv.upper[ineq] + r_I) if ineq.any() else np.zeros(0)
-        M, m_lo, m_hi = self._rows_in_u()
         w = np.zeros(int(ineq.sum()))
         status, iters, elapsed, skipped = "unconstrained", 0, 0.0, True
-        if r and not (_within(M @ u, m_lo, m_hi) and _within(J_I @ u, lo_I, hi_I)):
-            H = A_e.T @ A_e
-            if p:
-                Vp = Vt[:p].T
-                H += (Vp * alpha2) @ Vp.T
-            # Damp only directions that move none of this level's rows: they cost
-            # the level nothing, and left free a strict hierarchy spends any
-            # amount of joint motion there for a marginal gain once bounds are
-            # active. Inequality rows are excluded so slacks stay exact.
-            N = Vt[rank:].T if not ineq.any() else _kernel(np.vstack([A_e, J_I]))
-            H += self.null_damping * (N @ N.T)
+        if r and not (self._feasible(self.to_dq(self.Z @ u)) and _within(J_I @ u, lo_I, hi_I)):
+            M, m_lo, m_hi = self._rows_in_u()
+            H = self._level_hessian(A_e, Vt, p, rank, alpha2,
+                                    None if not ineq.any() else np.vstack([A_e, J_I]))
             g = -A_e.T @ r_e
             u, w, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, J_I, lo_I, hi_I)
             skipped = False
@@ -241,13 +257,58 @@ class _Cascade:
             status=status, iterations=iters, solve_time=elapsed, qp_skipped=skipped,
         )
 
+    def _equality_level(self, index: int, lv: LevelProblem) -> LevelReport:
+        """:meth:`level` for a level of equality rows only (the common case)."""
+        Jt = lv.J if self.S is None else lv.J @ self.S
+        r = self.Z.shape[1]
+        A = Jt @ self.Z
+        res = lv.dx - Jt @ self.y
+        U, s, Vt = svd(A)
+        gains, alpha2 = lv.filter.gains(s)
+        p = s.size
+        rank = numerical_rank(s)
+        u = Vt[:p].T @ (gains * (U[:, :p].T @ res))
+        step = self.Z @ u
+        status, iters, elapsed, skipped = "unconstrained", 0, 0.0, True
+        if r and not self._feasible(self.to_dq(step)):
+            M, m_lo, m_hi = self._rows_in_u()
+            H = self._level_hessian(A, Vt, p, rank, alpha2, None)
+            empty = np.zeros((0, r))
+            u, _, status, iters, elapsed = self._qp(index, H, -A.T @ res, M, m_lo, m_hi,
+                                                    empty, np.zeros(0), np.zeros(0))
+            step = self.Z @ u
+            skipped = False
+        self.y = self.y + step
+        self.reached = True
+        self.solutions[index] = self.y
+        self.Z = self.Z @ Vt[rank:].T
+        return LevelReport(
+            name=lv.name, dim=lv.dim, residual=0.0, singular_values=s, rank=rank,
+            damping=alpha2, threshold=lv.filter.threshold, active_bounds=self._active(self.dq()),
+            status=status, iterations=iters, solve_time=elapsed, qp_skipped=skipped,
+        )
+
+    def _level_hessian(self, A_e, Vt, p, rank, alpha2, rows_all) -> np.ndarray:
+        """``A_eᵀA_e + D`` (the level's filter) ``+ μ N Nᵀ`` (free-motion damping)."""
+        H = A_e.T @ A_e
+        if p:
+            Vp = Vt[:p].T
+            H += (Vp * alpha2) @ Vp.T
+        # Damp only directions that move none of this level's rows: they cost
+        # the level nothing, and left free a strict hierarchy spends any
+        # amount of joint motion there for a marginal gain once bounds are
+        # active. Inequality rows are excluded so slacks stay exact.
+        N = Vt[rank:].T if rows_all is None else _kernel(rows_all)
+        H += self.null_damping * (N @ N.T)
+        return H
+
     def regularize(self, index: int) -> LevelReport:
         """Last level: min ½‖y‖² over the remaining freedom."""
         r = self.Z.shape[1]
         u = -self.Z.T @ self.y
-        M, m_lo, m_hi = self._rows_in_u()
         status, iters, elapsed, skipped = "unconstrained", 0, 0.0, True
-        if r and not _within(M @ u, m_lo, m_hi):
+        if r and not self._feasible(self.to_dq(self.Z @ u)):
+            M, m_lo, m_hi = self._rows_in_u()
             empty = np.zeros((0, r))
             skipped = False
             try:
@@ -438,6 +499,7 @@ class HqpScheme(Scheme):
         self.null_damping = float(null_damping)
 
     def _solve(self, q, problems, W, z):
+        # StepBounds always returns lower ≤ upper of shape (nv,), without NaN.
         lower, upper = self.bounds(q) if self.bounds is not None else (None, None)
         return solve_hqp(problems, W=W, lower=lower, upper=upper, backend=self.backend,
                          joint_names=self.robot.joint_names, state=self.state,

@@ -28,6 +28,7 @@ paper does: a filtered inverse would not give a projector.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -77,19 +78,20 @@ def solve_stack(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
 
 def _cascade(levels, S, n):
     y = np.zeros(n)
-    Z = np.eye(n)
+    Z = None  # None stands for the identity (first level): saves two n×n products
     spectra = []
     for lv in levels:
         Jt = lv.J if S is None else lv.J @ S
-        A = Jt @ Z
+        A = Jt if Z is None else Jt @ Z
         U, s, Vt = svd(A)
         gains, alpha2 = lv.filter.gains(s)
         p = s.size
         residual = lv.dx - Jt @ y
-        u = Vt[:p].T @ (gains * (U[:, :p].T @ residual))
-        y += Z @ u
+        u = (gains * (residual @ U[:, :p])) @ Vt[:p]
+        y += u if Z is None else Z @ u
         rank = numerical_rank(s)
-        Z = Z @ Vt[rank:].T
+        kernel = Vt[rank:].T
+        Z = kernel if Z is None else Z @ kernel
         spectra.append((s, alpha2, rank, lv.filter.threshold))
     return y, spectra
 
@@ -133,8 +135,9 @@ def _project_z(levels, S, z, n, literal):
 def _reports(levels, dq, spectra) -> list[LevelReport]:
     out = []
     for lv, (s, alpha2, rank, eps) in zip(levels, spectra, strict=True):
+        r = lv.J @ dq - lv.dx
         out.append(LevelReport(
-            name=lv.name, dim=lv.dim, residual=float(np.linalg.norm(lv.J @ dq - lv.dx)),
+            name=lv.name, dim=lv.dim, residual=math.sqrt(float(r @ r)),
             singular_values=s, rank=rank, damping=alpha2, threshold=eps,
         ))
     return out
