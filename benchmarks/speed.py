@@ -954,7 +954,7 @@ def _stack_factory(problem: Problem, scheme: str = "stack") -> Factory:
 
 
 def _hqp_factory(problem: Problem, backend: str = "proxsuite") -> Factory:
-    label = "hqp" if backend == "proxsuite" else f"hqp ({backend.split(':')[-1]})"
+    label = "hqp" if backend == "proxsuite" else f"hqp ({backend.replace('qpsolvers:', 'qpsolvers ')})"
     return lambda: HqpRunner(problem, "hqp", label, filter=FILTER, backend=backend)
 
 
@@ -969,7 +969,7 @@ def main_factories(problem: Problem, backends: Sequence[str]) -> dict[str, Facto
         "stack": _stack_factory(problem),
     }
     for backend in backends:
-        label = "hqp" if backend == "proxsuite" else f"hqp ({backend.split(':')[-1]})"
+        label = "hqp" if backend == "proxsuite" else f"hqp ({backend.replace('qpsolvers:', 'qpsolvers ')})"
         out[label] = _hqp_factory(problem, backend)
     return out
 

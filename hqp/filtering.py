@@ -150,9 +150,7 @@ class Filter:
 
 
     def _scalar_gains(self, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`gains` in plain floats: on a level's handful of singular
-        values this is several times cheaper than a chain of numpy calls.
-        """
+        """:meth:`gains` in plain floats (cheaper on a level's few values)."""
         alpha = _SCALAR_PROFILES[self.profile]
         eps, lam2 = self.threshold, self.max_damping * self.max_damping
         g, a = [], []
