@@ -953,8 +953,15 @@ def _stack_factory(problem: Problem, scheme: str = "stack") -> Factory:
                              null_space=hqp.JointLimitAvoidance())
 
 
+def _backend_label(backend: str) -> str:
+    """Row label of an hqp back-end: ``hqp``, ``hqp (daqp)``, ``hqp (qpsolvers daqp)``."""
+    if backend == "proxsuite":
+        return "hqp"
+    return f"hqp ({backend.replace('qpsolvers:', 'qpsolvers ')})"
+
+
 def _hqp_factory(problem: Problem, backend: str = "proxsuite") -> Factory:
-    label = "hqp" if backend == "proxsuite" else f"hqp ({backend.replace('qpsolvers:', 'qpsolvers ')})"
+    label = _backend_label(backend)
     return lambda: HqpRunner(problem, "hqp", label, filter=FILTER, backend=backend)
 
 
@@ -969,7 +976,7 @@ def main_factories(problem: Problem, backends: Sequence[str]) -> dict[str, Facto
         "stack": _stack_factory(problem),
     }
     for backend in backends:
-        label = "hqp" if backend == "proxsuite" else f"hqp ({backend.replace('qpsolvers:', 'qpsolvers ')})"
+        label = _backend_label(backend)
         out[label] = _hqp_factory(problem, backend)
     return out
 
