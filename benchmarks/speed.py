@@ -92,6 +92,7 @@ import pinocchio as pin
 
 import hqp
 from hqp.qp import available_backends
+from hqp.robot import example_robot_urdf
 
 try:  # optional comparators: their rows say "unavailable" when missing
     import pink
@@ -285,17 +286,6 @@ def _generic_problem(name: str, robot: hqp.Robot, q0: np.ndarray, hand: str, hea
     return Problem(name, robot, q0, tasks, urdf)
 
 
-def _example_robot_urdf(relative: str) -> Path | None:
-    try:
-        dist = metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        return None
-    for f in dist.files or ():
-        if str(f).endswith(relative):
-            return Path(dist.locate_file(f))
-    return None
-
-
 def _strip_geometry(urdf: str) -> str:
     """URDF text without visual/collision elements (placo would load their meshes)."""
     return re.sub(r"<(visual|collision)\b.*?</\1>", "", urdf, flags=re.S)
@@ -307,12 +297,12 @@ def talos_problem(horizon: int) -> Problem | None:
     Tasks: right wrist tool frame translation and orientation, gaze of
     ``head_2_link`` (x forward) at a point 1 m ahead.
     """
-    path = _example_robot_urdf("talos_data/robots/talos_reduced.urdf")
+    path = example_robot_urdf("talos_data/robots/talos_reduced.urdf")
     if path is None:
         return None
     robot = hqp.Robot.from_urdf(path)
     q0 = _inside(robot, robot.neutral())
-    urdf = _strip_geometry(path.read_text(encoding="utf-8"))
+    urdf = _strip_geometry(Path(path).read_text(encoding="utf-8"))
     return _generic_problem("Talos (reduced)", robot, q0, "wrist_right_ft_tool_link",
                             "head_2_link", 1.0, horizon, urdf)
 

@@ -332,6 +332,28 @@ class Robot:
         return resolve_metric(spec, self.nv, lambda: self.mass_matrix(q))
 
 
+def example_robot_urdf(relative: str) -> str | None:
+    """Path of a URDF shipped by the ``example-robot-data`` distribution, or None.
+
+    Args:
+        relative: The end of the file's path inside the distribution, e.g.
+            ``"ur_description/urdf/ur5_robot.urdf"``.
+
+    Returns:
+        The absolute path, or None when the distribution or the file is absent.
+    """
+    from importlib import metadata
+
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        return None
+    for f in dist.files or ():
+        if str(f).endswith(relative):
+            return str(dist.locate_file(f))
+    return None
+
+
 def resolve_metric(spec: MetricSpec, nv: int, inertia=None) -> np.ndarray | None:
     """Turn a metric spec into an (nv, nv) matrix, or None for the identity.
 

@@ -2,28 +2,16 @@
 
 from __future__ import annotations
 
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import hqp
+from hqp.robot import example_robot_urdf
 
 REPO = Path(__file__).resolve().parents[1]
 UE_ADL = REPO.parent / "shared" / "data" / "ue-adl"
-
-
-def example_robot_urdf(relative: str) -> Path | None:
-    """Path of a URDF shipped by the example-robot-data distribution, or None."""
-    try:
-        dist = metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        return None
-    for f in dist.files or ():
-        if str(f).endswith(relative):
-            return Path(dist.locate_file(f))
-    return None
 
 
 @pytest.fixture(scope="session")
