@@ -584,6 +584,39 @@ def _json_default(obj):
 
 
 # ----------------------------------------------------------------- simulate
+def record_kinematics(buf, row: int, robot: Robot, jacobians: list[np.ndarray],
+                      W: np.ndarray | None, tcp, hand_frame_id: int | None, gaze) -> None:
+    """Fill one row of a recording buffer with what the robot's state shows.
+
+    The global singular values of the stacked task Jacobians (in the metric
+    W), the manipulability (their product; 0 when there are more rows than
+    dof), the TCP position, the hand orientation and the gaze point, read at
+    the robot's last :meth:`Robot.update`. Shared by :func:`simulate` and the
+    play-back's recording of a captured trajectory, so both measure alike.
+
+    Args:
+        buf: Buffers with ``global_singular_values``, ``manipulability``,
+            ``hand_position``, ``hand_rotation`` and ``gaze_point`` arrays.
+        row: The row to fill.
+        robot: The robot, updated at the row's configuration.
+        jacobians: Every task's Jacobian (m_i, nv) in the global task.
+        W: Joint-space metric or None.
+        tcp: The translation task giving the hand point, or None.
+        hand_frame_id: Frame of the hand orientation, or None.
+        gaze: The gaze task, or None.
+    """
+    J = np.vstack(jacobians)
+    sigma = metrics.singular_values(J, W)
+    buf.global_singular_values[row, :sigma.size] = sigma
+    buf.manipulability[row] = float(np.prod(sigma)) if J.shape[0] <= robot.nv else 0.0
+    if tcp is not None:
+        buf.hand_position[row] = tcp.position(robot)
+    if hand_frame_id is not None:
+        buf.hand_rotation[row] = robot.frame_placement(hand_frame_id).rotation
+    if gaze is not None:
+        buf.gaze_point[row] = gaze.gaze_point(robot)
+
+
 class _Buffers:
     """Preallocated arrays for at most ``capacity`` rows."""
 
@@ -750,15 +783,7 @@ def simulate(robot: Robot, scheme, trajectories: Movement | Sequence[Movement]
             if in_global[t_i]:
                 Js.append(np.asarray(term.jacobian, float))
             buf.task_errors[k, t_i] = float(np.linalg.norm(term.error))
-        sigma = metrics.singular_values(np.vstack(Js), scheme.metric(q))
-        buf.global_singular_values[k, :sigma.size] = sigma
-        buf.manipulability[k] = float(np.prod(sigma)) if m <= robot.nv else 0.0
-        if tcp is not None:
-            buf.hand_position[k] = tcp.position(robot)
-        if hand_fid is not None:
-            buf.hand_rotation[k] = robot.frame_placement(hand_fid).rotation
-        if gaze is not None:
-            buf.gaze_point[k] = gaze.gaze_point(robot)
+        record_kinematics(buf, k, robot, Js, scheme.metric(q), tcp, hand_fid, gaze)
 
     def errors_small(move: Movement) -> bool:
         robot.update(q)

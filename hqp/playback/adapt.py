@@ -67,7 +67,7 @@ from hqp.errors import (
     ShapeError,
 )
 from hqp.filtering import Filter
-from hqp.metrics import LimitViolations, joint_limit_violations, singular_values
+from hqp.metrics import LimitViolations, joint_limit_violations
 from hqp.playback.bvh import BvhMotion, bvh_from_rotations
 from hqp.playback.segments import SegmentOrientations
 from hqp.registry import make_scheme, make_task
@@ -747,7 +747,7 @@ def recording_from_trajectory(robot: Robot, q_traj: np.ndarray, rate: float,
         InvalidInputError: A bad rate, or ``follow`` names a task not in the stack.
         TargetNotSet: A held task has no target.
     """
-    from hqp.simulate import Recording
+    from hqp.simulate import Recording, record_kinematics
 
     q_traj = _trajectory(robot, q_traj)
     if not (np.isfinite(rate) and rate > 0):
@@ -780,15 +780,7 @@ def recording_from_trajectory(robot: Robot, q_traj: np.ndarray, rate: float,
             target = getattr(t, "target", None)
             if target is not None:
                 rec.target(t.label, np.asarray(target, dtype=float))[row] = target
-        sigma = singular_values(np.vstack(Js), scheme.metric(q))
-        rec.global_singular_values[row, :sigma.size] = sigma
-        rec.manipulability[row] = float(np.prod(sigma)) if m <= robot.nv else 0.0
-        if tcp is not None:
-            rec.hand_position[row] = tcp.position(robot)
-        if hand_id is not None:
-            rec.hand_rotation[row] = robot.frame_placement(hand_id).rotation
-        if gaze is not None:
-            rec.gaze_point[row] = gaze.gaze_point(robot)
+        record_kinematics(rec, row, robot, Js, scheme.metric(q), tcp, hand_id, gaze)
         if row + 1 < k:
             rec.dq[row] = robot.difference(q, q_traj[row + 1])
     applied = np.arange(k) < k - 1
