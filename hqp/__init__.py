@@ -37,7 +37,7 @@ from hqp.limits import JointLimitAvoidance, PostureAttraction, StepBounds
 # the submodule of the same name (``from hqp.manikin import ...`` still works).
 from hqp.manikin import manikin, manikin_urdf, write_manikin_urdf  # noqa: E402
 from hqp.manikin import rest_configuration as manikin_rest_configuration  # noqa: E402
-from hqp.problem import LevelProblem, LevelReport, StepResult
+from hqp.problem import LevelProblem, LevelReport, StackedLevels, StepResult
 from hqp.registry import (
     available_schemes,
     available_tasks,
@@ -60,7 +60,8 @@ __all__ = [
     "EmptyLevelError", "Filter", "FrameNotFound", "HqpError", "InvalidInputError",
     "JointLimitAvoidance", "JointNotFound", "Level", "LevelProblem", "LevelReport",
     "MarkerMissingError", "ModelError", "NoSolutionFound", "NonFiniteError", "PluginError",
-    "PostureAttraction", "Robot", "Scheme", "SchemeNotFound", "ShapeError", "Stack", "StepBounds",
+    "PostureAttraction", "Robot", "Scheme", "SchemeNotFound", "ShapeError", "Stack",
+    "StackedLevels", "StepBounds",
     "StepResult", "TargetNotSet", "Task", "TaskDefinitionError", "TaskNotFound", "TaskTerm",
     "UnsupportedTaskError", "__version__", "as_rotation", "as_vector", "available_profiles",
     "available_schemes", "available_tasks", "filtered_pinv", "geometry", "make_scheme",

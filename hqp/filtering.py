@@ -119,9 +119,14 @@ class Filter:
                 f"Filter.profile must be a profile name or a callable, got {self.profile!r}"
             )
 
+    @property
+    def profile_function(self) -> ProfileFunction:
+        """The profile as a function (a name is looked up in the registry)."""
+        return _PROFILES[self.profile] if isinstance(self.profile, str) else self.profile
+
     def damping(self, sigma: np.ndarray) -> np.ndarray:
         """Return α² for each singular value (same shape as ``sigma``)."""
-        fn = _PROFILES[self.profile] if isinstance(self.profile, str) else self.profile
+        fn = self.profile_function
         alpha2 = np.asarray(fn(sigma, self.threshold, self.max_damping), dtype=float)
         if fn in _BUILTIN:  # known to be well-formed; skip the checks in the hot path
             return alpha2
@@ -138,8 +143,9 @@ class Filter:
         Singular values at or below :data:`RANK_TOLERANCE` get zero gain
         unless they are damped (then the gain is ``σ/(σ²+α²)``, tiny anyway).
         """
-        if sigma.size <= _SCALAR_PATH_MAX and self.profile in _SCALAR_PROFILES:
-            return self._scalar_gains(sigma)
+        scalar = _SCALAR_PROFILES.get(self.profile_function)
+        if sigma.size <= _SCALAR_PATH_MAX and scalar is not None:
+            return self._scalar_gains(sigma, scalar)
         alpha2 = self.damping(sigma)
         denom = sigma * sigma + alpha2
         safe = denom > RANK_TOLERANCE**2
@@ -149,9 +155,8 @@ class Filter:
         return gains, alpha2
 
 
-    def _scalar_gains(self, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _scalar_gains(self, sigma: np.ndarray, alpha) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`gains` in plain floats (cheaper on a level's few values)."""
-        alpha = _SCALAR_PROFILES[self.profile]
         eps, lam2 = self.threshold, self.max_damping * self.max_damping
         g, a = [], []
         for s in sigma.tolist():
@@ -175,8 +180,9 @@ def _none_scalar(s: float, eps: float, lam2: float) -> float:
 
 
 # Scalar twins of the built-in profiles (same formulas; tests check they agree).
-_SCALAR_PROFILES = {"continuous": _continuous_scalar, "step": _step_scalar,
-                    "none": _none_scalar}
+# Keyed by function: a name re-registered to another function has no twin.
+_SCALAR_PROFILES = {continuous_profile: _continuous_scalar, step_profile: _step_scalar,
+                    no_profile: _none_scalar}
 _SCALAR_PATH_MAX = 12
 _TINY = RANK_TOLERANCE**2
 

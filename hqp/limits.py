@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hqp import kernel
 from hqp.errors import InvalidInputError
 from hqp.robot import Robot
 
@@ -49,14 +50,12 @@ class StepBounds:
             if joint.nq == 1 and joint.nv == 1:
                 idx_q.append(joint.idx_q)
                 idx_v.append(joint.idx_v)
-        self.idx_q = np.array(idx_q, dtype=int)
-        self.idx_v = np.array(idx_v, dtype=int)
+        self.idx_q = np.array(idx_q, dtype=np.int64)
+        self.idx_v = np.array(idx_v, dtype=np.int64)
         self.q_min = robot.lower[self.idx_q]
         self.q_max = robot.upper[self.idx_q]
         vmax = robot.velocity_limit[self.idx_v]
         self.step_max = np.full(len(idx_v), np.inf) if dt is None else vmax * dt
-        self._has_unbounded = not (np.all(np.isfinite(self.q_min))
-                                   and np.all(np.isfinite(self.q_max)))
         # Every dof is a bounded 1-dof joint in order (the manikin, most arms):
         # the bounds need no scatter into an nv vector.
         self._identity_map = (len(idx_v) == robot.nv
@@ -64,22 +63,8 @@ class StepBounds:
 
     def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Bounds ``(lower, upper)`` on δq, each (nv,), at configuration ``q``."""
-        qj = q[self.idx_q]
-        with np.errstate(invalid="ignore"):  # inf - inf for unbounded joints
-            lo = self.limit_gain * (self.q_min - qj)
-            hi = self.limit_gain * (self.q_max - qj)
-        if self._has_unbounded:
-            lo[np.isnan(lo)] = -np.inf
-            hi[np.isnan(hi)] = np.inf
-        np.maximum(lo, -self.step_max, out=lo)
-        np.minimum(hi, self.step_max, out=hi)
-        # Outside the range with a speed limit too small for the pull-back:
-        # pin the step at the fastest move back toward the range.
-        conflict = lo > hi
-        if conflict.any():
-            pinned = np.where(qj < self.q_min, self.step_max, -self.step_max)
-            lo = np.where(conflict, pinned, lo)
-            hi = np.where(conflict, pinned, hi)
+        lo, hi = kernel.step_bounds(np.asarray(q, dtype=float), self.idx_q, self.q_min,
+                                    self.q_max, self.limit_gain, self.step_max)
         if self._identity_map:
             return lo, hi
         lower = np.full(self.robot.nv, -np.inf)
@@ -104,7 +89,7 @@ class JointLimitAvoidance:
         if not (np.isfinite(gain) and gain > 0):
             raise InvalidInputError(f"gain must be > 0, got {gain!r}")
         self.gain = float(gain)
-        self._cache: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._cache: tuple | None = None
 
     def __call__(self, robot: Robot, q: np.ndarray) -> np.ndarray:
         """``z`` (nv,) at ``q``."""
@@ -113,8 +98,12 @@ class JointLimitAvoidance:
             finite = np.isfinite(b.q_min) & np.isfinite(b.q_max)
             span = np.where(finite, b.q_max - b.q_min, 1.0)
             mid = np.where(finite, 0.5 * (b.q_max + b.q_min), 0.0)
-            self._cache = (id(robot), b, mid, np.where(finite, 1.0 / span**2, 0.0))
-        _, b, mid, inv_span2 = self._cache
+            # Every dof a bounded 1-dof joint in q order: no gather or scatter.
+            aligned = b._identity_map and np.array_equal(b.idx_q, np.arange(robot.nq))
+            self._cache = (id(robot), b, mid, np.where(finite, 1.0 / span**2, 0.0), aligned)
+        _, b, mid, inv_span2, aligned = self._cache
+        if aligned:
+            return (-2.0 * self.gain) * ((q - mid) * inv_span2)
         z = np.zeros(robot.nv)
         z[b.idx_v] = -self.gain * 2.0 * (q[b.idx_q] - mid) * inv_span2
         return z

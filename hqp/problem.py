@@ -104,6 +104,28 @@ class LevelProblem:
         return self.lower is None or bool(np.all(self.equality_rows))
 
 
+class StackedLevels(list):
+    """A list of :class:`LevelProblem` sharing one stacked J and δX.
+
+    The levels' arrays are consecutive row blocks of ``J`` and ``dx``, as
+    :meth:`hqp.Scheme.build_levels` builds them; the compiled cascade then
+    reads the stacked arrays directly.
+
+    Args:
+        J: Every level's rows stacked (m, nv).
+        dx: Every level's δX stacked (m,).
+        levels: The levels, whose arrays must be those blocks in order.
+    """
+
+    def __init__(self, J: np.ndarray, dx: np.ndarray, levels=()):
+        super().__init__(levels)
+        self.J = J
+        self.dx = dx
+        self.spec: tuple | None = None
+        """``(filters, spec, p_max)`` of the compiled cascade for these
+        levels' filters (see :func:`hqp.kernel.level_spec`), or None."""
+
+
 @dataclass
 class LevelReport:
     """What happened at one priority level during a step.

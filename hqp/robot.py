@@ -9,6 +9,7 @@ many tasks there are.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from typing import Literal
@@ -207,7 +208,9 @@ class Robot:
                 f"{name} has shape {arr.shape}, expected ({self.nq},) for this robot "
                 f"(nq={self.nq}); start from robot.neutral()"
             )
-        if not np.all(np.isfinite(arr)):
+        # q·q is finite when every entry is (one BLAS call, the step loop's
+        # common case); entries ≳ 1e154 overflow it, hence the exact test.
+        if not math.isfinite(arr @ arr) and not np.all(np.isfinite(arr)):
             bad = np.flatnonzero(~np.isfinite(arr)).tolist()
             raise NonFiniteError(f"{name} has non-finite entries at indices {bad}")
         return arr
@@ -219,7 +222,7 @@ class Robot:
             raise ConfigurationError(
                 f"{name} has shape {arr.shape}, expected ({self.nv},) (nv={self.nv})"
             )
-        if not np.all(np.isfinite(arr)):
+        if not math.isfinite(arr @ arr) and not np.all(np.isfinite(arr)):
             raise NonFiniteError(f"{name} has non-finite entries at "
                                  f"{np.flatnonzero(~np.isfinite(arr)).tolist()}")
         return arr
@@ -228,7 +231,7 @@ class Robot:
         """Return ``q ⊕ dq`` (pinocchio.integrate), a new array (nq,)."""
         q = self.check_configuration(q)
         dq = self.check_tangent(dq)
-        return np.array(pin.integrate(self.model, q, dq))
+        return pin.integrate(self.model, q, dq)  # a new array (owns its data)
 
     def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
         """Return ``q1 ⊖ q0`` (pinocchio.difference), shape (nv,)."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 import hqp
+from tasks._kernels import point_terms
 
 
 class FramePoint:
@@ -34,17 +35,10 @@ class FramePoint:
             self.bind(robot)
         pose = robot.frame_placement(self.frame_id)
         J6 = robot.frame_jacobian(self.frame_id)  # world-aligned, at the frame origin
-        arm = pose.rotation @ self.offset
-        p = pose.translation + arm
-        # ṗ = v_o + ω × arm = v_o − [arm]× ω
-        J = J6[:3] - _skew(arm) @ J6[3:]
-        return p, J
+        return point_terms(pose.rotation, pose.translation, self.offset, J6)
 
 def pick_frame(robot: hqp.Robot, preferred: str) -> str:
     """``preferred`` if the robot has it, else the model's last frame (for examples)."""
     names = robot.frame_names
     return preferred if preferred in names else names[-1]
 
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])

@@ -6,6 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
+from tasks._kernels import gaze_terms
 
 _MODES = ("look_at", "axis")
 
@@ -121,32 +122,17 @@ class Gaze(hqp.Task):
         if self.frame_id is None:
             self.bind(robot)
         pose = robot.frame_placement(self.frame_id)
-        R = pose.rotation
-        v = R.T @ (self._target - pose.translation)
-        dist = float(np.linalg.norm(v))
+        J_local = robot.frame_jacobian(self.frame_id, pin.LOCAL)
+        e, J, dist = gaze_terms(pose.rotation, pose.translation, self._target, J_local,
+                                self._basis, self.lateral_axis, self.roll,
+                                self.mode == "look_at")
         if dist < 1e-9:
             raise hqp.TaskDefinitionError(
                 "Gaze: the target coincides with the eye point; move the target away"
             )
-        n = v / dist
-        J_local = robot.frame_jacobian(self.frame_id, pin.LOCAL)
-        # v = Rᵀ(t − o): dv = [v]× ω_local − v_local; dn = (I − n nᵀ) dv / |v|
-        dv = _skew(v) @ J_local[3:] - J_local[:3]
-        dn = (dv - np.outer(n, n @ dv)) / dist
-        e = self._basis @ n
-        J = self._basis @ dn
-        if self.mode == "axis":
-            return hqp.TaskTerm(e, J)
-        lateral_world = R @ self.lateral_axis
-        e3 = lateral_world[2] - self.roll
-        # d(R l) = ω_world × (R l); ω_world = R ω_local
-        J3 = -(_skew(lateral_world) @ (R @ J_local[3:]))[2]
-        return hqp.TaskTerm(np.append(e, e3), np.vstack([J, J3]))
+        return hqp.TaskTerm(e, J)
 
     def _params(self) -> str:
         return (f"frame={self.frame!r}, mode={self.mode!r}, "
                 f"sight_axis={self.sight_axis.tolist()}")
 
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])

@@ -6,6 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
+from tasks._kernels import orientation_terms
 
 
 class Orientation(hqp.Task):
@@ -72,10 +73,9 @@ class Orientation(hqp.Task):
         R = robot.frame_placement(self.frame_id).rotation
         Rd = self._target
         rel = Rd.T @ R
-        e_local = pin.log3(rel)
-        J_local = robot.frame_jacobian(self.frame_id, pin.LOCAL)[3:]
-        J = Rd @ (pin.Jlog3(rel) @ J_local)
-        return hqp.TaskTerm(Rd @ e_local, J)
+        J_local = robot.frame_jacobian(self.frame_id, pin.LOCAL)
+        e, J = orientation_terms(Rd, pin.log3(rel), pin.Jlog3(rel), J_local)
+        return hqp.TaskTerm(e, J)
 
     def _params(self) -> str:
         return f"frame={self.frame!r}"

@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import abc
+import math
 from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
 
+from hqp import kernel
 from hqp.errors import HqpError, InvalidInputError, NonFiniteError, ShapeError
 from hqp.filtering import NO_FILTER, Filter
-from hqp.problem import LevelProblem, StepResult
+from hqp.problem import LevelProblem, StackedLevels, StepResult
 from hqp.robot import MetricSpec, Robot, resolve_metric
 from hqp.stack import Stack
 
@@ -53,6 +55,7 @@ class Scheme(abc.ABC):
         if null_space is not None and not callable(null_space):
             raise InvalidInputError("null_space must be a callable (robot, q) -> z")
         self.null_space = null_space
+        self._plan: tuple | None = None  # (dims, filters, kernel.level_spec(...))
         for task in self.stack.tasks:
             task.bind(robot)
 
@@ -62,56 +65,84 @@ class Scheme(abc.ABC):
             return self.robot.mass_matrix(q)
         return self._W_fixed
 
-    def build_levels(self) -> list[LevelProblem]:
+    def build_levels(self) -> StackedLevels:
         """Evaluate every task at the robot's last update and build the levels.
+
+        The levels' J and δX are consecutive row blocks of one stacked array
+        (``levels.J``, ``levels.dx``), new at each call.
 
         Raises:
             ShapeError: A task returned arrays of the wrong shape.
             NonFiniteError: A task returned NaN or inf (the task is named).
         """
-        problems = []
-        nv = self.robot.nv
-        for level in self.stack.levels:
-            Js, dxs, los, his = [], [], [], []
-            inequality = False
+        robot = self.robot
+        nv = robot.nv
+        stack_levels = self.stack.levels
+        rows = 0
+        for level in stack_levels:
             for task in level.tasks:
-                term = task.compute(self.robot)
-                e, J = term.error, term.jacobian
-                m = task.dim
-                if e.shape != (m,) or J.shape != (m, nv):
-                    task.evaluate(self.robot)  # raises with the details
-                dx = task.desired_step(e)
-                if task.weight != 1.0:
-                    scale = np.sqrt(task.weight)
-                    J, dx = scale * J, scale * dx
-                Js.append(J)
-                dxs.append(dx)
-                if term.lower is not None or term.upper is not None:
-                    inequality = True
-                    scale = np.sqrt(task.weight)
-                    los.append(scale * (np.full(m, -np.inf) if term.lower is None
-                                        else np.asarray(term.lower, float)))
-                    his.append(scale * (np.full(m, np.inf) if term.upper is None
-                                        else np.asarray(term.upper, float)))
+                rows += task.dim
+        J_all = np.empty((rows, nv))
+        dx_all = np.empty(rows)
+        problems = StackedLevels(J_all, dx_all)
+        default_filter = self.default_filter
+        a = 0
+        for level in stack_levels:
+            start = a
+            los = his = None
+            for task in level.tasks:
+                e, J, lower, upper = task.compute(robot)
+                b = a + e.shape[0]
+                if b > rows or e.shape != (b - a,) or J.shape != (b - a, nv):
+                    task.evaluate(robot)  # raises with the details
+                weight = task.weight
+                if weight == 1.0:
+                    J_all[a:b] = J
+                    dx_all[a:b] = task.desired_step(e)
                 else:
-                    los.append(np.zeros(m))
-                    his.append(np.zeros(m))
-            single = len(Js) == 1
-            J = Js[0] if single else np.vstack(Js)
-            dx = dxs[0] if single else np.concatenate(dxs)
-            # One finiteness test per level: a NaN or inf anywhere makes the sum
-            # non-finite (finite entries would need ~1e308 to overflow).
-            if not np.isfinite(J.sum() + dx.sum()):
-                for task in level.tasks:
-                    task.evaluate(self.robot)  # raises NonFiniteError naming the task
-            if inequality:
-                lower = los[0] if single else np.concatenate(los)
-                upper = his[0] if single else np.concatenate(his)
-                problems.append(LevelProblem(J, dx, level.filter or self.default_filter,
-                                             lower, upper, level.name))
-            else:
-                problems.append(LevelProblem.trusted(J, dx, level.filter or self.default_filter,
+                    scale = math.sqrt(weight)
+                    np.multiply(J, scale, out=J_all[a:b])
+                    np.multiply(task.desired_step(e), scale, out=dx_all[a:b])
+                if lower is not None or upper is not None:
+                    if los is None:  # the level's equality rows so far: [0, 0]
+                        los, his = [np.zeros(a - start)], [np.zeros(a - start)]
+                    m, scale = b - a, math.sqrt(weight)
+                    los.append(scale * (np.full(m, -np.inf) if lower is None
+                                        else np.asarray(lower, float)))
+                    his.append(scale * (np.full(m, np.inf) if upper is None
+                                        else np.asarray(upper, float)))
+                elif los is not None:
+                    los.append(np.zeros(b - a))
+                    his.append(np.zeros(b - a))
+                a = b
+            filt = level.filter or default_filter
+            if los is None:
+                problems.append(LevelProblem.trusted(J_all[start:a], dx_all[start:a], filt,
                                                      name=level.name))
+            else:
+                problems.append(LevelProblem(J_all[start:a], dx_all[start:a], filt,
+                                             np.concatenate(los), np.concatenate(his),
+                                             level.name))
+        # The compiled cascade's level description, rebuilt only when a
+        # level's filter or size changes.
+        filters = tuple(lv.filter for lv in problems)
+        dims = tuple(lv.J.shape[0] for lv in problems)
+        plan = self._plan
+        if plan is None or plan[0] != dims or plan[1] != filters:
+            built = kernel.level_spec(filters, dims, nv)
+            plan = self._plan = (dims, filters, built)
+        if plan[2] is not None:
+            problems.spec = (filters, plan[2][0], plan[2][1])
+        # One finiteness test for the whole stack: a NaN or inf anywhere makes
+        # the sum non-finite (finite entries would need ~1e308 to overflow).
+        if not math.isfinite(J_all.sum() + dx_all.sum()):
+            for task in self.stack.tasks:
+                task.evaluate(robot)  # raises NonFiniteError naming the task
+                if not np.all(np.isfinite(task.desired_step(task.compute(robot).error))):
+                    raise NonFiniteError(f"{task!r} returned a desired step with non-finite "
+                                         "entries; check its desired_step")
+            raise NonFiniteError("the stacked levels hold non-finite entries; please report "
+                                 "this with the configuration")
         return problems
 
     def step(self, q: np.ndarray) -> StepResult:
@@ -140,7 +171,8 @@ class Scheme(abc.ABC):
                 raise ShapeError(f"null_space term returned shape {z.shape}, "
                                  f"expected ({self.robot.nv},)")
         result = self._solve(q, problems, self.metric(q), z)
-        if not np.all(np.isfinite(result.dq)):
+        dq = result.dq
+        if not math.isfinite(dq @ dq) and not np.all(np.isfinite(dq)):
             # A scheme never returns NaN: this is a bug, say so loudly.
             raise NonFiniteError(f"scheme {self.name!r} produced a non-finite dq; "
                                  "please report this with the configuration")

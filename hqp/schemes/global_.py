@@ -12,7 +12,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from hqp.filtering import Filter
-from hqp.problem import LevelProblem, StepResult, check_levels
+from hqp.kernel import stacked_arrays
+from hqp.problem import LevelProblem, StackedLevels, StepResult, check_levels
 from hqp.schemes.base import Scheme
 from hqp.schemes.stack import solve_stack
 
@@ -24,10 +25,15 @@ def merge_levels(levels: Sequence[LevelProblem], filter: Filter | None = None) -
         levels: The levels to merge (equality rows).
         filter: The filter of the merged level; the first level's when None.
     """
-    levels = list(levels)
+    if not isinstance(levels, StackedLevels):
+        levels = list(levels)
     check_levels(levels)
     if len(levels) == 1 and filter is None:
         return levels[0]
+    if isinstance(levels, StackedLevels) and all(lv.lower is None for lv in levels):
+        J, dx = stacked_arrays(levels, sum(lv.J.shape[0] for lv in levels))
+        return LevelProblem.trusted(J, dx, levels[0].filter if filter is None else filter,
+                                    name="+".join(lv.name for lv in levels if lv.name))
     return LevelProblem(
         J=np.vstack([lv.J for lv in levels]),
         dx=np.concatenate([lv.dx for lv in levels]),

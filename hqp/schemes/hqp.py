@@ -33,15 +33,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hqp import kernel
 from hqp.errors import InvalidInputError, NoSolutionFound
 from hqp.filtering import metric_root_inverse
 from hqp.limits import DEFAULT_LIMIT_GAIN, StepBounds
 from hqp.linalg import numerical_rank, svd
-from hqp.problem import LevelProblem, LevelReport, StepResult, check_bounds, check_levels
+from hqp.problem import (
+    LevelProblem,
+    LevelReport,
+    StackedLevels,
+    StepResult,
+    check_bounds,
+    check_levels,
+)
 from hqp.qp.backend import QpBackend, make_backend
 from hqp.schemes.base import Scheme
 
-FEASIBILITY_TOLERANCE = 1e-10
+FEASIBILITY_TOLERANCE = kernel.FEASIBILITY_TOLERANCE
 """Constraint violation accepted for the unconstrained optimum [task units]."""
 
 CLIP_TOLERANCE = 1e-6
@@ -113,7 +121,8 @@ def solve_hqp(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
             solver's status. ``state`` is left as it was.
         BoundsError: lower > upper somewhere.
     """
-    levels = list(levels)
+    if not isinstance(levels, StackedLevels):
+        levels = list(levels)
     n = check_levels(levels)
     lb, ub = check_bounds(lower, upper, n)
     solver = make_backend(backend)
@@ -121,7 +130,18 @@ def solve_hqp(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
     mu = NULL_DAMPING if null_damping is None else float(null_damping)
     if not (np.isfinite(mu) and mu >= 0):
         raise InvalidInputError(f"null_damping must be finite and >= 0, got {null_damping!r}")
-    cascade = _Cascade(n, metric_root_inverse(W, n), lb, ub, solver, names,
+    return _solve_checked(levels, n, metric_root_inverse(W, n), lb, ub, solver, names, state,
+                          mu)
+
+
+def _solve_checked(levels, n, S, lb, ub, solver, names, state, mu) -> StepResult:
+    """:func:`solve_hqp` on validated arguments (the scheme's step loop)."""
+    if all(lv.lower is None for lv in levels):
+        # The common case: every analytic step is feasible, no QP is needed.
+        fast = _solve_compiled(levels, S, lb, ub, names, state)
+        if fast is not None:
+            return fast
+    cascade = _Cascade(n, S, lb, ub, solver, names,
                        state.y if state is not None else {}, max(mu, TIE_BREAK))
     reports = [cascade.level(i, lv) for i, lv in enumerate(levels, start=1)]
     reg = cascade.regularize(len(levels) + 1)
@@ -134,6 +154,46 @@ def solve_hqp(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
         state.y = cascade.solutions
     return StepResult(dq=dq, levels=reports, scheme="hqp",
                       extras={"regularization": reg, "lower": lb, "upper": ub})
+
+
+def _solve_compiled(levels, S, lb, ub, names, state) -> StepResult | None:
+    """The step when every analytic step is feasible (:func:`hqp.kernel.run_cascade`).
+
+    None when a level's (or the regularisation's) analytic step leaves the
+    bounds, or for a custom filter profile: then the QP cascade runs.
+    """
+    run = kernel.run_cascade(levels, S, None, None, lb, ub, regularize=True)
+    if run is None or run.status != 0:
+        return None
+    active = run.active
+    reports = []
+    residual = run.residual
+    for i, lv in enumerate(levels):
+        reports.append(LevelReport(
+            name=lv.name, dim=lv.J.shape[0], residual=residual[i],
+            singular_values=run.singular_values(i), rank=run.rank[i],
+            damping=run.damping(i),
+            threshold=lv.filter.threshold,
+            active_bounds=_active_names(run.point(i), S, lb, ub, names) if active[i] else (),
+            status="unconstrained"))
+    r = run.free
+    reg = LevelReport(name="regularization", dim=r, residual=run.y_norm,
+                      singular_values=np.ones(r), rank=r, damping=np.zeros(r),
+                      active_bounds=_active_names(None, None, lb, ub, names, run.dq)
+                      if active[-1] else (), status="unconstrained")
+    if state is not None:
+        state.y = {i + 1: run.point(i) for i in range(len(levels))}
+    return StepResult(dq=run.dq, levels=reports, scheme="hqp",
+                      extras={"regularization": reg, "lower": lb, "upper": ub})
+
+
+def _active_names(y, S, lb, ub, names, dq=None) -> tuple[str, ...]:
+    """Names of the joints whose bound is active at ``δq = S y`` (or ``dq``)."""
+    if dq is None:
+        dq = y if S is None else S @ y
+    tol = kernel.ACTIVE_BOUND_TOLERANCE
+    hit = ((np.isfinite(lb) & (dq <= lb + tol)) | (np.isfinite(ub) & (dq >= ub - tol)))
+    return tuple(names[i] for i in np.flatnonzero(hit))
 
 
 class _Cascade:
@@ -205,11 +265,7 @@ class _Cascade:
     def _active(self, dq: np.ndarray) -> tuple[str, ...]:
         if self.lb is None:
             return ()
-        tol = 1e-9
-        hit = (self._at_lo & (dq <= self.lb + tol)) | (self._at_hi & (dq >= self.ub - tol))
-        if not hit.any():
-            return ()
-        return tuple(self.names[i] for i in np.flatnonzero(hit))
+        return _active_names(None, None, self.lb, self.ub, self.names, dq)
 
     # -------------------------------------------------------------- levels
     def level(self, index: int, lv: LevelProblem) -> LevelReport:
@@ -497,10 +553,17 @@ class HqpScheme(Scheme):
         if not (np.isfinite(null_damping) and null_damping >= 0):
             raise InvalidInputError(f"null_damping must be finite and >= 0, got {null_damping!r}")
         self.null_damping = float(null_damping)
+        self._names = list(robot.joint_names)
 
     def _solve(self, q, problems, W, z):
-        # StepBounds always returns lower ≤ upper of shape (nv,), without NaN.
+        if not isinstance(problems, StackedLevels):  # not from build_levels: check all
+            lower, upper = self.bounds(q) if self.bounds is not None else (None, None)
+            return solve_hqp(problems, W=W, lower=lower, upper=upper, backend=self.backend,
+                             joint_names=self.robot.joint_names, state=self.state,
+                             null_damping=self.null_damping)
+        # build_levels' levels are checked, and StepBounds always returns
+        # lower ≤ upper of shape (nv,) without NaN: skip the validation.
         lower, upper = self.bounds(q) if self.bounds is not None else (None, None)
-        return solve_hqp(problems, W=W, lower=lower, upper=upper, backend=self.backend,
-                         joint_names=self.robot.joint_names, state=self.state,
-                         null_damping=self.null_damping)
+        return _solve_checked(problems, self.robot.nv, metric_root_inverse(W, self.robot.nv),
+                              lower, upper, self.backend, self._names, self.state,
+                              self.null_damping)

@@ -33,10 +33,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from hqp import kernel
 from hqp.errors import UnsupportedTaskError
 from hqp.filtering import metric_root_inverse
 from hqp.linalg import numerical_rank, svd
-from hqp.problem import LevelProblem, LevelReport, StepResult, check_levels
+from hqp.problem import LevelProblem, LevelReport, StackedLevels, StepResult, check_levels
 from hqp.schemes.base import Scheme
 
 
@@ -59,7 +60,8 @@ def solve_stack(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
     Raises:
         UnsupportedTaskError: A level has inequality rows (use scheme="hqp").
     """
-    levels = list(levels)
+    if not isinstance(levels, StackedLevels):
+        levels = list(levels)
     n = check_levels(levels)
     for lv in levels:
         if not lv.is_equality:
@@ -67,7 +69,15 @@ def solve_stack(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
                 f"level {lv.name!r} has inequality rows; the analytic stack only handles "
                 "equalities: use the 'hqp' scheme for inequality tasks"
             )
-    S = metric_root_inverse(W, n)
+    return _solve_checked(levels, n, metric_root_inverse(W, n), z, literal)
+
+
+def _solve_checked(levels, n, S, z, literal) -> StepResult:
+    """:func:`solve_stack` on validated equality levels."""
+    if not literal:
+        compiled = _solve_compiled(levels, S, z)
+        if compiled is not None:
+            return compiled
     run = _literal_cascade if literal else _cascade
     y, sv = run(levels, S, n)
     dq = y if S is None else S @ y
@@ -76,7 +86,28 @@ def solve_stack(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
     return StepResult(dq=dq, levels=_reports(levels, dq, sv), scheme="stack")
 
 
+def _solve_compiled(levels, S, z) -> StepResult | None:
+    """The corrected cascade in :mod:`hqp.kernel`; None if a filter is custom."""
+    Sinv = None if (S is None or z is None) else np.linalg.inv(S)
+    run = kernel.run_cascade(levels, S, Sinv, None if z is None else np.asarray(z, float))
+    if run is None:
+        return None
+    reports = []
+    residual = run.residual
+    for i, lv in enumerate(levels):
+        reports.append(LevelReport(
+            name=lv.name, dim=lv.J.shape[0], residual=residual[i],
+            singular_values=run.singular_values(i), rank=run.rank[i],
+            damping=run.damping(i),
+            threshold=lv.filter.threshold))
+    return StepResult(dq=run.dq, levels=reports, scheme="stack")
+
+
 def _cascade(levels, S, n):
+    """The corrected cascade in numpy.
+
+    The reference of :mod:`hqp.kernel`, and the path of custom filter profiles.
+    """
     y = np.zeros(n)
     Z = None  # None stands for the identity (first level): saves two n×n products
     spectra = []
@@ -165,4 +196,8 @@ class StackScheme(Scheme):
         self.literal = bool(literal)
 
     def _solve(self, q, problems, W, z):
+        if isinstance(problems, StackedLevels) and all(lv.lower is None for lv in problems):
+            # build_levels' equality levels: checked already.
+            n = self.robot.nv
+            return _solve_checked(problems, n, metric_root_inverse(W, n), z, self.literal)
         return solve_stack(problems, W=W, z=z, literal=self.literal)

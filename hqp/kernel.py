@@ -1,0 +1,563 @@
+"""The compiled analytic cascade: the hot path of ``stack``, ``global`` and ``hqp``.
+
+One call runs every level of the corrected stack (see
+:mod:`hqp.schemes.stack`) for the built-in filter profiles: per level the SVD
+of the projected Jacobian, the filter gains, the step and the projector
+update; then, when step bounds are given (``hqp``), the feasibility test of
+every level's analytic step and of the regularisation level; then the
+null-space term and the residuals. A step thus crosses into compiled code
+once instead of a few hundred times on 3×23 matrices, where each numpy call
+costs 0.5–2 µs whatever the size.
+
+The numpy cascade in :mod:`hqp.schemes.stack` stays the reference (custom
+filter profiles, the literal variant); tests check that both agree.
+
+Mathematics, in the variable ``y`` (``δq = S y``, ``S Sᵀ = W⁻¹``):
+``P`` starts at the identity; level i takes ``A = J̃_i P`` (``J̃ = J S``),
+``y += V diag(g) Uᵀ (δX_i − J̃_i y)`` over the ``p = min(m_i, r)`` leading
+singular triplets (``r`` the freedom left), and ``P −= V_k V_kᵀ`` over the
+``k`` singular values above the rank tolerance. The right singular vectors of
+``J̃_i P`` lie in the range of ``P``, so ``P`` stays the orthogonal projector
+onto the kernel of every level so far, as the shrinking basis ``Z`` of the
+numpy cascade (``P = Z Zᵀ``). ``P`` is kept as ``I − V_b V_bᵀ``, ``V_b`` the
+directions used so far.
+
+The SVD is one-sided Jacobi (Hestenes 1958; Demmel & Veselić 1992) on the
+m ≤ 23 rows of a level: it is accurate to the relative precision of each
+singular value and, for so few rows, 3× cheaper than LAPACK's drivers with
+their workspace queries (measured: 2 µs against 6 µs for 3×23).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numba as nb
+import numpy as np
+
+from hqp.filtering import RANK_TOLERANCE, Filter, continuous_profile, no_profile, step_profile
+
+if TYPE_CHECKING:
+    from hqp.problem import LevelProblem
+
+_CODES = {continuous_profile: 0, step_profile: 1, no_profile: 2}
+"""Built-in filter profiles the kernel evaluates itself, by code (a custom
+profile, or a name re-registered to another function, has none)."""
+
+FEASIBILITY_TOLERANCE = 1e-10
+"""Bound violation accepted for an analytic step (as :mod:`hqp.schemes.hqp`)."""
+
+ACTIVE_BOUND_TOLERANCE = 1e-9
+"""A bound within this of the step counts as active in the reports."""
+
+JACOBI_MAX_ROWS = 10
+"""Above this many singular values LAPACK's driver is the faster (measured:
+equal at 12, Jacobi 1.4× slower at 15)."""
+
+_TINY = RANK_TOLERANCE * RANK_TOLERANCE
+_JACOBI_TOLERANCE = 1e-15
+_MAX_SWEEPS = 60
+
+@nb.njit(cache=True, error_model="numpy")
+def _lapack_svd(A):
+    U, s, Vt = np.linalg.svd(A, full_matrices=False)
+    return U, s, Vt.T.copy()
+
+
+@nb.njit(cache=True, error_model="numpy")
+def thin_svd(A):
+    """Thin SVD ``A = U diag(s) Vᵀ`` by one-sided Jacobi.
+
+    Args:
+        A: (m, n) matrix.
+
+    Returns:
+        U (m, p), s (p,) descending, V (n, p) with p = min(m, n). The
+        vectors of a zero singular value may be zero.
+    """
+    m, n = A.shape
+    wide = m <= n
+    if min(m, n) > JACOBI_MAX_ROWS:
+        return _lapack_svd(A)
+    # Orthogonalise the p vectors of the short side (the rows of A when it
+    # is wide, its columns when tall), stored as the rows of B (p, L), and
+    # accumulate the rotations in R (p, p). Then the normalised rows of B
+    # are the singular vectors on the long side and R those on the short one.
+    # Scaled to a largest entry of 1: the squared norms below neither
+    # underflow (entries < 1e-154) nor overflow.
+    scale = 0.0
+    for i in range(m):
+        for j in range(n):
+            scale = max(scale, abs(A[i, j]))
+    if scale == 0.0 or not np.isfinite(scale):
+        return _lapack_svd(A) if scale != 0.0 else (np.eye(m, min(m, n)), np.zeros(min(m, n)),
+                                                     np.zeros((n, min(m, n))))
+    if wide:
+        B = A / scale
+    else:
+        B = A.T / scale
+    p, L = B.shape
+    R = np.eye(p)
+    sq = np.empty(p)  # squared norms of B's rows
+    total = 0.0
+    for i in range(p):
+        acc = 0.0
+        for t in range(L):
+            acc += B[i, t] * B[i, t]
+        sq[i] = acc
+        total += acc
+    # Vectors at the rounding level of A are zero: rotating them against each
+    # other only stirs noise, and the sweeps would never settle.
+    negligible = (p * 1e-15) ** 2 * total
+    converged = False
+    for _ in range(_MAX_SWEEPS):
+        rotated = False
+        for i in range(p - 1):
+            if sq[i] <= negligible:
+                continue
+            for j in range(i + 1, p):
+                a = sq[i]
+                b = sq[j]
+                if b <= negligible:
+                    continue
+                c = 0.0
+                for t in range(L):
+                    c += B[i, t] * B[j, t]
+                if abs(c) <= _JACOBI_TOLERANCE * np.sqrt(a * b):
+                    continue
+                rotated = True
+                zeta = (b - a) / (2.0 * c)
+                tn = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                cs = 1.0 / np.sqrt(1.0 + tn * tn)
+                sn = cs * tn
+                a = 0.0
+                b = 0.0
+                for t in range(L):
+                    bi = B[i, t]
+                    bj = B[j, t]
+                    ni = cs * bi - sn * bj
+                    nj = sn * bi + cs * bj
+                    B[i, t] = ni
+                    B[j, t] = nj
+                    a += ni * ni
+                    b += nj * nj
+                sq[i] = a
+                sq[j] = b
+                for t in range(p):
+                    ri = R[t, i]
+                    rj = R[t, j]
+                    R[t, i] = cs * ri - sn * rj
+                    R[t, j] = sn * ri + cs * rj
+        if not rotated:
+            converged = True
+            break
+    if not converged:  # never seen; LAPACK's driver is the safe answer
+        return _lapack_svd(A)
+    # Descending order by insertion (p is small).
+    order = np.arange(p)
+    for i in range(1, p):
+        cur = order[i]
+        j = i - 1
+        while j >= 0 and sq[order[j]] < sq[cur]:
+            order[j + 1] = order[j]
+            j -= 1
+        order[j + 1] = cur
+    s = np.empty(p)
+    long_side = np.zeros((L, p))
+    short_side = np.empty((p, p))
+    for jj in range(p):
+        j = order[jj]
+        sj = np.sqrt(sq[j])
+        s[jj] = sj * scale
+        if sj > 0.0:
+            inv = 1.0 / sj
+            for t in range(L):
+                long_side[t, jj] = B[j, t] * inv
+        for t in range(p):
+            short_side[t, jj] = R[t, j]
+    if wide:
+        return short_side, s, long_side
+    return long_side, s, short_side
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _damping(code, sigma, threshold, lam2):
+    """α² of the built-in profile ``code`` (same formulas as hqp.filtering)."""
+    if code == 0:
+        if threshold > 0.0 and sigma < threshold:
+            ratio = sigma / threshold
+            return lam2 * (1.0 - ratio * ratio)
+        return 0.0
+    if code == 1:
+        return lam2 if sigma < threshold else 0.0
+    return 0.0
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _range_part(Vb, used, x):
+    """``Vb Vbᵀ x`` over the first ``used`` columns (= x − P x)."""
+    n = x.shape[0]
+    out = np.zeros(n)
+    for j in range(used):
+        c = 0.0
+        for t in range(n):
+            c += Vb[t, j] * x[t]
+        for t in range(n):
+            out[t] += c * Vb[t, j]
+    return out
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _in_bounds(dq, lb, ub, tol):
+    for j in range(dq.shape[0]):
+        if dq[j] < lb[j] - tol or dq[j] > ub[j] + tol:
+            return False
+    return True
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _count_active(dq, lb, ub):
+    count = 0
+    for j in range(dq.shape[0]):
+        if ((np.isfinite(lb[j]) and dq[j] <= lb[j] + ACTIVE_BOUND_TOLERANCE)
+                or (np.isfinite(ub[j]) and dq[j] >= ub[j] - ACTIVE_BOUND_TOLERANCE)):
+            count += 1
+    return count
+
+
+@nb.njit(cache=True, error_model="numpy")
+def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, out, counts):
+    """All levels of the corrected stack in one call (see the module doc).
+
+    Args:
+        J: Every level's rows stacked (m, n) [task units per rad].
+        dx: Desired task displacements stacked (m,).
+        spec: The k levels (4k + 1,): row offsets (k + 1, from 0), filter
+            thresholds ε (k), filter ``λ_max²`` (k) and built-in profile
+            codes (k) (:func:`profile_code`), in one array to pass one
+            argument instead of four.
+        S: ``S`` with ``S Sᵀ = W⁻¹`` (n, n), or (0, 0) for the identity.
+        Sinv: ``S⁻¹`` (n, n), or (0, 0); used only with ``z``.
+        z: Null-space vector (n,) to add as ``S P S⁻¹ z``, or (0,).
+        lb: Lower step bounds (n,), or (0,) for none.
+        ub: Upper step bounds (n,), or (0,).
+        regularize: Finish with ``y −= P y`` (hqp's last level: the least-norm
+            point that keeps every level).
+        out: Float results, written in place (layout in :class:`CascadeRun`):
+            ``dq`` (n,), ``Y`` (k, n) the point after each level, the
+            singular values and the damping α² (k, p_max) per level, the
+            residuals ``‖J_i δq − δX_i‖`` (k,) and ``‖y‖`` (1,).
+        counts: Integer results, written in place: the number of valid
+            singular values (k,), the ranks (k,), the active bounds after
+            each level and the regularisation (k + 1,), and the freedom left
+            after the last level (1,).
+
+    Returns:
+        0 when every analytic step is feasible (or no bounds are given),
+        else the 1-based index of the first level whose step leaves the
+        bounds (k + 1: the regularisation); then only the levels before it
+        are filled.
+    """
+    m, n = J.shape
+    k = (spec.shape[0] - 1) // 4
+    offsets = np.empty(k + 1, dtype=np.int64)
+    for i in range(k + 1):
+        offsets[i] = int(spec[i])
+    thresholds = spec[k + 1:2 * k + 1]
+    lam2 = spec[2 * k + 1:3 * k + 1]
+    codes = spec[3 * k + 1:4 * k + 1]
+    p_max = 0
+    for i in range(k):
+        p_max = max(p_max, min(offsets[i + 1] - offsets[i], n))
+    dq = out[:n]
+    Y = out[n:n + k * n].reshape((k, n))
+    base = n + k * n
+    sv = out[base:base + k * p_max].reshape((k, p_max))
+    alpha2 = out[base + k * p_max:base + 2 * k * p_max].reshape((k, p_max))
+    residual = out[base + 2 * k * p_max:base + 2 * k * p_max + k]
+    nsv = counts[:k]
+    rank = counts[k:2 * k]
+    active = counts[2 * k:3 * k + 1]
+    sv[:] = 0.0
+    alpha2[:] = 0.0
+    active[:] = 0
+    metric = S.shape[0] > 0
+    bounded = lb.shape[0] > 0
+    Jt = J @ S if metric else J
+    y = np.zeros(n)
+    # P = I − Vb Vbᵀ, kept as the orthonormal directions Vb (n, n − free) the
+    # levels so far have used: projecting costs m·n·(n − free) instead of m·n².
+    Vb = np.zeros((n, n))
+    used = 0
+    free = n
+    for i in range(k):
+        a, b = offsets[i], offsets[i + 1]
+        mi = b - a
+        # A = J̃_i P and the residual δX_i − J̃_i y, in loops: numba's BLAS
+        # calls cost ~0.5 µs each on these sizes, more than the arithmetic.
+        A = np.empty((mi, n))
+        res = np.empty(mi)
+        c_used = np.empty(used)
+        for r in range(mi):
+            acc = dx[a + r]
+            for t in range(n):
+                acc -= Jt[a + r, t] * y[t]
+                A[r, t] = Jt[a + r, t]
+            res[r] = acc
+            for j in range(used):
+                c = 0.0
+                for t in range(n):
+                    c += Jt[a + r, t] * Vb[t, j]
+                c_used[j] = c
+            for j in range(used):
+                c = c_used[j]
+                for t in range(n):
+                    A[r, t] -= c * Vb[t, j]
+        U, s, V = thin_svd(A)
+        p = min(mi, free)
+        lam2_i = lam2[i]
+        eps_i = thresholds[i]
+        code = int(codes[i])
+        r_i = 0
+        for j in range(p):
+            sj = s[j]
+            a2 = _damping(code, sj, eps_i, lam2_i)
+            d = sj * sj + a2
+            g = 0.0 if (d <= _TINY or (sj <= RANK_TOLERANCE and a2 == 0.0)) else sj / d
+            sv[i, j] = sj
+            alpha2[i, j] = a2
+            if g != 0.0:
+                c = 0.0
+                for r in range(mi):
+                    c += U[r, j] * res[r]
+                c *= g
+                for t in range(n):
+                    y[t] += c * V[t, j]
+            if sj > RANK_TOLERANCE:
+                r_i += 1
+        for j in range(r_i):
+            for t in range(n):
+                Vb[t, used] = V[t, j]
+            used += 1
+        nsv[i] = p
+        rank[i] = r_i
+        free -= r_i
+        Y[i] = y
+        if bounded:
+            step = S @ y if metric else y
+            if not _in_bounds(step, lb, ub, FEASIBILITY_TOLERANCE):
+                counts[3 * k + 1] = free
+                return i + 1
+            active[i] = _count_active(step, lb, ub)
+    counts[3 * k + 1] = free
+    if regularize:
+        y_reg = _range_part(Vb, used, y)  # y − P y
+        if bounded:
+            step = S @ y_reg if metric else y_reg
+            if not _in_bounds(step, lb, ub, FEASIBILITY_TOLERANCE):
+                return k + 1
+            active[k] = _count_active(step, lb, ub)
+        y = y_reg
+    acc = 0.0
+    for t in range(n):
+        acc += y[t] * y[t]
+    out[base + 2 * k * p_max + k] = np.sqrt(acc)
+    if metric:
+        dq[:] = S @ y
+    else:
+        dq[:] = y
+    if z.shape[0] > 0:
+        zy = Sinv @ z if metric else z
+        pz = zy - _range_part(Vb, used, zy)  # P z
+        if metric:
+            dq += S @ pz
+        else:
+            dq += pz
+    if bounded:  # within FEASIBILITY_TOLERANCE: clip to the exact bounds
+        for t in range(n):
+            dq[t] = min(max(dq[t], lb[t]), ub[t])
+    for i in range(k):
+        acc = 0.0
+        for r in range(offsets[i], offsets[i + 1]):
+            v = -dx[r]
+            for t in range(n):
+                v += J[r, t] * dq[t]
+            acc += v * v
+        residual[i] = np.sqrt(acc)
+    return 0
+
+
+@nb.njit(cache=True, error_model="numpy")
+def step_bounds(q, idx_q, q_min, q_max, gain, step_max):
+    """Joint-limit step bounds (the formula of :class:`hqp.StepBounds`).
+
+    Args:
+        q: Configuration (nq,).
+        idx_q: q index of each bounded joint (b,).
+        q_min: Lower limits of those joints (b,) (−inf for none).
+        q_max: Upper limits (b,) (+inf for none).
+        gain: ``k_lim``.
+        step_max: Speed bound per step (b,) (inf for none).
+
+    Returns:
+        ``(lo, hi)`` (b,) each.
+    """
+    b = idx_q.shape[0]
+    lo = np.empty(b)
+    hi = np.empty(b)
+    for j in range(b):
+        qj = q[idx_q[j]]
+        lo_j = gain * (q_min[j] - qj) if np.isfinite(q_min[j]) else -np.inf
+        hi_j = gain * (q_max[j] - qj) if np.isfinite(q_max[j]) else np.inf
+        lo_j = max(lo_j, -step_max[j])
+        hi_j = min(hi_j, step_max[j])
+        if lo_j > hi_j:
+            # Outside the range with a speed limit too small for the
+            # pull-back: the fastest move back toward the range.
+            lo_j = hi_j = step_max[j] if qj < q_min[j] else -step_max[j]
+        lo[j] = lo_j
+        hi[j] = hi_j
+    return lo, hi
+
+
+class CascadeRun:
+    """What :func:`run_cascade` computed, read from the kernel's output arrays.
+
+    Attributes:
+        status: 0 when every analytic step was feasible, else the 1-based
+            index of the first level (k + 1: the regularisation) whose step
+            left the bounds; then only the levels before it are filled.
+        dq: The step (n,) [rad] (bounds applied, null-space term added).
+        residual: ``‖J_i δq − δX_i‖`` per level (list of k floats).
+        y_norm: ``‖y‖`` of the final point.
+        nsv: Number of valid singular values per level.
+        rank: Rank per level.
+        active: Active bounds after each level and the regularisation.
+        free: Freedom left after the last level (dimension of ker J_A).
+    """
+
+    __slots__ = ("status", "dq", "residual", "y_norm", "nsv", "rank", "active", "free",
+                 "_out", "_n", "_k", "_pm")
+
+    def __init__(self, status: int, out: np.ndarray, counts: np.ndarray, n: int, k: int,
+                 pm: int):
+        self.status = status
+        self._out, self._n, self._k, self._pm = out, n, k, pm
+        self.dq = out[:n]
+        base = n + k * n + 2 * k * pm
+        self.residual = out[base:base + k].tolist()
+        self.y_norm = float(out[base + k])
+        c = counts.tolist()
+        self.nsv, self.rank, self.active, self.free = c[:k], c[k:2 * k], c[2 * k:3 * k + 1], c[-1]
+
+    def point(self, i: int) -> np.ndarray:
+        """The point ``y`` after level ``i`` (0-based) (n,)."""
+        n = self._n
+        return self._out[n + i * n:n + (i + 1) * n]
+
+    def singular_values(self, i: int) -> np.ndarray:
+        """Level ``i``'s singular values (nsv[i],), descending."""
+        start = self._n + self._k * self._n + i * self._pm
+        return self._out[start:start + self.nsv[i]]
+
+    def damping(self, i: int) -> np.ndarray:
+        """Level ``i``'s α² (nsv[i],)."""
+        start = self._n + self._k * self._n + (self._k + i) * self._pm
+        return self._out[start:start + self.nsv[i]]
+
+
+def profile_code(filter: Filter) -> int | None:
+    """The kernel's code of ``filter``'s profile, or None for a custom one."""
+    return _CODES.get(filter.profile_function)
+
+
+def stacked_arrays(levels: Sequence[LevelProblem], rows: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every level's J and δX stacked.
+
+    :class:`hqp.StackedLevels`' own arrays when the levels are still its
+    blocks, else new ones.
+    """
+    J = getattr(levels, "J", None)
+    if (J is not None and J.shape[0] == rows and J.flags.c_contiguous
+            and all(lv.J.base is J and lv.dx.base is levels.dx for lv in levels)):
+        return J, levels.dx
+    if len(levels) == 1:
+        return np.ascontiguousarray(levels[0].J), levels[0].dx
+    return (np.concatenate([lv.J for lv in levels]),
+            np.concatenate([lv.dx for lv in levels]))
+
+
+def level_spec(filters: Sequence[Filter], dims: Sequence[int],
+               n: int) -> tuple[np.ndarray, int] | None:
+    """The ``spec`` argument of :func:`cascade`, and ``p_max``.
+
+    None if a filter's profile is custom (the kernel cannot evaluate it).
+
+    Args:
+        filters: Each level's filter.
+        dims: Each level's number of rows.
+        n: Number of columns (nv).
+    """
+    k = len(dims)
+    spec = [0.0] * (4 * k + 1)
+    rows = 0
+    pm = 0
+    for i, (f, m) in enumerate(zip(filters, dims, strict=True)):
+        code = _CODES.get(f.profile_function)
+        if code is None:
+            return None
+        rows += m
+        pm = max(pm, min(m, n))
+        spec[i + 1] = rows
+        spec[k + 1 + i] = f.threshold
+        spec[2 * k + 1 + i] = f.max_damping * f.max_damping
+        spec[3 * k + 1 + i] = code
+    return np.array(spec), pm
+
+
+def run_cascade(levels: Sequence[LevelProblem], S: np.ndarray | None = None,
+                Sinv: np.ndarray | None = None, z: np.ndarray | None = None,
+                lb: np.ndarray | None = None, ub: np.ndarray | None = None,
+                regularize: bool = False) -> CascadeRun | None:
+    """Run :func:`cascade` on equality levels; None if a filter is custom.
+
+    Args:
+        levels: The levels (equality rows only; the caller checks).
+        S: Metric factor (n, n) or None (identity).
+        Sinv: ``S⁻¹`` (n, n), needed with ``S`` and ``z``.
+        z: Null-space vector (n,) or None.
+        lb: Lower step bounds (n,) or None (then ``ub`` is None too).
+        ub: Upper step bounds (n,) or None.
+        regularize: Finish with the minimum-norm level (hqp).
+    """
+    k = len(levels)
+    cached = getattr(levels, "spec", None)
+    if cached is not None and all(lv.filter is f for lv, f in zip(levels, cached[0], strict=False)):
+        _, spec, pm = cached
+        rows = int(spec[k])
+    else:
+        built = level_spec([lv.filter for lv in levels], [lv.J.shape[0] for lv in levels],
+                           levels[0].J.shape[1])
+        if built is None:
+            return None
+        spec, pm = built
+        rows = int(spec[k])
+    n = levels[0].J.shape[1]
+    J, dx = stacked_arrays(levels, rows)
+    # Zeroed: when a level's step is infeasible the later ones stay unfilled.
+    out = np.zeros(n + k * n + 2 * k * pm + k + 1)
+    counts = np.zeros(3 * k + 2, dtype=np.int64)
+    status = cascade(
+        J, dx, spec, EMPTY_MATRIX if S is None else S,
+        EMPTY_MATRIX if Sinv is None else Sinv, EMPTY_VECTOR if z is None else z,
+        EMPTY_VECTOR if lb is None else lb, EMPTY_VECTOR if ub is None else ub,
+        regularize, out, counts)
+    return CascadeRun(status, out, counts, n, k, pm)
+
+
+EMPTY_VECTOR = np.zeros(0)
+"""Stands for "none" in the kernel's optional vector arguments."""
+
+EMPTY_MATRIX = np.zeros((0, 0))
+"""Stands for the identity in the kernel's optional matrix arguments."""
