@@ -37,6 +37,7 @@ import numba as nb
 import numpy as np
 
 from hqp.filtering import RANK_TOLERANCE, Filter, continuous_profile, no_profile, step_profile
+from hqp.problem import StackedLevels
 
 if TYPE_CHECKING:
     from hqp.problem import LevelProblem
@@ -389,6 +390,19 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, out, counts):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def all_finite(J, dx):
+    """True when every entry of J (m, n) and dx (m,) is finite."""
+    m, n = J.shape
+    for r in range(m):
+        if not np.isfinite(dx[r]):
+            return False
+        for c in range(n):
+            if not np.isfinite(J[r, c]):
+                return False
+    return True
+
+
+@nb.njit(cache=True, error_model="numpy")
 def step_bounds(q, idx_q, q_min, q_max, gain, step_max):
     """Joint-limit step bounds (the formula of :class:`hqp.StepBounds`).
 
@@ -451,6 +465,19 @@ class CascadeRun:
         c = counts.tolist()
         self.nsv, self.rank, self.active, self.free = c[:k], c[k:2 * k], c[2 * k:3 * k + 1], c[-1]
 
+    def spectra(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """``(singular values, α²)`` of every level (views of the output)."""
+        out, n, k, pm = self._out, self._n, self._k, self._pm
+        base = n + k * n
+        shift = k * pm
+        return [(out[o:o + p], out[o + shift:o + shift + p])
+                for o, p in zip(range(base, base + shift, pm), self.nsv, strict=True)]
+
+    def points(self) -> np.ndarray:
+        """The point ``y`` after each level (k, n) (a view of the output)."""
+        n, k = self._n, self._k
+        return self._out[n:n + k * n].reshape(k, n)
+
     def point(self, i: int) -> np.ndarray:
         """The point ``y`` after level ``i`` (0-based) (n,)."""
         n = self._n
@@ -478,10 +505,8 @@ def stacked_arrays(levels: Sequence[LevelProblem], rows: int) -> tuple[np.ndarra
     :class:`hqp.StackedLevels`' own arrays when the levels are still its
     blocks, else new ones.
     """
-    J = getattr(levels, "J", None)
-    if (J is not None and J.shape[0] == rows and J.flags.c_contiguous
-            and all(lv.J.base is J and lv.dx.base is levels.dx for lv in levels)):
-        return J, levels.dx
+    if isinstance(levels, StackedLevels):
+        return levels.J, levels.dx
     if len(levels) == 1:
         return np.ascontiguousarray(levels[0].J), levels[0].dx
     return (np.concatenate([lv.J for lv in levels]),
@@ -532,10 +557,11 @@ def run_cascade(levels: Sequence[LevelProblem], S: np.ndarray | None = None,
         regularize: Finish with the minimum-norm level (hqp).
     """
     k = len(levels)
-    cached = getattr(levels, "spec", None)
-    if cached is not None and all(lv.filter is f for lv, f in zip(levels, cached[0], strict=False)):
-        _, spec, pm = cached
-        rows = int(spec[k])
+    if isinstance(levels, StackedLevels):
+        if levels.spec is None:
+            return None
+        spec, pm = levels.spec
+        rows = levels.J.shape[0]
     else:
         built = level_spec([lv.filter for lv in levels], [lv.J.shape[0] for lv in levels],
                            levels[0].J.shape[1])

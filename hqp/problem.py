@@ -104,26 +104,36 @@ class LevelProblem:
         return self.lower is None or bool(np.all(self.equality_rows))
 
 
-class StackedLevels(list):
-    """A list of :class:`LevelProblem` sharing one stacked J and δX.
+class StackedLevels(tuple):
+    """The levels of one step (a tuple of :class:`LevelProblem`), stacked.
 
-    The levels' arrays are consecutive row blocks of ``J`` and ``dx``, as
-    :meth:`hqp.Scheme.build_levels` builds them; the compiled cascade then
-    reads the stacked arrays directly.
+    The levels' J and δX are consecutive row blocks of ``J`` and ``dx``, as
+    :meth:`hqp.Scheme.build_levels` builds them: the compiled cascade reads
+    the stacked arrays and ``spec`` directly. A tuple, so that the levels
+    cannot be replaced behind those arrays; treat the arrays as read-only.
 
     Args:
         J: Every level's rows stacked (m, nv).
         dx: Every level's δX stacked (m,).
-        levels: The levels, whose arrays must be those blocks in order.
+        levels: The levels, whose arrays are those blocks, in order.
+        spec: ``(spec, p_max)`` of :func:`hqp.kernel.level_spec` for these
+            levels' filters, or None (a custom profile: no compiled path).
+
+    Attributes:
+        equality: True when no level has inequality rows.
     """
 
-    def __init__(self, J: np.ndarray, dx: np.ndarray, levels=()):
-        super().__init__(levels)
-        self.J = J
-        self.dx = dx
-        self.spec: tuple | None = None
-        """``(filters, spec, p_max)`` of the compiled cascade for these
-        levels' filters (see :func:`hqp.kernel.level_spec`), or None."""
+    J: np.ndarray
+    dx: np.ndarray
+    spec: tuple | None
+    equality: bool
+
+    def __new__(cls, J: np.ndarray, dx: np.ndarray, levels=(), spec: tuple | None = None):
+        """Build from the stacked arrays and the levels (see the class doc)."""
+        obj = super().__new__(cls, levels)
+        obj.J, obj.dx, obj.spec = J, dx, spec
+        obj.equality = all(lv.lower is None for lv in obj)
+        return obj
 
 
 @dataclass
@@ -149,6 +159,7 @@ class LevelReport:
         qp_skipped: True when no QP was needed at this level.
     """
 
+    # The step loop builds reports positionally: keep this order.
     name: str
     dim: int
     residual: float

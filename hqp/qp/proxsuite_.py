@@ -18,9 +18,12 @@ _CLOSEST = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE
 class ProxsuiteBackend(QpBackend):
     """Dense ProxQP, warm-started from ``x0``.
 
-    A new solver object is built for each solve with its settings set before
-    ``init``: changing settings after ``init`` and then calling ``update`` +
-    ``solve`` crashes proxsuite 0.8.0 with a segmentation fault.
+    One solver object is kept per problem size (n, rows) and start mode
+    (warm or cold), its settings fixed before its first ``init``; later
+    problems of that size go through ``update``, which saves the object's
+    set-up (≈ 60 µs of a 20-variable solve). Settings are never changed
+    after ``init``: doing so and then calling ``update`` + ``solve`` crashes
+    proxsuite 0.8.0 with a segmentation fault.
 
     Args:
         eps_abs: Absolute primal/dual tolerance.
@@ -32,6 +35,7 @@ class ProxsuiteBackend(QpBackend):
     def __init__(self, eps_abs: float = 1e-9, max_iter: int = 10_000):
         self.eps_abs = float(eps_abs)
         self.max_iter = int(max_iter)
+        self._solvers: dict[tuple[int, int, bool], proxsuite.proxqp.dense.QP] = {}
 
     def solve(self, H, g, C, l, u, x0=None) -> QpResult:
         """Solve ``min ½xᵀHx + gᵀx, l ≤ Cx ≤ u`` (see :class:`QpBackend`).
@@ -49,8 +53,8 @@ class ProxsuiteBackend(QpBackend):
             return cold
         return result
 
-    def _solve_once(self, H, g, C, l, u, x0) -> QpResult:
-        n, n_in = H.shape[0], C.shape[0]
+    def _new_solver(self, n: int, n_in: int, warm: bool) -> proxsuite.proxqp.dense.QP:
+        """A solver object with every setting fixed (before its ``init``)."""
         qp = proxsuite.proxqp.dense.QP(n, 0, n_in)
         qp.settings.eps_abs = self.eps_abs
         qp.settings.eps_rel = 0.0
@@ -74,11 +78,23 @@ class ProxsuiteBackend(QpBackend):
         qp.settings.check_duality_gap = True
         qp.settings.eps_duality_gap_abs = self.eps_abs
         qp.settings.eps_duality_gap_rel = 0.0
-        if x0 is not None:
-            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START
+        qp.settings.initial_guess = (proxsuite.proxqp.InitialGuess.WARM_START if warm
+                                     else proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS)
+        return qp
+
+    def _solve_once(self, H, g, C, l, u, x0) -> QpResult:
+        n, n_in = H.shape[0], C.shape[0]
+        key = (n, n_in, x0 is not None)
         # proxsuite wants finite-ish bounds; it treats ±1e20 as infinite.
         big = 1e20
-        qp.init(H, g, None, None, C, np.clip(l, -big, big), np.clip(u, -big, big))
+        l, u = np.clip(l, -big, big), np.clip(u, -big, big)
+        qp = self._solvers.get(key)
+        if qp is None:
+            qp = self._new_solver(*key)
+            qp.init(H, g, None, None, C, l, u)
+            self._solvers[key] = qp
+        else:
+            qp.update(H, g, None, None, C, l, u)
         start = time.perf_counter()
         if x0 is not None:
             qp.solve(np.asarray(x0, dtype=float), None, None)

@@ -15,6 +15,9 @@ from hqp.filtering import NO_FILTER, Filter
 from hqp.problem import LevelProblem, StackedLevels, StepResult
 from hqp.robot import MetricSpec, Robot, resolve_metric
 from hqp.stack import Stack
+from hqp.task import Task
+
+_BASE_DESIRED_STEP = Task.desired_step
 
 NullSpaceTerm = Callable[[Robot, np.ndarray], np.ndarray]
 """``z = term(robot, q)`` (nv,): a joint-space vector projected into the null
@@ -84,29 +87,39 @@ class Scheme(abc.ABC):
                 rows += task.dim
         J_all = np.empty((rows, nv))
         dx_all = np.empty(rows)
-        problems = StackedLevels(J_all, dx_all)
         default_filter = self.default_filter
+        problems, filters, dims = [], [], []
+        # δX = −gain e per task, its rows scaled like J's: written as e first,
+        # then multiplied once for the whole stack when every task has the
+        # same factor (the usual case: one small-array call instead of one
+        # per task).
+        factors, custom = [], False
         a = 0
         for level in stack_levels:
             start = a
             los = his = None
             for task in level.tasks:
                 e, J, lower, upper = task.compute(robot)
-                b = a + e.shape[0]
-                if b > rows or e.shape != (b - a,) or J.shape != (b - a, nv):
+                m = task.dim
+                b = a + m
+                if e.shape != (m,) or J.shape != (m, nv):
                     task.evaluate(robot)  # raises with the details
                 weight = task.weight
-                if weight == 1.0:
+                scale = 1.0 if weight == 1.0 else math.sqrt(weight)
+                if scale == 1.0:
                     J_all[a:b] = J
-                    dx_all[a:b] = task.desired_step(e)
                 else:
-                    scale = math.sqrt(weight)
                     np.multiply(J, scale, out=J_all[a:b])
+                if task.max_step is None and type(task).desired_step is _BASE_DESIRED_STEP:
+                    dx_all[a:b] = e
+                    factors.append(-task.gain * scale)
+                else:
                     np.multiply(task.desired_step(e), scale, out=dx_all[a:b])
+                    factors.append(None)
+                    custom = True
                 if lower is not None or upper is not None:
                     if los is None:  # the level's equality rows so far: [0, 0]
                         los, his = [np.zeros(a - start)], [np.zeros(a - start)]
-                    m, scale = b - a, math.sqrt(weight)
                     los.append(scale * (np.full(m, -np.inf) if lower is None
                                         else np.asarray(lower, float)))
                     his.append(scale * (np.full(m, np.inf) if upper is None
@@ -116,6 +129,8 @@ class Scheme(abc.ABC):
                     his.append(np.zeros(b - a))
                 a = b
             filt = level.filter or default_filter
+            filters.append(filt)
+            dims.append(a - start)
             if los is None:
                 problems.append(LevelProblem.trusted(J_all[start:a], dx_all[start:a], filt,
                                                      name=level.name))
@@ -123,19 +138,24 @@ class Scheme(abc.ABC):
                 problems.append(LevelProblem(J_all[start:a], dx_all[start:a], filt,
                                              np.concatenate(los), np.concatenate(his),
                                              level.name))
+        first = factors[0]
+        if not custom and factors.count(first) == len(factors):
+            dx_all *= first
+        else:
+            a = 0
+            for task, factor in zip(self.stack.tasks, factors, strict=True):
+                b = a + task.dim
+                if factor is not None:
+                    dx_all[a:b] *= factor
+                a = b
         # The compiled cascade's level description, rebuilt only when a
         # level's filter or size changes.
-        filters = tuple(lv.filter for lv in problems)
-        dims = tuple(lv.J.shape[0] for lv in problems)
         plan = self._plan
         if plan is None or plan[0] != dims or plan[1] != filters:
-            built = kernel.level_spec(filters, dims, nv)
-            plan = self._plan = (dims, filters, built)
-        if plan[2] is not None:
-            problems.spec = (filters, plan[2][0], plan[2][1])
-        # One finiteness test for the whole stack: a NaN or inf anywhere makes
-        # the sum non-finite (finite entries would need ~1e308 to overflow).
-        if not math.isfinite(J_all.sum() + dx_all.sum()):
+            plan = self._plan = (dims, filters, kernel.level_spec(filters, dims, nv))
+        problems = StackedLevels(J_all, dx_all, problems, plan[2])
+        # One finiteness test for the whole stack.
+        if not kernel.all_finite(J_all, dx_all):
             for task in self.stack.tasks:
                 task.evaluate(robot)  # raises NonFiniteError naming the task
                 if not np.all(np.isfinite(task.desired_step(task.compute(robot).error))):

@@ -29,7 +29,6 @@ QP back-ends: ``"proxsuite"`` (default) or ``"qpsolvers:<solver>"``.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -85,11 +84,32 @@ it without changing what the level achieves (lower levels re-optimise those
 directions anyway)."""
 
 
-@dataclass
 class HqpState:
-    """Warm-start memory of the cascade: the previous step's y per level."""
+    """Warm-start memory of the cascade: the previous step's y per level.
 
-    y: dict[int, np.ndarray] = field(default_factory=dict)
+    Attributes:
+        y: Level index (1-based) -> the point y after that level (n,).
+    """
+
+    def __init__(self, y: dict[int, np.ndarray] | None = None):
+        self._y = {} if y is None else dict(y)
+        self._points: np.ndarray | None = None
+
+    @property
+    def y(self) -> dict[int, np.ndarray]:
+        """Level index (1-based) -> the point y after that level (n,)."""
+        if self._points is not None:  # the compiled path's (k, n) block, expanded on demand
+            self._y = dict(zip(range(1, len(self._points) + 1), self._points, strict=True))
+            self._points = None
+        return self._y
+
+    @y.setter
+    def y(self, value: dict[int, np.ndarray]) -> None:
+        self._y, self._points = value, None
+
+    def set_points(self, points: np.ndarray) -> None:
+        """Remember the points after each level, as rows of ``points`` (k, n)."""
+        self._points = points
 
 
 def solve_hqp(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
@@ -134,9 +154,10 @@ def solve_hqp(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
                           mu)
 
 
-def _solve_checked(levels, n, S, lb, ub, solver, names, state, mu) -> StepResult:
-    """:func:`solve_hqp` on validated arguments (the scheme's step loop)."""
-    if all(lv.lower is None for lv in levels):
+def _solve_checked(levels, n, S, lb, ub, solver, names, state, mu,
+                   compiled: bool = True) -> StepResult:
+    """:func:`solve_hqp` on validated arguments (``compiled``: try the kernel first)."""
+    if compiled and all(lv.lower is None for lv in levels):
         # The common case: every analytic step is feasible, no QP is needed.
         fast = _solve_compiled(levels, S, lb, ub, names, state)
         if fast is not None:
@@ -167,24 +188,29 @@ def _solve_compiled(levels, S, lb, ub, names, state) -> StepResult | None:
         return None
     active = run.active
     reports = []
-    residual = run.residual
-    for i, lv in enumerate(levels):
+    residual, rank = run.residual, run.rank
+    points = run.points()
+    for i, (lv, (sv, damping)) in enumerate(zip(levels, run.spectra(), strict=True)):
+        # LevelReport's fields in order (positional: cheaper)
         reports.append(LevelReport(
-            name=lv.name, dim=lv.J.shape[0], residual=residual[i],
-            singular_values=run.singular_values(i), rank=run.rank[i],
-            damping=run.damping(i),
-            threshold=lv.filter.threshold,
-            active_bounds=_active_names(run.point(i), S, lb, ub, names) if active[i] else (),
-            status="unconstrained"))
+            lv.name, lv.J.shape[0], residual[i], sv, rank[i], damping, lv.filter.threshold,
+            _active_names(points[i], S, lb, ub, names) if active[i] else (), "unconstrained"))
     r = run.free
-    reg = LevelReport(name="regularization", dim=r, residual=run.y_norm,
-                      singular_values=np.ones(r), rank=r, damping=np.zeros(r),
-                      active_bounds=_active_names(None, None, lb, ub, names, run.dq)
-                      if active[-1] else (), status="unconstrained")
+    ones, zeros = (_ONES[:r], _ZEROS[:r]) if r <= _ONES.size else (np.ones(r), np.zeros(r))
+    reg = LevelReport("regularization", r, run.y_norm, ones, r, zeros, 0.0,
+                      _active_names(None, None, lb, ub, names, run.dq) if active[-1] else (),
+                      "unconstrained")
     if state is not None:
-        state.y = {i + 1: run.point(i) for i in range(len(levels))}
+        state.set_points(points)
     return StepResult(dq=run.dq, levels=reports, scheme="hqp",
                       extras={"regularization": reg, "lower": lb, "upper": ub})
+
+
+# Read-only, shared by the regularisation reports of the compiled path.
+_ONES = np.ones(512)
+_ONES.flags.writeable = False
+_ZEROS = np.zeros(512)
+_ZEROS.flags.writeable = False
 
 
 def _active_names(y, S, lb, ub, names, dq=None) -> tuple[str, ...]:
@@ -556,14 +582,17 @@ class HqpScheme(Scheme):
         self._names = list(robot.joint_names)
 
     def _solve(self, q, problems, W, z):
+        lower, upper = self.bounds(q) if self.bounds is not None else (None, None)
         if not isinstance(problems, StackedLevels):  # not from build_levels: check all
-            lower, upper = self.bounds(q) if self.bounds is not None else (None, None)
             return solve_hqp(problems, W=W, lower=lower, upper=upper, backend=self.backend,
                              joint_names=self.robot.joint_names, state=self.state,
                              null_damping=self.null_damping)
         # build_levels' levels are checked, and StepBounds always returns
         # lower ≤ upper of shape (nv,) without NaN: skip the validation.
-        lower, upper = self.bounds(q) if self.bounds is not None else (None, None)
-        return _solve_checked(problems, self.robot.nv, metric_root_inverse(W, self.robot.nv),
-                              lower, upper, self.backend, self._names, self.state,
-                              self.null_damping)
+        S = None if W is None else metric_root_inverse(W, self.robot.nv)
+        if problems.equality:
+            fast = _solve_compiled(problems, S, lower, upper, self._names, self.state)
+            if fast is not None:
+                return fast
+        return _solve_checked(problems, self.robot.nv, S, lower, upper, self.backend,
+                              self._names, self.state, self.null_damping, compiled=False)

@@ -93,13 +93,11 @@ def _solve_compiled(levels, S, z) -> StepResult | None:
     if run is None:
         return None
     reports = []
-    residual = run.residual
-    for i, lv in enumerate(levels):
-        reports.append(LevelReport(
-            name=lv.name, dim=lv.J.shape[0], residual=residual[i],
-            singular_values=run.singular_values(i), rank=run.rank[i],
-            damping=run.damping(i),
-            threshold=lv.filter.threshold))
+    residual, rank = run.residual, run.rank
+    for i, (lv, (sv, damping)) in enumerate(zip(levels, run.spectra(), strict=True)):
+        # LevelReport's fields in order (positional: cheaper)
+        reports.append(LevelReport(lv.name, lv.J.shape[0], residual[i], sv, rank[i], damping,
+                                   lv.filter.threshold))
     return StepResult(dq=run.dq, levels=reports, scheme="stack")
 
 
@@ -196,7 +194,7 @@ class StackScheme(Scheme):
         self.literal = bool(literal)
 
     def _solve(self, q, problems, W, z):
-        if isinstance(problems, StackedLevels) and all(lv.lower is None for lv in problems):
+        if isinstance(problems, StackedLevels) and problems.equality:
             # build_levels' equality levels: checked already.
             n = self.robot.nv
             return _solve_checked(problems, n, metric_root_inverse(W, n), z, self.literal)
