@@ -587,3 +587,36 @@ EMPTY_VECTOR = np.zeros(0)
 
 EMPTY_MATRIX = np.zeros((0, 0))
 """Stands for the identity in the kernel's optional matrix arguments."""
+
+
+_warm = False
+
+
+def warm_up() -> None:
+    """Load (or, the first time after install, compile) every kernel now.
+
+    numba compiles on first call and caches the machine code beside the
+    sources; loading it takes ~0.2 s per process, compiling ~10 s once.
+    Schemes call this when they are built, so that the first control step
+    does not pay it.
+    """
+    global _warm
+    if _warm:
+        return
+    n = 3
+    J = np.eye(2, n)
+    spec, pm = level_spec([_WARM_FILTER, _WARM_FILTER], [1, 1], n)
+    out = np.zeros(n + 2 * n + 2 * 2 * pm + 2 + 1)
+    counts = np.zeros(8, dtype=np.int64)
+    lb, ub = np.full(n, -1.0), np.full(n, 1.0)
+    cascade(J, np.ones(2), spec, np.eye(n), np.eye(n), np.ones(n), lb, ub, True, out, counts)
+    cascade(J, np.ones(2), spec, EMPTY_MATRIX, EMPTY_MATRIX, EMPTY_VECTOR, EMPTY_VECTOR,
+            EMPTY_VECTOR, False, out, counts)
+    thin_svd(np.eye(12))
+    all_finite(J, np.ones(2))
+    step_bounds(np.zeros(n), np.arange(n), lb, ub, 0.5, np.full(n, np.inf))
+    _warm = True
+
+
+_WARM_FILTER = Filter(0.1, 0.1)
+

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 import hqp
-from tasks._kernels import point_terms
+from tasks._kernels import point_terms, warm_up
 
 
 class FramePoint:
@@ -26,8 +26,9 @@ class FramePoint:
         self.frame_id: int | None = None
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame name (raises hqp.FrameNotFound)."""
+        """Resolve the frame name (raises hqp.FrameNotFound); load the kernels."""
         self.frame_id = robot.frame_id(self.frame)
+        warm_up()
 
     def position_and_jacobian(self, robot: hqp.Robot) -> tuple[np.ndarray, np.ndarray]:
         """World position (3,) [m] and its Jacobian (3, nv) [m/rad]."""

@@ -118,3 +118,19 @@ def gaze_terms(R, origin, target, J_local, basis, lateral, roll, look_at):
         if look_at:
             J[2, c] = g[0] * wx + g[1] * wy + g[2] * wz
     return e, J, dist
+
+
+_warm = False
+
+
+def warm_up() -> None:
+    """Load (or compile, the first time) these kernels now, not in the first step."""
+    global _warm
+    if _warm:
+        return
+    R, v, J6 = np.eye(3), np.ones(3), np.ones((6, 4))
+    point_terms(R, v, v, J6)
+    orientation_terms(R, v, R, J6)
+    gaze_terms(R, np.zeros(3), v, J6, R[:2].copy(), v, 0.0, True)
+    _warm = True
+

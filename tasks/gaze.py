@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
-from tasks._kernels import gaze_terms
+from tasks._kernels import gaze_terms, warm_up
 
 _MODES = ("look_at", "axis")
 
@@ -102,8 +102,9 @@ class Gaze(hqp.Task):
         self.roll = float((pose.rotation @ self.lateral_axis)[2])
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame."""
+        """Resolve the frame; load the compiled kernels (not in the first step)."""
         self.frame_id = robot.frame_id(self.frame)
+        warm_up()
 
     def gaze_point(self, robot: hqp.Robot) -> np.ndarray:
         """Point of the sight line nearest to the target (3,) [m]."""

@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
-from tasks._kernels import orientation_terms
+from tasks._kernels import orientation_terms, warm_up
 
 
 class Orientation(hqp.Task):
@@ -61,8 +61,9 @@ class Orientation(hqp.Task):
         return cls(frame, target=pin.exp3(rng.uniform(-np.pi, np.pi, 3) / np.sqrt(3)))
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame."""
+        """Resolve the frame; load the compiled kernels (not in the first step)."""
         self.frame_id = robot.frame_id(self.frame)
+        warm_up()
 
     def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
         """Error and Jacobian at the robot's last update."""

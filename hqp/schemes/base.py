@@ -61,6 +61,7 @@ class Scheme(abc.ABC):
         self._plan: tuple | None = None  # (dims, filters, kernel.level_spec(...))
         for task in self.stack.tasks:
             task.bind(robot)
+        kernel.warm_up()
 
     def metric(self, q: np.ndarray) -> np.ndarray | None:
         """The metric W at ``q`` (None for the identity)."""
