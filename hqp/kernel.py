@@ -56,6 +56,15 @@ JACOBI_MAX_ROWS = 10
 """Above this many singular values LAPACK's driver is the faster (measured:
 equal at 12, Jacobi 1.4× slower at 15)."""
 
+CLIP_TOLERANCE = 1e-6
+"""Largest bound violation clipped as solver noise (as :mod:`hqp.schemes.hqp`)."""
+
+ACTIVE_SET_ITERATIONS = 6
+"""KKT systems :func:`active_set_qp` may solve before the QP back-end takes over."""
+
+ACTIVE_SET_TOLERANCE = 1e-9
+"""Primal and dual tolerance of a KKT-verified active-set solution."""
+
 _TINY = RANK_TOLERANCE * RANK_TOLERANCE
 _JACOBI_TOLERANCE = 1e-15
 _MAX_SWEEPS = 60
@@ -210,6 +219,78 @@ def _range_part(Vb, used, x):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _sides(dq, lb, ub, out):
+    """+1 / −1 where ``dq`` is at its upper / lower bound (within the report tolerance)."""
+    for j in range(dq.shape[0]):
+        if np.isfinite(ub[j]) and dq[j] >= ub[j] - ACTIVE_BOUND_TOLERANCE:
+            out[j] = 1
+        elif np.isfinite(lb[j]) and dq[j] <= lb[j] + ACTIVE_BOUND_TOLERANCE:
+            out[j] = -1
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _bounded_qp(H, g, S, metric, Vb, used, y, lb, ub, widen, guess, max_iter):
+    """``min ½δᵀHδ + gᵀδ`` over ``δ`` with ``V_bᵀδ = 0`` and ``lb ≤ S(y + δ) ≤ ub``.
+
+    By :func:`active_set_qp`; rows violated at ``δ = 0`` by solver noise
+    (≤ CLIP_TOLERANCE, only when ``widen``: after the first level) are
+    widened, as :mod:`hqp.schemes.hqp` does.
+
+    Returns:
+        ``(ok, δ (n,), KKT systems solved)``.
+    """
+    n = y.shape[0]
+    rows = n + used
+    M = np.zeros((rows, n))
+    lo = np.empty(rows)
+    hi = np.empty(rows)
+    W = np.zeros(rows, dtype=np.int8)
+    dq0 = S @ y if metric else y
+    for j in range(n):
+        if metric:
+            for t in range(n):
+                M[j, t] = S[j, t]
+        else:
+            M[j, j] = 1.0
+        lo_j = lb[j] - dq0[j]
+        hi_j = ub[j] - dq0[j]
+        if widen:
+            if 0.0 < lo_j <= CLIP_TOLERANCE:
+                lo_j = 0.0
+            if -CLIP_TOLERANCE <= hi_j < 0.0:
+                hi_j = 0.0
+        lo[j] = lo_j
+        hi[j] = hi_j
+        # A row the remaining freedom cannot move (its projection on the
+        # range of P vanishes) stays where it is: never in the working set.
+        norm2 = 0.0
+        for t in range(n):
+            norm2 += M[j, t] * M[j, t]
+        for c in range(used):
+            proj = 0.0
+            for t in range(n):
+                proj += Vb[t, c] * M[j, t]
+            norm2 -= proj * proj
+        if norm2 <= 1e-20:
+            continue
+        side = guess[j] if guess.shape[0] == n else 0
+        if abs(hi_j) <= FEASIBILITY_TOLERANCE:
+            side = 1
+        elif abs(lo_j) <= FEASIBILITY_TOLERANCE:
+            side = -1
+        if (side > 0 and not np.isfinite(hi_j)) or (side < 0 and not np.isfinite(lo_j)):
+            side = 0
+        W[j] = side
+    for c in range(used):
+        for t in range(n):
+            M[n + c, t] = Vb[t, c]
+        lo[n + c] = 0.0
+        hi[n + c] = 0.0
+        W[n + c] = 1
+    return active_set_qp(H, g, M, lo, hi, W, max_iter, ACTIVE_SET_TOLERANCE)
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _in_bounds(dq, lb, ub, tol):
     for j in range(dq.shape[0]):
         if dq[j] < lb[j] - tol or dq[j] > ub[j] + tol:
@@ -228,7 +309,8 @@ def _count_active(dq, lb, ub):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, out, counts):
+def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, mu, guess, max_iter, out, counts,
+            sides):
     """All levels of the corrected stack in one call (see the module doc).
 
     Args:
@@ -245,20 +327,36 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, out, counts):
         ub: Upper step bounds (n,), or (0,).
         regularize: Finish with ``y −= P y`` (hqp's last level: the least-norm
             point that keeps every level).
+        mu: Free-motion damping of the levels' QPs (see
+            :data:`hqp.schemes.hqp.NULL_DAMPING`).
+        guess: The bounds active in the previous step's solution of each
+            level and of the regularisation (k + 1, n) int8 (−1 lower, +1
+            upper), or (0, 0): the first guess of :func:`active_set_qp`.
+        max_iter: KKT systems an active-set QP may solve (0: none, every
+            bounded QP goes back to the caller).
         out: Float results, written in place (layout in :class:`CascadeRun`):
             ``dq`` (n,), ``Y`` (k, n) the point after each level, the
             singular values and the damping α² (k, p_max) per level, the
             residuals ``‖J_i δq − δX_i‖`` (k,) and ``‖y‖`` (1,).
         counts: Integer results, written in place: the number of valid
             singular values (k,), the ranks (k,), the active bounds after
-            each level and the regularisation (k + 1,), and the freedom left
-            after the last level (1,).
+            each level and the regularisation (k + 1,), the freedom left
+            after the last level (1,), how each level and the
+            regularisation was solved (k + 1,: 0 analytic step, 1 active-set
+            QP) and the KKT systems that took (k + 1,).
+        sides: Output (k + 1, n) int8: the bounds active after each level and
+            the regularisation (the next step's ``guess``).
+
+    With bounds, a level whose analytic step leaves them solves its QP here
+    by :func:`active_set_qp` (from ``guess`` and the rows already tight):
+    the same QP as :mod:`hqp.schemes.hqp` builds, in the variable ``y``
+    restricted to the range of ``P`` by equality rows ``V_bᵀ δ = 0``.
 
     Returns:
-        0 when every analytic step is feasible (or no bounds are given),
-        else the 1-based index of the first level whose step leaves the
-        bounds (k + 1: the regularisation); then only the levels before it
-        are filled.
+        0 when every level (and the regularisation) was solved, else the
+        1-based index of the first one that was not (k + 1: the
+        regularisation): its active-set attempt failed; only the levels
+        before it are filled.
     """
     m, n = J.shape
     k = (spec.shape[0] - 1) // 4
@@ -280,9 +378,15 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, out, counts):
     nsv = counts[:k]
     rank = counts[k:2 * k]
     active = counts[2 * k:3 * k + 1]
+    mode = counts[3 * k + 2:4 * k + 3]
+    iters = counts[4 * k + 3:5 * k + 4]
     sv[:] = 0.0
     alpha2[:] = 0.0
     active[:] = 0
+    mode[:] = 0
+    iters[:] = 0
+    sides[:] = 0
+    warm = guess.shape[0] == k + 1
     metric = S.shape[0] > 0
     bounded = lb.shape[0] > 0
     Jt = J @ S if metric else J
@@ -321,6 +425,7 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, out, counts):
         eps_i = thresholds[i]
         code = int(codes[i])
         r_i = 0
+        y_new = y.copy()
         for j in range(p):
             sj = s[j]
             a2 = _damping(code, sj, eps_i, lam2_i)
@@ -334,9 +439,40 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, out, counts):
                     c += U[r, j] * res[r]
                 c *= g
                 for t in range(n):
-                    y[t] += c * V[t, j]
+                    y_new[t] += c * V[t, j]
             if sj > RANK_TOLERANCE:
                 r_i += 1
+        if bounded:
+            step = S @ y_new if metric else y_new
+            if not _in_bounds(step, lb, ub, FEASIBILITY_TOLERANCE):
+                # The level's QP: ½‖A δ − res‖² + ½ δᵀ(V_p α² V_pᵀ + μ (P − V_r V_rᵀ))δ.
+                H = A.T @ A
+                for j in range(p):
+                    a2 = alpha2[i, j]
+                    wj = a2 - mu if j < r_i else a2
+                    for t in range(n):
+                        vt = V[t, j] * wj
+                        if vt != 0.0:
+                            for u in range(n):
+                                H[t, u] += vt * V[u, j]
+                for t in range(n):
+                    H[t, t] += mu
+                for j in range(used):
+                    for t in range(n):
+                        vt = Vb[t, j] * mu
+                        for u in range(n):
+                            H[t, u] -= vt * Vb[u, j]
+                g_qp = -(A.T @ res)
+                row_guess = guess[i] if warm else np.zeros(0, dtype=np.int8)
+                ok, delta, it = _bounded_qp(H, g_qp, S, metric, Vb, used, y, lb, ub, i > 0,
+                                            row_guess, max_iter)
+                iters[i] = it
+                if not ok:
+                    counts[3 * k + 1] = free
+                    return i + 1
+                mode[i] = 1
+                y_new = y + delta
+        y = y_new
         for j in range(r_i):
             for t in range(n):
                 Vb[t, used] = V[t, j]
@@ -347,18 +483,26 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, out, counts):
         Y[i] = y
         if bounded:
             step = S @ y if metric else y
-            if not _in_bounds(step, lb, ub, FEASIBILITY_TOLERANCE):
-                counts[3 * k + 1] = free
-                return i + 1
             active[i] = _count_active(step, lb, ub)
+            _sides(step, lb, ub, sides[i])
     counts[3 * k + 1] = free
     if regularize:
         y_reg = _range_part(Vb, used, y)  # y − P y
         if bounded:
             step = S @ y_reg if metric else y_reg
             if not _in_bounds(step, lb, ub, FEASIBILITY_TOLERANCE):
-                return k + 1
+                # min ½‖y + δ‖² over δ in the range of P, within the bounds.
+                row_guess = guess[k] if warm else np.zeros(0, dtype=np.int8)
+                ok, delta, it = _bounded_qp(np.eye(n), y.copy(), S, metric, Vb, used, y, lb,
+                                            ub, True, row_guess, max_iter)
+                iters[k] = it
+                if not ok:
+                    return k + 1
+                mode[k] = 1
+                y_reg = y + delta
+                step = S @ y_reg if metric else y_reg
             active[k] = _count_active(step, lb, ub)
+            _sides(step, lb, ub, sides[k])
         y = y_reg
     acc = 0.0
     for t in range(n):
@@ -375,8 +519,13 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, out, counts):
             dq += S @ pz
         else:
             dq += pz
-    if bounded:  # within FEASIBILITY_TOLERANCE: clip to the exact bounds
+    if bounded:
+        # Within FEASIBILITY_TOLERANCE, or CLIP_TOLERANCE after an active-set
+        # QP (its tolerance, and rows widened over solver noise): clip to the
+        # exact bounds; a larger excess is a failure (the QP cascade decides).
         for t in range(n):
+            if dq[t] < lb[t] - CLIP_TOLERANCE or dq[t] > ub[t] + CLIP_TOLERANCE:
+                return k + 1
             dq[t] = min(max(dq[t], lb[t]), ub[t])
     for i in range(k):
         acc = 0.0
@@ -435,13 +584,143 @@ def step_bounds(q, idx_q, q_min, q_max, gain, step_max):
     return lo, hi
 
 
+@nb.njit(cache=True, error_model="numpy")
+def _solve_dense(K, rhs, pivot_tolerance):
+    """Solve ``K x = rhs`` (square) by Gaussian elimination with partial pivoting.
+
+    Returns ``(x, ok)``; ``ok`` is False when a pivot falls below
+    ``pivot_tolerance`` times the largest entry (K singular, or nearly).
+    """
+    n = K.shape[0]
+    A = K.copy()
+    b = rhs.copy()
+    scale = 0.0
+    for i in range(n):
+        for j in range(n):
+            scale = max(scale, abs(A[i, j]))
+    floor = pivot_tolerance * max(scale, 1e-300)
+    for c in range(n):
+        piv = c
+        for r in range(c + 1, n):
+            if abs(A[r, c]) > abs(A[piv, c]):
+                piv = r
+        if abs(A[piv, c]) <= floor:
+            return b, False
+        if piv != c:
+            for j in range(n):
+                A[c, j], A[piv, j] = A[piv, j], A[c, j]
+            b[c], b[piv] = b[piv], b[c]
+        inv = 1.0 / A[c, c]
+        for r in range(c + 1, n):
+            f = A[r, c] * inv
+            if f != 0.0:
+                for j in range(c, n):
+                    A[r, j] -= f * A[c, j]
+                b[r] -= f * b[c]
+    for c in range(n - 1, -1, -1):
+        acc = b[c]
+        for j in range(c + 1, n):
+            acc -= A[c, j] * b[j]
+        b[c] = acc / A[c, c]
+    return b, True
+
+
+@nb.njit(cache=True, error_model="numpy")
+def active_set_qp(H, g, M, lo, hi, W, max_iter, tol):
+    """``min ½uᵀHu + gᵀu  s.t.  lo ≤ M u ≤ hi`` from a guessed active set, KKT-verified.
+
+    Each iteration solves the equality-constrained problem with the rows of
+    the working set ``W`` at their bounds (one KKT system), then adds the most
+    violated inactive row, or else drops the active row of the most
+    wrongly-signed multiplier. Only a point that passes both tests (primal
+    feasible, multipliers of the right sign, each within ``tol``) is
+    returned: for a strictly convex QP that is its unique optimum. It is not
+    a solver for every case (no step length, so it can fail to settle): it
+    gives up after ``max_iter`` systems, and the caller solves the QP.
+
+    Args:
+        H: Hessian (r, r), positive definite.
+        g: Linear term (r,).
+        M: Constraint rows (c, r).
+        lo: Lower bounds (c,) (−inf for none).
+        hi: Upper bounds (c,) (+inf for none).
+        W: Working set guess (c,) int8: −1 row at ``lo``, +1 at ``hi``, 0
+            inactive; updated in place to the final working set.
+        max_iter: Largest number of KKT systems solved.
+        tol: Primal and dual tolerance.
+
+    Returns:
+        ``(ok, u, iterations)``.
+    """
+    r = H.shape[0]
+    c = M.shape[0]
+    u = np.zeros(r)
+    for it in range(max_iter):
+        k = 0
+        for j in range(c):
+            if W[j] != 0:
+                k += 1
+        idx = np.empty(k, dtype=np.int64)
+        k = 0
+        for j in range(c):
+            if W[j] != 0:
+                idx[k] = j
+                k += 1
+        K = np.zeros((r + k, r + k))
+        rhs = np.zeros(r + k)
+        for i in range(r):
+            rhs[i] = -g[i]
+            for j in range(r):
+                K[i, j] = H[i, j]
+        for a in range(k):
+            j = idx[a]
+            for i in range(r):
+                K[r + a, i] = M[j, i]
+                K[i, r + a] = M[j, i]
+            rhs[r + a] = hi[j] if W[j] > 0 else lo[j]
+        sol, ok = _solve_dense(K, rhs, 1e-12)
+        if not ok:
+            return False, u, it + 1
+        for i in range(r):
+            u[i] = sol[i]
+        # Primal: the most violated inactive row.
+        worst, worst_row, worst_side = tol, -1, 0
+        for j in range(c):
+            if W[j] != 0:
+                continue
+            v = 0.0
+            for i in range(r):
+                v += M[j, i] * u[i]
+            if v - hi[j] > worst:
+                worst, worst_row, worst_side = v - hi[j], j, 1
+            elif lo[j] - v > worst:
+                worst, worst_row, worst_side = lo[j] - v, j, -1
+        if worst_row >= 0:
+            W[worst_row] = worst_side
+            continue
+        # Dual: Hu + g + Mᵀλ = 0 with λ ≥ 0 at an upper bound, ≤ 0 at a lower one.
+        worst, worst_row = tol, -1
+        for a in range(k):
+            j = idx[a]
+            if lo[j] == hi[j]:  # an equality row: its multiplier has either sign
+                continue
+            wrong = -sol[r + a] if W[j] > 0 else sol[r + a]
+            if wrong > worst:
+                worst, worst_row = wrong, j
+        if worst_row < 0:
+            return True, u, it + 1
+        W[worst_row] = 0
+    return False, u, max_iter
+
+
 class CascadeRun:
     """What :func:`run_cascade` computed, read from the kernel's output arrays.
 
     Attributes:
-        status: 0 when every analytic step was feasible, else the 1-based
-            index of the first level (k + 1: the regularisation) whose step
-            left the bounds; then only the levels before it are filled.
+        status: 0 when every level (and the regularisation) was solved, else
+            the 1-based index of the first one (k + 1: the regularisation)
+            whose active-set QP failed; then only the levels before it are
+            filled.
         dq: The step (n,) [rad] (bounds applied, null-space term added).
         residual: ``‖J_i δq − δX_i‖`` per level (list of k floats).
         y_norm: ``‖y‖`` of the final point.
@@ -449,13 +728,17 @@ class CascadeRun:
         rank: Rank per level.
         active: Active bounds after each level and the regularisation.
         free: Freedom left after the last level (dimension of ker J_A).
+        mode: Per level and the regularisation: 0 analytic step, 1 active-set QP.
+        iterations: KKT systems solved per level and the regularisation.
+        sides: Bounds active after each level and the regularisation
+            (k + 1, n) int8: −1 lower, +1 upper (the next step's guess).
     """
 
     __slots__ = ("status", "dq", "residual", "y_norm", "nsv", "rank", "active", "free",
-                 "_out", "_n", "_k", "_pm")
+                 "mode", "iterations", "sides", "_out", "_n", "_k", "_pm")
 
-    def __init__(self, status: int, out: np.ndarray, counts: np.ndarray, n: int, k: int,
-                 pm: int):
+    def __init__(self, status: int, out: np.ndarray, counts: np.ndarray, sides: np.ndarray,
+                 n: int, k: int, pm: int):
         self.status = status
         self._out, self._n, self._k, self._pm = out, n, k, pm
         self.dq = out[:n]
@@ -463,7 +746,10 @@ class CascadeRun:
         self.residual = out[base:base + k].tolist()
         self.y_norm = float(out[base + k])
         c = counts.tolist()
-        self.nsv, self.rank, self.active, self.free = c[:k], c[k:2 * k], c[2 * k:3 * k + 1], c[-1]
+        self.nsv, self.rank, self.active, self.free = (c[:k], c[k:2 * k], c[2 * k:3 * k + 1],
+                                                       c[3 * k + 1])
+        self.mode, self.iterations = c[3 * k + 2:4 * k + 3], c[4 * k + 3:5 * k + 4]
+        self.sides = sides
 
     def spectra(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """``(singular values, α²)`` of every level (views of the output)."""
@@ -544,7 +830,9 @@ def level_spec(filters: Sequence[Filter], dims: Sequence[int],
 def run_cascade(levels: Sequence[LevelProblem], S: np.ndarray | None = None,
                 Sinv: np.ndarray | None = None, z: np.ndarray | None = None,
                 lb: np.ndarray | None = None, ub: np.ndarray | None = None,
-                regularize: bool = False) -> CascadeRun | None:
+                regularize: bool = False, mu: float = 0.0,
+                guess: np.ndarray | None = None,
+                max_iter: int = ACTIVE_SET_ITERATIONS) -> CascadeRun | None:
     """Run :func:`cascade` on equality levels; None if a filter is custom.
 
     Args:
@@ -555,6 +843,9 @@ def run_cascade(levels: Sequence[LevelProblem], S: np.ndarray | None = None,
         lb: Lower step bounds (n,) or None (then ``ub`` is None too).
         ub: Upper step bounds (n,) or None.
         regularize: Finish with the minimum-norm level (hqp).
+        mu: Free-motion damping of the levels' QPs (hqp).
+        guess: Previous step's active bounds (k + 1, n) int8, or None.
+        max_iter: KKT systems per active-set QP (0: none).
     """
     k = len(levels)
     if isinstance(levels, StackedLevels):
@@ -573,14 +864,19 @@ def run_cascade(levels: Sequence[LevelProblem], S: np.ndarray | None = None,
     J, dx = stacked_arrays(levels, rows)
     # Zeroed: when a level's step is infeasible the later ones stay unfilled.
     out = np.zeros(n + k * n + 2 * k * pm + k + 1)
-    counts = np.zeros(3 * k + 2, dtype=np.int64)
+    counts = np.zeros(5 * k + 4, dtype=np.int64)
+    sides = np.zeros((k + 1, n), dtype=np.int8)
+    if guess is None or guess.shape != (k + 1, n):
+        guess = _NO_GUESS
     status = cascade(
         J, dx, spec, EMPTY_MATRIX if S is None else S,
         EMPTY_MATRIX if Sinv is None else Sinv, EMPTY_VECTOR if z is None else z,
         EMPTY_VECTOR if lb is None else lb, EMPTY_VECTOR if ub is None else ub,
-        regularize, out, counts)
-    return CascadeRun(status, out, counts, n, k, pm)
+        regularize, mu, guess, max_iter, out, counts, sides)
+    return CascadeRun(status, out, counts, sides, n, k, pm)
 
+
+_NO_GUESS = np.zeros((0, 0), dtype=np.int8)
 
 EMPTY_VECTOR = np.zeros(0)
 """Stands for "none" in the kernel's optional vector arguments."""
@@ -607,11 +903,15 @@ def warm_up() -> None:
     J = np.eye(2, n)
     spec, pm = level_spec([_WARM_FILTER, _WARM_FILTER], [1, 1], n)
     out = np.zeros(n + 2 * n + 2 * 2 * pm + 2 + 1)
-    counts = np.zeros(8, dtype=np.int64)
-    lb, ub = np.full(n, -1.0), np.full(n, 1.0)
-    cascade(J, np.ones(2), spec, np.eye(n), np.eye(n), np.ones(n), lb, ub, True, out, counts)
+    counts = np.zeros(5 * 2 + 4, dtype=np.int64)
+    sides = np.zeros((3, n), dtype=np.int8)
+    lb, ub = np.full(n, -0.1), np.full(n, 0.1)
+    cascade(J, np.ones(2), spec, np.eye(n), np.eye(n), np.ones(n), lb, ub, True, 1e-3,
+            sides.copy(), ACTIVE_SET_ITERATIONS, out, counts, sides)
+    cascade(J, np.ones(2), spec, EMPTY_MATRIX, EMPTY_MATRIX, EMPTY_VECTOR, lb, ub, True, 1e-3,
+            _NO_GUESS, ACTIVE_SET_ITERATIONS, out, counts, sides)
     cascade(J, np.ones(2), spec, EMPTY_MATRIX, EMPTY_MATRIX, EMPTY_VECTOR, EMPTY_VECTOR,
-            EMPTY_VECTOR, False, out, counts)
+            EMPTY_VECTOR, False, 0.0, _NO_GUESS, 0, out, counts, sides)
     thin_svd(np.eye(12))
     all_finite(J, np.ones(2))
     step_bounds(np.zeros(n), np.arange(n), lb, ub, 0.5, np.full(n, np.inf))

@@ -19,7 +19,7 @@ def solve_levels(levels: Sequence[LevelProblem], scheme: str = "stack", W=None,
                  z: np.ndarray | None = None, *, literal: bool = False,
                  filter: Filter | None = None, backend="proxsuite",
                  joint_names: Sequence[str] | None = None,
-                 null_damping: float | None = None) -> StepResult:
+                 null_damping: float | None = None, active_set: bool = True) -> StepResult:
     """Solve one step given the levels as matrices.
 
     Args:
@@ -35,6 +35,8 @@ def solve_levels(levels: Sequence[LevelProblem], scheme: str = "stack", W=None,
         joint_names: ``hqp`` only: names for the active-bound report.
         null_damping: ``hqp`` only: free-motion damping μ (None: the
             default; 0: the exact lexicographic optimum).
+        active_set: ``hqp`` only: try each QP from the previous active set
+            (KKT-verified) before the back-end; False: the back-end solves all.
 
     Raises:
         SchemeNotFound: Unknown scheme.
@@ -53,7 +55,8 @@ def solve_levels(levels: Sequence[LevelProblem], scheme: str = "stack", W=None,
         from hqp.schemes.hqp import solve_hqp
 
         return solve_hqp(levels, W=Wm, lower=lower, upper=upper, backend=backend,
-                         joint_names=joint_names, null_damping=null_damping)
+                         joint_names=joint_names, null_damping=null_damping,
+                         active_set=active_set)
     if lower is not None or upper is not None:
         raise InvalidInputError(f"scheme {scheme!r} cannot honour step bounds; use "
                                 "scheme='hqp' for bounds")

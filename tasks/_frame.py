@@ -26,7 +26,7 @@ class FramePoint:
         self.frame_id: int | None = None
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame name (raises hqp.FrameNotFound); load the kernels."""
+        """Resolve the frame name (raises hqp.FrameNotFound), load the kernels."""
         self.frame_id = robot.frame_id(self.frame)
         warm_up()
 

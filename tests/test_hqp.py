@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 import qpsolvers
 
@@ -144,13 +145,16 @@ def test_single_level_hqp_equals_global(rng, filt):
 
 
 # ------------------------------------------------ lexicographic optimality (bounds active)
-def test_every_level_is_optimal_given_the_levels_above(rng):
+@pytest.mark.parametrize("active_set", [True, False], ids=["active set", "back-end"])
+def test_every_level_is_optimal_given_the_levels_above(rng, active_set):
     """With bounds active, each level's value equals its optimum under the higher levels' values.
 
     Reference: the level alone as one dense QP on δq (daqp directly), with ``J_j δq`` of
     the levels above fixed at what hqp achieved, and the bounds. Tolerance 1e-6 (relative):
     QP rows are relaxed by QP_RELAXATION (1e-7) and the step is clipped by up to
     CLIP_TOLERANCE (1e-6), each moving a level's value by about its gradient times that.
+    Both ways of solving a level's QP are checked: the KKT-verified active set, and the
+    back-end alone.
     """
     assert QP_RELAXATION <= 1e-7 and CLIP_TOLERANCE <= 1e-6
     compared = qps = 0
@@ -158,7 +162,8 @@ def test_every_level_is_optimal_given_the_levels_above(rng):
         levels = random_levels(rng, n=10, dims=(2, 3, 4))
         lower, upper = -rng.uniform(0.02, 0.3, 10), rng.uniform(0.02, 0.3, 10)
         res = hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper,
-                               null_damping=0.0)  # the exact lexicographic optimum
+                               null_damping=0.0,  # the exact lexicographic optimum
+                               active_set=active_set)
         dq = res.dq
         assert np.all(dq >= lower) and np.all(dq <= upper)
         qps += sum(not lv.qp_skipped for lv in res.levels)
@@ -214,13 +219,84 @@ def bounded_problem(rng):
 
 @pytest.mark.parametrize("backend", [b for b in available_backends() if b != "proxsuite"])
 def test_every_backend_gives_the_proxsuite_step(rng, backend):
-    """Each installed qpsolvers back-end gives proxsuite's δq to 1e-6 on bounded problems."""
+    """Each installed back-end gives proxsuite's δq to 1e-6 on bounded problems (every QP
+    by the back-end: the active-set shortcut off)."""
     for _ in range(10):
         levels, lower, upper = bounded_problem(rng)
-        ref = hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper)
+        ref = hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper, active_set=False)
         assert not all(lv.qp_skipped for lv in ref.levels)
-        res = hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper, backend=backend)
+        assert all(lv.qp_skipped or not lv.status.startswith("active set") for lv in ref.levels)
+        res = hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper, backend=backend,
+                               active_set=False)
         np.testing.assert_allclose(res.dq, ref.dq, atol=1e-6)
+
+
+def test_warm_started_active_set_is_the_lexicographic_optimum(rng):
+    """Warm-started from the previous step's active bounds (the same bounded problem three
+    times), the active-set levels are the exact lexicographic optimum (independent QP,
+    1e-8 relative) and agree with the back-end alone (1e-5: its rows are relaxed by 1e-7,
+    which ill-conditioned random levels amplify)."""
+    solved_by_active_set = compared = 0
+    for _ in range(30):
+        levels, lower, upper = bounded_problem(rng)
+        state = hqp.schemes.hqp.HqpState()
+        for _ in range(3):
+            fast = solve_hqp(levels, lower=lower, upper=upper, state=state, null_damping=0.0)
+            ref = solve_hqp(levels, lower=lower, upper=upper, active_set=False,
+                            null_damping=0.0)
+            np.testing.assert_allclose(fast.dq, ref.dq, atol=1e-5)
+            assert np.all(fast.dq >= lower) and np.all(fast.dq <= upper)
+            reports = fast.levels + [fast.extras["regularization"]]
+            by_active_set = [r.status.startswith("active set") for r in reports]
+            solved_by_active_set += sum(by_active_set)
+            if not any(by_active_set):
+                continue
+            for i, lv in enumerate(levels):
+                best = reference_level_optimum(levels, i, fast.dq, lower, upper)
+                if best is not None:
+                    compared += 1
+                    assert abs(level_value(lv, fast.dq) - best) <= 1e-8 * (1.0 + best)
+    assert solved_by_active_set > 30 and compared > 30
+
+
+def test_active_set_matches_the_backend_along_a_manikin_run(manikin):
+    """Along 300 steps with the wrist held at its limits, most QPs come from the active
+    set, every level is met as well as by the back-end alone (½‖J δq − δX‖² within 1e-5:
+    the back-end's relaxed, 1e-9-tolerance QPs drift from the exact optimum where the
+    free-motion damping makes the levels nearly flat), and the limits hold. Exactness is
+    checked on random problems above."""
+    q0 = hqp.manikin_rest_configuration(manikin)
+    palm = manikin.frame_pose(q0, "right_palm").translation
+    R0 = manikin.frame_pose(q0, "right_hand").rotation
+    schemes = []
+    for active_set in (True, False):
+        T = hqp.make_task("translation", "right_palm", target=palm)
+        O = hqp.make_task("orientation", "right_hand", target=R0)
+        G = hqp.make_task("gaze", "head", target=palm + [0.3, 0.0, 0.0])
+        schemes.append((hqp.make_scheme("hqp", manikin, [[T], [O], [G]], active_set=active_set),
+                        T, O, G))
+    q = q0.copy()
+    shortcut = qps = 0
+    for k in range(300):
+        angle = 1.6 * np.sin(k / 40.0)  # far beyond the forearm and wrist ranges
+        target = palm + 0.1 * np.array([np.sin(k / 25.0), np.cos(k / 31.0) - 1.0, 0.0])
+        rot = pin.exp3(np.array([angle, 0.5 * angle, 0.0])) @ R0
+        steps = []
+        for scheme, T, O, G in schemes:
+            T.set_target(target)
+            O.set_target(rot)
+            G.set_target(target + [0.3, 0.0, 0.0])
+            steps.append(scheme.step(q))
+        levels = schemes[0][0].build_levels()  # the robot is still at q
+        for lv in levels:
+            fast, ref = level_value(lv, steps[0].dq), level_value(lv, steps[1].dq)
+            assert abs(fast - ref) <= 1e-5
+        reports = steps[0].levels + [steps[0].extras["regularization"]]
+        qps += sum(not r.qp_skipped for r in reports)
+        shortcut += sum(r.status.startswith("active set") for r in reports)
+        q = manikin.integrate(q, steps[0].dq)
+        assert np.all(manikin.limit_violation(q) <= 1e-9)
+    assert qps > 100 and shortcut > 0.8 * qps
 
 
 class FlakyBackend(QpBackend):
@@ -252,7 +328,8 @@ def far_reach(robot):
 def test_failing_backend_raises_with_level_problem_and_status(manikin):
     """A back-end failure raises NoSolutionFound with the level, the QP and the status."""
     q, stack = far_reach(manikin)
-    scheme = hqp.make_scheme("hqp", manikin, stack, backend=FlakyBackend(fail_at={1}))
+    scheme = hqp.make_scheme("hqp", manikin, stack, backend=FlakyBackend(fail_at={1}),
+                             active_set=False)
     with pytest.raises(hqp.NoSolutionFound) as info:
         scheme.step(q)
     err = info.value
@@ -264,12 +341,12 @@ def test_failing_backend_raises_with_level_problem_and_status(manikin):
 def test_scheme_stays_usable_after_a_backend_failure(manikin):
     """After a failed step the warm start is intact: the retried step equals an unbroken run."""
     q, stack = far_reach(manikin)
-    plain = hqp.make_scheme("hqp", manikin, stack)
+    plain = hqp.make_scheme("hqp", manikin, stack, active_set=False)
     dq1 = plain.step(q).dq
     q2 = manikin.integrate(q, dq1)
     expected = plain.step(q2).dq
     flaky = FlakyBackend()
-    scheme = hqp.make_scheme("hqp", manikin, stack, backend=flaky)
+    scheme = hqp.make_scheme("hqp", manikin, stack, backend=flaky, active_set=False)
     np.testing.assert_allclose(scheme.step(q).dq, dq1, atol=1e-12)
     flaky.fail_at = {flaky.calls + 1}
     with pytest.raises(hqp.NoSolutionFound):
@@ -387,7 +464,7 @@ def test_analytic_schemes_reject_inequality_levels(rng, scheme):
 def test_reports_name_active_bounds_and_qp_statistics(manikin):
     """Each level reports active joints by name, QP status, iterations, time, qp_skipped."""
     q, stack = far_reach(manikin)
-    res = hqp.make_scheme("hqp", manikin, stack).step(q)
+    res = hqp.make_scheme("hqp", manikin, stack, active_set=False).step(q)
     first = res.levels[0]
     assert not first.qp_skipped and first.status == "PROXQP_SOLVED"
     assert first.iterations > 0 and first.solve_time > 0.0

@@ -28,6 +28,7 @@ QP back-ends: ``"proxsuite"`` (default) or ``"qpsolvers:<solver>"``.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -51,7 +52,7 @@ from hqp.schemes.base import Scheme
 FEASIBILITY_TOLERANCE = kernel.FEASIBILITY_TOLERANCE
 """Constraint violation accepted for the unconstrained optimum [task units]."""
 
-CLIP_TOLERANCE = 1e-6
+CLIP_TOLERANCE = kernel.CLIP_TOLERANCE
 """Largest bound violation of a QP solution treated as solver noise and
 clipped; a larger one is a failure (:class:`hqp.NoSolutionFound`)."""
 
@@ -77,6 +78,13 @@ LOCK_TOLERANCE = 1e-6
 """Slack below which the implicit-equality LP declares a row locked (its
 rows are unit-norm and its slacks are capped at 1)."""
 
+ACTIVE_SET_ITERATIONS = kernel.ACTIVE_SET_ITERATIONS
+"""KKT systems :func:`hqp.kernel.active_set_qp` may solve before the QP
+back-end takes over."""
+
+ACTIVE_SET_TOLERANCE = kernel.ACTIVE_SET_TOLERANCE
+"""Primal and dual tolerance of a KKT-verified active-set solution."""
+
 TIE_BREAK = 1e-6
 """Weight of ``‖u‖²`` on the kernel of a level's equality rows. The level's
 cost is flat there; this makes each QP strictly convex for solvers that need
@@ -94,6 +102,40 @@ class HqpState:
     def __init__(self, y: dict[int, np.ndarray] | None = None):
         self._y = {} if y is None else dict(y)
         self._points: np.ndarray | None = None
+        self._active: dict[int, np.ndarray] = {}
+        self._sides: np.ndarray | None = None
+
+    @property
+    def active(self) -> dict[int, np.ndarray]:
+        """The bounds active in the previous step's solution, per level.
+
+        Level index (1-based; k + 1 the regularisation) -> (nv,) int8: −1
+        lower, +1 upper, 0 inactive; the first guess of the active-set QPs.
+        """
+        if self._sides is not None:
+            self._active = {i + 1: row for i, row in enumerate(self._sides)}
+            self._sides = None
+        return self._active
+
+    @active.setter
+    def active(self, value: dict[int, np.ndarray]) -> None:
+        self._active, self._sides = value, None
+
+    def sides(self, k: int, n: int) -> np.ndarray | None:
+        """:attr:`active` as one (k + 1, n) block (the compiled path's guess)."""
+        if self._sides is not None:
+            return self._sides if self._sides.shape == (k + 1, n) else None
+        if not self._active:
+            return None
+        block = np.zeros((k + 1, n), dtype=np.int8)
+        for i, row in self._active.items():
+            if 1 <= i <= k + 1 and row.shape == (n,):
+                block[i - 1] = row
+        return block
+
+    def set_sides(self, sides: np.ndarray) -> None:
+        """Remember the active bounds of each level, as rows of ``sides``."""
+        self._sides, self._active = sides, {}
 
     @property
     def y(self) -> dict[int, np.ndarray]:
@@ -116,7 +158,7 @@ def solve_hqp(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
               lower: np.ndarray | None = None, upper: np.ndarray | None = None,
               backend: str | QpBackend = "proxsuite", joint_names: Sequence[str] | None = None,
               state: HqpState | None = None,
-              null_damping: float | None = None) -> StepResult:
+              null_damping: float | None = None, active_set: bool = True) -> StepResult:
     """Solve a hierarchy of levels under step bounds, lexicographically.
 
     Args:
@@ -131,6 +173,10 @@ def solve_hqp(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
             ``δq_free`` the part of the step that moves none of the level's
             rows (see :data:`NULL_DAMPING`). 0 gives the exact lexicographic
             optimum (up to :data:`TIE_BREAK`). None: :data:`NULL_DAMPING`.
+        active_set: Try each level's QP from the active set of the previous
+            step first (:func:`hqp.kernel.active_set_qp`; only KKT-verified
+            optima are kept), and call the back-end only when that fails.
+            False: the back-end solves every QP.
 
     Returns:
         The step, with per-level reports including QP status and active
@@ -151,19 +197,22 @@ def solve_hqp(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
     if not (np.isfinite(mu) and mu >= 0):
         raise InvalidInputError(f"null_damping must be finite and >= 0, got {null_damping!r}")
     return _solve_checked(levels, n, metric_root_inverse(W, n), lb, ub, solver, names, state,
-                          mu)
+                          mu, ACTIVE_SET_ITERATIONS if active_set else 0)
 
 
-def _solve_checked(levels, n, S, lb, ub, solver, names, state, mu,
+def _solve_checked(levels, n, S, lb, ub, solver, names, state, mu, as_iterations,
                    compiled: bool = True) -> StepResult:
     """:func:`solve_hqp` on validated arguments (``compiled``: try the kernel first)."""
     if compiled and all(lv.lower is None for lv in levels):
-        # The common case: every analytic step is feasible, no QP is needed.
-        fast = _solve_compiled(levels, S, lb, ub, names, state)
+        # The common case: the kernel solves every level (analytic steps, or
+        # active-set QPs from the previous step's active bounds).
+        fast = _solve_compiled(levels, S, lb, ub, names, state, max(mu, TIE_BREAK),
+                               as_iterations)
         if fast is not None:
             return fast
     cascade = _Cascade(n, S, lb, ub, solver, names,
-                       state.y if state is not None else {}, max(mu, TIE_BREAK))
+                       state.y if state is not None else {}, max(mu, TIE_BREAK),
+                       state.active if state is not None else {}, as_iterations)
     reports = [cascade.level(i, lv) for i, lv in enumerate(levels, start=1)]
     reg = cascade.regularize(len(levels) + 1)
     dq = cascade.dq()
@@ -173,20 +222,24 @@ def _solve_checked(levels, n, S, lb, ub, solver, names, state, mu,
         rep.residual = _residual(lv, dq)
     if state is not None:
         state.y = cascade.solutions
+        state.active = cascade.active_sets
     return StepResult(dq=dq, levels=reports, scheme="hqp",
                       extras={"regularization": reg, "lower": lb, "upper": ub})
 
 
-def _solve_compiled(levels, S, lb, ub, names, state) -> StepResult | None:
+def _solve_compiled(levels, S, lb, ub, names, state, mu, as_iterations) -> StepResult | None:
     """The step when every analytic step is feasible (:func:`hqp.kernel.run_cascade`).
 
     None when a level's (or the regularisation's) analytic step leaves the
     bounds, or for a custom filter profile: then the QP cascade runs.
     """
-    run = kernel.run_cascade(levels, S, None, None, lb, ub, regularize=True)
+    k = len(levels)
+    guess = state.sides(k, levels[0].J.shape[1]) if state is not None else None
+    run = kernel.run_cascade(levels, S, None, None, lb, ub, regularize=True, mu=mu,
+                             guess=guess, max_iter=as_iterations)
     if run is None or run.status != 0:
         return None
-    active = run.active
+    active, mode, iters = run.active, run.mode, run.iterations
     reports = []
     residual, rank = run.residual, run.rank
     points = run.points()
@@ -194,17 +247,22 @@ def _solve_compiled(levels, S, lb, ub, names, state) -> StepResult | None:
         # LevelReport's fields in order (positional: cheaper)
         reports.append(LevelReport(
             lv.name, lv.J.shape[0], residual[i], sv, rank[i], damping, lv.filter.threshold,
-            _active_names(points[i], S, lb, ub, names) if active[i] else (), "unconstrained"))
+            _active_names(points[i], S, lb, ub, names) if active[i] else (),
+            _MODES[mode[i]], iters[i], 0.0, not mode[i]))
     r = run.free
     ones, zeros = (_ONES[:r], _ZEROS[:r]) if r <= _ONES.size else (np.ones(r), np.zeros(r))
     reg = LevelReport("regularization", r, run.y_norm, ones, r, zeros, 0.0,
                       _active_names(None, None, lb, ub, names, run.dq) if active[-1] else (),
-                      "unconstrained")
+                      _MODES[mode[k]], iters[k], 0.0, not mode[k])
     if state is not None:
         state.set_points(points)
+        state.set_sides(run.sides)
     return StepResult(dq=run.dq, levels=reports, scheme="hqp",
                       extras={"regularization": reg, "lower": lb, "upper": ub})
 
+
+_MODES = ("unconstrained", "active set (KKT verified)")
+"""Report status of the compiled path's levels, by :class:`hqp.kernel.CascadeRun` mode."""
 
 # Read-only, shared by the regularisation reports of the compiled path.
 _ONES = np.ones(512)
@@ -225,8 +283,12 @@ def _active_names(y, S, lb, ub, names, dq=None) -> tuple[str, ...]:
 class _Cascade:
     """State of the lexicographic cascade while one step is solved."""
 
-    def __init__(self, n, S, lb, ub, solver, names, warm, null_damping):
+    def __init__(self, n, S, lb, ub, solver, names, warm, null_damping, warm_active,
+                 as_iterations):
         self.null_damping = null_damping
+        self.warm_active = warm_active
+        self.as_iterations = as_iterations
+        self.active_sets: dict[int, np.ndarray] = {}
         self.n, self.S, self.lb, self.ub = n, S, lb, ub
         self.solver, self.names, self.warm = solver, names, warm
         self.y = np.zeros(n)
@@ -355,14 +417,20 @@ class _Cascade:
         if r and not self._feasible(self.to_dq(step)):
             M, m_lo, m_hi = self._rows_in_u()
             H = self._level_hessian(A, Vt, p, rank, alpha2, None)
-            empty = np.zeros((0, r))
-            u, _, status, iters, elapsed = self._qp(index, H, -A.T @ res, M, m_lo, m_hi,
-                                                    empty, np.zeros(0), np.zeros(0))
+            g = -A.T @ res
+            found = self._active_set(index, H, g, M, m_lo, m_hi)
+            if found is not None:
+                u, status, iters, elapsed = found
+            else:
+                empty = np.zeros((0, r))
+                u, _, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, empty,
+                                                        np.zeros(0), np.zeros(0))
             step = self.Z @ u
             skipped = False
         self.y = self.y + step
         self.reached = True
         self.solutions[index] = self.y
+        self._record_active(index)
         self.Z = self.Z @ Vt[rank:].T
         return LevelReport(
             name=lv.name, dim=lv.dim, residual=0.0, singular_values=s, rank=rank,
@@ -393,10 +461,14 @@ class _Cascade:
             M, m_lo, m_hi = self._rows_in_u()
             empty = np.zeros((0, r))
             skipped = False
+            H, g = np.eye(r), self.Z.T @ self.y
             try:
-                u, _, status, iters, elapsed = self._qp(index, np.eye(r), self.Z.T @ self.y, M,
-                                                        m_lo, m_hi, empty, np.zeros(0),
-                                                        np.zeros(0))
+                found = self._active_set(index, H, g, M, m_lo, m_hi)
+                if found is not None:
+                    u, status, iters, elapsed = found
+                else:
+                    u, _, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, empty,
+                                                            np.zeros(0), np.zeros(0))
             except NoSolutionFound as exc:
                 # Every level and bound is already met by the current point;
                 # this level only picks the smallest such step. Keep the point
@@ -405,10 +477,59 @@ class _Cascade:
                 status = f"kept the levels' point (regularization QP failed: {exc.status})"
         if r:
             self.y = self.y + self.Z @ u
+        self._record_active(index)
         return LevelReport(name="regularization", dim=r, residual=float(np.linalg.norm(self.y)),
                            singular_values=np.ones(r), rank=r, damping=np.zeros(r),
                            active_bounds=self._active(self.dq()), status=status,
                            iterations=iters, solve_time=elapsed, qp_skipped=skipped)
+
+    def _active_set(self, index, H, g, M, m_lo, m_hi):
+        """The level's QP optimum from a guessed active set, if it verifies.
+
+        The guess: the bounds active in the previous step's solution of this
+        level, plus the rows already tight at the current point (bounds that
+        the levels above have just reached). :func:`hqp.kernel.active_set_qp`
+        refines it a few times and returns only a KKT-verified point, the QP's
+        unique optimum (H is positive definite); otherwise the back-end solves
+        the QP. Joints held at their limits from step to step (the common
+        case once limits are reached) then cost one small linear system.
+
+        Returns:
+            ``(u, status, iterations, time)`` or None.
+        """
+        if self.reached:  # the same noise widening as _qp
+            m_lo = np.where((m_lo > 0) & (m_lo <= CLIP_TOLERANCE), 0.0, m_lo)
+            m_hi = np.where((m_hi < 0) & (m_hi >= -CLIP_TOLERANCE), 0.0, m_hi)
+        rows = M.shape[0]
+        W = np.zeros(rows, dtype=np.int8)
+        previous = self.warm_active.get(index)
+        if previous is not None and previous.shape == (self.n,) and self.lb is not None:
+            W[:self.n] = previous
+        W[(m_hi <= ACTIVE_TOLERANCE) & (m_hi >= -ACTIVE_TOLERANCE)] = 1
+        W[(m_lo >= -ACTIVE_TOLERANCE) & (m_lo <= ACTIVE_TOLERANCE)] = -1
+        W[(W > 0) & ~np.isfinite(m_hi)] = 0
+        W[(W < 0) & ~np.isfinite(m_lo)] = 0
+        # Rows the remaining freedom cannot move stay where they are (feasible):
+        # in the working set they would only make the KKT system singular.
+        W[np.abs(M).max(axis=1, initial=0.0) <= 1e-12] = 0
+        start = time.perf_counter()
+        ok, u, iters = kernel.active_set_qp(np.ascontiguousarray(H), g, np.ascontiguousarray(M),
+                                            m_lo, m_hi, W, self.as_iterations,
+                                            ACTIVE_SET_TOLERANCE)
+        if not ok:
+            return None
+        return u, "active set (KKT verified)", iters, time.perf_counter() - start
+
+    def _record_active(self, index: int) -> None:
+        """Remember which bounds the level's solution holds (next step's guess)."""
+        if self.lb is None:
+            return
+        dq = self.dq()
+        tol = kernel.ACTIVE_BOUND_TOLERANCE
+        W = np.zeros(self.n, dtype=np.int8)
+        W[np.isfinite(self.ub) & (dq >= self.ub - tol)] = 1
+        W[np.isfinite(self.lb) & (dq <= self.lb + tol)] = -1
+        self.active_sets[index] = W
 
     def _qp(self, index, H, g, M, m_lo, m_hi, J_I, lo_I, hi_I):
         """Solve the level's QP in (u, w); returns u, w and solver info."""
@@ -562,13 +683,16 @@ class HqpScheme(Scheme):
             :data:`NULL_DAMPING`); 0 for the exact lexicographic optimum.
         null_space: Not used by hqp (add a posture task as the last level
             instead); accepted so schemes are interchangeable, must be None.
+        active_set: Solve each QP from the previous step's active bounds
+            first, calling the back-end only when that fails to verify (see
+            :func:`solve_hqp`); False: the back-end solves every QP.
     """
 
     name = "hqp"
 
     def __init__(self, robot, stack, *, W=None, filter=None, limit_gain=DEFAULT_LIMIT_GAIN,
                  dt=None, joint_limits: bool = True, backend="proxsuite",
-                 null_damping: float = NULL_DAMPING, null_space=None):
+                 null_damping: float = NULL_DAMPING, null_space=None, active_set: bool = True):
         if null_space is not None:
             raise InvalidInputError("the hqp scheme takes no null_space term; put a posture "
                                     "task in the last level instead")
@@ -580,19 +704,23 @@ class HqpScheme(Scheme):
             raise InvalidInputError(f"null_damping must be finite and >= 0, got {null_damping!r}")
         self.null_damping = float(null_damping)
         self._names = list(robot.joint_names)
+        self.active_set = bool(active_set)
 
     def _solve(self, q, problems, W, z):
         lower, upper = self.bounds(q) if self.bounds is not None else (None, None)
         if not isinstance(problems, StackedLevels):  # not from build_levels: check all
             return solve_hqp(problems, W=W, lower=lower, upper=upper, backend=self.backend,
                              joint_names=self.robot.joint_names, state=self.state,
-                             null_damping=self.null_damping)
+                             null_damping=self.null_damping, active_set=self.active_set)
         # build_levels' levels are checked, and StepBounds always returns
         # lower ≤ upper of shape (nv,) without NaN: skip the validation.
         S = None if W is None else metric_root_inverse(W, self.robot.nv)
+        iterations = ACTIVE_SET_ITERATIONS if self.active_set else 0
         if problems.equality:
-            fast = _solve_compiled(problems, S, lower, upper, self._names, self.state)
+            fast = _solve_compiled(problems, S, lower, upper, self._names, self.state,
+                                   max(self.null_damping, TIE_BREAK), iterations)
             if fast is not None:
                 return fast
         return _solve_checked(problems, self.robot.nv, S, lower, upper, self.backend,
-                              self._names, self.state, self.null_damping, compiled=False)
+                              self._names, self.state, self.null_damping, iterations,
+                              compiled=False)
