@@ -424,6 +424,8 @@ class Runner(abc.ABC):
         label: Row name.
         k: Index of the next target sample.
         qp_steps: Steps in which a QP ran (hqp only; others always solve one).
+        backend_steps: Steps in which the QP back-end was called (hqp: the
+            QPs the warm-started active set did not settle).
     """
 
     label: str = ""
@@ -432,6 +434,7 @@ class Runner(abc.ABC):
         self.problem = problem
         self.k = 0
         self.qp_steps = 0
+        self.backend_steps = 0
         self.evaluate = Evaluator(problem)
 
     def step(self) -> tuple[int, int]:
@@ -519,8 +522,15 @@ class HqpRunner(Runner):
         """Count the steps in which a QP ran."""
         if self.profiler is not None:
             self.profiler.disable()
-        if any(not getattr(lv, "qp_skipped", True) for lv in self.result.levels):
+        reports = list(self.result.levels)
+        reg = self.result.extras.get("regularization")
+        if reg is not None:
+            reports.append(reg)
+        if any(not getattr(lv, "qp_skipped", True) for lv in reports):
             self.qp_steps += 1
+        if any(not getattr(lv, "qp_skipped", True)
+               and not getattr(lv, "status", "").startswith("active set") for lv in reports):
+            self.backend_steps += 1
 
     def configuration(self) -> np.ndarray:
         """See :meth:`Runner.configuration`."""
@@ -683,6 +693,7 @@ class PinkRunner(Runner):
         """Restore logging."""
         logging.disable(self._muted)
         self.qp_steps += 1
+        self.backend_steps += 1
 
     def configuration(self) -> np.ndarray:
         """See :meth:`Runner.configuration`."""
@@ -765,6 +776,7 @@ class PlacoRunner(Runner):
     def finish(self) -> None:
         """Count the QP."""
         self.qp_steps += 1
+        self.backend_steps += 1
 
     def configuration(self) -> np.ndarray:
         """See :meth:`Runner.configuration`."""
@@ -781,6 +793,7 @@ class Timing:
         times_ns: Wall time of the timed steps [ns].
         cpu_ns: Thread CPU time of the same steps [ns].
         qp_steps: Timed steps in which a QP ran.
+        backend_steps: Timed steps in which the QP back-end was called.
         errors: Sampled tracking errors (n, 4): position [mm], orientation
             [deg], gaze [deg], largest joint-limit violation [deg].
         status: ``"ok"``, ``"unavailable: ..."`` or ``"failed: ..."``.
@@ -790,6 +803,7 @@ class Timing:
     times_ns: list[int] = field(default_factory=list)
     cpu_ns: list[int] = field(default_factory=list)
     qp_steps: int = 0
+    backend_steps: int = 0
     errors: list[tuple[float, float, float, float]] = field(default_factory=list)
     status: str = "ok"
 
@@ -816,6 +830,11 @@ class Timing:
     def qp_fraction(self) -> float:
         """Fraction of the timed steps in which a QP ran (nan if none timed)."""
         return self.qp_steps / len(self.times_ns) if self.times_ns else float("nan")
+
+    @property
+    def backend_fraction(self) -> float:
+        """Fraction of the timed steps in which the QP back-end was called."""
+        return self.backend_steps / len(self.times_ns) if self.times_ns else float("nan")
 
     def error(self, i: int) -> float:
         """Mean sampled tracking error ``i`` (0 mm, 1 deg, 2 deg); 3: the largest violation."""
@@ -884,7 +903,7 @@ def measure(factories: dict[Key, Factory], steps: int, warmup: int, rounds: int,
                 runner, timing = runners.get(key), out[key]
                 if runner is None:
                     continue
-                qp_before = runner.qp_steps
+                qp_before, backend_before = runner.qp_steps, runner.backend_steps
                 try:
                     for _ in range(size):
                         wall, cpu = runner.step()
@@ -897,6 +916,7 @@ def measure(factories: dict[Key, Factory], steps: int, warmup: int, rounds: int,
                     log(f"  {key[0]} | {key[1]}: {timing.status}")
                     runners.pop(key)
                 timing.qp_steps += runner.qp_steps - qp_before
+                timing.backend_steps += runner.backend_steps - backend_before
     return out
 
 
@@ -1014,11 +1034,13 @@ PHASES = (
     ("step", "step overhead (input checks, result, finiteness check)"),
     ("kinematics", "kinematics: robot.update (FK + joint Jacobians)"),
     ("frame_jacobian", "task evaluation: robot.frame_jacobian (pinocchio)"),
-    ("tasks", "task evaluation: build_levels, task math (numpy)"),
+    ("task_kernels", "task evaluation: compiled task arithmetic (tasks/_kernels.py)"),
+    ("tasks", "task evaluation: build_levels and the tasks' Python"),
     ("limits", "joint limits: step bounds / null-space term"),
-    ("svd", "SVDs (hqp.linalg.svd)"),
+    ("kernel", "compiled cascade (hqp.kernel: SVDs, steps, active-set QPs)"),
+    ("svd", "SVDs of the numpy path (hqp.linalg.svd)"),
     ("qp", "QP back-end calls (set-up + solve)"),
-    ("cascade", "cascade, rest (numpy glue, filters, reports)"),
+    ("cascade", "cascade, rest (Python glue, reports; the numpy QP path)"),
     ("integrate", "integrate: robot.integrate"),
 )
 
@@ -1056,6 +1078,18 @@ def _instrumented(runner: HqpRunner, timer: PhaseTimer) -> Iterator[None]:
         if mod is not None and callable(getattr(mod, "svd", None)):
             patches.append((mod, "svd", mod.svd))
             mod.svd = timer.wrap("svd", mod.svd)
+    # Module attributes looked up at call time: the compiled cascade, its
+    # active-set QP on the numpy path, and the task kernels where tasks use them.
+    for mod_name, attr, phase in (("hqp.kernel", "cascade", "kernel"),
+                                  ("hqp.kernel", "active_set_qp", "kernel"),
+                                  ("tasks._frame", "point_terms_into", "task_kernels"),
+                                  ("tasks.orientation", "orientation_terms_into",
+                                   "task_kernels"),
+                                  ("tasks.gaze", "gaze_terms_into", "task_kernels")):
+        mod = sys.modules.get(mod_name)
+        if mod is not None and callable(getattr(mod, attr, None)):
+            patches.append((mod, attr, getattr(mod, attr)))
+            setattr(mod, attr, timer.wrap(phase, getattr(mod, attr)))
     try:
         yield
     finally:
@@ -1241,7 +1275,7 @@ def _refs(case: Case) -> dict[str, float]:
 
 MAIN_HEADER = ["solver", "median µs", "p95 µs", "min µs", "max µs", "CPU median µs",
                "CPU p95 µs", "× placo", "× pink daqp", "× pink proxqp", "QP steps %",
-               "pos err mm", "ori err °", "gaze err °", "limit viol. °", "status"]
+               "back-end %", "pos err mm", "ori err °", "gaze err °", "limit viol. °", "status"]
 
 
 def main_rows(case: Case) -> list[list[str]]:
@@ -1255,7 +1289,8 @@ def main_rows(case: Case) -> list[list[str]]:
             _fmt(t.stat("median", "cpu")), _fmt(t.stat("p95", "cpu")),
             _fmt(_ratio(med, ref[PLACO_REFERENCE]), 2), _fmt(_ratio(med, ref[PINK_DAQP]), 2),
             _fmt(_ratio(med, ref[PINK_PROXQP]), 2), _fmt(100.0 * t.qp_fraction, 0),
-            _fmt(t.error(0), 2), _fmt(t.error(1), 2), _fmt(t.error(2), 2), _fmt(t.error(3), 2),
+            _fmt(100.0 * t.backend_fraction, 0), _fmt(t.error(0), 2), _fmt(t.error(1), 2),
+            _fmt(t.error(2), 2), _fmt(t.error(3), 2),
             t.status if t.status != "ok" else f"ok ({len(t.times_ns)} steps)",
         ])
     return rows
@@ -1379,36 +1414,34 @@ def _analysis_lines(placo_med: float, profiles: Sequence[Profile]) -> list[str]:
                          for v, k in share[:3])
         pin_time = sum(p.phases.get(k, 0.0) for k in ("kinematics", "frame_jacobian",
                                                        "integrate"))
-        svd, qp = p.phases.get("svd", 0.0), p.phases.get("qp", 0.0)
-        glue = p.total - pin_time - svd - qp
+        compiled = sum(p.phases.get(k, 0.0) for k in ("kernel", "task_kernels", "svd"))
+        qp = p.phases.get("qp", 0.0)
+        glue = p.total - pin_time - compiled - qp
         text = (f"- `{p.label}`: {_fmt(p.plain_mean)} µs per step (mean, not instrumented). "
                 f"Largest phases: {top3}. Calls into compiled code (with their Python "
                 f"wrappers): pinocchio (kinematics, frame Jacobians, integrate) "
-                f"{_fmt(pin_time)} µs, LAPACK SVDs {_fmt(svd)} µs, QP back-end "
-                f"{_fmt(qp)} µs (a QP ran in {100 * p.qp_fraction:.0f} % of the steps). "
-                f"The other {_fmt(glue)} µs ({100 * glue / p.total:.0f} %) is Python and "
-                "small-array numpy glue.")
+                f"{_fmt(pin_time)} µs, hqp's numba kernels and LAPACK {_fmt(compiled)} µs, "
+                f"QP back-end {_fmt(qp)} µs (a QP ran in {100 * p.qp_fraction:.0f} % of the "
+                f"steps). The other {_fmt(glue)} µs ({100 * glue / p.total:.0f} %) is Python "
+                "glue: task objects, level and report objects, input checks.")
         if np.isfinite(placo_med):
-            text += (f" placo's whole step is {_fmt(placo_med)} µs: those calls alone take "
-                     f"{_fmt((pin_time + svd + qp) / placo_med, 1)}× it, the glue "
+            text += (f" placo's whole step is {_fmt(placo_med)} µs: the compiled calls alone "
+                     f"take {_fmt((pin_time + compiled + qp) / placo_med, 1)}× it, the glue "
                      f"{_fmt(glue / placo_med, 1)}×.")
         lines.append(text)
     return lines
 
 
 FIXES = (
-    "What would fix it, largest gain first: (1) a compiled step kernel (C++/Eigen through "
-    "pybind11 or nanobind, or numba) that evaluates the built-in tasks straight from "
-    "pinocchio's data and runs the whole cascade — SVD per level, filter, null-space update, "
-    "bound check — in one call, so that a step crosses into compiled code a handful of times "
-    "instead of the hundreds of small numpy calls above (each costs ~0.5–2 µs whatever the "
-    "size of a 3×23 matrix); placo's step, which does the same kinematics plus a QP, shows "
-    "what that buys. (2) Short of that, fewer Python-level operations per step: pre-allocated "
-    "level matrices, one frame Jacobian per frame shared by the tasks that use it, validating "
-    "inputs once per step (`check_configuration` runs in `step` and again in `integrate`), and "
-    "building the per-level reports lazily. (3) For `hqp` with active bounds: keep one "
-    "proxsuite object per level and size (`update` instead of a new object and `init` every "
-    "solve), and skip levels whose restricted problem is unchanged."
+    "Where the rest goes: the whole cascade (SVDs, filters, steps, bound checks and, with "
+    "bounds active, the levels' QPs from the previous step's active set) is one numba call "
+    "(`hqp.kernel.cascade`) and each built-in task's arithmetic another; what remains is "
+    "the Python around them (the cProfile tables above): task objects, pinocchio's "
+    "bindings, level and report objects, input checks, each call 0.1–1 µs, more when the "
+    "caches are cold between steps. Going below that means evaluating the tasks inside the "
+    "compiled call, i.e. reading frame placements and Jacobians without pinocchio's Python "
+    "bindings (a C++ extension against pinocchio), which would also drop the plugin "
+    "contract's per-task Python call for the built-ins."
 )
 
 
@@ -1447,8 +1480,10 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
                "joints drift over the laps) and the same with the swing "
                f"×{SWING_AT_LIMITS:g}, which keeps the forearm and wrist at their limits "
                "most of the time. `QP steps %`: the share of steps in which `hqp` had to "
-               "solve a QP (otherwise its analytic step was feasible); placo and pink always "
-               "solve one.", "",
+               "solve a QP (otherwise every analytic step was feasible); `back-end %`: the "
+               "share in which it called its QP back-end, i.e. in which the QPs did not all "
+               "settle from the previous step's active bounds (a KKT-verified active set, "
+               "solved in the compiled cascade); placo and pink always solve one.", "",
                "Solvers: `global`/`stack` know joint limits only through the null-space term "
                "`hqp.JointLimitAvoidance`; `hqp` takes them as hard step bounds (k_lim 0.5, "
                "the gain of pink's ConfigurationLimit), on every installed QP back-end. "
@@ -1518,7 +1553,8 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
 
 CSV_HEADER = ["section", "case", "solver", "nv", "task_rows", "steps", "median_us", "p95_us",
               "mean_us", "min_us", "max_us", "cpu_median_us", "cpu_p95_us", "ratio_placo",
-              "ratio_pink_daqp", "ratio_pink_proxqp", "qp_step_fraction", "pos_err_mm",
+              "ratio_pink_daqp", "ratio_pink_proxqp", "qp_step_fraction",
+              "backend_step_fraction", "pos_err_mm",
               "ori_err_deg", "gaze_err_deg", "max_limit_violation_deg", "status"]
 
 
@@ -1536,7 +1572,7 @@ def _write_csv(path: Path, cases: Sequence[Case]) -> None:
                            + [f"{t.stat(s, 'cpu'):.2f}" for s in ("median", "p95")]
                            + [f"{_ratio(med, ref[k]):.3f}"
                               for k in (PLACO_REFERENCE, PINK_DAQP, PINK_PROXQP)]
-                           + [f"{t.qp_fraction:.3f}"]
+                           + [f"{t.qp_fraction:.3f}", f"{t.backend_fraction:.3f}"]
                            + [f"{t.error(i):.4f}" for i in range(4)] + [t.status])
 
 

@@ -162,6 +162,30 @@ class Task(abc.ABC):
                 dx *= self.max_step / norm
         return dx
 
+    def compute_into(self, robot: Robot, error: np.ndarray,
+                     jacobian: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """:meth:`compute`, written into the caller's arrays (the step loop's).
+
+        Schemes call this on every task at every step, with ``error`` (m,) and
+        ``jacobian`` (m, nv) views of their stacked level buffers. The default
+        calls :meth:`compute` and copies; a plugin may override it to write
+        in place and save the copies (the built-in frame tasks do).
+
+        Returns:
+            ``(lower, upper)`` as in :class:`TaskTerm` (None, None for an
+            equality task).
+
+        Raises:
+            ShapeError: :meth:`compute` returned arrays of the wrong shape.
+        """
+        e, J, lower, upper = self.compute(robot)
+        m = error.shape[0]
+        if np.shape(e) != (m,) or np.shape(J) != jacobian.shape:
+            self.evaluate(robot)  # raises ShapeError with the details
+        error[:] = e
+        jacobian[:] = J
+        return lower, upper
+
     def evaluate(self, robot: Robot) -> TaskTerm:
         """:meth:`compute` plus a check of shapes and finiteness."""
         term = self.compute(robot)
@@ -199,7 +223,7 @@ def as_vector(value, size: int, what: str, owner: str) -> np.ndarray:
 def as_rotation(value, what: str, owner: str) -> np.ndarray:
     """Validate a rotation matrix (a copy); accepts a (3, 3) array or a pin.SE3."""
     rot = getattr(value, "rotation", value)
-    arr = np.array(rot, dtype=float)
+    arr = np.array(rot, dtype=float, order="C")
     if arr.shape != (3, 3):
         raise ShapeError(f"{owner}: {what} has shape {arr.shape}, expected a (3, 3) rotation")
     if not np.all(np.isfinite(arr)):

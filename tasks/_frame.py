@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 import hqp
-from tasks._kernels import point_terms, warm_up
+from tasks._kernels import point_terms, point_terms_into, warm_up
+
+_ORIGIN = np.zeros(3)
+_WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED
 
 
 class FramePoint:
@@ -30,13 +34,26 @@ class FramePoint:
         self.frame_id = robot.frame_id(self.frame)
         warm_up()
 
-    def position_and_jacobian(self, robot: hqp.Robot) -> tuple[np.ndarray, np.ndarray]:
-        """World position (3,) [m] and its Jacobian (3, nv) [m/rad]."""
+    def position_and_jacobian(self, robot: hqp.Robot,
+                              target: np.ndarray = _ORIGIN) -> tuple[np.ndarray, np.ndarray]:
+        """World position (3,) [m] less ``target``, and its Jacobian (3, nv) [m/rad]."""
         if self.frame_id is None:
             self.bind(robot)
-        pose = robot.frame_placement(self.frame_id)
-        J6 = robot.frame_jacobian(self.frame_id)  # world-aligned, at the frame origin
-        return point_terms(pose.rotation, pose.translation, self.offset, J6)
+        # robot.frame_placement / frame_jacobian, without their Python frames
+        # (this runs for every point task at every step).
+        data = robot.data
+        J6 = pin.getFrameJacobian(robot.model, data, self.frame_id, _WORLD_ALIGNED)
+        return point_terms(data.oMf[self.frame_id].homogeneous, self.offset, target, J6)
+
+    def write_position_and_jacobian(self, robot: hqp.Robot, target: np.ndarray,
+                                    error: np.ndarray, jacobian: np.ndarray) -> None:
+        """:meth:`position_and_jacobian` into ``error`` (3,) and ``jacobian`` (3, nv)."""
+        if self.frame_id is None:
+            self.bind(robot)
+        data = robot.data
+        J6 = pin.getFrameJacobian(robot.model, data, self.frame_id, _WORLD_ALIGNED)
+        point_terms_into(data.oMf[self.frame_id].homogeneous, self.offset, target, J6, error,
+                         jacobian)
 
 def pick_frame(robot: hqp.Robot, preferred: str) -> str:
     """``preferred`` if the robot has it, else the model's last frame (for examples)."""

@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
-from tasks._kernels import gaze_terms, warm_up
+from tasks._kernels import gaze_terms_into, warm_up
 
 _MODES = ("look_at", "axis")
 
@@ -118,20 +118,28 @@ class Gaze(hqp.Task):
 
     def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
         """Error and Jacobian at the robot's last update."""
+        e, J = np.empty(self.dim), np.empty((self.dim, robot.nv))
+        self.compute_into(robot, e, J)
+        return hqp.TaskTerm(e, J)
+
+    def compute_into(self, robot: hqp.Robot, error: np.ndarray,
+                     jacobian: np.ndarray) -> tuple[None, None]:
+        """:meth:`compute` written into the step loop's arrays (see hqp.Task)."""
         if self._target is None:
             raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(point)")
         if self.frame_id is None:
             self.bind(robot)
-        pose = robot.frame_placement(self.frame_id)
-        J_local = robot.frame_jacobian(self.frame_id, pin.LOCAL)
-        e, J, dist = gaze_terms(pose.rotation, pose.translation, self._target, J_local,
-                                self._basis, self.lateral_axis, self.roll,
-                                self.mode == "look_at")
+        # robot.frame_placement / frame_jacobian without their Python frames.
+        data = robot.data
+        J_local = pin.getFrameJacobian(robot.model, data, self.frame_id, pin.LOCAL)
+        dist = gaze_terms_into(data.oMf[self.frame_id].homogeneous, self._target, J_local,
+                               self._basis, self.lateral_axis, self.roll,
+                               self.mode == "look_at", error, jacobian)
         if dist < 1e-9:
             raise hqp.TaskDefinitionError(
                 "Gaze: the target coincides with the eye point; move the target away"
             )
-        return hqp.TaskTerm(e, J)
+        return None, None
 
     def _params(self) -> str:
         return (f"frame={self.frame!r}, mode={self.mode!r}, "

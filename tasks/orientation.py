@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
-from tasks._kernels import orientation_terms, warm_up
+from tasks._kernels import orientation_terms_into, warm_up
 
 
 class Orientation(hqp.Task):
@@ -67,16 +67,24 @@ class Orientation(hqp.Task):
 
     def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
         """Error and Jacobian at the robot's last update."""
+        e, J = np.empty(3), np.empty((3, robot.nv))
+        self.compute_into(robot, e, J)
+        return hqp.TaskTerm(e, J)
+
+    def compute_into(self, robot: hqp.Robot, error: np.ndarray,
+                     jacobian: np.ndarray) -> tuple[None, None]:
+        """:meth:`compute` written into the step loop's arrays (see hqp.Task)."""
         if self._target is None:
             raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(rotation)")
         if self.frame_id is None:
             self.bind(robot)
-        R = robot.frame_placement(self.frame_id).rotation
+        # robot.frame_placement / frame_jacobian without their Python frames.
+        data = robot.data
         Rd = self._target
-        rel = Rd.T @ R
-        J_local = robot.frame_jacobian(self.frame_id, pin.LOCAL)
-        e, J = orientation_terms(Rd, pin.log3(rel), pin.Jlog3(rel), J_local)
-        return hqp.TaskTerm(e, J)
+        rel = Rd.T @ data.oMf[self.frame_id].rotation
+        J_local = pin.getFrameJacobian(robot.model, data, self.frame_id, pin.LOCAL)
+        orientation_terms_into(Rd, pin.log3(rel), pin.Jlog3(rel), J_local, error, jacobian)
+        return None, None
 
     def _params(self) -> str:
         return f"frame={self.frame!r}"

@@ -69,8 +69,16 @@ class Translation(hqp.Task):
         """Error and Jacobian at the robot's last update."""
         if self._target is None:
             raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(position)")
-        p, J = self.point.position_and_jacobian(robot)
-        return hqp.TaskTerm(p - self._target, J)
+        e, J = self.point.position_and_jacobian(robot, self._target)
+        return hqp.TaskTerm(e, J)
+
+    def compute_into(self, robot: hqp.Robot, error: np.ndarray,
+                     jacobian: np.ndarray) -> tuple[None, None]:
+        """:meth:`compute` written into the step loop's arrays (see hqp.Task)."""
+        if self._target is None:
+            raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(position)")
+        self.point.write_position_and_jacobian(robot, self._target, error, jacobian)
+        return None, None
 
     def _params(self) -> str:
         return (f"frame={self.point.frame!r}, offset={self.point.offset.tolist()}, "

@@ -57,6 +57,28 @@ def test_shapes_and_finite(name, robot_name, request, rng):
 
 @pytest.mark.parametrize("robot_name", ROBOTS)
 @pytest.mark.parametrize("name", TASKS)
+def test_compute_into_writes_what_compute_returns(name, robot_name, request, rng):
+    """compute_into (the step loop's call) writes compute's error and Jacobian, exactly,
+    into strided row views like the stacked level buffers', and returns its bounds."""
+    robot = request.getfixturevalue(robot_name)
+    task = make_example(name, robot, rng)
+    for _ in range(N_CONFIGURATIONS):
+        robot.update(robot.random_configuration(rng, margin=0.05))
+        term = task.compute(robot)
+        m = task.dim
+        e_all, J_all = np.full(m + 4, np.nan), np.full((m + 4, robot.nv), np.nan)
+        bounds = task.compute_into(robot, e_all[2:2 + m], J_all[2:2 + m])
+        np.testing.assert_array_equal(e_all[2:2 + m], term.error)
+        np.testing.assert_array_equal(J_all[2:2 + m], term.jacobian)
+        assert np.all(np.isnan(e_all[:2])) and np.all(np.isnan(J_all[2 + m:]))
+        for got, expected in zip(bounds, (term.lower, term.upper), strict=True):
+            assert (got is None) == (expected is None)
+            if got is not None:
+                np.testing.assert_array_equal(got, expected)
+
+
+@pytest.mark.parametrize("robot_name", ROBOTS)
+@pytest.mark.parametrize("name", TASKS)
 def test_jacobian_matches_finite_differences(name, robot_name, request, rng):
     """J equals central finite differences of e through pin.integrate, at 10 configurations."""
     robot = request.getfixturevalue(robot_name)

@@ -100,27 +100,23 @@ class Scheme(abc.ABC):
             start = a
             los = his = None
             for task in level.tasks:
-                e, J, lower, upper = task.compute(robot)
-                m = task.dim
-                b = a + m
-                if e.shape != (m,) or J.shape != (m, nv):
-                    task.evaluate(robot)  # raises with the details
+                b = a + task.dim
+                # e into δX's rows, J into J's: scaled in place below.
+                lower, upper = task.compute_into(robot, dx_all[a:b], J_all[a:b])
                 weight = task.weight
                 scale = 1.0 if weight == 1.0 else math.sqrt(weight)
-                if scale == 1.0:
-                    J_all[a:b] = J
-                else:
-                    np.multiply(J, scale, out=J_all[a:b])
+                if scale != 1.0:
+                    J_all[a:b] *= scale
                 if task.max_step is None and type(task).desired_step is _BASE_DESIRED_STEP:
-                    dx_all[a:b] = e
                     factors.append(-task.gain * scale)
                 else:
-                    np.multiply(task.desired_step(e), scale, out=dx_all[a:b])
+                    dx_all[a:b] = scale * task.desired_step(dx_all[a:b].copy())
                     factors.append(None)
                     custom = True
                 if lower is not None or upper is not None:
                     if los is None:  # the level's equality rows so far: [0, 0]
                         los, his = [np.zeros(a - start)], [np.zeros(a - start)]
+                    m = b - a
                     los.append(scale * (np.full(m, -np.inf) if lower is None
                                         else np.asarray(lower, float)))
                     his.append(scale * (np.full(m, np.inf) if upper is None
