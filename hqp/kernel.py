@@ -914,6 +914,9 @@ def warm_up() -> None:
             EMPTY_VECTOR, False, 0.0, _NO_GUESS, 0, out, counts, sides)
     thin_svd(np.eye(12))
     all_finite(J, np.ones(2))
+    # The numpy QP path's call (hqp.schemes.hqp._Cascade._active_set).
+    active_set_qp(np.eye(n), np.ones(n), np.eye(n), lb, ub, np.zeros(n, dtype=np.int8),
+                  ACTIVE_SET_ITERATIONS, ACTIVE_SET_TOLERANCE)
     step_bounds(np.zeros(n), np.arange(n), lb, ub, 0.5, np.full(n, np.inf))
     _warm = True
 

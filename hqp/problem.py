@@ -128,11 +128,16 @@ class StackedLevels(tuple):
     spec: tuple | None
     equality: bool
 
-    def __new__(cls, J: np.ndarray, dx: np.ndarray, levels=(), spec: tuple | None = None):
-        """Build from the stacked arrays and the levels (see the class doc)."""
+    def __new__(cls, J: np.ndarray, dx: np.ndarray, levels=(), spec: tuple | None = None,
+                equality: bool | None = None):
+        """Build from the stacked arrays and the levels (see the class doc).
+
+        ``equality`` may be given by a caller that knows it (else computed).
+        """
         obj = super().__new__(cls, levels)
         obj.J, obj.dx, obj.spec = J, dx, spec
-        obj.equality = all(lv.lower is None for lv in obj)
+        obj.equality = (all(lv.lower is None for lv in obj) if equality is None
+                        else bool(equality))
         return obj
 
 

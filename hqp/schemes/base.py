@@ -95,6 +95,7 @@ class Scheme(abc.ABC):
         # same factor (the usual case: one small-array call instead of one
         # per task).
         factors, custom = [], False
+        equality = True
         a = 0
         for level in stack_levels:
             start = a
@@ -132,6 +133,7 @@ class Scheme(abc.ABC):
                 problems.append(LevelProblem.trusted(J_all[start:a], dx_all[start:a], filt,
                                                      name=level.name))
             else:
+                equality = False
                 problems.append(LevelProblem(J_all[start:a], dx_all[start:a], filt,
                                              np.concatenate(los), np.concatenate(his),
                                              level.name))
@@ -150,7 +152,7 @@ class Scheme(abc.ABC):
         plan = self._plan
         if plan is None or plan[0] != dims or plan[1] != filters:
             plan = self._plan = (dims, filters, kernel.level_spec(filters, dims, nv))
-        problems = StackedLevels(J_all, dx_all, problems, plan[2])
+        problems = StackedLevels(J_all, dx_all, problems, plan[2], equality)
         # One finiteness test for the whole stack.
         if not kernel.all_finite(J_all, dx_all):
             for task in self.stack.tasks:
