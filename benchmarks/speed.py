@@ -1033,9 +1033,10 @@ class PhaseTimer:
 PHASES = (
     ("step", "step overhead (input checks, result, finiteness check)"),
     ("kinematics", "kinematics: robot.update (FK + joint Jacobians)"),
-    ("frame_jacobian", "task evaluation: robot.frame_jacobian (pinocchio)"),
+    ("frame_jacobian", "task evaluation: robot.frame_jacobian (plugins; the built-in tasks "
+                       "call pinocchio directly, counted in the next rows)"),
     ("task_kernels", "task evaluation: compiled task arithmetic (tasks/_kernels.py)"),
-    ("tasks", "task evaluation: build_levels and the tasks' Python"),
+    ("tasks", "task evaluation: build_levels, the tasks' Python and their pinocchio calls"),
     ("limits", "joint limits: step bounds / null-space term"),
     ("kernel", "compiled cascade (hqp.kernel: SVDs, steps, active-set QPs)"),
     ("svd", "SVDs of the numpy path (hqp.linalg.svd)"),
