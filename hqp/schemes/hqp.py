@@ -239,7 +239,7 @@ def _solve_compiled(levels, S, lb, ub, names, state, mu, as_iterations) -> StepR
                              guess=guess, max_iter=as_iterations)
     if run is None or run.status != 0:
         return None
-    active, mode, iters = run.active, run.mode, run.iterations
+    active, mode, iters, sides = run.active, run.mode, run.iterations, run.sides
     reports = []
     residual, rank = run.residual, run.rank
     points = run.points()
@@ -247,12 +247,12 @@ def _solve_compiled(levels, S, lb, ub, names, state, mu, as_iterations) -> StepR
         # LevelReport's fields in order (positional: cheaper)
         reports.append(LevelReport(
             lv.name, lv.J.shape[0], residual[i], sv, rank[i], damping, lv.filter.threshold,
-            _active_names(points[i], S, lb, ub, names) if active[i] else (),
+            tuple(names[j] for j in np.flatnonzero(sides[i])) if active[i] else (),
             _MODES[mode[i]], iters[i], 0.0, not mode[i]))
     r = run.free
     ones, zeros = (_ONES[:r], _ZEROS[:r]) if r <= _ONES.size else (np.ones(r), np.zeros(r))
     reg = LevelReport("regularization", r, run.y_norm, ones, r, zeros, 0.0,
-                      _active_names(None, None, lb, ub, names, run.dq) if active[-1] else (),
+                      tuple(names[j] for j in np.flatnonzero(sides[k])) if active[k] else (),
                       _MODES[mode[k]], iters[k], 0.0, not mode[k])
     if state is not None:
         state.set_points(points)
