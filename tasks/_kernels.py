@@ -81,15 +81,6 @@ def orientation_terms_into(Rd, e_local, Jlog, J_local, e, J):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def orientation_terms(Rd, e_local, Jlog, J_local):
-    """:func:`orientation_terms_into` into new arrays: ``(e, J)``."""
-    e = np.empty(3)
-    J = np.empty((3, J_local.shape[1]))
-    orientation_terms_into(Rd, e_local, Jlog, J_local, e, J)
-    return e, J
-
-
-@nb.njit(cache=True, error_model="numpy")
 def gaze_terms_into(pose, target, J_local, basis, lateral, roll, look_at, e, J):
     """Gaze error and Jacobian (see :class:`tasks.gaze.Gaze` for the formulas).
 
@@ -151,16 +142,6 @@ def gaze_terms_into(pose, target, J_local, basis, lateral, roll, look_at, e, J):
     return dist
 
 
-@nb.njit(cache=True, error_model="numpy")
-def gaze_terms(pose, target, J_local, basis, lateral, roll, look_at):
-    """:func:`gaze_terms_into` into new arrays: ``(e, J, distance)``."""
-    m = 3 if look_at else 2
-    e = np.zeros(m)
-    J = np.zeros((m, J_local.shape[1]))
-    dist = gaze_terms_into(pose, target, J_local, basis, lateral, roll, look_at, e, J)
-    return e, J, dist
-
-
 _warm = False
 
 
@@ -179,8 +160,6 @@ def warm_up() -> None:
     e, J = E[:3], JJ[:3]
     point_terms(pose, v, v, J6)
     point_terms_into(pose, v, v, J6, e, J)
-    orientation_terms(R, log, jlog, J6)
     orientation_terms_into(R, log, jlog, J6, e, J)
-    gaze_terms(pose, v, J6, R[:2].copy(), v, 0.0, True)
     gaze_terms_into(pose, v, J6, R[:2].copy(), v, 0.0, True, e, J)
     _warm = True
