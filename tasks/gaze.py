@@ -6,6 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
+from tasks._frame import FramePlacement
 from tasks._kernels import gaze_terms_into, warm_up
 
 _MODES = ("look_at", "axis")
@@ -69,6 +70,7 @@ class Gaze(hqp.Task):
         self.lateral_axis = np.cross(u, a)
         self._basis = np.vstack([self.lateral_axis, self.up_axis])  # (2, 3)
         self.frame_id: int | None = None
+        self._placement = FramePlacement()
         self._target: np.ndarray | None = None
         if target is not None:
             self.set_target(target)
@@ -104,6 +106,7 @@ class Gaze(hqp.Task):
     def bind(self, robot: hqp.Robot) -> None:
         """Resolve the frame; load the compiled kernels (not in the first step)."""
         self.frame_id = robot.frame_id(self.frame)
+        self._placement = FramePlacement()
         warm_up()
 
     def gaze_point(self, robot: hqp.Robot) -> np.ndarray:
@@ -132,7 +135,8 @@ class Gaze(hqp.Task):
         # robot.frame_placement / frame_jacobian without their Python frames.
         data = robot.data
         J_local = pin.getFrameJacobian(robot.model, data, self.frame_id, pin.LOCAL)
-        dist = gaze_terms_into(data.oMf[self.frame_id].homogeneous, self._target, J_local,
+        dist = gaze_terms_into(self._placement.homogeneous(data, self.frame_id), self._target,
+                               J_local,
                                self._basis, self.lateral_axis, self.roll,
                                self.mode == "look_at", error, jacobian)
         if dist < 1e-9:

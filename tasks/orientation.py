@@ -6,6 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
+from tasks._frame import FramePlacement
 from tasks._kernels import orientation_terms_into, warm_up
 
 
@@ -32,6 +33,7 @@ class Orientation(hqp.Task):
             raise hqp.TaskDefinitionError(f"Orientation: frame must be a name, got {frame!r}")
         self.frame = frame
         self.frame_id: int | None = None
+        self._placement = FramePlacement()
         self._target: np.ndarray | None = None
         if target is not None:
             self.set_target(target)
@@ -63,6 +65,7 @@ class Orientation(hqp.Task):
     def bind(self, robot: hqp.Robot) -> None:
         """Resolve the frame; load the compiled kernels (not in the first step)."""
         self.frame_id = robot.frame_id(self.frame)
+        self._placement = FramePlacement()
         warm_up()
 
     def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
@@ -81,7 +84,7 @@ class Orientation(hqp.Task):
         # robot.frame_placement / frame_jacobian without their Python frames.
         data = robot.data
         Rd = self._target
-        rel = Rd.T @ data.oMf[self.frame_id].rotation
+        rel = Rd.T @ self._placement.homogeneous(data, self.frame_id)[:3, :3]
         J_local = pin.getFrameJacobian(robot.model, data, self.frame_id, pin.LOCAL)
         orientation_terms_into(Rd, pin.log3(rel), pin.Jlog3(rel), J_local, error, jacobian)
         return None, None
