@@ -552,6 +552,16 @@ def all_finite(J, dx):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def limit_gradient(q, mid, weight, gain):
+    """``−gain ∇H`` of ``H = Σ w_j (q_j − q̄_j)²`` (:class:`hqp.JointLimitAvoidance`) (n,)."""
+    n = q.shape[0]
+    z = np.empty(n)
+    for j in range(n):
+        z[j] = -2.0 * gain * (q[j] - mid[j]) * weight[j]
+    return z
+
+
+@nb.njit(cache=True, error_model="numpy")
 def step_bounds(q, idx_q, q_min, q_max, gain, step_max):
     """Joint-limit step bounds (the formula of :class:`hqp.StepBounds`).
 
@@ -918,6 +928,7 @@ def warm_up() -> None:
     active_set_qp(np.eye(n), np.ones(n), np.eye(n), lb, ub, np.zeros(n, dtype=np.int8),
                   ACTIVE_SET_ITERATIONS, ACTIVE_SET_TOLERANCE)
     step_bounds(np.zeros(n), np.arange(n), lb, ub, 0.5, np.full(n, np.inf))
+    limit_gradient(np.zeros(n), lb, ub, 0.1)
     _warm = True
 
 

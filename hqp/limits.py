@@ -103,7 +103,7 @@ class JointLimitAvoidance:
             self._cache = (id(robot), b, mid, np.where(finite, 1.0 / span**2, 0.0), aligned)
         _, b, mid, inv_span2, aligned = self._cache
         if aligned:
-            return (-2.0 * self.gain) * ((q - mid) * inv_span2)
+            return kernel.limit_gradient(np.asarray(q, dtype=float), mid, inv_span2, self.gain)
         z = np.zeros(robot.nv)
         z[b.idx_v] = -self.gain * 2.0 * (q[b.idx_q] - mid) * inv_span2
         return z

@@ -147,3 +147,17 @@ def test_step_bounds_kernel_matches_the_formula(manikin, rng):
         np.testing.assert_allclose(lo, np.where(conflict, pinned, exp_lo), atol=1e-15)
         np.testing.assert_allclose(hi, np.where(conflict, pinned, exp_hi), atol=1e-15)
         assert np.all(lo <= hi)
+
+
+def test_joint_limit_avoidance_is_minus_gain_times_the_gradient(manikin, rng):
+    """z = −gain ∇H with H = Σ ((q − q̄)/(q_max − q_min))², against central differences."""
+    avoid = hqp.JointLimitAvoidance(gain=0.3)
+    lo, hi = manikin.lower, manikin.upper
+
+    def H(q):
+        return float(np.sum(((q - 0.5 * (lo + hi)) / (hi - lo)) ** 2))
+
+    for _ in range(5):
+        q = manikin.random_configuration(rng)
+        grad = np.array([(H(q + h) - H(q - h)) / 2e-6 for h in np.eye(manikin.nq) * 1e-6])
+        np.testing.assert_allclose(avoid(manikin, q), -0.3 * grad, atol=1e-8)
