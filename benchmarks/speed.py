@@ -1424,7 +1424,8 @@ def _analysis_lines(placo_med: float, profiles: Sequence[Profile]) -> list[str]:
                 f"{_fmt(pin_time)} µs, hqp's numba kernels and LAPACK {_fmt(compiled)} µs, "
                 f"QP back-end {_fmt(qp)} µs (a QP ran in {100 * p.qp_fraction:.0f} % of the "
                 f"steps). The other {_fmt(glue)} µs ({100 * glue / p.total:.0f} %) is Python "
-                "glue: task objects, level and report objects, input checks.")
+                "around them: the tasks' code with their own calls into pinocchio's "
+                "bindings, level and report objects, input checks.")
         if np.isfinite(placo_med):
             text += (f" placo's whole step is {_fmt(placo_med)} µs: the compiled calls alone "
                      f"take {_fmt((pin_time + compiled + qp) / placo_med, 1)}× it, the glue "
