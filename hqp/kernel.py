@@ -1,16 +1,18 @@
-"""The compiled analytic cascade: the hot path of ``stack``, ``global`` and ``hqp``.
+"""The compiled cascade: the hot path of ``stack``, ``global`` and ``hqp``.
 
 One call runs every level of the corrected stack (see
 :mod:`hqp.schemes.stack`) for the built-in filter profiles: per level the SVD
 of the projected Jacobian, the filter gains, the step and the projector
-update; then, when step bounds are given (``hqp``), the feasibility test of
-every level's analytic step and of the regularisation level; then the
+update; with step bounds (``hqp``), the feasibility test of every level's
+analytic step and of the regularisation level, and for a level whose step
+leaves the bounds its QP, solved from the previous step's active bounds and
+kept only when its KKT conditions verify (:func:`active_set_qp`); then the
 null-space term and the residuals. A step thus crosses into compiled code
 once instead of a few hundred times on 3×23 matrices, where each numpy call
-costs 0.5–2 µs whatever the size.
-
-The numpy cascade in :mod:`hqp.schemes.stack` stays the reference (custom
-filter profiles, the literal variant); tests check that both agree.
+costs 0.5–2 µs whatever the size. Anything else (a failed verification,
+inequality rows, custom filter profiles) goes back to the numpy cascades of
+:mod:`hqp.schemes.stack` and :mod:`hqp.schemes.hqp`, which stay the
+reference; tests check that the two agree.
 
 Mathematics, in the variable ``y`` (``δq = S y``, ``S Sᵀ = W⁻¹``):
 ``P`` starts at the identity; level i takes ``A = J̃_i P`` (``J̃ = J S``),

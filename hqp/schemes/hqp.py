@@ -23,7 +23,17 @@ fixed. At each level the unconstrained optimum (the analytic stack's step) is
 tried first; only when it leaves the bounds does a QP run. Hence, with no
 bound active and ``W = I``, ``hqp`` equals ``stack``.
 
-QP back-ends: ``"proxsuite"`` (default) or ``"qpsolvers:<solver>"``.
+Where it runs. Equality levels with built-in filter profiles (the common
+case) run in one compiled call (:func:`hqp.kernel.cascade`); a level whose
+analytic step leaves the bounds solves its QP there from the previous
+step's active bounds (:func:`hqp.kernel.active_set_qp`), kept only when its
+KKT conditions verify: then it is the QP's unique optimum. Joints held at
+their limits from step to step make this the usual case. Otherwise — a failed
+verification, inequality rows, a custom filter profile — the cascade below
+runs in numpy and the QP back-end solves the QPs the same shortcut does not
+settle. ``active_set=False`` sends every QP to the back-end.
+
+QP back-ends: ``"proxsuite"`` (default), ``"daqp"`` or ``"qpsolvers:<solver>"``.
 """
 
 from __future__ import annotations
