@@ -265,14 +265,19 @@ def _bounded_qp(H, g, S, metric, Vb, used, y, lb, ub, widen, guess, max_iter):
         hi[j] = hi_j
         # A row the remaining freedom cannot move (its projection on the
         # range of P vanishes) stays where it is: never in the working set.
-        norm2 = 0.0
-        for t in range(n):
-            norm2 += M[j, t] * M[j, t]
-        for c in range(used):
-            proj = 0.0
+        if metric:
+            norm2 = 0.0
             for t in range(n):
-                proj += Vb[t, c] * M[j, t]
-            norm2 -= proj * proj
+                norm2 += M[j, t] * M[j, t]
+            for c in range(used):
+                proj = 0.0
+                for t in range(n):
+                    proj += Vb[t, c] * M[j, t]
+                norm2 -= proj * proj
+        else:  # the row is e_j: |P e_j|² = 1 − Σ_c V_b[j, c]²
+            norm2 = 1.0
+            for c in range(used):
+                norm2 -= Vb[j, c] * Vb[j, c]
         if norm2 <= 1e-20:
             continue
         side = guess[j] if guess.shape[0] == n else 0
@@ -667,34 +672,88 @@ def active_set_qp(H, g, M, lo, hi, W, max_iter, tol):
     r = H.shape[0]
     c = M.shape[0]
     u = np.zeros(r)
-    for it in range(max_iter):
-        k = 0
-        for j in range(c):
-            if W[j] != 0:
-                k += 1
-        idx = np.empty(k, dtype=np.int64)
-        k = 0
-        for j in range(c):
-            if W[j] != 0:
-                idx[k] = j
-                k += 1
-        K = np.zeros((r + k, r + k))
-        rhs = np.zeros(r + k)
+    # Rows that are a unit vector e_v (the box rows of an identity metric) fix
+    # u_v when active: eliminated from the KKT system instead of bordering it
+    # (28 instead of 38 unknowns on the manikin's third level).
+    unit = np.full(c, -1, dtype=np.int64)
+    for j in range(c):
+        nz, col = 0, -1
         for i in range(r):
-            rhs[i] = -g[i]
-            for j in range(r):
-                K[i, j] = H[i, j]
-        for a in range(k):
-            j = idx[a]
-            for i in range(r):
-                K[r + a, i] = M[j, i]
-                K[i, r + a] = M[j, i]
-            rhs[r + a] = hi[j] if W[j] > 0 else lo[j]
+            if M[j, i] != 0.0:
+                nz += 1
+                col = i
+        if nz == 1 and M[j, col] == 1.0:
+            unit[j] = col
+    fixed_by = np.empty(r, dtype=np.int64)
+    fixed_value = np.zeros(r)
+    lam = np.zeros(c)
+    for it in range(max_iter):
+        fixed_by[:] = -1
+        kg = 0
+        for j in range(c):
+            if W[j] == 0:
+                continue
+            v = unit[j]
+            if v >= 0 and fixed_by[v] < 0:
+                fixed_by[v] = j
+                fixed_value[v] = hi[j] if W[j] > 0 else lo[j]
+            else:
+                kg += 1
+        free = np.empty(r, dtype=np.int64)
+        f = 0
+        for i in range(r):
+            if fixed_by[i] < 0:
+                free[f] = i
+                f += 1
+        rows_g = np.empty(kg, dtype=np.int64)
+        kg = 0
+        for j in range(c):
+            if W[j] != 0 and not (unit[j] >= 0 and fixed_by[unit[j]] == j):
+                rows_g[kg] = j
+                kg += 1
+        K = np.zeros((f + kg, f + kg))
+        rhs = np.zeros(f + kg)
+        for a in range(f):
+            i = free[a]
+            acc = -g[i]
+            for t in range(r):
+                if fixed_by[t] >= 0:
+                    acc -= H[i, t] * fixed_value[t]
+            rhs[a] = acc
+            for b in range(f):
+                K[a, b] = H[i, free[b]]
+        for a in range(kg):
+            j = rows_g[a]
+            acc = hi[j] if W[j] > 0 else lo[j]
+            for t in range(r):
+                if fixed_by[t] >= 0:
+                    acc -= M[j, t] * fixed_value[t]
+            rhs[f + a] = acc
+            for b in range(f):
+                K[f + a, b] = M[j, free[b]]
+                K[b, f + a] = M[j, free[b]]
         sol, ok = _solve_dense(K, rhs, 1e-12)
         if not ok:
             return False, u, it + 1
         for i in range(r):
-            u[i] = sol[i]
+            u[i] = fixed_value[i] if fixed_by[i] >= 0 else 0.0
+        for a in range(f):
+            u[free[a]] = sol[a]
+        # Multipliers: Hu + g + Mᵀλ = 0 (λ of the general rows from the
+        # system, of the eliminated unit rows from their variable's row).
+        lam[:] = 0.0
+        for a in range(kg):
+            lam[rows_g[a]] = sol[f + a]
+        for v in range(r):
+            j = fixed_by[v]
+            if j < 0:
+                continue
+            acc = g[v]
+            for t in range(r):
+                acc += H[v, t] * u[t]
+            for a in range(kg):
+                acc += M[rows_g[a], v] * sol[f + a]
+            lam[j] = -acc
         # Primal: the most violated inactive row.
         worst, worst_row, worst_side = tol, -1, 0
         for j in range(c):
@@ -710,13 +769,12 @@ def active_set_qp(H, g, M, lo, hi, W, max_iter, tol):
         if worst_row >= 0:
             W[worst_row] = worst_side
             continue
-        # Dual: Hu + g + Mᵀλ = 0 with λ ≥ 0 at an upper bound, ≤ 0 at a lower one.
+        # Dual: λ ≥ 0 at an upper bound, ≤ 0 at a lower one.
         worst, worst_row = tol, -1
-        for a in range(k):
-            j = idx[a]
-            if lo[j] == hi[j]:  # an equality row: its multiplier has either sign
+        for j in range(c):
+            if W[j] == 0 or lo[j] == hi[j]:  # an equality row: either sign
                 continue
-            wrong = -sol[r + a] if W[j] > 0 else sol[r + a]
+            wrong = -lam[j] if W[j] > 0 else lam[j]
             if wrong > worst:
                 worst, worst_row = wrong, j
         if worst_row < 0:
