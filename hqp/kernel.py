@@ -452,7 +452,10 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, mu, guess, max_iter, ou
         if bounded:
             step = S @ y_new if metric else y_new
             if not _in_bounds(step, lb, ub, FEASIBILITY_TOLERANCE):
-                # The level's QP: ½‖A δ − res‖² + ½ δᵀ(V_p α² V_pᵀ + μ (P − V_r V_rᵀ))δ.
+                # The level's QP: ½‖A δ − res‖² + ½ δᵀ(V_p α² V_pᵀ + μ (P − V_r V_rᵀ))δ
+                # over δ in the range of P (the equality rows V_bᵀδ = 0). There
+                # μ P acts as μ I: the term −μ V_b V_bᵀ vanishes on the feasible
+                # set, so it is left out.
                 H = A.T @ A
                 for j in range(p):
                     a2 = alpha2[i, j]
@@ -464,11 +467,6 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, mu, guess, max_iter, ou
                                 H[t, u] += vt * V[u, j]
                 for t in range(n):
                     H[t, t] += mu
-                for j in range(used):
-                    for t in range(n):
-                        vt = Vb[t, j] * mu
-                        for u in range(n):
-                            H[t, u] -= vt * Vb[u, j]
                 g_qp = -(A.T @ res)
                 row_guess = guess[i] if warm else np.zeros(0, dtype=np.int8)
                 ok, delta, it = _bounded_qp(H, g_qp, S, metric, Vb, used, y, lb, ub, i > 0,
