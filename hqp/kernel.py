@@ -832,21 +832,6 @@ class CascadeRun:
         n, k = self._n, self._k
         return self._out[n:n + k * n].reshape(k, n)
 
-    def point(self, i: int) -> np.ndarray:
-        """The point ``y`` after level ``i`` (0-based) (n,)."""
-        n = self._n
-        return self._out[n + i * n:n + (i + 1) * n]
-
-    def singular_values(self, i: int) -> np.ndarray:
-        """Level ``i``'s singular values (nsv[i],), descending."""
-        start = self._n + self._k * self._n + i * self._pm
-        return self._out[start:start + self.nsv[i]]
-
-    def damping(self, i: int) -> np.ndarray:
-        """Level ``i``'s α² (nsv[i],)."""
-        start = self._n + self._k * self._n + (self._k + i) * self._pm
-        return self._out[start:start + self.nsv[i]]
-
 
 def profile_code(filter: Filter) -> int | None:
     """The kernel's code of ``filter``'s profile, or None for a custom one."""
@@ -883,7 +868,7 @@ def level_spec(filters: Sequence[Filter], dims: Sequence[int],
     rows = 0
     pm = 0
     for i, (f, m) in enumerate(zip(filters, dims, strict=True)):
-        code = _CODES.get(f.profile_function)
+        code = profile_code(f)
         if code is None:
             return None
         rows += m

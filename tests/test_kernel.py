@@ -77,9 +77,10 @@ def test_kernel_equals_numpy_cascade(rng, filt):
         run = kernel.run_cascade(levels, S, Sinv, z)
         assert run.status == 0
         np.testing.assert_allclose(run.dq, dq_ref, atol=1e-10)
-        for i, (s, alpha2, rank, _) in enumerate(spectra):
-            np.testing.assert_allclose(run.singular_values(i), s, atol=1e-10)
-            np.testing.assert_allclose(run.damping(i), alpha2, atol=1e-10)
+        for i, ((s, alpha2, rank, _), (sv, damping)) in enumerate(
+                zip(spectra, run.spectra(), strict=True)):
+            np.testing.assert_allclose(sv, s, atol=1e-10)
+            np.testing.assert_allclose(damping, alpha2, atol=1e-10)
             assert run.rank[i] == rank
         for i, lv in enumerate(levels):
             assert run.residual[i] == pytest.approx(np.linalg.norm(lv.J @ run.dq - lv.dx),
