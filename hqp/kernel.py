@@ -247,6 +247,7 @@ def _bounded_qp(H, g, S, metric, Vb, used, y, lb, ub, widen, guess, max_iter):
     lo = np.empty(rows)
     hi = np.empty(rows)
     W = np.zeros(rows, dtype=np.int8)
+    movable = np.empty(n, dtype=np.bool_)
     dq0 = S @ y if metric else y
     for j in range(n):
         if metric:
@@ -278,16 +279,8 @@ def _bounded_qp(H, g, S, metric, Vb, used, y, lb, ub, widen, guess, max_iter):
             norm2 = 1.0
             for c in range(used):
                 norm2 -= Vb[j, c] * Vb[j, c]
-        if norm2 <= 1e-20:
-            continue
-        side = guess[j] if guess.shape[0] == n else 0
-        if abs(hi_j) <= FEASIBILITY_TOLERANCE:
-            side = 1
-        elif abs(lo_j) <= FEASIBILITY_TOLERANCE:
-            side = -1
-        if (side > 0 and not np.isfinite(hi_j)) or (side < 0 and not np.isfinite(lo_j)):
-            side = 0
-        W[j] = side
+        movable[j] = norm2 > 1e-20
+    initial_working_set(lo[:n], hi[:n], movable, guess, W[:n])
     for c in range(used):
         for t in range(n):
             M[n + c, t] = Vb[t, c]
@@ -295,6 +288,32 @@ def _bounded_qp(H, g, S, metric, Vb, used, y, lb, ub, widen, guess, max_iter):
         hi[n + c] = 0.0
         W[n + c] = 1
     return active_set_qp(H, g, M, lo, hi, W, max_iter, ACTIVE_SET_TOLERANCE)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def initial_working_set(lo, hi, movable, guess, W):
+    """The first working set of :func:`active_set_qp`, written into ``W`` (int8).
+
+    A row enters at the side the previous step's solution held it (``guess``,
+    same length, or empty), or at the side where it is already tight (within
+    :data:`FEASIBILITY_TOLERANCE`: a bound the levels above have just
+    reached); never at an infinite bound, and never when the remaining
+    freedom cannot move it (``movable`` False: it stays where it is, and in
+    the working set it would only make the KKT system singular).
+    """
+    warm = guess.shape[0] == lo.shape[0]
+    for j in range(lo.shape[0]):
+        if not movable[j]:
+            W[j] = 0
+            continue
+        side = guess[j] if warm else 0
+        if abs(hi[j]) <= FEASIBILITY_TOLERANCE:
+            side = 1
+        elif abs(lo[j]) <= FEASIBILITY_TOLERANCE:
+            side = -1
+        if (side > 0 and not np.isfinite(hi[j])) or (side < 0 and not np.isfinite(lo[j])):
+            side = 0
+        W[j] = side
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -967,9 +986,12 @@ def warm_up() -> None:
             EMPTY_VECTOR, False, 0.0, _NO_GUESS, 0, out, counts, sides)
     thin_svd(np.eye(12))
     all_finite(J, np.ones(2))
-    # The numpy QP path's call (hqp.schemes.hqp._Cascade._active_set).
-    active_set_qp(np.eye(n), np.ones(n), np.eye(n), lb, ub, np.zeros(n, dtype=np.int8),
-                  ACTIVE_SET_ITERATIONS, ACTIVE_SET_TOLERANCE)
+    # The numpy QP path's calls (hqp.schemes.hqp._Cascade._active_set).
+    W = np.zeros(n, dtype=np.int8)
+    initial_working_set(lb, ub, np.ones(n, dtype=np.bool_), W, W)
+    initial_working_set(lb, ub, np.ones(n, dtype=np.bool_), np.zeros(0, dtype=np.int8), W)
+    active_set_qp(np.eye(n), np.ones(n), np.eye(n), lb, ub, W, ACTIVE_SET_ITERATIONS,
+                  ACTIVE_SET_TOLERANCE)
     step_bounds(np.zeros(n), np.arange(n), lb, ub, 0.5, np.full(n, np.inf))
     limit_gradient(np.zeros(n), lb, ub, 0.1)
     _warm = True

@@ -238,10 +238,11 @@ def _solve_checked(levels, n, S, lb, ub, solver, names, state, mu, as_iterations
 
 
 def _solve_compiled(levels, S, lb, ub, names, state, mu, as_iterations) -> StepResult | None:
-    """The step when every analytic step is feasible (:func:`hqp.kernel.run_cascade`).
+    """The step by the compiled cascade (:func:`hqp.kernel.run_cascade`).
 
-    None when a level's (or the regularisation's) analytic step leaves the
-    bounds, or for a custom filter profile: then the QP cascade runs.
+    Analytic steps where they are feasible, active-set QPs where not. None
+    when one of those QPs does not verify, or for a custom filter profile:
+    then the numpy cascade runs (with the QP back-end).
     """
     k = len(levels)
     guess = state.sides(k, levels[0].J.shape[1]) if state is not None else None
@@ -507,21 +508,16 @@ class _Cascade:
         Returns:
             ``(u, status, iterations, time)`` or None.
         """
-        if self.reached:  # the same noise widening as _qp
-            m_lo = np.where((m_lo > 0) & (m_lo <= CLIP_TOLERANCE), 0.0, m_lo)
-            m_hi = np.where((m_hi < 0) & (m_hi >= -CLIP_TOLERANCE), 0.0, m_hi)
+        if self.reached:
+            m_lo, m_hi = _widened(m_lo, m_hi)
         rows = M.shape[0]
-        W = np.zeros(rows, dtype=np.int8)
+        guess = np.zeros(rows, dtype=np.int8)  # box rows first, then carried rows
         previous = self.warm_active.get(index)
         if previous is not None and previous.shape == (self.n,) and self.lb is not None:
-            W[:self.n] = previous
-        W[(m_hi <= ACTIVE_TOLERANCE) & (m_hi >= -ACTIVE_TOLERANCE)] = 1
-        W[(m_lo >= -ACTIVE_TOLERANCE) & (m_lo <= ACTIVE_TOLERANCE)] = -1
-        W[(W > 0) & ~np.isfinite(m_hi)] = 0
-        W[(W < 0) & ~np.isfinite(m_lo)] = 0
-        # Rows the remaining freedom cannot move stay where they are (feasible):
-        # in the working set they would only make the KKT system singular.
-        W[np.abs(M).max(axis=1, initial=0.0) <= 1e-12] = 0
+            guess[:self.n] = previous
+        W = np.zeros(rows, dtype=np.int8)
+        kernel.initial_working_set(m_lo, m_hi, np.abs(M).max(axis=1, initial=0.0) > 1e-12,
+                                   guess, W)
         start = time.perf_counter()
         ok, u, iters = kernel.active_set_qp(np.ascontiguousarray(H), g, np.ascontiguousarray(M),
                                             m_lo, m_hi, W, self.as_iterations,
@@ -557,8 +553,7 @@ class _Cascade:
         # fail with "bound violation" (starts outside the limits, once they
         # were nearly back: 2 episodes in 200 on random manikin runs).
         if self.reached:
-            m_lo = np.where((m_lo > 0) & (m_lo <= CLIP_TOLERANCE), 0.0, m_lo)
-            m_hi = np.where((m_hi < 0) & (m_hi >= -CLIP_TOLERANCE), 0.0, m_hi)
+            m_lo, m_hi = _widened(m_lo, m_hi)
         # Implicit equalities. Once several joints sit on their bounds, the
         # levels above can leave them no room: bound rows active at u = 0 may
         # admit only directions on which they stay exactly at 0 (16 active
@@ -615,6 +610,12 @@ class _Cascade:
                                   "back-end's tolerance is too loose", level=index,
                                   status="bound violation", backend=self.solver.name)
         return np.clip(dq, self.lb, self.ub)
+
+
+def _widened(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows violated at u = 0 by solver noise (≤ CLIP_TOLERANCE) widened to 0 (see _qp)."""
+    return (np.where((lo > 0) & (lo <= CLIP_TOLERANCE), 0.0, lo),
+            np.where((hi < 0) & (hi >= -CLIP_TOLERANCE), 0.0, hi))
 
 
 def _free_basis(M: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
