@@ -17,7 +17,9 @@ honours them).
 To write a plugin, subclass :class:`Task`, implement :meth:`Task.compute`
 (and :meth:`Task.bind` when the task looks up frames), give it a
 ``name`` class attribute, and register the class in your package's
-``pyproject.toml``::
+``pyproject.toml`` (overriding :meth:`Task.compute_into` as well is an
+optional speed-up: the step loop calls it to have the task write into its
+stacked arrays)::
 
     [project.entry-points."hqp.tasks"]
     my_task = "my_package.module:MyTask"
