@@ -259,6 +259,28 @@ def test_warm_started_active_set_is_the_lexicographic_optimum(rng):
     assert solved_by_active_set > 30 and compared > 30
 
 
+def test_active_set_with_a_joint_metric_equals_the_backend(rng):
+    """With W = diag(w) (the box rows are then not unit rows in y) the active-set levels
+    meet the bounds, and each level's value is its optimum under the levels above
+    (independent QP; 1e-6 relative, the TIE_BREAK's reach in this metric)."""
+    solved = 0
+    for _ in range(20):
+        levels, lower, upper = bounded_problem(rng)
+        W = np.diag(rng.uniform(0.3, 3.0, 10))
+        state = hqp.schemes.hqp.HqpState()
+        for _ in range(2):
+            fast = solve_hqp(levels, W=W, lower=lower, upper=upper, state=state,
+                             null_damping=0.0)
+            assert np.all(fast.dq >= lower) and np.all(fast.dq <= upper)
+            for i, lv in enumerate(levels):
+                best = reference_level_optimum(levels, i, fast.dq, lower, upper)
+                if best is not None:
+                    assert abs(level_value(lv, fast.dq) - best) <= 1e-6 * (1.0 + best)
+            reports = fast.levels + [fast.extras["regularization"]]
+            solved += sum(r.status.startswith("active set") for r in reports)
+    assert solved > 10
+
+
 def test_active_set_matches_the_backend_along_a_manikin_run(manikin):
     """Along 300 steps with the wrist held at its limits, most QPs come from the active
     set, every level is met as well as by the back-end alone (½‖J δq − δX‖² within 1e-5:
