@@ -221,8 +221,13 @@ def _range_part(Vb, used, x):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _sides(dq, lb, ub, out):
-    """+1 / −1 where ``dq`` is at its upper / lower bound (within the report tolerance)."""
+def active_sides(dq, lb, ub, out):
+    """Write +1 / −1 into ``out`` (int8) where ``dq`` is at its upper / lower bound.
+
+    Within :data:`ACTIVE_BOUND_TOLERANCE`, at finite bounds; other entries are
+    left as they are. The one rule for "this bound is active" (reports and
+    the next step's active-set guess, compiled and numpy paths alike).
+    """
     for j in range(dq.shape[0]):
         if np.isfinite(ub[j]) and dq[j] >= ub[j] - ACTIVE_BOUND_TOLERANCE:
             out[j] = 1
@@ -508,7 +513,7 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, mu, guess, max_iter, ou
         if bounded:
             step = S @ y if metric else y
             active[i] = _count_active(step, lb, ub)
-            _sides(step, lb, ub, sides[i])
+            active_sides(step, lb, ub, sides[i])
     counts[3 * k + 1] = free
     if regularize:
         y_reg = _range_part(Vb, used, y)  # y − P y
@@ -526,7 +531,7 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, mu, guess, max_iter, ou
                 y_reg = y + delta
                 step = S @ y_reg if metric else y_reg
             active[k] = _count_active(step, lb, ub)
-            _sides(step, lb, ub, sides[k])
+            active_sides(step, lb, ub, sides[k])
         y = y_reg
     acc = 0.0
     for t in range(n):
@@ -990,6 +995,7 @@ def warm_up() -> None:
     W = np.zeros(n, dtype=np.int8)
     initial_working_set(lb, ub, np.ones(n, dtype=np.bool_), W, W)
     initial_working_set(lb, ub, np.ones(n, dtype=np.bool_), np.zeros(0, dtype=np.int8), W)
+    active_sides(np.zeros(n), lb, ub, W)
     active_set_qp(np.eye(n), np.ones(n), np.eye(n), lb, ub, W, ACTIVE_SET_ITERATIONS,
                   ACTIVE_SET_TOLERANCE)
     step_bounds(np.zeros(n), np.arange(n), lb, ub, 0.5, np.full(n, np.inf))

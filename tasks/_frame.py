@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
-from tasks._kernels import point_terms, point_terms_into, warm_up
+from tasks._kernels import point_terms_into, warm_up
 
 _ORIGIN = np.zeros(3)
 _WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED
@@ -39,20 +39,17 @@ class FramePoint:
     def position_and_jacobian(self, robot: hqp.Robot,
                               target: np.ndarray = _ORIGIN) -> tuple[np.ndarray, np.ndarray]:
         """World position (3,) [m] less ``target``, and its Jacobian (3, nv) [m/rad]."""
-        if self.frame_id is None:
-            self.bind(robot)
-        # robot.frame_placement / frame_jacobian, without their Python frames
-        # (this runs for every point task at every step).
-        data = robot.data
-        J6 = pin.getFrameJacobian(robot.model, data, self.frame_id, _WORLD_ALIGNED)
-        pose = self._placement.homogeneous(data, self.frame_id)
-        return point_terms(pose, self.offset, target, J6)
+        e, J = np.empty(3), np.empty((3, robot.nv))
+        self.write_position_and_jacobian(robot, target, e, J)
+        return e, J
 
     def write_position_and_jacobian(self, robot: hqp.Robot, target: np.ndarray,
                                     error: np.ndarray, jacobian: np.ndarray) -> None:
         """:meth:`position_and_jacobian` into ``error`` (3,) and ``jacobian`` (3, nv)."""
         if self.frame_id is None:
             self.bind(robot)
+        # robot.frame_placement / frame_jacobian, without their Python frames
+        # (this runs for every point task at every step).
         data = robot.data
         J6 = pin.getFrameJacobian(robot.model, data, self.frame_id, _WORLD_ALIGNED)
         point_terms_into(self._placement.homogeneous(data, self.frame_id), self.offset, target,

@@ -1,12 +1,12 @@
 """Compiled arithmetic of the built-in frame tasks (numba).
 
-Each function takes what pinocchio returned for one frame and gives the
-task's error and Jacobian in one call: the same formulas in numpy cost 15–25
-small-array calls (0.5–1 µs each) per task and step. The ``*_into`` variants
-write into the caller's arrays (the rows of the stacked level buffers, see
-:meth:`hqp.Task.compute_into`). The formulas are those in the task
-docstrings; the contract tests check every Jacobian against finite
-differences, and ``compute_into`` against ``compute``.
+Each function takes what pinocchio returned for one frame and writes the
+task's error and Jacobian into the caller's arrays (the rows of the stacked
+level buffers, see :meth:`hqp.Task.compute_into`) in one call: the same
+formulas in numpy cost 15–25 small-array calls (0.5–1 µs each) per task and
+step. The formulas are those in the task docstrings; the contract tests check
+every Jacobian against finite differences, and ``compute_into`` against
+``compute``.
 """
 
 from __future__ import annotations
@@ -40,15 +40,6 @@ def point_terms_into(pose, offset, target, J6, e, J):
         J[0, c] = J6[0, c] + wy * az - wz * ay
         J[1, c] = J6[1, c] + wz * ax - wx * az
         J[2, c] = J6[2, c] + wx * ay - wy * ax
-
-
-@nb.njit(cache=True, error_model="numpy")
-def point_terms(pose, offset, target, J6):
-    """:func:`point_terms_into` into new arrays: ``(p − target, J)``."""
-    e = np.empty(3)
-    J = np.empty((3, J6.shape[1]))
-    point_terms_into(pose, offset, target, J6, e, J)
-    return e, J
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -158,7 +149,6 @@ def warm_up() -> None:
     log, jlog = pin.log3(identity.rotation), pin.Jlog3(identity.rotation)
     E, JJ = np.zeros(6), np.zeros((6, 4))
     e, J = E[:3], JJ[:3]
-    point_terms(pose, v, v, J6)
     point_terms_into(pose, v, v, J6, e, J)
     orientation_terms_into(R, log, jlog, J6, e, J)
     gaze_terms_into(pose, v, J6, R[:2].copy(), v, 0.0, True, e, J)

@@ -210,10 +210,12 @@ def solve_hqp(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
                           mu, ACTIVE_SET_ITERATIONS if active_set else 0)
 
 
-def _solve_checked(levels, n, S, lb, ub, solver, names, state, mu, as_iterations,
-                   compiled: bool = True) -> StepResult:
-    """:func:`solve_hqp` on validated arguments (``compiled``: try the kernel first)."""
-    if compiled and all(lv.lower is None for lv in levels):
+def _solve_checked(levels, n, S, lb, ub, solver, names, state, mu,
+                   as_iterations) -> StepResult:
+    """:func:`solve_hqp` on validated arguments: the kernel first, then the numpy cascade."""
+    equality = (levels.equality if isinstance(levels, StackedLevels)
+                else all(lv.lower is None for lv in levels))
+    if equality:
         # The common case: the kernel solves every level (analytic steps, or
         # active-set QPs from the previous step's active bounds).
         fast = _solve_compiled(levels, S, lb, ub, names, state, max(mu, TIE_BREAK),
@@ -282,13 +284,11 @@ _ZEROS = np.zeros(512)
 _ZEROS.flags.writeable = False
 
 
-def _active_names(y, S, lb, ub, names, dq=None) -> tuple[str, ...]:
-    """Names of the joints whose bound is active at ``δq = S y`` (or ``dq``)."""
-    if dq is None:
-        dq = y if S is None else S @ y
-    tol = kernel.ACTIVE_BOUND_TOLERANCE
-    hit = ((np.isfinite(lb) & (dq <= lb + tol)) | (np.isfinite(ub) & (dq >= ub - tol)))
-    return tuple(names[i] for i in np.flatnonzero(hit))
+def _active_sides(dq, lb, ub) -> np.ndarray:
+    """+1 / −1 / 0 per joint: bound active at ``dq`` (:func:`hqp.kernel.active_sides`)."""
+    sides = np.zeros(dq.shape[0], dtype=np.int8)
+    kernel.active_sides(dq, lb, ub, sides)
+    return sides
 
 
 class _Cascade:
@@ -364,7 +364,7 @@ class _Cascade:
     def _active(self, dq: np.ndarray) -> tuple[str, ...]:
         if self.lb is None:
             return ()
-        return _active_names(None, None, self.lb, self.ub, self.names, dq)
+        return tuple(self.names[i] for i in np.flatnonzero(_active_sides(dq, self.lb, self.ub)))
 
     # -------------------------------------------------------------- levels
     def level(self, index: int, lv: LevelProblem) -> LevelReport:
@@ -530,12 +530,7 @@ class _Cascade:
         """Remember which bounds the level's solution holds (next step's guess)."""
         if self.lb is None:
             return
-        dq = self.dq()
-        tol = kernel.ACTIVE_BOUND_TOLERANCE
-        W = np.zeros(self.n, dtype=np.int8)
-        W[np.isfinite(self.ub) & (dq >= self.ub - tol)] = 1
-        W[np.isfinite(self.lb) & (dq <= self.lb + tol)] = -1
-        self.active_sets[index] = W
+        self.active_sets[index] = _active_sides(self.dq(), self.lb, self.ub)
 
     def _qp(self, index, H, g, M, m_lo, m_hi, J_I, lo_I, hi_I):
         """Solve the level's QP in (u, w); returns u, w and solver info."""
@@ -726,12 +721,6 @@ class HqpScheme(Scheme):
         # build_levels' levels are checked, and StepBounds always returns
         # lower ≤ upper of shape (nv,) without NaN: skip the validation.
         S = None if W is None else metric_root_inverse(W, self.robot.nv)
-        iterations = ACTIVE_SET_ITERATIONS if self.active_set else 0
-        if problems.equality:
-            fast = _solve_compiled(problems, S, lower, upper, self._names, self.state,
-                                   max(self.null_damping, TIE_BREAK), iterations)
-            if fast is not None:
-                return fast
         return _solve_checked(problems, self.robot.nv, S, lower, upper, self.backend,
-                              self._names, self.state, self.null_damping, iterations,
-                              compiled=False)
+                              self._names, self.state, self.null_damping,
+                              ACTIVE_SET_ITERATIONS if self.active_set else 0)
