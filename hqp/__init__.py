@@ -51,6 +51,7 @@ from hqp.schemes.base import Scheme
 from hqp.solve import solve_levels
 from hqp.stack import Level, Stack
 from hqp.task import Task, TaskTerm, as_rotation, as_vector
+from hqp.timing import StepTimer
 
 __version__ = "0.1.0"
 
@@ -61,7 +62,7 @@ __all__ = [
     "JointLimitAvoidance", "JointNotFound", "Level", "LevelProblem", "LevelReport",
     "MarkerMissingError", "ModelError", "NoSolutionFound", "NonFiniteError", "PluginError",
     "PostureAttraction", "Robot", "Scheme", "SchemeNotFound", "ShapeError", "Stack",
-    "StackedLevels", "StepBounds",
+    "StackedLevels", "StepBounds", "StepTimer",
     "StepResult", "TargetNotSet", "Task", "TaskDefinitionError", "TaskNotFound", "TaskTerm",
     "UnsupportedTaskError", "__version__", "as_rotation", "as_vector", "available_profiles",
     "available_schemes", "available_tasks", "filtered_pinv", "geometry", "make_scheme",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import abc
 import math
+import time
 from collections.abc import Callable
 from typing import ClassVar
 
@@ -16,6 +17,7 @@ from hqp.problem import LevelProblem, StackedLevels, StepResult
 from hqp.robot import MetricSpec, Robot, resolve_metric
 from hqp.stack import Stack
 from hqp.task import Task
+from hqp.timing import StepTimer
 
 _BASE_DESIRED_STEP = Task.desired_step
 
@@ -58,10 +60,21 @@ class Scheme(abc.ABC):
         if null_space is not None and not callable(null_space):
             raise InvalidInputError("null_space must be a callable (robot, q) -> z")
         self.null_space = null_space
+        self.timer: StepTimer | None = None
+        """Set to a :class:`hqp.StepTimer` to time each step's phases."""
         self._plan: tuple | None = None  # (dims, filters, kernel.level_spec(...))
         for task in self.stack.tasks:
             task.bind(robot)
         kernel.warm_up()
+
+    def _null_space_term(self, q: np.ndarray) -> np.ndarray | None:
+        if self.null_space is None:
+            return None
+        z = np.asarray(self.null_space(self.robot, q), dtype=float)
+        if z.shape != (self.robot.nv,):
+            raise ShapeError(f"null_space term returned shape {z.shape}, "
+                             f"expected ({self.robot.nv},)")
+        return z
 
     def metric(self, q: np.ndarray) -> np.ndarray | None:
         """The metric W at ``q`` (None for the identity)."""
@@ -181,15 +194,29 @@ class Scheme(abc.ABC):
             HqpError: A task or the solver failed (see the subclass).
         """
         q = self.robot.check_configuration(q)
-        self.robot._update_checked(q)
-        problems = self.build_levels()
-        z = None
-        if self.null_space is not None:
-            z = np.asarray(self.null_space(self.robot, q), dtype=float)
-            if z.shape != (self.robot.nv,):
-                raise ShapeError(f"null_space term returned shape {z.shape}, "
-                                 f"expected ({self.robot.nv},)")
-        result = self._solve(q, problems, self.metric(q), z)
+        timer = self.timer
+        if timer is None:
+            self.robot._update_checked(q)
+            problems = self.build_levels()
+            z = self._null_space_term(q)
+            result = self._solve(q, problems, self.metric(q), z)
+        else:
+            t0 = time.perf_counter_ns()
+            self.robot._update_checked(q)
+            t1 = time.perf_counter_ns()
+            problems = self.build_levels()
+            t2 = time.perf_counter_ns()
+            z = self._null_space_term(q)
+            t3 = time.perf_counter_ns()
+            result = self._solve(q, problems, self.metric(q), z)
+            t4 = time.perf_counter_ns()
+            qp_ns = int(sum(lv.solve_time for lv in result.levels) * 1e9)
+            timer.add("kinematics", t1 - t0)
+            timer.add("assemble", t2 - t1)
+            timer.add("limits", t3 - t2)
+            timer.add("solve", t4 - t3 - qp_ns)
+            timer.add("qp", qp_ns)
+            timer.steps += 1
         dq = result.dq
         if not math.isfinite(dq @ dq) and not np.all(np.isfinite(dq)):
             # A scheme never returns NaN: this is a bug, say so loudly.
