@@ -8,6 +8,7 @@ with joint limits as hard constraints and inequality tasks) and ``"placo"``
 """
 
 from hqp import geometry, metrics
+from hqp.assemble import assemble
 from hqp.errors import (
     BackendNotFound,
     BoundsError,
@@ -30,6 +31,7 @@ from hqp.errors import (
     TaskNotFound,
     UnsupportedTaskError,
 )
+from hqp.executors.compiled import compile  # noqa: A004
 from hqp.filtering import Filter, available_profiles, filtered_pinv, register_profile
 from hqp.limits import JointLimitAvoidance, PostureAttraction, StepBounds
 
@@ -37,7 +39,7 @@ from hqp.limits import JointLimitAvoidance, PostureAttraction, StepBounds
 # the submodule of the same name (``from hqp.manikin import ...`` still works).
 from hqp.manikin import manikin, manikin_urdf, write_manikin_urdf  # noqa: E402
 from hqp.manikin import rest_configuration as manikin_rest_configuration  # noqa: E402
-from hqp.problem import LevelProblem, LevelReport, StackedLevels, StepResult
+from hqp.problem import LevelProblem, LevelReport, StepProblem, StepResult, TaskRows
 from hqp.registry import (
     available_schemes,
     available_tasks,
@@ -62,7 +64,7 @@ __all__ = [
     "JointLimitAvoidance", "JointNotFound", "Level", "LevelProblem", "LevelReport",
     "MarkerMissingError", "ModelError", "NoSolutionFound", "NonFiniteError", "PluginError",
     "PostureAttraction", "Robot", "Scheme", "SchemeNotFound", "ShapeError", "Stack",
-    "StackedLevels", "StepBounds", "StepTimer",
+    "StepBounds", "StepProblem", "StepTimer", "TaskRows", "assemble", "compile",
     "StepResult", "TargetNotSet", "Task", "TaskDefinitionError", "TaskNotFound", "TaskTerm",
     "UnsupportedTaskError", "__version__", "as_rotation", "as_vector", "available_profiles",
     "available_schemes", "available_tasks", "filtered_pinv", "geometry", "make_scheme",

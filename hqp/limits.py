@@ -14,9 +14,9 @@ infeasible and the joint moves monotonically back.
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
-from hqp import kernel
 from hqp.errors import InvalidInputError
 from hqp.robot import Robot
 
@@ -63,7 +63,7 @@ class StepBounds:
 
     def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Bounds ``(lower, upper)`` on δq, each (nv,), at configuration ``q``."""
-        lo, hi = kernel.step_bounds(np.asarray(q, dtype=float), self.idx_q, self.q_min,
+        lo, hi = step_bounds(np.asarray(q, dtype=float), self.idx_q, self.q_min,
                                     self.q_max, self.limit_gain, self.step_max)
         if self._identity_map:
             return lo, hi
@@ -89,21 +89,23 @@ class JointLimitAvoidance:
         if not (np.isfinite(gain) and gain > 0):
             raise InvalidInputError(f"gain must be > 0, got {gain!r}")
         self.gain = float(gain)
-        self._cache: tuple | None = None
+        self._robot: Robot | None = None  # the robot the arrays below were made for
+        self._arrays: tuple = ()
 
     def __call__(self, robot: Robot, q: np.ndarray) -> np.ndarray:
         """``z`` (nv,) at ``q``."""
-        if self._cache is None or self._cache[0] != id(robot):
+        if self._robot is not robot:  # a held reference: `is` cannot be fooled
             b = StepBounds(robot)
             finite = np.isfinite(b.q_min) & np.isfinite(b.q_max)
             span = np.where(finite, b.q_max - b.q_min, 1.0)
             mid = np.where(finite, 0.5 * (b.q_max + b.q_min), 0.0)
             # Every dof a bounded 1-dof joint in q order: no gather or scatter.
             aligned = b._identity_map and np.array_equal(b.idx_q, np.arange(robot.nq))
-            self._cache = (id(robot), b, mid, np.where(finite, 1.0 / span**2, 0.0), aligned)
-        _, b, mid, inv_span2, aligned = self._cache
+            self._arrays = (b, mid, np.where(finite, 1.0 / span**2, 0.0), aligned)
+            self._robot = robot
+        b, mid, inv_span2, aligned = self._arrays
         if aligned:
-            return kernel.limit_gradient(np.asarray(q, dtype=float), mid, inv_span2, self.gain)
+            return limit_gradient(np.asarray(q, dtype=float), mid, inv_span2, self.gain)
         z = np.zeros(robot.nv)
         z[b.idx_v] = -self.gain * 2.0 * (q[b.idx_q] - mid) * inv_span2
         return z
@@ -127,3 +129,46 @@ class PostureAttraction:
         """``z`` (nv,) at ``q``."""
         ref = robot.check_configuration(self.reference, "reference posture")
         return self.gain * robot.difference(q, ref)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def limit_gradient(q, mid, weight, gain):
+    """``−gain ∇H`` of ``H = Σ w_j (q_j − q̄_j)²`` (:class:`hqp.JointLimitAvoidance`) (n,)."""
+    n = q.shape[0]
+    z = np.empty(n)
+    for j in range(n):
+        z[j] = -2.0 * gain * (q[j] - mid[j]) * weight[j]
+    return z
+
+
+@nb.njit(cache=True, error_model="numpy")
+def step_bounds(q, idx_q, q_min, q_max, gain, step_max):
+    """Joint-limit step bounds (the formula of :class:`hqp.StepBounds`).
+
+    Args:
+        q: Configuration (nq,).
+        idx_q: q index of each bounded joint (b,).
+        q_min: Lower limits of those joints (b,) (−inf for none).
+        q_max: Upper limits (b,) (+inf for none).
+        gain: ``k_lim``.
+        step_max: Speed bound per step (b,) (inf for none).
+
+    Returns:
+        ``(lo, hi)`` (b,) each.
+    """
+    b = idx_q.shape[0]
+    lo = np.empty(b)
+    hi = np.empty(b)
+    for j in range(b):
+        qj = q[idx_q[j]]
+        lo_j = gain * (q_min[j] - qj) if np.isfinite(q_min[j]) else -np.inf
+        hi_j = gain * (q_max[j] - qj) if np.isfinite(q_max[j]) else np.inf
+        lo_j = max(lo_j, -step_max[j])
+        hi_j = min(hi_j, step_max[j])
+        if lo_j > hi_j:
+            # Outside the range with a speed limit too small for the
+            # pull-back: the fastest move back toward the range.
+            lo_j = hi_j = step_max[j] if qj < q_min[j] else -step_max[j]
+        lo[j] = lo_j
+        hi[j] = hi_j
+    return lo, hi

@@ -1,15 +1,18 @@
 """Matrix-level problem and result types shared by every scheme.
 
-A step is a list of :class:`LevelProblem` (one per priority level, highest
-first). Each asks for ``J δq = δX`` (equality rows) or
-``lower ≤ J δq − δX ≤ upper`` (inequality rows). A scheme returns a
-:class:`StepResult`: the joint displacement ``δq`` and one
-:class:`LevelReport` per level.
+A step is a :class:`StepProblem`: every level's rows stacked, the row ranges
+of each level and task, the filters, the bounds and the metric. Each level
+asks for ``J δq = δX`` (equality rows) or ``lower ≤ J δq − δX ≤ upper``
+(inequality rows); :class:`LevelProblem` is one level as matrices, for users
+with their own kinematics. A scheme returns a :class:`StepResult`: the joint
+displacement ``δq``, one :class:`LevelReport` per level and the problem.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -78,8 +81,8 @@ class LevelProblem:
                 name: str = "") -> LevelProblem:
         """Build without validation, for schemes that have checked the arrays.
 
-        The step loop checks finiteness once per level on the stacked arrays
-        (see :meth:`hqp.Scheme.build_levels`); this skips the per-field checks.
+        :func:`hqp.assemble` checks finiteness once on the stacked arrays;
+        this skips the per-field checks.
         """
         obj = cls.__new__(cls)
         obj.J, obj.dx, obj.filter, obj.lower, obj.upper, obj.name = (
@@ -104,41 +107,178 @@ class LevelProblem:
         return self.lower is None or bool(np.all(self.equality_rows))
 
 
-class StackedLevels(tuple):
-    """The levels of one step (a tuple of :class:`LevelProblem`), stacked.
-
-    The levels' J and δX are consecutive row blocks of ``J`` and ``dx``, as
-    :meth:`hqp.Scheme.build_levels` builds them: the compiled cascade reads
-    the stacked arrays and ``spec`` directly. A tuple, so that the levels
-    cannot be replaced behind those arrays; treat the arrays as read-only.
-
-    Args:
-        J: Every level's rows stacked (m, nv).
-        dx: Every level's δX stacked (m,).
-        levels: The levels, whose arrays are those blocks, in order.
-        spec: ``(spec, p_max)`` of :func:`hqp.kernel.level_spec` for these
-            levels' filters, or None (a custom profile: no compiled path).
+class TaskRows(NamedTuple):
+    """Where one task's rows sit in a :class:`StepProblem`.
 
     Attributes:
-        equality: True when no level has inequality rows.
+        label: The task's label.
+        level: Index of its level (0-based).
+        start: First row in the stacked arrays.
+        stop: One past its last row.
+    """
+
+    label: str
+    level: int
+    start: int
+    stop: int
+
+
+class StepProblem(NamedTuple):
+    """Everything one step solves, assembled once and read-only.
+
+    Built by :func:`hqp.assemble` from a robot, a stack and ``q`` (or by
+    :func:`StepProblem.from_levels` from matrices). Every scheme solves a
+    StepProblem and returns it inside its :class:`StepResult`, so nothing
+    downstream evaluates a task again. Treat the arrays as read-only.
+
+    Attributes:
+        J: Every level's rows stacked (m, nv), each task's rows scaled by
+            ``sqrt(weight)`` [task units per rad].
+        dx: Desired task displacements δX stacked (m,), scaled like J.
+        errors: The tasks' errors e (m,), unscaled [task units].
+        offsets: Level row ranges: level i is rows ``offsets[i]:offsets[i+1]``
+            (k + 1,).
+        names: Each level's label (k,).
+        filters: Each level's singular-value filter (k,).
+        tasks: Where each task's rows sit (:class:`TaskRows`), in order.
+        row_lower: Lower bounds of ``J δq − δX`` (m,) for inequality rows (0
+            on equality rows), or None when every row is an equality.
+        row_upper: Upper bounds (m,), as ``row_lower``.
+        lower: Joint step bounds ``lower ≤ δq`` (nv,) [rad], or None.
+        upper: Joint step bounds ``δq ≤ upper`` (nv,) [rad], or None.
+        metric: The joint-space metric W (nv, nv), or None for the identity.
+        metric_factor: ``S`` with ``S Sᵀ = W⁻¹`` (nv, nv), or None.
+        z: Null-space vector (nv,) (global and stack schemes), or None.
+        joint_names: The name of each velocity coordinate (nv,).
+        q: The configuration it was assembled at (nq,), or None (matrices).
     """
 
     J: np.ndarray
     dx: np.ndarray
-    spec: tuple | None
-    equality: bool
+    errors: np.ndarray
+    offsets: tuple[int, ...]
+    names: tuple[str, ...]
+    filters: tuple[Filter, ...]
+    tasks: tuple[TaskRows, ...]
+    row_lower: np.ndarray | None
+    row_upper: np.ndarray | None
+    lower: np.ndarray | None
+    upper: np.ndarray | None
+    metric: np.ndarray | None
+    metric_factor: np.ndarray | None
+    z: np.ndarray | None
+    joint_names: tuple[str, ...]
+    q: np.ndarray | None = None
 
-    def __new__(cls, J: np.ndarray, dx: np.ndarray, levels=(), spec: tuple | None = None,
-                equality: bool | None = None):
-        """Build from the stacked arrays and the levels (see the class doc).
+    @property
+    def nv(self) -> int:
+        """Number of columns (velocity coordinates)."""
+        return self.J.shape[1]
 
-        ``equality`` may be given by a caller that knows it (else computed).
+    @property
+    def k(self) -> int:
+        """Number of priority levels."""
+        return len(self.names)
+
+    @property
+    def equality(self) -> bool:
+        """True when every row of every level is an equality."""
+        return self.row_lower is None
+
+    def level_equality(self, i: int) -> bool:
+        """True when level ``i`` (0-based) has only equality rows."""
+        if self.row_lower is None:
+            return True
+        a, b = self.offsets[i], self.offsets[i + 1]
+        return bool(np.all(self.row_lower[a:b] == 0.0) and np.all(self.row_upper[a:b] == 0.0))
+
+    def level(self, i: int) -> LevelProblem:
+        """Level ``i`` (0-based) as a :class:`LevelProblem` (views of the arrays)."""
+        a, b = self.offsets[i], self.offsets[i + 1]
+        if self.row_lower is None or self.level_equality(i):
+            return LevelProblem.trusted(self.J[a:b], self.dx[a:b], self.filters[i],
+                                        name=self.names[i])
+        return LevelProblem.trusted(self.J[a:b], self.dx[a:b], self.filters[i],
+                                    self.row_lower[a:b], self.row_upper[a:b], self.names[i])
+
+    @property
+    def levels(self) -> list[LevelProblem]:
+        """Every level as a :class:`LevelProblem`, highest priority first."""
+        return [self.level(i) for i in range(self.k)]
+
+    def task_error(self, label: str) -> np.ndarray:
+        """The error e of the task labelled ``label`` (a view)."""
+        for t in self.tasks:
+            if t.label == label:
+                return self.errors[t.start:t.stop]
+        raise InvalidInputError(f"no task labelled {label!r} in this step; labels: "
+                                f"{[t.label for t in self.tasks]}")
+
+    def merged(self, filter: Filter | None = None) -> StepProblem:
+        """Every level's rows as one level (the global scheme's problem).
+
+        Args:
+            filter: The merged level's filter; the first level's when None.
         """
-        obj = super().__new__(cls, levels)
-        obj.J, obj.dx, obj.spec = J, dx, spec
-        obj.equality = (all(lv.lower is None for lv in obj) if equality is None
-                        else bool(equality))
-        return obj
+        name = "+".join(n for n in self.names if n)
+        return self._replace(offsets=(0, self.J.shape[0]), names=(name,),
+                             filters=(self.filters[0] if filter is None else filter,),
+                             tasks=tuple(t._replace(level=0) for t in self.tasks))
+
+    def without_bounds(self) -> StepProblem:
+        """The same problem with no joint step bounds."""
+        return self._replace(lower=None, upper=None)
+
+    @classmethod
+    def from_levels(cls, levels: Sequence[LevelProblem], W: np.ndarray | None = None,
+                    lower: np.ndarray | None = None, upper: np.ndarray | None = None,
+                    z: np.ndarray | None = None,
+                    joint_names: Sequence[str] | None = None) -> StepProblem:
+        """A step problem from matrices (for users with their own kinematics).
+
+        Args:
+            levels: :class:`LevelProblem` per priority level, highest first.
+            W: Joint-space metric (nv, nv) (symmetric positive definite) or None.
+            lower: Joint step bounds (nv,) or None.
+            upper: Joint step bounds (nv,) or None.
+            z: Null-space vector (nv,) or None.
+            joint_names: A name per column (indices when None).
+
+        Raises:
+            InvalidInputError, ShapeError, NonFiniteError, BoundsError: Bad input.
+        """
+        from hqp.filtering import metric_root_inverse
+
+        levels = list(levels)
+        n = check_levels(levels)
+        lb, ub = check_bounds(lower, upper, n)
+        if z is not None:
+            z = np.asarray(z, dtype=float)
+            if z.shape != (n,):
+                raise ShapeError(f"z has shape {z.shape}, expected ({n},)")
+            if not np.all(np.isfinite(z)):
+                raise NonFiniteError("z has non-finite entries")
+        offsets = [0]
+        for lv in levels:
+            offsets.append(offsets[-1] + lv.dim)
+        J = np.ascontiguousarray(np.concatenate([lv.J for lv in levels]))
+        dx = np.concatenate([lv.dx for lv in levels])
+        row_lower = row_upper = None
+        if any(lv.lower is not None for lv in levels):
+            row_lower = np.concatenate([np.zeros(lv.dim) if lv.lower is None else lv.lower
+                                        for lv in levels])
+            row_upper = np.concatenate([np.zeros(lv.dim) if lv.upper is None else lv.upper
+                                        for lv in levels])
+        names = tuple(lv.name or f"level {i}" for i, lv in enumerate(levels, start=1))
+        if joint_names is None:
+            joint_names = [str(i) for i in range(n)]
+        elif len(joint_names) != n:
+            raise ShapeError(f"{len(joint_names)} joint names for {n} columns")
+        return cls(J, dx, dx.copy(), tuple(offsets), names, tuple(lv.filter for lv in levels),
+                   tuple(TaskRows(names[i], i, offsets[i], offsets[i + 1])
+                         for i in range(len(levels))),
+                   row_lower, row_upper, lb, ub, W, metric_root_inverse(W, n), z,
+                   tuple(joint_names))
 
 
 @dataclass
@@ -198,16 +338,28 @@ class StepResult:
         levels: One report per priority level, highest priority first.
         scheme: Name of the scheme that produced it.
         extras: Scheme-specific diagnostics (e.g. the bounds used by hqp).
+        problem: The :class:`StepProblem` this step solved.
+        status: ``"ok"``, or ``"degraded"`` with the reason in the reports.
+        executor: Which executor computed it (``"compiled"``, ``"reference"``,
+            or the scheme's own name for schemes without executors), and why
+            when it is not the one asked for.
+        warm: The warm-start value the next step of the same scheme starts
+            from (opaque; see :meth:`hqp.Scheme.solve`).
     """
 
     dq: np.ndarray
     levels: list[LevelReport]
     scheme: str = ""
     extras: dict = field(default_factory=dict)
+    problem: StepProblem | None = None
+    status: str = "ok"
+    executor: str = ""
+    warm: object = None
 
     def summary(self) -> str:
         """A per-level text report (one line per level)."""
-        lines = [f"{self.scheme} step: |dq| = {np.linalg.norm(self.dq):.3e} rad"]
+        lines = [f"{self.scheme} step: |dq| = {np.linalg.norm(self.dq):.3e} rad"
+                 + (f" ({self.status})" if self.status != "ok" else "")]
         for i, lv in enumerate(self.levels, start=1):
             sv = ", ".join(f"{s:.3g}" for s in lv.singular_values)
             extra = ""
@@ -223,6 +375,32 @@ class StepResult:
 
     def __str__(self) -> str:
         return self.summary()
+
+    @classmethod
+    def from_dq(cls, problem: StepProblem, dq: np.ndarray, scheme: str = "") -> StepResult:
+        """A result for a step computed by other means: residuals per level, no spectra.
+
+        For outside schemes that compute ``dq`` themselves.
+
+        Args:
+            problem: The problem the step solves.
+            dq: The step (nv,) [rad].
+            scheme: The scheme's name.
+        """
+        dq = np.asarray(dq, dtype=float)
+        if dq.shape != (problem.nv,):
+            raise ShapeError(f"dq has shape {dq.shape}, expected ({problem.nv},)")
+        reports = []
+        for i in range(problem.k):
+            a, b = problem.offsets[i], problem.offsets[i + 1]
+            r = problem.J[a:b] @ dq - problem.dx[a:b]
+            if problem.row_lower is not None:
+                r = np.maximum(np.maximum(problem.row_lower[a:b] - r, r - problem.row_upper[a:b]),
+                               0.0)
+            reports.append(LevelReport(problem.names[i], b - a, float(np.linalg.norm(r)),
+                                       np.zeros(0), 0, np.zeros(0),
+                                       problem.filters[i].threshold, status=scheme or "outside"))
+        return cls(dq=dq, levels=reports, scheme=scheme, problem=problem, executor=scheme)
 
 
 def check_levels(levels: list[LevelProblem], nv: int | None = None) -> int:

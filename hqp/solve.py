@@ -1,71 +1,60 @@
-"""``solve_levels``: the schemes at matrix level, for users with their own kinematics."""
+"""``solve_levels``: any registered scheme at matrix level, for users with their own kinematics."""
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Sequence
 
 import numpy as np
 
-from hqp.errors import InvalidInputError, SchemeNotFound, ShapeError
-from hqp.filtering import Filter
-from hqp.problem import LevelProblem, StepResult, check_levels
+from hqp.errors import InvalidInputError
+from hqp.problem import LevelProblem, StepProblem, StepResult, check_levels
+from hqp.registry import scheme_class
 from hqp.robot import resolve_metric
-
-MATRIX_SCHEMES = ("global", "stack", "hqp")
 
 
 def solve_levels(levels: Sequence[LevelProblem], scheme: str = "stack", W=None,
                  lower: np.ndarray | None = None, upper: np.ndarray | None = None,
-                 z: np.ndarray | None = None, *, literal: bool = False,
-                 filter: Filter | None = None, backend="proxsuite",
-                 joint_names: Sequence[str] | None = None,
-                 null_damping: float | None = None, active_set: bool = True) -> StepResult:
+                 z: np.ndarray | None = None, *, joint_names: Sequence[str] | None = None,
+                 warm: object = None, **options) -> StepResult:
     """Solve one step given the levels as matrices.
+
+    The scheme is looked up in the registry (built-in or plugin), built on
+    matrices (``robot=None``) with ``options``, and asked to solve the
+    :class:`~hqp.StepProblem` of ``levels``.
 
     Args:
         levels: :class:`hqp.LevelProblem` per priority level, highest first.
-        scheme: ``"stack"``, ``"global"`` or ``"hqp"``.
+        scheme: A registered scheme name (``hqp.available_schemes()``).
         W: Joint-space metric: None, joint weights (nv,) or a matrix (nv, nv).
-        lower: Lower step bounds on δq (nv,) (``hqp`` only).
-        upper: Upper step bounds on δq (nv,) (``hqp`` only).
-        z: Null-space vector (nv,) (``global`` and ``stack`` only).
-        literal: ``stack`` only: the paper's printed algorithm.
-        filter: ``global`` only: the single filter (first level's if None).
-        backend: ``hqp`` only: QP back-end name.
-        joint_names: ``hqp`` only: names for the active-bound report.
-        null_damping: ``hqp`` only: free-motion damping μ (None: the
-            default; 0: the exact lexicographic optimum).
-        active_set: ``hqp`` only: try each QP from the previous active set
-            (KKT-verified) before the back-end; False: the back-end solves all.
+        lower: Lower step bounds on δq (nv,) (schemes that take bounds).
+        upper: Upper step bounds on δq (nv,).
+        z: Null-space vector (nv,) (schemes that take one).
+        joint_names: Names for the active-bound report (indices otherwise).
+        warm: A previous result's ``warm`` value (schemes with a warm start).
+        **options: The scheme's options, e.g. ``literal=True`` (stack),
+            ``filter=`` (global), ``backend=``, ``null_damping=``,
+            ``active_set=`` (hqp), ``executor=`` (every built-in scheme).
 
     Raises:
-        SchemeNotFound: Unknown scheme.
-        InvalidInputError: An option the scheme does not take.
+        SchemeNotFound: Unknown scheme (the message lists the registered ones).
+        InvalidInputError: An option, bounds or z the scheme does not take.
     """
     levels = list(levels)
     n = check_levels(levels)
-    Wm = resolve_metric(W, n)
-    if z is not None:
-        z = np.asarray(z, dtype=float)
-        if z.shape != (n,):
-            raise ShapeError(f"z has shape {z.shape}, expected ({n},)")
-    if scheme == "hqp":
-        if z is not None:
-            raise InvalidInputError("scheme 'hqp' takes no z; add a posture level instead")
-        from hqp.schemes.hqp import solve_hqp
-
-        return solve_hqp(levels, W=Wm, lower=lower, upper=upper, backend=backend,
-                         joint_names=joint_names, null_damping=null_damping,
-                         active_set=active_set)
-    if lower is not None or upper is not None:
+    cls = scheme_class(scheme)
+    if (lower is not None or upper is not None) and not cls.takes_bounds:
         raise InvalidInputError(f"scheme {scheme!r} cannot honour step bounds; use "
                                 "scheme='hqp' for bounds")
-    if scheme == "stack":
-        from hqp.schemes.stack import solve_stack
-
-        return solve_stack(levels, W=Wm, z=z, literal=literal)
-    if scheme == "global":
-        from hqp.schemes.global_ import solve_global
-
-        return solve_global(levels, W=Wm, z=z, filter=filter)
-    raise SchemeNotFound(str(scheme), MATRIX_SCHEMES)
+    if z is not None and not cls.takes_null_space:
+        raise InvalidInputError(f"scheme {scheme!r} takes no z; add a posture level instead")
+    problem = StepProblem.from_levels(levels, resolve_metric(W, n), lower, upper, z,
+                                      joint_names)
+    try:
+        inspect.signature(cls).bind(None, None, **options)
+    except TypeError as exc:
+        accepted = [p for p in inspect.signature(cls).parameters
+                    if p not in ("robot", "stack", "self")]
+        raise InvalidInputError(f"scheme {scheme!r} does not take the options "
+                                f"{sorted(options)} ({exc}); it takes {accepted}") from None
+    return cls(None, None, **options).solve(problem, warm)

@@ -9,7 +9,23 @@ import qpsolvers
 
 import hqp
 from hqp.qp import QpBackend, QpResult, available_backends, make_backend
-from hqp.schemes.hqp import CLIP_TOLERANCE, QP_RELAXATION, TIE_BREAK, solve_hqp
+from hqp.executors.constants import CLIP_TOLERANCE, QP_RELAXATION, TIE_BREAK
+
+
+class WarmStart:
+    """Holds the warm start from one solve_hqp call to the next, as a scheme does."""
+
+    def __init__(self):
+        self.warm = None
+
+
+def solve_hqp(levels, W=None, lower=None, upper=None, state=None, **options):
+    """The hqp scheme on matrices (hqp.solve_levels), carrying ``state.warm`` along."""
+    res = hqp.solve_levels(levels, "hqp", W, lower, upper,
+                           warm=None if state is None else state.warm, **options)
+    if state is not None:
+        state.warm = res.warm
+    return res
 
 FILTERS = [hqp.Filter(), hqp.Filter(0.3, 0.1), hqp.Filter(0.3, 0.1, profile="step")]
 
@@ -239,7 +255,7 @@ def test_warm_started_active_set_is_the_lexicographic_optimum(rng):
     solved_by_active_set = compared = 0
     for _ in range(30):
         levels, lower, upper = bounded_problem(rng)
-        state = hqp.schemes.hqp.HqpState()
+        state = WarmStart()
         for _ in range(3):
             fast = solve_hqp(levels, lower=lower, upper=upper, state=state, null_damping=0.0)
             ref = solve_hqp(levels, lower=lower, upper=upper, active_set=False,
@@ -267,7 +283,7 @@ def test_active_set_with_a_joint_metric_equals_the_backend(rng):
     for _ in range(20):
         levels, lower, upper = bounded_problem(rng)
         W = np.diag(rng.uniform(0.3, 3.0, 10))
-        state = hqp.schemes.hqp.HqpState()
+        state = WarmStart()
         for _ in range(2):
             fast = solve_hqp(levels, W=W, lower=lower, upper=upper, state=state,
                              null_damping=0.0)
@@ -309,7 +325,7 @@ def test_active_set_matches_the_backend_along_a_manikin_run(manikin):
             O.set_target(rot)
             G.set_target(target + [0.3, 0.0, 0.0])
             steps.append(scheme.step(q))
-        levels = schemes[0][0].build_levels()  # the robot is still at q
+        levels = steps[0].problem.levels  # what the step solved
         for lv in levels:
             fast, ref = level_value(lv, steps[0].dq), level_value(lv, steps[1].dq)
             assert abs(fast - ref) <= 1e-5

@@ -53,7 +53,7 @@ def test_report_uses_hqp_jacobians_and_projected_singular_values(manikin):
     scheme = hqp.make_scheme("placo", manikin, [[t] for t in tasks])
     res = scheme.step(q)
     stack = hqp.make_scheme("stack", manikin, [[t] for t in tasks]).step(q)
-    levels = scheme.build_levels()  # the robot is still at q
+    levels = res.problem.levels  # what the step solved
     for lv, rep, ref in zip(levels, res.levels, stack.levels, strict=True):
         assert rep.residual == pytest.approx(np.linalg.norm(lv.J @ res.dq - lv.dx), abs=1e-15)
         np.testing.assert_allclose(rep.singular_values, ref.singular_values, atol=1e-10)

@@ -1,4 +1,10 @@
-"""Scheme base class: tasks + robot → one step δq with per-level reports."""
+"""Scheme base class: a robot and a stack → one step δq with per-level reports.
+
+A scheme is configuration plus one warm-start value. :meth:`Scheme.step`
+assembles the step's :class:`~hqp.StepProblem` at ``q`` and hands it to
+:meth:`Scheme.solve`, a function of the problem and an explicit warm start;
+the result carries both the problem and the next warm start.
+"""
 
 from __future__ import annotations
 
@@ -10,16 +16,14 @@ from typing import ClassVar
 
 import numpy as np
 
-from hqp import kernel
-from hqp.errors import HqpError, InvalidInputError, NonFiniteError, ShapeError
-from hqp.filtering import NO_FILTER, Filter
-from hqp.problem import LevelProblem, StackedLevels, StepResult
+from hqp.assemble import assemble
+from hqp.errors import InvalidInputError, NonFiniteError, ShapeError
+from hqp.executors import check_executor
+from hqp.filtering import NO_FILTER, Filter, metric_root_inverse
+from hqp.problem import StepProblem, StepResult
 from hqp.robot import MetricSpec, Robot, resolve_metric
 from hqp.stack import Stack
-from hqp.task import Task
 from hqp.timing import StepTimer
-
-_BASE_DESIRED_STEP = Task.desired_step
 
 NullSpaceTerm = Callable[[Robot, np.ndarray], np.ndarray]
 """``z = term(robot, q)`` (nv,): a joint-space vector projected into the null
@@ -29,43 +33,108 @@ space of every task (see :mod:`hqp.limits`)."""
 class Scheme(abc.ABC):
     """Turns a :class:`~hqp.Stack` into a joint displacement at each step.
 
-    Subclasses implement :meth:`_solve` on the matrix-level problems.
+    Subclasses implement :meth:`solve` on the assembled problem. The object
+    holds only its configuration and :attr:`warm`, the warm start the next
+    :meth:`step` begins from (``None`` for schemes without one); use one
+    scheme per control loop.
 
     Args:
-        robot: The robot.
+        robot: The robot (None for a scheme used on matrices only, through
+            :func:`hqp.solve_levels`).
         stack: The priority levels (a :class:`Stack`, or anything
-            ``Stack(...)`` accepts).
+            ``Stack(...)`` accepts); None with ``robot=None``.
         W: Joint-space metric: None/"identity", "inertia" (M(q) each step),
             joint weights (nv,) or a symmetric positive-definite (nv, nv).
         filter: Default filter for levels that set none.
         null_space: Optional null-space term ``(robot, q) -> z``.
+        executor: ``"compiled"`` (default) or ``"reference"`` (numpy, the
+            check); schemes without executors ignore it.
+
+    Attributes:
+        warm: The warm-start value of the next step.
+        timer: Set to a :class:`hqp.StepTimer` to time each step's phases.
     """
 
     name: ClassVar[str] = ""
+    takes_bounds: ClassVar[bool] = False
+    """Whether :meth:`solve` honours joint step bounds (``problem.lower/upper``)."""
+    takes_null_space: ClassVar[bool] = True
+    """Whether :meth:`solve` adds a null-space vector (``problem.z``)."""
 
-    def __init__(self, robot: Robot, stack, *, W: MetricSpec = None,
-                 filter: Filter | None = None, null_space: NullSpaceTerm | None = None):
-        if not isinstance(robot, Robot):
+    def __init__(self, robot: Robot | None, stack=None, *, W: MetricSpec = None,
+                 filter: Filter | None = None, null_space: NullSpaceTerm | None = None,
+                 executor: str = "compiled"):
+        if robot is not None and not isinstance(robot, Robot):
             raise InvalidInputError(f"robot must be an hqp.Robot, got {type(robot).__name__}; "
                                     "use hqp.Robot.from_urdf(path) or hqp.manikin()")
         self.robot = robot
-        self.stack = stack if isinstance(stack, Stack) else Stack(stack)
+        if robot is None:
+            self.stack = None
+        else:
+            if stack is None:
+                raise InvalidInputError("a scheme on a robot needs a stack of tasks")
+            self.stack = stack if isinstance(stack, Stack) else Stack(stack)
         if filter is not None and not isinstance(filter, Filter):
             raise InvalidInputError(f"filter must be an hqp.Filter, got {type(filter).__name__}")
         self.default_filter = filter or NO_FILTER
-        # Validate the metric once now, so a bad W fails at construction.
-        self._metric_spec = W
-        if not (isinstance(W, str) and W == "inertia"):
-            self._W_fixed = resolve_metric(W, robot.nv)
+        self._inertia = isinstance(W, str) and W == "inertia"
+        self._W: np.ndarray | None = None
+        self._S: np.ndarray | None = None
+        if not self._inertia and robot is not None:
+            self._W = resolve_metric(W, robot.nv)
+            self._S = metric_root_inverse(self._W, robot.nv)
+        elif self._inertia and robot is None:
+            raise InvalidInputError("W='inertia' needs a robot; pass the matrix itself")
         if null_space is not None and not callable(null_space):
             raise InvalidInputError("null_space must be a callable (robot, q) -> z")
         self.null_space = null_space
+        self.executor = check_executor(executor)
+        self.warm: object = None
         self.timer: StepTimer | None = None
-        """Set to a :class:`hqp.StepTimer` to time each step's phases."""
-        self._plan: tuple | None = None  # (dims, filters, kernel.level_spec(...))
-        for task in self.stack.tasks:
-            task.bind(robot)
-        kernel.warm_up()
+        if robot is not None:
+            for task in self.stack.tasks:
+                task.bind(robot)
+        if self.executor == "compiled":
+            from hqp.executors.compiled import compile
+
+            compile()
+
+    # ------------------------------------------------------------ the step
+    def metric(self, q: np.ndarray) -> np.ndarray | None:
+        """The metric W at ``q`` (None for the identity)."""
+        if self._inertia:
+            return self.robot.mass_matrix(q)
+        return self._W
+
+    def bounds(self, q: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Joint step bounds ``(lower, upper)`` at ``q``; none by default."""
+        return None, None
+
+    def problem(self, q: np.ndarray) -> StepProblem:
+        """Assemble the step's problem at ``q`` (updates the robot's kinematics).
+
+        Raises:
+            ConfigurationError, NonFiniteError: ``q`` is malformed.
+            ShapeError, NonFiniteError: A task misbehaved (it is named).
+        """
+        q = self._checked(q)
+        self.robot._update_checked(q)
+        return self._assemble(q, *self.bounds(q), self._null_space_term(q))
+
+    def _checked(self, q: np.ndarray) -> np.ndarray:
+        if self.robot is None:
+            raise InvalidInputError(f"this {self.name!r} scheme was built for matrices (no "
+                                    "robot); call solve(problem) or build it with a robot")
+        return self.robot.check_configuration(q)
+
+    def _assemble(self, q, lower, upper, z) -> StepProblem:
+        if self._inertia:
+            W = self.robot.mass_matrix(q)
+            S = metric_root_inverse(W, self.robot.nv)
+        else:
+            W, S = self._W, self._S
+        return assemble(self.robot, self.stack, default_filter=self.default_filter, metric=W,
+                        metric_factor=S, lower=lower, upper=upper, z=z, q=q)
 
     def _null_space_term(self, q: np.ndarray) -> np.ndarray | None:
         if self.null_space is None:
@@ -76,162 +145,74 @@ class Scheme(abc.ABC):
                              f"expected ({self.robot.nv},)")
         return z
 
-    def metric(self, q: np.ndarray) -> np.ndarray | None:
-        """The metric W at ``q`` (None for the identity)."""
-        if isinstance(self._metric_spec, str) and self._metric_spec == "inertia":
-            return self.robot.mass_matrix(q)
-        return self._W_fixed
-
-    def build_levels(self) -> StackedLevels:
-        """Evaluate every task at the robot's last update and build the levels.
-
-        The levels' J and δX are consecutive row blocks of one stacked array
-        (``levels.J``, ``levels.dx``), new at each call.
-
-        Raises:
-            ShapeError: A task returned arrays of the wrong shape.
-            NonFiniteError: A task returned NaN or inf (the task is named).
-        """
-        robot = self.robot
-        nv = robot.nv
-        stack_levels = self.stack.levels
-        rows = 0
-        for level in stack_levels:
-            for task in level.tasks:
-                rows += task.dim
-        J_all = np.empty((rows, nv))
-        dx_all = np.empty(rows)
-        default_filter = self.default_filter
-        problems, filters, dims = [], [], []
-        # δX = −gain e per task, its rows scaled like J's: written as e first,
-        # then multiplied once for the whole stack when every task has the
-        # same factor (the usual case: one small-array call instead of one
-        # per task).
-        factors, custom = [], False
-        equality = True
-        a = 0
-        for level in stack_levels:
-            start = a
-            los = his = None
-            for task in level.tasks:
-                b = a + task.dim
-                # e into δX's rows, J into J's: scaled in place below.
-                lower, upper = task.compute_into(robot, dx_all[a:b], J_all[a:b])
-                weight = task.weight
-                scale = 1.0 if weight == 1.0 else math.sqrt(weight)
-                if scale != 1.0:
-                    J_all[a:b] *= scale
-                if task.max_step is None and type(task).desired_step is _BASE_DESIRED_STEP:
-                    factors.append(-task.gain * scale)
-                else:
-                    dx_all[a:b] = scale * task.desired_step(dx_all[a:b].copy())
-                    factors.append(None)
-                    custom = True
-                if lower is not None or upper is not None:
-                    if los is None:  # the level's equality rows so far: [0, 0]
-                        los, his = [np.zeros(a - start)], [np.zeros(a - start)]
-                    m = b - a
-                    los.append(scale * (np.full(m, -np.inf) if lower is None
-                                        else np.asarray(lower, float)))
-                    his.append(scale * (np.full(m, np.inf) if upper is None
-                                        else np.asarray(upper, float)))
-                elif los is not None:
-                    los.append(np.zeros(b - a))
-                    his.append(np.zeros(b - a))
-                a = b
-            filt = level.filter or default_filter
-            filters.append(filt)
-            dims.append(a - start)
-            if los is None:
-                problems.append(LevelProblem.trusted(J_all[start:a], dx_all[start:a], filt,
-                                                     name=level.name))
-            else:
-                equality = False
-                problems.append(LevelProblem(J_all[start:a], dx_all[start:a], filt,
-                                             np.concatenate(los), np.concatenate(his),
-                                             level.name))
-        first = factors[0]
-        if not custom and factors.count(first) == len(factors):
-            dx_all *= first
-        else:
-            a = 0
-            for task, factor in zip(self.stack.tasks, factors, strict=True):
-                b = a + task.dim
-                if factor is not None:
-                    dx_all[a:b] *= factor
-                a = b
-        # The compiled cascade's level description, rebuilt only when a
-        # level's filter or size changes.
-        plan = self._plan
-        if plan is None or plan[0] != dims or plan[1] != filters:
-            plan = self._plan = (dims, filters, kernel.level_spec(filters, dims, nv))
-        problems = StackedLevels(J_all, dx_all, problems, plan[2], equality)
-        # One finiteness test for the whole stack.
-        if not kernel.all_finite(J_all, dx_all):
-            for task in self.stack.tasks:
-                task.evaluate(robot)  # raises NonFiniteError naming the task
-                if not np.all(np.isfinite(task.desired_step(task.compute(robot).error))):
-                    raise NonFiniteError(f"{task!r} returned a desired step with non-finite "
-                                         "entries; check its desired_step")
-            raise NonFiniteError("the stacked levels hold non-finite entries; please report "
-                                 "this with the configuration")
-        return problems
-
     def step(self, q: np.ndarray) -> StepResult:
-        """Compute one step δq at configuration ``q``.
+        """Compute one step δq at configuration ``q``, and keep its warm start.
 
-        Nothing is modified: not ``q``, not the tasks, not the stack (the
-        robot's kinematic cache is refreshed for ``q``).
+        ``q``, the tasks and the stack are not modified; the robot's kinematic
+        cache is refreshed for ``q`` and :attr:`warm` becomes the result's.
 
         Args:
             q: Configuration (nq,).
 
         Returns:
-            The step result; ``result.dq`` is finite.
+            The step result; ``result.dq`` is finite and ``result.problem`` is
+            what was solved.
 
         Raises:
             ConfigurationError, NonFiniteError: ``q`` is malformed.
             HqpError: A task or the solver failed (see the subclass).
         """
-        q = self.robot.check_configuration(q)
+        q = self._checked(q)
         timer = self.timer
         if timer is None:
             self.robot._update_checked(q)
-            problems = self.build_levels()
-            z = self._null_space_term(q)
-            result = self._solve(q, problems, self.metric(q), z)
+            lower, upper = self.bounds(q)
+            problem = self._assemble(q, lower, upper, self._null_space_term(q))
+            result = self.solve(problem, self.warm)
         else:
             t0 = time.perf_counter_ns()
             self.robot._update_checked(q)
             t1 = time.perf_counter_ns()
-            problems = self.build_levels()
-            t2 = time.perf_counter_ns()
+            lower, upper = self.bounds(q)
             z = self._null_space_term(q)
+            t2 = time.perf_counter_ns()
+            problem = self._assemble(q, lower, upper, z)
             t3 = time.perf_counter_ns()
-            result = self._solve(q, problems, self.metric(q), z)
+            result = self.solve(problem, self.warm)
             t4 = time.perf_counter_ns()
             qp_ns = int(sum(lv.solve_time for lv in result.levels) * 1e9)
             timer.add("kinematics", t1 - t0)
-            timer.add("assemble", t2 - t1)
-            timer.add("limits", t3 - t2)
+            timer.add("limits", t2 - t1)
+            timer.add("assemble", t3 - t2)
             timer.add("solve", t4 - t3 - qp_ns)
             timer.add("qp", qp_ns)
             timer.steps += 1
         dq = result.dq
-        if not math.isfinite(dq @ dq) and not np.all(np.isfinite(dq)):
+        if not math.isfinite(float(dq @ dq)) and not np.all(np.isfinite(dq)):
             # A scheme never returns NaN: this is a bug, say so loudly.
             raise NonFiniteError(f"scheme {self.name!r} produced a non-finite dq; "
                                  "please report this with the configuration")
         result.scheme = self.name
+        self.warm = result.warm
         return result
 
     @abc.abstractmethod
-    def _solve(self, q: np.ndarray, problems: list[LevelProblem], W: np.ndarray | None,
-               z: np.ndarray | None) -> StepResult:
-        """Solve the matrix-level problem for one step."""
+    def solve(self, problem: StepProblem, warm: object = None) -> StepResult:
+        """Solve one assembled step; a function of its arguments only.
+
+        Args:
+            problem: The step problem (from :meth:`problem`, :func:`hqp.assemble`
+                or :meth:`hqp.StepProblem.from_levels`).
+            warm: The previous result's ``warm`` value (None: a cold start).
+
+        Returns:
+            The result, carrying ``problem`` and the next warm start.
+        """
 
     def __repr__(self) -> str:
+        if self.robot is None:
+            return f"{type(self).__name__}(matrices)"
         return f"{type(self).__name__}({len(self.stack)} levels, robot nv={self.robot.nv})"
 
 
-__all__ = ["Scheme", "NullSpaceTerm", "HqpError"]
+__all__ = ["Scheme", "NullSpaceTerm"]

@@ -1,4 +1,4 @@
-"""The hierarchical QP (DESIGN §4.4): strict priorities with joint limits.
+"""The hierarchical QP : strict priorities with joint limits.
 
 Level 0 is hard: the step bounds ``lower ≤ δq ≤ upper`` (joint limits, see
 :class:`hqp.StepBounds`). Levels 1..k follow lexicographically (Kanoun et al.
@@ -23,659 +23,82 @@ fixed. At each level the unconstrained optimum (the analytic stack's step) is
 tried first; only when it leaves the bounds does a QP run. Hence, with no
 bound active and ``W = I``, ``hqp`` equals ``stack``.
 
-Where it runs. Equality levels with built-in filter profiles (the common
-case) run in one compiled call (:func:`hqp.kernel.cascade`); a level whose
-analytic step leaves the bounds solves its QP there from the previous
-step's active bounds (:func:`hqp.kernel.active_set_qp`), kept only when its
-KKT conditions verify: then it is the QP's unique optimum. Joints held at
-their limits from step to step make this the usual case. Otherwise — a failed
-verification, inequality rows, a custom filter profile — the cascade below
-runs in numpy and the QP back-end solves the QPs the same shortcut does not
-settle. ``active_set=False`` sends every QP to the back-end.
+Where it runs. The compiled executor (default) solves equality levels in one
+compiled call, each bounded level's QP by a KKT-verified active set from the
+previous step's active bounds, and hands inequality rows and what does not
+verify to the QP back-end; the reference executor solves every level exactly
+in numpy, without warm start (``docs/mathematics.md`` §4).
 
-QP back-ends: ``"proxsuite"`` (default), ``"daqp"`` or ``"qpsolvers:<solver>"``.
+QP back-ends: any registered name (``hqp.available_backends()``), e.g.
+``"proxsuite"`` (default), ``"daqp"`` or ``"qpsolvers:<solver>"``.
 """
 
 from __future__ import annotations
 
-import time
-from collections.abc import Sequence
-
-import numpy as np
-
-from hqp import kernel
-from hqp.errors import InvalidInputError, NoSolutionFound
-from hqp.filtering import metric_root_inverse
+from hqp.errors import InvalidInputError
+from hqp.executors.compiled.hqp import NO_WARM_START, HqpWarmStart
+from hqp.executors.compiled.hqp import solve_hqp as _compiled
+from hqp.executors.constants import ACTIVE_SET_ITERATIONS, NULL_DAMPING
+from hqp.executors.reference.hqp import solve_hqp as _reference
 from hqp.limits import DEFAULT_LIMIT_GAIN, StepBounds
-from hqp.linalg import numerical_rank, svd
-from hqp.problem import (
-    LevelProblem,
-    LevelReport,
-    StackedLevels,
-    StepResult,
-    check_bounds,
-    check_levels,
-)
+from hqp.problem import StepProblem, StepResult
 from hqp.qp.backend import QpBackend, make_backend
 from hqp.schemes.base import Scheme
 
-FEASIBILITY_TOLERANCE = kernel.FEASIBILITY_TOLERANCE
-"""Constraint violation accepted for the unconstrained optimum [task units]."""
 
-CLIP_TOLERANCE = kernel.CLIP_TOLERANCE
-"""Largest bound violation of a QP solution treated as solver noise and
-clipped; a larger one is a failure (:class:`hqp.NoSolutionFound`)."""
-
-NULL_DAMPING = 1e-3
-"""Default μ of ``½ μ ‖δq_free‖²`` in each level's QP (only when a QP runs).
-
-A strict hierarchy is indifferent to joint motion that none of a level's rows
-see; once bounds are active the QP then moves joints by up to k_lim of their
-range (> 1 rad on the manikin) to gain a marginal residual, which breaks the
-linearisation (the hand error jumps by tens of cm from one step to the next
-on a far target). μ = 1e-3 trades 1 rad² of such motion against 0.5 mm² of
-task residual. It changes nothing when no bound is active (no QP runs, hqp
-equals stack); ``null_damping=0`` gives the exact lexicographic optimum."""
-
-QP_RELAXATION = 1e-7
-"""Slack added to both sides of every QP row (see ``_Cascade._qp``)."""
-
-ACTIVE_TOLERANCE = FEASIBILITY_TOLERANCE
-"""A row whose bound lies within this of the current point counts as active
-when looking for implicit equalities (see ``_locked_rows``)."""
-
-LOCK_TOLERANCE = 1e-6
-"""Slack below which the implicit-equality LP declares a row locked (its
-rows are unit-norm and its slacks are capped at 1)."""
-
-ACTIVE_SET_ITERATIONS = kernel.ACTIVE_SET_ITERATIONS
-"""KKT systems :func:`hqp.kernel.active_set_qp` may solve before the QP
-back-end takes over."""
-
-ACTIVE_SET_TOLERANCE = kernel.ACTIVE_SET_TOLERANCE
-"""Primal and dual tolerance of a KKT-verified active-set solution."""
-
-TIE_BREAK = 1e-6
-"""Weight of ``‖u‖²`` on the kernel of a level's equality rows. The level's
-cost is flat there; this makes each QP strictly convex for solvers that need
-it without changing what the level achieves (lower levels re-optimise those
-directions anyway)."""
-
-
-class HqpState:
-    """Warm-start memory of the cascade: the previous step's y per level.
-
-    Attributes:
-        y: Level index (1-based) -> the point y after that level (n,).
-    """
-
-    def __init__(self, y: dict[int, np.ndarray] | None = None):
-        self._y = {} if y is None else dict(y)
-        self._points: np.ndarray | None = None
-        self._active: dict[int, np.ndarray] = {}
-        self._sides: np.ndarray | None = None
-
-    @property
-    def active(self) -> dict[int, np.ndarray]:
-        """The bounds active in the previous step's solution, per level.
-
-        Level index (1-based; k + 1 the regularisation) -> (nv,) int8: −1
-        lower, +1 upper, 0 inactive; the first guess of the active-set QPs.
-        """
-        if self._sides is not None:
-            self._active = {i + 1: row for i, row in enumerate(self._sides)}
-            self._sides = None
-        return self._active
-
-    @active.setter
-    def active(self, value: dict[int, np.ndarray]) -> None:
-        self._active, self._sides = value, None
-
-    def sides(self, k: int, n: int) -> np.ndarray | None:
-        """:attr:`active` as one (k + 1, n) block (the compiled path's guess)."""
-        if self._sides is not None:
-            return self._sides if self._sides.shape == (k + 1, n) else None
-        if not self._active:
-            return None
-        block = np.zeros((k + 1, n), dtype=np.int8)
-        for i, row in self._active.items():
-            if 1 <= i <= k + 1 and row.shape == (n,):
-                block[i - 1] = row
-        return block
-
-    def set_sides(self, sides: np.ndarray) -> None:
-        """Remember the active bounds of each level, as rows of ``sides``."""
-        self._sides, self._active = sides, {}
-
-    @property
-    def y(self) -> dict[int, np.ndarray]:
-        """Level index (1-based) -> the point y after that level (n,)."""
-        if self._points is not None:  # the compiled path's (k, n) block, expanded on demand
-            self._y = dict(zip(range(1, len(self._points) + 1), self._points, strict=True))
-            self._points = None
-        return self._y
-
-    @y.setter
-    def y(self, value: dict[int, np.ndarray]) -> None:
-        self._y, self._points = value, None
-
-    def set_points(self, points: np.ndarray) -> None:
-        """Remember the points after each level, as rows of ``points`` (k, n)."""
-        self._points = points
-
-
-def solve_hqp(levels: Sequence[LevelProblem], W: np.ndarray | None = None,
-              lower: np.ndarray | None = None, upper: np.ndarray | None = None,
-              backend: str | QpBackend = "proxsuite", joint_names: Sequence[str] | None = None,
-              state: HqpState | None = None,
-              null_damping: float | None = None, active_set: bool = True) -> StepResult:
-    """Solve a hierarchy of levels under step bounds, lexicographically.
+def solve_hqp(problem: StepProblem, backend: str | QpBackend = "proxsuite",
+              null_damping: float = NULL_DAMPING, warm: HqpWarmStart | None = None,
+              active_set: bool = True, executor: str = "compiled") -> StepResult:
+    """Solve a hierarchy of levels under the problem's joint bounds, lexicographically.
 
     Args:
-        levels: Priority levels, highest first; equality and inequality rows.
-        W: Joint-space metric (nv, nv) or None for the identity.
-        lower: Lower step bounds (nv,) on δq, or None.
-        upper: Upper step bounds (nv,) on δq, or None.
-        backend: QP back-end name or instance.
-        joint_names: Names for the active-bound report (indices otherwise).
-        state: Warm-start memory, updated only when the whole step succeeds.
+        problem: The step; equality and inequality rows, joint bounds or none.
+        backend: QP back-end name or instance (compiled executor).
         null_damping: μ ≥ 0, weight of ``½ μ ‖δq_free‖²`` in each level's QP,
             ``δq_free`` the part of the step that moves none of the level's
-            rows (see :data:`NULL_DAMPING`). 0 gives the exact lexicographic
-            optimum (up to :data:`TIE_BREAK`). None: :data:`NULL_DAMPING`.
-        active_set: Try each level's QP from the active set of the previous
-            step first (:func:`hqp.kernel.active_set_qp`; only KKT-verified
-            optima are kept), and call the back-end only when that fails.
-            False: the back-end solves every QP.
+            rows (see :data:`hqp.executors.constants.NULL_DAMPING`); 0 gives
+            the exact lexicographic optimum.
+        warm: The previous step's ``result.warm`` (compiled executor), or None.
+        active_set: Try each level's QP from the previous step's active bounds
+            first (KKT-verified); False: the back-end solves every QP.
+        executor: ``"compiled"`` or ``"reference"`` (exact, numpy, no warm
+            start). A filter profile without a compiled form runs on the
+            reference executor; ``result.executor`` says so.
 
     Returns:
         The step, with per-level reports including QP status and active
-        bounds; ``extras["regularization"]`` reports the last level.
+        bounds; ``extras["regularization"]`` reports the last level and
+        ``result.warm`` is the next step's warm start.
 
     Raises:
         NoSolutionFound: A back-end failed; carries the level, the QP and the
-            solver's status. ``state`` is left as it was.
-        BoundsError: lower > upper somewhere.
+            solver's status.
     """
-    if not isinstance(levels, StackedLevels):
-        levels = list(levels)
-    n = check_levels(levels)
-    lb, ub = check_bounds(lower, upper, n)
-    solver = make_backend(backend)
-    names = list(joint_names) if joint_names is not None else [str(i) for i in range(n)]
-    mu = NULL_DAMPING if null_damping is None else float(null_damping)
-    if not (np.isfinite(mu) and mu >= 0):
+    mu = _checked_damping(null_damping)
+    if executor == "compiled":
+        result = _compiled(problem, make_backend(backend), mu,
+                           NO_WARM_START if warm is None else warm,
+                           ACTIVE_SET_ITERATIONS if active_set else 0)
+        if result is not None:
+            return result
+        result = _reference(problem, mu)
+        result.executor = "reference (a filter profile has no compiled form)"
+        return result
+    return _reference(problem, mu)
+
+
+def _checked_damping(null_damping) -> float:
+    mu = float(null_damping)
+    if not (mu >= 0.0 and mu < float("inf")):
         raise InvalidInputError(f"null_damping must be finite and >= 0, got {null_damping!r}")
-    return _solve_checked(levels, n, metric_root_inverse(W, n), lb, ub, solver, names, state,
-                          mu, ACTIVE_SET_ITERATIONS if active_set else 0)
-
-
-def _solve_checked(levels, n, S, lb, ub, solver, names, state, mu,
-                   as_iterations) -> StepResult:
-    """:func:`solve_hqp` on validated arguments: the kernel first, then the numpy cascade."""
-    equality = (levels.equality if isinstance(levels, StackedLevels)
-                else all(lv.lower is None for lv in levels))
-    if equality:
-        # The common case: the kernel solves every level (analytic steps, or
-        # active-set QPs from the previous step's active bounds).
-        fast = _solve_compiled(levels, S, lb, ub, names, state, max(mu, TIE_BREAK),
-                               as_iterations)
-        if fast is not None:
-            return fast
-    cascade = _Cascade(n, S, lb, ub, solver, names,
-                       state.y if state is not None else {}, max(mu, TIE_BREAK),
-                       state.active if state is not None else {}, as_iterations)
-    reports = [cascade.level(i, lv) for i, lv in enumerate(levels, start=1)]
-    reg = cascade.regularize(len(levels) + 1)
-    dq = cascade.dq()
-    if lb is not None:
-        dq = cascade.clip(dq, len(levels) + 1)
-    for lv, rep in zip(levels, reports, strict=True):
-        rep.residual = _residual(lv, dq)
-    if state is not None:
-        state.y = cascade.solutions
-        state.active = cascade.active_sets
-    return StepResult(dq=dq, levels=reports, scheme="hqp",
-                      extras={"regularization": reg, "lower": lb, "upper": ub})
-
-
-def _solve_compiled(levels, S, lb, ub, names, state, mu, as_iterations) -> StepResult | None:
-    """The step by the compiled cascade (:func:`hqp.kernel.run_cascade`).
-
-    Analytic steps where they are feasible, active-set QPs where not. None
-    when one of those QPs does not verify, or for a custom filter profile:
-    then the numpy cascade runs (with the QP back-end).
-    """
-    k = len(levels)
-    guess = state.sides(k, levels[0].J.shape[1]) if state is not None else None
-    run = kernel.run_cascade(levels, S, None, None, lb, ub, regularize=True, mu=mu,
-                             guess=guess, max_iter=as_iterations)
-    if run is None or run.status != 0:
-        return None
-    active, mode, iters, sides = run.active, run.mode, run.iterations, run.sides
-    reports = []
-    residual, rank = run.residual, run.rank
-    points = run.points()
-    for i, (lv, (sv, damping)) in enumerate(zip(levels, run.spectra(), strict=True)):
-        # LevelReport's fields in order (positional: cheaper)
-        reports.append(LevelReport(
-            lv.name, lv.J.shape[0], residual[i], sv, rank[i], damping, lv.filter.threshold,
-            tuple(names[j] for j in np.flatnonzero(sides[i])) if active[i] else (),
-            _MODES[mode[i]], iters[i], 0.0, not mode[i]))
-    r = run.free
-    ones, zeros = (_ONES[:r], _ZEROS[:r]) if r <= _ONES.size else (np.ones(r), np.zeros(r))
-    reg = LevelReport("regularization", r, run.y_norm, ones, r, zeros, 0.0,
-                      tuple(names[j] for j in np.flatnonzero(sides[k])) if active[k] else (),
-                      _MODES[mode[k]], iters[k], 0.0, not mode[k])
-    if state is not None:
-        state.set_points(points)
-        state.set_sides(run.sides)
-    return StepResult(dq=run.dq, levels=reports, scheme="hqp",
-                      extras={"regularization": reg, "lower": lb, "upper": ub})
-
-
-_MODES = ("unconstrained", "active set (KKT verified)")
-"""Report status of the compiled path's levels, by :class:`hqp.kernel.CascadeRun` mode."""
-
-# Read-only, shared by the regularisation reports of the compiled path.
-_ONES = np.ones(512)
-_ONES.flags.writeable = False
-_ZEROS = np.zeros(512)
-_ZEROS.flags.writeable = False
-
-
-def _active_sides(dq, lb, ub) -> np.ndarray:
-    """+1 / −1 / 0 per joint: bound active at ``dq`` (:func:`hqp.kernel.active_sides`)."""
-    sides = np.zeros(dq.shape[0], dtype=np.int8)
-    kernel.active_sides(dq, lb, ub, sides)
-    return sides
-
-
-class _Cascade:
-    """State of the lexicographic cascade while one step is solved."""
-
-    def __init__(self, n, S, lb, ub, solver, names, warm, null_damping, warm_active,
-                 as_iterations):
-        self.null_damping = null_damping
-        self.warm_active = warm_active
-        self.as_iterations = as_iterations
-        self.active_sets: dict[int, np.ndarray] = {}
-        self.n, self.S, self.lb, self.ub = n, S, lb, ub
-        self.solver, self.names, self.warm = solver, names, warm
-        self.y = np.zeros(n)
-        self.Z = np.eye(n)
-        # Carried inequality rows on δq: lo ≤ C δq ≤ hi.
-        self.C = np.zeros((0, n))
-        self.c_lo = np.zeros(0)
-        self.c_hi = np.zeros(0)
-        self.solutions: dict[int, np.ndarray] = {}
-        # False until a level has produced a point: before that the current
-        # point is δq = 0, which violates the bounds of joints outside their
-        # limits by a genuine pull-back, not by solver noise (see _qp).
-        self.reached = False
-        if lb is not None:  # fixed for the step: precomputed for the hot checks
-            self._lo_tol = lb - FEASIBILITY_TOLERANCE
-            self._hi_tol = ub + FEASIBILITY_TOLERANCE
-            self._at_lo = np.isfinite(lb)
-            self._at_hi = np.isfinite(ub)
-
-    # ------------------------------------------------------------ helpers
-    def _feasible(self, step: np.ndarray) -> bool:
-        """Whether the current δq plus ``step`` (nv,) meets the box and carried rows.
-
-        The same test as ``l ≤ M u ≤ h`` on the QP rows, without building M:
-        the common case (the analytic step is feasible) stays cheap.
-        """
-        dq = self.dq() + step
-        if self.lb is not None and not ((dq >= self._lo_tol).all()
-                                        and (dq <= self._hi_tol).all()):
-            return False
-        if self.C.shape[0]:
-            v = self.C @ dq
-            return bool((v >= self.c_lo - FEASIBILITY_TOLERANCE).all()
-                        and (v <= self.c_hi + FEASIBILITY_TOLERANCE).all())
-        return True
-
-    def to_dq(self, y: np.ndarray) -> np.ndarray:
-        return y if self.S is None else self.S @ y
-
-    def dq(self) -> np.ndarray:
-        return self.to_dq(self.y)
-
-    def _rows_in_u(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Constraints of the current level on u: l ≤ M u ≤ h (box + carried)."""
-        SZ = self.Z if self.S is None else self.S @ self.Z
-        dq0 = self.dq()
-        blocks, lo, hi = [], [], []
-        if self.lb is not None:
-            blocks.append(SZ)
-            lo.append(self.lb - dq0)
-            hi.append(self.ub - dq0)
-        if self.C.shape[0]:
-            blocks.append(self.C @ SZ)
-            shift = self.C @ dq0
-            lo.append(self.c_lo - shift)
-            hi.append(self.c_hi - shift)
-        if not blocks:
-            r = self.Z.shape[1]
-            return np.zeros((0, r)), np.zeros(0), np.zeros(0)
-        return np.vstack(blocks), np.concatenate(lo), np.concatenate(hi)
-
-    def _active(self, dq: np.ndarray) -> tuple[str, ...]:
-        if self.lb is None:
-            return ()
-        return tuple(self.names[i] for i in np.flatnonzero(_active_sides(dq, self.lb, self.ub)))
-
-    # -------------------------------------------------------------- levels
-    def level(self, index: int, lv: LevelProblem) -> LevelReport:
-        if lv.lower is None:
-            return self._equality_level(index, lv)
-        eq = lv.equality_rows
-        Jt = lv.J if self.S is None else lv.J @ self.S
-        r = self.Z.shape[1]
-        A_full = Jt @ self.Z
-        A_e = A_full[eq]
-        r_e = lv.dx[eq] - Jt[eq] @ self.y
-        U, s, Vt = svd(A_e)
-        gains, alpha2 = lv.filter.gains(s)
-        p = s.size
-        rank = numerical_rank(s)
-        u = Vt[:p].T @ (gains * (U[:, :p].T @ r_e))
-        ineq = ~eq
-        J_I, r_I = Jt[ineq] @ self.Z, lv.dx[ineq] - Jt[ineq] @ self.y
-        lo_I = (lv.lower[ineq] + r_I) if ineq.any() else np.zeros(0)
-        hi_I = (lv.upper[ineq] + r_I) if ineq.any() else np.zeros(0)
-        w = np.zeros(int(ineq.sum()))
-        status, iters, elapsed, skipped = "unconstrained", 0, 0.0, True
-        if r and not (self._feasible(self.to_dq(self.Z @ u)) and _within(J_I @ u, lo_I, hi_I)):
-            M, m_lo, m_hi = self._rows_in_u()
-            H = self._level_hessian(A_e, Vt, p, rank, alpha2,
-                                    None if not ineq.any() else np.vstack([A_e, J_I]))
-            g = -A_e.T @ r_e
-            u, w, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, J_I, lo_I, hi_I)
-            skipped = False
-        self.y = self.y + self.Z @ u
-        self.reached = True
-        self.solutions[index] = self.y.copy()
-        if ineq.any():
-            J_dq = lv.J[ineq]
-            self.C = np.vstack([self.C, J_dq])
-            self.c_lo = np.concatenate([self.c_lo, lv.lower[ineq] + lv.dx[ineq] + w])
-            self.c_hi = np.concatenate([self.c_hi, lv.upper[ineq] + lv.dx[ineq] + w])
-        self.Z = self.Z @ Vt[rank:].T
-        s_report = s if not ineq.any() else np.linalg.svd(A_full, compute_uv=False)
-        a_report = alpha2 if not ineq.any() else np.zeros_like(s_report)
-        return LevelReport(
-            name=lv.name, dim=lv.dim, residual=0.0, singular_values=s_report,
-            rank=rank if not ineq.any() else numerical_rank(s_report), damping=a_report,
-            threshold=lv.filter.threshold, active_bounds=self._active(self.dq()),
-            status=status, iterations=iters, solve_time=elapsed, qp_skipped=skipped,
-        )
-
-    def _equality_level(self, index: int, lv: LevelProblem) -> LevelReport:
-        """:meth:`level` for a level of equality rows only (the common case)."""
-        Jt = lv.J if self.S is None else lv.J @ self.S
-        r = self.Z.shape[1]
-        A = Jt @ self.Z
-        res = lv.dx - Jt @ self.y
-        U, s, Vt = svd(A)
-        gains, alpha2 = lv.filter.gains(s)
-        p = s.size
-        rank = numerical_rank(s)
-        u = Vt[:p].T @ (gains * (U[:, :p].T @ res))
-        step = self.Z @ u
-        status, iters, elapsed, skipped = "unconstrained", 0, 0.0, True
-        if r and not self._feasible(self.to_dq(step)):
-            M, m_lo, m_hi = self._rows_in_u()
-            H = self._level_hessian(A, Vt, p, rank, alpha2, None)
-            g = -A.T @ res
-            found = self._active_set(index, H, g, M, m_lo, m_hi)
-            if found is not None:
-                u, status, iters, elapsed = found
-            else:
-                empty = np.zeros((0, r))
-                u, _, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, empty,
-                                                        np.zeros(0), np.zeros(0))
-            step = self.Z @ u
-            skipped = False
-        self.y = self.y + step
-        self.reached = True
-        self.solutions[index] = self.y
-        self._record_active(index)
-        self.Z = self.Z @ Vt[rank:].T
-        return LevelReport(
-            name=lv.name, dim=lv.dim, residual=0.0, singular_values=s, rank=rank,
-            damping=alpha2, threshold=lv.filter.threshold, active_bounds=self._active(self.dq()),
-            status=status, iterations=iters, solve_time=elapsed, qp_skipped=skipped,
-        )
-
-    def _level_hessian(self, A_e, Vt, p, rank, alpha2, rows_all) -> np.ndarray:
-        """``A_eᵀA_e + D`` (the level's filter) ``+ μ N Nᵀ`` (free-motion damping)."""
-        H = A_e.T @ A_e
-        if p:
-            Vp = Vt[:p].T
-            H += (Vp * alpha2) @ Vp.T
-        # Damp only directions that move none of this level's rows: they cost
-        # the level nothing, and left free a strict hierarchy spends any
-        # amount of joint motion there for a marginal gain once bounds are
-        # active. Inequality rows are excluded so slacks stay exact.
-        N = Vt[rank:].T if rows_all is None else _kernel(rows_all)
-        H += self.null_damping * (N @ N.T)
-        return H
-
-    def regularize(self, index: int) -> LevelReport:
-        """Last level: min ½‖y‖² over the remaining freedom."""
-        r = self.Z.shape[1]
-        u = -self.Z.T @ self.y
-        status, iters, elapsed, skipped = "unconstrained", 0, 0.0, True
-        if r and not self._feasible(self.to_dq(self.Z @ u)):
-            M, m_lo, m_hi = self._rows_in_u()
-            empty = np.zeros((0, r))
-            skipped = False
-            H, g = np.eye(r), self.Z.T @ self.y
-            try:
-                found = self._active_set(index, H, g, M, m_lo, m_hi)
-                if found is not None:
-                    u, status, iters, elapsed = found
-                else:
-                    u, _, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, empty,
-                                                            np.zeros(0), np.zeros(0))
-            except NoSolutionFound as exc:
-                # Every level and bound is already met by the current point;
-                # this level only picks the smallest such step. Keep the point
-                # and say so in the report rather than fail the whole step.
-                u = np.zeros(r)
-                status = f"kept the levels' point (regularization QP failed: {exc.status})"
-        if r:
-            self.y = self.y + self.Z @ u
-        self._record_active(index)
-        return LevelReport(name="regularization", dim=r, residual=float(np.linalg.norm(self.y)),
-                           singular_values=np.ones(r), rank=r, damping=np.zeros(r),
-                           active_bounds=self._active(self.dq()), status=status,
-                           iterations=iters, solve_time=elapsed, qp_skipped=skipped)
-
-    def _active_set(self, index, H, g, M, m_lo, m_hi):
-        """The level's QP optimum from a guessed active set, if it verifies.
-
-        The guess: the bounds active in the previous step's solution of this
-        level, plus the rows already tight at the current point (bounds that
-        the levels above have just reached). :func:`hqp.kernel.active_set_qp`
-        refines it a few times and returns only a KKT-verified point, the QP's
-        unique optimum (H is positive definite); otherwise the back-end solves
-        the QP. Joints held at their limits from step to step (the common
-        case once limits are reached) then cost one small linear system.
-
-        Returns:
-            ``(u, status, iterations, time)`` or None.
-        """
-        if self.reached:
-            m_lo, m_hi = _widened(m_lo, m_hi)
-        rows = M.shape[0]
-        guess = np.zeros(rows, dtype=np.int8)  # box rows first, then carried rows
-        previous = self.warm_active.get(index)
-        if previous is not None and previous.shape == (self.n,) and self.lb is not None:
-            guess[:self.n] = previous
-        W = np.zeros(rows, dtype=np.int8)
-        kernel.initial_working_set(m_lo, m_hi, np.abs(M).max(axis=1, initial=0.0) > 1e-12,
-                                   guess, W)
-        start = time.perf_counter()
-        ok, u, iters = kernel.active_set_qp(np.ascontiguousarray(H), g, np.ascontiguousarray(M),
-                                            m_lo, m_hi, W, self.as_iterations,
-                                            ACTIVE_SET_TOLERANCE)
-        if not ok:
-            return None
-        return u, "active set (KKT verified)", iters, time.perf_counter() - start
-
-    def _record_active(self, index: int) -> None:
-        """Remember which bounds the level's solution holds (next step's guess)."""
-        if self.lb is None:
-            return
-        self.active_sets[index] = _active_sides(self.dq(), self.lb, self.ub)
-
-    def _qp(self, index, H, g, M, m_lo, m_hi, J_I, lo_I, hi_I):
-        """Solve the level's QP in (u, w); returns u, w and solver info."""
-        r, k = H.shape[0], J_I.shape[0]
-        # u = 0 is the point the levels above reached; where it violates a row
-        # only by solver noise, widen that row so the QP stays feasible. Every
-        # row is also relaxed by QP_RELAXATION: once bounds are active the
-        # feasible set can shrink to a sliver of the solver's tolerance, which
-        # interior and ALM solvers misreport as infeasible. The final step is
-        # clipped back into the exact bounds.
-        # Not at the first level: there u = 0 is δq = 0, and a joint outside
-        # its range has a positive lower (negative upper) bound, its pull-back,
-        # which may be as small as the noise (k_lim × a tiny overshoot).
-        # Widening it would let the QP skip the pull-back and the final clip
-        # fail with "bound violation" (starts outside the limits, once they
-        # were nearly back: 2 episodes in 200 on random manikin runs).
-        if self.reached:
-            m_lo, m_hi = _widened(m_lo, m_hi)
-        # Implicit equalities. Once several joints sit on their bounds, the
-        # levels above can leave them no room: bound rows active at u = 0 may
-        # admit only directions on which they stay exactly at 0 (16 active
-        # rows of rank 11 in 14 dimensions, say). The feasible set is then a
-        # lower-dimensional face, thickened only by QP_RELAXATION, and ALM
-        # and active-set solvers misreport it (proxsuite: closest-feasible,
-        # primal infeasible or max-iter; daqp: not found). Every feasible u
-        # keeps those rows at 0, so restrict u to their null space (u = B v)
-        # and drop them: same optimum, a QP with a proper interior.
-        B = _free_basis(M, m_lo, m_hi)
-        if B is not None and B.shape[1] == 0:
-            # Every direction is locked: u = 0 is the only feasible point; the
-            # slacks of the level's inequality rows follow in closed form.
-            w = -np.clip(0.0, lo_I, hi_I)
-            return np.zeros(r), w, "locked by the bounds (no QP needed)", 0, 0.0
-        if B is not None:
-            H, g = B.T @ H @ B, B.T @ g
-            M, J_I = M @ B, J_I @ B
-            keep = np.linalg.norm(M, axis=1) > 1e-12  # the locked rows vanish
-            M, m_lo, m_hi = M[keep], m_lo[keep], m_hi[keep]
-            r = B.shape[1]
-        m_lo = m_lo - QP_RELAXATION
-        m_hi = m_hi + QP_RELAXATION
-        if k:
-            H = np.block([[H, np.zeros((r, k))], [np.zeros((k, r)), np.eye(k)]])
-            g = np.concatenate([g, np.zeros(k)])
-            M = np.hstack([M, np.zeros((M.shape[0], k))])
-            M = np.vstack([M, np.hstack([J_I, -np.eye(k)])])
-            m_lo = np.concatenate([m_lo, lo_I])
-            m_hi = np.concatenate([m_hi, hi_I])
-        x0 = None
-        if index in self.warm and self.warm[index].shape == (self.n,):
-            u0 = self.Z.T @ (self.warm[index] - self.y)
-            x0 = np.concatenate([u0 if B is None else B.T @ u0, np.zeros(k)])
-        result = self.solver.solve(H, g, M, m_lo, m_hi, x0)
-        x = result.x
-        if (not result.success or x is None or not np.all(np.isfinite(x))
-                or not _within(M @ x, m_lo, m_hi, CLIP_TOLERANCE)):
-            raise NoSolutionFound(
-                f"QP back-end {self.solver.name!r} failed at level {index} "
-                f"(status: {result.status}); the previous steps are unaffected. Try another "
-                "back-end (backend='qpsolvers:<solver>') or check the level's inequalities",
-                level=index, problem={"H": H, "g": g, "C": M, "l": m_lo, "u": m_hi,
-                                      "basis": B},
-                status=result.status, backend=self.solver.name)
-        u = x[:r] if B is None else B @ x[:r]
-        return u, x[r:], result.status, result.iterations, result.solve_time
-
-    def clip(self, dq: np.ndarray, index: int) -> np.ndarray:
-        """Clip solver noise (≤ CLIP_TOLERANCE) off the step bounds."""
-        excess = np.maximum(self.lb - dq, dq - self.ub).max(initial=0.0)
-        if excess > CLIP_TOLERANCE:
-            raise NoSolutionFound(f"the step leaves its bounds by {excess:.2e}; the QP "
-                                  "back-end's tolerance is too loose", level=index,
-                                  status="bound violation", backend=self.solver.name)
-        return np.clip(dq, self.lb, self.ub)
-
-
-def _widened(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rows violated at u = 0 by solver noise (≤ CLIP_TOLERANCE) widened to 0 (see _qp)."""
-    return (np.where((lo > 0) & (lo <= CLIP_TOLERANCE), 0.0, lo),
-            np.where((hi < 0) & (hi >= -CLIP_TOLERANCE), 0.0, hi))
-
-
-def _free_basis(M: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
-    """Orthonormal basis of the directions that keep every locked row at 0.
-
-    The rows of ``l ≤ M u ≤ h`` active at ``u = 0`` (within
-    :data:`ACTIVE_TOLERANCE`) define the cone of feasible directions
-    ``{u : a_i u ≤ 0}`` (rows sign-adjusted). A row is an *implicit equality*
-    (locked) when ``a_i u = 0`` on the whole cone. When the active rows are
-    linearly independent the cone has an interior and none is locked, so the
-    common case costs one small SVD; otherwise one LP finds them:
-    ``max Σ t_i  s.t.  a_i u + t_i ≤ 0, 0 ≤ t_i ≤ 1`` (the cone is
-    homogeneous, so every row that can leave its bound reaches ``t_i = 1``
-    and the locked ones stay at 0).
-
-    Returns:
-        ``B`` (r, r') with orthonormal columns spanning the null space of the
-        locked rows, or None when no row is locked.
-    """
-    act_hi = hi <= ACTIVE_TOLERANCE
-    act_lo = lo >= -ACTIVE_TOLERANCE
-    A = np.vstack([M[act_hi], -M[act_lo]])
-    norms = np.linalg.norm(A, axis=1)
-    A = A[norms > 1e-12] / norms[norms > 1e-12, None]
-    k, r = A.shape
-    if k < 2 or numerical_rank(np.linalg.svd(A, compute_uv=False)) == k:
-        return None
-    from scipy.optimize import linprog
-
-    lp = linprog(np.concatenate([np.zeros(r), -np.ones(k)]),
-                 A_ub=np.hstack([A, np.eye(k)]), b_ub=np.zeros(k),
-                 bounds=[(-1e3, 1e3)] * r + [(0.0, 1.0)] * k, method="highs")
-    if lp.status != 0:  # cannot happen for this bounded, feasible LP; be safe
-        return None
-    locked = A[lp.x[r:] < LOCK_TOLERANCE]
-    if not locked.shape[0]:
-        return None
-    _, s, Vt = svd(locked)
-    return Vt[numerical_rank(s):].T
-
-
-def _kernel(A: np.ndarray) -> np.ndarray:
-    """Orthonormal basis of the kernel of A (r, r − rank)."""
-    _, s, Vt = svd(A)
-    return Vt[numerical_rank(s):].T
-
-
-def _within(v: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-            tol: float = FEASIBILITY_TOLERANCE) -> bool:
-    return bool(np.all(v >= lo - tol) and np.all(v <= hi + tol))
-
-
-def _residual(lv: LevelProblem, dq: np.ndarray) -> float:
-    v = lv.J @ dq - lv.dx
-    if lv.lower is None:
-        return float(np.linalg.norm(v))
-    excess = np.maximum(np.maximum(lv.lower - v, v - lv.upper), 0.0)
-    return float(np.linalg.norm(excess))
+    return mu
 
 
 class HqpScheme(Scheme):
     """Hierarchical QP with joint limits as hard constraints (level 0).
 
     Args:
-        robot: The robot.
+        robot: The robot (None: matrices only).
         stack: Priority levels; inequality tasks (e.g. ``half_space``)
             allowed at any level.
         W: Joint-space metric of the filter and of the last (regularisation)
@@ -684,43 +107,45 @@ class HqpScheme(Scheme):
         limit_gain: ``k_lim`` in (0, 1] of the joint-position bounds.
         dt: Time step [s]; when set, joint speed limits apply too.
         joint_limits: False to drop level 0 (then hqp equals stack).
-        backend: ``"proxsuite"`` or ``"qpsolvers:<solver>"``.
-        null_damping: μ of the free-motion damping in each QP (see
-            :data:`NULL_DAMPING`); 0 for the exact lexicographic optimum.
+        backend: A registered QP back-end name or a :class:`hqp.qp.QpBackend`.
+        null_damping: μ of the free-motion damping in each QP; 0 for the
+            exact lexicographic optimum.
         null_space: Not used by hqp (add a posture task as the last level
             instead); accepted so schemes are interchangeable, must be None.
         active_set: Solve each QP from the previous step's active bounds
-            first, calling the back-end only when that fails to verify (see
-            :func:`solve_hqp`); False: the back-end solves every QP.
+            first; False: the back-end solves every QP.
+        executor: ``"compiled"`` (default) or ``"reference"``.
+
+    Attributes:
+        warm: The :class:`HqpWarmStart` of the next step.
     """
 
     name = "hqp"
+    takes_bounds = True
+    takes_null_space = False
 
-    def __init__(self, robot, stack, *, W=None, filter=None, limit_gain=DEFAULT_LIMIT_GAIN,
-                 dt=None, joint_limits: bool = True, backend="proxsuite",
-                 null_damping: float = NULL_DAMPING, null_space=None, active_set: bool = True):
+    def __init__(self, robot, stack=None, *, W=None, filter=None,
+                 limit_gain=DEFAULT_LIMIT_GAIN, dt=None, joint_limits: bool = True,
+                 backend="proxsuite", null_damping: float = NULL_DAMPING, null_space=None,
+                 active_set: bool = True, executor: str = "compiled"):
         if null_space is not None:
             raise InvalidInputError("the hqp scheme takes no null_space term; put a posture "
                                     "task in the last level instead")
-        super().__init__(robot, stack, W=W, filter=filter)
-        self.bounds = StepBounds(robot, limit_gain=limit_gain, dt=dt) if joint_limits else None
+        super().__init__(robot, stack, W=W, filter=filter, executor=executor)
+        self.step_bounds = (StepBounds(robot, limit_gain=limit_gain, dt=dt)
+                            if joint_limits and robot is not None else None)
         self.backend = make_backend(backend)
-        self.state = HqpState()
-        if not (np.isfinite(null_damping) and null_damping >= 0):
-            raise InvalidInputError(f"null_damping must be finite and >= 0, got {null_damping!r}")
-        self.null_damping = float(null_damping)
-        self._names = list(robot.joint_names)
+        self.null_damping = _checked_damping(null_damping)
         self.active_set = bool(active_set)
 
-    def _solve(self, q, problems, W, z):
-        lower, upper = self.bounds(q) if self.bounds is not None else (None, None)
-        if not isinstance(problems, StackedLevels):  # not from build_levels: check all
-            return solve_hqp(problems, W=W, lower=lower, upper=upper, backend=self.backend,
-                             joint_names=self.robot.joint_names, state=self.state,
-                             null_damping=self.null_damping, active_set=self.active_set)
-        # build_levels' levels are checked, and StepBounds always returns
-        # lower ≤ upper of shape (nv,) without NaN: skip the validation.
-        S = None if W is None else metric_root_inverse(W, self.robot.nv)
-        return _solve_checked(problems, self.robot.nv, S, lower, upper, self.backend,
-                              self._names, self.state, self.null_damping,
-                              ACTIVE_SET_ITERATIONS if self.active_set else 0)
+    def bounds(self, q):
+        """The joint step bounds at ``q`` (level 0), or ``(None, None)``."""
+        if self.step_bounds is None:
+            return None, None
+        return self.step_bounds(q)
+
+    def solve(self, problem: StepProblem, warm: object = None) -> StepResult:
+        """The step of ``problem`` from the warm start ``warm`` (a previous ``result.warm``)."""
+        return solve_hqp(problem, self.backend, self.null_damping,
+                         warm if isinstance(warm, HqpWarmStart) else None, self.active_set,
+                         self.executor)

@@ -60,7 +60,7 @@ import pinocchio as pin
 
 from hqp.errors import InvalidInputError, ModelError, NoSolutionFound, UnsupportedTaskError
 from hqp.linalg import null_space_basis, numerical_rank, svd
-from hqp.problem import LevelProblem, LevelReport, StepResult
+from hqp.problem import LevelReport, StepProblem, StepResult
 from hqp.schemes.base import Scheme
 
 DEFAULT_WEIGHT_RATIO = 1e-2
@@ -101,6 +101,7 @@ class PlacoScheme(Scheme):
     """
 
     name = "placo"
+    takes_null_space = False
 
     def __init__(self, robot, stack, *, W=None, filter=None,
                  weights: Sequence[float] | None = None,
@@ -209,7 +210,13 @@ class PlacoScheme(Scheme):
             "the URDF (a fixed joint) or use a zero offset on a frame at the TCP")
 
     # ------------------------------------------------------------- step
-    def _solve(self, q, problems: list[LevelProblem], W, z) -> StepResult:
+    def solve(self, problem: StepProblem, warm: object = None) -> StepResult:
+        """Hand the step to placo's solver at ``problem.q`` (placo keeps its own state)."""
+        if problem.q is None:
+            raise InvalidInputError("the placo scheme solves problems assembled on its robot "
+                                    "(scheme.problem(q)), not matrices")
+        q = problem.q
+        problems = problem.levels
         robot = self.placo_robot
         for name, value in zip(self.joint_names, q, strict=True):
             robot.set_joint(name, float(value))
@@ -231,7 +238,8 @@ class PlacoScheme(Scheme):
         after = np.array([robot.get_joint(n) for n in self.joint_names])
         dq = after - before
         return StepResult(dq=dq, levels=self._reports(q, problems, dq, elapsed), scheme="placo",
-                          extras={"solve_time": elapsed, "level_weights": self.level_weights})
+                          extras={"solve_time": elapsed, "level_weights": self.level_weights},
+                          problem=problem, executor="placo")
 
     def _reports(self, q, problems, dq, elapsed) -> list[LevelReport]:
         q_new = q + dq

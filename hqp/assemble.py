@@ -1,0 +1,170 @@
+"""``assemble``: tasks → one :class:`hqp.StepProblem` per step.
+
+Three jobs, each its own function: :func:`evaluate_tasks` writes every task's
+error and Jacobian into the stacked arrays, :func:`weigh` turns errors into
+desired displacements and applies the tasks' weights, and :func:`assemble`
+puts them with the level layout, the bounds and the metric into the frozen
+problem, validated once (shapes, finiteness, the task named when it
+misbehaves).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from hqp.errors import NonFiniteError, ShapeError
+from hqp.filtering import NO_FILTER, Filter
+from hqp.problem import StepProblem, TaskRows
+from hqp.robot import Robot
+from hqp.stack import Stack
+from hqp.task import Task
+
+_BASE_DESIRED_STEP = Task.desired_step
+
+
+def evaluate_tasks(robot: Robot, tasks: Sequence[Task], errors: np.ndarray,
+                   J: np.ndarray) -> list[tuple[int, np.ndarray | None, np.ndarray | None]]:
+    """Write every task's error and Jacobian into consecutive rows.
+
+    The robot's kinematics must be up to date (``robot.update(q)``).
+
+    Args:
+        robot: The robot.
+        tasks: The tasks, in row order.
+        errors: Output (m,): each task's error e.
+        J: Output (m, nv): each task's Jacobian.
+
+    Returns:
+        ``(start row, lower, upper)`` of every inequality task (its bounds on
+        ``J δq − δX``, unscaled).
+    """
+    bounds = []
+    a = 0
+    for task in tasks:
+        b = a + task.dim
+        lower, upper = task.compute_into(robot, errors[a:b], J[a:b])
+        if lower is not None or upper is not None:
+            bounds.append((a, lower, upper))
+        a = b
+    return bounds
+
+
+def weigh(tasks: Sequence[Task], errors: np.ndarray, J: np.ndarray, dx: np.ndarray) -> None:
+    """Desired displacements ``δX = desired_step(e)`` and the weights, in place.
+
+    Each task's rows of ``J`` and ``δX`` are scaled by ``sqrt(weight)``, so
+    that tasks sharing a level trade off by weight.
+
+    Args:
+        tasks: The tasks, in row order.
+        errors: Their errors (m,).
+        J: Their Jacobians (m, nv), scaled in place.
+        dx: Output (m,): δX, scaled.
+    """
+    # The usual case, every task −gain·e with one gain and weight 1: one
+    # array operation for the whole stack.
+    first = tasks[0]
+    uniform = all(t.weight == 1.0 and t.max_step is None and t.gain == first.gain
+                  and type(t).desired_step is _BASE_DESIRED_STEP for t in tasks)
+    if uniform:
+        np.multiply(errors, -first.gain, out=dx)
+        return
+    a = 0
+    for task in tasks:
+        b = a + task.dim
+        scale = 1.0 if task.weight == 1.0 else math.sqrt(task.weight)
+        if task.max_step is None and type(task).desired_step is _BASE_DESIRED_STEP:
+            np.multiply(errors[a:b], -task.gain * scale, out=dx[a:b])
+        else:
+            dx[a:b] = scale * np.asarray(task.desired_step(errors[a:b].copy()), dtype=float)
+        if scale != 1.0:
+            J[a:b] *= scale
+        a = b
+
+
+def assemble(robot: Robot, stack: Stack, *, default_filter: Filter = NO_FILTER,
+             metric: np.ndarray | None = None, metric_factor: np.ndarray | None = None,
+             lower: np.ndarray | None = None, upper: np.ndarray | None = None,
+             z: np.ndarray | None = None, q: np.ndarray | None = None) -> StepProblem:
+    """Evaluate, weigh and stack every task of ``stack`` into a :class:`StepProblem`.
+
+    The robot's kinematics must be up to date at the step's ``q``
+    (:meth:`hqp.Robot.update`).
+
+    Args:
+        robot: The robot.
+        stack: The priority levels.
+        default_filter: Filter of the levels that set none.
+        metric: The joint-space metric W (nv, nv), or None.
+        metric_factor: ``S`` with ``S Sᵀ = W⁻¹``, or None.
+        lower: Joint step bounds (nv,) [rad], or None.
+        upper: Joint step bounds (nv,) [rad], or None.
+        z: Null-space vector (nv,), or None.
+        q: The configuration the robot was updated at (nq,), kept in the problem.
+
+    Raises:
+        ShapeError: A task returned arrays of the wrong shape.
+        NonFiniteError: A task returned NaN or inf (the task is named).
+    """
+    tasks = stack.tasks
+    nv = robot.nv
+    rows = sum(t.dim for t in tasks)
+    J = np.empty((rows, nv))
+    errors = np.empty(rows)
+    dx = np.empty(rows)
+    inequalities = evaluate_tasks(robot, tasks, errors, J)
+    weigh(tasks, errors, J, dx)
+    offsets = [0]
+    task_rows = []
+    a = 0
+    for i, level in enumerate(stack.levels):
+        for task in level.tasks:
+            task_rows.append(TaskRows(task.label, i, a, a + task.dim))
+            a += task.dim
+        offsets.append(a)
+    row_lower = row_upper = None
+    if inequalities:
+        row_lower = np.zeros(rows)
+        row_upper = np.zeros(rows)
+        by_start = {t.start: (t, task) for t, task in zip(task_rows, tasks, strict=True)}
+        for start, lo, hi in inequalities:
+            rows_t, task = by_start[start]
+            m = rows_t.stop - rows_t.start
+            scale = 1.0 if task.weight == 1.0 else math.sqrt(task.weight)
+            row_lower[start:rows_t.stop] = scale * _bound(lo, m, -np.inf, task, "lower")
+            row_upper[start:rows_t.stop] = scale * _bound(hi, m, np.inf, task, "upper")
+    if not (math.isfinite(float(dx @ dx)) and math.isfinite(float(np.abs(J).max(initial=0.0)))):
+        _name_the_non_finite_task(tasks, task_rows, errors, J, dx)
+    return StepProblem(
+        J, dx, errors, tuple(offsets), tuple(lv.name for lv in stack.levels),
+        tuple(lv.filter or default_filter for lv in stack.levels), tuple(task_rows),
+        row_lower, row_upper, lower, upper, metric, metric_factor, z,
+        tuple(robot.joint_names), q)
+
+
+def _bound(value, m: int, default: float, task: Task, which: str) -> np.ndarray:
+    if value is None:
+        return np.full(m, default)
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (m,):
+        raise ShapeError(f"{task!r} returned {which} bounds of shape {arr.shape}, "
+                         f"expected ({m},)")
+    if np.any(np.isnan(arr)):
+        raise NonFiniteError(f"{task!r} returned {which} bounds holding NaN; use -inf/+inf "
+                             "for no bound")
+    return arr
+
+
+def _name_the_non_finite_task(tasks, task_rows, errors, J, dx) -> None:
+    """Raise NonFiniteError naming the first task with non-finite output."""
+    for t, task in zip(task_rows, tasks, strict=True):
+        a, b = t.start, t.stop
+        if not np.all(np.isfinite(errors[a:b])) or not np.all(np.isfinite(J[a:b])):
+            raise NonFiniteError(f"{task!r} returned non-finite entries (error "
+                                 f"{errors[a:b]}); check its compute()")
+        if not np.all(np.isfinite(dx[a:b])):
+            raise NonFiniteError(f"{task!r} returned a desired step with non-finite entries "
+                                 f"({dx[a:b]}); check its desired_step")

@@ -1,0 +1,29 @@
+"""The two executors of every built-in scheme.
+
+``"compiled"`` (the default) runs a step's cascade in numba-compiled code,
+with the QP back-ends for what its active set cannot settle; ``"reference"``
+is numpy written from the mathematics and, for ``hqp``, exact. They share no
+code, so each checks the other (``tests/test_executors.py``); their
+tolerances are all in :mod:`hqp.executors.constants`. A filter profile without
+a compiled form runs on the reference executor, and the result says so
+(``StepResult.executor``).
+"""
+
+from __future__ import annotations
+
+from hqp.errors import InvalidInputError
+
+EXECUTORS = ("compiled", "reference")
+"""The executor names a built-in scheme accepts."""
+
+
+def check_executor(name: str) -> str:
+    """Return ``name`` if it names an executor.
+
+    Raises:
+        InvalidInputError: Unknown name (the message lists the known ones).
+    """
+    if name not in EXECUTORS:
+        raise InvalidInputError(f"executor {name!r} is not one of {list(EXECUTORS)}; "
+                                "'compiled' is the fast default, 'reference' the numpy check")
+    return name

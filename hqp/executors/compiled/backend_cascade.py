@@ -1,0 +1,419 @@
+"""The QP back-end path of the compiled executor's hierarchical QP.
+
+Runs when the compiled cascade cannot settle a step by itself: a level with
+inequality rows, or a level QP whose active set does not verify. The cascade
+is the one of :mod:`hqp.executors.compiled.hqp` (``docs/mathematics.md`` §4),
+in numpy, with each level's QP tried by the compiled active set first and
+then handed to the QP back-end. What makes back-end QPs well-posed —
+implicit equalities removed, rows relaxed by ``QP_RELAXATION``, solver noise
+clipped — is in ``docs/decisions.md``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from hqp.errors import NoSolutionFound
+from hqp.executors.compiled.active_set import active_set_qp, active_sides, initial_working_set
+from hqp.executors.constants import (
+    ACTIVE_SET_TOLERANCE,
+    ACTIVE_TOLERANCE,
+    CLIP_TOLERANCE,
+    FEASIBILITY_TOLERANCE,
+    LOCK_TOLERANCE,
+    QP_RELAXATION,
+)
+from hqp.linalg import numerical_rank, svd
+from hqp.problem import LevelProblem, LevelReport
+
+
+def _active_sides(dq, lb, ub) -> np.ndarray:
+    """+1 / −1 / 0 per joint: bound active at ``dq`` (:func:`hqp.kernel.active_sides`)."""
+    sides = np.zeros(dq.shape[0], dtype=np.int8)
+    active_sides(dq, lb, ub, sides)
+    return sides
+
+
+class Cascade:
+    """State of the lexicographic cascade while one step is solved (QP back-end path)."""
+
+    def __init__(self, n, S, lb, ub, solver, names, warm, null_damping, warm_active,
+                 as_iterations):
+        self.null_damping = null_damping
+        self.warm_active = warm_active
+        self.as_iterations = as_iterations
+        self.active_sets: dict[int, np.ndarray] = {}
+        self.n, self.S, self.lb, self.ub = n, S, lb, ub
+        self.solver, self.names, self.warm = solver, names, warm
+        self.y = np.zeros(n)
+        self.Z = np.eye(n)
+        # Carried inequality rows on δq: lo ≤ C δq ≤ hi.
+        self.C = np.zeros((0, n))
+        self.c_lo = np.zeros(0)
+        self.c_hi = np.zeros(0)
+        self.solutions: dict[int, np.ndarray] = {}
+        # False until a level has produced a point: before that the current
+        # point is δq = 0, which violates the bounds of joints outside their
+        # limits by a genuine pull-back, not by solver noise (see _qp).
+        self.reached = False
+        if lb is not None:  # fixed for the step: precomputed for the hot checks
+            self._lo_tol = lb - FEASIBILITY_TOLERANCE
+            self._hi_tol = ub + FEASIBILITY_TOLERANCE
+            self._at_lo = np.isfinite(lb)
+            self._at_hi = np.isfinite(ub)
+
+    # ------------------------------------------------------------ helpers
+    def _feasible(self, step: np.ndarray) -> bool:
+        """Whether the current δq plus ``step`` (nv,) meets the box and carried rows.
+
+        The same test as ``l ≤ M u ≤ h`` on the QP rows, without building M:
+        the common case (the analytic step is feasible) stays cheap.
+        """
+        dq = self.dq() + step
+        if self.lb is not None and not ((dq >= self._lo_tol).all()
+                                        and (dq <= self._hi_tol).all()):
+            return False
+        if self.C.shape[0]:
+            v = self.C @ dq
+            return bool((v >= self.c_lo - FEASIBILITY_TOLERANCE).all()
+                        and (v <= self.c_hi + FEASIBILITY_TOLERANCE).all())
+        return True
+
+    def to_dq(self, y: np.ndarray) -> np.ndarray:
+        """``δq = S y``."""
+        return y if self.S is None else self.S @ y
+
+    def dq(self) -> np.ndarray:
+        """The current point as δq (nv,)."""
+        return self.to_dq(self.y)
+
+    def _rows_in_u(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Constraints of the current level on u: l ≤ M u ≤ h (box + carried)."""
+        SZ = self.Z if self.S is None else self.S @ self.Z
+        dq0 = self.dq()
+        blocks, lo, hi = [], [], []
+        if self.lb is not None:
+            blocks.append(SZ)
+            lo.append(self.lb - dq0)
+            hi.append(self.ub - dq0)
+        if self.C.shape[0]:
+            blocks.append(self.C @ SZ)
+            shift = self.C @ dq0
+            lo.append(self.c_lo - shift)
+            hi.append(self.c_hi - shift)
+        if not blocks:
+            r = self.Z.shape[1]
+            return np.zeros((0, r)), np.zeros(0), np.zeros(0)
+        return np.vstack(blocks), np.concatenate(lo), np.concatenate(hi)
+
+    def _active(self, dq: np.ndarray) -> tuple[str, ...]:
+        if self.lb is None:
+            return ()
+        return tuple(self.names[i] for i in np.flatnonzero(_active_sides(dq, self.lb, self.ub)))
+
+    # -------------------------------------------------------------- levels
+    def level(self, index: int, lv: LevelProblem) -> LevelReport:
+        """Solve level ``index`` (1-based) and restrict the freedom to its optimal set."""
+        if lv.lower is None:
+            return self._equality_level(index, lv)
+        eq = lv.equality_rows
+        Jt = lv.J if self.S is None else lv.J @ self.S
+        r = self.Z.shape[1]
+        A_full = Jt @ self.Z
+        A_e = A_full[eq]
+        r_e = lv.dx[eq] - Jt[eq] @ self.y
+        U, s, Vt = svd(A_e)
+        gains, alpha2 = lv.filter.gains(s)
+        p = s.size
+        rank = numerical_rank(s)
+        u = Vt[:p].T @ (gains * (U[:, :p].T @ r_e))
+        ineq = ~eq
+        J_I, r_I = Jt[ineq] @ self.Z, lv.dx[ineq] - Jt[ineq] @ self.y
+        lo_I = (lv.lower[ineq] + r_I) if ineq.any() else np.zeros(0)
+        hi_I = (lv.upper[ineq] + r_I) if ineq.any() else np.zeros(0)
+        w = np.zeros(int(ineq.sum()))
+        status, iters, elapsed, skipped = "unconstrained", 0, 0.0, True
+        if r and not (self._feasible(self.to_dq(self.Z @ u)) and _within(J_I @ u, lo_I, hi_I)):
+            M, m_lo, m_hi = self._rows_in_u()
+            H = self._level_hessian(A_e, Vt, p, rank, alpha2,
+                                    None if not ineq.any() else np.vstack([A_e, J_I]))
+            g = -A_e.T @ r_e
+            u, w, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, J_I, lo_I, hi_I)
+            skipped = False
+        self.y = self.y + self.Z @ u
+        self.reached = True
+        self.solutions[index] = self.y.copy()
+        if ineq.any():
+            J_dq = lv.J[ineq]
+            self.C = np.vstack([self.C, J_dq])
+            self.c_lo = np.concatenate([self.c_lo, lv.lower[ineq] + lv.dx[ineq] + w])
+            self.c_hi = np.concatenate([self.c_hi, lv.upper[ineq] + lv.dx[ineq] + w])
+        self.Z = self.Z @ Vt[rank:].T
+        s_report = s if not ineq.any() else np.linalg.svd(A_full, compute_uv=False)
+        a_report = alpha2 if not ineq.any() else np.zeros_like(s_report)
+        return LevelReport(
+            name=lv.name, dim=lv.dim, residual=0.0, singular_values=s_report,
+            rank=rank if not ineq.any() else numerical_rank(s_report), damping=a_report,
+            threshold=lv.filter.threshold, active_bounds=self._active(self.dq()),
+            status=status, iterations=iters, solve_time=elapsed, qp_skipped=skipped,
+        )
+
+    def _equality_level(self, index: int, lv: LevelProblem) -> LevelReport:
+        """:meth:`level` for a level of equality rows only (the common case)."""
+        Jt = lv.J if self.S is None else lv.J @ self.S
+        r = self.Z.shape[1]
+        A = Jt @ self.Z
+        res = lv.dx - Jt @ self.y
+        U, s, Vt = svd(A)
+        gains, alpha2 = lv.filter.gains(s)
+        p = s.size
+        rank = numerical_rank(s)
+        u = Vt[:p].T @ (gains * (U[:, :p].T @ res))
+        step = self.Z @ u
+        status, iters, elapsed, skipped = "unconstrained", 0, 0.0, True
+        if r and not self._feasible(self.to_dq(step)):
+            M, m_lo, m_hi = self._rows_in_u()
+            H = self._level_hessian(A, Vt, p, rank, alpha2, None)
+            g = -A.T @ res
+            found = self._active_set(index, H, g, M, m_lo, m_hi)
+            if found is not None:
+                u, status, iters, elapsed = found
+            else:
+                empty = np.zeros((0, r))
+                u, _, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, empty,
+                                                        np.zeros(0), np.zeros(0))
+            step = self.Z @ u
+            skipped = False
+        self.y = self.y + step
+        self.reached = True
+        self.solutions[index] = self.y
+        self._record_active(index)
+        self.Z = self.Z @ Vt[rank:].T
+        return LevelReport(
+            name=lv.name, dim=lv.dim, residual=0.0, singular_values=s, rank=rank,
+            damping=alpha2, threshold=lv.filter.threshold, active_bounds=self._active(self.dq()),
+            status=status, iterations=iters, solve_time=elapsed, qp_skipped=skipped,
+        )
+
+    def _level_hessian(self, A_e, Vt, p, rank, alpha2, rows_all) -> np.ndarray:
+        """``A_eᵀA_e + D`` (the level's filter) ``+ μ N Nᵀ`` (free-motion damping)."""
+        H = A_e.T @ A_e
+        if p:
+            Vp = Vt[:p].T
+            H += (Vp * alpha2) @ Vp.T
+        # Damp only directions that move none of this level's rows: they cost
+        # the level nothing, and left free a strict hierarchy spends any
+        # amount of joint motion there for a marginal gain once bounds are
+        # active. Inequality rows are excluded so slacks stay exact.
+        N = Vt[rank:].T if rows_all is None else _kernel(rows_all)
+        H += self.null_damping * (N @ N.T)
+        return H
+
+    def regularize(self, index: int) -> LevelReport:
+        """Last level: min ½‖y‖² over the remaining freedom."""
+        r = self.Z.shape[1]
+        u = -self.Z.T @ self.y
+        status, iters, elapsed, skipped = "unconstrained", 0, 0.0, True
+        if r and not self._feasible(self.to_dq(self.Z @ u)):
+            M, m_lo, m_hi = self._rows_in_u()
+            empty = np.zeros((0, r))
+            skipped = False
+            H, g = np.eye(r), self.Z.T @ self.y
+            try:
+                found = self._active_set(index, H, g, M, m_lo, m_hi)
+                if found is not None:
+                    u, status, iters, elapsed = found
+                else:
+                    u, _, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, empty,
+                                                            np.zeros(0), np.zeros(0))
+            except NoSolutionFound as exc:
+                # Every level and bound is already met by the current point;
+                # this level only picks the smallest such step. Keep the point
+                # and say so in the report rather than fail the whole step.
+                u = np.zeros(r)
+                status = f"kept the levels' point (regularization QP failed: {exc.status})"
+        if r:
+            self.y = self.y + self.Z @ u
+        self._record_active(index)
+        return LevelReport(name="regularization", dim=r, residual=float(np.linalg.norm(self.y)),
+                           singular_values=np.ones(r), rank=r, damping=np.zeros(r),
+                           active_bounds=self._active(self.dq()), status=status,
+                           iterations=iters, solve_time=elapsed, qp_skipped=skipped)
+
+    def _active_set(self, index, H, g, M, m_lo, m_hi):
+        """The level's QP optimum from a guessed active set, if it verifies.
+
+        The guess: the bounds active in the previous step's solution of this
+        level, plus the rows already tight at the current point (bounds that
+        the levels above have just reached). :func:`hqp.kernel.active_set_qp`
+        refines it a few times and returns only a KKT-verified point, the QP's
+        unique optimum (H is positive definite); otherwise the back-end solves
+        the QP. Joints held at their limits from step to step (the common
+        case once limits are reached) then cost one small linear system.
+
+        Returns:
+            ``(u, status, iterations, time)`` or None.
+        """
+        if self.reached:
+            m_lo, m_hi = _widened(m_lo, m_hi)
+        rows = M.shape[0]
+        guess = np.zeros(rows, dtype=np.int8)  # box rows first, then carried rows
+        previous = self.warm_active.get(index)
+        if previous is not None and previous.shape == (self.n,) and self.lb is not None:
+            guess[:self.n] = previous
+        W = np.zeros(rows, dtype=np.int8)
+        initial_working_set(m_lo, m_hi, np.abs(M).max(axis=1, initial=0.0) > 1e-12,
+                                   guess, W)
+        start = time.perf_counter()
+        ok, u, iters = active_set_qp(np.ascontiguousarray(H), g, np.ascontiguousarray(M),
+                                            m_lo, m_hi, W, self.as_iterations,
+                                            ACTIVE_SET_TOLERANCE)
+        if not ok:
+            return None
+        return u, "active set (KKT verified)", iters, time.perf_counter() - start
+
+    def _record_active(self, index: int) -> None:
+        """Remember which bounds the level's solution holds (next step's guess)."""
+        if self.lb is None:
+            return
+        self.active_sets[index] = _active_sides(self.dq(), self.lb, self.ub)
+
+    def _qp(self, index, H, g, M, m_lo, m_hi, J_I, lo_I, hi_I):
+        """Solve the level's QP in (u, w); returns u, w and solver info."""
+        r, k = H.shape[0], J_I.shape[0]
+        # u = 0 is the point the levels above reached; where it violates a row
+        # only by solver noise, widen that row so the QP stays feasible. Every
+        # row is also relaxed by QP_RELAXATION: once bounds are active the
+        # feasible set can shrink to a sliver of the solver's tolerance, which
+        # interior and ALM solvers misreport as infeasible. The final step is
+        # clipped back into the exact bounds.
+        # Not at the first level: there u = 0 is δq = 0, and a joint outside
+        # its range has a positive lower (negative upper) bound, its pull-back,
+        # which may be as small as the noise (k_lim × a tiny overshoot).
+        # Widening it would let the QP skip the pull-back and the final clip
+        # fail with "bound violation" (starts outside the limits, once they
+        # were nearly back: 2 episodes in 200 on random manikin runs).
+        if self.reached:
+            m_lo, m_hi = _widened(m_lo, m_hi)
+        # Implicit equalities. Once several joints sit on their bounds, the
+        # levels above can leave them no room: bound rows active at u = 0 may
+        # admit only directions on which they stay exactly at 0 (16 active
+        # rows of rank 11 in 14 dimensions, say). The feasible set is then a
+        # lower-dimensional face, thickened only by QP_RELAXATION, and ALM
+        # and active-set solvers misreport it (proxsuite: closest-feasible,
+        # primal infeasible or max-iter; daqp: not found). Every feasible u
+        # keeps those rows at 0, so restrict u to their null space (u = B v)
+        # and drop them: same optimum, a QP with a proper interior.
+        B = _free_basis(M, m_lo, m_hi)
+        if B is not None and B.shape[1] == 0:
+            # Every direction is locked: u = 0 is the only feasible point; the
+            # slacks of the level's inequality rows follow in closed form.
+            w = -np.clip(0.0, lo_I, hi_I)
+            return np.zeros(r), w, "locked by the bounds (no QP needed)", 0, 0.0
+        if B is not None:
+            H, g = B.T @ H @ B, B.T @ g
+            M, J_I = M @ B, J_I @ B
+            keep = np.linalg.norm(M, axis=1) > 1e-12  # the locked rows vanish
+            M, m_lo, m_hi = M[keep], m_lo[keep], m_hi[keep]
+            r = B.shape[1]
+        m_lo = m_lo - QP_RELAXATION
+        m_hi = m_hi + QP_RELAXATION
+        if k:
+            H = np.block([[H, np.zeros((r, k))], [np.zeros((k, r)), np.eye(k)]])
+            g = np.concatenate([g, np.zeros(k)])
+            M = np.hstack([M, np.zeros((M.shape[0], k))])
+            M = np.vstack([M, np.hstack([J_I, -np.eye(k)])])
+            m_lo = np.concatenate([m_lo, lo_I])
+            m_hi = np.concatenate([m_hi, hi_I])
+        x0 = None
+        if index in self.warm and self.warm[index].shape == (self.n,):
+            u0 = self.Z.T @ (self.warm[index] - self.y)
+            x0 = np.concatenate([u0 if B is None else B.T @ u0, np.zeros(k)])
+        result = self.solver.solve(H, g, M, m_lo, m_hi, x0)
+        x = result.x
+        if (not result.success or x is None or not np.all(np.isfinite(x))
+                or not _within(M @ x, m_lo, m_hi, CLIP_TOLERANCE)):
+            raise NoSolutionFound(
+                f"QP back-end {self.solver.name!r} failed at level {index} "
+                f"(status: {result.status}); the previous steps are unaffected. Try another "
+                "back-end (backend='qpsolvers:<solver>') or check the level's inequalities",
+                level=index, problem={"H": H, "g": g, "C": M, "l": m_lo, "u": m_hi,
+                                      "basis": B},
+                status=result.status, backend=self.solver.name)
+        u = x[:r] if B is None else B @ x[:r]
+        return u, x[r:], result.status, result.iterations, result.solve_time
+
+    def clip(self, dq: np.ndarray, index: int) -> np.ndarray:
+        """Clip solver noise (≤ CLIP_TOLERANCE) off the step bounds."""
+        excess = np.maximum(self.lb - dq, dq - self.ub).max(initial=0.0)
+        if excess > CLIP_TOLERANCE:
+            raise NoSolutionFound(f"the step leaves its bounds by {excess:.2e}; the QP "
+                                  "back-end's tolerance is too loose", level=index,
+                                  status="bound violation", backend=self.solver.name)
+        return np.clip(dq, self.lb, self.ub)
+
+
+def _widened(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows violated at u = 0 by solver noise (≤ CLIP_TOLERANCE) widened to 0 (see _qp)."""
+    return (np.where((lo > 0) & (lo <= CLIP_TOLERANCE), 0.0, lo),
+            np.where((hi < 0) & (hi >= -CLIP_TOLERANCE), 0.0, hi))
+
+
+def _free_basis(M: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
+    """Orthonormal basis of the directions that keep every locked row at 0.
+
+    The rows of ``l ≤ M u ≤ h`` active at ``u = 0`` (within
+    :data:`ACTIVE_TOLERANCE`) define the cone of feasible directions
+    ``{u : a_i u ≤ 0}`` (rows sign-adjusted). A row is an *implicit equality*
+    (locked) when ``a_i u = 0`` on the whole cone. When the active rows are
+    linearly independent the cone has an interior and none is locked, so the
+    common case costs one small SVD; otherwise one LP finds them:
+    ``max Σ t_i  s.t.  a_i u + t_i ≤ 0, 0 ≤ t_i ≤ 1`` (the cone is
+    homogeneous, so every row that can leave its bound reaches ``t_i = 1``
+    and the locked ones stay at 0).
+
+    Returns:
+        ``B`` (r, r') with orthonormal columns spanning the null space of the
+        locked rows, or None when no row is locked.
+    """
+    act_hi = hi <= ACTIVE_TOLERANCE
+    act_lo = lo >= -ACTIVE_TOLERANCE
+    A = np.vstack([M[act_hi], -M[act_lo]])
+    norms = np.linalg.norm(A, axis=1)
+    A = A[norms > 1e-12] / norms[norms > 1e-12, None]
+    k, r = A.shape
+    if k < 2 or numerical_rank(np.linalg.svd(A, compute_uv=False)) == k:
+        return None
+    from scipy.optimize import linprog
+
+    lp = linprog(np.concatenate([np.zeros(r), -np.ones(k)]),
+                 A_ub=np.hstack([A, np.eye(k)]), b_ub=np.zeros(k),
+                 bounds=[(-1e3, 1e3)] * r + [(0.0, 1.0)] * k, method="highs")
+    if lp.status != 0:  # cannot happen for this bounded, feasible LP; be safe
+        return None
+    locked = A[lp.x[r:] < LOCK_TOLERANCE]
+    if not locked.shape[0]:
+        return None
+    _, s, Vt = svd(locked)
+    return Vt[numerical_rank(s):].T
+
+
+def _kernel(A: np.ndarray) -> np.ndarray:
+    """Orthonormal basis of the kernel of A (r, r − rank)."""
+    _, s, Vt = svd(A)
+    return Vt[numerical_rank(s):].T
+
+
+def _within(v: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+            tol: float = FEASIBILITY_TOLERANCE) -> bool:
+    return bool(np.all(v >= lo - tol) and np.all(v <= hi + tol))
+
+
+def _residual(lv: LevelProblem, dq: np.ndarray) -> float:
+    v = lv.J @ dq - lv.dx
+    if lv.lower is None:
+        return float(np.linalg.norm(v))
+    excess = np.maximum(np.maximum(lv.lower - v, v - lv.upper), 0.0)
+    return float(np.linalg.norm(excess))

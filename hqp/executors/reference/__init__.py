@@ -1,0 +1,1 @@
+"""The reference executor: numpy written from the mathematics, exact for hqp."""

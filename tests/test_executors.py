@@ -1,0 +1,119 @@
+"""The compiled executor against the reference executor (they share no code), and LAPACK."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hqp
+from hqp.executors.compiled.svd import thin_svd
+
+FILTERS = [hqp.Filter(), hqp.Filter(0.8, 0.3), hqp.Filter(0.8, 0.3, profile="step")]
+
+
+def random_levels(rng, n, dims, filt, rank_deficient=False):
+    levels = []
+    for m in dims:
+        rank = int(rng.integers(1, m + 1)) if rank_deficient else m
+        J = rng.normal(size=(m, rank)) @ rng.normal(size=(rank, n))
+        levels.append(hqp.LevelProblem(J, rng.normal(size=m), filter=filt))
+    return levels
+
+
+def random_stack(rng, trial, filt):
+    n = int(rng.integers(4, 25))
+    dims = tuple(int(m) for m in rng.integers(1, 8, size=int(rng.integers(1, 5))))
+    levels = random_levels(rng, n, dims, filt, rank_deficient=trial % 2 == 1)
+    W = np.diag(rng.uniform(0.3, 3.0, n)) if trial % 3 == 2 else None
+    z = rng.normal(size=n) if trial % 4 == 3 else None
+    return levels, W, z
+
+
+@pytest.mark.parametrize("shape", [(1, 7), (3, 23), (6, 6), (9, 23), (10, 4), (12, 30),
+                                   (23, 23), (40, 23)])
+def test_thin_svd_reconstructs_and_matches_lapack(rng, shape):
+    """U diag(s) Vᵀ = A, orthonormal factors, singular values equal to LAPACK's (1e-12)."""
+    for rank_deficient in (False, True):
+        A = rng.normal(size=shape)
+        if rank_deficient and min(shape) > 1:
+            A[-1] = A[0] - 2.0 * A[1 % shape[0]] if shape[0] > 1 else A[-1]
+            A[:, -1] = A[:, 0]
+        U, s, V = thin_svd(A)
+        p = min(shape)
+        assert U.shape == (shape[0], p) and s.shape == (p,) and V.shape == (shape[1], p)
+        np.testing.assert_allclose((U * s) @ V.T, A, atol=1e-12)
+        np.testing.assert_allclose(s, np.linalg.svd(A, compute_uv=False), atol=1e-12)
+        assert np.all(np.diff(s) <= 1e-15)
+        keep = s > 1e-9  # vectors of zero singular values may be zero
+        np.testing.assert_allclose(V[:, keep].T @ V[:, keep], np.eye(keep.sum()), atol=1e-12)
+        np.testing.assert_allclose(U[:, keep].T @ U[:, keep], np.eye(keep.sum()), atol=1e-12)
+
+
+def test_thin_svd_of_zero_and_of_tiny_entries():
+    """A zero matrix gives zero singular values; entries of 1e-200 are not noise."""
+    _, s, _ = thin_svd(np.zeros((3, 8)))
+    assert np.all(s == 0.0)
+    A = np.diag([3e-200, 2e-200, 1e-200])
+    np.testing.assert_allclose(thin_svd(A)[1], [3e-200, 2e-200, 1e-200], rtol=1e-12)
+
+
+@pytest.mark.parametrize("scheme", ["stack", "global"])
+@pytest.mark.parametrize("filt", FILTERS, ids=["exact", "continuous", "step"])
+def test_compiled_equals_reference_on_random_stacks(rng, scheme, filt):
+    """Same δq, singular values, ranks, damping and residuals on 40 random stacks per
+    filter (120 per scheme): rank-deficient, conflicting, weighted, with z (1e-10)."""
+    for trial in range(40):
+        levels, W, z = random_stack(rng, trial, filt)
+        fast = hqp.solve_levels(levels, scheme, W, z=z, executor="compiled")
+        ref = hqp.solve_levels(levels, scheme, W, z=z, executor="reference")
+        assert (fast.executor, ref.executor) == ("compiled", "reference")
+        np.testing.assert_allclose(fast.dq, ref.dq, atol=1e-10)
+        assert len(fast.levels) == len(ref.levels)
+        for a, b in zip(fast.levels, ref.levels, strict=True):
+            np.testing.assert_allclose(a.singular_values, b.singular_values, atol=1e-10)
+            np.testing.assert_allclose(a.damping, b.damping, atol=1e-10)
+            assert a.rank == b.rank
+            assert a.residual == pytest.approx(b.residual, abs=1e-10)
+
+
+def test_custom_profile_runs_on_the_reference_executor_and_says_so(rng):
+    """A custom profile has no compiled form: the reference runs, the result says so, and a
+    custom copy of a built-in profile gives the built-in's step."""
+    def continuous_copy(sigma, threshold, max_damping):
+        return hqp.filtering.continuous_profile(sigma, threshold, max_damping)
+
+    custom = hqp.Filter(0.8, 0.3, profile=continuous_copy)
+    levels = random_levels(rng, 10, (3, 3, 3), custom)
+    res = hqp.solve_levels(levels)
+    assert res.executor.startswith("reference") and "compiled form" in res.executor
+    builtin = [hqp.LevelProblem(lv.J, lv.dx, filter=hqp.Filter(0.8, 0.3)) for lv in levels]
+    fast = hqp.solve_levels(builtin)
+    assert fast.executor == "compiled"
+    np.testing.assert_allclose(res.dq, fast.dq, atol=1e-12)
+
+
+def test_a_name_registered_again_is_not_taken_for_the_builtin(rng):
+    """Re-registering "step" to another function must not run the built-in formula."""
+    original = hqp.filtering.step_profile
+    try:
+        hqp.register_profile("step", lambda s, eps, lam: np.full_like(s, lam**2))
+        f = hqp.Filter(1e-6, 0.5, profile="step")  # damps every σ by 0.25
+        levels = random_levels(rng, 8, (3,), f)
+        res = hqp.solve_levels(levels)
+        assert res.executor.startswith("reference")
+        np.testing.assert_allclose(res.levels[0].damping, 0.25)
+    finally:
+        hqp.register_profile("step", original)
+
+
+def test_far_bounds_hqp_equals_stack_on_both_executors(rng):
+    """With bounds that never bind, hqp is the stack of tasks on either executor."""
+    for trial in range(30):
+        levels, _, _ = random_stack(rng, trial, FILTERS[trial % 3])
+        n = levels[0].J.shape[1]
+        free = hqp.solve_levels(levels, "stack").dq
+        big = 10.0 * (1.0 + np.abs(free).max())
+        for executor in ("compiled", "reference"):
+            res = hqp.solve_levels(levels, "hqp", lower=np.full(n, -big), upper=np.full(n, big),
+                                   executor=executor)
+            np.testing.assert_allclose(res.dq, free, atol=1e-9)
