@@ -8,8 +8,10 @@ from __future__ import annotations
 import csv
 
 import numpy as np
+import pytest
 
 from benchmarks import speed
+from benchmarks.speed import chain, look_at
 
 STEPS = 30
 
@@ -62,8 +64,8 @@ def test_chain_model_matches_its_urdf():
     """The 60-dof chain built in pinocchio and the URDF given to placo are one model."""
     import pinocchio as pin
 
-    model = speed.chain_model(60)
-    other = pin.buildModelFromXML(speed.chain_urdf(60))
+    model = chain.chain_model(60)
+    other = pin.buildModelFromXML(chain.chain_urdf(60))
     assert (model.nq, model.nv) == (other.nq, other.nv) == (60, 60)
     q = np.random.default_rng(0).uniform(-1.0, 1.0, 60)
     poses = []
@@ -77,19 +79,16 @@ def test_chain_model_matches_its_urdf():
 
 def test_look_at_task_jacobian_matches_finite_differences():
     """The pink look-at task used as pink's gaze has the Jacobian of its error."""
-    if speed.pink is None:
-        import pytest
-
-        pytest.skip("pink is not installed")
+    pink = pytest.importorskip("pink")
     import hqp
 
     robot = hqp.manikin()
     q = hqp.manikin_rest_configuration(robot)
-    task = speed.LookAtTask("head", cost=1.0, roll=0.1)
+    task = look_at.LookAtTask("head", cost=1.0, roll=0.1)
     task.set_target([0.5, -0.2, 0.1])
 
     def at(qq):
-        return speed.pink.Configuration(robot.model, robot.model.createData(), qq)
+        return pink.Configuration(robot.model, robot.model.createData(), qq)
 
     J = task.compute_jacobian(at(q))
     h = 1e-6

@@ -1,0 +1,118 @@
+"""Command line: ``python -m benchmarks speed [--quick] [--out DIR] [--only SECTION] ...``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .console import print_console
+from .machine import load_average, machine_info
+from .problems import SWING_AT_LIMITS, chain_problem, manikin_problem, talos_problem
+from .profile import Profile, profile_scheme
+from .report import write_report
+from .solvers import hqp_factory, main_factories, ordered_backends, scaling_factories, stack_factory
+from .timing import Case, run_cases, short
+
+RESULTS = Path(__file__).resolve().parent.parent / "results"
+"""Default output folder."""
+
+SECTIONS = ("table", "levels", "dof", "profile")
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    """Command-line options (see ``--help``)."""
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks speed",
+        description="Per-step speed of hqp's schemes, placo and pink on one moving-reach "
+                    "problem, growth with levels and dof, and a profile; writes speed.md, "
+                    "speed.csv and speed_profile.csv.")
+    parser.add_argument("--steps", type=int, default=None,
+                        help="timed steps per solver (default 2000; 200 with --quick)")
+    parser.add_argument("--quick", action="store_true",
+                        help="a fast check: 200 steps, 20 warm-up steps, 4 blocks")
+    parser.add_argument("--warmup", type=int, default=None,
+                        help="untimed steps per solver first (default 200; 20 with --quick)")
+    parser.add_argument("--rounds", type=int, default=None,
+                        help="interleaved blocks the timed steps are split into "
+                             "(default 10; 4 with --quick)")
+    parser.add_argument("--out", type=Path, default=RESULTS,
+                        help="output folder (default: benchmarks/results)")
+    parser.add_argument("--only", action="append", choices=SECTIONS, default=None,
+                        help="run only this section (repeatable; default: all)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the block order")
+    args = parser.parse_args(argv)
+    if args.steps is None:
+        args.steps = 200 if args.quick else 2000
+    if args.warmup is None:
+        args.warmup = 20 if args.quick else 200
+    if args.rounds is None:
+        args.rounds = 4 if args.quick else 10
+    if args.steps < 1 or args.warmup < 0 or args.rounds < 1:
+        parser.error("--steps and --rounds must be >= 1, --warmup >= 0")
+    args.sections = tuple(dict.fromkeys(args.only or SECTIONS))
+    return args
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the speed benchmark; print the tables and write them to ``--out``.
+
+    Args:
+        argv: Command-line arguments without the program name; None reads
+            ``sys.argv[1:]``.
+
+    Returns:
+        0 on success (missed targets are reported, not an error); 1 when
+        neither ``stack`` nor ``hqp`` could run in any measured case.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parse_args(argv)
+    args.argv = argv
+    log = print
+    horizon = args.warmup + args.steps + 1
+    info = machine_info()
+    log(f"speed: {args.steps} steps after {args.warmup} warm-up steps, {args.rounds} blocks; "
+        f"sections: {', '.join(args.sections)}")
+    free = manikin_problem(horizon).with_levels(3)
+    at_limits = manikin_problem(horizon, SWING_AT_LIMITS).with_levels(3)
+    backends = ordered_backends()
+
+    main_cases: list[Case] = []
+    if "table" in args.sections:
+        log("main table: manikin, three levels (free reach, and at the limits)")
+        main_cases = run_cases("main", [(p.name, p, main_factories(p, backends))
+                                        for p in (free, at_limits)], args, args.seed, log)
+    level_cases: list[Case] = []
+    if "levels" in args.sections:
+        log("levels: manikin, 1 to 6 levels")
+        full = manikin_problem(horizon)
+        subs = [full.with_levels(n) for n in range(1, len(full.tasks) + 1)]
+        level_cases = run_cases("levels", [(str(len(p.tasks)), p, scaling_factories(p))
+                                           for p in subs], args, args.seed + 1, log)
+    dof_cases: list[Case] = []
+    if "dof" in args.sections:
+        log("dof: manikin, Talos, 60-dof chain")
+        problems = [free, talos_problem(horizon), chain_problem(horizon)]
+        if problems[1] is None:
+            log("  Talos skipped: example-robot-data is not installed")
+        dof_cases = run_cases("dof", [(p.name, p, scaling_factories(p)) for p in problems
+                                      if p is not None], args, args.seed + 2, log)
+    profiles: list[Profile] = []
+    if "profile" in args.sections:
+        log("profile: stack and hqp")
+        for label, make in (("stack", stack_factory(free)), ("hqp", hqp_factory(free)),
+                            (f"hqp, swing ×{SWING_AT_LIMITS:g}", hqp_factory(at_limits))):
+            try:
+                profiles.append(profile_scheme(label, make, args.steps, args.warmup))
+            except Exception as exc:  # noqa: BLE001
+                log(f"  profile of {label} failed: {type(exc).__name__}: {short(exc)}")
+    info["load average at the end"] = ", ".join(f"{x:.2f}" for x in load_average())
+
+    md_path, csv_path = write_report(args.out, info, args, main_cases, level_cases, dof_cases,
+                                     profiles)
+    print_console(info, main_cases, level_cases, dof_cases, profiles)
+    log(f"\nwrote {md_path}, {csv_path} and {csv_path.with_name('speed_profile.csv')}")
+    cases = [*main_cases, *level_cases, *dof_cases]
+    ran = any(c.timings[s].ok for c in cases for s in ("stack", "hqp") if s in c.timings)
+    return 0 if ran or not cases else 1

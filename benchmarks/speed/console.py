@@ -1,0 +1,58 @@
+"""The console summary of a run."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from .profile import PHASES, Profile
+from .tables import (
+    MAIN_HEADER,
+    SCALING_HEADER,
+    failures,
+    fmt,
+    main_rows,
+    scaling_rows,
+    tracking_warnings,
+    verdict_lines,
+)
+from .timing import Case
+
+
+def print_console(info: dict[str, str], main_cases: Sequence[Case],
+                   level_cases: Sequence[Case], dof_cases: Sequence[Case],
+                   profiles: Sequence[Profile]) -> None:
+    """Print the run's tables (the main table without its error columns)."""
+    print(f"\nmachine: {info['cpu']}; {info['cores']} cores; load "
+          f"{info['load average (1, 5, 15 min)']} (start), {info['load average at the end']} "
+          "(end)")
+    for case in main_cases:
+        print(f"\n{case.name}, 3 strict levels, joint limits on (µs per step):")
+        print_table(MAIN_HEADER[:11], [r[:11] for r in main_rows(case)])
+        for line in verdict_lines(case):
+            print(line.replace("**", ""))
+    if level_cases:
+        print("\nlevels (manikin):")
+        print_table(["levels"] + SCALING_HEADER, scaling_rows(level_cases))
+    if dof_cases:
+        print("\ndof (three levels):")
+        print_table(["robot"] + SCALING_HEADER, scaling_rows(dof_cases))
+    for line in failures([*main_cases, *level_cases, *dof_cases]):
+        print(line)
+    for line in tracking_warnings([*main_cases, *level_cases, *dof_cases]):
+        print("tracking:", line[2:])
+    if profiles:
+        print("\nwhere the step goes (µs per step, exclusive):")
+        rows = [[text] + [fmt(p.phases.get(key, 0.0)) for p in profiles]
+                for key, text in PHASES]
+        rows.append(["total (instrumented)"] + [fmt(p.total) for p in profiles])
+        rows.append(["mean step, not instrumented"] + [fmt(p.plain_mean) for p in profiles])
+        rows.append(["steps with a QP"] + [f"{100 * p.qp_fraction:.0f} %" for p in profiles])
+        print_table(["phase"] + [p.label for p in profiles], rows)
+
+
+def print_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
+    """Print a table with left-aligned, space-padded columns."""
+    widths = [max(len(str(c)) for c in col) for col in zip(header, *rows, strict=False)]
+    print("  ".join(str(h).ljust(w) for h, w in zip(header, widths, strict=True)).rstrip())
+    for r in rows:
+        print("  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())

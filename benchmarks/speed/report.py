@@ -1,0 +1,250 @@
+"""The report files: ``speed.md``, ``speed.csv`` and ``speed_profile.csv``."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .problems import PERIOD, SWING_AT_LIMITS
+from .profile import PHASES, Profile
+from .runners import PLACO_REGULARIZATION
+from .solvers import PINK_DAQP, PINK_PROXQP, PLACO_REFERENCE
+from .tables import (
+    MAIN_HEADER,
+    SCALING_HEADER,
+    TRACKING_TOLERANCE,
+    failures,
+    fmt,
+    main_rows,
+    md_table,
+    ratio,
+    refs,
+    scaling_rows,
+    tracking_warnings,
+    verdict_lines,
+)
+from .timing import Case
+
+
+def command_line(argv: Sequence[str]) -> str:
+    """The command that produced a report, as typed."""
+    return " ".join(["python -m benchmarks speed", *argv])
+
+
+def _profile_lines(profiles: Sequence[Profile]) -> list[str]:
+    if not profiles:
+        return []
+    header = (["phase"] + [f"`{p.label}` µs/step" for p in profiles]
+              + [f"`{p.label}` %" for p in profiles])
+    rows = []
+    for key, text in PHASES:
+        cells = [text] + [fmt(p.phases.get(key, 0.0)) for p in profiles]
+        cells += [fmt(100.0 * p.phases.get(key, 0.0) / p.total, 0) if p.total else "—"
+                  for p in profiles]
+        rows.append(cells)
+    rows.append(["**total (instrumented)**"] + [fmt(p.total) for p in profiles]
+                + ["100" for _ in profiles])
+    rows.append(["mean step, not instrumented"] + [fmt(p.plain_mean) for p in profiles]
+                + ["" for _ in profiles])
+    rows.append(["steps in which a QP ran"] + [f"{100 * p.qp_fraction:.0f} %" for p in profiles]
+                + ["" for _ in profiles])
+    lines = md_table(header, rows)
+    lines += ["", "Exclusive times, means over the profiled steps: a phase excludes the wrapped "
+              "phases it calls (e.g. the cascade excludes its SVDs and QPs). The wrappers add "
+              "~0.1–0.3 µs per call, counted in the caller."]
+    for p in profiles:
+        lines += ["", f"cProfile, `{p.label}`, top {len(p.top)} by own time ({p.steps} steps; "
+                  "µs per step, inflated by the profiler's own cost per call):", "", "```",
+                  f"{'calls/step':>10} {'own µs':>8} {'cum µs':>8}  function"]
+        lines += [f"{nc:10.1f} {tt:8.1f} {ct:8.1f}  {name}" for name, nc, tt, ct in p.top]
+        lines.append("```")
+    return lines
+
+
+def _analysis_lines(placo_med: float, profiles: Sequence[Profile]) -> list[str]:
+    names = dict(PHASES)
+    lines = []
+    for p in profiles:
+        if not p.total:
+            continue
+        share = sorted(((v, k) for k, v in p.phases.items()), reverse=True)
+        top3 = "; ".join(f"{names[k]} {fmt(v)} µs ({100 * v / p.total:.0f} %)"
+                         for v, k in share[:3])
+        pin_time = sum(p.phases.get(k, 0.0) for k in ("kinematics", "frame_jacobian",
+                                                       "integrate"))
+        compiled = sum(p.phases.get(k, 0.0) for k in ("kernel", "task_kernels", "svd"))
+        qp = p.phases.get("qp", 0.0)
+        glue = p.total - pin_time - compiled - qp
+        text = (f"- `{p.label}`: {fmt(p.plain_mean)} µs per step (mean, not instrumented). "
+                f"Largest phases: {top3}. Calls into compiled code (with their Python "
+                f"wrappers): pinocchio (kinematics, frame Jacobians, integrate) "
+                f"{fmt(pin_time)} µs, hqp's numba kernels and LAPACK {fmt(compiled)} µs, "
+                f"QP back-end {fmt(qp)} µs (a QP ran in {100 * p.qp_fraction:.0f} % of the "
+                f"steps). The other {fmt(glue)} µs ({100 * glue / p.total:.0f} %) is Python "
+                "around them: the tasks' code with their own calls into pinocchio's "
+                "bindings, level and report objects, input checks.")
+        if np.isfinite(placo_med):
+            text += (f" placo's whole step is {fmt(placo_med)} µs: the compiled calls alone "
+                     f"take {fmt((pin_time + compiled + qp) / placo_med, 1)}× it, the glue "
+                     f"{fmt(glue / placo_med, 1)}×.")
+        lines.append(text)
+    return lines
+
+
+FIXES = (
+    "Where the rest goes: the whole cascade (SVDs, filters, steps, bound checks and, with "
+    "bounds active, the levels' QPs from the previous step's active set) is one numba call "
+    "(`hqp.kernel.cascade`) and each built-in task's arithmetic another; what remains is "
+    "the Python around them (the cProfile tables above): task objects, pinocchio's "
+    "bindings, level and report objects, input checks, each call 0.1–1 µs, more when the "
+    "caches are cold between steps. Going below that means evaluating the tasks inside the "
+    "compiled call, i.e. reading frame placements and Jacobians without pinocchio's Python "
+    "bindings (a C++ extension against pinocchio), which would also drop the plugin "
+    "contract's per-task Python call for the built-ins."
+)
+
+
+def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
+                 main_cases: Sequence[Case], level_cases: Sequence[Case],
+                 dof_cases: Sequence[Case], profiles: Sequence[Profile]) -> tuple[Path, Path]:
+    """Write ``speed.md``, ``speed.csv`` and ``speed_profile.csv`` into ``out``.
+
+    Returns:
+        The paths of ``speed.md`` and ``speed.csv``.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    md = ["# Per-step speed (issue 5)", "",
+          f"Generated by `{command_line(args.argv)}`: {args.steps} timed steps per solver after "
+          f"{args.warmup} warm-up steps, in {args.rounds} interleaved blocks (a new random "
+          "solver order per block), garbage collector off while timing. A step is solve + "
+          "integrate (+ forward kinematics); the targets are set outside the timed region. "
+          "Medians, 95th percentiles, minima and maxima of the wall time over all timed "
+          "steps; `CPU` columns: the same steps on this thread's CPU clock, which leaves out "
+          "the time the process was descheduled (on a loaded machine the wall p95 and max "
+          "mostly measure the other processes; the CPU clock costs ~0.8 µs per reading, "
+          "half of it inside the measured interval).", "",
+          "## Machine", ""]
+    md += [f"- {k}: {v}" for k, v in info.items()]
+    md += ["", "On a shared or loaded machine the times are noisy: compare the rows of one "
+           "run (they were interleaved), not runs; the load averages above tell how loaded "
+           "the machine was.", ""]
+    if main_cases:
+        md += ["## One problem, every solver", "",
+               "The manikin (23 dof), three strict levels: right-palm translation (3 rows), "
+               "right-hand orientation (3), gaze on the hand target (3, look-at with head roll); "
+               "joint limits on. The targets move along a 0.1 m 3-D figure (one lap every "
+               f"{PERIOD} steps) while the hand's orientation swings about a moving axis, the "
+               "same sequence for every solver, each asked with gain 1. Two variants: the free "
+               "reach (swing up to ~0.5 rad; limits are reached now and then, as the redundant "
+               "joints drift over the laps) and the same with the swing "
+               f"×{SWING_AT_LIMITS:g}, which keeps the forearm and wrist at their limits "
+               "most of the time. `QP steps %`: the share of steps in which `hqp` had to "
+               "solve a QP (otherwise every analytic step was feasible); `back-end %`: the "
+               "share in which it called its QP back-end, i.e. in which the QPs did not all "
+               "settle from the previous step's active bounds (a KKT-verified active set, "
+               "solved in the compiled cascade); placo and pink always solve one.", "",
+               "Solvers: `global`/`stack` know joint limits only through the null-space term "
+               "`hqp.JointLimitAvoidance`; `hqp` takes them as hard step bounds (k_lim 0.5, "
+               "the gain of pink's ConfigurationLimit), on every installed QP back-end. "
+               "`placo`: placo's own KinematicsSolver — position hard, orientation and "
+               "axis-align (gaze, 2 rows: no roll) soft with weights 0.1 and 0.01, a "
+               f"regularisation task ({PLACO_REGULARIZATION:g}), joint limits on, "
+               "`update_kinematics()` + `solve(True)` per step. Its axis-align task treats "
+               "the target axis as a fixed world direction (the head's translation is not "
+               "in its Jacobian); with the target 0.65–0.8 m from the eyes this lets its gaze "
+               "(and for a few steps even its hard position task) diverge in parts of the "
+               "lap, hence its larger mean errors; with the same directions 20× farther away "
+               "it tracks within 0.01°. Its step time does not depend on that. `placo (via hqp)`: "
+               "hqp's placo scheme. `pink`: `solve_ik`, one weighted QP — a FrameTask on "
+               "right_palm (position cost 1, orientation cost 0.32; right_palm has the axes of "
+               "right_hand) and a LookAtTask (cost 0.1), a small pink Task subclass in this "
+               "file with the three rows of hqp's gaze, since pink has no gaze task — with "
+               "ConfigurationLimit (gain 0.5), dt = 1, solvers at their defaults, "
+               "`safety_break=False` (ProxQP's default tolerance lets q overshoot a limit by "
+               "~1e-6 rad, on which pink's check would raise). Ratios are of medians. Errors: mean "
+               "tracking error after the step, sampled every 5 steps (palm position, hand "
+               "orientation, angle between the sight axis and the target); limit viol.: the "
+               "largest joint-limit violation seen in those samples.", ""]
+        for case in main_cases:
+            md += [f"### {case.name}", ""] + md_table(MAIN_HEADER, main_rows(case)) + [""]
+        md += ["## Targets (issue 5)", ""]
+        for case in main_cases:
+            md += [f"{case.name}:", ""] + verdict_lines(case) + [""]
+    if level_cases:
+        md += ["## Growth with the number of levels (manikin, free reach)", "",
+               "One task per level, added in this order: right-palm translation, right-hand "
+               "orientation, gaze, left-palm translation, left-hand orientation (the mirror "
+               "image of the right hand's targets), posture (every dof, toward the start "
+               "posture). placo: the first task hard, the others soft with weights "
+               "10^-(level-1).", ""]
+        md += md_table(["levels"] + SCALING_HEADER, scaling_rows(level_cases)) + [""]
+    if dof_cases:
+        md += ["## Growth with the number of dof (three levels)", "",
+               "Translation, orientation and gaze (3 rows each) on: the manikin (free reach); "
+               "Talos (example-robot-data's talos_reduced.urdf, fixed base, legs included) with "
+               "the right wrist tool frame and head_2_link; a serial chain of 60 revolute joints "
+               "(about y, x, z in turn, 3 cm links, limits ±1.5 rad) built with pinocchio and "
+               "wrapped by `hqp.Robot.from_model` (placo loads the equivalent URDF), with its "
+               "tip and a frame two thirds along it. Hand targets: the same figure, turned to "
+               "start toward the base; gaze at a point 1 m ahead (manikin: the hand target).",
+               ""]
+        md += md_table(["robot"] + SCALING_HEADER, scaling_rows(dof_cases)) + [""]
+    not_run = failures([*main_cases, *level_cases, *dof_cases])
+    if not_run:
+        md += ["Rows that did not run:", ""] + not_run + [""]
+    warnings = tracking_warnings([*main_cases, *level_cases, *dof_cases])
+    if warnings:
+        md += ["Rows that did not track well (mean error above "
+               f"{TRACKING_TOLERANCE[0]:g} mm / {TRACKING_TOLERANCE[1]:g}° / "
+               f"{TRACKING_TOLERANCE[2]:g}°):", ""] + warnings + [""]
+    if profiles:
+        md += ["## What limits them (profile of `stack` and `hqp`)", ""]
+        md += _profile_lines(profiles) + [""]
+        placo_med = main_cases[0].median(PLACO_REFERENCE) if main_cases else float("nan")
+        md += _analysis_lines(placo_med, profiles) + ["", FIXES, ""]
+    md_path = out / "speed.md"
+    md_path.write_text("\n".join(md), encoding="utf-8")
+    csv_path = out / "speed.csv"
+    _write_csv(csv_path, [*main_cases, *level_cases, *dof_cases])
+    _write_profile_csv(out / "speed_profile.csv", profiles)
+    return md_path, csv_path
+
+
+CSV_HEADER = ["section", "case", "solver", "nv", "task_rows", "steps", "median_us", "p95_us",
+              "mean_us", "min_us", "max_us", "cpu_median_us", "cpu_p95_us", "ratio_placo",
+              "ratio_pink_daqp", "ratio_pink_proxqp", "qp_step_fraction",
+              "backend_step_fraction", "pos_err_mm",
+              "ori_err_deg", "gaze_err_deg", "max_limit_violation_deg", "status"]
+
+
+def _write_csv(path: Path, cases: Sequence[Case]) -> None:
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(CSV_HEADER)
+        for case in cases:
+            ref = refs(case)
+            for solver, t in case.timings.items():
+                med = t.stat("median")
+                w.writerow([case.section, case.name, solver, case.nv, case.rows,
+                            len(t.times_ns)]
+                           + [f"{t.stat(s):.2f}" for s in ("median", "p95", "mean", "min", "max")]
+                           + [f"{t.stat(s, 'cpu'):.2f}" for s in ("median", "p95")]
+                           + [f"{ratio(med, ref[k]):.3f}"
+                              for k in (PLACO_REFERENCE, PINK_DAQP, PINK_PROXQP)]
+                           + [f"{t.qp_fraction:.3f}", f"{t.backend_fraction:.3f}"]
+                           + [f"{t.error(i):.4f}" for i in range(4)] + [t.status])
+
+
+def _write_profile_csv(path: Path, profiles: Sequence[Profile]) -> None:
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(["scheme", "phase", "us_per_step", "share"])
+        for p in profiles:
+            for key, text in PHASES:
+                v = p.phases.get(key, 0.0)
+                w.writerow([p.label, text, f"{v:.2f}", f"{v / p.total:.3f}" if p.total else ""])
+            w.writerow([p.label, "mean step, not instrumented", f"{p.plain_mean:.2f}", ""])
