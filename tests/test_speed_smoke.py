@@ -10,8 +10,9 @@ import csv
 import numpy as np
 import pytest
 
+import hqp
 from benchmarks import speed
-from benchmarks.speed import chain, look_at
+from benchmarks.speed import chain, look_at, problems, profile, solvers
 
 STEPS = 30
 
@@ -46,11 +47,43 @@ def test_quick_run_writes_the_tables(tmp_path, capsys):
     assert {23, 60} <= dof
 
     with open(tmp_path / "speed_profile.csv", newline="", encoding="utf-8") as f:
-        profile = list(csv.DictReader(f))
-    assert {r["scheme"] for r in profile} >= {"stack", "hqp"}
+        phases = list(csv.DictReader(f))
+    assert {r["scheme"] for r in phases} >= {"stack", "hqp"}
+    assert {r["phase"] for r in phases} >= {text for _key, text in profile.PHASES}
 
     out = capsys.readouterr().out
     assert "median µs" in out and "where the step goes" in out
+
+
+def test_profile_phases_come_from_the_schemes_timing_hook():
+    """A short profile of stack: the hook's phases (and the runner's integrate), all timed."""
+    problem = problems.manikin_problem(40).with_levels(3)
+    prof = profile.profile_scheme("stack", solvers.stack_factory(problem), steps=10, warmup=5,
+                                  top=5)
+    keys = [key for key, _text in profile.PHASES]
+    assert set(hqp.timing.PHASES) <= set(keys) and "integrate" in keys
+    assert list(prof.phases) == [k for k in keys if k in prof.phases]  # step order
+    for phase in ("kinematics", "assemble", "limits", "solve", "integrate"):
+        assert prof.phases[phase] > 0, phase
+    assert prof.phases["qp"] == 0.0  # stack solves no QP
+    assert prof.timed_mean > 0 and prof.plain_mean > 0 and prof.steps == 10
+    assert prof.qp_fraction == 0.0 and len(prof.top) == 5
+
+
+def test_runner_times_integrate_and_sets_only_the_scheme_timer():
+    problem = problems.manikin_problem(20).with_levels(3)
+    runner = solvers.hqp_factory(problem)()
+    timer = hqp.StepTimer()
+    runner.time_phases(timer)
+    assert runner.scheme.timer is timer
+    for _ in range(3):
+        runner.step()
+    assert timer.steps == 3 and timer.calls["integrate"] == 3
+    assert set(timer.total_ns) >= {*hqp.timing.PHASES, "integrate"}
+    assert timer.total_ns["assemble"] > 0 and timer.total_ns["solve"] > 0
+    runner.time_phases(None)
+    runner.step()
+    assert timer.steps == 3 and runner.scheme.timer is None
 
 
 def test_options():

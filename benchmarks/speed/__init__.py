@@ -60,8 +60,9 @@ Timing
 
 Also: growth with the number of levels (1 to 6 on the manikin) and of dof
 (manikin 23, Talos reduced 32, a generated 60-dof serial chain), and a
-profile of ``stack`` and ``hqp`` (where the time goes, per phase, and
-cProfile's top entries).
+profile of ``stack`` and ``hqp``: where the time goes per phase, from the
+schemes' timing hook (``scheme.timer = hqp.StepTimer()``), and cProfile's
+top entries.
 
 Modules, one job each: :mod:`.problems` (tasks and targets; :mod:`.chain`
 the generated chain), :mod:`.runners` (one solver stepping along a problem;

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from .profile import PHASES, Profile
+from .profile import Profile
 from .tables import (
     MAIN_HEADER,
     SCALING_HEADER,
     failures,
-    fmt,
     main_rows,
+    phase_rows,
     scaling_rows,
     tracking_warnings,
     verdict_lines,
@@ -42,12 +42,7 @@ def print_console(info: dict[str, str], main_cases: Sequence[Case],
         print("tracking:", line[2:])
     if profiles:
         print("\nwhere the step goes (µs per step, exclusive):")
-        rows = [[text] + [fmt(p.phases.get(key, 0.0)) for p in profiles]
-                for key, text in PHASES]
-        rows.append(["total (instrumented)"] + [fmt(p.total) for p in profiles])
-        rows.append(["mean step, not instrumented"] + [fmt(p.plain_mean) for p in profiles])
-        rows.append(["steps with a QP"] + [f"{100 * p.qp_fraction:.0f} %" for p in profiles])
-        print_table(["phase"] + [p.label for p in profiles], rows)
+        print_table(["phase"] + [p.label for p in profiles], phase_rows(profiles))
 
 
 def print_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> None:

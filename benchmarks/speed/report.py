@@ -10,17 +10,20 @@ from pathlib import Path
 import numpy as np
 
 from .problems import PERIOD, SWING_AT_LIMITS
-from .profile import PHASES, Profile
+from .profile import PHASES, REST, Profile
 from .runners import PLACO_REGULARIZATION
 from .solvers import PINK_DAQP, PINK_PROXQP, PLACO_REFERENCE
 from .tables import (
     MAIN_HEADER,
+    PLAIN_STEP,
     SCALING_HEADER,
+    TIMED_STEP,
     TRACKING_TOLERANCE,
     failures,
     fmt,
     main_rows,
     md_table,
+    phase_rows,
     ratio,
     refs,
     scaling_rows,
@@ -40,22 +43,17 @@ def _profile_lines(profiles: Sequence[Profile]) -> list[str]:
         return []
     header = (["phase"] + [f"`{p.label}` µs/step" for p in profiles]
               + [f"`{p.label}` %" for p in profiles])
-    rows = []
-    for key, text in PHASES:
-        cells = [text] + [fmt(p.phases.get(key, 0.0)) for p in profiles]
-        cells += [fmt(100.0 * p.phases.get(key, 0.0) / p.total, 0) if p.total else "—"
-                  for p in profiles]
-        rows.append(cells)
-    rows.append(["**total (instrumented)**"] + [fmt(p.total) for p in profiles]
-                + ["100" for _ in profiles])
-    rows.append(["mean step, not instrumented"] + [fmt(p.plain_mean) for p in profiles]
-                + ["" for _ in profiles])
-    rows.append(["steps in which a QP ran"] + [f"{100 * p.qp_fraction:.0f} %" for p in profiles]
-                + ["" for _ in profiles])
-    lines = md_table(header, rows)
-    lines += ["", "Exclusive times, means over the profiled steps: a phase excludes the wrapped "
-              "phases it calls (e.g. the cascade excludes its SVDs and QPs). The wrappers add "
-              "~0.1–0.3 µs per call, counted in the caller."]
+    lines = md_table(header, phase_rows(profiles, shares=True))
+    lines += ["", "Means over the profiled steps. The phases are the schemes' own timing hook "
+              "(`scheme.timer = hqp.StepTimer()`: every `Scheme.step` adds the wall time of "
+              "its phases) and the runner's clock around `robot.integrate`; they do not "
+              "overlap (`solve` excludes the QP back-end calls, which are `qp`). Shares are "
+              "of the mean step with the timer on. The hook's own cost (clock reads and "
+              "bookkeeping, a few µs per step) shows in the difference between that step and "
+              "the one with the timer off, which was measured on another runner and so also "
+              "carries run-to-run noise. `qp` sums the levels' reported QP solve times; a "
+              "QP that settles from the previous step's active bounds inside the compiled "
+              "cascade is part of `solve`."]
     for p in profiles:
         lines += ["", f"cProfile, `{p.label}`, top {len(p.top)} by own time ({p.steps} steps; "
                   "µs per step, inflated by the profiler's own cost per call):", "", "```",
@@ -66,31 +64,29 @@ def _profile_lines(profiles: Sequence[Profile]) -> list[str]:
 
 
 def _analysis_lines(placo_med: float, profiles: Sequence[Profile]) -> list[str]:
-    names = dict(PHASES)
     lines = []
     for p in profiles:
-        if not p.total:
+        if not p.timed_mean > 0:
             continue
         share = sorted(((v, k) for k, v in p.phases.items()), reverse=True)
-        top3 = "; ".join(f"{names[k]} {fmt(v)} µs ({100 * v / p.total:.0f} %)"
+        top3 = "; ".join(f"`{k}` {fmt(v)} µs ({100 * v / p.timed_mean:.0f} %)"
                          for v, k in share[:3])
-        pin_time = sum(p.phases.get(k, 0.0) for k in ("kinematics", "frame_jacobian",
-                                                       "integrate"))
-        compiled = sum(p.phases.get(k, 0.0) for k in ("kernel", "task_kernels", "svd"))
+        pin_time = p.phases.get("kinematics", 0.0) + p.phases.get("integrate", 0.0)
         qp = p.phases.get("qp", 0.0)
-        glue = p.total - pin_time - compiled - qp
-        text = (f"- `{p.label}`: {fmt(p.plain_mean)} µs per step (mean, not instrumented). "
-                f"Largest phases: {top3}. Calls into compiled code (with their Python "
-                f"wrappers): pinocchio (kinematics, frame Jacobians, integrate) "
-                f"{fmt(pin_time)} µs, hqp's numba kernels and LAPACK {fmt(compiled)} µs, "
-                f"QP back-end {fmt(qp)} µs (a QP ran in {100 * p.qp_fraction:.0f} % of the "
-                f"steps). The other {fmt(glue)} µs ({100 * glue / p.total:.0f} %) is Python "
-                "around them: the tasks' code with their own calls into pinocchio's "
-                "bindings, level and report objects, input checks.")
+        own = p.timed_mean - pin_time - qp
+        text = (f"- `{p.label}`: {fmt(p.plain_mean)} µs per step (mean, timer off). "
+                f"Largest phases: {top3}. pinocchio's kinematics and integrate take "
+                f"{fmt(pin_time)} µs, the QP back-end {fmt(qp)} µs (a QP ran in "
+                f"{100 * p.qp_fraction:.0f} % of the steps, the back-end in "
+                f"{100 * p.backend_fraction:.0f} %). The other {fmt(own)} µs "
+                f"({100 * own / p.timed_mean:.0f} %) is hqp's own: evaluating and stacking "
+                "the tasks (with their calls into pinocchio's bindings), the limits, the "
+                "solve (its compiled cascade and the Python around it) and the step's checks "
+                "and result; the cProfile tables tell which calls.")
         if np.isfinite(placo_med):
-            text += (f" placo's whole step is {fmt(placo_med)} µs: the compiled calls alone "
-                     f"take {fmt((pin_time + compiled + qp) / placo_med, 1)}× it, the glue "
-                     f"{fmt(glue / placo_med, 1)}×.")
+            text += (f" placo's whole step is {fmt(placo_med)} µs: pinocchio and the QP "
+                     f"back-end alone take {fmt((pin_time + qp) / placo_med, 1)}× it, hqp's "
+                     f"own part {fmt(own / placo_med, 1)}×.")
         lines.append(text)
     return lines
 
@@ -244,7 +240,9 @@ def _write_profile_csv(path: Path, profiles: Sequence[Profile]) -> None:
         w = csv.writer(f)
         w.writerow(["scheme", "phase", "us_per_step", "share"])
         for p in profiles:
-            for key, text in PHASES:
-                v = p.phases.get(key, 0.0)
-                w.writerow([p.label, text, f"{v:.2f}", f"{v / p.total:.3f}" if p.total else ""])
-            w.writerow([p.label, "mean step, not instrumented", f"{p.plain_mean:.2f}", ""])
+            parts = [(text, p.phases.get(key, 0.0)) for key, text in PHASES]
+            for text, v in [*parts, (REST, p.rest)]:
+                share = f"{v / p.timed_mean:.3f}" if p.timed_mean > 0 else ""
+                w.writerow([p.label, text, f"{v:.2f}", share])
+            w.writerow([p.label, TIMED_STEP, f"{p.timed_mean:.2f}", "1.000"])
+            w.writerow([p.label, PLAIN_STEP, f"{p.plain_mean:.2f}", ""])

@@ -149,6 +149,17 @@ class HqpRunner(Runner):
         self.scheme = hqp.make_scheme(scheme, self.robot, [[t] for t in self.tasks], **options)
         self.profiler: cProfile.Profile | None = None
         """When set, enabled around the timed region only."""
+        self.timer: hqp.StepTimer | None = None
+        """When set (:meth:`time_phases`), each step's phases are added to it."""
+
+    def time_phases(self, timer: hqp.StepTimer | None) -> None:
+        """Add the phases of every following step to ``timer`` (None: stop timing).
+
+        The scheme reports its own phases through its timing hook
+        (``scheme.timer``); the runner adds ``"integrate"``.
+        """
+        self.timer = timer
+        self.scheme.timer = timer
 
     def _task(self, spec: TaskSpec) -> hqp.Task:
         if spec.kind == "posture":
@@ -171,7 +182,12 @@ class HqpRunner(Runner):
     def advance(self) -> None:
         """``scheme.step(q)`` and ``robot.integrate``."""
         self.result = self.scheme.step(self.q)
+        if self.timer is None:
+            self.q = self.robot.integrate(self.q, self.result.dq)
+            return
+        t0 = time.perf_counter_ns()
         self.q = self.robot.integrate(self.q, self.result.dq)
+        self.timer.add("integrate", time.perf_counter_ns() - t0)
 
     def finish(self) -> None:
         """Count the steps in which a QP ran."""

@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .profile import PHASES, REST, Profile
 from .solvers import PINK_DAQP, PINK_PROXQP, PLACO_REFERENCE
 from .timing import Case
 
@@ -140,3 +141,36 @@ def tracking_warnings(cases: Sequence[Case]) -> list[str]:
                            f"{fmt(errs[1], 2)}°, gaze {fmt(errs[2], 2)}° (largest limit "
                            f"violation {fmt(t.error(3), 2)}°)")
     return out
+
+
+TIMED_STEP = "total: mean step with the timer on"
+PLAIN_STEP = "mean step, timer off"
+
+
+def phase_rows(profiles: Sequence[Profile], shares: bool = False) -> list[list[str]]:
+    """Rows of the phase table: meaning, then µs per step of each profile.
+
+    Args:
+        profiles: The profiles, one column each.
+        shares: Also one column per profile with each row's share of the
+            mean step with the timer on [%].
+    """
+    def row(text: str, values: Sequence[float], share: Sequence[str] | None = None) -> list[str]:
+        cells = [text] + [fmt(v) for v in values]
+        if shares:
+            cells += share if share is not None else [
+                fmt(100.0 * v / p.timed_mean, 0) if p.timed_mean > 0 else "—"
+                for v, p in zip(values, profiles, strict=True)]
+        return cells
+
+    blank = ["" for _ in profiles]
+    rows = [row(text, [p.phases.get(key, 0.0) for p in profiles]) for key, text in PHASES]
+    rows.append(row(REST, [p.rest for p in profiles]))
+    rows.append(row(TIMED_STEP, [p.timed_mean for p in profiles], ["100" for _ in profiles]))
+    rows.append(row(PLAIN_STEP, [p.plain_mean for p in profiles], blank))
+    qp = ["steps in which a QP ran"] + [f"{100 * p.qp_fraction:.0f} %" for p in profiles]
+    rows.append(qp + (blank if shares else []))
+    backend = (["steps in which the QP back-end was called"]
+               + [f"{100 * p.backend_fraction:.0f} %" for p in profiles])
+    rows.append(backend + (blank if shares else []))
+    return rows
