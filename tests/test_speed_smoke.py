@@ -8,8 +8,11 @@ from __future__ import annotations
 import csv
 
 import numpy as np
+import pytest
 
+import hqp
 from benchmarks import speed
+from benchmarks.speed import chain, look_at, problems, profile, solvers
 
 STEPS = 30
 
@@ -44,11 +47,43 @@ def test_quick_run_writes_the_tables(tmp_path, capsys):
     assert {23, 60} <= dof
 
     with open(tmp_path / "speed_profile.csv", newline="", encoding="utf-8") as f:
-        profile = list(csv.DictReader(f))
-    assert {r["scheme"] for r in profile} >= {"stack", "hqp"}
+        phases = list(csv.DictReader(f))
+    assert {r["scheme"] for r in phases} >= {"stack", "hqp"}
+    assert {r["phase"] for r in phases} >= {text for _key, text in profile.PHASES}
 
     out = capsys.readouterr().out
     assert "median µs" in out and "where the step goes" in out
+
+
+def test_profile_phases_come_from_the_schemes_timing_hook():
+    """A short profile of stack: the hook's phases (and the runner's integrate), all timed."""
+    problem = problems.manikin_problem(40).with_levels(3)
+    prof = profile.profile_scheme("stack", solvers.stack_factory(problem), steps=10, warmup=5,
+                                  top=5)
+    keys = [key for key, _text in profile.PHASES]
+    assert set(hqp.timing.PHASES) <= set(keys) and "integrate" in keys
+    assert list(prof.phases) == [k for k in keys if k in prof.phases]  # step order
+    for phase in ("kinematics", "assemble", "limits", "solve", "integrate"):
+        assert prof.phases[phase] > 0, phase
+    assert prof.phases["qp"] == 0.0  # stack solves no QP
+    assert prof.timed_mean > 0 and prof.plain_mean > 0 and prof.steps == 10
+    assert prof.qp_fraction == 0.0 and len(prof.top) == 5
+
+
+def test_runner_times_integrate_and_sets_only_the_scheme_timer():
+    problem = problems.manikin_problem(20).with_levels(3)
+    runner = solvers.hqp_factory(problem)()
+    timer = hqp.StepTimer()
+    runner.time_phases(timer)
+    assert runner.scheme.timer is timer
+    for _ in range(3):
+        runner.step()
+    assert timer.steps == 3 and timer.calls["integrate"] == 3
+    assert set(timer.total_ns) >= {*hqp.timing.PHASES, "integrate"}
+    assert timer.total_ns["assemble"] > 0 and timer.total_ns["solve"] > 0
+    runner.time_phases(None)
+    runner.step()
+    assert timer.steps == 3 and runner.scheme.timer is None
 
 
 def test_options():
@@ -62,8 +97,8 @@ def test_chain_model_matches_its_urdf():
     """The 60-dof chain built in pinocchio and the URDF given to placo are one model."""
     import pinocchio as pin
 
-    model = speed.chain_model(60)
-    other = pin.buildModelFromXML(speed.chain_urdf(60))
+    model = chain.chain_model(60)
+    other = pin.buildModelFromXML(chain.chain_urdf(60))
     assert (model.nq, model.nv) == (other.nq, other.nv) == (60, 60)
     q = np.random.default_rng(0).uniform(-1.0, 1.0, 60)
     poses = []
@@ -77,19 +112,16 @@ def test_chain_model_matches_its_urdf():
 
 def test_look_at_task_jacobian_matches_finite_differences():
     """The pink look-at task used as pink's gaze has the Jacobian of its error."""
-    if speed.pink is None:
-        import pytest
-
-        pytest.skip("pink is not installed")
+    pink = pytest.importorskip("pink")
     import hqp
 
     robot = hqp.manikin()
     q = hqp.manikin_rest_configuration(robot)
-    task = speed.LookAtTask("head", cost=1.0, roll=0.1)
+    task = look_at.LookAtTask("head", cost=1.0, roll=0.1)
     task.set_target([0.5, -0.2, 0.1])
 
     def at(qq):
-        return speed.pink.Configuration(robot.model, robot.model.createData(), qq)
+        return pink.Configuration(robot.model, robot.model.createData(), qq)
 
     J = task.compute_jacobian(at(q))
     h = 1e-6
