@@ -9,30 +9,34 @@ Mathematics. The variable is the joint step ``δq`` (n,); with a metric factor
 ``S`` (``S Sᵀ = W⁻¹``, None for the identity) the solver works in
 ``y = S⁻¹ δq``. Level 0 is hard: ``lb ≤ δq ≤ ub``. Level i = 1..k minimises::
 
-    ½‖J_e δq − δX_e‖² + ½ δqᵀ D_i δq + ½‖w‖² + ½ μ ‖N_iᵀ u‖²
+    ½‖J_e δq − δX_e‖² + ½ δqᵀ D_i δq + ½‖w‖² + ½ μ ‖N_iᵀ y‖²
 
 subject to the box, every higher level keeping what it achieved, and
 ``lower_I ≤ J_I δq − δX_I − w ≤ upper_I`` (``e`` the equality rows, ``I``
 the inequality rows, ``w`` their slacks). ``Z`` is an orthonormal basis of
 the freedom the levels above leave (in y), ``u`` the level's step in it
 (``y ← y + Z u``), ``A = J_e S Z = U diag(σ) Vᵀ``, ``α² = damping(σ)``,
-``D = Z V diag(α²) Vᵀ Zᵀ`` and ``N_i`` the directions of ``u`` that move
-none of the level's rows (unfiltered rank, :data:`RANK_TOLERANCE`): the null
-damping ``μ`` damps the level's own step there, as :mod:`hqp.schemes.hqp`
-does. A last level, ``min ½‖y‖²``, makes ``δq`` unique.
+``D = Z V diag(α²) Vᵀ Zᵀ`` and ``N_i`` (in y: ``Z N``) the directions that
+move none of the level's rows (unfiltered rank, :data:`RANK_TOLERANCE`).
+Both act on the point y (in the level's coordinates ``Zᵀy = Zᵀy₀ + u``),
+not on the level's step u; the two agree when ``Zᵀy₀ = 0``, which holds
+along the analytic stack (and at level 1). :mod:`hqp.schemes.hqp` damps the
+step. A last level, ``min ½‖y‖²``, makes ``δq`` unique.
 
-Singular values at or below :data:`RANK_TOLERANCE` that the filter leaves
-undamped (``α² = 0``) count as zero, as in the analytic stack; so the
+Singular values at or below :data:`RANK_TOLERANCE` count as zero, as in the
+analytic stack; so the
 level's cost depends on ``u`` only through ``z = Vᵀ u`` restricted to the
-*frozen* directions (``σ > RANK_TOLERANCE`` or ``α² > 0``), strictly convexly,
+*frozen* directions (``σ > RANK_TOLERANCE``), strictly convexly,
 plus the slacks. Its set of optima is therefore exactly
 ``{feasible u : z = z*, w = w*}``: the lower levels are restricted to the
 kernel of the frozen directions (``Z`` shrinks, the point ``y`` is kept) and
 the inequality rows are carried down as ``lower + w* ≤ J_I δq − δX_I ≤ upper
-+ w*``. Unlike the analytic stack, a direction with ``σ ≤ RANK_TOLERANCE``
-that the filter damps (``α² > 0``) is frozen too: moving along it would
-raise the level's (filtered) cost. ``μ`` only picks the level's point; what is
-carried down is what the level achieved on its rows.
++ w*``. A damped direction with ``σ ≤ RANK_TOLERANCE`` counts as kernel, as
+in the analytic stack: its pairing with a direction of ``u`` is arbitrary (any
+orthonormal basis of a zero singular value's space serves), so ``D`` is not
+defined there; the level's cost ignores it and the lower levels keep it.
+``μ`` only picks the level's point; what is carried down is what the level
+achieved on its rows.
 
 Each level first tries the unconstrained optimum (the analytic stack's
 filtered step); it is the answer when it meets the box and the carried rows.
@@ -271,7 +275,7 @@ def solve_lexicographic(levels: Sequence[LexLevel], lb: np.ndarray | None,
         ub: Upper bounds of δq (n,), ``+inf`` allowed; None for none.
         S: Metric factor (n, n) with ``S Sᵀ = W⁻¹`` (invertible), or None for
             the identity.
-        null_damping: μ ≥ 0 of ``½ μ ‖N_iᵀ u‖²`` (see the module doc); 0 gives
+        null_damping: μ ≥ 0 of ``½ μ ‖N_iᵀ y‖²`` (see the module doc); 0 gives
             the exact lexicographic optimum.
 
     Returns:
@@ -387,12 +391,23 @@ class _Cascade:
         rank = int(np.count_nonzero(s > RANK_TOLERANCE))
         # Directions the level's cost sees (frozen below), the analytic gains.
         d2 = s * s + alpha2
-        frozen = (s > RANK_TOLERANCE) | ((alpha2 > 0.0) & (d2 > RANK_TOLERANCE**2))
+        frozen = s > RANK_TOLERANCE
+        # The analytic stack's gains, to the bit (including the tiny gain of a
+        # damped σ ≤ RANK_TOLERANCE, which the cost below treats as kernel).
         gains = np.zeros(p)
-        np.divide(s, d2, out=gains, where=frozen)
+        np.divide(s, d2, out=gains, where=d2 > RANK_TOLERANCE**2)
+        gains[(s <= RANK_TOLERANCE) & (alpha2 == 0.0)] = 0.0
         c = U[:, :p].T @ r_e
-        u = Vt[:p].T @ (gains * c)
+        # D and μ act on the point y, not on the step: in the level's
+        # coordinates Zᵀy = zeta + u. The analytic stack has zeta = 0.
+        zeta = Z.T @ self.y
+        zeta_p = Vt[:p] @ zeta
+        pull = np.zeros(p)
+        np.divide(alpha2 * zeta_p, d2, out=pull, where=frozen)
+        u = Vt[:p].T @ (gains * c - pull)
         M_I = Jt[ineq] @ Z
+        N = _kernel(np.vstack([A, M_I])) if self.mu > 0.0 else np.zeros((r, 0))
+        u = u - N @ (N.T @ zeta)  # μ's optimum on N (nothing when zeta = 0)
         r_I = dx[ineq] - Jt[ineq] @ self.y
         lo_I = (lv.lower[ineq] + r_I) if ineq.any() else np.zeros(0)
         hi_I = (lv.upper[ineq] + r_I) if ineq.any() else np.zeros(0)
@@ -404,13 +419,12 @@ class _Cascade:
             # The level's QP in x = (u, w).
             d = np.sqrt(np.where(frozen, d2, 0.0))
             target = np.zeros(p)
-            np.divide(s * c, d, out=target, where=frozen)
+            np.divide(s * c - alpha2 * zeta_p, d, out=target, where=frozen)
             R_u = [d[:, None] * Vt[:p]]
             b_u = [target]
             if self.mu > 0.0:
-                N = _kernel(np.vstack([A, M_I]))
                 R_u.append(np.sqrt(self.mu) * N.T)
-                b_u.append(np.zeros(N.shape[1]))
+                b_u.append(-np.sqrt(self.mu) * (N.T @ zeta))
             R_u = np.vstack(R_u)
             R = np.block([[R_u, np.zeros((R_u.shape[0], m_I))],
                           [np.zeros((m_I, r)), np.eye(m_I)]])
