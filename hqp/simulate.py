@@ -39,6 +39,7 @@ import numpy as np
 
 from hqp import geometry, metrics
 from hqp.errors import HqpError, InvalidInputError
+from hqp.problem import StepProblem
 from hqp.robot import Robot
 from hqp.task import Task
 
@@ -768,15 +769,30 @@ def simulate(robot: Robot, scheme, trajectories: Movement | Sequence[Movement]
             buf.level_rank[k, i] = rep.rank
             buf.active_bounds[k, i] = len(rep.active_bounds)
             buf.qp_iterations[k, i] = rep.iterations
-        _state(k)
+        _state(k, res.problem)
         buf.rows += 1
         if progress is not None:
             progress(buf.rows, capacity)
         return res.dq
 
-    def _state(k: int) -> None:
-        """Kinematic quantities at q (row k)."""
+    def _state(k: int, problem: StepProblem | None = None) -> None:
+        """Kinematic quantities at q (row k), read from the step's problem when there is one."""
+        if problem is None or problem.q is None or len(problem.tasks) != len(stack_tasks):
+            _evaluated_state(k)
+            return
         robot.update(q)  # the scheme may have left the cache elsewhere
+        Js = []
+        for t_i, (t, rows) in enumerate(zip(stack_tasks, problem.tasks, strict=True)):
+            if in_global[t_i]:
+                J = problem.J[rows.start:rows.stop]
+                Js.append(J if t.weight == 1.0 else J / math.sqrt(t.weight))
+            e = problem.errors[rows.start:rows.stop]
+            buf.task_errors[k, t_i] = math.sqrt(float(e @ e))
+        record_kinematics(buf, k, robot, Js, problem.metric, tcp, hand_fid, gaze)
+
+    def _evaluated_state(k: int) -> None:
+        """:func:`_state` by evaluating the tasks (the row of a failed step)."""
+        robot.update(q)
         Js = []
         for t_i, t in enumerate(stack_tasks):
             term = t.evaluate(robot)

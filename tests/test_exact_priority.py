@@ -239,7 +239,14 @@ def test_filter_without_active_bounds_equals_the_filtered_stack(wide_box):
                                  scheme="stack", W=W)
         lb = ub = None
         if wide_box:
-            span = np.abs(stack.dq) + rng.uniform(0.1, 1.0, n)
+            # Wide for the point after every level, not only the last: hqp equals the
+            # stack when no level's step leaves the box.
+            reach = np.abs(stack.dq)
+            for i in range(1, len(levels)):
+                part = hqp.solve_levels([hqp.LevelProblem(J, dx, filter=filt)
+                                         for J, dx in levels[:i]], scheme="stack", W=W)
+                reach = np.maximum(reach, np.abs(part.dq))
+            span = reach + rng.uniform(0.1, 1.0, n)
             lb, ub = -span, span
         sol = solve_lexicographic([LexLevel(J, dx, damping=filt.damping) for J, dx in levels],
                                   lb, ub, S)

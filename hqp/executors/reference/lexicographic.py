@@ -9,19 +9,18 @@ Mathematics. The variable is the joint step ``δq`` (n,); with a metric factor
 ``S`` (``S Sᵀ = W⁻¹``, None for the identity) the solver works in
 ``y = S⁻¹ δq``. Level 0 is hard: ``lb ≤ δq ≤ ub``. Level i = 1..k minimises::
 
-    ½‖J_e δq − δX_e‖² + ½ δqᵀ D_i δq + ½‖w‖² + ½ μ ‖N_iᵀ y‖²
+    ½‖J_e δq − δX_e‖² + ½ uᵀ D_i u + ½‖w‖² + ½ μ ‖N_iᵀ u‖²
 
 subject to the box, every higher level keeping what it achieved, and
 ``lower_I ≤ J_I δq − δX_I − w ≤ upper_I`` (``e`` the equality rows, ``I``
 the inequality rows, ``w`` their slacks). ``Z`` is an orthonormal basis of
 the freedom the levels above leave (in y), ``u`` the level's step in it
 (``y ← y + Z u``), ``A = J_e S Z = U diag(σ) Vᵀ``, ``α² = damping(σ)``,
-``D = Z V diag(α²) Vᵀ Zᵀ`` and ``N_i`` (in y: ``Z N``) the directions that
+``D = V diag(α²) Vᵀ`` and ``N_i`` the directions that
 move none of the level's rows (unfiltered rank, :data:`RANK_TOLERANCE`).
-Both act on the point y (in the level's coordinates ``Zᵀy = Zᵀy₀ + u``),
-not on the level's step u; the two agree when ``Zᵀy₀ = 0``, which holds
-along the analytic stack (and at level 1). :mod:`hqp.schemes.hqp` damps the
-step. A last level, ``min ½‖y‖²``, makes ``δq`` unique.
+Both act on the level's own step u, not on the point it starts from, as the
+filtered inverse of the analytic stack shapes its increment (and as the
+compiled executor does). A last level, ``min ½‖y‖²``, makes ``δq`` unique.
 
 Singular values at or below :data:`RANK_TOLERANCE` count as zero, as in the
 analytic stack; so the
@@ -398,9 +397,9 @@ class _Cascade:
         np.divide(s, d2, out=gains, where=d2 > RANK_TOLERANCE**2)
         gains[(s <= RANK_TOLERANCE) & (alpha2 == 0.0)] = 0.0
         c = U[:, :p].T @ r_e
-        # D and μ act on the point y, not on the step: in the level's
-        # coordinates Zᵀy = zeta + u. The analytic stack has zeta = 0.
-        zeta = Z.T @ self.y
+        # D and μ act on the level's own step u (as the filtered stack's
+        # increment does), not on the point it starts from: zeta = 0.
+        zeta = np.zeros(r)
         zeta_p = Vt[:p] @ zeta
         pull = np.zeros(p)
         np.divide(alpha2 * zeta_p, d2, out=pull, where=frozen)
