@@ -50,11 +50,14 @@ def solve_levels(levels: Sequence[LevelProblem], scheme: str = "stack", W=None,
         raise InvalidInputError(f"scheme {scheme!r} takes no z; add a posture level instead")
     problem = StepProblem.from_levels(levels, resolve_metric(W, n), lower, upper, z,
                                       joint_names)
+    accepted = [p for p in inspect.signature(cls).parameters
+                if p not in ("robot", "stack", "self", "options", "kwargs")]
     try:
         inspect.signature(cls).bind(None, None, **options)
+        solver = cls(None, None, **options)
     except TypeError as exc:
-        accepted = [p for p in inspect.signature(cls).parameters
-                    if p not in ("robot", "stack", "self")]
+        if "argument" not in str(exc):  # not a signature mismatch: a real error
+            raise
         raise InvalidInputError(f"scheme {scheme!r} does not take the options "
                                 f"{sorted(options)} ({exc}); it takes {accepted}") from None
-    return cls(None, None, **options).solve(problem, warm)
+    return solver.solve(problem, warm)

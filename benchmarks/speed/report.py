@@ -94,7 +94,7 @@ def _analysis_lines(placo_med: float, profiles: Sequence[Profile]) -> list[str]:
 FIXES = (
     "Where the rest goes: the whole cascade (SVDs, filters, steps, bound checks and, with "
     "bounds active, the levels' QPs from the previous step's active set) is one numba call "
-    "(`hqp.kernel.cascade`) and each built-in task's arithmetic another; what remains is "
+    "(`hqp.executors.compiled.cascade`) and each built-in task's arithmetic another; what remains is "
     "the Python around them (the cProfile tables above): task objects, pinocchio's "
     "bindings, level and report objects, input checks, each call 0.1–1 µs, more when the "
     "caches are cold between steps. Going below that means evaluating the tasks inside the "
