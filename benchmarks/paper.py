@@ -3,8 +3,8 @@
 They stand beside ours in the report; nothing is tuned to them silently
 (``python -m benchmarks calibrate`` tunes the filters toward the captured
 values, and says so). Percentages are fractions here (0.0416 = 4.16 %).
-Source: ``reference/datas2012-singular-value-approach.txt`` (Tables I, II, III,
-VII and §V.B) and ``reference/literature.md`` §7.
+Source: the paper's Tables I, II, III, VII and §V.B, as listed in
+``docs/sources.md`` §2.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Joint limits as step bounds, and null-space terms for the analytic schemes.
 
-Step bounds (DESIGN §4.4, level 0 of the hierarchical QP)::
+Step bounds (level 0 of the hierarchical QP, ``docs/mathematics.md`` §4)::
 
     max(k_lim (q_min − q), −v_max dt) ≤ δq ≤ min(k_lim (q_max − q), v_max dt)
 
@@ -75,7 +75,7 @@ class StepBounds:
 
 
 class JointLimitAvoidance:
-    """Null-space term: gradient step away from the joint limits (DESIGN §4.3).
+    """Null-space term: gradient step away from the joint limits (``docs/mathematics.md`` §3).
 
     Criterion ``H(q) = Σ ((q_j − q̄_j) / (q_max_j − q_min_j))²`` with ``q̄`` the
     middle of each range; ``z = −gain ∇H``. Use with the ``global`` and

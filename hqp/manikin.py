@@ -4,7 +4,7 @@
 mass, sex and joint ranges); :func:`manikin` wraps it in a
 :class:`hqp.robot.Robot` whose ``urdf`` attribute holds the same text, so that
 pinocchio and placo load one and the same model. The joint list is proposal A
-of ``reference/literature.md`` §1.2 (the paper gives only "23 dof").
+of ``docs/sources.md`` §1.1 (the paper gives only "23 dof").
 
 World frame
     Origin at the midpoint of the two hip joint centres, on the seat; x points
@@ -109,7 +109,7 @@ Joint limits
     AAOS normal ranges of motion (Norkin & White, Table A.1) for the shoulder
     complex, elbow, forearm and wrist; AAOS (1965) for the spine, the
     thoracolumbar range split 50/50 between the lumbar and thoracic joints
-    (``reference/literature.md`` §1.4). Shoulder adduction, which the AAOS
+    (``docs/sources.md`` §1.4). Shoulder adduction, which the AAOS
     table does not give (the trunk is in the way), is set to 45° so that the
     hand can reach across the body. All of them can be overridden with
     ``ranges``. Velocity limits are plausible peak human joint speeds (3 rad/s
