@@ -1,11 +1,11 @@
-"""``python -m benchmarks`` (or ``hqp-bench``): the paper's experiment and its calibration.
+"""``python -m hqp_benchmarks`` (or ``hqp-bench``): the paper's experiment and its calibration.
 
 Commands::
 
-    python -m benchmarks [paper] [--quick] [--out DIR] [--settings FILE] ...
-    python -m benchmarks calibrate [--quick] [--out DIR] [--budget N] [--workers N]
-    python -m benchmarks speed ...      # benchmarks.speed.main (per-step timing)
-    python -m benchmarks playback ...   # benchmarks.playback.main (capture play-back)
+    python -m hqp_benchmarks [paper] [--quick] [--out DIR] [--settings FILE] ...
+    python -m hqp_benchmarks calibrate [--quick] [--out DIR] [--budget N] [--workers N]
+    python -m hqp_benchmarks speed ...      # hqp_benchmarks.speed.main (per-step timing)
+    python -m hqp_benchmarks playback ...   # hqp_benchmarks.playback.main (capture play-back)
 
 Exit status: 0 when everything ran and was written; 1 when a run failed
 (its scheme raised mid-sequence) or an output could not be written; 2 for a
@@ -22,13 +22,14 @@ import sys
 from collections.abc import Sequence
 
 import hqp
-from benchmarks.runs import RunSpec, Settings, default_runs
-from benchmarks.scenario import Placement, Scenario
+
+from .runs import RunSpec, Settings, default_runs
+from .scenario import Placement, Scenario
 
 DEFAULT_OUT = os.path.join("benchmarks", "results")
 COMMANDS = ("paper", "calibrate")
 #: Commands implemented by their own module's ``main(argv)``.
-DELEGATED = {"speed": "benchmarks.speed", "playback": "benchmarks.playback"}
+DELEGATED = {"speed": ".speed", "playback": ".playback"}
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, EXIT_UNREACHABLE = 0, 1, 2, 3
 
@@ -51,10 +52,11 @@ def _common(parser: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (``paper`` is the default command)."""
     parser = argparse.ArgumentParser(
-        prog="python -m benchmarks",
+        prog="python -m hqp_benchmarks",
         description="Reproduce the experiment of Datas, Chiron & Fourquet (ICARCV 2012) with "
                     "the hqp schemes. Without a command, runs 'paper'. The commands 'speed' "
-                    "and 'playback' are handled by benchmarks.speed and benchmarks.playback.")
+                    "and 'playback' are handled by hqp_benchmarks.speed and "
+                    "hqp_benchmarks.playback.")
     sub = parser.add_subparsers(dest="command")
     p = sub.add_parser("paper", help="the full experiment: every scheme and priority order, "
                                      "report.md, figures, data, animations")
@@ -115,7 +117,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         import importlib
 
         try:
-            module = importlib.import_module(DELEGATED[argv[0]])
+            module = importlib.import_module(DELEGATED[argv[0]], __package__ or "hqp_benchmarks")
         except ImportError as exc:
             _error(f"command {argv[0]!r} is not available: {exc}")
             return EXIT_USAGE
@@ -123,7 +125,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not argv or (argv[0] not in COMMANDS and argv[0] not in ("-h", "--help")):
         argv = ["paper", *argv]
     args = build_parser().parse_args(argv)
-    command = "python -m benchmarks " + shlex.join(argv)
+    command = "python -m hqp_benchmarks " + shlex.join(argv)
     try:
         settings = _settings(args.settings)
         scenario = _scenario(args)
@@ -136,7 +138,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _paper(args, settings: Settings, scenario: Scenario, command: str) -> int:
-    from benchmarks.experiment import run_experiment
+    from .experiment import run_experiment
 
     try:
         runs = _runs(args.runs, settings)
@@ -168,7 +170,7 @@ def _paper(args, settings: Settings, scenario: Scenario, command: str) -> int:
 
 
 def _calibrate(args, settings: Settings, scenario: Scenario, command: str) -> int:
-    from benchmarks.calibrate import CalibrationError, run_calibration
+    from .calibrate import CalibrationError, run_calibration
 
     try:
         result = run_calibration(args.out, settings=settings, scenario=scenario,

@@ -1,4 +1,4 @@
-"""``python -m benchmarks calibrate``: tune the filters toward the captured LI and DI.
+"""``python -m hqp_benchmarks calibrate``: tune the filters toward the captured LI and DI.
 
 The paper tuned its thresholds by hand ("by tuning the thresholds, these figures
 show that it is easy to obtain similar path in translation"). Here the search
@@ -38,10 +38,11 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 import hqp
-from benchmarks import paper
-from benchmarks.progress import Progress
-from benchmarks.runs import RunSpec, Settings, run_one
-from benchmarks.scenario import Scenario
+
+from . import paper
+from .progress import Progress
+from .runs import RunSpec, Settings, run_one
+from .scenario import Scenario
 
 PARAMETERS = ("translation_threshold", "translation_damping", "orientation_threshold",
               "orientation_damping", "limit_gain")
@@ -392,7 +393,7 @@ def render(result: CalibrationResult, job: _Job, executor: Executor, budget: int
     """calibration.md."""
     best = result.best
     lines = ["# Calibration of the filters toward the captured LI / DI", "",
-             f"Command: `{command or 'python -m benchmarks calibrate'}`. "
+             f"Command: `{command or 'python -m hqp_benchmarks calibrate'}`. "
              f"{datetime.datetime.now().astimezone().isoformat(timespec='seconds')}; "
              f"{len(result.evaluations)} evaluations (budget {budget}) on "
              f"{type(executor).__name__}, {result.elapsed:.1f} s.", "",
@@ -445,6 +446,6 @@ def render(result: CalibrationResult, job: _Job, executor: Executor, budget: int
     if result.failures:
         lines += ["", "## Failed evaluations", ""]
         lines += [f"- {e.params}: {e.error}" for e in result.failures]
-    lines += ["", "Use the best settings with `python -m benchmarks --settings "
+    lines += ["", "Use the best settings with `python -m hqp_benchmarks --settings "
               "calibration.json` (the file beside this one).", ""]
     return "\n".join(lines)

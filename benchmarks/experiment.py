@@ -17,17 +17,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import hqp
-from benchmarks.progress import Progress
-from benchmarks.runs import RunSpec, RunUnavailable, Settings, default_runs, run_one
-from benchmarks.scenario import (
+from hqp import geometry
+from hqp.simulate import Recording, SimulationError
+
+from .progress import Progress
+from .runs import RunSpec, RunUnavailable, Settings, default_runs, run_one
+from .scenario import (
     PointReach,
     Scenario,
     UnreachablePlacement,
     check_reachability,
     require_reachable,
 )
-from hqp import geometry
-from hqp.simulate import Recording, SimulationError
 
 QUICK_SEQUENCE = ("E", "A")
 """``--quick``: rest → E, then the single movement E→A."""
@@ -171,17 +172,17 @@ def run_experiment(out: str, settings: Settings | None = None, scenario: Scenari
     bar.close()
     _save_data(exp)
     if figures:
-        from benchmarks.figures import write_figures
+        from .figures import write_figures
 
         _guard(exp, "figures", lambda: write_figures(exp))
     if animations:
-        from benchmarks.figures import write_animations
+        from .figures import write_animations
 
         _guard(exp, "animations", lambda: write_animations(exp))
     _guard(exp, "settings.json", lambda: _write_text(os.path.join(out, "settings.json"),
                                                       settings.to_json() + "\n"))
     exp.elapsed = time.perf_counter() - start
-    from benchmarks.report import render
+    from .report import render
 
     _guard(exp, "report.md", lambda: _write_text(os.path.join(out, "report.md"), render(exp)))
     return exp

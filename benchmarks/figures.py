@@ -22,8 +22,10 @@ import os
 
 import numpy as np
 
-from benchmarks import paper
-from benchmarks.experiment import (
+from hqp import viz
+
+from . import paper
+from .experiment import (
     ORIENTATION_RUNS,
     Experiment,
     geodesic_angles,
@@ -32,7 +34,6 @@ from benchmarks.experiment import (
     movement_metrics,
     sequence_rows,
 )
-from hqp import viz
 
 #: Spacing of the copies in an animation, along world -y [m].
 COPY_SPACING = 1.2

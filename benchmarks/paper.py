@@ -1,7 +1,7 @@
 """The numbers of Datas, Chiron & Fourquet (ICARCV 2012), transcribed exactly.
 
 They stand beside ours in the report; nothing is tuned to them silently
-(``python -m benchmarks calibrate`` tunes the filters toward the captured
+(``python -m hqp_benchmarks calibrate`` tunes the filters toward the captured
 values, and says so). Percentages are fractions here (0.0416 = 4.16 %).
 Source: ``reference/datas2012-singular-value-approach.txt`` (Tables I, II, III,
 VII and §V.B) and ``reference/literature.md`` §7.

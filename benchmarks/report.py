@@ -16,9 +16,10 @@ from importlib import metadata
 import numpy as np
 
 import hqp
-from benchmarks import paper
-from benchmarks.experiment import Experiment, level_spectrum, movement_metrics, sequence_rows
-from benchmarks.runs import order_code
+
+from . import paper
+from .experiment import Experiment, level_spectrum, movement_metrics, sequence_rows
+from .runs import order_code
 
 #: Section headings, in order (tests check that each one is present).
 SECTIONS = (
@@ -66,7 +67,7 @@ def render(exp: Experiment) -> str:
         f"Mode **{exp.mode}**"
         + (" (only rest → E and E→A; D→F and the rest of the sequence are not run)"
            if exp.mode == "quick" else " (the full sequence (7))")
-        + f". Command: `{exp.command or 'python -m benchmarks'}`. "
+        + f". Command: `{exp.command or 'python -m hqp_benchmarks'}`. "
         f"Generated {datetime.datetime.now().astimezone().isoformat(timespec='seconds')}; "
         f"run time {exp.elapsed:.1f} s.",
         "",
@@ -151,7 +152,7 @@ def _setup(exp: Experiment) -> list[str]:
         origin = f"These settings were read from `{exp.settings_source}`."
     else:
         origin = ("These are the `Settings` defaults. They come from a coarse calibration "
-                  "(`python -m benchmarks calibrate`, see `calibration.md`) that moves the "
+                  "(`python -m hqp_benchmarks calibrate`, see `calibration.md`) that moves the "
                   "simulated LI/DI of E→A and D→F (hqp, case 2) toward the captured values "
                   "while the hand still reaches each target; the paper does not publish its "
                   "thresholds. Pass `--settings FILE.json` to use others.")

@@ -24,9 +24,10 @@ from typing import Any
 import numpy as np
 
 import hqp
-from benchmarks import paper
-from benchmarks.scenario import Scenario, Tasks, make_tasks, rest_pose
 from hqp.simulate import Movement, Recording, reach_sequence, simulate
+
+from . import paper
+from .scenario import Scenario, Tasks, make_tasks, rest_pose
 
 
 class RunUnavailable(hqp.HqpError):
@@ -64,7 +65,7 @@ class FilterSetting:
 class Settings:
     """Everything a run depends on besides the scheme and the order.
 
-    The filter defaults are the result of ``python -m benchmarks calibrate``
+    The filter defaults are the result of ``python -m hqp_benchmarks calibrate``
     (hqp, case 2, the sequence up to E→A; see ``benchmarks/results/
     calibration.md``), rounded to two decimals: they move LI/DI of E→A and
     D→F toward the captured values while the hand still reaches each target.

@@ -47,8 +47,9 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 import hqp
-from benchmarks import paper
 from hqp.simulate import Waypoint
+
+from . import paper
 
 CM = 0.01  # [m]
 

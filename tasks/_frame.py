@@ -6,7 +6,8 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
-from tasks._kernels import point_terms_into, warm_up
+
+from ._kernels import point_terms_into, warm_up
 
 _ORIGIN = np.zeros(3)
 _WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED

@@ -6,8 +6,9 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
-from tasks._frame import FramePlacement
-from tasks._kernels import orientation_terms_into, warm_up
+
+from ._frame import FramePlacement
+from ._kernels import orientation_terms_into, warm_up
 
 
 class Orientation(hqp.Task):

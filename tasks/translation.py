@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 import hqp
-from tasks._frame import FramePoint, pick_frame
+
+from ._frame import FramePoint, pick_frame
 
 
 class Translation(hqp.Task):

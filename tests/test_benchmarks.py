@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 import hqp
-from benchmarks import paper
-from benchmarks.__main__ import main
-from benchmarks.calibrate import run_calibration
-from benchmarks.report import SECTIONS
-from benchmarks.runs import Settings
-from benchmarks.scenario import Placement, Scenario
+from hqp_benchmarks import paper
+from hqp_benchmarks.__main__ import main
+from hqp_benchmarks.calibrate import run_calibration
+from hqp_benchmarks.report import SECTIONS
+from hqp_benchmarks.runs import Settings
+from hqp_benchmarks.scenario import Placement, Scenario
 
 TABLE_I = {"A": (-25, 30, 90), "B": (0, 25, 45), "C": (30, 29, -45),
            "D": (-30, 0, 90), "E": (0, 0, 45), "F": (30, 0, -45)}
@@ -71,7 +71,7 @@ def quick_out(tmp_path_factory):
 
 
 def test_quick_run_writes_every_report_section(quick_out):
-    """python -m benchmarks --quick writes report.md with every section heading."""
+    """python -m hqp_benchmarks --quick writes report.md with every section heading."""
     out, code = quick_out
     report = (out / "report.md").read_text(encoding="utf-8")
     for heading in SECTIONS:
@@ -172,7 +172,7 @@ def test_calibrate_quick_runs_on_a_thread_pool(tmp_path):
 
 
 def test_calibrate_cli_quick_uses_the_default_pool(tmp_path):
-    """python -m benchmarks calibrate --quick (process pool) writes calibration.md."""
+    """python -m hqp_benchmarks calibrate --quick (process pool) writes calibration.md."""
     code = main(["calibrate", "--quick", "--out", str(tmp_path), "--budget", "3", "--quiet"])
     assert code == 0
     assert os.path.getsize(tmp_path / "calibration.md") > 500

@@ -264,7 +264,7 @@ def test_no_stature_raises():
 # ------------------------------------------------------------------ real data
 @pytest.fixture(scope="module")
 def real():
-    from benchmarks.playback import play_trial
+    from hqp_benchmarks.playback import play_trial
 
     info = read_subject_info(DATA / "ADLinfo.xlsx", "ADL001")
     return play_trial(DATA, "ADL001", "FR1", manikin_for_subject(info))
