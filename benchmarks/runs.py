@@ -208,7 +208,8 @@ def build_scheme(spec: RunSpec, robot: hqp.Robot, tasks: Tasks, settings: Settin
                                limit_gain=settings.limit_gain)
     try:
         return hqp.make_scheme(spec.scheme, robot, hqp.Stack(levels))
-    except (hqp.SchemeNotFound, hqp.PluginError, hqp.UnsupportedTaskError) as exc:
+    except (hqp.SchemeNotFound, hqp.PluginError, hqp.UnsupportedTaskError,
+            hqp.MissingDependencyError) as exc:
         raise RunUnavailable(f"scheme {spec.scheme!r} is unavailable: {exc}") from exc
 
 

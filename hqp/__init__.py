@@ -19,10 +19,12 @@ from hqp.errors import (
     InvalidInputError,
     JointNotFound,
     MarkerMissingError,
+    MissingDependencyError,
     ModelError,
     NonFiniteError,
     NoSolutionFound,
     PluginError,
+    ProfileNotFound,
     SchemeNotFound,
     ShapeError,
     TargetNotSet,
@@ -30,7 +32,13 @@ from hqp.errors import (
     TaskNotFound,
     UnsupportedTaskError,
 )
-from hqp.filtering import Filter, available_profiles, filtered_pinv, register_profile
+from hqp.filtering import (
+    Filter,
+    ProfileSpec,
+    available_profiles,
+    filtered_pinv,
+    register_profile,
+)
 from hqp.limits import JointLimitAvoidance, PostureAttraction, StepBounds
 
 # Imported last and by name: the function ``hqp.manikin`` deliberately shadows
@@ -39,10 +47,16 @@ from hqp.manikin import manikin, manikin_urdf, write_manikin_urdf  # noqa: E402
 from hqp.manikin import rest_configuration as manikin_rest_configuration  # noqa: E402
 from hqp.problem import LevelProblem, LevelReport, StackedLevels, StepResult
 from hqp.registry import (
+    Registry,
+    available_backends,
     available_schemes,
     available_tasks,
+    make_backend,
     make_scheme,
     make_task,
+    register_backend,
+    register_scheme,
+    register_task,
     scheme_class,
     task_class,
 )
@@ -67,4 +81,6 @@ __all__ = [
     "available_schemes", "available_tasks", "filtered_pinv", "geometry", "make_scheme",
     "make_task", "manikin", "manikin_rest_configuration", "manikin_urdf", "metrics",
     "register_profile", "scheme_class", "solve_levels", "task_class", "write_manikin_urdf",
+    "MissingDependencyError", "ProfileNotFound", "ProfileSpec", "Registry", "available_backends",
+    "make_backend", "register_backend", "register_scheme", "register_task",
 ]

@@ -163,6 +163,20 @@ class PluginError(HqpError):
     """An entry-point plugin failed to load or is not of the expected type."""
 
 
+class MissingDependencyError(HqpError, ImportError):
+    """An optional library that a feature needs is not installed.
+
+    The message names the library and the extra that installs it (for
+    instance ``pip install "hqp[bench]"`` for placo).
+    """
+
+
+class ProfileNotFound(NameNotFound):
+    """No singular-value filter profile of this name is registered."""
+
+    kind = "filter profile"
+
+
 class NoSolutionFound(HqpError):
     """A QP back-end failed to solve a level.
 

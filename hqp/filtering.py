@@ -21,12 +21,14 @@ Built-in profiles:
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from hqp.errors import InvalidInputError, NameNotFound
+from hqp.errors import InvalidInputError, ProfileNotFound
+from hqp.registry import Registry
 
 ProfileFunction = Callable[[np.ndarray, float, float], np.ndarray]
 """``profile(sigma, threshold, max_damping) -> alpha²`` (same shape as sigma)."""
@@ -54,119 +56,6 @@ def no_profile(sigma: np.ndarray, threshold: float, max_damping: float) -> np.nd
     return np.zeros_like(sigma)
 
 
-_PROFILES: dict[str, ProfileFunction] = {
-    "continuous": continuous_profile,
-    "step": step_profile,
-    "none": no_profile,
-}
-
-
-_BUILTIN = frozenset(_PROFILES.values())
-
-
-class ProfileNotFound(NameNotFound):
-    """No singular-value filter profile of this name is registered."""
-
-    kind = "filter profile"
-
-
-def register_profile(name: str, function: ProfileFunction) -> None:
-    """Register a filter profile under ``name``.
-
-    Args:
-        name: The name used in ``Filter(profile=name)``.
-        function: ``function(sigma, threshold, max_damping) -> alpha²``; must
-            return finite, non-negative values of the same shape as ``sigma``.
-    """
-    if not callable(function):
-        raise InvalidInputError(f"profile {name!r} must be callable, got {type(function).__name__}")
-    _PROFILES[name] = function
-
-
-def available_profiles() -> list[str]:
-    """Names of the registered filter profiles."""
-    return sorted(_PROFILES)
-
-
-@dataclass(frozen=True)
-class Filter:
-    """A singular-value filter for one priority level.
-
-    Attributes:
-        threshold: ε, the singular value below which damping starts, in the
-            units of the level's singular values (m/rad for translation,
-            rad/rad for orientation). 0 disables damping.
-        max_damping: λ_max, the damping reached at σ = 0 (same units).
-        profile: Name of a registered profile, or a callable
-            ``(sigma, threshold, max_damping) -> alpha²``.
-    """
-
-    threshold: float = 0.0
-    max_damping: float = 0.0
-    profile: str | ProfileFunction = "continuous"
-
-    def __post_init__(self) -> None:
-        for field in ("threshold", "max_damping"):
-            value = getattr(self, field)
-            if not np.isfinite(value) or value < 0:
-                raise InvalidInputError(f"Filter.{field} must be finite and >= 0, got {value!r}")
-        if isinstance(self.profile, str):
-            if self.profile not in _PROFILES:
-                raise ProfileNotFound(self.profile, _PROFILES,
-                                      hint="register one with hqp.register_profile(name, fn)")
-        elif not callable(self.profile):
-            raise InvalidInputError(
-                f"Filter.profile must be a profile name or a callable, got {self.profile!r}"
-            )
-
-    @property
-    def profile_function(self) -> ProfileFunction:
-        """The profile as a function (a name is looked up in the registry)."""
-        return _PROFILES[self.profile] if isinstance(self.profile, str) else self.profile
-
-    def damping(self, sigma: np.ndarray) -> np.ndarray:
-        """Return α² for each singular value (same shape as ``sigma``)."""
-        fn = self.profile_function
-        alpha2 = np.asarray(fn(sigma, self.threshold, self.max_damping), dtype=float)
-        if fn in _BUILTIN:  # known to be well-formed; skip the checks in the hot path
-            return alpha2
-        if alpha2.shape != sigma.shape or not np.all(np.isfinite(alpha2)) or np.any(alpha2 < 0):
-            raise InvalidInputError(
-                f"filter profile {self.profile!r} returned {alpha2!r} for sigma {sigma!r}; "
-                "it must return finite values >= 0 of the same shape"
-            )
-        return alpha2
-
-    def gains(self, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Return the inverse gains ``σ/(σ²+α²)`` and the damping ``α²``.
-
-        Singular values at or below :data:`RANK_TOLERANCE` get zero gain
-        unless they are damped (then the gain is ``σ/(σ²+α²)``, tiny anyway).
-        """
-        scalar = _SCALAR_PROFILES.get(self.profile_function)
-        if sigma.size <= _SCALAR_PATH_MAX and scalar is not None:
-            return self._scalar_gains(sigma, scalar)
-        alpha2 = self.damping(sigma)
-        denom = sigma * sigma + alpha2
-        safe = denom > RANK_TOLERANCE**2
-        gains = np.zeros_like(sigma)
-        np.divide(sigma, denom, out=gains, where=safe)
-        gains[(sigma <= RANK_TOLERANCE) & (alpha2 == 0.0)] = 0.0
-        return gains, alpha2
-
-
-    def _scalar_gains(self, sigma: np.ndarray, alpha) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`gains` in plain floats (cheaper on a level's few values)."""
-        eps, lam2 = self.threshold, self.max_damping * self.max_damping
-        g, a = [], []
-        for s in sigma.tolist():
-            a2 = alpha(s, eps, lam2)
-            d = s * s + a2
-            g.append(0.0 if (d <= _TINY or (s <= RANK_TOLERANCE and a2 == 0.0)) else s / d)
-            a.append(a2)
-        return np.array(g), np.array(a)
-
-
 def _continuous_scalar(s: float, eps: float, lam2: float) -> float:
     return lam2 * (1.0 - (s / eps) ** 2) if 0.0 < eps and s < eps else 0.0
 
@@ -179,10 +68,219 @@ def _none_scalar(s: float, eps: float, lam2: float) -> float:
     return 0.0
 
 
-# Scalar twins of the built-in profiles (same formulas; tests check they agree).
-# Keyed by function: a name re-registered to another function has no twin.
-_SCALAR_PROFILES = {continuous_profile: _continuous_scalar, step_profile: _step_scalar,
-                    no_profile: _none_scalar}
+ScalarProfile = Callable[[float, float, float], float]
+"""``scalar(sigma, threshold, max_damping²) -> alpha²`` on one float."""
+
+
+@dataclass(frozen=True)
+class ProfileSpec:
+    """One filter profile: what :class:`Filter` evaluates, fixed at the Filter's construction.
+
+    Attributes:
+        name: The registered name.
+        damping: ``damping(sigma, threshold, max_damping) -> alpha²``, sigma
+            (k,) singular values, alpha² (k,) in the squared units of sigma.
+        scalar: The same formula on one float, called as
+            ``scalar(sigma, threshold, max_damping**2)`` (note: λ² given), or
+            None; used on a level's few singular values, where it is cheaper.
+        compiled_code: The code by which the compiled kernel
+            (:mod:`hqp.kernel`) evaluates this profile itself (built-ins:
+            continuous 0, step 1, none 2), or None: the kernel cannot, and the
+            schemes take the numpy path. Every custom profile has None.
+    """
+
+    name: str
+    damping: ProfileFunction
+    scalar: ScalarProfile | None = None
+    compiled_code: int | None = None
+
+    @property
+    def builtin(self) -> bool:
+        """True for the three built-in profiles (known well-formed: no output checks)."""
+        return self.compiled_code is not None
+
+
+BUILTIN_PROFILES: tuple[ProfileSpec, ...] = (
+    ProfileSpec("continuous", continuous_profile, _continuous_scalar, 0),
+    ProfileSpec("step", step_profile, _step_scalar, 1),
+    ProfileSpec("none", no_profile, _none_scalar, 2),
+)
+"""The built-in profiles (the kernel's codes 0, 1, 2)."""
+
+_BY_FUNCTION = {spec.damping: spec for spec in BUILTIN_PROFILES}
+
+PROFILES: Registry[ProfileSpec] = Registry(
+    "filter profile", None, ProfileSpec, not_found=ProfileNotFound, instances=True,
+    hint="register one with hqp.register_profile(name, fn)")
+"""The one table of filter profiles (explicit registrations; no entry-point group)."""
+
+for _spec in BUILTIN_PROFILES:
+    PROFILES.register(_spec.name, _spec)
+del _spec
+
+
+def _spec_of(name: str, function: ProfileFunction) -> ProfileSpec:
+    """The spec registered for ``function`` under ``name``.
+
+    A built-in function under its own built-in name is the built-in again
+    (compiled code and scalar twin): re-registering ``"step"`` to
+    :func:`step_profile` restores it. Anything else is custom (no code).
+    """
+    builtin = _BY_FUNCTION.get(function)
+    if builtin is not None and builtin.name == name:
+        return builtin
+    return ProfileSpec(name, function, None, None)
+
+
+def register_profile(name: str, function: ProfileFunction | ProfileSpec, *,
+                     replace: bool = False) -> ProfileSpec:
+    """Register a filter profile under ``name``.
+
+    Filters built before keep the profile they resolved (:attr:`Filter.spec`);
+    only Filters built afterwards see the new one. A built-in name registered
+    to another function is not the built-in: the kernel does not evaluate it
+    (``compiled_code`` None).
+
+    Args:
+        name: The name used in ``Filter(profile=name)``.
+        function: ``function(sigma, threshold, max_damping) -> alpha²``; must
+            return finite, non-negative values of the same shape as ``sigma``
+            (or a whole :class:`ProfileSpec`, given a scalar twin; its
+            ``compiled_code`` is dropped unless it is a built-in's own spec).
+        replace: Required to register a name that exists. For now a name
+            replaced without it only warns (``FutureWarning``); it will raise.
+
+    Returns:
+        The registered spec.
+
+    Raises:
+        InvalidInputError: ``function`` is not callable.
+    """
+    if isinstance(function, ProfileSpec):
+        spec = function
+        if spec not in BUILTIN_PROFILES or spec.name != name:
+            spec = ProfileSpec(name, spec.damping, spec.scalar, None)
+    elif callable(function):
+        spec = _spec_of(name, function)
+    else:
+        raise InvalidInputError(f"profile {name!r} must be callable (sigma, threshold, "
+                                f"max_damping) -> alpha², got {type(function).__name__}")
+    if name in PROFILES and not replace:
+        warnings.warn(f"filter profile {name!r} is already registered; pass replace=True to "
+                      "replace it (registering an existing name without it will raise)",
+                      FutureWarning, stacklevel=2)
+        replace = True
+    return PROFILES.register(name, spec, replace=replace)
+
+
+def available_profiles() -> list[str]:
+    """Names of the registered filter profiles."""
+    return PROFILES.names()
+
+
+def resolve_profile(profile: str | ProfileFunction | ProfileSpec) -> ProfileSpec:
+    """The spec of a profile name, function or spec.
+
+    A name is looked up in :data:`PROFILES`; a built-in function stands for
+    its built-in profile; any other function is a custom profile named after it.
+
+    Raises:
+        ProfileNotFound: Unknown name (the message lists the registered ones).
+        InvalidInputError: Neither a name, a callable nor a ProfileSpec.
+    """
+    if isinstance(profile, ProfileSpec):
+        return profile
+    if isinstance(profile, str):
+        return PROFILES.get(profile)
+    if callable(profile):
+        builtin = _BY_FUNCTION.get(profile)
+        if builtin is not None:
+            return builtin
+        return ProfileSpec(getattr(profile, "__name__", repr(profile)), profile, None, None)
+    raise InvalidInputError(
+        f"Filter.profile must be a profile name, a callable or a ProfileSpec, got {profile!r}; "
+        f"names: {', '.join(available_profiles())}")
+
+
+@dataclass(frozen=True)
+class Filter:
+    """A singular-value filter for one priority level.
+
+    The profile is resolved when the Filter is built and kept (:attr:`spec`):
+    a later :func:`register_profile` does not change existing Filters.
+    Equality and hashing compare ``threshold``, ``max_damping`` and ``spec``.
+
+    Attributes:
+        threshold: ε, the singular value below which damping starts, in the
+            units of the level's singular values (m/rad for translation,
+            rad/rad for orientation). 0 disables damping.
+        max_damping: λ_max, the damping reached at σ = 0 (same units).
+        profile: Name of a registered profile, a callable
+            ``(sigma, threshold, max_damping) -> alpha²`` or a
+            :class:`ProfileSpec`, as given.
+        spec: The resolved profile.
+    """
+
+    threshold: float = 0.0
+    max_damping: float = 0.0
+    profile: str | ProfileFunction | ProfileSpec = field(default="continuous", compare=False)
+    spec: ProfileSpec = field(init=False, repr=False, compare=True)
+
+    def __post_init__(self) -> None:
+        for name in ("threshold", "max_damping"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value < 0:
+                raise InvalidInputError(f"Filter.{name} must be finite and >= 0, got {value!r}")
+        object.__setattr__(self, "spec", resolve_profile(self.profile))
+
+    @property
+    def profile_function(self) -> ProfileFunction:
+        """The profile's damping function (``spec.damping``)."""
+        return self.spec.damping
+
+    def damping(self, sigma: np.ndarray) -> np.ndarray:
+        """Return α² for each singular value (same shape as ``sigma``)."""
+        spec = self.spec
+        alpha2 = np.asarray(spec.damping(sigma, self.threshold, self.max_damping), dtype=float)
+        if spec.builtin:  # known to be well-formed; skip the checks in the hot path
+            return alpha2
+        if alpha2.shape != sigma.shape or not np.all(np.isfinite(alpha2)) or np.any(alpha2 < 0):
+            raise InvalidInputError(
+                f"filter profile {spec.name!r} returned {alpha2!r} for sigma {sigma!r}; "
+                "it must return finite values >= 0 of the same shape"
+            )
+        return alpha2
+
+    def gains(self, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return the inverse gains ``σ/(σ²+α²)`` and the damping ``α²``.
+
+        Singular values at or below :data:`RANK_TOLERANCE` get zero gain
+        unless they are damped (then the gain is ``σ/(σ²+α²)``, tiny anyway).
+        """
+        scalar = self.spec.scalar
+        if sigma.size <= _SCALAR_PATH_MAX and scalar is not None:
+            return self._scalar_gains(sigma, scalar)
+        alpha2 = self.damping(sigma)
+        denom = sigma * sigma + alpha2
+        safe = denom > RANK_TOLERANCE**2
+        gains = np.zeros_like(sigma)
+        np.divide(sigma, denom, out=gains, where=safe)
+        gains[(sigma <= RANK_TOLERANCE) & (alpha2 == 0.0)] = 0.0
+        return gains, alpha2
+
+    def _scalar_gains(self, sigma: np.ndarray, alpha: ScalarProfile
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`gains` in plain floats (cheaper on a level's few values)."""
+        eps, lam2 = self.threshold, self.max_damping * self.max_damping
+        g, a = [], []
+        for s in sigma.tolist():
+            a2 = alpha(s, eps, lam2)
+            d = s * s + a2
+            g.append(0.0 if (d <= _TINY or (s <= RANK_TOLERANCE and a2 == 0.0)) else s / d)
+            a.append(a2)
+        return np.array(g), np.array(a)
+
+
 _SCALAR_PATH_MAX = 12
 _TINY = RANK_TOLERANCE**2
 

@@ -38,15 +38,11 @@ from typing import TYPE_CHECKING
 import numba as nb
 import numpy as np
 
-from hqp.filtering import RANK_TOLERANCE, Filter, continuous_profile, no_profile, step_profile
+from hqp.filtering import RANK_TOLERANCE, Filter
 from hqp.problem import StackedLevels
 
 if TYPE_CHECKING:
     from hqp.problem import LevelProblem
-
-_CODES = {continuous_profile: 0, step_profile: 1, no_profile: 2}
-"""Built-in filter profiles the kernel evaluates itself, by code (a custom
-profile, or a name re-registered to another function, has none)."""
 
 FEASIBILITY_TOLERANCE = 1e-10
 """Bound violation accepted for an analytic step (as :mod:`hqp.schemes.hqp`)."""
@@ -859,7 +855,7 @@ class CascadeRun:
 
 def profile_code(filter: Filter) -> int | None:
     """The kernel's code of ``filter``'s profile, or None for a custom one."""
-    return _CODES.get(filter.profile_function)
+    return filter.spec.compiled_code
 
 
 def stacked_arrays(levels: Sequence[LevelProblem], rows: int) -> tuple[np.ndarray, np.ndarray]:

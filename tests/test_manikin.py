@@ -279,7 +279,7 @@ def test_write_manikin_urdf(tmp_path):
 
 def test_placo_loads_the_same_model(robot, tmp_path):
     """placo loads the written URDF and agrees with pinocchio's frame placements."""
-    placo = pytest.importorskip("placo")
+    placo = pytest.importorskip("placo", reason='placo is not installed (pip install "hqp[bench]")')
     path = write_manikin_urdf(tmp_path / "manikin.urdf")
     wrapper = placo.RobotWrapper(str(path))
     assert list(wrapper.joint_names()) == list(JOINT_NAMES)

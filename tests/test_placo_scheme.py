@@ -7,7 +7,7 @@ import pytest
 
 import hqp
 
-pytest.importorskip("placo")
+pytest.importorskip("placo", reason='placo is not installed (pip install "hqp[bench]")')
 
 
 def paper_tasks(robot, q, offset=(0.12, 0.1, 0.1)):

@@ -1,5 +1,10 @@
-"""QP back-ends for the hierarchical QP: proxsuite (default) and any qpsolvers solver."""
+"""QP back-ends for the hierarchical QP: proxsuite (default), daqp and any qpsolvers solver.
 
-from hqp.qp.backend import QpBackend, QpResult, available_backends, make_backend
+The built-ins register under the entry-point group ``hqp.backends`` exactly as
+an outside back-end does (``examples/custom_backend_plugin/``).
+"""
 
-__all__ = ["QpBackend", "QpResult", "available_backends", "make_backend"]
+from hqp.qp.base import QpBackend, QpResult
+from hqp.registry import available_backends, make_backend, register_backend
+
+__all__ = ["QpBackend", "QpResult", "available_backends", "make_backend", "register_backend"]

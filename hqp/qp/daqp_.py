@@ -14,7 +14,7 @@ from ctypes import c_int
 import daqp
 import numpy as np
 
-from hqp.qp.backend import QpBackend, QpResult
+from hqp.qp.base import QpBackend, QpResult
 
 _BIG = 1e30  # DAQP's "no bound"
 

@@ -7,7 +7,7 @@ import time
 import numpy as np
 import proxsuite
 
-from hqp.qp.backend import QpBackend, QpResult
+from hqp.qp.base import QpBackend, QpResult
 
 _SOLVED = {
     proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED,

@@ -7,7 +7,8 @@ import time
 import numpy as np
 import qpsolvers
 
-from hqp.qp.backend import QpBackend, QpResult
+from hqp.errors import BackendNotFound
+from hqp.qp.base import QpBackend, QpResult
 
 # Tolerances the cascade needs (its QPs are small and often degenerate once
 # bounds are active): solver defaults such as daqp's primal_tol 1e-6 leave the
@@ -32,7 +33,17 @@ class QpsolversBackend(QpBackend):
             :data:`SOLVER_OPTIONS`.
     """
 
+    @classmethod
+    def variants(cls) -> list[str]:
+        """The solvers qpsolvers finds installed (``qpsolvers.available_solvers``)."""
+        return list(qpsolvers.available_solvers)
+
     def __init__(self, solver: str, **options):
+        if solver not in qpsolvers.available_solvers:
+            raise BackendNotFound(f"qpsolvers:{solver}",
+                                  [f"qpsolvers:{s}" for s in qpsolvers.available_solvers],
+                                  hint="install the solver, e.g. `pip install "
+                                       "qpsolvers[open_source_solvers]`")
         self.solver = solver
         self.name = f"qpsolvers:{solver}"
         self.options = {**SOLVER_OPTIONS.get(solver, {}), **options}

@@ -58,7 +58,13 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from hqp.errors import InvalidInputError, ModelError, NoSolutionFound, UnsupportedTaskError
+from hqp.errors import (
+    InvalidInputError,
+    MissingDependencyError,
+    ModelError,
+    NoSolutionFound,
+    UnsupportedTaskError,
+)
 from hqp.linalg import null_space_basis, numerical_rank, svd
 from hqp.problem import LevelProblem, LevelReport, StepResult
 from hqp.schemes.base import Scheme
@@ -135,7 +141,13 @@ class PlacoScheme(Scheme):
 
     # ------------------------------------------------------------ set-up
     def _load(self, robot) -> None:
-        import placo
+        try:
+            import placo  # optional (the "bench" extra): imported only when used
+        except ImportError as exc:
+            raise MissingDependencyError(
+                f"the placo scheme needs the placo library, which is not installed ({exc}); "
+                'install it with pip install "hqp[bench]" (placo==0.10.2, which requires '
+                "pin==3.8.0)") from exc
 
         if robot.urdf is None:
             raise ModelError("the placo scheme needs the robot's URDF text (robot.urdf); build "

@@ -1,0 +1,222 @@
+"""The one registry mechanism: tasks, schemes, QP back-ends and filter profiles."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hqp
+from hqp import kernel, registry
+from hqp.filtering import BUILTIN_PROFILES, PROFILES, step_profile
+from hqp.qp import QpBackend, make_backend
+
+
+class CountingBackend(QpBackend):
+    """daqp, counting its calls (a registered back-end the tests can observe)."""
+
+    name = "counting"
+    calls = 0
+
+    def __init__(self):
+        self.inner = make_backend("daqp")
+
+    def solve(self, H, g, C, l, u, x0=None):
+        type(self).calls += 1
+        return self.inner.solve(H, g, C, l, u, x0)
+
+
+@pytest.fixture
+def counting():
+    CountingBackend.calls = 0
+    hqp.register_backend("counting_test", CountingBackend)
+    yield "counting_test"
+    registry.BACKENDS.unregister("counting_test")
+
+
+def bounded_levels(rng, n=10):
+    levels = []
+    for m in (3, 3):
+        levels.append(hqp.LevelProblem(rng.normal(size=(m, n)), rng.normal(size=m)))
+    lower, upper = -np.full(n, 0.05), np.full(n, 0.05)
+    return levels, lower, upper
+
+
+@pytest.mark.parametrize(("call", "error", "listed"), [
+    (lambda: hqp.make_task("no_such_task"), hqp.TaskNotFound, hqp.available_tasks),
+    (lambda: hqp.scheme_class("no_such_scheme"), hqp.SchemeNotFound, hqp.available_schemes),
+    (lambda: hqp.make_backend("no_such_backend"), hqp.BackendNotFound, hqp.available_backends),
+    (lambda: hqp.Filter(1.0, 0.1, profile="no_such_profile"), hqp.ProfileNotFound,
+     hqp.available_profiles),
+])
+def test_unknown_names_list_every_registered_name(call, error, listed):
+    """Each registry's unknown name raises its NameNotFound subclass listing every name."""
+    with pytest.raises(error) as info:
+        call()
+    names = listed()
+    assert names and set(info.value.available) == set(names)
+    for name in names:
+        assert name in str(info.value)
+    assert isinstance(info.value, hqp.HqpError) and isinstance(info.value, LookupError)
+
+
+def test_explicit_task_registration_wins_and_is_listed():
+    """register_task adds a name; replacing needs replace=True; it wins over an entry point."""
+    Translation = hqp.task_class("translation")
+
+    class Shadow(Translation):
+        name = "translation"
+
+    try:
+        hqp.register_task("translation", Shadow)
+        assert hqp.task_class("translation") is Shadow
+        with pytest.raises(hqp.InvalidInputError, match="replace=True"):
+            hqp.register_task("translation", Translation)
+        hqp.register_task("my_translation_test", Translation)
+        assert "my_translation_test" in hqp.available_tasks()
+        assert isinstance(hqp.make_task("my_translation_test", "right_palm"), Translation)
+    finally:
+        registry.TASKS.unregister("translation")
+        registry.TASKS.unregister("my_translation_test")
+    assert hqp.task_class("translation") is Translation
+
+
+def test_registration_checks_the_base_class():
+    """A non-Task, non-Scheme or non-QpBackend is refused with the expected base named."""
+    with pytest.raises(hqp.InvalidInputError, match="hqp.task.Task"):
+        hqp.register_task("bad_test", dict)
+    with pytest.raises(hqp.InvalidInputError, match="Scheme"):
+        hqp.register_scheme("bad_test", dict)
+    with pytest.raises(hqp.InvalidInputError, match="QpBackend"):
+        hqp.register_backend("bad_test", dict)
+    with pytest.raises(hqp.InvalidInputError, match="':'"):
+        hqp.register_backend("a:b", CountingBackend)
+
+
+def test_explicit_scheme_registration(manikin):
+    """A registered scheme class is built by make_scheme."""
+    Stack = hqp.scheme_class("stack")
+
+    class MyStack(Stack):
+        name = "my_stack_test"
+
+    hqp.register_scheme("my_stack_test", MyStack)
+    try:
+        q = hqp.manikin_rest_configuration(manikin)
+        scheme = hqp.make_scheme("my_stack_test", manikin,
+                                 [[hqp.make_task("posture", target=q)]])
+        assert isinstance(scheme, MyStack)
+    finally:
+        registry.SCHEMES.unregister("my_stack_test")
+    assert "my_stack_test" not in hqp.available_schemes()
+
+
+def test_registered_backend_is_used_by_solve_levels(counting, rng):
+    """solve_levels(..., backend=name, active_set=False) calls the registered back-end and
+    gives daqp's step."""
+    assert counting in hqp.available_backends()
+    levels, lower, upper = bounded_levels(rng)
+    res = hqp.solve_levels(levels, scheme="hqp", backend=counting, active_set=False,
+                           lower=lower, upper=upper)
+    assert CountingBackend.calls > 0
+    ref = hqp.solve_levels(levels, scheme="hqp", backend="daqp", active_set=False,
+                           lower=lower, upper=upper)
+    np.testing.assert_allclose(res.dq, ref.dq, atol=1e-9)
+
+
+def test_registered_backend_is_used_by_make_scheme(counting, manikin):
+    """make_scheme("hqp", robot, stack, backend=name) builds the registered back-end."""
+    q = hqp.manikin_rest_configuration(manikin)
+    palm = manikin.frame_pose(q, "right_palm").translation
+    hand = hqp.make_task("translation", "right_palm", target=palm + [1.0, -0.3, 0.2])
+    scheme = hqp.make_scheme("hqp", manikin, [[hand]], backend=counting, active_set=False)
+    assert isinstance(scheme.backend, CountingBackend)
+    scheme.step(q)
+    assert CountingBackend.calls > 0
+
+
+def test_make_backend_takes_an_instance_and_qpsolvers_names():
+    """An instance is returned as is; 'qpsolvers:<solver>' goes through the family factory."""
+    b = CountingBackend()
+    assert make_backend(b) is b
+    assert hqp.make_backend is make_backend
+    for name in hqp.available_backends():
+        assert make_backend(name).name == name or name.startswith("counting")
+
+
+def test_backend_whose_library_is_missing_is_not_listed(monkeypatch):
+    """An entry point whose module cannot be imported is left out of available_backends and
+    named, with the ImportError, in the not-found message."""
+    from importlib import metadata
+
+    real = registry._entry_points
+
+    def with_missing(group):
+        eps = dict(real(group))
+        if group == registry.BACKEND_GROUP:
+            eps["missing_test"] = metadata.EntryPoint(
+                name="missing_test", value="hqp_no_such_module_test:Backend", group=group)
+        return eps
+
+    monkeypatch.setattr(registry, "_entry_points", with_missing)
+    assert "missing_test" not in hqp.available_backends()
+    with pytest.raises(hqp.BackendNotFound, match="hqp_no_such_module_test") as info:
+        make_backend("missing_test")
+    assert "not loadable" in str(info.value)
+
+
+def test_entry_points_cached_by_value(monkeypatch):
+    """A name whose entry point comes to point elsewhere is loaded anew (cache keyed by
+    the entry point's value, not by name)."""
+    from importlib import metadata
+
+    group = registry.TASK_GROUP
+    first = {"moving_test": metadata.EntryPoint("moving_test", "hqp_tasks.posture:Posture",
+                                                group)}
+    second = {"moving_test": metadata.EntryPoint("moving_test", "hqp_tasks.gaze:Gaze", group)}
+    monkeypatch.setattr(registry, "_entry_points", lambda g: first)
+    assert hqp.task_class("moving_test").__name__ == "Posture"
+    monkeypatch.setattr(registry, "_entry_points", lambda g: second)
+    assert hqp.task_class("moving_test").__name__ == "Gaze"
+
+
+def test_filter_keeps_the_profile_it_resolved():
+    """register_profile never changes an existing Filter; a re-registered built-in name is
+    not the built-in; the built-in function under its name restores it."""
+    before = hqp.Filter(0.5, 0.3, profile="step")
+    assert before.spec.compiled_code == 1 and kernel.profile_code(before) == 1
+    try:
+        spec = hqp.register_profile("step", lambda s, e, l: np.full_like(s, l**2),
+                                    replace=True)
+        assert spec.compiled_code is None and spec.scalar is None
+        after = hqp.Filter(0.5, 0.3, profile="step")
+        assert after.spec is spec and kernel.profile_code(after) is None
+        assert after != before and before.spec.compiled_code == 1
+        sigma = np.array([2.0, 0.1])
+        np.testing.assert_allclose(before.damping(sigma), [0.0, 0.09])
+        np.testing.assert_allclose(after.damping(sigma), [0.09, 0.09])
+    finally:
+        hqp.register_profile("step", step_profile, replace=True)
+    assert hqp.Filter(0.5, 0.3, profile="step") == before
+    assert PROFILES.get("step") is BUILTIN_PROFILES[1]
+
+
+def test_custom_profile_spec_and_filter_equality():
+    """A custom profile has no compiled code; Filters compare threshold, λ and the spec."""
+    def flat(s, e, l):
+        return np.full_like(s, 0.01)
+
+    try:
+        hqp.register_profile("flat_test", flat)
+        f = hqp.Filter(0.2, 0.1, profile="flat_test")
+        assert f.spec == hqp.ProfileSpec("flat_test", flat, None, None)
+        assert kernel.profile_code(f) is None
+        assert f == hqp.Filter(0.2, 0.1, profile="flat_test") and hash(f) == hash(
+            hqp.Filter(0.2, 0.1, profile="flat_test"))
+        assert f != hqp.Filter(0.3, 0.1, profile="flat_test")
+        assert hqp.Filter(0.2, 0.1) != hqp.Filter(0.2, 0.1, profile="step")
+        with pytest.warns(FutureWarning, match="replace=True"):
+            hqp.register_profile("flat_test", flat)
+        with pytest.raises(hqp.InvalidInputError, match="callable"):
+            hqp.register_profile("bad_test", 3.0)
+    finally:
+        PROFILES.unregister("flat_test")
