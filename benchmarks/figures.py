@@ -25,7 +25,7 @@ import numpy as np
 from hqp import viz
 
 from . import paper
-from .experiment import (
+from .outcome import (
     ORIENTATION_RUNS,
     Experiment,
     geodesic_angles,

@@ -18,7 +18,7 @@ import numpy as np
 import hqp
 
 from . import paper
-from .experiment import Experiment, level_spectrum, movement_metrics, sequence_rows
+from .outcome import Experiment, level_spectrum, movement_metrics, sequence_rows
 from .runs import order_code
 
 #: Section headings, in order (tests check that each one is present).

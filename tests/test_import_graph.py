@@ -1,0 +1,135 @@
+"""No import cycle among hqp's modules, its built-in tasks and its benchmarks.
+
+Every module under ``hqp/``, ``tasks/`` (installed as ``hqp_tasks``) and
+``benchmarks/`` (``hqp_benchmarks``) is parsed with :mod:`ast`; the graph has
+an edge a → b for each module-level import of b by a (relative imports
+resolved; ``from package import name`` counts as an import of the submodule
+``package.name`` when that is a module, else of ``package``; importing a
+submodule imports its parent packages too, except the importer's own parent
+packages, which Python has started importing before it). Imports inside
+functions, and under ``if TYPE_CHECKING:``, do not count.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+from conftest import REPO
+
+FOLDERS = {"hqp": "hqp", "tasks": "hqp_tasks", "benchmarks": "hqp_benchmarks"}
+
+
+def module_files() -> dict[str, Path]:
+    """Dotted module name → file, for every module of the three packages."""
+    modules = {}
+    for folder, package in FOLDERS.items():
+        for path in sorted((REPO / folder).rglob("*.py")):
+            rel = path.relative_to(REPO / folder).with_suffix("")
+            parts = [package, *rel.parts]
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            modules[".".join(parts)] = path
+    return modules
+
+
+def _module_level(body):
+    """Statements run at import: the body, into if/try/with blocks, not TYPE_CHECKING."""
+    for node in body:
+        if isinstance(node, ast.If):
+            test = node.test
+            name = getattr(test, "id", None) or getattr(test, "attr", None)
+            if name != "TYPE_CHECKING":
+                yield from _module_level(node.body)
+            yield from _module_level(node.orelse)
+        elif isinstance(node, ast.Try):
+            for block in (node.body, node.orelse, node.finalbody,
+                          *[h.body for h in node.handlers]):
+                yield from _module_level(block)
+        elif isinstance(node, ast.With):
+            yield from _module_level(node.body)
+        else:
+            yield node
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module → the project modules it imports at module level."""
+    modules = module_files()
+    graph: dict[str, set[str]] = {name: set() for name in modules}
+
+    def add(src: str, target: str) -> None:
+        # importing a.b.c runs a, a.b and a.b.c; the importer's own parent
+        # packages are already being imported (Python runs them first): no edge
+        parts = target.split(".")
+        for k in range(1, len(parts) + 1):
+            name = ".".join(parts[:k])
+            if name in modules and name != src and not src.startswith(name + "."):
+                graph[src].add(name)
+
+    for name, path in modules.items():
+        is_package = path.name == "__init__.py"
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        for node in _module_level(tree.body):
+            if isinstance(node, ast.Import):
+                for alias in node.names:
+                    add(name, alias.name)
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = name.split(".") if is_package else name.split(".")[:-1]
+                    base = base[:len(base) - (node.level - 1)]
+                    target = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    target = node.module or ""
+                add(name, target)
+                for alias in node.names:
+                    sub = f"{target}.{alias.name}"
+                    if sub in modules:
+                        add(name, sub)
+    return graph
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One cycle of the graph as [a, b, ..., a], or None."""
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == 1:
+                return stack[stack.index(nxt):] + [nxt]
+            if nxt not in state:
+                found = visit(nxt)
+                if found:
+                    return found
+        stack.pop()
+        state[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in state:
+            found = visit(node)
+            if found:
+                return found
+    return None
+
+
+def test_graph_sees_the_packages():
+    """The parser finds the three packages and resolves relative imports."""
+    graph = import_graph()
+    assert {"hqp", "hqp.qp.base", "hqp_tasks.translation", "hqp_benchmarks.report"} <= set(graph)
+    assert "hqp_tasks._frame" in graph["hqp_tasks.translation"]
+    assert "hqp_benchmarks.outcome" in graph["hqp_benchmarks.report"]
+
+
+def test_find_cycle_reports_one():
+    """The cycle finder returns the cycle it finds."""
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_no_import_cycle():
+    """Module-level imports between the project's modules form no cycle."""
+    cycle = find_cycle(import_graph())
+    assert cycle is None, "import cycle: " + " -> ".join(cycle)
