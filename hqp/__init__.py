@@ -28,6 +28,7 @@ from hqp.errors import (
     SchemeNotFound,
     ShapeError,
     TargetNotSet,
+    TaskContractError,
     TaskDefinitionError,
     TaskNotFound,
     UnsupportedTaskError,
@@ -82,5 +83,5 @@ __all__ = [
     "make_task", "manikin", "manikin_rest_configuration", "manikin_urdf", "metrics",
     "register_profile", "scheme_class", "solve_levels", "task_class", "write_manikin_urdf",
     "MissingDependencyError", "ProfileNotFound", "ProfileSpec", "Registry", "available_backends",
-    "make_backend", "register_backend", "register_scheme", "register_task",
+    "make_backend", "register_backend", "register_scheme", "register_task", "TaskContractError",
 ]

@@ -163,6 +163,24 @@ class PluginError(HqpError):
     """An entry-point plugin failed to load or is not of the expected type."""
 
 
+class TaskContractError(HqpError, AssertionError):
+    """A task plugin breaks the task contract (pytest shows it as a test failure).
+
+    Raised by :func:`hqp.testing.check_task`.
+
+    Attributes:
+        task: ``repr`` of the task (or of what was given, if no task was built).
+        check: The failing check (``"jacobian"``, ``"shapes"``, ...).
+        configuration: Index of the random configuration, or None.
+    """
+
+    def __init__(self, message: str, task: str, check: str, configuration: int | None = None):
+        super().__init__(message)
+        self.task = task
+        self.check = check
+        self.configuration = configuration
+
+
 class MissingDependencyError(HqpError, ImportError):
     """An optional library that a feature needs is not installed.
 

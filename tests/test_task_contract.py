@@ -1,39 +1,18 @@
-"""The plugin contract, checked on every registered task and two robots."""
+"""The plugin contract, checked with hqp.testing.check_task on every registered task and two
+robots, and a deliberately wrong plugin that it must catch."""
 
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 import hqp
+from hqp.testing import ContractReport, TaskContractError, check_task
 
 TASKS = hqp.available_tasks()
 ROBOTS = ["manikin", "ur5"]
 N_CONFIGURATIONS = 10
-
-
-def make_example(name, robot, rng):
-    task = hqp.task_class(name).example(robot, rng)
-    assert task is not None, (
-        f"task plugin {name!r} does not implement Task.example(robot, rng); the contract "
-        "test needs it to build an instance"
-    )
-    task.bind(robot)
-    return task
-
-
-def numeric_jacobian(robot, task, q, h=1e-6):
-    J = np.zeros((task.dim, robot.nv))
-    for k in range(robot.nv):
-        dq = np.zeros(robot.nv)
-        dq[k] = h
-        robot.update(pin.integrate(robot.model, q, dq))
-        plus = task.compute(robot).error
-        robot.update(pin.integrate(robot.model, q, -dq))
-        minus = task.compute(robot).error
-        J[:, k] = (plus - minus) / (2 * h)
-    return J
+EVERY_CHECK = ["build", "bind", "dim", "shapes", "finite", "jacobian", "compute_into", "target"]
 
 
 def test_builtin_tasks_are_registered():
@@ -43,81 +22,121 @@ def test_builtin_tasks_are_registered():
 
 @pytest.mark.parametrize("robot_name", ROBOTS)
 @pytest.mark.parametrize("name", TASKS)
-def test_shapes_and_finite(name, robot_name, request, rng):
-    """error is (m,), the Jacobian (m, nv), both finite, at random configurations."""
+def test_contract(name, robot_name, request, rng):
+    """Shapes, finite values, J against central finite differences through pin.integrate,
+    compute_into against compute (strided views, bounds), zero error at the target — at 10
+    random configurations inside the limits (check_task's tolerances: 1e-6·max(1, |J|) for
+    J, 1e-12 at the target; the built-in half_space checks the target too)."""
     robot = request.getfixturevalue(robot_name)
-    task = make_example(name, robot, rng)
-    for _ in range(N_CONFIGURATIONS):
-        robot.update(robot.random_configuration(rng, margin=0.05))
-        term = task.evaluate(robot)
-        assert term.error.shape == (task.dim,)
-        assert term.jacobian.shape == (task.dim, robot.nv)
-        assert np.all(np.isfinite(term.error)) and np.all(np.isfinite(term.jacobian))
-
-
-@pytest.mark.parametrize("robot_name", ROBOTS)
-@pytest.mark.parametrize("name", TASKS)
-def test_compute_into_writes_what_compute_returns(name, robot_name, request, rng):
-    """compute_into (the step loop's call) writes compute's error and Jacobian, exactly,
-    into strided row views like the stacked level buffers', and returns its bounds."""
-    robot = request.getfixturevalue(robot_name)
-    task = make_example(name, robot, rng)
-    for _ in range(N_CONFIGURATIONS):
-        robot.update(robot.random_configuration(rng, margin=0.05))
-        term = task.compute(robot)
-        m = task.dim
-        e_all, J_all = np.full(m + 4, np.nan), np.full((m + 4, robot.nv), np.nan)
-        bounds = task.compute_into(robot, e_all[2:2 + m], J_all[2:2 + m])
-        np.testing.assert_array_equal(e_all[2:2 + m], term.error)
-        np.testing.assert_array_equal(J_all[2:2 + m], term.jacobian)
-        assert np.all(np.isnan(e_all[:2])) and np.all(np.isnan(J_all[2 + m:]))
-        for got, expected in zip(bounds, (term.lower, term.upper), strict=True):
-            assert (got is None) == (expected is None)
-            if got is not None:
-                np.testing.assert_array_equal(got, expected)
-
-
-@pytest.mark.parametrize("robot_name", ROBOTS)
-@pytest.mark.parametrize("name", TASKS)
-def test_jacobian_matches_finite_differences(name, robot_name, request, rng):
-    """J equals central finite differences of e through pin.integrate, at 10 configurations."""
-    robot = request.getfixturevalue(robot_name)
-    task = make_example(name, robot, rng)
-    for _ in range(N_CONFIGURATIONS):
-        q = robot.random_configuration(rng, margin=0.05)
-        robot.update(q)
-        J = task.compute(robot).jacobian
-        J_num = numeric_jacobian(robot, task, q)
-        scale = max(1.0, np.abs(J).max())
-        np.testing.assert_allclose(J, J_num, atol=1e-6 * scale, rtol=0,
-                                   err_msg=f"{name} on {robot_name}")
-
-
-@pytest.mark.parametrize("robot_name", ROBOTS)
-@pytest.mark.parametrize("name", TASKS)
-def test_zero_error_at_target(name, robot_name, request, rng):
-    """After set_target_from_configuration(q), the error at q is zero."""
-    robot = request.getfixturevalue(robot_name)
-    task = make_example(name, robot, rng)
-    q = robot.random_configuration(rng, margin=0.05)
-    task.set_target_from_configuration(robot, q)
-    robot.update(q)
-    np.testing.assert_allclose(task.compute(robot).error, 0.0, atol=1e-12)
+    report = check_task(hqp.task_class(name), robot, rng=rng, configurations=N_CONFIGURATIONS,
+                        inequality_target=True)
+    assert isinstance(report, ContractReport)
+    assert report.passed == EVERY_CHECK, report.skipped
 
 
 @pytest.mark.parametrize("name", TASKS)
 def test_repr_names_the_class(name, manikin, rng):
     """repr shows the class and its gain and weight."""
-    text = repr(make_example(name, manikin, rng))
+    text = repr(hqp.task_class(name).example(manikin, rng))
     assert hqp.task_class(name).__name__ in text and "gain=" in text and "weight=" in text
 
 
 @pytest.mark.parametrize("name", TASKS)
 def test_invalid_gain_and_weight_rejected(name, manikin, rng):
     """gain outside (0, 1] or weight <= 0 raises TaskDefinitionError."""
-    task = make_example(name, manikin, rng)
+    task = hqp.task_class(name).example(manikin, rng)
     with pytest.raises(hqp.TaskDefinitionError, match="gain"):
         task.gain = 0.0
     with pytest.raises(hqp.TaskDefinitionError, match="weight"):
         task.weight = -1.0
     assert task.gain > 0 and task.weight > 0  # unchanged after the failed sets
+
+
+# ------------------------------------------------------ a wrong plugin
+class PalmHeightAndReach(hqp.Task):
+    """The palm position (3,) [m]; its Jacobian has a sign error in column ``bad_column``."""
+
+    name = "palm_sign_error"
+    bad_column = 2
+
+    def __init__(self, frame="right_palm", **kwargs):
+        super().__init__(**kwargs)
+        self.frame = frame
+        self.target = np.zeros(3)
+        self.fid = None
+
+    @property
+    def dim(self):
+        return 3
+
+    def bind(self, robot):
+        self.fid = robot.frame_id(self.frame)
+
+    def set_target_from_configuration(self, robot, q):
+        self.target = robot.frame_pose(q, self.frame).translation.copy()
+
+    def compute(self, robot):
+        p = robot.frame_placement(self.fid).translation
+        J = robot.frame_jacobian(self.fid)[:3].copy()
+        J[:, self.bad_column] *= -1.0
+        return hqp.TaskTerm(p - self.target, J)
+
+
+def test_wrong_jacobian_names_the_check_and_the_column(manikin):
+    """A sign error in one Jacobian column fails the 'jacobian' check, naming that column,
+    the configuration, and the analytic and finite-difference values."""
+    with pytest.raises(TaskContractError) as info:
+        check_task(PalmHeightAndReach(), manikin)
+    err = info.value
+    assert isinstance(err, AssertionError) and isinstance(err, hqp.HqpError)
+    msg = str(err)
+    assert err.check == "jacobian" and "'jacobian'" in msg
+    assert f"column {PalmHeightAndReach.bad_column}" in msg
+    assert "configuration 0 of 5" in msg and "finite-difference" in msg
+    assert "PalmHeightAndReach" in msg
+
+
+def test_factory_and_instance_and_skips(manikin):
+    """A factory (robot, rng) -> Task works; an inequality target and a task without
+    set_target_from_configuration are skipped with the reason."""
+
+    class Correct(PalmHeightAndReach):
+        bad_column = 0
+
+        def compute(self, robot):
+            p = robot.frame_placement(self.fid).translation
+            return hqp.TaskTerm(p - self.target, robot.frame_jacobian(self.fid)[:3].copy())
+
+    report = check_task(lambda robot, rng: Correct(), manikin, configurations=2)
+    assert report.passed == EVERY_CHECK
+
+    class NoTarget(Correct):
+        set_target_from_configuration = hqp.Task.set_target_from_configuration
+
+    report = check_task(NoTarget(), manikin, configurations=1)
+    assert "target" in report.skipped and "set_target_from_configuration" in \
+        report.skipped["target"]
+    report = check_task(hqp.task_class("half_space"), manikin, configurations=1)
+    assert "inequality" in report.skipped["target"]
+
+
+def test_class_without_example_is_reported(manikin):
+    """A class whose example() returns None fails the 'build' check, saying what to add."""
+
+    class NoExample(PalmHeightAndReach):
+        pass
+
+    with pytest.raises(TaskContractError, match="example"):
+        check_task(NoExample, manikin)
+
+
+def test_wrong_shapes_are_reported(manikin):
+    """A Jacobian of the wrong width fails the 'shapes' check with both shapes."""
+
+    class Narrow(PalmHeightAndReach):
+        def compute(self, robot):
+            term = super().compute(robot)
+            return hqp.TaskTerm(term.error, term.jacobian[:, :-1])
+
+    with pytest.raises(TaskContractError, match="'shapes'.*expected"):
+        check_task(Narrow(), manikin)
