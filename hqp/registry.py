@@ -205,20 +205,19 @@ class Registry(Generic[T]):
             return self._loaded[ep.value]
         dist = getattr(ep.dist, "name", "?") if ep.dist is not None else "?"
         where = f"{ep.value}, from distribution {dist!r}"
-        if ep.value in self._failed:
-            raise PluginError(f"{self.kind} {name!r} ({where}) cannot be loaded: "
-                              f"{self._failed[ep.value]}")
         try:
             obj = ep.load()
         except ImportError as exc:
-            # Remembered: a missing library stays missing for this process
-            # (until the entry point's value changes).
+            # Not cached: the library may be installed later in this process
+            # (found after importlib.invalidate_caches()); the text is kept for
+            # the not-found message.
             self._failed[ep.value] = f"{type(exc).__name__}: {exc}"
             raise PluginError(f"{self.kind} {name!r} ({where}) cannot be loaded: its library "
                               f"is not installed ({exc}); install it, or pick another "
                               f"{self.kind}") from exc
         except Exception as exc:
             raise PluginError(f"{self.kind} {name!r} ({where}) failed to load: {exc}") from exc
+        self._failed.pop(ep.value, None)
         self._check(name, obj, origin=where)
         self._loaded[ep.value] = obj
         return obj
