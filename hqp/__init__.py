@@ -20,19 +20,28 @@ from hqp.errors import (
     InvalidInputError,
     JointNotFound,
     MarkerMissingError,
+    MissingDependencyError,
     ModelError,
     NonFiniteError,
     NoSolutionFound,
     PluginError,
+    ProfileNotFound,
     SchemeNotFound,
     ShapeError,
     TargetNotSet,
+    TaskContractError,
     TaskDefinitionError,
     TaskNotFound,
     UnsupportedTaskError,
 )
 from hqp.executors.compiled import compile  # noqa: A004
-from hqp.filtering import Filter, available_profiles, filtered_pinv, register_profile
+from hqp.filtering import (
+    Filter,
+    ProfileSpec,
+    available_profiles,
+    filtered_pinv,
+    register_profile,
+)
 from hqp.limits import JointLimitAvoidance, PostureAttraction, StepBounds
 
 # Imported last and by name: the function ``hqp.manikin`` deliberately shadows
@@ -41,10 +50,16 @@ from hqp.manikin import manikin, manikin_urdf, write_manikin_urdf  # noqa: E402
 from hqp.manikin import rest_configuration as manikin_rest_configuration  # noqa: E402
 from hqp.problem import LevelProblem, LevelReport, StepProblem, StepResult, TaskRows
 from hqp.registry import (
+    Registry,
+    available_backends,
     available_schemes,
     available_tasks,
+    make_backend,
     make_scheme,
     make_task,
+    register_backend,
+    register_scheme,
+    register_task,
     scheme_class,
     task_class,
 )
@@ -70,4 +85,6 @@ __all__ = [
     "available_schemes", "available_tasks", "filtered_pinv", "geometry", "make_scheme",
     "make_task", "manikin", "manikin_rest_configuration", "manikin_urdf", "metrics",
     "register_profile", "scheme_class", "solve_levels", "task_class", "write_manikin_urdf",
+    "MissingDependencyError", "ProfileNotFound", "ProfileSpec", "Registry", "available_backends",
+    "make_backend", "register_backend", "register_scheme", "register_task", "TaskContractError",
 ]

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import hqp
-from benchmarks import speed
-from benchmarks.speed import chain, look_at, problems, profile, solvers
+from hqp_benchmarks import speed
+from hqp_benchmarks.speed import chain, look_at, problems, profile, solvers
 
 STEPS = 30
 

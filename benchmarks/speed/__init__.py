@@ -1,6 +1,6 @@
 """Per-step speed benchmark (issue 5): hqp's schemes beside placo and pink.
 
-``python -m benchmarks speed`` (or ``python -m benchmarks.speed``) times, in one
+``python -m hqp_benchmarks speed`` (or ``python -m hqp_benchmarks.speed``) times, in one
 process and on one problem, the wall time of a step — solve plus integrate —
 of every solver, and writes ``speed.md`` and ``speed.csv`` (plus
 ``speed_profile.csv``) to the results folder.

@@ -1,4 +1,4 @@
-"""``python -m benchmarks.speed``: the same as ``python -m benchmarks speed``."""
+"""``python -m hqp_benchmarks.speed``: the same as ``python -m hqp_benchmarks speed``."""
 
 from .cli import main
 

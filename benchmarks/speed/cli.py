@@ -1,4 +1,4 @@
-"""Command line: ``python -m benchmarks speed [--quick] [--out DIR] [--only SECTION] ...``."""
+"""Command line: ``python -m hqp_benchmarks speed [--quick] [--out DIR] [--only SECTION] ...``."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ SECTIONS = ("table", "levels", "dof", "profile")
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     """Command-line options (see ``--help``)."""
     parser = argparse.ArgumentParser(
-        prog="python -m benchmarks speed",
+        prog="python -m hqp_benchmarks speed",
         description="Per-step speed of hqp's schemes, placo and pink on one moving-reach "
                     "problem, growth with levels and dof, and a profile; writes speed.md, "
                     "speed.csv and speed_profile.csv.")

@@ -35,7 +35,7 @@ from .timing import Case
 
 def command_line(argv: Sequence[str]) -> str:
     """The command that produced a report, as typed."""
-    return " ".join(["python -m benchmarks speed", *argv])
+    return " ".join(["python -m hqp_benchmarks speed", *argv])
 
 
 def _profile_lines(profiles: Sequence[Profile]) -> list[str]:
@@ -94,8 +94,8 @@ def _analysis_lines(placo_med: float, profiles: Sequence[Profile]) -> list[str]:
 FIXES = (
     "Where the rest goes: the whole cascade (SVDs, filters, steps, bound checks and, with "
     "bounds active, the levels' QPs from the previous step's active set) is one numba call "
-    "(`hqp.executors.compiled.cascade`) and each built-in task's arithmetic another; what remains is "
-    "the Python around them (the cProfile tables above): task objects, pinocchio's "
+    "(`hqp.executors.compiled.cascade`) and each built-in task's arithmetic another; what "
+    "remains is the Python around them (the cProfile tables above): task objects, pinocchio's "
     "bindings, level and report objects, input checks, each call 0.1–1 µs, more when the "
     "caches are cold between steps. Going below that means evaluating the tasks inside the "
     "compiled call, i.e. reading frame placements and Jacobians without pinocchio's Python "

@@ -42,7 +42,7 @@ from hqp.executors.constants import ACTIVE_SET_ITERATIONS, NULL_DAMPING
 from hqp.executors.reference.hqp import solve_hqp as _reference
 from hqp.limits import DEFAULT_LIMIT_GAIN, StepBounds
 from hqp.problem import StepProblem, StepResult
-from hqp.qp.backend import QpBackend, make_backend
+from hqp.qp import QpBackend, make_backend
 from hqp.schemes.base import Scheme
 
 

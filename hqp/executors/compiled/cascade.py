@@ -35,9 +35,8 @@ from hqp.executors.constants import (
     RANK_TOLERANCE,
     TIE_BREAK,
 )
-from hqp.filtering import Filter, continuous_profile, no_profile, step_profile
+from hqp.filtering import Filter
 
-_CODES = {continuous_profile: 0, step_profile: 1, no_profile: 2}
 _TINY = RANK_TOLERANCE * RANK_TOLERANCE
 
 @nb.njit(cache=True, error_model="numpy")
@@ -467,7 +466,7 @@ class CascadeRun:
 
 def profile_code(filter: Filter) -> int | None:
     """The kernel's code of ``filter``'s profile, or None for a custom one."""
-    return _CODES.get(filter.profile_function)
+    return filter.spec.compiled_code
 
 
 def level_spec(filters: Sequence[Filter], dims: Sequence[int],

@@ -18,7 +18,7 @@ from hqp.executors.compiled.cascade import run_cascade
 from hqp.executors.compiled.plan import plan_of
 from hqp.executors.constants import TIE_BREAK
 from hqp.problem import LevelReport, StepProblem, StepResult
-from hqp.qp.backend import QpBackend
+from hqp.qp import QpBackend
 
 
 class HqpWarmStart(NamedTuple):
