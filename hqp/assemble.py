@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -66,11 +67,15 @@ def weigh(tasks: Sequence[Task], errors: np.ndarray, J: np.ndarray, dx: np.ndarr
     """
     # The usual case, every task −gain·e with one gain and weight 1: one
     # array operation for the whole stack.
-    first = tasks[0]
-    uniform = all(t.weight == 1.0 and t.max_step is None and t.gain == first.gain
-                  and type(t).desired_step is _BASE_DESIRED_STEP for t in tasks)
+    gain = tasks[0].gain
+    uniform = True
+    for t in tasks:
+        if (t.weight != 1.0 or t.max_step is not None or t.gain != gain
+                or type(t).desired_step is not _BASE_DESIRED_STEP):
+            uniform = False
+            break
     if uniform:
-        np.multiply(errors, -first.gain, out=dx)
+        np.multiply(errors, -gain, out=dx)
         return
     a = 0
     for task in tasks:
@@ -85,10 +90,53 @@ def weigh(tasks: Sequence[Task], errors: np.ndarray, J: np.ndarray, dx: np.ndarr
         a = b
 
 
+class StackLayout(NamedTuple):
+    """Where every level and task of a stack sits in the stacked arrays.
+
+    Fixed while the tasks' row counts are: :func:`assemble` takes it from
+    the caller (a scheme keeps one) instead of rebuilding it each step.
+
+    Attributes:
+        tasks: Every task, in row order.
+        dims: Each task's row count.
+        offsets: Level row ranges (k + 1,).
+        names: Level labels.
+        filters: Level filters (the default filter where a level sets none).
+        task_rows: Each task's :class:`~hqp.TaskRows`.
+        joint_names: The robot's velocity-coordinate names.
+    """
+
+    tasks: tuple[Task, ...]
+    dims: tuple[int, ...]
+    offsets: tuple[int, ...]
+    names: tuple[str, ...]
+    filters: tuple[Filter, ...]
+    task_rows: tuple[TaskRows, ...]
+    joint_names: tuple[str, ...]
+
+
+def layout_of(robot: Robot, stack: Stack, default_filter: Filter = NO_FILTER) -> StackLayout:
+    """The :class:`StackLayout` of ``stack`` as its tasks stand now."""
+    tasks = tuple(stack.tasks)
+    offsets = [0]
+    task_rows = []
+    a = 0
+    for i, level in enumerate(stack.levels):
+        for task in level.tasks:
+            task_rows.append(TaskRows(task.label, i, a, a + task.dim))
+            a += task.dim
+        offsets.append(a)
+    return StackLayout(tasks, tuple(t.dim for t in tasks), tuple(offsets),
+                       tuple(lv.name for lv in stack.levels),
+                       tuple(lv.filter or default_filter for lv in stack.levels),
+                       tuple(task_rows), tuple(robot.joint_names))
+
+
 def assemble(robot: Robot, stack: Stack, *, default_filter: Filter = NO_FILTER,
              metric: np.ndarray | None = None, metric_factor: np.ndarray | None = None,
              lower: np.ndarray | None = None, upper: np.ndarray | None = None,
-             z: np.ndarray | None = None, q: np.ndarray | None = None) -> StepProblem:
+             z: np.ndarray | None = None, q: np.ndarray | None = None,
+             layout: StackLayout | None = None) -> StepProblem:
     """Evaluate, weigh and stack every task of ``stack`` into a :class:`StepProblem`.
 
     The robot's kinematics must be up to date at the step's ``q``
@@ -104,27 +152,23 @@ def assemble(robot: Robot, stack: Stack, *, default_filter: Filter = NO_FILTER,
         upper: Joint step bounds (nv,) [rad], or None.
         z: Null-space vector (nv,), or None.
         q: The configuration the robot was updated at (nq,), kept in the problem.
+        layout: The stack's :class:`StackLayout` (:func:`layout_of`); rebuilt
+            when None or when a task's row count changed.
 
     Raises:
         ShapeError: A task returned arrays of the wrong shape.
         NonFiniteError: A task returned NaN or inf (the task is named).
     """
-    tasks = stack.tasks
-    nv = robot.nv
-    rows = sum(t.dim for t in tasks)
-    J = np.empty((rows, nv))
+    if layout is None or tuple(t.dim for t in layout.tasks) != layout.dims:
+        layout = layout_of(robot, stack, default_filter)
+    tasks = layout.tasks
+    rows = layout.offsets[-1]
+    J = np.empty((rows, robot.nv))
     errors = np.empty(rows)
     dx = np.empty(rows)
     inequalities = evaluate_tasks(robot, tasks, errors, J)
     weigh(tasks, errors, J, dx)
-    offsets = [0]
-    task_rows = []
-    a = 0
-    for i, level in enumerate(stack.levels):
-        for task in level.tasks:
-            task_rows.append(TaskRows(task.label, i, a, a + task.dim))
-            a += task.dim
-        offsets.append(a)
+    task_rows = layout.task_rows
     row_lower = row_upper = None
     if inequalities:
         row_lower = np.zeros(rows)
@@ -136,13 +180,11 @@ def assemble(robot: Robot, stack: Stack, *, default_filter: Filter = NO_FILTER,
             scale = 1.0 if task.weight == 1.0 else math.sqrt(task.weight)
             row_lower[start:rows_t.stop] = scale * _bound(lo, m, -np.inf, task, "lower")
             row_upper[start:rows_t.stop] = scale * _bound(hi, m, np.inf, task, "upper")
-    if not (math.isfinite(float(dx @ dx)) and math.isfinite(float(np.abs(J).max(initial=0.0)))):
+    if not (math.isfinite(float(dx @ dx)) and math.isfinite(float(J.sum()))):
         _name_the_non_finite_task(tasks, task_rows, errors, J, dx)
-    return StepProblem(
-        J, dx, errors, tuple(offsets), tuple(lv.name for lv in stack.levels),
-        tuple(lv.filter or default_filter for lv in stack.levels), tuple(task_rows),
-        row_lower, row_upper, lower, upper, metric, metric_factor, z,
-        tuple(robot.joint_names), q)
+    return StepProblem(J, dx, errors, layout.offsets, layout.names, layout.filters, task_rows,
+                       row_lower, row_upper, lower, upper, metric, metric_factor, z,
+                       layout.joint_names, q)
 
 
 def _bound(value, m: int, default: float, task: Task, which: str) -> np.ndarray:

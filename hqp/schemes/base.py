@@ -16,7 +16,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from hqp.assemble import assemble
+from hqp.assemble import assemble, layout_of
 from hqp.errors import InvalidInputError, NonFiniteError, ShapeError
 from hqp.executors import check_executor
 from hqp.filtering import NO_FILTER, Filter, metric_root_inverse
@@ -91,9 +91,11 @@ class Scheme(abc.ABC):
         self.executor = check_executor(executor)
         self.warm: object = None
         self.timer: StepTimer | None = None
+        self._layout = None  # where levels and tasks sit in the stacked arrays
         if robot is not None:
             for task in self.stack.tasks:
                 task.bind(robot)
+            self._layout = layout_of(robot, self.stack, self.default_filter)
         if self.executor == "compiled":
             from hqp.executors.compiled import compile
 
@@ -134,7 +136,8 @@ class Scheme(abc.ABC):
         else:
             W, S = self._W, self._S
         return assemble(self.robot, self.stack, default_filter=self.default_filter, metric=W,
-                        metric_factor=S, lower=lower, upper=upper, z=z, q=q)
+                        metric_factor=S, lower=lower, upper=upper, z=z, q=q,
+                        layout=self._layout)
 
     def _null_space_term(self, q: np.ndarray) -> np.ndarray | None:
         if self.null_space is None:
