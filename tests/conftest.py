@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import importlib
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -30,3 +34,19 @@ def ur5() -> hqp.Robot:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20121205)
+
+
+@contextlib.contextmanager
+def installed_example(tmp_path_factory, folder: str):
+    """pip-install ``examples/<folder>`` into a private site folder on sys.path (offline)."""
+    target = tmp_path_factory.mktemp("site")
+    cmd = [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
+           "--no-build-isolation", "--target", str(target), str(REPO / "examples" / folder)]
+    subprocess.run(cmd, check=True, capture_output=True)
+    sys.path.insert(0, str(target))
+    importlib.invalidate_caches()
+    try:
+        yield target
+    finally:
+        sys.path.remove(str(target))
+        importlib.invalidate_caches()

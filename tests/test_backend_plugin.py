@@ -2,13 +2,9 @@
 
 from __future__ import annotations
 
-import importlib
-import subprocess
-import sys
-
 import numpy as np
 import pytest
-from conftest import REPO
+from conftest import REPO, installed_example
 
 import hqp
 
@@ -21,16 +17,9 @@ on the active bounds ~1e-12; 1e-6 is the cascade's own clipping tolerance."""
 
 @pytest.fixture(scope="module")
 def installed_backend(tmp_path_factory):
-    """pip-install the example back-end into a private folder and put it on sys.path."""
-    target = tmp_path_factory.mktemp("site")
-    cmd = [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
-           "--no-build-isolation", "--target", str(target), str(PLUGIN)]
-    subprocess.run(cmd, check=True, capture_output=True)
-    sys.path.insert(0, str(target))
-    importlib.invalidate_caches()
-    yield target
-    sys.path.remove(str(target))
-    importlib.invalidate_caches()
+    """The example package examples/custom_backend_plugin, pip-installed for this module."""
+    with installed_example(tmp_path_factory, "custom_backend_plugin") as target:
+        yield target
 
 
 def bounded_problem(rng, n=10):

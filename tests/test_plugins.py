@@ -2,13 +2,9 @@
 
 from __future__ import annotations
 
-import importlib
-import subprocess
-import sys
-
 import numpy as np
 import pytest
-from conftest import REPO
+from conftest import REPO, installed_example
 
 import hqp
 
@@ -17,16 +13,9 @@ PLUGIN = REPO / "examples" / "custom_task_plugin"
 
 @pytest.fixture(scope="module")
 def installed_plugin(tmp_path_factory):
-    """pip-install the example plugin into a private folder and put it on sys.path."""
-    target = tmp_path_factory.mktemp("site")
-    cmd = [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
-           "--no-build-isolation", "--target", str(target), str(PLUGIN)]
-    subprocess.run(cmd, check=True, capture_output=True)
-    sys.path.insert(0, str(target))
-    importlib.invalidate_caches()
-    yield target
-    sys.path.remove(str(target))
-    importlib.invalidate_caches()
+    """The example package examples/custom_task_plugin, pip-installed for this module."""
+    with installed_example(tmp_path_factory, "custom_task_plugin") as target:
+        yield target
 
 
 def test_outside_plugin_is_discovered_and_used(installed_plugin, manikin):
