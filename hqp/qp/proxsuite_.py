@@ -60,21 +60,13 @@ class ProxsuiteBackend(QpBackend):
         qp.settings.eps_rel = 0.0
         qp.settings.max_iter = self.max_iter
         qp.settings.verbose = False
-        # The cascade only builds feasible QPs (the point the levels above
-        # reached is feasible); the default 1e-4 infeasibility test misfires on
-        # their thin feasible sets once bounds are active.
-        # Likewise its early infeasibility exit: with primal-infeasibility
-        # solving on, a truly infeasible QP ends as
-        # SOLVED_CLOSEST_PRIMAL_FEASIBLE, which we still report as a failure.
+        # The cascade's QPs are feasible by construction; proxsuite's default
+        # infeasibility tests misfire on thin feasible sets (docs/decisions.md).
         qp.settings.eps_primal_inf = 1e-12
         qp.settings.eps_dual_inf = 1e-12
         qp.settings.primal_infeasibility_solving = True
-        # Stop on the duality gap too. Without it proxsuite 0.8 reports
-        # PROXQP_SOLVED once the primal and dual residuals are small, which
-        # on the cascade's rank-deficient Hessians (J_eᵀJ_e plus a 1e-6
-        # tie-break) happens at non-complementary points: objectives 1e-5 to
-        # 1e-3 above the optimum, i.e. a level not as well met as it could be
-        # (found by comparing each level with an independent dense QP).
+        # Stop on the duality gap too: small residuals alone are reached at
+        # non-complementary points of near-singular Hessians (docs/decisions.md).
         qp.settings.check_duality_gap = True
         qp.settings.eps_duality_gap_abs = self.eps_abs
         qp.settings.eps_duality_gap_rel = 0.0
@@ -106,10 +98,8 @@ class ProxsuiteBackend(QpBackend):
         ok = info.status in _SOLVED
         x = np.array(qp.results.x)
         if not ok and info.status == _CLOSEST and np.all(np.isfinite(x)):
-            # With primal-infeasibility solving on, proxsuite 0.8 sometimes ends
-            # a feasible problem with this status although its iterate is
-            # optimal. Accept it only when we verify both: primal feasibility
-            # here, and the dual residual proxsuite reports.
+            # proxsuite 0.8 can end a feasible problem so with an optimal
+            # iterate: accepted only once primal and dual feasibility verify.
             viol = max(float(np.max(C @ x - u, initial=-np.inf)),
                        float(np.max(l - C @ x, initial=-np.inf)), 0.0)
             loose = max(self.eps_abs * 1e3, 1e-6)
