@@ -97,6 +97,215 @@ def _solve_dense(K, rhs, pivot_tolerance):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _solve_kkt_nullspace(Hf, h, C, b, tol):
+    """``Hf u + Cᵀλ = h``, ``C u = b`` by the null-space method, rows of C possibly dependent.
+
+    The fallback of :func:`_solve_dense` when the KKT system is singular
+    because working-set rows are linearly dependent (tight bounds together
+    with the equality rows of the levels above, a row on a fixed variable):
+    a Householder QR with column pivoting of ``Cᵀ`` finds the independent
+    rows, the dependent ones get a zero multiplier and must hold at the
+    solution (within ``tol``; else the working set is inconsistent). The
+    reduced Hessian must be nonsingular.
+
+    Returns:
+        ``(u, λ, ok)``.
+    """
+    f = Hf.shape[0]
+    kg = C.shape[0]
+    A = np.ascontiguousarray(C.T).copy()  # (f, kg)
+    Q = np.eye(f)
+    perm = np.arange(kg)
+    lam = np.zeros(kg)
+    u = np.zeros(f)
+    rho = 0
+    first = 0.0
+    for j in range(min(f, kg)):
+        best, col = -1.0, j
+        for c in range(j, kg):
+            acc = 0.0
+            for t in range(j, f):
+                acc += A[t, c] * A[t, c]
+            if acc > best:
+                best, col = acc, c
+        norm = np.sqrt(best)
+        if j == 0:
+            first = norm
+        if norm <= 1e-10 * max(first, 1e-300) or norm == 0.0:
+            break
+        if col != j:
+            for t in range(f):
+                A[t, j], A[t, col] = A[t, col], A[t, j]
+            perm[j], perm[col] = perm[col], perm[j]
+        # Householder vector for A[j:, j].
+        alpha = -norm if A[j, j] >= 0.0 else norm
+        v = A[j:, j].copy()
+        v[0] -= alpha
+        vn = 0.0
+        for t in range(v.shape[0]):
+            vn += v[t] * v[t]
+        if vn > 0.0:
+            for c in range(j, kg):
+                d = 0.0
+                for t in range(v.shape[0]):
+                    d += v[t] * A[j + t, c]
+                d *= 2.0 / vn
+                for t in range(v.shape[0]):
+                    A[j + t, c] -= d * v[t]
+            for r in range(f):  # Q <- Q (I - 2 v vᵀ / vn) on columns j:
+                d = 0.0
+                for t in range(v.shape[0]):
+                    d += Q[r, j + t] * v[t]
+                d *= 2.0 / vn
+                for t in range(v.shape[0]):
+                    Q[r, j + t] -= d * v[t]
+        rho += 1
+    # Rᵀ v1 = (Pᵀ b)[:ρ], forward substitution.
+    v1 = np.zeros(rho)
+    for i in range(rho):
+        acc = b[perm[i]]
+        for t in range(i):
+            acc -= A[t, i] * v1[t]
+        v1[i] = acc / A[i, i]
+    for r in range(f):
+        acc = 0.0
+        for t in range(rho):
+            acc += Q[r, t] * v1[t]
+        u[r] = acc
+    nz = f - rho
+    if nz > 0:
+        Q2 = np.ascontiguousarray(Q[:, rho:])
+        Hr = Q2.T @ Hf @ Q2
+        rr = Q2.T @ (h - Hf @ u)
+        w, ok = _solve_dense(Hr, rr, 1e-12)
+        if not ok:
+            return u, lam, False
+        u += Q2 @ w
+    t_vec = h - Hf @ u
+    mu = np.zeros(rho)
+    for i in range(rho - 1, -1, -1):
+        acc = 0.0
+        for r in range(f):
+            acc += Q[r, i] * t_vec[r]
+        for t in range(i + 1, rho):
+            acc -= A[i, t] * mu[t]
+        mu[i] = acc / A[i, i]
+    for i in range(rho):
+        lam[perm[i]] = mu[i]
+    for a in range(kg):
+        acc = -b[a]
+        for t in range(f):
+            acc += C[a, t] * u[t]
+        if abs(acc) > tol:
+            return u, lam, False
+    return u, lam, True
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _unit_rows(M):
+    """Per row of ``M``: the column v if the row is the unit vector e_v, else −1."""
+    c, r = M.shape
+    unit = np.full(c, -1, dtype=np.int64)
+    for j in range(c):
+        nz, col = 0, -1
+        for i in range(r):
+            if M[j, i] != 0.0:
+                nz += 1
+                col = i
+        if nz == 1 and M[j, col] == 1.0:
+            unit[j] = col
+    return unit
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _kkt_point(H, g, M, lo, hi, W, unit, u, lam, tol):
+    """The minimiser ``u`` of the QP with the rows of ``W`` at their bounds, and ``λ``.
+
+    One KKT system (written into ``u`` and ``λ``, ``Hu + g + Mᵀλ = 0``).
+    Rows that are a unit vector e_v (the box rows of an identity metric) fix
+    u_v when active: eliminated from the KKT system instead of bordering it
+    (28 instead of 38 unknowns on the manikin's third level). Returns False
+    when the system is singular beyond dependent rows, or inconsistent.
+    """
+    r = H.shape[0]
+    c = M.shape[0]
+    fixed_by = np.empty(r, dtype=np.int64)
+    fixed_value = np.zeros(r)
+    fixed_by[:] = -1
+    kg = 0
+    for j in range(c):
+        if W[j] == 0:
+            continue
+        v = unit[j]
+        if v >= 0 and fixed_by[v] < 0:
+            fixed_by[v] = j
+            fixed_value[v] = hi[j] if W[j] > 0 else lo[j]
+        else:
+            kg += 1
+    free = np.empty(r, dtype=np.int64)
+    f = 0
+    for i in range(r):
+        if fixed_by[i] < 0:
+            free[f] = i
+            f += 1
+    rows_g = np.empty(kg, dtype=np.int64)
+    kg = 0
+    for j in range(c):
+        if W[j] != 0 and not (unit[j] >= 0 and fixed_by[unit[j]] == j):
+            rows_g[kg] = j
+            kg += 1
+    K = np.zeros((f + kg, f + kg))
+    rhs = np.zeros(f + kg)
+    for a in range(f):
+        i = free[a]
+        acc = -g[i]
+        for t in range(r):
+            if fixed_by[t] >= 0:
+                acc -= H[i, t] * fixed_value[t]
+        rhs[a] = acc
+        for b in range(f):
+            K[a, b] = H[i, free[b]]
+    for a in range(kg):
+        j = rows_g[a]
+        acc = hi[j] if W[j] > 0 else lo[j]
+        for t in range(r):
+            if fixed_by[t] >= 0:
+                acc -= M[j, t] * fixed_value[t]
+        rhs[f + a] = acc
+        for b in range(f):
+            K[f + a, b] = M[j, free[b]]
+            K[b, f + a] = M[j, free[b]]
+    sol, ok = _solve_dense(K, rhs, 1e-12)
+    if not ok:
+        # Dependent working-set rows (singular KKT): eliminate properly.
+        uf, lg, ok = _solve_kkt_nullspace(K[:f, :f], rhs[:f], K[f:, :f], rhs[f:], tol)
+        if not ok:
+            return False
+        sol[:f] = uf
+        sol[f:] = lg
+    for i in range(r):
+        u[i] = fixed_value[i] if fixed_by[i] >= 0 else 0.0
+    for a in range(f):
+        u[free[a]] = sol[a]
+    # Multipliers: Hu + g + Mᵀλ = 0 (λ of the general rows from the
+    # system, of the eliminated unit rows from their variable's row).
+    lam[:] = 0.0
+    for a in range(kg):
+        lam[rows_g[a]] = sol[f + a]
+    for v in range(r):
+        j = fixed_by[v]
+        if j < 0:
+            continue
+        acc = g[v]
+        for t in range(r):
+            acc += H[v, t] * u[t]
+        for a in range(kg):
+            acc += M[rows_g[a], v] * sol[f + a]
+        lam[j] = -acc
+    return True
+
+
+@nb.njit(cache=True, error_model="numpy")
 def active_set_qp(H, g, M, lo, hi, W, max_iter, tol):
     """``min ½uᵀHu + gᵀu  s.t.  lo ≤ M u ≤ hi`` from a guessed active set, KKT-verified.
 
@@ -126,88 +335,11 @@ def active_set_qp(H, g, M, lo, hi, W, max_iter, tol):
     r = H.shape[0]
     c = M.shape[0]
     u = np.zeros(r)
-    # Rows that are a unit vector e_v (the box rows of an identity metric) fix
-    # u_v when active: eliminated from the KKT system instead of bordering it
-    # (28 instead of 38 unknowns on the manikin's third level).
-    unit = np.full(c, -1, dtype=np.int64)
-    for j in range(c):
-        nz, col = 0, -1
-        for i in range(r):
-            if M[j, i] != 0.0:
-                nz += 1
-                col = i
-        if nz == 1 and M[j, col] == 1.0:
-            unit[j] = col
-    fixed_by = np.empty(r, dtype=np.int64)
-    fixed_value = np.zeros(r)
+    unit = _unit_rows(M)
     lam = np.zeros(c)
     for it in range(max_iter):
-        fixed_by[:] = -1
-        kg = 0
-        for j in range(c):
-            if W[j] == 0:
-                continue
-            v = unit[j]
-            if v >= 0 and fixed_by[v] < 0:
-                fixed_by[v] = j
-                fixed_value[v] = hi[j] if W[j] > 0 else lo[j]
-            else:
-                kg += 1
-        free = np.empty(r, dtype=np.int64)
-        f = 0
-        for i in range(r):
-            if fixed_by[i] < 0:
-                free[f] = i
-                f += 1
-        rows_g = np.empty(kg, dtype=np.int64)
-        kg = 0
-        for j in range(c):
-            if W[j] != 0 and not (unit[j] >= 0 and fixed_by[unit[j]] == j):
-                rows_g[kg] = j
-                kg += 1
-        K = np.zeros((f + kg, f + kg))
-        rhs = np.zeros(f + kg)
-        for a in range(f):
-            i = free[a]
-            acc = -g[i]
-            for t in range(r):
-                if fixed_by[t] >= 0:
-                    acc -= H[i, t] * fixed_value[t]
-            rhs[a] = acc
-            for b in range(f):
-                K[a, b] = H[i, free[b]]
-        for a in range(kg):
-            j = rows_g[a]
-            acc = hi[j] if W[j] > 0 else lo[j]
-            for t in range(r):
-                if fixed_by[t] >= 0:
-                    acc -= M[j, t] * fixed_value[t]
-            rhs[f + a] = acc
-            for b in range(f):
-                K[f + a, b] = M[j, free[b]]
-                K[b, f + a] = M[j, free[b]]
-        sol, ok = _solve_dense(K, rhs, 1e-12)
-        if not ok:
+        if not _kkt_point(H, g, M, lo, hi, W, unit, u, lam, tol):
             return False, u, it + 1
-        for i in range(r):
-            u[i] = fixed_value[i] if fixed_by[i] >= 0 else 0.0
-        for a in range(f):
-            u[free[a]] = sol[a]
-        # Multipliers: Hu + g + Mᵀλ = 0 (λ of the general rows from the
-        # system, of the eliminated unit rows from their variable's row).
-        lam[:] = 0.0
-        for a in range(kg):
-            lam[rows_g[a]] = sol[f + a]
-        for v in range(r):
-            j = fixed_by[v]
-            if j < 0:
-                continue
-            acc = g[v]
-            for t in range(r):
-                acc += H[v, t] * u[t]
-            for a in range(kg):
-                acc += M[rows_g[a], v] * sol[f + a]
-            lam[j] = -acc
         # Primal: the most violated inactive row.
         worst, worst_row, worst_side = tol, -1, 0
         for j in range(c):
@@ -236,3 +368,77 @@ def active_set_qp(H, g, M, lo, hi, W, max_iter, tol):
         W[worst_row] = 0
     return False, u, max_iter
 
+
+
+@nb.njit(cache=True, error_model="numpy")
+def primal_active_set_qp(H, g, M, lo, hi, u0, W, max_iter, tol):
+    """``min ½uᵀHu + gᵀu  s.t.  lo ≤ M u ≤ hi`` by a primal active set from a feasible ``u0``.
+
+    Unlike :func:`active_set_qp` every iterate stays feasible: a step toward
+    the working set's minimiser stops at the first row it would cross (which
+    joins ``W``), so no row dependent on ``W`` ever enters and the method
+    cannot settle on an inconsistent working set. ``H`` need only be
+    positive semidefinite with each working set's reduced Hessian regular
+    (a singular one returns False). ``W`` (int8, updated in place) must hold
+    only rows tight at ``u0``. A point is returned only when KKT-verified.
+
+    Returns:
+        ``(ok, u, KKT systems)``.
+    """
+    r = H.shape[0]
+    c = M.shape[0]
+    u = u0.copy()
+    target = np.zeros(r)
+    unit = _unit_rows(M)
+    lam = np.zeros(c)
+    for it in range(max_iter):
+        if not _kkt_point(H, g, M, lo, hi, W, unit, target, lam, tol):
+            return False, u, it + 1
+        # Ratio test along p = target − u over the rows outside W; a row
+        # whose rate along p is rounding (a row dependent on W) cannot block.
+        pnorm = 0.0
+        for i in range(r):
+            pnorm = max(pnorm, abs(target[i] - u[i]))
+        alpha, block, block_side = 1.0, -1, 0
+        for j in range(c):
+            if W[j] != 0:
+                continue
+            ap, au, an = 0.0, 0.0, 0.0
+            for i in range(r):
+                ap += M[j, i] * (target[i] - u[i])
+                au += M[j, i] * u[i]
+                an = max(an, abs(M[j, i]))
+            if abs(ap) <= 1e-12 * an * pnorm:
+                continue
+            if ap > 0.0 and np.isfinite(hi[j]):
+                a_j = max(hi[j] - au, 0.0) / ap
+                if a_j < alpha:
+                    alpha, block, block_side = a_j, j, 1
+            elif ap < 0.0 and np.isfinite(lo[j]):
+                a_j = max(au - lo[j], 0.0) / -ap
+                if a_j < alpha:
+                    alpha, block, block_side = a_j, j, -1
+        if block >= 0:
+            for i in range(r):
+                u[i] += alpha * (target[i] - u[i])
+            W[block] = block_side
+            continue
+        u[:] = target
+        worst, worst_row = tol, -1
+        for j in range(c):
+            if W[j] == 0 or lo[j] == hi[j]:  # an equality row: either sign
+                continue
+            wrong = -lam[j] if W[j] > 0 else lam[j]
+            if wrong > worst:
+                worst, worst_row = wrong, j
+        if worst_row < 0:
+            # Verified: feasible within tol and the multipliers' signs right.
+            for j in range(c):
+                v = 0.0
+                for i in range(r):
+                    v += M[j, i] * u[i]
+                if v - hi[j] > tol or lo[j] - v > tol:
+                    return False, u, it + 1
+            return True, u, it + 1
+        W[worst_row] = 0
+    return False, u, max_iter

@@ -22,7 +22,12 @@ from collections.abc import Sequence
 import numba as nb
 import numpy as np
 
-from hqp.executors.compiled.active_set import active_set_qp, active_sides, initial_working_set
+from hqp.executors.compiled.active_set import (
+    active_set_qp,
+    active_sides,
+    initial_working_set,
+    primal_active_set_qp,
+)
 from hqp.executors.compiled.svd import thin_svd
 from hqp.executors.constants import (
     ACTIVE_BOUND_TOLERANCE,
@@ -73,11 +78,51 @@ def _bounded_qp(H, g, S, metric, Vb, used, y, lb, ub, widen, guess, max_iter):
 
     By :func:`active_set_qp`; rows violated at ``δ = 0`` by solver noise
     (≤ CLIP_TOLERANCE, only when ``widen``: after the first level) are
-    widened, as :mod:`hqp.schemes.hqp` does.
+    widened, as :mod:`hqp.schemes.hqp` does. When that does not verify and
+    ``δ = 0`` is feasible, by :func:`primal_active_set_qp` from there (a
+    step length: no inconsistent working set; only on that failure path).
 
     Returns:
         ``(ok, δ (n,), KKT systems solved)``.
     """
+    M, lo, hi, W = _level_rows(S, metric, Vb, used, y, lb, ub, widen, guess)
+    ok, delta, it = active_set_qp(H, g, M, lo, hi, W, max_iter, ACTIVE_SET_TOLERANCE)
+    if ok:
+        return ok, delta, it
+    rows = M.shape[0]
+    zero = np.zeros(y.shape[0])
+    for j in range(rows):
+        if lo[j] > ACTIVE_SET_TOLERANCE or hi[j] < -ACTIVE_SET_TOLERANCE:
+            return False, delta, it
+    W0 = _tight_rows(M, lo, hi, zero, y.shape[0])
+    ok, d2, it2 = primal_active_set_qp(H, g, M, lo, hi, zero, W0, max_iter + 2 * rows,
+                                       ACTIVE_SET_TOLERANCE)
+    return ok, d2, it + it2
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _tight_rows(M, lo, hi, x, n):
+    """The working set of the rows tight at ``x`` (box rows that can move; V_b rows)."""
+    rows = M.shape[0]
+    W = np.zeros(rows, dtype=np.int8)
+    for j in range(rows):
+        if j >= n:
+            W[j] = 1
+            continue
+        v = 0.0
+        for t in range(M.shape[1]):
+            v += M[j, t] * x[t]
+        if np.isfinite(hi[j]) and hi[j] - v <= FEASIBILITY_TOLERANCE:
+            W[j] = 1
+        elif np.isfinite(lo[j]) and v - lo[j] <= FEASIBILITY_TOLERANCE:
+            W[j] = -1
+    return W
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _level_rows(S, metric, Vb, used, y, lb, ub, widen, guess):
+    """The rows ``lo ≤ M δ ≤ hi`` of a level's QP (box, then ``V_bᵀδ = 0``) and the
+    first working set ``W`` of :func:`active_set_qp` (see :func:`_bounded_qp`)."""
     n = y.shape[0]
     rows = n + used
     M = np.zeros((rows, n))
@@ -124,7 +169,29 @@ def _bounded_qp(H, g, S, metric, Vb, used, y, lb, ub, widen, guess, max_iter):
         lo[n + c] = 0.0
         hi[n + c] = 0.0
         W[n + c] = 1
-    return active_set_qp(H, g, M, lo, hi, W, max_iter, ACTIVE_SET_TOLERANCE)
+    return M, lo, hi, W
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _polish(H0, g, S, metric, Vb, used, y, lb, ub, widen, delta, max_iter):
+    """The level's QP with its exact Hessian ``H0`` from the bounds active at ``y + δ``.
+
+    ``H0`` (μ < TIE_BREAK) may be singular on the kernel of the level's rows;
+    the KKT system on a working set is regular when the active rows cover
+    that kernel. A KKT-verified point is then an exact optimum of the level
+    (sufficient for a convex QP). By :func:`primal_active_set_qp` from the
+    feasible ``δ`` (the tie-broken optimum). Returns ``(True, δ', KKT systems, True)``
+    when it verifies, else ``(True, δ, KKT systems, False)``: keep ``δ``.
+    """
+    n = y.shape[0]
+    M, lo, hi, _ = _level_rows(S, metric, Vb, used, y, lb, ub, widen,
+                               np.zeros(0, dtype=np.int8))
+    W = _tight_rows(M, lo, hi, delta, n)
+    ok, d0, it = primal_active_set_qp(H0, g, M, lo, hi, delta, W, max_iter + 2 * M.shape[0],
+                                      ACTIVE_SET_TOLERANCE)
+    if ok:
+        return True, d0, it, True
+    return True, delta, it, False
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -322,10 +389,23 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, mu, guess, max_iter, ou
                     counts[3 * k + 1] = free
                     return i + 1
                 if extra > 0.0:
+                    # The level's exact Hessian (damping μ < TIE_BREAK): H less the
+                    # tie-break's extra curvature on the kernel of the level's rows.
+                    H0 = H.copy()
+                    for t in range(n):
+                        H0[t, t] -= extra
+                    for j in range(r_i):
+                        for t in range(n):
+                            vt = V[t, j] * extra
+                            for u in range(n):
+                                H0[t, u] += vt * V[u, j]
+                    ok, delta, it, done = _polish(H0, g_qp, S, metric, Vb, used, y, lb, ub,
+                                                  i > 0, delta, max_iter)
+                    iters[i] += it
                     # Proximal iterations: the tie-break curvature moved onto the
                     # previous iterate, so that a fixed point is an exact optimum
                     # of the level with the damping asked for (docs/mathematics.md §4).
-                    for _ in range(PROXIMAL_ITERATIONS):
+                    for _ in range(0 if done else PROXIMAL_ITERATIONS):
                         free_part = delta - _level_range_part(V, r_i, delta)
                         g_k = g_qp - extra * free_part
                         step_guess = np.zeros(n, dtype=np.int8)
@@ -345,6 +425,10 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, mu, guess, max_iter, ou
                         delta = d_next
                         if change <= PROXIMAL_TOLERANCE * (1.0 + size):
                             break
+                    if not done:
+                        ok, delta, it, done = _polish(H0, g_qp, S, metric, Vb, used, y, lb,
+                                                      ub, i > 0, delta, max_iter)
+                        iters[i] += it
                 mode[i] = 1
                 y_new = y + delta
         y = y_new
