@@ -117,3 +117,51 @@ def test_far_bounds_hqp_equals_stack_on_both_executors(rng):
             res = hqp.solve_levels(levels, "hqp", lower=np.full(n, -big), upper=np.full(n, big),
                                    executor=executor)
             np.testing.assert_allclose(res.dq, free, atol=1e-9)
+
+
+def _bounded_problem(rng, trial):
+    """A random bounded problem: exactly feasible, conflicting or rank-deficient."""
+    kind = ("feasible", "conflicting", "rank-deficient")[trial % 3]
+    n = int(rng.integers(3, 13))
+    dims = [int(m) for m in rng.integers(1, 4, size=int(rng.integers(1, 4)))]
+    target = rng.uniform(-0.5, 0.5, n)
+    levels = []
+    for m in dims:
+        rank = int(rng.integers(1, m + 1)) if kind == "rank-deficient" else m
+        J = rng.normal(size=(m, rank)) @ rng.normal(size=(rank, n))
+        levels.append(hqp.LevelProblem(J, J @ target if kind == "feasible" else
+                                       rng.normal(size=m)))
+    if kind == "feasible":  # an exact solution inside the box
+        lower = np.minimum(target, 0.0) - rng.uniform(0.0, 0.05, n)
+        upper = np.maximum(target, 0.0) + rng.uniform(0.0, 0.05, n)
+    else:  # a box that cuts the unconstrained step
+        free = hqp.solve_levels(levels, "stack").dq
+        half = np.abs(free) * rng.uniform(0.2, 0.9, n) + 1e-3
+        lower, upper = -half, half
+    W = np.diag(rng.uniform(0.3, 3.0, n)) if trial % 4 == 3 else None
+    return levels, W, lower, upper
+
+
+def test_compiled_hqp_is_exact_without_damping(rng):
+    """null_damping=0: every level's residual is the exact lexicographic optimum (1e-9).
+
+    The compiled executor (with its default back-end) against the reference
+    executor on 330 bounded problems, n 3–12, 1–3 levels, a diagonal metric on
+    a quarter of them; and no level below the reference where the levels above
+    it agree (no priority inversion).
+    """
+    worst = 0.0
+    for trial in range(330):
+        levels, W, lower, upper = _bounded_problem(rng, trial)
+        c = hqp.solve_levels(levels, "hqp", W, lower, upper, null_damping=0.0)
+        r = hqp.solve_levels(levels, "hqp", W, lower, upper, null_damping=0.0,
+                             executor="reference")
+        assert c.executor == "compiled"
+        assert np.all(c.dq >= lower) and np.all(c.dq <= upper)
+        for lv, a, b in zip(levels, c.levels, r.levels, strict=True):
+            tol = 1e-9 * (1.0 + np.linalg.norm(lv.dx))
+            gap = a.residual - b.residual
+            worst = max(worst, abs(gap) / (1.0 + np.linalg.norm(lv.dx)))
+            assert gap >= -tol, (trial, "priority inversion", a.residual, b.residual)
+            assert gap <= tol, (trial, a.residual, b.residual, [x.status for x in c.levels])
+    assert worst <= 1e-9

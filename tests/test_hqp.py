@@ -8,8 +8,8 @@ import pytest
 import qpsolvers
 
 import hqp
-from hqp.qp import QpBackend, QpResult, available_backends, make_backend
 from hqp.executors.constants import CLIP_TOLERANCE, QP_RELAXATION, TIE_BREAK
+from hqp.qp import QpBackend, QpResult, available_backends, make_backend
 
 
 class WarmStart:

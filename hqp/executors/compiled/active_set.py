@@ -97,7 +97,7 @@ def _solve_dense(K, rhs, pivot_tolerance):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _solve_kkt_nullspace(Hf, h, C, b, tol):
+def _solve_kkt_nullspace(Hf, h, C, b, first_rows, tol):
     """``Hf u + Cᵀλ = h``, ``C u = b`` by the null-space method, rows of C possibly dependent.
 
     The fallback of :func:`_solve_dense` when the KKT system is singular
@@ -105,11 +105,14 @@ def _solve_kkt_nullspace(Hf, h, C, b, tol):
     with the equality rows of the levels above, a row on a fixed variable):
     a Householder QR with column pivoting of ``Cᵀ`` finds the independent
     rows, the dependent ones get a zero multiplier and must hold at the
-    solution (within ``tol``; else the working set is inconsistent). The
-    reduced Hessian must be nonsingular.
+    solution (within ``tol``; else the working set is inconsistent). Rows
+    marked in ``first_rows`` (equality rows) are taken first, so that only
+    inequality rows are left out when possible. The reduced Hessian must be
+    nonsingular.
 
     Returns:
-        ``(u, λ, ok)``.
+        ``(u, λ, ok, dependent)``: ``dependent`` (kg,) marks the rows left
+        out (zero multiplier).
     """
     f = Hf.shape[0]
     kg = C.shape[0]
@@ -118,16 +121,24 @@ def _solve_kkt_nullspace(Hf, h, C, b, tol):
     perm = np.arange(kg)
     lam = np.zeros(kg)
     u = np.zeros(f)
+    dependent = np.zeros(kg, dtype=np.bool_)
     rho = 0
     first = 0.0
     for j in range(min(f, kg)):
         best, col = -1.0, j
-        for c in range(j, kg):
-            acc = 0.0
-            for t in range(j, f):
-                acc += A[t, c] * A[t, c]
-            if acc > best:
-                best, col = acc, c
+        for sweep in range(2):
+            for c in range(j, kg):
+                if sweep == 0 and not first_rows[perm[c]]:
+                    continue
+                acc = 0.0
+                for t in range(j, f):
+                    acc += A[t, c] * A[t, c]
+                if acc > best:
+                    best, col = acc, c
+            if j > 0 and best > (1e-10 * first) ** 2:
+                break
+            if j == 0 and best > 0.0:
+                break
         norm = np.sqrt(best)
         if j == 0:
             first = norm
@@ -173,15 +184,17 @@ def _solve_kkt_nullspace(Hf, h, C, b, tol):
             acc += Q[r, t] * v1[t]
         u[r] = acc
     nz = f - rho
+    Hc = np.ascontiguousarray(Hf)
     if nz > 0:
         Q2 = np.ascontiguousarray(Q[:, rho:])
-        Hr = Q2.T @ Hf @ Q2
-        rr = Q2.T @ (h - Hf @ u)
+        Q2t = np.ascontiguousarray(Q2.T)
+        Hr = Q2t @ (Hc @ Q2)
+        rr = Q2t @ (h - Hc @ u)
         w, ok = _solve_dense(Hr, rr, 1e-12)
         if not ok:
-            return u, lam, False
+            return u, lam, False, dependent
         u += Q2 @ w
-    t_vec = h - Hf @ u
+    t_vec = h - Hc @ u
     mu = np.zeros(rho)
     for i in range(rho - 1, -1, -1):
         acc = 0.0
@@ -192,13 +205,15 @@ def _solve_kkt_nullspace(Hf, h, C, b, tol):
         mu[i] = acc / A[i, i]
     for i in range(rho):
         lam[perm[i]] = mu[i]
+    for i in range(rho, kg):
+        dependent[perm[i]] = True
     for a in range(kg):
         acc = -b[a]
         for t in range(f):
             acc += C[a, t] * u[t]
         if abs(acc) > tol:
-            return u, lam, False
-    return u, lam, True
+            return u, lam, False, dependent
+    return u, lam, True, dependent
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -278,11 +293,20 @@ def _kkt_point(H, g, M, lo, hi, W, unit, u, lam, tol):
     sol, ok = _solve_dense(K, rhs, 1e-12)
     if not ok:
         # Dependent working-set rows (singular KKT): eliminate properly.
-        uf, lg, ok = _solve_kkt_nullspace(K[:f, :f], rhs[:f], K[f:, :f], rhs[f:], tol)
+        # They hold at the solution and leave the working set, so that it stays
+        # independent and its multipliers unique (else a dual step can cycle).
+        equality = np.zeros(kg, dtype=np.bool_)
+        for a in range(kg):
+            equality[a] = lo[rows_g[a]] == hi[rows_g[a]]
+        uf, lg, ok, dependent = _solve_kkt_nullspace(K[:f, :f], rhs[:f], K[f:, :f], rhs[f:],
+                                                     equality, tol)
         if not ok:
             return False
         sol[:f] = uf
         sol[f:] = lg
+        for a in range(kg):
+            if dependent[a]:
+                W[rows_g[a]] = 0
     for i in range(r):
         u[i] = fixed_value[i] if fixed_by[i] >= 0 else 0.0
     for a in range(f):
@@ -400,7 +424,10 @@ def primal_active_set_qp(H, g, M, lo, hi, u0, W, max_iter, tol):
         for i in range(r):
             pnorm = max(pnorm, abs(target[i] - u[i]))
         alpha, block, block_side = 1.0, -1, 0
-        for j in range(c):
+        unorm = 0.0
+        for i in range(r):
+            unorm = max(unorm, abs(u[i]))
+        for j in range(c if pnorm > 1e-10 * (1.0 + unorm) else 0):  # a null step: none
             if W[j] != 0:
                 continue
             ap, au, an = 0.0, 0.0, 0.0
@@ -424,13 +451,17 @@ def primal_active_set_qp(H, g, M, lo, hi, u0, W, max_iter, tol):
             W[block] = block_side
             continue
         u[:] = target
-        worst, worst_row = tol, -1
+        # Bland's rule: the first row of a wrong sign leaves (the ratio test
+        # already takes the first of tied blocking rows), so that a degenerate
+        # vertex (more tight rows than freedom) cannot make the method cycle.
+        worst_row = -1
         for j in range(c):
             if W[j] == 0 or lo[j] == hi[j]:  # an equality row: either sign
                 continue
             wrong = -lam[j] if W[j] > 0 else lam[j]
-            if wrong > worst:
-                worst, worst_row = wrong, j
+            if wrong > tol:
+                worst_row = j
+                break
         if worst_row < 0:
             # Verified: feasible within tol and the multipliers' signs right.
             for j in range(c):

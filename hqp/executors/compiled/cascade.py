@@ -94,15 +94,35 @@ def _bounded_qp(H, g, S, metric, Vb, used, y, lb, ub, widen, guess, max_iter):
     for j in range(rows):
         if lo[j] > ACTIVE_SET_TOLERANCE or hi[j] < -ACTIVE_SET_TOLERANCE:
             return False, delta, it
-    W0 = _tight_rows(M, lo, hi, zero, y.shape[0])
-    ok, d2, it2 = primal_active_set_qp(H, g, M, lo, hi, zero, W0, max_iter + 2 * rows,
+    W0 = _equality_rows(rows, y.shape[0])
+    ok, d2, it2 = primal_active_set_qp(H, g, M, lo, hi, zero, W0, max_iter + 6 * rows,
                                        ACTIVE_SET_TOLERANCE)
     return ok, d2, it + it2
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _equality_rows(rows, n):
+    """The first working set of :func:`primal_active_set_qp`: the ``V_bᵀδ = 0`` rows.
+
+    The bounds tight at the start enter one by one through the ratio test
+    (blocking at a zero step), so that the working set stays linearly
+    independent: at a degenerate point (more tight rows than freedom) a
+    working set of every tight row has non-unique multipliers, and its
+    dual steps can cycle.
+    """
+    W = np.zeros(rows, dtype=np.int8)
+    W[n:] = 1
+    return W
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _tight_rows(M, lo, hi, x, n):
-    """The working set of the rows tight at ``x`` (box rows that can move; V_b rows)."""
+    """The working set of the rows tight at ``x`` (box rows; the V_b rows).
+
+    The first working set of the polish: with a semidefinite Hessian the
+    rows tight at the tie-broken optimum are what makes its reduced
+    Hessian regular.
+    """
     rows = M.shape[0]
     W = np.zeros(rows, dtype=np.int8)
     for j in range(rows):
@@ -121,8 +141,10 @@ def _tight_rows(M, lo, hi, x, n):
 
 @nb.njit(cache=True, error_model="numpy")
 def _level_rows(S, metric, Vb, used, y, lb, ub, widen, guess):
-    """The rows ``lo ≤ M δ ≤ hi`` of a level's QP (box, then ``V_bᵀδ = 0``) and the
-    first working set ``W`` of :func:`active_set_qp` (see :func:`_bounded_qp`)."""
+    """The rows ``lo ≤ M δ ≤ hi`` of a level's QP (box, then ``V_bᵀδ = 0``), and ``W``.
+
+    ``W`` is the first working set of :func:`active_set_qp` (see :func:`_bounded_qp`).
+    """
     n = y.shape[0]
     rows = n + used
     M = np.zeros((rows, n))
