@@ -54,6 +54,8 @@ def compile() -> float:  # noqa: A001 - the public name says what it does
     active_set.active_sides(np.zeros(n), lb, ub, W)
     active_set.active_set_qp(np.eye(n), np.ones(n), np.eye(n), lb, ub, W,
                              ACTIVE_SET_ITERATIONS, ACTIVE_SET_TOLERANCE)
+    active_set.primal_active_set_qp(np.eye(n), np.ones(n), np.eye(n), lb, ub, np.zeros(n), W,
+                                    ACTIVE_SET_ITERATIONS, ACTIVE_SET_TOLERANCE)
     elapsed = time.perf_counter() - start
     if any(sum(d.stats.cache_misses.values()) for d in _dispatchers()):
         print(f"hqp: compiled the step kernels in {elapsed:.1f} s (numba; once per install, "

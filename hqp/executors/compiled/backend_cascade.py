@@ -16,7 +16,12 @@ import time
 import numpy as np
 
 from hqp.errors import NoSolutionFound
-from hqp.executors.compiled.active_set import active_set_qp, active_sides, initial_working_set
+from hqp.executors.compiled.active_set import (
+    active_set_qp,
+    active_sides,
+    initial_working_set,
+    primal_active_set_qp,
+)
 from hqp.executors.constants import (
     ACTIVE_SET_TOLERANCE,
     ACTIVE_TOLERANCE,
@@ -267,9 +272,18 @@ class Cascade:
         initial_working_set(m_lo, m_hi, np.abs(M).max(axis=1, initial=0.0) > 1e-12,
                                    guess, W)
         start = time.perf_counter()
-        ok, u, iters = active_set_qp(np.ascontiguousarray(H), g, np.ascontiguousarray(M),
-                                            m_lo, m_hi, W, self.as_iterations,
-                                            ACTIVE_SET_TOLERANCE)
+        H, M = np.ascontiguousarray(H), np.ascontiguousarray(M)
+        ok, u, iters = active_set_qp(H, g, M, m_lo, m_hi, W, self.as_iterations,
+                                     ACTIVE_SET_TOLERANCE)
+        if not ok and self.as_iterations and np.all(m_lo <= ACTIVE_SET_TOLERANCE) and np.all(
+                m_hi >= -ACTIVE_SET_TOLERANCE):
+            # u = 0 is feasible: the primal active set from there (a step length,
+            # so no inconsistent working set), as the compiled cascade does.
+            W = np.where(m_lo == m_hi, 1, 0).astype(np.int8)
+            ok, u, more = primal_active_set_qp(H, g, M, m_lo, m_hi, np.zeros(H.shape[0]), W,
+                                               self.as_iterations + 6 * rows,
+                                               ACTIVE_SET_TOLERANCE)
+            iters += more
         if not ok:
             return None
         return u, "active set (KKT verified)", iters, time.perf_counter() - start

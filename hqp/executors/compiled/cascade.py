@@ -87,7 +87,7 @@ def _bounded_qp(H, g, S, metric, Vb, used, y, lb, ub, widen, guess, max_iter):
     """
     M, lo, hi, W = _level_rows(S, metric, Vb, used, y, lb, ub, widen, guess)
     ok, delta, it = active_set_qp(H, g, M, lo, hi, W, max_iter, ACTIVE_SET_TOLERANCE)
-    if ok:
+    if ok or max_iter == 0:  # 0: every QP to the back-end
         return ok, delta, it
     rows = M.shape[0]
     zero = np.zeros(y.shape[0])
