@@ -76,7 +76,8 @@ def solve_hqp(problem: StepProblem, backend: str | QpBackend = "proxsuite",
     """
     mu = _checked_damping(null_damping)
     if executor == "compiled":
-        result = _compiled(problem, make_backend(backend), mu,
+        solver = backend if isinstance(backend, QpBackend) else make_backend(backend)
+        result = _compiled(problem, solver, mu,
                            NO_WARM_START if warm is None else warm,
                            ACTIVE_SET_ITERATIONS if active_set else 0)
         if result is not None:

@@ -78,23 +78,31 @@ def _compiled_result(problem: StepProblem, run) -> StepResult:
     active, mode, iters, sides = run.active, run.mode, run.iterations, run.sides
     residual, rank = run.residual, run.rank
     offsets, filters, labels = problem.offsets, problem.filters, problem.names
-    k = problem.k
+    k = len(labels)
     reports = []
     for i, (sv, damping) in enumerate(run.spectra()):
+        # LevelReport's fields in order (positional: cheaper in the hot path)
         reports.append(LevelReport(
             labels[i], offsets[i + 1] - offsets[i], residual[i], sv, rank[i], damping,
             filters[i].threshold,
             tuple(names[j] for j in np.flatnonzero(sides[i])) if active[i] else (),
             _MODES[mode[i]], iters[i], 0.0, not mode[i]))
     r = run.free
-    reg = LevelReport("regularization", r, run.y_norm, np.ones(r), r, np.zeros(r), 0.0,
+    ones, zeros = (_ONES[:r], _ZEROS[:r]) if r <= _ONES.size else (np.ones(r), np.zeros(r))
+    reg = LevelReport("regularization", r, run.y_norm, ones, r, zeros, 0.0,
                       tuple(names[j] for j in np.flatnonzero(sides[k])) if active[k] else (),
                       _MODES[mode[k]], iters[k], 0.0, not mode[k])
-    return StepResult(dq=run.dq, levels=reports, scheme="hqp",
-                      extras={"regularization": reg, "lower": problem.lower,
-                              "upper": problem.upper},
-                      problem=problem, executor="compiled",
-                      warm=HqpWarmStart(run.points().copy(), sides))
+    # run's arrays are new for every call: the warm start may keep views of them.
+    return StepResult(run.dq, reports, "hqp",
+                      {"regularization": reg, "lower": problem.lower, "upper": problem.upper},
+                      problem, "ok", "compiled", HqpWarmStart(run.points(), sides))
+
+
+# Read-only, shared by the regularisation reports of the compiled path.
+_ONES = np.ones(512)
+_ONES.flags.writeable = False
+_ZEROS = np.zeros(512)
+_ZEROS.flags.writeable = False
 
 
 def _backend_result(problem: StepProblem, backend: QpBackend, null_damping: float,
