@@ -165,3 +165,31 @@ def test_compiled_hqp_is_exact_without_damping(rng):
             assert gap >= -tol, (trial, "priority inversion", a.residual, b.residual)
             assert gap <= tol, (trial, a.residual, b.residual, [x.status for x in c.levels])
     assert worst <= 1e-9
+
+
+def test_inequality_levels_compiled_near_the_exact_reference(rng):
+    """Levels with inequality rows run on the compiled executor's QP back-end path, whose rows
+    are relaxed by QP_RELAXATION and whose tie-break floors the damping: measured gap to the
+    exact reference up to ~1.4e-4 (relative) on such problems. Held to 1e-3 here; and the
+    compiled first level never beats the exact optimum (that would be a reference bug)."""
+    worst = 0.0
+    for _ in range(120):
+        n = int(rng.integers(4, 13))
+        levels = []
+        for m in rng.integers(1, 5, size=int(rng.integers(1, 4))):
+            J, dx = rng.normal(size=(m, n)), rng.normal(size=m)
+            if rng.random() < 0.5:
+                lo = np.where(rng.random(m) < 0.5, -np.inf, -0.1)
+                levels.append(hqp.LevelProblem(J, dx, lower=lo, upper=np.where(lo == -np.inf,
+                                                                                0.1, np.inf)))
+            else:
+                levels.append(hqp.LevelProblem(J, dx))
+        span = rng.uniform(0.05, 0.5, n)
+        fast = hqp.solve_levels(levels, "hqp", lower=-span, upper=span)
+        ref = hqp.solve_levels(levels, "hqp", lower=-span, upper=span, executor="reference")
+        assert np.all(np.abs(fast.dq) <= span + 1e-12) and np.all(np.abs(ref.dq) <= span + 1e-12)
+        scale = 1.0 + np.linalg.norm(levels[0].dx)
+        assert fast.levels[0].residual >= ref.levels[0].residual - 1e-9 * scale
+        for a, b, lv in zip(fast.levels, ref.levels, levels, strict=True):
+            worst = max(worst, abs(a.residual - b.residual) / (1.0 + np.linalg.norm(lv.dx)))
+    assert worst <= 1e-3
