@@ -9,6 +9,7 @@ with joint limits as hard constraints and inequality tasks) and ``"placo"``
 
 from hqp import geometry, metrics
 from hqp.assemble import assemble
+from hqp.diagnostics import LevelDiagnosis, StepDiagnosis, diagnose
 from hqp.errors import (
     BackendNotFound,
     BoundsError,
@@ -87,4 +88,5 @@ __all__ = [
     "register_profile", "scheme_class", "solve_levels", "task_class", "write_manikin_urdf",
     "MissingDependencyError", "ProfileNotFound", "ProfileSpec", "Registry", "available_backends",
     "make_backend", "register_backend", "register_scheme", "register_task", "TaskContractError",
+    "LevelDiagnosis", "StepDiagnosis", "diagnose",
 ]

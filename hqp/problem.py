@@ -356,8 +356,14 @@ class StepResult:
     executor: str = ""
     warm: object = None
 
-    def summary(self) -> str:
-        """A per-level text report (one line per level)."""
+    def summary(self, diagnosis: bool = True) -> str:
+        """A per-level text report (one line per level).
+
+        Args:
+            diagnosis: Append, for every level not met, what is left and what
+                blocks it (:func:`hqp.diagnose`, computed here, never in the
+                step). Needs the result's problem; skipped without one.
+        """
         lines = [f"{self.scheme} step: |dq| = {np.linalg.norm(self.dq):.3e} rad"
                  + (f" ({self.status})" if self.status != "ok" else "")]
         for i, lv in enumerate(self.levels, start=1):
@@ -371,6 +377,13 @@ class StepResult:
                 f"  {i}. {lv.name:<28s} residual {lv.residual:.3e}  rank {lv.rank}/{lv.dim}  "
                 f"sigma [{sv}]  damping max {lv.damping.max(initial=0.0):.2e}{extra}"
             )
+        if diagnosis and self.problem is not None:
+            from hqp.diagnostics import diagnose
+
+            unmet = diagnose(self).unmet
+            if unmet:
+                lines.append("  not met:")
+                lines.extend(f"    {lv.index + 1}. {lv.message}" for lv in unmet)
         return "\n".join(lines)
 
     def __str__(self) -> str:
