@@ -21,7 +21,7 @@ from hqp.filtering import NO_FILTER, Filter
 from hqp.problem import StepProblem, TaskRows
 from hqp.robot import Robot
 from hqp.stack import Stack
-from hqp.task import Task
+from hqp.task import Task, clamp_norm
 
 _BASE_DESIRED_STEP = Task.desired_step
 
@@ -56,7 +56,10 @@ def evaluate_tasks(robot: Robot, tasks: Sequence[Task], errors: np.ndarray,
 def weigh(tasks: Sequence[Task], errors: np.ndarray, J: np.ndarray, dx: np.ndarray) -> None:
     """Desired displacements ``δX = desired_step(e)`` and the weights, in place.
 
-    Each task's rows of ``J`` and ``δX`` are scaled by ``sqrt(weight)``, so
+    ``δX = −gain e`` with its norm clamped to the task's ``max_step``
+    (:attr:`hqp.Task.max_step`, a loose default for every task: a far or
+    absurd target asks for a bounded step in the same direction). Each
+    task's rows of ``J`` and ``δX`` are then scaled by ``sqrt(weight)``, so
     that tasks sharing a level trade off by weight.
 
     Args:
@@ -65,24 +68,31 @@ def weigh(tasks: Sequence[Task], errors: np.ndarray, J: np.ndarray, dx: np.ndarr
         J: Their Jacobians (m, nv), scaled in place.
         dx: Output (m,): δX, scaled.
     """
-    # The usual case, every task −gain·e with one gain and weight 1: one
-    # array operation for the whole stack.
+    # The usual case, every task −gain·e with one gain and weight 1 and no
+    # clamp reached: one array operation for the whole stack.
     gain = tasks[0].gain
     uniform = True
+    smallest_clamp = math.inf
     for t in tasks:
-        if (t.weight != 1.0 or t.max_step is not None or t.gain != gain
+        if (t.weight != 1.0 or t.gain != gain
                 or type(t).desired_step is not _BASE_DESIRED_STEP):
             uniform = False
             break
+        smallest_clamp = min(smallest_clamp, t.max_step)
     if uniform:
         np.multiply(errors, -gain, out=dx)
-        return
+        # ‖δX_task‖ ≤ ‖δX‖ ≤ √m max|δX|: no clamp can bind below the smallest.
+        if float(np.max(np.abs(dx))) * math.sqrt(dx.size) <= smallest_clamp:
+            return
     a = 0
     for task in tasks:
         b = a + task.dim
         scale = 1.0 if task.weight == 1.0 else math.sqrt(task.weight)
-        if task.max_step is None and type(task).desired_step is _BASE_DESIRED_STEP:
-            np.multiply(errors[a:b], -task.gain * scale, out=dx[a:b])
+        if type(task).desired_step is _BASE_DESIRED_STEP:
+            np.multiply(errors[a:b], -task.gain, out=dx[a:b])
+            clamp_norm(dx[a:b], task.max_step)
+            if scale != 1.0:
+                dx[a:b] *= scale
         else:
             dx[a:b] = scale * np.asarray(task.desired_step(errors[a:b].copy()), dtype=float)
         if scale != 1.0:

@@ -1,15 +1,17 @@
 """Joint limits as step bounds, and null-space terms for the analytic schemes.
 
-Step bounds (level 0 of the hierarchical QP, ``docs/mathematics.md`` §4)::
+Step bounds (level 0 of the hierarchical QP, ``docs/mathematics.md`` §4), per
+joint, with ``s = min(v_max dt, max_joint_step)`` and ``A = a_max dt²``::
 
-    max(k_lim (q_min − q), −v_max dt) ≤ δq ≤ min(k_lim (q_max − q), v_max dt)
+    position  k_lim (q_min − q) ≤ δq ≤ k_lim (q_max − q)
+    speed     −s ≤ δq ≤ s
+    accel     δq_prev − A ≤ δq ≤ δq_prev + A
 
 ``k_lim`` in (0, 1] is the fraction of the remaining distance to a limit that
-one step may use (Kanoun 2012; pink's ConfigurationLimit uses 0.5). A joint
-already outside its range gets a positive lower (or negative upper) bound and
-is pulled back inside; when the speed bound cannot allow the full pull-back,
-the step is pinned at ``±v_max dt`` toward the range, so the problem is never
-infeasible and the joint moves monotonically back.
+one step may use (Kanoun 2012; pink's ConfigurationLimit uses 0.5). When the
+three conflict the box is never empty; the priority (:class:`StepBounds`) is:
+never move further out of the range, then the speed bound, then the position
+fraction, then the acceleration bound.
 """
 
 from __future__ import annotations
@@ -17,61 +19,187 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from hqp.errors import InvalidInputError
+from hqp.errors import ConfigurationError, InvalidInputError, NonFiniteError
 from hqp.robot import Robot
 
 DEFAULT_LIMIT_GAIN = 0.5
 """Default ``k_lim``: half the remaining distance per step at most."""
 
+DEFAULT_MAX_JOINT_STEP = 0.5
+"""Default trust region on the joint step [rad (or m) per joint per step].
 
-class StepBounds:
-    """Turns a robot's joint limits into bounds on δq.
+Applies to every joint with one q entry per dof (revolute, prismatic); 0.5 rad
+is far beyond a step that the linearisation still describes, so it binds only
+on absurd requests (a target 1e300 away) and on the first steps of very large
+ones. ``math.inf`` (or None) disables it."""
+
+SANE_CONFIGURATION = 1e6
+"""Largest ``|q_j|`` [rad or m] accepted for a one-dof joint (:func:`check_sane_configuration`)."""
+
+
+class NonFiniteConfigurationError(ConfigurationError, NonFiniteError):
+    """A configuration entry is NaN or infinite (the joint is named)."""
+
+
+def check_sane_configuration(robot: Robot, q: np.ndarray, bound: float = SANE_CONFIGURATION,
+                             name: str = "q") -> None:
+    """Raise when an entry of ``q`` is non-finite or absurdly large.
 
     Args:
-        robot: The robot; only joints with one q entry per dof and finite
-            limits are bounded.
+        robot: The robot.
+        q: Configuration (nq,), already of the right shape.
+        bound: Largest accepted ``|q_j|`` of a one-dof joint [rad or m].
+        name: What ``q`` is called in the message.
+
+    Raises:
+        NonFiniteConfigurationError: An entry is NaN or inf (a
+            :class:`hqp.ConfigurationError` and a :class:`hqp.NonFiniteError`).
+        ConfigurationError: A one-dof joint has ``|q_j| > bound``.
+    """
+    m = float(np.max(np.abs(q))) if q.size else 0.0
+    if m <= bound:  # the step loop's case: one reduction
+        return
+    model = robot.model
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        seg = q[joint.idx_q:joint.idx_q + joint.nq]
+        jname = model.names[jid]
+        if not np.all(np.isfinite(seg)):
+            raise NonFiniteConfigurationError(
+                f"{name} of joint {jname!r} (q index {joint.idx_q}) is {seg.tolist()}; "
+                "expected finite values: start from robot.neutral()")
+        if joint.nq == joint.nv and np.any(np.abs(seg) > bound):
+            raise ConfigurationError(
+                f"{name} of joint {jname!r} (q index {joint.idx_q}) is {seg.tolist()}, beyond "
+                f"the sane bound |q| <= {bound:g}; a revolute joint there is not a posture "
+                "(wrap it into [-pi, pi] or start from robot.neutral())")
+
+
+def _per_dof(value, n: int, what: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise InvalidInputError(f"{what} must be a scalar or an array of shape ({n},) (one per "
+                                f"velocity coordinate), got shape {arr.shape}")
+    if np.any(np.isnan(arr)) or np.any(arr <= 0):
+        raise InvalidInputError(f"{what} must be > 0 (inf for none), got {arr}")
+    return arr
+
+
+class StepBounds:
+    """Turns a robot's joint limits into bounds on δq (level 0 of hqp).
+
+    Per joint, with ``s = min(v_max dt, max_joint_step)`` (the speed bound
+    of one step) and ``A = a_max dt²``, the box is built in this order, each
+    stage intersected with the previous one or, when they do not meet,
+    pinned at the previous stage's end nearest to it (so it is never empty):
+
+    1. **Position and speed**: ``max(k_lim (q_min − q), −s) ≤ δq ≤
+       min(k_lim (q_max − q), s)``. Inside the range this contains 0.
+    2. **Outside the range** (``q < q_min``; ``q > q_max`` mirrors it): the
+       lower bound ``k_lim (q_min − q)`` is positive, so the joint never moves
+       further out and returns toward its range; when that pull-back exceeds
+       ``s``, the step is pinned at ``+s``: back at the fastest allowed rate.
+       The distance outside therefore never grows and the return speed never
+       exceeds ``v_max`` (``max_joint_step`` per step without ``dt``).
+    3. **Acceleration**: ``δq_prev − A ≤ δq ≤ δq_prev + A`` (``δq_prev`` the
+       previous step, given to :meth:`__call__`). Where it does not meet the
+       box of 1–2, the box of 1–2 wins: the step takes its end nearest to
+       ``δq_prev`` (this happens only when position or speed demand a harder
+       brake than ``a_max``, e.g. a joint arriving fast at its limit).
+
+    Joints with ``nq ≠ nv`` (free-flyer, continuous joints) get no position,
+    speed or trust-region bound unless ``v_max`` / ``a_max`` name them.
+
+    Args:
+        robot: The robot; joints with one q entry per dof and finite limits
+            get position bounds.
         limit_gain: ``k_lim`` in (0, 1].
-        dt: Time step [s]; when given, speed limits ``|δq| ≤ v_max dt`` apply.
+        dt: Time step [s]; when given, speed limits ``|δq| ≤ v_max dt`` apply
+            (and acceleration limits when ``a_max`` is given).
+        v_max: Speed limits [rad/s or m/s], scalar or (nv,); None: the
+            URDF's ``<limit velocity>`` (:attr:`hqp.Robot.velocity_limit`,
+            inf where the URDF gives none) on the one-dof joints.
+        a_max: Acceleration limits [rad/s² or m/s²], scalar or (nv,), or
+            None (none). Needs ``dt``.
+        max_joint_step: Trust region ``|δq_j| ≤ max_joint_step`` [rad or m
+            per step] on the one-dof joints (:data:`DEFAULT_MAX_JOINT_STEP`);
+            None or inf: none.
+        position_limits: False to drop the position bounds (speed,
+            acceleration and trust region stay).
+
+    Raises:
+        InvalidInputError: A gain, time step or limit out of range, or
+            ``a_max`` without ``dt``.
     """
 
     def __init__(self, robot: Robot, limit_gain: float = DEFAULT_LIMIT_GAIN,
-                 dt: float | None = None):
+                 dt: float | None = None, *, v_max=None, a_max=None,
+                 max_joint_step: float | None = DEFAULT_MAX_JOINT_STEP,
+                 position_limits: bool = True):
         if not (0.0 < limit_gain <= 1.0):
             raise InvalidInputError(f"limit_gain (k_lim) must be in (0, 1], got {limit_gain!r}")
         if dt is not None and not (np.isfinite(dt) and dt > 0):
             raise InvalidInputError(f"dt must be a positive time step [s], got {dt!r}")
+        if a_max is not None and dt is None:
+            raise InvalidInputError("a_max needs the time step: pass dt= [s] as well")
+        mjs = np.inf if max_joint_step is None else float(max_joint_step)
+        if not mjs > 0:
+            raise InvalidInputError(f"max_joint_step must be > 0 [rad per step] (inf or None "
+                                    f"for none), got {max_joint_step!r}")
         self.robot = robot
         self.limit_gain = float(limit_gain)
         self.dt = dt
+        self.max_joint_step = mjs
         model = robot.model
-        idx_q, idx_v = [], []
+        nv = robot.nv
+        one_dof = np.zeros(nv, dtype=bool)
+        q_index = np.full(nv, -1, dtype=np.int64)  # q entry of each position-bounded dof
         for jid in range(1, model.njoints):
             joint = model.joints[jid]
-            if joint.nq == 1 and joint.nv == 1:
-                idx_q.append(joint.idx_q)
-                idx_v.append(joint.idx_v)
-        self.idx_q = np.array(idx_q, dtype=np.int64)
-        self.idx_v = np.array(idx_v, dtype=np.int64)
-        self.q_min = robot.lower[self.idx_q]
-        self.q_max = robot.upper[self.idx_q]
-        vmax = robot.velocity_limit[self.idx_v]
-        self.step_max = np.full(len(idx_v), np.inf) if dt is None else vmax * dt
-        # Every dof is a bounded 1-dof joint in order (the manikin, most arms):
-        # the bounds need no scatter into an nv vector.
-        self._identity_map = (len(idx_v) == robot.nv
-                              and np.array_equal(self.idx_v, np.arange(robot.nv)))
+            if joint.nq == joint.nv:
+                for k in range(joint.nv):
+                    one_dof[joint.idx_v + k] = True
+                    if position_limits:
+                        q_index[joint.idx_v + k] = joint.idx_q + k
+        self.one_dof = one_dof
+        self.q_index = q_index
+        qi = np.where(q_index >= 0, q_index, 0)
+        self.q_min = np.where(q_index >= 0, robot.lower[qi], -np.inf)
+        self.q_max = np.where(q_index >= 0, robot.upper[qi], np.inf)
+        if v_max is None:
+            self.v_max = np.where(one_dof, robot.velocity_limit, np.inf)
+        else:
+            self.v_max = _per_dof(v_max, nv, "v_max")
+        self.a_max = None if a_max is None else _per_dof(a_max, nv, "a_max")
+        speed = np.full(nv, np.inf) if dt is None else self.v_max * dt
+        self.step_max = np.minimum(speed, np.where(one_dof, mjs, np.inf))
+        """Largest ``|δq|`` per step (nv,): ``min(v_max dt, max_joint_step)``."""
+        self.accel_max = (np.full(nv, np.inf) if self.a_max is None
+                          else self.a_max * dt * dt)
+        """Largest ``|δq − δq_prev|`` per step (nv,): ``a_max dt²``."""
+        self._no_accel = self.a_max is None
 
-    def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds ``(lower, upper)`` on δq, each (nv,), at configuration ``q``."""
-        lo, hi = step_bounds(np.asarray(q, dtype=float), self.idx_q, self.q_min,
-                                    self.q_max, self.limit_gain, self.step_max)
-        if self._identity_map:
-            return lo, hi
-        lower = np.full(self.robot.nv, -np.inf)
-        upper = np.full(self.robot.nv, np.inf)
-        lower[self.idx_v] = lo
-        upper[self.idx_v] = hi
-        return lower, upper
+    def __call__(self, q: np.ndarray,
+                 dq_prev: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds ``(lower, upper)`` on δq, each (nv,), at configuration ``q``.
+
+        Args:
+            q: Configuration (nq,).
+            dq_prev: The previous step δq (nv,) for the acceleration bound;
+                None: no acceleration bound this step (the first step).
+        """
+        use_prev = dq_prev is not None and not self._no_accel
+        prev = np.asarray(dq_prev, dtype=float) if use_prev else self.step_max
+        return step_bounds(np.asarray(q, dtype=float), self.q_index, self.q_min, self.q_max,
+                           self.limit_gain, self.step_max, prev, self.accel_max, use_prev)
+
+    def excess(self, q: np.ndarray, dq: np.ndarray,
+               dq_prev: np.ndarray | None = None) -> np.ndarray:
+        """How far ``dq`` leaves the bounds at ``q`` per dof (nv,) [rad], 0 inside."""
+        lo, hi = self(q, dq_prev)
+        return np.maximum(np.maximum(lo - dq, dq - hi), 0.0)
 
 
 class JointLimitAvoidance:
@@ -96,18 +224,22 @@ class JointLimitAvoidance:
         """``z`` (nv,) at ``q``."""
         if self._robot is not robot:  # a held reference: `is` cannot be fooled
             b = StepBounds(robot)
-            finite = np.isfinite(b.q_min) & np.isfinite(b.q_max)
-            span = np.where(finite, b.q_max - b.q_min, 1.0)
-            mid = np.where(finite, 0.5 * (b.q_max + b.q_min), 0.0)
+            idx_v = np.flatnonzero(b.q_index >= 0)
+            idx_q = b.q_index[idx_v]
+            q_min, q_max = b.q_min[idx_v], b.q_max[idx_v]
+            finite = np.isfinite(q_min) & np.isfinite(q_max)
+            span = np.where(finite, q_max - q_min, 1.0)
+            mid = np.where(finite, 0.5 * (q_max + q_min), 0.0)
             # Every dof a bounded 1-dof joint in q order: no gather or scatter.
-            aligned = b._identity_map and np.array_equal(b.idx_q, np.arange(robot.nq))
-            self._arrays = (b, mid, np.where(finite, 1.0 / span**2, 0.0), aligned)
+            aligned = (len(idx_v) == robot.nv == robot.nq
+                       and np.array_equal(idx_q, np.arange(robot.nq)))
+            self._arrays = (idx_v, idx_q, mid, np.where(finite, 1.0 / span**2, 0.0), aligned)
             self._robot = robot
-        b, mid, inv_span2, aligned = self._arrays
+        idx_v, idx_q, mid, inv_span2, aligned = self._arrays
         if aligned:
             return limit_gradient(np.asarray(q, dtype=float), mid, inv_span2, self.gain)
         z = np.zeros(robot.nv)
-        z[b.idx_v] = -self.gain * 2.0 * (q[b.idx_q] - mid) * inv_span2
+        z[idx_v] = -self.gain * 2.0 * (q[idx_q] - mid) * inv_span2
         return z
 
 
@@ -142,33 +274,51 @@ def limit_gradient(q, mid, weight, gain):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def step_bounds(q, idx_q, q_min, q_max, gain, step_max):
-    """Joint-limit step bounds (the formula of :class:`hqp.StepBounds`).
+def step_bounds(q, q_index, q_min, q_max, gain, step_max, prev, accel_max, use_prev):
+    """Step bounds per dof (the rules of :class:`hqp.StepBounds`).
 
     Args:
         q: Configuration (nq,).
-        idx_q: q index of each bounded joint (b,).
-        q_min: Lower limits of those joints (b,) (−inf for none).
-        q_max: Upper limits (b,) (+inf for none).
+        q_index: q entry of each dof with position bounds, −1 for none (nv,).
+        q_min: Lower limits (nv,) (−inf for none).
+        q_max: Upper limits (nv,) (+inf for none).
         gain: ``k_lim``.
-        step_max: Speed bound per step (b,) (inf for none).
+        step_max: Speed bound per step ``s`` (nv,) (inf for none).
+        prev: The previous step (nv,) (read when ``use_prev``).
+        accel_max: ``A = a_max dt²`` (nv,) (inf for none).
+        use_prev: Apply the acceleration bound.
 
     Returns:
-        ``(lo, hi)`` (b,) each.
+        ``(lo, hi)`` (nv,) each, ``lo ≤ hi``.
     """
-    b = idx_q.shape[0]
-    lo = np.empty(b)
-    hi = np.empty(b)
-    for j in range(b):
-        qj = q[idx_q[j]]
-        lo_j = gain * (q_min[j] - qj) if np.isfinite(q_min[j]) else -np.inf
-        hi_j = gain * (q_max[j] - qj) if np.isfinite(q_max[j]) else np.inf
-        lo_j = max(lo_j, -step_max[j])
-        hi_j = min(hi_j, step_max[j])
-        if lo_j > hi_j:
-            # Outside the range with a speed limit too small for the
-            # pull-back: the fastest move back toward the range.
-            lo_j = hi_j = step_max[j] if qj < q_min[j] else -step_max[j]
+    n = q_index.shape[0]
+    lo = np.empty(n)
+    hi = np.empty(n)
+    for j in range(n):
+        s = step_max[j]
+        lo_j = -s
+        hi_j = s
+        iq = q_index[j]
+        if iq >= 0:
+            qj = q[iq]
+            if np.isfinite(q_min[j]):
+                lo_j = max(lo_j, gain * (q_min[j] - qj))
+            if np.isfinite(q_max[j]):
+                hi_j = min(hi_j, gain * (q_max[j] - qj))
+            if lo_j > hi_j:
+                # Outside the range with a speed bound too small for the
+                # pull-back: the fastest move back toward the range.
+                lo_j = hi_j = s if qj < q_min[j] else -s
+        if use_prev:
+            a_lo = prev[j] - accel_max[j]
+            a_hi = prev[j] + accel_max[j]
+            if a_hi < lo_j:
+                hi_j = lo_j
+            elif a_lo > hi_j:
+                lo_j = hi_j
+            else:
+                lo_j = max(lo_j, a_lo)
+                hi_j = min(hi_j, a_hi)
         lo[j] = lo_j
         hi[j] = hi_j
     return lo, hi

@@ -28,6 +28,7 @@ stacked arrays)::
 from __future__ import annotations
 
 import abc
+import math
 from typing import TYPE_CHECKING, ClassVar, NamedTuple
 
 import numpy as np
@@ -63,9 +64,12 @@ class Task(abc.ABC):
         weight: Weight (> 0) of this task among the tasks sharing its level;
             rows are scaled by ``sqrt(weight)``.
         label: Name used in reports; defaults to the plugin name.
-        max_step: Largest norm of ``δX`` per step, in task units (None: no
-            clamp). Far targets otherwise ask for steps too large for the
-            linearisation; the clamp keeps the direction.
+        max_step: Largest norm of ``‖δX‖`` per step, in task units [m or rad
+            per step]; None: the kind's :attr:`default_max_step`
+            (0.5 task units per row unless the plugin
+            sets its own); ``math.inf``: no clamp. Far or absurd targets
+            otherwise ask for steps too large for the linearisation (a target
+            1e300 away asks for 1e300); the clamp keeps the direction.
 
     Raises:
         TaskDefinitionError: gain not in (0, 1], weight not > 0 or max_step
@@ -74,15 +78,20 @@ class Task(abc.ABC):
 
     name: ClassVar[str] = "task"
     """Registry name of the plugin (the entry-point name)."""
+    default_max_step: ClassVar[float | None] = None
+    """The clamp on ``‖δX‖`` when ``max_step`` is None, in task units per step.
+    None (the base class): ``DEFAULT_MAX_TASK_STEP · √m``, i.e. 0.5 task
+    units per row (0.87 m for a translation, 0.87 rad for an orientation,
+    2.4 rad for a 23-joint posture). A plugin may set its own, e.g. 0.1 m
+    for a translation. It is loose on purpose: it bounds absurd requests (a
+    target 1e300 away) without binding on ordinary reaches;
+    :data:`hqp.limits.DEFAULT_MAX_JOINT_STEP` bounds the joint step itself."""
 
     def __init__(self, *, gain: float = 1.0, weight: float = 1.0, label: str | None = None,
                  max_step: float | None = None):
         self.gain = gain
         self.weight = weight
         self.label = label or self.name
-        if max_step is not None and not (np.isfinite(max_step) and max_step > 0):
-            raise TaskDefinitionError(f"{type(self).__name__}: max_step must be > 0 or None, "
-                                      f"got {max_step!r}")
         self.max_step = max_step
 
     # -------------------------------------------------------------- settings
@@ -113,6 +122,25 @@ class Task(abc.ABC):
             raise TaskDefinitionError(f"{type(self).__name__}: weight must be finite and > 0, "
                                       f"got {value!r}")
         self._weight = value
+
+    @property
+    def max_step(self) -> float:
+        """Largest ``‖δX‖`` per step, in task units (``inf``: no clamp)."""
+        if self._max_step is not None:
+            return self._max_step
+        default = type(self).default_max_step
+        return DEFAULT_MAX_TASK_STEP * math.sqrt(self.dim) if default is None else default
+
+    @max_step.setter
+    def max_step(self, value: float | None) -> None:
+        if value is None:
+            self._max_step = None
+            return
+        value = float(value)
+        if not value > 0:  # NaN fails too
+            raise TaskDefinitionError(f"{type(self).__name__}: max_step must be > 0 (math.inf "
+                                      f"for no clamp, None for the default), got {value!r}")
+        self._max_step = value
 
     # -------------------------------------------------------------- contract
     @property
@@ -156,12 +184,9 @@ class Task(abc.ABC):
 
     # ------------------------------------------------------------- helpers
     def desired_step(self, error: np.ndarray) -> np.ndarray:
-        """``δX = −gain · e`` (m,), its norm clamped to ``max_step`` if set."""
+        """``δX = −gain · e`` (m,), its norm clamped to ``max_step`` (direction kept)."""
         dx = -self._gain * error
-        if self.max_step is not None:
-            norm = float(np.linalg.norm(dx))
-            if norm > self.max_step:
-                dx *= self.max_step / norm
+        clamp_norm(dx, self.max_step)
         return dx
 
     def compute_into(self, robot: Robot, error: np.ndarray,
@@ -209,6 +234,27 @@ class Task(abc.ABC):
         extra = f"{extra}, " if extra else ""
         return (f"{type(self).__name__}({extra}gain={self._gain:g}, weight={self._weight:g}"
                 + (f", label={self.label!r}" if self.label != self.name else "") + ")")
+
+
+DEFAULT_MAX_TASK_STEP = 0.5
+"""Default clamp on a task's ``‖δX‖`` per step and per row [task units: m or
+rad]: ``‖δX‖ ≤ 0.5 √m`` for a task of m rows (:attr:`Task.default_max_step`)."""
+
+
+def clamp_norm(dx: np.ndarray, max_norm: float) -> None:
+    """Scale ``dx`` in place so that ``‖dx‖ ≤ max_norm``, keeping its direction.
+
+    Safe for entries up to the float range (the norm is taken after scaling
+    by the largest entry, so 1e300 does not overflow to inf).
+    """
+    if max_norm == np.inf or dx.size == 0:
+        return
+    big = float(np.max(np.abs(dx)))
+    if big == 0.0 or big * math.sqrt(dx.size) <= max_norm:
+        return
+    norm = big * float(np.linalg.norm(dx / big))
+    if norm > max_norm:
+        dx *= max_norm / norm
 
 
 def as_vector(value, size: int, what: str, owner: str) -> np.ndarray:

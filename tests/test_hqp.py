@@ -527,7 +527,8 @@ def test_reports_name_active_bounds_and_qp_statistics(manikin):
 def test_null_damping_keeps_steps_small_toward_a_far_target(manikin):
     """Toward an unreachable target with bounds active, the default free-motion damping keeps
     every step below 0.5 rad and the hand error from jumping; with null_damping=0 the exact
-    lexicographic optimum takes steps above 1 rad (the behaviour the damping exists to fix)."""
+    lexicographic optimum without the trust region takes steps above 1 rad (the behaviour the
+    damping exists to fix)."""
     q0 = hqp.manikin_rest_configuration(manikin)
     target = manikin.frame_pose(q0, "right_palm").translation + [2.0, -0.5, 0.3]
 
@@ -545,6 +546,6 @@ def test_null_damping_keeps_steps_small_toward_a_far_target(manikin):
         return largest, float(np.max(np.diff(errors)))
 
     damped_step, damped_jump = run()
-    exact_step, _ = run(null_damping=0.0)
+    exact_step, _ = run(null_damping=0.0, max_joint_step=None)  # no trust region
     assert damped_step < 0.5 and damped_jump < 0.01
     assert exact_step > 1.0

@@ -20,10 +20,20 @@ from hqp.assemble import assemble, layout_of
 from hqp.errors import InvalidInputError, NonFiniteError, ShapeError
 from hqp.executors import check_executor
 from hqp.filtering import NO_FILTER, Filter, metric_root_inverse
+from hqp.limits import (
+    DEFAULT_LIMIT_GAIN,
+    DEFAULT_MAX_JOINT_STEP,
+    StepBounds,
+    check_sane_configuration,
+)
 from hqp.problem import StepProblem, StepResult
 from hqp.robot import MetricSpec, Robot, resolve_metric
 from hqp.stack import Stack
 from hqp.timing import StepTimer
+
+_LINEAR_IN_DX = frozenset({"global", "stack", "hqp"})
+"""Schemes whose δq is linear in (δX, z) at fixed J without bounds: the trust
+region scales them (hqp only with joint_limits=False, where it equals stack)."""
 
 NullSpaceTerm = Callable[[Robot, np.ndarray], np.ndarray]
 """``z = term(robot, q)`` (nv,): a joint-space vector projected into the null
@@ -50,8 +60,26 @@ class Scheme(abc.ABC):
         executor: ``"compiled"`` (default) or ``"reference"`` (numpy, the
             check); schemes without executors ignore it.
 
+    Step limits. Every scheme on a robot holds :attr:`step_bounds`, the
+    joint step bounds of :class:`hqp.StepBounds` (position, speed with
+    ``dt``, acceleration with ``a_max``, the trust region
+    ``max_joint_step``). The hqp scheme solves under them. The analytic
+    schemes (global, stack) take no hard bounds: :meth:`step` keeps their
+    δq and reports how far it leaves the bounds in
+    ``result.extras["limit_excess"]`` ({joint name: excess [rad]}, only the
+    joints that exceed), except for the trust region, which they honour by
+    scaling δX level by level, the lowest priority first (z, then level k,
+    …): their step is linear in (δX, z), so ``max |δq_j| ≤ max_joint_step``
+    exactly. When it binds, ``result.extras["trust_region_scale"]`` holds the
+    factor of each level and of z, and ``result.problem.dx`` is the scaled
+    request that was solved. Change the limits with :meth:`set_step_limits`.
+
     Attributes:
         warm: The warm-start value of the next step.
+        dq_prev: The previous step's δq (nv,), or None (the next step is a
+            first step); the acceleration bound of the next step starts
+            from it. Set it to None to start a new movement.
+        step_bounds: The :class:`hqp.StepBounds` of every step, or None.
         timer: Set to a :class:`hqp.StepTimer` to time each step's phases.
     """
 
@@ -90,6 +118,10 @@ class Scheme(abc.ABC):
         self.null_space = null_space
         self.executor = check_executor(executor)
         self.warm: object = None
+        self.dq_prev: np.ndarray | None = None
+        self.step_bounds: StepBounds | None = None
+        if robot is not None:
+            self.step_bounds = StepBounds(robot)
         self.timer: StepTimer | None = None
         self._layout = None  # where levels and tasks sit in the stacked arrays
         if robot is not None:
@@ -100,6 +132,22 @@ class Scheme(abc.ABC):
             from hqp.executors.compiled import compile
 
             compile()
+
+    def set_step_limits(self, *, limit_gain: float = DEFAULT_LIMIT_GAIN,
+                        dt: float | None = None, v_max=None, a_max=None,
+                        max_joint_step: float | None = DEFAULT_MAX_JOINT_STEP,
+                        position_limits: bool = True) -> None:
+        """Set the joint step bounds (see :class:`hqp.StepBounds` for the arguments).
+
+        The hqp scheme solves under them; the analytic schemes report their
+        excess and honour the trust region (class docstring).
+        """
+        if self.robot is None:
+            raise InvalidInputError("step limits need a robot; this scheme was built for "
+                                    "matrices")
+        self.step_bounds = StepBounds(self.robot, limit_gain, dt, v_max=v_max, a_max=a_max,
+                                      max_joint_step=max_joint_step,
+                                      position_limits=position_limits)
 
     # ------------------------------------------------------------ the step
     def metric(self, q: np.ndarray) -> np.ndarray | None:
@@ -127,7 +175,13 @@ class Scheme(abc.ABC):
         if self.robot is None:
             raise InvalidInputError(f"this {self.name!r} scheme was built for matrices (no "
                                     "robot); call solve(problem) or build it with a robot")
-        return self.robot.check_configuration(q)
+        try:
+            arr = self.robot.check_configuration(q)
+        except NonFiniteError:
+            check_sane_configuration(self.robot, np.asarray(q, dtype=float))  # names the joint
+            raise
+        check_sane_configuration(self.robot, arr)
+        return arr
 
     def _assemble(self, q, lower, upper, z) -> StepProblem:
         if self._inertia:
@@ -190,6 +244,8 @@ class Scheme(abc.ABC):
             timer.add("solve", t4 - t3 - qp_ns)
             timer.add("qp", qp_ns)
             timer.steps += 1
+        if not self.takes_bounds and self.step_bounds is not None:
+            result = self._limit_analytic(q, problem, result)
         dq = result.dq
         if not math.isfinite(float(dq @ dq)) and not np.all(np.isfinite(dq)):
             # A scheme never returns NaN: this is a bug, say so loudly.
@@ -197,6 +253,74 @@ class Scheme(abc.ABC):
                                  "please report this with the configuration")
         result.scheme = self.name
         self.warm = result.warm
+        self.dq_prev = dq
+        return result
+
+    def _trust_region_scales(self, problem: StepProblem, mask: np.ndarray,
+                             limit: float) -> list[float]:
+        """Per-level factors on δX (and last, on z) that bring ``max |δq_j|`` to ``limit``.
+
+        The analytic step is linear in (δX_1, …, δX_k, z): ``δq = Σ c_i``,
+        each level's contribution ``c_i`` the step of the problem with every
+        other δX (and z) zeroed. The lowest priority gives way first: from z
+        up to level 1, each contribution is kept whole while the sum of it
+        and the ones above stays within ``limit``, scaled to meet the limit
+        when it does not, and zeroed when the levels above already reach it.
+        """
+        k = len(problem.offsets) - 1
+        parts = []
+        for i in range(k):
+            dx = np.zeros_like(problem.dx)
+            a, b = problem.offsets[i], problem.offsets[i + 1]
+            dx[a:b] = problem.dx[a:b]
+            parts.append(self.solve(problem._replace(dx=dx, z=None), None).dq[mask])
+        if problem.z is not None:
+            zero = np.zeros_like(problem.dx)
+            parts.append(self.solve(problem._replace(dx=zero), None).dq[mask])
+        else:
+            parts.append(np.zeros(int(mask.sum())))
+        scales = [1.0] * (k + 1)
+        above = np.zeros_like(parts[0])
+        kept = k + 1  # levels [0, kept) kept whole so far
+        for i in range(k + 1):  # the largest prefix of levels that fits
+            if float(np.max(np.abs(above + parts[i]))) > limit:
+                kept = i
+                break
+            above = above + parts[i]
+        if kept <= k:
+            c = parts[kept]
+            # Largest t in [0, 1] with |above_j + t c_j| ≤ limit for every j
+            # (|above_j| ≤ limit: t = 0 fits).
+            t = 1.0
+            for a_j, c_j in zip(above, c, strict=True):
+                if c_j > 0:
+                    t = min(t, (limit - a_j) / c_j)
+                elif c_j < 0:
+                    t = min(t, (-limit - a_j) / c_j)
+            scales[kept] = max(0.0, t) * (1.0 - 1e-12)
+            for i in range(kept + 1, k + 1):
+                scales[i] = 0.0
+        return scales
+
+    def _limit_analytic(self, q: np.ndarray, problem: StepProblem,
+                        result: StepResult) -> StepResult:
+        """The trust region by scaling δX, and the excess over the step bounds."""
+        b = self.step_bounds
+        if b.max_joint_step < math.inf and self.name in _LINEAR_IN_DX:
+            dq = result.dq
+            mask = b.one_dof
+            if mask.any() and float(np.max(np.abs(dq[mask]))) > b.max_joint_step:
+                scales = self._trust_region_scales(problem, mask, b.max_joint_step)
+                dx = problem.dx.copy()
+                for i, t in enumerate(scales[:-1]):
+                    dx[problem.offsets[i]:problem.offsets[i + 1]] *= t
+                z = None if problem.z is None else problem.z * scales[-1]
+                result = self.solve(problem._replace(dx=dx, z=z), self.warm)
+                result.extras["trust_region_scale"] = tuple(scales)
+        excess = b.excess(q, result.dq, self.dq_prev)
+        names = problem.joint_names
+        result.extras["limit_excess"] = {names[j]: float(excess[j])
+                                         for j in np.flatnonzero(excess > 1e-12)}
         return result
 
     @abc.abstractmethod

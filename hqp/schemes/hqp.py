@@ -40,7 +40,7 @@ from hqp.executors.compiled.hqp import NO_WARM_START, HqpWarmStart
 from hqp.executors.compiled.hqp import solve_hqp as _compiled
 from hqp.executors.constants import ACTIVE_SET_ITERATIONS, NULL_DAMPING
 from hqp.executors.reference.hqp import solve_hqp as _reference
-from hqp.limits import DEFAULT_LIMIT_GAIN, StepBounds
+from hqp.limits import DEFAULT_LIMIT_GAIN, DEFAULT_MAX_JOINT_STEP
 from hqp.problem import StepProblem, StepResult
 from hqp.qp import QpBackend, make_backend
 from hqp.schemes.base import Scheme
@@ -106,8 +106,19 @@ class HqpScheme(Scheme):
             level (see :class:`~hqp.schemes.stack.StackScheme`).
         filter: Default filter for levels that set none.
         limit_gain: ``k_lim`` in (0, 1] of the joint-position bounds.
-        dt: Time step [s]; when set, joint speed limits apply too.
-        joint_limits: False to drop level 0 (then hqp equals stack).
+        dt: Time step [s]; when set, joint speed limits ``|δq| ≤ v_max dt``
+            apply too (and acceleration limits with ``a_max``).
+        v_max: Speed limits [rad/s], scalar or (nv,); None: the URDF's
+            ``<limit velocity>`` (inf where none). Used with ``dt``.
+        a_max: Acceleration limits [rad/s²], scalar or (nv,), or None:
+            ``|δq − δq_prev| ≤ a_max dt²`` with ``δq_prev`` the previous
+            step (:attr:`~hqp.Scheme.dq_prev`, put into the next step's
+            bounds). Needs ``dt``.
+        max_joint_step: Trust region ``|δq_j| ≤ max_joint_step`` [rad per
+            step] of the one-dof joints, added to the box
+            (:data:`hqp.limits.DEFAULT_MAX_JOINT_STEP` = 0.5); None: none.
+        joint_limits: False to drop level 0 (then hqp equals stack, with the
+            trust region applied as the stack's, by scaling δX).
         backend: A registered QP back-end name or a :class:`hqp.qp.QpBackend`.
         null_damping: μ of the free-motion damping in each QP; 0 for the
             exact lexicographic optimum.
@@ -126,24 +137,34 @@ class HqpScheme(Scheme):
     takes_null_space = False
 
     def __init__(self, robot, stack=None, *, W=None, filter=None,
-                 limit_gain=DEFAULT_LIMIT_GAIN, dt=None, joint_limits: bool = True,
+                 limit_gain=DEFAULT_LIMIT_GAIN, dt=None, v_max=None, a_max=None,
+                 max_joint_step=DEFAULT_MAX_JOINT_STEP, joint_limits: bool = True,
                  backend="proxsuite", null_damping: float = NULL_DAMPING, null_space=None,
                  active_set: bool = True, executor: str = "compiled"):
         if null_space is not None:
             raise InvalidInputError("the hqp scheme takes no null_space term; put a posture "
                                     "task in the last level instead")
         super().__init__(robot, stack, W=W, filter=filter, executor=executor)
-        self.step_bounds = (StepBounds(robot, limit_gain=limit_gain, dt=dt)
-                            if joint_limits and robot is not None else None)
+        if robot is not None:
+            self.set_step_limits(limit_gain=limit_gain, dt=dt, v_max=v_max, a_max=a_max,
+                                 max_joint_step=max_joint_step)
+        self.joint_limits = bool(joint_limits)
+        if not joint_limits:
+            self.takes_bounds = False  # no level 0: the analytic treatment
         self.backend = make_backend(backend)
         self.null_damping = _checked_damping(null_damping)
         self.active_set = bool(active_set)
 
     def bounds(self, q):
-        """The joint step bounds at ``q`` (level 0), or ``(None, None)``."""
-        if self.step_bounds is None:
+        """The joint step bounds at ``q`` (level 0), or ``(None, None)``.
+
+        The acceleration bound starts from :attr:`~hqp.Scheme.dq_prev`, the
+        previous step: it enters the assembled problem's bounds, so
+        :meth:`solve` stays a function of its arguments.
+        """
+        if self.step_bounds is None or not self.joint_limits:
             return None, None
-        return self.step_bounds(q)
+        return self.step_bounds(q, self.dq_prev)
 
     def solve(self, problem: StepProblem, warm: object = None) -> StepResult:
         """The step of ``problem`` from the warm start ``warm`` (a previous ``result.warm``)."""
