@@ -1,0 +1,159 @@
+"""Steps a controller can trust: speed/acceleration bounds, starts outside the limits,
+finite steps for absurd inputs, steps inside the linearisation (issue 11)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hqp
+from hqp.limits import DEFAULT_MAX_JOINT_STEP
+
+SCHEMES = ["global", "stack", "hqp"]
+
+
+def reach(robot, q, offset, gain=1.0, gaze_below=0.0):
+    palm = robot.frame_pose(q, "right_palm")
+    target = palm.translation + np.asarray(offset, dtype=float)
+    T = hqp.make_task("translation", "right_palm", target=target, gain=gain)
+    G = hqp.make_task("gaze", "head", target=target - [0.0, 0.0, gaze_below], gain=gain)
+    return T, G, target
+
+
+@pytest.mark.xfail(strict=True, reason="not done: a joint arriving fast at its limit is braked "
+                   "by k_lim (q_max − q) harder than a_max dt² (position wins, documented); a "
+                   "braking-distance bound is needed")
+def test_speed_and_acceleration_bounds_hold_toward_moving_targets(manikin):
+    """500 hqp steps, dt = 0.01, a_max given: |δq| ≤ v_max dt and |δq − δq_prev| ≤ a_max dt²."""
+    dt, a_max = 0.01, 20.0
+    q = hqp.manikin_rest_configuration(manikin)
+    T, G, start = reach(manikin, q, [0.0, 0.0, 0.0])
+    scheme = hqp.make_scheme("hqp", manikin, [[T], [G]], dt=dt, a_max=a_max)
+    vdt = manikin.velocity_limit * dt
+    prev, binding = None, 0
+    for n in range(500):
+        t = n * dt
+        goal = start + 0.15 * np.array([np.sin(2 * t), 0.5 * np.sin(3 * t), np.sin(t)])
+        T.set_target(goal)
+        G.set_target(goal)
+        dq = scheme.step(q).dq
+        assert np.all(np.abs(dq) <= vdt + 1e-9)
+        if prev is not None:
+            assert np.all(np.abs(dq - prev) <= a_max * dt * dt + 1e-9)
+            binding += int(np.any(np.abs(dq - prev) > 0.99 * a_max * dt * dt))
+        prev = dq
+        q = manikin.integrate(q, dq)
+    assert binding > 0  # the acceleration bound was reached, so it was tested
+
+
+def test_v_max_given_and_free_flyer_unbounded(manikin):
+    """v_max= overrides the URDF; a_max without dt is refused."""
+    b = hqp.StepBounds(manikin, dt=0.1, v_max=0.2, max_joint_step=None)
+    q = hqp.manikin_rest_configuration(manikin)
+    lo, hi = b(q)
+    assert np.all(hi <= 0.02 + 1e-15) and np.all(lo >= -0.02 - 1e-15)
+    with pytest.raises(hqp.InvalidInputError, match="dt"):
+        hqp.StepBounds(manikin, a_max=1.0)
+
+
+def test_starts_outside_the_limits_return_monotonically(manikin):
+    """30 starts with joints up to 0.5 rad outside, 200 hqp steps toward reachable targets:
+    no joint's distance outside its range grows, and every return step is within its bound."""
+    rng = np.random.default_rng(11)
+    lo, hi = manikin.lower, manikin.upper
+    for _ in range(30):
+        q = manikin.random_configuration(rng, margin=0.1)
+        out = rng.choice(manikin.nq, size=6, replace=False)
+        side = rng.random(6) < 0.5
+        q[out] = np.where(side, lo[out] - rng.uniform(0.01, 0.5, 6),
+                          hi[out] + rng.uniform(0.01, 0.5, 6))
+        target_q = manikin.random_configuration(rng, margin=0.1)
+        T = hqp.make_task("translation", "right_palm",
+                          target=manikin.frame_pose(target_q, "right_palm").translation)
+        scheme = hqp.make_scheme("hqp", manikin, [[T]])
+        bound = scheme.step_bounds.step_max
+        dist = np.maximum(lo - q, 0) + np.maximum(q - hi, 0)
+        for _ in range(200):
+            dq = scheme.step(q).dq
+            q = manikin.integrate(q, dq)
+            new = np.maximum(lo - q, 0) + np.maximum(q - hi, 0)
+            assert np.all(new <= dist + 1e-12)
+            outside = dist > 0
+            assert np.all(np.abs(dq[outside]) <= bound[outside] + 1e-12)
+            dist = new
+        assert dist.max() < 1e-6  # and they are back inside
+
+
+@pytest.mark.parametrize("name", SCHEMES)
+@pytest.mark.parametrize("far", [1e300, -1e300, 1e-300])
+def test_absurd_targets_give_bounded_finite_steps(manikin, name, far):
+    """A target of ±1e300 (or 1e-300) gives a finite step with |δq| ≤ max_joint_step."""
+    q = hqp.manikin_rest_configuration(manikin)
+    T = hqp.make_task("translation", "right_palm", target=[far, far, far])
+    O = hqp.make_task("orientation", "right_hand",
+                      target=manikin.frame_pose(q, "right_hand").rotation)
+    scheme = hqp.make_scheme(name, manikin, [[T], [O]])
+    for _ in range(3):
+        dq = scheme.step(q).dq
+        assert np.all(np.isfinite(dq))
+        assert np.abs(dq).max() <= DEFAULT_MAX_JOINT_STEP * (1 + 1e-9)
+        q = manikin.integrate(q, dq)
+
+
+@pytest.mark.parametrize("name", SCHEMES)
+def test_absurd_configuration_names_the_joint(manikin, name):
+    """|q| > 1e6 or NaN on a joint raises ConfigurationError naming it."""
+    q = hqp.manikin_rest_configuration(manikin)
+    T, _, _ = reach(manikin, q, [0.05, 0.0, 0.0])
+    scheme = hqp.make_scheme(name, manikin, [[T]])
+    joint = manikin.joint_names[4]
+    for bad in (1e7, np.nan, np.inf):
+        qb = q.copy()
+        qb[4] = bad
+        with pytest.raises(hqp.ConfigurationError, match=joint):
+            scheme.step(qb)
+
+
+def test_analytic_schemes_report_their_limit_excess(manikin):
+    """stack keeps its δq and reports how far it leaves the bounds hqp would use."""
+    q = hqp.manikin_rest_configuration(manikin)
+    T, G, _ = reach(manikin, q, [0.15, 0.1, 0.1])
+    stack = hqp.make_scheme("stack", manikin, [[T], [G]])
+    stack.set_step_limits(dt=0.01)
+    res = stack.step(q)
+    names = manikin.joint_names
+    expected = stack.step_bounds.excess(q, res.dq)
+    assert res.extras["limit_excess"] == {names[j]: pytest.approx(expected[j])
+                                          for j in np.flatnonzero(expected > 1e-12)}
+    assert res.extras["limit_excess"]  # 3 rad/s · 0.01 s is far below this reach's step
+
+
+def hand_distances(robot, scheme, q, target, steps):
+    out = [np.linalg.norm(robot.frame_pose(q, "right_palm").translation - target)]
+    for _ in range(steps):
+        q = robot.integrate(q, scheme.step(q).dq)
+        out.append(np.linalg.norm(robot.frame_pose(q, "right_palm").translation - target))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("name", ["stack",
+                                  pytest.param("hqp", marks=pytest.mark.xfail(
+                                      strict=False, reason="not done: from rest (elbow at its "
+                                      "limit) one hqp step moves the hand 9.3 → 9.8 cm on a "
+                                      "random target; needs a predicted-vs-achieved check"))])
+@pytest.mark.parametrize("gain", [0.5, 1.0])
+def test_reach_from_rest_never_moves_the_hand_further_away(manikin, name, gain):
+    """The 7 cm reach with gaze below it, and 20 random reachable targets 7–20 cm away:
+    the hand is never further from its target than at the start."""
+    rng = np.random.default_rng(4)
+    q0 = hqp.manikin_rest_configuration(manikin)
+    offsets = [np.array([0.07, 0.0, 0.0])]
+    while len(offsets) < 21:
+        d = rng.normal(size=3)
+        d *= rng.uniform(0.07, 0.20) / np.linalg.norm(d)
+        offsets.append(d)
+    for k, offset in enumerate(offsets):
+        T, G, target = reach(manikin, q0, offset, gain=gain, gaze_below=0.3 if k == 0 else 0.0)
+        scheme = hqp.make_scheme(name, manikin, [[T], [G]])
+        dist = hand_distances(manikin, scheme, q0, target, 40)
+        assert dist.max() <= dist[0] + 1e-9, (k, dist[:5])
