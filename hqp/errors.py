@@ -212,3 +212,22 @@ class NoSolutionFound(HqpError):
         self.problem = problem or {}
         self.status = status
         self.backend = backend
+
+
+class ConcurrentUseError(HqpError, RuntimeError):
+    """An object that holds per-step state is already in use in another thread.
+
+    A scheme (its warm start), its robot (pinocchio's kinematic data) and its
+    tasks are mutated by every step, so :meth:`hqp.Scheme.step` takes each of
+    them for the duration of the step and refuses, rather than blocks, when
+    another thread holds one: a shared object would otherwise give wrong
+    steps silently. Give each thread its own robot (``robot.copy()``), tasks
+    and scheme.
+
+    Attributes:
+        obj: ``repr`` of the object that was busy.
+    """
+
+    def __init__(self, message: str, obj: str = ""):
+        super().__init__(message)
+        self.obj = obj

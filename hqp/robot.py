@@ -9,6 +9,7 @@ many tasks there are.
 
 from __future__ import annotations
 
+import copy as _copy
 import math
 import os
 from collections.abc import Sequence
@@ -17,6 +18,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
+from hqp.concurrency import exclusive_robot
 from hqp.errors import (
     ConfigurationError,
     FrameNotFound,
@@ -74,6 +76,48 @@ class Robot:
         # The contract schemes rely on: one q-vector entry per velocity entry
         # for revolute/prismatic models (true for the manikin). Models with
         # free-flyers or unbounded joints still work through integrate().
+
+    # ------------------------------------------- copies, pickling, processes
+    def copy(self) -> Robot:
+        """An independent robot on a copy of the model, for another thread.
+
+        A robot's pinocchio ``Data`` is rewritten by every step, so two
+        threads stepping on one robot would read each other's kinematics
+        (:meth:`hqp.Scheme.step` refuses with
+        :class:`hqp.ConcurrentUseError`). Build each thread's tasks and
+        scheme on its own copy.
+
+        Returns:
+            A robot with an equal (copied) model, the same URDF text, limits
+            and metric cache, its own data and the same last :meth:`update`.
+        """
+        return _copy.deepcopy(self)
+
+    def __getstate__(self) -> dict:
+        """Pickle state: everything but pinocchio's ``Data`` and the thread guard.
+
+        The model pickles through pinocchio (≥ 3); ``Data`` does not (its
+        unpickling fails with ``RuntimeError: input stream error``), so it is
+        rebuilt from the model in :meth:`__setstate__`, and the kinematics of
+        the last :meth:`update` are recomputed.
+        """
+        state = self.__dict__.copy()
+        state.pop("data", None)
+        state.pop("_hqp_use_guard", None)
+        state["_hqp_readonly"] = sorted(k for k, v in state.items()
+                                        if isinstance(v, np.ndarray) and not v.flags.writeable)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Rebuild the robot from :meth:`__getstate__`'s state (new ``Data``)."""
+        state = dict(state)
+        readonly = state.pop("_hqp_readonly", ())
+        self.__dict__.update(state)
+        for key in readonly:
+            self.__dict__[key] = _readonly(np.array(self.__dict__[key]))
+        self.data = self.model.createData()
+        if self.__dict__.get("_q") is not None:
+            self._update_checked(self._q)
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -244,11 +288,16 @@ class Robot:
         return np.maximum(np.maximum(self._lower - q, q - self._upper), 0.0)
 
     # ------------------------------------------------------------- kinematics
+    @exclusive_robot
     def update(self, q: np.ndarray) -> None:
         """Run forward kinematics and joint Jacobians for ``q`` (once per step).
 
         After this call :meth:`frame_placement` and :meth:`frame_jacobian` read
         the cached results for ``q``.
+
+        Raises:
+            ConcurrentUseError: Another thread is stepping a scheme on this
+                robot (give each thread its own robot, :meth:`copy`).
         """
         q = self.check_configuration(q)
         self._update_checked(q)

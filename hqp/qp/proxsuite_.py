@@ -37,6 +37,18 @@ class ProxsuiteBackend(QpBackend):
         self.max_iter = int(max_iter)
         self._solvers: dict[tuple[int, int, bool], proxsuite.proxqp.dense.QP] = {}
 
+    def __getstate__(self) -> dict:
+        """Pickle state: the settings, without the solver objects (rebuilt on use).
+
+        A copy or an unpickled back-end starts with no solver object and
+        creates its own at the first problem of each size, so no proxsuite
+        object is ever shared or carried between processes.
+        """
+        state = self.__dict__.copy()
+        state["_solvers"] = {}
+        state.pop("_hqp_use_guard", None)
+        return state
+
     def solve(self, H, g, C, l, u, x0=None) -> QpResult:
         """Solve ``min ½xᵀHx + gᵀx, l ≤ Cx ≤ u`` (see :class:`QpBackend`).
 

@@ -17,6 +17,7 @@ from typing import ClassVar
 import numpy as np
 
 from hqp.assemble import assemble, layout_of
+from hqp.concurrency import exclusive_step
 from hqp.errors import InvalidInputError, NonFiniteError, ShapeError
 from hqp.executors import check_executor
 from hqp.filtering import NO_FILTER, Filter, metric_root_inverse
@@ -112,6 +113,7 @@ class Scheme(abc.ABC):
         """Joint step bounds ``(lower, upper)`` at ``q``; none by default."""
         return None, None
 
+    @exclusive_step
     def problem(self, q: np.ndarray) -> StepProblem:
         """Assemble the step's problem at ``q`` (updates the robot's kinematics).
 
@@ -148,6 +150,7 @@ class Scheme(abc.ABC):
                              f"expected ({self.robot.nv},)")
         return z
 
+    @exclusive_step  # one thread at a time: scheme, robot, tasks (hqp.concurrency)
     def step(self, q: np.ndarray) -> StepResult:
         """Compute one step δq at configuration ``q``, and keep its warm start.
 
@@ -163,6 +166,9 @@ class Scheme(abc.ABC):
 
         Raises:
             ConfigurationError, NonFiniteError: ``q`` is malformed.
+            ConcurrentUseError: The scheme, its robot, a task or its back-end
+                instance is in use in another thread (one scheme per thread,
+                each on its own robot: ``robot.copy()``).
             HqpError: A task or the solver failed (see the subclass).
         """
         q = self._checked(q)

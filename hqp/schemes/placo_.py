@@ -221,6 +221,29 @@ class PlacoScheme(Scheme):
             f"{frame!r} has its origin at the TCP offset {offset.tolist()}; add such a frame to "
             "the URDF (a fixed joint) or use a zero offset on a frame at the TCP")
 
+    # ---------------------------------------------------------- pickling
+    _PLACO_STATE = ("placo_robot", "solver", "_mappings")
+
+    def __getstate__(self) -> dict:
+        """Pickle state: hqp's side only; placo's objects do not pickle.
+
+        The placo robot, solver and tasks are rebuilt from ``robot.urdf`` and
+        the stack by :meth:`__setstate__`, exactly as the constructor built
+        them (placo sets its joints from ``q`` at every step, so the rebuilt
+        solver steps as the original does).
+        """
+        state = self.__dict__.copy()
+        for key in (*self._PLACO_STATE, "_hqp_use_guard", "_hqp_step_guards"):
+            state.pop(key, None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Restore hqp's side, then rebuild placo's robot, solver and tasks."""
+        self.__dict__.update(state)
+        self._load(self.robot)
+        self._mappings = [[self._add_task(task, i) for task in level.tasks]
+                          for i, level in enumerate(self.stack.levels)]
+
     # ------------------------------------------------------------- step
     def solve(self, problem: StepProblem, warm: object = None) -> StepResult:
         """Hand the step to placo's solver at ``problem.q`` (placo keeps its own state)."""
