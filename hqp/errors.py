@@ -201,14 +201,18 @@ class NoSolutionFound(HqpError):
     Attributes:
         level: Index of the priority level (1-based; 0 is the joint bounds).
         problem: The QP that failed, as a dict of arrays (H, g, C, l, u, ...).
-        status: The solver's own status string.
-        backend: Name of the back-end.
+        status: The solver's own status string (of the last back-end tried).
+        backend: Name of the back-end (the last one tried).
+        attempts: Every back-end tried on the level, in order, as
+            ``(name, status)`` pairs (the fallback chain); empty when none ran.
     """
 
     def __init__(self, message: str, level: int, problem: dict | None = None,
-                 status: str = "", backend: str = ""):
+                 status: str = "", backend: str = "",
+                 attempts: tuple[tuple[str, str], ...] = ()):
         super().__init__(message)
         self.level = level
         self.problem = problem or {}
         self.status = status
         self.backend = backend
+        self.attempts = tuple(attempts)

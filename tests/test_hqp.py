@@ -364,15 +364,17 @@ def far_reach(robot):
 
 
 def test_failing_backend_raises_with_level_problem_and_status(manikin):
-    """A back-end failure raises NoSolutionFound with the level, the QP and the status."""
+    """With no fallback and on_failure="raise", a back-end failure raises NoSolutionFound
+    with the level, the QP and the status (tests/test_qp_fallback.py: the fallback chain)."""
     q, stack = far_reach(manikin)
     scheme = hqp.make_scheme("hqp", manikin, stack, backend=FlakyBackend(fail_at={1}),
-                             active_set=False)
+                             active_set=False, fallback=(), on_failure="raise")
     with pytest.raises(hqp.NoSolutionFound) as info:
         scheme.step(q)
     err = info.value
     assert err.level == 1 and err.status == "injected failure" and err.backend == "flaky"
     assert {"H", "g", "C", "l", "u"} <= set(err.problem)
+    assert err.attempts == (("flaky", "injected failure"),)
     assert "level 1" in str(err) and "injected failure" in str(err)
 
 
@@ -384,7 +386,8 @@ def test_scheme_stays_usable_after_a_backend_failure(manikin):
     q2 = manikin.integrate(q, dq1)
     expected = plain.step(q2).dq
     flaky = FlakyBackend()
-    scheme = hqp.make_scheme("hqp", manikin, stack, backend=flaky, active_set=False)
+    scheme = hqp.make_scheme("hqp", manikin, stack, backend=flaky, active_set=False,
+                             fallback=(), on_failure="raise")
     np.testing.assert_allclose(scheme.step(q).dq, dq1, atol=1e-12)
     flaky.fail_at = {flaky.calls + 1}
     with pytest.raises(hqp.NoSolutionFound):
@@ -504,7 +507,7 @@ def test_reports_name_active_bounds_and_qp_statistics(manikin):
     q, stack = far_reach(manikin)
     res = hqp.make_scheme("hqp", manikin, stack, active_set=False).step(q)
     first = res.levels[0]
-    assert not first.qp_skipped and first.status == "PROXQP_SOLVED"
+    assert not first.qp_skipped and first.status.startswith("PROXQP_SOLVED")
     assert first.iterations > 0 and first.solve_time > 0.0
     assert first.active_bounds and set(first.active_bounds) <= set(manikin.joint_names)
     # Lower levels may move a joint off a bound level 1 hit; the last report

@@ -29,13 +29,21 @@ class DaqpBackend(QpBackend):
     Args:
         primal_tol: Primal feasibility tolerance (DAQP's default 1e-6 leaves the
             bounds by more than the cascade clips).
-        **settings: Further DAQP settings (``iter_limit``, ``eps_prox``, ...).
+        iter_limit: Iteration budget (deterministic): an exhausted budget is a
+            failure (status "iteration limit"), handled by the cascade's
+            fallback chain.
+        time_limit: Wall-time budget of one solve [s], the last guard (reached
+            only by a problem that would otherwise run far beyond the
+            iteration budget's time).
+        **settings: Further DAQP settings (``eps_prox``, ...).
     """
 
     name = "daqp"
 
-    def __init__(self, primal_tol: float = 1e-10, **settings):
-        self.settings = {"primal_tol": primal_tol, **settings}
+    def __init__(self, primal_tol: float = 1e-10, iter_limit: int = 2000,
+                 time_limit: float = 1.0, **settings):
+        self.settings = {"primal_tol": primal_tol, "iter_limit": int(iter_limit),
+                         "time_limit": float(time_limit), **settings}
 
     def solve(self, H, g, C, l, u, x0=None) -> QpResult:
         """Solve ``min ½xᵀHx + gᵀx, l ≤ Cx ≤ u`` (see :class:`QpBackend`)."""

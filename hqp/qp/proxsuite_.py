@@ -18,16 +18,19 @@ _CLOSEST = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE
 class ProxsuiteBackend(QpBackend):
     """Dense ProxQP, warm-started from ``x0``.
 
-    One solver object is kept per problem size (n, rows) and start mode
-    (warm or cold), its settings fixed before its first ``init``; later
-    problems of that size go through ``update``, which saves the object's
-    set-up (≈ 60 µs of a 20-variable solve). Settings are never changed
-    after ``init``: doing so and then calling ``update`` + ``solve`` crashes
-    proxsuite 0.8.0 with a segmentation fault.
+    Every solve builds its own solver object (≈ 60 µs of a 20-variable
+    solve): a cached object reused through ``update`` carries its proximal
+    parameters and factorisation from one problem to the next, so that the
+    same QP could end differently depending on which QPs the process solved
+    before it (and changing settings after ``init`` then ``update`` +
+    ``solve`` crashes proxsuite 0.8.0 with a segmentation fault).
 
     Args:
         eps_abs: Absolute primal/dual tolerance.
-        max_iter: Iteration cap.
+        max_iter: Iteration budget of one solve (deterministic; proxsuite has
+            no wall-time limit): an exhausted budget is a failure (status
+            ``PROXQP_MAX_ITER_REACHED``), handled by the cascade's fallback
+            chain.
     """
 
     name = "proxsuite"
@@ -35,7 +38,6 @@ class ProxsuiteBackend(QpBackend):
     def __init__(self, eps_abs: float = 1e-9, max_iter: int = 10_000):
         self.eps_abs = float(eps_abs)
         self.max_iter = int(max_iter)
-        self._solvers: dict[tuple[int, int, bool], proxsuite.proxqp.dense.QP] = {}
 
     def solve(self, H, g, C, l, u, x0=None) -> QpResult:
         """Solve ``min ½xᵀHx + gᵀx, l ≤ Cx ≤ u`` (see :class:`QpBackend`).
@@ -76,17 +78,11 @@ class ProxsuiteBackend(QpBackend):
 
     def _solve_once(self, H, g, C, l, u, x0) -> QpResult:
         n, n_in = H.shape[0], C.shape[0]
-        key = (n, n_in, x0 is not None)
         # proxsuite wants finite-ish bounds; it treats ±1e20 as infinite.
         big = 1e20
         l, u = np.clip(l, -big, big), np.clip(u, -big, big)
-        qp = self._solvers.get(key)
-        if qp is None:
-            qp = self._new_solver(*key)
-            qp.init(H, g, None, None, C, l, u)
-            self._solvers[key] = qp
-        else:
-            qp.update(H, g, None, None, C, l, u)
+        qp = self._new_solver(n, n_in, x0 is not None)
+        qp.init(H, g, None, None, C, l, u)
         start = time.perf_counter()
         if x0 is not None:
             qp.solve(np.asarray(x0, dtype=float), None, None)

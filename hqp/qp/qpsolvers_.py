@@ -13,11 +13,18 @@ from hqp.qp.base import QpBackend, QpResult
 # Tolerances the cascade needs (its QPs are small and often degenerate once
 # bounds are active): solver defaults such as daqp's primal_tol 1e-6 leave the
 # bounds by more than the clipping tolerance. Quirks as data, per solver.
+# Every solver also gets a deterministic iteration budget and, where it has one,
+# a wall-time budget as the last guard [s]: an exhausted budget is a failure,
+# which the cascade's fallback chain handles.
 SOLVER_OPTIONS: dict[str, dict] = {
-    "daqp": {"primal_tol": 1e-10},
-    "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0},
-    "osqp": {"eps_abs": 1e-9, "eps_rel": 0.0, "polishing": True},
-    "clarabel": {"tol_feas": 1e-10, "tol_gap_abs": 1e-10},
+    "daqp": {"primal_tol": 1e-10, "iter_limit": 2000, "time_limit": 1.0},
+    "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0, "max_iter": 10_000},
+    "osqp": {"eps_abs": 1e-9, "eps_rel": 0.0, "polishing": True, "max_iter": 20_000,
+             "time_limit": 1.0},
+    "clarabel": {"tol_feas": 1e-10, "tol_gap_abs": 1e-10, "max_iter": 200, "time_limit": 1.0},
+    "piqp": {"max_iter": 1000},
+    "qpalm": {"max_iter": 10_000, "time_limit": 1.0},
+    "highs": {"time_limit": 1.0},
 }
 
 

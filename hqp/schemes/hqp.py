@@ -31,9 +31,25 @@ in numpy, without warm start (``docs/mathematics.md`` §4).
 
 QP back-ends: any registered name (``hqp.available_backends()``), e.g.
 ``"proxsuite"`` (default), ``"daqp"`` or ``"qpsolvers:<solver>"``.
+
+When a level's QP fails. The compiled active set is tried first, then the
+back-ends of the fallback chain in order: the scheme's ``backend``, then
+those of ``fallback`` (default :data:`DEFAULT_FALLBACK` — ``"daqp"`` then
+``"proxsuite"``, those installed, the ``backend`` itself skipped). Each
+attempt is named in the level's ``LevelReport.status`` (``"proxsuite:
+PROXQP_MAX_ITER_REACHED → daqp: optimal"``). When every one fails at level k,
+``on_failure="degrade"`` (default) keeps what levels < k achieved — their
+point, then the regularisation over their remaining freedom — reports the
+failure in level k's report and sets ``result.status = "degraded"``; the
+joint bounds hold in every case. ``on_failure="raise"`` raises
+:class:`hqp.NoSolutionFound` instead. Every back-end call has an iteration
+budget (and a wall-time budget where the solver has one): an exhausted
+budget is a failed attempt.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 from hqp.errors import InvalidInputError
 from hqp.executors.compiled.hqp import NO_WARM_START, HqpWarmStart
@@ -42,18 +58,62 @@ from hqp.executors.constants import ACTIVE_SET_ITERATIONS, NULL_DAMPING
 from hqp.executors.reference.hqp import solve_hqp as _reference
 from hqp.limits import DEFAULT_LIMIT_GAIN, StepBounds
 from hqp.problem import StepProblem, StepResult
-from hqp.qp import QpBackend, make_backend
+from hqp.qp import QpBackend, available_backends, make_backend
 from hqp.schemes.base import Scheme
+
+DEFAULT_FALLBACK: tuple[str, ...] = ("daqp", "proxsuite")
+"""The back-ends tried after the scheme's own when a level's QP fails, in
+this order (those installed; the scheme's back-end is not tried twice)."""
+
+ON_FAILURE = ("degrade", "raise")
+
+
+def backend_chain(backend: str | QpBackend = "proxsuite",
+                  fallback: Sequence[str | QpBackend] | None = None) -> tuple[QpBackend, ...]:
+    """The fallback chain: ``backend``, then ``fallback``, as back-end instances.
+
+    Args:
+        backend: The first back-end (name or instance).
+        fallback: Back-ends tried next, in order (names or instances); None
+            for :data:`DEFAULT_FALLBACK` (those installed), ``()`` for none.
+            A back-end of the same name as one before it is left out.
+
+    Raises:
+        BackendNotFound: A name in ``backend`` or an explicit ``fallback`` is
+            not installed.
+    """
+    chain = [backend if isinstance(backend, QpBackend) else make_backend(backend)]
+    if fallback is None:
+        installed = set(available_backends())
+        fallback = [name for name in DEFAULT_FALLBACK if name in installed]
+    elif isinstance(fallback, str | QpBackend):
+        raise InvalidInputError(f"fallback must be a sequence of back-ends, got {fallback!r}; "
+                                f"write fallback=({fallback!r},)")
+    for item in fallback:
+        name = item.name if isinstance(item, QpBackend) else str(item)
+        if any(b.name == name for b in chain):
+            continue
+        chain.append(item if isinstance(item, QpBackend) else make_backend(item))
+    return tuple(chain)
+
+
+def _checked_on_failure(on_failure) -> str:
+    if on_failure not in ON_FAILURE:
+        raise InvalidInputError(f"on_failure must be one of {ON_FAILURE}, got {on_failure!r}")
+    return on_failure
 
 
 def solve_hqp(problem: StepProblem, backend: str | QpBackend = "proxsuite",
               null_damping: float = NULL_DAMPING, warm: HqpWarmStart | None = None,
-              active_set: bool = True, executor: str = "compiled") -> StepResult:
+              active_set: bool = True, executor: str = "compiled",
+              fallback: Sequence[str | QpBackend] | None = None,
+              on_failure: str = "degrade") -> StepResult:
     """Solve a hierarchy of levels under the problem's joint bounds, lexicographically.
 
     Args:
         problem: The step; equality and inequality rows, joint bounds or none.
-        backend: QP back-end name or instance (compiled executor).
+        backend: QP back-end name or instance (compiled executor), the first
+            of the fallback chain.
         null_damping: μ ≥ 0, weight of ``½ μ ‖δq_free‖²`` in each level's QP,
             ``δq_free`` the part of the step that moves none of the level's
             rows (see :data:`hqp.executors.constants.NULL_DAMPING`); 0 gives
@@ -64,22 +124,30 @@ def solve_hqp(problem: StepProblem, backend: str | QpBackend = "proxsuite",
         executor: ``"compiled"`` or ``"reference"`` (exact, numpy, no warm
             start). A filter profile without a compiled form runs on the
             reference executor; ``result.executor`` says so.
+        fallback: Back-ends tried after ``backend`` when a level's QP fails,
+            in order; None for :data:`DEFAULT_FALLBACK`, ``()`` for none (see
+            :func:`backend_chain`). A sequence of instances is cheapest.
+        on_failure: ``"degrade"`` (default) or ``"raise"`` when every
+            back-end fails at a level (see the module docstring).
 
     Returns:
         The step, with per-level reports including QP status and active
         bounds; ``extras["regularization"]`` reports the last level and
-        ``result.warm`` is the next step's warm start.
+        ``result.warm`` is the next step's warm start. ``result.status`` is
+        ``"degraded"`` when a level could not be solved.
 
     Raises:
-        NoSolutionFound: A back-end failed; carries the level, the QP and the
-            solver's status.
+        NoSolutionFound: Every back-end failed (``on_failure="raise"``);
+            carries the level, the QP, the solvers' statuses and the attempts.
     """
     mu = _checked_damping(null_damping)
+    mode = _checked_on_failure(on_failure)
     if executor == "compiled":
-        solver = backend if isinstance(backend, QpBackend) else make_backend(backend)
-        result = _compiled(problem, solver, mu,
+        chain = (tuple(backend) if isinstance(backend, tuple)
+                 else backend_chain(backend, fallback))
+        result = _compiled(problem, chain, mu,
                            NO_WARM_START if warm is None else warm,
-                           ACTIVE_SET_ITERATIONS if active_set else 0)
+                           ACTIVE_SET_ITERATIONS if active_set else 0, mode)
         if result is not None:
             return result
         result = _reference(problem, mu)
@@ -108,7 +176,14 @@ class HqpScheme(Scheme):
         limit_gain: ``k_lim`` in (0, 1] of the joint-position bounds.
         dt: Time step [s]; when set, joint speed limits apply too.
         joint_limits: False to drop level 0 (then hqp equals stack).
-        backend: A registered QP back-end name or a :class:`hqp.qp.QpBackend`.
+        backend: A registered QP back-end name or a :class:`hqp.qp.QpBackend`,
+            the first of the fallback chain.
+        fallback: Back-ends tried next when a level's QP fails (names or
+            instances, in order); None for :data:`DEFAULT_FALLBACK`, ``()``
+            for none.
+        on_failure: ``"degrade"`` (default): when every back-end fails at a
+            level, keep what the levels above achieved and return
+            ``status="degraded"``; ``"raise"``: raise :class:`hqp.NoSolutionFound`.
         null_damping: μ of the free-motion damping in each QP; 0 for the
             exact lexicographic optimum.
         null_space: Not used by hqp (add a posture task as the last level
@@ -128,7 +203,9 @@ class HqpScheme(Scheme):
     def __init__(self, robot, stack=None, *, W=None, filter=None,
                  limit_gain=DEFAULT_LIMIT_GAIN, dt=None, joint_limits: bool = True,
                  backend="proxsuite", null_damping: float = NULL_DAMPING, null_space=None,
-                 active_set: bool = True, executor: str = "compiled"):
+                 active_set: bool = True, executor: str = "compiled",
+                 fallback: Sequence[str | QpBackend] | None = None,
+                 on_failure: str = "degrade"):
         if null_space is not None:
             raise InvalidInputError("the hqp scheme takes no null_space term; put a posture "
                                     "task in the last level instead")
@@ -136,6 +213,8 @@ class HqpScheme(Scheme):
         self.step_bounds = (StepBounds(robot, limit_gain=limit_gain, dt=dt)
                             if joint_limits and robot is not None else None)
         self.backend = make_backend(backend)
+        self.backends = backend_chain(self.backend, fallback)
+        self.on_failure = _checked_on_failure(on_failure)
         self.null_damping = _checked_damping(null_damping)
         self.active_set = bool(active_set)
 
@@ -147,6 +226,6 @@ class HqpScheme(Scheme):
 
     def solve(self, problem: StepProblem, warm: object = None) -> StepResult:
         """The step of ``problem`` from the warm start ``warm`` (a previous ``result.warm``)."""
-        return solve_hqp(problem, self.backend, self.null_damping,
+        return solve_hqp(problem, self.backends, self.null_damping,
                          warm if isinstance(warm, HqpWarmStart) else None, self.active_set,
-                         self.executor)
+                         self.executor, on_failure=self.on_failure)

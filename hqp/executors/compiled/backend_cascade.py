@@ -44,14 +44,16 @@ def _active_sides(dq, lb, ub) -> np.ndarray:
 class Cascade:
     """State of the lexicographic cascade while one step is solved (QP back-end path)."""
 
-    def __init__(self, n, S, lb, ub, solver, names, warm, null_damping, warm_active,
+    def __init__(self, n, S, lb, ub, solvers, names, warm, null_damping, warm_active,
                  as_iterations):
         self.null_damping = null_damping
         self.warm_active = warm_active
         self.as_iterations = as_iterations
         self.active_sets: dict[int, np.ndarray] = {}
         self.n, self.S, self.lb, self.ub = n, S, lb, ub
-        self.solver, self.names, self.warm = solver, names, warm
+        # The fallback chain: each level's QP goes to these in order until one
+        # returns a point that verifies (see _qp).
+        self.solvers, self.names, self.warm = tuple(solvers), names, warm
         self.y = np.zeros(n)
         self.Z = np.eye(n)
         # Carried inequality rows on δq: lo ≤ C δq ≤ hi.
@@ -320,6 +322,7 @@ class Cascade:
         # primal infeasible or max-iter; daqp: not found). Every feasible u
         # keeps those rows at 0, so restrict u to their null space (u = B v)
         # and drop them: same optimum, a QP with a proper interior.
+        exact = (H, g, M, m_lo, m_hi, J_I, lo_I, hi_I)  # before reduction and relaxation
         B = _free_basis(M, m_lo, m_hi)
         if B is not None and B.shape[1] == 0:
             # Every direction is locked: u = 0 is the only feasible point; the
@@ -345,19 +348,45 @@ class Cascade:
         if index in self.warm and self.warm[index].shape == (self.n,):
             u0 = self.Z.T @ (self.warm[index] - self.y)
             x0 = np.concatenate([u0 if B is None else B.T @ u0, np.zeros(k)])
-        result = self.solver.solve(H, g, M, m_lo, m_hi, x0)
-        x = result.x
-        if (not result.success or x is None or not np.all(np.isfinite(x))
-                or not _within(M @ x, m_lo, m_hi, CLIP_TOLERANCE)):
+        attempts: list[tuple[str, str]] = []
+        found = None
+        for solver in self.solvers:
+            try:
+                result = solver.solve(H, g, M, m_lo, m_hi, x0)
+            except Exception as exc:  # a back-end's own error is a failed attempt
+                attempts.append((solver.name, f"{type(exc).__name__}: {exc}"))
+                continue
+            x = result.x
+            if not result.success or x is None or not np.all(np.isfinite(x)):
+                attempts.append((solver.name, result.status))
+                continue
+            excess = _excess(M @ x, m_lo, m_hi)
+            if excess > CLIP_TOLERANCE:
+                attempts.append((solver.name, f"{result.status} but leaves its rows by "
+                                              f"{excess:.1e}"))
+                continue
+            attempts.append((solver.name, result.status))
+            found = result
+            break
+        if found is None:
+            chain = _chain(attempts) or "no back-end to try (fallback=())"
             raise NoSolutionFound(
-                f"QP back-end {self.solver.name!r} failed at level {index} "
-                f"(status: {result.status}); the previous steps are unaffected. Try another "
-                "back-end (backend='qpsolvers:<solver>') or check the level's inequalities",
+                f"every QP back-end failed at level {index} ({chain}); the previous steps are "
+                "unaffected. Try another back-end (backend='qpsolvers:<solver>', "
+                "fallback=(...)) or check the level's inequalities",
                 level=index, problem={"H": H, "g": g, "C": M, "l": m_lo, "u": m_hi,
                                       "basis": B},
-                status=result.status, backend=self.solver.name)
+                status=attempts[-1][1] if attempts else "no back-end",
+                backend=attempts[-1][0] if attempts else "", attempts=tuple(attempts))
+        x = found.x
+        status = found.status if len(attempts) == 1 else _chain(attempts)
         u = x[:r] if B is None else B @ x[:r]
-        return u, x[r:], result.status, result.iterations, result.solve_time
+        w = x[r:]
+        polished = _polish(*exact, u, w, self.as_iterations)
+        if polished is not None:
+            u, w = polished
+            status += " (polished: KKT verified)"
+        return u, w, status, found.iterations, found.solve_time
 
     def clip(self, dq: np.ndarray, index: int) -> np.ndarray:
         """Clip solver noise (≤ CLIP_TOLERANCE) off the step bounds."""
@@ -365,7 +394,8 @@ class Cascade:
         if excess > CLIP_TOLERANCE:
             raise NoSolutionFound(f"the step leaves its bounds by {excess:.2e}; the QP "
                                   "back-end's tolerance is too loose", level=index,
-                                  status="bound violation", backend=self.solver.name)
+                                  status="bound violation",
+                                  backend=self.solvers[0].name if self.solvers else "")
         return np.clip(dq, self.lb, self.ub)
 
 
@@ -412,6 +442,50 @@ def _free_basis(M: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | N
         return None
     _, s, Vt = svd(locked)
     return Vt[numerical_rank(s):].T
+
+
+def _polish(H, g, M, lo, hi, J_I, lo_I, hi_I, u, w, iterations):
+    """The exact optimum of the QP in (u, w) from the active rows of a back-end's answer.
+
+    A back-end's point is only as exact as its tolerance (and for the rows
+    relaxed by QP_RELAXATION, up to that), and proxsuite's last digits
+    depend on the memory alignment of its buffers, so that the same QP can
+    end on different points from run to run. The rows active at the answer
+    (within CLIP_TOLERANCE) are the working-set guess of the compiled active
+    set on the exact (unrelaxed, unreduced) QP; its KKT-verified point is
+    exact, and a function of that active set alone: deterministic.
+
+    Returns:
+        ``(u, w)`` or None when the active set does not verify from there.
+    """
+    r, k = H.shape[0], J_I.shape[0]
+    if k:
+        H = np.block([[H, np.zeros((r, k))], [np.zeros((k, r)), np.eye(k)]])
+        g = np.concatenate([g, np.zeros(k)])
+        M = np.vstack([np.hstack([M, np.zeros((M.shape[0], k))]),
+                       np.hstack([J_I, -np.eye(k)])])
+        lo, hi = np.concatenate([lo, lo_I]), np.concatenate([hi, hi_I])
+    x = np.concatenate([u, w])
+    v = M @ x
+    W = np.zeros(M.shape[0], dtype=np.int8)
+    W[v <= lo + CLIP_TOLERANCE] = -1
+    W[(v >= hi - CLIP_TOLERANCE) | (lo == hi)] = 1
+    ok, x_new, _ = active_set_qp(np.ascontiguousarray(H), np.ascontiguousarray(g),
+                                 np.ascontiguousarray(M), lo, hi, W, max(iterations, 6) + 4,
+                                 ACTIVE_SET_TOLERANCE)
+    if not ok or not np.all(np.isfinite(x_new)):
+        return None
+    return x_new[:r], x_new[r:]
+
+
+def _excess(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    """Largest violation of ``lo ≤ v ≤ hi`` (0 when met)."""
+    return float(max(np.max(lo - v, initial=0.0), np.max(v - hi, initial=0.0)))
+
+
+def _chain(attempts: list[tuple[str, str]]) -> str:
+    """``"proxsuite: MAX_ITER → daqp: optimal"``: the attempts on one level, in order."""
+    return " → ".join(f"{name}: {status}" for name, status in attempts)
 
 
 def _kernel(A: np.ndarray) -> np.ndarray:

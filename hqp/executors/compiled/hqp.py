@@ -9,14 +9,16 @@ to the QP back-end path (:mod:`hqp.executors.compiled.backend_cascade`).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
 
+from hqp.errors import NoSolutionFound
 from hqp.executors.compiled.backend_cascade import Cascade, _residual
 from hqp.executors.compiled.cascade import run_cascade
 from hqp.executors.compiled.plan import plan_of
-from hqp.executors.constants import TIE_BREAK
+from hqp.executors.constants import CLIP_TOLERANCE, TIE_BREAK
 from hqp.problem import LevelReport, StepProblem, StepResult
 from hqp.qp import QpBackend
 
@@ -40,22 +42,30 @@ NO_WARM_START = HqpWarmStart(None, None)
 _MODES = ("unconstrained", "active set (KKT verified)")
 
 
-def solve_hqp(problem: StepProblem, backend: QpBackend, null_damping: float,
-              warm: HqpWarmStart, active_set_iterations: int) -> StepResult | None:
+def solve_hqp(problem: StepProblem, backends: Sequence[QpBackend], null_damping: float,
+              warm: HqpWarmStart, active_set_iterations: int,
+              on_failure: str = "degrade") -> StepResult | None:
     """One hqp step; None when a filter profile has no compiled form.
 
     Args:
         problem: The step, with its joint bounds (or none).
-        backend: The QP back-end of the levels the active set cannot settle.
+        backends: The fallback chain: QP back-ends tried in order on a level
+            the compiled active set cannot settle, until one returns a
+            verified point (empty: none, a level the active set cannot
+            settle fails).
         null_damping: μ of the free-motion damping (see :data:`~hqp.executors.constants.
             NULL_DAMPING`); below the tie-break the compiled cascade iterates
             to the exact optimum.
         warm: The previous step's :class:`HqpWarmStart`.
         active_set_iterations: KKT systems per active-set QP (0: every QP to
             the back-end).
+        on_failure: ``"degrade"``: when every back-end fails at level k, keep
+            what levels < k achieved (their point, then the regularisation
+            over their remaining freedom), report the failure in level k's
+            report and return ``status="degraded"``; ``"raise"``: raise.
 
     Raises:
-        NoSolutionFound: The back-end failed on a level.
+        NoSolutionFound: Every back-end failed on a level (``on_failure="raise"``).
     """
     plan = plan_of(problem)
     if plan is None:
@@ -70,7 +80,8 @@ def solve_hqp(problem: StepProblem, backend: QpBackend, null_damping: float,
                           else None, max_iter=active_set_iterations)
         if run.status == 0:
             return _compiled_result(problem, run)
-    return _backend_result(problem, backend, null_damping, warm, active_set_iterations)
+    return _backend_result(problem, backends, null_damping, warm, active_set_iterations,
+                           on_failure)
 
 
 def _compiled_result(problem: StepProblem, run) -> StepResult:
@@ -105,25 +116,56 @@ _ZEROS = np.zeros(512)
 _ZEROS.flags.writeable = False
 
 
-def _backend_result(problem: StepProblem, backend: QpBackend, null_damping: float,
-                    warm: HqpWarmStart, active_set_iterations: int) -> StepResult:
+def _backend_result(problem: StepProblem, backends: Sequence[QpBackend], null_damping: float,
+                    warm: HqpWarmStart, active_set_iterations: int,
+                    on_failure: str) -> StepResult:
     k, n = problem.k, problem.nv
     lb, ub = problem.lower, problem.upper
     points = {} if warm.points is None or warm.points.shape != (k, n) else {
         i + 1: warm.points[i] for i in range(k)}
     sides = {} if warm.sides is None or warm.sides.shape != (k + 1, n) else {
         i + 1: warm.sides[i] for i in range(k + 1)}
-    cascade = Cascade(n, problem.metric_factor, lb, ub, backend, list(problem.joint_names),
+    cascade = Cascade(n, problem.metric_factor, lb, ub, backends, list(problem.joint_names),
                       points, max(null_damping, TIE_BREAK), sides, active_set_iterations)
     levels = problem.levels
-    reports = [cascade.level(i, lv) for i, lv in enumerate(levels, start=1)]
+    reports: list[LevelReport] = []
+    status = "ok"
+    for i, lv in enumerate(levels, start=1):
+        try:
+            reports.append(cascade.level(i, lv))
+        except NoSolutionFound as exc:
+            if on_failure == "raise":
+                raise
+            # Levels < i are met exactly by the current point, which is
+            # feasible: keep it for level i and below (the regularisation
+            # below then picks the smallest such step over their freedom).
+            status = "degraded"
+            reports += [_failed_report(cascade, j, lv_j, exc, i)
+                        for j, lv_j in enumerate(levels[i - 1:], start=i)]
+            break
     reg = cascade.regularize(k + 1)
     dq = cascade.dq()
     if lb is not None:
-        dq = cascade.clip(dq, k + 1)
+        if status == "degraded":
+            # The point of the levels above is feasible up to the back-ends'
+            # noise, or δq = 0 when level 1 failed (then its pull-back of
+            # joints outside their range is the box's nearest point).
+            dq = np.clip(dq, lb, ub)
+        else:
+            try:
+                dq = cascade.clip(dq, k + 1)
+            except NoSolutionFound as exc:
+                if on_failure == "raise":
+                    raise
+                excess = np.maximum(lb - dq, dq - ub).max(initial=0.0)
+                status = "degraded"
+                reg.status += (f"; degraded: the step left its bounds by {excess:.1e} "
+                               f"(> {CLIP_TOLERANCE:.0e}), clipped ({exc.status})")
+                dq = np.clip(dq, lb, ub)
     for lv, rep in zip(levels, reports, strict=True):
         rep.residual = _residual(lv, dq)
-    new_points = np.array([cascade.solutions[i] for i in range(1, k + 1)])
+    y_end = cascade.y
+    new_points = np.array([cascade.solutions.get(i, y_end) for i in range(1, k + 1)])
     new_sides = None
     if lb is not None:
         new_sides = np.zeros((k + 1, n), dtype=np.int8)
@@ -131,5 +173,20 @@ def _backend_result(problem: StepProblem, backend: QpBackend, null_damping: floa
             new_sides[i - 1] = row
     return StepResult(dq=dq, levels=reports, scheme="hqp",
                       extras={"regularization": reg, "lower": lb, "upper": ub},
-                      problem=problem, executor="compiled",
+                      problem=problem, status=status, executor="compiled",
                       warm=HqpWarmStart(new_points, new_sides))
+
+
+def _failed_report(cascade: Cascade, index: int, lv, exc: NoSolutionFound,
+                   failed: int) -> LevelReport:
+    """The report of level ``index`` of a degraded step (every back-end failed at ``failed``)."""
+    if index == failed:
+        status = (f"degraded: every QP back-end failed ({exc.status if not exc.attempts else ''}"
+                  + " → ".join(f"{a}: {b}" for a, b in exc.attempts)
+                  + "); kept the point of the levels above")
+    else:
+        status = f"degraded: not solved (every QP back-end failed at level {failed})"
+    return LevelReport(name=lv.name, dim=lv.dim, residual=0.0, singular_values=np.zeros(0),
+                       rank=0, damping=np.zeros(0), threshold=lv.filter.threshold,
+                       active_bounds=cascade._active(cascade.dq()), status=status,
+                       iterations=0, solve_time=0.0, qp_skipped=False)
