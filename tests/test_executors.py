@@ -167,24 +167,46 @@ def test_compiled_hqp_is_exact_without_damping(rng):
     assert worst <= 1e-9
 
 
+def _inequality_problem(rng):
+    n = int(rng.integers(4, 13))
+    levels = []
+    for m in rng.integers(1, 5, size=int(rng.integers(1, 4))):
+        J, dx = rng.normal(size=(m, n)), rng.normal(size=m)
+        if rng.random() < 0.5:
+            lo = np.where(rng.random(m) < 0.5, -np.inf, -0.1)
+            levels.append(hqp.LevelProblem(J, dx, lower=lo, upper=np.where(lo == -np.inf,
+                                                                            0.1, np.inf)))
+        else:
+            levels.append(hqp.LevelProblem(J, dx))
+    return levels, rng.uniform(0.05, 0.5, n)
+
+
+def test_inequality_levels_compiled_exact_without_damping(rng):
+    """null_damping=0, no filter: levels with inequality rows (the QP back-end path, whose
+    answers are polished by the KKT-verified active set and then iterated proximally) meet
+    the exact reference to 1e-9·(1+‖dx‖) on every level (measured: ~5e-13), and no level
+    beats it where the levels above agree (no priority inversion)."""
+    for trial in range(120):
+        levels, span = _inequality_problem(rng)
+        fast = hqp.solve_levels(levels, "hqp", lower=-span, upper=span, null_damping=0.0)
+        ref = hqp.solve_levels(levels, "hqp", lower=-span, upper=span, null_damping=0.0,
+                               executor="reference")
+        assert fast.executor == "compiled" and fast.status == "ok"
+        assert np.all(np.abs(fast.dq) <= span + 1e-12)
+        for a, b, lv in zip(fast.levels, ref.levels, levels, strict=True):
+            tol = 1e-9 * (1.0 + np.linalg.norm(lv.dx))
+            assert abs(a.residual - b.residual) <= tol, (trial, a.residual, b.residual,
+                                                         a.status)
+
+
 def test_inequality_levels_compiled_near_the_exact_reference(rng):
-    """Levels with inequality rows run on the compiled executor's QP back-end path, whose rows
-    are relaxed by QP_RELAXATION and whose tie-break floors the damping: measured gap to the
-    exact reference up to ~1.4e-4 (relative) on such problems. Held to 1e-3 here; and the
-    compiled first level never beats the exact optimum (that would be a reference bug)."""
+    """With the default damping the back-end path's rows are relaxed by QP_RELAXATION and
+    not every answer polishes to a KKT point: measured gap to the exact reference up to
+    ~7e-6 (relative) on such problems. Held to 1e-4 here; and the compiled first level
+    never beats the exact optimum (that would be a reference bug)."""
     worst = 0.0
     for _ in range(120):
-        n = int(rng.integers(4, 13))
-        levels = []
-        for m in rng.integers(1, 5, size=int(rng.integers(1, 4))):
-            J, dx = rng.normal(size=(m, n)), rng.normal(size=m)
-            if rng.random() < 0.5:
-                lo = np.where(rng.random(m) < 0.5, -np.inf, -0.1)
-                levels.append(hqp.LevelProblem(J, dx, lower=lo, upper=np.where(lo == -np.inf,
-                                                                                0.1, np.inf)))
-            else:
-                levels.append(hqp.LevelProblem(J, dx))
-        span = rng.uniform(0.05, 0.5, n)
+        levels, span = _inequality_problem(rng)
         fast = hqp.solve_levels(levels, "hqp", lower=-span, upper=span)
         ref = hqp.solve_levels(levels, "hqp", lower=-span, upper=span, executor="reference")
         assert np.all(np.abs(fast.dq) <= span + 1e-12) and np.all(np.abs(ref.dq) <= span + 1e-12)
@@ -192,4 +214,4 @@ def test_inequality_levels_compiled_near_the_exact_reference(rng):
         assert fast.levels[0].residual >= ref.levels[0].residual - 1e-9 * scale
         for a, b, lv in zip(fast.levels, ref.levels, levels, strict=True):
             worst = max(worst, abs(a.residual - b.residual) / (1.0 + np.linalg.norm(lv.dx)))
-    assert worst <= 1e-3
+    assert worst <= 1e-4

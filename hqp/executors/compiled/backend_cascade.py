@@ -28,7 +28,10 @@ from hqp.executors.constants import (
     CLIP_TOLERANCE,
     FEASIBILITY_TOLERANCE,
     LOCK_TOLERANCE,
+    PROXIMAL_ITERATIONS,
+    PROXIMAL_TOLERANCE,
     QP_RELAXATION,
+    TIE_BREAK,
 )
 from hqp.linalg import numerical_rank, svd
 from hqp.problem import LevelProblem, LevelReport
@@ -46,6 +49,13 @@ class Cascade:
 
     def __init__(self, n, S, lb, ub, solvers, names, warm, null_damping, warm_active,
                  as_iterations):
+        # Exact mode (null_damping < TIE_BREAK): each level's QP gets the
+        # tie-break curvature on the kernel of its equality rows (positive
+        # definite, so every QP has one optimum) and proximal iterations then
+        # move that curvature onto the previous iterate, so that the fixed
+        # point is an exact optimum of the level with the damping asked for
+        # (docs/mathematics.md §4, as the compiled cascade does).
+        self.exact = null_damping < TIE_BREAK
         self.null_damping = null_damping
         self.warm_active = warm_active
         self.as_iterations = as_iterations
@@ -144,10 +154,12 @@ class Cascade:
         status, iters, elapsed, skipped = "unconstrained", 0, 0.0, True
         if r and not (self._feasible(self.to_dq(self.Z @ u)) and _within(J_I @ u, lo_I, hi_I)):
             M, m_lo, m_hi = self._rows_in_u()
-            H = self._level_hessian(A_e, Vt, p, rank, alpha2,
-                                    None if not ineq.any() else np.vstack([A_e, J_I]))
+            H, P = self._level_hessian(A_e, Vt, p, rank, alpha2,
+                                       None if not ineq.any() else np.vstack([A_e, J_I]))
             g = -A_e.T @ r_e
             u, w, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, J_I, lo_I, hi_I)
+            if P is not None:
+                u, w = self._proximal(H, g, P, M, m_lo, m_hi, J_I, lo_I, hi_I, u, w)
             skipped = False
         self.y = self.y + self.Z @ u
         self.reached = True
@@ -182,15 +194,18 @@ class Cascade:
         status, iters, elapsed, skipped = "unconstrained", 0, 0.0, True
         if r and not self._feasible(self.to_dq(step)):
             M, m_lo, m_hi = self._rows_in_u()
-            H = self._level_hessian(A, Vt, p, rank, alpha2, None)
+            H, P = self._level_hessian(A, Vt, p, rank, alpha2, None)
             g = -A.T @ res
             found = self._active_set(index, H, g, M, m_lo, m_hi)
+            empty = np.zeros((0, r))
             if found is not None:
                 u, status, iters, elapsed = found
             else:
-                empty = np.zeros((0, r))
                 u, _, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, empty,
                                                         np.zeros(0), np.zeros(0))
+            if P is not None:
+                u, _ = self._proximal(H, g, P, M, m_lo, m_hi, empty, np.zeros(0), np.zeros(0),
+                                      u, np.zeros(0))
             step = self.Z @ u
             skipped = False
         self.y = self.y + step
@@ -204,8 +219,14 @@ class Cascade:
             status=status, iterations=iters, solve_time=elapsed, qp_skipped=skipped,
         )
 
-    def _level_hessian(self, A_e, Vt, p, rank, alpha2, rows_all) -> np.ndarray:
-        """``A_eᵀA_e + D`` (the level's filter) ``+ μ N Nᵀ`` (free-motion damping)."""
+    def _level_hessian(self, A_e, Vt, p, rank, alpha2, rows_all):
+        """``A_eᵀA_e + D`` (the level's filter) ``+ μ N Nᵀ`` (free-motion damping).
+
+        Returns:
+            ``(H, P)``: the Hessian (r, r) and, in exact mode, the projector
+            ``P`` (r, r) on the kernel of the equality rows that carries the
+            tie-break curvature (None otherwise).
+        """
         H = A_e.T @ A_e
         if p:
             Vp = Vt[:p].T
@@ -216,7 +237,36 @@ class Cascade:
         # active. Inequality rows are excluded so slacks stay exact.
         N = Vt[rank:].T if rows_all is None else _kernel(rows_all)
         H += self.null_damping * (N @ N.T)
-        return H
+        if not self.exact:
+            return H, None
+        N_e = Vt[rank:].T
+        P = N_e @ N_e.T
+        return H + TIE_BREAK * P, P
+
+    def _proximal(self, H, g, P, M, lo, hi, J_I, lo_I, hi_I, u, w):
+        """Proximal iterations from ``(u, w)`` to an exact optimum of the level (exact mode).
+
+        Each iterate solves the level's QP with the tie-break curvature ``P``
+        centred on the previous iterate (gradient ``g − TIE_BREAK P u_k``) by
+        the compiled active set from the previous iterate's active rows; a
+        fixed point is a KKT point of the QP without the tie-break. Stops
+        when the iterates move by less than PROXIMAL_TOLERANCE, or keeps the
+        last verified iterate when the active set does not verify.
+        """
+        if self.reached:
+            lo, hi = _widened(lo, hi)
+        for _ in range(PROXIMAL_ITERATIONS):
+            step = _polish(H, g - TIE_BREAK * (P @ u), M, lo, hi, J_I, lo_I, hi_I, u, w,
+                           self.as_iterations)
+            if step is None:
+                break
+            change = max(np.abs(step[0] - u).max(initial=0.0),
+                         np.abs(step[1] - w).max(initial=0.0))
+            size = max(np.abs(step[0]).max(initial=0.0), np.abs(step[1]).max(initial=0.0))
+            u, w = step
+            if change <= PROXIMAL_TOLERANCE * (1.0 + size):
+                break
+        return u, w
 
     def regularize(self, index: int) -> LevelReport:
         """Last level: min ½‖y‖² over the remaining freedom."""

@@ -18,7 +18,7 @@ from hqp.errors import NoSolutionFound
 from hqp.executors.compiled.backend_cascade import Cascade, _residual
 from hqp.executors.compiled.cascade import run_cascade
 from hqp.executors.compiled.plan import plan_of
-from hqp.executors.constants import CLIP_TOLERANCE, TIE_BREAK
+from hqp.executors.constants import CLIP_TOLERANCE
 from hqp.problem import LevelReport, StepProblem, StepResult
 from hqp.qp import QpBackend
 
@@ -126,7 +126,7 @@ def _backend_result(problem: StepProblem, backends: Sequence[QpBackend], null_da
     sides = {} if warm.sides is None or warm.sides.shape != (k + 1, n) else {
         i + 1: warm.sides[i] for i in range(k + 1)}
     cascade = Cascade(n, problem.metric_factor, lb, ub, backends, list(problem.joint_names),
-                      points, max(null_damping, TIE_BREAK), sides, active_set_iterations)
+                      points, null_damping, sides, active_set_iterations)
     levels = problem.levels
     reports: list[LevelReport] = []
     status = "ok"
