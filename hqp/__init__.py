@@ -14,6 +14,7 @@ from hqp.errors import (
     BackendNotFound,
     BoundsError,
     CaptureFormatError,
+    ConcurrentUseError,
     ConfigurationError,
     EmptyLevelError,
     FrameNotFound,
@@ -75,7 +76,7 @@ __version__ = "0.1.0"
 
 
 __all__ = [
-    "BackendNotFound", "BoundsError", "CaptureFormatError", "ConfigurationError",
+    "BackendNotFound", "BoundsError", "CaptureFormatError", "ConcurrentUseError", "ConfigurationError",
     "EmptyLevelError", "Filter", "FrameNotFound", "HqpError", "InvalidInputError",
     "JointLimitAvoidance", "JointNotFound", "Level", "LevelProblem", "LevelReport",
     "MarkerMissingError", "ModelError", "NoSolutionFound", "NonFiniteError", "PluginError",
