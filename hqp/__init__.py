@@ -76,7 +76,8 @@ __version__ = "0.1.0"
 
 
 __all__ = [
-    "BackendNotFound", "BoundsError", "CaptureFormatError", "ConcurrentUseError", "ConfigurationError",
+    "BackendNotFound", "BoundsError", "CaptureFormatError", "ConcurrentUseError",
+    "ConfigurationError",
     "EmptyLevelError", "Filter", "FrameNotFound", "HqpError", "InvalidInputError",
     "JointLimitAvoidance", "JointNotFound", "Level", "LevelProblem", "LevelReport",
     "MarkerMissingError", "ModelError", "NoSolutionFound", "NonFiniteError", "PluginError",
