@@ -1,0 +1,135 @@
+"""The robots of the robustness benchmark: the manikin and example-robot-data arms.
+
+Each robot comes with the frames its tasks may use: hands (translation,
+orientation, half-space) and a head (gaze), and a rough workspace (centre and
+radius of the hands' reach) from which far targets are drawn.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+import hqp
+from hqp.robot import example_robot_urdf
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """How to load one robot and which of its frames the tasks use.
+
+    Attributes:
+        name: Name in reports.
+        load: Builds the :class:`hqp.Robot`; raises or returns None when the
+            model is not installed.
+        hands: ``(point frame, orientation frame)`` pairs for translation,
+            orientation and half-space tasks.
+        head: Frame of the gaze task.
+        sight: Sight axis of the gaze frame (3,), frame coordinates.
+        up: Up axis of the gaze frame (3,), frame coordinates.
+    """
+
+    name: str
+    load: Callable[[], hqp.Robot | None]
+    hands: tuple[tuple[str, str], ...]
+    head: str
+    sight: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+
+def _urdf(relative: str, locked: Callable[[list[str]], list[str]] | None = None
+          ) -> Callable[[], hqp.Robot | None]:
+    def load() -> hqp.Robot | None:
+        path = example_robot_urdf(relative)
+        if path is None:
+            return None
+        if locked is None:
+            return hqp.Robot.from_urdf(path)
+        names = hqp.Robot.from_urdf(path).joint_names
+        return hqp.Robot.from_urdf(path, locked_joints=locked(names))
+    return load
+
+
+def _talos_locked(names: list[str]) -> list[str]:
+    """Talos upper body: the legs and the grippers locked (18 dof left)."""
+    return [n for n in names if n.startswith("leg_") or n.startswith("gripper_")]
+
+
+def _panda_locked(names: list[str]) -> list[str]:
+    """Panda arm: the two finger joints locked (7 dof left)."""
+    return [n for n in names if "finger" in n]
+
+
+ROBOTS: dict[str, RobotSpec] = {spec.name: spec for spec in (
+    RobotSpec("manikin", hqp.manikin, (("right_palm", "right_hand"), ("left_palm", "left_hand")),
+              "head"),
+    RobotSpec("ur5", _urdf("ur_description/urdf/ur5_joint_limited_robot.urdf"),
+              (("tool0", "tool0"),), "tool0", sight=(0.0, 0.0, 1.0), up=(1.0, 0.0, 0.0)),
+    RobotSpec("panda", _urdf("panda_description/urdf/panda.urdf", _panda_locked),
+              (("panda_hand_tcp", "panda_hand_tcp"),), "panda_hand", sight=(0.0, 0.0, 1.0),
+              up=(1.0, 0.0, 0.0)),
+    RobotSpec("talos_upper_body", _urdf("talos_data/robots/talos_reduced.urdf", _talos_locked),
+              (("wrist_right_ft_tool_link", "wrist_right_ft_tool_link"),
+               ("wrist_left_ft_tool_link", "wrist_left_ft_tool_link")), "head_2_link"),
+)}
+"""Every robot the benchmark knows, by report name."""
+
+
+@dataclass
+class LoadedRobot:
+    """A loaded robot with its workspace.
+
+    Attributes:
+        spec: Its :class:`RobotSpec`.
+        robot: The hqp robot.
+        centre: Mean hand position over random configurations (3,) [m].
+        radius: Largest distance of a hand from ``centre`` over them [m].
+        bounded: Velocity indices of the joints with finite limits (b,).
+    """
+
+    spec: RobotSpec
+    robot: hqp.Robot
+    centre: np.ndarray
+    radius: float
+    bounded: np.ndarray
+
+
+_CACHE: dict[str, LoadedRobot] = {}
+
+
+def load(name: str) -> LoadedRobot:
+    """The robot ``name`` of :data:`ROBOTS`, loaded once per process.
+
+    Raises:
+        hqp.ModelError: The model is not installed (example-robot-data missing).
+    """
+    if name in _CACHE:
+        return _CACHE[name]
+    spec = ROBOTS[name]
+    robot = spec.load()
+    if robot is None:
+        raise hqp.ModelError(f"robot {name!r} needs example-robot-data, which is not "
+                             "installed; pip install example-robot-data or drop the robot "
+                             "with --robots")
+    rng = np.random.default_rng(0)
+    points = np.array([robot.frame_pose(robot.random_configuration(rng), f).translation
+                       for _ in range(40) for f, _ in spec.hands])
+    centre = points.mean(axis=0)
+    radius = float(np.max(np.linalg.norm(points - centre, axis=1)))
+    bounded = np.flatnonzero(np.isfinite(robot.lower) & np.isfinite(robot.upper))
+    _CACHE[name] = LoadedRobot(spec, robot, centre, radius, bounded)
+    return _CACHE[name]
+
+
+def available_robots() -> list[str]:
+    """Names of the robots that load on this machine (example-robot-data ones may not)."""
+    out = []
+    for name in ROBOTS:
+        try:
+            load(name)
+        except hqp.HqpError:
+            continue
+        out.append(name)
+    return out

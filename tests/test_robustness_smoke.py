@@ -1,0 +1,97 @@
+"""Smoke test of ``python -m hqp_benchmarks robustness --quick``: the files and their structure.
+
+No timing thresholds: the benchmark measures, the test checks what it wrote.
+"""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+import hqp
+
+robustness = pytest.importorskip("hqp_benchmarks.robustness")
+from hqp_benchmarks.__main__ import main as bench_main  # noqa: E402
+from hqp_benchmarks.robustness.episodes import KINDS, draw_episode, run_episode  # noqa: E402
+from hqp_benchmarks.robustness.report import ALL, COLUMNS  # noqa: E402
+from hqp_benchmarks.robustness.robots import available_robots  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("robustness")
+    status = bench_main(["robustness", "--quick", "--quiet", "--workers", "0", "--out", str(out)])
+    return status, out
+
+
+def test_quick_run_writes_one_row_per_backend_and_robot(quick_run):
+    status, out = quick_run
+    assert status == 0
+    with open(out / "robustness.csv", newline="", encoding="utf-8") as f:
+        reader = csv.DictReader(f)
+        assert tuple(reader.fieldnames) == COLUMNS
+        rows = list(reader)
+    backends, robots = hqp.available_backends(), available_robots()
+    assert "manikin" in robots
+    keys = [(r["backend"], r["robot"]) for r in rows]
+    assert sorted(keys) == sorted((b, r) for b in backends for r in [*robots, ALL])
+    for r in rows:
+        steps, exceptions = int(r["steps"]), int(r["exceptions"])
+        assert steps > 0 and 0 <= exceptions <= steps
+        typed = sum(int(t.rsplit(":", 1)[1]) for t in r["exception_types"].split(";") if t)
+        assert typed == exceptions
+        assert int(r["inside_starts"]) + int(r["outside_starts"]) == int(r["episodes"])
+        assert float(r["step_time_median_ms"]) <= float(r["step_time_p99_ms"])
+    for b in backends:
+        per_robot = [r for r in rows if r["backend"] == b and r["robot"] != ALL]
+        total = next(r for r in rows if r["backend"] == b and r["robot"] == ALL)
+        for col in ("episodes", "steps", "exceptions", "nan_steps", "degraded_steps"):
+            assert int(total[col]) == sum(int(r[col]) for r in per_robot)
+    # Every back-end ran the same episodes: the same number per robot.
+    assert len({(r["robot"], r["episodes"]) for r in rows}) == len(robots) + 1
+
+
+def test_quick_report_names_the_command_machine_tables_and_verdict(quick_run):
+    _, out = quick_run
+    text = (out / "robustness.md").read_text(encoding="utf-8")
+    assert "python -m hqp_benchmarks robustness --quick" in text
+    assert "## Machine" in text and "## Verdict" in text
+    assert "Recommended default back-end" in text
+    for b in hqp.available_backends():
+        assert f"## `{b}`" in text
+
+
+def test_episodes_are_reproducible_and_cover_every_task_kind():
+    a, b = draw_episode("manikin", 3, 7), draw_episode("manikin", 3, 7)
+    assert a.kinds == b.kinds and (a.q0 == b.q0).all() and a.metric == b.metric
+    kinds = {k for i in range(40) for k in draw_episode("manikin", 0, i).kinds}
+    assert kinds == set(KINDS)
+    outside = [draw_episode("manikin", 0, i).outside.size > 0 for i in range(40)]
+    assert any(outside) and not all(outside)
+
+
+def test_an_episode_counts_every_step_it_attempts():
+    draw = draw_episode("manikin", 0, 1)
+    stats = run_episode(draw, hqp.available_backends()[0], 12)
+    assert stats.steps == len(stats.step_times) + sum(stats.exceptions.values())
+    assert stats.steps <= 12 and (stats.steps == 12 or stats.ended_early)
+
+
+def test_the_limit_counters_see_a_scheme_that_ignores_the_limits(monkeypatch):
+    import hqp_benchmarks.robustness.episodes as episodes
+
+    if "panda" not in available_robots():
+        pytest.skip("example-robot-data is not installed")
+
+    make = hqp.make_scheme
+    monkeypatch.setattr(episodes.hqp, "make_scheme",
+                        lambda *a, **k: make(*a, joint_limits=False, **k))
+    inside = outside = False
+    for i in range(10):  # panda episodes 0 and 2 leave / move further out without limits
+        stats = run_episode(draw_episode("panda", 0, i), hqp.available_backends()[0], 100)
+        if stats.inside_start and stats.violation_steps:
+            inside = stats.violation_max > 1e-9
+        if not stats.inside_start and stats.recovery_increase > 1e-9:
+            outside = True
+    assert inside and outside
