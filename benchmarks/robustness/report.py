@@ -155,6 +155,12 @@ def verdict_lines(rows: Sequence[Row]) -> list[str]:
                      f"{r.recovery_increase_episodes} outward recoveries), "
                      f"{r.degraded_steps} degraded steps, median {r.median_ms:.3f} ms, "
                      f"p99 {r.p99_ms:.3f} ms")
+    medians = [r.median_ms for r in order if r.median_ms > 0]
+    if len(medians) > 1:
+        spread = 100.0 * (max(medians) - min(medians)) / min(medians)
+        lines += ["", f"The back-ends' median step times differ by {spread:.0f} % (most steps "
+                  "never reach a back-end: the compiled cascade and its KKT-verified active "
+                  "set solve them), so speed decides only among equal failure counts."]
     tied = [r.backend for r in order[1:] if r.failures == best.failures]
     if tied:
         lines += ["", f"`{best.backend}` ties on failures with "
@@ -232,6 +238,13 @@ def write_markdown(path: Path, rows: Sequence[Row], *, command: str, machine: di
               "its limits and the number of episodes where it increased; *still outside*, "
               "episodes that ended with such a joint still outside; step times are of the "
               "successful `scheme.step` calls (2 workers share the machine).", "",
+              "Reproducibility: the episodes (stacks, targets, starts, metric, speed limits) "
+              "are drawn from the seed alone and are the same on every run. The daqp-based "
+              "back-ends gave identical counts run to run; the proxsuite-based ones did not: "
+              "on borderline QPs (iteration limit, qpsolvers' \"not found\") the same episode "
+              "run twice in one process can fail on different steps, so their exception "
+              "counts vary by a few between runs (observed when this benchmark was written).",
+              "",
               "## Verdict", ""]
     lines += verdict_lines(rows)
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
