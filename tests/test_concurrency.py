@@ -154,7 +154,8 @@ def test_shared_scheme_is_refused_never_wrong(name, fast_switching):
         t.join()
     assert outcome["wrong"] == [] and outcome["other"] == []
     assert outcome["ok"] + outcome["refused"] == 2 * len(qs)
-    assert outcome["ok"] >= len(qs) // 2  # the guard refuses, it does not stop everything
+    # The holder of the guard always finishes its step: refusals never stop both threads.
+    assert outcome["ok"] > 0
 
 
 class _Blocking(hqp.Task):

@@ -505,7 +505,7 @@ def test_analytic_schemes_reject_inequality_levels(rng, scheme):
 def test_reports_name_active_bounds_and_qp_statistics(manikin):
     """Each level reports active joints by name, QP status, iterations, time, qp_skipped."""
     q, stack = far_reach(manikin)
-    res = hqp.make_scheme("hqp", manikin, stack, active_set=False).step(q)
+    res = hqp.make_scheme("hqp", manikin, stack, backend="proxsuite", active_set=False).step(q)
     first = res.levels[0]
     assert not first.qp_skipped and first.status.startswith("PROXQP_SOLVED")
     assert first.iterations > 0 and first.solve_time > 0.0

@@ -60,18 +60,21 @@ def test_a_failing_backend_falls_back_and_the_report_names_both_attempts(manikin
     np.testing.assert_allclose(result.dq, alone.dq, atol=1e-12)
 
 
-def test_default_fallback_chain_is_daqp_then_proxsuite():
+def test_default_chain_is_daqp_then_proxsuite():
     chain = hqp.make_scheme("hqp", None, [], backend=FailingBackend("x")).backends
     assert [b.name for b in chain] == ["x", "daqp", "proxsuite"]
     assert [b.name for b in hqp.make_scheme("hqp", None, [], backend="daqp").backends] == [
         "daqp", "proxsuite"]
-    assert [b.name for b in hqp.make_scheme("hqp", None, [], fallback=()).backends] == [
-        "proxsuite"]
+    assert [b.name for b in hqp.make_scheme("hqp", None, []).backends] == ["daqp", "proxsuite"]
+    assert [b.name for b in hqp.make_scheme("hqp", None, [], fallback=()).backends] == ["daqp"]
+    assert [b.name for b in hqp.make_scheme("hqp", None, [], backend="proxsuite").backends] == [
+        "proxsuite", "daqp"]
 
 
 def test_every_backend_failing_degrades_keeping_the_levels_above_and_the_bounds(manikin):
     q, stack = far_reach(manikin)
-    plain = hqp.make_scheme("hqp", manikin, stack, active_set=False).step(q)
+    plain = hqp.make_scheme("hqp", manikin, stack, backend="proxsuite",
+                            active_set=False).step(q)
     # Level 1's QP is the first call; every later one fails (level 2, then the
     # regularisation) on both back-ends of the chain.
     first, second = FailingBackend("first", fail_from=2), FailingBackend("second", fail_from=1)

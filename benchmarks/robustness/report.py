@@ -134,9 +134,16 @@ def aggregate(stats: Sequence[EpisodeStats], backends: Sequence[str], robots: Se
 
 
 def ranking(rows: Sequence[Row]) -> list[Row]:
-    """The back-ends' total rows, fewest failures first, then the fastest median step."""
+    """The back-ends' total rows, best first.
+
+    Failures first (exceptions, NaN, bound violations, outward recoveries), then degraded steps,
+    then levels the back-end could not solve itself (a fallback took over), then the fastest
+    median step: a back-end that needs its fallbacks is less robust, even when the chain
+    hides it.
+    """
     totals = [r for r in rows if r.robot == ALL]
-    return sorted(totals, key=lambda r: (r.failures, r.median_ms))
+    return sorted(totals, key=lambda r: (r.failures, r.degraded_steps, r.fallbacks,
+                                         r.median_ms))
 
 
 def verdict_lines(rows: Sequence[Row]) -> list[str]:
@@ -148,12 +155,14 @@ def verdict_lines(rows: Sequence[Row]) -> list[str]:
     lines = [f"**Recommended default back-end: `{best.backend}`** — {best.failures} failures "
              f"in {best.steps} steps ({best.exceptions} exceptions), median step "
              f"{best.median_ms:.3f} ms, p99 {best.p99_ms:.3f} ms.", "",
-             "Ranking (failures first, then the median step time over every robot):", ""]
+             "Ranking (failures first, then degraded steps, then levels a fallback had to solve, "
+             "then the median step time over every robot):", ""]
     for i, r in enumerate(order, start=1):
         lines.append(f"{i}. `{r.backend}`: {r.failures} failures ({r.exceptions} exceptions, "
                      f"{r.nan_steps} NaN, {r.bound_violation_steps} bound-violation steps, "
                      f"{r.recovery_increase_episodes} outward recoveries), "
-                     f"{r.degraded_steps} degraded steps, median {r.median_ms:.3f} ms, "
+                     f"{r.degraded_steps} degraded steps, {r.fallbacks} fallback levels, "
+                     f"median {r.median_ms:.3f} ms, "
                      f"p99 {r.p99_ms:.3f} ms")
     medians = [r.median_ms for r in order if r.median_ms > 0]
     if len(medians) > 1:
@@ -161,12 +170,15 @@ def verdict_lines(rows: Sequence[Row]) -> list[str]:
         lines += ["", f"The back-ends' median step times differ by {spread:.0f} % (most steps "
                   "never reach a back-end: the compiled cascade and its KKT-verified active "
                   "set solve them), so speed decides only among equal failure counts."]
-    tied = [r.backend for r in order[1:] if r.failures == best.failures]
+    tied = [r.backend for r in order[1:]
+            if (r.failures, r.degraded_steps, r.fallbacks)
+            == (best.failures, best.degraded_steps, best.fallbacks)]
     if tied:
-        lines += ["", f"`{best.backend}` ties on failures with "
-                  + ", ".join(f"`{b}`" for b in tied) + "; the median step time decides."]
-    lines += ["", "This is a measurement: the library's default is not changed by the "
-              "benchmark (issue 11 item 1)."]
+        lines += ["", f"`{best.backend}` ties on failures, degraded steps and fallbacks with "
+                  + ", ".join(f"`{b}`" for b in tied) + "; the median step time decides, "
+                  "within the run-to-run noise of the medians above."]
+    lines += ["", "This is a measurement; the library's default back-end is chosen from it "
+              "(docs/decisions.md) and not changed by the benchmark itself."]
     return lines
 
 

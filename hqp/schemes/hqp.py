@@ -30,7 +30,7 @@ verify to the QP back-end; the reference executor solves every level exactly
 in numpy, without warm start (``docs/mathematics.md`` §4).
 
 QP back-ends: any registered name (``hqp.available_backends()``), e.g.
-``"proxsuite"`` (default), ``"daqp"`` or ``"qpsolvers:<solver>"``.
+``"daqp"`` (:data:`DEFAULT_BACKEND`), ``"proxsuite"`` or ``"qpsolvers:<solver>"``.
 
 When a level's QP fails. The compiled active set is tried first, then the
 back-ends of the fallback chain in order: the scheme's ``backend``, then
@@ -61,6 +61,13 @@ from hqp.problem import StepProblem, StepResult
 from hqp.qp import QpBackend, available_backends, make_backend
 from hqp.schemes.base import Scheme
 
+DEFAULT_BACKEND = "daqp"
+"""The default QP back-end, chosen by the robustness benchmark
+(``benchmarks/results/robustness.md``): no exception, no degraded step and no
+level left to a fallback in 32,000 closed-loop steps on four robots, where
+proxsuite needed its fallback on 10 levels and degraded one step; the median
+step times of the back-ends are within 3 % (docs/decisions.md)."""
+
 DEFAULT_FALLBACK: tuple[str, ...] = ("daqp", "proxsuite")
 """The back-ends tried after the scheme's own when a level's QP fails, in
 this order (those installed; the scheme's back-end is not tried twice)."""
@@ -68,7 +75,7 @@ this order (those installed; the scheme's back-end is not tried twice)."""
 ON_FAILURE = ("degrade", "raise")
 
 
-def backend_chain(backend: str | QpBackend = "proxsuite",
+def backend_chain(backend: str | QpBackend = DEFAULT_BACKEND,
                   fallback: Sequence[str | QpBackend] | None = None) -> tuple[QpBackend, ...]:
     """The fallback chain: ``backend``, then ``fallback``, as back-end instances.
 
@@ -103,7 +110,7 @@ def _checked_on_failure(on_failure) -> str:
     return on_failure
 
 
-def solve_hqp(problem: StepProblem, backend: str | QpBackend = "proxsuite",
+def solve_hqp(problem: StepProblem, backend: str | QpBackend = DEFAULT_BACKEND,
               null_damping: float = NULL_DAMPING, warm: HqpWarmStart | None = None,
               active_set: bool = True, executor: str = "compiled",
               fallback: Sequence[str | QpBackend] | None = None,
@@ -214,7 +221,7 @@ class HqpScheme(Scheme):
     def __init__(self, robot, stack=None, *, W=None, filter=None,
                  limit_gain=DEFAULT_LIMIT_GAIN, dt=None, v_max=None, a_max=None,
                  max_joint_step=DEFAULT_MAX_JOINT_STEP, joint_limits: bool = True,
-                 backend="proxsuite", null_damping: float = NULL_DAMPING, null_space=None,
+                 backend=DEFAULT_BACKEND, null_damping: float = NULL_DAMPING, null_space=None,
                  active_set: bool = True, executor: str = "compiled",
                  fallback: Sequence[str | QpBackend] | None = None,
                  on_failure: str = "degrade"):
