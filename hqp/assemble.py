@@ -81,8 +81,9 @@ def weigh(tasks: Sequence[Task], errors: np.ndarray, J: np.ndarray, dx: np.ndarr
         smallest_clamp = min(smallest_clamp, t.max_step)
     if uniform:
         np.multiply(errors, -gain, out=dx)
-        # ‖δX_task‖ ≤ ‖δX‖ ≤ √m max|δX|: no clamp can bind below the smallest.
-        if float(np.max(np.abs(dx))) * math.sqrt(dx.size) <= smallest_clamp:
+        # ‖δX_task‖ ≤ ‖δX‖ ≤ √m max|δX|: no clamp can bind below the smallest
+        # (max|·| rather than δX·δX, which overflows on absurd targets).
+        if float(np.abs(dx).max(initial=0.0)) * math.sqrt(dx.size) <= smallest_clamp:
             return
     a = 0
     for task in tasks:

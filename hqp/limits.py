@@ -56,8 +56,7 @@ def check_sane_configuration(robot: Robot, q: np.ndarray, bound: float = SANE_CO
             :class:`hqp.ConfigurationError` and a :class:`hqp.NonFiniteError`).
         ConfigurationError: A one-dof joint has ``|q_j| > bound``.
     """
-    m = float(np.max(np.abs(q))) if q.size else 0.0
-    if m <= bound:  # the step loop's case: one reduction
+    if float(q @ q) <= bound * bound:  # the step loop's case: one dot product (|q_j| ≤ ‖q‖)
         return
     model = robot.model
     for jid in range(1, model.njoints):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import abc
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import ClassVar
 
 import numpy as np
@@ -39,6 +39,37 @@ region scales them (hqp only with joint_limits=False, where it equals stack)."""
 NullSpaceTerm = Callable[[Robot, np.ndarray], np.ndarray]
 """``z = term(robot, q)`` (nv,): a joint-space vector projected into the null
 space of every task (see :mod:`hqp.limits`)."""
+
+
+class LimitExcess(Mapping):
+    """Joint name → how far a step leaves the step bounds [rad], joints that do only.
+
+    What the analytic schemes report in ``result.extras["limit_excess"]``
+    (they take no hard bounds); computed on first access.
+    """
+
+    def __init__(self, bounds, q: np.ndarray, dq: np.ndarray, dq_prev, names):
+        self._args = (bounds, q, dq, dq_prev, names)
+        self._values: dict[str, float] | None = None
+
+    def _computed(self) -> dict[str, float]:
+        if self._values is None:
+            bounds, q, dq, dq_prev, names = self._args
+            excess = bounds.excess(q, dq, dq_prev)
+            self._values = {names[j]: float(excess[j]) for j in np.flatnonzero(excess > 1e-12)}
+        return self._values
+
+    def __getitem__(self, name: str) -> float:
+        return self._computed()[name]
+
+    def __iter__(self):
+        return iter(self._computed())
+
+    def __len__(self) -> int:
+        return len(self._computed())
+
+    def __repr__(self) -> str:
+        return f"LimitExcess({self._computed()!r})"
 
 
 class Scheme(abc.ABC):
@@ -315,7 +346,9 @@ class Scheme(abc.ABC):
         if b.max_joint_step < math.inf and self.name in _LINEAR_IN_DX:
             dq = result.dq
             mask = b.one_dof
-            if mask.any() and float(np.max(np.abs(dq[mask]))) > b.max_joint_step:
+            # |δq_j| ≤ ‖δq‖: one dot product settles the usual case.
+            if (float(dq @ dq) > b.max_joint_step ** 2
+                    and float(np.abs(dq[mask]).max(initial=0.0)) > b.max_joint_step):
                 scales = self._trust_region_scales(problem, mask, b.max_joint_step)
                 dx = problem.dx.copy()
                 for i, t in enumerate(scales[:-1]):
@@ -323,10 +356,9 @@ class Scheme(abc.ABC):
                 z = None if problem.z is None else problem.z * scales[-1]
                 result = self.solve(problem._replace(dx=dx, z=z), self.warm)
                 result.extras["trust_region_scale"] = tuple(scales)
-        excess = b.excess(q, result.dq, self.dq_prev)
-        names = problem.joint_names
-        result.extras["limit_excess"] = {names[j]: float(excess[j])
-                                         for j in np.flatnonzero(excess > 1e-12)}
+        # Computed when read: most control loops never look at it.
+        result.extras["limit_excess"] = LimitExcess(b, q, result.dq, self.dq_prev,
+                                                    problem.joint_names)
         return result
 
     @abc.abstractmethod
