@@ -216,20 +216,6 @@ def _polish(H0, g, S, metric, Vb, used, y, lb, ub, widen, delta, max_iter):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _level_range_part(V, r, x):
-    """``V_r V_rᵀ x`` over the first ``r`` columns of ``V`` (n, p)."""
-    n = x.shape[0]
-    out = np.zeros(n)
-    for j in range(r):
-        c = 0.0
-        for t in range(n):
-            c += V[t, j] * x[t]
-        for t in range(n):
-            out[t] += c * V[t, j]
-    return out
-
-
-@nb.njit(cache=True, error_model="numpy")
 def _in_bounds(dq, lb, ub, tol):
     for j in range(dq.shape[0]):
         if dq[j] < lb[j] - tol or dq[j] > ub[j] + tol:
@@ -427,7 +413,7 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, mu, guess, max_iter, ou
                     # previous iterate, so that a fixed point is an exact optimum
                     # of the level with the damping asked for (docs/mathematics.md §4).
                     for _ in range(0 if done else PROXIMAL_ITERATIONS):
-                        free_part = delta - _level_range_part(V, r_i, delta)
+                        free_part = delta - _range_part(V, r_i, delta)
                         g_k = g_qp - extra * free_part
                         step_guess = np.zeros(n, dtype=np.int8)
                         active_sides(S @ (y + delta) if metric else y + delta, lb, ub,
