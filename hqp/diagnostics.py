@@ -309,6 +309,8 @@ def active_bounds(problem: StepProblem, dq: np.ndarray, bound_kind=None) -> tupl
 def _kinds(bound_kind, nv: int) -> tuple[list[str] | None, list[str] | None]:
     if bound_kind is None:
         return None, None
+    if callable(bound_kind):  # computed on demand (hqp's step reports it so)
+        bound_kind = bound_kind()
     arr = np.asarray(bound_kind, dtype=object)
     if arr.shape == (nv,):
         kinds = [str(k) for k in arr]

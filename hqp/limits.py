@@ -194,6 +194,42 @@ class StepBounds:
         return step_bounds(np.asarray(q, dtype=float), self.q_index, self.q_min, self.q_max,
                            self.limit_gain, self.step_max, prev, self.accel_max, use_prev)
 
+    def kinds(self, q: np.ndarray,
+              dq_prev: np.ndarray | None = None) -> tuple[list[str], list[str]]:
+        """Which rule sets each bound at ``q``: ``(lower kinds, upper kinds)``, (nv,) each.
+
+        Each entry is ``"position"`` (``k_lim`` times the distance to the range),
+        ``"velocity"`` (``v_max dt``), ``"trust region"`` (``max_joint_step``),
+        ``"acceleration"`` (``a_max dt²`` from the previous step) or ``"none"``
+        (no finite bound). For reports (:func:`hqp.diagnose`), not the hot path.
+        """
+        q = np.asarray(q, dtype=float)
+        lo, hi = self(q, dq_prev)
+        nv = lo.shape[0]
+        qi = np.where(self.q_index >= 0, self.q_index, 0)
+        qj = q[qi]
+        with np.errstate(invalid="ignore"):
+            pos_lo = np.where(self.q_index >= 0, self.limit_gain * (self.q_min - qj), -np.inf)
+            pos_hi = np.where(self.q_index >= 0, self.limit_gain * (self.q_max - qj), np.inf)
+        speed = (np.full(nv, np.inf) if self.dt is None else self.v_max * self.dt)
+        use_prev = dq_prev is not None and not self._no_accel
+        prev = np.asarray(dq_prev, dtype=float) if use_prev else None
+
+        def kind(value, j, side):
+            if not np.isfinite(value):
+                return "none"
+            if use_prev and value == prev[j] + side * self.accel_max[j]:
+                return "acceleration"
+            if value == (pos_hi[j] if side > 0 else pos_lo[j]):
+                return "position"
+            if abs(value) == speed[j]:
+                return "velocity"
+            if abs(value) == self.max_joint_step:
+                return "trust region"
+            return "position"  # a pull-back pinned toward the range
+
+        return ([kind(lo[j], j, -1) for j in range(nv)], [kind(hi[j], j, 1) for j in range(nv)])
+
     def excess(self, q: np.ndarray, dq: np.ndarray,
                dq_prev: np.ndarray | None = None) -> np.ndarray:
         """How far ``dq`` leaves the bounds at ``q`` per dof (nv,) [rad], 0 inside."""

@@ -208,3 +208,22 @@ def test_a_result_without_problem_is_refused():
     with pytest.raises(hqp.InvalidInputError, match="from_dq"):
         hqp.diagnose(result)
     assert "not met" not in str(result)
+
+
+def test_hqp_reports_which_rule_sets_each_active_bound(manikin):
+    """With a tiny dt the speed limits bind, and the diagnosis says so; StepBounds.kinds agrees
+    with the bounds it returns."""
+    q = hqp.manikin_rest_configuration(manikin)
+    palm = manikin.frame_pose(q, "right_palm").translation
+    hand = hqp.make_task("translation", "right_palm", target=palm + [0.3, -0.2, 0.1])
+    result = hqp.make_scheme("hqp", manikin, [[hand]], dt=0.001).step(q)
+    bounds = hqp.diagnose(result).active_bounds
+    assert bounds and all(b.kind == "velocity" for b in bounds)
+    assert "(velocity)" in str(result)
+    b = hqp.StepBounds(manikin, dt=0.001)
+    lower_kind, upper_kind = b.kinds(q)
+    lo, hi = b(q)
+    for j in range(manikin.nv):
+        speed = manikin.velocity_limit[j] * 0.001
+        assert (upper_kind[j] == "velocity") == (hi[j] == speed)
+        assert (lower_kind[j] == "velocity") == (lo[j] == -speed)

@@ -9,6 +9,7 @@ the result carries both the problem and the next warm start.
 from __future__ import annotations
 
 import abc
+import functools
 import math
 import time
 from collections.abc import Callable, Mapping
@@ -289,6 +290,10 @@ class Scheme(abc.ABC):
             raise NonFiniteError(f"scheme {self.name!r} produced a non-finite dq; "
                                  "please report this with the configuration")
         result.scheme = self.name
+        if self.takes_bounds and self.step_bounds is not None:
+            # Which rule set each active bound, computed only if a report asks.
+            result.extras["bound_kind"] = functools.partial(self.step_bounds.kinds, q,
+                                                            self.dq_prev)
         self.warm = result.warm
         self.dq_prev = dq
         return result
