@@ -84,7 +84,7 @@ class ProfileSpec:
             ``scalar(sigma, threshold, max_damping**2)`` (note: λ² given), or
             None; used on a level's few singular values, where it is cheaper.
         compiled_code: The code by which the compiled kernel
-            (:mod:`hqp.kernel`) evaluates this profile itself (built-ins:
+            (:mod:`hqp.executors.compiled.cascade`) evaluates this profile itself (built-ins:
             continuous 0, step 1, none 2), or None: the kernel cannot, and the
             schemes take the numpy path. Every custom profile has None.
     """

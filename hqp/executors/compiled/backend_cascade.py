@@ -38,7 +38,7 @@ from hqp.problem import LevelProblem, LevelReport
 
 
 def _active_sides(dq, lb, ub) -> np.ndarray:
-    """+1 / −1 / 0 per joint: bound active at ``dq`` (:func:`hqp.kernel.active_sides`)."""
+    """+1 / −1 / 0 per joint: bound active at ``dq`` (:func:`hqp.executors.compiled.active_set.active_sides`)."""
     sides = np.zeros(dq.shape[0], dtype=np.int8)
     active_sides(dq, lb, ub, sides)
     return sides
@@ -304,7 +304,7 @@ class Cascade:
 
         The guess: the bounds active in the previous step's solution of this
         level, plus the rows already tight at the current point (bounds that
-        the levels above have just reached). :func:`hqp.kernel.active_set_qp`
+        the levels above have just reached). :func:`hqp.executors.compiled.active_set.active_set_qp`
         refines it a few times and returns only a KKT-verified point, the QP's
         unique optimum (H is positive definite); otherwise the back-end solves
         the QP. Joints held at their limits from step to step (the common
