@@ -38,7 +38,7 @@ from hqp.problem import LevelProblem, LevelReport
 
 
 def _active_sides(dq, lb, ub) -> np.ndarray:
-    """+1 / −1 / 0 per joint: bound active at ``dq`` (:func:`hqp.executors.compiled.active_set.active_sides`)."""
+    """+1 / −1 / 0 per joint: bound active at ``dq`` (:func:`.active_set.active_sides`)."""
     sides = np.zeros(dq.shape[0], dtype=np.int8)
     active_sides(dq, lb, ub, sides)
     return sides
