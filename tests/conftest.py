@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import hqp
+from hqp.qp import QpBackend, QpResult, make_backend
 from hqp.robot import example_robot_urdf
 
 REPO = Path(__file__).resolve().parents[1]
@@ -50,3 +51,31 @@ def installed_example(tmp_path_factory, folder: str):
     finally:
         sys.path.remove(str(target))
         importlib.invalidate_caches()
+
+
+class FlakyBackend(QpBackend):
+    """proxsuite, except that the calls numbered in ``fail_at``, and every call from number
+    ``fail_from`` on, report a failure (an injected back-end failure)."""
+
+    def __init__(self, name: str = "flaky", fail_at=(), fail_from: int | None = None):
+        self.name = name
+        self.inner = make_backend("proxsuite")
+        self.fail_at = set(fail_at)
+        self.fail_from = fail_from
+        self.calls = 0
+
+    def solve(self, H, g, C, l, u, x0=None):  # noqa: E741 - the QP's standard names
+        self.calls += 1
+        if self.calls in self.fail_at or (self.fail_from is not None
+                                          and self.calls >= self.fail_from):
+            return QpResult(x=None, success=False, status="injected failure")
+        return self.inner.solve(H, g, C, l, u, x0)
+
+
+def far_reach(robot):
+    """A hand target 1 m ahead at gain 1: level 1's unconstrained step leaves the bounds."""
+    q = hqp.manikin_rest_configuration(robot)
+    palm = robot.frame_pose(q, "right_palm").translation
+    T = hqp.make_task("translation", "right_palm", target=palm + [1.0, -0.3, 0.2])
+    G = hqp.make_task("gaze", "head", target=palm + [1.0, -0.3, 0.2], gain=0.5)
+    return q, [[T], [G]]

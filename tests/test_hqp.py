@@ -6,10 +6,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import qpsolvers
+from conftest import FlakyBackend, far_reach
 
 import hqp
 from hqp.executors.constants import CLIP_TOLERANCE, QP_RELAXATION, TIE_BREAK
-from hqp.qp import QpBackend, QpResult, available_backends, make_backend
+from hqp.qp import available_backends
 
 
 class WarmStart:
@@ -335,32 +336,6 @@ def test_active_set_matches_the_backend_along_a_manikin_run(manikin):
         q = manikin.integrate(q, steps[0].dq)
         assert np.all(manikin.limit_violation(q) <= 1e-9)
     assert qps > 100 and shortcut > 0.8 * qps
-
-
-class FlakyBackend(QpBackend):
-    """proxsuite, except that the calls listed in ``fail_at`` report a failure."""
-
-    name = "flaky"
-
-    def __init__(self, fail_at=()):
-        self.inner = make_backend("proxsuite")
-        self.fail_at = set(fail_at)
-        self.calls = 0
-
-    def solve(self, H, g, C, l, u, x0=None):
-        self.calls += 1
-        if self.calls in self.fail_at:
-            return QpResult(x=None, success=False, status="injected failure")
-        return self.inner.solve(H, g, C, l, u, x0)
-
-
-def far_reach(robot):
-    """A hand target 1 m ahead at gain 1: level 1's unconstrained step leaves the bounds."""
-    q = hqp.manikin_rest_configuration(robot)
-    palm = robot.frame_pose(q, "right_palm").translation
-    T = hqp.make_task("translation", "right_palm", target=palm + [1.0, -0.3, 0.2])
-    G = hqp.make_task("gaze", "head", target=palm + [1.0, -0.3, 0.2], gain=0.5)
-    return q, [[T], [G]]
 
 
 def test_failing_backend_raises_with_level_problem_and_status(manikin):

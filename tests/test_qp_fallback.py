@@ -9,34 +9,9 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import FlakyBackend, far_reach
 
 import hqp
-from hqp.qp import QpBackend, QpResult, make_backend
-
-
-class FailingBackend(QpBackend):
-    """proxsuite, except that every call from number ``fail_from`` on reports a failure."""
-
-    def __init__(self, name="failing", fail_from=1):
-        self.name = name
-        self.inner = make_backend("proxsuite")
-        self.fail_from = fail_from
-        self.calls = 0
-
-    def solve(self, H, g, C, l, u, x0=None):
-        self.calls += 1
-        if self.calls >= self.fail_from:
-            return QpResult(x=None, success=False, status="injected failure")
-        return self.inner.solve(H, g, C, l, u, x0)
-
-
-def far_reach(robot):
-    """A hand target 1 m ahead at gain 1: level 1's unconstrained step leaves the bounds."""
-    q = hqp.manikin_rest_configuration(robot)
-    palm = robot.frame_pose(q, "right_palm").translation
-    T = hqp.make_task("translation", "right_palm", target=palm + [1.0, -0.3, 0.2])
-    G = hqp.make_task("gaze", "head", target=palm + [1.0, -0.3, 0.2], gain=0.5)
-    return q, [[T], [G]]
 
 
 def in_bounds(result):
@@ -46,7 +21,7 @@ def in_bounds(result):
 
 def test_a_failing_backend_falls_back_and_the_report_names_both_attempts(manikin):
     q, stack = far_reach(manikin)
-    flaky = FailingBackend("flaky", fail_from=1)
+    flaky = FlakyBackend("flaky", fail_from=1)
     scheme = hqp.make_scheme("hqp", manikin, stack, backend=flaky, active_set=False,
                              fallback=("daqp",))
     result = scheme.step(q)
@@ -61,7 +36,7 @@ def test_a_failing_backend_falls_back_and_the_report_names_both_attempts(manikin
 
 
 def test_default_chain_is_daqp_then_proxsuite():
-    chain = hqp.make_scheme("hqp", None, [], backend=FailingBackend("x")).backends
+    chain = hqp.make_scheme("hqp", None, [], backend=FlakyBackend("x", fail_from=1)).backends
     assert [b.name for b in chain] == ["x", "daqp", "proxsuite"]
     assert [b.name for b in hqp.make_scheme("hqp", None, [], backend="daqp").backends] == [
         "daqp", "proxsuite"]
@@ -77,7 +52,7 @@ def test_every_backend_failing_degrades_keeping_the_levels_above_and_the_bounds(
                             active_set=False).step(q)
     # Level 1's QP is the first call; every later one fails (level 2, then the
     # regularisation) on both back-ends of the chain.
-    first, second = FailingBackend("first", fail_from=2), FailingBackend("second", fail_from=1)
+    first, second = FlakyBackend("first", fail_from=2), FlakyBackend("second", fail_from=1)
     scheme = hqp.make_scheme("hqp", manikin, stack, backend=first, fallback=(second,),
                              active_set=False)
     result = scheme.step(q)
@@ -103,7 +78,8 @@ def test_degraded_at_the_first_level_keeps_the_bounds(rng):
     lower, upper = np.full(n, 0.01), np.full(n, 0.05)  # δq = 0 is outside: a pull-back
     result = hqp.solve_levels([hqp.LevelProblem(J, 10 * rng.normal(size=3))], "hqp",
                               lower=lower, upper=upper, active_set=False,
-                              backend=FailingBackend("a"), fallback=(FailingBackend("b"),))
+                              backend=FlakyBackend("a", fail_from=1),
+                              fallback=(FlakyBackend("b", fail_from=1),))
     assert result.status == "degraded"
     assert np.all(result.dq >= lower - 1e-9) and np.all(result.dq <= upper + 1e-9)
     assert "a: injected failure → b: injected failure" in result.levels[0].status
@@ -111,8 +87,8 @@ def test_degraded_at_the_first_level_keeps_the_bounds(rng):
 
 def test_on_failure_raise_gives_no_solution_found_with_every_attempt(manikin):
     q, stack = far_reach(manikin)
-    scheme = hqp.make_scheme("hqp", manikin, stack, backend=FailingBackend("first"),
-                             fallback=(FailingBackend("second"),), active_set=False,
+    scheme = hqp.make_scheme("hqp", manikin, stack, backend=FlakyBackend("first", fail_from=1),
+                             fallback=(FlakyBackend("second", fail_from=1),), active_set=False,
                              on_failure="raise")
     with pytest.raises(hqp.NoSolutionFound) as info:
         scheme.step(q)

@@ -33,7 +33,6 @@ from hqp.robot import MetricSpec, Robot, resolve_metric
 from hqp.stack import Stack
 from hqp.timing import StepTimer
 
-_LINEAR_IN_DX = frozenset({"global", "stack", "hqp"})
 """Schemes whose δq is linear in (δX, z) at fixed J without bounds: the trust
 region scales them (hqp only with joint_limits=False, where it equals stack)."""
 
@@ -121,6 +120,9 @@ class Scheme(abc.ABC):
     """Whether :meth:`solve` honours joint step bounds (``problem.lower/upper``)."""
     takes_null_space: ClassVar[bool] = True
     """Whether :meth:`solve` adds a null-space vector (``problem.z``)."""
+    linear_in_dx: ClassVar[bool] = False
+    """Whether the step of a problem without bounds is linear in (δX, z): then
+    :meth:`step` honours the trust region by scaling δX (class docstring)."""
 
     def __init__(self, robot: Robot | None, stack=None, *, W: MetricSpec = None,
                  filter: Filter | None = None, null_space: NullSpaceTerm | None = None,
@@ -348,7 +350,7 @@ class Scheme(abc.ABC):
                         result: StepResult) -> StepResult:
         """The trust region by scaling δX, and the excess over the step bounds."""
         b = self.step_bounds
-        if b.max_joint_step < math.inf and self.name in _LINEAR_IN_DX:
+        if b.max_joint_step < math.inf and self.linear_in_dx:
             dq = result.dq
             mask = b.one_dof
             # |δq_j| ≤ ‖δq‖: one dot product settles the usual case.

@@ -42,6 +42,7 @@ class GlobalScheme(Scheme):
     """
 
     name = "global"
+    linear_in_dx = True
 
     def __init__(self, robot, stack=None, *, W=None, filter=None, null_space=None,
                  executor: str = "compiled"):

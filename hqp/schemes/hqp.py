@@ -215,6 +215,7 @@ class HqpScheme(Scheme):
     """
 
     name = "hqp"
+    linear_in_dx = True
     takes_bounds = True
     takes_null_space = False
 

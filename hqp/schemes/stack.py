@@ -68,6 +68,7 @@ class StackScheme(Scheme):
     """
 
     name = "stack"
+    linear_in_dx = True
 
     def __init__(self, robot, stack=None, *, W=None, filter=None, null_space=None,
                  literal: bool = False, executor: str = "compiled"):

@@ -30,7 +30,6 @@ from hqp.executors.compiled.active_set import (
 )
 from hqp.executors.compiled.svd import thin_svd
 from hqp.executors.constants import (
-    ACTIVE_BOUND_TOLERANCE,
     ACTIVE_SET_ITERATIONS,
     ACTIVE_SET_TOLERANCE,
     CLIP_TOLERANCE,
@@ -224,11 +223,13 @@ def _in_bounds(dq, lb, ub, tol):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _count_active(dq, lb, ub):
+def _mark_active(step, lb, ub, row):
+    """:func:`active_sides` into ``row`` (zeroed first); returns how many bounds are active."""
+    row[:] = 0
+    active_sides(step, lb, ub, row)
     count = 0
-    for j in range(dq.shape[0]):
-        if ((np.isfinite(lb[j]) and dq[j] <= lb[j] + ACTIVE_BOUND_TOLERANCE)
-                or (np.isfinite(ub[j]) and dq[j] >= ub[j] - ACTIVE_BOUND_TOLERANCE)):
+    for j in range(row.shape[0]):
+        if row[j] != 0:
             count += 1
     return count
 
@@ -449,8 +450,7 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, mu, guess, max_iter, ou
         Y[i] = y
         if bounded:
             step = S @ y if metric else y
-            active[i] = _count_active(step, lb, ub)
-            active_sides(step, lb, ub, sides[i])
+            active[i] = _mark_active(step, lb, ub, sides[i])
     counts[3 * k + 1] = free
     if regularize:
         y_reg = _range_part(Vb, used, y)  # y − P y
@@ -467,8 +467,7 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, mu, guess, max_iter, ou
                 mode[k] = 1
                 y_reg = y + delta
                 step = S @ y_reg if metric else y_reg
-            active[k] = _count_active(step, lb, ub)
-            active_sides(step, lb, ub, sides[k])
+            active[k] = _mark_active(step, lb, ub, sides[k])
         y = y_reg
     acc = 0.0
     for t in range(n):
