@@ -42,7 +42,10 @@ class Robot:
         model: The pinocchio model (do not modify it behind the robot's back).
         data: The pinocchio data the robot updates in :meth:`update`.
         urdf: The URDF text the robot was built from, when known (placo needs
-            it to load the same model).
+            it to load the same model); for a robot built with
+            ``locked_joints`` it still describes the full model.
+        locked_joints: The joints removed from that URDF's model, by name, and
+            the position [rad or m] each is frozen at (empty when none).
     """
 
     def __init__(self, model: pin.Model, urdf: str | None = None):
@@ -54,6 +57,7 @@ class Robot:
         self.model = model
         self.data = model.createData()
         self.urdf = urdf
+        self.locked_joints: dict[str, float] = {}
         lower = np.array(model.lowerPositionLimit, dtype=float)
         upper = np.array(model.upperPositionLimit, dtype=float)
         # URDF continuous joints come in as +-max float; keep them unbounded.
@@ -170,8 +174,12 @@ class Robot:
                     raise JointNotFound(name, names[1:])
                 ids.append(model.getJointId(name))
             q_ref = pin.neutral(model) if reference is None else np.asarray(reference, float)
+            locked = {name: float(q_ref[model.joints[i].idx_q])
+                      for name, i in zip(locked_joints, ids, strict=True)}
             model = pin.buildReducedModel(model, ids, q_ref)
-            text = None  # the URDF no longer describes the reduced model
+            robot = cls(model, urdf=text)  # the full URDF, with what was locked
+            robot.locked_joints = locked
+            return robot
         return cls(model, urdf=text)
 
     # ------------------------------------------------------------ dimensions

@@ -51,6 +51,7 @@ as placo), no damping, status ``"placo"``.
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 import time
 from collections.abc import Sequence
@@ -77,6 +78,15 @@ FRAME_MATCH_TOLERANCE = 1e-9
 
 ACTIVE_TOLERANCE = 1e-9
 """Distance [rad] to a limit below which a joint is reported active."""
+
+GAZE_POINT_PREFIX = "hqp_gaze_point_"
+"""Name prefix of the virtual links placo's gaze tasks act on."""
+
+MIN_GAZE_DISTANCE = 1e-3
+"""Smallest eye-to-target distance [m] the gaze point is placed at."""
+
+MIN_ROLL_LEVER = 1e-3
+"""Smallest ‖l × z‖ (lateral axis vertical) the roll row is scaled by."""
 
 _SUPPORTED = ("translation", "orientation", "gaze", "posture")
 
@@ -151,18 +161,21 @@ class PlacoScheme(Scheme):
                 "pin==3.8.0)") from exc
 
         if robot.urdf is None:
-            raise ModelError("the placo scheme needs the robot's URDF text (robot.urdf); build "
-                             "the robot with hqp.Robot.from_urdf(path) or hqp.manikin()")
+            raise ModelError("the placo scheme needs the robot's URDF text (robot.urdf), and this "
+                             "robot has none (built from a pinocchio model); build it with "
+                             "hqp.Robot.from_urdf(path), from_urdf_string(text) or hqp.manikin()")
         model = robot.model
         bad = [model.names[j] for j in range(1, model.njoints)
                if model.joints[j].nq != 1 or model.joints[j].nv != 1]
         if bad:
             raise ModelError(f"the placo scheme maps one-dof joints by name; joints {bad} have "
                              "several coordinates")
+        self._gaze_points = {}
+        text = placo_urdf(robot.urdf, self._gaze_links())
         with tempfile.TemporaryDirectory(prefix="hqp_placo_") as tmp:
             path = os.path.join(tmp, "robot.urdf")
             with open(path, "w", encoding="utf-8") as f:
-                f.write(robot.urdf)
+                f.write(text)
             try:
                 self.placo_robot = placo.RobotWrapper(path, placo.Flags.ignore_collisions)
             except Exception as exc:  # placo raises plain RuntimeError
@@ -171,31 +184,62 @@ class PlacoScheme(Scheme):
         missing = set(self.joint_names) - set(self.placo_robot.joint_names())
         if missing:
             raise ModelError(f"placo's model lacks joints {sorted(missing)}")
+        # Joints locked in hqp's model stay in placo's, frozen at their value
+        # (masked: placo's δq is 0 on them).
+        self.locked_joints = dict(getattr(robot, "locked_joints", {}) or {})
+        absent = sorted(set(self.locked_joints) - set(self.placo_robot.joint_names()))
+        if absent:
+            raise ModelError(f"the robot's locked joints {absent} are not one-dof joints of its "
+                             "URDF, which placo loads; lock only revolute/prismatic joints")
+        for name, value in self.locked_joints.items():
+            self.placo_robot.set_joint(name, value)
+        self.placo_robot.update_kinematics()
         solver = placo.KinematicsSolver(self.placo_robot)
         solver.mask_fbase(True)
+        for name in self.locked_joints:
+            solver.mask_dof(name)
         solver.enable_joint_limits(self.joint_limits)
         if self.dt is not None:
             solver.dt = self.dt
             solver.enable_velocity_limits(True)
         self.solver = solver
 
+    def _gaze_links(self) -> dict[str, str]:
+        """Names of the virtual gaze-point links placo gets, each with its gaze frame."""
+        links = {}
+        for k, task in enumerate(t for t in self.stack.tasks if t.name == "gaze"):
+            name = f"{GAZE_POINT_PREFIX}{k}"
+            self._gaze_points[id(task)] = name
+            links[name] = task.frame
+        return links
+
     def _add_task(self, task, level: int) -> _Mapping:
         hard = level == 0
         weight = self.level_weights[level] * task.weight
         kind = task.name
+        label = f"{task.label}@{level + 1}"
+        priority = "hard" if hard else "soft"
+        if kind == "gaze":
+            point = self.solver.add_position_task(self._gaze_points[id(task)], np.zeros(3))
+            point.mask.set_axises("xy", "custom")
+            point.configure(f"{label}:sight", priority, weight)
+            roll = None
+            if task.mode == "look_at":
+                roll = self.solver.add_orientation_task(task.frame, np.eye(3))
+                roll.mask.set_axises("z", "custom")
+                roll.configure(f"{label}:roll", priority, weight)
+            pmodel = self.placo_robot.model
+            return _GazeMapping(task, point, roll, weight, priority, pmodel,
+                                pmodel.getFrameId(task.frame),
+                                pmodel.getFrameId(self._gaze_points[id(task)]))
         if kind == "translation":
             frame = self._tcp_frame(task)
             placo_task = self.solver.add_position_task(frame, np.zeros(3))
         elif kind == "orientation":
             placo_task = self.solver.add_orientation_task(task.frame, np.eye(3))
-        elif kind == "gaze" and task.mode == "look_at":
-            placo_task = self.solver.add_orientation_task(task.frame, np.eye(3))
-        elif kind == "gaze":
-            placo_task = self.solver.add_axisalign_task(task.frame, np.asarray(task.sight_axis),
-                                                        np.asarray(task.sight_axis))
         else:  # posture
             placo_task = self.solver.add_joints_task()
-        placo_task.configure(f"{task.label}@{level + 1}", "hard" if hard else "soft", weight)
+        placo_task.configure(label, priority, weight)
         return _Mapping(task, placo_task)
 
     def _tcp_frame(self, task) -> str:
@@ -255,10 +299,10 @@ class PlacoScheme(Scheme):
         robot = self.placo_robot
         for name, value in zip(self.joint_names, q, strict=True):
             robot.set_joint(name, float(value))
-        robot.update_kinematics()
-        for level in self._mappings:
+        for level in self._mappings:  # targets (and gaze points) before placo's kinematics
             for mapping in level:
                 mapping.update(self.robot, q, self.joint_names)
+        robot.update_kinematics()
         before = np.array([robot.get_joint(n) for n in self.joint_names])
         start = time.perf_counter()
         try:
@@ -318,10 +362,6 @@ class _Mapping:
             R = robot.frame_placement(robot.frame_id(task.frame)).rotation
             # e = log(R R*ᵀ) in world axes; with δX = −e this is R*.
             self.placo_task.R_world_frame = pin.exp3(dx) @ R
-        elif kind == "gaze" and task.mode == "look_at":
-            self.placo_task.R_world_frame = _look_at_step(robot, task, e, dx)
-        elif kind == "gaze":
-            self.placo_task.targetAxis_world = _gaze_axis(robot, task, e, dx)
         else:  # posture
             rows = np.arange(len(joint_names)) if task.joints is None else \
                 np.array([robot.joint_index_v(j) for j in task.joints], dtype=int)
@@ -359,26 +399,114 @@ def _look_at_step(robot, task, e: np.ndarray, dx: np.ndarray) -> np.ndarray:
     return pin.exp3(ratio * pin.log3(R_goal @ R.T)) @ R
 
 
-def _gaze_axis(robot, task, e: np.ndarray, dx: np.ndarray) -> np.ndarray:
-    """World axis one step from the current sight axis toward the target direction.
+class _GazeMapping:
+    """A gaze task as placo tasks whose Jacobians are hqp's gaze rows to first order.
 
-    The angle θ between the sight axis and the target direction shrinks by
-    the ratio of the step to the error on the two sight rows (``gain``, or
-    less when ``max_step`` clamps), as hqp's gaze task asks.
+    * the two sight rows: a position task on a virtual point ``P`` fixed to
+      the head on the sight axis, at the eye-to-target distance ``D`` (moved
+      there every step), masked to the two directions normal to the
+      eye-to-target direction ``d``. Its rows ``(v_eye + ω × D a)⊥`` are
+      ``D`` times the change of the sight axis relative to ``d``: the eye's
+      own motion counts, as in hqp's gaze Jacobian (placo's axis-align and
+      orientation tasks leave it out, which is what made the gaze diverge);
+      weight ``w / D²`` (metres turned into radians);
+    * the roll row (``look_at`` mode, ``l_z − roll*`` with ``l`` the lateral
+      axis in the world): an orientation task masked to the rotation about
+      ``u = l × z / ‖l × z‖``, whose rate ``u·ω`` is that row's rate divided
+      by ``‖l × z‖``; weight ``w ‖l × z‖²``. (The look-at orientation as a
+      full orientation target, as before, asked for a rotation that hqp's
+      rows do not: placo's hard level then turned infeasible.)
+
+    Both are given targets one hqp step away: the same fraction
+    ``‖δX‖ / ‖e‖`` of the error as hqp's gaze rows ask for.
     """
-    pose = robot.frame_placement(robot.frame_id(task.frame))
-    axis = pose.rotation @ np.asarray(task.sight_axis)
-    direction = task.target - pose.translation
-    direction = direction / np.linalg.norm(direction)
-    err = float(np.linalg.norm(e[:2]))
-    normal = np.cross(axis, direction)
-    sin_t, cos_t = float(np.linalg.norm(normal)), float(axis @ direction)
-    if err < 1e-12 or sin_t < 1e-12:
-        return direction
-    theta = np.arctan2(sin_t, cos_t)
-    phi = theta * min(float(np.linalg.norm(dx[:2])) / err, 1.0)
-    k = normal / sin_t
-    return np.cos(phi) * axis + np.sin(phi) * np.cross(k, axis)
+
+    def __init__(self, task, point, roll, weight: float, priority: str, pmodel,
+                 head_fid: int, point_fid: int):
+        self.task = task
+        self.priority = priority
+        self.point = point
+        self.roll = roll
+        self.weight = weight
+        self.pmodel = pmodel
+        self.head_fid = head_fid
+        self.point_fid = point_fid
+        self.placo_task = point
+
+    def update(self, robot, q: np.ndarray, joint_names: list[str]) -> None:
+        """Move the virtual point to the target's distance and set both targets."""
+        task = self.task
+        e = np.asarray(task.compute(robot).error, dtype=float)
+        dx = task.desired_step(e)
+        err = float(np.linalg.norm(e))
+        ratio = 1.0 if err < 1e-12 else min(float(np.linalg.norm(dx)) / err, 1.0)
+        pose = robot.frame_placement(robot.frame_id(task.frame))
+        eye = pose.translation
+        sight = np.asarray(task.sight_axis, dtype=float)
+        to_target = task.target - eye
+        D = max(float(np.linalg.norm(to_target)), MIN_GAZE_DISTANCE)
+        d = to_target / D
+        head = self.pmodel.frames[self.head_fid].placement
+        self.pmodel.frames[self.point_fid].placement = head * pin.SE3(np.eye(3), D * sight)
+        frame = _frame_with_last_axis(d)  # rows of .T: e1, e2, d
+        P = eye + D * (pose.rotation @ sight)
+        self.point.target_world = P + ratio * (task.target - P)
+        self.point.mask.R_custom_world = frame.T
+        self.point.configure(self.point.name, self.priority, self.weight / D**2)
+        if self.roll is not None:
+            # Row 3 is l_z − roll* (l the lateral axis in the world): its rate is
+            # ω·(l × z), a rotation about u = l × z / ‖l × z‖ scaled by ‖l × z‖.
+            lateral = pose.rotation @ np.asarray(task.lateral_axis, dtype=float)
+            axis = np.cross(lateral, [0.0, 0.0, 1.0])
+            scale = max(float(np.linalg.norm(axis)), MIN_ROLL_LEVER)
+            u = axis / max(float(np.linalg.norm(axis)), 1e-12)
+            self.roll.R_world_frame = pin.exp3(u * (dx[2] / scale)) @ pose.rotation
+            self.roll.mask.R_custom_world = _frame_with_last_axis(u).T
+            self.roll.configure(self.roll.name, self.priority, self.weight * scale**2)
+
+
+def _frame_with_last_axis(d: np.ndarray) -> np.ndarray:
+    """A rotation (3, 3) whose last column is the unit vector ``d``."""
+    helper = np.array([0.0, 0.0, 1.0]) if abs(d[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    e1 = np.cross(helper, d)
+    e1 /= np.linalg.norm(e1)
+    return np.column_stack([e1, np.cross(d, e1), d])
+
+
+def placo_urdf(urdf: str, gaze_links: dict[str, str] | None = None) -> str:
+    """The URDF text placo loads: kinematics only, plus the virtual gaze points.
+
+    ``<visual>`` and ``<collision>`` elements are removed: the comparator
+    needs no geometry, and their ``package://`` meshes would otherwise have to
+    be found by placo (which has no package path option). Each gaze point is
+    a massless link fixed to its gaze frame's link (placed every step, see
+    :class:`_GazeMapping`).
+
+    Args:
+        urdf: URDF text.
+        gaze_links: Virtual link name -> the URDF link it is fixed to.
+
+    Returns:
+        The URDF text.
+
+    Raises:
+        UnsupportedTaskError: A gaze frame is not a link of the URDF.
+    """
+    text = re.sub(r"<(visual|collision)\b.*?</\1>", "", urdf, flags=re.S)
+    text = re.sub(r"<(visual|collision)\b[^>]*/>", "", text)
+    extra = []
+    for name, parent in (gaze_links or {}).items():
+        if not re.search(rf"<link\s+name\s*=\s*[\"']{re.escape(parent)}[\"']", text):
+            raise UnsupportedTaskError(
+                f"the placo scheme maps a gaze task onto a point fixed to its frame's link, and "
+                f"{parent!r} is not a link of the robot's URDF; use a link name as the gaze frame")
+        extra.append(f'<link name="{name}"/><joint name="{name}_joint" type="fixed">'
+                     f'<parent link="{parent}"/><child link="{name}"/>'
+                     '<origin xyz="1 0 0" rpy="0 0 0"/></joint>')
+    if extra:
+        end = text.rindex("</robot>")
+        text = text[:end] + "\n".join(extra) + "\n" + text[end:]
+    return text
 
 
 def _check_supported(task) -> None:
