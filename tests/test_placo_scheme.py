@@ -165,3 +165,114 @@ def test_look_at_rotation_zeroes_every_gaze_row(manikin, roll):
         rows = [gaze.lateral_axis @ n, gaze.up_axis @ n, (R @ gaze.lateral_axis)[2] - roll]
         np.testing.assert_allclose(rows, 0.0, atol=1e-12)
         np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+
+
+def _example_urdf(relative):
+    from hqp.robot import example_robot_urdf
+
+    path = example_robot_urdf(relative)
+    if path is None:
+        pytest.skip(f"example-robot-data's {relative} is not installed")
+    return path
+
+
+def _reach(robot, scheme_name, tasks, q, steps, **kwargs):
+    """Closed-loop steps; the first task's error norm after each one."""
+    scheme = hqp.make_scheme(scheme_name, robot, [[t] for t in tasks], **kwargs)
+    out = []
+    for _ in range(steps):
+        q = robot.integrate(q, scheme.step(q).dq)
+        robot.update(q)
+        out.append(errors(robot, tasks))
+    return scheme, q, np.array(out)
+
+
+@pytest.mark.parametrize("direction", [(1, 1, 1), (1, 0, 0), (0, 1, 0), (-1, 0, 0), (0, 0, 1),
+                                       (0, -1, 0)])
+def test_manikin_7cm_reach_with_soft_gaze_converges_as_hqp_does(manikin, direction):
+    """Hand hard, look-at gaze soft, 7 cm from rest: the hand within 1 mm in <= 20 steps.
+
+    (Before the gaze went through a point on the sight axis, placo's gaze
+    ignored the eye's own motion: the hand oscillated by cm, or the QP
+    turned infeasible.) The gaze converges too, and joint limits hold.
+    """
+    q = hqp.manikin_rest_configuration(manikin)
+    palm = manikin.frame_pose(q, "right_palm").translation
+    d = np.asarray(direction, dtype=float)
+    target = palm + 0.07 * d / np.linalg.norm(d)
+    T = hqp.make_task("translation", "right_palm", target=target)
+    G = hqp.make_task("gaze", "head", target=target, mode="look_at")
+    _, q, history = _reach(manikin, "placo", [T, G], q, 20)
+    assert np.flatnonzero(history[:, 0] < 1e-3).size > 0
+    assert history[-1, 0] < 1e-6 and history[-1, 1] < 1e-4
+    assert manikin.limit_violation(q).max() <= 1e-9
+    _, _, ref = _reach(manikin, "hqp", [T, G], hqp.manikin_rest_configuration(manikin), 20)
+    assert ref[-1, 0] < 1e-6 and ref[-1, 1] < 1e-4  # the same end as hqp
+
+
+def test_packaged_urdf_with_meshes_loads_and_reaches():
+    """ur5 (package:// meshes): placo gets the kinematics only and reaches a hard pose."""
+    robot = hqp.Robot.from_urdf(_example_urdf("ur_description/urdf/ur5_robot.urdf"))
+    assert "package://" in robot.urdf
+    q = np.array([0.2, -1.2, 1.5, -1.2, -1.5, 0.3])  # elbow bent, away from singularities
+    pose = robot.frame_pose(q, "tool0")
+    T = hqp.make_task("translation", "tool0", target=pose.translation + [0.05, -0.04, 0.03])
+    O = hqp.make_task("orientation", "tool0",
+                      target=pose.rotation @ hqp.geometry.exp3([0.1, 0.0, 0.2]))
+    _, q, history = _reach(robot, "placo", [T, O], q, 15)
+    assert history[-1, 0] < 1e-8 and history[-1, 1] < 1e-6
+    assert robot.limit_violation(q).max() <= 1e-9
+
+
+def test_locked_joints_are_frozen_in_placo_at_their_value():
+    """Panda with joint 7 locked at 0.7 rad and the fingers at 0.02 m: placo reaches too.
+
+    placo loads the full URDF and masks the locked joints at the values hqp
+    froze them at; a different value would move its TCP away from hqp's, and
+    the error (measured by hqp) would not vanish.
+    """
+    path = _example_urdf("panda_description/urdf/panda.urdf")
+    full = hqp.Robot.from_urdf(path)
+    reference = full.neutral()
+    for name, value in (("panda_joint7", 0.7), ("panda_finger_joint1", 0.02),
+                        ("panda_finger_joint2", 0.02)):
+        reference[full.model.joints[full.model.getJointId(name)].idx_q] = value
+    locked = ["panda_joint7", "panda_finger_joint1", "panda_finger_joint2"]
+    robot = hqp.Robot.from_urdf(path, locked_joints=locked, reference=reference)
+    assert robot.nv == 6 and robot.urdf is not None
+    assert robot.locked_joints == pytest.approx(
+        {"panda_joint7": 0.7, "panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02})
+    q = np.array([0.1, -0.5, 0.1, -2.0, 0.1, 1.5])  # inside the limits, elbow bent
+    pose = robot.frame_pose(q, "panda_hand_tcp")
+    T = hqp.make_task("translation", "panda_hand_tcp",
+                      target=pose.translation + [0.04, 0.03, -0.05])
+    O = hqp.make_task("orientation", "panda_hand_tcp", target=pose.rotation)
+    scheme, q, history = _reach(robot, "placo", [T, O], q, 15)
+    _, _, ref = _reach(robot, "hqp", [T, O], np.array([0.1, -0.5, 0.1, -2.0, 0.1, 1.5]), 15)
+    assert history[-1, 0] < 1e-8 and history[-1, 1] < 1e-6
+    assert ref[-1, 0] < 1e-8 and ref[-1, 1] < 1e-6
+    for name, value in robot.locked_joints.items():
+        assert scheme.placo_robot.get_joint(name) == pytest.approx(value, abs=1e-12)
+
+
+def test_a_locked_joint_placo_lacks_is_refused(manikin):
+    """A locked joint that is not a one-dof joint of the URDF raises ModelError naming it."""
+    robot = hqp.Robot.from_urdf_string(manikin.urdf)
+    robot.locked_joints = {"no_such_joint": 0.0}
+    T = hqp.make_task("translation", "right_palm", target=[0.4, -0.2, 0.6])
+    with pytest.raises(hqp.ModelError, match="no_such_joint"):
+        hqp.make_scheme("placo", robot, [[T]])
+
+
+def test_placo_urdf_strips_geometry_and_adds_gaze_points(manikin):
+    """placo_urdf: no visual/collision element left; a gaze frame that is no link is refused."""
+    from hqp.schemes.placo_ import placo_urdf
+
+    text = placo_urdf(
+        '<robot name="r"><link name="a"><visual><geometry><mesh filename="package://x.stl"/>'
+        '</geometry></visual><collision><geometry><box size="1 1 1"/></geometry></collision>'
+        '</link></robot>', {"p": "a"})
+    assert "package://" not in text and "<visual" not in text and "<collision" not in text
+    assert '<child link="p"/>' in text
+    with pytest.raises(hqp.UnsupportedTaskError, match="not a link"):
+        placo_urdf('<robot name="r"><link name="a"/></robot>', {"p": "b"})
