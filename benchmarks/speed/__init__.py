@@ -25,16 +25,15 @@ The solvers
       and on every other installed QP back-end.
     * ``placo (via hqp)``: the ``"placo"`` scheme, if installed.
     * ``placo``: placo's own ``KinematicsSolver`` driven directly: position
-      task hard, orientation and axis-align (gaze) tasks soft with weights
-      0.1 and 0.01, joint limits on, ``update_kinematics()`` +
-      ``solve(True)`` per step. The axis-align task keeps the sight axis on
-      the target (2 rows: placo has no look-at task with a roll row); its
-      target axis is recomputed from the head position each step, outside
-      the timed region. Its Jacobian treats that axis as a fixed world
-      direction (the head's translation is ignored); with the target
-      0.65–0.8 m from the eyes, that feedback lets placo's gaze diverge for
-      a few steps in parts of the lap (with the same directions 20× farther
-      away it tracks within 0.01°). A regularisation task (1e-4) is added.
+      task hard, orientation and gaze tasks soft with weights 0.1 and 0.01,
+      joint limits on, ``update_kinematics()`` + ``solve(True)`` per step.
+      The gaze (2 rows: no roll row) is a position task on a point fixed on
+      the sight axis at the target's distance (moved there before each step,
+      outside the timed region), masked to the two directions normal to the
+      line of sight, as in hqp's placo scheme: placo's axis-align task leaves
+      the eye's own motion out of its Jacobian, and with the target
+      0.65–0.8 m from the eyes its gaze diverged on the swing ×3 (118°). A
+      regularisation task (1e-4) is added.
     * ``pink``: ``pink.solve_ik`` with one weighted QP: a ``FrameTask`` on
       ``right_palm`` with position and orientation costs (``right_palm`` has
       the axes of ``right_hand``, so one frame task carries both the

@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
+from hqp.schemes.placo_ import GAZE_POINT_PREFIX, frame_with_last_axis, placo_urdf
 
 from .look_at import LookAtTask
 from .problems import Problem, TaskSpec
@@ -28,6 +29,9 @@ try:
     import placo
 except ImportError:  # pragma: no cover - depends on the environment
     placo = None
+
+GAZE_POINT = f"{GAZE_POINT_PREFIX}0"
+"""The virtual link placo's gaze task acts on (see :func:`hqp.schemes.placo_.placo_urdf`)."""
 
 PLACO_REGULARIZATION = 1e-4
 """Weight of the regularisation task added to placo's solver."""
@@ -317,9 +321,11 @@ class PlacoRunner(Runner):
             raise RuntimeError("placo is not installed (pip install placo)")
         if problem.urdf is None:
             raise RuntimeError("no URDF for placo")
+        frames = [t.frame for t in problem.tasks if t.kind == "gaze"]
+        gaze = {GAZE_POINT: frames[0]} if frames else {}
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "robot.urdf"
-            path.write_text(problem.urdf, encoding="utf-8")
+            path.write_text(placo_urdf(problem.urdf, gaze), encoding="utf-8")
             self.robot = placo.RobotWrapper(str(path), placo.Flags.ignore_collisions)
         model = problem.robot.model
         names = [model.names[j] for j in range(1, model.njoints)]
@@ -350,19 +356,34 @@ class PlacoRunner(Runner):
             self.setters.append(lambda k, t=task, x=spec.targets:
                                 setattr(t, "R_world_frame", x[k]))
         elif spec.kind == "gaze":
-            task = s.add_axisalign_task(spec.frame, np.array([1.0, 0.0, 0.0]),
-                                        self._direction(spec.frame, spec.targets[0]))
-            self.setters.append(lambda k, t=task, f=spec.frame, x=spec.targets:
-                                setattr(t, "targetAxis_world", self._direction(f, x[k])))
+            # The sight point of hqp's placo scheme (hqp.schemes.placo_._GazeMapping):
+            # a point on the sight axis at the target's distance, masked to the two
+            # directions normal to the line of sight, so that the eye's own motion
+            # is in the Jacobian (placo's axis-align task leaves it out, and its
+            # gaze then diverged on the swing ×3).
+            task = s.add_position_task(GAZE_POINT, spec.targets[0])
+            task.mask.set_axises("xy", "custom")
+            weight, priority = priority_weight(i + 1), "hard" if i == 0 else "soft"
+            self.setters.append(lambda k, t=task, f=spec.frame, x=spec.targets, w=weight,
+                                p=priority: self._set_gaze(t, f, x[k], w, p))
         else:
             task = s.add_joints_task()
             task.set_joints({n: float(spec.targets[j]) for j, n in enumerate(names)})
         task.configure(spec.label, "hard" if i == 0 else "soft", priority_weight(i + 1))
 
-    def _direction(self, frame: str, point: np.ndarray) -> np.ndarray:
-        eye = self.robot.get_T_world_frame(frame)[:3, 3]
-        d = point - eye
-        return d / np.linalg.norm(d)
+    def _set_gaze(self, task, frame: str, target: np.ndarray, weight: float,
+                  priority: str) -> None:
+        """Move the sight point to the target's distance; target, mask and weight."""
+        pose = self.robot.get_T_world_frame(frame)
+        eye = pose[:3, 3]
+        distance = max(float(np.linalg.norm(target - eye)), 1e-3)
+        pmodel = self.robot.model
+        head = pmodel.frames[pmodel.getFrameId(frame)].placement
+        pmodel.frames[pmodel.getFrameId(GAZE_POINT)].placement = head * pin.SE3(
+            np.eye(3), np.array([distance, 0.0, 0.0]))
+        task.target_world = target
+        task.mask.R_custom_world = frame_with_last_axis((target - eye) / distance).T
+        task.configure(task.name, priority, weight / distance**2)
 
     def prepare(self) -> None:
         """Untimed kinematics for the gaze direction, then the targets."""

@@ -2,8 +2,10 @@
 
 `placo <https://github.com/Rhoban/placo>`_ (Rhoban) solves one QP per step
 with ``hard`` tasks (equality constraints) and ``soft`` tasks (weighted
-costs). This scheme loads the robot's URDF into ``placo.RobotWrapper`` and
-maps the stack onto a ``placo.KinematicsSolver``:
+costs). This scheme loads the robot's URDF into ``placo.RobotWrapper`` (kinematics
+only: visual and collision elements are stripped, so ``package://`` meshes
+need not be found; joints locked in hqp's robot stay in placo's model, masked
+at their locked value) and maps the stack onto a ``placo.KinematicsSolver``:
 
 * level 1 is **hard**; levels 2..k are **soft**, with decreasing weights
   (``1, 1e-2, 1e-4, ...`` by default, see ``weights``/``weight_ratio``),
@@ -30,14 +32,14 @@ the task's gain and ``max_step`` carry over):
   ``right_hand`` plus the palm offset); otherwise
   :class:`hqp.UnsupportedTaskError`;
 * ``orientation`` → ``add_orientation_task``;
-* ``gaze`` in ``"look_at"`` mode (3 rows) → ``add_orientation_task`` on the
-  head toward the "look at, head roll ``roll*``" orientation (sight axis on
-  the direction from the eye to the target, lateral axis at height
-  ``roll*``), recomputed each step from the eye position, one hqp step away;
-  in ``"axis"`` mode (2 rows) → ``add_axisalign_task`` (rank 2). Mapping
-  ``look_at`` to axis-align alone left the head roll free: the neck then
-  wandered to its limits and placo's hard level became infeasible
-  mid-sequence;
+* ``gaze`` → a position task on a virtual point fixed on the sight axis at
+  the eye-to-target distance (a link added to the URDF placo loads, placed
+  every step), masked to the two directions normal to the line of sight, so
+  that the eye's own motion is in its Jacobian as in hqp's; in ``"look_at"``
+  mode plus an orientation task masked to the one rotation that changes the
+  head-roll row (see :class:`_GazeMapping`). Before, placo's axis-align /
+  orientation tasks left the eye's motion out: on the manikin a 7 cm reach
+  (hand hard, gaze soft) oscillated by cm or turned infeasible;
 * ``posture`` → ``add_joints_task`` on the task's joints;
 * inequality tasks (``half_space``) and any other task →
   :class:`hqp.UnsupportedTaskError`.
@@ -448,7 +450,7 @@ class _GazeMapping:
         d = to_target / D
         head = self.pmodel.frames[self.head_fid].placement
         self.pmodel.frames[self.point_fid].placement = head * pin.SE3(np.eye(3), D * sight)
-        frame = _frame_with_last_axis(d)  # rows of .T: e1, e2, d
+        frame = frame_with_last_axis(d)  # rows of .T: e1, e2, d
         P = eye + D * (pose.rotation @ sight)
         self.point.target_world = P + ratio * (task.target - P)
         self.point.mask.R_custom_world = frame.T
@@ -461,11 +463,11 @@ class _GazeMapping:
             scale = max(float(np.linalg.norm(axis)), MIN_ROLL_LEVER)
             u = axis / max(float(np.linalg.norm(axis)), 1e-12)
             self.roll.R_world_frame = pin.exp3(u * (dx[2] / scale)) @ pose.rotation
-            self.roll.mask.R_custom_world = _frame_with_last_axis(u).T
+            self.roll.mask.R_custom_world = frame_with_last_axis(u).T
             self.roll.configure(self.roll.name, self.priority, self.weight * scale**2)
 
 
-def _frame_with_last_axis(d: np.ndarray) -> np.ndarray:
+def frame_with_last_axis(d: np.ndarray) -> np.ndarray:
     """A rotation (3, 3) whose last column is the unit vector ``d``."""
     helper = np.array([0.0, 0.0, 1.0]) if abs(d[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
     e1 = np.cross(helper, d)
