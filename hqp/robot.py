@@ -45,21 +45,41 @@ class Robot:
             it to load the same model).
     """
 
-    def __init__(self, model: pin.Model, urdf: str | None = None):
+    def __init__(self, model: pin.Model, urdf: str | None = None,
+                 geometry: pin.GeometryModel | None = None):
         if not isinstance(model, pin.Model):
             raise ModelError(
                 f"Robot expects a pinocchio.Model, got {type(model).__name__}; "
                 "use Robot.from_urdf(path) to load a URDF file"
             )
+        if geometry is not None and not isinstance(geometry, pin.GeometryModel):
+            raise ModelError(f"Robot geometry must be a pinocchio.GeometryModel or None, got "
+                             f"{type(geometry).__name__}; load one with "
+                             "pin.buildGeomFromUrdf(model, path, pin.GeometryType.COLLISION)")
         self.model = model
         self.data = model.createData()
         self.urdf = urdf
+        self.collision_model: pin.GeometryModel | None = geometry
+        self._collision_data: pin.GeometryData | None = None
+        self._recipe: dict | None = None  # how from_urdf built it (pickling rebuilds from it)
         lower = np.array(model.lowerPositionLimit, dtype=float)
         upper = np.array(model.upperPositionLimit, dtype=float)
         # URDF continuous joints come in as +-max float; keep them unbounded.
         big = np.abs(lower) > 1e10
         lower[big] = -np.inf
         upper[np.abs(upper) > 1e10] = np.inf
+        # Joints whose configuration is not one entry per dof (free-flyer,
+        # spherical, planar, continuous): unbounded, and their unit
+        # quaternion / unit complex never gets a position bound.
+        quaternions = []
+        for jid in range(1, model.njoints):
+            joint = model.joints[jid]
+            if joint.nq != joint.nv:
+                lower[joint.idx_q:joint.idx_q + joint.nq] = -np.inf
+                upper[joint.idx_q:joint.idx_q + joint.nq] = np.inf
+                if joint.shortname() in ("JointModelFreeFlyer", "JointModelSpherical"):
+                    quaternions.append(joint.idx_q + joint.nq - 4)
+        self._quaternions = np.array(quaternions, dtype=np.int64)
         if np.any(lower > upper):
             bad = np.flatnonzero(lower > upper)
             raise ModelError(f"model has lower > upper position limit at q indices {bad.tolist()}")
@@ -71,11 +91,17 @@ class Robot:
         self._frame_ids = {model.frames[i].name: i for i in range(model.nframes)}
         self._joint_names_v = _velocity_joint_names(model)
         self._q: np.ndarray | None = None
+        self._updates = 0  # counts update() calls: the lazy caches below key on it
+        self._com_at = -1
+        self._geometry_at = -1
         self._mass_q: np.ndarray | None = None
         self._mass: np.ndarray | None = None
-        # The contract schemes rely on: one q-vector entry per velocity entry
-        # for revolute/prismatic models (true for the manikin). Models with
-        # free-flyers or unbounded joints still work through integrate().
+
+    @property
+    def floating_base(self) -> bool:
+        """True when the model's first joint is a free-flyer (configuration on SE(3) × Rⁿ)."""
+        return self.model.njoints > 1 and \
+            self.model.joints[1].shortname() == "JointModelFreeFlyer"
 
     # ------------------------------------------- copies, pickling, processes
     def copy(self) -> Robot:
@@ -96,14 +122,21 @@ class Robot:
     def __getstate__(self) -> dict:
         """Pickle state: everything but pinocchio's ``Data`` and the thread guard.
 
-        The model pickles through pinocchio (≥ 3); ``Data`` does not (its
-        unpickling fails with ``RuntimeError: input stream error``), so it is
-        rebuilt from the model in :meth:`__setstate__`, and the kinematics of
-        the last :meth:`update` are recomputed.
+        The model pickles through pinocchio (≥ 3); ``Data`` and
+        ``GeometryData`` do not (their unpickling fails), so they are rebuilt
+        in :meth:`__setstate__`, and the kinematics of the last
+        :meth:`update` are recomputed. A collision model loaded by
+        :meth:`from_urdf` is not pickled (tens of MB of meshes) but rebuilt
+        from the URDF text, the floating-base flag, the locked joints and
+        the package folders; its collision pairs are kept.
         """
         state = self.__dict__.copy()
         state.pop("data", None)
         state.pop("_hqp_use_guard", None)
+        state["_collision_data"] = None
+        if state.get("collision_model") is not None and state.get("_recipe") is not None:
+            geom = state.pop("collision_model")
+            state["_hqp_pairs"] = [(int(p.first), int(p.second)) for p in geom.collisionPairs]
         state["_hqp_readonly"] = sorted(k for k, v in state.items()
                                         if isinstance(v, np.ndarray) and not v.flags.writeable)
         return state
@@ -112,38 +145,60 @@ class Robot:
         """Rebuild the robot from :meth:`__getstate__`'s state (new ``Data``)."""
         state = dict(state)
         readonly = state.pop("_hqp_readonly", ())
+        pairs = state.pop("_hqp_pairs", None)
         self.__dict__.update(state)
         for key in readonly:
             self.__dict__[key] = _readonly(np.array(self.__dict__[key]))
         self.data = self.model.createData()
+        if pairs is not None:
+            _, geom = _build_from_recipe(**self._recipe)
+            for first, second in pairs:
+                geom.addCollisionPair(pin.CollisionPair(first, second))
+            self.collision_model = geom
+        self._com_at = self._geometry_at = -1
         if self.__dict__.get("_q") is not None:
             self._update_checked(self._q)
 
     # ------------------------------------------------------------------ build
     @classmethod
-    def from_model(cls, model: pin.Model, urdf: str | None = None) -> Robot:
+    def from_model(cls, model: pin.Model, geometry: pin.GeometryModel | None = None,
+                   urdf: str | None = None) -> Robot:
         """Wrap an existing pinocchio model.
 
         Args:
-            model: Any pinocchio model (a copy is not made).
+            model: Any pinocchio model (a copy is not made), e.g. one built with
+                ``pin.buildModelFromUrdf(path, pin.JointModelFreeFlyer())``.
+            geometry: Its collision ``pin.GeometryModel`` (coal shapes), or None.
             urdf: The URDF text, if known.
         """
-        return cls(model, urdf=urdf)
+        return cls(model, urdf=urdf, geometry=geometry)
 
     @classmethod
-    def from_urdf(cls, path: str | os.PathLike, locked_joints: Sequence[str] = (),
-                  reference: np.ndarray | None = None) -> Robot:
-        """Load a URDF file.
+    def from_urdf(cls, path: str | os.PathLike, floating_base: bool = False,
+                  locked_joints: Sequence[str] = (),
+                  package_dirs: Sequence[str | os.PathLike] = (),
+                  reference: np.ndarray | None = None, geometry: bool = True) -> Robot:
+        """Load a URDF file, with its collision geometry.
 
         Args:
             path: Path to the ``.urdf`` file.
-            locked_joints: Joint names to lock (removed from the model) at the
-                ``reference`` configuration.
-            reference: Configuration (nq,) at which locked joints are frozen;
-                the neutral configuration when None.
+            floating_base: Put a free-flyer joint (``pin.JointModelFreeFlyer``)
+                between the world and the root link: the configuration is then
+                on SE(3) × Rⁿ (``q[:3]`` base position [m], ``q[3:7]`` base
+                quaternion (x, y, z, w)), nq = nv + 1, and the base is unbounded.
+            locked_joints: Joint names to lock (removed from the model, and
+                the collision model reduced consistently) at ``reference``.
+            package_dirs: Folders in which ``package://`` mesh paths are looked
+                up (each must contain the package's folder). By default the
+                URDF's folder and its ancestors.
+            reference: Configuration (nq of the full model) at which locked
+                joints are frozen; the neutral configuration when None.
+            geometry: False to skip the collision geometry
+                (:attr:`collision_model` is then None).
 
         Raises:
-            ModelError: The file does not exist or pinocchio cannot parse it.
+            ModelError: The file does not exist, pinocchio cannot parse it, or a
+                collision mesh cannot be found (the message names it).
             JointNotFound: A locked joint is not in the model.
         """
         path = os.fspath(path)
@@ -151,28 +206,64 @@ class Robot:
             raise ModelError(f"URDF file {path!r} does not exist; give the path to a .urdf file")
         with open(path, encoding="utf-8") as f:
             text = f.read()
-        return cls.from_urdf_string(text, locked_joints=locked_joints, reference=reference,
-                                    source=path)
+        dirs = [os.fspath(d) for d in package_dirs] or _ancestors(os.path.dirname(
+            os.path.abspath(path)))
+        return cls.from_urdf_string(text, floating_base=floating_base,
+                                    locked_joints=locked_joints, package_dirs=dirs,
+                                    reference=reference, source=path, geometry=geometry)
 
     @classmethod
-    def from_urdf_string(cls, text: str, locked_joints: Sequence[str] = (),
-                         reference: np.ndarray | None = None, source: str = "<string>") -> Robot:
-        """Build a robot from URDF text (see :meth:`from_urdf` for arguments)."""
+    def from_urdf_string(cls, text: str, floating_base: bool = False,
+                         locked_joints: Sequence[str] = (),
+                         package_dirs: Sequence[str | os.PathLike] = (),
+                         reference: np.ndarray | None = None, source: str = "<string>",
+                         geometry: bool = True) -> Robot:
+        """Build a robot from URDF text (see :meth:`from_urdf` for arguments).
+
+        ``package_dirs`` has no default here (the text has no folder); meshes
+        given by absolute paths resolve without it.
+        """
+        recipe = {"text": text, "floating_base": bool(floating_base),
+                  "locked_joints": tuple(locked_joints),
+                  "package_dirs": tuple(os.fspath(d) for d in package_dirs),
+                  "reference": None if reference is None else np.array(reference, float),
+                  "source": source, "geometry": bool(geometry)}
+        model, geom = _build_from_recipe(**recipe)
+        robot = cls(model, urdf=None if locked_joints else text, geometry=geom)
+        robot._recipe = recipe
+        return robot
+
+    @classmethod
+    def from_mjcf(cls, path: str | os.PathLike, geometry: bool = True) -> Robot:
+        """Load a MuJoCo MJCF file through pinocchio's parser (``pin.buildModelFromMJCF``).
+
+        A ``<freejoint>`` in the file becomes a free-flyer base.
+
+        Args:
+            path: Path to the ``.xml`` file.
+            geometry: False to skip the collision geometry.
+
+        Raises:
+            ModelError: The file does not exist or pinocchio cannot parse it.
+        """
+        path = os.fspath(path)
+        if not os.path.isfile(path):
+            raise ModelError(f"MJCF file {path!r} does not exist; give the path to a MuJoCo "
+                             ".xml file")
         try:
-            model = pin.buildModelFromXML(text)
-        except Exception as exc:  # pinocchio raises plain RuntimeError / ValueError
-            raise ModelError(f"pinocchio could not parse URDF {source}: {exc}") from exc
-        if locked_joints:
-            names = list(model.names)
-            ids = []
-            for name in locked_joints:
-                if name not in names:
-                    raise JointNotFound(name, names[1:])
-                ids.append(model.getJointId(name))
-            q_ref = pin.neutral(model) if reference is None else np.asarray(reference, float)
-            model = pin.buildReducedModel(model, ids, q_ref)
-            text = None  # the URDF no longer describes the reduced model
-        return cls(model, urdf=text)
+            model = pin.buildModelFromMJCF(path)
+        except Exception as exc:
+            raise ModelError(f"pinocchio could not parse MJCF {path}: {exc}") from exc
+        geom = None
+        if geometry:
+            try:
+                geom = pin.buildGeomFromMJCF(model, path, pin.GeometryType.COLLISION)
+            except Exception as exc:
+                raise ModelError(f"pinocchio could not load the collision geometry of MJCF "
+                                 f"{path}: {exc}; pass geometry=False to skip it") from exc
+            if geom.ngeoms == 0:
+                geom = None
+        return cls(model, geometry=geom)
 
     # ------------------------------------------------------------ dimensions
     @property
@@ -220,6 +311,10 @@ class Robot:
                              margin: float = 0.0) -> np.ndarray:
         """A configuration drawn uniformly inside the (finite) joint limits.
 
+        Unbounded one-dof joints are drawn in [-π, π]; a free-flyer base's
+        position in [-1, 1]³ m and its orientation from a normalised random
+        quaternion (so the result is always a valid, finite configuration).
+
         Args:
             rng: Random generator (a fresh default one when None).
             margin: Fraction of each range kept clear at both ends, in [0, 0.5).
@@ -230,6 +325,8 @@ class Robot:
         lo[unbounded], hi[unbounded] = -np.pi, np.pi
         span = hi - lo
         q = rng.uniform(lo + margin * span, hi - margin * span)
+        if self.floating_base:  # base position in a 2 m cube around the origin
+            q[:3] = rng.uniform(-1.0, 1.0, 3)
         if self.model.nq != self.model.nv:
             # Normalise quaternion / unit-complex parts by a round trip.
             q = pin.integrate(self.model, pin.normalize(self.model, q), np.zeros(self.nv))
@@ -239,7 +336,8 @@ class Robot:
         """Validate a configuration and return it as a float array (nq,).
 
         Raises:
-            ConfigurationError: Wrong length or not a vector.
+            ConfigurationError: Wrong length, not a vector, or a free-flyer's
+                (or spherical joint's) quaternion not of unit norm.
             NonFiniteError: NaN or inf entries.
         """
         try:
@@ -257,6 +355,13 @@ class Robot:
         if not math.isfinite(arr @ arr) and not np.all(np.isfinite(arr)):
             bad = np.flatnonzero(~np.isfinite(arr)).tolist()
             raise NonFiniteError(f"{name} has non-finite entries at indices {bad}")
+        for i in self._quaternions:
+            norm2 = arr[i] ** 2 + arr[i + 1] ** 2 + arr[i + 2] ** 2 + arr[i + 3] ** 2
+            if abs(norm2 - 1.0) > QUATERNION_TOLERANCE:
+                raise ConfigurationError(
+                    f"{name}[{i}:{i + 4}] (a joint's quaternion x, y, z, w) has norm "
+                    f"{math.sqrt(norm2):.6g}, expected 1 (within {QUATERNION_TOLERANCE:g} on the "
+                    "squared norm); normalise it with pinocchio.normalize(robot.model, q)")
         return arr
 
     def check_tangent(self, dq: np.ndarray, name: str = "dq") -> np.ndarray:
@@ -307,6 +412,7 @@ class Robot:
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
         self._q = q.copy()
+        self._updates += 1
 
     @property
     def q(self) -> np.ndarray:
@@ -356,6 +462,62 @@ class Robot:
         data = self.model.createData()
         pin.framesForwardKinematics(self.model, data, q)
         return pin.SE3(data.oMf[fid])
+
+    # ----------------------------------------------------- centre of mass
+    def com(self, q: np.ndarray | None = None) -> np.ndarray:
+        """Centre of mass in the world (3,) [m].
+
+        Args:
+            q: Configuration (nq,): runs the kinematics on scratch data (the
+                step cache is untouched). None: the CoM at the last
+                :meth:`update` (cached, see :meth:`com_jacobian`).
+        """
+        if q is None:
+            self._com_terms()
+            return self.data.com[0].copy()
+        q = self.check_configuration(q)
+        return np.array(pin.centerOfMass(self.model, self.model.createData(), q))
+
+    def com_jacobian(self) -> np.ndarray:
+        """Jacobian of the centre of mass at the last :meth:`update` (3, nv) [m/rad].
+
+        Computed on the first call after an update (``pin.jacobianCenterOfMass``
+        on the kinematics :meth:`update` already ran) and cached, so robots
+        without a CoM task never pay for it. The returned array is the cache:
+        do not modify it.
+        """
+        self._com_terms()
+        return self.data.Jcom
+
+    def _com_terms(self) -> None:
+        if self._com_at != self._updates:
+            if self._q is None:
+                raise ConfigurationError("robot.update(q) has not been called yet")
+            pin.jacobianCenterOfMass(self.model, self.data, False)
+            self._com_at = self._updates
+
+    # ------------------------------------------------------------- collision
+    @property
+    def collision_data(self) -> pin.GeometryData | None:
+        """Collision data of :attr:`collision_model`, placed at the last :meth:`update`.
+
+        ``pin.updateGeometryPlacements`` runs on the first access after an
+        update (not in :meth:`update`: robots without a distance task never
+        pay for it). Rebuilt when collision pairs were added to
+        :attr:`collision_model` since it was made. None without a collision
+        model.
+        """
+        geom = self.collision_model
+        if geom is None:
+            return None
+        gd = self._collision_data
+        if gd is None or len(gd.activeCollisionPairs) != len(geom.collisionPairs):
+            gd = self._collision_data = pin.GeometryData(geom)
+            self._geometry_at = -1
+        if self._geometry_at != self._updates and self._q is not None:
+            pin.updateGeometryPlacements(self.model, self.data, geom, gd)
+            self._geometry_at = self._updates
+        return gd
 
     # ----------------------------------------------------------------- metric
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -437,6 +599,63 @@ def resolve_metric(spec: MetricSpec, nv: int, inertia=None) -> np.ndarray | None
             raise InvalidInputError("the metric W must be symmetric")
         return w
     raise ShapeError(f"metric W has shape {w.shape}, expected ({nv},) weights or ({nv}, {nv})")
+
+
+QUATERNION_TOLERANCE = 1e-6
+"""Largest accepted ``| ‖quat‖² − 1 |`` of a free-flyer's or spherical joint's quaternion."""
+
+
+def _ancestors(folder: str) -> list[str]:
+    """``folder`` and every folder above it (where ``package://`` paths may resolve)."""
+    out = [folder]
+    while os.path.dirname(out[-1]) != out[-1]:
+        out.append(os.path.dirname(out[-1]))
+    return out
+
+
+def _build_from_recipe(text: str, floating_base: bool, locked_joints: tuple,
+                       package_dirs: tuple, reference: np.ndarray | None, source: str,
+                       geometry: bool) -> tuple[pin.Model, pin.GeometryModel | None]:
+    """The model and collision model :meth:`Robot.from_urdf_string` builds."""
+    try:
+        if floating_base:
+            model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
+        else:
+            model = pin.buildModelFromXML(text)
+    except Exception as exc:  # pinocchio raises plain RuntimeError / ValueError
+        raise ModelError(f"pinocchio could not parse URDF {source}: {exc}") from exc
+    geom = None
+    if geometry and "<collision" in text:
+        try:
+            geom = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.COLLISION,
+                                               package_dirs=list(package_dirs))
+        except ValueError as exc:
+            raise ModelError(
+                f"could not load the collision geometry of URDF {source}: {exc} (looked in "
+                f"package_dirs={list(package_dirs)}); pass package_dirs=[folder containing "
+                "the package folder] or geometry=False to skip collision geometry") from exc
+        if geom.ngeoms == 0:
+            geom = None
+    if locked_joints:
+        names = list(model.names)
+        ids = []
+        for name in locked_joints:
+            if name not in names:
+                raise JointNotFound(name, names[1:])
+            ids.append(model.getJointId(name))
+        if reference is None:
+            q_ref = pin.neutral(model)
+        else:
+            q_ref = np.asarray(reference, float)
+            if q_ref.shape != (model.nq,):
+                raise ConfigurationError(
+                    f"reference has shape {q_ref.shape}, expected ({model.nq},) (the full "
+                    "model's nq, before locking joints)")
+        if geom is None:
+            model = pin.buildReducedModel(model, ids, q_ref)
+        else:
+            model, geom = pin.buildReducedModel(model, geom, ids, q_ref)
+    return model, geom
 
 
 def _velocity_joint_names(model: pin.Model) -> list[str]:
