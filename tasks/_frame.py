@@ -89,3 +89,54 @@ def pick_frame(robot: hqp.Robot, preferred: str) -> str:
     names = robot.frame_names
     return preferred if preferred in names else names[-1]
 
+
+
+def as_pose(value, what: str, owner: str) -> pin.SE3:
+    """Validate a pose (a copy): a ``pin.SE3`` or a homogeneous (4, 4) array.
+
+    Raises:
+        hqp.ShapeError: Not (4, 4).
+        hqp.NonFiniteError: Non-finite entries.
+        hqp.TaskDefinitionError: The rotation block is not a rotation, or the
+            last row is not (0, 0, 0, 1).
+    """
+    if isinstance(value, pin.SE3):
+        arr = np.array(value.homogeneous, dtype=float)
+    else:
+        arr = np.array(value, dtype=float)
+        if arr.shape != (4, 4):
+            raise hqp.ShapeError(f"{owner}: {what} has shape {arr.shape}, expected a pin.SE3 "
+                                 "or a homogeneous (4, 4) transform")
+    if not np.all(np.isfinite(arr)):
+        raise hqp.NonFiniteError(f"{owner}: {what} has non-finite entries")
+    if np.abs(arr[3] - [0.0, 0.0, 0.0, 1.0]).max() > 1e-12:
+        raise hqp.TaskDefinitionError(f"{owner}: {what} has last row {arr[3].tolist()}, "
+                                      "expected [0, 0, 0, 1] (a homogeneous transform)")
+    rotation = hqp.as_rotation(arr[:3, :3], f"{what}'s rotation", owner)
+    return pin.SE3(rotation, arr[:3, 3].copy())
+
+
+def pose_terms_into(pose: np.ndarray, target: pin.SE3, J_local: np.ndarray,
+                    convention: str, error: np.ndarray, jacobian: np.ndarray) -> None:
+    """Error (6,) and Jacobian (6, nv) of a pose toward ``target`` (see :class:`tasks.frame.Frame`).
+
+    Args:
+        pose: The frame's pose, homogeneous (4, 4).
+        target: Target pose.
+        J_local: The frame's Jacobian in its own (LOCAL) axes (6, nv).
+        convention: ``"world"`` or ``"local"``.
+        error: Output (6,): [m, rad].
+        jacobian: Output (6, nv).
+    """
+    R = pose[:3, :3]
+    Rd = target.rotation
+    if convention == "world":
+        error[:3] = pose[:3, 3] - target.translation
+        jacobian[:3] = R @ J_local[:3]
+        rel = Rd.T @ R
+        error[3:] = Rd @ pin.log3(rel)
+        jacobian[3:] = (Rd @ pin.Jlog3(rel)) @ J_local[3:]
+    else:
+        rel = target.actInv(pin.SE3(R.copy(), pose[:3, 3].copy()))
+        error[:] = pin.log6(rel).vector
+        jacobian[:] = pin.Jlog6(rel) @ J_local

@@ -1,0 +1,90 @@
+"""Centre-of-mass task: the robot's CoM (or some of its coordinates) to a target."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import hqp
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def parse_axes(axes: str, owner: str) -> np.ndarray:
+    """World axis indices of an axes string such as ``"xy"`` (distinct, in order)."""
+    if not isinstance(axes, str) or not axes or any(a not in _AXES for a in axes) \
+            or len(set(axes)) != len(axes):
+        raise hqp.TaskDefinitionError(f"{owner}: axes must be distinct letters of 'xyz' (e.g. "
+                                      f"'xyz' or 'xy'), got {axes!r}")
+    return np.array([_AXES[a] for a in axes], dtype=np.int64)
+
+
+class CoM(hqp.Task):
+    """Centre of mass of the whole robot toward a target point.
+
+    Error ``e = c(q)[axes] − c*[axes]`` [m] in world axes; Jacobian
+    ``J_com[axes]`` (``pin.jacobianCenterOfMass``, computed once per step on
+    the kinematics :meth:`hqp.Robot.update` ran, see
+    :meth:`hqp.Robot.com_jacobian`).
+
+    Args:
+        target: Target CoM position in the world (3,) [m] (only ``axes`` are
+            used); set later with :meth:`set_target` if None.
+        axes: The world axes constrained, e.g. ``"xy"`` for the ground
+            projection only (2 rows); default all three.
+        gain, weight, label, max_step: See :class:`hqp.Task`.
+    """
+
+    name = "com"
+
+    def __init__(self, target=None, *, axes: str = "xyz", gain: float = 1.0,
+                 weight: float = 1.0, label: str | None = None, max_step: float | None = None):
+        super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
+        self.axes = axes
+        self._idx = parse_axes(axes, "CoM")
+        self._target: np.ndarray | None = None
+        if target is not None:
+            self.set_target(target)
+
+    @property
+    def dim(self) -> int:
+        """One row per axis in ``axes`` (3 by default)."""
+        return len(self._idx)
+
+    @property
+    def target(self) -> np.ndarray | None:
+        """The target CoM (3,) [m] (a copy), or None."""
+        return None if self._target is None else self._target.copy()
+
+    def set_target(self, position) -> None:
+        """Set the target CoM position (3,) [m] (copied)."""
+        self._target = hqp.as_vector(position, 3, "target", "CoM")
+
+    def set_target_from_configuration(self, robot: hqp.Robot, q) -> None:
+        """Set the target to the CoM at ``q``."""
+        self.set_target(robot.com(q))
+
+    @classmethod
+    def example(cls, robot: hqp.Robot, rng: np.random.Generator) -> CoM:
+        """A random target within 0.3 m of the origin."""
+        return cls(target=rng.uniform(-0.3, 0.3, 3))
+
+    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
+        """Error and Jacobian at the robot's last update."""
+        e, J = np.empty(self.dim), np.empty((self.dim, robot.nv))
+        self.compute_into(robot, e, J)
+        return hqp.TaskTerm(e, J)
+
+    def compute_into(self, robot: hqp.Robot, error: np.ndarray,
+                     jacobian: np.ndarray) -> tuple[None, None]:
+        """:meth:`compute` written into the step loop's arrays (see hqp.Task)."""
+        if self._target is None:
+            raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(position)")
+        Jc = robot.com_jacobian()
+        c = robot.data.com[0]
+        error[:] = c[self._idx] - self._target[self._idx]
+        jacobian[:] = Jc[self._idx]
+        return None, None
+
+    def _params(self) -> str:
+        return (f"axes={self.axes!r}, "
+                f"target={None if self._target is None else self._target.tolist()}")

@@ -1,0 +1,117 @@
+"""Frame task: the pose (position and orientation) of a frame to a target pose."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+import hqp
+
+from ._frame import FramePlacement, as_pose, pick_frame, pose_terms_into
+
+CONVENTIONS = ("world", "local")
+
+
+class Frame(hqp.Task):
+    """Pose of a frame toward a target pose (6 rows: 3 translation, 3 rotation).
+
+    Two error conventions; the default is ``"world"``:
+
+    * ``"world"`` (world-aligned, pinocchio's ``LOCAL_WORLD_ALIGNED``):
+      ``e = (p − p*, R* log3(R*ᵀ R))`` — the frame origin's position error in
+      world axes [m] and the rotation vector taking ``R*`` to ``R``, in world
+      axes [rad]. Jacobian ``(J_v,world, R* Jlog3(R*ᵀ R) J_ω,local)``, exact.
+      The task is exactly the :class:`~tasks.translation.Translation` and
+      :class:`~tasks.orientation.Orientation` tasks of the frame stacked: a
+      step with gain < 1 moves the origin along the straight line to ``p*``,
+      and a target or error read off a plot means the same thing in all
+      three tasks.
+    * ``"local"``: ``e = log6(T*⁻¹ T)`` (pink's and placo's ``FrameTask``):
+      a twist in the **target** frame's axes whose linear part couples with
+      the rotation (a screw motion: with gain < 1 the origin follows a helix,
+      not the line to the target). Jacobian ``Jlog6(T*⁻¹ T) J_local``, exact.
+
+    Why world by default: the translation rows of a local log6 are neither
+    world nor frame axes (they are the target's, twisted by the rotation
+    error), which is the usual confusion (pink issue #153: a "position"
+    error that is not the position difference); world-aligned rows equal
+    ``p − p*`` and can be compared with a measured position directly.
+
+    Args:
+        frame: Frame name (e.g. ``"left_sole_link"``).
+        target: Target pose, a ``pin.SE3`` or a homogeneous (4, 4) array in the
+            world; set later with :meth:`set_target` if None.
+        convention: ``"world"`` or ``"local"`` (see above).
+        gain, weight, label, max_step: See :class:`hqp.Task`.
+    """
+
+    name = "frame"
+
+    def __init__(self, frame: str, target=None, *, convention: str = "world",
+                 gain: float = 1.0, weight: float = 1.0, label: str | None = None,
+                 max_step: float | None = None):
+        super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
+        if not isinstance(frame, str):
+            raise hqp.TaskDefinitionError(f"Frame: frame must be a frame name (str), got "
+                                          f"{frame!r}")
+        if convention not in CONVENTIONS:
+            raise hqp.TaskDefinitionError(f"Frame: convention must be one of {CONVENTIONS}, "
+                                          f"got {convention!r}")
+        self.frame = frame
+        self.convention = convention
+        self.frame_id: int | None = None
+        self._placement = FramePlacement()
+        self._target: pin.SE3 | None = None
+        if target is not None:
+            self.set_target(target)
+
+    @property
+    def dim(self) -> int:
+        """6 rows: translation (x, y, z) [m], then rotation vector [rad]."""
+        return 6
+
+    @property
+    def target(self) -> pin.SE3 | None:
+        """The target pose (a copy), or None."""
+        return None if self._target is None else pin.SE3(self._target)
+
+    def set_target(self, pose) -> None:
+        """Set the target pose: a ``pin.SE3`` or a homogeneous (4, 4) array (copied)."""
+        self._target = as_pose(pose, "target", "Frame")
+
+    def set_target_from_configuration(self, robot: hqp.Robot, q) -> None:
+        """Set the target to the frame's pose at ``q``."""
+        self.set_target(robot.frame_pose(q, self.frame))
+
+    @classmethod
+    def example(cls, robot: hqp.Robot, rng: np.random.Generator) -> Frame:
+        """The hand (or last) frame toward a random pose."""
+        target = pin.SE3(pin.exp3(rng.uniform(-1.5, 1.5, 3)), rng.uniform(-0.5, 0.5, 3))
+        return cls(pick_frame(robot, "right_hand"), target=target)
+
+    def bind(self, robot: hqp.Robot) -> None:
+        """Resolve the frame name (raises hqp.FrameNotFound)."""
+        self.frame_id = robot.frame_id(self.frame)
+        self._placement = FramePlacement()
+
+    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
+        """Error (6,) and Jacobian (6, nv) at the robot's last update."""
+        e, J = np.empty(6), np.empty((6, robot.nv))
+        self.compute_into(robot, e, J)
+        return hqp.TaskTerm(e, J)
+
+    def compute_into(self, robot: hqp.Robot, error: np.ndarray,
+                     jacobian: np.ndarray) -> tuple[None, None]:
+        """:meth:`compute` written into the step loop's arrays (see hqp.Task)."""
+        if self._target is None:
+            raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(pose)")
+        if self.frame_id is None:
+            self.bind(robot)
+        data = robot.data
+        J_local = pin.getFrameJacobian(robot.model, data, self.frame_id, pin.LOCAL)
+        pose_terms_into(self._placement.homogeneous(data, self.frame_id), self._target,
+                        J_local, self.convention, error, jacobian)
+        return None, None
+
+    def _params(self) -> str:
+        return f"frame={self.frame!r}, convention={self.convention!r}"
