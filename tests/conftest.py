@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import hqp
@@ -79,3 +80,10 @@ def far_reach(robot):
     T = hqp.make_task("translation", "right_palm", target=palm + [1.0, -0.3, 0.2])
     G = hqp.make_task("gaze", "head", target=palm + [1.0, -0.3, 0.2], gain=0.5)
     return q, [[T], [G]]
+
+
+def random_pose(rng: np.random.Generator) -> pin.SE3:
+    """A pose drawn from ``rng`` (``pin.SE3.Random`` draws from a global C generator that
+    no seed controls, which made tests depend on the order they ran in)."""
+    rotation = pin.exp3(rng.normal(size=3))
+    return pin.SE3(rotation, rng.uniform(-1.0, 1.0, 3))
