@@ -1,6 +1,14 @@
 """``python -m hqp_benchmarks playback``: UE-ADL captures played back on the manikin (paper §IV.B).
 
-For each trial (ADL001 forward reach FR1, reach across AR1, drinking DR1):
+Data: the vendored UE-ADL subset (:func:`hqp_benchmarks.data.default_data_dir`,
+ADL001 static + FR1, AR1, FL1, AL1) or ``--data DIR``, any folder in the
+database's layout (e.g. ``../shared/data/ue-adl``); ``--subjects`` and
+``--trials all`` (every trial with an ``*angles.csv``) choose what is played.
+
+Every trial is compared with the lab's ``*angles.csv`` in the lab's
+conventions (:data:`hqp.playback.UE_ADL_ANGLES`: sign, zero and forearm-twist
+source per column), per participant. The detailed analysis below runs on the
+first participant's ``--detail`` trials (default FR1, AR1, DR1 when present):
 
 1. segment orientations from the marker clusters (static-trial calibration,
    subject world, thorax kept still, forearm twist from the hand), played
@@ -37,11 +45,14 @@ import hqp
 from hqp import metrics
 from hqp.playback import (
     DEFAULT_FILTER,
+    UE_ADL_ANGLES,
+    LabAngle,
     MarkerData,
     PlaybackResult,
     SegmentOrientations,
     adapt,
     fill_gaps,
+    lab_angle,
     manikin_for_subject,
     read_lab_angles,
     read_subject_info,
@@ -50,13 +61,17 @@ from hqp.playback import (
     segment_orientations,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_DATA = ROOT.parent / "shared" / "data" / "ue-adl"
-DEFAULT_OUT = ROOT / "benchmarks" / "results" / "playback"
-TRIALS = ("FR1", "AR1", "DR1")
-TRIAL_NAMES = {"FR1": "forward reach", "AR1": "reach across", "DR1": "drinking"}
+from .data import default_data_dir
 
-#: Played-back joint (right side) and lab column of each compared angle.
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_DATA = default_data_dir()
+DEFAULT_OUT = ROOT / "benchmarks" / "results" / "playback"
+#: Trials given the detailed analysis (those present in the data folder).
+TRIALS = ("FR1", "AR1", "DR1")
+TRIAL_NAMES = {"F": "forward reach", "A": "reach across", "DR": "drinking"}
+
+#: Played-back joint (right side; the trial's side is used) and lab column of
+#: the two angles compared raw (no convention) in the detailed section.
 LAB_ANGLES = {
     "elbow_flexion": ("right_elbow_flexion", "elbow flexion-extension"),
     "forearm_pronation": ("right_forearm_pronation", "forearm pronation-supination"),
@@ -69,6 +84,48 @@ CASES = {2: ("gaze", "translation", "orientation"), 3: ("gaze", "orientation", "
 
 
 # ------------------------------------------------------------ capture side
+def trial_side(code: str) -> str:
+    """The moving hand of a UE-ADL trial code: "R" or "L".
+
+    ``F<s><n>`` / ``A<s><n>`` name the hand ``<s>``; the drinking trial
+    ``DR1`` is the right hand's (the database's naming).
+
+    Raises:
+        InvalidInputError: The code is not a UE-ADL trial code.
+    """
+    if len(code) >= 2 and code[0] in "FA" and code[1] in "LR":
+        return code[1]
+    if code.startswith("DR"):
+        return "R"
+    raise hqp.InvalidInputError(
+        f"trial code {code!r} is not a UE-ADL code; expected F<L|R><n>, A<L|R><n> or DR<n> "
+        "(e.g. FR1, AL3, DR1)")
+
+
+def trial_name(code: str) -> str:
+    """Human-readable task of a trial code, e.g. "forward reach, right hand"."""
+    task = TRIAL_NAMES["DR" if code.startswith("DR") else code[0]]
+    return f"{task}, {'right' if trial_side(code) == 'R' else 'left'} hand"
+
+
+def find_subjects(data_dir: Path) -> list[str]:
+    """Participant folders of a UE-ADL folder: those holding ``<id>_static.csv``."""
+    return sorted(p.name for p in Path(data_dir).iterdir()
+                  if p.is_dir() and (p / f"{p.name}_static.csv").is_file())
+
+
+def find_trials(data_dir: Path, subject: str) -> list[str]:
+    """Trial codes of a participant with both the capture and its ``*angles.csv``.
+
+    Ordered forward, across, drinking; right hand before left; by repetition.
+    """
+    folder = Path(data_dir) / subject
+    codes = [p.name[len(subject):-len("angles.csv")] for p in folder.glob(f"{subject}*angles.csv")]
+    codes = [c for c in codes if (folder / f"{subject}{c}.csv").is_file()]
+    rank = {"F": 0, "A": 1, "D": 2}
+    return sorted(codes, key=lambda c: (rank.get(c[0], 3), c[1] != "R", c))
+
+
 def fingertip(trial: MarkerData, world_rotation: np.ndarray, marker: str = "RFTP",
               cutoff: float = CUTOFF) -> np.ndarray:
     """Fingertip path [m] in the subject world, gap-filled and low-passed, shape (k, 3).
@@ -157,6 +214,43 @@ def compare_angle(ours_deg: np.ndarray, lab_deg: np.ndarray, static_deg: float,
 
 
 @dataclass
+class ConventionComparison:
+    """A played-back joint in the lab's convention against the lab's column.
+
+    Attributes:
+        column: Lab column.
+        joint: Manikin joint.
+        correlation: Pearson r of the converted angle with the lab's (positive
+            when the sign convention holds).
+        rms: RMS of (converted − lab) [deg].
+        mean_difference: Mean of (converted − lab) [deg].
+        lab_std: Standard deviation of the lab's angle over the trial [deg].
+        frames: Number of frames compared.
+    """
+
+    column: str
+    joint: str
+    correlation: float
+    rms: float
+    mean_difference: float
+    lab_std: float
+    frames: int
+
+
+def compare_convention(convention: LabAngle, joint: str, ours_deg: np.ndarray,
+                       lab_deg: np.ndarray, static_deg: float) -> ConventionComparison:
+    """Compare a manikin angle [deg], converted by ``convention``, with the lab's [deg]."""
+    x = lab_angle(convention, ours_deg, static_deg)
+    ok = np.isfinite(x) & np.isfinite(lab_deg)
+    x, y = x[ok], np.asarray(lab_deg, dtype=float)[ok]
+    r = float(np.corrcoef(x, y)[0, 1]) if x.size > 1 and x.std() > 0 and y.std() > 0 else 0.0
+    return ConventionComparison(
+        column=convention.column, joint=joint, correlation=r,
+        rms=float(np.sqrt(np.mean((x - y) ** 2))), mean_difference=float(np.mean(x - y)),
+        lab_std=float(np.std(y)), frames=int(ok.sum()))
+
+
+@dataclass
 class TrialPlayback:
     """One trial played back and compared with the lab's angles.
 
@@ -177,6 +271,10 @@ class TrialPlayback:
         variants: Pronation source -> comparison, for other ``pronation=``
             options of :func:`hqp.playback.segment_orientations`.
         seconds: Wall time of the play-back [s].
+        subject: Participant code.
+        side: Moving hand, "R" or "L".
+        conventions: Lab column -> :class:`ConventionComparison` (the lab's
+            conventions, :data:`hqp.playback.UE_ADL_ANGLES`).
     """
 
     trial: str
@@ -192,6 +290,9 @@ class TrialPlayback:
     comparison: dict[str, AngleComparison]
     variants: dict[str, dict[str, AngleComparison]] = field(default_factory=dict)
     seconds: float = 0.0
+    subject: str = ""
+    side: str = "R"
+    conventions: dict[str, ConventionComparison] = field(default_factory=dict)
 
     @property
     def lab_frames(self) -> slice:
@@ -200,18 +301,29 @@ class TrialPlayback:
         return slice(self.onset, self.onset + n)
 
 
+_STATIC_CACHE: dict[tuple, np.ndarray] = {}
+
+
 def _static_posture(static: MarkerData, robot: hqp.Robot, side: str, pronation: str,
                     scheme: str) -> np.ndarray:
-    """Median played-back posture of the static trial (nq,) [rad]."""
-    so = segment_orientations(static, static, side=side, world="subject", thorax="still",
-                              pronation=pronation)
-    return np.median(adapt(robot, so, scheme=scheme).q, axis=0)
+    """Median played-back posture of the static trial (nq,) [rad] (cached per robot)."""
+    key = (str(static.path), id(robot), side, pronation, scheme)
+    if key not in _STATIC_CACHE:
+        so = segment_orientations(static, static, side=side, world="subject", thorax="still",
+                                  pronation=pronation)
+        _STATIC_CACHE[key] = np.median(adapt(robot, so, scheme=scheme).q, axis=0)
+    return _STATIC_CACHE[key]
+
+
+def _side_joint(joint: str, side: str) -> str:
+    return joint.replace("right_", "left_", 1) if side == "L" else joint
 
 
 def _compare(robot: hqp.Robot, q: np.ndarray, static_q: np.ndarray, lab: dict,
-             frames: slice) -> dict[str, AngleComparison]:
+             frames: slice, side: str = "R") -> dict[str, AngleComparison]:
     out = {}
     for name, (joint, column) in LAB_ANGLES.items():
+        joint = _side_joint(joint, side)
         j = robot.joint_index_v(joint)
         ours = np.degrees(q[frames, j])
         lab_values = lab[column][: len(ours)]
@@ -234,7 +346,7 @@ def _speed_check(v: np.ndarray, lab_speed: np.ndarray, onset: int) -> dict[str, 
 
 
 def play_trial(data_dir: Path, subject: str, trial: str, robot: hqp.Robot, *,
-               side: str = "R", scheme: str = "stack",
+               side: str | None = None, scheme: str = "stack",
                pronation_variants: Sequence[str] = ()) -> TrialPlayback:
     """Play one UE-ADL trial back and compare it with the lab's angles.
 
@@ -243,14 +355,18 @@ def play_trial(data_dir: Path, subject: str, trial: str, robot: hqp.Robot, *,
         subject: Participant code, e.g. "ADL001".
         trial: Trial code, e.g. "FR1".
         robot: The manikin.
-        side: Captured arm ("R"; the lab angles are the right arm's).
+        side: Captured arm, "R" or "L"; default the trial's moving hand
+            (:func:`trial_side`), whose angles the lab's file holds.
         scheme: Play-back scheme.
         pronation_variants: Other forearm-twist sources ("forearm") to
             compare as well (the main play-back uses the hand's).
 
     Returns:
-        The :class:`TrialPlayback`.
+        The :class:`TrialPlayback`, with the lab-convention comparisons
+        (:data:`hqp.playback.UE_ADL_ANGLES`; the forearm-twist play-back they
+        need is run as well).
     """
+    side = trial_side(trial) if side is None else side
     folder = Path(data_dir) / subject
     static = read_vicon_csv(folder / f"{subject}_static.csv")
     capture = read_vicon_csv(folder / f"{subject}{trial}.csv")
@@ -259,7 +375,7 @@ def play_trial(data_dir: Path, subject: str, trial: str, robot: hqp.Robot, *,
     start = time.perf_counter()
     played = adapt(robot, so, scheme=scheme)
     seconds = time.perf_counter() - start
-    tip = fingertip(capture, so.world_rotation)
+    tip = fingertip(capture, so.world_rotation, marker=f"{side}FTP")
     v = speed(tip, capture.rate)
     onset, offset = movement_window(v)
     frames = slice(onset, onset + len(lab[LAB_ANGLES["elbow_flexion"][1]]))
@@ -268,14 +384,28 @@ def play_trial(data_dir: Path, subject: str, trial: str, robot: hqp.Robot, *,
         trial=trial, orientations=so, playback=played, static_q=static_q, fingertip=tip,
         speed=v, onset=onset, offset=offset, lab=lab,
         speed_check=_speed_check(v, lab["Finger Velocity"], onset),
-        comparison=_compare(robot, played.q, static_q, lab, frames), seconds=seconds,
+        comparison=_compare(robot, played.q, static_q, lab, frames, side), seconds=seconds,
+        subject=subject, side=side,
     )
-    for source in pronation_variants:
+    twists = {"hand": (played.q, static_q)}
+    needed = {c.twist for c in UE_ADL_ANGLES.values()} | set(pronation_variants)
+    for source in sorted(needed - {"hand"}):
         so_v = segment_orientations(static, capture, side=side, world="subject",
                                     thorax="still", pronation=source)
-        q_v = adapt(robot, so_v, scheme=scheme).q
-        static_v = _static_posture(static, robot, side, source, scheme)
-        result.variants[source] = _compare(robot, q_v, static_v, lab, frames)
+        twists[source] = (adapt(robot, so_v, scheme=scheme).q,
+                          _static_posture(static, robot, side, source, scheme))
+    for source in pronation_variants:
+        q_v, static_v = twists[source]
+        result.variants[source] = _compare(robot, q_v, static_v, lab, frames, side)
+    for column, conv in UE_ADL_ANGLES.items():
+        if column not in lab:
+            continue
+        q_c, static_c = twists[conv.twist]
+        joint = conv.manikin_joint(side)
+        j = robot.joint_index_v(joint)
+        ours = np.degrees(q_c[frames, j])
+        result.conventions[column] = compare_convention(
+            conv, joint, ours, lab[column][: len(ours)], float(np.degrees(static_c[j])))
     return result
 
 
@@ -402,7 +532,7 @@ def figure_residuals(trials: dict[str, TrialPlayback], path: Path) -> None:
             ax.plot(t, np.degrees(tp.playback.residual[seg]), label=seg)
         ax.axvspan(tp.onset / tp.orientations.rate, tp.offset / tp.orientations.rate,
                    color="0.9", zorder=0)
-        ax.set_title(f"{code} ({TRIAL_NAMES.get(code, code)}): residual orientation error")
+        ax.set_title(f"{code} ({trial_name(code)}): residual orientation error")
         ax.set_ylabel("deg")
     axes[-1, 0].set_xlabel("time [s] (shaded: first movement)")
     axes[0, 0].legend(ncol=4, fontsize=8)
@@ -419,7 +549,7 @@ def figure_angles(robot: hqp.Robot, trials: dict[str, TrialPlayback], path: Path
         frames = tp.lab_frames
         for col, (name, (joint, column)) in enumerate(LAB_ANGLES.items()):
             ax = axes[row, col]
-            j = robot.joint_index_v(joint)
+            j = robot.joint_index_v(_side_joint(joint, tp.side))
             ours = np.degrees(tp.playback.q[frames, j] - tp.static_q[j])
             t = np.arange(len(ours)) / tp.orientations.rate
             cmp = tp.comparison[name]
@@ -514,12 +644,82 @@ def _sv_summary(sv: np.ndarray) -> str:
     return ", ".join(f"{m:.2f}" for m in s["mean"])
 
 
+def _q(values: Sequence[float]) -> str:
+    v = np.asarray(values, dtype=float)
+    return f"{np.median(v):+.2f} ({v.min():+.2f} .. {v.max():+.2f})"
+
+
+def _qr(values: Sequence[float]) -> str:
+    v = np.asarray(values, dtype=float)
+    return f"{np.median(v):.1f} ({v.min():.1f} .. {v.max():.1f})"
+
+
+def conventions_section(every: dict[str, dict[str, TrialPlayback]], data: str) -> list[str]:
+    """The lab-convention table, the per-participant summary and the per-trial table."""
+    lines = ["## The lab's joint-angle conventions", "",
+             "`hqp.playback.UE_ADL_ANGLES` (hqp/playback/conventions.py): lab = sign × "
+             "(manikin joint − zero) [deg], read from the play-back whose forearm twist comes "
+             "from *twist* (`segment_orientations(..., pronation=twist)`); *zero* = the joint's "
+             "value in the played-back static trial. Same sign on both sides (the manikin's "
+             "and the lab's left angles are mirrored).", "",
+             "| lab column | manikin joint | sign | zero | twist | established |",
+             "|---|---|---|---|---|---|"]
+    for c in UE_ADL_ANGLES.values():
+        lines.append(f"| {c.column} | `<side>_{c.joint}` | {c.sign:+.0f} | {c.zero} | "
+                     f"{c.twist} | {'yes' if c.resolved else 'no (see notes)'} |")
+    lines += ["", f"## Per-participant summary ({data})", "",
+              "Every trial with an `*angles.csv`, each on its own hand, over the lab file's "
+              "frames (from the onset detected here). r = Pearson correlation of the "
+              "converted manikin angle with the lab's (positive when the sign holds), RMS = "
+              "RMS of (converted − lab) [deg]; median (min .. max) over the trials. The last "
+              "row of each participant is the former comparison: the default hand-derived "
+              "twist, not converted.", "",
+              "| participant | trials | lab column | r | RMS [deg] | mean diff [deg] | "
+              "lab std [deg] |",
+              "|---|---|---|---|---|---|---|"]
+    for subject, trials in every.items():
+        n = len(trials)
+        for column in UE_ADL_ANGLES:
+            rows = [tp.conventions[column] for tp in trials.values() if column in tp.conventions]
+            if not rows:
+                continue
+            lines.append(f"| {subject} | {n} | {column} | {_q([c.correlation for c in rows])} |"
+                         f" {_qr([c.rms for c in rows])} | {_q([c.mean_difference for c in rows])}"
+                         f" | {_qr([c.lab_std for c in rows])} |")
+        old = [tp.comparison["forearm_pronation"] for tp in trials.values()]
+        lines.append(f"| {subject} | {n} | forearm pronation, hand twist, raw (former) | "
+                     f"{_q([c.correlation for c in old])} | {_qr([c.rms for c in old])} | "
+                     f"{_q([c.mean_difference for c in old])} | |")
+    short = {"elbow flexion-extension": "elbow", "forearm pronation-supination": "pronation",
+             "Shoulder flexion-extension": "sh. flex", "Shoulder horiz abd-adduction":
+             "sh. h-abd", "Shoulder internal-external rotation": "sh. rot",
+             "wrist flexion-extension": "wr. flex", "wrist radial-ulnar deviation": "wr. dev"}
+    cols = [c for c in UE_ADL_ANGLES if c in short]
+    lines += ["", "### Per trial (r / RMS [deg])", "",
+              "| participant | trial | onset | frames | " + " | ".join(short[c] for c in cols)
+              + " | pronation, hand twist raw (former) |",
+              "|---|---|---|---|" + "---|" * (len(cols) + 1)]
+    for subject, trials in every.items():
+        for code, tp in trials.items():
+            cells = []
+            for c in cols:
+                cc = tp.conventions.get(c)
+                cells.append("" if cc is None else f"{cc.correlation:+.2f} / {cc.rms:.1f}")
+            old = tp.comparison["forearm_pronation"]
+            lines.append(f"| {subject} | {code} | {tp.onset} | "
+                         f"{tp.lab_frames.stop - tp.onset} | " + " | ".join(cells)
+                         + f" | {old.correlation:+.2f} / {old.rms:.1f} |")
+    return lines + [""]
+
+
 def report(robot_info: dict, trials: dict[str, TrialPlayback],
-           reaches: dict[str, ReachAnalysis], figures: list[str]) -> str:
-    """The ``playback.md`` text."""
+           reaches: dict[str, ReachAnalysis], figures: list[str],
+           conventions: Sequence[str] = ()) -> str:
+    """The ``playback.md`` text (``conventions``: lines of :func:`conventions_section`)."""
     lines = ["# Motion-capture play-back on the manikin (paper §IV.B)", "",
-             "Generated by `python -m hqp_benchmarks playback`. Data: UE-ADL "
-             f"{robot_info['subject']} (MIT licence), right arm; manikin of stature "
+             f"Generated by `{robot_info['command']}`. Data: UE-ADL "
+             f"({robot_info['data']}); detailed sections: {robot_info['subject']} (MIT "
+             "licence), right arm; manikin of stature "
              f"{robot_info['stature']:.3f} m ({robot_info['sex']}, {robot_info['mass']:.0f} kg) "
              "from ADLinfo.xlsx. Segment orientations: static-trial calibration, subject "
              "world, thorax kept still (`thorax=\"still\"`), forearm twist from the hand "
@@ -601,7 +801,8 @@ def report(robot_info: dict, trials: dict[str, TrialPlayback],
                 sim_sv = sim.level_singular_values[sim.rows(0), i, :3]
                 lines.append(f"| {code} | {task}, case {case} (level {i + 1}) | "
                              f"{_sv_summary(cap_sv)} | {_sv_summary(sim_sv)} |")
-    lines += ["", "## Figures", ""] + [f"- [{f}]({f})" for f in figures]
+    lines += [""] + list(conventions)
+    lines += ["## Figures", ""] + [f"- [{f}]({f})" for f in figures]
     lines += ["", "## Notes", ""] + NOTES
     return "\n".join(lines) + "\n"
 
@@ -652,39 +853,73 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv: Command-line arguments (without the program and subcommand).
 
     Returns:
-        0 on success, 2 when the data are missing.
+        0 on success, 2 when the data are missing or a trial is unknown.
     """
     parser = argparse.ArgumentParser(prog="python -m hqp_benchmarks playback",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA,
-                        help="the ue-adl directory (default: ../shared/data/ue-adl)")
-    parser.add_argument("--subject", default="ADL001")
-    parser.add_argument("--trials", nargs="+", default=list(TRIALS), metavar="CODE",
-                        help="trial codes (default: FR1 AR1 DR1)")
+                        help="a UE-ADL folder in the database's layout (default: the vendored "
+                             "subset, hqp_benchmarks/data/ue-adl)")
+    parser.add_argument("--subjects", nargs="+", default=None, metavar="ID",
+                        help="participants (default: every <id>/ with <id>_static.csv)")
+    parser.add_argument("--subject", default=None, help="one participant (= --subjects ID)")
+    parser.add_argument("--trials", nargs="+", default=["all"], metavar="CODE",
+                        help="trial codes compared with the lab's angles, or 'all' (default: "
+                             "every trial with an *angles.csv)")
+    parser.add_argument("--detail", nargs="*", default=list(TRIALS), metavar="CODE",
+                        help="right-hand trials of the first participant given the detailed "
+                             "analysis (default: FR1 AR1 DR1, those present)")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="results directory")
     parser.add_argument("--scheme", default="stack", help="play-back scheme (stack or hqp)")
     parser.add_argument("--stature", type=float, default=None,
                         help="manikin stature [m] (default: the subject's height)")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    args = parser.parse_args(list(argv) if argv is not None else None)
+    raw = list(argv) if argv is not None else None
+    args = parser.parse_args(raw)
 
     info_path = args.data / "ADLinfo.xlsx"
-    if not (args.data / args.subject).is_dir() or not info_path.is_file():
-        print(f"playback: UE-ADL data not found at {args.data} (need {args.subject}/ and "
-              "ADLinfo.xlsx); pass --data DIR")
+    if not args.data.is_dir() or not info_path.is_file():
+        print(f"playback: UE-ADL data not found at {args.data} (need ADLinfo.xlsx and "
+              "<id>/<id>_static.csv); pass --data DIR")
         return 2
-    info = read_subject_info(info_path, args.subject)
-    robot = manikin_for_subject(info, stature=args.stature)
+    subjects = ([args.subject] if args.subject else args.subjects) or find_subjects(args.data)
+    missing = [s for s in subjects if not (args.data / s / f"{s}_static.csv").is_file()]
+    if missing or not subjects:
+        print(f"playback: no participant {', '.join(missing) or '(none found)'} in "
+              f"{args.data} (need <id>/<id>_static.csv); pass --subjects ID ...")
+        return 2
+    every: dict[str, dict[str, TrialPlayback]] = {}
     trials, reaches = {}, {}
-    for code in args.trials:
-        start = time.perf_counter()
-        trials[code] = play_trial(args.data, args.subject, code, robot, scheme=args.scheme,
-                                  pronation_variants=("forearm",))
-        reaches[code] = analyse_reach(robot, trials[code], args.scheme)
-        print(f"playback: {code} done in {time.perf_counter() - start:.1f} s")
+    robot = info = None
+    for n, subject in enumerate(subjects):
+        s_info = read_subject_info(info_path, subject)
+        s_robot = manikin_for_subject(s_info, stature=args.stature)
+        available = find_trials(args.data, subject)
+        codes = available if args.trials == ["all"] else list(args.trials)
+        unknown = [c for c in codes if c not in available]
+        if unknown:
+            print(f"playback: {subject} has no trial {', '.join(unknown)} with an angles file "
+                  f"in {args.data} (available: {', '.join(available)})")
+            return 2
+        detail = [c for c in args.detail if c in available and trial_side(c) == "R"] \
+            if n == 0 else []
+        every[subject] = {}
+        for code in dict.fromkeys(codes + detail):
+            start = time.perf_counter()
+            tp = play_trial(args.data, subject, code, s_robot, scheme=args.scheme,
+                            pronation_variants=("forearm",))
+            if code in codes:
+                every[subject][code] = tp
+            if code in detail:
+                trials[code] = tp
+                reaches[code] = analyse_reach(s_robot, tp, args.scheme)
+            print(f"playback: {subject} {code} done in {time.perf_counter() - start:.1f} s",
+                  flush=True)
+        if n == 0:
+            robot, info = s_robot, s_info
     args.out.mkdir(parents=True, exist_ok=True)
     figures = []
-    if not args.no_figures:
+    if not args.no_figures and trials:
         for name, draw in (("residuals.png", lambda p: figure_residuals(trials, p)),
                            ("angles.png", lambda p: figure_angles(robot, trials, p)),
                            ("hand_paths.png", lambda p: figure_paths(trials, reaches, p)),
@@ -692,12 +927,21 @@ def main(argv: Sequence[str] | None = None) -> int:
                            ("singular_values_levels.png", lambda p: figure_level_sv(reaches, p))):
             draw(args.out / name)
             figures.append(name)
-    robot_info = {"subject": args.subject, "stature": float(args.stature or info["height"]),
+    vendored = args.data.resolve() == DEFAULT_DATA.resolve()
+    data = "the vendored subset hqp_benchmarks/data/ue-adl" if vendored else \
+        f"{args.data.name}/ ({', '.join(subjects)})"
+    command = "python -m hqp_benchmarks playback" + ("" if raw is None else
+                                                       "".join(f" {a}" for a in raw))
+    if not vendored and raw is not None:  # no machine-specific absolute path in the report
+        command = command.replace(str(args.data), f".../{args.data.name}")
+    robot_info = {"subject": subjects[0], "stature": float(args.stature or info["height"]),
                   "sex": "female" if info.get("gender") == "F" else "male",
                   "mass": float(info.get("mass") or float("nan")),
-                  "scheme": args.scheme, "joints": robot.joint_names}
-    (args.out / "playback.md").write_text(report(robot_info, trials, reaches, figures),
-                                          encoding="utf-8")
+                  "scheme": args.scheme, "joints": robot.joint_names, "data": data,
+                  "command": command}
+    text = report(robot_info, trials, reaches, figures,
+                  conventions=conventions_section(every, data))
+    (args.out / "playback.md").write_text(text, encoding="utf-8")
     print(f"playback: wrote {args.out / 'playback.md'}")
     return 0
 

@@ -24,11 +24,19 @@ from hqp.playback import (
     segment_rotations,
     write_bvh,
 )
+from hqp_benchmarks.data import default_data_dir
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ue-adl"
+#: The vendored UE-ADL subset (always present: these tests never skip).
+DATA = default_data_dir()
+#: The full database beside the checkout (ADL002, all trials), optional.
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ue-adl"
 needs_data = pytest.mark.skipif(
     not (DATA / "ADL001" / "ADL001_static.csv").is_file(),
-    reason=f"UE-ADL data not found at {DATA} (expected ../shared/data/ue-adl from the repo root)",
+    reason=f"the vendored UE-ADL subset is missing from {DATA} (a broken checkout)",
+)
+needs_shared = pytest.mark.skipif(
+    not (SHARED / "ADL002" / "ADL002_static.csv").is_file(),
+    reason=f"ADL002 is not vendored and the full UE-ADL database is not at {SHARED}",
 )
 RATE = 100.0
 FRAMES = 50
@@ -299,3 +307,107 @@ def test_real_pronation_compared_with_lab(real):
     assert np.isfinite(cmp.rms) and np.isfinite(cmp.correlation)
     # The lab's sign convention is the opposite of the manikin's (pronation > 0).
     assert cmp.correlation < -0.8
+
+
+# ------------------------------------------------------- lab conventions
+@pytest.fixture(scope="module")
+def vendored():
+    """Every vendored trial (both hands, forward and across) played back once."""
+    from hqp_benchmarks.data import UE_ADL_TRIALS
+    from hqp_benchmarks.playback import play_trial
+
+    robot = manikin_for_subject(read_subject_info(DATA / "ADLinfo.xlsx", "ADL001"))
+    return {code: play_trial(DATA, "ADL001", code, robot) for code in UE_ADL_TRIALS}
+
+
+def test_lab_angle_applies_sign_and_static_zero():
+    """lab = sign * (q - static) for zero="static", sign * q for zero="none"."""
+    from hqp.playback import UE_ADL_ANGLES, LabAngle, lab_angle
+
+    pron = UE_ADL_ANGLES["forearm pronation-supination"]
+    assert pron.sign == -1.0 and pron.zero == "static" and pron.twist == "forearm"
+    np.testing.assert_allclose(lab_angle(pron, np.array([10.0, 30.0]), 10.0), [0.0, -20.0])
+    raw = LabAngle("x", "elbow_flexion", +1.0, zero="none")
+    np.testing.assert_allclose(lab_angle(raw, np.array([10.0, 30.0]), 10.0), [10.0, 30.0])
+    assert pron.manikin_joint("L") == "left_forearm_pronation"
+    assert pron.manikin_joint("right") == "right_forearm_pronation"
+    with pytest.raises(HqpError, match="side"):
+        pron.manikin_joint("X")
+
+
+def test_trial_codes_sides_and_discovery():
+    """Trial codes name the hand; the vendored folder lists its subject and 4 trials."""
+    from hqp_benchmarks.playback import find_subjects, find_trials, trial_side
+
+    assert [trial_side(c) for c in ("FR1", "AL3", "DR1")] == ["R", "L", "R"]
+    with pytest.raises(HqpError, match="UE-ADL code"):
+        trial_side("XX1")
+    assert find_subjects(DATA) == ["ADL001"]
+    assert find_trials(DATA, "ADL001") == ["FR1", "FL1", "AR1", "AL1"]
+
+
+def test_left_trials_play_back_the_left_arm(vendored):
+    """A left-hand trial drives the left arm: its right arm stays at rest."""
+    tp = vendored["AL1"]
+    assert tp.side == "L" and tp.playback.side == "left"
+    robot = manikin_for_subject(read_subject_info(DATA / "ADLinfo.xlsx", "ADL001"))
+    left = tp.playback.q[:, robot.joint_index_v("left_elbow_flexion")]
+    right = tp.playback.q[:, robot.joint_index_v("right_elbow_flexion")]
+    assert np.ptp(left) > np.radians(40) and np.ptp(right) < 1e-9
+
+
+def test_conventions_make_pronation_like_for_like(vendored):
+    """In the lab's convention (opposite sign, static zero, forearm-cluster twist) the
+    played-back pronation correlates positively with the lab's on every vendored trial,
+    both hands, and agrees within 10 deg RMS; the former comparison (hand twist, raw)
+    was off by more than 50 deg RMS."""
+    for code, tp in vendored.items():
+        c = tp.conventions["forearm pronation-supination"]
+        assert c.correlation > 0.5 and c.rms < 10.0, (code, c)
+        assert tp.comparison["forearm_pronation"].rms > 50.0, code
+
+
+def test_conventions_elbow_and_shoulder_follow_the_lab(vendored):
+    """Elbow flexion (static zero) within 8 deg RMS at r > 0.97; the shoulder's three
+    angles keep the table's signs (r > 0.5) on every vendored trial."""
+    for code, tp in vendored.items():
+        e = tp.conventions["elbow flexion-extension"]
+        assert e.correlation > 0.97 and e.rms < 8.0, (code, e)
+        for column in ("Shoulder flexion-extension", "Shoulder horiz abd-adduction",
+                       "Shoulder internal-external rotation"):
+            assert tp.conventions[column].correlation > 0.5, (code, column)
+        assert all(np.isfinite(c.rms) for c in tp.conventions.values())
+
+
+@pytest.mark.skipif(not (SHARED / "ADL002" / "ADL002AL2.csv").is_file(),
+                    reason=f"ADL002 is not vendored and the full database is not at {SHARED}")
+def test_conventions_hold_on_the_second_participant():
+    """On ADL002 (never used to set the table) AL2, where the former hand-twist comparison
+    gave r = 0.00, the converted pronation correlates positively with the lab's."""
+    from hqp_benchmarks.playback import play_trial
+
+    robot = manikin_for_subject(read_subject_info(SHARED / "ADLinfo.xlsx", "ADL002"))
+    tp = play_trial(SHARED, "ADL002", "AL2", robot)
+    c = tp.conventions["forearm pronation-supination"]
+    assert c.correlation > 0.4 and c.rms < 20.0, c
+
+
+def test_playback_command_runs_on_any_folder_of_the_layout(tmp_path):
+    """``playback --data DIR`` on a copy of one vendored trial writes the report with the
+    conventions table; a folder without the data exits with status 2."""
+    import shutil
+
+    from hqp_benchmarks.playback import main
+
+    folder = tmp_path / "ue-adl"
+    (folder / "ADL001").mkdir(parents=True)
+    shutil.copy(DATA / "ADLinfo.xlsx", folder)
+    for name in ("ADL001_static.csv", "ADL001FR1.csv", "ADL001FR1angles.csv"):
+        shutil.copy(DATA / "ADL001" / name, folder / "ADL001")
+    out = tmp_path / "out"
+    assert main(["--data", str(folder), "--out", str(out), "--no-figures", "--detail"]) == 0
+    text = (out / "playback.md").read_text(encoding="utf-8")
+    assert "| forearm pronation-supination | `<side>_forearm_pronation` | -1 | static |" in text
+    assert "| ADL001 | FR1 |" in text
+    assert main(["--data", str(tmp_path / "nowhere"), "--out", str(out)]) == 2
+    assert main(["--data", str(folder), "--trials", "AL1", "--out", str(out)]) == 2

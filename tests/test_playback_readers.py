@@ -24,14 +24,22 @@ from hqp.playback import (
     segment_orientations,
     write_bvh,
 )
+from hqp_benchmarks.data import UE_ADL_TRIALS, default_data_dir
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ue-adl"
+#: The vendored UE-ADL subset (always present: these tests never skip).
+DATA = default_data_dir()
 ADL = DATA / "ADL001"
+#: The full database beside the checkout, for trials not vendored (optional).
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ue-adl"
 needs_data = pytest.mark.skipif(
     not (ADL / "ADL001_static.csv").is_file(),
-    reason=f"UE-ADL data not found at {DATA} (expected ../shared/data/ue-adl from the repo root)",
+    reason=f"the vendored UE-ADL subset is missing from {DATA} (a broken checkout)",
 )
-TRIALS = ["ADL001_static", "ADL001FR1", "ADL001AR1", "ADL001DR1"]
+needs_shared = pytest.mark.skipif(
+    not (SHARED / "ADL001" / "ADL001DR1.csv").is_file(),
+    reason=f"ADL001DR1 is not vendored and the full UE-ADL database is not at {SHARED}",
+)
+TRIALS = ["ADL001_static", *(f"ADL001{code}" for code in UE_ADL_TRIALS)]
 
 
 # ------------------------------------------------------------------ helpers
@@ -138,6 +146,30 @@ def test_real_csv_rate_markers_and_metres(trial):
                                                                     len(data.names), 3)
     finite = data.positions[np.isfinite(data.positions)]
     assert finite.size > 0 and np.abs(finite).max() < 3.0 and np.abs(finite).max() > 0.05
+
+
+@needs_shared
+def test_real_drinking_trial_reads_from_the_full_database():
+    """ADL001DR1 (not vendored) reads from ../shared like the vendored trials."""
+    data = read_vicon_csv(SHARED / "ADL001" / "ADL001DR1.csv")
+    assert data.rate == 100.0 and data.subject == "ADL001"
+    assert np.isnan(data.marker("RLEP")).all() and data.gaps("RUAR1") == []
+
+
+def test_vendored_subset_is_whole_files_of_the_database_layout():
+    """The vendored folder holds the licence, a README, the subject sheet and, per trial,
+    the capture and its angles file, in the database's layout (``<id>/<id><code>.csv``)."""
+    assert (DATA / "LICENSE").read_text(encoding="utf-8").startswith("MIT License")
+    readme = (DATA / "README.md").read_text(encoding="utf-8")
+    assert "MIT" in readme and "--data" in readme
+    assert (DATA / "ADLinfo.xlsx").is_file()
+    for code in UE_ADL_TRIALS:
+        assert (ADL / f"ADL001{code}.csv").is_file() and (ADL / f"ADL001{code}angles.csv").is_file()
+    total = sum(p.stat().st_size for p in DATA.rglob("*") if p.is_file())
+    assert total < 5_000_000, f"the vendored subset is {total / 1e6:.1f} MB"
+    if (SHARED / "ADL001").is_dir():  # unmodified copies of the database's files
+        for p in ADL.iterdir():
+            assert p.read_bytes() == (SHARED / "ADL001" / p.name).read_bytes(), p.name
 
 
 @needs_data

@@ -25,6 +25,7 @@ from hqp.playback.adapt import (
     segment_rotations,
 )
 from hqp.playback.bvh import BVH_CHANNELS, BvhMotion, bvh_from_rotations, read_bvh, write_bvh
+from hqp.playback.conventions import UE_ADL_ANGLES, LabAngle, lab_angle
 from hqp.playback.segments import (
     HQP_TO_ISB,
     SEGMENTS,
@@ -84,4 +85,7 @@ __all__ = [
     "rigid_fit",
     "segment_orientations",
     "write_bvh",
+    "UE_ADL_ANGLES",
+    "LabAngle",
+    "lab_angle",
 ]
