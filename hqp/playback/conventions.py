@@ -16,14 +16,15 @@ How the entries were established (ADL001 and ADL002, all 40 reaching trials,
 ADL001 ADL002 --trials all``, ``benchmarks/results/playback/playback.md``):
 
 * elbow flexion: same sign, zero at the static trial (r >= 0.97 on every trial,
-  RMS a few degrees once static-referred). This fixes the lab's zero as the
+  RMS 1-8 degrees once static-referred). This fixes the lab's zero as the
   static posture (the lab's angles are 0 in its calibration).
 * forearm pronation-supination: **opposite sign** (the lab's is supination
   positive), zero at the static trial, and the twist of the **forearm
   cluster** (``twist="forearm"``), not the hand's: the lab's amplitude is the
   cluster's (a mid-forearm skin cluster follows only part of the radius'
   rotation) and its values match the cluster twist within a few degrees RMS,
-  while the hand-derived twist is ~3 times larger and, in the across reaches,
+  (converted: r 0.44-0.97, RMS 3-14 degrees on all 42 trials), while the
+  hand-derived twist is ~3 times larger and, in the across reaches,
   mixes in wrist motion (its correlation with the lab's falls to about 0). The
   per-trial swing of r reported before came from comparing the lab's
   cluster-based angle with the hand-derived twist (plus the lab's small
@@ -32,7 +33,9 @@ ADL001 ADL002 --trials all``, ``benchmarks/results/playback/playback.md``):
 * shoulder: the manikin's shoulder is flexion, abduction, rotation (in that
   order); the lab's columns are horizontal abduction-adduction,
   flexion-extension and internal-external rotation. Flexion and rotation share
-  the lab's sign, abduction has the opposite one.
+  the lab's sign, abduction has the opposite one. The lab's flexion zero is
+  not the static trial's (a constant offset of -20 to -25 degrees remains:
+  the decompositions differ); no offset is fitted.
 * wrist: the lab's wrist angles are compared with the manikin's wrist joints
   for completeness; their sign is not consistent across trials and sides
   (the hand frame of the lab is not documented), so no convention here
