@@ -2,8 +2,9 @@
 
 Commands::
 
-    python -m hqp_benchmarks [paper] [--quick] [--out DIR] [--settings FILE] ...
-    python -m hqp_benchmarks calibrate [--quick] [--out DIR] [--budget N] [--workers N]
+    python -m hqp_benchmarks [paper] [--quick] [--out DIR] [--settings paper|capture|FILE] ...
+    python -m hqp_benchmarks calibrate [--target paper|capture] [--quick] [--out DIR]
+                                       [--budget N] [--workers N]
     python -m hqp_benchmarks speed ...      # hqp_benchmarks.speed.main (per-step timing)
     python -m hqp_benchmarks playback ...   # hqp_benchmarks.playback.main (capture play-back)
     python -m hqp_benchmarks robustness ... # hqp_benchmarks.robustness.main (per back-end)
@@ -24,7 +25,7 @@ from collections.abc import Sequence
 
 import hqp
 
-from .runs import RunSpec, Settings, default_runs
+from .runs import RunSpec, Settings, default_runs, load_settings, settings_names
 from .scenario import Placement, Scenario
 
 DEFAULT_OUT = os.path.join("benchmarks", "results")
@@ -40,9 +41,10 @@ def _common(parser: argparse.ArgumentParser) -> None:
                         help="smoke test: one movement (E→A) per run, a few seconds")
     parser.add_argument("--out", default=DEFAULT_OUT, metavar="DIR",
                         help=f"output folder (default: {DEFAULT_OUT})")
-    parser.add_argument("--settings", metavar="FILE",
-                        help="JSON settings (a settings.json or calibration.json) to use "
-                             "instead of the defaults")
+    parser.add_argument("--settings", metavar="NAME|FILE", default=None,
+                        help="settings by name (" + ", ".join(settings_names())
+                             + "; default paper: the fit to the paper's Tables II-III) or a "
+                               "JSON file (a settings.json or calibration.json)")
     parser.add_argument("--origin", nargs=2, type=float, metavar=("X", "Y"),
                         help="world x y [m] of the paper's point E (table placement)")
     parser.add_argument("--height", type=float, metavar="Z",
@@ -67,24 +69,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-animations", action="store_true", help="skip the HTML animations")
     c = sub.add_parser("calibrate", help="search filter thresholds/damping and the hqp "
-                                         "joint-limit gain toward the captured LI/DI")
+                                         "joint-limit gain toward the paper's simulated "
+                                         "Tables II-III or the captured LI/DI")
     _common(c)
+    c.add_argument("--target", default="paper", choices=("paper", "capture"),
+                   help="fit to the paper's simulated Tables II-III, cases 1-4 (default; "
+                        "writes calibration_paper.md/json) or to the captured LI/DI "
+                        "(calibration.md/json)")
     c.add_argument("--budget", type=int, default=None, metavar="N",
-                   help="maximum number of evaluations (default 60, 8 with --quick)")
+                   help="maximum number of evaluations (default 160 for paper, 60 for "
+                        "capture, 12 with --quick)")
     c.add_argument("--workers", type=int, default=2, metavar="N",
                    help="worker processes (default 2; 0 runs in this process)")
-    c.add_argument("--scheme", default="hqp", choices=("stack", "hqp"),
-                   help="scheme simulated by the objective (default hqp)")
+    c.add_argument("--scheme", default=None, choices=("stack", "hqp"),
+                   help="scheme simulated by the objective (default stack for paper, hqp for "
+                        "capture)")
     c.add_argument("--case", type=int, default=2, choices=(1, 2, 3, 4),
-                   help="priority order simulated by the objective (default 2, G/T/O)")
+                   help="priority order simulated by the capture objective (default 2, G/T/O)")
     return parser
 
 
-def _settings(path: str | None) -> Settings:
-    if path is None:
-        return Settings()
-    with open(path, encoding="utf-8") as f:
-        return Settings.from_json(f.read())
+def _settings(args) -> Settings:
+    """The --settings; by default ``paper``, or ``capture`` for ``calibrate --target capture``."""
+    if args.settings is None and getattr(args, "target", "paper") == "capture":
+        return load_settings("capture")
+    return load_settings(args.settings)
 
 
 def _scenario(args) -> Scenario:
@@ -128,7 +137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     command = "python -m hqp_benchmarks " + shlex.join(argv)
     try:
-        settings = _settings(args.settings)
+        settings = _settings(args)
         scenario = _scenario(args)
     except (OSError, hqp.HqpError) as exc:
         _error(f"bad --settings/--origin/--height: {exc}")
@@ -150,7 +159,7 @@ def _paper(args, settings: Settings, scenario: Scenario, command: str) -> int:
         exp = run_experiment(args.out, settings=settings, scenario=scenario, quick=args.quick,
                              runs=runs, figures=not args.no_figures,
                              animations=not args.no_animations, show_progress=not args.quiet,
-                             command=command, settings_source=args.settings or "")
+                             command=command, settings_source=args.settings or "paper")
     except OSError as exc:
         _error(f"{exc}; choose another folder with --out DIR")
         return EXIT_USAGE
@@ -177,7 +186,8 @@ def _calibrate(args, settings: Settings, scenario: Scenario, command: str) -> in
         result = run_calibration(args.out, settings=settings, scenario=scenario,
                                  quick=args.quick, budget=args.budget, workers=args.workers,
                                  scheme=args.scheme, case=args.case,
-                                 show_progress=not args.quiet, command=command)
+                                 show_progress=not args.quiet, command=command,
+                                 target=args.target)
     except OSError as exc:
         _error(f"{exc}; choose another folder with --out DIR")
         return EXIT_USAGE

@@ -1,4 +1,32 @@
-"""``python -m hqp_benchmarks calibrate``: tune the filters toward the captured LI and DI.
+"""``python -m hqp_benchmarks calibrate``: tune the filters toward the paper or the capture.
+
+Two targets (``--target``):
+
+``paper`` (default)
+    The paper's *simulated* values of Tables II (E→A) and III (D→F), stack of
+    tasks, all four priority orders: 16 numbers (LI and DI of two movements in
+    four cases). Objective::
+
+        d = sqrt(mean_16 ((simulated − paper) / paper)²
+                 + mean_8 max(0, end error / tolerance − 1)²
+                 + mean_8 max(0, (share of steps with σ1 damped − 0.5) / 0.5)²)
+
+    the last term over the filtered levels (translation, orientation) of the
+    four cases: a threshold above every singular value of its level (σ1
+    damped at every step) costs 1, one that damps σ1 in at most half of the
+    steps costs nothing, so the filters act near their threshold as in the
+    paper rather than slowing every direction all the time. Scheme ``stack``
+    (the paper's), the sequence (7) up to E→A in each case. Result:
+    ``calibration_paper.md`` / ``.json``; shipped as ``settings/paper.json``.
+
+``capture``
+    The captured LI/DI (the text below), hqp case 2; result
+    ``calibration.md`` / ``.json``, shipped as ``settings/capture.json``.
+
+Both measure LI/DI on the movement's trajectory window, the settle phase
+excluded (:func:`hqp_benchmarks.outcome.movement_window`).
+
+Capture target:
 
 The paper tuned its thresholds by hand ("by tuning the thresholds, these figures
 show that it is easy to obtain similar path in translation"). Here the search
@@ -40,6 +68,7 @@ import numpy as np
 import hqp
 
 from . import paper
+from .outcome import filter_activity, movement_window
 from .progress import Progress
 from .runs import RunSpec, Settings, run_one
 from .scenario import Scenario
@@ -60,6 +89,27 @@ BOUNDS = {"translation_threshold": (0.05, 1.2), "translation_damping": (0.02, 5.
 #: The coarse grid (full mode).
 GRID = {"translation_threshold": (0.45, 0.7, 1.0), "translation_damping": (0.3, 1.0),
         "orientation_threshold": (1.4, 2.2), "orientation_damping": (1.0, 3.0)}
+
+#: The coarse grid of the paper target (around the quick search's ε_T 0.5, λ_T 0.6,
+#: ε_O 2.2, λ_O 1.0, with orientation thresholds inside the level's σ range).
+PAPER_GRID = {"translation_threshold": (0.35, 0.5, 0.7), "translation_damping": (0.3, 0.6, 1.2),
+              "orientation_threshold": (1.4, 1.8, 2.2), "orientation_damping": (0.5, 1.0, 2.0)}
+
+#: Starting point of the paper target when the settings given are the capture fit.
+PAPER_START = {"translation_threshold": 0.5, "translation_damping": 0.6,
+               "orientation_threshold": 2.2, "orientation_damping": 1.0, "limit_gain": 0.5}
+
+#: The targets of ``--target``.
+TARGETS = ("paper", "capture")
+
+#: Cases the paper tabulates (Tables II-III).
+PAPER_CASES = (1, 2, 3, 4)
+
+#: Filtered levels whose activity the paper objective penalises.
+FILTERED_LEVELS = ("translation", "orientation")
+
+#: Share of steps with σ1 damped above which the activity penalty starts.
+ALWAYS_ON = 0.5
 
 #: The grid in --quick mode.
 QUICK_GRID = {"translation_threshold": (0.5, 0.9)}
@@ -91,6 +141,11 @@ class Evaluation:
             target at the movement's end.
         distance: The objective (inf when the run failed).
         error: Why the run failed.
+        activity: ``"<case> <level>"`` → share of trajectory steps damped
+            per direction (σ1, σ2, σ3) (paper target).
+
+    For the paper target the keys of ``metrics`` and ``ends`` are
+    ``"<case> <movement>"`` (``"2 E→A"``).
     """
 
     params: dict
@@ -98,6 +153,7 @@ class Evaluation:
     ends: dict = field(default_factory=dict)
     distance: float = math.inf
     error: str = ""
+    activity: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -114,7 +170,7 @@ class CalibrationResult:
 
 
 def distance(metrics: dict, ends: dict | None = None) -> float:
-    """The objective: relative RMS distance to the captured LI/DI, plus the end penalty.
+    """The capture objective: relative RMS distance to the captured LI/DI, plus the end penalty.
 
     Args:
         metrics: Movement → (LI, DI) for E→A and D→F.
@@ -133,6 +189,44 @@ def distance(metrics: dict, ends: dict | None = None) -> float:
     if not terms:
         return math.inf
     return math.sqrt(float(np.mean(terms)) + (float(np.mean(penalties)) if penalties else 0.0))
+
+
+def paper_terms(metrics: dict) -> dict[str, tuple[float, float]]:
+    """``"<case> <movement>"`` → relative errors (LI, DI) to the paper's simulated values."""
+    out = {}
+    for case in PAPER_CASES:
+        for move in TARGET_MOVES:
+            key = f"{case} {move}"
+            if key in metrics:
+                ref = paper.STACK_SIMULATED[case][move]
+                out[key] = tuple((s - r) / r for s, r in zip(metrics[key], ref, strict=True))
+    return out
+
+
+def paper_distance(metrics: dict, ends: dict | None = None,
+                   activity: dict | None = None) -> float:
+    """The paper objective (module docstring): Tables II-III, end and always-on penalties.
+
+    Args:
+        metrics: ``"<case> <movement>"`` → (LI, DI), fractions.
+        ends: Same keys → (TCP error [m], orientation error [rad]) at the end.
+        activity: ``"<case> <level>"`` → (3,) share of steps damped per direction.
+
+    Returns:
+        d ≥ 0; inf when a value is missing or not finite.
+    """
+    rel = paper_terms(metrics)
+    if len(rel) < len(PAPER_CASES) * len(TARGET_MOVES):
+        return math.inf
+    terms = [x * x for pair in rel.values() for x in pair]
+    if not np.all(np.isfinite(terms)):
+        return math.inf
+    penalties = [max(0.0, err / tol - 1.0) ** 2 for e in (ends or {}).values()
+                 for err, tol in zip(e, END_TOLERANCE, strict=True)]
+    always = [max(0.0, (float(a[0]) - ALWAYS_ON) / (1.0 - ALWAYS_ON)) ** 2
+              for a in (activity or {}).values() if np.isfinite(a[0])]
+    return math.sqrt(float(np.mean(terms)) + (float(np.mean(penalties)) if penalties else 0.0)
+                     + (float(np.mean(always)) if always else 0.0))
 
 
 def parameters_of(settings: Settings) -> dict[str, float]:
@@ -176,33 +270,53 @@ class _Job:
     scheme: str
     case: int
     quick: bool
+    target: str = "capture"
+
+
+def _end(rec, scenario: Scenario, move: str) -> tuple[float, float]:
+    """TCP [m] and orientation [rad] error to the target at the end of a movement (settled)."""
+    last = rec.rows(move).stop - 1
+    goal = scenario.waypoint(move.split("→")[1])
+    return (float(np.linalg.norm(rec.hand_position[last] - goal.position)),
+            hqp.geometry.rotation_angle(rec.hand_rotation[last], goal.rotation))
+
+
+def _window_deviation(rec, move: str) -> tuple[float, float]:
+    sl = movement_window(rec, move)
+    d = hqp.metrics.path_deviation(rec.hand_position[sl], rec.hand_rotation[sl])
+    return (d.li, d.di)
 
 
 def evaluate(params: dict[str, float], job: _Job) -> Evaluation:
     """Simulate with ``params`` and score E→A and D→F (run in a worker)."""
     robot, q_rest = _robot()
     settings = apply(Settings.from_json(job.settings_json), params)
-    spec = RunSpec(job.scheme, job.case)
     # Full mode: the sequence (7) up to E→A, so both movements start from the
     # posture the benchmark reaches them in. Quick: each from rest.
     sequences = ((("D", "F"), ("E", "A")) if job.quick
                  else (tuple(job.scenario.sequence[:job.scenario.sequence.index("A") + 1]),))
-    metrics, ends = {}, {}
+    cases = PAPER_CASES if job.target == "paper" else (job.case,)
+    metrics, ends, activity = {}, {}, {}
     try:
-        for seq in sequences:
-            rec = run_one(spec, robot, q_rest, job.scenario, settings, sequence=seq)
-            for move in TARGET_MOVES:
-                if move in rec.movement_names:
-                    d = rec.deviation(move)
-                    metrics[move] = (d.li, d.di)
-                    last = rec.rows(move).stop - 1
-                    goal = job.scenario.waypoint(move.split("→")[1])
-                    ends[move] = (
-                        float(np.linalg.norm(rec.hand_position[last] - goal.position)),
-                        hqp.geometry.rotation_angle(rec.hand_rotation[last], goal.rotation))
+        for case in cases:
+            spec = RunSpec(job.scheme, case)
+            prefix = f"{case} " if job.target == "paper" else ""
+            for seq in sequences:
+                rec = run_one(spec, robot, q_rest, job.scenario, settings, sequence=seq)
+                for move in TARGET_MOVES:
+                    if move in rec.movement_names:
+                        metrics[prefix + move] = _window_deviation(rec, move)
+                        ends[prefix + move] = _end(rec, job.scenario, move)
+                if job.target == "paper" and seq == sequences[-1]:
+                    for level in FILTERED_LEVELS:
+                        a = filter_activity(rec, level)
+                        if a is not None:
+                            activity[f"{case} {level}"] = tuple(float(x) for x in a)
     except hqp.HqpError as exc:
         return Evaluation(dict(params), error=f"{type(exc).__name__}: {exc}")
-    return Evaluation(dict(params), metrics, ends, distance(metrics, ends))
+    d = (paper_distance(metrics, ends, activity) if job.target == "paper"
+         else distance(metrics, ends))
+    return Evaluation(dict(params), metrics, ends, d, activity=activity)
 
 
 class _Inline(Executor):
@@ -275,9 +389,13 @@ class _Search:
 def run_calibration(out: str, settings: Settings | None = None,
                     scenario: Scenario | None = None, quick: bool = False,
                     budget: int | None = None, workers: int = 2,
-                    executor: Executor | None = None, scheme: str = "hqp", case: int = 2,
-                    show_progress: bool = True, command: str = "") -> CalibrationResult:
-    """Search the filter parameters and write ``calibration.md`` and ``calibration.json``.
+                    executor: Executor | None = None, scheme: str | None = None, case: int = 2,
+                    show_progress: bool = True, command: str = "",
+                    target: str = "capture") -> CalibrationResult:
+    """Search the filter parameters and write the calibration's Markdown and JSON.
+
+    Files: ``calibration.md`` / ``calibration.json`` for the capture target,
+    ``calibration_paper.md`` / ``calibration_paper.json`` for the paper target.
 
     Args:
         out: Output folder (created).
@@ -285,27 +403,38 @@ def run_calibration(out: str, settings: Settings | None = None,
         scenario: The scene.
         quick: Tiny grid and short runs (D→F and E→A each from rest).
         budget: Maximum number of evaluations, the sensitivity included
-            (default 60, or 12 with ``quick``).
+            (default 60 for capture, 160 for paper, 12 with ``quick``).
         workers: Size of the default process pool (0: run inline).
         executor: Any Executor to use instead of the default pool (not shut down).
-        scheme: ``"hqp"`` or ``"stack"``.
-        case: Priority order (1-4).
+        scheme: ``"hqp"`` or ``"stack"``; default ``"stack"`` for the paper
+            target (its tables are the stack of tasks), ``"hqp"`` for capture.
+        case: Priority order (1-4) of the capture target (the paper target
+            simulates all four).
         show_progress: Progress bar on stderr.
         command: The command line, for the report.
+        target: ``"paper"`` or ``"capture"`` (see the module docstring).
 
     Raises:
         OSError: ``out`` cannot be written.
         CalibrationError: Every evaluation failed.
+        hqp.InvalidInputError: An unknown target.
     """
+    if target not in TARGETS:
+        raise hqp.InvalidInputError(f"calibration target {target!r} is unknown; expected one "
+                                    f"of {', '.join(TARGETS)}")
     start_time = time.perf_counter()
     settings = settings or Settings()
     scenario = scenario or Scenario()
-    budget = (12 if quick else 60) if budget is None else max(1, int(budget))
+    scheme = scheme or ("stack" if target == "paper" else "hqp")
+    if budget is None:
+        budget = 12 if quick else (160 if target == "paper" else 60)
+    budget = max(1, int(budget))
     os.makedirs(out, exist_ok=True)
-    path = os.path.join(out, "calibration.md")
+    stem = "calibration_paper" if target == "paper" else "calibration"
+    path = os.path.join(out, stem + ".md")
     with open(path, "a", encoding="utf-8"):
         pass  # fail now, not after the search, if the folder is not writable
-    job = _Job(settings.to_json(), scenario, scheme, case, quick)
+    job = _Job(settings.to_json(), scenario, scheme, case, quick, target)
     own = executor is None
     if own:
         executor = ProcessPoolExecutor(workers) if workers > 0 else _Inline()
@@ -314,7 +443,9 @@ def run_calibration(out: str, settings: Settings | None = None,
     try:
         start_params = parameters_of(settings)
         start = search.run([start_params])[0]
-        grid = QUICK_GRID if quick else GRID
+        if target == "paper" and not quick:
+            search.run([dict(PAPER_START)])
+        grid = QUICK_GRID if quick else (PAPER_GRID if target == "paper" else GRID)
         search.run(_grid(start_params, grid))
         reserve = len(PARAMETERS) * 2
         factor = 1.35
@@ -356,10 +487,12 @@ def run_calibration(out: str, settings: Settings | None = None,
                                time.perf_counter() - start_time, failures)
     with open(path, "w", encoding="utf-8") as f:
         f.write(render(result, job, executor, budget, command))
-    with open(os.path.join(out, "calibration.json"), "w", encoding="utf-8") as f:
+    with open(os.path.join(out, stem + ".json"), "w", encoding="utf-8") as f:
         json.dump({"settings": asdict(apply(settings, best.params)),
-                   "distance": best.distance, "metrics": best.metrics,
-                   "scheme": scheme, "case": case, "quick": quick}, f, indent=2)
+                   "distance": best.distance, "metrics": best.metrics, "ends": best.ends,
+                   "activity": best.activity, "target": target,
+                   "scheme": scheme, "case": case if target == "capture" else list(PAPER_CASES),
+                   "quick": quick}, f, indent=2)
     return result
 
 
@@ -384,13 +517,15 @@ def _neighbours(centre: dict[str, float], factor: float, names: Sequence[str] = 
 
 
 # ------------------------------------------------------------------- report
-def _pct(x: float) -> str:
-    return f"{100 * x:.2f} %" if np.isfinite(x) else "—"
+def _pct(x: float, digits: int = 2) -> str:
+    return f"{100 * x:.{digits}f} %" if np.isfinite(x) else "—"
 
 
 def render(result: CalibrationResult, job: _Job, executor: Executor, budget: int,
            command: str) -> str:
-    """calibration.md."""
+    """calibration.md (capture target) or calibration_paper.md (paper target)."""
+    if job.target == "paper":
+        return render_paper(result, job, executor, budget, command)
     best = result.best
     lines = ["# Calibration of the filters toward the captured LI / DI", "",
              f"Command: `{command or 'python -m hqp_benchmarks calibrate'}`. "
@@ -401,6 +536,7 @@ def render(result: CalibrationResult, job: _Job, executor: Executor, budget: int
              f"({'/'.join(n[0].upper() for n in paper.CASES[job.case])}); "
              + ("D→F and E→A each simulated from rest (--quick)" if job.quick else
                 "the sequence (7) from rest up to and including E→A")
+             + "; LI/DI on each movement's trajectory window (settle phase excluded)"
              + ". Distance d = sqrt(mean(((sim − captured) / captured)²) over LI and DI of "
              "E→A and D→F (captured: E→A 4.16 % / 40.6 %, D→F 10.16 % / 10.6 %), plus "
              "mean(max(0, end error / tolerance − 1)²) with tolerances 5 mm and 3° at the end "
@@ -446,6 +582,85 @@ def render(result: CalibrationResult, job: _Job, executor: Executor, budget: int
     if result.failures:
         lines += ["", "## Failed evaluations", ""]
         lines += [f"- {e.params}: {e.error}" for e in result.failures]
-    lines += ["", "Use the best settings with `python -m hqp_benchmarks --settings "
-              "calibration.json` (the file beside this one).", ""]
+    lines += ["", "Use the best settings with `python -m hqp_benchmarks --settings capture` "
+              "(`benchmarks/settings/capture.json`) or `--settings calibration.json` (the file "
+              "beside this one).", ""]
+    return "\n".join(lines)
+
+
+def _header(result: CalibrationResult, title: str, executor: Executor, budget: int,
+            command: str) -> list[str]:
+    return [title, "",
+            f"Command: `{command or 'python -m hqp_benchmarks calibrate'}`. "
+            f"{datetime.datetime.now().astimezone().isoformat(timespec='seconds')}; "
+            f"{len(result.evaluations)} evaluations (budget {budget}) on "
+            f"{type(executor).__name__}, {result.elapsed:.1f} s.", ""]
+
+
+def render_paper(result: CalibrationResult, job: _Job, executor: Executor, budget: int,
+                 command: str) -> str:
+    """calibration_paper.md: the fit to the paper's simulated Tables II-III."""
+    best = result.best
+    lines = _header(result, "# Calibration of the filters toward the paper's simulated "
+                            "Tables II–III", executor, budget, command)
+    lines += [f"Objective: scheme `{job.scheme}` (the paper's stack of tasks), cases 1–4, "
+              + ("D→F and E→A each simulated from rest (--quick)" if job.quick else
+                 "the sequence (7) from rest up to and including E→A in each case")
+              + "; LI/DI on each movement's trajectory window (settle phase excluded). "
+              "d = sqrt(A + B + C) with A = mean over the 16 tabulated values (LI and DI of "
+              "E→A and D→F, cases 1–4) of ((sim − paper) / paper)², B = mean of max(0, end "
+              "error / tolerance − 1)² (tolerances 5 mm and 3°, the 8 movement ends after "
+              f"settling) and C = mean over the translation and orientation levels of the four "
+              f"cases of max(0, (share of trajectory steps with σ1 damped − {ALWAYS_ON:g}) / "
+              f"{1 - ALWAYS_ON:g})² (a threshold above every singular value of its level costs "
+              "1). The global scheme's single filter follows the translation filter. Bounds: "
+              + ", ".join(f"{n} {lo:g}–{hi:g}" for n, (lo, hi) in BOUNDS.items())
+              + ". Start of the search: the settings given and ε_T 0.5, λ_T 0.6, ε_O 2.2, "
+              "λ_O 1.0 (the issue's quick search), then a 3⁴ grid, coordinate refinement and "
+              "the sensitivity.", "", "## Best settings", "",
+              "| parameter | start | best |", "|---|---|---|"]
+    for name in PARAMETERS:
+        lines.append(f"| {name} | {result.start.params.get(name, math.nan):.4g} | "
+                     f"{best.params[name]:.4g} |")
+    rel = paper_terms(best.metrics)
+    rms = math.sqrt(float(np.mean([x * x for p in rel.values() for x in p]))) if rel else math.nan
+    lines += ["", f"Distance: start {result.start.distance:.3f} → best **{best.distance:.3f}** "
+              f"(of which the relative RMS distance to the 16 table values, √A = {rms:.3f}).",
+              "", "| case | movement | LI paper | LI best | DI paper | DI best | rel. error "
+              "LI / DI | end error |", "|---|---|---|---|---|---|---|---|"]
+    for key, (rl, rd) in rel.items():
+        case, move = key.split(" ", 1)
+        ref = paper.STACK_SIMULATED[int(case)][move]
+        sim = best.metrics[key]
+        end = best.ends.get(key, (math.nan, math.nan))
+        lines.append(f"| {case} | {move} | {_pct(ref[0])} | {_pct(sim[0])} | {_pct(ref[1])} | "
+                     f"{_pct(sim[1])} | {rl:+.2f} / {rd:+.2f} | {1000 * end[0]:.1f} mm, "
+                     f"{math.degrees(end[1]):.1f}° |")
+    lines += ["", "Filter activity at the best point (share of trajectory steps with α² > 0 "
+              "per direction, sequence up to E→A without the first movement):", "",
+              "| case | level | σ1 | σ2 | σ3 |", "|---|---|---|---|---|"]
+    for key, a in best.activity.items():
+        case, level = key.split(" ", 1)
+        lines.append(f"| {case} | {level} | " + " | ".join(_pct(x, 0) if np.isfinite(x)
+                                                            else "—" for x in a) + " |")
+    lines += ["", "## Sensitivity", "",
+              f"The objective with one parameter at ±{100 * SENSITIVITY:.0f} % of the best "
+              f"value (best d = {best.distance:.3f}).", "",
+              "| parameter | d at −20 % | d at +20 % |", "|---|---|---|"]
+    for name, (lo, hi) in result.sensitivity.items():
+        lines.append(f"| {name} | {lo:.3f} | {hi:.3f} |")
+    lines += ["", "## Evaluations (best 15)", "",
+              "| d | " + " | ".join(PARAMETERS) + " | case 2 E→A LI / DI | case 3 E→A LI / DI |",
+              "|" + "---|" * (len(PARAMETERS) + 3)]
+    for ev in sorted(result.evaluations, key=lambda e: e.distance)[:15]:
+        cells = [f"{ev.distance:.3f}"] + [f"{ev.params[n]:.3g}" for n in PARAMETERS]
+        for key in ("2 E→A", "3 E→A"):
+            m = ev.metrics.get(key)
+            cells.append(f"{_pct(m[0])} / {_pct(m[1])}" if m else ev.error or "—")
+        lines.append("| " + " | ".join(cells) + " |")
+    if result.failures:
+        lines += ["", "## Failed evaluations", ""]
+        lines += [f"- {e.params}: {e.error}" for e in result.failures]
+    lines += ["", "The best settings ship as `benchmarks/settings/paper.json`, the default of "
+              "`python -m hqp_benchmarks` (`--settings paper`).", ""]
     return "\n".join(lines)

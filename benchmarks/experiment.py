@@ -27,7 +27,7 @@ from .outcome import (  # noqa: F401 - re-exported: the names used to live here
     sequence_rows,
 )
 from .progress import Progress
-from .runs import RunSpec, RunUnavailable, Settings, default_runs, run_one
+from .runs import RunSpec, RunUnavailable, Settings, default_runs, load_settings, run_one
 from .scenario import (
     Scenario,
     UnreachablePlacement,
@@ -63,7 +63,8 @@ def run_experiment(out: str, settings: Settings | None = None, scenario: Scenari
 
     Args:
         out: Output folder (created; must be writable, see :func:`prepare_output`).
-        settings: Filters, gains and timing; :class:`Settings` defaults if None.
+        settings: Filters, gains and timing; the ``paper`` settings
+            (:func:`~hqp_benchmarks.runs.load_settings`) if None.
         scenario: The scene; :class:`Scenario` defaults if None.
         quick: Only the movement E→A (after rest → E), for smoke tests.
         runs: The runs; :func:`default_runs` if None.
@@ -71,8 +72,8 @@ def run_experiment(out: str, settings: Settings | None = None, scenario: Scenari
         animations: Write the meshcat HTML animations.
         show_progress: Draw a progress bar on stderr.
         command: The command line, for the report.
-        settings_source: Where the settings came from (a file), for the report;
-            empty for the defaults.
+        settings_source: Where the settings came from (a name such as
+            ``"paper"`` or a file), for the report; empty means ``"paper"``.
 
     Returns:
         The :class:`Experiment`; ``report.md`` has been written into ``out``.
@@ -81,7 +82,9 @@ def run_experiment(out: str, settings: Settings | None = None, scenario: Scenari
         OSError: The output folder cannot be written.
     """
     start = time.perf_counter()
-    settings = settings or Settings()
+    if not settings_source:
+        settings_source = "paper" if settings is None else "a Settings object passed in"
+    settings = settings or load_settings("paper")
     scenario = scenario or Scenario()
     prepare_output(out)
     robot = hqp.manikin(stature=1.75)

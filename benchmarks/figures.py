@@ -32,6 +32,7 @@ from .outcome import (
     hand_angles,
     level_spectrum,
     movement_metrics,
+    movement_window,
     sequence_rows,
 )
 
@@ -105,9 +106,9 @@ def write_figures(exp: Experiment) -> None:
         curves, reference = {}, None
         for label in ORIENTATION_RUNS:
             rec = exp.recording(label)
-            if rec is None or move not in rec.movement_names:
+            rows = movement_window(rec, move) if rec is not None else None
+            if rows is None:
                 continue
-            rows = rec.rows(move)
             curves[exp.result(label).spec.title] = hand_angles(rec, rows, base)
             if reference is None:
                 reference = geodesic_angles(rec, rows, base, exp.settings.time_law)

@@ -99,16 +99,85 @@ def sequence_rows(rec: Recording) -> slice:
     return slice(first, len(rec))
 
 
-def movement_metrics(rec: Recording, name: str) -> hqp.metrics.PathDeviation | None:
-    """LI/DI of a movement of a recording, None if absent or too short."""
+def movement_window(rec: Recording, name: str) -> slice | None:
+    """Rows of a movement's trajectory, settle phase excluded, None if absent or too short.
+
+    The window runs from the movement's first state to the state its last
+    trajectory step reached (the first settle row, or the next movement's
+    first row): the steps that follow the desired trajectory, without the
+    steps that only hold the end targets.
+    """
     if name not in rec.movement_names:
         return None
     m = rec.movement_index(name)
     first, last = rec.movement_spans()[m]
     if first < 0 or last <= first:
         return None
-    sl = slice(first, last + 1)
+    own = np.flatnonzero((rec.movement[first:last + 1] == m)
+                         & ~rec.settling[first:last + 1] & rec.applied[first:last + 1])
+    if own.size == 0:
+        return None
+    stop = min(first + int(own[-1]) + 2, len(rec))
+    return slice(first, stop) if stop - first >= 2 else None
+
+
+def movement_metrics(rec: Recording, name: str) -> hqp.metrics.PathDeviation | None:
+    """LI/DI of a movement's trajectory window (:func:`movement_window`), None if absent."""
+    sl = movement_window(rec, name)
+    if sl is None:
+        return None
     return hqp.metrics.path_deviation(rec.hand_position[sl], rec.hand_rotation[sl], tol=1e-3)
+
+
+def settle_phases(rec: Recording) -> dict[str, int]:
+    """Movement name → number of settle steps applied after its trajectory."""
+    steps = rec.settling & rec.applied
+    return {name: int(np.count_nonzero(steps & (rec.movement == m)))
+            for m, name in enumerate(rec.movement_names)}
+
+
+def start_steps(rec: Recording) -> dict[str, int]:
+    """Table VII: movement name → 1-based start step counting trajectory steps only.
+
+    Settle steps are left out, so the starts depend only on the durations
+    (steps per cm); ``"end"`` is the step after the last trajectory step.
+    Movements that were not reached are missing.
+    """
+    traj = rec.applied & ~rec.settling
+    before = np.concatenate([[0], np.cumsum(traj)])  # trajectory steps before each row
+    out = {}
+    for name, first in zip(rec.movement_names, rec.movement_starts(), strict=True):
+        if first >= 0:
+            out[name] = int(before[first]) + 1
+    out["end"] = int(before[-1]) + 1
+    return out
+
+
+def filter_activity(rec: Recording, level: str) -> np.ndarray | None:
+    """Share of trajectory steps whose filter damps each direction of a level.
+
+    Over the sequence rows (the first movement from rest excluded), applied
+    trajectory steps only (no settle steps). A direction p is damped at a
+    step when its α² (``level_damping``) is > 0.
+
+    Returns:
+        (3,) fractions in [0, 1] for σ1, σ2, σ3 (NaN for a direction the
+        level does not have), or None if the level is absent.
+    """
+    try:
+        i = rec.level_index(level)
+    except hqp.InvalidInputError:
+        return None
+    rows = np.zeros(len(rec), dtype=bool)
+    rows[sequence_rows(rec)] = True
+    rows &= rec.applied & ~rec.settling
+    alpha2 = rec.level_damping[rows, i, :3]
+    if alpha2.shape[0] == 0:
+        return None
+    present = np.isfinite(alpha2)
+    damped = np.where(present, alpha2, 0.0) > 0.0
+    share = damped.sum(axis=0) / np.maximum(present.sum(axis=0), 1)
+    return np.where(present.any(axis=0), share, np.nan)
 
 
 def hand_angles(rec: Recording, rows: slice, base: np.ndarray) -> np.ndarray:
@@ -135,5 +204,6 @@ def level_spectrum(rec: Recording, level: str) -> np.ndarray | None:
     return rec.level_singular_values[sequence_rows(rec), i, :3]
 
 
-__all__ = ["ORIENTATION_RUNS", "Experiment", "RunResult", "geodesic_angles", "hand_angles",
-           "level_spectrum", "movement_metrics", "sequence_rows"]
+__all__ = ["ORIENTATION_RUNS", "Experiment", "RunResult", "filter_activity", "geodesic_angles",
+           "hand_angles", "level_spectrum", "movement_metrics", "movement_window",
+           "sequence_rows", "settle_phases", "start_steps"]

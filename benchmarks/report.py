@@ -18,7 +18,15 @@ import numpy as np
 import hqp
 
 from . import paper
-from .outcome import Experiment, level_spectrum, movement_metrics, sequence_rows
+from .outcome import (
+    Experiment,
+    filter_activity,
+    level_spectrum,
+    movement_metrics,
+    sequence_rows,
+    settle_phases,
+    start_steps,
+)
 from .runs import order_code
 
 #: Section headings, in order (tests check that each one is present).
@@ -27,9 +35,13 @@ SECTIONS = (
     "## Setup",
     "## Table II analogue: E→A",
     "## Table III analogue: D→F",
+    "## Distance to Tables II–III",
+    "## The paper's qualitative patterns",
     "## LI and DI of every movement",
+    "## Settle phases",
     "## Table VII analogue: start step of each movement",
     "## Singular values",
+    "## Filter activity",
     "## Joint-limit violations",
     "## Failures and unavailable runs",
     "## Figures",
@@ -72,15 +84,16 @@ def render(exp: Experiment) -> str:
         f"run time {exp.elapsed:.1f} s.",
         "",
         "Percentages are LI = D_max / LT and DI = dr_max / DT (paper eq. 8) of the simulated "
-        "hand path, each movement taken from its first state to the state its last step "
-        "reached (a settle phase included). The paper's values are transcribed from its "
-        "Tables II, III and VII and §V.B; nothing here is fitted to them silently (the "
-        "filters' origin is stated under Setup).",
+        "hand path, each movement taken from its first state to the state its last trajectory "
+        "step reached: the settle phase that follows is excluded (it is reported apart, under "
+        "Settle phases); dr_max, the largest angle to the geodesic, is given in degrees beside "
+        "each DI. The paper's values are transcribed from its Tables II, III and VII and §V.B; "
+        "the filters' origin (which fit, to which values) is stated under Setup.",
         "",
     ]
-    for section in (_status, _setup, _table_ii, _table_iii, _all_movements, _table_vii,
-                    _singular_values, _violations, _failures, _figures, _animations, _data,
-                    _environment):
+    for section in (_status, _setup, _table_ii, _table_iii, _distance, _patterns,
+                    _all_movements, _settle, _table_vii, _singular_values, _activity,
+                    _violations, _failures, _figures, _animations, _data, _environment):
         lines += section(exp)
         lines.append("")
     return "\n".join(lines)
@@ -148,14 +161,21 @@ def _setup(exp: Experiment) -> list[str]:
         ["global scheme (all 9 rows)", st.global_filter.describe()],
         ["hqp joint-limit gain k_lim", f"{st.limit_gain:g}"],
     ])
-    if exp.settings_source:
-        origin = f"These settings were read from `{exp.settings_source}`."
+    source = exp.settings_source or "paper"
+    if source == "paper":
+        origin = ("These are the `paper` settings (`benchmarks/settings/paper.json`, the "
+                  "default): filters fitted to the paper's *simulated* Tables II–III (stack, "
+                  "cases 1–4, E→A and D→F) with thresholds that leave σ1 of each filtered level "
+                  "undamped in most steps (`python -m hqp_benchmarks calibrate --target paper`, "
+                  "see `calibration_paper.md`); the paper does not publish its thresholds. "
+                  "The fit toward the *captured* LI/DI is `--settings capture` "
+                  "(`calibration.md`).")
+    elif source == "capture":
+        origin = ("These are the `capture` settings (`benchmarks/settings/capture.json`): "
+                  "filters fitted toward the captured LI/DI of E→A and D→F (hqp, case 2; "
+                  "`calibrate --target capture`, see `calibration.md`).")
     else:
-        origin = ("These are the `Settings` defaults. They come from a coarse calibration "
-                  "(`python -m hqp_benchmarks calibrate`, see `calibration.md`) that moves the "
-                  "simulated LI/DI of E→A and D→F (hqp, case 2) toward the captured values "
-                  "while the hand still reaches each target; the paper does not publish its "
-                  "thresholds. Pass `--settings FILE.json` to use others.")
+        origin = f"These settings were read from `{source}`."
     out += ["", origin, "",
             "Reachability of the points (static pose, hqp with joint limits, from rest):", ""]
     rows = []
@@ -184,7 +204,7 @@ def _end_error(exp: Experiment, rec, move: str) -> str:
 def _deviation_table(exp: Experiment, move: str) -> list[str]:
     cap = paper.CAPTURED[move]
     rows = [["captured, 8 subjects (paper)", _DASH, _pct(cap[0]), _DASH, _pct(cap[1]), _DASH,
-             _DASH]]
+             _DASH, _DASH]]
     for r in exp.results:
         case = r.spec.case
         sim = paper.STACK_SIMULATED.get(case, {}).get(move) if (
@@ -197,9 +217,10 @@ def _deviation_table(exp: Experiment, move: str) -> list[str]:
                      _pct(d.li) if d else _status_cell(r, move),
                      _pct(sim[1]) if sim else _DASH,
                      _pct(d.di) if d else _status_cell(r, move),
+                     f"{math.degrees(d.dr_max):.2f}°" if d else _DASH,
                      _end_error(exp, r.recording, move) if d else _DASH])
     return _table(["run", "order", "LI paper (sim.)", "LI ours", "DI paper (sim.)", "DI ours",
-                   "end error (ours)"], rows)
+                   "dr_max ours", "end error (ours, after settling)"], rows)
 
 
 def _status_cell(r, move: str) -> str:
@@ -225,8 +246,9 @@ def _table_iii(exp: Experiment) -> list[str]:
 def _all_movements(exp: Experiment) -> list[str]:
     moves = [f"{a}→{b}" for a, b in zip(exp.sequence[:-1], exp.sequence[1:], strict=True)]
     out = ["## LI and DI of every movement", "",
-           "LI / DI per movement; DI is undefined (n/a) where the target orientations coincide "
-           "(E→B and F→C, θ unchanged), however far the recorded ends differ by lag.", ""]
+           "LI / DI (dr_max) per movement, settle phases excluded; DI is undefined (n/a) where "
+           "the target orientations coincide (E→B and F→C, θ unchanged), however far the "
+           "recorded ends differ by lag.", ""]
     rows = []
     for r in exp.results:
         cells = [r.spec.label]
@@ -240,7 +262,8 @@ def _all_movements(exp: Experiment) -> list[str]:
                 continue
             a, b = m.split("→")
             same = exp.scenario.points[a][2] == exp.scenario.points[b][2]
-            di = "n/a" if same or not np.isfinite(d.di) else _pct(d.di, 1)
+            di = ("n/a" if same or not np.isfinite(d.di)
+                  else f"{_pct(d.di, 1)} ({math.degrees(d.dr_max):.1f}°)")
             cells.append(f"{_pct(d.li, 1)} / {di}")
         rows.append(cells)
     return out + _table(["run"] + moves, rows)
@@ -251,7 +274,9 @@ def _table_vii(exp: Experiment) -> list[str]:
     out = ["## Table VII analogue: start step of each movement", "",
            "Steps counted from 1 like the paper; step 1 is the rest posture, the first "
            f"movement (rest → {exp.sequence[0]}) comes before E→B. Durations are "
-           f"{exp.settings.steps_per_cm:g} step/cm; settle steps shift later starts.", ""]
+           f"{exp.settings.steps_per_cm:g} step/cm; only trajectory steps are counted (the "
+           "settle steps, listed under Settle phases, are left out), as in the paper's "
+           "simulation.", ""]
     rows = [["captured (paper)"] + [str(paper.START_STEPS_CAPTURED[n]) for n in names],
             ["simulated (paper)"] + [str(paper.START_STEPS_SIMULATED[n]) for n in names]]
     for r in exp.results:
@@ -259,16 +284,201 @@ def _table_vii(exp: Experiment) -> list[str]:
         if rec is None:
             rows.append([r.spec.label] + [_status_cell(r, n) for n in names])
             continue
-        starts = dict(zip(rec.movement_names, rec.movement_starts(), strict=True))
+        starts = start_steps(rec)
         cells = [r.spec.label + ("" if r.status == "ok" else f" ({r.status})")]
         for n in names:
-            if n == "end":
-                cells.append(str(len(rec)) if r.status == "ok" else _DASH)
+            if n == "end" and r.status != "ok":
+                cells.append(_DASH)
             else:
-                s = starts.get(n, -1)
-                cells.append(str(int(s) + 1) if s >= 0 else _DASH)
+                cells.append(str(starts[n]) if n in starts else _DASH)
         rows.append(cells)
     return out + _table(["situation"] + names, rows)
+
+
+def _settle(exp: Experiment) -> list[str]:
+    st = exp.settings
+    moves = [f"{a}→{b}" for a, b in zip(exp.sequence[:-1], exp.sequence[1:], strict=True)]
+    first = f"rest→{exp.sequence[0]}"
+    names = [first] + moves
+    out = ["## Settle phases", "",
+           f"After each movement the end targets are held until every task error is at most "
+           f"{st.settle_tolerance:g} (m, rad), for at most {st.settle_max_steps} steps. Cells: "
+           "settle steps used; **cap** when the phase stopped at its cap with an error still "
+           "above the tolerance. These steps are excluded from LI/DI and from Table VII.", ""]
+    rows, capped, total = [], 0, 0
+    for r in exp.results:
+        if r.recording is None:
+            continue
+        used = settle_phases(r.recording)
+        cells = [r.spec.label]
+        for n in names:
+            if n not in used:
+                cells.append(_DASH)
+                continue
+            hit = used[n] >= st.settle_max_steps > 0
+            capped += hit
+            total += 1
+            cells.append(f"{used[n]}" + (" **cap**" if hit else ""))
+        rows.append(cells)
+    out += _table(["run"] + names, rows)
+    out += ["", f"{capped} of {total} settle phases hit the cap.",
+            "", "Why phases hit the cap: each settle step removes the remaining error e only "
+            "in the ratio σ²/(σ² + α²) per direction, so a filter that damps a direction "
+            "(α² > 0) leaves a fraction α²/(σ² + α²) of its error per step. With the former "
+            "defaults (ε_O = 2.5 above every orientation singular value, λ_O = 3.5) that "
+            "fraction was about one half on every orientation direction at every step, the "
+            "orientation lagged 1–10° behind its trajectory at the end of each movement and no "
+            "phase reached 1e-3 rad in 10 steps: a filter lag, not a bug of the settle loop "
+            "(the posture attraction sits at the lowest level or in the null space and does "
+            "not enter the settle test). With filters that act only near their threshold the "
+            "lag is small and most phases end before the cap; the phases that still hit it "
+            "are those of a level whose σ3 stays below its threshold at the target."]
+    return out
+
+
+#: Tolerance of the paper's "≈" and "=" between two cases: the values agree when
+#: they differ by at most PATTERN_REL of the larger or PATTERN_ABS (0.1 point).
+PATTERN_REL, PATTERN_ABS = 0.15, 0.001
+
+
+def _case_metrics(exp: Experiment, scheme: str) -> tuple[dict, dict]:
+    """``"<case> <move>"`` → (LI, DI) and → (end TCP error [m], orientation error [rad])."""
+    metrics, ends = {}, {}
+    for case in paper.CASES:
+        rec = exp.recording(f"{scheme}-{case}")
+        if rec is None:
+            continue
+        for move in ("E→A", "D→F"):
+            d = movement_metrics(rec, move)
+            if d is None:
+                continue
+            metrics[f"{case} {move}"] = (d.li, d.di)
+            last = rec.rows(move).stop - 1
+            goal = exp.scenario.waypoint(move.split("→")[1])
+            ends[f"{case} {move}"] = (
+                float(np.linalg.norm(rec.hand_position[last] - goal.position)),
+                hqp.geometry.rotation_angle(rec.hand_rotation[last], goal.rotation))
+    return metrics, ends
+
+
+def _distance(exp: Experiment) -> list[str]:
+    from .calibrate import paper_distance, paper_terms
+
+    out = ["## Distance to Tables II–III", "",
+           "Relative error (ours − paper) / paper of each value the paper tabulates (its "
+           "stack of tasks, cases 1–4), for our stack and hqp runs, and the relative RMS over "
+           "the 16 values. d is the objective of `calibrate --target paper` evaluated on these "
+           "runs (RMS², plus the end-of-movement and always-on-filter penalties, under a square "
+           "root; its activity term here covers the whole sequence).", ""]
+    rows = []
+    for scheme in ("stack", "hqp"):
+        metrics, ends = _case_metrics(exp, scheme)
+        rel = paper_terms(metrics)
+        if not rel:
+            continue
+        activity = {}
+        for case in paper.CASES:
+            rec = exp.recording(f"{scheme}-{case}")
+            for level in ("translation", "orientation"):
+                a = filter_activity(rec, level) if rec is not None else None
+                if a is not None:
+                    activity[f"{case} {level}"] = tuple(a)
+        rms = math.sqrt(float(np.mean([x * x for p in rel.values() for x in p])))
+        d = paper_distance(metrics, ends, activity)
+        cells = [scheme]
+        for case in paper.CASES:
+            for move in ("E→A", "D→F"):
+                e = rel.get(f"{case} {move}")
+                cells.append(f"{e[0]:+.2f} / {e[1]:+.2f}" if e else _DASH)
+        cells += [f"**{rms:.3f}**", _num(d, 3)]
+        rows.append(cells)
+    header = ["scheme"] + [f"{c} {m} LI / DI" for c in paper.CASES for m in ("E→A", "D→F")]
+    out += _table(header + ["RMS", "d"], rows) if rows else ["No stack or hqp case completed."]
+    return out
+
+
+def _same(a: float, b: float) -> bool:
+    return abs(a - b) <= max(PATTERN_ABS, PATTERN_REL * max(abs(a), abs(b)))
+
+
+def pattern_checks(exp: Experiment, scheme: str = "stack") -> list[tuple[str, bool | None, str]]:
+    """The paper's qualitative patterns on our runs of one scheme.
+
+    Returns:
+        (pattern, holds (None when the runs are missing), the numbers) per pattern.
+    """
+    metrics, _ = _case_metrics(exp, scheme)
+    out: list[tuple[str, bool | None, str]] = []
+
+    def pair(c1: int, c2: int, name: str) -> None:
+        keys = [(move, i) for move in ("E→A", "D→F") for i in (0, 1)]
+        vals = [(metrics.get(f"{c1} {m}"), metrics.get(f"{c2} {m}"), m, i) for m, i in keys]
+        if any(a is None or b is None for a, b, _, _ in vals):
+            out.append((name, None, "runs missing"))
+            return
+        ok = all(_same(a[i], b[i]) for a, b, _, i in vals)
+        nums = "; ".join(f"{m} {'LI' if i == 0 else 'DI'} {_pct(a[i])} vs {_pct(b[i])}"
+                         for a, b, m, i in vals)
+        out.append((name, ok, nums))
+
+    pair(1, 2, "cases 1 ≈ 2 (LI and DI of E→A and D→F)")
+    pair(3, 4, "cases 3 = 4 (LI and DI of E→A and D→F)")
+    li = {c: metrics.get(f"{c} E→A", (math.nan,))[0] for c in paper.CASES}
+    if all(np.isfinite(v) for v in li.values()):
+        ok = min(li[3], li[4]) > max(li[1], li[2])
+        out.append(("E→A LI of cases 3–4 above cases 1–2", ok,
+                    ", ".join(f"case {c} {_pct(v)}" for c, v in li.items())))
+    else:
+        out.append(("E→A LI of cases 3–4 above cases 1–2", None, "runs missing"))
+    for case in paper.CASES:
+        rec = exp.recording(f"{scheme}-{case}")
+        t = level_spectrum(rec, "translation") if rec is not None else None
+        o = level_spectrum(rec, "orientation") if rec is not None else None
+        name = f"rotation σ above translation σ (case {case}, level means)"
+        if t is None or o is None:
+            out.append((name, None, "runs missing"))
+            continue
+        mt, mo = float(np.nanmean(t)), float(np.nanmean(o))
+        out.append((name, mo > mt, f"orientation {mo:.2f}, translation {mt:.2f}"))
+    return out
+
+
+def _patterns(exp: Experiment) -> list[str]:
+    out = ["## The paper's qualitative patterns", "",
+           "Checked on our stack runs (the paper's scheme) and hqp runs. Two values \"agree\" "
+           f"(≈, =) when they differ by at most {100 * PATTERN_REL:.0f} % of the larger or "
+           f"{100 * PATTERN_ABS:.1f} percentage point; the paper's own cases 1 and 2 differ by "
+           "1 % (E→A LI 1.62 / 1.60 %), its cases 3 and 4 not at all.", ""]
+    rows = []
+    for scheme in ("stack", "hqp"):
+        for name, ok, nums in pattern_checks(exp, scheme):
+            verdict = ("holds" if ok else "does not hold") if ok is not None else _DASH
+            rows.append([scheme, name, f"**{verdict}**", nums])
+    return out + _table(["scheme", "pattern", "verdict", "numbers"], rows)
+
+
+def _activity(exp: Experiment) -> list[str]:
+    st = exp.settings
+    out = ["## Filter activity", "",
+           "Share of trajectory steps (over the sequence, the first movement from rest and the "
+           "settle steps excluded) at which each level's filter damps each direction "
+           "(α² > 0, i.e. σ_p < ε): σ1 / σ2 / σ3 of the level. Filters: translation "
+           f"{st.translation.describe()}, orientation {st.orientation.describe()}, gaze "
+           f"{st.gaze.describe()}. A filter that acts only near its threshold leaves σ1 "
+           "undamped in most steps; 100 % on σ1 means the threshold sits above every singular "
+           "value of its level. (placo has no singular-value filter; the global scheme's single "
+           "filter on the 9 stacked rows is not a level filter and is not listed.)", ""]
+    rows = []
+    for r in exp.results:
+        if r.spec.scheme not in ("stack", "hqp") or r.recording is None:
+            continue
+        cells = [r.spec.label]
+        for level in ("translation", "orientation", "gaze"):
+            a = filter_activity(r.recording, level)
+            cells.append(" / ".join(_pct(x, 0) for x in a) if a is not None else _DASH)
+        rows.append(cells)
+    return out + _table(["run", "translation σ1 / σ2 / σ3", "orientation σ1 / σ2 / σ3",
+                         "gaze σ1 / σ2 / σ3"], rows)
 
 
 def _spectrum_stats(values: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -65,12 +66,13 @@ class FilterSetting:
 class Settings:
     """Everything a run depends on besides the scheme and the order.
 
-    The filter defaults are the result of ``python -m hqp_benchmarks calibrate``
-    (hqp, case 2, the sequence up to E→A; see ``benchmarks/results/
-    calibration.md``), rounded to two decimals: they move LI/DI of E→A and
-    D→F toward the captured values while the hand still reaches each target.
-    The global scheme's one filter uses the translation values. The paper's
-    own thresholds are not published.
+    The defaults are the ``paper`` settings (``benchmarks/settings/paper.json``,
+    :func:`load_settings`): the filters fitted to the paper's simulated Tables
+    II-III (``python -m hqp_benchmarks calibrate --target paper``, see
+    ``benchmarks/results/calibration_paper.md``), with thresholds that leave σ1
+    of each filtered level undamped in most steps. The fit toward the captured
+    LI/DI is ``load_settings("capture")``. The global scheme's one filter uses
+    the translation values. The paper's own thresholds are not published.
 
     Attributes:
         translation: Filter of the translation level (singular values in m/rad).
@@ -93,10 +95,11 @@ class Settings:
         placo_case: Priority order handed to placo.
     """
 
-    translation: FilterSetting = field(default_factory=lambda: FilterSetting(0.52, 1.16))
-    orientation: FilterSetting = field(default_factory=lambda: FilterSetting(2.5, 3.5))
+    translation: FilterSetting = field(default_factory=lambda: FilterSetting(0.35, 1.62))
+    orientation: FilterSetting = field(
+        default_factory=lambda: FilterSetting(1.5090772702449535, 1.35))
     gaze: FilterSetting = field(default_factory=FilterSetting)
-    global_filter: FilterSetting = field(default_factory=lambda: FilterSetting(0.52, 1.16))
+    global_filter: FilterSetting = field(default_factory=lambda: FilterSetting(0.35, 1.62))
     limit_gain: float = 0.5
     posture_gain: float = 0.05
     steps_per_cm: float = 1.0
@@ -138,6 +141,53 @@ class Settings:
         if unknown:
             raise hqp.InvalidInputError(f"unknown settings {unknown}; known: {sorted(known)}")
         return cls().replace(**data)
+
+
+#: Folder of the named settings files shipped with the package (``paper.json``, ...).
+SETTINGS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "settings")
+
+
+def settings_names() -> list[str]:
+    """Names of the settings files shipped in :data:`SETTINGS_DIR` (``["capture", "paper"]``)."""
+    try:
+        files = os.listdir(SETTINGS_DIR)
+    except OSError:
+        return []
+    return sorted(f[:-5] for f in files if f.endswith(".json"))
+
+
+def load_settings(name_or_path: str | os.PathLike | None = None) -> Settings:
+    """Settings by name (``"paper"``, ``"capture"``) or from a JSON file.
+
+    ``"paper"`` holds the filters fitted to the paper's simulated Tables II-III
+    (``calibrate --target paper``); ``"capture"`` those fitted to the captured
+    LI/DI (``calibrate --target capture``). A path may be a ``settings.json``
+    or a ``calibration*.json`` written by the benchmark.
+
+    Args:
+        name_or_path: A name of :func:`settings_names`, a path to a JSON file,
+            or None for ``"paper"``.
+
+    Returns:
+        The settings; fields missing from the file keep their defaults.
+
+    Raises:
+        hqp.InvalidInputError: Neither a known name nor a readable file, or
+            the file's content is not valid settings.
+    """
+    text = "paper" if name_or_path is None else os.fspath(name_or_path)
+    named = os.path.join(SETTINGS_DIR, f"{text}.json")
+    path = named if (os.sep not in text and not text.endswith(".json")
+                     and os.path.isfile(named)) else text
+    try:
+        with open(path, encoding="utf-8") as f:
+            content = f.read()
+    except OSError as exc:
+        raise hqp.InvalidInputError(
+            f"settings {text!r}: not a settings name ({', '.join(settings_names()) or 'none'}) "
+            f"and not a readable file ({exc.strerror or exc}); give one of those names or the "
+            "path to a settings.json / calibration.json") from exc
+    return Settings.from_json(content)
 
 
 @dataclass(frozen=True)

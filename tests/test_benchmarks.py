@@ -13,9 +13,23 @@ import pytest
 import hqp
 from hqp_benchmarks import paper
 from hqp_benchmarks.__main__ import main
-from hqp_benchmarks.calibrate import run_calibration
-from hqp_benchmarks.report import SECTIONS
-from hqp_benchmarks.runs import Settings
+from hqp_benchmarks.calibrate import paper_distance, run_calibration
+from hqp_benchmarks.outcome import (
+    filter_activity,
+    movement_metrics,
+    movement_window,
+    settle_phases,
+    start_steps,
+)
+from hqp_benchmarks.report import SECTIONS, _same
+from hqp_benchmarks.runs import (
+    SETTINGS_DIR,
+    RunSpec,
+    Settings,
+    load_settings,
+    run_one,
+    settings_names,
+)
 from hqp_benchmarks.scenario import Placement, Scenario
 
 TABLE_I = {"A": (-25, 30, 90), "B": (0, 25, 45), "C": (30, 29, -45),
@@ -62,6 +76,105 @@ def test_settings_round_trip_through_json():
     assert Settings.from_json(st.to_json()) == st
 
 
+def test_settings_load_by_name_and_by_path(tmp_path):
+    """'paper' (the default) and 'capture' load by name; a path loads too; they differ."""
+    assert {"paper", "capture"} <= set(settings_names())
+    paper_st, capture_st = load_settings("paper"), load_settings("capture")
+    assert load_settings() == paper_st == Settings()
+    assert capture_st != paper_st
+    assert capture_st.orientation.threshold == pytest.approx(2.5)  # the former default
+    path = tmp_path / "mine.json"
+    path.write_text(capture_st.replace(limit_gain=0.25).to_json(), encoding="utf-8")
+    assert load_settings(str(path)).limit_gain == pytest.approx(0.25)
+    assert load_settings(os.path.join(SETTINGS_DIR, "paper.json")) == paper_st
+
+
+def test_an_unknown_settings_name_says_which_names_exist():
+    """A name that is neither shipped nor a file: InvalidInputError listing the names."""
+    with pytest.raises(hqp.InvalidInputError) as info:
+        load_settings("nonesuch")
+    assert "paper" in str(info.value) and "capture" in str(info.value)
+
+
+def test_the_settings_files_ship_with_the_package():
+    """pyproject's package-data names benchmarks/settings/*.json for hqp_benchmarks."""
+    import tomllib
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(os.path.join(root, "pyproject.toml"), "rb") as f:
+        data = tomllib.load(f)["tool"]["setuptools"]
+    assert data["package-dir"]["hqp_benchmarks"] == "benchmarks"
+    assert "settings/*.json" in data["package-data"]["hqp_benchmarks"]
+    assert os.path.samefile(SETTINGS_DIR, os.path.join(root, "benchmarks", "settings"))
+
+
+def test_paper_distance_is_zero_on_the_papers_own_values():
+    """The paper objective vanishes at the tabulated values and grows away from them."""
+    metrics = {f"{c} {m}": v for c, moves in paper.STACK_SIMULATED.items()
+               for m, v in moves.items()}
+    assert paper_distance(metrics) == pytest.approx(0.0)
+    off = dict(metrics, **{"2 E→A": (2 * metrics["2 E→A"][0], metrics["2 E→A"][1])})
+    assert paper_distance(off) == pytest.approx(math.sqrt(1.0 / 16))
+    always_on = {"2 orientation": (1.0, 1.0, 1.0), "2 translation": (0.2, 0.5, 1.0)}
+    assert paper_distance(metrics, activity=always_on) == pytest.approx(math.sqrt(0.5))
+    assert paper_distance({"2 E→A": (0.01, 0.01)}) == math.inf  # values missing
+
+
+def test_pattern_tolerance_accepts_the_papers_pairs_and_rejects_the_old_gap():
+    """'≈' holds for the paper's cases 1/2 and 3/4 and fails for 6.2 % vs 1.5 % (issue 13)."""
+    for move in ("E→A", "D→F"):
+        for i in (0, 1):
+            assert _same(paper.STACK_SIMULATED[1][move][i], paper.STACK_SIMULATED[2][move][i])
+            assert _same(paper.STACK_SIMULATED[3][move][i], paper.STACK_SIMULATED[4][move][i])
+    assert not _same(0.062, 0.015)
+
+
+@pytest.fixture(scope="module")
+def settle_pair():
+    """hqp case 3 over rest → E → A with the settle phases on (10) and off (0)."""
+    robot = hqp.manikin(stature=1.75)
+    q0 = hqp.manikin_rest_configuration(robot)
+    st = load_settings("paper")
+    on = run_one(RunSpec("hqp", 3), robot, q0, Scenario(), st, sequence=("E", "A"))
+    off = run_one(RunSpec("hqp", 3), robot, q0, Scenario(), st.replace(settle_max_steps=0),
+                  sequence=("E", "A"))
+    return on, off
+
+
+def test_the_lidi_window_excludes_the_settle_phase(settle_pair):
+    """The window is the trajectory steps plus the state they reached; no settle row inside."""
+    on, off = settle_pair
+    assert settle_phases(on)["rest→E"] > 0 and settle_phases(off)["rest→E"] == 0
+    for rec in (on, off):
+        sl = movement_window(rec, "rest→E")
+        assert not rec.settling[sl][:-1].any()
+        assert sl.stop - sl.start == load_settings("paper").first_steps + 1
+    # Same start, same trajectory steps: with or without the settle phase the window is the
+    # same path, so LI/DI agree exactly (they would not if the settle rows were counted).
+    a, b = movement_metrics(on, "rest→E"), movement_metrics(off, "rest→E")
+    assert a.li == pytest.approx(b.li, abs=1e-12) and a.di == pytest.approx(b.di, abs=1e-12)
+    assert start_steps(on) == start_steps(off)
+    assert start_steps(on)["E→A"] == load_settings("paper").first_steps + 1
+
+
+def test_filter_activity_is_the_share_of_directions_below_threshold(settle_pair):
+    """α² > 0 exactly where σ < ε; the paper thresholds never sit above every σ of a level."""
+    rec, _ = settle_pair
+    st = load_settings("paper")
+    for level, eps in (("translation", st.translation.threshold),
+                       ("orientation", st.orientation.threshold)):
+        share = filter_activity(rec, level)
+        assert share.shape == (3,) and np.all((share >= 0) & (share <= 1))
+        i = rec.level_index(level)
+        rows = np.zeros(len(rec), bool)
+        rows[rec.movement_starts()[1]:] = True
+        rows &= rec.applied & ~rec.settling
+        sigma = rec.level_singular_values[rows, i, :3]
+        np.testing.assert_allclose(share, (sigma < eps).mean(axis=0), atol=1e-12)
+        assert share[0] < 1.0, level
+        assert np.all(np.diff(share) >= 0)  # smaller singular values are damped more often
+
+
 # -------------------------------------------------------------------- CLI
 @pytest.fixture(scope="module")
 def quick_out(tmp_path_factory):
@@ -77,6 +190,21 @@ def test_quick_run_writes_every_report_section(quick_out):
     for heading in SECTIONS:
         assert heading in report, heading
     assert code in (0, 1)  # 1 only if the concurrently developed placo run fails
+
+
+def test_quick_report_prints_patterns_activity_settle_and_dr_max(quick_out):
+    """The report prints the pattern verdicts, the filter activity, settle phases and dr_max."""
+    out, _ = quick_out
+    report = (out / "report.md").read_text(encoding="utf-8")
+    patterns = report.split("## The paper's qualitative patterns")[1].split("\n## ")[0]
+    rows = [r for r in patterns.splitlines() if "E→A LI of cases 3–4 above cases 1–2" in r]
+    assert len(rows) == 2 and all("**holds**" in r or "**does not hold**" in r for r in rows)
+    assert patterns.count("rotation σ above translation σ") == 8
+    activity = report.split("## Filter activity")[1].split("\n## ")[0]
+    for label in ("stack-1", "stack-4", "hqp-2"):
+        assert f"| {label} |" in activity
+    assert "dr_max ours" in report and "settle phases hit the cap" in report
+    assert "`paper` settings" in report
 
 
 def test_quick_run_writes_the_figures_data_and_animations(quick_out):
@@ -172,8 +300,17 @@ def test_calibrate_quick_runs_on_a_thread_pool(tmp_path):
 
 
 def test_calibrate_cli_quick_uses_the_default_pool(tmp_path):
-    """python -m hqp_benchmarks calibrate --quick (process pool) writes calibration.md."""
+    """calibrate --quick (process pool) fits the paper by default, the capture on request."""
     code = main(["calibrate", "--quick", "--out", str(tmp_path), "--budget", "3", "--quiet"])
+    assert code == 0
+    text = (tmp_path / "calibration_paper.md").read_text(encoding="utf-8")
+    assert "Tables II–III" in text and "| 4 | D→F |" in text and "Filter activity" in text
+    data = json.loads((tmp_path / "calibration_paper.json").read_text(encoding="utf-8"))
+    assert data["target"] == "paper" and data["scheme"] == "stack"
+    assert math.isfinite(data["distance"]) and len(data["metrics"]) == 8
+    assert not (tmp_path / "calibration.md").exists()
+    code = main(["calibrate", "--target", "capture", "--quick", "--out", str(tmp_path),
+                 "--budget", "2", "--quiet"])
     assert code == 0
     assert os.path.getsize(tmp_path / "calibration.md") > 500
 
