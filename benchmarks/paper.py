@@ -1,8 +1,10 @@
 """The numbers of Datas, Chiron & Fourquet (ICARCV 2012), transcribed exactly.
 
 They stand beside ours in the report; nothing is tuned to them silently
-(``python -m hqp_benchmarks calibrate`` tunes the filters toward the captured
-values, and says so). Percentages are fractions here (0.0416 = 4.16 %).
+(``python -m hqp_benchmarks calibrate --target paper`` fits the ``paper``
+settings to the simulated Tables II-III, ``--target capture`` the ``capture``
+settings to the captured values, and each says so in its report). Percentages
+are fractions here (0.0416 = 4.16 %).
 Source: the paper's Tables I, II, III, VII and §V.B, as listed in
 ``docs/sources.md`` §2.
 """

@@ -303,14 +303,16 @@ def _settle(exp: Experiment) -> list[str]:
     out = ["## Settle phases", "",
            f"After each movement the end targets are held until every task error is at most "
            f"{st.settle_tolerance:g} (m, rad), for at most {st.settle_max_steps} steps. Cells: "
-           "settle steps used; **cap** when the phase stopped at its cap with an error still "
-           "above the tolerance. These steps are excluded from LI/DI and from Table VII.", ""]
+           "settle steps used; **cap** when the phase used all of its steps (the last column "
+           "names the task furthest above the tolerance when it stopped). These steps are "
+           "excluded from LI/DI and from Table VII.", ""]
     rows, capped, total = [], 0, 0
     for r in exp.results:
-        if r.recording is None:
+        rec = r.recording
+        if rec is None:
             continue
-        used = settle_phases(r.recording)
-        cells = [r.spec.label]
+        used = settle_phases(rec)
+        cells, worst = [r.spec.label], (0.0, "", "")
         for n in names:
             if n not in used:
                 cells.append(_DASH)
@@ -319,20 +321,34 @@ def _settle(exp: Experiment) -> list[str]:
             capped += hit
             total += 1
             cells.append(f"{used[n]}" + (" **cap**" if hit else ""))
+            if hit:
+                m = rec.movement_names.index(n)
+                row = min(int(np.flatnonzero((rec.movement == m) & rec.settling
+                                             & rec.applied)[-1]) + 1, len(rec) - 1)
+                driven = [i for i, lab in enumerate(rec.task_labels) if lab != "posture"]
+                err = rec.task_errors[row, driven] / st.settle_tolerance
+                k = int(np.nanargmax(err))
+                if err[k] > worst[0]:
+                    worst = (float(err[k]), rec.task_labels[driven[k]], n)
+        cells.append(f"{worst[1]} {worst[0]:.0f}× ({worst[2]})" if worst[1] else _DASH)
         rows.append(cells)
-    out += _table(["run"] + names, rows)
-    out += ["", f"{capped} of {total} settle phases hit the cap.",
-            "", "Why phases hit the cap: each settle step removes the remaining error e only "
-            "in the ratio σ²/(σ² + α²) per direction, so a filter that damps a direction "
-            "(α² > 0) leaves a fraction α²/(σ² + α²) of its error per step. With the former "
-            "defaults (ε_O = 2.5 above every orientation singular value, λ_O = 3.5) that "
-            "fraction was about one half on every orientation direction at every step, the "
-            "orientation lagged 1–10° behind its trajectory at the end of each movement and no "
-            "phase reached 1e-3 rad in 10 steps: a filter lag, not a bug of the settle loop "
-            "(the posture attraction sits at the lowest level or in the null space and does "
-            "not enter the settle test). With filters that act only near their threshold the "
-            "lag is small and most phases end before the cap; the phases that still hit it "
-            "are those of a level whose σ3 stays below its threshold at the target."]
+    out += _table(["run"] + names + ["largest error at a cap (× tolerance)"], rows)
+    out += ["", f"{capped} of {total} settle phases used all of their {st.settle_max_steps} "
+            "steps (\"hit the cap\").",
+            "", "Why phases hit the cap (investigated, not a bug of the settle loop): a settle "
+            "step removes a direction's remaining error only in the ratio σ²/(σ² + α²), so a "
+            "damped direction keeps α²/(σ² + α²) of it per step. With the former defaults "
+            "(ε_O = 2.5 above every orientation singular value, λ_O = 3.5) that was about one "
+            "half on every orientation direction at every step: the orientation lagged 1–10° "
+            "behind its trajectory at each movement's end and every phase hit the cap. Measured "
+            "with the `paper` filters (the numbers in this paragraph are for them): the phases "
+            "of cases 1–2 end in 0–4 steps (F→C: 9); in cases 3–4 "
+            "the translation level is last and its σ3 (≈ 0.3) stays below ε_T, so the "
+            "translation error falls by only ≈ 10 % per step (hqp-4, rest→E: 29 → 11 mm in 10 "
+            "steps). The posture attraction, tested apart, is a minor part: with its gain at 0 "
+            "stack-3 still caps 4 of its 8 phases. global (one filter on all 9 rows) lags the "
+            "same way; placo does not meet the gaze after B→D and rest→E. The settle steps "
+            "are left out of LI/DI and Table VII, so the cap no longer shifts either."]
     return out
 
 

@@ -203,7 +203,7 @@ def test_quick_report_prints_patterns_activity_settle_and_dr_max(quick_out):
     activity = report.split("## Filter activity")[1].split("\n## ")[0]
     for label in ("stack-1", "stack-4", "hqp-2"):
         assert f"| {label} |" in activity
-    assert "dr_max ours" in report and "settle phases hit the cap" in report
+    assert "dr_max ours" in report and "settle phases used all of their" in report
     assert "`paper` settings" in report
 
 
