@@ -23,6 +23,7 @@ from .outcome import (
     filter_activity,
     level_spectrum,
     movement_metrics,
+    movement_window,
     sequence_rows,
     settle_phases,
     start_steps,
@@ -410,6 +411,34 @@ def _distance(exp: Experiment) -> list[str]:
         rows.append(cells)
     header = ["scheme"] + [f"{c} {m} LI / DI" for c in paper.CASES for m in ("E→A", "D→F")]
     out += _table(header + ["RMS", "d"], rows) if rows else ["No stack or hqp case completed."]
+    st = exp.settings
+    out += ["", "What limits the fit: a filter bends a movement only where a singular value of "
+            "its level falls below the threshold, and one threshold per level serves all four "
+            "cases. The level singular values during the two movements (stack, min–max over "
+            f"the trajectory window) beside ε_T = {st.translation.threshold:.3g} and ε_O = "
+            f"{st.orientation.threshold:.3g}:", ""]
+    srows = []
+    for case in paper.CASES:
+        rec = exp.recording(f"stack-{case}")
+        for move in ("E→A", "D→F"):
+            sl = movement_window(rec, move) if rec is not None else None
+            if sl is None:
+                continue
+            cells = [f"{case} ({order_code(case)})", move]
+            for level in ("translation", "orientation"):
+                sv = rec.level_singular_values[sl, rec.level_index(level), :3]
+                cells += [f"{np.nanmin(sv[:, 0]):.2f}–{np.nanmax(sv[:, 0]):.2f}",
+                          f"{np.nanmin(sv[:, 2]):.2f}–{np.nanmax(sv[:, 2]):.2f}"]
+            srows.append(cells)
+    out += _table(["case", "movement", "translation σ1", "translation σ3", "orientation σ1",
+                   "orientation σ3"], srows) if srows else ["No stack run completed."]
+    out += ["", "Where the cases' ranges overlap (e.g. translation σ3 of cases 1–2 and σ1 of "
+            "cases 3–4), a threshold high enough to bend the path of one case damps every "
+            "direction of the same level in another, which the fit's always-on penalty "
+            "forbids; the paper's flat pattern (cases 1 ≈ 2, 3 = 4) also needs the gaze to "
+            "leave the translation level's singular values unchanged; ours does not (case 2's "
+            "translation σ sit below case 1's in the table: the gaze task above it shares the "
+            "trunk joints with the arm)."]
     return out
 
 

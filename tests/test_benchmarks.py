@@ -204,7 +204,7 @@ def test_quick_report_prints_patterns_activity_settle_and_dr_max(quick_out):
     for label in ("stack-1", "stack-4", "hqp-2"):
         assert f"| {label} |" in activity
     assert "dr_max ours" in report and "settle phases used all of their" in report
-    assert "`paper` settings" in report
+    assert "`paper` settings" in report and "What limits the fit" in report
 
 
 def test_quick_run_writes_the_figures_data_and_animations(quick_out):
