@@ -30,7 +30,8 @@ from .scenario import Placement, Scenario
 DEFAULT_OUT = os.path.join("benchmarks", "results")
 COMMANDS = ("paper", "calibrate")
 #: Commands implemented by their own module's ``main(argv)``.
-DELEGATED = {"speed": ".speed", "playback": ".playback", "robustness": ".robustness"}
+DELEGATED = {"speed": ".speed", "playback": ".playback", "robustness": ".robustness",
+             "human": ".human"}
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, EXIT_UNREACHABLE = 0, 1, 2, 3
 

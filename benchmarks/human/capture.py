@@ -1,0 +1,178 @@
+"""One captured reach: read, play back on the subject's manikin, measure.
+
+The movement is the first one of the trial: from onset to offset at 3 % of
+the peak fingertip speed (:func:`hqp_benchmarks.playback.movement_window`,
+fingertip low-passed at 10 Hz as the lab did). Captured metrics:
+
+* LI of the fingertip marker (``RFTP``/``LFTP``) path;
+* DI and dr_max of the hand cluster's orientation (the ``hand`` segment);
+* duration (offset − onset) / rate [s].
+
+The play-back (:func:`hqp.playback.adapt`, thorax held still, every path in
+the subject world, i.e. the static thorax frame: x forward, y left, z up)
+gives the simulation its start posture (at onset) and its end hand pose
+(at offset), with the head aimed at the reach target (the capture has no
+head markers) by a gaze level under a held spine.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import hqp
+from hqp import metrics
+from hqp.playback import (
+    adapt,
+    manikin_for_subject,
+    read_subject_info,
+    read_vicon_csv,
+    segment_orientations,
+)
+
+from ..playback import SPINE, fingertip, movement_window, speed
+from .trials import DataNotFound, TrialSpec
+
+#: Manikin frames of the hand: TCP (translation task) and hand (orientation).
+PALM, HAND = "{side}_palm", "{side}_hand"
+
+
+@functools.lru_cache(maxsize=8)
+def subject_robot(data: str, subject: str) -> hqp.Robot:
+    """The manikin scaled to a subject of ``<data>/ADLinfo.xlsx`` (cached per process).
+
+    Raises:
+        DataNotFound: No ADLinfo.xlsx in ``data``.
+    """
+    info_path = Path(data) / "ADLinfo.xlsx"
+    if not info_path.is_file():
+        raise DataNotFound(f"no participant sheet at {str(info_path)!r}: the data folder must "
+                           "hold ADLinfo.xlsx (database layout)")
+    return manikin_for_subject(read_subject_info(info_path, subject))
+
+
+@dataclass
+class CapturedReach:
+    """One captured reach, played back on the manikin.
+
+    Attributes:
+        spec: The trial.
+        onset: Movement onset, index into the trial's samples.
+        offset: Movement offset, index.
+        onset_frame: The CSV frame number at onset.
+        offset_frame: The CSV frame number at offset.
+        rate: Sample rate [Hz].
+        fingertip: Fingertip marker path over the window [m], (k, 3), subject world.
+        hand_rotation: Hand-cluster orientation over the window, (k, 3, 3)
+            (NaN rows where untracked).
+        q: Played-back posture over the window, head on the target, (k, nq) [rad].
+        palm: The played-back palm (TCP) path [m], (k, 3).
+        palm_rotation: The played-back hand frame, (k, 3, 3).
+        target: The reach target: the played-back palm at offset [m], (3,).
+        li: Fingertip LI (fraction).
+        di: Hand-cluster DI (fraction).
+        dr_max: Hand-cluster dr_max [rad].
+    """
+
+    spec: TrialSpec
+    onset: int
+    offset: int
+    onset_frame: int
+    offset_frame: int
+    rate: float
+    fingertip: np.ndarray
+    hand_rotation: np.ndarray
+    q: np.ndarray
+    palm: np.ndarray
+    palm_rotation: np.ndarray
+    target: np.ndarray
+    li: float
+    di: float
+    dr_max: float
+
+    @property
+    def steps(self) -> int:
+        """Duration in samples (offset − onset)."""
+        return self.offset - self.onset
+
+    @property
+    def duration(self) -> float:
+        """Duration [s]."""
+        return self.steps / self.rate
+
+    def captured(self) -> dict[str, float]:
+        """The ``captured`` entry of human.json (LI, DI in percent)."""
+        return {"li": 100.0 * self.li, "di": 100.0 * self.di,
+                "dr_max_deg": float(np.degrees(self.dr_max)), "duration_s": self.duration}
+
+
+def orientation_deviation(rotations: np.ndarray) -> tuple[float, float]:
+    """(DI, dr_max [rad]) of an orientation path, untracked (NaN) rows left out.
+
+    Raises:
+        hqp.InvalidInputError: Fewer than 2 tracked rows, or the ends coincide.
+    """
+    ok = np.isfinite(rotations).all(axis=(1, 2))
+    if ok.sum() < 2:
+        raise hqp.InvalidInputError(f"the hand orientation is tracked in {int(ok.sum())} "
+                                    "samples of the movement; need at least 2")
+    r = rotations[ok]
+    di = metrics.deviation_index(r)
+    if not np.isfinite(di):
+        raise hqp.InvalidInputError("the hand ends the movement at its start orientation: DI "
+                                    "is undefined")
+    return float(di), float(metrics.max_orientation_deviation(r))
+
+
+def _aim(robot: hqp.Robot, rots: dict[str, np.ndarray], side: str, rate: float,
+         q_start: np.ndarray, frame: str) -> tuple[np.ndarray, np.ndarray]:
+    """Replay a window with the spine held and the head on the final palm position."""
+    palm = robot.frame_pose(q_start, frame).translation  # placeholder, replaced below
+    target = np.asarray(palm, float)
+    for _ in range(2):  # target from the un-aimed end posture, then from the aimed one
+        hold = hqp.make_task("posture", target=q_start, joints=list(SPINE))
+        gaze = hqp.make_task("gaze", "head", target=target)
+        q = adapt(robot, rots, side=side, rate=rate, initial=q_start,
+                  extra_levels=[[hold], [gaze]]).q
+        new = robot.frame_pose(q[-1], frame).translation
+        if np.linalg.norm(new - target) < 1e-6:
+            break
+        target = np.asarray(new, float)
+    return q, target
+
+
+def capture_reach(spec: TrialSpec, data: Path) -> CapturedReach:
+    """Read, play back and measure one reach (see the module docstring).
+
+    Args:
+        spec: The trial (:func:`hqp_benchmarks.human.trials.list_trials`).
+        data: The data folder (for ADLinfo.xlsx).
+
+    Returns:
+        The :class:`CapturedReach`.
+
+    Raises:
+        hqp.HqpError: Unreadable files, untracked markers, no movement.
+    """
+    robot = subject_robot(str(data), spec.subject)
+    static = read_vicon_csv(spec.static)
+    trial = read_vicon_csv(spec.path)
+    so = segment_orientations(static, trial, side=spec.side, world="subject", thorax="still")
+    tip = fingertip(trial, so.world_rotation, marker=f"{spec.side}FTP")
+    a, b = movement_window(speed(tip, trial.rate))
+    rots = {s: r[a:b + 1] for s, r in so.rotations.items() if s != "shoulder"}
+    first = adapt(robot, {s: r[:1] for s, r in rots.items()}, side=spec.hand, rate=trial.rate)
+    frame = PALM.format(side=spec.hand)
+    q, target = _aim(robot, rots, spec.hand, trial.rate, first.q[0], frame)
+    palm = np.array([robot.frame_pose(qk, frame).translation for qk in q])
+    palm_rot = np.array([robot.frame_pose(qk, HAND.format(side=spec.hand)).rotation for qk in q])
+    di, dr_max = orientation_deviation(so.rotations["hand"][a:b + 1])
+    frames = np.asarray(trial.frames)
+    return CapturedReach(
+        spec=spec, onset=a, offset=b, onset_frame=int(frames[a]), offset_frame=int(frames[b]),
+        rate=float(trial.rate), fingertip=tip[a:b + 1], hand_rotation=so.rotations["hand"][a:b + 1],
+        q=q, palm=palm, palm_rotation=palm_rot, target=target,
+        li=float(metrics.linearity_index(tip[a:b + 1])), di=di, dr_max=dr_max)

@@ -1,0 +1,94 @@
+"""One trial through a list of model variants: the unit of work of the executor.
+
+:func:`evaluate_trial` takes and returns plain, picklable values so that it
+runs on a local process pool or on a dask.distributed worker alike.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import hqp
+from hqp import metrics
+
+from .capture import CapturedReach, capture_reach, subject_robot
+from .compare import arm_joints, in_frame, joint_rms_deg, path_distance, resample_arc_length
+from .models import Simulated, get_model
+from .trials import TrialSpec
+
+#: A model variant: (label, model name, parameters).
+Variant = tuple[str, str, dict[str, float]]
+
+
+def finite(x: float) -> float | None:
+    """``x`` as a float, or None when it is not finite (JSON has no NaN)."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def simulated_metrics(robot: hqp.Robot, reach: CapturedReach, sim: Simulated,
+                      thorax: np.ndarray) -> dict[str, float | None]:
+    """The ``simulated.<model>`` entry of human.json (LI, DI in percent).
+
+    Args:
+        robot: The manikin.
+        reach: The captured reach.
+        sim: The model's simulation.
+        thorax: Thorax rotation (3, 3) at onset: the comparison frame.
+    """
+    dev = metrics.path_deviation(sim.position, sim.rotation)
+    rms, mx = path_distance(in_frame(sim.position, thorax), in_frame(reach.palm, thorax))
+    return {"li": finite(100.0 * dev.li), "di": finite(100.0 * dev.di),
+            "dr_max_deg": finite(np.degrees(dev.dr_max)), "path_rms_mm": finite(rms),
+            "path_max_mm": finite(mx),
+            "end_joint_rms_deg": finite(joint_rms_deg(sim.q[-1], reach.q[-1],
+                                                      arm_joints(robot, reach.spec.hand)))}
+
+
+def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
+                   paths: bool = True) -> dict[str, Any]:
+    """Capture one trial and simulate it with every variant.
+
+    Args:
+        spec: The trial.
+        data: The data folder.
+        variants: (label, model, parameters) to simulate.
+        paths: Also return the paths (resampled, thorax frame, mm) for figures.
+
+    Returns:
+        ``{"subject", "trial", "hand", "task", "onset", "offset", "captured",
+        "simulated": {label: metrics}, "errors": {label: message},
+        "paths": {"fingertip", "played-back", label: (n, 3) list} }``;
+        ``"error"`` instead of the rest when the capture itself fails.
+    """
+    head = {"subject": spec.subject, "trial": spec.trial, "hand": spec.hand, "task": spec.task}
+    try:
+        reach = capture_reach(spec, Path(data))
+    except hqp.HqpError as exc:
+        return {**head, "error": f"capture failed: {exc}"}
+    robot = subject_robot(str(data), spec.subject)
+    thorax = robot.frame_pose(reach.q[0], "thorax").rotation
+    out: dict[str, Any] = {**head, "onset": reach.onset_frame, "offset": reach.offset_frame,
+                           "captured": reach.captured(), "simulated": {}, "errors": {},
+                           "paths": {}}
+    if paths:
+        out["paths"]["fingertip"] = _path(reach.fingertip, np.eye(3))
+        out["paths"]["played-back"] = _path(reach.palm, thorax)
+    for label, name, params in variants:
+        try:
+            sim = get_model(name).simulate(robot, reach, **params)
+        except hqp.HqpError as exc:
+            out["errors"][label] = f"{type(exc).__name__}: {exc}"
+            continue
+        out["simulated"][label] = simulated_metrics(robot, reach, sim, thorax)
+        if paths:
+            out["paths"][label] = _path(sim.position, thorax)
+    return out
+
+
+def _path(p: np.ndarray, rotation: np.ndarray) -> list[list[float]]:
+    return (1e3 * resample_arc_length(in_frame(p, rotation), 50)).round(2).tolist()

@@ -1,0 +1,274 @@
+"""Models of human-likeness: how a captured reach is simulated on the manikin.
+
+Every model gets the played-back posture at onset, the played-back hand pose
+(TCP position, hand orientation) at offset, the reach target (gaze on it) and
+the captured duration (one step per capture sample), and returns the hand
+path, the hand orientations and the joint trajectory. The registry
+:data:`MODELS` holds, by name:
+
+* the schemes with the paper's trajectories (straight TCP line and
+  orientation geodesic on a minimum-jerk law, the filters deciding where the
+  hand leaves them) and the capture-fit filters: ``stack-1`` … ``stack-4``
+  (the paper's priority orders; ``stack-2`` is *the paper's model with the
+  capture-fit filters*), ``hqp`` and ``global`` (case 2), ``placo`` (when
+  installed);
+* ``paper``: the paper's model (stack, case 2) with the paper-fit filters;
+  free parameters ε_T, ε_O (λ_T, λ_O held);
+* ``inertia``: stack case 2 with the joint metric W = M(q);
+* ``pull``: closed loop toward the end pose only (targets held at the end
+  pose from the first step; no trajectory); free parameter: the task gain;
+* ``joint-mj``: joint-space minimum jerk between the end postures (no task
+  control at all);
+* ``comfort`` (proposed): the paper's model with a joint-range comfort
+  potential in the null space (:class:`hqp.JointLimitAvoidance`, gradient of
+  Σ((q − q̄)/range)²), which pulls the redundant arm toward mid-range
+  postures as people do; free parameter: its gain.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+import hqp
+from hqp.simulate import Movement, Waypoint, reach, simulate
+from hqp.trajectories import hold_trajectory
+
+from ..runs import RunSpec, Settings, build_scheme, level_filters
+from ..scenario import Tasks
+from .capture import HAND, PALM, CapturedReach
+
+#: The paper's priority orders (as in :data:`hqp_benchmarks.paper.CASES`).
+CASES = {1: ("translation", "gaze", "orientation"), 2: ("gaze", "translation", "orientation"),
+         3: ("gaze", "orientation", "translation"), 4: ("orientation", "gaze", "translation")}
+
+
+# --------------------------------------------------------------- settings shim
+# SHIM (h7, remove at merge): benchmarks.runs.load_settings is being added by h5.
+# Until it lands, "capture" is Settings() (the defaults are the capture fit) and
+# "paper" the thresholds issue 13 quotes as closest to Tables II-III.
+def _settings(name: str) -> Settings:
+    """The ``"paper"`` or ``"capture"`` settings (shim, see the comment above)."""
+    from .. import runs
+
+    loader = getattr(runs, "load_settings", None)
+    if loader is not None:
+        return loader(name)
+    if name == "capture":
+        return Settings()
+    if name == "paper":
+        return Settings().replace(translation={"threshold": 0.5, "max_damping": 0.6},
+                                  orientation={"threshold": 2.2, "max_damping": 1.0},
+                                  global_filter={"threshold": 0.5, "max_damping": 0.6})
+    raise hqp.InvalidInputError(f"unknown settings {name!r}; expected 'paper' or 'capture'")
+# END SHIM
+
+
+@dataclass
+class Simulated:
+    """A simulated reach.
+
+    Attributes:
+        position: TCP path [m], (k, 3), manikin world.
+        rotation: Hand orientations, (k, 3, 3).
+        q: Joint trajectory [rad], (k, nq).
+    """
+
+    position: np.ndarray
+    rotation: np.ndarray
+    q: np.ndarray
+
+
+@dataclass(frozen=True)
+class Model:
+    """One model of a reach.
+
+    Attributes:
+        name: Registry key.
+        description: One line for the report.
+        run: ``run(robot, reach, **params) -> Simulated``.
+        params: Default free parameters (name -> value).
+        grid: Values tried by the fit (name -> values); empty: nothing to fit.
+        requires: A module the model needs (e.g. ``"placo"``), or None.
+    """
+
+    name: str
+    description: str
+    run: Callable[..., Simulated]
+    params: dict[str, float] = field(default_factory=dict)
+    grid: dict[str, tuple[float, ...]] = field(default_factory=dict)
+    requires: str | None = None
+
+    @property
+    def available(self) -> bool:
+        """Whether :attr:`requires` is importable."""
+        return self.requires is None or importlib.util.find_spec(self.requires) is not None
+
+    def simulate(self, robot: hqp.Robot, reach_: CapturedReach, **params: float) -> Simulated:
+        """Run the model with its defaults overridden by ``params``.
+
+        Raises:
+            hqp.InvalidInputError: A parameter the model does not have.
+        """
+        unknown = sorted(set(params) - set(self.params))
+        if unknown:
+            raise hqp.InvalidInputError(f"model {self.name!r} has no parameters {unknown}; its "
+                                        f"parameters are {sorted(self.params)}")
+        return self.run(robot, reach_, **{**self.params, **params})
+
+
+# ---------------------------------------------------------------- helpers
+def make_tasks(hand: str, target: np.ndarray, gain: float = 1.0) -> Tasks:
+    """Translation (palm), orientation (hand) and gaze (head, on ``target``) tasks."""
+    return Tasks(
+        translation=hqp.make_task("translation", PALM.format(side=hand), gain=gain,
+                                  label="translation"),
+        orientation=hqp.make_task("orientation", HAND.format(side=hand), gain=gain,
+                                  label="orientation"),
+        gaze=hqp.make_task("gaze", "head", target=np.asarray(target, float), label="gaze"),
+    )
+
+
+def _ends(robot: hqp.Robot, r: CapturedReach) -> tuple[Waypoint, Waypoint]:
+    out = []
+    for name, q in (("onset", r.q[0]), ("offset", r.q[-1])):
+        out.append(Waypoint(name, robot.frame_pose(q, PALM.format(side=r.spec.hand)).translation,
+                            robot.frame_pose(q, HAND.format(side=r.spec.hand)).rotation))
+    return out[0], out[1]
+
+
+def _paper_movement(robot: hqp.Robot, r: CapturedReach, tasks: Tasks) -> Movement:
+    start, end = _ends(robot, r)
+    return reach(start, end, translation=tasks.translation, orientation=tasks.orientation,
+                 gaze=tasks.gaze, gaze_from=r.target, steps=r.steps, name="reach")
+
+
+def _record(robot: hqp.Robot, scheme, movement: Movement, r: CapturedReach,
+            tasks: Tasks) -> Simulated:
+    rec = simulate(robot, scheme, movement, r.q[0], dt=1.0 / r.rate, settle_max_steps=0,
+                   tcp=tasks.translation, hand=tasks.orientation, gaze=tasks.gaze,
+                   global_tasks=[tasks.translation, tasks.orientation, tasks.gaze])
+    rows = rec.rows(0)
+    return Simulated(rec.hand_position[rows], rec.hand_rotation[rows], rec.q[rows])
+
+
+def _levels(tasks: Tasks, case: int, settings: Settings) -> list[hqp.Level]:
+    filters = level_filters(settings)
+    return [hqp.Level([tasks.by_name(n)], filter=filters[n], name=n) for n in CASES[case]]
+
+
+# ------------------------------------------------------------------ models
+def _scheme_model(scheme: str, case: int | None, settings: str = "capture",
+                  metric: str | None = None) -> Callable[..., Simulated]:
+    def run(robot: hqp.Robot, r: CapturedReach, **params: float) -> Simulated:
+        s = _settings(settings)
+        if metric is not None:
+            s = s.replace(metric=metric)
+        if "eps_t" in params:
+            s = s.replace(translation={"threshold": params["eps_t"],
+                                       "max_damping": s.translation.max_damping},
+                          orientation={"threshold": params["eps_o"],
+                                       "max_damping": s.orientation.max_damping})
+        tasks = make_tasks(r.spec.hand, r.target)
+        spec = RunSpec(scheme, case if case is not None else s.placo_case
+                       if scheme == "placo" else None)
+        sch = build_scheme(spec, robot, tasks, s, r.q[0])
+        return _record(robot, sch, _paper_movement(robot, r, tasks), r, tasks)
+
+    return run
+
+
+def _pull(robot: hqp.Robot, r: CapturedReach, *, gain: float) -> Simulated:
+    s = _settings("capture")
+    tasks = make_tasks(r.spec.hand, r.target, gain=gain)
+    _, end = _ends(robot, r)
+    move = Movement("reach", [hold_trajectory(tasks.translation, end.position, r.steps),
+                              hold_trajectory(tasks.orientation, end.rotation, r.steps),
+                              hold_trajectory(tasks.gaze, r.target, r.steps)])
+    null = hqp.PostureAttraction(r.q[0], s.posture_gain) if s.posture_gain > 0 else None
+    sch = hqp.make_scheme("stack", robot, hqp.Stack(_levels(tasks, 2, s)), null_space=null)
+    return _record(robot, sch, move, r, tasks)
+
+
+def _joint_minimum_jerk(robot: hqp.Robot, r: CapturedReach) -> Simulated:
+    t = np.linspace(0.0, 1.0, r.steps + 1)
+    law = 10 * t ** 3 - 15 * t ** 4 + 6 * t ** 5
+    dq = robot.difference(r.q[0], r.q[-1])
+    q = np.array([robot.integrate(r.q[0], s * dq) for s in law])
+    palm, hand = PALM.format(side=r.spec.hand), HAND.format(side=r.spec.hand)
+    pos = np.array([robot.frame_pose(qk, palm).translation for qk in q])
+    rot = np.array([robot.frame_pose(qk, hand).rotation for qk in q])
+    return Simulated(pos, rot, q)
+
+
+def _comfort(robot: hqp.Robot, r: CapturedReach, *, gain: float) -> Simulated:
+    s = _settings("capture")
+    tasks = make_tasks(r.spec.hand, r.target)
+    sch = hqp.make_scheme("stack", robot, hqp.Stack(_levels(tasks, 2, s)),
+                          null_space=hqp.JointLimitAvoidance(gain))
+    return _record(robot, sch, _paper_movement(robot, r, tasks), r, tasks)
+
+
+def _registry() -> dict[str, Model]:
+    out: dict[str, Model] = {}
+    for case in CASES:
+        extra = " (= the paper's model with the capture-fit filters)" if case == 2 else ""
+        out[f"stack-{case}"] = Model(
+            f"stack-{case}", f"stack scheme, priority case {case} "
+            f"({'/'.join(n[0].upper() for n in CASES[case])}), straight line + geodesic on "
+            f"minimum jerk, capture-fit filters{extra}", _scheme_model("stack", case))
+    out["hqp"] = Model("hqp", "hqp scheme (joint limits as hard constraints), case 2, "
+                       "capture-fit filters", _scheme_model("hqp", 2))
+    out["global"] = Model("global", "global scheme (one filtered pseudoinverse of all tasks), "
+                          "capture-fit filter", _scheme_model("global", None))
+    out["placo"] = Model("placo", "placo (outside comparator), case 2",
+                         _scheme_model("placo", None), requires="placo")
+    out["paper"] = Model("paper", "the paper's model: stack case 2, straight line + geodesic on "
+                         "minimum jerk, paper-fit filters (ε_T, ε_O free; λ_T 0.6, λ_O 1.0)",
+                         _scheme_model("stack", 2, "paper"),
+                         params={"eps_t": 0.5, "eps_o": 2.2},
+                         grid={"eps_t": (0.3, 0.5, 0.7), "eps_o": (1.8, 2.2, 2.6)})
+    out["inertia"] = Model("inertia", "stack case 2 with the inertia metric W = M(q), "
+                           "capture-fit filters", _scheme_model("stack", 2, metric="inertia"))
+    out["pull"] = Model("pull", "closed-loop pull toward the end pose only (held targets, task "
+                        "gain free), stack case 2, capture-fit filters", _pull,
+                        params={"gain": 0.05}, grid={"gain": (0.05, 0.1, 0.2, 0.5)})
+    out["joint-mj"] = Model("joint-mj", "joint-space minimum jerk between the played-back end "
+                            "postures", lambda robot, r: _joint_minimum_jerk(robot, r))
+    out["comfort"] = Model("comfort", "proposed: the paper's model (stack case 2, capture-fit "
+                           "filters) with a joint-range comfort potential in the null space "
+                           "(gain free)", _comfort, params={"gain": 0.05},
+                           grid={"gain": (0.01, 0.05, 0.2, 0.5)})
+    return out
+
+
+#: Every model by name (see the module docstring).
+MODELS: dict[str, Model] = _registry()
+
+
+def get_model(name: str) -> Model:
+    """The model called ``name``.
+
+    Raises:
+        hqp.InvalidInputError: Unknown name.
+    """
+    if name not in MODELS:
+        raise hqp.InvalidInputError(f"unknown model {name!r}; known: {', '.join(MODELS)}")
+    return MODELS[name]
+
+
+def available_models() -> list[str]:
+    """Names of the models that can run here (placo only when installed)."""
+    return [n for n, m in MODELS.items() if m.available]
+
+
+def grid_points(model: Model) -> list[dict[str, Any]]:
+    """Every parameter combination of ``model.grid`` (one dict each)."""
+    points: list[dict[str, Any]] = [{}]
+    for key, values in model.grid.items():
+        points = [{**p, key: float(v)} for p in points for v in values]
+    return points
