@@ -17,7 +17,7 @@ head markers) by a gaze level under a held spine.
 
 from __future__ import annotations
 
-import functools
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,13 +40,25 @@ from .trials import DataNotFound, TrialSpec
 PALM, HAND = "{side}_palm", "{side}_hand"
 
 
-@functools.lru_cache(maxsize=8)
+_LOCAL = threading.local()
+
+
 def subject_robot(data: str, subject: str) -> hqp.Robot:
-    """The manikin scaled to a subject of ``<data>/ADLinfo.xlsx`` (cached per process).
+    """The manikin scaled to a subject of ``<data>/ADLinfo.xlsx`` (cached per thread).
+
+    A robot holds its kinematic state, so each thread (a dask worker runs
+    several) gets its own.
 
     Raises:
         DataNotFound: No ADLinfo.xlsx in ``data``.
     """
+    cache = _LOCAL.__dict__.setdefault("robots", {})
+    if (data, subject) not in cache:
+        cache[(data, subject)] = _subject_robot(data, subject)
+    return cache[(data, subject)]
+
+
+def _subject_robot(data: str, subject: str) -> hqp.Robot:
     info_path = Path(data) / "ADLinfo.xlsx"
     if not info_path.is_file():
         raise DataNotFound(f"no participant sheet at {str(info_path)!r}: the data folder must "

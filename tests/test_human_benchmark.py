@@ -1,0 +1,257 @@
+"""The human benchmark (``python -m hqp_benchmarks human``, issue 13 item 3).
+
+Synthetic data everywhere, except the tests marked ``vendored``, which run
+on the UE-ADL subset of ``benchmarks/data/ue-adl`` and skip without it.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hqp
+from hqp.manikin import rest_configuration
+from hqp_benchmarks.human import capture, cli, compare, evaluate, models, report, trials
+from hqp_benchmarks.playback import movement_window
+
+ROOT = Path(__file__).resolve().parents[1]
+VENDORED = ROOT / "benchmarks" / "data" / "ue-adl"
+needs_vendored = pytest.mark.skipif(
+    not (VENDORED / "ADL001" / "ADL001_static.csv").is_file(),
+    reason="the vendored UE-ADL subset benchmarks/data/ue-adl is not in this checkout")
+
+
+def _rz(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _rx(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+# --------------------------------------------------------------- captured metrics
+def test_li_of_an_l_shaped_and_a_semicircular_path():
+    a, b = 0.3, 0.2
+    leg1 = np.linspace([0, 0, 0], [a, 0, 0], 50)
+    leg2 = np.linspace([a, 0, 0], [a, b, 0], 50)
+    L = np.vstack([leg1, leg2])
+    # the corner's distance to the line start-end over its length: ab / (a² + b²)
+    assert hqp.metrics.linearity_index(L) == pytest.approx(a * b / (a * a + b * b), rel=1e-9)
+    t = np.linspace(0, np.pi, 201)
+    semi = np.stack([0.1 * (1 - np.cos(t)), 0.1 * np.sin(t), 0 * t], axis=1)
+    assert hqp.metrics.linearity_index(semi) == pytest.approx(0.5, rel=1e-6)
+    # resampling at equal arc length keeps the corner (LI unchanged up to sampling)
+    r = compare.resample_arc_length(L, 101)
+    assert np.linalg.norm(r[60] - [a, 0, 0]) < 1e-9  # arc a of a + b: point 60 of 100
+    np.testing.assert_allclose(np.linalg.norm(np.diff(r, axis=0), axis=1), (a + b) / 100,
+                               rtol=1e-6)
+
+
+def test_di_of_a_captured_orientation_path_with_gaps():
+    theta, phi = 1.0, 0.2
+    t = np.linspace(0, 1, 101)
+    R = np.array([_rz(theta * s) @ _rx(phi * np.sin(np.pi * s)) for s in t])
+    R[[10, 11, 60]] = np.nan  # untracked samples are left out
+    di, dr_max = capture.orientation_deviation(R)
+    assert dr_max == pytest.approx(phi, rel=1e-6)  # at s = 0.5, off the z geodesic by phi
+    assert di == pytest.approx(phi / theta, rel=1e-6)
+    R[1:-1] = np.nan
+    R[-1] = R[0]
+    with pytest.raises(hqp.InvalidInputError, match="undefined"):
+        capture.orientation_deviation(R)
+
+
+def test_onset_and_offset_at_three_percent_of_peak_speed():
+    tau = np.linspace(0, 1, 101)
+    bell = 30 * tau ** 2 * (1 - tau) ** 2  # minimum-jerk speed, peak 1.875 at tau = 0.5
+    v = np.concatenate([np.zeros(50), bell, np.zeros(30), 0.5 * bell, np.zeros(20)])
+    onset, offset = movement_window(v)
+    thr = 0.03 * v.max()
+    assert v[onset] > thr >= v[onset - 1]
+    assert 50 < onset < 60
+    assert v[offset] <= thr < v[offset - 1]
+    assert 140 < offset < 151  # the first stop, not the second movement's end
+
+
+# ------------------------------------------------------------------ trials
+def test_trials_are_enumerated_from_any_folder_of_the_layout(tmp_path):
+    s = tmp_path / "XY9"
+    s.mkdir()
+    for name in ("XY9_static.csv", "XY9FL2.csv", "XY9FL1.csv", "XY9AR3.csv", "XY9DR1.csv",
+                 "XY9FL1angles.csv"):
+        (s / name).write_text("")
+    (tmp_path / "notes").mkdir()
+    found = trials.list_trials(tmp_path)
+    assert [t.trial for t in found] == ["FL1", "FL2", "AR3"]
+    assert [(t.hand, t.task) for t in found] == [("left", "forward")] * 2 + [("right", "across")]
+    assert found[0].static == s / "XY9_static.csv"
+    with pytest.raises(trials.DataNotFound, match="ADL404"):
+        trials.list_trials(tmp_path, ["ADL404"])
+    with pytest.raises(trials.DataNotFound, match="--data"):
+        trials.list_trials(tmp_path / "missing")
+
+
+# ------------------------------------------------------------------ models
+@pytest.fixture(scope="module")
+def synthetic():
+    """A captured reach built on the manikin: a right-arm joint motion, 40 samples."""
+    robot = hqp.manikin()
+    q0 = rest_configuration(robot)
+    q1 = q0.copy()
+    for name, d in (("right_shoulder_flexion", 0.6), ("right_elbow_flexion", -0.4),
+                    ("right_forearm_pronation", 0.3)):
+        q1[robot.joint_index_v(name)] += d
+    s = np.linspace(0, 1, 41)
+    q = np.array([q0 + (10 * x ** 3 - 15 * x ** 4 + 6 * x ** 5) * (q1 - q0) for x in s])
+    palm = np.array([robot.frame_pose(x, "right_palm").translation for x in q])
+    rot = np.array([robot.frame_pose(x, "right_hand").rotation for x in q])
+    spec = trials.TrialSpec("SYN", "FR1", "right", "forward", Path("SYNFR1.csv"),
+                            Path("SYN_static.csv"))
+    reach = capture.CapturedReach(
+        spec=spec, onset=0, offset=40, onset_frame=1, offset_frame=41, rate=100.0,
+        fingertip=palm, hand_rotation=rot, q=q, palm=palm, palm_rotation=rot,
+        target=palm[-1], li=hqp.metrics.linearity_index(palm),
+        di=capture.orientation_deviation(rot)[0],
+        dr_max=capture.orientation_deviation(rot)[1])
+    return robot, reach
+
+
+@pytest.mark.parametrize("name", models.available_models())
+def test_every_model_simulates_a_reach_with_finite_metrics(synthetic, name):
+    robot, reach = synthetic
+    # pull removes a fixed share of the error per step: give it one that ends in 40 steps
+    sim = models.get_model(name).simulate(robot, reach, **({"gain": 0.5} if name == "pull"
+                                                           else {}))
+    assert sim.position.shape == (reach.steps + 1, 3)
+    assert sim.q.shape == (reach.steps + 1, robot.nq)
+    thorax = robot.frame_pose(reach.q[0], "thorax").rotation
+    m = evaluate.simulated_metrics(robot, reach, sim, thorax)
+    assert set(m) == set(report.SIMULATED_KEYS)
+    assert all(v is not None and np.isfinite(v) for v in m.values()), m
+    # every model starts at the captured posture and gets near the captured end
+    assert np.linalg.norm(sim.position[0] - reach.palm[0]) < 1e-9
+    assert np.linalg.norm(sim.position[-1] - reach.palm[-1]) < 0.05
+
+
+def test_joint_minimum_jerk_ends_on_the_played_back_posture(synthetic):
+    robot, reach = synthetic
+    sim = models.get_model("joint-mj").simulate(robot, reach)
+    thorax = robot.frame_pose(reach.q[0], "thorax").rotation
+    m = evaluate.simulated_metrics(robot, reach, sim, thorax)
+    assert m["end_joint_rms_deg"] < 1e-9
+    assert m["path_rms_mm"] < 1.0  # the synthetic capture is that very motion
+
+
+def test_unknown_model_and_parameter_say_what_is_known(synthetic):
+    robot, reach = synthetic
+    with pytest.raises(hqp.InvalidInputError, match="stack-2"):
+        models.get_model("nope")
+    with pytest.raises(hqp.InvalidInputError, match="gain"):
+        models.get_model("pull").simulate(robot, reach, eps=1.0)
+
+
+def test_path_distance_of_a_shifted_path():
+    t = np.linspace(0, 1, 30)[:, None]
+    a = t * np.array([0.3, 0.0, 0.0])
+    b = a + np.array([0.0, 0.01, 0.0]) * np.sin(np.pi * t)
+    rms, mx = compare.path_distance(a, b)
+    assert 0 < rms < mx <= 10.0 + 1e-6
+    assert mx == pytest.approx(10.0, rel=0.02)
+
+
+# ------------------------------------------------------------------ json schema
+def _result(synthetic) -> dict:
+    robot, reach = synthetic
+    thorax = robot.frame_pose(reach.q[0], "thorax").rotation
+    sim = {n: evaluate.simulated_metrics(robot, reach, models.get_model(n).simulate(robot, reach),
+                                         thorax) for n in ("stack-2", "joint-mj")}
+    trial = {"subject": "SYN", "trial": "FR1", "hand": "right", "task": "forward",
+             "onset": 1, "offset": 41, "captured": reach.captured(), "simulated": sim,
+             "errors": {}, "paths": {}}
+    return {"subjects": ["SYN"], "models": ["stack-2", "joint-mj"], "trials": [trial],
+            "fit": [], "elapsed_s": 1.0}
+
+
+def _check_schema(doc: dict) -> None:
+    assert set(doc) == {"subjects", "models", "trials"}
+    assert all(isinstance(s, str) for s in doc["subjects"])
+    assert all(isinstance(m, str) for m in doc["models"])
+    for t in doc["trials"]:
+        assert set(t) == set(report.TRIAL_KEYS)
+        assert isinstance(t["subject"], str) and isinstance(t["trial"], str)
+        assert t["hand"] in ("left", "right") and t["task"] in ("forward", "across")
+        assert isinstance(t["onset"], int) and isinstance(t["offset"], int)
+        assert t["onset"] < t["offset"]
+        assert set(t["captured"]) == set(report.CAPTURED_KEYS)
+        assert all(isinstance(v, float) for v in t["captured"].values())
+        assert set(t["simulated"]) <= set(doc["models"])
+        for entry in t["simulated"].values():
+            assert set(entry) == set(report.SIMULATED_KEYS)
+            assert all(v is None or isinstance(v, float) for v in entry.values())
+
+
+def test_human_json_has_exactly_the_issue_schema(synthetic, tmp_path):
+    written = report.write_outputs(_result(synthetic), tmp_path, figures=False)
+    assert tmp_path / "human.md" in written
+    doc = json.loads((tmp_path / "human.json").read_text())
+    _check_schema(doc)
+    t = doc["trials"][0]
+    assert t["trial"] == "FR1" and set(t["simulated"]) == {"stack-2", "joint-mj"}
+    # percent, not fractions: the synthetic reach curves the hand by some percent
+    assert t["captured"]["li"] == pytest.approx(100 * synthetic[1].li)
+    md = (tmp_path / "human.md").read_text()
+    assert "| stack-2 |" in md and "closest" in md
+
+
+# ------------------------------------------------------------------ executors
+def _square(x: float) -> float:
+    return x * x
+
+
+def test_dask_local_cluster_executor():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, processes=False, dashboard_address=None) as lc:
+        with cli.make_executor(lc.scheduler_address) as ex:
+            assert [f.result() for f in [ex.submit(_square, x) for x in (1.0, 3.0)]] == [1, 9]
+
+
+def test_scheduler_unreachable_is_an_error(monkeypatch):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_distributed(name, *a, **k):
+        if name == "distributed":
+            raise ImportError("no distributed")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_distributed)
+    with pytest.raises(hqp.MissingDependencyError, match="dask"):
+        with cli.make_executor("tcp://127.0.0.1:1"):
+            pass
+
+
+@needs_vendored
+def test_vendored_subset_runs_end_to_end_on_dask(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as lc:
+        with cli.make_executor(lc.scheduler_address) as ex:
+            result = cli.run(VENDORED, ["ADL001"], ex, models=["stack-2", "joint-mj"],
+                             quick=True, progress=False)
+    report.write_outputs(result, tmp_path, figures=False)
+    doc = json.loads((tmp_path / "human.json").read_text())
+    _check_schema(doc)
+    assert not [t for t in result["trials"] if "error" in t or t["errors"]]
+    assert {t["task"] for t in doc["trials"]} == {"forward", "across"}
+    for t in doc["trials"]:
+        c = t["captured"]
+        assert 0 < c["li"] < 100 and c["di"] > 0 and 0.3 < c["duration_s"] < 5
+        assert set(t["simulated"]) == {"stack-2", "joint-mj"}
+        # the paper's straight line is straighter than the person's path
+        assert t["simulated"]["stack-2"]["li"] < c["li"]
