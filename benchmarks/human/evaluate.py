@@ -49,6 +49,12 @@ def simulated_metrics(robot: hqp.Robot, reach: CapturedReach, sim: Simulated,
                                                       arm_joints(robot, reach.spec.hand)))}
 
 
+def outside_limits(robot: hqp.Robot, q: np.ndarray, tol: float = 1e-9) -> list[str]:
+    """Names of the joints of ``q`` (nq,) [rad] outside the robot's limits."""
+    bad = (q < robot.lower - tol) | (q > robot.upper + tol)
+    return [robot.joint_names[i] for i in np.flatnonzero(bad)]
+
+
 def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
                    paths: bool = True) -> dict[str, Any]:
     """Capture one trial and simulate it with every variant.
@@ -74,7 +80,7 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
     thorax = robot.frame_pose(reach.q[0], "thorax").rotation
     out: dict[str, Any] = {**head, "onset": reach.onset_frame, "offset": reach.offset_frame,
                            "captured": reach.captured(), "simulated": {}, "errors": {},
-                           "paths": {}}
+                           "paths": {}, "outside_limits": outside_limits(robot, reach.q[0])}
     if paths:
         out["paths"]["fingertip"] = _path(reach.fingertip, np.eye(3))
         out["paths"]["played-back"] = _path(reach.palm, thorax)

@@ -152,6 +152,7 @@ def markdown(doc: dict[str, Any], result: dict[str, Any], figures: list[str], co
         lines += ["", "## Failures", ""]
         lines += [f"- {t['subject']}{t['trial']}: {t.get('error') or t['errors']}"
                   for t in failed]
+    lines += ["", "## Notes", ""] + _notes(result)
     lines += ["", "## Per reach", "", "LI / DI [%] captured and per model; onset–offset "
               "frames.", "", "| reach | hand | frames | captured | " + " | ".join(models)
               + " |", "|---|---|---|---|" + "---|" * len(models)]
@@ -207,6 +208,39 @@ def _verdict(s: dict[str, dict[str, float]], cap: dict[str, np.ndarray],
     if not any(s[m].get("di", 0.0) >= halfd for m in models):
         out.append(f"- No model turns the hand off its geodesic like people (captured median DI "
                    f"{np.median(cap['di']):.1f} %; none reaches half of it).")
+    return out
+
+
+def _notes(result: dict[str, Any]) -> list[str]:
+    trials = [t for t in result["trials"] if "error" not in t]
+    outside = [t for t in trials if t.get("outside_limits")]
+    joints = sorted({j for t in outside for j in t["outside_limits"]})
+    failed = {}
+    for t in trials:
+        for m in t.get("errors", {}):
+            failed.setdefault(m, []).append(f"{t['subject']}{t['trial']}")
+    out = [
+        "- The captured LI is the fingertip marker's; the path distance compares with the "
+        "played-back palm (orientations only are played back, on the manikin's body: its "
+        "palm path has the same ends as the simulations but differs in size and shape from "
+        "the subject's fingertip, see the path figures).",
+        f"- Start postures outside the manikin's joint limits: {len(outside)} of {len(trials)} "
+        f"reaches ({', '.join(joints) or 'none'}). The play-back (stack scheme) ignores "
+        "limits and the head is aimed at the target by the play-back's gaze level. The "
+        "`hqp` scheme first pulls such joints back inside their range (the loop at the start "
+        "of its paths); `placo` starts from an infeasible QP.",
+    ]
+    for m, codes in failed.items():
+        out.append(f"- `{m}` failed on {len(codes)} reaches ({', '.join(codes)}): left out of "
+                   "its statistics (see Failures).")
+    for m in dict.fromkeys(f["model"] for f in result.get("fit", [])):
+        gains = [f["default_test_mm"] - f["test_mm"] for f in result["fit"]
+                 if f["model"] == m and f["test_mm"] is not None
+                 and f["default_test_mm"] is not None]
+        if gains:
+            out.append(f"- Fit of `{m}`: the fitted parameters change the test subject's "
+                       f"median path RMS by {', '.join(f'{-g:+.1f}' for g in gains)} mm "
+                       "against the defaults (negative: better).")
     return out
 
 
