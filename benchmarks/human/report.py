@@ -82,6 +82,7 @@ def summary(doc: dict[str, Any]) -> dict[str, dict[str, float]]:
                  if m in t["simulated"] and t["simulated"][m][k] is not None]
             if d:
                 row[f"{k}_error"] = float(np.median(d))
+        row["n"] = float(sum(m in t["simulated"] for t in trials))
         out[m] = row
     return out
 
@@ -176,12 +177,18 @@ def _verdict(s: dict[str, dict[str, float]], cap: dict[str, np.ndarray],
              models: list[str]) -> list[str]:
     ranked = sorted((m for m in models if "path_rms_mm" in s[m]),
                     key=lambda m: s[m]["path_rms_mm"])
+    n_all = max((s[m]["n"] for m in models), default=0.0)
+
+    def over(m: str) -> str:
+        return "" if s[m]["n"] == n_all else f", over the {s[m]['n']:.0f} reaches it ran"
+
     out = []
     if len(ranked) >= 2:
         a, b = ranked[0], ranked[1]
         out.append(f"- Hand path: **{a}** is closest (median path RMS "
-                   f"{s[a]['path_rms_mm']:.1f} mm), {s[b]['path_rms_mm'] - s[a]['path_rms_mm']:.1f}"
-                   f" mm ahead of {b} ({s[b]['path_rms_mm']:.1f} mm); the farthest is "
+                   f"{s[a]['path_rms_mm']:.1f} mm{over(a)}), "
+                   f"{s[b]['path_rms_mm'] - s[a]['path_rms_mm']:.1f} mm ahead of {b} "
+                   f"({s[b]['path_rms_mm']:.1f} mm{over(b)}); the farthest is "
                    f"{ranked[-1]} ({s[ranked[-1]]['path_rms_mm']:.1f} mm).")
     for key, name in (("li", "LI"), ("di", "DI")):
         ok = [m for m in models if f"{key}_error" in s[m]]
