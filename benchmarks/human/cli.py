@@ -24,6 +24,7 @@ from pathlib import Path
 
 import hqp
 
+from ..data import default_data_dir
 from .evaluate import evaluate_trial
 from .fit import cross_validate, fit_variants
 from .models import MODELS, available_models
@@ -31,10 +32,9 @@ from .report import write_outputs
 from .trials import list_trials
 
 ROOT = Path(__file__).resolve().parents[2]
-#: The shared two-participant data, else the vendored subset.
-DEFAULT_DATA = next((p for p in (ROOT.parent / "shared" / "data" / "ue-adl",
-                                 ROOT / "benchmarks" / "data" / "ue-adl") if p.is_dir()),
-                    ROOT / "benchmarks" / "data" / "ue-adl")
+#: The vendored subset, as for ``playback`` (the same default on every machine; the
+#: committed results come from ``--data ../shared/data/ue-adl``, both participants).
+DEFAULT_DATA = default_data_dir()
 DEFAULT_OUT = ROOT / "benchmarks" / "results" / "human"
 
 

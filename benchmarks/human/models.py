@@ -38,7 +38,7 @@ import hqp
 from hqp.simulate import Movement, Waypoint, reach, simulate
 from hqp.trajectories import hold_trajectory
 
-from ..runs import RunSpec, Settings, build_scheme, level_filters
+from ..runs import RunSpec, Settings, build_scheme, level_filters, load_settings
 from ..scenario import Tasks
 from .capture import HAND, PALM, CapturedReach
 
@@ -48,24 +48,6 @@ CASES = {1: ("translation", "gaze", "orientation"), 2: ("gaze", "translation", "
 
 
 # --------------------------------------------------------------- settings shim
-# SHIM (h7, remove at merge): benchmarks.runs.load_settings is being added by h5.
-# Until it lands, "capture" is Settings() (the defaults are the capture fit) and
-# "paper" the thresholds issue 13 quotes as closest to Tables II-III.
-def _settings(name: str) -> Settings:
-    """The ``"paper"`` or ``"capture"`` settings (shim, see the comment above)."""
-    from .. import runs
-
-    loader = getattr(runs, "load_settings", None)
-    if loader is not None:
-        return loader(name)
-    if name == "capture":
-        return Settings()
-    if name == "paper":
-        return Settings().replace(translation={"threshold": 0.5, "max_damping": 0.6},
-                                  orientation={"threshold": 2.2, "max_damping": 1.0},
-                                  global_filter={"threshold": 0.5, "max_damping": 0.6})
-    raise hqp.InvalidInputError(f"unknown settings {name!r}; expected 'paper' or 'capture'")
-# END SHIM
 
 
 @dataclass
@@ -165,7 +147,7 @@ def _levels(tasks: Tasks, case: int, settings: Settings) -> list[hqp.Level]:
 def _scheme_model(scheme: str, case: int | None, settings: str = "capture",
                   metric: str | None = None) -> Callable[..., Simulated]:
     def run(robot: hqp.Robot, r: CapturedReach, **params: float) -> Simulated:
-        s = _settings(settings)
+        s = load_settings(settings)
         if metric is not None:
             s = s.replace(metric=metric)
         if "eps_t" in params:
@@ -183,7 +165,7 @@ def _scheme_model(scheme: str, case: int | None, settings: str = "capture",
 
 
 def _pull(robot: hqp.Robot, r: CapturedReach, *, gain: float) -> Simulated:
-    s = _settings("capture")
+    s = load_settings("capture")
     tasks = make_tasks(r.spec.hand, r.target, gain=gain)
     _, end = _ends(robot, r)
     move = Movement("reach", [hold_trajectory(tasks.translation, end.position, r.steps),
@@ -206,7 +188,7 @@ def _joint_minimum_jerk(robot: hqp.Robot, r: CapturedReach) -> Simulated:
 
 
 def _comfort(robot: hqp.Robot, r: CapturedReach, *, gain: float) -> Simulated:
-    s = _settings("capture")
+    s = load_settings("capture")
     tasks = make_tasks(r.spec.hand, r.target)
     sch = hqp.make_scheme("stack", robot, hqp.Stack(_levels(tasks, 2, s)),
                           null_space=hqp.JointLimitAvoidance(gain))
