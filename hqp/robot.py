@@ -43,9 +43,14 @@ class Robot:
         data: The pinocchio data the robot updates in :meth:`update`.
         urdf: The URDF text the robot was built from, when known (placo needs
             it to load the same model).
+        collision_model: The collision geometry (pinocchio's GeometryModel,
+            shapes from coal), or None when the robot has none.
+        collision_data: Its placements and distance results (rebuilt with
+            the robot's data), or None.
     """
 
-    def __init__(self, model: pin.Model, urdf: str | None = None):
+    def __init__(self, model: pin.Model, urdf: str | None = None,
+                 geometry: pin.GeometryModel | None = None):
         if not isinstance(model, pin.Model):
             raise ModelError(
                 f"Robot expects a pinocchio.Model, got {type(model).__name__}; "
@@ -54,6 +59,12 @@ class Robot:
         self.model = model
         self.data = model.createData()
         self.urdf = urdf
+        if geometry is not None and not isinstance(geometry, pin.GeometryModel):
+            raise ModelError(f"Robot: geometry must be a pinocchio.GeometryModel or None, got "
+                             f"{type(geometry).__name__}; load one with "
+                             "pinocchio.buildGeomFromUrdf(model, path, pinocchio.COLLISION)")
+        self.collision_model = geometry
+        self.collision_data = None if geometry is None else geometry.createData()
         lower = np.array(model.lowerPositionLimit, dtype=float)
         upper = np.array(model.upperPositionLimit, dtype=float)
         # URDF continuous joints come in as +-max float; keep them unbounded.
@@ -103,6 +114,7 @@ class Robot:
         """
         state = self.__dict__.copy()
         state.pop("data", None)
+        state.pop("collision_data", None)
         state.pop("_hqp_use_guard", None)
         state["_hqp_readonly"] = sorted(k for k, v in state.items()
                                         if isinstance(v, np.ndarray) and not v.flags.writeable)
@@ -116,23 +128,28 @@ class Robot:
         for key in readonly:
             self.__dict__[key] = _readonly(np.array(self.__dict__[key]))
         self.data = self.model.createData()
+        geometry = self.__dict__.get("collision_model")
+        self.collision_data = None if geometry is None else geometry.createData()
         if self.__dict__.get("_q") is not None:
             self._update_checked(self._q)
 
     # ------------------------------------------------------------------ build
     @classmethod
-    def from_model(cls, model: pin.Model, urdf: str | None = None) -> Robot:
+    def from_model(cls, model: pin.Model, urdf: str | None = None,
+                   geometry: pin.GeometryModel | None = None) -> Robot:
         """Wrap an existing pinocchio model.
 
         Args:
             model: Any pinocchio model (a copy is not made).
             urdf: The URDF text, if known.
+            geometry: Its collision geometry (a pinocchio GeometryModel), or None.
         """
-        return cls(model, urdf=urdf)
+        return cls(model, urdf=urdf, geometry=geometry)
 
     @classmethod
     def from_urdf(cls, path: str | os.PathLike, locked_joints: Sequence[str] = (),
-                  reference: np.ndarray | None = None) -> Robot:
+                  reference: np.ndarray | None = None,
+                  package_dirs: Sequence[str | os.PathLike] | None = None) -> Robot:
         """Load a URDF file.
 
         Args:
@@ -141,9 +158,13 @@ class Robot:
                 ``reference`` configuration.
             reference: Configuration (nq,) at which locked joints are frozen;
                 the neutral configuration when None.
+            package_dirs: Folders that ``package://`` mesh paths resolve
+                against; when given, the URDF's collision geometry is loaded
+                too (:attr:`collision_model`).
 
         Raises:
-            ModelError: The file does not exist or pinocchio cannot parse it.
+            ModelError: The file does not exist, pinocchio cannot parse it, or
+                its collision meshes are not found under ``package_dirs``.
             JointNotFound: A locked joint is not in the model.
         """
         path = os.fspath(path)
@@ -151,8 +172,25 @@ class Robot:
             raise ModelError(f"URDF file {path!r} does not exist; give the path to a .urdf file")
         with open(path, encoding="utf-8") as f:
             text = f.read()
-        return cls.from_urdf_string(text, locked_joints=locked_joints, reference=reference,
-                                    source=path)
+        robot = cls.from_urdf_string(text, locked_joints=locked_joints, reference=reference,
+                                     source=path)
+        if package_dirs is not None:
+            dirs = [os.fspath(d) for d in package_dirs]
+            try:
+                full = pin.buildModelFromUrdf(path)
+                geometry = pin.buildGeomFromUrdf(full, path, pin.COLLISION, package_dirs=dirs)
+            except Exception as exc:  # pinocchio raises plain ValueError / RuntimeError
+                raise ModelError(f"could not load the collision geometry of {path} with "
+                                 f"package_dirs={dirs}: {exc}; give the folder that holds "
+                                 "the package the mesh paths name") from exc
+            if locked_joints:
+                # the same reduction as the kinematic model's, geometry re-attached
+                ids = [full.getJointId(name) for name in locked_joints]
+                q_ref = pin.neutral(full) if reference is None else np.asarray(reference, float)
+                _, geometry = pin.buildReducedModel(full, geometry, ids, q_ref)
+            robot.collision_model = geometry
+            robot.collision_data = geometry.createData()
+        return robot
 
     @classmethod
     def from_urdf_string(cls, text: str, locked_joints: Sequence[str] = (),

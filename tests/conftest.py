@@ -32,6 +32,28 @@ def ur5() -> hqp.Robot:
     return hqp.Robot.from_urdf(path)
 
 
+def with_collision_geometry(relative: str) -> hqp.Robot:
+    """A robot of example-robot-data with its collision geometry (skips when absent)."""
+    path = example_robot_urdf(relative)
+    if path is None:
+        pytest.skip("example-robot-data is not installed (pip install example-robot-data)")
+    # package://example-robot-data/... resolves against the folder above the distribution's
+    share = path.split("/example-robot-data/")[0]
+    return hqp.Robot.from_urdf(path, package_dirs=[share])
+
+
+@pytest.fixture(scope="session")
+def panda() -> hqp.Robot:
+    """Franka Panda with its collision geometry (spheres and cylinders)."""
+    return with_collision_geometry("panda_description/urdf/panda_collision.urdf")
+
+
+@pytest.fixture(scope="session")
+def ur5_collision() -> hqp.Robot:
+    """UR5 with its collision geometry (meshes)."""
+    return with_collision_geometry("ur_description/urdf/ur5_robot.urdf")
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20121205)

@@ -10,14 +10,15 @@ import hqp
 from hqp.testing import ContractReport, TaskContractError, check_task
 
 TASKS = hqp.available_tasks()
-ROBOTS = ["manikin", "ur5"]
+ROBOTS = ["manikin", "ur5", "panda"]
 N_CONFIGURATIONS = 10
 EVERY_CHECK = ["build", "bind", "dim", "shapes", "finite", "jacobian", "compute_into", "target"]
 
 
 def test_builtin_tasks_are_registered():
-    """The five built-in tasks are discovered through the entry-point group."""
-    assert {"translation", "orientation", "gaze", "posture", "half_space"} <= set(TASKS)
+    """The built-in tasks are discovered through the entry-point group."""
+    assert {"translation", "orientation", "gaze", "posture", "half_space", "distance",
+            "self_collision"} <= set(TASKS)
 
 
 @pytest.mark.parametrize("robot_name", ROBOTS)
@@ -28,23 +29,39 @@ def test_contract(name, robot_name, request, rng):
     random configurations inside the limits (check_task's tolerances: 1e-6·max(1, |J|) for
     J, 1e-12 at the target; the built-in half_space checks the target too)."""
     robot = request.getfixturevalue(robot_name)
+    if _needs_geometry(name) and robot.collision_model is None:
+        pytest.skip(f"{name} needs collision geometry; {robot_name} has none here")
     report = check_task(hqp.task_class(name), robot, rng=rng, configurations=N_CONFIGURATIONS,
                         inequality_target=True)
     assert isinstance(report, ContractReport)
+    if name == "self_collision":
+        # one min_distance for every pair: no target makes every row's error zero
+        assert report.passed == EVERY_CHECK[:-1] and list(report.skipped) == ["target"]
+        return
     assert report.passed == EVERY_CHECK, report.skipped
 
 
+def _needs_geometry(name: str) -> bool:
+    return bool(getattr(hqp.task_class(name), "needs_collision_geometry", False))
+
+
+@pytest.fixture
+def example_robot(name, request):
+    """The manikin, or a robot with collision geometry for the tasks that need one."""
+    return request.getfixturevalue("panda" if _needs_geometry(name) else "manikin")
+
+
 @pytest.mark.parametrize("name", TASKS)
-def test_repr_names_the_class(name, manikin, rng):
+def test_repr_names_the_class(name, example_robot, rng):
     """repr shows the class and its gain and weight."""
-    text = repr(hqp.task_class(name).example(manikin, rng))
+    text = repr(hqp.task_class(name).example(example_robot, rng))
     assert hqp.task_class(name).__name__ in text and "gain=" in text and "weight=" in text
 
 
 @pytest.mark.parametrize("name", TASKS)
-def test_invalid_gain_and_weight_rejected(name, manikin, rng):
+def test_invalid_gain_and_weight_rejected(name, example_robot, rng):
     """gain outside (0, 1] or weight <= 0 raises TaskDefinitionError."""
-    task = hqp.task_class(name).example(manikin, rng)
+    task = hqp.task_class(name).example(example_robot, rng)
     with pytest.raises(hqp.TaskDefinitionError, match="gain"):
         task.gain = 0.0
     with pytest.raises(hqp.TaskDefinitionError, match="weight"):

@@ -1,0 +1,309 @@
+"""Distances between collision geometries, their witness points and Jacobians.
+
+The collision tasks (``distance``, ``self_collision``) read the robot's
+collision geometry (:attr:`hqp.Robot.collision_model`, a pinocchio
+``GeometryModel`` of coal shapes) through this module:
+
+* :func:`update_geometry` places every geometry at the robot's last
+  :meth:`hqp.Robot.update` — one ``pinocchio.updateGeometryPlacements`` per
+  update, run lazily by the first collision task that asks (a stack without
+  collision tasks never pays for it);
+* :class:`PairDistance` computes one pair's signed distance and witness
+  points with coal (:class:`Witness`);
+* :func:`distance_jacobian` is the distance's derivative from the witness
+  points: with ``n`` the unit normal from geometry 1 to geometry 2 (coal's
+  convention, ``d = nᵀ(w₂ − w₁)`` when apart),
+  ``∂d/∂q = nᵀ (J(w₂) − J(w₁))``, ``J(w)`` the Jacobian (3, nv) of the
+  point ``w`` moving with its geometry's parent joint (the joint's
+  LOCAL_WORLD_ALIGNED Jacobian from the update, shifted to ``w``);
+* :func:`self_collision_pairs` selects the pairs a self-collision
+  constraint watches (every pair of geometries on different joints, minus
+  adjacent joints and minus the pairs an SRDF disables).
+
+The derivative is exact where the distance is differentiable: shapes apart,
+with a unique nearest pair of points (strictly convex shapes, or flat faces
+not parallel). On contact or penetration coal's signed distance for convex
+primitives (GJK/EPA) stays valid; mesh (BVH) pairs report 0 there.
+"""
+
+from __future__ import annotations
+
+import os
+import weakref
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING, NamedTuple
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from hqp.errors import ConfigurationError, InvalidInputError, ModelError, NameNotFound
+
+if TYPE_CHECKING:
+    from hqp.robot import Robot
+
+GJK_TOLERANCE = 1e-10
+"""Convergence tolerance of coal's GJK [m] for the pair distances. coal's
+default (1e-6) leaves distances noisy at 1e-7 m, which a finite-difference
+check of the Jacobian (and a 1e-4 m clearance test) would see."""
+
+_WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED
+
+
+class GeometryNotFound(NameNotFound):
+    """A collision geometry name is not in the robot's collision model."""
+
+    kind = "collision geometry"
+
+
+class Witness(NamedTuple):
+    """One pair's distance and nearest points, in the world.
+
+    Attributes:
+        distance: Signed distance [m] (< 0: penetration depth, convex shapes).
+        point1: Nearest point of geometry 1 (3,) [m].
+        point2: Nearest point of geometry 2 (3,) [m].
+        normal: Unit normal from geometry 1 to geometry 2 (3,).
+    """
+
+    distance: float
+    point1: np.ndarray
+    point2: np.ndarray
+    normal: np.ndarray
+
+
+def has_collision_geometry(robot: Robot) -> bool:
+    """True when ``robot`` carries a collision model with at least one geometry."""
+    geometry = getattr(robot, "collision_model", None)
+    return geometry is not None and geometry.ngeoms > 0
+
+
+def require_geometry(robot: Robot, owner: str) -> pin.GeometryModel:
+    """The robot's collision model, or a :class:`hqp.ModelError` saying how to load one.
+
+    Args:
+        robot: The robot.
+        owner: Who asks (named in the message).
+    """
+    if not has_collision_geometry(robot):
+        raise ModelError(
+            f"{owner} needs collision geometry, but the robot has none (collision_model is "
+            f"{'empty' if getattr(robot, 'collision_model', None) is not None else 'None'}); "
+            "load it with hqp.Robot.from_urdf(path, package_dirs=[...]) or pass "
+            "geometry=pinocchio.buildGeomFromUrdf(model, path, pinocchio.COLLISION)")
+    return robot.collision_model
+
+
+def geometry_id(robot: Robot, name: str, owner: str = "collision") -> int:
+    """Index of a collision geometry by name.
+
+    Raises:
+        ModelError: The robot has no collision geometry.
+        GeometryNotFound: Unknown name; the message lists the closest names.
+    """
+    geometry = require_geometry(robot, owner)
+    if not isinstance(name, str) or not geometry.existGeometryName(name):
+        raise GeometryNotFound(str(name), [o.name for o in geometry.geometryObjects])
+    return int(geometry.getGeometryId(name))
+
+
+# robot -> (the q array of the update the placements are for, data, geometry data)
+_PLACED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def update_geometry(robot: Robot) -> pin.GeometryData:
+    """Place every collision geometry at the robot's last update, once per update.
+
+    The first call after a :meth:`hqp.Robot.update` runs
+    ``pinocchio.updateGeometryPlacements`` (from the joint placements the
+    update computed); later calls at the same update return at once.
+
+    Returns:
+        ``robot.collision_data`` with ``oMg`` current.
+
+    Raises:
+        ModelError: The robot has no collision geometry.
+        ConfigurationError: ``robot.update(q)`` has not been called.
+    """
+    geometry = require_geometry(robot, "update_geometry")
+    q = robot._q
+    if q is None:
+        raise ConfigurationError("update_geometry: robot.update(q) has not been called yet; "
+                                 "update the robot at the step's q first")
+    gdata = robot.collision_data
+    seen = _PLACED.get(robot)
+    if seen is not None and seen[0] is q and seen[1] is robot.data and seen[2] is gdata:
+        return gdata
+    pin.updateGeometryPlacements(robot.model, robot.data, geometry, gdata)
+    # q is replaced (not written into) by every update: identity says "same update".
+    _PLACED[robot] = (q, robot.data, gdata)
+    return gdata
+
+
+class PairDistance:
+    """Signed distance of one pair of collision geometries, with coal.
+
+    Keeps the pair's coal request and result (and GJK's warm start) between
+    steps.
+
+    Args:
+        geometry: The collision model.
+        id1: Index of geometry 1.
+        id2: Index of geometry 2.
+    """
+
+    __slots__ = ("id1", "id2", "_shape1", "_shape2", "_request", "_result")
+
+    def __init__(self, geometry: pin.GeometryModel, id1: int, id2: int):
+        self.id1, self.id2 = int(id1), int(id2)
+        self._shape1 = geometry.geometryObjects[self.id1].geometry
+        self._shape2 = geometry.geometryObjects[self.id2].geometry
+        self._request = coal.DistanceRequest()
+        self._request.enable_signed_distance = True
+        self._request.gjk_tolerance = GJK_TOLERANCE
+        self._result = coal.DistanceResult()
+
+    def compute(self, gdata: pin.GeometryData) -> Witness:
+        """The pair's :class:`Witness` at the placements ``gdata.oMg`` (:func:`update_geometry`)."""
+        res = self._result
+        res.clear()
+        d = coal.distance(self._shape1, gdata.oMg[self.id1], self._shape2, gdata.oMg[self.id2],
+                          self._request, res)
+        p1 = np.array(res.getNearestPoint1())
+        p2 = np.array(res.getNearestPoint2())
+        n = np.array(res.normal)
+        norm = float(np.linalg.norm(n))
+        if not norm > 0.5:  # coal leaves the normal unset for some shape pairs
+            gap = p2 - p1
+            size = float(np.linalg.norm(gap))
+            n = gap / size if size > 0 else np.array([0.0, 0.0, 1.0])
+        else:
+            n = n / norm
+        return Witness(float(d), p1, p2, n)
+
+
+def point_jacobian(robot: Robot, joint: int, point: np.ndarray) -> np.ndarray:
+    """Jacobian (3, nv) [m/rad] of a world point moving with joint ``joint``.
+
+    From the joint Jacobians of the last update (world-aligned axes):
+    ``J(w) = J_v − [w − p_j]× J_ω``. Joint 0 (the world) gives zeros.
+    """
+    if joint == 0:
+        return np.zeros((3, robot.nv))
+    J6 = pin.getJointJacobian(robot.model, robot.data, joint, _WORLD_ALIGNED)
+    r = point - robot.data.oMi[joint].translation
+    return J6[:3] - _skew(r) @ J6[3:]
+
+
+def distance_jacobian(robot: Robot, joint1: int, joint2: int, witness: Witness,
+                      out: np.ndarray | None = None) -> np.ndarray:
+    """``∂d/∂q = nᵀ (J(w₂) − J(w₁))`` (nv,) [m/rad] from a pair's witness points.
+
+    Args:
+        robot: The robot, updated where the witness was computed.
+        joint1: Parent joint of geometry 1.
+        joint2: Parent joint of geometry 2.
+        witness: The pair's :class:`Witness`.
+        out: Optional output (nv,), written in place.
+
+    Returns:
+        The row (``out`` when given).
+    """
+    out = np.zeros(robot.nv) if out is None else out
+    out[:] = 0.0
+    n = witness.normal
+    model, data = robot.model, robot.data
+    for joint, point, sign in ((joint2, witness.point2, 1.0), (joint1, witness.point1, -1.0)):
+        if joint == 0:
+            continue
+        J6 = pin.getJointJacobian(model, data, joint, _WORLD_ALIGNED)
+        r = point - data.oMi[joint].translation
+        # nᵀ (J_v − [r]× J_ω) = nᵀ J_v + (r × n)ᵀ J_ω
+        row = n @ J6[:3] + np.cross(r, n) @ J6[3:]
+        if sign > 0:
+            out += row
+        else:
+            out -= row
+    return out
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def adjacent_joints(model: pin.Model, joint1: int, joint2: int) -> bool:
+    """True when one joint is the other's parent in the kinematic tree."""
+    return model.parents[joint1] == joint2 or model.parents[joint2] == joint1
+
+
+def self_collision_pairs(robot: Robot, srdf: str | os.PathLike | None = None, *,
+                         exclude_adjacent: bool = True,
+                         exclude: Iterable[tuple[str, str]] = ()) -> list[tuple[int, int]]:
+    """The geometry pairs a self-collision constraint watches, as index pairs (i < j).
+
+    Every pair of the robot's collision geometries, minus:
+
+    * pairs on the same joint (they never move relative to each other; links
+      merged by fixed joints count as one);
+    * pairs on adjacent joints (one the other's parent), when
+      ``exclude_adjacent`` — their meshes touch at the joint by construction;
+    * pairs an SRDF disables (``<disable_collisions link1= link2=>``, through
+      ``pinocchio.removeCollisionPairs``), when ``srdf`` is given;
+    * pairs named in ``exclude`` (geometry names, either order).
+
+    The robot's own ``collision_model.collisionPairs`` is left untouched.
+
+    Args:
+        robot: A robot with collision geometry.
+        srdf: Path of an SRDF file, or None.
+        exclude_adjacent: Drop pairs on parent/child joints.
+        exclude: More pairs to drop, by geometry name.
+
+    Returns:
+        Sorted ``(i, j)`` geometry indices.
+
+    Raises:
+        ModelError: No collision geometry, or the SRDF cannot be read.
+        GeometryNotFound: A name in ``exclude`` is unknown.
+    """
+    geometry = require_geometry(robot, "self_collision_pairs")
+    model = robot.model
+    objects = geometry.geometryObjects
+    work = geometry.copy()
+    work.addAllCollisionPairs()
+    if srdf is not None:
+        path = os.fspath(srdf)
+        if not os.path.isfile(path):
+            raise ModelError(f"SRDF file {path!r} does not exist; give the path to a .srdf "
+                             "file (or srdf=None to use adjacency only)")
+        try:
+            pin.removeCollisionPairs(model, work, path)
+        except Exception as exc:  # pinocchio raises plain RuntimeError
+            raise ModelError(f"pinocchio could not read SRDF {path}: {exc}") from exc
+    dropped = set()
+    for pair in exclude:
+        if len(pair) != 2:
+            raise InvalidInputError(f"exclude holds {pair!r}; expected pairs of geometry names")
+        a, b = (geometry_id(robot, name, "self_collision_pairs") for name in pair)
+        dropped.add((min(a, b), max(a, b)))
+    pairs = []
+    for cp in work.collisionPairs:
+        i, j = sorted((int(cp.first), int(cp.second)))
+        ji, jj = objects[i].parentJoint, objects[j].parentJoint
+        if ji == jj or (exclude_adjacent and adjacent_joints(model, ji, jj)):
+            continue
+        if (i, j) in dropped:
+            continue
+        pairs.append((i, j))
+    return sorted(set(pairs))
+
+
+def pair_names(robot: Robot, pairs: Sequence[tuple[int, int]]) -> list[tuple[str, str]]:
+    """Geometry names of index pairs."""
+    objects = robot.collision_model.geometryObjects
+    return [(objects[i].name, objects[j].name) for i, j in pairs]
+
+
+__all__ = ["GJK_TOLERANCE", "GeometryNotFound", "PairDistance", "Witness", "adjacent_joints",
+           "distance_jacobian", "geometry_id", "has_collision_geometry", "pair_names",
+           "point_jacobian", "require_geometry", "self_collision_pairs", "update_geometry"]

@@ -1,0 +1,216 @@
+"""Self-collision task (an inequality): every watched pair at least ``min_distance`` apart."""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterable
+
+import numpy as np
+
+import hqp
+from hqp import collision
+
+
+class SelfCollision(hqp.Task):
+    """Keep the robot's collision geometries apart from each other.
+
+    Watches the pairs of :func:`hqp.collision.self_collision_pairs` (every
+    pair on different, non-adjacent joints, minus those an SRDF disables and
+    those in ``exclude``), or the ``pairs`` given. At each step it has one
+    row per watched pair closer than ``activation`` [m], in the order of
+    :attr:`pairs`: error ``e = d − min_distance`` [m], Jacobian
+    ``∂d/∂q = nᵀ (J(w₂) − J(w₁))`` from the witness points, and the bound
+    ``J δq − δX ≥ 0`` with ``δX = −gain·e`` (a velocity damper, as
+    :class:`hqp_tasks.distance.Distance`).
+
+    Its row count (:attr:`dim`) therefore changes from step to step, and is
+    0 while every pair is farther than ``activation``: the step pipeline
+    rebuilds its layout when a task's row count changes, and a level whose
+    tasks have no rows that step is an empty level (its report has
+    ``dim == 0``; it constrains nothing). ``activation = math.inf`` keeps a
+    row for every watched pair (a constant :attr:`dim`).
+
+    ``dim`` is read at the robot's current update: asking for it computes
+    every watched pair's distance once per :meth:`hqp.Robot.update` (the
+    rows' :meth:`compute` reuses them). The task keeps the robot it was bound
+    to for that.
+
+    Args:
+        min_distance: Required clearance of every pair [m].
+        activation: Pairs closer than this get a row [m] (> ``min_distance``;
+            ``math.inf``: every pair).
+        srdf: SRDF whose ``disable_collisions`` pairs are not watched.
+        pairs: Explicit geometry-name pairs to watch instead of the automatic
+            selection (``srdf``, ``exclude_adjacent`` and ``exclude`` then
+            do not apply).
+        exclude_adjacent: Drop pairs on parent/child joints.
+        exclude: More geometry-name pairs not to watch.
+        gain, weight, label, max_step: See :class:`hqp.Task`.
+    """
+
+    name = "self_collision"
+    needs_collision_geometry = True
+    """The task reads :attr:`hqp.Robot.collision_model`."""
+    default_max_step = math.inf
+    """No clamp on δX: the rows are bounds, and the damper keeps them small."""
+
+    def __init__(self, min_distance: float = 0.01, activation: float = 0.05, *,
+                 srdf: str | os.PathLike | None = None,
+                 pairs: Iterable[tuple[str, str]] | None = None, exclude_adjacent: bool = True,
+                 exclude: Iterable[tuple[str, str]] = (), gain: float = 0.5, weight: float = 1.0,
+                 label: str | None = None, max_step: float | None = None):
+        super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
+        min_distance, activation = float(min_distance), float(activation)
+        if not math.isfinite(min_distance):
+            raise hqp.TaskDefinitionError(f"SelfCollision: min_distance must be finite [m], "
+                                          f"got {min_distance!r}")
+        if not activation > min_distance:
+            raise hqp.TaskDefinitionError(
+                f"SelfCollision: activation ({activation!r} m) must exceed min_distance "
+                f"({min_distance!r} m): a pair gets its row before it reaches the limit "
+                "(e.g. activation = min_distance + 0.05)")
+        self.min_distance, self.activation = min_distance, activation
+        self.srdf = None if srdf is None else os.fspath(srdf)
+        self._given_pairs = None if pairs is None else [tuple(p) for p in pairs]
+        self.exclude_adjacent = bool(exclude_adjacent)
+        self.exclude = [tuple(p) for p in exclude]
+        self._robot: hqp.Robot | None = None
+        self._pairs: list[tuple[int, int]] = []
+        self._joints: np.ndarray = np.zeros((0, 2), dtype=int)
+        self._calculators: list[collision.PairDistance] | None = None
+        self._stamp: tuple | None = None
+        self._witnesses: list[collision.Witness] = []
+        self._active: list[int] = []
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_calculators"] = None  # coal objects: rebuilt on use
+        state["_stamp"] = None
+        return state
+
+    # ------------------------------------------------------------------ setup
+    @property
+    def is_inequality(self) -> bool:
+        """Always True."""
+        return True
+
+    @classmethod
+    def example(cls, robot: hqp.Robot, rng: np.random.Generator) -> SelfCollision | None:
+        """Every sphere pair (every pair if none) always active, on a robot with geometry.
+
+        ``activation = inf`` keeps the row count fixed, which the contract
+        checks need. Sphere pairs when the robot has them: coal computes
+        their distance in closed form, so the finite-difference check of the
+        Jacobian sees no GJK noise. None without collision geometry.
+        """
+        if not collision.has_collision_geometry(robot):
+            return None
+        pairs = collision.self_collision_pairs(robot)
+        if not pairs:
+            return None
+        objects = robot.collision_model.geometryObjects
+        spheres = [p for p in pairs if all(type(objects[i].geometry).__name__ == "Sphere"
+                                           for i in p)]
+        chosen = spheres or pairs
+        k = min(len(chosen), 12)
+        picked = sorted(rng.choice(len(chosen), size=k, replace=False).tolist())
+        names = collision.pair_names(robot, [chosen[i] for i in picked])
+        return cls(min_distance=float(rng.uniform(0.0, 0.02)), activation=math.inf, pairs=names)
+
+    def bind(self, robot: hqp.Robot) -> None:
+        """Select the watched pairs on ``robot`` (raises ModelError without geometry)."""
+        collision.require_geometry(robot, "SelfCollision")
+        if self._given_pairs is not None:
+            pairs = set()
+            for pair in self._given_pairs:
+                if len(pair) != 2:
+                    raise hqp.TaskDefinitionError(f"SelfCollision: pairs holds {pair!r}; "
+                                                  "expected pairs of geometry names")
+                i, j = (collision.geometry_id(robot, n, "SelfCollision") for n in pair)
+                if i == j:
+                    raise hqp.TaskDefinitionError(f"SelfCollision: pair {pair!r} names one "
+                                                  "geometry twice")
+                pairs.add((min(i, j), max(i, j)))
+            self._pairs = sorted(pairs)
+        else:
+            self._pairs = collision.self_collision_pairs(
+                robot, self.srdf, exclude_adjacent=self.exclude_adjacent, exclude=self.exclude)
+        objects = robot.collision_model.geometryObjects
+        self._joints = np.array([(objects[i].parentJoint, objects[j].parentJoint)
+                                 for i, j in self._pairs], dtype=int).reshape(-1, 2)
+        self._robot = robot
+        self._calculators = None
+        self._stamp = None
+        self._active = list(range(len(self._pairs))) if self.activation == math.inf else []
+
+    @property
+    def pairs(self) -> list[tuple[str, str]]:
+        """The watched pairs, by geometry name (empty before :meth:`bind`)."""
+        if self._robot is None:
+            return []
+        return collision.pair_names(self._robot, self._pairs)
+
+    @property
+    def active_pairs(self) -> list[tuple[str, str]]:
+        """The pairs that have a row at the robot's current update, in row order."""
+        if self._robot is None:
+            return []
+        self._refresh(self._robot)
+        return collision.pair_names(self._robot, [self._pairs[k] for k in self._active])
+
+    def distances(self, robot: hqp.Robot | None = None) -> np.ndarray:
+        """Every watched pair's signed distance [m] at the robot's current update, (pairs,)."""
+        robot = robot or self._robot
+        if robot is None:
+            raise hqp.TaskDefinitionError("SelfCollision: bind(robot) first")
+        self._refresh(robot)
+        return np.array([w.distance for w in self._witnesses])
+
+    # ----------------------------------------------------------------- rows
+    @property
+    def dim(self) -> int:
+        """Rows at the robot's current update: the watched pairs closer than ``activation``."""
+        if self.activation == math.inf:
+            return len(self._pairs)
+        robot = self._robot
+        if robot is None or robot._q is None:
+            return 0
+        self._refresh(robot)
+        return len(self._active)
+
+    def _refresh(self, robot: hqp.Robot) -> None:
+        """Every watched pair's witness at the robot's current update (once per update)."""
+        if self._robot is not robot:
+            self.bind(robot)
+        gdata = collision.update_geometry(robot)
+        stamp = (robot._q, robot.data, gdata)
+        if self._stamp is not None and all(a is b for a, b in zip(stamp, self._stamp,
+                                                                  strict=True)):
+            return
+        if self._calculators is None:
+            model = robot.collision_model
+            self._calculators = [collision.PairDistance(model, i, j) for i, j in self._pairs]
+        self._witnesses = [c.compute(gdata) for c in self._calculators]
+        if self.activation != math.inf:
+            act = self.activation
+            self._active = [k for k, w in enumerate(self._witnesses) if w.distance < act]
+        self._stamp = stamp
+
+    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
+        """Errors ``d − min_distance``, ``∂d/∂q`` rows and bounds ``0 ≤ J δq − δX ≤ +inf``."""
+        self._refresh(robot)
+        m = len(self._active)
+        e = np.empty(m)
+        J = np.empty((m, robot.nv))
+        for row, k in enumerate(self._active):
+            w = self._witnesses[k]
+            e[row] = w.distance - self.min_distance
+            collision.distance_jacobian(robot, int(self._joints[k, 0]), int(self._joints[k, 1]),
+                                        w, out=J[row])
+        return hqp.TaskTerm(e, J, lower=np.zeros(m), upper=np.full(m, np.inf))
+
+    def _params(self) -> str:
+        return (f"min_distance={self.min_distance:g}, activation={self.activation:g}, "
+                f"pairs={len(self._pairs)}")
+
