@@ -39,15 +39,17 @@ def evaluate_tasks(robot: Robot, tasks: Sequence[Task], errors: np.ndarray,
         J: Output (m, nv): each task's Jacobian.
 
     Returns:
-        ``(start row, lower, upper)`` of every inequality task (its bounds on
-        ``J δq − δX``, unscaled).
+        ``(start row, lower, upper)`` of every inequality task that has rows
+        this step (its bounds on ``J δq − δX``, unscaled). A task whose row
+        count is 0 this step (e.g. ``self_collision`` with no pair near) is
+        evaluated but contributes nothing.
     """
     bounds = []
     a = 0
     for task in tasks:
         b = a + task.dim
         lower, upper = task.compute_into(robot, errors[a:b], J[a:b])
-        if lower is not None or upper is not None:
+        if b > a and (lower is not None or upper is not None):
             bounds.append((a, lower, upper))
         a = b
     return bounds
@@ -105,7 +107,9 @@ class StackLayout(NamedTuple):
     """Where every level and task of a stack sits in the stacked arrays.
 
     Fixed while the tasks' row counts are: :func:`assemble` takes it from
-    the caller (a scheme keeps one) instead of rebuilding it each step.
+    the caller (a scheme keeps one) instead of rebuilding it each step, and
+    rebuilds it when a task's row count changed (a task may have a
+    different number of rows at each step, 0 included: ``self_collision``).
 
     Attributes:
         tasks: Every task, in row order.
@@ -184,7 +188,9 @@ def assemble(robot: Robot, stack: Stack, *, default_filter: Filter = NO_FILTER,
     if inequalities:
         row_lower = np.zeros(rows)
         row_upper = np.zeros(rows)
-        by_start = {t.start: (t, task) for t, task in zip(task_rows, tasks, strict=True)}
+        # a task with no rows this step starts where the next one does: leave it out
+        by_start = {t.start: (t, task) for t, task in zip(task_rows, tasks, strict=True)
+                    if t.stop > t.start}
         for start, lo, hi in inequalities:
             rows_t, task = by_start[start]
             m = rows_t.stop - rows_t.start

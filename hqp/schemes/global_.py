@@ -10,7 +10,7 @@ from __future__ import annotations
 from hqp.filtering import Filter
 from hqp.problem import StepProblem, StepResult
 from hqp.schemes.base import Scheme
-from hqp.schemes.stack import solve_stack
+from hqp.schemes.stack import reject_inequality_tasks, solve_stack
 
 
 def solve_global(problem: StepProblem, filter: Filter | None = None,
@@ -39,6 +39,9 @@ class GlobalScheme(Scheme):
             defaults to the first level's filter.
         null_space: Optional null-space term ``(robot, q) -> z``.
         executor: ``"compiled"`` (default) or ``"reference"``.
+
+    Raises:
+        UnsupportedTaskError: The stack holds an inequality task.
     """
 
     name = "global"
@@ -48,6 +51,7 @@ class GlobalScheme(Scheme):
                  executor: str = "compiled"):
         super().__init__(robot, stack, W=W, filter=filter, null_space=null_space,
                          executor=executor)
+        reject_inequality_tasks(self)
         self.global_filter = filter
 
     def solve(self, problem: StepProblem, warm: object = None) -> StepResult:

@@ -19,6 +19,7 @@ reproduce the printed algorithm (``docs/mathematics.md`` §2).
 
 from __future__ import annotations
 
+from hqp.errors import UnsupportedTaskError
 from hqp.executors.compiled.stack import solve_stack as _compiled
 from hqp.executors.reference.stack import solve_stack as _reference
 from hqp.problem import StepProblem, StepResult
@@ -52,6 +53,27 @@ def solve_stack(problem: StepProblem, literal: bool = False,
     return result
 
 
+def reject_inequality_tasks(scheme: Scheme) -> None:
+    """Refuse a stack holding an inequality task, when the analytic scheme is built.
+
+    The analytic schemes also refuse inequality rows in a problem; checking
+    the tasks at build time catches an inequality task that has no rows at
+    the first steps (``self_collision`` while no pair is near).
+
+    Raises:
+        UnsupportedTaskError: A task's ``is_inequality`` is True.
+    """
+    if scheme.stack is None:
+        return
+    for i, level in enumerate(scheme.stack.levels, start=1):
+        for task in level.tasks:
+            if task.is_inequality:
+                raise UnsupportedTaskError(
+                    f"task {task.label!r} at level {i} is an inequality ({task!r}); the "
+                    f"analytic scheme {scheme.name!r} only handles equalities: use the 'hqp' "
+                    "scheme for inequality tasks (half_space, distance, self_collision)")
+
+
 class StackScheme(Scheme):
     """Analytic stack of tasks with per-level SVD filtering (paper algorithm 6).
 
@@ -65,6 +87,9 @@ class StackScheme(Scheme):
             callable ``(robot, q) -> z`` whose projection ``P_k z`` is added.
         literal: Reproduce the paper's printed algorithm (see module doc).
         executor: ``"compiled"`` (default) or ``"reference"``.
+
+    Raises:
+        UnsupportedTaskError: The stack holds an inequality task.
     """
 
     name = "stack"
@@ -74,6 +99,7 @@ class StackScheme(Scheme):
                  literal: bool = False, executor: str = "compiled"):
         super().__init__(robot, stack, W=W, filter=filter, null_space=null_space,
                          executor=executor)
+        reject_inequality_tasks(self)
         self.literal = bool(literal)
 
     def solve(self, problem: StepProblem, warm: object = None) -> StepResult:
