@@ -277,7 +277,9 @@ def test_robot_pickles_into_a_working_robot(which):
 
 def test_stack_of_every_task_pickles(manikin):
     rng = np.random.default_rng(5)
-    tasks = [hqp.task_class(n).example(manikin, rng) for n in hqp.available_tasks()]
+    # the collision tasks need geometry (pickled with it in tests/test_collision.py)
+    tasks = [hqp.task_class(n).example(manikin, rng) for n in hqp.available_tasks()
+             if not getattr(hqp.task_class(n), "needs_collision_geometry", False)]
     assert {t.name for t in tasks} >= {"translation", "orientation", "gaze", "posture",
                                        "half_space"}
     stack = hqp.Stack([[t] for t in tasks])

@@ -1,0 +1,384 @@
+"""Distance and self-collision constraints: values against pinocchio, Jacobians against finite
+differences, the row set changing with the configuration, and the hqp scheme keeping the
+clearance at level 1 and at level 2 (checked with pinocchio's own distances)."""
+
+from __future__ import annotations
+
+import pickle
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import hqp
+from hqp import collision
+from hqp.robot import example_robot_urdf
+from hqp.testing import numeric_jacobian
+
+READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.02, 0.02])
+"""The Panda's usual ready posture (no pair closer than 0.16 m)."""
+HAND = "panda_hand"
+MIN_DISTANCE = 0.01
+ACTIVATION = 0.05
+JOINT_STEP = 0.01
+"""The trust region of the runs [rad per joint per step]: no pair closes more than
+``ACTIVATION − MIN_DISTANCE`` in one step, so every pair that could cross its limit has a
+row, and the linearisation's second-order loss while sliding along a limit stays below
+1e-4 m (at 0.05 rad it reaches 0.5 mm on the Panda)."""
+
+
+@pytest.fixture(scope="module")
+def srdf() -> str:
+    path = example_robot_urdf("panda_description/srdf/panda.srdf")
+    if path is None:
+        pytest.skip("example-robot-data is not installed")
+    return path
+
+
+def pinocchio_distances(robot: hqp.Robot, q: np.ndarray, pairs) -> np.ndarray:
+    """Distances of ``pairs`` (index pairs) by pinocchio.computeDistances, on a fresh model."""
+    gm = robot.collision_model.copy()
+    gm.removeAllCollisionPairs()
+    for i, j in pairs:
+        gm.addCollisionPair(pin.CollisionPair(int(i), int(j)))
+    gd = gm.createData()
+    pin.computeDistances(robot.model, robot.model.createData(), gm, gd, q)
+    return np.array([r.min_distance for r in gd.distanceResults])
+
+
+def srdf_pairs(robot: hqp.Robot, srdf: str) -> list[tuple[int, int]]:
+    """The pairs to watch, selected here without hqp.collision (the independent check)."""
+    disabled = {frozenset((e.get("link1"), e.get("link2")))
+                for e in ET.parse(srdf).getroot().iter("disable_collisions")}
+    objects = robot.collision_model.geometryObjects
+    model = robot.model
+    link = [robot.model.frames[o.parentFrame].name for o in objects]
+    out = []
+    for i in range(len(objects)):
+        for j in range(i + 1, len(objects)):
+            a, b = objects[i].parentJoint, objects[j].parentJoint
+            if a == b or model.parents[a] == b or model.parents[b] == a:
+                continue
+            if frozenset((link[i], link[j])) in disabled:
+                continue
+            out.append((i, j))
+    return out
+
+
+def closest(robot: hqp.Robot, q: np.ndarray, pairs) -> float:
+    return float(pinocchio_distances(robot, q, pairs).min())
+
+
+# ----------------------------------------------------------------------- values
+def test_pair_selection_excludes_same_adjacent_and_srdf(panda, srdf):
+    """No pair on one joint or adjacent joints; the SRDF's disabled link pairs are gone; the
+    selection equals one made independently from the SRDF's XML."""
+    objects = panda.collision_model.geometryObjects
+    every = collision.self_collision_pairs(panda)
+    filtered = collision.self_collision_pairs(panda, srdf)
+    assert set(filtered) < set(every) and len(filtered) > 100
+    for i, j in every:
+        a, b = objects[i].parentJoint, objects[j].parentJoint
+        assert a != b and not collision.adjacent_joints(panda.model, a, b)
+    assert filtered == srdf_pairs(panda, srdf)
+    # the robot's own pair list is untouched
+    assert len(panda.collision_model.collisionPairs) == 0
+    with pytest.raises(hqp.ModelError, match="does not exist"):
+        collision.self_collision_pairs(panda, "/nonexistent.srdf")
+
+
+@pytest.mark.parametrize("robot_name", ["panda", "ur5_collision"])
+def test_distances_match_pinocchio(robot_name, request, rng):
+    """Every watched pair's distance equals pinocchio.computeDistances' at 5 random
+    configurations (to 2e-6 m: pinocchio's GJK stops at 1e-6; spheres and meshes exactly)."""
+    robot = request.getfixturevalue(robot_name)
+    task = hqp.make_task("self_collision", activation=np.inf)
+    task.bind(robot)
+    pairs = collision.self_collision_pairs(robot)
+    objects = robot.collision_model.geometryObjects
+    exact = np.array([all(type(objects[i].geometry).__name__ in ("Sphere", "BVHModelOBBRSS")
+                          for i in p) for p in pairs])
+    for _ in range(5):
+        q = robot.random_configuration(rng, margin=0.05)
+        robot.update(q)
+        ours = task.distances()
+        ref = pinocchio_distances(robot, q, pairs)
+        assert ours.shape == ref.shape == (len(pairs),)
+        np.testing.assert_allclose(ours, ref, atol=2e-6)
+        np.testing.assert_allclose(ours[exact], ref[exact], atol=1e-9)
+    i, j = pairs[0]
+    d = hqp.make_task("distance", objects[i].name, objects[j].name, min_distance=0.02)
+    d.bind(robot)
+    assert d.compute(robot).error[0] == pytest.approx(ours[0] - 0.02, abs=1e-12)
+
+
+@pytest.mark.parametrize("robot_name", ["panda", "ur5_collision"])
+def test_distance_jacobian_against_finite_differences(robot_name, request, rng):
+    """∂d/∂q from the witness points against central differences through pin.integrate, for
+    pairs at least 1 cm apart (sphere pairs on the Panda, meshes on the UR5), 1e-6 relative."""
+    robot = request.getfixturevalue(robot_name)
+    objects = robot.collision_model.geometryObjects
+    pairs = collision.self_collision_pairs(robot)
+    if robot_name == "panda":
+        pairs = [p for p in pairs if all(type(objects[i].geometry).__name__ == "Sphere"
+                                         for i in p)]
+    checked = 0
+    for _ in range(4):
+        q = robot.random_configuration(rng, margin=0.05)
+        robot.update(q)
+        for k in rng.choice(len(pairs), size=min(8, len(pairs)), replace=False):
+            i, j = pairs[k]
+            task = hqp.make_task("distance", objects[i].name, objects[j].name)
+            task.bind(robot)
+            robot.update(q)
+            term = task.compute(robot)
+            if term.error[0] < 0.01:
+                continue
+            J_fd = numeric_jacobian(robot, task, q)
+            scale = max(1.0, float(np.abs(term.jacobian).max()))
+            np.testing.assert_allclose(term.jacobian, J_fd, atol=1e-6 * scale, rtol=0)
+            assert np.abs(term.jacobian).max() > 1e-3  # the pair does depend on q
+            checked += 1
+    assert checked >= 10
+
+
+def test_geometry_placed_once_per_update(panda, srdf, monkeypatch):
+    """One updateGeometryPlacements per step however many collision tasks; none without."""
+    calls = []
+    real = pin.updateGeometryPlacements
+
+    def counting(*args):
+        calls.append(len(args))
+        return real(*args)
+
+    monkeypatch.setattr(collision.pin, "updateGeometryPlacements", counting)
+    objects = panda.collision_model.geometryObjects
+    tasks = [hqp.make_task("self_collision", activation=0.05, srdf=srdf),
+             hqp.make_task("distance", objects[1].name, objects[30].name),
+             hqp.make_task("distance", objects[4].name, objects[33].name)]
+    reach = hqp.make_task("translation", HAND, target=[0.3, 0.0, 0.5])
+    scheme = hqp.make_scheme("hqp", panda, [tasks, [reach]])
+    q = READY.copy()
+    per_step = []
+    for _ in range(3):
+        calls.clear()
+        q = panda.integrate(q, scheme.step(q).dq)
+        per_step.append(list(calls))
+    # (model, data, geometry, geometry data): the shared update from the step's kinematics
+    assert per_step == [[4], [4], [4]]
+    calls.clear()
+    plain = hqp.make_scheme("hqp", panda, [[reach]])
+    plain.step(q)
+    assert calls == []
+
+
+# ------------------------------------------------------------- changing row set
+def test_self_collision_rows_follow_the_pairs_within_activation(panda, srdf):
+    """At the ready posture no pair is within 5 cm (0 rows); along a reach through the base
+    pairs come within: rows are exactly the pairs pinocchio finds closer than activation, in
+    the watched order, with errors d − min_distance."""
+    task = hqp.make_task("self_collision", min_distance=MIN_DISTANCE, activation=ACTIVATION,
+                         srdf=srdf)
+    task.bind(panda)
+    pairs = srdf_pairs(panda, srdf)
+    names = collision.pair_names(panda, pairs)
+    panda.update(READY)
+    assert task.dim == 0 and task.active_pairs == []
+    term = task.compute(panda)
+    assert term.error.shape == (0,) and term.jacobian.shape == (0, panda.nv)
+    seen = {0}
+    free = hqp.make_scheme("hqp", panda, [[hqp.make_task("translation", HAND,
+                                                         target=[0.15, 0.0, 0.15])]])
+    free.set_step_limits(max_joint_step=0.05)
+    q = READY.copy()
+    for step in range(60):  # a reach through the base, no collision constraint
+        q = panda.integrate(q, free.step(q).dq)
+        if step % 4:
+            continue
+        panda.update(q)
+        ref = pinocchio_distances(panda, q, pairs)
+        near = [names[k] for k in np.flatnonzero(ref < ACTIVATION)]
+        assert task.active_pairs == near
+        assert task.dim == len(near)
+        term = task.compute(panda)
+        np.testing.assert_allclose(term.error, ref[ref < ACTIVATION] - MIN_DISTANCE, atol=2e-6)
+        assert np.all(term.lower == 0) and np.all(term.upper == np.inf)
+        seen.add(task.dim)
+    assert len(seen) >= 3  # the row count changed along the way
+
+
+def _run(robot, stack, q, steps, pairs, executor="compiled"):
+    scheme = hqp.make_scheme("hqp", robot, stack, executor=executor)
+    scheme.set_step_limits(max_joint_step=JOINT_STEP)
+    worst, dims = np.inf, []
+    for _ in range(steps):
+        res = scheme.step(q)
+        assert res.status == "ok" and np.all(np.isfinite(res.dq))
+        dims.append(tuple(lv.dim for lv in res.levels))
+        q = robot.integrate(q, res.dq)
+        assert np.all(robot.limit_violation(q) <= 1e-9)
+        worst = min(worst, closest(robot, q, pairs))
+    return q, worst, dims
+
+
+REACHES = {"through the base": [0.15, 0.0, 0.15], "beside the shoulder": [0.0, 0.25, 0.3]}
+
+
+@pytest.mark.parametrize("executor", ["compiled", "reference"])
+@pytest.mark.parametrize("where", list(REACHES))
+def test_hqp_keeps_self_collision_clearance_at_level_1(panda, srdf, where, executor):
+    """Level 1 self_collision, level 2 a hand target inside the robot, level 3 posture: over
+    200 steps no watched pair comes closer than min_distance − 1e-4 m (pinocchio's distances),
+    the level's row count changes (0 at the start); without level 1 the reach collides."""
+    pairs = srdf_pairs(panda, srdf)
+    target = np.array(REACHES[where])
+
+    def stack(with_collision):
+        levels = [[hqp.make_task("translation", HAND, target=target)],
+                  [hqp.make_task("posture", target=READY, gain=0.1)]]
+        if with_collision:
+            levels.insert(0, [hqp.make_task("self_collision", min_distance=MIN_DISTANCE,
+                                            activation=ACTIVATION, srdf=srdf)])
+        return levels
+
+    _, worst, dims = _run(panda, stack(True), READY.copy(), 200, pairs, executor)
+    assert worst >= MIN_DISTANCE - 1e-4
+    rows = {d[0] for d in dims}
+    assert dims[0][0] == 0 and len(rows) >= 3
+    _, worst_free, _ = _run(panda, stack(False), READY.copy(), 200, pairs, executor)
+    assert worst_free < MIN_DISTANCE - 0.005
+
+
+def test_distance_constraint_at_level_1_and_level_2(panda):
+    """The distance between a hand sphere and the base's sphere, ≥ 5 cm: at level 1 above a
+    reach beside the base, and at level 2 under a level-1 task it does not conflict with (the
+    first joint held), it stays ≥ min_distance − 1e-4 m over 150 steps (pinocchio), ends on
+    its limit, and the reach still succeeds through the redundancy; without it the hand
+    comes 5 cm too close."""
+    gm = panda.collision_model
+    names = ("panda_link0_1", "panda_hand_1")
+    pair = [(gm.getGeometryId(names[0]), gm.getGeometryId(names[1]))]
+    min_distance = 0.05
+    target = np.array([0.1, 0.05, 0.1])
+
+    def stack(level):
+        dist = hqp.make_task("distance", *names, min_distance=min_distance)
+        reach = hqp.make_task("translation", HAND, target=target)
+        posture = hqp.make_task("posture", target=READY, gain=0.1)
+        if level == 0:
+            return [[reach], [posture]], reach
+        if level == 1:
+            return [[dist], [reach], [posture]], reach
+        hold = hqp.make_task("posture", target=READY, joints=["panda_joint1"])
+        return [[hold], [dist], [reach], [posture]], reach
+
+    _, free, _ = _run(panda, stack(0)[0], READY.copy(), 150, pair)
+    assert free < min_distance - 0.04
+    for level in (1, 2):
+        levels, reach = stack(level)
+        q, worst, _ = _run(panda, levels, READY.copy(), 150, pair)
+        final = pinocchio_distances(panda, q, pair)[0]
+        assert worst >= min_distance - 1e-4, (level, worst)
+        assert final <= min_distance + 1e-3, (level, final)  # on its limit
+        panda.update(q)
+        assert np.linalg.norm(reach.compute(panda).error) < 1e-4
+        if level == 2:
+            assert q[0] == READY[0]  # level 1 undisturbed
+
+
+# ------------------------------------------------------------ empty levels
+@pytest.mark.parametrize("executor", ["compiled", "reference"])
+def test_a_level_without_rows_constrains_nothing(panda, srdf, executor):
+    """self_collision with no pair near: alone in a level (0 rows) or sharing one with an
+    equality task, the step equals the step of the stack without it; reports say dim 0."""
+    reach = hqp.make_task("translation", HAND, target=[0.4, 0.1, 0.5])
+    posture = hqp.make_task("posture", target=READY, gain=0.1)
+    sc = hqp.make_task("self_collision", min_distance=MIN_DISTANCE, activation=ACTIVATION,
+                       srdf=srdf)
+    ref = hqp.make_scheme("hqp", panda, [[reach], [posture]], executor=executor).step(READY)
+    alone = hqp.make_scheme("hqp", panda, [[sc], [reach], [posture]],
+                            executor=executor).step(READY)
+    assert alone.levels[0].dim == 0 and alone.problem.offsets[:2] == (0, 0)
+    np.testing.assert_allclose(alone.dq, ref.dq, atol=1e-12)
+    shared = hqp.make_scheme("hqp", panda, [[reach, sc], [posture]],
+                             executor=executor).step(READY)
+    assert shared.levels[0].dim == 3
+    np.testing.assert_allclose(shared.dq, ref.dq, atol=1e-12)
+    last = hqp.make_scheme("hqp", panda, [[sc, reach], [posture]],
+                           executor=executor).step(READY)
+    np.testing.assert_allclose(last.dq, ref.dq, atol=1e-12)
+    assert isinstance(alone.summary(), str)  # the report renders a level of 0 rows
+
+
+def test_warm_start_and_layout_survive_row_changes(panda, srdf):
+    """Steps whose level-1 row count goes 0 → n → m on one scheme match cold-started steps
+    of fresh schemes at the same configurations (the warm start and the cached layout do not
+    depend on the row count)."""
+    sc = hqp.make_task("self_collision", min_distance=MIN_DISTANCE, activation=ACTIVATION,
+                       srdf=srdf)
+    reach = hqp.make_task("translation", HAND, target=np.array([0.15, 0.0, 0.15]))
+    stack = [[sc], [reach]]
+    scheme = hqp.make_scheme("hqp", panda, stack)
+    scheme.set_step_limits(max_joint_step=JOINT_STEP)
+    q = READY.copy()
+    dims = []
+    for _ in range(40):
+        res = scheme.step(q)
+        dims.append(res.levels[0].dim)
+        fresh = hqp.make_scheme("hqp", panda, stack)
+        fresh.set_step_limits(max_joint_step=JOINT_STEP)
+        cold = fresh.step(q)
+        np.testing.assert_allclose(res.dq, cold.dq, atol=1e-8)
+        assert res.problem.offsets[1] == res.levels[0].dim
+        q = panda.integrate(q, res.dq)
+    assert dims[0] == 0 and len(set(dims)) >= 3
+
+
+# ------------------------------------------------------------ errors, pickling
+def test_analytic_schemes_refuse_collision_tasks(panda, srdf):
+    """stack and global refuse distance and self_collision when built (even with 0 rows)."""
+    for task in (hqp.make_task("self_collision", srdf=srdf),
+                 hqp.make_task("distance", "panda_link0_2", "panda_hand_0")):
+        for name in ("stack", "global"):
+            with pytest.raises(hqp.UnsupportedTaskError, match="inequality.*'hqp'"):
+                hqp.make_scheme(name, panda, [[task]])
+
+
+def test_bad_definitions_are_refused(panda, manikin):
+    """Unknown geometry names, a robot without geometry, bad numbers: HqpErrors saying why."""
+    with pytest.raises(collision.GeometryNotFound, match="panda_hand_0"):
+        hqp.make_scheme("hqp", panda, [[hqp.make_task("distance", "panda_hand_O",
+                                                      "panda_link0_2")]])
+    assert issubclass(collision.GeometryNotFound, hqp.HqpError)
+    with pytest.raises(hqp.ModelError, match="collision geometry.*package_dirs"):
+        hqp.make_scheme("hqp", manikin, [[hqp.make_task("self_collision")]])
+    with pytest.raises(hqp.TaskDefinitionError, match="activation"):
+        hqp.make_task("self_collision", min_distance=0.05, activation=0.02)
+    with pytest.raises(hqp.TaskDefinitionError, match="two different"):
+        hqp.make_task("distance", "a", "a")
+    with pytest.raises(hqp.TaskDefinitionError, match="finite"):
+        hqp.make_task("distance", "a", "b", min_distance=np.nan)
+    with pytest.raises(hqp.ModelError, match="GeometryModel"):
+        hqp.Robot(panda.model, geometry="not a model")
+
+
+def test_collision_robot_and_tasks_pickle_and_copy(panda, srdf):
+    """A robot with geometry and a stack of collision tasks survive pickle and copy: equal
+    errors and Jacobians after the round trip."""
+    sc = hqp.make_task("self_collision", activation=np.inf, srdf=srdf)
+    d = hqp.make_task("distance", "panda_link0_2", "panda_hand_0")
+    stack = hqp.Stack([[sc, d]])
+    hqp.make_scheme("hqp", panda, stack).step(READY)
+    robot2, stack2 = pickle.loads(pickle.dumps((panda, stack)))
+    clone = panda.copy()
+    assert (robot2.collision_model.ngeoms == panda.collision_model.ngeoms
+            == clone.collision_model.ngeoms)
+    q = panda.random_configuration(np.random.default_rng(3), margin=0.1)
+    panda.update(q)
+    robot2.update(q)
+    for a, b in zip(stack.tasks, stack2.tasks, strict=True):
+        b.bind(robot2)
+        ta, tb = a.evaluate(panda), b.evaluate(robot2)
+        np.testing.assert_array_equal(ta.error, tb.error)
+        np.testing.assert_array_equal(ta.jacobian, tb.jacobian)
