@@ -4,12 +4,16 @@ The collision tasks (``distance``, ``self_collision``) read the robot's
 collision geometry (:attr:`hqp.Robot.collision_model`, a pinocchio
 ``GeometryModel`` of coal shapes) through this module:
 
-* :func:`update_geometry` places every geometry at the robot's last
-  :meth:`hqp.Robot.update` — one ``pinocchio.updateGeometryPlacements`` per
-  update, run lazily by the first collision task that asks (a stack without
-  collision tasks never pays for it);
-* :class:`PairDistance` computes one pair's signed distance and witness
-  points with coal (:class:`Witness`);
+* :class:`PairSet` reads the signed distances and witness points
+  (:class:`Witness`) of a task's pairs at the robot's last
+  :meth:`hqp.Robot.update`. Every pair any task watches on a robot lives in
+  one working copy of its collision model: at each update the first task
+  that asks runs one ``pinocchio.updateGeometryPlacements`` and one
+  ``pinocchio.computeDistances`` (coal, in C++) for all of them
+  (:func:`update_geometry`); a stack without collision tasks never pays for
+  it;
+* :class:`PairDistance` computes one pair's distance straight with coal (at
+  placements of your own);
 * :func:`distance_jacobian` is the distance's derivative from the witness
   points: with ``n`` the unit normal from geometry 1 to geometry 2 (coal's
   convention, ``d = nᵀ(w₂ − w₁)`` when apart),
@@ -107,44 +111,156 @@ def geometry_id(robot: Robot, name: str, owner: str = "collision") -> int:
     return int(geometry.getGeometryId(name))
 
 
-# robot -> (the q array of the update the placements are for, data, geometry data)
-_PLACED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+class _Workspace:
+    """hqp's working copy of a robot's collision model: every pair a task watches, their data.
+
+    One per robot (and collision model). Tasks register their pairs at bind
+    time; at each robot update the first task that asks places the
+    geometries (one ``pinocchio.updateGeometryPlacements``) and computes every
+    registered pair's distance in one ``pinocchio.computeDistances`` (C++),
+    which the other tasks then read. The robot's own ``collision_model`` pair
+    list and ``collision_data`` are left to the user.
+    """
+
+    def __init__(self, robot: Robot):
+        self.source = robot.collision_model
+        self.geometry = robot.collision_model.copy()
+        self.geometry.removeAllCollisionPairs()
+        self.index: dict[tuple[int, int], int] = {}
+        self.data = self.geometry.createData()
+        self.version = 0
+        self.stamp: tuple | None = None
+
+    def register(self, pairs: Sequence[tuple[int, int]]) -> np.ndarray:
+        """Pair indices (in the working model) of ``pairs`` (ordered index pairs), added if new."""
+        new = [p for p in dict.fromkeys(pairs) if p not in self.index]
+        for i, j in new:
+            self.index[(i, j)] = len(self.index)
+            self.geometry.addCollisionPair(pin.CollisionPair(int(i), int(j)))
+        if new:
+            self.data = self.geometry.createData()
+            for request in self.data.distanceRequests:
+                request.gjk_tolerance = GJK_TOLERANCE
+            self.version += 1
+            self.stamp = None
+        return np.array([self.index[p] for p in pairs], dtype=int)
+
+    def refresh(self, robot: Robot) -> None:
+        """Place the geometries and compute every pair's distance, once per robot update."""
+        q = robot._q
+        if q is None:
+            raise ConfigurationError("collision distances: robot.update(q) has not been called "
+                                     "yet; update the robot at the step's q first")
+        stamp = (q, robot.data, self.data)
+        old = self.stamp
+        if old is not None and old[0] is q and old[1] is robot.data and old[2] is self.data:
+            return
+        pin.updateGeometryPlacements(robot.model, robot.data, self.geometry, self.data)
+        if self.index:
+            pin.computeDistances(self.geometry, self.data)
+        # q is replaced (not written into) by every update: identity says "same update".
+        self.stamp = stamp
+
+
+_WORKSPACES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _workspace(robot: Robot) -> _Workspace:
+    require_geometry(robot, "collision distances")
+    ws = _WORKSPACES.get(robot)
+    if ws is None or ws.source is not robot.collision_model:
+        ws = _WORKSPACES[robot] = _Workspace(robot)
+    return ws
 
 
 def update_geometry(robot: Robot) -> pin.GeometryData:
     """Place every collision geometry at the robot's last update, once per update.
 
     The first call after a :meth:`hqp.Robot.update` runs
-    ``pinocchio.updateGeometryPlacements`` (from the joint placements the
-    update computed); later calls at the same update return at once.
+    ``pinocchio.updateGeometryPlacements`` and the distances of every pair a
+    :class:`PairSet` watches on this robot; later calls at the same update
+    return at once.
 
     Returns:
-        ``robot.collision_data`` with ``oMg`` current.
+        hqp's working geometry data of the robot (``oMg`` current).
 
     Raises:
         ModelError: The robot has no collision geometry.
         ConfigurationError: ``robot.update(q)`` has not been called.
     """
-    geometry = require_geometry(robot, "update_geometry")
-    q = robot._q
-    if q is None:
-        raise ConfigurationError("update_geometry: robot.update(q) has not been called yet; "
-                                 "update the robot at the step's q first")
-    gdata = robot.collision_data
-    seen = _PLACED.get(robot)
-    if seen is not None and seen[0] is q and seen[1] is robot.data and seen[2] is gdata:
-        return gdata
-    pin.updateGeometryPlacements(robot.model, robot.data, geometry, gdata)
-    # q is replaced (not written into) by every update: identity says "same update".
-    _PLACED[robot] = (q, robot.data, gdata)
-    return gdata
+    ws = _workspace(robot)
+    ws.refresh(robot)
+    return ws.data
+
+
+class PairSet:
+    """Pairs of collision geometries whose distances a task reads at each update.
+
+    The distances come from the robot's shared working model (one placement
+    update and one ``pinocchio.computeDistances`` per robot update for all
+    collision tasks); a pair set only reads its pairs' results.
+
+    Args:
+        pairs: Geometry index pairs ``(i, j)``; the witness points and normal
+            are reported from ``i`` to ``j``.
+    """
+
+    def __init__(self, pairs: Sequence[tuple[int, int]]):
+        self.pairs = [(int(i), int(j)) for i, j in pairs]
+        self._ws: _Workspace | None = None
+        self._version = -1
+        self._rows = np.zeros(0, dtype=int)
+
+    def __getstate__(self) -> dict:
+        return {"pairs": self.pairs}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(state["pairs"])
+
+    def _ready(self, robot: Robot) -> _Workspace:
+        ws = _workspace(robot)
+        if ws is not self._ws or ws.version != self._version:
+            self._rows = ws.register(self.pairs)
+            self._ws, self._version = ws, ws.version
+        ws.refresh(robot)
+        return ws
+
+    def bind(self, robot: Robot) -> None:
+        """Register the pairs on ``robot`` (at build time, so steps never add any)."""
+        ws = _workspace(robot)
+        self._rows = ws.register(self.pairs)
+        self._ws, self._version = ws, ws.version
+
+    def distances(self, robot: Robot) -> np.ndarray:
+        """Every pair's signed distance [m] at the robot's last update, (pairs,)."""
+        results = self._ready(robot).data.distanceResults
+        return np.array([results[k].min_distance for k in self._rows.tolist()])
+
+    def witness(self, robot: Robot, k: int) -> Witness:
+        """Pair ``k``'s :class:`Witness` at the robot's last update."""
+        res = self._ready(robot).data.distanceResults[int(self._rows[k])]
+        return _witness(res)
+
+
+def _witness(res) -> Witness:
+    p1 = np.array(res.getNearestPoint1())
+    p2 = np.array(res.getNearestPoint2())
+    n = np.array(res.normal)
+    norm = float(np.linalg.norm(n))
+    if not norm > 0.5:  # coal leaves the normal unset for some shape pairs
+        gap = p2 - p1
+        size = float(np.linalg.norm(gap))
+        n = gap / size if size > 0 else np.array([0.0, 0.0, 1.0])
+    else:
+        n = n / norm
+    return Witness(float(res.min_distance), p1, p2, n)
 
 
 class PairDistance:
-    """Signed distance of one pair of collision geometries, with coal.
+    """Signed distance of one pair of collision geometries, straight from coal.
 
-    Keeps the pair's coal request and result (and GJK's warm start) between
-    steps.
+    For placements outside a robot update (e.g. at another configuration);
+    the tasks use :class:`PairSet`.
 
     Args:
         geometry: The collision model.
@@ -164,22 +280,12 @@ class PairDistance:
         self._result = coal.DistanceResult()
 
     def compute(self, gdata: pin.GeometryData) -> Witness:
-        """The pair's :class:`Witness` at the placements ``gdata.oMg`` (:func:`update_geometry`)."""
+        """The pair's :class:`Witness` at the placements ``gdata.oMg``."""
         res = self._result
         res.clear()
-        d = coal.distance(self._shape1, gdata.oMg[self.id1], self._shape2, gdata.oMg[self.id2],
-                          self._request, res)
-        p1 = np.array(res.getNearestPoint1())
-        p2 = np.array(res.getNearestPoint2())
-        n = np.array(res.normal)
-        norm = float(np.linalg.norm(n))
-        if not norm > 0.5:  # coal leaves the normal unset for some shape pairs
-            gap = p2 - p1
-            size = float(np.linalg.norm(gap))
-            n = gap / size if size > 0 else np.array([0.0, 0.0, 1.0])
-        else:
-            n = n / norm
-        return Witness(float(d), p1, p2, n)
+        coal.distance(self._shape1, gdata.oMg[self.id1], self._shape2, gdata.oMg[self.id2],
+                      self._request, res)
+        return _witness(res)
 
 
 def point_jacobian(robot: Robot, joint: int, point: np.ndarray) -> np.ndarray:
@@ -196,7 +302,7 @@ def point_jacobian(robot: Robot, joint: int, point: np.ndarray) -> np.ndarray:
 
 
 def distance_jacobian(robot: Robot, joint1: int, joint2: int, witness: Witness,
-                      out: np.ndarray | None = None) -> np.ndarray:
+                      out: np.ndarray | None = None, _cache: dict | None = None) -> np.ndarray:
     """``∂d/∂q = nᵀ (J(w₂) − J(w₁))`` (nv,) [m/rad] from a pair's witness points.
 
     Args:
@@ -212,18 +318,40 @@ def distance_jacobian(robot: Robot, joint1: int, joint2: int, witness: Witness,
     out = np.zeros(robot.nv) if out is None else out
     out[:] = 0.0
     n = witness.normal
-    model, data = robot.model, robot.data
+    n0, n1, n2 = float(n[0]), float(n[1]), float(n[2])
+    cache = {} if _cache is None else _cache
     for joint, point, sign in ((joint2, witness.point2, 1.0), (joint1, witness.point1, -1.0)):
         if joint == 0:
             continue
-        J6 = pin.getJointJacobian(model, data, joint, _WORLD_ALIGNED)
-        r = point - data.oMi[joint].translation
-        # nᵀ (J_v − [r]× J_ω) = nᵀ J_v + (r × n)ᵀ J_ω
-        row = n @ J6[:3] + np.cross(r, n) @ J6[3:]
-        if sign > 0:
-            out += row
-        else:
-            out -= row
+        entry = cache.get(joint)
+        if entry is None:
+            entry = cache[joint] = (
+                pin.getJointJacobian(robot.model, robot.data, joint, _WORLD_ALIGNED),
+                robot.data.oMi[joint].translation)
+        J6, origin = entry
+        r0, r1, r2 = (float(x) for x in point - origin)
+        # nᵀ (J_v − [r]× J_ω) = [n; r × n]ᵀ J6
+        lever = np.array([sign * n0, sign * n1, sign * n2, sign * (r1 * n2 - r2 * n1),
+                          sign * (r2 * n0 - r0 * n2), sign * (r0 * n1 - r1 * n0)])
+        out += lever @ J6
+    return out
+
+
+def distance_jacobians(robot: Robot, joints: np.ndarray, witnesses: Sequence[Witness],
+                       out: np.ndarray) -> np.ndarray:
+    """:func:`distance_jacobian` of many pairs into the rows of ``out`` (m, nv).
+
+    Each joint's Jacobian is read once for all the pairs.
+
+    Args:
+        robot: The robot, updated where the witnesses were computed.
+        joints: Parent joints of each pair's geometries (m, 2).
+        witnesses: The pairs' witnesses (m,).
+        out: Output (m, nv).
+    """
+    cache: dict = {}
+    for row, (w, (j1, j2)) in enumerate(zip(witnesses, joints.tolist(), strict=True)):
+        distance_jacobian(robot, j1, j2, w, out[row], cache)
     return out
 
 
@@ -304,6 +432,7 @@ def pair_names(robot: Robot, pairs: Sequence[tuple[int, int]]) -> list[tuple[str
     return [(objects[i].name, objects[j].name) for i, j in pairs]
 
 
-__all__ = ["GJK_TOLERANCE", "GeometryNotFound", "PairDistance", "Witness", "adjacent_joints",
-           "distance_jacobian", "geometry_id", "has_collision_geometry", "pair_names",
-           "point_jacobian", "require_geometry", "self_collision_pairs", "update_geometry"]
+__all__ = ["GJK_TOLERANCE", "GeometryNotFound", "PairDistance", "PairSet", "Witness",
+           "adjacent_joints", "distance_jacobian", "distance_jacobians", "geometry_id",
+           "has_collision_geometry", "pair_names", "point_jacobian", "require_geometry",
+           "self_collision_pairs", "update_geometry"]

@@ -63,14 +63,9 @@ class Distance(hqp.Task):
         self.min_distance = min_distance
         self._ids: tuple[int, int] | None = None
         self._joints: tuple[int, int] = (0, 0)
-        self._pair: collision.PairDistance | None = None
+        self._pair: collision.PairSet | None = None
         self.witness: collision.Witness | None = None
         """The pair's :class:`hqp.collision.Witness` at the last compute (None before)."""
-
-    def __getstate__(self) -> dict:
-        state = self.__dict__.copy()
-        state["_pair"] = None  # coal objects: rebuilt on use
-        return state
 
     @property
     def dim(self) -> int:
@@ -105,29 +100,31 @@ class Distance(hqp.Task):
         objects = robot.collision_model.geometryObjects
         self._ids = (i, j)
         self._joints = (int(objects[i].parentJoint), int(objects[j].parentJoint))
-        self._pair = collision.PairDistance(robot.collision_model, i, j)
+        self._pair = collision.PairSet([(i, j)])
+        self._pair.bind(robot)
 
     def set_target_from_configuration(self, robot: hqp.Robot, q) -> None:
         """Set ``min_distance`` to the distance at ``q`` (the boundary through ``q``)."""
         if self._ids is None:
             self.bind(robot)
         q = robot.check_configuration(q)
-        data, gdata = robot.model.createData(), robot.collision_model.createData()
-        pin.updateGeometryPlacements(robot.model, data, robot.collision_model, gdata, q)
-        self.min_distance = self._pair_for(robot).compute(gdata).distance
+        geometry = robot.collision_model.copy()
+        geometry.removeAllCollisionPairs()
+        geometry.addCollisionPair(pin.CollisionPair(*self._ids))
+        gdata = geometry.createData()
+        gdata.distanceRequests[0].gjk_tolerance = collision.GJK_TOLERANCE
+        # the step's computation (pinocchio.computeDistances), at q, on private data
+        pin.computeDistances(robot.model, robot.model.createData(), geometry, gdata, q)
+        self.min_distance = float(gdata.distanceResults[0].min_distance)
 
     def distance(self, robot: hqp.Robot) -> float:
         """Signed distance [m] at the robot's last update (``min_distance`` not removed)."""
         return self._witness(robot).distance
 
-    def _pair_for(self, robot: hqp.Robot) -> collision.PairDistance:
+    def _witness(self, robot: hqp.Robot) -> collision.Witness:
         if self._pair is None:
             self.bind(robot)
-        return self._pair
-
-    def _witness(self, robot: hqp.Robot) -> collision.Witness:
-        pair = self._pair_for(robot)
-        self.witness = pair.compute(collision.update_geometry(robot))
+        self.witness = self._pair.witness(robot, 0)
         return self.witness
 
     def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:

@@ -78,14 +78,13 @@ class SelfCollision(hqp.Task):
         self._robot: hqp.Robot | None = None
         self._pairs: list[tuple[int, int]] = []
         self._joints: np.ndarray = np.zeros((0, 2), dtype=int)
-        self._calculators: list[collision.PairDistance] | None = None
+        self._set: collision.PairSet | None = None
         self._stamp: tuple | None = None
-        self._witnesses: list[collision.Witness] = []
+        self._distances = np.zeros(0)
         self._active: list[int] = []
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        state["_calculators"] = None  # coal objects: rebuilt on use
         state["_stamp"] = None
         return state
 
@@ -140,7 +139,8 @@ class SelfCollision(hqp.Task):
         self._joints = np.array([(objects[i].parentJoint, objects[j].parentJoint)
                                  for i, j in self._pairs], dtype=int).reshape(-1, 2)
         self._robot = robot
-        self._calculators = None
+        self._set = collision.PairSet(self._pairs)
+        self._set.bind(robot)
         self._stamp = None
         self._active = list(range(len(self._pairs))) if self.activation == math.inf else []
 
@@ -165,7 +165,7 @@ class SelfCollision(hqp.Task):
         if robot is None:
             raise hqp.TaskDefinitionError("SelfCollision: bind(robot) first")
         self._refresh(robot)
-        return np.array([w.distance for w in self._witnesses])
+        return self._distances.copy()
 
     # ----------------------------------------------------------------- rows
     @property
@@ -180,22 +180,18 @@ class SelfCollision(hqp.Task):
         return len(self._active)
 
     def _refresh(self, robot: hqp.Robot) -> None:
-        """Every watched pair's witness at the robot's current update (once per update)."""
-        if self._robot is not robot:
+        """Every watched pair's distance at the robot's current update (once per update)."""
+        if self._robot is not robot or self._set is None:
             self.bind(robot)
-        gdata = collision.update_geometry(robot)
-        stamp = (robot._q, robot.data, gdata)
-        if self._stamp is not None and all(a is b for a, b in zip(stamp, self._stamp,
-                                                                  strict=True)):
+        q = robot._q
+        stamp = self._stamp
+        if stamp is not None and stamp[0] is q and stamp[1] is robot.data:
             return
-        if self._calculators is None:
-            model = robot.collision_model
-            self._calculators = [collision.PairDistance(model, i, j) for i, j in self._pairs]
-        self._witnesses = [c.compute(gdata) for c in self._calculators]
+        self._distances = self._set.distances(robot)
         if self.activation != math.inf:
-            act = self.activation
-            self._active = [k for k, w in enumerate(self._witnesses) if w.distance < act]
-        self._stamp = stamp
+            self._active = np.flatnonzero(self._distances < self.activation).tolist()
+        # q is replaced (not written into) by every update: identity says "same update".
+        self._stamp = (q, robot.data)
 
     def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
         """Errors ``d − min_distance``, ``∂d/∂q`` rows and bounds ``0 ≤ J δq − δX ≤ +inf``."""
@@ -203,11 +199,10 @@ class SelfCollision(hqp.Task):
         m = len(self._active)
         e = np.empty(m)
         J = np.empty((m, robot.nv))
-        for row, k in enumerate(self._active):
-            w = self._witnesses[k]
+        witnesses = [self._set.witness(robot, k) for k in self._active]
+        for row, w in enumerate(witnesses):
             e[row] = w.distance - self.min_distance
-            collision.distance_jacobian(robot, int(self._joints[k, 0]), int(self._joints[k, 1]),
-                                        w, out=J[row])
+        collision.distance_jacobians(robot, self._joints[self._active], witnesses, J)
         return hqp.TaskTerm(e, J, lower=np.zeros(m), upper=np.full(m, np.inf))
 
     def _params(self) -> str:
