@@ -27,7 +27,15 @@ collision geometry (:attr:`hqp.Robot.collision_model`, a pinocchio
 The derivative is exact where the distance is differentiable: shapes apart,
 with a unique nearest pair of points (strictly convex shapes, or flat faces
 not parallel). On contact or penetration coal's signed distance for convex
-primitives (GJK/EPA) stays valid; mesh (BVH) pairs report 0 there.
+primitives (GJK/EPA) stays valid; mesh (BVH) pairs report 0 there. Sphere
+pairs are computed in closed form; pairs involving cylinders go through
+GJK, whose witness points move with its tolerance and warm start (the
+Jacobian of a Panda cylinder pair is within ~4e-5 of finite differences,
+not 1e-6), and flat caps make their distance non-smooth where faces align.
+
+Distances are computed by coal through pinocchio with GJK's tolerance
+tightened to :data:`GJK_TOLERANCE` (pinocchio's default request stops at
+1e-6 m).
 """
 
 from __future__ import annotations

@@ -36,6 +36,19 @@ class SelfCollision(hqp.Task):
     rows' :meth:`compute` reuses them). The task keeps the robot it was bound
     to for that.
 
+    Choosing ``activation``: a pair without a row is not constrained in that
+    step, so ``activation − min_distance`` must exceed the most a pair can
+    close in one step. With the default trust region (0.5 rad per joint) a
+    Panda pair went from 0.24 m to 3 mm in one step; with
+    ``scheme.set_step_limits(max_joint_step=0.01)`` and the default 5 cm
+    activation no pair came closer than ``min_distance − 4e-5`` m in the
+    tests. The rows are linearised: while a pair slides along its limit the
+    distance loses the second-order term of each step (0.5 mm per step at
+    0.05 rad, under 1e-4 m at 0.01 rad on the Panda), so small steps also
+    keep the clearance exact. Pairs of flat-capped cylinders have a
+    non-smooth distance (and GJK's witness points on them are noisy at
+    1e-5 in the Jacobian); spheres and capsules give smooth, exact rows.
+
     Args:
         min_distance: Required clearance of every pair [m].
         activation: Pairs closer than this get a row [m] (> ``min_distance``;

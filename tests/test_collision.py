@@ -331,6 +331,7 @@ def test_warm_start_and_layout_survive_row_changes(panda, srdf):
         cold = fresh.step(q)
         np.testing.assert_allclose(res.dq, cold.dq, atol=1e-8)
         assert res.problem.offsets[1] == res.levels[0].dim
+        assert scheme._layout.dims == (res.levels[0].dim, 3)  # the kept layout follows
         q = panda.integrate(q, res.dq)
     assert dims[0] == 0 and len(set(dims)) >= 3
 

@@ -225,9 +225,13 @@ class Scheme(abc.ABC):
             S = metric_root_inverse(W, self.robot.nv)
         else:
             W, S = self._W, self._S
+        layout = self._layout
+        if layout is not None and tuple(t.dim for t in layout.tasks) != layout.dims:
+            # a task's row count changed (self_collision): keep the new layout
+            layout = self._layout = layout_of(self.robot, self.stack, self.default_filter)
         return assemble(self.robot, self.stack, default_filter=self.default_filter, metric=W,
                         metric_factor=S, lower=lower, upper=upper, z=z, q=q,
-                        layout=self._layout)
+                        layout=layout)
 
     def _null_space_term(self, q: np.ndarray) -> np.ndarray | None:
         if self.null_space is None:
