@@ -139,19 +139,29 @@ class _Workspace:
         self.version = 0
         self.stamp: tuple | None = None
 
-    def register(self, pairs: Sequence[tuple[int, int]]) -> np.ndarray:
-        """Pair indices (in the working model) of ``pairs`` (ordered index pairs), added if new."""
-        new = [p for p in dict.fromkeys(pairs) if p not in self.index]
+    def register(self, pairs: Sequence[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
+        """Pair indices in the working model of ``pairs`` (index pairs), added if new.
+
+        Returns:
+            The indices (pairs,), and whether each pair is stored the other
+            way round (pinocchio keeps one of ``(i, j)`` and ``(j, i)``).
+        """
+        keys = [(min(i, j), max(i, j)) for i, j in pairs]
+        new = [p for p in dict.fromkeys(keys) if p not in self.index]
         for i, j in new:
             self.index[(i, j)] = len(self.index)
             self.geometry.addCollisionPair(pin.CollisionPair(int(i), int(j)))
+            if len(self.geometry.collisionPairs) != len(self.index):
+                raise ModelError(f"collision pair ({i}, {j}) was not added to hqp's working "
+                                 "collision model; please report this")
         if new:
             self.data = self.geometry.createData()
             for request in self.data.distanceRequests:
                 request.gjk_tolerance = GJK_TOLERANCE
             self.version += 1
             self.stamp = None
-        return np.array([self.index[p] for p in pairs], dtype=int)
+        flipped = np.array([i > j for i, j in pairs], dtype=bool)
+        return np.array([self.index[p] for p in keys], dtype=int), flipped
 
     def refresh(self, robot: Robot) -> None:
         """Place the geometries and compute every pair's distance, once per robot update."""
@@ -218,6 +228,7 @@ class PairSet:
         self._ws: _Workspace | None = None
         self._version = -1
         self._rows = np.zeros(0, dtype=int)
+        self._flipped = np.zeros(0, dtype=bool)
 
     def __getstate__(self) -> dict:
         return {"pairs": self.pairs}
@@ -228,7 +239,7 @@ class PairSet:
     def _ready(self, robot: Robot) -> _Workspace:
         ws = _workspace(robot)
         if ws is not self._ws or ws.version != self._version:
-            self._rows = ws.register(self.pairs)
+            self._rows, self._flipped = ws.register(self.pairs)
             self._ws, self._version = ws, ws.version
         ws.refresh(robot)
         return ws
@@ -236,7 +247,7 @@ class PairSet:
     def bind(self, robot: Robot) -> None:
         """Register the pairs on ``robot`` (at build time, so steps never add any)."""
         ws = _workspace(robot)
-        self._rows = ws.register(self.pairs)
+        self._rows, self._flipped = ws.register(self.pairs)
         self._ws, self._version = ws, ws.version
 
     def distances(self, robot: Robot) -> np.ndarray:
@@ -247,7 +258,10 @@ class PairSet:
     def witness(self, robot: Robot, k: int) -> Witness:
         """Pair ``k``'s :class:`Witness` at the robot's last update."""
         res = self._ready(robot).data.distanceResults[int(self._rows[k])]
-        return _witness(res)
+        w = _witness(res)
+        if self._flipped[k]:  # stored as (j, i): report from i to j
+            return Witness(w.distance, w.point2, w.point1, -w.normal)
+        return w
 
 
 def _witness(res) -> Witness:

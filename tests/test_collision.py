@@ -389,3 +389,40 @@ def test_collision_robot_and_tasks_pickle_and_copy(panda, srdf):
         ta, tb = a.evaluate(panda), b.evaluate(robot2)
         np.testing.assert_allclose(ta.error, tb.error, atol=1e-12, rtol=0)
         np.testing.assert_allclose(ta.jacobian, tb.jacobian, atol=1e-12, rtol=0)
+
+
+def test_locked_joints_keep_their_geometry(panda):
+    """from_urdf(..., locked_joints, package_dirs): every geometry is kept, re-attached to the
+    reduced model, and a finger–base distance equals the full robot's with the fingers at the
+    reference configuration."""
+    path = example_robot_urdf("panda_description/urdf/panda_collision.urdf")
+    share = path.split("/example-robot-data/")[0]
+    fingers = ["panda_finger_joint1", "panda_finger_joint2"]
+    reduced = hqp.Robot.from_urdf(path, locked_joints=fingers, package_dirs=[share],
+                                  reference=np.concatenate([READY[:7], [0.03, 0.03]]))
+    assert reduced.nq == 7 and reduced.collision_model.ngeoms == panda.collision_model.ngeoms
+    q_full = np.concatenate([READY[:7], [0.03, 0.03]])
+    for robot, q in ((panda, q_full), (reduced, READY[:7])):
+        task = hqp.make_task("distance", "panda_leftfinger_1", "panda_link0_1")
+        task.bind(robot)
+        robot.update(q)
+        robot_d = task.compute(robot).error[0]
+        if robot is panda:
+            full_d = robot_d
+    assert robot_d == pytest.approx(full_d, abs=1e-9)
+    meshes = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")  # its meshes not found
+    with pytest.raises(hqp.ModelError, match="package_dirs"):
+        hqp.Robot.from_urdf(meshes, package_dirs=["/nonexistent"])
+
+
+def test_a_pair_watched_both_ways_round(panda):
+    """distance(a, b) and distance(b, a) on one robot: equal distances, opposite normals,
+    equal Jacobians (the working model stores the pair once)."""
+    ab = hqp.make_task("distance", "panda_link0_1", "panda_hand_1")
+    ba = hqp.make_task("distance", "panda_hand_1", "panda_link0_1")
+    scheme = hqp.make_scheme("hqp", panda, [[ab, ba]])
+    res = scheme.step(READY)
+    assert res.problem.errors[0] == res.problem.errors[1]
+    np.testing.assert_array_equal(res.problem.J[0], res.problem.J[1])
+    np.testing.assert_array_equal(ab.witness.normal, -ba.witness.normal)
+    np.testing.assert_array_equal(ab.witness.point1, ba.witness.point2)
