@@ -1,0 +1,460 @@
+"""Distances between collision geometries, their witness points and Jacobians.
+
+The collision tasks (``distance``, ``self_collision``) read the robot's
+collision geometry (:attr:`hqp.Robot.collision_model`, a pinocchio
+``GeometryModel`` of coal shapes) through this module:
+
+* :class:`PairSet` reads the signed distances and witness points
+  (:class:`Witness`) of a task's pairs at the robot's last
+  :meth:`hqp.Robot.update`. Every pair any task watches on a robot lives in
+  one working copy of its collision model: at each update the first task
+  that asks runs one ``pinocchio.updateGeometryPlacements`` and one
+  ``pinocchio.computeDistances`` (coal, in C++) for all of them
+  (:func:`update_geometry`); a stack without collision tasks never pays for
+  it;
+* :class:`PairDistance` computes one pair's distance straight with coal (at
+  placements of your own);
+* :func:`distance_jacobian` is the distance's derivative from the witness
+  points: with ``n`` the unit normal from geometry 1 to geometry 2 (coal's
+  convention, ``d = nᵀ(w₂ − w₁)`` when apart),
+  ``∂d/∂q = nᵀ (J(w₂) − J(w₁))``, ``J(w)`` the Jacobian (3, nv) of the
+  point ``w`` moving with its geometry's parent joint (the joint's
+  LOCAL_WORLD_ALIGNED Jacobian from the update, shifted to ``w``);
+* :func:`self_collision_pairs` selects the pairs a self-collision
+  constraint watches (every pair of geometries on different joints, minus
+  adjacent joints and minus the pairs an SRDF disables).
+
+The derivative is exact where the distance is differentiable: shapes apart,
+with a unique nearest pair of points (strictly convex shapes, or flat faces
+not parallel). On contact or penetration coal's signed distance for convex
+primitives (GJK/EPA) stays valid; mesh (BVH) pairs report 0 there. Sphere
+pairs are computed in closed form; pairs involving cylinders go through
+GJK, whose witness points move with its tolerance and warm start (the
+Jacobian of a Panda cylinder pair is within ~4e-5 of finite differences,
+not 1e-6), and flat caps make their distance non-smooth where faces align.
+
+Distances are computed by coal through pinocchio with GJK's tolerance
+tightened to :data:`GJK_TOLERANCE` (pinocchio's default request stops at
+1e-6 m).
+"""
+
+from __future__ import annotations
+
+import os
+import weakref
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING, NamedTuple
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from hqp.errors import ConfigurationError, InvalidInputError, ModelError, NameNotFound
+
+if TYPE_CHECKING:
+    from hqp.robot import Robot
+
+GJK_TOLERANCE = 1e-10
+"""Convergence tolerance of coal's GJK [m] for the pair distances. coal's
+default (1e-6) leaves distances noisy at 1e-7 m, which a finite-difference
+check of the Jacobian (and a 1e-4 m clearance test) would see."""
+
+_WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED
+
+
+class GeometryNotFound(NameNotFound):
+    """A collision geometry name is not in the robot's collision model."""
+
+    kind = "collision geometry"
+
+
+class Witness(NamedTuple):
+    """One pair's distance and nearest points, in the world.
+
+    Attributes:
+        distance: Signed distance [m] (< 0: penetration depth, convex shapes).
+        point1: Nearest point of geometry 1 (3,) [m].
+        point2: Nearest point of geometry 2 (3,) [m].
+        normal: Unit normal from geometry 1 to geometry 2 (3,).
+    """
+
+    distance: float
+    point1: np.ndarray
+    point2: np.ndarray
+    normal: np.ndarray
+
+
+def has_collision_geometry(robot: Robot) -> bool:
+    """True when ``robot`` carries a collision model with at least one geometry."""
+    geometry = getattr(robot, "collision_model", None)
+    return geometry is not None and geometry.ngeoms > 0
+
+
+def require_geometry(robot: Robot, owner: str) -> pin.GeometryModel:
+    """The robot's collision model, or a :class:`hqp.ModelError` saying how to load one.
+
+    Args:
+        robot: The robot.
+        owner: Who asks (named in the message).
+    """
+    if not has_collision_geometry(robot):
+        raise ModelError(
+            f"{owner} needs collision geometry, but the robot has none (collision_model is "
+            f"{'empty' if getattr(robot, 'collision_model', None) is not None else 'None'}); "
+            "load it with hqp.Robot.from_urdf(path, package_dirs=[...]) or pass "
+            "geometry=pinocchio.buildGeomFromUrdf(model, path, pinocchio.COLLISION)")
+    return robot.collision_model
+
+
+def geometry_id(robot: Robot, name: str, owner: str = "collision") -> int:
+    """Index of a collision geometry by name.
+
+    Raises:
+        ModelError: The robot has no collision geometry.
+        GeometryNotFound: Unknown name; the message lists the closest names.
+    """
+    geometry = require_geometry(robot, owner)
+    if not isinstance(name, str) or not geometry.existGeometryName(name):
+        raise GeometryNotFound(str(name), [o.name for o in geometry.geometryObjects])
+    return int(geometry.getGeometryId(name))
+
+
+class _Workspace:
+    """hqp's working copy of a robot's collision model: every pair a task watches, their data.
+
+    One per robot (and collision model). Tasks register their pairs at bind
+    time; at each robot update the first task that asks places the
+    geometries (one ``pinocchio.updateGeometryPlacements``) and computes every
+    registered pair's distance in one ``pinocchio.computeDistances`` (C++),
+    which the other tasks then read. The robot's own ``collision_model`` pair
+    list and ``collision_data`` are left to the user.
+    """
+
+    def __init__(self, robot: Robot):
+        self.source = robot.collision_model
+        self.geometry = robot.collision_model.copy()
+        self.geometry.removeAllCollisionPairs()
+        self.index: dict[tuple[int, int], int] = {}
+        self.data = self.geometry.createData()
+        self.version = 0
+        self.stamp: tuple | None = None
+
+    def register(self, pairs: Sequence[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
+        """Pair indices in the working model of ``pairs`` (index pairs), added if new.
+
+        Returns:
+            The indices (pairs,), and whether each pair is stored the other
+            way round (pinocchio keeps one of ``(i, j)`` and ``(j, i)``).
+        """
+        keys = [(min(i, j), max(i, j)) for i, j in pairs]
+        new = [p for p in dict.fromkeys(keys) if p not in self.index]
+        for i, j in new:
+            self.index[(i, j)] = len(self.index)
+            self.geometry.addCollisionPair(pin.CollisionPair(int(i), int(j)))
+            if len(self.geometry.collisionPairs) != len(self.index):
+                raise ModelError(f"collision pair ({i}, {j}) was not added to hqp's working "
+                                 "collision model; please report this")
+        if new:
+            self.data = self.geometry.createData()
+            for request in self.data.distanceRequests:
+                request.gjk_tolerance = GJK_TOLERANCE
+            self.version += 1
+            self.stamp = None
+        flipped = np.array([i > j for i, j in pairs], dtype=bool)
+        return np.array([self.index[p] for p in keys], dtype=int), flipped
+
+    def refresh(self, robot: Robot) -> None:
+        """Place the geometries and compute every pair's distance, once per robot update."""
+        q = robot._q
+        if q is None:
+            raise ConfigurationError("collision distances: robot.update(q) has not been called "
+                                     "yet; update the robot at the step's q first")
+        stamp = (q, robot.data, self.data)
+        old = self.stamp
+        if old is not None and old[0] is q and old[1] is robot.data and old[2] is self.data:
+            return
+        pin.updateGeometryPlacements(robot.model, robot.data, self.geometry, self.data)
+        if self.index:
+            pin.computeDistances(self.geometry, self.data)
+        # q is replaced (not written into) by every update: identity says "same update".
+        self.stamp = stamp
+
+
+_WORKSPACES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _workspace(robot: Robot) -> _Workspace:
+    require_geometry(robot, "collision distances")
+    ws = _WORKSPACES.get(robot)
+    if ws is None or ws.source is not robot.collision_model:
+        ws = _WORKSPACES[robot] = _Workspace(robot)
+    return ws
+
+
+def update_geometry(robot: Robot) -> pin.GeometryData:
+    """Place every collision geometry at the robot's last update, once per update.
+
+    The first call after a :meth:`hqp.Robot.update` runs
+    ``pinocchio.updateGeometryPlacements`` and the distances of every pair a
+    :class:`PairSet` watches on this robot; later calls at the same update
+    return at once.
+
+    Returns:
+        hqp's working geometry data of the robot (``oMg`` current).
+
+    Raises:
+        ModelError: The robot has no collision geometry.
+        ConfigurationError: ``robot.update(q)`` has not been called.
+    """
+    ws = _workspace(robot)
+    ws.refresh(robot)
+    return ws.data
+
+
+class PairSet:
+    """Pairs of collision geometries whose distances a task reads at each update.
+
+    The distances come from the robot's shared working model (one placement
+    update and one ``pinocchio.computeDistances`` per robot update for all
+    collision tasks); a pair set only reads its pairs' results.
+
+    Args:
+        pairs: Geometry index pairs ``(i, j)``; the witness points and normal
+            are reported from ``i`` to ``j``.
+    """
+
+    def __init__(self, pairs: Sequence[tuple[int, int]]):
+        self.pairs = [(int(i), int(j)) for i, j in pairs]
+        self._ws: _Workspace | None = None
+        self._version = -1
+        self._rows = np.zeros(0, dtype=int)
+        self._flipped = np.zeros(0, dtype=bool)
+
+    def __getstate__(self) -> dict:
+        return {"pairs": self.pairs}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(state["pairs"])
+
+    def _ready(self, robot: Robot) -> _Workspace:
+        ws = _workspace(robot)
+        if ws is not self._ws or ws.version != self._version:
+            self._rows, self._flipped = ws.register(self.pairs)
+            self._ws, self._version = ws, ws.version
+        ws.refresh(robot)
+        return ws
+
+    def bind(self, robot: Robot) -> None:
+        """Register the pairs on ``robot`` (at build time, so steps never add any)."""
+        ws = _workspace(robot)
+        self._rows, self._flipped = ws.register(self.pairs)
+        self._ws, self._version = ws, ws.version
+
+    def distances(self, robot: Robot) -> np.ndarray:
+        """Every pair's signed distance [m] at the robot's last update, (pairs,)."""
+        results = self._ready(robot).data.distanceResults
+        return np.array([results[k].min_distance for k in self._rows.tolist()])
+
+    def witness(self, robot: Robot, k: int) -> Witness:
+        """Pair ``k``'s :class:`Witness` at the robot's last update."""
+        res = self._ready(robot).data.distanceResults[int(self._rows[k])]
+        w = _witness(res)
+        if self._flipped[k]:  # stored as (j, i): report from i to j
+            return Witness(w.distance, w.point2, w.point1, -w.normal)
+        return w
+
+
+def _witness(res) -> Witness:
+    p1 = np.array(res.getNearestPoint1())
+    p2 = np.array(res.getNearestPoint2())
+    n = np.array(res.normal)
+    norm = float(np.linalg.norm(n))
+    if not norm > 0.5:  # coal leaves the normal unset for some shape pairs
+        gap = p2 - p1
+        size = float(np.linalg.norm(gap))
+        n = gap / size if size > 0 else np.array([0.0, 0.0, 1.0])
+    else:
+        n = n / norm
+    return Witness(float(res.min_distance), p1, p2, n)
+
+
+class PairDistance:
+    """Signed distance of one pair of collision geometries, straight from coal.
+
+    For placements outside a robot update (e.g. at another configuration);
+    the tasks use :class:`PairSet`.
+
+    Args:
+        geometry: The collision model.
+        id1: Index of geometry 1.
+        id2: Index of geometry 2.
+    """
+
+    __slots__ = ("id1", "id2", "_shape1", "_shape2", "_request", "_result")
+
+    def __init__(self, geometry: pin.GeometryModel, id1: int, id2: int):
+        self.id1, self.id2 = int(id1), int(id2)
+        self._shape1 = geometry.geometryObjects[self.id1].geometry
+        self._shape2 = geometry.geometryObjects[self.id2].geometry
+        self._request = coal.DistanceRequest()
+        self._request.enable_signed_distance = True
+        self._request.gjk_tolerance = GJK_TOLERANCE
+        self._result = coal.DistanceResult()
+
+    def compute(self, gdata: pin.GeometryData) -> Witness:
+        """The pair's :class:`Witness` at the placements ``gdata.oMg``."""
+        res = self._result
+        res.clear()
+        coal.distance(self._shape1, gdata.oMg[self.id1], self._shape2, gdata.oMg[self.id2],
+                      self._request, res)
+        return _witness(res)
+
+
+def point_jacobian(robot: Robot, joint: int, point: np.ndarray) -> np.ndarray:
+    """Jacobian (3, nv) [m/rad] of a world point moving with joint ``joint``.
+
+    From the joint Jacobians of the last update (world-aligned axes):
+    ``J(w) = J_v − [w − p_j]× J_ω``. Joint 0 (the world) gives zeros.
+    """
+    if joint == 0:
+        return np.zeros((3, robot.nv))
+    J6 = pin.getJointJacobian(robot.model, robot.data, joint, _WORLD_ALIGNED)
+    r = point - robot.data.oMi[joint].translation
+    return J6[:3] - _skew(r) @ J6[3:]
+
+
+def distance_jacobian(robot: Robot, joint1: int, joint2: int, witness: Witness,
+                      out: np.ndarray | None = None, _cache: dict | None = None) -> np.ndarray:
+    """``∂d/∂q = nᵀ (J(w₂) − J(w₁))`` (nv,) [m/rad] from a pair's witness points.
+
+    Args:
+        robot: The robot, updated where the witness was computed.
+        joint1: Parent joint of geometry 1.
+        joint2: Parent joint of geometry 2.
+        witness: The pair's :class:`Witness`.
+        out: Optional output (nv,), written in place.
+
+    Returns:
+        The row (``out`` when given).
+    """
+    out = np.zeros(robot.nv) if out is None else out
+    out[:] = 0.0
+    n = witness.normal
+    n0, n1, n2 = float(n[0]), float(n[1]), float(n[2])
+    cache = {} if _cache is None else _cache
+    for joint, point, sign in ((joint2, witness.point2, 1.0), (joint1, witness.point1, -1.0)):
+        if joint == 0:
+            continue
+        entry = cache.get(joint)
+        if entry is None:
+            entry = cache[joint] = (
+                pin.getJointJacobian(robot.model, robot.data, joint, _WORLD_ALIGNED),
+                robot.data.oMi[joint].translation)
+        J6, origin = entry
+        r0, r1, r2 = (float(x) for x in point - origin)
+        # nᵀ (J_v − [r]× J_ω) = [n; r × n]ᵀ J6
+        lever = np.array([sign * n0, sign * n1, sign * n2, sign * (r1 * n2 - r2 * n1),
+                          sign * (r2 * n0 - r0 * n2), sign * (r0 * n1 - r1 * n0)])
+        out += lever @ J6
+    return out
+
+
+def distance_jacobians(robot: Robot, joints: np.ndarray, witnesses: Sequence[Witness],
+                       out: np.ndarray) -> np.ndarray:
+    """:func:`distance_jacobian` of many pairs into the rows of ``out`` (m, nv).
+
+    Each joint's Jacobian is read once for all the pairs.
+
+    Args:
+        robot: The robot, updated where the witnesses were computed.
+        joints: Parent joints of each pair's geometries (m, 2).
+        witnesses: The pairs' witnesses (m,).
+        out: Output (m, nv).
+    """
+    cache: dict = {}
+    for row, (w, (j1, j2)) in enumerate(zip(witnesses, joints.tolist(), strict=True)):
+        distance_jacobian(robot, j1, j2, w, out[row], cache)
+    return out
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def adjacent_joints(model: pin.Model, joint1: int, joint2: int) -> bool:
+    """True when one joint is the other's parent in the kinematic tree."""
+    return model.parents[joint1] == joint2 or model.parents[joint2] == joint1
+
+
+def self_collision_pairs(robot: Robot, srdf: str | os.PathLike | None = None, *,
+                         exclude_adjacent: bool = True,
+                         exclude: Iterable[tuple[str, str]] = ()) -> list[tuple[int, int]]:
+    """The geometry pairs a self-collision constraint watches, as index pairs (i < j).
+
+    Every pair of the robot's collision geometries, minus:
+
+    * pairs on the same joint (they never move relative to each other; links
+      merged by fixed joints count as one);
+    * pairs on adjacent joints (one the other's parent), when
+      ``exclude_adjacent`` — their meshes touch at the joint by construction;
+    * pairs an SRDF disables (``<disable_collisions link1= link2=>``, through
+      ``pinocchio.removeCollisionPairs``), when ``srdf`` is given;
+    * pairs named in ``exclude`` (geometry names, either order).
+
+    The robot's own ``collision_model.collisionPairs`` is left untouched.
+
+    Args:
+        robot: A robot with collision geometry.
+        srdf: Path of an SRDF file, or None.
+        exclude_adjacent: Drop pairs on parent/child joints.
+        exclude: More pairs to drop, by geometry name.
+
+    Returns:
+        Sorted ``(i, j)`` geometry indices.
+
+    Raises:
+        ModelError: No collision geometry, or the SRDF cannot be read.
+        GeometryNotFound: A name in ``exclude`` is unknown.
+    """
+    geometry = require_geometry(robot, "self_collision_pairs")
+    model = robot.model
+    objects = geometry.geometryObjects
+    work = geometry.copy()
+    work.addAllCollisionPairs()
+    if srdf is not None:
+        path = os.fspath(srdf)
+        if not os.path.isfile(path):
+            raise ModelError(f"SRDF file {path!r} does not exist; give the path to a .srdf "
+                             "file (or srdf=None to use adjacency only)")
+        try:
+            pin.removeCollisionPairs(model, work, path)
+        except Exception as exc:  # pinocchio raises plain RuntimeError
+            raise ModelError(f"pinocchio could not read SRDF {path}: {exc}") from exc
+    dropped = set()
+    for pair in exclude:
+        if len(pair) != 2:
+            raise InvalidInputError(f"exclude holds {pair!r}; expected pairs of geometry names")
+        a, b = (geometry_id(robot, name, "self_collision_pairs") for name in pair)
+        dropped.add((min(a, b), max(a, b)))
+    pairs = []
+    for cp in work.collisionPairs:
+        i, j = sorted((int(cp.first), int(cp.second)))
+        ji, jj = objects[i].parentJoint, objects[j].parentJoint
+        if ji == jj or (exclude_adjacent and adjacent_joints(model, ji, jj)):
+            continue
+        if (i, j) in dropped:
+            continue
+        pairs.append((i, j))
+    return sorted(set(pairs))
+
+
+def pair_names(robot: Robot, pairs: Sequence[tuple[int, int]]) -> list[tuple[str, str]]:
+    """Geometry names of index pairs."""
+    objects = robot.collision_model.geometryObjects
+    return [(objects[i].name, objects[j].name) for i, j in pairs]
+
+
+__all__ = ["GJK_TOLERANCE", "GeometryNotFound", "PairDistance", "PairSet", "Witness",
+           "adjacent_joints", "distance_jacobian", "distance_jacobians", "geometry_id",
+           "has_collision_geometry", "pair_names", "point_jacobian", "require_geometry",
+           "self_collision_pairs", "update_geometry"]
