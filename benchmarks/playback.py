@@ -61,7 +61,7 @@ from hqp.playback import (
     segment_orientations,
 )
 
-from .data import default_data_dir
+from .data import default_data_dir, find_subjects
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = default_data_dir()
@@ -106,12 +106,6 @@ def trial_name(code: str) -> str:
     """Human-readable task of a trial code, e.g. "forward reach, right hand"."""
     task = TRIAL_NAMES["DR" if code.startswith("DR") else code[0]]
     return f"{task}, {'right' if trial_side(code) == 'R' else 'left'} hand"
-
-
-def find_subjects(data_dir: Path) -> list[str]:
-    """Participant folders of a UE-ADL folder: those holding ``<id>_static.csv``."""
-    return sorted(p.name for p in Path(data_dir).iterdir()
-                  if p.is_dir() and (p / f"{p.name}_static.csv").is_file())
 
 
 def find_trials(data_dir: Path, subject: str) -> list[str]:

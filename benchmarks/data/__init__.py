@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["UE_ADL_SUBJECTS", "UE_ADL_TRIALS", "default_data_dir"]
+__all__ = ["UE_ADL_SUBJECTS", "UE_ADL_TRIALS", "default_data_dir", "find_subjects"]
 
 #: Participants in the vendored subset.
 UE_ADL_SUBJECTS = ("ADL001",)
@@ -27,3 +27,13 @@ def default_data_dir() -> Path:
         or the installed package).
     """
     return Path(__file__).resolve().parent / "ue-adl"
+
+
+def find_subjects(data_dir: Path) -> list[str]:
+    """Participant folders of a UE-ADL folder (those holding ``<id>_static.csv``), sorted.
+
+    Args:
+        data_dir: A folder in the database's layout.
+    """
+    return sorted(p.name for p in Path(data_dir).iterdir()
+                  if p.is_dir() and (p / f"{p.name}_static.csv").is_file())

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import hqp
 
+from ..data import find_subjects
+
 TASKS = {"F": "forward", "A": "across"}
 HANDS = {"L": "left", "R": "right"}
 _TRIAL = re.compile(r"^(?P<subject>.+?)(?P<task>[FA])(?P<hand>[LR])(?P<n>\d+)\.csv$")
@@ -66,8 +68,7 @@ def list_subjects(data: Path) -> list[str]:
     if not data.is_dir():
         raise DataNotFound(f"data folder {str(data)!r} does not exist; pass --data DIR, the "
                            "folder holding <subject>/<subject>_static.csv and ADLinfo.xlsx")
-    return sorted(p.name for p in data.iterdir()
-                  if p.is_dir() and (p / f"{p.name}_static.csv").is_file())
+    return find_subjects(data)
 
 
 def list_trials(data: Path, subjects: list[str] | None = None) -> list[TrialSpec]:
