@@ -12,7 +12,11 @@ The play-back (:func:`hqp.playback.adapt`, thorax held still, every path in
 the subject world, i.e. the static thorax frame: x forward, y left, z up)
 gives the simulation its start posture (at onset) and its end hand pose
 (at offset), with the head aimed at the reach target (the capture has no
-head markers) by a gaze level under a held spine.
+head markers) by a gaze level under a held spine. The play-back runs the
+``hqp`` scheme, so the played-back postures stay inside the manikin's joint
+limits: with the unbounded ``stack`` play-back the head aim bent the neck
+past cervical flexion's limit (about 65°) at the onset of every reach, and
+a simulation cannot fairly start outside the limits (placo refuses to).
 """
 
 from __future__ import annotations
@@ -148,7 +152,7 @@ def _aim(robot: hqp.Robot, rots: dict[str, np.ndarray], side: str, rate: float,
         hold = hqp.make_task("posture", target=q_start, joints=list(SPINE))
         gaze = hqp.make_task("gaze", "head", target=target)
         q = adapt(robot, rots, side=side, rate=rate, initial=q_start,
-                  extra_levels=[[hold], [gaze]]).q
+                  extra_levels=[[hold], [gaze]], scheme="hqp").q
         new = robot.frame_pose(q[-1], frame).translation
         if np.linalg.norm(new - target) < 1e-6:
             break
@@ -176,7 +180,8 @@ def capture_reach(spec: TrialSpec, data: Path) -> CapturedReach:
     tip = fingertip(trial, so.world_rotation, marker=f"{spec.side}FTP")
     a, b = movement_window(speed(tip, trial.rate))
     rots = {s: r[a:b + 1] for s, r in so.rotations.items() if s != "shoulder"}
-    first = adapt(robot, {s: r[:1] for s, r in rots.items()}, side=spec.hand, rate=trial.rate)
+    first = adapt(robot, {s: r[:1] for s, r in rots.items()}, side=spec.hand, rate=trial.rate,
+                  scheme="hqp")
     frame = PALM.format(side=spec.hand)
     q, target = _aim(robot, rots, spec.hand, trial.rate, first.q[0], frame)
     palm = np.array([robot.frame_pose(qk, frame).translation for qk in q])
