@@ -189,3 +189,55 @@ def test_same_problem_and_warm_start_give_the_same_step_bit_for_bit(rng):
         hqp.solve_levels(other, "hqp", lower=-span, upper=span, active_set=False)
     b = hqp.solve_levels(levels, "hqp", lower=-span, upper=span, active_set=False)
     assert hashlib.sha256(a.dq.tobytes()).digest() == hashlib.sha256(b.dq.tobytes()).digest()
+
+
+def _locked_by_lp(A):
+    """Independent reference: row i is locked iff max −a_i u over {A u ≤ 0, |u| ≤ 1} is 0."""
+    from scipy.optimize import linprog
+
+    k, r = A.shape
+    out = np.zeros(k, dtype=bool)
+    for i in range(k):
+        lp = linprog(A[i], A_ub=A, b_ub=np.zeros(k), bounds=[(-1.0, 1.0)] * r, method="highs")
+        out[i] = -lp.fun < 1e-9
+    return out
+
+
+def test_locked_rows_of_a_cone_match_a_per_row_lp():
+    """The implicit equalities of {A u ≤ 0} (no LP in the hot path) against one LP per row,
+    on cones built with a known number of locked rows (0 to 4 dependent rows), including
+    dependent rows that are *not* locked (e1, e2, −e1 − e2 is locked; e1, e2, e1 + e2 is not)."""
+    from hqp.executors.compiled.backend_cascade import _free_basis, _locked_rows
+
+    e = np.eye(3)
+    assert not _locked_rows(np.array([e[0], e[1], (e[0] + e[1]) / np.sqrt(2)])).any()
+    assert _locked_rows(np.array([e[0], e[1], -(e[0] + e[1]) / np.sqrt(2)])).all()
+    assert list(_locked_rows(np.array([e[0], -e[0], e[1]]))) == [True, True, False]
+    rng = np.random.default_rng(7)
+    seen = set()
+    for _ in range(200):
+        r = int(rng.integers(3, 9))
+        rows = []
+        n_locked_groups = int(rng.integers(0, 3))
+        for _ in range(n_locked_groups):  # a positive combination summing to 0: all locked
+            g = rng.normal(size=(int(rng.integers(1, 3)), r))
+            rows += list(g) + [-(rng.uniform(0.5, 2.0, len(g)) @ g)]
+        rows += list(rng.normal(size=(int(rng.integers(0, 4)), r)))  # free rows
+        if rng.random() < 0.5 and len(rows) >= 2:  # a dependent but free row
+            rows.append(rows[-1] + rows[-2] if len(rows) > 2 else 2 * rows[-1])
+        if len(rows) < 2:
+            continue
+        A = np.array(rows)
+        A /= np.linalg.norm(A, axis=1)[:, None]
+        A = A[rng.permutation(len(A))]
+        got, ref = _locked_rows(A), _locked_by_lp(A)
+        np.testing.assert_array_equal(got, ref)
+        seen.add(int(got.sum()))
+        # The basis spans exactly the kernel of the locked rows (every direction of the cone).
+        B = _free_basis(A, np.full(len(A), -np.inf), np.zeros(len(A)))
+        if got.any():
+            assert np.abs(A[got] @ B).max(initial=0.0) < 1e-9
+            assert B.shape[1] == r - np.linalg.matrix_rank(A[got], tol=1e-9)
+        else:
+            assert B is None
+    assert len(seen) >= 3  # cones with 0, some and more locked rows were tried

@@ -27,7 +27,6 @@ from hqp.executors.constants import (
     ACTIVE_TOLERANCE,
     CLIP_TOLERANCE,
     FEASIBILITY_TOLERANCE,
-    LOCK_TOLERANCE,
     PROXIMAL_ITERATIONS,
     PROXIMAL_TOLERANCE,
     QP_RELAXATION,
@@ -460,13 +459,11 @@ def _free_basis(M: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | N
 
     The rows of ``l ≤ M u ≤ h`` active at ``u = 0`` (within
     :data:`ACTIVE_TOLERANCE`) define the cone of feasible directions
-    ``{u : a_i u ≤ 0}`` (rows sign-adjusted). A row is an *implicit equality*
-    (locked) when ``a_i u = 0`` on the whole cone. When the active rows are
-    linearly independent the cone has an interior and none is locked, so the
-    common case costs one small SVD; otherwise one LP finds them:
-    ``max Σ t_i  s.t.  a_i u + t_i ≤ 0, 0 ≤ t_i ≤ 1`` (the cone is
-    homogeneous, so every row that can leave its bound reaches ``t_i = 1``
-    and the locked ones stay at 0).
+    ``{u : a_i u ≤ 0}`` (rows sign-adjusted, unit norm). A row is an
+    *implicit equality* (locked) when ``a_i u = 0`` on the whole cone. When
+    the active rows are linearly independent the cone has an interior and
+    none is locked, so the common case costs one small SVD; otherwise
+    :func:`_locked_rows` finds them exactly (no LP).
 
     Returns:
         ``B`` (r, r') with orthonormal columns spanning the null space of the
@@ -477,21 +474,72 @@ def _free_basis(M: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | N
     A = np.vstack([M[act_hi], -M[act_lo]])
     norms = np.linalg.norm(A, axis=1)
     A = A[norms > 1e-12] / norms[norms > 1e-12, None]
-    k, r = A.shape
-    if k < 2 or numerical_rank(np.linalg.svd(A, compute_uv=False)) == k:
-        return None
-    from scipy.optimize import linprog
-
-    lp = linprog(np.concatenate([np.zeros(r), -np.ones(k)]),
-                 A_ub=np.hstack([A, np.eye(k)]), b_ub=np.zeros(k),
-                 bounds=[(-1e3, 1e3)] * r + [(0.0, 1.0)] * k, method="highs")
-    if lp.status != 0:  # cannot happen for this bounded, feasible LP; be safe
-        return None
-    locked = A[lp.x[r:] < LOCK_TOLERANCE]
+    if A.shape[0] < 2 or numerical_rank(np.linalg.svd(A, compute_uv=False)) == A.shape[0]:
+        return None  # independent rows: the cone has an interior
+    locked = A[_locked_rows(A)]
     if not locked.shape[0]:
         return None
     _, s, Vt = svd(locked)
     return Vt[numerical_rank(s):].T
+
+
+LOCK_RESIDUAL = 1e-9
+"""A row counts as locked when it can leave its bound by at most this per unit
+of ``‖u‖`` inside the cone (the distance of ``−a_i`` to the cone of the
+others, :func:`_locked_rows`; rows of unit norm)."""
+
+
+def _locked_rows(A: np.ndarray) -> np.ndarray:
+    """Which rows of the cone ``{u : A u ≤ 0}`` are implicit equalities, (k,) bool.
+
+    By Gordan's alternative, row ``i`` is locked iff some ``y ≥ 0`` with
+    ``y_i > 0`` has ``Aᵀ y = 0``: ``−a_i`` lies in the cone of the other rows.
+    Such a ``y`` lies in the left null space ``N`` of ``A`` (from its SVD),
+    so only rows in the support of ``N`` can be locked, and:
+
+    - no left null space (independent rows, the common case): none is locked;
+    - a one-dimensional one, ``N = n``: the support of ``n`` is locked when
+      ``n`` has one sign on it, else no row is;
+    - otherwise, per candidate row, the non-negative least-squares distance
+      ``min_{y ≥ 0} ‖A_oᵀ y + a_i‖`` over the other candidates ``o`` (a finite
+      active-set method, exact up to rounding): locked when it is at most
+      :data:`LOCK_RESIDUAL`, and then so is every row the ``y`` uses.
+
+    This replaces an LP (``max Σ t  s.t.  a_i u + t_i ≤ 0, 0 ≤ t ≤ 1`` with a
+    box on ``u``) that cost ≈ 2 ms per call and, through its box, also
+    reported rows that can move only along long directions as locked.
+
+    Args:
+        A: Active rows (k, r), sign-adjusted to ``a_i u ≤ 0``, unit norm.
+    """
+    k = A.shape[0]
+    locked = np.zeros(k, dtype=bool)
+    U, s, _ = np.linalg.svd(A, full_matrices=True)
+    N = U[:, numerical_rank(s):]  # left null space (k, m)
+    if N.shape[1] == 0:
+        return locked
+    if N.shape[1] == 1:
+        n = N[:, 0]
+        support = np.abs(n) > LOCK_RESIDUAL
+        if np.all(n[support] > 0) or np.all(n[support] < 0):
+            locked[support] = True
+        return locked
+    from scipy.optimize import nnls
+
+    candidate = np.linalg.norm(N, axis=1) > LOCK_RESIDUAL
+    unknown = candidate.copy()
+    for i in np.flatnonzero(candidate):
+        if not unknown[i]:
+            continue
+        unknown[i] = False
+        others = np.flatnonzero(candidate & (np.arange(k) != i))
+        y, distance = nnls(A[others].T, -A[i])
+        if distance <= LOCK_RESIDUAL:
+            used = others[y > 0]
+            locked[i] = True
+            locked[used] = True
+            unknown[used] = False
+    return locked
 
 
 def _polish(H, g, M, lo, hi, J_I, lo_I, hi_I, u, w, iterations):
