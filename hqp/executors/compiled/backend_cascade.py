@@ -503,7 +503,8 @@ def _locked_rows(A: np.ndarray) -> np.ndarray:
     - otherwise, per candidate row, the non-negative least-squares distance
       ``min_{y ≥ 0} ‖A_oᵀ y + a_i‖`` over the other candidates ``o`` (a finite
       active-set method, exact up to rounding): locked when it is at most
-      :data:`LOCK_RESIDUAL`, and then so is every row the ``y`` uses.
+      :data:`LOCK_RESIDUAL`, and then so is every row the ``y`` uses (with a
+      weight above :data:`LOCK_RESIDUAL`; the others are tested in turn).
 
     This replaces an LP (``max Σ t  s.t.  a_i u + t_i ≤ 0, 0 ≤ t ≤ 1`` with a
     box on ``u``) that cost ≈ 2 ms per call and, through its box, also
@@ -535,7 +536,7 @@ def _locked_rows(A: np.ndarray) -> np.ndarray:
         others = np.flatnonzero(candidate & (np.arange(k) != i))
         y, distance = nnls(A[others].T, -A[i])
         if distance <= LOCK_RESIDUAL:
-            used = others[y > 0]
+            used = others[y > LOCK_RESIDUAL]  # rounding leaves ~1e-17 on unused rows
             locked[i] = True
             locked[used] = True
             unknown[used] = False
