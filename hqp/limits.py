@@ -1,17 +1,24 @@
 """Joint limits as step bounds, and null-space terms for the analytic schemes.
 
 Step bounds (level 0 of the hierarchical QP, ``docs/mathematics.md`` §4), per
-joint, with ``s = min(v_max dt, max_joint_step)`` and ``A = a_max dt²``::
+joint, with ``s = min(v_max dt, max_joint_step)``, ``A = a_max dt²`` and ``d``
+the distance to a limit::
 
     position  k_lim (q_min − q) ≤ δq ≤ k_lim (q_max − q)
     speed     −s ≤ δq ≤ s
+    braking   |δq| ≤ b(d) toward a limit, b (b + A/α) = 2 (A/α) d   (with a_max)
     accel     δq_prev − A ≤ δq ≤ δq_prev + A
 
 ``k_lim`` in (0, 1] is the fraction of the remaining distance to a limit that
-one step may use (Kanoun 2012; pink's ConfigurationLimit uses 0.5). When the
-three conflict the box is never empty; the priority (:class:`StepBounds`) is:
-never move further out of the range, then the speed bound, then the position
-fraction, then the acceleration bound.
+one step may use (Kanoun 2012; pink's ConfigurationLimit uses 0.5). The
+braking bound (``v ≤ sqrt(2 a d)`` in per-step units, with the factor
+``α = (1 + k_lim/2)² / (2 k_lim)`` of :func:`braking_factor`) makes the box
+invariant under the acceleration bound: from a step inside it, braking by
+``A`` always reaches the next box. When the rules still conflict (a previous
+step that did not come from these bounds) the box is never empty; the
+priority (:class:`StepBounds`) is: never move further out of the range nor
+past a limit, and the speed bound; then the acceleration bound; then the
+position fraction and the braking bound.
 """
 
 from __future__ import annotations
@@ -102,11 +109,21 @@ class StepBounds:
        ``s``, the step is pinned at ``+s``: back at the fastest allowed rate.
        The distance outside therefore never grows and the return speed never
        exceeds ``v_max`` (``max_joint_step`` per step without ``dt``).
-    3. **Acceleration**: ``δq_prev − A ≤ δq ≤ δq_prev + A`` (``δq_prev`` the
+    3. **Braking distance** (with ``a_max``): toward a limit ``d`` away,
+       ``δq ≤ b(d)`` with ``b (b + A') = 2 A' d``, ``A' = A / α``
+       (:func:`braking_step`, :func:`braking_factor`): the joint can still
+       stop within ``d`` braking by ``A`` per step, and the next step's
+       ``k_lim`` row is met too. The box of 1–3 is invariant: from any step
+       inside it, ``δq_prev − A`` (or ``+ A``) meets the next box, so step 4
+       never overrides it for steps that came from these bounds.
+    4. **Acceleration**: ``δq_prev − A ≤ δq ≤ δq_prev + A`` (``δq_prev`` the
        previous step, given to :meth:`__call__`). Where it does not meet the
-       box of 1–2, the box of 1–2 wins: the step takes its end nearest to
-       ``δq_prev`` (this happens only when position or speed demand a harder
-       brake than ``a_max``, e.g. a joint arriving fast at its limit).
+       box of 1–3 (a previous step that did not come from it: a start
+       outside the range, a ``q`` set by hand, solver noise), the
+       acceleration bound wins: the step is its end nearest to the box
+       (kind ``"acceleration"``), kept within the hard box — the speed
+       bound, never past the limit itself (``d``, not ``k_lim d``), never
+       further out of the range.
 
     Joints with ``nq ≠ nv`` (free-flyer, continuous joints) get no position,
     speed or trust-region bound unless ``v_max`` / ``a_max`` name them.
@@ -179,6 +196,8 @@ class StepBounds:
                           else self.a_max * dt * dt)
         """Largest ``|δq − δq_prev|`` per step (nv,): ``a_max dt²``."""
         self._no_accel = self.a_max is None
+        self.brake_decel = self.accel_max / braking_factor(self.limit_gain)
+        """Deceleration per step of the braking-distance bound (nv,): ``a_max dt² / α``."""
 
     def __call__(self, q: np.ndarray,
                  dq_prev: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -192,7 +211,8 @@ class StepBounds:
         use_prev = dq_prev is not None and not self._no_accel
         prev = np.asarray(dq_prev, dtype=float) if use_prev else self.step_max
         return step_bounds(np.asarray(q, dtype=float), self.q_index, self.q_min, self.q_max,
-                           self.limit_gain, self.step_max, prev, self.accel_max, use_prev)
+                           self.limit_gain, self.step_max, prev, self.accel_max, use_prev,
+                           self.brake_decel)
 
     def kinds(self, q: np.ndarray,
               dq_prev: np.ndarray | None = None) -> tuple[list[str], list[str]]:
@@ -200,7 +220,9 @@ class StepBounds:
 
         Each entry is ``"position"`` (``k_lim`` times the distance to the range),
         ``"velocity"`` (``v_max dt``), ``"trust region"`` (``max_joint_step``),
-        ``"acceleration"`` (``a_max dt²`` from the previous step) or ``"none"``
+        ``"acceleration"`` (``a_max dt²`` from the previous step; also where it
+        overrides the position fraction or the braking bound), ``"braking"``
+        (the braking-distance bound toward a limit, with ``a_max``) or ``"none"``
         (no finite bound). For reports (:func:`hqp.diagnose`), not the hot path.
         """
         q = np.asarray(q, dtype=float)
@@ -215,13 +237,21 @@ class StepBounds:
         use_prev = dq_prev is not None and not self._no_accel
         prev = np.asarray(dq_prev, dtype=float) if use_prev else None
 
+        with np.errstate(invalid="ignore", divide="ignore"):
+            brake_hi = np.where(pos_hi > 0, braking_step_array(self.q_max - qj, self.brake_decel),
+                                np.inf)
+            brake_lo = np.where(pos_lo < 0, -braking_step_array(qj - self.q_min,
+                                                                 self.brake_decel), -np.inf)
+
         def kind(value, j, side):
             if not np.isfinite(value):
                 return "none"
-            if use_prev and value == prev[j] + side * self.accel_max[j]:
-                return "acceleration"
+            if use_prev and value in (prev[j] + self.accel_max[j], prev[j] - self.accel_max[j]):
+                return "acceleration"  # its own side, or overriding the other side's rule
             if value == (pos_hi[j] if side > 0 else pos_lo[j]):
                 return "position"
+            if value == (brake_hi[j] if side > 0 else brake_lo[j]):
+                return "braking"
             if abs(value) == speed[j]:
                 return "velocity"
             if abs(value) == self.max_joint_step:
@@ -308,8 +338,42 @@ def limit_gradient(q, mid, weight, gain):
     return z
 
 
+def braking_factor(limit_gain: float) -> float:
+    """``α = (1 + k_lim/2)² / (2 k_lim)`` (≥ 1): the braking bound uses ``A / α``.
+
+    With the braking bound computed for the deceleration ``A' = A / α``
+    (``A = a_max dt²``), the box ``δq ≤ min(k_lim d, b(d))`` is invariant:
+    from any step inside it, the next step may brake by ``A`` and still be
+    inside the next box, for the ``k_lim`` row too (``docs/mathematics.md``
+    §4). ``α`` is 1.5625 for the default ``k_lim = 0.5``, 1.125 for 1.
+    """
+    return (1.0 + 0.5 * limit_gain) ** 2 / (2.0 * limit_gain)
+
+
 @nb.njit(cache=True, error_model="numpy")
-def step_bounds(q, q_index, q_min, q_max, gain, step_max, prev, accel_max, use_prev):
+def braking_step(d, decel):
+    """Largest step toward a limit ``d`` away from which a stop within ``d`` remains possible.
+
+    The step ``b`` with ``b (b + A') = 2 A' d``: stepping ``b`` and then ``b − A'``,
+    ``b − 2A'``, … covers at most ``d`` (the discrete form of ``v ≤ sqrt(2 a d)``,
+    in per-step units), written ``2d / (1/2 + sqrt(1/4 + 2d/A'))`` so that
+    ``d = 0`` gives 0 and ``A' = inf`` gives ``2d`` (never binding under ``k_lim d``).
+
+    Args:
+        d: Distance to the limit [rad or m], ≥ 0.
+        decel: Deceleration per step ``A'`` [rad (or m) per step²], > 0.
+    """
+    return 2.0 * d / (0.5 + np.sqrt(0.25 + 2.0 * d / decel))
+
+
+def braking_step_array(d: np.ndarray, decel: np.ndarray) -> np.ndarray:
+    """:func:`braking_step` on arrays (nv,), in numpy: the same expression, bit for bit."""
+    return 2.0 * d / (0.5 + np.sqrt(0.25 + 2.0 * d / decel))
+
+
+@nb.njit(cache=True, error_model="numpy")
+def step_bounds(q, q_index, q_min, q_max, gain, step_max, prev, accel_max, use_prev,
+                brake_decel):
     """Step bounds per dof (the rules of :class:`hqp.StepBounds`).
 
     Args:
@@ -322,6 +386,8 @@ def step_bounds(q, q_index, q_min, q_max, gain, step_max, prev, accel_max, use_p
         prev: The previous step (nv,) (read when ``use_prev``).
         accel_max: ``A = a_max dt²`` (nv,) (inf for none).
         use_prev: Apply the acceleration bound.
+        brake_decel: ``A / α`` (:func:`braking_factor`) per dof (nv,) for the
+            braking-distance bound (inf for none).
 
     Returns:
         ``(lo, hi)`` (nv,) each, ``lo ≤ hi``.
@@ -333,24 +399,37 @@ def step_bounds(q, q_index, q_min, q_max, gain, step_max, prev, accel_max, use_p
         s = step_max[j]
         lo_j = -s
         hi_j = s
+        hard_lo = -s  # what the acceleration bound may not cross: the speed bound,
+        hard_hi = s   # the limit itself, never further out
         iq = q_index[j]
         if iq >= 0:
             qj = q[iq]
+            brake = np.isfinite(brake_decel[j])
             if np.isfinite(q_min[j]):
-                lo_j = max(lo_j, gain * (q_min[j] - qj))
+                d = qj - q_min[j]
+                lo_j = max(lo_j, gain * -d)
+                hard_lo = max(hard_lo, min(-d, 0.0))
+                if brake and d > 0.0:
+                    lo_j = max(lo_j, -braking_step(d, brake_decel[j]))
             if np.isfinite(q_max[j]):
-                hi_j = min(hi_j, gain * (q_max[j] - qj))
+                d = q_max[j] - qj
+                hi_j = min(hi_j, gain * d)
+                hard_hi = min(hard_hi, max(d, 0.0))
+                if brake and d > 0.0:
+                    hi_j = min(hi_j, braking_step(d, brake_decel[j]))
             if lo_j > hi_j:
                 # Outside the range with a speed bound too small for the
                 # pull-back: the fastest move back toward the range.
                 lo_j = hi_j = s if qj < q_min[j] else -s
+            hard_lo = min(hard_lo, lo_j)
+            hard_hi = max(hard_hi, hi_j)
         if use_prev:
             a_lo = prev[j] - accel_max[j]
             a_hi = prev[j] + accel_max[j]
-            if a_hi < lo_j:
-                hi_j = lo_j
+            if a_hi < lo_j:  # acceleration wins over position, within the hard box
+                lo_j = hi_j = min(max(a_hi, hard_lo), hard_hi)
             elif a_lo > hi_j:
-                lo_j = hi_j
+                lo_j = hi_j = max(min(a_lo, hard_hi), hard_lo)
             else:
                 lo_j = max(lo_j, a_lo)
                 hi_j = min(hi_j, a_hi)

@@ -20,9 +20,6 @@ def reach(robot, q, offset, gain=1.0, gaze_below=0.0):
     return T, G, target
 
 
-@pytest.mark.xfail(strict=True, reason="not done: a joint arriving fast at its limit is braked "
-                   "by k_lim (q_max − q) harder than a_max dt² (position wins, documented); a "
-                   "braking-distance bound is needed")
 def test_speed_and_acceleration_bounds_hold_toward_moving_targets(manikin):
     """500 hqp steps, dt = 0.01, a_max given: |δq| ≤ v_max dt and |δq − δq_prev| ≤ a_max dt²."""
     dt, a_max = 0.01, 20.0
@@ -44,6 +41,58 @@ def test_speed_and_acceleration_bounds_hold_toward_moving_targets(manikin):
         prev = dq
         q = manikin.integrate(q, dq)
     assert binding > 0  # the acceleration bound was reached, so it was tested
+
+
+@pytest.mark.parametrize("gain", [0.1, 0.5, 1.0])
+def test_braking_bound_keeps_every_box_reachable_under_the_acceleration_bound(gain):
+    """Random walks that push joints into their limits (a step at the box's upper or lower
+    end, or anywhere inside): the acceleration bound never has to override the box (the next
+    box always meets |δq − δq_prev| ≤ A), and q never leaves its range."""
+    from hqp.limits import braking_factor, step_bounds
+
+    rng = np.random.default_rng(int(gain * 10))
+    n = 6
+    q_min, q_max = -np.ones(n), np.ones(n)
+    idx = np.arange(n)
+    overrides = 0
+    for _ in range(40):
+        A = rng.uniform(1e-4, 0.05, n)
+        s = rng.uniform(0.01, 0.5, n)
+        q = rng.uniform(-0.9, 0.9, n)
+        prev = np.zeros(n)
+        for _ in range(120):
+            lo, hi = step_bounds(q, idx, q_min, q_max, gain, s, prev, np.full(n, np.inf),
+                                 False, A / braking_factor(gain))
+            overrides += int(np.any(prev - A > hi + 1e-12) or np.any(prev + A < lo - 1e-12))
+            lo, hi = np.maximum(lo, prev - A), np.minimum(hi, prev + A)
+            assert np.all(lo <= hi + 1e-15)
+            pick = rng.random(n)
+            dq = np.where(pick < 0.4, hi, np.where(pick < 0.8, lo, rng.uniform(lo, hi)))
+            q, prev = q + dq, dq
+            assert np.all(q <= q_max + 1e-12) and np.all(q >= q_min - 1e-12)
+    assert overrides == 0
+
+
+def test_acceleration_wins_when_the_previous_step_heads_in_too_fast(manikin):
+    """A joint already moving into its upper limit faster than braking allows: the step is
+    δq_prev − a_max dt² (kind "acceleration"), never past the limit itself."""
+    dt, a_max = 0.01, 20.0
+    b = hqp.StepBounds(manikin, dt=dt, a_max=a_max, v_max=10.0)
+    q = hqp.manikin_rest_configuration(manikin)
+    j = int(np.flatnonzero(b.q_index >= 0)[3])
+    A = a_max * dt * dt
+    q[b.q_index[j]] = b.q_max[j] - 0.02
+    prev = np.zeros(manikin.nv)
+    prev[j] = 0.015  # braking allows ≈ sqrt(2 · 0.02 · A / α) ≈ 0.0032 rad per step
+    lo, hi = b(q, prev)
+    assert lo[j] == hi[j] == pytest.approx(prev[j] - A)
+    assert b.kinds(q, prev)[1][j] == "acceleration"
+    prev[j] = 0.05  # so fast that even braking by A would pass the limit: the limit holds
+    lo, hi = b(q, prev)
+    assert hi[j] == pytest.approx(0.02) and lo[j] == hi[j]
+    # The first step (no δq_prev) near the limit: the braking bound, not k_lim d, sets it.
+    lo, hi = b(q)
+    assert A < hi[j] < 0.5 * 0.02 and b.kinds(q)[1][j] == "braking"
 
 
 def test_v_max_given_and_free_flyer_unbounded(manikin):
