@@ -185,11 +185,7 @@ def hand_distances(robot, scheme, q, target, steps):
     return np.array(out)
 
 
-@pytest.mark.parametrize("name", ["stack",
-                                  pytest.param("hqp", marks=pytest.mark.xfail(
-                                      strict=False, reason="not done: from rest (elbow at its "
-                                      "limit) one hqp step moves the hand 9.3 → 9.8 cm on a "
-                                      "random target; needs a predicted-vs-achieved check"))])
+@pytest.mark.parametrize("name", ["stack", "hqp"])
 @pytest.mark.parametrize("gain", [0.5, 1.0])
 def test_reach_from_rest_never_moves_the_hand_further_away(manikin, name, gain):
     """The 7 cm reach with gaze below it, and 20 random reachable targets 7–20 cm away:
@@ -206,3 +202,31 @@ def test_reach_from_rest_never_moves_the_hand_further_away(manikin, name, gain):
         scheme = hqp.make_scheme(name, manikin, [[T], [G]])
         dist = hand_distances(manikin, scheme, q0, target, 40)
         assert dist.max() <= dist[0] + 1e-9, (k, dist[:5])
+
+
+def test_predicted_vs_achieved_check_scales_the_first_step_of_a_bad_reach(manikin):
+    """The reach of the test above that moved the hand 9.3 → 9.8 cm (gain 0.5, gaze at the
+    hand): the check halves the gaze level's δX (the translation level agrees) and the hand
+    gets closer; without the check (linearity_ratio=None) the step is the old one."""
+    rng = np.random.default_rng(4)
+    q0 = hqp.manikin_rest_configuration(manikin)
+    offsets = [np.array([0.07, 0.0, 0.0])]  # the draws of the test above
+    while len(offsets) < 3:
+        d = rng.normal(size=3)
+        d *= rng.uniform(0.07, 0.20) / np.linalg.norm(d)
+        offsets.append(d)
+    T, G, target = reach(manikin, q0, offsets[2], gain=0.5)
+    checked = hqp.make_scheme("hqp", manikin, [[T], [G]])
+    unchecked = hqp.make_scheme("hqp", manikin, [[T], [G]], linearity_ratio=None)
+    with_check = hand_distances(manikin, checked, q0, target, 1)
+    without = hand_distances(manikin, unchecked, q0, target, 1)
+    assert without[1] > without[0]  # the case is still a bad one for the linearisation
+    assert with_check[1] < with_check[0]
+    res = checked.step(q0)
+    scale = res.extras["linearity_scale"]
+    assert scale[0] == 1.0 and scale[1] < 1.0
+    np.testing.assert_allclose(res.problem.dx[3:], checked.problem(q0).dx[3:] * scale[1])
+    # The robot's kinematic cache is left at q (the step's contract).
+    np.testing.assert_array_equal(manikin.q, q0)
+    with pytest.raises(hqp.InvalidInputError, match="linearity_ratio"):
+        hqp.make_scheme("hqp", manikin, [[T]], linearity_ratio=0.0)

@@ -4,9 +4,10 @@ Runs seeded random episodes (see :mod:`.episodes`) on the manikin and
 example-robot-data robots for every QP back-end and writes
 ``robustness.md`` and ``robustness.csv``: steps, exceptions by type,
 degraded steps, fallbacks, NaN, bound violations, recovery from outside the
-limits and step times per back-end and robot, and a verdict (the back-end
-with the fewest failures, then the fastest). It measures; it asserts
-nothing.
+limits and step times per back-end and robot, the default damping's
+distance from the exact lexicographic optimum (:mod:`.damping`), and a
+verdict (the back-end with the fewest failures, then the fastest). It
+measures; it asserts nothing.
 
 Usage::
 
@@ -33,6 +34,7 @@ from pathlib import Path
 
 import hqp
 
+from . import damping
 from .episodes import EpisodeStats, run_batch
 from .report import aggregate, ranking, write_csv, write_markdown
 from .robots import ROBOTS, available_robots
@@ -158,6 +160,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 workers=args.workers, progress=not args.quiet)
     elapsed = time.perf_counter() - t0
     rows = aggregate(stats, backends, robots)
+    gaps = damping.measure(damping.QUICK_COUNT if args.quick else damping.COUNT, args.seed)
     conditions = Counter(c for s in stats if s.backend == backends[0] for c in s.conditions)
     settings = {"seed": args.seed, "robots": ", ".join(robots), "back-ends": ", ".join(backends),
                 "episodes per robot": episodes, "steps per episode": steps,
@@ -165,7 +168,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         write_csv(out / "robustness.csv", rows)
         write_markdown(out / "robustness.md", rows, command=command, machine=machine,
-                       settings=settings, elapsed=elapsed, kinds=conditions)
+                       settings=settings, elapsed=elapsed, kinds=conditions,
+                       extra=damping.markdown(gaps))
     except OSError as exc:
         print(f"hqp-bench robustness: error: {exc}; choose another folder with --out DIR",
               file=sys.stderr)

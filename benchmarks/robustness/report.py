@@ -198,8 +198,13 @@ def write_csv(path: Path, rows: Sequence[Row]) -> None:
 
 
 def write_markdown(path: Path, rows: Sequence[Row], *, command: str, machine: dict[str, str],
-                   settings: dict[str, object], elapsed: float, kinds: Counter) -> None:
-    """``robustness.md``: the command, the machine, one table per back-end, the verdict."""
+                   settings: dict[str, object], elapsed: float, kinds: Counter,
+                   extra: Sequence[str] = ()) -> None:
+    """``robustness.md``: the command, the machine, one table per back-end, the verdict.
+
+    ``extra``: markdown lines of further sections (the default damping's
+    distance from the exact optimum, :mod:`.damping`), written before the verdict.
+    """
     lines = ["# Robustness benchmark", "",
              f"Command: `{command}`", "",
              f"Run time: {elapsed:.1f} s (wall, every worker).", "",
@@ -256,7 +261,9 @@ def write_markdown(path: Path, rows: Sequence[Row], *, command: str, machine: di
               "on borderline QPs (iteration limit, qpsolvers' \"not found\") the same episode "
               "run twice in one process can fail on different steps, so their exception "
               "counts vary by a few between runs (observed when this benchmark was written).",
-              "",
-              "## Verdict", ""]
+              ""]
+    if extra:
+        lines += [*extra, ""]
+    lines += ["## Verdict", ""]
     lines += verdict_lines(rows)
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -17,7 +17,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from hqp.assemble import assemble, layout_of
+from hqp.assemble import assemble, evaluate_tasks, layout_of
 from hqp.concurrency import exclusive_step
 from hqp.errors import InvalidInputError, NonFiniteError, ShapeError
 from hqp.executors import check_executor
@@ -33,8 +33,23 @@ from hqp.robot import MetricSpec, Robot, resolve_metric
 from hqp.stack import Stack
 from hqp.timing import StepTimer
 
-"""Schemes whose δq is linear in (δX, z) at fixed J without bounds: the trust
-region scales them (hqp only with joint_limits=False, where it equals stack)."""
+LINEARITY_RATIO = 0.5
+"""Default ρ of the predicted-vs-achieved check (:meth:`Scheme.step`, hqp scheme).
+
+After a step, each task's achieved error change ``e(q ⊕ δq) − e(q)`` is
+compared with the predicted one ``J δq``: when
+``‖achieved − predicted‖ > ρ max(‖predicted‖, ‖δX‖) + LINEARITY_FLOOR`` for
+some task, the step left the region where the linearisation holds and δX is
+scaled down. With ρ < 1 a task reached exactly (``J δq = δX = −g e``) ends
+the step with ``‖e(q ⊕ δq)‖ ≤ (1 − g + ρ g) ‖e(q)‖ < ‖e(q)‖``: its error shrinks
+(ρ = 0.5: by at least half of what the gain asks)."""
+
+LINEARITY_FLOOR = 1e-4
+"""Disagreement always accepted [task units per step: m, rad]: the second-order
+drift of a task already at its target while lower levels move (0.1 mm)."""
+
+LINEARITY_TRIES = 4
+"""Halvings of δX at most per step (down to 1/16) by the predicted-vs-achieved check."""
 
 NullSpaceTerm = Callable[[Robot, np.ndarray], np.ndarray]
 """``z = term(robot, q)`` (nv,): a joint-space vector projected into the null
@@ -106,6 +121,20 @@ class Scheme(abc.ABC):
     factor of each level and of z, and ``result.problem.dx`` is the scaled
     request that was solved. Change the limits with :meth:`set_step_limits`.
 
+    Steps inside the linearisation. With :attr:`linearity_ratio` ρ set (the
+    hqp scheme: :data:`LINEARITY_RATIO`), :meth:`step` evaluates the tasks at
+    the candidate ``q ⊕ δq`` (one kinematics update, then one back at ``q``)
+    and compares each task's achieved error change with the predicted
+    ``J δq``. When a task disagrees by more than ρ (:data:`LINEARITY_RATIO`),
+    the δX of every level below its level is halved (the lower levels give
+    way first: their motion is what the task's linearisation misses), or,
+    once those are at 1/4, of its level and the ones below, and the step
+    solved again, at most :data:`LINEARITY_TRIES` times: a trust region on
+    the task error; the higher levels that agree keep their full δX. Then
+    ``result.extras["linearity_scale"]`` holds each level's factor and
+    ``result.problem.dx`` is the scaled request. A task reached exactly
+    ends each step closer to its target (:data:`LINEARITY_RATIO`).
+
     Attributes:
         warm: The warm-start value of the next step.
         dq_prev: The previous step's δq (nv,), or None (the next step is a
@@ -123,6 +152,9 @@ class Scheme(abc.ABC):
     linear_in_dx: ClassVar[bool] = False
     """Whether the step of a problem without bounds is linear in (δX, z): then
     :meth:`step` honours the trust region by scaling δX (class docstring)."""
+    linearity_ratio: float | None = None
+    """ρ of the predicted-vs-achieved check (:data:`LINEARITY_RATIO`), or None
+    for none (the default of the analytic schemes; hqp's is 0.5)."""
 
     def __init__(self, robot: Robot | None, stack=None, *, W: MetricSpec = None,
                  filter: Filter | None = None, null_space: NullSpaceTerm | None = None,
@@ -286,6 +318,8 @@ class Scheme(abc.ABC):
             timer.steps += 1
         if not self.takes_bounds and self.step_bounds is not None:
             result = self._limit_analytic(q, problem, result)
+        if self.linearity_ratio is not None:
+            result = self._linearity_checked(q, result)
         dq = result.dq
         if not math.isfinite(float(dq @ dq)) and not np.all(np.isfinite(dq)):
             # A scheme never returns NaN: this is a bug, say so loudly.
@@ -368,6 +402,71 @@ class Scheme(abc.ABC):
                                                     problem.joint_names)
         return result
 
+    def _disagreeing_level(self, q: np.ndarray, result: StepResult, tasks) -> int | None:
+        """The highest level with a task whose achieved error change disagrees, or None.
+
+        Updates the robot's kinematics at ``q ⊕ δq`` (the caller restores it).
+        """
+        problem, dq = result.problem, result.dq
+        robot = self.robot
+        m = problem.errors.shape[0]
+        robot._update_checked(robot.integrate(q, dq))
+        e1 = np.empty(m)
+        evaluate_tasks(robot, tasks, e1, np.empty((m, robot.nv)))
+        predicted = problem.J @ dq
+        rho = self.linearity_ratio
+        for task, rows in zip(tasks, problem.tasks, strict=True):
+            a, b = rows.start, rows.stop
+            scale = 1.0 if task.weight == 1.0 else 1.0 / math.sqrt(task.weight)
+            pred = predicted[a:b] * scale  # J is scaled by sqrt(weight), errors are not
+            achieved = e1[a:b] - problem.errors[a:b]
+            if not np.all(np.isfinite(achieved)):
+                return rows.level
+            reach = max(float(np.linalg.norm(pred)), float(np.linalg.norm(problem.dx[a:b])) * scale)
+            if float(np.linalg.norm(achieved - pred)) > rho * reach + LINEARITY_FLOOR:
+                return rows.level
+        return None
+
+    def _linearity_checked(self, q: np.ndarray, result: StepResult) -> StepResult:
+        """The predicted-vs-achieved check (class docstring): scale δX until they agree."""
+        problem = result.problem
+        layout = self._layout
+        if (layout is None or problem.q is None or problem.errors.shape[0] == 0
+                or len(layout.tasks) != len(problem.tasks)
+                or sum(layout.dims) != problem.errors.shape[0]):
+            return result
+        tasks = layout.tasks
+        k = len(problem.offsets) - 1
+        equality = np.ones(problem.errors.shape[0], dtype=bool)
+        for task, rows in zip(tasks, problem.tasks, strict=True):
+            if task.is_inequality:
+                equality[rows.start:rows.stop] = False  # their δX shifts a bound: kept
+        scales = [1.0] * k
+        try:
+            for _ in range(LINEARITY_TRIES):
+                level = self._disagreeing_level(q, result, tasks)
+                if level is None:
+                    break
+                # The levels below give way first (their motion in the failing
+                # level's null space is second order for it), twice at most;
+                # then the failing level with them.
+                first = level + 1 if level + 1 < k and scales[level + 1] > 0.25 else level
+                for i in range(first, k):
+                    scales[i] *= 0.5
+                dx = problem.dx.copy()
+                for i in range(k):
+                    a, b = problem.offsets[i], problem.offsets[i + 1]
+                    dx[a:b] = np.where(equality[a:b], problem.dx[a:b] * scales[i], dx[a:b])
+                scaled = problem._replace(dx=dx)
+                result = self.solve(scaled, self.warm)
+                if not self.takes_bounds and self.step_bounds is not None:
+                    result = self._limit_analytic(q, scaled, result)
+        finally:
+            self.robot._update_checked(q)  # the cache stays at q (step's contract)
+        if any(t != 1.0 for t in scales):
+            result.extras["linearity_scale"] = tuple(scales)
+        return result
+
     @abc.abstractmethod
     def solve(self, problem: StepProblem, warm: object = None) -> StepResult:
         """Solve one assembled step; a function of its arguments only.
@@ -387,4 +486,4 @@ class Scheme(abc.ABC):
         return f"{type(self).__name__}({len(self.stack)} levels, robot nv={self.robot.nv})"
 
 
-__all__ = ["Scheme", "NullSpaceTerm"]
+__all__ = ["LINEARITY_FLOOR", "LINEARITY_RATIO", "LINEARITY_TRIES", "NullSpaceTerm", "Scheme"]

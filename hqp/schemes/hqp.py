@@ -49,6 +49,7 @@ budget is a failed attempt.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 from hqp.errors import InvalidInputError
@@ -59,7 +60,7 @@ from hqp.executors.reference.hqp import solve_hqp as _reference
 from hqp.limits import DEFAULT_LIMIT_GAIN, DEFAULT_MAX_JOINT_STEP
 from hqp.problem import StepProblem, StepResult
 from hqp.qp import QpBackend, available_backends, make_backend
-from hqp.schemes.base import Scheme
+from hqp.schemes.base import LINEARITY_RATIO, Scheme
 
 DEFAULT_BACKEND = "daqp"
 """The default QP back-end, chosen by the robustness benchmark
@@ -209,6 +210,14 @@ class HqpScheme(Scheme):
         active_set: Solve each QP from the previous step's active bounds
             first; False: the back-end solves every QP.
         executor: ``"compiled"`` (default) or ``"reference"``.
+        linearity_ratio: ρ of the predicted-vs-achieved check
+            (:data:`hqp.schemes.base.LINEARITY_RATIO` = 0.5; see
+            :class:`~hqp.Scheme`): when a task's achieved error change
+            differs from ``J δq`` by more than ρ, the δX of its level and
+            those below is halved and the step solved again (at most 4
+            times). None: no check (saves two kinematics updates and one
+            task evaluation per step). Off with ``joint_limits=False``
+            (then hqp equals stack).
 
     Attributes:
         warm: The :class:`HqpWarmStart` of the next step.
@@ -225,7 +234,7 @@ class HqpScheme(Scheme):
                  backend=DEFAULT_BACKEND, null_damping: float = NULL_DAMPING, null_space=None,
                  active_set: bool = True, executor: str = "compiled",
                  fallback: Sequence[str | QpBackend] | None = None,
-                 on_failure: str = "degrade"):
+                 on_failure: str = "degrade", linearity_ratio: float | None = LINEARITY_RATIO):
         if null_space is not None:
             raise InvalidInputError("the hqp scheme takes no null_space term; put a posture "
                                     "task in the last level instead")
@@ -241,6 +250,12 @@ class HqpScheme(Scheme):
         self.on_failure = _checked_on_failure(on_failure)
         self.null_damping = _checked_damping(null_damping)
         self.active_set = bool(active_set)
+        if linearity_ratio is not None and not (0.0 < float(linearity_ratio) < math.inf):
+            raise InvalidInputError(f"linearity_ratio must be > 0 (or None for no check), got "
+                                    f"{linearity_ratio!r}")
+        # Without level 0 hqp is the analytic stack, step for step: no check either.
+        self.linearity_ratio = (None if linearity_ratio is None or not joint_limits
+                                else float(linearity_ratio))
 
     def bounds(self, q):
         """The joint step bounds at ``q`` (level 0), or ``(None, None)``.
