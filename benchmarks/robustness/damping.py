@@ -45,12 +45,14 @@ class DampingStats:
     gaps: list[float] = field(default_factory=list)
 
     def summary(self) -> dict[str, float]:
-        """``median``, ``p99`` and ``max`` of ``|gap|``, the largest positive gap and the levels."""
+        """Levels, ``|gap| > 1e-9`` count, ``|gap|`` median/p99/max, worst positive gap."""
         g = np.asarray(self.gaps, dtype=float)
         if g.size == 0:
-            return {"levels": 0, "median": 0.0, "p99": 0.0, "max": 0.0, "worse_max": 0.0}
+            return {"levels": 0, "differ": 0, "median": 0.0, "p99": 0.0, "max": 0.0,
+                    "worse_max": 0.0}
         a = np.abs(g)
-        return {"levels": int(g.size), "median": float(np.median(a)),
+        return {"levels": int(g.size), "differ": int(np.count_nonzero(a > 1e-9)),
+                "median": float(np.median(a)),
                 "p99": float(np.percentile(a, 99)), "max": float(a.max()),
                 "worse_max": float(max(g.max(), 0.0))}
 
@@ -157,14 +159,16 @@ def measure(count: int = COUNT, seed: int = 0) -> list[DampingStats]:
         One :class:`DampingStats` per category, then the ``"all"`` totals.
     """
     out = []
+    default_scheme = hqp.make_scheme("hqp", None, [])  # built once: a scheme per solve is slow
+    exact_scheme = hqp.make_scheme("hqp", None, [], null_damping=0.0)
     for i, category in enumerate(CATEGORIES):
         rng = np.random.default_rng(seed + i)
         st = DampingStats(category)
         for _ in range(count):
             levels, lb, ub, W = draw(category, rng)
-            default = hqp.solve_levels(levels, scheme="hqp", W=W, lower=lb, upper=ub)
-            exact = hqp.solve_levels(levels, scheme="hqp", W=W, lower=lb, upper=ub,
-                                     null_damping=0.0)
+            problem = hqp.StepProblem.from_levels(levels, W, lb, ub)
+            default = default_scheme.solve(problem)
+            exact = exact_scheme.solve(problem)
             st.problems += 1
             for lv, a, b in zip(levels, default.levels, exact.levels, strict=True):
                 st.gaps.append((a.residual - b.residual) / (np.linalg.norm(lv.dx) + 1.0))
@@ -187,8 +191,9 @@ def markdown(stats: list[DampingStats]) -> list[str]:
     for s in stats:
         m = s.summary()
         name = f"**{s.category}**" if s.category == "all" else s.category
-        rows.append(f"| {name} | {s.problems} | {m['levels']} | {m['median']:.2e} | "
+        rows.append(f"| {name} | {s.problems} | {m['levels']} | {m['differ']} | "
+                    f"{m['median']:.2e} | "
                     f"{m['p99']:.2e} | {m['max']:.2e} | {m['worse_max']:.2e} |")
-    lines += ["| category | problems | levels | median | p99 | max | worse max |",
-              "|---|---|---|---|---|---|---|", *rows]
+    lines += ["| category | problems | levels | levels > 1e-9 | median | p99 | max | worse max |",
+              "|---|---|---|---|---|---|---|---|", *rows]
     return lines
