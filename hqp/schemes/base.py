@@ -51,6 +51,17 @@ drift of a task already at its target while lower levels move (0.1 mm)."""
 LINEARITY_TRIES = 4
 """Halvings of δX at most per step (down to 1/16) by the predicted-vs-achieved check."""
 
+LINEARITY_MIN_STEP = 0.1
+"""Steps with ``‖δq‖ ≤`` this [rad] skip the predicted-vs-achieved check (a cost choice).
+
+The check costs about 85 µs per step on the manikin (hqp's median step 73 →
+158 µs in ``python -m hqp_benchmarks speed --quick``: two kinematics updates,
+an integration and a task evaluation in Python), so it runs only on the large
+steps, where the linearisation fails: a reach from rest (‖δq‖ ≈ 1 rad on the
+first step of the reach that moved the hand 9.3 → 9.8 cm); tracking steps of a
+few 0.01 rad skip it. Set :attr:`Scheme.linearity_min_step` to 0 to check every
+step."""
+
 NullSpaceTerm = Callable[[Robot, np.ndarray], np.ndarray]
 """``z = term(robot, q)`` (nv,): a joint-space vector projected into the null
 space of every task (see :mod:`hqp.limits`)."""
@@ -125,7 +136,9 @@ class Scheme(abc.ABC):
     hqp scheme: :data:`LINEARITY_RATIO`), :meth:`step` evaluates the tasks at
     the candidate ``q ⊕ δq`` (one kinematics update, then one back at ``q``)
     and compares each task's achieved error change with the predicted
-    ``J δq``. When a task disagrees by more than ρ (:data:`LINEARITY_RATIO`),
+    ``J δq``, on the steps with ``‖δq‖ >`` :attr:`linearity_min_step` (0.1 rad;
+    the check costs ~85 µs, :data:`LINEARITY_MIN_STEP`). When a task
+    disagrees by more than ρ (:data:`LINEARITY_RATIO`),
     the δX of every level below its level is halved (the lower levels give
     way first: their motion is what the task's linearisation misses), or,
     once those are at 1/4, of its level and the ones below, and the step
@@ -155,6 +168,8 @@ class Scheme(abc.ABC):
     linearity_ratio: float | None = None
     """ρ of the predicted-vs-achieved check (:data:`LINEARITY_RATIO`), or None
     for none (the default of the analytic schemes; hqp's is 0.5)."""
+    linearity_min_step: float = LINEARITY_MIN_STEP
+    """Steps with ``‖δq‖`` at most this [rad] skip the check (:data:`LINEARITY_MIN_STEP`)."""
 
     def __init__(self, robot: Robot | None, stack=None, *, W: MetricSpec = None,
                  filter: Filter | None = None, null_space: NullSpaceTerm | None = None,
@@ -318,7 +333,8 @@ class Scheme(abc.ABC):
             timer.steps += 1
         if not self.takes_bounds and self.step_bounds is not None:
             result = self._limit_analytic(q, problem, result)
-        if self.linearity_ratio is not None:
+        if (self.linearity_ratio is not None
+                and float(result.dq @ result.dq) > self.linearity_min_step ** 2):
             result = self._linearity_checked(q, result)
         dq = result.dq
         if not math.isfinite(float(dq @ dq)) and not np.all(np.isfinite(dq)):
@@ -486,4 +502,5 @@ class Scheme(abc.ABC):
         return f"{type(self).__name__}({len(self.stack)} levels, robot nv={self.robot.nv})"
 
 
-__all__ = ["LINEARITY_FLOOR", "LINEARITY_RATIO", "LINEARITY_TRIES", "NullSpaceTerm", "Scheme"]
+__all__ = ["LINEARITY_FLOOR", "LINEARITY_MIN_STEP", "LINEARITY_RATIO", "LINEARITY_TRIES",
+           "NullSpaceTerm", "Scheme"]
