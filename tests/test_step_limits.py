@@ -20,9 +20,6 @@ def reach(robot, q, offset, gain=1.0, gaze_below=0.0):
     return T, G, target
 
 
-@pytest.mark.xfail(strict=True, reason="not done: a joint arriving fast at its limit is braked "
-                   "by k_lim (q_max − q) harder than a_max dt² (position wins, documented); a "
-                   "braking-distance bound is needed")
 def test_speed_and_acceleration_bounds_hold_toward_moving_targets(manikin):
     """500 hqp steps, dt = 0.01, a_max given: |δq| ≤ v_max dt and |δq − δq_prev| ≤ a_max dt²."""
     dt, a_max = 0.01, 20.0
@@ -44,6 +41,58 @@ def test_speed_and_acceleration_bounds_hold_toward_moving_targets(manikin):
         prev = dq
         q = manikin.integrate(q, dq)
     assert binding > 0  # the acceleration bound was reached, so it was tested
+
+
+@pytest.mark.parametrize("gain", [0.1, 0.5, 1.0])
+def test_braking_bound_keeps_every_box_reachable_under_the_acceleration_bound(gain):
+    """Random walks that push joints into their limits (a step at the box's upper or lower
+    end, or anywhere inside): the acceleration bound never has to override the box (the next
+    box always meets |δq − δq_prev| ≤ A), and q never leaves its range."""
+    from hqp.limits import braking_factor, step_bounds
+
+    rng = np.random.default_rng(int(gain * 10))
+    n = 6
+    q_min, q_max = -np.ones(n), np.ones(n)
+    idx = np.arange(n)
+    overrides = 0
+    for _ in range(40):
+        A = rng.uniform(1e-4, 0.05, n)
+        s = rng.uniform(0.01, 0.5, n)
+        q = rng.uniform(-0.9, 0.9, n)
+        prev = np.zeros(n)
+        for _ in range(120):
+            lo, hi = step_bounds(q, idx, q_min, q_max, gain, s, prev, np.full(n, np.inf),
+                                 False, A / braking_factor(gain))
+            overrides += int(np.any(prev - A > hi + 1e-12) or np.any(prev + A < lo - 1e-12))
+            lo, hi = np.maximum(lo, prev - A), np.minimum(hi, prev + A)
+            assert np.all(lo <= hi + 1e-15)
+            pick = rng.random(n)
+            dq = np.where(pick < 0.4, hi, np.where(pick < 0.8, lo, rng.uniform(lo, hi)))
+            q, prev = q + dq, dq
+            assert np.all(q <= q_max + 1e-12) and np.all(q >= q_min - 1e-12)
+    assert overrides == 0
+
+
+def test_acceleration_wins_when_the_previous_step_heads_in_too_fast(manikin):
+    """A joint already moving into its upper limit faster than braking allows: the step is
+    δq_prev − a_max dt² (kind "acceleration"), never past the limit itself."""
+    dt, a_max = 0.01, 20.0
+    b = hqp.StepBounds(manikin, dt=dt, a_max=a_max, v_max=10.0)
+    q = hqp.manikin_rest_configuration(manikin)
+    j = int(np.flatnonzero(b.q_index >= 0)[3])
+    A = a_max * dt * dt
+    q[b.q_index[j]] = b.q_max[j] - 0.02
+    prev = np.zeros(manikin.nv)
+    prev[j] = 0.015  # braking allows ≈ sqrt(2 · 0.02 · A / α) ≈ 0.0032 rad per step
+    lo, hi = b(q, prev)
+    assert lo[j] == hi[j] == pytest.approx(prev[j] - A)
+    assert b.kinds(q, prev)[1][j] == "acceleration"
+    prev[j] = 0.05  # so fast that even braking by A would pass the limit: the limit holds
+    lo, hi = b(q, prev)
+    assert hi[j] == pytest.approx(0.02) and lo[j] == hi[j]
+    # The first step (no δq_prev) near the limit: the braking bound, not k_lim d, sets it.
+    lo, hi = b(q)
+    assert A < hi[j] < 0.5 * 0.02 and b.kinds(q)[1][j] == "braking"
 
 
 def test_v_max_given_and_free_flyer_unbounded(manikin):
@@ -136,11 +185,7 @@ def hand_distances(robot, scheme, q, target, steps):
     return np.array(out)
 
 
-@pytest.mark.parametrize("name", ["stack",
-                                  pytest.param("hqp", marks=pytest.mark.xfail(
-                                      strict=False, reason="not done: from rest (elbow at its "
-                                      "limit) one hqp step moves the hand 9.3 → 9.8 cm on a "
-                                      "random target; needs a predicted-vs-achieved check"))])
+@pytest.mark.parametrize("name", ["stack", "hqp"])
 @pytest.mark.parametrize("gain", [0.5, 1.0])
 def test_reach_from_rest_never_moves_the_hand_further_away(manikin, name, gain):
     """The 7 cm reach with gaze below it, and 20 random reachable targets 7–20 cm away:
@@ -157,3 +202,31 @@ def test_reach_from_rest_never_moves_the_hand_further_away(manikin, name, gain):
         scheme = hqp.make_scheme(name, manikin, [[T], [G]])
         dist = hand_distances(manikin, scheme, q0, target, 40)
         assert dist.max() <= dist[0] + 1e-9, (k, dist[:5])
+
+
+def test_predicted_vs_achieved_check_scales_the_first_step_of_a_bad_reach(manikin):
+    """The reach of the test above that moved the hand 9.3 → 9.8 cm (gain 0.5, gaze at the
+    hand): the check halves the gaze level's δX (the translation level agrees) and the hand
+    gets closer; without the check (linearity_ratio=None) the step is the old one."""
+    rng = np.random.default_rng(4)
+    q0 = hqp.manikin_rest_configuration(manikin)
+    offsets = [np.array([0.07, 0.0, 0.0])]  # the draws of the test above
+    while len(offsets) < 3:
+        d = rng.normal(size=3)
+        d *= rng.uniform(0.07, 0.20) / np.linalg.norm(d)
+        offsets.append(d)
+    T, G, target = reach(manikin, q0, offsets[2], gain=0.5)
+    checked = hqp.make_scheme("hqp", manikin, [[T], [G]])
+    unchecked = hqp.make_scheme("hqp", manikin, [[T], [G]], linearity_ratio=None)
+    with_check = hand_distances(manikin, checked, q0, target, 1)
+    without = hand_distances(manikin, unchecked, q0, target, 1)
+    assert without[1] > without[0]  # the case is still a bad one for the linearisation
+    assert with_check[1] < with_check[0]
+    res = checked.step(q0)
+    scale = res.extras["linearity_scale"]
+    assert scale[0] == 1.0 and scale[1] < 1.0
+    np.testing.assert_allclose(res.problem.dx[3:], checked.problem(q0).dx[3:] * scale[1])
+    # The robot's kinematic cache is left at q (the step's contract).
+    np.testing.assert_array_equal(manikin.q, q0)
+    with pytest.raises(hqp.InvalidInputError, match="linearity_ratio"):
+        hqp.make_scheme("hqp", manikin, [[T]], linearity_ratio=0.0)
