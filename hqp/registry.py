@@ -17,8 +17,12 @@ filter profile   (none)              :func:`hqp.register_profile`
 
 Rules, the same for every kind:
 
-* the entry-point group is read afresh on each look-up, so a plugin installed
-  while a process runs is found after ``importlib.invalidate_caches()``;
+* the entry-point group is read again whenever ``sys.path`` or the
+  modification time of one of its folders changed since the last look-up
+  (installing a distribution creates its ``.dist-info`` folder there), so a
+  plugin installed while a process runs is found; otherwise the last reading
+  is reused (reading every distribution's metadata costs about 0.1 s, which
+  a scheme built per solve would pay each time);
 * an explicit registration wins over an entry point of the same name;
 * a loaded entry point is cached under its value (``"module:attr"``), so a
   name that comes to point elsewhere is loaded anew;
@@ -29,6 +33,8 @@ Rules, the same for every kind:
 from __future__ import annotations
 
 import importlib
+import os
+import sys
 from collections.abc import Callable
 from importlib import metadata
 from typing import Any, Generic, TypeVar
@@ -49,11 +55,31 @@ BACKEND_GROUP = "hqp.backends"
 T = TypeVar("T")
 
 
+_ENTRY_POINTS: dict[str, tuple[tuple, dict[str, metadata.EntryPoint]]] = {}
+"""group -> (the sys.path state it was read at, its entry points by name)."""
+
+
+def _path_state() -> tuple:
+    """``sys.path`` with each folder's modification time (ns; None when missing)."""
+    state = []
+    for entry in sys.path:
+        try:
+            state.append((entry, os.stat(entry or ".").st_mtime_ns))
+        except OSError:
+            state.append((entry, None))
+    return tuple(state)
+
+
 def _entry_points(group: str) -> dict[str, metadata.EntryPoint]:
     """The entry points of ``group`` by name (first distribution wins, deterministically)."""
+    state = _path_state()
+    cached = _ENTRY_POINTS.get(group)
+    if cached is not None and cached[0] == state:
+        return cached[1]
     found: dict[str, metadata.EntryPoint] = {}
     for ep in metadata.entry_points(group=group):
         found.setdefault(ep.name, ep)
+    _ENTRY_POINTS[group] = (state, found)
     return found
 
 

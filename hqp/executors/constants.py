@@ -50,5 +50,3 @@ ACTIVE_TOLERANCE = FEASIBILITY_TOLERANCE
 """A row whose bound lies within this of the current point counts as active
 when looking for implicit equalities (QP back-end path)."""
 
-LOCK_TOLERANCE = 1e-6
-"""Slack below which a row counts as an implicit equality (QP back-end path)."""
