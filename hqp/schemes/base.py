@@ -17,7 +17,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from hqp.assemble import assemble, evaluate_tasks, layout_of
+from hqp.assemble import assemble, layout_of
 from hqp.concurrency import exclusive_step
 from hqp.errors import InvalidInputError, NonFiniteError, ShapeError
 from hqp.executors import check_executor
@@ -432,11 +432,13 @@ class Scheme(abc.ABC):
         m = problem.errors.shape[0]
         robot._update_checked(robot.integrate(q, dq))
         e1 = np.empty(m)
-        evaluate_tasks(robot, tasks, e1, np.empty((m, robot.nv)))
         predicted = problem.J @ dq
         rho = self.linearity_ratio
         for task, rows in zip(tasks, problem.tasks, strict=True):
             a, b = rows.start, rows.stop
+            if task.dim != b - a:
+                continue  # its rows changed at q ⊕ δq (e.g. self_collision): no like for like
+            task.compute_into(robot, e1[a:b], np.empty((b - a, robot.nv)))
             scale = 1.0 if task.weight == 1.0 else 1.0 / math.sqrt(task.weight)
             pred = predicted[a:b] * scale  # J is scaled by sqrt(weight), errors are not
             achieved = e1[a:b] - problem.errors[a:b]
