@@ -36,17 +36,26 @@ from hqp.timing import StepTimer
 LINEARITY_RATIO = 0.5
 """Default ρ of the predicted-vs-achieved check (:meth:`Scheme.step`, hqp scheme).
 
-After a step, each task's achieved error change ``e(q ⊕ δq) − e(q)`` is
-compared with the predicted one ``J δq``: when
-``‖achieved − predicted‖ > ρ max(‖predicted‖, ‖δX‖) + LINEARITY_FLOOR`` for
-some task, the step left the region where the linearisation holds and δX is
-scaled down. With ρ < 1 a task reached exactly (``J δq = δX = −g e``) ends
-the step with ``‖e(q ⊕ δq)‖ ≤ (1 − g + ρ g) ‖e(q)‖ < ‖e(q)‖``: its error shrinks
-(ρ = 0.5: by at least half of what the gain asks)."""
+A trust-region acceptance test: after a step, each equality task the step is
+meant to bring closer to its target (predicted decrease ``‖e‖ − ‖e + J δq‖``
+above :data:`LINEARITY_FLOOR`) is evaluated at ``q ⊕ δq``; when its achieved
+decrease ``‖e‖ − ‖e(q ⊕ δq)‖`` is below ``(1 − ρ)`` of the predicted one, the
+step left the region where the linearisation holds and δX is scaled down. A
+task reached exactly (``J δq = δX = −g e``) then ends an accepted step with
+``‖e(q ⊕ δq)‖ ≤ (1 − (1 − ρ) g) ‖e(q)‖``: its error shrinks (ρ = 0.5: by at
+least half of what the gain asks). Tasks the higher levels push away (a
+posture under a reach) and inequality tasks are not checked.
 
-LINEARITY_FLOOR = 1e-4
-"""Disagreement always accepted [task units per step: m, rad]: the second-order
-drift of a task already at its target while lower levels move (0.1 mm)."""
+(A first version compared ``‖achieved − predicted‖`` with ρ times the
+prediction plus 0.1 mm: near convergence the second-order drift of a met hand
+task under a turning gaze kept failing it, the gaze was halved step after
+step and the hand stalled at 0.1–0.2 mm for 20 steps instead of converging in
+5.)"""
+
+LINEARITY_FLOOR = 1e-6
+"""Predicted decrease [task units: m, rad] below which a task is not checked:
+it is at its target already, and the drift lower levels give it is corrected
+by the next step."""
 
 LINEARITY_TRIES = 4
 """Halvings of δX at most per step (down to 1/16) by the predicted-vs-achieved check."""
@@ -135,15 +144,15 @@ class Scheme(abc.ABC):
     Steps inside the linearisation. With :attr:`linearity_ratio` ρ set (the
     hqp scheme: :data:`LINEARITY_RATIO`), :meth:`step` evaluates the tasks at
     the candidate ``q ⊕ δq`` (one kinematics update, then one back at ``q``)
-    and compares each task's achieved error change with the predicted
-    ``J δq``, on the steps with ``‖δq‖ >`` :attr:`linearity_min_step` (0.1 rad;
-    the check costs ~85 µs, :data:`LINEARITY_MIN_STEP`). When a task
-    disagrees by more than ρ (:data:`LINEARITY_RATIO`),
-    the δX of every level below its level is halved (the lower levels give
-    way first: their motion is what the task's linearisation misses), or,
-    once those are at 1/4, of its level and the ones below, and the step
-    solved again, at most :data:`LINEARITY_TRIES` times: a trust region on
-    the task error; the higher levels that agree keep their full δX. Then
+    and compares each equality task's achieved error decrease with the
+    predicted one (from ``J δq``), on the steps with ``‖δq‖ >``
+    :attr:`linearity_min_step` (0.1 rad; the check costs ~85 µs,
+    :data:`LINEARITY_MIN_STEP`). When a task achieves less than ``1 − ρ`` of
+    its predicted decrease (:data:`LINEARITY_RATIO`), the δX of every level
+    below its level is halved (their motion in its null space is what its
+    linearisation misses; its own δX only when it is the lowest level), and
+    the step solved again, at most :data:`LINEARITY_TRIES` times: a trust
+    region on the task error; the levels above keep their full δX. Then
     ``result.extras["linearity_scale"]`` holds each level's factor and
     ``result.problem.dx`` is the scaled request. A task reached exactly
     ends each step closer to its target (:data:`LINEARITY_RATIO`).
@@ -441,11 +450,20 @@ class Scheme(abc.ABC):
             task.compute_into(robot, e1[a:b], np.empty((b - a, robot.nv)))
             scale = 1.0 if task.weight == 1.0 else 1.0 / math.sqrt(task.weight)
             pred = predicted[a:b] * scale  # J is scaled by sqrt(weight), errors are not
-            achieved = e1[a:b] - problem.errors[a:b]
-            if not np.all(np.isfinite(achieved)):
+            if not np.all(np.isfinite(e1[a:b])):
                 return rows.level
-            reach = max(float(np.linalg.norm(pred)), float(np.linalg.norm(problem.dx[a:b])) * scale)
-            if float(np.linalg.norm(achieved - pred)) > rho * reach + LINEARITY_FLOOR:
+            if task.is_inequality:
+                continue  # its δX shifts a bound; the bound's own rows keep it
+            e0 = problem.errors[a:b]
+            before = float(np.linalg.norm(e0))
+            predicted_decrease = before - float(np.linalg.norm(e0 + pred))
+            # Only tasks the step is meant to bring closer (a lower level that the
+            # higher ones push away is not the linearisation's fault), and not
+            # those already at their target.
+            if predicted_decrease <= LINEARITY_FLOOR:
+                continue
+            achieved_decrease = before - float(np.linalg.norm(e1[a:b]))
+            if achieved_decrease < (1.0 - rho) * predicted_decrease:
                 return rows.level
         return None
 
@@ -469,10 +487,11 @@ class Scheme(abc.ABC):
                 level = self._disagreeing_level(q, result, tasks)
                 if level is None:
                     break
-                # The levels below give way first (their motion in the failing
-                # level's null space is second order for it), twice at most;
-                # then the failing level with them.
-                first = level + 1 if level + 1 < k and scales[level + 1] > 0.25 else level
+                # The levels below give way (their motion in the failing level's
+                # null space is second order for it); the failing level itself
+                # only when it is the lowest. Halving a met level for the drift
+                # the levels below give it would only slow it down.
+                first = level + 1 if level + 1 < k else level
                 for i in range(first, k):
                     scales[i] *= 0.5
                 dx = problem.dx.copy()
