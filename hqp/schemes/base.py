@@ -33,29 +33,40 @@ from hqp.robot import MetricSpec, Robot, resolve_metric
 from hqp.stack import Stack
 from hqp.timing import StepTimer
 
-LINEARITY_RATIO = 0.5
+LINEARITY_RATIO = 1.0
 """Default ρ of the predicted-vs-achieved check (:meth:`Scheme.step`, hqp scheme).
 
 A trust-region acceptance test: after a step, each equality task the step is
 meant to bring closer to its target (predicted decrease ``‖e‖ − ‖e + J δq‖``
 above :data:`LINEARITY_FLOOR`) is evaluated at ``q ⊕ δq``; when its achieved
 decrease ``‖e‖ − ‖e(q ⊕ δq)‖`` is below ``(1 − ρ)`` of the predicted one, the
-step left the region where the linearisation holds and δX is scaled down. A
-task reached exactly (``J δq = δX = −g e``) then ends an accepted step with
-``‖e(q ⊕ δq)‖ ≤ (1 − (1 − ρ) g) ‖e(q)‖``: its error shrinks (ρ = 0.5: by at
-least half of what the gain asks). Tasks the higher levels push away (a
-posture under a reach) and inequality tasks are not checked.
+step left the region where the linearisation holds and δX of the levels below
+is scaled down. With the default ρ = 1 the test is "no task the step should
+bring closer ends it farther from its target" (issue 11's reach from rest
+that moved the hand 9.3 → 9.8 cm); ρ < 1 asks more: ``‖e(q ⊕ δq)‖ ≤
+(1 − (1 − ρ) g) ‖e(q)‖`` for a task reached exactly (``J δq = −g e``). Tasks
+the higher levels push away (a posture under a reach) and inequality tasks
+are not checked.
 
-(A first version compared ``‖achieved − predicted‖`` with ρ times the
-prediction plus 0.1 mm: near convergence the second-order drift of a met hand
-task under a turning gaze kept failing it, the gaze was halved step after
-step and the hand stalled at 0.1–0.2 mm for 20 steps instead of converging in
-5.)"""
+Why not ρ = 0.5 by default: near convergence, the second-order drift a met
+task gets from the levels below (Talos' feet under a hand reach, a manikin
+hand under a turning gaze) keeps failing the stricter test, the levels below
+are halved step after step and stall (Talos' hand 6 cm from its target after
+40 steps instead of converging; a first version that also halved the failing
+level left the manikin's hand 0.2 mm off after 20 steps).
+"""
 
 LINEARITY_FLOOR = 1e-6
 """Predicted decrease [task units: m, rad] below which a task is not checked:
 it is at its target already, and the drift lower levels give it is corrected
 by the next step."""
+
+LINEARITY_SHARE = 0.01
+"""Predicted decrease, as a share of the task's error, below which the task is
+not checked: a task held off its target (by a joint limit, by a higher level)
+is asked for almost nothing, and the second-order drift of its steady state
+would otherwise fail the test at every step (an out-of-reach hand under its
+gaze: the hand level halved to 1/16 at every step)."""
 
 LINEARITY_TRIES = 4
 """Halvings of δX at most per step (down to 1/16) by the predicted-vs-achieved check."""
@@ -155,7 +166,8 @@ class Scheme(abc.ABC):
     region on the task error; the levels above keep their full δX. Then
     ``result.extras["linearity_scale"]`` holds each level's factor and
     ``result.problem.dx`` is the scaled request. A task reached exactly
-    ends each step closer to its target (:data:`LINEARITY_RATIO`).
+    ends no checked step farther from its target (ρ = 1; closer by a share
+    for ρ < 1, :data:`LINEARITY_RATIO`).
 
     Attributes:
         warm: The warm-start value of the next step.
@@ -460,7 +472,7 @@ class Scheme(abc.ABC):
             # Only tasks the step is meant to bring closer (a lower level that the
             # higher ones push away is not the linearisation's fault), and not
             # those already at their target.
-            if predicted_decrease <= LINEARITY_FLOOR:
+            if predicted_decrease <= LINEARITY_FLOOR + LINEARITY_SHARE * before:
                 continue
             achieved_decrease = before - float(np.linalg.norm(e1[a:b]))
             if achieved_decrease < (1.0 - rho) * predicted_decrease:
@@ -527,5 +539,6 @@ class Scheme(abc.ABC):
         return f"{type(self).__name__}({len(self.stack)} levels, robot nv={self.robot.nv})"
 
 
-__all__ = ["LINEARITY_FLOOR", "LINEARITY_MIN_STEP", "LINEARITY_RATIO", "LINEARITY_TRIES",
+__all__ = ["LINEARITY_FLOOR", "LINEARITY_MIN_STEP", "LINEARITY_RATIO", "LINEARITY_SHARE",
+           "LINEARITY_TRIES",
            "NullSpaceTerm", "Scheme"]

@@ -214,11 +214,10 @@ class HqpScheme(Scheme):
             first; False: the back-end solves every QP.
         executor: ``"compiled"`` (default) or ``"reference"``.
         linearity_ratio: ρ of the predicted-vs-achieved check
-            (:data:`hqp.schemes.base.LINEARITY_RATIO` = 0.5; see
-            :class:`~hqp.Scheme`): when a task's achieved error change
-            differs from ``J δq`` by more than ρ, the δX of its level and
-            those below is halved and the step solved again (at most 4
-            times). None: no check (saves two kinematics updates and one
+            (:data:`hqp.schemes.base.LINEARITY_RATIO` = 1: no checked task ends farther; see
+            :class:`~hqp.Scheme`): when a task achieves less than
+            ``1 − ρ`` of its predicted error decrease, the δX of the levels
+            below it is halved and the step solved again (at most 4 times). None: no check (saves two kinematics updates and one
             task evaluation per step). Off with ``joint_limits=False``
             (then hqp equals stack).
 
