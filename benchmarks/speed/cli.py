@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .console import print_console
+from .humanoid import run_humanoid
 from .machine import load_average, machine_info
 from .problems import SWING_AT_LIMITS, chain_problem, manikin_problem, talos_problem
 from .profile import Profile, profile_scheme
@@ -18,7 +19,7 @@ from .timing import Case, run_cases, short
 RESULTS = Path(__file__).resolve().parent.parent / "results"
 """Default output folder."""
 
-SECTIONS = ("table", "levels", "dof", "profile")
+SECTIONS = ("table", "levels", "dof", "humanoid", "profile")
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -26,8 +27,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="python -m hqp_benchmarks speed",
         description="Per-step speed of hqp's schemes, placo and pink on one moving-reach "
-                    "problem, growth with levels and dof, and a profile; writes speed.md, "
-                    "speed.csv and speed_profile.csv.")
+                    "problem, growth with levels and dof, a standing humanoid and a profile; "
+                    "writes speed.md, speed.csv, speed_profile.csv and speed_humanoid.csv.")
     parser.add_argument("--steps", type=int, default=None,
                         help="timed steps per solver (default 2000; 200 with --quick)")
     parser.add_argument("--quick", action="store_true",
@@ -98,6 +99,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             log("  Talos skipped: example-robot-data is not installed")
         dof_cases = run_cases("dof", [(p.name, p, scaling_factories(p)) for p in problems
                                       if p is not None], args, args.seed + 2, log)
+    humanoid_cases: list[Case] = []
+    if "humanoid" in args.sections:
+        log("humanoid: standing Talos, floating base, feet + CoM + self-collision")
+        humanoid_cases = run_humanoid(args, args.seed + 3, log)
     profiles: list[Profile] = []
     if "profile" in args.sections:
         log("profile: stack and hqp")
@@ -110,9 +115,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     info["load average at the end"] = ", ".join(f"{x:.2f}" for x in load_average())
 
     md_path, csv_path = write_report(args.out, info, args, main_cases, level_cases, dof_cases,
-                                     profiles)
-    print_console(info, main_cases, level_cases, dof_cases, profiles)
-    log(f"\nwrote {md_path}, {csv_path} and {csv_path.with_name('speed_profile.csv')}")
+                                     profiles, humanoid_cases)
+    print_console(info, main_cases, level_cases, dof_cases, profiles, humanoid_cases)
+    log(f"\nwrote {md_path}, {csv_path}, {csv_path.with_name('speed_profile.csv')}"
+        + (f" and {csv_path.with_name('speed_humanoid.csv')}" if humanoid_cases else ""))
     cases = [*main_cases, *level_cases, *dof_cases]
     ran = any(c.timings[s].ok for c in cases for s in ("stack", "hqp") if s in c.timings)
     return 0 if ran or not cases else 1

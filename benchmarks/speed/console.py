@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from .humanoid import HEADER as HUMANOID_HEADER
+from .humanoid import collision_cost
+from .humanoid import table_rows as humanoid_rows
 from .profile import Profile
 from .tables import (
     MAIN_HEADER,
@@ -20,7 +23,7 @@ from .timing import Case
 
 def print_console(info: dict[str, str], main_cases: Sequence[Case],
                    level_cases: Sequence[Case], dof_cases: Sequence[Case],
-                   profiles: Sequence[Profile]) -> None:
+                   profiles: Sequence[Profile], humanoid_cases: Sequence[Case] = ()) -> None:
     """Print the run's tables (the main table without its error columns)."""
     print(f"\nmachine: {info['cpu']}; {info['cores']} cores; load "
           f"{info['load average (1, 5, 15 min)']} (start), {info['load average at the end']} "
@@ -36,9 +39,14 @@ def print_console(info: dict[str, str], main_cases: Sequence[Case],
     if dof_cases:
         print("\ndof (three levels):")
         print_table(["robot"] + SCALING_HEADER, scaling_rows(dof_cases))
-    for line in failures([*main_cases, *level_cases, *dof_cases]):
+    for case in humanoid_cases:
+        print(f"\n{case.name} (µs per step; checks in mm / °):")
+        print_table(HUMANOID_HEADER, humanoid_rows(case))
+        for line in collision_cost(case):
+            print(line[2:].replace("`", ""))
+    for line in failures([*main_cases, *level_cases, *dof_cases, *humanoid_cases]):
         print(line)
-    for line in tracking_warnings([*main_cases, *level_cases, *dof_cases]):
+    for line in tracking_warnings([*main_cases, *level_cases, *dof_cases, *humanoid_cases]):
         print("tracking:", line[2:])
     if profiles:
         print("\nwhere the step goes (µs per step, exclusive):")

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .humanoid import report_lines as humanoid_lines
+from .humanoid import write_csv as write_humanoid_csv
 from .problems import PERIOD, SWING_AT_LIMITS
 from .profile import PHASES, REST, Profile
 from .runners import PLACO_REGULARIZATION
@@ -106,8 +108,12 @@ FIXES = (
 
 def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
                  main_cases: Sequence[Case], level_cases: Sequence[Case],
-                 dof_cases: Sequence[Case], profiles: Sequence[Profile]) -> tuple[Path, Path]:
+                 dof_cases: Sequence[Case], profiles: Sequence[Profile],
+                 humanoid_cases: Sequence[Case] = ()) -> tuple[Path, Path]:
     """Write ``speed.md``, ``speed.csv`` and ``speed_profile.csv`` into ``out``.
+
+    With ``humanoid_cases``, their section in ``speed.md`` and ``speed_humanoid.csv``
+    (a file of its own: its columns are the humanoid's checks).
 
     Returns:
         The paths of ``speed.md`` and ``speed.csv``.
@@ -190,10 +196,11 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
                "start toward the base; gaze at a point 1 m ahead (manikin: the hand target).",
                ""]
         md += md_table(["robot"] + SCALING_HEADER, scaling_rows(dof_cases)) + [""]
-    not_run = failures([*main_cases, *level_cases, *dof_cases])
+    md += humanoid_lines(humanoid_cases)
+    not_run = failures([*main_cases, *level_cases, *dof_cases, *humanoid_cases])
     if not_run:
         md += ["Rows that did not run:", ""] + not_run + [""]
-    warnings = tracking_warnings([*main_cases, *level_cases, *dof_cases])
+    warnings = tracking_warnings([*main_cases, *level_cases, *dof_cases, *humanoid_cases])
     if warnings:
         md += ["Rows that did not track well (mean error above "
                f"{TRACKING_TOLERANCE[0]:g} mm / {TRACKING_TOLERANCE[1]:g}° / "
@@ -208,6 +215,8 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
     csv_path = out / "speed.csv"
     _write_csv(csv_path, [*main_cases, *level_cases, *dof_cases])
     _write_profile_csv(out / "speed_profile.csv", profiles)
+    if humanoid_cases:
+        write_humanoid_csv(out / "speed_humanoid.csv", humanoid_cases)
     return md_path, csv_path
 
 
