@@ -150,3 +150,19 @@ def test_script_writes_the_animation(tmp_path, hr):
     assert out.stat().st_size > 100_000
     text = out.read_text(encoding="utf-8")
     assert text.startswith("<!DOCTYPE html>") and "MeshCat.Viewer" in text
+
+
+def test_readme_whole_body_example_runs(hr):
+    """The README's floating-base example runs: feet held, CoM inside its margin, hand there."""
+    import re
+
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    code = re.findall(r"## Whole-body robots\n\n```python\n(.*?)```", text, re.S)[0]
+    env: dict = {}
+    exec(compile(code, "README.md", "exec"), env)
+    robot, q = env["robot"], env["q"]
+    robot.update(q)
+    assert max(np.abs(f.evaluate(robot).error).max() for f in env["feet"]) < 1e-6
+    assert env["support"].distances(robot).min() > 0.03 - 1e-6
+    assert np.linalg.norm(env["hand"].evaluate(robot).error) < 1e-3
+    assert np.linalg.norm(robot.difference(robot.neutral(), q)[:6]) > 1e-2  # the base moved
