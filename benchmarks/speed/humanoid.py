@@ -19,7 +19,8 @@ posture. Each solver gets what it has of these:
   held at its start, x/y cost 1, z free), the hand ``FrameTask`` (cost
   0.32), the look-at task of :mod:`.look_at` (0.1), ``PostureTask`` (0.03),
   ``ConfigurationLimit`` and pink's ``SelfCollisionBarrier`` over the same
-  pairs and hulls (d_min 1 cm, gain 0.5); a row without the barrier.
+  pairs and hulls (rows for the :data:`PINK_PAIRS` closest, d_min 1 cm, gain
+  0.5); a row without the barrier.
 * ``placo`` (``KinematicsSolver``, driven directly: hqp's placo scheme
   refuses multi-dof joints): feet ``add_frame_task`` hard,
   ``add_com_polygon_constraint`` (the same polygon and margin),
@@ -89,6 +90,9 @@ RAMP = 60
 """Steps of the glide (smoothstep), inside the warm-up of a normal run."""
 CIRCLE = (0.05, 100)
 """Radius [m] and period [steps] of the circle the target then follows (y-z plane)."""
+PINK_PAIRS = 24
+"""Closest pairs pink's barrier keeps rows for (of all it computes; hqp had 19–21 rows
+closer than its 5 cm activation on this run)."""
 PLACO_POSTURE = 1e-4
 """Weight of placo's joints (posture) task."""
 STEPS, WARMUP = 300, 60
@@ -341,8 +345,8 @@ class HumanoidPinkRunner(_HumanoidRunner):
                                          collision_model=geom,
                                          collision_data=pin.GeometryData(geom))
         self.limits = [pink.limits.ConfigurationLimit(model, config_limit_gain=0.5)]
-        self.barriers = ([barriers.SelfCollisionBarrier(len(geom.collisionPairs),
-                                                             gain=0.5, d_min=MIN_DISTANCE)]
+        self.barriers = ([barriers.SelfCollisionBarrier(PINK_PAIRS, gain=0.5,
+                                                        d_min=MIN_DISTANCE)]
                          if barrier else [])
         feet = []
         for f, T in problem.feet.items():
@@ -594,9 +598,10 @@ def report_lines(cases: Sequence[Case]) -> list[str]:
              "example). `pink`: FrameTasks on the feet (cost 1) and the hand (0.32), ComTask "
              "(x, y cost 1: pink has no support polygon, so it holds the CoM's ground "
              "projection at its start), the look-at task (0.1), PostureTask (0.03), "
-             "ConfigurationLimit, and its SelfCollisionBarrier over the same pairs (d_min "
-             "1 cm, gain 0.5). `placo`: KinematicsSolver driven directly (hqp's placo scheme "
-             "refuses multi-dof joints): feet frame tasks hard, `add_com_polygon_constraint` "
+             "ConfigurationLimit, and its SelfCollisionBarrier over the same pairs (rows for "
+             f"the {PINK_PAIRS} closest, d_min 1 cm, gain 0.5). `placo`: KinematicsSolver "
+             "driven directly (hqp's placo scheme refuses multi-dof joints): feet frame tasks "
+             "hard, `add_com_polygon_constraint` "
              "(same polygon, given clockwise as placo requires, same margin), "
              "`add_avoid_self_collisions_constraint` (margin 1 cm, trigger 5 cm; the same pairs "
              "via `load_collision_pairs`, the same hulls put into its collision model), hand "
