@@ -113,7 +113,7 @@ def convex_hulls(geometry: pin.GeometryModel) -> None:
 
 @dataclasses.dataclass
 class Problem:
-    """The humanoid problem's tasks (shared by the example, its test and the benchmark)."""
+    """The humanoid problem's tasks (``benchmarks/speed/humanoid.py`` builds the same)."""
 
     feet: list[hqp.Task]
     support: hqp.Task
@@ -139,7 +139,8 @@ def make_problem(robot: hqp.Robot, q0: np.ndarray, srdf: str | None,
     """The tasks for a gripper target at ``offset`` (3,) [m] from its position at ``q0``.
 
     The gripper target keeps its start orientation. ``collision=False``
-    drops the self-collision rows (to time them separately).
+    drops the self-collision rows; ``hand_max_step`` is the hand task's
+    ``max_step`` (None: its default).
     """
     feet = [hqp.make_task("frame", f, target=robot.frame_pose(q0, f), gain=1.0, label=f)
             for f in FEET]
@@ -248,6 +249,13 @@ def reach(robot: hqp.Robot, q0: np.ndarray, srdf: str, offset: Sequence[float],
         max_joint_step: The hqp scheme's trust region [rad].
         project_feet: Follow each step by :func:`project`.
         check: ``srdf_geometry(robot, srdf)``, to reuse between runs.
+        hand_max_step: The hand task's ``max_step`` (None: its default).
+        adaptive: Adapt the trust region to the hand's achieved progress
+            (module docstring); False keeps ``max_joint_step``.
+        **options: More hqp scheme options.
+
+    Returns:
+        The recorded :class:`Run`.
     """
     problem = make_problem(robot, q0, srdf, offset, hand_max_step=hand_max_step)
     scheme = hqp.make_scheme("hqp", robot, problem.stack(), max_joint_step=max_joint_step,
