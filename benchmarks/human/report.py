@@ -232,10 +232,10 @@ def _notes(result: dict[str, Any]) -> list[str]:
         "palm path has the same ends as the simulations but differs in size and shape from "
         "the subject's fingertip, see the path figures).",
         f"- Start postures outside the manikin's joint limits: {len(outside)} of {len(trials)} "
-        f"reaches ({', '.join(joints) or 'none'}). The play-back (stack scheme) ignores "
-        "limits and the head is aimed at the target by the play-back's gaze level. The "
-        "`hqp` scheme first pulls such joints back inside their range (the loop at the start "
-        "of its paths); `placo` starts from an infeasible QP.",
+        f"reaches ({', '.join(joints) or 'none'}). The play-back runs the `hqp` scheme "
+        "(joint limits hard) and aims the head at the target with a gaze level; an "
+        "unbounded (`stack`) play-back bent the neck past its limit at every onset, and "
+        "`placo` refuses to start outside the limits.",
     ]
     for m, codes in failed.items():
         out.append(f"- `{m}` failed on {len(codes)} reaches ({', '.join(codes)}): left out of "
