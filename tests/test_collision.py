@@ -14,7 +14,7 @@ import pytest
 import hqp
 from hqp import collision
 from hqp.robot import example_robot_urdf
-from hqp.testing import numeric_jacobian
+from hqp.testing import check_task, numeric_jacobian
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.02, 0.02])
 """The Panda's usual ready posture (no pair closer than 0.16 m)."""
@@ -428,3 +428,26 @@ def test_a_pair_watched_both_ways_round(panda):
     np.testing.assert_array_equal(res.problem.J[0], res.problem.J[1])
     np.testing.assert_array_equal(ab.witness.normal, -ba.witness.normal)
     np.testing.assert_array_equal(ab.witness.point1, ba.witness.point2)
+
+
+def test_contract_on_a_floating_base(rng):
+    """distance and self_collision on a free-flyer Panda (primitive shapes): the contract's
+    finite differences go through pin.integrate on SE(3) × Rⁿ, and the base columns vanish
+    (moving the whole robot changes none of its own distances)."""
+    path = example_robot_urdf("panda_description/urdf/panda_collision.urdf")
+    if path is None:
+        pytest.skip("example-robot-data is not installed (pip install example-robot-data)")
+    share = path.split("/example-robot-data/")[0]
+    robot = hqp.Robot.from_urdf(path, floating_base=True, package_dirs=[share])
+    assert robot.floating_base and robot.collision_model is not None
+    for name in ("distance", "self_collision"):
+        report = check_task(hqp.task_class(name), robot, rng=rng, configurations=6,
+                            inequality_target=True)
+        assert "jacobian" in report.passed, name
+    task = hqp.task_class("self_collision").example(robot, rng)
+    task.bind(robot)
+    for _ in range(3):
+        robot.update(robot.random_configuration(rng))
+        J = task.compute(robot).jacobian
+        if J.size:
+            assert np.abs(J[:, :6]).max() < 1e-9
