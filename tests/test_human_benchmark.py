@@ -131,7 +131,8 @@ def test_every_model_simulates_a_reach_with_finite_metrics(synthetic, name):
     assert sim.q.shape == (reach.steps + 1, robot.nq)
     thorax = robot.frame_pose(reach.q[0], "thorax").rotation
     m = evaluate.simulated_metrics(robot, reach, sim, thorax)
-    assert set(m) == set(report.SIMULATED_KEYS)
+    # the schema's keys, and the distance to the fingertip path that human.md adds
+    assert set(m) == set(report.SIMULATED_KEYS) | {"fingertip_rms_mm", "fingertip_max_mm"}
     assert all(v is not None and np.isfinite(v) for v in m.values()), m
     # every model starts at the captured posture and gets near the captured end
     assert np.linalg.norm(sim.position[0] - reach.palm[0]) < 1e-9

@@ -41,10 +41,14 @@ def simulated_metrics(robot: hqp.Robot, reach: CapturedReach, sim: Simulated,
         thorax: Thorax rotation (3, 3) at onset: the comparison frame.
     """
     dev = metrics.path_deviation(sim.position, sim.rotation)
-    rms, mx = path_distance(in_frame(sim.position, thorax), in_frame(reach.palm, thorax))
+    path = in_frame(sim.position, thorax)
+    rms, mx = path_distance(path, in_frame(reach.palm, thorax))
+    tip_rms, tip_max = path_distance(path, in_frame(reach.fingertip, thorax))
     return {"li": finite(100.0 * dev.li), "di": finite(100.0 * dev.di),
             "dr_max_deg": finite(np.degrees(dev.dr_max)), "path_rms_mm": finite(rms),
             "path_max_mm": finite(mx),
+            # beyond human.json's schema (human.md only): against the person's own fingertip
+            "fingertip_rms_mm": finite(tip_rms), "fingertip_max_mm": finite(tip_max),
             "end_joint_rms_deg": finite(joint_rms_deg(sim.q[-1], reach.q[-1],
                                                       arm_joints(robot, reach.spec.hand)))}
 
@@ -78,8 +82,11 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
         return {**head, "error": f"capture failed: {exc}"}
     robot = subject_robot(str(data), spec.subject)
     thorax = robot.frame_pose(reach.q[0], "thorax").rotation
+    fidelity = path_distance(in_frame(reach.palm, thorax), in_frame(reach.fingertip, thorax))
+    captured = {**reach.captured(),  # the play-back's own fidelity: human.md only
+                "playback_rms_mm": finite(fidelity[0]), "playback_max_mm": finite(fidelity[1])}
     out: dict[str, Any] = {**head, "onset": reach.onset_frame, "offset": reach.offset_frame,
-                           "captured": reach.captured(), "simulated": {}, "errors": {},
+                           "captured": captured, "simulated": {}, "errors": {},
                            "paths": {}, "outside_limits": outside_limits(robot, reach.q[0])}
     if paths:
         out["paths"]["fingertip"] = _path(reach.fingertip, np.eye(3))

@@ -91,6 +91,7 @@ def markdown(doc: dict[str, Any], result: dict[str, Any], figures: list[str], co
              data: str) -> str:
     """The human.md text."""
     trials, models = doc["trials"], doc["models"]
+    full = [t for t in result["trials"] if "error" not in t]  # with the keys beyond the schema
     s = summary(doc)
     cap = {k: _values(trials, None, k) for k in CAPTURED_KEYS}
     lines = [
@@ -105,7 +106,10 @@ def markdown(doc: dict[str, Any], result: dict[str, Any], figures: list[str], co
         "target, in the captured duration (one step per 10 ms sample), no settle phase. "
         "**Path distance**: simulated vs played-back palm path (the capture on the same body, "
         "so both share their end points), in the manikin's thorax frame at onset, relative to "
-        "the start, resampled at 100 points of equal arc length (RMS and max, mm). **End "
+        "the start, resampled at 100 points of equal arc length (RMS and max, mm); "
+        "**fingertip RMS**: the same against the person's own fingertip path (body mismatch "
+        "included), and the *played-back palm* row: the play-back's own fidelity, played-back "
+        "palm against fingertip (DESIGN §9 compares both ways). **End "
         "posture**: RMS over the 7 joints of the reaching arm of simulated − played-back at "
         "offset. LI, DI in percent; median [IQR] over the reaches.", "",
         "## Models", "", "| model | description |", "|---|---|"]
@@ -120,9 +124,13 @@ def markdown(doc: dict[str, Any], result: dict[str, Any], figures: list[str], co
     lines += ["", "## Simulated against captured (all reaches)", "",
               "| model | LI [%] | DI [%] | dr_max [deg] | \\|ΔLI\\| [%] | \\|ΔDI\\| [%] | "
               "r(LI sim, cap) | r(DI sim, cap) | path RMS [mm] | path max [mm] | "
-              "end joints RMS [deg] |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "fingertip RMS [mm] | end joints RMS [deg] |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     lines.append(f"| **captured** | {_mi(cap['li'])} | {_mi(cap['di'])} | "
-                 f"{_mi(cap['dr_max_deg'])} | | | | | | | |")
+                 f"{_mi(cap['dr_max_deg'])} | | | | | | | | |")
+    lines.append(f"| *played-back palm* | | | | | | | | "
+                 f"{_mi(_values(full, None, 'playback_rms_mm'))} | "
+                 f"{_mi(_values(full, None, 'playback_max_mm'))} | | |")
     for m in models:
         sub = [t for t in trials if m in t["simulated"]]
         d = {k: _values(sub, m, k) for k in SIMULATED_KEYS}
@@ -134,6 +142,8 @@ def markdown(doc: dict[str, Any], result: dict[str, Any], figures: list[str], co
             f"{_corr(_values(sub, m, 'li'), _values(sub, None, 'li'))} | "
             f"{_corr(_values(sub, m, 'di'), _values(sub, None, 'di'))} | "
             f"{_mi(d['path_rms_mm'])} | {_mi(d['path_max_mm'])} | "
+            f"{_mi(_values([t for t in full if m in t['simulated']], m, 'fingertip_rms_mm'))}"
+            " | "
             f"{_mi(d['end_joint_rms_deg'])} |")
     lines += ["", "## Which model is closest to people", ""] + _verdict(s, cap, models)
     if result.get("fit"):
