@@ -72,15 +72,20 @@ LINEARITY_TRIES = 4
 """Halvings of δX at most per step (down to 1/16) by the predicted-vs-achieved check."""
 
 LINEARITY_MIN_STEP = 0.1
-"""Steps with ``‖δq‖ ≤`` this [rad] skip the predicted-vs-achieved check (a cost choice).
+"""Steps whose largest joint step ``max |δq_i|`` is at most this [rad] skip the
+predicted-vs-achieved check (a cost choice).
 
 The check costs about 85 µs per step on the manikin (hqp's median step 73 →
 158 µs in ``python -m hqp_benchmarks speed --quick``: two kinematics updates,
 an integration and a task evaluation in Python), so it runs only on the large
 steps, where the linearisation fails: a reach from rest (‖δq‖ ≈ 1 rad on the
 first step of the reach that moved the hand 9.3 → 9.8 cm); tracking steps of a
-few 0.01 rad skip it. Set :attr:`Scheme.linearity_min_step` to 0 to check every
-step."""
+few 0.01 rad skip it, and so does every step of a scheme whose per-joint trust
+region (``max_joint_step``) is at most this: the user has bounded the
+linearisation already (on the standing Talos with ``max_joint_step=0.05`` the
+check, gated on ``‖δq‖`` over 38 joints, ran on every step, re-solved half of
+them and tripled the step time, 3.6 → 10.6 ms). Set
+:attr:`Scheme.linearity_min_step` to 0 to check every step."""
 
 NullSpaceTerm = Callable[[Robot, np.ndarray], np.ndarray]
 """``z = term(robot, q)`` (nv,): a joint-space vector projected into the null
@@ -156,7 +161,7 @@ class Scheme(abc.ABC):
     hqp scheme: :data:`LINEARITY_RATIO`), :meth:`step` evaluates the tasks at
     the candidate ``q ⊕ δq`` (one kinematics update, then one back at ``q``)
     and compares each equality task's achieved error decrease with the
-    predicted one (from ``J δq``), on the steps with ``‖δq‖ >``
+    predicted one (from ``J δq``), on the steps with ``max |δq_i| >``
     :attr:`linearity_min_step` (0.1 rad; the check costs ~85 µs,
     :data:`LINEARITY_MIN_STEP`). When a task achieves less than ``1 − ρ`` of
     its predicted decrease (:data:`LINEARITY_RATIO`), the δX of every level
@@ -359,7 +364,7 @@ class Scheme(abc.ABC):
         if not self.takes_bounds and self.step_bounds is not None:
             result = self._limit_analytic(q, problem, result)
         if (self.linearity_ratio is not None
-                and float(result.dq @ result.dq) > self.linearity_min_step ** 2):
+                and float(np.max(np.abs(result.dq), initial=0.0)) > self.linearity_min_step):
             result = self._linearity_checked(q, result)
         dq = result.dq
         if not math.isfinite(float(dq @ dq)) and not np.all(np.isfinite(dq)):

@@ -217,8 +217,9 @@ class HqpScheme(Scheme):
             (:data:`hqp.schemes.base.LINEARITY_RATIO` = 1: no checked task ends farther; see
             :class:`~hqp.Scheme`): when a task achieves less than
             ``1 − ρ`` of its predicted error decrease, the δX of the levels
-            below it is halved and the step solved again (at most 4 times). None: no check (saves two kinematics updates and one
-            task evaluation per step). Off with ``joint_limits=False``
+            below it is halved and the step solved again (at most 4 times).
+            None: no check (saves two kinematics updates and one task
+            evaluation per checked step). Off with ``joint_limits=False``
             (then hqp equals stack).
 
     Attributes:
