@@ -472,14 +472,15 @@ class Scheme(abc.ABC):
             if task.is_inequality:
                 continue  # its δX shifts a bound; the bound's own rows keep it
             e0 = problem.errors[a:b]
-            before = float(np.linalg.norm(e0))
-            predicted_decrease = before - float(np.linalg.norm(e0 + pred))
+            # math.hypot scales internally: a 1e300 error does not overflow to inf
+            before = math.hypot(*e0)
+            predicted_decrease = before - math.hypot(*(e0 + pred))
             # Only tasks the step is meant to bring closer (a lower level that the
             # higher ones push away is not the linearisation's fault), and not
             # those already at their target.
             if predicted_decrease <= LINEARITY_FLOOR + LINEARITY_SHARE * before:
                 continue
-            achieved_decrease = before - float(np.linalg.norm(e1[a:b]))
+            achieved_decrease = before - math.hypot(*e1[a:b])
             if achieved_decrease < (1.0 - rho) * predicted_decrease:
                 return rows.level
         return None
