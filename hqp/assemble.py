@@ -39,18 +39,18 @@ def evaluate_tasks(robot: Robot, tasks: Sequence[Task], errors: np.ndarray,
         J: Output (m, nv): each task's Jacobian.
 
     Returns:
-        ``(start row, lower, upper)`` of every inequality task that has rows
+        ``(task index, lower, upper)`` of every inequality task that has rows
         this step (its bounds on ``J δq − δX``, unscaled). A task whose row
         count is 0 this step (e.g. ``self_collision`` with no pair near) is
         evaluated but contributes nothing.
     """
     bounds = []
     a = 0
-    for task in tasks:
+    for i, task in enumerate(tasks):
         b = a + task.dim
         lower, upper = task.compute_into(robot, errors[a:b], J[a:b])
         if b > a and (lower is not None or upper is not None):
-            bounds.append((a, lower, upper))
+            bounds.append((i, lower, upper))
         a = b
     return bounds
 
@@ -188,15 +188,12 @@ def assemble(robot: Robot, stack: Stack, *, default_filter: Filter = NO_FILTER,
     if inequalities:
         row_lower = np.zeros(rows)
         row_upper = np.zeros(rows)
-        # a task with no rows this step starts where the next one does: leave it out
-        by_start = {t.start: (t, task) for t, task in zip(task_rows, tasks, strict=True)
-                    if t.stop > t.start}
-        for start, lo, hi in inequalities:
-            rows_t, task = by_start[start]
-            m = rows_t.stop - rows_t.start
+        for i, lo, hi in inequalities:
+            rows_t, task = task_rows[i], tasks[i]
+            a, b = rows_t.start, rows_t.stop
             scale = 1.0 if task.weight == 1.0 else math.sqrt(task.weight)
-            row_lower[start:rows_t.stop] = scale * _bound(lo, m, -np.inf, task, "lower")
-            row_upper[start:rows_t.stop] = scale * _bound(hi, m, np.inf, task, "upper")
+            row_lower[a:b] = scale * _bound(lo, b - a, -np.inf, task, "lower")
+            row_upper[a:b] = scale * _bound(hi, b - a, np.inf, task, "upper")
     if not (math.isfinite(float(dx @ dx)) and math.isfinite(float(J.sum()))):
         _name_the_non_finite_task(tasks, task_rows, errors, J, dx)
     return StepProblem(J, dx, errors, layout.offsets, layout.names, layout.filters, task_rows,

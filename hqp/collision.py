@@ -137,7 +137,7 @@ class _Workspace:
         self.index: dict[tuple[int, int], int] = {}
         self.data = self.geometry.createData()
         self.version = 0
-        self.stamp: tuple | None = None
+        self.placed_at = -1  # the robot's update_count at the last refresh
 
     def register(self, pairs: Sequence[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
         """Pair indices in the working model of ``pairs`` (index pairs), added if new.
@@ -159,25 +159,21 @@ class _Workspace:
             for request in self.data.distanceRequests:
                 request.gjk_tolerance = GJK_TOLERANCE
             self.version += 1
-            self.stamp = None
+            self.placed_at = -1
         flipped = np.array([i > j for i, j in pairs], dtype=bool)
         return np.array([self.index[p] for p in keys], dtype=int), flipped
 
     def refresh(self, robot: Robot) -> None:
         """Place the geometries and compute every pair's distance, once per robot update."""
-        q = robot._q
-        if q is None:
+        if robot._q is None:
             raise ConfigurationError("collision distances: robot.update(q) has not been called "
                                      "yet; update the robot at the step's q first")
-        stamp = (q, robot.data, self.data)
-        old = self.stamp
-        if old is not None and old[0] is q and old[1] is robot.data and old[2] is self.data:
+        if self.placed_at == robot.update_count:
             return
         pin.updateGeometryPlacements(robot.model, robot.data, self.geometry, self.data)
         if self.index:
             pin.computeDistances(self.geometry, self.data)
-        # q is replaced (not written into) by every update: identity says "same update".
-        self.stamp = stamp
+        self.placed_at = robot.update_count
 
 
 _WORKSPACES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()

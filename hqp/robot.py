@@ -420,6 +420,15 @@ class Robot:
         self._updates += 1
 
     @property
+    def update_count(self) -> int:
+        """How many times the kinematics were updated.
+
+        Caches of per-update quantities (CoM, geometry placements, collision
+        distances) key on it.
+        """
+        return self._updates
+
+    @property
     def q(self) -> np.ndarray:
         """The configuration of the last :meth:`update` (a copy)."""
         if self._q is None:

@@ -213,6 +213,17 @@ class Task(abc.ABC):
         jacobian[:] = J
         return lower, upper
 
+    def compute_from_into(self, robot: Robot) -> TaskTerm:
+        """:meth:`compute` for a plugin that writes in place: :meth:`compute_into` into new arrays.
+
+        A plugin that implements :meth:`compute_into` sets
+        ``compute = hqp.Task.compute_from_into`` instead of writing the
+        allocation again.
+        """
+        e, J = np.empty(self.dim), np.empty((self.dim, robot.nv))
+        lower, upper = self.compute_into(robot, e, J)
+        return TaskTerm(e, J, lower, upper)
+
     def evaluate(self, robot: Robot) -> TaskTerm:
         """:meth:`compute` plus a check of shapes and finiteness."""
         term = self.compute(robot)

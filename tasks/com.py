@@ -68,11 +68,7 @@ class CoM(hqp.Task):
         """A random target within 0.3 m of the origin."""
         return cls(target=rng.uniform(-0.3, 0.3, 3))
 
-    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
-        """Error and Jacobian at the robot's last update."""
-        e, J = np.empty(self.dim), np.empty((self.dim, robot.nv))
-        self.compute_into(robot, e, J)
-        return hqp.TaskTerm(e, J)
+    compute = hqp.Task.compute_from_into  # error and Jacobian at the last update
 
     def compute_into(self, robot: hqp.Robot, error: np.ndarray,
                      jacobian: np.ndarray) -> tuple[None, None]:

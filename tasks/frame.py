@@ -94,11 +94,7 @@ class Frame(hqp.Task):
         self.frame_id = robot.frame_id(self.frame)
         self._placement = FramePlacement()
 
-    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
-        """Error (6,) and Jacobian (6, nv) at the robot's last update."""
-        e, J = np.empty(6), np.empty((6, robot.nv))
-        self.compute_into(robot, e, J)
-        return hqp.TaskTerm(e, J)
+    compute = hqp.Task.compute_from_into  # error and Jacobian at the last update
 
     def compute_into(self, robot: hqp.Robot, error: np.ndarray,
                      jacobian: np.ndarray) -> tuple[None, None]:

@@ -120,11 +120,7 @@ class Gaze(hqp.Task):
         depth = max(float(axis @ (target - pose.translation)), 0.0)
         return pose.translation + depth * axis
 
-    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
-        """Error and Jacobian at the robot's last update."""
-        e, J = np.empty(self.dim), np.empty((self.dim, robot.nv))
-        self.compute_into(robot, e, J)
-        return hqp.TaskTerm(e, J)
+    compute = hqp.Task.compute_from_into  # error and Jacobian at the last update
 
     def compute_into(self, robot: hqp.Robot, error: np.ndarray,
                      jacobian: np.ndarray) -> tuple[None, None]:

@@ -69,11 +69,7 @@ class Orientation(hqp.Task):
         self._placement = FramePlacement()
         warm_up()
 
-    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
-        """Error and Jacobian at the robot's last update."""
-        e, J = np.empty(3), np.empty((3, robot.nv))
-        self.compute_into(robot, e, J)
-        return hqp.TaskTerm(e, J)
+    compute = hqp.Task.compute_from_into  # error and Jacobian at the last update
 
     def compute_into(self, robot: hqp.Robot, error: np.ndarray,
                      jacobian: np.ndarray) -> tuple[None, None]:

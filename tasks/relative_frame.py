@@ -101,11 +101,7 @@ class RelativeFrame(hqp.Task):
         self.reference_id = robot.frame_id(self.reference)
         self._placements = (FramePlacement(), FramePlacement())
 
-    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
-        """Error (dim,) and Jacobian (dim, nv) at the robot's last update."""
-        e, J = np.empty(self.dim), np.empty((self.dim, robot.nv))
-        self.compute_into(robot, e, J)
-        return hqp.TaskTerm(e, J)
+    compute = hqp.Task.compute_from_into  # error and Jacobian at the last update
 
     def compute_into(self, robot: hqp.Robot, error: np.ndarray,
                      jacobian: np.ndarray) -> tuple[None, None]:

@@ -319,12 +319,7 @@ class HumanoidHqpRunner(_HumanoidRunner):
 
     def finish(self) -> None:
         """Count the steps in which a QP / the back-end ran."""
-        reports = list(self.result.levels)
-        if any(not getattr(lv, "qp_skipped", True) for lv in reports):
-            self.qp_steps += 1
-        if any(not getattr(lv, "qp_skipped", True)
-               and not getattr(lv, "status", "").startswith("active set") for lv in reports):
-            self.backend_steps += 1
+        self.count_qp(self.result)
 
     def configuration(self) -> np.ndarray:
         """See :meth:`Runner.configuration`."""

@@ -122,6 +122,17 @@ class Runner(abc.ABC):
     def advance(self) -> None:
         """Timed: solve the step and integrate it (kinematics included)."""
 
+    def count_qp(self, result) -> None:
+        """Count an hqp step: a QP ran (``qp_steps``), its back-end ran (``backend_steps``)."""
+        reports = list(result.levels)
+        reg = result.extras.get("regularization")
+        if reg is not None:
+            reports.append(reg)
+        solved = [lv for lv in reports if not getattr(lv, "qp_skipped", True)]
+        self.qp_steps += bool(solved)
+        self.backend_steps += any(not getattr(lv, "status", "").startswith("active set")
+                                  for lv in solved)
+
     def finish(self) -> None:  # noqa: B027 - optional hook
         """Untimed: bookkeeping after the step."""
 
@@ -197,15 +208,7 @@ class HqpRunner(Runner):
         """Count the steps in which a QP ran."""
         if self.profiler is not None:
             self.profiler.disable()
-        reports = list(self.result.levels)
-        reg = self.result.extras.get("regularization")
-        if reg is not None:
-            reports.append(reg)
-        if any(not getattr(lv, "qp_skipped", True) for lv in reports):
-            self.qp_steps += 1
-        if any(not getattr(lv, "qp_skipped", True)
-               and not getattr(lv, "status", "").startswith("active set") for lv in reports):
-            self.backend_steps += 1
+        self.count_qp(self.result)
 
     def configuration(self) -> np.ndarray:
         """See :meth:`Runner.configuration`."""
