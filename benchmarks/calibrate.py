@@ -66,6 +66,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 import hqp
+import hqp.human
 
 from . import paper
 from .outcome import filter_activity, movement_window
@@ -256,8 +257,8 @@ _CACHE: dict[str, object] = {}
 
 def _robot():
     if "robot" not in _CACHE:
-        robot = hqp.manikin(stature=1.75)
-        _CACHE["robot"] = (robot, hqp.manikin_rest_configuration(robot))
+        robot = hqp.human.manikin(stature=1.75)
+        _CACHE["robot"] = (robot, hqp.human.rest_configuration(robot))
     return _CACHE["robot"]
 
 
@@ -278,12 +279,12 @@ def _end(rec, scenario: Scenario, move: str) -> tuple[float, float]:
     last = rec.rows(move).stop - 1
     goal = scenario.waypoint(move.split("→")[1])
     return (float(np.linalg.norm(rec.hand_position[last] - goal.position)),
-            hqp.geometry.rotation_angle(rec.hand_rotation[last], goal.rotation))
+            hqp.human.geometry.rotation_angle(rec.hand_rotation[last], goal.rotation))
 
 
 def _window_deviation(rec, move: str) -> tuple[float, float]:
     sl = movement_window(rec, move)
-    d = hqp.metrics.path_deviation(rec.hand_position[sl], rec.hand_rotation[sl])
+    d = hqp.human.metrics.path_deviation(rec.hand_position[sl], rec.hand_rotation[sl])
     return (d.li, d.di)
 
 

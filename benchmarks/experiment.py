@@ -14,7 +14,8 @@ import time
 import traceback
 
 import hqp
-from hqp.simulate import SimulationError
+import hqp.human
+from hqp.human.simulate import SimulationError
 
 from .outcome import (  # noqa: F401 - re-exported: the names used to live here
     ORIENTATION_RUNS,
@@ -87,8 +88,8 @@ def run_experiment(out: str, settings: Settings | None = None, scenario: Scenari
     settings = settings or load_settings("paper")
     scenario = scenario or Scenario()
     prepare_output(out)
-    robot = hqp.manikin(stature=1.75)
-    q_rest = hqp.manikin_rest_configuration(robot)
+    robot = hqp.human.manikin(stature=1.75)
+    q_rest = hqp.human.rest_configuration(robot)
     sequence = QUICK_SEQUENCE if quick else scenario.sequence
     exp = Experiment(out=out, mode="quick" if quick else "paper", settings=settings,
                      scenario=scenario, sequence=tuple(sequence), robot=robot, q_rest=q_rest,

@@ -1,4 +1,4 @@
-"""The experiment's figures (PNG) and animations (meshcat HTML), via :mod:`hqp.viz`.
+"""The experiment's figures (PNG) and animations (meshcat HTML), via :mod:`hqp.human.viz`.
 
 Figures (``figures/``):
 
@@ -22,7 +22,7 @@ import os
 
 import numpy as np
 
-from hqp import viz
+from hqp.human import viz
 
 from . import paper
 from .outcome import (

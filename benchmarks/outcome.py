@@ -14,8 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import hqp
-from hqp import geometry
-from hqp.simulate import Recording
+import hqp.human
+from hqp.human import geometry
+from hqp.human.simulate import Recording
 
 from .runs import RunSpec, Settings
 from .scenario import PointReach, Scenario
@@ -121,12 +122,12 @@ def movement_window(rec: Recording, name: str) -> slice | None:
     return slice(first, stop) if stop - first >= 2 else None
 
 
-def movement_metrics(rec: Recording, name: str) -> hqp.metrics.PathDeviation | None:
+def movement_metrics(rec: Recording, name: str) -> hqp.human.metrics.PathDeviation | None:
     """LI/DI of a movement's trajectory window (:func:`movement_window`), None if absent."""
     sl = movement_window(rec, name)
     if sl is None:
         return None
-    return hqp.metrics.path_deviation(rec.hand_position[sl], rec.hand_rotation[sl], tol=1e-3)
+    return hqp.human.metrics.path_deviation(rec.hand_position[sl], rec.hand_rotation[sl], tol=1e-3)
 
 
 def settle_phases(rec: Recording) -> dict[str, int]:

@@ -6,13 +6,13 @@ database's layout (e.g. ``../shared/data/ue-adl``); ``--subjects`` and
 ``--trials all`` (every trial with an ``*angles.csv``) choose what is played.
 
 Every trial is compared with the lab's ``*angles.csv`` in the lab's
-conventions (:data:`hqp.playback.UE_ADL_ANGLES`: sign, zero and forearm-twist
+conventions (:data:`hqp.human.playback.UE_ADL_ANGLES`: sign, zero and forearm-twist
 source per column), per participant. The detailed analysis below runs on the
 first participant's ``--detail`` trials (default FR1, AR1, DR1 when present):
 
 1. segment orientations from the marker clusters (static-trial calibration,
    subject world, thorax kept still, forearm twist from the hand), played
-   back on a manikin of the subject's stature by :func:`hqp.playback.adapt`;
+   back on a manikin of the subject's stature by :func:`hqp.human.playback.adapt`;
 2. per-segment residuals (median) and the played-back elbow flexion and
    forearm pronation against the lab's ``*angles.csv``, aligned on the
    movement onset (first sample above 3 % of the peak fingertip speed, RFTP
@@ -42,8 +42,9 @@ import numpy as np
 from scipy.signal import butter, filtfilt
 
 import hqp
-from hqp import metrics
-from hqp.playback import (
+import hqp.human
+from hqp.human import metrics
+from hqp.human.playback import (
     DEFAULT_FILTER,
     UE_ADL_ANGLES,
     LabAngle,
@@ -148,7 +149,7 @@ def movement_window(v: np.ndarray, fraction: float = ONSET_FRACTION,
                     min_frames: int = 10) -> tuple[int, int]:
     """(onset, offset) of the first movement: above ``fraction`` of the peak speed.
 
-    The onset is :func:`hqp.metrics.movement_onsets`' first; the offset the
+    The onset is :func:`hqp.human.metrics.movement_onsets`' first; the offset the
     first later sample (after ``min_frames``) back at or below the threshold,
     or the last sample.
     """
@@ -263,12 +264,12 @@ class TrialPlayback:
             correlation, amplitude ratio lab / ours.
         comparison: Angle name -> :class:`AngleComparison`.
         variants: Pronation source -> comparison, for other ``pronation=``
-            options of :func:`hqp.playback.segment_orientations`.
+            options of :func:`hqp.human.playback.segment_orientations`.
         seconds: Wall time of the play-back [s].
         subject: Participant code.
         side: Moving hand, "R" or "L".
         conventions: Lab column -> :class:`ConventionComparison` (the lab's
-            conventions, :data:`hqp.playback.UE_ADL_ANGLES`).
+            conventions, :data:`hqp.human.playback.UE_ADL_ANGLES`).
     """
 
     trial: str
@@ -357,7 +358,7 @@ def play_trial(data_dir: Path, subject: str, trial: str, robot: hqp.Robot, *,
 
     Returns:
         The :class:`TrialPlayback`, with the lab-convention comparisons
-        (:data:`hqp.playback.UE_ADL_ANGLES`; the forearm-twist play-back they
+        (:data:`hqp.human.playback.UE_ADL_ANGLES`; the forearm-twist play-back they
         need is run as well).
     """
     side = trial_side(trial) if side is None else side
@@ -465,12 +466,12 @@ def simulate_reach(robot: hqp.Robot, q0: np.ndarray, q1: np.ndarray, target: np.
 
     Straight TCP line and orientation geodesic on a minimum-jerk law over
     ``steps`` steps, the gaze held on ``target``, through
-    :func:`hqp.simulate.simulate`.
+    :func:`hqp.human.simulate.simulate`.
 
     Returns:
-        The :class:`hqp.simulate.Recording`.
+        The :class:`hqp.human.simulate.Recording`.
     """
-    from hqp.simulate import Waypoint, reach, simulate
+    from hqp.human.simulate import Waypoint, reach, simulate
 
     tasks = paper_tasks(target)
     ends = []
@@ -651,7 +652,7 @@ def _qr(values: Sequence[float]) -> str:
 def conventions_section(every: dict[str, dict[str, TrialPlayback]], data: str) -> list[str]:
     """The lab-convention table, the per-participant summary and the per-trial table."""
     lines = ["## The lab's joint-angle conventions", "",
-             "`hqp.playback.UE_ADL_ANGLES` (hqp/playback/conventions.py): lab = sign × "
+             "`hqp.human.playback.UE_ADL_ANGLES` (hqp/playback/conventions.py): lab = sign × "
              "(manikin joint − zero) [deg], read from the play-back whose forearm twist comes "
              "from *twist* (`segment_orientations(..., pronation=twist)`); *zero* = the joint's "
              "value in the played-back static trial. Same sign on both sides (the manikin's "
@@ -803,13 +804,12 @@ def report(robot_info: dict, trials: dict[str, TrialPlayback],
 
 NOTES = [
     "- The forearm residual is the elbow's carrying angle: the capture's elbow angles "
-    "(`hqp.playback.elbow_angles`) give 18-23° of carrying angle in ADL001FR1 and the residual "
-    "equals it frame by frame. The manikin's elbow has flexion and pronation only, so with the "
-    "upper arm matched exactly (higher priority) no posture removes it; the least-error "
-    "posture keeps the capture's flexion and pronation unchanged. It varies with the posture "
-    "(it nearly vanishes in DR1 with the cup at the mouth, elbow flexed ~115°). The hand keeps "
-    "a few degrees: the wrist's 2 joints cannot undo the twist that the forearm's residual "
-    "leaves.",
+    "(`hqp.human.playback.elbow_angles`) give 18-23° of carrying angle in ADL001FR1 and the "
+    "residual equals it frame by frame. The manikin's elbow has flexion and pronation only, so "
+    "with the upper arm matched exactly (higher priority) no posture removes it; the least-error "
+    "posture keeps the capture's flexion and pronation unchanged. It varies with the posture (it "
+    "nearly vanishes in DR1 with the cup at the mouth, elbow flexed ~115°). The hand keeps a few "
+    "degrees: the wrist's 2 joints cannot undo the twist that the forearm's residual leaves.",
     "- Forearm pronation reaches ~108° from neutral with the palm on the table, beyond the "
     "manikin's AAOS limit of 80°: the stack scheme ignores joint limits (reported as "
     "violations); `scheme=\"hqp\"` keeps them and leaves the excess in the forearm residual.",

@@ -16,6 +16,7 @@ from importlib import metadata
 import numpy as np
 
 import hqp
+import hqp.human
 
 from . import paper
 from .outcome import (
@@ -120,8 +121,9 @@ def _status(exp: Experiment) -> list[str]:
 def _setup(exp: Experiment) -> list[str]:
     sc, st, pl = exp.scenario, exp.settings, exp.scenario.placement
     out = ["## Setup", "",
-           f"- Manikin: `hqp.manikin(stature=1.75)`, {exp.robot.nv} dof, seated, pelvis fixed; "
-           "every run starts at `hqp.manikin_rest_configuration` (upper arms 0.2 rad forward, "
+           f"- Manikin: `hqp.human.manikin(stature=1.75)`, {exp.robot.nv} dof, seated, "
+           "pelvis fixed; "
+           "every run starts at `hqp.human.rest_configuration` (upper arms 0.2 rad forward, "
            "forearms horizontal, palms half down).",
            f"- Table plane: the paper's (X, Y) [cm] maps to world "
            f"`({pl.origin[0]:.2f}, {pl.origin[1]:.2f}, {pl.height:.2f}) + (Y, -X, 0)/100` m "
@@ -198,7 +200,7 @@ def _end_error(exp: Experiment, rec, move: str) -> str:
     last = rec.rows(move).stop - 1
     goal = exp.scenario.waypoint(move.split("→")[1])
     ep = float(np.linalg.norm(rec.hand_position[last] - goal.position))
-    eo = hqp.geometry.rotation_angle(rec.hand_rotation[last], goal.rotation)
+    eo = hqp.human.geometry.rotation_angle(rec.hand_rotation[last], goal.rotation)
     return f"{1000 * ep:.1f} mm, {math.degrees(eo):.1f}°"
 
 
@@ -374,7 +376,7 @@ def _case_metrics(exp: Experiment, scheme: str) -> tuple[dict, dict]:
             goal = exp.scenario.waypoint(move.split("→")[1])
             ends[f"{case} {move}"] = (
                 float(np.linalg.norm(rec.hand_position[last] - goal.position)),
-                hqp.geometry.rotation_angle(rec.hand_rotation[last], goal.rotation))
+                hqp.human.geometry.rotation_angle(rec.hand_rotation[last], goal.rotation))
     return metrics, ends
 
 
@@ -530,7 +532,7 @@ def _spectrum_stats(values: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, 
     if values is None or values.size == 0:
         nan = np.full(1, np.nan)
         return nan, nan, nan
-    s = hqp.metrics.singular_value_summary(values)
+    s = hqp.human.metrics.singular_value_summary(values)
     return s["mean"], s["min"], s["max"]
 
 
@@ -597,7 +599,7 @@ def _violations(exp: Experiment) -> list[str]:
         if r.recording is None:
             rows.append([r.spec.label, _status_cell(r, ""), _DASH, _DASH, _DASH])
             continue
-        v = hqp.metrics.joint_limit_violations(r.recording.q, robot.lower, robot.upper)
+        v = hqp.human.metrics.joint_limit_violations(r.recording.q, robot.lower, robot.upper)
         rows.append([r.spec.label + ("" if r.status == "ok" else f" ({r.status})"),
                      str(v.count), str(v.steps), f"{math.degrees(v.worst):.2f}",
                      robot.joint_names[v.worst_joint] if v.worst_joint is not None else _DASH])
@@ -663,7 +665,7 @@ def _animations(exp: Experiment) -> list[str]:
 def _data(exp: Experiment) -> list[str]:
     out = ["## Data", "",
            "Every run's per-step recording, loadable with "
-           "`hqp.simulate.Recording.load(path)` (arrays: time, q, dq, hand_position, "
+           "`hqp.human.simulate.Recording.load(path)` (arrays: time, q, dq, hand_position, "
            "hand_rotation, gaze_point, residuals, level_singular_values, level_damping, "
            "active_bounds, global_singular_values, manipulability, movement, ...). The "
            "settings used are in `settings.json`.", ""]

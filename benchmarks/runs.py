@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 
 import hqp
-from hqp.simulate import Movement, Recording, reach_sequence, simulate
+import hqp.human
+from hqp.human.simulate import Movement, Recording, reach_sequence, simulate
 
 from . import paper
 from .scenario import Scenario, Tasks, make_tasks, rest_pose
@@ -293,7 +294,7 @@ def run_one(spec: RunSpec, robot: hqp.Robot, q_rest: np.ndarray, scenario: Scena
 
     Raises:
         RunUnavailable: The scheme cannot be built here.
-        hqp.simulate.SimulationError: The scheme failed mid-run (holds the
+        hqp.human.simulate.SimulationError: The scheme failed mid-run (holds the
             partial recording).
     """
     tasks = make_tasks(scenario)

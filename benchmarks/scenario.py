@@ -47,7 +47,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 import hqp
-from hqp.simulate import Waypoint
+import hqp.human
+from hqp.human.simulate import Waypoint
 
 from . import paper
 

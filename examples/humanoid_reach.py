@@ -55,6 +55,7 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
+import hqp.human
 from hqp.robot import example_robot_urdf
 
 URDF = "talos_data/robots/talos_reduced.urdf"
@@ -307,12 +308,12 @@ def write_animation(robot: hqp.Robot, runs: dict[str, np.ndarray], path: str,
                     stride: int = 2, fps: float = 25.0) -> str:
     """A self-contained meshcat HTML animation of the runs side by side (1.5 m apart).
 
-    :func:`hqp.viz.export_animation_html` animates each joint by its
+    :func:`hqp.human.viz.export_animation_html` animates each joint by its
     rotation relative to its parent, so a free-flyer's translation would not
     move. Here every joint is a node in world coordinates with a position
     and a quaternion track: the skeleton (bones to the child joints, balls
     at the joints) and the target as a small black sphere. Uses the page
-    builder of :mod:`hqp.viz` (meshcat's viewer script, works offline).
+    builder of :mod:`hqp.human.viz` (meshcat's viewer script, works offline).
 
     Args:
         robot: The robot.
@@ -324,7 +325,7 @@ def write_animation(robot: hqp.Robot, runs: dict[str, np.ndarray], path: str,
     Returns:
         The path written.
     """
-    from hqp import viz
+    from hqp.human import viz
 
     geometry, commands, animation, Path, umsgpack = viz._meshcat()
     model, data = robot.model, robot.model.createData()

@@ -17,11 +17,12 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
+import hqp.human
 
 
 def reach(scheme_name: str, robot: hqp.Robot, steps: int = 200) -> None:
     """Hand up and out to the right (45 cm right, 50 cm up), turned 150° about the fingers."""
-    q = hqp.manikin_rest_configuration(robot)
+    q = hqp.human.rest_configuration(robot)
     palm = robot.frame_pose(q, "right_palm").translation
     hand = robot.frame_pose(q, "right_hand").rotation
     target = palm + np.array([0.10, -0.45, 0.50])
@@ -57,7 +58,7 @@ def reach(scheme_name: str, robot: hqp.Robot, steps: int = 200) -> None:
 
 
 def main() -> None:
-    robot = hqp.manikin()
+    robot = hqp.human.manikin()
     for name in ("stack", "hqp"):
         reach(name, robot)
 

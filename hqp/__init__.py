@@ -7,7 +7,6 @@ with joint limits as hard constraints and inequality tasks) and ``"placo"``
 (the same stack handed to placo, an outside comparator).
 """
 
-from hqp import geometry, metrics
 from hqp.assemble import assemble
 from hqp.diagnostics import LevelDiagnosis, StepDiagnosis, diagnose
 from hqp.errors import (
@@ -45,11 +44,6 @@ from hqp.filtering import (
     register_profile,
 )
 from hqp.limits import JointLimitAvoidance, PostureAttraction, StepBounds
-
-# Imported last and by name: the function ``hqp.manikin`` deliberately shadows
-# the submodule of the same name (``from hqp.manikin import ...`` still works).
-from hqp.manikin import manikin, manikin_urdf, write_manikin_urdf  # noqa: E402
-from hqp.manikin import rest_configuration as manikin_rest_configuration  # noqa: E402
 from hqp.problem import LevelProblem, LevelReport, StepProblem, StepResult, TaskRows
 from hqp.registry import (
     Registry,
@@ -85,9 +79,9 @@ __all__ = [
     "StepBounds", "StepProblem", "StepTimer", "TaskRows", "assemble", "compile",
     "StepResult", "TargetNotSet", "Task", "TaskDefinitionError", "TaskNotFound", "TaskTerm",
     "UnsupportedTaskError", "__version__", "as_rotation", "as_vector", "available_profiles",
-    "available_schemes", "available_tasks", "filtered_pinv", "geometry", "make_scheme",
-    "make_task", "manikin", "manikin_rest_configuration", "manikin_urdf", "metrics",
-    "register_profile", "scheme_class", "solve_levels", "task_class", "write_manikin_urdf",
+    "available_schemes", "available_tasks", "filtered_pinv", "make_scheme",
+    "make_task",
+    "register_profile", "scheme_class", "solve_levels", "task_class",
     "MissingDependencyError", "ProfileNotFound", "ProfileSpec", "Registry", "available_backends",
     "make_backend", "register_backend", "register_scheme", "register_task", "TaskContractError",
     "LevelDiagnosis", "StepDiagnosis", "diagnose",

@@ -36,7 +36,7 @@ class Robot:
     """A kinematic model with joint limits, frames and a joint-space metric.
 
     Build one with :meth:`from_urdf`, :meth:`from_urdf_string`,
-    :meth:`from_model`, or :func:`hqp.manikin`.
+    :meth:`from_model`, or :func:`hqp.human.manikin`.
 
     Attributes:
         model: The pinocchio model (do not modify it behind the robot's back).

@@ -7,7 +7,7 @@ task, on one task and one robot::
     from hqp.testing import check_task
 
     def test_my_task_honours_the_contract():
-        check_task(MyTask, hqp.manikin())      # uses MyTask.example(robot, rng)
+        check_task(MyTask, hqp.human.manikin())      # uses MyTask.example(robot, rng)
 
 Checks, in order (names as they appear in failure messages):
 

@@ -13,6 +13,7 @@ import pinocchio as pin
 import pytest
 
 import hqp
+import hqp.human
 from hqp.qp import QpBackend, QpResult, make_backend
 from hqp.robot import example_robot_urdf
 
@@ -22,7 +23,7 @@ UE_ADL = REPO.parent / "shared" / "data" / "ue-adl"
 
 @pytest.fixture(scope="session")
 def manikin() -> hqp.Robot:
-    return hqp.manikin()
+    return hqp.human.manikin()
 
 
 @pytest.fixture(scope="session")
@@ -97,7 +98,7 @@ class FlakyBackend(QpBackend):
 
 def far_reach(robot):
     """A hand target 1 m ahead at gain 1: level 1's unconstrained step leaves the bounds."""
-    q = hqp.manikin_rest_configuration(robot)
+    q = hqp.human.rest_configuration(robot)
     palm = robot.frame_pose(q, "right_palm").translation
     T = hqp.make_task("translation", "right_palm", target=palm + [1.0, -0.3, 0.2])
     G = hqp.make_task("gaze", "head", target=palm + [1.0, -0.3, 0.2], gain=0.5)

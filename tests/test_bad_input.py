@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 
 import hqp
+import hqp.human
 
 
 @pytest.fixture
 def setup(manikin):
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     T = hqp.make_task("translation", "right_palm", target=[0.4, -0.2, 0.2])
     G = hqp.make_task("gaze", "head", target=[0.4, -0.2, 0.2])
     return manikin, q, T, G
@@ -115,14 +116,14 @@ def test_missing_urdf_file(tmp_path):
 
 def test_unknown_locked_joint(tmp_path):
     """Locking a joint the model lacks raises JointNotFound with suggestions."""
-    path = hqp.write_manikin_urdf(tmp_path / "m.urdf")
+    path = hqp.human.write_manikin_urdf(tmp_path / "m.urdf")
     with pytest.raises(hqp.JointNotFound, match="right_elbow_flexion"):
         hqp.Robot.from_urdf(path, locked_joints=["right_elbow_flex"])
 
 
 def test_locked_joints_reduce_the_model(tmp_path):
     """Locking the left arm leaves 16 dof and keeps the frames."""
-    path = hqp.write_manikin_urdf(tmp_path / "m.urdf")
-    left = [n for n in hqp.manikin().joint_names if n.startswith("left_")]
+    path = hqp.human.write_manikin_urdf(tmp_path / "m.urdf")
+    left = [n for n in hqp.human.manikin().joint_names if n.startswith("left_")]
     robot = hqp.Robot.from_urdf(path, locked_joints=left)
     assert robot.nv == 16 and "right_palm" in robot.frame_names

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import hqp
+import hqp.human
 from hqp_benchmarks import paper
 from hqp_benchmarks.__main__ import main
 from hqp_benchmarks.calibrate import paper_distance, run_calibration
@@ -63,7 +64,7 @@ def test_hand_orientation_is_a_yaw_of_the_grasp():
     """Between two points the hand orientation differs by a pure yaw of Δθ."""
     sc = Scenario()
     RA, RE = sc.waypoint("A").rotation, sc.waypoint("E").rotation
-    axis_angle = hqp.geometry.log3(RE.T @ RA)
+    axis_angle = hqp.human.geometry.log3(RE.T @ RA)
     world_axis = RE @ axis_angle
     np.testing.assert_allclose(world_axis, (0, 0, math.radians(45)), atol=1e-12)
     fingers = sc.waypoint("D").rotation[:, 0]  # θ = +90°: fingers to the left (world +y)
@@ -132,8 +133,8 @@ def test_pattern_tolerance_accepts_the_papers_pairs_and_rejects_the_old_gap():
 @pytest.fixture(scope="module")
 def settle_pair():
     """hqp case 3 over rest → E → A with the settle phases on (10) and off (0)."""
-    robot = hqp.manikin(stature=1.75)
-    q0 = hqp.manikin_rest_configuration(robot)
+    robot = hqp.human.manikin(stature=1.75)
+    q0 = hqp.human.rest_configuration(robot)
     st = load_settings("paper")
     on = run_one(RunSpec("hqp", 3), robot, q0, Scenario(), st, sequence=("E", "A"))
     off = run_one(RunSpec("hqp", 3), robot, q0, Scenario(), st.replace(settle_max_steps=0),
@@ -224,7 +225,7 @@ def test_quick_run_writes_the_figures_data_and_animations(quick_out):
 def test_quick_run_data_load_back(quick_out):
     """Each npz file written by the run loads as a Recording."""
     out, _ = quick_out
-    rec = hqp.simulate.Recording.load(out / "data" / "hqp-3.npz")
+    rec = hqp.human.simulate.Recording.load(out / "data" / "hqp-3.npz")
     assert rec.movement_names == ["rest→E", "E→A"]
     assert rec.meta["run"] == "hqp-3"
 
@@ -337,10 +338,10 @@ def test_animation_scene_graph_reproduces_forward_kinematics(tmp_path):
     """Composing the HTML's node transforms and rotation tracks gives pinocchio's joint poses."""
     import pinocchio as pin
 
-    from hqp import viz
+    from hqp.human import viz
 
-    robot = hqp.manikin()
-    q0 = hqp.manikin_rest_configuration(robot)
+    robot = hqp.human.manikin()
+    q0 = hqp.human.rest_configuration(robot)
     rng = np.random.default_rng(3)
     qs = np.array([q0 + 0.2 * rng.standard_normal(robot.nq) for _ in range(4)])
     path = viz.export_animation_html(robot, {"run": qs}, tmp_path / "a.html",

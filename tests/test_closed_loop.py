@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import hqp
+import hqp.human
 
 SCHEMES = ["global", "stack", "hqp"]
 
@@ -33,7 +34,7 @@ def run(robot, scheme, q, steps):
 @pytest.mark.parametrize("name", SCHEMES)
 def test_reachable_target_is_reached_with_gaze(manikin, name):
     """Hand target 20 cm away with gaze on it: errors decrease and end below 1e-6."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     T, G, O = reach_tasks(manikin, q, [0.12, 0.1, 0.1])
     scheme = hqp.make_scheme(name, manikin, [[T], [G], [O]])
     q, err = run(manikin, scheme, q, 60)
@@ -44,7 +45,7 @@ def test_reachable_target_is_reached_with_gaze(manikin, name):
 @pytest.mark.parametrize("name", SCHEMES)
 def test_unreachable_target_ends_stretched_and_finite(manikin, name):
     """A target 2 m away: the hand ends as close as it can (arm stretched), no NaN."""
-    q0 = hqp.manikin_rest_configuration(manikin)
+    q0 = hqp.human.rest_configuration(manikin)
     T, G, _ = reach_tasks(manikin, q0, [2.0, -0.5, 0.3])
     T.max_step = 0.03  # keep each step within the linearisation
     scheme = hqp.make_scheme(name, manikin, [[T], [G]], filter=hqp.Filter(0.05, 0.05))
@@ -60,7 +61,7 @@ def test_unreachable_target_ends_stretched_and_finite(manikin, name):
 
 def test_hqp_respects_limits_where_stack_may_not(manikin):
     """Pushing the hand far behind: hqp keeps every joint inside its limits."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     T, _, _ = reach_tasks(manikin, q, [-0.8, -0.6, -0.4])
     scheme = hqp.make_scheme("hqp", manikin, [[T]], filter=hqp.Filter(0.05, 0.05))
     for _ in range(100):
@@ -70,7 +71,7 @@ def test_hqp_respects_limits_where_stack_may_not(manikin):
 
 def test_inertia_metric_runs_and_reaches(manikin):
     """W = M(q) (minimum kinetic energy) also reaches the target."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     T, G, _ = reach_tasks(manikin, q, [0.1, 0.1, 0.05])
     scheme = hqp.make_scheme("stack", manikin, [[T], [G]], W="inertia")
     q, err = run(manikin, scheme, q, 60)
@@ -79,7 +80,7 @@ def test_inertia_metric_runs_and_reaches(manikin):
 
 def test_joint_limit_avoidance_term_moves_toward_mid_range(manikin):
     """The null-space z term lowers the joint-limit criterion without moving the hand."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     T, _, _ = reach_tasks(manikin, q, [0.0, 0.0, 0.0])
     avoid = hqp.JointLimitAvoidance(gain=0.05)
     scheme = hqp.make_scheme("global", manikin, [[T]], null_space=avoid)

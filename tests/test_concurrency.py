@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import hqp
+import hqp.human
 from hqp.errors import ConcurrentUseError
 from hqp.robot import example_robot_urdf
 
@@ -38,8 +39,8 @@ def manikin_tasks(robot, q, inequality=True):
 
 def build(name, robot=None):
     """A scheme of ``name`` on its own manikin (or on ``robot``) and its start q."""
-    robot = hqp.manikin() if robot is None else robot
-    q = hqp.manikin_rest_configuration(robot)
+    robot = hqp.human.manikin() if robot is None else robot
+    q = hqp.human.rest_configuration(robot)
     return hqp.make_scheme(name, robot, manikin_tasks(robot, q, name == "hqp")), q
 
 
@@ -91,7 +92,7 @@ def test_one_scheme_per_thread_is_bit_for_bit(name, fast_switching):
 
 def test_robot_copy_gives_independent_threads(fast_switching):
     """robot.copy() per thread: same steps, bit for bit, as the original robot alone."""
-    robot = hqp.manikin()
+    robot = hqp.human.manikin()
     scheme, q0 = build("stack", robot)
     reference = trajectory(scheme, q0)
     copies = [robot.copy() for _ in range(2)]
@@ -198,7 +199,7 @@ def _while_stepping(scheme, q, action):
 def test_each_shared_object_is_detected(manikin):
     """Scheme, robot, task and back-end instance in use by another thread: refused, named."""
     robot = manikin.copy()
-    q = hqp.manikin_rest_configuration(robot)
+    q = hqp.human.rest_configuration(robot)
     blocker = _Blocking()
     posture = hqp.make_task("posture", target=q)
     backend = hqp.make_backend("daqp")
@@ -229,7 +230,7 @@ def test_each_shared_object_is_detected(manikin):
 def test_refused_step_leaves_nothing_held(manikin):
     """A refusal takes no guard: the holder's step and later steps all succeed."""
     robot = manikin.copy()
-    q = hqp.manikin_rest_configuration(robot)
+    q = hqp.human.rest_configuration(robot)
     blocker = _Blocking()
     scheme = hqp.make_scheme("stack", robot, [[blocker]])
     plain = hqp.make_scheme("stack", robot.copy(), [[hqp.make_task("posture", target=q)]])
@@ -241,12 +242,12 @@ def test_refused_step_leaves_nothing_held(manikin):
 
 # ----------------------------------------------------------------- processes
 def _robots():
-    robots = {"manikin": hqp.manikin()}
+    robots = {"manikin": hqp.human.manikin()}
     path = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
     if path is not None:
         robots["ur5"] = hqp.Robot.from_urdf(path)
     robots["locked"] = hqp.Robot.from_urdf_string(
-        hqp.manikin_urdf(), locked_joints=["right_elbow_flexion", "lumbar_rotation"])
+        hqp.human.manikin_urdf(), locked_joints=["right_elbow_flexion", "lumbar_rotation"])
     return robots
 
 

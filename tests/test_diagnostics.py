@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import hqp
+import hqp.human
 from hqp.diagnostics import LostRank
 from hqp.problem import StepProblem, StepResult
 
@@ -23,7 +24,7 @@ def _conflict_levels(rng: np.random.Generator) -> list[hqp.LevelProblem]:
 
 def _reach(manikin: hqp.Robot, executor: str, null_damping: float = 1e-3, steps: int = 100):
     """Step toward a hand target 1.2 m in front of the shoulder (out of reach)."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     manikin.update(q)
     shoulder = np.array(manikin.frame_placement(manikin.frame_id("right_shoulder")).translation)
     target = shoulder + np.array([1.2, 0.0, 0.0])
@@ -151,7 +152,7 @@ def test_an_inequality_level_reports_its_excess_over_the_band():
 
 
 def _two_task_stack(manikin: hqp.Robot):
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     hand = hqp.make_task("translation", "right_palm", target=[0.45, -0.15, 0.2], gain=0.5,
                          label="hand")
     left = hqp.make_task("translation", "left_palm", target=[0.5, 0.3, 0.6], gain=0.5,
@@ -216,7 +217,7 @@ def test_a_result_without_problem_is_refused():
 def test_hqp_reports_which_rule_sets_each_active_bound(manikin):
     """With a tiny dt the speed limits bind, and the diagnosis says so; StepBounds.kinds agrees
     with the bounds it returns."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     palm = manikin.frame_pose(q, "right_palm").translation
     hand = hqp.make_task("translation", "right_palm", target=palm + [0.3, -0.2, 0.1])
     result = hqp.make_scheme("hqp", manikin, [[hand]], dt=0.001).step(q)

@@ -1,4 +1,4 @@
-"""Tests of hqp.geometry: SO(3) maps, distances, geodesics and time laws."""
+"""Tests of hqp.human.geometry: SO(3) maps, distances, geodesics and time laws."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import pytest
 from scipy.optimize import minimize_scalar
 from scipy.spatial.transform import Rotation
 
-from hqp import geometry as geo
 from hqp.errors import HqpError, InvalidInputError, NonFiniteError, ShapeError
+from hqp.human import geometry as geo
 
 
 @pytest.fixture

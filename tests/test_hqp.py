@@ -9,6 +9,7 @@ import qpsolvers
 from conftest import FlakyBackend, far_reach
 
 import hqp
+import hqp.human
 from hqp.executors.constants import CLIP_TOLERANCE, QP_RELAXATION, TIE_BREAK
 from hqp.qp import available_backends
 
@@ -93,7 +94,7 @@ def manikin_pool(robot, rng, q_target):
     tasks.append(hqp.make_task("gaze", "head", target=head.act(np.array([0.6, 0.0, 0.0])),
                                mode=str(rng.choice(["look_at", "axis"])),
                                gain=float(rng.uniform(0.1, 1.0))))
-    tasks.append(hqp.make_task("posture", target=hqp.manikin_rest_configuration(robot),
+    tasks.append(hqp.make_task("posture", target=hqp.human.rest_configuration(robot),
                                gain=float(rng.uniform(0.05, 0.5))))
     return tasks
 
@@ -135,7 +136,7 @@ def test_far_bounds_hqp_equals_stack_and_skips_every_qp(rng):
 
 def test_unbounded_hqp_equals_stack_on_the_manikin(manikin):
     """On the manikin without joint limits, hqp and stack give the same step, every step."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     palm = manikin.frame_pose(q, "right_palm")
     target = palm.translation + [0.15, 0.1, 0.1]
     stack = [[hqp.make_task("translation", "right_palm", target=target, gain=0.3)],
@@ -304,7 +305,7 @@ def test_active_set_matches_the_backend_along_a_manikin_run(manikin):
     the back-end's relaxed, 1e-9-tolerance QPs drift from the exact optimum where the
     free-motion damping makes the levels nearly flat), and the limits hold. Exactness is
     checked on random problems above."""
-    q0 = hqp.manikin_rest_configuration(manikin)
+    q0 = hqp.human.rest_configuration(manikin)
     palm = manikin.frame_pose(q0, "right_palm").translation
     R0 = manikin.frame_pose(q0, "right_hand").rotation
     schemes = []
@@ -373,7 +374,7 @@ def test_scheme_stays_usable_after_a_backend_failure(manikin):
 # ------------------------------------------------------------------ inequality tasks
 def test_half_space_keeps_the_hand_above_the_table(manikin):
     """Level 1 keeps the palm above the table; level 2's target below it is met in x-y."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     palm = manikin.frame_pose(q, "right_palm").translation
     z_table = palm[2] - 0.05
     target = palm + [0.08, -0.05, -0.15]  # 10 cm under the table top
@@ -507,7 +508,7 @@ def test_null_damping_keeps_steps_small_toward_a_far_target(manikin):
     every step below 0.5 rad and the hand error from jumping; with null_damping=0 the exact
     lexicographic optimum without the trust region takes steps above 1 rad (the behaviour the
     damping exists to fix)."""
-    q0 = hqp.manikin_rest_configuration(manikin)
+    q0 = hqp.human.rest_configuration(manikin)
     target = manikin.frame_pose(q0, "right_palm").translation + [2.0, -0.5, 0.3]
 
     def run(**kw):

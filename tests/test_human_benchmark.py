@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 import hqp
-from hqp.manikin import rest_configuration
+import hqp.human
+from hqp.human.body import rest_configuration
 from hqp_benchmarks.human import capture, cli, compare, evaluate, models, report, trials
 from hqp_benchmarks.playback import movement_window
 
@@ -41,10 +42,10 @@ def test_li_of_an_l_shaped_and_a_semicircular_path():
     leg2 = np.linspace([a, 0, 0], [a, b, 0], 50)
     L = np.vstack([leg1, leg2])
     # the corner's distance to the line start-end over its length: ab / (a² + b²)
-    assert hqp.metrics.linearity_index(L) == pytest.approx(a * b / (a * a + b * b), rel=1e-9)
+    assert hqp.human.metrics.linearity_index(L) == pytest.approx(a * b / (a * a + b * b), rel=1e-9)
     t = np.linspace(0, np.pi, 201)
     semi = np.stack([0.1 * (1 - np.cos(t)), 0.1 * np.sin(t), 0 * t], axis=1)
-    assert hqp.metrics.linearity_index(semi) == pytest.approx(0.5, rel=1e-6)
+    assert hqp.human.metrics.linearity_index(semi) == pytest.approx(0.5, rel=1e-6)
     # resampling at equal arc length keeps the corner (LI unchanged up to sampling)
     r = compare.resample_arc_length(L, 101)
     assert np.linalg.norm(r[60] - [a, 0, 0]) < 1e-9  # arc a of a + b: point 60 of 100
@@ -100,7 +101,7 @@ def test_trials_are_enumerated_from_any_folder_of_the_layout(tmp_path):
 @pytest.fixture(scope="module")
 def synthetic():
     """A captured reach built on the manikin: a right-arm joint motion, 40 samples."""
-    robot = hqp.manikin()
+    robot = hqp.human.manikin()
     q0 = rest_configuration(robot)
     q1 = q0.copy()
     for name, d in (("right_shoulder_flexion", 0.6), ("right_elbow_flexion", -0.4),
@@ -115,7 +116,7 @@ def synthetic():
     reach = capture.CapturedReach(
         spec=spec, onset=0, offset=40, onset_frame=1, offset_frame=41, rate=100.0,
         fingertip=palm, hand_rotation=rot, q=q, palm=palm, palm_rotation=rot,
-        target=palm[-1], li=hqp.metrics.linearity_index(palm),
+        target=palm[-1], li=hqp.human.metrics.linearity_index(palm),
         di=capture.orientation_deviation(rot)[0],
         dr_max=capture.orientation_deviation(rot)[1])
     return robot, reach

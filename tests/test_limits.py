@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 import hqp
+import hqp.human
 
 
 def test_step_bounds_match_the_formula(manikin, rng):
@@ -41,10 +42,10 @@ def test_joint_limit_avoidance_is_minus_gain_times_the_gradient(manikin, rng):
 
 def test_joint_limit_avoidance_follows_the_robot_it_is_called_with(rng):
     """One term used on two robots of different ranges gives each its own gradient."""
-    a = hqp.manikin(stature=1.75)
-    b = hqp.manikin(stature=1.75, ranges={"right_elbow_flexion": (0.0, 1.0)})
+    a = hqp.human.manikin(stature=1.75)
+    b = hqp.human.manikin(stature=1.75, ranges={"right_elbow_flexion": (0.0, 1.0)})
     avoid = hqp.JointLimitAvoidance(gain=0.3)
-    q = hqp.manikin_rest_configuration(a)
+    q = hqp.human.rest_configuration(a)
     za, zb, za2 = avoid(a, q), avoid(b, q), avoid(a, q)
     np.testing.assert_array_equal(za, za2)
     assert not np.allclose(za, zb)

@@ -1,4 +1,4 @@
-"""Tests of the built-in 23-dof seated manikin (hqp.manikin)."""
+"""Tests of the built-in 23-dof seated manikin (hqp.human.manikin)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 
 from hqp.errors import InvalidInputError, ModelError
-from hqp.manikin import (
+from hqp.human.body import (
     FRAME_NAMES,
     JOINT_NAMES,
     default_mass,

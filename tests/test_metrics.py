@@ -1,4 +1,4 @@
-"""Tests of hqp.metrics on hand-built paths and Jacobians with known answers."""
+"""Tests of hqp.human.metrics on hand-built paths and Jacobians with known answers."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from hqp import geometry as geo
-from hqp import metrics
 from hqp.errors import BoundsError, HqpError, InvalidInputError, ShapeError
+from hqp.human import geometry as geo
+from hqp.human import metrics
 
 
 @pytest.fixture

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import hqp
+import hqp.human
 
 pytest.importorskip("placo", reason='placo is not installed (pip install "hqp[bench]")')
 
@@ -16,7 +17,7 @@ def paper_tasks(robot, q, offset=(0.12, 0.1, 0.1)):
     target = palm.translation + np.asarray(offset)
     T = hqp.make_task("translation", "right_palm", target=target, gain=0.3)
     O = hqp.make_task("orientation", "right_hand",
-                      target=palm.rotation @ hqp.geometry.exp3([0.0, 0.3, 0.2]), gain=0.3)
+                      target=palm.rotation @ hqp.human.geometry.exp3([0.0, 0.3, 0.2]), gain=0.3)
     G = hqp.make_task("gaze", "head", target=target, mode="axis", gain=0.3)
     return T, O, G
 
@@ -27,7 +28,7 @@ def errors(robot, tasks):
 
 def test_paper_tasks_hard_level_met_and_errors_decrease(manikin):
     """100 closed-loop steps: level 1 (hard) has residual ~0 each step; every error falls."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     tasks = paper_tasks(manikin, q)
     scheme = hqp.make_scheme("placo", manikin, [[t] for t in tasks])
     manikin.update(q)
@@ -48,7 +49,7 @@ def test_paper_tasks_hard_level_met_and_errors_decrease(manikin):
 
 def test_report_uses_hqp_jacobians_and_projected_singular_values(manikin):
     """The report measures residuals with hqp's Jacobians and σ of J_i in the null space above."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     tasks = paper_tasks(manikin, q)
     scheme = hqp.make_scheme("placo", manikin, [[t] for t in tasks])
     res = scheme.step(q)
@@ -72,7 +73,7 @@ def test_joints_are_mapped_by_name(manikin, rng):
 
 def test_joint_limits_hold_while_a_soft_target_pulls_beyond_them(manikin):
     """A soft hand target 2 m behind: joints stop at their limits (1e-9), never past them."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     palm = manikin.frame_pose(q, "right_palm").translation
     G = hqp.make_task("gaze", "head", target=palm + [0.5, 0.0, 0.0], mode="axis", gain=0.5)
     T = hqp.make_task("translation", "right_palm", target=palm + [-2.0, -1.0, 0.5], gain=1.0)
@@ -88,7 +89,7 @@ def test_joint_limits_hold_while_a_soft_target_pulls_beyond_them(manikin):
 
 def test_translation_offset_maps_to_the_frame_at_the_tcp(manikin):
     """right_hand plus the palm offset is the right_palm origin: it maps, others raise."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     offset = manikin.frame_pose(q, "right_hand").actInv(
         manikin.frame_pose(q, "right_palm")).translation
     T = hqp.make_task("translation", "right_hand", target=np.zeros(3), offset=offset)
@@ -122,7 +123,7 @@ def test_unknown_task_type_is_unsupported(manikin):
 
 def test_infeasible_hard_level_raises_no_solution_found(manikin):
     """A rank-deficient hard level (the same point twice, two targets) raises NoSolutionFound."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     palm = manikin.frame_pose(q, "right_palm").translation
     a = hqp.make_task("translation", "right_palm", target=palm + [0.1, 0, 0])
     b = hqp.make_task("translation", "right_palm", target=palm + [0, 0.1, 0])
@@ -136,7 +137,7 @@ def test_infeasible_hard_level_raises_no_solution_found(manikin):
 
 def test_options_are_validated(manikin):
     """Bad weights, a metric or a null-space term are rejected with InvalidInputError."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     stack = [[t] for t in paper_tasks(manikin, q)]
     scheme = hqp.make_scheme("placo", manikin, stack, weights=[1.0, 0.5])
     assert scheme.level_weights == [1.0, 1.0, 0.5]
@@ -196,7 +197,7 @@ def test_manikin_7cm_reach_with_soft_gaze_converges_as_hqp_does(manikin, directi
     ignored the eye's own motion: the hand oscillated by cm, or the QP
     turned infeasible.) The gaze converges too, and joint limits hold.
     """
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     palm = manikin.frame_pose(q, "right_palm").translation
     d = np.asarray(direction, dtype=float)
     target = palm + 0.07 * d / np.linalg.norm(d)
@@ -206,7 +207,7 @@ def test_manikin_7cm_reach_with_soft_gaze_converges_as_hqp_does(manikin, directi
     assert np.flatnonzero(history[:, 0] < 1e-3).size > 0
     assert history[-1, 0] < 1e-6 and history[-1, 1] < 1e-4
     assert manikin.limit_violation(q).max() <= 1e-9
-    _, _, ref = _reach(manikin, "hqp", [T, G], hqp.manikin_rest_configuration(manikin), 20)
+    _, _, ref = _reach(manikin, "hqp", [T, G], hqp.human.rest_configuration(manikin), 20)
     assert ref[-1, 0] < 1e-6 and ref[-1, 1] < 1e-4  # the same end as hqp
 
 
@@ -218,7 +219,7 @@ def test_packaged_urdf_with_meshes_loads_and_reaches():
     pose = robot.frame_pose(q, "tool0")
     T = hqp.make_task("translation", "tool0", target=pose.translation + [0.05, -0.04, 0.03])
     O = hqp.make_task("orientation", "tool0",
-                      target=pose.rotation @ hqp.geometry.exp3([0.1, 0.0, 0.2]))
+                      target=pose.rotation @ hqp.human.geometry.exp3([0.1, 0.0, 0.2]))
     _, q, history = _reach(robot, "placo", [T, O], q, 15)
     assert history[-1, 0] < 1e-8 and history[-1, 1] < 1e-6
     assert robot.limit_violation(q).max() <= 1e-9

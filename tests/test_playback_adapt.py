@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 import hqp
+import hqp.human
 from hqp.errors import HqpError, InvalidInputError, ShapeError
-from hqp.geometry import exp3
-from hqp.metrics import linearity_index
-from hqp.playback import (
+from hqp.human.geometry import exp3
+from hqp.human.metrics import linearity_index
+from hqp.human.playback import (
     PLAYBACK_SEGMENTS,
     SegmentNotFound,
     UntrackedSegmentError,
@@ -45,7 +46,7 @@ FRAMES = 50
 # ------------------------------------------------------------------ fixtures
 def simulate_reach(robot: hqp.Robot, frames: int = FRAMES) -> np.ndarray:
     """A short closed-loop reach of the right hand by the stack scheme, q of shape (k, nq)."""
-    q = hqp.manikin_rest_configuration(robot)
+    q = hqp.human.rest_configuration(robot)
     palm0 = robot.frame_pose(q, "right_palm").translation
     hand0 = robot.frame_pose(q, "right_hand").rotation
     target = palm0 + np.array([0.25, 0.10, 0.08])  # [m] forward, inwards, up
@@ -66,13 +67,13 @@ def simulate_reach(robot: hqp.Robot, frames: int = FRAMES) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def original():
-    robot = hqp.manikin(stature=1.85)
+    robot = hqp.human.manikin(stature=1.85)
     return robot, simulate_reach(robot)
 
 
 @pytest.fixture(scope="module")
 def small():
-    return hqp.manikin(stature=1.65)
+    return hqp.human.manikin(stature=1.65)
 
 
 @pytest.fixture(scope="module")
@@ -168,7 +169,7 @@ def test_first_frame_calibration_absorbs_axis_offsets(original, small):
 def test_hqp_scheme_keeps_joint_limits(original):
     """With scheme='hqp' the play-back stays inside joint limits the stack scheme overruns."""
     robot, q = original
-    narrow = hqp.manikin(stature=1.65,
+    narrow = hqp.human.manikin(stature=1.65,
                          ranges={"right_shoulder_flexion": (np.radians(-30), np.radians(20))})
     rots = segment_rotations(robot, q, PLAYBACK_SEGMENTS)
     assert adapt(narrow, rots, scheme="stack").limit_violations.count > 0
@@ -181,9 +182,9 @@ def test_hqp_scheme_keeps_joint_limits(original):
 # ------------------------------------------------------------------ recording
 def test_recording_of_a_simulation_matches_simulate(small):
     """recording_from_trajectory on a simulate() run gives its hand path and singular values."""
-    from hqp.simulate import Waypoint, reach, simulate
+    from hqp.human.simulate import Waypoint, reach, simulate
 
-    q0 = hqp.manikin_rest_configuration(small)
+    q0 = hqp.human.rest_configuration(small)
     p0 = small.frame_pose(q0, "right_palm").translation
     R0 = small.frame_pose(q0, "right_hand").rotation
     p1 = p0 + np.array([0.2, 0.05, 0.1])
@@ -322,7 +323,7 @@ def vendored():
 
 def test_lab_angle_applies_sign_and_static_zero():
     """lab = sign * (q - static) for zero="static", sign * q for zero="none"."""
-    from hqp.playback import UE_ADL_ANGLES, LabAngle, lab_angle
+    from hqp.human.playback import UE_ADL_ANGLES, LabAngle, lab_angle
 
     pron = UE_ADL_ANGLES["forearm pronation-supination"]
     assert pron.sign == -1.0 and pron.zero == "static" and pron.twist == "forearm"

@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from hqp.errors import CaptureFormatError, MarkerMissingError
-from hqp.playback import (
+from hqp.human.playback import (
     AnatomicalFrames,
     BvhMotion,
     MarkerData,

@@ -7,6 +7,7 @@ import pytest
 from conftest import REPO, installed_example
 
 import hqp
+import hqp.human
 
 PLUGIN = REPO / "examples" / "custom_task_plugin"
 
@@ -21,7 +22,7 @@ def installed_plugin(tmp_path_factory):
 def test_outside_plugin_is_discovered_and_used(installed_plugin, manikin):
     """After pip install the example task is listed, built by name and solved in a stack."""
     assert "frame_height" in hqp.available_tasks()
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     z0 = manikin.frame_pose(q, "right_palm").translation[2]
     height = hqp.make_task("frame_height", "right_palm", height=z0 + 0.05)
     gaze = hqp.make_task("gaze", "head", target=[0.5, 0.0, 0.3])

@@ -12,6 +12,7 @@ import pytest
 from conftest import FlakyBackend, far_reach
 
 import hqp
+import hqp.human
 
 
 def in_bounds(result):
@@ -140,9 +141,9 @@ import hqp
 def closed_loop_hash(seed=7, steps=300):
     """A seeded closed-loop run on the manikin: 3 levels toward far targets (joints reach
     their limits); the sha256 of the dq sequence."""
-    robot = hqp.manikin()
+    robot = hqp.human.manikin()
     rng = np.random.default_rng(seed)
-    q = hqp.manikin_rest_configuration(robot)
+    q = hqp.human.rest_configuration(robot)
     right = robot.frame_pose(q, "right_palm").translation
     left = robot.frame_pose(q, "left_palm").translation
     T = hqp.make_task("translation", "right_palm", target=right + [0.9, -0.4, 0.5]

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import hqp
+import hqp.human
 from hqp import registry
 from hqp.executors.compiled import cascade as kernel
 from hqp.filtering import BUILTIN_PROFILES, PROFILES, step_profile
@@ -102,7 +103,7 @@ def test_explicit_scheme_registration(manikin):
 
     hqp.register_scheme("my_stack_test", MyStack)
     try:
-        q = hqp.manikin_rest_configuration(manikin)
+        q = hqp.human.rest_configuration(manikin)
         scheme = hqp.make_scheme("my_stack_test", manikin,
                                  [[hqp.make_task("posture", target=q)]])
         assert isinstance(scheme, MyStack)
@@ -126,7 +127,7 @@ def test_registered_backend_is_used_by_solve_levels(counting, rng):
 
 def test_registered_backend_is_used_by_make_scheme(counting, manikin):
     """make_scheme("hqp", robot, stack, backend=name) builds the registered back-end."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     palm = manikin.frame_pose(q, "right_palm").translation
     hand = hqp.make_task("translation", "right_palm", target=palm + [1.0, -0.3, 0.2])
     scheme = hqp.make_scheme("hqp", manikin, [[hand]], backend=counting, active_set=False)

@@ -7,6 +7,7 @@ import pytest
 from conftest import REPO, installed_example
 
 import hqp
+import hqp.human
 
 PLUGIN = REPO / "examples" / "dls_scheme_plugin"
 
@@ -21,7 +22,7 @@ def installed_scheme(tmp_path_factory):
 def test_outside_scheme_runs_through_make_scheme(installed_scheme, manikin):
     """Listed after install, built by name, and it reaches a hand target in closed loop."""
     assert "dls" in hqp.available_schemes()
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     target = manikin.frame_pose(q, "right_palm").translation + [0.05, -0.03, 0.04]
     hand = hqp.make_task("translation", "right_palm", target=target, gain=0.5)
     scheme = hqp.make_scheme("dls", manikin, [[hand]], damping=0.01)

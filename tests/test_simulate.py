@@ -1,4 +1,4 @@
-"""Tests of hqp.simulate (trajectories, closed loop, Recording) and the movement metrics."""
+"""Tests of hqp.human.simulate (trajectories, closed loop, Recording) and the movement metrics."""
 
 from __future__ import annotations
 
@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 import hqp
-from hqp import geometry as geo
-from hqp import metrics
-from hqp.simulate import (
+import hqp.human
+from hqp.human import geometry as geo
+from hqp.human import metrics
+from hqp.human.simulate import (
     Movement,
     Recording,
     SimulationError,
@@ -35,12 +36,12 @@ PALM_DOWN = np.diag([1.0, -1.0, -1.0])
 
 @pytest.fixture(scope="module")
 def robot():
-    return hqp.manikin(stature=1.75)
+    return hqp.human.manikin(stature=1.75)
 
 
 @pytest.fixture(scope="module")
 def q0(robot):
-    return hqp.manikin_rest_configuration(robot)
+    return hqp.human.rest_configuration(robot)
 
 
 def make_tasks():

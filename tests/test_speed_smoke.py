@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import hqp
+import hqp.human
 from hqp_benchmarks import speed
 from hqp_benchmarks.speed import chain, look_at, problems, profile, solvers
 
@@ -115,8 +116,8 @@ def test_look_at_task_jacobian_matches_finite_differences():
     pink = pytest.importorskip("pink")
     import hqp
 
-    robot = hqp.manikin()
-    q = hqp.manikin_rest_configuration(robot)
+    robot = hqp.human.manikin()
+    q = hqp.human.rest_configuration(robot)
     task = look_at.LookAtTask("head", cost=1.0, roll=0.1)
     task.set_target([0.5, -0.2, 0.1])
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import hqp
+import hqp.human
 
 
 def random_levels(rng, n=12, dims=(3, 3, 3), filt=hqp.Filter()):
@@ -89,14 +90,14 @@ def conflicting_manikin_stack(robot, q):
     pose = robot.frame_pose(q, "right_palm")
     T = hqp.make_task("translation", "right_palm", target=pose.translation + [0.15, 0.1, 0.1])
     O = hqp.make_task("orientation", "right_hand",
-                      target=pose.rotation @ hqp.geometry.exp3([0.0, 0.8, 0.4]))
+                      target=pose.rotation @ hqp.human.geometry.exp3([0.0, 0.8, 0.4]))
     P = hqp.make_task("posture", target=robot.neutral())
     return T, O, P
 
 
 def test_manikin_level_three_does_not_disturb_level_one(manikin):
     """On the manikin, the corrected stack keeps level 1; the paper's literal one does not."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     T, O, P = conflicting_manikin_stack(manikin, q)
     manikin.update(q)
     J1 = T.compute(manikin).jacobian

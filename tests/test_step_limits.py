@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import hqp
+import hqp.human
 from hqp.limits import DEFAULT_MAX_JOINT_STEP
 
 SCHEMES = ["global", "stack", "hqp"]
@@ -23,7 +24,7 @@ def reach(robot, q, offset, gain=1.0, gaze_below=0.0):
 def test_speed_and_acceleration_bounds_hold_toward_moving_targets(manikin):
     """500 hqp steps, dt = 0.01, a_max given: |δq| ≤ v_max dt and |δq − δq_prev| ≤ a_max dt²."""
     dt, a_max = 0.01, 20.0
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     T, G, start = reach(manikin, q, [0.0, 0.0, 0.0])
     scheme = hqp.make_scheme("hqp", manikin, [[T], [G]], dt=dt, a_max=a_max)
     vdt = manikin.velocity_limit * dt
@@ -78,7 +79,7 @@ def test_acceleration_wins_when_the_previous_step_heads_in_too_fast(manikin):
     δq_prev − a_max dt² (kind "acceleration"), never past the limit itself."""
     dt, a_max = 0.01, 20.0
     b = hqp.StepBounds(manikin, dt=dt, a_max=a_max, v_max=10.0)
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     j = int(np.flatnonzero(b.q_index >= 0)[3])
     A = a_max * dt * dt
     q[b.q_index[j]] = b.q_max[j] - 0.02
@@ -98,7 +99,7 @@ def test_acceleration_wins_when_the_previous_step_heads_in_too_fast(manikin):
 def test_v_max_given_and_free_flyer_unbounded(manikin):
     """v_max= overrides the URDF; a_max without dt is refused."""
     b = hqp.StepBounds(manikin, dt=0.1, v_max=0.2, max_joint_step=None)
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     lo, hi = b(q)
     assert np.all(hi <= 0.02 + 1e-15) and np.all(lo >= -0.02 - 1e-15)
     with pytest.raises(hqp.InvalidInputError, match="dt"):
@@ -137,7 +138,7 @@ def test_starts_outside_the_limits_return_monotonically(manikin):
 @pytest.mark.parametrize("far", [1e300, -1e300, 1e-300])
 def test_absurd_targets_give_bounded_finite_steps(manikin, name, far):
     """A target of ±1e300 (or 1e-300) gives a finite step with |δq| ≤ max_joint_step."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     T = hqp.make_task("translation", "right_palm", target=[far, far, far])
     O = hqp.make_task("orientation", "right_hand",
                       target=manikin.frame_pose(q, "right_hand").rotation)
@@ -152,7 +153,7 @@ def test_absurd_targets_give_bounded_finite_steps(manikin, name, far):
 @pytest.mark.parametrize("name", SCHEMES)
 def test_absurd_configuration_names_the_joint(manikin, name):
     """|q| > 1e6 or NaN on a joint raises ConfigurationError naming it."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     T, _, _ = reach(manikin, q, [0.05, 0.0, 0.0])
     scheme = hqp.make_scheme(name, manikin, [[T]])
     joint = manikin.joint_names[4]
@@ -165,7 +166,7 @@ def test_absurd_configuration_names_the_joint(manikin, name):
 
 def test_analytic_schemes_report_their_limit_excess(manikin):
     """stack keeps its δq and reports how far it leaves the bounds hqp would use."""
-    q = hqp.manikin_rest_configuration(manikin)
+    q = hqp.human.rest_configuration(manikin)
     T, G, _ = reach(manikin, q, [0.15, 0.1, 0.1])
     stack = hqp.make_scheme("stack", manikin, [[T], [G]])
     stack.set_step_limits(dt=0.01)
@@ -191,7 +192,7 @@ def test_reach_from_rest_never_moves_the_hand_further_away(manikin, name, gain):
     """The 7 cm reach with gaze below it, and 20 random reachable targets 7–20 cm away:
     the hand is never further from its target than at the start."""
     rng = np.random.default_rng(4)
-    q0 = hqp.manikin_rest_configuration(manikin)
+    q0 = hqp.human.rest_configuration(manikin)
     offsets = [np.array([0.07, 0.0, 0.0])]
     while len(offsets) < 21:
         d = rng.normal(size=3)
@@ -209,7 +210,7 @@ def test_predicted_vs_achieved_check_scales_the_first_step_of_a_bad_reach(maniki
     hand): the check halves the gaze level's δX (the translation level agrees) and the hand
     gets closer; without the check (linearity_ratio=None) the step is the old one."""
     rng = np.random.default_rng(4)
-    q0 = hqp.manikin_rest_configuration(manikin)
+    q0 = hqp.human.rest_configuration(manikin)
     offsets = [np.array([0.07, 0.0, 0.0])]  # the draws of the test above
     while len(offsets) < 3:
         d = rng.normal(size=3)

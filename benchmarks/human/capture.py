@@ -8,7 +8,7 @@ fingertip low-passed at 10 Hz as the lab did). Captured metrics:
 * DI and dr_max of the hand cluster's orientation (the ``hand`` segment);
 * duration (offset − onset) / rate [s].
 
-The play-back (:func:`hqp.playback.adapt`, thorax held still, every path in
+The play-back (:func:`hqp.human.playback.adapt`, thorax held still, every path in
 the subject world, i.e. the static thorax frame: x forward, y left, z up)
 gives the simulation its start posture (at onset) and its end hand pose
 (at offset), with the head aimed at the reach target (the capture has no
@@ -28,8 +28,9 @@ from pathlib import Path
 import numpy as np
 
 import hqp
-from hqp import metrics
-from hqp.playback import (
+import hqp.human
+from hqp.human import metrics
+from hqp.human.playback import (
     adapt,
     manikin_for_subject,
     read_subject_info,

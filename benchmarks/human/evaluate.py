@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 import hqp
-from hqp import metrics
+from hqp.human import metrics
 
 from .capture import CapturedReach, capture_reach, subject_robot
 from .compare import arm_joints, in_frame, joint_rms_deg, path_distance, resample_arc_length

@@ -35,8 +35,9 @@ from typing import Any
 import numpy as np
 
 import hqp
-from hqp.simulate import Movement, Waypoint, reach, simulate
-from hqp.trajectories import hold_trajectory
+import hqp.human
+from hqp.human.simulate import Movement, Waypoint, reach, simulate
+from hqp.human.trajectories import hold_trajectory
 
 from ..runs import RunSpec, Settings, build_scheme, level_filters, load_settings
 from ..scenario import Tasks

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import hqp
+import hqp.human
 from hqp.robot import example_robot_urdf
 
 
@@ -63,7 +64,8 @@ def _panda_locked(names: list[str]) -> list[str]:
 
 
 ROBOTS: dict[str, RobotSpec] = {spec.name: spec for spec in (
-    RobotSpec("manikin", hqp.manikin, (("right_palm", "right_hand"), ("left_palm", "left_hand")),
+    RobotSpec("manikin", hqp.human.manikin,
+              (("right_palm", "right_hand"), ("left_palm", "left_hand")),
               "head"),
     RobotSpec("ur5", _urdf("ur_description/urdf/ur5_joint_limited_robot.urdf"),
               (("tool0", "tool0"),), "tool0", sight=(0.0, 0.0, 1.0), up=(1.0, 0.0, 0.0)),

@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
+import hqp.human
 from hqp.robot import example_robot_urdf
 
 from .chain import chain_axis, chain_model, chain_urdf
@@ -109,8 +110,8 @@ def manikin_problem(horizon: int, swing: float = 1.0) -> Problem:
             joint limits reached now and then; :data:`SWING_AT_LIMITS`: the
             wrist and forearm work at their limits most of the time).
     """
-    robot = hqp.manikin()
-    q0 = hqp.manikin_rest_configuration(robot)
+    robot = hqp.human.manikin()
+    q0 = hqp.human.rest_configuration(robot)
     k = np.arange(horizon)
     offset, rotvec = _figure(k)
     offset = 0.1 * offset

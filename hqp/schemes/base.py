@@ -202,7 +202,7 @@ class Scheme(abc.ABC):
                  executor: str = "compiled"):
         if robot is not None and not isinstance(robot, Robot):
             raise InvalidInputError(f"robot must be an hqp.Robot, got {type(robot).__name__}; "
-                                    "use hqp.Robot.from_urdf(path) or hqp.manikin()")
+                                    "use hqp.Robot.from_urdf(path) or hqp.human.manikin()")
         self.robot = robot
         if robot is None:
             self.stack = None

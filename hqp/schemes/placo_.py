@@ -165,7 +165,8 @@ class PlacoScheme(Scheme):
         if robot.urdf is None:
             raise ModelError("the placo scheme needs the robot's URDF text (robot.urdf), and this "
                              "robot has none (built from a pinocchio model); build it with "
-                             "hqp.Robot.from_urdf(path), from_urdf_string(text) or hqp.manikin()")
+                             "hqp.Robot.from_urdf(path), from_urdf_string(text) or "
+                             "hqp.human.manikin()")
         model = robot.model
         bad = [model.names[j] for j in range(1, model.njoints)
                if model.joints[j].nq != 1 or model.joints[j].nv != 1]

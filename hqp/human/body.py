@@ -440,7 +440,7 @@ def rest_configuration(robot: Robot) -> np.ndarray:
         raise ModelError(
             f"rest_configuration needs the manikin's joints; this robot lacks "
             f"{', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}; "
-            "build the robot with hqp.manikin.manikin()"
+            "build the robot with hqp.human.manikin.manikin()"
         )
     q = robot.neutral()
     for name, value in REST_POSTURE.items():

@@ -24,7 +24,7 @@ import numpy as np
 from scipy.linalg import solve_triangular
 
 from hqp.errors import BoundsError, InvalidInputError, NonFiniteError, ShapeError
-from hqp.geometry import (
+from hqp.human.geometry import (
     _as_array,
     _as_rotations,
     _as_vector,
@@ -157,7 +157,7 @@ def max_orientation_deviation(
         start: Start orientation ``(3, 3)``; default ``rotations[0]``.
         end: End orientation ``(3, 3)``; default ``rotations[-1]``.
         metric: ``"angle"`` [rad], ``"frobenius"`` (√2·angle) or
-            ``"nuclear"`` (2·angle); see :func:`hqp.geometry.rotation_distance`.
+            ``"nuclear"`` (2·angle); see :func:`hqp.human.geometry.rotation_distance`.
 
     Returns:
         dr_max in the chosen metric. If start == end, the largest distance
@@ -177,7 +177,7 @@ def deviation_index(
     """Deviation index DI = dr_max / DT of an orientation path (paper eq. 8).
 
     dr_max is the largest distance from the path to the geodesic arc between
-    the end orientations (closed form, :func:`hqp.geometry.distance_to_geodesic`)
+    the end orientations (closed form, :func:`hqp.human.geometry.distance_to_geodesic`)
     and DT the distance between the ends. Both use the same ``metric``, so
     the choice cancels: "angle", "frobenius" and "nuclear" give the same DI.
 

@@ -1,16 +1,16 @@
 """Motion-capture play-back: capture readers and segment orientations.
 
-* :mod:`hqp.playback.vicon`: Vicon "Trajectories" CSV exports
+* :mod:`hqp.human.playback.vicon`: Vicon "Trajectories" CSV exports
   (:func:`read_vicon_csv` -> :class:`MarkerData`, metres, NaN in gaps),
   gap filling, the UE-ADL lab angles and subject sheet.
-* :mod:`hqp.playback.bvh`: BVH files (:func:`read_bvh`, :func:`write_bvh`,
+* :mod:`hqp.human.playback.bvh`: BVH files (:func:`read_bvh`, :func:`write_bvh`,
   :func:`bvh_from_rotations`) and their forward kinematics.
-* :mod:`hqp.playback.segments`: anatomical segment frames from marker
+* :mod:`hqp.human.playback.segments`: anatomical segment frames from marker
   clusters calibrated on a static trial (:func:`segment_orientations`), in
   the axis convention of the manikin (documented there).
 """
 
-from hqp.playback.adapt import (
+from hqp.human.playback.adapt import (
     DEFAULT_FILTER,
     PLAYBACK_SEGMENTS,
     PlaybackResult,
@@ -24,9 +24,9 @@ from hqp.playback.adapt import (
     segment_frame,
     segment_rotations,
 )
-from hqp.playback.bvh import BVH_CHANNELS, BvhMotion, bvh_from_rotations, read_bvh, write_bvh
-from hqp.playback.conventions import UE_ADL_ANGLES, LabAngle, lab_angle
-from hqp.playback.segments import (
+from hqp.human.playback.bvh import BVH_CHANNELS, BvhMotion, bvh_from_rotations, read_bvh, write_bvh
+from hqp.human.playback.conventions import UE_ADL_ANGLES, LabAngle, lab_angle
+from hqp.human.playback.segments import (
     HQP_TO_ISB,
     SEGMENTS,
     AnatomicalFrame,
@@ -39,7 +39,7 @@ from hqp.playback.segments import (
     rigid_fit,
     segment_orientations,
 )
-from hqp.playback.vicon import (
+from hqp.human.playback.vicon import (
     GapReport,
     MarkerData,
     SubjectNotFound,

@@ -54,7 +54,7 @@ def _pyplot():
     try:
         import matplotlib
     except ImportError as exc:
-        raise ImportError("hqp.viz figures need matplotlib, which is not installed; install "
+        raise ImportError("hqp.human.viz figures need matplotlib, which is not installed; install "
                           "it with `pip install matplotlib` (or `pip install hqp[plot]`)") from exc
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
@@ -311,7 +311,7 @@ def _meshcat():
         import umsgpack
         from meshcat.path import Path
     except ImportError as exc:
-        raise ImportError("hqp.viz animations need meshcat, which is not installed; install "
+        raise ImportError("hqp.human.viz animations need meshcat, which is not installed; install "
                           "it with `pip install meshcat` (or `pip install hqp[bench]`)") from exc
     return geometry, commands, animation, Path, umsgpack
 

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from hqp import metrics
 from hqp.errors import InvalidInputError
+from hqp.human import metrics
 from hqp.robot import Robot
 from hqp.task import Task
 
@@ -109,7 +109,7 @@ class Recording:
     def movement_spans(self) -> list[tuple[int, int]]:
         """(first, last) row of each movement, last inclusive.
 
-        See :func:`hqp.metrics.movement_spans`.
+        See :func:`hqp.human.metrics.movement_spans`.
         """
         return metrics.movement_spans(self.movement, len(self.movement_names))
 
@@ -133,7 +133,7 @@ class Recording:
 
     def deviation(self, movement: int | str, reference: str = "line",
                   tol: float = 1e-9) -> metrics.PathDeviation:
-        """LI and DI of one movement (:func:`hqp.metrics.path_deviation`).
+        """LI and DI of one movement (:func:`hqp.human.metrics.path_deviation`).
 
         Args:
             movement: Index or name.

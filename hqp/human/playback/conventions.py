@@ -9,7 +9,7 @@ is compared with and how the manikin's angle is turned into the lab's:
 value in the played-back static trial (``zero="static"``) or 0
 (``zero="none"``), and ``twist`` names the forearm-twist source of the
 play-back it is read from (``pronation=`` of
-:func:`hqp.playback.segment_orientations`).
+:func:`hqp.human.playback.segment_orientations`).
 
 How the entries were established (ADL001 and ADL002, all 40 reaching trials,
 ``python -m hqp_benchmarks playback --data ../shared/data/ue-adl --subjects

@@ -9,8 +9,8 @@ scheme is asked for δq with the tasks' own gains (keep them at 1, see
 :class:`hqp.Task`). After the last step a short *settle* phase holds the final
 targets until every task error is below a tolerance, for at most a few steps.
 
-Trajectories are in :mod:`hqp.trajectories` and the recording in
-:mod:`hqp.recording`; both are re-exported here.
+Trajectories are in :mod:`hqp.human.trajectories` and the recording in
+:mod:`hqp.human.recording`; both are re-exported here.
 """
 
 from __future__ import annotations
@@ -22,11 +22,8 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from hqp.errors import HqpError, InvalidInputError
-from hqp.problem import StepProblem
-from hqp.recording import Recording, _Buffers, _finish, record_kinematics
-from hqp.robot import Robot
-from hqp.task import Task
-from hqp.trajectories import (
+from hqp.human.recording import Recording, _Buffers, _finish, record_kinematics
+from hqp.human.trajectories import (
     Movement,
     TaskTrajectory,
     Waypoint,
@@ -38,6 +35,9 @@ from hqp.trajectories import (
     steps_for_distance,
     straight_line_trajectory,
 )
+from hqp.problem import StepProblem
+from hqp.robot import Robot
+from hqp.task import Task
 
 __all__ = [
     "Movement",

@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from hqp import geometry
 from hqp.errors import InvalidInputError
+from hqp.human import geometry
 from hqp.task import Task
 
 

@@ -98,7 +98,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from hqp.errors import InvalidInputError, MarkerMissingError, ShapeError
-from hqp.playback.vicon import MarkerData, fill_gaps
+from hqp.human.playback.vicon import MarkerData, fill_gaps
 
 __all__ = [
     "HQP_TO_ISB",

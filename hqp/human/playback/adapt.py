@@ -34,7 +34,7 @@ hand       ``<side>_hand``
 ========== ====================
 
 Calibration (``calibration``): the capture's segment axes are assumed to be
-the manikin's segment axes (true for :mod:`hqp.playback.segments`, which
+the manikin's segment axes (true for :mod:`hqp.human.playback.segments`, which
 builds them in the manikin's convention) unless an offset is given. A
 per-segment offset ``R_off_s`` is a fixed rotation in the segment's own frame
 (right-multiplied), absorbing a different axis convention or a systematic
@@ -67,9 +67,9 @@ from hqp.errors import (
     ShapeError,
 )
 from hqp.filtering import Filter
-from hqp.metrics import LimitViolations, joint_limit_violations
-from hqp.playback.bvh import BvhMotion, bvh_from_rotations
-from hqp.playback.segments import SegmentOrientations
+from hqp.human.metrics import LimitViolations, joint_limit_violations
+from hqp.human.playback.bvh import BvhMotion, bvh_from_rotations
+from hqp.human.playback.segments import SegmentOrientations
 from hqp.registry import make_scheme, make_task
 from hqp.robot import Robot
 from hqp.stack import Level, Stack
@@ -201,8 +201,8 @@ def manikin_bvh(robot: Robot, q_traj: np.ndarray, rate: float,
         order: Euler channel order of the file.
 
     Returns:
-        The :class:`~hqp.playback.BvhMotion` (write it with
-        :func:`~hqp.playback.write_bvh`).
+        The :class:`~hqp.human.playback.BvhMotion` (write it with
+        :func:`~hqp.human.playback.write_bvh`).
 
     Raises:
         SegmentNotFound: An unknown segment.
@@ -249,12 +249,12 @@ def manikin_for_subject(info: Mapping[str, object] | None = None,
     """A manikin sized for a subject.
 
     Args:
-        info: Subject metadata, e.g. :func:`hqp.playback.read_subject_info`'s
+        info: Subject metadata, e.g. :func:`hqp.human.playback.read_subject_info`'s
             dict: ``height`` [m] gives the stature, ``mass`` [kg] the body
             mass, ``gender`` ("F"/"M") the de Leva table. Missing or empty
             entries fall back to the manikin defaults.
         stature: Stature [m]; overrides ``info["height"]``.
-        **kwargs: Passed on to :func:`hqp.manikin` (e.g. ``ranges``).
+        **kwargs: Passed on to :func:`hqp.human.manikin` (e.g. ``ranges``).
 
     Returns:
         The manikin. Play-back matches orientations only, so the stature
@@ -263,7 +263,7 @@ def manikin_for_subject(info: Mapping[str, object] | None = None,
     Raises:
         InvalidInputError: No stature in either argument.
     """
-    from hqp.manikin import manikin
+    from hqp.human.body import manikin
 
     info = dict(info or {})
     height = stature if stature is not None else info.get("height")
@@ -300,7 +300,7 @@ class PlaybackResult:
         iterations: Steps taken per frame, shape (k,), int.
         converged: Whether max|dq| reached the tolerance, boolean (k,).
         limit_violations: Joint-limit violations along ``q``
-            (:func:`hqp.metrics.joint_limit_violations`).
+            (:func:`hqp.human.metrics.joint_limit_violations`).
         rate: Frame rate [Hz], or None when unknown.
         side: "right" or "left".
         scheme: The scheme name.
@@ -522,7 +522,7 @@ def _initial(robot: Robot, initial) -> np.ndarray:
     if initial is not None:
         return robot.check_configuration(initial).copy()
     try:
-        from hqp.manikin import rest_configuration
+        from hqp.human.body import rest_configuration
 
         return rest_configuration(robot)
     except HqpError:  # not a manikin: start from the neutral posture
@@ -562,7 +562,7 @@ def adapt(
             the frames of :func:`segment_frame` works.
         orientations: Segment -> world rotations (k, 3, 3), columns the
             segment axes in the manikin's convention, NaN where untracked; or
-            a :class:`~hqp.playback.SegmentOrientations` (its side and rate
+            a :class:`~hqp.human.playback.SegmentOrientations` (its side and rate
             are used, its ``shoulder`` entry is left out: the manikin has no
             shoulder girdle). Use ``world="subject"`` there so the capture's
             world is the manikin's.
@@ -710,9 +710,9 @@ _FOLLOWING = ("translation", "orientation")
 def recording_from_trajectory(robot: Robot, q_traj: np.ndarray, rate: float,
                               tasks: Stack | Sequence, *, follow: Iterable[Task] | None = None,
                               W=None, name: str = "playback"):
-    """A :class:`hqp.simulate.Recording` of a given joint trajectory (e.g. a play-back).
+    """A :class:`hqp.human.simulate.Recording` of a given joint trajectory (e.g. a play-back).
 
-    Computes, row by row, what :func:`hqp.simulate.simulate` records for a
+    Computes, row by row, what :func:`hqp.human.simulate.simulate` records for a
     state (hand pose, gaze point, task errors, per-level and global singular
     values, manipulability), so a played-back capture and a simulation are
     analysed by the same code. Differences, since no scheme drove the motion:
@@ -747,7 +747,7 @@ def recording_from_trajectory(robot: Robot, q_traj: np.ndarray, rate: float,
         InvalidInputError: A bad rate, or ``follow`` names a task not in the stack.
         TargetNotSet: A held task has no target.
     """
-    from hqp.simulate import Recording, record_kinematics
+    from hqp.human.simulate import Recording, record_kinematics
 
     q_traj = _trajectory(robot, q_traj)
     if not (np.isfinite(rate) and rate > 0):
