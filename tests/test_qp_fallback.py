@@ -136,6 +136,7 @@ _LOOP = '''
 import hashlib
 import numpy as np
 import hqp
+import hqp.human
 
 
 def closed_loop_hash(seed=7, steps=300):
