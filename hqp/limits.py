@@ -26,19 +26,20 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from hqp.errors import ConfigurationError, InvalidInputError, NonFiniteError
+from hqp.errors import ConfigurationError, InvalidInputError, NonFiniteError, ShapeError
 from hqp.robot import Robot
 
 DEFAULT_LIMIT_GAIN = 0.5
 """Default ``k_lim``: half the remaining distance per step at most."""
 
 DEFAULT_MAX_JOINT_STEP = 0.5
-"""Default trust region on the joint step [rad (or m) per joint per step].
+"""Default trust region on the joint step [rad (or m) per tangent coordinate per step].
 
-Applies to every joint with one q entry per dof (revolute, prismatic); 0.5 rad
-is far beyond a step that the linearisation still describes, so it binds only
-on absurd requests (a target 1e300 away) and on the first steps of very large
-ones. ``math.inf`` (or None) disables it."""
+Applies to every tangent coordinate but a free-flyer's (revolute, prismatic,
+continuous, planar, spherical joints; the free-flyer has its own, optional
+``max_base_step``); 0.5 rad is far beyond a step that the linearisation still
+describes, so it binds only on absurd requests (a target 1e300 away) and on
+the first steps of very large ones. ``math.inf`` (or None) disables it."""
 
 SANE_CONFIGURATION = 1e6
 """Largest ``|q_j|`` [rad or m] accepted for a one-dof joint (:func:`check_sane_configuration`)."""
@@ -82,12 +83,16 @@ def check_sane_configuration(robot: Robot, q: np.ndarray, bound: float = SANE_CO
 
 
 def _per_dof(value, n: int, what: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{what} must be a scalar or an array of {n} floats (one per "
+                                f"velocity coordinate), got {value!r:.60}") from None
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     if arr.shape != (n,):
-        raise InvalidInputError(f"{what} must be a scalar or an array of shape ({n},) (one per "
-                                f"velocity coordinate), got shape {arr.shape}")
+        raise ShapeError(f"{what} must be a scalar or an array of shape ({n},) (one per "
+                         f"velocity coordinate, nv={n}), got shape {arr.shape}")
     if np.any(np.isnan(arr)) or np.any(arr <= 0):
         raise InvalidInputError(f"{what} must be > 0 (inf for none), got {arr}")
     return arr
@@ -125,8 +130,25 @@ class StepBounds:
        bound, never past the limit itself (``d``, not ``k_lim d``), never
        further out of the range.
 
-    Joints with ``nq ≠ nv`` (free-flyer, continuous joints) get no position,
-    speed or trust-region bound unless ``v_max`` / ``a_max`` name them.
+    Every bound is on the step δq in the tangent space (one entry per
+    velocity coordinate), for every kind of joint:
+
+    * revolute and prismatic joints (one q entry per dof): all four rules;
+    * continuous joints (q a unit (cos θ, sin θ), one dof) and planar joints
+      (q = (x, y, cos θ, sin θ), tangent (v_x, v_y, ω) in the joint's frame):
+      no position limits, but the speed bound (``v_max dt``; the URDF's
+      velocity limit by default), the trust region (``max_joint_step`` on each
+      tangent coordinate) and the acceleration bound;
+    * spherical joints (q a unit quaternion, tangent the rotation vector's
+      three coordinates in the joint's frame): the same, a box on each of the
+      three coordinates (so the rotation of one step is at most
+      ``√3 · max_joint_step``);
+    * free-flyers (a floating base, tangent pinocchio's local twist
+      (v, ω)): speed and acceleration bounds only where ``v_max`` / ``a_max``
+      give finite ones, and the trust region ``max_base_step`` =
+      ``(translation [m], rotation [rad])`` per tangent coordinate when given
+      (off by default: a floating base is usually held by contact tasks, not
+      by a step limit).
 
     Args:
         robot: The robot; joints with one q entry per dof and finite limits
@@ -136,24 +158,28 @@ class StepBounds:
             (and acceleration limits when ``a_max`` is given).
         v_max: Speed limits [rad/s or m/s], scalar or (nv,); None: the
             URDF's ``<limit velocity>`` (:attr:`hqp.Robot.velocity_limit`,
-            inf where the URDF gives none) on the one-dof joints.
+            per tangent coordinate, inf where the URDF gives none).
         a_max: Acceleration limits [rad/s² or m/s²], scalar or (nv,), or
             None (none). Needs ``dt``.
         max_joint_step: Trust region ``|δq_j| ≤ max_joint_step`` [rad or m
-            per step] on the one-dof joints (:data:`DEFAULT_MAX_JOINT_STEP`);
-            None or inf: none.
+            per step] on every tangent coordinate but a free-flyer's
+            (:data:`DEFAULT_MAX_JOINT_STEP`); None or inf: none.
         position_limits: False to drop the position bounds (speed,
             acceleration and trust region stay).
+        max_base_step: Trust region of the free-flyer's tangent coordinates,
+            ``(translation, rotation)`` [m, rad per step] or one value for
+            both; None (default): none.
 
     Raises:
         InvalidInputError: A gain, time step or limit out of range, or
             ``a_max`` without ``dt``.
+        ShapeError: ``v_max`` or ``a_max`` of the wrong length.
     """
 
     def __init__(self, robot: Robot, limit_gain: float = DEFAULT_LIMIT_GAIN,
                  dt: float | None = None, *, v_max=None, a_max=None,
                  max_joint_step: float | None = DEFAULT_MAX_JOINT_STEP,
-                 position_limits: bool = True):
+                 position_limits: bool = True, max_base_step=None):
         if not (0.0 < limit_gain <= 1.0):
             raise InvalidInputError(f"limit_gain (k_lim) must be in (0, 1], got {limit_gain!r}")
         if dt is not None and not (np.isfinite(dt) and dt > 0):
@@ -164,40 +190,59 @@ class StepBounds:
         if not mjs > 0:
             raise InvalidInputError(f"max_joint_step must be > 0 [rad per step] (inf or None "
                                     f"for none), got {max_joint_step!r}")
+        base_step = _base_step(max_base_step)
         self.robot = robot
         self.limit_gain = float(limit_gain)
         self.dt = dt
         self.max_joint_step = mjs
+        self.max_base_step = base_step
+        """``(translation [m], rotation [rad])`` trust region of a free-flyer ((inf, inf): none)."""
         model = robot.model
         nv = robot.nv
-        one_dof = np.zeros(nv, dtype=bool)
+        trust = np.full(nv, mjs)
+        base = np.zeros(nv, dtype=bool)
         q_index = np.full(nv, -1, dtype=np.int64)  # q entry of each position-bounded dof
         for jid in range(1, model.njoints):
             joint = model.joints[jid]
             if joint.nq == joint.nv:
-                for k in range(joint.nv):
-                    one_dof[joint.idx_v + k] = True
-                    if position_limits:
+                if position_limits:
+                    for k in range(joint.nv):
                         q_index[joint.idx_v + k] = joint.idx_q + k
-        self.one_dof = one_dof
+            elif joint.shortname() == "JointModelFreeFlyer":
+                v = joint.idx_v
+                base[v:v + 6] = True
+                trust[v:v + 3] = base_step[0]  # pinocchio's twist: linear part first
+                trust[v + 3:v + 6] = base_step[1]
+        self.base = base
+        """Tangent coordinates of free-flyers (nv,) bool: ``max_base_step`` bounds them."""
+        self.trust_max = trust
+        """Trust region per tangent coordinate (nv,) [rad or m per step], inf for none."""
         self.q_index = q_index
         qi = np.where(q_index >= 0, q_index, 0)
         self.q_min = np.where(q_index >= 0, robot.lower[qi], -np.inf)
         self.q_max = np.where(q_index >= 0, robot.upper[qi], np.inf)
         if v_max is None:
-            self.v_max = np.where(one_dof, robot.velocity_limit, np.inf)
+            self.v_max = np.array(robot.velocity_limit, dtype=float)
         else:
             self.v_max = _per_dof(v_max, nv, "v_max")
         self.a_max = None if a_max is None else _per_dof(a_max, nv, "a_max")
         speed = np.full(nv, np.inf) if dt is None else self.v_max * dt
-        self.step_max = np.minimum(speed, np.where(one_dof, mjs, np.inf))
-        """Largest ``|δq|`` per step (nv,): ``min(v_max dt, max_joint_step)``."""
+        self.step_max = np.minimum(speed, trust)
+        """Largest ``|δq|`` per step (nv,): ``min(v_max dt, trust region)``."""
         self.accel_max = (np.full(nv, np.inf) if self.a_max is None
                           else self.a_max * dt * dt)
         """Largest ``|δq − δq_prev|`` per step (nv,): ``a_max dt²``."""
         self._no_accel = self.a_max is None
         self.brake_decel = self.accel_max / braking_factor(self.limit_gain)
         """Deceleration per step of the braking-distance bound (nv,): ``a_max dt² / α``."""
+
+    def _checked_prev(self, dq_prev) -> np.ndarray:
+        prev = np.asarray(dq_prev, dtype=float)
+        if prev.shape != self.step_max.shape:
+            raise ShapeError(f"dq_prev (the previous step) has shape {prev.shape}, expected "
+                             f"({self.step_max.shape[0]},) (nv); set scheme.dq_prev = None to "
+                             "start a new movement")
+        return prev
 
     def __call__(self, q: np.ndarray,
                  dq_prev: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -208,9 +253,12 @@ class StepBounds:
             dq_prev: The previous step δq (nv,) for the acceleration bound;
                 None: no acceleration bound this step (the first step).
         """
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.robot.nq,):
+            raise ConfigurationError(f"q has shape {q.shape}, expected ({self.robot.nq},) (nq)")
         use_prev = dq_prev is not None and not self._no_accel
-        prev = np.asarray(dq_prev, dtype=float) if use_prev else self.step_max
-        return step_bounds(np.asarray(q, dtype=float), self.q_index, self.q_min, self.q_max,
+        prev = self._checked_prev(dq_prev) if use_prev else self.step_max
+        return step_bounds(q, self.q_index, self.q_min, self.q_max,
                            self.limit_gain, self.step_max, prev, self.accel_max, use_prev,
                            self.brake_decel)
 
@@ -220,6 +268,7 @@ class StepBounds:
 
         Each entry is ``"position"`` (``k_lim`` times the distance to the range),
         ``"velocity"`` (``v_max dt``), ``"trust region"`` (``max_joint_step``),
+        ``"base step"`` (a free-flyer's ``max_base_step``),
         ``"acceleration"`` (``a_max dt²`` from the previous step; also where it
         overrides the position fraction or the braking bound), ``"braking"``
         (the braking-distance bound toward a limit, with ``a_max``) or ``"none"``
@@ -235,7 +284,7 @@ class StepBounds:
             pos_hi = np.where(self.q_index >= 0, self.limit_gain * (self.q_max - qj), np.inf)
         speed = (np.full(nv, np.inf) if self.dt is None else self.v_max * self.dt)
         use_prev = dq_prev is not None and not self._no_accel
-        prev = np.asarray(dq_prev, dtype=float) if use_prev else None
+        prev = self._checked_prev(dq_prev) if use_prev else None
 
         with np.errstate(invalid="ignore", divide="ignore"):
             brake_hi = np.where(pos_hi > 0, braking_step_array(self.q_max - qj, self.brake_decel),
@@ -254,17 +303,38 @@ class StepBounds:
                 return "braking"
             if abs(value) == speed[j]:
                 return "velocity"
-            if abs(value) == self.max_joint_step:
-                return "trust region"
+            if abs(value) == self.trust_max[j]:
+                return "base step" if self.base[j] else "trust region"
             return "position"  # a pull-back pinned toward the range
 
         return ([kind(lo[j], j, -1) for j in range(nv)], [kind(hi[j], j, 1) for j in range(nv)])
 
     def excess(self, q: np.ndarray, dq: np.ndarray,
                dq_prev: np.ndarray | None = None) -> np.ndarray:
-        """How far ``dq`` leaves the bounds at ``q`` per dof (nv,) [rad], 0 inside."""
+        """How far ``dq`` leaves the bounds at ``q`` per tangent coordinate (nv,) [rad or m].
+
+        0 inside; every joint kind's coordinates are checked (see the class
+        docstring), in the tangent space the step lives in.
+        """
         lo, hi = self(q, dq_prev)
         return np.maximum(np.maximum(lo - dq, dq - hi), 0.0)
+
+
+def _base_step(value) -> tuple[float, float]:
+    """``max_base_step`` as ``(translation, rotation)``, (inf, inf) for None."""
+    if value is None:
+        return (np.inf, np.inf)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        arr = np.zeros(0)
+    if arr.ndim == 0:
+        arr = np.array([arr, arr])
+    if arr.shape != (2,) or np.any(np.isnan(arr)) or np.any(arr <= 0):
+        raise InvalidInputError(f"max_base_step must be (translation [m], rotation [rad]) per "
+                                f"step, each > 0 (inf for none), or one value for both, or "
+                                f"None; got {value!r}")
+    return (float(arr[0]), float(arr[1]))
 
 
 class JointLimitAvoidance:

@@ -226,7 +226,7 @@ class Scheme(abc.ABC):
         self.null_space = null_space
         self.executor = check_executor(executor)
         self.warm: object = None
-        self.dq_prev: np.ndarray | None = None
+        self.dq_prev = None
         self.step_bounds: StepBounds | None = None
         if robot is not None:
             self.step_bounds = StepBounds(robot)
@@ -241,10 +241,43 @@ class Scheme(abc.ABC):
 
             compile()
 
+    @property
+    def dq_prev(self) -> np.ndarray | None:
+        """The previous step's δq (nv,), or None: the acceleration bound starts from it.
+
+        Set it to None to start a new movement, or to a step (nv,) of your
+        own (a copy is kept).
+
+        Raises:
+            ShapeError: A value that is not a vector of nv floats (the
+                previous value is kept).
+            NonFiniteError: A value with NaN or inf entries.
+        """
+        return self._dq_prev
+
+    @dq_prev.setter
+    def dq_prev(self, value) -> None:
+        if value is None:
+            self._dq_prev = None
+            return
+        nv = None if self.robot is None else self.robot.nv
+        try:
+            arr = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ShapeError(f"dq_prev must be None or an array of {nv or 'nv'} floats, got "
+                             f"{type(value).__name__}") from None
+        if arr.ndim != 1 or (nv is not None and arr.shape != (nv,)):
+            raise ShapeError(f"dq_prev has shape {arr.shape}, expected ({nv or 'nv'},) (one "
+                             "entry per velocity coordinate), or None for a first step")
+        if not math.isfinite(float(arr @ arr)):
+            raise NonFiniteError(f"dq_prev has non-finite entries at "
+                                 f"{np.flatnonzero(~np.isfinite(arr)).tolist()}")
+        self._dq_prev = arr
+
     def set_step_limits(self, *, limit_gain: float = DEFAULT_LIMIT_GAIN,
                         dt: float | None = None, v_max=None, a_max=None,
                         max_joint_step: float | None = DEFAULT_MAX_JOINT_STEP,
-                        position_limits: bool = True) -> None:
+                        position_limits: bool = True, max_base_step=None) -> None:
         """Set the joint step bounds (see :class:`hqp.StepBounds` for the arguments).
 
         The hqp scheme solves under them; the analytic schemes report their
@@ -255,7 +288,8 @@ class Scheme(abc.ABC):
                                     "matrices")
         self.step_bounds = StepBounds(self.robot, limit_gain, dt, v_max=v_max, a_max=a_max,
                                       max_joint_step=max_joint_step,
-                                      position_limits=position_limits)
+                                      position_limits=position_limits,
+                                      max_base_step=max_base_step)
 
     # ------------------------------------------------------------ the step
     def metric(self, q: np.ndarray) -> np.ndarray | None:
@@ -381,8 +415,10 @@ class Scheme(abc.ABC):
         return result
 
     def _trust_region_scales(self, problem: StepProblem, mask: np.ndarray,
-                             limit: float) -> list[float]:
-        """Per-level factors on δX (and last, on z) that bring ``max |δq_j|`` to ``limit``.
+                             limit: float | np.ndarray) -> list[float]:
+        """Per-level factors on δX (and last, on z) that bring ``max |δq_j| / limit_j`` to 1.
+
+        ``limit`` is one value, or one per masked coordinate (``mask.sum()``,).
 
         The analytic step is linear in (δX_1, …, δX_k, z): ``δq = Σ c_i``,
         each level's contribution ``c_i`` the step of the problem with every
@@ -397,12 +433,13 @@ class Scheme(abc.ABC):
             dx = np.zeros_like(problem.dx)
             a, b = problem.offsets[i], problem.offsets[i + 1]
             dx[a:b] = problem.dx[a:b]
-            parts.append(self.solve(problem._replace(dx=dx, z=None), None).dq[mask])
+            parts.append(self.solve(problem._replace(dx=dx, z=None), None).dq[mask] / limit)
         if problem.z is not None:
             zero = np.zeros_like(problem.dx)
-            parts.append(self.solve(problem._replace(dx=zero), None).dq[mask])
+            parts.append(self.solve(problem._replace(dx=zero), None).dq[mask] / limit)
         else:
             parts.append(np.zeros(int(mask.sum())))
+        limit = 1.0  # the parts are in units of their coordinate's limit
         scales = [1.0] * (k + 1)
         above = np.zeros_like(parts[0])
         kept = k + 1  # levels [0, kept) kept whole so far
@@ -430,13 +467,14 @@ class Scheme(abc.ABC):
                         result: StepResult) -> StepResult:
         """The trust region by scaling δX, and the excess over the step bounds."""
         b = self.step_bounds
-        if b.max_joint_step < math.inf and self.linear_in_dx:
+        mask = np.isfinite(b.trust_max)  # every joint kind's tangent coordinates (StepBounds)
+        if mask.any() and self.linear_in_dx:
             dq = result.dq
-            mask = b.one_dof
+            limit = b.trust_max[mask]
             # |δq_j| ≤ ‖δq‖: one dot product settles the usual case.
-            if (float(dq @ dq) > b.max_joint_step ** 2
-                    and float(np.abs(dq[mask]).max(initial=0.0)) > b.max_joint_step):
-                scales = self._trust_region_scales(problem, mask, b.max_joint_step)
+            if (float(dq @ dq) > float(limit.min()) ** 2
+                    and np.any(np.abs(dq[mask]) > limit)):
+                scales = self._trust_region_scales(problem, mask, limit)
                 dx = problem.dx.copy()
                 for i, t in enumerate(scales[:-1]):
                     dx[problem.offsets[i]:problem.offsets[i + 1]] *= t

@@ -193,9 +193,15 @@ class HqpScheme(Scheme):
             ``|δq − δq_prev| ≤ a_max dt²`` with ``δq_prev`` the previous
             step (:attr:`~hqp.Scheme.dq_prev`, put into the next step's
             bounds). Needs ``dt``.
-        max_joint_step: Trust region ``|δq_j| ≤ max_joint_step`` [rad per
-            step] of the one-dof joints, added to the box
-            (:data:`hqp.limits.DEFAULT_MAX_JOINT_STEP` = 0.5); None: none.
+        max_joint_step: Trust region ``|δq_j| ≤ max_joint_step`` [rad (or m)
+            per step] on every tangent coordinate but a free-flyer's
+            (revolute, prismatic, continuous, planar, spherical joints),
+            added to the box (:data:`hqp.limits.DEFAULT_MAX_JOINT_STEP` =
+            0.5); None: none.
+        max_base_step: Trust region of a free-flyer base's tangent
+            coordinates, ``(translation [m], rotation [rad])`` per step (or
+            one value for both); None (default): none (see
+            :class:`hqp.StepBounds`).
         joint_limits: False to drop level 0 (then hqp equals stack, with the
             trust region applied as the stack's, by scaling δX).
         backend: A registered QP back-end name or a :class:`hqp.qp.QpBackend`,
@@ -233,7 +239,8 @@ class HqpScheme(Scheme):
 
     def __init__(self, robot, stack=None, *, W=None, filter=None,
                  limit_gain=DEFAULT_LIMIT_GAIN, dt=None, v_max=None, a_max=None,
-                 max_joint_step=DEFAULT_MAX_JOINT_STEP, joint_limits: bool = True,
+                 max_joint_step=DEFAULT_MAX_JOINT_STEP, max_base_step=None,
+                 joint_limits: bool = True,
                  backend=DEFAULT_BACKEND, null_damping: float = NULL_DAMPING, null_space=None,
                  active_set: bool = True, executor: str = "compiled",
                  fallback: Sequence[str | QpBackend] | None = None,
@@ -244,7 +251,7 @@ class HqpScheme(Scheme):
         super().__init__(robot, stack, W=W, filter=filter, executor=executor)
         if robot is not None:
             self.set_step_limits(limit_gain=limit_gain, dt=dt, v_max=v_max, a_max=a_max,
-                                 max_joint_step=max_joint_step)
+                                 max_joint_step=max_joint_step, max_base_step=max_base_step)
         self.joint_limits = bool(joint_limits)
         if not joint_limits:
             self.takes_bounds = False  # no level 0: the analytic treatment
