@@ -68,6 +68,41 @@ class GeometryNotFound(NameNotFound):
     kind = "collision geometry"
 
 
+class LinkNotFound(NameNotFound):
+    """A link named by an SRDF is not in the robot model."""
+
+    kind = "link"
+
+
+def check_srdf_links(robot: Robot, path: str) -> None:
+    """Raise when an SRDF's ``disable_collisions`` names a link the robot lacks.
+
+    pinocchio skips such pairs silently: an SRDF written for another robot
+    (or another version of it) would then disable nothing.
+
+    Raises:
+        ModelError: The file is not XML.
+        LinkNotFound: A ``link1``/``link2`` is not a frame of the model (the
+            message names the SRDF and the closest links).
+    """
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise ModelError(f"could not read SRDF {path}: {exc}") from exc
+    links = {f.name for f in robot.model.frames if f.type == pin.FrameType.BODY}
+    for element in root.iter("disable_collisions"):
+        for attr in ("link1", "link2"):
+            name = element.get(attr)
+            if name is None or name not in links:
+                raise LinkNotFound(str(name), links,
+                                   hint=f"SRDF {path} disables the pair ({element.get('link1')}, "
+                                        f"{element.get('link2')}), but the robot "
+                                        f"{robot.model.name!r} has no such link: is the SRDF "
+                                        "written for this robot?")
+
+
 class Witness(NamedTuple):
     """One pair's distance and nearest points, in the world.
 
@@ -410,6 +445,7 @@ def self_collision_pairs(robot: Robot, srdf: str | os.PathLike | None = None, *,
 
     Raises:
         ModelError: No collision geometry, or the SRDF cannot be read.
+        LinkNotFound: The SRDF names a link the robot lacks.
         GeometryNotFound: A name in ``exclude`` is unknown.
     """
     geometry = require_geometry(robot, "self_collision_pairs")
@@ -422,6 +458,7 @@ def self_collision_pairs(robot: Robot, srdf: str | os.PathLike | None = None, *,
         if not os.path.isfile(path):
             raise ModelError(f"SRDF file {path!r} does not exist; give the path to a .srdf "
                              "file (or srdf=None to use adjacency only)")
+        check_srdf_links(robot, path)
         try:
             pin.removeCollisionPairs(model, work, path)
         except Exception as exc:  # pinocchio raises plain RuntimeError
@@ -450,7 +487,7 @@ def pair_names(robot: Robot, pairs: Sequence[tuple[int, int]]) -> list[tuple[str
     return [(objects[i].name, objects[j].name) for i, j in pairs]
 
 
-__all__ = ["GJK_TOLERANCE", "GeometryNotFound", "PairDistance", "PairSet", "Witness",
-           "adjacent_joints", "distance_jacobian", "distance_jacobians", "geometry_id",
-           "has_collision_geometry", "pair_names", "point_jacobian", "require_geometry",
-           "self_collision_pairs", "update_geometry"]
+__all__ = ["GJK_TOLERANCE", "GeometryNotFound", "LinkNotFound", "PairDistance", "PairSet",
+           "Witness", "adjacent_joints", "check_srdf_links", "distance_jacobian",
+           "distance_jacobians", "geometry_id", "has_collision_geometry", "pair_names",
+           "point_jacobian", "require_geometry", "self_collision_pairs", "update_geometry"]

@@ -58,6 +58,13 @@ class ModelError(HqpError):
     """A robot model could not be built or loaded."""
 
 
+class NoDegreesOfFreedomError(ModelError, ValueError):
+    """A robot model has no degree of freedom (nv = 0): nothing for a task to move.
+
+    A URDF of fixed joints only, or every joint locked (``locked_joints``).
+    """
+
+
 class CaptureFormatError(HqpError, ValueError):
     """A motion-capture file could not be read.
 

@@ -25,9 +25,11 @@ from hqp.errors import (
     InvalidInputError,
     JointNotFound,
     ModelError,
+    NoDegreesOfFreedomError,
     NonFiniteError,
     ShapeError,
 )
+from hqp.executors.constants import UNIT_NORM_TOLERANCE
 
 MetricSpec = None | Literal["identity", "inertia"] | np.ndarray | Sequence[float]
 
@@ -59,6 +61,13 @@ class Robot:
             raise ModelError(f"Robot geometry must be a pinocchio.GeometryModel or None, got "
                              f"{type(geometry).__name__}; load one with "
                              "pin.buildGeomFromUrdf(model, path, pin.GeometryType.COLLISION)")
+        if model.nv == 0:
+            # pinocchio's Jacobians of a 0-dof model crash the process: refuse it here.
+            raise NoDegreesOfFreedomError(
+                f"the model {model.name!r} has no degree of freedom (nv = 0, {model.njoints - 1} "
+                "joints): a URDF of fixed joints only, or every joint locked; expected at least "
+                "one moving joint: lock fewer joints (locked_joints=...) or check the URDF's "
+                "joint types")
         self.model = model
         self.data = model.createData()
         self.urdf = urdf
@@ -75,15 +84,20 @@ class Robot:
         # Joints whose configuration is not one entry per dof (free-flyer,
         # spherical, planar, continuous): unbounded, and their unit
         # quaternion / unit complex never gets a position bound.
-        quaternions = []
+        quaternions, complexes = [], []
         for jid in range(1, model.njoints):
             joint = model.joints[jid]
             if joint.nq != joint.nv:
                 lower[joint.idx_q:joint.idx_q + joint.nq] = -np.inf
                 upper[joint.idx_q:joint.idx_q + joint.nq] = np.inf
-                if joint.shortname() in ("JointModelFreeFlyer", "JointModelSpherical"):
-                    quaternions.append(joint.idx_q + joint.nq - 4)
-        self._quaternions = np.array(quaternions, dtype=np.int64)
+                kind = joint.shortname()
+                if kind in ("JointModelFreeFlyer", "JointModelSpherical"):
+                    quaternions.append((joint.idx_q + joint.nq - 4, jid))
+                elif kind == "JointModelPlanar" or (joint.nq == 2 and joint.nv == 1):
+                    # planar (x, y, cos, sin); continuous (cos, sin)
+                    complexes.append((joint.idx_q + joint.nq - 2, jid))
+        self._quaternions = quaternions  # (q index of x, joint id)
+        self._complexes = complexes  # (q index of cos θ, joint id)
         if np.any(lower > upper):
             bad = np.flatnonzero(lower > upper)
             raise ModelError(f"model has lower > upper position limit at q indices {bad.tolist()}")
@@ -203,6 +217,8 @@ class Robot:
         Raises:
             ModelError: The file does not exist, pinocchio cannot parse it, or a
                 collision mesh cannot be found (the message names it).
+            NoDegreesOfFreedomError: The model (after locking) has no degree
+                of freedom.
             JointNotFound: A locked joint is not in the model.
         """
         path = os.fspath(path)
@@ -341,8 +357,11 @@ class Robot:
         """Validate a configuration and return it as a float array (nq,).
 
         Raises:
-            ConfigurationError: Wrong length, not a vector, or a free-flyer's
-                (or spherical joint's) quaternion not of unit norm.
+            ConfigurationError: Wrong length, not a vector, a free-flyer's
+                (or spherical joint's) quaternion or a continuous (or planar)
+                joint's (cos θ, sin θ) pair not of unit norm (within
+                :data:`hqp.executors.constants.UNIT_NORM_TOLERANCE`); the
+                message names the joint.
             NonFiniteError: NaN or inf entries.
         """
         try:
@@ -351,22 +370,39 @@ class Robot:
             raise ConfigurationError(f"{name} must be an array of {self.nq} floats, got "
                                      f"{type(q).__name__} {q!r:.40}") from None
         if arr.shape != (self.nq,):
+            hint = "start from robot.neutral()"
+            if arr.shape == (self.nv,) and self._complexes:
+                joints = ", ".join(repr(self.model.names[j]) for _, j in self._complexes[:3])
+                hint = (f"it has nv={self.nv} entries, as if each angle were one number: a "
+                        f"continuous or planar joint ({joints}) takes (cos θ, sin θ); build q "
+                        "from angles with robot.integrate(robot.neutral(), angles)")
             raise ConfigurationError(
                 f"{name} has shape {arr.shape}, expected ({self.nq},) for this robot "
-                f"(nq={self.nq}); start from robot.neutral()"
+                f"(nq={self.nq}); {hint}"
             )
         # q·q is finite when every entry is (one BLAS call, the step loop's
         # common case); entries ≳ 1e154 overflow it, hence the exact test.
         if not math.isfinite(arr @ arr) and not np.all(np.isfinite(arr)):
             bad = np.flatnonzero(~np.isfinite(arr)).tolist()
             raise NonFiniteError(f"{name} has non-finite entries at indices {bad}")
-        for i in self._quaternions:
+        for i, jid in self._quaternions:
             norm2 = arr[i] ** 2 + arr[i + 1] ** 2 + arr[i + 2] ** 2 + arr[i + 3] ** 2
-            if abs(norm2 - 1.0) > QUATERNION_TOLERANCE:
+            if abs(norm2 - 1.0) > UNIT_NORM_TOLERANCE:
                 raise ConfigurationError(
-                    f"{name}[{i}:{i + 4}] (a joint's quaternion x, y, z, w) has norm "
-                    f"{math.sqrt(norm2):.6g}, expected 1 (within {QUATERNION_TOLERANCE:g} on the "
-                    "squared norm); normalise it with pinocchio.normalize(robot.model, q)")
+                    f"{name}[{i}:{i + 4}] (the quaternion x, y, z, w of joint "
+                    f"{self.model.names[jid]!r}) has norm {math.sqrt(norm2):.6g}, expected 1 "
+                    f"(within {UNIT_NORM_TOLERANCE:g} on the squared norm); normalise it with "
+                    "pinocchio.normalize(robot.model, q)")
+        for i, jid in self._complexes:
+            norm2 = arr[i] ** 2 + arr[i + 1] ** 2
+            if abs(norm2 - 1.0) > UNIT_NORM_TOLERANCE:
+                raise ConfigurationError(
+                    f"{name}[{i}:{i + 2}] (the (cos θ, sin θ) pair of joint "
+                    f"{self.model.names[jid]!r}) is {[float(arr[i]), float(arr[i + 1])]} of norm "
+                    f"{math.sqrt(norm2):.6g}, expected 1 (within {UNIT_NORM_TOLERANCE:g} on the "
+                    "squared norm): its forward kinematics would be wrong; normalise it with "
+                    "pinocchio.normalize(robot.model, q), or give the angle θ as "
+                    "(cos θ, sin θ)")
         return arr
 
     def check_tangent(self, dq: np.ndarray, name: str = "dq") -> np.ndarray:
@@ -613,10 +649,6 @@ def resolve_metric(spec: MetricSpec, nv: int, inertia=None) -> np.ndarray | None
             raise InvalidInputError("the metric W must be symmetric")
         return w
     raise ShapeError(f"metric W has shape {w.shape}, expected ({nv},) weights or ({nv}, {nv})")
-
-
-QUATERNION_TOLERANCE = 1e-6
-"""Largest accepted ``| ‖quat‖² − 1 |`` of a free-flyer's or spherical joint's quaternion."""
 
 
 def _ancestors(folder: str) -> list[str]:

@@ -101,6 +101,11 @@ class CoMSupport(hqp.Task):
         if pts.ndim != 2 or pts.shape[1] != 3 or not np.all(np.isfinite(pts)):
             raise hqp.TaskDefinitionError(f"{owner}: contact_points must be a finite (p, 3) "
                                           f"array [m], got shape {pts.shape}")
+        if pts.shape[0] == 0:
+            raise hqp.TaskDefinitionError(f"{owner}: contact_points is empty (shape (0, 3)); "
+                                          "give at least one point per contact frame (e.g. "
+                                          "the four sole corners), or None for the frame "
+                                          "origins")
         self.contact_points = pts
         self.q = None if q is None else np.array(q, float)
         self._vertices: np.ndarray | None = None

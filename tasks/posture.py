@@ -67,8 +67,16 @@ class Posture(hqp.Task):
     def bind(self, robot: hqp.Robot) -> None:
         """Select the rows and check the target against the robot."""
         if self._target is not None and self._target.shape != (robot.nq,):
+            hint = ""
+            if self._target.shape == (robot.nv,):
+                hint = ("; it has nv entries, one per velocity coordinate: a continuous, "
+                        "planar or spherical joint (or a free-flyer) takes more q entries than "
+                        "dof (cos θ, sin θ; a quaternion): build the target with "
+                        "robot.integrate(robot.neutral(), angles)")
             raise hqp.ShapeError(f"Posture: target has {self._target.size} entries, the robot "
-                                 f"has nq = {robot.nq}")
+                                 f"has nq = {robot.nq}{hint}")
+        if self._target is not None:  # unit quaternions and (cos, sin) pairs
+            robot.check_configuration(self._target, "Posture target")
         rows = []
         for name in self.joints if self.joints is not None else ():
             joint = robot.model.joints[robot.model.getJointId(name)] \

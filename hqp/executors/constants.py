@@ -50,3 +50,8 @@ ACTIVE_TOLERANCE = FEASIBILITY_TOLERANCE
 """A row whose bound lies within this of the current point counts as active
 when looking for implicit equalities (QP back-end path)."""
 
+
+UNIT_NORM_TOLERANCE = 1e-6
+"""Largest accepted ``| ‖u‖² − 1 |`` of a configuration's unit parts: a
+free-flyer's or spherical joint's quaternion, a continuous or planar joint's
+(cos θ, sin θ) pair (:meth:`hqp.Robot.check_configuration`)."""

@@ -19,7 +19,7 @@ import numpy as np
 
 from hqp.assemble import assemble, layout_of
 from hqp.concurrency import exclusive_step
-from hqp.errors import InvalidInputError, NonFiniteError, ShapeError
+from hqp.errors import InvalidInputError, NoDegreesOfFreedomError, NonFiniteError, ShapeError
 from hqp.executors import check_executor
 from hqp.filtering import NO_FILTER, Filter, metric_root_inverse
 from hqp.limits import (
@@ -203,6 +203,9 @@ class Scheme(abc.ABC):
         if robot is not None and not isinstance(robot, Robot):
             raise InvalidInputError(f"robot must be an hqp.Robot, got {type(robot).__name__}; "
                                     "use hqp.Robot.from_urdf(path) or hqp.manikin()")
+        if robot is not None and robot.nv == 0:  # a model changed behind the robot's back
+            raise NoDegreesOfFreedomError("a scheme needs a robot with at least one degree of "
+                                          "freedom; this one has nv = 0")
         self.robot = robot
         if robot is None:
             self.stack = None
