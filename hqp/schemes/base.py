@@ -350,6 +350,9 @@ class Scheme(abc.ABC):
         if z.shape != (self.robot.nv,):
             raise ShapeError(f"null_space term returned shape {z.shape}, "
                              f"expected ({self.robot.nv},)")
+        if not math.isfinite(float(z @ z)):
+            raise NonFiniteError(f"null_space term returned non-finite entries at "
+                                 f"{np.flatnonzero(~np.isfinite(z)).tolist()}")
         return z
 
     @exclusive_step  # one thread at a time: scheme, robot, tasks (hqp.concurrency)
@@ -469,7 +472,7 @@ class Scheme(abc.ABC):
     def _limit_analytic(self, q: np.ndarray, problem: StepProblem,
                         result: StepResult) -> StepResult:
         """The trust region by scaling δX, and the excess over the step bounds."""
-        b = self.step_bounds
+        b = _checked_bounds(self.step_bounds, self.robot)
         mask = np.isfinite(b.trust_max)  # every joint kind's tangent coordinates (StepBounds)
         if mask.any() and self.linear_in_dx:
             dq = result.dq
@@ -584,6 +587,15 @@ class Scheme(abc.ABC):
         if self.robot is None:
             return f"{type(self).__name__}(matrices)"
         return f"{type(self).__name__}({len(self.stack)} levels, robot nv={self.robot.nv})"
+
+
+def _checked_bounds(bounds: StepBounds, robot: Robot) -> StepBounds:
+    """``bounds`` when made for a robot of ``robot``'s dimensions (a scheme's step_bounds)."""
+    if (bounds.step_max.shape != (robot.nv,) or bounds.robot.nq != robot.nq):
+        raise ShapeError(f"scheme.step_bounds is for a robot of nq={bounds.robot.nq}, "
+                         f"nv={bounds.step_max.shape[0]}; this scheme's robot has nq={robot.nq}, "
+                         f"nv={robot.nv}: set the limits with scheme.set_step_limits(...)")
+    return bounds
 
 
 __all__ = ["LINEARITY_FLOOR", "LINEARITY_MIN_STEP", "LINEARITY_RATIO", "LINEARITY_SHARE",

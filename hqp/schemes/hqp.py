@@ -60,7 +60,7 @@ from hqp.executors.reference.hqp import solve_hqp as _reference
 from hqp.limits import DEFAULT_LIMIT_GAIN, DEFAULT_MAX_JOINT_STEP
 from hqp.problem import StepProblem, StepResult
 from hqp.qp import QpBackend, available_backends, make_backend
-from hqp.schemes.base import LINEARITY_RATIO, Scheme
+from hqp.schemes.base import LINEARITY_RATIO, Scheme, _checked_bounds
 
 DEFAULT_BACKEND = "daqp"
 """The default QP back-end, chosen by the robustness benchmark
@@ -276,7 +276,7 @@ class HqpScheme(Scheme):
         """
         if self.step_bounds is None or not self.joint_limits:
             return None, None
-        return self.step_bounds(q, self.dq_prev)
+        return _checked_bounds(self.step_bounds, self.robot)(q, self.dq_prev)
 
     def solve(self, problem: StepProblem, warm: object = None) -> StepResult:
         """The step of ``problem`` from the warm start ``warm`` (a previous ``result.warm``)."""
