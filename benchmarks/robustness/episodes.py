@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
+from hqp.limits import DEFAULT_MAX_JOINT_STEP
 
 from .robots import ROBOTS, LoadedRobot, load
 
@@ -124,6 +125,12 @@ class EpisodeStats:
             never moved further out).
         still_outside: Whether a joint that started outside was still outside
             at the end.
+        tangent_excess: Largest amount a step ``|δq_j|`` exceeded
+            ``min(v_max_j dt, max_joint_step)`` (:func:`step_limit`) on a
+            tangent coordinate [rad or m], over every joint kind (continuous
+            and planar joints included) [rad or m]; 0: never.
+        tangent_excess_steps: Steps with such an excess above
+            :data:`VIOLATION_TOL`.
         step_times: Wall time of each successful ``scheme.step`` [s].
         conditions: The episode's draw in words: ``"levels=3"``, the task
             kinds, the metric, ``"dt"`` or ``"no dt"``, ``"moving"`` or
@@ -145,8 +152,41 @@ class EpisodeStats:
     violation_steps: int = 0
     recovery_increase: float = 0.0
     still_outside: bool = False
+    tangent_excess: float = 0.0
+    tangent_excess_steps: int = 0
     step_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
     conditions: tuple[str, ...] = ()
+
+
+def step_limit(robot: hqp.Robot, dt: float | None) -> np.ndarray:
+    """Largest ``|δq_j|`` of one step (nv,): ``min(URDF speed · dt, max_joint_step)``.
+
+    Computed from the URDF (:attr:`hqp.Robot.velocity_limit`) and the
+    default trust region, independently of :class:`hqp.StepBounds`; a
+    free-flyer's coordinates have no default bound (inf).
+    """
+    limit = np.full(robot.nv, DEFAULT_MAX_JOINT_STEP)
+    if dt is not None:
+        limit = np.minimum(limit, robot.velocity_limit * dt)
+    model = robot.model
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        if joint.shortname() == "JointModelFreeFlyer":
+            limit[joint.idx_v:joint.idx_v + 6] = np.inf
+    return limit
+
+
+def _tangent_span(robot: hqp.Robot) -> np.ndarray:
+    """Range of each tangent coordinate (nv,): ``upper − lower``, 2π where unbounded."""
+    span = np.full(robot.nv, 2.0 * np.pi)
+    model = robot.model
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        if joint.nq == joint.nv:
+            q, v = joint.idx_q, joint.idx_v
+            s = robot.upper[q:q + joint.nq] - robot.lower[q:q + joint.nq]
+            span[v:v + joint.nv] = np.where(np.isfinite(s), s, 2.0 * np.pi)
+    return span
 
 
 # ----------------------------------------------------------------- drawing
@@ -187,11 +227,11 @@ def _task_draw(kind: str, lr: LoadedRobot, rng: np.random.Generator, q0: np.ndar
 
         targets = tuple(_far_point(lr, rng) if far else look(g) for g in goals)
     elif kind == "posture":
-        # Far: a posture up to half a range beyond the limits.
-        lo, hi = robot.lower.copy(), robot.upper.copy()
-        span = np.where(np.isfinite(hi - lo), hi - lo, 2.0 * np.pi)
-        targets = tuple(g + (rng.uniform(-0.5, 0.5, robot.nq) * span if far else 0.0)
-                        for g in goals)
+        # Far: a posture up to half a range beyond the limits, in the tangent space
+        # (q ⊕ d: continuous joints keep a unit (cos, sin); q + d where nq = nv).
+        span = _tangent_span(robot)
+        targets = tuple(robot.integrate(g, rng.uniform(-0.5, 0.5, robot.nv) * span) if far
+                        else g for g in goals)
     else:  # half_space: start 10 cm inside to 20 cm outside, far: 0.5–1 m outside
         normal = rng.normal(size=3)
         normal /= np.linalg.norm(normal)
@@ -301,6 +341,7 @@ def run_episode(draw: EpisodeDraw, backend: str, steps: int,
                         "inside" if stats.inside_start else "outside",
                         *(f"far {t.kind}" for lv in draw.levels for t in lv if t.far))
     outside_prev = robot.limit_violation(q)[draw.outside]
+    limit = step_limit(robot, draw.dt)
     times = np.empty(steps)
     n_ok = streak = 0
     for k in range(steps):
@@ -334,6 +375,9 @@ def run_episode(draw: EpisodeDraw, backend: str, steps: int,
             stats.degraded += 1
         stats.fallbacks += _fallback_levels(result, backend, backends)
         stats.retried += _retried_levels(result)
+        excess = float(np.max(np.abs(dq) - limit, initial=0.0))
+        stats.tangent_excess = max(stats.tangent_excess, excess)
+        stats.tangent_excess_steps += excess > VIOLATION_TOL
         q = robot.integrate(q, dq)
         violation = robot.limit_violation(q)
         if stats.inside_start:

@@ -20,7 +20,8 @@ COLUMNS = (
     "degraded_steps", "fallbacks", "retried_levels", "nan_steps", "inside_starts",
     "bound_violation_max_rad",
     "bound_violation_steps", "outside_starts", "recovery_worst_increase_rad",
-    "recovery_increase_episodes", "still_outside_episodes", "failures",
+    "recovery_increase_episodes", "still_outside_episodes", "tangent_excess_max",
+    "tangent_excess_steps", "failures",
     "step_time_median_ms", "step_time_p99_ms",
 )
 """The columns of ``robustness.csv``, in order."""
@@ -32,7 +33,8 @@ class Row:
 
     Attributes mirror :data:`COLUMNS`; ``failures`` is exceptions + NaN
     steps + bound-violation steps + episodes whose outside joints moved
-    further out.
+    further out + steps beyond the speed or trust-region limit in the
+    tangent space.
     """
 
     backend: str
@@ -52,6 +54,8 @@ class Row:
     recovery_worst_increase_rad: float = 0.0
     recovery_increase_episodes: int = 0
     still_outside_episodes: int = 0
+    tangent_excess_max: float = 0.0
+    tangent_excess_steps: int = 0
     times: list[np.ndarray] = field(default_factory=list)
 
     @property
@@ -61,9 +65,9 @@ class Row:
 
     @property
     def failures(self) -> int:
-        """Exceptions + NaN steps + bound-violation steps + outward-moving recoveries."""
+        """Exceptions, NaN, bound-violation, outward-recovery and tangent-excess steps."""
         return (self.exceptions + self.nan_steps + self.bound_violation_steps
-                + self.recovery_increase_episodes)
+                + self.recovery_increase_episodes + self.tangent_excess_steps)
 
     def add(self, s: EpisodeStats) -> None:
         """Count one episode."""
@@ -85,6 +89,8 @@ class Row:
                                                    s.recovery_increase)
             self.recovery_increase_episodes += s.recovery_increase > 1e-9
             self.still_outside_episodes += s.still_outside
+        self.tangent_excess_max = max(self.tangent_excess_max, s.tangent_excess)
+        self.tangent_excess_steps += s.tangent_excess_steps
         self.times.append(s.step_times)
 
     def _time_ms(self, pct: float) -> float:
@@ -117,6 +123,8 @@ class Row:
             "recovery_worst_increase_rad": f"{self.recovery_worst_increase_rad:.3g}",
             "recovery_increase_episodes": self.recovery_increase_episodes,
             "still_outside_episodes": self.still_outside_episodes,
+            "tangent_excess_max": f"{self.tangent_excess_max:.3g}",
+            "tangent_excess_steps": self.tangent_excess_steps,
             "failures": self.failures,
             "step_time_median_ms": f"{self.median_ms:.3f}",
             "step_time_p99_ms": f"{self.p99_ms:.3f}",
@@ -226,7 +234,8 @@ def write_markdown(path: Path, rows: Sequence[Row], *, command: str, machine: di
     lines += [f"- {k}: {v}" for k, v in machine.items()]
     header = ["robot", "episodes", "steps", "exceptions (by type)", "ended", "degraded",
               "fallbacks", "retried", "NaN", "bound viol. max [rad] (steps)",
-              "outward recovery max [rad] (episodes)", "still outside", "median [ms]", "p99 [ms]"]
+              "outward recovery max [rad] (episodes)", "still outside",
+              "tangent excess max [rad] (steps)", "median [ms]", "p99 [ms]"]
     for backend in dict.fromkeys(r.backend for r in rows):
         lines += ["", f"## `{backend}`", ""]
         table = []
@@ -240,7 +249,9 @@ def write_markdown(path: Path, rows: Sequence[Row], *, command: str, machine: di
                 f"/ {r.inside_starts} starts",
                 f"{r.recovery_worst_increase_rad:.3g} ({r.recovery_increase_episodes}) "
                 f"/ {r.outside_starts} starts",
-                r.still_outside_episodes, f"{r.median_ms:.3f}", f"{r.p99_ms:.3f}"])
+                r.still_outside_episodes,
+                f"{r.tangent_excess_max:.3g} ({r.tangent_excess_steps})",
+                f"{r.median_ms:.3f}", f"{r.p99_ms:.3f}"])
         lines += _md_table(header, table)
     lines += ["", "Columns: *exceptions*, steps whose `scheme.step` raised "
               "(`NoSolutionFound[status]`: with the solver's status); *ended*, episodes "
@@ -253,7 +264,11 @@ def write_markdown(path: Path, rows: Sequence[Row], *, command: str, machine: di
               "more than 1e-9 rad; *outward recovery*, over the episodes that start outside, "
               "the largest step-to-step increase of a starting-outside joint's distance outside "
               "its limits and the number of episodes where it increased; *still outside*, "
-              "episodes that ended with such a joint still outside; step times are of the "
+              "episodes that ended with such a joint still outside; *tangent excess*, the "
+              "largest amount a step |δq_j| exceeded min(URDF speed · dt, max_joint_step) "
+              "on any tangent coordinate (continuous wrists and wheels, a planar base "
+              "included; computed from the URDF, not from the scheme's bounds) and the "
+              "steps with more than 1e-9; step times are of the "
               "successful `scheme.step` calls (2 workers share the machine).", "",
               "Reproducibility: the episodes (stacks, targets, starts, metric, speed limits) "
               "are drawn from the seed alone and are the same on every run. The daqp-based "

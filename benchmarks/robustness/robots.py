@@ -1,5 +1,9 @@
 """The robots of the robustness benchmark: the manikin and example-robot-data arms.
 
+Kinova Jaco (three continuous joints) and Tiago on a planar base (x, y, yaw;
+two continuous wheels) cover the joints whose configuration is not one entry
+per dof: their steps are checked in the tangent space.
+
 Each robot comes with the frames its tasks may use: hands (translation,
 orientation, half-space) and a head (gaze), and a rough workspace (centre and
 radius of the hands' reach) from which far targets are drawn.
@@ -11,6 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 import hqp
 from hqp.robot import example_robot_urdf
@@ -52,6 +57,16 @@ def _urdf(relative: str, locked: Callable[[list[str]], list[str]] | None = None
     return load
 
 
+def _planar_base(relative: str) -> Callable[[], hqp.Robot | None]:
+    """A mobile robot: the URDF on a planar root joint (pin.JointModelPlanar, nq 4, nv 3)."""
+    def load() -> hqp.Robot | None:
+        path = example_robot_urdf(relative)
+        if path is None:
+            return None
+        return hqp.Robot.from_model(pin.buildModelFromUrdf(path, pin.JointModelPlanar()))
+    return load
+
+
 def _talos_locked(names: list[str]) -> list[str]:
     """Talos upper body: the legs and the grippers locked (18 dof left)."""
     return [n for n in names if n.startswith("leg_") or n.startswith("gripper_")]
@@ -73,6 +88,12 @@ ROBOTS: dict[str, RobotSpec] = {spec.name: spec for spec in (
     RobotSpec("talos_upper_body", _urdf("talos_data/robots/talos_reduced.urdf", _talos_locked),
               (("wrist_right_ft_tool_link", "wrist_right_ft_tool_link"),
                ("wrist_left_ft_tool_link", "wrist_left_ft_tool_link")), "head_2_link"),
+    # Added last: the episodes of the robots above are drawn as before (seeded by position).
+    RobotSpec("kinova", _urdf("kinova_description/robots/kinova.urdf"),
+              (("j2s6s200_end_effector", "j2s6s200_end_effector"),), "j2s6s200_end_effector",
+              sight=(0.0, 0.0, 1.0), up=(1.0, 0.0, 0.0)),
+    RobotSpec("tiago_planar_base", _planar_base("tiago_description/robots/tiago_no_hand.urdf"),
+              (("arm_tool_link", "arm_tool_link"),), "head_2_link"),
 )}
 """Every robot the benchmark knows, by report name."""
 
