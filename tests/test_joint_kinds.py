@@ -228,3 +228,26 @@ def test_kinds_and_excess_agree_with_the_bounds_on_every_joint(tiago_planar):
         dq = rng.normal(scale=0.05, size=robot.nv)
         np.testing.assert_array_equal(b.excess(q, dq),
                                       np.maximum(np.maximum(lo - dq, dq - hi), 0.0))
+
+
+@pytest.mark.parametrize("name", ["stack", "global"])
+def test_analytic_schemes_honour_the_base_step_and_the_joint_trust_region_together(solo, name):
+    """A far base move with max_base_step = (1 cm, 0.02 rad) and max_joint_step = 0.05: the
+    analytic step, scaled by one factor per level, keeps every tangent coordinate within its
+    own limit (three different limits at once), and one of them is reached."""
+    robot = solo
+    q0 = robot.neutral()
+    pose = robot.frame_pose(q0, "base_link")
+    B = hqp.make_task("frame", "base_link",
+                      target=pin.SE3(pin.exp3(np.array([0.0, 0.3, 1.0])),
+                                     pose.translation + [1.0, 0.5, 0.0]))
+    F = far_reach(robot, q0, "FL_FOOT", [0.3, 0.2, 0.2])
+    scheme = hqp.make_scheme(name, robot, [[B], [F]])
+    scheme.set_step_limits(max_joint_step=0.05, max_base_step=(0.01, 0.02))
+    limit = np.r_[np.full(3, 0.01), np.full(3, 0.02), np.full(robot.nv - 6, 0.05)]
+    q = q0
+    for _ in range(3):
+        res = scheme.step(q)
+        assert np.all(np.abs(res.dq) <= limit + TOL)
+        assert np.max(np.abs(res.dq) / limit) > 0.99
+        q = robot.integrate(q, res.dq)
