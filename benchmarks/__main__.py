@@ -112,7 +112,7 @@ def _runs(text: str | None, settings: Settings) -> list[RunSpec] | None:
     out = []
     for label in (s.strip() for s in text.split(",") if s.strip()):
         if label not in known:
-            raise hqp.InvalidInputError(f"unknown run {label!r}; known: {', '.join(known)}")
+            raise hqp.errors.InvalidInputError(f"unknown run {label!r}; known: {', '.join(known)}")
         out.append(known[label])
     return out
 
@@ -140,7 +140,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         settings = _settings(args)
         scenario = _scenario(args)
-    except (OSError, hqp.HqpError) as exc:
+    except (OSError, hqp.errors.HqpError) as exc:
         _error(f"bad --settings/--origin/--height: {exc}")
         return EXIT_USAGE
     if args.command == "calibrate":
@@ -153,7 +153,7 @@ def _paper(args, settings: Settings, scenario: Scenario, command: str) -> int:
 
     try:
         runs = _runs(args.runs, settings)
-    except hqp.HqpError as exc:
+    except hqp.errors.HqpError as exc:
         _error(str(exc))
         return EXIT_USAGE
     try:

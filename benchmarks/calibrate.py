@@ -127,7 +127,7 @@ TIE = 1e-3
 END_TOLERANCE = (0.005, math.radians(3.0))
 
 
-class CalibrationError(hqp.HqpError):
+class CalibrationError(hqp.errors.HqpError):
     """No evaluation of the calibration succeeded."""
 
 
@@ -313,7 +313,7 @@ def evaluate(params: dict[str, float], job: _Job) -> Evaluation:
                         a = filter_activity(rec, level)
                         if a is not None:
                             activity[f"{case} {level}"] = tuple(float(x) for x in a)
-    except hqp.HqpError as exc:
+    except hqp.errors.HqpError as exc:
         return Evaluation(dict(params), error=f"{type(exc).__name__}: {exc}")
     d = (paper_distance(metrics, ends, activity) if job.target == "paper"
          else distance(metrics, ends))
@@ -418,10 +418,11 @@ def run_calibration(out: str, settings: Settings | None = None,
     Raises:
         OSError: ``out`` cannot be written.
         CalibrationError: Every evaluation failed.
-        hqp.InvalidInputError: An unknown target.
+        hqp.errors.InvalidInputError: An unknown target.
     """
     if target not in TARGETS:
-        raise hqp.InvalidInputError(f"calibration target {target!r} is unknown; expected one "
+        raise hqp.errors.InvalidInputError(
+            f"calibration target {target!r} is unknown; expected one "
                                     f"of {', '.join(TARGETS)}")
     start_time = time.perf_counter()
     settings = settings or Settings()

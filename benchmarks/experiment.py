@@ -1,6 +1,6 @@
 """Run the whole experiment and write its outputs (data, figures, animations, report).
 
-Every run is independent: a run that fails (an :class:`hqp.HqpError` from a
+Every run is independent: a run that fails (an :class:`hqp.errors.HqpError` from a
 step, or a scheme that cannot be built) is recorded as such, its partial data
 are kept, and the other runs go on. Output problems (a folder that cannot be
 written, a missing optional library) are collected too; the caller turns
@@ -137,7 +137,7 @@ def _run(exp: Experiment, spec: RunSpec) -> RunResult:
         return RunResult(spec, "failed", recording=exc.recording,
                          error=f"{type(exc.cause).__name__}: {exc.cause}", movement=exc.movement,
                          row=exc.step, seconds=time.perf_counter() - t0)
-    except hqp.HqpError as exc:  # building the scheme or the tasks failed
+    except hqp.errors.HqpError as exc:  # building the scheme or the tasks failed
         return RunResult(spec, "failed", error=f"{type(exc).__name__}: {exc}",
                          seconds=time.perf_counter() - t0)
     except Exception as exc:  # a bug: keep the other runs, say so loudly

@@ -167,7 +167,7 @@ def filter_activity(rec: Recording, level: str) -> np.ndarray | None:
     """
     try:
         i = rec.level_index(level)
-    except hqp.InvalidInputError:
+    except hqp.errors.InvalidInputError:
         return None
     rows = np.zeros(len(rec), dtype=bool)
     rows[sequence_rows(rec)] = True
@@ -200,7 +200,7 @@ def level_spectrum(rec: Recording, level: str) -> np.ndarray | None:
     """The singular values of a named level (k, 3) over the sequence, or None."""
     try:
         i = rec.level_index(level)
-    except hqp.InvalidInputError:
+    except hqp.errors.InvalidInputError:
         return None
     return rec.level_singular_values[sequence_rows(rec), i, :3]
 

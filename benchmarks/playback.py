@@ -98,7 +98,7 @@ def trial_side(code: str) -> str:
         return code[1]
     if code.startswith("DR"):
         return "R"
-    raise hqp.InvalidInputError(
+    raise hqp.errors.InvalidInputError(
         f"trial code {code!r} is not a UE-ADL code; expected F<L|R><n>, A<L|R><n> or DR<n> "
         "(e.g. FR1, AL3, DR1)")
 
@@ -155,7 +155,7 @@ def movement_window(v: np.ndarray, fraction: float = ONSET_FRACTION,
     """
     onsets = metrics.movement_onsets(v, fraction)
     if not onsets:
-        raise hqp.InvalidInputError("the fingertip never moves: no onset")
+        raise hqp.errors.InvalidInputError("the fingertip never moves: no onset")
     onset = onsets[0]
     below = np.flatnonzero(v[onset + min_frames:] <= fraction * v.max())
     offset = onset + min_frames + int(below[0]) if below.size else len(v) - 1

@@ -32,7 +32,7 @@ from . import paper
 from .scenario import Scenario, Tasks, make_tasks, rest_pose
 
 
-class RunUnavailable(hqp.HqpError):
+class RunUnavailable(hqp.errors.HqpError):
     """A scheme cannot be built here (e.g. the placo scheme is not installed)."""
 
 
@@ -129,18 +129,19 @@ class Settings:
         """Settings from JSON; missing fields keep their defaults.
 
         Raises:
-            hqp.InvalidInputError: Unknown fields or bad JSON.
+            hqp.errors.InvalidInputError: Unknown fields or bad JSON.
         """
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise hqp.InvalidInputError(f"settings are not valid JSON: {exc}") from exc
+            raise hqp.errors.InvalidInputError(f"settings are not valid JSON: {exc}") from exc
         if isinstance(data, dict) and isinstance(data.get("settings"), dict):
             data = data["settings"]  # a calibration.json
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
-            raise hqp.InvalidInputError(f"unknown settings {unknown}; known: {sorted(known)}")
+            raise hqp.errors.InvalidInputError(
+                f"unknown settings {unknown}; known: {sorted(known)}")
         return cls().replace(**data)
 
 
@@ -173,7 +174,7 @@ def load_settings(name_or_path: str | os.PathLike | None = None) -> Settings:
         The settings; fields missing from the file keep their defaults.
 
     Raises:
-        hqp.InvalidInputError: Neither a known name nor a readable file, or
+        hqp.errors.InvalidInputError: Neither a known name nor a readable file, or
             the file's content is not valid settings.
     """
     text = "paper" if name_or_path is None else os.fspath(name_or_path)
@@ -184,7 +185,7 @@ def load_settings(name_or_path: str | os.PathLike | None = None) -> Settings:
         with open(path, encoding="utf-8") as f:
             content = f.read()
     except OSError as exc:
-        raise hqp.InvalidInputError(
+        raise hqp.errors.InvalidInputError(
             f"settings {text!r}: not a settings name ({', '.join(settings_names()) or 'none'}) "
             f"and not a readable file ({exc.strerror or exc}); give one of those names or the "
             "path to a settings.json / calibration.json") from exc
@@ -236,7 +237,7 @@ def build_scheme(spec: RunSpec, robot: hqp.Robot, tasks: Tasks, settings: Settin
 
     Raises:
         RunUnavailable: The scheme is not installed or cannot be built.
-        hqp.HqpError: A bad option.
+        hqp.errors.HqpError: A bad option.
     """
     filters = level_filters(settings)
     case = spec.case if spec.case is not None else 1
@@ -259,8 +260,8 @@ def build_scheme(spec: RunSpec, robot: hqp.Robot, tasks: Tasks, settings: Settin
                                limit_gain=settings.limit_gain)
     try:
         return hqp.make_scheme(spec.scheme, robot, hqp.Stack(levels))
-    except (hqp.SchemeNotFound, hqp.PluginError, hqp.UnsupportedTaskError,
-            hqp.MissingDependencyError) as exc:
+    except (hqp.errors.SchemeNotFound, hqp.errors.PluginError, hqp.errors.UnsupportedTaskError,
+            hqp.errors.MissingDependencyError) as exc:
         raise RunUnavailable(f"scheme {spec.scheme!r} is unavailable: {exc}") from exc
 
 

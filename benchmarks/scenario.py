@@ -60,7 +60,7 @@ HAND_FRAME = "right_hand"
 HEAD_FRAME = "head"
 
 
-class UnreachablePlacement(hqp.HqpError):
+class UnreachablePlacement(hqp.errors.HqpError):
     """A point of the scene cannot be reached by the manikin's right hand."""
 
 
@@ -273,7 +273,7 @@ def check_reachability(robot: hqp.Robot, scenario: Scenario, q0: np.ndarray,
         try:
             for _ in range(iterations):
                 q = robot.integrate(q, scheme.step(q).dq)
-        except hqp.HqpError as exc:  # e.g. a QP that fails with the arm stretched out
+        except hqp.errors.HqpError as exc:  # e.g. a QP that fails with the arm stretched out
             failure = f"{type(exc).__name__}: {exc}"
         robot.update(q)
         et = float(np.linalg.norm(tasks.translation.evaluate(robot).error))

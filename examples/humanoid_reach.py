@@ -79,7 +79,7 @@ TARGETS = {"reachable": (0.15, -0.35, -0.45), "out of reach": (0.3, -1.2, -0.5)}
 """Gripper offsets from its half-sitting position [m] (forward, left, up)."""
 
 
-class MissingRobotData(hqp.HqpError):
+class MissingRobotData(hqp.errors.HqpError):
     """example-robot-data is not installed."""
 
 

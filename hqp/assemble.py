@@ -117,7 +117,7 @@ class StackLayout(NamedTuple):
         offsets: Level row ranges (k + 1,).
         names: Level labels.
         filters: Level filters (the default filter where a level sets none).
-        task_rows: Each task's :class:`~hqp.TaskRows`.
+        task_rows: Each task's :class:`~hqp.problem.TaskRows`.
         joint_names: The robot's velocity-coordinate names.
     """
 

@@ -91,7 +91,7 @@ def has_collision_geometry(robot: Robot) -> bool:
 
 
 def require_geometry(robot: Robot, owner: str) -> pin.GeometryModel:
-    """The robot's collision model, or a :class:`hqp.ModelError` saying how to load one.
+    """The robot's collision model, or a :class:`hqp.errors.ModelError` saying how to load one.
 
     Args:
         robot: The robot.

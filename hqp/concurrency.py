@@ -12,7 +12,7 @@ belong to the scheme's own back-end instance). What a step mutates is
 
 Shared between threads, any of them gives wrong steps silently, so
 :meth:`hqp.Scheme.step` takes a :class:`UseGuard` of each for the duration
-of the step and raises :class:`hqp.ConcurrentUseError` — it never waits —
+of the step and raises :class:`hqp.errors.ConcurrentUseError` — it never waits —
 when another thread holds one. The guards are re-entrant (a null-space term
 may call ``robot.update`` inside a step) and are not copied: a pickled or
 copied object gets a fresh one.

@@ -1,7 +1,7 @@
 """Exceptions raised by hqp.
 
 Every exception the library raises on purpose derives from :class:`HqpError`, so
-``except hqp.HqpError`` catches all of them and nothing from a back-end leaks
+``except hqp.errors.HqpError`` catches all of them and nothing from a back-end leaks
 out unwrapped. Messages say what was given, what was expected and how to fix
 it. Classes that describe bad input also derive from :class:`ValueError` (or
 :class:`LookupError` for unknown names) so generic handlers keep working.
@@ -235,3 +235,11 @@ class ConcurrentUseError(HqpError, RuntimeError):
     def __init__(self, message: str, obj: str = ""):
         super().__init__(message)
         self.obj = obj
+
+
+class SlowPathWarning(UserWarning):
+    """A choice that makes the step leave its fast path.
+
+    E.g. a filter profile the compiled executor cannot evaluate: the schemes
+    using it run the numpy reference executor.
+    """

@@ -7,7 +7,7 @@ The filtered inverse of a Jacobian ``J`` in the joint-space metric ``W`` is::
 with ``u_i, σ_i`` from the SVD of ``J W^(-1/2)``. Equivalently
 ``J#_{W,F} = W^(-1/2) Σ σ_i / (σ_i² + α_i²) v_i u_iᵀ``: each singular
 direction is damped on its own. A *profile* maps the singular values to the
-damping ``α_i²``; profiles are pluggable (:func:`register_profile`).
+damping ``α_i²``; profiles are plugins (:class:`FilterProfile`, :mod:`hqp.plugins`).
 
 Built-in profiles:
 
@@ -27,16 +27,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hqp.errors import InvalidInputError, ProfileNotFound
-from hqp.registry import Registry
+from hqp.errors import InvalidInputError, SlowPathWarning
+from hqp.executors.constants import RANK_TOLERANCE
+from hqp.plugins import PROFILES
 
 ProfileFunction = Callable[[np.ndarray, float, float], np.ndarray]
 """``profile(sigma, threshold, max_damping) -> alpha²`` (same shape as sigma)."""
-
-RANK_TOLERANCE = 1e-9
-"""Singular values at or below this (absolute) count as zero: rank and
-projectors ignore them and the exact pseudoinverse gives them zero gain."""
-
 
 def continuous_profile(sigma: np.ndarray, threshold: float, max_damping: float) -> np.ndarray:
     """Chiaverini's variable damping: ``λ_max² (1 − (σ/ε)²)`` below ε, else 0."""
@@ -73,20 +69,29 @@ ScalarProfile = Callable[[float, float, float], float]
 
 
 @dataclass(frozen=True)
-class ProfileSpec:
-    """One filter profile: what :class:`Filter` evaluates, fixed at the Filter's construction.
+class FilterProfile:
+    """A filter profile: the damping law ``α²(σ)`` of a :class:`Filter`, in one object.
+
+    Register one with ``hqp.plugins.register("filter_profile", name, profile)``
+    or under the entry-point group ``hqp.filter_profiles``; a bare damping
+    function registered there is wrapped into a FilterProfile.
+
+    A profile the compiled executor cannot evaluate (``compiled_code`` None,
+    i.e. every custom profile) makes the schemes that use it run the numpy
+    reference executor, several times slower; building such a profile warns
+    (:class:`hqp.errors.SlowPathWarning`) so the cost is never silent.
 
     Attributes:
         name: The registered name.
         damping: ``damping(sigma, threshold, max_damping) -> alpha²``, sigma
-            (k,) singular values, alpha² (k,) in the squared units of sigma.
+            (k,) singular values, alpha² (k,) in the squared units of sigma;
+            finite and >= 0.
         scalar: The same formula on one float, called as
             ``scalar(sigma, threshold, max_damping**2)`` (note: λ² given), or
             None; used on a level's few singular values, where it is cheaper.
         compiled_code: The code by which the compiled kernel
-            (:mod:`hqp.executors.compiled.cascade`) evaluates this profile itself (built-ins:
-            continuous 0, step 1, none 2), or None: the kernel cannot, and the
-            schemes take the numpy path. Every custom profile has None.
+            (:mod:`hqp.executors.compiled.cascade`) evaluates this profile
+            itself (built-ins: continuous 0, step 1, none 2), or None.
     """
 
     name: str
@@ -94,101 +99,84 @@ class ProfileSpec:
     scalar: ScalarProfile | None = None
     compiled_code: int | None = None
 
+    def __post_init__(self) -> None:
+        if not callable(self.damping):
+            raise InvalidInputError(
+                f"filter profile {self.name!r}: damping must be callable (sigma, threshold, "
+                f"max_damping) -> alpha², got {type(self.damping).__name__}")
+        if self.scalar is not None and not callable(self.scalar):
+            raise InvalidInputError(f"filter profile {self.name!r}: scalar must be callable "
+                                    f"or None, got {type(self.scalar).__name__}")
+        if self.compiled_code is not None and self.compiled_code not in _BUILTIN_CODES:
+            raise InvalidInputError(
+                f"filter profile {self.name!r}: compiled_code {self.compiled_code!r} is not "
+                f"one the compiled kernel evaluates ({sorted(_BUILTIN_CODES)}); leave it None")
+        if self.compiled_code is None:
+            warnings.warn(
+                f"filter profile {self.name!r} has no compiled code: schemes using it run "
+                "the numpy reference executor (several times slower than the compiled one)",
+                SlowPathWarning, stacklevel=3)
+
     @property
     def builtin(self) -> bool:
         """True for the three built-in profiles (known well-formed: no output checks)."""
         return self.compiled_code is not None
 
 
-BUILTIN_PROFILES: tuple[ProfileSpec, ...] = (
-    ProfileSpec("continuous", continuous_profile, _continuous_scalar, 0),
-    ProfileSpec("step", step_profile, _step_scalar, 1),
-    ProfileSpec("none", no_profile, _none_scalar, 2),
+_BUILTIN_CODES = {0: "continuous", 1: "step", 2: "none"}
+
+BUILTIN_PROFILES: tuple[FilterProfile, ...] = (
+    FilterProfile("continuous", continuous_profile, _continuous_scalar, 0),
+    FilterProfile("step", step_profile, _step_scalar, 1),
+    FilterProfile("none", no_profile, _none_scalar, 2),
 )
 """The built-in profiles (the kernel's codes 0, 1, 2)."""
 
 _BY_FUNCTION = {spec.damping: spec for spec in BUILTIN_PROFILES}
-
-PROFILES: Registry[ProfileSpec] = Registry(
-    "filter profile", None, ProfileSpec, not_found=ProfileNotFound, instances=True,
-    hint="register one with hqp.register_profile(name, fn)")
-"""The one table of filter profiles (explicit registrations; no entry-point group)."""
 
 for _spec in BUILTIN_PROFILES:
     PROFILES.register(_spec.name, _spec)
 del _spec
 
 
-def _spec_of(name: str, function: ProfileFunction) -> ProfileSpec:
-    """The spec registered for ``function`` under ``name``.
+def as_profile(name: str, profile: ProfileFunction | FilterProfile) -> FilterProfile:
+    """The FilterProfile registered as ``name`` for ``profile``.
 
-    A built-in function under its own built-in name is the built-in again
-    (compiled code and scalar twin): re-registering ``"step"`` to
-    :func:`step_profile` restores it. Anything else is custom (no code).
-    """
-    builtin = _BY_FUNCTION.get(function)
-    if builtin is not None and builtin.name == name:
-        return builtin
-    return ProfileSpec(name, function, None, None)
-
-
-def register_profile(name: str, function: ProfileFunction | ProfileSpec, *,
-                     replace: bool = False) -> ProfileSpec:
-    """Register a filter profile under ``name``.
-
-    Filters built before keep the profile they resolved (:attr:`Filter.spec`);
-    only Filters built afterwards see the new one. A built-in name registered
-    to another function is not the built-in: the kernel does not evaluate it
-    (``compiled_code`` None).
-
-    Args:
-        name: The name used in ``Filter(profile=name)``.
-        function: ``function(sigma, threshold, max_damping) -> alpha²``; must
-            return finite, non-negative values of the same shape as ``sigma``
-            (or a whole :class:`ProfileSpec`, given a scalar twin; its
-            ``compiled_code`` is dropped unless it is a built-in's own spec).
-        replace: Required to register a name that exists. For now a name
-            replaced without it only warns (``FutureWarning``); it will raise.
-
-    Returns:
-        The registered spec.
+    A built-in's own profile (or damping function) under its own name is the
+    built-in (compiled code and scalar twin); anything else under a name is
+    a custom profile of that name (no compiled code).
 
     Raises:
-        InvalidInputError: ``function`` is not callable.
+        InvalidInputError: ``profile`` is neither a FilterProfile nor callable.
     """
-    if isinstance(function, ProfileSpec):
-        spec = function
-        if spec not in BUILTIN_PROFILES or spec.name != name:
-            spec = ProfileSpec(name, spec.damping, spec.scalar, None)
-    elif callable(function):
-        spec = _spec_of(name, function)
-    else:
-        raise InvalidInputError(f"profile {name!r} must be callable (sigma, threshold, "
-                                f"max_damping) -> alpha², got {type(function).__name__}")
-    if name in PROFILES and not replace:
-        warnings.warn(f"filter profile {name!r} is already registered; pass replace=True to "
-                      "replace it (registering an existing name without it will raise)",
-                      FutureWarning, stacklevel=2)
-        replace = True
-    return PROFILES.register(name, spec, replace=replace)
+    if isinstance(profile, FilterProfile):
+        if profile in BUILTIN_PROFILES and profile.name == name:
+            return profile
+        if profile.name == name and profile.compiled_code is None:
+            return profile
+        return FilterProfile(name, profile.damping, profile.scalar, None)
+    if not callable(profile):
+        raise InvalidInputError(f"filter profile {name!r} must be callable (sigma, threshold, "
+                                f"max_damping) -> alpha² or a FilterProfile, got "
+                                f"{type(profile).__name__}")
+    builtin = _BY_FUNCTION.get(profile)
+    if builtin is not None and builtin.name == name:
+        return builtin
+    return FilterProfile(name, profile, None, None)
 
 
-def available_profiles() -> list[str]:
-    """Names of the registered filter profiles."""
-    return PROFILES.names()
+def resolve_profile(profile: str | ProfileFunction | FilterProfile) -> FilterProfile:
+    """The FilterProfile of a profile name, function or FilterProfile.
 
-
-def resolve_profile(profile: str | ProfileFunction | ProfileSpec) -> ProfileSpec:
-    """The spec of a profile name, function or spec.
-
-    A name is looked up in :data:`PROFILES`; a built-in function stands for
-    its built-in profile; any other function is a custom profile named after it.
+    A name is looked up among the registered profiles; a built-in function
+    stands for its built-in profile; any other function is a custom profile
+    named after it.
 
     Raises:
         ProfileNotFound: Unknown name (the message lists the registered ones).
-        InvalidInputError: Neither a name, a callable nor a ProfileSpec.
+        InvalidInputError: Neither a name, a callable nor a FilterProfile.
     """
-    if isinstance(profile, ProfileSpec):
+    if isinstance(profile, FilterProfile):
         return profile
     if isinstance(profile, str):
         return PROFILES.get(profile)
@@ -196,10 +184,10 @@ def resolve_profile(profile: str | ProfileFunction | ProfileSpec) -> ProfileSpec
         builtin = _BY_FUNCTION.get(profile)
         if builtin is not None:
             return builtin
-        return ProfileSpec(getattr(profile, "__name__", repr(profile)), profile, None, None)
+        return FilterProfile(getattr(profile, "__name__", repr(profile)), profile, None, None)
     raise InvalidInputError(
-        f"Filter.profile must be a profile name, a callable or a ProfileSpec, got {profile!r}; "
-        f"names: {', '.join(available_profiles())}")
+        f"Filter.profile must be a profile name, a callable or a FilterProfile, got "
+        f"{profile!r}; names: {', '.join(PROFILES.names())}")
 
 
 @dataclass(frozen=True)
@@ -207,7 +195,7 @@ class Filter:
     """A singular-value filter for one priority level.
 
     The profile is resolved when the Filter is built and kept (:attr:`spec`):
-    a later :func:`register_profile` does not change existing Filters.
+    a later registration of its name does not change existing Filters.
     Equality and hashing compare ``threshold``, ``max_damping`` and ``spec``.
 
     Attributes:
@@ -217,14 +205,14 @@ class Filter:
         max_damping: λ_max, the damping reached at σ = 0 (same units).
         profile: Name of a registered profile, a callable
             ``(sigma, threshold, max_damping) -> alpha²`` or a
-            :class:`ProfileSpec`, as given.
+            :class:`FilterProfile`, as given.
         spec: The resolved profile.
     """
 
     threshold: float = 0.0
     max_damping: float = 0.0
-    profile: str | ProfileFunction | ProfileSpec = field(default="continuous", compare=False)
-    spec: ProfileSpec = field(init=False, repr=False, compare=True)
+    profile: str | ProfileFunction | FilterProfile = field(default="continuous", compare=False)
+    spec: FilterProfile = field(init=False, repr=False, compare=True)
 
     def __post_init__(self) -> None:
         for name in ("threshold", "max_damping"):

@@ -60,7 +60,7 @@ def check_sane_configuration(robot: Robot, q: np.ndarray, bound: float = SANE_CO
 
     Raises:
         NonFiniteConfigurationError: An entry is NaN or inf (a
-            :class:`hqp.ConfigurationError` and a :class:`hqp.NonFiniteError`).
+            :class:`hqp.errors.ConfigurationError` and a :class:`hqp.errors.NonFiniteError`).
         ConfigurationError: A one-dof joint has ``|q_j| > bound``.
     """
     if float(q @ q) <= bound * bound:  # the step loop's case: one dot product (|q_j| ≤ ‖q‖)

@@ -114,7 +114,7 @@ class Robot:
         A robot's pinocchio ``Data`` is rewritten by every step, so two
         threads stepping on one robot would read each other's kinematics
         (:meth:`hqp.Scheme.step` refuses with
-        :class:`hqp.ConcurrentUseError`). Build each thread's tasks and
+        :class:`hqp.errors.ConcurrentUseError`). Build each thread's tasks and
         scheme on its own copy.
 
         Returns:

@@ -8,8 +8,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from hqp.errors import InvalidInputError
+from hqp.plugins import SCHEMES
 from hqp.problem import LevelProblem, StepProblem, StepResult, check_levels
-from hqp.registry import scheme_class
 from hqp.robot import resolve_metric
 
 
@@ -25,7 +25,7 @@ def solve_levels(levels: Sequence[LevelProblem], scheme: str = "stack", W=None,
 
     Args:
         levels: :class:`hqp.LevelProblem` per priority level, highest first.
-        scheme: A registered scheme name (``hqp.available_schemes()``).
+        scheme: A registered scheme name (``hqp.plugins.available("scheme")``).
         W: Joint-space metric: None, joint weights (nv,) or a matrix (nv, nv).
         lower: Lower step bounds on δq (nv,) (schemes that take bounds).
         upper: Upper step bounds on δq (nv,).
@@ -42,7 +42,7 @@ def solve_levels(levels: Sequence[LevelProblem], scheme: str = "stack", W=None,
     """
     levels = list(levels)
     n = check_levels(levels)
-    cls = scheme_class(scheme)
+    cls = SCHEMES.get(scheme)
     if (lower is not None or upper is not None) and not cls.takes_bounds:
         raise InvalidInputError(f"scheme {scheme!r} cannot honour step bounds; use "
                                 "scheme='hqp' for bounds")

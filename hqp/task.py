@@ -151,7 +151,7 @@ class Task(abc.ABC):
     def bind(self, robot: Robot) -> None:  # noqa: B027 - optional hook, no-op by default
         """Resolve names (frames, joints) against ``robot``; called once by a scheme.
 
-        Raise :class:`hqp.FrameNotFound` (or another HqpError) for names the
+        Raise :class:`hqp.errors.FrameNotFound` (or another HqpError) for names the
         robot lacks, so a bad task fails when the scheme is built, not mid-run.
         """
 

@@ -24,7 +24,7 @@ class FramePoint:
 
     def __init__(self, frame: str, offset, owner: str):
         if not isinstance(frame, str):
-            raise hqp.TaskDefinitionError(f"{owner}: frame must be a frame name (str), "
+            raise hqp.errors.TaskDefinitionError(f"{owner}: frame must be a frame name (str), "
                                           f"got {frame!r}")
         self.frame = frame
         self.offset = hqp.as_vector(offset, 3, "offset", owner)
@@ -32,7 +32,7 @@ class FramePoint:
         self._placement = FramePlacement()
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame name (raises hqp.FrameNotFound), load the kernels."""
+        """Resolve the frame name (raises hqp.errors.FrameNotFound), load the kernels."""
         self.frame_id = robot.frame_id(self.frame)
         self._placement = FramePlacement()
         warm_up()
@@ -95,9 +95,9 @@ def as_pose(value, what: str, owner: str) -> pin.SE3:
     """Validate a pose (a copy): a ``pin.SE3`` or a homogeneous (4, 4) array.
 
     Raises:
-        hqp.ShapeError: Not (4, 4).
-        hqp.NonFiniteError: Non-finite entries.
-        hqp.TaskDefinitionError: The rotation block is not a rotation, or the
+        hqp.errors.ShapeError: Not (4, 4).
+        hqp.errors.NonFiniteError: Non-finite entries.
+        hqp.errors.TaskDefinitionError: The rotation block is not a rotation, or the
             last row is not (0, 0, 0, 1).
     """
     if isinstance(value, pin.SE3):
@@ -105,12 +105,13 @@ def as_pose(value, what: str, owner: str) -> pin.SE3:
     else:
         arr = np.array(value, dtype=float)
         if arr.shape != (4, 4):
-            raise hqp.ShapeError(f"{owner}: {what} has shape {arr.shape}, expected a pin.SE3 "
+            raise hqp.errors.ShapeError(
+                f"{owner}: {what} has shape {arr.shape}, expected a pin.SE3 "
                                  "or a homogeneous (4, 4) transform")
     if not np.all(np.isfinite(arr)):
-        raise hqp.NonFiniteError(f"{owner}: {what} has non-finite entries")
+        raise hqp.errors.NonFiniteError(f"{owner}: {what} has non-finite entries")
     if np.abs(arr[3] - [0.0, 0.0, 0.0, 1.0]).max() > 1e-12:
-        raise hqp.TaskDefinitionError(f"{owner}: {what} has last row {arr[3].tolist()}, "
+        raise hqp.errors.TaskDefinitionError(f"{owner}: {what} has last row {arr[3].tolist()}, "
                                       "expected [0, 0, 0, 1] (a homogeneous transform)")
     rotation = hqp.as_rotation(arr[:3, :3], f"{what}'s rotation", owner)
     return pin.SE3(rotation, arr[:3, 3].copy())

@@ -13,7 +13,8 @@ def parse_axes(axes: str, owner: str) -> np.ndarray:
     """World axis indices of an axes string such as ``"xy"`` (distinct, in order)."""
     if not isinstance(axes, str) or not axes or any(a not in _AXES for a in axes) \
             or len(set(axes)) != len(axes):
-        raise hqp.TaskDefinitionError(f"{owner}: axes must be distinct letters of 'xyz' (e.g. "
+        raise hqp.errors.TaskDefinitionError(
+            f"{owner}: axes must be distinct letters of 'xyz' (e.g. "
                                       f"'xyz' or 'xy'), got {axes!r}")
     return np.array([_AXES[a] for a in axes], dtype=np.int64)
 
@@ -74,7 +75,7 @@ class CoM(hqp.Task):
                      jacobian: np.ndarray) -> tuple[None, None]:
         """:meth:`compute` written into the step loop's arrays (see hqp.Task)."""
         if self._target is None:
-            raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(position)")
+            raise hqp.errors.TargetNotSet(f"{self!r} has no target; call set_target(position)")
         Jc = robot.com_jacobian()
         c = robot.data.com[0]
         error[:] = c[self._idx] - self._target[self._idx]

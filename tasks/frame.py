@@ -52,10 +52,10 @@ class Frame(hqp.Task):
                  max_step: float | None = None):
         super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         if not isinstance(frame, str):
-            raise hqp.TaskDefinitionError(f"Frame: frame must be a frame name (str), got "
+            raise hqp.errors.TaskDefinitionError(f"Frame: frame must be a frame name (str), got "
                                           f"{frame!r}")
         if convention not in CONVENTIONS:
-            raise hqp.TaskDefinitionError(f"Frame: convention must be one of {CONVENTIONS}, "
+            raise hqp.errors.TaskDefinitionError(f"Frame: convention must be one of {CONVENTIONS}, "
                                           f"got {convention!r}")
         self.frame = frame
         self.convention = convention
@@ -90,7 +90,7 @@ class Frame(hqp.Task):
         return cls(pick_frame(robot, "right_hand"), target=target)
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame name (raises hqp.FrameNotFound)."""
+        """Resolve the frame name (raises hqp.errors.FrameNotFound)."""
         self.frame_id = robot.frame_id(self.frame)
         self._placement = FramePlacement()
 
@@ -100,7 +100,7 @@ class Frame(hqp.Task):
                      jacobian: np.ndarray) -> tuple[None, None]:
         """:meth:`compute` written into the step loop's arrays (see hqp.Task)."""
         if self._target is None:
-            raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(pose)")
+            raise hqp.errors.TargetNotSet(f"{self!r} has no target; call set_target(pose)")
         if self.frame_id is None:
             self.bind(robot)
         data = robot.data

@@ -50,20 +50,21 @@ class Gaze(hqp.Task):
         super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         owner = "Gaze"
         if mode not in _MODES:
-            raise hqp.TaskDefinitionError(f"Gaze: unknown mode {mode!r}; expected one of {_MODES}")
+            raise hqp.errors.TaskDefinitionError(
+                f"Gaze: unknown mode {mode!r}; expected one of {_MODES}")
         if not isinstance(frame, str):
-            raise hqp.TaskDefinitionError(f"Gaze: frame must be a name, got {frame!r}")
+            raise hqp.errors.TaskDefinitionError(f"Gaze: frame must be a name, got {frame!r}")
         a = hqp.as_vector(sight_axis, 3, "sight_axis", owner)
         u = hqp.as_vector(up_axis, 3, "up_axis", owner)
         if np.linalg.norm(a) < 1e-9:
-            raise hqp.TaskDefinitionError("Gaze: sight_axis must be non-zero")
+            raise hqp.errors.TaskDefinitionError("Gaze: sight_axis must be non-zero")
         a = a / np.linalg.norm(a)
         u = u - a * (a @ u)
         if np.linalg.norm(u) < 1e-6:
-            raise hqp.TaskDefinitionError("Gaze: up_axis must not be parallel to sight_axis")
+            raise hqp.errors.TaskDefinitionError("Gaze: up_axis must not be parallel to sight_axis")
         u = u / np.linalg.norm(u)
         if not (np.isfinite(roll) and -1.0 <= roll <= 1.0):
-            raise hqp.TaskDefinitionError(f"Gaze: roll must be in [-1, 1], got {roll!r}")
+            raise hqp.errors.TaskDefinitionError(f"Gaze: roll must be in [-1, 1], got {roll!r}")
         self.frame = frame
         self.mode = mode
         self.roll = float(roll)
@@ -126,7 +127,7 @@ class Gaze(hqp.Task):
                      jacobian: np.ndarray) -> tuple[None, None]:
         """:meth:`compute` written into the step loop's arrays (see hqp.Task)."""
         if self._target is None:
-            raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(point)")
+            raise hqp.errors.TargetNotSet(f"{self!r} has no target; call set_target(point)")
         if self.frame_id is None:
             self.bind(robot)
         # robot.frame_placement / frame_jacobian without their Python frames.
@@ -137,7 +138,7 @@ class Gaze(hqp.Task):
                                self._basis, self.lateral_axis, self.roll,
                                self.mode == "look_at", error, jacobian)
         if dist < 1e-9:
-            raise hqp.TaskDefinitionError(
+            raise hqp.errors.TaskDefinitionError(
                 "Gaze: the target coincides with the eye point; move the target away"
             )
         return None, None

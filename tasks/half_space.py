@@ -39,11 +39,12 @@ class HalfSpace(hqp.Task):
         self.point = FramePoint(frame, offset, owner)
         n = hqp.as_vector(normal, 3, "normal", owner)
         if np.linalg.norm(n) < 1e-12:
-            raise hqp.TaskDefinitionError("HalfSpace: normal must be non-zero")
+            raise hqp.errors.TaskDefinitionError("HalfSpace: normal must be non-zero")
         self.normal = n / np.linalg.norm(n)
         self.plane_point = hqp.as_vector(point, 3, "point", owner)
         if not np.isfinite(margin):
-            raise hqp.TaskDefinitionError(f"HalfSpace: margin must be finite, got {margin!r}")
+            raise hqp.errors.TaskDefinitionError(
+                f"HalfSpace: margin must be finite, got {margin!r}")
         self.margin = float(margin)
 
     @property

@@ -31,7 +31,8 @@ class Orientation(hqp.Task):
                  label: str | None = None, max_step: float | None = None):
         super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         if not isinstance(frame, str):
-            raise hqp.TaskDefinitionError(f"Orientation: frame must be a name, got {frame!r}")
+            raise hqp.errors.TaskDefinitionError(
+                f"Orientation: frame must be a name, got {frame!r}")
         self.frame = frame
         self.frame_id: int | None = None
         self._placement = FramePlacement()
@@ -75,7 +76,7 @@ class Orientation(hqp.Task):
                      jacobian: np.ndarray) -> tuple[None, None]:
         """:meth:`compute` written into the step loop's arrays (see hqp.Task)."""
         if self._target is None:
-            raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(rotation)")
+            raise hqp.errors.TargetNotSet(f"{self!r} has no target; call set_target(rotation)")
         if self.frame_id is None:
             self.bind(robot)
         # robot.frame_placement / frame_jacobian without their Python frames.

@@ -39,7 +39,7 @@ class Posture(hqp.Task):
     def dim(self) -> int:
         """Number of selected dof (known once bound to a robot)."""
         if self._rows is None:
-            raise hqp.TaskDefinitionError(
+            raise hqp.errors.TaskDefinitionError(
                 "Posture: dimension unknown until the task is bound to a robot "
                 "(task.bind(robot), done by every scheme)"
             )
@@ -67,7 +67,8 @@ class Posture(hqp.Task):
     def bind(self, robot: hqp.Robot) -> None:
         """Select the rows and check the target against the robot."""
         if self._target is not None and self._target.shape != (robot.nq,):
-            raise hqp.ShapeError(f"Posture: target has {self._target.size} entries, the robot "
+            raise hqp.errors.ShapeError(
+                f"Posture: target has {self._target.size} entries, the robot "
                                  f"has nq = {robot.nq}")
         rows = []
         for name in self.joints if self.joints is not None else ():
@@ -84,7 +85,7 @@ class Posture(hqp.Task):
         if self._rows is None:
             self.bind(robot)
         if self._target is None:
-            raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(q)")
+            raise hqp.errors.TargetNotSet(f"{self!r} has no target; call set_target(q)")
         q = robot.q
         e = pin.difference(robot.model, self._target, q)[self._rows]
         if robot.nq == robot.nv:

@@ -50,10 +50,11 @@ class RelativeFrame(hqp.Task):
         super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         for what, value in (("frame", frame), ("reference", reference)):
             if not isinstance(value, str):
-                raise hqp.TaskDefinitionError(f"RelativeFrame: {what} must be a frame name "
+                raise hqp.errors.TaskDefinitionError(f"RelativeFrame: {what} must be a frame name "
                                               f"(str), got {value!r}")
         if part not in PARTS:
-            raise hqp.TaskDefinitionError(f"RelativeFrame: part must be one of {list(PARTS)}, "
+            raise hqp.errors.TaskDefinitionError(
+                f"RelativeFrame: part must be one of {list(PARTS)}, "
                                           f"got {part!r}")
         self.frame = frame
         self.reference = reference
@@ -96,7 +97,7 @@ class RelativeFrame(hqp.Task):
         return cls(frame, reference, target=target)
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve both frame names (raises hqp.FrameNotFound)."""
+        """Resolve both frame names (raises hqp.errors.FrameNotFound)."""
         self.frame_id = robot.frame_id(self.frame)
         self.reference_id = robot.frame_id(self.reference)
         self._placements = (FramePlacement(), FramePlacement())
@@ -107,7 +108,7 @@ class RelativeFrame(hqp.Task):
                      jacobian: np.ndarray) -> tuple[None, None]:
         """:meth:`compute` written into the step loop's arrays (see hqp.Task)."""
         if self._target is None:
-            raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(pose)")
+            raise hqp.errors.TargetNotSet(f"{self!r} has no target; call set_target(pose)")
         if self.frame_id is None:
             self.bind(robot)
         model, data = robot.model, robot.data

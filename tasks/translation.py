@@ -69,7 +69,7 @@ class Translation(hqp.Task):
     def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
         """Error and Jacobian at the robot's last update."""
         if self._target is None:
-            raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(position)")
+            raise hqp.errors.TargetNotSet(f"{self!r} has no target; call set_target(position)")
         e, J = self.point.position_and_jacobian(robot, self._target)
         return hqp.TaskTerm(e, J)
 
@@ -77,7 +77,7 @@ class Translation(hqp.Task):
                      jacobian: np.ndarray) -> tuple[None, None]:
         """:meth:`compute` written into the step loop's arrays (see hqp.Task)."""
         if self._target is None:
-            raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(position)")
+            raise hqp.errors.TargetNotSet(f"{self!r} has no target; call set_target(position)")
         self.point.write_position_and_jacobian(robot, self._target, error, jacobian)
         return None, None
 

@@ -40,7 +40,7 @@ def bounded_problem(rng, n=10):
 def test_outside_backend_is_discovered_and_solves_like_daqp(installed_backend, rng):
     """After pip install the back-end is listed and, used for every QP of the cascade,
     gives daqp's step on bounded problems, with its own status in the reports."""
-    assert NAME in hqp.available_backends()
+    assert NAME in hqp.plugins.available("backend")
     backend = hqp.make_backend(NAME)
     assert type(backend).__module__ == "hqp_trust_constr"
     solved = 0

@@ -21,7 +21,7 @@ def test_unknown_frame_lists_closest_names(setup):
     """A misspelt frame raises FrameNotFound with the nearest valid names."""
     robot, q, _, _ = setup
     T = hqp.make_task("translation", "right_plam", target=[0, 0, 0])
-    with pytest.raises(hqp.FrameNotFound, match="right_palm"):
+    with pytest.raises(hqp.errors.FrameNotFound, match="right_palm"):
         hqp.make_scheme("stack", robot, [[T]])
 
 
@@ -30,7 +30,7 @@ def test_wrong_q_shape(setup, bad):
     """A q of the wrong length or shape raises ConfigurationError naming nq."""
     robot, _, T, _ = setup
     scheme = hqp.make_scheme("stack", robot, [[T]])
-    with pytest.raises(hqp.HqpError, match="23|float"):
+    with pytest.raises(hqp.errors.HqpError, match="23|float"):
         scheme.step(bad)
 
 
@@ -41,7 +41,7 @@ def test_nan_q_rejected_and_state_untouched(setup):
     bad = q.copy()
     bad[3] = np.nan
     before = (bad.copy(), T.target, G.target, scheme.stack.levels)
-    with pytest.raises(hqp.NonFiniteError):
+    with pytest.raises(hqp.errors.NonFiniteError):
         scheme.step(bad)
     np.testing.assert_array_equal(bad, before[0])
     np.testing.assert_array_equal(T.target, before[1])
@@ -53,14 +53,14 @@ def test_bad_targets_rejected(setup, target):
     """NaN/inf or wrong-size targets raise a specific error and keep the old target."""
     _, _, T, _ = setup
     old = T.target
-    with pytest.raises((hqp.NonFiniteError, hqp.ShapeError)):
+    with pytest.raises((hqp.errors.NonFiniteError, hqp.errors.ShapeError)):
         T.set_target(target)
     np.testing.assert_array_equal(T.target, old)
 
 
 def test_non_rotation_target_rejected():
     """A matrix that is not a rotation raises TaskDefinitionError saying how to fix it."""
-    with pytest.raises(hqp.TaskDefinitionError, match="orthonormalise"):
+    with pytest.raises(hqp.errors.TaskDefinitionError, match="orthonormalise"):
         hqp.make_task("orientation", "right_hand", target=2 * np.eye(3))
 
 
@@ -68,31 +68,31 @@ def test_target_not_set(setup):
     """Stepping with a task that has no target raises TargetNotSet."""
     robot, q, _, _ = setup
     scheme = hqp.make_scheme("stack", robot, [[hqp.make_task("translation", "right_palm")]])
-    with pytest.raises(hqp.TargetNotSet, match="set_target"):
+    with pytest.raises(hqp.errors.TargetNotSet, match="set_target"):
         scheme.step(q)
 
 
 def test_empty_level_and_empty_stack():
     """A level with no task, or a stack with no level, raises EmptyLevelError."""
-    with pytest.raises(hqp.EmptyLevelError):
+    with pytest.raises(hqp.errors.EmptyLevelError):
         hqp.Stack([[]])
-    with pytest.raises(hqp.EmptyLevelError):
+    with pytest.raises(hqp.errors.EmptyLevelError):
         hqp.Stack([])
 
 
 def test_non_task_in_level():
     """Putting something that is not a Task in a level raises TaskDefinitionError."""
-    with pytest.raises(hqp.TaskDefinitionError, match="make_task"):
+    with pytest.raises(hqp.errors.TaskDefinitionError, match="make_task"):
         hqp.Stack([["translation"]])
 
 
 def test_level_problem_shapes(rng):
     """Mismatched J and dx raise ShapeError; NaN raises NonFiniteError."""
-    with pytest.raises(hqp.ShapeError, match="dx"):
+    with pytest.raises(hqp.errors.ShapeError, match="dx"):
         hqp.LevelProblem(rng.normal(size=(3, 5)), np.zeros(2))
-    with pytest.raises(hqp.NonFiniteError):
+    with pytest.raises(hqp.errors.NonFiniteError):
         hqp.LevelProblem(np.full((1, 3), np.nan), np.zeros(1))
-    with pytest.raises(hqp.ShapeError, match="column"):
+    with pytest.raises(hqp.errors.ShapeError, match="column"):
         hqp.solve_levels([hqp.LevelProblem(np.eye(3), np.zeros(3)),
                           hqp.LevelProblem(np.eye(4), np.zeros(4))])
 
@@ -100,24 +100,24 @@ def test_level_problem_shapes(rng):
 def test_bad_metric(setup):
     """A non-positive or wrongly shaped W raises InvalidInputError / ShapeError."""
     robot, _, T, _ = setup
-    with pytest.raises(hqp.InvalidInputError, match="> 0"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="> 0"):
         hqp.make_scheme("stack", robot, [[T]], W=np.zeros(23))
-    with pytest.raises(hqp.ShapeError):
+    with pytest.raises(hqp.errors.ShapeError):
         hqp.make_scheme("stack", robot, [[T]], W=np.eye(3))
-    with pytest.raises(hqp.InvalidInputError, match="inertia"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="inertia"):
         hqp.make_scheme("stack", robot, [[T]], W="kinetic")
 
 
 def test_missing_urdf_file(tmp_path):
     """A URDF path that does not exist raises ModelError."""
-    with pytest.raises(hqp.ModelError, match="does not exist"):
+    with pytest.raises(hqp.errors.ModelError, match="does not exist"):
         hqp.Robot.from_urdf(tmp_path / "nope.urdf")
 
 
 def test_unknown_locked_joint(tmp_path):
     """Locking a joint the model lacks raises JointNotFound with suggestions."""
     path = hqp.human.write_manikin_urdf(tmp_path / "m.urdf")
-    with pytest.raises(hqp.JointNotFound, match="right_elbow_flexion"):
+    with pytest.raises(hqp.errors.JointNotFound, match="right_elbow_flexion"):
         hqp.Robot.from_urdf(path, locked_joints=["right_elbow_flex"])
 
 

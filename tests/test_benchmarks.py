@@ -92,7 +92,7 @@ def test_settings_load_by_name_and_by_path(tmp_path):
 
 def test_an_unknown_settings_name_says_which_names_exist():
     """A name that is neither shipped nor a file: InvalidInputError listing the names."""
-    with pytest.raises(hqp.InvalidInputError) as info:
+    with pytest.raises(hqp.errors.InvalidInputError) as info:
         load_settings("nonesuch")
     assert "paper" in str(info.value) and "capture" in str(info.value)
 
@@ -241,7 +241,7 @@ def _inject_failure(monkeypatch, scheme_name: str, after: int):
             def step(q):
                 calls["n"] += 1
                 if calls["n"] > after:
-                    raise hqp.NoSolutionFound("injected QP failure", level=1, status="injected")
+                    raise hqp.errors.NoSolutionFound("injected QP failure", level=1, status="injected")
                 return inner(q)
 
             scheme.step = step

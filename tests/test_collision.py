@@ -84,7 +84,7 @@ def test_pair_selection_excludes_same_adjacent_and_srdf(panda, srdf):
     assert filtered == srdf_pairs(panda, srdf)
     # the robot's own pair list is untouched
     assert len(panda.collision_model.collisionPairs) == 0
-    with pytest.raises(hqp.ModelError, match="does not exist"):
+    with pytest.raises(hqp.errors.ModelError, match="does not exist"):
         collision.self_collision_pairs(panda, "/nonexistent.srdf")
 
 
@@ -344,7 +344,7 @@ def test_analytic_schemes_refuse_collision_tasks(panda, srdf):
     for task in (hqp.make_task("self_collision", srdf=srdf),
                  hqp.make_task("distance", "panda_link0_2", "panda_hand_0")):
         for name in ("stack", "global"):
-            with pytest.raises(hqp.UnsupportedTaskError, match="inequality.*'hqp'"):
+            with pytest.raises(hqp.errors.UnsupportedTaskError, match="inequality.*'hqp'"):
                 hqp.make_scheme(name, panda, [[task]])
 
 
@@ -353,16 +353,16 @@ def test_bad_definitions_are_refused(panda, manikin):
     with pytest.raises(collision.GeometryNotFound, match="panda_hand_0"):
         hqp.make_scheme("hqp", panda, [[hqp.make_task("distance", "panda_hand_O",
                                                       "panda_link0_2")]])
-    assert issubclass(collision.GeometryNotFound, hqp.HqpError)
-    with pytest.raises(hqp.ModelError, match="collision geometry.*package_dirs"):
+    assert issubclass(collision.GeometryNotFound, hqp.errors.HqpError)
+    with pytest.raises(hqp.errors.ModelError, match="collision geometry.*package_dirs"):
         hqp.make_scheme("hqp", manikin, [[hqp.make_task("self_collision")]])
-    with pytest.raises(hqp.TaskDefinitionError, match="activation"):
+    with pytest.raises(hqp.errors.TaskDefinitionError, match="activation"):
         hqp.make_task("self_collision", min_distance=0.05, activation=0.02)
-    with pytest.raises(hqp.TaskDefinitionError, match="two different"):
+    with pytest.raises(hqp.errors.TaskDefinitionError, match="two different"):
         hqp.make_task("distance", "a", "a")
-    with pytest.raises(hqp.TaskDefinitionError, match="finite"):
+    with pytest.raises(hqp.errors.TaskDefinitionError, match="finite"):
         hqp.make_task("distance", "a", "b", min_distance=np.nan)
-    with pytest.raises(hqp.ModelError, match="GeometryModel"):
+    with pytest.raises(hqp.errors.ModelError, match="GeometryModel"):
         hqp.Robot(panda.model, geometry="not a model")
 
 
@@ -413,7 +413,7 @@ def test_locked_joints_keep_their_geometry(panda):
             full_d = robot_d
     assert robot_d == pytest.approx(full_d, abs=1e-9)
     meshes = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")  # its meshes not found
-    with pytest.raises(hqp.ModelError, match="package_dirs"):
+    with pytest.raises(hqp.errors.ModelError, match="package_dirs"):
         hqp.Robot.from_urdf(meshes, package_dirs=["/nonexistent"])
 
 
@@ -441,10 +441,10 @@ def test_contract_on_a_floating_base(rng):
     robot = hqp.Robot.from_urdf(path, floating_base=True, package_dirs=[share])
     assert robot.floating_base and robot.collision_model is not None
     for name in ("distance", "self_collision"):
-        report = check_task(hqp.task_class(name), robot, rng=rng, configurations=6,
+        report = check_task(hqp.plugins.get("task", name), robot, rng=rng, configurations=6,
                             inequality_target=True)
         assert "jacobian" in report.passed, name
-    task = hqp.task_class("self_collision").example(robot, rng)
+    task = hqp.plugins.get("task", "self_collision").example(robot, rng)
     task.bind(robot)
     for _ in range(3):
         robot.update(robot.random_configuration(rng))

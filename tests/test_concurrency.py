@@ -220,7 +220,7 @@ def test_each_shared_object_is_detected(manikin):
                                       backend=backend)
     with pytest.raises(ConcurrentUseError, match="QP back-end"):
         _while_stepping(scheme, q, lambda: sharing_backend.step(q))
-    assert isinstance(ConcurrentUseError("x"), hqp.HqpError)
+    assert isinstance(ConcurrentUseError("x"), hqp.errors.HqpError)
     # Released after each step: the same objects serve one thread in turn.
     blocker.release.set()
     for s in (scheme, other, sharing_task, sharing_backend):
@@ -279,8 +279,8 @@ def test_robot_pickles_into_a_working_robot(which):
 def test_stack_of_every_task_pickles(manikin):
     rng = np.random.default_rng(5)
     # the collision tasks need geometry (pickled with it in tests/test_collision.py)
-    tasks = [hqp.task_class(n).example(manikin, rng) for n in hqp.available_tasks()
-             if not getattr(hqp.task_class(n), "needs_collision_geometry", False)]
+    tasks = [hqp.plugins.get("task", n).example(manikin, rng) for n in hqp.plugins.available("task")
+             if not getattr(hqp.plugins.get("task", n), "needs_collision_geometry", False)]
     assert {t.name for t in tasks} >= {"translation", "orientation", "gaze", "posture",
                                        "half_space"}
     stack = hqp.Stack([[t] for t in tasks])

@@ -131,7 +131,7 @@ def test_the_bound_kind_from_extras_is_reported():
     result.extras["bound_kind"] = ["acceleration", "position"]
     assert hqp.diagnose(result).active_bounds[0].kind == "acceleration"
     result.extras["bound_kind"] = ["position"]
-    with pytest.raises(hqp.HqpError, match="bound_kind"):
+    with pytest.raises(hqp.errors.HqpError, match="bound_kind"):
         hqp.diagnose(result)
 
 
@@ -209,7 +209,7 @@ def test_a_met_step_prints_no_diagnosis(rng):
 
 def test_a_result_without_problem_is_refused():
     result = StepResult(dq=np.zeros(2), levels=[])
-    with pytest.raises(hqp.InvalidInputError, match="from_dq"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="from_dq"):
         hqp.diagnose(result)
     assert "not met" not in str(result)
 

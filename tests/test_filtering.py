@@ -71,25 +71,25 @@ def test_inertia_weighted_inverse_minimises_kinetic_metric(manikin, rng):
 
 def test_custom_profile_is_pluggable(rng):
     """A registered profile is used by Filter(profile=name)."""
-    hqp.register_profile("constant_test", lambda s, eps, lam: np.full_like(s, lam**2))
+    hqp.plugins.register("filter_profile", "constant_test", lambda s, eps, lam: np.full_like(s, lam**2))
     J = rng.normal(size=(2, 5))
     U, s, Vt = np.linalg.svd(J, full_matrices=False)
     expected = (Vt.T * (s / (s**2 + 0.25))) @ U.T
     got = hqp.filtered_pinv(J, hqp.Filter(0.0, 0.5, profile="constant_test"))
     np.testing.assert_allclose(got, expected, atol=1e-13)
-    assert "constant_test" in hqp.available_profiles()
+    assert "constant_test" in hqp.plugins.available("filter_profile")
 
 
 def test_unknown_profile_lists_available():
     """An unknown profile name raises a LookupError-style HqpError listing the names."""
-    with pytest.raises(hqp.HqpError, match="continuous"):
+    with pytest.raises(hqp.errors.HqpError, match="continuous"):
         hqp.Filter(1.0, 0.1, profile="smooth")
 
 
 @pytest.mark.parametrize("kwargs", [dict(threshold=-1.0), dict(max_damping=float("nan"))])
 def test_bad_filter_parameters(kwargs):
     """Negative or NaN filter parameters raise InvalidInputError."""
-    with pytest.raises(hqp.InvalidInputError):
+    with pytest.raises(hqp.errors.InvalidInputError):
         hqp.Filter(**kwargs)
 
 

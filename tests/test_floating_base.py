@@ -56,7 +56,7 @@ def test_random_and_checked_configurations(talos, rng):
         talos.check_configuration(q)
     bad = q.copy()
     bad[3:7] *= 2.0
-    with pytest.raises(hqp.ConfigurationError, match="normalise"):
+    with pytest.raises(hqp.errors.ConfigurationError, match="normalise"):
         talos.check_configuration(bad)
 
 
@@ -84,7 +84,7 @@ def test_missing_meshes_say_package_dirs(tmp_path):
     text = open(talos_path(), encoding="utf-8").read()
     path = tmp_path / "talos.urdf"
     path.write_text(text)
-    with pytest.raises(hqp.ModelError, match="package_dirs") as info:
+    with pytest.raises(hqp.errors.ModelError, match="package_dirs") as info:
         hqp.Robot.from_urdf(path, floating_base=True)
     assert ".STL" in str(info.value)
     robot = hqp.Robot.from_urdf(path, floating_base=True, geometry=False)
@@ -164,7 +164,7 @@ def test_from_model_and_bad_geometry():
     geom = pin.buildSampleGeometryModelManipulator(model)
     robot = hqp.Robot.from_model(model, geometry=geom)
     assert robot.collision_model is geom and not robot.floating_base
-    with pytest.raises(hqp.ModelError, match="GeometryModel"):
+    with pytest.raises(hqp.errors.ModelError, match="GeometryModel"):
         hqp.Robot.from_model(model, geometry="meshes")
 
 
@@ -201,5 +201,5 @@ def test_from_mjcf(tmp_path, rng):
     task = hqp.make_task("frame", "hand", target=random_pose(rng))
     report = check_task(task, robot, rng=rng, configurations=3)
     assert "jacobian" in report.passed
-    with pytest.raises(hqp.ModelError, match="does not exist"):
+    with pytest.raises(hqp.errors.ModelError, match="does not exist"):
         hqp.Robot.from_mjcf(tmp_path / "missing.xml")

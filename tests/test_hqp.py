@@ -345,7 +345,7 @@ def test_failing_backend_raises_with_level_problem_and_status(manikin):
     q, stack = far_reach(manikin)
     scheme = hqp.make_scheme("hqp", manikin, stack, backend=FlakyBackend(fail_at={1}),
                              active_set=False, fallback=(), on_failure="raise")
-    with pytest.raises(hqp.NoSolutionFound) as info:
+    with pytest.raises(hqp.errors.NoSolutionFound) as info:
         scheme.step(q)
     err = info.value
     assert err.level == 1 and err.status == "injected failure" and err.backend == "flaky"
@@ -366,7 +366,7 @@ def test_scheme_stays_usable_after_a_backend_failure(manikin):
                              fallback=(), on_failure="raise")
     np.testing.assert_allclose(scheme.step(q).dq, dq1, atol=1e-12)
     flaky.fail_at = {flaky.calls + 1}
-    with pytest.raises(hqp.NoSolutionFound):
+    with pytest.raises(hqp.errors.NoSolutionFound):
         scheme.step(q2)
     np.testing.assert_allclose(scheme.step(q2).dq, expected, atol=1e-12)
 
@@ -431,7 +431,7 @@ def test_inconsistent_bounds_raise_bounds_error(rng):
     levels = random_levels(rng, dims=(3,))
     lower, upper = -np.ones(10), np.ones(10)
     lower[4] = 2.0
-    with pytest.raises(hqp.BoundsError, match="4"):
+    with pytest.raises(hqp.errors.BoundsError, match="4"):
         hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper)
 
 
@@ -443,25 +443,25 @@ def test_nan_in_a_level_raises_non_finite_error(rng, where):
         J[1, 2] = np.nan
     else:
         dx[1] = np.nan
-    with pytest.raises(hqp.NonFiniteError):
+    with pytest.raises(hqp.errors.NonFiniteError):
         hqp.solve_levels([hqp.LevelProblem(J, dx)], scheme="hqp")
 
 
 def test_mismatched_shapes_raise_shape_error(rng):
     """J/δX of different lengths, levels of different nv or bounds of the wrong size."""
-    with pytest.raises(hqp.ShapeError):
+    with pytest.raises(hqp.errors.ShapeError):
         hqp.LevelProblem(rng.normal(size=(3, 10)), rng.normal(size=4))
     levels = [hqp.LevelProblem(rng.normal(size=(3, 10)), rng.normal(size=3)),
               hqp.LevelProblem(rng.normal(size=(3, 9)), rng.normal(size=3))]
-    with pytest.raises(hqp.ShapeError):
+    with pytest.raises(hqp.errors.ShapeError):
         hqp.solve_levels(levels, scheme="hqp")
-    with pytest.raises(hqp.ShapeError):
+    with pytest.raises(hqp.errors.ShapeError):
         hqp.solve_levels(levels[:1], scheme="hqp", lower=-np.ones(9), upper=np.ones(9))
 
 
 def test_unknown_backend_lists_installed_ones_and_how_to_install(rng):
     """An unknown back-end name raises BackendNotFound listing the installed ones."""
-    with pytest.raises(hqp.BackendNotFound) as info:
+    with pytest.raises(hqp.errors.BackendNotFound) as info:
         hqp.solve_levels(random_levels(rng, dims=(3,)), scheme="hqp", backend="gurobix")
     msg = str(info.value)
     assert "proxsuite" in msg and "pip install" in msg
@@ -473,7 +473,7 @@ def test_analytic_schemes_reject_inequality_levels(rng, scheme):
     """stack and global raise UnsupportedTaskError for an inequality level."""
     ineq = hqp.LevelProblem(rng.normal(size=(1, 10)), np.zeros(1), lower=np.zeros(1),
                             upper=np.full(1, np.inf))
-    with pytest.raises(hqp.UnsupportedTaskError):
+    with pytest.raises(hqp.errors.UnsupportedTaskError):
         hqp.solve_levels([ineq], scheme=scheme)
 
 

@@ -63,7 +63,7 @@ def test_di_of_a_captured_orientation_path_with_gaps():
     assert di == pytest.approx(phi / theta, rel=1e-6)
     R[1:-1] = np.nan
     R[-1] = R[0]
-    with pytest.raises(hqp.InvalidInputError, match="undefined"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="undefined"):
         capture.orientation_deviation(R)
 
 
@@ -151,9 +151,9 @@ def test_joint_minimum_jerk_ends_on_the_played_back_posture(synthetic):
 
 def test_unknown_model_and_parameter_say_what_is_known(synthetic):
     robot, reach = synthetic
-    with pytest.raises(hqp.InvalidInputError, match="stack-2"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="stack-2"):
         models.get_model("nope")
-    with pytest.raises(hqp.InvalidInputError, match="gain"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="gain"):
         models.get_model("pull").simulate(robot, reach, eps=1.0)
 
 
@@ -233,7 +233,7 @@ def test_scheduler_unreachable_is_an_error(monkeypatch):
         return real(name, *a, **k)
 
     monkeypatch.setattr(builtins, "__import__", no_distributed)
-    with pytest.raises(hqp.MissingDependencyError, match="dask"):
+    with pytest.raises(hqp.errors.MissingDependencyError, match="dask"):
         with cli.make_executor("tcp://127.0.0.1:1"):
             pass
 

@@ -95,7 +95,7 @@ def test_translation_offset_maps_to_the_frame_at_the_tcp(manikin):
     T = hqp.make_task("translation", "right_hand", target=np.zeros(3), offset=offset)
     assert hqp.make_scheme("placo", manikin, [[T]])._tcp_frame(T) == "right_palm"
     bad = hqp.make_task("translation", "right_hand", target=np.zeros(3), offset=(0.01, 0, 0.02))
-    with pytest.raises(hqp.UnsupportedTaskError, match="TCP offset"):
+    with pytest.raises(hqp.errors.UnsupportedTaskError, match="TCP offset"):
         hqp.make_scheme("placo", manikin, [[bad]])
 
 
@@ -103,7 +103,7 @@ def test_inequality_task_is_unsupported(manikin):
     """placo is handed no inequality task: half_space raises UnsupportedTaskError."""
     table = hqp.make_task("half_space", "right_palm", normal=(0, 0, 1), point=(0, 0, 0.5))
     reach = hqp.make_task("translation", "right_palm", target=[0.4, -0.2, 0.6])
-    with pytest.raises(hqp.UnsupportedTaskError, match="hqp"):
+    with pytest.raises(hqp.errors.UnsupportedTaskError, match="hqp"):
         hqp.make_scheme("placo", manikin, [[reach], [table]])
 
 
@@ -117,7 +117,7 @@ def test_unknown_task_type_is_unsupported(manikin):
         def compute(self, robot):
             return hqp.TaskTerm(np.zeros(1), np.zeros((1, robot.nv)))
 
-    with pytest.raises(hqp.UnsupportedTaskError, match="frame_height"):
+    with pytest.raises(hqp.errors.UnsupportedTaskError, match="frame_height"):
         hqp.make_scheme("placo", manikin, [[Height()]])
 
 
@@ -128,7 +128,7 @@ def test_infeasible_hard_level_raises_no_solution_found(manikin):
     a = hqp.make_task("translation", "right_palm", target=palm + [0.1, 0, 0])
     b = hqp.make_task("translation", "right_palm", target=palm + [0, 0.1, 0])
     scheme = hqp.make_scheme("placo", manikin, [[a, b]])
-    with pytest.raises(hqp.NoSolutionFound) as info:
+    with pytest.raises(hqp.errors.NoSolutionFound) as info:
         scheme.step(q)
     assert info.value.level == 1 and info.value.backend == "placo"
     T, O, G = paper_tasks(manikin, q)  # a fresh placo scheme still works afterwards
@@ -144,7 +144,7 @@ def test_options_are_validated(manikin):
     assert hqp.make_scheme("placo", manikin, stack).level_weights == [1.0, 1.0, 1e-2]
     for kwargs in ({"weights": [1.0]}, {"weights": [1.0, -1.0]}, {"weight_ratio": 0.0},
                    {"W": "inertia"}, {"null_space": lambda robot, q: np.zeros(robot.nv)}):
-        with pytest.raises(hqp.InvalidInputError):
+        with pytest.raises(hqp.errors.InvalidInputError):
             hqp.make_scheme("placo", manikin, stack, **kwargs)
 
 
@@ -261,7 +261,7 @@ def test_a_locked_joint_placo_lacks_is_refused(manikin):
     robot = hqp.Robot.from_urdf_string(manikin.urdf)
     robot.locked_joints = {"no_such_joint": 0.0}
     T = hqp.make_task("translation", "right_palm", target=[0.4, -0.2, 0.6])
-    with pytest.raises(hqp.ModelError, match="no_such_joint"):
+    with pytest.raises(hqp.errors.ModelError, match="no_such_joint"):
         hqp.make_scheme("placo", robot, [[T]])
 
 
@@ -275,5 +275,5 @@ def test_placo_urdf_strips_geometry_and_adds_gaze_points(manikin):
         '</link></robot>', {"p": "a"})
     assert "package://" not in text and "<visual" not in text and "<collision" not in text
     assert '<child link="p"/>' in text
-    with pytest.raises(hqp.UnsupportedTaskError, match="not a link"):
+    with pytest.raises(hqp.errors.UnsupportedTaskError, match="not a link"):
         placo_urdf('<robot name="r"><link name="a"/></robot>', {"p": "b"})

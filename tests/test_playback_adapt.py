@@ -250,7 +250,7 @@ def test_robot_without_segment_frame_raises():
       <joint name="j" type="revolute"><parent link="base"/><child link="tip"/>
       <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""
     robot = hqp.Robot.from_urdf_string(urdf)
-    with pytest.raises(hqp.FrameNotFound, match="right_hand"):
+    with pytest.raises(hqp.errors.FrameNotFound, match="right_hand"):
         adapt(robot, {"hand": np.tile(np.eye(3), (4, 1, 1))})
 
 

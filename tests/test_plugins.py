@@ -21,7 +21,7 @@ def installed_plugin(tmp_path_factory):
 
 def test_outside_plugin_is_discovered_and_used(installed_plugin, manikin):
     """After pip install the example task is listed, built by name and solved in a stack."""
-    assert "frame_height" in hqp.available_tasks()
+    assert "frame_height" in hqp.plugins.available("task")
     q = hqp.human.rest_configuration(manikin)
     z0 = manikin.frame_pose(q, "right_palm").translation[2]
     height = hqp.make_task("frame_height", "right_palm", height=z0 + 0.05)
@@ -34,14 +34,14 @@ def test_outside_plugin_is_discovered_and_used(installed_plugin, manikin):
 
 def test_unknown_task_lists_available():
     """An unknown task name raises TaskNotFound naming the registered tasks."""
-    with pytest.raises(hqp.TaskNotFound, match="translation") as info:
+    with pytest.raises(hqp.errors.TaskNotFound, match="translation") as info:
         hqp.make_task("translaton", "right_palm")
     assert "closest: translation" in str(info.value)
 
 
 def test_unknown_scheme_lists_available(manikin):
     """An unknown scheme name raises SchemeNotFound naming the registered schemes."""
-    with pytest.raises(hqp.SchemeNotFound, match="stack"):
+    with pytest.raises(hqp.errors.SchemeNotFound, match="stack"):
         hqp.make_scheme("stak", manikin, [[hqp.make_task("posture", target=manikin.neutral())]])
 
 
@@ -53,8 +53,8 @@ def test_plugin_that_is_not_a_task_is_reported(monkeypatch):
 
     fake = metadata.EntryPoint(name="bogus", value="numpy:zeros", group=registry.TASK_GROUP)
     monkeypatch.setattr(registry, "_entry_points", lambda group: {"bogus": fake})
-    with pytest.raises(hqp.PluginError, match="not a subclass"):
-        hqp.task_class("bogus")
+    with pytest.raises(hqp.errors.PluginError, match="not a subclass"):
+        hqp.plugins.get("task", "bogus")
 
 
 def test_builtin_tasks_use_only_public_api():

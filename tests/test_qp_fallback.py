@@ -91,7 +91,7 @@ def test_on_failure_raise_gives_no_solution_found_with_every_attempt(manikin):
     scheme = hqp.make_scheme("hqp", manikin, stack, backend=FlakyBackend("first", fail_from=1),
                              fallback=(FlakyBackend("second", fail_from=1),), active_set=False,
                              on_failure="raise")
-    with pytest.raises(hqp.NoSolutionFound) as info:
+    with pytest.raises(hqp.errors.NoSolutionFound) as info:
         scheme.step(q)
     err = info.value
     assert err.level == 1 and err.backend == "second" and err.status == "injected failure"
@@ -101,9 +101,9 @@ def test_on_failure_raise_gives_no_solution_found_with_every_attempt(manikin):
 
 
 def test_bad_failure_options_raise(rng):
-    with pytest.raises(hqp.InvalidInputError, match="on_failure"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="on_failure"):
         hqp.make_scheme("hqp", None, [], on_failure="ignore")
-    with pytest.raises(hqp.InvalidInputError, match="fallback"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="fallback"):
         hqp.make_scheme("hqp", None, [], fallback="daqp")
 
 
@@ -126,7 +126,7 @@ def test_huge_entries_return_a_bounded_step_or_a_typed_error(rng, backend, inequ
     try:
         result = hqp.solve_levels(levels, "hqp", lower=lower, upper=upper, active_set=False,
                                   backend=backend)
-    except hqp.HqpError:
+    except hqp.errors.HqpError:
         return
     assert np.all(np.isfinite(result.dq))
     assert np.all(result.dq >= lower - 1e-9) and np.all(result.dq <= upper + 1e-9)

@@ -30,7 +30,7 @@ class CountingBackend(QpBackend):
 @pytest.fixture
 def counting():
     CountingBackend.calls = 0
-    hqp.register_backend("counting_test", CountingBackend)
+    hqp.plugins.register("backend", "counting_test", CountingBackend)
     yield "counting_test"
     registry.BACKENDS.unregister("counting_test")
 
@@ -44,10 +44,10 @@ def bounded_levels(rng, n=10):
 
 
 @pytest.mark.parametrize(("call", "error", "listed"), [
-    (lambda: hqp.make_task("no_such_task"), hqp.TaskNotFound, hqp.available_tasks),
-    (lambda: hqp.scheme_class("no_such_scheme"), hqp.SchemeNotFound, hqp.available_schemes),
-    (lambda: hqp.make_backend("no_such_backend"), hqp.BackendNotFound, hqp.available_backends),
-    (lambda: hqp.Filter(1.0, 0.1, profile="no_such_profile"), hqp.ProfileNotFound,
+    (lambda: hqp.make_task("no_such_task"), hqp.errors.TaskNotFound, hqp.available_tasks),
+    (lambda: hqp.plugins.get("scheme", "no_such_scheme"), hqp.errors.SchemeNotFound, hqp.available_schemes),
+    (lambda: hqp.make_backend("no_such_backend"), hqp.errors.BackendNotFound, hqp.available_backends),
+    (lambda: hqp.Filter(1.0, 0.1, profile="no_such_profile"), hqp.errors.ProfileNotFound,
      hqp.available_profiles),
 ])
 def test_unknown_names_list_every_registered_name(call, error, listed):
@@ -58,50 +58,50 @@ def test_unknown_names_list_every_registered_name(call, error, listed):
     assert names and set(info.value.available) == set(names)
     for name in names:
         assert name in str(info.value)
-    assert isinstance(info.value, hqp.HqpError) and isinstance(info.value, LookupError)
+    assert isinstance(info.value, hqp.errors.HqpError) and isinstance(info.value, LookupError)
 
 
 def test_explicit_task_registration_wins_and_is_listed():
     """register_task adds a name; replacing needs replace=True; it wins over an entry point."""
-    Translation = hqp.task_class("translation")
+    Translation = hqp.plugins.get("task", "translation")
 
     class Shadow(Translation):
         name = "translation"
 
     try:
-        hqp.register_task("translation", Shadow)
-        assert hqp.task_class("translation") is Shadow
-        with pytest.raises(hqp.InvalidInputError, match="replace=True"):
-            hqp.register_task("translation", Translation)
-        hqp.register_task("my_translation_test", Translation)
-        assert "my_translation_test" in hqp.available_tasks()
+        hqp.plugins.register("task", "translation", Shadow)
+        assert hqp.plugins.get("task", "translation") is Shadow
+        with pytest.raises(hqp.errors.InvalidInputError, match="replace=True"):
+            hqp.plugins.register("task", "translation", Translation)
+        hqp.plugins.register("task", "my_translation_test", Translation)
+        assert "my_translation_test" in hqp.plugins.available("task")
         assert isinstance(hqp.make_task("my_translation_test", "right_palm"), Translation)
     finally:
         registry.TASKS.unregister("translation")
         registry.TASKS.unregister("my_translation_test")
-    assert hqp.task_class("translation") is Translation
+    assert hqp.plugins.get("task", "translation") is Translation
 
 
 def test_registration_checks_the_base_class():
     """A non-Task, non-Scheme or non-QpBackend is refused with the expected base named."""
-    with pytest.raises(hqp.InvalidInputError, match="hqp.task.Task"):
-        hqp.register_task("bad_test", dict)
-    with pytest.raises(hqp.InvalidInputError, match="Scheme"):
-        hqp.register_scheme("bad_test", dict)
-    with pytest.raises(hqp.InvalidInputError, match="QpBackend"):
-        hqp.register_backend("bad_test", dict)
-    with pytest.raises(hqp.InvalidInputError, match="':'"):
-        hqp.register_backend("a:b", CountingBackend)
+    with pytest.raises(hqp.errors.InvalidInputError, match="hqp.task.Task"):
+        hqp.plugins.register("task", "bad_test", dict)
+    with pytest.raises(hqp.errors.InvalidInputError, match="Scheme"):
+        hqp.plugins.register("scheme", "bad_test", dict)
+    with pytest.raises(hqp.errors.InvalidInputError, match="QpBackend"):
+        hqp.plugins.register("backend", "bad_test", dict)
+    with pytest.raises(hqp.errors.InvalidInputError, match="':'"):
+        hqp.plugins.register("backend", "a:b", CountingBackend)
 
 
 def test_explicit_scheme_registration(manikin):
     """A registered scheme class is built by make_scheme."""
-    Stack = hqp.scheme_class("stack")
+    Stack = hqp.plugins.get("scheme", "stack")
 
     class MyStack(Stack):
         name = "my_stack_test"
 
-    hqp.register_scheme("my_stack_test", MyStack)
+    hqp.plugins.register("scheme", "my_stack_test", MyStack)
     try:
         q = hqp.human.rest_configuration(manikin)
         scheme = hqp.make_scheme("my_stack_test", manikin,
@@ -109,13 +109,13 @@ def test_explicit_scheme_registration(manikin):
         assert isinstance(scheme, MyStack)
     finally:
         registry.SCHEMES.unregister("my_stack_test")
-    assert "my_stack_test" not in hqp.available_schemes()
+    assert "my_stack_test" not in hqp.plugins.available("scheme")
 
 
 def test_registered_backend_is_used_by_solve_levels(counting, rng):
     """solve_levels(..., backend=name, active_set=False) calls the registered back-end and
     gives daqp's step."""
-    assert counting in hqp.available_backends()
+    assert counting in hqp.plugins.available("backend")
     levels, lower, upper = bounded_levels(rng)
     res = hqp.solve_levels(levels, scheme="hqp", backend=counting, active_set=False,
                            lower=lower, upper=upper)
@@ -141,7 +141,7 @@ def test_make_backend_takes_an_instance_and_qpsolvers_names():
     b = CountingBackend()
     assert make_backend(b) is b
     assert hqp.make_backend is make_backend
-    for name in hqp.available_backends():
+    for name in hqp.plugins.available("backend"):
         assert make_backend(name).name == name or name.startswith("counting")
 
 
@@ -160,8 +160,8 @@ def test_backend_whose_library_is_missing_is_not_listed(monkeypatch):
         return eps
 
     monkeypatch.setattr(registry, "_entry_points", with_missing)
-    assert "missing_test" not in hqp.available_backends()
-    with pytest.raises(hqp.BackendNotFound, match="hqp_no_such_module_test") as info:
+    assert "missing_test" not in hqp.plugins.available("backend")
+    with pytest.raises(hqp.errors.BackendNotFound, match="hqp_no_such_module_test") as info:
         make_backend("missing_test")
     assert "not loadable" in str(info.value)
 
@@ -176,9 +176,9 @@ def test_entry_points_cached_by_value(monkeypatch):
                                                 group)}
     second = {"moving_test": metadata.EntryPoint("moving_test", "hqp_tasks.gaze:Gaze", group)}
     monkeypatch.setattr(registry, "_entry_points", lambda g: first)
-    assert hqp.task_class("moving_test").__name__ == "Posture"
+    assert hqp.plugins.get("task", "moving_test").__name__ == "Posture"
     monkeypatch.setattr(registry, "_entry_points", lambda g: second)
-    assert hqp.task_class("moving_test").__name__ == "Gaze"
+    assert hqp.plugins.get("task", "moving_test").__name__ == "Gaze"
 
 
 def test_filter_keeps_the_profile_it_resolved():
@@ -187,7 +187,7 @@ def test_filter_keeps_the_profile_it_resolved():
     before = hqp.Filter(0.5, 0.3, profile="step")
     assert before.spec.compiled_code == 1 and kernel.profile_code(before) == 1
     try:
-        spec = hqp.register_profile("step", lambda s, e, l: np.full_like(s, l**2),
+        spec = hqp.plugins.register("filter_profile", "step", lambda s, e, l: np.full_like(s, l**2),
                                     replace=True)
         assert spec.compiled_code is None and spec.scalar is None
         after = hqp.Filter(0.5, 0.3, profile="step")
@@ -197,7 +197,7 @@ def test_filter_keeps_the_profile_it_resolved():
         np.testing.assert_allclose(before.damping(sigma), [0.0, 0.09])
         np.testing.assert_allclose(after.damping(sigma), [0.09, 0.09])
     finally:
-        hqp.register_profile("step", step_profile, replace=True)
+        hqp.plugins.register("filter_profile", "step", step_profile, replace=True)
     assert hqp.Filter(0.5, 0.3, profile="step") == before
     assert PROFILES.get("step") is BUILTIN_PROFILES[1]
 
@@ -208,17 +208,17 @@ def test_custom_profile_spec_and_filter_equality():
         return np.full_like(s, 0.01)
 
     try:
-        hqp.register_profile("flat_test", flat)
+        hqp.plugins.register("filter_profile", "flat_test", flat)
         f = hqp.Filter(0.2, 0.1, profile="flat_test")
-        assert f.spec == hqp.ProfileSpec("flat_test", flat, None, None)
+        assert f.spec == hqp.filtering.FilterProfile("flat_test", flat, None, None)
         assert kernel.profile_code(f) is None
         assert f == hqp.Filter(0.2, 0.1, profile="flat_test") and hash(f) == hash(
             hqp.Filter(0.2, 0.1, profile="flat_test"))
         assert f != hqp.Filter(0.3, 0.1, profile="flat_test")
         assert hqp.Filter(0.2, 0.1) != hqp.Filter(0.2, 0.1, profile="step")
         with pytest.warns(FutureWarning, match="replace=True"):
-            hqp.register_profile("flat_test", flat)
-        with pytest.raises(hqp.InvalidInputError, match="callable"):
-            hqp.register_profile("bad_test", 3.0)
+            hqp.plugins.register("filter_profile", "flat_test", flat)
+        with pytest.raises(hqp.errors.InvalidInputError, match="callable"):
+            hqp.plugins.register("filter_profile", "bad_test", 3.0)
     finally:
         PROFILES.unregister("flat_test")

@@ -32,7 +32,7 @@ def test_quick_run_writes_one_row_per_backend_and_robot(quick_run):
         reader = csv.DictReader(f)
         assert tuple(reader.fieldnames) == COLUMNS
         rows = list(reader)
-    backends, robots = hqp.available_backends(), available_robots()
+    backends, robots = hqp.plugins.available("backend"), available_robots()
     assert "manikin" in robots
     keys = [(r["backend"], r["robot"]) for r in rows]
     assert sorted(keys) == sorted((b, r) for b in backends for r in [*robots, ALL])
@@ -58,7 +58,7 @@ def test_quick_report_names_the_command_machine_tables_and_verdict(quick_run):
     assert "python -m hqp_benchmarks robustness --quick" in text
     assert "## Machine" in text and "## Verdict" in text
     assert "Recommended default back-end" in text
-    for b in hqp.available_backends():
+    for b in hqp.plugins.available("backend"):
         assert f"## `{b}`" in text
 
 
@@ -73,7 +73,7 @@ def test_episodes_are_reproducible_and_cover_every_task_kind():
 
 def test_an_episode_counts_every_step_it_attempts():
     draw = draw_episode("manikin", 0, 1)
-    stats = run_episode(draw, hqp.available_backends()[0], 12)
+    stats = run_episode(draw, hqp.plugins.available("backend")[0], 12)
     assert stats.steps == len(stats.step_times) + sum(stats.exceptions.values())
     assert stats.steps <= 12 and (stats.steps == 12 or stats.ended_early)
 
@@ -89,7 +89,7 @@ def test_the_limit_counters_see_a_scheme_that_ignores_the_limits(monkeypatch):
                         lambda *a, **k: make(*a, joint_limits=False, **k))
     inside = outside = False
     for i in range(10):  # panda episodes 0 and 2 leave / move further out without limits
-        stats = run_episode(draw_episode("panda", 0, i), hqp.available_backends()[0], 100)
+        stats = run_episode(draw_episode("panda", 0, i), hqp.plugins.available("backend")[0], 100)
         if stats.inside_start and stats.violation_steps:
             inside = stats.violation_max > 1e-9
         if not stats.inside_start and stats.recovery_increase > 1e-9:

@@ -21,7 +21,7 @@ def installed_scheme(tmp_path_factory):
 
 def test_outside_scheme_runs_through_make_scheme(installed_scheme, manikin):
     """Listed after install, built by name, and it reaches a hand target in closed loop."""
-    assert "dls" in hqp.available_schemes()
+    assert "dls" in hqp.plugins.available("scheme")
     q = hqp.human.rest_configuration(manikin)
     target = manikin.frame_pose(q, "right_palm").translation + [0.05, -0.03, 0.04]
     hand = hqp.make_task("translation", "right_palm", target=target, gain=0.5)
@@ -40,5 +40,5 @@ def test_outside_scheme_runs_through_solve_levels(installed_scheme, rng):
     expected = J.T @ np.linalg.solve(J @ J.T + 0.01 * np.eye(3), dx)
     np.testing.assert_allclose(res.dq, expected, atol=1e-12)
     assert res.levels[0].residual == pytest.approx(np.linalg.norm(J @ expected - dx))
-    with pytest.raises(hqp.InvalidInputError, match="damping"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="damping"):
         hqp.solve_levels([hqp.LevelProblem(J, dx)], scheme="dls", damping_factor=0.1)

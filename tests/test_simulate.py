@@ -126,7 +126,7 @@ def test_default_duration_is_steps_per_cm_times_distance():
 def test_movement_rejects_trajectories_of_different_lengths():
     """All trajectories of a movement must share one step count."""
     T, O, _ = make_tasks()
-    with pytest.raises(hqp.InvalidInputError, match="different step"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="different step"):
         Movement("m", [TaskTrajectory(T, [np.zeros(3)] * 3),
                        TaskTrajectory(O, [np.eye(3)] * 4)])
 
@@ -205,7 +205,7 @@ class _FailingScheme:
     def step(self, q):
         self.calls += 1
         if self.calls > self.fail_at:
-            raise hqp.NoSolutionFound("injected failure", level=1)
+            raise hqp.errors.NoSolutionFound("injected failure", level=1)
         return self.inner.step(q)
 
 
@@ -218,7 +218,7 @@ def test_a_failing_scheme_raises_with_the_partial_recording(robot, q0):
         simulate(robot, _FailingScheme(inner, fail_at=30), moves, q0)
     err = info.value
     assert err.movement == "E→A" and err.step == 30
-    assert isinstance(err.cause, hqp.NoSolutionFound)
+    assert isinstance(err.cause, hqp.errors.NoSolutionFound)
     assert len(err.recording) == 31
     assert np.all(np.isfinite(err.recording.q))
 
@@ -260,5 +260,5 @@ def test_movement_deviations_match_path_deviation_on_each_span():
 
 def test_movement_index_must_not_decrease():
     """Movement numbers that go backwards are rejected."""
-    with pytest.raises(hqp.InvalidInputError, match="non-decreasing"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="non-decreasing"):
         metrics.movement_starts([0, 1, 0])

@@ -133,5 +133,5 @@ def test_inequality_level_rejected_by_analytic_schemes(rng):
     """stack and global raise UnsupportedTaskError for inequality rows."""
     lv = hqp.LevelProblem(rng.normal(size=(1, 5)), [0.0], lower=[0.0], upper=[np.inf])
     for scheme in ("stack", "global"):
-        with pytest.raises(hqp.UnsupportedTaskError, match="hqp"):
+        with pytest.raises(hqp.errors.UnsupportedTaskError, match="hqp"):
             hqp.solve_levels([lv], scheme=scheme)

@@ -102,7 +102,7 @@ def test_v_max_given_and_free_flyer_unbounded(manikin):
     q = hqp.human.rest_configuration(manikin)
     lo, hi = b(q)
     assert np.all(hi <= 0.02 + 1e-15) and np.all(lo >= -0.02 - 1e-15)
-    with pytest.raises(hqp.InvalidInputError, match="dt"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="dt"):
         hqp.StepBounds(manikin, a_max=1.0)
 
 
@@ -160,7 +160,7 @@ def test_absurd_configuration_names_the_joint(manikin, name):
     for bad in (1e7, np.nan, np.inf):
         qb = q.copy()
         qb[4] = bad
-        with pytest.raises(hqp.ConfigurationError, match=joint):
+        with pytest.raises(hqp.errors.ConfigurationError, match=joint):
             scheme.step(qb)
 
 
@@ -229,5 +229,5 @@ def test_predicted_vs_achieved_check_scales_the_first_step_of_a_bad_reach(maniki
     np.testing.assert_allclose(res.problem.dx[3:], checked.problem(q0).dx[3:] * scale[1])
     # The robot's kinematic cache is left at q (the step's contract).
     np.testing.assert_array_equal(manikin.q, q0)
-    with pytest.raises(hqp.InvalidInputError, match="linearity_ratio"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="linearity_ratio"):
         hqp.make_scheme("hqp", manikin, [[T]], linearity_ratio=0.0)

@@ -9,7 +9,7 @@ import pytest
 import hqp
 from hqp.testing import ContractReport, TaskContractError, check_task
 
-TASKS = hqp.available_tasks()
+TASKS = hqp.plugins.available("task")
 ROBOTS = ["manikin", "ur5", "panda"]
 N_CONFIGURATIONS = 10
 EVERY_CHECK = ["build", "bind", "dim", "shapes", "finite", "jacobian", "compute_into", "target"]
@@ -36,7 +36,7 @@ def test_contract(name, robot_name, request, rng):
         # where coal reports no signed distance (0, with a flat derivative); the Panda's
         # sphere primitives cover the contract, tests/test_collision.py the UR5 meshes apart
         pytest.skip(f"{name}: mesh pairs in contact have no signed distance to differentiate")
-    report = check_task(hqp.task_class(name), robot, rng=rng, configurations=N_CONFIGURATIONS,
+    report = check_task(hqp.plugins.get("task", name), robot, rng=rng, configurations=N_CONFIGURATIONS,
                         inequality_target=True)
     assert isinstance(report, ContractReport)
     if name == "self_collision":
@@ -47,7 +47,7 @@ def test_contract(name, robot_name, request, rng):
 
 
 def _needs_geometry(name: str) -> bool:
-    return bool(getattr(hqp.task_class(name), "needs_collision_geometry", False))
+    return bool(getattr(hqp.plugins.get("task", name), "needs_collision_geometry", False))
 
 
 @pytest.fixture
@@ -59,17 +59,17 @@ def example_robot(name, request):
 @pytest.mark.parametrize("name", TASKS)
 def test_repr_names_the_class(name, example_robot, rng):
     """repr shows the class and its gain and weight."""
-    text = repr(hqp.task_class(name).example(example_robot, rng))
-    assert hqp.task_class(name).__name__ in text and "gain=" in text and "weight=" in text
+    text = repr(hqp.plugins.get("task", name).example(example_robot, rng))
+    assert hqp.plugins.get("task", name).__name__ in text and "gain=" in text and "weight=" in text
 
 
 @pytest.mark.parametrize("name", TASKS)
 def test_invalid_gain_and_weight_rejected(name, example_robot, rng):
     """gain outside (0, 1] or weight <= 0 raises TaskDefinitionError."""
-    task = hqp.task_class(name).example(example_robot, rng)
-    with pytest.raises(hqp.TaskDefinitionError, match="gain"):
+    task = hqp.plugins.get("task", name).example(example_robot, rng)
+    with pytest.raises(hqp.errors.TaskDefinitionError, match="gain"):
         task.gain = 0.0
-    with pytest.raises(hqp.TaskDefinitionError, match="weight"):
+    with pytest.raises(hqp.errors.TaskDefinitionError, match="weight"):
         task.weight = -1.0
     assert task.gain > 0 and task.weight > 0  # unchanged after the failed sets
 
@@ -110,7 +110,7 @@ def test_wrong_jacobian_names_the_check_and_the_column(manikin):
     with pytest.raises(TaskContractError) as info:
         check_task(PalmHeightAndReach(), manikin)
     err = info.value
-    assert isinstance(err, AssertionError) and isinstance(err, hqp.HqpError)
+    assert isinstance(err, AssertionError) and isinstance(err, hqp.errors.HqpError)
     msg = str(err)
     assert err.check == "jacobian" and "'jacobian'" in msg
     assert f"column {PalmHeightAndReach.bad_column}" in msg
@@ -138,7 +138,7 @@ def test_factory_and_instance_and_skips(manikin):
     report = check_task(NoTarget(), manikin, configurations=1)
     assert "target" in report.skipped and "set_target_from_configuration" in \
         report.skipped["target"]
-    report = check_task(hqp.task_class("half_space"), manikin, configurations=1)
+    report = check_task(hqp.plugins.get("task", "half_space"), manikin, configurations=1)
     assert "inequality" in report.skipped["target"]
 
 

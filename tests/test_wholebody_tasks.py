@@ -50,7 +50,7 @@ def talos_examples(robot, rng):
 def test_contract_on_floating_base(name, talos, rng):
     """Every new task's example passes the whole contract on Talos with a free-flyer:
     J against central finite differences through pin.integrate, zero error at the target."""
-    report = check_task(hqp.task_class(name), talos, rng=rng, configurations=4,
+    report = check_task(hqp.plugins.get("task", name), talos, rng=rng, configurations=4,
                         inequality_target=True)
     assert "jacobian" in report.passed and "target" in report.passed
 
@@ -87,9 +87,9 @@ def test_frame_errors_are_the_documented_quantities(talos, rng):
     assert np.allclose(world.jacobian, np.vstack([tr.jacobian, ori.jacobian]), atol=1e-12)
     local = hqp.make_task("frame", HAND, target=target, convention="local").evaluate(talos)
     assert np.allclose(local.error, pin.log6(target.actInv(pose)).vector, atol=1e-12)
-    with pytest.raises(hqp.TaskDefinitionError, match="convention"):
+    with pytest.raises(hqp.errors.TaskDefinitionError, match="convention"):
         hqp.make_task("frame", HAND, convention="body")
-    with pytest.raises(hqp.HqpError, match=r"\(4, 4\)"):
+    with pytest.raises(hqp.errors.HqpError, match=r"\(4, 4\)"):
         hqp.make_task("frame", HAND, target=np.eye(3))
 
 
@@ -114,7 +114,7 @@ def test_com_task_matches_pinocchio(talos, rng):
     target = np.array([0.3, -0.2, 0.5])
     term = hqp.make_task("com", target=target, axes="zx").evaluate(talos)
     assert np.allclose(term.error, (c - target)[[2, 0]], atol=1e-12)
-    with pytest.raises(hqp.TaskDefinitionError, match="axes"):
+    with pytest.raises(hqp.errors.TaskDefinitionError, match="axes"):
         hqp.make_task("com", axes="xw")
 
 
@@ -142,9 +142,9 @@ def test_com_support_rows_are_edge_distances(talos, standing, rng):
         assert np.allclose(e, ref, atol=1e-12)
     talos.update(standing)
     assert np.all(task.evaluate(talos).error > 0)
-    with pytest.raises(hqp.TaskDefinitionError, match="non-collinear"):
+    with pytest.raises(hqp.errors.TaskDefinitionError, match="non-collinear"):
         hqp.make_task("com_support", FEET, q=standing).bind(talos)
-    with pytest.raises(hqp.TaskDefinitionError, match="either"):
+    with pytest.raises(hqp.errors.TaskDefinitionError, match="either"):
         hqp.make_task("com_support")
 
 
@@ -200,5 +200,5 @@ def test_analytic_schemes_on_floating_base(scheme_name, talos, standing):
     talos.update(q)
     for f in feet:
         assert np.abs(f.evaluate(talos).error).max() < 1e-3
-    with pytest.raises(hqp.HqpError):
+    with pytest.raises(hqp.errors.HqpError):
         hqp.make_scheme(scheme_name, talos, hqp.Stack([feet + [support], [hand]])).step(q)

@@ -130,16 +130,17 @@ def orientation_deviation(rotations: np.ndarray) -> tuple[float, float]:
     """(DI, dr_max [rad]) of an orientation path, untracked (NaN) rows left out.
 
     Raises:
-        hqp.InvalidInputError: Fewer than 2 tracked rows, or the ends coincide.
+        hqp.errors.InvalidInputError: Fewer than 2 tracked rows, or the ends coincide.
     """
     ok = np.isfinite(rotations).all(axis=(1, 2))
     if ok.sum() < 2:
-        raise hqp.InvalidInputError(f"the hand orientation is tracked in {int(ok.sum())} "
+        raise hqp.errors.InvalidInputError(f"the hand orientation is tracked in {int(ok.sum())} "
                                     "samples of the movement; need at least 2")
     r = rotations[ok]
     di = metrics.deviation_index(r)
     if not np.isfinite(di):
-        raise hqp.InvalidInputError("the hand ends the movement at its start orientation: DI "
+        raise hqp.errors.InvalidInputError(
+            "the hand ends the movement at its start orientation: DI "
                                     "is undefined")
     return float(di), float(metrics.max_orientation_deviation(r))
 
@@ -172,7 +173,7 @@ def capture_reach(spec: TrialSpec, data: Path) -> CapturedReach:
         The :class:`CapturedReach`.
 
     Raises:
-        hqp.HqpError: Unreadable files, untracked markers, no movement.
+        hqp.errors.HqpError: Unreadable files, untracked markers, no movement.
     """
     robot = subject_robot(str(data), spec.subject)
     static = read_vicon_csv(spec.static)

@@ -43,7 +43,7 @@ def make_executor(scheduler: str | None = None, workers: int = 2) -> Iterator[cf
     """A process pool of ``workers``, or a dask.distributed executor on ``scheduler``.
 
     Raises:
-        hqp.MissingDependencyError: ``scheduler`` given without dask.distributed.
+        hqp.errors.MissingDependencyError: ``scheduler`` given without dask.distributed.
     """
     if scheduler is None:
         with cf.ProcessPoolExecutor(max_workers=max(1, workers)) as ex:
@@ -52,7 +52,7 @@ def make_executor(scheduler: str | None = None, workers: int = 2) -> Iterator[cf
     try:
         from distributed import Client
     except ImportError as exc:
-        raise hqp.MissingDependencyError(
+        raise hqp.errors.MissingDependencyError(
             f"--scheduler {scheduler} needs dask.distributed, which is not installed; install "
             "it with: pip install 'dask[distributed]' (or the hqp[bench] extra)") from exc
     with Client(scheduler) as client:
@@ -133,7 +133,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         with make_executor(args.scheduler, args.workers) as ex:
             result = run(args.data, args.subjects, ex, models=args.models, fit=args.fit,
                          quick=args.quick, progress=not args.quiet)
-    except hqp.HqpError as exc:
+    except hqp.errors.HqpError as exc:
         print(f"human: error: {exc}", file=sys.stderr)
         return 2
     try:

@@ -28,16 +28,16 @@ def resample_arc_length(path: np.ndarray, n: int = SAMPLES) -> np.ndarray:
         length gives ``n`` copies of its start.
 
     Raises:
-        hqp.ShapeError: ``path`` is not (k >= 2, 3).
-        hqp.InvalidInputError: Non-finite points or n < 2.
+        hqp.errors.ShapeError: ``path`` is not (k >= 2, 3).
+        hqp.errors.InvalidInputError: Non-finite points or n < 2.
     """
     p = np.asarray(path, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 2:
-        raise hqp.ShapeError(f"path must have shape (k >= 2, 3), got {p.shape}")
+        raise hqp.errors.ShapeError(f"path must have shape (k >= 2, 3), got {p.shape}")
     if not np.isfinite(p).all():
-        raise hqp.InvalidInputError("path has non-finite points; drop or fill them first")
+        raise hqp.errors.InvalidInputError("path has non-finite points; drop or fill them first")
     if n < 2:
-        raise hqp.InvalidInputError(f"n must be >= 2, got {n}")
+        raise hqp.errors.InvalidInputError(f"n must be >= 2, got {n}")
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
     if s[-1] <= 0.0:
         return np.repeat(p[:1], n, axis=0)

@@ -78,7 +78,7 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
     head = {"subject": spec.subject, "trial": spec.trial, "hand": spec.hand, "task": spec.task}
     try:
         reach = capture_reach(spec, Path(data))
-    except hqp.HqpError as exc:
+    except hqp.errors.HqpError as exc:
         return {**head, "error": f"capture failed: {exc}"}
     robot = subject_robot(str(data), spec.subject)
     thorax = robot.frame_pose(reach.q[0], "thorax").rotation
@@ -94,7 +94,7 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
     for label, name, params in variants:
         try:
             sim = get_model(name).simulate(robot, reach, **params)
-        except hqp.HqpError as exc:
+        except hqp.errors.HqpError as exc:
             out["errors"][label] = f"{type(exc).__name__}: {exc}"
             continue
         out["simulated"][label] = simulated_metrics(robot, reach, sim, thorax)

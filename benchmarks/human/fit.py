@@ -54,11 +54,11 @@ def cross_validate(model: Model, trials: list[dict[str, Any]], folds: list[list[
         ``grid`` (params and train objective of every point).
 
     Raises:
-        hqp.InvalidInputError: The model has nothing to fit or no variant
+        hqp.errors.InvalidInputError: The model has nothing to fit or no variant
             was evaluated.
     """
     if not model.grid:
-        raise hqp.InvalidInputError(f"model {model.name!r} has no free parameter to fit")
+        raise hqp.errors.InvalidInputError(f"model {model.name!r} has no free parameter to fit")
     everyone = sorted({t["subject"] for t in trials})
     out = []
     for train in folds:
@@ -69,7 +69,7 @@ def cross_validate(model: Model, trials: list[dict[str, Any]], folds: list[list[
             if score is not None:
                 grid.append({"params": p, "train_mm": score})
         if not grid:
-            raise hqp.InvalidInputError(f"no variant of {model.name!r} ran on {train}")
+            raise hqp.errors.InvalidInputError(f"no variant of {model.name!r} ran on {train}")
         best = min(grid, key=lambda g: g["train_mm"])
         out.append({"model": model.name, "train": list(train), "test": test,
                     "params": best["params"], "train_mm": best["train_mm"],

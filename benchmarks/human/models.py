@@ -95,11 +95,12 @@ class Model:
         """Run the model with its defaults overridden by ``params``.
 
         Raises:
-            hqp.InvalidInputError: A parameter the model does not have.
+            hqp.errors.InvalidInputError: A parameter the model does not have.
         """
         unknown = sorted(set(params) - set(self.params))
         if unknown:
-            raise hqp.InvalidInputError(f"model {self.name!r} has no parameters {unknown}; its "
+            raise hqp.errors.InvalidInputError(
+                f"model {self.name!r} has no parameters {unknown}; its "
                                         f"parameters are {sorted(self.params)}")
         return self.run(robot, reach_, **{**self.params, **params})
 
@@ -237,10 +238,10 @@ def get_model(name: str) -> Model:
     """The model called ``name``.
 
     Raises:
-        hqp.InvalidInputError: Unknown name.
+        hqp.errors.InvalidInputError: Unknown name.
     """
     if name not in MODELS:
-        raise hqp.InvalidInputError(f"unknown model {name!r}; known: {', '.join(MODELS)}")
+        raise hqp.errors.InvalidInputError(f"unknown model {name!r}; known: {', '.join(MODELS)}")
     return MODELS[name]
 
 

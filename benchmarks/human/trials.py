@@ -23,7 +23,7 @@ HANDS = {"L": "left", "R": "right"}
 _TRIAL = re.compile(r"^(?P<subject>.+?)(?P<task>[FA])(?P<hand>[LR])(?P<n>\d+)\.csv$")
 
 
-class DataNotFound(hqp.HqpError):
+class DataNotFound(hqp.errors.HqpError):
     """The data folder, a subject or its static trial is missing."""
 
 

@@ -72,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=2, metavar="N",
                    help="worker processes (default 2; 0 runs in this process)")
     p.add_argument("--backends", metavar="NAMES",
-                   help="comma-separated QP back-ends (default: hqp.available_backends())")
+                   help="comma-separated QP back-ends (default: hqp.plugins.available('backend'))")
     p.add_argument("--robots", metavar="NAMES",
                    help=f"comma-separated robots (default: those that load of {', '.join(ROBOTS)})")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -85,7 +85,7 @@ def _names(text: str | None, known: Sequence[str], what: str) -> list[str]:
     names = [s.strip() for s in text.split(",") if s.strip()]
     unknown = [n for n in names if n not in known]
     if unknown or not names:
-        raise hqp.InvalidInputError(f"unknown {what} {unknown or text!r}; known: "
+        raise hqp.errors.InvalidInputError(f"unknown {what} {unknown or text!r}; known: "
                                     f"{', '.join(known)}")
     return names
 
@@ -137,11 +137,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     steps = args.steps if args.steps is not None else defaults["steps"]
     try:
         if episodes < 1 or steps < 1:
-            raise hqp.InvalidInputError(f"--episodes and --steps must be >= 1, got "
+            raise hqp.errors.InvalidInputError(f"--episodes and --steps must be >= 1, got "
                                         f"{episodes} and {steps}")
-        backends = _names(args.backends, hqp.available_backends(), "back-end")
+        backends = _names(args.backends, hqp.plugins.available("backend"), "back-end")
         robots = _names(args.robots, available_robots(), "robot")
-    except hqp.HqpError as exc:
+    except hqp.errors.HqpError as exc:
         print(f"hqp-bench robustness: error: {exc}", file=sys.stderr)
         return 2
     out = Path(args.out)
@@ -154,7 +154,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from ..speed.machine import machine_info
 
     machine = machine_info()
-    hqp.compile()  # once per install: keep it out of the workers' first batch
+    from hqp.executors.compiled import compile as compile_kernels
+
+    compile_kernels()  # once per install: keep it out of the workers' first batch
     t0 = time.perf_counter()
     stats = run(robots, backends, episodes=episodes, steps=steps, seed=args.seed,
                 workers=args.workers, progress=not args.quiet)

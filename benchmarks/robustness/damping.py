@@ -145,7 +145,7 @@ def draw(category: str, rng: np.random.Generator):
         if rng.random() < 0.3:
             levels[-1] = _ineq(rng, n)
         return levels, lb, ub, _metric(rng, n)
-    raise hqp.InvalidInputError(f"unknown category {category!r}; known: {CATEGORIES}")
+    raise hqp.errors.InvalidInputError(f"unknown category {category!r}; known: {CATEGORIES}")
 
 
 def measure(count: int = COUNT, seed: int = 0) -> list[DampingStats]:

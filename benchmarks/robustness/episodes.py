@@ -105,7 +105,7 @@ class EpisodeStats:
         index: Episode index.
         steps: Steps attempted.
         exceptions: Exceptions raised by ``scheme.step``, by type name (and the
-            solver's status for :class:`hqp.NoSolutionFound`).
+            solver's status for :class:`hqp.errors.NoSolutionFound`).
         ended_early: Whether the episode ended on :data:`CONSECUTIVE_EXCEPTIONS`.
         degraded: Steps with ``result.status == "degraded"``.
         fallbacks: Levels solved by a fallback (a status with "→", or naming
@@ -113,7 +113,7 @@ class EpisodeStats:
         retried: Levels the back-end solved on a retry (a status that
             mentions a restart, e.g. a cold restart after a failed warm start).
         nan: Steps whose δq was not finite (returned or raised as
-            :class:`hqp.NonFiniteError`).
+            :class:`hqp.errors.NonFiniteError`).
         inside_start: Whether every joint started inside its limits.
         violation_max: Largest amount q left its limits over the episode
             (inside starts) [rad].
@@ -282,7 +282,7 @@ def run_episode(draw: EpisodeDraw, backend: str, steps: int,
 
     Args:
         draw: The episode.
-        backend: QP back-end name (``hqp.available_backends()``).
+        backend: QP back-end name (``hqp.plugins.available("backend")``).
         steps: Steps to run.
         backends: Every back-end name, to recognise a fallback in a level's status.
     """
@@ -315,7 +315,7 @@ def run_episode(draw: EpisodeDraw, backend: str, steps: int,
             result = scheme.step(q)
         except Exception as exc:  # noqa: BLE001 - the benchmark counts every failure
             stats.exceptions[_exception_key(exc)] += 1
-            if isinstance(exc, hqp.NonFiniteError):
+            if isinstance(exc, hqp.errors.NonFiniteError):
                 stats.nan += 1
             scheme.warm = None  # retry from the last q without the warm start
             streak += 1

@@ -105,14 +105,14 @@ def load(name: str) -> LoadedRobot:
     """The robot ``name`` of :data:`ROBOTS`, loaded once per process.
 
     Raises:
-        hqp.ModelError: The model is not installed (example-robot-data missing).
+        hqp.errors.ModelError: The model is not installed (example-robot-data missing).
     """
     if name in _CACHE:
         return _CACHE[name]
     spec = ROBOTS[name]
     robot = spec.load()
     if robot is None:
-        raise hqp.ModelError(f"robot {name!r} needs example-robot-data, which is not "
+        raise hqp.errors.ModelError(f"robot {name!r} needs example-robot-data, which is not "
                              "installed; pip install example-robot-data or drop the robot "
                              "with --robots")
     rng = np.random.default_rng(0)
@@ -131,7 +131,7 @@ def available_robots() -> list[str]:
     for name in ROBOTS:
         try:
             load(name)
-        except hqp.HqpError:
+        except hqp.errors.HqpError:
             continue
         out.append(name)
     return out

@@ -1,10 +1,11 @@
-"""QP back-ends for the hierarchical QP: proxsuite (default), daqp and any qpsolvers solver.
+"""QP back-ends for the hierarchical QP: daqp (default), proxsuite and any qpsolvers solver.
 
 The built-ins register under the entry-point group ``hqp.backends`` exactly as
-an outside back-end does (``examples/custom_backend_plugin/``).
+an outside back-end does (``examples/custom_backend_plugin/``); the hqp
+scheme's default is :data:`hqp.schemes.hqp.DEFAULT_BACKEND`. Build one by name
+with :func:`hqp.make_backend`, list them with ``hqp.plugins.available("backend")``.
 """
 
 from hqp.qp.base import QpBackend, QpResult
-from hqp.registry import available_backends, make_backend, register_backend
 
-__all__ = ["QpBackend", "QpResult", "available_backends", "make_backend", "register_backend"]
+__all__ = ["QpBackend", "QpResult"]

@@ -5,12 +5,13 @@ Every back-end solves the dense problem::
     minimise ½ xᵀ H x + gᵀ x   subject to   l ≤ C x ≤ u
 
 (rows with ``l = −inf`` or ``u = +inf`` are one-sided). Names:
-``"proxsuite"`` (default, warm-started), ``"daqp"`` (DAQP called directly) and
+``"daqp"`` (DAQP called directly; the hqp scheme's default,
+:data:`hqp.schemes.hqp.DEFAULT_BACKEND`), ``"proxsuite"`` (warm-started) and
 ``"qpsolvers:<solver>"`` for any
 solver that qpsolvers finds installed (``qpsolvers.available_solvers``).
 
 This module imports no implementation: the back-ends import it, and the
-registry (:mod:`hqp.registry`, entry-point group ``hqp.backends``) finds them.
+registry (:mod:`hqp.plugins`, entry-point group ``hqp.backends``) finds them.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ class QpBackend(abc.ABC):
     """A dense QP solver. Subclasses implement :meth:`solve`.
 
     A back-end registers under the entry-point group ``hqp.backends`` (or with
-    :func:`hqp.register_backend`); ``hqp.make_backend(name)`` then calls the
+    ``hqp.plugins.register("backend", name, cls)``); ``hqp.make_backend(name)`` then calls the
     class with no argument. A *family* of back-ends (one class, many solvers,
     as ``"qpsolvers:<solver>"``) overrides :meth:`variants`; the class is then
     called with the part of the name after the colon.

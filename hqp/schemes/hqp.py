@@ -29,7 +29,7 @@ previous step's active bounds, and hands inequality rows and what does not
 verify to the QP back-end; the reference executor solves every level exactly
 in numpy, without warm start (``docs/mathematics.md`` §4).
 
-QP back-ends: any registered name (``hqp.available_backends()``), e.g.
+QP back-ends: any registered name (``hqp.plugins.available("backend")``), e.g.
 ``"daqp"`` (:data:`DEFAULT_BACKEND`), ``"proxsuite"`` or ``"qpsolvers:<solver>"``.
 
 When a level's QP fails. The compiled active set is tried first, then the
@@ -42,7 +42,7 @@ PROXQP_MAX_ITER_REACHED → daqp: optimal"``). When every one fails at level k,
 point, then the regularisation over their remaining freedom — reports the
 failure in level k's report and sets ``result.status = "degraded"``; the
 joint bounds hold in every case. ``on_failure="raise"`` raises
-:class:`hqp.NoSolutionFound` instead. Every back-end call has an iteration
+:class:`hqp.errors.NoSolutionFound` instead. Every back-end call has an iteration
 budget (and a wall-time budget where the solver has one): an exhausted
 budget is a failed attempt.
 """
@@ -51,16 +51,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from hqp.errors import InvalidInputError
-from hqp.executors.compiled.hqp import NO_WARM_START, HqpWarmStart
-from hqp.executors.compiled.hqp import solve_hqp as _compiled
 from hqp.executors.constants import ACTIVE_SET_ITERATIONS, NULL_DAMPING
 from hqp.executors.reference.hqp import solve_hqp as _reference
 from hqp.limits import DEFAULT_LIMIT_GAIN, DEFAULT_MAX_JOINT_STEP
+from hqp.plugins import available, make_backend
 from hqp.problem import StepProblem, StepResult
-from hqp.qp import QpBackend, available_backends, make_backend
+from hqp.qp import QpBackend
 from hqp.schemes.base import LINEARITY_RATIO, Scheme
+
+if TYPE_CHECKING:
+    from hqp.executors.compiled.hqp import HqpWarmStart
 
 DEFAULT_BACKEND = "daqp"
 """The default QP back-end, chosen by the robustness benchmark
@@ -95,7 +98,7 @@ def backend_chain(backend: str | QpBackend = DEFAULT_BACKEND,
     """
     chain = [backend if isinstance(backend, QpBackend) else make_backend(backend)]
     if fallback is None:
-        installed = set(available_backends())
+        installed = set(available("backend"))
         fallback = [name for name in DEFAULT_FALLBACK if name in installed]
     elif isinstance(fallback, str | QpBackend):
         raise InvalidInputError(f"fallback must be a sequence of back-ends, got {fallback!r}; "
@@ -154,6 +157,11 @@ def solve_hqp(problem: StepProblem, backend: str | QpBackend = DEFAULT_BACKEND,
     mu = _checked_damping(null_damping)
     mode = _checked_on_failure(on_failure)
     if executor == "compiled":
+        # Imported here: loading the compiled executor loads numba (seconds),
+        # which `import hqp` and the reference executor never pay.
+        from hqp.executors.compiled.hqp import NO_WARM_START
+        from hqp.executors.compiled.hqp import solve_hqp as _compiled
+
         chain = (tuple(backend) if isinstance(backend, tuple)
                  else backend_chain(backend, fallback))
         result = _compiled(problem, chain, mu,
@@ -205,7 +213,7 @@ class HqpScheme(Scheme):
             for none.
         on_failure: ``"degrade"`` (default): when every back-end fails at a
             level, keep what the levels above achieved and return
-            ``status="degraded"``; ``"raise"``: raise :class:`hqp.NoSolutionFound`.
+            ``status="degraded"``; ``"raise"``: raise :class:`hqp.errors.NoSolutionFound`.
         null_damping: μ of the free-motion damping in each QP; 0 for the
             exact lexicographic optimum.
         null_space: Not used by hqp (add a posture task as the last level
@@ -273,6 +281,11 @@ class HqpScheme(Scheme):
 
     def solve(self, problem: StepProblem, warm: object = None) -> StepResult:
         """The step of ``problem`` from the warm start ``warm`` (a previous ``result.warm``)."""
-        return solve_hqp(problem, self.backends, self.null_damping,
-                         warm if isinstance(warm, HqpWarmStart) else None, self.active_set,
+        if self.executor == "compiled":
+            from hqp.executors.compiled.hqp import HqpWarmStart
+
+            warm = warm if isinstance(warm, HqpWarmStart) else None
+        else:
+            warm = None  # the reference executor starts cold
+        return solve_hqp(problem, self.backends, self.null_damping, warm, self.active_set,
                          self.executor, on_failure=self.on_failure)

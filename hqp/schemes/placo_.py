@@ -17,7 +17,7 @@ at their locked value) and maps the stack onto a ``placo.KinematicsSolver``:
 lower levels trade against each other by their weights, so a lower level can
 disturb a higher soft one, and a weight ratio only approximates priority. Its
 joint limits are the full range per step (hqp's ``k_lim = 1``), and a start
-outside the limits makes its QP infeasible (:class:`hqp.NoSolutionFound`).
+outside the limits makes its QP infeasible (:class:`hqp.errors.NoSolutionFound`).
 It has no SVD filter and no joint-space metric: ``filter`` is used for the
 report only, and ``W`` must be the identity. It is the comparator the
 benchmark runs beside ``global``, ``stack`` and ``hqp``.
@@ -30,7 +30,7 @@ the task's gain and ``max_step`` carry over):
   the task's own frame when its offset is zero, else another frame of the
   same body whose origin is at the offset (the manikin's ``right_palm`` for
   ``right_hand`` plus the palm offset); otherwise
-  :class:`hqp.UnsupportedTaskError`;
+  :class:`hqp.errors.UnsupportedTaskError`;
 * ``orientation`` → ``add_orientation_task``;
 * ``gaze`` → a position task on a virtual point fixed on the sight axis at
   the eye-to-target distance (a link added to the URDF placo loads, placed
@@ -42,7 +42,7 @@ the task's gain and ``max_step`` carry over):
   (hand hard, gaze soft) oscillated by cm or turned infeasible;
 * ``posture`` → ``add_joints_task`` on the task's joints;
 * inequality tasks (``half_space``) and any other task →
-  :class:`hqp.UnsupportedTaskError`.
+  :class:`hqp.errors.UnsupportedTaskError`.
 
 The report (``StepResult.levels``) is computed with hqp's own task
 Jacobians: residual ``‖J_i δq − δX_i‖``, singular values and rank of

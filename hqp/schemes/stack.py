@@ -20,7 +20,6 @@ reproduce the printed algorithm (``docs/mathematics.md`` §2).
 from __future__ import annotations
 
 from hqp.errors import UnsupportedTaskError
-from hqp.executors.compiled.stack import solve_stack as _compiled
 from hqp.executors.reference.stack import solve_stack as _reference
 from hqp.problem import StepProblem, StepResult
 from hqp.schemes.base import Scheme
@@ -41,6 +40,9 @@ def solve_stack(problem: StepProblem, literal: bool = False,
         UnsupportedTaskError: A level has inequality rows (use scheme="hqp").
     """
     if executor == "compiled" and not literal:
+        # Imported here: loading the compiled executor loads numba (seconds).
+        from hqp.executors.compiled.stack import solve_stack as _compiled
+
         result = _compiled(problem)
         if result is not None:
             return result

@@ -45,7 +45,7 @@ class TrustConstrBackend(QpBackend):
             (kept only when it verifies; see :func:`_polish`).
 
     Raises:
-        hqp.InvalidInputError: A tolerance is not > 0 or maxiter not >= 1.
+        hqp.errors.InvalidInputError: A tolerance is not > 0 or maxiter not >= 1.
     """
 
     name = "trust_constr"
@@ -55,10 +55,10 @@ class TrustConstrBackend(QpBackend):
         for label, value in (("gtol", gtol), ("xtol", xtol), ("barrier_tol", barrier_tol),
                              ("feasibility_tol", feasibility_tol)):
             if not (np.isfinite(value) and value > 0):
-                raise hqp.InvalidInputError(f"TrustConstrBackend: {label} must be > 0, got "
+                raise hqp.errors.InvalidInputError(f"TrustConstrBackend: {label} must be > 0, got "
                                             f"{value!r}")
         if int(maxiter) < 1:
-            raise hqp.InvalidInputError(f"TrustConstrBackend: maxiter must be >= 1, got "
+            raise hqp.errors.InvalidInputError(f"TrustConstrBackend: maxiter must be >= 1, got "
                                         f"{maxiter!r}")
         self.gtol, self.xtol, self.maxiter = float(gtol), float(xtol), int(maxiter)
         self.barrier_tol = float(barrier_tol)

@@ -13,7 +13,7 @@ class DampedLeastSquares(hqp.Scheme):
     def __init__(self, robot, stack=None, *, damping: float = 0.05, **options):
         super().__init__(robot, stack, executor="reference", **options)
         if not damping > 0:
-            raise hqp.InvalidInputError(f"damping must be > 0, got {damping!r}")
+            raise hqp.errors.InvalidInputError(f"damping must be > 0, got {damping!r}")
         self.damping = float(damping)
 
     def solve(self, problem: hqp.StepProblem, warm=None) -> hqp.StepResult:

@@ -1,7 +1,7 @@
 """The compiled executor: a step's cascade in numba-compiled code.
 
 :func:`compile` loads the machine code (or, the first time after install,
-compiles and caches it); :func:`hqp.compile` and the first scheme built call
+compiles and caches it); this function and the first scheme built with ``executor="compiled"`` call
 it, so that no control step pays for it.
 """
 

@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hqp.errors import BoundsError, InvalidInputError, NonFiniteError, NoSolutionFound, ShapeError
-from hqp.filtering import RANK_TOLERANCE
+from hqp.executors.constants import RANK_TOLERANCE
 
 Damping = Callable[[np.ndarray], np.ndarray]
 """``damping(sigma) -> alpha²``: finite, ≥ 0, the same shape as ``sigma``."""

@@ -70,7 +70,7 @@ from hqp.filtering import Filter
 from hqp.human.metrics import LimitViolations, joint_limit_violations
 from hqp.human.playback.bvh import BvhMotion, bvh_from_rotations
 from hqp.human.playback.segments import SegmentOrientations
-from hqp.registry import make_scheme, make_task
+from hqp.plugins import make_scheme, make_task
 from hqp.robot import Robot
 from hqp.stack import Level, Stack
 from hqp.task import Task

@@ -1,19 +1,30 @@
-"""One registry mechanism for every kind of plugin: tasks, schemes, QP back-ends.
+"""Plugins: one registry for every kind (tasks, schemes, QP back-ends, filter profiles).
 
-A :class:`Registry` holds the objects registered explicitly
-(:meth:`Registry.register`, e.g. :func:`register_task`) and finds the others
-through an entry-point group, in the ``pyproject.toml`` of whatever
-distribution provides them (hqp's own built-ins do exactly the same):
+Register a plugin in one of two ways, the same for every kind:
 
-===============  ==================  ======================================
-kind             entry-point group   public functions
-===============  ==================  ======================================
-task             ``hqp.tasks``       :func:`register_task`, :func:`make_task`
-scheme           ``hqp.schemes``     :func:`register_scheme`, :func:`make_scheme`
-QP back-end      ``hqp.backends``    :func:`register_backend`, :func:`make_backend`
-filter profile   (none)              :func:`hqp.register_profile`
-                                     (:mod:`hqp.filtering`)
-===============  ==================  ======================================
+* in the ``pyproject.toml`` of the distribution that provides it, under the
+  kind's entry-point group (hqp's own built-ins do exactly the same)::
+
+      [project.entry-points."hqp.tasks"]
+      my_task = "my_package.module:MyTask"
+
+* or in a running process, with :func:`register`::
+
+      hqp.plugins.register("task", "my_task", MyTask)
+
+==================  ========================  =============================================
+kind                entry-point group         what is registered
+==================  ========================  =============================================
+``"task"``          ``hqp.tasks``             a :class:`hqp.Task` subclass
+``"scheme"``        ``hqp.schemes``           a :class:`hqp.Scheme` subclass
+``"backend"``       ``hqp.backends``          a :class:`hqp.qp.QpBackend` subclass
+``"filter_profile"`` ``hqp.filter_profiles``  a :class:`hqp.filtering.FilterProfile` (or a
+                                              damping function, wrapped into one)
+==================  ========================  =============================================
+
+:func:`available` lists the names of a kind, :func:`get` returns the plugin.
+:func:`hqp.make_task`, :func:`hqp.make_scheme` and :func:`hqp.make_backend`
+build one by name.
 
 Rules, the same for every kind:
 
@@ -26,6 +37,10 @@ Rules, the same for every kind:
 * an explicit registration wins over an entry point of the same name;
 * a loaded entry point is cached under its value (``"module:attr"``), so a
   name that comes to point elsewhere is loaded anew;
+* a plugin is checked when registered or loaded: of the kind's base class,
+  and a task implements :meth:`hqp.Task.compute` or both
+  :meth:`hqp.Task.error` and :meth:`hqp.Task.jacobian` (the message names
+  the missing method);
 * an unknown name raises the kind's :class:`hqp.errors.NameNotFound`
   subclass, listing every registered name.
 """
@@ -44,6 +59,7 @@ from hqp.errors import (
     InvalidInputError,
     NameNotFound,
     PluginError,
+    ProfileNotFound,
     SchemeNotFound,
     TaskNotFound,
 )
@@ -51,6 +67,7 @@ from hqp.errors import (
 TASK_GROUP = "hqp.tasks"
 SCHEME_GROUP = "hqp.schemes"
 BACKEND_GROUP = "hqp.backends"
+PROFILE_GROUP = "hqp.filter_profiles"
 
 T = TypeVar("T")
 
@@ -108,12 +125,16 @@ class Registry(Generic[T]):
             cheap and whose availability matters (QP back-ends).
         instances: The plugins are instances of ``base`` (filter profiles),
             not subclasses of it (tasks, schemes, back-ends).
+        check: ``check(obj) -> problem`` run after the base-class check: a
+            text saying what is wrong (e.g. a missing method), or None.
     """
 
     def __init__(self, kind: str, group: str | None, base: type | str | None = None, *,
                  not_found: type[NameNotFound] = NameNotFound, hint: str = "",
-                 probe: bool = False, instances: bool = False):
+                 probe: bool = False, instances: bool = False,
+                 check: Callable[[Any], str | None] | None = None):
         self.kind = kind
+        self._extra_check = check
         self.instances = instances
         self.group = group
         self._base = base
@@ -259,104 +280,106 @@ class Registry(Generic[T]):
         elif not (isinstance(obj, type) and issubclass(obj, base)):
             raise PluginError(f"{self.kind} {name!r} ({origin}) is {obj!r}, not a subclass of "
                               f"{base.__module__}.{base.__name__}")
+        problem = self._extra_check(obj) if self._extra_check is not None else None
+        if problem:
+            raise PluginError(f"{self.kind} {name!r} ({origin}) {problem}")
 
 
-TASKS: Registry[type] = Registry("task", TASK_GROUP, "hqp.task:Task", not_found=TaskNotFound,
-                                 hint=f"plugins register under the entry-point group "
-                                      f"{TASK_GROUP!r} or with hqp.register_task(name, cls)")
-SCHEMES: Registry[type] = Registry("scheme", SCHEME_GROUP, "hqp.schemes.base:Scheme",
-                                   not_found=SchemeNotFound,
-                                   hint=f"plugins register under the entry-point group "
-                                        f"{SCHEME_GROUP!r} or with hqp.register_scheme(name, "
-                                        "cls)")
+def _task_problem(cls: type) -> str | None:
+    from hqp.task import missing_methods
+
+    missing = missing_methods(cls)
+    if not missing:
+        return None
+    return (f"({cls.__module__}.{cls.__qualname__}) implements neither compute() nor the pair "
+            f"error()/jacobian(): missing {', '.join(missing)}; define compute(robot) -> "
+            "TaskTerm, or error(robot) and jacobian(robot)")
+
+
+TASKS: Registry[type] = Registry(
+    "task", TASK_GROUP, "hqp.task:Task", not_found=TaskNotFound, check=_task_problem,
+    hint=f"plugins register under the entry-point group {TASK_GROUP!r} or with "
+         "hqp.plugins.register('task', name, cls)")
+SCHEMES: Registry[type] = Registry(
+    "scheme", SCHEME_GROUP, "hqp.schemes.base:Scheme", not_found=SchemeNotFound,
+    hint=f"plugins register under the entry-point group {SCHEME_GROUP!r} or with "
+         "hqp.plugins.register('scheme', name, cls)")
 BACKENDS: Registry[type] = Registry(
     "QP back-end", BACKEND_GROUP, "hqp.qp.base:QpBackend", not_found=BackendNotFound,
     probe=True,
     hint=("install a solver with e.g. `pip install daqp` or `pip install "
           "qpsolvers[open_source_solvers]`; names are 'proxsuite', 'daqp', "
           "'qpsolvers:<solver>' or a back-end registered under the entry-point group "
-          f"{BACKEND_GROUP!r} (or with hqp.register_backend(name, cls))"))
+          f"{BACKEND_GROUP!r} (or with hqp.plugins.register('backend', name, cls))"))
+PROFILES: Registry[Any] = Registry(
+    "filter profile", PROFILE_GROUP, "hqp.filtering:FilterProfile", not_found=ProfileNotFound,
+    instances=True,
+    hint=f"plugins register under the entry-point group {PROFILE_GROUP!r} or with "
+         "hqp.plugins.register('filter_profile', name, profile)")
+
+REGISTRIES: dict[str, Registry] = {"task": TASKS, "scheme": SCHEMES, "backend": BACKENDS,
+                                   "filter_profile": PROFILES}
+"""The registry of each plugin kind."""
 
 
-# ------------------------------------------------------------------ tasks
-def register_task(name: str, cls: type, *, replace: bool = False) -> type:
-    """Register a task class (a :class:`hqp.Task` subclass) under ``name``.
-
-    The entry-point group ``hqp.tasks`` does the same from a package's
-    ``pyproject.toml``; an explicit registration wins over it.
-    """
-    return TASKS.register(name, cls, replace=replace)
+def _registry(kind: str) -> Registry:
+    registry = REGISTRIES.get(kind) if isinstance(kind, str) else None
+    if registry is None:
+        raise InvalidInputError(f"unknown plugin kind {kind!r}; kinds: "
+                                f"{', '.join(repr(k) for k in REGISTRIES)}")
+    return registry
 
 
-def available_tasks() -> list[str]:
-    """Names of every registered task plugin, sorted."""
-    return TASKS.names()
-
-
-def task_class(name: str) -> type:
-    """The task class registered as ``name``.
-
-    Raises:
-        TaskNotFound: No such plugin (the message lists the available ones).
-        PluginError: The plugin failed to import or is not a Task.
-    """
-    return TASKS.get(name)
-
-
-def make_task(name: str, *args: Any, **kwargs: Any):
-    """Build a task plugin by name: ``make_task("translation", "right_palm")``."""
-    return task_class(name)(*args, **kwargs)
-
-
-# ---------------------------------------------------------------- schemes
-def register_scheme(name: str, cls: type, *, replace: bool = False) -> type:
-    """Register a scheme class (a :class:`hqp.Scheme` subclass) under ``name``."""
-    return SCHEMES.register(name, cls, replace=replace)
-
-
-def available_schemes() -> list[str]:
-    """Names of every registered scheme plugin, sorted."""
-    return SCHEMES.names()
-
-
-def scheme_class(name: str) -> type:
-    """The scheme class registered as ``name`` (see :func:`task_class`)."""
-    return SCHEMES.get(name)
-
-
-def make_scheme(name: str, robot, stack, **kwargs: Any):
-    """Build a scheme by name: ``make_scheme("stack", robot, stack)``.
+def register(kind: str, name: str, obj: Any, *, replace: bool = False) -> Any:
+    """Register a plugin of ``kind`` under ``name`` in this process.
 
     Args:
-        name: ``"global"``, ``"stack"``, ``"hqp"``, ``"placo"`` or a plugin.
-        robot: The :class:`hqp.Robot`.
-        stack: A :class:`hqp.Stack` (or what ``Stack(...)`` accepts).
-        **kwargs: Scheme options (W, filter, null_space, backend, ...).
+        kind: ``"task"``, ``"scheme"``, ``"backend"`` or ``"filter_profile"``.
+        name: A non-empty name without ``":"`` (reserved for back-end
+            families, ``"qpsolvers:<solver>"``).
+        obj: The plugin: a :class:`hqp.Task`, :class:`hqp.Scheme` or
+            :class:`hqp.qp.QpBackend` subclass, or for a filter profile a
+            :class:`hqp.filtering.FilterProfile` or a damping function
+            ``(sigma, threshold, max_damping) -> alpha²`` (wrapped into one).
+        replace: Allow replacing an explicit registration of ``name``.
+
+    Returns:
+        What was registered (for a filter profile, the FilterProfile).
+
+    Raises:
+        InvalidInputError: An unknown kind, a bad name, a name already
+            registered without ``replace=True``, or an object that is not a
+            plugin of the kind (a task missing both ``compute`` and
+            ``error``/``jacobian`` is refused with the missing method named).
     """
-    return scheme_class(name)(robot, stack, **kwargs)
+    registry = _registry(kind)
+    if registry is PROFILES:
+        from hqp.filtering import as_profile
+
+        obj = as_profile(name, obj)
+    return registry.register(name, obj, replace=replace)
 
 
-# ------------------------------------------------------------- back-ends
-def register_backend(name: str, cls: type | Callable[..., Any], *,
-                     replace: bool = False) -> type:
-    """Register a QP back-end class (a :class:`hqp.qp.QpBackend` subclass) under ``name``.
+def unregister(kind: str, name: str) -> None:
+    """Remove an explicit registration (entry points are untouched; no-op if absent)."""
+    _registry(kind).unregister(name)
 
-    ``make_backend(name)`` then calls ``cls()``; a family (``cls.variants()``
-    not None) is reached as ``"name:<variant>"`` and called ``cls(variant)``.
+
+def available(kind: str) -> list[str]:
+    """Every name of ``kind`` usable here, sorted.
+
+    For ``"backend"``, a back-end whose library is not installed is left out
+    and a family is listed as its variants (``"qpsolvers:daqp"``, ...).
+
+    Raises:
+        InvalidInputError: An unknown kind.
     """
-    return BACKENDS.register(name, cls, replace=replace)
-
-
-def available_backends() -> list[str]:
-    """Every back-end name usable here, sorted by registration name.
-
-    A back-end whose library is not installed is left out; a family is
-    listed as its variants (``"qpsolvers:daqp"``, ``"qpsolvers:proxqp"``, ...).
-    """
+    registry = _registry(kind)
+    if registry is not BACKENDS:
+        return registry.names()
     names: list[str] = []
     for name in BACKENDS.names():
-        cls = BACKENDS.get(name)
-        variants = cls.variants()
+        variants = BACKENDS.get(name).variants()
         if variants is None:
             names.append(name)
         else:
@@ -364,38 +387,88 @@ def available_backends() -> list[str]:
     return names
 
 
-def make_backend(name: Any = "proxsuite", **options: Any):
-    """Build a back-end by name (or return a :class:`hqp.qp.QpBackend` instance as is).
+def get(kind: str, name: str) -> Any:
+    """The plugin of ``kind`` registered as ``name``.
+
+    Raises:
+        InvalidInputError: An unknown kind.
+        NameNotFound: (the kind's subclass: TaskNotFound, SchemeNotFound,
+            BackendNotFound, ProfileNotFound) no such name; the message lists
+            every registered name.
+        PluginError: The entry point failed to load (its library is not
+            installed, or it raised), or is not a plugin of the kind.
+    """
+    return _registry(kind).get(name)
+
+
+# ------------------------------------------------------------- builders
+def make_task(name: str, *args: Any, **kwargs: Any):
+    """Build a task plugin by name: ``make_task("translation", "right_palm")``.
 
     Args:
-        name: A name from :func:`available_backends` (``"proxsuite"``,
-            ``"daqp"``, ``"qpsolvers:<solver>"``, a plugin), or an instance.
+        name: A name from ``available("task")``.
+        *args: The task class's positional arguments.
+        **kwargs: Its keyword arguments.
+
+    Raises:
+        TaskNotFound: No such task (the message lists the registered ones).
+    """
+    return TASKS.get(name)(*args, **kwargs)
+
+
+def make_scheme(name: str, robot, stack, **kwargs: Any):
+    """Build a scheme by name: ``make_scheme("stack", robot, stack)``.
+
+    Args:
+        name: ``"global"``, ``"stack"``, ``"hqp"``, ``"placo"`` or a plugin
+            (``available("scheme")``).
+        robot: The :class:`hqp.Robot`.
+        stack: A :class:`hqp.Stack` (or what ``Stack(...)`` accepts).
+        **kwargs: Scheme options (W, filter, null_space, backend, ...).
+
+    Raises:
+        SchemeNotFound: No such scheme (the message lists the registered ones).
+    """
+    return SCHEMES.get(name)(robot, stack, **kwargs)
+
+
+def make_backend(name: Any = None, **options: Any):
+    """Build a QP back-end by name (or return a :class:`hqp.qp.QpBackend` instance as is).
+
+    Args:
+        name: A name from ``available("backend")`` (``"daqp"``,
+            ``"proxsuite"``, ``"qpsolvers:<solver>"``, a plugin), an
+            instance, or None for the hqp scheme's default
+            (:data:`hqp.schemes.hqp.DEFAULT_BACKEND`).
         **options: Passed to the back-end class.
 
     Raises:
         BackendNotFound: The name is not installed; the message lists what
             is, and how to install more.
-        PluginError: The back-end's entry point failed to load.
     """
+    if name is None:
+        from hqp.schemes.hqp import DEFAULT_BACKEND
+
+        name = DEFAULT_BACKEND
     base = _resolve(BACKENDS._base)
     if isinstance(name, base):
         return name
     if not isinstance(name, str):
-        BACKENDS.raise_not_found(repr(name), available_backends())
+        BACKENDS.raise_not_found(repr(name), available("backend"))
     family, sep, variant = name.partition(":")
     if family not in BACKENDS:
-        BACKENDS.raise_not_found(name, available_backends())
+        BACKENDS.raise_not_found(name, available("backend"))
     try:
         cls = BACKENDS.get(family)
     except PluginError as exc:
-        BACKENDS.raise_not_found(name, available_backends(), hint=f"{exc}. {BACKENDS.hint}")
+        BACKENDS.raise_not_found(name, available("backend"), hint=f"{exc}. {BACKENDS.hint}")
     variants = cls.variants()
     if variants is None and sep:
-        BACKENDS.raise_not_found(name, available_backends(),
+        BACKENDS.raise_not_found(name, available("backend"),
                                  hint=f"{family!r} is not a family: use {family!r} alone")
     if variants is not None:
         if variant not in variants:
-            BACKENDS.raise_not_found(name, available_backends(),
+            BACKENDS.raise_not_found(name, available("backend"),
                                      hint=f"{family!r} is a family: name one of its solvers, "
                                           f"'{family}:<solver>'. {BACKENDS.hint}")
         return cls(variant, **options)
