@@ -11,7 +11,7 @@ from conftest import FlakyBackend, far_reach
 import hqp
 import hqp.human
 from hqp.executors.constants import CLIP_TOLERANCE, QP_RELAXATION, TIE_BREAK
-from hqp.qp import available_backends
+from hqp.plugins import available
 
 
 class WarmStart:
@@ -235,7 +235,7 @@ def bounded_problem(rng):
     return levels, lower, upper
 
 
-@pytest.mark.parametrize("backend", [b for b in available_backends() if b != "proxsuite"])
+@pytest.mark.parametrize("backend", [b for b in available("backend") if b != "proxsuite"])
 def test_every_backend_gives_the_proxsuite_step(rng, backend):
     """Each installed back-end gives proxsuite's δq to 1e-6 on bounded problems (every QP
     by the back-end: the active-set shortcut off)."""
@@ -465,7 +465,7 @@ def test_unknown_backend_lists_installed_ones_and_how_to_install(rng):
         hqp.solve_levels(random_levels(rng, dims=(3,)), scheme="hqp", backend="gurobix")
     msg = str(info.value)
     assert "proxsuite" in msg and "pip install" in msg
-    assert set(info.value.available) == set(available_backends())
+    assert set(info.value.available) == set(available("backend"))
 
 
 @pytest.mark.parametrize("scheme", ["stack", "global"])

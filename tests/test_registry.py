@@ -7,10 +7,11 @@ import pytest
 
 import hqp
 import hqp.human
-from hqp import registry
+from hqp import plugins as registry
 from hqp.executors.compiled import cascade as kernel
-from hqp.filtering import BUILTIN_PROFILES, PROFILES, step_profile
-from hqp.qp import QpBackend, make_backend
+from hqp.filtering import BUILTIN_PROFILES, step_profile
+from hqp.plugins import PROFILES, make_backend
+from hqp.qp import QpBackend
 
 
 class CountingBackend(QpBackend):
@@ -44,17 +45,17 @@ def bounded_levels(rng, n=10):
 
 
 @pytest.mark.parametrize(("call", "error", "listed"), [
-    (lambda: hqp.make_task("no_such_task"), hqp.errors.TaskNotFound, hqp.available_tasks),
-    (lambda: hqp.plugins.get("scheme", "no_such_scheme"), hqp.errors.SchemeNotFound, hqp.available_schemes),
-    (lambda: hqp.make_backend("no_such_backend"), hqp.errors.BackendNotFound, hqp.available_backends),
+    (lambda: hqp.make_task("no_such_task"), hqp.errors.TaskNotFound, "task"),
+    (lambda: hqp.plugins.get("scheme", "no_such_scheme"), hqp.errors.SchemeNotFound, "scheme"),
+    (lambda: hqp.make_backend("no_such_backend"), hqp.errors.BackendNotFound, "backend"),
     (lambda: hqp.Filter(1.0, 0.1, profile="no_such_profile"), hqp.errors.ProfileNotFound,
-     hqp.available_profiles),
+     "filter_profile"),
 ])
 def test_unknown_names_list_every_registered_name(call, error, listed):
     """Each registry's unknown name raises its NameNotFound subclass listing every name."""
     with pytest.raises(error) as info:
         call()
-    names = listed()
+    names = hqp.plugins.available(listed)
     assert names and set(info.value.available) == set(names)
     for name in names:
         assert name in str(info.value)
@@ -187,8 +188,9 @@ def test_filter_keeps_the_profile_it_resolved():
     before = hqp.Filter(0.5, 0.3, profile="step")
     assert before.spec.compiled_code == 1 and kernel.profile_code(before) == 1
     try:
-        spec = hqp.plugins.register("filter_profile", "step", lambda s, e, l: np.full_like(s, l**2),
-                                    replace=True)
+        with pytest.warns(hqp.errors.SlowPathWarning, match="no compiled code"):
+            spec = hqp.plugins.register("filter_profile", "step",
+                                        lambda s, e, l: np.full_like(s, l**2), replace=True)
         assert spec.compiled_code is None and spec.scalar is None
         after = hqp.Filter(0.5, 0.3, profile="step")
         assert after.spec is spec and kernel.profile_code(after) is None
@@ -208,15 +210,17 @@ def test_custom_profile_spec_and_filter_equality():
         return np.full_like(s, 0.01)
 
     try:
-        hqp.plugins.register("filter_profile", "flat_test", flat)
+        with pytest.warns(hqp.errors.SlowPathWarning, match="flat_test"):
+            hqp.plugins.register("filter_profile", "flat_test", flat)
         f = hqp.Filter(0.2, 0.1, profile="flat_test")
-        assert f.spec == hqp.filtering.FilterProfile("flat_test", flat, None, None)
+        with pytest.warns(hqp.errors.SlowPathWarning):
+            assert f.spec == hqp.filtering.FilterProfile("flat_test", flat, None, None)
         assert kernel.profile_code(f) is None
         assert f == hqp.Filter(0.2, 0.1, profile="flat_test") and hash(f) == hash(
             hqp.Filter(0.2, 0.1, profile="flat_test"))
         assert f != hqp.Filter(0.3, 0.1, profile="flat_test")
         assert hqp.Filter(0.2, 0.1) != hqp.Filter(0.2, 0.1, profile="step")
-        with pytest.warns(FutureWarning, match="replace=True"):
+        with pytest.raises(hqp.errors.InvalidInputError, match="replace=True"):
             hqp.plugins.register("filter_profile", "flat_test", flat)
         with pytest.raises(hqp.errors.InvalidInputError, match="callable"):
             hqp.plugins.register("filter_profile", "bad_test", 3.0)

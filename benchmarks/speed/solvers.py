@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import hqp
-from hqp.qp import available_backends
+from hqp.plugins import available
 
 from .problems import Problem
 from .runners import HqpRunner, PinkRunner, PlacoRunner
@@ -62,5 +62,5 @@ def scaling_factories(problem: Problem) -> dict[str, Factory]:
 
 def ordered_backends() -> list[str]:
     """The installed QP back-ends, proxsuite (hqp's default) first."""
-    names = available_backends()
+    names = available("backend")
     return sorted(names, key=lambda b: (b != "proxsuite", b))
