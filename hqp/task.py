@@ -10,33 +10,67 @@ this is a proportional step; along a trajectory, set the target to the next
 desired value and keep ``gain = 1``: ``δX`` is then the displacement from
 the current value to the next one.
 
-An *inequality* task also returns bounds: it asks for
+An *inequality* task also has bounds: it asks for
 ``lower ≤ J δq − δX ≤ upper`` instead of equality (only the ``hqp`` scheme
 honours them).
 
-To write a plugin, subclass :class:`Task`, implement :meth:`Task.compute`
-(and :meth:`Task.bind` when the task looks up frames), give it a
-``name`` class attribute, and register the class in your package's
-``pyproject.toml`` (overriding :meth:`Task.compute_into` as well is an
-optional speed-up: the step loop calls it to have the task write into its
-stacked arrays)::
+A plugin is a :class:`Task` subclass with a ``name``, its number of rows
+:attr:`Task.dim` and two methods, :meth:`Task.error` and
+:meth:`Task.jacobian` (or one, :meth:`Task.compute`, when the two share
+work), plus :meth:`Task.bounds` for an inequality. The base class provides
+the rest: writing into the step loop's arrays (:meth:`Task.compute_into`),
+the target (:attr:`Task.target`, :meth:`Task.set_target`, checked by
+:meth:`Task.check_target`), ``repr`` (from :attr:`Task.repr_fields`) and a
+default :meth:`Task.example` for the contract tests. Register the class in
+your package's ``pyproject.toml``::
 
     [project.entry-points."hqp.tasks"]
     my_task = "my_package.module:MyTask"
+
+Capabilities are declared, never inferred from the name: :attr:`Task.records`
+says what the task lets a recording read (its point, its frame's rotation,
+its gaze point) and :attr:`Task.placo_mapping` which placo task mirrors it.
 """
 
 from __future__ import annotations
 
-import abc
+import inspect
 import math
-from typing import TYPE_CHECKING, ClassVar, NamedTuple
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 import numpy as np
 
-from hqp.errors import NonFiniteError, ShapeError, TaskDefinitionError
+from hqp.errors import NonFiniteError, ShapeError, TargetNotSet, TaskDefinitionError
 
 if TYPE_CHECKING:
     from hqp.robot import Robot
+
+RECORDS = frozenset({"point", "rotation", "gaze_point"})
+"""What a task may declare in :attr:`Task.records`:
+
+* ``"point"``: :meth:`position` ``(robot) -> (3,)`` gives a recorded point
+  (the hand position of a recording) [m];
+* ``"rotation"``: the attribute ``frame`` names a frame whose rotation is
+  recorded (the hand orientation);
+* ``"gaze_point"``: :meth:`gaze_point` ``(robot) -> (3,)`` gives the gaze point.
+"""
+
+PLACO_MAPPINGS = frozenset({"position", "orientation", "gaze", "joints"})
+"""The placo task kinds a task may declare in :attr:`Task.placo_mapping`."""
+
+
+def missing_methods(cls: type) -> list[str]:
+    """The methods a task class lacks: [] when it implements ``compute`` or both of the pair.
+
+    Otherwise the missing ones of ``error`` and ``jacobian``, then ``(or compute)``.
+
+    Args:
+        cls: A :class:`Task` subclass.
+    """
+    if getattr(cls, "compute", None) is not Task.compute:
+        return []
+    pair = [m for m in ("error", "jacobian") if getattr(cls, m, None) is getattr(Task, m)]
+    return [*pair, "(or compute)"] if pair else []
 
 
 class TaskTerm(NamedTuple):
@@ -56,7 +90,7 @@ class TaskTerm(NamedTuple):
     upper: np.ndarray | None = None
 
 
-class Task(abc.ABC):
+class Task:
     """Base class of every task plugin.
 
     Args:
@@ -73,7 +107,8 @@ class Task(abc.ABC):
 
     Raises:
         TaskDefinitionError: gain not in (0, 1], weight not > 0 or max_step
-            not > 0.
+            not > 0; or the class implements neither :meth:`compute` nor
+            :meth:`error` and :meth:`jacobian`.
     """
 
     name: ClassVar[str] = "task"
@@ -86,9 +121,23 @@ class Task(abc.ABC):
     for a translation. It is loose on purpose: it bounds absurd requests (a
     target 1e300 away) without binding on ordinary reaches;
     :data:`hqp.limits.DEFAULT_MAX_JOINT_STEP` bounds the joint step itself."""
+    records: ClassVar[frozenset[str]] = frozenset()
+    """What a recording may read from this task (a subset of :data:`RECORDS`)."""
+    placo_mapping: ClassVar[str | None] = None
+    """The placo task that mirrors this one (one of :data:`PLACO_MAPPINGS`), or
+    None: the placo scheme refuses the task."""
+    repr_fields: ClassVar[tuple[str, ...]] = ()
+    """Attributes shown by ``repr`` before gain and weight."""
+
+    _target: Any = None
 
     def __init__(self, *, gain: float = 1.0, weight: float = 1.0, label: str | None = None,
                  max_step: float | None = None):
+        missing = missing_methods(type(self))
+        if missing:
+            raise TaskDefinitionError(
+                f"{type(self).__name__} implements neither compute() nor error()/jacobian(): "
+                f"missing {', '.join(missing)}")
         self.gain = gain
         self.weight = weight
         self.label = label or self.name
@@ -142,45 +191,119 @@ class Task(abc.ABC):
                                       f"for no clamp, None for the default), got {value!r}")
         self._max_step = value
 
-    # -------------------------------------------------------------- contract
+    # ---------------------------------------------------------------- target
     @property
-    @abc.abstractmethod
-    def dim(self) -> int:
-        """Number of task rows m."""
+    def target(self) -> Any:
+        """The target (a copy), or None when unset."""
+        target = self._target
+        return None if target is None else getattr(target, "copy", lambda: target)()
 
-    def bind(self, robot: Robot) -> None:  # noqa: B027 - optional hook, no-op by default
-        """Resolve names (frames, joints) against ``robot``; called once by a scheme.
+    @target.setter
+    def target(self, value: Any) -> None:
+        # A plugin that does not declare check_target keeps its own target.
+        if type(self).check_target is Task.check_target:
+            self._target = value
+        else:
+            self.set_target(value)
 
-        Raise :class:`hqp.errors.FrameNotFound` (or another HqpError) for names the
-        robot lacks, so a bad task fails when the scheme is built, not mid-run.
+    def set_target(self, value: Any) -> None:
+        """Set the target, checked by :meth:`check_target` (and copied)."""
+        self._target = self.check_target(value)
+
+    def check_target(self, value: Any) -> Any:
+        """The target ``value`` validated and copied; a plugin with targets overrides it.
+
+        The default refuses: the task has no target.
+
+        Raises:
+            TaskDefinitionError: The task takes no target.
         """
+        raise TaskDefinitionError(f"{type(self).__name__} takes no target")
 
-    @abc.abstractmethod
-    def compute(self, robot: Robot) -> TaskTerm:
-        """Evaluate error and Jacobian at the robot's last :meth:`Robot.update`.
+    def required_target(self) -> Any:
+        """The target itself (not a copy), for :meth:`error` and friends.
 
-        Read kinematics with ``robot.frame_placement(frame_id)`` and
-        ``robot.frame_jacobian(frame_id)``; never run forward kinematics here.
+        Raises:
+            TargetNotSet: No target was set.
         """
-
-    @classmethod
-    def example(cls, robot: Robot, rng: np.random.Generator) -> Task | None:
-        """An instance on ``robot`` with a random target, for contract tests.
-
-        The contract test suite builds every registered task through this
-        hook (shapes, finite values, Jacobian against finite differences,
-        zero error at the target). Plugins should override it; returning None
-        makes the contract test fail with a message saying so.
-        """
-        return None
+        target = self._target
+        if target is None:
+            raise TargetNotSet(f"{self!r} has no target; call set_target(...) or "
+                               "set_target_from_configuration(robot, q)")
+        return target
 
     def set_target_from_configuration(self, robot: Robot, q: np.ndarray) -> None:  # noqa: B027
         """Make the task's error zero at ``q`` (override where it makes sense)."""
 
+    # -------------------------------------------------------------- contract
+    @property
+    def dim(self) -> int:
+        """Number of task rows m (a plugin sets it, as a class attribute or a property)."""
+        raise TaskDefinitionError(f"{type(self).__name__} does not say its number of rows: "
+                                  "set the class attribute dim (or a dim property)")
+
+    def bind(self, robot: Robot) -> None:  # noqa: B027 - optional hook, no-op by default
+        """Resolve names (frames, joints) against ``robot``; called once by a scheme.
+
+        Raise :class:`hqp.errors.FrameNotFound` (or another HqpError) for names
+        the robot lacks, so a bad task fails when the scheme is built, not mid-run.
+        """
+
+    def error(self, robot: Robot) -> np.ndarray:
+        """The error ``e(q)`` (m,) at the robot's last :meth:`Robot.update`.
+
+        Read kinematics with ``robot.frame_placement(frame_id)`` (or
+        ``robot.data``); never run forward kinematics here.
+        """
+        raise NotImplementedError(f"{type(self).__name__}.error")
+
+    def jacobian(self, robot: Robot) -> np.ndarray:
+        """The Jacobian ``∂e/∂q`` (m, nv) at the robot's last :meth:`Robot.update`.
+
+        Read it with ``robot.frame_jacobian(frame_id)`` (or ``robot.data``).
+        """
+        raise NotImplementedError(f"{type(self).__name__}.jacobian")
+
+    def bounds(self, robot: Robot) -> tuple[np.ndarray, np.ndarray] | None:
+        """For an inequality task, ``(lower, upper)`` (m,) on ``J δq − δX``; None otherwise."""
+        return None
+
+    def compute(self, robot: Robot) -> TaskTerm:
+        """Error, Jacobian and bounds at the robot's last :meth:`Robot.update`.
+
+        The default assembles :meth:`error`, :meth:`jacobian` and
+        :meth:`bounds`; a plugin whose error and Jacobian share work may
+        implement this one method instead.
+        """
+        bounds = self.bounds(robot)
+        lower, upper = (None, None) if bounds is None else bounds
+        return TaskTerm(self.error(robot), self.jacobian(robot), lower, upper)
+
+    @classmethod
+    def example(cls, robot: Robot, rng: np.random.Generator) -> Task | None:
+        """An instance on ``robot`` with a random target, for the contract tests.
+
+        The contract test suite builds every registered task through this
+        hook (shapes, finite values, Jacobian against finite differences,
+        zero error at the target). The default builds ``cls(frame)`` when
+        the constructor takes a ``frame`` (the robot's ``right_hand`` or last
+        frame), else ``cls()``, and sets the target of a random configuration
+        (:meth:`set_target_from_configuration`); override it when the task
+        needs more. None makes the contract test fail, saying so.
+        """
+        params = inspect.signature(cls.__init__).parameters
+        names = robot.frame_names
+        frame = "right_hand" if "right_hand" in names else names[-1]
+        task = cls(frame) if "frame" in params else cls()
+        if cls.check_target is not Task.check_target:
+            task.bind(robot)
+            task.set_target_from_configuration(robot, robot.random_configuration(rng))
+        return task
+
     @property
     def is_inequality(self) -> bool:
-        """True when :meth:`compute` returns bounds (an inequality task)."""
-        return False
+        """True for an inequality task (one that implements :meth:`bounds`)."""
+        return type(self).bounds is not Task.bounds
 
     # ------------------------------------------------------------- helpers
     def desired_step(self, error: np.ndarray) -> np.ndarray:
@@ -194,35 +317,21 @@ class Task(abc.ABC):
         """:meth:`compute`, written into the caller's arrays (the step loop's).
 
         Schemes call this on every task at every step, with ``error`` (m,) and
-        ``jacobian`` (m, nv) views of their stacked level buffers. The default
-        calls :meth:`compute` and copies; a plugin may override it to write
-        in place and save the copies (the built-in frame tasks do).
+        ``jacobian`` (m, nv) views of their stacked level buffers.
 
         Returns:
             ``(lower, upper)`` as in :class:`TaskTerm` (None, None for an
             equality task).
 
         Raises:
-            ShapeError: :meth:`compute` returned arrays of the wrong shape.
+            ShapeError: The task returned arrays of the wrong shape.
         """
         e, J, lower, upper = self.compute(robot)
-        m = error.shape[0]
-        if np.shape(e) != (m,) or np.shape(J) != jacobian.shape:
+        if np.shape(e) != error.shape or np.shape(J) != jacobian.shape:
             self.evaluate(robot)  # raises ShapeError with the details
         error[:] = e
         jacobian[:] = J
         return lower, upper
-
-    def compute_from_into(self, robot: Robot) -> TaskTerm:
-        """:meth:`compute` for a plugin that writes in place: :meth:`compute_into` into new arrays.
-
-        A plugin that implements :meth:`compute_into` sets
-        ``compute = hqp.Task.compute_from_into`` instead of writing the
-        allocation again.
-        """
-        e, J = np.empty(self.dim), np.empty((self.dim, robot.nv))
-        lower, upper = self.compute_into(robot, e, J)
-        return TaskTerm(e, J, lower, upper)
 
     def evaluate(self, robot: Robot) -> TaskTerm:
         """:meth:`compute` plus a check of shapes and finiteness."""
@@ -238,7 +347,13 @@ class Task(abc.ABC):
         return term
 
     def _params(self) -> str:
-        return ""
+        parts = []
+        for field in self.repr_fields:
+            value = getattr(self, field, None)
+            if isinstance(value, np.ndarray):
+                value = value.tolist()
+            parts.append(f"{field}={value!r}")
+        return ", ".join(parts)
 
     def __repr__(self) -> str:
         extra = self._params()

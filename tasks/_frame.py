@@ -1,4 +1,4 @@
-"""Shared helper of the frame-based task plugins: a frame point and its Jacobian."""
+"""Shared helpers of the frame-based task plugins: a point fixed in a frame, pose checks."""
 
 from __future__ import annotations
 
@@ -6,11 +6,6 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
-
-from ._kernels import point_terms_into, warm_up
-
-_ORIGIN = np.zeros(3)
-_WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED
 
 
 class FramePoint:
@@ -25,63 +20,36 @@ class FramePoint:
     def __init__(self, frame: str, offset, owner: str):
         if not isinstance(frame, str):
             raise hqp.errors.TaskDefinitionError(f"{owner}: frame must be a frame name (str), "
-                                          f"got {frame!r}")
+                                                 f"got {frame!r}")
         self.frame = frame
         self.offset = hqp.as_vector(offset, 3, "offset", owner)
         self.frame_id: int | None = None
-        self._placement = FramePlacement()
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame name (raises hqp.errors.FrameNotFound), load the kernels."""
+        """Resolve the frame name (raises hqp.errors.FrameNotFound)."""
         self.frame_id = robot.frame_id(self.frame)
-        self._placement = FramePlacement()
-        warm_up()
 
-    def position_and_jacobian(self, robot: hqp.Robot,
-                              target: np.ndarray = _ORIGIN) -> tuple[np.ndarray, np.ndarray]:
-        """World position (3,) [m] less ``target``, and its Jacobian (3, nv) [m/rad]."""
-        e, J = np.empty(3), np.empty((3, robot.nv))
-        self.write_position_and_jacobian(robot, target, e, J)
-        return e, J
-
-    def write_position_and_jacobian(self, robot: hqp.Robot, target: np.ndarray,
-                                    error: np.ndarray, jacobian: np.ndarray) -> None:
-        """:meth:`position_and_jacobian` into ``error`` (3,) and ``jacobian`` (3, nv)."""
+    def _id(self, robot: hqp.Robot) -> int:
         if self.frame_id is None:
             self.bind(robot)
-        # robot.frame_placement / frame_jacobian, without their Python frames
-        # (this runs for every point task at every step).
-        data = robot.data
-        J6 = pin.getFrameJacobian(robot.model, data, self.frame_id, _WORLD_ALIGNED)
-        point_terms_into(self._placement.homogeneous(data, self.frame_id), self.offset, target,
-                         J6, error, jacobian)
+        return self.frame_id
 
-class FramePlacement:
-    """A frame's pose in a robot's kinematic data, read without indexing ``data.oMf``.
+    def position(self, robot: hqp.Robot) -> np.ndarray:
+        """World position (3,) [m] at the robot's last update: ``p = o + R offset``."""
+        pose = robot.frame_placement(self._id(robot))
+        return pose.translation + pose.rotation @ self.offset
 
-    pinocchio's ``data.oMf[i]`` returns a reference to the pose inside
-    ``data``, which the kinematics update in place: kept, it reads the pose of
-    the robot's last update for 0.2 µs instead of 0.5 µs (this runs for
-    every frame task at every step). The reference is renewed when the data
-    object changes.
-    """
+    def position_at(self, robot: hqp.Robot, q) -> np.ndarray:
+        """World position (3,) [m] at configuration ``q`` (runs forward kinematics)."""
+        pose = robot.frame_pose(q, self.frame)
+        return pose.translation + pose.rotation @ self.offset
 
-    __slots__ = ("_data", "_pose")
-
-    def __init__(self):
-        self._data = None
-        self._pose = None
-
-    def __reduce__(self):
-        # A copied or pickled task starts without the reference (renewed on use).
-        return (FramePlacement, ())
-
-    def homogeneous(self, data: pin.Data, frame_id: int) -> np.ndarray:
-        """The pose (4, 4) of frame ``frame_id`` in ``data`` (a new array)."""
-        if data is not self._data:
-            self._pose = data.oMf[frame_id]
-            self._data = data
-        return self._pose.homogeneous
+    def jacobian(self, robot: hqp.Robot) -> np.ndarray:
+        """Jacobian (3, nv) [m/rad] of :meth:`position`: ``ṗ = v_o + ω × (R offset)``."""
+        fid = self._id(robot)
+        J6 = robot.frame_jacobian(fid)  # world-aligned axes at the frame origin
+        arm = robot.frame_placement(fid).rotation @ self.offset
+        return J6[:3] - pin.skew(arm) @ J6[3:]
 
 
 def pick_frame(robot: hqp.Robot, preferred: str) -> str:
@@ -90,54 +58,51 @@ def pick_frame(robot: hqp.Robot, preferred: str) -> str:
     return preferred if preferred in names else names[-1]
 
 
-
 def as_pose(value, what: str, owner: str) -> pin.SE3:
     """Validate a pose (a copy): a ``pin.SE3`` or a homogeneous (4, 4) array.
 
     Raises:
         hqp.errors.ShapeError: Not (4, 4).
         hqp.errors.NonFiniteError: Non-finite entries.
-        hqp.errors.TaskDefinitionError: The rotation block is not a rotation, or the
-            last row is not (0, 0, 0, 1).
+        hqp.errors.TaskDefinitionError: The rotation block is not a rotation,
+            or the last row is not (0, 0, 0, 1).
     """
     if isinstance(value, pin.SE3):
         arr = np.array(value.homogeneous, dtype=float)
     else:
         arr = np.array(value, dtype=float)
         if arr.shape != (4, 4):
-            raise hqp.errors.ShapeError(
-                f"{owner}: {what} has shape {arr.shape}, expected a pin.SE3 "
-                                 "or a homogeneous (4, 4) transform")
+            raise hqp.errors.ShapeError(f"{owner}: {what} has shape {arr.shape}, expected a "
+                                        "pin.SE3 or a homogeneous (4, 4) transform")
     if not np.all(np.isfinite(arr)):
         raise hqp.errors.NonFiniteError(f"{owner}: {what} has non-finite entries")
     if np.abs(arr[3] - [0.0, 0.0, 0.0, 1.0]).max() > 1e-12:
         raise hqp.errors.TaskDefinitionError(f"{owner}: {what} has last row {arr[3].tolist()}, "
-                                      "expected [0, 0, 0, 1] (a homogeneous transform)")
+                                             "expected [0, 0, 0, 1] (a homogeneous transform)")
     rotation = hqp.as_rotation(arr[:3, :3], f"{what}'s rotation", owner)
     return pin.SE3(rotation, arr[:3, 3].copy())
 
 
-def pose_terms_into(pose: np.ndarray, target: pin.SE3, J_local: np.ndarray,
-                    convention: str, error: np.ndarray, jacobian: np.ndarray) -> None:
-    """Error (6,) and Jacobian (6, nv) of a pose toward ``target`` (see :class:`tasks.frame.Frame`).
+def frame_name(frame, owner: str) -> str:
+    """``frame`` if it is a name (str).
+
+    Raises:
+        hqp.errors.TaskDefinitionError: Not a str.
+    """
+    if not isinstance(frame, str):
+        raise hqp.errors.TaskDefinitionError(f"{owner}: frame must be a frame name (str), "
+                                             f"got {frame!r}")
+    return frame
+
+
+def rotation_error(R: np.ndarray, Rd: np.ndarray, J_local_angular: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """``e = Rd log3(Rdᵀ R)`` (3,) [rad] in world axes and its Jacobian (3, nv).
 
     Args:
-        pose: The frame's pose, homogeneous (4, 4).
-        target: Target pose.
-        J_local: The frame's Jacobian in its own (LOCAL) axes (6, nv).
-        convention: ``"world"`` or ``"local"``.
-        error: Output (6,): [m, rad].
-        jacobian: Output (6, nv).
+        R: The frame's rotation (3, 3).
+        Rd: The target rotation (3, 3).
+        J_local_angular: The frame's angular Jacobian in its own axes (3, nv).
     """
-    R = pose[:3, :3]
-    Rd = target.rotation
-    if convention == "world":
-        error[:3] = pose[:3, 3] - target.translation
-        jacobian[:3] = R @ J_local[:3]
-        rel = Rd.T @ R
-        error[3:] = Rd @ pin.log3(rel)
-        jacobian[3:] = (Rd @ pin.Jlog3(rel)) @ J_local[3:]
-    else:
-        rel = target.actInv(pin.SE3(R.copy(), pose[:3, 3].copy()))
-        error[:] = pin.log6(rel).vector
-        jacobian[:] = pin.Jlog6(rel) @ J_local
+    rel = Rd.T @ R
+    return Rd @ pin.log3(rel), (Rd @ pin.Jlog3(rel)) @ J_local_angular

@@ -36,13 +36,13 @@ class CoM(hqp.Task):
     """
 
     name = "com"
+    repr_fields = ("axes", "target")
 
     def __init__(self, target=None, *, axes: str = "xyz", gain: float = 1.0,
                  weight: float = 1.0, label: str | None = None, max_step: float | None = None):
         super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         self.axes = axes
         self._idx = parse_axes(axes, "CoM")
-        self._target: np.ndarray | None = None
         if target is not None:
             self.set_target(target)
 
@@ -51,14 +51,9 @@ class CoM(hqp.Task):
         """One row per axis in ``axes`` (3 by default)."""
         return len(self._idx)
 
-    @property
-    def target(self) -> np.ndarray | None:
-        """The target CoM (3,) [m] (a copy), or None."""
-        return None if self._target is None else self._target.copy()
-
-    def set_target(self, position) -> None:
-        """Set the target CoM position (3,) [m] (copied)."""
-        self._target = hqp.as_vector(position, 3, "target", "CoM")
+    def check_target(self, position) -> np.ndarray:
+        """A target CoM position (3,) [m] (only ``axes`` are used)."""
+        return hqp.as_vector(position, 3, "target", "CoM")
 
     def set_target_from_configuration(self, robot: hqp.Robot, q) -> None:
         """Set the target to the CoM at ``q``."""
@@ -69,19 +64,12 @@ class CoM(hqp.Task):
         """A random target within 0.3 m of the origin."""
         return cls(target=rng.uniform(-0.3, 0.3, 3))
 
-    compute = hqp.Task.compute_from_into  # error and Jacobian at the last update
+    def error(self, robot: hqp.Robot) -> np.ndarray:
+        """``c[axes] − c*[axes]`` [m]."""
+        target = self.required_target()
+        robot.com_jacobian()  # fills robot.data.com for the last update
+        return robot.data.com[0][self._idx] - target[self._idx]
 
-    def compute_into(self, robot: hqp.Robot, error: np.ndarray,
-                     jacobian: np.ndarray) -> tuple[None, None]:
-        """:meth:`compute` written into the step loop's arrays (see hqp.Task)."""
-        if self._target is None:
-            raise hqp.errors.TargetNotSet(f"{self!r} has no target; call set_target(position)")
-        Jc = robot.com_jacobian()
-        c = robot.data.com[0]
-        error[:] = c[self._idx] - self._target[self._idx]
-        jacobian[:] = Jc[self._idx]
-        return None, None
-
-    def _params(self) -> str:
-        return (f"axes={self.axes!r}, "
-                f"target={None if self._target is None else self._target.tolist()}")
+    def jacobian(self, robot: hqp.Robot) -> np.ndarray:
+        """``J_com[axes]`` (len(axes), nv) [m/rad]."""
+        return robot.com_jacobian()[self._idx]

@@ -7,7 +7,7 @@ import pinocchio as pin
 
 import hqp
 
-from ._frame import FramePlacement, as_pose, pick_frame, pose_terms_into
+from ._frame import as_pose, frame_name, pick_frame, rotation_error
 
 CONVENTIONS = ("world", "local")
 
@@ -46,38 +46,25 @@ class Frame(hqp.Task):
     """
 
     name = "frame"
+    dim = 6
+    repr_fields = ("frame", "convention")
 
     def __init__(self, frame: str, target=None, *, convention: str = "world",
                  gain: float = 1.0, weight: float = 1.0, label: str | None = None,
                  max_step: float | None = None):
         super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
-        if not isinstance(frame, str):
-            raise hqp.errors.TaskDefinitionError(f"Frame: frame must be a frame name (str), got "
-                                          f"{frame!r}")
         if convention not in CONVENTIONS:
             raise hqp.errors.TaskDefinitionError(f"Frame: convention must be one of {CONVENTIONS}, "
                                           f"got {convention!r}")
-        self.frame = frame
+        self.frame = frame_name(frame, "Frame")
         self.convention = convention
         self.frame_id: int | None = None
-        self._placement = FramePlacement()
-        self._target: pin.SE3 | None = None
         if target is not None:
             self.set_target(target)
 
-    @property
-    def dim(self) -> int:
-        """6 rows: translation (x, y, z) [m], then rotation vector [rad]."""
-        return 6
-
-    @property
-    def target(self) -> pin.SE3 | None:
-        """The target pose (a copy), or None."""
-        return None if self._target is None else pin.SE3(self._target)
-
-    def set_target(self, pose) -> None:
-        """Set the target pose: a ``pin.SE3`` or a homogeneous (4, 4) array (copied)."""
-        self._target = as_pose(pose, "target", "Frame")
+    def check_target(self, pose) -> pin.SE3:
+        """A target pose: a ``pin.SE3`` or a homogeneous (4, 4) array."""
+        return as_pose(pose, "target", "Frame")
 
     def set_target_from_configuration(self, robot: hqp.Robot, q) -> None:
         """Set the target to the frame's pose at ``q``."""
@@ -92,22 +79,18 @@ class Frame(hqp.Task):
     def bind(self, robot: hqp.Robot) -> None:
         """Resolve the frame name (raises hqp.errors.FrameNotFound)."""
         self.frame_id = robot.frame_id(self.frame)
-        self._placement = FramePlacement()
 
-    compute = hqp.Task.compute_from_into  # error and Jacobian at the last update
-
-    def compute_into(self, robot: hqp.Robot, error: np.ndarray,
-                     jacobian: np.ndarray) -> tuple[None, None]:
-        """:meth:`compute` written into the step loop's arrays (see hqp.Task)."""
-        if self._target is None:
-            raise hqp.errors.TargetNotSet(f"{self!r} has no target; call set_target(pose)")
+    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
+        """Error (6,) [m, rad] and Jacobian (6, nv) at the robot's last update."""
+        target = self.required_target()
         if self.frame_id is None:
             self.bind(robot)
-        data = robot.data
-        J_local = pin.getFrameJacobian(robot.model, data, self.frame_id, pin.LOCAL)
-        pose_terms_into(self._placement.homogeneous(data, self.frame_id), self._target,
-                        J_local, self.convention, error, jacobian)
-        return None, None
-
-    def _params(self) -> str:
-        return f"frame={self.frame!r}, convention={self.convention!r}"
+        pose = robot.frame_placement(self.frame_id)
+        J_local = robot.frame_jacobian(self.frame_id, pin.LOCAL)
+        if self.convention == "local":
+            rel = target.actInv(pose)
+            return hqp.TaskTerm(pin.log6(rel).vector, pin.Jlog6(rel) @ J_local)
+        R = pose.rotation
+        e_rot, J_rot = rotation_error(R, target.rotation, J_local[3:])
+        return hqp.TaskTerm(np.concatenate([pose.translation - target.translation, e_rot]),
+                            np.vstack([R @ J_local[:3], J_rot]))

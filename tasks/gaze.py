@@ -7,8 +7,7 @@ import pinocchio as pin
 
 import hqp
 
-from ._frame import FramePlacement
-from ._kernels import gaze_terms_into, warm_up
+from ._frame import frame_name, pick_frame
 
 _MODES = ("look_at", "axis")
 
@@ -42,6 +41,9 @@ class Gaze(hqp.Task):
     """
 
     name = "gaze"
+    records = frozenset({"gaze_point"})
+    placo_mapping = "gaze"
+    repr_fields = ("frame", "mode", "sight_axis")
 
     def __init__(self, frame: str, target=None, *, sight_axis=(1.0, 0.0, 0.0),
                  up_axis=(0.0, 0.0, 1.0), mode: str = "look_at", roll: float = 0.0,
@@ -52,8 +54,7 @@ class Gaze(hqp.Task):
         if mode not in _MODES:
             raise hqp.errors.TaskDefinitionError(
                 f"Gaze: unknown mode {mode!r}; expected one of {_MODES}")
-        if not isinstance(frame, str):
-            raise hqp.errors.TaskDefinitionError(f"Gaze: frame must be a name, got {frame!r}")
+        frame = frame_name(frame, owner)
         a = hqp.as_vector(sight_axis, 3, "sight_axis", owner)
         u = hqp.as_vector(up_axis, 3, "up_axis", owner)
         if np.linalg.norm(a) < 1e-9:
@@ -72,8 +73,6 @@ class Gaze(hqp.Task):
         self.lateral_axis = np.cross(u, a)
         self._basis = np.vstack([self.lateral_axis, self.up_axis])  # (2, 3)
         self.frame_id: int | None = None
-        self._placement = FramePlacement()
-        self._target: np.ndarray | None = None
         if target is not None:
             self.set_target(target)
 
@@ -82,19 +81,14 @@ class Gaze(hqp.Task):
         """3 rows in ``look_at`` mode, 2 in ``axis`` mode."""
         return 3 if self.mode == "look_at" else 2
 
-    @property
-    def target(self) -> np.ndarray | None:
-        """Target point (3,) [m] (a copy), or None."""
-        return None if self._target is None else self._target.copy()
-
-    def set_target(self, point) -> None:
-        """Set the target point (3,) [m] in the world."""
-        self._target = hqp.as_vector(point, 3, "target", "Gaze")
+    def check_target(self, point) -> np.ndarray:
+        """A target point (3,) [m] in the world."""
+        return hqp.as_vector(point, 3, "target", "Gaze")
 
     @classmethod
     def example(cls, robot: hqp.Robot, rng: np.random.Generator) -> Gaze:
         """The head (or last) frame looking at a random point, random mode."""
-        frame = "head" if "head" in robot.frame_names else robot.frame_names[-1]
+        frame = pick_frame(robot, "head")
         mode = str(rng.choice(_MODES))
         return cls(frame, target=rng.uniform(-1.0, 1.0, 3) + [2.0, 0.0, 0.0], mode=mode,
                    roll=float(rng.uniform(-0.3, 0.3)))
@@ -106,10 +100,8 @@ class Gaze(hqp.Task):
         self.roll = float((pose.rotation @ self.lateral_axis)[2])
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame; load the compiled kernels (not in the first step)."""
+        """Resolve the frame."""
         self.frame_id = robot.frame_id(self.frame)
-        self._placement = FramePlacement()
-        warm_up()
 
     def gaze_point(self, robot: hqp.Robot) -> np.ndarray:
         """Point of the sight line nearest to the target (3,) [m]."""
@@ -121,29 +113,33 @@ class Gaze(hqp.Task):
         depth = max(float(axis @ (target - pose.translation)), 0.0)
         return pose.translation + depth * axis
 
-    compute = hqp.Task.compute_from_into  # error and Jacobian at the last update
+    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
+        """Error and Jacobian at the robot's last update.
 
-    def compute_into(self, robot: hqp.Robot, error: np.ndarray,
-                     jacobian: np.ndarray) -> tuple[None, None]:
-        """:meth:`compute` written into the step loop's arrays (see hqp.Task)."""
-        if self._target is None:
-            raise hqp.errors.TargetNotSet(f"{self!r} has no target; call set_target(point)")
+        With ``v = Rᵀ (target − o)`` (the target in frame coordinates) and
+        ``n = v / |v|``: the sight rows are ``basis n`` and, from
+        ``v̇ = [v]× ω_local − v_local``, their Jacobian is
+        ``basis (I − n nᵀ) v̇ / |v|``; the roll row ``(R l)_z − roll*`` has
+        the Jacobian ``(Rᵀ (l_y, −l_x, 0))ᵀ ω_local`` with ``l = R lateral``.
+        """
+        target = self.required_target()
         if self.frame_id is None:
             self.bind(robot)
-        # robot.frame_placement / frame_jacobian without their Python frames.
-        data = robot.data
-        J_local = pin.getFrameJacobian(robot.model, data, self.frame_id, pin.LOCAL)
-        dist = gaze_terms_into(self._placement.homogeneous(data, self.frame_id), self._target,
-                               J_local,
-                               self._basis, self.lateral_axis, self.roll,
-                               self.mode == "look_at", error, jacobian)
+        pose = robot.frame_placement(self.frame_id)
+        J_local = robot.frame_jacobian(self.frame_id, pin.LOCAL)
+        R = pose.rotation
+        v = R.T @ (target - pose.translation)
+        dist = float(np.linalg.norm(v))
         if dist < 1e-9:
             raise hqp.errors.TaskDefinitionError(
-                "Gaze: the target coincides with the eye point; move the target away"
-            )
-        return None, None
-
-    def _params(self) -> str:
-        return (f"frame={self.frame!r}, mode={self.mode!r}, "
-                f"sight_axis={self.sight_axis.tolist()}")
-
+                "Gaze: the target coincides with the eye point; move the target away")
+        n = v / dist
+        sight = self._basis @ n
+        dv = pin.skew(v) @ J_local[3:] - J_local[:3]
+        J_sight = ((self._basis - np.outer(sight, n)) / dist) @ dv
+        if self.mode != "look_at":
+            return hqp.TaskTerm(sight, J_sight)
+        lw = R @ self.lateral_axis
+        g = R.T @ np.array([lw[1], -lw[0], 0.0])
+        e = np.append(sight, lw[2] - self.roll)
+        return hqp.TaskTerm(e, np.vstack([J_sight, g @ J_local[3:]]))

@@ -30,6 +30,8 @@ class HalfSpace(hqp.Task):
     """
 
     name = "half_space"
+    dim = 1
+    repr_fields = ("frame", "normal", "plane_point", "margin")
 
     def __init__(self, frame: str, normal=(0.0, 0.0, 1.0), point=(0.0, 0.0, 0.0),
                  offset=(0.0, 0.0, 0.0), margin: float = 0.0, *, gain: float = 1.0,
@@ -48,14 +50,9 @@ class HalfSpace(hqp.Task):
         self.margin = float(margin)
 
     @property
-    def dim(self) -> int:
-        """1 row (signed distance)."""
-        return 1
-
-    @property
-    def is_inequality(self) -> bool:
-        """Always True."""
-        return True
+    def frame(self) -> str:
+        """The frame's name."""
+        return self.point.frame
 
     @classmethod
     def example(cls, robot: hqp.Robot, rng: np.random.Generator) -> HalfSpace:
@@ -65,8 +62,7 @@ class HalfSpace(hqp.Task):
 
     def set_target_from_configuration(self, robot: hqp.Robot, q) -> None:
         """Move the plane (along its normal) through the point at ``q``, margin included."""
-        pose = robot.frame_pose(q, self.point.frame)
-        p = pose.translation + pose.rotation @ self.point.offset
+        p = self.point.position_at(robot, q)
         self.plane_point = p - self.margin * self.normal
 
     def bind(self, robot: hqp.Robot) -> None:
@@ -75,16 +71,16 @@ class HalfSpace(hqp.Task):
 
     def distance(self, robot: hqp.Robot) -> float:
         """Signed distance of the point above the plane [m] (margin not removed)."""
-        p, _ = self.point.position_and_jacobian(robot)
-        return float(self.normal @ (p - self.plane_point))
+        return float(self.normal @ (self.point.position(robot) - self.plane_point))
 
-    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
-        """Error, Jacobian and bounds ``0 ≤ J δq − δX ≤ +inf``."""
-        p, Jp = self.point.position_and_jacobian(robot)
-        e = np.array([self.normal @ (p - self.plane_point) - self.margin])
-        J = (self.normal @ Jp)[None, :]
-        return hqp.TaskTerm(e, J, lower=np.zeros(1), upper=np.full(1, np.inf))
+    def error(self, robot: hqp.Robot) -> np.ndarray:
+        """``nᵀ(p − p₀) − margin`` (1,) [m]."""
+        return np.array([self.distance(robot) - self.margin])
 
-    def _params(self) -> str:
-        return (f"frame={self.point.frame!r}, normal={self.normal.tolist()}, "
-                f"point={self.plane_point.tolist()}, margin={self.margin:g}")
+    def jacobian(self, robot: hqp.Robot) -> np.ndarray:
+        """``nᵀ J_p`` (1, nv) [m/rad]."""
+        return (self.normal @ self.point.jacobian(robot))[None, :]
+
+    def bounds(self, robot: hqp.Robot) -> tuple[np.ndarray, np.ndarray]:
+        """``0 ≤ J δq − δX ≤ +inf``."""
+        return np.zeros(1), np.full(1, np.inf)

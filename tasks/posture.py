@@ -24,12 +24,13 @@ class Posture(hqp.Task):
     """
 
     name = "posture"
+    placo_mapping = "joints"
+    repr_fields = ("joints",)
 
     def __init__(self, target=None, joints: Sequence[str] | None = None, *, gain: float = 1.0,
                  weight: float = 1.0, label: str | None = None, max_step: float | None = None):
         super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         self.joints = None if joints is None else list(joints)
-        self._target: np.ndarray | None = None
         self._rows: np.ndarray | None = None
         self._nq: int | None = None
         if target is not None:
@@ -45,15 +46,10 @@ class Posture(hqp.Task):
             )
         return len(self._rows)
 
-    @property
-    def target(self) -> np.ndarray | None:
-        """Reference configuration (nq,) (a copy), or None."""
-        return None if self._target is None else self._target.copy()
-
-    def set_target(self, q) -> None:
-        """Set the reference configuration (nq,) (copied)."""
+    def check_target(self, q) -> np.ndarray:
+        """A reference configuration (nq,) (nq known once bound)."""
         size = self._nq if self._nq is not None else int(np.size(q))
-        self._target = hqp.as_vector(q, size, "target", "Posture")
+        return hqp.as_vector(q, size, "target", "Posture")
 
     def set_target_from_configuration(self, robot: hqp.Robot, q) -> None:
         """Use ``q`` as the reference."""
@@ -80,19 +76,21 @@ class Posture(hqp.Task):
         self._rows = np.arange(robot.nv) if self.joints is None else np.array(rows, dtype=int)
         self._nq = robot.nq
 
-    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
-        """Error and Jacobian at the robot's last update."""
+    def _selected_rows(self, robot: hqp.Robot) -> np.ndarray:
         if self._rows is None:
             self.bind(robot)
-        if self._target is None:
-            raise hqp.errors.TargetNotSet(f"{self!r} has no target; call set_target(q)")
-        q = robot.q
-        e = pin.difference(robot.model, self._target, q)[self._rows]
-        if robot.nq == robot.nv:
-            J = np.eye(robot.nv)[self._rows]
-        else:
-            J = pin.dDifference(robot.model, self._target, q, pin.ARG1)[self._rows]
-        return hqp.TaskTerm(np.asarray(e), np.asarray(J))
+        return self._rows
 
-    def _params(self) -> str:
-        return f"joints={self.joints!r}"
+    def error(self, robot: hqp.Robot) -> np.ndarray:
+        """``q ⊖ q*`` on the selected dof [rad]."""
+        target = self.required_target()
+        rows = self._selected_rows(robot)
+        return pin.difference(robot.model, target, robot.q)[rows]
+
+    def jacobian(self, robot: hqp.Robot) -> np.ndarray:
+        """``∂(q ⊖ q*)/∂q`` on the selected dof (identity rows where nq = nv)."""
+        target = self.required_target()
+        rows = self._selected_rows(robot)
+        if robot.nq == robot.nv:
+            return np.eye(robot.nv)[rows]
+        return pin.dDifference(robot.model, target, robot.q, pin.ARG1)[rows]

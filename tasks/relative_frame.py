@@ -7,13 +7,10 @@ import pinocchio as pin
 
 import hqp
 
-from ._frame import FramePlacement, as_pose
+from ._frame import as_pose, frame_name
 
 PARTS = {"pose": slice(0, 6), "translation": slice(0, 3), "orientation": slice(3, 6)}
 
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 class RelativeFrame(hqp.Task):
@@ -43,15 +40,16 @@ class RelativeFrame(hqp.Task):
     """
 
     name = "relative_frame"
+    repr_fields = ("frame", "reference", "part")
 
     def __init__(self, frame: str, reference: str, target=None, *, part: str = "pose",
                  gain: float = 1.0, weight: float = 1.0, label: str | None = None,
                  max_step: float | None = None):
         super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
-        for what, value in (("frame", frame), ("reference", reference)):
-            if not isinstance(value, str):
-                raise hqp.errors.TaskDefinitionError(f"RelativeFrame: {what} must be a frame name "
-                                              f"(str), got {value!r}")
+        frame_name(frame, "RelativeFrame")
+        if not isinstance(reference, str):
+            raise hqp.errors.TaskDefinitionError(f"RelativeFrame: reference must be a frame "
+                                                 f"name (str), got {reference!r}")
         if part not in PARTS:
             raise hqp.errors.TaskDefinitionError(
                 f"RelativeFrame: part must be one of {list(PARTS)}, "
@@ -62,8 +60,6 @@ class RelativeFrame(hqp.Task):
         self._rows = PARTS[part]
         self.frame_id: int | None = None
         self.reference_id: int | None = None
-        self._placements = (FramePlacement(), FramePlacement())
-        self._target: pin.SE3 | None = None
         if target is not None:
             self.set_target(target)
 
@@ -72,14 +68,9 @@ class RelativeFrame(hqp.Task):
         """6 rows for ``part="pose"`` (translation [m], rotation [rad]), else 3."""
         return 6 if self.part == "pose" else 3
 
-    @property
-    def target(self) -> pin.SE3 | None:
-        """The target relative pose (a copy), or None."""
-        return None if self._target is None else pin.SE3(self._target)
-
-    def set_target(self, pose) -> None:
-        """Set the target pose of ``frame`` in ``reference`` (SE3 or (4, 4), copied)."""
-        self._target = as_pose(pose, "target", "RelativeFrame")
+    def check_target(self, pose) -> pin.SE3:
+        """A target pose of ``frame`` in ``reference`` (SE3 or (4, 4))."""
+        return as_pose(pose, "target", "RelativeFrame")
 
     def set_target_from_configuration(self, robot: hqp.Robot, q) -> None:
         """Set the target to the relative pose at ``q``."""
@@ -100,37 +91,26 @@ class RelativeFrame(hqp.Task):
         """Resolve both frame names (raises hqp.errors.FrameNotFound)."""
         self.frame_id = robot.frame_id(self.frame)
         self.reference_id = robot.frame_id(self.reference)
-        self._placements = (FramePlacement(), FramePlacement())
 
-    compute = hqp.Task.compute_from_into  # error and Jacobian at the last update
-
-    def compute_into(self, robot: hqp.Robot, error: np.ndarray,
-                     jacobian: np.ndarray) -> tuple[None, None]:
-        """:meth:`compute` written into the step loop's arrays (see hqp.Task)."""
-        if self._target is None:
-            raise hqp.errors.TargetNotSet(f"{self!r} has no target; call set_target(pose)")
+    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
+        """Error and Jacobian at the robot's last update (the selected ``part``'s rows)."""
+        target = self.required_target()
         if self.frame_id is None:
             self.bind(robot)
-        model, data = robot.model, robot.data
-        Tf = self._placements[0].homogeneous(data, self.frame_id)
-        Tr = self._placements[1].homogeneous(data, self.reference_id)
-        Jf = pin.getFrameJacobian(model, data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
-        Jr = pin.getFrameJacobian(model, data, self.reference_id, pin.LOCAL_WORLD_ALIGNED)
-        Rr, Rf = Tr[:3, :3], Tf[:3, :3]
-        d = Tf[:3, 3] - Tr[:3, 3]
-        e = np.empty(6)
-        J = np.empty((6, robot.nv))
+        Tf = robot.frame_placement(self.frame_id)
+        Tr = robot.frame_placement(self.reference_id)
+        Jf = robot.frame_jacobian(self.frame_id)
+        Jr = robot.frame_jacobian(self.reference_id)
+        Rr, Rf = Tr.rotation, Tf.rotation
+        d = Tf.translation - Tr.translation
+        e = np.zeros(6)
+        J = np.zeros((6, robot.nv))
         if self.part != "orientation":
-            e[:3] = Rr.T @ d - self._target.translation
-            J[:3] = Rr.T @ (Jf[:3] - Jr[:3] + _skew(d) @ Jr[3:])
+            e[:3] = Rr.T @ d - target.translation
+            J[:3] = Rr.T @ (Jf[:3] - Jr[:3] + pin.skew(d) @ Jr[3:])
         if self.part != "translation":
-            Rd = self._target.rotation
+            Rd = target.rotation
             rel = Rd.T @ (Rr.T @ Rf)
             e[3:] = Rd @ pin.log3(rel)
             J[3:] = (Rd @ pin.Jlog3(rel) @ Rf.T) @ (Jf[3:] - Jr[3:])
-        error[:] = e[self._rows]
-        jacobian[:] = J[self._rows]
-        return None, None
-
-    def _params(self) -> str:
-        return f"frame={self.frame!r}, reference={self.reference!r}, part={self.part!r}"
+        return hqp.TaskTerm(e[self._rows], J[self._rows])

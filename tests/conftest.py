@@ -14,7 +14,8 @@ import pytest
 
 import hqp
 import hqp.human
-from hqp.qp import QpBackend, QpResult, make_backend
+from hqp.plugins import make_backend
+from hqp.qp import QpBackend, QpResult
 from hqp.robot import example_robot_urdf
 
 REPO = Path(__file__).resolve().parents[1]

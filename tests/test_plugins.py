@@ -49,7 +49,7 @@ def test_plugin_that_is_not_a_task_is_reported(monkeypatch):
     """An entry point that loads something other than a Task raises PluginError."""
     from importlib import metadata
 
-    from hqp import registry
+    from hqp import plugins as registry
 
     fake = metadata.EntryPoint(name="bogus", value="numpy:zeros", group=registry.TASK_GROUP)
     monkeypatch.setattr(registry, "_entry_points", lambda group: {"bogus": fake})

@@ -36,8 +36,8 @@ def test_contract(name, robot_name, request, rng):
         # where coal reports no signed distance (0, with a flat derivative); the Panda's
         # sphere primitives cover the contract, tests/test_collision.py the UR5 meshes apart
         pytest.skip(f"{name}: mesh pairs in contact have no signed distance to differentiate")
-    report = check_task(hqp.plugins.get("task", name), robot, rng=rng, configurations=N_CONFIGURATIONS,
-                        inequality_target=True)
+    report = check_task(hqp.plugins.get("task", name), robot, rng=rng,
+                        configurations=N_CONFIGURATIONS, inequality_target=True)
     assert isinstance(report, ContractReport)
     if name == "self_collision":
         # one min_distance for every pair: no target makes every row's error zero
@@ -146,10 +146,45 @@ def test_class_without_example_is_reported(manikin):
     """A class whose example() returns None fails the 'build' check, saying what to add."""
 
     class NoExample(PalmHeightAndReach):
-        pass
+        @classmethod
+        def example(cls, robot, rng):
+            return None
 
     with pytest.raises(TaskContractError, match="example"):
         check_task(NoExample, manikin)
+
+
+def test_default_example_builds_a_two_method_task(manikin):
+    """A task of two methods (error, jacobian) with a target check gets its example from
+    the base class (a frame, the target of a random configuration) and passes the contract."""
+
+    class PalmPoint(hqp.Task):
+        name = "palm_point_test"
+        dim = 3
+
+        def __init__(self, frame, **kwargs):
+            super().__init__(**kwargs)
+            self.frame = frame
+
+        def check_target(self, value):
+            return hqp.as_vector(value, 3, "target", "PalmPoint")
+
+        def set_target_from_configuration(self, robot, q):
+            self.set_target(robot.frame_pose(q, self.frame).translation)
+
+        def error(self, robot):
+            fid = robot.frame_id(self.frame)
+            return robot.frame_placement(fid).translation - self.required_target()
+
+        def jacobian(self, robot):
+            return robot.frame_jacobian(robot.frame_id(self.frame))[:3]
+
+    report = check_task(PalmPoint, manikin, configurations=2)
+    assert report.passed == EVERY_CHECK
+    task = PalmPoint.example(manikin, np.random.default_rng(0))
+    assert task.frame == "right_hand" and task.target.shape == (3,)
+    with pytest.raises(hqp.errors.TargetNotSet, match="set_target"):
+        PalmPoint("right_hand").error(manikin)
 
 
 def test_wrong_shapes_are_reported(manikin):
