@@ -12,15 +12,15 @@ Register a plugin in one of two ways, the same for every kind:
 
       hqp.plugins.register("task", "my_task", MyTask)
 
-==================  ========================  =============================================
-kind                entry-point group         what is registered
-==================  ========================  =============================================
-``"task"``          ``hqp.tasks``             a :class:`hqp.Task` subclass
-``"scheme"``        ``hqp.schemes``           a :class:`hqp.Scheme` subclass
-``"backend"``       ``hqp.backends``          a :class:`hqp.qp.QpBackend` subclass
-``"filter_profile"`` ``hqp.filter_profiles``  a :class:`hqp.filtering.FilterProfile` (or a
-                                              damping function, wrapped into one)
-==================  ========================  =============================================
+====================  =========================  ==========================================
+kind                  entry-point group          what is registered
+====================  =========================  ==========================================
+``"task"``            ``hqp.tasks``              a :class:`hqp.Task` subclass
+``"scheme"``          ``hqp.schemes``            a :class:`hqp.Scheme` subclass
+``"backend"``         ``hqp.backends``           a :class:`hqp.qp.QpBackend` subclass
+``"filter_profile"``  ``hqp.filter_profiles``    a :class:`hqp.filtering.FilterProfile` (or
+                                                 a damping function, wrapped into one)
+====================  =========================  ==========================================
 
 :func:`available` lists the names of a kind, :func:`get` returns the plugin.
 :func:`hqp.make_task`, :func:`hqp.make_scheme` and :func:`hqp.make_backend`

@@ -226,3 +226,54 @@ def test_custom_profile_spec_and_filter_equality():
             hqp.plugins.register("filter_profile", "bad_test", 3.0)
     finally:
         PROFILES.unregister("flat_test")
+
+
+def test_task_without_its_methods_is_refused_naming_them():
+    """A Task subclass with neither compute nor error/jacobian is refused at registration
+    (InvalidInputError naming the missing method) and at construction."""
+
+    class OnlyError(hqp.Task):
+        dim = 1
+
+        def error(self, robot):
+            return np.zeros(1)
+
+    class Nothing(hqp.Task):
+        dim = 1
+
+    with pytest.raises(hqp.errors.InvalidInputError, match=r"missing jacobian"):
+        hqp.plugins.register("task", "only_error_test", OnlyError)
+    with pytest.raises(hqp.errors.InvalidInputError, match=r"missing error, jacobian"):
+        hqp.plugins.register("task", "nothing_test", Nothing)
+    with pytest.raises(hqp.errors.TaskDefinitionError, match="missing jacobian"):
+        OnlyError()
+    assert "only_error_test" not in hqp.plugins.available("task")
+
+
+def test_unknown_plugin_kind_is_refused():
+    """A kind that is not one of the four raises InvalidInputError listing the kinds."""
+    for call in (lambda: hqp.plugins.available("solver"),
+                 lambda: hqp.plugins.register("solver", "x", object),
+                 lambda: hqp.plugins.get("tasks", "translation")):
+        with pytest.raises(hqp.errors.InvalidInputError, match="'filter_profile'"):
+            call()
+
+
+def test_profile_registered_from_outside_code_warns_and_is_used():
+    """A profile registered in-process is one object; it warns that it has no compiled form,
+    and the stack scheme's result says it ran on the reference executor."""
+    def half(s, e, l):
+        return np.where(s < e, 0.5 * l**2, 0.0)
+
+    with pytest.warns(hqp.errors.SlowPathWarning, match="half_test"):
+        profile = hqp.plugins.register("filter_profile", "half_test", half)
+    try:
+        assert isinstance(profile, hqp.filtering.FilterProfile)
+        assert hqp.plugins.get("filter_profile", "half_test") is profile
+        J = np.array([[1.0, 0.0, 0.0], [0.0, 1e-3, 0.0]])
+        f = hqp.Filter(0.1, 0.2, profile="half_test")
+        result = hqp.solve_levels([hqp.LevelProblem(J, np.ones(2), filter=f)])
+        assert result.executor.startswith("reference")
+        np.testing.assert_allclose(result.dq, hqp.filtered_pinv(J, f) @ np.ones(2), atol=1e-12)
+    finally:
+        hqp.plugins.unregister("filter_profile", "half_test")

@@ -75,8 +75,9 @@ class SimulationError(HqpError):
         self.cause = cause
 
 
-def _find(tasks: Sequence[Task], kind: str) -> Task | None:
-    return next((t for t in tasks if getattr(t, "name", "") == kind), None)
+def _find(tasks: Sequence[Task], record: str) -> Task | None:
+    """The first task that declares ``record`` in :attr:`hqp.Task.records`."""
+    return next((t for t in tasks if record in getattr(t, "records", ())), None)
 
 
 def simulate(robot: Robot, scheme, trajectories: Movement | Sequence[Movement]
@@ -97,12 +98,13 @@ def simulate(robot: Robot, scheme, trajectories: Movement | Sequence[Movement]
         settle_tolerance: A settle phase ends once every driven task's
             ``‖e‖`` is at most this [m or rad].
         settle_max_steps: Cap on each settle phase (0 disables settling).
-        tcp: Translation task whose point is recorded as the hand position;
-            default the first ``translation`` task of the scheme's stack.
-        hand: Orientation task whose frame is recorded as the hand
-            orientation; default the first ``orientation`` task.
-        gaze: Gaze task whose gaze point is recorded; default the first
-            ``gaze`` task.
+        tcp: Task whose point is recorded as the hand position; default the
+            first task of the stack that records a ``"point"``
+            (:attr:`hqp.Task.records`, e.g. a translation).
+        hand: Task whose frame's rotation is recorded as the hand
+            orientation; default the first that records a ``"rotation"``.
+        gaze: Task whose gaze point is recorded; default the first that
+            records a ``"gaze_point"``.
         global_tasks: Tasks whose Jacobians, stacked, give the recorded global
             singular values and manipulability; default every task of the
             stack (leave out e.g. a posture task).
@@ -130,9 +132,9 @@ def simulate(robot: Robot, scheme, trajectories: Movement | Sequence[Movement]
             if id(tr.task) not in known:
                 raise InvalidInputError(f"movement {mv.name!r} drives task {tr.task!r}, which is "
                                         "not in the scheme's stack")
-    tcp = tcp or _find(stack_tasks, "translation")
-    hand = hand or _find(stack_tasks, "orientation")
-    gaze = gaze or _find(stack_tasks, "gaze")
+    tcp = tcp or _find(stack_tasks, "point")
+    hand = hand or _find(stack_tasks, "rotation")
+    gaze = gaze or _find(stack_tasks, "gaze_point")
     hand_fid = robot.frame_id(hand.frame) if hand is not None else None
 
     levels = scheme.stack.levels

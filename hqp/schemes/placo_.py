@@ -90,7 +90,8 @@ MIN_GAZE_DISTANCE = 1e-3
 MIN_ROLL_LEVER = 1e-3
 """Smallest ‖l × z‖ (lateral axis vertical) the roll row is scaled by."""
 
-_SUPPORTED = ("translation", "orientation", "gaze", "posture")
+_SUPPORTED = ("position", "orientation", "gaze", "joints")
+"""The placo mappings (:attr:`hqp.Task.placo_mapping`) this scheme mirrors."""
 
 
 class PlacoScheme(Scheme):
@@ -210,7 +211,7 @@ class PlacoScheme(Scheme):
     def _gaze_links(self) -> dict[str, str]:
         """Names of the virtual gaze-point links placo gets, each with its gaze frame."""
         links = {}
-        for k, task in enumerate(t for t in self.stack.tasks if t.name == "gaze"):
+        for k, task in enumerate(t for t in self.stack.tasks if t.placo_mapping == "gaze"):
             name = f"{GAZE_POINT_PREFIX}{k}"
             self._gaze_points[id(task)] = name
             links[name] = task.frame
@@ -219,7 +220,7 @@ class PlacoScheme(Scheme):
     def _add_task(self, task, level: int) -> _Mapping:
         hard = level == 0
         weight = self.level_weights[level] * task.weight
-        kind = task.name
+        kind = task.placo_mapping
         label = f"{task.label}@{level + 1}"
         priority = "hard" if hard else "soft"
         if kind == "gaze":
@@ -235,7 +236,7 @@ class PlacoScheme(Scheme):
             return _GazeMapping(task, point, roll, weight, priority, pmodel,
                                 pmodel.getFrameId(task.frame),
                                 pmodel.getFrameId(self._gaze_points[id(task)]))
-        if kind == "translation":
+        if kind == "position":
             frame = self._tcp_frame(task)
             placo_task = self.solver.add_position_task(frame, np.zeros(3))
         elif kind == "orientation":
@@ -357,8 +358,8 @@ class _Mapping:
         task = self.task
         e = np.asarray(task.compute(robot).error, dtype=float)
         dx = task.desired_step(e)
-        kind = task.name
-        if kind == "translation":
+        kind = task.placo_mapping
+        if kind == "position":
             p = e + task.target  # e = p − p*
             self.placo_task.target_world = p + dx
         elif kind == "orientation":
@@ -517,7 +518,8 @@ def _check_supported(task) -> None:
         raise UnsupportedTaskError(
             f"the placo scheme cannot take the inequality task {task!r}: placo's tasks are "
             "equalities here; use the 'hqp' scheme for inequality tasks")
-    if task.name not in _SUPPORTED:
+    if getattr(task, "placo_mapping", None) not in _SUPPORTED:
         raise UnsupportedTaskError(
-            f"the placo scheme has no placo equivalent for task {task.name!r}; supported: "
-            f"{', '.join(_SUPPORTED)}")
+            f"the placo scheme has no placo equivalent for task {task.name!r} (its "
+            f"placo_mapping is {getattr(task, 'placo_mapping', None)!r}); supported mappings: "
+            f"{', '.join(_SUPPORTED)} (translation, orientation, gaze, posture)")

@@ -2,6 +2,9 @@
 
 Install it next to hqp (``pip install ./examples/custom_task_plugin``) and it
 is available as ``hqp.make_task("frame_height", "right_palm", height=0.2)``.
+A task is its number of rows and two methods, ``error`` and ``jacobian``;
+the base class :class:`hqp.Task` provides the rest (target checks, repr,
+the contract-test example, writing into the step's arrays).
 """
 
 from __future__ import annotations
@@ -15,35 +18,27 @@ class FrameHeight(hqp.Task):
     """Height (world z) of a frame origin: e = z(q) − z* (1,) [m]."""
 
     name = "frame_height"
+    dim = 1
+    repr_fields = ("frame", "target")
 
     def __init__(self, frame: str, height: float = 0.0, **kwargs):
         super().__init__(**kwargs)
         self.frame = frame
-        self.height = float(height)
-        self.frame_id: int | None = None
+        self.set_target(height)
 
-    @property
-    def dim(self) -> int:
-        """One row."""
-        return 1
-
-    @classmethod
-    def example(cls, robot: hqp.Robot, rng: np.random.Generator) -> FrameHeight:
-        """The last frame of the model to a random height."""
-        return cls(robot.frame_names[-1], height=float(rng.uniform(-0.5, 0.5)))
+    def check_target(self, height) -> np.ndarray:
+        """The target height z* (a float) [m], kept as a (1,) array."""
+        return hqp.as_vector(np.atleast_1d(height), 1, "height", "FrameHeight")
 
     def set_target_from_configuration(self, robot: hqp.Robot, q) -> None:
-        """Use the frame's current height."""
-        self.height = float(robot.frame_pose(q, self.frame).translation[2])
+        """Use the frame's height at ``q``."""
+        self.set_target(robot.frame_pose(q, self.frame).translation[2])
 
-    def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame name."""
-        self.frame_id = robot.frame_id(self.frame)
+    def error(self, robot: hqp.Robot) -> np.ndarray:
+        """``z − z*`` (1,) [m] at the robot's last update."""
+        z = robot.frame_placement(robot.frame_id(self.frame)).translation[2]
+        return np.array([z]) - self.required_target()
 
-    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
-        """Error and Jacobian at the robot's last update."""
-        if self.frame_id is None:
-            self.bind(robot)
-        z = robot.frame_placement(self.frame_id).translation[2]
-        J = robot.frame_jacobian(self.frame_id)[2:3]
-        return hqp.TaskTerm(np.array([z - self.height]), J.copy())
+    def jacobian(self, robot: hqp.Robot) -> np.ndarray:
+        """The z row of the frame's world-aligned Jacobian (1, nv) [m/rad]."""
+        return robot.frame_jacobian(robot.frame_id(self.frame))[2:3]

@@ -704,7 +704,8 @@ def _residuals(robot: Robot, q_traj: np.ndarray, ids: dict[str, int],
 
 
 # -------------------------------------------------------------- recording
-_FOLLOWING = ("translation", "orientation")
+_FOLLOWING = frozenset({"point", "rotation"})
+"""Records (:attr:`hqp.Task.records`) of the tasks whose target follows a played-back trajectory."""
 
 
 def recording_from_trajectory(robot: Robot, q_traj: np.ndarray, rate: float,
@@ -735,7 +736,8 @@ def recording_from_trajectory(robot: Robot, q_traj: np.ndarray, rate: float,
             Held targets must be set. The tasks' targets are left at the last
             row's.
         follow: Tasks whose target follows the trajectory; default every
-            ``translation`` and ``orientation`` task of the stack.
+            task of the stack that records a ``"point"`` or a ``"rotation"``
+            (:attr:`hqp.Task.records`: translations, orientations).
         W: Joint-space metric of the singular values (None: identity).
         name: The one movement's name.
 
@@ -754,7 +756,7 @@ def recording_from_trajectory(robot: Robot, q_traj: np.ndarray, rate: float,
         raise InvalidInputError(f"rate must be > 0 [Hz], got {rate!r}")
     stack = tasks if isinstance(tasks, Stack) else Stack(tasks)
     all_tasks = stack.tasks
-    following = ([t for t in all_tasks if t.name in _FOLLOWING] if follow is None
+    following = ([t for t in all_tasks if _FOLLOWING & t.records] if follow is None
                  else list(follow))
     if any(all(t is not u for u in all_tasks) for t in following):
         raise InvalidInputError("follow names a task that is not in tasks")
@@ -762,9 +764,9 @@ def recording_from_trajectory(robot: Robot, q_traj: np.ndarray, rate: float,
     k, L = len(q_traj), len(stack.levels)
     P = max(lv.dim for lv in stack.levels)
     m = sum(t.dim for t in all_tasks)
-    tcp = next((t for t in all_tasks if t.name == "translation"), None)
-    hand = next((t for t in all_tasks if t.name == "orientation"), None)
-    gaze = next((t for t in all_tasks if t.name == "gaze"), None)
+    tcp = next((t for t in all_tasks if "point" in t.records), None)
+    hand = next((t for t in all_tasks if "rotation" in t.records), None)
+    gaze = next((t for t in all_tasks if "gaze_point" in t.records), None)
     hand_id = robot.frame_id(hand.frame) if hand is not None else None
     rec = _RecordingBuffers(k, robot, all_tasks, L, P, m)
     for row, q in enumerate(q_traj):
