@@ -52,20 +52,9 @@ import numpy as np
 from scipy.optimize import nnls
 
 from hqp.errors import InvalidInputError
-from hqp.executors.constants import RANK_TOLERANCE
+from hqp.executors.constants import DIAGNOSIS_ACTIVE_TOLERANCE as ACTIVE_BOUND_TOLERANCE
+from hqp.executors.constants import MET_FLOOR, MET_TOLERANCE, RANK_TOLERANCE
 from hqp.problem import StepProblem, StepResult
-
-MET_TOLERANCE = 1e-6
-"""A level is met when its residual is at most this fraction of its scale
-(``max(‖δX_i‖, ‖J_i δq‖)``), plus :data:`MET_FLOOR`."""
-
-MET_FLOOR = 1e-9
-"""Absolute floor of the met test [row units]."""
-
-ACTIVE_BOUND_TOLERANCE = 1e-8
-"""A joint bound is active when ``δq`` is within this (plus 1e-6 of the
-bound's size) of it [rad]. Looser than the executors' own tolerance so that
-back-end results clipped to the box count as active."""
 
 BLOCKER_SHARE = 0.02
 """A higher level or an active bound blocks when its share of the balance is

@@ -39,6 +39,7 @@ import numpy as np
 import pinocchio as pin
 
 from hqp.errors import TaskContractError
+from hqp.executors.constants import JACOBIAN_TOLERANCE, TARGET_TOLERANCE
 from hqp.task import Task
 
 if TYPE_CHECKING:
@@ -46,12 +47,6 @@ if TYPE_CHECKING:
 
 JACOBIAN_STEP = 1e-6
 """Finite-difference step [rad or m along each tangent direction]."""
-
-JACOBIAN_TOLERANCE = 1e-6
-"""Largest |analytic − finite difference| entry, relative to max(1, max|J|)."""
-
-TARGET_TOLERANCE = 1e-12
-"""Largest |error| entry at the configuration the target was set from."""
 
 TaskSource = Task | type[Task] | Callable[["Robot", np.random.Generator], Task]
 """What :func:`check_task` accepts: an instance, a class, or a factory."""

@@ -50,3 +50,47 @@ ACTIVE_TOLERANCE = FEASIBILITY_TOLERANCE
 """A row whose bound lies within this of the current point counts as active
 when looking for implicit equalities (QP back-end path)."""
 
+
+# --- the diagnosis (hqp.diagnostics)
+
+MET_TOLERANCE = 1e-6
+"""A level is met when its residual is at most this fraction of its scale
+(``max(‖δX_i‖, ‖J_i δq‖)``), plus :data:`MET_FLOOR`."""
+
+MET_FLOOR = 1e-9
+"""Absolute floor of the met test [row units]."""
+
+DIAGNOSIS_ACTIVE_TOLERANCE = 1e-8
+"""A joint bound is active when ``δq`` is within this (plus 1e-6 of the
+bound's size) of it [rad]. Looser than the executors' own tolerance so that
+back-end results clipped to the box count as active."""
+
+
+# --- the reference executor's lexicographic QP (hqp.executors.reference.lexicographic)
+
+REFERENCE_FEASIBILITY_TOLERANCE = 1e-12
+"""Relative violation (of ``1 +`` the rows' scale) under which a point counts
+as meeting a row: rounding, never more."""
+
+REFERENCE_CLIP_TOLERANCE = 1e-10
+"""Largest relative box violation of the final δq clipped as rounding noise;
+beyond it the solver raises (it cannot happen: every iterate is feasible)."""
+
+REFERENCE_STEP_TOLERANCE = 1e-12
+"""A subspace step shorter than this (relative) is zero: the point is the
+subspace minimum and the multipliers decide."""
+
+REFERENCE_DUAL_TOLERANCE = 1e-12
+"""A multiplier below ``-DUAL_TOLERANCE`` (relative) is negative."""
+
+REFERENCE_LSTSQ_RCOND = 1e-12
+"""Relative cut-off of the minimum-norm least-squares solves."""
+
+
+# --- the task contract test (hqp.testing)
+
+JACOBIAN_TOLERANCE = 1e-6
+"""Largest |analytic − finite difference| entry, relative to max(1, max|J|)."""
+
+TARGET_TOLERANCE = 1e-12
+"""Largest |error| entry at the configuration the target was set from."""

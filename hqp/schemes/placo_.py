@@ -68,6 +68,7 @@ from hqp.errors import (
     NoSolutionFound,
     UnsupportedTaskError,
 )
+from hqp.executors.constants import ACTIVE_BOUND_TOLERANCE as ACTIVE_TOLERANCE
 from hqp.linalg import null_space_basis, numerical_rank, svd
 from hqp.problem import LevelReport, StepProblem, StepResult
 from hqp.schemes.base import Scheme
@@ -78,8 +79,6 @@ DEFAULT_WEIGHT_RATIO = 1e-2
 FRAME_MATCH_TOLERANCE = 1e-9
 """How close [m] a frame's origin must be to a TCP offset to stand for it."""
 
-ACTIVE_TOLERANCE = 1e-9
-"""Distance [rad] to a limit below which a joint is reported active."""
 
 GAZE_POINT_PREFIX = "hqp_gaze_point_"
 """Name prefix of the virtual links placo's gaze tasks act on."""

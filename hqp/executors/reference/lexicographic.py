@@ -53,31 +53,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from hqp.errors import BoundsError, InvalidInputError, NonFiniteError, NoSolutionFound, ShapeError
+from hqp.executors.constants import ACTIVE_BOUND_TOLERANCE as ACTIVE_TOLERANCE
 from hqp.executors.constants import RANK_TOLERANCE
+from hqp.executors.constants import REFERENCE_CLIP_TOLERANCE as CLIP_TOLERANCE
+from hqp.executors.constants import REFERENCE_DUAL_TOLERANCE as DUAL_TOLERANCE
+from hqp.executors.constants import REFERENCE_FEASIBILITY_TOLERANCE as FEASIBILITY_TOLERANCE
+from hqp.executors.constants import REFERENCE_LSTSQ_RCOND as LSTSQ_RCOND
+from hqp.executors.constants import REFERENCE_STEP_TOLERANCE as STEP_TOLERANCE
 
 Damping = Callable[[np.ndarray], np.ndarray]
 """``damping(sigma) -> alpha²``: finite, ≥ 0, the same shape as ``sigma``."""
-
-FEASIBILITY_TOLERANCE = 1e-12
-"""Relative violation (of ``1 +`` the rows' scale) under which a point counts
-as meeting a row: rounding, never more."""
-
-CLIP_TOLERANCE = 1e-10
-"""Largest relative box violation of the final δq clipped as rounding noise;
-beyond it the solver raises (it cannot happen: every iterate is feasible)."""
-
-ACTIVE_TOLERANCE = 1e-9
-"""A joint within this of a bound counts as active in the reports [rad]."""
-
-STEP_TOLERANCE = 1e-12
-"""A subspace step shorter than this (relative) is zero: the point is the
-subspace minimum and the multipliers decide."""
-
-DUAL_TOLERANCE = 1e-12
-"""A multiplier below ``-DUAL_TOLERANCE`` (relative) is negative."""
-
-LSTSQ_RCOND = 1e-12
-"""Relative cut-off of the minimum-norm least-squares solves."""
 
 ITERATIONS_PER_ROW = 50
 """Iteration cap of one QP: ``ITERATIONS_PER_ROW × (rows + variables) + 100``."""
