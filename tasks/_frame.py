@@ -7,6 +7,8 @@ import pinocchio as pin
 
 import hqp
 
+from ._kernels import point_terms_into, warm_up
+
 
 class FramePoint:
     """A point fixed in a robot frame: its world position and Jacobian.
@@ -26,13 +28,51 @@ class FramePoint:
         self.frame_id: int | None = None
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame name (raises hqp.errors.FrameNotFound)."""
+        """Resolve the frame name (raises hqp.errors.FrameNotFound); load the fast path."""
         self.frame_id = robot.frame_id(self.frame)
+        self.placement = FramePlacement()
+        warm_up()
 
     def _id(self, robot: hqp.Robot) -> int:
         if self.frame_id is None:
             self.bind(robot)
         return self.frame_id
+
+    def write_terms(self, robot: hqp.Robot, target: np.ndarray, error: np.ndarray,
+                    jacobian: np.ndarray) -> None:
+        """``position − target`` into ``error`` (3,) and :meth:`jacobian` into ``jacobian``."""
+        fid = self._id(robot)
+        data = robot.data
+        J6 = pin.getFrameJacobian(robot.model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        point_terms_into(self.placement.homogeneous(data, fid), self.offset, target, J6, error,
+                         jacobian)
+
+
+class FramePlacement:
+    """A frame's pose in a robot's kinematic data, read without indexing ``data.oMf``.
+
+    pinocchio's ``data.oMf[i]`` returns a reference to the pose inside
+    ``data``, which the kinematics update in place: kept, it reads the pose of
+    the robot's last update without building a new Python object each step.
+    The reference is renewed when the data object changes (a copied or
+    pickled task starts without it).
+    """
+
+    __slots__ = ("_data", "_pose")
+
+    def __init__(self):
+        self._data = None
+        self._pose = None
+
+    def __reduce__(self):
+        return (FramePlacement, ())
+
+    def homogeneous(self, data: pin.Data, frame_id: int) -> np.ndarray:
+        """The pose (4, 4) of frame ``frame_id`` in ``data`` (a new array)."""
+        if data is not self._data:
+            self._pose = data.oMf[frame_id]
+            self._data = data
+        return self._pose.homogeneous
 
     def position(self, robot: hqp.Robot) -> np.ndarray:
         """World position (3,) [m] at the robot's last update: ``p = o + R offset``."""

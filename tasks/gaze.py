@@ -7,7 +7,8 @@ import pinocchio as pin
 
 import hqp
 
-from ._frame import frame_name, pick_frame
+from ._frame import FramePlacement, frame_name, pick_frame
+from ._kernels import gaze_terms_into, warm_up
 
 _MODES = ("look_at", "axis")
 
@@ -73,6 +74,7 @@ class Gaze(hqp.Task):
         self.lateral_axis = np.cross(u, a)
         self._basis = np.vstack([self.lateral_axis, self.up_axis])  # (2, 3)
         self.frame_id: int | None = None
+        self._placement = FramePlacement()
         if target is not None:
             self.set_target(target)
 
@@ -100,8 +102,10 @@ class Gaze(hqp.Task):
         self.roll = float((pose.rotation @ self.lateral_axis)[2])
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame."""
+        """Resolve the frame; load the fast path."""
         self.frame_id = robot.frame_id(self.frame)
+        self._placement = FramePlacement()
+        warm_up()
 
     def gaze_point(self, robot: hqp.Robot) -> np.ndarray:
         """Point of the sight line nearest to the target (3,) [m]."""
@@ -143,3 +147,19 @@ class Gaze(hqp.Task):
         g = R.T @ np.array([lw[1], -lw[0], 0.0])
         e = np.append(sight, lw[2] - self.roll)
         return hqp.TaskTerm(e, np.vstack([J_sight, g @ J_local[3:]]))
+
+    def compute_into(self, robot: hqp.Robot, error: np.ndarray,
+                     jacobian: np.ndarray) -> tuple[None, None]:
+        """:meth:`compute` written in place, in one compiled call."""
+        target = self.required_target()
+        if self.frame_id is None:
+            self.bind(robot)
+        data = robot.data
+        J_local = pin.getFrameJacobian(robot.model, data, self.frame_id, pin.LOCAL)
+        dist = gaze_terms_into(self._placement.homogeneous(data, self.frame_id), target, J_local,
+                               self._basis, self.lateral_axis, self.roll,
+                               self.mode == "look_at", error, jacobian)
+        if dist < 1e-9:
+            raise hqp.errors.TaskDefinitionError(
+                "Gaze: the target coincides with the eye point; move the target away")
+        return None, None

@@ -7,7 +7,8 @@ import pinocchio as pin
 
 import hqp
 
-from ._frame import frame_name, pick_frame, rotation_error
+from ._frame import FramePlacement, frame_name, pick_frame, rotation_error
+from ._kernels import orientation_terms_into, warm_up
 
 
 class Orientation(hqp.Task):
@@ -35,6 +36,7 @@ class Orientation(hqp.Task):
         super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         self.frame = frame_name(frame, "Orientation")
         self.frame_id: int | None = None
+        self._placement = FramePlacement()
         if target is not None:
             self.set_target(target)
 
@@ -53,8 +55,10 @@ class Orientation(hqp.Task):
                    target=pin.exp3(rng.uniform(-np.pi, np.pi, 3) / np.sqrt(3)))
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame."""
+        """Resolve the frame; load the fast path."""
         self.frame_id = robot.frame_id(self.frame)
+        self._placement = FramePlacement()
+        warm_up()
 
     def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
         """Error and Jacobian at the robot's last update (they share ``log3``)."""
@@ -64,3 +68,15 @@ class Orientation(hqp.Task):
         R = robot.frame_placement(self.frame_id).rotation
         J_local = robot.frame_jacobian(self.frame_id, pin.LOCAL)
         return hqp.TaskTerm(*rotation_error(R, target, J_local[3:]))
+
+    def compute_into(self, robot: hqp.Robot, error: np.ndarray,
+                     jacobian: np.ndarray) -> tuple[None, None]:
+        """:meth:`compute` written in place, in one compiled call."""
+        Rd = self.required_target()
+        if self.frame_id is None:
+            self.bind(robot)
+        data = robot.data
+        rel = Rd.T @ self._placement.homogeneous(data, self.frame_id)[:3, :3]
+        J_local = pin.getFrameJacobian(robot.model, data, self.frame_id, pin.LOCAL)
+        orientation_terms_into(Rd, pin.log3(rel), pin.Jlog3(rel), J_local, error, jacobian)
+        return None, None

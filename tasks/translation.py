@@ -77,3 +77,9 @@ class Translation(hqp.Task):
     def jacobian(self, robot: hqp.Robot) -> np.ndarray:
         """``∂p/∂q`` (3, nv) [m/rad]."""
         return self.point.jacobian(robot)
+
+    def compute_into(self, robot: hqp.Robot, error: np.ndarray,
+                     jacobian: np.ndarray) -> tuple[None, None]:
+        """:meth:`error` and :meth:`jacobian` written in place, in one compiled call."""
+        self.point.write_terms(robot, self.required_target(), error, jacobian)
+        return None, None
