@@ -21,6 +21,8 @@ Built-in profiles:
 
 from __future__ import annotations
 
+import os
+import sys
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -115,7 +117,7 @@ class FilterProfile:
             warnings.warn(
                 f"filter profile {self.name!r} has no compiled code: schemes using it run "
                 "the numpy reference executor (several times slower than the compiled one)",
-                SlowPathWarning, stacklevel=3)
+                SlowPathWarning, stacklevel=_outside_stacklevel())
 
     @property
     def builtin(self) -> bool:
@@ -124,6 +126,17 @@ class FilterProfile:
 
 
 _BUILTIN_CODES = {0: "continuous", 1: "step", 2: "none"}
+_PACKAGE = os.path.dirname(os.path.abspath(__file__))
+
+
+def _outside_stacklevel() -> int:
+    """The ``stacklevel`` of the first caller outside hqp (so a warning names user code)."""
+    level, frame = 1, sys._getframe(1)
+    while frame is not None and (frame.f_code.co_filename.startswith(_PACKAGE)
+                                 or frame.f_code.co_filename.startswith("<")):
+        frame = frame.f_back
+        level += 1
+    return level
 
 BUILTIN_PROFILES: tuple[FilterProfile, ...] = (
     FilterProfile("continuous", continuous_profile, _continuous_scalar, 0),

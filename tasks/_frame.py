@@ -47,6 +47,23 @@ class FramePoint:
         point_terms_into(self.placement.homogeneous(data, fid), self.offset, target, J6, error,
                          jacobian)
 
+    def position(self, robot: hqp.Robot) -> np.ndarray:
+        """World position (3,) [m] at the robot's last update: ``p = o + R offset``."""
+        pose = robot.frame_placement(self._id(robot))
+        return pose.translation + pose.rotation @ self.offset
+
+    def position_at(self, robot: hqp.Robot, q) -> np.ndarray:
+        """World position (3,) [m] at configuration ``q`` (runs forward kinematics)."""
+        pose = robot.frame_pose(q, self.frame)
+        return pose.translation + pose.rotation @ self.offset
+
+    def jacobian(self, robot: hqp.Robot) -> np.ndarray:
+        """Jacobian (3, nv) [m/rad] of :meth:`position`: ``ṗ = v_o + ω × (R offset)``."""
+        fid = self._id(robot)
+        J6 = robot.frame_jacobian(fid)  # world-aligned axes at the frame origin
+        arm = robot.frame_placement(fid).rotation @ self.offset
+        return J6[:3] - pin.skew(arm) @ J6[3:]
+
 
 class FramePlacement:
     """A frame's pose in a robot's kinematic data, read without indexing ``data.oMf``.
@@ -73,23 +90,6 @@ class FramePlacement:
             self._pose = data.oMf[frame_id]
             self._data = data
         return self._pose.homogeneous
-
-    def position(self, robot: hqp.Robot) -> np.ndarray:
-        """World position (3,) [m] at the robot's last update: ``p = o + R offset``."""
-        pose = robot.frame_placement(self._id(robot))
-        return pose.translation + pose.rotation @ self.offset
-
-    def position_at(self, robot: hqp.Robot, q) -> np.ndarray:
-        """World position (3,) [m] at configuration ``q`` (runs forward kinematics)."""
-        pose = robot.frame_pose(q, self.frame)
-        return pose.translation + pose.rotation @ self.offset
-
-    def jacobian(self, robot: hqp.Robot) -> np.ndarray:
-        """Jacobian (3, nv) [m/rad] of :meth:`position`: ``ṗ = v_o + ω × (R offset)``."""
-        fid = self._id(robot)
-        J6 = robot.frame_jacobian(fid)  # world-aligned axes at the frame origin
-        arm = robot.frame_placement(fid).rotation @ self.offset
-        return J6[:3] - pin.skew(arm) @ J6[3:]
 
 
 def pick_frame(robot: hqp.Robot, preferred: str) -> str:

@@ -1,13 +1,13 @@
-"""The in-place fast path of the translation, orientation and gaze tasks (numba).
+"""The arithmetic of the translation, orientation and gaze tasks, compiled (numba).
 
-The tasks' ``error``/``jacobian``/``compute`` (numpy and pinocchio) define
-them; these kernels compute the same in one call, written into the step
-loop's rows (:meth:`hqp.Task.compute_into`), because the numpy form costs
-15–25 small-array calls per task and step (about 20 µs for a gaze task,
-against 1 µs here). The contract test checks ``compute_into`` against
-``compute`` for every task, and the Jacobians against finite differences.
-The tasks import this module when they are bound (:func:`warm_up`), so
-``import hqp_tasks`` does not load numba.
+Each kernel writes a task's error and Jacobian into the step loop's rows
+(:meth:`hqp.Task.compute_into`) in one call; the tasks' ``compute`` calls
+the same kernel into new arrays, so the two agree bit for bit. The numpy
+form costs 15–25 small-array calls per task and step (2–3× the whole
+evaluation, measured on the manikin). The formulas are those in the task
+docstrings; the contract tests check the Jacobians against finite
+differences. A frame task's error and Jacobian in numpy are
+:class:`tasks._frame.FramePoint` (half-space) and :class:`tasks.frame.Frame`.
 """
 
 from __future__ import annotations

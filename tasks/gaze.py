@@ -126,31 +126,13 @@ class Gaze(hqp.Task):
         ``basis (I − n nᵀ) v̇ / |v|``; the roll row ``(R l)_z − roll*`` has
         the Jacobian ``(Rᵀ (l_y, −l_x, 0))ᵀ ω_local`` with ``l = R lateral``.
         """
-        target = self.required_target()
-        if self.frame_id is None:
-            self.bind(robot)
-        pose = robot.frame_placement(self.frame_id)
-        J_local = robot.frame_jacobian(self.frame_id, pin.LOCAL)
-        R = pose.rotation
-        v = R.T @ (target - pose.translation)
-        dist = float(np.linalg.norm(v))
-        if dist < 1e-9:
-            raise hqp.errors.TaskDefinitionError(
-                "Gaze: the target coincides with the eye point; move the target away")
-        n = v / dist
-        sight = self._basis @ n
-        dv = pin.skew(v) @ J_local[3:] - J_local[:3]
-        J_sight = ((self._basis - np.outer(sight, n)) / dist) @ dv
-        if self.mode != "look_at":
-            return hqp.TaskTerm(sight, J_sight)
-        lw = R @ self.lateral_axis
-        g = R.T @ np.array([lw[1], -lw[0], 0.0])
-        e = np.append(sight, lw[2] - self.roll)
-        return hqp.TaskTerm(e, np.vstack([J_sight, g @ J_local[3:]]))
+        e, J = np.empty(self.dim), np.empty((self.dim, robot.nv))
+        self.compute_into(robot, e, J)
+        return hqp.TaskTerm(e, J)
 
     def compute_into(self, robot: hqp.Robot, error: np.ndarray,
                      jacobian: np.ndarray) -> tuple[None, None]:
-        """:meth:`compute` written in place, in one compiled call."""
+        """:meth:`compute` written in place (one compiled call, ``tasks/_kernels.py``)."""
         target = self.required_target()
         if self.frame_id is None:
             self.bind(robot)

@@ -7,7 +7,7 @@ import pinocchio as pin
 
 import hqp
 
-from ._frame import FramePlacement, frame_name, pick_frame, rotation_error
+from ._frame import FramePlacement, frame_name, pick_frame
 from ._kernels import orientation_terms_into, warm_up
 
 
@@ -61,17 +61,14 @@ class Orientation(hqp.Task):
         warm_up()
 
     def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
-        """Error and Jacobian at the robot's last update (they share ``log3``)."""
-        target = self.required_target()
-        if self.frame_id is None:
-            self.bind(robot)
-        R = robot.frame_placement(self.frame_id).rotation
-        J_local = robot.frame_jacobian(self.frame_id, pin.LOCAL)
-        return hqp.TaskTerm(*rotation_error(R, target, J_local[3:]))
+        """Error (3,) [rad] and Jacobian (3, nv) at the robot's last update."""
+        e, J = np.empty(3), np.empty((3, robot.nv))
+        self.compute_into(robot, e, J)
+        return hqp.TaskTerm(e, J)
 
     def compute_into(self, robot: hqp.Robot, error: np.ndarray,
                      jacobian: np.ndarray) -> tuple[None, None]:
-        """:meth:`compute` written in place, in one compiled call."""
+        """:meth:`compute` written in place (one compiled call, ``tasks/_kernels.py``)."""
         Rd = self.required_target()
         if self.frame_id is None:
             self.bind(robot)

@@ -69,17 +69,14 @@ class Translation(hqp.Task):
         """World position of the point (3,) [m] at the robot's last update."""
         return self.point.position(robot)
 
-    def error(self, robot: hqp.Robot) -> np.ndarray:
-        """``p − p*`` (3,) [m]."""
-        target = self.required_target()
-        return self.point.position(robot) - target
-
-    def jacobian(self, robot: hqp.Robot) -> np.ndarray:
-        """``∂p/∂q`` (3, nv) [m/rad]."""
-        return self.point.jacobian(robot)
+    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
+        """``e = p − p*`` (3,) [m] and ``J = ∂p/∂q`` (3, nv) [m/rad] at the last update."""
+        e, J = np.empty(3), np.empty((3, robot.nv))
+        self.compute_into(robot, e, J)
+        return hqp.TaskTerm(e, J)
 
     def compute_into(self, robot: hqp.Robot, error: np.ndarray,
                      jacobian: np.ndarray) -> tuple[None, None]:
-        """:meth:`error` and :meth:`jacobian` written in place, in one compiled call."""
+        """:meth:`compute` written in place (one compiled call, ``tasks/_kernels.py``)."""
         self.point.write_terms(robot, self.required_target(), error, jacobian)
         return None, None
