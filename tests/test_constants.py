@@ -7,6 +7,8 @@ from collections import defaultdict
 
 from conftest import REPO
 
+import hqp
+
 TOLERANCE_WORDS = ("TOLERANCE", "_TOL", "RCOND", "EPS")
 
 
@@ -47,3 +49,25 @@ def test_the_step_tolerances_live_in_constants():
                  "REFERENCE_FEASIBILITY_TOLERANCE", "REFERENCE_CLIP_TOLERANCE",
                  "JACOBIAN_TOLERANCE", "TARGET_TOLERANCE"):
         assert where[name] == [constants], (name, where[name])
+
+
+def test_the_documented_defaults_are_the_code_s():
+    """README and the back-end docs name the defaults the code uses (read from the code)."""
+    from hqp.executors.constants import NULL_DAMPING
+    from hqp.schemes.base import LINEARITY_RATIO
+    from hqp.schemes.hqp import DEFAULT_BACKEND, HqpScheme
+
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    assert f'`"{DEFAULT_BACKEND}"` (default' in readme
+    stated = readme.split("`null_damping`, default ")[1].split(";")[0]
+    assert float(stated) == NULL_DAMPING
+    import inspect
+
+    params = inspect.signature(HqpScheme.__init__).parameters
+    assert params["backend"].default == DEFAULT_BACKEND
+    assert params["linearity_ratio"].default == LINEARITY_RATIO
+    assert f"LINEARITY_RATIO` = {LINEARITY_RATIO:g}" in inspect.getsource(HqpScheme)
+    qp_docs = " ".join(inspect.getdoc(m) or "" for m in (hqp.qp, hqp.qp.base))
+    assert f"{DEFAULT_BACKEND} (default)" in qp_docs or f'``"{DEFAULT_BACKEND}"``' in qp_docs
+    assert "proxsuite (default" not in qp_docs and '"proxsuite"`` (default' not in qp_docs
+    assert hqp.make_backend().name == DEFAULT_BACKEND

@@ -1,8 +1,14 @@
-"""Every numerical tolerance of the step, in one place.
+"""The numerical tolerances of the step, its diagnosis and the task contract, in one place.
 
 Both executors read their tolerances here (and only here), so that the compiled
-and the reference executor solve the same problem to the same standard. The
-reasons behind each value are in ``docs/decisions.md``.
+and the reference executor solve the same problem to the same standard; the
+diagnosis (:mod:`hqp.diagnostics`) and the contract test (:mod:`hqp.testing`)
+read theirs here too. The reasons behind each value are in ``docs/decisions.md``.
+``tests/test_constants.py`` fails on a tolerance defined twice. Defined beside
+the code they belong to (one definition each): the SVD's Jacobi sweep
+tolerance (:mod:`hqp.executors.compiled.svd`), the quaternion check of
+:mod:`hqp.robot`, coal's GJK tolerance (:mod:`hqp.collision`), the placo
+scheme's frame match and the geometry of :mod:`hqp.human.geometry`.
 """
 
 RANK_TOLERANCE = 1e-9

@@ -42,8 +42,8 @@ above :data:`LINEARITY_FLOOR`) is evaluated at ``q ⊕ δq``; when its achieved
 decrease ``‖e‖ − ‖e(q ⊕ δq)‖`` is below ``(1 − ρ)`` of the predicted one, the
 step left the region where the linearisation holds and δX of the levels below
 is scaled down. With the default ρ = 1 the test is "no task the step should
-bring closer ends it farther from its target" (issue 11's reach from rest
-that moved the hand 9.3 → 9.8 cm); ρ < 1 asks more: ``‖e(q ⊕ δq)‖ ≤
+bring closer ends it farther from its target" (it catches a reach from rest
+whose unchecked step moves the hand from 9.3 to 9.8 cm of its target); ρ < 1 asks more: ``‖e(q ⊕ δq)‖ ≤
 (1 − (1 − ρ) g) ‖e(q)‖`` for a task reached exactly (``J δq = −g e``). Tasks
 the higher levels push away (a posture under a reach) and inequality tasks
 are not checked.
@@ -52,8 +52,8 @@ Why not ρ = 0.5 by default: near convergence, the second-order drift a met
 task gets from the levels below (Talos' feet under a hand reach, a manikin
 hand under a turning gaze) keeps failing the stricter test, the levels below
 are halved step after step and stall (Talos' hand 6 cm from its target after
-40 steps instead of converging; a first version that also halved the failing
-level left the manikin's hand 0.2 mm off after 20 steps).
+40 steps instead of converging). Only the levels below are scaled: halving the
+failing level too leaves the manikin's hand 0.2 mm off after 20 steps.
 """
 
 LINEARITY_FLOOR = 1e-6

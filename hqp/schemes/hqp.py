@@ -69,11 +69,10 @@ DEFAULT_BACKEND = "daqp"
 """The default QP back-end, chosen by the robustness benchmark
 (``benchmarks/results/robustness.md``): no exception, no degraded step and no
 level left to a fallback in 32,000 closed-loop steps on four robots, where
-proxsuite needed its fallback on 3 levels (11 before the exact implicit-
-equality search of the QP back-end path) and qpsolvers:proxqp on 67; the
+proxsuite needed its fallback on 3 levels and qpsolvers:proxqp on 67; the
 median step times of the back-ends are within 4 %. qpsolvers:daqp ties with
-daqp on every count and was 1 % faster in the last run, within the noise of
-the medians: daqp itself is kept, one dependency less (docs/decisions.md)."""
+daqp on every count, its median step time within the noise of daqp's: daqp
+itself is kept, one dependency less (docs/decisions.md)."""
 
 DEFAULT_FALLBACK: tuple[str, ...] = ("daqp", "proxsuite")
 """The back-ends tried after the scheme's own when a level's QP fails, in
