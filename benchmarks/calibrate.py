@@ -67,6 +67,8 @@ import numpy as np
 
 import hqp
 import hqp.human
+import hqp.human.geometry
+import hqp.human.metrics
 
 from . import paper
 from .outcome import filter_activity, movement_window

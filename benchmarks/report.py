@@ -17,6 +17,9 @@ import numpy as np
 
 import hqp
 import hqp.human
+import hqp.human.geometry
+import hqp.human.metrics
+import hqp.human.simulate
 
 from . import paper
 from .outcome import (

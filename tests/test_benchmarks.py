@@ -241,7 +241,8 @@ def _inject_failure(monkeypatch, scheme_name: str, after: int):
             def step(q):
                 calls["n"] += 1
                 if calls["n"] > after:
-                    raise hqp.errors.NoSolutionFound("injected QP failure", level=1, status="injected")
+                    raise hqp.errors.NoSolutionFound("injected QP failure", level=1,
+                                                     status="injected")
                 return inner(q)
 
             scheme.step = step

@@ -96,7 +96,8 @@ def test_a_name_registered_again_is_not_taken_for_the_builtin(rng):
     """Re-registering "step" to another function must not run the built-in formula."""
     original = hqp.filtering.step_profile
     try:
-        hqp.plugins.register("filter_profile", "step", lambda s, eps, lam: np.full_like(s, lam**2), replace=True)
+        hqp.plugins.register("filter_profile", "step",
+                             lambda s, eps, lam: np.full_like(s, lam**2), replace=True)
         f = hqp.Filter(1e-6, 0.5, profile="step")  # damps every σ by 0.25
         levels = random_levels(rng, 8, (3,), f)
         res = hqp.solve_levels(levels)

@@ -14,6 +14,7 @@ import pytest
 
 import hqp
 import hqp.human
+import hqp.human.metrics
 from hqp.human.body import rest_configuration
 from hqp_benchmarks.human import capture, cli, compare, evaluate, models, report, trials
 from hqp_benchmarks.playback import movement_window

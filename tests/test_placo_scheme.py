@@ -7,6 +7,7 @@ import pytest
 
 import hqp
 import hqp.human
+import hqp.human.geometry
 
 pytest.importorskip("placo", reason='placo is not installed (pip install "hqp[bench]")')
 

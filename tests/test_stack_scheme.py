@@ -7,6 +7,7 @@ import pytest
 
 import hqp
 import hqp.human
+import hqp.human.geometry
 
 
 def random_levels(rng, n=12, dims=(3, 3, 3), filt=hqp.Filter()):

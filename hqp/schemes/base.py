@@ -43,10 +43,10 @@ decrease ``‖e‖ − ‖e(q ⊕ δq)‖`` is below ``(1 − ρ)`` of the predi
 step left the region where the linearisation holds and δX of the levels below
 is scaled down. With the default ρ = 1 the test is "no task the step should
 bring closer ends it farther from its target" (it catches a reach from rest
-whose unchecked step moves the hand from 9.3 to 9.8 cm of its target); ρ < 1 asks more: ``‖e(q ⊕ δq)‖ ≤
-(1 − (1 − ρ) g) ‖e(q)‖`` for a task reached exactly (``J δq = −g e``). Tasks
-the higher levels push away (a posture under a reach) and inequality tasks
-are not checked.
+whose unchecked step moves the hand from 9.3 to 9.8 cm of its target); ρ < 1
+asks more: ``‖e(q ⊕ δq)‖ ≤ (1 − (1 − ρ) g) ‖e(q)‖`` for a task reached
+exactly (``J δq = −g e``). Tasks the higher levels push away (a posture under
+a reach) and inequality tasks are not checked.
 
 Why not ρ = 0.5 by default: near convergence, the second-order drift a met
 task gets from the levels below (Talos' feet under a hand reach, a manikin
