@@ -15,7 +15,9 @@ Shared between threads, any of them gives wrong steps silently, so
 of the step and raises :class:`hqp.errors.ConcurrentUseError` — it never waits —
 when another thread holds one. The guards are re-entrant (a null-space term
 may call ``robot.update`` inside a step) and are not copied: a pickled or
-copied object gets a fresh one.
+copied object gets a fresh one. They live in this module, keyed by the
+object's identity and dropped with the object (a weak reference), never in
+the guarded object's own attributes.
 
 The guards add two lock operations per guarded object to a step (a
 non-blocking ``RLock.acquire`` and a ``release``, ≈ 0.2 µs per object).
@@ -26,13 +28,15 @@ from __future__ import annotations
 import functools
 import re
 import threading
+import weakref
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 from hqp.errors import ConcurrentUseError
 
-_ATTRIBUTE = "_hqp_use_guard"
-_CREATE = threading.Lock()  # serialises the lazy creation of a guard
+_CREATE = threading.RLock()  # serialises the guard table (re-entrant: GC callbacks take it)
+_GUARDS: dict[int, tuple[weakref.ref, UseGuard]] = {}
+"""id(object) -> (a weak reference to it, its guard); an entry leaves with its object."""
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -70,19 +74,40 @@ class UseGuard:
         return ""
 
 
+def _entry(table: dict, obj: object):
+    """``table``'s value for ``obj`` (None when absent or left by a dead object of that id)."""
+    entry = table.get(id(obj))
+    if entry is not None and entry[0]() is obj:
+        return entry[1]
+    return None
+
+
+def _store(table: dict, obj: object, value) -> None:
+    key = id(obj)
+
+    def forget(ref, key=key, table=table):
+        with _CREATE:
+            entry = table.get(key)
+            if entry is not None and entry[0] is ref:  # not a newer object's entry
+                del table[key]
+
+    table[key] = (weakref.ref(obj, forget), value)
+
+
 def guard_of(obj: object) -> UseGuard:
     """The :class:`UseGuard` of ``obj``, created on first use (thread-safe).
 
     Args:
-        obj: Any object with a ``__dict__`` (a robot, a task, a scheme).
+        obj: Any object that supports weak references (a robot, a task, a
+            scheme, a back-end).
     """
-    guard = obj.__dict__.get(_ATTRIBUTE)
+    guard = _entry(_GUARDS, obj)
     if guard is None:
         with _CREATE:
-            guard = obj.__dict__.get(_ATTRIBUTE)
+            guard = _entry(_GUARDS, obj)
             if guard is None:
                 guard = UseGuard()
-                obj.__dict__[_ATTRIBUTE] = guard
+                _store(_GUARDS, obj, guard)
     return guard
 
 
@@ -156,7 +181,10 @@ def exclusive_robot(method: F) -> F:
 
 
 class _StepGuards:
-    """A scheme's cached guard list; pickles and copies as an empty one (rebuilt on use)."""
+    """A scheme's cached guard list, kept in the scheme's own ``__dict__``.
+
+    It pickles and copies as an empty one (rebuilt on use).
+    """
 
     __slots__ = ("robot", "stack", "items", "locks")
 

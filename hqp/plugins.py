@@ -292,8 +292,8 @@ def _task_problem(cls: type) -> str | None:
     if not missing:
         return None
     return (f"({cls.__module__}.{cls.__qualname__}) implements neither compute() nor the pair "
-            f"error()/jacobian(): missing {', '.join(missing)}; define compute(robot) -> "
-            "TaskTerm, or error(robot) and jacobian(robot)")
+            f"error()/jacobian(): missing {', '.join(missing)}; define error(robot) and "
+            "jacobian(robot), or compute(robot) -> TaskTerm")
 
 
 TASKS: Registry[type] = Registry(

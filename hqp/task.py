@@ -60,9 +60,7 @@ PLACO_MAPPINGS = frozenset({"position", "orientation", "gaze", "joints"})
 
 
 def missing_methods(cls: type) -> list[str]:
-    """The methods a task class lacks: [] when it implements ``compute`` or both of the pair.
-
-    Otherwise the missing ones of ``error`` and ``jacobian``, then ``(or compute)``.
+    """The methods of the pair ``error``/``jacobian`` a task class lacks ([] with ``compute``).
 
     Args:
         cls: A :class:`Task` subclass.
@@ -70,7 +68,7 @@ def missing_methods(cls: type) -> list[str]:
     if getattr(cls, "compute", None) is not Task.compute:
         return []
     pair = [m for m in ("error", "jacobian") if getattr(cls, m, None) is getattr(Task, m)]
-    return [*pair, "(or compute)"] if pair else []
+    return pair
 
 
 class TaskTerm(NamedTuple):
@@ -137,7 +135,7 @@ class Task:
         if missing:
             raise TaskDefinitionError(
                 f"{type(self).__name__} implements neither compute() nor error()/jacobian(): "
-                f"missing {', '.join(missing)}")
+                f"missing {', '.join(missing)} (or define compute(robot) -> TaskTerm)")
         self.gain = gain
         self.weight = weight
         self.label = label or self.name
