@@ -165,6 +165,16 @@ class Registry(Generic[T]):
             InvalidInputError: A bad name, a name already registered without
                 ``replace=True``, or an object that is not of the base class.
         """
+        self.check_name(name, replace)
+        try:
+            self._check(name, obj, origin="registered explicitly")
+        except PluginError as exc:
+            raise InvalidInputError(str(exc)) from None
+        self._explicit[name] = obj
+        return obj
+
+    def check_name(self, name: str, replace: bool = False) -> None:
+        """Raise InvalidInputError unless :meth:`register` may take ``name``."""
         if not isinstance(name, str) or not name or ":" in name:
             raise InvalidInputError(f"a {self.kind} name must be a non-empty string without "
                                     f"':', got {name!r}")
@@ -172,12 +182,6 @@ class Registry(Generic[T]):
             raise InvalidInputError(f"{self.kind} {name!r} is already registered "
                                     f"({self._explicit[name]!r}); pass replace=True to "
                                     "replace it")
-        try:
-            self._check(name, obj, origin="registered explicitly")
-        except PluginError as exc:
-            raise InvalidInputError(str(exc)) from None
-        self._explicit[name] = obj
-        return obj
 
     def unregister(self, name: str) -> None:
         """Remove an explicit registration (entry points are untouched; no-op if absent)."""
@@ -356,6 +360,7 @@ def register(kind: str, name: str, obj: Any, *, replace: bool = False) -> Any:
     if registry is PROFILES:
         from hqp.filtering import as_profile
 
+        registry.check_name(name, replace)  # before wrapping (which may warn)
         obj = as_profile(name, obj)
     return registry.register(name, obj, replace=replace)
 

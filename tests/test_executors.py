@@ -82,7 +82,8 @@ def test_custom_profile_runs_on_the_reference_executor_and_says_so(rng):
     def continuous_copy(sigma, threshold, max_damping):
         return hqp.filtering.continuous_profile(sigma, threshold, max_damping)
 
-    custom = hqp.Filter(0.8, 0.3, profile=continuous_copy)
+    with pytest.warns(hqp.errors.SlowPathWarning, match="continuous_copy"):
+        custom = hqp.Filter(0.8, 0.3, profile=continuous_copy)
     levels = random_levels(rng, 10, (3, 3, 3), custom)
     res = hqp.solve_levels(levels)
     assert res.executor.startswith("reference") and "compiled form" in res.executor
@@ -96,8 +97,9 @@ def test_a_name_registered_again_is_not_taken_for_the_builtin(rng):
     """Re-registering "step" to another function must not run the built-in formula."""
     original = hqp.filtering.step_profile
     try:
-        hqp.plugins.register("filter_profile", "step",
-                             lambda s, eps, lam: np.full_like(s, lam**2), replace=True)
+        with pytest.warns(hqp.errors.SlowPathWarning, match="'step'"):
+            hqp.plugins.register("filter_profile", "step",
+                                 lambda s, eps, lam: np.full_like(s, lam**2), replace=True)
         f = hqp.Filter(1e-6, 0.5, profile="step")  # damps every σ by 0.25
         levels = random_levels(rng, 8, (3,), f)
         res = hqp.solve_levels(levels)

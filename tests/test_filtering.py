@@ -71,8 +71,9 @@ def test_inertia_weighted_inverse_minimises_kinetic_metric(manikin, rng):
 
 def test_custom_profile_is_pluggable(rng):
     """A registered profile is used by Filter(profile=name)."""
-    hqp.plugins.register("filter_profile", "constant_test",
-                         lambda s, eps, lam: np.full_like(s, lam**2))
+    with pytest.warns(hqp.errors.SlowPathWarning, match="constant_test"):
+        hqp.plugins.register("filter_profile", "constant_test",
+                             lambda s, eps, lam: np.full_like(s, lam**2))
     J = rng.normal(size=(2, 5))
     U, s, Vt = np.linalg.svd(J, full_matrices=False)
     expected = (Vt.T * (s / (s**2 + 0.25))) @ U.T
