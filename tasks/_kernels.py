@@ -1,12 +1,13 @@
-"""Compiled arithmetic of the built-in frame tasks (numba).
+"""The arithmetic of the translation, orientation and gaze tasks, compiled (numba).
 
-Each function takes what pinocchio returned for one frame and writes the
-task's error and Jacobian into the caller's arrays (the rows of the stacked
-level buffers, see :meth:`hqp.Task.compute_into`) in one call: the same
-formulas in numpy cost 15–25 small-array calls (0.5–1 µs each) per task and
-step. The formulas are those in the task docstrings; the contract tests check
-every Jacobian against finite differences, and ``compute_into`` against
-``compute``.
+Each kernel writes a task's error and Jacobian into the step loop's rows
+(:meth:`hqp.Task.compute_into`) in one call; the tasks' ``compute`` calls
+the same kernel into new arrays, so the two agree bit for bit. The numpy
+form costs 15–25 small-array calls per task and step (2–3× the whole
+evaluation, measured on the manikin). The formulas are those in the task
+docstrings; the contract tests check the Jacobians against finite
+differences. A frame task's error and Jacobian in numpy are
+:class:`tasks._frame.FramePoint` (half-space) and :class:`tasks.frame.Frame`.
 """
 
 from __future__ import annotations

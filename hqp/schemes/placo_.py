@@ -17,7 +17,7 @@ at their locked value) and maps the stack onto a ``placo.KinematicsSolver``:
 lower levels trade against each other by their weights, so a lower level can
 disturb a higher soft one, and a weight ratio only approximates priority. Its
 joint limits are the full range per step (hqp's ``k_lim = 1``), and a start
-outside the limits makes its QP infeasible (:class:`hqp.NoSolutionFound`).
+outside the limits makes its QP infeasible (:class:`hqp.errors.NoSolutionFound`).
 It has no SVD filter and no joint-space metric: ``filter`` is used for the
 report only, and ``W`` must be the identity. It is the comparator the
 benchmark runs beside ``global``, ``stack`` and ``hqp``.
@@ -30,7 +30,7 @@ the task's gain and ``max_step`` carry over):
   the task's own frame when its offset is zero, else another frame of the
   same body whose origin is at the offset (the manikin's ``right_palm`` for
   ``right_hand`` plus the palm offset); otherwise
-  :class:`hqp.UnsupportedTaskError`;
+  :class:`hqp.errors.UnsupportedTaskError`;
 * ``orientation`` → ``add_orientation_task``;
 * ``gaze`` → a position task on a virtual point fixed on the sight axis at
   the eye-to-target distance (a link added to the URDF placo loads, placed
@@ -42,7 +42,7 @@ the task's gain and ``max_step`` carry over):
   (hand hard, gaze soft) oscillated by cm or turned infeasible;
 * ``posture`` → ``add_joints_task`` on the task's joints;
 * inequality tasks (``half_space``) and any other task →
-  :class:`hqp.UnsupportedTaskError`.
+  :class:`hqp.errors.UnsupportedTaskError`.
 
 The report (``StepResult.levels``) is computed with hqp's own task
 Jacobians: residual ``‖J_i δq − δX_i‖``, singular values and rank of
@@ -68,6 +68,7 @@ from hqp.errors import (
     NoSolutionFound,
     UnsupportedTaskError,
 )
+from hqp.executors.constants import ACTIVE_BOUND_TOLERANCE as ACTIVE_TOLERANCE
 from hqp.linalg import null_space_basis, numerical_rank, svd
 from hqp.problem import LevelReport, StepProblem, StepResult
 from hqp.schemes.base import Scheme
@@ -78,8 +79,6 @@ DEFAULT_WEIGHT_RATIO = 1e-2
 FRAME_MATCH_TOLERANCE = 1e-9
 """How close [m] a frame's origin must be to a TCP offset to stand for it."""
 
-ACTIVE_TOLERANCE = 1e-9
-"""Distance [rad] to a limit below which a joint is reported active."""
 
 GAZE_POINT_PREFIX = "hqp_gaze_point_"
 """Name prefix of the virtual links placo's gaze tasks act on."""
@@ -90,7 +89,8 @@ MIN_GAZE_DISTANCE = 1e-3
 MIN_ROLL_LEVER = 1e-3
 """Smallest ‖l × z‖ (lateral axis vertical) the roll row is scaled by."""
 
-_SUPPORTED = ("translation", "orientation", "gaze", "posture")
+_SUPPORTED = ("position", "orientation", "gaze", "joints")
+"""The placo mappings (:attr:`hqp.Task.placo_mapping`) this scheme mirrors."""
 
 
 class PlacoScheme(Scheme):
@@ -210,7 +210,7 @@ class PlacoScheme(Scheme):
     def _gaze_links(self) -> dict[str, str]:
         """Names of the virtual gaze-point links placo gets, each with its gaze frame."""
         links = {}
-        for k, task in enumerate(t for t in self.stack.tasks if t.name == "gaze"):
+        for k, task in enumerate(t for t in self.stack.tasks if t.placo_mapping == "gaze"):
             name = f"{GAZE_POINT_PREFIX}{k}"
             self._gaze_points[id(task)] = name
             links[name] = task.frame
@@ -219,7 +219,7 @@ class PlacoScheme(Scheme):
     def _add_task(self, task, level: int) -> _Mapping:
         hard = level == 0
         weight = self.level_weights[level] * task.weight
-        kind = task.name
+        kind = task.placo_mapping
         label = f"{task.label}@{level + 1}"
         priority = "hard" if hard else "soft"
         if kind == "gaze":
@@ -235,7 +235,7 @@ class PlacoScheme(Scheme):
             return _GazeMapping(task, point, roll, weight, priority, pmodel,
                                 pmodel.getFrameId(task.frame),
                                 pmodel.getFrameId(self._gaze_points[id(task)]))
-        if kind == "translation":
+        if kind == "position":
             frame = self._tcp_frame(task)
             placo_task = self.solver.add_position_task(frame, np.zeros(3))
         elif kind == "orientation":
@@ -357,8 +357,8 @@ class _Mapping:
         task = self.task
         e = np.asarray(task.compute(robot).error, dtype=float)
         dx = task.desired_step(e)
-        kind = task.name
-        if kind == "translation":
+        kind = task.placo_mapping
+        if kind == "position":
             p = e + task.target  # e = p − p*
             self.placo_task.target_world = p + dx
         elif kind == "orientation":
@@ -517,7 +517,8 @@ def _check_supported(task) -> None:
         raise UnsupportedTaskError(
             f"the placo scheme cannot take the inequality task {task!r}: placo's tasks are "
             "equalities here; use the 'hqp' scheme for inequality tasks")
-    if task.name not in _SUPPORTED:
+    if getattr(task, "placo_mapping", None) not in _SUPPORTED:
         raise UnsupportedTaskError(
-            f"the placo scheme has no placo equivalent for task {task.name!r}; supported: "
-            f"{', '.join(_SUPPORTED)}")
+            f"the placo scheme has no placo equivalent for task {task.name!r} (its "
+            f"placo_mapping is {getattr(task, 'placo_mapping', None)!r}); supported mappings: "
+            f"{', '.join(_SUPPORTED)} (translation, orientation, gaze, posture)")
