@@ -123,10 +123,14 @@ class _Workspace:
     """hqp's working copy of a robot's collision model: every pair a task watches, their data.
 
     One per robot (and collision model). Tasks register their pairs at bind
-    time; at each robot update the first task that asks places the
-    geometries (one ``pinocchio.updateGeometryPlacements``) and computes every
-    registered pair's distance in one ``pinocchio.computeDistances`` (C++),
-    which the other tasks then read. The robot's own ``collision_model`` pair
+    time. At each robot update the first task that asks places the
+    geometries (one ``pinocchio.updateGeometryPlacements``); distances are
+    then computed on demand, each pair at most once per update, in one
+    ``pinocchio.computeDistances`` (C++) per request over the pairs not yet
+    computed (the others are deactivated in the data for that call). A task
+    that only needs the pairs closer than some ``activation`` first drops,
+    without calling coal, every pair whose bounding spheres are farther
+    apart than that (:meth:`near`). The robot's own ``collision_model`` pair
     list and ``collision_data`` are left to the user.
     """
 
@@ -138,6 +142,11 @@ class _Workspace:
         self.data = self.geometry.createData()
         self.version = 0
         self.placed_at = -1  # the robot's update_count at the last refresh
+        self.first = np.zeros(0, dtype=int)  # geometry 1 of each stored pair (i < j)
+        self.second = np.zeros(0, dtype=int)
+        self.computed = np.zeros(0, dtype=bool)  # pair distance current at this update
+        self.centres_local, self.radii = bounding_spheres(self.geometry)
+        self._centres: np.ndarray | None = None  # world centres at this update (ngeoms, 3)
 
     def register(self, pairs: Sequence[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
         """Pair indices in the working model of ``pairs`` (index pairs), added if new.
@@ -158,22 +167,100 @@ class _Workspace:
             self.data = self.geometry.createData()
             for request in self.data.distanceRequests:
                 request.gjk_tolerance = GJK_TOLERANCE
+            stored = np.array(list(self.index), dtype=int).reshape(-1, 2)
+            self.first, self.second = stored[:, 0].copy(), stored[:, 1].copy()
+            self.computed = np.zeros(len(self.index), dtype=bool)
             self.version += 1
             self.placed_at = -1
         flipped = np.array([i > j for i, j in pairs], dtype=bool)
         return np.array([self.index[p] for p in keys], dtype=int), flipped
 
     def refresh(self, robot: Robot) -> None:
-        """Place the geometries and compute every pair's distance, once per robot update."""
+        """Place the geometries, once per robot update (distances follow on demand)."""
         if robot._q is None:
             raise ConfigurationError("collision distances: robot.update(q) has not been called "
                                      "yet; update the robot at the step's q first")
         if self.placed_at == robot.update_count:
             return
         pin.updateGeometryPlacements(robot.model, robot.data, self.geometry, self.data)
-        if self.index:
-            pin.computeDistances(self.geometry, self.data)
+        self.computed[:] = False
+        self._centres = None
         self.placed_at = robot.update_count
+
+    def compute(self, rows: np.ndarray) -> None:
+        """Make the distances of pairs ``rows`` (indices) current (after :meth:`refresh`)."""
+        todo = rows[~self.computed[rows]]
+        if todo.size == 0:
+            return
+        mask = np.zeros((self.geometry.ngeoms, self.geometry.ngeoms), dtype=bool)
+        mask[self.first[todo], self.second[todo]] = True
+        self.data.setActiveCollisionPairs(self.geometry, mask, True)
+        pin.computeDistances(self.geometry, self.data)
+        self.computed[todo] = True
+
+    def lower_bounds(self, rows: np.ndarray) -> np.ndarray:
+        """Lower bounds [m] of the distances of pairs ``rows``: centre gap minus both radii.
+
+        A shape lies inside its bounding sphere, so no point of one is closer
+        to a point of the other than this; it is exact as a bound, not as a
+        distance (and may be negative).
+        """
+        if self._centres is None:
+            placements = self.data.oMg
+            self._centres = np.array([placements[g].act(c) for g, c in
+                                      enumerate(self.centres_local)]).reshape(-1, 3)
+        a, b = self.first[rows], self.second[rows]
+        gap = np.linalg.norm(self._centres[a] - self._centres[b], axis=1)
+        return gap - self.radii[a] - self.radii[b]
+
+    def near(self, rows: np.ndarray, activation: float) -> np.ndarray:
+        """Positions in ``rows`` of the pairs closer than ``activation`` [m], distances current.
+
+        Pairs whose bounding spheres are ``activation`` or more apart are not
+        given to coal: their distance is at least that.
+        """
+        candidates = np.flatnonzero(self.lower_bounds(rows) < activation)
+        self.compute(rows[candidates])
+        results = self.data.distanceResults
+        d = np.array([results[k].min_distance for k in rows[candidates].tolist()])
+        return candidates[d < activation] if d.size else candidates
+
+
+def bounding_spheres(geometry: pin.GeometryModel) -> tuple[np.ndarray, np.ndarray]:
+    """A sphere containing each geometry, in the geometry's own frame.
+
+    The centre of the shape's local bounding box and the largest distance
+    from it to a vertex (convex hulls and meshes) or the box's half diagonal
+    (primitives: coal's ``aabb_radius``).
+
+    Returns:
+        Centres (ngeoms, 3) [m] in each shape's own frame (where ``oMg``
+        places it), and radii (ngeoms,) [m].
+    """
+    centres, radii = [], []
+    for obj in geometry.geometryObjects:
+        shape = obj.geometry
+        shape.computeLocalAABB()
+        centre = np.array(shape.aabb_center, dtype=float)
+        radius = float(shape.aabb_radius)
+        points = _vertices(shape)
+        if points is not None and len(points):
+            radius = min(radius, float(np.linalg.norm(points - centre, axis=1).max()))
+        centres.append(centre)
+        radii.append(radius)
+    return np.array(centres, dtype=float).reshape(-1, 3), np.array(radii, dtype=float)
+
+
+def _vertices(shape) -> np.ndarray | None:
+    """The vertices (k, 3) [m] of a convex hull or a mesh, None for a primitive."""
+    try:
+        if isinstance(shape, coal.ConvexBase):
+            return np.array(shape.points(), dtype=float).reshape(-1, 3)
+        if isinstance(shape, coal.BVHModelBase):
+            return np.array(shape.vertices(), dtype=float).reshape(-1, 3)
+    except (AttributeError, TypeError):  # a coal build without these accessors
+        return None
+    return None
 
 
 _WORKSPACES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -191,9 +278,9 @@ def update_geometry(robot: Robot) -> pin.GeometryData:
     """Place every collision geometry at the robot's last update, once per update.
 
     The first call after a :meth:`hqp.Robot.update` runs
-    ``pinocchio.updateGeometryPlacements`` and the distances of every pair a
-    :class:`PairSet` watches on this robot; later calls at the same update
-    return at once.
+    ``pinocchio.updateGeometryPlacements`` on hqp's working collision model
+    of the robot; later calls at the same update return at once. Pair
+    distances are computed when a :class:`PairSet` asks for them.
 
     Returns:
         hqp's working geometry data of the robot (``oMg`` current).
@@ -211,8 +298,8 @@ class PairSet:
     """Pairs of collision geometries whose distances a task reads at each update.
 
     The distances come from the robot's shared working model (one placement
-    update and one ``pinocchio.computeDistances`` per robot update for all
-    collision tasks); a pair set only reads its pairs' results.
+    update per robot update for all collision tasks, each pair's distance
+    computed at most once per update, by ``pinocchio.computeDistances``).
 
     Args:
         pairs: Geometry index pairs ``(i, j)``; the witness points and normal
@@ -248,13 +335,38 @@ class PairSet:
 
     def distances(self, robot: Robot) -> np.ndarray:
         """Every pair's signed distance [m] at the robot's last update, (pairs,)."""
-        results = self._ready(robot).data.distanceResults
+        ws = self._ready(robot)
+        ws.compute(self._rows)
+        results = ws.data.distanceResults
         return np.array([results[k].min_distance for k in self._rows.tolist()])
+
+    def near(self, robot: Robot, activation: float) -> tuple[np.ndarray, np.ndarray]:
+        """The pairs closer than ``activation`` [m] at the robot's last update.
+
+        Exact: a pair is left out only when its distance is ``activation`` or
+        more (its bounding spheres that far apart, or coal's distance).
+
+        Returns:
+            Their positions in :attr:`pairs` (increasing) and their signed
+            distances [m].
+        """
+        ws = self._ready(robot)
+        if activation == np.inf:
+            ws.compute(self._rows)
+            chosen = np.arange(len(self._rows))
+        else:
+            chosen = ws.near(self._rows, float(activation))
+        results = ws.data.distanceResults
+        return chosen, np.array([results[k].min_distance
+                                 for k in self._rows[chosen].tolist()], dtype=float)
 
     def witness(self, robot: Robot, k: int) -> Witness:
         """Pair ``k``'s :class:`Witness` at the robot's last update."""
-        res = self._ready(robot).data.distanceResults[int(self._rows[k])]
-        w = _witness(res)
+        ws = self._ready(robot)
+        row = int(self._rows[k])
+        if not ws.computed[row]:
+            ws.compute(self._rows[int(k):int(k) + 1])
+        w = _witness(ws.data.distanceResults[row])
         if self._flipped[k]:  # stored as (j, i): report from i to j
             return Witness(w.distance, w.point2, w.point1, -w.normal)
         return w
@@ -359,7 +471,9 @@ def distance_jacobians(robot: Robot, joints: np.ndarray, witnesses: Sequence[Wit
                        out: np.ndarray) -> np.ndarray:
     """:func:`distance_jacobian` of many pairs into the rows of ``out`` (m, nv).
 
-    Each joint's Jacobian is read once for all the pairs.
+    Each joint's Jacobian is read once, and multiplied once by the levers
+    ``±[n; r × n]`` (``r`` the witness point from the joint origin) of every
+    row whose geometry it carries.
 
     Args:
         robot: The robot, updated where the witnesses were computed.
@@ -367,14 +481,64 @@ def distance_jacobians(robot: Robot, joints: np.ndarray, witnesses: Sequence[Wit
         witnesses: The pairs' witnesses (m,).
         out: Output (m, nv).
     """
-    cache: dict = {}
-    for row, (w, (j1, j2)) in enumerate(zip(witnesses, joints.tolist(), strict=True)):
-        distance_jacobian(robot, j1, j2, w, out[row], cache)
+    out[:] = 0.0
+    m = len(witnesses)
+    if m == 0:
+        return out
+    joints = np.asarray(joints, dtype=int).reshape(m, 2)
+    # Both ends of every pair as one list: geometry 2 adds, geometry 1 subtracts.
+    n = np.array([w.normal for w in witnesses], dtype=float).reshape(m, 3)
+    normals = np.vstack([n, -n])
+    points = np.array([w.point2 for w in witnesses] + [w.point1 for w in witnesses],
+                      dtype=float).reshape(2 * m, 3)
+    owner = np.concatenate([joints[:, 1], joints[:, 0]])
+    rows = np.concatenate([np.arange(m), np.arange(m)])
+    model, data = robot.model, robot.data
+    moving = sorted(set(owner.tolist()) - {0})
+    origins = np.zeros((model.njoints, 3))
+    for joint in moving:
+        origins[joint] = data.oMi[joint].translation
+    r = points - origins[owner]
+    lever = np.empty((2 * m, 6))
+    lever[:, :3] = normals
+    lever[:, 3] = r[:, 1] * normals[:, 2] - r[:, 2] * normals[:, 1]
+    lever[:, 4] = r[:, 2] * normals[:, 0] - r[:, 0] * normals[:, 2]
+    lever[:, 5] = r[:, 0] * normals[:, 1] - r[:, 1] * normals[:, 0]
+    order = np.argsort(owner, kind="stable")
+    bounds = np.searchsorted(owner[order], moving + [model.njoints])
+    for joint, lo, hi in zip(moving, bounds[:-1], bounds[1:], strict=True):
+        entries = order[lo:hi]  # a pair's two geometries are on different joints
+        out[rows[entries]] += lever[entries] @ pin.getJointJacobian(model, data, joint,
+                                                                    _WORLD_ALIGNED)
     return out
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def convex_hulls(geometry: pin.GeometryModel) -> pin.GeometryModel:
+    """Replace every mesh of ``geometry`` by its convex hull, in place (primitives stay).
+
+    coal's ``buildConvexHull`` (qhull, triangulated faces). A hull contains
+    its mesh, so a distance between hulls is a lower bound of the distance
+    between the meshes; hulls keep a signed distance (GJK/EPA) where meshes
+    in contact report 0.
+
+    Returns:
+        ``geometry``.
+    """
+    for obj in geometry.geometryObjects:
+        mesh = obj.geometry
+        if isinstance(mesh, coal.BVHModelBase):
+            try:
+                mesh.buildConvexHull(True, "Qt")
+            except Exception as exc:  # qhull refuses flat or degenerate meshes
+                raise ModelError(f"could not build the convex hull of collision mesh "
+                                 f"{obj.name!r} ({mesh.num_vertices} vertices): {exc}; load "
+                                 "the robot with collision='mesh' to keep the meshes") from exc
+            obj.geometry = mesh.convex
+    return geometry
 
 
 def adjacent_joints(model: pin.Model, joint1: int, joint2: int) -> bool:
@@ -451,6 +615,7 @@ def pair_names(robot: Robot, pairs: Sequence[tuple[int, int]]) -> list[tuple[str
 
 
 __all__ = ["GJK_TOLERANCE", "GeometryNotFound", "PairDistance", "PairSet", "Witness",
-           "adjacent_joints", "distance_jacobian", "distance_jacobians", "geometry_id",
+           "adjacent_joints", "bounding_spheres", "convex_hulls", "distance_jacobian",
+           "distance_jacobians", "geometry_id",
            "has_collision_geometry", "pair_names", "point_jacobian", "require_geometry",
            "self_collision_pairs", "update_geometry"]

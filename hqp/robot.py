@@ -30,6 +30,8 @@ from hqp.errors import (
 )
 
 MetricSpec = None | Literal["identity", "inertia"] | np.ndarray | Sequence[float]
+CollisionShapes = Literal["convex", "mesh"]
+"""How :meth:`Robot.from_urdf` loads collision meshes: their convex hulls, or as they are."""
 
 
 class Robot:
@@ -181,7 +183,8 @@ class Robot:
     def from_urdf(cls, path: str | os.PathLike, floating_base: bool = False,
                   locked_joints: Sequence[str] = (),
                   package_dirs: Sequence[str | os.PathLike] = (),
-                  reference: np.ndarray | None = None, geometry: bool = True) -> Robot:
+                  reference: np.ndarray | None = None, geometry: bool = True,
+                  collision: CollisionShapes = "convex") -> Robot:
         """Load a URDF file, with its collision geometry.
 
         Args:
@@ -199,11 +202,20 @@ class Robot:
                 joints are frozen; the neutral configuration when None.
             geometry: False to skip the collision geometry
                 (:attr:`collision_model` is then None).
+            collision: ``"convex"`` (default) replaces each collision mesh by
+                its convex hull (:func:`hqp.collision.convex_hulls`;
+                primitives stay): a hull contains its mesh, so its clearance
+                is a lower bound of the mesh's, it keeps a signed distance in
+                contact, and coal computes a hull pair tens of times faster
+                than a mesh pair (the humanoid's self-collision step in about
+                a millisecond instead of half a second). ``"mesh"`` keeps the
+                exact meshes.
 
         Raises:
             ModelError: The file does not exist, pinocchio cannot parse it, or a
                 collision mesh cannot be found (the message names it).
             JointNotFound: A locked joint is not in the model.
+            InvalidInputError: ``collision`` is not ``"convex"`` or ``"mesh"``.
         """
         path = os.fspath(path)
         if not os.path.isfile(path):
@@ -214,14 +226,15 @@ class Robot:
             os.path.abspath(path)))
         return cls.from_urdf_string(text, floating_base=floating_base,
                                     locked_joints=locked_joints, package_dirs=dirs,
-                                    reference=reference, source=path, geometry=geometry)
+                                    reference=reference, source=path, geometry=geometry,
+                                    collision=collision)
 
     @classmethod
     def from_urdf_string(cls, text: str, floating_base: bool = False,
                          locked_joints: Sequence[str] = (),
                          package_dirs: Sequence[str | os.PathLike] = (),
                          reference: np.ndarray | None = None, source: str = "<string>",
-                         geometry: bool = True) -> Robot:
+                         geometry: bool = True, collision: CollisionShapes = "convex") -> Robot:
         """Build a robot from URDF text (see :meth:`from_urdf` for arguments).
 
         ``package_dirs`` has no default here (the text has no folder); meshes
@@ -231,7 +244,8 @@ class Robot:
                   "locked_joints": tuple(locked_joints),
                   "package_dirs": tuple(os.fspath(d) for d in package_dirs),
                   "reference": None if reference is None else np.array(reference, float),
-                  "source": source, "geometry": bool(geometry)}
+                  "source": source, "geometry": bool(geometry),
+                  "collision": _collision_shapes(collision)}
         model, geom, locked = _build_from_recipe(**recipe)
         robot = cls(model, urdf=text, geometry=geom)  # the full URDF, with what was locked
         robot.locked_joints = locked
@@ -627,9 +641,18 @@ def _ancestors(folder: str) -> list[str]:
     return out
 
 
+def _collision_shapes(collision: object) -> str:
+    """``collision`` checked: ``"convex"`` or ``"mesh"``."""
+    if not isinstance(collision, str) or collision not in ("convex", "mesh"):
+        raise InvalidInputError(f"collision must be 'convex' (each collision mesh replaced by "
+                                f"its convex hull, the default) or 'mesh' (the exact meshes), "
+                                f"got {collision!r}")
+    return collision
+
+
 def _build_from_recipe(text: str, floating_base: bool, locked_joints: tuple,
                        package_dirs: tuple, reference: np.ndarray | None, source: str,
-                       geometry: bool
+                       geometry: bool, collision: str = "convex"
                        ) -> tuple[pin.Model, pin.GeometryModel | None, dict[str, float]]:
     """The model, collision model and locked joint values :meth:`Robot.from_urdf_string` builds."""
     try:
@@ -651,6 +674,10 @@ def _build_from_recipe(text: str, floating_base: bool, locked_joints: tuple,
                 "the package folder] or geometry=False to skip collision geometry") from exc
         if geom.ngeoms == 0:
             geom = None
+        elif collision == "convex":
+            from hqp.collision import convex_hulls
+
+            convex_hulls(geom)
     locked: dict[str, float] = {}
     if locked_joints:
         names = list(model.names)

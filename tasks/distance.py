@@ -79,9 +79,13 @@ class Distance(hqp.Task):
 
     @classmethod
     def example(cls, robot: hqp.Robot, rng: np.random.Generator) -> Distance | None:
-        """Two geometries on non-adjacent joints (spheres when the robot has them).
+        """Two geometries on non-adjacent joints, spheres off their joints' axes if any.
 
-        None when the robot has no collision geometry or no such pair.
+        Spheres when the robot has them (closed-form distance, no GJK noise in
+        the finite differences), preferring spheres whose centres move with
+        every dof of their joint (at least :data:`EXAMPLE_LEVER` off a revolute
+        axis): a witness point on a joint's axis hides a wrong lever arm in
+        the Jacobian. None when the robot has no collision geometry or no pair.
         """
         if not collision.has_collision_geometry(robot):
             return None
@@ -90,7 +94,12 @@ class Distance(hqp.Task):
         if not pairs:
             return None
         spheres = [p for p in pairs if all(_is_sphere(objects[i].geometry) for i in p)]
-        i, j = (spheres or pairs)[int(rng.integers(len(spheres or pairs)))]
+        off_axis = [p for p in spheres
+                    if all(_centre_lever(robot, objects[i]) >= EXAMPLE_LEVER for i in p)]
+        chosen = off_axis or spheres or pairs
+        i, j = chosen[int(rng.integers(len(chosen)))]
+        if rng.random() < 0.5:
+            i, j = j, i  # either orientation (hqp stores one of them)
         return cls(objects[i].name, objects[j].name, min_distance=float(rng.uniform(0, 0.05)))
 
     def bind(self, robot: hqp.Robot) -> None:
@@ -137,6 +146,25 @@ class Distance(hqp.Task):
     def _params(self) -> str:
         return (f"geometry1={self.geometry1!r}, geometry2={self.geometry2!r}, "
                 f"min_distance={self.min_distance:g}")
+
+
+EXAMPLE_LEVER = 0.02
+"""Smallest speed [m/s per unit joint velocity] of an example sphere's centre
+(:meth:`Distance.example`)."""
+
+
+def _centre_lever(robot: hqp.Robot, obj) -> float:
+    """Smallest speed of a geometry's origin over its joint's own dofs (inf on the world)."""
+    joint = int(obj.parentJoint)
+    if joint == 0:
+        return np.inf
+    model = robot.model
+    data = model.createData()
+    pin.computeJointJacobians(model, data, pin.neutral(model))
+    jm = model.joints[joint]
+    S = pin.getJointJacobian(model, data, joint, pin.LOCAL)[:, jm.idx_v:jm.idx_v + jm.nv]
+    t = np.asarray(obj.placement.translation)
+    return float(np.linalg.norm(S[:3] + np.cross(S[3:].T, t).T, axis=0).min())
 
 
 def _is_sphere(shape) -> bool:

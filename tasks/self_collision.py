@@ -31,10 +31,22 @@ class SelfCollision(hqp.Task):
     ``dim == 0``; it constrains nothing). ``activation = math.inf`` keeps a
     row for every watched pair (a constant :attr:`dim`).
 
-    ``dim`` is read at the robot's current update: asking for it computes
-    every watched pair's distance once per :meth:`hqp.Robot.update` (the
-    rows' :meth:`compute` reuses them). The task keeps the robot it was bound
-    to for that.
+    ``dim`` is read at the robot's current update: asking for it finds the
+    pairs closer than ``activation`` once per :meth:`hqp.Robot.update` (the
+    rows' :meth:`compute` reuses them). A broad phase keeps that cheap: a
+    pair whose bounding spheres (one per geometry, fixed to its joint) are
+    ``activation`` or more apart cannot be closer, and coal is not asked for
+    its distance; the others are computed exactly
+    (:meth:`hqp.collision.PairSet.near`). On the standing Talos (883 SRDF
+    pairs, convex hulls) that leaves a few dozen pairs for coal. The task
+    keeps the robot it was bound to for that.
+
+    Geometry: :meth:`hqp.Robot.from_urdf` replaces each collision mesh by
+    its convex hull by default (``collision="convex"``; a hull contains its
+    mesh, so a hull clearance is a lower bound of the mesh clearance, and
+    hulls in contact keep a signed distance); ``collision="mesh"`` keeps the
+    exact meshes (coal's BVH distance, tens of times slower per pair, and 0
+    for meshes in contact).
 
     Choosing ``activation``: a pair without a row is not constrained in that
     step, so ``activation − min_distance`` must exceed the most a pair can
@@ -93,7 +105,7 @@ class SelfCollision(hqp.Task):
         self._joints: np.ndarray = np.zeros((0, 2), dtype=int)
         self._set: collision.PairSet | None = None
         self._stamp: tuple | None = None
-        self._distances = np.zeros(0)
+        self._active_distances = np.zeros(0)
         self._active: list[int] = []
 
     def __getstate__(self) -> dict:
@@ -177,8 +189,9 @@ class SelfCollision(hqp.Task):
         robot = robot or self._robot
         if robot is None:
             raise hqp.TaskDefinitionError("SelfCollision: bind(robot) first")
-        self._refresh(robot)
-        return self._distances.copy()
+        if self._robot is not robot or self._set is None:
+            self.bind(robot)
+        return self._set.distances(robot)
 
     # ----------------------------------------------------------------- rows
     @property
@@ -200,9 +213,8 @@ class SelfCollision(hqp.Task):
         stamp = self._stamp
         if stamp is not None and stamp[0] is q and stamp[1] is robot.data:
             return
-        self._distances = self._set.distances(robot)
-        if self.activation != math.inf:
-            self._active = np.flatnonzero(self._distances < self.activation).tolist()
+        active, self._active_distances = self._set.near(robot, self.activation)
+        self._active = active.tolist()
         # q is replaced (not written into) by every update: identity says "same update".
         self._stamp = (q, robot.data)
 

@@ -451,3 +451,208 @@ def test_contract_on_a_floating_base(rng):
         J = task.compute(robot).jacobian
         if J.size:
             assert np.abs(J[:, :6]).max() < 1e-9
+
+
+# ------------------------------------------------- witness Jacobians, broad phase
+@pytest.fixture(scope="module")
+def talos():
+    """Talos standing on a free-flyer, convex-hull collision geometry, and its SRDF."""
+    path = example_robot_urdf("talos_data/robots/talos_reduced.urdf")
+    srdf = example_robot_urdf("talos_data/srdf/talos.srdf")
+    if path is None or srdf is None:
+        pytest.skip("example-robot-data is not installed")
+    robot = hqp.Robot.from_urdf(path, floating_base=True)
+    pin.loadReferenceConfigurations(robot.model, srdf, False)
+    return robot, np.array(robot.model.referenceConfigurations["half_sitting"]), srdf
+
+
+def point_lever(robot: hqp.Robot, joint: int, point: np.ndarray) -> float:
+    """Smallest speed [m per unit joint velocity] of a world point fixed to ``joint`` over the
+    joint's own dofs at the robot's update: 0 on a revolute joint's axis."""
+    if joint == 0:
+        return np.inf
+    jm = robot.model.joints[joint]
+    J6 = pin.getJointJacobian(robot.model, robot.data, joint, pin.LOCAL_WORLD_ALIGNED)
+    cols = J6[:, jm.idx_v:jm.idx_v + jm.nv]
+    r = point - robot.data.oMi[joint].translation
+    return float(np.linalg.norm(cols[:3] + np.cross(cols[3:].T, r).T, axis=0).min())
+
+
+def off_axis_pairs(robot, q, pairs, rng, wanted, min_distance=0.02, min_lever=0.02):
+    """Up to ``wanted`` pairs (index pairs, random order, either orientation) at least
+    ``min_distance`` apart at ``q`` whose two witness points are at least ``min_lever`` off
+    their joints' axes (a point on a joint's axis does not move with it)."""
+    objects = robot.collision_model.geometryObjects
+    distances = pinocchio_distances(robot, q, pairs)
+    robot.update(q)
+    out = []
+    for k in rng.permutation(len(pairs)):
+        if distances[k] < min_distance:
+            continue
+        i, j = pairs[k]
+        if rng.random() < 0.5:
+            i, j = j, i  # the pair stored the other way round
+        task = hqp.make_task("distance", objects[i].name, objects[j].name)
+        task.bind(robot)
+        w = task._witness(robot)
+        if min(point_lever(robot, objects[i].parentJoint, w.point1),
+               point_lever(robot, objects[j].parentJoint, w.point2)) >= min_lever:
+            out.append((i, j))
+        if len(out) == wanted:
+            break
+    return out
+
+
+def _exchanged_joints(original):
+    """The two geometries' joints exchanged (the points and the normal kept). Swapping the
+    witness points alone is no slip: they differ along n, and nᵀ J(w) is constant along n."""
+    def jacobian(robot, joint1, joint2, witness, out=None, _cache=None):
+        return original(robot, joint2, joint1, witness, out, _cache)
+    return jacobian
+
+
+def _lever_sign(original):
+    """r = origin − w instead of w − origin: the witness mirrored about each joint's origin."""
+    def jacobian(robot, joint1, joint2, witness, out=None, _cache=None):
+        row = np.zeros(robot.nv)
+        for joint, point, sign in ((joint2, witness.point2, 1.0), (joint1, witness.point1, -1.0)):
+            if joint:
+                mirrored = 2 * robot.data.oMi[joint].translation - point
+                row += sign * witness.normal @ collision.point_jacobian(robot, joint, mirrored)
+        if out is not None:
+            out[:] = row
+            return out
+        return row
+    return jacobian
+
+
+def _unflipped(robot_pairset_witness):
+    def witness(self, robot, k):
+        ws = self._ready(robot)
+        ws.compute(self._rows[k:k + 1])
+        return collision._witness(ws.data.distanceResults[int(self._rows[k])])
+    return witness
+
+
+MUTANTS = {"joints exchanged": ("distance_jacobian", _exchanged_joints),
+           "lever sign": ("distance_jacobian", _lever_sign),
+           "pair orientation ignored": ("witness", _unflipped)}
+
+
+def _jacobian_errors(robot, q, pairs) -> list[float]:
+    objects = robot.collision_model.geometryObjects
+    errors = []
+    for i, j in pairs:
+        task = hqp.make_task("distance", objects[i].name, objects[j].name)
+        task.bind(robot)
+        robot.update(q)
+        J = task.compute(robot).jacobian
+        J_fd = numeric_jacobian(robot, task, q)
+        errors.append(float(np.abs(J - J_fd).max() / max(1.0, np.abs(J_fd).max())))
+    return errors
+
+
+@pytest.mark.parametrize("robot_name", ["panda", "talos"])
+@pytest.mark.parametrize("mutant", [None, *MUTANTS])
+def test_distance_jacobian_fails_when_the_witness_jacobian_is_wrong(robot_name, mutant,
+                                                                     request, monkeypatch):
+    """Six pairs per robot (Panda spheres; Talos convex hulls and boxes on a free-flyer),
+    stored either way round, with both witness points at least 2 cm off their joints' axes:
+    ∂d/∂q equals central differences (1e-6 relative), and each of three slips — the lever
+    arm's sign (the one a witness point on a joint axis hides), the two joints exchanged,
+    the pair's stored orientation ignored — breaks it on most of them."""
+    rng = np.random.default_rng(17)
+    if robot_name == "talos":
+        robot, q0, srdf = request.getfixturevalue("talos")
+        objects = robot.collision_model.geometryObjects
+        # hulls and boxes: GJK's witness points on cylinders move with its tolerance
+        pairs = [p for p in collision.self_collision_pairs(robot, srdf)
+                 if all(type(objects[i].geometry).__name__ != "Cylinder" for i in p)]
+        q = q0.copy()
+        q[7:] += rng.uniform(-0.2, 0.2, robot.nv - 6)
+        q = np.clip(q, robot.lower, robot.upper)
+    else:
+        robot = request.getfixturevalue("panda")
+        objects = robot.collision_model.geometryObjects
+        pairs = [p for p in collision.self_collision_pairs(robot)
+                 if all(type(objects[i].geometry).__name__ == "Sphere" for i in p)]
+        q = robot.random_configuration(rng, margin=0.05)
+    chosen = off_axis_pairs(robot, q, pairs, rng, wanted=6)
+    assert len(chosen) == 6
+    assert any(i > j for i, j in chosen) and any(i < j for i, j in chosen)
+    if mutant is None:
+        assert max(_jacobian_errors(robot, q, chosen)) < 1e-6
+        return
+    where, make = MUTANTS[mutant]
+    if where == "witness":
+        monkeypatch.setattr(collision.PairSet, "witness", make(collision.PairSet.witness))
+    else:
+        monkeypatch.setattr(collision, "distance_jacobian", make(collision.distance_jacobian))
+    errors = _jacobian_errors(robot, q, chosen)
+    wrong = sum(e > 1e-3 for e in errors)
+    if mutant == "pair orientation ignored":
+        flipped = sum(i > j for i, j in chosen)
+        assert wrong == flipped, errors  # the pairs stored as given are unaffected
+    else:
+        assert wrong >= 5, errors
+
+
+def test_broad_phase_keeps_exactly_the_pairs_within_activation(talos):
+    """Standing Talos, 883 SRDF pairs on convex hulls, 20 perturbed postures: the rows are
+    exactly the pairs pinocchio.computeDistances finds closer than activation, their errors
+    its distances (2e-6 m), and coal is asked for a small part of the pairs."""
+    robot, q0, srdf = talos
+    task = hqp.make_task("self_collision", min_distance=MIN_DISTANCE, activation=ACTIVATION,
+                         srdf=srdf)
+    task.bind(robot)
+    pairs = collision.self_collision_pairs(robot, srdf)
+    names = collision.pair_names(robot, pairs)
+    assert len(pairs) > 800
+    rng = np.random.default_rng(3)
+    computed, rows = [], 0
+    ws = collision._workspace(robot)
+    for _ in range(20):
+        q = q0.copy()
+        q[7:] += rng.uniform(-0.3, 0.3, robot.nv - 6)
+        q = np.clip(q, robot.lower, robot.upper)
+        robot.update(q)
+        term = task.compute(robot)
+        computed.append(int(ws.computed.sum()))
+        ref = pinocchio_distances(robot, q, pairs)
+        near = np.flatnonzero(ref < ACTIVATION)
+        assert task.active_pairs == [names[k] for k in near]
+        np.testing.assert_allclose(term.error, ref[near] - MIN_DISTANCE, atol=2e-6)
+        rows += len(near)
+        np.testing.assert_allclose(task.distances(), ref, atol=2e-6)  # every pair, on demand
+    assert rows > 20  # the postures do bring pairs within activation
+    assert max(computed) < 0.25 * len(pairs)
+
+
+def test_collision_shapes_option(tmp_path):
+    """from_urdf loads convex hulls by default and the meshes with collision='mesh'; a hull
+    distance is a lower bound of the mesh distance; the option survives pickling; a bad value
+    is an InvalidInputError."""
+    path = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
+    if path is None:
+        pytest.skip("example-robot-data is not installed")
+    hulls = hqp.Robot.from_urdf(path)
+    meshes = hqp.Robot.from_urdf(path, collision="mesh")
+    kinds = {type(o.geometry).__name__ for o in hulls.collision_model.geometryObjects}
+    assert "BVHModelOBBRSS" not in kinds and "Convex" in kinds
+    assert "Convex" not in {type(o.geometry).__name__
+                            for o in meshes.collision_model.geometryObjects}
+    pairs = collision.self_collision_pairs(hulls)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        q = hulls.random_configuration(rng, margin=0.05)
+        d_hull = pinocchio_distances(hulls, q, pairs)
+        d_mesh = pinocchio_distances(meshes, q, pairs)
+        assert np.all(d_hull <= d_mesh + 1e-9)
+    again = pickle.loads(pickle.dumps(meshes))
+    assert "Convex" not in {type(o.geometry).__name__
+                            for o in again.collision_model.geometryObjects}
+    copied = hulls.copy()
+    assert "BVHModelOBBRSS" not in {type(o.geometry).__name__
+                                    for o in copied.collision_model.geometryObjects}
+    with pytest.raises(hqp.InvalidInputError, match="convex"):
+        hqp.Robot.from_urdf(path, collision="hull")
