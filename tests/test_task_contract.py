@@ -32,10 +32,11 @@ def test_contract(name, robot_name, request, rng):
     if _needs_geometry(name) and robot.collision_model is None:
         pytest.skip(f"{name} needs collision geometry; {robot_name} has none here")
     if _needs_geometry(name) and robot_name == "ur5":
-        # UR5's geometry is meshes: at random configurations some pairs interpenetrate,
-        # where coal reports no signed distance (0, with a flat derivative); the Panda's
-        # sphere primitives cover the contract, tests/test_collision.py the UR5 meshes apart
-        pytest.skip(f"{name}: mesh pairs in contact have no signed distance to differentiate")
+        # UR5's geometry is the convex hulls of its meshes: at random configurations some
+        # pairs interpenetrate or meet face to face, where the distance is not smooth; the
+        # Panda's sphere primitives cover the contract, tests/test_collision.py the hull
+        # pairs apart (UR5, Talos)
+        pytest.skip(f"{name}: hull pairs in contact have no smooth distance to differentiate")
     report = check_task(hqp.task_class(name), robot, rng=rng, configurations=N_CONFIGURATIONS,
                         inequality_target=True)
     assert isinstance(report, ContractReport)
