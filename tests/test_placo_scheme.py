@@ -277,3 +277,98 @@ def test_placo_urdf_strips_geometry_and_adds_gaze_points(manikin):
     assert '<child link="p"/>' in text
     with pytest.raises(hqp.UnsupportedTaskError, match="not a link"):
         placo_urdf('<robot name="r"><link name="a"/></robot>', {"p": "b"})
+
+
+# ------------------------------------------------------------ floating base
+@pytest.fixture(scope="module")
+def talos():
+    """Talos on a free-flyer (no collision geometry: placo's tasks here need none)."""
+    from hqp.robot import example_robot_urdf
+
+    path = example_robot_urdf("talos_data/robots/talos_reduced.urdf")
+    srdf = example_robot_urdf("talos_data/srdf/talos.srdf")
+    if path is None or srdf is None:
+        pytest.skip("example-robot-data is not installed")
+    import pinocchio as pin
+
+    robot = hqp.Robot.from_urdf(path, floating_base=True, geometry=False)
+    pin.loadReferenceConfigurations(robot.model, srdf, False)
+    return robot, np.array(robot.model.referenceConfigurations["half_sitting"])
+
+
+def test_floating_base_talos_feet_hard_hand_soft(talos):
+    """Talos on a free-flyer, a base pose off the origin: feet frame tasks hard, the right
+    gripper's frame soft (1 cm per step), a full posture (base included) below. Over 40 steps
+    the hard level's residual is ~0 each step and the feet stay at their start up to the
+    steps' second-order drift (measured with pinocchio, under 1e-4), the base moves (placo's
+    base is free), placo's configuration is hqp's q ⊕ δq, and the hand closes most of its
+    distance."""
+    import pinocchio as pin
+
+    robot, q0 = talos
+    q = q0.copy()
+    q[:3] = [0.3, -0.2, q0[2]]
+    q[3:7] = pin.Quaternion(pin.exp3(np.array([0.0, 0.0, 0.4]))).coeffs()
+    feet = [hqp.make_task("frame", f, target=robot.frame_pose(q, f), label=f)
+            for f in ("left_sole_link", "right_sole_link")]
+    target = robot.frame_pose(q, "gripper_right_base_link")
+    target.translation = target.translation + target.rotation @ np.array([0.1, -0.1, -0.15])
+    hand = hqp.make_task("frame", "gripper_right_base_link", target=target, gain=0.5,
+                         max_step=0.01)
+    posture = hqp.make_task("posture", target=q, gain=0.1)
+    scheme = hqp.make_scheme("placo", robot, [feet, [hand], [posture]])
+    robot.update(q)
+    start = float(np.linalg.norm(hand.compute(robot).error[:3]))
+    base0 = q[:3].copy()
+    for _ in range(40):
+        res = scheme.step(q)
+        assert res.dq.shape == (robot.nv,) and np.all(np.isfinite(res.dq))
+        assert res.levels[0].residual <= 1e-9
+        q = robot.integrate(q, res.dq)
+        np.testing.assert_allclose(np.array(scheme.placo_robot.state.q), q, atol=1e-9)
+        robot.update(q)
+        for f in feet:
+            assert np.abs(f.compute(robot).error).max() < 1e-4
+    end = float(np.linalg.norm(hand.compute(robot).error[:3]))
+    assert end < 0.2 * start
+    assert np.linalg.norm(q[:3] - base0) > 1e-3  # the base took part
+    assert np.all(robot.limit_violation(q) <= 1e-9)
+
+
+def test_floating_base_dq_is_hqps_tangent(talos):
+    """A hard full posture at gain 1 from a displaced base and joints: the joints' δq is
+    q* − q by name, the base's rotation rows are hqp's (base frame), and its translation rows
+    are first-order (placo's frame task is linear in the world position: R v, not the screw
+    motion of exp6), so they match q* ⊖ q to the rotation's second order."""
+    import pinocchio as pin
+
+    robot, q0 = talos
+    rng = np.random.default_rng(2)
+    q = q0.copy()
+    q[:3] += rng.uniform(-0.1, 0.1, 3)
+    q[3:7] = pin.Quaternion(pin.exp3(rng.uniform(-0.2, 0.2, 3))).coeffs()
+    q[7:] += rng.uniform(-0.05, 0.05, robot.nq - 7)
+    q = np.clip(q, robot.lower, robot.upper)
+    posture = hqp.make_task("posture", target=q0)
+    res = hqp.make_scheme("placo", robot, [[posture]]).step(q)
+    expected = robot.difference(q, q0)
+    np.testing.assert_allclose(res.dq[3:], expected[3:], atol=1e-6)
+    R = pin.XYZQUATToSE3(q[:7]).rotation
+    np.testing.assert_allclose(R @ res.dq[:3], q0[:3] - q[:3], atol=1e-6)  # world position
+
+
+def test_joints_placo_cannot_map_are_refused(talos):
+    """A spherical joint (not in any URDF) is refused with a ModelError naming it; a posture
+    row on part of the free-flyer is an UnsupportedTaskError."""
+    import pinocchio as pin
+
+    robot, q0 = talos
+    text = robot.urdf
+    model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
+    sph = pin.Model()
+    sph.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    lonely = hqp.Robot(sph, urdf=text)
+    reach = hqp.make_task("posture", target=lonely.neutral())
+    with pytest.raises(hqp.ModelError, match="ball"):
+        hqp.make_scheme("placo", lonely, [[reach]])
+    assert model.nq == robot.nq

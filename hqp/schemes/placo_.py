@@ -11,7 +11,19 @@ at their locked value) and maps the stack onto a ``placo.KinematicsSolver``:
   (``1, 1e-2, 1e-4, ...`` by default, see ``weights``/``weight_ratio``),
   times each task's own ``weight``;
 * joint limits are on (``enable_joint_limits(True)``); with ``dt`` the joint
-  speed limits too; placo's floating base is masked (``mask_fbase(True)``).
+  speed limits too.
+
+Joints: placo's ``RobotWrapper`` always loads the URDF on a free-flyer. For a
+floating-base robot (``hqp.Robot.from_urdf(path, floating_base=True)``)
+hqp's free-flyer is placo's: both are pinocchio's ``JointModelFreeFlyer``
+(``q`` = x, y, z, qx, qy, qz, qw), so the base configuration is copied as is
+and the base's tangent (pinocchio's, in the base frame) comes back as hqp's
+``δq[:6]``; placo's base is free. For a fixed-base robot placo's base is
+held at the identity and masked (``mask_fbase(True)``). Every other joint
+is matched by name and type (revolute, prismatic, continuous), its
+coordinates copied into placo's state and its tangent read back from
+``pinocchio.difference`` on placo's model; a joint placo lacks, or loads as
+another type, is refused with :class:`hqp.ModelError`.
 
 **placo is not a strict hierarchy.** Only the first level is protected;
 lower levels trade against each other by their weights, so a lower level can
@@ -32,6 +44,7 @@ the task's gain and ``max_step`` carry over):
   ``right_hand`` plus the palm offset); otherwise
   :class:`hqp.UnsupportedTaskError`;
 * ``orientation`` → ``add_orientation_task``;
+* ``frame`` → ``add_frame_task`` (position and orientation weights equal);
 * ``gaze`` → a position task on a virtual point fixed on the sight axis at
   the eye-to-target distance (a link added to the URDF placo loads, placed
   every step), masked to the two directions normal to the line of sight, so
@@ -40,7 +53,11 @@ the task's gain and ``max_step`` carry over):
   head-roll row (see :class:`_GazeMapping`). Before, placo's axis-align /
   orientation tasks left the eye's motion out: on the manikin a 7 cm reach
   (hand hard, gaze soft) oscillated by cm or turned infeasible;
-* ``posture`` → ``add_joints_task`` on the task's joints;
+* ``posture`` → ``add_joints_task`` on the task's one-dof joints, plus a
+  frame task on the root link for the free-flyer's six rows (its target
+  ``T* exp6(e + δX)``, pinocchio's free-flyer difference being
+  ``log6(T*⁻¹ T)``); posture rows on other multi-dof joints →
+  :class:`hqp.UnsupportedTaskError`;
 * inequality tasks (``half_space``) and any other task →
   :class:`hqp.UnsupportedTaskError`.
 
@@ -90,7 +107,7 @@ MIN_GAZE_DISTANCE = 1e-3
 MIN_ROLL_LEVER = 1e-3
 """Smallest ‖l × z‖ (lateral axis vertical) the roll row is scaled by."""
 
-_SUPPORTED = ("translation", "orientation", "gaze", "posture")
+_SUPPORTED = ("translation", "orientation", "frame", "gaze", "posture")
 
 
 class PlacoScheme(Scheme):
@@ -98,8 +115,8 @@ class PlacoScheme(Scheme):
 
     Args:
         robot: The robot; it must carry its URDF text (``robot.urdf``, as the
-            manikin and :meth:`hqp.Robot.from_urdf` robots do) and have only
-            one-dof joints.
+            manikin and :meth:`hqp.Robot.from_urdf` robots do); a fixed or a
+            free-flyer base (see the module doc for the joints).
         stack: Priority levels of built-in equality tasks (see the module doc).
         W: Must be None or ``"identity"`` (placo has no joint-space metric).
         filter: Default filter, used only to fill the reports' thresholds
@@ -114,7 +131,9 @@ class PlacoScheme(Scheme):
     Raises:
         UnsupportedTaskError: An inequality task, an unknown task type, or a
             translation offset that no frame's origin carries.
-        ModelError: The robot has no URDF text or a multi-dof joint.
+        ModelError: The robot has no URDF text, or a joint placo's model of
+            the URDF does not have as the same type (e.g. a spherical joint
+            or a free-flyer below the root, which a URDF cannot describe).
         InvalidInputError: Bad weights, a non-identity W or a null_space term.
     """
 
@@ -167,12 +186,6 @@ class PlacoScheme(Scheme):
                              "robot has none (built from a pinocchio model); build it with "
                              "hqp.Robot.from_urdf(path), from_urdf_string(text) or "
                              "hqp.human.manikin()")
-        model = robot.model
-        bad = [model.names[j] for j in range(1, model.njoints)
-               if model.joints[j].nq != 1 or model.joints[j].nv != 1]
-        if bad:
-            raise ModelError(f"the placo scheme maps one-dof joints by name; joints {bad} have "
-                             "several coordinates")
         self._gaze_points = {}
         text = placo_urdf(robot.urdf, self._gaze_links())
         with tempfile.TemporaryDirectory(prefix="hqp_placo_") as tmp:
@@ -183,10 +196,9 @@ class PlacoScheme(Scheme):
                 self.placo_robot = placo.RobotWrapper(path, placo.Flags.ignore_collisions)
             except Exception as exc:  # placo raises plain RuntimeError
                 raise ModelError(f"placo could not load the robot's URDF: {exc}") from exc
+        self.floating = bool(robot.floating_base)
+        self._joint_map = joint_map(robot.model, self.placo_robot.model, self.floating)
         self.joint_names = list(robot.joint_names)
-        missing = set(self.joint_names) - set(self.placo_robot.joint_names())
-        if missing:
-            raise ModelError(f"placo's model lacks joints {sorted(missing)}")
         # Joints locked in hqp's model stay in placo's, frozen at their value
         # (masked: placo's δq is 0 on them).
         self.locked_joints = dict(getattr(robot, "locked_joints", {}) or {})
@@ -198,7 +210,7 @@ class PlacoScheme(Scheme):
             self.placo_robot.set_joint(name, value)
         self.placo_robot.update_kinematics()
         solver = placo.KinematicsSolver(self.placo_robot)
-        solver.mask_fbase(True)
+        solver.mask_fbase(not self.floating)
         for name in self.locked_joints:
             solver.mask_dof(name)
         solver.enable_joint_limits(self.joint_limits)
@@ -240,10 +252,48 @@ class PlacoScheme(Scheme):
             placo_task = self.solver.add_position_task(frame, np.zeros(3))
         elif kind == "orientation":
             placo_task = self.solver.add_orientation_task(task.frame, np.eye(3))
+        elif kind == "frame":
+            placo_task = self.solver.add_frame_task(task.frame, np.eye(4))
+            placo_task.configure(label, priority, weight, weight)
+            return _Mapping(task, placo_task)
         else:  # posture
-            placo_task = self.solver.add_joints_task()
+            return self._posture(task, label, priority, weight)
         placo_task.configure(label, priority, weight)
         return _Mapping(task, placo_task)
+
+    def _posture(self, task, label: str, priority: str, weight: float) -> _PostureMapping:
+        """A joints task on the posture's one-dof rows, a base frame task on its free-flyer rows."""
+        model = self.robot.model
+        if task.joints is None:
+            rows = np.arange(self.robot.nv)
+        else:  # the posture's rows: its joints' tangent coordinates, in its order
+            rows = np.array([v for name in task.joints
+                             for jm in [model.joints[model.getJointId(name)]]
+                             for v in range(jm.idx_v, jm.idx_v + jm.nv)], dtype=int)
+        joints, base = [], []
+        for position, v in enumerate(rows.tolist()):
+            j = _joint_of_v(model, v)
+            jm = model.joints[j]
+            if self.floating and j == 1:
+                base.append(position)
+            elif jm.nq == 1 and jm.nv == 1:
+                joints.append((position, model.names[j], jm.idx_q))
+            else:
+                raise UnsupportedTaskError(
+                    f"the placo scheme maps posture rows onto placo's joints task, which takes "
+                    f"one-dof joints, and the posture {task!r} has a row on joint "
+                    f"{model.names[j]!r} ({jm.shortname()}); give the posture joints=[...] "
+                    "of revolute/prismatic joints (the free-flyer is mapped)")
+        if base and len(base) != 6:
+            raise UnsupportedTaskError(f"posture {task!r} has {len(base)} of the free-flyer's "
+                                       "6 rows; the placo scheme maps all six or none")
+        joints_task = self.solver.add_joints_task()
+        joints_task.configure(label, priority, weight)
+        base_task = None
+        if base:
+            base_task = self.solver.add_frame_task(root_frame(model), np.eye(4))
+            base_task.configure(f"{label}:base", priority, weight, weight)
+        return _PostureMapping(task, joints_task, joints, base_task, np.array(base, dtype=int))
 
     def _tcp_frame(self, task) -> str:
         """A frame whose origin is the translation task's point (its TCP)."""
@@ -300,13 +350,17 @@ class PlacoScheme(Scheme):
         q = problem.q
         problems = problem.levels
         robot = self.placo_robot
-        for name, value in zip(self.joint_names, q, strict=True):
-            robot.set_joint(name, float(value))
+        state = np.array(robot.state.q)  # locked joints keep their value
+        if not self.floating:
+            state[:7] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+        for ours_q, theirs_q, _, _ in self._joint_map:
+            state[theirs_q] = q[ours_q]
+        robot.state.q = state
         for level in self._mappings:  # targets (and gaze points) before placo's kinematics
             for mapping in level:
                 mapping.update(self.robot, q, self.joint_names)
         robot.update_kinematics()
-        before = np.array([robot.get_joint(n) for n in self.joint_names])
+        before = state
         start = time.perf_counter()
         try:
             self.solver.solve(True)
@@ -317,17 +371,21 @@ class PlacoScheme(Scheme):
                 level=1, problem={"levels": problems}, status=str(exc), backend="placo",
             ) from exc
         elapsed = time.perf_counter() - start
-        after = np.array([robot.get_joint(n) for n in self.joint_names])
-        dq = after - before
+        tangent = pin.difference(robot.model, before, np.array(robot.state.q))
+        dq = np.zeros(self.robot.nv)
+        for _, _, ours_v, theirs_v in self._joint_map:
+            dq[ours_v] = tangent[theirs_v]
         return StepResult(dq=dq, levels=self._reports(q, problems, dq, elapsed), scheme="placo",
                           extras={"solve_time": elapsed, "level_weights": self.level_weights},
                           problem=problem, executor="placo")
 
     def _reports(self, q, problems, dq, elapsed) -> list[LevelReport]:
-        q_new = q + dq
+        q_new = pin.integrate(self.robot.model, q, dq)
         lo, hi = self.robot.lower, self.robot.upper
         hit = (q_new <= lo + ACTIVE_TOLERANCE) | (q_new >= hi - ACTIVE_TOLERANCE)
-        active = tuple(self.joint_names[i] for i in np.flatnonzero(hit))
+        model = self.robot.model
+        active = tuple(model.names[j] for j in range(1, model.njoints)
+                       if model.joints[j].nq == 1 and hit[model.joints[j].idx_q])
         n = self.robot.nv
         Z = np.eye(n)
         reports = []
@@ -365,11 +423,101 @@ class _Mapping:
             R = robot.frame_placement(robot.frame_id(task.frame)).rotation
             # e = log(R R*ᵀ) in world axes; with δX = −e this is R*.
             self.placo_task.R_world_frame = pin.exp3(dx) @ R
-        else:  # posture
-            rows = np.arange(len(joint_names)) if task.joints is None else \
-                np.array([robot.joint_index_v(j) for j in task.joints], dtype=int)
-            self.placo_task.set_joints({joint_names[j]: float(q[j] + d)
-                                        for j, d in zip(rows, dx, strict=True)})
+        else:  # frame
+            self.placo_task.T_world_frame = frame_step_target(robot, task, e, dx)
+
+
+def frame_step_target(robot, task, e: np.ndarray, dx: np.ndarray) -> np.ndarray:
+    """The pose (4, 4) one hqp step ``δX`` from a ``frame`` task's current pose.
+
+    ``"world"`` convention (``e = (p − p*, rotation vector of R R*ᵀ)``):
+    position ``p + δX[:3]``, rotation ``exp3(δX[3:]) R``. ``"local"``
+    (``e = log6(T*⁻¹ T)``): ``T* exp6(e + δX)``.
+    """
+    if task.convention == "local":
+        return np.array((task.target * pin.exp6(e + dx)).homogeneous)
+    pose = robot.frame_placement(robot.frame_id(task.frame))
+    T = np.eye(4)
+    T[:3, :3] = pin.exp3(dx[3:]) @ pose.rotation
+    T[:3, 3] = pose.translation + dx[:3]
+    return T
+
+
+class _PostureMapping:
+    """A posture as placo's joints task (one-dof rows) and a base frame task (free-flyer rows)."""
+
+    def __init__(self, task, joints_task, joints: list[tuple[int, str, int]], base_task,
+                 base_rows: np.ndarray):
+        self.task = task
+        self.placo_task = joints_task
+        self.joints = joints  # (row of the posture, joint name, q index)
+        self.base_task = base_task
+        self.base_rows = base_rows
+
+    def update(self, robot, q: np.ndarray, joint_names: list[str]) -> None:
+        """Joint targets ``q_j + δX_j``; the base target ``T* exp6(e_base + δX_base)``."""
+        task = self.task
+        e = np.asarray(task.compute(robot).error, dtype=float)
+        dx = task.desired_step(e)
+        self.placo_task.set_joints({name: float(q[iq] + dx[row])
+                                    for row, name, iq in self.joints})
+        if self.base_task is not None:
+            rows = self.base_rows
+            base_target = pin.XYZQUATToSE3(task.target[:7])
+            self.base_task.T_world_frame = np.array(
+                (base_target * pin.exp6(e[rows] + dx[rows])).homogeneous)
+
+
+def joint_map(model: pin.Model, placo_model: pin.Model, floating: bool) -> list[tuple]:
+    """The robot's joints in placo's model: ``(q slice, placo q slice, v slice, placo v slice)``.
+
+    Joint 1 of a floating-base ``model`` is placo's free-flyer (joint 1 of
+    placo's model); every other joint is matched by name and must have the
+    same type.
+
+    Raises:
+        ModelError: A joint placo's model lacks or has as another type.
+    """
+    out = []
+    for j in range(1, model.njoints):
+        jm, name = model.joints[j], model.names[j]
+        if floating and j == 1:
+            theirs = 1
+        elif placo_model.existJointName(name):
+            theirs = placo_model.getJointId(name)
+        else:
+            raise ModelError(f"placo's model of the robot's URDF lacks joint {name!r}; the "
+                             "placo scheme maps joints by name (a robot built from a URDF "
+                             "keeps them)")
+        pm = placo_model.joints[theirs]
+        if pm.shortname() != jm.shortname() or (pm.nq, pm.nv) != (jm.nq, jm.nv):
+            raise ModelError(
+                f"joint {name!r} is a {jm.shortname()} in hqp's model and a {pm.shortname()} in "
+                "placo's (which loads the URDF on a free-flyer); the placo scheme maps joints "
+                "of the same type only (a free-flyer only as the robot's base: "
+                "Robot.from_urdf(path, floating_base=True))")
+        out.append((slice(jm.idx_q, jm.idx_q + jm.nq), slice(pm.idx_q, pm.idx_q + pm.nq),
+                    slice(jm.idx_v, jm.idx_v + jm.nv), slice(pm.idx_v, pm.idx_v + pm.nv)))
+    return out
+
+
+def root_frame(model: pin.Model) -> str:
+    """Name of the body frame on the free-flyer at its origin (the URDF's root link)."""
+    for frame in model.frames:
+        if (frame.parentJoint == 1 and frame.type == pin.FrameType.BODY
+                and frame.placement.isIdentity()):
+            return frame.name
+    raise ModelError("the free-flyer carries no body frame at its origin; the placo scheme "
+                     "maps a posture's base rows onto such a frame (the URDF's root link)")
+
+
+def _joint_of_v(model: pin.Model, v: int) -> int:
+    """The joint whose tangent coordinates hold index ``v``."""
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        if jm.idx_v <= v < jm.idx_v + jm.nv:
+            return j
+    raise ModelError(f"tangent index {v} belongs to no joint")
 
 
 def look_at_rotation(task, eye: np.ndarray) -> np.ndarray:
