@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 
+import numpy as np
 import pytest
 
 import hqp
@@ -95,3 +96,19 @@ def test_the_limit_counters_see_a_scheme_that_ignores_the_limits(monkeypatch):
         if not stats.inside_start and stats.recovery_increase > 1e-9:
             outside = True
     assert inside and outside
+
+
+def test_quick_report_has_the_whole_body_section(quick_run):
+    """The whole-body section: a row per standing robot and step limit, in the report and in
+    robustness_wholebody.csv, every check a finite number."""
+    _, out = quick_run
+    text = (out / "robustness.md").read_text(encoding="utf-8")
+    assert "## Whole body: standing floating-base robots" in text
+    with open(out / "robustness_wholebody.csv", newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert {r["max_joint_step"] for r in rows} == {"default", "0.1", "0.02"}
+    assert "talos" in {r["robot"] for r in rows}
+    for r in rows:
+        assert int(r["steps"]) > 0
+        for col in ("feet drift m", "support slack m", "clearance slack m", "p99 ms"):
+            assert np.isfinite(float(r[col])), (r["robot"], col)

@@ -13,7 +13,11 @@ Usage::
 
     python -m hqp_benchmarks robustness [--quick] [--out DIR] [--seed N] [--episodes N]
                                         [--steps N] [--workers N] [--backends A,B]
-                                        [--robots A,B] [--quiet]
+                                        [--robots A,B] [--quiet] [--wholebody-only]
+
+The whole-body section (:mod:`.wholebody`: standing Talos and Romeo, feet,
+support, self-collision, hand, gaze, posture, checked in pinocchio) runs
+after the episodes; ``--wholebody-only`` runs it alone.
 
 Exit status: 0 when the files were written; 2 for a usage error or an
 output folder that cannot be written.
@@ -34,7 +38,7 @@ from pathlib import Path
 
 import hqp
 
-from . import damping
+from . import damping, wholebody
 from .episodes import EpisodeStats, run_batch
 from .report import aggregate, ranking, write_csv, write_markdown
 from .robots import ROBOTS, available_robots
@@ -76,6 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robots", metavar="NAMES",
                    help=f"comma-separated robots (default: those that load of {', '.join(ROBOTS)})")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--wholebody-only", action="store_true",
+                   help="only the whole-body section (standing floating-base robots, "
+                        "wholebody.py): writes robustness_wholebody.md and .csv")
     return p
 
 
@@ -131,6 +138,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command; returns the exit status (see the module docstring)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    if args.wholebody_only:
+        return wholebody.main(argv)
     command = "python -m hqp_benchmarks robustness " + shlex.join(argv)
     defaults = QUICK if args.quick else FULL
     episodes = args.episodes if args.episodes is not None else defaults["episodes"]
@@ -161,6 +170,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     elapsed = time.perf_counter() - t0
     rows = aggregate(stats, backends, robots)
     gaps = damping.measure(damping.QUICK_COUNT if args.quick else damping.COUNT, args.seed)
+    body = wholebody.section(quick=args.quick, seed=args.seed, progress=not args.quiet, out=out)
     conditions = Counter(c for s in stats if s.backend == backends[0] for c in s.conditions)
     settings = {"seed": args.seed, "robots": ", ".join(robots), "back-ends": ", ".join(backends),
                 "episodes per robot": episodes, "steps per episode": steps,
@@ -169,7 +179,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         write_csv(out / "robustness.csv", rows)
         write_markdown(out / "robustness.md", rows, command=command, machine=machine,
                        settings=settings, elapsed=elapsed, kinds=conditions,
-                       extra=damping.markdown(gaps))
+                       extra=[*damping.markdown(gaps), "", *body])
     except OSError as exc:
         print(f"hqp-bench robustness: error: {exc}; choose another folder with --out DIR",
               file=sys.stderr)

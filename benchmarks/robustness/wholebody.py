@@ -1,0 +1,464 @@
+"""Whole-body robustness: standing floating-base robots under the hqp scheme, checked in pinocchio.
+
+Each robot of :data:`ROBOTS` (example-robot-data, free-flyer base, convex-hull
+collision geometry as :meth:`hqp.Robot.from_urdf` loads it) stands in its
+SRDF's ``half_sitting`` posture with the stack the README shows, built only
+with the public API:
+
+1. both feet (``frame`` tasks at their start poses), the centre of mass
+   inside the soles' support polygon (``com_support``, a margin) and
+   ``self_collision`` over every pair the SRDF does not disable
+   (1 cm clearance, rows for pairs closer than 5 cm);
+2. the hand: its pose (``frame``, start orientation kept) toward a target
+   near the body, or its position (``translation``) toward a target out of
+   reach;
+3. the head's gaze on the target;
+4. a posture (the start).
+
+Every episode runs at the scheme's defaults and with ``max_joint_step`` 0.1
+and 0.02 rad. After every step, independently of hqp (pinocchio on fresh
+data): the feet's drift from their start poses (position [m], rotation
+angle [rad]), the CoM's ground projection's smallest distance to the support
+polygon's edges less the margin [m], the smallest signed distance of the
+SRDF pairs less the clearance [m] (``pinocchio.computeDistances`` on the
+same geometry), the largest joint-limit excess. Only ``scheme.step`` is
+timed. The benchmark measures what the scheme does: it adds no projection
+or correction of its own, and asserts nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from scipy.spatial import ConvexHull
+
+import hqp
+from hqp.robot import example_robot_urdf
+
+MIN_DISTANCE = 0.01
+"""Clearance of every watched collision pair [m]."""
+ACTIVATION = 0.05
+"""Pairs closer than this get a self-collision row [m]."""
+STEP_LIMITS = (None, 0.1, 0.02)
+"""``max_joint_step`` of the runs [rad]; None: the scheme's default."""
+GOAL = {"foot_m": 1e-6, "foot_rad": 1e-6, "bound": -1e-6, "limit": 0.0, "p99_ms": 10.0}
+"""What the defaults should reach: feet drift, support and clearance slack, limit excess,
+p99 step time."""
+FULL = {"steps": 80, "near": 3, "far": 2}
+"""Steps per episode and targets per robot of the full run."""
+QUICK = {"steps": 10, "near": 1, "far": 1}
+"""The same for ``--quick``."""
+NEAR_BOX = (np.array([0.05, -0.25, -0.3]), np.array([0.2, 0.0, 0.05]))
+"""Near hand targets: offsets [m] from the hand's start, uniform in this world box."""
+FAR_OFFSETS = (np.array([0.3, -1.2, -0.5]), np.array([1.2, 0.0, 0.2]))
+"""Out-of-reach hand targets: offsets [m] from the hand's start."""
+
+
+@dataclass(frozen=True)
+class WholeBodyRobot:
+    """A standing robot of example-robot-data and the frames its stack uses.
+
+    Attributes:
+        name: Short name.
+        urdf: Path of the URDF inside example-robot-data.
+        srdf: Path of its SRDF (``half_sitting`` and the disabled pairs).
+        feet: The two sole frames.
+        sole: Contact corners (4, 3) [m] in each sole frame.
+        margin: CoM margin inside the support polygon [m].
+        hand: The hand frame.
+        head: The gaze frame (its x axis is the line of sight).
+    """
+
+    name: str
+    urdf: str
+    srdf: str
+    feet: tuple[str, str]
+    sole: tuple
+    margin: float
+    hand: str
+    head: str
+
+
+ROBOTS = {
+    "talos": WholeBodyRobot(
+        "talos", "talos_data/robots/talos_reduced.urdf", "talos_data/srdf/talos.srdf",
+        ("left_sole_link", "right_sole_link"),
+        ((0.1, 0.05, 0.0), (0.1, -0.05, 0.0), (-0.1, 0.05, 0.0), (-0.1, -0.05, 0.0)), 0.03,
+        "gripper_right_base_link", "rgbd_link"),
+    "romeo": WholeBodyRobot(
+        "romeo", "romeo_description/urdf/romeo_small.urdf",
+        "romeo_description/srdf/romeo_small.srdf", ("l_sole", "r_sole"),
+        # a conservative 14 x 7 cm rectangle under each sole frame
+        ((0.07, 0.035, 0.0), (0.07, -0.035, 0.0), (-0.07, 0.035, 0.0), (-0.07, -0.035, 0.0)),
+        0.02, "r_wrist", "CameraLeft_frame"),
+}
+"""The whole-body robots, by name."""
+
+
+@dataclass
+class Episode:
+    """One reach: what the checks measured after each step."""
+
+    robot: str
+    limit: float | None
+    kind: str
+    steps: int = 0
+    foot_m: float = 0.0
+    foot_rad: float = 0.0
+    support: float = np.inf
+    clearance: float = np.inf
+    limit_excess: float = 0.0
+    hand_start: float = 0.0
+    hand_end: float = 0.0
+    times: list[float] = field(default_factory=list)
+    cpu: list[float] = field(default_factory=list)
+    statuses: Counter = field(default_factory=Counter)
+    start_support: float = 0.0
+    start_clearance: float = 0.0
+
+
+class Checker:
+    """Independent checks of level 1 in pinocchio (fresh data, no hqp)."""
+
+    def __init__(self, robot: hqp.Robot, spec: WholeBodyRobot, srdf: str, q0: np.ndarray):
+        self.robot, self.spec = robot, spec
+        model = robot.model
+        self.data = model.createData()
+        pin.framesForwardKinematics(model, self.data, q0)
+        self.feet = [model.getFrameId(f) for f in spec.feet]
+        self.start = [pin.SE3(self.data.oMf[f]) for f in self.feet]
+        corners = np.array([self.data.oMf[f].act(np.array(c)) for f in self.feet
+                            for c in spec.sole])[:, :2]
+        hull = ConvexHull(corners)
+        self.polygon = corners[hull.vertices]  # counter-clockwise
+        geom = robot.collision_model.copy()
+        geom.addAllCollisionPairs()
+        pin.removeCollisionPairs(model, geom, srdf, False)
+        for k in reversed(range(len(geom.collisionPairs))):
+            pair = geom.collisionPairs[k]
+            j1 = geom.geometryObjects[pair.first].parentJoint
+            j2 = geom.geometryObjects[pair.second].parentJoint
+            if j1 == j2 or model.parents[j1] == j2 or model.parents[j2] == j1:
+                geom.removeCollisionPair(pair)
+        self.geom, self.gdata = geom, pin.GeometryData(geom)
+        # Pairs already closer than the clearance at the start (hulls of neighbouring
+        # links that overlap in half-sitting): the stack excludes them, so does the check.
+        pin.computeDistances(model, model.createData(), geom, self.gdata, q0)
+        objects = geom.geometryObjects
+        self.excluded = [(objects[p.first].name, objects[p.second].name)
+                         for p, r in zip(geom.collisionPairs, self.gdata.distanceResults,
+                                         strict=True) if r.min_distance < MIN_DISTANCE]
+        for k in reversed(range(len(geom.collisionPairs))):
+            if self.gdata.distanceResults[k].min_distance < MIN_DISTANCE:
+                geom.removeCollisionPair(geom.collisionPairs[k])
+        self.gdata = pin.GeometryData(geom)
+        self.pairs = len(geom.collisionPairs)
+
+    def feet_drift(self, q: np.ndarray) -> tuple[float, float]:
+        """Largest foot position drift [m] and rotation angle [rad] from the start."""
+        pin.framesForwardKinematics(self.robot.model, self.data, q)
+        m = r = 0.0
+        for f, T0 in zip(self.feet, self.start, strict=True):
+            T = self.data.oMf[f]
+            m = max(m, float(np.linalg.norm(T.translation - T0.translation)))
+            r = max(r, float(np.linalg.norm(pin.log3(T0.rotation.T @ T.rotation))))
+        return m, r
+
+    def support(self, q: np.ndarray) -> float:
+        """CoM ground projection's smallest distance to a polygon edge less the margin [m].
+
+        ≥ 0: the constraint holds.
+        """
+        c = pin.centerOfMass(self.robot.model, self.robot.model.createData(), q)[:2]
+        worst = np.inf
+        for a, b in zip(self.polygon, np.roll(self.polygon, -1, axis=0), strict=True):
+            t = (b - a) / np.linalg.norm(b - a)
+            worst = min(worst, t[0] * (c[1] - a[1]) - t[1] * (c[0] - a[0]))
+        return float(worst) - self.spec.margin
+
+    def clearance(self, q: np.ndarray) -> float:
+        """Smallest signed distance [m] of the SRDF pairs less the clearance."""
+        pin.computeDistances(self.robot.model, self.robot.model.createData(), self.geom,
+                             self.gdata, q)
+        return float(min(r.min_distance for r in self.gdata.distanceResults)) - MIN_DISTANCE
+
+
+def load(spec: WholeBodyRobot) -> tuple[hqp.Robot, np.ndarray, str] | None:
+    """The robot on a free-flyer, its half-sitting configuration and SRDF; None if absent."""
+    path, srdf = example_robot_urdf(spec.urdf), example_robot_urdf(spec.srdf)
+    if path is None or srdf is None:
+        return None
+    robot = hqp.Robot.from_urdf(path, floating_base=True)
+    pin.loadReferenceConfigurations(robot.model, srdf, False)
+    return robot, np.array(robot.model.referenceConfigurations["half_sitting"]), srdf
+
+
+def stack(robot: hqp.Robot, spec: WholeBodyRobot, srdf: str, q0: np.ndarray,
+          target: np.ndarray, kind: str, exclude: Sequence[tuple[str, str]] = ()
+          ) -> tuple[hqp.Stack, hqp.Task]:
+    """The four levels (module doc) and the hand task, for a hand target (3,) [m].
+
+    ``exclude``: geometry-name pairs the self-collision task does not watch.
+    """
+    feet = [hqp.make_task("frame", f, target=robot.frame_pose(q0, f), label=f)
+            for f in spec.feet]
+    support = hqp.make_task("com_support", list(spec.feet), np.array(spec.sole),
+                            margin=spec.margin, q=q0)
+    collision = hqp.make_task("self_collision", min_distance=MIN_DISTANCE,
+                              activation=ACTIVATION, srdf=srdf, exclude=exclude)
+    if kind == "near":
+        pose = pin.SE3(robot.frame_pose(q0, spec.hand))
+        pose.translation = target
+        hand = hqp.make_task("frame", spec.hand, target=pose, gain=0.5, label="hand")
+    else:
+        hand = hqp.make_task("translation", spec.hand, target=target, gain=0.5, label="hand")
+    gaze = hqp.make_task("gaze", spec.head, target=target, gain=0.5, label="gaze")
+    posture = hqp.make_task("posture", target=q0, gain=0.1)
+    return hqp.Stack([feet + [support, collision], [hand], [gaze], [posture]]), hand
+
+
+def episode(robot: hqp.Robot, spec: WholeBodyRobot, srdf: str, q0: np.ndarray,
+            check: Checker, target: np.ndarray, kind: str, limit: float | None,
+            steps: int) -> Episode:
+    """One reach from ``q0``: ``steps`` steps of the hqp scheme, checked after each."""
+    levels, hand = stack(robot, spec, srdf, q0, target, kind, check.excluded)
+    options = {} if limit is None else {"max_joint_step": limit}
+    scheme = hqp.make_scheme("hqp", robot, levels, **options)
+    out = Episode(spec.name, limit, kind, start_support=check.support(q0),
+                  start_clearance=check.clearance(q0))
+    robot.update(q0)
+    out.hand_start = out.hand_end = float(np.linalg.norm(hand.compute(robot).error[:3]))
+    q = q0.copy()
+    for _ in range(steps):
+        start, cpu = time.perf_counter(), time.thread_time()
+        try:
+            res = scheme.step(q)
+        except hqp.HqpError as exc:
+            out.statuses[type(exc).__name__] += 1
+            break
+        out.times.append(time.perf_counter() - start)
+        out.cpu.append(time.thread_time() - cpu)
+        out.statuses[res.status] += 1
+        q = robot.integrate(q, res.dq)
+        out.steps += 1
+        m, r = check.feet_drift(q)
+        out.foot_m, out.foot_rad = max(out.foot_m, m), max(out.foot_rad, r)
+        out.support = min(out.support, check.support(q))
+        out.clearance = min(out.clearance, check.clearance(q))
+        out.limit_excess = max(out.limit_excess, float(robot.limit_violation(q).max()))
+    robot.update(q)
+    out.hand_end = float(np.linalg.norm(hand.compute(robot).error[:3]))
+    return out
+
+
+def targets(robot: hqp.Robot, spec: WholeBodyRobot, q0: np.ndarray, near: int, far: int,
+            rng: np.random.Generator) -> list[tuple[str, np.ndarray]]:
+    """Seeded hand targets (kind, position (3,) [m]): ``near`` near ones, ``far`` out of reach."""
+    start = robot.frame_pose(q0, spec.hand).translation
+    out = [("near", start + rng.uniform(*NEAR_BOX)) for _ in range(near)]
+    out += [("far", start + FAR_OFFSETS[k % len(FAR_OFFSETS)]) for k in range(far)]
+    return out
+
+
+def run(names: Sequence[str] = tuple(ROBOTS), *, steps: int, near: int, far: int,
+        seed: int = 0, progress: bool = False
+        ) -> tuple[list[Episode], dict[str, tuple[int, int]]]:
+    """Every robot's targets at every step limit of :data:`STEP_LIMITS`.
+
+    Returns:
+        The episodes, and per robot the watched and excluded pair counts.
+    """
+    hqp.compile()  # once per install: not in the first step's time
+    episodes, pairs = [], {}
+    for name in names:
+        spec = ROBOTS[name]
+        loaded = load(spec)
+        if loaded is None:
+            if progress:
+                print(f"wholebody: {name} skipped (example-robot-data lacks it)", file=sys.stderr)
+            continue
+        robot, q0, srdf = loaded
+        check = Checker(robot, spec, srdf, q0)
+        pairs[name] = (check.pairs, len(check.excluded))
+        rng = np.random.default_rng(seed)
+        for kind, target in targets(robot, spec, q0, near, far, rng):
+            for limit in STEP_LIMITS:
+                episodes.append(episode(robot, spec, srdf, q0, check, target, kind, limit, steps))
+                if progress:
+                    e = episodes[-1]
+                    print(f"wholebody: {name} {kind} max_joint_step={limit}: {e.steps} steps, "
+                          f"feet {e.foot_m:.1e} m, support {e.support:+.1e}, clearance "
+                          f"{e.clearance:+.1e}, p50 {_ms(e.times, 50):.2f} ms", file=sys.stderr)
+    return episodes, pairs
+
+
+def _ms(times: Sequence[float], percentile: float) -> float:
+    return float(np.percentile(times, percentile) * 1e3) if len(times) else float("nan")
+
+
+@dataclass
+class Summary:
+    """One robot at one step limit, over its episodes."""
+
+    robot: str
+    limit: str
+    episodes: int
+    steps: int
+    foot_m: float
+    foot_rad: float
+    support: float
+    clearance: float
+    start_support: float
+    start_clearance: float
+    limit_excess: float
+    p50_ms: float
+    p99_ms: float
+    max_ms: float
+    cpu_p50_ms: float
+    cpu_p99_ms: float
+    near_end_cm: float
+    far_end_cm: float
+    statuses: str
+    goal: str
+
+
+def summarize(episodes: Sequence[Episode]) -> list[Summary]:
+    """Per robot and step limit: the worst of each check, step-time percentiles, statuses."""
+    rows = []
+    keys = list(dict.fromkeys((e.robot, e.limit) for e in episodes))
+    for robot, limit in keys:
+        group = [e for e in episodes if e.robot == robot and e.limit == limit]
+        times = [t for e in group for t in e.times]
+        cpu = [t for e in group for t in e.cpu]
+        statuses = sum((e.statuses for e in group), Counter())
+        near = [e.hand_end for e in group if e.kind == "near"]
+        far = [e.hand_end for e in group if e.kind == "far"]
+        row = Summary(
+            robot, "default" if limit is None else f"{limit:g}", len(group),
+            sum(e.steps for e in group), max(e.foot_m for e in group),
+            max(e.foot_rad for e in group), min(e.support for e in group),
+            min(e.clearance for e in group), min(e.start_support for e in group),
+            min(e.start_clearance for e in group), max(e.limit_excess for e in group),
+            _ms(times, 50), _ms(times, 99), max(times) * 1e3 if times else float("nan"),
+            _ms(cpu, 50), _ms(cpu, 99),
+            100 * max(near) if near else float("nan"), 100 * min(far) if far else float("nan"),
+            ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())), "")
+        row.goal = goal(row) if limit is None else "—"
+        rows.append(row)
+    return rows
+
+
+def goal(row: Summary) -> str:
+    """Which of :data:`GOAL` a default-settings row misses ("met" when none)."""
+    missed = []
+    if not row.foot_m <= GOAL["foot_m"]:
+        missed.append("feet m")
+    if not row.foot_rad <= GOAL["foot_rad"]:
+        missed.append("feet rad")
+    if not row.support >= GOAL["bound"]:
+        missed.append("support")
+    if not row.clearance >= GOAL["bound"]:
+        missed.append("clearance")
+    if not row.limit_excess <= GOAL["limit"]:
+        missed.append("limits")
+    if not row.p99_ms <= GOAL["p99_ms"]:
+        missed.append("p99")
+    return "met" if not missed else "missed: " + ", ".join(missed)
+
+
+HEADER = ["robot", "max_joint_step", "episodes", "steps", "feet drift m", "feet drift rad",
+          "support slack m", "clearance slack m", "limit excess", "p50 ms", "p99 ms", "max ms",
+          "CPU p50 ms", "CPU p99 ms",
+          "near: worst hand error cm", "far: best hand error cm", "statuses", "goal"]
+
+
+def _cells(r: Summary) -> list[str]:
+    return [r.robot, r.limit, str(r.episodes), str(r.steps), f"{r.foot_m:.1e}",
+            f"{r.foot_rad:.1e}", f"{r.support:+.1e}", f"{r.clearance:+.1e}",
+            f"{r.limit_excess:.1e}", f"{r.p50_ms:.2f}", f"{r.p99_ms:.2f}", f"{r.max_ms:.2f}",
+            f"{r.cpu_p50_ms:.2f}", f"{r.cpu_p99_ms:.2f}",
+            f"{r.near_end_cm:.2f}", f"{r.far_end_cm:.1f}", r.statuses, r.goal]
+
+
+def markdown(rows: Sequence[Summary], steps: int,
+             pairs: dict[str, tuple[int, int]] | None = None) -> list[str]:
+    """The report section (markdown lines)."""
+    lines = ["## Whole body: standing floating-base robots", "",
+             "Each robot (free-flyer, convex-hull collision geometry) stands in `half_sitting`: "
+             "level 1 both feet (`frame`) + `com_support` + `self_collision` (every SRDF pair, "
+             f"{MIN_DISTANCE:g} m clearance, rows within {ACTIVATION:g} m), level 2 the hand "
+             "(`frame` toward a near target, `translation` toward one out of reach), level 3 "
+             f"`gaze` on the target, level 4 `posture`; {steps} steps per episode, at the "
+             "scheme's defaults and with `max_joint_step` 0.1 and 0.02 rad. Checked after "
+             "every step in pinocchio, independently of hqp: the feet's drift from their "
+             "start poses, the CoM's slack to the support polygon less the margin, the "
+             "smallest SRDF pair distance less the clearance (`pin.computeDistances`), the "
+             "joint-limit excess. Slack < 0 is a violation. Only `scheme.step` is timed "
+             "(wall clock, and the thread's CPU time: the machine is shared). Pairs already "
+             "closer than the clearance in `half_sitting` are excluded (`exclude=`) from the "
+             "task and the check. The "
+             "goal at the defaults: feet within 1e-6 m and 1e-6 rad, slacks ≥ −1e-6 m, no "
+             "limit excess, p99 ≤ 10 ms.", "",
+             "| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
+    lines += ["| " + " | ".join(_cells(r)) + " |" for r in rows]
+    starts = {r.robot: (r.start_support, r.start_clearance) for r in rows}
+    lines += ["", "Start slacks (support, clearance) [m]: " + "; ".join(
+        f"{k} {s:+.3f}, {c:+.3f}" for k, (s, c) in starts.items()) + "."]
+    if pairs:
+        lines += ["Watched pairs (excluded as overlapping at the start): " + "; ".join(
+            f"{k} {n} ({x})" for k, (n, x) in pairs.items()) + "."]
+    return lines
+
+
+def write_csv(path: Path, rows: Sequence[Summary]) -> None:
+    """One line per robot and step limit."""
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(HEADER)
+        w.writerows(_cells(r) for r in rows)
+
+
+def main(argv: Sequence[str] | None = None, out: str | Path | None = None) -> int:
+    """``python -m hqp_benchmarks robustness --wholebody-only [--quick] [--out DIR]``."""
+    p = argparse.ArgumentParser(prog="python -m hqp_benchmarks robustness --wholebody-only")
+    p.add_argument("--quick", action="store_true")
+    p.add_argument("--out", default=out or "benchmarks/results")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--quiet", action="store_true")
+    args, _ = p.parse_known_args(argv)
+    t0 = time.perf_counter()
+    lines = section(quick=args.quick, seed=args.seed, progress=not args.quiet,
+                    out=Path(args.out))
+    command = "python -m hqp_benchmarks robustness --wholebody-only " + " ".join(
+        a for a in (argv or []) if a != "--wholebody-only")
+    text = ["# Whole-body robustness", "", f"Command: `{command.strip()}`; "
+            f"{time.perf_counter() - t0:.0f} s.", "", *lines[2:], ""]
+    folder = Path(args.out)
+    (folder / "robustness_wholebody.md").write_text("\n".join(text), encoding="utf-8")
+    print(f"hqp-bench robustness: whole body written to {folder / 'robustness_wholebody.md'}",
+          file=sys.stderr)
+    return 0
+
+
+def section(*, quick: bool, seed: int, progress: bool, out: Path) -> list[str]:
+    """Run the whole-body episodes and write ``robustness_wholebody.csv`` into ``out``.
+
+    Returns:
+        The report section (markdown lines).
+    """
+    settings = QUICK if quick else FULL
+    episodes, pairs = run(steps=settings["steps"], near=settings["near"], far=settings["far"],
+                          seed=seed, progress=progress)
+    rows = summarize(episodes)
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(out / "robustness_wholebody.csv", rows)
+    return markdown(rows, settings["steps"], pairs)
