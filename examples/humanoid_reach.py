@@ -55,7 +55,7 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
-import hqp.human
+from hqp import visualize
 from hqp.robot import example_robot_urdf
 
 URDF = "talos_data/robots/talos_reduced.urdf"
@@ -308,12 +308,8 @@ def write_animation(robot: hqp.Robot, runs: dict[str, np.ndarray], path: str,
                     stride: int = 2, fps: float = 25.0) -> str:
     """A self-contained meshcat HTML animation of the runs side by side (1.5 m apart).
 
-    :func:`hqp.human.viz.export_animation_html` animates each joint by its
-    rotation relative to its parent, so a free-flyer's translation would not
-    move. Here every joint is a node in world coordinates with a position
-    and a quaternion track: the skeleton (bones to the child joints, balls
-    at the joints) and the target as a small black sphere. Uses the page
-    builder of :mod:`hqp.human.viz` (meshcat's viewer script, works offline).
+    :func:`hqp.visualize.export_animation_html`: Talos' own visual meshes,
+    the free-flyer base moving, the camera fitted to both runs; opens offline.
 
     Args:
         robot: The robot.
@@ -325,43 +321,8 @@ def write_animation(robot: hqp.Robot, runs: dict[str, np.ndarray], path: str,
     Returns:
         The path written.
     """
-    from hqp.human import viz
-
-    geometry, commands, animation, Path, umsgpack = viz._meshcat()
-    model, data = robot.model, robot.model.createData()
-    anim = animation.Animation(default_framerate=fps)
-    bone = geometry.MeshLambertMaterial(color=0x9AA4B1)
-    ball = geometry.MeshLambertMaterial(color=0x5A6470)
-    cmds = []
-    for i, (label, qs) in enumerate(runs.items()):
-        offset = np.array([0.0, 1.5 * i, 0.0])
-        root = Path(("meshcat", viz._safe(label)))
-        for j in range(1, model.njoints):
-            node = root.append(f"j{j}")
-            for c in (c for c in range(j + 1, model.njoints) if model.parents[c] == j):
-                tip = np.array(model.jointPlacements[c].translation)
-                if np.linalg.norm(tip) > 1e-4:
-                    cmds += viz._solid(commands, geometry.Cylinder(float(np.linalg.norm(tip)),
-                                                                   0.02),
-                                       bone, node.append(f"bone{c}"), viz._bone(np.zeros(3), tip))
-            cmds += viz._solid(commands, geometry.Sphere(0.03), ball, node.append("ball"),
-                               np.eye(4))
-        for f, q in enumerate(np.asarray(qs, float)[::max(1, stride)]):
-            pin.forwardKinematics(model, data, q)
-            for j in range(1, model.njoints):
-                clip = animation.AnimationFrameVisualizer(anim, root.append(f"j{j}"),
-                                                          f).get_clip()
-                M = data.oMi[j]
-                quat = pin.Quaternion(M.rotation)
-                clip.set_property(f, "position", "vector3",
-                                  [float(v) for v in M.translation + offset])
-                clip.set_property(f, "quaternion", "quaternion",
-                                  [float(quat.x), float(quat.y), float(quat.z), float(quat.w)])
-    cmds.append(commands.SetAnimation(anim, play=True, repetitions=1).lower())
-    blobs = [umsgpack.packb(viz._plain(c), force_float_precision="single") for c in cmds]
-    with open(path, "w", encoding="utf-8") as out:
-        out.write(viz._static_html(blobs))
-    return path
+    return visualize.export_animation_html(robot, runs, path, stride=stride, fps=fps,
+                                           spacing=1.5)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -32,7 +32,7 @@ import pinocchio as pin
 from hqp.errors import InvalidInputError, MissingDependencyError, ModelError
 from hqp.robot import Robot
 
-__all__ = ["export_animation_html", "visual_model"]
+__all__ = ["camera_commands", "export_animation_html", "static_html", "visual_model"]
 
 GEOMETRIES = ("visual", "collision", "skeleton")
 """What :func:`export_animation_html` can draw."""
@@ -300,29 +300,7 @@ class _Scene:
 
     # --------------------------------------------------------------- page
     def _camera(self) -> list[dict]:
-        """Commands that frame the scene's box: centred, the camera backed off to fit it.
-
-        The viewer orbits the origin, so the scene is moved to put the box's
-        centre there; the camera stands far enough for the box's bounding
-        sphere to fit the vertical field of view.
-        """
-        low, high = np.min(self.lows, axis=0), np.max(self.highs, axis=0)
-        centre = 0.5 * (low + high)
-        radius = max(0.5 * float(np.linalg.norm(high - low)), 0.1)
-        distance = CAMERA_MARGIN * radius / np.sin(np.radians(CAMERA_FOV) / 2)
-        eye = distance * CAMERA_DIRECTION / np.linalg.norm(CAMERA_DIRECTION)
-        shift = _translation(-centre)
-        P = self.Path
-        out = [self.commands.SetTransform(shift, P(("meshcat",))).lower()]
-        floor = _translation(np.array([-centre[0], -centre[1], low[2] - centre[2]]))
-        for name in ("Grid", "Axes"):  # the floor under the feet, moved with the scene
-            out.append(self.commands.SetTransform(floor, P((name,))).lower())
-        # The camera node is rotated +90° about x: its local (x, y, z) is the world's
-        # (x, -z, y), so a world position (X, Y, Z) is (X, Z, -Y) there.
-        out.append(self.commands.SetProperty(
-            "position", [float(eye[0]), float(eye[2]), float(-eye[1])],
-            P(("Cameras", "default", "rotated", "<object>"))).lower())
-        return out
+        return camera_commands(np.min(self.lows, axis=0), np.max(self.highs, axis=0))
 
     def page(self, repetitions: int) -> str:
         cmds = self.cmds + self._camera()
@@ -330,6 +308,31 @@ class _Scene:
                                                repetitions=repetitions).lower())
         blobs = [self.umsgpack.packb(_plain(c), force_float_precision="single") for c in cmds]
         return static_html(blobs)
+
+
+def camera_commands(low: Sequence[float], high: Sequence[float]) -> list[dict]:
+    """The meshcat commands (lowered) that frame the world box ``[low, high]`` (3,) [m].
+
+    The viewer orbits the origin, so the scene (``/meshcat``) is moved to put
+    the box's centre there, the grid and axes to the box's floor; the camera
+    stands along :data:`CAMERA_DIRECTION`, far enough for the box's bounding
+    sphere to fit the vertical field of view (:data:`CAMERA_MARGIN`).
+    """
+    _, commands, _, P, _ = _meshcat()
+    low, high = np.asarray(low, float), np.asarray(high, float)
+    centre = 0.5 * (low + high)
+    radius = max(0.5 * float(np.linalg.norm(high - low)), 0.1)
+    distance = CAMERA_MARGIN * radius / np.sin(np.radians(CAMERA_FOV) / 2)
+    eye = distance * CAMERA_DIRECTION / np.linalg.norm(CAMERA_DIRECTION)
+    out = [commands.SetTransform(_translation(-centre), P(("meshcat",))).lower()]
+    floor = _translation(np.array([-centre[0], -centre[1], low[2] - centre[2]]))
+    for name in ("Grid", "Axes"):
+        out.append(commands.SetTransform(floor, P((name,))).lower())
+    # The camera node is rotated +90° about x: its local (x, y, z) is the world's
+    # (x, -z, y), so a world position (X, Y, Z) is (X, Z, -Y) there.
+    out.append(commands.SetProperty("position", [float(eye[0]), float(eye[2]), float(-eye[1])],
+                                    P(("Cameras", "default", "rotated", "<object>"))).lower())
+    return out
 
 
 def _triangles(shape) -> tuple[np.ndarray, np.ndarray]:

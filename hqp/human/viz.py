@@ -43,6 +43,10 @@ __all__ = [
     "singular_value_figure",
 ]
 
+FRAME_PADDING = 0.15
+"""Room [m] left around the joint centres when the camera frames an animation (limbs,
+hands and head reach past them)."""
+
 # A palette that stays readable in print and for colour-blind readers (Okabe-Ito).
 _COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442",
            "#000000")
@@ -404,7 +408,8 @@ def export_animation_html(robot: Robot, trajectories: Mapping[str, np.ndarray],
     the kinematic tree (one node per joint, its geometry fixed to it), so the
     animation stores only the rotations of the joints that move; the file is
     meshcat's viewer script (about 0.9 MB) plus ~0.1 MB per copy and opens
-    offline.
+    offline. The camera is fitted to every copy's joints over all frames
+    (:func:`hqp.visualize.camera_commands`).
 
     Args:
         robot: The robot (revolute joints are animated by their rotation).
@@ -442,6 +447,8 @@ def export_animation_html(robot: Robot, trajectories: Mapping[str, np.ndarray],
     children: dict[int, list[int]] = {j: [] for j in range(model.njoints)}
     for j in range(1, model.njoints):
         children[model.parents[j]].append(j)
+    lows: list[np.ndarray] = []
+    highs: list[np.ndarray] = []
     for label, qs in trajectories.items():
         qs = np.atleast_2d(np.asarray(qs, float))[::stride]
         if qs.ndim != 2 or qs.shape[1] != robot.nq:
@@ -492,11 +499,17 @@ def export_animation_html(robot: Robot, trajectories: Mapping[str, np.ndarray],
                                      model.joints[j].idx_q + model.joints[j].nq])]
         for f, q in enumerate(qs):
             pin.forwardKinematics(model, data, q)
+            joints = np.array([data.oMi[j].translation for j in range(1, model.njoints)])
+            lows.append(joints.min(axis=0) + offset - FRAME_PADDING)
+            highs.append(joints.max(axis=0) + offset + FRAME_PADDING)
             for j in animated:
                 clip = animation.AnimationFrameVisualizer(anim, nodes[j], f).get_clip()
                 quat = pin.Quaternion(data.liMi[j].rotation)
                 clip.set_property(f, "quaternion", "quaternion",
                                   [float(quat.x), float(quat.y), float(quat.z), float(quat.w)])
+    from hqp.visualize import camera_commands
+
+    cmds += camera_commands(np.min(lows, axis=0), np.max(highs, axis=0))
     cmds.append(commands.SetAnimation(anim, play=True, repetitions=repetitions).lower())
     blobs = [umsgpack.packb(_plain(c), force_float_precision="single") for c in cmds]
     html = _static_html(blobs)
