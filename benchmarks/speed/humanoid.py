@@ -22,7 +22,8 @@ posture. Each solver gets what it has of these:
   pairs and hulls (rows for the :data:`PINK_PAIRS` closest, d_min 1 cm, gain
   0.5); a row without the barrier.
 * ``placo`` (``KinematicsSolver``, driven directly: hqp's placo scheme
-  refuses multi-dof joints): feet ``add_frame_task`` hard,
+  maps no inequality task, and this row uses placo's own CoM-polygon and
+  self-collision constraints): feet ``add_frame_task`` hard,
   ``add_com_polygon_constraint`` (the same polygon and margin),
   ``add_avoid_self_collisions_constraint`` (margin 1 cm, trigger 5 cm) on
   the same pairs, with the same hulls substituted into placo's collision
@@ -595,7 +596,8 @@ def report_lines(cases: Sequence[Case]) -> list[str]:
              "projection at its start), the look-at task (0.1), PostureTask (0.03), "
              "ConfigurationLimit, and its SelfCollisionBarrier over the same pairs (rows for "
              f"the {PINK_PAIRS} closest, d_min 1 cm, gain 0.5). `placo`: KinematicsSolver "
-             "driven directly (hqp's placo scheme refuses multi-dof joints): feet frame tasks "
+             "driven directly (hqp's placo scheme maps no inequality task; placo's own "
+             "polygon and self-collision constraints here): feet frame tasks "
              "hard, `add_com_polygon_constraint` "
              "(same polygon, given clockwise as placo requires, same margin), "
              "`add_avoid_self_collisions_constraint` (margin 1 cm, trigger 5 cm; the same pairs "
