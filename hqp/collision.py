@@ -8,10 +8,15 @@ collision geometry (:attr:`hqp.Robot.collision_model`, a pinocchio
   (:class:`Witness`) of a task's pairs at the robot's last
   :meth:`hqp.Robot.update`. Every pair any task watches on a robot lives in
   one working copy of its collision model: at each update the first task
-  that asks runs one ``pinocchio.updateGeometryPlacements`` and one
-  ``pinocchio.computeDistances`` (coal, in C++) for all of them
-  (:func:`update_geometry`); a stack without collision tasks never pays for
-  it;
+  that asks runs one ``pinocchio.updateGeometryPlacements``
+  (:func:`update_geometry`), and each pair's distance is computed at most
+  once per update, when a task asks, by ``pinocchio.computeDistances``
+  (coal, in C++) over the pairs asked for; a stack without collision tasks
+  never pays for it. :meth:`PairSet.near` is the broad phase: pairs whose
+  bounding spheres (:func:`bounding_spheres`) are ``activation`` or more
+  apart are not given to coal;
+* :func:`convex_hulls` replaces meshes by their convex hulls (what
+  :meth:`hqp.Robot.from_urdf` does by default);
 * :class:`PairDistance` computes one pair's distance straight with coal (at
   placements of your own);
 * :func:`distance_jacobian` is the distance's derivative from the witness
