@@ -55,7 +55,7 @@ RECORDS = frozenset({"point", "rotation", "gaze_point"})
 * ``"gaze_point"``: :meth:`gaze_point` ``(robot) -> (3,)`` gives the gaze point.
 """
 
-PLACO_MAPPINGS = frozenset({"position", "orientation", "gaze", "joints"})
+PLACO_MAPPINGS = frozenset({"position", "orientation", "frame", "gaze", "joints"})
 """The placo task kinds a task may declare in :attr:`Task.placo_mapping`."""
 
 

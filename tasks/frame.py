@@ -47,6 +47,7 @@ class Frame(hqp.Task):
 
     name = "frame"
     dim = 6
+    placo_mapping = "frame"
     repr_fields = ("frame", "convention")
 
     def __init__(self, frame: str, target=None, *, convention: str = "world",
