@@ -277,7 +277,9 @@ def run(names: Sequence[str] = tuple(ROBOTS), *, steps: int, near: int, far: int
     Returns:
         The episodes, and per robot the watched and excluded pair counts.
     """
-    hqp.compile()  # once per install: not in the first step's time
+    from hqp.executors.compiled import compile as compile_kernels
+
+    compile_kernels()  # once per install: not in the first step's time
     episodes, pairs = [], {}
     for name in names:
         spec = ROBOTS[name]
