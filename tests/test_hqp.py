@@ -114,19 +114,22 @@ def random_start(robot, rng, outside):
 # --------------------------------------------------- equivalences (no bound active)
 @pytest.mark.parametrize("filt", FILTERS, ids=["exact", "continuous", "step"])
 def test_unbounded_hqp_equals_stack_on_random_problems(rng, filt):
-    """With no bound and W = I, hqp equals stack to 1e-8 (ranks 1..full, conflicting rows)."""
+    """With no bound and W = I, hqp equals stack to 1e-8 (ranks 1..full, conflicting rows):
+    hqp on either executor against the reference executor's stack (numpy, no shared code
+    with the compiled cascade that runs both compiled schemes)."""
     for _ in range(30):
         levels = random_levels(rng, filt=filt)
-        a = hqp.solve_levels(levels, scheme="stack").dq
-        b = hqp.solve_levels(levels, scheme="hqp").dq
-        np.testing.assert_allclose(b, a, atol=1e-8)
+        a = hqp.solve_levels(levels, scheme="stack", executor="reference").dq
+        for executor in ("compiled", "reference"):
+            b = hqp.solve_levels(levels, scheme="hqp", executor=executor).dq
+            np.testing.assert_allclose(b, a, atol=1e-8)
 
 
 def test_far_bounds_hqp_equals_stack_and_skips_every_qp(rng):
     """Bounds that are never reached change nothing: hqp equals stack and runs no QP."""
     for _ in range(20):
         levels = random_levels(rng, filt=hqp.Filter(0.3, 0.1))
-        stack = hqp.solve_levels(levels, scheme="stack").dq
+        stack = hqp.solve_levels(levels, scheme="stack", executor="reference").dq
         res = hqp.solve_levels(levels, scheme="hqp", lower=np.full(10, -1e3),
                                upper=np.full(10, 1e3))
         np.testing.assert_allclose(res.dq, stack, atol=1e-8)
@@ -153,12 +156,17 @@ def test_unbounded_hqp_equals_stack_on_the_manikin(manikin):
 
 @pytest.mark.parametrize("filt", FILTERS, ids=["exact", "continuous", "step"])
 def test_single_level_hqp_equals_global(rng, filt):
-    """With one level and no bound, hqp equals global (to 1e-8)."""
+    """With one level and no bound, hqp equals global (to 1e-8), on either executor: both
+    against ``hqp.filtered_pinv(J, filter) δX`` (paper eq. 5), which no scheme calls."""
     for _ in range(20):
         levels = random_levels(rng, dims=(7,), conflict=False, filt=filt)
-        a = hqp.solve_levels(levels, scheme="global").dq
-        b = hqp.solve_levels(levels, scheme="hqp").dq
-        np.testing.assert_allclose(b, a, atol=1e-8)
+        (lv,) = levels
+        exact = hqp.filtered_pinv(lv.J, filt) @ lv.dx
+        np.testing.assert_allclose(hqp.solve_levels(levels, scheme="global").dq, exact,
+                                   atol=1e-8)
+        for executor in ("compiled", "reference"):
+            b = hqp.solve_levels(levels, scheme="hqp", executor=executor).dq
+            np.testing.assert_allclose(b, exact, atol=1e-8)
 
 
 # ------------------------------------------------ lexicographic optimality (bounds active)

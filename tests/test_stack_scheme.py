@@ -52,6 +52,46 @@ def test_one_level_stack_equals_global(rng):
     a = hqp.solve_levels(lv, scheme="stack", W=W).dq
     b = hqp.solve_levels(lv, scheme="global", W=W).dq
     np.testing.assert_allclose(a, b, atol=1e-13)
+    # Both are the weighted, filtered pseudoinverse (paper eq. 5), which no scheme calls.
+    np.testing.assert_allclose(a, hqp.filtered_pinv(lv[0].J, lv[0].filter, W) @ lv[0].dx,
+                               atol=1e-12)
+
+
+def conflicting_levels(rng, n=9):
+    """Two levels that cannot both be met: level 2 asks other values of level 1's rows.
+
+    Level 1: 3 rows; level 2: two of level 1's rows (mixed) plus one row of its own,
+    asking targets that differ from level 1's. Whatever the order, only the level with
+    priority gets its rows.
+    """
+    J1 = rng.normal(size=(3, n))
+    J2 = np.vstack([rng.normal(size=(2, 3)) @ J1, rng.normal(size=(1, n))])
+    return [hqp.LevelProblem(J1, rng.normal(size=3)), hqp.LevelProblem(J2, rng.normal(size=3))]
+
+
+@pytest.mark.parametrize("scheme", ["stack", "hqp"])
+@pytest.mark.parametrize("executor", ["compiled", "reference"])
+def test_the_higher_of_two_conflicting_levels_wins(rng, scheme, executor):
+    """Conflicting levels: the higher one achieves what it achieves alone (1e-10; met
+    exactly when it fits the bounds), the lower one only what is left, and swapping the
+    two swaps who wins — with and without a filter, and (hqp) under joint bounds."""
+    n = 9
+    for trial in range(10):
+        filt = hqp.Filter() if trial % 2 == 0 else hqp.Filter(0.05, 0.01)
+        one, two = conflicting_levels(rng, n)
+        one, two = (hqp.LevelProblem(lv.J, lv.dx, filter=filt) for lv in (one, two))
+        bounds = {}
+        if scheme == "hqp":
+            free = hqp.solve_levels([one], "stack", executor="reference").dq
+            half = np.abs(free) + rng.uniform(0.05, 0.2, n)  # level 1 alone fits
+            bounds = {"lower": -half, "upper": half}
+        for first, second in ((one, two), (two, one)):
+            alone = hqp.solve_levels([first], scheme, executor=executor, **bounds).dq
+            res = hqp.solve_levels([first, second], scheme, executor=executor, **bounds)
+            if first is one:
+                np.testing.assert_allclose(first.J @ res.dq, first.dx, atol=1e-10)
+            np.testing.assert_allclose(first.J @ res.dq, first.J @ alone, atol=1e-10)
+            assert res.levels[1].residual > 1e-3  # the conflict is real
 
 
 def test_rank_deficient_and_repeated_levels(rng):

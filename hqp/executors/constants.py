@@ -23,7 +23,11 @@ ACTIVE_SET_ITERATIONS = 6
 """Working-set changes the compiled active-set QP may make before the QP
 back-end takes over."""
 
-ACTIVE_SET_TOLERANCE = 1e-9
+POLISH_ITERATIONS_PER_ROW = 6
+"""KKT systems per QP row of the primal active set that polishes a QP
+back-end's answer when its active rows are degenerate (a finite cap)."""
+
+ACTIVE_SET_TOLERANCE = 1e-12
 """Primal and dual tolerance of a KKT-verified active-set solution."""
 
 NULL_DAMPING = 1e-3
@@ -41,6 +45,11 @@ PROXIMAL_ITERATIONS = 30
 
 PROXIMAL_TOLERANCE = 1e-13
 """Step between two proximal iterates [rad] below which they have converged."""
+
+NNLS_ITERATIONS_PER_ROW = 3
+"""Iteration cap of one non-negative least-squares solve of the implicit-
+equality search, per candidate row (scipy's own default, made explicit);
+at the cap the row is not shown locked and stays in the back-end's QP."""
 
 QP_RELAXATION = 1e-7
 """Slack the QP back-end path adds to both sides of each row (back-ends

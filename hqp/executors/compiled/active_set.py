@@ -56,15 +56,37 @@ def initial_working_set(lo, hi, movable, guess, W):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _lu_solve(A, perm, b):
+    """Solve with the factors of :func:`_solve_dense` (``A`` holds L below, U on and above)."""
+    n = A.shape[0]
+    x = np.empty(n)
+    for i in range(n):
+        x[i] = b[perm[i]]
+    for c in range(n):
+        for r in range(c + 1, n):
+            x[r] -= A[r, c] * x[c]
+    for c in range(n - 1, -1, -1):
+        acc = x[c]
+        for j in range(c + 1, n):
+            acc -= A[c, j] * x[j]
+        x[c] = acc / A[c, c]
+    return x
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _solve_dense(K, rhs, pivot_tolerance):
     """Solve ``K x = rhs`` (square) by Gaussian elimination with partial pivoting.
+
+    One step of iterative refinement follows (the residual of the first
+    solution solved with the same factors): KKT systems of ill-scaled levels
+    reach condition numbers of 1e9, where the plain solution is off by 1e-9.
 
     Returns ``(x, ok)``; ``ok`` is False when a pivot falls below
     ``pivot_tolerance`` times the largest entry (K singular, or nearly).
     """
     n = K.shape[0]
     A = K.copy()
-    b = rhs.copy()
+    perm = np.arange(n)
     scale = 0.0
     for i in range(n):
         for j in range(n):
@@ -76,24 +98,29 @@ def _solve_dense(K, rhs, pivot_tolerance):
             if abs(A[r, c]) > abs(A[piv, c]):
                 piv = r
         if abs(A[piv, c]) <= floor:
-            return b, False
+            return rhs.copy(), False
         if piv != c:
             for j in range(n):
                 A[c, j], A[piv, j] = A[piv, j], A[c, j]
-            b[c], b[piv] = b[piv], b[c]
+            perm[c], perm[piv] = perm[piv], perm[c]
         inv = 1.0 / A[c, c]
         for r in range(c + 1, n):
             f = A[r, c] * inv
+            A[r, c] = f
             if f != 0.0:
-                for j in range(c, n):
+                for j in range(c + 1, n):
                     A[r, j] -= f * A[c, j]
-                b[r] -= f * b[c]
-    for c in range(n - 1, -1, -1):
-        acc = b[c]
-        for j in range(c + 1, n):
-            acc -= A[c, j] * b[j]
-        b[c] = acc / A[c, c]
-    return b, True
+    x = _lu_solve(A, perm, rhs)
+    res = rhs.copy()
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += K[i, j] * x[j]
+        res[i] -= acc
+    dx = _lu_solve(A, perm, res)
+    for i in range(n):
+        x[i] += dx[i]
+    return x, True
 
 
 @nb.njit(cache=True, error_model="numpy")

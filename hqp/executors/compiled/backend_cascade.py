@@ -27,6 +27,8 @@ from hqp.executors.constants import (
     ACTIVE_TOLERANCE,
     CLIP_TOLERANCE,
     FEASIBILITY_TOLERANCE,
+    NNLS_ITERATIONS_PER_ROW,
+    POLISH_ITERATIONS_PER_ROW,
     PROXIMAL_ITERATIONS,
     PROXIMAL_TOLERANCE,
     QP_RELAXATION,
@@ -159,6 +161,11 @@ class Cascade:
             u, w, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, J_I, lo_I, hi_I)
             if P is not None:
                 u, w = self._proximal(H, g, P, M, m_lo, m_hi, J_I, lo_I, hi_I, u, w)
+            if ineq.any():
+                u, w = self._least_norm_point(u, M, m_lo, m_hi, Vt[:rank],
+                                              _kernel(np.vstack([A_e, J_I]))
+                                              if self.null_damping > 0.0 else np.zeros((r, 0)),
+                                              J_I, lo_I, hi_I)
             skipped = False
         self.y = self.y + self.Z @ u
         self.reached = True
@@ -227,19 +234,28 @@ class Cascade:
             tie-break curvature (None otherwise).
         """
         H = A_e.T @ A_e
-        if p:
-            Vp = Vt[:p].T
-            H += (Vp * alpha2) @ Vp.T
+        if rank:
+            # The filter on the directions with σ > RANK_TOLERANCE only: a zero
+            # singular value's direction is an arbitrary one of the kernel,
+            # where D is undefined and the level's cost is μ alone.
+            Vr = Vt[:rank].T
+            H += (Vr * alpha2[:rank]) @ Vr.T
         # Damp only directions that move none of this level's rows: they cost
         # the level nothing, and left free a strict hierarchy spends any
         # amount of joint motion there for a marginal gain once bounds are
         # active. Inequality rows are excluded so slacks stay exact.
         N = Vt[rank:].T if rows_all is None else _kernel(rows_all)
         H += self.null_damping * (N @ N.T)
-        if not self.exact:
-            return H, None
         N_e = Vt[rank:].T
-        P = N_e @ N_e.T
+        if self.exact:
+            P = N_e @ N_e.T
+        elif rows_all is not None:
+            # Directions that move only inequality rows have no curvature (the
+            # slacks absorb them): the tie-break there, moved off by the
+            # proximal iterations, makes each QP regular and its answer exact.
+            P = N_e @ N_e.T - N @ N.T
+        else:
+            return H, None
         return H + TIE_BREAK * P, P
 
     def _proximal(self, H, g, P, M, lo, hi, J_I, lo_I, hi_I, u, w):
@@ -266,6 +282,45 @@ class Cascade:
             if change <= PROXIMAL_TOLERANCE * (1.0 + size):
                 break
         return u, w
+
+    def _least_norm_point(self, u, M, lo, hi, Vf, N, J_I, lo_I, hi_I):
+        """The least-norm step among the level's optima, from the optimum ``u``.
+
+        A level with inequality rows has many optima (moving its rows inside
+        their bands costs nothing); its point is the least-norm one, so that
+        the levels below (their filter and μ act on their own step from it)
+        do not depend on how the QP was solved: ``min ½‖u‖²`` with the frozen
+        coordinates ``Vfᵀu``, the μ-damped ones ``Nᵀu`` and the slacks fixed
+        (the reference executor's rule). Keeps ``u`` when the compiled active
+        set does not verify.
+
+        Returns:
+            ``(u, w*)``.
+        """
+        v = J_I @ u
+        w = v - np.clip(v, lo_I, hi_I)
+        if self.reached:
+            lo, hi = _widened(lo, hi)
+        fixed = np.vstack([Vf, N.T])
+        f = fixed @ u
+        M2 = np.ascontiguousarray(np.vstack([M, fixed, J_I]))
+        lo2 = np.concatenate([lo, f, lo_I + w])
+        hi2 = np.concatenate([hi, f, hi_I + w])
+        r = u.shape[0]
+        x = M2 @ u
+        W = np.zeros(M2.shape[0], dtype=np.int8)
+        W[x <= lo2 + CLIP_TOLERANCE] = -1
+        W[(x >= hi2 - CLIP_TOLERANCE) | (lo2 == hi2)] = 1
+        ok, u2, _ = active_set_qp(np.eye(r), np.zeros(r), M2, lo2, hi2, W,
+                                  POLISH_ITERATIONS_PER_ROW * M2.shape[0], ACTIVE_SET_TOLERANCE)
+        if not ok:
+            W = np.where(lo2 == hi2, 1, 0).astype(np.int8)
+            ok, u2, _ = primal_active_set_qp(np.eye(r), np.zeros(r), M2, lo2, hi2, u, W,
+                                             POLISH_ITERATIONS_PER_ROW * M2.shape[0],
+                                             ACTIVE_SET_TOLERANCE)
+        if not ok or not np.all(np.isfinite(u2)):
+            return u, w
+        return u2, w
 
     def regularize(self, index: int) -> LevelReport:
         """Last level: min ½‖y‖² over the remaining freedom."""
@@ -534,7 +589,11 @@ def _locked_rows(A: np.ndarray) -> np.ndarray:
             continue
         unknown[i] = False
         others = np.flatnonzero(candidate & (np.arange(k) != i))
-        y, distance = nnls(A[others].T, -A[i])
+        try:
+            y, distance = nnls(A[others].T, -A[i],
+                               maxiter=NNLS_ITERATIONS_PER_ROW * max(others.size, 1))
+        except RuntimeError:  # iteration cap: not shown locked, the back-end gets the row
+            continue
         if distance <= LOCK_RESIDUAL:
             used = others[y > LOCK_RESIDUAL]  # rounding leaves ~1e-17 on unused rows
             locked[i] = True
@@ -569,9 +628,20 @@ def _polish(H, g, M, lo, hi, J_I, lo_I, hi_I, u, w, iterations):
     W = np.zeros(M.shape[0], dtype=np.int8)
     W[v <= lo + CLIP_TOLERANCE] = -1
     W[(v >= hi - CLIP_TOLERANCE) | (lo == hi)] = 1
-    ok, x_new, _ = active_set_qp(np.ascontiguousarray(H), np.ascontiguousarray(g),
-                                 np.ascontiguousarray(M), lo, hi, W, max(iterations, 6) + 4,
+    H, g, M = np.ascontiguousarray(H), np.ascontiguousarray(g), np.ascontiguousarray(M)
+    ok, x_new, _ = active_set_qp(H, g, M, lo, hi, W, max(iterations, 6) + 4,
                                  ACTIVE_SET_TOLERANCE)
+    if not ok and np.all(lo[:M.shape[0] - k] <= 0.0) and np.all(hi[:M.shape[0] - k] >= 0.0):
+        # The answer's active rows are degenerate (more tight rows than
+        # freedom, so the KKT system of all of them is inconsistent): the
+        # primal active set from the level's start u = 0 (feasible: the
+        # levels above reached it), the slacks of u = 0 in closed form. Its
+        # step length keeps the working set independent.
+        x0 = np.concatenate([np.zeros(r), -np.clip(0.0, lo_I, hi_I)])
+        W = np.where(lo == hi, 1, 0).astype(np.int8)
+        ok, x_new, _ = primal_active_set_qp(H, g, M, lo, hi, x0, W,
+                                            POLISH_ITERATIONS_PER_ROW * M.shape[0],
+                                            ACTIVE_SET_TOLERANCE)
     if not ok or not np.all(np.isfinite(x_new)):
         return None
     return x_new[:r], x_new[r:]

@@ -373,14 +373,16 @@ def cascade(J, dx, spec, S, Sinv, z, lb, ub, regularize, mu, guess, max_iter, ou
         if bounded:
             step = S @ y_new if metric else y_new
             if not _in_bounds(step, lb, ub, FEASIBILITY_TOLERANCE):
-                # The level's QP: ½‖A δ − res‖² + ½ δᵀ(V_p α² V_pᵀ + μ (P − V_r V_rᵀ))δ
+                # The level's QP: ½‖A δ − res‖² + ½ δᵀ(V_r α² V_rᵀ + μ (P − V_r V_rᵀ))δ
                 # over δ in the range of P (the equality rows V_bᵀδ = 0). There
                 # μ P acts as μ I: the term −μ V_b V_bᵀ vanishes on the feasible
-                # set, so it is left out.
+                # set, so it is left out. The filter acts on the r_i directions
+                # with σ > RANK_TOLERANCE only: the direction of a zero singular
+                # value is an arbitrary one of the kernel, where D is undefined
+                # and the level's cost is μ alone (as in the reference).
                 H = A.T @ A
-                for j in range(p):
-                    a2 = alpha2[i, j]
-                    wj = a2 - tie if j < r_i else a2
+                for j in range(r_i):
+                    wj = alpha2[i, j] - tie
                     for t in range(n):
                         vt = V[t, j] * wj
                         if vt != 0.0:

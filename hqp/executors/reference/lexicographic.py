@@ -35,7 +35,11 @@ in the analytic stack: its pairing with a direction of ``u`` is arbitrary (any
 orthonormal basis of a zero singular value's space serves), so ``D`` is not
 defined there; the level's cost ignores it and the lower levels keep it.
 ``μ`` only picks the level's point; what is carried down is what the level
-achieved on its rows.
+achieved on its rows. A level with inequality rows has many optima (moving
+its rows inside their bands costs nothing); its point is the least-norm
+step ``u`` among them (frozen coordinates, μ-damped ones and slacks fixed),
+so that the levels below, whose filter and μ act on their own step from
+this point, have one answer.
 
 Each level first tries the unconstrained optimum (the analytic stack's
 filtered step); it is the answer when it meets the box and the carried rows.
@@ -436,6 +440,11 @@ class _Cascade:
             x0 = np.concatenate([u0, v0 - np.clip(v0, lo_I, hi_I)])
             x, status, iters = active_set_qp(R, b, GG, LL, HH, x0)
             u, w = x[:r], x[r:]
+            if m_I:
+                u, w, more = _least_norm_point(u, G, lo, hi, Vt[:p][frozen],
+                                               N if self.mu > 0.0 else np.zeros((r, 0)),
+                                               M_I, lo_I, hi_I)
+                iters += more
         elif not r and m_I:
             w = -np.clip(np.zeros(m_I), lo_I, hi_I)  # u = 0: the slacks in closed form
         self.y = self.y + Z @ u
@@ -471,6 +480,32 @@ class _Cascade:
                                   "every iterate is feasible)", level=0,
                                   status="bound violation")
         return np.clip(dq, self.lb, self.ub)
+
+
+def _least_norm_point(u, G, lo, hi, Vf, N, M_I, lo_I, hi_I):
+    """The least-norm step among a level's optima, from one optimum ``u``.
+
+    With inequality rows a level's optimum is not unique: a step that moves
+    its inequality rows inside their bands costs nothing. Its optimal set is
+    ``{u feasible : Vfᵀu = Vfᵀu*, Nᵀu = Nᵀu*, excess of M_I u = w*}`` (the
+    frozen coordinates, the μ-damped ones and the slacks are unique); the
+    level's point is the least-norm ``u`` in it, so that the levels below
+    (whose filter and μ act on their own step from this point) do not depend
+    on how the QP was solved.
+
+    Returns:
+        ``(u, w*, iterations)``.
+    """
+    v = M_I @ u
+    w = v - np.clip(v, lo_I, hi_I)
+    fixed = np.vstack([Vf, N.T])
+    f = fixed @ u
+    G2 = np.vstack([G, fixed, M_I])
+    lo2 = np.concatenate([lo, f, lo_I + w])
+    hi2 = np.concatenate([hi, f, hi_I + w])
+    r = u.shape[0]
+    x, _, iters = active_set_qp(np.eye(r), np.zeros(r), G2, lo2, hi2, u)
+    return x, w, iters
 
 
 # -------------------------------------------------------------------- helpers
