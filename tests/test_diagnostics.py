@@ -21,7 +21,8 @@ def _conflict_levels(rng: np.random.Generator) -> list[hqp.LevelProblem]:
     return [hqp.LevelProblem(J1, dx1, name="a"), hqp.LevelProblem(J2, dx2, name="b")]
 
 
-def _reach(manikin: hqp.Robot, executor: str, null_damping: float = 1e-3, steps: int = 100):
+def _reach(manikin: hqp.Robot, executor: str, null_damping: float = 1e-3, steps: int = 100,
+           filter: hqp.Filter | None = None):
     """Step toward a hand target 1.2 m in front of the shoulder (out of reach)."""
     q = hqp.manikin_rest_configuration(manikin)
     manikin.update(q)
@@ -32,7 +33,7 @@ def _reach(manikin: hqp.Robot, executor: str, null_damping: float = 1e-3, steps:
     gaze = hqp.make_task("gaze", "head", target=target, label="head gaze")
     posture = hqp.make_task("posture", target=q.copy(), gain=0.1)
     scheme = hqp.make_scheme("hqp", manikin, hqp.Stack([[gaze], [hand], [posture]]),
-                             executor=executor, null_damping=null_damping)
+                             executor=executor, null_damping=null_damping, filter=filter)
     for _ in range(steps):
         result = scheme.step(q)
         q = manikin.integrate(q, result.dq)
@@ -72,7 +73,7 @@ def test_the_elbow_limit_blocks_an_out_of_reach_hand(manikin, executor):
 
 def test_without_free_motion_damping_the_blockers_balance_the_gradient_exactly(manikin):
     unmet = 0
-    for result in _reach(manikin, "reference", null_damping=0.0, steps=60):
+    for result in _reach(manikin, "reference", null_damping=0.0, steps=60, filter=hqp.Filter()):
         for lv in hqp.diagnose(result).levels[:2]:
             if not lv.met:
                 unmet += 1

@@ -135,3 +135,22 @@ def test_every_path_equals_the_reference_with_inequality_rows():
     for trial in range(150):
         levels, W, lower, upper = random_problem(rng, trial, inequality=0.25)
         _check_paths(levels, W, lower, upper, trial, worst)
+
+
+def test_compiled_steps_stay_within_the_work_bound():
+    """The KKT systems a compiled step reports never exceed ``step_work_bound`` (every
+    loop of the step is capped; the bound is what a step-level budget can rely on)."""
+    from hqp.executors.budget import step_work_bound
+
+    rng = np.random.default_rng(10)
+    for trial in range(60):
+        levels, W, lower, upper = random_problem(rng, trial, inequality=0.25)
+        for mu in (1e-3, 0.0):
+            res = hqp.solve_levels(levels, "hqp", W, lower, upper, null_damping=mu)
+            if res.levels and res.levels[0].status.startswith(("active set", "unconstrained")):
+                used = sum(lv.iterations for lv in res.levels)
+                used += res.extras["regularization"].iterations
+                n_ineq = sum(lv.dim for lv in levels if lv.lower is not None)
+                bound = step_work_bound(levels[0].J.shape[1], len(levels), n_ineq,
+                                        null_damping=mu)
+                assert used <= bound.kkt_systems, (trial, used, bound)

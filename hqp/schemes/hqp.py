@@ -57,6 +57,7 @@ from hqp.executors.compiled.hqp import NO_WARM_START, HqpWarmStart
 from hqp.executors.compiled.hqp import solve_hqp as _compiled
 from hqp.executors.constants import ACTIVE_SET_ITERATIONS, NULL_DAMPING
 from hqp.executors.reference.hqp import solve_hqp as _reference
+from hqp.filtering import Filter
 from hqp.limits import DEFAULT_LIMIT_GAIN, DEFAULT_MAX_JOINT_STEP
 from hqp.problem import StepProblem, StepResult
 from hqp.qp import QpBackend, available_backends, make_backend
@@ -71,6 +72,16 @@ equality search of the QP back-end path) and qpsolvers:proxqp on 67; the
 median step times of the back-ends are within 4 %. qpsolvers:daqp ties with
 daqp on every count and was 1 % faster in the last run, within the noise of
 the medians: daqp itself is kept, one dependency less (docs/decisions.md)."""
+
+DEFAULT_FILTER = Filter(0.1, 0.1)
+"""The filter of the levels that set none (robot-level schemes): continuous,
+ε = λ_max = 0.1. Without it a near-singular lower level (σ → 0 of its
+projected Jacobian) asks for joint steps up to the trust region (and beyond,
+on continuous joints) whose second-order effect moves the met levels above it:
+on panda, xarm7, ur5 and kinova, a hand 3 mm from its target ended up to
+9 cm off after one step (5 of 120 steps on kinova beyond 1 cm); with this
+filter none beyond 1 cm and more progress of the lower level
+(docs/decisions.md). ``filter=hqp.Filter()`` asks for none."""
 
 DEFAULT_FALLBACK: tuple[str, ...] = ("daqp", "proxsuite")
 """The back-ends tried after the scheme's own when a level's QP fails, in
@@ -183,7 +194,8 @@ class HqpScheme(Scheme):
             allowed at any level.
         W: Joint-space metric of the filter and of the last (regularisation)
             level (see :class:`~hqp.schemes.stack.StackScheme`).
-        filter: Default filter for levels that set none.
+        filter: Default filter for levels that set none; None for
+            :data:`DEFAULT_FILTER`, ``hqp.Filter()`` for none.
         limit_gain: ``k_lim`` in (0, 1] of the joint-position bounds.
         dt: Time step [s]; when set, joint speed limits ``|δq| ≤ v_max dt``
             apply too (and acceleration limits with ``a_max``).
@@ -241,7 +253,8 @@ class HqpScheme(Scheme):
         if null_space is not None:
             raise InvalidInputError("the hqp scheme takes no null_space term; put a posture "
                                     "task in the last level instead")
-        super().__init__(robot, stack, W=W, filter=filter, executor=executor)
+        super().__init__(robot, stack, W=W, filter=DEFAULT_FILTER if filter is None else filter,
+                         executor=executor)
         if robot is not None:
             self.set_step_limits(limit_gain=limit_gain, dt=dt, v_max=v_max, a_max=a_max,
                                  max_joint_step=max_joint_step)
