@@ -24,7 +24,7 @@ import itertools
 import numpy as np
 
 RANK_TOL = 1e-9
-FEAS = 1e-10
+FEAS = 1e-12
 
 
 def _kernel(A: np.ndarray, n: int) -> np.ndarray:
