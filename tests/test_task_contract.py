@@ -4,6 +4,7 @@ robots, and a deliberately wrong plugin that it must catch."""
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import hqp
@@ -162,3 +163,32 @@ def test_wrong_shapes_are_reported(manikin):
 
     with pytest.raises(TaskContractError, match="'shapes'.*expected"):
         check_task(Narrow(), manikin)
+
+
+@pytest.mark.parametrize("robot_name", ["ur5", "panda"])
+def test_translation_compute_into_equals_pinocchio_directly(robot_name, request, rng):
+    """compute_into of a TCP translation against pinocchio itself (not against compute,
+    which the frame tasks implement with compute_into): e = p_tcp − p*, J = J_v − [R o]× J_ω
+    in world-aligned axes, to 1e-12, into strided views of a larger buffer."""
+    robot = request.getfixturevalue(robot_name)
+    model = robot.model
+    frame = "tool0" if robot_name == "ur5" else "panda_hand"
+    fid = model.getFrameId(frame)
+    offset, target = rng.uniform(-0.05, 0.05, 3), rng.uniform(-0.5, 0.5, 3)
+    task = hqp.make_task("translation", frame, target=target, offset=offset)
+    task.bind(robot)
+    data = model.createData()
+    for _ in range(5):
+        q = robot.random_configuration(rng)
+        robot.update(q)
+        e_all, J_all = np.zeros(7), np.zeros((7, robot.nv))
+        task.compute_into(robot, e_all[2:5], J_all[2:5])
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        M = data.oMf[fid]
+        J6 = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        r = M.rotation @ offset
+        skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+        np.testing.assert_allclose(e_all[2:5], M.translation + r - target, atol=1e-12)
+        np.testing.assert_allclose(J_all[2:5], J6[:3] - skew @ J6[3:], atol=1e-12)
+        assert not e_all[:2].any() and not e_all[5:].any() and not J_all[:2].any()
