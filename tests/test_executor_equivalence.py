@@ -25,7 +25,13 @@ PATHS = {
     "back-end path": {"active_set": False},
     "daqp": {"active_set": False, "backend": "daqp", "fallback": ()},
     "proxsuite": {"active_set": False, "backend": "proxsuite", "fallback": ("daqp",)},
+    "qpsolvers:daqp": {"active_set": False, "backend": "qpsolvers:daqp", "fallback": ()},
+    "qpsolvers:proxqp": {"active_set": False, "backend": "qpsolvers:proxqp",
+                         "fallback": ("daqp",)},
 }
+"""The paths checked. proxsuite and qpsolvers' proxqp get daqp as their fallback, as the
+default chain gives one: alone they report some of these QPs infeasible (proxsuite 1 of
+150, proxqp 11 of 100), a failure of theirs that the step reports as "degraded"."""
 
 
 def random_problem(rng, trial, n_range=(4, 10), inequality=0.0, levels=(1, 5)):
