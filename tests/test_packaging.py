@@ -24,17 +24,23 @@ def distribution() -> metadata.Distribution:
     return installed[0]
 
 
-def test_top_level_packages_are_exactly_hqp_and_its_two_namespaced_folders():
-    """The installed distribution provides hqp, hqp_tasks and hqp_benchmarks, and no
-    top-level ``tasks`` or ``benchmarks`` that would collide with other projects."""
+def test_top_level_packages_are_exactly_hqp_and_its_two_namespaced_folders(tmp_path):
+    """The installation provides hqp, hqp_tasks and hqp_benchmarks, and no top-level
+    ``tasks``, ``benchmarks`` (or any other folder of the checkout) that would collide
+    with other projects: checked by importing, from outside the checkout."""
+    folders = sorted(p.name for p in REPO.iterdir()
+                     if p.is_dir() and not p.name.startswith(".") and p.name.isidentifier())
+    candidates = sorted(TOP_LEVEL | set(folders))
+    code = ("import importlib.util, sys; "
+            f"print(sorted(n for n in {candidates!r} if importlib.util.find_spec(n)))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, check=True,
+                         capture_output=True, text=True).stdout.strip()
+    assert out == repr(sorted(TOP_LEVEL)), f"importable top-level names: {out}"
     dist = distribution()
-    text = dist.read_text("top_level.txt")
-    if text is not None:
-        top = {line.strip() for line in text.splitlines() if line.strip()}
-    else:  # no top_level.txt: derive it from the RECORD
-        top = {Path(str(f)).parts[0] for f in dist.files or []
-               if str(f).endswith(".py") and "/" in str(f)}
-    assert top == TOP_LEVEL, f"installed top-level packages: {sorted(top)}"
+    installed = {Path(str(f)).parts[0] for f in dist.files or []
+                 if "/" in str(f) and not str(f).startswith("..")
+                 and ".dist-info" not in str(f) and "__pycache__" not in str(f)}
+    assert installed <= TOP_LEVEL, f"the installation writes {sorted(installed)}"
 
 
 def test_every_subpackage_is_installed():

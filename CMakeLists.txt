@@ -1,0 +1,51 @@
+# The native executor: header-only C++17 on Eigen in hqp/executors/native/src/,
+# one nanobind binding file, built by scikit-build-core at pip install.
+cmake_minimum_required(VERSION 3.18...3.31)
+project(hqp_native LANGUAGES NONE)
+
+# A missing compiler is the one failure a user can meet here: say what to install.
+include(CheckLanguage)
+check_language(CXX)
+if(NOT CMAKE_CXX_COMPILER)
+  message(FATAL_ERROR
+    "hqp needs a C++17 compiler to build its native executor, and none was found.\n"
+    "Install one and run pip again: Debian/Ubuntu `sudo apt install g++`, "
+    "Fedora `sudo dnf install gcc-c++`, macOS `xcode-select --install`, "
+    "Windows the Visual Studio Build Tools (C++ workload). "
+    "A compiler elsewhere on the machine can be named with CXX=/path/to/c++.")
+endif()
+enable_language(CXX)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+
+if(NOT SKBUILD)
+  message(WARNING "Build hqp with pip (pip install -e .), which runs scikit-build-core.")
+endif()
+
+find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
+
+# nanobind's CMake package and Eigen's (from the cmeel-eigen wheel, under
+# <site-packages>/cmeel.prefix) live in the build environment.
+execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+                OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT
+                COMMAND_ERROR_IS_FATAL ANY)
+execute_process(COMMAND "${Python_EXECUTABLE}" -m cmeel cmake
+                OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE HQP_CMEEL_PREFIXES
+                COMMAND_ERROR_IS_FATAL ANY)
+if(NOT WIN32)
+  string(REPLACE ":" ";" HQP_CMEEL_PREFIXES "${HQP_CMEEL_PREFIXES}")
+endif()
+list(APPEND CMAKE_PREFIX_PATH ${HQP_CMEEL_PREFIXES})
+find_package(nanobind CONFIG REQUIRED)
+find_package(Eigen3 3.4 CONFIG REQUIRED NO_MODULE)
+
+set(HQP_SRC "${CMAKE_CURRENT_SOURCE_DIR}/hqp/executors/native/src")
+nanobind_add_module(_core NB_STATIC "${HQP_SRC}/bindings.cpp")
+target_include_directories(_core PRIVATE "${HQP_SRC}")
+target_link_libraries(_core PRIVATE Eigen3::Eigen)
+# -O2 (not CMake's Release -O3): as fast here and quicker to compile on small machines.
+if(NOT MSVC)
+  target_compile_options(_core PRIVATE -O2)
+endif()
+install(TARGETS _core LIBRARY DESTINATION hqp/executors/native)
