@@ -1,9 +1,12 @@
-"""The two executors of every built-in scheme.
+"""The three executors of every built-in scheme.
 
 ``"compiled"`` (the default) runs a step's cascade in numba-compiled code,
-with the QP back-ends for what its active set cannot settle; ``"reference"``
-is numpy written from the mathematics and, for ``hqp``, exact. They share no
-code, so each checks the other (``tests/test_executors.py``); their
+with the QP back-ends for what its active set cannot settle; ``"native"`` runs
+it in C++ compiled at install (:mod:`hqp.executors.native`: for ``hqp`` the
+reference's exact mathematics, the QP back-ends only where its active set hits
+its cap); ``"reference"`` is numpy written from the mathematics and, for
+``hqp``, exact. They share no code, so each checks the others
+(``tests/test_executors.py``, ``tests/test_native_executor.py``); their
 tolerances are all in :mod:`hqp.executors.constants`. A filter profile without
 a compiled form runs on the reference executor, and the result says so
 (``StepResult.executor``).
@@ -13,7 +16,7 @@ from __future__ import annotations
 
 from hqp.errors import InvalidInputError
 
-EXECUTORS = ("compiled", "reference")
+EXECUTORS = ("compiled", "native", "reference")
 """The executor names a built-in scheme accepts."""
 
 
@@ -25,5 +28,6 @@ def check_executor(name: str) -> str:
     """
     if name not in EXECUTORS:
         raise InvalidInputError(f"executor {name!r} is not one of {list(EXECUTORS)}; "
-                                "'compiled' is the fast default, 'reference' the numpy check")
+                                "'compiled' is the default, 'native' the C++ core, "
+                                "'reference' the numpy check")
     return name

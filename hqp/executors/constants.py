@@ -50,3 +50,44 @@ ACTIVE_TOLERANCE = FEASIBILITY_TOLERANCE
 """A row whose bound lies within this of the current point counts as active
 when looking for implicit equalities (QP back-end path)."""
 
+
+# The exact solver: the reference executor's lexicographic QP and the native
+# executor's, which follows it step for step. Relative values scale with the
+# problem's own sizes (``1 +`` the bounds, the iterate, the cost).
+
+EXACT_FEASIBILITY_TOLERANCE = 1e-12
+"""Relative violation under which a point counts as meeting a row: rounding, never more."""
+
+EXACT_CLIP_TOLERANCE = 1e-10
+"""Largest relative box violation of the final δq clipped as rounding noise
+(beyond it the exact solver reports a bug: every iterate is feasible)."""
+
+EXACT_STEP_TOLERANCE = 1e-12
+"""A subspace step shorter than this (relative) is zero: the point is the
+subspace minimum and the multipliers decide."""
+
+EXACT_DUAL_TOLERANCE = 1e-12
+"""A multiplier below ``-EXACT_DUAL_TOLERANCE`` (relative) is negative."""
+
+LSTSQ_RCOND = 1e-12
+"""Relative cut-off of the exact solver's minimum-norm least-squares solves."""
+
+EXACT_ITERATIONS_PER_ROW = 50
+"""Iteration cap of one exact QP: ``EXACT_ITERATIONS_PER_ROW × (rows + variables) + 100``."""
+
+ZERO_ROW_TOLERANCE = 1e-14
+"""A constraint row whose norm is below this times the largest row's (or 1) is dropped."""
+
+INDEPENDENT_ROW_TOLERANCE = 1e-10
+"""Smallest singular value of the equality rows kept in the first working set
+(a row that brings it below is dependent and left out)."""
+
+WORKING_RANK_TOLERANCE = 1e-12
+"""Singular values of the working rows above this span them (the rest is the
+subspace the step moves in)."""
+
+BLOCKING_DIRECTION_TOLERANCE = 1e-12
+"""A row blocks a step p only when ``|G p|`` exceeds this times ``‖p‖``."""
+
+TIE_TOLERANCE = 1e-12
+"""Relative slack under which two blocking rows tie (Bland's rule picks the first)."""

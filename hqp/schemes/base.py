@@ -140,8 +140,8 @@ class Scheme(abc.ABC):
             joint weights (nv,) or a symmetric positive-definite (nv, nv).
         filter: Default filter for levels that set none.
         null_space: Optional null-space term ``(robot, q) -> z``.
-        executor: ``"compiled"`` (default) or ``"reference"`` (numpy, the
-            check); schemes without executors ignore it.
+        executor: ``"compiled"`` (default), ``"native"`` (the C++ core) or
+            ``"reference"`` (numpy, the check); schemes without executors ignore it.
 
     Step limits. Every scheme on a robot holds :attr:`step_bounds`, the
     joint step bounds of :class:`hqp.StepBounds` (position, speed with

@@ -20,7 +20,7 @@ def solve_global(problem: StepProblem, filter: Filter | None = None,
     Args:
         problem: The step (its level structure is ignored: no priorities).
         filter: The single filter; the first level's when None.
-        executor: ``"compiled"`` or ``"reference"``.
+        executor: ``"compiled"``, ``"native"`` or ``"reference"``.
     """
     merged = problem.merged(filter)
     result = solve_stack(merged, executor=executor)
@@ -38,7 +38,8 @@ class GlobalScheme(Scheme):
         filter: The single filter (one threshold for all singular values);
             defaults to the first level's filter.
         null_space: Optional null-space term ``(robot, q) -> z``.
-        executor: ``"compiled"`` (default) or ``"reference"``.
+        executor: ``"compiled"`` (default), ``"native"`` (the C++ core) or
+            ``"reference"``.
 
     Raises:
         UnsupportedTaskError: The stack holds an inequality task.

@@ -56,6 +56,7 @@ from hqp.errors import InvalidInputError
 from hqp.executors.compiled.hqp import NO_WARM_START, HqpWarmStart
 from hqp.executors.compiled.hqp import solve_hqp as _compiled
 from hqp.executors.constants import ACTIVE_SET_ITERATIONS, NULL_DAMPING
+from hqp.executors.native import solve_hqp as _native
 from hqp.executors.reference.hqp import solve_hqp as _reference
 from hqp.limits import DEFAULT_LIMIT_GAIN, DEFAULT_MAX_JOINT_STEP
 from hqp.problem import StepProblem, StepResult
@@ -132,9 +133,11 @@ def solve_hqp(problem: StepProblem, backend: str | QpBackend = DEFAULT_BACKEND,
         warm: The previous step's ``result.warm`` (compiled executor), or None.
         active_set: Try each level's QP from the previous step's active bounds
             first (KKT-verified); False: the back-end solves every QP.
-        executor: ``"compiled"`` or ``"reference"`` (exact, numpy, no warm
-            start). A filter profile without a compiled form runs on the
-            reference executor; ``result.executor`` says so.
+        executor: ``"compiled"``, ``"native"`` (C++, exact, no warm start;
+            the back-end chain only where its active set hits its cap) or
+            ``"reference"`` (exact, numpy, no warm start). A filter profile
+            without a compiled form runs on the reference executor;
+            ``result.executor`` says so.
         fallback: Back-ends tried after ``backend`` when a level's QP fails,
             in order; None for :data:`DEFAULT_FALLBACK`, ``()`` for none (see
             :func:`backend_chain`). A sequence of instances is cheapest.
@@ -153,12 +156,15 @@ def solve_hqp(problem: StepProblem, backend: str | QpBackend = DEFAULT_BACKEND,
     """
     mu = _checked_damping(null_damping)
     mode = _checked_on_failure(on_failure)
-    if executor == "compiled":
+    if executor != "reference":
         chain = (tuple(backend) if isinstance(backend, tuple)
                  else backend_chain(backend, fallback))
-        result = _compiled(problem, chain, mu,
-                           NO_WARM_START if warm is None else warm,
-                           ACTIVE_SET_ITERATIONS if active_set else 0, mode)
+        if executor == "native":
+            result = _native(problem, mu, chain, mode)
+        else:
+            result = _compiled(problem, chain, mu,
+                               NO_WARM_START if warm is None else warm,
+                               ACTIVE_SET_ITERATIONS if active_set else 0, mode)
         if result is not None:
             return result
         result = _reference(problem, mu)
@@ -212,7 +218,8 @@ class HqpScheme(Scheme):
             instead); accepted so schemes are interchangeable, must be None.
         active_set: Solve each QP from the previous step's active bounds
             first; False: the back-end solves every QP.
-        executor: ``"compiled"`` (default) or ``"reference"``.
+        executor: ``"compiled"`` (default), ``"native"`` (the C++ core) or
+            ``"reference"``.
         linearity_ratio: ρ of the predicted-vs-achieved check
             (:data:`hqp.schemes.base.LINEARITY_RATIO` = 1: no checked task ends farther; see
             :class:`~hqp.Scheme`): when a task achieves less than

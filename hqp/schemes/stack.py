@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from hqp.errors import UnsupportedTaskError
 from hqp.executors.compiled.stack import solve_stack as _compiled
+from hqp.executors.native import solve_stack as _native
 from hqp.executors.reference.stack import solve_stack as _reference
 from hqp.problem import StepProblem, StepResult
 from hqp.schemes.base import Scheme
@@ -33,22 +34,22 @@ def solve_stack(problem: StepProblem, literal: bool = False,
     Args:
         problem: The step; equality rows only.
         literal: The paper's printed algorithm (reference executor).
-        executor: ``"compiled"`` or ``"reference"``. A filter profile without
-            a compiled form, or ``literal``, runs on the reference executor;
-            ``result.executor`` says so.
+        executor: ``"compiled"``, ``"native"`` or ``"reference"``. A filter
+            profile without a compiled form, or ``literal``, runs on the
+            reference executor; ``result.executor`` says so.
 
     Raises:
         UnsupportedTaskError: A level has inequality rows (use scheme="hqp").
     """
-    if executor == "compiled" and not literal:
-        result = _compiled(problem)
+    if executor != "reference" and not literal:
+        result = (_compiled if executor == "compiled" else _native)(problem)
         if result is not None:
             return result
         result = _reference(problem)
         result.executor = "reference (a filter profile has no compiled form)"
         return result
     result = _reference(problem, literal)
-    if executor == "compiled":
+    if executor != "reference":
         result.executor = "reference (literal=True has no compiled form)"
     return result
 
@@ -86,7 +87,8 @@ class StackScheme(Scheme):
         null_space: Optional null-space term (see :mod:`hqp.limits`), a
             callable ``(robot, q) -> z`` whose projection ``P_k z`` is added.
         literal: Reproduce the paper's printed algorithm (see module doc).
-        executor: ``"compiled"`` (default) or ``"reference"``.
+        executor: ``"compiled"`` (default), ``"native"`` (the C++ core) or
+            ``"reference"``.
 
     Raises:
         UnsupportedTaskError: The stack holds an inequality task.

@@ -1,1 +1,15 @@
-"""The native executor."""
+"""The native executor: a step's cascade in C++ (``src/``, Eigen), compiled at install.
+
+One call per step, with the GIL released; no JIT at run time. The hqp
+cascade is the reference executor's exact lexicographic mathematics
+(:mod:`hqp.executors.reference.lexicographic`), the stack the corrected
+algorithm 6, both written again in C++ (they share no code with either
+Python executor, so the equivalence tests check one against the other).
+Every tolerance comes from :mod:`hqp.executors.constants`.
+"""
+
+from __future__ import annotations
+
+from hqp.executors.native.run import solve_hqp, solve_stack
+
+__all__ = ["solve_hqp", "solve_stack"]

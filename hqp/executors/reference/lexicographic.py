@@ -53,35 +53,24 @@ from dataclasses import dataclass
 import numpy as np
 
 from hqp.errors import BoundsError, InvalidInputError, NonFiniteError, NoSolutionFound, ShapeError
+from hqp.executors.constants import ACTIVE_BOUND_TOLERANCE as ACTIVE_TOLERANCE
+from hqp.executors.constants import (
+    BLOCKING_DIRECTION_TOLERANCE,
+    INDEPENDENT_ROW_TOLERANCE,
+    LSTSQ_RCOND,
+    TIE_TOLERANCE,
+    WORKING_RANK_TOLERANCE,
+    ZERO_ROW_TOLERANCE,
+)
+from hqp.executors.constants import EXACT_CLIP_TOLERANCE as CLIP_TOLERANCE
+from hqp.executors.constants import EXACT_DUAL_TOLERANCE as DUAL_TOLERANCE
+from hqp.executors.constants import EXACT_FEASIBILITY_TOLERANCE as FEASIBILITY_TOLERANCE
+from hqp.executors.constants import EXACT_ITERATIONS_PER_ROW as ITERATIONS_PER_ROW
+from hqp.executors.constants import EXACT_STEP_TOLERANCE as STEP_TOLERANCE
 from hqp.filtering import RANK_TOLERANCE
 
 Damping = Callable[[np.ndarray], np.ndarray]
 """``damping(sigma) -> alpha²``: finite, ≥ 0, the same shape as ``sigma``."""
-
-FEASIBILITY_TOLERANCE = 1e-12
-"""Relative violation (of ``1 +`` the rows' scale) under which a point counts
-as meeting a row: rounding, never more."""
-
-CLIP_TOLERANCE = 1e-10
-"""Largest relative box violation of the final δq clipped as rounding noise;
-beyond it the solver raises (it cannot happen: every iterate is feasible)."""
-
-ACTIVE_TOLERANCE = 1e-9
-"""A joint within this of a bound counts as active in the reports [rad]."""
-
-STEP_TOLERANCE = 1e-12
-"""A subspace step shorter than this (relative) is zero: the point is the
-subspace minimum and the multipliers decide."""
-
-DUAL_TOLERANCE = 1e-12
-"""A multiplier below ``-DUAL_TOLERANCE`` (relative) is negative."""
-
-LSTSQ_RCOND = 1e-12
-"""Relative cut-off of the minimum-norm least-squares solves."""
-
-ITERATIONS_PER_ROW = 50
-"""Iteration cap of one QP: ``ITERATIONS_PER_ROW × (rows + variables) + 100``."""
-
 
 @dataclass(frozen=True)
 class LexLevel:
@@ -187,7 +176,7 @@ def active_set_qp(R: np.ndarray, b: np.ndarray, G: np.ndarray, lo: np.ndarray,
     x = np.array(x0, dtype=float)
     norms = np.linalg.norm(G, axis=1) if G.shape[0] else np.zeros(0)
     big = max(1.0, float(norms.max(initial=0.0)))
-    keep = (norms > 1e-14 * big) & (np.isfinite(lo) | np.isfinite(hi))
+    keep = (norms > ZERO_ROW_TOLERANCE * big) & (np.isfinite(lo) | np.isfinite(hi))
     G = G[keep] / norms[keep, None]
     lo = lo[keep] / norms[keep]
     hi = hi[keep] / norms[keep]
@@ -206,7 +195,7 @@ def active_set_qp(R: np.ndarray, b: np.ndarray, G: np.ndarray, lo: np.ndarray,
     # Equality rows hold from the start (x0 meets them); keep an independent subset.
     for j in np.flatnonzero(equality):
         trial = G[work + [int(j)]]
-        if np.linalg.svd(trial, compute_uv=False).min() > 1e-10:
+        if np.linalg.svd(trial, compute_uv=False).min() > INDEPENDENT_ROW_TOLERANCE:
             work.append(int(j))
             in_work[j] = True
             side[j] = 1
@@ -214,7 +203,7 @@ def active_set_qp(R: np.ndarray, b: np.ndarray, G: np.ndarray, lo: np.ndarray,
         if work:
             Gw = G[work]
             _, s, Vt = np.linalg.svd(Gw, full_matrices=True)
-            Y = Vt[int(np.count_nonzero(s > 1e-12)):].T
+            Y = Vt[int(np.count_nonzero(s > WORKING_RANK_TOLERANCE)):].T
         else:
             Gw = np.zeros((0, nv))
             Y = np.eye(nv)
@@ -242,7 +231,7 @@ def active_set_qp(R: np.ndarray, b: np.ndarray, G: np.ndarray, lo: np.ndarray,
         Gp = G @ p
         Gx = G @ x
         free = ~in_work
-        tol_dir = 1e-12 * p_norm
+        tol_dir = BLOCKING_DIRECTION_TOLERANCE * p_norm
         ratio = np.full(c, np.inf)
         up = free & finite_hi & (Gp > tol_dir)
         down = free & finite_lo & (Gp < -tol_dir)
@@ -252,7 +241,7 @@ def active_set_qp(R: np.ndarray, b: np.ndarray, G: np.ndarray, lo: np.ndarray,
         if t >= 1.0:
             x = x + p
             continue
-        ties = np.flatnonzero(ratio <= t * (1.0 + 1e-12) + 1e-300)
+        ties = np.flatnonzero(ratio <= t * (1.0 + TIE_TOLERANCE) + 1e-300)
         j = int(ties.min())  # Bland
         x = x + t * p
         work.append(j)

@@ -1,0 +1,160 @@
+"""The native executor's steps: a StepProblem's arrays to the C++ core, its numbers to reports.
+
+The arrays are already validated (:class:`~hqp.problem.StepProblem`); the core
+gets every tolerance from :mod:`hqp.executors.constants`. A filter profile the
+core does not evaluate (a custom one) returns None: the scheme then runs the
+reference executor and says so, as it does for the compiled executor.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from hqp.errors import NoSolutionFound, UnsupportedTaskError
+from hqp.executors import constants as c
+from hqp.executors.native import _core
+from hqp.problem import LevelReport, StepProblem, StepResult
+from hqp.qp import QpBackend
+
+STATUSES = ("unconstrained", "optimal", "no freedom", "iteration limit")
+"""The core's level statuses, by code (the reference executor's words)."""
+
+_ITERATION_LIMIT = 3
+_ERRORS = {1: "infeasible start", 2: "bound violation"}
+
+
+def _tolerances() -> _core.Tolerances:
+    tol = _core.Tolerances()
+    tol.rank = c.RANK_TOLERANCE
+    tol.feasibility = c.EXACT_FEASIBILITY_TOLERANCE
+    tol.clip = c.EXACT_CLIP_TOLERANCE
+    tol.active = c.ACTIVE_BOUND_TOLERANCE
+    tol.step = c.EXACT_STEP_TOLERANCE
+    tol.dual = c.EXACT_DUAL_TOLERANCE
+    tol.lstsq_rcond = c.LSTSQ_RCOND
+    tol.zero_row = c.ZERO_ROW_TOLERANCE
+    tol.independent_row = c.INDEPENDENT_ROW_TOLERANCE
+    tol.working_rank = c.WORKING_RANK_TOLERANCE
+    tol.direction = c.BLOCKING_DIRECTION_TOLERANCE
+    tol.tie = c.TIE_TOLERANCE
+    tol.iterations_per_row = c.EXACT_ITERATIONS_PER_ROW
+    return tol
+
+
+TOLERANCES = _tolerances()
+"""The core's tolerances (built once from :mod:`hqp.executors.constants`)."""
+
+_NO_MATRIX = np.zeros((0, 0))
+_NO_VECTOR = np.zeros(0)
+
+
+def _filters(problem: StepProblem):
+    """(profile codes, thresholds, max dampings), or None for a custom profile."""
+    codes = [f.spec.compiled_code for f in problem.filters]
+    if any(code is None for code in codes):
+        return None
+    return (codes, np.array([f.threshold for f in problem.filters], dtype=float),
+            np.array([f.max_damping for f in problem.filters], dtype=float))
+
+
+def solve_stack(problem: StepProblem) -> StepResult | None:
+    """The corrected algorithm 6 in one native call; None for a custom filter profile.
+
+    Args:
+        problem: The step; equality rows only. ``problem.z``, when set, is
+            projected into the null space of the whole stack.
+
+    Raises:
+        UnsupportedTaskError: A level has inequality rows.
+    """
+    if not problem.equality:
+        for i in range(problem.k):
+            if not problem.level_equality(i):
+                raise UnsupportedTaskError(
+                    f"level {problem.names[i]!r} has inequality rows; the analytic schemes "
+                    "only handle equalities: use the 'hqp' scheme for inequality tasks")
+    filters = _filters(problem)
+    if filters is None:
+        return None
+    S = _NO_MATRIX if problem.metric_factor is None else problem.metric_factor
+    z = _NO_VECTOR if problem.z is None else problem.z
+    dq, sigma, alpha2, rank, residual = _core.solve_stack(
+        problem.J, problem.dx, problem.offsets, *filters, S, z, TOLERANCES)
+    names, offsets, flt = problem.names, problem.offsets, problem.filters
+    reports = [LevelReport(names[i], offsets[i + 1] - offsets[i], residual[i], sigma[i],
+                           rank[i], alpha2[i], flt[i].threshold)
+               for i in range(problem.k)]
+    return StepResult(dq=dq, levels=reports, scheme="stack", problem=problem,
+                      executor="native")
+
+
+def solve_hqp(problem: StepProblem, null_damping: float,
+              backends: Sequence[QpBackend] = (), on_failure: str = "degrade"
+              ) -> StepResult | None:
+    """One exact hqp step in one native call; None for a custom filter profile.
+
+    Args:
+        problem: The step, with its joint bounds (or none).
+        null_damping: μ ≥ 0 of the free-motion damping of each level.
+        backends: The QP back-end chain that solves the step when the core's
+            active set hits its iteration cap on a level (it is finite by
+            Bland's rule; the cap guards against cycling by rounding).
+        on_failure: How the back-end path handles a level every back-end fails.
+
+    Raises:
+        NoSolutionFound: The core found its own iterate infeasible (a bug).
+    """
+    filters = _filters(problem)
+    if filters is None:
+        return None
+    n = problem.nv
+    m = problem.J.shape[0]
+    lb = np.full(n, -np.inf) if problem.lower is None else problem.lower
+    ub = np.full(n, np.inf) if problem.upper is None else problem.upper
+    row_lower = np.zeros(m) if problem.row_lower is None else problem.row_lower
+    row_upper = np.zeros(m) if problem.row_upper is None else problem.row_upper
+    S = _NO_MATRIX if problem.metric_factor is None else problem.metric_factor
+    (error, message, dq, sigma, alpha2, rank, residual, sides, status,
+     iterations) = _core.solve_hqp(problem.J, problem.dx, problem.offsets, row_lower,
+                                   row_upper, *filters, lb, ub, S, float(null_damping),
+                                   TOLERANCES)
+    if error:
+        raise NoSolutionFound(message, level=0, status=_ERRORS[error])
+    capped = [i for i, s in enumerate(status) if s == _ITERATION_LIMIT]
+    if capped:
+        return _on_backends(problem, backends, null_damping, on_failure, capped[0])
+    names = problem.joint_names
+    reports = []
+    for i in range(problem.k + 1):
+        last = i == problem.k
+        word = STATUSES[status[i]]
+        reports.append(LevelReport(
+            "regularization" if last else problem.names[i],
+            rank[i] if last else problem.offsets[i + 1] - problem.offsets[i],
+            residual[i], sigma[i], rank[i], alpha2[i],
+            0.0 if last else problem.filters[i].threshold,
+            tuple(names[j] for j in np.flatnonzero(sides[i])), word, iterations[i], 0.0,
+            word == "unconstrained"))
+    reg = reports.pop()
+    return StepResult(dq=dq, levels=reports, scheme="hqp",
+                      extras={"regularization": reg, "lower": problem.lower,
+                              "upper": problem.upper},
+                      problem=problem, executor="native")
+
+
+def _on_backends(problem: StepProblem, backends: Sequence[QpBackend], null_damping: float,
+                 on_failure: str, level: int) -> StepResult:
+    """The step by the QP back-end chain, after the core's cap at ``level`` (0-based)."""
+    from hqp.executors.compiled.hqp import NO_WARM_START, _backend_result
+
+    result = _backend_result(problem, backends, null_damping, NO_WARM_START, 0, on_failure)
+    where = ("the regularisation" if level == problem.k
+             else f"level {level + 1} ({problem.names[level]!r})")
+    result.executor = (f"native → QP back-ends ({where}: the native active set hit its "
+                       "iteration cap)")
+    report = (result.extras["regularization"] if level == problem.k
+              else result.levels[level])
+    report.status = f"native active set: iteration limit; QP back-end: {report.status}"
+    return result

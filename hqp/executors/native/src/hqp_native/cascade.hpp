@@ -1,0 +1,389 @@
+// The step's cascades: the hierarchical QP (exact, lexicographic) and the
+// analytic stack of tasks, on a problem handed over as arrays.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "hqp_native/active_set.hpp"
+#include "hqp_native/linalg.hpp"
+
+namespace hqp_native {
+
+/// The filter profiles the core evaluates (hqp.filtering's compiled codes).
+enum Profile : int { CONTINUOUS = 0, STEP = 1, NONE = 2 };
+
+struct LevelFilter {
+  int profile;
+  double threshold;
+  double max_damping;
+};
+
+/// α² of each singular value (hqp.filtering's built-in profiles).
+inline Vec damping(const Vec& s, const LevelFilter& f) {
+  Vec a2 = Vec::Zero(s.size());
+  const double lam2 = f.max_damping * f.max_damping;
+  for (Index i = 0; i < s.size(); ++i) {
+    if (f.profile == CONTINUOUS) {
+      if (f.threshold > 0.0) {
+        const double ratio = s[i] / f.threshold;
+        a2[i] = ratio < 1.0 ? lam2 * (1.0 - ratio * ratio) : 0.0;
+      }
+    } else if (f.profile == STEP) {
+      a2[i] = s[i] < f.threshold ? lam2 : 0.0;
+    }
+  }
+  return a2;
+}
+
+/// The filtered inverse's gains σ/(σ² + α²); zero for an undamped σ ≤ rank tolerance.
+inline Vec gains(const Vec& s, const Vec& a2, double rank_tol) {
+  Vec g = Vec::Zero(s.size());
+  for (Index i = 0; i < s.size(); ++i) {
+    const double d2 = s[i] * s[i] + a2[i];
+    if (d2 > rank_tol * rank_tol && !(s[i] <= rank_tol && a2[i] == 0.0)) g[i] = s[i] / d2;
+  }
+  return g;
+}
+
+/// A step problem: levels are rows offsets[i]:offsets[i+1] of J and dx; a row
+/// with row_lower = row_upper = 0 is an equality, any other bounds J δq − δX.
+struct Problem {
+  Mat J;
+  Vec dx;
+  std::vector<Index> offsets;
+  Vec row_lower, row_upper;
+  std::vector<LevelFilter> filters;
+  Vec lb, ub;      ///< joint step bounds (±inf for none)
+  Mat S;           ///< metric factor (n, n), or 0×0 for the identity
+  Vec z;           ///< null-space vector (stack), or empty
+  double mu = 0.0; ///< null damping (hqp)
+};
+
+/// What a step computed: the report numbers, level by level (the last entry of
+/// the per-level vectors is the hqp regularisation).
+struct Solution {
+  int error = 0;  ///< 0 ok, 1 infeasible start, 2 bound violation (both bugs)
+  std::string message;
+  Vec dq;
+  std::vector<Vec> sigma, alpha2;
+  std::vector<int> rank, status, iterations;
+  std::vector<double> residual;
+  Eigen::Matrix<std::int8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> sides;
+};
+
+inline Eigen::Matrix<std::int8_t, 1, Eigen::Dynamic> bound_sides(const Vec& dq, const Vec& lb,
+                                                                 const Vec& ub, double tol) {
+  Eigen::Matrix<std::int8_t, 1, Eigen::Dynamic> out =
+      Eigen::Matrix<std::int8_t, 1, Eigen::Dynamic>::Zero(dq.size());
+  for (Index j = 0; j < dq.size(); ++j) {
+    if (std::isfinite(lb[j]) && dq[j] <= lb[j] + tol) out[j] = -1;
+    if (std::isfinite(ub[j]) && dq[j] >= ub[j] - tol) out[j] = 1;
+  }
+  return out;
+}
+
+/// The lexicographic cascade of the reference executor
+/// (hqp/executors/reference/lexicographic.py, _Cascade): point y, free basis Z,
+/// the inequality rows carried down with the slack their level needed.
+class Cascade {
+ public:
+  Cascade(const Problem& P, const Tolerances& tol)
+      : P_(P), tol_(tol), n_(P.J.cols()), metric_(P.S.size() != 0) {
+    for (Index j = 0; j < n_; ++j)
+      if (std::isfinite(P.lb[j]) || std::isfinite(P.ub[j])) boxed_.push_back(j);
+    y_ = Vec::Zero(n_);
+    Z_ = Mat::Identity(n_, n_);
+    C_ = Mat::Zero(0, n_);
+    double finite_max = 0.0;
+    for (Index j = 0; j < n_; ++j) {
+      if (std::isfinite(P.lb[j])) finite_max = std::max(finite_max, std::abs(P.lb[j]));
+      if (std::isfinite(P.ub[j])) finite_max = std::max(finite_max, std::abs(P.ub[j]));
+    }
+    box_scale_ = 1.0 + finite_max;
+  }
+
+  Vec to_dq(const Vec& y) const { return metric_ ? Vec(P_.S * y) : y; }
+  const Vec& y() const { return y_; }
+
+  /// Level i; appends its numbers to `out`. Returns false on a start outside
+  /// the constraints (a bug), with out.error set.
+  bool level(Index i, Solution& out) {
+    const Index a = P_.offsets[i], b = P_.offsets[i + 1], m = b - a, r = Z_.cols();
+    const Mat J = P_.J.middleRows(a, m);
+    const Vec dx = P_.dx.segment(a, m);
+    const Mat Jt = metric_ ? Mat(J * P_.S) : J;
+    std::vector<Index> eq, ineq;
+    for (Index k = 0; k < m; ++k)
+      (P_.row_lower[a + k] == 0.0 && P_.row_upper[a + k] == 0.0 ? eq : ineq).push_back(k);
+    const Mat Jt_e = take_rows(Jt, eq), Jt_I = take_rows(Jt, ineq);
+    const Mat A = Jt_e * Z_;
+    const Vec r_e = take(dx, eq) - Jt_e * y_;
+    Svd f = full_svd(A);
+    const Index p = f.s.size();
+    const Vec& s = f.s;
+    const Vec a2 = damping(s, P_.filters[i]);
+    const Index rank = count_above(s, tol_.rank);
+    const Vec d2 = s.cwiseProduct(s) + a2;
+    std::vector<bool> frozen(p);
+    for (Index k = 0; k < p; ++k) frozen[k] = s[k] > tol_.rank;
+    const Vec g = gains(s, a2, tol_.rank);
+    const Vec cvec = f.U.leftCols(p).transpose() * r_e;
+    Vec u = f.V.leftCols(p) * g.cwiseProduct(cvec);
+    const Mat M_I = Jt_I * Z_;
+    const Index m_I = static_cast<Index>(ineq.size());
+    const Vec r_I = take(dx, ineq) - Jt_I * y_;
+    Vec lo_I(m_I), hi_I(m_I);
+    for (Index k = 0; k < m_I; ++k) {
+      lo_I[k] = P_.row_lower[a + ineq[k]] + r_I[k];
+      hi_I[k] = P_.row_upper[a + ineq[k]] + r_I[k];
+    }
+    Vec w = Vec::Zero(m_I);
+    Status status = r ? UNCONSTRAINED : NO_FREEDOM;
+    int iters = 0;
+    Mat G;
+    Vec lo, hi;
+    rows(G, lo, hi);
+    if (r && !(meets(G * u, lo, hi) && meets(M_I * u, lo_I, hi_I))) {
+      // The level's QP in x = (u, w).
+      Vec d = Vec::Zero(p), target = Vec::Zero(p);
+      for (Index k = 0; k < p; ++k)
+        if (frozen[k]) {
+          d[k] = std::sqrt(d2[k]);
+          target[k] = s[k] * cvec[k] / d[k];
+        }
+      Mat R_u = d.asDiagonal() * f.V.leftCols(p).transpose();
+      Vec b_u = target;
+      if (P_.mu > 0.0) {
+        const Mat N = kernel(vstack(A, M_I), tol_.rank);
+        R_u = vstack(R_u, std::sqrt(P_.mu) * N.transpose());
+        b_u = concat(b_u, Vec::Zero(N.cols()));
+      }
+      const Index q = R_u.rows();
+      Mat Rm = Mat::Zero(q + m_I, r + m_I);
+      Rm.topLeftCorner(q, r) = R_u;
+      Rm.bottomRightCorner(m_I, m_I).setIdentity();
+      const Vec bm = concat(b_u, Vec::Zero(m_I));
+      Mat GG = Mat::Zero(G.rows() + m_I, r + m_I);
+      GG.topLeftCorner(G.rows(), r) = G;
+      GG.bottomLeftCorner(m_I, r) = M_I;
+      GG.bottomRightCorner(m_I, m_I) = -Mat::Identity(m_I, m_I);
+      Vec u0;
+      if (!start(G, lo, hi, u0, out)) return false;
+      const Vec v0 = M_I * u0;
+      Vec x0(r + m_I);
+      x0.head(r) = u0;
+      for (Index k = 0; k < m_I; ++k) x0[r + k] = v0[k] - std::clamp(v0[k], lo_I[k], hi_I[k]);
+      QpResult qp = active_set_qp(Rm, bm, GG, concat(lo, lo_I), concat(hi, hi_I), x0, tol_);
+      u = qp.x.head(r);
+      w = qp.x.tail(m_I);
+      status = qp.status;
+      iters = qp.iterations;
+    } else if (!r && m_I) {
+      for (Index k = 0; k < m_I; ++k) w[k] = -std::clamp(0.0, lo_I[k], hi_I[k]);
+    }
+    y_ += Z_ * u;
+    started_ = true;
+    if (m_I) {
+      C_ = vstack(C_, take_rows(J, ineq));
+      Vec add_lo(m_I), add_hi(m_I);
+      for (Index k = 0; k < m_I; ++k) {
+        add_lo[k] = P_.row_lower[a + ineq[k]] + dx[ineq[k]] + w[k];
+        add_hi[k] = P_.row_upper[a + ineq[k]] + dx[ineq[k]] + w[k];
+      }
+      c_lo_ = concat(c_lo_, add_lo);
+      c_hi_ = concat(c_hi_, add_hi);
+    }
+    std::vector<Index> keep;
+    for (Index k = 0; k < r; ++k)
+      if (k >= p || !frozen[k]) keep.push_back(k);
+    Mat Znew(n_, static_cast<Index>(keep.size()));
+    for (size_t k = 0; k < keep.size(); ++k) Znew.col(static_cast<Index>(k)) = Z_ * f.V.col(keep[k]);
+    Z_ = Znew;
+    out.sigma.push_back(s);
+    out.alpha2.push_back(a2);
+    out.rank.push_back(static_cast<int>(rank));
+    out.status.push_back(status);
+    out.iterations.push_back(iters);
+    out.sides.row(i) = bound_sides(to_dq(y_), P_.lb, P_.ub, tol_.active);
+    return true;
+  }
+
+  /// The last level, min ½‖y‖² over what remains.
+  bool regularize(Solution& out) {
+    const Index r = Z_.cols();
+    Vec u = -Z_.transpose() * y_;
+    Status status = r ? UNCONSTRAINED : NO_FREEDOM;
+    int iters = 0;
+    Mat G;
+    Vec lo, hi;
+    rows(G, lo, hi);
+    if (r && !meets(G * u, lo, hi)) {
+      Vec u0;
+      if (!start(G, lo, hi, u0, out)) return false;
+      QpResult qp = active_set_qp(Mat::Identity(r, r), -Z_.transpose() * y_, G, lo, hi, u0, tol_);
+      u = qp.x;
+      status = qp.status;
+      iters = qp.iterations;
+    }
+    y_ += Z_ * u;
+    started_ = true;
+    out.sigma.push_back(Vec::Ones(r));
+    out.alpha2.push_back(Vec::Zero(r));
+    out.rank.push_back(static_cast<int>(r));
+    out.status.push_back(status);
+    out.iterations.push_back(iters);
+    return true;
+  }
+
+  /// The final δq, rounding noise clipped off the box.
+  bool finish(Solution& out) {
+    Vec dq = to_dq(y_);
+    double excess = 0.0;
+    for (Index j = 0; j < n_; ++j)
+      excess = std::max(excess, std::max(P_.lb[j] - dq[j], dq[j] - P_.ub[j]));
+    if (excess > tol_.clip * box_scale_) {
+      out.error = 2;
+      out.message = "the step leaves its bounds by " + std::to_string(excess) +
+                    " (a bug: every iterate is feasible)";
+      return false;
+    }
+    out.dq = dq.cwiseMax(P_.lb).cwiseMin(P_.ub);
+    return true;
+  }
+
+ private:
+  /// Box and carried rows on u: lo ≤ G u ≤ hi around the current point.
+  void rows(Mat& G, Vec& lo, Vec& hi) const {
+    const Mat SZ = metric_ ? Mat(P_.S * Z_) : Z_;
+    const Vec dq0 = to_dq(y_);
+    const Index nb = static_cast<Index>(boxed_.size()), nc = C_.rows();
+    G.resize(nb + nc, Z_.cols());
+    lo.resize(nb + nc);
+    hi.resize(nb + nc);
+    for (Index k = 0; k < nb; ++k) {
+      const Index j = boxed_[k];
+      G.row(k) = SZ.row(j);
+      lo[k] = P_.lb[j] - dq0[j];
+      hi[k] = P_.ub[j] - dq0[j];
+    }
+    if (nc) {
+      G.bottomRows(nc) = C_ * SZ;
+      const Vec shift = C_ * dq0;
+      lo.tail(nc) = c_lo_ - shift;
+      hi.tail(nc) = c_hi_ - shift;
+    }
+  }
+
+  bool meets(const Vec& v, const Vec& lo, const Vec& hi) const {
+    const double t = tol_.feasibility * (box_scale_ + abs_max(v));
+    for (Index k = 0; k < v.size(); ++k)
+      if (!(v[k] >= lo[k] - t && v[k] <= hi[k] + t)) return false;
+    return true;
+  }
+
+  /// A feasible u: 0 when the current point is feasible, else (before any
+  /// level moved, nothing carried) the box projection of y = 0.
+  bool start(const Mat& G, const Vec& lo, const Vec& hi, Vec& u0, Solution& out) const {
+    const Index r = Z_.cols();
+    if (meets(Vec::Zero(G.rows()), lo, hi)) {
+      u0 = Vec::Zero(r);
+      return true;
+    }
+    if (started_ || C_.rows() || r != n_) {
+      out.error = 1;
+      out.message = "the point the levels above reached violates their constraints (a bug)";
+      return false;
+    }
+    const Vec dq = to_dq(y_).cwiseMax(P_.lb).cwiseMin(P_.ub);
+    const Vec y = metric_ ? Vec(P_.S.partialPivLu().solve(dq)) : dq;
+    u0 = Z_.transpose() * (y - y_);
+    return true;
+  }
+
+  const Problem& P_;
+  const Tolerances& tol_;
+  Index n_;
+  bool metric_;
+  std::vector<Index> boxed_;
+  Vec y_;
+  Mat Z_, C_;
+  Vec c_lo_, c_hi_;
+  bool started_ = false;
+  double box_scale_ = 1.0;
+};
+
+/// ‖(J_e δq − δX_e, excess_I)‖ of level i at δq.
+inline double level_residual(const Problem& P, Index i, const Vec& dq) {
+  const Index a = P.offsets[i], m = P.offsets[i + 1] - a;
+  const Vec v = P.J.middleRows(a, m) * dq - P.dx.segment(a, m);
+  double sum = 0.0;
+  for (Index k = 0; k < m; ++k) {
+    const double e = std::max(std::max(P.row_lower[a + k] - v[k], v[k] - P.row_upper[a + k]), 0.0);
+    sum += e * e;
+  }
+  return std::sqrt(sum);
+}
+
+/// One hqp step, exactly (the reference executor's mathematics).
+inline Solution solve_hqp(const Problem& P, const Tolerances& tol) {
+  const Index k = static_cast<Index>(P.filters.size()), n = P.J.cols();
+  Solution out;
+  out.sides = decltype(out.sides)::Zero(k + 1, n);
+  Cascade cascade(P, tol);
+  for (Index i = 0; i < k; ++i)
+    if (!cascade.level(i, out)) return out;
+  if (!cascade.regularize(out) || !cascade.finish(out)) return out;
+  for (Index i = 0; i < k; ++i) out.residual.push_back(level_residual(P, i, out.dq));
+  out.residual.push_back(cascade.y().norm());
+  out.sides.row(k) = bound_sides(out.dq, P.lb, P.ub, tol.active);
+  return out;
+}
+
+/// The corrected algorithm 6 (hqp/executors/reference/stack.py, _cascade), and
+/// z projected into the null space of the whole stack.
+inline Solution solve_stack(const Problem& P, const Tolerances& tol) {
+  const Index k = static_cast<Index>(P.filters.size()), n = P.J.cols();
+  const bool metric = P.S.size() != 0;
+  Solution out;
+  Vec y = Vec::Zero(n);
+  Mat Z = Mat::Identity(n, n);
+  for (Index i = 0; i < k; ++i) {
+    const Index a = P.offsets[i], m = P.offsets[i + 1] - a;
+    const Mat J = P.J.middleRows(a, m);
+    const Mat Jt = metric ? Mat(J * P.S) : J;
+    Svd f = full_svd(Jt * Z);
+    const Index p = f.s.size();
+    const Vec a2 = damping(f.s, P.filters[i]);
+    const Vec g = gains(f.s, a2, tol.rank);
+    const Vec u = f.V.leftCols(p) * g.cwiseProduct(f.U.leftCols(p).transpose() *
+                                                   (P.dx.segment(a, m) - Jt * y));
+    y += Z * u;
+    const Index rank = count_above(f.s, tol.rank);
+    Z = Mat(Z * f.V.rightCols(Z.cols() - rank));
+    out.sigma.push_back(f.s);
+    out.alpha2.push_back(a2);
+    out.rank.push_back(static_cast<int>(rank));
+  }
+  Vec dq = metric ? Vec(P.S * y) : y;
+  if (P.z.size()) {
+    const Mat Jt = metric ? Mat(P.J * P.S) : P.J;
+    Svd f = full_svd(Jt);
+    const Mat Vr = f.V.leftCols(count_above(f.s, tol.rank));
+    if (!metric) {
+      dq += P.z - Vr * (Vr.transpose() * P.z);
+    } else {
+      const Vec yz = P.S.partialPivLu().solve(P.z);
+      dq += P.S * (yz - Vr * (Vr.transpose() * yz));
+    }
+  }
+  out.dq = dq;
+  for (Index i = 0; i < k; ++i) {
+    const Index a = P.offsets[i], m = P.offsets[i + 1] - a;
+    out.residual.push_back((P.J.middleRows(a, m) * dq - P.dx.segment(a, m)).norm());
+  }
+  return out;
+}
+
+}  // namespace hqp_native
