@@ -70,15 +70,17 @@ def test_native_hqp_equals_reference_on_random_problems(rng):
     rank-deficient levels, diagonal and full metrics, starts outside the range, μ 0, 1e-3,
     0.1): the step and every level's report agree with the exact reference to 1e-9.
 
-    One exception, which the mathematics allows and the test checks is the one at hand: a
-    level's filter damping acts on the level's own step from the point the level above
-    reached; when that level's optimum is not unique and the two executors stop at
-    different optimal points of it (different active bounds, same residual), a damped level
-    below may end elsewhere. Measured: 1 problem of the 480.
+    One exception, which the mathematics allows: a level's filter damping acts on the
+    level's own step from the point the levels above reached. When a level above has many
+    optimal points (e.g. residual 0 with μ = 0) the two executors may stop at different ones,
+    and a damped level below then ends elsewhere. So the problems whose filters damp nothing
+    must agree exactly; those with damping must agree down to the first damped level, and
+    may differ below it (measured: 2 of the 192 damped problems).
     """
     worst = 0.0
     ran_qp = 0
     path_dependent = 0
+    damped_problems = 0
     for trial in range(480):
         levels, W, lower, upper, mu = random_problem(rng, trial)
         a = hqp.solve_levels(levels, "hqp", W, lower, upper, null_damping=mu, executor="native")
@@ -86,15 +88,18 @@ def test_native_hqp_equals_reference_on_random_problems(rng):
                              executor="reference")
         assert a.executor == "native", a.executor
         assert np.all(a.dq >= lower) and np.all(a.dq <= upper)
-        if not np.allclose(a.dq, b.dq, rtol=0, atol=TOL):
-            split = next(i for i, (x, y) in enumerate(zip(a.levels, b.levels, strict=True))
-                         if x.active_bounds != y.active_bounds)
-            for lv, x, y in zip(levels[:split + 1], a.levels, b.levels, strict=False):
+        damped = [i for i, x in enumerate(b.levels) if np.any(x.damping > 0)]
+        damped_problems += bool(damped)
+        if damped and not np.allclose(a.dq, b.dq, rtol=0, atol=TOL):
+            first = damped[0]
+            for x, y in zip(a.levels[:first + 1], b.levels, strict=False):
+                assert x.rank == y.rank and x.status == y.status, trial
+            for lv, x, y in zip(levels[:first], a.levels, b.levels, strict=False):
                 assert_reports_agree(x, y, 1.0 + np.linalg.norm(lv.dx))
-            assert any(np.any(x.damping > 0) for x in a.levels[split + 1:]), trial
             path_dependent += 1
             continue
         worst = max(worst, float(np.abs(a.dq - b.dq).max()))
+        np.testing.assert_allclose(a.dq, b.dq, rtol=0, atol=TOL, err_msg=str(trial))
         for lv, x, y in zip(levels, a.levels, b.levels, strict=True):
             assert_reports_agree(x, y, 1.0 + np.linalg.norm(lv.dx))
             ran_qp += not x.qp_skipped
@@ -102,7 +107,8 @@ def test_native_hqp_equals_reference_on_random_problems(rng):
         assert_reports_agree(ra, rb, 1.0 + np.linalg.norm(b.dq))
         assert ra.active_bounds == rb.active_bounds  # at the final step: unique
     assert worst <= TOL
-    assert path_dependent <= 5, path_dependent
+    assert damped_problems >= 150  # measured: 192
+    assert path_dependent <= 0.02 * damped_problems, path_dependent
     assert ran_qp > 200  # the level QPs ran, not only the analytic steps
 
 

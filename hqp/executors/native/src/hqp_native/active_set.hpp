@@ -90,9 +90,8 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
     Mat Gw(0, nv), Y;
     if (!work.empty()) {
       Gw = take_rows(G, work);
-      Svd f = full_svd(Gw);
-      const Index rank = count_above(f.s, tol.working_rank);
-      Y = f.V.rightCols(nv - rank);
+      Svd f = thin_svd(Gw);
+      Y = complement(f.V.leftCols(count_above(f.s, tol.working_rank)));
     } else {
       Y = Mat::Identity(nv, nv);
     }

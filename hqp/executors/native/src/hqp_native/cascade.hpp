@@ -120,7 +120,7 @@ class Cascade {
     const Mat Jt_e = take_rows(Jt, eq), Jt_I = take_rows(Jt, ineq);
     const Mat A = Jt_e * Z_;
     const Vec r_e = take(dx, eq) - Jt_e * y_;
-    Svd f = full_svd(A);
+    Svd f = thin_svd(A);
     const Index p = f.s.size();
     const Vec& s = f.s;
     const Vec a2 = damping(s, P_.filters[i]);
@@ -195,12 +195,8 @@ class Cascade {
       c_lo_ = concat(c_lo_, add_lo);
       c_hi_ = concat(c_hi_, add_hi);
     }
-    std::vector<Index> keep;
-    for (Index k = 0; k < r; ++k)
-      if (k >= p || !frozen[k]) keep.push_back(k);
-    Mat Znew(n_, static_cast<Index>(keep.size()));
-    for (size_t k = 0; k < keep.size(); ++k) Znew.col(static_cast<Index>(k)) = Z_ * f.V.col(keep[k]);
-    Z_ = Znew;
+    // The frozen directions are the first `rank` (σ descending): Z keeps the rest.
+    Z_ = shrink(Z_, f.V.leftCols(rank));
     out.sigma.push_back(s);
     out.alpha2.push_back(a2);
     out.rank.push_back(static_cast<int>(rank));
@@ -353,7 +349,7 @@ inline Solution solve_stack(const Problem& P, const Tolerances& tol) {
     const Index a = P.offsets[i], m = P.offsets[i + 1] - a;
     const Mat J = P.J.middleRows(a, m);
     const Mat Jt = metric ? Mat(J * P.S) : J;
-    Svd f = full_svd(Jt * Z);
+    Svd f = thin_svd(Jt * Z);
     const Index p = f.s.size();
     const Vec a2 = damping(f.s, P.filters[i]);
     const Vec g = gains(f.s, a2, tol.rank);
@@ -361,7 +357,7 @@ inline Solution solve_stack(const Problem& P, const Tolerances& tol) {
                                                    (P.dx.segment(a, m) - Jt * y));
     y += Z * u;
     const Index rank = count_above(f.s, tol.rank);
-    Z = Mat(Z * f.V.rightCols(Z.cols() - rank));
+    Z = shrink(Z, f.V.leftCols(rank));
     out.sigma.push_back(f.s);
     out.alpha2.push_back(a2);
     out.rank.push_back(static_cast<int>(rank));
@@ -369,7 +365,7 @@ inline Solution solve_stack(const Problem& P, const Tolerances& tol) {
   Vec dq = metric ? Vec(P.S * y) : y;
   if (P.z.size()) {
     const Mat Jt = metric ? Mat(P.J * P.S) : P.J;
-    Svd f = full_svd(Jt);
+    Svd f = thin_svd(Jt);
     const Mat Vr = f.V.leftCols(count_above(f.s, tol.rank));
     if (!metric) {
       dq += P.z - Vr * (Vr.transpose() * P.z);

@@ -13,25 +13,30 @@ using Mat = Eigen::MatrixXd;
 using Vec = Eigen::VectorXd;
 using Index = Eigen::Index;
 
-/// A = U diag(s) Vᵀ with U (m, m), s (min(m, r),) descending, V (r, r); empty
-/// factors of the right shapes for an empty A.
+/// A = U diag(s) Vᵀ with U (m, p), s (p,) descending, V (r, p), p = min(m, r);
+/// empty factors of the right shapes for an empty A. Jacobi on the tall one of
+/// A and Aᵀ (after Eigen's QR preconditioning): p × p work, not r × r.
 struct Svd {
   Mat U;
   Vec s;
   Mat V;
 };
 
-inline Svd full_svd(const Mat& A) {
+inline Svd thin_svd(const Mat& A) {
   const Index m = A.rows(), r = A.cols();
-  if (m == 0 || r == 0) return {Mat::Identity(m, m), Vec::Zero(0), Mat::Identity(r, r)};
-  Eigen::JacobiSVD<Mat> svd(A, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  return {svd.matrixU(), svd.singularValues(), svd.matrixV()};
+  if (m == 0 || r == 0) return {Mat::Zero(m, 0), Vec::Zero(0), Mat::Zero(r, 0)};
+  if (m >= r) {
+    Eigen::JacobiSVD<Mat> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    return {svd.matrixU(), svd.singularValues(), svd.matrixV()};
+  }
+  Eigen::JacobiSVD<Mat> svd(A.transpose(), Eigen::ComputeThinU | Eigen::ComputeThinV);
+  return {svd.matrixV(), svd.singularValues(), svd.matrixU()};
 }
 
 inline Vec singular_values(const Mat& A) {
   if (A.rows() == 0 || A.cols() == 0) return Vec::Zero(0);
-  Eigen::JacobiSVD<Mat> svd(A);
-  return svd.singularValues();
+  if (A.rows() >= A.cols()) return Eigen::JacobiSVD<Mat>(A).singularValues();
+  return Eigen::JacobiSVD<Mat>(A.transpose()).singularValues();
 }
 
 inline Index count_above(const Vec& s, double tol) {
@@ -40,11 +45,31 @@ inline Index count_above(const Vec& s, double tol) {
   return k;
 }
 
+/// An orthonormal basis (r, r − k) of the orthogonal complement of the k
+/// orthonormal columns Vk (r, k): the last columns of Vk's Householder Q.
+inline Mat complement(const Mat& Vk) {
+  const Index r = Vk.rows(), k = Vk.cols();
+  if (k == 0) return Mat::Identity(r, r);
+  Eigen::HouseholderQR<Mat> qr(Vk);
+  Mat Q = qr.householderQ() * Mat::Identity(r, r);
+  return Q.rightCols(r - k);
+}
+
+/// Z · complement(Vk) (n, r − k) for Z (n, r): Vk's Householder reflectors
+/// applied to Z directly (4 n r k flops, no r × r product).
+inline Mat shrink(const Mat& Z, const Mat& Vk) {
+  const Index r = Vk.rows(), k = Vk.cols();
+  if (k == 0) return Z;
+  Eigen::HouseholderQR<Mat> qr(Vk);
+  Mat ZQ = Z;
+  ZQ.applyOnTheRight(qr.householderQ());
+  return ZQ.rightCols(r - k);
+}
+
 /// Orthonormal basis (r, r − rank) of the kernel of A (rank: σ > tol).
 inline Mat kernel(const Mat& A, double tol) {
-  Svd f = full_svd(A);
-  const Index rank = count_above(f.s, tol);
-  return f.V.rightCols(A.cols() - rank);
+  Svd f = thin_svd(A);
+  return complement(f.V.leftCols(count_above(f.s, tol)));
 }
 
 /// The minimum-norm least-squares solution of A x ≈ b; singular values at or
