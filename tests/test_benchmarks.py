@@ -97,14 +97,19 @@ def test_an_unknown_settings_name_says_which_names_exist():
 
 
 def test_the_settings_files_ship_with_the_package():
-    """pyproject's package-data names benchmarks/settings/*.json for hqp_benchmarks."""
-    import tomllib
+    """The installed distribution carries every benchmarks/settings/*.json as
+    hqp_benchmarks/settings/ (its RECORD, editable or not)."""
+    from importlib import metadata
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    with open(os.path.join(root, "pyproject.toml"), "rb") as f:
-        data = tomllib.load(f)["tool"]["setuptools"]
-    assert data["package-dir"]["hqp_benchmarks"] == "benchmarks"
-    assert "settings/*.json" in data["package-data"]["hqp_benchmarks"]
+    dist = next(d for d in metadata.distributions(name="hqp")
+                if d.read_text("INSTALLER") is not None)
+    files = {str(f) for f in dist.files or []}
+    shipped = sorted(f for f in os.listdir(os.path.join(root, "benchmarks", "settings"))
+                     if f.endswith(".json"))
+    assert shipped
+    for name in shipped:
+        assert f"hqp_benchmarks/settings/{name}" in files, name
     assert os.path.samefile(SETTINGS_DIR, os.path.join(root, "benchmarks", "settings"))
 
 
