@@ -226,3 +226,39 @@ def test_closed_loop_floating_base_talos_native_equals_reference():
 
     worst, _ = closed_loop(robot, q0, make_stack, "hqp", 25, filter=hqp.Filter(0.02, 0.05))
     assert worst <= TOL
+
+
+def test_batch_equals_one_call_per_problem_bit_for_bit(rng):
+    """solve_hqp_batch on 2 and 3 threads returns, for each problem, exactly (bit for bit)
+    what one solve_hqp call returns; a custom profile in the batch goes to the reference."""
+    from hqp.executors.native import solve_hqp, solve_hqp_batch
+    from hqp.problem import StepProblem
+    from hqp.robot import resolve_metric
+
+    problems = []
+    for trial in range(60):
+        levels, W, lower, upper, _ = random_problem(rng, trial)
+        n = levels[0].J.shape[1]
+        problems.append(StepProblem.from_levels(levels, resolve_metric(W, n), lower, upper))
+
+    def soft(sigma, threshold, max_damping):
+        return np.full_like(sigma, max_damping**2)
+
+    custom = [hqp.LevelProblem(rng.normal(size=(2, 5)), rng.normal(size=2),
+                               filter=hqp.Filter(0.1, 0.2, soft))]
+    problems.insert(7, StepProblem.from_levels(custom, None, -np.ones(5), np.ones(5)))
+    serial = [solve_hqp(p, 1e-3) for p in problems[:7] + problems[8:]]
+    for threads in (2, 3):
+        batch = solve_hqp_batch(problems, 1e-3, threads=threads)
+        assert batch[7].executor.startswith("reference")
+        for one, many in zip(serial, batch[:7] + batch[8:], strict=True):
+            assert many.executor == "native"
+            np.testing.assert_array_equal(one.dq, many.dq)
+            for x, y in zip(one.levels + [one.extras["regularization"]],
+                            many.levels + [many.extras["regularization"]], strict=True):
+                assert (x.residual, x.rank, x.status, x.iterations, x.active_bounds) == (
+                    y.residual, y.rank, y.status, y.iterations, y.active_bounds)
+                np.testing.assert_array_equal(x.singular_values, y.singular_values)
+    assert solve_hqp_batch([], 0.0) == []
+    with pytest.raises(InvalidInputError):
+        solve_hqp_batch(problems, 0.0, threads=0)

@@ -6,10 +6,12 @@ cascade is the reference executor's exact lexicographic mathematics
 algorithm 6, both written again in C++ (they share no code with either
 Python executor, so the equivalence tests check one against the other).
 Every tolerance comes from :mod:`hqp.executors.constants`.
+:func:`solve_hqp_batch` steps many independent problems in one call across
+threads, each bit for bit as alone.
 """
 
 from __future__ import annotations
 
-from hqp.executors.native.run import solve_hqp, solve_stack
+from hqp.executors.native.run import solve_hqp, solve_hqp_batch, solve_stack
 
-__all__ = ["solve_hqp", "solve_stack"]
+__all__ = ["solve_hqp", "solve_hqp_batch", "solve_stack"]

@@ -8,11 +8,12 @@ reference executor and says so, as it does for the compiled executor.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 
 import numpy as np
 
-from hqp.errors import NoSolutionFound, UnsupportedTaskError
+from hqp.errors import InvalidInputError, NoSolutionFound, UnsupportedTaskError
 from hqp.executors import constants as c
 from hqp.executors.native import _core
 from hqp.problem import LevelReport, StepProblem, StepResult
@@ -106,6 +107,58 @@ def solve_hqp(problem: StepProblem, null_damping: float,
     Raises:
         NoSolutionFound: The core found its own iterate infeasible (a bug).
     """
+    args = _hqp_arguments(problem)
+    if args is None:
+        return None
+    raw = _core.solve_hqp(*args, float(null_damping), TOLERANCES)
+    return _hqp_result(problem, raw, null_damping, backends, on_failure)
+
+
+def solve_hqp_batch(problems: Sequence[StepProblem], null_damping: float,
+                    threads: int | None = None, backends: Sequence[QpBackend] = (),
+                    on_failure: str = "degrade") -> list[StepResult]:
+    """Many independent hqp steps in one native call, across threads (GIL released).
+
+    Each result is the one :func:`solve_hqp` returns for that problem, bit for
+    bit: every problem is solved by the same sequential code, whichever thread
+    takes it. A problem with a custom filter profile is solved by the reference
+    executor (its ``executor`` says so).
+
+    Args:
+        problems: The steps (any sizes).
+        null_damping: μ ≥ 0, the same for every problem.
+        threads: Worker threads; None for ``os.cpu_count()``.
+        backends: As :func:`solve_hqp`.
+        on_failure: As :func:`solve_hqp`.
+
+    Raises:
+        InvalidInputError: ``threads`` is not a positive integer.
+        NoSolutionFound: The core found its own iterate infeasible (a bug).
+    """
+    if threads is None:
+        threads = os.cpu_count() or 1
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise InvalidInputError(f"threads must be a positive integer, got {threads!r}")
+    problems = list(problems)
+    args = [_hqp_arguments(p) for p in problems]
+    native = [i for i, a in enumerate(args) if a is not None]
+    columns = [list(col) for col in zip(*(args[i] for i in native), strict=True)] if native \
+        else [[] for _ in range(11)]
+    raws = _core.solve_hqp_batch(*columns, float(null_damping), TOLERANCES, threads)
+    results: list[StepResult | None] = [None] * len(problems)
+    for i, raw in zip(native, raws, strict=True):
+        results[i] = _hqp_result(problems[i], raw, null_damping, backends, on_failure)
+    for i, result in enumerate(results):
+        if result is None:
+            from hqp.executors.reference.hqp import solve_hqp as reference
+
+            results[i] = reference(problems[i], null_damping)
+            results[i].executor = "reference (a filter profile has no compiled form)"
+    return results
+
+
+def _hqp_arguments(problem: StepProblem) -> tuple | None:
+    """The core's arguments for ``problem`` (without μ and tolerances), or None."""
     filters = _filters(problem)
     if filters is None:
         return None
@@ -116,10 +169,14 @@ def solve_hqp(problem: StepProblem, null_damping: float,
     row_lower = np.zeros(m) if problem.row_lower is None else problem.row_lower
     row_upper = np.zeros(m) if problem.row_upper is None else problem.row_upper
     S = _NO_MATRIX if problem.metric_factor is None else problem.metric_factor
-    (error, message, dq, sigma, alpha2, rank, residual, sides, status,
-     iterations) = _core.solve_hqp(problem.J, problem.dx, problem.offsets, row_lower,
-                                   row_upper, *filters, lb, ub, S, float(null_damping),
-                                   TOLERANCES)
+    return (problem.J, problem.dx, list(problem.offsets), row_lower, row_upper, *filters, lb,
+            ub, S)
+
+
+def _hqp_result(problem: StepProblem, raw: tuple, null_damping: float,
+                backends: Sequence[QpBackend], on_failure: str) -> StepResult:
+    """The StepResult of the core's numbers ``raw`` for ``problem``."""
+    error, message, dq, sigma, alpha2, rank, residual, sides, status, iterations = raw
     if error:
         raise NoSolutionFound(message, level=0, status=_ERRORS[error])
     capped = [i for i, s in enumerate(status) if s == _ITERATION_LIMIT]

@@ -6,7 +6,10 @@
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
 
+#include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <thread>
 
 #include "hqp_native/cascade.hpp"
 
@@ -72,6 +75,43 @@ NB_MODULE(_core, m) {
       "One exact hqp step: (error, message, dq, sigma per level, alpha2, rank, residual, "
       "sides (k+1, n), status, iterations); the last entry of each list is the "
       "regularisation.");
+
+  m.def(
+      "solve_hqp_batch",
+      [](const std::vector<Mat>& J, const std::vector<Vec>& dx,
+         const std::vector<std::vector<Index>>& offsets, const std::vector<Vec>& row_lower,
+         const std::vector<Vec>& row_upper, const std::vector<std::vector<int>>& profile,
+         const std::vector<Vec>& threshold, const std::vector<Vec>& max_damping,
+         const std::vector<Vec>& lb, const std::vector<Vec>& ub, const std::vector<Mat>& S,
+         double mu, const Tolerances& tol, int threads) {
+        const size_t count = J.size();
+        std::vector<Problem> problems;
+        problems.reserve(count);
+        for (size_t i = 0; i < count; ++i)
+          problems.push_back(make_problem(J[i], dx[i], offsets[i], row_lower[i], row_upper[i],
+                                          profile[i], threshold[i], max_damping[i], lb[i],
+                                          ub[i], S[i], Vec(), mu));
+        std::vector<Solution> solutions(count);
+        {
+          nb::gil_scoped_release release;
+          // Each problem is solved by the same sequential code whichever thread takes it:
+          // the results are those of a serial loop, bit for bit.
+          std::atomic<size_t> next{0};
+          auto work = [&] {
+            for (size_t i = next++; i < count; i = next++) solutions[i] = solve_hqp(problems[i], tol);
+          };
+          const size_t n_threads = std::max<size_t>(1, std::min<size_t>(threads, count));
+          std::vector<std::thread> pool;
+          for (size_t t = 1; t < n_threads; ++t) pool.emplace_back(work);
+          work();
+          for (auto& t : pool) t.join();
+        }
+        nb::list out;
+        for (auto& s : solutions) out.append(nb::cast(as_tuple(std::move(s))));
+        return out;
+      },
+      "solve_hqp on many independent problems (lists of the same arguments), on `threads` "
+      "threads with the GIL released; a list of solve_hqp's tuples, in order.");
 
   m.def(
       "solve_stack",
