@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import hqp
+import hqp.human
 from hqp.errors import InvalidInputError, UnsupportedTaskError
 from hqp.robot import example_robot_urdf
 
@@ -192,7 +193,7 @@ def closed_loop(robot, q, make_stack, scheme, steps, **options):
 @pytest.mark.parametrize("scheme", ["hqp", "stack"])
 def test_closed_loop_manikin_native_equals_reference(manikin, scheme):
     """A reach with gaze and a hand orientation, 40 steps, a filter on every level."""
-    q0 = hqp.manikin_rest_configuration(manikin)
+    q0 = hqp.human.rest_configuration(manikin)
     palm = manikin.frame_pose(q0, "right_palm")
     target = palm.translation + np.array([0.25, 0.1, 0.15])
 

@@ -51,6 +51,11 @@ ACTIVE_TOLERANCE = FEASIBILITY_TOLERANCE
 when looking for implicit equalities (QP back-end path)."""
 
 
+UNIT_NORM_TOLERANCE = 1e-6
+"""Largest accepted ``| ‖u‖² − 1 |`` of a configuration's unit parts: a
+free-flyer's or spherical joint's quaternion, a continuous or planar joint's
+(cos θ, sin θ) pair (:meth:`hqp.Robot.check_configuration`)."""
+
 # The exact solver: the reference executor's lexicographic QP and the native
 # executor's, which follows it step for step. Relative values scale with the
 # problem's own sizes (``1 +`` the bounds, the iterate, the cost).
