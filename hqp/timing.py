@@ -8,14 +8,16 @@ step pays nothing. Phases, in the order a step runs them:
 * ``"assemble"``: task evaluation, weighting and stacking into the step problem;
 * ``"limits"``: the step bounds (hqp) or the null-space term (global, stack);
 * ``"solve"``: the scheme's solve of the assembled problem, QP calls excluded;
-* ``"qp"``: QP back-end calls made during the solve.
+* ``"qp"``: QP back-end calls made during the solve;
+* ``"linearity"``: the predicted-vs-achieved check and its re-solves;
+* ``"hold"``: the holding of met tasks (:mod:`hqp.holding`).
 """
 
 from __future__ import annotations
 
 from collections import defaultdict
 
-PHASES = ("kinematics", "assemble", "limits", "solve", "qp")
+PHASES = ("kinematics", "assemble", "limits", "solve", "qp", "linearity", "hold")
 """The phases a step reports, in order."""
 
 

@@ -54,7 +54,8 @@ class CoMSupport(hqp.Task):
     corners of each sole, ``contact_points`` in each frame's coordinates),
     projected on the ground along world z. It is computed **once**, at
     :meth:`bind` from the configuration ``q`` given (or the robot's last
-    :meth:`hqp.Robot.update` when ``q`` is None), and then frozen: the feet
+    :meth:`hqp.Robot.update` when ``q`` is None; a robot never updated: at
+    its first update, i.e. at the first step of the scheme), and then frozen: the feet
     are meant to be held by a higher-priority (or the same) level, and a
     frozen polygon makes the rows' Jacobian exact. Recompute it with
     :meth:`set_support_from_configuration` when the contacts change (the
@@ -104,6 +105,7 @@ class CoMSupport(hqp.Task):
         self.contact_points = pts
         self.q = None if q is None else np.array(q, float)
         self._vertices: np.ndarray | None = None
+        self._pending: hqp.Robot | None = None  # bound before the robot's first update
         self._normals = np.zeros((0, 2))
         self._offsets = np.zeros(0)
         if polygon is not None:
@@ -161,8 +163,18 @@ class CoMSupport(hqp.Task):
 
     # ---------------------------------------------------------- contract
     @property
+    def dim_known(self) -> bool:
+        """Whether :attr:`dim` can be read: the polygon is, or can now be, computed."""
+        return self._vertices is not None or (self._pending is not None
+                                              and self._pending._q is not None)
+
+    @property
     def dim(self) -> int:
-        """One row per polygon edge (known once the polygon is: at construction or bind)."""
+        """One row per polygon edge (known once the polygon is: at construction, bind, or
+        the bound robot's first update)."""
+        if self._vertices is None and self._pending is not None and self._pending._q is not None:
+            self.set_support_from_configuration(self._pending, self._pending.q)
+            self._pending = None
         if self._vertices is None:
             raise hqp.TaskDefinitionError("CoMSupport: the support polygon is not computed "
                                           "yet; bind the task to a robot first")
@@ -184,9 +196,11 @@ class CoMSupport(hqp.Task):
     def bind(self, robot: hqp.Robot) -> None:
         """Resolve the contact frames and compute the polygon (see the class docstring).
 
+        With no ``q`` given and a robot never updated, the polygon is
+        computed at the robot's first update (the scheme's first step).
+
         Raises:
             hqp.FrameNotFound: A contact frame is not in the model.
-            hqp.TaskDefinitionError: No ``q`` given and the robot never updated.
         """
         if self.contact_frames is None:
             return
@@ -196,9 +210,8 @@ class CoMSupport(hqp.Task):
             q = self.q
             if q is None:
                 if getattr(robot, "_q", None) is None:
-                    raise hqp.TaskDefinitionError(
-                        "CoMSupport: no configuration to compute the support polygon at; pass "
-                        "q= (e.g. the start posture) or call robot.update(q) before binding")
+                    self._pending = robot  # computed at its first update (:attr:`dim`)
+                    return
                 q = robot.q
             self.set_support_from_configuration(robot, q)
 
@@ -209,6 +222,7 @@ class CoMSupport(hqp.Task):
     def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
         """Error, Jacobian and bounds ``0 ≤ J δq − δX ≤ +inf``."""
         if self._vertices is None:
+            self._pending = None
             self.bind(robot)
         e = self.distances(robot) - self.margin
         J = self._normals @ robot.com_jacobian()[:2]

@@ -50,3 +50,17 @@ ACTIVE_TOLERANCE = FEASIBILITY_TOLERANCE
 """A row whose bound lies within this of the current point counts as active
 when looking for implicit equalities (QP back-end path)."""
 
+
+HOLD_MET_TOLERANCE = 1e-4
+"""Largest error [task units: m, rad] of an equality task (largest distance
+outside its bounds, of an inequality task) for which it counts as met before a
+step, and, for the step's linear prediction ``e + J δq``, as kept met by it:
+the tasks the step then holds (:mod:`hqp.holding`). Loose on purpose, so that a
+task a degraded step left slightly off is held again at the next one."""
+
+HOLD_TOLERANCE = 1e-6
+"""Error [m, rad] within which a held task counts as held after the step (an
+inequality task: distance outside its bounds): the holding projection stops
+when every held task is within it, and names those that are not in
+``result.status``. Not smaller: coal's witness points on convex hulls are
+noisy at ~1e-7 m, and the QP back-ends' row tolerance is ~1e-7."""

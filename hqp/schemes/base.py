@@ -22,6 +22,7 @@ from hqp.concurrency import exclusive_step
 from hqp.errors import InvalidInputError, NonFiniteError, ShapeError
 from hqp.executors import check_executor
 from hqp.filtering import NO_FILTER, Filter, metric_root_inverse
+from hqp.holding import HOLD_ITERATIONS, degraded, describe, held_tasks, hold
 from hqp.limits import (
     DEFAULT_LIMIT_GAIN,
     DEFAULT_MAX_JOINT_STEP,
@@ -196,6 +197,19 @@ class Scheme(abc.ABC):
     for none (the default of the analytic schemes; hqp's is 0.5)."""
     linearity_min_step: float = LINEARITY_MIN_STEP
     """Steps with ``‖δq‖`` at most this [rad] skip the check (:data:`LINEARITY_MIN_STEP`)."""
+    linearity_tries: int = LINEARITY_TRIES
+    """Re-solves of the predicted-vs-achieved check per step at most (:data:`LINEARITY_TRIES`)."""
+    hold: bool = False
+    """Whether :meth:`step` holds the tasks it kept met (:mod:`hqp.holding`); the
+    hqp scheme's default is True, the analytic schemes' False."""
+    hold_iterations: int = HOLD_ITERATIONS
+    """Newton projections of the holding per step at most (:data:`hqp.holding.HOLD_ITERATIONS`)."""
+    time_budget: float | None = None
+    """Wall time [s] after which a step starts no more re-solve (linearity check)
+    nor projection (holding): it returns the best step found so far, with
+    ``status`` ``"degraded: budget ..."`` when that left something undone; None:
+    no wall-time cap (the re-solves and projections are capped by count:
+    :attr:`linearity_tries`, :attr:`hold_iterations`)."""
 
     def __init__(self, robot: Robot | None, stack=None, *, W: MetricSpec = None,
                  filter: Filter | None = None, null_space: NullSpaceTerm | None = None,
@@ -235,7 +249,8 @@ class Scheme(abc.ABC):
         if robot is not None:
             for task in self.stack.tasks:
                 task.bind(robot)
-            self._layout = layout_of(robot, self.stack, self.default_filter)
+            if all(getattr(t, "dim_known", True) for t in self.stack.tasks):
+                self._layout = layout_of(robot, self.stack, self.default_filter)
         if self.executor == "compiled":
             from hqp.executors.compiled import compile
 
@@ -299,7 +314,10 @@ class Scheme(abc.ABC):
         else:
             W, S = self._W, self._S
         layout = self._layout
-        if layout is not None and tuple(t.dim for t in layout.tasks) != layout.dims:
+        if layout is None and self.robot is not None:
+            # a task's rows were unknown until the robot's first update (com_support)
+            layout = self._layout = layout_of(self.robot, self.stack, self.default_filter)
+        elif layout is not None and tuple(t.dim for t in layout.tasks) != layout.dims:
             # a task's row count changed (self_collision): keep the new layout
             layout = self._layout = layout_of(self.robot, self.stack, self.default_filter)
         return assemble(self.robot, self.stack, default_filter=self.default_filter, metric=W,
@@ -338,6 +356,8 @@ class Scheme(abc.ABC):
         """
         q = self._checked(q)
         timer = self.timer
+        deadline = (None if self.time_budget is None
+                    else time.perf_counter() + float(self.time_budget))
         if timer is None:
             self.robot._update_checked(q)
             lower, upper = self.bounds(q)
@@ -365,7 +385,15 @@ class Scheme(abc.ABC):
             result = self._limit_analytic(q, problem, result)
         if (self.linearity_ratio is not None
                 and float(np.max(np.abs(result.dq), initial=0.0)) > self.linearity_min_step):
-            result = self._linearity_checked(q, result)
+            t0 = time.perf_counter_ns()
+            result = self._linearity_checked(q, result, deadline)
+            if timer is not None:
+                timer.add("linearity", time.perf_counter_ns() - t0)
+        if self.hold:
+            t0 = time.perf_counter_ns()
+            result = self._held(q, result, deadline)
+            if timer is not None:
+                timer.add("hold", time.perf_counter_ns() - t0)
         dq = result.dq
         if not math.isfinite(float(dq @ dq)) and not np.all(np.isfinite(dq)):
             # A scheme never returns NaN: this is a bug, say so loudly.
@@ -485,8 +513,37 @@ class Scheme(abc.ABC):
                 return rows.level
         return None
 
-    def _linearity_checked(self, q: np.ndarray, result: StepResult) -> StepResult:
-        """The predicted-vs-achieved check (class docstring): scale δX until they agree."""
+    def _held(self, q: np.ndarray, result: StepResult, deadline: float | None) -> StepResult:
+        """Hold the tasks the step kept met (:mod:`hqp.holding`), folded into ``result.dq``."""
+        problem = result.problem
+        layout = self._layout
+        if (layout is None or problem is None or problem.q is None
+                or len(layout.tasks) != len(problem.tasks)
+                or not np.all(np.isfinite(result.dq))):
+            return result
+        held = held_tasks(problem, layout.tasks, result.dq)
+        if not held:
+            return result
+        try:
+            dq, report = hold(self, q, result, held, deadline)
+        finally:
+            self.robot._update_checked(q)  # the cache stays at q (step's contract)
+        result.extras["step_dq"] = result.dq
+        result.dq = dq
+        result.extras["hold"] = report
+        if report.not_held:
+            result.status = degraded(result.status, describe(report))
+        return result
+
+    def _linearity_checked(self, q: np.ndarray, result: StepResult,
+                           deadline: float | None = None) -> StepResult:
+        """The predicted-vs-achieved check (class docstring): scale δX until they agree.
+
+        When it stops before the tasks agree (after :attr:`linearity_tries`
+        re-solves, or at the ``deadline``), ``result.status`` says so:
+        ``"degraded: linearity check gave up at level L (scales ...)"`` or
+        ``"degraded: budget; linearity check stopped at level L (...)"``.
+        """
         problem = result.problem
         layout = self._layout
         if (layout is None or problem.q is None or problem.errors.shape[0] == 0
@@ -500,10 +557,17 @@ class Scheme(abc.ABC):
             if task.is_inequality:
                 equality[rows.start:rows.stop] = False  # their δX shifts a bound: kept
         scales = [1.0] * k
+        gave_up = None  # (level, why) when the check stops before the tasks agree
         try:
-            for _ in range(LINEARITY_TRIES):
+            for attempt in range(self.linearity_tries + 1):
                 level = self._disagreeing_level(q, result, tasks)
                 if level is None:
+                    break
+                if attempt == self.linearity_tries:
+                    gave_up = (level, "gave up")
+                    break
+                if deadline is not None and time.perf_counter() > deadline:
+                    gave_up = (level, "budget")
                     break
                 # The levels below give way (their motion in the failing level's
                 # null space is second order for it); the failing level itself
@@ -524,6 +588,14 @@ class Scheme(abc.ABC):
             self.robot._update_checked(q)  # the cache stays at q (step's contract)
         if any(t != 1.0 for t in scales):
             result.extras["linearity_scale"] = tuple(scales)
+        if gave_up is not None:
+            level, why = gave_up
+            shown = ", ".join(f"{t:g}" for t in scales)
+            what = (f"linearity check gave up at level {level + 1} (task error grows; level "
+                    f"scales {shown})" if why == "gave up" else
+                    f"budget; linearity check stopped at level {level + 1} (level scales "
+                    f"{shown})")
+            result.status = degraded(result.status, what)
         return result
 
     @abc.abstractmethod

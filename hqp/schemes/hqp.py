@@ -52,15 +52,18 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numpy as np
+
 from hqp.errors import InvalidInputError
 from hqp.executors.compiled.hqp import NO_WARM_START, HqpWarmStart
 from hqp.executors.compiled.hqp import solve_hqp as _compiled
 from hqp.executors.constants import ACTIVE_SET_ITERATIONS, NULL_DAMPING
 from hqp.executors.reference.hqp import solve_hqp as _reference
+from hqp.holding import HOLD_ITERATIONS
 from hqp.limits import DEFAULT_LIMIT_GAIN, DEFAULT_MAX_JOINT_STEP
 from hqp.problem import StepProblem, StepResult
 from hqp.qp import QpBackend, available_backends, make_backend
-from hqp.schemes.base import LINEARITY_RATIO, Scheme
+from hqp.schemes.base import LINEARITY_RATIO, LINEARITY_TRIES, Scheme
 
 DEFAULT_BACKEND = "daqp"
 """The default QP back-end, chosen by the robustness benchmark
@@ -167,6 +170,12 @@ def solve_hqp(problem: StepProblem, backend: str | QpBackend = DEFAULT_BACKEND,
     return _reference(problem, mu)
 
 
+def _count(value, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+        raise InvalidInputError(f"{name} must be an integer >= 0, got {value!r}")
+    return int(value)
+
+
 def _checked_damping(null_damping) -> float:
     mu = float(null_damping)
     if not (mu >= 0.0 and mu < float("inf")):
@@ -221,6 +230,26 @@ class HqpScheme(Scheme):
             None: no check (saves two kinematics updates and one task
             evaluation per checked step). Off with ``joint_limits=False``
             (then hqp equals stack).
+        linearity_tries: Re-solves of that check per step at most
+            (:data:`hqp.schemes.base.LINEARITY_TRIES`); when the tasks still
+            disagree after them, ``result.status`` is ``"degraded: linearity
+            check gave up ..."`` with each level's scale.
+        hold: Hold the tasks the step kept met (default True): after the
+            step, a Newton projection restores every task that was met before
+            it and that the step kept met to first order (the feet, a contact,
+            a met inequality) to within :data:`hqp.executors.constants.HOLD_TOLERANCE`,
+            under the same joint bounds, and folds it into ``result.dq``
+            (:mod:`hqp.holding`); a held task it cannot restore is named in
+            ``result.status`` (``"degraded: not held: ..."``). Off with
+            ``joint_limits=False`` (then hqp equals stack).
+        hold_iterations: Newton projections per step at most
+            (:data:`hqp.holding.HOLD_ITERATIONS`).
+        time_budget: Wall time [s] after which the step starts no more
+            re-solve of the linearity check nor projection of the holding,
+            and returns the best step found, ``status`` ``"degraded: budget
+            ..."`` when that left a task not held or the check unfinished;
+            None (default): the counts above bound the work instead (a wall
+            clock makes the step depend on the machine's load).
 
     Attributes:
         warm: The :class:`HqpWarmStart` of the next step.
@@ -237,7 +266,9 @@ class HqpScheme(Scheme):
                  backend=DEFAULT_BACKEND, null_damping: float = NULL_DAMPING, null_space=None,
                  active_set: bool = True, executor: str = "compiled",
                  fallback: Sequence[str | QpBackend] | None = None,
-                 on_failure: str = "degrade", linearity_ratio: float | None = LINEARITY_RATIO):
+                 on_failure: str = "degrade", linearity_ratio: float | None = LINEARITY_RATIO,
+                 linearity_tries: int = LINEARITY_TRIES, hold: bool = True,
+                 hold_iterations: int = HOLD_ITERATIONS, time_budget: float | None = None):
         if null_space is not None:
             raise InvalidInputError("the hqp scheme takes no null_space term; put a posture "
                                     "task in the last level instead")
@@ -259,6 +290,13 @@ class HqpScheme(Scheme):
         # Without level 0 hqp is the analytic stack, step for step: no check either.
         self.linearity_ratio = (None if linearity_ratio is None or not joint_limits
                                 else float(linearity_ratio))
+        self.linearity_tries = _count(linearity_tries, "linearity_tries")
+        self.hold = bool(hold) and self.joint_limits
+        self.hold_iterations = _count(hold_iterations, "hold_iterations")
+        if time_budget is not None and not (float(time_budget) > 0.0):
+            raise InvalidInputError(f"time_budget must be > 0 [s] (or None for none), got "
+                                    f"{time_budget!r}")
+        self.time_budget = None if time_budget is None else float(time_budget)
 
     def bounds(self, q):
         """The joint step bounds at ``q`` (level 0), or ``(None, None)``.

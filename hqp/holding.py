@@ -1,0 +1,264 @@
+"""Holding of met tasks: after a step, the tasks it kept met are restored exactly.
+
+A step meets its tasks to first order only: a foot held by an equality task
+drifts by the second-order term of the step (centimetres for a 0.5 rad step,
+a millimetre at 0.05 rad on Talos), an inequality task (support polygon,
+clearance) leaves its bound by as much. Holding removes that drift. The
+*held* tasks of a step are those
+
+* met before it: an equality task within :data:`HOLD_MET_TOLERANCE` of its
+  target, an inequality task within it of its bounds (a ``self_collision``
+  with no pair near is met), and
+* kept met by it to first order: the step's linear prediction ``e + J δq``
+  within the same tolerance (a met posture the hand's reach moves away is
+  not held: a higher level needed it).
+
+At the candidate ``q ⊕ δq`` a Newton projection solves the levels down to the
+lowest held one, with the scheme's own solver and levels (their filters and
+priorities; each level's equality rows before its inequality rows, so that
+the equalities are solved exactly): a held task asks for ``J c = −e`` (back to its target), every
+inequality task of those levels for ``lower ≤ e + J c ≤ upper`` (back inside
+its bounds), a task that is not held for ``J c = 0`` (its step is kept), and
+the regularisation makes ``c`` the smallest correction, so the step of the
+levels below is kept in the held levels' null space. The joint step bounds
+of the step apply to the total ``δq + c``. The projection repeats (the error
+falls quadratically) until every held task is within
+:data:`HOLD_TOLERANCE`, at most ``hold_iterations`` times, and the total
+displacement ``(q ⊕ δq ⊕ c) ⊖ q`` becomes ``result.dq``: the caller's
+``robot.integrate(q, result.dq)`` lands on the held configuration. A held
+task still off after that (a conflict, a joint limit, the budget) is named
+in ``result.status`` (``"degraded: not held: ..."``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from hqp.executors.constants import HOLD_MET_TOLERANCE, HOLD_TOLERANCE
+from hqp.problem import StepProblem, StepResult, TaskRows
+
+HOLD_ITERATIONS = 4
+"""Default Newton projections per step at most (:attr:`hqp.Scheme.hold_iterations`):
+the feet's drift of a 0.5 rad step on Talos falls 5e-2 → 4e-4 → 2e-7 m (a
+0.05 rad step: one projection)."""
+
+
+class HoldReport(NamedTuple):
+    """What holding did in one step (``result.extras["hold"]``).
+
+    Attributes:
+        tasks: Labels of the held tasks.
+        errors: Each held task's error after the step [task units]: its
+            largest component (equality) or largest distance outside its
+            bounds (inequality), at ``q ⊕ result.dq``.
+        iterations: Newton projections applied.
+        not_held: Labels of held tasks still farther than
+            :data:`HOLD_TOLERANCE` after the step.
+        stopped_by: ``"budget"`` (the scheme's ``time_budget``),
+            ``"iterations"`` (``hold_iterations`` used up) or ``""``.
+    """
+
+    tasks: tuple[str, ...]
+    errors: dict
+    iterations: int
+    not_held: tuple[str, ...]
+    stopped_by: str
+
+
+def _violation(e: np.ndarray, lower, upper) -> float:
+    """Largest error component (lower is None: equality) or distance outside the bounds."""
+    if e.size == 0:
+        return 0.0
+    if lower is None:
+        return float(np.abs(e).max())
+    out = np.maximum(np.maximum(lower - e, e - upper), 0.0)
+    return float(out.max())
+
+
+def held_tasks(problem: StepProblem, tasks, dq: np.ndarray) -> list[int]:
+    """Indices (into ``tasks``) of the tasks a step of ``dq`` holds (module docstring).
+
+    Args:
+        problem: The step's problem (errors, Jacobians, bounds at ``q``).
+        tasks: The stack's tasks in row order (the problem's layout).
+        dq: The step (nv,).
+    """
+    predicted = problem.J @ dq
+    out = []
+    tol = HOLD_MET_TOLERANCE
+    for i, (task, rows) in enumerate(zip(tasks, problem.tasks, strict=True)):
+        a, b = rows.start, rows.stop
+        e0 = problem.errors[a:b]
+        s = 1.0 if task.weight == 1.0 else 1.0 / math.sqrt(task.weight)
+        e1 = e0 + predicted[a:b] * s
+        if task.is_inequality:
+            if b == a:
+                out.append(i)  # no row near its bound: met, and its rows at q ⊕ δq are watched
+                continue
+            lo, hi = problem.row_lower[a:b] * s, problem.row_upper[a:b] * s
+            if _violation(e0, lo, hi) <= tol and _violation(e1, lo, hi) <= tol:
+                out.append(i)
+        elif b > a and _violation(e0, None, None) <= tol and _violation(e1, None, None) <= tol:
+            out.append(i)
+    return out
+
+
+def _projection(robot, problem: StepProblem, tasks, held: set[int], last_level: int,
+                lower, upper) -> tuple[StepProblem, dict[int, float]]:
+    """The projection problem at the robot's current update, and each held task's error.
+
+    Each level of the step down to ``last_level`` becomes two levels: its
+    equality rows, then its inequality rows. The equalities are then solved
+    exactly (a level with inequality rows goes to the QP back-end, whose
+    equality residual is its tolerance, ~1e-6), and what they may not do to
+    the inequalities the next level restores, within their null space.
+    """
+    nv = robot.nv
+    equality_blocks: list[list] = [[] for _ in range(last_level + 1)]
+    inequality_blocks: list[list] = [[] for _ in range(last_level + 1)]
+    errors: dict[int, float] = {}
+    for i, (task, rows) in enumerate(zip(tasks, problem.tasks, strict=True)):
+        if rows.level > last_level:
+            break
+        s = 1.0 if task.weight == 1.0 else math.sqrt(task.weight)
+        if i in held or task.is_inequality:
+            m = task.dim
+            e = np.empty(m)
+            J = np.empty((m, nv))
+            lo, hi = task.compute_into(robot, e, J)
+            if task.is_inequality:
+                lo = np.full(m, -np.inf) if lo is None else np.asarray(lo, float)
+                hi = np.full(m, np.inf) if hi is None else np.asarray(hi, float)
+                if i in held:
+                    errors[i] = _violation(e, lo, hi)
+            else:
+                errors[i] = _violation(e, None, None)
+            if s != 1.0:
+                J *= s
+                e = e * s
+                if task.is_inequality:
+                    lo, hi = lo * s, hi * s
+            if task.is_inequality:
+                if m:
+                    inequality_blocks[rows.level].append((rows.label, J, -e, lo, hi))
+            else:
+                equality_blocks[rows.level].append((rows.label, J, -e, None, None))
+        else:  # not held: its step is kept, J c = 0 (J at q, scaled)
+            m = rows.stop - rows.start
+            equality_blocks[rows.level].append((rows.label, problem.J[rows.start:rows.stop],
+                                                np.zeros(m), None, None))
+    blocks, offsets, names, filters, task_rows = [], [0], [], [], []
+    a = 0
+    for level in range(last_level + 1):
+        for kind, group in (("equalities", equality_blocks[level]),
+                            ("inequalities", inequality_blocks[level])):
+            if not group:
+                continue
+            for label, J, dx, lo, hi in group:
+                task_rows.append(TaskRows(label, len(names), a, a + J.shape[0]))
+                blocks.append((J, dx, lo, hi))
+                a += J.shape[0]
+            offsets.append(a)
+            names.append(f"{problem.names[level]} ({kind})")
+            filters.append(problem.filters[level])
+    if blocks:
+        J = np.ascontiguousarray(np.concatenate([b[0] for b in blocks]))
+        dx = np.concatenate([b[1] for b in blocks])
+    else:
+        J, dx = np.zeros((0, nv)), np.zeros(0)
+    row_lower = row_upper = None
+    if any(b[2] is not None for b in blocks):
+        row_lower = np.concatenate([np.zeros(b[1].size) if b[2] is None else b[2]
+                                    for b in blocks])
+        row_upper = np.concatenate([np.zeros(b[1].size) if b[3] is None else b[3]
+                                    for b in blocks])
+    proj = StepProblem(J, dx, -dx, tuple(offsets), tuple(names), tuple(filters),
+                       tuple(task_rows), row_lower, row_upper, lower, upper, problem.metric,
+                       problem.metric_factor, None, problem.joint_names, robot._q)
+    return proj, errors
+
+
+def hold(scheme, q: np.ndarray, result: StepResult, held: list[int],
+         deadline: float | None) -> tuple[np.ndarray, HoldReport]:
+    """Newton-project the step of ``result`` onto its held tasks (module docstring).
+
+    Updates the robot's kinematics (the caller restores them at ``q``).
+
+    Args:
+        scheme: The scheme (its robot, layout, solver, ``hold_iterations``).
+        q: The step's configuration (nq,).
+        result: The step's result (``result.dq`` is the step to hold).
+        held: Indices of the held tasks (:func:`held_tasks`).
+        deadline: ``time.perf_counter()`` value after which no projection
+            starts, or None.
+
+    Returns:
+        The total displacement (nv,) from ``q`` and the :class:`HoldReport`.
+    """
+    robot, problem = scheme.robot, result.problem
+    model = robot.model
+    tasks = scheme._layout.tasks
+    held_set = set(held)
+    last_level = max(problem.tasks[i].level for i in held)
+    lower, upper = problem.lower, problem.upper
+    total = result.dq
+    qc = pin.integrate(model, q, total)
+    best = None
+    corrections = 0
+    stopped = ""
+    while True:
+        robot._update_checked(qc)
+        proj_lower = None if lower is None else lower - total
+        proj_upper = None if upper is None else upper - total
+        proj, errors = _projection(robot, problem, tasks, held_set, last_level, proj_lower,
+                                   proj_upper)
+        worst = max(errors.values(), default=0.0)
+        if best is None or worst < best[0]:
+            best = (worst, total, errors, corrections)
+        if worst <= HOLD_TOLERANCE:
+            break
+        if corrections >= scheme.hold_iterations:
+            stopped = "iterations"
+            break
+        if deadline is not None and time.perf_counter() > deadline:
+            stopped = "budget"
+            break
+        c = scheme.solve(proj, None).dq
+        if not np.all(np.isfinite(c)):
+            break
+        step = np.asarray(pin.difference(model, q, pin.integrate(model, qc, c)))
+        if lower is not None:
+            np.clip(step, lower, upper, out=step)
+        total = step
+        qc = pin.integrate(model, q, total)
+        corrections += 1
+    worst, total, errors, _ = best
+    labels = tuple(tasks[i].label for i in held)
+    by_label = {tasks[i].label: errors.get(i, 0.0) for i in held}
+    not_held = tuple(tasks[i].label for i in held if errors.get(i, 0.0) > HOLD_TOLERANCE)
+    return np.array(total, dtype=float), HoldReport(labels, by_label, corrections, not_held,
+                                                    stopped if not_held else "")
+
+
+def degraded(status: str, reason: str) -> str:
+    """``status`` with ``reason`` added: ``"degraded: reason"`` (reasons joined by ``; ``)."""
+    if status == "ok":
+        return f"degraded: {reason}"
+    if status == "degraded":
+        return f"degraded: a level's solve failed (see its report); {reason}"
+    return f"{status}; {reason}"
+
+
+def describe(report: HoldReport) -> str:
+    """The status reason of a hold with tasks not held, e.g. ``"not held: foot 3.1e-05"``."""
+    parts = ", ".join(f"{label} {report.errors[label]:.1e}" for label in report.not_held)
+    prefix = "budget; " if report.stopped_by == "budget" else ""
+    return f"{prefix}not held: {parts}"
+
+
+__all__ = ["HOLD_ITERATIONS", "HoldReport", "degraded", "describe", "hold", "held_tasks"]
