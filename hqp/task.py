@@ -150,9 +150,12 @@ class Task(abc.ABC):
 
     @property
     def dim_known(self) -> bool:
-        """Whether :attr:`dim` can be read now (False: only after the robot's first
-        :meth:`hqp.Robot.update`, e.g. a support polygon taken at the first step's
-        configuration; a scheme then lays out its rows at its first step)."""
+        """Whether :attr:`dim` can be read now.
+
+        False: only after the robot's first :meth:`hqp.Robot.update` (a support
+        polygon taken at the first step's configuration); a scheme then lays out
+        its rows at its first step.
+        """
         return True
 
     def bind(self, robot: Robot) -> None:  # noqa: B027 - optional hook, no-op by default

@@ -170,8 +170,11 @@ class CoMSupport(hqp.Task):
 
     @property
     def dim(self) -> int:
-        """One row per polygon edge (known once the polygon is: at construction, bind, or
-        the bound robot's first update)."""
+        """One row per polygon edge.
+
+        Known once the polygon is: at construction, at bind, or at the bound
+        robot's first update.
+        """
         if self._vertices is None and self._pending is not None and self._pending._q is not None:
             self.set_support_from_configuration(self._pending, self._pending.q)
             self._pending = None

@@ -1,0 +1,280 @@
+"""Holding of met tasks: the whole-body stack of the README on two floating-base humanoids.
+
+Level 1: both feet (``frame``), the CoM inside the soles' support polygon
+(``com_support``, 2 cm margin) and ``self_collision``; level 2: the right hand
+(``translation``); level 3: gaze; level 4: posture; the hqp scheme with its
+defaults. Every check is independent of the scheme: feet poses, CoM and limits
+from pinocchio on fresh data, the polygon from scipy's convex hull.
+"""
+
+from __future__ import annotations
+
+import coal
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.spatial import ConvexHull
+
+import hqp
+import hqp.holding
+from hqp.executors.constants import HOLD_TOLERANCE
+from hqp.robot import example_robot_urdf
+
+MARGIN = 0.02
+CORNERS = np.array([[0.1, 0.05, 0.0], [0.1, -0.05, 0.0], [-0.1, 0.05, 0.0], [-0.1, -0.05, 0.0]])
+ROBOTS = {
+    "talos": ("talos_data/robots/talos_reduced.urdf", "talos_data/srdf/talos.srdf",
+              ("left_sole_link", "right_sole_link"), "gripper_right_base_link", "rgbd_link"),
+    "romeo": ("romeo_description/urdf/romeo_small.urdf",
+              "romeo_description/srdf/romeo_small.srdf", ("l_sole", "r_sole"), "r_wrist",
+              "CameraDepth_frame"),
+}
+TARGETS = {"reachable": (0.1, -0.15, -0.2), "unreachable": (0.3, -1.2, -0.5)}
+"""Hand offsets from its start position [m]."""
+STEPS = 12
+
+
+def _hulls(robot: hqp.Robot) -> None:
+    """Convex hulls for the meshes (the example's choice: ~1 ms for every pair)."""
+    for obj in robot.collision_model.geometryObjects:
+        mesh = obj.geometry
+        if hasattr(mesh, "buildConvexHull"):
+            mesh.buildConvexHull(True, "Qt")
+            obj.geometry = mesh.convex
+
+
+@pytest.fixture(scope="module", params=sorted(ROBOTS))
+def humanoid(request):
+    urdf, srdf, soles, hand, head = ROBOTS[request.param]
+    path, srdf_path = example_robot_urdf(urdf), example_robot_urdf(srdf)
+    if path is None or srdf_path is None:
+        pytest.skip("example-robot-data is not installed (pip install example-robot-data)")
+    robot = hqp.Robot.from_urdf(path, floating_base=True)
+    _hulls(robot)
+    pin.loadReferenceConfigurations(robot.model, srdf_path, False)
+    bent = np.array(robot.model.referenceConfigurations["half_sitting"])
+    return request.param, robot, srdf_path, soles, hand, head, bent
+
+
+def whole_body(robot, srdf, soles, hand, head, q, offset, **options):
+    """The README's whole-body stack at ``q`` with the hand target at ``offset``."""
+    feet = [hqp.make_task("frame", f, target=robot.frame_pose(q, f), label=f) for f in soles]
+    support = hqp.make_task("com_support", list(soles), CORNERS, margin=MARGIN, q=q)
+    collision = hqp.make_task("self_collision", srdf=srdf, exclude=in_contact(robot, srdf, q))
+    target = robot.frame_pose(q, hand).translation + np.asarray(offset)
+    reach = hqp.make_task("translation", hand, target=target, label="hand")
+    gaze = hqp.make_task("gaze", head, target=target)
+    posture = hqp.make_task("posture", target=q, gain=0.1)
+    stack = [feet + [support, collision], [reach], [gaze], [posture]]
+    return hqp.make_scheme("hqp", robot, stack, **options)
+
+
+def in_contact(robot, srdf, q) -> list[tuple[str, str]]:
+    """The SRDF-watched pairs already closer than the task's min_distance at ``q`` (Romeo's
+    SRDF leaves hip and shoulder hulls touching the body): a user excludes them."""
+    probe = hqp.make_task("self_collision", srdf=srdf)
+    probe.bind(robot)
+    geom = robot.collision_model.copy()
+    gdata = pin.GeometryData(geom)
+    names = [o.name for o in geom.geometryObjects]
+    data = robot.model.createData()
+    pin.updateGeometryPlacements(robot.model, data, geom, gdata, q)
+    out = []
+    for i, j in probe._pairs:
+        req, res = coal.DistanceRequest(), coal.DistanceResult()
+        d = coal.distance(geom.geometryObjects[i].geometry, gdata.oMg[i],
+                              geom.geometryObjects[j].geometry, gdata.oMg[j], req, res)
+        if d < probe.min_distance:
+            out.append((names[i], names[j]))
+    return out
+
+
+def polygon_margin(robot, q, polygon_xy) -> float:
+    """Smallest signed distance [m] of the CoM's ground projection to the polygon's edges."""
+    c = pin.centerOfMass(robot.model, robot.model.createData(), q)[:2]
+    hull = ConvexHull(polygon_xy)
+    # hull.equations: n·x + d <= 0 inside, n unit
+    return float(-(hull.equations[:, :2] @ c + hull.equations[:, 2]).max())
+
+
+def sole_polygon(robot, q, soles) -> np.ndarray:
+    pts = []
+    for f in soles:
+        pose = robot.frame_pose(q, f)
+        pts.append(pose.translation + CORNERS @ pose.rotation.T)
+    return np.concatenate(pts)[:, :2]
+
+
+def foot_drift(robot, q, soles, start) -> tuple[float, float]:
+    """Largest foot position [m] and rotation [rad] error from its start pose (pinocchio)."""
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    lin = ang = 0.0
+    for f, pose in zip(soles, start, strict=True):
+        now = data.oMf[robot.model.getFrameId(f)]
+        lin = max(lin, float(np.linalg.norm(now.translation - pose.translation)))
+        ang = max(ang, float(np.linalg.norm(pin.log3(pose.rotation.T @ now.rotation))))
+    return lin, ang
+
+
+def run(robot, scheme, q, soles, steps=STEPS):
+    """Closed loop; yields (q, result) after each step."""
+    for _ in range(steps):
+        result = scheme.step(q)
+        q = robot.integrate(q, result.dq)
+        yield q, result
+
+
+@pytest.mark.parametrize("start", ["neutral", "bent"])
+@pytest.mark.parametrize("target", sorted(TARGETS))
+def test_feet_support_and_limits_hold_at_every_step(humanoid, start, target):
+    """Default options: at every step the feet are within 1e-6 m and 1e-6 rad of their start,
+    the CoM at least margin − 1e-6 inside the polygon, no joint past its limit, and the status
+    names no level-1 task."""
+    name, robot, srdf, soles, hand, head, bent = humanoid
+    q = robot.neutral() if start == "neutral" else bent.copy()
+    scheme = whole_body(robot, srdf, soles, hand, head, q, TARGETS[target])
+    start_poses = [robot.frame_pose(q, f) for f in soles]
+    polygon = sole_polygon(robot, q, soles)
+    assert polygon_margin(robot, q, polygon) > MARGIN  # the start is inside
+    lower, upper = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    worst_lin = worst_ang = 0.0
+    held_any = False
+    for qi, result in run(robot, scheme, q, soles):
+        lin, ang = foot_drift(robot, qi, soles, start_poses)
+        worst_lin, worst_ang = max(worst_lin, lin), max(worst_ang, ang)
+        assert lin < 1e-6 and ang < 1e-6, (name, lin, ang, result.status)
+        assert polygon_margin(robot, qi, polygon) >= MARGIN - 1e-6
+        assert np.all(qi[7:] >= lower[7:] - 1e-9) and np.all(qi[7:] <= upper[7:] + 1e-9)
+        assert not any(s in result.status for s in (*soles, "com_support")), result.status
+        held_any = held_any or "hold" in result.extras
+    assert held_any
+    # the hold is not a no-op: without it the same first step drifts far beyond 1e-6
+    q0 = robot.neutral() if start == "neutral" else bent.copy()
+    free = whole_body(robot, srdf, soles, hand, head, q0, TARGETS[target], hold=False)
+    q1 = robot.integrate(q0, free.step(q0).dq)
+    assert max(foot_drift(robot, q1, soles, start_poses)) > 1e-4
+
+
+def test_held_step_is_folded_into_dq(humanoid):
+    """``result.dq`` is the whole displacement: integrating it lands on the held configuration
+    (the feet within the hold tolerance), and the step before holding is kept in extras."""
+    name, robot, srdf, soles, hand, head, bent = humanoid
+    q = bent.copy()
+    scheme = whole_body(robot, srdf, soles, hand, head, q, TARGETS["reachable"])
+    start = [robot.frame_pose(q, f) for f in soles]
+    result = scheme.step(q)
+    report = result.extras["hold"]
+    assert set(soles) <= set(report.tasks) and report.iterations >= 1 and not report.not_held
+    assert max(report.errors[f] for f in soles) <= HOLD_TOLERANCE
+    assert not np.array_equal(result.extras["step_dq"], result.dq)
+    lo, hi = result.problem.lower, result.problem.upper
+    assert np.all(result.dq >= lo - 1e-12) and np.all(result.dq <= hi + 1e-12)
+    assert max(foot_drift(robot, robot.integrate(q, result.dq), soles, start)) < 1e-6
+    assert max(foot_drift(robot, robot.integrate(q, result.extras["step_dq"]), soles,
+                          start)) > 1e-4
+
+
+def test_a_hold_it_cannot_make_is_named(humanoid):
+    """With no projection allowed (hold_iterations=0) or no time for one (time_budget), the
+    first step from the bent start leaves the feet off and the status names both feet."""
+    name, robot, srdf, soles, hand, head, bent = humanoid
+    for options, prefix in (({"hold_iterations": 0}, "degraded: not held: "),
+                            ({"time_budget": 1e-9}, "degraded: budget")):
+        q = bent.copy()
+        scheme = whole_body(robot, srdf, soles, hand, head, q, TARGETS["reachable"], **options)
+        result = scheme.step(q)
+        assert result.status.startswith(prefix), result.status
+        assert all(f in result.status for f in soles), result.status
+        drift = max(foot_drift(robot, robot.integrate(q, result.dq), soles,
+                               [robot.frame_pose(q, f) for f in soles]))
+        assert drift > HOLD_TOLERANCE
+        assert all(result.extras["hold"].errors[f] > HOLD_TOLERANCE
+                   for f in result.extras["hold"].not_held)
+
+
+def test_a_met_task_a_higher_level_moves_is_not_held():
+    """A task met before the step that a higher level moves on purpose is not held and raises
+    no alarm: the left sole's frame task (level 2) is met, the level-1 translation of the same
+    frame asks for 0.5 mm up; the step keeps level 1 and the status does not name level 2."""
+    path = example_robot_urdf(ROBOTS["talos"][0])
+    if path is None:
+        pytest.skip("example-robot-data is not installed")
+    robot = hqp.Robot.from_urdf(path, floating_base=True)
+    q = robot.neutral()
+    pose = robot.frame_pose(q, "left_sole_link")
+    left = hqp.make_task("frame", "left_sole_link", target=pose, label="left")
+    lift = hqp.make_task("translation", "left_sole_link",
+                         target=pose.translation + [0.0, 0.0, 1e-3], gain=0.5, label="lift")
+    hand = hqp.make_task("translation", "gripper_right_base_link", target=[0.3, -0.6, -0.4])
+    scheme = hqp.make_scheme("hqp", robot, [[lift], [left], [hand]])
+    result = scheme.step(q)
+    assert "left" not in result.extras.get("hold", hqp.holding.HoldReport((), {}, 0, (), "")).tasks
+    assert "left" not in result.status
+    q1 = robot.integrate(q, result.dq)
+    assert robot.frame_pose(q1, "left_sole_link").translation[2] - pose.translation[2] > 1e-4
+
+
+def test_linearity_check_that_gives_up_says_so():
+    """Talos stretching for an out-of-reach hand target from its bent start: with no re-solve
+    allowed, the steps whose linearity check disagrees say so (level and scales) instead of
+    "ok"; with re-solves, a step the check scaled reports each level's scale in extras and,
+    when it still gave up, in the status."""
+    urdf, srdf, soles, hand, head = ROBOTS["talos"]
+    path, srdf = example_robot_urdf(urdf), example_robot_urdf(srdf)
+    if path is None:
+        pytest.skip("example-robot-data is not installed")
+    robot = hqp.Robot.from_urdf(path, floating_base=True)
+    _hulls(robot)
+    pin.loadReferenceConfigurations(robot.model, srdf, False)
+    seen = {0: [], 4: []}
+    for tries in seen:
+        q = np.array(robot.model.referenceConfigurations["half_sitting"])
+        scheme = whole_body(robot, srdf, soles, hand, head, q, TARGETS["unreachable"],
+                            linearity_tries=tries)
+        for _, result in run(robot, scheme, q, soles, steps=8):
+            seen[tries].append(result)
+    gave_up = [r for r in seen[0] if "linearity check gave up" in r.status]
+    assert gave_up
+    for r in gave_up:
+        assert r.status.startswith("degraded: linearity check gave up at level ")
+        assert "linearity_scale" not in r.extras  # zero re-solves: nothing was scaled
+    scaled = [r for r in seen[4] if "linearity_scale" in r.extras]
+    assert scaled
+    for r in scaled:
+        if "gave up" in r.status:
+            shown = ", ".join(f"{t:g}" for t in r.extras["linearity_scale"])
+            assert f"level scales {shown}" in r.status
+
+
+def test_com_support_binds_at_the_first_step():
+    """A com_support task without q= on a robot never updated binds at the scheme's first
+    step, at that step's configuration (the polygon of the soles there)."""
+    path = example_robot_urdf(ROBOTS["talos"][0])
+    if path is None:
+        pytest.skip("example-robot-data is not installed")
+    robot = hqp.Robot.from_urdf(path, floating_base=True)
+    soles = ["left_sole_link", "right_sole_link"]
+    q = robot.neutral()
+    feet = [hqp.make_task("frame", f, target=robot.frame_pose(q, f)) for f in soles]
+    support = hqp.make_task("com_support", soles, CORNERS, margin=MARGIN)
+    scheme = hqp.make_scheme("hqp", robot, [feet + [support]])
+    assert support.polygon is None
+    result = scheme.step(q)
+    assert support.dim == 4 and np.all(np.isfinite(result.dq))
+    expected = sole_polygon(robot, q, soles)
+    hull = expected[ConvexHull(expected).vertices]
+    assert {tuple(np.round(v, 12)) for v in support.polygon} == \
+        {tuple(np.round(v, 12)) for v in hull}
+
+
+def test_bad_hold_options_are_refused():
+    path = example_robot_urdf(ROBOTS["talos"][0])
+    if path is None:
+        pytest.skip("example-robot-data is not installed")
+    robot = hqp.Robot.from_urdf(path, floating_base=True)
+    stack = [[hqp.make_task("posture", target=robot.neutral())]]
+    for bad in ({"hold_iterations": -1}, {"hold_iterations": 1.5}, {"time_budget": 0.0},
+                {"linearity_tries": True}):
+        with pytest.raises(hqp.InvalidInputError):
+            hqp.make_scheme("hqp", robot, stack, **bad)
