@@ -17,20 +17,16 @@ smallest margin to the support polygon, the smallest clearance of any
 SRDF-filtered pair (computed independently with ``pin.computeDistances``),
 the largest joint-limit excess and the final hand error.
 
-Three choices make the level-1 guarantees hold at every step (not only to
-first order) and the motion settle:
+The scheme holds level 1 at every step, not only to first order: after each
+step it Newton-projects the tasks it kept met (feet, support polygon,
+clearance) back onto their targets and bounds and folds that into
+``result.dq`` (``hold=True``, the hqp default; :mod:`hqp.holding`). Two
+choices here make it fast and the motion settle:
 
 * Collision geometry is the convex hull of each mesh. A hull contains its
   mesh, so a hull clearance is a lower bound of the mesh clearance; hulls
   always have a signed distance (meshes in contact have none), and coal
   computes the 883 hull pairs in ~1 ms instead of ~0.2 s for the meshes.
-* Each step is followed by a Newton projection of the feet onto their
-  targets: level 1 alone solved again at the integrated configuration
-  (:func:`project`). The step is exact on the feet to first order only; its
-  second-order drift (measured without projection: 3e-2 m at the default
-  0.5 rad trust region, 2e-3 at 0.05, 4e-4 at 0.02, 2e-5 at 0.005 rad per
-  step; 1e-6 would take ~1e-3 rad steps) falls quadratically to ~1e-8 in
-  one or two projections.
 * The trust region (``max_joint_step``, at most 0.05 rad) adapts to how well
   the linear model predicted the hand's progress: halved when the achieved
   decrease of the hand error is under a quarter of the predicted one (the
@@ -127,11 +123,6 @@ class Problem:
         first = self.feet + [self.support] + ([self.collision] if self.collision else [])
         return hqp.Stack([first, [self.hand], [self.gaze], [self.posture]])
 
-    def first_level(self) -> hqp.Stack:
-        """Level 1 alone (the projection's stack)."""
-        first = self.feet + [self.support] + ([self.collision] if self.collision else [])
-        return hqp.Stack([first])
-
 
 def make_problem(robot: hqp.Robot, q0: np.ndarray, srdf: str | None,
                  offset: Sequence[float], collision: bool = True,
@@ -161,25 +152,9 @@ def feet_error(robot: hqp.Robot, problem: Problem) -> float:
     return max(float(np.abs(f.evaluate(robot).error).max()) for f in problem.feet)
 
 
-def project(robot: hqp.Robot, projector: hqp.Scheme, problem: Problem, q: np.ndarray,
-            tol: float = 1e-9, iterations: int = 4) -> np.ndarray:
-    """Newton-project ``q`` back onto the feet targets with level 1 alone.
-
-    Each iteration solves level 1 (feet, support, collision) with the
-    minimum-norm step and integrates it; the feet error falls quadratically.
-    """
-    for _ in range(iterations):
-        robot.update(q)
-        if feet_error(robot, problem) <= tol:
-            break
-        q = robot.integrate(q, projector.step(q).dq)
-    robot.update(q)
-    return q
-
-
 @dataclasses.dataclass
 class Run:
-    """What one reach recorded (per step, after its projection)."""
+    """What one reach recorded (per step)."""
 
     qs: np.ndarray
     """Configurations (steps + 1, nq)."""
@@ -196,7 +171,7 @@ class Run:
     radius: np.ndarray
     """Trust region used per step [rad]."""
     per_step: float
-    """Wall time per step, projection included [s]."""
+    """Wall time per step, the scheme's holding included [s]."""
 
 
 def support_margin(robot: hqp.Robot, q: np.ndarray, polygon: np.ndarray) -> float:
@@ -235,7 +210,7 @@ def clearance(robot: hqp.Robot, geom: pin.GeometryModel, gdata: pin.GeometryData
 
 
 def reach(robot: hqp.Robot, q0: np.ndarray, srdf: str, offset: Sequence[float],
-          steps: int = 60, max_joint_step: float = MAX_JOINT_STEP, project_feet: bool = True,
+          steps: int = 60, max_joint_step: float = MAX_JOINT_STEP,
           check: tuple | None = None, hand_max_step: float | None = None,
           adaptive: bool = True, **options) -> Run:
     """Run one reach from ``q0`` and check level 1 independently after every step.
@@ -247,12 +222,11 @@ def reach(robot: hqp.Robot, q0: np.ndarray, srdf: str, offset: Sequence[float],
         offset: Gripper target offset (3,) [m].
         steps: Number of steps.
         max_joint_step: The hqp scheme's trust region [rad].
-        project_feet: Follow each step by :func:`project`.
         check: ``srdf_geometry(robot, srdf)``, to reuse between runs.
         hand_max_step: The hand task's ``max_step`` (None: its default).
         adaptive: Adapt the trust region to the hand's achieved progress
             (module docstring); False keeps ``max_joint_step``.
-        **options: More hqp scheme options.
+        **options: More hqp scheme options (e.g. ``hold=False``: no holding).
 
     Returns:
         The recorded :class:`Run`.
@@ -260,8 +234,6 @@ def reach(robot: hqp.Robot, q0: np.ndarray, srdf: str, offset: Sequence[float],
     problem = make_problem(robot, q0, srdf, offset, hand_max_step=hand_max_step)
     scheme = hqp.make_scheme("hqp", robot, problem.stack(), max_joint_step=max_joint_step,
                              **options)
-    projector = hqp.make_scheme("hqp", robot, problem.first_level(),
-                                max_joint_step=max_joint_step)
     geom, gdata = check or srdf_geometry(robot, srdf)
     problem.support.bind(robot)
     polygon = problem.support.polygon
@@ -274,8 +246,6 @@ def reach(robot: hqp.Robot, q0: np.ndarray, srdf: str, offset: Sequence[float],
         term = problem.hand.evaluate(robot)
         dq = scheme.step(q).dq
         trial = robot.integrate(q, dq)
-        if project_feet:
-            trial = project(robot, projector, problem, trial)
         robot.update(trial)
         now = float(np.linalg.norm(problem.hand.evaluate(robot).error))
         was = float(np.linalg.norm(term.error))

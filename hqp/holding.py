@@ -14,13 +14,15 @@ clearance) leaves its bound by as much. Holding removes that drift. The
   not held: a higher level needed it).
 
 At the candidate ``q ⊕ δq`` a Newton projection solves the levels down to the
-lowest held one, with the scheme's own solver and levels (their filters and
-priorities; each level's equality rows before its inequality rows, so that
-the equalities are solved exactly): a held task asks for ``J c = −e`` (back to its target), every
-inequality task of those levels for ``lower ≤ e + J c ≤ upper`` (back inside
-its bounds), a task that is not held for ``J c = 0`` (its step is kept), and
-the regularisation makes ``c`` the smallest correction, so the step of the
-levels below is kept in the held levels' null space. The joint step bounds
+lowest held one, with the scheme's own solver and the levels' filters and
+priorities (each level's equality rows before its inequality rows, so that
+the equalities are solved exactly): a held task asks for ``J c = −e`` (back
+to its target), every inequality task of those levels for
+``lower ≤ e + J c ≤ upper`` (back inside its bounds; rows farther inside than
+:data:`HOLD_ROW_BAND` times the largest held error are left out, the check of
+the next iterate watching them), a task that is not held for ``J c = 0`` (its
+step is kept), and the regularisation makes ``c`` the smallest correction, so
+the step of the levels below is kept in the held levels' null space. The joint step bounds
 of the step apply to the total ``δq + c``. The projection repeats (the error
 falls quadratically) until every held task is within
 :data:`HOLD_TOLERANCE`, at most ``hold_iterations`` times, and the total
@@ -39,7 +41,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from hqp.executors.constants import HOLD_MET_TOLERANCE, HOLD_TOLERANCE
+from hqp.executors.constants import HOLD_MET_TOLERANCE, HOLD_ROW_BAND, HOLD_TOLERANCE
 from hqp.problem import StepProblem, StepResult, TaskRows
 
 HOLD_ITERATIONS = 4
@@ -109,14 +111,21 @@ def held_tasks(problem: StepProblem, tasks, dq: np.ndarray) -> list[int]:
 
 
 def _projection(robot, problem: StepProblem, tasks, held: set[int], last_level: int,
-                lower, upper) -> tuple[StepProblem, dict[int, float]]:
+                lower, upper, predicted: np.ndarray | None = None
+                ) -> tuple[StepProblem, dict[int, float]]:
     """The projection problem at the robot's current update, and each held task's error.
 
+    With ``predicted`` (the total displacement from the step's ``q``), the
+    inequality tasks that read collision geometry (``needs_collision_geometry``)
+    are not evaluated: their rows are the step's, at ``q``, moved by the linear
+    prediction ``e + J total`` (first-order exact; an evaluation of
+    ``self_collision`` costs as much as the rest of the step), and the held
+    ones get no error.
+
     Each level of the step down to ``last_level`` becomes two levels: its
-    equality rows, then its inequality rows. The equalities are then solved
-    exactly (a level with inequality rows goes to the QP back-end, whose
-    equality residual is its tolerance, ~1e-6), and what they may not do to
-    the inequalities the next level restores, within their null space.
+    equality rows, then its inequality rows near their bounds (as equalities,
+    see below); what the equalities' correction does to the inequalities the
+    next level undoes, within their null space.
     """
     nv = robot.nv
     equality_blocks: list[list] = [[] for _ in range(last_level + 1)]
@@ -126,7 +135,16 @@ def _projection(robot, problem: StepProblem, tasks, held: set[int], last_level: 
         if rows.level > last_level:
             break
         s = 1.0 if task.weight == 1.0 else math.sqrt(task.weight)
-        if i in held or task.is_inequality:
+        if (predicted is not None and task.is_inequality
+                and getattr(task, "needs_collision_geometry", False)):
+            a, b = rows.start, rows.stop
+            if b > a:
+                J = problem.J[a:b]
+                e = problem.errors[a:b] * s + J @ predicted  # scaled, as J
+                lo, hi = problem.row_lower[a:b], problem.row_upper[a:b]
+                slack = np.minimum(e - lo, hi - e) / s
+                inequality_blocks[rows.level].append((rows.label, J, -e, lo, hi, slack))
+        elif i in held or task.is_inequality:
             m = task.dim
             e = np.empty(m)
             J = np.empty((m, nv))
@@ -145,13 +163,29 @@ def _projection(robot, problem: StepProblem, tasks, held: set[int], last_level: 
                     lo, hi = lo * s, hi * s
             if task.is_inequality:
                 if m:
-                    inequality_blocks[rows.level].append((rows.label, J, -e, lo, hi))
+                    slack = np.minimum(e / s - lo / s, hi / s - e / s)
+                    inequality_blocks[rows.level].append((rows.label, J, -e, lo, hi, slack))
             else:
                 equality_blocks[rows.level].append((rows.label, J, -e, None, None))
         else:  # not held: its step is kept, J c = 0 (J at q, scaled)
             m = rows.stop - rows.start
             equality_blocks[rows.level].append((rows.label, problem.J[rows.start:rows.stop],
                                                 np.zeros(m), None, None))
+    # Rows far inside their bounds cannot leave them by a correction of the size of
+    # the errors: only those within a band of them enter the QP (the check of the
+    # next iterate sees every row).
+    band = HOLD_ROW_BAND * max(max(errors.values(), default=0.0), HOLD_TOLERANCE)
+    # A near row is held where it is, or brought back onto the bound it left:
+    # ``J c = clip(e, lower, upper) − e``. Frozen rather than free inside its
+    # bounds, the projection is an equality problem: one compiled call, no QP.
+    for level, group in enumerate(inequality_blocks):
+        near = []
+        for label, J, dx, lo, hi, slack in group:
+            keep = slack < band
+            if keep.any():
+                e = -dx[keep]
+                near.append((label, J[keep], np.clip(e, lo[keep], hi[keep]) - e, None, None))
+        inequality_blocks[level] = near
     blocks, offsets, names, filters, task_rows = [], [0], [], [], []
     a = 0
     for level in range(last_level + 1):
@@ -187,10 +221,12 @@ def hold(scheme, q: np.ndarray, result: StepResult, held: list[int],
          deadline: float | None) -> tuple[np.ndarray, HoldReport]:
     """Newton-project the step of ``result`` onto its held tasks (module docstring).
 
-    Updates the robot's kinematics (the caller restores them at ``q``).
+    Leaves the robot's kinematics at the returned configuration
+    ``q ⊕ total`` (the evaluation that checked it, reused by a next step from
+    there).
 
     Args:
-        scheme: The scheme (its robot, layout, solver, ``hold_iterations``).
+        scheme: The scheme (its robot, layout, ``solve_projection``, ``hold_iterations``).
         q: The step's configuration (nq,).
         result: The step's result (``result.dq`` is the step to hold).
         held: Indices of the held tasks (:func:`held_tasks`).
@@ -208,28 +244,33 @@ def hold(scheme, q: np.ndarray, result: StepResult, held: list[int],
     lower, upper = problem.lower, problem.upper
     total = result.dq
     qc = pin.integrate(model, q, total)
-    best = None
     corrections = 0
     stopped = ""
     while True:
         robot._update_checked(qc)
         proj_lower = None if lower is None else lower - total
         proj_upper = None if upper is None else upper - total
+        # The collision rows predicted; evaluated only once the rest is held, or
+        # to report where the hold stops.
         proj, errors = _projection(robot, problem, tasks, held_set, last_level, proj_lower,
-                                   proj_upper)
-        worst = max(errors.values(), default=0.0)
-        if best is None or worst < best[0]:
-            best = (worst, total, errors, corrections)
-        if worst <= HOLD_TOLERANCE:
-            break
+                                   proj_upper, predicted=total)
+        stop = ""
         if corrections >= scheme.hold_iterations:
-            stopped = "iterations"
-            break
-        if deadline is not None and time.perf_counter() > deadline:
-            stopped = "budget"
-            break
-        c = scheme.solve(proj, None).dq
+            stop = "iterations"
+        elif deadline is not None and time.perf_counter() > deadline:
+            stop = "budget"
+        if max(errors.values(), default=0.0) <= HOLD_TOLERANCE or stop:
+            proj, errors = _projection(robot, problem, tasks, held_set, last_level,
+                                       proj_lower, proj_upper)
+            if max(errors.values(), default=0.0) <= HOLD_TOLERANCE:
+                break
+            if stop:
+                stopped = stop
+                break
+        c = scheme.solve_projection(proj).dq
         if not np.all(np.isfinite(c)):
+            proj, errors = _projection(robot, problem, tasks, held_set, last_level,
+                                       proj_lower, proj_upper)
             break
         step = np.asarray(pin.difference(model, q, pin.integrate(model, qc, c)))
         if lower is not None:
@@ -237,7 +278,6 @@ def hold(scheme, q: np.ndarray, result: StepResult, held: list[int],
         total = step
         qc = pin.integrate(model, q, total)
         corrections += 1
-    worst, total, errors, _ = best
     labels = tuple(tasks[i].label for i in held)
     by_label = {tasks[i].label: errors.get(i, 0.0) for i in held}
     not_held = tuple(tasks[i].label for i in held if errors.get(i, 0.0) > HOLD_TOLERANCE)

@@ -132,11 +132,11 @@ def test_adaptive_run_settles(runs):
         assert run.radius.max() <= 0.05 + 1e-12
 
 
-def test_without_projection_the_feet_drift(hr, talos):
-    """The step is exact on the feet to first order only: without the Newton projection
-    the feet drift far beyond 1e-6 (the projection is what holds them)."""
+def test_without_holding_the_feet_drift(hr, talos):
+    """The step is exact on the feet to first order only: without the scheme's holding
+    (``hold=False``) the feet drift far beyond 1e-6 (the holding is what keeps them)."""
     robot, q0, srdf, check = talos
-    run = hr.reach(robot, q0, srdf, hr.TARGETS["reachable"], steps=5, project_feet=False,
+    run = hr.reach(robot, q0, srdf, hr.TARGETS["reachable"], steps=5, hold=False,
                    check=check)
     assert run.feet.max() > 1e-5
 

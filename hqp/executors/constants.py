@@ -64,3 +64,10 @@ inequality task: distance outside its bounds): the holding projection stops
 when every held task is within it, and names those that are not in
 ``result.status``. Not smaller: coal's witness points on convex hulls are
 noisy at ~1e-7 m, and the QP back-ends' row tolerance is ~1e-7."""
+
+HOLD_ROW_BAND = 10.0
+"""An inequality row enters the holding projection when it lies within this
+factor times the largest held task's error of its bounds (farther inside, a
+correction of that size cannot take it out; the check of the projected
+configuration sees every row): the projection stays an equality problem,
+solved in one compiled call, while no bound is near."""

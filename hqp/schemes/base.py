@@ -245,6 +245,7 @@ class Scheme(abc.ABC):
         if robot is not None:
             self.step_bounds = StepBounds(robot)
         self.timer: StepTimer | None = None
+        self._left_at: tuple[int, np.ndarray] | None = None  # (update count, q) a hold left
         self._layout = None  # where levels and tasks sit in the stacked arrays
         if robot is not None:
             for task in self.stack.tasks:
@@ -337,8 +338,13 @@ class Scheme(abc.ABC):
     def step(self, q: np.ndarray) -> StepResult:
         """Compute one step δq at configuration ``q``, and keep its warm start.
 
-        ``q``, the tasks and the stack are not modified; the robot's kinematic
-        cache is refreshed for ``q`` and :attr:`warm` becomes the result's.
+        ``q``, the tasks and the stack are not modified; :attr:`warm` becomes
+        the result's. The robot's kinematic cache is refreshed for ``q``; after
+        a step that held tasks (:attr:`hold`) it is left at the held
+        configuration ``q ⊕ result.dq`` instead, where the check of the hold
+        evaluated the tasks: a next step from exactly there (the caller's
+        ``robot.integrate(q, result.dq)``) reuses that update and its
+        per-update caches (collision distances) rather than computing them again.
 
         Args:
             q: Configuration (nq,).
@@ -359,13 +365,13 @@ class Scheme(abc.ABC):
         deadline = (None if self.time_budget is None
                     else time.perf_counter() + float(self.time_budget))
         if timer is None:
-            self.robot._update_checked(q)
+            self._refresh(q)
             lower, upper = self.bounds(q)
             problem = self._assemble(q, lower, upper, self._null_space_term(q))
             result = self.solve(problem, self.warm)
         else:
             t0 = time.perf_counter_ns()
-            self.robot._update_checked(q)
+            self._refresh(q)
             t1 = time.perf_counter_ns()
             lower, upper = self.bounds(q)
             z = self._null_space_term(q)
@@ -513,6 +519,15 @@ class Scheme(abc.ABC):
                 return rows.level
         return None
 
+    def _refresh(self, q: np.ndarray) -> None:
+        """Update the robot's kinematics at ``q``, unless a hold left them there untouched."""
+        left, self._left_at = self._left_at, None
+        robot = self.robot
+        if (left is not None and left[0] == robot.update_count and robot._q is not None
+                and np.array_equal(robot._q, q)):
+            return
+        robot._update_checked(q)
+
     def _held(self, q: np.ndarray, result: StepResult, deadline: float | None) -> StepResult:
         """Hold the tasks the step kept met (:mod:`hqp.holding`), folded into ``result.dq``."""
         problem = result.problem
@@ -526,8 +541,11 @@ class Scheme(abc.ABC):
             return result
         try:
             dq, report = hold(self, q, result, held, deadline)
-        finally:
+        except BaseException:
             self.robot._update_checked(q)  # the cache stays at q (step's contract)
+            raise
+        # the robot is at q ⊕ dq, checked there: the next step may start from it
+        self._left_at = (self.robot.update_count, self.robot._q)
         result.extras["step_dq"] = result.dq
         result.dq = dq
         result.extras["hold"] = report
@@ -597,6 +615,10 @@ class Scheme(abc.ABC):
                     f"{shown})")
             result.status = degraded(result.status, what)
         return result
+
+    def solve_projection(self, problem: StepProblem) -> StepResult:
+        """Solve one holding projection (:mod:`hqp.holding`): :meth:`solve`, cold."""
+        return self.solve(problem, None)
 
     @abc.abstractmethod
     def solve(self, problem: StepProblem, warm: object = None) -> StepResult:

@@ -57,7 +57,7 @@ import numpy as np
 from hqp.errors import InvalidInputError
 from hqp.executors.compiled.hqp import NO_WARM_START, HqpWarmStart
 from hqp.executors.compiled.hqp import solve_hqp as _compiled
-from hqp.executors.constants import ACTIVE_SET_ITERATIONS, NULL_DAMPING
+from hqp.executors.constants import ACTIVE_SET_ITERATIONS, NULL_DAMPING, TIE_BREAK
 from hqp.executors.reference.hqp import solve_hqp as _reference
 from hqp.holding import HOLD_ITERATIONS
 from hqp.limits import DEFAULT_LIMIT_GAIN, DEFAULT_MAX_JOINT_STEP
@@ -308,6 +308,18 @@ class HqpScheme(Scheme):
         if self.step_bounds is None or not self.joint_limits:
             return None, None
         return self.step_bounds(q, self.dq_prev)
+
+    def solve_projection(self, problem: StepProblem) -> StepResult:
+        """A holding projection: :meth:`solve`, cold, with a smaller free-motion damping.
+
+        The damping is at most :data:`~hqp.executors.constants.TIE_BREAK`.
+        The projection's corrections are small and its last level is the
+        minimum-norm regularisation, so the damping the step's QPs need is not
+        needed here; at the step's μ = 1e-3 a level with active bounds leaves
+        ~1e-3 of the error, which would cost a second projection.
+        """
+        return solve_hqp(problem, self.backends, min(self.null_damping, TIE_BREAK), None,
+                         self.active_set, self.executor, on_failure=self.on_failure)
 
     def solve(self, problem: StepProblem, warm: object = None) -> StepResult:
         """The step of ``problem`` from the warm start ``warm`` (a previous ``result.warm``)."""
