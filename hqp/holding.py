@@ -44,7 +44,7 @@ import pinocchio as pin
 from hqp.executors.constants import HOLD_MET_TOLERANCE, HOLD_ROW_BAND, HOLD_TOLERANCE
 from hqp.problem import StepProblem, StepResult, TaskRows
 
-HOLD_ITERATIONS = 4
+HOLD_ITERATIONS = 6
 """Default Newton projections per step at most (:attr:`hqp.Scheme.hold_iterations`):
 the feet's drift of a 0.5 rad step on Talos falls 5e-2 → 4e-4 → 2e-7 m (a
 0.05 rad step: one projection)."""
@@ -111,21 +111,15 @@ def held_tasks(problem: StepProblem, tasks, dq: np.ndarray) -> list[int]:
 
 
 def _projection(robot, problem: StepProblem, tasks, held: set[int], last_level: int,
-                lower, upper, predicted: np.ndarray | None = None
-                ) -> tuple[StepProblem, dict[int, float]]:
+                lower, upper) -> tuple[StepProblem, dict[int, float]]:
     """The projection problem at the robot's current update, and each held task's error.
 
-    With ``predicted`` (the total displacement from the step's ``q``), the
-    inequality tasks that read collision geometry (``needs_collision_geometry``)
-    are not evaluated: their rows are the step's, at ``q``, moved by the linear
-    prediction ``e + J total`` (first-order exact; an evaluation of
-    ``self_collision`` costs as much as the rest of the step), and the held
-    ones get no error.
-
     Each level of the step down to ``last_level`` becomes two levels: its
-    equality rows, then its inequality rows near their bounds (as equalities,
-    see below); what the equalities' correction does to the inequalities the
-    next level undoes, within their null space.
+    equality rows, then its inequality rows near their bounds. The equalities
+    are then solved exactly (a level with inequality rows goes to the QP
+    back-end, whose equality residual is its tolerance, ~1e-6), and what they
+    may not do to the inequalities the next level restores, within their null
+    space.
     """
     nv = robot.nv
     equality_blocks: list[list] = [[] for _ in range(last_level + 1)]
@@ -135,16 +129,7 @@ def _projection(robot, problem: StepProblem, tasks, held: set[int], last_level: 
         if rows.level > last_level:
             break
         s = 1.0 if task.weight == 1.0 else math.sqrt(task.weight)
-        if (predicted is not None and task.is_inequality
-                and getattr(task, "needs_collision_geometry", False)):
-            a, b = rows.start, rows.stop
-            if b > a:
-                J = problem.J[a:b]
-                e = problem.errors[a:b] * s + J @ predicted  # scaled, as J
-                lo, hi = problem.row_lower[a:b], problem.row_upper[a:b]
-                slack = np.minimum(e - lo, hi - e) / s
-                inequality_blocks[rows.level].append((rows.label, J, -e, lo, hi, slack))
-        elif i in held or task.is_inequality:
+        if i in held or task.is_inequality:
             m = task.dim
             e = np.empty(m)
             J = np.empty((m, nv))
@@ -175,16 +160,18 @@ def _projection(robot, problem: StepProblem, tasks, held: set[int], last_level: 
     # the errors: only those within a band of them enter the QP (the check of the
     # next iterate sees every row).
     band = HOLD_ROW_BAND * max(max(errors.values(), default=0.0), HOLD_TOLERANCE)
-    # A near row is held where it is, or brought back onto the bound it left:
-    # ``J c = clip(e, lower, upper) − e``. Frozen rather than free inside its
-    # bounds, the projection is an equality problem: one compiled call, no QP.
+    # Rows far inside their bounds cannot leave them by a correction of the size of
+    # the errors: only those within a band of them enter the QP (the check of the
+    # next iterate sees every row); with none, the projection is an equality
+    # problem, one compiled call.
     for level, group in enumerate(inequality_blocks):
         near = []
         for label, J, dx, lo, hi, slack in group:
             keep = slack < band
-            if keep.any():
-                e = -dx[keep]
-                near.append((label, J[keep], np.clip(e, lo[keep], hi[keep]) - e, None, None))
+            if keep.all():
+                near.append((label, J, dx, lo, hi))
+            elif keep.any():
+                near.append((label, J[keep], dx[keep], lo[keep], hi[keep]))
         inequality_blocks[level] = near
     blocks, offsets, names, filters, task_rows = [], [0], [], [], []
     a = 0
@@ -250,27 +237,18 @@ def hold(scheme, q: np.ndarray, result: StepResult, held: list[int],
         robot._update_checked(qc)
         proj_lower = None if lower is None else lower - total
         proj_upper = None if upper is None else upper - total
-        # The collision rows predicted; evaluated only once the rest is held, or
-        # to report where the hold stops.
         proj, errors = _projection(robot, problem, tasks, held_set, last_level, proj_lower,
-                                   proj_upper, predicted=total)
-        stop = ""
+                                   proj_upper)
+        if max(errors.values(), default=0.0) <= HOLD_TOLERANCE:
+            break
         if corrections >= scheme.hold_iterations:
-            stop = "iterations"
-        elif deadline is not None and time.perf_counter() > deadline:
-            stop = "budget"
-        if max(errors.values(), default=0.0) <= HOLD_TOLERANCE or stop:
-            proj, errors = _projection(robot, problem, tasks, held_set, last_level,
-                                       proj_lower, proj_upper)
-            if max(errors.values(), default=0.0) <= HOLD_TOLERANCE:
-                break
-            if stop:
-                stopped = stop
-                break
+            stopped = "iterations"
+            break
+        if deadline is not None and time.perf_counter() > deadline:
+            stopped = "budget"
+            break
         c = scheme.solve_projection(proj).dq
         if not np.all(np.isfinite(c)):
-            proj, errors = _projection(robot, problem, tasks, held_set, last_level,
-                                       proj_lower, proj_upper)
             break
         step = np.asarray(pin.difference(model, q, pin.integrate(model, qc, c)))
         if lower is not None:
