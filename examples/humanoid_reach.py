@@ -244,12 +244,14 @@ def reach(robot: hqp.Robot, q0: np.ndarray, srdf: str, offset: Sequence[float],
     for _ in range(steps):
         robot.update(q)
         term = problem.hand.evaluate(robot)
-        dq = scheme.step(q).dq
-        trial = robot.integrate(q, dq)
+        result = scheme.step(q)
+        trial = robot.integrate(q, result.dq)  # the step, level 1 held
         robot.update(trial)
         now = float(np.linalg.norm(problem.hand.evaluate(robot).error))
         was = float(np.linalg.norm(term.error))
-        predicted = was - float(np.linalg.norm(term.error + term.jacobian @ dq))
+        # the linear model's prediction: from the step the scheme solved, before the holding
+        linear = result.extras.get("step_dq", result.dq)
+        predicted = was - float(np.linalg.norm(term.error + term.jacobian @ linear))
         if adaptive and predicted > 1e-6:
             ratio = (was - now) / predicted
             if ratio < 0.25:  # the linear model is off: smaller steps

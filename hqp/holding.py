@@ -46,8 +46,9 @@ from hqp.problem import StepProblem, StepResult, TaskRows
 
 HOLD_ITERATIONS = 6
 """Default Newton projections per step at most (:attr:`hqp.Scheme.hold_iterations`):
-the feet's drift of a 0.5 rad step on Talos falls 5e-2 → 4e-4 → 2e-7 m (a
-0.05 rad step: one projection)."""
+the feet's drift of a 0.5 rad step on Talos falls 5e-2 → 4e-4 → 2e-7 m, and a
+clearance or support row the feet's correction moves takes one or two more
+(a 0.05 rad step: one or two projections)."""
 
 
 class HoldReport(NamedTuple):

@@ -175,6 +175,18 @@ class Scheme(abc.ABC):
     ends no checked step farther from its target (ρ = 1; closer by a share
     for ρ < 1, :data:`LINEARITY_RATIO`).
 
+    What is met stays met. With :attr:`hold` (the hqp scheme's default),
+    :meth:`step` then holds the tasks that were met before the step and that
+    the step kept met to first order (:mod:`hqp.holding`): a Newton
+    projection at ``q ⊕ δq`` restores them to within
+    :data:`hqp.executors.constants.HOLD_TOLERANCE` under the same step
+    bounds, and ``result.dq`` becomes the whole displacement (the step
+    before it is ``result.extras["step_dq"]``, the report
+    ``result.extras["hold"]``, a :class:`hqp.holding.HoldReport`). A held
+    task it cannot restore is named in ``result.status`` (``"degraded: not
+    held: ..."``). :attr:`time_budget` caps the re-solves and projections
+    by wall time (``"degraded: budget; ..."``).
+
     Attributes:
         warm: The warm-start value of the next step.
         dq_prev: The previous step's δq (nv,), or None (the next step is a
