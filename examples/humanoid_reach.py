@@ -31,7 +31,8 @@ choices here make it fast and the motion settle:
   the linear model predicted the hand's progress: halved when the achieved
   decrease of the hand error is under a quarter of the predicted one (the
   step is rejected if the hand moved away), doubled back when over three
-  quarters. With a fixed 0.05 rad region the out-of-reach run ends in a
+  quarters; once the hand is there, halved when a step turns back on the
+  previous one. With a fixed 0.05 rad region the out-of-reach run ends in a
   two-step cycle: the left arm, which only moves the CoM for the lean,
   swings by the full region every step.
 
@@ -240,6 +241,7 @@ def reach(robot: hqp.Robot, q0: np.ndarray, srdf: str, offset: Sequence[float],
     q = q0.copy()
     qs, feet, support, clear, limits, hand, radii = [q0.copy()], [], [], [], [], [], []
     radius = max_joint_step
+    previous = None  # the last accepted step (nv,)
     start = time.perf_counter()
     for _ in range(steps):
         robot.update(q)
@@ -261,6 +263,13 @@ def reach(robot: hqp.Robot, q0: np.ndarray, srdf: str, offset: Sequence[float],
             scheme.set_step_limits(max_joint_step=radius)
             if now > was:  # reject a step that moved the hand away (q stays feasible)
                 trial = q
+        elif adaptive and previous is not None and float(linear @ previous) < 0.0:
+            # the hand is there (nothing left to predict) and the step turns back:
+            # the joints the lower levels move swing across the region, shrink it
+            radius = max(0.5 * radius, MIN_JOINT_STEP)
+            scheme.set_step_limits(max_joint_step=radius)
+        if trial is not q:
+            previous = linear
         q = trial
         robot.update(q)
         qs.append(q.copy())
