@@ -158,9 +158,10 @@ def test_geometry_placed_once_per_update(panda, srdf, monkeypatch):
              hqp.make_task("distance", objects[1].name, objects[30].name),
              hqp.make_task("distance", objects[4].name, objects[33].name)]
     reach = hqp.make_task("translation", HAND, target=[0.3, 0.0, 0.5])
-    # without the predicted-vs-achieved check, which evaluates the tasks once more at
-    # q ⊕ δq on large steps (one more robot update, so one more placement)
-    scheme = hqp.make_scheme("hqp", panda, [tasks, [reach]], linearity_ratio=None)
+    # without the predicted-vs-achieved check and the holding, which evaluate the tasks
+    # again at q ⊕ δq (one more robot update each, so one more placement)
+    scheme = hqp.make_scheme("hqp", panda, [tasks, [reach]], linearity_ratio=None,
+                             hold=False)
     q = READY.copy()
     per_step = []
     for _ in range(3):
