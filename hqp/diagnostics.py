@@ -1,10 +1,12 @@
 """Post-hoc diagnosis of a step: which task is left unmet, and what blocks it.
 
 :func:`diagnose` reads only ``result.problem`` and ``result.dq`` (plus the
-optional ``result.extras["bound_kind"]``), so it works for the result of any
-scheme, built-in or outside (``StepResult.from_dq``), and on any executor.
-Nothing here runs during a step: :meth:`hqp.StepResult.summary` calls it
-lazily when the result is printed.
+optional ``result.extras["bound_kind"]``, and ``result.extras["step_dq"]``, the
+step before the holding of :mod:`hqp.holding`, in place of ``result.dq``), so
+it works for the result of any scheme, built-in or outside
+(``StepResult.from_dq``), and on any executor. Nothing here runs during a
+step: :meth:`hqp.StepResult.summary` calls it lazily when the result is
+printed.
 
 For each level it reports
 
@@ -263,7 +265,9 @@ def diagnose(result: StepResult, *, tol: float = MET_TOLERANCE) -> StepDiagnosis
         raise InvalidInputError(
             f"result.problem is {type(problem).__name__}, expected an hqp.StepProblem; build "
             "outside results with hqp.StepResult.from_dq(problem, dq)")
-    dq = np.asarray(result.dq, dtype=float)
+    # The step that solved the problem: before the holding's correction, which is
+    # second order and answers the problem at another configuration.
+    dq = np.asarray((result.extras or {}).get("step_dq", result.dq), dtype=float)
     if dq.shape != (problem.nv,):
         raise InvalidInputError(f"result.dq has shape {dq.shape}, expected ({problem.nv},) "
                                 "for its problem")
