@@ -22,7 +22,14 @@ from hqp.concurrency import exclusive_step
 from hqp.errors import InvalidInputError, NonFiniteError, ShapeError
 from hqp.executors import check_executor
 from hqp.filtering import NO_FILTER, Filter, metric_root_inverse
-from hqp.holding import HOLD_ITERATIONS, degraded, describe, held_tasks, hold
+from hqp.holding import (
+    HOLD_ITERATIONS,
+    HOLD_MIN_STEP,
+    degraded,
+    describe,
+    held_tasks,
+    hold,
+)
 from hqp.limits import (
     DEFAULT_LIMIT_GAIN,
     DEFAULT_MAX_JOINT_STEP,
@@ -548,7 +555,10 @@ class Scheme(abc.ABC):
                 or len(layout.tasks) != len(problem.tasks)
                 or not np.all(np.isfinite(result.dq))):
             return result
-        held = held_tasks(problem, layout.tasks, result.dq)
+        dq = result.dq
+        if float(dq @ dq) <= HOLD_MIN_STEP * HOLD_MIN_STEP:
+            return result  # its drift is below the tolerance (HOLD_MIN_STEP)
+        held = held_tasks(problem, layout.tasks, dq)
         if not held:
             return result
         try:
