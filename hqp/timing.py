@@ -9,6 +9,9 @@ step pays nothing. Phases, in the order a step runs them:
 * ``"limits"``: the step bounds (hqp) or the null-space term (global, stack);
 * ``"solve"``: the scheme's solve of the assembled problem, QP calls excluded;
 * ``"qp"``: QP back-end calls made during the solve;
+
+and, on the steps that run them (:data:`STEP_POLICY_PHASES`):
+
 * ``"linearity"``: the predicted-vs-achieved check and its re-solves;
 * ``"hold"``: the holding of met tasks (:mod:`hqp.holding`).
 """
@@ -17,8 +20,12 @@ from __future__ import annotations
 
 from collections import defaultdict
 
-PHASES = ("kinematics", "assemble", "limits", "solve", "qp", "linearity", "hold")
-"""The phases a step reports, in order."""
+PHASES = ("kinematics", "assemble", "limits", "solve", "qp")
+"""The phases every step reports, in order."""
+
+STEP_POLICY_PHASES = ("linearity", "hold")
+"""The phases only some steps report: the linearity check (steps above
+``linearity_min_step``) and the holding (steps that hold a task)."""
 
 
 class StepTimer:
@@ -49,7 +56,8 @@ class StepTimer:
     def mean_us(self) -> dict[str, float]:
         """Phase -> mean wall time per timed step [µs] (exclusive phases)."""
         n = max(self.steps, 1)
-        return {p: self.total_ns[p] / n / 1e3 for p in PHASES if p in self.total_ns}
+        return {p: self.total_ns[p] / n / 1e3 for p in PHASES + STEP_POLICY_PHASES
+                if p in self.total_ns}
 
     def __repr__(self) -> str:
         parts = ", ".join(f"{p} {t:.1f} µs" for p, t in self.mean_us().items())
