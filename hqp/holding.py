@@ -41,7 +41,12 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from hqp.executors.constants import HOLD_MET_TOLERANCE, HOLD_ROW_BAND, HOLD_TOLERANCE
+from hqp.executors.constants import (
+    FEASIBILITY_TOLERANCE,
+    HOLD_MET_TOLERANCE,
+    HOLD_ROW_BAND,
+    HOLD_TOLERANCE,
+)
 from hqp.problem import StepProblem, StepResult, TaskRows
 
 HOLD_ITERATIONS = 6
@@ -213,6 +218,38 @@ def _projection(robot, problem: StepProblem, tasks, held: set[int], last_level: 
     return proj, errors
 
 
+def _solve(scheme, proj: StepProblem) -> np.ndarray:
+    """The projection's correction, first without its inequality levels.
+
+    That is one compiled call. When its correction keeps every inequality row
+    inside its bounds (to :data:`~hqp.executors.constants.FEASIBILITY_TOLERANCE`),
+    it is the lexicographic optimum with them too (optimal over a larger set and
+    inside the smaller one, at every level); else the whole problem is solved
+    (a support row on its margin: the feet's correction moves the CoM to first
+    order).
+    """
+    if proj.row_lower is None:
+        return scheme.solve_projection(proj).dq
+    keep = [i for i in range(proj.k) if proj.level_equality(i)]
+    rows = np.concatenate([np.arange(proj.offsets[i], proj.offsets[i + 1]) for i in keep]
+                          ) if keep else np.zeros(0, dtype=int)
+    offsets = [0]
+    for i in keep:
+        offsets.append(offsets[-1] + proj.offsets[i + 1] - proj.offsets[i])
+    equalities = proj._replace(
+        J=np.ascontiguousarray(proj.J[rows]), dx=proj.dx[rows], errors=proj.errors[rows],
+        offsets=tuple(offsets), names=tuple(proj.names[i] for i in keep),
+        filters=tuple(proj.filters[i] for i in keep), tasks=(), row_lower=None,
+        row_upper=None)
+    # no equality row: the smallest correction is none
+    c = scheme.solve_projection(equalities).dq if rows.size else np.zeros(proj.nv)
+    r = proj.J @ c - proj.dx
+    if np.all(r >= proj.row_lower - FEASIBILITY_TOLERANCE) and np.all(
+            r <= proj.row_upper + FEASIBILITY_TOLERANCE):
+        return c
+    return scheme.solve_projection(proj).dq
+
+
 def hold(scheme, q: np.ndarray, result: StepResult, held: list[int],
          deadline: float | None) -> tuple[np.ndarray, HoldReport]:
     """Newton-project the step of ``result`` onto its held tasks (module docstring).
@@ -256,7 +293,7 @@ def hold(scheme, q: np.ndarray, result: StepResult, held: list[int],
         if deadline is not None and time.perf_counter() > deadline:
             stopped = "budget"
             break
-        c = scheme.solve_projection(proj).dq
+        c = _solve(scheme, proj)
         if not np.all(np.isfinite(c)):
             break
         step = np.asarray(pin.difference(model, q, pin.integrate(model, qc, c)))
