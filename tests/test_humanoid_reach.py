@@ -84,12 +84,13 @@ def test_hulls_replace_meshes_and_bound_them(hr, talos):
 def test_level_one_holds_at_every_step(name, runs, hr):
     """At every step: feet within 1e-6 m / rad of their start, the CoM (pinocchio) inside the
     support polygon with its margin (less 1e-6 m), every SRDF pair at least min_distance
-    apart less 1e-4 m (pin.computeDistances), joint limits held, nothing NaN."""
+    apart less 1e-6 m (pin.computeDistances; the scheme holds the clearance rows to 1e-6,
+    -8.9e-7 is reached), joint limits held, nothing NaN."""
     run = runs[name]
     assert np.all(np.isfinite(run.qs))
     assert run.feet.max() < 1e-6
     assert run.support.min() > -1e-6
-    assert run.clearance.min() > -1e-4
+    assert run.clearance.min() > -1e-6
     assert run.limits.max() <= 1e-9
 
 
