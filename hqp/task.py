@@ -204,6 +204,16 @@ class Task:
         else:
             self.set_target(value)
 
+    @property
+    def dim_known(self) -> bool:
+        """Whether :attr:`dim` can be read now.
+
+        False: only after the robot's first :meth:`hqp.Robot.update` (a support
+        polygon taken at the first step's configuration); a scheme then lays out
+        its rows at its first step.
+        """
+        return True
+
     def set_target(self, value: Any) -> None:
         """Set the target, checked by :meth:`check_target` (and copied)."""
         self._target = self.check_target(value)

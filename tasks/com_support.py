@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 import hqp
+from hqp.errors import TaskDefinitionError
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
@@ -54,7 +55,8 @@ class CoMSupport(hqp.Task):
     corners of each sole, ``contact_points`` in each frame's coordinates),
     projected on the ground along world z. It is computed **once**, at
     :meth:`bind` from the configuration ``q`` given (or the robot's last
-    :meth:`hqp.Robot.update` when ``q`` is None), and then frozen: the feet
+    :meth:`hqp.Robot.update` when ``q`` is None; a robot never updated: at
+    its first update, i.e. at the first step of the scheme), and then frozen: the feet
     are meant to be held by a higher-priority (or the same) level, and a
     frozen polygon makes the rows' Jacobian exact. Recompute it with
     :meth:`set_support_from_configuration` when the contacts change (the
@@ -86,35 +88,36 @@ class CoMSupport(hqp.Task):
         super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         owner = "CoMSupport"
         if (contact_frames is None) == (polygon is None):
-            raise hqp.TaskDefinitionError(f"{owner}: give either contact_frames (frame names) or "
+            raise TaskDefinitionError(f"{owner}: give either contact_frames (frame names) or "
                                           "polygon (k, 2) world x-y vertices, not both or neither")
         if not np.isfinite(margin):
-            raise hqp.TaskDefinitionError(f"{owner}: margin must be finite [m], got {margin!r}")
+            raise TaskDefinitionError(f"{owner}: margin must be finite [m], got {margin!r}")
         self.margin = float(margin)
         self.contact_frames = None if contact_frames is None else list(contact_frames)
         if self.contact_frames is not None and (
                 not self.contact_frames or not all(isinstance(f, str)
                                                    for f in self.contact_frames)):
-            raise hqp.TaskDefinitionError(f"{owner}: contact_frames must be a non-empty list "
+            raise TaskDefinitionError(f"{owner}: contact_frames must be a non-empty list "
                                           f"of frame names, got {contact_frames!r}")
         pts = np.zeros((1, 3)) if contact_points is None else np.array(contact_points, float)
         if pts.ndim != 2 or pts.shape[1] != 3 or not np.all(np.isfinite(pts)):
-            raise hqp.TaskDefinitionError(f"{owner}: contact_points must be a finite (p, 3) "
+            raise TaskDefinitionError(f"{owner}: contact_points must be a finite (p, 3) "
                                           f"array [m], got shape {pts.shape}")
         if pts.shape[0] == 0:
-            raise hqp.TaskDefinitionError(f"{owner}: contact_points is empty (shape (0, 3)); "
+            raise TaskDefinitionError(f"{owner}: contact_points is empty (shape (0, 3)); "
                                           "give at least one point per contact frame (e.g. "
                                           "the four sole corners), or None for the frame "
                                           "origins")
         self.contact_points = pts
         self.q = None if q is None else np.array(q, float)
         self._vertices: np.ndarray | None = None
+        self._pending: hqp.Robot | None = None  # bound before the robot's first update
         self._normals = np.zeros((0, 2))
         self._offsets = np.zeros(0)
         if polygon is not None:
             poly = np.array(polygon, float)
             if poly.ndim != 2 or poly.shape[1] != 2 or not np.all(np.isfinite(poly)):
-                raise hqp.TaskDefinitionError(f"{owner}: polygon must be a finite (k, 2) array "
+                raise TaskDefinitionError(f"{owner}: polygon must be a finite (k, 2) array "
                                               f"of world x-y vertices [m], got shape {poly.shape}")
             self._set_polygon(poly)
 
@@ -122,7 +125,7 @@ class CoMSupport(hqp.Task):
     def _set_polygon(self, points: np.ndarray) -> None:
         hull = convex_hull(points)
         if len(hull) < 3:
-            raise hqp.TaskDefinitionError(
+            raise TaskDefinitionError(
                 f"CoMSupport: the support polygon of {len(points)} points has only {len(hull)} "
                 "non-collinear vertices, expected at least 3; give contact_points (e.g. the "
                 "four corners of each sole) or a polygon with area")
@@ -149,7 +152,7 @@ class CoMSupport(hqp.Task):
     def set_support_from_configuration(self, robot: hqp.Robot, q) -> None:
         """Recompute the polygon from the contact frames at ``q`` (nq,)."""
         if self.contact_frames is None:
-            raise hqp.TaskDefinitionError("CoMSupport: this task has a given polygon and no "
+            raise TaskDefinitionError("CoMSupport: this task has a given polygon and no "
                                           "contact_frames to recompute it from")
         self._set_polygon(self.contact_positions(robot, q)[:, :2])
 
@@ -166,10 +169,23 @@ class CoMSupport(hqp.Task):
 
     # ---------------------------------------------------------- contract
     @property
+    def dim_known(self) -> bool:
+        """Whether :attr:`dim` can be read: the polygon is, or can now be, computed."""
+        return self._vertices is not None or (self._pending is not None
+                                              and self._pending._q is not None)
+
+    @property
     def dim(self) -> int:
-        """One row per polygon edge (known once the polygon is: at construction or bind)."""
+        """One row per polygon edge.
+
+        Known once the polygon is: at construction, at bind, or at the bound
+        robot's first update.
+        """
+        if self._vertices is None and self._pending is not None and self._pending._q is not None:
+            self.set_support_from_configuration(self._pending, self._pending.q)
+            self._pending = None
         if self._vertices is None:
-            raise hqp.TaskDefinitionError("CoMSupport: the support polygon is not computed "
+            raise TaskDefinitionError("CoMSupport: the support polygon is not computed "
                                           "yet; bind the task to a robot first")
         return len(self._offsets)
 
@@ -189,9 +205,11 @@ class CoMSupport(hqp.Task):
     def bind(self, robot: hqp.Robot) -> None:
         """Resolve the contact frames and compute the polygon (see the class docstring).
 
+        With no ``q`` given and a robot never updated, the polygon is
+        computed at the robot's first update (the scheme's first step).
+
         Raises:
-            hqp.FrameNotFound: A contact frame is not in the model.
-            hqp.TaskDefinitionError: No ``q`` given and the robot never updated.
+            hqp.errors.FrameNotFound: A contact frame is not in the model.
         """
         if self.contact_frames is None:
             return
@@ -201,9 +219,8 @@ class CoMSupport(hqp.Task):
             q = self.q
             if q is None:
                 if getattr(robot, "_q", None) is None:
-                    raise hqp.TaskDefinitionError(
-                        "CoMSupport: no configuration to compute the support polygon at; pass "
-                        "q= (e.g. the start posture) or call robot.update(q) before binding")
+                    self._pending = robot  # computed at its first update (:attr:`dim`)
+                    return
                 q = robot.q
             self.set_support_from_configuration(robot, q)
 
@@ -214,6 +231,7 @@ class CoMSupport(hqp.Task):
     def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
         """Error, Jacobian and bounds ``0 ≤ J δq − δX ≤ +inf``."""
         if self._vertices is None:
+            self._pending = None
             self.bind(robot)
         e = self.distances(robot) - self.margin
         J = self._normals @ robot.com_jacobian()[:2]

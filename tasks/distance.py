@@ -7,6 +7,7 @@ import pinocchio as pin
 
 import hqp
 from hqp import collision
+from hqp.errors import TaskDefinitionError
 
 
 class Distance(hqp.Task):
@@ -50,15 +51,15 @@ class Distance(hqp.Task):
         super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         for what, value in (("geometry1", geometry1), ("geometry2", geometry2)):
             if not isinstance(value, str):
-                raise hqp.TaskDefinitionError(f"Distance: {what} must be a collision geometry "
+                raise TaskDefinitionError(f"Distance: {what} must be a collision geometry "
                                               f"name (str), got {value!r}")
         if geometry1 == geometry2:
-            raise hqp.TaskDefinitionError(f"Distance: geometry1 and geometry2 are both "
+            raise TaskDefinitionError(f"Distance: geometry1 and geometry2 are both "
                                           f"{geometry1!r}; give two different geometries")
         self.geometry1, self.geometry2 = geometry1, geometry2
         min_distance = float(min_distance)
         if not np.isfinite(min_distance):
-            raise hqp.TaskDefinitionError(f"Distance: min_distance must be finite [m], got "
+            raise TaskDefinitionError(f"Distance: min_distance must be finite [m], got "
                                           f"{min_distance!r}")
         self.min_distance = min_distance
         self._ids: tuple[int, int] | None = None

@@ -88,10 +88,10 @@ class SelfCollision(hqp.Task):
         super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         min_distance, activation = float(min_distance), float(activation)
         if not math.isfinite(min_distance):
-            raise hqp.TaskDefinitionError(f"SelfCollision: min_distance must be finite [m], "
+            raise hqp.errors.TaskDefinitionError(f"SelfCollision: min_distance must be finite [m], "
                                           f"got {min_distance!r}")
         if not activation > min_distance:
-            raise hqp.TaskDefinitionError(
+            raise hqp.errors.TaskDefinitionError(
                 f"SelfCollision: activation ({activation!r} m) must exceed min_distance "
                 f"({min_distance!r} m): a pair gets its row before it reaches the limit "
                 "(e.g. activation = min_distance + 0.05)")
@@ -149,11 +149,11 @@ class SelfCollision(hqp.Task):
             pairs = set()
             for pair in self._given_pairs:
                 if len(pair) != 2:
-                    raise hqp.TaskDefinitionError(f"SelfCollision: pairs holds {pair!r}; "
+                    raise hqp.errors.TaskDefinitionError(f"SelfCollision: pairs holds {pair!r}; "
                                                   "expected pairs of geometry names")
                 i, j = (collision.geometry_id(robot, n, "SelfCollision") for n in pair)
                 if i == j:
-                    raise hqp.TaskDefinitionError(f"SelfCollision: pair {pair!r} names one "
+                    raise hqp.errors.TaskDefinitionError(f"SelfCollision: pair {pair!r} names one "
                                                   "geometry twice")
                 pairs.add((min(i, j), max(i, j)))
             self._pairs = sorted(pairs)
@@ -188,7 +188,7 @@ class SelfCollision(hqp.Task):
         """Every watched pair's signed distance [m] at the robot's current update, (pairs,)."""
         robot = robot or self._robot
         if robot is None:
-            raise hqp.TaskDefinitionError("SelfCollision: bind(robot) first")
+            raise hqp.errors.TaskDefinitionError("SelfCollision: bind(robot) first")
         if self._robot is not robot or self._set is None:
             self.bind(robot)
         return self._set.distances(robot)

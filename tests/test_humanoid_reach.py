@@ -84,12 +84,13 @@ def test_hulls_replace_meshes_and_bound_them(hr, talos):
 def test_level_one_holds_at_every_step(name, runs, hr):
     """At every step: feet within 1e-6 m / rad of their start, the CoM (pinocchio) inside the
     support polygon with its margin (less 1e-6 m), every SRDF pair at least min_distance
-    apart less 1e-4 m (pin.computeDistances), joint limits held, nothing NaN."""
+    apart less 1e-6 m (pin.computeDistances; the scheme holds the clearance rows to 1e-6,
+    -8.9e-7 is reached), joint limits held, nothing NaN."""
     run = runs[name]
     assert np.all(np.isfinite(run.qs))
     assert run.feet.max() < 1e-6
     assert run.support.min() > -1e-6
-    assert run.clearance.min() > -1e-4
+    assert run.clearance.min() > -1e-6
     assert run.limits.max() <= 1e-9
 
 
@@ -132,11 +133,11 @@ def test_adaptive_run_settles(runs):
         assert run.radius.max() <= 0.05 + 1e-12
 
 
-def test_without_projection_the_feet_drift(hr, talos):
-    """The step is exact on the feet to first order only: without the Newton projection
-    the feet drift far beyond 1e-6 (the projection is what holds them)."""
+def test_without_holding_the_feet_drift(hr, talos):
+    """The step is exact on the feet to first order only: without the scheme's holding
+    (``hold=False``) the feet drift far beyond 1e-6 (the holding is what keeps them)."""
     robot, q0, srdf, check = talos
-    run = hr.reach(robot, q0, srdf, hr.TARGETS["reachable"], steps=5, project_feet=False,
+    run = hr.reach(robot, q0, srdf, hr.TARGETS["reachable"], steps=5, hold=False,
                    check=check)
     assert run.feet.max() > 1e-5
 

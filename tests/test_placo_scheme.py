@@ -370,6 +370,6 @@ def test_joints_placo_cannot_map_are_refused(talos):
     sph.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
     lonely = hqp.Robot(sph, urdf=text)
     reach = hqp.make_task("posture", target=lonely.neutral())
-    with pytest.raises(hqp.ModelError, match="ball"):
+    with pytest.raises(hqp.errors.ModelError, match="ball"):
         hqp.make_scheme("placo", lonely, [[reach]])
     assert model.nq == robot.nq

@@ -91,14 +91,14 @@ def test_other_geometries_and_bad_input(ur5_collision, tmp_path):
         page = visualize.export_animation_html(robot, {"run": qs}, tmp_path / f"{geometry}.html",
                                                geometry=geometry)
         assert any(c["type"] == "set_animation" for c in commands(page))
-    with pytest.raises(hqp.InvalidInputError, match="nq"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="nq"):
         visualize.export_animation_html(robot, {"run": qs[:, :3]}, tmp_path / "x.html")
-    with pytest.raises(hqp.InvalidInputError):
+    with pytest.raises(hqp.errors.InvalidInputError):
         visualize.export_animation_html(robot, {}, tmp_path / "x.html")
-    with pytest.raises(hqp.InvalidInputError, match="geometry"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="geometry"):
         visualize.export_animation_html(robot, {"run": qs}, tmp_path / "x.html", geometry="x")
     bare = hqp.Robot.from_model(robot.model)
-    with pytest.raises(hqp.ModelError, match="URDF"):
+    with pytest.raises(hqp.errors.ModelError, match="URDF"):
         visualize.export_animation_html(bare, {"run": qs}, tmp_path / "x.html")
 
 

@@ -108,7 +108,7 @@ class EpisodeStats:
         exceptions: Exceptions raised by ``scheme.step``, by type name (and the
             solver's status for :class:`hqp.errors.NoSolutionFound`).
         ended_early: Whether the episode ended on :data:`CONSECUTIVE_EXCEPTIONS`.
-        degraded: Steps with ``result.status == "degraded"``.
+        degraded: Steps whose ``result.status`` starts with "degraded".
         fallbacks: Levels solved by a fallback (a status with "→", or naming
             another back-end than the one asked for).
         retried: Levels the back-end solved on a retry (a status that
@@ -371,7 +371,7 @@ def run_episode(draw: EpisodeDraw, backend: str, steps: int,
         if not math.isfinite(float(dq @ dq)):
             stats.nan += 1
             continue
-        if result.status == "degraded":
+        if result.status.startswith("degraded"):
             stats.degraded += 1
         stats.fallbacks += _fallback_levels(result, backend, backends)
         stats.retried += _retried_levels(result)

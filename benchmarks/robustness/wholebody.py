@@ -242,7 +242,7 @@ def episode(robot: hqp.Robot, spec: WholeBodyRobot, srdf: str, q0: np.ndarray,
         start, cpu = time.perf_counter(), time.thread_time()
         try:
             res = scheme.step(q)
-        except hqp.HqpError as exc:
+        except hqp.errors.HqpError as exc:
             out.statuses[type(exc).__name__] += 1
             break
         out.times.append(time.perf_counter() - start)

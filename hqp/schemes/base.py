@@ -22,6 +22,14 @@ from hqp.concurrency import exclusive_step
 from hqp.errors import InvalidInputError, NoDegreesOfFreedomError, NonFiniteError, ShapeError
 from hqp.executors import check_executor
 from hqp.filtering import NO_FILTER, Filter, metric_root_inverse
+from hqp.holding import (
+    HOLD_ITERATIONS,
+    HOLD_MIN_STEP,
+    degraded,
+    describe,
+    held_tasks,
+    hold,
+)
 from hqp.limits import (
     DEFAULT_LIMIT_GAIN,
     DEFAULT_MAX_JOINT_STEP,
@@ -174,6 +182,18 @@ class Scheme(abc.ABC):
     ends no checked step farther from its target (ρ = 1; closer by a share
     for ρ < 1, :data:`LINEARITY_RATIO`).
 
+    What is met stays met. With :attr:`hold` (the hqp scheme's default),
+    :meth:`step` then holds the tasks that were met before the step and that
+    the step kept met to first order (:mod:`hqp.holding`): a Newton
+    projection at ``q ⊕ δq`` restores them to within
+    :data:`hqp.executors.constants.HOLD_TOLERANCE` under the same step
+    bounds, and ``result.dq`` becomes the whole displacement (the step
+    before it is ``result.extras["step_dq"]``, the report
+    ``result.extras["hold"]``, a :class:`hqp.holding.HoldReport`). A held
+    task it cannot restore is named in ``result.status`` (``"degraded: not
+    held: ..."``). :attr:`time_budget` caps the re-solves and projections
+    by wall time (``"degraded: budget; ..."``).
+
     Attributes:
         warm: The warm-start value of the next step.
         dq_prev: The previous step's δq (nv,), or None (the next step is a
@@ -196,6 +216,19 @@ class Scheme(abc.ABC):
     for none (the default of the analytic schemes; hqp's is 0.5)."""
     linearity_min_step: float = LINEARITY_MIN_STEP
     """Steps with ``‖δq‖`` at most this [rad] skip the check (:data:`LINEARITY_MIN_STEP`)."""
+    linearity_tries: int = LINEARITY_TRIES
+    """Re-solves of the predicted-vs-achieved check per step at most (:data:`LINEARITY_TRIES`)."""
+    hold: bool = False
+    """Whether :meth:`step` holds the tasks it kept met (:mod:`hqp.holding`); the
+    hqp scheme's default is True, the analytic schemes' False."""
+    hold_iterations: int = HOLD_ITERATIONS
+    """Newton projections of the holding per step at most (:data:`hqp.holding.HOLD_ITERATIONS`)."""
+    time_budget: float | None = None
+    """Wall time [s] after which a step starts no more re-solve (linearity check)
+    nor projection (holding): it returns the best step found so far, with
+    ``status`` ``"degraded: budget ..."`` when that left something undone; None:
+    no wall-time cap (the re-solves and projections are capped by count:
+    :attr:`linearity_tries`, :attr:`hold_iterations`)."""
 
     def __init__(self, robot: Robot | None, stack=None, *, W: MetricSpec = None,
                  filter: Filter | None = None, null_space: NullSpaceTerm | None = None,
@@ -234,11 +267,13 @@ class Scheme(abc.ABC):
         if robot is not None:
             self.step_bounds = StepBounds(robot)
         self.timer: StepTimer | None = None
+        self._left_at: tuple[int, np.ndarray] | None = None  # (update count, q) a hold left
         self._layout = None  # where levels and tasks sit in the stacked arrays
         if robot is not None:
             for task in self.stack.tasks:
                 task.bind(robot)
-            self._layout = layout_of(robot, self.stack, self.default_filter)
+            if all(getattr(t, "dim_known", True) for t in self.stack.tasks):
+                self._layout = layout_of(robot, self.stack, self.default_filter)
         if self.executor == "compiled":
             from hqp.executors.compiled import compile
 
@@ -336,7 +371,10 @@ class Scheme(abc.ABC):
         else:
             W, S = self._W, self._S
         layout = self._layout
-        if layout is not None and tuple(t.dim for t in layout.tasks) != layout.dims:
+        if layout is None and self.robot is not None:
+            # a task's rows were unknown until the robot's first update (com_support)
+            layout = self._layout = layout_of(self.robot, self.stack, self.default_filter)
+        elif layout is not None and tuple(t.dim for t in layout.tasks) != layout.dims:
             # a task's row count changed (self_collision): keep the new layout
             layout = self._layout = layout_of(self.robot, self.stack, self.default_filter)
         return assemble(self.robot, self.stack, default_filter=self.default_filter, metric=W,
@@ -359,8 +397,13 @@ class Scheme(abc.ABC):
     def step(self, q: np.ndarray) -> StepResult:
         """Compute one step δq at configuration ``q``, and keep its warm start.
 
-        ``q``, the tasks and the stack are not modified; the robot's kinematic
-        cache is refreshed for ``q`` and :attr:`warm` becomes the result's.
+        ``q``, the tasks and the stack are not modified; :attr:`warm` becomes
+        the result's. The robot's kinematic cache is refreshed for ``q``; after
+        a step that held tasks (:attr:`hold`) it is left at the held
+        configuration ``q ⊕ result.dq`` instead, where the check of the hold
+        evaluated the tasks: a next step from exactly there (the caller's
+        ``robot.integrate(q, result.dq)``) reuses that update and its
+        per-update caches (collision distances) rather than computing them again.
 
         Args:
             q: Configuration (nq,).
@@ -378,14 +421,16 @@ class Scheme(abc.ABC):
         """
         q = self._checked(q)
         timer = self.timer
+        deadline = (None if self.time_budget is None
+                    else time.perf_counter() + float(self.time_budget))
         if timer is None:
-            self.robot._update_checked(q)
+            self._refresh(q)
             lower, upper = self.bounds(q)
             problem = self._assemble(q, lower, upper, self._null_space_term(q))
             result = self.solve(problem, self.warm)
         else:
             t0 = time.perf_counter_ns()
-            self.robot._update_checked(q)
+            self._refresh(q)
             t1 = time.perf_counter_ns()
             lower, upper = self.bounds(q)
             z = self._null_space_term(q)
@@ -405,7 +450,15 @@ class Scheme(abc.ABC):
             result = self._limit_analytic(q, problem, result)
         if (self.linearity_ratio is not None
                 and float(np.max(np.abs(result.dq), initial=0.0)) > self.linearity_min_step):
-            result = self._linearity_checked(q, result)
+            t0 = time.perf_counter_ns()
+            result = self._linearity_checked(q, result, deadline)
+            if timer is not None:
+                timer.add("linearity", time.perf_counter_ns() - t0)
+        if self.hold:
+            t0 = time.perf_counter_ns()
+            result = self._held(q, result, deadline)
+            if timer is not None:
+                timer.add("hold", time.perf_counter_ns() - t0)
         dq = result.dq
         if not math.isfinite(float(dq @ dq)) and not np.all(np.isfinite(dq)):
             # A scheme never returns NaN: this is a bug, say so loudly.
@@ -529,8 +582,52 @@ class Scheme(abc.ABC):
                 return rows.level
         return None
 
-    def _linearity_checked(self, q: np.ndarray, result: StepResult) -> StepResult:
-        """The predicted-vs-achieved check (class docstring): scale δX until they agree."""
+    def _refresh(self, q: np.ndarray) -> None:
+        """Update the robot's kinematics at ``q``, unless a hold left them there untouched."""
+        left, self._left_at = self._left_at, None
+        robot = self.robot
+        if (left is not None and left[0] == robot.update_count and robot._q is not None
+                and np.array_equal(robot._q, q)):
+            return
+        robot._update_checked(q)
+
+    def _held(self, q: np.ndarray, result: StepResult, deadline: float | None) -> StepResult:
+        """Hold the tasks the step kept met (:mod:`hqp.holding`), folded into ``result.dq``."""
+        problem = result.problem
+        layout = self._layout
+        if (layout is None or problem is None or problem.q is None
+                or len(layout.tasks) != len(problem.tasks)
+                or not np.all(np.isfinite(result.dq))):
+            return result
+        dq = result.dq
+        if float(dq @ dq) <= HOLD_MIN_STEP * HOLD_MIN_STEP:
+            return result  # its drift is below the tolerance (HOLD_MIN_STEP)
+        held = held_tasks(problem, layout.tasks, dq)
+        if not held:
+            return result
+        try:
+            dq, report = hold(self, q, result, held, deadline)
+        except BaseException:
+            self.robot._update_checked(q)  # the cache stays at q (step's contract)
+            raise
+        # the robot is at q ⊕ dq, checked there: the next step may start from it
+        self._left_at = (self.robot.update_count, self.robot._q)
+        result.extras["step_dq"] = result.dq
+        result.dq = dq
+        result.extras["hold"] = report
+        if report.not_held:
+            result.status = degraded(result.status, describe(report))
+        return result
+
+    def _linearity_checked(self, q: np.ndarray, result: StepResult,
+                           deadline: float | None = None) -> StepResult:
+        """The predicted-vs-achieved check (class docstring): scale δX until they agree.
+
+        When it stops before the tasks agree (after :attr:`linearity_tries`
+        re-solves, or at the ``deadline``), ``result.status`` says so:
+        ``"degraded: linearity check gave up at level L (scales ...)"`` or
+        ``"degraded: budget; linearity check stopped at level L (...)"``.
+        """
         problem = result.problem
         layout = self._layout
         if (layout is None or problem.q is None or problem.errors.shape[0] == 0
@@ -544,10 +641,17 @@ class Scheme(abc.ABC):
             if task.is_inequality:
                 equality[rows.start:rows.stop] = False  # their δX shifts a bound: kept
         scales = [1.0] * k
+        gave_up = None  # (level, why) when the check stops before the tasks agree
         try:
-            for _ in range(LINEARITY_TRIES):
+            for attempt in range(self.linearity_tries + 1):
                 level = self._disagreeing_level(q, result, tasks)
                 if level is None:
+                    break
+                if attempt == self.linearity_tries:
+                    gave_up = (level, "gave up")
+                    break
+                if deadline is not None and time.perf_counter() > deadline:
+                    gave_up = (level, "budget")
                     break
                 # The levels below give way (their motion in the failing level's
                 # null space is second order for it); the failing level itself
@@ -568,7 +672,19 @@ class Scheme(abc.ABC):
             self.robot._update_checked(q)  # the cache stays at q (step's contract)
         if any(t != 1.0 for t in scales):
             result.extras["linearity_scale"] = tuple(scales)
+        if gave_up is not None:
+            level, why = gave_up
+            shown = ", ".join(f"{t:g}" for t in scales)
+            what = (f"linearity check gave up at level {level + 1} (task error grows; level "
+                    f"scales {shown})" if why == "gave up" else
+                    f"budget; linearity check stopped at level {level + 1} (level scales "
+                    f"{shown})")
+            result.status = degraded(result.status, what)
         return result
+
+    def solve_projection(self, problem: StepProblem) -> StepResult:
+        """Solve one holding projection (:mod:`hqp.holding`): :meth:`solve`, cold."""
+        return self.solve(problem, None)
 
     @abc.abstractmethod
     def solve(self, problem: StepProblem, warm: object = None) -> StepResult:

@@ -23,7 +23,7 @@ held at the identity and masked (``mask_fbase(True)``). Every other joint
 is matched by name and type (revolute, prismatic, continuous), its
 coordinates copied into placo's state and its tangent read back from
 ``pinocchio.difference`` on placo's model; a joint placo lacks, or loads as
-another type, is refused with :class:`hqp.ModelError`.
+another type, is refused with :class:`hqp.errors.ModelError`.
 
 **placo is not a strict hierarchy.** Only the first level is protected;
 lower levels trade against each other by their weights, so a lower level can
