@@ -22,7 +22,11 @@ path, the hand orientations and the joint trajectory. The registry
 * ``comfort`` (proposed): the paper's model with a joint-range comfort
   potential in the null space (:class:`hqp.JointLimitAvoidance`, gradient of
   Σ((q − q̄)/range)²), which pulls the redundant arm toward mid-range
-  postures as people do; free parameter: its gain.
+  postures as people do; free parameter: its gain;
+* every model of the entry-point group ``hqp.human_models``
+  (:mod:`hqp.human.models`: ``geodesic``, ``torque-change``, ``composite``,
+  ``end-posture``, and any a plugin adds), given the played-back end posture
+  and end hand pose, with their default parameters.
 """
 
 from __future__ import annotations
@@ -226,7 +230,30 @@ def _registry() -> dict[str, Model]:
                            "filters) with a joint-range comfort potential in the null space "
                            "(gain free)", _comfort, params={"gain": 0.05},
                            grid={"gain": (0.01, 0.05, 0.2, 0.5)})
+    out.update(_plugin_models())
     return out
+
+
+def _plugin_models() -> dict[str, Model]:
+    """The models registered under ``hqp.human_models``, wrapped for a captured reach."""
+    from hqp.human.models import ReachProblem, load_models
+
+    def wrap(model) -> Callable[..., Simulated]:
+        def run(robot: hqp.Robot, r: CapturedReach, **params: float) -> Simulated:
+            problem = ReachProblem(robot=robot, q0=r.q[0], duration=r.steps / r.rate,
+                                   dt=1.0 / r.rate, hand=r.spec.hand, q1=r.q[-1],
+                                   position=r.palm[-1], rotation=r.palm_rotation[-1],
+                                   task=r.spec.task)
+            q = model(problem, **params)
+            palm, hand = PALM.format(side=r.spec.hand), HAND.format(side=r.spec.hand)
+            pos = np.array([robot.frame_pose(qk, palm).translation for qk in q])
+            rot = np.array([robot.frame_pose(qk, hand).rotation for qk in q])
+            return Simulated(pos, rot, q)
+
+        return run
+
+    return {name: Model(name, model.description, wrap(model), params=dict(model.params))
+            for name, model in load_models().items()}
 
 
 #: Every model by name (see the module docstring).

@@ -50,3 +50,17 @@ ACTIVE_TOLERANCE = FEASIBILITY_TOLERANCE
 """A row whose bound lies within this of the current point counts as active
 when looking for implicit equalities (QP back-end path)."""
 
+
+# ---------------------------------------------------------- human-motion models
+GEODESIC_TOLERANCE = 1e-9
+"""End-posture error [rad] at which the shooting method of the kinetic-energy
+geodesic (:mod:`hqp.human.models.geodesic`) has converged."""
+
+OPTIMAL_CONTROL_TOLERANCE = 1e-10
+"""Relative cost decrease (scipy ``ftol``/``xtol``) at which the spline
+transcription of the optimal-control models (:mod:`hqp.human.models.transcription`)
+stops."""
+
+END_POSTURE_TOLERANCE = 1e-6
+"""Hand-pose error (m, rad) the end-posture prediction
+(:mod:`hqp.human.models.end_posture`) must reach to count as solved."""

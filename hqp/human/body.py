@@ -137,6 +137,8 @@ __all__ = [
     "FRAME_NAMES",
     "JOINT_NAMES",
     "REST_POSTURE",
+    "SEGMENT_LENGTHS",
+    "segment_lengths",
     "default_mass",
     "manikin",
     "manikin_urdf",
@@ -187,6 +189,15 @@ _HAND = 0.108  # wrist -> fingertip
 _EYE_ABOVE_SHOULDER = 0.936 - 0.818
 _VERTEX_ABOVE_SHOULDER = 1.0 - 0.818
 _EYE_FORWARD = 0.05  # assumption: no table gives it
+
+#: Lengths :func:`manikin_urdf` accepts as overrides (``lengths=``) [m], and
+#: their default as a fraction of stature: ``trunk`` hip -> shoulder height,
+#: ``biacromial`` the distance between the two shoulder joint centres,
+#: ``upper_arm`` shoulder -> elbow centre, ``forearm`` elbow -> wrist centre,
+#: ``hand`` wrist centre -> fingertip.
+SEGMENT_LENGTHS: dict[str, float] = {"trunk": _TRUNK, "biacromial": _BIACROMIAL,
+                                     "upper_arm": _UPPER_ARM, "forearm": _FOREARM,
+                                     "hand": _HAND}
 # TCP in the hand frame, as fractions of the hand length.
 _PALM_DISTAL = 0.4
 _PALM_VOLAR = 0.1
@@ -336,16 +347,22 @@ def manikin_urdf(
     mass: float | None = None,
     sex: str = "male",
     ranges: Mapping[str, tuple[float, float]] | None = None,
+    lengths: Mapping[str, float] | None = None,
 ) -> str:
     """Generate the manikin as URDF text.
 
     Args:
-        stature: Standing height H [m]; every length scales with it.
+        stature: Standing height H [m]; every length scales with it unless
+            ``lengths`` gives it.
         mass: Body mass [kg]; :func:`default_mass` of the stature when None.
         sex: ``"male"`` or ``"female"``: which de Leva (1996) table gives the
             masses and inertias (the segment lengths are the same).
         ranges: Joint limits to override, ``{joint_name: (lower, upper)}`` in
             [rad]; the other joints keep the AAOS defaults.
+        lengths: Segment lengths to override [m], by :data:`SEGMENT_LENGTHS`
+            key (e.g. measured on a subject, :mod:`hqp.human.scaling`); the
+            others keep their stature ratios. Both arms get the same lengths;
+            the de Leva centre-of-mass and gyration fractions apply to them.
 
     Returns:
         The URDF document (a ``str``), robot name ``hqp_manikin``.
@@ -353,7 +370,8 @@ def manikin_urdf(
     Raises:
         InvalidInputError: A non-positive or non-finite stature or mass, an
             unknown sex, an unknown joint name in ``ranges``, or a range that
-            is not two finite numbers with lower < upper.
+            is not two finite numbers with lower < upper; an unknown key or a
+            non-positive value in ``lengths``.
     """
     stature = _stature(stature)
     mass = default_mass(stature) if mass is None else _positive_finite(
@@ -361,7 +379,41 @@ def manikin_urdf(
     )
     table = _de_leva_table(sex)
     limits = _joint_limits(ranges)
-    return _Builder(stature, mass, table, limits).build()
+    return _Builder(stature, mass, table, limits, segment_lengths(stature, lengths)).build()
+
+
+def segment_lengths(stature: float = 1.75,
+                    lengths: Mapping[str, float] | None = None) -> dict[str, float]:
+    """The manikin's segment lengths [m]: stature ratios, overridden by ``lengths``.
+
+    Args:
+        stature: Standing height H [m].
+        lengths: Overrides by :data:`SEGMENT_LENGTHS` key [m].
+
+    Returns:
+        Every :data:`SEGMENT_LENGTHS` key -> length [m].
+
+    Raises:
+        InvalidInputError: Bad stature, unknown key or non-positive length.
+    """
+    stature = _stature(stature)
+    out = {key: ratio * stature for key, ratio in SEGMENT_LENGTHS.items()}
+    if lengths is None:
+        return out
+    if not isinstance(lengths, Mapping):
+        raise InvalidInputError(f"lengths must be a dict {{segment: length}} in m, got "
+                                f"{type(lengths).__name__}")
+    for key, value in lengths.items():
+        if key not in out:
+            close = closest_names(str(key), tuple(SEGMENT_LENGTHS))
+            hint = f" (did you mean {', '.join(close)}?)" if close else ""
+            raise InvalidInputError(f"lengths names unknown segment {key!r}{hint}; known: "
+                                    f"{', '.join(SEGMENT_LENGTHS)}")
+        out[key] = _positive_finite(f"lengths[{key!r}]", value, "m", "give a length in metres")
+        if out[key] > _MAX_STATURE:
+            raise InvalidInputError(f"lengths[{key!r}] is in metres, got {value!r}; convert it "
+                                    "(e.g. 0.30 for 30 cm)")
+    return out
 
 
 def manikin(
@@ -369,6 +421,7 @@ def manikin(
     mass: float | None = None,
     sex: str = "male",
     ranges: Mapping[str, tuple[float, float]] | None = None,
+    lengths: Mapping[str, float] | None = None,
 ) -> Robot:
     """Build the manikin as a :class:`~hqp.robot.Robot`.
 
@@ -377,12 +430,13 @@ def manikin(
         mass: Body mass [kg]; :func:`default_mass` of the stature when None.
         sex: ``"male"`` or ``"female"`` (de Leva table).
         ranges: Joint-limit overrides ``{joint_name: (lower, upper)}`` [rad].
+        lengths: Segment-length overrides [m] (:data:`SEGMENT_LENGTHS` keys).
 
     Returns:
         A robot with nq = nv = 23 whose ``urdf`` attribute holds the URDF text
         (see :func:`manikin_urdf` for the arguments and errors).
     """
-    text = manikin_urdf(stature=stature, mass=mass, sex=sex, ranges=ranges)
+    text = manikin_urdf(stature=stature, mass=mass, sex=sex, ranges=ranges, lengths=lengths)
     return Robot.from_urdf_string(text, source="<hqp manikin>")
 
 
@@ -612,8 +666,9 @@ class _Builder:
     """Assembles the URDF text for one set of manikin parameters."""
 
     def __init__(self, stature: float, mass: float, table: dict[str, _SegmentParameters],
-                 limits: dict[str, tuple[float, float]]):
+                 limits: dict[str, tuple[float, float]], lengths: dict[str, float]):
         self.h = stature
+        self.len = lengths
         self.mass = mass
         self.table = table
         self.limits = limits
@@ -624,7 +679,7 @@ class _Builder:
     def build(self) -> str:
         """Return the whole URDF document."""
         h = self.h
-        trunk = _TRUNK * h
+        trunk = self.len["trunk"]
         lumbar = _LUMBAR_SHARE * trunk
         inertials = self._inertials()
         self.lines = ['<?xml version="1.0"?>', '<robot name="hqp_manikin">']
@@ -644,9 +699,8 @@ class _Builder:
 
     def _arm(self, side: str, shoulder_height: float, inertials: dict[str, _Inertial]) -> None:
         """Emit one arm, from the shoulder on the thorax to the palm."""
-        h = self.h
         sign = -1.0 if side == "right" else 1.0
-        shoulder = (0.0, sign * _BIACROMIAL * h / 2, shoulder_height)
+        shoulder = (0.0, sign * self.len["biacromial"] / 2, shoulder_height)
         # Pinocchio orders sibling joints by name, and "left_..." sorts before
         # "right_...". The left arm therefore hangs from the thorax through a
         # fixed joint whose name sorts after "right_shoulder_flexion", so that
@@ -661,13 +715,13 @@ class _Builder:
         self._chain(f"{side}_shoulder", mount, f"{side}_upper_arm", origin,
                     inertials["upper_arm"])
         self._chain(f"{side}_elbow", f"{side}_upper_arm", f"{side}_elbow_flexion_link",
-                    (0.0, 0.0, -_UPPER_ARM * h), None)
+                    (0.0, 0.0, -self.len["upper_arm"]), None)
         self._chain(f"{side}_forearm", f"{side}_elbow_flexion_link", f"{side}_forearm",
                     (0.0, 0.0, 0.0), inertials["forearm"])
         self._chain(f"{side}_wrist", f"{side}_forearm", f"{side}_hand",
-                    (0.0, 0.0, -_FOREARM * h), inertials["hand"],
+                    (0.0, 0.0, -self.len["forearm"]), inertials["hand"],
                     rotation=_HAND_ROTATION[side])
-        hand = _HAND * h
+        hand = self.len["hand"]
         self._fixed(f"{side}_palm", f"{side}_hand", (_PALM_DISTAL * hand, 0.0, _PALM_VOLAR * hand))
 
     def _chain(self, prefix: str, parent: str, child: str, xyz: tuple[float, float, float],
@@ -697,7 +751,7 @@ class _Builder:
     def _inertials(self) -> dict[str, _Inertial]:
         """Inertia of every massive link, in its own frame."""
         h, m, t = self.h, self.mass, self.table
-        trunk = _TRUNK * h
+        trunk = self.len["trunk"]
         lower_l, middle_l, upper_l = (trunk * x / sum(_SUBTRUNK_LENGTHS) for x in
                                       _SUBTRUNK_LENGTHS)
         thoracic_height = _LUMBAR_SHARE * trunk
@@ -716,12 +770,12 @@ class _Builder:
         head_l = _VERTEX_ABOVE_SHOULDER * h
         head = _segment_inertial(t["head"], m, head_l, (0, 0, (1 - t["head"].com) * head_l),
                                  _SAGITTAL_X)
-        upper_arm = _segment_inertial(t["upper_arm"], m, _UPPER_ARM * h,
-                                      (0, 0, -t["upper_arm"].com * _UPPER_ARM * h), _SAGITTAL_X)
-        forearm = _segment_inertial(t["forearm"], m, _FOREARM * h,
-                                    (0, 0, -t["forearm"].com * _FOREARM * h), _SAGITTAL_Y)
-        hand = _segment_inertial(t["hand"], m, _HAND * h, (t["hand"].com * _HAND * h, 0, 0),
-                                 _HAND_AXES)
+        ua, fa, hd = self.len["upper_arm"], self.len["forearm"], self.len["hand"]
+        upper_arm = _segment_inertial(t["upper_arm"], m, ua, (0, 0, -t["upper_arm"].com * ua),
+                                      _SAGITTAL_X)
+        forearm = _segment_inertial(t["forearm"], m, fa, (0, 0, -t["forearm"].com * fa),
+                                    _SAGITTAL_Y)
+        hand = _segment_inertial(t["hand"], m, hd, (t["hand"].com * hd, 0, 0), _HAND_AXES)
         modelled = (lower.mass + middle.mass + upper.mass + head.mass
                     + 2 * (upper_arm.mass + forearm.mass + hand.mass))
         legs_mass = m - modelled  # > 0: the tables' upper body is ~60 % of the mass

@@ -1,0 +1,220 @@
+"""Direct transcription of rest-to-rest optimal-control reaching models.
+
+The moved joints follow a clamped quintic B-spline on [0, T] whose first and
+last three control points are q0 and q1: position, velocity (zero) and
+acceleration (zero) are then held at both ends, the boundary conditions of
+Flash & Hogan (1985) and Uno et al. (1989). The ``knots`` interior control
+points (per joint) are the unknowns; the spline space holds every polynomial
+of degree <= 5, so the minimum-jerk quintic is one of its members (the
+initial guess). The other joints follow joint minimum jerk (prescribed);
+the dynamics hold them locked at q0 (:meth:`ReachProblem.arm_model`: with
+the thorax held still in the play-back they barely move, and the head and
+the other arm do not load the reaching arm).
+
+The cost is a weighted sum of sums of squares, integrated by Gauss-Legendre
+quadrature (5 nodes per knot span, exact for the jerk term):
+
+* ``jerk``: ∫ |q⃛_J|² dt (angle jerk of the moved joints J);
+* ``torque_change``: ∫ |τ̇_J|² dt, τ̇ = ∂τ/∂q q̇ + ∂τ/∂v q̈ + M(q) q⃛
+  (pinocchio's RNEA derivatives; exact for the spline, no finite difference
+  in time);
+* ``effort``: ∫ |τ_J|² dt;
+* ``energy``: ∫ q̇ᵀ M(q) q̇ dt (twice the kinetic energy);
+
+τ = RNEA(q, q̇, q̈) with gravity, on the arm model. Each term is divided by
+its value along joint minimum jerk, so that the weights are dimensionless
+and comparable across reaches. The problem is solved with scipy's ``least_squares`` (trust-region
+reflective, finite-difference Jacobian); the free control points are bounded
+by the joint limits, so the whole spline stays inside them (convex hull).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.interpolate import BSpline
+from scipy.optimize import least_squares
+
+from hqp.errors import InvalidInputError
+from hqp.executors.constants import OPTIMAL_CONTROL_TOLERANCE
+from hqp.human.models import ReachProblem, minimum_jerk_trajectory
+
+__all__ = ["TERMS", "OptimalControlResult", "solve_optimal_control"]
+
+#: Cost terms, in a fixed order.
+TERMS = ("jerk", "torque_change", "effort", "energy")
+
+_DEGREE = 5
+_NODES = 5  # Gauss-Legendre nodes per knot span
+
+
+@dataclass(frozen=True)
+class OptimalControlResult:
+    """A solved transcription.
+
+    Attributes:
+        q: Joint trajectory at the problem's sample times (k, nq) [rad].
+        costs: Term -> value of the raw (unnormalised) integral at the optimum.
+        costs_minimum_jerk: Term -> its value along joint minimum jerk.
+        success: Whether scipy reported convergence.
+        message: scipy's message.
+        evaluations: Cost evaluations.
+        knots: Interior control points per joint.
+    """
+
+    q: np.ndarray
+    costs: dict[str, float]
+    costs_minimum_jerk: dict[str, float]
+    success: bool
+    message: str
+    evaluations: int
+    knots: int
+
+
+class _Transcription:
+    """The spline, quadrature and residuals of one problem."""
+
+    def __init__(self, problem: ReachProblem, knots: int) -> None:
+        self.p = problem
+        self.robot = problem.robot
+        self.model, _ = problem.arm_model()
+        self.data = self.model.createData()
+        self.J = problem.indices
+        q1 = problem.end_posture()
+        self.q0, self.q1 = problem.q0, q1
+        T = problem.duration
+        inner = np.linspace(0.0, T, knots + 2)[1:-1]
+        self.t_knots = np.concatenate([[0.0] * (_DEGREE + 1), inner, [T] * (_DEGREE + 1)])
+        self.n_ctrl = knots + 6
+        x, w = np.polynomial.legendre.leggauss(_NODES)
+        edges = np.linspace(0.0, T, knots + 2)
+        a, b = edges[:-1, None], edges[1:, None]
+        self.t = ((b - a) / 2 * x + (b + a) / 2).ravel()
+        self.sqrt_w = np.sqrt(((b - a) / 2 * w).ravel())
+        self.lower = self.robot.lower[self.J]
+        self.upper = self.robot.upper[self.J]
+        unit = BSpline(self.t_knots, np.eye(self.n_ctrl), _DEGREE)
+        # Basis values of q, q̇, q̈, q⃛ at the nodes: (n_nodes, n_ctrl) each.
+        self.basis = [unit(self.t)] + [unit.derivative(k)(self.t) for k in (1, 2, 3)]
+        self.lower_index = np.tril_indices(len(self.J), -1)
+
+    def _symmetric(self, upper: np.ndarray) -> np.ndarray:
+        """The symmetric matrix of pinocchio's upper-triangular M."""
+        m = upper.copy()
+        m[self.lower_index] = upper.T[self.lower_index]
+        return m
+
+    def control(self, x: np.ndarray) -> np.ndarray:
+        """All control points (n_ctrl, |J|) from the free ones."""
+        free = x.reshape(self.n_ctrl - 6, len(self.J))
+        q0, q1 = self.q0[self.J], self.q1[self.J]
+        return np.vstack([np.tile(q0, (3, 1)), free, np.tile(q1, (3, 1))])
+
+    def spline(self, x: np.ndarray) -> BSpline:
+        return BSpline(self.t_knots, self.control(x), _DEGREE)
+
+    def initial(self) -> np.ndarray:
+        """Free control points of the minimum-jerk quintic (least squares, exact)."""
+        t = np.linspace(0.0, self.p.duration, 4 * self.n_ctrl)
+        basis = BSpline.design_matrix(t, self.t_knots, _DEGREE).toarray()
+        tau = t / self.p.duration
+        s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        target = self.q0[self.J] + np.outer(s, (self.q1 - self.q0)[self.J])
+        ctrl, *_ = np.linalg.lstsq(basis, target, rcond=None)
+        return ctrl[3:-3].ravel()
+
+    def states(self, x: np.ndarray) -> list[np.ndarray]:
+        """q_J, q̇_J, q̈_J, q⃛_J (n_nodes, |J|) at the quadrature nodes."""
+        c = self.control(x)
+        return [b @ c for b in self.basis]
+
+    def residuals(self, x: np.ndarray, terms: tuple[str, ...]) -> dict[str, np.ndarray]:
+        """Each term's residual vector r with ∫ term dt = |r|²."""
+        q, v, a, j = self.states(x)
+        rows: dict[str, list[np.ndarray]] = {name: [] for name in terms}
+        model, data = self.model, self.data
+        for i in range(len(self.t)):
+            sw = self.sqrt_w[i]
+            if "jerk" in rows:
+                rows["jerk"].append(sw * j[i])
+            if "torque_change" in rows:
+                pin.computeRNEADerivatives(model, data, q[i], v[i], a[i])
+                M = self._symmetric(data.M)
+                rows["torque_change"].append(sw * (data.dtau_dq @ v[i] + data.dtau_dv @ a[i]
+                                                   + M @ j[i]))
+            if "effort" in rows:
+                rows["effort"].append(sw * pin.rnea(model, data, q[i], v[i], a[i]))
+            if "energy" in rows:
+                M = self._symmetric(pin.crba(model, data, q[i]))
+                rows["energy"].append(sw * (np.linalg.cholesky(M).T @ v[i]))
+        return {n: np.concatenate(r) for n, r in rows.items()}
+
+    def trajectory(self, x: np.ndarray) -> np.ndarray:
+        q = minimum_jerk_trajectory(self.p)
+        q[:, self.J] = self.spline(x)(self.p.times)
+        return q
+
+
+def solve_optimal_control(problem: ReachProblem, weights: Mapping[str, float],
+                          knots: int = 4, initial: np.ndarray | None = None,
+                          max_evaluations: int = 2000) -> OptimalControlResult:
+    """Minimise the weighted cost (see the module docstring) for one reach.
+
+    Args:
+        problem: The reach; needs ``q1``.
+        weights: Term (:data:`TERMS`) -> weight >= 0 of its normalised value;
+            missing terms weigh 0.
+        knots: Interior control points per joint (>= 1).
+        initial: Free control points to start from, shape (knots, |J|) [rad];
+            default the minimum-jerk quintic.
+        max_evaluations: Cost evaluations allowed to scipy.
+
+    Returns:
+        The :class:`OptimalControlResult` (finite even when scipy stops
+        early: ``success`` says whether it converged).
+
+    Raises:
+        InvalidInputError: Unknown term, negative or all-zero weights, bad
+            knots or initial shape, no end posture.
+    """
+    unknown = sorted(set(weights) - set(TERMS))
+    if unknown:
+        raise InvalidInputError(f"unknown cost terms {unknown}; known: {', '.join(TERMS)}")
+    w = {n: float(weights.get(n, 0.0)) for n in TERMS}
+    if any(not np.isfinite(v) or v < 0 for v in w.values()) or sum(w.values()) <= 0:
+        raise InvalidInputError(f"weights must be finite, >= 0 and not all 0, got {w}")
+    if not (isinstance(knots, int | np.integer) and knots >= 1):
+        raise InvalidInputError(f"knots must be an int >= 1, got {knots!r}")
+    tr = _Transcription(problem, int(knots))
+    active = tuple(n for n in TERMS if w[n] > 0)
+    x_mj = tr.initial()
+    ref = {n: float(r @ r) for n, r in tr.residuals(x_mj, TERMS).items()}
+    scale = {n: np.sqrt(w[n] / ref[n]) if ref[n] > 0 else np.sqrt(w[n]) for n in active}
+
+    n_free = (tr.n_ctrl - 6) * len(tr.J)
+    if initial is None:
+        x0 = x_mj
+    else:
+        x0 = np.asarray(initial, dtype=float).ravel()
+        if x0.shape != (n_free,):
+            raise InvalidInputError(f"initial must have shape ({knots}, {len(tr.J)}), got "
+                                    f"{np.shape(initial)}")
+    lo = np.tile(tr.lower, tr.n_ctrl - 6)
+    hi = np.tile(tr.upper, tr.n_ctrl - 6)
+    margin = 1e-9 * (hi - lo)
+    x0 = np.clip(x0, lo + margin, hi - margin)  # least_squares needs a strictly inside start
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        res = tr.residuals(x, active)
+        return np.concatenate([scale[n] * res[n] for n in active])
+
+    sol = least_squares(fun, x0, bounds=(lo, hi), method="trf", x_scale="jac",
+                        ftol=OPTIMAL_CONTROL_TOLERANCE, xtol=OPTIMAL_CONTROL_TOLERANCE,
+                        gtol=OPTIMAL_CONTROL_TOLERANCE, max_nfev=max_evaluations)
+    costs = {n: float(r @ r) for n, r in tr.residuals(sol.x, TERMS).items()}
+    return OptimalControlResult(q=tr.trajectory(sol.x), costs=costs, costs_minimum_jerk=ref,
+                                success=bool(sol.status > 0), message=str(sol.message),
+                                evaluations=int(sol.nfev), knots=int(knots))

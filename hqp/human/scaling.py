@@ -1,0 +1,274 @@
+"""The manikin scaled to a person from the markers of a static trial.
+
+Like OpenSim's scale tool with marker pairs: each segment's length is the
+distance between two points built from static-trial markers (the mean over
+the static frames, the subject holding still), and the manikin is rebuilt
+with those lengths (:func:`hqp.human.body.manikin_urdf`'s ``lengths``); the
+masses and inertias follow from de Leva (1996) applied to the new lengths.
+Marker pairs (``S`` = "R" or "L"; EJC = (SLEP + SMEP) / 2, WJC = (SSPR +
+SSPU) / 2, the centres :mod:`hqp.human.playback.segments` uses):
+
+============ ============================ ===================================
+length       from                         to
+============ ============================ ===================================
+upper_arm    SGTH (greater tubercle)      EJC
+forearm      EJC                          WJC
+hand         WJC                          SFTP (fingertip)
+biacromial   RGTH                         LGTH
+============ ============================ ===================================
+
+The greater tubercle stands in for the gleno-humeral centre, as in the
+segment frames (this marker set cannot locate it; the tubercle lies 2-3 cm
+lateral to it, so the biacromial width is too large by about that much on
+each side). The trunk (hip -> shoulder) has no marker pair (no pelvis
+markers): it keeps its stature ratio. Both arms get one length per segment,
+the mean of the sides measured; the per-side values are kept in
+:attr:`SegmentScaling.per_side`.
+
+Residuals (:func:`scaling_residuals`): the scaled manikin, put in the static
+trial's played-back posture, against the static landmarks in the subject
+world (the static thorax frame), each relative to its shoulder centre (the
+manikin's upper-arm origin against SGTH): the distance left at EJC, WJC and
+the fingertip. The lengths match by construction; what remains is where the
+manikin's joint chain cannot put the landmarks (the elbow's carrying angle,
+a fingertip off the hand's long axis, the other side's length).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hqp.errors import InvalidInputError, MarkerMissingError
+from hqp.human.body import SEGMENT_LENGTHS, segment_lengths
+from hqp.human.playback.vicon import MarkerData
+from hqp.robot import Robot
+
+__all__ = [
+    "MARKER_PAIRS",
+    "SegmentScaling",
+    "fingertip_point",
+    "measure_segments",
+    "scaled_manikin",
+    "scaling_residuals",
+    "static_landmarks",
+]
+
+#: Length -> (first point, second point); each point is the mean of the
+#: markers named (``{s}`` is the side letter).
+MARKER_PAIRS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "upper_arm": (("{s}GTH",), ("{s}LEP", "{s}MEP")),
+    "forearm": (("{s}LEP", "{s}MEP"), ("{s}SPR", "{s}SPU")),
+    "hand": (("{s}SPR", "{s}SPU"), ("{s}FTP",)),
+}
+_BIACROMIAL = (("RGTH",), ("LGTH",))
+_SIDE_NAMES = {"R": "right", "L": "left"}
+
+
+@dataclass(frozen=True)
+class SegmentScaling:
+    """Segment lengths measured on a static trial.
+
+    Attributes:
+        lengths: The lengths given to the manikin [m], by
+            :data:`hqp.human.body.SEGMENT_LENGTHS` key (measured ones only).
+        per_side: Side ("R"/"L") -> segment -> length measured on that side [m].
+        stature_lengths: The stature-ratio lengths they replace [m] (every key).
+        scale_factors: Measured over stature-ratio length, per measured key.
+        unmeasured: Keys left at their stature ratio (no marker pair).
+        stature: The stature the ratios used [m].
+    """
+
+    lengths: dict[str, float]
+    per_side: dict[str, dict[str, float]]
+    stature_lengths: dict[str, float]
+    scale_factors: dict[str, float]
+    unmeasured: tuple[str, ...]
+    stature: float
+
+    def table(self) -> list[str]:
+        """Markdown table rows: length, per side, used, stature ratio, factor."""
+        rows = ["| length | right [mm] | left [mm] | used [mm] | from stature [mm] | factor |",
+                "|---|---|---|---|---|---|"]
+        for key in SEGMENT_LENGTHS:
+            if key in self.lengths:
+                side = [f"{1e3 * self.per_side[s][key]:.1f}" if key in self.per_side.get(s, {})
+                        else "–" for s in ("R", "L")]
+                rows.append(f"| {key} | {side[0]} | {side[1]} | {1e3 * self.lengths[key]:.1f} | "
+                            f"{1e3 * self.stature_lengths[key]:.1f} | "
+                            f"{self.scale_factors[key]:.3f} |")
+            else:
+                rows.append(f"| {key} | – | – | {1e3 * self.stature_lengths[key]:.1f} "
+                            f"(not measured) | {1e3 * self.stature_lengths[key]:.1f} | 1 |")
+        return rows
+
+
+def _point(static: MarkerData, names: Sequence[str], side: str) -> np.ndarray:
+    """Mean static position [m] of the markers ``names`` (side filled in)."""
+    out = []
+    for template in names:
+        name = template.format(s=side)
+        if not static.has(name) or not static.valid(name).any():
+            raise MarkerMissingError(
+                f"marker {name!r}, needed to scale the manikin, is not seen in the static "
+                "trial; scale from the other side (sides=...) or keep the stature manikin",
+                path=static.path)
+        out.append(np.nanmean(static.marker(name), axis=0))
+    return np.mean(out, axis=0)
+
+
+def static_landmarks(static: MarkerData, side: str) -> dict[str, np.ndarray]:
+    """Static shoulder (SGTH), EJC, WJC and fingertip (SFTP) [m], lab frame.
+
+    Raises:
+        MarkerMissingError: A landmark is not seen in the static trial.
+        InvalidInputError: ``side`` is not "R" or "L".
+    """
+    if side not in _SIDE_NAMES:
+        raise InvalidInputError(f"side must be 'R' or 'L', got {side!r}")
+    return {"shoulder": _point(static, ("{s}GTH",), side),
+            "elbow": _point(static, ("{s}LEP", "{s}MEP"), side),
+            "wrist": _point(static, ("{s}SPR", "{s}SPU"), side),
+            "fingertip": _point(static, ("{s}FTP",), side)}
+
+
+def measure_segments(static: MarkerData, stature: float,
+                     sides: Sequence[str] = ("R", "L")) -> SegmentScaling:
+    """Segment lengths from the static trial's marker pairs (:data:`MARKER_PAIRS`).
+
+    Args:
+        static: The static calibration trial.
+        stature: The subject's stature [m] (for the unmeasured trunk and the
+            scale factors).
+        sides: Arms to measure; the manikin gets the mean of their lengths.
+            The biacromial width needs both.
+
+    Returns:
+        The :class:`SegmentScaling`.
+
+    Raises:
+        MarkerMissingError: A marker of a pair is not seen.
+        InvalidInputError: No or an unknown side.
+    """
+    sides = tuple(sides)
+    if not sides or any(s not in _SIDE_NAMES for s in sides) or len(set(sides)) != len(sides):
+        raise InvalidInputError(f"sides must be distinct 'R'/'L' letters, got {sides!r}")
+    default = segment_lengths(stature)
+    per_side: dict[str, dict[str, float]] = {}
+    for s in sides:
+        per_side[s] = {key: float(np.linalg.norm(_point(static, a, s) - _point(static, b, s)))
+                       for key, (a, b) in MARKER_PAIRS.items()}
+    lengths = {key: float(np.mean([per_side[s][key] for s in sides])) for key in MARKER_PAIRS}
+    if set(sides) == {"R", "L"}:
+        lengths["biacromial"] = float(np.linalg.norm(_point(static, _BIACROMIAL[0], "R")
+                                                     - _point(static, _BIACROMIAL[1], "L")))
+    unmeasured = tuple(k for k in SEGMENT_LENGTHS if k not in lengths)
+    return SegmentScaling(lengths=lengths, per_side=per_side, stature_lengths=default,
+                          scale_factors={k: v / default[k] for k, v in lengths.items()},
+                          unmeasured=unmeasured, stature=float(stature))
+
+
+def scaled_manikin(static: MarkerData, info: Mapping[str, object] | None = None,
+                   stature: float | None = None, sides: Sequence[str] = ("R", "L"),
+                   **kwargs) -> tuple[Robot, SegmentScaling]:
+    """The manikin with the segment lengths of a static trial.
+
+    Args:
+        static: The static calibration trial.
+        info: Subject metadata (:func:`hqp.human.playback.read_subject_info`):
+            height, mass and gender, as for
+            :func:`hqp.human.playback.manikin_for_subject`.
+        stature: Stature [m]; overrides ``info["height"]``.
+        sides: Arms measured (see :func:`measure_segments`).
+        **kwargs: Passed on to :func:`hqp.human.manikin` (not ``lengths``).
+
+    Returns:
+        ``(robot, scaling)``.
+
+    Raises:
+        InvalidInputError: No stature, or ``lengths`` in kwargs.
+        MarkerMissingError: A marker of a pair is not seen.
+    """
+    from hqp.human.playback.adapt import manikin_for_subject
+
+    if "lengths" in kwargs:
+        raise InvalidInputError("scaled_manikin measures the lengths itself; call "
+                                "hqp.human.manikin(lengths=...) to give them")
+    height = stature if stature is not None else (info or {}).get("height")
+    if height is None:
+        raise InvalidInputError("no stature: pass stature=... [m] or info with a 'height' [m]")
+    scaling = measure_segments(static, float(height), sides)
+    robot = manikin_for_subject(info, stature=float(height), lengths=scaling.lengths, **kwargs)
+    return robot, scaling
+
+
+def fingertip_point(robot: Robot, q: np.ndarray, side: str = "right",
+                    local: np.ndarray | None = None) -> np.ndarray:
+    """The manikin's fingertip [m], world frame, shape (3,).
+
+    Args:
+        robot: The manikin.
+        q: Configuration (nq,) [rad].
+        side: "right" or "left".
+        local: The fingertip in the hand frame [m] (3,); default the hand
+            length along the hand's x axis (wrist -> fingers), i.e. the
+            palm frame's offset divided by 0.4 along x.
+    """
+    hand = robot.frame_pose(q, f"{side}_hand")
+    if local is None:
+        palm = robot.frame_pose(q, f"{side}_palm")
+        along = hand.rotation.T @ (palm.translation - hand.translation)
+        local = np.array([along[0] / 0.4, 0.0, 0.0])
+    return hand.translation + hand.rotation @ np.asarray(local, dtype=float)
+
+
+@dataclass(frozen=True)
+class ScalingResiduals:
+    """Landmark distances between a manikin posture and a static trial.
+
+    Attributes:
+        distance: Landmark ("elbow", "wrist", "fingertip") -> distance [m],
+            each point relative to its shoulder centre.
+        lengths: Manikin segment lengths used [m].
+        side: "R" or "L".
+    """
+
+    distance: dict[str, float]
+    lengths: dict[str, float] = field(default_factory=dict)
+    side: str = "R"
+
+
+def scaling_residuals(robot: Robot, static: MarkerData, q: np.ndarray, side: str,
+                      world_rotation: np.ndarray) -> ScalingResiduals:
+    """How far the manikin at ``q`` puts the static landmarks (see the module docstring).
+
+    Args:
+        robot: The (scaled) manikin.
+        static: The static trial.
+        q: The manikin's posture for the static trial (nq,) [rad], e.g. the
+            static trial played back on it.
+        side: "R" or "L".
+        world_rotation: Lab -> manikin-world rotation (3, 3) of the play-back
+            (``SegmentOrientations.world_rotation``).
+
+    Returns:
+        The :class:`ScalingResiduals`.
+    """
+    marks = static_landmarks(static, side)
+    w = np.asarray(world_rotation, dtype=float)
+    s = _SIDE_NAMES[side]
+    model = {"shoulder": robot.frame_pose(q, f"{s}_upper_arm").translation,
+             "elbow": robot.frame_pose(q, f"{s}_forearm").translation,
+             "wrist": robot.frame_pose(q, f"{s}_hand").translation,
+             "fingertip": fingertip_point(robot, q, s)}
+    distance = {}
+    for name in ("elbow", "wrist", "fingertip"):
+        measured = w @ (marks[name] - marks["shoulder"])
+        distance[name] = float(np.linalg.norm(model[name] - model["shoulder"] - measured))
+    hand = robot.frame_pose(q, f"{s}_hand")
+    lengths = {"upper_arm": float(np.linalg.norm(model["elbow"] - model["shoulder"])),
+               "forearm": float(np.linalg.norm(model["wrist"] - model["elbow"])),
+               "hand": float(np.linalg.norm(model["fingertip"] - hand.translation))}
+    return ScalingResiduals(distance, lengths, side)

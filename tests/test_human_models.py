@@ -1,0 +1,257 @@
+"""Models of human reaching from the motor-control literature (hqp.human.models)."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.optimize import minimize
+
+import hqp
+import hqp.human
+from hqp.human.geometry import minimum_jerk
+from hqp.human.models import (
+    HumanModel,
+    ModelNotFound,
+    ReachProblem,
+    get_model,
+    load_models,
+    minimum_jerk_trajectory,
+)
+from hqp.human.models.composite import CompositeCost, hand_path_rms, simplex_grid
+from hqp.human.models.end_posture import EndPosture, predict_end_posture
+from hqp.human.models.geodesic import geodesic_path, path_energy
+from hqp.human.models.transcription import solve_optimal_control
+
+
+def _link(name: str, mass: float, com: tuple, inertia: float) -> str:
+    return (f'<link name="{name}"><inertial><origin xyz="{com[0]} {com[1]} {com[2]}"/>'
+            f'<mass value="{mass}"/><inertia ixx="{inertia}" ixy="0" ixz="0" iyy="{inertia}" '
+            f'iyz="0" izz="{inertia}"/></inertial></link>')
+
+
+def _joint(name: str, parent: str, child: str, xyz: tuple, axis: str) -> str:
+    return (f'<joint name="{name}" type="revolute"><parent link="{parent}"/>'
+            f'<child link="{child}"/><origin xyz="{xyz[0]} {xyz[1]} {xyz[2]}"/>'
+            f'<axis xyz="{axis}"/><limit lower="-3" upper="3" effort="100" velocity="10"/>'
+            '</joint>')
+
+
+def planar_arm(com2: float, axis: str = "0 0 1") -> hqp.Robot:
+    """Two links of 0.3 m turning about ``axis``; link 2's centre of mass at ``com2``."""
+    urdf = ('<robot name="arm"><link name="base"/>'
+            + _joint("right_shoulder", "base", "upper", (0, 0, 0), axis)
+            + _link("upper", 2.0, (0.15, 0, 0), 0.02)
+            + _joint("right_elbow", "upper", "fore", (0.3, 0, 0), axis)
+            + _link("fore", 1.5, (com2, 0, 0), 0.015)
+            + '<joint name="right_palm_fixed" type="fixed"><parent link="fore"/>'
+              '<child link="right_palm"/><origin xyz="0.3 0 0"/></joint><link name="right_palm"/>'
+            + "</robot>")
+    return hqp.Robot.from_urdf_string(urdf)
+
+
+def pendulum(axis: str) -> hqp.Robot:
+    """One link of 2 kg, centre of mass 0.2 m out along x, turning about ``axis``."""
+    urdf = ('<robot name="p"><link name="base"/>'
+            + _joint("right_joint", "base", "bar", (0, 0, 0), axis)
+            + _link("bar", 2.0, (0.2, 0, 0), 0.01) + "</robot>")
+    return hqp.Robot.from_urdf_string(urdf)
+
+
+def _problem(robot, q0, q1, duration=0.8, dt=0.02, **kw):
+    return ReachProblem(robot=robot, q0=np.array(q0, float), duration=duration, dt=dt,
+                        q1=np.array(q1, float), **kw)
+
+
+# ------------------------------------------------------------------ plugins
+def test_builtin_models_register_through_the_entry_point_group():
+    models = load_models()
+    assert {"geodesic", "torque-change", "composite", "end-posture"} <= set(models)
+    for name, model in models.items():
+        assert isinstance(model, HumanModel) and model.name == name and model.description
+    with pytest.raises(ModelNotFound, match="geodesic"):
+        get_model("geodesik")
+
+
+def test_benchmark_registry_reads_the_group():
+    from hqp_benchmarks.human.models import MODELS
+
+    for name in load_models():
+        assert name in MODELS and MODELS[name].description
+
+
+@pytest.mark.parametrize("kwargs", [{"duration": -1.0}, {"dt": 0.0}, {"duration": 0.1, "dt": 1.0},
+                                    {"hand": "middle"}, {"joints": ["nope"]},
+                                    {"position": np.zeros(2)}])
+def test_bad_problem_raises(kwargs):
+    robot = planar_arm(0.15)
+    args = {"robot": robot, "q0": np.zeros(2), "duration": 0.5, "dt": 0.01, **kwargs}
+    with pytest.raises(hqp.InvalidInputError):
+        ReachProblem(**args)
+
+
+def test_models_need_an_end_posture_and_known_params():
+    robot = planar_arm(0.15)
+    p = ReachProblem(robot=robot, q0=np.zeros(2), duration=0.5, dt=0.05)
+    for name in ("geodesic", "torque-change", "composite"):
+        with pytest.raises(hqp.InvalidInputError, match="q1"):
+            get_model(name)(p)
+    with pytest.raises(hqp.InvalidInputError, match="parameters"):
+        get_model("geodesic")(_problem(robot, [0, 0], [1, 1]), speed=2.0)
+    with pytest.raises(hqp.InvalidInputError):
+        solve_optimal_control(_problem(robot, [0, 0], [1, 1]), {"jerk": -1.0})
+    with pytest.raises(hqp.InvalidInputError):
+        solve_optimal_control(_problem(robot, [0, 0], [1, 1]), {"snap": 1.0})
+
+
+# ----------------------------------------------------------------- geodesic
+def test_geodesic_is_the_straight_joint_line_when_m_is_constant():
+    # link 2's centre of mass on the elbow axis: M(q) does not depend on q
+    robot = planar_arm(com2=0.0)
+    data = robot.model.createData()
+    m_a = pin.crba(robot.model, data, np.array([0.0, 0.0]))
+    m_b = pin.crba(robot.model, data, np.array([0.3, 1.7]))
+    assert np.allclose(m_a, m_b)
+    p = _problem(robot, [-0.4, 0.2], [0.9, 1.5])
+    q = get_model("geodesic")(p)
+    s = np.asarray(minimum_jerk(p.times / p.duration))
+    straight = p.q0 + np.outer(s, p.q1 - p.q0)
+    assert np.abs(q - straight).max() < 1e-9
+    assert q.shape == (p.samples, 2)
+
+
+def test_geodesic_matches_a_direct_minimisation_of_path_energy():
+    robot = planar_arm(com2=0.2)
+    p = _problem(robot, [-0.6, 0.3], [0.8, 2.0])
+    n = 16
+    s = np.linspace(0.0, 1.0, n + 1)
+    gamma = geodesic_path(p, steps=80)
+    geo = gamma(s)
+    straight = p.q0 + np.outer(s, p.q1 - p.q0)
+
+    def energy(x):
+        path = np.vstack([p.q0, x.reshape(n - 1, 2), p.q1])
+        return path_energy(p, path)
+
+    direct = minimize(energy, straight[1:-1].ravel(), method="BFGS", options={"gtol": 1e-10})
+    path = np.vstack([p.q0, direct.x.reshape(n - 1, 2), p.q1])
+    assert energy(geo[1:-1].ravel()) < energy(straight[1:-1].ravel())
+    # the shooting's path and the directly minimised polygon agree to the discretisation error
+    assert np.abs(path - geo).max() < 2e-2
+    assert np.abs(geo - straight).max() > 0.05  # curved: the test could fail
+    assert gamma.end_error < 1e-9
+
+
+# ---------------------------------------------------------- torque change
+def test_minimum_torque_change_of_a_pure_inertia_is_minimum_jerk():
+    # turning about the vertical: gravity gives no torque, τ = I q̈
+    robot = pendulum("0 0 1")
+    p = _problem(robot, [-0.5], [1.0], duration=0.6, dt=0.01)
+    start = np.array([[0.8], [-0.3], [0.2], [0.6]])  # far from the minimum-jerk quintic
+    res = solve_optimal_control(p, {"torque_change": 1.0}, knots=4, initial=start)
+    assert res.success
+    assert np.abs(res.q - minimum_jerk_trajectory(p)).max() < 1e-6
+    assert res.costs["torque_change"] == pytest.approx(res.costs_minimum_jerk["torque_change"],
+                                                       rel=1e-8)
+
+
+def test_minimum_torque_change_against_gravity_beats_minimum_jerk():
+    robot = pendulum("0 1 0")  # swings in a vertical plane
+    p = _problem(robot, [-0.3], [1.2], duration=0.7, dt=0.01)
+    q = get_model("torque-change")(p)
+    res = solve_optimal_control(p, {"torque_change": 1.0})
+    assert res.costs["torque_change"] < 0.99 * res.costs_minimum_jerk["torque_change"]
+    mj = minimum_jerk_trajectory(p)
+    assert np.abs(q - mj).max() > 1e-3
+    # rest to rest, ends held
+    assert q[0] == pytest.approx(p.q0) and q[-1] == pytest.approx(p.q1, abs=1e-12)
+    v = np.gradient(q[:, 0], p.dt)
+    assert abs(v[0]) < 0.05 and abs(v[-1]) < 0.05
+    assert (q >= robot.lower).all() and (q <= robot.upper).all()
+
+
+def test_composite_of_jerk_alone_is_minimum_jerk():
+    robot = planar_arm(0.2)
+    p = _problem(robot, [0.1, 0.4], [0.9, 1.4])
+    start = np.array([[0.5, 0.2], [0.3, 1.0], [0.9, 0.5], [0.2, 1.3]])
+    res = solve_optimal_control(p, {"jerk": 1.0}, initial=start)
+    assert np.abs(res.q - minimum_jerk_trajectory(p)).max() < 1e-6
+
+
+def test_composite_fit_recovers_the_generating_weights():
+    robot = planar_arm(0.2, axis="0 1 0")  # gravity loads the arm
+    model = CompositeCost()
+    truth = {"w_jerk": 0.0, "w_torque_change": 0.0, "w_effort": 1.0, "w_energy": 0.0}
+    problems = []
+    for q0, q1 in (([0.1, 0.4], [0.9, 1.4]), ([-0.5, 1.0], [0.4, 0.3])):
+        p = _problem(robot, q0, q1, dt=0.04)
+        p.reference = model(p, **truth)
+        problems.append(p)
+    default = np.median([hand_path_rms(p, model(p)) for p in problems])
+    model.fit(problems, steps=1)
+    assert {k: v for k, v in model.params.items() if k != "knots"} == truth
+    fitted = np.median([hand_path_rms(p, model(p)) for p in problems])
+    assert fitted < 1e-9 < default
+    assert len(model.fitted) == len(simplex_grid(1)) == 4
+
+
+# --------------------------------------------------------------- end posture
+@pytest.fixture(scope="module")
+def manikin():
+    return hqp.human.manikin(1.7)
+
+
+def _manikin_problem(robot, q_true, **kw):
+    q0 = hqp.human.rest_configuration(robot)
+    return ReachProblem(
+        robot=robot, q0=q0, duration=0.6, dt=0.05, hand="right",
+        position=robot.frame_pose(q_true, "right_palm").translation,
+        rotation=robot.frame_pose(q_true, "right_hand").rotation, **kw)
+
+
+def _reach_posture(robot):
+    q = hqp.human.rest_configuration(robot)
+    for name, value in (("right_shoulder_flexion", 0.9), ("right_shoulder_abduction", 0.3),
+                        ("right_shoulder_rotation", 0.2), ("right_elbow_flexion", 0.8),
+                        ("right_forearm_pronation", 0.6), ("right_wrist_flexion", 0.1)):
+        q[robot.joint_index_v(name)] = value
+    return q
+
+
+def test_end_posture_inertia_reaches_the_hand_pose_at_least_cost(manikin):
+    q_true = _reach_posture(manikin)
+    p = _manikin_problem(manikin, q_true)
+    q1 = predict_end_posture(p, "inertia")
+    assert np.linalg.norm(manikin.frame_pose(q1, "right_palm").translation - p.position) < 1e-6
+    assert np.linalg.norm(pin.log3(p.rotation.T @ manikin.frame_pose(q1, "right_hand").rotation)
+                          ) < 1e-6
+    M = pin.crba(manikin.model, manikin.model.createData(), p.q0)
+    M = np.triu(M) + np.triu(M, 1).T
+    J = p.indices
+    W = M[np.ix_(J, J)]
+
+    def cost(q):
+        return (q - p.q0)[J] @ W @ (q - p.q0)[J]
+
+    assert cost(q1) <= cost(q_true) + 1e-9
+    assert (q1 >= manikin.lower - 1e-9).all() and (q1 <= manikin.upper + 1e-9).all()
+    untouched = np.setdiff1d(np.arange(manikin.nq), J)
+    assert np.array_equal(q1[untouched], p.q0[untouched])
+
+
+def test_end_posture_prior_fitted_on_one_posture_returns_it(manikin):
+    q_true = _reach_posture(manikin)
+    train = [_manikin_problem(manikin, q_true, q1=q_true, task="forward") for _ in range(3)]
+    model = EndPosture().fit(train)
+    p = _manikin_problem(manikin, q_true, task="forward")
+    q = model(p, prior=1.0)
+    assert np.abs(q[-1] - q_true).max() < 1e-4
+    assert q.shape == (p.samples, manikin.nq) and np.array_equal(q[0], p.q0)
+    with pytest.raises(hqp.InvalidInputError, match="prior"):
+        EndPosture()(p, prior=1.0)
+
+
+def test_unreachable_hand_pose_is_a_typed_failure(manikin):
+    q_true = _reach_posture(manikin)
+    p = _manikin_problem(manikin, q_true)
+    p.position = p.position + np.array([2.0, 0.0, 0.0])
+    with pytest.raises(hqp.HqpError, match="hand pose"):
+        predict_end_posture(p, "inertia")

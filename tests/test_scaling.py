@@ -1,0 +1,114 @@
+"""The manikin scaled from a static trial's markers (hqp.human.scaling)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hqp
+import hqp.human
+from hqp.human.body import SEGMENT_LENGTHS, segment_lengths
+from hqp.human.playback import MarkerData, read_vicon_csv, segment_orientations
+from hqp.human.scaling import (
+    fingertip_point,
+    measure_segments,
+    scaled_manikin,
+    scaling_residuals,
+)
+
+DATA = Path(__file__).resolve().parents[1] / "benchmarks" / "data" / "ue-adl"
+TRUE = {"upper_arm": 0.301, "forearm": 0.236, "hand": 0.192, "biacromial": 0.377}
+
+
+def _synthetic_static(robot: hqp.Robot, q: np.ndarray, frames: int = 3) -> MarkerData:
+    """Landmarks of both arms placed on ``robot`` at ``q`` (manikin world, metres)."""
+    points = {}
+    for side, s in (("right", "R"), ("left", "L")):
+        ua = robot.frame_pose(q, f"{side}_upper_arm")
+        fa = robot.frame_pose(q, f"{side}_forearm")
+        hand = robot.frame_pose(q, f"{side}_hand")
+        points[f"{s}GTH"] = ua.translation
+        # epicondyles 4 cm either side of the elbow centre, styloids 2.5 cm
+        across = fa.rotation[:, 1]
+        points[f"{s}LEP"] = fa.translation - 0.04 * across
+        points[f"{s}MEP"] = fa.translation + 0.04 * across
+        points[f"{s}SPR"] = hand.translation + 0.025 * hand.rotation[:, 1]
+        points[f"{s}SPU"] = hand.translation - 0.025 * hand.rotation[:, 1]
+        points[f"{s}FTP"] = fingertip_point(robot, q, side)
+    names = list(points)
+    pos = np.repeat(np.array([points[n] for n in names])[None], frames, axis=0)
+    return MarkerData(rate=100.0, frames=np.arange(frames), names=names, subject="",
+                      positions=pos)
+
+
+def test_segment_lengths_default_and_override():
+    default = segment_lengths(1.8)
+    assert default == pytest.approx({k: r * 1.8 for k, r in SEGMENT_LENGTHS.items()})
+    over = segment_lengths(1.8, {"forearm": 0.3})
+    assert over["forearm"] == 0.3 and over["hand"] == default["hand"]
+    robot = hqp.human.manikin(1.8, lengths={"forearm": 0.3})
+    q = robot.neutral()
+    elbow = robot.frame_pose(q, "right_forearm").translation
+    wrist = robot.frame_pose(q, "right_hand").translation
+    assert np.linalg.norm(wrist - elbow) == pytest.approx(0.3, abs=1e-12)
+
+
+@pytest.mark.parametrize("bad", [{"shin": 0.4}, {"hand": -0.1}, {"hand": float("nan")},
+                                 {"hand": 19.0}, [("hand", 0.2)]])
+def test_bad_lengths_raise(bad):
+    with pytest.raises(hqp.InvalidInputError):
+        hqp.human.manikin(1.75, lengths=bad)
+
+
+@pytest.mark.parametrize("posture", ["neutral", "rest"])
+def test_scaling_recovers_known_lengths(posture):
+    truth = hqp.human.manikin(1.70, lengths=TRUE)
+    q = truth.neutral() if posture == "neutral" else hqp.human.rest_configuration(truth)
+    static = _synthetic_static(truth, q)
+    scaling = measure_segments(static, stature=1.70)
+    assert scaling.lengths == pytest.approx(TRUE, abs=1e-12)
+    assert scaling.unmeasured == ("trunk",)
+    assert scaling.scale_factors["hand"] == pytest.approx(TRUE["hand"] / (0.108 * 1.70))
+
+    scaled, _ = scaled_manikin(static, {"height": 1.70})
+    default = hqp.human.manikin(1.70)
+    for side in ("R", "L"):
+        fitted = scaling_residuals(scaled, static, q, side, np.eye(3))
+        assert max(fitted.distance.values()) < 1e-9
+        assert fitted.lengths == pytest.approx({k: TRUE[k] for k in fitted.lengths}, abs=1e-12)
+        # the stature manikin in the same posture misses the landmarks
+        assert max(scaling_residuals(default, static, q, side, np.eye(3)).distance.values()) \
+            > 0.01
+
+
+def test_scaling_one_side_and_missing_marker():
+    truth = hqp.human.manikin(1.70, lengths=TRUE)
+    static = _synthetic_static(truth, truth.neutral())
+    right = measure_segments(static, 1.70, sides=("R",))
+    assert "biacromial" not in right.lengths and "biacromial" in right.unmeasured
+    gone = MarkerData(static.rate, static.frames, static.names, "",
+                      np.where(np.array([n == "LFTP" for n in static.names])[None, :, None],
+                               np.nan, static.positions))
+    with pytest.raises(hqp.HqpError, match="LFTP"):
+        measure_segments(gone, 1.70)
+    with pytest.raises(hqp.InvalidInputError):
+        measure_segments(static, 1.70, sides=("X",))
+    with pytest.raises(hqp.InvalidInputError):
+        scaled_manikin(static, {"height": 1.7}, lengths={"hand": 0.2})
+
+
+def test_scaled_vendored_static_improves_the_elbow():
+    """On the vendored ADL001 static trial the scaled manikin puts the elbow centre closer."""
+    static = read_vicon_csv(DATA / "ADL001" / "ADL001_static.csv")
+    info = {"height": 1.702, "mass": 96.0, "gender": "F"}
+    scaled, scaling = scaled_manikin(static, info)
+    stature = hqp.human.manikin(1.702, mass=96.0, sex="female")
+    so = segment_orientations(static, static, side="R", world="subject", thorax="still")
+    q_scaled = hqp.human.playback.adapt(scaled, so, side="right").q[0]
+    q_stature = hqp.human.playback.adapt(stature, so, side="right").q[0]
+    r_scaled = scaling_residuals(scaled, static, q_scaled, "R", so.world_rotation)
+    r_stature = scaling_residuals(stature, static, q_stature, "R", so.world_rotation)
+    assert r_scaled.distance["elbow"] < r_stature.distance["elbow"]
+    # the measured right upper arm is the mean of both sides on the manikin
+    assert scaling.lengths["upper_arm"] == pytest.approx(
+        np.mean([scaling.per_side[s]["upper_arm"] for s in "RL"]))
