@@ -146,10 +146,11 @@ FIXED = ("joint-mj", "geodesic", "torque-change", "end-posture")
 
 
 def run_models(robot, reach: Reach, composite_params: dict | None = None,
-               prior: EndPosture | None = None) -> dict[str, dict]:
-    """Every model on one reach (fixed ones, and the fitted ones when given)."""
+               prior: EndPosture | None = None, fixed: Sequence[str] = FIXED
+               ) -> dict[str, dict]:
+    """The ``fixed`` models on one reach, and the fitted ones when given."""
     out, problem = {}, reach.problem(robot)
-    for name in FIXED:
+    for name in fixed:
         start = time.perf_counter()
         try:
             q = (minimum_jerk_trajectory(problem) if name == "joint-mj"
@@ -183,9 +184,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--data", type=Path, default=default_data_dir())
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     parser.add_argument("--subjects", nargs="+", default=None)
-    parser.add_argument("--max-trials", type=int, default=None,
-                        help="at most this many reaches per participant (quick runs)")
-    parser.add_argument("--fit-trials", type=int, default=8,
+    parser.add_argument("--every", type=int, default=1,
+                        help="take every n-th reach of each participant (list order: FL, FR, "
+                             "AL, AR, by repetition), to bound the run time")
+    parser.add_argument("--fit-trials", type=int, default=4,
                         help="training reaches per participant for the composite's inverse "
                              "optimal control (its grid is solved on each)")
     parser.add_argument("--steps", type=int, default=2, help="simplex grid divisions")
@@ -194,13 +196,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"human-models: no UE-ADL data at {args.data}; pass --data DIR")
         return 2
     subjects = args.subjects or list_subjects(args.data)
-    result: dict = {"subjects": {}, "command": "python -m hqp_benchmarks human-models"}
+    command = "python -m hqp_benchmarks human-models" + "".join(
+        f" {a}" for a in (argv if argv is not None else [])).replace(str(args.data), "DATA")
+    result: dict = {"subjects": {}, "command": command}
     reaches: dict[str, list[Reach]] = {}
     robots = {}
     for subject in subjects:
         section, stature, scaled = scaling_section(args.data, subject)
         robots[subject] = scaled
-        specs = list_trials(args.data, [subject])[: args.max_trials]
+        specs = list_trials(args.data, [subject])[:: args.every]
         rows, reaches[subject] = [], []
         for spec in specs:
             r_scaled = play_reach(scaled, spec)
@@ -212,13 +216,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"human-models: {subject} {spec.trial} played back", flush=True)
         section["fidelity"] = rows
         result["subjects"][subject] = section
+    fixed = {}
+    for s in subjects:
+        for r in reaches[s]:
+            fixed[(s, r.trial)] = run_models(robots[s], r)
+            print(f"human-models: {s} {r.trial} fixed models done", flush=True)
     folds = []
     for train in subjects:
         tests = [s for s in subjects if s != train]
         robot = robots[train]
         training = [r.problem(robot, with_reference=True) for r in reaches[train]]
         start = time.perf_counter()
-        composite = CompositeCost().fit(training[: args.fit_trials], steps=args.steps)
+        # spread the fit's reaches over the tasks and hands (list order FL, FR, AL, AR)
+        pick = np.linspace(0, len(training) - 1, min(args.fit_trials, len(training)))
+        composite = CompositeCost().fit([training[int(round(i))] for i in pick],
+                                        steps=args.steps)
         fit_seconds = time.perf_counter() - start
         prior = EndPosture().fit(training)
         fold = {"train": train, "test": tests, "weights": dict(composite.params),
@@ -228,8 +240,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         for key, subs in (("train_rows", [train]), ("test_rows", tests)):
             for s in subs:
                 for r in reaches[s]:
-                    row = run_models(robots[s], r, composite.params, prior)
-                    fold[key].append({"subject": s, "trial": r.trial, **row})
+                    row = run_models(robots[s], r, composite.params, prior, fixed=())
+                    fold[key].append({"subject": s, "trial": r.trial, **fixed[(s, r.trial)],
+                                      **row})
                     print(f"human-models: fold {train} {s} {r.trial} models done", flush=True)
         folds.append(fold)
     result["folds"] = folds

@@ -61,8 +61,10 @@ from hqp.human.playback import (
     recording_from_trajectory,
     segment_orientations,
 )
+from hqp.human.scaling import scaled_manikin
 
 from .data import default_data_dir, find_subjects
+from .playback_scaling import palm_to_fingertip_mm, scaled_section
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = default_data_dir()
@@ -885,6 +887,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--scheme", default="stack", help="play-back scheme (stack or hqp)")
     parser.add_argument("--stature", type=float, default=None,
                         help="manikin stature [m] (default: the subject's height)")
+    parser.add_argument("--scaled", action="store_true",
+                        help="manikin scaled to the person from the static trial's markers "
+                             "(hqp.human.scaling), not from stature alone")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     raw = list(argv) if argv is not None else None
     args = parser.parse_args(raw)
@@ -902,10 +907,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     every: dict[str, dict[str, TrialPlayback]] = {}
     trials, reaches = {}, {}
+    scalings: dict = {}
+    scaled_distances: dict[str, dict[str, float]] = {}
+    stature_distances: dict[str, dict[str, float]] = {}
     robot = info = None
     for n, subject in enumerate(subjects):
         s_info = read_subject_info(info_path, subject)
         s_robot = manikin_for_subject(s_info, stature=args.stature)
+        if args.scaled:
+            stature_robot = s_robot
+            s_robot, scalings[subject] = scaled_manikin(
+                read_vicon_csv(args.data / subject / f"{subject}_static.csv"), s_info,
+                stature=args.stature)
         available = find_trials(args.data, subject)
         codes = available if args.trials == ["all"] else list(args.trials)
         unknown = [c for c in codes if c not in available]
@@ -922,6 +935,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                             pronation_variants=("forearm",))
             if code in codes:
                 every[subject][code] = tp
+                if args.scaled:
+                    scaled_distances.setdefault(subject, {})[code] = \
+                        palm_to_fingertip_mm(s_robot, tp)
+                    # same q on the stature manikin: play-back matches orientations only
+                    stature_distances.setdefault(subject, {})[code] = \
+                        palm_to_fingertip_mm(stature_robot, tp)
             if code in detail:
                 trials[code] = tp
                 reaches[code] = analyse_reach(s_robot, tp, args.scheme)
@@ -953,6 +972,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                   "command": command}
     text = report(robot_info, trials, reaches, figures,
                   conventions=conventions_section(every, data))
+    if args.scaled:
+        text = text.replace("## Residual orientation error", "\n".join(
+            scaled_section(scalings, scaled_distances, stature_distances))
+            + "\n## Residual orientation error", 1)
     (args.out / "playback.md").write_text(text, encoding="utf-8")
     print(f"playback: wrote {args.out / 'playback.md'}")
     return 0

@@ -190,7 +190,8 @@ def test_composite_fit_recovers_the_generating_weights():
     assert {k: v for k, v in model.params.items() if k != "knots"} == truth
     fitted = np.median([hand_path_rms(p, model(p)) for p in problems])
     assert fitted < 1e-9 < default
-    assert len(model.fitted) == len(simplex_grid(1)) == 4
+    # the four corners of the simplex and the starting weights
+    assert len(model.fitted) == len(simplex_grid(1)) + 1 == 5
 
 
 # --------------------------------------------------------------- end posture
@@ -255,3 +256,32 @@ def test_unreachable_hand_pose_is_a_typed_failure(manikin):
     p.position = p.position + np.array([2.0, 0.0, 0.0])
     with pytest.raises(hqp.HqpError, match="hand pose"):
         predict_end_posture(p, "inertia")
+
+
+def test_composite_fit_improves_the_score_on_a_vendored_reach():
+    from pathlib import Path
+
+    from hqp.human.playback import adapt, read_vicon_csv, segment_orientations
+    from hqp.human.scaling import scaled_manikin
+    from hqp_benchmarks.playback import fingertip, movement_window, speed
+
+    folder = Path(__file__).resolve().parents[1] / "benchmarks" / "data" / "ue-adl" / "ADL001"
+    static = read_vicon_csv(folder / "ADL001_static.csv")
+    trial = read_vicon_csv(folder / "ADL001FR1.csv")
+    robot, _ = scaled_manikin(static, {"height": 1.702, "mass": 96.0, "gender": "F"})
+    so = segment_orientations(static, trial, side="R", world="subject", thorax="still")
+    a, b = movement_window(speed(fingertip(trial, so.world_rotation), trial.rate))
+    q = adapt(robot, {s: r[a:b + 1] for s, r in so.rotations.items() if s != "shoulder"},
+              side="right", rate=trial.rate).q
+    q = np.clip(q, robot.lower, robot.upper)
+    p = ReachProblem(robot=robot, q0=q[0], duration=(len(q) - 1) / trial.rate,
+                     dt=1.0 / trial.rate, q1=q[-1], reference=q)
+    model = CompositeCost()
+    model.params["knots"] = 2.0  # a coarser transcription keeps the test short
+    before = hand_path_rms(p, model(p))
+    model.fit([p], steps=1)
+    after = hand_path_rms(p, model(p))
+    scores = [score for _, score in model.fitted]
+    assert after == pytest.approx(min(scores)) and after <= before
+    assert before == pytest.approx(scores[-1])  # the starting weights were scored too
+    assert max(scores) > min(scores)  # the weights matter on a real reach

@@ -44,7 +44,7 @@ class CompositeCost:
         self.params: dict[str, float] = {"w_jerk": 0.25, "w_torque_change": 0.25,
                                          "w_effort": 0.25, "w_energy": 0.25, "knots": 4.0}
 
-        self.fitted: list[float] = []
+        self.fitted: list[tuple[dict[str, float], float]] = []
 
     def __call__(self, problem: ReachProblem, **params: float) -> np.ndarray:
         """Joint trajectory (k, nq) [rad]; needs ``problem.q1``."""
@@ -57,8 +57,10 @@ class CompositeCost:
 
         The score of a weight vector is the median over ``problems`` of
         :func:`hand_path_rms` between the model's and the reference
-        (captured) hand paths; the grid is :func:`simplex_grid` ``(steps)``.
-        :attr:`fitted` keeps every grid point's score.
+        (captured) hand paths; the grid is :func:`simplex_grid` ``(steps)``
+        plus the current weights (so the fit never scores worse on the
+        training reaches than the weights it starts from). :attr:`fitted`
+        keeps every grid point's (weights, score).
 
         Raises:
             InvalidInputError: A problem without ``reference`` or ``q1``.
@@ -72,8 +74,13 @@ class CompositeCost:
             return float(np.median([hand_path_rms(p, self(p, **weights, knots=knots))
                                     for p in problems]))
 
+        current = {k: v / sum(self.params[f"w_{t}"] for t in TERMS)
+                   for k, v in self.params.items() if k.startswith("w_")}
         grid = simplex_grid(steps)
-        best, self.fitted = fit_weights(score, grid)
+        if all(any(abs(g[k] - current[k]) > 1e-12 for k in g) for g in grid):
+            grid.append(current)
+        best, scores = fit_weights(score, grid)
+        self.fitted = list(zip(grid, scores, strict=True))
         self.params = {**best, "knots": knots}
         return self
 
