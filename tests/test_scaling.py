@@ -70,7 +70,7 @@ def test_scaling_recovers_known_lengths(posture):
     assert scaling.unmeasured == ("trunk",)
     assert scaling.scale_factors["hand"] == pytest.approx(TRUE["hand"] / (0.108 * 1.70))
 
-    scaled, _ = scaled_manikin(static, {"height": 1.70})
+    scaled, _ = scaled_manikin(static, {"height": 1.70}, carrying=False)
     default = hqp.human.manikin(1.70)
     for side in ("R", "L"):
         fitted = scaling_residuals(scaled, static, q, side, np.eye(3))
@@ -112,3 +112,41 @@ def test_scaled_vendored_static_improves_the_elbow():
     # the measured right upper arm is the mean of both sides on the manikin
     assert scaling.lengths["upper_arm"] == pytest.approx(
         np.mean([scaling.per_side[s]["upper_arm"] for s in "RL"]))
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_carrying_angle_reads_back_through_the_elbow_decomposition(side):
+    from hqp.human.playback import elbow_angles, segment_rotations
+
+    robot = hqp.human.manikin(1.7, carrying_angle=0.4)
+    q = robot.neutral()
+    q[robot.joint_index_v(f"{side}_elbow_flexion")] = 0.7
+    q[robot.joint_index_v(f"{side}_forearm_pronation")] = 0.3
+    q[robot.joint_index_v(f"{side}_shoulder_flexion")] = 0.5
+    rots = segment_rotations(robot, q[None], ["upper_arm", "forearm"], side)
+    angles = elbow_angles(rots["upper_arm"][0], rots["forearm"][0], side[0].upper())
+    assert angles == pytest.approx([0.7, 0.4, 0.3], abs=1e-12)
+    # the segment lengths are kept along the tilted forearm
+    e = robot.frame_pose(q, f"{side}_forearm").translation
+    w = robot.frame_pose(q, f"{side}_hand").translation
+    assert np.linalg.norm(w - e) == pytest.approx(0.146 * 1.7)
+
+
+@pytest.mark.parametrize("bad", [-0.1, 0.8, float("nan"), "0.2", True])
+def test_bad_carrying_angle_raises(bad):
+    with pytest.raises(hqp.InvalidInputError, match="carrying_angle"):
+        hqp.human.manikin(1.7, carrying_angle=bad)
+
+
+def test_carrying_angle_from_the_vendored_static_puts_the_wrist_back():
+    static = read_vicon_csv(DATA / "ADL001" / "ADL001_static.csv")
+    info = {"height": 1.702, "mass": 96.0, "gender": "F"}
+    straight, _ = scaled_manikin(static, info, carrying=False)
+    carrying, scaling = scaled_manikin(static, info)
+    assert 0.2 < scaling.carrying_angle < 0.6  # people's are 0.1-0.4 rad extended
+    so = segment_orientations(static, static, side="R", world="subject", thorax="still")
+    out = {}
+    for name, robot in (("straight", straight), ("carrying", carrying)):
+        q = hqp.human.playback.adapt(robot, so, side="right").q[0]
+        out[name] = scaling_residuals(robot, static, q, "R", so.world_rotation).distance
+    assert out["carrying"]["wrist"] < 0.5 * out["straight"]["wrist"]

@@ -348,6 +348,7 @@ def manikin_urdf(
     sex: str = "male",
     ranges: Mapping[str, tuple[float, float]] | None = None,
     lengths: Mapping[str, float] | None = None,
+    carrying_angle: float = 0.0,
 ) -> str:
     """Generate the manikin as URDF text.
 
@@ -363,6 +364,13 @@ def manikin_urdf(
             key (e.g. measured on a subject, :mod:`hqp.human.scaling`); the
             others keep their stature ratios. Both arms get the same lengths;
             the de Leva centre-of-mass and gyration fractions apply to them.
+        carrying_angle: The elbow's carrying angle [rad], >= 0 and < 0.7: the
+            forearm's long axis (and the pronation axis along it) deviates
+            laterally from the upper arm's by this angle about the forearm's
+            anterior axis, after elbow flexion (the elbow's Z-X-Y sequence of
+            Wu et al. 2005). 0 (default) keeps the forearm frame world-aligned
+            at q = 0; otherwise the forearm and hand frames are tilted by it
+            at q = 0 (both arms, mirrored).
 
     Returns:
         The URDF document (a ``str``), robot name ``hqp_manikin``.
@@ -379,7 +387,13 @@ def manikin_urdf(
     )
     table = _de_leva_table(sex)
     limits = _joint_limits(ranges)
-    return _Builder(stature, mass, table, limits, segment_lengths(stature, lengths)).build()
+    if isinstance(carrying_angle, bool) or not isinstance(
+            carrying_angle, int | float | np.integer | np.floating) or not (
+            0.0 <= float(carrying_angle) < 0.7):
+        raise InvalidInputError(f"carrying_angle must be a number in [0, 0.7) rad, got "
+                                f"{carrying_angle!r} (people's are 0.1-0.4 rad)")
+    return _Builder(stature, mass, table, limits, segment_lengths(stature, lengths),
+                    float(carrying_angle)).build()
 
 
 def segment_lengths(stature: float = 1.75,
@@ -422,6 +436,7 @@ def manikin(
     sex: str = "male",
     ranges: Mapping[str, tuple[float, float]] | None = None,
     lengths: Mapping[str, float] | None = None,
+    carrying_angle: float = 0.0,
 ) -> Robot:
     """Build the manikin as a :class:`~hqp.robot.Robot`.
 
@@ -431,12 +446,14 @@ def manikin(
         sex: ``"male"`` or ``"female"`` (de Leva table).
         ranges: Joint-limit overrides ``{joint_name: (lower, upper)}`` [rad].
         lengths: Segment-length overrides [m] (:data:`SEGMENT_LENGTHS` keys).
+        carrying_angle: The elbow's carrying angle [rad] (see :func:`manikin_urdf`).
 
     Returns:
         A robot with nq = nv = 23 whose ``urdf`` attribute holds the URDF text
         (see :func:`manikin_urdf` for the arguments and errors).
     """
-    text = manikin_urdf(stature=stature, mass=mass, sex=sex, ranges=ranges, lengths=lengths)
+    text = manikin_urdf(stature=stature, mass=mass, sex=sex, ranges=ranges, lengths=lengths,
+                        carrying_angle=carrying_angle)
     return Robot.from_urdf_string(text, source="<hqp manikin>")
 
 
@@ -666,9 +683,11 @@ class _Builder:
     """Assembles the URDF text for one set of manikin parameters."""
 
     def __init__(self, stature: float, mass: float, table: dict[str, _SegmentParameters],
-                 limits: dict[str, tuple[float, float]], lengths: dict[str, float]):
+                 limits: dict[str, tuple[float, float]], lengths: dict[str, float],
+                 carrying_angle: float = 0.0):
         self.h = stature
         self.len = lengths
+        self.carrying = carrying_angle
         self.mass = mass
         self.table = table
         self.limits = limits
@@ -716,8 +735,14 @@ class _Builder:
                     inertials["upper_arm"])
         self._chain(f"{side}_elbow", f"{side}_upper_arm", f"{side}_elbow_flexion_link",
                     (0.0, 0.0, -self.len["upper_arm"]), None)
+        # Valgus: the right forearm's distal end swings to -y (lateral), the
+        # left one's to +y, about the forearm's anterior x axis.
+        angle = -self.carrying if side == "right" else self.carrying
+        tilt = np.array([[1.0, 0.0, 0.0], [0.0, math.cos(angle), -math.sin(angle)],
+                         [0.0, math.sin(angle), math.cos(angle)]])
         self._chain(f"{side}_forearm", f"{side}_elbow_flexion_link", f"{side}_forearm",
-                    (0.0, 0.0, 0.0), inertials["forearm"])
+                    (0.0, 0.0, 0.0), inertials["forearm"],
+                    tilt=tilt if self.carrying else None)
         self._chain(f"{side}_wrist", f"{side}_forearm", f"{side}_hand",
                     (0.0, 0.0, -self.len["forearm"]), inertials["hand"],
                     rotation=_HAND_ROTATION[side])
@@ -725,7 +750,8 @@ class _Builder:
         self._fixed(f"{side}_palm", f"{side}_hand", (_PALM_DISTAL * hand, 0.0, _PALM_VOLAR * hand))
 
     def _chain(self, prefix: str, parent: str, child: str, xyz: tuple[float, float, float],
-               inertial: _Inertial | None, rotation: np.ndarray | None = None) -> None:
+               inertial: _Inertial | None, rotation: np.ndarray | None = None,
+               tilt: np.ndarray | None = None) -> None:
         """Emit the revolute joints named ``prefix_*`` between parent and child.
 
         Args:
@@ -736,6 +762,9 @@ class _Builder:
             inertial: The segment's inertia in the child frame, or None.
             rotation: Child frame axes in the world-aligned frame at q = 0
                 (columns), identity when None.
+            tilt: A rotation of the first joint's frame in the parent frame
+                whose axes carry the joint specs' axes along (the tilted
+                pronation axis of a carrying angle), or None.
         """
         names = [name for name in self.specs if name.startswith(prefix + "_")]
         for k, name in enumerate(names):
@@ -743,7 +772,10 @@ class _Builder:
             link = child if last else f"{name}_link"
             origin = xyz if k == 0 else (0.0, 0.0, 0.0)
             rot = rotation if (last and rotation is not None) else np.eye(3)
-            self._revolute(name, parent, link, origin, rot)
+            if k == 0 and tilt is not None:
+                self._revolute(name, parent, link, origin, tilt, axis_in_child=True)
+            else:
+                self._revolute(name, parent, link, origin, rot)
             self._link(link, inertial if last else None)
             parent = link
 
@@ -803,11 +835,15 @@ class _Builder:
         ]
 
     def _revolute(self, name: str, parent: str, child: str, xyz: tuple[float, float, float],
-                  rotation: np.ndarray) -> None:
-        """Emit a revolute joint; its axis is given in world axes at q = 0."""
+                  rotation: np.ndarray, axis_in_child: bool = False) -> None:
+        """Emit a revolute joint; its axis is given in world axes at q = 0.
+
+        With ``axis_in_child`` the spec's axis is taken in the joint's own
+        (rotated) frame instead.
+        """
         spec = self.specs[name]
         # URDF axes live in the joint (child) frame.
-        axis = rotation.T @ np.asarray(spec.axis)
+        axis = np.asarray(spec.axis, float) if axis_in_child else rotation.T @ np.asarray(spec.axis)
         lower, upper = self.limits[name]
         self.lines += [
             f'  <joint name="{name}" type="revolute">',

@@ -17,6 +17,13 @@ hand         WJC                          SFTP (fingertip)
 biacromial   RGTH                         LGTH
 ============ ============================ ===================================
 
+The elbow's carrying angle (the forearm's lateral deviation from the upper
+arm, 24-30° in the UE-ADL static trials) is measured too
+(:func:`measure_carrying_angle`) and built into the manikin's elbow
+(``carrying_angle`` of :func:`hqp.human.body.manikin_urdf`): without it the
+manikin's forearm cannot follow the captured one and the static wrist
+centre is missed by about 12 cm.
+
 The greater tubercle stands in for the gleno-humeral centre, as in the
 segment frames (this marker set cannot locate it; the tubercle lies 2-3 cm
 lateral to it, so the biacromial width is too large by about that much on
@@ -37,7 +44,7 @@ a fingertip off the hand's long axis, the other side's length).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -50,6 +57,7 @@ __all__ = [
     "MARKER_PAIRS",
     "SegmentScaling",
     "fingertip_point",
+    "measure_carrying_angle",
     "measure_segments",
     "scaled_manikin",
     "scaling_residuals",
@@ -79,6 +87,8 @@ class SegmentScaling:
         scale_factors: Measured over stature-ratio length, per measured key.
         unmeasured: Keys left at their stature ratio (no marker pair).
         stature: The stature the ratios used [m].
+        carrying_angle: The carrying angle given to the manikin [rad], or
+            None (not measured; the manikin's is 0).
     """
 
     lengths: dict[str, float]
@@ -87,6 +97,7 @@ class SegmentScaling:
     scale_factors: dict[str, float]
     unmeasured: tuple[str, ...]
     stature: float
+    carrying_angle: float | None = None
 
     def table(self) -> list[str]:
         """Markdown table rows: length, per side, used, stature ratio, factor."""
@@ -102,6 +113,9 @@ class SegmentScaling:
             else:
                 rows.append(f"| {key} | – | – | {1e3 * self.stature_lengths[key]:.1f} "
                             f"(not measured) | {1e3 * self.stature_lengths[key]:.1f} | 1 |")
+        if self.carrying_angle is not None:
+            rows.append(f"| carrying angle [deg] | | | {np.degrees(self.carrying_angle):.1f} | "
+                        "0 | |")
         return rows
 
 
@@ -170,9 +184,31 @@ def measure_segments(static: MarkerData, stature: float,
                           unmeasured=unmeasured, stature=float(stature))
 
 
+def measure_carrying_angle(static: MarkerData, sides: Sequence[str] = ("R", "L")
+                           ) -> dict[str, float]:
+    """The elbow's carrying angle [rad] in the static trial, per side.
+
+    The X angle of the elbow's Z-X-Y decomposition
+    (:func:`hqp.human.playback.elbow_angles`) of the static segment frames,
+    mean over the static frames; positive is valgus.
+
+    Raises:
+        MarkerMissingError: A landmark or cluster of the arm is missing.
+    """
+    from hqp.human.playback.segments import elbow_angles, segment_orientations
+
+    out = {}
+    for side in sides:
+        so = segment_orientations(static, static, side=side, world="subject", thorax="still",
+                                  segments=("thorax", "upper_arm", "forearm", "hand"))
+        angles = elbow_angles(so.rotations["upper_arm"], so.rotations["forearm"], side)
+        out[side] = float(np.nanmean(angles[:, 1]))
+    return out
+
+
 def scaled_manikin(static: MarkerData, info: Mapping[str, object] | None = None,
                    stature: float | None = None, sides: Sequence[str] = ("R", "L"),
-                   **kwargs) -> tuple[Robot, SegmentScaling]:
+                   carrying: bool = True, **kwargs) -> tuple[Robot, SegmentScaling]:
     """The manikin with the segment lengths of a static trial.
 
     Args:
@@ -182,6 +218,11 @@ def scaled_manikin(static: MarkerData, info: Mapping[str, object] | None = None,
             :func:`hqp.human.playback.manikin_for_subject`.
         stature: Stature [m]; overrides ``info["height"]``.
         sides: Arms measured (see :func:`measure_segments`).
+        carrying: Also give the manikin the static trial's carrying angle
+            (:func:`measure_carrying_angle`, mean of ``sides``; default), so
+            that its forearm can follow the captured one's deviation from the
+            upper arm (stored in ``scaling.carrying_angle``); False keeps the
+            manikin's straight elbow.
         **kwargs: Passed on to :func:`hqp.human.manikin` (not ``lengths``).
 
     Returns:
@@ -200,6 +241,10 @@ def scaled_manikin(static: MarkerData, info: Mapping[str, object] | None = None,
     if height is None:
         raise InvalidInputError("no stature: pass stature=... [m] or info with a 'height' [m]")
     scaling = measure_segments(static, float(height), sides)
+    if carrying:
+        angles = measure_carrying_angle(static, sides)
+        scaling = replace(scaling, carrying_angle=float(np.mean(list(angles.values()))))
+        kwargs["carrying_angle"] = scaling.carrying_angle
     robot = manikin_for_subject(info, stature=float(height), lengths=scaling.lengths, **kwargs)
     return robot, scaling
 

@@ -29,7 +29,6 @@ de Leva 1996, :mod:`hqp.human.body`), with gravity.
 
 from __future__ import annotations
 
-import importlib.metadata
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -37,6 +36,7 @@ import numpy as np
 import pinocchio as pin
 
 from hqp.errors import HqpError, InvalidInputError, NameNotFound, PluginError, ShapeError
+from hqp.registry import _entry_points
 from hqp.robot import Robot
 
 __all__ = [
@@ -216,7 +216,7 @@ def load_models() -> dict[str, HumanModel]:
             model (its package is broken; the message names it).
     """
     out: dict[str, HumanModel] = {}
-    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+    for ep in _entry_points(ENTRY_POINT_GROUP).values():  # cached like the task plugins
         try:
             model = ep.load()()
         except Exception as exc:  # a broken plugin must say which one
