@@ -150,3 +150,25 @@ def test_carrying_angle_from_the_vendored_static_puts_the_wrist_back():
         q = hqp.human.playback.adapt(robot, so, side="right").q[0]
         out[name] = scaling_residuals(robot, static, q, "R", so.world_rotation).distance
     assert out["carrying"]["wrist"] < 0.5 * out["straight"]["wrist"]
+
+
+def test_playback_scaled_section_reports_the_palm_distance():
+    from types import SimpleNamespace
+
+    from hqp_benchmarks.playback_scaling import palm_to_fingertip_mm, scaled_section
+
+    robot = hqp.human.manikin(1.7)
+    q = np.repeat(hqp.human.rest_configuration(robot)[None], 5, axis=0)
+    q[:, robot.joint_index_v("right_shoulder_flexion")] += np.linspace(0.0, 0.5, 5)
+    palm = np.array([robot.frame_pose(qk, "right_palm").translation for qk in q])
+    tp = SimpleNamespace(onset=0, offset=4, side="R", playback=SimpleNamespace(q=q),
+                         fingertip=palm + np.array([0.3, 0.0, 0.0]))
+    assert palm_to_fingertip_mm(robot, tp) == pytest.approx(0.0, abs=1e-9)  # offsets cancel
+    tp.fingertip = palm * np.array([1.0, 1.0, 0.0])  # flattened: the paths differ
+    assert palm_to_fingertip_mm(robot, tp) > 1.0
+    truth = hqp.human.manikin(1.70, lengths=TRUE)
+    scaling = measure_segments(_synthetic_static(truth, truth.neutral()), 1.70)
+    text = "\n".join(scaled_section({"S1": scaling}, {"S1": {"FR1": 12.0, "AR1": 20.0}},
+                                    {"S1": {"FR1": 30.0, "AR1": 40.0}}))
+    assert "median 16.0 mm" in text and "stature manikin median 35.0 mm" in text
+    assert "| upper_arm |" in text
