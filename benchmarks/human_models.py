@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hqp.errors import HqpError
 from hqp.human import metrics
 from hqp.human.models import ReachProblem, get_model, minimum_jerk_trajectory
 from hqp.human.models.composite import CompositeCost, hand_path_rms
@@ -155,7 +156,7 @@ def run_models(robot, reach: Reach, composite_params: dict | None = None,
         try:
             q = (minimum_jerk_trajectory(problem) if name == "joint-mj"
                  else get_model(name)(problem))
-        except Exception as exc:  # noqa: BLE001 - a model failure is reported, not fatal
+        except HqpError as exc:  # a model failure is reported, not fatal
             out[name] = {"error": f"{type(exc).__name__}: {exc}"}
             continue
         out[name] = {**model_scores(robot, reach, q), "seconds": time.perf_counter() - start}

@@ -938,9 +938,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 if args.scaled:
                     scaled_distances.setdefault(subject, {})[code] = \
                         palm_to_fingertip_mm(s_robot, tp)
-                    # same q on the stature manikin: play-back matches orientations only
-                    stature_distances.setdefault(subject, {})[code] = \
-                        palm_to_fingertip_mm(stature_robot, tp)
+                    stature_distances.setdefault(subject, {})[code] = palm_to_fingertip_mm(
+                        stature_robot, tp, adapt(stature_robot, tp.orientations,
+                                                 scheme=args.scheme).q)
             if code in detail:
                 trials[code] = tp
                 reaches[code] = analyse_reach(s_robot, tp, args.scheme)

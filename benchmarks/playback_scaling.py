@@ -21,12 +21,19 @@ from .human.compare import path_distance
 __all__ = ["palm_to_fingertip_mm", "scaled_section"]
 
 
-def palm_to_fingertip_mm(robot, tp) -> float:
-    """Palm vs fingertip RMS [mm] over a :class:`TrialPlayback`'s first movement."""
+def palm_to_fingertip_mm(robot, tp, q: np.ndarray | None = None) -> float:
+    """Palm vs fingertip RMS [mm] over a :class:`TrialPlayback`'s first movement.
+
+    Args:
+        robot: The manikin the posture ``q`` belongs to.
+        tp: The trial's play-back (onset, offset, side, fingertip path).
+        q: The played-back trajectory on ``robot`` (k, nq) [rad]; default
+            ``tp.playback.q``.
+    """
     a, b = tp.onset, tp.offset
     side = "right" if tp.side == "R" else "left"
-    palm = np.array([robot.frame_pose(q, f"{side}_palm").translation
-                     for q in tp.playback.q[a:b + 1]])
+    q = tp.playback.q if q is None else q
+    palm = np.array([robot.frame_pose(qk, f"{side}_palm").translation for qk in q[a:b + 1]])
     tip = tp.fingertip[a:b + 1]
     return path_distance(palm - palm[0], tip - tip[0])[0]
 
@@ -45,9 +52,12 @@ def scaled_section(scalings: Mapping[str, SegmentScaling],
     lines = ["## The manikin scaled to the person (static-trial marker pairs)", "",
              "Segment lengths from the static trial (`hqp.human.scaling.scaled_manikin`: "
              "SGTH–EJC, EJC–WJC, WJC–SFTP, RGTH–LGTH; mean of both sides; the trunk has no "
-             "marker pair and keeps its stature ratio). The played-back joint angles do not "
-             "depend on the lengths (only orientations are played back): the lab-angle tables "
-             "below are those of the stature manikin; the hand paths change.", ""]
+             "marker pair and keeps its stature ratio) and the elbow's carrying angle "
+             "(`measure_carrying_angle`), built into the manikin's elbow. Only orientations are "
+             "played back, so the lengths change the hand path, not the joint angles; the "
+             "carrying angle tilts the forearm frame and so changes the elbow, forearm and "
+             "wrist angles: every table below is the scaled manikin's. The stature manikin's "
+             "distances come from its own play-back of the same trials.", ""]
     for subject, scaling in scalings.items():
         lines += [f"### {subject}", ""] + scaling.table() + [""]
         d = distances.get(subject, {})
