@@ -9,6 +9,7 @@ Commands::
     python -m hqp_benchmarks playback ...   # hqp_benchmarks.playback.main (capture play-back)
     python -m hqp_benchmarks robustness ... # hqp_benchmarks.robustness.main (per back-end)
     python -m hqp_benchmarks human-models ... # scaled manikin + literature models
+    python -m hqp_benchmarks lab-conventions ... # search the UE-ADL lab's angle conventions
 
 Exit status: 0 when everything ran and was written; 1 when a run failed
 (its scheme raised mid-sequence) or an output could not be written; 2 for a
@@ -33,7 +34,8 @@ DEFAULT_OUT = os.path.join("benchmarks", "results")
 COMMANDS = ("paper", "calibrate")
 #: Commands implemented by their own module's ``main(argv)``.
 DELEGATED = {"speed": ".speed", "playback": ".playback", "robustness": ".robustness",
-             "human": ".human", "human-models": ".human_models"}
+             "human": ".human", "human-models": ".human_models",
+             "lab-conventions": ".playback_conventions"}
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, EXIT_UNREACHABLE = 0, 1, 2, 3
 
