@@ -10,6 +10,10 @@ Not imported by ``import hqp``: the IK library does not depend on it.
   simulation and what it records.
 - :mod:`hqp.human.metrics`: LI, DI, singular-value patterns, manipulability.
 - :mod:`hqp.human.playback`: motion-capture readers and play-back on the manikin.
+- :mod:`hqp.human.scaling`: the manikin scaled to a person from a static trial's markers.
+- :mod:`hqp.human.models`: reach models from the motor-control literature
+  (kinetic-energy geodesic, minimum torque change, composite cost, end posture), as
+  plugins of the entry-point group ``hqp.human_models``.
 - :mod:`hqp.human.viz`: figures and self-contained meshcat animations.
 """
 

@@ -82,7 +82,11 @@ Dimensions (H = stature)
     hand (wrist -> fingertip) 0.108 H; eyes 0.118 H above the shoulders
     (eye height 0.936 H) and vertex 0.182 H above them. The eyes sit 0.05 H in
     front of the neck axis: an assumption, no table gives it. The cervical
-    joint is on the trunk axis at shoulder height.
+    joint is on the trunk axis at shoulder height. ``lengths=`` overrides
+    any of trunk, biacromial, upper arm, forearm and hand
+    (:data:`SEGMENT_LENGTHS`; :mod:`hqp.human.scaling` measures them on a
+    person), and ``carrying_angle=`` gives the elbow a carrying angle (the
+    forearm deviating laterally from the upper arm's line; 0 by default).
 
 Mass distribution
     Body mass ``mass`` [kg], by default ``23 H**2`` (body-mass index 23 kg/m²,
