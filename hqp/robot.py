@@ -25,11 +25,15 @@ from hqp.errors import (
     InvalidInputError,
     JointNotFound,
     ModelError,
+    NoDegreesOfFreedomError,
     NonFiniteError,
     ShapeError,
 )
+from hqp.executors.constants import UNIT_NORM_TOLERANCE
 
 MetricSpec = None | Literal["identity", "inertia"] | np.ndarray | Sequence[float]
+CollisionShapes = Literal["convex", "mesh"]
+"""How :meth:`Robot.from_urdf` loads collision meshes: their convex hulls, or as they are."""
 
 
 class Robot:
@@ -59,6 +63,13 @@ class Robot:
             raise ModelError(f"Robot geometry must be a pinocchio.GeometryModel or None, got "
                              f"{type(geometry).__name__}; load one with "
                              "pin.buildGeomFromUrdf(model, path, pin.GeometryType.COLLISION)")
+        if model.nv == 0:
+            # pinocchio's Jacobians of a 0-dof model crash the process: refuse it here.
+            raise NoDegreesOfFreedomError(
+                f"the model {model.name!r} has no degree of freedom (nv = 0, {model.njoints - 1} "
+                "joints): a URDF of fixed joints only, or every joint locked; expected at least "
+                "one moving joint: lock fewer joints (locked_joints=...) or check the URDF's "
+                "joint types")
         self.model = model
         self.data = model.createData()
         self.urdf = urdf
@@ -75,15 +86,20 @@ class Robot:
         # Joints whose configuration is not one entry per dof (free-flyer,
         # spherical, planar, continuous): unbounded, and their unit
         # quaternion / unit complex never gets a position bound.
-        quaternions = []
+        quaternions, complexes = [], []
         for jid in range(1, model.njoints):
             joint = model.joints[jid]
             if joint.nq != joint.nv:
                 lower[joint.idx_q:joint.idx_q + joint.nq] = -np.inf
                 upper[joint.idx_q:joint.idx_q + joint.nq] = np.inf
-                if joint.shortname() in ("JointModelFreeFlyer", "JointModelSpherical"):
-                    quaternions.append(joint.idx_q + joint.nq - 4)
-        self._quaternions = np.array(quaternions, dtype=np.int64)
+                kind = joint.shortname()
+                if kind in ("JointModelFreeFlyer", "JointModelSpherical"):
+                    quaternions.append((joint.idx_q + joint.nq - 4, jid))
+                elif kind == "JointModelPlanar" or (joint.nq == 2 and joint.nv == 1):
+                    # planar (x, y, cos, sin); continuous (cos, sin)
+                    complexes.append((joint.idx_q + joint.nq - 2, jid))
+        self._quaternions = quaternions  # (q index of x, joint id)
+        self._complexes = complexes  # (q index of cos θ, joint id)
         if np.any(lower > upper):
             bad = np.flatnonzero(lower > upper)
             raise ModelError(f"model has lower > upper position limit at q indices {bad.tolist()}")
@@ -114,7 +130,7 @@ class Robot:
         A robot's pinocchio ``Data`` is rewritten by every step, so two
         threads stepping on one robot would read each other's kinematics
         (:meth:`hqp.Scheme.step` refuses with
-        :class:`hqp.ConcurrentUseError`). Build each thread's tasks and
+        :class:`hqp.errors.ConcurrentUseError`). Build each thread's tasks and
         scheme on its own copy.
 
         Returns:
@@ -181,7 +197,8 @@ class Robot:
     def from_urdf(cls, path: str | os.PathLike, floating_base: bool = False,
                   locked_joints: Sequence[str] = (),
                   package_dirs: Sequence[str | os.PathLike] = (),
-                  reference: np.ndarray | None = None, geometry: bool = True) -> Robot:
+                  reference: np.ndarray | None = None, geometry: bool = True,
+                  collision: CollisionShapes = "convex") -> Robot:
         """Load a URDF file, with its collision geometry.
 
         Args:
@@ -199,11 +216,22 @@ class Robot:
                 joints are frozen; the neutral configuration when None.
             geometry: False to skip the collision geometry
                 (:attr:`collision_model` is then None).
+            collision: ``"convex"`` (default) replaces each collision mesh by
+                its convex hull (:func:`hqp.collision.convex_hulls`;
+                primitives stay): a hull contains its mesh, so its clearance
+                is a lower bound of the mesh's, it keeps a signed distance in
+                contact, and coal computes a hull pair tens of times faster
+                than a mesh pair (the humanoid's self-collision step in about
+                a millisecond instead of half a second). ``"mesh"`` keeps the
+                exact meshes.
 
         Raises:
             ModelError: The file does not exist, pinocchio cannot parse it, or a
                 collision mesh cannot be found (the message names it).
+            NoDegreesOfFreedomError: The model (after locking) has no degree
+                of freedom.
             JointNotFound: A locked joint is not in the model.
+            InvalidInputError: ``collision`` is not ``"convex"`` or ``"mesh"``.
         """
         path = os.fspath(path)
         if not os.path.isfile(path):
@@ -214,14 +242,15 @@ class Robot:
             os.path.abspath(path)))
         return cls.from_urdf_string(text, floating_base=floating_base,
                                     locked_joints=locked_joints, package_dirs=dirs,
-                                    reference=reference, source=path, geometry=geometry)
+                                    reference=reference, source=path, geometry=geometry,
+                                    collision=collision)
 
     @classmethod
     def from_urdf_string(cls, text: str, floating_base: bool = False,
                          locked_joints: Sequence[str] = (),
                          package_dirs: Sequence[str | os.PathLike] = (),
                          reference: np.ndarray | None = None, source: str = "<string>",
-                         geometry: bool = True) -> Robot:
+                         geometry: bool = True, collision: CollisionShapes = "convex") -> Robot:
         """Build a robot from URDF text (see :meth:`from_urdf` for arguments).
 
         ``package_dirs`` has no default here (the text has no folder); meshes
@@ -231,7 +260,8 @@ class Robot:
                   "locked_joints": tuple(locked_joints),
                   "package_dirs": tuple(os.fspath(d) for d in package_dirs),
                   "reference": None if reference is None else np.array(reference, float),
-                  "source": source, "geometry": bool(geometry)}
+                  "source": source, "geometry": bool(geometry),
+                  "collision": _collision_shapes(collision)}
         model, geom, locked = _build_from_recipe(**recipe)
         robot = cls(model, urdf=text, geometry=geom)  # the full URDF, with what was locked
         robot.locked_joints = locked
@@ -341,8 +371,11 @@ class Robot:
         """Validate a configuration and return it as a float array (nq,).
 
         Raises:
-            ConfigurationError: Wrong length, not a vector, or a free-flyer's
-                (or spherical joint's) quaternion not of unit norm.
+            ConfigurationError: Wrong length, not a vector, a free-flyer's
+                (or spherical joint's) quaternion or a continuous (or planar)
+                joint's (cos θ, sin θ) pair not of unit norm (within
+                :data:`hqp.executors.constants.UNIT_NORM_TOLERANCE`); the
+                message names the joint.
             NonFiniteError: NaN or inf entries.
         """
         try:
@@ -351,22 +384,39 @@ class Robot:
             raise ConfigurationError(f"{name} must be an array of {self.nq} floats, got "
                                      f"{type(q).__name__} {q!r:.40}") from None
         if arr.shape != (self.nq,):
+            hint = "start from robot.neutral()"
+            if arr.shape == (self.nv,) and self._complexes:
+                joints = ", ".join(repr(self.model.names[j]) for _, j in self._complexes[:3])
+                hint = (f"it has nv={self.nv} entries, as if each angle were one number: a "
+                        f"continuous or planar joint ({joints}) takes (cos θ, sin θ); build q "
+                        "from angles with robot.integrate(robot.neutral(), angles)")
             raise ConfigurationError(
                 f"{name} has shape {arr.shape}, expected ({self.nq},) for this robot "
-                f"(nq={self.nq}); start from robot.neutral()"
+                f"(nq={self.nq}); {hint}"
             )
         # q·q is finite when every entry is (one BLAS call, the step loop's
         # common case); entries ≳ 1e154 overflow it, hence the exact test.
         if not math.isfinite(arr @ arr) and not np.all(np.isfinite(arr)):
             bad = np.flatnonzero(~np.isfinite(arr)).tolist()
             raise NonFiniteError(f"{name} has non-finite entries at indices {bad}")
-        for i in self._quaternions:
+        for i, jid in self._quaternions:
             norm2 = arr[i] ** 2 + arr[i + 1] ** 2 + arr[i + 2] ** 2 + arr[i + 3] ** 2
-            if abs(norm2 - 1.0) > QUATERNION_TOLERANCE:
+            if abs(norm2 - 1.0) > UNIT_NORM_TOLERANCE:
                 raise ConfigurationError(
-                    f"{name}[{i}:{i + 4}] (a joint's quaternion x, y, z, w) has norm "
-                    f"{math.sqrt(norm2):.6g}, expected 1 (within {QUATERNION_TOLERANCE:g} on the "
-                    "squared norm); normalise it with pinocchio.normalize(robot.model, q)")
+                    f"{name}[{i}:{i + 4}] (the quaternion x, y, z, w of joint "
+                    f"{self.model.names[jid]!r}) has norm {math.sqrt(norm2):.6g}, expected 1 "
+                    f"(within {UNIT_NORM_TOLERANCE:g} on the squared norm); normalise it with "
+                    "pinocchio.normalize(robot.model, q)")
+        for i, jid in self._complexes:
+            norm2 = arr[i] ** 2 + arr[i + 1] ** 2
+            if abs(norm2 - 1.0) > UNIT_NORM_TOLERANCE:
+                raise ConfigurationError(
+                    f"{name}[{i}:{i + 2}] (the (cos θ, sin θ) pair of joint "
+                    f"{self.model.names[jid]!r}) is {[float(arr[i]), float(arr[i + 1])]} of norm "
+                    f"{math.sqrt(norm2):.6g}, expected 1 (within {UNIT_NORM_TOLERANCE:g} on the "
+                    "squared norm): its forward kinematics would be wrong; normalise it with "
+                    "pinocchio.normalize(robot.model, q), or give the angle θ as "
+                    "(cos θ, sin θ)")
         return arr
 
     def check_tangent(self, dq: np.ndarray, name: str = "dq") -> np.ndarray:
@@ -615,10 +665,6 @@ def resolve_metric(spec: MetricSpec, nv: int, inertia=None) -> np.ndarray | None
     raise ShapeError(f"metric W has shape {w.shape}, expected ({nv},) weights or ({nv}, {nv})")
 
 
-QUATERNION_TOLERANCE = 1e-6
-"""Largest accepted ``| ‖quat‖² − 1 |`` of a free-flyer's or spherical joint's quaternion."""
-
-
 def _ancestors(folder: str) -> list[str]:
     """``folder`` and every folder above it (where ``package://`` paths may resolve)."""
     out = [folder]
@@ -627,9 +673,18 @@ def _ancestors(folder: str) -> list[str]:
     return out
 
 
+def _collision_shapes(collision: object) -> str:
+    """``collision`` checked: ``"convex"`` or ``"mesh"``."""
+    if not isinstance(collision, str) or collision not in ("convex", "mesh"):
+        raise InvalidInputError(f"collision must be 'convex' (each collision mesh replaced by "
+                                f"its convex hull, the default) or 'mesh' (the exact meshes), "
+                                f"got {collision!r}")
+    return collision
+
+
 def _build_from_recipe(text: str, floating_base: bool, locked_joints: tuple,
                        package_dirs: tuple, reference: np.ndarray | None, source: str,
-                       geometry: bool
+                       geometry: bool, collision: str = "convex"
                        ) -> tuple[pin.Model, pin.GeometryModel | None, dict[str, float]]:
     """The model, collision model and locked joint values :meth:`Robot.from_urdf_string` builds."""
     try:
@@ -651,6 +706,10 @@ def _build_from_recipe(text: str, floating_base: bool, locked_joints: tuple,
                 "the package folder] or geometry=False to skip collision geometry") from exc
         if geom.ngeoms == 0:
             geom = None
+        elif collision == "convex":
+            from hqp.collision import convex_hulls
+
+            convex_hulls(geom)
     locked: dict[str, float] = {}
     if locked_joints:
         names = list(model.names)

@@ -92,20 +92,25 @@ def test_settings_load_by_name_and_by_path(tmp_path):
 
 def test_an_unknown_settings_name_says_which_names_exist():
     """A name that is neither shipped nor a file: InvalidInputError listing the names."""
-    with pytest.raises(hqp.InvalidInputError) as info:
+    with pytest.raises(hqp.errors.InvalidInputError) as info:
         load_settings("nonesuch")
     assert "paper" in str(info.value) and "capture" in str(info.value)
 
 
 def test_the_settings_files_ship_with_the_package():
-    """pyproject's package-data names benchmarks/settings/*.json for hqp_benchmarks."""
-    import tomllib
+    """The installed distribution carries every benchmarks/settings/*.json as
+    hqp_benchmarks/settings/ (its RECORD, editable or not)."""
+    from importlib import metadata
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    with open(os.path.join(root, "pyproject.toml"), "rb") as f:
-        data = tomllib.load(f)["tool"]["setuptools"]
-    assert data["package-dir"]["hqp_benchmarks"] == "benchmarks"
-    assert "settings/*.json" in data["package-data"]["hqp_benchmarks"]
+    dist = next(d for d in metadata.distributions(name="hqp")
+                if d.read_text("INSTALLER") is not None)
+    files = {str(f) for f in dist.files or []}
+    shipped = sorted(f for f in os.listdir(os.path.join(root, "benchmarks", "settings"))
+                     if f.endswith(".json"))
+    assert shipped
+    for name in shipped:
+        assert f"hqp_benchmarks/settings/{name}" in files, name
     assert os.path.samefile(SETTINGS_DIR, os.path.join(root, "benchmarks", "settings"))
 
 
@@ -241,7 +246,8 @@ def _inject_failure(monkeypatch, scheme_name: str, after: int):
             def step(q):
                 calls["n"] += 1
                 if calls["n"] > after:
-                    raise hqp.NoSolutionFound("injected QP failure", level=1, status="injected")
+                    raise hqp.errors.NoSolutionFound("injected QP failure", level=1,
+                                                     status="injected")
                 return inner(q)
 
             scheme.step = step

@@ -11,7 +11,7 @@ from conftest import FlakyBackend, far_reach
 import hqp
 import hqp.human
 from hqp.executors.constants import CLIP_TOLERANCE, QP_RELAXATION, TIE_BREAK
-from hqp.qp import available_backends
+from hqp.plugins import available
 
 
 class WarmStart:
@@ -115,19 +115,22 @@ def random_start(robot, rng, outside):
 # --------------------------------------------------- equivalences (no bound active)
 @pytest.mark.parametrize("filt", FILTERS, ids=["exact", "continuous", "step"])
 def test_unbounded_hqp_equals_stack_on_random_problems(rng, filt):
-    """With no bound and W = I, hqp equals stack to 1e-8 (ranks 1..full, conflicting rows)."""
+    """With no bound and W = I, hqp equals stack to 1e-8 (ranks 1..full, conflicting rows):
+    hqp on either executor against the reference executor's stack (numpy, no shared code
+    with the compiled cascade that runs both compiled schemes)."""
     for _ in range(30):
         levels = random_levels(rng, filt=filt)
-        a = hqp.solve_levels(levels, scheme="stack").dq
-        b = hqp.solve_levels(levels, scheme="hqp").dq
-        np.testing.assert_allclose(b, a, atol=1e-8)
+        a = hqp.solve_levels(levels, scheme="stack", executor="reference").dq
+        for executor in ("compiled", "reference"):
+            b = hqp.solve_levels(levels, scheme="hqp", executor=executor).dq
+            np.testing.assert_allclose(b, a, atol=1e-8)
 
 
 def test_far_bounds_hqp_equals_stack_and_skips_every_qp(rng):
     """Bounds that are never reached change nothing: hqp equals stack and runs no QP."""
     for _ in range(20):
         levels = random_levels(rng, filt=hqp.Filter(0.3, 0.1))
-        stack = hqp.solve_levels(levels, scheme="stack").dq
+        stack = hqp.solve_levels(levels, scheme="stack", executor="reference").dq
         res = hqp.solve_levels(levels, scheme="hqp", lower=np.full(10, -1e3),
                                upper=np.full(10, 1e3))
         np.testing.assert_allclose(res.dq, stack, atol=1e-8)
@@ -154,12 +157,17 @@ def test_unbounded_hqp_equals_stack_on_the_manikin(manikin):
 
 @pytest.mark.parametrize("filt", FILTERS, ids=["exact", "continuous", "step"])
 def test_single_level_hqp_equals_global(rng, filt):
-    """With one level and no bound, hqp equals global (to 1e-8)."""
+    """With one level and no bound, hqp equals global (to 1e-8), on either executor: both
+    against ``hqp.filtered_pinv(J, filter) δX`` (paper eq. 5), which no scheme calls."""
     for _ in range(20):
         levels = random_levels(rng, dims=(7,), conflict=False, filt=filt)
-        a = hqp.solve_levels(levels, scheme="global").dq
-        b = hqp.solve_levels(levels, scheme="hqp").dq
-        np.testing.assert_allclose(b, a, atol=1e-8)
+        (lv,) = levels
+        exact = hqp.filtered_pinv(lv.J, filt) @ lv.dx
+        np.testing.assert_allclose(hqp.solve_levels(levels, scheme="global").dq, exact,
+                                   atol=1e-8)
+        for executor in ("compiled", "reference"):
+            b = hqp.solve_levels(levels, scheme="hqp", executor=executor).dq
+            np.testing.assert_allclose(b, exact, atol=1e-8)
 
 
 # ------------------------------------------------ lexicographic optimality (bounds active)
@@ -235,7 +243,7 @@ def bounded_problem(rng):
     return levels, lower, upper
 
 
-@pytest.mark.parametrize("backend", [b for b in available_backends() if b != "proxsuite"])
+@pytest.mark.parametrize("backend", [b for b in available("backend") if b != "proxsuite"])
 def test_every_backend_gives_the_proxsuite_step(rng, backend):
     """Each installed back-end gives proxsuite's δq to 1e-6 on bounded problems (every QP
     by the back-end: the active-set shortcut off)."""
@@ -345,7 +353,7 @@ def test_failing_backend_raises_with_level_problem_and_status(manikin):
     q, stack = far_reach(manikin)
     scheme = hqp.make_scheme("hqp", manikin, stack, backend=FlakyBackend(fail_at={1}),
                              active_set=False, fallback=(), on_failure="raise")
-    with pytest.raises(hqp.NoSolutionFound) as info:
+    with pytest.raises(hqp.errors.NoSolutionFound) as info:
         scheme.step(q)
     err = info.value
     assert err.level == 1 and err.status == "injected failure" and err.backend == "flaky"
@@ -366,7 +374,7 @@ def test_scheme_stays_usable_after_a_backend_failure(manikin):
                              fallback=(), on_failure="raise")
     np.testing.assert_allclose(scheme.step(q).dq, dq1, atol=1e-12)
     flaky.fail_at = {flaky.calls + 1}
-    with pytest.raises(hqp.NoSolutionFound):
+    with pytest.raises(hqp.errors.NoSolutionFound):
         scheme.step(q2)
     np.testing.assert_allclose(scheme.step(q2).dq, expected, atol=1e-12)
 
@@ -431,7 +439,7 @@ def test_inconsistent_bounds_raise_bounds_error(rng):
     levels = random_levels(rng, dims=(3,))
     lower, upper = -np.ones(10), np.ones(10)
     lower[4] = 2.0
-    with pytest.raises(hqp.BoundsError, match="4"):
+    with pytest.raises(hqp.errors.BoundsError, match="4"):
         hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper)
 
 
@@ -443,29 +451,29 @@ def test_nan_in_a_level_raises_non_finite_error(rng, where):
         J[1, 2] = np.nan
     else:
         dx[1] = np.nan
-    with pytest.raises(hqp.NonFiniteError):
+    with pytest.raises(hqp.errors.NonFiniteError):
         hqp.solve_levels([hqp.LevelProblem(J, dx)], scheme="hqp")
 
 
 def test_mismatched_shapes_raise_shape_error(rng):
     """J/δX of different lengths, levels of different nv or bounds of the wrong size."""
-    with pytest.raises(hqp.ShapeError):
+    with pytest.raises(hqp.errors.ShapeError):
         hqp.LevelProblem(rng.normal(size=(3, 10)), rng.normal(size=4))
     levels = [hqp.LevelProblem(rng.normal(size=(3, 10)), rng.normal(size=3)),
               hqp.LevelProblem(rng.normal(size=(3, 9)), rng.normal(size=3))]
-    with pytest.raises(hqp.ShapeError):
+    with pytest.raises(hqp.errors.ShapeError):
         hqp.solve_levels(levels, scheme="hqp")
-    with pytest.raises(hqp.ShapeError):
+    with pytest.raises(hqp.errors.ShapeError):
         hqp.solve_levels(levels[:1], scheme="hqp", lower=-np.ones(9), upper=np.ones(9))
 
 
 def test_unknown_backend_lists_installed_ones_and_how_to_install(rng):
     """An unknown back-end name raises BackendNotFound listing the installed ones."""
-    with pytest.raises(hqp.BackendNotFound) as info:
+    with pytest.raises(hqp.errors.BackendNotFound) as info:
         hqp.solve_levels(random_levels(rng, dims=(3,)), scheme="hqp", backend="gurobix")
     msg = str(info.value)
     assert "proxsuite" in msg and "pip install" in msg
-    assert set(info.value.available) == set(available_backends())
+    assert set(info.value.available) == set(available("backend"))
 
 
 @pytest.mark.parametrize("scheme", ["stack", "global"])
@@ -473,7 +481,7 @@ def test_analytic_schemes_reject_inequality_levels(rng, scheme):
     """stack and global raise UnsupportedTaskError for an inequality level."""
     ineq = hqp.LevelProblem(rng.normal(size=(1, 10)), np.zeros(1), lower=np.zeros(1),
                             upper=np.full(1, np.inf))
-    with pytest.raises(hqp.UnsupportedTaskError):
+    with pytest.raises(hqp.errors.UnsupportedTaskError):
         hqp.solve_levels([ineq], scheme=scheme)
 
 

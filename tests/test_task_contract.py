@@ -4,12 +4,13 @@ robots, and a deliberately wrong plugin that it must catch."""
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import hqp
 from hqp.testing import ContractReport, TaskContractError, check_task
 
-TASKS = hqp.available_tasks()
+TASKS = hqp.plugins.available("task")
 ROBOTS = ["manikin", "ur5", "panda"]
 N_CONFIGURATIONS = 10
 EVERY_CHECK = ["build", "bind", "dim", "shapes", "finite", "jacobian", "compute_into", "target"]
@@ -32,12 +33,13 @@ def test_contract(name, robot_name, request, rng):
     if _needs_geometry(name) and robot.collision_model is None:
         pytest.skip(f"{name} needs collision geometry; {robot_name} has none here")
     if _needs_geometry(name) and robot_name == "ur5":
-        # UR5's geometry is meshes: at random configurations some pairs interpenetrate,
-        # where coal reports no signed distance (0, with a flat derivative); the Panda's
-        # sphere primitives cover the contract, tests/test_collision.py the UR5 meshes apart
-        pytest.skip(f"{name}: mesh pairs in contact have no signed distance to differentiate")
-    report = check_task(hqp.task_class(name), robot, rng=rng, configurations=N_CONFIGURATIONS,
-                        inequality_target=True)
+        # UR5's geometry is the convex hulls of its meshes: at random configurations some
+        # pairs interpenetrate or meet face to face, where the distance is not smooth; the
+        # Panda's sphere primitives cover the contract, tests/test_collision.py the hull
+        # pairs apart (UR5, Talos)
+        pytest.skip(f"{name}: hull pairs in contact have no smooth distance to differentiate")
+    report = check_task(hqp.plugins.get("task", name), robot, rng=rng,
+                        configurations=N_CONFIGURATIONS, inequality_target=True)
     assert isinstance(report, ContractReport)
     if name == "self_collision":
         # one min_distance for every pair: no target makes every row's error zero
@@ -47,7 +49,7 @@ def test_contract(name, robot_name, request, rng):
 
 
 def _needs_geometry(name: str) -> bool:
-    return bool(getattr(hqp.task_class(name), "needs_collision_geometry", False))
+    return bool(getattr(hqp.plugins.get("task", name), "needs_collision_geometry", False))
 
 
 @pytest.fixture
@@ -59,17 +61,17 @@ def example_robot(name, request):
 @pytest.mark.parametrize("name", TASKS)
 def test_repr_names_the_class(name, example_robot, rng):
     """repr shows the class and its gain and weight."""
-    text = repr(hqp.task_class(name).example(example_robot, rng))
-    assert hqp.task_class(name).__name__ in text and "gain=" in text and "weight=" in text
+    text = repr(hqp.plugins.get("task", name).example(example_robot, rng))
+    assert hqp.plugins.get("task", name).__name__ in text and "gain=" in text and "weight=" in text
 
 
 @pytest.mark.parametrize("name", TASKS)
 def test_invalid_gain_and_weight_rejected(name, example_robot, rng):
     """gain outside (0, 1] or weight <= 0 raises TaskDefinitionError."""
-    task = hqp.task_class(name).example(example_robot, rng)
-    with pytest.raises(hqp.TaskDefinitionError, match="gain"):
+    task = hqp.plugins.get("task", name).example(example_robot, rng)
+    with pytest.raises(hqp.errors.TaskDefinitionError, match="gain"):
         task.gain = 0.0
-    with pytest.raises(hqp.TaskDefinitionError, match="weight"):
+    with pytest.raises(hqp.errors.TaskDefinitionError, match="weight"):
         task.weight = -1.0
     assert task.gain > 0 and task.weight > 0  # unchanged after the failed sets
 
@@ -110,7 +112,7 @@ def test_wrong_jacobian_names_the_check_and_the_column(manikin):
     with pytest.raises(TaskContractError) as info:
         check_task(PalmHeightAndReach(), manikin)
     err = info.value
-    assert isinstance(err, AssertionError) and isinstance(err, hqp.HqpError)
+    assert isinstance(err, AssertionError) and isinstance(err, hqp.errors.HqpError)
     msg = str(err)
     assert err.check == "jacobian" and "'jacobian'" in msg
     assert f"column {PalmHeightAndReach.bad_column}" in msg
@@ -138,7 +140,7 @@ def test_factory_and_instance_and_skips(manikin):
     report = check_task(NoTarget(), manikin, configurations=1)
     assert "target" in report.skipped and "set_target_from_configuration" in \
         report.skipped["target"]
-    report = check_task(hqp.task_class("half_space"), manikin, configurations=1)
+    report = check_task(hqp.plugins.get("task", "half_space"), manikin, configurations=1)
     assert "inequality" in report.skipped["target"]
 
 
@@ -146,10 +148,45 @@ def test_class_without_example_is_reported(manikin):
     """A class whose example() returns None fails the 'build' check, saying what to add."""
 
     class NoExample(PalmHeightAndReach):
-        pass
+        @classmethod
+        def example(cls, robot, rng):
+            return None
 
     with pytest.raises(TaskContractError, match="example"):
         check_task(NoExample, manikin)
+
+
+def test_default_example_builds_a_two_method_task(manikin):
+    """A task of two methods (error, jacobian) with a target check gets its example from
+    the base class (a frame, the target of a random configuration) and passes the contract."""
+
+    class PalmPoint(hqp.Task):
+        name = "palm_point_test"
+        dim = 3
+
+        def __init__(self, frame, **kwargs):
+            super().__init__(**kwargs)
+            self.frame = frame
+
+        def check_target(self, value):
+            return hqp.as_vector(value, 3, "target", "PalmPoint")
+
+        def set_target_from_configuration(self, robot, q):
+            self.set_target(robot.frame_pose(q, self.frame).translation)
+
+        def error(self, robot):
+            fid = robot.frame_id(self.frame)
+            return robot.frame_placement(fid).translation - self.required_target()
+
+        def jacobian(self, robot):
+            return robot.frame_jacobian(robot.frame_id(self.frame))[:3]
+
+    report = check_task(PalmPoint, manikin, configurations=2)
+    assert report.passed == EVERY_CHECK
+    task = PalmPoint.example(manikin, np.random.default_rng(0))
+    assert task.frame == "right_hand" and task.target.shape == (3,)
+    with pytest.raises(hqp.errors.TargetNotSet, match="set_target"):
+        PalmPoint("right_hand").error(manikin)
 
 
 def test_wrong_shapes_are_reported(manikin):
@@ -162,3 +199,32 @@ def test_wrong_shapes_are_reported(manikin):
 
     with pytest.raises(TaskContractError, match="'shapes'.*expected"):
         check_task(Narrow(), manikin)
+
+
+@pytest.mark.parametrize("robot_name", ["ur5", "panda"])
+def test_translation_compute_into_equals_pinocchio_directly(robot_name, request, rng):
+    """compute_into of a TCP translation against pinocchio itself (not against compute,
+    which the frame tasks implement with compute_into): e = p_tcp − p*, J = J_v − [R o]× J_ω
+    in world-aligned axes, to 1e-12, into strided views of a larger buffer."""
+    robot = request.getfixturevalue(robot_name)
+    model = robot.model
+    frame = "tool0" if robot_name == "ur5" else "panda_hand"
+    fid = model.getFrameId(frame)
+    offset, target = rng.uniform(-0.05, 0.05, 3), rng.uniform(-0.5, 0.5, 3)
+    task = hqp.make_task("translation", frame, target=target, offset=offset)
+    task.bind(robot)
+    data = model.createData()
+    for _ in range(5):
+        q = robot.random_configuration(rng)
+        robot.update(q)
+        e_all, J_all = np.zeros(7), np.zeros((7, robot.nv))
+        task.compute_into(robot, e_all[2:5], J_all[2:5])
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        M = data.oMf[fid]
+        J6 = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        r = M.rotation @ offset
+        skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+        np.testing.assert_allclose(e_all[2:5], M.translation + r - target, atol=1e-12)
+        np.testing.assert_allclose(J_all[2:5], J6[:3] - skew @ J6[3:], atol=1e-12)
+        assert not e_all[:2].any() and not e_all[5:].any() and not J_all[:2].any()

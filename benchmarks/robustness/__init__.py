@@ -13,7 +13,11 @@ Usage::
 
     python -m hqp_benchmarks robustness [--quick] [--out DIR] [--seed N] [--episodes N]
                                         [--steps N] [--workers N] [--backends A,B]
-                                        [--robots A,B] [--quiet]
+                                        [--robots A,B] [--quiet] [--wholebody-only]
+
+The whole-body section (:mod:`.wholebody`: standing Talos and Romeo, feet,
+support, self-collision, hand, gaze, posture, checked in pinocchio) runs
+after the episodes; ``--wholebody-only`` runs it alone.
 
 Exit status: 0 when the files were written; 2 for a usage error or an
 output folder that cannot be written.
@@ -34,7 +38,7 @@ from pathlib import Path
 
 import hqp
 
-from . import damping
+from . import damping, wholebody
 from .episodes import EpisodeStats, run_batch
 from .report import aggregate, ranking, write_csv, write_markdown
 from .robots import ROBOTS, available_robots
@@ -72,10 +76,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=2, metavar="N",
                    help="worker processes (default 2; 0 runs in this process)")
     p.add_argument("--backends", metavar="NAMES",
-                   help="comma-separated QP back-ends (default: hqp.available_backends())")
+                   help="comma-separated QP back-ends (default: hqp.plugins.available('backend'))")
     p.add_argument("--robots", metavar="NAMES",
                    help=f"comma-separated robots (default: those that load of {', '.join(ROBOTS)})")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--wholebody-only", action="store_true",
+                   help="only the whole-body section (standing floating-base robots, "
+                        "wholebody.py): writes robustness_wholebody.md and .csv")
     return p
 
 
@@ -85,7 +92,7 @@ def _names(text: str | None, known: Sequence[str], what: str) -> list[str]:
     names = [s.strip() for s in text.split(",") if s.strip()]
     unknown = [n for n in names if n not in known]
     if unknown or not names:
-        raise hqp.InvalidInputError(f"unknown {what} {unknown or text!r}; known: "
+        raise hqp.errors.InvalidInputError(f"unknown {what} {unknown or text!r}; known: "
                                     f"{', '.join(known)}")
     return names
 
@@ -131,17 +138,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command; returns the exit status (see the module docstring)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    if args.wholebody_only:
+        return wholebody.main(argv)
     command = "python -m hqp_benchmarks robustness " + shlex.join(argv)
     defaults = QUICK if args.quick else FULL
     episodes = args.episodes if args.episodes is not None else defaults["episodes"]
     steps = args.steps if args.steps is not None else defaults["steps"]
     try:
         if episodes < 1 or steps < 1:
-            raise hqp.InvalidInputError(f"--episodes and --steps must be >= 1, got "
+            raise hqp.errors.InvalidInputError(f"--episodes and --steps must be >= 1, got "
                                         f"{episodes} and {steps}")
-        backends = _names(args.backends, hqp.available_backends(), "back-end")
+        backends = _names(args.backends, hqp.plugins.available("backend"), "back-end")
         robots = _names(args.robots, available_robots(), "robot")
-    except hqp.HqpError as exc:
+    except hqp.errors.HqpError as exc:
         print(f"hqp-bench robustness: error: {exc}", file=sys.stderr)
         return 2
     out = Path(args.out)
@@ -154,13 +163,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     from ..speed.machine import machine_info
 
     machine = machine_info()
-    hqp.compile()  # once per install: keep it out of the workers' first batch
+    from hqp.executors.compiled import compile as compile_kernels
+
+    compile_kernels()  # once per install: keep it out of the workers' first batch
     t0 = time.perf_counter()
     stats = run(robots, backends, episodes=episodes, steps=steps, seed=args.seed,
                 workers=args.workers, progress=not args.quiet)
     elapsed = time.perf_counter() - t0
     rows = aggregate(stats, backends, robots)
     gaps = damping.measure(damping.QUICK_COUNT if args.quick else damping.COUNT, args.seed)
+    body = wholebody.section(quick=args.quick, seed=args.seed, progress=not args.quiet, out=out)
     conditions = Counter(c for s in stats if s.backend == backends[0] for c in s.conditions)
     settings = {"seed": args.seed, "robots": ", ".join(robots), "back-ends": ", ".join(backends),
                 "episodes per robot": episodes, "steps per episode": steps,
@@ -169,7 +181,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         write_csv(out / "robustness.csv", rows)
         write_markdown(out / "robustness.md", rows, command=command, machine=machine,
                        settings=settings, elapsed=elapsed, kinds=conditions,
-                       extra=damping.markdown(gaps))
+                       extra=[*damping.markdown(gaps), "", *body])
     except OSError as exc:
         print(f"hqp-bench robustness: error: {exc}; choose another folder with --out DIR",
               file=sys.stderr)

@@ -1,8 +1,14 @@
-"""Every numerical tolerance of the step, in one place.
+"""The numerical tolerances of the step, its diagnosis and the task contract, in one place.
 
 Both executors read their tolerances here (and only here), so that the compiled
-and the reference executor solve the same problem to the same standard. The
-reasons behind each value are in ``docs/decisions.md``.
+and the reference executor solve the same problem to the same standard; the
+diagnosis (:mod:`hqp.diagnostics`) and the contract test (:mod:`hqp.testing`)
+read theirs here too. The reasons behind each value are in ``docs/decisions.md``.
+``tests/test_constants.py`` fails on a tolerance defined twice. Defined beside
+the code they belong to (one definition each): the SVD's Jacobi sweep
+tolerance (:mod:`hqp.executors.compiled.svd`), the quaternion check of
+:mod:`hqp.robot`, coal's GJK tolerance (:mod:`hqp.collision`), the placo
+scheme's frame match and the geometry of :mod:`hqp.human.geometry`.
 """
 
 RANK_TOLERANCE = 1e-9
@@ -23,7 +29,11 @@ ACTIVE_SET_ITERATIONS = 6
 """Working-set changes the compiled active-set QP may make before the QP
 back-end takes over."""
 
-ACTIVE_SET_TOLERANCE = 1e-9
+POLISH_ITERATIONS_PER_ROW = 6
+"""KKT systems per QP row of the primal active set that polishes a QP
+back-end's answer when its active rows are degenerate (a finite cap)."""
+
+ACTIVE_SET_TOLERANCE = 1e-12
 """Primal and dual tolerance of a KKT-verified active-set solution."""
 
 NULL_DAMPING = 1e-3
@@ -42,6 +52,11 @@ PROXIMAL_ITERATIONS = 30
 PROXIMAL_TOLERANCE = 1e-13
 """Step between two proximal iterates [rad] below which they have converged."""
 
+NNLS_ITERATIONS_PER_ROW = 3
+"""Iteration cap of one non-negative least-squares solve of the implicit-
+equality search, per candidate row (scipy's own default, made explicit);
+at the cap the row is not shown locked and stays in the back-end's QP."""
+
 QP_RELAXATION = 1e-7
 """Slack the QP back-end path adds to both sides of each row (back-ends
 misreport faces thinner than their own tolerance as infeasible)."""
@@ -50,6 +65,74 @@ ACTIVE_TOLERANCE = FEASIBILITY_TOLERANCE
 """A row whose bound lies within this of the current point counts as active
 when looking for implicit equalities (QP back-end path)."""
 
+
+UNIT_NORM_TOLERANCE = 1e-6
+"""Largest accepted ``| ‖u‖² − 1 |`` of a configuration's unit parts: a
+free-flyer's or spherical joint's quaternion, a continuous or planar joint's
+(cos θ, sin θ) pair (:meth:`hqp.Robot.check_configuration`)."""
+# --- the diagnosis (hqp.diagnostics)
+
+MET_TOLERANCE = 1e-6
+"""A level is met when its residual is at most this fraction of its scale
+(``max(‖δX_i‖, ‖J_i δq‖)``), plus :data:`MET_FLOOR`."""
+
+MET_FLOOR = 1e-9
+"""Absolute floor of the met test [row units]."""
+
+DIAGNOSIS_ACTIVE_TOLERANCE = 1e-8
+"""A joint bound is active when ``δq`` is within this (plus 1e-6 of the
+bound's size) of it [rad]. Looser than the executors' own tolerance so that
+back-end results clipped to the box count as active."""
+
+
+# --- the task contract test (hqp.testing)
+
+JACOBIAN_TOLERANCE = 1e-6
+"""Largest |analytic − finite difference| entry, relative to max(1, max|J|)."""
+
+TARGET_TOLERANCE = 1e-12
+"""Largest |error| entry at the configuration the target was set from."""
+
+# The exact solver: the reference executor's lexicographic QP and the native
+# executor's, which follows it step for step. Relative values scale with the
+# problem's own sizes (``1 +`` the bounds, the iterate, the cost).
+
+EXACT_FEASIBILITY_TOLERANCE = 1e-12
+"""Relative violation under which a point counts as meeting a row: rounding, never more."""
+
+EXACT_CLIP_TOLERANCE = 1e-10
+"""Largest relative box violation of the final δq clipped as rounding noise
+(beyond it the exact solver reports a bug: every iterate is feasible)."""
+
+EXACT_STEP_TOLERANCE = 1e-12
+"""A subspace step shorter than this (relative) is zero: the point is the
+subspace minimum and the multipliers decide."""
+
+EXACT_DUAL_TOLERANCE = 1e-12
+"""A multiplier below ``-EXACT_DUAL_TOLERANCE`` (relative) is negative."""
+
+LSTSQ_RCOND = 1e-12
+"""Relative cut-off of the exact solver's minimum-norm least-squares solves."""
+
+EXACT_ITERATIONS_PER_ROW = 50
+"""Iteration cap of one exact QP: ``EXACT_ITERATIONS_PER_ROW × (rows + variables) + 100``."""
+
+ZERO_ROW_TOLERANCE = 1e-14
+"""A constraint row whose norm is below this times the largest row's (or 1) is dropped."""
+
+INDEPENDENT_ROW_TOLERANCE = 1e-10
+"""Smallest singular value of the equality rows kept in the first working set
+(a row that brings it below is dependent and left out)."""
+
+WORKING_RANK_TOLERANCE = 1e-12
+"""Singular values of the working rows above this span them (the rest is the
+subspace the step moves in)."""
+
+BLOCKING_DIRECTION_TOLERANCE = 1e-12
+"""A row blocks a step p only when ``|G p|`` exceeds this times ``‖p‖``."""
+
+TIE_TOLERANCE = 1e-12
+"""Relative slack under which two blocking rows tie (Bland's rule picks the first)."""
 
 # ---------------------------------------------------------- human-motion models
 GEODESIC_TOLERANCE = 1e-9

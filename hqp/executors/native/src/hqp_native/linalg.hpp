@@ -1,0 +1,117 @@
+// Small dense linear algebra of the step: full SVDs, minimum-norm least squares.
+#pragma once
+
+#include <Eigen/Dense>
+#include <Eigen/SVD>
+
+#include <cmath>
+#include <vector>
+
+namespace hqp_native {
+
+using Mat = Eigen::MatrixXd;
+using Vec = Eigen::VectorXd;
+using Index = Eigen::Index;
+
+/// A = U diag(s) Vᵀ with U (m, p), s (p,) descending, V (r, p), p = min(m, r);
+/// empty factors of the right shapes for an empty A. Jacobi on the tall one of
+/// A and Aᵀ (after Eigen's QR preconditioning): p × p work, not r × r.
+struct Svd {
+  Mat U;
+  Vec s;
+  Mat V;
+};
+
+inline Svd thin_svd(const Mat& A) {
+  const Index m = A.rows(), r = A.cols();
+  if (m == 0 || r == 0) return {Mat::Zero(m, 0), Vec::Zero(0), Mat::Zero(r, 0)};
+  if (m >= r) {
+    Eigen::JacobiSVD<Mat> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    return {svd.matrixU(), svd.singularValues(), svd.matrixV()};
+  }
+  Eigen::JacobiSVD<Mat> svd(A.transpose(), Eigen::ComputeThinU | Eigen::ComputeThinV);
+  return {svd.matrixV(), svd.singularValues(), svd.matrixU()};
+}
+
+inline Vec singular_values(const Mat& A) {
+  if (A.rows() == 0 || A.cols() == 0) return Vec::Zero(0);
+  if (A.rows() >= A.cols()) return Eigen::JacobiSVD<Mat>(A).singularValues();
+  return Eigen::JacobiSVD<Mat>(A.transpose()).singularValues();
+}
+
+inline Index count_above(const Vec& s, double tol) {
+  Index k = 0;
+  for (Index i = 0; i < s.size(); ++i) k += s[i] > tol;
+  return k;
+}
+
+/// An orthonormal basis (r, r − k) of the orthogonal complement of the k
+/// orthonormal columns Vk (r, k): the last columns of Vk's Householder Q.
+inline Mat complement(const Mat& Vk) {
+  const Index r = Vk.rows(), k = Vk.cols();
+  if (k == 0) return Mat::Identity(r, r);
+  Eigen::HouseholderQR<Mat> qr(Vk);
+  Mat Q = qr.householderQ() * Mat::Identity(r, r);
+  return Q.rightCols(r - k);
+}
+
+/// Z · complement(Vk) (n, r − k) for Z (n, r): Vk's Householder reflectors
+/// applied to Z directly (4 n r k flops, no r × r product).
+inline Mat shrink(const Mat& Z, const Mat& Vk) {
+  const Index r = Vk.rows(), k = Vk.cols();
+  if (k == 0) return Z;
+  Eigen::HouseholderQR<Mat> qr(Vk);
+  Mat ZQ = Z;
+  ZQ.applyOnTheRight(qr.householderQ());
+  return ZQ.rightCols(r - k);
+}
+
+/// Orthonormal basis (r, r − rank) of the kernel of A (rank: σ > tol).
+inline Mat kernel(const Mat& A, double tol) {
+  Svd f = thin_svd(A);
+  return complement(f.V.leftCols(count_above(f.s, tol)));
+}
+
+/// The minimum-norm least-squares solution of A x ≈ b; singular values at or
+/// below rcond · σ_max count as zero (LAPACK gelsd's convention).
+inline Vec lstsq(const Mat& A, const Vec& b, double rcond) {
+  if (A.rows() == 0 || A.cols() == 0) return Vec::Zero(A.cols());
+  Eigen::JacobiSVD<Mat> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  const Vec& s = svd.singularValues();
+  const double cut = rcond * (s.size() ? s[0] : 0.0);
+  Vec c = svd.matrixU().transpose() * b;
+  for (Index i = 0; i < s.size(); ++i) c[i] = s[i] > cut ? c[i] / s[i] : 0.0;
+  return svd.matrixV() * c;
+}
+
+/// Rows `rows` of A, in order.
+inline Mat take_rows(const Mat& A, const std::vector<Index>& rows) {
+  Mat out(static_cast<Index>(rows.size()), A.cols());
+  for (size_t i = 0; i < rows.size(); ++i) out.row(static_cast<Index>(i)) = A.row(rows[i]);
+  return out;
+}
+
+inline Vec take(const Vec& v, const std::vector<Index>& rows) {
+  Vec out(static_cast<Index>(rows.size()));
+  for (size_t i = 0; i < rows.size(); ++i) out[static_cast<Index>(i)] = v[rows[i]];
+  return out;
+}
+
+inline Mat vstack(const Mat& A, const Mat& B) {
+  Mat out(A.rows() + B.rows(), A.cols());
+  out.topRows(A.rows()) = A;
+  out.bottomRows(B.rows()) = B;
+  return out;
+}
+
+inline Vec concat(const Vec& a, const Vec& b) {
+  Vec out(a.size() + b.size());
+  out.head(a.size()) = a;
+  out.tail(b.size()) = b;
+  return out;
+}
+
+/// max |v_i| (0 for an empty v).
+inline double abs_max(const Vec& v) { return v.size() ? v.cwiseAbs().maxCoeff() : 0.0; }
+
+}  // namespace hqp_native
