@@ -6,6 +6,7 @@ import pytest
 from scipy.optimize import minimize
 
 import hqp
+import hqp.errors
 import hqp.human
 from hqp.human.geometry import minimum_jerk
 from hqp.human.models import (
@@ -84,7 +85,7 @@ def test_benchmark_registry_reads_the_group():
 def test_bad_problem_raises(kwargs):
     robot = planar_arm(0.15)
     args = {"robot": robot, "q0": np.zeros(2), "duration": 0.5, "dt": 0.01, **kwargs}
-    with pytest.raises(hqp.InvalidInputError):
+    with pytest.raises(hqp.errors.InvalidInputError):
         ReachProblem(**args)
 
 
@@ -92,13 +93,13 @@ def test_models_need_an_end_posture_and_known_params():
     robot = planar_arm(0.15)
     p = ReachProblem(robot=robot, q0=np.zeros(2), duration=0.5, dt=0.05)
     for name in ("geodesic", "torque-change", "composite"):
-        with pytest.raises(hqp.InvalidInputError, match="q1"):
+        with pytest.raises(hqp.errors.InvalidInputError, match="q1"):
             get_model(name)(p)
-    with pytest.raises(hqp.InvalidInputError, match="parameters"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="parameters"):
         get_model("geodesic")(_problem(robot, [0, 0], [1, 1]), speed=2.0)
-    with pytest.raises(hqp.InvalidInputError):
+    with pytest.raises(hqp.errors.InvalidInputError):
         solve_optimal_control(_problem(robot, [0, 0], [1, 1]), {"jerk": -1.0})
-    with pytest.raises(hqp.InvalidInputError):
+    with pytest.raises(hqp.errors.InvalidInputError):
         solve_optimal_control(_problem(robot, [0, 0], [1, 1]), {"snap": 1.0})
 
 
@@ -246,7 +247,7 @@ def test_end_posture_prior_fitted_on_one_posture_returns_it(manikin):
     q = model(p, prior=1.0)
     assert np.abs(q[-1] - q_true).max() < 1e-4
     assert q.shape == (p.samples, manikin.nq) and np.array_equal(q[0], p.q0)
-    with pytest.raises(hqp.InvalidInputError, match="prior"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="prior"):
         EndPosture()(p, prior=1.0)
 
 
@@ -254,7 +255,7 @@ def test_unreachable_hand_pose_is_a_typed_failure(manikin):
     q_true = _reach_posture(manikin)
     p = _manikin_problem(manikin, q_true)
     p.position = p.position + np.array([2.0, 0.0, 0.0])
-    with pytest.raises(hqp.HqpError, match="hand pose"):
+    with pytest.raises(hqp.errors.HqpError, match="hand pose"):
         predict_end_posture(p, "inertia")
 
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import hqp
+import hqp.errors
 import hqp.human
 from hqp.human.body import SEGMENT_LENGTHS, segment_lengths
 from hqp.human.playback import MarkerData, read_vicon_csv, segment_orientations
@@ -56,7 +57,7 @@ def test_segment_lengths_default_and_override():
 @pytest.mark.parametrize("bad", [{"shin": 0.4}, {"hand": -0.1}, {"hand": float("nan")},
                                  {"hand": 19.0}, [("hand", 0.2)]])
 def test_bad_lengths_raise(bad):
-    with pytest.raises(hqp.InvalidInputError):
+    with pytest.raises(hqp.errors.InvalidInputError):
         hqp.human.manikin(1.75, lengths=bad)
 
 
@@ -89,11 +90,11 @@ def test_scaling_one_side_and_missing_marker():
     gone = MarkerData(static.rate, static.frames, static.names, "",
                       np.where(np.array([n == "LFTP" for n in static.names])[None, :, None],
                                np.nan, static.positions))
-    with pytest.raises(hqp.HqpError, match="LFTP"):
+    with pytest.raises(hqp.errors.HqpError, match="LFTP"):
         measure_segments(gone, 1.70)
-    with pytest.raises(hqp.InvalidInputError):
+    with pytest.raises(hqp.errors.InvalidInputError):
         measure_segments(static, 1.70, sides=("X",))
-    with pytest.raises(hqp.InvalidInputError):
+    with pytest.raises(hqp.errors.InvalidInputError):
         scaled_manikin(static, {"height": 1.7}, lengths={"hand": 0.2})
 
 
@@ -134,7 +135,7 @@ def test_carrying_angle_reads_back_through_the_elbow_decomposition(side):
 
 @pytest.mark.parametrize("bad", [-0.1, 0.8, float("nan"), "0.2", True])
 def test_bad_carrying_angle_raises(bad):
-    with pytest.raises(hqp.InvalidInputError, match="carrying_angle"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="carrying_angle"):
         hqp.human.manikin(1.7, carrying_angle=bad)
 
 

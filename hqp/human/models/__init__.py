@@ -36,7 +36,7 @@ import numpy as np
 import pinocchio as pin
 
 from hqp.errors import HqpError, InvalidInputError, NameNotFound, PluginError, ShapeError
-from hqp.registry import _entry_points
+from hqp.plugins import _entry_points
 from hqp.robot import Robot
 
 __all__ = [
