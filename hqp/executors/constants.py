@@ -153,3 +153,17 @@ factor times the largest held task's error of its bounds (farther inside, a
 correction of that size cannot take it out; the check of the projected
 configuration sees every row): the projection stays an equality problem,
 solved in one compiled call, while no bound is near."""
+
+# ---------------------------------------------------------- human-motion models
+GEODESIC_TOLERANCE = 1e-9
+"""End-posture error [rad] at which the shooting method of the kinetic-energy
+geodesic (:mod:`hqp.human.models.geodesic`) has converged."""
+
+OPTIMAL_CONTROL_TOLERANCE = 1e-10
+"""Relative cost decrease (scipy ``ftol``/``xtol``) at which the spline
+transcription of the optimal-control models (:mod:`hqp.human.models.transcription`)
+stops."""
+
+END_POSTURE_TOLERANCE = 1e-6
+"""Hand-pose error (m, rad) the end-posture prediction
+(:mod:`hqp.human.models.end_posture`) must reach to count as solved."""
