@@ -6,7 +6,6 @@ import pytest
 from scipy.optimize import minimize
 
 import hqp
-import hqp.human
 import hqp.errors
 import hqp.human
 from hqp.human.geometry import minimum_jerk

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 import hqp
-import hqp.human
 import hqp.errors
 import hqp.human
 from hqp.human.body import SEGMENT_LENGTHS, segment_lengths
