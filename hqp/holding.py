@@ -14,10 +14,11 @@ clearance) leaves its bound by as much. Holding removes that drift. The
   not held: a higher level needed it).
 
 At the candidate ``q ⊕ δq`` a Newton projection solves the levels down to the
-lowest held one, with the scheme's own solver and the levels' filters and
-priorities (each level's equality rows before its inequality rows, so that
-the equalities are solved exactly): a held task asks for ``J c = −e`` (back
-to its target), every inequality task of those levels for
+lowest held one, with the scheme's own solver and the levels' priorities,
+undamped (no filter: the corrections are small, and a damped level would
+leave a share of its error at every iterate), each level's equality rows
+before its inequality rows so that the equalities are solved exactly: a
+held task asks for ``J c = −e`` (back to its target), every inequality task of those levels for
 ``lower ≤ e + J c ≤ upper`` (back inside its bounds; rows farther inside than
 :data:`HOLD_ROW_BAND` times the largest held error are left out, the check of
 the next iterate watching them), a task that is not held for ``J c = 0`` (its
@@ -47,6 +48,7 @@ from hqp.executors.constants import (
     HOLD_ROW_BAND,
     HOLD_TOLERANCE,
 )
+from hqp.filtering import NO_FILTER
 from hqp.problem import StepProblem, StepResult, TaskRows
 
 HOLD_ITERATIONS = 6
@@ -200,7 +202,9 @@ def _projection(robot, problem: StepProblem, tasks, held: set[int], last_level: 
                 a += J.shape[0]
             offsets.append(a)
             names.append(f"{problem.names[level]} ({kind})")
-            filters.append(problem.filters[level])
+            # Exact Newton: a filter's damping would make the projection converge
+            # linearly (a damped level leaves a share of the error at each iterate).
+            filters.append(NO_FILTER)
     if blocks:
         J = np.ascontiguousarray(np.concatenate([b[0] for b in blocks]))
         dx = np.concatenate([b[1] for b in blocks])
