@@ -62,14 +62,16 @@ from hqp.human.playback import (
     segment_orientations,
 )
 
-from .data import default_data_dir, find_subjects
+from .common.status import exit_status
+from .data import default_data_dir, find_subjects, parse_trial_code, trial_files
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = default_data_dir()
 DEFAULT_OUT = ROOT / "benchmarks" / "results" / "playback"
 #: Trials given the detailed analysis (those present in the data folder).
 TRIALS = ("FR1", "AR1", "DR1")
-TRIAL_NAMES = {"F": "forward reach", "A": "reach across", "DR": "drinking"}
+TRIAL_NAMES = {"forward": "forward reach", "across": "reach across", "drinking": "drinking",
+               "comb": "combing the hair"}
 
 #: Played-back joint (right side; the trial's side is used) and lab column of
 #: the two angles compared raw (no convention) in the detailed section.
@@ -78,6 +80,9 @@ LAB_ANGLES = {
     "forearm_pronation": ("right_forearm_pronation", "forearm pronation-supination"),
 }
 ONSET_FRACTION = 0.03  # the lab's onset rule: 3 % of the peak finger speed
+#: [m/s] Peak fingertip speed below which a trial holds no movement (marker noise
+#: and filtering leave a frozen marker ~1e-15 m/s; a reach peaks near 0.5 m/s).
+MIN_PEAK_SPEED = 0.05
 CUTOFF = 10.0  # [Hz] the lab's low-pass (4th-order Butterworth)
 SPINE = tuple(f"{a}_{b}" for a in ("lumbar", "thoracic") for b in ("flexion", "lateral",
                                                                     "rotation"))
@@ -88,37 +93,39 @@ CASES = {2: ("gaze", "translation", "orientation"), 3: ("gaze", "orientation", "
 def trial_side(code: str) -> str:
     """The moving hand of a UE-ADL trial code: "R" or "L".
 
-    ``F<s><n>`` / ``A<s><n>`` name the hand ``<s>``; the drinking trial
-    ``DR1`` is the right hand's (the database's naming).
+    Every code ``<activity><hand><n>`` names its hand (``FR1``, ``AL3``,
+    ``DR1``, ``DL2``, ``CR5``; :func:`hqp_benchmarks.data.parse_trial_code`).
 
     Raises:
         InvalidInputError: The code is not a UE-ADL trial code.
     """
-    if len(code) >= 2 and code[0] in "FA" and code[1] in "LR":
-        return code[1]
-    if code.startswith("DR"):
-        return "R"
-    raise hqp.InvalidInputError(
-        f"trial code {code!r} is not a UE-ADL code; expected F<L|R><n>, A<L|R><n> or DR<n> "
-        "(e.g. FR1, AL3, DR1)")
+    return parse_trial_code(code).side
 
 
 def trial_name(code: str) -> str:
     """Human-readable task of a trial code, e.g. "forward reach, right hand"."""
-    task = TRIAL_NAMES["DR" if code.startswith("DR") else code[0]]
-    return f"{task}, {'right' if trial_side(code) == 'R' else 'left'} hand"
+    c = parse_trial_code(code)
+    return f"{TRIAL_NAMES[c.activity]}, {c.hand} hand"
 
 
 def find_trials(data_dir: Path, subject: str) -> list[str]:
     """Trial codes of a participant with both the capture and its ``*angles.csv``.
 
-    Ordered forward, across, drinking; right hand before left; by repetition.
+    Ordered forward, across, drinking, comb, unknown codes last; right hand
+    before left; by repetition.
     """
     folder = Path(data_dir) / subject
-    codes = [p.name[len(subject):-len("angles.csv")] for p in folder.glob(f"{subject}*angles.csv")]
-    codes = [c for c in codes if (folder / f"{subject}{c}.csv").is_file()]
-    rank = {"F": 0, "A": 1, "D": 2}
-    return sorted(codes, key=lambda c: (rank.get(c[0], 3), c[1] != "R", c))
+    codes = [c for c in trial_files(data_dir, subject)
+             if (folder / f"{subject}{c}angles.csv").is_file()]
+    return sorted(codes, key=_trial_rank)
+
+
+def _trial_rank(code: str) -> tuple:
+    try:
+        c = parse_trial_code(code)
+    except hqp.InvalidInputError:
+        return (len(TRIAL_NAMES), 0, 0, code)
+    return (list(TRIAL_NAMES).index(c.activity), c.side != "R", c.number, code)
 
 
 def fingertip(trial: MarkerData, world_rotation: np.ndarray, marker: str = "RFTP",
@@ -152,7 +159,16 @@ def movement_window(v: np.ndarray, fraction: float = ONSET_FRACTION,
     The onset is :func:`hqp.human.metrics.movement_onsets`' first; the offset the
     first later sample (after ``min_frames``) back at or below the threshold,
     or the last sample.
+
+    Raises:
+        hqp.InvalidInputError: The peak speed is below ``MIN_PEAK_SPEED``
+            (no movement), or no onset.
     """
+    peak = float(np.nanmax(v)) if np.size(v) else 0.0
+    if not peak >= MIN_PEAK_SPEED:
+        raise hqp.InvalidInputError(f"the fingertip never moves: its peak speed is {peak:.3g} "
+                                    f"m/s, below {MIN_PEAK_SPEED} m/s; no onset to detect (check "
+                                    "the fingertip marker's trajectory)")
     onsets = metrics.movement_onsets(v, fraction)
     if not onsets:
         raise hqp.InvalidInputError("the fingertip never moves: no onset")
@@ -865,7 +881,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv: Command-line arguments (without the program and subcommand).
 
     Returns:
-        0 on success, 2 when the data are missing or a trial is unknown.
+        The exit status: 0 when every trial was played back, 2 when the data
+        are missing or a named trial is unknown, ``100 + n`` when n trials
+        (or participants) were skipped (:func:`exit_status`; reasons in
+        playback.md).
     """
     parser = argparse.ArgumentParser(prog="python -m hqp_benchmarks playback",
                                      description=__doc__.splitlines()[0])
@@ -902,33 +921,55 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     every: dict[str, dict[str, TrialPlayback]] = {}
     trials, reaches = {}, {}
+    skipped: list[tuple[str, str]] = []  # (subject + code, reason)
     robot = info = None
-    for n, subject in enumerate(subjects):
-        s_info = read_subject_info(info_path, subject)
-        s_robot = manikin_for_subject(s_info, stature=args.stature)
+    for subject in subjects:
+        try:
+            s_info = read_subject_info(info_path, subject)
+            s_robot = manikin_for_subject(s_info, stature=args.stature)
+        except hqp.HqpError as exc:
+            skipped.append((subject, f"no manikin for the participant: {exc}"))
+            continue
         available = find_trials(args.data, subject)
         codes = available if args.trials == ["all"] else list(args.trials)
         unknown = [c for c in codes if c not in available]
-        if unknown:
+        if unknown and args.trials != ["all"]:
             print(f"playback: {subject} has no trial {', '.join(unknown)} with an angles file "
                   f"in {args.data} (available: {', '.join(available)})")
             return 2
-        detail = [c for c in args.detail if c in available and trial_side(c) == "R"] \
-            if n == 0 else []
+        readable = []
+        for code in codes:
+            try:
+                parse_trial_code(code)
+                readable.append(code)
+            except hqp.InvalidInputError as exc:
+                skipped.append((f"{subject}{code}", str(exc)))
+        first = robot is None
+        detail = [c for c in args.detail if c in readable and trial_side(c) == "R"] \
+            if first else []
         every[subject] = {}
-        for code in dict.fromkeys(codes + detail):
+        for code in dict.fromkeys(readable + detail):
             start = time.perf_counter()
-            tp = play_trial(args.data, subject, code, s_robot, scheme=args.scheme,
-                            pronation_variants=("forearm",))
-            if code in codes:
+            try:
+                tp = play_trial(args.data, subject, code, s_robot, scheme=args.scheme,
+                                pronation_variants=("forearm",))
+                if code in detail:
+                    reaches[code] = analyse_reach(s_robot, tp, args.scheme)
+            except hqp.HqpError as exc:
+                skipped.append((f"{subject}{code}", f"{type(exc).__name__}: {exc}"))
+                print(f"playback: {subject} {code} skipped: {exc}", flush=True)
+                continue
+            if code in readable:
                 every[subject][code] = tp
             if code in detail:
                 trials[code] = tp
-                reaches[code] = analyse_reach(s_robot, tp, args.scheme)
             print(f"playback: {subject} {code} done in {time.perf_counter() - start:.1f} s",
                   flush=True)
-        if n == 0:
-            robot, info = s_robot, s_info
+        if first:
+            robot, info, detail_subject = s_robot, s_info, subject
+    if robot is None:
+        print(f"playback: no participant could be played back: {skipped}")
+        return exit_status(len(skipped))
     args.out.mkdir(parents=True, exist_ok=True)
     figures = []
     if not args.no_figures and trials:
@@ -946,16 +987,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                                                        "".join(f" {a}" for a in raw))
     if not vendored and raw is not None:  # no machine-specific absolute path in the report
         command = command.replace(str(args.data), f".../{args.data.name}")
-    robot_info = {"subject": subjects[0], "stature": float(args.stature or info["height"]),
+    robot_info = {"subject": detail_subject, "stature": float(args.stature or info["height"]),
                   "sex": "female" if info.get("gender") == "F" else "male",
                   "mass": float(info.get("mass") or float("nan")),
                   "scheme": args.scheme, "joints": robot.joint_names, "data": data,
                   "command": command}
     text = report(robot_info, trials, reaches, figures,
                   conventions=conventions_section(every, data))
+    if skipped:
+        text += "\n## Skipped\n\n" + "".join(f"- {what}: {why}\n" for what, why in skipped)
     (args.out / "playback.md").write_text(text, encoding="utf-8")
-    print(f"playback: wrote {args.out / 'playback.md'}")
-    return 0
+    print(f"playback: wrote {args.out / 'playback.md'}"
+          + (f"; {len(skipped)} skipped (listed there)" if skipped else ""))
+    return exit_status(len(skipped))
 
 
 if __name__ == "__main__":

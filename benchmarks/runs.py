@@ -231,8 +231,19 @@ def level_filters(settings: Settings) -> dict[str, hqp.Filter | None]:
 
 
 def build_scheme(spec: RunSpec, robot: hqp.Robot, tasks: Tasks, settings: Settings,
-                 q_rest: np.ndarray):
+                 q_rest: np.ndarray, dt: float | None = None):
     """The scheme of a run, with its stack of the three tasks.
+
+    Args:
+        spec: The scheme and priority case.
+        robot: The manikin.
+        tasks: The three tasks.
+        settings: Filters, gains.
+        q_rest: The posture reference of the null space / posture level.
+        dt: Time step [s] of the simulation, or None: with it the joint
+            speed limits (the URDF's) bound every step of ``hqp`` and
+            ``placo``; ``stack`` and ``global`` report their excess
+            (:meth:`hqp.Scheme.set_step_limits`).
 
     Raises:
         RunUnavailable: The scheme is not installed or cannot be built.
@@ -249,16 +260,20 @@ def build_scheme(spec: RunSpec, robot: hqp.Robot, tasks: Tasks, settings: Settin
         kwargs: dict[str, Any] = {"W": W, "null_space": null}
         if spec.scheme == "global":
             kwargs["filter"] = settings.global_filter.build()
-        return hqp.make_scheme(spec.scheme, robot, hqp.Stack(levels), **kwargs)
+        scheme = hqp.make_scheme(spec.scheme, robot, hqp.Stack(levels), **kwargs)
+        if dt is not None:
+            scheme.set_step_limits(limit_gain=settings.limit_gain, dt=dt)
+        return scheme
     if posture_on:
         posture = hqp.make_task("posture", target=q_rest, gain=settings.posture_gain,
                                 label="posture")
         levels.append(hqp.Level([posture], name="posture"))
     if spec.scheme == "hqp":
         return hqp.make_scheme("hqp", robot, hqp.Stack(levels), W=W,
-                               limit_gain=settings.limit_gain)
+                               limit_gain=settings.limit_gain, dt=dt)
     try:
-        return hqp.make_scheme(spec.scheme, robot, hqp.Stack(levels))
+        return hqp.make_scheme(spec.scheme, robot, hqp.Stack(levels),
+                               **({} if dt is None else {"dt": dt}))
     except (hqp.SchemeNotFound, hqp.PluginError, hqp.UnsupportedTaskError,
             hqp.MissingDependencyError) as exc:
         raise RunUnavailable(f"scheme {spec.scheme!r} is unavailable: {exc}") from exc

@@ -1,4 +1,4 @@
-"""The human benchmark (``python -m hqp_benchmarks human``, issue 13 item 3).
+"""The human benchmark (``python -m hqp_benchmarks human``).
 
 Synthetic data everywhere, except the tests marked ``vendored``, which run
 on the UE-ADL subset of ``benchmarks/data/ue-adl`` and skip without it.
@@ -89,6 +89,8 @@ def test_trials_are_enumerated_from_any_folder_of_the_layout(tmp_path):
     (tmp_path / "notes").mkdir()
     found = trials.list_trials(tmp_path)
     assert [t.trial for t in found] == ["FL1", "FL2", "AR3"]
+    _, skipped = trials.survey_trials(tmp_path)
+    assert [(s.trial, s.covered) for s in skipped] == [("DR1", False)]  # listed, not counted
     assert [(t.hand, t.task) for t in found] == [("left", "forward")] * 2 + [("right", "across")]
     assert found[0].static == s / "XY9_static.csv"
     with pytest.raises(trials.DataNotFound, match="ADL404"):
@@ -118,8 +120,23 @@ def synthetic():
         fingertip=palm, hand_rotation=rot, q=q, palm=palm, palm_rotation=rot,
         target=palm[-1], li=hqp.human.metrics.linearity_index(palm),
         di=capture.orientation_deviation(rot)[0],
-        dr_max=capture.orientation_deviation(rot)[1])
+        dr_max=capture.orientation_deviation(rot)[1],
+        look=np.array([capture.look_point(robot, x, palm[-1]) for x in q]))
     return robot, reach
+
+
+def _trial_result(robot, reach, names) -> dict:
+    """An evaluate_trial-shaped result of the synthetic reach (the executor's output)."""
+    thorax = robot.frame_pose(reach.q[0], "thorax").rotation
+    sim = {n: evaluate.simulated_metrics(robot, reach, models.get_model(n).simulate(robot, reach),
+                                         thorax) for n in names}
+    captured = {**reach.captured(), "playback_rms_mm": 0.0, "playback_max_mm": 0.0,
+                "fingertip_peak_speed": reach.fingertip_peak_speed,
+                "fingertip_backtrack_mm": evaluate.backtrack_mm(reach.fingertip)}
+    return {"subject": "SYN", "trial": "FR1", "hand": "right", "task": "forward",
+            "onset": 1, "offset": 41, "captured": captured,
+            "start": evaluate.start_report(robot, reach), "simulated": sim,
+            "errors": {}, "paths": {}}
 
 
 @pytest.mark.parametrize("name", models.available_models())
@@ -132,9 +149,14 @@ def test_every_model_simulates_a_reach_with_finite_metrics(synthetic, name):
     assert sim.q.shape == (reach.steps + 1, robot.nq)
     thorax = robot.frame_pose(reach.q[0], "thorax").rotation
     m = evaluate.simulated_metrics(robot, reach, sim, thorax)
-    # the schema's keys, and the distance to the fingertip path that human.md adds
-    assert set(m) == set(report.SIMULATED_KEYS) | {"fingertip_rms_mm", "fingertip_max_mm"}
+    # the schema's keys, and the fingertip max distance that only human.md-side code uses
+    assert set(m) == set(report.SIMULATED_KEYS) | {"fingertip_max_mm"}
     assert all(v is not None and np.isfinite(v) for v in m.values()), m
+    # from a consistent start (the gaze where the head looks) no trajectory-following model
+    # moves the hand faster than the capture allows (pull, at gain 0.5, jumps by design)
+    if name != "pull":
+        assert m["step_speed_ratio"] <= evaluate.JUMP_SPEED_RATIO, m
+    assert m["valid"] == (m["reached"] and not m["jump"])
     # every model starts at the captured posture and gets near the captured end
     assert np.linalg.norm(sim.position[0] - reach.palm[0]) < 1e-9
     assert np.linalg.norm(sim.position[-1] - reach.palm[-1]) < 0.05
@@ -169,20 +191,18 @@ def test_path_distance_of_a_shifted_path():
 # ------------------------------------------------------------------ json schema
 def _result(synthetic) -> dict:
     robot, reach = synthetic
-    thorax = robot.frame_pose(reach.q[0], "thorax").rotation
-    sim = {n: evaluate.simulated_metrics(robot, reach, models.get_model(n).simulate(robot, reach),
-                                         thorax) for n in ("stack-2", "joint-mj")}
-    trial = {"subject": "SYN", "trial": "FR1", "hand": "right", "task": "forward",
-             "onset": 1, "offset": 41, "captured": reach.captured(), "simulated": sim,
-             "errors": {}, "paths": {}}
+    trial = _trial_result(robot, reach, ("stack-2", "joint-mj"))
     return {"subjects": ["SYN"], "models": ["stack-2", "joint-mj"], "trials": [trial],
-            "fit": [], "elapsed_s": 1.0}
+            "skipped": [{"subject": "SYN", "trial": "DR1", "reason": "drinking trial",
+                         "covered": False}], "fit": [], "elapsed_s": 1.0}
 
 
 def _check_schema(doc: dict) -> None:
-    assert set(doc) == {"subjects", "models", "trials"}
+    assert set(doc) == {"subjects", "models", "skipped", "trials"}
     assert all(isinstance(s, str) for s in doc["subjects"])
     assert all(isinstance(m, str) for m in doc["models"])
+    for s in doc["skipped"]:
+        assert set(s) == {"subject", "trial", "reason", "covered"} and s["reason"]
     for t in doc["trials"]:
         assert set(t) == set(report.TRIAL_KEYS)
         assert isinstance(t["subject"], str) and isinstance(t["trial"], str)
@@ -191,13 +211,19 @@ def _check_schema(doc: dict) -> None:
         assert t["onset"] < t["offset"]
         assert set(t["captured"]) == set(report.CAPTURED_KEYS)
         assert all(isinstance(v, float) for v in t["captured"].values())
+        assert set(t["start"]) == set(report.START_KEYS)
         assert set(t["simulated"]) <= set(doc["models"])
         for entry in t["simulated"].values():
             assert set(entry) == set(report.SIMULATED_KEYS)
-            assert all(v is None or isinstance(v, float) for v in entry.values())
+            for k, v in entry.items():
+                if k in ("reached", "jump", "valid"):
+                    assert isinstance(v, bool)
+                else:
+                    assert v is None or isinstance(v, float)
+            assert entry["valid"] == (entry["reached"] and not entry["jump"])
 
 
-def test_human_json_has_exactly_the_issue_schema(synthetic, tmp_path):
+def test_human_json_has_the_documented_schema(synthetic, tmp_path):
     written = report.write_outputs(_result(synthetic), tmp_path, figures=False)
     assert tmp_path / "human.md" in written
     doc = json.loads((tmp_path / "human.json").read_text())
@@ -207,7 +233,92 @@ def test_human_json_has_exactly_the_issue_schema(synthetic, tmp_path):
     # percent, not fractions: the synthetic reach curves the hand by some percent
     assert t["captured"]["li"] == pytest.approx(100 * synthetic[1].li)
     md = (tmp_path / "human.md").read_text()
-    assert "| stack-2 |" in md and "closest" in md
+    assert "| stack-2 |" in md and "Best: " in md and "SYNDR1: drinking trial" in md
+
+
+# ------------------------------------------------------------------ guards
+def test_end_error_and_reached(synthetic):
+    robot, reach = synthetic
+    pos, rot = reach.palm.copy(), reach.palm_rotation.copy()
+    assert evaluate.end_error(pos, rot, reach) == pytest.approx((0.0, 0.0), abs=1e-6)
+    pos[-1] += [0.006, 0.0, 0.008]  # 10 mm off
+    c, s = np.cos(np.radians(4.0)), np.sin(np.radians(4.0))
+    rot[-1] = rot[-1] @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    mm, deg = evaluate.end_error(pos, rot, reach)
+    assert mm == pytest.approx(10.0, rel=1e-9) and deg == pytest.approx(4.0, rel=1e-6)
+    # reached is "<= 10 mm and <= 5 deg": this end is on the bound, a pull that stops short is not
+    sim = models.get_model("pull").simulate(robot, reach, gain=0.05)
+    thorax = robot.frame_pose(reach.q[0], "thorax").rotation
+    m = evaluate.simulated_metrics(robot, reach, sim, thorax)
+    end_mm = 1e3 * np.linalg.norm(sim.position[-1] - reach.palm[-1])
+    assert m["end_error_mm"] == pytest.approx(end_mm)
+    assert m["reached"] == (m["end_error_mm"] <= 10.0 and m["end_error_deg"] <= 5.0)
+    assert end_mm > 10.0 and not m["reached"] and not m["valid"]
+
+
+def test_jump_guard_flags_a_one_step_jump_and_its_backtrack(synthetic):
+    _, reach = synthetic
+    smooth = reach.palm.copy()  # minimum-jerk joint motion: the capture itself
+    g = evaluate.jump_guard(smooth, reach)
+    assert g["step_speed_ratio"] == pytest.approx(1.0, rel=1e-9)  # same path as the fingertip
+    assert g["backtrack_mm"] == pytest.approx(0.0, abs=1e-9) and not g["jump"]
+    # step 0 jumps 60 % of the way past the end, then comes back 40 mm
+    start, end = smooth[0], smooth[-1]
+    u = (end - start) / np.linalg.norm(end - start)
+    jumped = np.vstack([start, np.linspace(end + 0.04 * u, end, len(smooth) - 1)])
+    g = evaluate.jump_guard(jumped, reach)
+    step = np.linalg.norm(jumped[1] - jumped[0])
+    assert g["max_step_mm"] == pytest.approx(1e3 * step)
+    assert g["step_speed_ratio"] == pytest.approx(step * reach.rate
+                                                  / reach.fingertip_peak_speed)
+    assert g["backtrack_mm"] == pytest.approx(40.0, rel=1e-6)
+    assert g["jump"]
+    # a backtrack alone (a slow 20 mm overshoot and return) trips it too
+    t = np.linspace(0, 1, 401)[:, None]
+    far = end + 0.02 * u
+    out, back = t[:200] / t[199], t[1:201] / t[200]
+    over = np.vstack([start + (far - start) * out, far + (end - far) * back])
+    g = evaluate.jump_guard(over, reach)
+    assert g["backtrack_mm"] == pytest.approx(20.0, rel=1e-6)
+    assert g["step_speed_ratio"] < evaluate.JUMP_SPEED_RATIO and g["jump"]
+
+
+def test_bootstrap_median_interval():
+    x = np.arange(1.0, 22.0)  # median 11
+    m, lo, hi = report.bootstrap_median(x)
+    assert m == 11.0 and lo < 11.0 < hi and lo >= 1.0 and hi <= 21.0
+    assert report.bootstrap_median(x) == (m, lo, hi)  # seeded: the same every run
+    assert report.bootstrap_median([3.0]) == (3.0, 3.0, 3.0)
+
+
+def test_gaze_starts_where_the_played_back_head_looks(synthetic):
+    robot, reach = synthetic
+    # a capture whose head looks elsewhere at onset than at the target
+    look = np.repeat(reach.target[None] + [0.0, 0.3, 0.1], reach.steps + 1, axis=0)
+    looking = capture.CapturedReach(**{**reach.__dict__, "look": look})
+    assert np.allclose(looking.gaze_start, look[0])
+    tasks = models.make_tasks("right", looking.target)
+    move = models._paper_movement(robot, looking, tasks)
+    gaze = next(tr for tr in move.trajectories if tr.task is tasks.gaze)
+    np.testing.assert_allclose(gaze.target(0), look[0], atol=1e-12)
+    np.testing.assert_allclose(gaze.final, looking.target, atol=1e-12)
+    # the look point of a posture is on the head's sight line, at the target's depth
+    q = reach.q[0]
+    p = capture.look_point(robot, q, reach.target)
+    head = robot.frame_pose(q, "head")
+    axis = head.rotation @ np.asarray(capture.SIGHT_AXIS)
+    assert np.linalg.norm(np.cross(p - head.translation, axis)) < 1e-12
+    assert capture.aim_residual_deg(robot, q, p) == pytest.approx(0.0, abs=1e-5)
+
+
+def test_joints_at_a_limit_are_reported(synthetic):
+    robot, reach = synthetic
+    q = reach.q[0].copy()
+    j = robot.joint_index_v("cervical_flexion")
+    q[j] = robot.upper[j]
+    assert capture.joints_at_limits(robot, q) == {
+        **capture.joints_at_limits(robot, reach.q[0]), "cervical_flexion": "upper"}
+    assert evaluate.outside_limits(robot, q) == evaluate.outside_limits(robot, reach.q[0])
 
 
 # ------------------------------------------------------------------ executors

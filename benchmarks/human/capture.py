@@ -12,11 +12,15 @@ The play-back (:func:`hqp.human.playback.adapt`, thorax held still, every path i
 the subject world, i.e. the static thorax frame: x forward, y left, z up)
 gives the simulation its start posture (at onset) and its end hand pose
 (at offset), with the head aimed at the reach target (the capture has no
-head markers) by a gaze level under a held spine. The play-back runs the
-``hqp`` scheme, so the played-back postures stay inside the manikin's joint
-limits: with the unbounded ``stack`` play-back the head aim bent the neck
-past cervical flexion's limit (about 65°) at the onset of every reach, and
-a simulation cannot fairly start outside the limits (placo refuses to).
+head markers) by a gaze level under a held spine. The gaze's sight axis is
+the paper benchmark's (:data:`SIGHT_AXIS`: the eyes look 30° below the
+head's x axis): the targets lie 55-70° below the eyes, beyond the neck's
+45° flexion with the head's own x axis. The play-back runs the ``hqp``
+scheme, so the played-back postures stay inside the manikin's joint
+limits. What the played-back head does is measured, not assumed:
+:attr:`CapturedReach.look` is the point it looks at over the window, and
+:attr:`CapturedReach.aim_residual_deg` its angle to the target; the
+simulations' gaze starts at ``look[0]``.
 """
 
 from __future__ import annotations
@@ -39,10 +43,52 @@ from hqp.human.playback import (
 )
 
 from ..playback import SPINE, fingertip, movement_window, speed
+from ..scenario import Scenario
 from .trials import DataNotFound, TrialSpec
 
 #: Manikin frames of the hand: TCP (translation task) and hand (orientation).
 PALM, HAND = "{side}_palm", "{side}_hand"
+#: The gaze sight axis in the head frame: the paper benchmark's (eyes 30° down).
+SIGHT_AXIS = Scenario().sight_axis
+#: Distance [rad] to a joint limit within which a joint counts as *at* the limit.
+AT_LIMIT = 1e-6
+
+
+def gaze_task(target: np.ndarray, label: str | None = None) -> hqp.Task:
+    """The head's gaze on ``target`` [m] (3,), with :data:`SIGHT_AXIS`."""
+    return hqp.make_task("gaze", "head", target=np.asarray(target, float),
+                         sight_axis=SIGHT_AXIS, label=label)
+
+
+def look_point(robot: hqp.Robot, q: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Where the head looks at ``q``: its sight line's point nearest to ``target`` [m] (3,)."""
+    head = robot.frame_pose(q, "head")
+    axis = head.rotation @ np.asarray(SIGHT_AXIS, float)
+    depth = max(float(axis @ (np.asarray(target, float) - head.translation)), 0.0)
+    return head.translation + depth * axis
+
+
+def aim_residual_deg(robot: hqp.Robot, q: np.ndarray, target: np.ndarray) -> float:
+    """Angle [deg] between the head's sight axis at ``q`` and the direction to ``target``."""
+    head = robot.frame_pose(q, "head")
+    axis = head.rotation @ np.asarray(SIGHT_AXIS, float)
+    d = np.asarray(target, float) - head.translation
+    c = float(axis @ d) / max(float(np.linalg.norm(d)), 1e-12)
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
+def joints_at_limits(robot: hqp.Robot, q: np.ndarray, tol: float = AT_LIMIT) -> dict[str, str]:
+    """Joints of ``q`` (nq,) [rad] at or outside a limit: name -> ``"lower"``/``"upper"``.
+
+    Only joints with one q per dof (the manikin's) are checked.
+    """
+    out = {}
+    for i, name in enumerate(robot.joint_names):
+        if q[i] <= robot.lower[i] + tol:
+            out[name] = "lower"
+        elif q[i] >= robot.upper[i] - tol:
+            out[name] = "upper"
+    return out
 
 
 _LOCAL = threading.local()
@@ -92,6 +138,8 @@ class CapturedReach:
         li: Fingertip LI (fraction).
         di: Hand-cluster DI (fraction).
         dr_max: Hand-cluster dr_max [rad].
+        look: Where the played-back head looks over the window [m], (k, 3)
+            (:func:`look_point`).
     """
 
     spec: TrialSpec
@@ -109,6 +157,22 @@ class CapturedReach:
     li: float
     di: float
     dr_max: float
+    look: np.ndarray
+
+    @property
+    def gaze_start(self) -> np.ndarray:
+        """Where the gaze starts: the played-back head's look point at onset [m] (3,)."""
+        return self.look[0].copy()
+
+    @property
+    def dt(self) -> float:
+        """The capture's sample period [s]: one simulation step."""
+        return 1.0 / self.rate
+
+    @property
+    def fingertip_peak_speed(self) -> float:
+        """Peak fingertip speed over the window [m/s]."""
+        return float(np.max(np.linalg.norm(np.diff(self.fingertip, axis=0), axis=1)) * self.rate)
 
     @property
     def steps(self) -> int:
@@ -151,7 +215,7 @@ def _aim(robot: hqp.Robot, rots: dict[str, np.ndarray], side: str, rate: float,
     target = np.asarray(palm, float)
     for _ in range(2):  # target from the un-aimed end posture, then from the aimed one
         hold = hqp.make_task("posture", target=q_start, joints=list(SPINE))
-        gaze = hqp.make_task("gaze", "head", target=target)
+        gaze = gaze_task(target)
         q = adapt(robot, rots, side=side, rate=rate, initial=q_start,
                   extra_levels=[[hold], [gaze]], scheme="hqp").q
         new = robot.frame_pose(q[-1], frame).translation
@@ -193,4 +257,5 @@ def capture_reach(spec: TrialSpec, data: Path) -> CapturedReach:
         spec=spec, onset=a, offset=b, onset_frame=int(frames[a]), offset_frame=int(frames[b]),
         rate=float(trial.rate), fingertip=tip[a:b + 1], hand_rotation=so.rotations["hand"][a:b + 1],
         q=q, palm=palm, palm_rotation=palm_rot, target=target,
-        li=float(metrics.linearity_index(tip[a:b + 1])), di=di, dr_max=dr_max)
+        li=float(metrics.linearity_index(tip[a:b + 1])), di=di, dr_max=dr_max,
+        look=np.array([look_point(robot, qk, target) for qk in q]))

@@ -1,35 +1,42 @@
-"""``python -m hqp_benchmarks human``: the command line and the executor.
+"""``python -m hqp_benchmarks human``: the command line and the sweep.
 
 Usage::
 
-    python -m hqp_benchmarks human [--data DIR] [--subjects ID ...] [--out DIR]
-                                   [--scheduler ADDR] [--quick] [--fit]
+    python -m hqp_benchmarks human [--data DIR] [--subjects ID ...] [--trials CODE ...]
+                                   [--out DIR] [--workers N] [--scheduler ADDR]
+                                   [--models NAME ...] [--quick] [--fit]
 
-The trials run on a :mod:`concurrent.futures` executor: a local process pool
-(``--workers``, default 2) or, with ``--scheduler ADDR``, a dask.distributed
-cluster (``Client(ADDR).get_executor()``). Exit status 0 when everything ran,
-1 when some trial or model failed (reported), 2 for missing data or a bad
-argument.
+Every trial (one job: its capture, then every model variant) runs through
+:func:`hqp_benchmarks.common.parallel.run_parallel`: a local process pool
+(``--workers``, default 2; 1 runs in this process) or, with ``--scheduler
+ADDR``, a dask.distributed cluster, with a progress bar. Exit status
+(:func:`hqp_benchmarks.common.status.exit_status`): 0 when everything ran,
+1 when some model failed on some trial (reported), 2 for missing data or a
+bad argument, ``100 + n`` when n reaching trials (or participants) were
+skipped (bad or missing input), each with its reason in human.md. Trials of
+the activities the benchmark does not simulate (drinking, combing) are
+listed in human.md and not counted.
 """
 
 from __future__ import annotations
 
 import argparse
 import concurrent.futures as cf
-import contextlib
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import hqp
 
+from ..common.parallel import make_executor, run_parallel
+from ..common.status import exit_status
 from ..data import default_data_dir
 from .evaluate import evaluate_trial
 from .fit import cross_validate, fit_variants
 from .models import MODELS, available_models
 from .report import write_outputs
-from .trials import list_trials
+from .trials import Skipped, survey_trials
 
 ROOT = Path(__file__).resolve().parents[2]
 #: The vendored subset, as for ``playback`` (the same default on every machine; the
@@ -37,39 +44,34 @@ ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_DATA = default_data_dir()
 DEFAULT_OUT = ROOT / "benchmarks" / "results" / "human"
 
-
-@contextlib.contextmanager
-def make_executor(scheduler: str | None = None, workers: int = 2) -> Iterator[cf.Executor]:
-    """A process pool of ``workers``, or a dask.distributed executor on ``scheduler``.
-
-    Raises:
-        hqp.MissingDependencyError: ``scheduler`` given without dask.distributed.
-    """
-    if scheduler is None:
-        with cf.ProcessPoolExecutor(max_workers=max(1, workers)) as ex:
-            yield ex
-        return
-    try:
-        from distributed import Client
-    except ImportError as exc:
-        raise hqp.MissingDependencyError(
-            f"--scheduler {scheduler} needs dask.distributed, which is not installed; install "
-            "it with: pip install 'dask[distributed]' (or the hqp[bench] extra)") from exc
-    with Client(scheduler) as client:
-        yield client.get_executor()
+__all__ = ["build_parser", "main", "make_executor", "run"]
 
 
-def run(data: Path, subjects: list[str] | None, executor: cf.Executor, *,
+def run(data: Path, subjects: list[str] | None, executor: cf.Executor | None = None, *,
         models: list[str] | None = None, fit: bool = False, quick: bool = False,
+        trials: list[str] | None = None, workers: int = 1, scheduler: str | None = None,
         progress: bool = True) -> dict:
-    """Evaluate every trial (and the fit grid) on ``executor``.
+    """Evaluate every trial (and the fit grid), then cross-validate the fits.
+
+    Args:
+        data: A folder in the database's layout.
+        subjects: Participants (None: all).
+        executor: An open executor to run the trials on; None: ``workers``
+            / ``scheduler`` (:func:`run_parallel`).
+        models: Model names (None: every available one).
+        fit: Also run every grid variant and cross-validate.
+        quick: One forward and one across reach per subject.
+        trials: Trial codes to keep (None: all).
+        workers: Local processes when no executor is given.
+        scheduler: A dask.distributed address when no executor is given.
+        progress: A progress bar on stderr.
 
     Returns:
-        ``{"subjects", "models", "trials": [evaluate_trial results], "fit": [...],
-        "elapsed_s"}``.
+        ``{"subjects", "models", "trials": [evaluate_trial results],
+        "skipped": [{"subject", "trial", "reason"}], "fit": [...], "elapsed_s"}``.
     """
     start = time.perf_counter()
-    specs = list_trials(data, subjects)
+    specs, skipped = survey_trials(data, subjects, trials)
     if quick:  # one forward and one across reach per subject
         seen, kept = set(), []
         for s in specs:
@@ -81,18 +83,21 @@ def run(data: Path, subjects: list[str] | None, executor: cf.Executor, *,
     variants = [(n, n, {}) for n in names]
     fitted = [MODELS[n] for n in names if MODELS[n].grid] if fit else []
     variants += fit_variants(fitted)
-    futures = [executor.submit(evaluate_trial, s, str(data), variants) for s in specs]
-    trials = []
-    for i, f in enumerate(futures):
-        trials.append(f.result())
-        if progress:
-            print(f"human: {i + 1}/{len(futures)} {specs[i].label} "
-                  f"({time.perf_counter() - start:.0f} s)", file=sys.stderr)
-    subjects_run = sorted({s.subject for s in specs})
+    results = run_parallel(evaluate_trial, [(s, str(data), variants) for s in specs],
+                           workers=workers, scheduler=scheduler, executor=executor,
+                           progress=progress, desc="human")
+    done = []
+    for r in results:
+        if "error" in r:
+            skipped.append(Skipped(r["subject"], r["trial"], r["error"]))
+        else:
+            done.append(r)
+    subjects_run = sorted({t["subject"] for t in done})
     folds = [[s] for s in subjects_run] if len(subjects_run) > 1 else []
-    cv = [fold for m in fitted for fold in cross_validate(m, trials, folds)]
-    return {"subjects": subjects_run, "models": names, "trials": trials, "fit": cv,
-            "elapsed_s": time.perf_counter() - start}
+    cv = [fold for m in fitted for fold in cross_validate(m, done, folds)]
+    return {"subjects": subjects_run, "models": names, "trials": done,
+            "skipped": [s.as_dict() for s in skipped], "fit": cv, "fit_models":
+            [m.name for m in fitted], "elapsed_s": time.perf_counter() - start}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -103,11 +108,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--data", type=Path, default=DEFAULT_DATA, metavar="DIR",
                    help=f"a folder in the UE-ADL layout (default {DEFAULT_DATA})")
     p.add_argument("--subjects", nargs="+", metavar="ID", help="participants (default: all)")
+    p.add_argument("--trials", nargs="+", metavar="CODE",
+                   help="trial codes to run, e.g. FR1 AL2 (default: all)")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
                    help=f"output folder (default {DEFAULT_OUT})")
     p.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler address")
     p.add_argument("--workers", type=int, default=2, metavar="N",
-                   help="local worker processes (default 2)")
+                   help="local worker processes (default 2; 1: in this process)")
     p.add_argument("--models", nargs="+", metavar="NAME",
                    help=f"models (default: all available: {', '.join(available_models())})")
     p.add_argument("--quick", action="store_true",
@@ -115,7 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fit", action="store_true",
                    help="fit the free parameters on each subject, test on the others")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
 
@@ -130,12 +137,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     command = "python -m hqp_benchmarks human " + " ".join(
         sys.argv[2:] if argv is None else list(argv))
     try:
-        with make_executor(args.scheduler, args.workers) as ex:
-            result = run(args.data, args.subjects, ex, models=args.models, fit=args.fit,
-                         quick=args.quick, progress=not args.quiet)
+        result = run(args.data, args.subjects, models=args.models, fit=args.fit,
+                     quick=args.quick, trials=args.trials, workers=args.workers,
+                     scheduler=args.scheduler, progress=not args.quiet)
     except hqp.HqpError as exc:
         print(f"human: error: {exc}", file=sys.stderr)
         return 2
+    counted = [s for s in result["skipped"] if s["covered"]]
+    if not result["trials"]:
+        for s in result["skipped"]:
+            print(f"human: skipped {s['subject']}{s['trial']}: {s['reason']}", file=sys.stderr)
+        print("human: error: no trial could be run (reasons above)", file=sys.stderr)
+        return exit_status(max(len(counted), 1))
     try:
         written = write_outputs(result, args.out, figures=not args.no_figures, command=command,
                                 data=str(args.data))
@@ -145,8 +158,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     print(f"human: wrote {', '.join(str(w) for w in written)} ({result['elapsed_s']:.0f} s)",
           file=sys.stderr)
-    failed = [t for t in result["trials"] if "error" in t or t.get("errors")]
+    for s in counted:
+        print(f"human: skipped {s['subject']}{s['trial']}: {s['reason']}", file=sys.stderr)
+    failed = [t for t in result["trials"] if t.get("errors")]
     for t in failed:
-        print(f"human: {t['subject']}{t['trial']}: {t.get('error') or t['errors']}",
-              file=sys.stderr)
-    return 1 if failed else 0
+        print(f"human: {t['subject']}{t['trial']}: {t['errors']}", file=sys.stderr)
+    if counted:
+        print(f"human: {len(counted)} skipped (listed in human.md)", file=sys.stderr)
+    return exit_status(len(counted), failed=bool(failed))

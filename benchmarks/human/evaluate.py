@@ -2,6 +2,20 @@
 
 :func:`evaluate_trial` takes and returns plain, picklable values so that it
 runs on a local process pool or on a dask.distributed worker alike.
+
+Only real reaches count. Each simulation is checked against two guards:
+
+* **reached**: the simulated hand at offset within :data:`REACHED_MM` of the
+  played-back palm and :data:`REACHED_DEG` of its orientation
+  (:func:`end_error`);
+* **jump-free** (:func:`jump_guard`): its largest per-step hand move, as a
+  speed, at most :data:`JUMP_SPEED_RATIO` times the captured fingertip's
+  peak speed, and its backtrack (how far the hand comes back along the
+  start-to-end direction after having gone further) at most
+  :data:`JUMP_BACKTRACK_MM`.
+
+A reach that passes both is *valid*; the report's LI/DI and ranking use the
+valid reaches only.
 """
 
 from __future__ import annotations
@@ -15,13 +29,84 @@ import numpy as np
 import hqp
 from hqp.human import metrics
 
-from .capture import CapturedReach, capture_reach, subject_robot
+from .capture import (
+    CapturedReach,
+    aim_residual_deg,
+    capture_reach,
+    joints_at_limits,
+    subject_robot,
+)
 from .compare import arm_joints, in_frame, joint_rms_deg, path_distance, resample_arc_length
 from .models import Simulated, get_model
 from .trials import TrialSpec
 
 #: A model variant: (label, model name, parameters).
 Variant = tuple[str, str, dict[str, float]]
+#: End position error [mm] and orientation error [deg] within which a reach is reached.
+REACHED_MM, REACHED_DEG = 10.0, 5.0
+#: Largest per-step hand speed, as a multiple of the captured fingertip's peak speed.
+JUMP_SPEED_RATIO = 2.0
+#: Largest backtrack [mm] along the start-to-end direction.
+JUMP_BACKTRACK_MM = 10.0
+
+
+def end_error(position: np.ndarray, rotation: np.ndarray, reach: CapturedReach
+              ) -> tuple[float, float]:
+    """(position [mm], orientation [deg]) error of a simulated hand at offset.
+
+    Args:
+        position: The simulated TCP path [m], (k, 3); its last point counts.
+        rotation: The simulated hand orientations, (k, 3, 3).
+        reach: The capture: its played-back palm and hand frame at offset.
+    """
+    mm = 1e3 * float(np.linalg.norm(np.asarray(position)[-1] - reach.palm[-1]))
+    r = np.asarray(rotation)[-1].T @ reach.palm_rotation[-1]
+    deg = float(np.degrees(np.arccos(np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0))))
+    return mm, deg
+
+
+def backtrack_mm(path: np.ndarray, end: np.ndarray | None = None) -> float:
+    """How far [mm] a path comes back along its start-to-end direction.
+
+    The progress ``s_k = (p_k − p_0)·u``, ``u`` the unit vector from the
+    start to ``end`` (default the path's last point); the backtrack is the
+    largest drop of ``s`` below its running maximum: 0 for a path that never
+    moves back, the overshoot for one that jumps past and returns.
+
+    Args:
+        path: Positions (k, 3) [m].
+        end: The reference end point (3,) [m].
+    """
+    p = np.asarray(path, float)
+    d = (p[-1] if end is None else np.asarray(end, float)) - p[0]
+    n = float(np.linalg.norm(d))
+    if n == 0.0 or len(p) < 2:
+        return 0.0
+    s = (p - p[0]) @ (d / n)
+    return 1e3 * float(np.max(np.maximum.accumulate(s) - s))
+
+
+def jump_guard(position: np.ndarray, reach: CapturedReach) -> dict[str, float | bool]:
+    """The jump guard of a simulated hand path (see the module docstring).
+
+    Returns:
+        ``max_step_mm`` (largest per-step move), ``step_speed_ratio`` (that
+        move as a speed over the captured fingertip's peak speed),
+        ``backtrack_mm`` (toward the played-back end) and ``jump`` (either
+        over its bound).
+    """
+    p = np.asarray(position, float)
+    step = float(np.max(np.linalg.norm(np.diff(p, axis=0), axis=1))) if len(p) > 1 else 0.0
+    ratio = step * reach.rate / max(reach.fingertip_peak_speed, 1e-12)
+    back = backtrack_mm(p, reach.palm[-1])
+    return {"max_step_mm": 1e3 * step, "step_speed_ratio": ratio, "backtrack_mm": back,
+            "jump": bool(ratio > JUMP_SPEED_RATIO or back > JUMP_BACKTRACK_MM)}
+
+
+def _relative(sim: float | None, cap: float) -> float | None:
+    if sim is None or not np.isfinite(sim) or cap <= 0.0:
+        return None
+    return abs(sim - cap) / cap
 
 
 def finite(x: float) -> float | None:
@@ -44,19 +129,56 @@ def simulated_metrics(robot: hqp.Robot, reach: CapturedReach, sim: Simulated,
     path = in_frame(sim.position, thorax)
     rms, mx = path_distance(path, in_frame(reach.palm, thorax))
     tip_rms, tip_max = path_distance(path, in_frame(reach.fingertip, thorax))
-    return {"li": finite(100.0 * dev.li), "di": finite(100.0 * dev.di),
+    e_mm, e_deg = end_error(sim.position, sim.rotation, reach)
+    guard = jump_guard(sim.position, reach)
+    reached = bool(e_mm <= REACHED_MM and e_deg <= REACHED_DEG)
+    li, di = finite(100.0 * dev.li), finite(100.0 * dev.di)
+    return {"li": li, "di": di,
             "dr_max_deg": finite(np.degrees(dev.dr_max)), "path_rms_mm": finite(rms),
             "path_max_mm": finite(mx),
-            # beyond human.json's schema (human.md only): against the person's own fingertip
             "fingertip_rms_mm": finite(tip_rms), "fingertip_max_mm": finite(tip_max),
             "end_joint_rms_deg": finite(joint_rms_deg(sim.q[-1], reach.q[-1],
-                                                      arm_joints(robot, reach.spec.hand)))}
+                                                      arm_joints(robot, reach.spec.hand))),
+            "li_rel_error": _relative(li, 100.0 * reach.li),
+            "di_rel_error": _relative(di, 100.0 * reach.di),
+            "end_error_mm": finite(e_mm), "end_error_deg": finite(e_deg), "reached": reached,
+            "max_step_mm": finite(guard["max_step_mm"]),
+            "step_speed_ratio": finite(guard["step_speed_ratio"]),
+            "backtrack_mm": finite(guard["backtrack_mm"]), "jump": guard["jump"],
+            "valid": bool(reached and not guard["jump"])}
 
 
 def outside_limits(robot: hqp.Robot, q: np.ndarray, tol: float = 1e-9) -> list[str]:
     """Names of the joints of ``q`` (nq,) [rad] outside the robot's limits."""
     bad = (q < robot.lower - tol) | (q > robot.upper + tol)
     return [robot.joint_names[i] for i in np.flatnonzero(bad)]
+
+
+def start_report(robot: hqp.Robot, reach: CapturedReach) -> dict[str, Any]:
+    """The start's consistency: where the played-back head looks, joints at limits.
+
+    Returns:
+        ``aim_onset_deg``, ``aim_offset_deg`` (:func:`aim_residual_deg` at
+        onset and offset), ``gaze_start_mm`` (look point at onset to the
+        target), ``at_limits`` (joint -> "lower"/"upper" at onset) and
+        ``outside_limits`` (joint names).
+    """
+    return {"aim_onset_deg": finite(aim_residual_deg(robot, reach.q[0], reach.target)),
+            "aim_offset_deg": finite(aim_residual_deg(robot, reach.q[-1], reach.target)),
+            "gaze_start_mm": finite(1e3 * np.linalg.norm(reach.gaze_start - reach.target)),
+            "at_limits": joints_at_limits(robot, reach.q[0]),
+            "outside_limits": outside_limits(robot, reach.q[0])}
+
+
+def _why(exc: hqp.HqpError, name: str, start: dict[str, Any]) -> str:
+    """The error of a model, with what its start holds when its solver found no solution."""
+    msg = f"{type(exc).__name__}: {exc}"
+    if isinstance(exc, hqp.NoSolutionFound):
+        model = get_model(name)
+        limits = ", ".join(f"{j} at its {side} limit" for j, side in start["at_limits"].items())
+        msg += (f" [start posture: {limits or 'no joint at a limit'}; gaze aim residual "
+                f"{start['aim_onset_deg']:.1f} deg; the model: {model.description}]")
+    return msg
 
 
 def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
@@ -78,16 +200,19 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
     head = {"subject": spec.subject, "trial": spec.trial, "hand": spec.hand, "task": spec.task}
     try:
         reach = capture_reach(spec, Path(data))
+        robot = subject_robot(str(data), spec.subject)
     except hqp.HqpError as exc:
-        return {**head, "error": f"capture failed: {exc}"}
-    robot = subject_robot(str(data), spec.subject)
+        return {**head, "error": f"capture failed: {type(exc).__name__}: {exc}"}
     thorax = robot.frame_pose(reach.q[0], "thorax").rotation
     fidelity = path_distance(in_frame(reach.palm, thorax), in_frame(reach.fingertip, thorax))
-    captured = {**reach.captured(),  # the play-back's own fidelity: human.md only
-                "playback_rms_mm": finite(fidelity[0]), "playback_max_mm": finite(fidelity[1])}
+    captured = {**reach.captured(),  # the play-back's own fidelity
+                "playback_rms_mm": finite(fidelity[0]), "playback_max_mm": finite(fidelity[1]),
+                "fingertip_peak_speed": finite(reach.fingertip_peak_speed),
+                "fingertip_backtrack_mm": finite(backtrack_mm(reach.fingertip))}
+    start = start_report(robot, reach)
     out: dict[str, Any] = {**head, "onset": reach.onset_frame, "offset": reach.offset_frame,
-                           "captured": captured, "simulated": {}, "errors": {},
-                           "paths": {}, "outside_limits": outside_limits(robot, reach.q[0])}
+                           "captured": captured, "start": start, "simulated": {},
+                           "errors": {}, "paths": {}}
     if paths:
         out["paths"]["fingertip"] = _path(reach.fingertip, np.eye(3))
         out["paths"]["played-back"] = _path(reach.palm, thorax)
@@ -95,7 +220,7 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
         try:
             sim = get_model(name).simulate(robot, reach, **params)
         except hqp.HqpError as exc:
-            out["errors"][label] = f"{type(exc).__name__}: {exc}"
+            out["errors"][label] = _why(exc, name, start)
             continue
         out["simulated"][label] = simulated_metrics(robot, reach, sim, thorax)
         if paths:

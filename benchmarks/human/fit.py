@@ -1,10 +1,16 @@
-"""Cross-validated fit of a model's free parameters.
+"""The score of a model, and the cross-validated fit of its free parameters.
 
-The objective is the median, over the training subjects' trials, of the
-hand-path RMS distance [mm] between the simulated and the played-back palm
-paths (:func:`hqp_benchmarks.human.compare.path_distance`). The fit is a
-grid search over :attr:`Model.grid`; each fold trains on one group of
-subjects and reports the same objective on the others.
+The score (lower is better; 1 meets every goal on average) is the mean, over
+the four measures of :data:`GOALS`, of the median over the valid reaches
+(reached and jump-free, :mod:`.evaluate`) divided by the goal: |ΔLI| and
+|ΔDI| relative to the captured value (a straight line scores 1.0 on LI),
+the end-posture RMS [deg] and the path RMS against the person's fingertip
+[mm]. A model valid on fewer than :data:`MIN_VALID` of the reaches gets no
+score (None): the measures of a few lucky reaches do not rank it.
+
+The fit is a grid search over :attr:`Model.grid` on one group of subjects;
+each fold trains on one group and tests on the others, and every reach gets
+the parameters fitted without it (:func:`cross_validated_labels`).
 """
 
 from __future__ import annotations
@@ -18,7 +24,11 @@ import hqp
 
 from .models import Model, grid_points
 
-OBJECTIVE = "path_rms_mm"
+#: The measures of the score and their goals.
+GOALS = {"li_rel_error": 0.25, "di_rel_error": 0.25, "end_joint_rms_deg": 10.0,
+         "fingertip_rms_mm": 20.0}
+#: Least share of the reaches a model must reach, jump-free, to be scored.
+MIN_VALID = 0.5
 
 
 def variant_label(model: str, params: dict[str, float]) -> str:
@@ -31,11 +41,35 @@ def fit_variants(models: list[Model]) -> list[tuple[str, str, dict[str, float]]]
     return [(variant_label(m.name, p), m.name, p) for m in models for p in grid_points(m)]
 
 
-def _score(trials: list[dict[str, Any]], subjects: list[str], label: str) -> float | None:
-    values = [t["simulated"][label][OBJECTIVE] for t in trials
-              if t["subject"] in subjects and label in t.get("simulated", {})
-              and t["simulated"][label][OBJECTIVE] is not None]
-    return float(np.median(values)) if values else None
+def entries(trials: list[dict[str, Any]], labels: dict[tuple[str, str], str] | str
+            ) -> list[tuple[dict[str, Any], dict[str, Any] | None]]:
+    """(trial, simulated entry or None) of every trial, for one variant per trial.
+
+    Args:
+        trials: :func:`evaluate_trial` results (those with an ``"error"`` left out).
+        labels: A variant label, or (subject, trial) -> label.
+    """
+    out = []
+    for t in trials:
+        if "error" in t:
+            continue
+        label = labels if isinstance(labels, str) else labels.get((t["subject"], t["trial"]))
+        out.append((t, t["simulated"].get(label) if label is not None else None))
+    return out
+
+
+def score(pairs: list[tuple[dict[str, Any], dict[str, Any] | None]]) -> float | None:
+    """The score of (trial, entry) pairs (module docstring), or None."""
+    valid = [e for _, e in pairs if e is not None and e.get("valid")]
+    if not pairs or len(valid) < MIN_VALID * len(pairs):
+        return None
+    parts = []
+    for key, goal in GOALS.items():
+        v = [e[key] for e in valid if e.get(key) is not None]
+        if not v:
+            return None
+        parts.append(float(np.median(v)) / goal)
+    return float(np.mean(parts))
 
 
 def cross_validate(model: Model, trials: list[dict[str, Any]], folds: list[list[str]]
@@ -48,14 +82,14 @@ def cross_validate(model: Model, trials: list[dict[str, Any]], folds: list[list[
         folds: Training subject groups, e.g. ``[["ADL001"], ["ADL002"]]``.
 
     Returns:
-        One dict per fold: ``train``, ``test`` (subject lists), ``params``
-        (best), ``train_mm``, ``test_mm`` (objective, best params),
-        ``default_test_mm`` (objective on the test subjects, default params),
-        ``grid`` (params and train objective of every point).
+        One dict per fold: ``model``, ``train``, ``test`` (subject lists),
+        ``params`` (best), ``label`` (its variant), ``train_score``,
+        ``test_score`` (:func:`score`, best params), ``default_test_score``
+        (the test subjects, default params), ``grid`` (params and train
+        score of every point that has one).
 
     Raises:
-        hqp.InvalidInputError: The model has nothing to fit or no variant
-            was evaluated.
+        hqp.InvalidInputError: The model has nothing to fit.
     """
     if not model.grid:
         raise hqp.InvalidInputError(f"model {model.name!r} has no free parameter to fit")
@@ -63,16 +97,32 @@ def cross_validate(model: Model, trials: list[dict[str, Any]], folds: list[list[
     out = []
     for train in folds:
         test = [s for s in everyone if s not in train]
+        tr = [t for t in trials if t["subject"] in train]
+        te = [t for t in trials if t["subject"] in test]
         grid = []
         for p in grid_points(model):
-            score = _score(trials, train, variant_label(model.name, p))
-            if score is not None:
-                grid.append({"params": p, "train_mm": score})
-        if not grid:
-            raise hqp.InvalidInputError(f"no variant of {model.name!r} ran on {train}")
-        best = min(grid, key=lambda g: g["train_mm"])
+            s = score(entries(tr, variant_label(model.name, p)))
+            grid.append({"params": p, "train_score": s})
+        scored = [g for g in grid if g["train_score"] is not None]
+        # No point scores (no valid majority): keep the defaults, say so.
+        best = min(scored, key=lambda g: g["train_score"]) if scored else None
+        label = variant_label(model.name, best["params"]) if best else model.name
         out.append({"model": model.name, "train": list(train), "test": test,
-                    "params": best["params"], "train_mm": best["train_mm"],
-                    "test_mm": _score(trials, test, variant_label(model.name, best["params"])),
-                    "default_test_mm": _score(trials, test, model.name), "grid": grid})
+                    "params": best["params"] if best else dict(model.params),
+                    "fitted": best is not None, "label": label,
+                    "train_score": best["train_score"] if best else None,
+                    "test_score": score(entries(te, label)),
+                    "default_test_score": score(entries(te, model.name)), "grid": grid})
     return out
+
+
+def cross_validated_labels(model: str, folds: list[dict[str, Any]],
+                           trials: list[dict[str, Any]]) -> dict[tuple[str, str], str]:
+    """(subject, trial) -> the variant each reach is scored with.
+
+    A reach of a subject that some fold tests gets that fold's fitted
+    variant; every other reach (a model with nothing to fit, or a single
+    subject: no fold) gets the defaults (label = the model's name).
+    """
+    by_subject = {s: f["label"] for f in folds if f["model"] == model for s in f["test"]}
+    return {(t["subject"], t["trial"]): by_subject.get(t["subject"], model) for t in trials}

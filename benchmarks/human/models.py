@@ -1,8 +1,11 @@
 """Models of human-likeness: how a captured reach is simulated on the manikin.
 
 Every model gets the played-back posture at onset, the played-back hand pose
-(TCP position, hand orientation) at offset, the reach target (gaze on it) and
-the captured duration (one step per capture sample), and returns the hand
+(TCP position, hand orientation) at offset, the reach target (the gaze
+shifts onto it from where the played-back head looks at onset) and the
+captured duration (one step per capture sample, ``dt`` = the capture's
+period, so the hqp and placo schemes hold the joint speed limits), and
+returns the hand
 path, the hand orientations and the joint trajectory. The registry
 :data:`MODELS` holds, by name:
 
@@ -41,7 +44,7 @@ from hqp.human.trajectories import hold_trajectory
 
 from ..runs import RunSpec, Settings, build_scheme, level_filters, load_settings
 from ..scenario import Tasks
-from .capture import HAND, PALM, CapturedReach
+from .capture import HAND, PALM, CapturedReach, gaze_task
 
 #: The paper's priority orders (as in :data:`hqp_benchmarks.paper.CASES`).
 CASES = {1: ("translation", "gaze", "orientation"), 2: ("gaze", "translation", "orientation"),
@@ -112,7 +115,7 @@ def make_tasks(hand: str, target: np.ndarray, gain: float = 1.0) -> Tasks:
                                   label="translation"),
         orientation=hqp.make_task("orientation", HAND.format(side=hand), gain=gain,
                                   label="orientation"),
-        gaze=hqp.make_task("gaze", "head", target=np.asarray(target, float), label="gaze"),
+        gaze=gaze_task(target, label="gaze"),
     )
 
 
@@ -127,7 +130,7 @@ def _ends(robot: hqp.Robot, r: CapturedReach) -> tuple[Waypoint, Waypoint]:
 def _paper_movement(robot: hqp.Robot, r: CapturedReach, tasks: Tasks) -> Movement:
     start, end = _ends(robot, r)
     return reach(start, end, translation=tasks.translation, orientation=tasks.orientation,
-                 gaze=tasks.gaze, gaze_from=r.target, steps=r.steps, name="reach")
+                 gaze=tasks.gaze, gaze_from=r.gaze_start, steps=r.steps, name="reach")
 
 
 def _record(robot: hqp.Robot, scheme, movement: Movement, r: CapturedReach,
@@ -159,7 +162,7 @@ def _scheme_model(scheme: str, case: int | None, settings: str = "capture",
         tasks = make_tasks(r.spec.hand, r.target)
         spec = RunSpec(scheme, case if case is not None else s.placo_case
                        if scheme == "placo" else None)
-        sch = build_scheme(spec, robot, tasks, s, r.q[0])
+        sch = build_scheme(spec, robot, tasks, s, r.q[0], dt=r.dt)
         return _record(robot, sch, _paper_movement(robot, r, tasks), r, tasks)
 
     return run

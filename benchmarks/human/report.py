@@ -1,16 +1,32 @@
-"""Outputs: ``human.json`` (the issue's schema), ``human.md`` and figures.
+"""Outputs: ``human.json``, ``human.md`` and the figures.
 
 ``human.json``::
 
     {"subjects": [...], "models": [...],
+     "skipped": [{"subject", "trial", "reason", "covered"}],
      "trials": [{"subject", "trial", "hand", "task", "onset", "offset",
-                 "captured": {"li", "di", "dr_max_deg", "duration_s"},
+                 "captured": {"li", "di", "dr_max_deg", "duration_s",
+                              "fingertip_peak_speed", "fingertip_backtrack_mm",
+                              "playback_rms_mm"},
+                 "start": {"aim_onset_deg", "aim_offset_deg", "gaze_start_mm",
+                           "at_limits", "outside_limits"},
                  "simulated": {"<model>": {"li", "di", "dr_max_deg", "path_rms_mm",
-                                           "path_max_mm", "end_joint_rms_deg"}}}]}
+                                           "path_max_mm", "fingertip_rms_mm",
+                                           "end_joint_rms_deg", "li_rel_error",
+                                           "di_rel_error", "end_error_mm",
+                                           "end_error_deg", "reached", "max_step_mm",
+                                           "step_speed_ratio", "backtrack_mm", "jump",
+                                           "valid"}}}]}
 
 LI and DI in percent; onset/offset are frame numbers of the CSV; a value
-that could not be computed is null. The fit (cross-validation) goes to
-``human_fit.json``.
+that could not be computed is null; the guards are defined in
+:mod:`.evaluate`. The fit (cross-validation) goes to ``human_fit.json``.
+
+``human.md`` answers the question per task and hand: each model's reached
+and jump-free counts, and over its valid reaches LI, DI, dr_max, |ΔLI| and
+|ΔDI| relative to the captured values, the path RMS against the fingertip
+and the end-posture RMS, each a median with a bootstrap 95 % confidence
+interval; then the ranking by the cross-validated score (:mod:`.fit`).
 """
 
 from __future__ import annotations
@@ -21,18 +37,27 @@ from typing import Any
 
 import numpy as np
 
-from .fit import OBJECTIVE
+from .evaluate import JUMP_BACKTRACK_MM, JUMP_SPEED_RATIO, REACHED_DEG, REACHED_MM
+from .fit import GOALS, MIN_VALID, cross_validated_labels, entries, score
 from .models import MODELS
 
-CAPTURED_KEYS = ("li", "di", "dr_max_deg", "duration_s")
-SIMULATED_KEYS = ("li", "di", "dr_max_deg", "path_rms_mm", "path_max_mm", "end_joint_rms_deg")
-TRIAL_KEYS = ("subject", "trial", "hand", "task", "onset", "offset", "captured", "simulated")
-#: Models drawn in the per-trial path figures (beside the capture).
-PATH_MODELS = ("stack-2", "paper", "hqp", "joint-mj", "comfort")
+CAPTURED_KEYS = ("li", "di", "dr_max_deg", "duration_s", "fingertip_peak_speed",
+                 "fingertip_backtrack_mm", "playback_rms_mm")
+START_KEYS = ("aim_onset_deg", "aim_offset_deg", "gaze_start_mm", "at_limits", "outside_limits")
+SIMULATED_KEYS = ("li", "di", "dr_max_deg", "path_rms_mm", "path_max_mm", "fingertip_rms_mm",
+                  "end_joint_rms_deg", "li_rel_error", "di_rel_error", "end_error_mm",
+                  "end_error_deg", "reached", "max_step_mm", "step_speed_ratio",
+                  "backtrack_mm", "jump", "valid")
+TRIAL_KEYS = ("subject", "trial", "hand", "task", "onset", "offset", "captured", "start",
+              "simulated")
+#: Bootstrap resamples of the confidence intervals, and their seed.
+BOOTSTRAP, SEED = 2000, 0
+#: The groups of the per-task, per-hand tables.
+GROUPS = (("forward", "left"), ("forward", "right"), ("across", "left"), ("across", "right"))
 
 
 def human_json(result: dict[str, Any]) -> dict[str, Any]:
-    """The human.json document: the issue's schema exactly, nothing else."""
+    """The human.json document (module docstring)."""
     models = list(result["models"])
     trials = []
     for t in result["trials"]:
@@ -42,225 +67,260 @@ def human_json(result: dict[str, Any]) -> dict[str, Any]:
             "subject": t["subject"], "trial": t["trial"], "hand": t["hand"], "task": t["task"],
             "onset": int(t["onset"]), "offset": int(t["offset"]),
             "captured": {k: t["captured"][k] for k in CAPTURED_KEYS},
+            "start": {k: t["start"][k] for k in START_KEYS},
             "simulated": {m: {k: t["simulated"][m][k] for k in SIMULATED_KEYS}
                           for m in models if m in t["simulated"]}})
-    return {"subjects": list(result["subjects"]), "models": models, "trials": trials}
+    return {"subjects": list(result["subjects"]), "models": models,
+            "skipped": list(result.get("skipped", [])), "trials": trials}
 
 
-def _values(trials: list[dict], model: str | None, key: str) -> np.ndarray:
-    out = []
-    for t in trials:
-        entry = t["captured"] if model is None else t["simulated"].get(model)
-        if entry is not None and entry.get(key) is not None:
-            out.append(entry[key])
-    return np.asarray(out, float)
+# ------------------------------------------------------------------ statistics
+def bootstrap_median(x, n: int = BOOTSTRAP, seed: int = SEED) -> tuple[float, float, float]:
+    """(median, 2.5 %, 97.5 %) of the median of ``x`` by a percentile bootstrap.
+
+    Args:
+        x: Values (k,); k >= 1.
+        n: Resamples.
+        seed: Seed of the resampling (the same numbers every run).
+    """
+    x = np.asarray(x, float)
+    rng = np.random.default_rng(seed)
+    med = np.median(x[rng.integers(0, x.size, size=(n, x.size))], axis=1)
+    lo, hi = np.percentile(med, [2.5, 97.5])
+    return float(np.median(x)), float(lo), float(hi)
 
 
-def _mi(x: np.ndarray, digits: int = 1) -> str:
-    """``median [q1, q3]``."""
+def _ci(x, digits: int = 1, scale: float = 1.0) -> str:
+    """``median [lo, hi]`` (bootstrap 95 %), or – when empty."""
+    x = np.asarray([v for v in x if v is not None], float) * scale
     if x.size == 0:
         return "–"
-    q1, m, q3 = np.percentile(x, [25, 50, 75])
-    return f"{m:.{digits}f} [{q1:.{digits}f}, {q3:.{digits}f}]"
+    m, lo, hi = bootstrap_median(x)
+    return f"{m:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
-def _corr(a: np.ndarray, b: np.ndarray) -> str:
-    if a.size < 3 or a.size != b.size or np.std(a) == 0 or np.std(b) == 0:
-        return "–"
-    return f"{np.corrcoef(a, b)[0, 1]:+.2f}"
+def _num(x: float | None, digits: int = 1) -> str:
+    return "–" if x is None else f"{x:.{digits}f}"
 
 
-def summary(doc: dict[str, Any]) -> dict[str, dict[str, float]]:
-    """Per model: medians of the metrics and of |sim − captured| for LI and DI."""
-    trials = doc["trials"]
+def _captured(pairs, key):
+    return [t["captured"][key] for t, _ in pairs]
+
+
+def _sim(pairs, key, valid_only: bool = True):
+    return [e[key] for _, e in pairs if e is not None and (e["valid"] or not valid_only)
+            and e.get(key) is not None]
+
+
+def _counts(pairs) -> str:
+    n = len(pairs)
+    ran = [e for _, e in pairs if e is not None]
+    reached = sum(e["reached"] for e in ran)
+    free = sum(not e["jump"] for e in ran)
+    valid = sum(e["valid"] for e in ran)
+    return f"{reached}/{n} | {free}/{n} | {valid}/{n}"
+
+
+# ------------------------------------------------------------------ markdown
+def _table(pairs_by_model: dict[str, list], caption: str) -> list[str]:
+    some = next(iter(pairs_by_model.values()), [])
+    lines = [caption, "",
+             "| model | reached | jump-free | valid | LI [%] | DI [%] | dr_max [deg] | "
+             "\\|ΔLI\\|/LI | \\|ΔDI\\|/DI | path RMS to fingertip [mm] | end posture RMS [deg] "
+             "|", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines.append(f"| **captured** ({len(some)}) | | | | {_ci(_captured(some, 'li'))} | "
+                 f"{_ci(_captured(some, 'di'))} | {_ci(_captured(some, 'dr_max_deg'))} | | | "
+                 f"{_ci(_captured(some, 'playback_rms_mm'))} (played-back palm) | |")
+    for m, pairs in pairs_by_model.items():
+        lines.append(
+            f"| {m} | {_counts(pairs)} | {_ci(_sim(pairs, 'li'))} | {_ci(_sim(pairs, 'di'))} | "
+            f"{_ci(_sim(pairs, 'dr_max_deg'))} | {_ci(_sim(pairs, 'li_rel_error'), 2)} | "
+            f"{_ci(_sim(pairs, 'di_rel_error'), 2)} | {_ci(_sim(pairs, 'fingertip_rms_mm'))} | "
+            f"{_ci(_sim(pairs, 'end_joint_rms_deg'))} |")
+    return lines
+
+
+def _cv_pairs(result: dict[str, Any]) -> tuple[dict[str, list], bool]:
+    """Per model, (trial, entry) with each reach's cross-validated variant; and whether CV ran."""
+    trials = result["trials"]
+    folds = result.get("fit", [])
+    cv = bool(folds)
     out = {}
-    for m in doc["models"]:
-        row = {k: float(np.median(v)) for k in SIMULATED_KEYS
-               if (v := _values(trials, m, k)).size}
-        for k in ("li", "di"):
-            d = [abs(t["simulated"][m][k] - t["captured"][k]) for t in trials
-                 if m in t["simulated"] and t["simulated"][m][k] is not None]
-            if d:
-                row[f"{k}_error"] = float(np.median(d))
-        row["n"] = float(sum(m in t["simulated"] for t in trials))
-        out[m] = row
-    return out
+    for m in result["models"]:
+        labels = cross_validated_labels(m, folds, trials)
+        out[m] = entries(trials, labels)
+    return out, cv
+
+
+def _ranking(pairs_by_model: dict[str, list], cv: bool, n_subjects: int) -> list[str]:
+    how = ("cross-validated: each reach simulated with the parameters fitted on the other "
+           "participant (models without free parameters: their defaults)") if cv else (
+        "in-sample, default parameters (no cross-validation: run with --fit on two or more "
+        f"participants; this run has {n_subjects})")
+    lines = [f"Score = mean over the four measures of (median over the valid reaches) / goal "
+             f"({', '.join(f'{k} ≤ {v:g}' for k, v in GOALS.items())}); 1.0 meets every goal "
+             f"on average, a straight line scores 1.0 on |ΔLI|/LI alone. A model valid on "
+             f"fewer than {MIN_VALID:.0%} of the reaches is not ranked. Reaches {how}.", "",
+             "| rank | model | valid | score | \\|ΔLI\\|/LI | \\|ΔDI\\|/DI | end posture RMS "
+             "[deg] | path RMS to fingertip [mm] |", "|---|---|---|---|---|---|---|---|"]
+    scored = {m: score(p) for m, p in pairs_by_model.items()}
+    order = sorted(pairs_by_model, key=lambda m: (scored[m] is None, scored[m] or 0.0))
+    for i, m in enumerate(order):
+        p = pairs_by_model[m]
+        valid = sum(1 for _, e in p if e is not None and e["valid"])
+        rank = str(i + 1) if scored[m] is not None else "–"
+        lines.append(f"| {rank} | {m} | {valid}/{len(p)} | {_num(scored[m], 2)} | "
+                     f"{_ci(_sim(p, 'li_rel_error'), 2)} | {_ci(_sim(p, 'di_rel_error'), 2)} | "
+                     f"{_ci(_sim(p, 'end_joint_rms_deg'))} | "
+                     f"{_ci(_sim(p, 'fingertip_rms_mm'))} |")
+    best = next((m for m in order if scored[m] is not None), None)
+    lines.append("")
+    if best is None:
+        lines.append("No model is valid on enough reaches to be ranked.")
+        return lines
+    p = pairs_by_model[best]
+    lines.append(f"**Best: {best}** (score {scored[best]:.2f}). Against the goals, medians over "
+                 f"its {sum(1 for _, e in p if e is not None and e['valid'])} valid reaches:")
+    for key, goal, what in (("li_rel_error", GOALS["li_rel_error"], "|ΔLI| / captured LI"),
+                            ("di_rel_error", GOALS["di_rel_error"], "|ΔDI| / captured DI"),
+                            ("end_joint_rms_deg", GOALS["end_joint_rms_deg"],
+                             "end-posture RMS [deg]"),
+                            ("fingertip_rms_mm", GOALS["fingertip_rms_mm"],
+                             "path RMS to the fingertip [mm]")):
+        v = _sim(p, key)
+        m_ = float(np.median(v)) if v else None
+        met = "–" if m_ is None else ("met" if m_ <= goal else "not met")
+        lines.append(f"- {what}: {_ci(v, 2)} (goal ≤ {goal:g}: {met})")
+    return lines
+
+
+def _start_section(trials: list[dict[str, Any]]) -> list[str]:
+    aim0 = [t["start"]["aim_onset_deg"] for t in trials]
+    aim1 = [t["start"]["aim_offset_deg"] for t in trials]
+    gz = [t["start"]["gaze_start_mm"] for t in trials]
+    at: dict[str, int] = {}
+    for t in trials:
+        for j, side in t["start"]["at_limits"].items():
+            at[f"{j} ({side})"] = at.get(f"{j} ({side})", 0) + 1
+    outside = sum(bool(t["start"]["outside_limits"]) for t in trials)
+    n = len(trials)
+    lines = ["Every simulation starts from the played-back posture at onset; the gaze starts "
+             "where the played-back head looks (its sight line's point nearest the target) and "
+             "shifts onto the target, the hand and its orientation start where the played-back "
+             "hand is. Played-back head aim (angle of the sight axis to the target, deg): "
+             f"onset {_ci(aim0, 2)}, max {max(aim0):.2f}; offset {_ci(aim1, 2)}, max "
+             f"{max(aim1):.2f}; gaze start to target {_ci(gz, 1)} mm.",
+             "", f"Start postures outside the manikin's limits: {outside} of {n}. Joints *at* a "
+             "limit at onset (within 1e-6 rad), reaches:"]
+    lines += [f"- {j}: {k}/{n}" for j, k in sorted(at.items(), key=lambda x: -x[1])] or ["- none"]
+    return lines
+
+
+def _guard_section(result: dict[str, Any]) -> list[str]:
+    trials = result["trials"]
+    lines = [f"**Reached**: simulated hand at offset within {REACHED_MM:g} mm and "
+             f"{REACHED_DEG:g}° of the played-back hand. **Jump-free**: largest per-step hand "
+             f"move, as a speed, ≤ {JUMP_SPEED_RATIO:g} × the captured fingertip's peak speed "
+             f"(median {_ci([t['captured']['fingertip_peak_speed'] for t in trials], 2)} m/s), "
+             f"and backtrack along the start→end direction ≤ {JUMP_BACKTRACK_MM:g} mm (the "
+             "captured fingertip's: "
+             f"{_ci([t['captured']['fingertip_backtrack_mm'] for t in trials])} mm). **Valid** = "
+             "both. Default parameters, every reach (medians [bootstrap 95 % CI]).", "",
+             "| model | reached | jump-free | valid | end error [mm] | end error [deg] | "
+             "largest step [mm] | step speed / fingertip peak | backtrack [mm] |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for m in result["models"]:
+        p = entries(trials, m)
+        lines.append(f"| {m} | {_counts(p)} | {_ci(_sim(p, 'end_error_mm', False))} | "
+                     f"{_ci(_sim(p, 'end_error_deg', False))} | "
+                     f"{_ci(_sim(p, 'max_step_mm', False))} | "
+                     f"{_ci(_sim(p, 'step_speed_ratio', False), 2)} | "
+                     f"{_ci(_sim(p, 'backtrack_mm', False))} |")
+    return lines
 
 
 def markdown(doc: dict[str, Any], result: dict[str, Any], figures: list[str], command: str,
              data: str) -> str:
     """The human.md text."""
-    trials, models = doc["trials"], doc["models"]
-    full = [t for t in result["trials"] if "error" not in t]  # with the keys beyond the schema
-    s = summary(doc)
-    cap = {k: _values(trials, None, k) for k in CAPTURED_KEYS}
+    trials, models = result["trials"], doc["models"]
+    skipped = result.get("skipped", [])
+    counted = [s for s in skipped if s["covered"]]
     lines = [
         "# How human is the simulation? Captured reaches against simulated ones", "",
         f"Generated by `{command.strip()}` on `{data}` in {result['elapsed_s']:.0f} s "
-        f"({len(trials)} reaches of {', '.join(doc['subjects'])}).", "",
+        f"({len(trials)} reaches of {', '.join(doc['subjects'])}; {len(counted)} skipped, "
+        f"{len(skipped) - len(counted)} of other activities listed).", "",
         "Each forward and across reach, either hand, from onset to offset at 3 % of the peak "
         "fingertip speed (fingertip low-passed at 10 Hz). **Captured**: fingertip marker LI, "
-        "hand-cluster DI and dr_max, duration. **Simulated**: the same reach on the manikin "
-        "scaled to the subject (ADLinfo.xlsx), from the played-back posture at onset to the "
-        "played-back hand pose at offset (TCP position and hand orientation), gaze on the "
-        "target, in the captured duration (one step per 10 ms sample), no settle phase. "
-        "**Path distance**: simulated vs played-back palm path (the capture on the same body, "
-        "so both share their end points), in the manikin's thorax frame at onset, relative to "
-        "the start, resampled at 100 points of equal arc length (RMS and max, mm); "
-        "**fingertip RMS**: the same against the person's own fingertip path (body mismatch "
-        "included), and the *played-back palm* row: the play-back's own fidelity, played-back "
-        "palm against fingertip (DESIGN §9 compares both ways). **End "
-        "posture**: RMS over the 7 joints of the reaching arm of simulated − played-back at "
-        "offset. LI, DI in percent; median [IQR] over the reaches.", "",
+        "hand-cluster DI and dr_max. **Simulated**: the same reach on the manikin scaled to "
+        "the subject (ADLinfo.xlsx), from the played-back posture at onset to the played-back "
+        "hand pose at offset, in the captured duration with the capture's time step (10 ms: "
+        "the `hqp` and `placo` schemes hold the manikin's joint speed limits), no settle "
+        "phase. **Path RMS to fingertip**: the simulated palm path against the person's "
+        "fingertip path, in the manikin's thorax frame at onset, each relative to its start, "
+        "resampled at 100 points of equal arc length; the *captured* row gives the same "
+        "distance for the played-back palm (the body mismatch every model inherits). **End "
+        "posture**: RMS over the 7 joints of the reaching arm, simulated − played-back at "
+        "offset. |ΔLI|/LI, |ΔDI|/DI: per reach, relative to the captured value. LI, DI in "
+        "percent; median [bootstrap 95 % CI] (2000 resamples, seed 0).", "",
         "## Models", "", "| model | description |", "|---|---|"]
     lines += [f"| {m} | {MODELS[m].description} |" for m in models]
-    lines += ["", "## Captured", "", "| | LI [%] | DI [%] | dr_max [deg] | duration [s] |",
-              "|---|---|---|---|---|"]
-    for task in ("forward", "across", None):
-        sub = [t for t in trials if task is None or t["task"] == task]
-        lines.append(f"| {task or 'all'} ({len(sub)}) | " + " | ".join(
-            _mi(_values(sub, None, k), 2 if k == "duration_s" else 1) for k in CAPTURED_KEYS)
-            + " |")
-    lines += ["", "## Simulated against captured (all reaches)", "",
-              "| model | LI [%] | DI [%] | dr_max [deg] | \\|ΔLI\\| [%] | \\|ΔDI\\| [%] | "
-              "r(LI sim, cap) | r(DI sim, cap) | path RMS [mm] | path max [mm] | "
-              "fingertip RMS [mm] | end joints RMS [deg] |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    lines.append(f"| **captured** | {_mi(cap['li'])} | {_mi(cap['di'])} | "
-                 f"{_mi(cap['dr_max_deg'])} | | | | | | | | |")
-    lines.append(f"| *played-back palm* | | | | | | | | "
-                 f"{_mi(_values(full, None, 'playback_rms_mm'))} | "
-                 f"{_mi(_values(full, None, 'playback_max_mm'))} | | |")
-    for m in models:
-        sub = [t for t in trials if m in t["simulated"]]
-        d = {k: _values(sub, m, k) for k in SIMULATED_KEYS}
-        err = {k: np.array([abs(t["simulated"][m][k] - t["captured"][k]) for t in sub
-                            if t["simulated"][m][k] is not None]) for k in ("li", "di")}
-        lines.append(
-            f"| {m} | {_mi(d['li'])} | {_mi(d['di'])} | {_mi(d['dr_max_deg'])} | "
-            f"{_mi(err['li'])} | {_mi(err['di'])} | "
-            f"{_corr(_values(sub, m, 'li'), _values(sub, None, 'li'))} | "
-            f"{_corr(_values(sub, m, 'di'), _values(sub, None, 'di'))} | "
-            f"{_mi(d['path_rms_mm'])} | {_mi(d['path_max_mm'])} | "
-            f"{_mi(_values([t for t in full if m in t['simulated']], m, 'fingertip_rms_mm'))}"
-            " | "
-            f"{_mi(d['end_joint_rms_deg'])} |")
-    lines += ["", "## Which model is closest to people", ""] + _verdict(s, cap, models)
+    lines += ["", "## The start", ""] + _start_section(trials)
+    lines += ["", "## Only real reaches count: reached and jump guard", ""]
+    lines += _guard_section(result)
+    pairs, cv = _cv_pairs(result)
+    lines += ["", "## Ranking", ""] + _ranking(pairs, cv, len(doc["subjects"]))
+    lines += ["", "## Per task and hand", "",
+              "Over each model's valid reaches (reached, jump-free); "
+              + ("each reach with its cross-validated variant." if cv else
+                 "default parameters.")]
+    for task, hand in GROUPS:
+        sub = {m: [(t, e) for t, e in p if t["task"] == task and t["hand"] == hand]
+               for m, p in pairs.items()}
+        if any(sub.values()):
+            lines += [""] + _table(sub, f"### {task}, {hand} hand")
+    lines += [""] + _table(pairs, "### all reaches")
     if result.get("fit"):
         lines += ["", "## Fit and cross-validation", "",
-                  f"Objective: median hand-path RMS [mm] ({OBJECTIVE}) over the training "
-                  "subject's reaches; grid search over each model's free parameters; the "
-                  "chosen parameters tested on the other subject.", "",
-                  "| model | train | test | fitted parameters | train [mm] | test [mm] | "
-                  "test with defaults [mm] |", "|---|---|---|---|---|---|---|"]
+                  "Grid search over each model's free parameters minimising the score on the "
+                  "training participant; the chosen parameters tested on the other one "
+                  "(score: lower is better; – : not valid on enough reaches).", "",
+                  "| model | train | test | fitted parameters | train score | test score | "
+                  "test score with defaults |", "|---|---|---|---|---|---|---|"]
         for f in result["fit"]:
             p = ", ".join(f"{k} = {v:g}" for k, v in f["params"].items())
+            if not f["fitted"]:
+                p += " (defaults: no grid point valid on enough reaches)"
             lines.append(f"| {f['model']} | {', '.join(f['train'])} | {', '.join(f['test'])} | "
-                         f"{p} | {f['train_mm']:.1f} | {_num(f['test_mm'])} | "
-                         f"{_num(f['default_test_mm'])} |")
-    failed = [t for t in result["trials"] if "error" in t or t.get("errors")]
+                         f"{p} | {_num(f['train_score'], 2)} | {_num(f['test_score'], 2)} | "
+                         f"{_num(f['default_test_score'], 2)} |")
+    failed = [t for t in trials if t.get("errors")]
     if failed:
-        lines += ["", "## Failures", ""]
-        lines += [f"- {t['subject']}{t['trial']}: {t.get('error') or t['errors']}"
-                  for t in failed]
-    lines += ["", "## Notes", ""] + _notes(result)
-    lines += ["", "## Per reach", "", "LI / DI [%] captured and per model; onset–offset "
-              "frames.", "", "| reach | hand | frames | captured | " + " | ".join(models)
-              + " |", "|---|---|---|---|" + "---|" * len(models)]
+        lines += ["", "## Model failures", ""]
+        lines += [f"- {t['subject']}{t['trial']}, `{m}`: {why}" for t in failed
+                  for m, why in t["errors"].items()]
+    if skipped:
+        lines += ["", "## Skipped trials", ""]
+        lines += [f"- {s['subject']}{s['trial'] or ' (participant)'}: {s['reason']}"
+                  + ("" if s["covered"] else " (not counted)") for s in skipped]
+    lines += ["", "## Per reach", "", "LI / DI [%] captured and per model (default "
+              "parameters); * = not valid (not reached or a jump).", "",
+              "| reach | frames | captured | " + " | ".join(models) + " |",
+              "|---|---|---|" + "---|" * len(models)]
     for t in trials:
         cells = []
         for m in models:
             e = t["simulated"].get(m)
-            cells.append("–" if e is None else f"{_num(e['li'])} / {_num(e['di'])}")
-        lines.append(f"| {t['subject']}{t['trial']} | {t['hand']} | {t['onset']}–{t['offset']} "
+            cells.append("–" if e is None else f"{_num(e['li'])} / {_num(e['di'])}"
+                         + ("" if e["valid"] else " *"))
+        lines.append(f"| {t['subject']}{t['trial']} | {t['onset']}–{t['offset']} "
                      f"| {t['captured']['li']:.1f} / {t['captured']['di']:.1f} | "
                      + " | ".join(cells) + " |")
     lines += ["", "## Figures", ""] + [f"- [{f}]({f})" for f in figures]
     return "\n".join(lines) + "\n"
 
 
-def _num(x: float | None) -> str:
-    return "–" if x is None else f"{x:.1f}"
-
-
-def _verdict(s: dict[str, dict[str, float]], cap: dict[str, np.ndarray],
-             models: list[str]) -> list[str]:
-    ranked = sorted((m for m in models if "path_rms_mm" in s[m]),
-                    key=lambda m: s[m]["path_rms_mm"])
-    n_all = max((s[m]["n"] for m in models), default=0.0)
-
-    def over(m: str) -> str:
-        return "" if s[m]["n"] == n_all else f", over the {s[m]['n']:.0f} reaches it ran"
-
-    out = []
-    if len(ranked) >= 2:
-        a, b = ranked[0], ranked[1]
-        out.append(f"- Hand path: **{a}** is closest (median path RMS "
-                   f"{s[a]['path_rms_mm']:.1f} mm{over(a)}), "
-                   f"{s[b]['path_rms_mm'] - s[a]['path_rms_mm']:.1f} mm ahead of {b} "
-                   f"({s[b]['path_rms_mm']:.1f} mm{over(b)}); the farthest is "
-                   f"{ranked[-1]} ({s[ranked[-1]]['path_rms_mm']:.1f} mm).")
-    for key, name in (("li", "LI"), ("di", "DI")):
-        ok = [m for m in models if f"{key}_error" in s[m]]
-        if ok:
-            best = min(ok, key=lambda m: s[m][f"{key}_error"])
-            out.append(f"- {name}: **{best}** is closest (median |Δ{name}| "
-                       f"{s[best][f'{key}_error']:.1f} points; captured median "
-                       f"{np.median(cap[key]):.1f} %, {best} {s[best][key]:.1f} %).")
-    ok = [m for m in models if "end_joint_rms_deg" in s[m]]
-    if ok:
-        best = min(ok, key=lambda m: s[m]["end_joint_rms_deg"])
-        out.append(f"- End posture: **{best}** ({s[best]['end_joint_rms_deg']:.1f}° arm-joint "
-                   "RMS; joint-mj ends on the played-back posture by construction).")
-    out += ["", "What none of them reproduces:"]
-    half = 0.5 * float(np.median(cap["li"]))
-    if not any(s[m].get("li", 0.0) >= half for m in models if m != "joint-mj"):
-        out.append(f"- No task-space model curves the hand path like people: every one's median "
-                   f"LI is below half the captured {np.median(cap['li']):.1f} % (joint-space "
-                   "minimum jerk aside, which curves it with no task control).")
-    close = [m for m in models if s[m].get("path_rms_mm", np.inf) < 10.0]
-    if not close:
-        out.append("- No model follows the played-back palm path within 10 mm (median RMS).")
-    halfd = 0.5 * float(np.median(cap["di"]))
-    if not any(s[m].get("di", 0.0) >= halfd for m in models):
-        out.append(f"- No model turns the hand off its geodesic like people (captured median DI "
-                   f"{np.median(cap['di']):.1f} %; none reaches half of it).")
-    return out
-
-
-def _notes(result: dict[str, Any]) -> list[str]:
-    trials = [t for t in result["trials"] if "error" not in t]
-    outside = [t for t in trials if t.get("outside_limits")]
-    joints = sorted({j for t in outside for j in t["outside_limits"]})
-    failed = {}
-    for t in trials:
-        for m in t.get("errors", {}):
-            failed.setdefault(m, []).append(f"{t['subject']}{t['trial']}")
-    out = [
-        "- The captured LI is the fingertip marker's; the path distance compares with the "
-        "played-back palm (orientations only are played back, on the manikin's body: its "
-        "palm path has the same ends as the simulations but differs in size and shape from "
-        "the subject's fingertip, see the path figures).",
-        f"- Start postures outside the manikin's joint limits: {len(outside)} of {len(trials)} "
-        f"reaches ({', '.join(joints) or 'none'}). The play-back runs the `hqp` scheme "
-        "(joint limits hard) and aims the head at the target with a gaze level; an "
-        "unbounded (`stack`) play-back bent the neck past its limit at every onset, and "
-        "`placo` refuses to start outside the limits.",
-    ]
-    for m, codes in failed.items():
-        out.append(f"- `{m}` failed on {len(codes)} reaches ({', '.join(codes)}): left out of "
-                   "its statistics (see Failures).")
-    for m in dict.fromkeys(f["model"] for f in result.get("fit", [])):
-        gains = [f["default_test_mm"] - f["test_mm"] for f in result["fit"]
-                 if f["model"] == m and f["test_mm"] is not None
-                 and f["default_test_mm"] is not None]
-        if gains:
-            out.append(f"- Fit of `{m}`: the fitted parameters change the test subject's "
-                       f"median path RMS by {', '.join(f'{-g:+.1f}' for g in gains)} mm "
-                       "against the defaults (negative: better).")
-    return out
-
-
+# ------------------------------------------------------------------ figures
 def _plt():
     import matplotlib
 
@@ -270,54 +330,85 @@ def _plt():
     return plt
 
 
+_STYLES = ("-", "--", "-.", ":")
+
+
 def figure_paths(result: dict[str, Any], subject: str, path: Path) -> None:
-    """Captured vs simulated hand paths (top view, thorax frame) of one subject's reaches."""
+    """Captured and every model's simulated paths, one small multiple per reach.
+
+    Top view (x forward, y left) of the thorax frame at onset, from the start
+    [mm]; each model in its own colour and dash with its end point marked, so
+    that paths on top of one another stay visible.
+    """
     plt = _plt()
-    trials = [t for t in result["trials"] if t["subject"] == subject and "paths" in t]
+    trials = [t for t in result["trials"] if t["subject"] == subject and t.get("paths")]
+    models = list(result["models"])
+    cmap = plt.get_cmap("tab20")
     cols = 5
     rows = max(1, -(-len(trials) // cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.0 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.2 * rows + 0.8), squeeze=False)
     for ax in axes.flat[len(trials):]:
         ax.axis("off")
+    handles = {}
     for ax, t in zip(axes.flat, trials, strict=False):
-        for name, p in t["paths"].items():
-            if name in ("fingertip", "played-back") or name in PATH_MODELS:
-                p = np.asarray(p)
-                style = {"fingertip": "k-", "played-back": "k--"}.get(name, "-")
-                ax.plot(p[:, 0], p[:, 1], style, lw=1.2 if name in ("fingertip",
-                                                                    "played-back") else 0.9,
-                        label=name)
+        for name in ("fingertip", "played-back", *models):
+            if name not in t["paths"]:
+                continue
+            p = np.asarray(t["paths"][name])
+            if name in ("fingertip", "played-back"):
+                kw = {"color": "k", "ls": "-" if name == "fingertip" else "--", "lw": 1.6}
+            else:
+                i = models.index(name)
+                e = t["simulated"].get(name, {})
+                kw = {"color": cmap(i % 20), "ls": _STYLES[i % len(_STYLES)],
+                      "lw": 1.0, "alpha": 1.0 if e.get("valid") else 0.45}
+            (h,) = ax.plot(p[:, 0], p[:, 1], **kw)
+            ax.plot(p[-1, 0], p[-1, 1], "o", color=kw["color"], ms=3, alpha=kw.get("alpha", 1))
+            handles.setdefault(name, h)
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_title(f"{t['subject']}{t['trial']} ({t['hand']}, {t['task']})", fontsize=8)
         ax.tick_params(labelsize=6)
-    axes.flat[0].legend(fontsize=6)
+    fig.legend(list(handles.values()), list(handles), loc="lower center",
+               ncol=min(8, len(handles)), fontsize=7)
     fig.suptitle(f"{subject}: hand paths, top view (x forward, y left) [mm], thorax frame at "
-                 "onset, from the start", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
+                 "onset, from the start; dots: end points; faint: not valid", fontsize=10)
+    fig.tight_layout(rect=(0, 0.06, 1, 0.97))
+    fig.savefig(path, dpi=90)
     plt.close(fig)
 
 
-def figure_li_di(doc: dict[str, Any], path: Path) -> None:
-    """Captured vs simulated LI and DI per model (one point per reach)."""
+def figure_li_di(result: dict[str, Any], path: Path) -> None:
+    """Simulated against captured LI and DI, one panel per model (valid filled, others hollow)."""
     plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5.2))
-    for ax, (key, name) in zip(axes, (("li", "LI"), ("di", "DI")), strict=True):
-        top = 0.0
-        for i, m in enumerate(doc["models"]):
-            pts = [(t["captured"][key], t["simulated"][m][key]) for t in doc["trials"]
-                   if m in t["simulated"] and t["simulated"][m][key] is not None]
-            if pts:
-                x, y = np.asarray(pts).T
-                ax.scatter(x, y, s=12, marker="os^vD<>ph*Xd"[i % 12], label=m)
-                top = max(top, x.max(), y.max())
+    models = list(result["models"])
+    cols = 4
+    rows = max(1, -(-len(models) // cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 3.1 * rows), squeeze=False)
+    top = max([max(t["captured"]["li"], t["captured"]["di"]) for t in result["trials"]]
+              + [1.0])
+    for ax in axes.flat[len(models):]:
+        ax.axis("off")
+    for ax, m in zip(axes.flat, models, strict=False):
+        for key, colour in (("li", "tab:blue"), ("di", "tab:orange")):
+            for valid in (True, False):
+                pts = [(t["captured"][key], e[key]) for t, e in entries(result["trials"], m)
+                       if e is not None and e[key] is not None and e["valid"] == valid]
+                if pts:
+                    x, y = np.asarray(pts).T
+                    ax.scatter(x, y, s=12, edgecolors=colour,
+                               facecolors=colour if valid else "none",
+                               label=f"{key.upper()}{'' if valid else ' (not valid)'}")
+                    top = max(top, float(y.max()))
         ax.plot([0, top], [0, top], "k:", lw=0.8)
-        ax.set_xlabel(f"captured {name} [%]")
-        ax.set_ylabel(f"simulated {name} [%]")
-        ax.set_title(f"{name}: simulated vs captured (dotted: equal)")
-    axes[1].legend(fontsize=7, ncol=2)
+        ax.set_title(m, fontsize=9)
+        ax.tick_params(labelsize=6)
+        ax.set_xlabel("captured [%]", fontsize=7)
+        ax.set_ylabel("simulated [%]", fontsize=7)
+    axes.flat[0].legend(fontsize=6)
+    fig.suptitle("LI (blue) and DI (orange), simulated against captured, per reach "
+                 "(dotted: equal)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=90)
     plt.close(fig)
 
 
@@ -337,12 +428,12 @@ def write_outputs(result: dict[str, Any], out: Path, *, figures: bool = True,
         written.append(out / "human_fit.json")
         written[-1].write_text(json.dumps(result["fit"], indent=1) + "\n", encoding="utf-8")
     names = []
-    if figures:
+    if figures and result["trials"]:
         for subject in doc["subjects"]:
             name = f"paths_{subject}.png"
             figure_paths(result, subject, out / name)
             names.append(name)
-        figure_li_di(doc, out / "li_di.png")
+        figure_li_di(result, out / "li_di.png")
         names.append("li_di.png")
         written += [out / n for n in names]
     md = out / "human.md"
