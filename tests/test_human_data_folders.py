@@ -179,3 +179,18 @@ def test_run_parallel_serial_pool_and_cluster_agree():
         assert run_parallel(_noisy_norm, jobs, scheduler=lc.scheduler_address) == serial
     with pytest.raises(hqp.InvalidInputError, match="tuple"):
         run_parallel(_noisy_norm, [3], workers=1)
+
+
+@needs_vendored
+def test_playback_reads_every_code_and_skips_what_it_cannot_play(tmp_path):
+    from hqp_benchmarks import playback
+
+    # FL1 renamed as a left drinking trial; a file whose code is no UE-ADL code
+    _copy("ADL001", tmp_path, "ADL001", {"DL1": "FL1", "XZ1": "FL1"}, angles=True)
+    out = tmp_path / "out"
+    status = playback.main(["--data", str(tmp_path), "--no-figures", "--detail",
+                            "--out", str(out)])
+    assert status == EXIT_SKIPPED + 1  # XZ1
+    md = (out / "playback.md").read_text()
+    assert "## Skipped" in md and "ADL001XZ1" in md and "UE-ADL code" in md
+    assert "DL1" in md.split("## Skipped")[0]  # played back and reported
