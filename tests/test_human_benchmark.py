@@ -311,6 +311,23 @@ def test_gaze_starts_where_the_played_back_head_looks(synthetic):
     assert capture.aim_residual_deg(robot, q, p) == pytest.approx(0.0, abs=1e-5)
 
 
+@pytest.mark.skipif("placo" not in models.available_models(), reason="placo is not installed")
+def test_an_infeasible_start_says_which_joint_blocks_the_hard_level(synthetic):
+    robot, reach = synthetic
+    # the neck at its flexion limit, the target far below: placo's hard gaze level cannot move
+    q = reach.q.copy()
+    j = robot.joint_index_v("cervical_flexion")
+    q[:, j] = robot.upper[j]
+    target = reach.target + [0.0, 0.0, -0.5]
+    blocked = capture.CapturedReach(**{**reach.__dict__, "q": q, "target": target,
+                                       "look": np.array([capture.look_point(robot, x, target)
+                                                         for x in q])})
+    with pytest.raises(hqp.HqpError) as info:
+        models.get_model("placo").simulate(robot, blocked)
+    why = evaluate.explain_failure(info.value, "placo", evaluate.start_report(robot, blocked))
+    assert "cervical_flexion at its upper limit" in why and "gaze level" in why
+
+
 def test_joints_at_a_limit_are_reported(synthetic):
     robot, reach = synthetic
     q = reach.q[0].copy()

@@ -170,14 +170,17 @@ def start_report(robot: hqp.Robot, reach: CapturedReach) -> dict[str, Any]:
             "outside_limits": outside_limits(robot, reach.q[0])}
 
 
-def _why(exc: hqp.HqpError, name: str, start: dict[str, Any]) -> str:
-    """The error of a model, with what its start holds when its solver found no solution."""
+def explain_failure(exc: hqp.HqpError, name: str, start: dict[str, Any]) -> str:
+    """The error of a model; when its solver found no solution, what its start holds."""
     msg = f"{type(exc).__name__}: {exc}"
-    if isinstance(exc, hqp.NoSolutionFound):
-        model = get_model(name)
+    cause: BaseException | None = exc
+    while cause is not None and not isinstance(cause, hqp.NoSolutionFound):
+        cause = cause.__cause__
+    if cause is not None:
         limits = ", ".join(f"{j} at its {side} limit" for j, side in start["at_limits"].items())
-        msg += (f" [start posture: {limits or 'no joint at a limit'}; gaze aim residual "
-                f"{start['aim_onset_deg']:.1f} deg; the model: {model.description}]")
+        msg += (f" [the start posture has {limits or 'no joint at a limit'}; the played-back "
+                f"head aims {start['aim_onset_deg']:.1f} deg off the target; the model: "
+                f"{get_model(name).description}]")
     return msg
 
 
@@ -220,7 +223,7 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
         try:
             sim = get_model(name).simulate(robot, reach, **params)
         except hqp.HqpError as exc:
-            out["errors"][label] = _why(exc, name, start)
+            out["errors"][label] = explain_failure(exc, name, start)
             continue
         out["simulated"][label] = simulated_metrics(robot, reach, sim, thorax)
         if paths:

@@ -211,7 +211,8 @@ def _registry() -> dict[str, Model]:
                        "capture-fit filters", _scheme_model("hqp", 2))
     out["global"] = Model("global", "global scheme (one filtered pseudoinverse of all tasks), "
                           "capture-fit filter", _scheme_model("global", None))
-    out["placo"] = Model("placo", "placo (outside comparator), case 2",
+    out["placo"] = Model("placo", "placo (outside comparator), case 2: the gaze level and the "
+                         "joint limits hard, translation and orientation soft",
                          _scheme_model("placo", None), requires="placo")
     out["paper"] = Model("paper", "the paper's model: stack case 2, straight line + geodesic on "
                          "minimum jerk, paper-fit filters (ε_T, ε_O free; λ_T 0.6, λ_O 1.0)",
