@@ -16,7 +16,7 @@ Modules, one job each:
 * :mod:`.evaluate`: one trial through a list of model variants (a job).
 * :mod:`.fit`: cross-validated fit of a model's free parameters.
 * :mod:`.report`: ``human.md``, ``human.json`` and the figures.
-* :mod:`.cli`: the command line and the executor.
+* :mod:`.cli`: the command line and the sweep (:func:`hqp_benchmarks.common.parallel.run_parallel`).
 """
 
 from __future__ import annotations
