@@ -123,7 +123,7 @@ def find_trials(data_dir: Path, subject: str) -> list[str]:
 def _trial_rank(code: str) -> tuple:
     try:
         c = parse_trial_code(code)
-    except hqp.InvalidInputError:
+    except hqp.errors.InvalidInputError:
         return (len(TRIAL_NAMES), 0, 0, code)
     return (list(TRIAL_NAMES).index(c.activity), c.side != "R", c.number, code)
 
@@ -161,17 +161,17 @@ def movement_window(v: np.ndarray, fraction: float = ONSET_FRACTION,
     or the last sample.
 
     Raises:
-        hqp.InvalidInputError: The peak speed is below ``MIN_PEAK_SPEED``
+        hqp.errors.InvalidInputError: The peak speed is below ``MIN_PEAK_SPEED``
             (no movement), or no onset.
     """
     peak = float(np.nanmax(v)) if np.size(v) else 0.0
     if not peak >= MIN_PEAK_SPEED:
-        raise hqp.InvalidInputError(f"the fingertip never moves: its peak speed is {peak:.3g} "
+        raise hqp.errors.InvalidInputError(f"the fingertip never moves: its peak speed is {peak:.3g} "
                                     f"m/s, below {MIN_PEAK_SPEED} m/s; no onset to detect (check "
                                     "the fingertip marker's trajectory)")
     onsets = metrics.movement_onsets(v, fraction)
     if not onsets:
-        raise hqp.InvalidInputError("the fingertip never moves: no onset")
+        raise hqp.errors.InvalidInputError("the fingertip never moves: no onset")
     onset = onsets[0]
     below = np.flatnonzero(v[onset + min_frames:] <= fraction * v.max())
     offset = onset + min_frames + int(below[0]) if below.size else len(v) - 1
@@ -927,7 +927,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             s_info = read_subject_info(info_path, subject)
             s_robot = manikin_for_subject(s_info, stature=args.stature)
-        except hqp.HqpError as exc:
+        except hqp.errors.HqpError as exc:
             skipped.append((subject, f"no manikin for the participant: {exc}"))
             continue
         available = find_trials(args.data, subject)
@@ -942,7 +942,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             try:
                 parse_trial_code(code)
                 readable.append(code)
-            except hqp.InvalidInputError as exc:
+            except hqp.errors.InvalidInputError as exc:
                 skipped.append((f"{subject}{code}", str(exc)))
         first = robot is None
         detail = [c for c in args.detail if c in readable and trial_side(c) == "R"] \
@@ -955,7 +955,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                 pronation_variants=("forearm",))
                 if code in detail:
                     reaches[code] = analyse_reach(s_robot, tp, args.scheme)
-            except hqp.HqpError as exc:
+            except hqp.errors.HqpError as exc:
                 skipped.append((f"{subject}{code}", f"{type(exc).__name__}: {exc}"))
                 print(f"playback: {subject} {code} skipped: {exc}", flush=True)
                 continue

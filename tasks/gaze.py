@@ -7,7 +7,7 @@ import pinocchio as pin
 
 import hqp
 
-from ._frame import FramePlacement
+from ._frame import FramePlacement, frame_name, pick_frame
 from ._kernels import gaze_terms_into, warm_up
 
 _MODES = ("look_at", "axis")
@@ -42,6 +42,9 @@ class Gaze(hqp.Task):
     """
 
     name = "gaze"
+    records = frozenset({"gaze_point"})
+    placo_mapping = "gaze"
+    repr_fields = ("frame", "mode", "sight_axis")
 
     def __init__(self, frame: str, target=None, *, sight_axis=(1.0, 0.0, 0.0),
                  up_axis=(0.0, 0.0, 1.0), mode: str = "look_at", roll: float = 0.0,
@@ -50,20 +53,20 @@ class Gaze(hqp.Task):
         super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         owner = "Gaze"
         if mode not in _MODES:
-            raise hqp.TaskDefinitionError(f"Gaze: unknown mode {mode!r}; expected one of {_MODES}")
-        if not isinstance(frame, str):
-            raise hqp.TaskDefinitionError(f"Gaze: frame must be a name, got {frame!r}")
+            raise hqp.errors.TaskDefinitionError(
+                f"Gaze: unknown mode {mode!r}; expected one of {_MODES}")
+        frame = frame_name(frame, owner)
         a = hqp.as_vector(sight_axis, 3, "sight_axis", owner)
         u = hqp.as_vector(up_axis, 3, "up_axis", owner)
         if np.linalg.norm(a) < 1e-9:
-            raise hqp.TaskDefinitionError("Gaze: sight_axis must be non-zero")
+            raise hqp.errors.TaskDefinitionError("Gaze: sight_axis must be non-zero")
         a = a / np.linalg.norm(a)
         u = u - a * (a @ u)
         if np.linalg.norm(u) < 1e-6:
-            raise hqp.TaskDefinitionError("Gaze: up_axis must not be parallel to sight_axis")
+            raise hqp.errors.TaskDefinitionError("Gaze: up_axis must not be parallel to sight_axis")
         u = u / np.linalg.norm(u)
         if not (np.isfinite(roll) and -1.0 <= roll <= 1.0):
-            raise hqp.TaskDefinitionError(f"Gaze: roll must be in [-1, 1], got {roll!r}")
+            raise hqp.errors.TaskDefinitionError(f"Gaze: roll must be in [-1, 1], got {roll!r}")
         self.frame = frame
         self.mode = mode
         self.roll = float(roll)
@@ -72,7 +75,6 @@ class Gaze(hqp.Task):
         self._basis = np.vstack([self.lateral_axis, self.up_axis])  # (2, 3)
         self.frame_id: int | None = None
         self._placement = FramePlacement()
-        self._target: np.ndarray | None = None
         if target is not None:
             self.set_target(target)
 
@@ -81,19 +83,14 @@ class Gaze(hqp.Task):
         """3 rows in ``look_at`` mode, 2 in ``axis`` mode."""
         return 3 if self.mode == "look_at" else 2
 
-    @property
-    def target(self) -> np.ndarray | None:
-        """Target point (3,) [m] (a copy), or None."""
-        return None if self._target is None else self._target.copy()
-
-    def set_target(self, point) -> None:
-        """Set the target point (3,) [m] in the world."""
-        self._target = hqp.as_vector(point, 3, "target", "Gaze")
+    def check_target(self, point) -> np.ndarray:
+        """A target point (3,) [m] in the world."""
+        return hqp.as_vector(point, 3, "target", "Gaze")
 
     @classmethod
     def example(cls, robot: hqp.Robot, rng: np.random.Generator) -> Gaze:
         """The head (or last) frame looking at a random point, random mode."""
-        frame = "head" if "head" in robot.frame_names else robot.frame_names[-1]
+        frame = pick_frame(robot, "head")
         mode = str(rng.choice(_MODES))
         return cls(frame, target=rng.uniform(-1.0, 1.0, 3) + [2.0, 0.0, 0.0], mode=mode,
                    roll=float(rng.uniform(-0.3, 0.3)))
@@ -105,7 +102,7 @@ class Gaze(hqp.Task):
         self.roll = float((pose.rotation @ self.lateral_axis)[2])
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame; load the compiled kernels (not in the first step)."""
+        """Resolve the frame; load the fast path."""
         self.frame_id = robot.frame_id(self.frame)
         self._placement = FramePlacement()
         warm_up()
@@ -120,29 +117,31 @@ class Gaze(hqp.Task):
         depth = max(float(axis @ (target - pose.translation)), 0.0)
         return pose.translation + depth * axis
 
-    compute = hqp.Task.compute_from_into  # error and Jacobian at the last update
+    def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
+        """Error and Jacobian at the robot's last update.
+
+        With ``v = Rᵀ (target − o)`` (the target in frame coordinates) and
+        ``n = v / |v|``: the sight rows are ``basis n`` and, from
+        ``v̇ = [v]× ω_local − v_local``, their Jacobian is
+        ``basis (I − n nᵀ) v̇ / |v|``; the roll row ``(R l)_z − roll*`` has
+        the Jacobian ``(Rᵀ (l_y, −l_x, 0))ᵀ ω_local`` with ``l = R lateral``.
+        """
+        e, J = np.empty(self.dim), np.empty((self.dim, robot.nv))
+        self.compute_into(robot, e, J)
+        return hqp.TaskTerm(e, J)
 
     def compute_into(self, robot: hqp.Robot, error: np.ndarray,
                      jacobian: np.ndarray) -> tuple[None, None]:
-        """:meth:`compute` written into the step loop's arrays (see hqp.Task)."""
-        if self._target is None:
-            raise hqp.TargetNotSet(f"{self!r} has no target; call set_target(point)")
+        """:meth:`compute` written in place (one compiled call, ``tasks/_kernels.py``)."""
+        target = self.required_target()
         if self.frame_id is None:
             self.bind(robot)
-        # robot.frame_placement / frame_jacobian without their Python frames.
         data = robot.data
         J_local = pin.getFrameJacobian(robot.model, data, self.frame_id, pin.LOCAL)
-        dist = gaze_terms_into(self._placement.homogeneous(data, self.frame_id), self._target,
-                               J_local,
+        dist = gaze_terms_into(self._placement.homogeneous(data, self.frame_id), target, J_local,
                                self._basis, self.lateral_axis, self.roll,
                                self.mode == "look_at", error, jacobian)
         if dist < 1e-9:
-            raise hqp.TaskDefinitionError(
-                "Gaze: the target coincides with the eye point; move the target away"
-            )
+            raise hqp.errors.TaskDefinitionError(
+                "Gaze: the target coincides with the eye point; move the target away")
         return None, None
-
-    def _params(self) -> str:
-        return (f"frame={self.frame!r}, mode={self.mode!r}, "
-                f"sight_axis={self.sight_axis.tolist()}")
-

@@ -82,7 +82,7 @@ def test_every_activity_code_is_read():
     assert trial_name("DL1") == "drinking, left hand"
     assert trial_name("CR2") == "combing the hair, right hand"
     for bad in ("XX1", "DR", "FRL1", "fr1", ""):
-        with pytest.raises(hqp.InvalidInputError, match="UE-ADL code"):
+        with pytest.raises(hqp.errors.InvalidInputError, match="UE-ADL code"):
             parse_trial_code(bad)
 
 
@@ -177,7 +177,7 @@ def test_run_parallel_serial_pool_and_cluster_agree():
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=1, processes=False, dashboard_address=None) as lc:
         assert run_parallel(_noisy_norm, jobs, scheduler=lc.scheduler_address) == serial
-    with pytest.raises(hqp.InvalidInputError, match="tuple"):
+    with pytest.raises(hqp.errors.InvalidInputError, match="tuple"):
         run_parallel(_noisy_norm, [3], workers=1)
 
 

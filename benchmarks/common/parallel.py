@@ -28,7 +28,7 @@ def make_executor(scheduler: str | None = None, workers: int = 2) -> Iterator[cf
         workers: Processes of the local pool (at least 1).
 
     Raises:
-        hqp.MissingDependencyError: ``scheduler`` given without dask.distributed.
+        hqp.errors.MissingDependencyError: ``scheduler`` given without dask.distributed.
     """
     if scheduler is None:
         with cf.ProcessPoolExecutor(max_workers=max(1, int(workers))) as ex:
@@ -37,7 +37,7 @@ def make_executor(scheduler: str | None = None, workers: int = 2) -> Iterator[cf
     try:
         from distributed import Client
     except ImportError as exc:
-        raise hqp.MissingDependencyError(
+        raise hqp.errors.MissingDependencyError(
             f"--scheduler {scheduler} needs dask.distributed, which is not installed; install "
             "it with: pip install 'dask[distributed]' (or the hqp[bench] extra)") from exc
     with Client(scheduler) as client:
@@ -50,7 +50,7 @@ def _progress(total: int, desc: str, enabled: bool):
     try:
         from tqdm import tqdm
     except ImportError as exc:
-        raise hqp.MissingDependencyError(
+        raise hqp.errors.MissingDependencyError(
             "progress bars need tqdm, which is not installed; install it with: pip install "
             "tqdm (or the hqp[bench] extra), or run without progress") from exc
     return tqdm(total=total, desc=desc, unit="job", dynamic_ncols=True)
@@ -80,14 +80,14 @@ def run_parallel(fn: Callable[..., Any], jobs: Sequence[tuple], *, workers: int 
         normally raise inside ``fn``.
 
     Raises:
-        hqp.InvalidInputError: ``jobs`` is not a sequence of tuples.
-        hqp.MissingDependencyError: ``scheduler`` without dask.distributed,
+        hqp.errors.InvalidInputError: ``jobs`` is not a sequence of tuples.
+        hqp.errors.MissingDependencyError: ``scheduler`` without dask.distributed,
             or ``progress`` without tqdm.
     """
     jobs = list(jobs)
     bad = [i for i, j in enumerate(jobs) if not isinstance(j, tuple)]
     if bad:
-        raise hqp.InvalidInputError(f"jobs must be tuples of positional arguments; job {bad[0]} "
+        raise hqp.errors.InvalidInputError(f"jobs must be tuples of positional arguments; job {bad[0]} "
                                     f"is a {type(jobs[bad[0]]).__name__}: wrap it as (arg,)")
     with _progress(len(jobs), desc, progress) as bar:
         if executor is None and scheduler is None and workers <= 1:

@@ -58,11 +58,11 @@ def parse_trial_code(code: str) -> TrialCode:
     """Parse a trial code ``<F|A|D|C><L|R><n>`` (see the module docstring).
 
     Raises:
-        hqp.InvalidInputError: ``code`` is not of that form.
+        hqp.errors.InvalidInputError: ``code`` is not of that form.
     """
     m = _CODE.match(code) if isinstance(code, str) else None
     if m is None:
-        raise hqp.InvalidInputError(
+        raise hqp.errors.InvalidInputError(
             f"trial code {code!r} is not a UE-ADL code; expected <activity><hand><n> with "
             "activity F (forward), A (across), D (drinking) or C (comb), hand L or R and a "
             "repetition number (e.g. FR1, AL3, DR1, DL2, CR5)")

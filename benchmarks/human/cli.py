@@ -140,7 +140,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         result = run(args.data, args.subjects, models=args.models, fit=args.fit,
                      quick=args.quick, trials=args.trials, workers=args.workers,
                      scheduler=args.scheduler, progress=not args.quiet)
-    except hqp.HqpError as exc:
+    except hqp.errors.HqpError as exc:
         print(f"human: error: {exc}", file=sys.stderr)
         return 2
     counted = [s for s in result["skipped"] if s["covered"]]

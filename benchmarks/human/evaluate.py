@@ -170,11 +170,11 @@ def start_report(robot: hqp.Robot, reach: CapturedReach) -> dict[str, Any]:
             "outside_limits": outside_limits(robot, reach.q[0])}
 
 
-def explain_failure(exc: hqp.HqpError, name: str, start: dict[str, Any]) -> str:
+def explain_failure(exc: hqp.errors.HqpError, name: str, start: dict[str, Any]) -> str:
     """The error of a model; when its solver found no solution, what its start holds."""
     msg = f"{type(exc).__name__}: {exc}"
     cause: BaseException | None = exc
-    while cause is not None and not isinstance(cause, hqp.NoSolutionFound):
+    while cause is not None and not isinstance(cause, hqp.errors.NoSolutionFound):
         cause = cause.__cause__
     if cause is not None:
         limits = ", ".join(f"{j} at its {side} limit" for j, side in start["at_limits"].items())
@@ -204,7 +204,7 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
     try:
         reach = capture_reach(spec, Path(data))
         robot = subject_robot(str(data), spec.subject)
-    except hqp.HqpError as exc:
+    except hqp.errors.HqpError as exc:
         return {**head, "error": f"capture failed: {type(exc).__name__}: {exc}"}
     thorax = robot.frame_pose(reach.q[0], "thorax").rotation
     fidelity = path_distance(in_frame(reach.palm, thorax), in_frame(reach.fingertip, thorax))
@@ -222,7 +222,7 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
     for label, name, params in variants:
         try:
             sim = get_model(name).simulate(robot, reach, **params)
-        except hqp.HqpError as exc:
+        except hqp.errors.HqpError as exc:
             out["errors"][label] = explain_failure(exc, name, start)
             continue
         out["simulated"][label] = simulated_metrics(robot, reach, sim, thorax)

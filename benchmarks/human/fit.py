@@ -89,10 +89,10 @@ def cross_validate(model: Model, trials: list[dict[str, Any]], folds: list[list[
         score of every point that has one).
 
     Raises:
-        hqp.InvalidInputError: The model has nothing to fit.
+        hqp.errors.InvalidInputError: The model has nothing to fit.
     """
     if not model.grid:
-        raise hqp.InvalidInputError(f"model {model.name!r} has no free parameter to fit")
+        raise hqp.errors.InvalidInputError(f"model {model.name!r} has no free parameter to fit")
     everyone = sorted({t["subject"] for t in trials})
     out = []
     for train in folds:

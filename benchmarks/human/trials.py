@@ -25,7 +25,7 @@ TASKS = ("forward", "across")
 HANDS = {"L": "left", "R": "right"}
 
 
-class DataNotFound(hqp.HqpError):
+class DataNotFound(hqp.errors.HqpError):
     """The data folder, a subject or its static trial is missing."""
 
 
@@ -130,7 +130,7 @@ def survey_trials(data: Path, subjects: list[str] | None = None,
                 continue
             try:
                 c = parse_trial_code(code)
-            except hqp.InvalidInputError as exc:
+            except hqp.errors.InvalidInputError as exc:
                 skipped.append(Skipped(subject, code, str(exc)))
                 continue
             if c.activity not in TASKS:
