@@ -166,9 +166,9 @@ def movement_window(v: np.ndarray, fraction: float = ONSET_FRACTION,
     """
     peak = float(np.nanmax(v)) if np.size(v) else 0.0
     if not peak >= MIN_PEAK_SPEED:
-        raise hqp.errors.InvalidInputError(f"the fingertip never moves: its peak speed is {peak:.3g} "
-                                    f"m/s, below {MIN_PEAK_SPEED} m/s; no onset to detect (check "
-                                    "the fingertip marker's trajectory)")
+        raise hqp.errors.InvalidInputError(
+            f"the fingertip never moves: its peak speed is {peak:.3g} m/s, below "
+            f"{MIN_PEAK_SPEED} m/s; no onset to detect (check the fingertip marker's trajectory)")
     onsets = metrics.movement_onsets(v, fraction)
     if not onsets:
         raise hqp.errors.InvalidInputError("the fingertip never moves: no onset")

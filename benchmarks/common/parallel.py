@@ -87,8 +87,9 @@ def run_parallel(fn: Callable[..., Any], jobs: Sequence[tuple], *, workers: int 
     jobs = list(jobs)
     bad = [i for i, j in enumerate(jobs) if not isinstance(j, tuple)]
     if bad:
-        raise hqp.errors.InvalidInputError(f"jobs must be tuples of positional arguments; job {bad[0]} "
-                                    f"is a {type(jobs[bad[0]]).__name__}: wrap it as (arg,)")
+        raise hqp.errors.InvalidInputError(
+            f"jobs must be tuples of positional arguments; job {bad[0]} is a "
+            f"{type(jobs[bad[0]]).__name__}: wrap it as (arg,)")
     with _progress(len(jobs), desc, progress) as bar:
         if executor is None and scheduler is None and workers <= 1:
             serial = []
