@@ -46,7 +46,7 @@ def test_the_step_tolerances_live_in_constants():
     constants = "hqp/executors/constants.py"
     for name in ("RANK_TOLERANCE", "FEASIBILITY_TOLERANCE", "CLIP_TOLERANCE",
                  "ACTIVE_BOUND_TOLERANCE", "MET_TOLERANCE", "DIAGNOSIS_ACTIVE_TOLERANCE",
-                 "REFERENCE_FEASIBILITY_TOLERANCE", "REFERENCE_CLIP_TOLERANCE",
+                 "EXACT_FEASIBILITY_TOLERANCE", "EXACT_CLIP_TOLERANCE",
                  "JACOBIAN_TOLERANCE", "TARGET_TOLERANCE"):
         assert where[name] == [constants], (name, where[name])
 

@@ -29,7 +29,11 @@ ACTIVE_SET_ITERATIONS = 6
 """Working-set changes the compiled active-set QP may make before the QP
 back-end takes over."""
 
-ACTIVE_SET_TOLERANCE = 1e-9
+POLISH_ITERATIONS_PER_ROW = 6
+"""KKT systems per QP row of the primal active set that polishes a QP
+back-end's answer when its active rows are degenerate (a finite cap)."""
+
+ACTIVE_SET_TOLERANCE = 1e-12
 """Primal and dual tolerance of a KKT-verified active-set solution."""
 
 NULL_DAMPING = 1e-3
@@ -47,6 +51,11 @@ PROXIMAL_ITERATIONS = 30
 
 PROXIMAL_TOLERANCE = 1e-13
 """Step between two proximal iterates [rad] below which they have converged."""
+
+NNLS_ITERATIONS_PER_ROW = 3
+"""Iteration cap of one non-negative least-squares solve of the implicit-
+equality search, per candidate row (scipy's own default, made explicit);
+at the cap the row is not shown locked and stays in the back-end's QP."""
 
 QP_RELAXATION = 1e-7
 """Slack the QP back-end path adds to both sides of each row (back-ends
@@ -76,27 +85,6 @@ bound's size) of it [rad]. Looser than the executors' own tolerance so that
 back-end results clipped to the box count as active."""
 
 
-# --- the reference executor's lexicographic QP (hqp.executors.reference.lexicographic)
-
-REFERENCE_FEASIBILITY_TOLERANCE = 1e-12
-"""Relative violation (of ``1 +`` the rows' scale) under which a point counts
-as meeting a row: rounding, never more."""
-
-REFERENCE_CLIP_TOLERANCE = 1e-10
-"""Largest relative box violation of the final δq clipped as rounding noise;
-beyond it the solver raises (it cannot happen: every iterate is feasible)."""
-
-REFERENCE_STEP_TOLERANCE = 1e-12
-"""A subspace step shorter than this (relative) is zero: the point is the
-subspace minimum and the multipliers decide."""
-
-REFERENCE_DUAL_TOLERANCE = 1e-12
-"""A multiplier below ``-DUAL_TOLERANCE`` (relative) is negative."""
-
-REFERENCE_LSTSQ_RCOND = 1e-12
-"""Relative cut-off of the minimum-norm least-squares solves."""
-
-
 # --- the task contract test (hqp.testing)
 
 JACOBIAN_TOLERANCE = 1e-6
@@ -104,3 +92,44 @@ JACOBIAN_TOLERANCE = 1e-6
 
 TARGET_TOLERANCE = 1e-12
 """Largest |error| entry at the configuration the target was set from."""
+
+# The exact solver: the reference executor's lexicographic QP and the native
+# executor's, which follows it step for step. Relative values scale with the
+# problem's own sizes (``1 +`` the bounds, the iterate, the cost).
+
+EXACT_FEASIBILITY_TOLERANCE = 1e-12
+"""Relative violation under which a point counts as meeting a row: rounding, never more."""
+
+EXACT_CLIP_TOLERANCE = 1e-10
+"""Largest relative box violation of the final δq clipped as rounding noise
+(beyond it the exact solver reports a bug: every iterate is feasible)."""
+
+EXACT_STEP_TOLERANCE = 1e-12
+"""A subspace step shorter than this (relative) is zero: the point is the
+subspace minimum and the multipliers decide."""
+
+EXACT_DUAL_TOLERANCE = 1e-12
+"""A multiplier below ``-EXACT_DUAL_TOLERANCE`` (relative) is negative."""
+
+LSTSQ_RCOND = 1e-12
+"""Relative cut-off of the exact solver's minimum-norm least-squares solves."""
+
+EXACT_ITERATIONS_PER_ROW = 50
+"""Iteration cap of one exact QP: ``EXACT_ITERATIONS_PER_ROW × (rows + variables) + 100``."""
+
+ZERO_ROW_TOLERANCE = 1e-14
+"""A constraint row whose norm is below this times the largest row's (or 1) is dropped."""
+
+INDEPENDENT_ROW_TOLERANCE = 1e-10
+"""Smallest singular value of the equality rows kept in the first working set
+(a row that brings it below is dependent and left out)."""
+
+WORKING_RANK_TOLERANCE = 1e-12
+"""Singular values of the working rows above this span them (the rest is the
+subspace the step moves in)."""
+
+BLOCKING_DIRECTION_TOLERANCE = 1e-12
+"""A row blocks a step p only when ``|G p|`` exceeds this times ``‖p‖``."""
+
+TIE_TOLERANCE = 1e-12
+"""Relative slack under which two blocking rows tie (Bland's rule picks the first)."""

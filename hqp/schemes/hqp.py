@@ -55,7 +55,9 @@ from typing import TYPE_CHECKING
 
 from hqp.errors import InvalidInputError
 from hqp.executors.constants import ACTIVE_SET_ITERATIONS, NULL_DAMPING
+from hqp.executors.native import solve_hqp as _native
 from hqp.executors.reference.hqp import solve_hqp as _reference
+from hqp.filtering import Filter
 from hqp.limits import DEFAULT_LIMIT_GAIN, DEFAULT_MAX_JOINT_STEP
 from hqp.plugins import available, make_backend
 from hqp.problem import StepProblem, StepResult
@@ -73,6 +75,16 @@ proxsuite needed its fallback on 3 levels and qpsolvers:proxqp on 67; the
 median step times of the back-ends are within 4 %. qpsolvers:daqp ties with
 daqp on every count, its median step time within the noise of daqp's: daqp
 itself is kept, one dependency less (docs/decisions.md)."""
+
+DEFAULT_FILTER = Filter(0.1, 0.1)
+"""The filter of the levels that set none (robot-level schemes): continuous,
+ε = λ_max = 0.1. Without it a near-singular lower level (σ → 0 of its
+projected Jacobian) asks for joint steps up to the trust region (and beyond,
+on continuous joints) whose second-order effect moves the met levels above it:
+on panda, xarm7, ur5 and kinova, a hand 3 mm from its target ended up to
+9 cm off after one step (5 of 120 steps on kinova beyond 1 cm); with this
+filter none beyond 1 cm and more progress of the lower level
+(docs/decisions.md). ``filter=hqp.Filter()`` asks for none."""
 
 DEFAULT_FALLBACK: tuple[str, ...] = ("daqp", "proxsuite")
 """The back-ends tried after the scheme's own when a level's QP fails, in
@@ -134,9 +146,11 @@ def solve_hqp(problem: StepProblem, backend: str | QpBackend = DEFAULT_BACKEND,
         warm: The previous step's ``result.warm`` (compiled executor), or None.
         active_set: Try each level's QP from the previous step's active bounds
             first (KKT-verified); False: the back-end solves every QP.
-        executor: ``"compiled"`` or ``"reference"`` (exact, numpy, no warm
-            start). A filter profile without a compiled form runs on the
-            reference executor; ``result.executor`` says so.
+        executor: ``"compiled"``, ``"native"`` (C++, exact, no warm start;
+            the back-end chain only where its active set hits its cap) or
+            ``"reference"`` (exact, numpy, no warm start). A filter profile
+            without a compiled form runs on the reference executor;
+            ``result.executor`` says so.
         fallback: Back-ends tried after ``backend`` when a level's QP fails,
             in order; None for :data:`DEFAULT_FALLBACK`, ``()`` for none (see
             :func:`backend_chain`). A sequence of instances is cheapest.
@@ -155,17 +169,21 @@ def solve_hqp(problem: StepProblem, backend: str | QpBackend = DEFAULT_BACKEND,
     """
     mu = _checked_damping(null_damping)
     mode = _checked_on_failure(on_failure)
-    if executor == "compiled":
-        # Imported here: loading the compiled executor loads numba (seconds),
-        # which `import hqp` and the reference executor never pay.
-        from hqp.executors.compiled.hqp import NO_WARM_START
-        from hqp.executors.compiled.hqp import solve_hqp as _compiled
+    if executor != "reference":
+        if executor == "compiled":
+            # Imported here: loading the compiled executor loads numba (seconds),
+            # which `import hqp` and the other executors never pay.
+            from hqp.executors.compiled.hqp import NO_WARM_START
+            from hqp.executors.compiled.hqp import solve_hqp as _compiled
 
         chain = (tuple(backend) if isinstance(backend, tuple)
                  else backend_chain(backend, fallback))
-        result = _compiled(problem, chain, mu,
-                           NO_WARM_START if warm is None else warm,
-                           ACTIVE_SET_ITERATIONS if active_set else 0, mode)
+        if executor == "native":
+            result = _native(problem, mu, chain, mode)
+        else:
+            result = _compiled(problem, chain, mu,
+                               NO_WARM_START if warm is None else warm,
+                               ACTIVE_SET_ITERATIONS if active_set else 0, mode)
         if result is not None:
             return result
         result = _reference(problem, mu)
@@ -190,7 +208,8 @@ class HqpScheme(Scheme):
             allowed at any level.
         W: Joint-space metric of the filter and of the last (regularisation)
             level (see :class:`~hqp.schemes.stack.StackScheme`).
-        filter: Default filter for levels that set none.
+        filter: Default filter for levels that set none; None for
+            :data:`DEFAULT_FILTER`, ``hqp.Filter()`` for none.
         limit_gain: ``k_lim`` in (0, 1] of the joint-position bounds.
         dt: Time step [s]; when set, joint speed limits ``|δq| ≤ v_max dt``
             apply too (and acceleration limits with ``a_max``).
@@ -225,7 +244,8 @@ class HqpScheme(Scheme):
             instead); accepted so schemes are interchangeable, must be None.
         active_set: Solve each QP from the previous step's active bounds
             first; False: the back-end solves every QP.
-        executor: ``"compiled"`` (default) or ``"reference"``.
+        executor: ``"compiled"`` (default), ``"native"`` (the C++ core) or
+            ``"reference"``.
         linearity_ratio: ρ of the predicted-vs-achieved check
             (:data:`hqp.schemes.base.LINEARITY_RATIO` = 1: no checked task ends farther; see
             :class:`~hqp.Scheme`): when a task achieves less than
@@ -255,7 +275,8 @@ class HqpScheme(Scheme):
         if null_space is not None:
             raise InvalidInputError("the hqp scheme takes no null_space term; put a posture "
                                     "task in the last level instead")
-        super().__init__(robot, stack, W=W, filter=filter, executor=executor)
+        super().__init__(robot, stack, W=W, filter=DEFAULT_FILTER if filter is None else filter,
+                         executor=executor)
         if robot is not None:
             self.set_step_limits(limit_gain=limit_gain, dt=dt, v_max=v_max, a_max=a_max,
                                  max_joint_step=max_joint_step, max_base_step=max_base_step)

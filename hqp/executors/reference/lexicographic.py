@@ -35,7 +35,11 @@ in the analytic stack: its pairing with a direction of ``u`` is arbitrary (any
 orthonormal basis of a zero singular value's space serves), so ``D`` is not
 defined there; the level's cost ignores it and the lower levels keep it.
 ``μ`` only picks the level's point; what is carried down is what the level
-achieved on its rows.
+achieved on its rows. A level with inequality rows has many optima (moving
+its rows inside their bands costs nothing); its point is the least-norm
+step ``u`` among them (frozen coordinates, μ-damped ones and slacks fixed),
+so that the levels below, whose filter and μ act on their own step from
+this point, have one answer.
 
 Each level first tries the unconstrained optimum (the analytic stack's
 filtered step); it is the answer when it meets the box and the carried rows.
@@ -54,19 +58,23 @@ import numpy as np
 
 from hqp.errors import BoundsError, InvalidInputError, NonFiniteError, NoSolutionFound, ShapeError
 from hqp.executors.constants import ACTIVE_BOUND_TOLERANCE as ACTIVE_TOLERANCE
-from hqp.executors.constants import RANK_TOLERANCE
-from hqp.executors.constants import REFERENCE_CLIP_TOLERANCE as CLIP_TOLERANCE
-from hqp.executors.constants import REFERENCE_DUAL_TOLERANCE as DUAL_TOLERANCE
-from hqp.executors.constants import REFERENCE_FEASIBILITY_TOLERANCE as FEASIBILITY_TOLERANCE
-from hqp.executors.constants import REFERENCE_LSTSQ_RCOND as LSTSQ_RCOND
-from hqp.executors.constants import REFERENCE_STEP_TOLERANCE as STEP_TOLERANCE
+from hqp.executors.constants import (
+    BLOCKING_DIRECTION_TOLERANCE,
+    INDEPENDENT_ROW_TOLERANCE,
+    LSTSQ_RCOND,
+    RANK_TOLERANCE,
+    TIE_TOLERANCE,
+    WORKING_RANK_TOLERANCE,
+    ZERO_ROW_TOLERANCE,
+)
+from hqp.executors.constants import EXACT_CLIP_TOLERANCE as CLIP_TOLERANCE
+from hqp.executors.constants import EXACT_DUAL_TOLERANCE as DUAL_TOLERANCE
+from hqp.executors.constants import EXACT_FEASIBILITY_TOLERANCE as FEASIBILITY_TOLERANCE
+from hqp.executors.constants import EXACT_ITERATIONS_PER_ROW as ITERATIONS_PER_ROW
+from hqp.executors.constants import EXACT_STEP_TOLERANCE as STEP_TOLERANCE
 
 Damping = Callable[[np.ndarray], np.ndarray]
 """``damping(sigma) -> alpha²``: finite, ≥ 0, the same shape as ``sigma``."""
-
-ITERATIONS_PER_ROW = 50
-"""Iteration cap of one QP: ``ITERATIONS_PER_ROW × (rows + variables) + 100``."""
-
 
 @dataclass(frozen=True)
 class LexLevel:
@@ -172,7 +180,7 @@ def active_set_qp(R: np.ndarray, b: np.ndarray, G: np.ndarray, lo: np.ndarray,
     x = np.array(x0, dtype=float)
     norms = np.linalg.norm(G, axis=1) if G.shape[0] else np.zeros(0)
     big = max(1.0, float(norms.max(initial=0.0)))
-    keep = (norms > 1e-14 * big) & (np.isfinite(lo) | np.isfinite(hi))
+    keep = (norms > ZERO_ROW_TOLERANCE * big) & (np.isfinite(lo) | np.isfinite(hi))
     G = G[keep] / norms[keep, None]
     lo = lo[keep] / norms[keep]
     hi = hi[keep] / norms[keep]
@@ -191,7 +199,7 @@ def active_set_qp(R: np.ndarray, b: np.ndarray, G: np.ndarray, lo: np.ndarray,
     # Equality rows hold from the start (x0 meets them); keep an independent subset.
     for j in np.flatnonzero(equality):
         trial = G[work + [int(j)]]
-        if np.linalg.svd(trial, compute_uv=False).min() > 1e-10:
+        if np.linalg.svd(trial, compute_uv=False).min() > INDEPENDENT_ROW_TOLERANCE:
             work.append(int(j))
             in_work[j] = True
             side[j] = 1
@@ -199,7 +207,7 @@ def active_set_qp(R: np.ndarray, b: np.ndarray, G: np.ndarray, lo: np.ndarray,
         if work:
             Gw = G[work]
             _, s, Vt = np.linalg.svd(Gw, full_matrices=True)
-            Y = Vt[int(np.count_nonzero(s > 1e-12)):].T
+            Y = Vt[int(np.count_nonzero(s > WORKING_RANK_TOLERANCE)):].T
         else:
             Gw = np.zeros((0, nv))
             Y = np.eye(nv)
@@ -227,7 +235,7 @@ def active_set_qp(R: np.ndarray, b: np.ndarray, G: np.ndarray, lo: np.ndarray,
         Gp = G @ p
         Gx = G @ x
         free = ~in_work
-        tol_dir = 1e-12 * p_norm
+        tol_dir = BLOCKING_DIRECTION_TOLERANCE * p_norm
         ratio = np.full(c, np.inf)
         up = free & finite_hi & (Gp > tol_dir)
         down = free & finite_lo & (Gp < -tol_dir)
@@ -237,7 +245,7 @@ def active_set_qp(R: np.ndarray, b: np.ndarray, G: np.ndarray, lo: np.ndarray,
         if t >= 1.0:
             x = x + p
             continue
-        ties = np.flatnonzero(ratio <= t * (1.0 + 1e-12) + 1e-300)
+        ties = np.flatnonzero(ratio <= t * (1.0 + TIE_TOLERANCE) + 1e-300)
         j = int(ties.min())  # Bland
         x = x + t * p
         work.append(j)
@@ -421,6 +429,11 @@ class _Cascade:
             x0 = np.concatenate([u0, v0 - np.clip(v0, lo_I, hi_I)])
             x, status, iters = active_set_qp(R, b, GG, LL, HH, x0)
             u, w = x[:r], x[r:]
+            if m_I:
+                u, w, more = _least_norm_point(u, G, lo, hi, Vt[:p][frozen],
+                                               N if self.mu > 0.0 else np.zeros((r, 0)),
+                                               M_I, lo_I, hi_I)
+                iters += more
         elif not r and m_I:
             w = -np.clip(np.zeros(m_I), lo_I, hi_I)  # u = 0: the slacks in closed form
         self.y = self.y + Z @ u
@@ -456,6 +469,32 @@ class _Cascade:
                                   "every iterate is feasible)", level=0,
                                   status="bound violation")
         return np.clip(dq, self.lb, self.ub)
+
+
+def _least_norm_point(u, G, lo, hi, Vf, N, M_I, lo_I, hi_I):
+    """The least-norm step among a level's optima, from one optimum ``u``.
+
+    With inequality rows a level's optimum is not unique: a step that moves
+    its inequality rows inside their bands costs nothing. Its optimal set is
+    ``{u feasible : Vfᵀu = Vfᵀu*, Nᵀu = Nᵀu*, excess of M_I u = w*}`` (the
+    frozen coordinates, the μ-damped ones and the slacks are unique); the
+    level's point is the least-norm ``u`` in it, so that the levels below
+    (whose filter and μ act on their own step from this point) do not depend
+    on how the QP was solved.
+
+    Returns:
+        ``(u, w*, iterations)``.
+    """
+    v = M_I @ u
+    w = v - np.clip(v, lo_I, hi_I)
+    fixed = np.vstack([Vf, N.T])
+    f = fixed @ u
+    G2 = np.vstack([G, fixed, M_I])
+    lo2 = np.concatenate([lo, f, lo_I + w])
+    hi2 = np.concatenate([hi, f, hi_I + w])
+    r = u.shape[0]
+    x, _, iters = active_set_qp(np.eye(r), np.zeros(r), G2, lo2, hi2, u)
+    return x, w, iters
 
 
 # -------------------------------------------------------------------- helpers
