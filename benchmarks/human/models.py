@@ -1,8 +1,11 @@
 """Models of human-likeness: how a captured reach is simulated on the manikin.
 
 Every model gets the played-back posture at onset, the played-back hand pose
-(TCP position, hand orientation) at offset, the reach target (gaze on it) and
-the captured duration (one step per capture sample), and returns the hand
+(TCP position, hand orientation) at offset, the reach target (the gaze
+shifts onto it from where the played-back head looks at onset) and the
+captured duration (one step per capture sample, ``dt`` = the capture's
+period, so the hqp and placo schemes hold the joint speed limits), and
+returns the hand
 path, the hand orientations and the joint trajectory. The registry
 :data:`MODELS` holds, by name:
 
@@ -45,7 +48,7 @@ from hqp.human.trajectories import hold_trajectory
 
 from ..runs import RunSpec, Settings, build_scheme, level_filters, load_settings
 from ..scenario import Tasks
-from .capture import HAND, PALM, CapturedReach
+from .capture import HAND, PALM, CapturedReach, gaze_task
 
 #: The paper's priority orders (as in :data:`hqp_benchmarks.paper.CASES`).
 CASES = {1: ("translation", "gaze", "orientation"), 2: ("gaze", "translation", "orientation"),
@@ -117,7 +120,7 @@ def make_tasks(hand: str, target: np.ndarray, gain: float = 1.0) -> Tasks:
                                   label="translation"),
         orientation=hqp.make_task("orientation", HAND.format(side=hand), gain=gain,
                                   label="orientation"),
-        gaze=hqp.make_task("gaze", "head", target=np.asarray(target, float), label="gaze"),
+        gaze=gaze_task(target, label="gaze"),
     )
 
 
@@ -132,7 +135,7 @@ def _ends(robot: hqp.Robot, r: CapturedReach) -> tuple[Waypoint, Waypoint]:
 def _paper_movement(robot: hqp.Robot, r: CapturedReach, tasks: Tasks) -> Movement:
     start, end = _ends(robot, r)
     return reach(start, end, translation=tasks.translation, orientation=tasks.orientation,
-                 gaze=tasks.gaze, gaze_from=r.target, steps=r.steps, name="reach")
+                 gaze=tasks.gaze, gaze_from=r.gaze_start, steps=r.steps, name="reach")
 
 
 def _record(robot: hqp.Robot, scheme, movement: Movement, r: CapturedReach,
@@ -164,7 +167,7 @@ def _scheme_model(scheme: str, case: int | None, settings: str = "capture",
         tasks = make_tasks(r.spec.hand, r.target)
         spec = RunSpec(scheme, case if case is not None else s.placo_case
                        if scheme == "placo" else None)
-        sch = build_scheme(spec, robot, tasks, s, r.q[0])
+        sch = build_scheme(spec, robot, tasks, s, r.q[0], dt=r.dt)
         return _record(robot, sch, _paper_movement(robot, r, tasks), r, tasks)
 
     return run
@@ -213,7 +216,8 @@ def _registry() -> dict[str, Model]:
                        "capture-fit filters", _scheme_model("hqp", 2))
     out["global"] = Model("global", "global scheme (one filtered pseudoinverse of all tasks), "
                           "capture-fit filter", _scheme_model("global", None))
-    out["placo"] = Model("placo", "placo (outside comparator), case 2",
+    out["placo"] = Model("placo", "placo (outside comparator), case 2: the gaze level and the "
+                         "joint limits hard, translation and orientation soft",
                          _scheme_model("placo", None), requires="placo")
     out["paper"] = Model("paper", "the paper's model: stack case 2, straight line + geodesic on "
                          "minimum jerk, paper-fit filters (ε_T, ε_O free; λ_T 0.6, λ_O 1.0)",
