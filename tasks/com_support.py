@@ -7,7 +7,6 @@ from collections.abc import Sequence
 import numpy as np
 
 import hqp
-from hqp.errors import TaskDefinitionError
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
@@ -88,26 +87,31 @@ class CoMSupport(hqp.Task):
         super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         owner = "CoMSupport"
         if (contact_frames is None) == (polygon is None):
-            raise TaskDefinitionError(f"{owner}: give either contact_frames (frame names) or "
-                                          "polygon (k, 2) world x-y vertices, not both or neither")
+            raise hqp.errors.TaskDefinitionError(
+                f"{owner}: give either contact_frames (frame names) or "
+                "polygon (k, 2) world x-y vertices, not both or neither")
         if not np.isfinite(margin):
-            raise TaskDefinitionError(f"{owner}: margin must be finite [m], got {margin!r}")
+            raise hqp.errors.TaskDefinitionError(
+                f"{owner}: margin must be finite [m], got {margin!r}")
         self.margin = float(margin)
         self.contact_frames = None if contact_frames is None else list(contact_frames)
         if self.contact_frames is not None and (
                 not self.contact_frames or not all(isinstance(f, str)
                                                    for f in self.contact_frames)):
-            raise TaskDefinitionError(f"{owner}: contact_frames must be a non-empty list "
-                                          f"of frame names, got {contact_frames!r}")
+            raise hqp.errors.TaskDefinitionError(
+                f"{owner}: contact_frames must be a non-empty list "
+                f"of frame names, got {contact_frames!r}")
         pts = np.zeros((1, 3)) if contact_points is None else np.array(contact_points, float)
         if pts.ndim != 2 or pts.shape[1] != 3 or not np.all(np.isfinite(pts)):
-            raise TaskDefinitionError(f"{owner}: contact_points must be a finite (p, 3) "
-                                          f"array [m], got shape {pts.shape}")
+            raise hqp.errors.TaskDefinitionError(
+                f"{owner}: contact_points must be a finite (p, 3) "
+                f"array [m], got shape {pts.shape}")
         if pts.shape[0] == 0:
-            raise TaskDefinitionError(f"{owner}: contact_points is empty (shape (0, 3)); "
-                                          "give at least one point per contact frame (e.g. "
-                                          "the four sole corners), or None for the frame "
-                                          "origins")
+            raise hqp.errors.TaskDefinitionError(
+                f"{owner}: contact_points is empty (shape (0, 3)); "
+                "give at least one point per contact frame (e.g. "
+                "the four sole corners), or None for the frame "
+                "origins")
         self.contact_points = pts
         self.q = None if q is None else np.array(q, float)
         self._vertices: np.ndarray | None = None
@@ -117,15 +121,17 @@ class CoMSupport(hqp.Task):
         if polygon is not None:
             poly = np.array(polygon, float)
             if poly.ndim != 2 or poly.shape[1] != 2 or not np.all(np.isfinite(poly)):
-                raise TaskDefinitionError(f"{owner}: polygon must be a finite (k, 2) array "
-                                              f"of world x-y vertices [m], got shape {poly.shape}")
+                raise hqp.errors.TaskDefinitionError(
+                    f"{owner}: polygon must be a finite (k, 2) array "
+                    f"of world x-y vertices [m], got shape {poly.shape}")
             self._set_polygon(poly)
 
     # ----------------------------------------------------------- polygon
     def _set_polygon(self, points: np.ndarray) -> None:
         hull = convex_hull(points)
         if len(hull) < 3:
-            raise TaskDefinitionError(
+            raise hqp.errors.TaskDefinitionError(
+
                 f"CoMSupport: the support polygon of {len(points)} points has only {len(hull)} "
                 "non-collinear vertices, expected at least 3; give contact_points (e.g. the "
                 "four corners of each sole) or a polygon with area")
@@ -152,8 +158,9 @@ class CoMSupport(hqp.Task):
     def set_support_from_configuration(self, robot: hqp.Robot, q) -> None:
         """Recompute the polygon from the contact frames at ``q`` (nq,)."""
         if self.contact_frames is None:
-            raise TaskDefinitionError("CoMSupport: this task has a given polygon and no "
-                                          "contact_frames to recompute it from")
+            raise hqp.errors.TaskDefinitionError(
+                "CoMSupport: this task has a given polygon and no "
+                "contact_frames to recompute it from")
         self._set_polygon(self.contact_positions(robot, q)[:, :2])
 
     def set_target_from_configuration(self, robot: hqp.Robot, q) -> None:
@@ -185,8 +192,9 @@ class CoMSupport(hqp.Task):
             self.set_support_from_configuration(self._pending, self._pending.q)
             self._pending = None
         if self._vertices is None:
-            raise TaskDefinitionError("CoMSupport: the support polygon is not computed "
-                                          "yet; bind the task to a robot first")
+            raise hqp.errors.TaskDefinitionError(
+                "CoMSupport: the support polygon is not computed "
+                "yet; bind the task to a robot first")
         return len(self._offsets)
 
     @property

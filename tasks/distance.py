@@ -7,7 +7,6 @@ import pinocchio as pin
 
 import hqp
 from hqp import collision
-from hqp.errors import TaskDefinitionError
 
 
 class Distance(hqp.Task):
@@ -51,16 +50,19 @@ class Distance(hqp.Task):
         super().__init__(gain=gain, weight=weight, label=label, max_step=max_step)
         for what, value in (("geometry1", geometry1), ("geometry2", geometry2)):
             if not isinstance(value, str):
-                raise TaskDefinitionError(f"Distance: {what} must be a collision geometry "
-                                              f"name (str), got {value!r}")
+                raise hqp.errors.TaskDefinitionError(
+                    f"Distance: {what} must be a collision geometry "
+                    f"name (str), got {value!r}")
         if geometry1 == geometry2:
-            raise TaskDefinitionError(f"Distance: geometry1 and geometry2 are both "
-                                          f"{geometry1!r}; give two different geometries")
+            raise hqp.errors.TaskDefinitionError(
+                f"Distance: geometry1 and geometry2 are both "
+                f"{geometry1!r}; give two different geometries")
         self.geometry1, self.geometry2 = geometry1, geometry2
         min_distance = float(min_distance)
         if not np.isfinite(min_distance):
-            raise TaskDefinitionError(f"Distance: min_distance must be finite [m], got "
-                                          f"{min_distance!r}")
+            raise hqp.errors.TaskDefinitionError(
+                f"Distance: min_distance must be finite [m], got "
+                f"{min_distance!r}")
         self.min_distance = min_distance
         self._ids: tuple[int, int] | None = None
         self._joints: tuple[int, int] = (0, 0)
