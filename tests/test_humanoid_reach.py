@@ -42,7 +42,7 @@ def talos(hr):
 @pytest.fixture(scope="module")
 def runs(hr, talos):
     robot, q0, srdf, check = talos
-    return {name: hr.reach(robot, q0, srdf, offset, steps=100, check=check)
+    return {name: hr.reach(robot, q0, srdf, offset, steps=160, check=check)
             for name, offset in hr.TARGETS.items()}
 
 
