@@ -306,7 +306,8 @@ class _Scene:
         cmds = self.cmds + self._camera()
         cmds.append(self.commands.SetAnimation(self.anim, play=True,
                                                repetitions=repetitions).lower())
-        blobs = [self.umsgpack.packb(_plain(c), force_float_precision="single") for c in cmds]
+        blobs = [self.umsgpack.packb(msgpack_ready(c), force_float_precision="single")
+                 for c in cmds]
         return static_html(blobs)
 
 
@@ -377,16 +378,16 @@ def _safe(label: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in str(label))
 
 
-def _plain(obj):
+def msgpack_ready(obj):
     """Numpy scalars/arrays → Python types that umsgpack packs (float32/uint32 arrays stay)."""
     if isinstance(obj, dict):
-        return {k: _plain(v) for k, v in obj.items()}
+        return {k: msgpack_ready(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
-        return [_plain(v) for v in obj]
+        return [msgpack_ready(v) for v in obj]
     if isinstance(obj, np.ndarray):
         if obj.dtype in (np.float32, np.uint32, np.uint8):
             return obj  # meshcat packs its own typed-array ext types
-        return _plain(obj.tolist())
+        return msgpack_ready(obj.tolist())
     if isinstance(obj, np.floating):
         return float(obj)
     if isinstance(obj, np.integer):

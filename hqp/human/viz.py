@@ -18,7 +18,6 @@ boxes and spheres fixed to named frames.
 
 from __future__ import annotations
 
-import base64
 import os
 import warnings
 from collections.abc import Mapping, Sequence
@@ -29,6 +28,7 @@ import pinocchio as pin
 
 from hqp.errors import InvalidInputError
 from hqp.robot import Robot
+from hqp.visualize import msgpack_ready, static_html
 
 __all__ = [
     "AttachedBox",
@@ -511,8 +511,8 @@ def export_animation_html(robot: Robot, trajectories: Mapping[str, np.ndarray],
 
     cmds += camera_commands(np.min(lows, axis=0), np.max(highs, axis=0))
     cmds.append(commands.SetAnimation(anim, play=True, repetitions=repetitions).lower())
-    blobs = [umsgpack.packb(_plain(c), force_float_precision="single") for c in cmds]
-    html = _static_html(blobs)
+    blobs = [umsgpack.packb(msgpack_ready(c), force_float_precision="single") for c in cmds]
+    html = static_html(blobs)
     path = os.fspath(path)
     with open(path, "w", encoding="utf-8") as f:
         f.write(html)
@@ -565,45 +565,3 @@ def _translation(p: np.ndarray) -> np.ndarray:
 
 def _safe(label: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in str(label))
-
-
-def _plain(obj):
-    """Numpy scalars/arrays → Python types that umsgpack packs."""
-    if isinstance(obj, dict):
-        return {k: _plain(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        if obj.dtype == np.float32:
-            return obj  # PointsGeometry packs its own ext type
-        return _plain(obj.tolist())
-    if isinstance(obj, np.floating):
-        return float(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
-
-
-def _static_html(blobs: Sequence[bytes]) -> str:
-    """The page meshcat's ``static_html()`` builds: viewer script + embedded commands.
-
-    meshcat's own page feeds each command through an asynchronous
-    ``fetch()`` of a data URL, which does not guarantee their order; here the
-    base64 blobs are decoded synchronously, so objects exist before their
-    transforms and the animation arrive.
-    """
-    import meshcat
-
-    viewer = os.path.join(os.path.dirname(meshcat.__file__), "viewer", "dist", "main.min.js")
-    with open(viewer, encoding="utf-8") as f:
-        script = f.read()
-    calls = "".join(f'run("{base64.b64encode(b).decode("ascii")}");\n' for b in blobs)
-    return ("<!DOCTYPE html>\n<html>\n<head><meta charset=utf-8><title>hqp animation</title>"
-            "</head>\n<body>\n<div id=\"meshcat-pane\"></div>\n<script>\n" + script
-            + "\n</script>\n<script>\nvar viewer = new MeshCat.Viewer("
-            "document.getElementById(\"meshcat-pane\"));\n"
-            "function run(b64) {\n  var bin = atob(b64), bytes = new Uint8Array(bin.length);\n"
-            "  for (var i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);\n"
-            "  viewer.handle_command_bytearray(bytes);\n}\n" + calls
-            + "</script>\n<style>body {margin: 0; } #meshcat-pane {width: 100vw; height: 100vh; "
-            "overflow: hidden;}</style>\n</body>\n</html>\n")
