@@ -20,13 +20,13 @@ the largest joint-limit excess and the final hand error.
 The scheme holds level 1 at every step, not only to first order: after each
 step it Newton-projects the tasks it kept met (feet, support polygon,
 clearance) back onto their targets and bounds and folds that into
-``result.dq`` (``hold=True``, the hqp default; :mod:`hqp.holding`). Two
-choices here make it fast and the motion settle:
+``result.dq`` (``hold=True``, the hqp default; :mod:`hqp.holding`).
+Collision geometry is the convex hull of each mesh (``Robot.from_urdf``'s
+default, ``collision="convex"``): a hull contains its mesh, so a hull
+clearance is a lower bound of the mesh clearance, and the 883 Talos pairs
+cost ~1.5 ms instead of ~0.5 s for the meshes. One choice here makes the
+motion settle:
 
-* Collision geometry is the convex hull of each mesh. A hull contains its
-  mesh, so a hull clearance is a lower bound of the mesh clearance; hulls
-  always have a signed distance (meshes in contact have none), and coal
-  computes the 883 hull pairs in ~1 ms instead of ~0.2 s for the meshes.
 * The trust region (``max_joint_step``, at most 0.05 rad) adapts to how well
   the linear model predicted the hand's progress: halved when the achieved
   decrease of the hand error is under a quarter of the predicted one (the
@@ -95,18 +95,8 @@ def load_talos() -> tuple[hqp.Robot, np.ndarray, str]:
                                "which is not installed; install it with "
                                "`pip install example-robot-data`")
     robot = hqp.Robot.from_urdf(path, floating_base=True)
-    convex_hulls(robot.collision_model)
     pin.loadReferenceConfigurations(robot.model, srdf, False)
     return robot, np.array(robot.model.referenceConfigurations["half_sitting"]), srdf
-
-
-def convex_hulls(geometry: pin.GeometryModel) -> None:
-    """Replace every mesh of ``geometry`` by its convex hull, in place (primitives stay)."""
-    for obj in geometry.geometryObjects:
-        mesh = obj.geometry
-        if hasattr(mesh, "buildConvexHull"):
-            mesh.buildConvexHull(True, "Qt")
-            obj.geometry = mesh.convex
 
 
 @dataclasses.dataclass

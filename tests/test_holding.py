@@ -34,15 +34,6 @@ TARGETS = {"reachable": (0.1, -0.15, -0.2), "unreachable": (0.3, -1.2, -0.5)}
 STEPS = 12
 
 
-def _hulls(robot: hqp.Robot) -> None:
-    """Convex hulls for the meshes (the example's choice: ~1 ms for every pair)."""
-    for obj in robot.collision_model.geometryObjects:
-        mesh = obj.geometry
-        if hasattr(mesh, "buildConvexHull"):
-            mesh.buildConvexHull(True, "Qt")
-            obj.geometry = mesh.convex
-
-
 @pytest.fixture(scope="module", params=sorted(ROBOTS))
 def humanoid(request):
     urdf, srdf, soles, hand, head = ROBOTS[request.param]
@@ -50,7 +41,6 @@ def humanoid(request):
     if path is None or srdf_path is None:
         pytest.skip("example-robot-data is not installed (pip install example-robot-data)")
     robot = hqp.Robot.from_urdf(path, floating_base=True)
-    _hulls(robot)
     pin.loadReferenceConfigurations(robot.model, srdf_path, False)
     bent = np.array(robot.model.referenceConfigurations["half_sitting"])
     return request.param, robot, srdf_path, soles, hand, head, bent
@@ -225,7 +215,6 @@ def test_linearity_check_that_gives_up_says_so():
     if path is None:
         pytest.skip("example-robot-data is not installed")
     robot = hqp.Robot.from_urdf(path, floating_base=True)
-    _hulls(robot)
     pin.loadReferenceConfigurations(robot.model, srdf, False)
     seen = {0: [], 4: []}
     for tries in seen:

@@ -63,12 +63,14 @@ def test_check_watches_the_tasks_pairs(hr, talos):
 
 
 def test_hulls_replace_meshes_and_bound_them(hr, talos):
-    """Every collision geometry is convex (hull or primitive), and a hull pair's distance is
-    at most its meshes' distance (the hull contains the mesh)."""
+    """The robot loaded as the example loads it (``Robot.from_urdf`` defaults) has convex
+    collision geometry only (hull or primitive), and a hull pair's distance is at most its
+    meshes' distance (``collision="mesh"``; the hull contains the mesh)."""
     robot, q0, srdf, _ = talos
     assert all(type(o.geometry).__name__ != "BVHModelOBBRSS"
                for o in robot.collision_model.geometryObjects)
-    meshes = hqp.Robot.from_urdf(example_robot_urdf(hr.URDF), floating_base=True)
+    meshes = hqp.Robot.from_urdf(example_robot_urdf(hr.URDF), floating_base=True,
+                                 collision="mesh")
     a, b = "torso_2_link_0", "arm_right_2_link_0"
     for model in (meshes.collision_model, robot.collision_model):
         model.addCollisionPair(pin.CollisionPair(model.getGeometryId(a), model.getGeometryId(b)))

@@ -108,7 +108,9 @@ class EpisodeStats:
         exceptions: Exceptions raised by ``scheme.step``, by type name (and the
             solver's status for :class:`hqp.errors.NoSolutionFound`).
         ended_early: Whether the episode ended on :data:`CONSECUTIVE_EXCEPTIONS`.
-        degraded: Steps whose ``result.status`` starts with "degraded".
+        degraded: Steps a level's solve degraded (``result.status`` "degraded", alone or
+            first among the reasons); the step policies' own statuses (a task not held,
+            the linearity check giving up) do not depend on the back-end and are not counted.
         fallbacks: Levels solved by a fallback (a status with "→", or naming
             another back-end than the one asked for).
         retried: Levels the back-end solved on a retry (a status that
@@ -371,7 +373,7 @@ def run_episode(draw: EpisodeDraw, backend: str, steps: int,
         if not math.isfinite(float(dq @ dq)):
             stats.nan += 1
             continue
-        if result.status.startswith("degraded"):
+        if _solver_degraded(result.status):
             stats.degraded += 1
         stats.fallbacks += _fallback_levels(result, backend, backends)
         stats.retried += _retried_levels(result)
@@ -407,3 +409,8 @@ def run_batch(robot: str, indices: list[int], seed: int, steps: int,
         for backend in backends:
             out.append(run_episode(draw, backend, steps, backends))
     return out
+
+
+def _solver_degraded(status: str) -> bool:
+    """Whether a step's status says a level's solve failed (not only a step policy)."""
+    return status == "degraded" or status.startswith("degraded: a level's solve failed")
