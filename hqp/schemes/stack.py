@@ -40,6 +40,7 @@ def solve_stack(problem: StepProblem, literal: bool = False,
     Raises:
         UnsupportedTaskError: A level has inequality rows (use scheme="hqp").
     """
+    _require_equalities(problem)
     if executor != "reference" and not literal:
         if executor == "native":
             result = _native(problem)
@@ -57,6 +58,17 @@ def solve_stack(problem: StepProblem, literal: bool = False,
     if executor != "reference":
         result.executor = "reference (literal=True has no compiled form)"
     return result
+
+
+def _require_equalities(problem: StepProblem) -> None:
+    """Refuse a problem with inequality rows, before any executor sees it."""
+    if problem.equality:
+        return
+    for i in range(problem.k):
+        if not problem.level_equality(i):
+            raise UnsupportedTaskError(
+                f"level {problem.names[i]!r} has inequality rows; the analytic schemes only "
+                "handle equalities: use the 'hqp' scheme for inequality tasks")
 
 
 def reject_inequality_tasks(scheme: Scheme) -> None:

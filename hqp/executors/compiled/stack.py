@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from hqp.errors import UnsupportedTaskError
 from hqp.executors.compiled.cascade import run_cascade
 from hqp.executors.compiled.plan import plan_of
 from hqp.problem import LevelReport, StepProblem, StepResult
@@ -17,15 +16,7 @@ def solve_stack(problem: StepProblem) -> StepResult | None:
         The step, or None when a level's filter profile has no compiled form
         (the caller then runs the reference executor).
 
-    Raises:
-        UnsupportedTaskError: A level has inequality rows.
     """
-    if not problem.equality:
-        for i in range(problem.k):
-            if not problem.level_equality(i):
-                raise UnsupportedTaskError(
-                    f"level {problem.names[i]!r} has inequality rows; the analytic schemes "
-                    "only handle equalities: use the 'hqp' scheme for inequality tasks")
     plan = plan_of(problem)
     if plan is None:
         return None

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from hqp.errors import InvalidInputError, NoSolutionFound, UnsupportedTaskError
+from hqp.errors import InvalidInputError, NoSolutionFound
 from hqp.executors import constants as c
 from hqp.executors.native import _core
 from hqp.problem import LevelReport, StepProblem, StepResult
@@ -67,15 +67,7 @@ def solve_stack(problem: StepProblem) -> StepResult | None:
         problem: The step; equality rows only. ``problem.z``, when set, is
             projected into the null space of the whole stack.
 
-    Raises:
-        UnsupportedTaskError: A level has inequality rows.
     """
-    if not problem.equality:
-        for i in range(problem.k):
-            if not problem.level_equality(i):
-                raise UnsupportedTaskError(
-                    f"level {problem.names[i]!r} has inequality rows; the analytic schemes "
-                    "only handle equalities: use the 'hqp' scheme for inequality tasks")
     filters = _filters(problem)
     if filters is None:
         return None

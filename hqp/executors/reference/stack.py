@@ -14,7 +14,6 @@ import math
 
 import numpy as np
 
-from hqp.errors import UnsupportedTaskError
 from hqp.linalg import numerical_rank, svd
 from hqp.problem import LevelReport, StepProblem, StepResult
 
@@ -29,10 +28,7 @@ def solve_stack(problem: StepProblem, literal: bool = False) -> StepResult:
             previous-increment residual); it breaks strict priority from the
             third level on and is kept for reproduction only.
 
-    Raises:
-        UnsupportedTaskError: A level has inequality rows.
     """
-    _require_equalities(problem)
     S = problem.metric_factor
     n = problem.nv
     run = _literal_cascade if literal else _cascade
@@ -42,16 +38,6 @@ def solve_stack(problem: StepProblem, literal: bool = False) -> StepResult:
         dq = dq + _project_z(problem, S, problem.z, literal)
     return StepResult(dq=dq, levels=_reports(problem, dq, spectra), scheme="stack",
                       problem=problem, executor="reference")
-
-
-def _require_equalities(problem: StepProblem) -> None:
-    if problem.equality:
-        return
-    for i in range(problem.k):
-        if not problem.level_equality(i):
-            raise UnsupportedTaskError(
-                f"level {problem.names[i]!r} has inequality rows; the analytic schemes only "
-                "handle equalities: use the 'hqp' scheme for inequality tasks")
 
 
 def _rows(problem: StepProblem, i: int, S):
