@@ -44,6 +44,8 @@ from scipy.spatial import ConvexHull
 import hqp
 from hqp.robot import example_robot_urdf
 
+from ..speed.humanoid import srdf_geometry
+
 MIN_DISTANCE = 0.01
 """Clearance of every watched collision pair [m]."""
 ACTIVATION = 0.05
@@ -140,15 +142,7 @@ class Checker:
                             for c in spec.sole])[:, :2]
         hull = ConvexHull(corners)
         self.polygon = corners[hull.vertices]  # counter-clockwise
-        geom = robot.collision_model.copy()
-        geom.addAllCollisionPairs()
-        pin.removeCollisionPairs(model, geom, srdf, False)
-        for k in reversed(range(len(geom.collisionPairs))):
-            pair = geom.collisionPairs[k]
-            j1 = geom.geometryObjects[pair.first].parentJoint
-            j2 = geom.geometryObjects[pair.second].parentJoint
-            if j1 == j2 or model.parents[j1] == j2 or model.parents[j2] == j1:
-                geom.removeCollisionPair(pair)
+        geom = srdf_geometry(robot, srdf)
         self.geom, self.gdata = geom, pin.GeometryData(geom)
         # Pairs already closer than the clearance at the start (hulls of neighbouring
         # links that overlap in half-sitting): the stack excludes them, so does the check.
