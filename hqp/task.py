@@ -263,14 +263,16 @@ class Task:
         Read kinematics with ``robot.frame_placement(frame_id)`` (or
         ``robot.data``); never run forward kinematics here.
         """
-        raise NotImplementedError(f"{type(self).__name__}.error")
+        raise TaskDefinitionError(f"{type(self).__name__} implements compute(), not error(); "
+                                  "read compute(robot).error")
 
     def jacobian(self, robot: Robot) -> np.ndarray:
         """The Jacobian ``∂e/∂q`` (m, nv) at the robot's last :meth:`Robot.update`.
 
         Read it with ``robot.frame_jacobian(frame_id)`` (or ``robot.data``).
         """
-        raise NotImplementedError(f"{type(self).__name__}.jacobian")
+        raise TaskDefinitionError(f"{type(self).__name__} implements compute(), not "
+                                  "jacobian(); read compute(robot).jacobian")
 
     def bounds(self, robot: Robot) -> tuple[np.ndarray, np.ndarray] | None:
         """For an inequality task, ``(lower, upper)`` (m,) on ``J δq − δX``; None otherwise."""

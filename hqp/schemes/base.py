@@ -470,7 +470,7 @@ class Scheme(abc.ABC):
             result.extras["bound_kind"] = functools.partial(self.step_bounds.kinds, q,
                                                             self.dq_prev)
         self.warm = result.warm
-        self.dq_prev = dq
+        self._dq_prev = dq  # finite and (nv,): the setter's checks are for user input
         return result
 
     def _trust_region_scales(self, problem: StepProblem, mask: np.ndarray,
