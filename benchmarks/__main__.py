@@ -1,17 +1,19 @@
 """``python -m hqp_benchmarks`` (or ``hqp-bench``): the paper's experiment and its calibration.
 
-Commands::
+Commands (argparse sub-commands; each study registers its own, a
+:class:`~hqp_benchmarks.common.cli.Study`)::
 
     python -m hqp_benchmarks [paper] [--quick] [--out DIR] [--settings paper|capture|FILE] ...
     python -m hqp_benchmarks calibrate [--target paper|capture] [--quick] [--out DIR]
                                        [--budget N] [--workers N]
-    python -m hqp_benchmarks speed ...      # hqp_benchmarks.speed.main (per-step timing)
-    python -m hqp_benchmarks playback ...   # hqp_benchmarks.playback.main (capture play-back)
-    python -m hqp_benchmarks robustness ... # hqp_benchmarks.robustness.main (per back-end)
-    python -m hqp_benchmarks human-models ... # scaled manikin + literature models
+    python -m hqp_benchmarks speed ...       # per-step timing (hqp_benchmarks.speed)
+    python -m hqp_benchmarks playback ...    # capture play-back (hqp_benchmarks.playback)
+    python -m hqp_benchmarks robustness ...  # per back-end (hqp_benchmarks.robustness)
+    python -m hqp_benchmarks human ...       # the virtual-human study
+    python -m hqp_benchmarks human-models ...    # scaled manikin + literature models
     python -m hqp_benchmarks lab-conventions ... # search the UE-ADL lab's angle conventions
 
-Exit status: 0 when everything ran and was written; 1 when a run failed
+Exit status of ``paper`` and ``calibrate``: 0 when everything ran and was written; 1 when a run failed
 (its scheme raised mid-sequence) or an output could not be written; 2 for a
 usage error or an output folder that cannot be written; 3 when a point of
 the scene is out of reach (the runs still go on and are reported).
@@ -20,6 +22,7 @@ the scene is out of reach (the runs still go on and are reported).
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import shlex
 import sys
@@ -27,15 +30,21 @@ from collections.abc import Sequence
 
 import hqp
 
+from .common.cli import PROG, Study, add_study, error
+from .playback import PLAYBACK
+from .robustness import ROBUSTNESS
 from .runs import RunSpec, Settings, default_runs, load_settings, settings_names
 from .scenario import Placement, Scenario
+from .speed.cli import SPEED
 
 DEFAULT_OUT = os.path.join("benchmarks", "results")
-COMMANDS = ("paper", "calibrate")
-#: Commands implemented by their own module's ``main(argv)``.
-DELEGATED = {"speed": ".speed", "playback": ".playback", "robustness": ".robustness",
-             "human": ".human", "human-models": ".human_models",
-             "lab-conventions": ".playback_conventions"}
+#: Sub-commands whose modules parse their own options: the arguments after the
+#: sub-command go to ``module.main(argv)`` unparsed. (module, help)
+PASS_THROUGH = {
+    "human": (".human", "the virtual-human study: every model on the captured trials"),
+    "human-models": (".human_models", "scaled manikin + literature models"),
+    "lab-conventions": (".playback_conventions", "search the UE-ADL lab's angle conventions"),
+}
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, EXIT_UNREACHABLE = 0, 1, 2, 3
 
@@ -56,25 +65,15 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser (``paper`` is the default command)."""
-    parser = argparse.ArgumentParser(
-        prog="python -m hqp_benchmarks",
-        description="Reproduce the experiment of Datas, Chiron & Fourquet (ICARCV 2012) with "
-                    "the hqp schemes. Without a command, runs 'paper'. The commands 'speed' "
-                    "and 'playback' are handled by hqp_benchmarks.speed and "
-                    "hqp_benchmarks.playback.")
-    sub = parser.add_subparsers(dest="command")
-    p = sub.add_parser("paper", help="the full experiment: every scheme and priority order, "
-                                     "report.md, figures, data, animations")
+def _paper_arguments(p: argparse.ArgumentParser) -> None:
     _common(p)
     p.add_argument("--runs", metavar="LABELS",
                    help="comma-separated subset of runs, e.g. stack-2,hqp-3,global")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-animations", action="store_true", help="skip the HTML animations")
-    c = sub.add_parser("calibrate", help="search filter thresholds/damping and the hqp "
-                                         "joint-limit gain toward the paper's simulated "
-                                         "Tables II-III or the captured LI/DI")
+
+
+def _calibrate_arguments(c: argparse.ArgumentParser) -> None:
     _common(c)
     c.add_argument("--target", default="paper", choices=("paper", "capture"),
                    help="fit to the paper's simulated Tables II-III, cases 1-4 (default; "
@@ -90,6 +89,19 @@ def build_parser() -> argparse.ArgumentParser:
                         "capture)")
     c.add_argument("--case", type=int, default=2, choices=(1, 2, 3, 4),
                    help="priority order simulated by the capture objective (default 2, G/T/O)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser: one sub-command per study (``paper`` is the default)."""
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Reproduce the experiment of Datas, Chiron & Fourquet (ICARCV 2012) with "
+                    "the hqp schemes. Without a command, runs 'paper'.")
+    sub = parser.add_subparsers(dest="command")
+    for study in STUDIES:
+        add_study(sub, study)
+    for name, (_, text) in PASS_THROUGH.items():
+        sub.add_parser(name, help=text, add_help=False)
     return parser
 
 
@@ -121,25 +133,28 @@ def _runs(text: str | None, settings: Settings) -> list[RunSpec] | None:
 
 
 def _error(message: str) -> None:
-    print(f"hqp-bench: error: {message}", file=sys.stderr)
+    error(message)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (see the module docstring)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] in DELEGATED:
-        import importlib
-
+    commands = {*(s.name for s in STUDIES), *PASS_THROUGH}
+    if not argv or (argv[0] not in commands and argv[0] not in ("-h", "--help")):
+        argv = ["paper", *argv]
+    if argv[0] in PASS_THROUGH:
         try:
-            module = importlib.import_module(DELEGATED[argv[0]], __package__ or "hqp_benchmarks")
+            module = importlib.import_module(PASS_THROUGH[argv[0]][0], __package__)
         except ImportError as exc:
             _error(f"command {argv[0]!r} is not available: {exc}")
             return EXIT_USAGE
         return int(module.main(argv[1:]) or 0)
-    if not argv or (argv[0] not in COMMANDS and argv[0] not in ("-h", "--help")):
-        argv = ["paper", *argv]
     args = build_parser().parse_args(argv)
-    command = "python -m hqp_benchmarks " + shlex.join(argv)
+    return int(args.study.run(args, args.study_parser, argv[1:]) or 0)
+
+
+def _run_paper_or_calibrate(args, parser: argparse.ArgumentParser, argv: list[str]) -> int:
+    command = f"{PROG} " + shlex.join([args.command, *argv])
     try:
         settings = _settings(args)
         scenario = _scenario(args)
@@ -203,6 +218,15 @@ def _calibrate(args, settings: Settings, scenario: Scenario, command: str) -> in
           f"{result.elapsed:.1f} s)", file=sys.stderr)
     return EXIT_RUN_FAILED if result.failures else EXIT_OK
 
+
+PAPER = Study("paper", "the full experiment: every scheme and priority order, report.md, "
+              "figures, data, animations", "The paper's experiment through every scheme.",
+              _paper_arguments, _run_paper_or_calibrate)
+CALIBRATE = Study("calibrate", "search filter thresholds/damping and the hqp joint-limit gain "
+                  "toward the paper's simulated Tables II-III or the captured LI/DI",
+                  "Fit the filters to the paper's Tables II-III or the captured LI/DI.",
+                  _calibrate_arguments, _run_paper_or_calibrate)
+STUDIES = (PAPER, CALIBRATE, SPEED, PLAYBACK, ROBUSTNESS)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -63,6 +63,7 @@ from hqp.human.playback import (
 )
 from hqp.human.scaling import scaled_manikin
 
+from .common.cli import Study, study_main
 from .common.status import exit_status
 from .data import default_data_dir, find_subjects, parse_trial_code, trial_files
 from .playback_scaling import palm_to_fingertip_mm, scaled_section
@@ -876,20 +877,8 @@ NOTES = [
 
 
 # ------------------------------------------------------------------ main
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the play-back analysis and write ``playback.md`` and figures.
-
-    Args:
-        argv: Command-line arguments (without the program and subcommand).
-
-    Returns:
-        The exit status: 0 when every trial was played back, 2 when the data
-        are missing or a named trial is unknown, ``100 + n`` when n trials
-        (or participants) were skipped (:func:`exit_status`; reasons in
-        playback.md).
-    """
-    parser = argparse.ArgumentParser(prog="python -m hqp_benchmarks playback",
-                                     description=__doc__.splitlines()[0])
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of the ``playback`` command."""
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA,
                         help="a UE-ADL folder in the database's layout (default: the vendored "
                              "subset, hqp_benchmarks/data/ue-adl)")
@@ -910,9 +899,25 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="manikin scaled to the person from the static trial's markers "
                              "(hqp.human.scaling), not from stature alone")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    raw = list(argv) if argv is not None else None
-    args = parser.parse_args(raw)
 
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the play-back analysis and write ``playback.md`` and figures.
+
+    Args:
+        argv: Command-line arguments (without the program and subcommand).
+
+    Returns:
+        The exit status: 0 when every trial was played back, 2 when the data
+        are missing or a named trial is unknown, ``100 + n`` when n trials
+        (or participants) were skipped (:func:`exit_status`; reasons in
+        playback.md).
+    """
+    return study_main(PLAYBACK, argv)
+
+
+def run(args: argparse.Namespace, parser: argparse.ArgumentParser, raw: list[str]) -> int:
+    """Run the play-back analysis on parsed options (see :func:`main`)."""
     info_path = args.data / "ADLinfo.xlsx"
     if not args.data.is_dir() or not info_path.is_file():
         print(f"playback: UE-ADL data not found at {args.data} (need ADLinfo.xlsx and "
@@ -1002,9 +1007,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     vendored = args.data.resolve() == DEFAULT_DATA.resolve()
     data = "the vendored subset hqp_benchmarks/data/ue-adl" if vendored else \
         f"{args.data.name}/ ({', '.join(subjects)})"
-    command = "python -m hqp_benchmarks playback" + ("" if raw is None else
-                                                       "".join(f" {a}" for a in raw))
-    if not vendored and raw is not None:  # no machine-specific absolute path in the report
+    command = "python -m hqp_benchmarks playback" + "".join(f" {a}" for a in raw)
+    if not vendored:  # no machine-specific absolute path in the report
         command = command.replace(str(args.data), f".../{args.data.name}")
     robot_info = {"subject": detail_subject, "stature": float(args.stature or info["height"]),
                   "sex": "female" if info.get("gender") == "F" else "male",
@@ -1024,6 +1028,9 @@ def main(argv: Sequence[str] | None = None) -> int:
           + (f"; {len(skipped)} skipped (listed there)" if skipped else ""))
     return exit_status(len(skipped))
 
+
+PLAYBACK = Study("playback", "UE-ADL captures played back on the manikin",
+                 __doc__.splitlines()[0], add_arguments, run)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -38,12 +38,14 @@ from pathlib import Path
 
 import hqp
 
+from ..common.cli import Study, study_main
+from ..common.machine import machine_info
 from . import damping, wholebody
 from .episodes import EpisodeStats, run_batch
 from .report import aggregate, ranking, write_csv, write_markdown
 from .robots import ROBOTS, available_robots
 
-__all__ = ["build_parser", "main", "run"]
+__all__ = ["ROBUSTNESS", "main", "run"]
 
 DEFAULT_OUT = os.path.join("benchmarks", "results")
 FULL = {"episodes": 80, "steps": 100}
@@ -54,13 +56,13 @@ BATCH = 5
 """Episodes per worker task."""
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``robustness`` command."""
-    p = argparse.ArgumentParser(
-        prog="python -m hqp_benchmarks robustness",
-        description="Closed-loop robustness of the hqp scheme for every QP back-end: random "
-                    "seeded stacks, targets and starts on several robots; writes "
-                    "robustness.md and robustness.csv.")
+DESCRIPTION = ("Closed-loop robustness of the hqp scheme for every QP back-end: random "
+               "seeded stacks, targets and starts on several robots; writes "
+               "robustness.md and robustness.csv.")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of the ``robustness`` command."""
     p.add_argument("--quick", action="store_true",
                    help=f"smoke test: {QUICK['episodes']} episodes of {QUICK['steps']} steps "
                         "per robot and back-end")
@@ -83,7 +85,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wholebody-only", action="store_true",
                    help="only the whole-body section (standing floating-base robots, "
                         "wholebody.py): writes robustness_wholebody.md and .csv")
-    return p
 
 
 def _names(text: str | None, known: Sequence[str], what: str) -> list[str]:
@@ -136,8 +137,11 @@ def run(robots: Sequence[str], backends: Sequence[str], *, episodes: int, steps:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command; returns the exit status (see the module docstring)."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(argv)
+    return study_main(ROBUSTNESS, argv)
+
+
+def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, argv: list[str]) -> int:
+    """Run the command on parsed options (see :func:`main`)."""
     if args.wholebody_only:
         return wholebody.main(argv)
     command = "python -m hqp_benchmarks robustness " + shlex.join(argv)
@@ -160,8 +164,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"hqp-bench robustness: error: {exc}; choose another folder with --out DIR",
               file=sys.stderr)
         return 2
-    from ..speed.machine import machine_info
-
     machine = machine_info()
     from hqp.executors.compiled import compile as compile_kernels
 
@@ -191,3 +193,7 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"recommended default back-end: {best.backend} ({best.failures} failures, median "
           f"{best.median_ms:.3f} ms); written to {out / 'robustness.md'}", file=sys.stderr)
     return 0
+
+
+ROBUSTNESS = Study("robustness", "closed-loop robustness per QP back-end", DESCRIPTION,
+                   add_arguments, _run)

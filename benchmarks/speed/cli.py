@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from ..common.cli import PROG, Study, study_main
+from ..common.machine import load_average, machine_info
 from .console import print_console
 from .humanoid import run_humanoid
-from .machine import load_average, machine_info
 from .problems import SWING_AT_LIMITS, chain_problem, manikin_problem, talos_problem
 from .profile import Profile, profile_scheme
 from .report import write_report
@@ -22,13 +22,13 @@ RESULTS = Path(__file__).resolve().parent.parent / "results"
 SECTIONS = ("table", "levels", "dof", "humanoid", "profile")
 
 
-def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
-    """Command-line options (see ``--help``)."""
-    parser = argparse.ArgumentParser(
-        prog="python -m hqp_benchmarks speed",
-        description="Per-step speed of hqp's schemes, placo and pink on one moving-reach "
-                    "problem, growth with levels and dof, a standing humanoid and a profile; "
-                    "writes speed.md, speed.csv, speed_profile.csv and speed_humanoid.csv.")
+DESCRIPTION = ("Per-step speed of hqp's schemes, placo and pink on one moving-reach "
+               "problem, growth with levels and dof, a standing humanoid and a profile; "
+               "writes speed.md, speed.csv, speed_profile.csv and speed_humanoid.csv.")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``speed`` (see ``--help``)."""
     parser.add_argument("--steps", type=int, default=None,
                         help="timed steps per solver (default 2000; 200 with --quick)")
     parser.add_argument("--quick", action="store_true",
@@ -43,7 +43,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--only", action="append", choices=SECTIONS, default=None,
                         help="run only this section (repeatable; default: all)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the block order")
-    args = parser.parse_args(argv)
+
+
+def _resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> argparse.Namespace:
+    """Fill the ``--quick``-dependent defaults and check the sizes."""
     if args.steps is None:
         args.steps = 200 if args.quick else 2000
     if args.warmup is None:
@@ -54,6 +57,13 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         parser.error("--steps and --rounds must be >= 1, --warmup >= 0")
     args.sections = tuple(dict.fromkeys(args.only or SECTIONS))
     return args
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    """Command-line options of ``speed`` with their defaults filled (see ``--help``)."""
+    parser = argparse.ArgumentParser(prog=f"{PROG} speed", description=DESCRIPTION)
+    add_arguments(parser)
+    return _resolve(parser.parse_args(argv), parser)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -67,8 +77,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         0 on success (missed targets are reported, not an error); 1 when
         neither ``stack`` nor ``hqp`` could run in any measured case.
     """
-    argv = list(sys.argv[1:] if argv is None else argv)
-    args = parse_args(argv)
+    return study_main(SPEED, argv)
+
+
+def run(args: argparse.Namespace, parser: argparse.ArgumentParser, argv: list[str]) -> int:
+    """Run the speed benchmark on parsed options (see :func:`main`)."""
+    args = _resolve(args, parser)
     args.argv = argv
     log = print
     horizon = args.warmup + args.steps + 1
@@ -122,3 +136,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     cases = [*main_cases, *level_cases, *dof_cases]
     ran = any(c.timings[s].ok for c in cases for s in ("stack", "hqp") if s in c.timings)
     return 0 if ran or not cases else 1
+
+
+SPEED = Study("speed", "per-step timing against placo and pink", DESCRIPTION, add_arguments, run)
