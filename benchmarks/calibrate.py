@@ -64,6 +64,7 @@ from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+from tqdm import tqdm
 
 import hqp
 import hqp.human
@@ -71,8 +72,8 @@ import hqp.human.geometry
 import hqp.human.metrics
 
 from . import paper
+from .common.tables import table
 from .outcome import filter_activity, movement_window
-from .progress import Progress
 from .runs import RunSpec, Settings, run_one
 from .scenario import Scenario
 
@@ -345,7 +346,7 @@ def _key(params: dict[str, float]) -> tuple:
 
 
 class _Search:
-    def __init__(self, executor: Executor, job: _Job, budget: int, bar: Progress):
+    def __init__(self, executor: Executor, job: _Job, budget: int, bar: tqdm):
         self.executor, self.job, self.budget, self.bar = executor, job, budget, bar
         self.done: dict[tuple, Evaluation] = {}
 
@@ -374,7 +375,8 @@ class _Search:
                 ev = Evaluation(dict(c), error=f"{type(exc).__name__}: {exc}")
             self.done[_key(c)] = ev
             out.append(ev)
-            self.bar.update(len(self.done), f"best {self.best.distance:.3f}")
+            self.bar.set_postfix_str(f"best {self.best.distance:.3f}", refresh=False)
+            self.bar.update(1)
         return out
 
     def get(self, params: dict[str, float]) -> Evaluation | None:
@@ -442,7 +444,7 @@ def run_calibration(out: str, settings: Settings | None = None,
     own = executor is None
     if own:
         executor = ProcessPoolExecutor(workers) if workers > 0 else _Inline()
-    bar = Progress(budget, "calibrate", enabled=show_progress)
+    bar = tqdm(total=budget, desc="calibrate", unit="run", disable=not show_progress)
     search = _Search(executor, job, budget, bar)
     try:
         start_params = parameters_of(settings)
@@ -548,19 +550,17 @@ def render(result: CalibrationResult, job: _Job, executor: Executor, budget: int
              "filter follows the translation filter. Bounds: "
              + ", ".join(f"{n} {lo:g}–{hi:g}" for n, (lo, hi) in BOUNDS.items()) + ".", "",
              "## Best settings", ""]
-    lines += ["| parameter | start | best |", "|---|---|---|"]
-    for name in PARAMETERS:
-        lines.append(f"| {name} | {result.start.params.get(name, math.nan):.4g} | "
-                     f"{best.params[name]:.4g} |")
+    lines += _best_settings(result)
     lines += ["", f"Distance: start {result.start.distance:.3f} → best **{best.distance:.3f}**.",
-              "", "| movement | LI captured | LI best | DI captured | DI best | end error |",
-              "|---|---|---|---|---|---|"]
+              ""]
+    rows = []
     for move in TARGET_MOVES:
         cap = paper.CAPTURED[move]
         sim = best.metrics.get(move, (math.nan, math.nan))
-        end = best.ends.get(move, (math.nan, math.nan))
-        lines.append(f"| {move} | {_pct(cap[0])} | {_pct(sim[0])} | {_pct(cap[1])} | "
-                     f"{_pct(sim[1])} | {1000 * end[0]:.1f} mm, {math.degrees(end[1]):.1f}° |")
+        rows.append([move, _pct(cap[0]), _pct(sim[0]), _pct(cap[1]), _pct(sim[1]),
+                     _end_error(best.ends.get(move, (math.nan, math.nan)))])
+    lines += table(["movement", "LI captured", "LI best", "DI captured", "DI best",
+                    "end error"], rows)
     overall = min(result.evaluations, key=lambda e: e.distance)
     if overall.distance < best.distance - TIE:
         lines += ["", f"Note: a sensitivity point is better still (d = {overall.distance:.3f} at "
@@ -569,20 +569,15 @@ def render(result: CalibrationResult, job: _Job, executor: Executor, budget: int
     lines += ["", "## Sensitivity", "",
               f"The objective with one parameter at ±{100 * SENSITIVITY:.0f} % of the best "
               f"value (best d = {best.distance:.3f}).", "",
-              "| parameter | d at −20 % | d at +20 % | largest change |", "|---|---|---|---|"]
+              ]
+    rows = []
     for name, (lo, hi) in result.sensitivity.items():
         change = np.nanmax(np.abs(np.array([lo, hi]) - best.distance)) if np.isfinite(
             [lo, hi]).any() else math.nan
-        lines.append(f"| {name} | {lo:.3f} | {hi:.3f} | {change:+.3f} |")
-    lines += ["", "## Evaluations (best 15)", "",
-              "| d | " + " | ".join(PARAMETERS) + " | E→A LI / DI | D→F LI / DI |",
-              "|" + "---|" * (len(PARAMETERS) + 3)]
-    for ev in sorted(result.evaluations, key=lambda e: e.distance)[:15]:
-        cells = [f"{ev.distance:.3f}"] + [f"{ev.params[n]:.3g}" for n in PARAMETERS]
-        for move in TARGET_MOVES:
-            m = ev.metrics.get(move)
-            cells.append(f"{_pct(m[0])} / {_pct(m[1])}" if m else ev.error or "—")
-        lines.append("| " + " | ".join(cells) + " |")
+        rows.append([name, f"{lo:.3f}", f"{hi:.3f}", f"{change:+.3f}"])
+    lines += table(["parameter", "d at −20 %", "d at +20 %", "largest change"], rows)
+    lines += ["", "## Evaluations (best 15)", ""]
+    lines += _evaluations(result, TARGET_MOVES, ["E→A LI / DI", "D→F LI / DI"])
     if result.failures:
         lines += ["", "## Failed evaluations", ""]
         lines += [f"- {e.params}: {e.error}" for e in result.failures]
@@ -590,6 +585,29 @@ def render(result: CalibrationResult, job: _Job, executor: Executor, budget: int
               "(`benchmarks/settings/capture.json`) or `--settings calibration.json` (the file "
               "beside this one).", ""]
     return "\n".join(lines)
+
+
+def _best_settings(result: CalibrationResult) -> list[str]:
+    return table(["parameter", "start", "best"],
+                 [[n, f"{result.start.params.get(n, math.nan):.4g}",
+                   f"{result.best.params[n]:.4g}"] for n in PARAMETERS])
+
+
+def _end_error(end: tuple[float, float]) -> str:
+    return f"{1000 * end[0]:.1f} mm, {math.degrees(end[1]):.1f}°"
+
+
+def _evaluations(result: CalibrationResult, keys: Sequence[str],
+                 columns: list[str]) -> list[str]:
+    """The best 15 evaluations: d, the parameters, LI / DI of ``keys``."""
+    rows = []
+    for ev in sorted(result.evaluations, key=lambda e: e.distance)[:15]:
+        cells = [f"{ev.distance:.3f}"] + [f"{ev.params[n]:.3g}" for n in PARAMETERS]
+        for key in keys:
+            m = ev.metrics.get(key)
+            cells.append(f"{_pct(m[0])} / {_pct(m[1])}" if m else ev.error or "—")
+        rows.append(cells)
+    return table(["d", *PARAMETERS, *columns], rows)
 
 
 def _header(result: CalibrationResult, title: str, executor: Executor, budget: int,
@@ -621,47 +639,38 @@ def render_paper(result: CalibrationResult, job: _Job, executor: Executor, budge
               + ", ".join(f"{n} {lo:g}–{hi:g}" for n, (lo, hi) in BOUNDS.items())
               + ". Start of the search: the settings given and ε_T 0.5, λ_T 0.6, ε_O 2.2, "
               "λ_O 1.0 (the issue's quick search), then a 3⁴ grid, coordinate refinement and "
-              "the sensitivity.", "", "## Best settings", "",
-              "| parameter | start | best |", "|---|---|---|"]
-    for name in PARAMETERS:
-        lines.append(f"| {name} | {result.start.params.get(name, math.nan):.4g} | "
-                     f"{best.params[name]:.4g} |")
+              "the sensitivity.", "", "## Best settings", ""]
+    lines += _best_settings(result)
     rel = paper_terms(best.metrics)
     rms = math.sqrt(float(np.mean([x * x for p in rel.values() for x in p]))) if rel else math.nan
     lines += ["", f"Distance: start {result.start.distance:.3f} → best **{best.distance:.3f}** "
               f"(of which the relative RMS distance to the 16 table values, √A = {rms:.3f}).",
-              "", "| case | movement | LI paper | LI best | DI paper | DI best | rel. error "
-              "LI / DI | end error |", "|---|---|---|---|---|---|---|---|"]
+              ""]
+    rows = []
     for key, (rl, rd) in rel.items():
         case, move = key.split(" ", 1)
         ref = paper.STACK_SIMULATED[int(case)][move]
         sim = best.metrics[key]
-        end = best.ends.get(key, (math.nan, math.nan))
-        lines.append(f"| {case} | {move} | {_pct(ref[0])} | {_pct(sim[0])} | {_pct(ref[1])} | "
-                     f"{_pct(sim[1])} | {rl:+.2f} / {rd:+.2f} | {1000 * end[0]:.1f} mm, "
-                     f"{math.degrees(end[1]):.1f}° |")
+        rows.append([case, move, _pct(ref[0]), _pct(sim[0]), _pct(ref[1]), _pct(sim[1]),
+                     f"{rl:+.2f} / {rd:+.2f}",
+                     _end_error(best.ends.get(key, (math.nan, math.nan)))])
+    lines += table(["case", "movement", "LI paper", "LI best", "DI paper", "DI best",
+                    "rel. error LI / DI", "end error"], rows)
     lines += ["", "Filter activity at the best point (share of trajectory steps with α² > 0 "
-              "per direction, sequence up to E→A without the first movement):", "",
-              "| case | level | σ1 | σ2 | σ3 |", "|---|---|---|---|---|"]
-    for key, a in best.activity.items():
-        case, level = key.split(" ", 1)
-        lines.append(f"| {case} | {level} | " + " | ".join(_pct(x, 0) if np.isfinite(x)
-                                                            else "—" for x in a) + " |")
+              "per direction, sequence up to E→A without the first movement):", ""]
+    lines += table(["case", "level", "σ1", "σ2", "σ3"],
+                   [[*key.split(" ", 1), *(_pct(x, 0) if np.isfinite(x) else "—" for x in a)]
+                    for key, a in best.activity.items()])
     lines += ["", "## Sensitivity", "",
               f"The objective with one parameter at ±{100 * SENSITIVITY:.0f} % of the best "
               f"value (best d = {best.distance:.3f}).", "",
-              "| parameter | d at −20 % | d at +20 % |", "|---|---|---|"]
-    for name, (lo, hi) in result.sensitivity.items():
-        lines.append(f"| {name} | {lo:.3f} | {hi:.3f} |")
-    lines += ["", "## Evaluations (best 15)", "",
-              "| d | " + " | ".join(PARAMETERS) + " | case 2 E→A LI / DI | case 3 E→A LI / DI |",
-              "|" + "---|" * (len(PARAMETERS) + 3)]
-    for ev in sorted(result.evaluations, key=lambda e: e.distance)[:15]:
-        cells = [f"{ev.distance:.3f}"] + [f"{ev.params[n]:.3g}" for n in PARAMETERS]
-        for key in ("2 E→A", "3 E→A"):
-            m = ev.metrics.get(key)
-            cells.append(f"{_pct(m[0])} / {_pct(m[1])}" if m else ev.error or "—")
-        lines.append("| " + " | ".join(cells) + " |")
+              ]
+    lines += table(["parameter", "d at −20 %", "d at +20 %"],
+                   [[name, f"{lo:.3f}", f"{hi:.3f}"]
+                    for name, (lo, hi) in result.sensitivity.items()])
+    lines += ["", "## Evaluations (best 15)", ""]
+    lines += _evaluations(result, ("2 E→A", "3 E→A"),
+                          ["case 2 E→A LI / DI", "case 3 E→A LI / DI"])
     if result.failures:
         lines += ["", "## Failed evaluations", ""]
         lines += [f"- {e.params}: {e.error}" for e in result.failures]

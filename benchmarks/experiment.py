@@ -13,6 +13,8 @@ import os
 import time
 import traceback
 
+from tqdm import tqdm
+
 import hqp
 import hqp.human
 from hqp.human.simulate import SimulationError
@@ -27,7 +29,6 @@ from .outcome import (  # noqa: F401 - re-exported: the names used to live here
     movement_metrics,
     sequence_rows,
 )
-from .progress import Progress
 from .runs import RunSpec, RunUnavailable, Settings, default_runs, load_settings, run_one
 from .scenario import (
     Scenario,
@@ -95,18 +96,20 @@ def run_experiment(out: str, settings: Settings | None = None, scenario: Scenari
                      scenario=scenario, sequence=tuple(sequence), robot=robot, q_rest=q_rest,
                      command=command, settings_source=settings_source)
     specs = runs if runs is not None else default_runs(settings)
-    bar = Progress(len(specs) + 1, "hqp-bench", enabled=show_progress)
-    bar.update(0, "reachability")
+    bar = tqdm(total=len(specs) + 1, desc="hqp-bench", unit="run", disable=not show_progress,
+               postfix="reachability")
     exp.reach = check_reachability(robot, scenario, q_rest)
     try:
         require_reachable(exp.reach)
     except UnreachablePlacement as exc:
         exp.reach_error = str(exc)
         exp.problems.append(f"unreachable placement: {exc}")
-    for i, spec in enumerate(specs, start=1):
-        bar.update(i, spec.label)  # i items done; the label names the one running
+    for spec in specs:
+        bar.update(1)
+        bar.set_postfix_str(spec.label)  # the run now running
         exp.results.append(_run(exp, spec))
-    bar.update(len(specs) + 1, "writing outputs")
+    bar.update(1)
+    bar.set_postfix_str("writing outputs")
     bar.close()
     _save_data(exp)
     if figures:

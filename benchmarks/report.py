@@ -22,6 +22,7 @@ import hqp.human.metrics
 import hqp.human.simulate
 
 from . import paper
+from .common.tables import table
 from .outcome import (
     Experiment,
     filter_activity,
@@ -68,12 +69,6 @@ def _num(x: float | None, digits: int = 2) -> str:
     if x is None or not np.isfinite(x):
         return _DASH
     return f"{x:.{digits}f}"
-
-
-def _table(header: list[str], rows: list[list[str]]) -> list[str]:
-    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    out += ["| " + " | ".join(r) + " |" for r in rows]
-    return out
 
 
 def render(exp: Experiment) -> str:
@@ -160,7 +155,7 @@ def _setup(exp: Experiment) -> list[str]:
            "",
            "Thresholds and filters used (continuous profile α² = λ_max² (1 − (σ/ε)²) below ε):",
            ""]
-    out += _table(["level / scheme", "filter"], [
+    out += table(["level / scheme", "filter"], [
         ["translation level (stack, hqp, placo)", st.translation.describe()],
         ["orientation level (stack, hqp, placo)", st.orientation.describe()],
         ["gaze level (stack, hqp, placo)", st.gaze.describe()],
@@ -191,7 +186,7 @@ def _setup(exp: Experiment) -> list[str]:
                      "yes" if p.reached else "**no**", f"{1000 * p.position_error:.2f} mm",
                      f"{math.degrees(p.orientation_error):.2f}°", f"{p.gaze_error:.3f}",
                      f"{100 * p.margin:.1f} %", ", ".join(p.at_limits) or _DASH])
-    out += _table(["point", "world TCP [m]", "reached", "TCP error", "orientation error",
+    out += table(["point", "world TCP [m]", "reached", "TCP error", "orientation error",
                    "gaze error", "min joint margin", "joints within 2 % of a limit"], rows)
     if exp.reach_error:
         out += ["", f"**Unreachable placement:** {exp.reach_error}"]
@@ -225,7 +220,7 @@ def _deviation_table(exp: Experiment, move: str) -> list[str]:
                      _pct(d.di) if d else _status_cell(r, move),
                      f"{math.degrees(d.dr_max):.2f}°" if d else _DASH,
                      _end_error(exp, r.recording, move) if d else _DASH])
-    return _table(["run", "order", "LI paper (sim.)", "LI ours", "DI paper (sim.)", "DI ours",
+    return table(["run", "order", "LI paper (sim.)", "LI ours", "DI paper (sim.)", "DI ours",
                    "dr_max ours", "end error (ours, after settling)"], rows)
 
 
@@ -272,7 +267,7 @@ def _all_movements(exp: Experiment) -> list[str]:
                   else f"{_pct(d.di, 1)} ({math.degrees(d.dr_max):.1f}°)")
             cells.append(f"{_pct(d.li, 1)} / {di}")
         rows.append(cells)
-    return out + _table(["run"] + moves, rows)
+    return out + table(["run"] + moves, rows)
 
 
 def _table_vii(exp: Experiment) -> list[str]:
@@ -298,7 +293,7 @@ def _table_vii(exp: Experiment) -> list[str]:
             else:
                 cells.append(str(starts[n]) if n in starts else _DASH)
         rows.append(cells)
-    return out + _table(["situation"] + names, rows)
+    return out + table(["situation"] + names, rows)
 
 
 def _settle(exp: Experiment) -> list[str]:
@@ -338,7 +333,7 @@ def _settle(exp: Experiment) -> list[str]:
                     worst = (float(err[k]), rec.task_labels[driven[k]], n)
         cells.append(f"{worst[1]} {worst[0]:.0f}× ({worst[2]})" if worst[1] else _DASH)
         rows.append(cells)
-    out += _table(["run"] + names + ["largest error at a cap (× tolerance)"], rows)
+    out += table(["run"] + names + ["largest error at a cap (× tolerance)"], rows)
     out += ["", f"{capped} of {total} settle phases used all of their {st.settle_max_steps} "
             "steps (\"hit the cap\").",
             "", "Why phases hit the cap (investigated, not a bug of the settle loop): a settle "
@@ -415,7 +410,7 @@ def _distance(exp: Experiment) -> list[str]:
         cells += [f"**{rms:.3f}**", _num(d, 3)]
         rows.append(cells)
     header = ["scheme"] + [f"{c} {m} LI / DI" for c in paper.CASES for m in ("E→A", "D→F")]
-    out += _table(header + ["RMS", "d"], rows) if rows else ["No stack or hqp case completed."]
+    out += table(header + ["RMS", "d"], rows) if rows else ["No stack or hqp case completed."]
     st = exp.settings
     out += ["", "What limits the fit: a filter bends a movement only where a singular value of "
             "its level falls below the threshold, and one threshold per level serves all four "
@@ -435,7 +430,7 @@ def _distance(exp: Experiment) -> list[str]:
                 cells += [f"{np.nanmin(sv[:, 0]):.2f}–{np.nanmax(sv[:, 0]):.2f}",
                           f"{np.nanmin(sv[:, 2]):.2f}–{np.nanmax(sv[:, 2]):.2f}"]
             srows.append(cells)
-    out += _table(["case", "movement", "translation σ1", "translation σ3", "orientation σ1",
+    out += table(["case", "movement", "translation σ1", "translation σ3", "orientation σ1",
                    "orientation σ3"], srows) if srows else ["No stack run completed."]
     out += ["", "Where the cases' ranges overlap (e.g. translation σ3 of cases 1–2 and σ1 of "
             "cases 3–4), a threshold high enough to bend the path of one case damps every "
@@ -504,7 +499,7 @@ def _patterns(exp: Experiment) -> list[str]:
         for name, ok, nums in pattern_checks(exp, scheme):
             verdict = ("holds" if ok else "does not hold") if ok is not None else _DASH
             rows.append([scheme, name, f"**{verdict}**", nums])
-    return out + _table(["scheme", "pattern", "verdict", "numbers"], rows)
+    return out + table(["scheme", "pattern", "verdict", "numbers"], rows)
 
 
 def _activity(exp: Experiment) -> list[str]:
@@ -527,7 +522,7 @@ def _activity(exp: Experiment) -> list[str]:
             a = filter_activity(r.recording, level)
             cells.append(" / ".join(_pct(x, 0) for x in a) if a is not None else _DASH)
         rows.append(cells)
-    return out + _table(["run", "translation σ1 / σ2 / σ3", "orientation σ1 / σ2 / σ3",
+    return out + table(["run", "translation σ1 / σ2 / σ3", "orientation σ1 / σ2 / σ3",
                          "gaze σ1 / σ2 / σ3"], rows)
 
 
@@ -561,7 +556,7 @@ def _singular_values(exp: Experiment) -> list[str]:
             cells.append(f"{_num(mean[i])} ({_num(lo[i])}–{_num(hi[i])})" if i < mean.size
                          else _DASH)
         rows.append(cells)
-    out += _table(header, rows)
+    out += table(header, rows)
     out += ["", "Group means (σ1–3, σ4–6, σ7–9):", ""]
     grows = []
     for g, (centre, _) in enumerate(paper.GLOBAL_GROUPS):
@@ -571,7 +566,7 @@ def _singular_values(exp: Experiment) -> list[str]:
             cells.append(_num(float(np.mean(mean[3 * g:3 * g + 3]))) if mean.size >= 9
                          else _DASH)
         grows.append(cells)
-    out += _table(["group", "paper"] + runs, grows)
+    out += table(["group", "paper"] + runs, grows)
     out += ["", "### Level Jacobians J_i P_(i-1) of the stack (paper Tables VIII–IX)", "",
             "Range = smallest σ3 to largest σ1 over the sequence; the paper gives the ranges "
             "for cases 2 and 3.", ""]
@@ -587,7 +582,7 @@ def _singular_values(exp: Experiment) -> list[str]:
             means = ", ".join(_num(m) for m in mean) if spec is not None else _DASH
             lrows.append([level, f"{case} ({order_code(case)})",
                           f"{ref[0]:g}–{ref[1]:g}" if ref else _DASH, ours, means])
-    out += _table(["level", "case", "paper range", "ours range", "ours mean σ1, σ2, σ3"], lrows)
+    out += table(["level", "case", "paper range", "ours range", "ours mean σ1, σ2, σ3"], lrows)
     return out
 
 
@@ -606,7 +601,7 @@ def _violations(exp: Experiment) -> list[str]:
         rows.append([r.spec.label + ("" if r.status == "ok" else f" ({r.status})"),
                      str(v.count), str(v.steps), f"{math.degrees(v.worst):.2f}",
                      robot.joint_names[v.worst_joint] if v.worst_joint is not None else _DASH])
-    return out + _table(["run", "violations (state × joint)", "states", "worst excess [deg]",
+    return out + table(["run", "violations (state × joint)", "states", "worst excess [deg]",
                          "worst joint"], rows)
 
 
@@ -706,4 +701,4 @@ def _environment(exp: Experiment) -> list[str]:
              ["date", datetime.datetime.now().astimezone().isoformat(timespec="seconds")],
              ["run time", f"{exp.elapsed:.1f} s (simulations "
                           f"{sum(r.seconds for r in exp.results):.1f} s)"]]
-    return ["## Environment", ""] + _table(["item", "value"], rows)
+    return ["## Environment", ""] + table(["item", "value"], rows)

@@ -20,6 +20,8 @@ import numpy as np
 import hqp
 from hqp.executors.constants import NULL_DAMPING
 
+from ..common.tables import table
+
 CATEGORIES = ("feasible", "conflicting", "inequality", "degenerate", "outside")
 """The problem categories, as in ``tests/test_exact_priority.py``."""
 
@@ -191,9 +193,7 @@ def markdown(stats: list[DampingStats]) -> list[str]:
     for s in stats:
         m = s.summary()
         name = f"**{s.category}**" if s.category == "all" else s.category
-        rows.append(f"| {name} | {s.problems} | {m['levels']} | {m['differ']} | "
-                    f"{m['median']:.2e} | "
-                    f"{m['p99']:.2e} | {m['max']:.2e} | {m['worse_max']:.2e} |")
-    lines += ["| category | problems | levels | levels > 1e-9 | median | p99 | max | worse max |",
-              "|---|---|---|---|---|---|---|---|", *rows]
-    return lines
+        rows.append([name, s.problems, m["levels"], m["differ"],
+                     *(f"{m[k]:.2e}" for k in ("median", "p99", "max", "worse_max"))])
+    return lines + table(["category", "problems", "levels", "levels > 1e-9", "median", "p99",
+                          "max", "worse max"], rows)

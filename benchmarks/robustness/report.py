@@ -190,12 +190,6 @@ def verdict_lines(rows: Sequence[Row]) -> list[str]:
     return lines
 
 
-def _md_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> list[str]:
-    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    out += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return out
-
-
 def write_csv(path: Path, rows: Sequence[Row]) -> None:
     """``robustness.csv``: one line per back-end and robot (and ``all``)."""
     with open(path, "w", newline="", encoding="utf-8") as f:
@@ -252,7 +246,7 @@ def write_markdown(path: Path, rows: Sequence[Row], *, command: str, machine: di
                 r.still_outside_episodes,
                 f"{r.tangent_excess_max:.3g} ({r.tangent_excess_steps})",
                 f"{r.median_ms:.3f}", f"{r.p99_ms:.3f}"])
-        lines += _md_table(header, table)
+        lines += table(header, table)
     lines += ["", "Columns: *exceptions*, steps whose `scheme.step` raised "
               "(`NoSolutionFound[status]`: with the solver's status); *ended*, episodes "
               f"ended on {CONSECUTIVE_EXCEPTIONS} exceptions in a row; *degraded*, steps with "

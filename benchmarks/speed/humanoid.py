@@ -60,9 +60,10 @@ import hqp
 from hqp.robot import example_robot_urdf
 from hqp.schemes.placo_ import frame_with_last_axis
 
+from ..common.tables import table
 from .look_at import LookAtTask
 from .runners import GAZE_POINT, PLACO_REGULARIZATION, Runner, pink, placo, priority_weight
-from .tables import fmt, md_table, ratio
+from .tables import fmt, ratio
 from .timing import Case, Timing, measure
 
 try:  # pink's barriers (pin-pink >= 3.1); the pink rows say "unavailable" without them
@@ -611,7 +612,7 @@ def report_lines(cases: Sequence[Case]) -> list[str]:
              "smallest margin to the polygon less the 3 cm (negative: inside the polygon but "
              "past the margin), the smallest pair distance less 1 cm (`pin.computeDistances`; "
              "negative: closer than the clearance), the largest joint-limit excess.", ""]
-    lines += md_table(HEADER, table_rows(case)) + [""]
+    lines += table(HEADER, table_rows(case)) + [""]
     lines += ["Cost of the collision rows (medians):", ""] + collision_cost(case) + [""]
     return lines
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..common.tables import table
 from .humanoid import report_lines as humanoid_lines
 from .humanoid import write_csv as write_humanoid_csv
 from .problems import PERIOD, SWING_AT_LIMITS
@@ -24,7 +25,6 @@ from .tables import (
     failures,
     fmt,
     main_rows,
-    md_table,
     phase_rows,
     ratio,
     refs,
@@ -45,7 +45,7 @@ def _profile_lines(profiles: Sequence[Profile]) -> list[str]:
         return []
     header = (["phase"] + [f"`{p.label}` µs/step" for p in profiles]
               + [f"`{p.label}` %" for p in profiles])
-    lines = md_table(header, phase_rows(profiles, shares=True))
+    lines = table(header, phase_rows(profiles, shares=True))
     lines += ["", "Means over the profiled steps. The phases are the schemes' own timing hook "
               "(`scheme.timer = hqp.StepTimer()`: every `Scheme.step` adds the wall time of "
               "its phases) and the runner's clock around `robot.integrate`; they do not "
@@ -173,7 +173,7 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
                "orientation, angle between the sight axis and the target); limit viol.: the "
                "largest joint-limit violation seen in those samples.", ""]
         for case in main_cases:
-            md += [f"### {case.name}", ""] + md_table(MAIN_HEADER, main_rows(case)) + [""]
+            md += [f"### {case.name}", ""] + table(MAIN_HEADER, main_rows(case)) + [""]
         md += ["## Targets (issue 5)", ""]
         for case in main_cases:
             md += [f"{case.name}:", ""] + verdict_lines(case) + [""]
@@ -184,7 +184,7 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
                "image of the right hand's targets), posture (every dof, toward the start "
                "posture). placo: the first task hard, the others soft with weights "
                "10^-(level-1).", ""]
-        md += md_table(["levels"] + SCALING_HEADER, scaling_rows(level_cases)) + [""]
+        md += table(["levels"] + SCALING_HEADER, scaling_rows(level_cases)) + [""]
     if dof_cases:
         md += ["## Growth with the number of dof (three levels)", "",
                "Translation, orientation and gaze (3 rows each) on: the manikin (free reach); "
@@ -195,7 +195,7 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
                "tip and a frame two thirds along it. Hand targets: the same figure, turned to "
                "start toward the base; gaze at a point 1 m ahead (manikin: the hand target).",
                ""]
-        md += md_table(["robot"] + SCALING_HEADER, scaling_rows(dof_cases)) + [""]
+        md += table(["robot"] + SCALING_HEADER, scaling_rows(dof_cases)) + [""]
     md += humanoid_lines(humanoid_cases)
     not_run = failures([*main_cases, *level_cases, *dof_cases, *humanoid_cases])
     if not_run:

@@ -28,14 +28,6 @@ def ratio(a: float, b: float) -> float:
     return a / b if np.isfinite(a) and np.isfinite(b) and b > 0 else float("nan")
 
 
-def md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
-    """A markdown table's lines."""
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return lines
-
-
-
 def refs(case: Case) -> dict[str, float]:
     """Median steps of the reference solvers (placo, pink) in ``case`` [µs]."""
     return {k: case.median(k) for k in (PLACO_REFERENCE, PINK_DAQP, PINK_PROXQP)}
