@@ -40,10 +40,10 @@ import hqp
 
 from ..common.cli import Study, study_main
 from ..common.machine import machine_info
+from ..common.robots import ROBOTS, available_robots
 from . import damping, wholebody
 from .episodes import EpisodeStats, run_batch
 from .report import aggregate, ranking, write_csv, write_markdown
-from .robots import ROBOTS, available_robots
 
 __all__ = ["ROBUSTNESS", "main", "run"]
 

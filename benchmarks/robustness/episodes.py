@@ -23,7 +23,7 @@ import pinocchio as pin
 import hqp
 from hqp.limits import DEFAULT_MAX_JOINT_STEP
 
-from .robots import ROBOTS, LoadedRobot, load
+from ..common.robots import ROBOTS, LoadedRobot, load
 
 KINDS = ("translation", "orientation", "gaze", "posture", "half_space")
 """The built-in task kinds an episode draws from."""

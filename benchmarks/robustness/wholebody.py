@@ -42,9 +42,10 @@ import pinocchio as pin
 from scipy.spatial import ConvexHull
 
 import hqp
-from hqp.robot import example_robot_urdf
 
-from ..speed.humanoid import srdf_geometry
+from ..common.robots import WHOLE_BODY as ROBOTS
+from ..common.robots import WholeBodyRobot, srdf_geometry
+from ..common.robots import load_standing as load
 
 MIN_DISTANCE = 0.01
 """Clearance of every watched collision pair [m]."""
@@ -63,47 +64,6 @@ NEAR_BOX = (np.array([0.05, -0.25, -0.3]), np.array([0.2, 0.0, 0.05]))
 """Near hand targets: offsets [m] from the hand's start, uniform in this world box."""
 FAR_OFFSETS = (np.array([0.3, -1.2, -0.5]), np.array([1.2, 0.0, 0.2]))
 """Out-of-reach hand targets: offsets [m] from the hand's start."""
-
-
-@dataclass(frozen=True)
-class WholeBodyRobot:
-    """A standing robot of example-robot-data and the frames its stack uses.
-
-    Attributes:
-        name: Short name.
-        urdf: Path of the URDF inside example-robot-data.
-        srdf: Path of its SRDF (``half_sitting`` and the disabled pairs).
-        feet: The two sole frames.
-        sole: Contact corners (4, 3) [m] in each sole frame.
-        margin: CoM margin inside the support polygon [m].
-        hand: The hand frame.
-        head: The gaze frame (its x axis is the line of sight).
-    """
-
-    name: str
-    urdf: str
-    srdf: str
-    feet: tuple[str, str]
-    sole: tuple
-    margin: float
-    hand: str
-    head: str
-
-
-ROBOTS = {
-    "talos": WholeBodyRobot(
-        "talos", "talos_data/robots/talos_reduced.urdf", "talos_data/srdf/talos.srdf",
-        ("left_sole_link", "right_sole_link"),
-        ((0.1, 0.05, 0.0), (0.1, -0.05, 0.0), (-0.1, 0.05, 0.0), (-0.1, -0.05, 0.0)), 0.03,
-        "gripper_right_base_link", "rgbd_link"),
-    "romeo": WholeBodyRobot(
-        "romeo", "romeo_description/urdf/romeo_small.urdf",
-        "romeo_description/srdf/romeo_small.srdf", ("l_sole", "r_sole"),
-        # a conservative 14 x 7 cm rectangle under each sole frame
-        ((0.07, 0.035, 0.0), (0.07, -0.035, 0.0), (-0.07, 0.035, 0.0), (-0.07, -0.035, 0.0)),
-        0.02, "r_wrist", "CameraLeft_frame"),
-}
-"""The whole-body robots, by name."""
 
 
 @dataclass
@@ -184,16 +144,6 @@ class Checker:
         pin.computeDistances(self.robot.model, self.robot.model.createData(), self.geom,
                              self.gdata, q)
         return float(min(r.min_distance for r in self.gdata.distanceResults)) - MIN_DISTANCE
-
-
-def load(spec: WholeBodyRobot) -> tuple[hqp.Robot, np.ndarray, str] | None:
-    """The robot on a free-flyer, its half-sitting configuration and SRDF; None if absent."""
-    path, srdf = example_robot_urdf(spec.urdf), example_robot_urdf(spec.srdf)
-    if path is None or srdf is None:
-        return None
-    robot = hqp.Robot.from_urdf(path, floating_base=True)
-    pin.loadReferenceConfigurations(robot.model, srdf, False)
-    return robot, np.array(robot.model.referenceConfigurations["half_sitting"]), srdf
 
 
 def stack(robot: hqp.Robot, spec: WholeBodyRobot, srdf: str, q0: np.ndarray,

@@ -44,11 +44,7 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
-import logging
 import re
-import tempfile
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -58,11 +54,15 @@ import pinocchio as pin
 
 import hqp
 from hqp.robot import example_robot_urdf
-from hqp.schemes.placo_ import frame_with_last_axis
 
+from ..common import placo_driver
+from ..common.pink_driver import PinkDriver, pink
+from ..common.placo_driver import GAZE_POINT, SightPointGaze, placo
+from ..common.placo_driver import REGULARIZATION as PLACO_REGULARIZATION
+from ..common.robots import WHOLE_BODY, srdf_geometry
 from ..common.tables import table
 from .look_at import LookAtTask
-from .runners import GAZE_POINT, PLACO_REGULARIZATION, Runner, pink, placo, priority_weight
+from .runners import Runner, priority_weight
 from .tables import fmt, ratio
 from .timing import Case, Timing, measure
 
@@ -71,15 +71,11 @@ try:  # pink's barriers (pin-pink >= 3.1); the pink rows say "unavailable" witho
 except ImportError:  # pragma: no cover - depends on the environment
     barriers = None
 
-URDF = "talos_data/robots/talos_reduced.urdf"
-SRDF = "talos_data/srdf/talos.srdf"
-FEET = ("left_sole_link", "right_sole_link")
-SOLE = np.array([[0.1, 0.05, 0.0], [0.1, -0.05, 0.0], [-0.1, 0.05, 0.0], [-0.1, -0.05, 0.0]])
+TALOS = WHOLE_BODY["talos"]
+"""Talos standing: its files, feet, soles, support margin, hand and head frames."""
+FEET, HAND, HEAD, MARGIN = TALOS.feet, TALOS.hand, TALOS.head, TALOS.margin
+SOLE = np.array(TALOS.sole)
 """Sole corners in each sole frame (4, 3) [m]."""
-HAND = "gripper_right_base_link"
-HEAD = "rgbd_link"
-MARGIN = 0.03
-"""CoM margin inside the support polygon [m]."""
 MIN_DISTANCE = 0.01
 """Clearance of every pair [m]."""
 ACTIVATION = 0.05
@@ -168,24 +164,6 @@ class HumanoidProblem:
                 for p in self.geometry.collisionPairs]
 
 
-def srdf_geometry(robot: hqp.Robot, srdf: str) -> pin.GeometryModel:
-    """The collision model with the pairs ``self_collision`` watches (a copy).
-
-    Every pair on different, non-adjacent joints that the SRDF does not disable.
-    """
-    geom = robot.collision_model.copy()
-    model = robot.model
-    geom.addAllCollisionPairs()
-    pin.removeCollisionPairs(model, geom, srdf, False)
-    for k in reversed(range(len(geom.collisionPairs))):
-        pair = geom.collisionPairs[k]
-        j1 = geom.geometryObjects[pair.first].parentJoint
-        j2 = geom.geometryObjects[pair.second].parentJoint
-        if j1 == j2 or model.parents[j1] == j2 or model.parents[j2] == j1:
-            geom.removeCollisionPair(pair)
-    return geom
-
-
 def load_robot(path: str) -> hqp.Robot:
     """Talos with a free-flyer and convex-hull collision geometry.
 
@@ -198,7 +176,7 @@ def load_robot(path: str) -> hqp.Robot:
 
 def humanoid_problem(horizon: int) -> HumanoidProblem | None:
     """The problem with ``horizon`` target samples; None without example-robot-data."""
-    path, srdf = example_robot_urdf(URDF), example_robot_urdf(SRDF)
+    path, srdf = example_robot_urdf(TALOS.urdf), example_robot_urdf(TALOS.srdf)
     if path is None or srdf is None:
         return None
     robot = load_robot(path)
@@ -337,14 +315,10 @@ class HumanoidPinkRunner(_HumanoidRunner):
             raise RuntimeError("pink (with pink.barriers) is not installed (pip install pin-pink)")
         self.label = label
         model = problem.robot.model
-        geom = problem.geometry
-        self.config = pink.Configuration(model, model.createData(), problem.q0.copy(),
-                                         collision_model=geom,
-                                         collision_data=pin.GeometryData(geom))
-        self.limits = [pink.limits.ConfigurationLimit(model, config_limit_gain=0.5)]
-        self.barriers = ([barriers.SelfCollisionBarrier(PINK_PAIRS, gain=0.5,
-                                                        d_min=MIN_DISTANCE)]
-                         if barrier else [])
+        self.driver = PinkDriver(model, problem.q0, "daqp", geometry=problem.geometry,
+                                 barriers=[barriers.SelfCollisionBarrier(
+                                     PINK_PAIRS, gain=0.5, d_min=MIN_DISTANCE)]
+                                 if barrier else ())
         feet = []
         for f, T in problem.feet.items():
             task = pink.tasks.FrameTask(f, position_cost=1.0, orientation_cost=1.0)
@@ -354,35 +328,30 @@ class HumanoidPinkRunner(_HumanoidRunner):
         com.set_target(pin.centerOfMass(model, model.createData(), problem.q0))
         cost = [np.sqrt(priority_weight(n)) for n in (2, 3, 4)]
         self.hand = pink.tasks.FrameTask(HAND, position_cost=cost[0], orientation_cost=cost[0])
-        R = self.config.get_transform_frame_to_world(HEAD).rotation
-        self.gaze = LookAtTask(HEAD, cost[1], roll=float(R[2, 1]))
+        self.gaze = LookAtTask(HEAD, cost[1], roll=float(self.driver.rotation(HEAD)[2, 1]))
         posture = pink.tasks.PostureTask(cost=cost[2])
         posture.set_target(problem.q0)
-        self.tasks = [*feet, com, self.hand, self.gaze, posture]
+        self.driver.tasks = [*feet, com, self.hand, self.gaze, posture]
 
     def prepare(self) -> None:
-        """Targets of step k; pink's warnings muted (see :class:`~.runners.PinkRunner`)."""
+        """Targets of step k; pink's warnings muted (see :mod:`..common.pink_driver`)."""
         self.hand.set_target(self.problem.hands[self.k])
         self.gaze.set_target(self.problem.gazes[self.k])
-        self._muted = logging.root.manager.disable
-        logging.disable(logging.WARNING)
+        self.driver.mute()
 
     def advance(self) -> None:
         """``solve_ik`` + ``integrate_inplace``."""
-        velocity = pink.solve_ik(self.config, self.tasks, 1.0, solver="daqp",
-                                 limits=self.limits, barriers=self.barriers or None,
-                                 safety_break=False)
-        self.config.integrate_inplace(velocity, 1.0)
+        self.driver.step()
 
     def finish(self) -> None:
         """Restore logging; count the QP."""
-        logging.disable(self._muted)
+        self.driver.unmute()
         self.qp_steps += 1
         self.backend_steps += 1
 
     def configuration(self) -> np.ndarray:
         """See :meth:`Runner.configuration`."""
-        return np.asarray(self.config.q)
+        return self.driver.q
 
 
 def placo_text(problem: HumanoidProblem) -> str:
@@ -404,15 +373,9 @@ class HumanoidPlacoRunner(_HumanoidRunner):
         if placo is None:
             raise RuntimeError("placo is not installed (pip install placo)")
         self.label = label
-        with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / "talos.urdf"
-            path.write_text(placo_text(problem), encoding="utf-8")
-            pairs = Path(tmp) / "pairs.json"
-            pairs.write_text(json.dumps([list(p) for p in problem.pair_frames()]),
-                             encoding="utf-8")
-            self.robot = placo.RobotWrapper(str(path))
-            convex_hulls(self.robot.collision_model)
-            self.robot.load_collision_pairs(str(pairs))
+        self.robot = placo_driver.load_robot(placo_text(problem),
+                                             collision_pairs=problem.pair_frames(),
+                                             prepare_collision=convex_hulls)
         model, pmodel = problem.robot.model, self.robot.model
         self.slices = []
         for j in range(1, model.njoints):
@@ -447,9 +410,7 @@ class HumanoidPlacoRunner(_HumanoidRunner):
         w = [1.0, 0.1, PLACO_POSTURE]
         self.hand = s.add_frame_task(HAND, np.array(problem.hands[0].homogeneous))
         self.hand.configure("hand", "soft", w[0], w[0])
-        self.gaze = s.add_position_task(GAZE_POINT, problem.gazes[0])
-        self.gaze.mask.set_axises("xy", "custom")
-        self.gaze_weight = w[1]
+        self.gaze = SightPointGaze(s, self.robot, HEAD, problem.gazes[0], "gaze", "soft", w[1])
         joints = s.add_joints_task()
         names = [model.names[j] for j in range(2, model.njoints)]
         joints.set_joints({n: float(problem.q0[model.joints[model.getJointId(n)].idx_q])
@@ -460,17 +421,7 @@ class HumanoidPlacoRunner(_HumanoidRunner):
         """Untimed kinematics for the gaze direction, then the targets."""
         self.robot.update_kinematics()
         self.hand.T_world_frame = np.array(self.problem.hands[self.k].homogeneous)
-        target = self.problem.gazes[self.k]
-        pose = self.robot.get_T_world_frame(HEAD)
-        eye = pose[:3, 3]
-        distance = max(float(np.linalg.norm(target - eye)), 1e-3)
-        pmodel = self.robot.model
-        head = pmodel.frames[pmodel.getFrameId(HEAD)].placement
-        pmodel.frames[pmodel.getFrameId(GAZE_POINT)].placement = head * pin.SE3(
-            np.eye(3), np.array([distance, 0.0, 0.0]))
-        self.gaze.target_world = target
-        self.gaze.mask.R_custom_world = frame_with_last_axis((target - eye) / distance).T
-        self.gaze.configure("gaze", "soft", self.gaze_weight / distance**2)
+        self.gaze.set_target(self.problem.gazes[self.k])
 
     def advance(self) -> None:
         """``update_kinematics()`` + ``solve(True)``."""
@@ -634,19 +585,3 @@ def write_csv(path: Path, cases: Sequence[Case]) -> None:
                             f"{t.stat('median'):.2f}", f"{t.stat('p95'):.2f}",
                             f"{t.stat('median', 'cpu'):.2f}",
                             *[f"{check(t, c):.5f}" for c in COLUMNS], t.status])
-
-
-def _smoke() -> None:  # pragma: no cover - manual check
-    problem = humanoid_problem(120)
-    for label, make in humanoid_factories(problem).items():
-        t0 = time.perf_counter()
-        runner = make()
-        for _ in range(100):
-            runner.step()
-        e = runner.errors()
-        print(f"{label:>28}: {1e3 * (time.perf_counter() - t0) / 100:6.1f} ms/step "
-              + " ".join(f"{x:8.3f}" for x in e))
-
-
-if __name__ == "__main__":  # pragma: no cover
-    _smoke()

@@ -4,37 +4,21 @@ from __future__ import annotations
 
 import abc
 import cProfile
-import logging
-import tempfile
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 import hqp
-from hqp.schemes.placo_ import GAZE_POINT_PREFIX, frame_with_last_axis, placo_urdf
+from hqp.schemes.placo_ import placo_urdf
 
+from ..common import placo_driver
+from ..common.pink_driver import PinkDriver, pink
+from ..common.placo_driver import GAZE_POINT, SightPointGaze, placo
+from ..common.placo_driver import REGULARIZATION as PLACO_REGULARIZATION
 from .look_at import LookAtTask
 from .problems import Problem, TaskSpec
-
-try:  # optional comparators: their rows say "unavailable" when missing
-    import pink
-    import pink.limits
-    import pink.tasks
-except ImportError:  # pragma: no cover - depends on the environment
-    pink = None
-try:
-    import placo
-except ImportError:  # pragma: no cover - depends on the environment
-    placo = None
-
-GAZE_POINT = f"{GAZE_POINT_PREFIX}0"
-"""The virtual link placo's gaze task acts on (see :func:`hqp.schemes.placo_.placo_urdf`)."""
-
-PLACO_REGULARIZATION = 1e-4
-"""Weight of the regularisation task added to placo's solver."""
 
 
 class Evaluator:
@@ -225,15 +209,9 @@ class PinkRunner(Runner):
 
     def __init__(self, problem: Problem, solver: str):
         super().__init__(problem)
-        if pink is None:
-            raise RuntimeError("pink is not installed (pip install pin-pink)")
         self.label = f"pink ({solver})"
-        self.solver = solver
-        model = problem.robot.model
-        self.config = pink.Configuration(model, model.createData(), problem.q0.copy())
-        self.limits = [pink.limits.ConfigurationLimit(model, config_limit_gain=0.5)]
+        self.driver = PinkDriver(problem.robot.model, problem.q0, solver)
         self.setters: list[Callable[[int], None]] = []
-        self.tasks: list = []
         self._build(problem)
 
     def _build(self, problem: Problem) -> None:
@@ -258,7 +236,7 @@ class PinkRunner(Runner):
                 self.setters.append(self._frame_setter(task, None, spec.targets))
                 i += 1
             elif spec.kind == "gaze":
-                R = self.config.get_transform_frame_to_world(spec.frame).rotation
+                R = self.driver.rotation(spec.frame)
                 task = LookAtTask(spec.frame, cost, roll=float(R[2, 1]))
                 self.setters.append(lambda k, t=task, s=spec: t.set_target(s.targets[k]))
                 i += 1
@@ -266,12 +244,10 @@ class PinkRunner(Runner):
                 task = pink.tasks.PostureTask(cost=cost)
                 task.set_target(spec.targets)
                 i += 1
-            self.tasks.append(task)
+            self.driver.tasks.append(task)
 
     def _same_axes(self, a: str, b: str) -> bool:
-        Ra = self.config.get_transform_frame_to_world(a).rotation
-        Rb = self.config.get_transform_frame_to_world(b).rotation
-        return bool(np.allclose(Ra, Rb, atol=1e-9))
+        return bool(np.allclose(self.driver.rotation(a), self.driver.rotation(b), atol=1e-9))
 
     @staticmethod
     def _frame_setter(task, points: np.ndarray | None,
@@ -286,27 +262,21 @@ class PinkRunner(Runner):
         """See :meth:`Runner.prepare`."""
         for setter in self.setters:
             setter(self.k)
-        # safety_break=False: ProxQP's default tolerance lets q leave its limits by a
-        # few 1e-6 rad, which pink's check would turn into an exception; its warning
-        # is silenced (the limit violation is reported with the tracking errors).
-        self._muted = logging.root.manager.disable
-        logging.disable(logging.WARNING)
+        self.driver.mute()
 
     def advance(self) -> None:
         """``solve_ik`` and ``integrate_inplace`` (which runs the kinematics)."""
-        velocity = pink.solve_ik(self.config, self.tasks, 1.0, solver=self.solver,
-                                 limits=self.limits, safety_break=False)
-        self.config.integrate_inplace(velocity, 1.0)
+        self.driver.step()
 
     def finish(self) -> None:
         """Restore logging."""
-        logging.disable(self._muted)
+        self.driver.unmute()
         self.qp_steps += 1
         self.backend_steps += 1
 
     def configuration(self) -> np.ndarray:
         """See :meth:`Runner.configuration`."""
-        return np.asarray(self.config.q)
+        return self.driver.q
 
 
 class PlacoRunner(Runner):
@@ -326,10 +296,8 @@ class PlacoRunner(Runner):
             raise RuntimeError("no URDF for placo")
         frames = [t.frame for t in problem.tasks if t.kind == "gaze"]
         gaze = {GAZE_POINT: frames[0]} if frames else {}
-        with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / "robot.urdf"
-            path.write_text(placo_urdf(problem.urdf, gaze), encoding="utf-8")
-            self.robot = placo.RobotWrapper(str(path), placo.Flags.ignore_collisions)
+        self.robot = placo_driver.load_robot(placo_urdf(problem.urdf, gaze),
+                                             placo.Flags.ignore_collisions)
         model = problem.robot.model
         names = [model.names[j] for j in range(1, model.njoints)]
         for name in names:
@@ -342,8 +310,6 @@ class PlacoRunner(Runner):
         self.solver = placo.KinematicsSolver(self.robot)
         self.solver.mask_fbase(True)
         self.solver.enable_joint_limits(True)
-        # A small regularisation (‖δq‖², soft): without it the soft tasks are
-        # undamped and a near-singular axis-align row throws the arm in one step.
         self.solver.add_regularization_task(PLACO_REGULARIZATION)
         self.setters: list[Callable[[int], None]] = []
         for i, spec in enumerate(problem.tasks):
@@ -359,34 +325,14 @@ class PlacoRunner(Runner):
             self.setters.append(lambda k, t=task, x=spec.targets:
                                 setattr(t, "R_world_frame", x[k]))
         elif spec.kind == "gaze":
-            # The sight point of hqp's placo scheme (hqp.schemes.placo_._GazeMapping):
-            # a point on the sight axis at the target's distance, masked to the two
-            # directions normal to the line of sight, so that the eye's own motion
-            # is in the Jacobian (placo's axis-align task leaves it out, and its
-            # gaze then diverged on the swing ×3).
-            task = s.add_position_task(GAZE_POINT, spec.targets[0])
-            task.mask.set_axises("xy", "custom")
-            weight, priority = priority_weight(i + 1), "hard" if i == 0 else "soft"
-            self.setters.append(lambda k, t=task, f=spec.frame, x=spec.targets, w=weight,
-                                p=priority: self._set_gaze(t, f, x[k], w, p))
+            gaze = SightPointGaze(s, self.robot, spec.frame, spec.targets[0], spec.label,
+                                  "hard" if i == 0 else "soft", priority_weight(i + 1))
+            self.setters.append(lambda k, g=gaze, x=spec.targets: g.set_target(x[k]))
+            return
         else:
             task = s.add_joints_task()
             task.set_joints({n: float(spec.targets[j]) for j, n in enumerate(names)})
         task.configure(spec.label, "hard" if i == 0 else "soft", priority_weight(i + 1))
-
-    def _set_gaze(self, task, frame: str, target: np.ndarray, weight: float,
-                  priority: str) -> None:
-        """Move the sight point to the target's distance; target, mask and weight."""
-        pose = self.robot.get_T_world_frame(frame)
-        eye = pose[:3, 3]
-        distance = max(float(np.linalg.norm(target - eye)), 1e-3)
-        pmodel = self.robot.model
-        head = pmodel.frames[pmodel.getFrameId(frame)].placement
-        pmodel.frames[pmodel.getFrameId(GAZE_POINT)].placement = head * pin.SE3(
-            np.eye(3), np.array([distance, 0.0, 0.0]))
-        task.target_world = target
-        task.mask.R_custom_world = frame_with_last_axis((target - eye) / distance).T
-        task.configure(task.name, priority, weight / distance**2)
 
     def prepare(self) -> None:
         """Untimed kinematics for the gaze direction, then the targets."""
