@@ -4,11 +4,13 @@
 seated reaching sequence through every scheme and priority order and writes
 ``benchmarks/results/report.md`` with figures, per-step data and animations;
 ``python -m hqp_benchmarks calibrate`` tunes the filters toward the captured LI/DI.
-Other commands (``speed``, ``playback``) dispatch to their own modules.
+Every study (``speed``, ``playback``, ``robustness``, ...) is an argparse
+sub-command it registers itself (:mod:`~hqp_benchmarks.common.cli`).
 
 Modules: :mod:`~hqp_benchmarks.paper` (the paper's numbers), :mod:`~hqp_benchmarks.scenario`
 (points, placement, conventions), :mod:`~hqp_benchmarks.runs` (settings, schemes,
 one run), :mod:`~hqp_benchmarks.experiment` (all runs and outputs),
 :mod:`~hqp_benchmarks.figures`, :mod:`~hqp_benchmarks.report`,
-:mod:`~hqp_benchmarks.calibrate`.
+:mod:`~hqp_benchmarks.calibrate`; shared tools in :mod:`~hqp_benchmarks.common` (the CLI,
+tables, machine info, parallel runs, the placo and pink drivers, the example robots).
 """

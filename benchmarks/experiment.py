@@ -19,16 +19,7 @@ import hqp
 import hqp.human
 from hqp.human.simulate import SimulationError
 
-from .outcome import (  # noqa: F401 - re-exported: the names used to live here
-    ORIENTATION_RUNS,
-    Experiment,
-    RunResult,
-    geodesic_angles,
-    hand_angles,
-    level_spectrum,
-    movement_metrics,
-    sequence_rows,
-)
+from .outcome import Experiment, RunResult
 from .runs import RunSpec, RunUnavailable, Settings, default_runs, load_settings, run_one
 from .scenario import (
     Scenario,

@@ -65,6 +65,7 @@ from hqp.human.scaling import scaled_manikin
 
 from .common.cli import Study, study_main
 from .common.status import exit_status
+from .common.tables import table
 from .data import default_data_dir, find_subjects, parse_trial_code, trial_files
 from .playback_scaling import palm_to_fingertip_mm, scaled_section
 
@@ -675,44 +676,39 @@ def conventions_section(every: dict[str, dict[str, TrialPlayback]], data: str) -
              "(manikin joint − zero) [deg], read from the play-back whose forearm twist comes "
              "from *twist* (`segment_orientations(..., pronation=twist)`); *zero* = the joint's "
              "value in the played-back static trial. Same sign on both sides (the manikin's "
-             "and the lab's left angles are mirrored).", "",
-             "| lab column | manikin joint | sign | zero | twist | established |",
-             "|---|---|---|---|---|---|"]
-    for c in UE_ADL_ANGLES.values():
-        lines.append(f"| {c.column} | `<side>_{c.joint}` | {c.sign:+.0f} | {c.zero} | "
-                     f"{c.twist} | {'yes' if c.resolved else 'no (see notes)'} |")
+             "and the lab's left angles are mirrored).", ""]
+    lines += table(["lab column", "manikin joint", "sign", "zero", "twist", "established"],
+                   [[c.column, f"`<side>_{c.joint}`", f"{c.sign:+.0f}", c.zero, c.twist,
+                     "yes" if c.resolved else "no (see notes)"] for c in UE_ADL_ANGLES.values()])
     lines += ["", f"## Per-participant summary ({data})", "",
               "Every trial with an `*angles.csv`, each on its own hand, over the lab file's "
               "frames (from the onset detected here). r = Pearson correlation of the "
               "converted manikin angle with the lab's (positive when the sign holds), RMS = "
               "RMS of (converted − lab) [deg]; median (min .. max) over the trials. The last "
               "row of each participant is the former comparison: the default hand-derived "
-              "twist, not converted.", "",
-              "| participant | trials | lab column | r | RMS [deg] | mean diff [deg] | "
-              "lab std [deg] |",
-              "|---|---|---|---|---|---|---|"]
+              "twist, not converted.", ""]
+    summary = []
     for subject, trials in every.items():
         n = len(trials)
         for column in UE_ADL_ANGLES:
             rows = [tp.conventions[column] for tp in trials.values() if column in tp.conventions]
-            if not rows:
-                continue
-            lines.append(f"| {subject} | {n} | {column} | {_q([c.correlation for c in rows])} |"
-                         f" {_qr([c.rms for c in rows])} | {_q([c.mean_difference for c in rows])}"
-                         f" | {_qr([c.lab_std for c in rows])} |")
+            if rows:
+                summary.append([subject, n, column, _q([c.correlation for c in rows]),
+                                _qr([c.rms for c in rows]), _q([c.mean_difference for c in rows]),
+                                _qr([c.lab_std for c in rows])])
         old = [tp.comparison["forearm_pronation"] for tp in trials.values()]
-        lines.append(f"| {subject} | {n} | forearm pronation, hand twist, raw (former) | "
-                     f"{_q([c.correlation for c in old])} | {_qr([c.rms for c in old])} | "
-                     f"{_q([c.mean_difference for c in old])} | |")
+        summary.append([subject, n, "forearm pronation, hand twist, raw (former)",
+                        _q([c.correlation for c in old]), _qr([c.rms for c in old]),
+                        _q([c.mean_difference for c in old]), ""])
+    lines += table(["participant", "trials", "lab column", "r", "RMS [deg]", "mean diff [deg]",
+                    "lab std [deg]"], summary)
     short = {"elbow flexion-extension": "elbow", "forearm pronation-supination": "pronation",
              "Shoulder flexion-extension": "sh. flex", "Shoulder horiz abd-adduction":
              "sh. h-abd", "Shoulder internal-external rotation": "sh. rot",
              "wrist flexion-extension": "wr. flex", "wrist radial-ulnar deviation": "wr. dev"}
     cols = [c for c in UE_ADL_ANGLES if c in short]
-    lines += ["", "### Per trial (r / RMS [deg])", "",
-              "| participant | trial | onset | frames | " + " | ".join(short[c] for c in cols)
-              + " | pronation, hand twist raw (former) |",
-              "|---|---|---|---|" + "---|" * (len(cols) + 1)]
+    lines += ["", "### Per trial (r / RMS [deg])", ""]
+    per_trial = []
     for subject, trials in every.items():
         for code, tp in trials.items():
             cells = []
@@ -720,9 +716,10 @@ def conventions_section(every: dict[str, dict[str, TrialPlayback]], data: str) -
                 cc = tp.conventions.get(c)
                 cells.append("" if cc is None else f"{cc.correlation:+.2f} / {cc.rms:.1f}")
             old = tp.comparison["forearm_pronation"]
-            lines.append(f"| {subject} | {code} | {tp.onset} | "
-                         f"{tp.lab_frames.stop - tp.onset} | " + " | ".join(cells)
-                         + f" | {old.correlation:+.2f} / {old.rms:.1f} |")
+            per_trial.append([subject, code, tp.onset, tp.lab_frames.stop - tp.onset, *cells,
+                              f"{old.correlation:+.2f} / {old.rms:.1f}"])
+    lines += table(["participant", "trial", "onset", "frames", *(short[c] for c in cols),
+                    "pronation, hand twist raw (former)"], per_trial)
     return lines + [""]
 
 
@@ -740,22 +737,23 @@ def report(robot_info: dict, trials: dict[str, TrialPlayback],
              f"(`pronation=\"hand\"`). Play-back: `adapt(..., scheme=\"{robot_info['scheme']}\")`, "
              "levels thorax > upper arm > forearm > hand, filter ε = λ = 0.1, tolerance 1e-8 rad "
              "on max|dq|, warm start from the previous frame.", "",
-             "## Residual orientation error per segment", "",
-             "| trial | frames | thorax | upper arm | forearm | hand | iterations "
-             "(median / max) | converged | joint-limit violations | time [s] |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "## Residual orientation error per segment", ""]
+    residuals = []
     for code, tp in trials.items():
         pb = tp.playback
         med = pb.median_residual()
         lv = pb.limit_violations
         worst = "" if lv.worst_joint is None else \
             f" ({robot_info['joints'][lv.worst_joint]}, worst {_deg(lv.worst)}°)"
-        lines.append(
-            f"| {code} | {pb.n_frames} | {_deg(med['thorax'])}° | {_deg(med['upper_arm'])}° | "
-            f"{_deg(med['forearm'])}° | {_deg(med['hand'])}° | "
-            f"{np.median(pb.iterations):g} / {pb.iterations.max()} | "
-            f"{int(pb.converged.sum())}/{pb.n_frames} | {lv.steps} frames{worst} | "
-            f"{tp.seconds:.1f} |")
+        residuals.append([
+            code, pb.n_frames, *(f"{_deg(med[s])}°" for s in ("thorax", "upper_arm", "forearm",
+                                                              "hand")),
+            f"{np.median(pb.iterations):g} / {pb.iterations.max()}",
+            f"{int(pb.converged.sum())}/{pb.n_frames}", f"{lv.steps} frames{worst}",
+            f"{tp.seconds:.1f}"])
+    lines += table(["trial", "frames", "thorax", "upper arm", "forearm", "hand",
+                    "iterations (median / max)", "converged", "joint-limit violations",
+                    "time [s]"], residuals)
     lines += ["", "Medians over the trial. The 3 shoulder joints match the upper arm exactly; "
               "the forearm keeps what its 2 joints (elbow flexion, pronation) cannot follow: the "
               "elbow's carrying angle, which the manikin's elbow lacks (see the notes).", "",
@@ -764,57 +762,57 @@ def report(robot_info: dict, trials: dict[str, TrialPlayback],
               "sample above 3 % of its peak speed) over the lab file's frames. *RMS* is "
               "played-back − lab; *RMS static* refers the played-back angle to its value in the "
               "static trial (the lab's zero is not documented; static-referred matches it for "
-              "the elbow).", "",
-              "| trial | onset (frame) | lab frames | speed profile r at lag 0 (best lag) | "
-              "angle | r | RMS [deg] | RMS static [deg] | RMS static, lab sign reversed [deg] | "
-              "mean diff [deg] | std lab / std ours |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "the elbow).", ""]
+    angles = []
     for code, tp in trials.items():
         sc = tp.speed_check
-        head = (f"| {code} | {tp.onset} | {tp.lab_frames.stop - tp.onset} | "
-                f"{sc['correlation']:.3f} ({sc['best_lag']:+.0f}: {sc['best_correlation']:.3f})")
+        head = [code, tp.onset, tp.lab_frames.stop - tp.onset,
+                f"{sc['correlation']:.3f} ({sc['best_lag']:+.0f}: {sc['best_correlation']:.3f})"]
         rows = [(name, c) for name, c in tp.comparison.items()]
         rows += [(f"{name} (twist from the {src} cluster)", c)
                  for src, cmp in tp.variants.items() for name, c in cmp.items()
                  if name == "forearm_pronation"]
         for i, (name, c) in enumerate(rows):
-            first = head if i == 0 else "| | | | "
-            lines.append(f"{first} | {name} | {c.correlation:.3f} | {c.rms:.1f} | "
-                         f"{c.rms_static:.1f} | {c.rms_static_opposite:.1f} | "
-                         f"{c.mean_difference:+.1f} | {c.amplitude_ratio:.2f} |")
+            angles.append([*(head if i == 0 else ["", "", "", ""]), name, f"{c.correlation:.3f}",
+                           f"{c.rms:.1f}", f"{c.rms_static:.1f}",
+                           f"{c.rms_static_opposite:.1f}", f"{c.mean_difference:+.1f}",
+                           f"{c.amplitude_ratio:.2f}"])
+    lines += table(["trial", "onset (frame)", "lab frames", "speed profile r at lag 0 (best lag)",
+                    "angle", "r", "RMS [deg]", "RMS static [deg]",
+                    "RMS static, lab sign reversed [deg]", "mean diff [deg]",
+                    "std lab / std ours"], angles)
     lines += ["", "## First movement: hand path and singular values", "",
               "Window: onset to the first return below 3 % of the peak speed. The capture's "
               "hand path is the RFTP marker (the subject's fingertip) and the manikin's "
               "played-back palm (a different body: only orientations are played back). The "
               "simulation starts from the played-back posture at onset and reaches its final "
               "palm pose (straight line + geodesic, minimum jerk, same number of steps, "
-              "stack scheme, filter ε = λ = 0.1 on every level, gaze on the target).", "",
-              "| trial | window | fingertip LI | played-back LI / DI | sim case 2 LI / DI | "
-              "sim case 3 LI / DI | gaze error left [rad] |",
-              "|---|---|---|---|---|---|---|"]
+              "stack scheme, filter ε = λ = 0.1 on every level, gaze on the target).", ""]
+    paths = []
     for code, ra in reaches.items():
         d = ra.deviation
-        pct = [f"{100 * d[k].li:.2f} % / {100 * d[k].di:.2f} %"
-               for k in ("capture", "case 2", "case 3")]
-        lines.append(f"| {code} | {ra.window[0]}–{ra.window[1]} | {100 * d['fingertip']:.2f} % | "
-                     f"{pct[0]} | {pct[1]} | {pct[2]} | {ra.gaze_residual:.1e} |")
+        paths.append([code, f"{ra.window[0]}–{ra.window[1]}", f"{100 * d['fingertip']:.2f} %",
+                      *(f"{100 * d[k].li:.2f} % / {100 * d[k].di:.2f} %"
+                        for k in ("capture", "case 2", "case 3")), f"{ra.gaze_residual:.1e}"])
+    lines += table(["trial", "window", "fingertip LI", "played-back LI / DI",
+                    "sim case 2 LI / DI", "sim case 3 LI / DI", "gaze error left [rad]"], paths)
     lines += ["", "Mean singular values over the first movement (played-back capture vs "
               "simulation). Global: all 9 rows of gaze + translation [m/rad] + orientation "
               "[rad/rad] stacked (order-free). Per level: the level's Jacobian projected "
-              "into the null space of the levels above.", "",
-              "| trial | quantity | capture | simulation |", "|---|---|---|---|"]
+              "into the null space of the levels above.", ""]
+    svs = []
     for code, ra in reaches.items():
         sim2 = ra.simulated[2]
-        lines.append(f"| {code} | global (9) | {_sv_summary(ra.captured[2].global_singular_values)}"
-                     f" | {_sv_summary(sim2.global_singular_values[sim2.rows(0)])} |")
+        svs.append([code, "global (9)", _sv_summary(ra.captured[2].global_singular_values),
+                    _sv_summary(sim2.global_singular_values[sim2.rows(0)])])
         for task in ("translation", "orientation"):
             for case in CASES:
                 i = CASES[case].index(task)
                 sim = ra.simulated[case]
-                cap_sv = ra.captured[case].level_singular_values[:, i, :3]
-                sim_sv = sim.level_singular_values[sim.rows(0), i, :3]
-                lines.append(f"| {code} | {task}, case {case} (level {i + 1}) | "
-                             f"{_sv_summary(cap_sv)} | {_sv_summary(sim_sv)} |")
+                svs.append([code, f"{task}, case {case} (level {i + 1})",
+                            _sv_summary(ra.captured[case].level_singular_values[:, i, :3]),
+                            _sv_summary(sim.level_singular_values[sim.rows(0), i, :3])])
+    lines += table(["trial", "quantity", "capture", "simulation"], svs)
     lines += [""] + list(conventions)
     lines += ["## Figures", ""] + [f"- [{f}]({f})" for f in figures]
     lines += ["", "## Notes", ""] + NOTES

@@ -67,8 +67,9 @@ Modules, one job each: :mod:`.problems` (tasks and targets; :mod:`.chain`
 the generated chain), :mod:`.runners` (one solver stepping along a problem;
 :mod:`.look_at` pink's gaze task), :mod:`.solvers` (which solvers run, with
 their settings), :mod:`.timing` (the measurement), :mod:`.profile`,
-:mod:`.machine`, :mod:`.tables`, :mod:`.report` (the files),
-:mod:`.console` and :mod:`.cli` (``main(argv)``).
+:mod:`.tables`, :mod:`.report` (the files),
+:mod:`.console` and :mod:`.cli` (``main(argv)``); the placo and pink drivers, the
+machine info and the Talos set-up come from :mod:`hqp_benchmarks.common`.
 """
 
 from .cli import main, parse_args

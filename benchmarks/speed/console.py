@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from tabulate import tabulate
+
 from .humanoid import HEADER as HUMANOID_HEADER
 from .humanoid import collision_cost
 from .humanoid import table_rows as humanoid_rows
@@ -55,7 +57,4 @@ def print_console(info: dict[str, str], main_cases: Sequence[Case],
 
 def print_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
     """Print a table with left-aligned, space-padded columns."""
-    widths = [max(len(str(c)) for c in col) for col in zip(header, *rows, strict=False)]
-    print("  ".join(str(h).ljust(w) for h, w in zip(header, widths, strict=True)).rstrip())
-    for r in rows:
-        print("  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
+    print(tabulate(rows, header, tablefmt="plain", disable_numparse=True, stralign="left"))
