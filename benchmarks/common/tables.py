@@ -43,5 +43,9 @@ def table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> list[str]:
 
 
 def write_csv(df: pd.DataFrame, path: str | Path) -> None:
-    """Write ``df`` to ``path`` as CSV (no index, newline line ends, UTF-8)."""
-    df.to_csv(path, index=False, lineterminator="\n", encoding="utf-8")
+    """Write ``df`` to ``path`` as CSV: no index, UTF-8, the csv module's dialect.
+
+    CRLF line ends and minimal quoting (what ``csv.writer`` writes); a
+    missing value (NaN or None) is written ``nan``, as ``str(float("nan"))``.
+    """
+    df.to_csv(path, index=False, lineterminator="\r\n", na_rep="nan", encoding="utf-8")

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-import csv
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
+from ..common.tables import table
+from ..common.tables import write_csv as write_frame
 from .episodes import CONSECUTIVE_EXCEPTIONS, DT, FAR_SHARE, OUTSIDE_SHARE, EpisodeStats
 
 ALL = "all"
@@ -192,11 +194,8 @@ def verdict_lines(rows: Sequence[Row]) -> list[str]:
 
 def write_csv(path: Path, rows: Sequence[Row]) -> None:
     """``robustness.csv``: one line per back-end and robot (and ``all``)."""
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        writer = csv.DictWriter(f, fieldnames=list(COLUMNS))
-        writer.writeheader()
-        for r in rows:
-            writer.writerow(r.record())
+    write_frame(pd.DataFrame([r.record() for r in rows], columns=list(COLUMNS), dtype=object),
+              path)
 
 
 def write_markdown(path: Path, rows: Sequence[Row], *, command: str, machine: dict[str, str],
@@ -232,10 +231,10 @@ def write_markdown(path: Path, rows: Sequence[Row], *, command: str, machine: di
               "tangent excess max [rad] (steps)", "median [ms]", "p99 [ms]"]
     for backend in dict.fromkeys(r.backend for r in rows):
         lines += ["", f"## `{backend}`", ""]
-        table = []
+        cells = []
         for r in (r for r in rows if r.backend == backend):
             types = ", ".join(f"{k} {v}" for k, v in sorted(r.exception_types.items()))
-            table.append([
+            cells.append([
                 f"**{r.robot}**" if r.robot == ALL else r.robot, r.episodes, r.steps,
                 f"{r.exceptions}" + (f" ({types})" if types else ""), r.episodes_ended,
                 r.degraded_steps, r.fallbacks, r.retried_levels, r.nan_steps,
@@ -246,7 +245,7 @@ def write_markdown(path: Path, rows: Sequence[Row], *, command: str, machine: di
                 r.still_outside_episodes,
                 f"{r.tangent_excess_max:.3g} ({r.tangent_excess_steps})",
                 f"{r.median_ms:.3f}", f"{r.p99_ms:.3f}"])
-        lines += table(header, table)
+        lines += table(header, cells)
     lines += ["", "Columns: *exceptions*, steps whose `scheme.step` raised "
               "(`NoSolutionFound[status]`: with the solver's status); *ended*, episodes "
               f"ended on {CONSECUTIVE_EXCEPTIONS} exceptions in a row; *degraded*, steps with "

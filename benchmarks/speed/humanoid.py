@@ -43,7 +43,6 @@ less 1 cm (``pin.computeDistances``), joint-limit excess.
 from __future__ import annotations
 
 import argparse
-import csv
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -60,7 +59,8 @@ from ..common.pink_driver import PinkDriver, pink
 from ..common.placo_driver import GAZE_POINT, SightPointGaze, placo
 from ..common.placo_driver import REGULARIZATION as PLACO_REGULARIZATION
 from ..common.robots import WHOLE_BODY, srdf_geometry
-from ..common.tables import table
+from ..common.tables import frame, table
+from ..common.tables import write_csv as write_frame
 from .look_at import LookAtTask
 from .runners import Runner, priority_weight
 from .tables import fmt, ratio
@@ -574,14 +574,10 @@ def _pair_count(case: Case) -> str:
 
 def write_csv(path: Path, cases: Sequence[Case]) -> None:
     """``speed_humanoid.csv``: one row per solver with the timings and the checks."""
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(["case", "solver", "nv", "task_rows_at_start", "steps", "median_us",
-                    "p95_us", "cpu_median_us", *[c.replace(" ", "_") for c in COLUMNS],
-                    "status"])
-        for case in cases:
-            for label, t in case.timings.items():
-                w.writerow([case.name, label, case.nv, case.rows, len(t.times_ns),
-                            f"{t.stat('median'):.2f}", f"{t.stat('p95'):.2f}",
-                            f"{t.stat('median', 'cpu'):.2f}",
-                            *[f"{check(t, c):.5f}" for c in COLUMNS], t.status])
+    rows = [[case.name, label, case.nv, case.rows, len(t.times_ns), f"{t.stat('median'):.2f}",
+             f"{t.stat('p95'):.2f}", f"{t.stat('median', 'cpu'):.2f}",
+             *[f"{check(t, c):.5f}" for c in COLUMNS], t.status]
+            for case in cases for label, t in case.timings.items()]
+    write_frame(frame(["case", "solver", "nv", "task_rows_at_start", "steps", "median_us",
+                       "p95_us", "cpu_median_us", *[c.replace(" ", "_") for c in COLUMNS],
+                       "status"], rows), path)

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import csv
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from ..common.tables import table
+from ..common.tables import frame, table, write_csv
 from .humanoid import report_lines as humanoid_lines
 from .humanoid import write_csv as write_humanoid_csv
 from .problems import PERIOD, SWING_AT_LIMITS
@@ -228,31 +227,28 @@ CSV_HEADER = ["section", "case", "solver", "nv", "task_rows", "steps", "median_u
 
 
 def _write_csv(path: Path, cases: Sequence[Case]) -> None:
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(CSV_HEADER)
-        for case in cases:
-            ref = refs(case)
-            for solver, t in case.timings.items():
-                med = t.stat("median")
-                w.writerow([case.section, case.name, solver, case.nv, case.rows,
-                            len(t.times_ns)]
-                           + [f"{t.stat(s):.2f}" for s in ("median", "p95", "mean", "min", "max")]
-                           + [f"{t.stat(s, 'cpu'):.2f}" for s in ("median", "p95")]
-                           + [f"{ratio(med, ref[k]):.3f}"
-                              for k in (PLACO_REFERENCE, PINK_DAQP, PINK_PROXQP)]
-                           + [f"{t.qp_fraction:.3f}", f"{t.backend_fraction:.3f}"]
-                           + [f"{t.error(i):.4f}" for i in range(4)] + [t.status])
+    rows = []
+    for case in cases:
+        ref = refs(case)
+        for solver, t in case.timings.items():
+            med = t.stat("median")
+            rows.append([case.section, case.name, solver, case.nv, case.rows, len(t.times_ns)]
+                        + [f"{t.stat(s):.2f}" for s in ("median", "p95", "mean", "min", "max")]
+                        + [f"{t.stat(s, 'cpu'):.2f}" for s in ("median", "p95")]
+                        + [f"{ratio(med, ref[k]):.3f}"
+                           for k in (PLACO_REFERENCE, PINK_DAQP, PINK_PROXQP)]
+                        + [f"{t.qp_fraction:.3f}", f"{t.backend_fraction:.3f}"]
+                        + [f"{t.error(i):.4f}" for i in range(4)] + [t.status])
+    write_csv(frame(CSV_HEADER, rows), path)
 
 
 def _write_profile_csv(path: Path, profiles: Sequence[Profile]) -> None:
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(["scheme", "phase", "us_per_step", "share"])
-        for p in profiles:
-            parts = [(text, p.phases.get(key, 0.0)) for key, text in PHASES]
-            for text, v in [*parts, (REST, p.rest)]:
-                share = f"{v / p.timed_mean:.3f}" if p.timed_mean > 0 else ""
-                w.writerow([p.label, text, f"{v:.2f}", share])
-            w.writerow([p.label, TIMED_STEP, f"{p.timed_mean:.2f}", "1.000"])
-            w.writerow([p.label, PLAIN_STEP, f"{p.plain_mean:.2f}", ""])
+    rows = []
+    for p in profiles:
+        parts = [(text, p.phases.get(key, 0.0)) for key, text in PHASES]
+        for text, v in [*parts, (REST, p.rest)]:
+            share = f"{v / p.timed_mean:.3f}" if p.timed_mean > 0 else ""
+            rows.append([p.label, text, f"{v:.2f}", share])
+        rows.append([p.label, TIMED_STEP, f"{p.timed_mean:.2f}", "1.000"])
+        rows.append([p.label, PLAIN_STEP, f"{p.plain_mean:.2f}", ""])
+    write_csv(frame(["scheme", "phase", "us_per_step", "share"], rows), path)
