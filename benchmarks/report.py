@@ -11,7 +11,6 @@ import datetime
 import math
 import os
 import platform
-from importlib import metadata
 
 import numpy as np
 
@@ -22,6 +21,7 @@ import hqp.human.metrics
 import hqp.human.simulate
 
 from . import paper
+from .common.machine import versions
 from .common.tables import table
 from .outcome import (
     Experiment,
@@ -683,18 +683,11 @@ def _size(path: str) -> str:
     return f"{n / 1e6:.2f} MB" if n >= 1e5 else f"{n / 1e3:.0f} kB"
 
 
-def _version(dist: str) -> str:
-    try:
-        return metadata.version(dist)
-    except metadata.PackageNotFoundError:
-        return "not installed"
-
-
 def _environment(exp: Experiment) -> list[str]:
-    rows = [[name, _version(dist)] for name, dist in (
+    rows = [list(item) for item in versions((
         ("hqp", "hqp"), ("pinocchio", "pin"), ("proxsuite", "proxsuite"), ("placo", "placo"),
         ("numpy", "numpy"), ("scipy", "scipy"), ("matplotlib", "matplotlib"),
-        ("meshcat", "meshcat"))]
+        ("meshcat", "meshcat"))).items()]
     rows += [["python", platform.python_version()],
              ["platform", platform.platform()],
              ["machine", f"{platform.machine()}, {os.cpu_count()} CPU(s)"],

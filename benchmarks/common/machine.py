@@ -6,6 +6,7 @@ import datetime as _dt
 import os
 import platform
 import re
+from collections.abc import Sequence
 from importlib import metadata
 
 import numpy as np
@@ -21,18 +22,28 @@ def machine_info() -> dict[str, str]:
         "cores": f"{os.cpu_count()} (usable by this process: {_usable_cores()})",
         "load average (1, 5, 15 min)": ", ".join(f"{x:.2f}" for x in load_average()),
     }
-    for dist, mod in (("numpy", "numpy"), ("pin", "pinocchio"), ("placo", "placo"),
-                      ("pin-pink", "pink"), ("proxsuite", "proxsuite"), ("qpsolvers", "qpsolvers"),
-                      ("daqp", "daqp"), ("scipy", "scipy")):
-        try:
-            info[mod] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            info[mod] = "not installed"
+    info.update(versions((("numpy", "numpy"), ("pinocchio", "pin"), ("placo", "placo"),
+                          ("pink", "pin-pink"), ("proxsuite", "proxsuite"),
+                          ("qpsolvers", "qpsolvers"), ("daqp", "daqp"), ("scipy", "scipy"))))
     info["numpy BLAS"] = _numpy_blas()
     keys = sorted(k for k in os.environ
                   if re.match(r"^(OPENBLAS|OMP|MKL|BLIS|GOTO|VECLIB|NUMEXPR)_", k))
     info["BLAS/thread env vars"] = ", ".join(f"{k}={os.environ[k]}" for k in keys) or "none set"
     return info
+
+
+def versions(packages: Sequence[tuple[str, str]]) -> dict[str, str]:
+    """Installed versions: ``(name, distribution)`` pairs -> ``{name: version}``.
+
+    A distribution that is not installed reads ``"not installed"``.
+    """
+    out = {}
+    for name, dist in packages:
+        try:
+            out[name] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
 
 
 def _cpu_model() -> str:

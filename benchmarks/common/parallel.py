@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import multiprocessing
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -19,19 +20,23 @@ __all__ = ["make_executor", "run_parallel"]
 
 
 @contextlib.contextmanager
-def make_executor(scheduler: str | None = None, workers: int = 2) -> Iterator[cf.Executor]:
+def make_executor(scheduler: str | None = None, workers: int = 2,
+                  context: str | None = None) -> Iterator[cf.Executor]:
     """A process pool of ``workers``, or a dask.distributed executor on ``scheduler``.
 
     Args:
         scheduler: A dask.distributed scheduler address (``"tcp://host:8786"``),
             or None for a local :class:`concurrent.futures.ProcessPoolExecutor`.
         workers: Processes of the local pool (at least 1).
+        context: The local pool's multiprocessing start method (``"spawn"``,
+            ``"fork"``; None: the platform's default).
 
     Raises:
         hqp.errors.MissingDependencyError: ``scheduler`` given without dask.distributed.
     """
     if scheduler is None:
-        with cf.ProcessPoolExecutor(max_workers=max(1, int(workers))) as ex:
+        mp_context = None if context is None else multiprocessing.get_context(context)
+        with cf.ProcessPoolExecutor(max_workers=max(1, int(workers)), mp_context=mp_context) as ex:
             yield ex
         return
     try:
@@ -58,7 +63,7 @@ def _progress(total: int, desc: str, enabled: bool):
 
 def run_parallel(fn: Callable[..., Any], jobs: Sequence[tuple], *, workers: int = 2,
                  scheduler: str | None = None, executor: cf.Executor | None = None,
-                 progress: bool = False, desc: str = "") -> list[Any]:
+                 progress: bool = False, desc: str = "", context: str | None = None) -> list[Any]:
     """``[fn(*job) for job in jobs]``, on the executor chosen.
 
     Args:
@@ -73,6 +78,7 @@ def run_parallel(fn: Callable[..., Any], jobs: Sequence[tuple], *, workers: int 
             (e.g. one :func:`make_executor` shared by several sweeps).
         progress: Show a tqdm progress bar (on stderr).
         desc: The progress bar's label.
+        context: The local pool's start method (see :func:`make_executor`).
 
     Returns:
         The results, in the order of ``jobs``. An exception raised by a job
@@ -100,7 +106,7 @@ def run_parallel(fn: Callable[..., Any], jobs: Sequence[tuple], *, workers: int 
             return serial
         with contextlib.ExitStack() as stack:
             ex = executor if executor is not None else stack.enter_context(
-                make_executor(scheduler, workers))
+                make_executor(scheduler, workers, context))
             futures = [ex.submit(fn, *job) for job in jobs]
             index = {f: i for i, f in enumerate(futures)}
             out: list[Any] = [None] * len(jobs)

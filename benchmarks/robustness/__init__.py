@@ -32,14 +32,13 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 
 import hqp
 
 from ..common.cli import Study, study_main
 from ..common.machine import machine_info
+from ..common.parallel import run_parallel
 from ..common.robots import ROBOTS, available_robots
 from . import damping, wholebody
 from .episodes import EpisodeStats, run_batch
@@ -108,8 +107,8 @@ def run(robots: Sequence[str], backends: Sequence[str], *, episodes: int, steps:
         episodes: Episodes per robot (each runs on every back-end).
         steps: Steps per episode.
         seed: Random seed; the same seed gives the same episodes.
-        workers: Worker processes (0: this process).
-        progress: Print a line per finished batch to stderr.
+        workers: Worker processes (0 or 1: this process).
+        progress: A progress bar of the batches on stderr.
 
     Returns:
         One :class:`EpisodeStats` per episode and back-end, ordered by robot,
@@ -117,19 +116,9 @@ def run(robots: Sequence[str], backends: Sequence[str], *, episodes: int, steps:
     """
     jobs = [(r, list(range(i, min(i + BATCH, episodes))), seed, steps, tuple(backends))
             for r in robots for i in range(0, episodes, BATCH)]
-    out: list[EpisodeStats] = []
-    if workers <= 0:
-        for k, job in enumerate(jobs, start=1):
-            out += run_batch(*job)
-            if progress:
-                print(f"robustness: batch {k}/{len(jobs)}", file=sys.stderr)
-    else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            futures = [pool.submit(run_batch, *job) for job in jobs]
-            for k, f in enumerate(futures, start=1):
-                out += f.result()
-                if progress:
-                    print(f"robustness: batch {k}/{len(jobs)}", file=sys.stderr)
+    batches = run_parallel(run_batch, jobs, workers=workers, progress=progress,
+                           desc="robustness", context="spawn")
+    out = [s for batch in batches for s in batch]
     order = {b: i for i, b in enumerate(backends)}
     robot_order = {r: i for i, r in enumerate(robots)}
     return sorted(out, key=lambda s: (robot_order[s.robot], s.index, order[s.backend]))
