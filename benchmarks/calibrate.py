@@ -533,23 +533,20 @@ def render(result: CalibrationResult, job: _Job, executor: Executor, budget: int
     if job.target == "paper":
         return render_paper(result, job, executor, budget, command)
     best = result.best
-    lines = ["# Calibration of the filters toward the captured LI / DI", "",
-             f"Command: `{command or 'python -m hqp_benchmarks calibrate'}`. "
-             f"{datetime.datetime.now().astimezone().isoformat(timespec='seconds')}; "
-             f"{len(result.evaluations)} evaluations (budget {budget}) on "
-             f"{type(executor).__name__}, {result.elapsed:.1f} s.", "",
-             f"Objective: scheme `{job.scheme}`, case {job.case} "
-             f"({'/'.join(n[0].upper() for n in paper.CASES[job.case])}); "
-             + ("D→F and E→A each simulated from rest (--quick)" if job.quick else
-                "the sequence (7) from rest up to and including E→A")
-             + "; LI/DI on each movement's trajectory window (settle phase excluded)"
-             + ". Distance d = sqrt(mean(((sim − captured) / captured)²) over LI and DI of "
-             "E→A and D→F (captured: E→A 4.16 % / 40.6 %, D→F 10.16 % / 10.6 %), plus "
-             "mean(max(0, end error / tolerance − 1)²) with tolerances 5 mm and 3° at the end "
-             "of each of the two movements, under the square root. The global scheme's single "
-             "filter follows the translation filter. Bounds: "
-             + ", ".join(f"{n} {lo:g}–{hi:g}" for n, (lo, hi) in BOUNDS.items()) + ".", "",
-             "## Best settings", ""]
+    lines = _header(result, "# Calibration of the filters toward the captured LI / DI",
+                    executor, budget, command)
+    lines += [f"Objective: scheme `{job.scheme}`, case {job.case} "
+              f"({'/'.join(n[0].upper() for n in paper.CASES[job.case])}); "
+              + ("D→F and E→A each simulated from rest (--quick)" if job.quick else
+                 "the sequence (7) from rest up to and including E→A")
+              + "; LI/DI on each movement's trajectory window (settle phase excluded)"
+              + ". Distance d = sqrt(mean(((sim − captured) / captured)²) over LI and DI of "
+              "E→A and D→F (captured: E→A 4.16 % / 40.6 %, D→F 10.16 % / 10.6 %), plus "
+              "mean(max(0, end error / tolerance − 1)²) with tolerances 5 mm and 3° at the end "
+              "of each of the two movements, under the square root. The global scheme's single "
+              "filter follows the translation filter. Bounds: "
+              + ", ".join(f"{n} {lo:g}–{hi:g}" for n, (lo, hi) in BOUNDS.items()) + ".", "",
+              "## Best settings", ""]
     lines += _best_settings(result)
     lines += ["", f"Distance: start {result.start.distance:.3f} → best **{best.distance:.3f}**.",
               ""]
