@@ -54,7 +54,6 @@ best point (the objective at ±20 % of each parameter). Evaluations run on any
 from __future__ import annotations
 
 import datetime
-import itertools
 import json
 import math
 import os
@@ -64,6 +63,7 @@ from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+import pandas as pd
 from tqdm import tqdm
 
 import hqp
@@ -503,9 +503,10 @@ def run_calibration(out: str, settings: Settings | None = None,
 
 
 def _grid(base: dict[str, float], grid: dict[str, Sequence[float]]) -> list[dict[str, float]]:
-    names = list(grid)
-    return [dict(base, **dict(zip(names, values, strict=True)))
-            for values in itertools.product(*(grid[n] for n in names))]
+    """``base`` at every point of the grid (a DataFrame row per point, last name fastest)."""
+    points = pd.MultiIndex.from_product(list(grid.values()), names=list(grid)).to_frame()
+    return [dict(base, **{n: float(v) for n, v in row.items()})
+            for row in points.to_dict("records")]
 
 
 def _neighbours(centre: dict[str, float], factor: float, names: Sequence[str] = PARAMETERS,
