@@ -334,7 +334,7 @@ class HumanoidPinkRunner(_HumanoidRunner):
         self.driver.tasks = [*feet, com, self.hand, self.gaze, posture]
 
     def prepare(self) -> None:
-        """Targets of step k; pink's warnings muted (see :mod:`..common.pink_driver`)."""
+        """Targets of step k; pink's warnings muted (see :class:`PinkDriver`)."""
         self.hand.set_target(self.problem.hands[self.k])
         self.gaze.set_target(self.problem.gazes[self.k])
         self.driver.mute()
