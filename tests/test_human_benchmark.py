@@ -16,7 +16,7 @@ import hqp
 import hqp.human
 import hqp.human.metrics
 from hqp.human.body import rest_configuration
-from hqp_benchmarks.human import capture, cli, compare, evaluate, models, report, trials
+from hqp_benchmarks.human import capture, cli, compare, evaluate, fit, models, report, trials
 from hqp_benchmarks.playback import movement_window
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -131,11 +131,14 @@ def _trial_result(robot, reach, names) -> dict:
     thorax = robot.frame_pose(reach.q[0], "thorax").rotation
     sim = {n: evaluate.simulated_metrics(robot, reach, models.get_model(n).simulate(robot, reach),
                                          thorax) for n in names}
-    captured = {**reach.captured(), "playback_rms_mm": 0.0, "playback_max_mm": 0.0,
+    back = evaluate.simulated_metrics(robot, reach, evaluate.playback_as_simulated(robot, reach),
+                                      thorax)
+    captured = {**reach.captured(), "playback_rms_mm": back["fingertip_rms_mm"],
+                "playback_max_mm": back["fingertip_max_mm"], "playback_palm_rms_mm": 0.0,
                 "fingertip_peak_speed": reach.fingertip_peak_speed,
                 "fingertip_backtrack_mm": evaluate.backtrack_mm(reach.fingertip)}
     return {"subject": "SYN", "trial": "FR1", "hand": "right", "task": "forward",
-            "onset": 1, "offset": 41, "captured": captured,
+            "onset": 1, "offset": 41, "captured": captured, "playback": back,
             "start": evaluate.start_report(robot, reach), "simulated": sim,
             "errors": {}, "paths": {}}
 
@@ -213,6 +216,7 @@ def _check_schema(doc: dict) -> None:
         assert set(t["captured"]) == set(report.CAPTURED_KEYS)
         assert all(isinstance(v, float) for v in t["captured"].values())
         assert set(t["start"]) == set(report.START_KEYS)
+        assert set(t["playback"]) == set(report.SIMULATED_KEYS)
         assert set(t["simulated"]) <= set(doc["models"])
         for entry in t["simulated"].values():
             assert set(entry) == set(report.SIMULATED_KEYS)
@@ -386,3 +390,55 @@ def test_vendored_subset_runs_end_to_end_on_dask(tmp_path):
         assert set(t["simulated"]) == {"stack-2", "joint-mj"}
         # the paper's straight line is straighter than the person's path
         assert t["simulated"]["stack-2"]["li"] < c["li"]
+
+
+# ------------------------------------------------------------ the path metric
+def _replay(robot, r):
+    """A user model that reproduces the played-back joint path (as a plugin would)."""
+    hand = r.spec.hand
+    pos = np.array([robot.frame_pose(q, f"{hand}_palm").translation for q in r.q])
+    rot = np.array([robot.frame_pose(q, f"{hand}_hand").rotation for q in r.q])
+    return models.Simulated(pos, rot, r.q.copy())
+
+
+@needs_vendored
+@pytest.mark.parametrize("code", ["FR1", "AL1"])
+def test_a_model_that_replays_the_played_back_path_scores_the_played_back_row(
+        monkeypatch, code):
+    monkeypatch.setitem(models.MODELS, "replay", models.Model("replay", "the play-back", _replay))
+    spec = next(s for s in trials.list_trials(VENDORED, ["ADL001"]) if s.trial == code)
+    out = evaluate.evaluate_trial(spec, VENDORED, [("replay", "replay", {}),
+                                                   ("stack-2", "stack-2", {})])
+    assert not out["errors"], out["errors"]
+    replay, back = out["simulated"]["replay"], out["playback"]
+    assert replay == back  # every measure, exactly
+    assert out["captured"]["playback_rms_mm"] == replay["fingertip_rms_mm"]
+    assert replay["end_joint_rms_deg"] == 0.0 and replay["reached"]
+    # the model's fingertip point is what the report compares with the marker, and
+    # the played-back path drawn is that point's (not the palm's)
+    robot = capture.subject_robot(str(VENDORED), "ADL001")
+    reach = capture.capture_reach(spec, VENDORED)
+    tip = evaluate.fingertip_path(robot, reach.q, spec.hand)
+    thorax = robot.frame_pose(reach.q[0], "thorax").rotation
+    rms, _ = compare.path_distance(compare.in_frame(tip, thorax),
+                                   compare.in_frame(reach.fingertip, thorax))
+    assert rms == pytest.approx(back["fingertip_rms_mm"], abs=1e-9)
+    palm_rms, _ = compare.path_distance(compare.in_frame(reach.palm, thorax),
+                                        compare.in_frame(reach.fingertip, thorax))
+    assert out["captured"]["playback_palm_rms_mm"] == pytest.approx(palm_rms, abs=1e-9)
+    # a straight-line model is scored on the same point: its LI is that of its fingertip
+    sim = models.get_model("stack-2").simulate(robot, reach)
+    tip_sim = evaluate.fingertip_path(robot, sim.q, spec.hand)
+    assert out["simulated"]["stack-2"]["li"] == pytest.approx(
+        100 * hqp.human.metrics.linearity_index(tip_sim), rel=1e-9)
+
+
+def test_a_plugin_grid_of_points_is_fitted_as_listed():
+    composite = models.get_model("composite")
+    points = models.grid_points(composite)
+    assert len(points) == 10  # the simplex of four weights at spacing 1/2
+    assert all(sum(p.values()) == pytest.approx(1.0) for p in points)
+    labels = [v[0] for v in fit.fit_variants([composite])]
+    assert len(labels) == len(set(labels)) == 10
+    assert models.get_model("geodesic").grid == ()  # nothing to fit
+

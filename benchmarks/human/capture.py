@@ -36,11 +36,11 @@ import hqp.human
 from hqp.human import metrics
 from hqp.human.playback import (
     adapt,
-    manikin_for_subject,
     read_subject_info,
     read_vicon_csv,
     segment_orientations,
 )
+from hqp.human.scaling import scaled_manikin
 
 from ..playback import SPINE, fingertip, movement_window, speed
 from ..scenario import Scenario
@@ -95,7 +95,12 @@ _LOCAL = threading.local()
 
 
 def subject_robot(data: str, subject: str) -> hqp.Robot:
-    """The manikin scaled to a subject of ``<data>/ADLinfo.xlsx`` (cached per thread).
+    """The manikin scaled to a subject (cached per thread).
+
+    Segment lengths and the elbow's carrying angle from the subject's static
+    trial (:func:`hqp.human.scaling.scaled_manikin`, marker pairs as
+    OpenSim's scale tool), the trunk and the masses from the stature and mass
+    of ``<data>/ADLinfo.xlsx``.
 
     A robot holds its kinematic state, so each thread (a dask worker runs
     several) gets its own.
@@ -114,7 +119,12 @@ def _subject_robot(data: str, subject: str) -> hqp.Robot:
     if not info_path.is_file():
         raise DataNotFound(f"no participant sheet at {str(info_path)!r}: the data folder must "
                            "hold ADLinfo.xlsx (database layout)")
-    return manikin_for_subject(read_subject_info(info_path, subject))
+    info = read_subject_info(info_path, subject)
+    static = Path(data) / subject / f"{subject}_static.csv"
+    if not static.is_file():
+        raise DataNotFound(f"no static trial at {str(static)!r}: the scaling needs "
+                           "<subject>/<subject>_static.csv (database layout)")
+    return scaled_manikin(read_vicon_csv(static), info)[0]
 
 
 @dataclass

@@ -16,6 +16,15 @@ Only real reaches count. Each simulation is checked against two guards:
 
 A reach that passes both is *valid*; the report's LI/DI and ranking use the
 valid reaches only.
+
+The point compared with the person's fingertip marker is the manikin's
+fingertip point (:func:`hqp.human.scaling.fingertip_point`), for the
+simulations and for the play-back alike: LI and the path RMS to the
+fingertip are measured on it, so a simulation that follows the played-back
+joint path scores exactly the *captured* (played-back) row
+(:func:`playback_as_simulated`). The palm (the translation task's point)
+is compared with the played-back palm only (``path_rms_mm``: same body,
+same point).
 """
 
 from __future__ import annotations
@@ -28,6 +37,7 @@ import numpy as np
 
 import hqp
 from hqp.human import metrics
+from hqp.human.scaling import fingertip_point
 
 from .capture import (
     CapturedReach,
@@ -115,9 +125,23 @@ def finite(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
+def fingertip_path(robot: hqp.Robot, q: np.ndarray, hand: str) -> np.ndarray:
+    """The manikin's fingertip point along a joint trajectory ``q`` (k, nq) [m], (k, 3)."""
+    return np.array([fingertip_point(robot, qk, hand) for qk in np.asarray(q, float)])
+
+
+def playback_as_simulated(robot: hqp.Robot, reach: CapturedReach) -> Simulated:
+    """The play-back itself as a simulation: its palm, hand frame and joint path."""
+    return Simulated(reach.palm.copy(), reach.palm_rotation.copy(), reach.q.copy())
+
+
 def simulated_metrics(robot: hqp.Robot, reach: CapturedReach, sim: Simulated,
                       thorax: np.ndarray) -> dict[str, float | None]:
     """The ``simulated.<model>`` entry of human.json (LI, DI in percent).
+
+    LI and the path to the person's fingertip are measured on the manikin's
+    fingertip point along ``sim.q`` (the module docstring); the end error
+    and the jump guard on the palm (the point the models steer).
 
     Args:
         robot: The manikin.
@@ -125,10 +149,10 @@ def simulated_metrics(robot: hqp.Robot, reach: CapturedReach, sim: Simulated,
         sim: The model's simulation.
         thorax: Thorax rotation (3, 3) at onset: the comparison frame.
     """
-    dev = metrics.path_deviation(sim.position, sim.rotation)
-    path = in_frame(sim.position, thorax)
-    rms, mx = path_distance(path, in_frame(reach.palm, thorax))
-    tip_rms, tip_max = path_distance(path, in_frame(reach.fingertip, thorax))
+    tip = fingertip_path(robot, sim.q, reach.spec.hand)
+    dev = metrics.path_deviation(tip, sim.rotation)
+    rms, mx = path_distance(in_frame(sim.position, thorax), in_frame(reach.palm, thorax))
+    tip_rms, tip_max = path_distance(in_frame(tip, thorax), in_frame(reach.fingertip, thorax))
     e_mm, e_deg = end_error(sim.position, sim.rotation, reach)
     guard = jump_guard(sim.position, reach)
     reached = bool(e_mm <= REACHED_MM and e_deg <= REACHED_DEG)
@@ -196,7 +220,8 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
 
     Returns:
         ``{"subject", "trial", "hand", "task", "onset", "offset", "captured",
-        "simulated": {label: metrics}, "errors": {label: message},
+        "playback" (the play-back's own metrics, :func:`playback_as_simulated`),
+        "start", "simulated": {label: metrics}, "errors": {label: message},
         "paths": {"fingertip", "played-back", label: (n, 3) list} }``;
         ``"error"`` instead of the rest when the capture itself fails.
     """
@@ -207,18 +232,24 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
     except hqp.errors.HqpError as exc:
         return {**head, "error": f"capture failed: {type(exc).__name__}: {exc}"}
     thorax = robot.frame_pose(reach.q[0], "thorax").rotation
-    fidelity = path_distance(in_frame(reach.palm, thorax), in_frame(reach.fingertip, thorax))
-    captured = {**reach.captured(),  # the play-back's own fidelity
-                "playback_rms_mm": finite(fidelity[0]), "playback_max_mm": finite(fidelity[1]),
+    # The play-back's own fidelity, measured as every simulation is.
+    playback = simulated_metrics(robot, reach, playback_as_simulated(robot, reach), thorax)
+    palm = path_distance(in_frame(reach.palm, thorax), in_frame(reach.fingertip, thorax))
+    captured = {**reach.captured(),
+                "playback_rms_mm": playback["fingertip_rms_mm"],
+                "playback_max_mm": playback["fingertip_max_mm"],
+                "playback_palm_rms_mm": finite(palm[0]),
                 "fingertip_peak_speed": finite(reach.fingertip_peak_speed),
                 "fingertip_backtrack_mm": finite(backtrack_mm(reach.fingertip))}
     start = start_report(robot, reach)
     out: dict[str, Any] = {**head, "onset": reach.onset_frame, "offset": reach.offset_frame,
-                           "captured": captured, "start": start, "simulated": {},
+                           "captured": captured, "playback": playback, "start": start,
+                           "simulated": {},
                            "errors": {}, "paths": {}}
     if paths:
-        out["paths"]["fingertip"] = _path(reach.fingertip, np.eye(3))
-        out["paths"]["played-back"] = _path(reach.palm, thorax)
+        out["paths"]["fingertip"] = _path(reach.fingertip, thorax)
+        out["paths"]["played-back"] = _path(
+            fingertip_path(robot, reach.q, spec.hand), thorax)
     for label, name, params in variants:
         try:
             sim = get_model(name).simulate(robot, reach, **params)
@@ -227,7 +258,7 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
             continue
         out["simulated"][label] = simulated_metrics(robot, reach, sim, thorax)
         if paths:
-            out["paths"][label] = _path(sim.position, thorax)
+            out["paths"][label] = _path(fingertip_path(robot, sim.q, spec.hand), thorax)
     return out
 
 

@@ -29,7 +29,9 @@ path, the hand orientations and the joint trajectory. The registry
 * every model of the entry-point group ``hqp.human_models``
   (:mod:`hqp.human.models`: ``geodesic``, ``torque-change``, ``composite``,
   ``end-posture``, and any a plugin adds), given the played-back end posture
-  and end hand pose, with their default parameters.
+  and end hand pose; a plugin's optional ``grid`` (the parameter points its
+  own fit tries: the composite's weights on the simplex) is fitted and
+  cross-validated like the grids above.
 """
 
 from __future__ import annotations
@@ -82,7 +84,9 @@ class Model:
         description: One line for the report.
         run: ``run(robot, reach, **params) -> Simulated``.
         params: Default free parameters (name -> value).
-        grid: Values tried by the fit (name -> values); empty: nothing to fit.
+        grid: Values tried by the fit: name -> values (every combination), or
+            the points themselves (a tuple of name -> value dicts, e.g. a
+            simplex of weights); empty: nothing to fit.
         requires: A module the model needs (e.g. ``"placo"``), or None.
     """
 
@@ -90,7 +94,8 @@ class Model:
     description: str
     run: Callable[..., Simulated]
     params: dict[str, float] = field(default_factory=dict)
-    grid: dict[str, tuple[float, ...]] = field(default_factory=dict)
+    grid: dict[str, tuple[float, ...]] | tuple[dict[str, float], ...] = field(
+        default_factory=dict)
     requires: str | None = None
 
     @property
@@ -257,7 +262,10 @@ def _plugin_models() -> dict[str, Model]:
 
         return run
 
-    return {name: Model(name, model.description, wrap(model), params=dict(model.params))
+    # A plugin may list the parameter points its fit tries (``grid``, optional):
+    # the benchmark cross-validates them as it does its own models' grids.
+    return {name: Model(name, model.description, wrap(model), params=dict(model.params),
+                        grid=tuple(dict(p) for p in getattr(model, "grid", ())))
             for name, model in load_models().items()}
 
 
@@ -282,7 +290,9 @@ def available_models() -> list[str]:
 
 
 def grid_points(model: Model) -> list[dict[str, Any]]:
-    """Every parameter combination of ``model.grid`` (one dict each)."""
+    """Every parameter point of ``model.grid`` (one dict each)."""
+    if isinstance(model.grid, tuple):
+        return [{k: float(v) for k, v in p.items()} for p in model.grid]
     points: list[dict[str, Any]] = [{}]
     for key, values in model.grid.items():
         points = [{**p, key: float(v)} for p in points for v in values]

@@ -7,7 +7,8 @@
      "trials": [{"subject", "trial", "hand", "task", "onset", "offset",
                  "captured": {"li", "di", "dr_max_deg", "duration_s",
                               "fingertip_peak_speed", "fingertip_backtrack_mm",
-                              "playback_rms_mm"},
+                              "playback_rms_mm", "playback_palm_rms_mm"},
+                 "playback": {<as a simulated entry>},
                  "start": {"aim_onset_deg", "aim_offset_deg", "gaze_start_mm",
                            "at_limits", "outside_limits"},
                  "simulated": {"<model>": {"li", "di", "dr_max_deg", "path_rms_mm",
@@ -18,7 +19,10 @@
                                            "step_speed_ratio", "backtrack_mm", "jump",
                                            "valid"}}}]}
 
-LI and DI in percent; onset/offset are frame numbers of the CSV; a value
+``captured.playback_rms_mm`` is ``playback.fingertip_rms_mm``: the play-back
+measured as every simulation is (the manikin's fingertip point against the
+fingertip marker); ``playback_palm_rms_mm`` the played-back palm against the
+marker. LI and DI in percent; onset/offset are frame numbers of the CSV; a value
 that could not be computed is null; the guards are defined in
 :mod:`.evaluate`. The fit (cross-validation) goes to ``human_fit.json``.
 
@@ -42,14 +46,14 @@ from .fit import GOALS, MIN_VALID, cross_validated_labels, entries, score
 from .models import MODELS
 
 CAPTURED_KEYS = ("li", "di", "dr_max_deg", "duration_s", "fingertip_peak_speed",
-                 "fingertip_backtrack_mm", "playback_rms_mm")
+                 "fingertip_backtrack_mm", "playback_rms_mm", "playback_palm_rms_mm")
 START_KEYS = ("aim_onset_deg", "aim_offset_deg", "gaze_start_mm", "at_limits", "outside_limits")
 SIMULATED_KEYS = ("li", "di", "dr_max_deg", "path_rms_mm", "path_max_mm", "fingertip_rms_mm",
                   "end_joint_rms_deg", "li_rel_error", "di_rel_error", "end_error_mm",
                   "end_error_deg", "reached", "max_step_mm", "step_speed_ratio",
                   "backtrack_mm", "jump", "valid")
-TRIAL_KEYS = ("subject", "trial", "hand", "task", "onset", "offset", "captured", "start",
-              "simulated")
+TRIAL_KEYS = ("subject", "trial", "hand", "task", "onset", "offset", "captured", "playback",
+              "start", "simulated")
 #: Bootstrap resamples of the confidence intervals, and their seed.
 BOOTSTRAP, SEED = 2000, 0
 #: The groups of the per-task, per-hand tables.
@@ -67,6 +71,7 @@ def human_json(result: dict[str, Any]) -> dict[str, Any]:
             "subject": t["subject"], "trial": t["trial"], "hand": t["hand"], "task": t["task"],
             "onset": int(t["onset"]), "offset": int(t["offset"]),
             "captured": {k: t["captured"][k] for k in CAPTURED_KEYS},
+            "playback": {k: t["playback"][k] for k in SIMULATED_KEYS},
             "start": {k: t["start"][k] for k in START_KEYS},
             "simulated": {m: {k: t["simulated"][m][k] for k in SIMULATED_KEYS}
                           for m in models if m in t["simulated"]}})
@@ -130,7 +135,16 @@ def _table(pairs_by_model: dict[str, list], caption: str) -> list[str]:
              "|", "|---|---|---|---|---|---|---|---|---|---|---|"]
     lines.append(f"| **captured** ({len(some)}) | | | | {_ci(_captured(some, 'li'))} | "
                  f"{_ci(_captured(some, 'di'))} | {_ci(_captured(some, 'dr_max_deg'))} | | | "
-                 f"{_ci(_captured(some, 'playback_rms_mm'))} (played-back palm) | |")
+                 f"{_ci(_captured(some, 'playback_rms_mm'))} (play-back) | |")
+    back = [(t, t.get("playback")) for t, _ in some]
+    if all(e is not None for _, e in back):
+        lines.append(f"| *play-back* ({len(back)}) | {_counts(back)} | "
+                     f"{_ci(_sim(back, 'li', False))} | {_ci(_sim(back, 'di', False))} | "
+                     f"{_ci(_sim(back, 'dr_max_deg', False))} | "
+                     f"{_ci(_sim(back, 'li_rel_error', False), 2)} | "
+                     f"{_ci(_sim(back, 'di_rel_error', False), 2)} | "
+                     f"{_ci(_sim(back, 'fingertip_rms_mm', False))} | "
+                     f"{_ci(_sim(back, 'end_joint_rms_deg', False))} |")
     for m, pairs in pairs_by_model.items():
         lines.append(
             f"| {m} | {_counts(pairs)} | {_ci(_sim(pairs, 'li'))} | {_ci(_sim(pairs, 'di'))} | "
@@ -194,6 +208,21 @@ def _ranking(pairs_by_model: dict[str, list], cv: bool, n_subjects: int) -> list
     return lines
 
 
+def _body_section(trials: list[dict[str, Any]]) -> list[str]:
+    """Play-back fidelity per participant: the fingertip point and the palm vs the marker."""
+    lines = ["RMS distance [mm] to the person's fingertip marker path (thorax frame, relative "
+             "to the start, equal arc length) of the played-back manikin's fingertip point "
+             "(what the models are scored on) and of its palm (the translation task's point, "
+             "on the hand's axis, short of the fingertip):", "",
+             "| participant | reaches | fingertip point [mm] | palm [mm] |", "|---|---|---|---|"]
+    for subject in sorted({t["subject"] for t in trials}) + [None]:
+        some = [t for t in trials if subject is None or t["subject"] == subject]
+        tip = [t["captured"]["playback_rms_mm"] for t in some]
+        palm = [t["captured"].get("playback_palm_rms_mm") for t in some]
+        lines.append(f"| {subject or 'all'} | {len(some)} | {_ci(tip)} | {_ci(palm)} |")
+    return lines
+
+
 def _start_section(trials: list[dict[str, Any]]) -> list[str]:
     aim0 = [t["start"]["aim_onset_deg"] for t in trials]
     aim1 = [t["start"]["aim_offset_deg"] for t in trials]
@@ -253,18 +282,25 @@ def markdown(doc: dict[str, Any], result: dict[str, Any], figures: list[str], co
         "Each forward and across reach, either hand, from onset to offset at 3 % of the peak "
         "fingertip speed (fingertip low-passed at 10 Hz). **Captured**: fingertip marker LI, "
         "hand-cluster DI and dr_max. **Simulated**: the same reach on the manikin scaled to "
-        "the subject (ADLinfo.xlsx), from the played-back posture at onset to the played-back "
+        "the subject (segment lengths and the carrying angle from the static trial's "
+        "markers, trunk and masses from ADLinfo.xlsx), from the played-back posture at onset "
+        "to the played-back "
         "hand pose at offset, in the captured duration with the capture's time step (10 ms: "
         "the `hqp` and `placo` schemes hold the manikin's joint speed limits), no settle "
-        "phase. **Path RMS to fingertip**: the simulated palm path against the person's "
-        "fingertip path, in the manikin's thorax frame at onset, each relative to its start, "
-        "resampled at 100 points of equal arc length; the *captured* row gives the same "
-        "distance for the played-back palm (the body mismatch every model inherits). **End "
+        "phase. **The point compared**: the manikin's fingertip point (the hand frame's x axis "
+        "at the hand length) against the person's fingertip marker, for the simulations and "
+        "the play-back alike: the simulated LI and the **path RMS to fingertip** (in the "
+        "manikin's thorax frame at onset, each path relative to its start, resampled at 100 "
+        "points of equal arc length) are measured on it. The *captured* row gives that "
+        "distance for the play-back (the body mismatch every model inherits); the "
+        "*play-back* row is the played-back joint path scored as a model is (a model that "
+        "reproduces it scores exactly that row). **End "
         "posture**: RMS over the 7 joints of the reaching arm, simulated − played-back at "
         "offset. |ΔLI|/LI, |ΔDI|/DI: per reach, relative to the captured value. LI, DI in "
         "percent; median [bootstrap 95 % CI] (2000 resamples, seed 0).", "",
         "## Models", "", "| model | description |", "|---|---|"]
     lines += [f"| {m} | {MODELS[m].description} |" for m in models]
+    lines += ["", "## The body: the play-back against the person", ""] + _body_section(trials)
     lines += ["", "## The start", ""] + _start_section(trials)
     lines += ["", "## Only real reaches count: reached and jump guard", ""]
     lines += _guard_section(result)

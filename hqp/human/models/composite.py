@@ -45,6 +45,9 @@ class CompositeCost:
                                          "w_effort": 0.25, "w_energy": 0.25, "knots": 4.0}
 
         self.fitted: list[tuple[dict[str, float], float]] = []
+        #: The weight vectors an outside fit (a benchmark's grid search) tries:
+        #: the simplex at spacing 1/2, the grid :meth:`fit` uses by default.
+        self.grid: tuple[dict[str, float], ...] = tuple(simplex_grid(2))
 
     def __call__(self, problem: ReachProblem, **params: float) -> np.ndarray:
         """Joint trajectory (k, nq) [rad]; needs ``problem.q1``."""
