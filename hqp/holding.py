@@ -43,9 +43,13 @@ import numpy as np
 import pinocchio as pin
 
 from hqp.executors.constants import (
+    ACTIVE_BOUND_TOLERANCE,
+    EXACT_DUAL_TOLERANCE,
     FEASIBILITY_TOLERANCE,
+    HOLD_KKT_TOLERANCE,
     HOLD_MET_TOLERANCE,
     HOLD_ROW_BAND,
+    HOLD_ROW_TOLERANCE,
     HOLD_TOLERANCE,
 )
 from hqp.filtering import NO_FILTER
@@ -57,6 +61,11 @@ the feet's drift of a 0.5 rad step on Talos falls 5e-2 → 4e-4 → 2e-7 m, and 
 clearance or support row the feet's correction moves takes one or two more
 (a 0.05 rad step: one or two projections)."""
 
+
+PIN_ROUNDS = 3
+"""Rounds at most of the holding projection's pinned-row solves (:func:`_solve`):
+rows a correction takes out of their bounds are pinned there and the equality
+problem solved again; then the projection's QP."""
 
 HOLD_MIN_STEP = 3e-4
 """Steps with ``‖δq‖ ≤`` this [rad] are not checked (a cost choice): their
@@ -223,39 +232,132 @@ def _projection(robot, problem: StepProblem, tasks, held: set[int], last_level: 
 
 
 def _solve(scheme, proj: StepProblem) -> np.ndarray:
-    """The projection's correction, first without its inequality levels.
+    """The projection's correction: equality solves first, the QP only when they cannot tell.
 
-    That is one compiled call. When its correction keeps every inequality row
-    inside its bounds (to :data:`~hqp.executors.constants.FEASIBILITY_TOLERANCE`),
-    it is the lexicographic optimum with them too (optimal over a larger set and
-    inside the smaller one, at every level); else the whole problem is solved
-    (a support row on its margin: the feet's correction moves the CoM to first
-    order).
+    1. Without its inequality levels: one compiled call. When the correction
+       keeps every inequality row inside its bounds (to
+       :data:`~hqp.executors.constants.FEASIBILITY_TOLERANCE`), it is the
+       lexicographic optimum with them too (optimal over a larger set and
+       inside the smaller one, at every level).
+    2. Else the rows it takes out are pinned to the bound they cross, as an
+       equality level in place of their inequality level, and solved again
+       (one compiled call; rows the new correction takes out join, at most
+       :data:`PIN_ROUNDS` times). A correction that meets every equality and
+       pinned row, keeps the other rows inside, stays off the joint bounds and
+       satisfies the KKT conditions of ``min ½ cᵀWc`` under those constraints
+       (stationarity to :data:`~hqp.executors.constants.HOLD_KKT_TOLERANCE`,
+       every pinned row's multiplier of the sign that holds it at its bound) is
+       that QP's unique optimum, so the lexicographic one: the problem is
+       feasible at every level.
+    3. Otherwise (a conflict, a bound, a sign) the whole problem is solved
+       (the QP back-end path).
+
+    Step 2 is what a support row on its margin needs (the feet's correction
+    moves the CoM to first order): two compiled calls instead of the QP.
     """
     if proj.row_lower is None:
         return scheme.solve_projection(proj).dq
-    keep = [i for i in range(proj.k) if proj.level_equality(i)]
-    rows = np.concatenate([np.arange(proj.offsets[i], proj.offsets[i + 1]) for i in keep]
-                          ) if keep else np.zeros(0, dtype=int)
-    offsets = [0]
-    for i in keep:
-        offsets.append(offsets[-1] + proj.offsets[i + 1] - proj.offsets[i])
-    equalities = proj._replace(
-        J=np.ascontiguousarray(proj.J[rows]), dx=proj.dx[rows], errors=proj.errors[rows],
-        offsets=tuple(offsets), names=tuple(proj.names[i] for i in keep),
-        filters=tuple(proj.filters[i] for i in keep), tasks=(), row_lower=None,
-        row_upper=None)
-    # no equality row: the smallest correction is none
-    c = scheme.solve_projection(equalities).dq if rows.size else np.zeros(proj.nv)
-    r = proj.J @ c - proj.dx
-    if np.all(r >= proj.row_lower - FEASIBILITY_TOLERANCE) and np.all(
-            r <= proj.row_upper + FEASIBILITY_TOLERANCE):
-        return c
+    inequality = np.zeros(proj.J.shape[0], dtype=bool)
+    for i in range(proj.k):
+        if not proj.level_equality(i):
+            inequality[proj.offsets[i]:proj.offsets[i + 1]] = True
+    watched = np.flatnonzero(inequality)
+    lo, hi = proj.row_lower[watched], proj.row_upper[watched]
+    pinned: dict[int, float] = {}  # row → the bound it is held at
+    free = np.ones(watched.size, dtype=bool)  # watched rows not pinned
+    for round_ in range(PIN_ROUNDS + 1):
+        sub = _pinned(proj, pinned)
+        c = scheme.solve_projection(sub).dq if sub.J.shape[0] else np.zeros(proj.nv)
+        if not np.all(np.isfinite(c)):
+            break
+        r = proj.J[watched] @ c - proj.dx[watched]  # e + J c of the watched rows
+        below = r < lo - FEASIBILITY_TOLERANCE
+        above = r > hi + FEASIBILITY_TOLERANCE
+        out = (below | above) & free  # a pinned row's residual is _optimal's to judge
+        if not out.any():
+            if not pinned or _optimal(proj, sub, c, pinned):
+                return c
+            break
+        if round_ == PIN_ROUNDS:
+            break
+        for j in np.flatnonzero(out):
+            pinned[int(watched[j])] = float(lo[j] if below[j] else hi[j])
+            free[j] = False
     return scheme.solve_projection(proj).dq
 
 
+def _pinned(proj: StepProblem, pinned: dict[int, float]) -> StepProblem:
+    """The equality problem of ``proj``: its equality levels, each inequality level's pinned rows.
+
+    A row pinned at bound ``b`` asks ``J c = b − e`` (``proj.dx`` is ``−e``).
+    """
+    rows, targets, offsets, names, filters = [], [], [0], [], []
+    for i in range(proj.k):
+        a, b = proj.offsets[i], proj.offsets[i + 1]
+        if proj.level_equality(i):
+            idx = np.arange(a, b)
+            dx = proj.dx[a:b]
+        else:
+            idx = np.array(sorted(r for r in pinned if a <= r < b), dtype=int)
+            dx = np.array([pinned[r] for r in idx]) + proj.dx[idx]
+        if idx.size == 0:
+            continue
+        rows.append(idx)
+        targets.append(dx)
+        offsets.append(offsets[-1] + idx.size)
+        names.append(proj.names[i])
+        filters.append(proj.filters[i])
+    if rows:
+        index = np.concatenate(rows)
+        J, dx = np.ascontiguousarray(proj.J[index]), np.concatenate(targets)
+    else:
+        J, dx = np.zeros((0, proj.nv)), np.zeros(0)
+    return proj._replace(J=J, dx=dx, errors=-dx, offsets=tuple(offsets), names=tuple(names),
+                         filters=tuple(filters), tasks=(), row_lower=None, row_upper=None)
+
+
+def _optimal(proj: StepProblem, sub: StepProblem, c: np.ndarray,
+             pinned: dict[int, float]) -> bool:
+    """Whether ``c`` satisfies the KKT conditions of ``min ½ cᵀWc`` under ``sub``'s rows.
+
+    ``sub``'s rows are equalities, those pinned (:func:`_pinned`) active
+    inequalities, and the joint bounds ``c`` lies on (within
+    :data:`~hqp.executors.constants.ACTIVE_BOUND_TOLERANCE`) active ones:
+    every row met (to :data:`~hqp.executors.constants.HOLD_ROW_TOLERANCE`),
+    ``W c = Aᵀ λ`` (to :data:`~hqp.executors.constants.HOLD_KKT_TOLERANCE`,
+    relative), and each active inequality's multiplier of the sign that holds
+    it (≥ 0 at a lower bound, ≤ 0 at an upper bound, relative to the largest).
+    """
+    A = sub.J
+    if np.any(np.abs(A @ c - sub.dx) > HOLD_ROW_TOLERANCE):
+        return False  # a level not met: the lexicographic optimum is not the constrained one
+    order = [r for i in range(proj.k) for r in (
+        range(proj.offsets[i], proj.offsets[i + 1]) if proj.level_equality(i)
+        else sorted(r for r in pinned if proj.offsets[i] <= r < proj.offsets[i + 1]))]
+    # +1: held at a lower bound (multiplier ≥ 0), −1: at an upper one, 0: free sign
+    signs = [0.0 if row not in pinned else (1.0 if pinned[row] == proj.row_lower[row] else -1.0)
+             for row in order]
+    if proj.lower is not None:
+        at_lower = c <= proj.lower + ACTIVE_BOUND_TOLERANCE
+        at_upper = c >= proj.upper - ACTIVE_BOUND_TOLERANCE
+        active = np.flatnonzero(at_lower | at_upper)
+        if active.size:
+            unit = np.zeros((active.size, proj.nv))
+            unit[np.arange(active.size), active] = 1.0
+            A = np.vstack([A, unit])
+            signs += [0.0 if at_lower[j] and at_upper[j] else (1.0 if at_lower[j] else -1.0)
+                      for j in active]
+    g = c if proj.metric is None else proj.metric @ c
+    lam, *_ = np.linalg.lstsq(A.T, g, rcond=None)
+    if np.linalg.norm(A.T @ lam - g) > HOLD_KKT_TOLERANCE * np.linalg.norm(g):
+        return False
+    sign = np.array(signs)
+    return bool(np.all(sign * lam >= -EXACT_DUAL_TOLERANCE * float(np.abs(lam).max())))
+
+
 def hold(scheme, q: np.ndarray, result: StepResult, held: list[int],
-         deadline: float | None) -> tuple[np.ndarray, HoldReport]:
+         deadline: float | None, *, at_candidate: bool = False
+         ) -> tuple[np.ndarray, HoldReport]:
     """Newton-project the step of ``result`` onto its held tasks (module docstring).
 
     Leaves the robot's kinematics at the returned configuration
@@ -269,6 +371,9 @@ def hold(scheme, q: np.ndarray, result: StepResult, held: list[int],
         held: Indices of the held tasks (:func:`held_tasks`).
         deadline: ``time.perf_counter()`` value after which no projection
             starts, or None.
+        at_candidate: The robot's kinematics are already at ``q ⊕ result.dq``
+            (the linearity check evaluated the tasks there): the first
+            evaluation reuses them.
 
     Returns:
         The total displacement (nv,) from ``q`` and the :class:`HoldReport`.
@@ -283,8 +388,11 @@ def hold(scheme, q: np.ndarray, result: StepResult, held: list[int],
     qc = pin.integrate(model, q, total)
     corrections = 0
     stopped = ""
+    fresh = at_candidate  # the robot is at qc already
     while True:
-        robot._update_checked(qc)
+        if not fresh:
+            robot._update_checked(qc)
+        fresh = False
         proj_lower = None if lower is None else lower - total
         proj_upper = None if upper is None else upper - total
         proj, errors = _projection(robot, problem, tasks, held_set, last_level, proj_lower,

@@ -107,10 +107,12 @@ class SelfCollision(hqp.Task):
         self._stamp: tuple | None = None
         self._active_distances = np.zeros(0)
         self._active: list[int] = []
+        self._rows: tuple | None = None  # (stamp, min_distance, e, J) of the last rows computed
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_stamp"] = None
+        state["_rows"] = None
         return state
 
     # ------------------------------------------------------------------ setup
@@ -220,7 +222,32 @@ class SelfCollision(hqp.Task):
 
     def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
         """Errors ``d − min_distance``, ``∂d/∂q`` rows and bounds ``0 ≤ J δq − δX ≤ +inf``."""
+        e, J = self._rows_now(robot)
+        m = e.shape[0]
+        return hqp.TaskTerm(e.copy(), J.copy(), lower=np.zeros(m), upper=np.full(m, np.inf))
+
+    def compute_into(self, robot: hqp.Robot, error: np.ndarray,
+                     jacobian: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`compute` written into the caller's arrays (no copy of its own)."""
+        e, J = self._rows_now(robot)
+        if e.shape != error.shape or J.shape != jacobian.shape:
+            self.evaluate(robot)  # raises ShapeError with the details
+        error[:] = e
+        jacobian[:] = J
+        m = e.shape[0]
+        return np.zeros(m), np.full(m, np.inf)
+
+    def _rows_now(self, robot: hqp.Robot) -> tuple[np.ndarray, np.ndarray]:
+        """The active rows' errors (m,) and Jacobian (m, nv) at the current update.
+
+        Computed once per update: the step's holding evaluates the tasks at
+        the held configuration, and the next step, from there, evaluates them
+        again (witness points and their Jacobians are most of the cost).
+        """
         self._refresh(robot)
+        rows = self._rows
+        if rows is not None and rows[0] is self._stamp and rows[1] == self.min_distance:
+            return rows[2], rows[3]
         m = len(self._active)
         e = np.empty(m)
         J = np.empty((m, robot.nv))
@@ -228,7 +255,8 @@ class SelfCollision(hqp.Task):
         for row, w in enumerate(witnesses):
             e[row] = w.distance - self.min_distance
         collision.distance_jacobians(robot, self._joints[self._active], witnesses, J)
-        return hqp.TaskTerm(e, J, lower=np.zeros(m), upper=np.full(m, np.inf))
+        self._rows = (self._stamp, self.min_distance, e, J)
+        return e, J
 
     def _params(self) -> str:
         return (f"min_distance={self.min_distance:g}, activation={self.activation:g}, "

@@ -154,6 +154,18 @@ correction of that size cannot take it out; the check of the projected
 configuration sees every row): the projection stays an equality problem,
 solved in one compiled call, while no bound is near."""
 
+HOLD_ROW_TOLERANCE = 1e-8
+"""Residual [task units] within which a row of a holding projection's equality
+solve counts as met (:func:`hqp.holding.hold`): a hundredth of
+:data:`HOLD_TOLERANCE`; the compiled equality solve leaves ~1e-9 on the feet's
+rows of a 0.05 rad Talos step."""
+
+HOLD_KKT_TOLERANCE = 1e-9
+"""Relative stationarity residual ``‖W c − Aᵀλ‖ / ‖W c‖`` below which a holding
+correction found with its violated inequality rows pinned to their bounds is
+accepted as the projection's optimum (:func:`hqp.holding.hold`); above it, or
+with a multiplier of the wrong sign, the projection's QP is solved."""
+
 # ---------------------------------------------------------- human-motion models
 GEODESIC_TOLERANCE = 1e-9
 """End-posture error [rad] at which the shooting method of the kinetic-energy

@@ -268,6 +268,8 @@ class Scheme(abc.ABC):
             self.step_bounds = StepBounds(robot)
         self.timer: StepTimer | None = None
         self._left_at: tuple[int, np.ndarray] | None = None  # (update count, q) a hold left
+        # update count at which the linearity check left the robot at its candidate
+        self._candidate_at: int | None = None
         self._layout = None  # where levels and tasks sit in the stacked arrays
         if robot is not None:
             for task in self.stack.tasks:
@@ -451,7 +453,7 @@ class Scheme(abc.ABC):
         if (self.linearity_ratio is not None
                 and float(np.max(np.abs(result.dq), initial=0.0)) > self.linearity_min_step):
             t0 = time.perf_counter_ns()
-            result = self._linearity_checked(q, result, deadline)
+            result = self._linearity_checked(q, result, deadline, keep_candidate=self.hold)
             if timer is not None:
                 timer.add("linearity", time.perf_counter_ns() - t0)
         if self.hold:
@@ -593,23 +595,35 @@ class Scheme(abc.ABC):
 
     def _held(self, q: np.ndarray, result: StepResult, deadline: float | None) -> StepResult:
         """Hold the tasks the step kept met (:mod:`hqp.holding`), folded into ``result.dq``."""
+        candidate, self._candidate_at = self._candidate_at, None
+        at_candidate = candidate is not None and candidate == self.robot.update_count
+        try:
+            held_result = self._hold_step(q, result, deadline, at_candidate)
+        except BaseException:
+            self.robot._update_checked(q)  # the cache stays at q (step's contract)
+            raise
+        if held_result is None:  # nothing held: the robot goes back to q
+            if at_candidate:
+                self.robot._update_checked(q)
+            return result
+        return held_result
+
+    def _hold_step(self, q: np.ndarray, result: StepResult, deadline: float | None,
+                   at_candidate: bool) -> StepResult | None:
+        """:meth:`_held` once the robot's state is settled; None when nothing is held."""
         problem = result.problem
         layout = self._layout
         if (layout is None or problem is None or problem.q is None
                 or len(layout.tasks) != len(problem.tasks)
                 or not np.all(np.isfinite(result.dq))):
-            return result
+            return None
         dq = result.dq
         if float(dq @ dq) <= HOLD_MIN_STEP * HOLD_MIN_STEP:
-            return result  # its drift is below the tolerance (HOLD_MIN_STEP)
+            return None  # its drift is below the tolerance (HOLD_MIN_STEP)
         held = held_tasks(problem, layout.tasks, dq)
         if not held:
-            return result
-        try:
-            dq, report = hold(self, q, result, held, deadline)
-        except BaseException:
-            self.robot._update_checked(q)  # the cache stays at q (step's contract)
-            raise
+            return None
+        dq, report = hold(self, q, result, held, deadline, at_candidate=at_candidate)
         # the robot is at q ⊕ dq, checked there: the next step may start from it
         self._left_at = (self.robot.update_count, self.robot._q)
         result.extras["step_dq"] = result.dq
@@ -620,13 +634,22 @@ class Scheme(abc.ABC):
         return result
 
     def _linearity_checked(self, q: np.ndarray, result: StepResult,
-                           deadline: float | None = None) -> StepResult:
+                           deadline: float | None = None, *,
+                           keep_candidate: bool = False) -> StepResult:
         """The predicted-vs-achieved check (class docstring): scale δX until they agree.
 
         When it stops before the tasks agree (after :attr:`linearity_tries`
         re-solves, or at the ``deadline``), ``result.status`` says so:
         ``"degraded: linearity check gave up at level L (scales ...)"`` or
         ``"degraded: budget; linearity check stopped at level L (...)"``.
+
+        Every stop follows an evaluation at ``q ⊕ result.dq`` of the result
+        it returns. With ``keep_candidate`` (the holding runs next) the
+        robot's kinematics are left there and :attr:`_candidate_at` says so:
+        the holding evaluates its tasks at that same configuration first, and
+        reuses the update and the per-update caches (collision rows) instead
+        of computing them again; :meth:`_refresh` and :meth:`_held` bring the
+        robot back to ``q`` otherwise.
         """
         problem = result.problem
         layout = self._layout
@@ -642,6 +665,7 @@ class Scheme(abc.ABC):
                 equality[rows.start:rows.stop] = False  # their δX shifts a bound: kept
         scales = [1.0] * k
         gave_up = None  # (level, why) when the check stops before the tasks agree
+        kept = False
         try:
             for attempt in range(self.linearity_tries + 1):
                 level = self._disagreeing_level(q, result, tasks)
@@ -668,8 +692,12 @@ class Scheme(abc.ABC):
                 result = self.solve(scaled, self.warm)
                 if not self.takes_bounds and self.step_bounds is not None:
                     result = self._limit_analytic(q, scaled, result)
+            kept = keep_candidate
         finally:
-            self.robot._update_checked(q)  # the cache stays at q (step's contract)
+            if kept:  # at q ⊕ result.dq, evaluated there: the holding starts from it
+                self._candidate_at = self.robot.update_count
+            else:
+                self.robot._update_checked(q)  # the cache stays at q (step's contract)
         if any(t != 1.0 for t in scales):
             result.extras["linearity_scale"] = tuple(scales)
         if gave_up is not None:
