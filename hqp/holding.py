@@ -81,8 +81,8 @@ class HoldReport(NamedTuple):
     Attributes:
         tasks: Labels of the held tasks.
         errors: Each held task's error after the step [task units]: its
-            largest component (equality) or largest distance outside its
-            bounds (inequality), at ``q ⊕ result.dq``.
+            norm (equality) or largest distance outside its bounds
+            (inequality), at ``q ⊕ result.dq``.
         iterations: Newton projections applied.
         not_held: Labels of held tasks still farther than
             :data:`HOLD_TOLERANCE` after the step.
@@ -165,7 +165,9 @@ def _projection(robot, problem: StepProblem, tasks, held: set[int], last_level: 
                 if i in held:
                     errors[i] = _violation(e, lo, hi)
             else:
-                errors[i] = _violation(e, None, None)
+                # the norm, not the largest component: a frame's position (3 rows)
+                # and angle each within the tolerance, as a user measures them
+                errors[i] = float(np.linalg.norm(e))
             if s != 1.0:
                 J *= s
                 e = e * s
@@ -273,13 +275,13 @@ def _solve(scheme, proj: StepProblem) -> np.ndarray:
         r = proj.J[watched] @ c - proj.dx[watched]  # e + J c of the watched rows
         below = r < lo - FEASIBILITY_TOLERANCE
         above = r > hi + FEASIBILITY_TOLERANCE
-        out = (below | above) & free  # a pinned row's residual is _optimal's to judge
+        out = below | above
         if not out.any():
             if not pinned or _optimal(proj, sub, c, pinned):
                 return c
             break
-        if round_ == PIN_ROUNDS:
-            break
+        if round_ == PIN_ROUNDS or not np.all(free[out]):
+            break  # a pinned row still out: its level conflicts with the rows above it
         for j in np.flatnonzero(out):
             pinned[int(watched[j])] = float(lo[j] if below[j] else hi[j])
             free[j] = False

@@ -267,3 +267,93 @@ def test_bad_hold_options_are_refused():
                 {"linearity_tries": True}):
         with pytest.raises(hqp.errors.InvalidInputError):
             hqp.make_scheme("hqp", robot, stack, **bad)
+
+
+G1 = "g1_description/urdf/g1_29dof_rev_1_0.urdf"
+G1_FEET = ("left_ankle_roll_link", "right_ankle_roll_link")
+G1_SOLE = np.array([[0.12, 0.03, -0.03], [0.12, -0.03, -0.03], [-0.05, 0.03, -0.03],
+                    [-0.05, -0.03, -0.03]])
+"""Contact corners under G1's ankle-roll frames [m] (a conservative 17 x 6 cm rectangle)."""
+
+
+@pytest.mark.parametrize("offset", [(0.1, -0.1, -0.1), (0.5, -1.0, -0.4)],
+                         ids=["reachable", "unreachable"])
+def test_feet_hold_on_a_held_out_humanoid(offset):
+    """G1 (not used while tuning the holding; no SRDF, so every geometry pair is watched) from
+    bent knees, the README's whole-body stack at the defaults: the feet within 1e-6 m and 1e-6
+    rad of their start at every step, measured by pinocchio on fresh data."""
+    path = example_robot_urdf(G1)
+    if path is None:
+        pytest.skip("example-robot-data has no G1")
+    robot = hqp.Robot.from_urdf(path, floating_base=True)
+    model = robot.model
+    q = pin.neutral(model)
+    for joint, angle in (("hip_pitch", -0.3), ("knee", 0.6), ("ankle_pitch", -0.3)):
+        for side in ("left", "right"):
+            q[model.joints[model.getJointId(f"{side}_{joint}_joint")].idx_q] = angle
+    probe = hqp.make_task("self_collision")
+    probe.bind(robot)
+    robot.update(q)
+    touching = [pair for pair, d in zip(probe.pairs, probe.distances(robot), strict=True)
+                if d < probe.min_distance]
+    feet = [hqp.make_task("frame", f, target=robot.frame_pose(q, f), label=f) for f in G1_FEET]
+    support = hqp.make_task("com_support", list(G1_FEET), G1_SOLE, margin=0.01, q=q)
+    collision = hqp.make_task("self_collision", exclude=touching)
+    target = robot.frame_pose(q, "right_rubber_hand").translation + np.asarray(offset)
+    reach = hqp.make_task("translation", "right_rubber_hand", target=target, gain=0.5)
+    gaze = hqp.make_task("gaze", "head_link", target=target, gain=0.5)
+    posture = hqp.make_task("posture", target=q, gain=0.1)
+    scheme = hqp.make_scheme("hqp", robot, [feet + [support, collision], [reach], [gaze],
+                                            [posture]])
+    start = [robot.frame_pose(q, f) for f in G1_FEET]
+    drifts = []
+    for qi, result in run(robot, scheme, q, G1_FEET):
+        drifts.append(foot_drift(robot, qi, G1_FEET, start))
+        assert not any(f in result.status for f in G1_FEET), result.status
+    lin, ang = np.max(drifts, axis=0)
+    assert lin < 1e-6 and ang < 1e-6, f"G1 feet drift {lin:.2e} m, {ang:.2e} rad"
+
+
+def test_pinned_projection_is_the_projections_qp_optimum(monkeypatch):
+    """Talos under a 0.05 rad trust region, its support row on the margin: the projections the
+    holding settles without the QP (the rows the equality correction takes out pinned at their
+    bound, accepted on a KKT check) give the correction the projection's QP gives (1e-9), inside
+    every inequality row and the joint bounds; and most projections with inequality rows are
+    settled so."""
+    urdf, srdf, soles, hand, head = ROBOTS["talos"]
+    path, srdf = example_robot_urdf(urdf), example_robot_urdf(srdf)
+    if path is None:
+        pytest.skip("example-robot-data is not installed")
+    robot = hqp.Robot.from_urdf(path, floating_base=True)
+    pin.loadReferenceConfigurations(robot.model, srdf, False)
+    q = np.array(robot.model.referenceConfigurations["half_sitting"])
+    scheme = whole_body(robot, srdf, soles, hand, head, q, TARGETS["reachable"],
+                        max_joint_step=0.05)
+    seen = []  # (projection, correction, whether the projection's QP ran)
+    solve, project = hqp.holding._solve, scheme.solve_projection
+
+    def recording(s, proj):
+        calls = []
+        monkeypatch.setattr(s, "solve_projection",
+                            lambda p: calls.append(p.row_lower is not None) or project(p))
+        c = solve(s, proj)
+        monkeypatch.delattr(s, "solve_projection")
+        seen.append((proj, c, any(calls)))
+        return c
+
+    monkeypatch.setattr(hqp.holding, "_solve", recording)
+    for _ in run(robot, scheme, q, soles, steps=8):
+        pass
+    with_rows = [(p, c, qp) for p, c, qp in seen if p.row_lower is not None]
+    pinned = [(p, c) for p, c, qp in with_rows if not qp]
+    assert len(pinned) >= len(with_rows) // 2, (len(pinned), len(with_rows))
+    for proj, c in pinned:
+        qp = project(proj).dq
+        scale = max(1.0, float(np.abs(qp).max()))
+        assert float(np.abs(c - qp).max()) <= 1e-9 * scale, float(np.abs(c - qp).max())
+        rows = np.concatenate([np.arange(proj.offsets[i], proj.offsets[i + 1])
+                               for i in range(proj.k) if not proj.level_equality(i)])
+        r = proj.J[rows] @ c - proj.dx[rows]
+        assert np.all(r >= proj.row_lower[rows] - 1e-10)
+        assert np.all(r <= proj.row_upper[rows] + 1e-10)
+        assert np.all(c >= proj.lower - 1e-12) and np.all(c <= proj.upper + 1e-12)
