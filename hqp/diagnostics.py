@@ -49,14 +49,20 @@ binding bound is reported as well.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.optimize import nnls
 
 from hqp.errors import InvalidInputError
 from hqp.executors.constants import DIAGNOSIS_ACTIVE_TOLERANCE as ACTIVE_BOUND_TOLERANCE
 from hqp.executors.constants import MET_FLOOR, MET_TOLERANCE, RANK_TOLERANCE
-from hqp.problem import StepProblem, StepResult
+
+if TYPE_CHECKING:  # hqp.problem imports this module: its result prints the diagnosis
+    from hqp.problem import StepProblem, StepResult
+
+_PROBLEM_FIELDS = ("J", "dx", "offsets", "names", "row_lower", "row_upper", "lower", "upper",
+                   "metric_factor", "tasks", "joint_names", "nv", "k")
+"""What :func:`diagnose` reads of ``result.problem`` (a :class:`hqp.StepProblem`)."""
 
 BLOCKER_SHARE = 0.02
 """A higher level or an active bound blocks when its share of the balance is
@@ -250,7 +256,7 @@ def diagnose(result: StepResult, *, tol: float = MET_TOLERANCE) -> StepDiagnosis
             match the problem's columns.
     """
     problem = result.problem
-    if not isinstance(problem, StepProblem):
+    if not (isinstance(problem, tuple) and all(hasattr(problem, f) for f in _PROBLEM_FIELDS)):
         raise InvalidInputError(
             f"result.problem is {type(problem).__name__}, expected an hqp.StepProblem; build "
             "outside results with hqp.StepResult.from_dq(problem, dq)")
@@ -431,6 +437,8 @@ def _blockers(problem: StepProblem, i: int, rho: np.ndarray, bounds: tuple[Activ
         Q = np.zeros((n, 0))
     PB = B - Q @ (Q.T @ B)
     Pd = d - Q @ (Q.T @ d)
+    from scipy.optimize import nnls  # scipy.optimize costs ~0.1 s to import: only when asked
+
     mu = nnls(PB, Pd)[0] if B.shape[1] else np.zeros(0)
     rest = d - B @ mu
     lam = np.linalg.lstsq(A, rest, rcond=None)[0] if A.shape[1] else np.zeros(0)

@@ -16,6 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from hqp.diagnostics import diagnose
 from hqp.errors import BoundsError, InvalidInputError, NonFiniteError, ShapeError
 from hqp.filtering import NO_FILTER, Filter
 
@@ -378,8 +379,6 @@ class StepResult:
                 f"sigma [{sv}]  damping max {lv.damping.max(initial=0.0):.2e}{extra}"
             )
         if diagnosis and self.problem is not None:
-            from hqp.diagnostics import diagnose
-
             unmet = diagnose(self).unmet
             if unmet:
                 lines.append("  not met:")

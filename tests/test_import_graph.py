@@ -6,8 +6,11 @@ an edge a → b for each module-level import of b by a (relative imports
 resolved; ``from package import name`` counts as an import of the submodule
 ``package.name`` when that is a module, else of ``package``; importing a
 submodule imports its parent packages too, except the importer's own parent
-packages, which Python has started importing before it). Imports inside
-functions, and under ``if TYPE_CHECKING:``, do not count.
+packages, which Python has started importing before it). Imports under
+``if TYPE_CHECKING:`` do not count. Imports inside functions count too
+(:func:`test_no_import_cycle_through_function_level_imports`): a cycle hidden
+by a function-level import is still a cycle; the ones the code defers on
+purpose are listed in :data:`DEFERRED`, each with its reason.
 """
 
 from __future__ import annotations
@@ -18,6 +21,20 @@ from pathlib import Path
 from conftest import REPO
 
 FOLDERS = {"hqp": "hqp", "tasks": "hqp_tasks", "benchmarks": "hqp_benchmarks"}
+
+DEFERRED = {
+    ("hqp.plugins", "hqp.filtering"): "the registry loads built-in plugins when first asked",
+    ("hqp.plugins", "hqp.schemes.hqp"): "the registry loads built-in plugins when first asked",
+    ("hqp.schemes.base", "hqp.executors.compiled"): "numba kernels load at a compiled scheme",
+    ("hqp.schemes.hqp", "hqp.executors.compiled"): "numba kernels load at a compiled scheme",
+    ("hqp.schemes.hqp", "hqp.executors.compiled.hqp"): "numba kernels load at a compiled scheme",
+    ("hqp.executors.native.run", "hqp.executors.compiled"): "the native core's fallback path",
+    ("hqp.executors.native.run", "hqp.executors.compiled.hqp"): "the native core's fallback",
+    ("hqp.executors.native.run", "hqp.executors.reference.hqp"): "the native core's fallback",
+    ("hqp_benchmarks.human", "hqp_benchmarks.human.cli"): "the command line loads on main()",
+}
+"""Function-level imports that close a cycle on purpose (edge → why); every other cycle,
+through a function-level import or not, fails the function-level test below."""
 
 
 def module_files() -> dict[str, Path]:
@@ -52,8 +69,18 @@ def _module_level(body):
             yield node
 
 
-def import_graph() -> dict[str, set[str]]:
-    """Module → the project modules it imports at module level."""
+def _everywhere(body):
+    """Every import statement: at module level and inside functions and classes."""
+    for node in _module_level(body):
+        yield node
+        if not isinstance(node, (ast.Import, ast.ImportFrom)):
+            yield from (n for n in ast.walk(node) if isinstance(n, (ast.Import, ast.ImportFrom)))
+
+
+def import_graph(*, functions: bool = False) -> dict[str, set[str]]:
+    """Module → the project modules it imports at module level (and in functions, with
+    ``functions``)."""
+    statements = _everywhere if functions else _module_level
     modules = module_files()
     graph: dict[str, set[str]] = {name: set() for name in modules}
 
@@ -69,7 +96,7 @@ def import_graph() -> dict[str, set[str]]:
     for name, path in modules.items():
         is_package = path.name == "__init__.py"
         tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
-        for node in _module_level(tree.body):
+        for node in statements(tree.body):
             if isinstance(node, ast.Import):
                 for alias in node.names:
                     add(name, alias.name)
@@ -133,3 +160,20 @@ def test_no_import_cycle():
     """Module-level imports between the project's modules form no cycle."""
     cycle = find_cycle(import_graph())
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
+
+
+def test_no_import_cycle_through_function_level_imports():
+    """Counting imports inside functions too, the only cycles are those :data:`DEFERRED`
+    lists (each edge of it still exists: the list does not outlive the code)."""
+    graph = import_graph(functions=True)
+    for (a, b), why in DEFERRED.items():
+        assert b in graph[a], f"DEFERRED lists {a} -> {b} ({why}), which no longer exists"
+        graph[a].discard(b)
+    cycle = find_cycle(graph)
+    assert cycle is None, "import cycle (counting function-level imports): " + " -> ".join(cycle)
+
+
+def test_function_level_imports_are_seen():
+    """An import inside a function is an edge of the full graph, not of the module-level one."""
+    assert "hqp.executors.compiled" in import_graph(functions=True)["hqp.schemes.base"]
+    assert "hqp.executors.compiled" not in import_graph()["hqp.schemes.base"]
