@@ -270,6 +270,8 @@ def _solve(scheme, proj: StepProblem) -> np.ndarray:
     for round_ in range(PIN_ROUNDS + 1):
         sub = _pinned(proj, pinned)
         c = scheme.solve_projection(sub).dq if sub.J.shape[0] else np.zeros(proj.nv)
+        if pinned and np.all(np.isfinite(c)):
+            c = _refined(scheme, sub, c)
         if not np.all(np.isfinite(c)):
             break
         r = proj.J[watched] @ c - proj.dx[watched]  # e + J c of the watched rows
@@ -286,6 +288,24 @@ def _solve(scheme, proj: StepProblem) -> np.ndarray:
             pinned[int(watched[j])] = float(lo[j] if below[j] else hi[j])
             free[j] = False
     return scheme.solve_projection(proj).dq
+
+
+def _refined(scheme, sub: StepProblem, c: np.ndarray) -> np.ndarray:
+    """``c`` and one refinement: the correction's own residual ``sub.dx − J c`` solved again.
+
+    The compiled equality solve leaves ~1e-9 on a pinned row nearly dependent on
+    the rows above it (Romeo's support row under the feet), ten times
+    :data:`~hqp.executors.constants.FEASIBILITY_TOLERANCE`; one more compiled
+    call on the residual (the joint bounds shifted by ``c``) removes it.
+    """
+    residual = sub.dx - sub.J @ c
+    if float(np.abs(residual).max(initial=0.0)) <= FEASIBILITY_TOLERANCE:
+        return c
+    lower = None if sub.lower is None else sub.lower - c
+    upper = None if sub.upper is None else sub.upper - c
+    step = scheme.solve_projection(sub._replace(dx=residual, errors=-residual, lower=lower,
+                                                upper=upper)).dq
+    return c + step
 
 
 def _pinned(proj: StepProblem, pinned: dict[int, float]) -> StepProblem:
