@@ -49,3 +49,32 @@ if(NOT MSVC)
   target_compile_options(_core PRIVATE -O2)
 endif()
 install(TARGETS _core LIBRARY DESTINATION hqp/executors/native)
+
+# The kinematics and built-in task rows (src/kinematics.cpp): pinocchio used
+# header-only, its headers (and Boost's) from the pin wheels of the build
+# environment; no pinocchio library is linked, so the runtime's pin may be
+# any 3.x (the model is handed over as data). A module of its own, so that
+# the cascade's module does not recompile pinocchio's headers.
+find_path(HQP_PINOCCHIO_INCLUDE pinocchio/multibody/model.hpp
+          PATHS ${HQP_CMEEL_PREFIXES} PATH_SUFFIXES include NO_DEFAULT_PATH)
+find_path(HQP_BOOST_INCLUDE boost/variant.hpp
+          PATHS ${HQP_CMEEL_PREFIXES} PATH_SUFFIXES include NO_DEFAULT_PATH)
+if(NOT HQP_PINOCCHIO_INCLUDE OR NOT HQP_BOOST_INCLUDE)
+  message(FATAL_ERROR
+    "pinocchio's or Boost's C++ headers were not found under ${HQP_CMEEL_PREFIXES}: "
+    "the build needs the `pin` wheel (pip installs it from pyproject.toml's "
+    "build-system requires; with --no-build-isolation install `pin` first).")
+endif()
+nanobind_add_module(_kinematics NB_STATIC "${HQP_SRC}/kinematics.cpp")
+target_include_directories(_kinematics PRIVATE "${HQP_SRC}")
+target_include_directories(_kinematics SYSTEM PRIVATE "${HQP_PINOCCHIO_INCLUDE}"
+                           "${HQP_BOOST_INCLUDE}")
+# pinocchio's own interface definitions (pinocchio::pinocchio_headers), without
+# PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION: every template is instantiated here.
+target_compile_definitions(_kinematics PRIVATE BOOST_MPL_LIMIT_LIST_SIZE=30
+                           BOOST_MPL_LIMIT_VECTOR_SIZE=30)
+target_link_libraries(_kinematics PRIVATE Eigen3::Eigen)
+if(NOT MSVC)
+  target_compile_options(_kinematics PRIVATE -O2)
+endif()
+install(TARGETS _kinematics LIBRARY DESTINATION hqp/executors/native)

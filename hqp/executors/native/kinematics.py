@@ -1,0 +1,335 @@
+"""Native kinematics and the built-in tasks' rows: pinocchio's C++ inside hqp's module.
+
+:class:`NativeModel` rebuilds a robot's pinocchio model in C++ from plain
+data (joints: kind, axis, parent, placement, inertia; frames: name, parent
+joint, parent frame, placement, type). pinocchio is compiled in header-only,
+so the module works with whatever pin 3.x the user has installed: nothing of
+the Python pinocchio object's memory crosses over (``docs/decisions.md``).
+
+:class:`NativeRows` evaluates a list of built-in tasks (translation,
+orientation, frame, relative_frame, gaze, com, posture) at a configuration in
+one call with the GIL released: the kinematics, each task's error and
+Jacobian (what :func:`hqp.assemble.evaluate_tasks` writes), and optionally
+the weighted rows and desired displacements (:func:`hqp.assemble.weigh`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from hqp.errors import (
+    ConcurrentUseError,
+    ModelError,
+    NonFiniteError,
+    ShapeError,
+    TaskDefinitionError,
+    UnsupportedTaskError,
+)
+from hqp.executors.native import _kinematics
+from hqp.robot import Robot
+from hqp.task import Task
+from hqp_tasks.com import CoM
+from hqp_tasks.frame import Frame
+from hqp_tasks.gaze import Gaze
+from hqp_tasks.orientation import Orientation
+from hqp_tasks.posture import Posture
+from hqp_tasks.relative_frame import PARTS, RelativeFrame
+from hqp_tasks.translation import Translation
+
+JOINT_KINDS: tuple[str, ...] = tuple(_kinematics.JOINT_KINDS)
+"""The joint kinds (pinocchio ``JointModel.shortname()``) :class:`NativeModel` builds."""
+
+_KIND_CODE = {kind: code for code, kind in enumerate(JOINT_KINDS)}
+_UNALIGNED = frozenset({"JointModelRevoluteUnaligned", "JointModelRevoluteUnboundedUnaligned",
+                        "JointModelPrismaticUnaligned"})
+
+# Task kind codes of hqp_native/task_rows.hpp (TaskKind).
+_TRANSLATION, _ORIENTATION, _FRAME_WORLD, _FRAME_LOCAL, _RELATIVE, _GAZE, _COM, _POSTURE = range(8)
+NATIVE_TASKS: tuple[type[Task], ...] = (Translation, Orientation, Frame, RelativeFrame, Gaze,
+                                        CoM, Posture)
+"""The task classes :class:`NativeRows` evaluates in C++ (exactly these, not subclasses)."""
+
+_STATUS_NON_FINITE, _STATUS_GAZE_AT_EYE, _STATUS_BUSY = 1, 2, 3
+
+
+def _pose12(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+    """A pose as 12 numbers: the rotation row by row (9), then the translation (3)."""
+    return np.concatenate([np.asarray(rotation, dtype=float).reshape(9),
+                           np.asarray(translation, dtype=float).reshape(3)])
+
+
+class NativeModel:
+    """A robot's pinocchio model rebuilt in C++ from its data.
+
+    Args:
+        robot: The robot; its model is read once (later changes to it are not
+            seen: build a new :class:`NativeModel`).
+
+    Raises:
+        ModelError: The model has a joint kind the native core does not build
+            (e.g. a composite, mimic, helical or universal joint): the message
+            names the joint, its kind and the kinds that are built.
+
+    Attributes:
+        robot: The robot it was built from.
+        nq: Configuration size.
+        nv: Tangent-space size.
+    """
+
+    def __init__(self, robot: Robot):
+        model = robot.model
+        kinds, parents, placements, axes, names = [], [], [], [], []
+        for jid in range(1, model.njoints):
+            joint = model.joints[jid]
+            kind = joint.shortname()
+            if kind not in _KIND_CODE:
+                raise ModelError(
+                    f"joint {model.names[jid]!r} (id {jid}) is a {kind}, which the native "
+                    f"kinematics does not build; it builds {', '.join(JOINT_KINDS)}. Use the "
+                    "Python kinematics for this robot (hqp.Robot), or lock the joint "
+                    "(Robot.from_urdf(..., locked_joints=[...]))")
+            kinds.append(_KIND_CODE[kind])
+            parents.append(int(model.parents[jid]))
+            placement = model.jointPlacements[jid]
+            placements.append(_pose12(placement.rotation, placement.translation))
+            axes.append(np.array(joint.extract().axis, dtype=float) if kind in _UNALIGNED
+                        else np.zeros(3))
+            names.append(str(model.names[jid]))
+        inertias = []
+        for jid in range(model.njoints):
+            inertia = model.inertias[jid]
+            rot = np.asarray(inertia.inertia)
+            inertias.append([inertia.mass, *np.asarray(inertia.lever),
+                             rot[0, 0], rot[0, 1], rot[1, 1], rot[0, 2], rot[1, 2], rot[2, 2]])
+        frames = [model.frames[f] for f in range(1, model.nframes)]
+        self._model = _kinematics.build_model(
+            kinds, parents, np.array(placements).reshape(-1, 12),
+            np.array(axes).reshape(-1, 3), names, np.array(inertias, dtype=float),
+            [f.name for f in frames], [int(f.parentJoint) for f in frames],
+            [int(f.parentFrame) for f in frames],
+            np.array([_pose12(f.placement.rotation, f.placement.translation)
+                      for f in frames]).reshape(-1, 12),
+            [int(f.type) for f in frames],
+            np.array(model.lowerPositionLimit, dtype=float),
+            np.array(model.upperPositionLimit, dtype=float),
+            np.array(model.velocityLimit, dtype=float), np.array(model.effortLimit, dtype=float))
+        if list(self._model.idx_qs) != list(model.idx_qs) or \
+                list(self._model.idx_vs) != list(model.idx_vs):
+            raise ModelError(f"the native model of {model.name!r} lays out q or v differently "
+                             "from pinocchio's (a joint kind's nq or nv changed); use the "
+                             "Python kinematics (hqp.Robot)")
+        self.robot = robot
+        self.nq = int(self._model.nq)
+        self.nv = int(self._model.nv)
+
+    def update(self, q: np.ndarray) -> None:
+        """Kinematics at ``q`` (nq,): placements, Jacobians and centre of mass.
+
+        Raises:
+            ConfigurationError, NonFiniteError: ``q`` is not a valid
+                configuration of the robot (:meth:`hqp.Robot.check_configuration`).
+        """
+        self._model.update(self.robot.check_configuration(q))
+
+    def frame_placement(self, frame_id: int) -> np.ndarray:
+        """Pose of frame ``frame_id`` in the world at the last :meth:`update`, (4, 4)."""
+        return self._model.frame_placement(self._frame(frame_id))
+
+    def frame_jacobian(self, frame_id: int,
+                       reference: pin.ReferenceFrame = pin.LOCAL_WORLD_ALIGNED) -> np.ndarray:
+        """Frame Jacobian (6, nv) at the last :meth:`update` (linear rows, then angular).
+
+        Args:
+            frame_id: The frame.
+            reference: ``pin.LOCAL_WORLD_ALIGNED`` (world axes at the frame
+                origin, :meth:`hqp.Robot.frame_jacobian`'s default) or ``pin.LOCAL``.
+        """
+        if reference not in (pin.LOCAL_WORLD_ALIGNED, pin.LOCAL):
+            raise TaskDefinitionError(f"reference must be pin.LOCAL_WORLD_ALIGNED or pin.LOCAL, "
+                                      f"got {reference!r}")
+        return self._model.frame_jacobian(self._frame(frame_id), reference == pin.LOCAL)
+
+    def com(self) -> np.ndarray:
+        """Centre of mass (3,) [m] at the last :meth:`update`."""
+        return self._model.com()
+
+    def com_jacobian(self) -> np.ndarray:
+        """Centre-of-mass Jacobian (3, nv) [m/rad] at the last :meth:`update`."""
+        return self._model.com_jacobian()
+
+    def integrate(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``q ⊕ v`` (nq,), pinocchio's integrate.
+
+        Raises:
+            ConfigurationError, NonFiniteError, ShapeError: Bad ``q`` or ``v``.
+        """
+        q = self.robot.check_configuration(q)
+        v = self.robot.check_tangent(v)
+        return self._model.integrate(q, v)
+
+    def _frame(self, frame_id: int) -> int:
+        nframes = self._model.nframes
+        if not (isinstance(frame_id, int | np.integer) and 0 <= frame_id < nframes):
+            raise ShapeError(f"frame id {frame_id!r} is not in [0, {nframes}); look it up with "
+                             "robot.frame_id(name)")
+        return int(frame_id)
+
+
+class NativeRows:
+    """The built-in tasks' rows at a configuration, in one C++ call.
+
+    The structure of each task (its class, frames, TCP offset, gaze axes and
+    mode, frame convention, relative-frame part, CoM axes, posture joints) is
+    read at construction; its target, gain, weight, ``max_step`` and gaze
+    roll are read again at every :meth:`evaluate` (a task whose row count
+    changed is refused: build a new :class:`NativeRows`).
+
+    Args:
+        robot: The robot.
+        tasks: The tasks, in row order; each is bound to ``robot``
+            (:meth:`hqp.Task.bind`).
+
+    Raises:
+        UnsupportedTaskError: Some tasks are not built-in tasks the core
+            evaluates (collision, com_support, half_space, user plugins, or
+            subclasses of the built-in ones); the message lists them all.
+        ModelError: The robot has a joint kind :class:`NativeModel` does not build.
+
+    Attributes:
+        rows: m, the stacked row count.
+        tasks: The tasks.
+    """
+
+    def __init__(self, robot: Robot, tasks: Sequence[Task], *,
+                 model: NativeModel | None = None):
+        tasks = tuple(tasks)
+        refused = [f"{i}: {task!r}" for i, task in enumerate(tasks)
+                   if type(task) not in NATIVE_TASKS
+                   or type(task).desired_step is not Task.desired_step]
+        if refused:
+            raise UnsupportedTaskError(
+                "NativeRows evaluates the built-in tasks "
+                f"{', '.join(t.name for t in NATIVE_TASKS)} only; not these: "
+                f"{'; '.join(refused)}. Evaluate them in Python (hqp.assemble.evaluate_tasks)")
+        model = model if model is not None else NativeModel(robot)
+        specs = []
+        for task in tasks:
+            task.bind(robot)
+            specs.append(self._spec(robot, task))
+        self._rows = _kinematics.Rows(model._model, specs)
+        self.robot = robot
+        self.tasks = tasks
+        self.rows = int(self._rows.rows)
+        self._dims = tuple(task.dim for task in tasks)
+        self._sent: list[tuple | None] = [None] * len(tasks)
+
+    @staticmethod
+    def _spec(robot: Robot, task: Task) -> tuple:
+        """(kind, dim, frame, reference, rows, geometry) of a task for the C++ Rows."""
+        kind = type(task)
+        if kind is Translation:
+            return (_TRANSLATION, 3, robot.frame_id(task.frame), 0, [],
+                    [float(x) for x in task.offset])
+        if kind is Orientation:
+            return (_ORIENTATION, 3, robot.frame_id(task.frame), 0, [], [])
+        if kind is Frame:
+            code = _FRAME_LOCAL if task.convention == "local" else _FRAME_WORLD
+            return (code, 6, robot.frame_id(task.frame), 0, [], [])
+        if kind is RelativeFrame:
+            part = PARTS[task.part]
+            return (_RELATIVE, task.dim, robot.frame_id(task.frame),
+                    robot.frame_id(task.reference), list(range(part.start, part.stop)), [])
+        if kind is Gaze:
+            geometry = [*np.asarray(task._basis, dtype=float).reshape(6),
+                        *np.asarray(task.lateral_axis, dtype=float),
+                        1.0 if task.mode == "look_at" else 0.0]
+            return (_GAZE, task.dim, robot.frame_id(task.frame), 0, [], geometry)
+        if kind is CoM:
+            return (_COM, task.dim, 0, 0, [int(i) for i in task._idx], [])
+        return (_POSTURE, task.dim, 0, 0, [int(i) for i in task._selected_rows(robot)], [])
+
+    def _send(self, i: int, task: Task) -> None:
+        """Hand the task's target, gain, weight, max_step (and roll) to C++ when they changed."""
+        target = task.required_target()
+        roll = task.roll if type(task) is Gaze else 0.0
+        key = (task.gain, task.weight, task.max_step, roll)
+        sent = self._sent[i]
+        if sent is not None and sent[0] is target and sent[1] == key:
+            return
+        if task.dim != self._dims[i]:
+            raise TaskDefinitionError(f"{task!r} has {task.dim} rows now, {self._dims[i]} when "
+                                      "NativeRows was built; build a new NativeRows")
+        if isinstance(target, pin.SE3):
+            values = _pose12(target.rotation, target.translation)
+        elif type(task) is Orientation:
+            values = _pose12(target, np.zeros(3))
+        else:
+            values = np.asarray(target, dtype=float)
+        self._rows.set_task(i, *key[:3], values, roll)
+        self._sent[i] = (target, key)
+
+    def evaluate(self, q: np.ndarray, errors: np.ndarray, J: np.ndarray,
+                 dx: np.ndarray | None = None) -> None:
+        """Every task's error and Jacobian at ``q``, written into the caller's arrays.
+
+        Without ``dx``: ``errors`` and ``J`` are what
+        :func:`hqp.assemble.evaluate_tasks` writes (after ``robot.update(q)``).
+        With ``dx``: also :func:`hqp.assemble.weigh` (``dx`` the desired
+        displacements δX, ``J`` scaled by each task's √weight). The robot's
+        own kinematics (``robot.data``) are not touched.
+
+        Args:
+            q: Configuration (nq,).
+            errors: Output (m,) float64, C-contiguous.
+            J: Output (m, nv) float64, C-contiguous.
+            dx: Optional output (m,) float64, C-contiguous.
+
+        Raises:
+            ConfigurationError, NonFiniteError: Bad ``q``.
+            ShapeError: An output array of the wrong shape, dtype or layout.
+            TargetNotSet: A task has no target.
+            TaskDefinitionError: A gaze target at the eye point (the arrays
+                then hold the rows of the tasks before it), or a task's row
+                count changed.
+            ConcurrentUseError: Another thread is evaluating these rows.
+        """
+        q = self.robot.check_configuration(q)
+        for i, task in enumerate(self.tasks):
+            self._send(i, task)
+        try:
+            code, which = self._rows.evaluate(q, errors, J, dx)
+        except (TypeError, ValueError):
+            raise ShapeError(
+                f"NativeRows.evaluate needs C-contiguous float64 arrays errors ({self.rows},), "
+                f"J ({self.rows}, {self.robot.nv})" + ("" if dx is None else f", dx ({self.rows},)")
+                + f"; got {_describe(errors)}, {_describe(J)}"
+                + ("" if dx is None else f", {_describe(dx)}")) from None
+        if code:
+            self._raise(code, which)
+
+    def time_evaluate(self, q: np.ndarray, errors: np.ndarray, J: np.ndarray,
+                      dx: np.ndarray | None = None, repeats: int = 2000) -> float:
+        """Median time [ns] of one evaluation measured inside C++ (``repeats`` runs)."""
+        q = self.robot.check_configuration(q)
+        for i, task in enumerate(self.tasks):
+            self._send(i, task)
+        return float(self._rows.time_evaluate(q, errors, J, dx, int(repeats)))
+
+    def _raise(self, code: int, which: int) -> None:
+        if code == _STATUS_NON_FINITE:
+            raise NonFiniteError("q has non-finite entries")
+        if code == _STATUS_GAZE_AT_EYE:
+            raise TaskDefinitionError(
+                "Gaze: the target coincides with the eye point; move the target away")
+        if code == _STATUS_BUSY:
+            raise ConcurrentUseError(
+                "another thread is evaluating these NativeRows; give each thread its own")
+        raise AssertionError(f"unknown status {code}")  # a code the C++ core does not return
+
+
+def _describe(arr) -> str:
+    return (f"{type(arr).__name__} {getattr(arr, 'shape', '?')} {getattr(arr, 'dtype', '')}"
+            .strip())

@@ -1,0 +1,295 @@
+// The built-in tasks' rows (tasks/*.py) in C++: each task's error and
+// Jacobian written into consecutive rows of a stacked (m,) error and (m, nv)
+// Jacobian, then optionally weighted as hqp.assemble.weigh does.
+//
+// The formulas are the tasks' own (their docstrings); this file writes them
+// again on pinocchio's C++ so that a step's rows take one call.
+#pragma once
+
+#include <pinocchio/spatial/explog.hpp>
+
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "hqp_native/model.hpp"
+
+namespace hqp_native {
+
+using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+enum class TaskKind : int {
+  Translation = 0,
+  Orientation = 1,
+  FrameWorld = 2,
+  FrameLocal = 3,
+  RelativeFrame = 4,
+  Gaze = 5,
+  CoM = 6,
+  Posture = 7,
+};
+
+// One task: what it reads (frames, rows), its fixed geometry and its target.
+struct TaskSpec {
+  TaskKind kind;
+  int dim = 0;
+  int frame = 0;      // frame id (all frame tasks)
+  int reference = 0;  // reference frame id (relative_frame)
+  std::vector<int> rows;  // relative_frame: the selected rows of 6; com: axes; posture: dofs
+  Vector3 offset = Vector3::Zero();  // translation: the point in frame coordinates [m]
+  Eigen::Matrix<double, 2, 3> basis = Eigen::Matrix<double, 2, 3>::Zero();  // gaze
+  Vector3 lateral = Vector3::Zero();  // gaze: lateral axis (local)
+  bool look_at = true;                // gaze: 3 rows (with the roll row) or 2
+  // The target, set by set_target: a position, a pose or a configuration.
+  Vector3 target_point = Vector3::Zero();
+  SE3 target_pose = SE3::Identity();
+  VectorX target_q;
+  double roll = 0.0;  // gaze roll*
+  // Weighting (hqp.assemble.weigh): δX = −gain e, ‖δX‖ ≤ max_step, × √weight.
+  double gain = 1.0;
+  double weight = 1.0;
+  double max_step = std::numeric_limits<double>::infinity();
+};
+
+// Status of an evaluation: Ok, or what went wrong (and where).
+struct RowsStatus {
+  enum Code : int { Ok = 0, NonFiniteConfiguration = 1, GazeTargetAtEye = 2, Busy = 3 };
+  int code = Ok;
+  int task = -1;  // the task concerned, for GazeTargetAtEye
+};
+
+// The gaze task refuses a target closer than this to the eye point [m]
+// (the same check as tasks/gaze.py).
+constexpr double kGazeMinDistance = 1e-9;
+
+inline Matrix3 skew(const Vector3& v) {
+  Matrix3 S;
+  S << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
+  return S;
+}
+
+// The rows of a set of tasks on one kinematics workspace. Scratch is
+// allocated once, at construction; evaluate() does not allocate.
+class TaskRows {
+ public:
+  TaskRows(Kinematics& kin, std::vector<TaskSpec> tasks)
+      : kin_(kin), tasks_(std::move(tasks)) {
+    const int nv = kin_.model.nv;
+    J6_.setZero(6, nv);
+    J6b_.setZero(6, nv);
+    dv_.setZero(3, nv);
+    Jp_.setZero(nv, nv);
+    dq_.setZero(nv);
+    for (const TaskSpec& t : tasks_) {
+      m_ += t.dim;
+      needs_com_ = needs_com_ || t.kind == TaskKind::CoM;
+    }
+  }
+
+  int rows() const { return m_; }
+  int size() const { return static_cast<int>(tasks_.size()); }
+  TaskSpec& task(int i) { return tasks_.at(static_cast<size_t>(i)); }
+
+  // Kinematics at q, every task's error into e (m,) and Jacobian into J
+  // (m, nv); with dx (non-null) also δX into dx (m,) and the √weight scaling
+  // of J and dx, as hqp.assemble.weigh.
+  RowsStatus evaluate(const Eigen::Ref<const VectorX>& q, Eigen::Ref<VectorX> e,
+                      Eigen::Ref<RowMatrix> J, double* dx) {
+    if (!q.allFinite()) return {RowsStatus::NonFiniteConfiguration, -1};
+    kin_.update(q);
+    if (needs_com_) kin_.update_com();
+    int a = 0;
+    for (int i = 0; i < size(); ++i) {
+      const TaskSpec& t = tasks_[static_cast<size_t>(i)];
+      auto ei = e.segment(a, t.dim);
+      auto Ji = J.middleRows(a, t.dim);
+      if (!write(t, q, ei, Ji)) return {RowsStatus::GazeTargetAtEye, i};
+      if (dx != nullptr) weigh(t, ei, Ji, dx + a);
+      a += t.dim;
+    }
+    return {};
+  }
+
+ private:
+  template <typename ErrorRows, typename JacobianRows>
+  bool write(const TaskSpec& t, const Eigen::Ref<const VectorX>& q, ErrorRows e,
+             JacobianRows J) {
+    const auto& data = kin_.data;
+    switch (t.kind) {
+      case TaskKind::Translation: {
+        // e = o + R offset − p*; J = J_v − [R offset]× J_ω (world-aligned).
+        const SE3& pose = data.oMf[static_cast<size_t>(t.frame)];
+        kin_.frame_jacobian(t.frame, pinocchio::LOCAL_WORLD_ALIGNED, J6_);
+        const Vector3 arm = pose.rotation() * t.offset;
+        e = pose.translation() + arm - t.target_point;
+        J.noalias() = J6_.topRows<3>() - skew(arm) * J6_.bottomRows<3>();
+        return true;
+      }
+      case TaskKind::Orientation: {
+        // e = R* log3(R*ᵀ R); J = R* Jlog3(R*ᵀ R) J_ω,local.
+        const SE3& pose = data.oMf[static_cast<size_t>(t.frame)];
+        kin_.frame_jacobian(t.frame, pinocchio::LOCAL, J6_);
+        rotation_rows(t.target_pose.rotation(), pose.rotation(), J6_.bottomRows<3>(), e, J);
+        return true;
+      }
+      case TaskKind::FrameWorld: {
+        // (p − p*, R* log3(R*ᵀ R)); J = (R J_v,local, R* Jlog3 J_ω,local).
+        const SE3& pose = data.oMf[static_cast<size_t>(t.frame)];
+        kin_.frame_jacobian(t.frame, pinocchio::LOCAL, J6_);
+        e.head(3) = pose.translation() - t.target_pose.translation();
+        J.topRows(3).noalias() = pose.rotation() * J6_.topRows<3>();
+        auto e_rot = e.tail(3);
+        auto J_rot = J.bottomRows(3);
+        rotation_rows(t.target_pose.rotation(), pose.rotation(), J6_.bottomRows<3>(), e_rot,
+                      J_rot);
+        return true;
+      }
+      case TaskKind::FrameLocal: {
+        // e = log6(T*⁻¹ T); J = Jlog6(T*⁻¹ T) J_local.
+        const SE3& pose = data.oMf[static_cast<size_t>(t.frame)];
+        kin_.frame_jacobian(t.frame, pinocchio::LOCAL, J6_);
+        const SE3 rel = t.target_pose.actInv(pose);
+        e = pinocchio::log6(rel).toVector();
+        Eigen::Matrix<double, 6, 6> Jlog;
+        pinocchio::Jlog6(rel, Jlog);
+        J.noalias() = Jlog * J6_;
+        return true;
+      }
+      case TaskKind::RelativeFrame: return relative_frame(t, e, J);
+      case TaskKind::Gaze: return gaze(t, e, J);
+      case TaskKind::CoM: {
+        for (int r = 0; r < t.dim; ++r) {
+          const int axis = t.rows[static_cast<size_t>(r)];
+          e[r] = data.com[0][axis] - t.target_point[axis];
+          J.row(r) = data.Jcom.row(axis);
+        }
+        return true;
+      }
+      case TaskKind::Posture: {
+        // e = q ⊖ q* (tangent space); J = ∂(q ⊖ q*)/∂q (identity where nq = nv).
+        const PinModel& model = kin_.model;
+        pinocchio::difference(model, t.target_q, q, dq_);
+        const bool euclidean = model.nq == model.nv;
+        if (!euclidean) pinocchio::dDifference(model, t.target_q, q, Jp_, pinocchio::ARG1);
+        for (int r = 0; r < t.dim; ++r) {
+          const int dof = t.rows[static_cast<size_t>(r)];
+          e[r] = dq_[dof];
+          if (euclidean) {
+            J.row(r).setZero();
+            J(r, dof) = 1.0;
+          } else {
+            J.row(r) = Jp_.row(dof);
+          }
+        }
+        return true;
+      }
+    }
+    return true;
+  }
+
+  // e = R* log3(R*ᵀ R) (3,) and J = R* Jlog3(R*ᵀ R) Jw (3, nv), Jw the local
+  // angular Jacobian.
+  template <typename Angular, typename E, typename Jac>
+  static void rotation_rows(const Matrix3& Rd, const Matrix3& R, const Angular& Jw, E& e,
+                            Jac& J) {
+    const Matrix3 rel = Rd.transpose() * R;
+    Matrix3 Jlog;
+    pinocchio::Jlog3(rel, Jlog);
+    e = Rd * pinocchio::log3(rel);
+    const Matrix3 M = Rd * Jlog;
+    J.noalias() = M * Jw;
+  }
+
+  template <typename ErrorRows, typename JacobianRows>
+  bool relative_frame(const TaskSpec& t, ErrorRows e, JacobianRows J) {
+    // Both frames' world-aligned Jacobians; see tasks/relative_frame.py.
+    const auto& data = kin_.data;
+    const SE3& Tf = data.oMf[static_cast<size_t>(t.frame)];
+    const SE3& Tr = data.oMf[static_cast<size_t>(t.reference)];
+    kin_.frame_jacobian(t.frame, pinocchio::LOCAL_WORLD_ALIGNED, J6_);
+    kin_.frame_jacobian(t.reference, pinocchio::LOCAL_WORLD_ALIGNED, J6b_);
+    const Matrix3& Rr = Tr.rotation();
+    const Matrix3& Rf = Tf.rotation();
+    const Vector3 d = Tf.translation() - Tr.translation();
+    // rows: the selected part of the 6 rows, (0..5), (0..2) or (3..5).
+    const bool translation = t.rows.front() < 3;
+    const bool orientation = t.rows.back() >= 3;
+    int r = 0;
+    if (translation) {
+      e.head(3) = Rr.transpose() * d - t.target_pose.translation();
+      J.topRows(3).noalias() = Rr.transpose() *
+          (J6_.topRows<3>() - J6b_.topRows<3>() + skew(d) * J6b_.bottomRows<3>());
+      r = 3;
+    }
+    if (orientation) {
+      const Matrix3& Rd = t.target_pose.rotation();
+      const Matrix3 rel = Rd.transpose() * (Rr.transpose() * Rf);
+      Matrix3 Jlog;
+      pinocchio::Jlog3(rel, Jlog);
+      e.segment(r, 3) = Rd * pinocchio::log3(rel);
+      const Matrix3 M = (Rd * Jlog) * Rf.transpose();
+      J.middleRows(r, 3).noalias() = M * (J6_.bottomRows<3>() - J6b_.bottomRows<3>());
+    }
+    return true;
+  }
+
+  template <typename ErrorRows, typename JacobianRows>
+  bool gaze(const TaskSpec& t, ErrorRows e, JacobianRows J) {
+    // See tasks/gaze.py: v = Rᵀ (target − o), n = v / |v|, the sight rows
+    // basis n with Jacobian basis (I − n nᵀ) v̇ / |v|, v̇ = [v]× ω − v_local;
+    // the roll row (R l)_z − roll* with Jacobian (Rᵀ (l_y, −l_x, 0))ᵀ ω.
+    const SE3& pose = kin_.data.oMf[static_cast<size_t>(t.frame)];
+    kin_.frame_jacobian(t.frame, pinocchio::LOCAL, J6_);
+    const Matrix3& R = pose.rotation();
+    const Vector3 v = R.transpose() * (t.target_point - pose.translation());
+    const double dist = v.norm();
+    if (dist < kGazeMinDistance) return false;
+    const Vector3 n = v / dist;
+    const Eigen::Vector2d s = t.basis * n;
+    e.head(2) = s;
+    Eigen::Matrix<double, 2, 3> B;
+    for (int i = 0; i < 2; ++i) B.row(i) = (t.basis.row(i) - s[i] * n.transpose()) / dist;
+    const auto Jw = J6_.bottomRows<3>();
+    dv_.noalias() = skew(v) * Jw;
+    dv_ -= J6_.topRows<3>();
+    J.topRows(2).noalias() = B * dv_;
+    if (t.look_at) {
+      const Vector3 lw = R * t.lateral;
+      e[2] = lw.z() - t.roll;
+      const Vector3 g = R.transpose() * Vector3(lw.y(), -lw.x(), 0.0);
+      J.row(2).noalias() = g.transpose() * Jw;
+    }
+    return true;
+  }
+
+  // hqp.assemble.weigh for one task: δX = −gain e, norm clamped to max_step
+  // (direction kept), then δX and J scaled by √weight.
+  template <typename ErrorRows, typename JacobianRows>
+  static void weigh(const TaskSpec& t, const ErrorRows& e, JacobianRows J, double* dx) {
+    Eigen::Map<VectorX> d(dx, t.dim);
+    d = -t.gain * e;
+    if (t.max_step != std::numeric_limits<double>::infinity() && t.dim > 0) {
+      const double big = d.cwiseAbs().maxCoeff();
+      if (big != 0.0 && big * std::sqrt(static_cast<double>(t.dim)) > t.max_step) {
+        const double norm = big * (d / big).norm();
+        if (norm > t.max_step) d *= t.max_step / norm;
+      }
+    }
+    if (t.weight != 1.0) {
+      const double scale = std::sqrt(t.weight);
+      d *= scale;
+      J *= scale;
+    }
+  }
+
+  Kinematics& kin_;
+  std::vector<TaskSpec> tasks_;
+  int m_ = 0;
+  bool needs_com_ = false;
+  Matrix6x J6_, J6b_;
+  Eigen::Matrix<double, 3, Eigen::Dynamic> dv_;
+  Eigen::MatrixXd Jp_;
+  VectorX dq_;
+};
+
+}  // namespace hqp_native
