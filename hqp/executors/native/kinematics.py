@@ -61,6 +61,21 @@ def _pose12(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
                            np.asarray(translation, dtype=float).reshape(3)])
 
 
+def _axis(joint, kind: str) -> np.ndarray:
+    """The axis (3,) of an unaligned joint (zeros for the others).
+
+    Read from the motion subspace ``S`` (6, 1) (angular part for a revolute,
+    linear part for a prismatic joint): pinocchio's Python binding does not
+    expose the axis of every unaligned kind.
+    """
+    if kind not in _UNALIGNED:
+        return np.zeros(3)
+    jdata = joint.createData()
+    joint.calc(jdata, np.zeros(joint.nq) if joint.nq == joint.nv else np.array([1.0, 0.0]))
+    S = np.asarray(jdata.S, dtype=float).reshape(6)
+    return S[:3].copy() if kind == "JointModelPrismaticUnaligned" else S[3:].copy()
+
+
 class NativeModel:
     """A robot's pinocchio model rebuilt in C++ from its data.
 
@@ -95,8 +110,7 @@ class NativeModel:
             parents.append(int(model.parents[jid]))
             placement = model.jointPlacements[jid]
             placements.append(_pose12(placement.rotation, placement.translation))
-            axes.append(np.array(joint.extract().axis, dtype=float) if kind in _UNALIGNED
-                        else np.zeros(3))
+            axes.append(_axis(joint, kind))
             names.append(str(model.names[jid]))
         inertias = []
         for jid in range(model.njoints):

@@ -294,7 +294,7 @@ NB_MODULE(_kinematics, m) {
              }
              return std::make_tuple(status.code, status.task);
            },
-           nb::arg("q"), nb::arg("e"), nb::arg("J"), nb::arg("dx").none())
+           nb::arg("q"), nb::arg("e").noconvert(), nb::arg("J").noconvert(), nb::arg("dx").noconvert().none())
       .def("time_evaluate",
            [](RowsHandle& h, In1 q, Out1 e, Out2 J, std::optional<Out1> dx, int repeats) {
              // Median wall time [ns] of `repeats` evaluations, measured inside C++.
@@ -320,5 +320,5 @@ NB_MODULE(_kinematics, m) {
              std::nth_element(ns.begin(), ns.begin() + repeats / 2, ns.end());
              return ns[static_cast<size_t>(repeats / 2)];
            },
-           nb::arg("q"), nb::arg("e"), nb::arg("J"), nb::arg("dx").none(), nb::arg("repeats"));
+           nb::arg("q"), nb::arg("e").noconvert(), nb::arg("J").noconvert(), nb::arg("dx").noconvert().none(), nb::arg("repeats"));
 }
