@@ -266,13 +266,18 @@ class NativeRows:
         return (_POSTURE, task.dim, 0, 0, [int(i) for i in task._selected_rows(robot)], [])
 
     def _send(self, i: int, task: Task) -> None:
-        """Hand the task's target, gain, weight, max_step (and roll) to C++ when they changed."""
-        target = task.required_target()
+        """Hand the task's target, gain, weight, max_step (and roll) to C++ when they changed.
+
+        The check reads the task's stored values (no property calls: this runs
+        for every task at every evaluation); the target is compared by
+        identity (:meth:`hqp.Task.set_target` stores a new array each time).
+        """
         roll = task.roll if type(task) is Gaze else 0.0
-        key = (task.gain, task.weight, task.max_step, roll)
         sent = self._sent[i]
-        if sent is not None and sent[0] is target and sent[1] == key:
+        if (sent is not None and sent[0] is task._target and sent[1] == task._gain
+                and sent[2] == task._weight and sent[3] == task._max_step and sent[4] == roll):
             return
+        target = task.required_target()
         if task.dim != self._dims[i]:
             raise TaskDefinitionError(f"{task!r} has {task.dim} rows now, {self._dims[i]} when "
                                       "NativeRows was built; build a new NativeRows")
@@ -282,8 +287,8 @@ class NativeRows:
             values = _pose12(target, np.zeros(3))
         else:
             values = np.asarray(target, dtype=float)
-        self._rows.set_task(i, *key[:3], values, roll)
-        self._sent[i] = (target, key)
+        self._rows.set_task(i, task.gain, task.weight, task.max_step, values, roll)
+        self._sent[i] = (target, task._gain, task._weight, task._max_step, roll)
 
     def evaluate(self, q: np.ndarray, errors: np.ndarray, J: np.ndarray,
                  dx: np.ndarray | None = None) -> None:

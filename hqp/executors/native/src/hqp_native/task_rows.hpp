@@ -8,6 +8,7 @@
 
 #include <pinocchio/spatial/explog.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -83,6 +84,8 @@ class TaskRows {
     for (const TaskSpec& t : tasks_) {
       m_ += t.dim;
       needs_com_ = needs_com_ || t.kind == TaskKind::CoM;
+      if (t.kind != TaskKind::CoM && t.kind != TaskKind::Posture) add_frame(t.frame);
+      if (t.kind == TaskKind::RelativeFrame) add_frame(t.reference);
     }
   }
 
@@ -96,7 +99,12 @@ class TaskRows {
   RowsStatus evaluate(const Eigen::Ref<const VectorX>& q, Eigen::Ref<VectorX> e,
                       Eigen::Ref<RowMatrix> J, double* dx) {
     if (!q.allFinite()) return {RowsStatus::NonFiniteConfiguration, -1};
-    kin_.update(q);
+    // The joint Jacobians, and the placements of the frames the tasks read
+    // only (a model has tens to hundreds of frames; each is one SE3 product).
+    pinocchio::computeJointJacobians(kin_.model, kin_.data, q);
+    for (int f : frames_)
+      pinocchio::updateFramePlacement(kin_.model, kin_.data,
+                                      static_cast<pinocchio::FrameIndex>(f));
     if (needs_com_) kin_.update_com();
     int a = 0;
     for (int i = 0; i < size(); ++i) {
@@ -111,6 +119,10 @@ class TaskRows {
   }
 
  private:
+  void add_frame(int f) {
+    if (std::find(frames_.begin(), frames_.end(), f) == frames_.end()) frames_.push_back(f);
+  }
+
   template <typename ErrorRows, typename JacobianRows>
   bool write(const TaskSpec& t, const Eigen::Ref<const VectorX>& q, ErrorRows e,
              JacobianRows J) {
@@ -286,6 +298,7 @@ class TaskRows {
   std::vector<TaskSpec> tasks_;
   int m_ = 0;
   bool needs_com_ = false;
+  std::vector<int> frames_;  // the frames the tasks read
   Matrix6x J6_, J6b_;
   Eigen::Matrix<double, 3, Eigen::Dynamic> dv_;
   Eigen::MatrixXd Jp_;
