@@ -21,7 +21,7 @@ TOLERANCE = 1e-9
 """Largest |δq − δq_reference| [rad] of any path (bounds |δq| ≤ 0.3 rad)."""
 
 PATHS = {
-    "compiled": {},
+    "native": {},
     "back-end path": {"active_set": False},
     "daqp": {"active_set": False, "backend": "daqp", "fallback": ()},
     "proxsuite": {"active_set": False, "backend": "proxsuite", "fallback": ("daqp",)},

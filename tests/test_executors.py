@@ -89,7 +89,7 @@ def test_custom_profile_runs_on_the_reference_executor_and_says_so(rng):
     assert res.executor.startswith("reference") and "compiled form" in res.executor
     builtin = [hqp.LevelProblem(lv.J, lv.dx, filter=hqp.Filter(0.8, 0.3)) for lv in levels]
     fast = hqp.solve_levels(builtin)
-    assert fast.executor == "compiled"
+    assert fast.executor == "native"
     np.testing.assert_allclose(res.dq, fast.dq, atol=1e-12)
 
 
@@ -159,7 +159,7 @@ def test_compiled_hqp_is_exact_without_damping(rng):
         c = hqp.solve_levels(levels, "hqp", W, lower, upper, null_damping=0.0)
         r = hqp.solve_levels(levels, "hqp", W, lower, upper, null_damping=0.0,
                              executor="reference")
-        assert c.executor == "compiled"
+        assert c.executor == "native"
         assert np.all(c.dq >= lower) and np.all(c.dq <= upper)
         for lv, a, b in zip(levels, c.levels, r.levels, strict=True):
             tol = 1e-9 * (1.0 + np.linalg.norm(lv.dx))
@@ -194,7 +194,7 @@ def test_inequality_levels_compiled_exact_without_damping(rng):
         fast = hqp.solve_levels(levels, "hqp", lower=-span, upper=span, null_damping=0.0)
         ref = hqp.solve_levels(levels, "hqp", lower=-span, upper=span, null_damping=0.0,
                                executor="reference")
-        assert fast.executor == "compiled" and fast.status == "ok"
+        assert fast.executor == "native" and fast.status == "ok"
         assert np.all(np.abs(fast.dq) <= span + 1e-12)
         for a, b, lv in zip(fast.levels, ref.levels, levels, strict=True):
             tol = 1e-9 * (1.0 + np.linalg.norm(lv.dx))

@@ -31,6 +31,10 @@ def solve_hqp(levels, W=None, lower=None, upper=None, state=None, **options):
 
 FILTERS = [hqp.Filter(), hqp.Filter(0.3, 0.1), hqp.Filter(0.3, 0.1, profile="step")]
 
+BY_ACTIVE_SET = ("active set", "optimal")
+"""Status words of a level QP the executor's own active set settled (compiled: "active set
+(KKT verified)"; native, as the reference: "optimal"), not a QP back-end."""
+
 
 # ----------------------------------------------------------------- helpers
 def random_levels(rng, n=10, dims=(3, 4, 5), conflict=True, filt=None):
@@ -273,7 +277,7 @@ def test_warm_started_active_set_is_the_lexicographic_optimum(rng):
             np.testing.assert_allclose(fast.dq, ref.dq, atol=1e-5)
             assert np.all(fast.dq >= lower) and np.all(fast.dq <= upper)
             reports = fast.levels + [fast.extras["regularization"]]
-            by_active_set = [r.status.startswith("active set") for r in reports]
+            by_active_set = [r.status.startswith(BY_ACTIVE_SET) for r in reports]
             solved_by_active_set += sum(by_active_set)
             if not any(by_active_set):
                 continue
@@ -303,7 +307,7 @@ def test_active_set_with_a_joint_metric_equals_the_backend(rng):
                 if best is not None:
                     assert abs(level_value(lv, fast.dq) - best) <= 1e-6 * (1.0 + best)
             reports = fast.levels + [fast.extras["regularization"]]
-            solved += sum(r.status.startswith("active set") for r in reports)
+            solved += sum(r.status.startswith(BY_ACTIVE_SET) for r in reports)
     assert solved > 10
 
 
@@ -341,7 +345,7 @@ def test_active_set_matches_the_backend_along_a_manikin_run(manikin):
             assert abs(fast - ref) <= 1e-5
         reports = steps[0].levels + [steps[0].extras["regularization"]]
         qps += sum(not r.qp_skipped for r in reports)
-        shortcut += sum(r.status.startswith("active set") for r in reports)
+        shortcut += sum(r.status.startswith(BY_ACTIVE_SET) for r in reports)
         q = manikin.integrate(q, steps[0].dq)
         assert np.all(manikin.limit_violation(q) <= 1e-9)
     assert qps > 100 and shortcut > 0.8 * qps

@@ -148,7 +148,7 @@ class Scheme(abc.ABC):
             joint weights (nv,) or a symmetric positive-definite (nv, nv).
         filter: Default filter for levels that set none.
         null_space: Optional null-space term ``(robot, q) -> z``.
-        executor: ``"compiled"`` (default), ``"native"`` (the C++ core) or
+        executor: ``"native"`` (default, the C++ core), ``"compiled"`` (numba) or
             ``"reference"`` (numpy, the check); schemes without executors ignore it.
 
     Step limits. Every scheme on a robot holds :attr:`step_bounds`, the
@@ -232,7 +232,7 @@ class Scheme(abc.ABC):
 
     def __init__(self, robot: Robot | None, stack=None, *, W: MetricSpec = None,
                  filter: Filter | None = None, null_space: NullSpaceTerm | None = None,
-                 executor: str = "compiled"):
+                 executor: str = "native"):
         if robot is not None and not isinstance(robot, Robot):
             raise InvalidInputError(f"robot must be an hqp.Robot, got {type(robot).__name__}; "
                                     "use hqp.Robot.from_urdf(path) or hqp.human.manikin()")

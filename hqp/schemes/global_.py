@@ -14,13 +14,13 @@ from hqp.schemes.stack import reject_inequality_tasks, solve_stack
 
 
 def solve_global(problem: StepProblem, filter: Filter | None = None,
-                 executor: str = "compiled") -> StepResult:
+                 executor: str = "native") -> StepResult:
     """Solve every level at once with one filtered, weighted pseudoinverse.
 
     Args:
         problem: The step (its level structure is ignored: no priorities).
         filter: The single filter; the first level's when None.
-        executor: ``"compiled"``, ``"native"`` or ``"reference"``.
+        executor: ``"native"``, ``"compiled"`` or ``"reference"``.
     """
     merged = problem.merged(filter)
     result = solve_stack(merged, executor=executor)
@@ -38,8 +38,8 @@ class GlobalScheme(Scheme):
         filter: The single filter (one threshold for all singular values);
             defaults to the first level's filter.
         null_space: Optional null-space term ``(robot, q) -> z``.
-        executor: ``"compiled"`` (default), ``"native"`` (the C++ core) or
-            ``"reference"``.
+        executor: ``"native"`` (default, the C++ core), ``"compiled"`` (numba)
+            or ``"reference"``.
 
     Raises:
         UnsupportedTaskError: The stack holds an inequality task.
@@ -49,7 +49,7 @@ class GlobalScheme(Scheme):
     linear_in_dx = True
 
     def __init__(self, robot, stack=None, *, W=None, filter=None, null_space=None,
-                 executor: str = "compiled"):
+                 executor: str = "native"):
         super().__init__(robot, stack, W=W, filter=filter, null_space=null_space,
                          executor=executor)
         reject_inequality_tasks(self)

@@ -57,7 +57,9 @@ import numpy as np
 
 from hqp.errors import InvalidInputError
 from hqp.executors.constants import ACTIVE_SET_ITERATIONS, NULL_DAMPING, TIE_BREAK
+from hqp.executors.native import NativeWarmStart
 from hqp.executors.native import solve_hqp as _native
+from hqp.executors.native.run import solve_on_backends as _native_backends
 from hqp.executors.reference.hqp import solve_hqp as _reference
 from hqp.filtering import Filter
 from hqp.holding import HOLD_ITERATIONS
@@ -133,7 +135,7 @@ def _checked_on_failure(on_failure) -> str:
 
 def solve_hqp(problem: StepProblem, backend: str | QpBackend = DEFAULT_BACKEND,
               null_damping: float = NULL_DAMPING, warm: HqpWarmStart | None = None,
-              active_set: bool = True, executor: str = "compiled",
+              active_set: bool = True, executor: str = "native",
               fallback: Sequence[str | QpBackend] | None = None,
               on_failure: str = "degrade") -> StepResult:
     """Solve a hierarchy of levels under the problem's joint bounds, lexicographically.
@@ -146,12 +148,13 @@ def solve_hqp(problem: StepProblem, backend: str | QpBackend = DEFAULT_BACKEND,
             ``δq_free`` the part of the step that moves none of the level's
             rows (see :data:`hqp.executors.constants.NULL_DAMPING`); 0 gives
             the exact lexicographic optimum.
-        warm: The previous step's ``result.warm`` (compiled executor), or None.
+        warm: The previous step's ``result.warm`` (native and compiled executors), or None.
         active_set: Try each level's QP from the previous step's active bounds
             first (KKT-verified); False: the back-end solves every QP.
-        executor: ``"compiled"``, ``"native"`` (C++, exact, no warm start;
-            the back-end chain only where its active set hits its cap) or
-            ``"reference"`` (exact, numpy, no warm start). A filter profile
+        executor: ``"native"`` (default: C++, exact, warm-started; the
+            back-end chain only where its active set hits its cap),
+            ``"compiled"`` (numba) or ``"reference"`` (exact, numpy, no warm
+            start). A filter profile
             without a compiled form runs on the reference executor;
             ``result.executor`` says so.
         fallback: Back-ends tried after ``backend`` when a level's QP fails,
@@ -182,7 +185,8 @@ def solve_hqp(problem: StepProblem, backend: str | QpBackend = DEFAULT_BACKEND,
         chain = (tuple(backend) if isinstance(backend, tuple)
                  else backend_chain(backend, fallback))
         if executor == "native":
-            result = _native(problem, mu, chain, mode)
+            result = _native(problem, mu, chain, mode, warm) if active_set else \
+                _native_backends(problem, chain, mu, mode)
         else:
             result = _compiled(problem, chain, mu,
                                NO_WARM_START if warm is None else warm,
@@ -253,8 +257,8 @@ class HqpScheme(Scheme):
             instead); accepted so schemes are interchangeable, must be None.
         active_set: Solve each QP from the previous step's active bounds
             first; False: the back-end solves every QP.
-        executor: ``"compiled"`` (default), ``"native"`` (the C++ core) or
-            ``"reference"``.
+        executor: ``"native"`` (default, the C++ core), ``"compiled"`` (numba)
+            or ``"reference"``.
         linearity_ratio: ρ of the predicted-vs-achieved check
             (:data:`hqp.schemes.base.LINEARITY_RATIO` = 1: no checked task ends farther; see
             :class:`~hqp.Scheme`): when a task achieves less than
@@ -298,7 +302,7 @@ class HqpScheme(Scheme):
                  max_joint_step=DEFAULT_MAX_JOINT_STEP, max_base_step=None,
                  joint_limits: bool = True,
                  backend=DEFAULT_BACKEND, null_damping: float = NULL_DAMPING, null_space=None,
-                 active_set: bool = True, executor: str = "compiled",
+                 active_set: bool = True, executor: str = "native",
                  fallback: Sequence[str | QpBackend] | None = None,
                  on_failure: str = "degrade", linearity_ratio: float | None = LINEARITY_RATIO,
                  linearity_tries: int = LINEARITY_TRIES, hold: bool = True,
@@ -362,6 +366,8 @@ class HqpScheme(Scheme):
             from hqp.executors.compiled.hqp import HqpWarmStart
 
             warm = warm if isinstance(warm, HqpWarmStart) else None
+        elif self.executor == "native":
+            warm = warm if isinstance(warm, NativeWarmStart) else None
         else:
             warm = None  # the reference executor starts cold
         return solve_hqp(problem, self.backends, self.null_damping, warm, self.active_set,

@@ -27,13 +27,13 @@ from hqp.schemes.base import Scheme
 
 
 def solve_stack(problem: StepProblem, literal: bool = False,
-                executor: str = "compiled") -> StepResult:
+                executor: str = "native") -> StepResult:
     """Solve a step by the corrected (or literal) algorithm 6.
 
     Args:
         problem: The step; equality rows only.
         literal: The paper's printed algorithm (reference executor).
-        executor: ``"compiled"``, ``"native"`` or ``"reference"``. A filter
+        executor: ``"native"``, ``"compiled"`` or ``"reference"``. A filter
             profile without a compiled form, or ``literal``, runs on the
             reference executor; ``result.executor`` says so.
 
@@ -104,8 +104,8 @@ class StackScheme(Scheme):
         null_space: Optional null-space term (see :mod:`hqp.limits`), a
             callable ``(robot, q) -> z`` whose projection ``P_k z`` is added.
         literal: Reproduce the paper's printed algorithm (see module doc).
-        executor: ``"compiled"`` (default), ``"native"`` (the C++ core) or
-            ``"reference"``.
+        executor: ``"native"`` (default, the C++ core), ``"compiled"`` (numba)
+            or ``"reference"``.
 
     Raises:
         UnsupportedTaskError: The stack holds an inequality task.
@@ -115,7 +115,7 @@ class StackScheme(Scheme):
     linear_in_dx = True
 
     def __init__(self, robot, stack=None, *, W=None, filter=None, null_space=None,
-                 literal: bool = False, executor: str = "compiled"):
+                 literal: bool = False, executor: str = "native"):
         super().__init__(robot, stack, W=W, filter=filter, null_space=null_space,
                          executor=executor)
         reject_inequality_tasks(self)

@@ -12,6 +12,12 @@ threads, each bit for bit as alone.
 
 from __future__ import annotations
 
-from hqp.executors.native.run import solve_hqp, solve_hqp_batch, solve_stack
+from hqp.executors.native.run import (
+    NO_WARM_START,
+    NativeWarmStart,
+    solve_hqp,
+    solve_hqp_batch,
+    solve_stack,
+)
 
-__all__ = ["solve_hqp", "solve_hqp_batch", "solve_stack"]
+__all__ = ["NO_WARM_START", "NativeWarmStart", "solve_hqp", "solve_hqp_batch", "solve_stack"]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -49,15 +50,34 @@ TOLERANCES = _tolerances()
 
 _NO_MATRIX = np.zeros((0, 0))
 _NO_VECTOR = np.zeros(0)
+_NO_INTS = np.zeros(0, dtype=np.int32)
+
+
+class NativeWarmStart(NamedTuple):
+    """What one native hqp step leaves for the next to start from (read-only).
+
+    Attributes:
+        working: The working sets the level QPs and the regularisation ended
+            with, one side per QP row (−1 held at its lower bound, +1 at its
+            upper, 0 free), in a row (int32).
+        lengths: The rows of each of the k + 1 QPs (int32; 0 where no QP ran).
+    """
+
+    working: np.ndarray
+    lengths: np.ndarray
+
+
+NO_WARM_START = NativeWarmStart(_NO_INTS, _NO_INTS)
+"""Start cold (the first step)."""
 
 
 def _filters(problem: StepProblem):
-    """(profile codes, thresholds, max dampings), or None for a custom profile."""
+    """(profile codes, thresholds, max dampings) as lists, or None for a custom profile."""
     codes = [f.spec.compiled_code for f in problem.filters]
-    if any(code is None for code in codes):
+    if None in codes:
         return None
-    return (codes, np.array([f.threshold for f in problem.filters], dtype=float),
-            np.array([f.max_damping for f in problem.filters], dtype=float))
+    return (codes, [f.threshold for f in problem.filters],
+            [f.max_damping for f in problem.filters])
 
 
 def solve_stack(problem: StepProblem) -> StepResult | None:
@@ -84,9 +104,13 @@ def solve_stack(problem: StepProblem) -> StepResult | None:
 
 
 def solve_hqp(problem: StepProblem, null_damping: float,
-              backends: Sequence[QpBackend] = (), on_failure: str = "degrade"
-              ) -> StepResult | None:
+              backends: Sequence[QpBackend] = (), on_failure: str = "degrade",
+              warm: NativeWarmStart = NO_WARM_START) -> StepResult | None:
     """One exact hqp step in one native call; None for a custom filter profile.
+
+    Each level's QP first tries the working set it ended with in the previous
+    step (``warm``), kept only where it meets the KKT conditions, so a warm
+    step is the cold step wherever the level's optimum is unique.
 
     Args:
         problem: The step, with its joint bounds (or none).
@@ -95,6 +119,7 @@ def solve_hqp(problem: StepProblem, null_damping: float,
             active set hits its iteration cap on a level (it is finite by
             Bland's rule; the cap guards against cycling by rounding).
         on_failure: How the back-end path handles a level every back-end fails.
+        warm: A previous step's ``result.warm`` (any other value: cold).
 
     Raises:
         NoSolutionFound: The core found its own iterate infeasible (a bug).
@@ -102,7 +127,9 @@ def solve_hqp(problem: StepProblem, null_damping: float,
     args = _hqp_arguments(problem)
     if args is None:
         return None
-    raw = _core.solve_hqp(*args, float(null_damping), TOLERANCES)
+    if not isinstance(warm, NativeWarmStart):
+        warm = NO_WARM_START
+    raw = _core.solve_hqp(*args, warm.working, warm.lengths, float(null_damping), TOLERANCES)
     return _hqp_result(problem, raw, null_damping, backends, on_failure)
 
 
@@ -136,7 +163,8 @@ def solve_hqp_batch(problems: Sequence[StepProblem], null_damping: float,
     native = [i for i, a in enumerate(args) if a is not None]
     columns = [list(col) for col in zip(*(args[i] for i in native), strict=True)] if native \
         else [[] for _ in range(11)]
-    raws = _core.solve_hqp_batch(*columns, float(null_damping), TOLERANCES, threads)
+    cold = [_NO_INTS] * len(native)
+    raws = _core.solve_hqp_batch(*columns, cold, cold, float(null_damping), TOLERANCES, threads)
     results: list[StepResult | None] = [None] * len(problems)
     for i, raw in zip(native, raws, strict=True):
         results[i] = _hqp_result(problems[i], raw, null_damping, backends, on_failure)
@@ -154,43 +182,55 @@ def _hqp_arguments(problem: StepProblem) -> tuple | None:
     filters = _filters(problem)
     if filters is None:
         return None
-    n = problem.nv
-    m = problem.J.shape[0]
-    lb = np.full(n, -np.inf) if problem.lower is None else problem.lower
-    ub = np.full(n, np.inf) if problem.upper is None else problem.upper
-    row_lower = np.zeros(m) if problem.row_lower is None else problem.row_lower
-    row_upper = np.zeros(m) if problem.row_upper is None else problem.row_upper
+    # Empty arrays stand for the defaults: no bounds, equality rows, the identity metric.
+    lb = _NO_VECTOR if problem.lower is None else problem.lower
+    ub = _NO_VECTOR if problem.upper is None else problem.upper
+    row_lower = _NO_VECTOR if problem.row_lower is None else problem.row_lower
+    row_upper = _NO_VECTOR if problem.row_upper is None else problem.row_upper
     S = _NO_MATRIX if problem.metric_factor is None else problem.metric_factor
-    return (problem.J, problem.dx, list(problem.offsets), row_lower, row_upper, *filters, lb,
-            ub, S)
+    return (problem.J, problem.dx, problem.offsets, row_lower, row_upper, *filters, lb, ub, S)
 
 
 def _hqp_result(problem: StepProblem, raw: tuple, null_damping: float,
                 backends: Sequence[QpBackend], on_failure: str) -> StepResult:
     """The StepResult of the core's numbers ``raw`` for ``problem``."""
-    error, message, dq, sigma, alpha2, rank, residual, sides, status, iterations = raw
+    error, message, dq, reals, ints = raw
     if error:
         raise NoSolutionFound(message, level=0, status=_ERRORS[error])
+    k1, n = problem.k + 1, problem.nv
+    counts = ints[: 4 * k1].tolist()
+    rank, status, iterations = counts[:k1], counts[k1: 2 * k1], counts[2 * k1: 3 * k1]
     capped = [i for i, s in enumerate(status) if s == _ITERATION_LIMIT]
     if capped:
         return _on_backends(problem, backends, null_damping, on_failure, capped[0])
-    names = problem.joint_names
+    at = 4 * k1 + k1 * n
+    sides = ints[4 * k1: at].tolist()
+    lengths = ints[at: at + k1]
+    warm = NativeWarmStart(ints[at + k1:], lengths)
+    residual = reals[:k1].tolist()
+    names, labels, offsets, filters = (problem.joint_names, problem.names, problem.offsets,
+                                       problem.filters)
     reports = []
-    for i in range(problem.k + 1):
-        last = i == problem.k
+    a, b = k1, k1 + sum(counts[3 * k1:])  # σ of every level from a, α² from b
+    for i in range(k1):
+        last = i == k1 - 1
         word = STATUSES[status[i]]
+        count = counts[3 * k1 + i]
+        row = sides[i * n: (i + 1) * n]
         reports.append(LevelReport(
-            "regularization" if last else problem.names[i],
-            rank[i] if last else problem.offsets[i + 1] - problem.offsets[i],
-            residual[i], sigma[i], rank[i], alpha2[i],
-            0.0 if last else problem.filters[i].threshold,
-            tuple(names[j] for j in np.flatnonzero(sides[i])), word, iterations[i], 0.0,
-            word == "unconstrained"))
+            "regularization" if last else labels[i],
+            rank[i] if last else offsets[i + 1] - offsets[i],
+            residual[i], reals[a: a + count], rank[i], reals[b: b + count],
+            0.0 if last else filters[i].threshold,
+            tuple(names[j] for j, v in enumerate(row) if v) if any(row) else (),
+            word, iterations[i], 0.0, word == "unconstrained"))
+        a += count
+        b += count
     reg = reports.pop()
-    return StepResult(dq=dq, levels=reports, scheme="hqp",
-                      extras={"regularization": reg, "lower": problem.lower,
-                              "upper": problem.upper},
-                      problem=problem, executor="native")
+    # The core's arrays are new for every call: the reports and the warm start share them.
+    return StepResult(dq, reports, "hqp",
+                      {"regularization": reg, "lower": problem.lower, "upper": problem.upper},
+                      problem, "ok", "native", warm)
 
 
 def _on_backends(problem: StepProblem, backends: Sequence[QpBackend], null_damping: float,
@@ -206,4 +246,14 @@ def _on_backends(problem: StepProblem, backends: Sequence[QpBackend], null_dampi
     report = (result.extras["regularization"] if level == problem.k
               else result.levels[level])
     report.status = f"native active set: iteration limit; QP back-end: {report.status}"
+    return result
+
+
+def solve_on_backends(problem: StepProblem, backends: Sequence[QpBackend], null_damping: float,
+                      on_failure: str) -> StepResult:
+    """The step with every level QP solved by the QP back-end chain (``active_set=False``)."""
+    from hqp.executors.compiled.hqp import NO_WARM_START, _backend_result
+
+    result = _backend_result(problem, backends, null_damping, NO_WARM_START, 0, on_failure)
+    result.executor = "native → QP back-ends (active_set=False)"
     return result

@@ -181,6 +181,10 @@ def active_set_qp(R: np.ndarray, b: np.ndarray, G: np.ndarray, lo: np.ndarray,
     norms = np.linalg.norm(G, axis=1) if G.shape[0] else np.zeros(0)
     big = max(1.0, float(norms.max(initial=0.0)))
     keep = (norms > ZERO_ROW_TOLERANCE * big) & (np.isfinite(lo) | np.isfinite(hi))
+    # The scale of x from the bounds as given: a row of tiny norm has a huge
+    # normalised bound, which would loosen the step test by as much.
+    given = np.concatenate([lo[keep], hi[keep]])
+    bound_max = float(np.abs(given[np.isfinite(given)]).max(initial=0.0))
     G = G[keep] / norms[keep, None]
     lo = lo[keep] / norms[keep]
     hi = hi[keep] / norms[keep]
@@ -189,8 +193,7 @@ def active_set_qp(R: np.ndarray, b: np.ndarray, G: np.ndarray, lo: np.ndarray,
         max_iter = ITERATIONS_PER_ROW * (c + nv) + 100
     equality = lo == hi
     finite_lo, finite_hi = np.isfinite(lo), np.isfinite(hi)
-    bounds = np.concatenate([np.abs(lo[finite_lo]), np.abs(hi[finite_hi])])
-    x_scale = 1.0 + float(np.linalg.norm(x)) + float(bounds.max(initial=0.0))
+    x_scale = 1.0 + float(np.linalg.norm(x)) + bound_max
     r_norm = float(np.linalg.norm(R)) if R.size else 0.0
     dual_scale = 1.0 + r_norm * (r_norm * x_scale + float(np.linalg.norm(b)))
     work: list[int] = []

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdint>
 #include <thread>
 
 #include "hqp_native/cascade.hpp"
@@ -18,22 +19,79 @@ using namespace hqp_native;
 
 namespace {
 
-Problem make_problem(const Mat& J, const Vec& dx, const std::vector<Index>& offsets,
-                     const Vec& row_lower, const Vec& row_upper,
-                     const std::vector<int>& profile, const Vec& threshold,
-                     const Vec& max_damping, const Vec& lb, const Vec& ub, const Mat& S,
-                     const Vec& z, double mu) {
-  Problem P{J, dx, offsets, row_lower, row_upper, {}, lb, ub, S, z, mu};
+// Zero-copy views of C-contiguous float64 numpy arrays (anything else is converted once).
+using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using MatIn = Eigen::Ref<const RowMat>;
+using VecIn = Eigen::Ref<const Vec>;
+using IntVec = Eigen::Matrix<std::int32_t, Eigen::Dynamic, 1>;
+using IntIn = Eigen::Ref<const IntVec>;
+
+/// The problem; empty row bounds stand for equality rows, empty joint bounds for none.
+Problem make_problem(const MatIn& J, const VecIn& dx, const std::vector<Index>& offsets,
+                     const VecIn& row_lower, const VecIn& row_upper,
+                     const std::vector<int>& profile, const std::vector<double>& threshold,
+                     const std::vector<double>& max_damping, const VecIn& lb, const VecIn& ub,
+                     const MatIn& S, const Vec& z, double mu) {
+  const Index m = J.rows(), n = J.cols();
+  Problem P{J,
+            dx,
+            offsets,
+            row_lower.size() ? Vec(row_lower) : Vec::Zero(m),
+            row_upper.size() ? Vec(row_upper) : Vec::Zero(m),
+            {},
+            lb.size() ? Vec(lb) : Vec::Constant(n, -INFINITY),
+            ub.size() ? Vec(ub) : Vec::Constant(n, INFINITY),
+            S,
+            z,
+            mu,
+            {}};
   for (size_t i = 0; i < profile.size(); ++i)
-    P.filters.push_back({profile[i], threshold[static_cast<Index>(i)],
-                         max_damping[static_cast<Index>(i)]});
+    P.filters.push_back({profile[i], threshold[i], max_damping[i]});
   return P;
 }
 
+/// The warm start: `lengths` (k + 1) working-set sizes, `working` their sides in a row.
+void set_guess(Problem& P, const IntIn& working, const IntIn& lengths) {
+  const Index k = static_cast<Index>(P.filters.size());
+  if (lengths.size() != k + 1 || lengths.sum() != working.size()) return;  // cold
+  Index at = 0;
+  for (Index i = 0; i <= k; ++i) {
+    Sides g(static_cast<size_t>(lengths[i]));
+    for (Index j = 0; j < lengths[i]; ++j) g[static_cast<size_t>(j)] =
+        static_cast<std::int8_t>(std::clamp(working[at + j], -1, 1));
+    at += lengths[i];
+    P.guess.push_back(std::move(g));
+  }
+}
+
+/// (error, message, dq, reals, ints): reals = residual (k+1), then every level's σ, then
+/// every level's α²; ints = rank, status, iterations, σ count (k+1 each), the sides
+/// (k+1, n) row-major, the working-set sizes (k+1) and the working sets in a row.
 auto as_tuple(Solution&& s) {
-  return std::make_tuple(s.error, std::move(s.message), std::move(s.dq), std::move(s.sigma),
-                         std::move(s.alpha2), std::move(s.rank), std::move(s.residual),
-                         std::move(s.sides), std::move(s.status), std::move(s.iterations));
+  const Index k1 = static_cast<Index>(s.rank.size());
+  Index ns = 0, nw = 0;
+  for (const Vec& v : s.sigma) ns += v.size();
+  for (const Sides& w : s.working) nw += static_cast<Index>(w.size());
+  Vec reals(static_cast<Index>(s.residual.size()) + 2 * ns);
+  Index at = 0;
+  for (double r : s.residual) reals[at++] = r;
+  for (const Vec& v : s.sigma) { reals.segment(at, v.size()) = v; at += v.size(); }
+  for (const Vec& v : s.alpha2) { reals.segment(at, v.size()) = v; at += v.size(); }
+  const Index nside = s.sides.size();
+  IntVec ints(5 * k1 + nside + nw);
+  at = 0;
+  for (int v : s.rank) ints[at++] = v;
+  for (int v : s.status) ints[at++] = v;
+  for (int v : s.iterations) ints[at++] = v;
+  for (const Vec& v : s.sigma) ints[at++] = static_cast<std::int32_t>(v.size());
+  for (Index r = 0; r < s.sides.rows(); ++r)
+    for (Index c = 0; c < s.sides.cols(); ++c) ints[at++] = s.sides(r, c);
+  for (const Sides& w : s.working) ints[at++] = static_cast<std::int32_t>(w.size());
+  for (const Sides& w : s.working)
+    for (std::int8_t v : w) ints[at++] = v;
+  if (s.error) ints.resize(0);
+  return std::make_tuple(s.error, std::move(s.message), std::move(s.dq), std::move(reals),
+                         std::move(ints));
 }
 
 }  // namespace
@@ -59,12 +117,15 @@ NB_MODULE(_core, m) {
 
   m.def(
       "solve_hqp",
-      [](const Mat& J, const Vec& dx, const std::vector<Index>& offsets, const Vec& row_lower,
-         const Vec& row_upper, const std::vector<int>& profile, const Vec& threshold,
-         const Vec& max_damping, const Vec& lb, const Vec& ub, const Mat& S, double mu,
+      [](const MatIn& J, const VecIn& dx, const std::vector<Index>& offsets,
+         const VecIn& row_lower, const VecIn& row_upper, const std::vector<int>& profile,
+         const std::vector<double>& threshold, const std::vector<double>& max_damping,
+         const VecIn& lb, const VecIn& ub, const MatIn& S, const IntIn& working,
+         const IntIn& lengths, double mu,
          const Tolerances& tol) {
-        const Problem P = make_problem(J, dx, offsets, row_lower, row_upper, profile, threshold,
-                                       max_damping, lb, ub, S, Vec(), mu);
+        Problem P = make_problem(J, dx, offsets, row_lower, row_upper, profile, threshold,
+                                 max_damping, lb, ub, S, Vec(), mu);
+        set_guess(P, working, lengths);
         Solution s;
         {
           nb::gil_scoped_release release;
@@ -72,25 +133,29 @@ NB_MODULE(_core, m) {
         }
         return as_tuple(std::move(s));
       },
-      "One exact hqp step: (error, message, dq, sigma per level, alpha2, rank, residual, "
-      "sides (k+1, n), status, iterations); the last entry of each list is the "
-      "regularisation.");
+      "One exact hqp step, warm-started from the working sets (working, lengths) of a "
+      "previous step's ints (empty: cold): (error, message, dq, reals, ints), packed as "
+      "hqp/executors/native/run.py reads them; the last level is the regularisation.");
 
   m.def(
       "solve_hqp_batch",
-      [](const std::vector<Mat>& J, const std::vector<Vec>& dx,
+      [](const std::vector<RowMat>& J, const std::vector<Vec>& dx,
          const std::vector<std::vector<Index>>& offsets, const std::vector<Vec>& row_lower,
          const std::vector<Vec>& row_upper, const std::vector<std::vector<int>>& profile,
-         const std::vector<Vec>& threshold, const std::vector<Vec>& max_damping,
-         const std::vector<Vec>& lb, const std::vector<Vec>& ub, const std::vector<Mat>& S,
-         double mu, const Tolerances& tol, int threads) {
+         const std::vector<std::vector<double>>& threshold,
+         const std::vector<std::vector<double>>& max_damping,
+         const std::vector<Vec>& lb, const std::vector<Vec>& ub, const std::vector<RowMat>& S,
+         const std::vector<IntVec>& working, const std::vector<IntVec>& lengths, double mu,
+         const Tolerances& tol, int threads) {
         const size_t count = J.size();
         std::vector<Problem> problems;
         problems.reserve(count);
-        for (size_t i = 0; i < count; ++i)
+        for (size_t i = 0; i < count; ++i) {
           problems.push_back(make_problem(J[i], dx[i], offsets[i], row_lower[i], row_upper[i],
                                           profile[i], threshold[i], max_damping[i], lb[i],
                                           ub[i], S[i], Vec(), mu));
+          set_guess(problems.back(), working[i], lengths[i]);
+        }
         std::vector<Solution> solutions(count);
         {
           nb::gil_scoped_release release;
@@ -115,13 +180,13 @@ NB_MODULE(_core, m) {
 
   m.def(
       "solve_stack",
-      [](const Mat& J, const Vec& dx, const std::vector<Index>& offsets,
-         const std::vector<int>& profile, const Vec& threshold, const Vec& max_damping,
-         const Mat& S, const Vec& z, const Tolerances& tol) {
-        const Index m = J.rows(), n = J.cols();
-        const Problem P = make_problem(J, dx, offsets, Vec::Zero(m), Vec::Zero(m), profile,
-                                       threshold, max_damping, Vec::Constant(n, -INFINITY),
-                                       Vec::Constant(n, INFINITY), S, z, 0.0);
+      [](const MatIn& J, const VecIn& dx, const std::vector<Index>& offsets,
+         const std::vector<int>& profile, const std::vector<double>& threshold,
+         const std::vector<double>& max_damping, const MatIn& S, const VecIn& z,
+         const Tolerances& tol) {
+        const Vec none;
+        const Problem P = make_problem(J, dx, offsets, none, none, profile, threshold,
+                                       max_damping, none, none, S, z, 0.0);
         Solution s;
         {
           nb::gil_scoped_release release;

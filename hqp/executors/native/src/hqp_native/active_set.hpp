@@ -2,6 +2,7 @@
 #pragma once
 
 #include <algorithm>
+#include <cstdint>
 #include <limits>
 #include <vector>
 
@@ -32,14 +33,68 @@ struct QpResult {
   Vec x;
   Status status;
   int iterations;
+  std::vector<std::int8_t> working;  ///< per row of G: −1 held at lo, +1 at hi, 0 free
 };
+
+using Sides = std::vector<std::int8_t>;
+
+/// The optimum of min ½‖R x − b‖² with the rows `work` of G held at their
+/// sides (minimum-norm in the subspace they leave), if it is a KKT point of
+/// the whole QP: every row within its bounds, no held inequality pulling
+/// away from its bound. False (x unset) otherwise or for dependent rows.
+inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, const Vec& hi,
+                       const std::vector<Index>& work, const std::vector<int>& side,
+                       const std::vector<bool>& equality, const Tolerances& tol,
+                       double x_scale, double dual_scale, Vec& x) {
+  const Index nv = G.cols(), w = static_cast<Index>(work.size());
+  if (w > nv) return false;
+  const Mat Gw = take_rows(G, work);
+  Svd f = thin_svd(Gw);
+  if (f.s.size() < w || f.s.minCoeff() <= tol.independent_row) return false;
+  Vec t(w);
+  for (Index k = 0; k < w; ++k) {
+    const Index j = work[k];
+    t[k] = side[j] > 0 ? hi[j] : lo[j];
+  }
+  // Gw = U s Vᵀ with full row rank: x_p = V s⁻¹ Uᵀ t meets the held rows.
+  Vec xw = f.V * (f.U.transpose() * t).cwiseQuotient(f.s);
+  const Mat Y = complement(f.V);
+  if (Y.cols() && R.rows()) {
+    // A rank-revealing QR, not an SVD: the KKT test below accepts or rejects the point,
+    // so this solve need not match the cold path's rounding, only be a least-squares one.
+    Eigen::CompleteOrthogonalDecomposition<Mat> cod(R * Y);
+    cod.setThreshold(tol.lstsq_rcond);
+    xw += Y * cod.solve(b - R * xw);
+  }
+  const Vec Gx = G * xw;
+  const double slack = tol.feasibility * x_scale;
+  for (Index j = 0; j < G.rows(); ++j)
+    if (!(Gx[j] >= lo[j] - slack && Gx[j] <= hi[j] + slack)) return false;
+  const Vec grad = R.transpose() * (R * xw - b);
+  const Vec lam = f.U * (f.V.transpose() * -grad).cwiseQuotient(f.s);
+  // Stationarity over the whole space (the held rows' span must hold −grad).
+  if ((Gw.transpose() * lam + grad).norm() > tol.dual * dual_scale) return false;
+  for (Index k = 0; k < w; ++k) {
+    const Index j = work[k];
+    if (!equality[j] && side[j] * lam[k] < -tol.dual * dual_scale) return false;
+  }
+  x = xw;
+  return true;
+}
 
 /// The primal active-set method of the reference executor
 /// (hqp/executors/reference/lexicographic.py, active_set_qp), step for step:
 /// minimum-norm subspace steps (the Hessian RᵀR is only semi-definite),
 /// independent working sets, Bland's rule for entering and leaving rows.
+///
+/// `guess` (one side per row of G, or empty) is a warm start: the rows it
+/// holds, with the equality rows, are tried first as the working set, and the
+/// point they give is returned only if it meets the KKT conditions (primal
+/// and dual feasible: a global optimum of the convex QP); otherwise the
+/// method starts cold from x0. That attempt counts as one iteration.
 inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const Vec& lo_in,
-                              const Vec& hi_in, const Vec& x0, const Tolerances& tol) {
+                              const Vec& hi_in, const Vec& x0, const Tolerances& tol,
+                              const Sides& guess = {}) {
   const Index nv = x0.size();
   Vec x = x0;
   const double inf = std::numeric_limits<double>::infinity();
@@ -50,6 +105,13 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
     if (norms[i] > tol.zero_row * big && (std::isfinite(lo_in[i]) || std::isfinite(hi_in[i])))
       kept.push_back(i);
   const Index c = static_cast<Index>(kept.size());
+  // The scale of x from the bounds as given: a row of tiny norm has a huge
+  // normalised bound, which would loosen the step test by as much.
+  double bound_max = 0.0;
+  for (Index i : kept) {
+    if (std::isfinite(lo_in[i])) bound_max = std::max(bound_max, std::abs(lo_in[i]));
+    if (std::isfinite(hi_in[i])) bound_max = std::max(bound_max, std::abs(hi_in[i]));
+  }
   Mat G(c, nv);
   Vec lo(c), hi(c);
   for (Index k = 0; k < c; ++k) {
@@ -60,13 +122,10 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
   }
   const int max_iter = tol.iterations_per_row * static_cast<int>(c + nv) + 100;
   std::vector<bool> equality(c), finite_lo(c), finite_hi(c);
-  double bound_max = 0.0;
   for (Index k = 0; k < c; ++k) {
     equality[k] = lo[k] == hi[k];
     finite_lo[k] = std::isfinite(lo[k]);
     finite_hi[k] = std::isfinite(hi[k]);
-    if (finite_lo[k]) bound_max = std::max(bound_max, std::abs(lo[k]));
-    if (finite_hi[k]) bound_max = std::max(bound_max, std::abs(hi[k]));
   }
   const double x_scale = 1.0 + x.norm() + bound_max;
   const double r_norm = R.size() ? R.norm() : 0.0;
@@ -86,7 +145,31 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
       side[j] = 1;
     }
   }
-  for (int it = 1; it <= max_iter; ++it) {
+  auto working_of = [&](const std::vector<int>& sd) {
+    Sides out(static_cast<size_t>(G_in.rows()), 0);
+    for (Index k = 0; k < c; ++k)
+      if (!equality[k]) out[static_cast<size_t>(kept[k])] = static_cast<std::int8_t>(sd[k]);
+    return out;
+  };
+  int spent = 0;
+  if (static_cast<Index>(guess.size()) == G_in.rows()) {
+    std::vector<Index> trial = work;
+    std::vector<int> trial_side = side;
+    for (Index k = 0; k < c; ++k) {
+      const int g = guess[static_cast<size_t>(kept[k])];
+      if (equality[k] || g == 0 || !(g > 0 ? finite_hi[k] : finite_lo[k])) continue;
+      trial.push_back(k);
+      trial_side[k] = g;
+    }
+    if (trial.size() > work.size()) {
+      spent = 1;
+      Vec x_w;
+      if (warm_point(R, b, G, lo, hi, trial, trial_side, equality, tol, x_scale, dual_scale,
+                     x_w))
+        return {x_w, OPTIMAL, 1, working_of(trial_side)};
+    }
+  }
+  for (int it = 1 + spent; it <= max_iter + spent; ++it) {
     Mat Gw(0, nv), Y;
     if (!work.empty()) {
       Gw = take_rows(G, work);
@@ -99,7 +182,7 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
     if (Y.cols() && R.rows()) p = Y * lstsq(R * Y, b - R * x, tol.lstsq_rcond);
     const double p_norm = p.norm();
     if (p_norm <= tol.step * x_scale) {
-      if (work.empty()) return {x, OPTIMAL, it};
+      if (work.empty()) return {x, OPTIMAL, it, working_of(side)};
       const Vec grad = R.transpose() * (R * x - b);
       const Vec lam = lstsq(Gw.transpose(), -grad, tol.lstsq_rcond);
       Index leaving = -1;
@@ -109,7 +192,7 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
         if (!equality[j] && nu < -tol.dual * dual_scale && (leaving < 0 || j < leaving))
           leaving = j;  // Bland: the smallest index
       }
-      if (leaving < 0) return {x, OPTIMAL, it};
+      if (leaving < 0) return {x, OPTIMAL, it, working_of(side)};
       work.erase(std::find(work.begin(), work.end(), leaving));
       in_work[leaving] = false;
       side[leaving] = 0;
@@ -141,7 +224,7 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
     in_work[j] = true;
     side[j] = dir[j];
   }
-  return {x, ITERATION_LIMIT, max_iter};
+  return {x, ITERATION_LIMIT, max_iter + spent, working_of(side)};
 }
 
 }  // namespace hqp_native

@@ -59,6 +59,9 @@ struct Problem {
   Mat S;           ///< metric factor (n, n), or 0×0 for the identity
   Vec z;           ///< null-space vector (stack), or empty
   double mu = 0.0; ///< null damping (hqp)
+  /// Warm start: per level and the regularisation, the working set its QP
+  /// ended with in the previous step (one side per QP row), or empty: cold.
+  std::vector<Sides> guess;
 };
 
 /// What a step computed: the report numbers, level by level (the last entry of
@@ -70,6 +73,7 @@ struct Solution {
   std::vector<Vec> sigma, alpha2;
   std::vector<int> rank, status, iterations;
   std::vector<double> residual;
+  std::vector<Sides> working;  ///< per level and the regularisation (empty: no QP ran)
   Eigen::Matrix<std::int8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> sides;
 };
 
@@ -142,10 +146,11 @@ class Cascade {
     Vec w = Vec::Zero(m_I);
     Status status = r ? UNCONSTRAINED : NO_FREEDOM;
     int iters = 0;
-    Mat G;
+    Sides working;
     Vec lo, hi;
-    rows(G, lo, hi);
-    if (r && !(meets(G * u, lo, hi) && meets(M_I * u, lo_I, hi_I))) {
+    row_bounds(lo, hi);
+    if (r && !(meets(row_values(u), lo, hi) && meets(M_I * u, lo_I, hi_I))) {
+      const Mat G = row_matrix();
       // The level's QP in x = (u, w).
       Vec d = Vec::Zero(p), target = Vec::Zero(p);
       for (Index k = 0; k < p; ++k)
@@ -175,7 +180,9 @@ class Cascade {
       Vec x0(r + m_I);
       x0.head(r) = u0;
       for (Index k = 0; k < m_I; ++k) x0[r + k] = v0[k] - std::clamp(v0[k], lo_I[k], hi_I[k]);
-      QpResult qp = active_set_qp(Rm, bm, GG, concat(lo, lo_I), concat(hi, hi_I), x0, tol_);
+      QpResult qp = active_set_qp(Rm, bm, GG, concat(lo, lo_I), concat(hi, hi_I), x0, tol_,
+                                  guess(i));
+      working = std::move(qp.working);
       u = qp.x.head(r);
       w = qp.x.tail(m_I);
       status = qp.status;
@@ -202,6 +209,7 @@ class Cascade {
     out.rank.push_back(static_cast<int>(rank));
     out.status.push_back(status);
     out.iterations.push_back(iters);
+    out.working.push_back(std::move(working));
     out.sides.row(i) = bound_sides(to_dq(y_), P_.lb, P_.ub, tol_.active);
     return true;
   }
@@ -212,13 +220,16 @@ class Cascade {
     Vec u = -Z_.transpose() * y_;
     Status status = r ? UNCONSTRAINED : NO_FREEDOM;
     int iters = 0;
-    Mat G;
+    Sides working;
     Vec lo, hi;
-    rows(G, lo, hi);
-    if (r && !meets(G * u, lo, hi)) {
+    row_bounds(lo, hi);
+    if (r && !meets(row_values(u), lo, hi)) {
+      const Mat G = row_matrix();
       Vec u0;
       if (!start(G, lo, hi, u0, out)) return false;
-      QpResult qp = active_set_qp(Mat::Identity(r, r), -Z_.transpose() * y_, G, lo, hi, u0, tol_);
+      QpResult qp = active_set_qp(Mat::Identity(r, r), -Z_.transpose() * y_, G, lo, hi, u0, tol_,
+                                  guess(static_cast<Index>(P_.filters.size())));
+      working = std::move(qp.working);
       u = qp.x;
       status = qp.status;
       iters = qp.iterations;
@@ -230,6 +241,7 @@ class Cascade {
     out.rank.push_back(static_cast<int>(r));
     out.status.push_back(status);
     out.iterations.push_back(iters);
+    out.working.push_back(std::move(working));
     return true;
   }
 
@@ -250,26 +262,48 @@ class Cascade {
   }
 
  private:
-  /// Box and carried rows on u: lo ≤ G u ≤ hi around the current point.
-  void rows(Mat& G, Vec& lo, Vec& hi) const {
-    const Mat SZ = metric_ ? Mat(P_.S * Z_) : Z_;
+  /// The warm start of QP `i` (a level, or the regularisation at k), or none.
+  const Sides& guess(Index i) const {
+    static const Sides none;
+    return i < static_cast<Index>(P_.guess.size()) ? P_.guess[i] : none;
+  }
+
+  /// Bounds of the box and carried rows on u: lo ≤ G u ≤ hi around the current point.
+  void row_bounds(Vec& lo, Vec& hi) const {
     const Vec dq0 = to_dq(y_);
     const Index nb = static_cast<Index>(boxed_.size()), nc = C_.rows();
-    G.resize(nb + nc, Z_.cols());
     lo.resize(nb + nc);
     hi.resize(nb + nc);
     for (Index k = 0; k < nb; ++k) {
       const Index j = boxed_[k];
-      G.row(k) = SZ.row(j);
       lo[k] = P_.lb[j] - dq0[j];
       hi[k] = P_.ub[j] - dq0[j];
     }
     if (nc) {
-      G.bottomRows(nc) = C_ * SZ;
       const Vec shift = C_ * dq0;
       lo.tail(nc) = c_lo_ - shift;
       hi.tail(nc) = c_hi_ - shift;
     }
+  }
+
+  /// G of the box and carried rows (nb + nc, r): only built where a QP runs.
+  Mat row_matrix() const {
+    const Mat SZ = metric_ ? Mat(P_.S * Z_) : Z_;
+    const Index nb = static_cast<Index>(boxed_.size()), nc = C_.rows();
+    Mat G(nb + nc, Z_.cols());
+    for (Index k = 0; k < nb; ++k) G.row(k) = SZ.row(boxed_[k]);
+    if (nc) G.bottomRows(nc) = C_ * SZ;
+    return G;
+  }
+
+  /// G u without G: the box rows of S Z u, then the carried rows C S Z u.
+  Vec row_values(const Vec& u) const {
+    const Vec du = to_dq(Z_ * u);
+    const Index nb = static_cast<Index>(boxed_.size()), nc = C_.rows();
+    Vec v(nb + nc);
+    for (Index k = 0; k < nb; ++k) v[k] = du[boxed_[k]];
+    if (nc) v.tail(nc) = C_ * du;
+    return v;
   }
 
   bool meets(const Vec& v, const Vec& lo, const Vec& hi) const {
