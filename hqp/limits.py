@@ -23,10 +23,10 @@ position fraction and the braking bound.
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
 from hqp.errors import ConfigurationError, InvalidInputError, NonFiniteError, ShapeError
+from hqp.executors.native import _core
 from hqp.robot import Robot
 
 DEFAULT_LIMIT_GAIN = 0.5
@@ -398,14 +398,9 @@ class PostureAttraction:
         return self.gain * robot.difference(q, ref)
 
 
-@nb.njit(cache=True, error_model="numpy")
 def limit_gradient(q, mid, weight, gain):
     """``−gain ∇H`` of ``H = Σ w_j (q_j − q̄_j)²`` (:class:`hqp.JointLimitAvoidance`) (n,)."""
-    n = q.shape[0]
-    z = np.empty(n)
-    for j in range(n):
-        z[j] = -2.0 * gain * (q[j] - mid[j]) * weight[j]
-    return z
+    return -2.0 * gain * (q - mid) * weight
 
 
 def braking_factor(limit_gain: float) -> float:
@@ -420,7 +415,6 @@ def braking_factor(limit_gain: float) -> float:
     return (1.0 + 0.5 * limit_gain) ** 2 / (2.0 * limit_gain)
 
 
-@nb.njit(cache=True, error_model="numpy")
 def braking_step(d, decel):
     """Largest step toward a limit ``d`` away from which a stop within ``d`` remains possible.
 
@@ -441,10 +435,16 @@ def braking_step_array(d: np.ndarray, decel: np.ndarray) -> np.ndarray:
     return 2.0 * d / (0.5 + np.sqrt(0.25 + 2.0 * d / decel))
 
 
-@nb.njit(cache=True, error_model="numpy")
 def step_bounds(q, q_index, q_min, q_max, gain, step_max, prev, accel_max, use_prev,
                 brake_decel):
-    """Step bounds per dof (the rules of :class:`hqp.StepBounds`).
+    """Step bounds per dof (the rules of :class:`hqp.StepBounds`), in C++.
+
+    The rules (``hqp/executors/native/src/hqp_native/kernels.hpp``), per dof:
+    the speed bound ``±s``; toward a finite limit ``d``
+    away, ``k_lim d`` and the braking step; a dof outside its range with a
+    speed bound too small for the pull-back moves back at ``s``; then the
+    acceleration bound ``prev ± A``, which wins over position only inside the
+    hard box (the speed bound, the limit itself).
 
     Args:
         q: Configuration (nq,).
@@ -462,47 +462,5 @@ def step_bounds(q, q_index, q_min, q_max, gain, step_max, prev, accel_max, use_p
     Returns:
         ``(lo, hi)`` (nv,) each, ``lo ≤ hi``.
     """
-    n = q_index.shape[0]
-    lo = np.empty(n)
-    hi = np.empty(n)
-    for j in range(n):
-        s = step_max[j]
-        lo_j = -s
-        hi_j = s
-        hard_lo = -s  # what the acceleration bound may not cross: the speed bound,
-        hard_hi = s   # the limit itself, never further out
-        iq = q_index[j]
-        if iq >= 0:
-            qj = q[iq]
-            brake = np.isfinite(brake_decel[j])
-            if np.isfinite(q_min[j]):
-                d = qj - q_min[j]
-                lo_j = max(lo_j, gain * -d)
-                hard_lo = max(hard_lo, min(-d, 0.0))
-                if brake and d > 0.0:
-                    lo_j = max(lo_j, -braking_step(d, brake_decel[j]))
-            if np.isfinite(q_max[j]):
-                d = q_max[j] - qj
-                hi_j = min(hi_j, gain * d)
-                hard_hi = min(hard_hi, max(d, 0.0))
-                if brake and d > 0.0:
-                    hi_j = min(hi_j, braking_step(d, brake_decel[j]))
-            if lo_j > hi_j:
-                # Outside the range with a speed bound too small for the
-                # pull-back: the fastest move back toward the range.
-                lo_j = hi_j = s if qj < q_min[j] else -s
-            hard_lo = min(hard_lo, lo_j)
-            hard_hi = max(hard_hi, hi_j)
-        if use_prev:
-            a_lo = prev[j] - accel_max[j]
-            a_hi = prev[j] + accel_max[j]
-            if a_hi < lo_j:  # acceleration wins over position, within the hard box
-                lo_j = hi_j = min(max(a_hi, hard_lo), hard_hi)
-            elif a_lo > hi_j:
-                lo_j = hi_j = max(min(a_lo, hard_hi), hard_lo)
-            else:
-                lo_j = max(lo_j, a_lo)
-                hi_j = min(hi_j, a_hi)
-        lo[j] = lo_j
-        hi[j] = hi_j
-    return lo, hi
+    return _core.step_bounds(q, q_index, q_min, q_max, gain, step_max, prev, accel_max,
+                             use_prev, brake_decel)

@@ -211,7 +211,7 @@ def test_self_collision_rows_follow_the_pairs_within_activation(panda, srdf):
     assert len(seen) >= 3  # the row count changed along the way
 
 
-def _run(robot, stack, q, steps, pairs, executor="compiled"):
+def _run(robot, stack, q, steps, pairs, executor="native"):
     scheme = hqp.make_scheme("hqp", robot, stack, executor=executor)
     scheme.set_step_limits(max_joint_step=JOINT_STEP)
     worst, dims = np.inf, []
@@ -228,7 +228,7 @@ def _run(robot, stack, q, steps, pairs, executor="compiled"):
 REACHES = {"through the base": [0.15, 0.0, 0.15], "beside the shoulder": [0.0, 0.25, 0.3]}
 
 
-@pytest.mark.parametrize("executor", ["compiled", "reference"])
+@pytest.mark.parametrize("executor", ["native", "reference"])
 @pytest.mark.parametrize("where", list(REACHES))
 def test_hqp_keeps_self_collision_clearance_at_level_1(panda, srdf, where, executor):
     """Level 1 self_collision, level 2 a hand target inside the robot, level 3 posture: over
@@ -291,7 +291,7 @@ def test_distance_constraint_at_level_1_and_level_2(panda):
 
 
 # ------------------------------------------------------------ empty levels
-@pytest.mark.parametrize("executor", ["compiled", "reference"])
+@pytest.mark.parametrize("executor", ["native", "reference"])
 def test_a_level_without_rows_constrains_nothing(panda, srdf, executor):
     """self_collision with no pair near: alone in a level (0 rows) or sharing one with an
     equality task, the step equals the step of the stack without it; reports say dim 0."""

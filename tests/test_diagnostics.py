@@ -48,7 +48,7 @@ def _elbow_on_bound(result: StepResult) -> bool:
     return bool(min(abs(result.dq[j] - p.lower[j]), abs(result.dq[j] - p.upper[j])) < 1e-8)
 
 
-@pytest.mark.parametrize("executor", ["compiled", "reference"])
+@pytest.mark.parametrize("executor", ["native", "reference"])
 def test_the_elbow_limit_blocks_an_out_of_reach_hand(manikin, executor):
     assert ELBOW in manikin.joint_names
     checked = 0

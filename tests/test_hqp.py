@@ -121,11 +121,11 @@ def random_start(robot, rng, outside):
 def test_unbounded_hqp_equals_stack_on_random_problems(rng, filt):
     """With no bound and W = I, hqp equals stack to 1e-8 (ranks 1..full, conflicting rows):
     hqp on either executor against the reference executor's stack (numpy, no shared code
-    with the compiled cascade that runs both compiled schemes)."""
+    with the native core that runs both native schemes)."""
     for _ in range(30):
         levels = random_levels(rng, filt=filt)
         a = hqp.solve_levels(levels, scheme="stack", executor="reference").dq
-        for executor in ("compiled", "reference"):
+        for executor in ("native", "reference"):
             b = hqp.solve_levels(levels, scheme="hqp", executor=executor).dq
             np.testing.assert_allclose(b, a, atol=1e-8)
 
@@ -169,7 +169,7 @@ def test_single_level_hqp_equals_global(rng, filt):
         exact = hqp.filtered_pinv(lv.J, filt) @ lv.dx
         np.testing.assert_allclose(hqp.solve_levels(levels, scheme="global").dq, exact,
                                    atol=1e-8)
-        for executor in ("compiled", "reference"):
+        for executor in ("native", "reference"):
             b = hqp.solve_levels(levels, scheme="hqp", executor=executor).dq
             np.testing.assert_allclose(b, exact, atol=1e-8)
 

@@ -16,7 +16,7 @@ import hqp
 from hqp.robot import example_robot_urdf
 
 TOL = 1e-9
-EXECUTORS = ["compiled", "reference"]
+EXECUTORS = ["native", "reference"]
 
 
 def _erd(relative: str) -> str:

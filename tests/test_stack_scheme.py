@@ -72,7 +72,7 @@ def conflicting_levels(rng, n=9):
 
 
 @pytest.mark.parametrize("scheme", ["stack", "hqp"])
-@pytest.mark.parametrize("executor", ["compiled", "reference"])
+@pytest.mark.parametrize("executor", ["native", "reference"])
 def test_the_higher_of_two_conflicting_levels_wins(rng, scheme, executor):
     """Conflicting levels: the higher one achieves what it achieves alone (1e-10; met
     exactly when it fits the bounds), the lower one only what is left, and swapping the

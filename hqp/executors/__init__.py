@@ -1,10 +1,12 @@
 """The three executors of every built-in scheme.
 
-``"compiled"`` (the default) runs a step's cascade in numba-compiled code,
-with the QP back-ends for what its active set cannot settle; ``"native"`` runs
-it in C++ compiled at install (:mod:`hqp.executors.native`: for ``hqp`` the
-reference's exact mathematics, the QP back-ends only where its active set hits
-its cap); ``"reference"`` is numpy written from the mathematics and, for
+``"native"`` (the default) runs a step's cascade in C++ compiled at install
+(:mod:`hqp.executors.native`: for ``hqp`` the reference's exact mathematics,
+each level's QP warm-started from the previous step's working set and kept
+only where it meets the KKT conditions, the QP back-ends only where its active
+set hits its cap); ``"compiled"`` runs it in numba-compiled code (compiled on
+its first use after install), with the QP back-ends for what its active set
+cannot settle; ``"reference"`` is numpy written from the mathematics and, for
 ``hqp``, exact. They share no code, so each checks the others
 (``tests/test_executors.py``, ``tests/test_native_executor.py``); their
 tolerances are all in :mod:`hqp.executors.constants`. A filter profile without
@@ -16,7 +18,7 @@ from __future__ import annotations
 
 from hqp.errors import InvalidInputError
 
-EXECUTORS = ("compiled", "native", "reference")
+EXECUTORS = ("native", "compiled", "reference")
 """The executor names a built-in scheme accepts."""
 
 
@@ -28,6 +30,6 @@ def check_executor(name: str) -> str:
     """
     if name not in EXECUTORS:
         raise InvalidInputError(f"executor {name!r} is not one of {list(EXECUTORS)}; "
-                                "'compiled' is the default, 'native' the C++ core, "
-                                "'reference' the numpy check")
+                                "'native' (the default) is the C++ core, "
+                                "'compiled' the numba one, 'reference' the numpy check")
     return name

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "hqp_native/cascade.hpp"
+#include "hqp_native/kernels.hpp"
 
 namespace nb = nanobind;
 using namespace hqp_native;
@@ -92,6 +93,34 @@ auto as_tuple(Solution&& s) {
   if (s.error) ints.resize(0);
   return std::make_tuple(s.error, std::move(s.message), std::move(s.dq), std::move(reals),
                          std::move(ints));
+}
+
+// Strided float64 / int64 arrays of the kernels (task rows are views into the step's arrays).
+using In1 = nb::ndarray<const double, nb::ndim<1>, nb::device::cpu>;
+using In2 = nb::ndarray<const double, nb::ndim<2>, nb::device::cpu>;
+using Out1 = nb::ndarray<double, nb::ndim<1>, nb::device::cpu>;
+using Out2 = nb::ndarray<double, nb::ndim<2>, nb::device::cpu>;
+using Idx1 = nb::ndarray<const std::int64_t, nb::ndim<1>, nb::device::cpu>;
+
+template <typename T, typename A>
+View1<T> view1(const A& a, std::int64_t size, const char* name) {
+  if (static_cast<std::int64_t>(a.shape(0)) != size)
+    throw nb::value_error((std::string(name) + ": expected " + std::to_string(size) +
+                           " entries, got " + std::to_string(a.shape(0))).c_str());
+  return {static_cast<T*>(a.data()), static_cast<std::int64_t>(a.stride(0)), size};
+}
+
+template <typename T, typename A>
+View2<T> view2(const A& a, std::int64_t rows, std::int64_t cols, const char* name) {
+  if (static_cast<std::int64_t>(a.shape(0)) != rows ||
+      (cols >= 0 && static_cast<std::int64_t>(a.shape(1)) != cols))
+    throw nb::value_error((std::string(name) + ": expected shape (" + std::to_string(rows) +
+                           ", " + std::to_string(cols) + "), got (" +
+                           std::to_string(a.shape(0)) + ", " + std::to_string(a.shape(1)) +
+                           ")").c_str());
+  return {static_cast<T*>(a.data()), static_cast<std::int64_t>(a.stride(0)),
+          static_cast<std::int64_t>(a.stride(1)), static_cast<std::int64_t>(a.shape(0)),
+          static_cast<std::int64_t>(a.shape(1))};
 }
 
 }  // namespace
@@ -196,4 +225,61 @@ NB_MODULE(_core, m) {
                                std::move(s.rank), std::move(s.residual));
       },
       "The corrected algorithm 6: (dq, sigma per level, alpha2, rank, residual).");
+
+  m.def(
+      "step_bounds",
+      [](In1 q, Idx1 q_index, In1 q_min, In1 q_max, double gain, In1 step_max, In1 prev,
+         In1 accel_max, bool use_prev, In1 brake_decel) {
+        const std::int64_t n = static_cast<std::int64_t>(q_index.shape(0)),
+                           nq = static_cast<std::int64_t>(q.shape(0));
+        const auto idx = view1<const std::int64_t>(q_index, n, "q_index");
+        for (std::int64_t j = 0; j < n; ++j)
+          if (idx(j) >= nq) throw nb::value_error("q_index: an entry is past the end of q");
+        Vec lo(n), hi(n);
+        step_bounds(view1<const double>(q, nq, "q"), idx, view1<const double>(q_min, n, "q_min"),
+                    view1<const double>(q_max, n, "q_max"), gain,
+                    view1<const double>(step_max, n, "step_max"),
+                    view1<const double>(prev, n, "prev"),
+                    view1<const double>(accel_max, n, "accel_max"), use_prev,
+                    view1<const double>(brake_decel, n, "brake_decel"), lo.data(), hi.data());
+        return std::make_tuple(std::move(lo), std::move(hi));
+      },
+      "Step bounds per dof (hqp.limits.step_bounds): (lo, hi).");
+
+  m.def(
+      "point_terms_into",
+      [](In2 pose, In1 offset, In1 target, In2 J6, Out1 e, Out2 J) {
+        const std::int64_t nv = static_cast<std::int64_t>(J6.shape(1));
+        point_terms(view2<const double>(pose, 4, 4, "pose"),
+                    view1<const double>(offset, 3, "offset"),
+                    view1<const double>(target, 3, "target"), view2<const double>(J6, 6, nv, "J6"),
+                    view1<double>(e, 3, "e"), view2<double>(J, 3, nv, "J"));
+      },
+      "A frame point's p − target into e (3,) and its Jacobian into J (3, nv).");
+
+  m.def(
+      "orientation_terms_into",
+      [](In2 Rd, In1 e_local, In2 Jlog, In2 J_local, Out1 e, Out2 J) {
+        const std::int64_t nv = static_cast<std::int64_t>(J_local.shape(1));
+        orientation_terms(view2<const double>(Rd, 3, 3, "Rd"),
+                          view1<const double>(e_local, 3, "e_local"),
+                          view2<const double>(Jlog, 3, 3, "Jlog"),
+                          view2<const double>(J_local, 6, nv, "J_local"),
+                          view1<double>(e, 3, "e"), view2<double>(J, 3, nv, "J"));
+      },
+      "The rotation-vector error Rd e_local into e (3,) and Rd Jlog J_ω into J (3, nv).");
+
+  m.def(
+      "gaze_terms_into",
+      [](In2 pose, In1 target, In2 J_local, In2 basis, In1 lateral, double roll, bool look_at,
+         Out1 e, Out2 J) {
+        const std::int64_t nv = static_cast<std::int64_t>(J_local.shape(1)), rows = look_at ? 3 : 2;
+        return gaze_terms(view2<const double>(pose, 4, 4, "pose"),
+                          view1<const double>(target, 3, "target"),
+                          view2<const double>(J_local, 6, nv, "J_local"),
+                          view2<const double>(basis, 2, 3, "basis"),
+                          view1<const double>(lateral, 3, "lateral"), roll, look_at,
+                          view1<double>(e, rows, "e"), view2<double>(J, rows, nv, "J"));
+      },
+      "The gaze error into e and its Jacobian into J; returns the eye-to-target distance.");
 }
