@@ -1,0 +1,80 @@
+"""The native executor's warm start: the same step as a cold start, in fewer iterations.
+
+Each level's QP starts from the working set it ended with in the previous
+step and keeps that point only where it meets the KKT conditions; where the
+level's optimum is unique (the default null damping > 0) the warm and the
+cold step must agree to 1e-9, and the warm one must take fewer active-set
+iterations when the bounds bind from step to step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+import hqp
+import hqp.human
+from hqp.executors.native import NativeWarmStart
+from hqp.schemes.hqp import solve_hqp
+
+
+def _iterations(result):
+    return sum(lv.iterations for lv in result.levels) + \
+        result.extras["regularization"].iterations
+
+
+def _wrist_at_limits_loop(robot, steps):
+    """(StepProblem, scheme) of a closed loop that drives the forearm and wrist to their limits."""
+    q = hqp.human.rest_configuration(robot)
+    palm = robot.frame_pose(q, "right_palm").translation
+    R0 = robot.frame_pose(q, "right_hand").rotation
+    T = hqp.make_task("translation", "right_palm", target=palm)
+    O = hqp.make_task("orientation", "right_hand", target=R0)
+    G = hqp.make_task("gaze", "head", target=palm + [0.3, 0.0, 0.0])
+    scheme = hqp.make_scheme("hqp", robot, [[T], [O], [G]])
+    problems = []
+    for k in range(steps):
+        angle = 1.6 * np.sin(k / 12.0)  # far beyond the forearm and wrist ranges
+        target = palm + 0.1 * np.array([np.sin(k / 9.0), np.cos(k / 11.0) - 1.0, 0.0])
+        T.set_target(target)
+        O.set_target(pin.exp3(np.array([angle, 0.5 * angle, 0.0])) @ R0)
+        G.set_target(target + [0.3, 0.0, 0.0])
+        result = scheme.step(q)
+        problems.append(result.problem)
+        q = robot.integrate(q, result.dq)
+    return problems, scheme
+
+
+def test_warm_steps_equal_cold_steps_in_fewer_iterations(manikin):
+    """On 60 manikin steps with the wrist at its limits (QPs on most steps), the step warm-
+    started from the previous one equals the cold step to 1e-9 and the warm run takes fewer
+    active-set iterations; a warm start is what every native step returns."""
+    problems, scheme = _wrist_at_limits_loop(manikin, 60)
+    chain, mu = scheme.backends, scheme.null_damping
+    warm, warm_iters, cold_iters, qp_steps = None, 0, 0, 0
+    for problem in problems:
+        w = solve_hqp(problem, chain, mu, warm, True, "native")
+        c = solve_hqp(problem, chain, mu, None, True, "native")
+        assert w.executor == c.executor == "native"
+        assert isinstance(w.warm, NativeWarmStart)
+        np.testing.assert_allclose(w.dq, c.dq, rtol=0, atol=1e-9)
+        warm_iters += _iterations(w)
+        cold_iters += _iterations(c)
+        qp_steps += any(not lv.qp_skipped for lv in c.levels)
+        warm = w.warm
+    assert qp_steps >= 30, qp_steps  # the QPs ran: the warm start had work to do
+    assert warm_iters < cold_iters, (warm_iters, cold_iters)
+
+
+def test_a_warm_start_of_another_problem_is_ignored(manikin, rng):
+    """A warm start whose working sets do not fit the problem (another stack) starts cold:
+    the step is the cold step, bit for bit."""
+    problems, scheme = _wrist_at_limits_loop(manikin, 12)
+    chain, mu = scheme.backends, scheme.null_damping
+    levels = [hqp.LevelProblem(rng.normal(size=(2, 5)), rng.normal(size=2))]
+    other = hqp.solve_levels(levels, "hqp", lower=-0.01 * np.ones(5), upper=0.01 * np.ones(5))
+    assert isinstance(other.warm, NativeWarmStart)
+    for problem in problems:
+        a = solve_hqp(problem, chain, mu, other.warm, True, "native")
+        b = solve_hqp(problem, chain, mu, None, True, "native")
+        assert np.array_equal(a.dq, b.dq)
