@@ -67,14 +67,17 @@ def test_warm_steps_equal_cold_steps_in_fewer_iterations(manikin):
 
 
 def test_a_warm_start_of_another_problem_is_ignored(manikin, rng):
-    """A warm start whose working sets do not fit the problem (another stack) starts cold:
-    the step is the cold step, bit for bit."""
+    """A warm start whose working sets do not fit the problem (another stack, or sizes that
+    are not sizes) starts cold: the step is the cold step, bit for bit."""
     problems, scheme = _wrist_at_limits_loop(manikin, 12)
     chain, mu = scheme.backends, scheme.null_damping
     levels = [hqp.LevelProblem(rng.normal(size=(2, 5)), rng.normal(size=2))]
     other = hqp.solve_levels(levels, "hqp", lower=-0.01 * np.ones(5), upper=0.01 * np.ones(5))
     assert isinstance(other.warm, NativeWarmStart)
+    # Sizes that add up but are not sizes (a hand-made warm start) are no warm start either.
+    forged = NativeWarmStart(np.ones(3, dtype=np.int32), np.array([-1, 2, 1, 1], dtype=np.int32))
     for problem in problems:
-        a = solve_hqp(problem, chain, mu, other.warm, True, "native")
         b = solve_hqp(problem, chain, mu, None, True, "native")
-        assert np.array_equal(a.dq, b.dq)
+        for warm in (other.warm, forged):
+            a = solve_hqp(problem, chain, mu, warm, True, "native")
+            assert np.array_equal(a.dq, b.dq)

@@ -54,7 +54,9 @@ Problem make_problem(const MatIn& J, const VecIn& dx, const std::vector<Index>& 
 /// The warm start: `lengths` (k + 1) working-set sizes, `working` their sides in a row.
 void set_guess(Problem& P, const IntIn& working, const IntIn& lengths) {
   const Index k = static_cast<Index>(P.filters.size());
-  if (lengths.size() != k + 1 || lengths.sum() != working.size()) return;  // cold
+  if (lengths.size() != k + 1 || (lengths.array() < 0).any() ||
+      lengths.cast<Index>().sum() != working.size())
+    return;  // not this problem's warm start: cold
   Index at = 0;
   for (Index i = 0; i <= k; ++i) {
     Sides g(static_cast<size_t>(lengths[i]));

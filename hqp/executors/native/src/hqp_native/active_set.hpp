@@ -40,12 +40,12 @@ using Sides = std::vector<std::int8_t>;
 
 /// The optimum of min ½‖R x − b‖² with the rows `work` of G held at their
 /// sides (minimum-norm in the subspace they leave), if it is a KKT point of
-/// the whole QP: every row within its bounds, no held inequality pulling
-/// away from its bound. False (x unset) otherwise or for dependent rows.
+/// the whole QP: every other row within its bounds, no held inequality
+/// pulling away from its bound. False (x unset) otherwise or for dependent rows.
 inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, const Vec& hi,
                        const std::vector<Index>& work, const std::vector<int>& side,
                        const std::vector<bool>& equality, const Tolerances& tol,
-                       double x_scale, double dual_scale, Vec& x) {
+                       double dual_scale, Vec& x) {
   const Index nv = G.cols(), w = static_cast<Index>(work.size());
   if (w > nv) return false;
   const Mat Gw = take_rows(G, work);
@@ -66,10 +66,13 @@ inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, 
     cod.setThreshold(tol.lstsq_rcond);
     xw += Y * cod.solve(b - R * xw);
   }
+  // The rows it does not hold must be met exactly, as the cold iterates meet them: the
+  // levels below start from this point and accept only rounding on the rows they carry.
   const Vec Gx = G * xw;
-  const double slack = tol.feasibility * x_scale;
+  std::vector<bool> held(static_cast<size_t>(G.rows()), false);
+  for (Index j : work) held[static_cast<size_t>(j)] = true;
   for (Index j = 0; j < G.rows(); ++j)
-    if (!(Gx[j] >= lo[j] - slack && Gx[j] <= hi[j] + slack)) return false;
+    if (!held[static_cast<size_t>(j)] && !(Gx[j] >= lo[j] && Gx[j] <= hi[j])) return false;
   const Vec grad = R.transpose() * (R * xw - b);
   const Vec lam = f.U * (f.V.transpose() * -grad).cwiseQuotient(f.s);
   // Stationarity over the whole space (the held rows' span must hold −grad).
@@ -164,8 +167,7 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
     if (trial.size() > work.size()) {
       spent = 1;
       Vec x_w;
-      if (warm_point(R, b, G, lo, hi, trial, trial_side, equality, tol, x_scale, dual_scale,
-                     x_w))
+      if (warm_point(R, b, G, lo, hi, trial, trial_side, equality, tol, dual_scale, x_w))
         return {x_w, OPTIMAL, 1, working_of(trial_side)};
     }
   }
