@@ -7,7 +7,7 @@ import pinocchio as pin
 
 import hqp
 
-from ._kernels import point_terms_into
+from ._kernels import point_terms_into, warm_up
 
 
 class FramePoint:
@@ -28,9 +28,10 @@ class FramePoint:
         self.frame_id: int | None = None
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame name (raises hqp.errors.FrameNotFound)."""
+        """Resolve the frame name (raises hqp.errors.FrameNotFound); load the fast path."""
         self.frame_id = robot.frame_id(self.frame)
         self.placement = FramePlacement()
+        warm_up()
 
     def _id(self, robot: hqp.Robot) -> int:
         if self.frame_id is None:

@@ -11,8 +11,7 @@ starts from the working set it ended with in the previous step
 the QP's KKT conditions, so the warm step is the cold one wherever the
 level's optimum is unique. :func:`solve_hqp_batch` steps many independent
 problems in one call across threads, each bit for bit as alone. The same
-module ``_core`` holds the step bounds (:func:`hqp.limits.step_bounds`) and
-the built-in tasks' kernels (``tasks/_kernels.py``).
+module ``_core`` holds the step bounds (:func:`hqp.limits.step_bounds`).
 """
 
 from __future__ import annotations

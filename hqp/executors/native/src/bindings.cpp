@@ -97,11 +97,8 @@ auto as_tuple(Solution&& s) {
                          std::move(ints));
 }
 
-// Strided float64 / int64 arrays of the kernels (task rows are views into the step's arrays).
+// Strided float64 / int64 arrays of the kernels.
 using In1 = nb::ndarray<const double, nb::ndim<1>, nb::device::cpu>;
-using In2 = nb::ndarray<const double, nb::ndim<2>, nb::device::cpu>;
-using Out1 = nb::ndarray<double, nb::ndim<1>, nb::device::cpu>;
-using Out2 = nb::ndarray<double, nb::ndim<2>, nb::device::cpu>;
 using Idx1 = nb::ndarray<const std::int64_t, nb::ndim<1>, nb::device::cpu>;
 
 template <typename T, typename A>
@@ -110,19 +107,6 @@ View1<T> view1(const A& a, std::int64_t size, const char* name) {
     throw nb::value_error((std::string(name) + ": expected " + std::to_string(size) +
                            " entries, got " + std::to_string(a.shape(0))).c_str());
   return {static_cast<T*>(a.data()), static_cast<std::int64_t>(a.stride(0)), size};
-}
-
-template <typename T, typename A>
-View2<T> view2(const A& a, std::int64_t rows, std::int64_t cols, const char* name) {
-  if (static_cast<std::int64_t>(a.shape(0)) != rows ||
-      (cols >= 0 && static_cast<std::int64_t>(a.shape(1)) != cols))
-    throw nb::value_error((std::string(name) + ": expected shape (" + std::to_string(rows) +
-                           ", " + std::to_string(cols) + "), got (" +
-                           std::to_string(a.shape(0)) + ", " + std::to_string(a.shape(1)) +
-                           ")").c_str());
-  return {static_cast<T*>(a.data()), static_cast<std::int64_t>(a.stride(0)),
-          static_cast<std::int64_t>(a.stride(1)), static_cast<std::int64_t>(a.shape(0)),
-          static_cast<std::int64_t>(a.shape(1))};
 }
 
 }  // namespace
@@ -247,41 +231,4 @@ NB_MODULE(_core, m) {
         return std::make_tuple(std::move(lo), std::move(hi));
       },
       "Step bounds per dof (hqp.limits.step_bounds): (lo, hi).");
-
-  m.def(
-      "point_terms_into",
-      [](In2 pose, In1 offset, In1 target, In2 J6, Out1 e, Out2 J) {
-        const std::int64_t nv = static_cast<std::int64_t>(J6.shape(1));
-        point_terms(view2<const double>(pose, 4, 4, "pose"),
-                    view1<const double>(offset, 3, "offset"),
-                    view1<const double>(target, 3, "target"), view2<const double>(J6, 6, nv, "J6"),
-                    view1<double>(e, 3, "e"), view2<double>(J, 3, nv, "J"));
-      },
-      "A frame point's p − target into e (3,) and its Jacobian into J (3, nv).");
-
-  m.def(
-      "orientation_terms_into",
-      [](In2 Rd, In1 e_local, In2 Jlog, In2 J_local, Out1 e, Out2 J) {
-        const std::int64_t nv = static_cast<std::int64_t>(J_local.shape(1));
-        orientation_terms(view2<const double>(Rd, 3, 3, "Rd"),
-                          view1<const double>(e_local, 3, "e_local"),
-                          view2<const double>(Jlog, 3, 3, "Jlog"),
-                          view2<const double>(J_local, 6, nv, "J_local"),
-                          view1<double>(e, 3, "e"), view2<double>(J, 3, nv, "J"));
-      },
-      "The rotation-vector error Rd e_local into e (3,) and Rd Jlog J_ω into J (3, nv).");
-
-  m.def(
-      "gaze_terms_into",
-      [](In2 pose, In1 target, In2 J_local, In2 basis, In1 lateral, double roll, bool look_at,
-         Out1 e, Out2 J) {
-        const std::int64_t nv = static_cast<std::int64_t>(J_local.shape(1)), rows = look_at ? 3 : 2;
-        return gaze_terms(view2<const double>(pose, 4, 4, "pose"),
-                          view1<const double>(target, 3, "target"),
-                          view2<const double>(J_local, 6, nv, "J_local"),
-                          view2<const double>(basis, 2, 3, "basis"),
-                          view1<const double>(lateral, 3, "lateral"), roll, look_at,
-                          view1<double>(e, rows, "e"), view2<double>(J, rows, nv, "J"));
-      },
-      "The gaze error into e and its Jacobian into J; returns the eye-to-target distance.");
 }
