@@ -145,9 +145,10 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
                f"×{SWING_AT_LIMITS:g}, which keeps the forearm and wrist at their limits "
                "most of the time. `QP steps %`: the share of steps in which `hqp` had to "
                "solve a QP (otherwise every analytic step was feasible); `back-end %`: the "
-               "share in which it called its QP back-end, i.e. in which the QPs did not all "
-               "settle from the previous step's active bounds (a KKT-verified active set, "
-               "solved in the compiled cascade); placo and pink always solve one.", "",
+               "share in which it called its QP back-end (the native executor solves its level "
+               "QPs with its own exact active set, warm-started from the previous step's "
+               "working sets, and calls a back-end only where that set hits its iteration "
+               "cap); placo and pink always solve one.", "",
                "Solvers: `global`/`stack` know joint limits only through the null-space term "
                "`hqp.JointLimitAvoidance`; `hqp` takes them as hard step bounds (k_lim 0.5, "
                "the gain of pink's ConfigurationLimit), on every installed QP back-end. "

@@ -114,8 +114,13 @@ class Runner(abc.ABC):
             reports.append(reg)
         solved = [lv for lv in reports if not getattr(lv, "qp_skipped", True)]
         self.qp_steps += bool(solved)
-        self.backend_steps += any(not getattr(lv, "status", "").startswith("active set")
-                                  for lv in solved)
+        if str(getattr(result, "executor", "")).startswith("native"):
+            # The native core solves its QPs itself; a back-end runs only past its cap.
+            called = "back-end" in result.executor
+        else:
+            called = any(not getattr(lv, "status", "").startswith("active set")
+                         for lv in solved)
+        self.backend_steps += called
 
     def finish(self) -> None:  # noqa: B027 - optional hook
         """Untimed: bookkeeping after the step."""
