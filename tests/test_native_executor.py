@@ -263,3 +263,16 @@ def test_batch_equals_one_call_per_problem_bit_for_bit(rng):
     assert solve_hqp_batch([], 0.0) == []
     with pytest.raises(InvalidInputError):
         solve_hqp_batch(problems, 0.0, threads=0)
+
+
+def test_rounding_of_an_accepted_point_is_not_an_infeasible_start():
+    """A level's accepted point with an inertia metric may sit 7e-12 outside a bound
+    (S Z u against S y); the next level starts from it instead of calling it a bug.
+    The robustness benchmark's manikin episode 6 met it at step 12 (native default)."""
+    from hqp_benchmarks.robustness import episodes as ep
+
+    draw = ep.draw_episode("manikin", 0, 6)
+    assert draw.metric == "inertia"
+    stats = ep.run_episode(draw, "daqp", 100, ("daqp",))  # the schedule depends on it
+    assert not stats.exceptions, stats.exceptions
+    assert stats.steps == 100 and stats.nan == 0

@@ -185,7 +185,7 @@ def markdown(stats: list[DampingStats]) -> list[str]:
              f"`null_damping` = {NULL_DAMPING:g} (the default) against `null_damping=0` (the "
              "exact lexicographic optimum, checked against an independent reference in "
              "`tests/test_exact_priority.py`), on seeded random level problems of that test's "
-             "categories (no filter, compiled executor, default back-end): per level, "
+             "categories (no filter, native executor, default back-end): per level, "
              "`(r_default − r_exact) / (‖δX‖ + 1)`; *worse max* is the largest amount by which "
              "the damping leaves a level further from its target (a negative difference: a "
              "lower level gains what a damped higher one left).", ""]

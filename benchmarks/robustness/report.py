@@ -178,7 +178,7 @@ def verdict_lines(rows: Sequence[Row]) -> list[str]:
     if len(medians) > 1:
         spread = 100.0 * (max(medians) - min(medians)) / min(medians)
         lines += ["", f"The back-ends' median step times differ by {spread:.0f} % (most steps "
-                  "never reach a back-end: the compiled cascade and its KKT-verified active "
+                  "never reach a back-end: the native cascade and its KKT-verified active "
                   "set solve them), so speed decides only among equal failure counts."]
     tied = [r.backend for r in order[1:]
             if (r.failures, r.degraded_steps, r.fallbacks)
@@ -209,9 +209,10 @@ def write_markdown(path: Path, rows: Sequence[Row], *, command: str, machine: di
     lines = ["# Robustness benchmark", "",
              f"Command: `{command}`", "",
              f"Run time: {elapsed:.1f} s (wall, every worker).", "",
-             "Closed-loop steps `q ← q ⊕ δq` of the `hqp` scheme (compiled executor) on random "
-             "stacks of 1–5 levels (one or two tasks each, drawn from every built-in task: "
-             "translation, orientation, gaze, posture, half-space inequality), reachable or "
+             "Closed-loop steps `q ← q ⊕ δq` of the `hqp` scheme (native executor, the "
+             "default) on random stacks of 1–5 levels (one or two tasks each, drawn from "
+             "every built-in task: translation, orientation, gaze, posture, half-space "
+             "inequality), reachable or "
              f"far targets ({FAR_SHARE:.0%} far per task), fixed or moving targets, starts "
              f"inside the joint limits or ({OUTSIDE_SHARE:.0%}) with 1–3 joints 0.02–0.3 rad "
              "beyond a limit, the identity or the inertia metric, with or without joint speed "

@@ -221,9 +221,9 @@ def run(names: Sequence[str] = tuple(ROBOTS), *, steps: int, near: int, far: int
     Returns:
         The episodes, and per robot the watched and excluded pair counts.
     """
-    from hqp.executors.compiled import compile as compile_kernels
+    from ..common.warmup import warm_up
 
-    compile_kernels()  # once per install: not in the first step's time
+    warm_up()  # numba's task kernels, once per install: not in a timed step
     episodes, pairs = [], {}
     for name in names:
         spec = ROBOTS[name]

@@ -361,6 +361,11 @@ class _Cascade:
         r = self.Z.shape[1]
         if self._meets(np.zeros(G.shape[0]), lo, hi):
             return np.zeros(r)
+        rounding = CLIP_TOLERANCE * self.box_scale
+        if self.started and np.all(lo <= rounding) and np.all(hi >= -rounding):
+            # The rounding of an accepted point (S Z u against S y: up to 7e-12
+            # with an inertia metric); the QP's start absorbs it.
+            return np.zeros(r)
         if self.started or self.C.shape[0] or r != self.n:
             raise NoSolutionFound("the point the levels above reached violates their "
                                   "constraints (a bug)", level=0, status="infeasible start")

@@ -313,11 +313,21 @@ class Cascade {
     return true;
   }
 
-  /// A feasible u: 0 when the current point is feasible, else (before any
-  /// level moved, nothing carried) the box projection of y = 0.
+  /// Whether u = 0 violates no row by more than the clip tolerance: the
+  /// rounding of a level's accepted point (S Z u against S y, up to 7e-12 with an
+  /// inertia metric), which the QP's start absorbs.
+  bool within_rounding(const Vec& lo, const Vec& hi) const {
+    const double t = tol_.clip * box_scale_;
+    for (Index k = 0; k < lo.size(); ++k)
+      if (!(lo[k] <= t && hi[k] >= -t)) return false;
+    return true;
+  }
+
+  /// A feasible u: 0 when the current point is feasible (up to rounding), else
+  /// (before any level moved, nothing carried) the box projection of y = 0.
   bool start(const Mat& G, const Vec& lo, const Vec& hi, Vec& u0, Solution& out) const {
     const Index r = Z_.cols();
-    if (meets(Vec::Zero(G.rows()), lo, hi)) {
+    if (meets(Vec::Zero(G.rows()), lo, hi) || (started_ && within_rounding(lo, hi))) {
       u0 = Vec::Zero(r);
       return true;
     }
