@@ -2,8 +2,9 @@
 
 One scheme per thread, each on its own robot and tasks, is safe: schemes
 share nothing mutable at module level (the compiled plans' ``lru_cache`` is
-thread-safe, the numba kernels are re-entrant and the solvers' workspaces
-belong to the scheme's own back-end instance). What a step mutates is
+thread-safe, the native core and the numba kernels keep no state between
+calls, and the solvers' workspaces belong to the scheme's own back-end
+instance). What a step mutates is
 
 * the scheme: its warm start (and the back-end's solver objects);
 * the robot: pinocchio's ``Data`` (the kinematics of the step's ``q``),
