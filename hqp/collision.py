@@ -45,6 +45,7 @@ tightened to :data:`GJK_TOLERANCE` (pinocchio's default request stops at
 
 from __future__ import annotations
 
+import math
 import os
 import weakref
 from collections.abc import Iterable, Sequence
@@ -55,6 +56,7 @@ import numpy as np
 import pinocchio as pin
 
 from hqp.errors import ConfigurationError, InvalidInputError, ModelError, NameNotFound
+from hqp.executors.constants import COLLISION_BOUND_SLACK
 
 if TYPE_CHECKING:
     from hqp.robot import Robot
@@ -169,9 +171,9 @@ class _Workspace:
     ``pinocchio.computeDistances`` (C++) per request over the pairs not yet
     computed (the others are deactivated in the data for that call). A task
     that only needs the pairs closer than some ``activation`` first drops,
-    without calling coal, every pair whose bounding spheres are farther
-    apart than that (:meth:`near`). The robot's own ``collision_model`` pair
-    list and ``collision_data`` are left to the user.
+    without calling coal, every pair whose distance is provably that large
+    (:meth:`lower_bounds`, :meth:`near`). The robot's own ``collision_model``
+    pair list and ``collision_data`` are left to the user.
     """
 
     def __init__(self, robot: Robot):
@@ -187,6 +189,16 @@ class _Workspace:
         self.computed = np.zeros(0, dtype=bool)  # pair distance current at this update
         self.centres_local, self.radii = bounding_spheres(self.geometry)
         self._centres: np.ndarray | None = None  # world centres at this update (ngeoms, 3)
+        self._rotations: np.ndarray | None = None  # world rotations at this update (ngeoms, 3, 3)
+        self._reset_pairs(0)
+        self.support = _support_mask(robot.model)
+
+    def _reset_pairs(self, count: int) -> None:
+        """Forget every pair's last distance (``count`` pairs)."""
+        self.distance = np.full(count, np.nan)  # each pair's last distance computed [m]
+        # where each pair's geometries were when it was: sphere centres, rotations
+        self.seen_centres = np.zeros((count, 2, 3))
+        self.seen_rotations = np.zeros((count, 2, 3, 3))
 
     def register(self, pairs: Sequence[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
         """Pair indices in the working model of ``pairs`` (index pairs), added if new.
@@ -210,6 +222,7 @@ class _Workspace:
             stored = np.array(list(self.index), dtype=int).reshape(-1, 2)
             self.first, self.second = stored[:, 0].copy(), stored[:, 1].copy()
             self.computed = np.zeros(len(self.index), dtype=bool)
+            self._reset_pairs(len(self.index))
             self.version += 1
             self.placed_at = -1
         flipped = np.array([i > j for i, j in pairs], dtype=bool)
@@ -224,8 +237,17 @@ class _Workspace:
             return
         pin.updateGeometryPlacements(robot.model, robot.data, self.geometry, self.data)
         self.computed[:] = False
-        self._centres = None
+        self._centres = self._rotations = None
         self.placed_at = robot.update_count
+
+    def _placed(self) -> tuple[np.ndarray, np.ndarray]:
+        """World sphere centres (ngeoms, 3) [m] and rotations (ngeoms, 3, 3) at this update."""
+        if self._centres is None:
+            H = np.array([M.homogeneous for M in self.data.oMg], dtype=float).reshape(-1, 4, 4)
+            self._rotations = H[:, :3, :3]
+            self._centres = (np.einsum("gij,gj->gi", self._rotations, self.centres_local)
+                             + H[:, :3, 3])
+        return self._centres, self._rotations
 
     def compute(self, rows: np.ndarray) -> None:
         """Make the distances of pairs ``rows`` (indices) current (after :meth:`refresh`)."""
@@ -237,33 +259,67 @@ class _Workspace:
         self.data.setActiveCollisionPairs(self.geometry, mask, True)
         pin.computeDistances(self.geometry, self.data)
         self.computed[todo] = True
+        results = self.data.distanceResults
+        self.distance[todo] = [results[k].min_distance for k in todo.tolist()]
+        centres, rotations = self._placed()
+        a, b = self.first[todo], self.second[todo]
+        self.seen_centres[todo, 0], self.seen_centres[todo, 1] = centres[a], centres[b]
+        self.seen_rotations[todo, 0], self.seen_rotations[todo, 1] = rotations[a], rotations[b]
 
     def lower_bounds(self, rows: np.ndarray) -> np.ndarray:
-        """Lower bounds [m] of the distances of pairs ``rows``: centre gap minus both radii.
+        """Lower bounds [m] of the distances of pairs ``rows`` at this update.
 
-        A shape lies inside its bounding sphere, so no point of one is closer
-        to a point of the other than this; it is exact as a bound, not as a
-        distance (and may be negative).
+        The larger of two bounds, each exact as a bound (not as a distance,
+        and possibly negative), less :data:`COLLISION_BOUND_SLACK`:
+
+        * the spheres: a shape lies inside its bounding sphere, so no point
+          of one is closer to a point of the other than the centres' gap
+          minus both radii;
+        * the last distance computed: a distance changes by at most how far
+          the two shapes' points moved since, and a point of a shape within
+          ``r`` of its sphere's centre moved at most ``|Δc| + r ‖ΔR‖₂``
+          (the centre's displacement, the rotation's change on a lever of
+          at most ``r``; ``‖ΔR‖₂ = ‖ΔR‖_F / √2`` for the difference of two
+          rotations).
         """
-        if self._centres is None:
-            placements = self.data.oMg
-            self._centres = np.array([placements[g].act(c) for g, c in
-                                      enumerate(self.centres_local)]).reshape(-1, 3)
+        centres, rotations = self._placed()
         a, b = self.first[rows], self.second[rows]
-        gap = np.linalg.norm(self._centres[a] - self._centres[b], axis=1)
-        return gap - self.radii[a] - self.radii[b]
+        gap = np.linalg.norm(centres[a] - centres[b], axis=1)
+        bound = gap - self.radii[a] - self.radii[b]
+        last = self.distance[rows]
+        seen = np.isfinite(last)
+        if seen.any():
+            at = rows[seen]
+            moved = np.zeros(at.size)
+            for end, g in ((0, a[seen]), (1, b[seen])):
+                shift = np.linalg.norm(centres[g] - self.seen_centres[at, end], axis=1)
+                turn = np.linalg.norm(rotations[g] - self.seen_rotations[at, end],
+                                      axis=(1, 2)) / math.sqrt(2.0)
+                moved += shift + self.radii[g] * turn
+            bound[seen] = np.maximum(bound[seen], last[seen] - moved)
+        return bound - COLLISION_BOUND_SLACK
 
     def near(self, rows: np.ndarray, activation: float) -> np.ndarray:
         """Positions in ``rows`` of the pairs closer than ``activation`` [m], distances current.
 
-        Pairs whose bounding spheres are ``activation`` or more apart are not
-        given to coal: their distance is at least that.
+        Pairs whose distance is provably ``activation`` or more
+        (:meth:`lower_bounds`) are not given to coal.
         """
         candidates = np.flatnonzero(self.lower_bounds(rows) < activation)
         self.compute(rows[candidates])
-        results = self.data.distanceResults
-        d = np.array([results[k].min_distance for k in rows[candidates].tolist()])
-        return candidates[d < activation] if d.size else candidates
+        d = self.distance[rows[candidates]]
+        return candidates[d < activation]
+
+
+def _support_mask(model: pin.Model) -> np.ndarray:
+    """(njoints, nv) 1.0 where a velocity coordinate moves joint ``j`` (its support), else 0."""
+    mask = np.zeros((model.njoints, model.nv))
+    for j in range(1, model.njoints):
+        for s in model.supports[j]:
+            if s > 0:
+                a = model.joints[s].idx_v
+                mask[j, a:a + model.joints[s].nv] = 1.0
+    return mask
 
 
 def bounding_spheres(geometry: pin.GeometryModel) -> tuple[np.ndarray, np.ndarray]:
@@ -377,8 +433,7 @@ class PairSet:
         """Every pair's signed distance [m] at the robot's last update, (pairs,)."""
         ws = self._ready(robot)
         ws.compute(self._rows)
-        results = ws.data.distanceResults
-        return np.array([results[k].min_distance for k in self._rows.tolist()])
+        return ws.distance[self._rows].copy()
 
     def near(self, robot: Robot, activation: float) -> tuple[np.ndarray, np.ndarray]:
         """The pairs closer than ``activation`` [m] at the robot's last update.
@@ -396,9 +451,7 @@ class PairSet:
             chosen = np.arange(len(self._rows))
         else:
             chosen = ws.near(self._rows, float(activation))
-        results = ws.data.distanceResults
-        return chosen, np.array([results[k].min_distance
-                                 for k in self._rows[chosen].tolist()], dtype=float)
+        return chosen, ws.distance[self._rows[chosen]].copy()
 
     def witness(self, robot: Robot, k: int) -> Witness:
         """Pair ``k``'s :class:`Witness` at the robot's last update."""
@@ -410,6 +463,45 @@ class PairSet:
         if self._flipped[k]:  # stored as (j, i): report from i to j
             return Witness(w.distance, w.point2, w.point1, -w.normal)
         return w
+
+
+    def witnesses(self, robot: Robot, ks: Sequence[int]
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The :class:`Witness` of pairs ``ks`` at the robot's last update, as arrays.
+
+        Returns:
+            Distances (m,) [m], points on geometry 1 (m, 3) and on geometry 2
+            (m, 3) [m], unit normals from 1 to 2 (m, 3), each pair reported
+            from its ``i`` to its ``j`` as :meth:`witness` does.
+        """
+        ws = self._ready(robot)
+        ks = np.asarray(ks, dtype=int).reshape(-1)
+        rows = self._rows[ks]
+        ws.compute(rows)
+        m = ks.size
+        p1, p2, n = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
+        results = ws.data.distanceResults
+        for row, k in enumerate(rows.tolist()):
+            res = results[k]
+            p1[row] = res.getNearestPoint1()
+            p2[row] = res.getNearestPoint2()
+            n[row] = res.normal
+        norms = np.linalg.norm(n, axis=1)
+        unset = ~(norms > 0.5)  # coal leaves the normal unset for some shape pairs
+        if unset.any():
+            gap = p2[unset] - p1[unset]
+            size = np.linalg.norm(gap, axis=1)
+            fallback = np.tile([0.0, 0.0, 1.0], (gap.shape[0], 1))
+            apart = size > 0
+            fallback[apart] = gap[apart] / size[apart, None]
+            n[unset] = fallback
+            norms[unset] = 1.0
+        n /= norms[:, None]
+        flipped = self._flipped[ks]
+        if flipped.any():  # stored as (j, i): report from i to j
+            p1[flipped], p2[flipped] = p2[flipped].copy(), p1[flipped].copy()
+            n[flipped] *= -1.0
+        return ws.distance[rows].copy(), p1, p2, n
 
 
 def _witness(res) -> Witness:
@@ -511,45 +603,52 @@ def distance_jacobians(robot: Robot, joints: np.ndarray, witnesses: Sequence[Wit
                        out: np.ndarray) -> np.ndarray:
     """:func:`distance_jacobian` of many pairs into the rows of ``out`` (m, nv).
 
-    Each joint's Jacobian is read once, and multiplied once by the levers
-    ``±[n; r × n]`` (``r`` the witness point from the joint origin) of every
-    row whose geometry it carries.
-
     Args:
         robot: The robot, updated where the witnesses were computed.
         joints: Parent joints of each pair's geometries (m, 2).
         witnesses: The pairs' witnesses (m,).
         out: Output (m, nv).
     """
-    out[:] = 0.0
     m = len(witnesses)
     if m == 0:
+        out[:] = 0.0
+        return out
+    return witness_jacobians(robot, joints,
+                             np.array([w.point1 for w in witnesses], dtype=float),
+                             np.array([w.point2 for w in witnesses], dtype=float),
+                             np.array([w.normal for w in witnesses], dtype=float), out)
+
+
+def witness_jacobians(robot: Robot, joints: np.ndarray, points1: np.ndarray,
+                      points2: np.ndarray, normals: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``nᵀ (J(w₂) − J(w₁))`` of many pairs into the rows of ``out`` (m, nv) [m/rad].
+
+    One product with the robot's world Jacobian (pinocchio's ``data.J`` of the
+    update, 6 × nv, spatial velocities at the world origin): a point ``w``
+    moving with joint ``j`` has velocity ``v + ω × w`` from the columns of
+    ``j``'s support, so ``nᵀ J(w) = [n; w × n]ᵀ J`` on those columns.
+
+    Args:
+        robot: The robot, updated where the witness points were computed.
+        joints: Parent joints of each pair's geometries (m, 2).
+        points1: Witness points on geometry 1 (m, 3) [m].
+        points2: Witness points on geometry 2 (m, 3) [m].
+        normals: Unit normals from geometry 1 to geometry 2 (m, 3).
+        out: Output (m, nv).
+    """
+    m = points1.shape[0]
+    if m == 0:
+        out[:] = 0.0
         return out
     joints = np.asarray(joints, dtype=int).reshape(m, 2)
+    support = _workspace(robot).support
     # Both ends of every pair as one list: geometry 2 adds, geometry 1 subtracts.
-    n = np.array([w.normal for w in witnesses], dtype=float).reshape(m, 3)
-    normals = np.vstack([n, -n])
-    points = np.array([w.point2 for w in witnesses] + [w.point1 for w in witnesses],
-                      dtype=float).reshape(2 * m, 3)
-    owner = np.concatenate([joints[:, 1], joints[:, 0]])
-    rows = np.concatenate([np.arange(m), np.arange(m)])
-    model, data = robot.model, robot.data
-    moving = sorted(set(owner.tolist()) - {0})
-    origins = np.zeros((model.njoints, 3))
-    for joint in moving:
-        origins[joint] = data.oMi[joint].translation
-    r = points - origins[owner]
+    normal = np.concatenate([normals, -normals])
     lever = np.empty((2 * m, 6))
-    lever[:, :3] = normals
-    lever[:, 3] = r[:, 1] * normals[:, 2] - r[:, 2] * normals[:, 1]
-    lever[:, 4] = r[:, 2] * normals[:, 0] - r[:, 0] * normals[:, 2]
-    lever[:, 5] = r[:, 0] * normals[:, 1] - r[:, 1] * normals[:, 0]
-    order = np.argsort(owner, kind="stable")
-    bounds = np.searchsorted(owner[order], moving + [model.njoints])
-    for joint, lo, hi in zip(moving, bounds[:-1], bounds[1:], strict=True):
-        entries = order[lo:hi]  # a pair's two geometries are on different joints
-        out[rows[entries]] += lever[entries] @ pin.getJointJacobian(model, data, joint,
-                                                                    _WORLD_ALIGNED)
+    lever[:, :3] = normal
+    lever[:, 3:] = np.cross(np.concatenate([points2, points1]), normal)
+    rows = (lever @ robot.data.J) * support[np.concatenate([joints[:, 1], joints[:, 0]])]
+    np.add(rows[:m], rows[m:], out=out)
     return out
 
 
@@ -660,4 +759,4 @@ __all__ = ["GJK_TOLERANCE", "GeometryNotFound", "LinkNotFound", "PairDistance", 
            "Witness", "adjacent_joints", "bounding_spheres", "check_srdf_links", "convex_hulls",
            "distance_jacobian", "distance_jacobians", "geometry_id", "has_collision_geometry",
            "pair_names", "point_jacobian", "require_geometry", "self_collision_pairs",
-           "update_geometry"]
+           "update_geometry", "witness_jacobians"]

@@ -249,12 +249,10 @@ class SelfCollision(hqp.Task):
         if rows is not None and rows[0] is self._stamp and rows[1] == self.min_distance:
             return rows[2], rows[3]
         m = len(self._active)
-        e = np.empty(m)
         J = np.empty((m, robot.nv))
-        witnesses = [self._set.witness(robot, k) for k in self._active]
-        for row, w in enumerate(witnesses):
-            e[row] = w.distance - self.min_distance
-        collision.distance_jacobians(robot, self._joints[self._active], witnesses, J)
+        d, p1, p2, n = self._set.witnesses(robot, self._active)
+        e = d - self.min_distance
+        collision.witness_jacobians(robot, self._joints[self._active], p1, p2, n, J)
         self._rows = (self._stamp, self.min_distance, e, J)
         return e, J
 

@@ -657,3 +657,79 @@ def test_collision_shapes_option(tmp_path):
                                     for o in copied.collision_model.geometryObjects}
     with pytest.raises(hqp.errors.InvalidInputError, match="convex"):
         hqp.Robot.from_urdf(path, collision="hull")
+
+
+@pytest.fixture(scope="module")
+def romeo():
+    """Romeo (small) standing on a free-flyer, convex-hull collision geometry, and its SRDF."""
+    path = example_robot_urdf("romeo_description/urdf/romeo_small.urdf")
+    srdf = example_robot_urdf("romeo_description/srdf/romeo_small.srdf")
+    if path is None or srdf is None:
+        pytest.skip("example-robot-data is not installed")
+    robot = hqp.Robot.from_urdf(path, floating_base=True)
+    pin.loadReferenceConfigurations(robot.model, srdf, False)
+    return robot, np.array(robot.model.referenceConfigurations["half_sitting"]), srdf
+
+
+def tight_distances(robot: hqp.Robot, q: np.ndarray, pairs) -> np.ndarray:
+    """:func:`pinocchio_distances` with GJK's tolerance at hqp's (pinocchio's default 1e-6 m
+    leaves the hull distances noisy at 1e-7 m)."""
+    gm = robot.collision_model.copy()
+    gm.removeAllCollisionPairs()
+    for i, j in pairs:
+        gm.addCollisionPair(pin.CollisionPair(int(i), int(j)))
+    gd = gm.createData()
+    for request in gd.distanceRequests:
+        request.gjk_tolerance = collision.GJK_TOLERANCE
+    pin.computeDistances(robot.model, robot.model.createData(), gm, gd, q)
+    return np.array([r.min_distance for r in gd.distanceResults])
+
+
+def _walk(robot, q0, rng, steps):
+    """Configurations along a random walk from ``q0``: mostly small steps (the broad phase's
+    bound from the last distance), a few jumps (its bound from the spheres); base included."""
+    q = q0.copy()
+    for k in range(steps):
+        scale = 0.3 if k % 7 == 6 else rng.choice([1e-4, 0.01, 0.05])
+        q = robot.integrate(q, rng.normal(scale=scale, size=robot.nv))
+        q = np.clip(q, robot.lower, robot.upper)
+        q[3:7] /= np.linalg.norm(q[3:7])
+        yield q
+
+
+@pytest.mark.parametrize("name", ["talos", "romeo"])
+def test_broad_phase_skips_only_pairs_beyond_activation(name, request):
+    """Two standing humanoids, every SRDF pair, 40 configurations of a random walk: every
+    lower bound the broad phase uses is below the pair's distance by pinocchio on fresh data,
+    the rows are exactly the pairs closer than activation, their errors those distances
+    (1e-6 m: GJK/EPA on hulls from another warm start), and their Jacobians the one-pair
+    ``distance_jacobian`` of the same witnesses (1e-12)."""
+    robot, q0, srdf = request.getfixturevalue(name)
+    task = hqp.make_task("self_collision", min_distance=MIN_DISTANCE, activation=ACTIVATION,
+                         srdf=srdf)
+    task.bind(robot)
+    pairs = collision.self_collision_pairs(robot, srdf)
+    names = collision.pair_names(robot, pairs)
+    ws = collision._workspace(robot)
+    rows_of = np.array([ws.index[p] for p in pairs])
+    rng = np.random.default_rng(11)
+    rows = skipped = 0
+    for q in _walk(robot, q0, rng, 40):
+        robot.update(q)
+        ref = tight_distances(robot, q, pairs)
+        ws.refresh(robot)
+        bounds = ws.lower_bounds(rows_of)
+        assert np.all(bounds <= ref), (bounds - ref).max()
+        skipped += int(np.sum(bounds >= ACTIVATION))
+        term = task.compute(robot)
+        near = np.flatnonzero(ref < ACTIVATION)
+        assert task.active_pairs == [names[k] for k in near]
+        np.testing.assert_allclose(term.error, ref[near] - MIN_DISTANCE, rtol=0, atol=1e-6)
+        for row, k in enumerate(near):
+            w = task._set.witness(robot, k)
+            assert w.distance - MIN_DISTANCE == term.error[row]
+            one = collision.distance_jacobian(robot, *map(int, task._joints[k]), w)
+            np.testing.assert_allclose(term.jacobian[row], one, rtol=0, atol=1e-12)
+        rows += len(near)
+    assert rows > 40  # the walk brings pairs within activation
+    assert skipped > 0.7 * 40 * len(pairs)  # and most pairs never reach coal

@@ -166,6 +166,13 @@ correction found with its violated inequality rows pinned to their bounds is
 accepted as the projection's optimum (:func:`hqp.holding.hold`); above it, or
 with a multiplier of the wrong sign, the projection's QP is solved."""
 
+COLLISION_BOUND_SLACK = 1e-6
+"""Margin [m] taken off every distance lower bound of the collision broad phase
+(:meth:`hqp.collision.PairSet.near`): a pair is given to coal unless its
+bound, less this, is at least the activation distance. It covers the rounding
+of the bound's arithmetic and coal's GJK tolerance on the distance the bound
+starts from (1e-10 m); the cost of a larger margin is a few more coal calls."""
+
 # ---------------------------------------------------------- human-motion models
 GEODESIC_TOLERANCE = 1e-9
 """End-posture error [rad] at which the shooting method of the kinetic-energy
