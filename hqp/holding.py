@@ -233,7 +233,22 @@ def _projection(robot, problem: StepProblem, tasks, held: set[int], last_level: 
     return proj, errors
 
 
-def _solve(scheme, proj: StepProblem) -> np.ndarray:
+def _projected(scheme, problem: StepProblem, warms: dict) -> np.ndarray:
+    """``scheme.solve_projection(problem)``, warm from the last projection of its shape.
+
+    ``warms`` maps a projection's shape (its levels) to the warm start its
+    last solve in this step ended with: the pinned solve's working set is the
+    refinement's, and a second projection often has the first one's. The warm
+    start is kept only where it meets the KKT conditions, so the correction is
+    the cold one.
+    """
+    key = (problem.offsets, problem.names)
+    result = scheme.solve_projection(problem, warms.get(key))
+    warms[key] = result.warm
+    return result.dq
+
+
+def _solve(scheme, proj: StepProblem, warms: dict | None = None) -> np.ndarray:
     """The projection's correction: equality solves first, the QP only when they cannot tell.
 
     1. Without its inequality levels: one compiled call. When the correction
@@ -256,9 +271,12 @@ def _solve(scheme, proj: StepProblem) -> np.ndarray:
 
     Step 2 is what a support row on its margin needs (the feet's correction
     moves the CoM to first order): two compiled calls instead of the QP.
+
+    ``warms``: the step's warm starts by projection shape (:func:`_projected`).
     """
+    warms = {} if warms is None else warms
     if proj.row_lower is None:
-        return scheme.solve_projection(proj).dq
+        return _projected(scheme, proj, warms)
     inequality = np.zeros(proj.J.shape[0], dtype=bool)
     for i in range(proj.k):
         if not proj.level_equality(i):
@@ -269,9 +287,9 @@ def _solve(scheme, proj: StepProblem) -> np.ndarray:
     free = np.ones(watched.size, dtype=bool)  # watched rows not pinned
     for round_ in range(PIN_ROUNDS + 1):
         sub = _pinned(proj, pinned)
-        c = scheme.solve_projection(sub).dq if sub.J.shape[0] else np.zeros(proj.nv)
+        c = _projected(scheme, sub, warms) if sub.J.shape[0] else np.zeros(proj.nv)
         if pinned and np.all(np.isfinite(c)):
-            c = _refined(scheme, sub, c)
+            c = _refined(scheme, sub, c, warms)
         if not np.all(np.isfinite(c)):
             break
         r = proj.J[watched] @ c - proj.dx[watched]  # e + J c of the watched rows
@@ -287,10 +305,10 @@ def _solve(scheme, proj: StepProblem) -> np.ndarray:
         for j in np.flatnonzero(out):
             pinned[int(watched[j])] = float(lo[j] if below[j] else hi[j])
             free[j] = False
-    return scheme.solve_projection(proj).dq
+    return _projected(scheme, proj, warms)
 
 
-def _refined(scheme, sub: StepProblem, c: np.ndarray) -> np.ndarray:
+def _refined(scheme, sub: StepProblem, c: np.ndarray, warms: dict) -> np.ndarray:
     """``c`` and one refinement: the correction's own residual ``sub.dx − J c`` solved again.
 
     The compiled equality solve leaves ~1e-9 on a pinned row nearly dependent on
@@ -303,8 +321,8 @@ def _refined(scheme, sub: StepProblem, c: np.ndarray) -> np.ndarray:
         return c
     lower = None if sub.lower is None else sub.lower - c
     upper = None if sub.upper is None else sub.upper - c
-    step = scheme.solve_projection(sub._replace(dx=residual, errors=-residual, lower=lower,
-                                                upper=upper)).dq
+    step = _projected(scheme, sub._replace(dx=residual, errors=-residual, lower=lower,
+                                           upper=upper), warms)
     return c + step
 
 
@@ -411,6 +429,7 @@ def hold(scheme, q: np.ndarray, result: StepResult, held: list[int],
     corrections = 0
     stopped = ""
     fresh = at_candidate  # the robot is at qc already
+    warms: dict = {}  # the projections' warm starts in this step, by shape
     while True:
         if not fresh:
             robot._update_checked(qc)
@@ -427,7 +446,7 @@ def hold(scheme, q: np.ndarray, result: StepResult, held: list[int],
         if deadline is not None and time.perf_counter() > deadline:
             stopped = "budget"
             break
-        c = _solve(scheme, proj)
+        c = _solve(scheme, proj, warms)
         if not np.all(np.isfinite(c)):
             break
         step = np.asarray(pin.difference(model, q, pin.integrate(model, qc, c)))

@@ -334,11 +334,12 @@ def test_pinned_projection_is_the_projections_qp_optimum(monkeypatch):
     seen = []  # (projection, correction, whether the projection's QP ran)
     solve, project = hqp.holding._solve, scheme.solve_projection
 
-    def recording(s, proj):
+    def recording(s, proj, warms=None):
         calls = []
         monkeypatch.setattr(s, "solve_projection",
-                            lambda p: calls.append(p.row_lower is not None) or project(p))
-        c = solve(s, proj)
+                            lambda p, warm=None: calls.append(p.row_lower is not None)
+                            or project(p, warm))
+        c = solve(s, proj, warms)
         monkeypatch.delattr(s, "solve_projection")
         seen.append((proj, c, any(calls)))
         return c
@@ -414,3 +415,45 @@ def test_reused_evaluations_change_no_number(monkeypatch):
                                                                  strict=True)]
     assert max(gaps) <= 1e-9, gaps
     assert [s for _, s in runs[0][0]] == [s for _, s in runs[1][0]]
+
+
+def test_warm_projections_give_the_cold_corrections(monkeypatch):
+    """The holding's projections start from the working set of the step's last projection of
+    the same shape (the pinned solve's for its refinement): Talos from half-sitting toward a
+    reachable hand at ``max_joint_step`` 0.05 (every step projects, with support rows pinned),
+    the same closed loop with every projection cold gives the same steps to 1e-9 and statuses,
+    and the warm run's projections solve fewer active-set iterations."""
+    urdf, srdf, soles, hand, head = ROBOTS["talos"]
+    path, srdf = example_robot_urdf(urdf), example_robot_urdf(srdf)
+    if path is None:
+        pytest.skip("example-robot-data is not installed")
+    runs = []
+    for warm in (True, False):
+        robot = hqp.Robot.from_urdf(path, floating_base=True)
+        pin.loadReferenceConfigurations(robot.model, srdf, False)
+        q = np.array(robot.model.referenceConfigurations["half_sitting"])
+        scheme = whole_body(robot, srdf, soles, hand, head, q, TARGETS["reachable"],
+                            max_joint_step=0.05)
+        iterations = []
+        project = type(scheme).solve_projection
+
+        def counted(s, problem, start=None, warm=warm, seen=iterations, project=project):
+            result = project(s, problem, start if warm else None)
+            seen.append(sum(lv.iterations for lv in result.levels)
+                        + result.extras["regularization"].iterations)
+            return result
+        steps = []
+        with monkeypatch.context() as patch:
+            patch.setattr(type(scheme), "solve_projection", counted)
+            for _ in range(8):
+                result = scheme.step(q)
+                steps.append((result.dq.copy(), result.status))
+                q = robot.integrate(q, result.dq)
+        runs.append((steps, iterations))
+    (warm_steps, warm_its), (cold_steps, cold_its) = runs
+    assert len(warm_its) == len(cold_its) > 8
+    gaps = [float(np.abs(a - b).max()) for (a, _), (b, _) in zip(warm_steps, cold_steps,
+                                                                 strict=True)]
+    assert max(gaps) <= 1e-9, gaps
+    assert [s for _, s in warm_steps] == [s for _, s in cold_steps]
+    assert sum(warm_its) < sum(cold_its), (sum(warm_its), sum(cold_its))

@@ -710,9 +710,13 @@ class Scheme(abc.ABC):
             result.status = degraded(result.status, what)
         return result
 
-    def solve_projection(self, problem: StepProblem) -> StepResult:
-        """Solve one holding projection (:mod:`hqp.holding`): :meth:`solve`, cold."""
-        return self.solve(problem, None)
+    def solve_projection(self, problem: StepProblem, warm: object = None) -> StepResult:
+        """Solve one holding projection (:mod:`hqp.holding`): :meth:`solve` from ``warm``.
+
+        ``warm`` is the ``result.warm`` of a projection of the same shape in
+        the same step, or None (cold).
+        """
+        return self.solve(problem, warm)
 
     @abc.abstractmethod
     def solve(self, problem: StepProblem, warm: object = None) -> StepResult:

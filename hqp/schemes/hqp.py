@@ -348,16 +348,20 @@ class HqpScheme(Scheme):
             return None, None
         return _checked_bounds(self.step_bounds, self.robot)(q, self.dq_prev)
 
-    def solve_projection(self, problem: StepProblem) -> StepResult:
-        """A holding projection: :meth:`solve`, cold, with a smaller free-motion damping.
+    def solve_projection(self, problem: StepProblem, warm: object = None) -> StepResult:
+        """A holding projection: :meth:`solve` with a smaller free-motion damping.
 
         The damping is at most :data:`~hqp.executors.constants.TIE_BREAK`.
         The projection's corrections are small and its last level is the
         minimum-norm regularisation, so the damping the step's QPs need is not
         needed here; at the step's μ = 1e-3 a level with active bounds leaves
-        ~1e-3 of the error, which would cost a second projection.
+        ~1e-3 of the error, which would cost a second projection. ``warm``:
+        the ``result.warm`` of a projection of the same shape in the same
+        step (None: cold); the answer is the cold one (:meth:`solve`).
         """
-        return solve_hqp(problem, self.backends, min(self.null_damping, TIE_BREAK), None,
+        if self.executor != "native" or not isinstance(warm, NativeWarmStart):
+            warm = None  # the other executors' projections start cold
+        return solve_hqp(problem, self.backends, min(self.null_damping, TIE_BREAK), warm,
                          self.active_set, self.executor, on_failure=self.on_failure)
 
     def solve(self, problem: StepProblem, warm: object = None) -> StepResult:
