@@ -45,7 +45,6 @@ tightened to :data:`GJK_TOLERANCE` (pinocchio's default request stops at
 
 from __future__ import annotations
 
-import math
 import os
 import weakref
 from collections.abc import Iterable, Sequence
@@ -282,22 +281,26 @@ class _Workspace:
           at most ``r``; ``‖ΔR‖₂ = ‖ΔR‖_F / √2`` for the difference of two
           rotations).
         """
+        return self._bounds(rows, np.inf)
+
+    def _bounds(self, rows: np.ndarray, below: float) -> np.ndarray:
+        """:meth:`lower_bounds`; the second bound only where the first is under ``below``."""
         centres, rotations = self._placed()
         a, b = self.first[rows], self.second[rows]
-        gap = np.linalg.norm(centres[a] - centres[b], axis=1)
-        bound = gap - self.radii[a] - self.radii[b]
+        gap = centres[a] - centres[b]
+        bound = (np.sqrt(np.einsum("ij,ij->i", gap, gap)) - self.radii[a] - self.radii[b]
+                 - COLLISION_BOUND_SLACK)
         last = self.distance[rows]
-        seen = np.isfinite(last)
-        if seen.any():
-            at = rows[seen]
-            moved = np.zeros(at.size)
-            for end, g in ((0, a[seen]), (1, b[seen])):
-                shift = np.linalg.norm(centres[g] - self.seen_centres[at, end], axis=1)
-                turn = np.linalg.norm(rotations[g] - self.seen_rotations[at, end],
-                                      axis=(1, 2)) / math.sqrt(2.0)
-                moved += shift + self.radii[g] * turn
-            bound[seen] = np.maximum(bound[seen], last[seen] - moved)
-        return bound - COLLISION_BOUND_SLACK
+        pick = np.flatnonzero(np.isfinite(last) & (bound < below))
+        if pick.size:
+            at, moved = rows[pick], last[pick] - COLLISION_BOUND_SLACK
+            for end, g in ((0, a[pick]), (1, b[pick])):
+                shift = centres[g] - self.seen_centres[at, end]
+                turn = (rotations[g] - self.seen_rotations[at, end]).reshape(-1, 9)
+                moved -= (np.sqrt(np.einsum("ij,ij->i", shift, shift)) + self.radii[g]
+                          * np.sqrt(0.5 * np.einsum("ij,ij->i", turn, turn)))
+            bound[pick] = np.maximum(bound[pick], moved)
+        return bound
 
     def near(self, rows: np.ndarray, activation: float) -> np.ndarray:
         """Positions in ``rows`` of the pairs closer than ``activation`` [m], distances current.
@@ -305,7 +308,7 @@ class _Workspace:
         Pairs whose distance is provably ``activation`` or more
         (:meth:`lower_bounds`) are not given to coal.
         """
-        candidates = np.flatnonzero(self.lower_bounds(rows) < activation)
+        candidates = np.flatnonzero(self._bounds(rows, activation) < activation)
         self.compute(rows[candidates])
         d = self.distance[rows[candidates]]
         return candidates[d < activation]

@@ -689,7 +689,8 @@ class Scheme(abc.ABC):
                     a, b = problem.offsets[i], problem.offsets[i + 1]
                     dx[a:b] = np.where(equality[a:b], problem.dx[a:b] * scales[i], dx[a:b])
                 scaled = problem._replace(dx=dx)
-                result = self.solve(scaled, self.warm)
+                # the unscaled solve's working sets: the scaled problem's levels are the same
+                result = self.solve(scaled, result.warm)
                 if not self.takes_bounds and self.step_bounds is not None:
                     result = self._limit_analytic(q, scaled, result)
             kept = keep_candidate
