@@ -167,7 +167,8 @@ def test_held_step_is_folded_into_dq(humanoid):
 
 def test_a_hold_it_cannot_make_is_named(humanoid):
     """With no projection allowed (hold_iterations=0) or no time for one (time_budget), the
-    first step from the bent start leaves the feet off and the status names both feet."""
+    first step from the bent start leaves the feet off and the status names both feet; the
+    step returned is finite and inside its joint bounds."""
     name, robot, srdf, soles, hand, head, bent = humanoid
     for options, prefix in (({"hold_iterations": 0}, "degraded: not held: "),
                             ({"time_budget": 1e-9}, "degraded: budget")):
@@ -176,6 +177,9 @@ def test_a_hold_it_cannot_make_is_named(humanoid):
         result = scheme.step(q)
         assert result.status.startswith(prefix), result.status
         assert all(f in result.status for f in soles), result.status
+        lo, hi = result.problem.lower, result.problem.upper
+        assert np.all(np.isfinite(result.dq))
+        assert np.all(result.dq >= lo - 1e-12) and np.all(result.dq <= hi + 1e-12)
         drift = max(foot_drift(robot, robot.integrate(q, result.dq), soles,
                                [robot.frame_pose(q, f) for f in soles]))
         assert drift > HOLD_TOLERANCE
