@@ -13,8 +13,10 @@ collision geometry (:attr:`hqp.Robot.collision_model`, a pinocchio
   once per update, when a task asks, by ``pinocchio.computeDistances``
   (coal, in C++) over the pairs asked for; a stack without collision tasks
   never pays for it. :meth:`PairSet.near` is the broad phase: pairs whose
-  bounding spheres (:func:`bounding_spheres`) are ``activation`` or more
-  apart are not given to coal;
+  distance is provably ``activation`` or more are not given to coal, by
+  their bounding spheres (:func:`bounding_spheres`) or by their last
+  distance computed less how far their shapes have moved since (so the
+  small corrections of a step's holding recompute only the near pairs);
 * :func:`convex_hulls` replaces meshes by their convex hulls (what
   :meth:`hqp.Robot.from_urdf` does by default);
 * :class:`PairDistance` computes one pair's distance straight with coal (at

@@ -35,11 +35,15 @@ class SelfCollision(hqp.Task):
     pairs closer than ``activation`` once per :meth:`hqp.Robot.update` (the
     rows' :meth:`compute` reuses them). A broad phase keeps that cheap: a
     pair whose bounding spheres (one per geometry, fixed to its joint) are
-    ``activation`` or more apart cannot be closer, and coal is not asked for
-    its distance; the others are computed exactly
-    (:meth:`hqp.collision.PairSet.near`). On the standing Talos (883 SRDF
-    pairs, convex hulls) that leaves a few dozen pairs for coal. The task
-    keeps the robot it was bound to for that.
+    ``activation`` or more apart cannot be closer, nor can a pair whose last
+    computed distance, less how far its two shapes have moved since, is
+    that large; coal is not asked for their distances, the others are
+    computed exactly (:meth:`hqp.collision.PairSet.near`). On the standing
+    Talos (883 SRDF pairs, convex hulls) that leaves about 50 pairs for coal
+    after a step and about 20 after a holding correction. The witness
+    points are read in one pass and their Jacobians are one product with
+    the robot's world Jacobian (:func:`hqp.collision.witness_jacobians`).
+    The task keeps the robot it was bound to for that.
 
     Geometry: :meth:`hqp.Robot.from_urdf` replaces each collision mesh by
     its convex hull by default (``collision="convex"``; a hull contains its
