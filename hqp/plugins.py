@@ -75,6 +75,9 @@ T = TypeVar("T")
 _ENTRY_POINTS: dict[str, tuple[tuple, dict[str, metadata.EntryPoint]]] = {}
 """group -> (the sys.path state it was read at, its entry points by name)."""
 
+_REGISTRATIONS = [0]
+"""How many explicit registrations and removals this process has made (any kind)."""
+
 
 def _path_state() -> tuple:
     """``sys.path`` with each folder's modification time (ns; None when missing)."""
@@ -98,6 +101,17 @@ def _entry_points(group: str) -> dict[str, metadata.EntryPoint]:
         found.setdefault(ep.name, ep)
     _ENTRY_POINTS[group] = (state, found)
     return found
+
+
+def state() -> tuple:
+    """A value that changes whenever a look-up of any kind could answer differently.
+
+    The explicit registrations made so far and the ``sys.path`` state the entry
+    points are read at: while it is unchanged, every :func:`get` returns what it
+    returned before, so a caller may keep what it built from the plugins (one
+    ``os.stat`` per ``sys.path`` entry, against one per entry and look-up).
+    """
+    return _REGISTRATIONS[0], _path_state()
 
 
 def _resolve(ref: type | str | None) -> type | None:
@@ -171,6 +185,7 @@ class Registry(Generic[T]):
         except PluginError as exc:
             raise InvalidInputError(str(exc)) from None
         self._explicit[name] = obj
+        _REGISTRATIONS[0] += 1
         return obj
 
     def check_name(self, name: str, replace: bool = False) -> None:
@@ -185,7 +200,8 @@ class Registry(Generic[T]):
 
     def unregister(self, name: str) -> None:
         """Remove an explicit registration (entry points are untouched; no-op if absent)."""
-        self._explicit.pop(name, None)
+        if self._explicit.pop(name, None) is not None:
+            _REGISTRATIONS[0] += 1
 
     # ------------------------------------------------------------- look-up
     def entry_points(self) -> dict[str, metadata.EntryPoint]:

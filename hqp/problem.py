@@ -12,13 +12,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cache
 from typing import NamedTuple
 
 import numpy as np
 
 from hqp.diagnostics import diagnose
 from hqp.errors import BoundsError, InvalidInputError, NonFiniteError, ShapeError
-from hqp.filtering import NO_FILTER, Filter
+from hqp.filtering import NO_FILTER, Filter, metric_root_inverse
 
 
 @dataclass
@@ -248,10 +249,23 @@ class StepProblem(NamedTuple):
         Raises:
             InvalidInputError, ShapeError, NonFiniteError, BoundsError: Bad input.
         """
-        from hqp.filtering import metric_root_inverse
-
         levels = list(levels)
-        n = check_levels(levels)
+        return cls.from_checked_levels(levels, check_levels(levels), W, lower, upper, z,
+                                       joint_names)
+
+    @classmethod
+    def from_checked_levels(cls, levels: list[LevelProblem], n: int, W: np.ndarray | None,
+                            lower: np.ndarray | None, upper: np.ndarray | None,
+                            z: np.ndarray | None,
+                            joint_names: Sequence[str] | None) -> StepProblem:
+        """:meth:`from_levels` for levels :func:`check_levels` accepted (``nv = n``).
+
+        Each level was validated when it was built; this checks the bounds, z
+        and the names, and stacks the levels' arrays (one concatenation each).
+
+        Raises:
+            InvalidInputError, ShapeError, NonFiniteError, BoundsError: Bad input.
+        """
         lb, ub = check_bounds(lower, upper, n)
         if z is not None:
             z = np.asarray(z, dtype=float)
@@ -259,9 +273,13 @@ class StepProblem(NamedTuple):
                 raise ShapeError(f"z has shape {z.shape}, expected ({n},)")
             if not np.all(np.isfinite(z)):
                 raise NonFiniteError("z has non-finite entries")
+        if joint_names is None:
+            joint_names = _index_names(n)
+        elif len(joint_names) != n:
+            raise ShapeError(f"{len(joint_names)} joint names for {n} columns")
         offsets = [0]
         for lv in levels:
-            offsets.append(offsets[-1] + lv.dim)
+            offsets.append(offsets[-1] + lv.J.shape[0])
         J = np.ascontiguousarray(np.concatenate([lv.J for lv in levels]))
         dx = np.concatenate([lv.dx for lv in levels])
         row_lower = row_upper = None
@@ -271,15 +289,17 @@ class StepProblem(NamedTuple):
             row_upper = np.concatenate([np.zeros(lv.dim) if lv.upper is None else lv.upper
                                         for lv in levels])
         names = tuple(lv.name or f"level {i}" for i, lv in enumerate(levels, start=1))
-        if joint_names is None:
-            joint_names = [str(i) for i in range(n)]
-        elif len(joint_names) != n:
-            raise ShapeError(f"{len(joint_names)} joint names for {n} columns")
         return cls(J, dx, dx.copy(), tuple(offsets), names, tuple(lv.filter for lv in levels),
                    tuple(TaskRows(names[i], i, offsets[i], offsets[i + 1])
                          for i in range(len(levels))),
                    row_lower, row_upper, lb, ub, W, metric_root_inverse(W, n), z,
                    tuple(joint_names))
+
+
+@cache
+def _index_names(n: int) -> tuple[str, ...]:
+    """The default joint names of n columns: their indices."""
+    return tuple(str(i) for i in range(n))
 
 
 @dataclass
