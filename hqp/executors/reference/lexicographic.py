@@ -193,9 +193,8 @@ def active_set_qp(R: np.ndarray, b: np.ndarray, G: np.ndarray, lo: np.ndarray,
         max_iter = ITERATIONS_PER_ROW * (c + nv) + 100
     equality = lo == hi
     finite_lo, finite_hi = np.isfinite(lo), np.isfinite(hi)
-    x_scale = 1.0 + float(np.linalg.norm(x)) + bound_max
     r_norm = float(np.linalg.norm(R)) if R.size else 0.0
-    dual_scale = 1.0 + r_norm * (r_norm * x_scale + float(np.linalg.norm(b)))
+    b_norm = float(np.linalg.norm(b))
     work: list[int] = []
     side = np.zeros(c, dtype=np.int8)  # −1 held at lo, +1 held at hi
     in_work = np.zeros(c, dtype=bool)
@@ -207,6 +206,10 @@ def active_set_qp(R: np.ndarray, b: np.ndarray, G: np.ndarray, lo: np.ndarray,
             in_work[j] = True
             side[j] = 1
     for it in range(1, max_iter + 1):
+        # Scaled by the iterate, not the start: an ill-conditioned level's optimum can lie
+        # 1e5 from it, where the rounding of p and of the multipliers grows with |x|.
+        x_scale = 1.0 + float(np.linalg.norm(x)) + bound_max
+        dual_scale = 1.0 + r_norm * (r_norm * x_scale + b_norm)
         if work:
             Gw = G[work]
             _, s, Vt = np.linalg.svd(Gw, full_matrices=True)
@@ -220,7 +223,10 @@ def active_set_qp(R: np.ndarray, b: np.ndarray, G: np.ndarray, lo: np.ndarray,
         else:
             p = np.zeros(nv)
         p_norm = float(np.linalg.norm(p))
-        if p_norm <= STEP_TOLERANCE * x_scale:
+        # A step that changes the cost by no more than its rounding is zero too: along a
+        # tiny singular value of R Y the least-squares step is rounding noise divided by it.
+        if (p_norm <= STEP_TOLERANCE * x_scale
+                or float(np.linalg.norm(R @ p)) <= STEP_TOLERANCE * (r_norm * x_scale + b_norm)):
             if not work:
                 return x, "optimal", it
             grad = R.T @ (R @ x - b)
@@ -328,6 +334,7 @@ class _Cascade:
         self.c_lo = np.zeros(0)
         self.c_hi = np.zeros(0)
         self.started = False  # False until a level has produced a feasible point
+        self.row_scale = 0.0  # set by _rows
         finite = np.concatenate([np.abs(lb[np.isfinite(lb)]), np.abs(ub[np.isfinite(ub)])])
         self.box_scale = 1.0 + float(finite.max(initial=0.0))
 
@@ -336,7 +343,11 @@ class _Cascade:
 
     # ------------------------------------------------------------ constraints
     def _rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Box and carried rows on u: ``lo ≤ G u ≤ hi`` around the current point."""
+        """Box and carried rows on u: ``lo ≤ G u ≤ hi`` around the current point.
+
+        Also sets :attr:`row_scale`, the size of the terms ``lo`` and ``hi`` are
+        differences of (their rounding grows with it).
+        """
         SZ = self.Z if self.S is None else self.S @ self.Z
         dq0 = self.to_dq(self.y)
         box = self.boxed
@@ -344,11 +355,15 @@ class _Cascade:
         shift = self.C @ dq0
         lo = np.concatenate([self.lb[box] - dq0[box], self.c_lo - shift])
         hi = np.concatenate([self.ub[box] - dq0[box], self.c_hi - shift])
+        # |C| |δq0|: the rounding of C δq0 grows with its terms, not with its value.
+        self.row_scale = max(_largest(dq0[box]), _largest(np.abs(self.C) @ np.abs(dq0)),
+                             _largest(self.c_lo), _largest(self.c_hi))
         return G, lo, hi
 
-    def _meets(self, v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
-        """Whether ``lo ≤ v ≤ hi`` up to rounding."""
-        tol = FEASIBILITY_TOLERANCE * (self.box_scale + float(np.abs(v).max(initial=0.0)))
+    def _meets(self, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, scale: float = 0.0) -> bool:
+        """Whether ``lo ≤ v ≤ hi`` up to rounding (``scale``: the size of the bounds' terms)."""
+        tol = FEASIBILITY_TOLERANCE * (self.box_scale + float(np.abs(v).max(initial=0.0))
+                                       + scale)
         return bool(np.all(v >= lo - tol) and np.all(v <= hi + tol))
 
     def _start(self, G: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -359,9 +374,9 @@ class _Cascade:
         and Z is the identity, so ``y = S⁻¹ clip(0, lb, ub)`` is feasible.
         """
         r = self.Z.shape[1]
-        if self._meets(np.zeros(G.shape[0]), lo, hi):
+        if self._meets(np.zeros(G.shape[0]), lo, hi, self.row_scale):
             return np.zeros(r)
-        rounding = CLIP_TOLERANCE * self.box_scale
+        rounding = CLIP_TOLERANCE * (self.box_scale + self.row_scale)
         if self.started and np.all(lo <= rounding) and np.all(hi >= -rounding):
             # The rounding of an accepted point (S Z u against S y: up to 7e-12
             # with an inertia metric); the QP's start absorbs it.
@@ -415,7 +430,10 @@ class _Cascade:
         w = np.zeros(m_I)
         status, iters = ("unconstrained", 0) if r else ("no freedom", 0)
         G, lo, hi = self._rows()
-        if r and not (self._meets(G @ u, lo, hi) and self._meets(M_I @ u, lo_I, hi_I)):
+        level_scale = max(_largest(dx[ineq]), _largest(np.abs(Jt[ineq]) @ np.abs(self.y)),
+                          _largest(lo_I), _largest(hi_I))
+        if r and not (self._meets(G @ u, lo, hi, self.row_scale)
+                      and self._meets(M_I @ u, lo_I, hi_I, level_scale)):
             # The level's QP in x = (u, w).
             d = np.sqrt(np.where(frozen, d2, 0.0))
             target = np.zeros(p)
@@ -461,7 +479,7 @@ class _Cascade:
         u = -self.Z.T @ self.y
         status, iters = ("unconstrained", 0) if r else ("no freedom", 0)
         G, lo, hi = self._rows()
-        if r and not self._meets(G @ u, lo, hi):
+        if r and not self._meets(G @ u, lo, hi, self.row_scale):
             u, status, iters = active_set_qp(np.eye(r), -self.Z.T @ self.y, G, lo, hi,
                                              self._start(G, lo, hi))
         self.y = self.y + self.Z @ u
@@ -543,6 +561,12 @@ def _damping(lv: LexLevel, s: np.ndarray) -> np.ndarray:
         raise InvalidInputError(f"damping returned {a2!r} for sigma {s!r}; it must return "
                                 "finite values >= 0 of the same shape")
     return a2
+
+
+def _largest(v: np.ndarray) -> float:
+    """The largest finite ``|v_i|`` (0 for none)."""
+    finite = np.abs(v[np.isfinite(v)])
+    return float(finite.max(initial=0.0))
 
 
 def _sides(dq: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:

@@ -1,0 +1,212 @@
+"""General hierarchies as matrices: ``hqp.solve_levels`` on seeded random families.
+
+The families follow the generator of hlq's benchmark (``tests/support/problems.hpp`` of
+gianluca-garofalo/hlq, cited in ``/work/shared/reference/peers.md``), so that its published
+times stand beside ours: each level holds rows ``lower ≤ a x ≤ upper`` with ``a`` uniform in
+[−10, 10]ⁿ, 30 % of them equalities (``lower = upper`` uniform in [−20, 20]), the others a
+sorted pair of uniform bounds in [−20, 20], every row scaled to unit norm; a final level
+``x = 0`` (n rows) makes the solution unique. Two changes: every level holds at least one
+inequality row (the issue's "inequality rows at every level"), and the ``ill-conditioned``
+variant shrinks the smallest singular value of one level (not the final one) by a factor
+10^−U(1, 6), as hlq's ``make_ill_conditioned``. In hqp's form a row is ``J δq − δX`` with
+``δX`` the middle of its band, so an equality row has ``lower = upper = 0``.
+
+Each problem is solved by ``hqp.solve_levels(..., scheme="hqp", null_damping=0)`` on the
+native executor and on the reference executor; the gap of a level is
+``(r_native − r_reference) / (1 + ‖δX‖)``, ``r`` the level's residual.
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import hqp
+
+from ..common.tables import frame, table, write_csv
+
+
+@dataclass(frozen=True)
+class Family:
+    """A family of random hierarchies.
+
+    Attributes:
+        name: Its label in the report.
+        cols: Smallest and largest number of variables n.
+        levels: Smallest and largest number of levels (the final x = 0 level not counted).
+        rows: Smallest and largest number of rows per level.
+        ill_conditioned: Shrink one level's smallest singular value (see the module).
+        published: The published exact C++ times of the same family, or "" (peers.md).
+    """
+
+    name: str
+    cols: tuple[int, int]
+    levels: tuple[int, int]
+    rows: tuple[int, int]
+    ill_conditioned: bool = False
+    published: str = ""
+
+
+HLQ = "hlq README (gianluca-garofalo/hlq), 1 core at 2.1 GHz, cold, setup included"
+
+FAMILIES = (
+    Family("small", (2, 8), (1, 6), (1, 5),
+           published=f"hlq 11 µs, DAQP 4.4 µs, LexLS 21 µs ({HLQ})"),
+    Family("small, ill-conditioned", (2, 8), (1, 6), (1, 5), ill_conditioned=True),
+    Family("medium", (9, 19), (2, 6), (1, 8)),
+    Family("large", (20, 40), (3, 8), (2, 10),
+           published=f"hlq 163 µs, DAQP 53 µs, LexLS 597 µs ({HLQ})"),
+    Family("large, ill-conditioned", (20, 40), (3, 8), (2, 10), ill_conditioned=True),
+)
+"""The families of the report (hlq's "random" and "large", and one between)."""
+
+
+def random_hierarchy(rng: np.random.Generator, family: Family) -> list[hqp.LevelProblem]:
+    """One random hierarchy of ``family`` (the final x = 0 level included).
+
+    Args:
+        rng: The random generator (seeded by the caller).
+        family: Sizes and variant.
+
+    Returns:
+        The levels, highest priority first.
+    """
+    n = int(rng.integers(family.cols[0], family.cols[1] + 1))
+    k = int(rng.integers(family.levels[0], family.levels[1] + 1))
+    levels = []
+    for _ in range(k):
+        m = int(rng.integers(family.rows[0], family.rows[1] + 1))
+        a = rng.uniform(-10.0, 10.0, (m, n))
+        equality = rng.random(m) < 0.3
+        equality[-1] = equality[-1] and not equality.all()  # one inequality row at least
+        b = np.sort(rng.uniform(-20.0, 20.0, (m, 2)), axis=1)
+        b[equality, 1] = b[equality, 0]
+        norm = np.linalg.norm(a, axis=1)
+        a, b = a / norm[:, None], b / norm[:, None]
+        mid = b.mean(axis=1)
+        lower, upper = b[:, 0] - mid, b[:, 1] - mid
+        lower[equality] = upper[equality] = 0.0
+        levels.append([a, mid, lower, upper])
+    if family.ill_conditioned:
+        i = int(rng.integers(0, k))
+        J = levels[i][0]
+        if J.shape[0] >= 2:
+            U, s, Vt = np.linalg.svd(J, full_matrices=False)
+            s[-1] *= 10.0 ** -rng.uniform(1.0, 6.0)
+            levels[i][0] = (U * s) @ Vt
+    out = [hqp.LevelProblem(J, dx, lower=lo, upper=hi) for J, dx, lo, hi in levels]
+    out.append(hqp.LevelProblem(np.eye(n), np.zeros(n), name="x = 0"))
+    return out
+
+
+def level_gaps(levels: Sequence[hqp.LevelProblem], result: hqp.StepResult,
+               reference: hqp.StepResult) -> np.ndarray:
+    """Per level, ``(r − r_reference) / (1 + ‖δX‖)`` (k,)."""
+    return np.array([(a.residual - b.residual) / (1.0 + np.linalg.norm(lv.dx))
+                     for lv, a, b in zip(levels, result.levels, reference.levels, strict=True)])
+
+
+@dataclass
+class FamilyRun:
+    """The measured calls of one family.
+
+    Attributes:
+        family: The family.
+        problems: Problems solved.
+        times_ns: Wall time of every timed call [ns].
+        cpu_ns: This thread's CPU time of the same calls [ns].
+        worst_gap: Largest ``|gap|`` of any level against the reference.
+        below: Largest amount by which a level beat the reference (a reference defect).
+        statuses: How many levels ended with each status (native executor).
+    """
+
+    family: Family
+    problems: int = 0
+    times_ns: list[int] = field(default_factory=list)
+    cpu_ns: list[int] = field(default_factory=list)
+    worst_gap: float = 0.0
+    below: float = 0.0
+    statuses: dict[str, int] = field(default_factory=dict)
+
+    def stat(self, name: str, clock: str = "wall") -> float:
+        """``median`` or ``p95`` of the call time [µs]."""
+        data = np.asarray(self.times_ns if clock == "wall" else self.cpu_ns, dtype=float) / 1e3
+        if not data.size:
+            return float("nan")
+        return float(np.median(data) if name == "median" else np.percentile(data, 95))
+
+
+def run_family(family: Family, count: int, repeats: int, seed: int) -> FamilyRun:
+    """Solve ``count`` seeded problems of ``family``; time each ``repeats`` times.
+
+    The exactness is checked once per problem against the reference executor (untimed).
+    """
+    rng = np.random.default_rng(seed)
+    run = FamilyRun(family)
+    problems = [random_hierarchy(rng, family) for _ in range(count)]
+    for levels in problems:
+        result = hqp.solve_levels(levels, scheme="hqp", null_damping=0.0)
+        reference = hqp.solve_levels(levels, scheme="hqp", null_damping=0.0,
+                                     executor="reference")
+        gaps = level_gaps(levels, result, reference)
+        run.worst_gap = max(run.worst_gap, float(np.abs(gaps).max()))
+        run.below = max(run.below, float(-gaps.min()))
+        for lv in result.levels:
+            run.statuses[lv.status] = run.statuses.get(lv.status, 0) + 1
+        run.problems += 1
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        for _ in range(repeats):
+            for levels in problems:
+                t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
+                hqp.solve_levels(levels, scheme="hqp", null_damping=0.0)
+                c1, t1 = time.thread_time_ns(), time.perf_counter_ns()
+                run.times_ns.append(t1 - t0)
+                run.cpu_ns.append(c1 - c0)
+    finally:
+        if was_enabled:
+            gc.enable()
+    return run
+
+
+HEADER = ["family", "n", "levels (+ x = 0)", "rows per level", "problems", "median µs",
+          "p95 µs", "CPU median µs", "CPU p95 µs", "max gap to the reference", "published"]
+
+
+def _rows(runs: Sequence[FamilyRun]) -> list[list[str]]:
+    rows = []
+    for r in runs:
+        f = r.family
+        rows.append([f.name, f"{f.cols[0]}–{f.cols[1]}", f"{f.levels[0]}–{f.levels[1]}",
+                     f"{f.rows[0]}–{f.rows[1]}", str(r.problems)]
+                    + [f"{r.stat(s, c):.1f}" for c in ("wall", "cpu") for s in ("median", "p95")]
+                    + [f"{r.worst_gap:.1e}", f.published or "—"])
+    return rows
+
+
+def report_lines(runs: Sequence[FamilyRun], command: str) -> list[str]:
+    """The section's markdown lines (empty when it did not run)."""
+    if not runs:
+        return []
+    lines = ["## General hierarchies as matrices (`hqp.solve_levels`)", "",
+             f"Generated by `{command}`. Seeded random hierarchies after hlq's generator "
+             "(rows `lower ≤ a x ≤ upper`, unit norm, 30 % equalities, at least one inequality "
+             "row per level, a final `x = 0` level; `hqp_benchmarks.speed.hierarchies`), no "
+             "joint bounds, solved by `hqp.solve_levels(levels, scheme=\"hqp\", "
+             "null_damping=0)` on the native executor: the whole call, validation and reports "
+             "included, each problem timed once per repeat, the collector off. *max gap*: the "
+             "largest `|r − r_ref| / (1 + ‖δX‖)` of any level against the reference executor "
+             "(`executor=\"reference\"`, the exact numpy solver). The published times were "
+             "measured on another machine, cold, setup included (peers.md).", ""]
+    lines += table(HEADER, _rows(runs)) + [""]
+    return lines
+
+
+def write_csv_file(path, runs: Sequence[FamilyRun]) -> None:
+    """The section's numbers as CSV."""
+    write_csv(frame(HEADER, _rows(runs)), path)
