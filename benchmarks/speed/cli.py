@@ -9,17 +9,22 @@ from pathlib import Path
 from ..common.cli import PROG, Study, study_main
 from ..common.machine import load_average, machine_info
 from .console import print_console
+from .hierarchies import FAMILIES, run_family
+from .hierarchies import report_lines as hierarchy_lines
+from .hierarchies import write_csv_file as write_hierarchy_csv
 from .humanoid import run_humanoid
 from .problems import SWING_AT_LIMITS, chain_problem, manikin_problem, talos_problem
 from .profile import Profile, profile_scheme
-from .report import write_report
+from .report import command_line, write_report
 from .solvers import hqp_factory, main_factories, ordered_backends, scaling_factories, stack_factory
 from .timing import Case, run_cases, short
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"
 """Default output folder."""
 
-SECTIONS = ("table", "levels", "dof", "humanoid", "profile")
+SECTIONS = ("table", "levels", "dof", "humanoid", "profile", "hierarchies")
+"""``hierarchies``: general hierarchies as matrices (:mod:`.hierarchies`); run alone
+(``--only hierarchies``) it writes its own files and leaves ``speed.md`` as it is."""
 
 
 DESCRIPTION = ("Per-step speed of hqp's schemes, placo and pink on one moving-reach "
@@ -43,6 +48,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--only", action="append", choices=SECTIONS, default=None,
                         help="run only this section (repeatable; default: all)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the block order")
+    parser.add_argument("--hierarchies", type=int, default=None,
+                        help="random problems per hierarchy family (default 40; 10 with "
+                             "--quick)")
 
 
 def _resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> argparse.Namespace:
@@ -53,8 +61,10 @@ def _resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> argpa
         args.warmup = 20 if args.quick else 200
     if args.rounds is None:
         args.rounds = 4 if args.quick else 10
-    if args.steps < 1 or args.warmup < 0 or args.rounds < 1:
-        parser.error("--steps and --rounds must be >= 1, --warmup >= 0")
+    if args.hierarchies is None:
+        args.hierarchies = 10 if args.quick else 40
+    if args.steps < 1 or args.warmup < 0 or args.rounds < 1 or args.hierarchies < 1:
+        parser.error("--steps, --rounds and --hierarchies must be >= 1, --warmup >= 0")
     args.sections = tuple(dict.fromkeys(args.only or SECTIONS))
     return args
 
@@ -126,16 +136,44 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser, argv: list[st
                 profiles.append(profile_scheme(label, make, args.steps, args.warmup))
             except Exception as exc:  # noqa: BLE001
                 log(f"  profile of {label} failed: {type(exc).__name__}: {short(exc)}")
+    hierarchy_runs = []
+    if "hierarchies" in args.sections:
+        log("hierarchies: solve_levels on random general hierarchies")
+        for i, family in enumerate(FAMILIES):
+            hierarchy_runs.append(run_family(family, args.hierarchies, args.rounds,
+                                             args.seed + 10 + i))
+            r = hierarchy_runs[-1]
+            log(f"  {family.name}: median {r.stat('median'):.1f} µs, max gap "
+                f"{r.worst_gap:.1e}, {r.fallbacks} to the back-ends, {len(r.errors)} errors")
     info["load average at the end"] = ", ".join(f"{x:.2f}" for x in load_average())
+    if args.sections == ("hierarchies",):
+        return _write_hierarchies(args, info, hierarchy_runs, log)
 
     md_path, csv_path = write_report(args.out, info, args, main_cases, level_cases, dof_cases,
-                                     profiles, humanoid_cases)
+                                     profiles, humanoid_cases,
+                                     hierarchy_lines(hierarchy_runs, command_line(args.argv)))
+    if hierarchy_runs:
+        write_hierarchy_csv(args.out / "speed_hierarchies.csv", hierarchy_runs)
     print_console(info, main_cases, level_cases, dof_cases, profiles, humanoid_cases)
     log(f"\nwrote {md_path}, {csv_path}, {csv_path.with_name('speed_profile.csv')}"
         + (f" and {csv_path.with_name('speed_humanoid.csv')}" if humanoid_cases else ""))
     cases = [*main_cases, *level_cases, *dof_cases]
     ran = any(c.timings[s].ok for c in cases for s in ("stack", "hqp") if s in c.timings)
     return 0 if ran or not cases else 1
+
+
+def _write_hierarchies(args: argparse.Namespace, info: dict[str, str], runs, log) -> int:
+    """``--only hierarchies``: ``speed_hierarchies.md`` and ``.csv``, speed.md untouched."""
+    args.out.mkdir(parents=True, exist_ok=True)
+    md = ["# General hierarchies as matrices (issue 19)", "", "## Machine", ""]
+    md += [f"- {k}: {v}" for k, v in info.items()]
+    md += [""] + hierarchy_lines(runs, command_line(args.argv))
+    md_path = args.out / "speed_hierarchies.md"
+    md_path.write_text("\n".join(md), encoding="utf-8")
+    write_hierarchy_csv(args.out / "speed_hierarchies.csv", runs)
+    log("\n".join(hierarchy_lines(runs, command_line(args.argv))))
+    log(f"wrote {md_path} and {md_path.with_suffix('.csv')}")
+    return 0
 
 
 SPEED = Study("speed", "per-step timing against placo and pink", DESCRIPTION, add_arguments, run)

@@ -13,7 +13,9 @@ variant shrinks the smallest singular value of one level (not the final one) by 
 
 Each problem is solved by ``hqp.solve_levels(..., scheme="hqp", null_damping=0)`` on the
 native executor and on the reference executor; the gap of a level is
-``(r_native − r_reference) / (1 + ‖δX‖)``, ``r`` the level's residual.
+``(r_native − r_reference) / (1 + ‖δX‖ + ‖ |J| |δq| ‖)``, ``r`` the level's residual (the
+scale is the size of the terms the residual is made of: an ill-conditioned level's optimum
+can lie 1e6 from 0, where ``J δq`` alone rounds by 1e-10).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import hqp
+from hqp.errors import HqpError
 
 from ..common.tables import frame, table, write_csv
 
@@ -105,8 +108,10 @@ def random_hierarchy(rng: np.random.Generator, family: Family) -> list[hqp.Level
 
 def level_gaps(levels: Sequence[hqp.LevelProblem], result: hqp.StepResult,
                reference: hqp.StepResult) -> np.ndarray:
-    """Per level, ``(r − r_reference) / (1 + ‖δX‖)`` (k,)."""
-    return np.array([(a.residual - b.residual) / (1.0 + np.linalg.norm(lv.dx))
+    """Per level, ``(r − r_reference) / (1 + ‖δX‖ + ‖ |J| |δq| ‖)`` (k,)."""
+    return np.array([(a.residual - b.residual)
+                     / (1.0 + np.linalg.norm(lv.dx) + np.linalg.norm(np.abs(lv.J)
+                                                                     @ np.abs(reference.dq)))
                      for lv, a, b in zip(levels, result.levels, reference.levels, strict=True)])
 
 
@@ -121,7 +126,9 @@ class FamilyRun:
         cpu_ns: This thread's CPU time of the same calls [ns].
         worst_gap: Largest ``|gap|`` of any level against the reference.
         below: Largest amount by which a level beat the reference (a reference defect).
-        statuses: How many levels ended with each status (native executor).
+        fallbacks: Problems the native core handed to the QP back-ends (its active set hit
+            its iteration cap on a level).
+        errors: Problems on which an executor raised, as ``"executor: message"``.
     """
 
     family: Family
@@ -130,7 +137,8 @@ class FamilyRun:
     cpu_ns: list[int] = field(default_factory=list)
     worst_gap: float = 0.0
     below: float = 0.0
-    statuses: dict[str, int] = field(default_factory=dict)
+    fallbacks: int = 0
+    errors: list[str] = field(default_factory=list)
 
     def stat(self, name: str, clock: str = "wall") -> float:
         """``median`` or ``p95`` of the call time [µs]."""
@@ -148,21 +156,30 @@ def run_family(family: Family, count: int, repeats: int, seed: int) -> FamilyRun
     rng = np.random.default_rng(seed)
     run = FamilyRun(family)
     problems = [random_hierarchy(rng, family) for _ in range(count)]
+    timed = []
     for levels in problems:
-        result = hqp.solve_levels(levels, scheme="hqp", null_damping=0.0)
-        reference = hqp.solve_levels(levels, scheme="hqp", null_damping=0.0,
-                                     executor="reference")
+        run.problems += 1
+        try:
+            result = hqp.solve_levels(levels, scheme="hqp", null_damping=0.0)
+        except HqpError as exc:
+            run.errors.append(f"native: {exc}")
+            continue
+        timed.append(levels)
+        run.fallbacks += "QP back-ends" in result.executor
+        try:
+            reference = hqp.solve_levels(levels, scheme="hqp", null_damping=0.0,
+                                         executor="reference")
+        except HqpError as exc:
+            run.errors.append(f"reference: {exc}")
+            continue
         gaps = level_gaps(levels, result, reference)
         run.worst_gap = max(run.worst_gap, float(np.abs(gaps).max()))
         run.below = max(run.below, float(-gaps.min()))
-        for lv in result.levels:
-            run.statuses[lv.status] = run.statuses.get(lv.status, 0) + 1
-        run.problems += 1
     was_enabled = gc.isenabled()
     gc.disable()
     try:
         for _ in range(repeats):
-            for levels in problems:
+            for levels in timed:
                 t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
                 hqp.solve_levels(levels, scheme="hqp", null_damping=0.0)
                 c1, t1 = time.thread_time_ns(), time.perf_counter_ns()
@@ -175,7 +192,8 @@ def run_family(family: Family, count: int, repeats: int, seed: int) -> FamilyRun
 
 
 HEADER = ["family", "n", "levels (+ x = 0)", "rows per level", "problems", "median µs",
-          "p95 µs", "CPU median µs", "CPU p95 µs", "max gap to the reference", "published"]
+          "p95 µs", "CPU median µs", "CPU p95 µs", "max gap to the reference",
+          "native → back-ends", "errors", "published"]
 
 
 def _rows(runs: Sequence[FamilyRun]) -> list[list[str]]:
@@ -185,7 +203,8 @@ def _rows(runs: Sequence[FamilyRun]) -> list[list[str]]:
         rows.append([f.name, f"{f.cols[0]}–{f.cols[1]}", f"{f.levels[0]}–{f.levels[1]}",
                      f"{f.rows[0]}–{f.rows[1]}", str(r.problems)]
                     + [f"{r.stat(s, c):.1f}" for c in ("wall", "cpu") for s in ("median", "p95")]
-                    + [f"{r.worst_gap:.1e}", f.published or "—"])
+                    + [f"{r.worst_gap:.1e}", str(r.fallbacks), str(len(r.errors)),
+                       f.published or "—"])
     return rows
 
 
@@ -200,10 +219,18 @@ def report_lines(runs: Sequence[FamilyRun], command: str) -> list[str]:
              "joint bounds, solved by `hqp.solve_levels(levels, scheme=\"hqp\", "
              "null_damping=0)` on the native executor: the whole call, validation and reports "
              "included, each problem timed once per repeat, the collector off. *max gap*: the "
-             "largest `|r − r_ref| / (1 + ‖δX‖)` of any level against the reference executor "
-             "(`executor=\"reference\"`, the exact numpy solver). The published times were "
-             "measured on another machine, cold, setup included (peers.md).", ""]
+             "largest `|r − r_ref|` of any level against the reference executor "
+             "(`executor=\"reference\"`, the exact numpy solver), relative to "
+             "`1 + ‖δX‖ + ‖ |J| |δq| ‖` (the size of the terms the residual is made of: an "
+             "ill-conditioned level's optimum can lie 1e6 from 0). *native → back-ends*: "
+             "problems on which the native core's active set hit its iteration cap and handed "
+             "the step to the QP back-end chain (not exact); *errors*: problems an executor "
+             "raised on (left out of the times). The published times were measured on "
+             "another machine, cold, setup included (peers.md).", ""]
     lines += table(HEADER, _rows(runs)) + [""]
+    errors = [f"- {r.family.name}: {e}" for r in runs for e in r.errors[:3]]
+    if errors:
+        lines += ["Errors (the first three per family):", ""] + errors + [""]
     return lines
 
 

@@ -108,11 +108,13 @@ FIXES = (
 def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
                  main_cases: Sequence[Case], level_cases: Sequence[Case],
                  dof_cases: Sequence[Case], profiles: Sequence[Profile],
-                 humanoid_cases: Sequence[Case] = ()) -> tuple[Path, Path]:
+                 humanoid_cases: Sequence[Case] = (),
+                 hierarchy_lines: Sequence[str] = ()) -> tuple[Path, Path]:
     """Write ``speed.md``, ``speed.csv`` and ``speed_profile.csv`` into ``out``.
 
     With ``humanoid_cases``, their section in ``speed.md`` and ``speed_humanoid.csv``
-    (a file of its own: its columns are the humanoid's checks).
+    (a file of its own: its columns are the humanoid's checks). ``hierarchy_lines``: the
+    section of general hierarchies (:mod:`.hierarchies`), written after the humanoid's.
 
     Returns:
         The paths of ``speed.md`` and ``speed.csv``.
@@ -197,6 +199,7 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
                ""]
         md += table(["robot"] + SCALING_HEADER, scaling_rows(dof_cases)) + [""]
     md += humanoid_lines(humanoid_cases)
+    md += list(hierarchy_lines)
     not_run = failures([*main_cases, *level_cases, *dof_cases, *humanoid_cases])
     if not_run:
         md += ["Rows that did not run:", ""] + not_run + [""]
