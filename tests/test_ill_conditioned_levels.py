@@ -65,8 +65,8 @@ def _band_optimum(level: hqp.LevelProblem) -> float:
 def test_reference_first_level_is_exact_when_ill_conditioned():
     """The reference executor: every level solved (no iteration limit, no 'a bug' error), the
     first level at the band optimum to 1e-9 (before the exact solver's rounding tests
-    followed the iterate, 7 of 300 such problems raised NoSolutionFound and a fifth of the
-    levels stopped at the iteration limit)."""
+    followed the iterate, 3 of 300 such hierarchies raised NoSolutionFound and 36 of their
+    1,325 levels stopped at the iteration limit; this seed stops at one on trial 5)."""
     rng = np.random.default_rng(19)
     worst = 0.0
     for trial in range(COUNT):
