@@ -32,6 +32,8 @@ DEFERRED = {
     ("hqp.executors.native.run", "hqp.executors.compiled.hqp"): "the native core's fallback",
     ("hqp.executors.native.run", "hqp.executors.reference.hqp"): "the native core's fallback",
     ("hqp_benchmarks.human", "hqp_benchmarks.human.cli"): "the command line loads on main()",
+    ("hqp.executors.native.step", "hqp.executors.native.kinematics"):
+        "the built-in task rows (hqp_tasks) load at the first fused step",
 }
 """Function-level imports that close a cycle on purpose (edge → why); every other cycle,
 through a function-level import or not, fails the function-level test below."""

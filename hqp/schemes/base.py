@@ -422,6 +422,11 @@ class Scheme(abc.ABC):
             HqpError: A task or the solver failed (see the subclass).
         """
         q = self._checked(q)
+        fused = self._fused_step()
+        if fused is not None:
+            result = fused.step(self, q)
+            if result is not None:
+                return result
         timer = self.timer
         deadline = (None if self.time_budget is None
                     else time.perf_counter() + float(self.time_budget))
@@ -474,6 +479,14 @@ class Scheme(abc.ABC):
         self.warm = result.warm
         self._dq_prev = dq  # finite and (nv,): the setter's checks are for user input
         return result
+
+    def _fused_step(self):
+        """The scheme's fused native step when this step may take it, else None.
+
+        None here: the pipeline below runs (the hqp scheme's override,
+        :mod:`hqp.executors.native.step`).
+        """
+        return None
 
     def _trust_region_scales(self, problem: StepProblem, mask: np.ndarray,
                              limit: float | np.ndarray) -> list[float]:

@@ -60,6 +60,7 @@ from hqp.executors.constants import ACTIVE_SET_ITERATIONS, NULL_DAMPING, TIE_BRE
 from hqp.executors.native import NativeWarmStart
 from hqp.executors.native import solve_hqp as _native
 from hqp.executors.native.run import solve_on_backends as _native_backends
+from hqp.executors.native.step import FusedStep
 from hqp.executors.reference.hqp import solve_hqp as _reference
 from hqp.filtering import Filter
 from hqp.holding import HOLD_ITERATIONS
@@ -67,7 +68,14 @@ from hqp.limits import DEFAULT_LIMIT_GAIN, DEFAULT_MAX_JOINT_STEP
 from hqp.plugins import available, make_backend
 from hqp.problem import StepProblem, StepResult
 from hqp.qp import QpBackend
-from hqp.schemes.base import LINEARITY_RATIO, LINEARITY_TRIES, Scheme, _checked_bounds
+from hqp.schemes.base import (
+    LINEARITY_FLOOR,
+    LINEARITY_RATIO,
+    LINEARITY_SHARE,
+    LINEARITY_TRIES,
+    Scheme,
+    _checked_bounds,
+)
 
 if TYPE_CHECKING:
     from hqp.executors.compiled.hqp import HqpWarmStart
@@ -336,6 +344,29 @@ class HqpScheme(Scheme):
             raise InvalidInputError(f"time_budget must be > 0 [s] (or None for none), got "
                                     f"{time_budget!r}")
         self.time_budget = None if time_budget is None else float(time_budget)
+        self._fused: FusedStep | None = None  # built at the first step (_fused_step)
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_fused"] = None  # C++ state: rebuilt at the copy's first step
+        return state
+
+    def _fused_step(self) -> FusedStep | None:
+        """The fused native step (:mod:`hqp.executors.native.step`) when this step may take it.
+
+        Built again when the layout, the step limits, the executor,
+        ``joint_limits``, ``active_set`` or the metric changed; None with a
+        :attr:`~hqp.Scheme.timer` or a :attr:`time_budget` (the pipeline
+        times its phases and checks the clock), or when the stack has a task
+        or filter the core does not evaluate (``self._fused.reason`` says
+        which).
+        """
+        if self.timer is not None or self.time_budget is not None or self.robot is None:
+            return None
+        fused = self._fused
+        if fused is None or not fused.current(self):
+            fused = self._fused = FusedStep.of(self, LINEARITY_FLOOR, LINEARITY_SHARE)
+        return None if fused.reason else fused
 
     def bounds(self, q):
         """The joint step bounds at ``q`` (level 0), or ``(None, None)``.

@@ -205,6 +205,10 @@ class NativeRows:
         robot: The robot.
         tasks: The tasks, in row order; each is bound to ``robot``
             (:meth:`hqp.Task.bind`).
+        model: The robot's :class:`NativeModel`, when built already.
+        handle: What builds the C++ object from ``(model, specs)`` (default
+            the rows alone; :class:`hqp.executors.native.step.FusedStep`
+            passes the fused step's).
 
     Raises:
         UnsupportedTaskError: Some tasks are not built-in tasks the core
@@ -218,7 +222,7 @@ class NativeRows:
     """
 
     def __init__(self, robot: Robot, tasks: Sequence[Task], *,
-                 model: NativeModel | None = None):
+                 model: NativeModel | None = None, handle=None):
         tasks = tuple(tasks)
         refused = [f"{i}: {task!r}" for i, task in enumerate(tasks)
                    if type(task) not in NATIVE_TASKS
@@ -233,7 +237,9 @@ class NativeRows:
         for task in tasks:
             task.bind(robot)
             specs.append(self._spec(robot, task))
-        self._rows = _kinematics.Rows(model._model, specs)
+        # `handle(model, specs)` builds another C++ object on the same specs
+        # (the fused step, hqp/executors/native/step.py); its set_task is Rows'.
+        self._rows = (handle or _kinematics.Rows)(model._model, specs)
         self.robot = robot
         self.tasks = tasks
         self.rows = int(self._rows.rows)

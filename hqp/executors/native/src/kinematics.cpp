@@ -18,6 +18,7 @@
 #include <tuple>
 
 #include "hqp_native/model.hpp"
+#include "hqp_native/step.hpp"
 #include "hqp_native/task_rows.hpp"
 
 namespace nb = nanobind;
@@ -160,6 +161,116 @@ TaskSpec make_spec(int kind, int dim, int frame, int reference, const std::vecto
   return t;
 }
 
+// A task's target, gain, weight, max_step and gaze roll (NativeRows._send).
+void set_task(TaskRows& rows, int i, double gain, double weight, double max_step,
+              const VectorX& values, double roll) {
+  if (i < 0 || i >= rows.size()) throw std::out_of_range("task index");
+  TaskSpec& t = rows.task(i);
+  switch (t.kind) {
+    case TaskKind::Translation:
+    case TaskKind::Gaze:
+    case TaskKind::CoM:
+      if (values.size() != 3) throw std::invalid_argument("target point (3,)");
+      t.target_point = values;
+      break;
+    case TaskKind::Orientation:
+    case TaskKind::FrameWorld:
+    case TaskKind::FrameLocal:
+    case TaskKind::RelativeFrame: {
+      if (values.size() != 12) throw std::invalid_argument("target pose (12,)");
+      Eigen::Matrix3d R;
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) R(a, b) = values[3 * a + b];
+      t.target_pose = SE3(R, values.tail<3>());
+      break;
+    }
+    case TaskKind::Posture:
+      if (values.size() != t.target_q.size())
+        throw std::invalid_argument("target configuration (nq,)");
+      t.target_q = values;
+      break;
+  }
+  t.gain = gain;
+  t.weight = weight;
+  t.max_step = max_step;
+  t.roll = roll;
+}
+
+using SpecTuple = std::tuple<int, int, int, int, std::vector<int>, std::vector<double>>;
+
+// The TaskSpecs of (kind, dim, frame, reference, rows, geometry) tuples (NativeRows._spec).
+std::vector<TaskSpec> make_specs(const ModelHandle& model, const std::vector<SpecTuple>& specs) {
+  std::vector<TaskSpec> tasks;
+  const int nframes = model.kin.model.nframes;
+  for (const auto& [kind, dim, frame, reference, rows, geometry] : specs) {
+    if (frame < 0 || frame >= nframes || reference < 0 || reference >= nframes)
+      throw std::out_of_range("task frame id");
+    tasks.push_back(make_spec(kind, dim, frame, reference, rows, geometry, model.kin.model.nq,
+                              model.kin.model.nv));
+  }
+  return tasks;
+}
+
+// A fused step (hqp_native/step.hpp) on its own copy of the model and task rows.
+struct StepHandle {
+  Kinematics kin;
+  TaskRows rows;
+  FusedStep step;
+  std::mutex busy;
+
+  StepHandle(const ModelHandle& m, std::vector<TaskSpec> tasks, StepSpec spec)
+      : kin(PinModel(m.kin.model)), rows(kin, std::move(tasks)), step(kin, rows, std::move(spec)) {}
+};
+
+using IntVec = Eigen::Matrix<std::int32_t, Eigen::Dynamic, 1>;
+
+// The warm start of (working, lengths) (NativeWarmStart), or none when it is
+// not this problem's (k + 1 lengths summing to the working set's size).
+std::vector<Sides> guess_of(const IntVec& working, const IntVec& lengths, Index k) {
+  std::vector<Sides> guess;
+  if (lengths.size() != k + 1 || (lengths.array() < 0).any() ||
+      lengths.cast<Index>().sum() != working.size())
+    return guess;
+  Index at = 0;
+  for (Index i = 0; i <= k; ++i) {
+    Sides g(static_cast<size_t>(lengths[i]));
+    for (Index j = 0; j < lengths[i]; ++j)
+      g[static_cast<size_t>(j)] = static_cast<std::int8_t>(std::clamp(working[at + j], -1, 1));
+    at += lengths[i];
+    guess.push_back(std::move(g));
+  }
+  return guess;
+}
+
+// The report numbers of a cascade in two arrays, laid out as the native
+// executor's solve_hqp returns them (hqp/executors/native/step.py reads them):
+// reals = residual (k+1), every level's σ, every level's α²; ints = rank,
+// status, iterations, σ count (k+1 each), the sides (k+1, n) row-major, the
+// working-set sizes (k+1) and the working sets in a row.
+std::pair<Vec, IntVec> pack(const Solution& s) {
+  const Index k1 = static_cast<Index>(s.rank.size());
+  Index ns = 0, nw = 0;
+  for (const Vec& v : s.sigma) ns += v.size();
+  for (const Sides& w : s.working) nw += static_cast<Index>(w.size());
+  Vec reals(static_cast<Index>(s.residual.size()) + 2 * ns);
+  Index at = 0;
+  for (double r : s.residual) reals[at++] = r;
+  for (const Vec& v : s.sigma) { reals.segment(at, v.size()) = v; at += v.size(); }
+  for (const Vec& v : s.alpha2) { reals.segment(at, v.size()) = v; at += v.size(); }
+  IntVec ints(5 * k1 + s.sides.size() + nw);
+  at = 0;
+  for (int v : s.rank) ints[at++] = v;
+  for (int v : s.status) ints[at++] = v;
+  for (int v : s.iterations) ints[at++] = v;
+  for (const Vec& v : s.sigma) ints[at++] = static_cast<std::int32_t>(v.size());
+  for (Index r = 0; r < s.sides.rows(); ++r)
+    for (Index c = 0; c < s.sides.cols(); ++c) ints[at++] = s.sides(r, c);
+  for (const Sides& w : s.working) ints[at++] = static_cast<std::int32_t>(w.size());
+  for (const Sides& w : s.working)
+    for (std::int8_t v : w) ints[at++] = v;
+  return {std::move(reals), std::move(ints)};
+}
+
 }  // namespace
 
 NB_MODULE(_kinematics, m) {
@@ -220,55 +331,15 @@ NB_MODULE(_kinematics, m) {
 
   nb::class_<RowsHandle>(m, "Rows")
       .def("__init__",
-           [](RowsHandle* self, const ModelHandle& model,
-              const std::vector<std::tuple<int, int, int, int, std::vector<int>,
-                                           std::vector<double>>>& specs) {
-             std::vector<TaskSpec> tasks;
-             const int nv = model.kin.model.nv;
-             const int nframes = model.kin.model.nframes;
-             for (const auto& [kind, dim, frame, reference, rows, geometry] : specs) {
-               if (frame < 0 || frame >= nframes || reference < 0 || reference >= nframes)
-                 throw std::out_of_range("task frame id");
-               tasks.push_back(make_spec(kind, dim, frame, reference, rows, geometry,
-                                         model.kin.model.nq, nv));
-             }
-             new (self) RowsHandle(model, std::move(tasks));
+           [](RowsHandle* self, const ModelHandle& model, const std::vector<SpecTuple>& specs) {
+             new (self) RowsHandle(model, make_specs(model, specs));
            })
       .def_prop_ro("rows", [](RowsHandle& h) { return h.rows.rows(); })
       .def("set_task",
            [](RowsHandle& h, int i, double gain, double weight, double max_step,
               const VectorX& values, double roll) {
              std::lock_guard<std::mutex> lock(h.busy);
-             if (i < 0 || i >= h.rows.size()) throw std::out_of_range("task index");
-             TaskSpec& t = h.rows.task(i);
-             switch (t.kind) {
-               case TaskKind::Translation:
-               case TaskKind::Gaze:
-               case TaskKind::CoM:
-                 if (values.size() != 3) throw std::invalid_argument("target point (3,)");
-                 t.target_point = values;
-                 break;
-               case TaskKind::Orientation:
-               case TaskKind::FrameWorld:
-               case TaskKind::FrameLocal:
-               case TaskKind::RelativeFrame: {
-                 if (values.size() != 12) throw std::invalid_argument("target pose (12,)");
-                 Eigen::Matrix3d R;
-                 for (int a = 0; a < 3; ++a)
-                   for (int b = 0; b < 3; ++b) R(a, b) = values[3 * a + b];
-                 t.target_pose = SE3(R, values.tail<3>());
-                 break;
-               }
-               case TaskKind::Posture:
-                 if (values.size() != t.target_q.size())
-                   throw std::invalid_argument("target configuration (nq,)");
-                 t.target_q = values;
-                 break;
-             }
-             t.gain = gain;
-             t.weight = weight;
-             t.max_step = max_step;
-             t.roll = roll;
+             set_task(h.rows, i, gain, weight, max_step, values, roll);
            })
       .def("evaluate",
            [](RowsHandle& h, In1 q, Out1 e, Out2 J, std::optional<Out1> dx) {
@@ -321,4 +392,96 @@ NB_MODULE(_kinematics, m) {
              return ns[static_cast<size_t>(repeats / 2)];
            },
            nb::arg("q"), nb::arg("e").noconvert(), nb::arg("J").noconvert(), nb::arg("dx").noconvert().none(), nb::arg("repeats"));
+
+  nb::class_<StepHandle>(m, "Step")
+      .def("__init__",
+           [](StepHandle* self, const ModelHandle& model, const std::vector<SpecTuple>& specs,
+              const std::vector<Index>& offsets, const std::vector<int>& profile,
+              const std::vector<double>& threshold, const std::vector<double>& max_damping,
+              const std::vector<int>& task_start, const std::vector<int>& task_level,
+              const Eigen::MatrixXd& S, const std::vector<std::int64_t>& q_index,
+              const VectorX& q_min, const VectorX& q_max, const VectorX& step_max,
+              const VectorX& accel_max, const VectorX& brake_decel, double gain, bool accel,
+              const std::vector<double>& tolerances, int iterations_per_row,
+              const std::vector<double>& gates) {
+             const int nq = model.kin.model.nq, nv = model.kin.model.nv;
+             std::vector<TaskSpec> tasks = make_specs(model, specs);
+             const size_t k = profile.size();
+             if (threshold.size() != k || max_damping.size() != k || offsets.size() != k + 1 ||
+                 task_start.size() != tasks.size() + 1 || task_level.size() != tasks.size())
+               throw std::invalid_argument("level or task arrays of inconsistent sizes");
+             int rows = 0;
+             for (size_t t = 0; t < tasks.size(); ++t) {
+               if (task_start[t] != rows || task_level[t] < 0 || size_t(task_level[t]) >= k)
+                 throw std::invalid_argument("task rows or levels out of order");
+               rows += tasks[t].dim;
+             }
+             if (task_start.back() != rows || offsets.front() != 0 || offsets.back() != rows)
+               throw std::invalid_argument("task rows and level offsets disagree");
+             for (size_t i = 0; i < k; ++i)
+               if (offsets[i] > offsets[i + 1]) throw std::invalid_argument("offsets decrease");
+             if (!(S.size() == 0 || (S.rows() == nv && S.cols() == nv)))
+               throw std::invalid_argument("metric factor (nv, nv) or empty");
+             if (q_index.size() != size_t(nv) || q_min.size() != nv || q_max.size() != nv ||
+                 step_max.size() != nv || accel_max.size() != nv || brake_decel.size() != nv)
+               throw std::invalid_argument("bound arrays (nv,)");
+             for (std::int64_t j : q_index)
+               if (j >= nq) throw std::out_of_range("q_index past nq");
+             if (tolerances.size() != 12 || gates.size() != 4)
+               throw std::invalid_argument("12 tolerances and 4 gates");
+             StepSpec spec;
+             spec.offsets = offsets;
+             for (size_t i = 0; i < k; ++i)
+               spec.filters.push_back({profile[i], threshold[i], max_damping[i]});
+             spec.task_start = task_start;
+             spec.task_level = task_level;
+             spec.S = S;
+             spec.bounds = {q_index, q_min, q_max, step_max, accel_max, brake_decel, gain, accel};
+             const auto& T = tolerances;
+             spec.tol = {T[0], T[1], T[2], T[3], T[4], T[5], T[6], T[7], T[8], T[9], T[10],
+                         T[11], iterations_per_row};
+             spec.linearity_floor = gates[0];
+             spec.linearity_share = gates[1];
+             spec.hold_met = gates[2];
+             spec.hold_min_step = gates[3];
+             new (self) StepHandle(model, std::move(tasks), std::move(spec));
+           })
+      .def_prop_ro("rows", [](StepHandle& h) { return h.rows.rows(); })
+      .def("set_task",
+           [](StepHandle& h, int i, double gain, double weight, double max_step,
+              const VectorX& values, double roll) {
+             std::lock_guard<std::mutex> lock(h.busy);
+             set_task(h.rows, i, gain, weight, max_step, values, roll);
+           })
+      .def("run",
+           [](StepHandle& h, const VectorX& q, const VectorX& dq_prev, const IntVec& working,
+              const IntVec& lengths, double mu, bool check, double ratio, double min_step,
+              int tries, bool hold) {
+             const auto& model = h.kin.model;
+             if (q.size() != model.nq || (dq_prev.size() != 0 && dq_prev.size() != model.nv))
+               throw std::invalid_argument("q (nq,) and dq_prev (nv,) or empty");
+             const Index k = static_cast<Index>(h.step.spec().filters.size());
+             const std::vector<Sides> guess = guess_of(working, lengths, k);
+             const StepSettings set{mu, check, ratio, min_step, std::max(tries, 0), hold};
+             StepOutput out;
+             {
+               nb::gil_scoped_release release;
+               std::unique_lock<std::mutex> lock(h.busy, std::try_to_lock);
+               if (!lock.owns_lock()) {
+                 out.fallback = FALLBACK_ROWS;
+                 out.rows_code = RowsStatus::Busy;
+               } else {
+                 h.step.run(q, dq_prev, guess, set, out);
+               }
+             }
+             auto [reals, ints] = pack(out.sol);
+             return nb::make_tuple(
+                 out.fallback, out.rows_code, out.rows_task, std::move(out.e), std::move(out.J),
+                 std::move(out.dx0), std::move(out.dx), std::move(out.lb), std::move(out.ub),
+                 std::move(out.sol.dq), std::move(reals), std::move(ints), out.scales,
+                 out.gave_up, out.checked, out.held, std::move(out.q_next));
+           },
+           "One fused step: (fallback, rows code, rows task, e, J, dx as weighed, dx solved, "
+           "lower, upper, dq, reals, ints, level scales, gave-up level, checked, held tasks, "
+           "q ⊕ dq); see hqp/executors/native/step.py.");
 }

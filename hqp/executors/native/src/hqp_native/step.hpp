@@ -1,0 +1,252 @@
+// The whole hqp step in one call: kinematics and the built-in tasks' rows at
+// q, their weighting, the joint step bounds, the cascade, the linearity check
+// (rows at q ⊕ δq, the levels below a disagreeing task halved), the detection
+// of the tasks the step holds, and q ⊕ δq.
+//
+// The Python pipeline it replaces is hqp/schemes/base.py (Scheme.step,
+// _linearity_checked, _disagreeing_level), hqp/assemble.py, hqp/limits.py
+// (StepBounds) and hqp/holding.py (held_tasks); hqp/executors/native/step.py
+// decides when this step applies and builds the result from its numbers.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "hqp_native/cascade.hpp"
+#include "hqp_native/kernels.hpp"
+#include "hqp_native/task_rows.hpp"
+
+namespace hqp_native {
+
+/// The one place the fused step calls the cascade (its top-level entry).
+inline Solution run_cascade(const Problem& P, const Tolerances& tol) { return solve_hqp(P, tol); }
+
+/// hqp.StepBounds as numbers (per tangent coordinate; q_index −1: no position bound).
+struct BoundsSpec {
+  std::vector<std::int64_t> q_index;
+  Vec q_min, q_max, step_max, accel_max, brake_decel;
+  double gain = 1.0;
+  bool accel = false;  ///< an acceleration bound exists (a_max given)
+};
+
+/// What a fused step is asked for, beyond the tasks: fixed while the scheme's
+/// layout and step limits are.
+struct StepSpec {
+  std::vector<Index> offsets;        ///< level row ranges (k + 1)
+  std::vector<LevelFilter> filters;  ///< per level
+  std::vector<int> task_start;       ///< first row of each task (tasks + 1 entries)
+  std::vector<int> task_level;       ///< level of each task
+  Mat S;                             ///< metric factor (n, n), or 0×0 for the identity
+  BoundsSpec bounds;
+  Tolerances tol;
+  double linearity_floor = 0.0;   ///< hqp.schemes.base.LINEARITY_FLOOR
+  double linearity_share = 0.0;   ///< hqp.schemes.base.LINEARITY_SHARE
+  double hold_met = 0.0;          ///< hqp.executors.constants.HOLD_MET_TOLERANCE
+  double hold_min_step = 0.0;     ///< hqp.holding.HOLD_MIN_STEP
+};
+
+/// The per-step settings a user may change between steps.
+struct StepSettings {
+  double mu = 0.0;              ///< null damping
+  bool check = false;           ///< the linearity check is on
+  double ratio = 1.0;           ///< its ρ
+  double min_step = 0.0;        ///< max |δq_i| at or below which it is skipped [rad]
+  int tries = 0;                ///< its re-solves at most
+  bool hold = false;            ///< detect the held tasks
+};
+
+/// Why the fused step handed the step back to the Python pipeline (0: it did not).
+enum StepFallback : int {
+  FALLBACK_NONE = 0,
+  FALLBACK_ROWS = 1,       ///< the rows at q failed (non-finite q, gaze target at the eye)
+  FALLBACK_CASCADE = 2,    ///< the cascade reported an error (Python raises it)
+  FALLBACK_CAPPED = 3,     ///< a level hit the active set's cap (the QP back-ends solve it)
+  FALLBACK_CANDIDATE = 4,  ///< the rows at q ⊕ δq failed (Python raises what it raises)
+};
+
+/// Everything a fused step computed.
+struct StepOutput {
+  int fallback = FALLBACK_NONE;
+  int rows_code = 0, rows_task = -1;  ///< the failed evaluation's RowsStatus
+  Vec e;            ///< errors at q (m,)
+  RowMatrix J;      ///< weighted Jacobian at q (m, n)
+  Vec dx0;          ///< δX as weighed (m,)
+  Vec dx;           ///< δX solved: dx0 with the linearity scales (m,)
+  Vec lb, ub;       ///< the joint step bounds (n,)
+  Solution sol;     ///< the final cascade
+  std::vector<double> scales;  ///< per level (k): the linearity check's factors
+  int gave_up = -1;            ///< level at which the check gave up, or −1
+  bool checked = false;        ///< the linearity check ran
+  std::vector<int> held;       ///< tasks the step holds (with settings.hold)
+  Vec q_next;                  ///< q ⊕ δq (nq,)
+};
+
+/// ‖v‖ for the check's comparisons (math.hypot in Python: scaled, no overflow).
+inline double scaled_norm(const Eigen::Ref<const Vec>& v) {
+  const double big = v.size() ? v.cwiseAbs().maxCoeff() : 0.0;
+  if (big == 0.0 || !std::isfinite(big)) return big;
+  return big * (v / big).norm();
+}
+
+/// The fused step on one kinematics workspace and one task list.
+class FusedStep {
+ public:
+  FusedStep(Kinematics& kin, TaskRows& rows, StepSpec spec)
+      : kin_(kin), rows_(rows), spec_(std::move(spec)) {}
+
+  TaskRows& rows() { return rows_; }
+  const StepSpec& spec() const { return spec_; }
+
+  /// One step at q (nq, finite and valid: checked by the caller), from the
+  /// previous step dq_prev (n, or empty: none) and the warm start `guess`.
+  void run(const Eigen::Ref<const VectorX>& q, const Vec& dq_prev,
+           const std::vector<Sides>& guess, const StepSettings& set, StepOutput& out) {
+    const PinModel& model = kin_.model;
+    const Index n = model.nv, m = rows_.rows();
+    const Index k = static_cast<Index>(spec_.filters.size());
+    out = StepOutput{};
+    out.e.resize(m);
+    out.J.resize(m, n);
+    out.dx0.resize(m);
+    RowsStatus status = rows_.evaluate(q, out.e, out.J, out.dx0.data());
+    if (status.code != RowsStatus::Ok) {
+      out.fallback = FALLBACK_ROWS;
+      out.rows_code = status.code;
+      out.rows_task = status.task;
+      return;
+    }
+    bounds(q, dq_prev, out.lb, out.ub);
+    Problem P{Mat(out.J), out.dx0, spec_.offsets, Vec::Zero(m), Vec::Zero(m), spec_.filters,
+              out.lb, out.ub, spec_.S, Vec(), set.mu, guess};
+    if (!solve(P, out)) return;
+    out.dx = out.dx0;
+    out.scales.assign(static_cast<size_t>(k), 1.0);
+    if (set.check && m > 0 && out.sol.dq.cwiseAbs().maxCoeff() > set.min_step) {
+      out.checked = true;
+      VectorX q1(model.nq);
+      for (int attempt = 0; attempt <= set.tries; ++attempt) {
+        pinocchio::integrate(model, q, out.sol.dq, q1);
+        int level = -1;
+        if (!disagreeing_level(q1, out, set.ratio, level)) return;
+        if (level < 0) break;
+        if (attempt == set.tries) {
+          out.gave_up = level;
+          break;
+        }
+        const Index first = level + 1 < k ? level + 1 : level;
+        for (Index i = first; i < k; ++i) out.scales[static_cast<size_t>(i)] *= 0.5;
+        for (Index i = 0; i < k; ++i) {
+          const Index a = spec_.offsets[static_cast<size_t>(i)],
+                      b = spec_.offsets[static_cast<size_t>(i) + 1];
+          out.dx.segment(a, b - a) = out.dx0.segment(a, b - a) * out.scales[static_cast<size_t>(i)];
+        }
+        P.dx = out.dx;
+        if (!solve(P, out)) return;
+      }
+    }
+    if (set.hold) held_tasks(out);
+    out.q_next.resize(model.nq);
+    pinocchio::integrate(model, q, out.sol.dq, out.q_next);
+  }
+
+ private:
+  // The cascade on P into out.sol; false (and out.fallback set) when the
+  // Python pipeline must take the step over.
+  bool solve(const Problem& P, StepOutput& out) {
+    out.sol = run_cascade(P, spec_.tol);
+    if (out.sol.error) {
+      out.fallback = FALLBACK_CASCADE;
+      return false;
+    }
+    for (int s : out.sol.status)
+      if (s == ITERATION_LIMIT) {
+        out.fallback = FALLBACK_CAPPED;
+        return false;
+      }
+    return true;
+  }
+
+  void bounds(const Eigen::Ref<const VectorX>& q, const Vec& dq_prev, Vec& lb, Vec& ub) const {
+    const BoundsSpec& b = spec_.bounds;
+    const std::int64_t n = static_cast<std::int64_t>(b.q_index.size());
+    lb.resize(n);
+    ub.resize(n);
+    const bool use_prev = b.accel && dq_prev.size() == n;
+    const Vec& prev = use_prev ? dq_prev : b.step_max;
+    auto v = [n](const Vec& x) { return View1<const double>{x.data(), 1, n}; };
+    step_bounds(View1<const double>{q.data(), 1, q.size()},
+                View1<const std::int64_t>{b.q_index.data(), 1, n}, v(b.q_min), v(b.q_max),
+                b.gain, v(b.step_max), v(prev), v(b.accel_max), use_prev, v(b.brake_decel),
+                lb.data(), ub.data());
+  }
+
+  // Scheme._disagreeing_level: the highest level with a task whose achieved
+  // error decrease at q1 = q ⊕ δq is below (1 − ρ) of the predicted one, or
+  // −1 in `level`; false when the rows at q1 fail.
+  bool disagreeing_level(const VectorX& q1, StepOutput& out, double ratio, int& level) {
+    const Index m = rows_.rows();
+    e1_.resize(m);
+    J1_.resize(m, kin_.model.nv);
+    const RowsStatus status = rows_.evaluate(q1, e1_, J1_, nullptr);
+    if (status.code != RowsStatus::Ok) {
+      out.fallback = FALLBACK_CANDIDATE;
+      out.rows_code = status.code;
+      out.rows_task = status.task;
+      return false;
+    }
+    predicted_.noalias() = out.J * out.sol.dq;
+    level = -1;
+    const int tasks = rows_.size();
+    for (int t = 0; t < tasks; ++t) {
+      const Index a = spec_.task_start[static_cast<size_t>(t)],
+                  b = spec_.task_start[static_cast<size_t>(t) + 1];
+      const double w = rows_.task(t).weight;
+      const double scale = w == 1.0 ? 1.0 : 1.0 / std::sqrt(w);
+      const auto e1 = e1_.segment(a, b - a);
+      if (!e1.allFinite()) {
+        level = spec_.task_level[static_cast<size_t>(t)];
+        return true;
+      }
+      const auto e0 = out.e.segment(a, b - a);
+      const double before = scaled_norm(e0);
+      const double predicted_decrease =
+          before - scaled_norm(e0 + predicted_.segment(a, b - a) * scale);
+      if (predicted_decrease <= spec_.linearity_floor + spec_.linearity_share * before) continue;
+      const double achieved_decrease = before - scaled_norm(e1);
+      if (achieved_decrease < (1.0 - ratio) * predicted_decrease) {
+        level = spec_.task_level[static_cast<size_t>(t)];
+        return true;
+      }
+    }
+    return true;
+  }
+
+  // hqp.holding.held_tasks for equality tasks, on the final step, with
+  // Scheme._hold_step's gate on ‖δq‖.
+  void held_tasks(StepOutput& out) {
+    const Vec& dq = out.sol.dq;
+    if (!dq.allFinite() || dq.squaredNorm() <= spec_.hold_min_step * spec_.hold_min_step) return;
+    predicted_.noalias() = out.J * dq;
+    const int tasks = rows_.size();
+    for (int t = 0; t < tasks; ++t) {
+      const Index a = spec_.task_start[static_cast<size_t>(t)],
+                  b = spec_.task_start[static_cast<size_t>(t) + 1];
+      if (b == a) continue;
+      const double w = rows_.task(t).weight;
+      const double s = w == 1.0 ? 1.0 : 1.0 / std::sqrt(w);
+      const auto e0 = out.e.segment(a, b - a);
+      if (e0.cwiseAbs().maxCoeff() > spec_.hold_met) continue;
+      const Vec e1 = e0 + predicted_.segment(a, b - a) * s;
+      if (e1.cwiseAbs().maxCoeff() <= spec_.hold_met) out.held.push_back(t);
+    }
+  }
+
+  Kinematics& kin_;
+  TaskRows& rows_;
+  StepSpec spec_;
+  Vec e1_, predicted_;
+  RowMatrix J1_;
+};
+
+}  // namespace hqp_native

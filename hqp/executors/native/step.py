@@ -1,0 +1,255 @@
+"""The fused hqp step: the whole step of a stack of built-in tasks in one native call.
+
+:meth:`hqp.Scheme.step` of the hqp scheme is a pipeline of Python stages:
+kinematics, the tasks' rows (:func:`hqp.assemble.evaluate_tasks`), their
+weighting (:func:`hqp.assemble.weigh`), the step bounds
+(:class:`hqp.StepBounds`), the cascade, the predicted-vs-achieved check
+(``Scheme._linearity_checked``) and the detection of the tasks the step holds
+(:func:`hqp.holding.held_tasks`). When every task of the stack is one that
+:class:`~hqp.executors.native.kinematics.NativeRows` evaluates, a
+:class:`FusedStep` does all of that in one C++ call with the GIL released
+(``hqp_native/step.hpp``), and the result is the pipeline's: the same δq,
+status, reports and warm start, the rows differing by rounding only.
+
+Which path a step took is in ``result.executor``: ``"native (fused step)"``,
+``"native (fused step; holding in Python)"`` when the step holds tasks (the
+Newton projection of :mod:`hqp.holding` then runs in Python on the fused
+step's problem), and the pipeline's own text otherwise (``"native"``, ...).
+Whether a scheme can take the fused path is decided when its layout or step
+limits change (:meth:`FusedStep.of`), and says why not in
+:attr:`FusedStep.reason`; per step, the fused call hands the step back to
+the pipeline (which then raises or falls back exactly as it always does)
+when a task's rows fail, when the cascade reports an error, or when a level
+hits the active set's iteration cap (the QP back-ends solve it).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from hqp.errors import HqpError
+from hqp.executors import constants as c
+from hqp.executors.native.run import STATUSES, NativeWarmStart
+from hqp.holding import HOLD_MIN_STEP, degraded
+from hqp.problem import LevelReport, StepProblem, StepResult
+
+EXECUTOR = "native (fused step)"
+"""``result.executor`` of a step the fused call computed whole."""
+
+EXECUTOR_HELD = "native (fused step; holding in Python)"
+"""``result.executor`` of a fused step whose held tasks :mod:`hqp.holding` projected."""
+
+_NO_VECTOR = np.zeros(0)
+_NO_MATRIX = np.zeros((0, 0))
+_NO_INTS = np.zeros(0, dtype=np.int32)
+
+_TOLERANCES = [c.RANK_TOLERANCE, c.EXACT_FEASIBILITY_TOLERANCE, c.EXACT_CLIP_TOLERANCE,
+               c.ACTIVE_BOUND_TOLERANCE, c.EXACT_STEP_TOLERANCE, c.EXACT_DUAL_TOLERANCE,
+               c.LSTSQ_RCOND, c.ZERO_ROW_TOLERANCE, c.INDEPENDENT_ROW_TOLERANCE,
+               c.WORKING_RANK_TOLERANCE, c.BLOCKING_DIRECTION_TOLERANCE, c.TIE_TOLERANCE]
+"""The cascade's tolerances in the order of hqp_native::Tolerances (as run.py sets them)."""
+
+
+class FusedStepResult(StepResult):
+    """A :class:`~hqp.StepResult` whose level reports are built when first read.
+
+    The core's report numbers stay in two arrays until ``levels`` is read;
+    everything else is as the pipeline's result.
+    """
+
+    _pending: tuple | None = None
+
+    @property
+    def levels(self) -> list[LevelReport]:
+        """One report per priority level, highest priority first."""
+        if self._pending is not None:
+            self._levels = [_report(*self._pending, i) for i in range(self._pending[0].k)]
+            self._pending = None
+        return self._levels
+
+    @levels.setter
+    def levels(self, value: list[LevelReport]) -> None:
+        self._levels = value
+        self._pending = None
+
+
+def _report(problem: StepProblem, reals: np.ndarray, ints: np.ndarray, i: int) -> LevelReport:
+    """Report ``i`` (0-based; ``problem.k`` is the regularisation) of the core's arrays.
+
+    The layout is the native executor's (``hqp/executors/native/run.py``,
+    ``_hqp_result``): reals = residual (k+1), every level's σ, every level's
+    α²; ints = rank, status, iterations, σ count (k+1 each), the active
+    sides (k+1, n).
+    """
+    k1, n = problem.k + 1, problem.nv
+    counts = ints[3 * k1: 4 * k1]
+    total = int(counts.sum())
+    a = k1 + int(counts[:i].sum())
+    count = int(counts[i])
+    last = i == k1 - 1
+    rank = int(ints[i])
+    word = STATUSES[int(ints[k1 + i])]
+    row = ints[4 * k1 + i * n: 4 * k1 + (i + 1) * n]
+    names = problem.joint_names
+    active = tuple(names[j] for j in np.flatnonzero(row)) if row.any() else ()
+    return LevelReport(
+        "regularization" if last else problem.names[i],
+        rank if last else problem.offsets[i + 1] - problem.offsets[i],
+        float(reals[i]), reals[a: a + count], rank, reals[a + total: a + total + count],
+        0.0 if last else problem.filters[i].threshold, active, word, int(ints[2 * k1 + i]),
+        0.0, word == "unconstrained")
+
+
+class FusedStep:
+    """The fused native step of one hqp scheme, as its layout and limits stand.
+
+    Build it with :meth:`of`; when the scheme cannot take the fused path,
+    :attr:`reason` says why and :meth:`step` is never called.
+
+    Attributes:
+        reason: Why the scheme's steps run the Python pipeline ("" when they
+            may take the fused path).
+    """
+
+    def __init__(self, scheme, gates: tuple[float, float] = (0.0, 0.0), reason: str = ""):
+        self._key = self._key_of(scheme)
+        self.reason = reason
+        self._rows = None  # the NativeRows whose C++ object is the fused step
+        if reason:
+            return
+        # Loaded at the first fused step: the task rows know the built-in task
+        # classes (hqp_tasks), which `import hqp` does not load.
+        from hqp.executors.native import kinematics
+
+        robot, layout, bounds = scheme.robot, scheme._layout, scheme.step_bounds
+        S = _NO_MATRIX if scheme._S is None else np.ascontiguousarray(scheme._S, dtype=float)
+        task_start, task_level = [0], []
+        for rows in layout.task_rows:
+            task_start.append(rows.stop)
+            task_level.append(rows.level)
+        filters = layout.filters
+        q_index = [int(j) for j in bounds.q_index]
+
+        def handle(model, specs):
+            return kinematics._kinematics.Step(
+                model, specs, list(layout.offsets), [f.spec.compiled_code for f in filters],
+                [f.threshold for f in filters], [f.max_damping for f in filters],
+                task_start, task_level, S, q_index, bounds.q_min, bounds.q_max,
+                bounds.step_max, bounds.accel_max, bounds.brake_decel, bounds.limit_gain,
+                not bounds._no_accel, _TOLERANCES, c.EXACT_ITERATIONS_PER_ROW,
+                [*gates, c.HOLD_MET_TOLERANCE, HOLD_MIN_STEP])
+
+        self._rows = kinematics.NativeRows(robot, layout.tasks,
+                                           model=kinematics.NativeModel(robot), handle=handle)
+        self._layout = layout
+
+    @staticmethod
+    def _key_of(scheme) -> tuple:
+        """What the eligibility depends on: a change rebuilds the fused step."""
+        return (scheme._layout, scheme.step_bounds, scheme.executor, scheme.joint_limits,
+                scheme.active_set, scheme._S)
+
+    def current(self, scheme) -> bool:
+        """Whether this was built for the scheme's layout, limits and settings as they are."""
+        key = self._key
+        return all(a is b for a, b in zip(key, self._key_of(scheme), strict=True))
+
+    @classmethod
+    def of(cls, scheme, floor: float, share: float) -> FusedStep:
+        """The fused step of ``scheme``, or one whose :attr:`reason` says why there is none.
+
+        Args:
+            scheme: An hqp scheme on a robot.
+            floor: The linearity check's ``LINEARITY_FLOOR`` [task units].
+            share: Its ``LINEARITY_SHARE``.
+        """
+        reason = _ineligible(scheme)
+        if reason:
+            return cls(scheme, reason=reason)
+        try:
+            return cls(scheme, (floor, share))
+        except HqpError as exc:  # a task or joint the native core does not evaluate
+            return cls(scheme, reason=str(exc))
+
+    def step(self, scheme, q: np.ndarray) -> StepResult | None:
+        """The step at ``q`` (validated, (nq,)), or None: the pipeline takes it.
+
+        Does what :meth:`hqp.Scheme.step` does after its checks: the scheme's
+        warm start and ``dq_prev`` become the result's, the robot's
+        kinematics are at ``q`` afterwards (at the held configuration after
+        a hold, as the pipeline leaves them).
+        """
+        rows = self._rows
+        for i, task in enumerate(rows.tasks):
+            rows._send(i, task)
+        warm = scheme.warm if isinstance(scheme.warm, NativeWarmStart) else None
+        prev = scheme.dq_prev
+        ratio = scheme.linearity_ratio
+        hold = scheme.hold
+        (fallback, _code, _task, errors, J, _dx0, dx, lower, upper, dq, reals, ints, scales,
+         gave_up, _checked, held, _q_next) = rows._rows.run(
+            q, _NO_VECTOR if prev is None else prev,
+            _NO_INTS if warm is None else warm.working,
+            _NO_INTS if warm is None else warm.lengths,
+            scheme.null_damping, ratio is not None, 1.0 if ratio is None else ratio,
+            float(scheme.linearity_min_step), int(scheme.linearity_tries), hold)
+        if fallback:
+            return None
+        scheme._refresh(q)
+        layout = self._layout
+        problem = StepProblem(J, dx, errors, layout.offsets, layout.names, layout.filters,
+                              layout.task_rows, None, None, lower, upper, scheme._W, scheme._S,
+                              None, layout.joint_names, q)
+        k1, n = problem.k + 1, problem.nv
+        at = 4 * k1 + k1 * n
+        warm_next = NativeWarmStart(ints[at + k1:], ints[at: at + k1])
+        result = FusedStepResult(dq, None, "hqp",
+                                 {"regularization": _report(problem, reals, ints, k1 - 1),
+                                  "lower": lower, "upper": upper},
+                                 problem, "ok", EXECUTOR, warm_next)
+        result._pending = (problem, reals, ints)
+        if any(t != 1.0 for t in scales):
+            result.extras["linearity_scale"] = tuple(scales)
+        if gave_up >= 0:
+            shown = ", ".join(f"{t:g}" for t in scales)
+            result.status = degraded(result.status,
+                                     f"linearity check gave up at level {gave_up + 1} (task "
+                                     f"error grows; level scales {shown})")
+        if held:
+            result = scheme._held(q, result, None)
+            if "hold" in result.extras:
+                result.executor = EXECUTOR_HELD
+        result.extras["bound_kind"] = functools.partial(scheme.step_bounds.kinds, q, prev)
+        scheme.warm = result.warm
+        scheme._dq_prev = result.dq
+        return result
+
+
+def _ineligible(scheme) -> str:
+    """Why ``scheme`` cannot take the fused path, or "" (its tasks are checked by building)."""
+    if scheme.executor != "native":
+        return f"executor {scheme.executor!r} (the fused step is the native executor's)"
+    if not scheme.joint_limits:
+        return "joint_limits=False (the analytic stack's treatment)"
+    if not scheme.active_set:
+        return "active_set=False (every level QP on the back-ends)"
+    if scheme._inertia:
+        return "W='inertia' (the metric changes with q)"
+    if scheme.null_space is not None:
+        return "a null_space term"
+    if scheme.step_bounds is None or scheme._layout is None:
+        return "the stack's rows are known only after the first update"
+    robot, bounds = scheme.robot, scheme.step_bounds
+    if bounds.step_max.shape != (robot.nv,) or bounds.robot.nq != robot.nq:
+        return "step_bounds of another robot (the pipeline says so)"
+    if scheme._layout.offsets[-1] == 0:
+        return "a stack without rows"
+    custom = [f.spec.name for f in scheme._layout.filters if f.spec.compiled_code is None]
+    if custom:
+        return f"filter profile {custom[0]!r} has no compiled form"
+    return ""
+
+
+__all__ = ["EXECUTOR", "EXECUTOR_HELD", "FusedStep", "FusedStepResult"]
