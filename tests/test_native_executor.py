@@ -180,7 +180,8 @@ def closed_loop(robot, q, make_stack, scheme, steps, **options):
     worst = 0.0
     for _ in range(steps):
         a, b = native.step(q), reference.step(q)
-        assert a.executor == "native" and b.executor == "reference"
+        # the hqp scheme takes the fused native step (hqp.executors.native.step)
+        assert a.executor.startswith("native") and b.executor == "reference"
         assert np.all(np.isfinite(a.dq))
         worst = max(worst, float(np.abs(a.dq - b.dq).max()))
         for x, y in zip(a.levels, b.levels, strict=True):
