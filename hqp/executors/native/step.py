@@ -75,22 +75,23 @@ class FusedStepResult(StepResult):
         self._pending = None
 
 
-def _report(problem: StepProblem, reals: np.ndarray, ints: np.ndarray, i: int) -> LevelReport:
+def _report(problem: StepProblem, reals: np.ndarray, ints: np.ndarray, head: list[int],
+            i: int) -> LevelReport:
     """Report ``i`` (0-based; ``problem.k`` is the regularisation) of the core's arrays.
 
     The layout is the native executor's (``hqp/executors/native/run.py``,
     ``_hqp_result``): reals = residual (k+1), every level's σ, every level's
-    α²; ints = rank, status, iterations, σ count (k+1 each), the active
-    sides (k+1, n).
+    α²; ints = rank, status, iterations, σ count (k+1 each; ``head``, as a
+    list), then the active sides (k+1, n).
     """
     k1, n = problem.k + 1, problem.nv
-    counts = ints[3 * k1: 4 * k1]
-    total = int(counts.sum())
-    a = k1 + int(counts[:i].sum())
-    count = int(counts[i])
+    counts = head[3 * k1:]
+    total = sum(counts)
+    a = k1 + sum(counts[:i])
+    count = counts[i]
     last = i == k1 - 1
-    rank = int(ints[i])
-    word = STATUSES[int(ints[k1 + i])]
+    rank = head[i]
+    word = STATUSES[head[k1 + i]]
     row = ints[4 * k1 + i * n: 4 * k1 + (i + 1) * n]
     names = problem.joint_names
     active = tuple(names[j] for j in np.flatnonzero(row)) if row.any() else ()
@@ -98,7 +99,7 @@ def _report(problem: StepProblem, reals: np.ndarray, ints: np.ndarray, i: int) -
         "regularization" if last else problem.names[i],
         rank if last else problem.offsets[i + 1] - problem.offsets[i],
         float(reals[i]), reals[a: a + count], rank, reals[a + total: a + total + count],
-        0.0 if last else problem.filters[i].threshold, active, word, int(ints[2 * k1 + i]),
+        0.0 if last else problem.filters[i].threshold, active, word, head[2 * k1 + i],
         0.0, word == "unconstrained")
 
 
@@ -153,8 +154,10 @@ class FusedStep:
 
     def current(self, scheme) -> bool:
         """Whether this was built for the scheme's layout, limits and settings as they are."""
-        key = self._key
-        return all(a is b for a, b in zip(key, self._key_of(scheme), strict=True))
+        layout, bounds, executor, limits, active, S = self._key
+        return (scheme._layout is layout and scheme.step_bounds is bounds and scheme._S is S
+                and scheme.executor == executor and scheme.joint_limits == limits
+                and scheme.active_set == active)
 
     @classmethod
     def of(cls, scheme, floor: float, share: float) -> FusedStep:
@@ -205,11 +208,12 @@ class FusedStep:
         k1, n = problem.k + 1, problem.nv
         at = 4 * k1 + k1 * n
         warm_next = NativeWarmStart(ints[at + k1:], ints[at: at + k1])
+        head = ints[: 4 * k1].tolist()
         result = FusedStepResult(dq, None, "hqp",
-                                 {"regularization": _report(problem, reals, ints, k1 - 1),
+                                 {"regularization": _report(problem, reals, ints, head, k1 - 1),
                                   "lower": lower, "upper": upper},
                                  problem, "ok", EXECUTOR, warm_next)
-        result._pending = (problem, reals, ints)
+        result._pending = (problem, reals, ints, head)
         if any(t != 1.0 for t in scales):
             result.extras["linearity_scale"] = tuple(scales)
         if gave_up >= 0:
