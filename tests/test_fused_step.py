@@ -166,7 +166,7 @@ def test_manikin_six_levels_with_acceleration_limits(manikin):
     _loop(manikin, stack, targets, dt=0.01, a_max=40.0)
 
 
-def test_panda_closed_loop_with_posture(rng):
+def test_panda_closed_loop_with_posture():
     """A 7-dof arm: hand pose over two levels and a posture, targets in and out of reach and
     through the stretched (near-singular) arm."""
     robot = _erd("panda_description/urdf/panda.urdf")
@@ -191,7 +191,7 @@ def test_panda_closed_loop_with_posture(rng):
     _loop(robot, stack, targets, q0=q0)
 
 
-def test_talos_floating_base_feet_held(rng):
+def test_talos_floating_base_feet_held():
     """A floating-base humanoid: both feet (frame), the CoM, a hand reach and a posture.
     The feet are met and kept met: those steps hold them in Python (the executor says so)
     and still equal the pipeline's."""
@@ -214,7 +214,7 @@ def test_talos_floating_base_feet_held(rng):
     assert sum(r.executor == EXECUTOR_HELD for r in results) >= 10
 
 
-def test_tiago_planar_base_and_continuous_wheels(rng):
+def test_tiago_planar_base_and_continuous_wheels():
     """A planar base (x, y, cos θ, sin θ) and two continuous wheels under a reach: every
     joint kind's step bounds in the tangent coordinates."""
     path = example_robot_urdf("tiago_description/robots/tiago_no_hand.urdf")
@@ -304,3 +304,19 @@ def test_a_fused_scheme_pickles_and_steps_the_same(manikin):
     a, b = scheme.step(q), copy.step(q)
     assert a.executor == b.executor and a.executor in (EXECUTOR, EXECUTOR_HELD)
     np.testing.assert_array_equal(a.dq, b.dq)
+
+
+def test_a_model_the_native_builder_refuses_runs_the_pipeline():
+    """A reduced model (locked joints) whose frames the native builder does not rebuild:
+    the scheme steps on the pipeline (executor "native") instead of failing."""
+    path = example_robot_urdf("panda_description/urdf/panda.urdf")
+    if path is None:
+        pytest.skip("example-robot-data is not installed")
+    robot = hqp.Robot.from_urdf(path, locked_joints=["panda_joint7", "panda_finger_joint1",
+                                                      "panda_finger_joint2"])
+    q = np.array([0.1, -0.5, 0.1, -2.0, 0.1, 1.5])
+    hand = hqp.make_task("translation", "panda_hand_tcp",
+                         target=robot.frame_pose(q, "panda_hand_tcp").translation + 0.05)
+    result = hqp.make_scheme("hqp", robot, [[hand]]).step(q)
+    assert result.executor in ("native", EXECUTOR, EXECUTOR_HELD)
+    assert np.all(np.isfinite(result.dq))

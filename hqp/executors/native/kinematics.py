@@ -86,7 +86,9 @@ class NativeModel:
     Raises:
         ModelError: The model has a joint kind the native core does not build
             (e.g. a composite, mimic, helical or universal joint): the message
-            names the joint, its kind and the kinds that are built.
+            names the joint, its kind and the kinds that are built; or its
+            frames are laid out in a way the C++ builder refuses (a frame whose
+            parent frame comes after it, as in some reduced models).
 
     Attributes:
         robot: The robot it was built from.
@@ -119,7 +121,26 @@ class NativeModel:
             inertias.append([inertia.mass, *np.asarray(inertia.lever),
                              rot[0, 0], rot[0, 1], rot[1, 1], rot[0, 2], rot[1, 2], rot[2, 2]])
         frames = [model.frames[f] for f in range(1, model.nframes)]
-        self._model = _kinematics.build_model(
+        try:
+            self._model = self._build(model, kinds, parents, placements, axes, names, inertias,
+                                      frames)
+        except ValueError as exc:  # the C++ builder's checks (e.g. a frame's parent after it)
+            raise ModelError(f"the native kinematics cannot rebuild the model of "
+                             f"{model.name!r}: {exc}; use the Python kinematics for this robot "
+                             "(hqp.Robot)") from None
+        if list(self._model.idx_qs) != list(model.idx_qs) or \
+                list(self._model.idx_vs) != list(model.idx_vs):
+            raise ModelError(f"the native model of {model.name!r} lays out q or v differently "
+                             "from pinocchio's (a joint kind's nq or nv changed); use the "
+                             "Python kinematics (hqp.Robot)")
+        self.robot = robot
+        self.nq = int(self._model.nq)
+        self.nv = int(self._model.nv)
+
+    @staticmethod
+    def _build(model, kinds, parents, placements, axes, names, inertias, frames):
+        """The C++ model of the joint and frame data read by :meth:`__init__`."""
+        return _kinematics.build_model(
             kinds, parents, np.array(placements).reshape(-1, 12),
             np.array(axes).reshape(-1, 3), names, np.array(inertias, dtype=float),
             [f.name for f in frames], [int(f.parentJoint) for f in frames],
@@ -130,14 +151,6 @@ class NativeModel:
             np.array(model.lowerPositionLimit, dtype=float),
             np.array(model.upperPositionLimit, dtype=float),
             np.array(model.velocityLimit, dtype=float), np.array(model.effortLimit, dtype=float))
-        if list(self._model.idx_qs) != list(model.idx_qs) or \
-                list(self._model.idx_vs) != list(model.idx_vs):
-            raise ModelError(f"the native model of {model.name!r} lays out q or v differently "
-                             "from pinocchio's (a joint kind's nq or nv changed); use the "
-                             "Python kinematics (hqp.Robot)")
-        self.robot = robot
-        self.nq = int(self._model.nq)
-        self.nv = int(self._model.nv)
 
     def update(self, q: np.ndarray) -> None:
         """Kinematics at ``q`` (nq,): placements, Jacobians and centre of mass.
