@@ -7,7 +7,7 @@ with joint limits as hard constraints and inequality tasks) and ``"placo"``
 (the same stack handed to placo, an outside comparator).
 
 The names below are loaded on first use, so ``import hqp`` costs a few
-milliseconds and loads neither pinocchio nor the compiled executor (numba).
+milliseconds and loads neither pinocchio nor the native core.
 Exceptions are in :mod:`hqp.errors`, plugin registration in
 :mod:`hqp.plugins`; the virtual-human study is the subpackage
 :mod:`hqp.human`, which ``import hqp`` does not load.

@@ -1,10 +1,9 @@
 """Detecting objects shared between threads: a scheme, its robot, its tasks.
 
 One scheme per thread, each on its own robot and tasks, is safe: schemes
-share nothing mutable at module level (the compiled plans' ``lru_cache`` is
-thread-safe, the native core and the numba kernels keep no state between
-calls, and the solvers' workspaces belong to the scheme's own back-end
-instance). What a step mutates is
+share nothing mutable at module level (the native core keeps no state
+between calls, and the solvers' workspaces belong to the scheme's own
+back-end instance). What a step mutates is
 
 * the scheme: its warm start (and the back-end's solver objects);
 * the robot: pinocchio's ``Data`` (the kinematics of the step's ``q``),

@@ -247,6 +247,6 @@ class ConcurrentUseError(HqpError, RuntimeError):
 class SlowPathWarning(UserWarning):
     """A choice that makes the step leave its fast path.
 
-    E.g. a filter profile the compiled executor cannot evaluate: the schemes
+    E.g. a filter profile the native core cannot evaluate: the schemes
     using it run the numpy reference executor.
     """

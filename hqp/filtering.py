@@ -78,7 +78,7 @@ class FilterProfile:
     or under the entry-point group ``hqp.filter_profiles``; a bare damping
     function registered there is wrapped into a FilterProfile.
 
-    A profile the compiled executor cannot evaluate (``compiled_code`` None,
+    A profile the native core cannot evaluate (``compiled_code`` None,
     i.e. every custom profile) makes the schemes that use it run the numpy
     reference executor, several times slower; building such a profile warns
     (:class:`hqp.errors.SlowPathWarning`) so the cost is never silent.
@@ -91,8 +91,8 @@ class FilterProfile:
         scalar: The same formula on one float, called as
             ``scalar(sigma, threshold, max_damping**2)`` (note: λ² given), or
             None; used on a level's few singular values, where it is cheaper.
-        compiled_code: The code by which the compiled kernel
-            (:mod:`hqp.executors.compiled.cascade`) evaluates this profile
+        compiled_code: The code by which the native core
+            (:mod:`hqp.executors.native`) evaluates this profile
             itself (built-ins: continuous 0, step 1, none 2), or None.
     """
 
@@ -112,11 +112,11 @@ class FilterProfile:
         if self.compiled_code is not None and self.compiled_code not in _BUILTIN_CODES:
             raise InvalidInputError(
                 f"filter profile {self.name!r}: compiled_code {self.compiled_code!r} is not "
-                f"one the compiled kernel evaluates ({sorted(_BUILTIN_CODES)}); leave it None")
+                f"one the native core evaluates ({sorted(_BUILTIN_CODES)}); leave it None")
         if self.compiled_code is None:
             warnings.warn(
                 f"filter profile {self.name!r} has no compiled code: schemes using it run "
-                "the numpy reference executor (several times slower than the compiled one)",
+                "the numpy reference executor (several times slower than the native one)",
                 SlowPathWarning, stacklevel=_outside_stacklevel())
 
     @property

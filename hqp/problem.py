@@ -341,7 +341,7 @@ class StepResult:
         extras: Scheme-specific diagnostics (e.g. the bounds used by hqp).
         problem: The :class:`StepProblem` this step solved.
         status: ``"ok"``, or ``"degraded"`` with the reason in the reports.
-        executor: Which executor computed it (``"compiled"``, ``"reference"``,
+        executor: Which executor computed it (``"native"``, ``"reference"``,
             or the scheme's own name for schemes without executors), and why
             when it is not the one asked for.
         warm: The warm-start value the next step of the same scheme starts

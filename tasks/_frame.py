@@ -7,7 +7,7 @@ import pinocchio as pin
 
 import hqp
 
-from ._kernels import point_terms_into, warm_up
+from ._kernels import point_terms_into
 
 
 class FramePoint:
@@ -28,10 +28,9 @@ class FramePoint:
         self.frame_id: int | None = None
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame name (raises hqp.errors.FrameNotFound); load the fast path."""
+        """Resolve the frame name (raises hqp.errors.FrameNotFound)."""
         self.frame_id = robot.frame_id(self.frame)
         self.placement = FramePlacement()
-        warm_up()
 
     def _id(self, robot: hqp.Robot) -> int:
         if self.frame_id is None:

@@ -8,7 +8,7 @@ import pinocchio as pin
 import hqp
 
 from ._frame import FramePlacement, frame_name, pick_frame
-from ._kernels import gaze_terms_into, warm_up
+from ._kernels import gaze_terms_into
 
 _MODES = ("look_at", "axis")
 
@@ -102,10 +102,9 @@ class Gaze(hqp.Task):
         self.roll = float((pose.rotation @ self.lateral_axis)[2])
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame; load the fast path."""
+        """Resolve the frame."""
         self.frame_id = robot.frame_id(self.frame)
         self._placement = FramePlacement()
-        warm_up()
 
     def gaze_point(self, robot: hqp.Robot) -> np.ndarray:
         """Point of the sight line nearest to the target (3,) [m]."""
@@ -132,7 +131,7 @@ class Gaze(hqp.Task):
 
     def compute_into(self, robot: hqp.Robot, error: np.ndarray,
                      jacobian: np.ndarray) -> tuple[None, None]:
-        """:meth:`compute` written in place (one compiled call, ``tasks/_kernels.py``)."""
+        """:meth:`compute` written in place (``tasks/_kernels.py``)."""
         target = self.required_target()
         if self.frame_id is None:
             self.bind(robot)

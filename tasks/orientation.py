@@ -8,7 +8,7 @@ import pinocchio as pin
 import hqp
 
 from ._frame import FramePlacement, frame_name, pick_frame
-from ._kernels import orientation_terms_into, warm_up
+from ._kernels import orientation_terms_into
 
 
 class Orientation(hqp.Task):
@@ -55,10 +55,9 @@ class Orientation(hqp.Task):
                    target=pin.exp3(rng.uniform(-np.pi, np.pi, 3) / np.sqrt(3)))
 
     def bind(self, robot: hqp.Robot) -> None:
-        """Resolve the frame; load the fast path."""
+        """Resolve the frame."""
         self.frame_id = robot.frame_id(self.frame)
         self._placement = FramePlacement()
-        warm_up()
 
     def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
         """Error (3,) [rad] and Jacobian (3, nv) at the robot's last update."""
@@ -68,7 +67,7 @@ class Orientation(hqp.Task):
 
     def compute_into(self, robot: hqp.Robot, error: np.ndarray,
                      jacobian: np.ndarray) -> tuple[None, None]:
-        """:meth:`compute` written in place (one compiled call, ``tasks/_kernels.py``)."""
+        """:meth:`compute` written in place (``tasks/_kernels.py``)."""
         Rd = self.required_target()
         if self.frame_id is None:
             self.bind(robot)

@@ -77,6 +77,6 @@ class Translation(hqp.Task):
 
     def compute_into(self, robot: hqp.Robot, error: np.ndarray,
                      jacobian: np.ndarray) -> tuple[None, None]:
-        """:meth:`compute` written in place (one compiled call, ``tasks/_kernels.py``)."""
+        """:meth:`compute` written in place (``tasks/_kernels.py``)."""
         self.point.write_terms(robot, self.required_target(), error, jacobian)
         return None, None

@@ -237,7 +237,7 @@ def test_step_limit_arrays_shape_checked(kinova_scheme, field):
 
 def test_step_bounds_of_another_robot_refused(kinova_scheme, ur5):
     """A StepBounds made for another robot, set by hand: ShapeError at the step (never read
-    out of bounds by the compiled bound kernel); called directly, wrong q / dq_prev too."""
+    out of bounds by the native bound kernel); called directly, wrong q / dq_prev too."""
     robot, q, scheme = kinova_scheme
     scheme.step_bounds = hqp.StepBounds(ur5)
     with pytest.raises(hqp.errors.ShapeError, match="set_step_limits"):

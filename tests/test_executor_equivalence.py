@@ -1,9 +1,9 @@
 """Every path of the hqp scheme solves the documented level QP: filter × bounds × metric.
 
 The reference executor is checked against an independent dense solver of the
-documented objective (``tests/qpref.py``); the compiled executor's paths — the
-compiled cascade (default), the QP back-end path (``active_set=False``) and
-each installed back-end alone — are checked against the reference executor,
+documented objective (``tests/qpref.py``); the native executor's paths — the
+native core (default), the QP back-end path (``active_set=False``) and each
+installed back-end alone — are checked against the reference executor,
 to 1e-9 rad, on seeded random problems with active bounds, SVD filters
 (continuous and step profiles, none), metrics (identity, diagonal, SPD) and
 inequality rows.
@@ -87,9 +87,9 @@ def _check_paths(levels, W, lower, upper, trial, worst):
 
 
 def test_the_issue_example_is_solved_exactly_on_every_path():
-    """One bounded level with Filter(0.3, 0.1): the compiled active set used to damp the
-    direction of a zero singular value (an arbitrary kernel direction) and settle 0.22 rad
-    away from the optimum while reporting "KKT verified"."""
+    """One bounded level with Filter(0.3, 0.1) and a zero singular value: an active set that
+    damps that direction (an arbitrary kernel direction) settles 0.22 rad away from the
+    optimum while reporting "KKT verified"; every path must reach the optimum."""
     rng = np.random.default_rng(220)
     n, m = int(rng.integers(5, 10)), int(rng.integers(2, 5))
     rk = int(rng.integers(1, m + 1))
@@ -143,8 +143,8 @@ def test_every_path_equals_the_reference_with_inequality_rows():
         _check_paths(levels, W, lower, upper, trial, worst)
 
 
-def test_compiled_steps_stay_within_the_work_bound():
-    """The KKT systems a compiled step reports never exceed ``step_work_bound`` (every
+def test_native_steps_stay_within_the_work_bound():
+    """The KKT systems a native step reports never exceed ``step_work_bound`` (every
     loop of the step is capped; the bound is what a step-level budget can rely on)."""
     from hqp.executors.budget import step_work_bound
 

@@ -1,4 +1,4 @@
-"""The compiled executor against the reference executor (they share no code), and LAPACK."""
+"""The native executor against the reference executor (they share no code)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 import hqp
-from hqp.executors.compiled.svd import thin_svd
 
 FILTERS = [hqp.Filter(), hqp.Filter(0.8, 0.3), hqp.Filter(0.8, 0.3, profile="step")]
 
@@ -29,44 +28,16 @@ def random_stack(rng, trial, filt):
     return levels, W, z
 
 
-@pytest.mark.parametrize("shape", [(1, 7), (3, 23), (6, 6), (9, 23), (10, 4), (12, 30),
-                                   (23, 23), (40, 23)])
-def test_thin_svd_reconstructs_and_matches_lapack(rng, shape):
-    """U diag(s) Vᵀ = A, orthonormal factors, singular values equal to LAPACK's (1e-12)."""
-    for rank_deficient in (False, True):
-        A = rng.normal(size=shape)
-        if rank_deficient and min(shape) > 1:
-            A[-1] = A[0] - 2.0 * A[1 % shape[0]] if shape[0] > 1 else A[-1]
-            A[:, -1] = A[:, 0]
-        U, s, V = thin_svd(A)
-        p = min(shape)
-        assert U.shape == (shape[0], p) and s.shape == (p,) and V.shape == (shape[1], p)
-        np.testing.assert_allclose((U * s) @ V.T, A, atol=1e-12)
-        np.testing.assert_allclose(s, np.linalg.svd(A, compute_uv=False), atol=1e-12)
-        assert np.all(np.diff(s) <= 1e-15)
-        keep = s > 1e-9  # vectors of zero singular values may be zero
-        np.testing.assert_allclose(V[:, keep].T @ V[:, keep], np.eye(keep.sum()), atol=1e-12)
-        np.testing.assert_allclose(U[:, keep].T @ U[:, keep], np.eye(keep.sum()), atol=1e-12)
-
-
-def test_thin_svd_of_zero_and_of_tiny_entries():
-    """A zero matrix gives zero singular values; entries of 1e-200 are not noise."""
-    _, s, _ = thin_svd(np.zeros((3, 8)))
-    assert np.all(s == 0.0)
-    A = np.diag([3e-200, 2e-200, 1e-200])
-    np.testing.assert_allclose(thin_svd(A)[1], [3e-200, 2e-200, 1e-200], rtol=1e-12)
-
-
 @pytest.mark.parametrize("scheme", ["stack", "global"])
 @pytest.mark.parametrize("filt", FILTERS, ids=["exact", "continuous", "step"])
-def test_compiled_equals_reference_on_random_stacks(rng, scheme, filt):
+def test_native_equals_reference_on_random_stacks(rng, scheme, filt):
     """Same δq, singular values, ranks, damping and residuals on 40 random stacks per
     filter (120 per scheme): rank-deficient, conflicting, weighted, with z (1e-10)."""
     for trial in range(40):
         levels, W, z = random_stack(rng, trial, filt)
-        fast = hqp.solve_levels(levels, scheme, W, z=z, executor="compiled")
+        fast = hqp.solve_levels(levels, scheme, W, z=z, executor="native")
         ref = hqp.solve_levels(levels, scheme, W, z=z, executor="reference")
-        assert (fast.executor, ref.executor) == ("compiled", "reference")
+        assert (fast.executor, ref.executor) == ("native", "reference")
         np.testing.assert_allclose(fast.dq, ref.dq, atol=1e-10)
         assert len(fast.levels) == len(ref.levels)
         for a, b in zip(fast.levels, ref.levels, strict=True):
@@ -116,7 +87,7 @@ def test_far_bounds_hqp_equals_stack_on_both_executors(rng):
         n = levels[0].J.shape[1]
         free = hqp.solve_levels(levels, "stack").dq
         big = 10.0 * (1.0 + np.abs(free).max())
-        for executor in ("compiled", "reference"):
+        for executor in ("native", "reference"):
             res = hqp.solve_levels(levels, "hqp", lower=np.full(n, -big), upper=np.full(n, big),
                                    executor=executor)
             np.testing.assert_allclose(res.dq, free, atol=1e-9)
@@ -145,10 +116,10 @@ def _bounded_problem(rng, trial):
     return levels, W, lower, upper
 
 
-def test_compiled_hqp_is_exact_without_damping(rng):
+def test_native_hqp_is_exact_without_damping(rng):
     """null_damping=0: every level's residual is the exact lexicographic optimum (1e-9).
 
-    The compiled executor (with its default back-end) against the reference
+    The native executor (the default) against the reference
     executor on 330 bounded problems, n 3–12, 1–3 levels, a diagonal metric on
     a quarter of them; and no level below the reference where the levels above
     it agree (no priority inversion).
@@ -184,11 +155,10 @@ def _inequality_problem(rng):
     return levels, rng.uniform(0.05, 0.5, n)
 
 
-def test_inequality_levels_compiled_exact_without_damping(rng):
-    """null_damping=0, no filter: levels with inequality rows (the QP back-end path, whose
-    answers are polished by the KKT-verified active set and then iterated proximally) meet
-    the exact reference to 1e-9·(1+‖dx‖) on every level (measured: ~5e-13), and no level
-    beats it where the levels above agree (no priority inversion)."""
+def test_inequality_levels_native_exact_without_damping(rng):
+    """null_damping=0, no filter: levels with inequality rows (the native core's carried rows
+    and slacks) meet the exact reference to 1e-9·(1+‖dx‖) on every level (measured: ~5e-13),
+    and no level beats it where the levels above agree (no priority inversion)."""
     for trial in range(120):
         levels, span = _inequality_problem(rng)
         fast = hqp.solve_levels(levels, "hqp", lower=-span, upper=span, null_damping=0.0)
@@ -202,10 +172,9 @@ def test_inequality_levels_compiled_exact_without_damping(rng):
                                                          a.status)
 
 
-def test_inequality_levels_compiled_near_the_exact_reference(rng):
-    """With the default damping the back-end path's rows are relaxed by QP_RELAXATION and
-    not every answer polishes to a KKT point: measured gap to the exact reference up to
-    ~7e-6 (relative) on such problems. Held to 1e-4 here; and the compiled first level
+def test_inequality_levels_native_near_the_exact_reference(rng):
+    """With the default damping, levels with inequality rows stay near the exact (undamped)
+    reference: held to 1e-4 (relative) here; and the native first level
     never beats the exact optimum (that would be a reference bug)."""
     worst = 0.0
     for _ in range(120):

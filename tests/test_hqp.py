@@ -31,9 +31,9 @@ def solve_hqp(levels, W=None, lower=None, upper=None, state=None, **options):
 
 FILTERS = [hqp.Filter(), hqp.Filter(0.3, 0.1), hqp.Filter(0.3, 0.1, profile="step")]
 
-BY_ACTIVE_SET = ("active set", "optimal")
-"""Status words of a level QP the executor's own active set settled (compiled: "active set
-(KKT verified)"; native, as the reference: "optimal"), not a QP back-end."""
+BY_ACTIVE_SET = ("optimal",)
+"""Status word of a level QP the native core's own active set settled (the reference's
+word), not a QP back-end."""
 
 
 # ----------------------------------------------------------------- helpers

@@ -25,11 +25,6 @@ FOLDERS = {"hqp": "hqp", "tasks": "hqp_tasks", "benchmarks": "hqp_benchmarks"}
 DEFERRED = {
     ("hqp.plugins", "hqp.filtering"): "the registry loads built-in plugins when first asked",
     ("hqp.plugins", "hqp.schemes.hqp"): "the registry loads built-in plugins when first asked",
-    ("hqp.schemes.base", "hqp.executors.compiled"): "numba kernels load at a compiled scheme",
-    ("hqp.schemes.hqp", "hqp.executors.compiled"): "numba kernels load at a compiled scheme",
-    ("hqp.schemes.hqp", "hqp.executors.compiled.hqp"): "numba kernels load at a compiled scheme",
-    ("hqp.executors.native.run", "hqp.executors.compiled"): "the native core's fallback path",
-    ("hqp.executors.native.run", "hqp.executors.compiled.hqp"): "the native core's fallback",
     ("hqp.executors.native.run", "hqp.executors.reference.hqp"): "the native core's fallback",
     ("hqp_benchmarks.human", "hqp_benchmarks.human.cli"): "the command line loads on main()",
 }
@@ -175,5 +170,6 @@ def test_no_import_cycle_through_function_level_imports():
 
 def test_function_level_imports_are_seen():
     """An import inside a function is an edge of the full graph, not of the module-level one."""
-    assert "hqp.executors.compiled" in import_graph(functions=True)["hqp.schemes.base"]
-    assert "hqp.executors.compiled" not in import_graph()["hqp.schemes.base"]
+    path = "hqp.executors.backend_path"  # the native core's fallback, imported when needed
+    assert path in import_graph(functions=True)["hqp.executors.native.run"]
+    assert path not in import_graph()["hqp.executors.native.run"]

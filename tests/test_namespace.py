@@ -12,7 +12,7 @@ from conftest import example_robot_urdf
 import hqp
 
 HEAVY = ("hqp.human", "hqp_benchmarks", "hqp_tasks", "numba", "pinocchio", "scipy",
-         "hqp.executors.compiled")
+         "hqp.executors.native")
 
 
 def _modules_after(code: str) -> set[str]:
@@ -26,27 +26,34 @@ def _loaded(modules: set[str], prefix: str) -> bool:
     return any(m == prefix or m.startswith(prefix + ".") for m in modules)
 
 
-def test_import_hqp_loads_no_study_module_nor_the_compiled_executor():
+def test_import_hqp_loads_no_study_module_nor_the_native_core():
     """A fresh `import hqp` imports none of the study, the benchmarks, the built-in tasks,
-    numba, pinocchio or scipy."""
+    numba, pinocchio, scipy or the native core."""
     modules = _modules_after("import hqp")
     assert [p for p in HEAVY if _loaded(modules, p)] == []
 
 
-def test_reference_scheme_does_not_load_the_compiled_executor():
-    """Building and stepping a scheme on the reference executor never imports the compiled
-    executor; the compiled one does, when it is built (UR5 from example-robot-data)."""
+def test_no_scheme_loads_numba_nor_the_back_end_path_until_needed():
+    """Building and stepping a scheme, on either executor, never imports numba (there is no
+    JIT); an hqp step loads the QP back-end path only with ``active_set=False`` (UR5 from
+    example-robot-data, a translation task: the numpy task rows)."""
     urdf = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
     if urdf is None:
         pytest.skip("example-robot-data is not installed (pip install example-robot-data)")
     code = ("import hqp\n"
             "robot = hqp.Robot.from_urdf({!r})\n"
             "q = robot.neutral()\n"
-            "t = hqp.make_task('posture', target=q + 0.1)\n"
-            "hqp.make_scheme('stack', robot, [[t]], executor={!r}).step(q)")
-    compiled = "hqp.executors.compiled"
-    assert not _loaded(_modules_after(code.format(urdf, "reference")), compiled)
-    assert _loaded(_modules_after(code.format(urdf, "compiled")), compiled)
+            "t = hqp.make_task('translation', 'tool0', target=[0.3, 0.2, 0.4])\n"
+            "p = hqp.make_task('posture', target=q + 0.1)\n"
+            "hqp.make_scheme({!r}, robot, [[t], [p]], executor={!r}{}).step(q)")
+    backend_path = "hqp.executors.backend_path"
+    for scheme in ("stack", "hqp"):
+        for executor in ("native", "reference"):
+            modules = _modules_after(code.format(urdf, scheme, executor, ""))
+            assert not _loaded(modules, "numba"), (scheme, executor)
+            assert not _loaded(modules, backend_path), (scheme, executor)
+    modules = _modules_after(code.format(urdf, "hqp", "native", ", active_set=False"))
+    assert _loaded(modules, backend_path) and not _loaded(modules, "numba")
 
 
 def test_public_namespace_is_small_and_complete():

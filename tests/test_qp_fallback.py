@@ -1,5 +1,5 @@
 """A hierarchical-QP step a controller can trust: fallback chain, degraded steps, bounded
-time and bit-for-bit determinism (compiled executor, QP back-end path)."""
+time and bit-for-bit determinism (native executor, QP back-end path)."""
 
 from __future__ import annotations
 
@@ -209,7 +209,7 @@ def test_locked_rows_of_a_cone_match_a_per_row_lp():
     """The implicit equalities of {A u ≤ 0} (no LP in the hot path) against one LP per row,
     on cones built with a known number of locked rows (0 to 4 dependent rows), including
     dependent rows that are *not* locked (e1, e2, −e1 − e2 is locked; e1, e2, e1 + e2 is not)."""
-    from hqp.executors.compiled.backend_cascade import _free_basis, _locked_rows
+    from hqp.executors.backend_path import _free_basis, _locked_rows
 
     e = np.eye(3)
     assert not _locked_rows(np.array([e[0], e[1], (e[0] + e[1]) / np.sqrt(2)])).any()

@@ -8,7 +8,6 @@ import pytest
 import hqp
 import hqp.human
 from hqp import plugins as registry
-from hqp.executors.compiled import cascade as kernel
 from hqp.filtering import BUILTIN_PROFILES, step_profile
 from hqp.plugins import PROFILES, make_backend
 from hqp.qp import QpBackend
@@ -182,18 +181,26 @@ def test_entry_points_cached_by_value(monkeypatch):
     assert hqp.plugins.get("task", "moving_test").__name__ == "Gaze"
 
 
+def _runs_native(filt: hqp.Filter) -> bool:
+    """Whether a step with this filter runs on the native core (else on the reference)."""
+    level = hqp.LevelProblem(np.eye(2), np.ones(2), filter=filt)
+    executor = hqp.solve_levels([level], "stack").executor
+    assert executor == "native" or executor.startswith("reference"), executor
+    return executor == "native"
+
+
 def test_filter_keeps_the_profile_it_resolved():
     """register_profile never changes an existing Filter; a re-registered built-in name is
     not the built-in; the built-in function under its name restores it."""
     before = hqp.Filter(0.5, 0.3, profile="step")
-    assert before.spec.compiled_code == 1 and kernel.profile_code(before) == 1
+    assert before.spec.compiled_code == 1 and _runs_native(before)
     try:
         with pytest.warns(hqp.errors.SlowPathWarning, match="no compiled code"):
             spec = hqp.plugins.register("filter_profile", "step",
                                         lambda s, e, l: np.full_like(s, l**2), replace=True)
         assert spec.compiled_code is None and spec.scalar is None
         after = hqp.Filter(0.5, 0.3, profile="step")
-        assert after.spec is spec and kernel.profile_code(after) is None
+        assert after.spec is spec and not _runs_native(after)
         assert after != before and before.spec.compiled_code == 1
         sigma = np.array([2.0, 0.1])
         np.testing.assert_allclose(before.damping(sigma), [0.0, 0.09])
@@ -215,7 +222,7 @@ def test_custom_profile_spec_and_filter_equality():
         f = hqp.Filter(0.2, 0.1, profile="flat_test")
         with pytest.warns(hqp.errors.SlowPathWarning):
             assert f.spec == hqp.filtering.FilterProfile("flat_test", flat, None, None)
-        assert kernel.profile_code(f) is None
+        assert not _runs_native(f)
         assert f == hqp.Filter(0.2, 0.1, profile="flat_test") and hash(f) == hash(
             hqp.Filter(0.2, 0.1, profile="flat_test"))
         assert f != hqp.Filter(0.3, 0.1, profile="flat_test")

@@ -154,9 +154,6 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, argv: list[s
               file=sys.stderr)
         return 2
     machine = machine_info()
-    from ..common.warmup import warm_up
-
-    warm_up()  # numba's task kernels, once per install: not in a timed step
     t0 = time.perf_counter()
     stats = run(robots, backends, episodes=episodes, steps=steps, seed=args.seed,
                 workers=args.workers, progress=not args.quiet)

@@ -221,9 +221,6 @@ def run(names: Sequence[str] = tuple(ROBOTS), *, steps: int, near: int, far: int
     Returns:
         The episodes, and per robot the watched and excluded pair counts.
     """
-    from ..common.warmup import warm_up
-
-    warm_up()  # numba's task kernels, once per install: not in a timed step
     episodes, pairs = [], {}
     for name in names:
         spec = ROBOTS[name]

@@ -53,8 +53,8 @@ def _profile_lines(profiles: Sequence[Profile]) -> list[str]:
               "bookkeeping, a few µs per step) shows in the difference between that step and "
               "the one with the timer off, which was measured on another runner and so also "
               "carries run-to-run noise. `qp` sums the levels' reported QP solve times; a "
-              "QP that settles from the previous step's active bounds inside the compiled "
-              "cascade is part of `solve`."]
+              "QP that the native core's own active set settles (warm-started from the "
+              "previous step's working set) is part of `solve`."]
     for p in profiles:
         lines += ["", f"cProfile, `{p.label}`, top {len(p.top)} by own time ({p.steps} steps; "
                   "µs per step, inflated by the profiler's own cost per call):", "", "```",
@@ -82,7 +82,7 @@ def _analysis_lines(placo_med: float, profiles: Sequence[Profile]) -> list[str]:
                 f"{100 * p.backend_fraction:.0f} %). The other {fmt(own)} µs "
                 f"({100 * own / p.timed_mean:.0f} %) is hqp's own: evaluating and stacking "
                 "the tasks (with their calls into pinocchio's bindings), the limits, the "
-                "solve (its compiled cascade and the Python around it) and the step's checks "
+                "solve (its native core call and the Python around it) and the step's checks "
                 "and result; the cProfile tables tell which calls.")
         if np.isfinite(placo_med):
             text += (f" placo's whole step is {fmt(placo_med)} µs: pinocchio and the QP "
@@ -94,14 +94,14 @@ def _analysis_lines(placo_med: float, profiles: Sequence[Profile]) -> list[str]:
 
 FIXES = (
     "Where the rest goes: the whole cascade (SVDs, filters, steps, bound checks and, with "
-    "bounds active, the levels' QPs from the previous step's active set) is one numba call "
-    "(`hqp.executors.compiled.cascade`) and each built-in task's arithmetic another; what "
-    "remains is the Python around them (the cProfile tables above): task objects, pinocchio's "
-    "bindings, level and report objects, input checks, each call 0.1–1 µs, more when the "
-    "caches are cold between steps. Going below that means evaluating the tasks inside the "
-    "compiled call, i.e. reading frame placements and Jacobians without pinocchio's Python "
-    "bindings (a C++ extension against pinocchio), which would also drop the plugin "
-    "contract's per-task Python call for the built-ins."
+    "bounds active, the levels' QPs from the previous step's working set) is one call into "
+    "the native core (`hqp.executors.native`); each built-in task's arithmetic is a few "
+    "numpy calls (`hqp_tasks._kernels`); what remains is the Python around them (the "
+    "cProfile tables above): task objects, pinocchio's bindings, level and report objects, "
+    "input checks, each call 0.1–1 µs, more when the caches are cold between steps. Going "
+    "below that means evaluating the tasks inside the native call, i.e. reading frame "
+    "placements and Jacobians without pinocchio's Python bindings, which would also drop "
+    "the plugin contract's per-task Python call for the built-ins."
 )
 
 

@@ -1,12 +1,11 @@
 """The numerical tolerances of the step, its diagnosis and the task contract, in one place.
 
-Both executors read their tolerances here (and only here), so that the compiled
+Both executors read their tolerances here (and only here), so that the native
 and the reference executor solve the same problem to the same standard; the
 diagnosis (:mod:`hqp.diagnostics`) and the contract test (:mod:`hqp.testing`)
 read theirs here too. The reasons behind each value are in ``docs/decisions.md``.
 ``tests/test_constants.py`` fails on a tolerance defined twice. Defined beside
-the code they belong to (one definition each): the SVD's Jacobi sweep
-tolerance (:mod:`hqp.executors.compiled.svd`), the quaternion check of
+the code they belong to (one definition each): the quaternion check of
 :mod:`hqp.robot`, coal's GJK tolerance (:mod:`hqp.collision`), the placo
 scheme's frame match and the geometry of :mod:`hqp.human.geometry`.
 """
@@ -26,8 +25,8 @@ CLIP_TOLERANCE = 1e-6
 clipped back onto the bound [rad]; a larger one is a failed solve."""
 
 ACTIVE_SET_ITERATIONS = 6
-"""Working-set changes the compiled active-set QP may make before the QP
-back-end takes over."""
+"""Working-set changes of the first active set that polishes a QP back-end's
+answer (plus four: :mod:`hqp.executors.backend_path`)."""
 
 POLISH_ITERATIONS_PER_ROW = 6
 """KKT systems per QP row of the primal active set that polishes a QP
@@ -41,12 +40,12 @@ NULL_DAMPING = 1e-3
 joint motion that moves none of the level's rows (``docs/decisions.md``)."""
 
 TIE_BREAK = 1e-6
-"""Smallest curvature the compiled executor gives a level's QP on the kernel of
-its rows; below it (``null_damping`` < TIE_BREAK) the compiled executor runs
-proximal iterations so that the optimum is the exact one."""
+"""Smallest curvature the QP back-end path gives a level's QP on the kernel of
+its rows; below it (``null_damping`` < TIE_BREAK) it runs proximal iterations
+so that the optimum is the exact one."""
 
 PROXIMAL_ITERATIONS = 30
-"""Proximal iterations of the compiled executor when ``null_damping`` <
+"""Proximal iterations of the QP back-end path when ``null_damping`` <
 :data:`TIE_BREAK` (each one warm-started from the last working set)."""
 
 PROXIMAL_TOLERANCE = 1e-13
@@ -92,6 +91,24 @@ JACOBIAN_TOLERANCE = 1e-6
 
 TARGET_TOLERANCE = 1e-12
 """Largest |error| entry at the configuration the target was set from."""
+
+# The active set of the QP back-end path (:mod:`hqp.executors.qp_active_set`).
+
+PIVOT_TOLERANCE = 1e-12
+"""A KKT system counts as singular when an LU pivot falls below this times its
+largest entry (the null-space method then takes the dependent rows out)."""
+
+DEPENDENT_ROW_TOLERANCE = 1e-10
+"""A working-set row is dependent on those before it when its part outside
+their span is below this times the first row's norm."""
+
+NULL_STEP_TOLERANCE = 1e-10
+"""A primal active-set step shorter than this times ``1 + ‖u‖∞`` is no step:
+no row blocks it."""
+
+BLOCKING_RATE_TOLERANCE = 1e-12
+"""A row blocks a primal active-set step p only when ``|a p|`` exceeds this
+times ``‖a‖∞ ‖p‖∞`` (smaller is the rounding of a row dependent on the working set)."""
 
 # The exact solver: the reference executor's lexicographic QP and the native
 # executor's, which follows it step for step. Relative values scale with the

@@ -148,8 +148,8 @@ class Scheme(abc.ABC):
             joint weights (nv,) or a symmetric positive-definite (nv, nv).
         filter: Default filter for levels that set none.
         null_space: Optional null-space term ``(robot, q) -> z``.
-        executor: ``"native"`` (default, the C++ core), ``"compiled"`` (numba) or
-            ``"reference"`` (numpy, the check); schemes without executors ignore it.
+        executor: ``"native"`` (default, the C++ core) or ``"reference"``
+            (numpy, the check); schemes without executors ignore it.
 
     Step limits. Every scheme on a robot holds :attr:`step_bounds`, the
     joint step bounds of :class:`hqp.StepBounds` (position, speed with
@@ -276,10 +276,6 @@ class Scheme(abc.ABC):
                 task.bind(robot)
             if all(getattr(t, "dim_known", True) for t in self.stack.tasks):
                 self._layout = layout_of(robot, self.stack, self.default_filter)
-        if self.executor == "compiled":
-            from hqp.executors.compiled import compile
-
-            compile()
 
     @property
     def dq_prev(self) -> np.ndarray | None:

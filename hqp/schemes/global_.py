@@ -20,7 +20,7 @@ def solve_global(problem: StepProblem, filter: Filter | None = None,
     Args:
         problem: The step (its level structure is ignored: no priorities).
         filter: The single filter; the first level's when None.
-        executor: ``"native"``, ``"compiled"`` or ``"reference"``.
+        executor: ``"native"`` or ``"reference"``.
     """
     merged = problem.merged(filter)
     result = solve_stack(merged, executor=executor)
@@ -38,8 +38,7 @@ class GlobalScheme(Scheme):
         filter: The single filter (one threshold for all singular values);
             defaults to the first level's filter.
         null_space: Optional null-space term ``(robot, q) -> z``.
-        executor: ``"native"`` (default, the C++ core), ``"compiled"`` (numba)
-            or ``"reference"``.
+        executor: ``"native"`` (default, the C++ core) or ``"reference"``.
 
     Raises:
         UnsupportedTaskError: The stack holds an inequality task.

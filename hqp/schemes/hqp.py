@@ -23,16 +23,18 @@ fixed. At each level the unconstrained optimum (the analytic stack's step) is
 tried first; only when it leaves the bounds does a QP run. Hence, with no
 bound active and ``W = I``, ``hqp`` equals ``stack``.
 
-Where it runs. The compiled executor (default) solves equality levels in one
-compiled call, each bounded level's QP by a KKT-verified active set from the
-previous step's active bounds, and hands inequality rows and what does not
-verify to the QP back-end; the reference executor solves every level exactly
-in numpy, without warm start (``docs/mathematics.md`` §4).
+Where it runs. The native executor (default) solves every level exactly in
+C++, each bounded level's QP by its own active set warm-started from the
+previous step's working set, and hands a level whose active set hits its
+iteration cap to the QP back-ends (:mod:`hqp.executors.backend_path`); the
+reference executor solves every level exactly in numpy, without warm start
+(``docs/mathematics.md`` §4). ``active_set=False`` gives every level's QP to
+the back-ends.
 
 QP back-ends: any registered name (``hqp.plugins.available("backend")``), e.g.
 ``"daqp"`` (:data:`DEFAULT_BACKEND`), ``"proxsuite"`` or ``"qpsolvers:<solver>"``.
 
-When a level's QP fails. The compiled active set is tried first, then the
+When a level's QP fails. The native active set is tried first, then the
 back-ends of the fallback chain in order: the scheme's ``backend``, then
 those of ``fallback`` (default :data:`DEFAULT_FALLBACK` — ``"daqp"`` then
 ``"proxsuite"``, those installed, the ``backend`` itself skipped). Each
@@ -51,12 +53,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hqp.errors import InvalidInputError
-from hqp.executors.constants import ACTIVE_SET_ITERATIONS, NULL_DAMPING, TIE_BREAK
+from hqp.executors import check_executor
+from hqp.executors.constants import NULL_DAMPING, TIE_BREAK
 from hqp.executors.native import NativeWarmStart
 from hqp.executors.native import solve_hqp as _native
 from hqp.executors.native.run import solve_on_backends as _native_backends
@@ -68,9 +70,6 @@ from hqp.plugins import available, make_backend
 from hqp.problem import StepProblem, StepResult
 from hqp.qp import QpBackend
 from hqp.schemes.base import LINEARITY_RATIO, LINEARITY_TRIES, Scheme, _checked_bounds
-
-if TYPE_CHECKING:
-    from hqp.executors.compiled.hqp import HqpWarmStart
 
 DEFAULT_BACKEND = "daqp"
 """The default QP back-end, chosen by the robustness benchmark
@@ -134,7 +133,7 @@ def _checked_on_failure(on_failure) -> str:
 
 
 def solve_hqp(problem: StepProblem, backend: str | QpBackend = DEFAULT_BACKEND,
-              null_damping: float = NULL_DAMPING, warm: HqpWarmStart | None = None,
+              null_damping: float = NULL_DAMPING, warm: NativeWarmStart | None = None,
               active_set: bool = True, executor: str = "native",
               fallback: Sequence[str | QpBackend] | None = None,
               on_failure: str = "degrade") -> StepResult:
@@ -142,19 +141,18 @@ def solve_hqp(problem: StepProblem, backend: str | QpBackend = DEFAULT_BACKEND,
 
     Args:
         problem: The step; equality and inequality rows, joint bounds or none.
-        backend: QP back-end name or instance (compiled executor), the first
-            of the fallback chain.
+        backend: QP back-end name or instance, the first of the fallback
+            chain (native executor).
         null_damping: μ ≥ 0, weight of ``½ μ ‖δq_free‖²`` in each level's QP,
             ``δq_free`` the part of the step that moves none of the level's
             rows (see :data:`hqp.executors.constants.NULL_DAMPING`); 0 gives
             the exact lexicographic optimum.
-        warm: The previous step's ``result.warm`` (native and compiled executors), or None.
-        active_set: Try each level's QP from the previous step's active bounds
-            first (KKT-verified); False: the back-end solves every QP.
+        warm: The previous step's ``result.warm`` (native executor), or None.
+        active_set: Solve each level's QP by the native active set
+            (warm-started, KKT-verified); False: the back-end solves every QP.
         executor: ``"native"`` (default: C++, exact, warm-started; the
-            back-end chain only where its active set hits its cap),
-            ``"compiled"`` (numba) or ``"reference"`` (exact, numpy, no warm
-            start). A filter profile
+            back-end chain only where its active set hits its cap) or
+            ``"reference"`` (exact, numpy, no warm start). A filter profile
             without a compiled form runs on the reference executor;
             ``result.executor`` says so.
         fallback: Back-ends tried after ``backend`` when a level's QP fails,
@@ -172,25 +170,16 @@ def solve_hqp(problem: StepProblem, backend: str | QpBackend = DEFAULT_BACKEND,
     Raises:
         NoSolutionFound: Every back-end failed (``on_failure="raise"``);
             carries the level, the QP, the solvers' statuses and the attempts.
+        InvalidInputError: ``executor`` names no executor.
     """
+    check_executor(executor)
     mu = _checked_damping(null_damping)
     mode = _checked_on_failure(on_failure)
-    if executor != "reference":
-        if executor == "compiled":
-            # Imported here: loading the compiled executor loads numba (seconds),
-            # which `import hqp` and the other executors never pay.
-            from hqp.executors.compiled.hqp import NO_WARM_START
-            from hqp.executors.compiled.hqp import solve_hqp as _compiled
-
+    if executor == "native":
         chain = (tuple(backend) if isinstance(backend, tuple)
                  else backend_chain(backend, fallback))
-        if executor == "native":
-            result = _native(problem, mu, chain, mode, warm) if active_set else \
-                _native_backends(problem, chain, mu, mode)
-        else:
-            result = _compiled(problem, chain, mu,
-                               NO_WARM_START if warm is None else warm,
-                               ACTIVE_SET_ITERATIONS if active_set else 0, mode)
+        result = _native(problem, mu, chain, mode, warm) if active_set else \
+            _native_backends(problem, chain, mu, mode)
         if result is not None:
             return result
         result = _reference(problem, mu)
@@ -255,10 +244,9 @@ class HqpScheme(Scheme):
             exact lexicographic optimum.
         null_space: Not used by hqp (add a posture task as the last level
             instead); accepted so schemes are interchangeable, must be None.
-        active_set: Solve each QP from the previous step's active bounds
-            first; False: the back-end solves every QP.
-        executor: ``"native"`` (default, the C++ core), ``"compiled"`` (numba)
-            or ``"reference"``.
+        active_set: Solve each QP by the native active set, from the previous
+            step's working set; False: the back-end solves every QP.
+        executor: ``"native"`` (default, the C++ core) or ``"reference"``.
         linearity_ratio: ρ of the predicted-vs-achieved check
             (:data:`hqp.schemes.base.LINEARITY_RATIO` = 1: no checked task ends farther; see
             :class:`~hqp.Scheme`): when a task achieves less than
@@ -289,7 +277,7 @@ class HqpScheme(Scheme):
             clock makes the step depend on the machine's load).
 
     Attributes:
-        warm: The :class:`HqpWarmStart` of the next step.
+        warm: The :class:`~hqp.executors.native.NativeWarmStart` of the next step.
     """
 
     name = "hqp"
@@ -362,11 +350,7 @@ class HqpScheme(Scheme):
 
     def solve(self, problem: StepProblem, warm: object = None) -> StepResult:
         """The step of ``problem`` from the warm start ``warm`` (a previous ``result.warm``)."""
-        if self.executor == "compiled":
-            from hqp.executors.compiled.hqp import HqpWarmStart
-
-            warm = warm if isinstance(warm, HqpWarmStart) else None
-        elif self.executor == "native":
+        if self.executor == "native":
             warm = warm if isinstance(warm, NativeWarmStart) else None
         else:
             warm = None  # the reference executor starts cold

@@ -20,6 +20,7 @@ reproduce the printed algorithm (``docs/mathematics.md`` §2).
 from __future__ import annotations
 
 from hqp.errors import UnsupportedTaskError
+from hqp.executors import check_executor
 from hqp.executors.native import solve_stack as _native
 from hqp.executors.reference.stack import solve_stack as _reference
 from hqp.problem import StepProblem, StepResult
@@ -33,22 +34,18 @@ def solve_stack(problem: StepProblem, literal: bool = False,
     Args:
         problem: The step; equality rows only.
         literal: The paper's printed algorithm (reference executor).
-        executor: ``"native"``, ``"compiled"`` or ``"reference"``. A filter
-            profile without a compiled form, or ``literal``, runs on the
-            reference executor; ``result.executor`` says so.
+        executor: ``"native"`` or ``"reference"``. A filter profile without a
+            compiled form, or ``literal``, runs on the reference executor;
+            ``result.executor`` says so.
 
     Raises:
         UnsupportedTaskError: A level has inequality rows (use scheme="hqp").
+        InvalidInputError: ``executor`` names no executor.
     """
+    check_executor(executor)
     _require_equalities(problem)
-    if executor != "reference" and not literal:
-        if executor == "native":
-            result = _native(problem)
-        else:
-            # Imported here: loading the compiled executor loads numba (seconds).
-            from hqp.executors.compiled.stack import solve_stack as _compiled
-
-            result = _compiled(problem)
+    if executor == "native" and not literal:
+        result = _native(problem)
         if result is not None:
             return result
         result = _reference(problem)
@@ -104,8 +101,7 @@ class StackScheme(Scheme):
         null_space: Optional null-space term (see :mod:`hqp.limits`), a
             callable ``(robot, q) -> z`` whose projection ``P_k z`` is added.
         literal: Reproduce the paper's printed algorithm (see module doc).
-        executor: ``"native"`` (default, the C++ core), ``"compiled"`` (numba)
-            or ``"reference"``.
+        executor: ``"native"`` (default, the C++ core) or ``"reference"``.
 
     Raises:
         UnsupportedTaskError: The stack holds an inequality task.

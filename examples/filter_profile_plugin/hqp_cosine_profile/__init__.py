@@ -6,7 +6,7 @@ profile, whose damping has a kink there). Install it next to hqp
 (``pip install ./examples/filter_profile_plugin``) and use it as
 ``hqp.Filter(0.05, 0.1, profile="cosine")``.
 
-The compiled executor evaluates only the built-in profiles: a scheme using
+The native executor evaluates only the built-in profiles: a scheme using
 this one runs the numpy reference executor, and building the profile warns
 (``hqp.errors.SlowPathWarning``) so that the cost is never silent.
 """

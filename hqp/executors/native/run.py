@@ -236,7 +236,7 @@ def _hqp_result(problem: StepProblem, raw: tuple, null_damping: float,
 def _on_backends(problem: StepProblem, backends: Sequence[QpBackend], null_damping: float,
                  on_failure: str, level: int) -> StepResult:
     """The step by the QP back-end chain, after the core's cap at ``level`` (0-based)."""
-    from hqp.executors.compiled.hqp import NO_WARM_START, _backend_result
+    from hqp.executors.backend_path import NO_WARM_START, _backend_result
 
     result = _backend_result(problem, backends, null_damping, NO_WARM_START, 0, on_failure)
     where = ("the regularisation" if level == problem.k
@@ -252,7 +252,7 @@ def _on_backends(problem: StepProblem, backends: Sequence[QpBackend], null_dampi
 def solve_on_backends(problem: StepProblem, backends: Sequence[QpBackend], null_damping: float,
                       on_failure: str) -> StepResult:
     """The step with every level QP solved by the QP back-end chain (``active_set=False``)."""
-    from hqp.executors.compiled.hqp import NO_WARM_START, _backend_result
+    from hqp.executors.backend_path import NO_WARM_START, _backend_result
 
     result = _backend_result(problem, backends, null_damping, NO_WARM_START, 0, on_failure)
     result.executor = "native → QP back-ends (active_set=False)"

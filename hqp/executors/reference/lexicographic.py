@@ -3,7 +3,7 @@
 The reference executor of the ``hqp`` scheme: the same mathematics as
 :mod:`hqp.schemes.hqp`, solved exactly (to rounding), with no QP back-end,
 no LP, no relaxation of the rows and no tie-break regularisation. It imports
-nothing from the compiled code it checks.
+nothing from the native code it checks.
 
 Mathematics. The variable is the joint step ``δq`` (n,); with a metric factor
 ``S`` (``S Sᵀ = W⁻¹``, None for the identity) the solver works in
@@ -20,7 +20,7 @@ the freedom the levels above leave (in y), ``u`` the level's step in it
 move none of the level's rows (unfiltered rank, :data:`RANK_TOLERANCE`).
 Both act on the level's own step u, not on the point it starts from, as the
 filtered inverse of the analytic stack shapes its increment (and as the
-compiled executor does). A last level, ``min ½‖y‖²``, makes ``δq`` unique.
+native executor does). A last level, ``min ½‖y‖²``, makes ``δq`` unique.
 
 Singular values at or below :data:`RANK_TOLERANCE` count as zero, as in the
 analytic stack; so the

@@ -1,7 +1,7 @@
 """The analytic stack of tasks and the global scheme in numpy (reference executor).
 
 Written from the mathematics (``docs/mathematics.md`` §2), importing nothing
-from the compiled executor, so that each checks the other. In the W metric
+from the native executor, so that each checks the other. In the W metric
 (``δq = S y``, ``S Sᵀ = W⁻¹``) every projector is orthogonal; the cascade
 keeps an orthonormal basis ``Z`` of the freedom left, level i inverts the
 small matrix ``J_i S Z`` with its filter and the basis shrinks by the level's

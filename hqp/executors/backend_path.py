@@ -1,28 +1,25 @@
-"""The QP back-end path of the compiled executor's hierarchical QP.
+"""The QP back-end path of the hierarchical QP: every level's QP by the back-end chain.
 
-Runs when the compiled cascade cannot settle a step by itself: a level with
-inequality rows, or a level QP whose active set does not verify. The cascade
-is the one of :mod:`hqp.executors.compiled.hqp` (``docs/mathematics.md`` §4),
-in numpy, with each level's QP tried by the compiled active set first and
-then handed to the QP back-end. What makes back-end QPs well-posed —
-implicit equalities removed, rows relaxed by ``QP_RELAXATION``, solver noise
-clipped — is in ``docs/decisions.md``.
+Runs when the native core does not settle a step by itself: ``active_set=False``
+(every level's QP to the back-ends), or a level where the core's active set hit
+its iteration cap. The cascade is the lexicographic one of
+``docs/mathematics.md`` §4, in numpy: each level's unconstrained step where it
+is feasible, else its QP by the back-ends of the fallback chain in order
+(proxsuite, daqp, qpsolvers, outside plugins), each answer polished into the
+exact optimum of its active rows by :mod:`hqp.executors.qp_active_set`. What
+makes back-end QPs well-posed — implicit equalities removed, rows relaxed by
+``QP_RELAXATION``, solver noise clipped — is in ``docs/decisions.md``.
 """
 
 from __future__ import annotations
 
-import time
+from collections.abc import Sequence
 
 import numpy as np
 
 from hqp.errors import NoSolutionFound
-from hqp.executors.compiled.active_set import (
-    active_set_qp,
-    active_sides,
-    initial_working_set,
-    primal_active_set_qp,
-)
 from hqp.executors.constants import (
+    ACTIVE_SET_ITERATIONS,
     ACTIVE_SET_TOLERANCE,
     ACTIVE_TOLERANCE,
     CLIP_TOLERANCE,
@@ -34,44 +31,154 @@ from hqp.executors.constants import (
     QP_RELAXATION,
     TIE_BREAK,
 )
+from hqp.executors.qp_active_set import active_set_qp, active_sides, primal_active_set_qp
 from hqp.linalg import numerical_rank, svd
-from hqp.problem import LevelProblem, LevelReport
+from hqp.problem import LevelProblem, LevelReport, StepProblem, StepResult
+from hqp.qp import QpBackend
 
 
-def _active_sides(dq, lb, ub) -> np.ndarray:
-    """+1 / −1 / 0 per joint: bound active at ``dq`` (:func:`.active_set.active_sides`)."""
-    sides = np.zeros(dq.shape[0], dtype=np.int8)
-    active_sides(dq, lb, ub, sides)
-    return sides
+def solve_on_backends(problem: StepProblem, backends: Sequence[QpBackend], null_damping: float,
+                      on_failure: str) -> StepResult:
+    """One hqp step with every level's QP solved by the QP back-end chain.
+
+    Args:
+        problem: The step, with its joint bounds (or none).
+        backends: The fallback chain: QP back-ends tried in order on each
+            level's QP until one returns a point that verifies (empty: none,
+            and a level that needs a QP fails).
+        null_damping: μ of the free-motion damping (see :data:`~hqp.executors.
+            constants.NULL_DAMPING`); below the tie-break proximal iterations
+            reach the exact optimum.
+        on_failure: ``"degrade"``: when every back-end fails at level k, keep
+            what levels < k achieved (their point, then the regularisation
+            over their remaining freedom), report the failure in level k's
+            report and return ``status="degraded"``; ``"raise"``: raise.
+
+    Returns:
+        The step (``executor="QP back-ends"``, no warm start: the next step
+        of the native core starts cold).
+
+    Raises:
+        NoSolutionFound: Every back-end failed on a level (``on_failure="raise"``).
+    """
+    k = problem.k
+    lb, ub = problem.lower, problem.upper
+    cascade = Cascade(problem.nv, problem.metric_factor, lb, ub, backends,
+                      list(problem.joint_names), null_damping)
+    levels = problem.levels
+    reports: list[LevelReport] = []
+    status = "ok"
+    for i, lv in enumerate(levels, start=1):
+        try:
+            reports.append(cascade.level(i, lv))
+        except NoSolutionFound as exc:
+            if on_failure == "raise":
+                raise
+            # Levels < i are met exactly by the current point, which is
+            # feasible: keep it for level i and below (the regularisation
+            # below then picks the smallest such step over their freedom).
+            status = "degraded"
+            reports += [_failed_report(cascade, j, lv_j, exc, i)
+                        for j, lv_j in enumerate(levels[i - 1:], start=i)]
+            break
+    reg = cascade.regularize(k + 1)
+    dq = cascade.dq()
+    if lb is not None:
+        if status == "degraded":
+            # The point of the levels above is feasible up to the back-ends'
+            # noise, or δq = 0 when level 1 failed (then its pull-back of
+            # joints outside their range is the box's nearest point).
+            dq = np.clip(dq, lb, ub)
+        else:
+            try:
+                dq = cascade.clip(dq, k + 1)
+            except NoSolutionFound as exc:
+                if on_failure == "raise":
+                    raise
+                excess = np.maximum(lb - dq, dq - ub).max(initial=0.0)
+                status = "degraded"
+                reg.status += (f"; degraded: the step left its bounds by {excess:.1e} "
+                               f"(> {CLIP_TOLERANCE:.0e}), clipped ({exc.status})")
+                dq = np.clip(dq, lb, ub)
+    for lv, rep in zip(levels, reports, strict=True):
+        rep.residual = _residual(lv, dq)
+    return StepResult(dq=dq, levels=reports, scheme="hqp",
+                      extras={"regularization": reg, "lower": lb, "upper": ub},
+                      problem=problem, status=status, executor="QP back-ends")
+
+
+NO_WARM_START = None
+"""The warm start of the back-end path: none (every level's QP starts cold)."""
+
+
+def _backend_result(problem: StepProblem, backends: Sequence[QpBackend], null_damping: float,
+                    warm: None, active_set_iterations: int, on_failure: str) -> StepResult:
+    """:func:`solve_on_backends` under the arguments :mod:`hqp.executors.native.run` passes.
+
+    Args:
+        problem: See :func:`solve_on_backends`.
+        backends: See :func:`solve_on_backends`.
+        null_damping: See :func:`solve_on_backends`.
+        warm: :data:`NO_WARM_START`, the only one the back-end path takes.
+        active_set_iterations: 0: the native core's active set has run before
+            (or ``active_set=False``), the back-ends solve every level's QP.
+        on_failure: See :func:`solve_on_backends`.
+
+    Raises:
+        ValueError: Another warm start or iteration count (a caller's bug).
+    """
+    if warm is not NO_WARM_START or active_set_iterations != 0:
+        raise ValueError("the QP back-end path starts cold: warm=NO_WARM_START, "
+                         f"active_set_iterations=0 (got {warm!r}, {active_set_iterations!r})")
+    return solve_on_backends(problem, backends, null_damping, on_failure)
+
+
+def _failed_report(cascade: Cascade, index: int, lv, exc: NoSolutionFound,
+                   failed: int) -> LevelReport:
+    """The report of level ``index`` of a degraded step (every back-end failed at ``failed``)."""
+    if index == failed:
+        status = (f"degraded: every QP back-end failed ({exc.status if not exc.attempts else ''}"
+                  + " → ".join(f"{a}: {b}" for a, b in exc.attempts)
+                  + "); kept the point of the levels above")
+    else:
+        status = f"degraded: not solved (every QP back-end failed at level {failed})"
+    return LevelReport(name=lv.name, dim=lv.dim, residual=0.0, singular_values=np.zeros(0),
+                       rank=0, damping=np.zeros(0), threshold=lv.filter.threshold,
+                       active_bounds=cascade._active(cascade.dq()), status=status,
+                       iterations=0, solve_time=0.0, qp_skipped=False)
 
 
 class Cascade:
-    """State of the lexicographic cascade while one step is solved (QP back-end path)."""
+    """State of the lexicographic cascade while one step is solved.
 
-    def __init__(self, n, S, lb, ub, solvers, names, warm, null_damping, warm_active,
-                 as_iterations):
+    Args:
+        n: Number of joints nv.
+        S: The metric factor ``δq = S y`` (nv, nv), or None for the identity.
+        lb, ub: Step bounds (nv,), or None for none.
+        solvers: The fallback chain of QP back-ends.
+        names: Joint names (nv), for the reports' active bounds.
+        null_damping: μ of the free-motion damping.
+    """
+
+    def __init__(self, n, S, lb, ub, solvers, names, null_damping):
         # Exact mode (null_damping < TIE_BREAK): each level's QP gets the
         # tie-break curvature on the kernel of its equality rows (positive
         # definite, so every QP has one optimum) and proximal iterations then
         # move that curvature onto the previous iterate, so that the fixed
         # point is an exact optimum of the level with the damping asked for
-        # (docs/mathematics.md §4, as the compiled cascade does).
+        # (docs/mathematics.md §4).
         self.exact = null_damping < TIE_BREAK
         self.null_damping = null_damping
-        self.warm_active = warm_active
-        self.as_iterations = as_iterations
-        self.active_sets: dict[int, np.ndarray] = {}
         self.n, self.S, self.lb, self.ub = n, S, lb, ub
         # The fallback chain: each level's QP goes to these in order until one
         # returns a point that verifies (see _qp).
-        self.solvers, self.names, self.warm = tuple(solvers), names, warm
+        self.solvers, self.names = tuple(solvers), names
         self.y = np.zeros(n)
         self.Z = np.eye(n)
         # Carried inequality rows on δq: lo ≤ C δq ≤ hi.
         self.C = np.zeros((0, n))
         self.c_lo = np.zeros(0)
         self.c_hi = np.zeros(0)
-        self.solutions: dict[int, np.ndarray] = {}
         # False until a level has produced a point: before that the current
         # point is δq = 0, which violates the bounds of joints outside their
         # limits by a genuine pull-back, not by solver noise (see _qp).
@@ -129,7 +236,7 @@ class Cascade:
     def _active(self, dq: np.ndarray) -> tuple[str, ...]:
         if self.lb is None:
             return ()
-        return tuple(self.names[i] for i in np.flatnonzero(_active_sides(dq, self.lb, self.ub)))
+        return tuple(self.names[i] for i in np.flatnonzero(active_sides(dq, self.lb, self.ub)))
 
     # -------------------------------------------------------------- levels
     def level(self, index: int, lv: LevelProblem) -> LevelReport:
@@ -169,7 +276,6 @@ class Cascade:
             skipped = False
         self.y = self.y + self.Z @ u
         self.reached = True
-        self.solutions[index] = self.y.copy()
         if ineq.any():
             J_dq = lv.J[ineq]
             self.C = np.vstack([self.C, J_dq])
@@ -202,13 +308,9 @@ class Cascade:
             M, m_lo, m_hi = self._rows_in_u()
             H, P = self._level_hessian(A, Vt, p, rank, alpha2, None)
             g = -A.T @ res
-            found = self._active_set(index, H, g, M, m_lo, m_hi)
             empty = np.zeros((0, r))
-            if found is not None:
-                u, status, iters, elapsed = found
-            else:
-                u, _, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, empty,
-                                                        np.zeros(0), np.zeros(0))
+            u, _, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, empty,
+                                                    np.zeros(0), np.zeros(0))
             if P is not None:
                 u, _ = self._proximal(H, g, P, M, m_lo, m_hi, empty, np.zeros(0), np.zeros(0),
                                       u, np.zeros(0))
@@ -216,8 +318,6 @@ class Cascade:
             skipped = False
         self.y = self.y + step
         self.reached = True
-        self.solutions[index] = self.y
-        self._record_active(index)
         self.Z = self.Z @ Vt[rank:].T
         return LevelReport(
             name=lv.name, dim=lv.dim, residual=0.0, singular_values=s, rank=rank,
@@ -263,7 +363,7 @@ class Cascade:
 
         Each iterate solves the level's QP with the tie-break curvature ``P``
         centred on the previous iterate (gradient ``g − TIE_BREAK P u_k``) by
-        the compiled active set from the previous iterate's active rows; a
+        the active set from the previous iterate's active rows; a
         fixed point is a KKT point of the QP without the tie-break. Stops
         when the iterates move by less than PROXIMAL_TOLERANCE, or keeps the
         last verified iterate when the active set does not verify.
@@ -271,8 +371,7 @@ class Cascade:
         if self.reached:
             lo, hi = _widened(lo, hi)
         for _ in range(PROXIMAL_ITERATIONS):
-            step = _polish(H, g - TIE_BREAK * (P @ u), M, lo, hi, J_I, lo_I, hi_I, u, w,
-                           self.as_iterations)
+            step = _polish(H, g - TIE_BREAK * (P @ u), M, lo, hi, J_I, lo_I, hi_I, u, w)
             if step is None:
                 break
             change = max(np.abs(step[0] - u).max(initial=0.0),
@@ -291,7 +390,7 @@ class Cascade:
         the levels below (their filter and μ act on their own step from it)
         do not depend on how the QP was solved: ``min ½‖u‖²`` with the frozen
         coordinates ``Vfᵀu``, the μ-damped ones ``Nᵀu`` and the slacks fixed
-        (the reference executor's rule). Keeps ``u`` when the compiled active
+        (the reference executor's rule). Keeps ``u`` when the active
         set does not verify.
 
         Returns:
@@ -333,12 +432,8 @@ class Cascade:
             skipped = False
             H, g = np.eye(r), self.Z.T @ self.y
             try:
-                found = self._active_set(index, H, g, M, m_lo, m_hi)
-                if found is not None:
-                    u, status, iters, elapsed = found
-                else:
-                    u, _, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, empty,
-                                                            np.zeros(0), np.zeros(0))
+                u, _, status, iters, elapsed = self._qp(index, H, g, M, m_lo, m_hi, empty,
+                                                        np.zeros(0), np.zeros(0))
             except NoSolutionFound as exc:
                 # Every level and bound is already met by the current point;
                 # this level only picks the smallest such step. Keep the point
@@ -347,58 +442,10 @@ class Cascade:
                 status = f"kept the levels' point (regularization QP failed: {exc.status})"
         if r:
             self.y = self.y + self.Z @ u
-        self._record_active(index)
         return LevelReport(name="regularization", dim=r, residual=float(np.linalg.norm(self.y)),
                            singular_values=np.ones(r), rank=r, damping=np.zeros(r),
                            active_bounds=self._active(self.dq()), status=status,
                            iterations=iters, solve_time=elapsed, qp_skipped=skipped)
-
-    def _active_set(self, index, H, g, M, m_lo, m_hi):
-        """The level's QP optimum from a guessed active set, if it verifies.
-
-        The guess: the bounds active in the previous step's solution of this
-        level, plus the rows already tight at the current point (bounds that
-        the levels above have just reached). :func:`hqp.executors.compiled.active_set.active_set_qp`
-        refines it a few times and returns only a KKT-verified point, the QP's
-        unique optimum (H is positive definite); otherwise the back-end solves
-        the QP. Joints held at their limits from step to step (the common
-        case once limits are reached) then cost one small linear system.
-
-        Returns:
-            ``(u, status, iterations, time)`` or None.
-        """
-        if self.reached:
-            m_lo, m_hi = _widened(m_lo, m_hi)
-        rows = M.shape[0]
-        guess = np.zeros(rows, dtype=np.int8)  # box rows first, then carried rows
-        previous = self.warm_active.get(index)
-        if previous is not None and previous.shape == (self.n,) and self.lb is not None:
-            guess[:self.n] = previous
-        W = np.zeros(rows, dtype=np.int8)
-        initial_working_set(m_lo, m_hi, np.abs(M).max(axis=1, initial=0.0) > 1e-12,
-                                   guess, W)
-        start = time.perf_counter()
-        H, M = np.ascontiguousarray(H), np.ascontiguousarray(M)
-        ok, u, iters = active_set_qp(H, g, M, m_lo, m_hi, W, self.as_iterations,
-                                     ACTIVE_SET_TOLERANCE)
-        if not ok and self.as_iterations and np.all(m_lo <= ACTIVE_SET_TOLERANCE) and np.all(
-                m_hi >= -ACTIVE_SET_TOLERANCE):
-            # u = 0 is feasible: the primal active set from there (a step length,
-            # so no inconsistent working set), as the compiled cascade does.
-            W = np.where(m_lo == m_hi, 1, 0).astype(np.int8)
-            ok, u, more = primal_active_set_qp(H, g, M, m_lo, m_hi, np.zeros(H.shape[0]), W,
-                                               self.as_iterations + 6 * rows,
-                                               ACTIVE_SET_TOLERANCE)
-            iters += more
-        if not ok:
-            return None
-        return u, "active set (KKT verified)", iters, time.perf_counter() - start
-
-    def _record_active(self, index: int) -> None:
-        """Remember which bounds the level's solution holds (next step's guess)."""
-        if self.lb is None:
-            return
-        self.active_sets[index] = _active_sides(self.dq(), self.lb, self.ub)
 
     def _qp(self, index, H, g, M, m_lo, m_hi, J_I, lo_I, hi_I):
         """Solve the level's QP in (u, w); returns u, w and solver info."""
@@ -448,15 +495,11 @@ class Cascade:
             M = np.vstack([M, np.hstack([J_I, -np.eye(k)])])
             m_lo = np.concatenate([m_lo, lo_I])
             m_hi = np.concatenate([m_hi, hi_I])
-        x0 = None
-        if index in self.warm and self.warm[index].shape == (self.n,):
-            u0 = self.Z.T @ (self.warm[index] - self.y)
-            x0 = np.concatenate([u0 if B is None else B.T @ u0, np.zeros(k)])
         attempts: list[tuple[str, str]] = []
         found = None
         for solver in self.solvers:
             try:
-                result = solver.solve(H, g, M, m_lo, m_hi, x0)
+                result = solver.solve(H, g, M, m_lo, m_hi, None)
             except Exception as exc:  # a back-end's own error is a failed attempt
                 attempts.append((solver.name, f"{type(exc).__name__}: {exc}"))
                 continue
@@ -486,7 +529,7 @@ class Cascade:
         status = found.status if len(attempts) == 1 else _chain(attempts)
         u = x[:r] if B is None else B @ x[:r]
         w = x[r:]
-        polished = _polish(*exact, u, w, self.as_iterations)
+        polished = _polish(*exact, u, w)
         if polished is not None:
             u, w = polished
             status += " (polished: KKT verified)"
@@ -602,14 +645,14 @@ def _locked_rows(A: np.ndarray) -> np.ndarray:
     return locked
 
 
-def _polish(H, g, M, lo, hi, J_I, lo_I, hi_I, u, w, iterations):
+def _polish(H, g, M, lo, hi, J_I, lo_I, hi_I, u, w):
     """The exact optimum of the QP in (u, w) from the active rows of a back-end's answer.
 
     A back-end's point is only as exact as its tolerance (and for the rows
     relaxed by QP_RELAXATION, up to that), and proxsuite's last digits
     depend on the memory alignment of its buffers, so that the same QP can
     end on different points from run to run. The rows active at the answer
-    (within CLIP_TOLERANCE) are the working-set guess of the compiled active
+    (within CLIP_TOLERANCE) are the working-set guess of the active
     set on the exact (unrelaxed, unreduced) QP; its KKT-verified point is
     exact, and a function of that active set alone: deterministic.
 
@@ -629,7 +672,7 @@ def _polish(H, g, M, lo, hi, J_I, lo_I, hi_I, u, w, iterations):
     W[v <= lo + CLIP_TOLERANCE] = -1
     W[(v >= hi - CLIP_TOLERANCE) | (lo == hi)] = 1
     H, g, M = np.ascontiguousarray(H), np.ascontiguousarray(g), np.ascontiguousarray(M)
-    ok, x_new, _ = active_set_qp(H, g, M, lo, hi, W, max(iterations, 6) + 4,
+    ok, x_new, _ = active_set_qp(H, g, M, lo, hi, W, ACTIVE_SET_ITERATIONS + 4,
                                  ACTIVE_SET_TOLERANCE)
     if not ok and np.all(lo[:M.shape[0] - k] <= 0.0) and np.all(hi[:M.shape[0] - k] >= 0.0):
         # The answer's active rows are degenerate (more tight rows than
