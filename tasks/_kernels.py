@@ -2,14 +2,17 @@
 
 Each kernel writes a task's error and Jacobian into the step loop's rows
 (:meth:`hqp.Task.compute_into`); the tasks' ``compute`` calls the same kernel
-into new arrays, so the two agree bit for bit. Each Jacobian is one small
-matrix (3 × 6 at most) times the frame's 6 × nv Jacobian, written by one
-``matmul`` into the output rows. The formulas are those in the task
+into new arrays, so the two agree bit for bit. The few 3-vector operations
+are Python floats (a numpy call on 3 numbers costs more than its arithmetic);
+each Jacobian is one small matrix (3 × 6 at most) times the frame's 6 × nv
+Jacobian, written by one ``matmul`` into the output rows. The formulas are those in the task
 docstrings; the contract tests check the Jacobians against finite
 differences.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -27,13 +30,15 @@ def point_terms_into(pose: np.ndarray, offset: np.ndarray, target: np.ndarray,
         J: Output Jacobian (3, nv) [m/rad]: ``ṗ = v_o + ω × arm`` with
             ``arm = R offset``.
     """
-    arm = pose[:3, :3] @ offset
-    np.subtract(pose[:3, 3] + arm, target, out=e)
-    ax, ay, az = arm
+    rows = pose.tolist()
+    ox, oy, oz = offset.tolist()
+    tx, ty, tz = target.tolist()
+    ax, ay, az = (r[0] * ox + r[1] * oy + r[2] * oz for r in rows[:3])
+    e[:] = (rows[0][3] + ax - tx, rows[1][3] + ay - ty, rows[2][3] + az - tz)
     # [I | −[arm]×]: the linear rows plus ω × arm.
-    np.matmul(np.array([[1.0, 0.0, 0.0, 0.0, az, -ay],
-                        [0.0, 1.0, 0.0, -az, 0.0, ax],
-                        [0.0, 0.0, 1.0, ay, -ax, 0.0]]), J6, out=J)
+    np.matmul(np.array(((1.0, 0.0, 0.0, 0.0, az, -ay),
+                        (0.0, 1.0, 0.0, -az, 0.0, ax),
+                        (0.0, 0.0, 1.0, ay, -ax, 0.0))), J6, out=J)
 
 
 def orientation_terms_into(Rd: np.ndarray, e_local: np.ndarray, Jlog: np.ndarray,
@@ -72,26 +77,33 @@ def gaze_terms_into(pose: np.ndarray, target: np.ndarray, J_local: np.ndarray,
         The eye-to-target distance [m]; below 1e-9 the outputs are not
         filled (the caller raises).
     """
-    R = pose[:3, :3]
-    v = (target - pose[:3, 3]) @ R  # Rᵀ (target − origin): the target in head coordinates
-    dist = float(np.sqrt(v @ v))
+    rows4 = pose.tolist()
+    R0, R1, R2 = (r[:3] for r in rows4[:3])
+    tx, ty, tz = target.tolist()
+    d0, d1, d2 = tx - rows4[0][3], ty - rows4[1][3], tz - rows4[2][3]
+    # v = Rᵀ (target − origin), the target in head coordinates
+    v0, v1, v2 = (R0[i] * d0 + R1[i] * d1 + R2[i] * d2 for i in range(3))
+    dist = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
     if dist < 1e-9:
         return dist
-    n = v / dist
-    sight = basis @ n
-    # dv = [v]× ω_local − v_local; dn = (I − n nᵀ) dv / |v|; the rows are basis dn.
-    B = (basis - np.outer(sight, n)) / dist
-    vx, vy, vz = v
-    A = np.empty((3 if look_at else 2, 6))
-    A[:2, :3] = -B
-    A[:2, 3:] = B @ np.array([[0.0, -vz, vy], [vz, 0.0, -vx], [-vy, vx, 0.0]])
-    e[:2] = sight
+    n0, n1, n2 = v0 / dist, v1 / dist, v2 / dist
+    # dv = [v]× ω_local − v_local; dn = (I − n nᵀ) dv / |v|; the rows are basis dn:
+    # b (I − n nᵀ)/|v| = c, and the row of J is (−c, c [v]×).
+    rows = []
+    sight = []
+    for b0, b1, b2 in basis.tolist():
+        s = b0 * n0 + b1 * n1 + b2 * n2
+        sight.append(s)
+        c0, c1, c2 = (b0 - s * n0) / dist, (b1 - s * n1) / dist, (b2 - s * n2) / dist
+        rows.append((-c0, -c1, -c2, c1 * v2 - c2 * v1, c2 * v0 - c0 * v2, c0 * v1 - c1 * v0))
     if look_at:
-        lw = R @ lateral
-        e[2] = lw[2] - roll
+        lx, ly, lz = lateral.tolist()
+        lw0, lw1, lw2 = (R[0] * lx + R[1] * ly + R[2] * lz for R in (R0, R1, R2))
+        sight.append(lw2 - roll)
         # d(R l)_z = (ω_world × R l)_z with ω_world = R ω_local, so the row
         # is gᵀ ω_local with g = Rᵀ (l_y, −l_x, 0) (l = R lateral).
-        A[2, :3] = 0.0
-        A[2, 3:] = R[0] * lw[1] - R[1] * lw[0]
-    np.matmul(A, J_local, out=J)
+        rows.append((0.0, 0.0, 0.0, R0[0] * lw1 - R1[0] * lw0, R0[1] * lw1 - R1[1] * lw0,
+                     R0[2] * lw1 - R1[2] * lw0))
+    e[:] = sight
+    np.matmul(np.array(rows), J_local, out=J)
     return dist

@@ -47,6 +47,25 @@ def test_native_equals_reference_on_random_stacks(rng, scheme, filt):
             assert a.residual == pytest.approx(b.residual, abs=1e-10)
 
 
+@pytest.mark.parametrize("scheme", ["stack", "global", "hqp"])
+def test_an_executor_that_does_not_exist_is_refused(ur5, scheme):
+    """executor="compiled" (the numba executor is gone) and other names: InvalidInputError
+    listing the executors, from a scheme on a robot and from solve_levels; the configuration
+    is left as it was and the default scheme then steps on the native core."""
+    q = ur5.neutral()
+    before = q.copy()
+    task = hqp.make_task("posture", target=q + 0.1)
+    for name in ("compiled", "numba", "", None):
+        with pytest.raises(hqp.errors.InvalidInputError, match="'native'.*'reference'"):
+            hqp.make_scheme(scheme, ur5, [[task]], executor=name)
+        with pytest.raises(hqp.errors.InvalidInputError, match="'native'.*'reference'"):
+            hqp.solve_levels([hqp.LevelProblem(np.eye(2), np.ones(2))], scheme,
+                             lower=-np.ones(2) if scheme == "hqp" else None,
+                             upper=np.ones(2) if scheme == "hqp" else None, executor=name)
+    np.testing.assert_array_equal(q, before)
+    assert hqp.make_scheme(scheme, ur5, [[task]]).step(q).executor == "native"
+
+
 def test_custom_profile_runs_on_the_reference_executor_and_says_so(rng):
     """A custom profile has no compiled form: the reference runs, the result says so, and a
     custom copy of a built-in profile gives the built-in's step."""
