@@ -49,7 +49,7 @@ def test_native_equals_reference_on_random_stacks(rng, scheme, filt):
 
 @pytest.mark.parametrize("scheme", ["stack", "global", "hqp"])
 def test_an_executor_that_does_not_exist_is_refused(ur5, scheme):
-    """executor="compiled" (the numba executor is gone) and other names: InvalidInputError
+    """executor="compiled", "numba" and other names that are no executor: InvalidInputError
     listing the executors, from a scheme on a robot and from solve_levels; the configuration
     is left as it was and the default scheme then steps on the native core."""
     q = ur5.neutral()

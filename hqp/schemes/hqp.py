@@ -56,7 +56,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from hqp.errors import InvalidInputError
+from hqp.errors import BackendNotFound, InvalidInputError
 from hqp.executors import check_executor
 from hqp.executors.constants import NULL_DAMPING, TIE_BREAK
 from hqp.executors.native import NativeWarmStart
@@ -66,7 +66,7 @@ from hqp.executors.reference.hqp import solve_hqp as _reference
 from hqp.filtering import Filter
 from hqp.holding import HOLD_ITERATIONS
 from hqp.limits import DEFAULT_LIMIT_GAIN, DEFAULT_MAX_JOINT_STEP
-from hqp.plugins import available, make_backend
+from hqp.plugins import make_backend
 from hqp.problem import StepProblem, StepResult
 from hqp.qp import QpBackend
 from hqp.schemes.base import LINEARITY_RATIO, LINEARITY_TRIES, Scheme, _checked_bounds
@@ -113,8 +113,14 @@ def backend_chain(backend: str | QpBackend = DEFAULT_BACKEND,
     """
     chain = [backend if isinstance(backend, QpBackend) else make_backend(backend)]
     if fallback is None:
-        installed = set(available("backend"))
-        fallback = [name for name in DEFAULT_FALLBACK if name in installed]
+        # Each default by name: listing every installed back-end would import them
+        # all (qpsolvers alone brings in scipy.sparse, about 1 s at a first import).
+        fallback = []
+        for name in DEFAULT_FALLBACK:
+            try:
+                fallback.append(make_backend(name))
+            except BackendNotFound:  # not installed here: the default chain goes without it
+                continue
     elif isinstance(fallback, str | QpBackend):
         raise InvalidInputError(f"fallback must be a sequence of back-ends, got {fallback!r}; "
                                 f"write fallback=({fallback!r},)")
