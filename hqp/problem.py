@@ -336,7 +336,9 @@ class StepResult:
 
     Attributes:
         dq: Joint displacement δq (nv,) [rad]; always finite.
-        levels: One report per priority level, highest priority first.
+        levels: One report per priority level, highest priority first. An
+            executor may hand over a :class:`DeferredReports` instead of the
+            list; the list is built from it at the first read.
         scheme: Name of the scheme that produced it.
         extras: Scheme-specific diagnostics (e.g. the bounds used by hqp).
         problem: The :class:`StepProblem` this step solved.
@@ -414,6 +416,38 @@ class StepResult:
                                        problem.filters[i].threshold, status=scheme or "outside"))
         return cls(dq=dq, levels=reports, scheme=scheme, problem=problem, executor=scheme)
 
+
+
+class DeferredReports:
+    """The numbers of a step's level reports, built into :class:`LevelReport` objects on read.
+
+    An executor that returns its report numbers in arrays passes one of these
+    as :attr:`StepResult.levels`: the step then pays for no Python objects it
+    is not asked for.
+    """
+
+    __slots__ = ()
+
+    def reports(self) -> list[LevelReport]:
+        """The level reports, highest priority first."""
+        raise NotImplementedError
+
+
+def _levels(self: StepResult) -> list[LevelReport]:
+    levels = self.__dict__["_levels"]
+    if isinstance(levels, DeferredReports):
+        levels = self.__dict__["_levels"] = levels.reports()
+    return levels
+
+
+def _set_levels(self: StepResult, levels: list[LevelReport] | DeferredReports) -> None:
+    self.__dict__["_levels"] = levels
+
+
+# A property over the dataclass field (set after the class is built, so that the dataclass
+# does not take it for the field's default): the reports are built at the first read.
+StepResult.levels = property(_levels, _set_levels, doc="One report per priority level, "
+                             "highest priority first (built at the first read).")
 
 def check_levels(levels: list[LevelProblem], nv: int | None = None) -> int:
     """Validate a list of levels and return nv.

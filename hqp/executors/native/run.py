@@ -17,7 +17,7 @@ import numpy as np
 from hqp.errors import InvalidInputError, NoSolutionFound
 from hqp.executors import constants as c
 from hqp.executors.native import _core
-from hqp.problem import LevelReport, StepProblem, StepResult
+from hqp.problem import DeferredReports, LevelReport, StepProblem, StepResult
 from hqp.qp import QpBackend
 
 STATUSES = ("unconstrained", "optimal", "no freedom", "iteration limit")
@@ -193,44 +193,84 @@ def _hqp_arguments(problem: StepProblem) -> tuple | None:
 
 def _hqp_result(problem: StepProblem, raw: tuple, null_damping: float,
                 backends: Sequence[QpBackend], on_failure: str) -> StepResult:
-    """The StepResult of the core's numbers ``raw`` for ``problem``."""
+    """The StepResult of the core's numbers ``raw`` for ``problem``.
+
+    The levels' reports are built at their first read (:class:`_Reports`); the
+    regularisation's, in ``extras``, now.
+    """
     error, message, dq, reals, ints = raw
     if error:
         raise NoSolutionFound(message, level=0, status=_ERRORS[error])
     k1, n = problem.k + 1, problem.nv
     counts = ints[: 4 * k1].tolist()
-    rank, status, iterations = counts[:k1], counts[k1: 2 * k1], counts[2 * k1: 3 * k1]
-    capped = [i for i, s in enumerate(status) if s == _ITERATION_LIMIT]
-    if capped:
-        return _on_backends(problem, backends, null_damping, on_failure, capped[0])
+    if _ITERATION_LIMIT in counts[k1: 2 * k1]:
+        capped = counts[k1: 2 * k1].index(_ITERATION_LIMIT)
+        return _on_backends(problem, backends, null_damping, on_failure, capped)
     at = 4 * k1 + k1 * n
-    sides = ints[4 * k1: at].tolist()
-    lengths = ints[at: at + k1]
-    warm = NativeWarmStart(ints[at + k1:], lengths)
-    residual = reals[:k1].tolist()
-    names, labels, offsets, filters = (problem.joint_names, problem.names, problem.offsets,
-                                       problem.filters)
-    reports = []
-    a, b = k1, k1 + sum(counts[3 * k1:])  # σ of every level from a, α² from b
-    for i in range(k1):
-        last = i == k1 - 1
-        word = STATUSES[status[i]]
-        count = counts[3 * k1 + i]
-        row = sides[i * n: (i + 1) * n]
-        reports.append(LevelReport(
-            "regularization" if last else labels[i],
-            rank[i] if last else offsets[i + 1] - offsets[i],
-            residual[i], reals[a: a + count], rank[i], reals[b: b + count],
-            0.0 if last else filters[i].threshold,
-            tuple(names[j] for j, v in enumerate(row) if v) if any(row) else (),
-            word, iterations[i], 0.0, word == "unconstrained"))
-        a += count
-        b += count
-    reg = reports.pop()
+    warm = NativeWarmStart(ints[at + k1:], ints[at: at + k1])
+    reports = _Reports(problem, reals, ints, counts)
     # The core's arrays are new for every call: the reports and the warm start share them.
     return StepResult(dq, reports, "hqp",
-                      {"regularization": reg, "lower": problem.lower, "upper": problem.upper},
+                      {"regularization": reports.report(problem.k), "lower": problem.lower,
+                       "upper": problem.upper},
                       problem, "ok", "native", warm)
+
+
+class _Reports(DeferredReports):
+    """The level reports of one native step, from the core's packed arrays.
+
+    Args:
+        problem: The step.
+        reals: The core's reals: residual (k + 1), then every level's σ, then
+            every level's α².
+        ints: The core's ints: rank, status, iterations, σ count (k + 1 each),
+            then the bound sides (k + 1, nv) row-major, then the working sets.
+        counts: ``ints[:4 (k + 1)]`` as a list.
+    """
+
+    __slots__ = ("problem", "reals", "ints", "counts")
+
+    def __init__(self, problem: StepProblem, reals: np.ndarray, ints: np.ndarray,
+                 counts: list[int]):
+        self.problem, self.reals, self.ints, self.counts = problem, reals, ints, counts
+
+    def report(self, i: int) -> LevelReport:
+        """The report of QP ``i`` (a level, or the regularisation at k)."""
+        counts, n = self.counts, self.problem.nv
+        k1 = len(counts) // 4
+        sigmas = counts[3 * k1:]
+        a = k1 + sum(sigmas[:i])  # σ of every level from k1, then α² of every level
+        return self._report(i, a, sum(sigmas),
+                            self.ints[4 * k1 + i * n: 4 * k1 + (i + 1) * n].tolist())
+
+    def reports(self) -> list[LevelReport]:
+        """See :meth:`hqp.problem.DeferredReports.reports`."""
+        counts, k, n = self.counts, self.problem.k, self.problem.nv
+        k1 = k + 1
+        sides = self.ints[4 * k1: 4 * k1 + k * n].tolist()
+        sigmas = counts[3 * k1:]
+        shift, out, a = sum(sigmas), [], k1
+        for i in range(k):
+            out.append(self._report(i, a, shift, sides[i * n: (i + 1) * n]))
+            a += sigmas[i]
+        return out
+
+    def _report(self, i: int, a: int, shift: int, row: list[int]) -> LevelReport:
+        """QP ``i``'s report: σ from ``reals[a]``, α² ``shift`` further, ``row`` its sides."""
+        problem, reals, counts = self.problem, self.reals, self.counts
+        k1 = problem.k + 1
+        last = i == k1 - 1
+        b = a + counts[3 * k1 + i]
+        active = tuple(problem.joint_names[j] for j, v in enumerate(row) if v) \
+            if any(row) else ()
+        word = STATUSES[counts[k1 + i]]
+        rank = counts[i]
+        return LevelReport(
+            "regularization" if last else problem.names[i],
+            rank if last else problem.offsets[i + 1] - problem.offsets[i],
+            float(reals[i]), reals[a:b], rank, reals[a + shift: b + shift],
+            0.0 if last else problem.filters[i].threshold, active, word, counts[2 * k1 + i],
+            0.0, word == "unconstrained")
 
 
 def _on_backends(problem: StepProblem, backends: Sequence[QpBackend], null_damping: float,

@@ -2,6 +2,7 @@
 // Python validates; the computation runs with the GIL released.
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
@@ -67,6 +68,17 @@ void set_guess(Problem& P, const IntIn& working, const IntIn& lengths) {
   }
 }
 
+/// A numpy array that owns `v` (moved into a capsule): no copy, where nanobind's Eigen
+/// caster copies an array under 1 kB through Python.
+template <typename T>
+nb::ndarray<nb::numpy, T, nb::ndim<1>> owned(Eigen::Matrix<T, Eigen::Dynamic, 1>&& v) {
+  using V = Eigen::Matrix<T, Eigen::Dynamic, 1>;
+  V* held = new V(std::move(v));
+  nb::capsule owner(held, [](void* p) noexcept { delete static_cast<V*>(p); });
+  const size_t shape[1] = {static_cast<size_t>(held->size())};
+  return nb::ndarray<nb::numpy, T, nb::ndim<1>>(held->data(), 1, shape, owner);
+}
+
 /// (error, message, dq, reals, ints): reals = residual (k+1), then every level's σ, then
 /// every level's α²; ints = rank, status, iterations, σ count (k+1 each), the sides
 /// (k+1, n) row-major, the working-set sizes (k+1) and the working sets in a row.
@@ -93,8 +105,8 @@ auto as_tuple(Solution&& s) {
   for (const Sides& w : s.working)
     for (std::int8_t v : w) ints[at++] = v;
   if (s.error) ints.resize(0);
-  return std::make_tuple(s.error, std::move(s.message), std::move(s.dq), std::move(reals),
-                         std::move(ints));
+  return std::make_tuple(s.error, std::move(s.message), owned(std::move(s.dq)),
+                         owned(std::move(reals)), owned(std::move(ints)));
 }
 
 // Strided float64 / int64 arrays of the kernels.
