@@ -10,6 +10,7 @@ displacement ``δq``, one :class:`LevelReport` per level and the problem.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -417,8 +418,7 @@ class StepResult:
         return cls(dq=dq, levels=reports, scheme=scheme, problem=problem, executor=scheme)
 
 
-
-class DeferredReports:
+class DeferredReports(ABC):
     """The numbers of a step's level reports, built into :class:`LevelReport` objects on read.
 
     An executor that returns its report numbers in arrays passes one of these
@@ -428,14 +428,14 @@ class DeferredReports:
 
     __slots__ = ()
 
+    @abstractmethod
     def reports(self) -> list[LevelReport]:
         """The level reports, highest priority first."""
-        raise NotImplementedError
 
 
 def _levels(self: StepResult) -> list[LevelReport]:
     levels = self.__dict__["_levels"]
-    if isinstance(levels, DeferredReports):
+    if type(levels) is not list and isinstance(levels, DeferredReports):
         levels = self.__dict__["_levels"] = levels.reports()
     return levels
 
@@ -448,6 +448,7 @@ def _set_levels(self: StepResult, levels: list[LevelReport] | DeferredReports) -
 # does not take it for the field's default): the reports are built at the first read.
 StepResult.levels = property(_levels, _set_levels, doc="One report per priority level, "
                              "highest priority first (built at the first read).")
+
 
 def check_levels(levels: list[LevelProblem], nv: int | None = None) -> int:
     """Validate a list of levels and return nv.
