@@ -166,9 +166,9 @@ def test_every_model_simulates_a_reach_with_finite_metrics(synthetic, name):
     assert np.linalg.norm(sim.position[-1] - reach.palm[-1]) < 0.05
 
 
-def test_joint_minimum_jerk_ends_on_the_played_back_posture(synthetic):
+def test_the_joint_minimum_jerk_oracle_ends_on_the_played_back_posture(synthetic):
     robot, reach = synthetic
-    sim = models.get_model("joint-mj").simulate(robot, reach)
+    sim = models.get_model("oracle-joint-mj").simulate(robot, reach)
     thorax = robot.frame_pose(reach.q[0], "thorax").rotation
     m = evaluate.simulated_metrics(robot, reach, sim, thorax)
     assert m["end_joint_rms_deg"] < 1e-9
@@ -442,3 +442,52 @@ def test_a_plugin_grid_of_points_is_fitted_as_listed():
     assert len(labels) == len(set(labels)) == 10
     assert models.get_model("geodesic").grid == ()  # nothing to fit
 
+
+
+def test_no_ranked_model_reads_the_played_back_end_posture(synthetic):
+    """A perturbed played-back end posture (same end hand pose) leaves every ranked row as it is;
+    the oracles, given that posture, follow it."""
+    import dataclasses
+
+    robot, reach = synthetic
+    q = reach.q.copy()
+    for name, d in (("right_shoulder_abduction", 0.2), ("right_wrist_flexion", -0.15),
+                    ("left_elbow_flexion", 0.3)):
+        q[-1, robot.joint_index_v(name)] += d
+    perturbed = dataclasses.replace(reach, q=q)  # palm and hand frame at offset unchanged
+    ranked = [n for n in models.available_models() if not models.MODELS[n].oracle]
+    oracles = [n for n in models.available_models() if models.MODELS[n].oracle]
+    assert {"joint-mj", "geodesic", "torque-change", "composite", "end-posture"} <= set(ranked)
+    assert {"oracle-joint-mj", "oracle-geodesic", "oracle-torque-change",
+            "oracle-composite"} <= set(oracles)
+    for name in ranked:
+        params = {"gain": 0.5} if name == "pull" else {}
+        a = models.get_model(name).simulate(robot, reach, **params)
+        b = models.get_model(name).simulate(robot, perturbed, **params)
+        assert np.array_equal(a.q, b.q), name
+        assert np.array_equal(a.position, b.position), name
+    for name in oracles:
+        b = models.get_model(name).simulate(robot, perturbed)
+        assert np.abs(b.q[-1] - q[-1]).max() < 1e-6, name
+
+
+def test_the_predicted_end_posture_reaches_the_end_hand_pose(synthetic):
+    robot, reach = synthetic
+    q1 = models.predicted_end_posture(robot, reach)
+    assert np.linalg.norm(robot.frame_pose(q1, "right_palm").translation - reach.palm[-1]) < 1e-6
+    assert np.all(q1 >= robot.lower - 1e-9) and np.all(q1 <= robot.upper + 1e-9)
+    sim = models.get_model("joint-mj").simulate(robot, reach)
+    assert np.allclose(sim.q[-1], q1, atol=1e-12)
+    # the prediction is the end-posture model's own: the two paths coincide
+    assert np.allclose(models.get_model("end-posture").simulate(robot, reach).q, sim.q,
+                       atol=1e-9)
+
+
+def test_oracles_are_listed_but_not_ranked(synthetic):
+    robot, reach = synthetic
+    names = ["joint-mj", "oracle-joint-mj"]
+    result = {"subjects": ["SYN"], "models": names, "trials": [_trial_result(robot, reach, names)],
+              "skipped": [], "fit": [], "elapsed_s": 0.0}
+    text = "\n".join(report._ranking(report._cv_pairs(result)[0], False, 1))
+    assert "| oracle | oracle-joint-mj |" in text
+    assert "**Best: joint-mj**" in text

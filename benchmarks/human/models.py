@@ -20,18 +20,32 @@ path, the hand orientations and the joint trajectory. The registry
 * ``inertia``: stack case 2 with the joint metric W = M(q);
 * ``pull``: closed loop toward the end pose only (targets held at the end
   pose from the first step; no trajectory); free parameter: the task gain;
-* ``joint-mj``: joint-space minimum jerk between the end postures (no task
-  control at all);
+* ``joint-mj``: joint-space minimum jerk from the start posture to the
+  predicted end posture (no task control at all; with the inertia criterion
+  it is the ``end-posture`` model's path);
 * ``comfort`` (proposed): the paper's model with a joint-range comfort
   potential in the null space (:class:`hqp.JointLimitAvoidance`, gradient of
   Σ((q − q̄)/range)²), which pulls the redundant arm toward mid-range
   postures as people do; free parameter: its gain;
 * every model of the entry-point group ``hqp.human_models``
   (:mod:`hqp.human.models`: ``geodesic``, ``torque-change``, ``composite``,
-  ``end-posture``, and any a plugin adds), given the played-back end posture
-  and end hand pose; a plugin's optional ``grid`` (the parameter points its
-  own fit tries: the composite's weights on the simplex) is fitted and
-  cross-validated like the grids above.
+  ``end-posture``, and any a plugin adds), given the end hand pose and, for
+  a model that needs an end posture (its ``needs_end_posture``, default
+  True), the end posture *predicted* from that hand pose by the
+  ``end-posture`` model's criterion
+  (:func:`hqp.human.models.end_posture.predict_end_posture`, inertia
+  criterion: nothing fitted, so nothing of the test participant leaks in);
+  a plugin's optional ``grid`` (the parameter points its own fit tries: the
+  composite's weights on the simplex) is fitted and cross-validated like the
+  grids above.
+
+No ranked model reads the played-back end posture ``reach.q[-1]``: the
+end hand pose comes from ``reach.palm[-1]`` and ``reach.palm_rotation[-1]``.
+The *oracles* (``oracle-joint-mj``, ``oracle-geodesic``,
+``oracle-torque-change``, ``oracle-composite``; :attr:`Model.oracle`) are
+the same models given the played-back end posture, at their default
+parameters: they show what the path model does once the end posture is
+right, and the report keeps them out of the ranking and the verdict.
 """
 
 from __future__ import annotations
@@ -88,6 +102,9 @@ class Model:
             the points themselves (a tuple of name -> value dicts, e.g. a
             simplex of weights); empty: nothing to fit.
         requires: A module the model needs (e.g. ``"placo"``), or None.
+        oracle: The model reads the played-back end posture (an upper
+            bound on its path model, not a prediction): reported, never
+            ranked.
     """
 
     name: str
@@ -97,6 +114,7 @@ class Model:
     grid: dict[str, tuple[float, ...]] | tuple[dict[str, float], ...] = field(
         default_factory=dict)
     requires: str | None = None
+    oracle: bool = False
 
     @property
     def available(self) -> bool:
@@ -130,11 +148,41 @@ def make_tasks(hand: str, target: np.ndarray, gain: float = 1.0) -> Tasks:
 
 
 def _ends(robot: hqp.Robot, r: CapturedReach) -> tuple[Waypoint, Waypoint]:
-    out = []
-    for name, q in (("onset", r.q[0]), ("offset", r.q[-1])):
-        out.append(Waypoint(name, robot.frame_pose(q, PALM.format(side=r.spec.hand)).translation,
-                            robot.frame_pose(q, HAND.format(side=r.spec.hand)).rotation))
-    return out[0], out[1]
+    # The played-back hand pose at onset and offset, never the end posture.
+    return (Waypoint("onset", r.palm[0].copy(), r.palm_rotation[0].copy()),
+            Waypoint("offset", r.palm[-1].copy(), r.palm_rotation[-1].copy()))
+
+
+#: Predicted end postures, by reach (start posture and end hand pose): the
+#: models of one reach share one prediction instead of solving it again.
+_PREDICTED: dict[bytes, np.ndarray] = {}
+
+
+def predicted_end_posture(robot: hqp.Robot, r: CapturedReach) -> np.ndarray:
+    """The end posture (nq,) [rad] predicted from the reach's end hand pose.
+
+    The ``end-posture`` model's inertia criterion
+    (:func:`hqp.human.models.end_posture.predict_end_posture`) from the
+    played-back posture at onset to the played-back palm position and hand
+    rotation at offset; ``r.q[-1]`` is not read.
+
+    Raises:
+        hqp.human.models.ModelFailed: No posture reaches the hand pose.
+    """
+    from hqp.human.models import ReachProblem
+    from hqp.human.models.end_posture import predict_end_posture
+
+    key = b"".join(np.ascontiguousarray(a, float).tobytes() for a in (
+        r.q[0], r.palm[-1], r.palm_rotation[-1], robot.lower, robot.upper)) + \
+        r.spec.hand.encode()
+    if key not in _PREDICTED:
+        if len(_PREDICTED) > 64:  # one worker sees one reach at a time
+            _PREDICTED.clear()
+        problem = ReachProblem(robot=robot, q0=r.q[0], duration=r.steps / r.rate,
+                               dt=1.0 / r.rate, hand=r.spec.hand, position=r.palm[-1],
+                               rotation=r.palm_rotation[-1], task=r.spec.task)
+        _PREDICTED[key] = predict_end_posture(problem, "inertia")
+    return _PREDICTED[key].copy()
 
 
 def _paper_movement(robot: hqp.Robot, r: CapturedReach, tasks: Tasks) -> Movement:
@@ -190,10 +238,12 @@ def _pull(robot: hqp.Robot, r: CapturedReach, *, gain: float) -> Simulated:
     return _record(robot, sch, move, r, tasks)
 
 
-def _joint_minimum_jerk(robot: hqp.Robot, r: CapturedReach) -> Simulated:
+def _joint_minimum_jerk(robot: hqp.Robot, r: CapturedReach, given_end: bool = False
+                        ) -> Simulated:
     t = np.linspace(0.0, 1.0, r.steps + 1)
     law = 10 * t ** 3 - 15 * t ** 4 + 6 * t ** 5
-    dq = robot.difference(r.q[0], r.q[-1])
+    end = r.q[-1] if given_end else predicted_end_posture(robot, r)
+    dq = robot.difference(r.q[0], end)
     q = np.array([robot.integrate(r.q[0], s * dq) for s in law])
     palm, hand = PALM.format(side=r.spec.hand), HAND.format(side=r.spec.hand)
     pos = np.array([robot.frame_pose(qk, palm).translation for qk in q])
@@ -234,13 +284,18 @@ def _registry() -> dict[str, Model]:
     out["pull"] = Model("pull", "closed-loop pull toward the end pose only (held targets, task "
                         "gain free), stack case 2, capture-fit filters", _pull,
                         params={"gain": 0.05}, grid={"gain": (0.05, 0.1, 0.2, 0.5)})
-    out["joint-mj"] = Model("joint-mj", "joint-space minimum jerk between the played-back end "
-                            "postures", lambda robot, r: _joint_minimum_jerk(robot, r))
+    out["joint-mj"] = Model("joint-mj", "joint-space minimum jerk from the start posture to the "
+                            "predicted end posture (inertia criterion: the end-posture model's "
+                            "path)", lambda robot, r: _joint_minimum_jerk(robot, r))
     out["comfort"] = Model("comfort", "proposed: the paper's model (stack case 2, capture-fit "
                            "filters) with a joint-range comfort potential in the null space "
                            "(gain free)", _comfort, params={"gain": 0.05},
                            grid={"gain": (0.01, 0.05, 0.2, 0.5)})
     out.update(_plugin_models())
+    out["oracle-joint-mj"] = Model(
+        "oracle-joint-mj", "oracle (not ranked): joint-space minimum jerk to the played-back "
+        "end posture", lambda robot, r: _joint_minimum_jerk(robot, r, given_end=True),
+        oracle=True)
     return out
 
 
@@ -248,10 +303,13 @@ def _plugin_models() -> dict[str, Model]:
     """The models registered under ``hqp.human_models``, wrapped for a captured reach."""
     from hqp.human.models import ReachProblem, load_models
 
-    def wrap(model) -> Callable[..., Simulated]:
+    def wrap(model, given_end: bool = False) -> Callable[..., Simulated]:
+        needs = bool(getattr(model, "needs_end_posture", True))
+
         def run(robot: hqp.Robot, r: CapturedReach, **params: float) -> Simulated:
+            q1 = (r.q[-1] if given_end else predicted_end_posture(robot, r)) if needs else None
             problem = ReachProblem(robot=robot, q0=r.q[0], duration=r.steps / r.rate,
-                                   dt=1.0 / r.rate, hand=r.spec.hand, q1=r.q[-1],
+                                   dt=1.0 / r.rate, hand=r.spec.hand, q1=q1,
                                    position=r.palm[-1], rotation=r.palm_rotation[-1],
                                    task=r.spec.task)
             q = model(problem, **params)
@@ -264,9 +322,18 @@ def _plugin_models() -> dict[str, Model]:
 
     # A plugin may list the parameter points its fit tries (``grid``, optional):
     # the benchmark cross-validates them as it does its own models' grids.
-    return {name: Model(name, model.description, wrap(model), params=dict(model.params),
-                        grid=tuple(dict(p) for p in getattr(model, "grid", ())))
-            for name, model in load_models().items()}
+    out = {}
+    for name, model in load_models().items():
+        out[name] = Model(name, model.description, wrap(model), params=dict(model.params),
+                          grid=tuple(dict(p) for p in getattr(model, "grid", ())))
+    for name, model in load_models().items():
+        if getattr(model, "needs_end_posture", True):
+            # Default parameters only: an oracle bounds the path model, it is not fitted.
+            out[f"oracle-{name}"] = Model(
+                f"oracle-{name}", f"oracle (not ranked): {model.description}, given the "
+                "played-back end posture", wrap(model, given_end=True),
+                params=dict(model.params), oracle=True)
+    return out
 
 
 #: Every model by name (see the module docstring).

@@ -166,6 +166,12 @@ def _cv_pairs(result: dict[str, Any]) -> tuple[dict[str, list], bool]:
     return out, cv
 
 
+def _oracle(name: str) -> bool:
+    """Whether ``name`` is an oracle (given the played-back end posture; not ranked)."""
+    model = MODELS.get(name)
+    return bool(model is not None and model.oracle)
+
+
 def _ranking(pairs_by_model: dict[str, list], cv: bool, n_subjects: int) -> list[str]:
     how = ("cross-validated: each reach simulated with the parameters fitted on the other "
            "participant (models without free parameters: their defaults)") if cv else (
@@ -178,15 +184,24 @@ def _ranking(pairs_by_model: dict[str, list], cv: bool, n_subjects: int) -> list
              "| rank | model | valid | score | \\|ΔLI\\|/LI | \\|ΔDI\\|/DI | end posture RMS "
              "[deg] | path RMS to fingertip [mm] |", "|---|---|---|---|---|---|---|---|"]
     scored = {m: score(p) for m, p in pairs_by_model.items()}
-    order = sorted(pairs_by_model, key=lambda m: (scored[m] is None, scored[m] or 0.0))
-    for i, m in enumerate(order):
+    ranked = [m for m in pairs_by_model if not _oracle(m)]
+    oracles = [m for m in pairs_by_model if _oracle(m)]
+    order = sorted(ranked, key=lambda m: (scored[m] is None, scored[m] or 0.0))
+    oracles = sorted(oracles, key=lambda m: (scored[m] is None, scored[m] or 0.0))
+    for i, m in enumerate(order + oracles):
         p = pairs_by_model[m]
         valid = sum(1 for _, e in p if e is not None and e["valid"])
-        rank = str(i + 1) if scored[m] is not None else "–"
+        rank = (str(i + 1) if scored[m] is not None else "–") if m in order else "oracle"
         lines.append(f"| {rank} | {m} | {valid}/{len(p)} | {_num(scored[m], 2)} | "
                      f"{_ci(_sim(p, 'li_rel_error'), 2)} | {_ci(_sim(p, 'di_rel_error'), 2)} | "
                      f"{_ci(_sim(p, 'end_joint_rms_deg'))} | "
                      f"{_ci(_sim(p, 'fingertip_rms_mm'))} |")
+    if oracles:
+        lines += ["", "*oracle* rows are given the played-back end posture (default "
+                  "parameters): they bound what the path model does once the end posture is "
+                  "right, and are not ranked. Every ranked model predicts the end posture from "
+                  "the end hand pose (the end-posture model's inertia criterion) or does not "
+                  "use one."]
     best = next((m for m in order if scored[m] is not None), None)
     lines.append("")
     if best is None:
@@ -287,8 +302,13 @@ def markdown(doc: dict[str, Any], result: dict[str, Any], figures: list[str], co
         "to the played-back "
         "hand pose at offset, in the captured duration with the capture's time step (10 ms: "
         "the `hqp` and `placo` schemes hold the manikin's joint speed limits), no settle "
-        "phase. **The point compared**: the manikin's fingertip point (the hand frame's x axis "
-        "at the hand length) against the person's fingertip marker, for the simulations and "
+        "phase. **End posture**: a model that needs one (joint-mj, geodesic, torque-change, "
+        "composite) gets it predicted from the end hand pose by the end-posture model's "
+        "criterion (least kinetic-energy displacement from the onset posture, within the "
+        "limits); the *oracle-* rows are those models given the played-back end posture "
+        "instead, shown for comparison and never ranked. **The point compared**: the "
+        "manikin's fingertip point (the hand frame's x axis at the hand length) against "
+        "the person's fingertip marker, for the simulations and "
         "the play-back alike: the simulated LI and the **path RMS to fingertip** (in the "
         "manikin's thorax frame at onset, each path relative to its start, resampled at 100 "
         "points of equal arc length) are measured on it. The *captured* row gives that "

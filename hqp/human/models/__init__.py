@@ -8,8 +8,10 @@ and ``__call__(problem, **params) -> np.ndarray``; it is registered under the
 entry-point group :data:`ENTRY_POINT_GROUP` (``hqp.human_models``) in
 ``pyproject.toml``, so an outside package adds a model the same way. A model
 may also list ``grid``, the parameter points (a tuple of name -> value dicts)
-a fit should try; ``python -m hqp_benchmarks human --fit`` then fits them on
-one participant and tests them on the other::
+a fit should try, and ``needs_end_posture`` (default True: the model reads
+``problem.q1``; a benchmark then gives it a predicted end posture);
+``python -m hqp_benchmarks human --fit`` then fits them on one participant
+and tests them on the other::
 
     [project.entry-points."hqp.human_models"]
     my-model = "my_package.my_model:MyModel"

@@ -37,6 +37,8 @@ class CompositeCost:
     """
 
     name = "composite"
+    #: Whether the model reads ``problem.q1`` (the end posture).
+    needs_end_posture = True
     description = ("composite cost: weighted angle jerk, torque change, effort and kinetic "
                    "energy (Berret et al. 2011), weights fitted by inverse optimal control")
 

@@ -175,6 +175,8 @@ class EndPosture:
     """
 
     name = "end-posture"
+    #: Whether the model reads ``problem.q1`` (the end posture).
+    needs_end_posture = False
     description = ("end posture predicted from the hand's end pose (least kinetic-energy "
                    "displacement, or a posture prior fitted on training reaches), joint "
                    "minimum jerk to it")

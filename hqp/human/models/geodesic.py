@@ -164,6 +164,8 @@ class KineticEnergyGeodesic:
     """The geodesic between the end postures timed by minimum jerk (module docstring)."""
 
     name = "geodesic"
+    #: Whether the model reads ``problem.q1`` (the end posture).
+    needs_end_posture = True
     description = ("kinetic-energy geodesic between the end postures, timed by minimum jerk "
                    "(Biess, Liebermann & Flash 2007)")
 

@@ -24,6 +24,8 @@ class MinimumTorqueChange:
     """Minimum torque change between the end postures (see the module docstring)."""
 
     name = "torque-change"
+    #: Whether the model reads ``problem.q1`` (the end posture).
+    needs_end_posture = True
     description = ("minimum torque change between the end postures (Uno, Kawato & Suzuki "
                    "1989), quintic B-spline transcription")
 
