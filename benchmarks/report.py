@@ -387,12 +387,13 @@ def _distance(exp: Experiment) -> list[str]:
            "the 16 values. d is the objective of `calibrate --target paper` evaluated on these "
            "runs (RMS², plus the end-of-movement and always-on-filter penalties, under a square "
            "root; its activity term here covers the whole sequence).", ""]
-    rows = []
+    rows, medians = [], {}
     for scheme in ("stack", "hqp"):
         metrics, ends = _case_metrics(exp, scheme)
         rel = paper_terms(metrics)
         if not rel:
             continue
+        medians[scheme] = float(np.median([abs(x) for p in rel.values() for x in p]))
         activity = {}
         for case in paper.CASES:
             rec = exp.recording(f"{scheme}-{case}")
@@ -439,7 +440,34 @@ def _distance(exp: Experiment) -> list[str]:
             "leave the translation level's singular values unchanged; ours does not (case 2's "
             "translation σ sit below case 1's in the table: the gaze task above it shares the "
             "trunk joints with the arm)."]
+    out += ["", _missing_from_paper(medians, st)]
     return out
+
+
+def _missing_from_paper(medians: dict[str, float], st) -> str:
+    """What the paper leaves open that Tables II–III depend on (the report's text)."""
+    med = ", ".join(f"{k} {100 * v:.0f} %" for k, v in medians.items()) or _DASH
+    return (
+        f"Median |relative error| over the 16 values: {med} (goal ≤ 20 %). What the paper "
+        "does not give, each of which moves these numbers: (1) the body: a \"23 dof virtual "
+        "human upper-body\" with no stature, segment lengths, joint axes or limits, so the "
+        "paper's stature cannot be tried (our manikin: 1.75 m, de Leva proportions, AAOS "
+        "ranges) and the scaled manikin of the capture's participant is another person; (2) "
+        "the filters: α_i² \"switch from zero to a non-null value when σ_i is under a given "
+        "threshold\", but no threshold, damping value or profile is stated (ours are fitted: "
+        f"ε_T {st.translation.threshold:.3g}, ε_O {st.orientation.threshold:.3g}), nor whether "
+        "the thresholds differ between the four cases (the text allows translation and "
+        "orientation thresholds to differ, \"by tuning the thresholds\"; a fit per case has "
+        "8 parameters for 16 values and was not run here); the singular values it quotes "
+        "(translation 0.32–1.1 in case 2, 0.27–0.6 in case 3; rotation 0.75–2.0 and 1.3–2.3) "
+        "have no stated units or Jacobian scaling, and ours lie inside them (table above), so "
+        "they do not pin the thresholds; (3) the sequence: the targets A–F and the hand "
+        "orientations have no coordinates, Table VII gives the movements' start samples "
+        "(simulated E→A at 215, A→F at 255) without the sample period or the time law; (4) "
+        "its own Tables: cases 1 and 2 differ by 1 % and cases 3 and 4 not at all, which a "
+        "stack whose gaze shares the trunk with the arm does not produce (above). With the "
+        "body, the filter values and the targets unstated, the remaining distance cannot be "
+        "assigned to the scheme: it is the reconstruction's.")
 
 
 def _same(a: float, b: float) -> bool:
