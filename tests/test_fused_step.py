@@ -28,6 +28,11 @@ from hqp.executors.native.step import EXECUTOR, EXECUTOR_HELD
 from hqp.robot import example_robot_urdf
 
 TOL = 1e-12
+HELD_TOL = 1e-9
+"""A held step's δq: the holding projections start warm from each scheme's own last
+projection (:mod:`hqp.holding`), and the two schemes' working sets may differ at ties,
+so the corrections agree to the warm start's contract (1e-9), not to rounding. The
+step before the holding (``extras["step_dq"]``) is still compared at ``TOL``."""
 STEPS = 200
 
 
@@ -62,7 +67,12 @@ def _same_step(fused, pipeline, where: str, kinds: bool = True) -> None:
     """
     assert fused.executor in (EXECUTOR, EXECUTOR_HELD), (where, fused.executor)
     assert pipeline.executor == "native", (where, pipeline.executor)
-    np.testing.assert_allclose(fused.dq, pipeline.dq, rtol=0, atol=TOL, err_msg=where)
+    if fused.executor == EXECUTOR_HELD:
+        np.testing.assert_allclose(fused.extras["step_dq"], pipeline.extras["step_dq"], rtol=0,
+                                   atol=TOL, err_msg=where)
+        np.testing.assert_allclose(fused.dq, pipeline.dq, rtol=0, atol=HELD_TOL, err_msg=where)
+    else:
+        np.testing.assert_allclose(fused.dq, pipeline.dq, rtol=0, atol=TOL, err_msg=where)
     assert fused.status == pipeline.status, where
     assert fused.scheme == pipeline.scheme == "hqp"
     assert len(fused.levels) == len(pipeline.levels)

@@ -31,9 +31,9 @@ import numpy as np
 
 from hqp.errors import HqpError
 from hqp.executors import constants as c
-from hqp.executors.native.run import STATUSES, NativeWarmStart
+from hqp.executors.native.run import NativeWarmStart, _Reports
 from hqp.holding import HOLD_MIN_STEP, degraded
-from hqp.problem import LevelReport, StepProblem, StepResult
+from hqp.problem import StepProblem, StepResult
 
 EXECUTOR = "native (fused step)"
 """``result.executor`` of a step the fused call computed whole."""
@@ -50,57 +50,6 @@ _TOLERANCES = [c.RANK_TOLERANCE, c.EXACT_FEASIBILITY_TOLERANCE, c.EXACT_CLIP_TOL
                c.LSTSQ_RCOND, c.ZERO_ROW_TOLERANCE, c.INDEPENDENT_ROW_TOLERANCE,
                c.WORKING_RANK_TOLERANCE, c.BLOCKING_DIRECTION_TOLERANCE, c.TIE_TOLERANCE]
 """The cascade's tolerances in the order of hqp_native::Tolerances (as run.py sets them)."""
-
-
-class FusedStepResult(StepResult):
-    """A :class:`~hqp.StepResult` whose level reports are built when first read.
-
-    The core's report numbers stay in two arrays until ``levels`` is read;
-    everything else is as the pipeline's result.
-    """
-
-    _pending: tuple | None = None
-
-    @property
-    def levels(self) -> list[LevelReport]:
-        """One report per priority level, highest priority first."""
-        if self._pending is not None:
-            self._levels = [_report(*self._pending, i) for i in range(self._pending[0].k)]
-            self._pending = None
-        return self._levels
-
-    @levels.setter
-    def levels(self, value: list[LevelReport]) -> None:
-        self._levels = value
-        self._pending = None
-
-
-def _report(problem: StepProblem, reals: np.ndarray, ints: np.ndarray, head: list[int],
-            i: int) -> LevelReport:
-    """Report ``i`` (0-based; ``problem.k`` is the regularisation) of the core's arrays.
-
-    The layout is the native executor's (``hqp/executors/native/run.py``,
-    ``_hqp_result``): reals = residual (k+1), every level's σ, every level's
-    α²; ints = rank, status, iterations, σ count (k+1 each; ``head``, as a
-    list), then the active sides (k+1, n).
-    """
-    k1, n = problem.k + 1, problem.nv
-    counts = head[3 * k1:]
-    total = sum(counts)
-    a = k1 + sum(counts[:i])
-    count = counts[i]
-    last = i == k1 - 1
-    rank = head[i]
-    word = STATUSES[head[k1 + i]]
-    row = ints[4 * k1 + i * n: 4 * k1 + (i + 1) * n]
-    names = problem.joint_names
-    active = tuple(names[j] for j in np.flatnonzero(row)) if row.any() else ()
-    return LevelReport(
-        "regularization" if last else problem.names[i],
-        rank if last else problem.offsets[i + 1] - problem.offsets[i],
-        float(reals[i]), reals[a: a + count], rank, reals[a + total: a + total + count],
-        0.0 if last else problem.filters[i].threshold, active, word, head[2 * k1 + i],
-        0.0, word == "unconstrained")
 
 
 class FusedStep:
@@ -208,12 +157,11 @@ class FusedStep:
         k1, n = problem.k + 1, problem.nv
         at = 4 * k1 + k1 * n
         warm_next = NativeWarmStart(ints[at + k1:], ints[at: at + k1])
-        head = ints[: 4 * k1].tolist()
-        result = FusedStepResult(dq, None, "hqp",
-                                 {"regularization": _report(problem, reals, ints, head, k1 - 1),
-                                  "lower": lower, "upper": upper},
-                                 problem, "ok", EXECUTOR, warm_next)
-        result._pending = (problem, reals, ints, head)
+        reports = _Reports(problem, reals, ints, ints[: 4 * k1].tolist())
+        result = StepResult(dq, reports, "hqp",
+                            {"regularization": reports.report(k1 - 1),
+                             "lower": lower, "upper": upper},
+                            problem, "ok", EXECUTOR, warm_next)
         if any(t != 1.0 for t in scales):
             result.extras["linearity_scale"] = tuple(scales)
         if gave_up >= 0:
@@ -256,4 +204,4 @@ def _ineligible(scheme) -> str:
     return ""
 
 
-__all__ = ["EXECUTOR", "EXECUTOR_HELD", "FusedStep", "FusedStepResult"]
+__all__ = ["EXECUTOR", "EXECUTOR_HELD", "FusedStep"]
