@@ -63,7 +63,8 @@ def test_an_executor_that_does_not_exist_is_refused(ur5, scheme):
                              lower=-np.ones(2) if scheme == "hqp" else None,
                              upper=np.ones(2) if scheme == "hqp" else None, executor=name)
     np.testing.assert_array_equal(q, before)
-    assert hqp.make_scheme(scheme, ur5, [[task]]).step(q).executor == "native"
+    # "native" or, for hqp on built-in tasks, "native (fused step)": the same core
+    assert hqp.make_scheme(scheme, ur5, [[task]]).step(q).executor.startswith("native")
 
 
 def test_custom_profile_runs_on_the_reference_executor_and_says_so(rng):

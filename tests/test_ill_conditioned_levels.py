@@ -16,7 +16,6 @@ by scipy's BVLS (no hqp code).
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from scipy.optimize import lsq_linear
 
 import hqp
@@ -82,11 +81,6 @@ def test_reference_first_level_is_exact_when_ill_conditioned():
     assert worst <= TOL
 
 
-@pytest.mark.xfail(strict=True, reason="the native active set (C++, hqp/executors/native) "
-                   "still scales its step and feasibility tests by the start, not the "
-                   "iterate: it hits its iteration cap on such levels and the QP back-end "
-                   "path leaves the first level up to 0.5 above its optimum, or it raises "
-                   "'infeasible start (a bug)'")
 def test_native_first_level_is_exact_when_ill_conditioned():
     """The native executor on the same problems, against the same check."""
     rng = np.random.default_rng(19)
@@ -95,4 +89,5 @@ def test_native_first_level_is_exact_when_ill_conditioned():
         result = hqp.solve_levels(levels, scheme="hqp", null_damping=0.0)
         best = _band_optimum(levels[0])
         gap = (result.levels[0].residual - best) / _scale(levels[0], result.dq)
+        assert result.executor == "native", (trial, result.executor)  # no back-end hand-over
         assert abs(gap) <= TOL, (trial, result.levels[0].residual, best, result.executor)

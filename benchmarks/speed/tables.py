@@ -10,12 +10,19 @@ from .profile import PHASES, REST, Profile
 from .solvers import PINK_DAQP, PINK_PROXQP, PLACO_REFERENCE
 from .timing import Case
 
-TARGETS = {
-    "stack": 4.0,  # stack's median step <= 4x placo's
-    "hqp": 6.0,  # hqp's median step <= 6x placo's
-    "pink_speedup": 2.0,  # pink's median step >= 2x hqp's
+HQP_TARGETS = {
+    "manikin": 1.0,
+    "manikin, orientation swing ×3": 1.2,
+    "6": 2.0,
+    "Talos, standing": 1.0,
+    "Talos, standing, no self-collision": 1.5,
 }
-"""Issue 5's speed targets (ratios of median steps)."""
+"""The hqp step's target, as a ratio of medians to placo's, per case (a main case by its
+name, the level study's case by its number of levels, the standing humanoid with and
+without the collision rows)."""
+
+PINK_SPEEDUP = {"manikin": 8.0}
+"""pink's median step over hqp's, at least, per case."""
 
 
 def fmt(x: float, digits: int = 1) -> str:
@@ -57,31 +64,56 @@ def main_rows(case: Case) -> list[list[str]]:
 
 
 def verdicts(case: Case) -> list[tuple[str, float, float, bool | None]]:
-    """Issue 5's targets on one case: (statement, median ratio, p95 ratio, met or None)."""
+    """The speed targets on one case: (statement, median ratio, p95 ratio, met or None).
+
+    ``case`` is a main case or the level study's six-level case; the standing
+    humanoid's targets are :func:`humanoid_verdicts`.
+    """
     def get(label: str, stat: str) -> float:
         t = case.timings.get(label)
         return t.stat(stat) if t is not None and t.ok else float("nan")
 
+    def verdict(text: str, r: float, r95: float, met) -> tuple[str, float, float, bool | None]:
+        return text, r, r95, None if not np.isfinite(r) else bool(met(r))
+
     out = []
-    for label in ("stack", "hqp"):
-        limit = TARGETS[label]
-        r = ratio(get(label, "median"), get(PLACO_REFERENCE, "median"))
-        r95 = ratio(get(label, "p95"), get(PLACO_REFERENCE, "p95"))
-        out.append((f"`{label}` step ≤ {limit:g}× placo's", r, r95,
-                    None if not np.isfinite(r) else bool(r <= limit)))
-    for pink_label in (PINK_DAQP, PINK_PROXQP):
-        r = ratio(get(pink_label, "median"), get("hqp", "median"))
-        r95 = ratio(get(pink_label, "p95"), get("hqp", "p95"))
-        out.append((f"`hqp` (3 strict levels) ≥ {TARGETS['pink_speedup']:g}× faster than "
-                    f"{pink_label} (ratio pink / hqp)", r, r95,
-                    None if not np.isfinite(r) else bool(r >= TARGETS["pink_speedup"])))
+    limit = HQP_TARGETS.get(case.name)
+    if limit is not None:
+        out.append(verdict(f"`hqp` step ≤ {limit:g}× placo's",
+                           ratio(get("hqp", "median"), get(PLACO_REFERENCE, "median")),
+                           ratio(get("hqp", "p95"), get(PLACO_REFERENCE, "p95")),
+                           lambda r: r <= limit))
+    speedup = PINK_SPEEDUP.get(case.name)
+    if speedup is not None:
+        for pink_label in (PINK_DAQP, PINK_PROXQP):
+            out.append(verdict(f"{pink_label} step ≥ {speedup:g}× hqp's (ratio pink / hqp)",
+                               ratio(get(pink_label, "median"), get("hqp", "median")),
+                               ratio(get(pink_label, "p95"), get("hqp", "p95")),
+                               lambda r: r >= speedup))
     return out
 
 
-def verdict_lines(case: Case) -> list[str]:
-    """Markdown bullets of :func:`verdicts`."""
+def humanoid_verdicts(case: Case) -> list[tuple[str, float, float, bool | None]]:
+    """The standing humanoid's targets: hqp against placo, with and without collision rows."""
+    out = []
+    for hqp_label, placo_label, name in (
+            ("hqp", "placo", "Talos, standing"),
+            ("hqp, no self_collision", "placo, no self-collision",
+             "Talos, standing, no self-collision")):
+        a, b = case.timings.get(hqp_label), case.timings.get(placo_label)
+        limit = HQP_TARGETS[name]
+        ok = a is not None and b is not None and a.ok and b.ok
+        r = ratio(a.stat("median"), b.stat("median")) if ok else float("nan")
+        r95 = ratio(a.stat("p95"), b.stat("p95")) if ok else float("nan")
+        out.append((f"`{hqp_label}` step ≤ {limit:g}× `{placo_label}`'s", r, r95,
+                    None if not np.isfinite(r) else bool(r <= limit)))
+    return out
+
+
+def verdict_lines(case: Case, humanoid: bool = False) -> list[str]:
+    """Markdown bullets of :func:`verdicts` (``humanoid``: of :func:`humanoid_verdicts`)."""
     lines = []
-    for text, r, r95, met in verdicts(case):
+    for text, r, r95, met in (humanoid_verdicts(case) if humanoid else verdicts(case)):
         state = ("unknown (a solver is missing)" if met is None
                  else "**met**" if met else "**not met**")
         lines.append(f"- {text}: median ratio {fmt(r, 2)}, p95 ratio {fmt(r95, 2)} — {state}")

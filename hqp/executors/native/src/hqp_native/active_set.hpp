@@ -130,9 +130,12 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
     finite_lo[k] = std::isfinite(lo[k]);
     finite_hi[k] = std::isfinite(hi[k]);
   }
-  const double x_scale = 1.0 + x.norm() + bound_max;
   const double r_norm = R.size() ? R.norm() : 0.0;
-  const double dual_scale = 1.0 + r_norm * (r_norm * x_scale + b.norm());
+  const double b_norm = b.norm();
+  // Scaled by the iterate, not only the start: an ill-conditioned level's optimum can lie
+  // 1e5 from it, where the rounding of p and of the multipliers grows with |x|.
+  double x_scale = 1.0 + x.norm() + bound_max;
+  double dual_scale = 1.0 + r_norm * (r_norm * x_scale + b_norm);
   std::vector<Index> work;
   std::vector<int> side(c, 0);  // −1 held at lo, +1 held at hi
   std::vector<bool> in_work(c, false);
@@ -172,6 +175,8 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
     }
   }
   for (int it = 1 + spent; it <= max_iter + spent; ++it) {
+    x_scale = 1.0 + x.norm() + bound_max;
+    dual_scale = 1.0 + r_norm * (r_norm * x_scale + b_norm);
     Mat Gw(0, nv), Y;
     if (!work.empty()) {
       Gw = take_rows(G, work);
@@ -183,7 +188,10 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
     Vec p = Vec::Zero(nv);
     if (Y.cols() && R.rows()) p = Y * lstsq(R * Y, b - R * x, tol.lstsq_rcond);
     const double p_norm = p.norm();
-    if (p_norm <= tol.step * x_scale) {
+    // A step that changes the cost by no more than its rounding is zero too: along a tiny
+    // singular value of R Y the least-squares step is rounding noise divided by it.
+    if (p_norm <= tol.step * x_scale ||
+        (R.rows() && (R * p).norm() <= tol.step * (r_norm * x_scale + b_norm))) {
       if (work.empty()) return {x, OPTIMAL, it, working_of(side)};
       const Vec grad = R.transpose() * (R * x - b);
       const Vec lam = lstsq(Gw.transpose(), -grad, tol.lstsq_rcond);

@@ -149,7 +149,10 @@ class Cascade {
     Sides working;
     Vec lo, hi;
     row_bounds(lo, hi);
-    if (r && !(meets(row_values(u), lo, hi) && meets(M_I * u, lo_I, hi_I))) {
+    const double level_scale =
+        std::max({finite_abs_max(take(dx, ineq)), finite_abs_max(Jt_I.cwiseAbs() * y_.cwiseAbs()),
+                  finite_abs_max(lo_I), finite_abs_max(hi_I)});
+    if (r && !(meets(row_values(u), lo, hi, row_scale_) && meets(M_I * u, lo_I, hi_I, level_scale))) {
       const Mat G = row_matrix();
       // The level's QP in x = (u, w).
       Vec d = Vec::Zero(p), target = Vec::Zero(p);
@@ -223,7 +226,7 @@ class Cascade {
     Sides working;
     Vec lo, hi;
     row_bounds(lo, hi);
-    if (r && !meets(row_values(u), lo, hi)) {
+    if (r && !meets(row_values(u), lo, hi, row_scale_)) {
       const Mat G = row_matrix();
       Vec u0;
       if (!start(G, lo, hi, u0, out)) return false;
@@ -269,7 +272,10 @@ class Cascade {
   }
 
   /// Bounds of the box and carried rows on u: lo ≤ G u ≤ hi around the current point.
-  void row_bounds(Vec& lo, Vec& hi) const {
+  ///
+  /// Also sets row_scale_, the size of the terms lo and hi are differences of (their
+  /// rounding grows with it): |C| |δq0| for the carried rows, not C δq0.
+  void row_bounds(Vec& lo, Vec& hi) {
     const Vec dq0 = to_dq(y_);
     const Index nb = static_cast<Index>(boxed_.size()), nc = C_.rows();
     lo.resize(nb + nc);
@@ -279,11 +285,16 @@ class Cascade {
       lo[k] = P_.lb[j] - dq0[j];
       hi[k] = P_.ub[j] - dq0[j];
     }
+    double scale = 0.0;
+    for (Index k = 0; k < nb; ++k) scale = std::max(scale, std::abs(dq0[boxed_[k]]));
     if (nc) {
       const Vec shift = C_ * dq0;
       lo.tail(nc) = c_lo_ - shift;
       hi.tail(nc) = c_hi_ - shift;
+      scale = std::max({scale, finite_abs_max(C_.cwiseAbs() * dq0.cwiseAbs()),
+                        finite_abs_max(c_lo_), finite_abs_max(c_hi_)});
     }
+    row_scale_ = scale;
   }
 
   /// G of the box and carried rows (nb + nc, r): only built where a QP runs.
@@ -306,8 +317,9 @@ class Cascade {
     return v;
   }
 
-  bool meets(const Vec& v, const Vec& lo, const Vec& hi) const {
-    const double t = tol_.feasibility * (box_scale_ + abs_max(v));
+  /// Whether lo ≤ v ≤ hi up to rounding (scale: the size of the bounds' terms).
+  bool meets(const Vec& v, const Vec& lo, const Vec& hi, double scale) const {
+    const double t = tol_.feasibility * (box_scale_ + abs_max(v) + scale);
     for (Index k = 0; k < v.size(); ++k)
       if (!(v[k] >= lo[k] - t && v[k] <= hi[k] + t)) return false;
     return true;
@@ -317,7 +329,7 @@ class Cascade {
   /// rounding of a level's accepted point (S Z u against S y, up to 7e-12 with an
   /// inertia metric), which the QP's start absorbs.
   bool within_rounding(const Vec& lo, const Vec& hi) const {
-    const double t = tol_.clip * box_scale_;
+    const double t = tol_.clip * (box_scale_ + row_scale_);
     for (Index k = 0; k < lo.size(); ++k)
       if (!(lo[k] <= t && hi[k] >= -t)) return false;
     return true;
@@ -327,7 +339,8 @@ class Cascade {
   /// (before any level moved, nothing carried) the box projection of y = 0.
   bool start(const Mat& G, const Vec& lo, const Vec& hi, Vec& u0, Solution& out) const {
     const Index r = Z_.cols();
-    if (meets(Vec::Zero(G.rows()), lo, hi) || (started_ && within_rounding(lo, hi))) {
+    if (meets(Vec::Zero(G.rows()), lo, hi, row_scale_) ||
+        (started_ && within_rounding(lo, hi))) {
       u0 = Vec::Zero(r);
       return true;
     }
@@ -352,6 +365,7 @@ class Cascade {
   Vec c_lo_, c_hi_;
   bool started_ = false;
   double box_scale_ = 1.0;
+  double row_scale_ = 0.0;  ///< set by row_bounds
 };
 
 /// ‖(J_e δq − δX_e, excess_I)‖ of level i at δq.

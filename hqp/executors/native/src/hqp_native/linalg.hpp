@@ -4,6 +4,7 @@
 #include <Eigen/Dense>
 #include <Eigen/SVD>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -113,5 +114,13 @@ inline Vec concat(const Vec& a, const Vec& b) {
 
 /// max |v_i| (0 for an empty v).
 inline double abs_max(const Vec& v) { return v.size() ? v.cwiseAbs().maxCoeff() : 0.0; }
+
+/// The largest finite |v_i| (0 for none): the size of the terms a bound is made of.
+inline double finite_abs_max(const Vec& v) {
+  double m = 0.0;
+  for (Index k = 0; k < v.size(); ++k)
+    if (std::isfinite(v[k])) m = std::max(m, std::abs(v[k]));
+  return m;
+}
 
 }  // namespace hqp_native
