@@ -1,4 +1,4 @@
-"""Smoke test of the speed benchmark (issue 5): a tiny run writes its tables.
+"""Smoke test of the speed benchmark: a tiny run writes its tables.
 
 No timing assertions: the times depend on the machine and its load.
 """
@@ -23,7 +23,7 @@ def test_quick_run_writes_the_tables(tmp_path, capsys):
     assert rc == 0
 
     md = (tmp_path / "speed.md").read_text(encoding="utf-8")
-    for heading in ("## Machine", "## One problem, every solver", "## Targets (issue 5)",
+    for heading in ("## Machine", "## One problem, every solver", "## Targets",
                     "## Growth with the number of levels", "## Growth with the number of dof",
                     "## What limits them"):
         assert heading in md
