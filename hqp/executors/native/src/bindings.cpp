@@ -15,6 +15,7 @@
 
 #include "hqp_native/cascade.hpp"
 #include "hqp_native/kernels.hpp"
+#include "hqp_native/packing.hpp"
 
 namespace nb = nanobind;
 using namespace hqp_native;
@@ -25,7 +26,6 @@ namespace {
 using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using MatIn = Eigen::Ref<const RowMat>;
 using VecIn = Eigen::Ref<const Vec>;
-using IntVec = Eigen::Matrix<std::int32_t, Eigen::Dynamic, 1>;
 using IntIn = Eigen::Ref<const IntVec>;
 
 /// The problem; empty row bounds stand for equality rows, empty joint bounds for none.
@@ -54,18 +54,7 @@ Problem make_problem(const MatIn& J, const VecIn& dx, const std::vector<Index>& 
 
 /// The warm start: `lengths` (k + 1) working-set sizes, `working` their sides in a row.
 void set_guess(Problem& P, const IntIn& working, const IntIn& lengths) {
-  const Index k = static_cast<Index>(P.filters.size());
-  if (lengths.size() != k + 1 || (lengths.array() < 0).any() ||
-      lengths.cast<Index>().sum() != working.size())
-    return;  // not this problem's warm start: cold
-  Index at = 0;
-  for (Index i = 0; i <= k; ++i) {
-    Sides g(static_cast<size_t>(lengths[i]));
-    for (Index j = 0; j < lengths[i]; ++j) g[static_cast<size_t>(j)] =
-        static_cast<std::int8_t>(std::clamp(working[at + j], -1, 1));
-    at += lengths[i];
-    P.guess.push_back(std::move(g));
-  }
+  P.guess = guess_of(working, lengths, static_cast<Index>(P.filters.size()));
 }
 
 /// A numpy array that owns `v` (moved into a capsule): no copy, where nanobind's Eigen
@@ -79,31 +68,10 @@ nb::ndarray<nb::numpy, T, nb::ndim<1>> owned(Eigen::Matrix<T, Eigen::Dynamic, 1>
   return nb::ndarray<nb::numpy, T, nb::ndim<1>>(held->data(), 1, shape, owner);
 }
 
-/// (error, message, dq, reals, ints): reals = residual (k+1), then every level's σ, then
-/// every level's α²; ints = rank, status, iterations, σ count (k+1 each), the sides
-/// (k+1, n) row-major, the working-set sizes (k+1) and the working sets in a row.
+/// (error, message, dq, reals, ints), reals and ints as `pack` lays them out
+/// (hqp_native/packing.hpp); ints is empty on an error.
 auto as_tuple(Solution&& s) {
-  const Index k1 = static_cast<Index>(s.rank.size());
-  Index ns = 0, nw = 0;
-  for (const Vec& v : s.sigma) ns += v.size();
-  for (const Sides& w : s.working) nw += static_cast<Index>(w.size());
-  Vec reals(static_cast<Index>(s.residual.size()) + 2 * ns);
-  Index at = 0;
-  for (double r : s.residual) reals[at++] = r;
-  for (const Vec& v : s.sigma) { reals.segment(at, v.size()) = v; at += v.size(); }
-  for (const Vec& v : s.alpha2) { reals.segment(at, v.size()) = v; at += v.size(); }
-  const Index nside = s.sides.size();
-  IntVec ints(5 * k1 + nside + nw);
-  at = 0;
-  for (int v : s.rank) ints[at++] = v;
-  for (int v : s.status) ints[at++] = v;
-  for (int v : s.iterations) ints[at++] = v;
-  for (const Vec& v : s.sigma) ints[at++] = static_cast<std::int32_t>(v.size());
-  for (Index r = 0; r < s.sides.rows(); ++r)
-    for (Index c = 0; c < s.sides.cols(); ++c) ints[at++] = s.sides(r, c);
-  for (const Sides& w : s.working) ints[at++] = static_cast<std::int32_t>(w.size());
-  for (const Sides& w : s.working)
-    for (std::int8_t v : w) ints[at++] = v;
+  auto [reals, ints] = pack(s);
   if (s.error) ints.resize(0);
   return std::make_tuple(s.error, std::move(s.message), owned(std::move(s.dq)),
                          owned(std::move(reals)), owned(std::move(ints)));

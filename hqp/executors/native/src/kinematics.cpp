@@ -18,6 +18,7 @@
 #include <tuple>
 
 #include "hqp_native/model.hpp"
+#include "hqp_native/packing.hpp"
 #include "hqp_native/step.hpp"
 #include "hqp_native/task_rows.hpp"
 
@@ -221,55 +222,6 @@ struct StepHandle {
   StepHandle(const ModelHandle& m, std::vector<TaskSpec> tasks, StepSpec spec)
       : kin(PinModel(m.kin.model)), rows(kin, std::move(tasks)), step(kin, rows, std::move(spec)) {}
 };
-
-using IntVec = Eigen::Matrix<std::int32_t, Eigen::Dynamic, 1>;
-
-// The warm start of (working, lengths) (NativeWarmStart), or none when it is
-// not this problem's (k + 1 lengths summing to the working set's size).
-std::vector<Sides> guess_of(const IntVec& working, const IntVec& lengths, Index k) {
-  std::vector<Sides> guess;
-  if (lengths.size() != k + 1 || (lengths.array() < 0).any() ||
-      lengths.cast<Index>().sum() != working.size())
-    return guess;
-  Index at = 0;
-  for (Index i = 0; i <= k; ++i) {
-    Sides g(static_cast<size_t>(lengths[i]));
-    for (Index j = 0; j < lengths[i]; ++j)
-      g[static_cast<size_t>(j)] = static_cast<std::int8_t>(std::clamp(working[at + j], -1, 1));
-    at += lengths[i];
-    guess.push_back(std::move(g));
-  }
-  return guess;
-}
-
-// The report numbers of a cascade in two arrays, laid out as the native
-// executor's solve_hqp returns them (hqp/executors/native/step.py reads them):
-// reals = residual (k+1), every level's σ, every level's α²; ints = rank,
-// status, iterations, σ count (k+1 each), the sides (k+1, n) row-major, the
-// working-set sizes (k+1) and the working sets in a row.
-std::pair<Vec, IntVec> pack(const Solution& s) {
-  const Index k1 = static_cast<Index>(s.rank.size());
-  Index ns = 0, nw = 0;
-  for (const Vec& v : s.sigma) ns += v.size();
-  for (const Sides& w : s.working) nw += static_cast<Index>(w.size());
-  Vec reals(static_cast<Index>(s.residual.size()) + 2 * ns);
-  Index at = 0;
-  for (double r : s.residual) reals[at++] = r;
-  for (const Vec& v : s.sigma) { reals.segment(at, v.size()) = v; at += v.size(); }
-  for (const Vec& v : s.alpha2) { reals.segment(at, v.size()) = v; at += v.size(); }
-  IntVec ints(5 * k1 + s.sides.size() + nw);
-  at = 0;
-  for (int v : s.rank) ints[at++] = v;
-  for (int v : s.status) ints[at++] = v;
-  for (int v : s.iterations) ints[at++] = v;
-  for (const Vec& v : s.sigma) ints[at++] = static_cast<std::int32_t>(v.size());
-  for (Index r = 0; r < s.sides.rows(); ++r)
-    for (Index c = 0; c < s.sides.cols(); ++c) ints[at++] = s.sides(r, c);
-  for (const Sides& w : s.working) ints[at++] = static_cast<std::int32_t>(w.size());
-  for (const Sides& w : s.working)
-    for (std::int8_t v : w) ints[at++] = v;
-  return {std::move(reals), std::move(ints)};
-}
 
 }  // namespace
 
