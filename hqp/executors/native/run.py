@@ -3,7 +3,7 @@
 The arrays are already validated (:class:`~hqp.problem.StepProblem`); the core
 gets every tolerance from :mod:`hqp.executors.constants`. A filter profile the
 core does not evaluate (a custom one) returns None: the scheme then runs the
-reference executor and says so, as it does for the compiled executor.
+reference executor and says so (`result.executor`).
 """
 
 from __future__ import annotations
