@@ -111,3 +111,14 @@ def random_pose(rng: np.random.Generator) -> pin.SE3:
     no seed controls, which made tests depend on the order they ran in)."""
     rotation = pin.exp3(rng.normal(size=3))
     return pin.SE3(rotation, rng.uniform(-1.0, 1.0, 3))
+
+
+def random_metric(rng: np.random.Generator, n: int, kind: int) -> np.ndarray | None:
+    """A joint-space metric W for ``n`` joints: ``kind`` 0 none (identity), 1 diagonal
+    (weights in [0.3, 3]), 2 full symmetric positive definite (eigenvalues ≥ 0.5)."""
+    if kind == 0:
+        return None
+    if kind == 1:
+        return rng.uniform(0.3, 3.0, n)
+    A = rng.normal(size=(n, n))
+    return A @ A.T / n + 0.5 * np.eye(n)

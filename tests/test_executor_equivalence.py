@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import qpref
+from conftest import random_metric
 
 import hqp
 
@@ -56,14 +57,7 @@ def random_problem(rng, trial, n_range=(4, 10), inequality=0.0, levels=(1, 5)):
                                         upper=np.where(np.isinf(lo), 0.1, np.inf)))
         else:
             out.append(hqp.LevelProblem(J, dx, filter=f))
-    kind = trial % 3
-    if kind == 0:
-        W = None
-    elif kind == 1:
-        W = rng.uniform(0.3, 3.0, n)
-    else:
-        A = rng.normal(size=(n, n))
-        W = A @ A.T / n + 0.5 * np.eye(n)
+    W = random_metric(rng, n, trial % 3)
     lower, upper = -rng.uniform(0.0, 0.3, n), rng.uniform(0.0, 0.3, n)
     lower[rng.random(n) < 0.3] = 0.0  # joints at a limit
     return out, W, lower, upper

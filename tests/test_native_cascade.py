@@ -20,6 +20,7 @@ import dataclasses
 import pickle
 
 import numpy as np
+from conftest import random_metric
 
 import hqp
 from hqp.problem import LevelReport
@@ -43,14 +44,7 @@ def drifting_problem(rng, trial):
             eq = rng.random(m) < 0.25  # equality rows inside an inequality level
             lo[eq], hi[eq] = 0.0, 0.0
         levels.append((J, rng.normal(size=m), lo, hi, FILTERS[int(rng.integers(0, 3))]))
-    kind = trial % 3
-    if kind == 0:
-        W = None
-    elif kind == 1:
-        W = rng.uniform(0.3, 3.0, n)
-    else:
-        A = rng.normal(size=(n, n))
-        W = A @ A.T / n + 0.5 * np.eye(n)
+    W = random_metric(rng, n, trial % 3)
     span = rng.uniform(0.02, 0.4, n)
     lower, upper = -span, span
     lower[rng.random(n) < 0.2] = 0.0  # joints at a limit
