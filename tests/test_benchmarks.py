@@ -12,18 +12,18 @@ import pytest
 
 import hqp
 import hqp.human
-from hqp_benchmarks import paper
 from hqp_benchmarks.__main__ import main
-from hqp_benchmarks.calibrate import paper_distance, run_calibration
-from hqp_benchmarks.outcome import (
+from hqp_benchmarks.paper import published
+from hqp_benchmarks.paper.calibrate import paper_distance, run_calibration
+from hqp_benchmarks.paper.outcome import (
     filter_activity,
     movement_metrics,
     movement_window,
     settle_phases,
     start_steps,
 )
-from hqp_benchmarks.report import SECTIONS, _same
-from hqp_benchmarks.runs import (
+from hqp_benchmarks.paper.report import SECTIONS, _same
+from hqp_benchmarks.paper.runs import (
     SETTINGS_DIR,
     RunSpec,
     Settings,
@@ -31,7 +31,7 @@ from hqp_benchmarks.runs import (
     run_one,
     settings_names,
 )
-from hqp_benchmarks.scenario import Placement, Scenario
+from hqp_benchmarks.paper.scenario import Placement, Scenario
 
 TABLE_I = {"A": (-25, 30, 90), "B": (0, 25, 45), "C": (30, 29, -45),
            "D": (-30, 0, 90), "E": (0, 0, 45), "F": (30, 0, -45)}
@@ -41,13 +41,13 @@ TABLE_I = {"A": (-25, 30, 90), "B": (0, 25, 45), "C": (30, 29, -45),
 def test_scenario_points_are_table_i():
     """The scene's points are Table I exactly, in the paper's cm and degrees."""
     assert Scenario().points == {k: tuple(float(v) for v in p) for k, p in TABLE_I.items()}
-    assert paper.POINTS == Scenario().points
+    assert published.POINTS == Scenario().points
 
 
 def test_sequence_is_paper_sequence_7():
     """The sequence is E→B→D→F→C→E→A→F."""
     assert Scenario().sequence == ("E", "B", "D", "F", "C", "E", "A", "F")
-    assert paper.MOVEMENTS == ("E→B", "B→D", "D→F", "F→C", "C→E", "E→A", "A→F")
+    assert published.MOVEMENTS == ("E→B", "B→D", "D→F", "F→C", "C→E", "E→A", "A→F")
 
 
 def test_placement_maps_paper_coordinates_and_back():
@@ -116,7 +116,7 @@ def test_the_settings_files_ship_with_the_package():
 
 def test_paper_distance_is_zero_on_the_papers_own_values():
     """The paper objective vanishes at the tabulated values and grows away from them."""
-    metrics = {f"{c} {m}": v for c, moves in paper.STACK_SIMULATED.items()
+    metrics = {f"{c} {m}": v for c, moves in published.STACK_SIMULATED.items()
                for m, v in moves.items()}
     assert paper_distance(metrics) == pytest.approx(0.0)
     off = dict(metrics, **{"2 E→A": (2 * metrics["2 E→A"][0], metrics["2 E→A"][1])})
@@ -130,8 +130,9 @@ def test_pattern_tolerance_accepts_the_papers_pairs_and_rejects_the_old_gap():
     """'≈' holds for the paper's cases 1/2 and 3/4 and fails for 6.2 % vs 1.5 % (issue 13)."""
     for move in ("E→A", "D→F"):
         for i in (0, 1):
-            assert _same(paper.STACK_SIMULATED[1][move][i], paper.STACK_SIMULATED[2][move][i])
-            assert _same(paper.STACK_SIMULATED[3][move][i], paper.STACK_SIMULATED[4][move][i])
+            sim = published.STACK_SIMULATED
+            assert _same(sim[1][move][i], sim[2][move][i])
+            assert _same(sim[3][move][i], sim[4][move][i])
     assert not _same(0.062, 0.015)
 
 

@@ -142,9 +142,10 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 def test_graph_sees_the_packages():
     """The parser finds the three packages and resolves relative imports."""
     graph = import_graph()
-    assert {"hqp", "hqp.qp.base", "hqp_tasks.translation", "hqp_benchmarks.report"} <= set(graph)
+    assert {"hqp", "hqp.qp.base", "hqp_tasks.translation",
+            "hqp_benchmarks.paper.report"} <= set(graph)
     assert "hqp_tasks._frame" in graph["hqp_tasks.translation"]
-    assert "hqp_benchmarks.outcome" in graph["hqp_benchmarks.report"]
+    assert "hqp_benchmarks.paper.outcome" in graph["hqp_benchmarks.paper.report"]
 
 
 def test_find_cycle_reports_one():

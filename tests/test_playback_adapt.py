@@ -338,7 +338,8 @@ def test_lab_angle_applies_sign_and_static_zero():
 
 def test_trial_codes_sides_and_discovery():
     """Trial codes name the hand; the vendored folder lists its subject and 4 trials."""
-    from hqp_benchmarks.playback import find_subjects, find_trials, trial_side
+    from hqp_benchmarks.data import find_subjects
+    from hqp_benchmarks.playback import find_trials, trial_side
 
     assert [trial_side(c) for c in ("FR1", "AL3", "DR1")] == ["R", "L", "R"]
     with pytest.raises(HqpError, match="UE-ADL code"):

@@ -156,7 +156,7 @@ def test_carrying_angle_from_the_vendored_static_puts_the_wrist_back():
 def test_playback_scaled_section_reports_the_palm_distance():
     from types import SimpleNamespace
 
-    from hqp_benchmarks.playback_scaling import palm_to_fingertip_mm, scaled_section
+    from hqp_benchmarks.playback.scaling import palm_to_fingertip_mm, scaled_section
 
     robot = hqp.human.manikin(1.7)
     q = np.repeat(hqp.human.rest_configuration(robot)[None], 5, axis=0)

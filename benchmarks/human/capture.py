@@ -42,8 +42,8 @@ from hqp.human.playback import (
 )
 from hqp.human.scaling import scaled_manikin
 
-from ..playback import SPINE, fingertip, movement_window, speed
-from ..scenario import Scenario
+from ..paper.scenario import Scenario
+from ..playback.capture import SPINE, fingertip, movement_window, speed
 from .trials import DataNotFound, TrialSpec
 
 #: Manikin frames of the hand: TCP (translation task) and hand (orientation).

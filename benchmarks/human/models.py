@@ -62,8 +62,8 @@ import hqp.human
 from hqp.human.simulate import Movement, Waypoint, reach, simulate
 from hqp.human.trajectories import hold_trajectory
 
-from ..runs import RunSpec, Settings, build_scheme, level_filters, load_settings
-from ..scenario import Tasks
+from ..paper.runs import RunSpec, Settings, build_scheme, level_filters, load_settings
+from ..paper.scenario import Tasks
 from .capture import HAND, PALM, CapturedReach, gaze_task
 
 #: The paper's priority orders (as in :data:`hqp_benchmarks.paper.CASES`).

@@ -71,8 +71,8 @@ import hqp.human
 import hqp.human.geometry
 import hqp.human.metrics
 
-from . import paper
-from .common.tables import table
+from ..common.tables import table
+from . import published
 from .outcome import filter_activity, movement_window
 from .runs import RunSpec, Settings, run_one
 from .scenario import Scenario
@@ -184,7 +184,7 @@ def distance(metrics: dict, ends: dict | None = None) -> float:
     for move in TARGET_MOVES:
         if move not in metrics:
             continue
-        for sim, cap in zip(metrics[move], paper.CAPTURED[move], strict=True):
+        for sim, cap in zip(metrics[move], published.CAPTURED[move], strict=True):
             if not np.isfinite(sim):
                 return math.inf
             terms.append(((sim - cap) / cap) ** 2)
@@ -202,7 +202,7 @@ def paper_terms(metrics: dict) -> dict[str, tuple[float, float]]:
         for move in TARGET_MOVES:
             key = f"{case} {move}"
             if key in metrics:
-                ref = paper.STACK_SIMULATED[case][move]
+                ref = published.STACK_SIMULATED[case][move]
                 out[key] = tuple((s - r) / r for s, r in zip(metrics[key], ref, strict=True))
     return out
 
@@ -537,7 +537,7 @@ def render(result: CalibrationResult, job: _Job, executor: Executor, budget: int
     lines = _header(result, "# Calibration of the filters toward the captured LI / DI",
                     executor, budget, command)
     lines += [f"Objective: scheme `{job.scheme}`, case {job.case} "
-              f"({'/'.join(n[0].upper() for n in paper.CASES[job.case])}); "
+              f"({'/'.join(n[0].upper() for n in published.CASES[job.case])}); "
               + ("D→F and E→A each simulated from rest (--quick)" if job.quick else
                  "the sequence (7) from rest up to and including E→A")
               + "; LI/DI on each movement's trajectory window (settle phase excluded)"
@@ -553,7 +553,7 @@ def render(result: CalibrationResult, job: _Job, executor: Executor, budget: int
               ""]
     rows = []
     for move in TARGET_MOVES:
-        cap = paper.CAPTURED[move]
+        cap = published.CAPTURED[move]
         sim = best.metrics.get(move, (math.nan, math.nan))
         rows.append([move, _pct(cap[0]), _pct(sim[0]), _pct(cap[1]), _pct(sim[1]),
                      _end_error(best.ends.get(move, (math.nan, math.nan)))])
@@ -647,7 +647,7 @@ def render_paper(result: CalibrationResult, job: _Job, executor: Executor, budge
     rows = []
     for key, (rl, rd) in rel.items():
         case, move = key.split(" ", 1)
-        ref = paper.STACK_SIMULATED[int(case)][move]
+        ref = published.STACK_SIMULATED[int(case)][move]
         sim = best.metrics[key]
         rows.append([case, move, _pct(ref[0]), _pct(sim[0]), _pct(ref[1]), _pct(sim[1]),
                      f"{rl:+.2f} / {rd:+.2f}",

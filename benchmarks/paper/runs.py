@@ -28,7 +28,7 @@ import hqp
 import hqp.human
 from hqp.human.simulate import Movement, Recording, reach_sequence, simulate
 
-from . import paper
+from . import published
 from .scenario import Scenario, Tasks, make_tasks, rest_pose
 
 
@@ -146,7 +146,8 @@ class Settings:
 
 
 #: Folder of the named settings files shipped with the package (``paper.json``, ...).
-SETTINGS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "settings")
+SETTINGS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                            "settings")
 
 
 def settings_names() -> list[str]:
@@ -214,13 +215,13 @@ class RunSpec:
 
 def order_code(case: int) -> str:
     """``"T/G/O"`` for case 1, and so on."""
-    return "/".join(name[0].upper() for name in paper.CASES[case])
+    return "/".join(name[0].upper() for name in published.CASES[case])
 
 
 def default_runs(settings: Settings | None = None) -> list[RunSpec]:
     """The runs of the report: stack and hqp for cases 1-4, one global, one placo."""
     settings = settings or Settings()
-    runs = [RunSpec(s, c) for s in ("stack", "hqp") for c in paper.CASES]
+    runs = [RunSpec(s, c) for s in ("stack", "hqp") for c in published.CASES]
     return runs + [RunSpec("global"), RunSpec("placo", settings.placo_case)]
 
 
@@ -253,7 +254,7 @@ def build_scheme(spec: RunSpec, robot: hqp.Robot, tasks: Tasks, settings: Settin
     filters = level_filters(settings)
     case = spec.case if spec.case is not None else 1
     levels = [hqp.Level([tasks.by_name(n)], filter=filters[n], name=n)
-              for n in paper.CASES[case]]
+              for n in published.CASES[case]]
     W = settings.metric
     posture_on = settings.posture_gain > 0
     if spec.scheme in ("stack", "global"):
@@ -317,7 +318,7 @@ def run_one(spec: RunSpec, robot: hqp.Robot, q_rest: np.ndarray, scenario: Scena
     scheme = build_scheme(spec, robot, tasks, settings, q_rest)
     moves = movements(robot, q_rest, scenario, tasks, settings, sequence)
     meta = {"run": spec.label, "title": spec.title, "case": spec.case,
-            "order": list(paper.CASES[spec.case]) if spec.case else None,
+            "order": list(published.CASES[spec.case]) if spec.case else None,
             "settings": asdict(settings), "scenario": scenario.describe()}
     return simulate(robot, scheme, moves, q_rest, dt=settings.dt,
                     settle_tolerance=settings.settle_tolerance,

@@ -24,7 +24,7 @@ import numpy as np
 
 from hqp.human import viz
 
-from . import paper
+from . import published
 from .outcome import (
     ORIENTATION_RUNS,
     Experiment,
@@ -78,7 +78,7 @@ def write_figures(exp: Experiment) -> None:
         bounds, names = _boundaries(first)
         fig = viz.singular_value_figure(
             series, boundaries=bounds, boundary_labels=names,
-            reference=[g[0] for g in paper.GLOBAL_GROUPS],
+            reference=[g[0] for g in published.GLOBAL_GROUPS],
             title="Singular values of the global Jacobian (paper Table VI; dotted: 2.1, 1.3, 0.4)")
         exp.figures["global_singular_values"] = _save(fig, folder,
                                                       "global_singular_values.png")
@@ -91,7 +91,7 @@ def write_figures(exp: Experiment) -> None:
             if spec is not None:
                 key = (level, f"stack case {case}")
                 panels[key] = spec
-                bands[key] = paper.LEVEL_RANGES[level][case]
+                bands[key] = published.LEVEL_RANGES[level][case]
     if panels:
         ref = exp.recording("stack-2") or exp.recording("stack-3")
         bounds, names = _boundaries(ref)
@@ -152,8 +152,8 @@ def _li_di_figure(exp: Experiment):
                 d = movement_metrics(r.recording, move)
                 bars[r.spec.label] = np.nan if d is None else 100 * (d.li, d.di)[idx]
             panels[name] = bars
-            lines[name] = 100 * paper.CAPTURED[move][idx]
-            sim = [100 * paper.STACK_SIMULATED[c][move][idx] for c in paper.CASES]
+            lines[name] = 100 * published.CAPTURED[move][idx]
+            sim = [100 * published.STACK_SIMULATED[c][move][idx] for c in published.CASES]
             bands[name] = (min(sim), max(sim))
     if not panels:
         return None

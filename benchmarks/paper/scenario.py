@@ -50,7 +50,7 @@ import hqp
 import hqp.human
 from hqp.human.simulate import Waypoint
 
-from . import paper
+from . import published
 
 CM = 0.01  # [m]
 
@@ -148,8 +148,8 @@ class Scenario:
     hand: HandConvention = field(default_factory=HandConvention)
     gaze_depression: float = 30.0
     points: dict[str, tuple[float, float, float]] = field(
-        default_factory=lambda: dict(paper.POINTS))
-    sequence: tuple[str, ...] = paper.SEQUENCE
+        default_factory=lambda: dict(published.POINTS))
+    sequence: tuple[str, ...] = published.SEQUENCE
 
     def waypoint(self, name: str) -> Waypoint:
         """The world hand pose of a named point."""

@@ -16,7 +16,7 @@ import numpy as np
 
 from hqp.human.scaling import SegmentScaling
 
-from .human.compare import path_distance
+from ..human.compare import path_distance
 
 __all__ = ["palm_to_fingertip_mm", "scaled_section"]
 

@@ -47,12 +47,12 @@ from hqp.human.playback import (
 )
 from hqp.human.scaling import fingertip_point, scaled_manikin, scaling_residuals
 
-from .data import default_data_dir
-from .human.compare import path_distance
-from .human.trials import list_subjects, list_trials
-from .playback import fingertip, movement_window, speed
+from ..data import default_data_dir
+from ..human.compare import path_distance
+from ..human.trials import list_subjects, list_trials
+from .capture import fingertip, movement_window, speed
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_OUT = ROOT / "benchmarks" / "results" / "human_models"
 
 

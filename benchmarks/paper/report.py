@@ -20,9 +20,9 @@ import hqp.human.geometry
 import hqp.human.metrics
 import hqp.human.simulate
 
-from . import paper
-from .common.machine import versions
-from .common.tables import table
+from ..common.machine import versions
+from ..common.tables import table
+from . import published
 from .outcome import (
     Experiment,
     filter_activity,
@@ -203,12 +203,12 @@ def _end_error(exp: Experiment, rec, move: str) -> str:
 
 
 def _deviation_table(exp: Experiment, move: str) -> list[str]:
-    cap = paper.CAPTURED[move]
+    cap = published.CAPTURED[move]
     rows = [["captured, 8 subjects (paper)", _DASH, _pct(cap[0]), _DASH, _pct(cap[1]), _DASH,
              _DASH, _DASH]]
     for r in exp.results:
         case = r.spec.case
-        sim = paper.STACK_SIMULATED.get(case, {}).get(move) if (
+        sim = published.STACK_SIMULATED.get(case, {}).get(move) if (
             case is not None and r.spec.scheme in ("stack", "hqp")) else None
         ok = r.status == "ok" and r.recording is not None
         d = movement_metrics(r.recording, move) if ok else None
@@ -271,15 +271,15 @@ def _all_movements(exp: Experiment) -> list[str]:
 
 
 def _table_vii(exp: Experiment) -> list[str]:
-    names = list(paper.MOVEMENTS) + ["end"]
+    names = list(published.MOVEMENTS) + ["end"]
     out = ["## Table VII analogue: start step of each movement", "",
            "Steps counted from 1 like the paper; step 1 is the rest posture, the first "
            f"movement (rest → {exp.sequence[0]}) comes before E→B. Durations are "
            f"{exp.settings.steps_per_cm:g} step/cm; only trajectory steps are counted (the "
            "settle steps, listed under Settle phases, are left out), as in the paper's "
            "simulation.", ""]
-    rows = [["captured (paper)"] + [str(paper.START_STEPS_CAPTURED[n]) for n in names],
-            ["simulated (paper)"] + [str(paper.START_STEPS_SIMULATED[n]) for n in names]]
+    rows = [["captured (paper)"] + [str(published.START_STEPS_CAPTURED[n]) for n in names],
+            ["simulated (paper)"] + [str(published.START_STEPS_SIMULATED[n]) for n in names]]
     for r in exp.results:
         rec = r.recording
         if rec is None:
@@ -361,7 +361,7 @@ PATTERN_REL, PATTERN_ABS = 0.15, 0.001
 def _case_metrics(exp: Experiment, scheme: str) -> tuple[dict, dict]:
     """``"<case> <move>"`` → (LI, DI) and → (end TCP error [m], orientation error [rad])."""
     metrics, ends = {}, {}
-    for case in paper.CASES:
+    for case in published.CASES:
         rec = exp.recording(f"{scheme}-{case}")
         if rec is None:
             continue
@@ -395,7 +395,7 @@ def _distance(exp: Experiment) -> list[str]:
             continue
         medians[scheme] = float(np.median([abs(x) for p in rel.values() for x in p]))
         activity = {}
-        for case in paper.CASES:
+        for case in published.CASES:
             rec = exp.recording(f"{scheme}-{case}")
             for level in ("translation", "orientation"):
                 a = filter_activity(rec, level) if rec is not None else None
@@ -404,13 +404,13 @@ def _distance(exp: Experiment) -> list[str]:
         rms = math.sqrt(float(np.mean([x * x for p in rel.values() for x in p])))
         d = paper_distance(metrics, ends, activity)
         cells = [scheme]
-        for case in paper.CASES:
+        for case in published.CASES:
             for move in ("E→A", "D→F"):
                 e = rel.get(f"{case} {move}")
                 cells.append(f"{e[0]:+.2f} / {e[1]:+.2f}" if e else _DASH)
         cells += [f"**{rms:.3f}**", _num(d, 3)]
         rows.append(cells)
-    header = ["scheme"] + [f"{c} {m} LI / DI" for c in paper.CASES for m in ("E→A", "D→F")]
+    header = ["scheme"] + [f"{c} {m} LI / DI" for c in published.CASES for m in ("E→A", "D→F")]
     out += table(header + ["RMS", "d"], rows) if rows else ["No stack or hqp case completed."]
     st = exp.settings
     out += ["", "What limits the fit: a filter bends a movement only where a singular value of "
@@ -419,7 +419,7 @@ def _distance(exp: Experiment) -> list[str]:
             f"the trajectory window) beside ε_T = {st.translation.threshold:.3g} and ε_O = "
             f"{st.orientation.threshold:.3g}:", ""]
     srows = []
-    for case in paper.CASES:
+    for case in published.CASES:
         rec = exp.recording(f"stack-{case}")
         for move in ("E→A", "D→F"):
             sl = movement_window(rec, move) if rec is not None else None
@@ -496,14 +496,14 @@ def pattern_checks(exp: Experiment, scheme: str = "stack") -> list[tuple[str, bo
 
     pair(1, 2, "cases 1 ≈ 2 (LI and DI of E→A and D→F)")
     pair(3, 4, "cases 3 = 4 (LI and DI of E→A and D→F)")
-    li = {c: metrics.get(f"{c} E→A", (math.nan,))[0] for c in paper.CASES}
+    li = {c: metrics.get(f"{c} E→A", (math.nan,))[0] for c in published.CASES}
     if all(np.isfinite(v) for v in li.values()):
         ok = min(li[3], li[4]) > max(li[1], li[2])
         out.append(("E→A LI of cases 3–4 above cases 1–2", ok,
                     ", ".join(f"case {c} {_pct(v)}" for c, v in li.items())))
     else:
         out.append(("E→A LI of cases 3–4 above cases 1–2", None, "runs missing"))
-    for case in paper.CASES:
+    for case in published.CASES:
         rec = exp.recording(f"{scheme}-{case}")
         t = level_spectrum(rec, "translation") if rec is not None else None
         o = level_spectrum(rec, "orientation") if rec is not None else None
@@ -571,7 +571,7 @@ def _singular_values(exp: Experiment) -> list[str]:
            "about 2.1 (2.4, 2.1, 1.9), 1.3 (1.4, 1.3, 1.1) and 0.4 (0.5, 0.4, 0.3).", ""]
     runs = [lab for lab in ("global", "stack-2", "stack-3", "hqp-2") if exp.recording(lab)]
     header = ["σ", "paper"] + [f"{lab}: mean (min–max)" for lab in runs]
-    members = [m for _, group in paper.GLOBAL_GROUPS for m in group]
+    members = [m for _, group in published.GLOBAL_GROUPS for m in group]
     stats = {}
     for lab in runs:
         rec = exp.recording(lab)
@@ -587,7 +587,7 @@ def _singular_values(exp: Experiment) -> list[str]:
     out += table(header, rows)
     out += ["", "Group means (σ1–3, σ4–6, σ7–9):", ""]
     grows = []
-    for g, (centre, _) in enumerate(paper.GLOBAL_GROUPS):
+    for g, (centre, _) in enumerate(published.GLOBAL_GROUPS):
         cells = [f"group {g + 1}", f"≈ {centre:g}"]
         for lab in runs:
             mean = stats[lab][0]
@@ -600,11 +600,11 @@ def _singular_values(exp: Experiment) -> list[str]:
             "for cases 2 and 3.", ""]
     lrows = []
     for level in ("translation", "orientation", "gaze"):
-        for case in paper.CASES:
+        for case in published.CASES:
             rec = exp.recording(f"stack-{case}")
             spec = level_spectrum(rec, level) if rec is not None else None
             mean, lo, hi = _spectrum_stats(spec)
-            ref = paper.LEVEL_RANGES.get(level, {}).get(case)
+            ref = published.LEVEL_RANGES.get(level, {}).get(case)
             ours = (f"{_num(np.nanmin(lo))}–{_num(np.nanmax(hi))}" if spec is not None
                     else _DASH)
             means = ", ".join(_num(m) for m in mean) if spec is not None else _DASH

@@ -26,10 +26,10 @@ from scipy.spatial.transform import Rotation
 from hqp.human.playback import read_lab_angles, read_vicon_csv, segment_orientations
 from hqp.human.playback.segments import _HAND_IN_FOREARM
 
-from .data import default_data_dir, find_subjects
-from .playback import find_trials, fingertip, movement_window, speed, trial_side
+from ..data import default_data_dir, find_subjects
+from .capture import find_trials, fingertip, movement_window, speed, trial_side
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_OUT = ROOT / "benchmarks" / "results" / "playback_scaled"
 SEQUENCES = ["".join(p) for p in itertools.permutations("XYZ")] + [
     "XYX", "XZX", "YXY", "YZY", "ZXZ", "ZYZ"]
