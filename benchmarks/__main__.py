@@ -30,6 +30,8 @@ from collections.abc import Sequence
 from .common.cli import PROG, add_study, error
 from .paper.cli import CALIBRATE, EXIT_USAGE, PAPER
 from .playback.cli import PLAYBACK
+from .playback.conventions import LAB_CONVENTIONS
+from .playback.models import HUMAN_MODELS
 from .robustness import ROBUSTNESS
 from .speed.cli import SPEED
 
@@ -37,8 +39,6 @@ from .speed.cli import SPEED
 #: sub-command go to ``module.main(argv)`` unparsed. (module, help)
 PASS_THROUGH = {
     "human": (".human", "the virtual-human study: every model on the captured trials"),
-    "human-models": (".playback.models", "scaled manikin + literature models"),
-    "lab-conventions": (".playback.conventions", "search the UE-ADL lab's angle conventions"),
 }
 
 
@@ -73,7 +73,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     return int(args.study.run(args, args.study_parser, argv[1:]) or 0)
 
 
-STUDIES = (PAPER, CALIBRATE, SPEED, PLAYBACK, ROBUSTNESS)
+STUDIES = (PAPER, CALIBRATE, SPEED, PLAYBACK, ROBUSTNESS, HUMAN_MODELS, LAB_CONVENTIONS)
 
 if __name__ == "__main__":
     sys.exit(main())

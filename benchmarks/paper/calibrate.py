@@ -48,7 +48,8 @@ each movement (after its settle phase).
 Search: a coarse grid over (ε_T, λ_T, ε_R, λ_R), then coordinate refinement of
 all five parameters by ×/÷ a factor that shrinks, then the sensitivity of the
 best point (the objective at ±20 % of each parameter). Evaluations run on any
-:class:`concurrent.futures.Executor` (a 2-process pool by default).
+:class:`concurrent.futures.Executor` through
+:func:`~hqp_benchmarks.common.parallel.run_parallel` (a 2-process pool by default).
 """
 
 from __future__ import annotations
@@ -59,7 +60,8 @@ import math
 import os
 import time
 from collections.abc import Iterable, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures import Executor
+from contextlib import ExitStack
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -71,6 +73,7 @@ import hqp.human
 import hqp.human.geometry
 import hqp.human.metrics
 
+from ..common.parallel import make_executor, run_parallel
 from ..common.tables import table
 from . import published
 from .outcome import filter_activity, movement_window
@@ -323,16 +326,12 @@ def evaluate(params: dict[str, float], job: _Job) -> Evaluation:
     return Evaluation(dict(params), metrics, ends, d, activity=activity)
 
 
-class _Inline(Executor):
-    """Runs every job at once in the calling process."""
-
-    def submit(self, fn, /, *args, **kwargs):
-        f: Future = Future()
-        try:
-            f.set_result(fn(*args, **kwargs))
-        except BaseException as exc:  # noqa: BLE001 - handed to the caller through the future
-            f.set_exception(exc)
-        return f
+def _evaluate_or_record(params: dict[str, float], job: _Job) -> Evaluation:
+    """:func:`evaluate`, with any exception recorded in the evaluation: the search goes on."""
+    try:
+        return evaluate(params, job)
+    except Exception as exc:  # noqa: BLE001 - a crashed evaluation is a result of the search
+        return Evaluation(dict(params), error=f"{type(exc).__name__}: {exc}")
 
 
 # -------------------------------------------------------------------- search
@@ -346,7 +345,7 @@ def _key(params: dict[str, float]) -> tuple:
 
 
 class _Search:
-    def __init__(self, executor: Executor, job: _Job, budget: int, bar: tqdm):
+    def __init__(self, executor: Executor | None, job: _Job, budget: int, bar: tqdm):
         self.executor, self.job, self.budget, self.bar = executor, job, budget, bar
         self.done: dict[tuple, Evaluation] = {}
 
@@ -366,15 +365,10 @@ class _Search:
             fresh.append(c)
         cap = self.left if limit is None else min(self.left, limit)
         fresh = fresh[:max(cap, 0)]
-        futures = [self.executor.submit(evaluate, c, self.job) for c in fresh]
-        out = []
-        for c, fut in zip(fresh, futures, strict=True):
-            try:
-                ev = fut.result()
-            except Exception as exc:  # a worker crashed: record it, keep searching
-                ev = Evaluation(dict(c), error=f"{type(exc).__name__}: {exc}")
+        out = run_parallel(_evaluate_or_record, [(c, self.job) for c in fresh],
+                           executor=self.executor, workers=1)
+        for c, ev in zip(fresh, out, strict=True):
             self.done[_key(c)] = ev
-            out.append(ev)
             self.bar.set_postfix_str(f"best {self.best.distance:.3f}", refresh=False)
             self.bar.update(1)
         return out
@@ -441,9 +435,10 @@ def run_calibration(out: str, settings: Settings | None = None,
     with open(path, "a", encoding="utf-8"):
         pass  # fail now, not after the search, if the folder is not writable
     job = _Job(settings.to_json(), scenario, scheme, case, quick, target)
-    own = executor is None
-    if own:
-        executor = ProcessPoolExecutor(workers) if workers > 0 else _Inline()
+    pools = ExitStack()
+    if executor is None and workers > 0:
+        executor = pools.enter_context(make_executor(workers=workers))
+    where = type(executor).__name__ if executor is not None else "this process"
     bar = tqdm(total=budget, desc="calibrate", unit="run", disable=not show_progress)
     search = _Search(executor, job, budget, bar)
     try:
@@ -478,8 +473,7 @@ def run_calibration(out: str, settings: Settings | None = None,
         search.run(sens_points)
     finally:
         bar.close()
-        if own:
-            executor.shutdown()
+        pools.close()
     sensitivity = {}
     for name in PARAMETERS:
         lo = dict(best.params, **{name: _clip(name, best.params[name] * (1 - SENSITIVITY))})
@@ -492,7 +486,7 @@ def run_calibration(out: str, settings: Settings | None = None,
     result = CalibrationResult(path, best, start, evaluations, sensitivity,
                                time.perf_counter() - start_time, failures)
     with open(path, "w", encoding="utf-8") as f:
-        f.write(render(result, job, executor, budget, command))
+        f.write(render(result, job, where, budget, command))
     with open(os.path.join(out, stem + ".json"), "w", encoding="utf-8") as f:
         json.dump({"settings": asdict(apply(settings, best.params)),
                    "distance": best.distance, "metrics": best.metrics, "ends": best.ends,
@@ -528,14 +522,14 @@ def _pct(x: float, digits: int = 2) -> str:
     return f"{100 * x:.{digits}f} %" if np.isfinite(x) else "—"
 
 
-def render(result: CalibrationResult, job: _Job, executor: Executor, budget: int,
+def render(result: CalibrationResult, job: _Job, where: str, budget: int,
            command: str) -> str:
     """calibration.md (capture target) or calibration_paper.md (paper target)."""
     if job.target == "paper":
-        return render_paper(result, job, executor, budget, command)
+        return render_paper(result, job, where, budget, command)
     best = result.best
     lines = _header(result, "# Calibration of the filters toward the captured LI / DI",
-                    executor, budget, command)
+                    where, budget, command)
     lines += [f"Objective: scheme `{job.scheme}`, case {job.case} "
               f"({'/'.join(n[0].upper() for n in published.CASES[job.case])}); "
               + ("D→F and E→A each simulated from rest (--quick)" if job.quick else
@@ -608,21 +602,21 @@ def _evaluations(result: CalibrationResult, keys: Sequence[str],
     return table(["d", *PARAMETERS, *columns], rows)
 
 
-def _header(result: CalibrationResult, title: str, executor: Executor, budget: int,
+def _header(result: CalibrationResult, title: str, where: str, budget: int,
             command: str) -> list[str]:
     return [title, "",
             f"Command: `{command or 'python -m hqp_benchmarks calibrate'}`. "
             f"{datetime.datetime.now().astimezone().isoformat(timespec='seconds')}; "
             f"{len(result.evaluations)} evaluations (budget {budget}) on "
-            f"{type(executor).__name__}, {result.elapsed:.1f} s.", ""]
+            f"{where}, {result.elapsed:.1f} s.", ""]
 
 
-def render_paper(result: CalibrationResult, job: _Job, executor: Executor, budget: int,
+def render_paper(result: CalibrationResult, job: _Job, where: str, budget: int,
                  command: str) -> str:
     """calibration_paper.md: the fit to the paper's simulated Tables II-III."""
     best = result.best
     lines = _header(result, "# Calibration of the filters toward the paper's simulated "
-                            "Tables II–III", executor, budget, command)
+                            "Tables II–III", where, budget, command)
     lines += [f"Objective: scheme `{job.scheme}` (the paper's stack of tasks), cases 1–4, "
               + ("D→F and E→A each simulated from rest (--quick)" if job.quick else
                  "the sequence (7) from rest up to and including E→A in each case")

@@ -26,6 +26,7 @@ from scipy.spatial.transform import Rotation
 from hqp.human.playback import read_lab_angles, read_vicon_csv, segment_orientations
 from hqp.human.playback.segments import _HAND_IN_FOREARM
 
+from ..common.cli import Study, study_main
 from ..data import default_data_dir, find_subjects
 from .capture import find_trials, fingertip, movement_window, speed, trial_side
 
@@ -112,14 +113,20 @@ def report(results: dict[tuple, list[float]], best: int = 3) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the search (module docstring); 0 on success, 2 without data."""
-    parser = argparse.ArgumentParser(prog="python -m hqp_benchmarks lab-conventions",
-                                     description=__doc__.splitlines()[0])
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of the ``lab-conventions`` command."""
     parser.add_argument("--data", type=Path, default=default_data_dir())
     parser.add_argument("--subjects", nargs="+", default=None)
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
-    args = parser.parse_args(list(argv) if argv is not None else None)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the search (module docstring); 0 on success, 2 without data."""
+    return study_main(LAB_CONVENTIONS, argv)
+
+
+def run(args: argparse.Namespace, parser: argparse.ArgumentParser, argv: list[str]) -> int:
+    """Run the search on parsed options (see :func:`main`)."""
     if not (args.data / "ADLinfo.xlsx").is_file():
         print(f"lab-conventions: no UE-ADL data at {args.data}; pass --data DIR")
         return 2
@@ -130,6 +137,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"lab-conventions: wrote {args.out / 'conventions_search.md'}")
     return 0
 
+
+LAB_CONVENTIONS = Study("lab-conventions", "search the UE-ADL lab's angle conventions",
+                        __doc__.splitlines()[0], add_arguments, run)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -43,6 +43,7 @@ CASES = {2: ("gaze", "translation", "orientation"), 3: ("gaze", "orientation", "
 
 
 
+@dataclass
 class AngleComparison:
     """A played-back joint angle against the lab's, over the lab's frames.
 
