@@ -76,7 +76,7 @@ import hqp.human.metrics
 from ..common.parallel import make_executor, run_parallel
 from ..common.tables import table
 from . import published
-from .outcome import filter_activity, movement_window
+from .outcome import end_error, filter_activity, movement_window
 from .runs import RunSpec, Settings, run_one
 from .scenario import Scenario
 
@@ -280,14 +280,6 @@ class _Job:
     target: str = "capture"
 
 
-def _end(rec, scenario: Scenario, move: str) -> tuple[float, float]:
-    """TCP [m] and orientation [rad] error to the target at the end of a movement (settled)."""
-    last = rec.rows(move).stop - 1
-    goal = scenario.waypoint(move.split("→")[1])
-    return (float(np.linalg.norm(rec.hand_position[last] - goal.position)),
-            hqp.human.geometry.rotation_angle(rec.hand_rotation[last], goal.rotation))
-
-
 def _window_deviation(rec, move: str) -> tuple[float, float]:
     sl = movement_window(rec, move)
     d = hqp.human.metrics.path_deviation(rec.hand_position[sl], rec.hand_rotation[sl])
@@ -313,7 +305,7 @@ def evaluate(params: dict[str, float], job: _Job) -> Evaluation:
                 for move in TARGET_MOVES:
                     if move in rec.movement_names:
                         metrics[prefix + move] = _window_deviation(rec, move)
-                        ends[prefix + move] = _end(rec, job.scenario, move)
+                        ends[prefix + move] = end_error(rec, job.scenario, move)
                 if job.target == "paper" and seq == sequences[-1]:
                     for level in FILTERED_LEVELS:
                         a = filter_activity(rec, level)

@@ -130,6 +130,14 @@ def movement_metrics(rec: Recording, name: str) -> hqp.human.metrics.PathDeviati
     return hqp.human.metrics.path_deviation(rec.hand_position[sl], rec.hand_rotation[sl], tol=1e-3)
 
 
+def end_error(rec: Recording, scenario: Scenario, name: str) -> tuple[float, float]:
+    """TCP [m] and hand orientation [rad] error to the target at a movement's end (settled)."""
+    last = rec.rows(name).stop - 1
+    goal = scenario.waypoint(name.split("→")[1])
+    return (float(np.linalg.norm(rec.hand_position[last] - goal.position)),
+            geometry.rotation_angle(rec.hand_rotation[last], goal.rotation))
+
+
 def settle_phases(rec: Recording) -> dict[str, int]:
     """Movement name → number of settle steps applied after its trajectory."""
     steps = rec.settling & rec.applied

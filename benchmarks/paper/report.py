@@ -25,6 +25,7 @@ from ..common.tables import table
 from . import published
 from .outcome import (
     Experiment,
+    end_error,
     filter_activity,
     level_spectrum,
     movement_metrics,
@@ -195,10 +196,7 @@ def _setup(exp: Experiment) -> list[str]:
 
 def _end_error(exp: Experiment, rec, move: str) -> str:
     """TCP and orientation error to the target at the end of a movement."""
-    last = rec.rows(move).stop - 1
-    goal = exp.scenario.waypoint(move.split("→")[1])
-    ep = float(np.linalg.norm(rec.hand_position[last] - goal.position))
-    eo = hqp.human.geometry.rotation_angle(rec.hand_rotation[last], goal.rotation)
+    ep, eo = end_error(rec, exp.scenario, move)
     return f"{1000 * ep:.1f} mm, {math.degrees(eo):.1f}°"
 
 
@@ -370,11 +368,7 @@ def _case_metrics(exp: Experiment, scheme: str) -> tuple[dict, dict]:
             if d is None:
                 continue
             metrics[f"{case} {move}"] = (d.li, d.di)
-            last = rec.rows(move).stop - 1
-            goal = exp.scenario.waypoint(move.split("→")[1])
-            ends[f"{case} {move}"] = (
-                float(np.linalg.norm(rec.hand_position[last] - goal.position)),
-                hqp.human.geometry.rotation_angle(rec.hand_rotation[last], goal.rotation))
+            ends[f"{case} {move}"] = end_error(rec, exp.scenario, move)
     return metrics, ends
 
 
