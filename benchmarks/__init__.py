@@ -7,10 +7,9 @@ seated reaching sequence through every scheme and priority order and writes
 Every study (``speed``, ``playback``, ``robustness``, ...) is an argparse
 sub-command it registers itself (:mod:`~hqp_benchmarks.common.cli`).
 
-Modules: :mod:`~hqp_benchmarks.paper` (the paper's numbers), :mod:`~hqp_benchmarks.scenario`
-(points, placement, conventions), :mod:`~hqp_benchmarks.runs` (settings, schemes,
-one run), :mod:`~hqp_benchmarks.experiment` (all runs and outputs),
-:mod:`~hqp_benchmarks.figures`, :mod:`~hqp_benchmarks.report`,
-:mod:`~hqp_benchmarks.calibrate`; shared tools in :mod:`~hqp_benchmarks.common` (the CLI,
+One sub-package per study: :mod:`~hqp_benchmarks.paper` (the paper's experiment and
+its calibration), :mod:`~hqp_benchmarks.playback` (motion-capture play-back),
+:mod:`~hqp_benchmarks.human`, :mod:`~hqp_benchmarks.speed`,
+:mod:`~hqp_benchmarks.robustness`; shared tools in :mod:`~hqp_benchmarks.common` (the CLI,
 tables, machine info, parallel runs, the placo and pink drivers, the example robots).
 """

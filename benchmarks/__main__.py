@@ -13,11 +13,7 @@ Commands (argparse sub-commands; each study registers its own, a
     python -m hqp_benchmarks human-models ...    # scaled manikin + literature models
     python -m hqp_benchmarks lab-conventions ... # search the UE-ADL lab's angle conventions
 
-Exit status of ``paper`` and ``calibrate``: 0 when everything ran and was
-written; 1 when a run failed (its scheme raised mid-sequence) or an output
-could not be written; 2 for a usage error or an output folder that cannot be
-written; 3 when a point of the scene is out of reach (the runs still go on and
-are reported).
+The exit statuses of ``paper`` and ``calibrate`` are in :mod:`hqp_benchmarks.paper.cli`.
 """
 
 from __future__ import annotations

@@ -24,7 +24,7 @@ Two targets (``--target``):
     ``calibration.md`` / ``.json``, shipped as ``settings/capture.json``.
 
 Both measure LI/DI on the movement's trajectory window, the settle phase
-excluded (:func:`hqp_benchmarks.outcome.movement_window`).
+excluded (:func:`hqp_benchmarks.paper.outcome.movement_window`).
 
 Capture target:
 

@@ -1,9 +1,9 @@
 """What an experiment produced, and the data derived from its recordings.
 
 :class:`Experiment` and :class:`RunResult` are filled by
-:func:`hqp_benchmarks.experiment.run_experiment` and read by
-:mod:`~hqp_benchmarks.figures` and :mod:`~hqp_benchmarks.report`; they live
-here so that neither of those imports :mod:`~hqp_benchmarks.experiment`
+:func:`hqp_benchmarks.paper.run.run_experiment` and read by
+:mod:`~hqp_benchmarks.paper.figures` and :mod:`~hqp_benchmarks.paper.report`; they live
+here so that neither of those imports :mod:`~hqp_benchmarks.paper.run`
 (which calls them): no import cycle.
 """
 

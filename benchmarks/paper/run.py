@@ -57,7 +57,7 @@ def run_experiment(out: str, settings: Settings | None = None, scenario: Scenari
     Args:
         out: Output folder (created; must be writable, see :func:`prepare_output`).
         settings: Filters, gains and timing; the ``paper`` settings
-            (:func:`~hqp_benchmarks.runs.load_settings`) if None.
+            (:func:`~hqp_benchmarks.paper.runs.load_settings`) if None.
         scenario: The scene; :class:`Scenario` defaults if None.
         quick: Only the movement E→A (after rest → E), for smoke tests.
         runs: The runs; :func:`default_runs` if None.
