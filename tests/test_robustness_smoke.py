@@ -14,9 +14,9 @@ import hqp
 
 robustness = pytest.importorskip("hqp_benchmarks.robustness")
 from hqp_benchmarks.__main__ import main as bench_main  # noqa: E402
+from hqp_benchmarks.common.robots import available_robots  # noqa: E402
 from hqp_benchmarks.robustness.episodes import KINDS, draw_episode, run_episode  # noqa: E402
 from hqp_benchmarks.robustness.report import ALL, COLUMNS  # noqa: E402
-from hqp_benchmarks.robustness.robots import available_robots  # noqa: E402
 
 
 @pytest.fixture(scope="module")
