@@ -244,7 +244,10 @@ class _Workspace:
     def _placed(self) -> tuple[np.ndarray, np.ndarray]:
         """World sphere centres (ngeoms, 3) [m] and rotations (ngeoms, 3, 3) at this update."""
         if self._centres is None:
-            H = np.array([M.homogeneous for M in self.data.oMg], dtype=float).reshape(-1, 4, 4)
+            # tolist(): one conversion of the vector, then plain Python objects (iterating
+            # pinocchio's vector itself costs ~3x as much per element)
+            H = np.array([M.homogeneous for M in self.data.oMg.tolist()],
+                         dtype=float).reshape(-1, 4, 4)
             self._rotations = H[:, :3, :3]
             self._centres = (np.einsum("gij,gj->gi", self._rotations, self.centres_local)
                              + H[:, :3, 3])

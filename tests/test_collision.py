@@ -733,3 +733,48 @@ def test_broad_phase_skips_only_pairs_beyond_activation(name, request):
         rows += len(near)
     assert rows > 40  # the walk brings pairs within activation
     assert skipped > 0.7 * 40 * len(pairs)  # and most pairs never reach coal
+
+
+@pytest.mark.parametrize("name", ["talos", "romeo"])
+def test_rows_near_the_bound_are_the_rows_within_the_band(name, request):
+    """Two standing humanoids, every SRDF pair, a random walk: ``rows_near_bound(band)`` is
+    exactly the pairs pinocchio (fresh data) finds closer than ``min_distance + band`` (and
+    than activation), in row order, with the errors of those distances (1e-6 m) and the rows
+    of the full evaluation at the same update (1e-12) — whether it is asked before the full
+    evaluation (its own broad phase, fewer pairs to coal) or after it (the rows filtered)."""
+    robot, q0, srdf = request.getfixturevalue(name)
+    task = hqp.make_task("self_collision", min_distance=MIN_DISTANCE, activation=ACTIVATION,
+                         srdf=srdf)
+    task.bind(robot)
+    pairs = collision.self_collision_pairs(robot, srdf)
+    names = collision.pair_names(robot, pairs)
+    ws = collision._workspace(robot)
+    rng = np.random.default_rng(5)
+    kept = fewer = 0
+    for k, q in enumerate(_walk(robot, q0, rng, 24)):
+        band = (0.0, 1e-4, 5e-3, 0.02, 1.0)[k % 5]
+        robot.update(q)
+        ref = tight_distances(robot, q, pairs)
+        expected = np.flatnonzero((ref - MIN_DISTANCE < band) & (ref < ACTIVATION))
+        first = task.rows_near_bound(robot, band)  # before the full rows at this update
+        asked = int(ws.computed.sum())
+        full = task.compute(robot)
+        after = task.rows_near_bound(robot, band)  # from the full rows
+        fewer += asked < int(ws.computed.sum())
+        near = np.flatnonzero(ref < ACTIVATION)
+        # a pair within 1e-6 m of an edge may fall either side (GJK from another start)
+        edge = np.abs(ref - MIN_DISTANCE - band) < 1e-6
+        if not edge.any():
+            assert [task.active_pairs[i] for i in range(len(near))
+                    if full.error[i] < band] == [names[j] for j in expected]
+            for term in (first, after):
+                np.testing.assert_allclose(term.error, ref[expected] - MIN_DISTANCE,
+                                           rtol=0, atol=1e-6)
+                np.testing.assert_allclose(term.jacobian, full.jacobian[full.error < band],
+                                           rtol=0, atol=1e-12)
+                assert np.all(term.lower == 0.0) and np.all(term.upper == np.inf)
+            kept += len(expected)
+    assert kept > 10  # some bands hold rows
+    assert fewer > 5  # and the band spares coal pairs the full rows need
+    with pytest.raises(hqp.errors.InvalidInputError, match="band"):
+        task.rows_near_bound(robot, -1.0)

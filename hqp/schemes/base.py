@@ -569,16 +569,19 @@ class Scheme(abc.ABC):
         predicted = problem.J @ dq
         rho = self.linearity_ratio
         for task, rows in zip(tasks, problem.tasks, strict=True):
+            if task.is_inequality:
+                # Not evaluated: its δX shifts a bound and the bound's own rows keep it;
+                # the holding evaluates the met ones at the step's end (self_collision:
+                # a full evaluation per candidate, most of a whole-body check's cost).
+                continue
             a, b = rows.start, rows.stop
             if task.dim != b - a:
-                continue  # its rows changed at q ⊕ δq (e.g. self_collision): no like for like
+                continue  # its rows changed at q ⊕ δq: no like for like
             task.compute_into(robot, e1[a:b], np.empty((b - a, robot.nv)))
             scale = 1.0 if task.weight == 1.0 else 1.0 / math.sqrt(task.weight)
             pred = predicted[a:b] * scale  # J is scaled by sqrt(weight), errors are not
             if not np.all(np.isfinite(e1[a:b])):
                 return rows.level
-            if task.is_inequality:
-                continue  # its δX shifts a bound; the bound's own rows keep it
             e0 = problem.errors[a:b]
             # math.hypot scales internally: a 1e300 error does not overflow to inf
             before = math.hypot(*e0)
