@@ -135,30 +135,6 @@ def held_tasks(problem: StepProblem, tasks, dq: np.ndarray) -> list[int]:
     return out
 
 
-def _lower(term) -> np.ndarray:
-    m = term.error.shape[0]
-    return np.full(m, -np.inf) if term.lower is None else np.asarray(term.lower, float)
-
-
-def _upper(term) -> np.ndarray:
-    m = term.error.shape[0]
-    return np.full(m, np.inf) if term.upper is None else np.asarray(term.upper, float)
-
-
-def _inequality_block(label: str, e: np.ndarray, J: np.ndarray, lo: np.ndarray,
-                      hi: np.ndarray, s: float) -> tuple:
-    """A projection's inequality rows ``lo ≤ e + J c ≤ hi``, scaled by ``s = √weight``.
-
-    Returns:
-        ``(label, J, −e, lo, hi, slack)``, the slack (m,) unscaled [task units].
-    """
-    slack = np.minimum(e - lo, hi - e)
-    if s != 1.0:
-        J = J * s
-        e, lo, hi = e * s, lo * s, hi * s
-    return label, J, -e, lo, hi, slack
-
-
 def _projection(robot, problem: StepProblem, tasks, held: set[int], last_level: int,
                 lower, upper) -> tuple[StepProblem, dict[int, float]]:
     """The projection problem at the robot's current update, and each held task's error.
@@ -174,18 +150,11 @@ def _projection(robot, problem: StepProblem, tasks, held: set[int], last_level: 
     equality_blocks: list[list] = [[] for _ in range(last_level + 1)]
     inequality_blocks: list[list] = [[] for _ in range(last_level + 1)]
     errors: dict[int, float] = {}
-    # Inequality tasks that can give their rows near the bound alone (self_collision's
-    # rows_near_bound): evaluated once the band is known, their place in the level kept.
-    banded: list[tuple[int, object, TaskRows, float, int]] = []
     for i, (task, rows) in enumerate(zip(tasks, problem.tasks, strict=True)):
         if rows.level > last_level:
             break
         s = 1.0 if task.weight == 1.0 else math.sqrt(task.weight)
-        if task.is_inequality and callable(getattr(task, "rows_near_bound", None)):
-            group = inequality_blocks[rows.level]
-            banded.append((i, task, rows, s, len(group)))
-            group.append(None)  # filled below
-        elif i in held or task.is_inequality:
+        if i in held or task.is_inequality:
             m = task.dim
             e = np.empty(m)
             J = np.empty((m, nv))
@@ -195,15 +164,20 @@ def _projection(robot, problem: StepProblem, tasks, held: set[int], last_level: 
                 hi = np.full(m, np.inf) if hi is None else np.asarray(hi, float)
                 if i in held:
                     errors[i] = _violation(e, lo, hi)
-                inequality_blocks[rows.level].append(_inequality_block(rows.label, e, J, lo,
-                                                                       hi, s))
             else:
                 # the norm, not the largest component: a frame's position (3 rows)
                 # and angle each within the tolerance, as a user measures them
                 errors[i] = float(np.linalg.norm(e))
-                if s != 1.0:
-                    J *= s
-                    e = e * s
+            if s != 1.0:
+                J *= s
+                e = e * s
+                if task.is_inequality:
+                    lo, hi = lo * s, hi * s
+            if task.is_inequality:
+                if m:
+                    slack = np.minimum(e / s - lo / s, hi / s - e / s)
+                    inequality_blocks[rows.level].append((rows.label, J, -e, lo, hi, slack))
+            else:
                 equality_blocks[rows.level].append((rows.label, J, -e, None, None))
         else:  # not held: its step is kept, J c = 0 (J at q, scaled)
             m = rows.stop - rows.start
@@ -211,36 +185,19 @@ def _projection(robot, problem: StepProblem, tasks, held: set[int], last_level: 
                                                 np.zeros(m), None, None))
     # Rows far inside their bounds cannot leave them by a correction of the size of
     # the errors: only those within a band of them enter the QP (the check of the
-    # next iterate sees every row); with none, the projection is an equality
-    # problem, one compiled call. The banded tasks' rows below their bounds are in
-    # any band (≥ 0), so their violations come with their rows; one that widens
-    # the band asks again.
+    # next iterate sees every row).
     band = HOLD_ROW_BAND * max(max(errors.values(), default=0.0), HOLD_TOLERANCE)
-    terms = {}
-    while True:
-        for i, task, _, _, _ in banded:
-            if i not in terms or terms[i][0] < band:
-                terms[i] = (band, task.rows_near_bound(robot, band))
-                if i in held:
-                    term = terms[i][1]
-                    errors[i] = _violation(term.error, _lower(term), _upper(term))
-        wider = HOLD_ROW_BAND * max(max(errors.values(), default=0.0), HOLD_TOLERANCE)
-        if wider <= band:
-            break
-        band = wider
-    for i, _, rows, s, at in banded:
-        term = terms[i][1]
-        inequality_blocks[rows.level][at] = _inequality_block(
-            rows.label, term.error, term.jacobian, _lower(term), _upper(term), s)
+    # Rows far inside their bounds cannot leave them by a correction of the size of
+    # the errors: only those within a band of them enter the QP (the check of the
+    # next iterate sees every row); with none, the projection is an equality
+    # problem, one compiled call.
     for level, group in enumerate(inequality_blocks):
         near = []
         for label, J, dx, lo, hi, slack in group:
             keep = slack < band
-            if not keep.any():
-                continue
             if keep.all():
                 near.append((label, J, dx, lo, hi))
-            else:
+            elif keep.any():
                 near.append((label, J[keep], dx[keep], lo[keep], hi[keep]))
         inequality_blocks[level] = near
     blocks, offsets, names, filters, task_rows = [], [0], [], [], []

@@ -241,45 +241,6 @@ class SelfCollision(hqp.Task):
         m = e.shape[0]
         return np.zeros(m), np.full(m, np.inf)
 
-    def rows_near_bound(self, robot: hqp.Robot, band: float) -> hqp.TaskTerm:
-        """The rows of :meth:`compute` whose error is below ``band`` [m], at the current update.
-
-        The rows ``e = d − min_distance < band`` (of the pairs closer than
-        ``activation``), in row order, exact: every watched pair left out is
-        provably at ``min_distance + band`` or more (the broad phase of
-        :meth:`hqp.collision.PairSet.near`, with that distance as its
-        threshold), so coal computes the distances, witness points and
-        Jacobians of the pairs near the bound only. The holding's Newton
-        projections (:mod:`hqp.holding`) need no other row: after a small
-        correction the pairs far inside the clearance cannot reach it.
-        When :meth:`compute` already ran at this update its rows are filtered
-        instead.
-
-        Args:
-            robot: The robot, updated at the configuration to evaluate.
-            band: ≥ 0 [m]; 0 gives the rows below the bound (the violations).
-        """
-        if self._robot is not robot or self._set is None:
-            self.bind(robot)
-        if not band >= 0.0:
-            raise hqp.errors.InvalidInputError(f"SelfCollision.rows_near_bound: band must be "
-                                               f">= 0 [m], got {band!r}")
-        rows, stamp = self._rows, self._stamp
-        if (rows is not None and stamp is not None and rows[0] is stamp
-                and stamp[0] is robot._q and stamp[1] is robot.data
-                and rows[1] == self.min_distance):
-            keep = rows[2] < band
-            e, J = rows[2][keep], rows[3][keep]
-        else:
-            threshold = min(self.activation, self.min_distance + band)
-            chosen, _ = self._set.near(robot, threshold)
-            J = np.empty((chosen.size, robot.nv))
-            d, p1, p2, n = self._set.witnesses(robot, chosen)
-            e = d - self.min_distance
-            collision.witness_jacobians(robot, self._joints[chosen], p1, p2, n, J)
-        m = e.shape[0]
-        return hqp.TaskTerm(e.copy(), J.copy(), lower=np.zeros(m), upper=np.full(m, np.inf))
-
     def _rows_now(self, robot: hqp.Robot) -> tuple[np.ndarray, np.ndarray]:
         """The active rows' errors (m,) and Jacobian (m, nv) at the current update.
 
