@@ -733,3 +733,43 @@ def test_broad_phase_skips_only_pairs_beyond_activation(name, request):
         rows += len(near)
     assert rows > 40  # the walk brings pairs within activation
     assert skipped > 0.7 * 40 * len(pairs)  # and most pairs never reach coal
+
+
+def test_linearity_check_does_not_evaluate_inequality_tasks(panda, srdf):
+    """Large default steps (the check runs at q ⊕ δq): the self_collision rows are computed
+    for the assemble and the holding, never inside the check, and the check still runs and
+    evaluates the equality tasks there."""
+    collision_task = hqp.make_task("self_collision", min_distance=MIN_DISTANCE,
+                                   activation=ACTIVATION, srdf=srdf)
+    hand = hqp.make_task("translation", HAND, target=np.array(REACHES["beside the shoulder"]))
+    scheme = hqp.make_scheme("hqp", panda, [[collision_task], [hand],
+                                            [hqp.make_task("posture", target=READY,
+                                                           gain=0.1)]])
+    inside, calls = [False], {"check": 0, "collision in check": 0, "hand in check": 0,
+                              "collision": 0, "hand": 0}
+    check = scheme._disagreeing_level
+
+    def counted_check(*args):
+        inside[0] = True
+        calls["check"] += 1
+        try:
+            return check(*args)
+        finally:
+            inside[0] = False
+
+    def counting(task, key):
+        method = task.compute_into
+
+        def compute_into(*args):
+            calls[key + (" in check" if inside[0] else "")] += 1
+            return method(*args)
+        return compute_into
+
+    scheme._disagreeing_level = counted_check
+    collision_task.compute_into = counting(collision_task, "collision")
+    hand.compute_into = counting(hand, "hand")
+    q = READY.copy()
+    for _ in range(5):
+        q = panda.integrate(q, scheme.step(q).dq)
+    assert calls["check"] >= 3 and calls["hand in check"] == calls["check"]
+    assert calls["collision in check"] == 0 and calls["collision"] >= 5
