@@ -34,6 +34,11 @@ projection (:mod:`hqp.holding`), and the two schemes' working sets may differ at
 so the corrections agree to the warm start's contract (1e-9), not to rounding. The
 step before the holding (``extras["step_dq"]``) is still compared at ``TOL``."""
 STEPS = 200
+WHOLE_BODY_TOL = 1e-10
+"""δq of the whole-body stack with com_support (feet + support | hand | gaze | posture, up
+to 16 joint bounds active in the lower levels): the rows agree to 2e-16 (J) and 3e-17
+(errors), and the level QPs amplify that last bit to at most 2.4e-12 (measured over the
+120-step loop); the other numbers of the step are still compared at ``TOL``."""
 
 
 def _erd(relative: str, **options) -> hqp.Robot:
@@ -55,7 +60,7 @@ def _same_report(a, b, where: str) -> None:
     np.testing.assert_allclose(a.damping, b.damping, rtol=0, atol=TOL, err_msg=where)
 
 
-def _same_step(fused, pipeline, where: str, kinds: bool = True) -> None:
+def _same_step(fused, pipeline, where: str, kinds: bool = True, dq_tol: float = TOL) -> None:
     """The fused result equals the pipeline's (every number the result carries).
 
     The warm start's working sets are compared in size only: a working set may differ
@@ -63,16 +68,17 @@ def _same_step(fused, pipeline, where: str, kinds: bool = True) -> None:
     rows' rounding breaks); the steps they lead to are the same, which the next steps'
     comparisons check. ``kinds``: compare which rule set each bound (not with an
     acceleration bound: its kind is found by exact equality with ``dq_prev ± a_max dt²``,
-    and the two schemes' previous steps differ by rounding).
+    and the two schemes' previous steps differ by rounding). ``dq_tol``: the step's
+    tolerance (:data:`WHOLE_BODY_TOL` for the whole-body stack).
     """
     assert fused.executor in (EXECUTOR, EXECUTOR_HELD), (where, fused.executor)
     assert pipeline.executor == "native", (where, pipeline.executor)
     if fused.executor == EXECUTOR_HELD:
         np.testing.assert_allclose(fused.extras["step_dq"], pipeline.extras["step_dq"], rtol=0,
-                                   atol=TOL, err_msg=where)
+                                   atol=dq_tol, err_msg=where)
         np.testing.assert_allclose(fused.dq, pipeline.dq, rtol=0, atol=HELD_TOL, err_msg=where)
     else:
-        np.testing.assert_allclose(fused.dq, pipeline.dq, rtol=0, atol=TOL, err_msg=where)
+        np.testing.assert_allclose(fused.dq, pipeline.dq, rtol=0, atol=dq_tol, err_msg=where)
     assert fused.status == pipeline.status, where
     assert fused.scheme == pipeline.scheme == "hqp"
     assert len(fused.levels) == len(pipeline.levels)
@@ -91,7 +97,7 @@ def _same_step(fused, pipeline, where: str, kinds: bool = True) -> None:
         assert fused.extras["bound_kind"]() == pipeline.extras["bound_kind"](), where
 
 
-def _loop(robot, make_stack, targets, steps=STEPS, q0=None, **options):
+def _loop(robot, make_stack, targets, steps=STEPS, q0=None, dq_tol=TOL, **options):
     """Closed loop driven by the fused scheme; the pipeline steps from the same q each step.
 
     ``make_stack(robot, q0)`` builds (stack, tasks); ``targets(tasks, k)`` changes the
@@ -110,7 +116,7 @@ def _loop(robot, make_stack, targets, steps=STEPS, q0=None, **options):
         targets(tasks_p, k)
         a = fused.step(q)
         b = pipeline.step(q)
-        _same_step(a, b, f"step {k}", kinds="a_max" not in options)
+        _same_step(a, b, f"step {k}", kinds="a_max" not in options, dq_tol=dq_tol)
         results.append(a)
         q = robot.integrate(q, a.dq)
     assert pipeline.timer.steps == steps  # the twin never took the fused path
@@ -224,6 +230,97 @@ def test_talos_floating_base_feet_held():
     assert sum(r.executor == EXECUTOR_HELD for r in results) >= 10
 
 
+def _talos_standing():
+    """Talos on a free-flyer in half-sitting (its SRDF), without collision geometry."""
+    path = example_robot_urdf("talos_data/robots/talos_reduced.urdf")
+    srdf = example_robot_urdf("talos_data/srdf/talos.srdf")
+    if path is None or srdf is None:
+        pytest.skip("example-robot-data is not installed")
+    robot = hqp.Robot.from_urdf(path, floating_base=True, geometry=False)
+    pin.loadReferenceConfigurations(robot.model, srdf, False)
+    return robot, np.array(robot.model.referenceConfigurations["half_sitting"])
+
+
+SOLE = ((0.1, 0.05, 0.0), (0.1, -0.05, 0.0), (-0.1, 0.05, 0.0), (-0.1, -0.05, 0.0))
+"""Talos' sole corners in each sole frame [m]."""
+
+
+@pytest.mark.parametrize("max_joint_step", [0.05, None])
+def test_talos_whole_body_stack_with_com_support(max_joint_step):
+    """The README's whole-body stack without self_collision (feet + com_support 3 cm | hand
+    frame | gaze | posture) from half-sitting, the hand driven low and far to the right (the
+    CoM pushed onto its margin): every step is one fused call (holding in Python when the
+    feet and support are held) and equals the pipeline's; the support rows are active on
+    some steps, and the polygon is bound at the first step (no q given)."""
+    robot, q0 = _talos_standing()
+    soles = ("left_sole_link", "right_sole_link")
+    hand = "gripper_right_base_link"
+    start = robot.frame_pose(q0, hand)
+
+    def stack(robot, q):
+        feet = [hqp.make_task("frame", f, target=robot.frame_pose(q, f), label=f) for f in soles]
+        support = hqp.make_task("com_support", list(soles), SOLE, margin=0.03, q=q)
+        reach = hqp.make_task("frame", hand, target=start, label="hand")
+        gaze = hqp.make_task("gaze", "rgbd_link", target=start.translation + [0.5, 0, 0])
+        posture = hqp.make_task("posture", target=q.copy(), gain=0.1)
+        return [[*feet, support], [reach], [gaze], [posture]], (reach, gaze, support)
+
+    def targets(tasks, k):
+        reach, gaze, _ = tasks
+        a = min(k / 60.0, 1.0)
+        point = start.translation + a * np.array([0.35, -0.45, -0.45]) + 0.05 * np.array(
+            [0.0, np.sin(k / 6.0), np.cos(k / 8.0)])
+        reach.set_target(pin.SE3(start.rotation, point))
+        gaze.set_target(point)
+
+    options = {} if max_joint_step is None else {"max_joint_step": max_joint_step}
+    results = _loop(robot, stack, targets, steps=120, q0=q0, dq_tol=WHOLE_BODY_TOL, **options)
+    assert all(r.executor in (EXECUTOR, EXECUTOR_HELD) for r in results)
+    assert sum(r.executor == EXECUTOR_HELD for r in results) >= 10
+    a, b = results[0].problem.tasks[2].start, results[0].problem.tasks[2].stop
+    assert b - a >= 4  # the support polygon's edges
+    margins = np.array([r.problem.errors[a:b].min() for r in results])
+    assert margins.min() < 1e-3  # the CoM reached its margin: the rows were binding
+    assert margins.min() > -1e-6  # and held there
+
+
+def test_panda_half_space_and_sphere_distances():
+    """A 7-dof arm reaching under a table plane (half_space on the hand) with sphere
+    distances from its URDF (hand to upper arm, with a clearance) above the reach: the
+    inequality rows of the fused call equal the pipeline's, binding on some steps."""
+    path = example_robot_urdf("panda_description/urdf/panda_collision.urdf")
+    if path is None:
+        pytest.skip("example-robot-data is not installed")
+    robot = hqp.Robot.from_urdf(path)
+    objects = robot.collision_model.geometryObjects
+    spheres = {o.name: int(o.parentJoint) for o in objects
+               if type(o.geometry).__name__ == "Sphere"}
+    hand = [n for n, j in spheres.items() if j == max(spheres.values())]
+    arm = [n for n, j in spheres.items() if 2 <= j <= 3]
+    assert hand and arm
+    q0 = pin.neutral(robot.model)
+    tool = "panda_hand"
+
+    def stack(robot, q):
+        plane = hqp.make_task("half_space", tool, normal=[0, 0, 1], point=[0, 0, 0.35],
+                              offset=[0, 0, 0.1], margin=0.01)
+        clear = [hqp.make_task("distance", a, b, min_distance=0.05) for a in hand for b in arm]
+        reach = hqp.make_task("translation", tool, target=robot.frame_pose(q, tool).translation)
+        posture = hqp.make_task("posture", target=q.copy(), gain=0.2)
+        return [[plane, *clear], [reach], [posture]], (reach, plane)
+
+    def targets(tasks, k):
+        reach, plane = tasks
+        reach.set_target([0.3 + 0.2 * np.sin(k / 15.0), 0.4 * np.cos(k / 11.0), 0.1])
+        if k == 100:
+            plane.set_target_from_configuration(robot, q0)  # the plane moves mid-loop
+
+    results = _loop(robot, stack, targets, steps=160, q0=q0, max_joint_step=0.1)
+    plane_rows = results[0].problem.tasks[0]
+    values = np.array([r.problem.errors[plane_rows.start] for r in results[:100]])
+    assert values.min() < 1e-3 and values.min() > -1e-6
+
+
 def test_tiago_planar_base_and_continuous_wheels():
     """A planar base (x, y, cos θ, sin θ) and two continuous wheels under a reach: every
     joint kind's step bounds in the tangent coordinates."""
@@ -247,11 +344,15 @@ def test_tiago_planar_base_and_continuous_wheels():
 
 
 def test_other_stacks_and_settings_run_the_pipeline(manikin):
-    """A plugin task (half_space), W='inertia', a timer or a time budget: the pipeline
-    runs (executor "native"), with the same answer it always gave."""
+    """A plugin task, W='inertia', a timer or a time budget: the pipeline runs (executor
+    "native"), with the same answer it always gave."""
+
+    class Plane(type(hqp.make_task("half_space", "right_palm"))):
+        pass
+
     q = hqp.human.rest_configuration(manikin)
     hand = hqp.make_task("translation", "right_palm", target=[0.45, -0.15, 0.2])
-    plane = hqp.make_task("half_space", "right_palm", normal=[0, 0, 1], point=[0, 0, -0.1])
+    plane = Plane("right_palm", normal=[0, 0, 1], point=[0, 0, -0.1])
     for scheme in (hqp.make_scheme("hqp", manikin, [[plane], [hand]]),
                    hqp.make_scheme("hqp", manikin, [[hand]], W="inertia"),
                    hqp.make_scheme("hqp", manikin, [[hand]], time_budget=10.0)):

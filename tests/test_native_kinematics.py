@@ -19,6 +19,7 @@ import math
 import threading
 import zlib
 
+import coal
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -318,12 +319,24 @@ def test_native_rows_refuse_tasks_they_do_not_evaluate(manikin):
         def jacobian(self, robot):
             return np.zeros((1, robot.nv))
 
-    half = hqp.make_task("half_space", "right_palm", normal=[0, 0, 1])
+    class Reach(type(hqp.make_task("translation", "right_palm"))):
+        pass
+
     hand = hqp.make_task("translation", "right_palm", target=[0.4, -0.2, 0.2])
     with pytest.raises(UnsupportedTaskError) as info:
-        NativeRows(manikin, [hand, half, Custom()])
+        NativeRows(manikin, [hand, Reach("right_palm", target=[0.4, -0.2, 0.2]), Custom()])
     message = str(info.value)
-    assert "1: HalfSpace" in message and "2: Custom" in message and "0:" not in message
+    assert "1: Reach" in message and "2: Custom" in message and "0:" not in message
+
+
+def test_native_rows_refuse_a_distance_between_shapes_other_than_spheres(panda):
+    """A distance pair with a cylinder is refused (coal's GJK is not in the core)."""
+    objects = panda.collision_model.geometryObjects
+    kinds = [type(o.geometry).__name__ for o in objects]
+    sphere, cylinder = kinds.index("Sphere"), kinds.index("Cylinder")
+    d = hqp.make_task("distance", objects[sphere].name, objects[cylinder].name)
+    with pytest.raises(UnsupportedTaskError, match="two spheres only.*Sphere, Cylinder"):
+        NativeRows(panda, [d])
 
 
 def test_native_rows_bad_input(manikin):
@@ -381,3 +394,122 @@ def test_native_rows_in_threads_match_serial(manikin):
     for result in results:
         for (e, J), (e0, J0) in zip(result, serial, strict=True):
             assert np.array_equal(e, e0) and np.array_equal(J, J0)
+
+
+def _with_spheres(robot: hqp.Robot, rng: np.random.Generator, count: int = 7) -> hqp.Robot:
+    """The robot with a collision model of spheres only: one on the world, the others on
+    seeded joints, centres 5–25 cm from their joints' origins (off the axes)."""
+    geometry = pin.GeometryModel()
+    model = robot.model
+    joints = [0, *(int(j) for j in rng.integers(1, model.njoints, count - 1))]
+    for k, joint in enumerate(joints):
+        direction = rng.normal(size=3)
+        centre = direction / np.linalg.norm(direction) * rng.uniform(0.05, 0.25)
+        geometry.addGeometryObject(pin.GeometryObject(
+            f"ball{k}", joint, pin.SE3(np.eye(3), centre), coal.Sphere(rng.uniform(0.0, 0.05))))
+    return hqp.Robot.from_model(model, geometry)
+
+
+def inequality_tasks(robot: hqp.Robot, rng: np.random.Generator) -> list[hqp.Task]:
+    """com_support (contact frames and a given polygon), half_space and sphere distances,
+    seeded geometry, margins, gains, weights and clamps."""
+    frames = _frames(robot)
+
+    def frame() -> str:
+        return str(frames[int(rng.integers(len(frames)))])
+
+    def settings() -> dict:
+        return dict(gain=float(rng.uniform(0.1, 1.0)),
+                    weight=float(rng.choice([1.0, rng.uniform(0.1, 10.0)])),
+                    max_step=float(rng.choice([0.01, math.inf])))
+
+    corners = np.array([[0.1, 0.05, 0.0], [0.1, -0.05, 0.0], [-0.1, 0.05, 0.0],
+                        [-0.1, -0.05, 0.0]])
+    contacts = [frame(), frame()]
+    tasks = [
+        hqp.make_task("com_support", contacts, corners, margin=float(rng.uniform(-0.1, 0.05)),
+                      q=random_configuration(robot, rng), **settings()),
+        hqp.make_task("com_support", polygon=rng.uniform(-0.5, 0.5, (6, 2)),
+                      margin=float(rng.uniform(0.0, 0.05)), **settings()),
+    ]
+    for _ in range(3):
+        tasks.append(hqp.make_task("half_space", frame(), normal=rng.normal(size=3),
+                                   point=rng.uniform(-0.5, 0.5, 3),
+                                   offset=rng.uniform(-0.1, 0.1, 3),
+                                   margin=float(rng.uniform(-0.05, 0.05)), **settings()))
+    names = [o.name for o in robot.collision_model.geometryObjects]
+    for _ in range(4):
+        a, b = rng.choice(len(names), size=2, replace=False)
+        tasks.append(hqp.make_task("distance", names[a], names[b],
+                                   min_distance=float(rng.uniform(0.0, 0.05)), **settings()))
+    for t in tasks:
+        t.bind(robot)
+    return tasks
+
+
+@pytest.mark.parametrize("name", ["talos", "romeo", "panda", "tiago", "manikin"])
+def test_native_inequality_rows_equal_the_python_tasks(name):
+    """com_support, half_space and distance rows (error, Jacobian, weighted δX) equal the
+    Python tasks' compute (coal's sphere distances, pinocchio's CoM) to 1e-12, also after
+    their geometry changes: a new polygon (set_support_from_configuration), a moved plane,
+    new margins and minimum distances are read at the next evaluation."""
+    rng = np.random.default_rng(zlib.crc32(("inequalities " + name).encode()))
+    robot = _with_spheres(robot_named(name), rng)
+    native_model = NativeModel(robot)
+    for _ in range(3):
+        tasks = inequality_tasks(robot, rng)
+        rows = NativeRows(robot, tasks, model=native_model)
+        m = rows.rows
+        for rounds in range(2):
+            for _ in range(4):
+                q = random_configuration(robot, rng)
+                e, J, Jw, dx = python_rows(robot, tasks, q)
+                e2, J2, dx2 = np.full(m, np.nan), np.full((m, robot.nv), np.nan), np.full(m, np.nan)
+                rows.evaluate(q, e2, J2, dx2)
+                np.testing.assert_allclose(e2, e, rtol=TOL, atol=TOL)
+                np.testing.assert_allclose(J2, Jw, rtol=TOL, atol=TOL)
+                np.testing.assert_allclose(dx2, dx, rtol=TOL, atol=TOL)
+                e1, J1 = np.full(m, np.nan), np.full((m, robot.nv), np.nan)
+                rows.evaluate(q, e1, J1)
+                np.testing.assert_allclose(J1, J, rtol=TOL, atol=TOL)
+            if rounds:
+                break
+            support, _, *others = tasks
+            before = support.polygon
+            support.set_support_from_configuration(robot, random_configuration(robot, rng))
+            if len(support.polygon) != len(before):  # another row count: a new NativeRows
+                with pytest.raises(TaskDefinitionError, match="rows now"):
+                    rows.evaluate(q, np.empty(m), np.empty((m, robot.nv)))
+                break
+            assert not np.allclose(support.polygon, before)
+            for t in others:
+                if t.name == "half_space":
+                    t.set_target_from_configuration(robot, random_configuration(robot, rng))
+                    t.point.offset = rng.uniform(-0.1, 0.1, 3)
+                else:
+                    t.min_distance = float(rng.uniform(-0.01, 0.05))
+                t.gain = float(rng.uniform(0.1, 1.0))
+
+
+def test_native_distance_on_the_robots_own_spheres(panda):
+    """Panda's URDF spheres: every sphere pair's distance row equals the Python task's (1e-12),
+    at configurations where the pairs are apart and where some overlap."""
+    rng = np.random.default_rng(41)
+    objects = panda.collision_model.geometryObjects
+    spheres = [o.name for o in objects if type(o.geometry).__name__ == "Sphere"]
+    pairs = [(a, b) for i, a in enumerate(spheres) for b in spheres[i + 1:]]
+    tasks = [hqp.make_task("distance", a, b, min_distance=0.01) for a, b in pairs]
+    for t in tasks:
+        t.bind(panda)
+    rows = NativeRows(panda, tasks)
+    m = rows.rows
+    negative = 0
+    for _ in range(6):
+        q = random_configuration(panda, rng)
+        e, J, _, _ = python_rows(panda, tasks, q)
+        e1, J1 = np.empty(m), np.empty((m, panda.nv))
+        rows.evaluate(q, e1, J1)
+        np.testing.assert_allclose(e1, e, rtol=TOL, atol=TOL)
+        np.testing.assert_allclose(J1, J, rtol=TOL, atol=TOL)
+        negative += int(np.sum(e < -0.01))
+    assert len(pairs) >= 10 and negative > 0

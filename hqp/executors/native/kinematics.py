@@ -7,10 +7,12 @@ so the module works with whatever pin 3.x the user has installed: nothing of
 the Python pinocchio object's memory crosses over (``docs/decisions.md``).
 
 :class:`NativeRows` evaluates a list of built-in tasks (translation,
-orientation, frame, relative_frame, gaze, com, posture) at a configuration in
-one call with the GIL released: the kinematics, each task's error and
-Jacobian (what :func:`hqp.assemble.evaluate_tasks` writes), and optionally
-the weighted rows and desired displacements (:func:`hqp.assemble.weigh`).
+orientation, frame, relative_frame, gaze, com, posture, and the inequality
+tasks com_support, half_space and distance between two spheres) at a
+configuration in one call with the GIL released: the kinematics, each task's
+error and Jacobian (what :func:`hqp.assemble.evaluate_tasks` writes), and
+optionally the weighted rows and desired displacements
+(:func:`hqp.assemble.weigh`).
 """
 
 from __future__ import annotations
@@ -32,8 +34,11 @@ from hqp.executors.native import _kinematics
 from hqp.robot import Robot
 from hqp.task import Task
 from hqp_tasks.com import CoM
+from hqp_tasks.com_support import CoMSupport
+from hqp_tasks.distance import Distance
 from hqp_tasks.frame import Frame
 from hqp_tasks.gaze import Gaze
+from hqp_tasks.half_space import HalfSpace
 from hqp_tasks.orientation import Orientation
 from hqp_tasks.posture import Posture
 from hqp_tasks.relative_frame import PARTS, RelativeFrame
@@ -47,12 +52,18 @@ _UNALIGNED = frozenset({"JointModelRevoluteUnaligned", "JointModelRevoluteUnboun
                         "JointModelPrismaticUnaligned"})
 
 # Task kind codes of hqp_native/task_rows.hpp (TaskKind).
-_TRANSLATION, _ORIENTATION, _FRAME_WORLD, _FRAME_LOCAL, _RELATIVE, _GAZE, _COM, _POSTURE = range(8)
+(_TRANSLATION, _ORIENTATION, _FRAME_WORLD, _FRAME_LOCAL, _RELATIVE, _GAZE, _COM, _POSTURE,
+ _COM_SUPPORT, _HALF_SPACE, _DISTANCE) = range(11)
 NATIVE_TASKS: tuple[type[Task], ...] = (Translation, Orientation, Frame, RelativeFrame, Gaze,
-                                        CoM, Posture)
-"""The task classes :class:`NativeRows` evaluates in C++ (exactly these, not subclasses)."""
+                                        CoM, Posture, CoMSupport, HalfSpace, Distance)
+"""The task classes :class:`NativeRows` evaluates in C++ (exactly these, not subclasses;
+a :class:`~hqp_tasks.distance.Distance` between two spheres only)."""
 
-_STATUS_NON_FINITE, _STATUS_GAZE_AT_EYE, _STATUS_BUSY = 1, 2, 3
+_GEOMETRY_TASKS = (CoMSupport, HalfSpace, Distance)
+"""The inequality tasks: no target; their geometry is handed over (:meth:`NativeRows._send`)."""
+
+# Evaluation status codes of hqp_native/task_rows.hpp (RowsStatus).
+_STATUS_NON_FINITE, _STATUS_GAZE_AT_EYE, _STATUS_BUSY, _STATUS_COINCIDENT = 1, 2, 3, 4
 
 
 def _pose12(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
@@ -223,10 +234,17 @@ class NativeRows:
             the rows alone; :class:`hqp.executors.native.step.FusedStep`
             passes the fused step's).
 
+    The inequality tasks' geometry (com_support's polygon and margin,
+    half_space's plane, point and margin, distance's minimum distance) is
+    handed over when it changes: the polygon when
+    :meth:`~hqp_tasks.com_support.CoMSupport.set_support_from_configuration`
+    (or the first update) computes it, compared by identity as targets are.
+
     Raises:
         UnsupportedTaskError: Some tasks are not built-in tasks the core
-            evaluates (collision, com_support, half_space, user plugins, or
-            subclasses of the built-in ones); the message lists them all.
+            evaluates (self_collision, a distance between geometries other
+            than two spheres, user plugins, or subclasses of the built-in
+            ones); the message lists them all.
         ModelError: The robot has a joint kind :class:`NativeModel` does not build.
 
     Attributes:
@@ -245,11 +263,17 @@ class NativeRows:
                 "NativeRows evaluates the built-in tasks "
                 f"{', '.join(t.name for t in NATIVE_TASKS)} only; not these: "
                 f"{'; '.join(refused)}. Evaluate them in Python (hqp.assemble.evaluate_tasks)")
-        model = model if model is not None else NativeModel(robot)
-        specs = []
         for task in tasks:
             task.bind(robot)
-            specs.append(self._spec(robot, task))
+        refused = [f"{i}: {task!r} (geometries {', '.join(kinds)})"
+                   for i, task in enumerate(tasks) if type(task) is Distance
+                   for kinds in [_shape_names(robot, task)] if kinds != ("Sphere", "Sphere")]
+        if refused:
+            raise UnsupportedTaskError(
+                "NativeRows evaluates a distance between two spheres only; not these: "
+                f"{'; '.join(refused)}. Evaluate them in Python (hqp.assemble.evaluate_tasks)")
+        model = model if model is not None else NativeModel(robot)
+        specs = [self._spec(robot, task) for task in tasks]
         # `handle(model, specs)` builds another C++ object on the same specs
         # (the fused step, hqp/executors/native/step.py); its set_task is Rows'.
         self._rows = (handle or _kinematics.Rows)(model._model, specs)
@@ -282,6 +306,17 @@ class NativeRows:
             return (_GAZE, task.dim, robot.frame_id(task.frame), 0, [], geometry)
         if kind is CoM:
             return (_COM, task.dim, 0, 0, [int(i) for i in task._idx], [])
+        if kind is CoMSupport:
+            return (_COM_SUPPORT, task.dim, 0, 0, [], [])
+        if kind is HalfSpace:
+            return (_HALF_SPACE, 1, robot.frame_id(task.frame), 0, [], [])
+        if kind is Distance:
+            objects = robot.collision_model.geometryObjects
+            geometry = []
+            for gid in task._ids:
+                geometry.extend(float(x) for x in objects[gid].placement.translation)
+            radii = [float(objects[gid].geometry.radius) for gid in task._ids]
+            return (_DISTANCE, 1, 0, 0, list(task._joints), geometry + radii)
         return (_POSTURE, task.dim, 0, 0, [int(i) for i in task._selected_rows(robot)], [])
 
     def _send(self, i: int, task: Task) -> None:
@@ -291,6 +326,9 @@ class NativeRows:
         for every task at every evaluation); the target is compared by
         identity (:meth:`hqp.Task.set_target` stores a new array each time).
         """
+        if type(task) in _GEOMETRY_TASKS:
+            self._send_geometry(i, task)
+            return
         roll = task.roll if type(task) is Gaze else 0.0
         sent = self._sent[i]
         if (sent is not None and sent[0] is task._target and sent[1] == task._gain
@@ -308,6 +346,38 @@ class NativeRows:
             values = np.asarray(target, dtype=float)
         self._rows.set_task(i, task.gain, task.weight, task.max_step, values, roll)
         self._sent[i] = (target, task._gain, task._weight, task._max_step, roll)
+
+    def _send_geometry(self, i: int, task: Task) -> None:
+        """Hand an inequality task's geometry, gain, weight and max_step to C++ when changed.
+
+        Arrays are compared by identity (each is replaced, not edited, by the
+        task's methods: a new polygon, a moved plane), numbers by value.
+        """
+        kind = type(task)
+        if kind is CoMSupport:
+            key = (task._normals, task._offsets, task.margin)
+        elif kind is HalfSpace:
+            key = (task.normal, task.plane_point, task.point.offset, task.margin)
+        else:
+            key = (task.min_distance,)
+        key = (*key, task._gain, task._weight, task._max_step)
+        sent = self._sent[i]
+        if sent is not None and all(a is b or (type(a) is float and a == b)
+                                    for a, b in zip(sent, key, strict=True)):
+            return
+        if task.dim != self._dims[i]:
+            raise TaskDefinitionError(f"{task!r} has {task.dim} rows now, {self._dims[i]} when "
+                                      "NativeRows was built; build a new NativeRows")
+        if kind is CoMSupport:
+            values = np.concatenate([np.asarray(task._normals, dtype=float).reshape(-1),
+                                     np.asarray(task._offsets, dtype=float), [task.margin]])
+        elif kind is HalfSpace:
+            values = np.concatenate([task.normal, task.plane_point, task.point.offset,
+                                     [task.margin]]).astype(float)
+        else:
+            values = np.array([task.min_distance], dtype=float)
+        self._rows.set_task(i, task.gain, task.weight, task.max_step, values, 0.0)
+        self._sent[i] = key
 
     def evaluate(self, q: np.ndarray, errors: np.ndarray, J: np.ndarray,
                  dx: np.ndarray | None = None) -> None:
@@ -362,10 +432,20 @@ class NativeRows:
         if code == _STATUS_GAZE_AT_EYE:
             raise TaskDefinitionError(
                 "Gaze: the target coincides with the eye point; move the target away")
+        if code == _STATUS_COINCIDENT:
+            raise TaskDefinitionError(
+                f"{self.tasks[which]!r}: the two spheres' centres coincide, so the distance "
+                "has no direction; move the configuration or the geometries apart")
         if code == _STATUS_BUSY:
             raise ConcurrentUseError(
                 "another thread is evaluating these NativeRows; give each thread its own")
         raise AssertionError(f"unknown status {code}")  # a code the C++ core does not return
+
+
+def _shape_names(robot: Robot, task: Distance) -> tuple[str, ...]:
+    """The coal shape class names of a distance task's two geometries."""
+    objects = robot.collision_model.geometryObjects
+    return tuple(type(objects[gid].geometry).__name__ for gid in task._ids)
 
 
 def _describe(arr) -> str:

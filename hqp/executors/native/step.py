@@ -21,6 +21,10 @@ limits change (:meth:`FusedStep.of`), and says why not in
 the pipeline (which then raises or falls back exactly as it always does)
 when a task's rows fail, when the cascade reports an error, or when a level
 hits the active set's iteration cap (the QP back-ends solve it).
+
+The inequality tasks com_support, half_space and distance (between two
+spheres) are rows of the fused call too (bounds ``0 ≤ J δq − δX``);
+self_collision and plugin tasks run the pipeline.
 """
 
 from __future__ import annotations
@@ -94,6 +98,7 @@ class FusedStep:
         self._rows = kinematics.NativeRows(robot, layout.tasks,
                                            model=kinematics.NativeModel(robot), handle=handle)
         self._layout = layout
+        self._row_lower, self._row_upper = _row_bounds(layout)
 
     @staticmethod
     def _key_of(scheme) -> tuple:
@@ -152,7 +157,8 @@ class FusedStep:
         scheme._refresh(q)
         layout = self._layout
         problem = StepProblem(J, dx, errors, layout.offsets, layout.names, layout.filters,
-                              layout.task_rows, None, None, lower, upper, scheme._W, scheme._S,
+                              layout.task_rows, self._row_lower, self._row_upper, lower, upper,
+                              scheme._W, scheme._S,
                               None, layout.joint_names, q)
         k1, n = problem.k + 1, problem.nv
         at = 4 * k1 + k1 * n
@@ -177,6 +183,26 @@ class FusedStep:
         scheme.warm = result.warm
         scheme._dq_prev = result.dq
         return result
+
+
+def _row_bounds(layout) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The rows' bounds on ``J δq − δX`` as :func:`hqp.assemble.assemble` builds them.
+
+    None, None without inequality tasks; otherwise 0 on every equality row and
+    ``[0, +inf)`` on the inequality tasks' rows (the built-in inequality tasks'
+    bounds, which their √weight leaves as they are). Read-only: every step's
+    problem shares them.
+    """
+    spans = [(rows.start, rows.stop) for rows, task in zip(layout.task_rows, layout.tasks,
+                                                           strict=True) if task.is_inequality]
+    if not spans:
+        return None, None
+    m = layout.offsets[-1]
+    lower, upper = np.zeros(m), np.zeros(m)
+    for a, b in spans:
+        upper[a:b] = np.inf
+    lower.flags.writeable = upper.flags.writeable = False
+    return lower, upper
 
 
 def _ineligible(scheme) -> str:

@@ -107,11 +107,11 @@ struct RowsHandle {
 };
 
 TaskSpec make_spec(int kind, int dim, int frame, int reference, const std::vector<int>& rows,
-                   const std::vector<double>& geometry, int nq, int nv) {
+                   const std::vector<double>& geometry, int nq, int nv, int njoints) {
   // The row count follows from the kind and the selection; `dim` must agree
   // (the caller's Task.dim), so a task can never write outside its rows.
   TaskSpec t;
-  if (kind < 0 || kind > static_cast<int>(TaskKind::Posture))
+  if (kind < 0 || kind > static_cast<int>(TaskKind::Distance))
     throw std::invalid_argument("unknown task kind code " + std::to_string(kind));
   t.kind = static_cast<TaskKind>(kind);
   t.frame = frame;
@@ -153,6 +153,27 @@ TaskSpec make_spec(int kind, int dim, int frame, int reference, const std::vecto
       rows_below(nv);
       expected = static_cast<int>(rows.size());
       break;
+    case TaskKind::CoMSupport:
+      // One row per polygon edge (the edges come with the task's values).
+      if (dim < 3) throw std::invalid_argument("com_support: at least 3 edges");
+      t.normals.setZero(dim, 2);
+      t.edge_offsets.setZero(dim);
+      expected = dim;
+      break;
+    case TaskKind::HalfSpace: expected = 1; break;
+    case TaskKind::Distance:
+      // rows: the spheres' joints; geometry: centres (3 + 3) in them, radii.
+      if (rows.size() != 2 || geometry.size() != 8)
+        throw std::invalid_argument("distance: joints (2), centres (6) and radii (2)");
+      rows_below(njoints);
+      t.joint1 = rows[0];
+      t.joint2 = rows[1];
+      t.centre1 = Vector3(geometry[0], geometry[1], geometry[2]);
+      t.centre2 = Vector3(geometry[3], geometry[4], geometry[5]);
+      t.radius1 = geometry[6];
+      t.radius2 = geometry[7];
+      expected = 1;
+      break;
   }
   if (dim != expected)
     throw std::invalid_argument("task row count " + std::to_string(dim) + ", expected " +
@@ -162,7 +183,11 @@ TaskSpec make_spec(int kind, int dim, int frame, int reference, const std::vecto
   return t;
 }
 
-// A task's target, gain, weight, max_step and gaze roll (NativeRows._send).
+// A task's target, gain, weight, max_step and gaze roll (NativeRows._send);
+// for the inequality tasks, `values` is their geometry: com_support the
+// edge normals (2k, row by row), offsets (k) and margin; half_space the
+// normal (3), plane point (3), frame point (3) and margin; distance the
+// minimum distance.
 void set_task(TaskRows& rows, int i, double gain, double weight, double max_step,
               const VectorX& values, double roll) {
   if (i < 0 || i >= rows.size()) throw std::out_of_range("task index");
@@ -190,6 +215,28 @@ void set_task(TaskRows& rows, int i, double gain, double weight, double max_step
         throw std::invalid_argument("target configuration (nq,)");
       t.target_q = values;
       break;
+    case TaskKind::CoMSupport: {
+      const Eigen::Index k = t.dim;
+      if (values.size() != 3 * k + 1) throw std::invalid_argument("com_support: (3k + 1,)");
+      for (Eigen::Index r = 0; r < k; ++r) {
+        t.normals(r, 0) = values[2 * r];
+        t.normals(r, 1) = values[2 * r + 1];
+      }
+      t.edge_offsets = values.segment(2 * k, k);
+      t.margin = values[3 * k];
+      break;
+    }
+    case TaskKind::HalfSpace:
+      if (values.size() != 10) throw std::invalid_argument("half_space: (10,)");
+      t.normal = values.head<3>();
+      t.target_point = values.segment<3>(3);
+      t.offset = values.segment<3>(6);
+      t.margin = values[9];
+      break;
+    case TaskKind::Distance:
+      if (values.size() != 1) throw std::invalid_argument("distance: min_distance (1,)");
+      t.margin = values[0];
+      break;
   }
   t.gain = gain;
   t.weight = weight;
@@ -207,7 +254,7 @@ std::vector<TaskSpec> make_specs(const ModelHandle& model, const std::vector<Spe
     if (frame < 0 || frame >= nframes || reference < 0 || reference >= nframes)
       throw std::out_of_range("task frame id");
     tasks.push_back(make_spec(kind, dim, frame, reference, rows, geometry, model.kin.model.nq,
-                              model.kin.model.nv));
+                              model.kin.model.nv, model.kin.model.njoints));
   }
   return tasks;
 }

@@ -11,6 +11,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "hqp_native/cascade.hpp"
@@ -93,7 +94,19 @@ inline double scaled_norm(const Eigen::Ref<const Vec>& v) {
 class FusedStep {
  public:
   FusedStep(Kinematics& kin, TaskRows& rows, StepSpec spec)
-      : kin_(kin), rows_(rows), spec_(std::move(spec)) {}
+      : kin_(kin), rows_(rows), spec_(std::move(spec)) {
+    // The rows' bounds on J δq − δX: 0 for the equalities, [0, +inf) for the
+    // inequality tasks' rows (hqp.assemble; √weight leaves 0 and inf as they are).
+    const Index m = rows_.rows();
+    row_lower_ = Vec::Zero(m);
+    row_upper_ = Vec::Zero(m);
+    for (int t = 0; t < rows_.size(); ++t)
+      if (is_inequality(rows_.task(t).kind)) {
+        const Index a = spec_.task_start[static_cast<size_t>(t)],
+                    b = spec_.task_start[static_cast<size_t>(t) + 1];
+        row_upper_.segment(a, b - a).setConstant(std::numeric_limits<double>::infinity());
+      }
+  }
 
   TaskRows& rows() { return rows_; }
   const StepSpec& spec() const { return spec_; }
@@ -117,7 +130,7 @@ class FusedStep {
       return;
     }
     bounds(q, dq_prev, out.lb, out.ub);
-    Problem P{Mat(out.J), out.dx0, spec_.offsets, Vec::Zero(m), Vec::Zero(m), spec_.filters,
+    Problem P{Mat(out.J), out.dx0, spec_.offsets, row_lower_, row_upper_, spec_.filters,
               out.lb, out.ub, spec_.S, Vec(), set.mu, guess};
     if (!solve(P, out)) return;
     out.dx = out.dx0;
@@ -208,6 +221,7 @@ class FusedStep {
         level = spec_.task_level[static_cast<size_t>(t)];
         return true;
       }
+      if (is_inequality(rows_.task(t).kind)) continue;  // its bound's rows keep it
       const auto e0 = out.e.segment(a, b - a);
       const double before = scaled_norm(e0);
       const double predicted_decrease =
@@ -222,8 +236,10 @@ class FusedStep {
     return true;
   }
 
-  // hqp.holding.held_tasks for equality tasks, on the final step, with
-  // Scheme._hold_step's gate on ‖δq‖.
+  // hqp.holding.held_tasks on the final step, with Scheme._hold_step's gate
+  // on ‖δq‖: an equality task within hold_met of its target before and
+  // (predicted) after the step, an inequality task within hold_met of its
+  // bounds (e ≥ 0 here) before and after.
   void held_tasks(StepOutput& out) {
     const Vec& dq = out.sol.dq;
     if (!dq.allFinite() || dq.squaredNorm() <= spec_.hold_min_step * spec_.hold_min_step) return;
@@ -232,12 +248,21 @@ class FusedStep {
     for (int t = 0; t < tasks; ++t) {
       const Index a = spec_.task_start[static_cast<size_t>(t)],
                   b = spec_.task_start[static_cast<size_t>(t) + 1];
-      if (b == a) continue;
+      const bool inequality = is_inequality(rows_.task(t).kind);
+      if (b == a) {
+        if (inequality) out.held.push_back(t);
+        continue;
+      }
       const double w = rows_.task(t).weight;
       const double s = w == 1.0 ? 1.0 : 1.0 / std::sqrt(w);
       const auto e0 = out.e.segment(a, b - a);
-      if (e0.cwiseAbs().maxCoeff() > spec_.hold_met) continue;
       const Vec e1 = e0 + predicted_.segment(a, b - a) * s;
+      if (inequality) {
+        if (-e0.minCoeff() <= spec_.hold_met && -e1.minCoeff() <= spec_.hold_met)
+          out.held.push_back(t);
+        continue;
+      }
+      if (e0.cwiseAbs().maxCoeff() > spec_.hold_met) continue;
       if (e1.cwiseAbs().maxCoeff() <= spec_.hold_met) out.held.push_back(t);
     }
   }
@@ -245,6 +270,7 @@ class FusedStep {
   Kinematics& kin_;
   TaskRows& rows_;
   StepSpec spec_;
+  Vec row_lower_, row_upper_;
   Vec e1_, predicted_;
   RowMatrix J1_;
 };

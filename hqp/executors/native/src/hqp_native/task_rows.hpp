@@ -28,7 +28,16 @@ enum class TaskKind : int {
   Gaze = 5,
   CoM = 6,
   Posture = 7,
+  CoMSupport = 8,  // inequality rows from here on
+  HalfSpace = 9,
+  Distance = 10,
 };
+
+// Whether a task kind's rows are inequalities (0 ≤ J δq − δX ≤ +inf).
+inline bool is_inequality(TaskKind kind) {
+  return kind == TaskKind::CoMSupport || kind == TaskKind::HalfSpace ||
+         kind == TaskKind::Distance;
+}
 
 // One task: what it reads (frames, rows), its fixed geometry and its target.
 struct TaskSpec {
@@ -46,6 +55,18 @@ struct TaskSpec {
   SE3 target_pose = SE3::Identity();
   VectorX target_q;
   double roll = 0.0;  // gaze roll*
+  // com_support: the polygon's inward unit edge normals (k, 2) and offsets
+  // (k,) in world x-y; half_space: the plane normal (3,) and, in
+  // target_point, a point of the plane; both with `margin` [m]; distance:
+  // `margin` is the minimum distance.
+  Eigen::Matrix<double, Eigen::Dynamic, 2> normals;
+  VectorX edge_offsets;
+  Vector3 normal = Vector3::UnitZ();
+  double margin = 0.0;
+  // distance: two spheres fixed to joints (centres in the joints' frames, radii).
+  int joint1 = 0, joint2 = 0;
+  Vector3 centre1 = Vector3::Zero(), centre2 = Vector3::Zero();
+  double radius1 = 0.0, radius2 = 0.0;
   // Weighting (hqp.assemble.weigh): δX = −gain e, ‖δX‖ ≤ max_step, × √weight.
   double gain = 1.0;
   double weight = 1.0;
@@ -54,14 +75,23 @@ struct TaskSpec {
 
 // Status of an evaluation: Ok, or what went wrong (and where).
 struct RowsStatus {
-  enum Code : int { Ok = 0, NonFiniteConfiguration = 1, GazeTargetAtEye = 2, Busy = 3 };
+  enum Code : int {
+    Ok = 0,
+    NonFiniteConfiguration = 1,
+    GazeTargetAtEye = 2,
+    Busy = 3,
+    CoincidentSpheres = 4,  // a distance task's sphere centres coincide (no normal)
+  };
   int code = Ok;
-  int task = -1;  // the task concerned, for GazeTargetAtEye
+  int task = -1;  // the task concerned, for GazeTargetAtEye and CoincidentSpheres
 };
 
 // The gaze task refuses a target closer than this to the eye point [m]
 // (the same check as tasks/gaze.py).
 constexpr double kGazeMinDistance = 1e-9;
+
+// A distance task whose sphere centres are closer than this has no normal [m].
+constexpr double kCoincidentCentres = 1e-12;
 
 inline Matrix3 skew(const Vector3& v) {
   Matrix3 S;
@@ -83,8 +113,10 @@ class TaskRows {
     dq_.setZero(nv);
     for (const TaskSpec& t : tasks_) {
       m_ += t.dim;
-      needs_com_ = needs_com_ || t.kind == TaskKind::CoM;
-      if (t.kind != TaskKind::CoM && t.kind != TaskKind::Posture) add_frame(t.frame);
+      const bool com = t.kind == TaskKind::CoM || t.kind == TaskKind::CoMSupport;
+      needs_com_ = needs_com_ || com;
+      if (!com && t.kind != TaskKind::Posture && t.kind != TaskKind::Distance)
+        add_frame(t.frame);
       if (t.kind == TaskKind::RelativeFrame) add_frame(t.reference);
     }
   }
@@ -111,7 +143,10 @@ class TaskRows {
       const TaskSpec& t = tasks_[static_cast<size_t>(i)];
       auto ei = e.segment(a, t.dim);
       auto Ji = J.middleRows(a, t.dim);
-      if (!write(t, q, ei, Ji)) return {RowsStatus::GazeTargetAtEye, i};
+      if (!write(t, q, ei, Ji))
+        return {t.kind == TaskKind::Distance ? RowsStatus::CoincidentSpheres
+                                             : RowsStatus::GazeTargetAtEye,
+                i};
       if (dx != nullptr) weigh(t, ei, Ji, dx + a);
       a += t.dim;
     }
@@ -195,6 +230,61 @@ class TaskRows {
         }
         return true;
       }
+      case TaskKind::CoMSupport: {
+        // e_i = n_iᵀ c_xy − o_i − margin; J_i = n_iᵀ J_com,xy (tasks/com_support.py).
+        const auto& c = data.com[0];
+        for (int r = 0; r < t.dim; ++r) {
+          const double nx = t.normals(r, 0), ny = t.normals(r, 1);
+          e[r] = (nx * c[0] + ny * c[1]) - t.edge_offsets[r] - t.margin;
+          J.row(r) = nx * data.Jcom.row(0) + ny * data.Jcom.row(1);
+        }
+        return true;
+      }
+      case TaskKind::HalfSpace: {
+        // e = nᵀ(o + R offset − p₀) − margin; J = nᵀ (J_v − [R offset]× J_ω).
+        const SE3& pose = data.oMf[static_cast<size_t>(t.frame)];
+        kin_.frame_jacobian(t.frame, pinocchio::LOCAL_WORLD_ALIGNED, J6_);
+        const Vector3 arm = pose.rotation() * t.offset;
+        const Vector3 p = pose.translation() + arm;
+        e[0] = t.normal.dot(p - t.target_point) - t.margin;
+        const Eigen::RowVector3d nt = t.normal.transpose();
+        J.row(0).noalias() = nt * J6_.topRows<3>() - (nt * skew(arm)) * J6_.bottomRows<3>();
+        return true;
+      }
+      case TaskKind::Distance: return distance(t, e, J);
+    }
+    return true;
+  }
+
+  // Two spheres (tasks/distance.py on a sphere pair, hqp.collision): the
+  // centres' gap d = |c₂ − c₁| − r₁ − r₂, the normal n from 1 to 2, the
+  // witness points w₁ = c₁ + r₁ n, w₂ = c₂ − r₂ n and
+  // ∂d/∂q = Σ ± [n; (w − o_j) × n]ᵀ J_j (world-aligned joint Jacobians).
+  template <typename ErrorRows, typename JacobianRows>
+  bool distance(const TaskSpec& t, ErrorRows e, JacobianRows J) {
+    const auto& data = kin_.data;
+    const SE3& T1 = data.oMi[static_cast<size_t>(t.joint1)];
+    const SE3& T2 = data.oMi[static_cast<size_t>(t.joint2)];
+    const Vector3 c1 = T1.act(t.centre1), c2 = T2.act(t.centre2);
+    const Vector3 gap = c2 - c1;
+    const double size = gap.norm();
+    if (!(size >= kCoincidentCentres)) return false;
+    const Vector3 n = gap / size;
+    e[0] = (size - t.radius1 - t.radius2) - t.margin;
+    J.row(0).setZero();
+    const Vector3 w[2] = {c2 - t.radius2 * n, c1 + t.radius1 * n};
+    const int joints[2] = {t.joint2, t.joint1};
+    const double signs[2] = {1.0, -1.0};
+    for (int s = 0; s < 2; ++s) {
+      if (joints[s] == 0) continue;
+      const auto j = static_cast<pinocchio::JointIndex>(joints[s]);
+      J6_.setZero();
+      pinocchio::getJointJacobian(kin_.model, data, j, pinocchio::LOCAL_WORLD_ALIGNED, J6_);
+      const Vector3 r = w[s] - data.oMi[j].translation();
+      Eigen::Matrix<double, 1, 6> lever;
+      lever.head<3>() = signs[s] * n.transpose();
+      lever.tail<3>() = signs[s] * r.cross(n).transpose();
+      J.row(0).noalias() += lever * J6_;
     }
     return true;
   }
