@@ -67,8 +67,28 @@ class Distance(hqp.Task):
         self._ids: tuple[int, int] | None = None
         self._joints: tuple[int, int] = (0, 0)
         self._pair: collision.PairSet | None = None
-        self.witness: collision.Witness | None = None
-        """The pair's :class:`hqp.collision.Witness` at the last compute (None before)."""
+        self._last_witness: collision.Witness | None = None
+        self._robot: hqp.Robot | None = None  # the bound robot, whose updates `witness` follows
+        self._witness_update = -1  # the robot's update count at which _witness was computed
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_robot"] = None  # a copy is bound again by its scheme
+        return state
+
+    @property
+    def witness(self) -> collision.Witness | None:
+        """The pair's :class:`hqp.collision.Witness` at the bound robot's last update.
+
+        Computed on read when the robot was updated since the last :meth:`compute`
+        (a step that evaluates the rows natively does not call it); None before the
+        robot's first update.
+        """
+        robot = self._robot
+        if (robot is not None and robot._q is not None
+                and robot.update_count != self._witness_update):
+            self._witness(robot)
+        return self._last_witness
 
     @property
     def dim(self) -> int:
@@ -114,6 +134,7 @@ class Distance(hqp.Task):
         self._joints = (int(objects[i].parentJoint), int(objects[j].parentJoint))
         self._pair = collision.PairSet([(i, j)])
         self._pair.bind(robot)
+        self._robot, self._witness_update = robot, -1
 
     def set_target_from_configuration(self, robot: hqp.Robot, q) -> None:
         """Set ``min_distance`` to the distance at ``q`` (the boundary through ``q``)."""
@@ -136,8 +157,9 @@ class Distance(hqp.Task):
     def _witness(self, robot: hqp.Robot) -> collision.Witness:
         if self._pair is None:
             self.bind(robot)
-        self.witness = self._pair.witness(robot, 0)
-        return self.witness
+        self._last_witness = self._pair.witness(robot, 0)
+        self._witness_update = robot.update_count if robot is self._robot else -1
+        return self._last_witness
 
     def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
         """Error ``d − min_distance``, ``∂d/∂q`` and bounds ``0 ≤ J δq − δX ≤ +inf``."""

@@ -304,7 +304,9 @@ def test_panda_half_space_and_sphere_distances():
     def stack(robot, q):
         plane = hqp.make_task("half_space", tool, normal=[0, 0, 1], point=[0, 0, 0.35],
                               offset=[0, 0, 0.1], margin=0.01)
-        clear = [hqp.make_task("distance", a, b, min_distance=0.05) for a in hand for b in arm]
+        clear = [hqp.make_task("distance", a, b) for a in hand for b in arm]
+        for d in clear:  # the clearance at the start: the rows are on their bounds there
+            d.set_target_from_configuration(robot, q)
         reach = hqp.make_task("translation", tool, target=robot.frame_pose(q, tool).translation)
         posture = hqp.make_task("posture", target=q.copy(), gain=0.2)
         return [[plane, *clear], [reach], [posture]], (reach, plane)
@@ -316,9 +318,11 @@ def test_panda_half_space_and_sphere_distances():
             plane.set_target_from_configuration(robot, q0)  # the plane moves mid-loop
 
     results = _loop(robot, stack, targets, steps=160, q0=q0, max_joint_step=0.1)
-    plane_rows = results[0].problem.tasks[0]
-    values = np.array([r.problem.errors[plane_rows.start] for r in results[:100]])
-    assert values.min() < 1e-3 and values.min() > -1e-6
+    rows = results[0].problem.tasks
+    values = np.array([r.problem.errors[rows[0].start] for r in results[:100]])
+    assert values.min() < 1e-3 and values.min() > -1e-6  # binding, and held
+    clearances = np.array([[r.problem.errors[t.start] for t in rows[1:-2]] for r in results])
+    assert np.sum(clearances < 1e-3) >= 20 and clearances.min() > -1e-6
 
 
 def test_tiago_planar_base_and_continuous_wheels():

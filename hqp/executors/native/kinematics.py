@@ -311,12 +311,17 @@ class NativeRows:
         if kind is HalfSpace:
             return (_HALF_SPACE, 1, robot.frame_id(task.frame), 0, [], [])
         if kind is Distance:
+            # In the order of the geometry ids, whichever way round the task names them:
+            # the distance and its gradient are symmetric, and distance(a, b) then equals
+            # distance(b, a) to the bit, as coal's one stored pair gives them.
             objects = robot.collision_model.geometryObjects
+            ids = sorted(task._ids)
             geometry = []
-            for gid in task._ids:
+            for gid in ids:
                 geometry.extend(float(x) for x in objects[gid].placement.translation)
-            radii = [float(objects[gid].geometry.radius) for gid in task._ids]
-            return (_DISTANCE, 1, 0, 0, list(task._joints), geometry + radii)
+            radii = [float(objects[gid].geometry.radius) for gid in ids]
+            joints = [int(objects[gid].parentJoint) for gid in ids]
+            return (_DISTANCE, 1, 0, 0, joints, geometry + radii)
         return (_POSTURE, task.dim, 0, 0, [int(i) for i in task._selected_rows(robot)], [])
 
     def _send(self, i: int, task: Task) -> None:
