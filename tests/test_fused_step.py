@@ -284,6 +284,35 @@ def test_talos_whole_body_stack_with_com_support(max_joint_step):
     assert margins.min() > -1e-6  # and held there
 
 
+def test_com_support_bound_at_the_first_step_is_fused_from_the_second():
+    """A com_support given no q binds its polygon at the robot's first update: the first
+    step runs the pipeline (the rows are unknown before it), the next ones the fused call,
+    with the same steps as a twin on the pipeline."""
+    robot, q0 = _talos_standing()
+    soles = ("left_sole_link", "right_sole_link")
+    twin = robot.copy()
+    schemes = []
+    for r in (robot, twin):
+        feet = [hqp.make_task("frame", f, target=r.frame_pose(q0, f)) for f in soles]
+        support = hqp.make_task("com_support", list(soles), SOLE, margin=0.03)
+        assert not support.dim_known
+        hand = hqp.make_task("translation", "gripper_right_base_link", target=[0.4, -0.5, 0.6])
+        schemes.append(hqp.make_scheme("hqp", r, [[*feet, support], [hand]],
+                                       max_joint_step=0.05))
+    fused, pipeline = schemes
+    pipeline.timer = hqp.StepTimer()
+    q = q0.copy()
+    executors = []
+    for k in range(6):
+        a, b = fused.step(q), pipeline.step(q)
+        executors.append(a.executor)
+        if k:
+            _same_step(a, b, f"step {k}", dq_tol=WHOLE_BODY_TOL)
+        q = robot.integrate(q, a.dq)
+    assert executors[0] == "native"
+    assert all(e in (EXECUTOR, EXECUTOR_HELD) for e in executors[1:])
+
+
 def test_panda_half_space_and_sphere_distances():
     """A 7-dof arm reaching under a table plane (half_space on the hand) with sphere
     distances from its URDF (hand to upper arm, with a clearance) above the reach: the
