@@ -1,7 +1,7 @@
 """Post-hoc diagnosis of a step: which task is left unmet, and what blocks it.
 
 :func:`diagnose` reads only ``result.problem`` and ``result.dq`` (plus the
-optional ``result.extras["bound_kind"]``, and ``result.extras["step_dq"]``, the
+optional bound kinds, and ``result.extras["step_dq"]``, the
 step before the holding of :mod:`hqp.holding`, in place of ``result.dq``), so
 it works for the result of any scheme, built-in or outside
 (``StepResult.from_dq``), and on any executor. Nothing here runs during a
@@ -39,11 +39,12 @@ For each level it reports
 
 Joint bounds: a StepProblem holds only the combined box ``lower ≤ δq ≤ upper``
 (position, velocity and acceleration limits intersected), so a bound is
-reported as ``"lower"`` or ``"upper"``. When the result's ``extras`` carry
-``"bound_kind"`` — a sequence of ``nv`` strings (the same kind for both
-sides) or a pair of such sequences ``(lower kinds, upper kinds)`` with values
-such as ``"position"``, ``"velocity"``, ``"acceleration"`` — the kind of the
-binding bound is reported as well.
+reported as ``"lower"`` or ``"upper"``. Its kind (values such as
+``"position"``, ``"velocity"``, ``"acceleration"``) is reported as well from
+the result's ``extras["bound_kind"]`` when an outside scheme sets it — a
+sequence of ``nv`` strings (the same kind for both sides) or a pair of such
+sequences ``(lower kinds, upper kinds)`` — and otherwise from
+:meth:`hqp.StepResult.bound_kind` (hqp's steps).
 """
 
 from __future__ import annotations
@@ -106,7 +107,7 @@ class ActiveBound:
         value: The bound on δq [rad].
         kind: What the bound comes from (``"position"``, ``"velocity"``,
             ``"acceleration"``) when the result's ``extras["bound_kind"]``
-            says so, else ``""``.
+            or :meth:`~hqp.StepResult.bound_kind` says so, else ``""``.
     """
 
     joint: str
@@ -266,7 +267,10 @@ def diagnose(result: StepResult, *, tol: float = MET_TOLERANCE) -> StepDiagnosis
     if dq.shape != (problem.nv,):
         raise InvalidInputError(f"result.dq has shape {dq.shape}, expected ({problem.nv},) "
                                 "for its problem")
-    bounds = active_bounds(problem, dq, (result.extras or {}).get("bound_kind"))
+    kinds = (result.extras or {}).get("bound_kind")
+    if kinds is None and hasattr(result, "bound_kind"):
+        kinds = result.bound_kind()
+    bounds = active_bounds(problem, dq, kinds)
     S = problem.metric_factor
     r = problem.J @ dq - problem.dx
     rho = _excess(problem, r)
@@ -308,8 +312,6 @@ def active_bounds(problem: StepProblem, dq: np.ndarray, bound_kind=None) -> tupl
 def _kinds(bound_kind, nv: int) -> tuple[list[str] | None, list[str] | None]:
     if bound_kind is None:
         return None, None
-    if callable(bound_kind):  # computed on demand (hqp's step reports it so)
-        bound_kind = bound_kind()
     arr = np.asarray(bound_kind, dtype=object)
     if arr.shape == (nv,):
         kinds = [str(k) for k in arr]

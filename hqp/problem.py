@@ -351,6 +351,20 @@ class LevelReport:
         return bool(np.any(self.damping > 0))
 
 
+class StepBoundsAt(NamedTuple):
+    """A step's bounds and where they were computed, for its reports.
+
+    Attributes:
+        bounds: The scheme's :class:`hqp.StepBounds`.
+        q: The step's configuration (nq,).
+        dq_prev: The previous step (nv,), or None.
+    """
+
+    bounds: object
+    q: np.ndarray
+    dq_prev: np.ndarray | None
+
+
 @dataclass
 class StepResult:
     """The outcome of one scheme step.
@@ -369,6 +383,8 @@ class StepResult:
             when it is not the one asked for.
         warm: The warm-start value the next step of the same scheme starts
             from (opaque; see :meth:`hqp.Scheme.solve`).
+        step_bounds: The step bounds of a robot step and where they were
+            computed (:meth:`bound_kind` reads them), or None.
     """
 
     dq: np.ndarray
@@ -379,6 +395,16 @@ class StepResult:
     status: str = "ok"
     executor: str = ""
     warm: object = None
+    step_bounds: StepBoundsAt | None = None
+
+    def bound_kind(self) -> tuple[list[str], list[str]] | None:
+        """Which rule set each step bound: ``(lower kinds, upper kinds)``, (nv,) each.
+
+        Computed on this call from :attr:`step_bounds`
+        (:meth:`hqp.StepBounds.kinds`); None for a step without them.
+        """
+        at = self.step_bounds
+        return None if at is None else at.bounds.kinds(at.q, at.dq_prev)
 
     def summary(self, diagnosis: bool = True) -> str:
         """A per-level text report (one line per level).

@@ -71,7 +71,8 @@ class Robot:
                 "one moving joint: lock fewer joints (locked_joints=...) or check the URDF's "
                 "joint types")
         self.model = model
-        self.data = model.createData()
+        self._data = model.createData()
+        self._stale = False  # at _q, kinematics not computed yet (_defer_update)
         self.urdf = urdf
         self.locked_joints: dict[str, float] = {}
         self.collision_model: pin.GeometryModel | None = geometry
@@ -151,7 +152,8 @@ class Robot:
         the package folders; its collision pairs are kept.
         """
         state = self.__dict__.copy()
-        state.pop("data", None)
+        state.pop("_data", None)
+        state.pop("_stale", None)
         state.pop("_hqp_use_guard", None)
         state["_collision_data"] = None
         if state.get("collision_model") is not None and state.get("_recipe") is not None:
@@ -169,7 +171,8 @@ class Robot:
         self.__dict__.update(state)
         for key in readonly:
             self.__dict__[key] = _readonly(np.array(self.__dict__[key]))
-        self.data = self.model.createData()
+        self._data = self.model.createData()
+        self._stale = False
         if pairs is not None:
             _, geom, _ = _build_from_recipe(**self._recipe)
             for first, second in pairs:
@@ -464,10 +467,37 @@ class Robot:
 
     def _update_checked(self, q: np.ndarray) -> None:
         """:meth:`update` for a ``q`` the caller has validated (the step loop)."""
-        pin.computeJointJacobians(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
+        pin.computeJointJacobians(self.model, self._data, q)
+        pin.updateFramePlacements(self.model, self._data)
+        self._stale = False
         self._q = q.copy()
         self._updates += 1
+
+    def _defer_update(self, q: np.ndarray) -> None:
+        """:meth:`_update_checked` computed at the first read of :attr:`data`.
+
+        The robot is at ``q`` (:attr:`q`, :attr:`update_count` move on now);
+        the kinematics are computed by the first reader, so a step whose
+        caller reads nothing of them pays nothing for them.
+        """
+        self._q = q.copy()
+        self._stale = True
+        self._updates += 1
+
+    @property
+    def data(self) -> pin.Data:
+        """The robot's pinocchio ``Data`` at the last :meth:`update`.
+
+        Joint placements, joint Jacobians and frame placements are those of
+        :attr:`q`; the centre of mass and its Jacobian after
+        :meth:`com_jacobian`. Computed on this read when the last update was
+        left to its first reader (a fused hqp step does so).
+        """
+        if self._stale:
+            pin.computeJointJacobians(self.model, self._data, self._q)
+            pin.updateFramePlacements(self.model, self._data)
+            self._stale = False
+        return self._data
 
     @property
     def update_count(self) -> int:

@@ -88,7 +88,7 @@ def _same_step(fused, pipeline, where: str, kinds: bool = True) -> None:
                                    rtol=0, atol=TOL, err_msg=f"{where}, problem.{name}")
     np.testing.assert_array_equal(fused.warm.lengths, pipeline.warm.lengths, err_msg=where)
     if kinds:
-        assert fused.extras["bound_kind"]() == pipeline.extras["bound_kind"](), where
+        assert fused.bound_kind() == pipeline.bound_kind(), where
 
 
 def _loop(robot, make_stack, targets, steps=STEPS, q0=None, **options):

@@ -9,7 +9,6 @@ the result carries both the problem and the next warm start.
 from __future__ import annotations
 
 import abc
-import functools
 import math
 import time
 from collections.abc import Callable, Mapping
@@ -36,7 +35,7 @@ from hqp.limits import (
     StepBounds,
     check_sane_configuration,
 )
-from hqp.problem import StepProblem, StepResult
+from hqp.problem import StepBoundsAt, StepProblem, StepResult
 from hqp.robot import MetricSpec, Robot, resolve_metric
 from hqp.stack import Stack
 from hqp.timing import StepTimer
@@ -470,8 +469,7 @@ class Scheme(abc.ABC):
         result.scheme = self.name
         if self.takes_bounds and self.step_bounds is not None:
             # Which rule set each active bound, computed only if a report asks.
-            result.extras["bound_kind"] = functools.partial(self.step_bounds.kinds, q,
-                                                            self.dq_prev)
+            result.step_bounds = StepBoundsAt(self.step_bounds, q, self.dq_prev)
         self.warm = result.warm
         self._dq_prev = dq  # finite and (nv,): the setter's checks are for user input
         return result
@@ -593,14 +591,24 @@ class Scheme(abc.ABC):
                 return rows.level
         return None
 
-    def _refresh(self, q: np.ndarray) -> None:
-        """Update the robot's kinematics at ``q``, unless a hold left them there untouched."""
+    def _refresh(self, q: np.ndarray, deferred: bool = False) -> None:
+        """Update the robot's kinematics at ``q``, unless a hold left them there untouched.
+
+        Args:
+            q: The validated configuration (nq,).
+            deferred: Leave the computation to the first reader of the robot's
+                kinematics (:meth:`hqp.Robot._defer_update`): a step that
+                does not read them itself.
+        """
         left, self._left_at = self._left_at, None
         robot = self.robot
         if (left is not None and left[0] == robot.update_count and robot._q is not None
                 and np.array_equal(robot._q, q)):
             return
-        robot._update_checked(q)
+        if deferred:
+            robot._defer_update(q)
+        else:
+            robot._update_checked(q)
 
     def _held(self, q: np.ndarray, result: StepResult, deadline: float | None) -> StepResult:
         """Hold the tasks the step kept met (:mod:`hqp.holding`), folded into ``result.dq``."""

@@ -258,6 +258,10 @@ class NativeRows:
         self.rows = int(self._rows.rows)
         self._dims = tuple(task.dim for task in tasks)
         self._sent: list[tuple | None] = [None] * len(tasks)
+        # A pose target's 12 numbers (rotation row by row, translation), written in
+        # place at each send; None: the target's own array is sent.
+        self._values = [np.zeros(12) if type(task) in (Frame, RelativeFrame, Orientation)
+                        else None for task in tasks]
 
     @staticmethod
     def _spec(robot: Robot, task: Task) -> tuple:
@@ -300,14 +304,22 @@ class NativeRows:
         if task.dim != self._dims[i]:
             raise TaskDefinitionError(f"{task!r} has {task.dim} rows now, {self._dims[i]} when "
                                       "NativeRows was built; build a new NativeRows")
-        if isinstance(target, pin.SE3):
-            values = _pose12(target.rotation, target.translation)
-        elif type(task) is Orientation:
-            values = _pose12(target, np.zeros(3))
-        else:
+        values = self._values[i]
+        if values is None:
             values = np.asarray(target, dtype=float)
+        elif isinstance(target, pin.SE3):
+            values[:9] = target.rotation.reshape(9)
+            values[9:] = target.translation
+        else:  # an Orientation's rotation (3, 3); the translation part stays 0
+            values[:9] = target.reshape(9)
         self._rows.set_task(i, task.gain, task.weight, task.max_step, values, roll)
         self._sent[i] = (target, task._gain, task._weight, task._max_step, roll)
+
+    def _send_all(self) -> None:
+        """:meth:`_send` for every task (the targets that changed since the last send)."""
+        send = self._send
+        for i, task in enumerate(self.tasks):
+            send(i, task)
 
     def evaluate(self, q: np.ndarray, errors: np.ndarray, J: np.ndarray,
                  dx: np.ndarray | None = None) -> None:
@@ -335,8 +347,7 @@ class NativeRows:
             ConcurrentUseError: Another thread is evaluating these rows.
         """
         q = self.robot.check_configuration(q)
-        for i, task in enumerate(self.tasks):
-            self._send(i, task)
+        self._send_all()
         try:
             code, which = self._rows.evaluate(q, errors, J, dx)
         except (TypeError, ValueError):
@@ -352,8 +363,7 @@ class NativeRows:
                       dx: np.ndarray | None = None, repeats: int = 2000) -> float:
         """Median time [ns] of one evaluation measured inside C++ (``repeats`` runs)."""
         q = self.robot.check_configuration(q)
-        for i, task in enumerate(self.tasks):
-            self._send(i, task)
+        self._send_all()
         return float(self._rows.time_evaluate(q, errors, J, dx, int(repeats)))
 
     def _raise(self, code: int, which: int) -> None:

@@ -25,15 +25,13 @@ hits the active set's iteration cap (the QP back-ends solve it).
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
 from hqp.errors import HqpError
 from hqp.executors import constants as c
 from hqp.executors.native.run import NativeWarmStart, _Reports
 from hqp.holding import HOLD_MIN_STEP, degraded
-from hqp.problem import StepProblem, StepResult
+from hqp.problem import StepBoundsAt, StepProblem, StepResult
 
 EXECUTOR = "native (fused step)"
 """``result.executor`` of a step the fused call computed whole."""
@@ -129,41 +127,45 @@ class FusedStep:
         """The step at ``q`` (validated, (nq,)), or None: the pipeline takes it.
 
         Does what :meth:`hqp.Scheme.step` does after its checks: the scheme's
-        warm start and ``dq_prev`` become the result's, the robot's
-        kinematics are at ``q`` afterwards (at the held configuration after
-        a hold, as the pipeline leaves them).
+        warm start and ``dq_prev`` become the result's, the robot is at ``q``
+        afterwards (its kinematics computed at their first read,
+        :meth:`hqp.Robot._defer_update`; at the held configuration after a
+        hold, as the pipeline leaves them).
         """
         rows = self._rows
-        for i, task in enumerate(rows.tasks):
-            rows._send(i, task)
-        warm = scheme.warm if isinstance(scheme.warm, NativeWarmStart) else None
-        prev = scheme.dq_prev
+        rows._send_all()
+        warm = scheme.warm
+        if type(warm) is not NativeWarmStart:
+            warm = None
+        prev = scheme._dq_prev
         ratio = scheme.linearity_ratio
-        hold = scheme.hold
         (fallback, _code, _task, errors, J, _dx0, dx, lower, upper, dq, reals, ints, scales,
          gave_up, _checked, held, _q_next) = rows._rows.run(
             q, _NO_VECTOR if prev is None else prev,
             _NO_INTS if warm is None else warm.working,
             _NO_INTS if warm is None else warm.lengths,
             scheme.null_damping, ratio is not None, 1.0 if ratio is None else ratio,
-            float(scheme.linearity_min_step), int(scheme.linearity_tries), hold)
+            float(scheme.linearity_min_step), int(scheme.linearity_tries), scheme.hold)
         if fallback:
             return None
-        scheme._refresh(q)
+        scheme._refresh(q, deferred=True)
         layout = self._layout
         problem = StepProblem(J, dx, errors, layout.offsets, layout.names, layout.filters,
                               layout.task_rows, None, None, lower, upper, scheme._W, scheme._S,
                               None, layout.joint_names, q)
-        k1, n = problem.k + 1, problem.nv
-        at = 4 * k1 + k1 * n
-        warm_next = NativeWarmStart(ints[at + k1:], ints[at: at + k1])
+        k1 = len(layout.offsets)  # the levels and the regularisation
+        at = 4 * k1 + k1 * J.shape[1]
         reports = _Reports(problem, reals, ints, ints[: 4 * k1].tolist())
         result = StepResult(dq, reports, "hqp",
                             {"regularization": reports.report(k1 - 1),
                              "lower": lower, "upper": upper},
-                            problem, "ok", EXECUTOR, warm_next)
-        if any(t != 1.0 for t in scales):
-            result.extras["linearity_scale"] = tuple(scales)
+                            problem, "ok", EXECUTOR,
+                            NativeWarmStart(ints[at + k1:], ints[at: at + k1]),
+                            StepBoundsAt(scheme.step_bounds, q, prev))
+        for t in scales:
+            if t != 1.0:
+                result.extras["linearity_scale"] = tuple(scales)
+                break
         if gave_up >= 0:
             shown = ", ".join(f"{t:g}" for t in scales)
             result.status = degraded(result.status,
@@ -173,7 +175,6 @@ class FusedStep:
             result = scheme._held(q, result, None)
             if "hold" in result.extras:
                 result.executor = EXECUTOR_HELD
-        result.extras["bound_kind"] = functools.partial(scheme.step_bounds.kinds, q, prev)
         scheme.warm = result.warm
         scheme._dq_prev = result.dq
         return result
