@@ -49,24 +49,26 @@ _LAZY: dict[str, str] = {
     "LevelReport": "hqp.problem",
     "diagnose": "hqp.diagnostics",
     "StepTimer": "hqp.timing",
+    "step_batch": "hqp.batch",
 }
 """Public name -> the module defining it (imported on first access)."""
 
 _SUBMODULES = ("errors", "plugins", "human", "testing", "qp", "executors", "filtering",
                "limits", "robot", "task", "stack", "schemes", "problem", "diagnostics",
-               "collision", "concurrency", "assemble", "solve", "timing", "linalg")
+               "collision", "concurrency", "assemble", "solve", "timing", "linalg", "batch")
 
 __all__ = [  # the names of _LAZY, spelled out for linters and readers
     "Filter", "JointLimitAvoidance", "Level", "LevelProblem", "LevelReport",
     "PostureAttraction", "Robot", "Scheme", "Stack", "StepBounds", "StepProblem", "StepResult",
     "StepTimer", "Task", "TaskTerm", "__version__", "as_rotation", "as_vector", "assemble",
     "diagnose", "errors", "filtered_pinv", "make_backend", "make_scheme", "make_task",
-    "plugins", "solve_levels",
+    "plugins", "solve_levels", "step_batch",
 ]
 
 if TYPE_CHECKING:
     from hqp import errors, plugins
     from hqp.assemble import assemble
+    from hqp.batch import step_batch
     from hqp.diagnostics import diagnose
     from hqp.filtering import Filter, filtered_pinv
     from hqp.limits import JointLimitAvoidance, PostureAttraction, StepBounds

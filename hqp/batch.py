@@ -1,0 +1,151 @@
+"""Many independent schemes stepped in one call, across threads.
+
+For batch work — retargeting many capture trials, parameter sweeps,
+sampling-based planners — :func:`step_batch` steps a list of schemes, each
+at its own configuration, and returns their results in order. Each scheme
+must be independent of the others: its own robot (:meth:`hqp.Robot.copy`),
+its own tasks and its own QP back-end instance.
+
+The schemes are split into ``threads`` contiguous shares, one per worker
+thread. A step of an hqp scheme on built-in tasks is one native call with
+the GIL released (the fused step, :mod:`hqp.executors.native.step`), so the
+workers' native work runs in parallel, and their Python work (checks,
+targets, the result) takes turns on the GIL. Each scheme's step is exactly
+:meth:`hqp.Scheme.step`: the results, warm starts and next configurations
+are bit-identical to stepping the schemes one after the other.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from hqp.errors import ConcurrentUseError, InvalidInputError
+from hqp.problem import StepResult
+
+_pools: dict[int, ThreadPoolExecutor] = {}
+_pools_lock = threading.Lock()
+
+
+def step_batch(schemes: Sequence, qs: Sequence[np.ndarray] | np.ndarray,
+               threads: int = 2) -> list[StepResult]:
+    """Step every scheme at its configuration, ``threads`` at a time.
+
+    Every configuration is checked before any scheme steps: bad input
+    raises and leaves every scheme as it was. A step that fails afterwards
+    (a task or solver error) raises the error of the first failing scheme
+    in list order once every worker has finished; the schemes before it in
+    its share have stepped (their warm starts moved on), as in a serial loop.
+
+    Args:
+        schemes: The schemes (:func:`hqp.make_scheme`), each on its own robot.
+        qs: One configuration (nq,) per scheme, in the same order; a (B, nq)
+            array when the robots have the same nq.
+        threads: Worker threads (1: the calling thread steps them all, in
+            order). More threads than schemes are not started.
+
+    Returns:
+        ``[scheme.step(q) for scheme, q in zip(schemes, qs)]``, in that order.
+
+    Raises:
+        InvalidInputError: ``threads`` is not a positive integer, or ``qs``
+            does not have one configuration per scheme, or an entry of
+            ``schemes`` is not a scheme on a robot.
+        ConcurrentUseError: Two entries share a scheme, a robot, a task or
+            a QP back-end instance (their steps would overwrite each other's
+            state); the message names the two indices.
+        ConfigurationError, NonFiniteError: A configuration is malformed
+            (the message names its index).
+        HqpError: A step failed (see :meth:`hqp.Scheme.step`).
+    """
+    from hqp.schemes.base import Scheme
+
+    if isinstance(threads, bool) or not isinstance(threads, int | np.integer) or threads < 1:
+        raise InvalidInputError(f"threads must be a positive integer, got {threads!r}")
+    schemes = list(schemes)
+    qs = list(qs)
+    if len(qs) != len(schemes):
+        raise InvalidInputError(f"step_batch needs one configuration per scheme: got "
+                                f"{len(schemes)} schemes and {len(qs)} configurations")
+    for i, scheme in enumerate(schemes):
+        if not isinstance(scheme, Scheme) or scheme.robot is None:
+            raise InvalidInputError(
+                f"schemes[{i}] is {type(scheme).__name__}"
+                f"{' without a robot' if isinstance(scheme, Scheme) else ''}; step_batch "
+                "steps schemes built on a robot (hqp.make_scheme(name, robot, stack))")
+    _check_independent(schemes)
+    checked = []
+    for i, (scheme, q) in enumerate(zip(schemes, qs, strict=True)):
+        try:
+            checked.append(scheme._checked(q))
+        except InvalidInputError as exc:
+            raise type(exc)(f"qs[{i}]: {exc}") from None
+    threads = min(int(threads), len(schemes))
+    if threads <= 1:
+        return [scheme.step(q) for scheme, q in zip(schemes, checked, strict=True)]
+    shares = np.array_split(np.arange(len(schemes)), threads)
+    pool = _pool(threads)
+    futures = [pool.submit(_step_share, [schemes[i] for i in share],
+                           [checked[i] for i in share]) for share in shares]
+    results: list[StepResult] = []
+    error: BaseException | None = None
+    for future in futures:
+        done, failure = future.result()
+        results.extend(done)
+        if failure is not None and error is None:
+            error = failure
+    if error is not None:
+        raise error
+    return results
+
+
+def _step_share(schemes: list, qs: list[np.ndarray]) -> tuple[list[StepResult],
+                                                               BaseException | None]:
+    """One worker's schemes stepped in order; stops at the first error and returns it."""
+    out = []
+    for scheme, q in zip(schemes, qs, strict=True):
+        try:
+            out.append(scheme.step(q))
+        except BaseException as exc:  # handed to the caller's thread, which raises it
+            return out, exc
+    return out, None
+
+
+def _check_independent(schemes: list) -> None:
+    """Refuse two entries that share a scheme, robot, task or back-end instance."""
+    from hqp.qp.base import QpBackend
+
+    owner: dict[int, tuple[int, str]] = {}
+    for i, scheme in enumerate(schemes):
+        parts = [(scheme, "scheme"), (scheme.robot, "robot")]
+        parts += [(task, f"task {task!r}") for task in scheme.stack.tasks]
+        backends = [getattr(scheme, "backend", None), *getattr(scheme, "backends", ())]
+        parts += [(b, "QP back-end instance") for b in backends if isinstance(b, QpBackend)]
+        seen_here = set()
+        for obj, what in parts:
+            key = id(obj)
+            if key in seen_here:
+                continue
+            seen_here.add(key)
+            if key in owner and owner[key][0] != i:
+                j = owner[key][0]
+                raise ConcurrentUseError(
+                    f"schemes[{j}] and schemes[{i}] share a {what}: step_batch steps "
+                    "independent schemes only; build each on its own robot and tasks "
+                    "(robot.copy(), new tasks) and back-end instance")
+            owner[key] = (i, what)
+
+
+def _pool(threads: int) -> ThreadPoolExecutor:
+    """The process's pool of ``threads`` workers (made at the first batch of that size)."""
+    with _pools_lock:
+        pool = _pools.get(threads)
+        if pool is None:
+            pool = _pools[threads] = ThreadPoolExecutor(threads, thread_name_prefix="hqp-batch")
+        return pool
+
+
+__all__ = ["step_batch"]
