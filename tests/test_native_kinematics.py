@@ -99,6 +99,10 @@ ROBOTS = {
     "romeo": lambda: _urdf("romeo_description/urdf/romeo.urdf", floating_base=True),
     "ur5": lambda: _urdf("ur_description/urdf/ur5_robot.urdf"),
     "panda": lambda: _urdf("panda_description/urdf/panda.urdf"),
+    # a reduced model: each locked finger joint's frame is its own parent frame
+    "panda_without_fingers": lambda: hqp.Robot.from_urdf(
+        _erd("panda_description/urdf/panda.urdf"), geometry=False,
+        locked_joints=["panda_finger_joint1", "panda_finger_joint2"]),
     "tiago": _tiago,
     "kinova": lambda: _urdf("kinova_description/robots/kinova.urdf"),
     "solo12": lambda: _urdf("solo_description/robots/solo12.urdf", floating_base=True),

@@ -87,8 +87,7 @@ class NativeModel:
         ModelError: The model has a joint kind the native core does not build
             (e.g. a composite, mimic, helical or universal joint): the message
             names the joint, its kind and the kinds that are built; or its
-            frames are laid out in a way the C++ builder refuses (a frame whose
-            parent frame comes after it, as in some reduced models).
+            frames are laid out in a way the C++ builder refuses.
 
     Attributes:
         robot: The robot it was built from.
@@ -144,7 +143,11 @@ class NativeModel:
             kinds, parents, np.array(placements).reshape(-1, 12),
             np.array(axes).reshape(-1, 3), names, np.array(inertias, dtype=float),
             [f.name for f in frames], [int(f.parentJoint) for f in frames],
-            [int(f.parentFrame) for f in frames],
+            # pinocchio's reduced models make a locked joint's frame its own parent; the
+            # parent frame carries no kinematics (a frame is placed on its parent joint),
+            # so such a frame goes over as a child of the universe.
+            [int(f.parentFrame) if f.parentFrame < i else 0
+             for i, f in enumerate(frames, start=1)],
             np.array([_pose12(f.placement.rotation, f.placement.translation)
                       for f in frames]).reshape(-1, 12),
             [int(f.type) for f in frames],
