@@ -13,7 +13,8 @@ import pytest
 import hqp
 import hqp.human
 from hqp_benchmarks import speed
-from hqp_benchmarks.speed import chain, look_at, problems, profile, solvers
+from hqp_benchmarks.speed import batch, chain, look_at, problems, profile, solvers
+from hqp_benchmarks.speed import floor as speed_floor
 
 STEPS = 30
 
@@ -25,8 +26,10 @@ def test_quick_run_writes_the_tables(tmp_path, capsys):
     md = (tmp_path / "speed.md").read_text(encoding="utf-8")
     for heading in ("## Machine", "## One problem, every solver", "## Targets",
                     "## Growth with the number of levels", "## Growth with the number of dof",
+                    "## How far hqp is from the floor", "## Batches (`hqp.step_batch`)",
                     "## What limits them"):
         assert heading in md
+    assert f"### {problems.ARM}" in md and f"| {problems.ARM} |" in md  # its floor row
     for row in ("| stack |", "| hqp |", "| global |", "| placo |", "| pink (daqp) |"):
         assert row in md
 
@@ -34,14 +37,26 @@ def test_quick_run_writes_the_tables(tmp_path, capsys):
         rows = list(csv.DictReader(f))
     assert {r["section"] for r in rows} == {"main", "levels", "dof"}
     main = [r for r in rows if r["section"] == "main"]
-    for solver in ("stack", "hqp", "global"):
+    for solver in ("stack", "hqp", "global", "placo", "pink (daqp)"):
         ours = [r for r in main if r["solver"] == solver]
-        assert len(ours) == 2  # the free reach and the reach at the limits
+        # the free reach, the reach at the limits and the 7-dof arm
+        assert [r["case"] for r in ours][2:] == [problems.ARM] and len(ours) == 3
         for r in ours:
             assert r["status"] == "ok"
             assert int(r["steps"]) == STEPS
             assert float(r["median_us"]) > 0 and float(r["cpu_median_us"]) > 0
-            assert float(r["pos_err_mm"]) < 50  # it tracks (a loose sanity bound)
+            if not (solver == "global" and r["case"] == problems.ARM):
+                # it tracks (a loose sanity bound; global's one weighted level trades the
+                # arm's hand position for its posture)
+                assert float(r["pos_err_mm"]) < 50, (solver, r["case"])
+    arm = [r for r in main if r["case"] == problems.ARM]
+    assert {int(r["nv"]) for r in arm} == {7}
+    # hqp's floor: the native step alone, and the cascade inside it
+    for r in rows:
+        if r["solver"] == "hqp" and r["section"] in ("main", "levels"):
+            assert 0 < float(r["floor_cascade_us"]) < float(r["floor_step_us"]), r
+        elif r["solver"] != "hqp":
+            assert r["floor_step_us"] == r["floor_cascade_us"] == ""
     levels = [r for r in rows if r["section"] == "levels" and r["solver"] == "hqp"]
     assert [int(r["case"]) for r in levels] == [1, 2, 3, 4, 5, 6]
     dof = {int(r["nv"]) for r in rows if r["section"] == "dof"}
@@ -54,6 +69,27 @@ def test_quick_run_writes_the_tables(tmp_path, capsys):
 
     out = capsys.readouterr().out
     assert "median µs" in out and "where the step goes" in out
+    assert "1 thread(s)" in out and "2 thread(s)" in out
+
+
+def test_batch_section_counts_every_scheme_step():
+    problem = problems.manikin_problem(40).with_levels(3)
+    run = batch.run_batch(problem, batch_steps=6, warmup=2, rounds=2, schemes=3)
+    assert run.batch_steps == 6 and run.executors == {"native (fused step)"}
+    for threads in batch.THREADS:
+        assert sum(run.steps[threads]) == 18 and run.rate(threads) > 0
+
+
+def test_floor_times_the_native_step_and_its_cascade():
+    problem = problems.arm_problem(40)
+    if problem is None:
+        pytest.skip("example-robot-data is not installed")
+    floor = speed_floor.measure_floor(solvers.hqp_factory(problem), steps=5, warmup=3)
+    assert floor.reason == "" and len(floor.step_ns) == 5 and len(floor.cascade_ns) == 5
+    assert 0 < floor.median("cascade") < floor.median("step")
+    pipeline = speed_floor.measure_floor(
+        lambda: solvers.HqpRunner(problem, "hqp", "hqp", time_budget=1e9), steps=2, warmup=1)
+    assert pipeline.reason and not pipeline.step_ns  # no fused step: no floor
 
 
 def test_profile_phases_come_from_the_schemes_timing_hook():

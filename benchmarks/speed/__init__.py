@@ -57,6 +57,13 @@ Timing
     steps. The tracking error (position, orientation, gaze) is sampled every
     few steps, outside the timing, to show that every solver tracks.
 
+A third problem of the main table: a 7-dof arm (example-robot-data's Panda,
+fingers locked), hand translation and orientation along the same figure and
+a posture. For every case, hqp's floor: its native step call and its
+cascade timed alone on the case's own steps (:mod:`.floor`); and the
+throughput of :func:`hqp.step_batch` on manikin schemes on 1 and 2 threads
+(:mod:`.batch`).
+
 Also: growth with the number of levels (1 to 6 on the manikin) and of dof
 (manikin 23, Talos reduced 32, a generated 60-dof serial chain), and a
 profile of ``stack`` and ``hqp``: where the time goes per phase, from the
@@ -66,7 +73,8 @@ top entries.
 Modules, one job each: :mod:`.problems` (tasks and targets; :mod:`.chain`
 the generated chain), :mod:`.runners` (one solver stepping along a problem;
 :mod:`.look_at` pink's gaze task), :mod:`.solvers` (which solvers run, with
-their settings), :mod:`.timing` (the measurement), :mod:`.profile`,
+their settings), :mod:`.timing` (the measurement), :mod:`.floor`, :mod:`.batch`,
+:mod:`.profile`,
 :mod:`.tables`, :mod:`.report` (the files),
 :mod:`.console` and :mod:`.cli` (``main(argv)``); the placo and pink drivers, the
 machine info and the Talos set-up come from :mod:`hqp_benchmarks.common`.

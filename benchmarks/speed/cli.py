@@ -8,12 +8,19 @@ from pathlib import Path
 
 from ..common.cli import PROG, Study, study_main
 from ..common.machine import load_average, machine_info
+from .batch import run_batch
 from .console import print_console
 from .hierarchies import FAMILIES, run_family
 from .hierarchies import report_lines as hierarchy_lines
 from .hierarchies import write_csv_file as write_hierarchy_csv
 from .humanoid import run_humanoid
-from .problems import SWING_AT_LIMITS, chain_problem, manikin_problem, talos_problem
+from .problems import (
+    SWING_AT_LIMITS,
+    arm_problem,
+    chain_problem,
+    manikin_problem,
+    talos_problem,
+)
 from .profile import Profile, profile_scheme
 from .report import command_line, write_report
 from .solvers import hqp_factory, main_factories, ordered_backends, scaling_factories, stack_factory
@@ -22,7 +29,7 @@ from .timing import Case, run_cases, short
 RESULTS = Path(__file__).resolve().parent.parent / "results"
 """Default output folder."""
 
-SECTIONS = ("table", "levels", "dof", "humanoid", "profile", "hierarchies")
+SECTIONS = ("table", "levels", "dof", "batch", "humanoid", "profile", "hierarchies")
 """``hierarchies``: general hierarchies as matrices (:mod:`.hierarchies`); run alone
 (``--only hierarchies``) it writes its own files and leaves ``speed.md`` as it is."""
 
@@ -105,9 +112,13 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser, argv: list[st
 
     main_cases: list[Case] = []
     if "table" in args.sections:
-        log("main table: manikin, three levels (free reach, and at the limits)")
+        log("main table: manikin, three levels (free reach, and at the limits); a 7-dof arm")
+        arm = arm_problem(horizon)
+        if arm is None:
+            log("  the arm skipped: example-robot-data is not installed")
         main_cases = run_cases("main", [(p.name, p, main_factories(p, backends))
-                                        for p in (free, at_limits)], args, args.seed, log)
+                                        for p in (free, at_limits, arm) if p is not None],
+                               args, args.seed, log)
     level_cases: list[Case] = []
     if "levels" in args.sections:
         log("levels: manikin, 1 to 6 levels")
@@ -123,6 +134,13 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser, argv: list[st
             log("  Talos skipped: example-robot-data is not installed")
         dof_cases = run_cases("dof", [(p.name, p, scaling_factories(p)) for p in problems
                                       if p is not None], args, args.seed + 2, log)
+    batch = None
+    if "batch" in args.sections:
+        log("batch: hqp.step_batch on manikin schemes, 1 and 2 threads")
+        batch = run_batch(manikin_problem(horizon).with_levels(3), args.steps, args.warmup,
+                          args.rounds)
+        log("  " + ", ".join(f"{t} thread(s) {batch.rate(t):.0f} steps/s"
+                             for t in sorted(batch.wall_s)))
     humanoid_cases: list[Case] = []
     if "humanoid" in args.sections:
         log("humanoid: standing Talos, floating base, feet + CoM + self-collision")
@@ -151,7 +169,8 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser, argv: list[st
 
     md_path, csv_path = write_report(args.out, info, args, main_cases, level_cases, dof_cases,
                                      profiles, humanoid_cases,
-                                     hierarchy_lines(hierarchy_runs, command_line(args.argv)))
+                                     hierarchy_lines(hierarchy_runs, command_line(args.argv)),
+                                     batch)
     if hierarchy_runs:
         write_hierarchy_csv(args.out / "speed_hierarchies.csv", hierarchy_runs)
     print_console(info, main_cases, level_cases, dof_cases, profiles, humanoid_cases)

@@ -7,6 +7,7 @@ sample with gain 1 (tracking).
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,6 +25,12 @@ PERIOD = 400
 
 GAZE_RAMP = 100
 """Steps over which the manikin's gaze target moves from straight ahead onto the hand."""
+
+ARM = "Panda (7-dof arm)"
+"""Name of the arm problem (:func:`arm_problem`)."""
+
+ARM_READY = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
+"""The Panda's start configuration [rad]: franka's "ready" posture."""
 
 SWING_AT_LIMITS = 3.0
 """Orientation swing of the "at the limits" variant (× the free reach's):
@@ -206,3 +213,38 @@ def chain_problem(horizon: int, n: int = 60) -> Problem:
     q0 = np.array([{"Y": 0.12, "X": 0.06, "Z": 0.03}[chain_axis(i)] for i in range(n)])
     return _generic_problem(f"serial chain ({n} dof)", robot, q0, "tip", "eye",
                             1.0, horizon, chain_urdf(n))
+
+
+def _fixed_joints(urdf: str, names: Sequence[str]) -> str:
+    """URDF text with the joints ``names`` made fixed and every mimic tag removed."""
+    for name in names:
+        urdf = re.sub(rf'(<joint\s+name="{re.escape(name)}"\s+type=")\w+"', r'\1fixed"', urdf)
+    return re.sub(r"<mimic\b[^>]*/>", "", urdf)
+
+
+def arm_problem(horizon: int) -> Problem | None:
+    """The Panda arm (7 dof, fingers locked) from example-robot-data; None if missing.
+
+    Levels: hand (``panda_hand_tcp``) translation along the figure (0.1 m,
+    from the "ready" posture), its orientation swinging as the manikin's
+    hand does, and a posture on every dof toward the start (the arm's one
+    redundant dof).
+    """
+    path = example_robot_urdf("panda_description/urdf/panda.urdf")
+    if path is None:
+        return None
+    text = Path(path).read_text(encoding="utf-8")
+    fingers = re.findall(r'<joint\s+name="([^"]*finger[^"]*)"', text)
+    robot = hqp.Robot.from_urdf(path, geometry=False, locked_joints=fingers)
+    q0 = _inside(robot, np.array(ARM_READY))
+    k = np.arange(horizon)
+    offset, rotvec = _figure(k)
+    pose = _frame_pose(robot, q0, "panda_hand_tcp")
+    tasks = [
+        TaskSpec("translation", "panda_hand_tcp", pose.translation + 0.1 * offset,
+                 "hand translation"),
+        TaskSpec("orientation", "panda_hand_tcp", _rotations(pose.rotation, rotvec),
+                 "hand orientation"),
+        TaskSpec("posture", None, q0.copy(), "posture"),
+    ]
+    return Problem(ARM, robot, q0, tasks, _fixed_joints(_strip_geometry(text), fingers))

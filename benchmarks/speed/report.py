@@ -9,13 +9,16 @@ from pathlib import Path
 import numpy as np
 
 from ..common.tables import frame, table, write_csv
+from .batch import THREADS, BatchRun
+from .floor import REPEATS
 from .humanoid import report_lines as humanoid_lines
 from .humanoid import write_csv as write_humanoid_csv
-from .problems import PERIOD, SWING_AT_LIMITS
+from .problems import ARM, ARM_READY, PERIOD, SWING_AT_LIMITS
 from .profile import PHASES, REST, Profile
 from .runners import PLACO_REGULARIZATION
 from .solvers import PINK_DAQP, PINK_PROXQP, PLACO_REFERENCE
 from .tables import (
+    FLOOR_HEADER,
     HQP_TARGETS,
     MAIN_HEADER,
     PLAIN_STEP,
@@ -23,6 +26,7 @@ from .tables import (
     TIMED_STEP,
     TRACKING_TOLERANCE,
     failures,
+    floor_rows,
     fmt,
     main_rows,
     phase_rows,
@@ -110,7 +114,8 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
                  main_cases: Sequence[Case], level_cases: Sequence[Case],
                  dof_cases: Sequence[Case], profiles: Sequence[Profile],
                  humanoid_cases: Sequence[Case] = (),
-                 hierarchy_lines: Sequence[str] = ()) -> tuple[Path, Path]:
+                 hierarchy_lines: Sequence[str] = (),
+                 batch: BatchRun | None = None) -> tuple[Path, Path]:
     """Write ``speed.md``, ``speed.csv`` and ``speed_profile.csv`` into ``out``.
 
     With ``humanoid_cases``, their section in ``speed.md`` and ``speed_humanoid.csv``
@@ -174,7 +179,15 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
                "~1e-6 rad, on which pink's check would raise). Ratios are of medians. Errors: mean "
                "tracking error after the step, sampled every 5 steps (palm position, hand "
                "orientation, angle between the sight axis and the target); limit viol.: the "
-               "largest joint-limit violation seen in those samples.", ""]
+               "largest joint-limit violation seen in those samples.", "",
+               f"{ARM}: example-robot-data's panda.urdf with the finger joints locked "
+               "(placo loads the same URDF with them fixed), from franka's \"ready\" "
+               f"posture ({', '.join(f'{x:g}' for x in ARM_READY)} rad): hand "
+               "(`panda_hand_tcp`) translation along the same 0.1 m figure, its orientation "
+               "swinging as the manikin's hand does, and a posture on every dof toward the "
+               "start (the arm's one redundant dof); placo: the translation hard, the "
+               "orientation and the posture soft (0.1, 0.01); pink: one FrameTask and a "
+               "PostureTask. No gaze: its error column is empty.", ""]
         for case in main_cases:
             md += [f"### {case.name}", ""] + table(MAIN_HEADER, main_rows(case)) + [""]
         md += ["## Targets", "",
@@ -206,6 +219,43 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
                "start toward the base; gaze at a point 1 m ahead (manikin: the hand target).",
                ""]
         md += table(["robot"] + SCALING_HEADER, scaling_rows(dof_cases)) + [""]
+    floors = floor_rows([*main_cases, *level_cases, *dof_cases])
+    if floors:
+        md += ["## How far hqp is from the floor", "",
+               "The floor of a case: hqp's native work on that case's own steps, timed "
+               "alone. An `hqp` runner steps along the same targets; before each step, the "
+               "native step call (`FusedStep.native.run`: kinematics, the tasks' rows, "
+               "their weighting, the step bounds, the cascade with its SVD filters and "
+               "level QPs, the linearity check and q ⊕ δq, all in C++ with the GIL "
+               f"released) is timed on that step's inputs (the smallest of {REPEATS} "
+               "calls, and the first of them: caches as the Python work before it left "
+               "them), then the cascade alone (the native core's `solve_hqp` on the "
+               "step's problem from the same warm start). Medians over the steps, this "
+               "thread's CPU clock; `hqp CPU median` is the timed table's, whose steps ran "
+               "interleaved with the other solvers' (colder caches). `hqp − floor`: the "
+               "Python around the native call (checks, targets handed over, the result, "
+               "integrate) and the cost of cold caches. The standing humanoid's step runs "
+               "the Python pipeline (a com_support task), so it has no floor here.", ""]
+        md += table(FLOOR_HEADER, floors) + [""]
+    if batch is not None:
+        md += ["## Batches (`hqp.step_batch`)", "",
+               f"{batch.schemes} hqp schemes of the manikin free reach (three levels), each on "
+               "its own robot, stepped in one `hqp.step_batch(schemes, qs, threads=...)` "
+               f"call per batch step; {batch.batch_steps} batch steps per thread count, the "
+               "thread counts taking turns in blocks; the targets are set and the "
+               "configurations integrated outside the timed call. Wall clock (the threads "
+               "run at once). Steps the schemes took: "
+               f"{', '.join(sorted(batch.executors))}.", ""]
+        rates = {t: batch.rate(t) for t in THREADS}
+        md += table(["threads", "scheme steps / s", "× 1 thread"],
+                    [[str(t), fmt(r, 0), fmt(ratio(r, rates[THREADS[0]]), 2)]
+                     for t, r in rates.items()]) + [""]
+        md += ["The native call of each step releases the GIL; the Python work of a step "
+               "(checks, targets, the result) holds it, so two threads overlap one scheme's "
+               "native work with another's Python work, and the gain is bounded by the "
+               "Python share of a step (the floor table above). On a machine whose two cores "
+               "are taken by other processes (see the load averages) two threads gain "
+               "nothing.", ""]
     md += humanoid_lines(humanoid_cases)
     md += list(hierarchy_lines)
     not_run = failures([*main_cases, *level_cases, *dof_cases, *humanoid_cases])
@@ -235,7 +285,8 @@ CSV_HEADER = ["section", "case", "solver", "nv", "task_rows", "steps", "median_u
               "mean_us", "min_us", "max_us", "cpu_median_us", "cpu_p95_us", "ratio_placo",
               "ratio_pink_daqp", "ratio_pink_proxqp", "qp_step_fraction",
               "backend_step_fraction", "pos_err_mm",
-              "ori_err_deg", "gaze_err_deg", "max_limit_violation_deg", "status"]
+              "ori_err_deg", "gaze_err_deg", "max_limit_violation_deg", "status",
+              "floor_step_us", "floor_cascade_us"]
 
 
 def _write_csv(path: Path, cases: Sequence[Case]) -> None:
@@ -250,7 +301,9 @@ def _write_csv(path: Path, cases: Sequence[Case]) -> None:
                         + [f"{ratio(med, ref[k]):.3f}"
                            for k in (PLACO_REFERENCE, PINK_DAQP, PINK_PROXQP)]
                         + [f"{t.qp_fraction:.3f}", f"{t.backend_fraction:.3f}"]
-                        + [f"{t.error(i):.4f}" for i in range(4)] + [t.status])
+                        + [f"{t.error(i):.4f}" for i in range(4)] + [t.status]
+                        + (["", ""] if solver != "hqp" or case.floor is None else
+                           [f"{case.floor.median(w):.2f}" for w in ("step", "cascade")]))
     write_csv(frame(CSV_HEADER, rows), path)
 
 

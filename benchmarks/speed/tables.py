@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .problems import ARM
 from .profile import PHASES, REST, Profile
 from .solvers import PINK_DAQP, PINK_PROXQP, PLACO_REFERENCE
 from .timing import Case
@@ -14,6 +15,7 @@ HQP_TARGETS = {
     "manikin": 1.0,
     "manikin, orientation swing ×3": 1.2,
     "6": 2.0,
+    ARM: 1.0,
     "Talos, standing": 1.0,
     "Talos, standing, no self-collision": 1.5,
 }
@@ -140,6 +142,33 @@ def scaling_rows(cases: Sequence[Case]) -> list[list[str]]:
         placo_med = case.median("placo")
         cells += [fmt(ratio(case.median(s), placo_med), 1) for s in ("stack", "hqp")]
         rows.append(cells)
+    return rows
+
+
+FLOOR_HEADER = ["case", "hqp CPU median µs", "floor: native step alone µs",
+                "its first call µs", "cascade alone µs", "hqp ÷ floor", "hqp − floor µs",
+                "placo median µs", "floor × placo"]
+
+
+def floor_rows(cases: Sequence[Case]) -> list[list[str]]:
+    """How far each case's hqp step is from its floor (:data:`FLOOR_HEADER`)."""
+    rows = []
+    for case in cases:
+        floor, t = case.floor, case.timings.get("hqp")
+        if floor is None or t is None:
+            continue
+        name = {"levels": f"{case.name} levels (manikin)",
+                "dof": f"{case.name} (dof study)"}.get(case.section, case.name)
+        if floor.reason:
+            rows.append([name, fmt(t.stat("median", "cpu")), f"n/a: {floor.reason}", "", "",
+                         "", "", fmt(case.median(PLACO_REFERENCE)), ""])
+            continue
+        ours, alone = t.stat("median", "cpu"), floor.median()
+        placo_med = case.median(PLACO_REFERENCE)
+        rows.append([name, fmt(ours), fmt(alone), fmt(floor.median("first")),
+                     fmt(floor.median("cascade")),
+                     fmt(ratio(ours, alone), 2), fmt(ours - alone), fmt(placo_med),
+                     fmt(ratio(alone, placo_med), 2)])
     return rows
 
 

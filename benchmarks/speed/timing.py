@@ -10,8 +10,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .floor import Floor, measure_floor
 from .problems import Problem
 from .runners import Runner
+
+FLOOR_STEPS = 300
+"""Steps over which a case's floor is measured (at most the timed steps)."""
 
 
 @dataclass
@@ -167,6 +171,7 @@ class Case:
         nv: Degrees of freedom.
         rows: Task rows (hqp's count).
         timings: Solver -> timing.
+        floor: hqp's native work timed alone on this problem (:mod:`.floor`), or None.
     """
 
     section: str
@@ -174,6 +179,7 @@ class Case:
     nv: int
     rows: int
     timings: dict[str, Timing]
+    floor: Floor | None = None
 
     def median(self, solver: str) -> float:
         """Median step of ``solver`` [µs], nan when it did not run."""
@@ -186,5 +192,14 @@ def run_cases(section: str, groups: Sequence[tuple[str, Problem, dict[str, Facto
     """Measure every (case, solver) of ``groups`` in one interleaved schedule."""
     factories = {(name, label): f for name, _p, fs in groups for label, f in fs.items()}
     timings = measure(factories, args.steps, args.warmup, args.rounds, seed, log=log)
-    return [Case(section, name, p.robot.nv, sum(t.rows(p.robot.nv) for t in p.tasks),
-                 {label: timings[(name, label)] for label in fs}) for name, p, fs in groups]
+    cases = []
+    for name, p, fs in groups:
+        floor = None
+        if "hqp" in fs:
+            try:
+                floor = measure_floor(fs["hqp"], min(args.steps, FLOOR_STEPS), args.warmup)
+            except Exception as exc:  # noqa: BLE001 - reported as the floor's reason
+                floor = Floor(p.name, reason=f"{type(exc).__name__}: {short(exc)}")
+        cases.append(Case(section, name, p.robot.nv, sum(t.rows(p.robot.nv) for t in p.tasks),
+                          {label: timings[(name, label)] for label in fs}, floor))
+    return cases

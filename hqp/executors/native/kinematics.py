@@ -265,6 +265,7 @@ class NativeRows:
         # place at each send; None: the target's own array is sent.
         self._values = [np.zeros(12) if type(task) in (Frame, RelativeFrame, Orientation)
                         else None for task in tasks]
+        self._gaze = [type(task) is Gaze for task in tasks]
 
     @staticmethod
     def _spec(robot: Robot, task: Task) -> tuple:
@@ -298,10 +299,11 @@ class NativeRows:
         for every task at every evaluation); the target is compared by
         identity (:meth:`hqp.Task.set_target` stores a new array each time).
         """
-        roll = task.roll if type(task) is Gaze else 0.0
+        roll = task.roll if self._gaze[i] else 0.0
+        target, gain, weight, max_step = task._target, task._gain, task._weight, task._max_step
         sent = self._sent[i]
-        if (sent is not None and sent[0] is task._target and sent[1] == task._gain
-                and sent[2] == task._weight and sent[3] == task._max_step and sent[4] == roll):
+        if (sent is not None and sent[0] is target and sent[1] == gain and sent[2] == weight
+                and sent[3] == max_step and sent[4] == roll):
             return
         target = task.required_target()
         if task.dim != self._dims[i]:
@@ -315,8 +317,10 @@ class NativeRows:
             values[9:] = target.translation
         else:  # an Orientation's rotation (3, 3); the translation part stays 0
             values[:9] = target.reshape(9)
-        self._rows.set_task(i, task.gain, task.weight, task.max_step, values, roll)
-        self._sent[i] = (target, task._gain, task._weight, task._max_step, roll)
+        # the built-in classes' own max_step property (NATIVE_TASKS are exact classes)
+        self._rows.set_task(i, gain, weight, task.max_step if max_step is None else max_step,
+                            values, roll)
+        self._sent[i] = (target, gain, weight, max_step, roll)
 
     def _send_all(self) -> None:
         """:meth:`_send` for every task (the targets that changed since the last send)."""

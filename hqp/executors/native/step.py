@@ -123,6 +123,27 @@ class FusedStep:
         except HqpError as exc:  # a task or joint the native core does not evaluate
             return cls(scheme, reason=str(exc))
 
+    def arguments(self, scheme, q: np.ndarray) -> tuple:
+        """The native call's arguments for a step at ``q`` (the targets already sent).
+
+        For timing the native call alone (the speed benchmark's floor):
+        ``self.native.run(*self.arguments(scheme, q))`` is the step's C++ work.
+        """
+        warm = scheme.warm
+        prev = scheme._dq_prev
+        ratio = scheme.linearity_ratio
+        native = type(warm) is NativeWarmStart
+        return (q, _NO_VECTOR if prev is None else prev, warm.working if native else _NO_INTS,
+                warm.lengths if native else _NO_INTS, scheme.null_damping, ratio is not None,
+                1.0 if ratio is None else ratio, float(scheme.linearity_min_step),
+                int(scheme.linearity_tries), scheme.hold)
+
+    @property
+    def native(self):
+        """The C++ step object (``run(*arguments)``), its targets as last sent."""
+        self._rows._send_all()
+        return self._rows._rows
+
     def step(self, scheme, q: np.ndarray) -> StepResult | None:
         """The step at ``q`` (validated, (nq,)), or None: the pipeline takes it.
 
@@ -134,18 +155,9 @@ class FusedStep:
         """
         rows = self._rows
         rows._send_all()
-        warm = scheme.warm
-        if type(warm) is not NativeWarmStart:
-            warm = None
         prev = scheme._dq_prev
-        ratio = scheme.linearity_ratio
         (fallback, _code, _task, errors, J, _dx0, dx, lower, upper, dq, reals, ints, scales,
-         gave_up, _checked, held, _q_next) = rows._rows.run(
-            q, _NO_VECTOR if prev is None else prev,
-            _NO_INTS if warm is None else warm.working,
-            _NO_INTS if warm is None else warm.lengths,
-            scheme.null_damping, ratio is not None, 1.0 if ratio is None else ratio,
-            float(scheme.linearity_min_step), int(scheme.linearity_tries), scheme.hold)
+         gave_up, _checked, held, _q_next) = rows._rows.run(*self.arguments(scheme, q))
         if fallback:
             return None
         scheme._refresh(q, deferred=True)
