@@ -395,7 +395,7 @@ class StepResult:
     status: str = "ok"
     executor: str = ""
     warm: object = None
-    step_bounds: StepBoundsAt | None = None
+    step_bounds: StepBoundsAt | None = field(default=None, repr=False)
 
     def bound_kind(self) -> tuple[list[str], list[str]] | None:
         """Which rule set each step bound: ``(lower kinds, upper kinds)``, (nv,) each.

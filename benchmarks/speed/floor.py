@@ -2,7 +2,7 @@
 
 For each problem, an ``hqp`` runner steps along the targets as in the timed
 table; at every step, before the step itself, the native step call
-(``FusedStep.native.run``: kinematics, the tasks' rows, the step bounds, the
+(``FusedStep.prepared().run``: kinematics, the tasks' rows, the step bounds, the
 cascade, the linearity check and ``q ⊕ δq``, all in C++) is timed alone on
 that step's inputs, then the step's cascade alone (the native core's
 ``solve_hqp`` on the step's problem, from the same warm start). Each is the
@@ -80,7 +80,7 @@ def measure_floor(make: Callable[[], HqpRunner], steps: int, warmup: int,
             out.reason = (scheme._fused.reason if scheme._fused is not None
                           else "the Python pipeline (a timer or a time budget)")
             return out
-        native, args = fused.native, fused.arguments(scheme, runner.q)
+        native, args = fused.prepared(), fused.arguments(scheme, runner.q)
         warm = scheme.warm if isinstance(scheme.warm, NativeWarmStart) else None
         first, best = _times(lambda n=native, a=args: n.run(*a), repeats)
         out.first_ns.append(first)

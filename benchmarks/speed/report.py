@@ -224,7 +224,7 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
         md += ["## How far hqp is from the floor", "",
                "The floor of a case: hqp's native work on that case's own steps, timed "
                "alone. An `hqp` runner steps along the same targets; before each step, the "
-               "native step call (`FusedStep.native.run`: kinematics, the tasks' rows, "
+               "native step call (`FusedStep.prepared().run`: kinematics, the tasks' rows, "
                "their weighting, the step bounds, the cascade with its SVD filters and "
                "level QPs, the linearity check and q ⊕ δq, all in C++ with the GIL "
                f"released) is timed on that step's inputs (the smallest of {REPEATS} "

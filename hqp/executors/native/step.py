@@ -127,7 +127,7 @@ class FusedStep:
         """The native call's arguments for a step at ``q`` (the targets already sent).
 
         For timing the native call alone (the speed benchmark's floor):
-        ``self.native.run(*self.arguments(scheme, q))`` is the step's C++ work.
+        ``self.prepared().run(*self.arguments(scheme, q))`` is the step's C++ work.
         """
         warm = scheme.warm
         prev = scheme._dq_prev
@@ -138,9 +138,8 @@ class FusedStep:
                 1.0 if ratio is None else ratio, float(scheme.linearity_min_step),
                 int(scheme.linearity_tries), scheme.hold)
 
-    @property
-    def native(self):
-        """The C++ step object (``run(*arguments)``), its targets as last sent."""
+    def prepared(self):
+        """The C++ step object (``run(*arguments)``), the tasks' current targets handed over."""
         self._rows._send_all()
         return self._rows._rows
 
