@@ -98,8 +98,7 @@ class NativeModel:
         ModelError: The model has a joint kind the native core does not build
             (e.g. a composite, mimic, helical or universal joint): the message
             names the joint, its kind and the kinds that are built; or its
-            frames are laid out in a way the C++ builder refuses (a frame whose
-            parent frame comes after it, as in some reduced models).
+            frames are laid out in a way the C++ builder refuses.
 
     Attributes:
         robot: The robot it was built from.
@@ -155,7 +154,11 @@ class NativeModel:
             kinds, parents, np.array(placements).reshape(-1, 12),
             np.array(axes).reshape(-1, 3), names, np.array(inertias, dtype=float),
             [f.name for f in frames], [int(f.parentJoint) for f in frames],
-            [int(f.parentFrame) for f in frames],
+            # pinocchio's reduced models make a locked joint's frame its own parent; the
+            # parent frame carries no kinematics (a frame is placed on its parent joint),
+            # so such a frame goes over as a child of the universe.
+            [int(f.parentFrame) if f.parentFrame < i else 0
+             for i, f in enumerate(frames, start=1)],
             np.array([_pose12(f.placement.rotation, f.placement.translation)
                       for f in frames]).reshape(-1, 12),
             [int(f.type) for f in frames],
@@ -282,6 +285,11 @@ class NativeRows:
         self.rows = int(self._rows.rows)
         self._dims = tuple(task.dim for task in tasks)
         self._sent: list[tuple | None] = [None] * len(tasks)
+        # A pose target's 12 numbers (rotation row by row, translation), written in
+        # place at each send; None: the target's own array is sent.
+        self._values = [np.zeros(12) if type(task) in (Frame, RelativeFrame, Orientation)
+                        else None for task in tasks]
+        self._gaze = [type(task) is Gaze for task in tasks]
 
     @staticmethod
     def _spec(robot: Robot, task: Task) -> tuple:
@@ -334,23 +342,34 @@ class NativeRows:
         if type(task) in _GEOMETRY_TASKS:
             self._send_geometry(i, task)
             return
-        roll = task.roll if type(task) is Gaze else 0.0
+        roll = task.roll if self._gaze[i] else 0.0
+        target, gain, weight, max_step = task._target, task._gain, task._weight, task._max_step
         sent = self._sent[i]
-        if (sent is not None and sent[0] is task._target and sent[1] == task._gain
-                and sent[2] == task._weight and sent[3] == task._max_step and sent[4] == roll):
+        if (sent is not None and sent[0] is target and sent[1] == gain and sent[2] == weight
+                and sent[3] == max_step and sent[4] == roll):
             return
         target = task.required_target()
         if task.dim != self._dims[i]:
             raise TaskDefinitionError(f"{task!r} has {task.dim} rows now, {self._dims[i]} when "
                                       "NativeRows was built; build a new NativeRows")
-        if isinstance(target, pin.SE3):
-            values = _pose12(target.rotation, target.translation)
-        elif type(task) is Orientation:
-            values = _pose12(target, np.zeros(3))
-        else:
+        values = self._values[i]
+        if values is None:
             values = np.asarray(target, dtype=float)
-        self._rows.set_task(i, task.gain, task.weight, task.max_step, values, roll)
-        self._sent[i] = (target, task._gain, task._weight, task._max_step, roll)
+        elif isinstance(target, pin.SE3):
+            values[:9] = target.rotation.reshape(9)
+            values[9:] = target.translation
+        else:  # an Orientation's rotation (3, 3); the translation part stays 0
+            values[:9] = target.reshape(9)
+        # the built-in classes' own max_step property (NATIVE_TASKS are exact classes)
+        self._rows.set_task(i, gain, weight, task.max_step if max_step is None else max_step,
+                            values, roll)
+        self._sent[i] = (target, gain, weight, max_step, roll)
+
+    def _send_all(self) -> None:
+        """:meth:`_send` for every task (the targets that changed since the last send)."""
+        send = self._send
+        for i, task in enumerate(self.tasks):
+            send(i, task)
 
     def _send_geometry(self, i: int, task: Task) -> None:
         """Hand an inequality task's geometry, gain, weight and max_step to C++ when changed.
@@ -410,8 +429,7 @@ class NativeRows:
             ConcurrentUseError: Another thread is evaluating these rows.
         """
         q = self.robot.check_configuration(q)
-        for i, task in enumerate(self.tasks):
-            self._send(i, task)
+        self._send_all()
         try:
             code, which = self._rows.evaluate(q, errors, J, dx)
         except (TypeError, ValueError):
@@ -427,8 +445,7 @@ class NativeRows:
                       dx: np.ndarray | None = None, repeats: int = 2000) -> float:
         """Median time [ns] of one evaluation measured inside C++ (``repeats`` runs)."""
         q = self.robot.check_configuration(q)
-        for i, task in enumerate(self.tasks):
-            self._send(i, task)
+        self._send_all()
         return float(self._rows.time_evaluate(q, errors, J, dx, int(repeats)))
 
     def _raise(self, code: int, which: int) -> None:

@@ -29,15 +29,13 @@ self_collision and plugin tasks run the pipeline.
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
 from hqp.errors import HqpError
 from hqp.executors import constants as c
 from hqp.executors.native.run import NativeWarmStart, _Reports
 from hqp.holding import HOLD_MIN_STEP, degraded
-from hqp.problem import StepProblem, StepResult
+from hqp.problem import StepBoundsAt, StepProblem, StepResult
 
 EXECUTOR = "native (fused step)"
 """``result.executor`` of a step the fused call computed whole."""
@@ -130,46 +128,61 @@ class FusedStep:
         except HqpError as exc:  # a task or joint the native core does not evaluate
             return cls(scheme, reason=str(exc))
 
+    def arguments(self, scheme, q: np.ndarray) -> tuple:
+        """The native call's arguments for a step at ``q`` (the targets already sent).
+
+        For timing the native call alone (the speed benchmark's floor):
+        ``self.prepared().run(*self.arguments(scheme, q))`` is the step's C++ work.
+        """
+        warm = scheme.warm
+        prev = scheme._dq_prev
+        ratio = scheme.linearity_ratio
+        native = type(warm) is NativeWarmStart
+        return (q, _NO_VECTOR if prev is None else prev, warm.working if native else _NO_INTS,
+                warm.lengths if native else _NO_INTS, scheme.null_damping, ratio is not None,
+                1.0 if ratio is None else ratio, float(scheme.linearity_min_step),
+                int(scheme.linearity_tries), scheme.hold)
+
+    def prepared(self):
+        """The C++ step object (``run(*arguments)``), the tasks' current targets handed over."""
+        self._rows._send_all()
+        return self._rows._rows
+
     def step(self, scheme, q: np.ndarray) -> StepResult | None:
         """The step at ``q`` (validated, (nq,)), or None: the pipeline takes it.
 
         Does what :meth:`hqp.Scheme.step` does after its checks: the scheme's
-        warm start and ``dq_prev`` become the result's, the robot's
-        kinematics are at ``q`` afterwards (at the held configuration after
-        a hold, as the pipeline leaves them).
+        warm start and ``dq_prev`` become the result's, the robot is at ``q``
+        afterwards (its kinematics computed at their first read,
+        :meth:`hqp.Robot._defer_update`; at the held configuration after a
+        hold, as the pipeline leaves them).
         """
         rows = self._rows
-        for i, task in enumerate(rows.tasks):
-            rows._send(i, task)
-        warm = scheme.warm if isinstance(scheme.warm, NativeWarmStart) else None
-        prev = scheme.dq_prev
-        ratio = scheme.linearity_ratio
-        hold = scheme.hold
+        rows._send_all()
+        prev = scheme._dq_prev
         (fallback, _code, _task, errors, J, _dx0, dx, lower, upper, dq, reals, ints, scales,
-         gave_up, _checked, held, _q_next) = rows._rows.run(
-            q, _NO_VECTOR if prev is None else prev,
-            _NO_INTS if warm is None else warm.working,
-            _NO_INTS if warm is None else warm.lengths,
-            scheme.null_damping, ratio is not None, 1.0 if ratio is None else ratio,
-            float(scheme.linearity_min_step), int(scheme.linearity_tries), hold)
+         gave_up, _checked, held, _q_next) = rows._rows.run(*self.arguments(scheme, q))
         if fallback:
             return None
-        scheme._refresh(q)
+        scheme._refresh(q, deferred=True)
         layout = self._layout
         problem = StepProblem(J, dx, errors, layout.offsets, layout.names, layout.filters,
                               layout.task_rows, self._row_lower, self._row_upper, lower, upper,
                               scheme._W, scheme._S,
                               None, layout.joint_names, q)
-        k1, n = problem.k + 1, problem.nv
-        at = 4 * k1 + k1 * n
-        warm_next = NativeWarmStart(ints[at + k1:], ints[at: at + k1])
+        k1 = len(layout.offsets)  # the levels and the regularisation
+        at = 4 * k1 + k1 * J.shape[1]
         reports = _Reports(problem, reals, ints, ints[: 4 * k1].tolist())
         result = StepResult(dq, reports, "hqp",
                             {"regularization": reports.report(k1 - 1),
                              "lower": lower, "upper": upper},
-                            problem, "ok", EXECUTOR, warm_next)
-        if any(t != 1.0 for t in scales):
-            result.extras["linearity_scale"] = tuple(scales)
+                            problem, "ok", EXECUTOR,
+                            NativeWarmStart(ints[at + k1:], ints[at: at + k1]),
+                            StepBoundsAt(scheme.step_bounds, q, prev))
+        for t in scales:
+            if t != 1.0:
+                result.extras["linearity_scale"] = tuple(scales)
+                break
         if gave_up >= 0:
             shown = ", ".join(f"{t:g}" for t in scales)
             result.status = degraded(result.status,
@@ -179,7 +192,6 @@ class FusedStep:
             result = scheme._held(q, result, None)
             if "hold" in result.extras:
                 result.executor = EXECUTOR_HELD
-        result.extras["bound_kind"] = functools.partial(scheme.step_bounds.kinds, q, prev)
         scheme.warm = result.warm
         scheme._dq_prev = result.dq
         return result
