@@ -180,13 +180,12 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
     Mat Gw(0, nv), Y;
     if (!work.empty()) {
       Gw = take_rows(G, work);
-      Svd f = thin_svd(Gw);
-      Y = complement(f.V.leftCols(count_above(f.s, tol.working_rank)));
+      Y = null_space_of_rows(Gw, tol.working_rank);
     } else {
       Y = Mat::Identity(nv, nv);
     }
     Vec p = Vec::Zero(nv);
-    if (Y.cols() && R.rows()) p = Y * lstsq(R * Y, b - R * x, tol.lstsq_rcond);
+    if (Y.cols() && R.rows()) p = Y * min_norm_solve(R * Y, b - R * x, tol.lstsq_rcond);
     const double p_norm = p.norm();
     // A step that changes the cost by no more than its rounding is zero too: along a tiny
     // singular value of R Y the least-squares step is rounding noise divided by it.
@@ -194,7 +193,7 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
         (R.rows() && (R * p).norm() <= tol.step * (r_norm * x_scale + b_norm))) {
       if (work.empty()) return {x, OPTIMAL, it, working_of(side)};
       const Vec grad = R.transpose() * (R * x - b);
-      const Vec lam = lstsq(Gw.transpose(), -grad, tol.lstsq_rcond);
+      const Vec lam = min_norm_solve(Gw.transpose(), -grad, tol.lstsq_rcond);
       Index leaving = -1;
       for (size_t w = 0; w < work.size(); ++w) {
         const Index j = work[w];

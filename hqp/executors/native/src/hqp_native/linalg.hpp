@@ -1,4 +1,4 @@
-// Small dense linear algebra of the step: full SVDs, minimum-norm least squares.
+// Small dense linear algebra of the step: thin SVDs, kernels, minimum-norm least squares.
 #pragma once
 
 #include <Eigen/Dense>
@@ -73,16 +73,30 @@ inline Mat kernel(const Mat& A, double tol) {
   return complement(f.V.leftCols(count_above(f.s, tol)));
 }
 
-/// The minimum-norm least-squares solution of A x ≈ b; singular values at or
-/// below rcond · σ_max count as zero (LAPACK gelsd's convention).
-inline Vec lstsq(const Mat& A, const Vec& b, double rcond) {
+/// An orthonormal basis (r, r − rank) of the kernel of the rows of A (w, r), from a
+/// column-pivoted Householder QR of Aᵀ: rank counts |R_ii| > tol (non-increasing
+/// under the pivoting), Q's trailing columns are the kernel. One QR, where an SVD
+/// and a second QR for the complement cost 3–6× as much on the active set's rows.
+inline Mat null_space_of_rows(const Mat& A, double tol) {
+  const Index w = A.rows(), r = A.cols();
+  if (w == 0) return Mat::Identity(r, r);
+  Eigen::ColPivHouseholderQR<Mat> qr(A.transpose());
+  const Mat& QR = qr.matrixQR();
+  Index rank = 0;
+  for (Index i = 0; i < std::min(w, r); ++i) rank += std::abs(QR(i, i)) > tol;
+  Mat Y = Mat::Identity(r, r).rightCols(r - rank);
+  Y.applyOnTheLeft(qr.householderQ());
+  return Y;
+}
+
+/// The minimum-norm least-squares solution of A x ≈ b by a complete orthogonal
+/// decomposition; pivots |R_ii| of its column-pivoted QR at or below rcond · the
+/// largest count as zero (LAPACK gelsd's relative cut, on the pivots instead of σ).
+inline Vec min_norm_solve(const Mat& A, const Vec& b, double rcond) {
   if (A.rows() == 0 || A.cols() == 0) return Vec::Zero(A.cols());
-  Eigen::JacobiSVD<Mat> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
-  const Vec& s = svd.singularValues();
-  const double cut = rcond * (s.size() ? s[0] : 0.0);
-  Vec c = svd.matrixU().transpose() * b;
-  for (Index i = 0; i < s.size(); ++i) c[i] = s[i] > cut ? c[i] / s[i] : 0.0;
-  return svd.matrixV() * c;
+  Eigen::CompleteOrthogonalDecomposition<Mat> cod(A);
+  cod.setThreshold(rcond);
+  return cod.solve(b);
 }
 
 /// Rows `rows` of A, in order.
