@@ -1,4 +1,4 @@
-"""Per-step speed benchmark (issue 5): hqp's schemes beside placo and pink.
+"""Per-step speed benchmark: hqp's schemes beside placo and pink.
 
 ``python -m hqp_benchmarks speed`` (or ``python -m hqp_benchmarks.speed``) times, in one
 process and on one problem, the wall time of a step — solve plus integrate —
@@ -21,8 +21,8 @@ The problem
 The solvers
     * ``global``, ``stack`` (joint limits through the null-space term
       :class:`hqp.JointLimitAvoidance`, the only way these schemes know them)
-      and ``hqp`` (joint limits as hard bounds, ``k_lim = 0.5``) on proxsuite
-      and on every other installed QP back-end.
+      and ``hqp`` (joint limits as hard bounds, ``k_lim = 0.5``) on its default
+      QP back-end and on every other installed one.
     * ``placo (via hqp)``: the ``"placo"`` scheme, if installed.
     * ``placo``: placo's own ``KinematicsSolver`` driven directly: position
       task hard, orientation and gaze tasks soft with weights 0.1 and 0.01,

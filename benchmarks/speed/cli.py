@@ -184,7 +184,7 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser, argv: list[st
 def _write_hierarchies(args: argparse.Namespace, info: dict[str, str], runs, log) -> int:
     """``--only hierarchies``: ``speed_hierarchies.md`` and ``.csv``, speed.md untouched."""
     args.out.mkdir(parents=True, exist_ok=True)
-    md = ["# General hierarchies as matrices (issue 19)", "", "## Machine", ""]
+    md = ["# General hierarchies as matrices", "", "## Machine", ""]
     md += [f"- {k}: {v}" for k, v in info.items()]
     md += [""] + hierarchy_lines(runs, command_line(args.argv))
     md_path = args.out / "speed_hierarchies.md"

@@ -1,4 +1,4 @@
-"""The standing-humanoid problem of the speed benchmark (issue 12) and its three solvers.
+"""The standing-humanoid problem of the speed benchmark and its three solvers.
 
 Talos (example-robot-data's ``talos_reduced.urdf``, free-flyer base, 38
 velocity dof), from its half-sitting posture, as ``examples/humanoid_reach.py``:
@@ -529,7 +529,7 @@ def report_lines(cases: Sequence[Case]) -> list[str]:
         return []
     case = cases[0]
     steps = max((len(t.times_ns) for t in case.timings.values()), default=0)
-    lines = ["## Standing humanoid, floating base (issue 12)", "",
+    lines = ["## Standing humanoid, floating base", "",
              f"Talos (talos_reduced.urdf, free-flyer, {case.nv} velocity dof) from half-sitting, "
              "as `examples/humanoid_reach.py`: feet held, CoM inside the soles' support polygon "
              f"(margin {MARGIN * 100:g} cm), self-collision over the SRDF's "

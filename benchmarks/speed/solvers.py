@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import hqp
 from hqp.plugins import available
+from hqp.schemes.hqp import DEFAULT_BACKEND
 
 from .problems import Problem
 from .runners import HqpRunner, PinkRunner, PlacoRunner
@@ -26,13 +27,13 @@ def stack_factory(problem: Problem, scheme: str = "stack") -> Factory:
 
 
 def _backend_label(backend: str) -> str:
-    """Row label of an hqp back-end: ``hqp``, ``hqp (daqp)``, ``hqp (qpsolvers daqp)``."""
-    if backend == "proxsuite":
+    """Row label of an hqp back-end: ``hqp`` (the default), ``hqp (proxsuite)``, ...."""
+    if backend == DEFAULT_BACKEND:
         return "hqp"
     return f"hqp ({backend.replace('qpsolvers:', 'qpsolvers ')})"
 
 
-def hqp_factory(problem: Problem, backend: str = "proxsuite") -> Factory:
+def hqp_factory(problem: Problem, backend: str = DEFAULT_BACKEND) -> Factory:
     """``hqp`` on QP back-end ``backend``: joint limits as hard step bounds."""
     label = _backend_label(backend)
     return lambda: HqpRunner(problem, "hqp", label, filter=FILTER, backend=backend)
@@ -55,12 +56,12 @@ def main_factories(problem: Problem, backends: Sequence[str]) -> dict[str, Facto
 
 
 def scaling_factories(problem: Problem) -> dict[str, Factory]:
-    """stack, hqp (proxsuite) and placo on ``problem``."""
+    """stack, hqp (its default back-end) and placo on ``problem``."""
     return {"stack": stack_factory(problem), "hqp": hqp_factory(problem),
             "placo": lambda: PlacoRunner(problem)}
 
 
 def ordered_backends() -> list[str]:
-    """The installed QP back-ends, proxsuite (hqp's default) first."""
+    """The installed QP back-ends, hqp's default (:data:`hqp.schemes.hqp.DEFAULT_BACKEND`) first."""
     names = available("backend")
-    return sorted(names, key=lambda b: (b != "proxsuite", b))
+    return sorted(names, key=lambda b: (b != DEFAULT_BACKEND, b))

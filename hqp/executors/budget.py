@@ -9,11 +9,11 @@ at its cap, every fallback taken) but finite and cheap to compute.
 Per level, in ``n`` joints with ``c`` rows in its QP (box, carried rows, its
 own inequality rows):
 
-* compiled cascade: the guessed active set (``ACTIVE_SET_ITERATIONS`` KKT
-  systems), then the primal active set from the level's start
-  (``ACTIVE_SET_ITERATIONS + 6 c``); with ``null_damping < TIE_BREAK`` two
-  polishes (``ACTIVE_SET_ITERATIONS + 2 c`` each) and up to
-  ``PROXIMAL_ITERATIONS`` proximal iterations of the first two;
+* native cascade: one exact active-set QP per level, capped at
+  ``EXACT_ITERATIONS_PER_ROW × (c + v) + 100`` KKT systems, with ``c ≤ n + 2 m``
+  rows (the box, the carried inequality rows, the level's own) and ``v ≤ n + m``
+  variables (the free directions and the level's slacks), ``m`` the inequality
+  rows of the stack;
 * QP back-end path (when the cascade does not settle a level): the same
   active-set attempts, then one call per back-end of the fallback chain, the
   polish (``max(ACTIVE_SET_ITERATIONS, 6) + 4``, then
@@ -33,6 +33,7 @@ from typing import NamedTuple
 
 from hqp.executors.constants import (
     ACTIVE_SET_ITERATIONS,
+    EXACT_ITERATIONS_PER_ROW,
     NNLS_ITERATIONS_PER_ROW,
     POLISH_ITERATIONS_PER_ROW,
     PROXIMAL_ITERATIONS,
@@ -76,11 +77,8 @@ def step_work_bound(nv: int, levels: int, inequality_rows: int = 0,
     proximal = null_damping < TIE_BREAK or inequality_rows > 0
     kkt = 0
     for _ in range(k + 1):
-        c_cascade = 2 * nv  # box rows and the V_bᵀδ = 0 rows
-        compiled = a + (a + 6 * c_cascade)
-        if null_damping < TIE_BREAK:
-            polish = a + 2 * c_cascade
-            compiled += 2 * polish + PROXIMAL_ITERATIONS * compiled
+        rows, variables = nv + 2 * inequality_rows, nv + inequality_rows
+        native = EXACT_ITERATIONS_PER_ROW * (rows + variables) + 100
         c = nv + 2 * inequality_rows  # box, carried rows, the level's own (u, w) rows
         polish = (max(a, 6) + 4) + POLISH_ITERATIONS_PER_ROW * c
         backend = a + (a + 6 * c) + polish
@@ -88,7 +86,7 @@ def step_work_bound(nv: int, levels: int, inequality_rows: int = 0,
             backend += PROXIMAL_ITERATIONS * polish
         if inequality_rows:
             backend += 2 * POLISH_ITERATIONS_PER_ROW * 2 * c
-        kkt += compiled + backend
+        kkt += native + backend
     c = nv + inequality_rows
     return StepWork(kkt_systems=kkt, backend_calls=backends * (k + 1),
                     nnls_iterations=(k + 1) * c * NNLS_ITERATIONS_PER_ROW * c)
