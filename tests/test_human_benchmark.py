@@ -122,7 +122,9 @@ def synthetic():
         target=palm[-1], li=hqp.human.metrics.linearity_index(palm),
         di=capture.orientation_deviation(rot)[0],
         dr_max=capture.orientation_deviation(rot)[1],
-        look=np.array([capture.look_point(robot, x, palm[-1]) for x in q]))
+        look=np.array([capture.look_point(robot, x, palm[-1]) for x in q]),
+        sternum=np.array([robot.frame_pose(x, "thorax").translation for x in q]),
+        acromion=np.array([robot.frame_pose(x, "right_upper_arm").translation for x in q]))
     return robot, reach
 
 
@@ -136,7 +138,9 @@ def _trial_result(robot, reach, names) -> dict:
     captured = {**reach.captured(), "playback_rms_mm": back["fingertip_rms_mm"],
                 "playback_max_mm": back["fingertip_max_mm"], "playback_palm_rms_mm": 0.0,
                 "fingertip_peak_speed": reach.fingertip_peak_speed,
-                "fingertip_backtrack_mm": evaluate.backtrack_mm(reach.fingertip)}
+                "fingertip_backtrack_mm": evaluate.backtrack_mm(reach.fingertip),
+                "sternum_travel_mm": evaluate.travel_mm(reach.sternum),
+                "acromion_travel_mm": evaluate.travel_mm(reach.acromion)}
     return {"subject": "SYN", "trial": "FR1", "hand": "right", "task": "forward",
             "onset": 1, "offset": 41, "captured": captured, "playback": back,
             "start": evaluate.start_report(robot, reach), "simulated": sim,
@@ -491,3 +495,22 @@ def test_oracles_are_listed_but_not_ranked(synthetic):
     text = "\n".join(report._ranking(report._cv_pairs(result)[0], False, 1))
     assert "| oracle | oracle-joint-mj |" in text
     assert "**Best: joint-mj**" in text
+
+
+def test_shoulder_free_rms_removes_a_shoulder_translation_the_manikin_lacks(synthetic):
+    """A person whose shoulder slides 30 mm forward while the manikin's stays put."""
+    robot, reach = synthetic
+    thorax = robot.frame_pose(reach.q[0], "thorax").rotation
+    tip = evaluate.fingertip_path(robot, reach.q, "right")
+    shoulder = np.array([robot.frame_pose(x, "right_upper_arm").translation for x in reach.q])
+    slide = np.linspace(0.0, 1.0, len(tip))[:, None] * np.array([0.03, 0.0, 0.0])
+    person = capture.CapturedReach(**{**reach.__dict__, "fingertip": tip + slide,
+                                      "acromion": shoulder + slide})
+    m = evaluate.simulated_metrics(robot, person, evaluate.playback_as_simulated(robot, person),
+                                   thorax)
+    assert m["fingertip_rms_mm"] > 5.0
+    assert m["fingertip_shoulder_free_rms_mm"] == pytest.approx(0.0, abs=1e-6)
+    assert evaluate.travel_mm(person.acromion - shoulder) == pytest.approx(30.0)
+    # untracked: no number rather than a wrong one
+    lost = capture.CapturedReach(**{**person.__dict__, "acromion": None})
+    assert evaluate.shoulder_free_rms_mm(robot, lost, tip, reach.q, thorax) is None

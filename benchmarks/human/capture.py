@@ -150,6 +150,12 @@ class CapturedReach:
         dr_max: Hand-cluster dr_max [rad].
         look: Where the played-back head looks over the window [m], (k, 3)
             (:func:`look_point`).
+        sternum: The sternum marker (the thorax origin) over the window [m],
+            (k, 3), subject world, NaN where untracked; None when not read.
+        acromion: The acromion (shoulder) cluster's centroid over the window
+            [m], (k, 3), likewise. The manikin has no shoulder girdle and a
+            fixed pelvis: only orientations are played back, so these
+            translations of the person's trunk and shoulder are not.
     """
 
     spec: TrialSpec
@@ -168,6 +174,8 @@ class CapturedReach:
     di: float
     dr_max: float
     look: np.ndarray
+    sternum: np.ndarray | None = None
+    acromion: np.ndarray | None = None
 
     @property
     def gaze_start(self) -> np.ndarray:
@@ -269,4 +277,5 @@ def capture_reach(spec: TrialSpec, data: Path) -> CapturedReach:
         rate=float(trial.rate), fingertip=tip[a:b + 1], hand_rotation=so.rotations["hand"][a:b + 1],
         q=q, palm=palm, palm_rotation=palm_rot, target=target,
         li=float(metrics.linearity_index(tip[a:b + 1])), di=di, dr_max=dr_max,
-        look=np.array([look_point(robot, qk, target) for qk in q]))
+        look=np.array([look_point(robot, qk, target) for qk in q]),
+        sternum=so.origins["thorax"][a:b + 1], acromion=so.origins["shoulder"][a:b + 1])

@@ -130,6 +130,23 @@ def fingertip_path(robot: hqp.Robot, q: np.ndarray, hand: str) -> np.ndarray:
     return np.array([fingertip_point(robot, qk, hand) for qk in np.asarray(q, float)])
 
 
+def shoulder_free_rms_mm(robot: hqp.Robot, reach: CapturedReach, tip: np.ndarray,
+                         q: np.ndarray, thorax: np.ndarray) -> float | None:
+    """Path RMS [mm] to the fingertip marker with each body's shoulder translation removed.
+
+    The marker is taken relative to the acromion cluster's centroid, the
+    manikin's fingertip point ``tip`` (k, 3) relative to its shoulder joint
+    (the upper-arm frame's origin) along ``q`` (k, nq); then as
+    :func:`path_distance`. None without a tracked acromion cluster.
+    """
+    if reach.acromion is None or not np.isfinite(reach.acromion).all():
+        return None
+    frame = f"{reach.spec.hand}_upper_arm"
+    origin = np.array([robot.frame_pose(qk, frame).translation for qk in q])
+    return finite(path_distance(in_frame(tip - origin, thorax),
+                                in_frame(reach.fingertip - reach.acromion, thorax))[0])
+
+
 def playback_as_simulated(robot: hqp.Robot, reach: CapturedReach) -> Simulated:
     """The play-back itself as a simulation: its palm, hand frame and joint path."""
     return Simulated(reach.palm.copy(), reach.palm_rotation.copy(), reach.q.copy())
@@ -161,6 +178,8 @@ def simulated_metrics(robot: hqp.Robot, reach: CapturedReach, sim: Simulated,
             "dr_max_deg": finite(np.degrees(dev.dr_max)), "path_rms_mm": finite(rms),
             "path_max_mm": finite(mx),
             "fingertip_rms_mm": finite(tip_rms), "fingertip_max_mm": finite(tip_max),
+            "fingertip_shoulder_free_rms_mm": shoulder_free_rms_mm(robot, reach, tip, sim.q,
+                                                                   thorax),
             "end_joint_rms_deg": finite(joint_rms_deg(sim.q[-1], reach.q[-1],
                                                       arm_joints(robot, reach.spec.hand))),
             "li_rel_error": _relative(li, 100.0 * reach.li),
@@ -239,6 +258,8 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
                 "playback_rms_mm": playback["fingertip_rms_mm"],
                 "playback_max_mm": playback["fingertip_max_mm"],
                 "playback_palm_rms_mm": finite(palm[0]),
+                "sternum_travel_mm": travel_mm(reach.sternum),
+                "acromion_travel_mm": travel_mm(reach.acromion),
                 "fingertip_peak_speed": finite(reach.fingertip_peak_speed),
                 "fingertip_backtrack_mm": finite(backtrack_mm(reach.fingertip))}
     start = start_report(robot, reach)
@@ -260,6 +281,13 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
         if paths:
             out["paths"][label] = _path(fingertip_path(robot, sim.q, spec.hand), thorax)
     return out
+
+
+def travel_mm(path: np.ndarray | None) -> float | None:
+    """Largest distance [mm] of a path (k, 3) [m] from its start; None if untracked."""
+    if path is None or not np.isfinite(path).all():
+        return None
+    return finite(1e3 * np.max(np.linalg.norm(path - path[0], axis=1)))
 
 
 def _path(p: np.ndarray, rotation: np.ndarray) -> list[list[float]]:

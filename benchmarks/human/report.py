@@ -7,12 +7,14 @@
      "trials": [{"subject", "trial", "hand", "task", "onset", "offset",
                  "captured": {"li", "di", "dr_max_deg", "duration_s",
                               "fingertip_peak_speed", "fingertip_backtrack_mm",
-                              "playback_rms_mm", "playback_palm_rms_mm"},
+                              "playback_rms_mm", "playback_palm_rms_mm",
+                              "sternum_travel_mm", "acromion_travel_mm"},
                  "playback": {<as a simulated entry>},
                  "start": {"aim_onset_deg", "aim_offset_deg", "gaze_start_mm",
                            "at_limits", "outside_limits"},
                  "simulated": {"<model>": {"li", "di", "dr_max_deg", "path_rms_mm",
                                            "path_max_mm", "fingertip_rms_mm",
+                                           "fingertip_shoulder_free_rms_mm",
                                            "end_joint_rms_deg", "li_rel_error",
                                            "di_rel_error", "end_error_mm",
                                            "end_error_deg", "reached", "max_step_mm",
@@ -22,7 +24,13 @@
 ``captured.playback_rms_mm`` is ``playback.fingertip_rms_mm``: the play-back
 measured as every simulation is (the manikin's fingertip point against the
 fingertip marker); ``playback_palm_rms_mm`` the played-back palm against the
-marker. LI and DI in percent; onset/offset are frame numbers of the CSV; a value
+marker; ``sternum_travel_mm`` and ``acromion_travel_mm`` how far the person's
+sternum marker and acromion cluster move from their onset positions (the
+manikin's pelvis is fixed and it has no shoulder girdle: these translations
+are not played back) and ``fingertip_shoulder_free_rms_mm`` the fingertip path
+RMS with each body's shoulder translation removed (marker relative to the
+acromion cluster, the manikin's point relative to its shoulder joint). LI and DI
+in percent; onset/offset are frame numbers of the CSV; a value
 that could not be computed is null; the guards are defined in
 :mod:`.evaluate`. The fit (cross-validation) goes to ``human_fit.json``.
 
@@ -46,9 +54,11 @@ from .fit import GOALS, MIN_VALID, cross_validated_labels, entries, score
 from .models import MODELS
 
 CAPTURED_KEYS = ("li", "di", "dr_max_deg", "duration_s", "fingertip_peak_speed",
-                 "fingertip_backtrack_mm", "playback_rms_mm", "playback_palm_rms_mm")
+                 "fingertip_backtrack_mm", "playback_rms_mm", "playback_palm_rms_mm",
+                 "sternum_travel_mm", "acromion_travel_mm")
 START_KEYS = ("aim_onset_deg", "aim_offset_deg", "gaze_start_mm", "at_limits", "outside_limits")
 SIMULATED_KEYS = ("li", "di", "dr_max_deg", "path_rms_mm", "path_max_mm", "fingertip_rms_mm",
+                  "fingertip_shoulder_free_rms_mm",
                   "end_joint_rms_deg", "li_rel_error", "di_rel_error", "end_error_mm",
                   "end_error_deg", "reached", "max_step_mm", "step_speed_ratio",
                   "backtrack_mm", "jump", "valid")
@@ -182,7 +192,9 @@ def _ranking(pairs_by_model: dict[str, list], cv: bool, n_subjects: int) -> list
              f"on average, a straight line scores 1.0 on |ΔLI|/LI alone. A model valid on "
              f"fewer than {MIN_VALID:.0%} of the reaches is not ranked. Reaches {how}.", "",
              "| rank | model | valid | score | \\|ΔLI\\|/LI | \\|ΔDI\\|/DI | end posture RMS "
-             "[deg] | path RMS to fingertip [mm] |", "|---|---|---|---|---|---|---|---|"]
+             "[deg] | path RMS to fingertip [mm] | the same, shoulder translation removed "
+             "[mm] |",
+             "|---|---|---|---|---|---|---|---|---|"]
     scored = {m: score(p) for m, p in pairs_by_model.items()}
     ranked = [m for m in pairs_by_model if not _oracle(m)]
     oracles = [m for m in pairs_by_model if _oracle(m)]
@@ -195,7 +207,8 @@ def _ranking(pairs_by_model: dict[str, list], cv: bool, n_subjects: int) -> list
         lines.append(f"| {rank} | {m} | {valid}/{len(p)} | {_num(scored[m], 2)} | "
                      f"{_ci(_sim(p, 'li_rel_error'), 2)} | {_ci(_sim(p, 'di_rel_error'), 2)} | "
                      f"{_ci(_sim(p, 'end_joint_rms_deg'))} | "
-                     f"{_ci(_sim(p, 'fingertip_rms_mm'))} |")
+                     f"{_ci(_sim(p, 'fingertip_rms_mm'))} | "
+                     f"{_ci(_sim(p, 'fingertip_shoulder_free_rms_mm'))} |")
     if oracles:
         lines += ["", "*oracle* rows are given the played-back end posture (default "
                   "parameters): they bound what the path model does once the end posture is "
@@ -228,13 +241,24 @@ def _body_section(trials: list[dict[str, Any]]) -> list[str]:
     lines = ["RMS distance [mm] to the person's fingertip marker path (thorax frame, relative "
              "to the start, equal arc length) of the played-back manikin's fingertip point "
              "(what the models are scored on) and of its palm (the translation task's point, "
-             "on the hand's axis, short of the fingertip):", "",
-             "| participant | reaches | fingertip point [mm] | palm [mm] |", "|---|---|---|---|"]
+             "on the hand's axis, short of the fingertip); how far the person's sternum marker "
+             "and acromion (shoulder) cluster move from their onset positions (the manikin's "
+             "pelvis is fixed and it has no shoulder girdle: only orientations are played back, "
+             "so these translations are not), and the fingertip point's RMS with each body's "
+             "shoulder translation removed (marker relative to the acromion cluster's centroid, "
+             "the manikin's point relative to its shoulder joint):", "",
+             "| participant | reaches | fingertip point [mm] | palm [mm] | sternum travel [mm] "
+             "| acromion travel [mm] | fingertip point, shoulder translation removed [mm] |",
+             "|---|---|---|---|---|---|---|"]
     for subject in sorted({t["subject"] for t in trials}) + [None]:
         some = [t for t in trials if subject is None or t["subject"] == subject]
         tip = [t["captured"]["playback_rms_mm"] for t in some]
         palm = [t["captured"].get("playback_palm_rms_mm") for t in some]
-        lines.append(f"| {subject or 'all'} | {len(some)} | {_ci(tip)} | {_ci(palm)} |")
+        travel = [t["captured"].get("sternum_travel_mm") for t in some]
+        acromion = [t["captured"].get("acromion_travel_mm") for t in some]
+        free = [t["playback"].get("fingertip_shoulder_free_rms_mm") for t in some]
+        lines.append(f"| {subject or 'all'} | {len(some)} | {_ci(tip)} | {_ci(palm)} | "
+                     f"{_ci(travel)} | {_ci(acromion)} | {_ci(free)} |")
     return lines
 
 
