@@ -11,6 +11,7 @@ import hqp.human
 from hqp.human.body import SEGMENT_LENGTHS, segment_lengths
 from hqp.human.playback import MarkerData, read_vicon_csv, segment_orientations
 from hqp.human.scaling import (
+    fingertip_in_hand,
     fingertip_point,
     measure_segments,
     scaled_manikin,
@@ -36,6 +37,7 @@ def _synthetic_static(robot: hqp.Robot, q: np.ndarray, frames: int = 3) -> Marke
         points[f"{s}SPR"] = hand.translation + 0.025 * hand.rotation[:, 1]
         points[f"{s}SPU"] = hand.translation - 0.025 * hand.rotation[:, 1]
         points[f"{s}FTP"] = fingertip_point(robot, q, side)
+        points[f"{s}FB"] = hand.translation + 0.1 * hand.rotation[:, 0]
     names = list(points)
     pos = np.repeat(np.array([points[n] for n in names])[None], frames, axis=0)
     return MarkerData(rate=100.0, frames=np.arange(frames), names=names, subject="",
@@ -173,3 +175,38 @@ def test_playback_scaled_section_reports_the_palm_distance():
                                     {"S1": {"FR1": 30.0, "AR1": 40.0}}))
     assert "median 16.0 mm" in text and "stature manikin median 35.0 mm" in text
     assert "| upper_arm |" in text
+
+
+@pytest.mark.parametrize("posture", ["neutral", "rest"])
+def test_fingertip_marker_is_registered_on_the_hand(posture):
+    """A marker off the hand's axis (index finger, dorsal) is found in the hand frame and
+    carried by the scaled manikin's hand, as OpenSim attaches markers to bodies."""
+    local = {"right": np.array([0.181, 0.013, 0.009]), "left": np.array([0.181, -0.017, 0.004])}
+    truth = hqp.human.manikin(1.70, lengths={**TRUE, "hand": float(np.linalg.norm(local["right"]))})
+    q = truth.neutral() if posture == "neutral" else hqp.human.rest_configuration(truth)
+    static = _synthetic_static(truth, q)
+    names, pos = list(static.names), static.positions.copy()
+    for side, s, radial in (("right", "R", -1.0), ("left", "L", 1.0)):
+        hand = truth.frame_pose(q, f"{side}_hand")
+        # the radial styloid on the thumb side: the hand frame's -y (right) / +y (left)
+        for name, k in ((f"{s}SPR", radial), (f"{s}SPU", -radial)):
+            pos[:, names.index(name)] = hand.translation + 0.025 * k * hand.rotation[:, 1]
+        pos[:, names.index(f"{s}FTP")] = hand.translation + hand.rotation @ local[side]
+    static = MarkerData(rate=100.0, frames=static.frames, names=names, subject="",
+                        positions=pos)
+    for side, s in (("right", "R"), ("left", "L")):
+        assert fingertip_in_hand(static, s) == pytest.approx(local[side], abs=1e-12)
+    scaled, _ = scaled_manikin(static, {"height": 1.70}, carrying=False)
+    for side, s in (("right", "R"), ("left", "L")):
+        marker = pos[0, names.index(f"{s}FTP")]
+        assert fingertip_point(scaled, q, side) == pytest.approx(marker, abs=1e-9)
+        # without the registration the point is on the hand's axis: 1-2 cm off
+        plain, _ = scaled_manikin(static, {"height": 1.70}, carrying=False, fingertips=False)
+        assert np.linalg.norm(fingertip_point(plain, q, side) - marker) > 0.01
+
+
+def test_fingertips_bad_input_raises():
+    for bad in ({"middle": (0.1, 0, 0)}, {"right": (0.1, 0.0)}, {"right": (0.1, np.nan, 0)},
+                [("right", (0.1, 0, 0))], {"right": "tip"}):
+        with pytest.raises(hqp.errors.InvalidInputError):
+            hqp.human.manikin(1.75, fingertips=bad)

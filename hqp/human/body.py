@@ -127,7 +127,7 @@ from __future__ import annotations
 import math
 import os
 import pathlib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
 
@@ -353,6 +353,7 @@ def manikin_urdf(
     ranges: Mapping[str, tuple[float, float]] | None = None,
     lengths: Mapping[str, float] | None = None,
     carrying_angle: float = 0.0,
+    fingertips: Mapping[str, Sequence[float]] | None = None,
 ) -> str:
     """Generate the manikin as URDF text.
 
@@ -375,6 +376,12 @@ def manikin_urdf(
             Wu et al. 2005). 0 (default) keeps the forearm frame world-aligned
             at q = 0; otherwise the forearm and hand frames are tilted by it
             at q = 0 (both arms, mirrored).
+        fingertips: A person's fingertip marker in each hand frame [m],
+            ``{"right": (x, y, z), "left": ...}`` (e.g. registered from a
+            static trial, :func:`hqp.human.scaling.fingertip_in_hand`): each
+            becomes a massless frame ``<side>_fingertip`` fixed to the hand,
+            as OpenSim attaches markers to bodies. None (default): no such
+            frame.
 
     Returns:
         The URDF document (a ``str``), robot name ``hqp_manikin``.
@@ -383,7 +390,8 @@ def manikin_urdf(
         InvalidInputError: A non-positive or non-finite stature or mass, an
             unknown sex, an unknown joint name in ``ranges``, or a range that
             is not two finite numbers with lower < upper; an unknown key or a
-            non-positive value in ``lengths``.
+            non-positive value in ``lengths``; a ``fingertips`` side that is
+            not "right"/"left" or a point that is not 3 finite numbers.
     """
     stature = _stature(stature)
     mass = default_mass(stature) if mass is None else _positive_finite(
@@ -397,7 +405,29 @@ def manikin_urdf(
         raise InvalidInputError(f"carrying_angle must be a number in [0, 0.7) rad, got "
                                 f"{carrying_angle!r} (people's are 0.1-0.4 rad)")
     return _Builder(stature, mass, table, limits, segment_lengths(stature, lengths),
-                    float(carrying_angle)).build()
+                    float(carrying_angle), _fingertips(fingertips)).build()
+
+
+def _fingertips(points: Mapping[str, Sequence[float]] | None) -> dict[str, np.ndarray]:
+    """Validate ``fingertips`` of :func:`manikin_urdf`: side -> (3,) [m]."""
+    if points is None:
+        return {}
+    if not isinstance(points, Mapping):
+        raise InvalidInputError(f"fingertips must be a dict {{'right'|'left': (x, y, z)}} [m], "
+                                f"got {type(points).__name__}")
+    out = {}
+    for side, point in points.items():
+        if side not in _SIDES:
+            raise InvalidInputError(f"fingertips: unknown side {side!r}; use 'right' or 'left'")
+        try:
+            p = np.asarray(point, dtype=float)
+        except (TypeError, ValueError):
+            p = np.empty(0)
+        if p.shape != (3,) or not np.isfinite(p).all():
+            raise InvalidInputError(f"fingertips[{side!r}] must be 3 finite numbers [m] in the "
+                                    f"hand frame, got {point!r}")
+        out[side] = p
+    return out
 
 
 def segment_lengths(stature: float = 1.75,
@@ -441,6 +471,7 @@ def manikin(
     ranges: Mapping[str, tuple[float, float]] | None = None,
     lengths: Mapping[str, float] | None = None,
     carrying_angle: float = 0.0,
+    fingertips: Mapping[str, Sequence[float]] | None = None,
 ) -> Robot:
     """Build the manikin as a :class:`~hqp.robot.Robot`.
 
@@ -451,13 +482,14 @@ def manikin(
         ranges: Joint-limit overrides ``{joint_name: (lower, upper)}`` [rad].
         lengths: Segment-length overrides [m] (:data:`SEGMENT_LENGTHS` keys).
         carrying_angle: The elbow's carrying angle [rad] (see :func:`manikin_urdf`).
+        fingertips: Fingertip frames by side [m] (see :func:`manikin_urdf`).
 
     Returns:
         A robot with nq = nv = 23 whose ``urdf`` attribute holds the URDF text
         (see :func:`manikin_urdf` for the arguments and errors).
     """
     text = manikin_urdf(stature=stature, mass=mass, sex=sex, ranges=ranges, lengths=lengths,
-                        carrying_angle=carrying_angle)
+                        carrying_angle=carrying_angle, fingertips=fingertips)
     return Robot.from_urdf_string(text, source="<hqp manikin>")
 
 
@@ -688,8 +720,9 @@ class _Builder:
 
     def __init__(self, stature: float, mass: float, table: dict[str, _SegmentParameters],
                  limits: dict[str, tuple[float, float]], lengths: dict[str, float],
-                 carrying_angle: float = 0.0):
+                 carrying_angle: float = 0.0, fingertips: dict[str, np.ndarray] | None = None):
         self.h = stature
+        self.fingertips = fingertips or {}
         self.len = lengths
         self.carrying = carrying_angle
         self.mass = mass
@@ -752,6 +785,8 @@ class _Builder:
                     rotation=_HAND_ROTATION[side])
         hand = self.len["hand"]
         self._fixed(f"{side}_palm", f"{side}_hand", (_PALM_DISTAL * hand, 0.0, _PALM_VOLAR * hand))
+        if side in self.fingertips:
+            self._fixed(f"{side}_fingertip", f"{side}_hand", tuple(self.fingertips[side]))
 
     def _chain(self, prefix: str, parent: str, child: str, xyz: tuple[float, float, float],
                inertial: _Inertial | None, rotation: np.ndarray | None = None,

@@ -57,6 +57,7 @@ __all__ = [
     "MARKER_PAIRS",
     "SegmentScaling",
     "fingertip_point",
+    "fingertip_in_hand",
     "measure_carrying_angle",
     "measure_segments",
     "scaled_manikin",
@@ -206,9 +207,33 @@ def measure_carrying_angle(static: MarkerData, sides: Sequence[str] = ("R", "L")
     return out
 
 
+def fingertip_in_hand(static: MarkerData, side: str) -> np.ndarray:
+    """The fingertip marker (SFTP) in the static trial's hand frame [m], shape (3,).
+
+    The hand frame is the play-back's (:mod:`hqp.human.playback.segments`:
+    origin WJC, x to the finger base, z out of the palm), which the manikin's
+    hand frame is matched to, so the point is where the person's fingertip
+    marker sits on the manikin's hand (``fingertips`` of
+    :func:`hqp.human.body.manikin_urdf`).
+
+    Raises:
+        MarkerMissingError: A hand landmark or the fingertip marker is missing.
+        InvalidInputError: ``side`` is not "R" or "L".
+    """
+    from hqp.human.playback.segments import _hand_axes
+
+    if side not in _SIDE_NAMES:
+        raise InvalidInputError(f"side must be 'R' or 'L', got {side!r}")
+    p = {name.format(s=side): _point(static, (name,), side)
+         for name in ("{s}SPR", "{s}SPU", "{s}FB", "{s}FTP")}
+    wrist = (p[f"{side}SPR"] + p[f"{side}SPU"]) / 2
+    return _hand_axes(p, side).T @ (p[f"{side}FTP"] - wrist)
+
+
 def scaled_manikin(static: MarkerData, info: Mapping[str, object] | None = None,
                    stature: float | None = None, sides: Sequence[str] = ("R", "L"),
-                   carrying: bool = True, **kwargs) -> tuple[Robot, SegmentScaling]:
+                   carrying: bool = True, fingertips: bool = True,
+                   **kwargs) -> tuple[Robot, SegmentScaling]:
     """The manikin with the segment lengths of a static trial.
 
     Args:
@@ -223,6 +248,10 @@ def scaled_manikin(static: MarkerData, info: Mapping[str, object] | None = None,
             that its forearm can follow the captured one's deviation from the
             upper arm (stored in ``scaling.carrying_angle``); False keeps the
             manikin's straight elbow.
+        fingertips: Also attach each measured side's fingertip marker to the
+            manikin's hand (:func:`fingertip_in_hand`; frames
+            ``<side>_fingertip``, which :func:`fingertip_point` then uses;
+            default); False leaves the hand without them.
         **kwargs: Passed on to :func:`hqp.human.manikin` (not ``lengths``).
 
     Returns:
@@ -245,6 +274,8 @@ def scaled_manikin(static: MarkerData, info: Mapping[str, object] | None = None,
         angles = measure_carrying_angle(static, sides)
         scaling = replace(scaling, carrying_angle=float(np.mean(list(angles.values()))))
         kwargs["carrying_angle"] = scaling.carrying_angle
+    if fingertips:
+        kwargs["fingertips"] = {_SIDE_NAMES[s]: fingertip_in_hand(static, s) for s in sides}
     robot = manikin_for_subject(info, stature=float(height), lengths=scaling.lengths, **kwargs)
     return robot, scaling
 
@@ -257,10 +288,14 @@ def fingertip_point(robot: Robot, q: np.ndarray, side: str = "right",
         robot: The manikin.
         q: Configuration (nq,) [rad].
         side: "right" or "left".
-        local: The fingertip in the hand frame [m] (3,); default the hand
-            length along the hand's x axis (wrist -> fingers), i.e. the
-            palm frame's offset divided by 0.4 along x.
+        local: The fingertip in the hand frame [m] (3,); default the
+            robot's ``<side>_fingertip`` frame where it has one (the person's
+            marker, :func:`scaled_manikin`), else the hand length along the
+            hand's x axis (wrist -> fingers), i.e. the palm frame's offset
+            divided by 0.4 along x.
     """
+    if local is None and robot.model.existFrame(f"{side}_fingertip"):
+        return robot.frame_pose(q, f"{side}_fingertip").translation.copy()
     hand = robot.frame_pose(q, f"{side}_hand")
     if local is None:
         palm = robot.frame_pose(q, f"{side}_palm")
