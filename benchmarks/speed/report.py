@@ -234,8 +234,9 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
                "thread's CPU clock; `hqp CPU median` is the timed table's, whose steps ran "
                "interleaved with the other solvers' (colder caches). `hqp − floor`: the "
                "Python around the native call (checks, targets handed over, the result, "
-               "integrate) and the cost of cold caches. The standing humanoid's step runs "
-               "the Python pipeline (a com_support task), so it has no floor here.", ""]
+               "integrate) and the cost of cold caches. The standing humanoid has no floor "
+               "here: its step holds the contacts in Python after the native call, and with "
+               "self_collision runs the Python pipeline.", ""]
         md += table(FLOOR_HEADER, floors) + [""]
     if batch is not None:
         md += ["## Batches (`hqp.step_batch`)", "",
@@ -253,9 +254,9 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
         md += ["The native call of each step releases the GIL; the Python work of a step "
                "(checks, targets, the result) holds it, so two threads overlap one scheme's "
                "native work with another's Python work, and the gain is bounded by the "
-               "Python share of a step (the floor table above). On a machine whose two cores "
-               "are taken by other processes (see the load averages) two threads gain "
-               "nothing.", ""]
+               "Python share of a step (the floor table above); a ratio below 1 means the "
+               "threads lose more to taking turns on the GIL (and to the other processes "
+               "of the machine, see the load averages) than they overlap.", ""]
     md += humanoid_lines(humanoid_cases)
     md += list(hierarchy_lines)
     not_run = failures([*main_cases, *level_cases, *dof_cases, *humanoid_cases])

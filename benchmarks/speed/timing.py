@@ -14,9 +14,6 @@ from .floor import Floor, measure_floor
 from .problems import Problem
 from .runners import Runner
 
-FLOOR_STEPS = 300
-"""Steps over which a case's floor is measured (at most the timed steps)."""
-
 
 @dataclass
 class Timing:
@@ -197,7 +194,8 @@ def run_cases(section: str, groups: Sequence[tuple[str, Problem, dict[str, Facto
         floor = None
         if "hqp" in fs:
             try:
-                floor = measure_floor(fs["hqp"], min(args.steps, FLOOR_STEPS), args.warmup)
+                # The same steps as the timed ones: later laps of the figure reach more limits.
+                floor = measure_floor(fs["hqp"], args.steps, args.warmup)
             except Exception as exc:  # noqa: BLE001 - reported as the floor's reason
                 floor = Floor(p.name, reason=f"{type(exc).__name__}: {short(exc)}")
         cases.append(Case(section, name, p.robot.nv, sum(t.rows(p.robot.nv) for t in p.tasks),
