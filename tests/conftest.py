@@ -45,6 +45,18 @@ def with_collision_geometry(relative: str) -> hqp.Robot:
     return hqp.Robot.from_urdf(path, package_dirs=[share])
 
 
+def talos_half_sitting() -> tuple[hqp.Robot, np.ndarray]:
+    """Talos on a free-flyer in its SRDF's half-sitting posture, without collision geometry
+    (skips when example-robot-data is absent): the robot and q0 (nq,)."""
+    path = example_robot_urdf("talos_data/robots/talos_reduced.urdf")
+    srdf = example_robot_urdf("talos_data/srdf/talos.srdf")
+    if path is None or srdf is None:
+        pytest.skip("example-robot-data is not installed")
+    robot = hqp.Robot.from_urdf(path, floating_base=True, geometry=False)
+    pin.loadReferenceConfigurations(robot.model, srdf, False)
+    return robot, np.array(robot.model.referenceConfigurations["half_sitting"])
+
+
 @pytest.fixture(scope="session")
 def panda() -> hqp.Robot:
     """Franka Panda with its collision geometry (spheres and cylinders)."""

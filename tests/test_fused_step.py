@@ -20,6 +20,7 @@ import pickle
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import talos_half_sitting
 
 import hqp
 import hqp.human
@@ -230,17 +231,6 @@ def test_talos_floating_base_feet_held():
     assert sum(r.executor == EXECUTOR_HELD for r in results) >= 10
 
 
-def _talos_standing():
-    """Talos on a free-flyer in half-sitting (its SRDF), without collision geometry."""
-    path = example_robot_urdf("talos_data/robots/talos_reduced.urdf")
-    srdf = example_robot_urdf("talos_data/srdf/talos.srdf")
-    if path is None or srdf is None:
-        pytest.skip("example-robot-data is not installed")
-    robot = hqp.Robot.from_urdf(path, floating_base=True, geometry=False)
-    pin.loadReferenceConfigurations(robot.model, srdf, False)
-    return robot, np.array(robot.model.referenceConfigurations["half_sitting"])
-
-
 SOLE = ((0.1, 0.05, 0.0), (0.1, -0.05, 0.0), (-0.1, 0.05, 0.0), (-0.1, -0.05, 0.0))
 """Talos' sole corners in each sole frame [m]."""
 
@@ -252,7 +242,7 @@ def test_talos_whole_body_stack_with_com_support(max_joint_step):
     CoM pushed onto its margin): every step is one fused call (holding in Python when the
     feet and support are held) and equals the pipeline's; the support rows are active on
     some steps, and the polygon is bound at the first step (no q given)."""
-    robot, q0 = _talos_standing()
+    robot, q0 = talos_half_sitting()
     soles = ("left_sole_link", "right_sole_link")
     hand = "gripper_right_base_link"
     start = robot.frame_pose(q0, hand)
@@ -288,7 +278,7 @@ def test_com_support_bound_at_the_first_step_is_fused_from_the_second():
     """A com_support given no q binds its polygon at the robot's first update: the first
     step runs the pipeline (the rows are unknown before it), the next ones the fused call,
     with the same steps as a twin on the pipeline."""
-    robot, q0 = _talos_standing()
+    robot, q0 = talos_half_sitting()
     soles = ("left_sole_link", "right_sole_link")
     twin = robot.copy()
     schemes = []

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import talos_half_sitting
 
 import hqp
 import hqp.human
@@ -284,17 +285,7 @@ def test_placo_urdf_strips_geometry_and_adds_gaze_points(manikin):
 @pytest.fixture(scope="module")
 def talos():
     """Talos on a free-flyer (no collision geometry: placo's tasks here need none)."""
-    from hqp.robot import example_robot_urdf
-
-    path = example_robot_urdf("talos_data/robots/talos_reduced.urdf")
-    srdf = example_robot_urdf("talos_data/srdf/talos.srdf")
-    if path is None or srdf is None:
-        pytest.skip("example-robot-data is not installed")
-    import pinocchio as pin
-
-    robot = hqp.Robot.from_urdf(path, floating_base=True, geometry=False)
-    pin.loadReferenceConfigurations(robot.model, srdf, False)
-    return robot, np.array(robot.model.referenceConfigurations["half_sitting"])
+    return talos_half_sitting()
 
 
 def test_floating_base_talos_feet_hard_hand_soft(talos):

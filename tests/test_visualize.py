@@ -17,10 +17,10 @@ import pinocchio as pin
 import pytest
 
 import hqp
-from hqp.robot import example_robot_urdf
 
 pytest.importorskip("meshcat", reason='meshcat is not installed (pip install "hqp[bench]")')
 import umsgpack  # noqa: E402  (meshcat's dependency)
+from conftest import talos_half_sitting
 
 from hqp import visualize  # noqa: E402
 
@@ -30,13 +30,7 @@ CHROMIUM = next((shutil.which(n) for n in ("chromium", "chromium-browser", "goog
 
 @pytest.fixture(scope="module")
 def talos():
-    path = example_robot_urdf("talos_data/robots/talos_reduced.urdf")
-    srdf = example_robot_urdf("talos_data/srdf/talos.srdf")
-    if path is None or srdf is None:
-        pytest.skip("example-robot-data is not installed")
-    robot = hqp.Robot.from_urdf(path, floating_base=True, geometry=False)
-    pin.loadReferenceConfigurations(robot.model, srdf, False)
-    return robot, np.array(robot.model.referenceConfigurations["half_sitting"])
+    return talos_half_sitting()
 
 
 def walk(q0: np.ndarray, frames: int = 6) -> np.ndarray:
