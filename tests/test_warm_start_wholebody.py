@@ -21,8 +21,8 @@ wholebody = pytest.importorskip("hqp_benchmarks.robustness.wholebody")
 @pytest.mark.xfail(strict=True, reason=(
     "known defect: on the third and fourth step the warm step's hand level ends 1.6e-7 above "
     "its optimum (reported 'optimal'), δq 1.7e-5 rad from the cold and reference answers on "
-    "the same problem; the native core called alone on that problem and warm start gives the "
-    "cold answer, so the cause lies between the scheme's pipeline and the core"))
+    "the same problem; the native core's solve_hqp alone on that problem reproduces it with "
+    "the step's warm start (suspect: the warm point's KKT acceptance in active_set.hpp)"))
 def test_warm_and_cold_steps_agree_on_a_standing_talos():
     spec = wholebody.ROBOTS["talos"]
     loaded = wholebody.load(spec)
