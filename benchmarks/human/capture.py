@@ -38,12 +38,11 @@ from hqp.human.playback import (
     adapt,
     read_subject_info,
     read_vicon_csv,
-    segment_orientations,
 )
 from hqp.human.scaling import scaled_manikin
 
 from ..paper.scenario import Scenario
-from ..playback.capture import SPINE, fingertip, movement_window, speed
+from ..playback.capture import SPINE, first_movement
 from .trials import DataNotFound, TrialSpec
 
 #: Manikin frames of the hand: TCP (translation task) and hand (orientation).
@@ -258,12 +257,7 @@ def capture_reach(spec: TrialSpec, data: Path) -> CapturedReach:
         hqp.errors.HqpError: Unreadable files, untracked markers, no movement.
     """
     robot = subject_robot(str(data), spec.subject)
-    static = read_vicon_csv(spec.static)
-    trial = read_vicon_csv(spec.path)
-    so = segment_orientations(static, trial, side=spec.side, world="subject", thorax="still")
-    tip = fingertip(trial, so.world_rotation, marker=f"{spec.side}FTP")
-    a, b = movement_window(speed(tip, trial.rate))
-    rots = {s: r[a:b + 1] for s, r in so.rotations.items() if s != "shoulder"}
+    trial, so, tip, a, b, rots = first_movement(spec)
     first = adapt(robot, {s: r[:1] for s, r in rots.items()}, side=spec.hand, rate=trial.rate,
                   scheme="hqp")
     frame = PALM.format(side=spec.hand)

@@ -7,13 +7,20 @@ The library part of the play-back study: the ``human`` benchmark and the
 from __future__ import annotations
 
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from scipy.signal import butter, filtfilt
 
 import hqp
 from hqp.human import metrics
-from hqp.human.playback import MarkerData, fill_gaps
+from hqp.human.playback import (
+    MarkerData,
+    SegmentOrientations,
+    fill_gaps,
+    read_vicon_csv,
+    segment_orientations,
+)
 
 from ..data import parse_trial_code, trial_files
 
@@ -115,3 +122,43 @@ def movement_window(v: np.ndarray, fraction: float = ONSET_FRACTION,
     below = np.flatnonzero(v[onset + min_frames:] <= fraction * v.max())
     offset = onset + min_frames + int(below[0]) if below.size else len(v) - 1
     return onset, offset
+
+
+class FirstMovement(NamedTuple):
+    """A trial's first movement, read and cut from its markers (:func:`first_movement`).
+
+    Attributes:
+        trial: The trial's markers.
+        orientations: Its segment orientations (subject world, thorax held still), every frame.
+        tip: The fingertip marker path (k, 3) [m], every frame.
+        onset: First frame of the movement (:func:`movement_window`).
+        offset: Its last frame.
+        rotations: The segments' rotations (onset..offset, 3, 3) the play-back adapts to,
+            shoulder left out.
+    """
+
+    trial: MarkerData
+    orientations: SegmentOrientations
+    tip: np.ndarray
+    onset: int
+    offset: int
+    rotations: dict[str, np.ndarray]
+
+
+def first_movement(spec) -> FirstMovement:
+    """Read ``spec``'s static and trial files and cut the trial's first movement.
+
+    Args:
+        spec: A trial (``static``, ``path``, ``side``: the attributes of
+            :class:`hqp_benchmarks.human.trials.TrialSpec`).
+
+    Raises:
+        hqp.errors.HqpError: Unreadable files, untracked markers, no movement.
+    """
+    static = read_vicon_csv(spec.static)
+    trial = read_vicon_csv(spec.path)
+    so = segment_orientations(static, trial, side=spec.side, world="subject", thorax="still")
+    tip = fingertip(trial, so.world_rotation, marker=f"{spec.side}FTP")
+    a, b = movement_window(speed(tip, trial.rate))
+    rots = {s: r[a:b + 1] for s, r in so.rotations.items() if s != "shoulder"}
+    return FirstMovement(trial, so, tip, a, b, rots)

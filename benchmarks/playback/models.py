@@ -51,7 +51,7 @@ from ..common.cli import Study, study_main
 from ..data import default_data_dir
 from ..human.compare import path_distance
 from ..human.trials import list_subjects, list_trials
-from .capture import fingertip, movement_window, speed
+from .capture import first_movement
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_OUT = ROOT / "benchmarks" / "results" / "human_models"
@@ -82,15 +82,10 @@ class Reach:
 
 def play_reach(robot, spec) -> Reach:
     """Play one trial's first movement back on ``robot`` (module docstring, 2)."""
-    static = read_vicon_csv(spec.static)
-    trial = read_vicon_csv(spec.path)
-    so = segment_orientations(static, trial, side=spec.side, world="subject", thorax="still")
-    tip = fingertip(trial, so.world_rotation, marker=f"{spec.side}FTP")
-    a, b = movement_window(speed(tip, trial.rate))
-    rots = {s: r[a:b + 1] for s, r in so.rotations.items() if s != "shoulder"}
-    q = adapt(robot, rots, side=spec.hand, rate=trial.rate, scheme="hqp").q
-    return Reach(spec.subject, spec.trial, spec.hand, spec.task, float(trial.rate),
-                 tip[a:b + 1], q)
+    m = first_movement(spec)
+    q = adapt(robot, m.rotations, side=spec.hand, rate=m.trial.rate, scheme="hqp").q
+    return Reach(spec.subject, spec.trial, spec.hand, spec.task, float(m.trial.rate),
+                 m.tip[m.onset:m.offset + 1], q)
 
 
 def _palm(robot, q: np.ndarray, hand: str) -> np.ndarray:
