@@ -290,6 +290,7 @@ class NativeRows:
         self._values = [np.zeros(12) if type(task) in (Frame, RelativeFrame, Orientation)
                         else None for task in tasks]
         self._gaze = [type(task) is Gaze for task in tasks]
+        self._geometry = [type(task) in _GEOMETRY_TASKS for task in tasks]
 
     @staticmethod
     def _spec(robot: Robot, task: Task) -> tuple:
@@ -339,7 +340,7 @@ class NativeRows:
         for every task at every evaluation); the target is compared by
         identity (:meth:`hqp.Task.set_target` stores a new array each time).
         """
-        if type(task) in _GEOMETRY_TASKS:
+        if self._geometry[i]:
             self._send_geometry(i, task)
             return
         roll = task.roll if self._gaze[i] else 0.0
