@@ -19,7 +19,7 @@ import pytest
 
 import hqp
 import hqp.human
-from hqp.errors import InvalidInputError, UnsupportedTaskError
+from hqp.errors import InvalidInputError, SlowPathWarning, UnsupportedTaskError
 from hqp.robot import example_robot_urdf
 
 FILTERS = [hqp.Filter(), hqp.Filter(0.8, 0.3), hqp.Filter(0.8, 0.3, profile="step")]
@@ -135,7 +135,9 @@ def test_custom_profile_runs_on_the_reference_executor_and_says_so(rng):
         return np.full_like(sigma, max_damping**2)
 
     J = rng.normal(size=(3, 6))
-    levels = [hqp.LevelProblem(J, rng.normal(size=3), filter=hqp.Filter(0.1, 0.2, soft))]
+    with pytest.warns(SlowPathWarning, match="reference"):
+        profile = hqp.Filter(0.1, 0.2, soft)
+    levels = [hqp.LevelProblem(J, rng.normal(size=3), filter=profile)]
     for scheme, options in (("stack", {}), ("hqp", {"lower": -np.ones(6),
                                                     "upper": np.ones(6)})):
         a = hqp.solve_levels(levels, scheme, executor="native", **options)
@@ -246,8 +248,9 @@ def test_batch_equals_one_call_per_problem_bit_for_bit(rng):
     def soft(sigma, threshold, max_damping):
         return np.full_like(sigma, max_damping**2)
 
-    custom = [hqp.LevelProblem(rng.normal(size=(2, 5)), rng.normal(size=2),
-                               filter=hqp.Filter(0.1, 0.2, soft))]
+    with pytest.warns(SlowPathWarning, match="reference"):
+        profile = hqp.Filter(0.1, 0.2, soft)
+    custom = [hqp.LevelProblem(rng.normal(size=(2, 5)), rng.normal(size=2), filter=profile)]
     problems.insert(7, StepProblem.from_levels(custom, None, -np.ones(5), np.ones(5)))
     serial = [solve_hqp(p, 1e-3) for p in problems[:7] + problems[8:]]
     for threads in (2, 3):
