@@ -36,7 +36,7 @@ from pathlib import Path
 
 import hqp
 
-from ..common.cli import Study, study_main
+from ..common.cli import Study, error, study_main
 from ..common.machine import machine_info
 from ..common.parallel import run_parallel
 from ..common.robots import ROBOTS, available_robots
@@ -137,22 +137,16 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, argv: list[s
     defaults = QUICK if args.quick else FULL
     episodes = args.episodes if args.episodes is not None else defaults["episodes"]
     steps = args.steps if args.steps is not None else defaults["steps"]
+    out = Path(args.out)
     try:
         if episodes < 1 or steps < 1:
             raise hqp.errors.InvalidInputError(f"--episodes and --steps must be >= 1, got "
-                                        f"{episodes} and {steps}")
+                                               f"{episodes} and {steps}")
         backends = _names(args.backends, hqp.plugins.available("backend"), "back-end")
         robots = _names(args.robots, available_robots(), "robot")
-    except hqp.errors.HqpError as exc:
-        print(f"hqp-bench robustness: error: {exc}", file=sys.stderr)
-        return 2
-    out = Path(args.out)
-    try:
         out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        print(f"hqp-bench robustness: error: {exc}; choose another folder with --out DIR",
-              file=sys.stderr)
-        return 2
+    except (hqp.errors.HqpError, OSError) as exc:
+        return _usage_error(exc)
     machine = machine_info()
     t0 = time.perf_counter()
     stats = run(robots, backends, episodes=episodes, steps=steps, seed=args.seed,
@@ -171,14 +165,20 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, argv: list[s
                        settings=settings, elapsed=elapsed, kinds=conditions,
                        extra=[*damping.markdown(gaps), "", *body])
     except OSError as exc:
-        print(f"hqp-bench robustness: error: {exc}; choose another folder with --out DIR",
-              file=sys.stderr)
-        return 2
-    best = ranking(rows)[0]
+        return _usage_error(exc)
+    best = next(ranking(rows).itertuples())
     print(f"hqp-bench robustness: {settings['total steps']} steps in {elapsed:.1f} s; "
           f"recommended default back-end: {best.backend} ({best.failures} failures, median "
-          f"{best.median_ms:.3f} ms); written to {out / 'robustness.md'}", file=sys.stderr)
+          f"{best.step_time_median_ms:.3f} ms); written to {out / 'robustness.md'}",
+          file=sys.stderr)
     return 0
+
+
+def _usage_error(exc: Exception) -> int:
+    """Print a refused option or an unwritable folder; the exit status 2."""
+    hint = "; choose another folder with --out DIR" if isinstance(exc, OSError) else ""
+    error(f"{exc}{hint}", "robustness")
+    return 2
 
 
 ROBUSTNESS = Study("robustness", "closed-loop robustness per QP back-end", DESCRIPTION,

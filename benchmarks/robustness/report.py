@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -28,122 +27,69 @@ COLUMNS = (
 )
 """The columns of ``robustness.csv``, in order."""
 
+FLOATS = ("bound_violation_max_rad", "recovery_worst_increase_rad", "tangent_excess_max")
+"""The columns written with three significant digits."""
 
-@dataclass
-class Row:
-    """One back-end on one robot (or on every robot, ``robot == ALL``).
 
-    Attributes mirror :data:`COLUMNS`; ``failures`` is exceptions + NaN
-    steps + bound-violation steps + episodes whose outside joints moved
-    further out + steps beyond the speed or trust-region limit in the
-    tangent space.
-    """
+def _percentile_ms(times: pd.Series, pct: float) -> float:
+    """Percentile ``pct`` of the concatenated step times [ms] (0 without a step)."""
+    t = np.concatenate(list(times)) if len(times) else np.zeros(0)
+    return float(np.percentile(t, pct) * 1e3) if t.size else 0.0
 
-    backend: str
-    robot: str
-    episodes: int = 0
-    steps: int = 0
-    exception_types: Counter = field(default_factory=Counter)
-    episodes_ended: int = 0
-    degraded_steps: int = 0
-    fallbacks: int = 0
-    retried_levels: int = 0
-    nan_steps: int = 0
-    inside_starts: int = 0
-    bound_violation_max_rad: float = 0.0
-    bound_violation_steps: int = 0
-    outside_starts: int = 0
-    recovery_worst_increase_rad: float = 0.0
-    recovery_increase_episodes: int = 0
-    still_outside_episodes: int = 0
-    tangent_excess_max: float = 0.0
-    tangent_excess_steps: int = 0
-    times: list[np.ndarray] = field(default_factory=list)
 
-    @property
-    def exceptions(self) -> int:
-        """Steps that raised."""
-        return sum(self.exception_types.values())
+def _exception_types(counts: pd.Series) -> str:
+    """The exceptions of a group by type: ``"Type:count;..."``, sorted by type."""
+    total = sum(counts, Counter())
+    return ";".join(f"{k}:{v}" for k, v in sorted(total.items()))
 
-    @property
-    def failures(self) -> int:
-        """Exceptions, NaN, bound-violation, outward-recovery and tangent-excess steps."""
-        return (self.exceptions + self.nan_steps + self.bound_violation_steps
-                + self.recovery_increase_episodes + self.tangent_excess_steps)
 
-    def add(self, s: EpisodeStats) -> None:
-        """Count one episode."""
-        self.episodes += 1
-        self.steps += s.steps
-        self.exception_types.update(s.exceptions)
-        self.episodes_ended += s.ended_early
-        self.degraded_steps += s.degraded
-        self.fallbacks += s.fallbacks
-        self.retried_levels += s.retried
-        self.nan_steps += s.nan
-        if s.inside_start:
-            self.inside_starts += 1
-            self.bound_violation_max_rad = max(self.bound_violation_max_rad, s.violation_max)
-            self.bound_violation_steps += s.violation_steps
-        else:
-            self.outside_starts += 1
-            self.recovery_worst_increase_rad = max(self.recovery_worst_increase_rad,
-                                                   s.recovery_increase)
-            self.recovery_increase_episodes += s.recovery_increase > 1e-9
-            self.still_outside_episodes += s.still_outside
-        self.tangent_excess_max = max(self.tangent_excess_max, s.tangent_excess)
-        self.tangent_excess_steps += s.tangent_excess_steps
-        self.times.append(s.step_times)
+AGGREGATES = {
+    "episodes": ("steps", "size"), "steps": ("steps", "sum"),
+    "exceptions": ("exceptions", "sum"), "exception_types": ("types", _exception_types),
+    "episodes_ended": ("ended_early", "sum"), "degraded_steps": ("degraded", "sum"),
+    "fallbacks": ("fallbacks", "sum"), "retried_levels": ("retried", "sum"),
+    "nan_steps": ("nan", "sum"), "inside_starts": ("inside_start", "sum"),
+    "bound_violation_max_rad": ("violation_max", "max"),
+    "bound_violation_steps": ("violation_steps", "sum"),
+    "outside_starts": ("outside_start", "sum"),
+    "recovery_worst_increase_rad": ("recovery_increase", "max"),
+    "recovery_increase_episodes": ("recovered_outward", "sum"),
+    "still_outside_episodes": ("still_outside", "sum"),
+    "tangent_excess_max": ("tangent_excess", "max"),
+    "tangent_excess_steps": ("tangent_excess_steps", "sum"),
+    "step_time_median_ms": ("step_times", lambda t: _percentile_ms(t, 50.0)),
+    "step_time_p99_ms": ("step_times", lambda t: _percentile_ms(t, 99.0)),
+}
+"""Column of :data:`COLUMNS` -> (column of the episode frame, reduction over a group).
 
-    def _time_ms(self, pct: float) -> float:
-        t = np.concatenate(self.times) if self.times else np.zeros(0)
-        return float(np.percentile(t, pct) * 1e3) if t.size else 0.0
-
-    @property
-    def median_ms(self) -> float:
-        """Median step time [ms] (0 without a successful step)."""
-        return self._time_ms(50.0)
-
-    @property
-    def p99_ms(self) -> float:
-        """99th-percentile step time [ms] (0 without a successful step)."""
-        return self._time_ms(99.0)
-
-    def record(self) -> dict[str, object]:
-        """The CSV row."""
-        types = ";".join(f"{k}:{v}" for k, v in sorted(self.exception_types.items()))
-        return {
-            "backend": self.backend, "robot": self.robot, "episodes": self.episodes,
-            "steps": self.steps, "exceptions": self.exceptions, "exception_types": types,
-            "episodes_ended": self.episodes_ended, "degraded_steps": self.degraded_steps,
-            "fallbacks": self.fallbacks, "retried_levels": self.retried_levels,
-            "nan_steps": self.nan_steps,
-            "inside_starts": self.inside_starts,
-            "bound_violation_max_rad": f"{self.bound_violation_max_rad:.3g}",
-            "bound_violation_steps": self.bound_violation_steps,
-            "outside_starts": self.outside_starts,
-            "recovery_worst_increase_rad": f"{self.recovery_worst_increase_rad:.3g}",
-            "recovery_increase_episodes": self.recovery_increase_episodes,
-            "still_outside_episodes": self.still_outside_episodes,
-            "tangent_excess_max": f"{self.tangent_excess_max:.3g}",
-            "tangent_excess_steps": self.tangent_excess_steps,
-            "failures": self.failures,
-            "step_time_median_ms": f"{self.median_ms:.3f}",
-            "step_time_p99_ms": f"{self.p99_ms:.3f}",
-        }
+Only the episodes that start inside the limits add bound violations, only those that
+start outside add recoveries (:func:`.episodes.run_episode`), so each reduction runs over
+all of a group's episodes."""
 
 
 def aggregate(stats: Sequence[EpisodeStats], backends: Sequence[str], robots: Sequence[str]
-              ) -> list[Row]:
-    """One row per back-end and robot, then one per back-end over every robot."""
-    rows = {(b, r): Row(b, r) for b in backends for r in [*robots, ALL]}
-    for s in stats:
-        rows[(s.backend, s.robot)].add(s)
-        rows[(s.backend, ALL)].add(s)
-    return [rows[(b, r)] for b in backends for r in [*robots, ALL]]
+              ) -> pd.DataFrame:
+    """One row per back-end and robot, then one per back-end over every robot (:data:`ALL`).
+
+    Returns:
+        The :data:`COLUMNS`, numbers unformatted; ``failures`` is exceptions + NaN
+        steps + bound-violation steps + episodes whose outside joints moved further out
+        + steps beyond the speed or trust-region limit in the tangent space.
+    """
+    episodes = pd.DataFrame([vars(s) for s in stats]).assign(
+        types=lambda d: d.exceptions, exceptions=lambda d: d.exceptions.map(
+            lambda c: sum(c.values())), outside_start=lambda d: ~d.inside_start,
+        recovered_outward=lambda d: d.recovery_increase > 1e-9)
+    per_robot = episodes.groupby(["backend", "robot"]).agg(**AGGREGATES)
+    total = episodes.groupby("backend").agg(**AGGREGATES).assign(robot=ALL)
+    rows = pd.concat([per_robot.reset_index(), total.reset_index()]).set_index(
+        ["backend", "robot"]).loc[[(b, r) for b in backends for r in [*robots, ALL]]]
+    rows["failures"] = rows[["exceptions", "nan_steps", "bound_violation_steps",
+                             "recovery_increase_episodes", "tangent_excess_steps"]].sum(axis=1)
+    return rows.reset_index()[list(COLUMNS)]
 
 
-def ranking(rows: Sequence[Row]) -> list[Row]:
+def ranking(rows: pd.DataFrame) -> pd.DataFrame:
     """The back-ends' total rows, best first.
 
     Failures first (exceptions, NaN, bound violations, outward recoveries), then degraded steps,
@@ -151,20 +97,19 @@ def ranking(rows: Sequence[Row]) -> list[Row]:
     median step: a back-end that needs its fallbacks is less robust, even when the chain
     hides it.
     """
-    totals = [r for r in rows if r.robot == ALL]
-    return sorted(totals, key=lambda r: (r.failures, r.degraded_steps, r.fallbacks,
-                                         r.median_ms))
+    return rows[rows.robot == ALL].sort_values(
+        ["failures", "degraded_steps", "fallbacks", "step_time_median_ms"], kind="stable")
 
 
-def verdict_lines(rows: Sequence[Row]) -> list[str]:
+def verdict_lines(rows: pd.DataFrame) -> list[str]:
     """The "Verdict" section: the recommended default back-end and why."""
-    order = ranking(rows)
+    order = list(ranking(rows).itertuples())
     if not order:
         return ["No back-end ran."]
     best = order[0]
     lines = [f"**Recommended default back-end: `{best.backend}`** — {best.failures} failures "
              f"in {best.steps} steps ({best.exceptions} exceptions), median step "
-             f"{best.median_ms:.3f} ms, p99 {best.p99_ms:.3f} ms.", "",
+             f"{best.step_time_median_ms:.3f} ms, p99 {best.step_time_p99_ms:.3f} ms.", "",
              "Ranking (failures first, then degraded steps, then levels a fallback had to solve, "
              "then the median step time over every robot):", ""]
     for i, r in enumerate(order, start=1):
@@ -172,9 +117,9 @@ def verdict_lines(rows: Sequence[Row]) -> list[str]:
                      f"{r.nan_steps} NaN, {r.bound_violation_steps} bound-violation steps, "
                      f"{r.recovery_increase_episodes} outward recoveries), "
                      f"{r.degraded_steps} degraded steps, {r.fallbacks} fallback levels, "
-                     f"median {r.median_ms:.3f} ms, "
-                     f"p99 {r.p99_ms:.3f} ms")
-    medians = [r.median_ms for r in order if r.median_ms > 0]
+                     f"median {r.step_time_median_ms:.3f} ms, "
+                     f"p99 {r.step_time_p99_ms:.3f} ms")
+    medians = [r.step_time_median_ms for r in order if r.step_time_median_ms > 0]
     if len(medians) > 1:
         spread = 100.0 * (max(medians) - min(medians)) / min(medians)
         lines += ["", f"The back-ends' median step times differ by {spread:.0f} % (most steps "
@@ -192,13 +137,31 @@ def verdict_lines(rows: Sequence[Row]) -> list[str]:
     return lines
 
 
-def write_csv(path: Path, rows: Sequence[Row]) -> None:
+def write_csv(path: Path, rows: pd.DataFrame) -> None:
     """``robustness.csv``: one line per back-end and robot (and ``all``)."""
-    write_frame(pd.DataFrame([r.record() for r in rows], columns=list(COLUMNS), dtype=object),
-              path)
+    out = rows.astype(object)
+    for c in FLOATS:
+        out[c] = rows[c].map("{:.3g}".format)
+    for c in ("step_time_median_ms", "step_time_p99_ms"):
+        out[c] = rows[c].map("{:.3f}".format)
+    write_frame(out, path)
 
 
-def write_markdown(path: Path, rows: Sequence[Row], *, command: str, machine: dict[str, str],
+def _cells(r) -> list[object]:
+    """The markdown cells of one row of :func:`aggregate` (a named tuple)."""
+    types = ", ".join(" ".join(t.rsplit(":", 1)) for t in r.exception_types.split(";") if t)
+    return [f"**{r.robot}**" if r.robot == ALL else r.robot, r.episodes, r.steps,
+            f"{r.exceptions}" + (f" ({types})" if types else ""), r.episodes_ended,
+            r.degraded_steps, r.fallbacks, r.retried_levels, r.nan_steps,
+            f"{r.bound_violation_max_rad:.3g} ({r.bound_violation_steps}) "
+            f"/ {r.inside_starts} starts",
+            f"{r.recovery_worst_increase_rad:.3g} ({r.recovery_increase_episodes}) "
+            f"/ {r.outside_starts} starts", r.still_outside_episodes,
+            f"{r.tangent_excess_max:.3g} ({r.tangent_excess_steps})",
+            f"{r.step_time_median_ms:.3f}", f"{r.step_time_p99_ms:.3f}"]
+
+
+def write_markdown(path: Path, rows: pd.DataFrame, *, command: str, machine: dict[str, str],
                    settings: dict[str, object], elapsed: float, kinds: Counter,
                    extra: Sequence[str] = ()) -> None:
     """``robustness.md``: the command, the machine, one table per back-end, the verdict.
@@ -230,23 +193,9 @@ def write_markdown(path: Path, rows: Sequence[Row], *, command: str, machine: di
               "fallbacks", "retried", "NaN", "bound viol. max [rad] (steps)",
               "outward recovery max [rad] (episodes)", "still outside",
               "tangent excess max [rad] (steps)", "median [ms]", "p99 [ms]"]
-    for backend in dict.fromkeys(r.backend for r in rows):
+    for backend, group in rows.groupby("backend", sort=False):
         lines += ["", f"## `{backend}`", ""]
-        cells = []
-        for r in (r for r in rows if r.backend == backend):
-            types = ", ".join(f"{k} {v}" for k, v in sorted(r.exception_types.items()))
-            cells.append([
-                f"**{r.robot}**" if r.robot == ALL else r.robot, r.episodes, r.steps,
-                f"{r.exceptions}" + (f" ({types})" if types else ""), r.episodes_ended,
-                r.degraded_steps, r.fallbacks, r.retried_levels, r.nan_steps,
-                f"{r.bound_violation_max_rad:.3g} ({r.bound_violation_steps}) "
-                f"/ {r.inside_starts} starts",
-                f"{r.recovery_worst_increase_rad:.3g} ({r.recovery_increase_episodes}) "
-                f"/ {r.outside_starts} starts",
-                r.still_outside_episodes,
-                f"{r.tangent_excess_max:.3g} ({r.tangent_excess_steps})",
-                f"{r.median_ms:.3f}", f"{r.p99_ms:.3f}"])
-        lines += table(header, cells)
+        lines += table(header, [_cells(r) for r in group.itertuples()])
     lines += ["", "Columns: *exceptions*, steps whose `scheme.step` raised "
               "(`NoSolutionFound[status]`: with the solver's status); *ended*, episodes "
               f"ended on {CONSECUTIVE_EXCEPTIONS} exceptions in a row; *degraded*, steps with "

@@ -29,7 +29,6 @@ or correction of its own, and asserts nothing.
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 import time
 from collections import Counter
@@ -38,6 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pinocchio as pin
 from scipy.spatial import ConvexHull
 
@@ -46,6 +46,8 @@ import hqp
 from ..common.robots import WHOLE_BODY as ROBOTS
 from ..common.robots import WholeBodyRobot, srdf_geometry
 from ..common.robots import load_standing as load
+from ..common.tables import markdown as markdown_table
+from ..common.tables import write_csv as write_frame
 
 MIN_DISTANCE = 0.01
 """Clearance of every watched collision pair [m]."""
@@ -248,73 +250,50 @@ def _ms(times: Sequence[float], percentile: float) -> float:
     return float(np.percentile(times, percentile) * 1e3) if len(times) else float("nan")
 
 
-@dataclass
-class Summary:
-    """One robot at one step limit, over its episodes."""
-
-    robot: str
-    limit: str
-    episodes: int
-    steps: int
-    foot_m: float
-    foot_rad: float
-    support: float
-    clearance: float
-    start_support: float
-    start_clearance: float
-    limit_excess: float
-    p50_ms: float
-    p99_ms: float
-    max_ms: float
-    cpu_p50_ms: float
-    cpu_p99_ms: float
-    near_end_cm: float
-    far_end_cm: float
-    statuses: str
-    goal: str
+def _times(percentile: float, column: str = "times"):
+    """A reduction of a group: ``percentile`` of its episodes' step times [ms]."""
+    return column, lambda s: _ms([t for e in s for t in e], percentile)
 
 
-def summarize(episodes: Sequence[Episode]) -> list[Summary]:
-    """Per robot and step limit: the worst of each check, step-time percentiles, statuses."""
-    rows = []
-    keys = list(dict.fromkeys((e.robot, e.limit) for e in episodes))
-    for robot, limit in keys:
-        group = [e for e in episodes if e.robot == robot and e.limit == limit]
-        times = [t for e in group for t in e.times]
-        cpu = [t for e in group for t in e.cpu]
-        statuses = sum((e.statuses for e in group), Counter())
-        near = [e.hand_end for e in group if e.kind == "near"]
-        far = [e.hand_end for e in group if e.kind == "far"]
-        row = Summary(
-            robot, "default" if limit is None else f"{limit:g}", len(group),
-            sum(e.steps for e in group), max(e.foot_m for e in group),
-            max(e.foot_rad for e in group), min(e.support for e in group),
-            min(e.clearance for e in group), min(e.start_support for e in group),
-            min(e.start_clearance for e in group), max(e.limit_excess for e in group),
-            _ms(times, 50), _ms(times, 99), max(times) * 1e3 if times else float("nan"),
-            _ms(cpu, 50), _ms(cpu, 99),
-            100 * max(near) if near else float("nan"), 100 * min(far) if far else float("nan"),
-            ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())), "")
-        row.goal = goal(row) if limit is None else "—"
-        rows.append(row)
+SUMMARY = {
+    "episodes": ("steps", "size"), "steps": ("steps", "sum"), "foot_m": ("foot_m", "max"),
+    "foot_rad": ("foot_rad", "max"), "support": ("support", "min"),
+    "clearance": ("clearance", "min"), "start_support": ("start_support", "min"),
+    "start_clearance": ("start_clearance", "min"), "limit_excess": ("limit_excess", "max"),
+    "p50_ms": _times(50), "p99_ms": _times(99),
+    "max_ms": ("times", lambda s: 1e3 * max((t for e in s for t in e), default=np.nan)),
+    "cpu_p50_ms": _times(50, "cpu"), "cpu_p99_ms": _times(99, "cpu"),
+    "near_end_cm": ("near_end", lambda s: 100 * s.max()),
+    "far_end_cm": ("far_end", lambda s: 100 * s.min()),
+    "statuses": ("statuses", lambda s: ", ".join(
+        f"{k} {v}" for k, v in sorted(sum(s, Counter()).items()))),
+}
+"""Summary column -> (episode column, reduction over a robot's episodes at one step limit)."""
+
+
+def summarize(episodes: Sequence[Episode]) -> pd.DataFrame:
+    """Per robot and step limit: the worst of each check, step-time percentiles, statuses.
+
+    Returns:
+        One row per robot and step limit (``limit``: ``"default"`` or the value), the
+        columns of :data:`SUMMARY` and ``goal`` (:func:`goal` at the defaults, else "—").
+    """
+    frame = pd.DataFrame([{**vars(e), "limit": "default" if e.limit is None else f"{e.limit:g}"}
+                          for e in episodes]).assign(
+        near_end=lambda d: d.hand_end.where(d.kind == "near"),
+        far_end=lambda d: d.hand_end.where(d.kind == "far"))
+    rows = frame.groupby(["robot", "limit"], sort=False).agg(**SUMMARY).reset_index()
+    rows["goal"] = [goal(r) if r.limit == "default" else "—" for r in rows.itertuples()]
     return rows
 
 
-def goal(row: Summary) -> str:
+def goal(row) -> str:
     """Which of :data:`GOAL` a default-settings row misses ("met" when none)."""
-    missed = []
-    if not row.foot_m <= GOAL["foot_m"]:
-        missed.append("feet m")
-    if not row.foot_rad <= GOAL["foot_rad"]:
-        missed.append("feet rad")
-    if not row.support >= GOAL["bound"]:
-        missed.append("support")
-    if not row.clearance >= GOAL["bound"]:
-        missed.append("clearance")
-    if not row.limit_excess <= GOAL["limit"]:
-        missed.append("limits")
-    if not row.p99_ms <= GOAL["p99_ms"]:
-        missed.append("p99")
+    missed = [name for name, ok in (
+        ("feet m", row.foot_m <= GOAL["foot_m"]), ("feet rad", row.foot_rad <= GOAL["foot_rad"]),
+        ("support", row.support >= GOAL["bound"]), ("clearance", row.clearance >= GOAL["bound"]),
+        ("limits", row.limit_excess <= GOAL["limit"]), ("p99", row.p99_ms <= GOAL["p99_ms"]))
+        if not ok]
     return "met" if not missed else "missed: " + ", ".join(missed)
 
 
@@ -322,17 +301,21 @@ HEADER = ["robot", "max_joint_step", "episodes", "steps", "feet drift m", "feet 
           "support slack m", "clearance slack m", "limit excess", "p50 ms", "p99 ms", "max ms",
           "CPU p50 ms", "CPU p99 ms",
           "near: worst hand error cm", "far: best hand error cm", "statuses", "goal"]
+FORMATS = ["{}", "{}", "{}", "{}", "{:.1e}", "{:.1e}", "{:+.1e}", "{:+.1e}", "{:.1e}",
+           "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.1f}", "{}", "{}"]
+"""The cells of :data:`HEADER`, from the columns of :func:`summarize` in that order."""
 
 
-def _cells(r: Summary) -> list[str]:
-    return [r.robot, r.limit, str(r.episodes), str(r.steps), f"{r.foot_m:.1e}",
-            f"{r.foot_rad:.1e}", f"{r.support:+.1e}", f"{r.clearance:+.1e}",
-            f"{r.limit_excess:.1e}", f"{r.p50_ms:.2f}", f"{r.p99_ms:.2f}", f"{r.max_ms:.2f}",
-            f"{r.cpu_p50_ms:.2f}", f"{r.cpu_p99_ms:.2f}",
-            f"{r.near_end_cm:.2f}", f"{r.far_end_cm:.1f}", r.statuses, r.goal]
+def cells(rows: pd.DataFrame) -> pd.DataFrame:
+    """The report's table (:data:`HEADER`) of :func:`summarize`'s rows."""
+    columns = ["robot", "limit", *SUMMARY]
+    columns.remove("start_support")
+    columns.remove("start_clearance")
+    return pd.DataFrame({h: rows[c].map(f.format) for h, c, f in
+                         zip(HEADER, [*columns, "goal"], FORMATS, strict=True)})
 
 
-def markdown(rows: Sequence[Summary], steps: int,
+def markdown(rows: pd.DataFrame, steps: int,
              pairs: dict[str, tuple[int, int]] | None = None) -> list[str]:
     """The report section (markdown lines)."""
     lines = ["## Whole body: standing floating-base robots", "",
@@ -350,10 +333,8 @@ def markdown(rows: Sequence[Summary], steps: int,
              "closer than the clearance in `half_sitting` are excluded (`exclude=`) from the "
              "task and the check. The "
              "goal at the defaults: feet within 1e-6 m and 1e-6 rad, slacks ≥ −1e-6 m, no "
-             "limit excess, p99 ≤ 10 ms.", "",
-             "| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
-    lines += ["| " + " | ".join(_cells(r)) + " |" for r in rows]
-    starts = {r.robot: (r.start_support, r.start_clearance) for r in rows}
+             "limit excess, p99 ≤ 10 ms.", "", *markdown_table(cells(rows))]
+    starts = {r.robot: (r.start_support, r.start_clearance) for r in rows.itertuples()}
     lines += ["", "Start slacks (support, clearance) [m]: " + "; ".join(
         f"{k} {s:+.3f}, {c:+.3f}" for k, (s, c) in starts.items()) + "."]
     if pairs:
@@ -362,12 +343,9 @@ def markdown(rows: Sequence[Summary], steps: int,
     return lines
 
 
-def write_csv(path: Path, rows: Sequence[Summary]) -> None:
+def write_csv(path: Path, rows: pd.DataFrame) -> None:
     """One line per robot and step limit."""
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(HEADER)
-        w.writerows(_cells(r) for r in rows)
+    write_frame(cells(rows), path)
 
 
 def main(argv: Sequence[str] | None = None, out: str | Path | None = None) -> int:
