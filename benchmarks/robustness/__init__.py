@@ -9,11 +9,7 @@ distance from the exact lexicographic optimum (:mod:`.damping`), and a
 verdict (the back-end with the fewest failures, then the fastest). It
 measures; it asserts nothing.
 
-Usage::
-
-    python -m hqp_benchmarks robustness [--quick] [--out DIR] [--seed N] [--episodes N]
-                                        [--steps N] [--workers N] [--backends A,B]
-                                        [--robots A,B] [--quiet] [--wholebody-only]
+Options: ``python -m hqp_benchmarks robustness --help``.
 
 The whole-body section (:mod:`.wholebody`: standing Talos and Romeo, feet,
 support, self-collision, hand, gaze, posture, checked in pinocchio) runs
@@ -132,7 +128,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, argv: list[str]) -> int:
     """Run the command on parsed options (see :func:`main`)."""
     if args.wholebody_only:
-        return wholebody.main(argv)
+        return wholebody.main(args, argv)
     command = "python -m hqp_benchmarks robustness " + shlex.join(argv)
     defaults = QUICK if args.quick else FULL
     episodes = args.episodes if args.episodes is not None else defaults["episodes"]

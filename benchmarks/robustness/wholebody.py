@@ -1,29 +1,12 @@
 """Whole-body robustness: standing floating-base robots under the hqp scheme, checked in pinocchio.
 
-Each robot of :data:`ROBOTS` (example-robot-data, free-flyer base, convex-hull
-collision geometry as :meth:`hqp.Robot.from_urdf` loads it) stands in its
-SRDF's ``half_sitting`` posture with the stack the README shows, built only
-with the public API:
-
-1. both feet (``frame`` tasks at their start poses), the centre of mass
-   inside the soles' support polygon (``com_support``, a margin) and
-   ``self_collision`` over every pair the SRDF does not disable
-   (1 cm clearance, rows for pairs closer than 5 cm);
-2. the hand: its pose (``frame``, start orientation kept) toward a target
-   near the body, or its position (``translation``) toward a target out of
-   reach;
-3. the head's gaze on the target;
-4. a posture (the start).
-
-Every episode runs at the scheme's defaults and with ``max_joint_step`` 0.1
-and 0.02 rad. After every step, independently of hqp (pinocchio on fresh
-data): the feet's drift from their start poses (position [m], rotation
-angle [rad]), the CoM's ground projection's smallest distance to the support
-polygon's edges less the margin [m], the smallest signed distance of the
-SRDF pairs less the clearance [m] (``pinocchio.computeDistances`` on the
-same geometry), the largest joint-limit excess. Only ``scheme.step`` is
-timed. The benchmark measures what the scheme does: it adds no projection
-or correction of its own, and asserts nothing.
+Each robot of :data:`ROBOTS` stands in its SRDF's ``half_sitting`` posture with the
+README's stack (:func:`stack`: feet, support and self-collision | hand | gaze | posture,
+public API only) and reaches near and out-of-reach targets at the scheme's defaults and
+with ``max_joint_step`` 0.1 and 0.02 rad. After every step, :class:`Checker` measures
+with pinocchio alone the feet's drift, the support and clearance slacks and the
+joint-limit excess (:func:`markdown` says how). Only ``scheme.step`` is timed; the
+benchmark adds no projection or correction of its own, and asserts nothing.
 """
 
 from __future__ import annotations
@@ -348,22 +331,20 @@ def write_csv(path: Path, rows: pd.DataFrame) -> None:
     write_frame(cells(rows), path)
 
 
-def main(argv: Sequence[str] | None = None, out: str | Path | None = None) -> int:
-    """``python -m hqp_benchmarks robustness --wholebody-only [--quick] [--out DIR]``."""
-    p = argparse.ArgumentParser(prog="python -m hqp_benchmarks robustness --wholebody-only")
-    p.add_argument("--quick", action="store_true")
-    p.add_argument("--out", default=out or "benchmarks/results")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--quiet", action="store_true")
-    args, _ = p.parse_known_args(argv)
+def main(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    """``robustness --wholebody-only``: the section alone, into ``robustness_wholebody.md``.
+
+    Args:
+        args: The ``robustness`` options (``quick``, ``seed``, ``quiet``, ``out``).
+        argv: The command's arguments, for the command line in the file.
+    """
     t0 = time.perf_counter()
-    lines = section(quick=args.quick, seed=args.seed, progress=not args.quiet,
-                    out=Path(args.out))
+    folder = Path(args.out)
+    lines = section(quick=args.quick, seed=args.seed, progress=not args.quiet, out=folder)
     command = "python -m hqp_benchmarks robustness --wholebody-only " + " ".join(
-        a for a in (argv or []) if a != "--wholebody-only")
+        a for a in argv if a != "--wholebody-only")
     text = ["# Whole-body robustness", "", f"Command: `{command.strip()}`; "
             f"{time.perf_counter() - t0:.0f} s.", "", *lines[2:], ""]
-    folder = Path(args.out)
     (folder / "robustness_wholebody.md").write_text("\n".join(text), encoding="utf-8")
     print(f"hqp-bench robustness: whole body written to {folder / 'robustness_wholebody.md'}",
           file=sys.stderr)

@@ -20,7 +20,6 @@ can lie 1e6 from 0, where ``J δq`` alone rounds by 1e-10).
 
 from __future__ import annotations
 
-import gc
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -31,6 +30,7 @@ import hqp
 from hqp.errors import HqpError
 
 from ..common.tables import frame, table, write_csv
+from .timing import gc_off, stat_us
 
 
 @dataclass(frozen=True)
@@ -142,10 +142,7 @@ class FamilyRun:
 
     def stat(self, name: str, clock: str = "wall") -> float:
         """``median`` or ``p95`` of the call time [µs]."""
-        data = np.asarray(self.times_ns if clock == "wall" else self.cpu_ns, dtype=float) / 1e3
-        if not data.size:
-            return float("nan")
-        return float(np.median(data) if name == "median" else np.percentile(data, 95))
+        return stat_us(self.times_ns if clock == "wall" else self.cpu_ns, name)
 
 
 def run_family(family: Family, count: int, repeats: int, seed: int) -> FamilyRun:
@@ -175,9 +172,7 @@ def run_family(family: Family, count: int, repeats: int, seed: int) -> FamilyRun
         gaps = level_gaps(levels, result, reference)
         run.worst_gap = max(run.worst_gap, float(np.abs(gaps).max()))
         run.below = max(run.below, float(-gaps.min()))
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
+    with gc_off():
         for _ in range(repeats):
             for levels in timed:
                 t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
@@ -185,9 +180,6 @@ def run_family(family: Family, count: int, repeats: int, seed: int) -> FamilyRun
                 c1, t1 = time.thread_time_ns(), time.perf_counter_ns()
                 run.times_ns.append(t1 - t0)
                 run.cpu_ns.append(c1 - c0)
-    finally:
-        if was_enabled:
-            gc.enable()
     return run
 
 

@@ -1,43 +1,14 @@
-"""The standing-humanoid problem of the speed benchmark and its three solvers.
+"""The standing-humanoid problem of the speed benchmark and its solvers' rows.
 
-Talos (example-robot-data's ``talos_reduced.urdf``, free-flyer base, 38
-velocity dof), from its half-sitting posture, as ``examples/humanoid_reach.py``:
-both feet held, the centre of mass inside the soles' support polygon
-(3 cm margin), self-collision avoidance over the 883 pairs the SRDF does not
-disable (convex hulls of the meshes, 1 cm clearance), the right gripper's
-pose tracking a target that glides low and far to the right over the first
-:data:`RAMP` steps and then circles there, the head looking at it, and a
-posture. Each solver gets what it has of these:
-
-* ``hqp``: four strict levels (feet + ``com_support`` + ``self_collision``
-  | hand ``frame`` | ``gaze`` | ``posture``), joint limits hard, trust
-  region 0.05 rad; a row without ``self_collision``; a row that also
-  Newton-projects the feet after each step (level 1 alone, as the example
-  does), which holds them to ~1e-8 instead of the step's second-order drift.
-* ``pink`` (``solve_ik``, daqp): ``FrameTask`` on each foot (cost 1),
-  ``ComTask`` (pink has no support polygon: the CoM's ground projection is
-  held at its start, x/y cost 1, z free), the hand ``FrameTask`` (cost
-  0.32), the look-at task of :mod:`.look_at` (0.1), ``PostureTask`` (0.03),
-  ``ConfigurationLimit`` and pink's ``SelfCollisionBarrier`` over the same
-  pairs and hulls (rows for the :data:`PINK_PAIRS` closest, d_min 1 cm, gain
-  0.5); a row without the barrier.
-* ``placo`` (``KinematicsSolver``, driven directly: hqp's placo scheme
-  maps no inequality task, and this row uses placo's own CoM-polygon and
-  self-collision constraints): feet ``add_frame_task`` hard,
-  ``add_com_polygon_constraint`` (the same polygon and margin),
-  ``add_avoid_self_collisions_constraint`` (margin 1 cm, trigger 5 cm) on
-  the same pairs, with the same hulls substituted into placo's collision
-  model, hand frame task soft (0.1), the sight-point gaze of
-  :class:`~.runners.PlacoRunner` (0.01), joints task (1e-3), regularisation
-  (1e-4), joint limits on, floating base free; a row without the
-  self-collision constraint. The URDF's ``package://`` meshes are resolved
-  to example-robot-data's install folder (placo has no package path).
-
-Only the step is timed; the checks (sampled every 5 steps, untimed, on the
-configuration each solver reached, with pinocchio): hand position and
-orientation error, gaze error, largest foot drift from its start, the CoM's
-smallest margin to the polygon less the 3 cm, the smallest pair clearance
-less 1 cm (``pin.computeDistances``), joint-limit excess.
+Talos (``talos_reduced.urdf``, free-flyer base, 38 velocity dof) from half-sitting, as
+``examples/humanoid_reach.py``: feet held, the CoM inside the soles' support polygon,
+self-collision over the SRDF's pairs (convex hulls), the right gripper tracking a target
+that glides low and far to the right then circles, the head looking at it, a posture.
+``hqp`` (four strict levels), ``pink`` (one weighted QP, its ``SelfCollisionBarrier``)
+and ``placo`` (its ``KinematicsSolver`` with its own CoM-polygon and self-collision
+constraints), each also without its collision rows; :func:`report_lines` writes what each
+row holds and how. Only the step is timed; :class:`HumanoidChecks` checks the reached
+configurations with pinocchio alone, every 5 steps, untimed.
 """
 
 from __future__ import annotations
@@ -62,7 +33,7 @@ from ..common.robots import WHOLE_BODY, srdf_geometry
 from ..common.tables import frame, table
 from ..common.tables import write_csv as write_frame
 from .look_at import LookAtTask
-from .runners import Runner, priority_weight
+from .runners import PinkStep, PlacoStep, Runner, priority_weight
 from .tables import fmt, ratio
 from .timing import Case, Timing, measure
 
@@ -243,23 +214,12 @@ class HumanoidChecks:
                 1e3 * (clear - MIN_DISTANCE))
 
 
-class _HumanoidRunner(Runner):
-    """Common part: the checks instead of the manikin's :class:`~.runners.Evaluator`."""
-
-    def __init__(self, problem: HumanoidProblem):
-        self.problem = problem
-        self.k = 0
-        self.qp_steps = 0
-        self.backend_steps = 0
-        self.evaluate = HumanoidChecks(problem)
-
-
-class HumanoidHqpRunner(_HumanoidRunner):
+class HumanoidHqpRunner(Runner):
     """hqp's four levels; optionally without self_collision or with the feet projection."""
 
     def __init__(self, problem: HumanoidProblem, label: str, collision: bool = True,
                  projection: bool = False):
-        super().__init__(problem)
+        super().__init__(problem, HumanoidChecks(problem))
         self.label = label
         robot = self.robot = load_robot(problem.urdf_path)
         self.q = problem.q0.copy()
@@ -306,11 +266,11 @@ class HumanoidHqpRunner(_HumanoidRunner):
         return self.q
 
 
-class HumanoidPinkRunner(_HumanoidRunner):
+class HumanoidPinkRunner(PinkStep):
     """pink's weighted QP with its self-collision barrier (or without)."""
 
     def __init__(self, problem: HumanoidProblem, label: str, barrier: bool = True):
-        super().__init__(problem)
+        super().__init__(problem, HumanoidChecks(problem))
         if pink is None or barriers is None:
             raise RuntimeError("pink (with pink.barriers) is not installed (pip install pin-pink)")
         self.label = label
@@ -332,26 +292,8 @@ class HumanoidPinkRunner(_HumanoidRunner):
         posture = pink.tasks.PostureTask(cost=cost[2])
         posture.set_target(problem.q0)
         self.driver.tasks = [*feet, com, self.hand, self.gaze, posture]
-
-    def prepare(self) -> None:
-        """Targets of step k; pink's warnings muted (see :class:`PinkDriver`)."""
-        self.hand.set_target(self.problem.hands[self.k])
-        self.gaze.set_target(self.problem.gazes[self.k])
-        self.driver.mute()
-
-    def advance(self) -> None:
-        """``solve_ik`` + ``integrate_inplace``."""
-        self.driver.step()
-
-    def finish(self) -> None:
-        """Restore logging; count the QP."""
-        self.driver.unmute()
-        self.qp_steps += 1
-        self.backend_steps += 1
-
-    def configuration(self) -> np.ndarray:
-        """See :meth:`Runner.configuration`."""
-        return self.driver.q
+        self.setters = [lambda k: self.hand.set_target(problem.hands[k]),
+                        lambda k: self.gaze.set_target(problem.gazes[k])]
 
 
 def placo_text(problem: HumanoidProblem) -> str:
@@ -365,11 +307,11 @@ def placo_text(problem: HumanoidProblem) -> str:
     return re.sub(r"</robot>\s*$", extra + "</robot>\n", text)
 
 
-class HumanoidPlacoRunner(_HumanoidRunner):
+class HumanoidPlacoRunner(PlacoStep):
     """placo's KinematicsSolver on the floating-base humanoid."""
 
     def __init__(self, problem: HumanoidProblem, label: str, collision: bool = True):
-        super().__init__(problem)
+        super().__init__(problem, HumanoidChecks(problem))
         if placo is None:
             raise RuntimeError("placo is not installed (pip install placo)")
         self.label = label
@@ -416,22 +358,9 @@ class HumanoidPlacoRunner(_HumanoidRunner):
         joints.set_joints({n: float(problem.q0[model.joints[model.getJointId(n)].idx_q])
                            for n in names})
         joints.configure("posture", "soft", w[2])
-
-    def prepare(self) -> None:
-        """Untimed kinematics for the gaze direction, then the targets."""
-        self.robot.update_kinematics()
-        self.hand.T_world_frame = np.array(self.problem.hands[self.k].homogeneous)
-        self.gaze.set_target(self.problem.gazes[self.k])
-
-    def advance(self) -> None:
-        """``update_kinematics()`` + ``solve(True)``."""
-        self.robot.update_kinematics()
-        self.solver.solve(True)
-
-    def finish(self) -> None:
-        """Count the QP."""
-        self.qp_steps += 1
-        self.backend_steps += 1
+        self.setters = [
+            lambda k: setattr(self.hand, "T_world_frame", np.array(problem.hands[k].homogeneous)),
+            lambda k: self.gaze.set_target(problem.gazes[k])]
 
     def configuration(self) -> np.ndarray:
         """See :meth:`Runner.configuration`."""

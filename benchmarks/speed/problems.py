@@ -68,7 +68,8 @@ class Problem:
         robot: The hqp robot (each runner wraps its model in its own Robot).
         q0: Start configuration (nq,), strictly inside the joint limits.
         tasks: The tasks, highest priority first (one level each).
-        urdf: URDF text of the same model for placo (no meshes), or None.
+        urdf: URDF text of the same model for placo (its meshes are left out by
+            :func:`hqp.schemes.placo_.placo_urdf`), or None.
     """
 
     name: str
@@ -100,10 +101,6 @@ def _rotations(R0: np.ndarray, rotvecs: np.ndarray) -> np.ndarray:
     return np.array([pin.exp3(w) @ R0 for w in rotvecs])
 
 
-def _frame_pose(robot: hqp.Robot, q: np.ndarray, frame: str) -> pin.SE3:
-    return robot.frame_pose(q, frame)
-
-
 def manikin_problem(horizon: int, swing: float = 1.0) -> Problem:
     """The paper's problem on the manikin, plus three more levels for the level study.
 
@@ -124,13 +121,13 @@ def manikin_problem(horizon: int, swing: float = 1.0) -> Problem:
     offset = 0.1 * offset
     rotvec = swing * rotvec
     mirror = np.array([1.0, -1.0, 1.0])
-    right = _frame_pose(robot, q0, "right_palm")
-    left = _frame_pose(robot, q0, "left_palm")
+    right = robot.frame_pose(q0, "right_palm")
+    left = robot.frame_pose(q0, "left_palm")
     points = right.translation + offset
     # The gaze starts (2 cm off) on the sight axis of the rest posture and moves onto
     # the hand target over the first GAZE_RAMP steps, inside the warm-up: a step
     # with gain 1 on the whole initial gaze error would be a jump, not tracking.
-    eye = _frame_pose(robot, q0, "head")
+    eye = robot.frame_pose(q0, "head")
     start = (eye.translation + np.linalg.norm(points[0] - eye.translation) * eye.rotation[:, 0]
              + eye.rotation[:, 1:] @ [0.02, 0.02])
     a = np.clip(k / GAZE_RAMP, 0.0, 1.0)[:, None]
@@ -164,8 +161,8 @@ def _generic_problem(name: str, robot: hqp.Robot, q0: np.ndarray, hand: str, hea
     """Hand translation + orientation on one frame, gaze at a point 1 m ahead."""
     k = np.arange(horizon)
     offset, rotvec = _figure(k)
-    pose = _frame_pose(robot, q0, hand)
-    eye = _frame_pose(robot, q0, head)
+    pose = robot.frame_pose(q0, hand)
+    eye = robot.frame_pose(q0, head)
     # Turn the figure so that it starts toward the base (inside the workspace).
     inward = -pose.translation / np.linalg.norm(pose.translation)
     side = np.cross(inward, [0.0, 0.0, 1.0])
@@ -186,11 +183,6 @@ def _generic_problem(name: str, robot: hqp.Robot, q0: np.ndarray, hand: str, hea
     return Problem(name, robot, q0, tasks, urdf)
 
 
-def _strip_geometry(urdf: str) -> str:
-    """URDF text without visual/collision elements (placo would load their meshes)."""
-    return re.sub(r"<(visual|collision)\b.*?</\1>", "", urdf, flags=re.S)
-
-
 def talos_problem(horizon: int) -> Problem | None:
     """Talos (reduced, 32 dof, fixed base) from example-robot-data; None if missing.
 
@@ -202,9 +194,8 @@ def talos_problem(horizon: int) -> Problem | None:
         return None
     robot = hqp.Robot.from_urdf(path)
     q0 = _inside(robot, robot.neutral())
-    urdf = _strip_geometry(Path(path).read_text(encoding="utf-8"))
     return _generic_problem("Talos (reduced)", robot, q0, "wrist_right_ft_tool_link",
-                            "head_2_link", 1.0, horizon, urdf)
+                            "head_2_link", 1.0, horizon, Path(path).read_text(encoding="utf-8"))
 
 
 def chain_problem(horizon: int, n: int = 60) -> Problem:
@@ -239,7 +230,7 @@ def arm_problem(horizon: int) -> Problem | None:
     q0 = _inside(robot, np.array(ARM_READY))
     k = np.arange(horizon)
     offset, rotvec = _figure(k)
-    pose = _frame_pose(robot, q0, "panda_hand_tcp")
+    pose = robot.frame_pose(q0, "panda_hand_tcp")
     tasks = [
         TaskSpec("translation", "panda_hand_tcp", pose.translation + 0.1 * offset,
                  "hand translation"),
@@ -247,4 +238,4 @@ def arm_problem(horizon: int) -> Problem | None:
                  "hand orientation"),
         TaskSpec("posture", None, q0.copy(), "posture"),
     ]
-    return Problem(ARM, robot, q0, tasks, _fixed_joints(_strip_geometry(text), fingers))
+    return Problem(ARM, robot, q0, tasks, _fixed_joints(text, fingers))

@@ -63,6 +63,11 @@ def priority_weight(level: int) -> float:
 class Runner(abc.ABC):
     """One solver on one problem, stepping along the shared target sequence.
 
+    Args:
+        problem: The problem.
+        evaluate: ``evaluate(q, k)``, the untimed checks of a configuration against
+            step ``k``'s targets (default: an :class:`Evaluator` of ``problem``).
+
     Attributes:
         label: Row name.
         k: Index of the next target sample.
@@ -73,12 +78,12 @@ class Runner(abc.ABC):
 
     label: str = ""
 
-    def __init__(self, problem: Problem):
+    def __init__(self, problem, evaluate: Callable | None = None):
         self.problem = problem
         self.k = 0
         self.qp_steps = 0
         self.backend_steps = 0
-        self.evaluate = Evaluator(problem)
+        self.evaluate = evaluate or Evaluator(problem)
 
     def step(self) -> tuple[int, int]:
         """Set step ``k``'s targets, take one timed step.
@@ -204,7 +209,59 @@ class HqpRunner(Runner):
         return self.q
 
 
-class PinkRunner(Runner):
+class PinkStep(Runner):
+    """pink's step (``solve_ik`` + ``integrate_inplace``); ``setters`` set step k's targets.
+
+    pink's warnings are muted from :meth:`prepare` to :meth:`finish` (untimed).
+    """
+
+    driver: PinkDriver
+    setters: list[Callable[[int], None]]
+
+    def prepare(self) -> None:
+        """See :meth:`Runner.prepare`."""
+        for setter in self.setters:
+            setter(self.k)
+        self.driver.mute()
+
+    def advance(self) -> None:
+        """``solve_ik`` and ``integrate_inplace`` (which runs the kinematics)."""
+        self.driver.step()
+
+    def finish(self) -> None:
+        """Restore logging; count the QP."""
+        self.driver.unmute()
+        self.qp_steps += 1
+        self.backend_steps += 1
+
+    def configuration(self) -> np.ndarray:
+        """See :meth:`Runner.configuration`."""
+        return self.driver.q
+
+
+class PlacoStep(Runner):
+    """placo's step (``update_kinematics()`` + ``solve(True)``); ``setters`` set the targets."""
+
+    setters: list[Callable[[int], None]]
+
+    def prepare(self) -> None:
+        """Untimed kinematics for the gaze direction, then the targets."""
+        self.robot.update_kinematics()
+        for setter in self.setters:
+            setter(self.k)
+
+    def advance(self) -> None:
+        """``update_kinematics()`` (timed again, as every solver's) + ``solve(True)``."""
+        self.robot.update_kinematics()
+        self.solver.solve(True)
+
+    def finish(self) -> None:
+        """Count the QP."""
+        self.qp_steps += 1
+        self.backend_steps += 1
+
+
+class PinkRunner(PinkStep):
     """pink: one weighted QP per step (``solve_ik``), then ``integrate_inplace``.
 
     Args:
@@ -263,28 +320,7 @@ class PinkRunner(Runner):
             task.set_target(pin.SE3(R, p))
         return set_target
 
-    def prepare(self) -> None:
-        """See :meth:`Runner.prepare`."""
-        for setter in self.setters:
-            setter(self.k)
-        self.driver.mute()
-
-    def advance(self) -> None:
-        """``solve_ik`` and ``integrate_inplace`` (which runs the kinematics)."""
-        self.driver.step()
-
-    def finish(self) -> None:
-        """Restore logging."""
-        self.driver.unmute()
-        self.qp_steps += 1
-        self.backend_steps += 1
-
-    def configuration(self) -> np.ndarray:
-        """See :meth:`Runner.configuration`."""
-        return self.driver.q
-
-
-class PlacoRunner(Runner):
+class PlacoRunner(PlacoStep):
     """placo's own ``KinematicsSolver``: ``update_kinematics()`` + ``solve(True)``.
 
     The first task is hard, the others soft with :func:`priority_weight`;
@@ -338,22 +374,6 @@ class PlacoRunner(Runner):
             task = s.add_joints_task()
             task.set_joints({n: float(spec.targets[j]) for j, n in enumerate(names)})
         task.configure(spec.label, "hard" if i == 0 else "soft", priority_weight(i + 1))
-
-    def prepare(self) -> None:
-        """Untimed kinematics for the gaze direction, then the targets."""
-        self.robot.update_kinematics()
-        for setter in self.setters:
-            setter(self.k)
-
-    def advance(self) -> None:
-        """``update_kinematics()`` (timed again, as every solver's) + ``solve(True)``."""
-        self.robot.update_kinematics()
-        self.solver.solve(True)
-
-    def finish(self) -> None:
-        """Count the QP."""
-        self.qp_steps += 1
-        self.backend_steps += 1
 
     def configuration(self) -> np.ndarray:
         """See :meth:`Runner.configuration`."""

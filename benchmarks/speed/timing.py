@@ -50,12 +50,7 @@ class Timing:
             name: The statistic.
             clock: ``"wall"`` or ``"cpu"`` (this thread's CPU time).
         """
-        data = self.times_ns if clock == "wall" else self.cpu_ns
-        if not data:
-            return float("nan")
-        t = np.asarray(data, dtype=float) / 1e3
-        return float({"median": np.median, "p95": lambda a: np.percentile(a, 95),
-                      "mean": np.mean, "min": np.min, "max": np.max}[name](t))
+        return stat_us(self.times_ns if clock == "wall" else self.cpu_ns, name)
 
     @property
     def qp_fraction(self) -> float:
@@ -73,6 +68,15 @@ class Timing:
         if not vals:
             return float("nan")
         return float(np.max(vals) if i == 3 else np.mean(vals))
+
+
+def stat_us(times_ns: Sequence[int], name: str) -> float:
+    """``median``, ``p95``, ``mean``, ``min`` or ``max`` of ``times_ns`` [µs]; nan if empty."""
+    if not len(times_ns):
+        return float("nan")
+    t = np.asarray(times_ns, dtype=float) / 1e3
+    return float({"median": np.median, "p95": lambda a: np.percentile(a, 95),
+                  "mean": np.mean, "min": np.min, "max": np.max}[name](t))
 
 
 Factory = Callable[[], Runner]
