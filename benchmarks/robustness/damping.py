@@ -13,9 +13,8 @@ further from its target than the exact optimum.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
+import pandas as pd
 
 import hqp
 from hqp.executors.constants import NULL_DAMPING
@@ -30,33 +29,6 @@ COUNT = 300
 
 QUICK_COUNT = 20
 """Problems per category with ``--quick``."""
-
-
-@dataclass
-class DampingStats:
-    """Per-level residual differences of one category (or of all, ``category == "all"``).
-
-    Attributes:
-        category: One of :data:`CATEGORIES`, or ``"all"``.
-        problems: Problems drawn.
-        gaps: One signed relative difference per level (levels,).
-    """
-
-    category: str
-    problems: int = 0
-    gaps: list[float] = field(default_factory=list)
-
-    def summary(self) -> dict[str, float]:
-        """Levels, ``|gap| > 1e-9`` count, ``|gap|`` median/p99/max, worst positive gap."""
-        g = np.asarray(self.gaps, dtype=float)
-        if g.size == 0:
-            return {"levels": 0, "differ": 0, "median": 0.0, "p99": 0.0, "max": 0.0,
-                    "worse_max": 0.0}
-        a = np.abs(g)
-        return {"levels": int(g.size), "differ": int(np.count_nonzero(a > 1e-9)),
-                "median": float(np.median(a)),
-                "p99": float(np.percentile(a, 99)), "max": float(a.max()),
-                "worse_max": float(max(g.max(), 0.0))}
 
 
 def _box(rng, n, outside=False):
@@ -150,37 +122,44 @@ def draw(category: str, rng: np.random.Generator):
     raise hqp.errors.InvalidInputError(f"unknown category {category!r}; known: {CATEGORIES}")
 
 
-def measure(count: int = COUNT, seed: int = 0) -> list[DampingStats]:
-    """Per-level gaps of the default damping against ``null_damping=0``, per category, then all.
+def measure(count: int = COUNT, seed: int = 0) -> pd.DataFrame:
+    """Per-level gaps of the default damping against ``null_damping=0``, per category.
 
     Args:
         count: Problems per category.
         seed: Random seed (category ``i`` draws from ``seed + i``).
 
     Returns:
-        One :class:`DampingStats` per category, then the ``"all"`` totals.
+        One row per level solved: ``category``, ``problem`` (its index in the
+        category) and ``gap``, the signed relative residual difference.
     """
-    out = []
+    rows = []
     default_scheme = hqp.make_scheme("hqp", None, [])  # built once: a scheme per solve is slow
     exact_scheme = hqp.make_scheme("hqp", None, [], null_damping=0.0)
     for i, category in enumerate(CATEGORIES):
         rng = np.random.default_rng(seed + i)
-        st = DampingStats(category)
-        for _ in range(count):
+        for k in range(count):
             levels, lb, ub, W = draw(category, rng)
             problem = hqp.StepProblem.from_levels(levels, W, lb, ub)
             default = default_scheme.solve(problem)
             exact = exact_scheme.solve(problem)
-            st.problems += 1
-            for lv, a, b in zip(levels, default.levels, exact.levels, strict=True):
-                st.gaps.append((a.residual - b.residual) / (np.linalg.norm(lv.dx) + 1.0))
-        out.append(st)
-    total = DampingStats("all", sum(s.problems for s in out), [g for s in out for g in s.gaps])
-    return [*out, total]
+            rows += [(category, k, (a.residual - b.residual) / (np.linalg.norm(lv.dx) + 1.0))
+                     for lv, a, b in zip(levels, default.levels, exact.levels, strict=True)]
+    return pd.DataFrame(rows, columns=["category", "problem", "gap"])
 
 
-def markdown(stats: list[DampingStats]) -> list[str]:
-    """The report's section on the default damping (markdown lines)."""
+def _summary(gaps: pd.DataFrame) -> list[object]:
+    """Problems, levels, ``|gap| > 1e-9`` count, ``|gap|`` median/p99/max, worst positive gap."""
+    g = gaps.gap.to_numpy(dtype=float)
+    a = np.abs(g)
+    stats = ((np.median(a), np.percentile(a, 99), a.max(), max(g.max(), 0.0)) if g.size
+             else (0.0, 0.0, 0.0, 0.0))
+    problems = len(gaps.drop_duplicates(["category", "problem"]))
+    return [problems, g.size, int(np.count_nonzero(a > 1e-9)), *(f"{float(x):.2e}" for x in stats)]
+
+
+def markdown(gaps: pd.DataFrame) -> list[str]:
+    """The report's section on the default damping (markdown lines) from :func:`measure`."""
     lines = ["## Default damping against the exact optimum", "",
              f"`null_damping` = {NULL_DAMPING:g} (the default) against `null_damping=0` (the "
              "exact lexicographic optimum, checked against an independent reference in "
@@ -189,11 +168,7 @@ def markdown(stats: list[DampingStats]) -> list[str]:
              "`(r_default − r_exact) / (‖δX‖ + 1)`; *worse max* is the largest amount by which "
              "the damping leaves a level further from its target (a negative difference: a "
              "lower level gains what a damped higher one left).", ""]
-    rows = []
-    for s in stats:
-        m = s.summary()
-        name = f"**{s.category}**" if s.category == "all" else s.category
-        rows.append([name, s.problems, m["levels"], m["differ"],
-                     *(f"{m[k]:.2e}" for k in ("median", "p99", "max", "worse_max"))])
+    rows = [[c, *_summary(gaps[gaps.category == c])] for c in CATEGORIES]
+    rows.append(["**all**", *_summary(gaps)])
     return lines + table(["category", "problems", "levels", "levels > 1e-9", "median", "p99",
                           "max", "worse max"], rows)

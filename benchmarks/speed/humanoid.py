@@ -114,11 +114,6 @@ class HumanoidProblem:
     polygon: np.ndarray
     geometry: pin.GeometryModel
 
-    @property
-    def horizon(self) -> int:
-        """Target samples."""
-        return len(self.hands)
-
     def rows(self, collision: bool = True) -> int:
         """Task rows at the start (hqp's count; self_collision's changes with the step)."""
         robot = self.robot

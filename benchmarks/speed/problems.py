@@ -78,11 +78,6 @@ class Problem:
     tasks: list[TaskSpec]
     urdf: str | None
 
-    @property
-    def horizon(self) -> int:
-        """Number of target samples available."""
-        return len(self.tasks[0].targets)
-
     def with_levels(self, n: int) -> Problem:
         """The same problem with its first ``n`` tasks only."""
         return Problem(self.name, self.robot, self.q0, self.tasks[:n], self.urdf)

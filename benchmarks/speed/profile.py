@@ -64,14 +64,9 @@ class Profile:
     backend_fraction: float
 
     @property
-    def total(self) -> float:
-        """Sum of the phases [µs per step]."""
-        return float(sum(self.phases.values()))
-
-    @property
     def rest(self) -> float:
         """Time of a timed step outside its phases [µs per step]."""
-        return self.timed_mean - self.total
+        return self.timed_mean - float(sum(self.phases.values()))
 
 
 def profile_scheme(label: str, make: Callable[[], HqpRunner], steps: int, warmup: int,

@@ -65,51 +65,40 @@ def main_rows(case: Case) -> list[list[str]]:
     return rows
 
 
-def verdicts(case: Case) -> list[tuple[str, float, float, bool | None]]:
-    """The speed targets on one case: (statement, median ratio, p95 ratio, met or None).
+Verdict = tuple[str, float, float, bool | None]
+"""(statement, median ratio, p95 ratio, met or None when a solver is missing)."""
 
-    ``case`` is a main case or the level study's six-level case; the standing
-    humanoid's targets are :func:`humanoid_verdicts`.
-    """
-    def get(label: str, stat: str) -> float:
-        t = case.timings.get(label)
-        return t.stat(stat) if t is not None and t.ok else float("nan")
 
-    def verdict(text: str, r: float, r95: float, met) -> tuple[str, float, float, bool | None]:
-        return text, r, r95, None if not np.isfinite(r) else bool(met(r))
+def _verdict(case: Case, text: str, a: str, b: str, limit: float, at_most: bool) -> Verdict:
+    """Whether ``a``'s step over ``b``'s (medians) is at most (else at least) ``limit``."""
+    ta, tb = case.timings.get(a), case.timings.get(b)
+    ran = ta is not None and tb is not None and ta.ok and tb.ok
+    r, r95 = ((ratio(ta.stat(s), tb.stat(s)) if ran else float("nan")) for s in ("median", "p95"))
+    return text, r, r95, None if not np.isfinite(r) else bool(r <= limit if at_most
+                                                              else r >= limit)
 
+
+def verdicts(case: Case) -> list[Verdict]:
+    """The speed targets on a main case or the level study's six-level case."""
     out = []
     limit = HQP_TARGETS.get(case.name)
     if limit is not None:
-        out.append(verdict(f"`hqp` step ≤ {limit:g}× placo's",
-                           ratio(get("hqp", "median"), get(PLACO_REFERENCE, "median")),
-                           ratio(get("hqp", "p95"), get(PLACO_REFERENCE, "p95")),
-                           lambda r: r <= limit))
+        out.append(_verdict(case, f"`hqp` step ≤ {limit:g}× placo's", "hqp", PLACO_REFERENCE,
+                            limit, True))
     speedup = PINK_SPEEDUP.get(case.name)
     if speedup is not None:
-        for pink_label in (PINK_DAQP, PINK_PROXQP):
-            out.append(verdict(f"{pink_label} step ≥ {speedup:g}× hqp's (ratio pink / hqp)",
-                               ratio(get(pink_label, "median"), get("hqp", "median")),
-                               ratio(get(pink_label, "p95"), get("hqp", "p95")),
-                               lambda r: r >= speedup))
+        out += [_verdict(case, f"{pink} step ≥ {speedup:g}× hqp's (ratio pink / hqp)", pink,
+                         "hqp", speedup, False) for pink in (PINK_DAQP, PINK_PROXQP)]
     return out
 
 
-def humanoid_verdicts(case: Case) -> list[tuple[str, float, float, bool | None]]:
+def humanoid_verdicts(case: Case) -> list[Verdict]:
     """The standing humanoid's targets: hqp against placo, with and without collision rows."""
-    out = []
-    for hqp_label, placo_label, name in (
-            ("hqp", "placo", "Talos, standing"),
-            ("hqp, no self_collision", "placo, no self-collision",
-             "Talos, standing, no self-collision")):
-        a, b = case.timings.get(hqp_label), case.timings.get(placo_label)
-        limit = HQP_TARGETS[name]
-        ok = a is not None and b is not None and a.ok and b.ok
-        r = ratio(a.stat("median"), b.stat("median")) if ok else float("nan")
-        r95 = ratio(a.stat("p95"), b.stat("p95")) if ok else float("nan")
-        out.append((f"`{hqp_label}` step ≤ {limit:g}× `{placo_label}`'s", r, r95,
-                    None if not np.isfinite(r) else bool(r <= limit)))
-    return out
+    return [_verdict(case, f"`{a}` step ≤ {HQP_TARGETS[name]:g}× `{b}`'s", a, b,
+                     HQP_TARGETS[name], True)
+            for a, b, name in (("hqp", "placo", "Talos, standing"),
+                               ("hqp, no self_collision", "placo, no self-collision",
+                                "Talos, standing, no self-collision"))]
 
 
 def verdict_lines(case: Case, humanoid: bool = False) -> list[str]:
