@@ -112,3 +112,72 @@ def test_quick_report_has_the_whole_body_section(quick_run):
         assert int(r["steps"]) > 0
         for col in ("feet drift m", "support slack m", "clearance slack m", "p99 ms"):
             assert np.isfinite(float(r[col])), (r["robot"], col)
+
+
+def test_the_totals_count_each_episode_once_per_robot_and_once_overall():
+    """aggregate() on hand-made episodes: every column against numbers worked out by hand."""
+    from collections import Counter
+
+    from hqp_benchmarks.robustness.episodes import EpisodeStats
+    from hqp_benchmarks.robustness.report import aggregate, ranking
+
+    def episode(robot, backend, **kw):
+        return EpisodeStats(robot, backend, 0, **kw)
+
+    stats = [
+        episode("a", "x", steps=10, exceptions=Counter({"E[s: t]": 2}), ended_early=True,
+                violation_max=0.5, violation_steps=3, tangent_excess=0.2,
+                tangent_excess_steps=1, step_times=np.array([1e-3, 3e-3])),
+        episode("a", "x", steps=5, inside_start=False, recovery_increase=0.1,
+                still_outside=True, nan=1, degraded=2, step_times=np.array([2e-3])),
+        episode("b", "x", steps=7, inside_start=False, recovery_increase=1e-12,
+                exceptions=Counter({"E[s: t]": 1, "F": 4}), fallbacks=3, retried=1),
+        episode("a", "y", steps=10, step_times=np.array([5e-3])),
+        episode("b", "y", steps=7),
+    ]
+    rows = aggregate(stats, ["x", "y"], ["a", "b"]).set_index(["backend", "robot"])
+    a, b, total = rows.loc[("x", "a")], rows.loc[("x", "b")], rows.loc[("x", ALL)]
+    assert (a.episodes, a.steps, a.exceptions, a.exception_types) == (2, 15, 2, "E[s: t]:2")
+    assert (a.episodes_ended, a.degraded_steps, a.nan_steps) == (1, 2, 1)
+    assert (a.inside_starts, a.outside_starts, a.still_outside_episodes) == (1, 1, 1)
+    assert (a.bound_violation_max_rad, a.bound_violation_steps) == (0.5, 3)
+    assert (a.recovery_worst_increase_rad, a.recovery_increase_episodes) == (0.1, 1)
+    assert a.failures == 2 + 1 + 3 + 1 + 1
+    assert a.step_time_median_ms == pytest.approx(2.0)
+    assert (b.exception_types, b.recovery_increase_episodes) == ("E[s: t]:1;F:4", 0)
+    assert (b.fallbacks, b.retried_levels, b.failures) == (3, 1, 5)
+    assert b.step_time_median_ms == 0.0  # no successful step
+    assert (total.episodes, total.steps, total.exceptions, total.failures) == (3, 22, 7, 13)
+    assert total.exception_types == "E[s: t]:3;F:4"
+    assert total.step_time_median_ms == pytest.approx(2.0)
+    assert rows.loc[("y", ALL)].failures == 0
+    assert list(ranking(rows.reset_index()).backend) == ["y", "x"]
+
+
+def test_the_whole_body_summary_takes_the_worst_of_each_check():
+    """summarize() on hand-made episodes: worst checks per robot and step limit, the goal."""
+    from collections import Counter
+
+    from hqp_benchmarks.robustness.wholebody import Episode, cells, summarize
+
+    def ep(limit, kind, **kw):
+        return Episode("r", limit, kind, **kw)
+
+    eps = [ep(None, "near", steps=3, foot_m=1e-7, support=0.01, clearance=0.02, hand_end=0.02,
+              times=[1e-3, 2e-3], cpu=[1e-3, 1e-3], statuses=Counter(ok=3)),
+           ep(None, "far", steps=2, foot_m=2e-6, support=-0.5, clearance=0.01, hand_end=0.3,
+              times=[4e-3], cpu=[2e-3], statuses=Counter(ok=1, degraded=1)),
+           ep(0.1, "far", steps=1, hand_end=0.4, times=[0.02], cpu=[0.02],
+              statuses=Counter(ok=1))]
+    rows = summarize(eps)
+    assert list(rows.limit) == ["default", "0.1"]
+    d = rows.iloc[0]
+    assert (d.episodes, d.steps, d.foot_m, d.support, d.clearance) == (2, 5, 2e-6, -0.5, 0.01)
+    assert d.p50_ms == pytest.approx(2.0) and d.max_ms == pytest.approx(4.0)
+    assert d.near_end_cm == pytest.approx(2.0) and d.far_end_cm == pytest.approx(30.0)
+    assert d.statuses == "degraded 1, ok 4"
+    assert d.goal == "missed: feet m, support"
+    assert rows.iloc[1].goal == "—" and np.isnan(rows.iloc[1].near_end_cm)
+    table = cells(rows)
+    assert list(table.iloc[0])[:4] == ["r", "default", "2", "5"]
+    assert table.iloc[1]["near: worst hand error cm"] == "nan"

@@ -60,16 +60,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "--quick)")
 
 
+FULL = {"steps": 2000, "warmup": 200, "rounds": 10, "hierarchies": 40}
+"""The defaults of the sizes; :data:`QUICK` with ``--quick``."""
+QUICK = {"steps": 200, "warmup": 20, "rounds": 4, "hierarchies": 10}
+
+
 def _resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> argparse.Namespace:
     """Fill the ``--quick``-dependent defaults and check the sizes."""
-    if args.steps is None:
-        args.steps = 200 if args.quick else 2000
-    if args.warmup is None:
-        args.warmup = 20 if args.quick else 200
-    if args.rounds is None:
-        args.rounds = 4 if args.quick else 10
-    if args.hierarchies is None:
-        args.hierarchies = 10 if args.quick else 40
+    for name, default in (QUICK if args.quick else FULL).items():
+        if getattr(args, name) is None:
+            setattr(args, name, default)
     if args.steps < 1 or args.warmup < 0 or args.rounds < 1 or args.hierarchies < 1:
         parser.error("--steps, --rounds and --hierarchies must be >= 1, --warmup >= 0")
     args.sections = tuple(dict.fromkeys(args.only or SECTIONS))
