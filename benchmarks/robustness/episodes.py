@@ -305,13 +305,9 @@ def _retried_levels(result: hqp.StepResult) -> int:
 
 
 def _fallback_levels(result: hqp.StepResult, backend: str, others: tuple[str, ...]) -> int:
-    n = 0
-    for lv in result.levels:
-        status = str(lv.status)
-        if "→" in status or any(o in status for o in others if o != backend
-                                and o not in backend):
-            n += 1
-    return n
+    other = [o for o in others if o != backend and o not in backend]
+    return sum("→" in str(lv.status) or any(o in str(lv.status) for o in other)
+               for lv in result.levels)
 
 
 def run_episode(draw: EpisodeDraw, backend: str, steps: int,

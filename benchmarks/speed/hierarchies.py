@@ -2,20 +2,10 @@
 
 The families follow the generator of hlq's benchmark (``tests/support/problems.hpp`` of
 gianluca-garofalo/hlq, cited in ``/work/shared/reference/peers.md``), so that its published
-times stand beside ours: each level holds rows ``lower ≤ a x ≤ upper`` with ``a`` uniform in
-[−10, 10]ⁿ, 30 % of them equalities (``lower = upper`` uniform in [−20, 20]), the others a
-sorted pair of uniform bounds in [−20, 20], every row scaled to unit norm; a final level
-``x = 0`` (n rows) makes the solution unique. Two changes: every level holds at least one
-inequality row (the issue's "inequality rows at every level"), and the ``ill-conditioned``
-variant shrinks the smallest singular value of one level (not the final one) by a factor
-10^−U(1, 6), as hlq's ``make_ill_conditioned``. In hqp's form a row is ``J δq − δX`` with
-``δX`` the middle of its band, so an equality row has ``lower = upper = 0``.
-
-Each problem is solved by ``hqp.solve_levels(..., scheme="hqp", null_damping=0)`` on the
-native executor and on the reference executor; the gap of a level is
-``(r_native − r_reference) / (1 + ‖δX‖ + ‖ |J| |δq| ‖)``, ``r`` the level's residual (the
-scale is the size of the terms the residual is made of: an ill-conditioned level's optimum
-can lie 1e6 from 0, where ``J δq`` alone rounds by 1e-10).
+times stand beside ours; :func:`random_hierarchy` says how a problem is drawn (every level
+holds an inequality row; the ``ill-conditioned`` variant shrinks one level's smallest
+singular value as hlq's ``make_ill_conditioned``), :func:`level_gaps` how a level is
+compared with the reference executor, :func:`report_lines` what the report shows.
 """
 
 from __future__ import annotations
@@ -70,6 +60,13 @@ FAMILIES = (
 
 def random_hierarchy(rng: np.random.Generator, family: Family) -> list[hqp.LevelProblem]:
     """One random hierarchy of ``family`` (the final x = 0 level included).
+
+    Each level holds rows ``lower ≤ a x ≤ upper`` with ``a`` uniform in [−10, 10]ⁿ, 30 %
+    of them equalities (``lower = upper`` uniform in [−20, 20]), the others a sorted pair
+    of uniform bounds in [−20, 20], every row scaled to unit norm, at least one inequality
+    row; a final level ``x = 0`` (n rows) makes the solution unique. ``ill_conditioned``:
+    one level's (not the final one's) smallest singular value times 10^−U(1, 6). In hqp's
+    form a row is ``J δq − δX`` with ``δX`` the middle of its band.
 
     Args:
         rng: The random generator (seeded by the caller).

@@ -23,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 import hqp
+from hqp.collision import convex_hulls
 from hqp.robot import example_robot_urdf
 
 from ..common import placo_driver
@@ -76,15 +77,6 @@ PLACO = "placo"
 PLACO_NO_COLLISION = "placo, no self-collision"
 
 
-def convex_hulls(geometry: pin.GeometryModel) -> None:
-    """Replace every mesh of ``geometry`` by its convex hull, in place."""
-    for obj in geometry.geometryObjects:
-        mesh = obj.geometry
-        if hasattr(mesh, "buildConvexHull"):
-            mesh.buildConvexHull(True, "Qt")
-            obj.geometry = mesh.convex
-
-
 @dataclass
 class HumanoidProblem:
     """The standing-humanoid problem.
@@ -131,13 +123,11 @@ class HumanoidProblem:
 
 
 def load_robot(path: str) -> hqp.Robot:
-    """Talos with a free-flyer and convex-hull collision geometry.
+    """Talos with a free-flyer and convex-hull collision geometry (``from_urdf``'s default).
 
     One per runner: ``Robot.copy`` would reload the meshes.
     """
-    robot = hqp.Robot.from_urdf(path, floating_base=True)
-    convex_hulls(robot.collision_model)
-    return robot
+    return hqp.Robot.from_urdf(path, floating_base=True)
 
 
 def humanoid_problem(horizon: int) -> HumanoidProblem | None:

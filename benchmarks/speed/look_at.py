@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 try:  # optional comparator: its rows say "unavailable" when missing
     import pink
     import pink.tasks
 except ImportError:  # pragma: no cover - depends on the environment
     pink = None
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 if pink is not None:
@@ -56,11 +53,11 @@ if pink is not None:
             dist = float(np.linalg.norm(v))
             n = v / dist
             J = configuration.get_frame_jacobian(self.frame)  # LOCAL, (6, nv)
-            dv = _skew(v) @ J[3:] - J[:3]  # d(Rᵀ(t − o))
+            dv = pin.skew(v) @ J[3:] - J[:3]  # d(Rᵀ(t − o))
             dn = (dv - np.outer(n, n @ dv)) / dist
             lateral = R[:, 1]
             error = np.array([n[1], n[2], lateral[2] - self.roll])
-            roll_row = -(_skew(lateral) @ (R @ J[3:]))[2]
+            roll_row = -(pin.skew(lateral) @ (R @ J[3:]))[2]
             jacobian = np.vstack([dn[1], dn[2], roll_row])
             self._key, self._terms = key, (error, jacobian)
             return self._terms
