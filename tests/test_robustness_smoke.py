@@ -181,3 +181,16 @@ def test_the_whole_body_summary_takes_the_worst_of_each_check():
     table = cells(rows)
     assert list(table.iloc[0])[:4] == ["r", "default", "2", "5"]
     assert table.iloc[1]["near: worst hand error cm"] == "nan"
+
+
+def test_the_whole_body_section_without_any_standing_robot_is_an_empty_table(tmp_path):
+    """No example-robot-data: no episode, the header alone in the table and the CSV."""
+    from hqp_benchmarks.robustness.wholebody import HEADER, markdown, summarize, write_csv
+
+    rows = summarize([])
+    assert rows.empty
+    lines = markdown(rows, 10)
+    rule = "|" + "---|" * len(HEADER)
+    assert lines[-3:] == [rule, "", "Start slacks (support, clearance) [m]: ."]
+    write_csv(tmp_path / "wb.csv", rows)
+    assert (tmp_path / "wb.csv").read_text(encoding="utf-8").strip() == ",".join(HEADER)

@@ -71,6 +71,8 @@ def aggregate(stats: Sequence[EpisodeStats], backends: Sequence[str], robots: Se
               ) -> pd.DataFrame:
     """One row per back-end and robot, then one per back-end over every robot (:data:`ALL`).
 
+    Every back-end has episodes on every robot (the command refuses ``--episodes 0``).
+
     Returns:
         The :data:`COLUMNS`, numbers unformatted; ``failures`` is exceptions + NaN
         steps + bound-violation steps + episodes whose outside joints moved further out

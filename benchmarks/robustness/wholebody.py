@@ -16,7 +16,7 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -262,7 +262,7 @@ def summarize(episodes: Sequence[Episode]) -> pd.DataFrame:
         columns of :data:`SUMMARY` and ``goal`` (:func:`goal` at the defaults, else "—").
     """
     frame = pd.DataFrame([{**vars(e), "limit": "default" if e.limit is None else f"{e.limit:g}"}
-                          for e in episodes]).assign(
+                          for e in episodes], columns=[f.name for f in fields(Episode)]).assign(
         near_end=lambda d: d.hand_end.where(d.kind == "near"),
         far_end=lambda d: d.hand_end.where(d.kind == "far"))
     rows = frame.groupby(["robot", "limit"], sort=False).agg(**SUMMARY).reset_index()
