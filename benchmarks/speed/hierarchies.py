@@ -2,25 +2,14 @@
 
 The families follow the generator of hlq's benchmark (``tests/support/problems.hpp`` of
 gianluca-garofalo/hlq, cited in ``/work/shared/reference/peers.md``), so that its published
-times stand beside ours: each level holds rows ``lower ≤ a x ≤ upper`` with ``a`` uniform in
-[−10, 10]ⁿ, 30 % of them equalities (``lower = upper`` uniform in [−20, 20]), the others a
-sorted pair of uniform bounds in [−20, 20], every row scaled to unit norm; a final level
-``x = 0`` (n rows) makes the solution unique. Two changes: every level holds at least one
-inequality row (the issue's "inequality rows at every level"), and the ``ill-conditioned``
-variant shrinks the smallest singular value of one level (not the final one) by a factor
-10^−U(1, 6), as hlq's ``make_ill_conditioned``. In hqp's form a row is ``J δq − δX`` with
-``δX`` the middle of its band, so an equality row has ``lower = upper = 0``.
-
-Each problem is solved by ``hqp.solve_levels(..., scheme="hqp", null_damping=0)`` on the
-native executor and on the reference executor; the gap of a level is
-``(r_native − r_reference) / (1 + ‖δX‖ + ‖ |J| |δq| ‖)``, ``r`` the level's residual (the
-scale is the size of the terms the residual is made of: an ill-conditioned level's optimum
-can lie 1e6 from 0, where ``J δq`` alone rounds by 1e-10).
+times stand beside ours; :func:`random_hierarchy` says how a problem is drawn (every level
+holds an inequality row; the ``ill-conditioned`` variant shrinks one level's smallest
+singular value as hlq's ``make_ill_conditioned``), :func:`level_gaps` how a level is
+compared with the reference executor, :func:`report_lines` what the report shows.
 """
 
 from __future__ import annotations
 
-import gc
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -31,6 +20,7 @@ import hqp
 from hqp.errors import HqpError
 
 from ..common.tables import frame, table, write_csv
+from .timing import gc_off, stat_us
 
 
 @dataclass(frozen=True)
@@ -70,6 +60,13 @@ FAMILIES = (
 
 def random_hierarchy(rng: np.random.Generator, family: Family) -> list[hqp.LevelProblem]:
     """One random hierarchy of ``family`` (the final x = 0 level included).
+
+    Each level holds rows ``lower ≤ a x ≤ upper`` with ``a`` uniform in [−10, 10]ⁿ, 30 %
+    of them equalities (``lower = upper`` uniform in [−20, 20]), the others a sorted pair
+    of uniform bounds in [−20, 20], every row scaled to unit norm, at least one inequality
+    row; a final level ``x = 0`` (n rows) makes the solution unique. ``ill_conditioned``:
+    one level's (not the final one's) smallest singular value times 10^−U(1, 6). In hqp's
+    form a row is ``J δq − δX`` with ``δX`` the middle of its band.
 
     Args:
         rng: The random generator (seeded by the caller).
@@ -142,10 +139,7 @@ class FamilyRun:
 
     def stat(self, name: str, clock: str = "wall") -> float:
         """``median`` or ``p95`` of the call time [µs]."""
-        data = np.asarray(self.times_ns if clock == "wall" else self.cpu_ns, dtype=float) / 1e3
-        if not data.size:
-            return float("nan")
-        return float(np.median(data) if name == "median" else np.percentile(data, 95))
+        return stat_us(self.times_ns if clock == "wall" else self.cpu_ns, name)
 
 
 def run_family(family: Family, count: int, repeats: int, seed: int) -> FamilyRun:
@@ -175,9 +169,7 @@ def run_family(family: Family, count: int, repeats: int, seed: int) -> FamilyRun
         gaps = level_gaps(levels, result, reference)
         run.worst_gap = max(run.worst_gap, float(np.abs(gaps).max()))
         run.below = max(run.below, float(-gaps.min()))
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
+    with gc_off():
         for _ in range(repeats):
             for levels in timed:
                 t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
@@ -185,9 +177,6 @@ def run_family(family: Family, count: int, repeats: int, seed: int) -> FamilyRun
                 c1, t1 = time.thread_time_ns(), time.perf_counter_ns()
                 run.times_ns.append(t1 - t0)
                 run.cpu_ns.append(c1 - c0)
-    finally:
-        if was_enabled:
-            gc.enable()
     return run
 
 
