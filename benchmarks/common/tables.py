@@ -9,13 +9,17 @@ alignment off so that a cell is written exactly as given.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
 import pandas as pd
 from tabulate import DataRow, TableFormat
 
-__all__ = ["frame", "markdown", "table", "write_csv"]
+__all__ = ["DASH", "frame", "markdown", "number", "percent", "table", "write_csv"]
+
+#: The cell of a missing value.
+DASH = "—"
 
 _COMPACT = TableFormat(
     lineabove=None,
@@ -40,6 +44,16 @@ def markdown(df: pd.DataFrame) -> list[str]:
 def table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> list[str]:
     """The markdown lines of ``rows`` under ``header`` (:func:`frame`, then :func:`markdown`)."""
     return markdown(frame(header, rows))
+
+
+def percent(x: float | None, digits: int = 2) -> str:
+    """A fraction as a percentage cell (``0.0416`` → ``"4.16 %"``); :data:`DASH` if missing."""
+    return DASH if x is None or not math.isfinite(x) else f"{100 * x:.{digits}f} %"
+
+
+def number(x: float | None, digits: int = 2) -> str:
+    """A number cell with ``digits`` decimals; :data:`DASH` if missing or not finite."""
+    return DASH if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
 
 
 def write_csv(df: pd.DataFrame, path: str | Path) -> None:

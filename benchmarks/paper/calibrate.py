@@ -74,10 +74,10 @@ import hqp.human.geometry
 import hqp.human.metrics
 
 from ..common.parallel import make_executor, run_parallel
-from ..common.tables import table
+from ..common.tables import DASH, markdown, percent, table
 from . import published
 from .outcome import end_error, filter_activity, movement_window
-from .runs import RunSpec, Settings, run_one
+from .runs import RunSpec, Settings, order_code, run_one
 from .scenario import Scenario
 
 PARAMETERS = ("translation_threshold", "translation_damping", "orientation_threshold",
@@ -176,6 +176,16 @@ class CalibrationResult:
     failures: list[Evaluation]
 
 
+def _mean(values: list[float]) -> float:
+    return float(np.mean(values)) if values else 0.0
+
+
+def _end_penalties(ends: Iterable[tuple[float, float]]) -> list[float]:
+    """max(0, error / tolerance − 1)² of each TCP and orientation end error."""
+    return [max(0.0, err / tol - 1.0) ** 2 for e in ends
+            for err, tol in zip(e, END_TOLERANCE, strict=True)]
+
+
 def distance(metrics: dict, ends: dict | None = None) -> float:
     """The capture objective: relative RMS distance to the captured LI/DI, plus the end penalty.
 
@@ -183,31 +193,21 @@ def distance(metrics: dict, ends: dict | None = None) -> float:
         metrics: Movement → (LI, DI) for E→A and D→F.
         ends: Movement → (TCP error [m], orientation error [rad]) at the end.
     """
-    terms, penalties = [], []
-    for move in TARGET_MOVES:
-        if move not in metrics:
-            continue
-        for sim, cap in zip(metrics[move], published.CAPTURED[move], strict=True):
-            if not np.isfinite(sim):
-                return math.inf
-            terms.append(((sim - cap) / cap) ** 2)
-        for err, tol in zip((ends or {}).get(move, (0.0, 0.0)), END_TOLERANCE, strict=True):
-            penalties.append(max(0.0, err / tol - 1.0) ** 2)
-    if not terms:
+    moves = [m for m in TARGET_MOVES if m in metrics]
+    sims = [s for m in moves for s in metrics[m]]
+    if not moves or not np.all(np.isfinite(sims)):
         return math.inf
-    return math.sqrt(float(np.mean(terms)) + (float(np.mean(penalties)) if penalties else 0.0))
+    caps = [c for m in moves for c in published.CAPTURED[m]]
+    terms = [((s - c) / c) ** 2 for s, c in zip(sims, caps, strict=True)]
+    penalties = _end_penalties((ends or {}).get(m, (0.0, 0.0)) for m in moves)
+    return math.sqrt(_mean(terms) + _mean(penalties))
 
 
 def paper_terms(metrics: dict) -> dict[str, tuple[float, float]]:
     """``"<case> <movement>"`` → relative errors (LI, DI) to the paper's simulated values."""
-    out = {}
-    for case in PAPER_CASES:
-        for move in TARGET_MOVES:
-            key = f"{case} {move}"
-            if key in metrics:
-                ref = published.STACK_SIMULATED[case][move]
-                out[key] = tuple((s - r) / r for s, r in zip(metrics[key], ref, strict=True))
-    return out
+    return {f"{c} {m}": tuple((s - r) / r for s, r in zip(
+                metrics[f"{c} {m}"], published.STACK_SIMULATED[c][m], strict=True))
+            for c in PAPER_CASES for m in TARGET_MOVES if f"{c} {m}" in metrics}
 
 
 def paper_distance(metrics: dict, ends: dict | None = None,
@@ -228,12 +228,10 @@ def paper_distance(metrics: dict, ends: dict | None = None,
     terms = [x * x for pair in rel.values() for x in pair]
     if not np.all(np.isfinite(terms)):
         return math.inf
-    penalties = [max(0.0, err / tol - 1.0) ** 2 for e in (ends or {}).values()
-                 for err, tol in zip(e, END_TOLERANCE, strict=True)]
     always = [max(0.0, (float(a[0]) - ALWAYS_ON) / (1.0 - ALWAYS_ON)) ** 2
               for a in (activity or {}).values() if np.isfinite(a[0])]
-    return math.sqrt(float(np.mean(terms)) + (float(np.mean(penalties)) if penalties else 0.0)
-                     + (float(np.mean(always)) if always else 0.0))
+    return math.sqrt(_mean(terms) + _mean(_end_penalties((ends or {}).values()))
+                     + _mean(always))
 
 
 def parameters_of(settings: Settings) -> dict[str, float]:
@@ -466,13 +464,9 @@ def run_calibration(out: str, settings: Settings | None = None,
     finally:
         bar.close()
         pools.close()
-    sensitivity = {}
-    for name in PARAMETERS:
-        lo = dict(best.params, **{name: _clip(name, best.params[name] * (1 - SENSITIVITY))})
-        hi = dict(best.params, **{name: _clip(name, best.params[name] * (1 + SENSITIVITY))})
-        ev_lo, ev_hi = search.get(lo), search.get(hi)
-        sensitivity[name] = (ev_lo.distance if ev_lo else math.nan,
-                             ev_hi.distance if ev_hi else math.nan)
+    found = [search.get(p) for p in sens_points]
+    sensitivity = {n: tuple(e.distance if e else math.nan for e in found[2 * i:2 * i + 2])
+                   for i, n in enumerate(PARAMETERS)}
     evaluations = list(search.done.values())
     failures = [e for e in evaluations if e.error]
     result = CalibrationResult(path, best, start, evaluations, sensitivity,
@@ -510,154 +504,124 @@ def _neighbours(centre: dict[str, float], factor: float, names: Sequence[str] = 
 
 
 # ------------------------------------------------------------------- report
-def _pct(x: float, digits: int = 2) -> str:
-    return f"{100 * x:.{digits}f} %" if np.isfinite(x) else "—"
+_TITLES = {"paper": "# Calibration of the filters toward the paper's simulated Tables II–III",
+           "capture": "# Calibration of the filters toward the captured LI / DI"}
+
+_OBJECTIVES = {
+    "paper": "Objective: scheme `{job.scheme}` (the paper's stack of tasks), cases 1–4, {runs}; "
+             "LI/DI on each movement's trajectory window (settle phase excluded). "
+             "d = sqrt(A + B + C) with A = mean over the 16 tabulated values (LI and DI of E→A "
+             "and D→F, cases 1–4) of ((sim − paper) / paper)², B = mean of max(0, end error / "
+             "tolerance − 1)² (tolerances 5 mm and 3°, the 8 movement ends after settling) and "
+             "C = mean over the translation and orientation levels of the four cases of max(0, "
+             "(share of trajectory steps with σ1 damped − {always:g}) / {band:g})² (a threshold "
+             "above every singular value of its level costs 1). The global scheme's single "
+             "filter follows the translation filter. Bounds: {bounds}. Start of the search: the "
+             "settings given and ε_T 0.5, λ_T 0.6, ε_O 2.2, λ_O 1.0 (the issue's quick search), "
+             "then a 3⁴ grid, coordinate refinement and the sensitivity.",
+    "capture": "Objective: scheme `{job.scheme}`, case {job.case} ({order}); {runs}; LI/DI on "
+               "each movement's trajectory window (settle phase excluded). Distance d = "
+               "sqrt(mean(((sim − captured) / captured)²) over LI and DI of E→A and D→F "
+               "(captured: E→A 4.16 % / 40.6 %, D→F 10.16 % / 10.6 %), plus mean(max(0, end "
+               "error / tolerance − 1)²) with tolerances 5 mm and 3° at the end of each of the "
+               "two movements, under the square root. The global scheme's single filter follows "
+               "the translation filter. Bounds: {bounds}.",
+}
+
+_CLOSINGS = {
+    "paper": "The best settings ship as `benchmarks/settings/paper.json`, the default of "
+             "`python -m hqp_benchmarks` (`--settings paper`).",
+    "capture": "Use the best settings with `python -m hqp_benchmarks --settings capture` "
+               "(`benchmarks/settings/capture.json`) or `--settings calibration.json` (the file "
+               "beside this one).",
+}
+
+#: The evaluations table's LI / DI columns: keys of ``Evaluation.metrics`` → column.
+_EVALUATION_COLUMNS = {"paper": {"2 E→A": "case 2 E→A LI / DI", "3 E→A": "case 3 E→A LI / DI"},
+                       "capture": {m: f"{m} LI / DI" for m in TARGET_MOVES}}
 
 
 def render(result: CalibrationResult, job: _Job, where: str, budget: int,
            command: str) -> str:
     """calibration.md (capture target) or calibration_paper.md (paper target)."""
-    if job.target == "paper":
-        return render_paper(result, job, where, budget, command)
-    best = result.best
-    lines = _header(result, "# Calibration of the filters toward the captured LI / DI",
-                    where, budget, command)
-    lines += [f"Objective: scheme `{job.scheme}`, case {job.case} "
-              f"({'/'.join(n[0].upper() for n in published.CASES[job.case])}); "
-              + ("D→F and E→A each simulated from rest (--quick)" if job.quick else
-                 "the sequence (7) from rest up to and including E→A")
-              + "; LI/DI on each movement's trajectory window (settle phase excluded)"
-              + ". Distance d = sqrt(mean(((sim − captured) / captured)²) over LI and DI of "
-              "E→A and D→F (captured: E→A 4.16 % / 40.6 %, D→F 10.16 % / 10.6 %), plus "
-              "mean(max(0, end error / tolerance − 1)²) with tolerances 5 mm and 3° at the end "
-              "of each of the two movements, under the square root. The global scheme's single "
-              "filter follows the translation filter. Bounds: "
-              + ", ".join(f"{n} {lo:g}–{hi:g}" for n, (lo, hi) in BOUNDS.items()) + ".", "",
-              "## Best settings", ""]
-    lines += _best_settings(result)
-    lines += ["", f"Distance: start {result.start.distance:.3f} → best **{best.distance:.3f}**.",
-              ""]
-    rows = []
-    for move in TARGET_MOVES:
-        cap = published.CAPTURED[move]
-        sim = best.metrics.get(move, (math.nan, math.nan))
-        rows.append([move, _pct(cap[0]), _pct(sim[0]), _pct(cap[1]), _pct(sim[1]),
-                     _end_error(best.ends.get(move, (math.nan, math.nan)))])
-    lines += table(["movement", "LI captured", "LI best", "DI captured", "DI best",
-                    "end error"], rows)
-    overall = min(result.evaluations, key=lambda e: e.distance)
-    if overall.distance < best.distance - TIE:
-        lines += ["", f"Note: a sensitivity point is better still (d = {overall.distance:.3f} at "
-                  + ", ".join(f"{n} = {overall.params[n]:.3g}" for n in PARAMETERS)
-                  + "): the search had not converged within its budget."]
+    best, target = result.best, job.target
+    runs = ("D→F and E→A each simulated from rest (--quick)" if job.quick else
+            "the sequence (7) from rest up to and including E→A"
+            + (" in each case" if target == "paper" else ""))
+    objective = _OBJECTIVES[target].format(
+        job=job, runs=runs, always=ALWAYS_ON, band=1 - ALWAYS_ON, order=order_code(job.case),
+        bounds=", ".join(f"{n} {lo:g}–{hi:g}" for n, (lo, hi) in BOUNDS.items()))
+    lines = [_TITLES[target], "",
+             f"Command: `{command or 'python -m hqp_benchmarks calibrate'}`. "
+             f"{datetime.datetime.now().astimezone().isoformat(timespec='seconds')}; "
+             f"{len(result.evaluations)} evaluations (budget {budget}) on "
+             f"{where}, {result.elapsed:.1f} s.", "", objective, "", "## Best settings", ""]
+    lines += table(["parameter", "start", "best"],
+                   [[n, f"{result.start.params.get(n, math.nan):.4g}",
+                     f"{best.params[n]:.4g}"] for n in PARAMETERS])
+    lines += _paper_fit(result) if target == "paper" else _capture_fit(result)
     lines += ["", "## Sensitivity", "",
               f"The objective with one parameter at ±{100 * SENSITIVITY:.0f} % of the best "
-              f"value (best d = {best.distance:.3f}).", "",
-              ]
-    rows = []
-    for name, (lo, hi) in result.sensitivity.items():
-        change = np.nanmax(np.abs(np.array([lo, hi]) - best.distance)) if np.isfinite(
-            [lo, hi]).any() else math.nan
-        rows.append([name, f"{lo:.3f}", f"{hi:.3f}", f"{change:+.3f}"])
-    lines += table(["parameter", "d at −20 %", "d at +20 %", "largest change"], rows)
+              f"value (best d = {best.distance:.3f}).", ""]
+    sens = pd.DataFrame([(n, lo, hi) for n, (lo, hi) in result.sensitivity.items()],
+                        columns=["parameter", "d at −20 %", "d at +20 %"])
+    change = (sens[["d at −20 %", "d at +20 %"]] - best.distance).abs().max(axis=1)
+    if target == "capture":
+        sens["largest change"] = change.map(lambda x: f"{x:+.3f}")
+    lines += markdown(sens.map(lambda x: f"{x:.3f}" if isinstance(x, float) else x))
     lines += ["", "## Evaluations (best 15)", ""]
-    lines += _evaluations(result, TARGET_MOVES, ["E→A LI / DI", "D→F LI / DI"])
+    columns = _EVALUATION_COLUMNS[target]
+    lines += table(["d", *PARAMETERS, *columns.values()], [
+        [f"{ev.distance:.3f}", *(f"{ev.params[n]:.3g}" for n in PARAMETERS),
+         *(f"{percent(m[0])} / {percent(m[1])}" if (m := ev.metrics.get(key)) else ev.error
+           or DASH for key in columns)]
+        for ev in sorted(result.evaluations, key=lambda e: e.distance)[:15]])
     if result.failures:
         lines += ["", "## Failed evaluations", ""]
         lines += [f"- {e.params}: {e.error}" for e in result.failures]
-    lines += ["", "Use the best settings with `python -m hqp_benchmarks --settings capture` "
-              "(`benchmarks/settings/capture.json`) or `--settings calibration.json` (the file "
-              "beside this one).", ""]
-    return "\n".join(lines)
-
-
-def _best_settings(result: CalibrationResult) -> list[str]:
-    return table(["parameter", "start", "best"],
-                 [[n, f"{result.start.params.get(n, math.nan):.4g}",
-                   f"{result.best.params[n]:.4g}"] for n in PARAMETERS])
+    return "\n".join(lines + ["", _CLOSINGS[target], ""])
 
 
 def _end_error(end: tuple[float, float]) -> str:
     return f"{1000 * end[0]:.1f} mm, {math.degrees(end[1]):.1f}°"
 
 
-def _evaluations(result: CalibrationResult, keys: Sequence[str],
-                 columns: list[str]) -> list[str]:
-    """The best 15 evaluations: d, the parameters, LI / DI of ``keys``."""
-    rows = []
-    for ev in sorted(result.evaluations, key=lambda e: e.distance)[:15]:
-        cells = [f"{ev.distance:.3f}"] + [f"{ev.params[n]:.3g}" for n in PARAMETERS]
-        for key in keys:
-            m = ev.metrics.get(key)
-            cells.append(f"{_pct(m[0])} / {_pct(m[1])}" if m else ev.error or "—")
-        rows.append(cells)
-    return table(["d", *PARAMETERS, *columns], rows)
-
-
-def _header(result: CalibrationResult, title: str, where: str, budget: int,
-            command: str) -> list[str]:
-    return [title, "",
-            f"Command: `{command or 'python -m hqp_benchmarks calibrate'}`. "
-            f"{datetime.datetime.now().astimezone().isoformat(timespec='seconds')}; "
-            f"{len(result.evaluations)} evaluations (budget {budget}) on "
-            f"{where}, {result.elapsed:.1f} s.", ""]
-
-
-def render_paper(result: CalibrationResult, job: _Job, where: str, budget: int,
-                 command: str) -> str:
-    """calibration_paper.md: the fit to the paper's simulated Tables II-III."""
+def _capture_fit(result: CalibrationResult) -> list[str]:
+    """The distance and the captured LI/DI beside the best point's (capture target)."""
     best = result.best
-    lines = _header(result, "# Calibration of the filters toward the paper's simulated "
-                            "Tables II–III", where, budget, command)
-    lines += [f"Objective: scheme `{job.scheme}` (the paper's stack of tasks), cases 1–4, "
-              + ("D→F and E→A each simulated from rest (--quick)" if job.quick else
-                 "the sequence (7) from rest up to and including E→A in each case")
-              + "; LI/DI on each movement's trajectory window (settle phase excluded). "
-              "d = sqrt(A + B + C) with A = mean over the 16 tabulated values (LI and DI of "
-              "E→A and D→F, cases 1–4) of ((sim − paper) / paper)², B = mean of max(0, end "
-              "error / tolerance − 1)² (tolerances 5 mm and 3°, the 8 movement ends after "
-              f"settling) and C = mean over the translation and orientation levels of the four "
-              f"cases of max(0, (share of trajectory steps with σ1 damped − {ALWAYS_ON:g}) / "
-              f"{1 - ALWAYS_ON:g})² (a threshold above every singular value of its level costs "
-              "1). The global scheme's single filter follows the translation filter. Bounds: "
-              + ", ".join(f"{n} {lo:g}–{hi:g}" for n, (lo, hi) in BOUNDS.items())
-              + ". Start of the search: the settings given and ε_T 0.5, λ_T 0.6, ε_O 2.2, "
-              "λ_O 1.0 (the issue's quick search), then a 3⁴ grid, coordinate refinement and "
-              "the sensitivity.", "", "## Best settings", ""]
-    lines += _best_settings(result)
+    lines = ["", f"Distance: start {result.start.distance:.3f} → best **{best.distance:.3f}**.",
+             ""]
+    nan2 = (math.nan, math.nan)
+    lines += table(["movement", "LI captured", "LI best", "DI captured", "DI best", "end error"],
+                   [[m, percent(published.CAPTURED[m][0]), percent(best.metrics.get(m, nan2)[0]),
+                     percent(published.CAPTURED[m][1]), percent(best.metrics.get(m, nan2)[1]),
+                     _end_error(best.ends.get(m, nan2))] for m in TARGET_MOVES])
+    overall = min(result.evaluations, key=lambda e: e.distance)
+    if overall.distance < best.distance - TIE:
+        lines += ["", f"Note: a sensitivity point is better still (d = {overall.distance:.3f} at "
+                  + ", ".join(f"{n} = {overall.params[n]:.3g}" for n in PARAMETERS)
+                  + "): the search had not converged within its budget."]
+    return lines
+
+
+def _paper_fit(result: CalibrationResult) -> list[str]:
+    """The distance, Tables II–III beside the best point's and its filter activity (paper)."""
+    best = result.best
     rel = paper_terms(best.metrics)
     rms = math.sqrt(float(np.mean([x * x for p in rel.values() for x in p]))) if rel else math.nan
-    lines += ["", f"Distance: start {result.start.distance:.3f} → best **{best.distance:.3f}** "
-              f"(of which the relative RMS distance to the 16 table values, √A = {rms:.3f}).",
-              ""]
+    lines = ["", f"Distance: start {result.start.distance:.3f} → best **{best.distance:.3f}** "
+             f"(of which the relative RMS distance to the 16 table values, √A = {rms:.3f}).", ""]
     rows = []
     for key, (rl, rd) in rel.items():
         case, move = key.split(" ", 1)
-        ref = published.STACK_SIMULATED[int(case)][move]
-        sim = best.metrics[key]
-        rows.append([case, move, _pct(ref[0]), _pct(sim[0]), _pct(ref[1]), _pct(sim[1]),
-                     f"{rl:+.2f} / {rd:+.2f}",
+        ref, sim = published.STACK_SIMULATED[int(case)][move], best.metrics[key]
+        rows.append([case, move, percent(ref[0]), percent(sim[0]), percent(ref[1]),
+                     percent(sim[1]), f"{rl:+.2f} / {rd:+.2f}",
                      _end_error(best.ends.get(key, (math.nan, math.nan)))])
     lines += table(["case", "movement", "LI paper", "LI best", "DI paper", "DI best",
                     "rel. error LI / DI", "end error"], rows)
     lines += ["", "Filter activity at the best point (share of trajectory steps with α² > 0 "
               "per direction, sequence up to E→A without the first movement):", ""]
-    lines += table(["case", "level", "σ1", "σ2", "σ3"],
-                   [[*key.split(" ", 1), *(_pct(x, 0) if np.isfinite(x) else "—" for x in a)]
-                    for key, a in best.activity.items()])
-    lines += ["", "## Sensitivity", "",
-              f"The objective with one parameter at ±{100 * SENSITIVITY:.0f} % of the best "
-              f"value (best d = {best.distance:.3f}).", "",
-              ]
-    lines += table(["parameter", "d at −20 %", "d at +20 %"],
-                   [[name, f"{lo:.3f}", f"{hi:.3f}"]
-                    for name, (lo, hi) in result.sensitivity.items()])
-    lines += ["", "## Evaluations (best 15)", ""]
-    lines += _evaluations(result, ("2 E→A", "3 E→A"),
-                          ["case 2 E→A LI / DI", "case 3 E→A LI / DI"])
-    if result.failures:
-        lines += ["", "## Failed evaluations", ""]
-        lines += [f"- {e.params}: {e.error}" for e in result.failures]
-    lines += ["", "The best settings ship as `benchmarks/settings/paper.json`, the default of "
-              "`python -m hqp_benchmarks` (`--settings paper`).", ""]
-    return "\n".join(lines)
+    return lines + table(["case", "level", "σ1", "σ2", "σ3"],
+                         [[*key.split(" ", 1), *(percent(x, 0) for x in a)]
+                          for key, a in best.activity.items()])
