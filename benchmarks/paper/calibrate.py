@@ -1,60 +1,45 @@
 """``python -m hqp_benchmarks calibrate``: tune the filters toward the paper or the capture.
 
-Two targets (``--target``):
+Parameters: the translation level's threshold ε_T and damping λ_T, the
+orientation level's ε_R and λ_R, and the hqp joint-limit gain k_lim (the paper
+tuned its thresholds by hand and does not publish them). Both targets measure
+LI/DI on each movement's trajectory window, the settle phase excluded
+(:func:`hqp_benchmarks.paper.outcome.movement_window`), and penalise an end
+error above 5 mm / 3° after settling (a filter that keeps the hand from
+arriving would otherwise "deviate" for free: LI and DI are measured against
+the path's own ends). ``--target``:
 
 ``paper`` (default)
-    The paper's *simulated* values of Tables II (E→A) and III (D→F), stack of
-    tasks, all four priority orders: 16 numbers (LI and DI of two movements in
-    four cases). Objective::
+    The paper's *simulated* Tables II (E→A) and III (D→F), stack of tasks,
+    cases 1-4: 16 numbers, scheme ``stack``, the sequence (7) up to E→A::
 
         d = sqrt(mean_16 ((simulated − paper) / paper)²
                  + mean_8 max(0, end error / tolerance − 1)²
                  + mean_8 max(0, (share of steps with σ1 damped − 0.5) / 0.5)²)
 
-    the last term over the filtered levels (translation, orientation) of the
-    four cases: a threshold above every singular value of its level (σ1
-    damped at every step) costs 1, one that damps σ1 in at most half of the
-    steps costs nothing, so the filters act near their threshold as in the
-    paper rather than slowing every direction all the time. Scheme ``stack``
-    (the paper's), the sequence (7) up to E→A in each case. Result:
-    ``calibration_paper.md`` / ``.json``; shipped as ``settings/paper.json``.
+    the last term over the translation and orientation levels of the four
+    cases: a threshold above every singular value of its level costs 1, one
+    that damps σ1 in at most half of the steps nothing, so the filters act near
+    their threshold as in the paper. Writes ``calibration_paper.md`` /
+    ``.json`` (shipped as ``settings/paper.json``).
 
 ``capture``
-    The captured LI/DI (the text below), hqp case 2; result
-    ``calibration.md`` / ``.json``, shipped as ``settings/capture.json``.
+    The captured LI/DI of E→A and D→F (4.16 % / 40.6 %, 10.16 % / 10.6 %), hqp
+    case 2: ``d = sqrt(mean_4 ((simulated − captured) / captured)² + mean_4 max(0,
+    end error / tolerance − 1)²)``. Writes ``calibration.md`` / ``.json``
+    (shipped as ``settings/capture.json``).
 
-Both measure LI/DI on the movement's trajectory window, the settle phase
-excluded (:func:`hqp_benchmarks.paper.outcome.movement_window`).
-
-Capture target:
-
-The paper tuned its thresholds by hand ("by tuning the thresholds, these figures
-show that it is easy to obtain similar path in translation"). Here the search
-is explicit and reported. Parameters: the translation level's threshold ε_T and
-damping λ_T, the orientation level's ε_R and λ_R, and the hqp joint-limit gain
-k_lim. Objective: the relative RMS distance of the simulated LI and DI of E→A
-and D→F to the captured values (E→A 4.16 % / 40.6 %, D→F 10.16 % / 10.6 %),
-plus a penalty when the hand does not reach the movement's end target (a
-filter strong enough to keep the hand from ever arriving would otherwise
-"deviate" for free, since LI and DI are measured against the path's own
-ends)::
-
-    d = sqrt(mean_4 ((simulated − captured) / captured)²
-             + mean_4 max(0, end error / tolerance − 1)²)
-
-with tolerances of 5 mm for the TCP and 3° for the orientation at the end of
-each movement (after its settle phase).
-
-Search: a coarse grid over (ε_T, λ_T, ε_R, λ_R), then coordinate refinement of
-all five parameters by ×/÷ a factor that shrinks, then the sensitivity of the
-best point (the objective at ±20 % of each parameter). Evaluations run on any
-:class:`concurrent.futures.Executor` through
-:func:`~hqp_benchmarks.common.parallel.run_parallel` (a 2-process pool by default).
+Search: a coarse grid (a product of values per parameter), then coordinate
+refinement of all five parameters by ×/÷ a factor that shrinks, then the
+sensitivity of the best point (the objective at ±20 % of each parameter).
+Evaluations run through :func:`~hqp_benchmarks.common.parallel.run_parallel`
+(a 2-process pool by default, or any :class:`concurrent.futures.Executor`).
 """
 
 from __future__ import annotations
 
 import datetime
+import functools
 import json
 import math
 import os
@@ -76,7 +61,7 @@ import hqp.human.metrics
 from ..common.parallel import make_executor, run_parallel
 from ..common.tables import DASH, markdown, percent, table
 from . import published
-from .outcome import end_error, filter_activity, movement_window
+from .outcome import fit_inputs
 from .runs import RunSpec, Settings, order_code, run_one
 from .scenario import Scenario
 
@@ -256,14 +241,10 @@ def apply(settings: Settings, params: dict[str, float]) -> Settings:
 
 
 # -------------------------------------------------------------- evaluation
-_CACHE: dict[str, object] = {}
-
-
+@functools.cache
 def _robot():
-    if "robot" not in _CACHE:
-        robot = hqp.human.manikin(stature=1.75)
-        _CACHE["robot"] = (robot, hqp.human.rest_configuration(robot))
-    return _CACHE["robot"]
+    robot = hqp.human.manikin(stature=1.75)
+    return robot, hqp.human.rest_configuration(robot)
 
 
 @dataclass(frozen=True)
@@ -276,12 +257,6 @@ class _Job:
     case: int
     quick: bool
     target: str = "capture"
-
-
-def _window_deviation(rec, move: str) -> tuple[float, float]:
-    sl = movement_window(rec, move)
-    d = hqp.human.metrics.path_deviation(rec.hand_position[sl], rec.hand_rotation[sl])
-    return (d.li, d.di)
 
 
 def evaluate(params: dict[str, float], job: _Job) -> Evaluation:
@@ -300,15 +275,11 @@ def evaluate(params: dict[str, float], job: _Job) -> Evaluation:
             prefix = f"{case} " if job.target == "paper" else ""
             for seq in sequences:
                 rec = run_one(spec, robot, q_rest, job.scenario, settings, sequence=seq)
-                for move in TARGET_MOVES:
-                    if move in rec.movement_names:
-                        metrics[prefix + move] = _window_deviation(rec, move)
-                        ends[prefix + move] = end_error(rec, job.scenario, move)
+                m, e, a = fit_inputs(rec, job.scenario, prefix, TARGET_MOVES, FILTERED_LEVELS)
+                metrics.update(m)
+                ends.update(e)
                 if job.target == "paper" and seq == sequences[-1]:
-                    for level in FILTERED_LEVELS:
-                        a = filter_activity(rec, level)
-                        if a is not None:
-                            activity[f"{case} {level}"] = tuple(float(x) for x in a)
+                    activity.update(a)
     except hqp.errors.HqpError as exc:
         return Evaluation(dict(params), error=f"{type(exc).__name__}: {exc}")
     d = (paper_distance(metrics, ends, activity) if job.target == "paper"
@@ -346,15 +317,12 @@ class _Search:
     def run(self, candidates: Iterable[dict[str, float]],
             limit: int | None = None) -> list[Evaluation]:
         """Evaluate new candidates (at most ``limit``, within the budget), in parallel."""
-        fresh, seen = [], set()
+        unique: dict[tuple, dict[str, float]] = {}
         for c in candidates:
-            k = _key(c)
-            if k in self.done or k in seen:
-                continue
-            seen.add(k)
-            fresh.append(c)
+            if _key(c) not in self.done:
+                unique.setdefault(_key(c), c)
         cap = self.left if limit is None else min(self.left, limit)
-        fresh = fresh[:max(cap, 0)]
+        fresh = list(unique.values())[:max(cap, 0)]
         out = run_parallel(_evaluate_or_record, [(c, self.job) for c in fresh],
                            executor=self.executor, workers=1)
         for c, ev in zip(fresh, out, strict=True):

@@ -138,6 +138,36 @@ def end_error(rec: Recording, scenario: Scenario, name: str) -> tuple[float, flo
             geometry.rotation_angle(rec.hand_rotation[last], goal.rotation))
 
 
+def fit_inputs(rec: Recording, scenario: Scenario, prefix: str = "",
+               moves: tuple[str, ...] = ("E→A", "D→F"),
+               levels: tuple[str, ...] = ("translation", "orientation")
+               ) -> tuple[dict, dict, dict]:
+    """What the calibration objectives read from one recording.
+
+    Args:
+        rec: The recording.
+        scenario: The scene (the movements' targets).
+        prefix: Put before every key (``"2 "`` for case 2).
+        moves: The movements measured, when present.
+        levels: The levels whose filter activity is measured, when present.
+
+    Returns:
+        ``prefix + move`` → (LI, DI) of its trajectory window
+        (:func:`movement_metrics`); the same keys → (TCP [m], orientation
+        [rad]) error at its end (:func:`end_error`); ``prefix + level`` → its
+        :func:`filter_activity` (σ1, σ2, σ3).
+    """
+    metrics, ends = {}, {}
+    for move in moves:
+        d = movement_metrics(rec, move)
+        if d is not None:
+            metrics[prefix + move] = (d.li, d.di)
+            ends[prefix + move] = end_error(rec, scenario, move)
+    activity = {prefix + level: tuple(float(x) for x in a) for level in levels
+                if (a := filter_activity(rec, level)) is not None}
+    return metrics, ends, activity
+
+
 def settle_phases(rec: Recording) -> dict[str, int]:
     """Movement name → number of settle steps applied after its trajectory."""
     steps = rec.settling & rec.applied
@@ -213,6 +243,7 @@ def level_spectrum(rec: Recording, level: str) -> np.ndarray | None:
     return rec.level_singular_values[sequence_rows(rec), i, :3]
 
 
-__all__ = ["ORIENTATION_RUNS", "Experiment", "RunResult", "filter_activity", "geodesic_angles",
+__all__ = ["ORIENTATION_RUNS", "Experiment", "RunResult", "filter_activity", "fit_inputs",
+           "geodesic_angles",
            "hand_angles", "level_spectrum", "movement_metrics", "movement_window",
            "sequence_rows", "settle_phases", "start_steps"]

@@ -13,6 +13,7 @@ import datetime
 import math
 import os
 import platform
+from functools import partial
 
 import numpy as np
 
@@ -29,6 +30,7 @@ from .outcome import (
     Experiment,
     end_error,
     filter_activity,
+    fit_inputs,
     level_spectrum,
     movement_metrics,
     movement_window,
@@ -295,7 +297,8 @@ def render(exp: Experiment) -> str:
     values = {"st": st, "first": exp.sequence[0], "rel": 100 * PATTERN_REL,
               "abs": 100 * PATTERN_ABS, "t": st.translation.describe(),
               "o": st.orientation.describe(), "g": st.gaze.describe()}
-    sections = (_status, _setup, _table_ii, _table_iii, _distance, _patterns, _all_movements,
+    sections = (_status, _setup, partial(_deviation_table, move="E→A"),
+                partial(_deviation_table, move="D→F"), _distance, _patterns, _all_movements,
                 _settle, _table_vii, _singular_values, _activity, _violations, _failures,
                 _figures, _animations, _data, _environment)
     lines.append("")
@@ -372,14 +375,6 @@ def _deviation_table(exp: Experiment, move: str) -> list[str]:
                   "dr_max ours", "end error (ours, after settling)"], rows)
 
 
-def _table_ii(exp: Experiment) -> list[str]:
-    return _deviation_table(exp, "E→A")
-
-
-def _table_iii(exp: Experiment) -> list[str]:
-    return _deviation_table(exp, "D→F")
-
-
 def _all_movements(exp: Experiment) -> list[str]:
     moves = _moves(exp)
     rows = []
@@ -451,17 +446,16 @@ def _settle(exp: Experiment) -> list[str]:
     return out + _paragraphs(_SETTLE_CAP)
 
 
-def _case_metrics(exp: Experiment, scheme: str) -> tuple[dict, dict]:
-    """``"<case> <move>"`` → (LI, DI) and → (end TCP error [m], orientation error [rad])."""
-    metrics, ends = {}, {}
+def _case_metrics(exp: Experiment, scheme: str) -> tuple[dict, dict, dict]:
+    """:func:`~hqp_benchmarks.paper.outcome.fit_inputs` of a scheme's four cases, merged."""
+    merged: tuple[dict, dict, dict] = ({}, {}, {})
     for case in published.CASES:
         rec = exp.recording(f"{scheme}-{case}")
-        for move in ("E→A", "D→F"):
-            d = movement_metrics(rec, move) if rec is not None else None
-            if d is not None:
-                metrics[f"{case} {move}"] = (d.li, d.di)
-                ends[f"{case} {move}"] = end_error(rec, exp.scenario, move)
-    return metrics, ends
+        if rec is not None:
+            for into, part in zip(merged, fit_inputs(rec, exp.scenario, f"{case} "),
+                                  strict=True):
+                into.update(part)
+    return merged
 
 
 def _distance(exp: Experiment) -> list[str]:
@@ -469,18 +463,11 @@ def _distance(exp: Experiment) -> list[str]:
 
     rows, medians = [], {}
     for scheme in ("stack", "hqp"):
-        metrics, ends = _case_metrics(exp, scheme)
+        metrics, ends, activity = _case_metrics(exp, scheme)
         rel = paper_terms(metrics)
         if not rel:
             continue
         medians[scheme] = float(np.median([abs(x) for p in rel.values() for x in p]))
-        activity = {}
-        for case in published.CASES:
-            rec = exp.recording(f"{scheme}-{case}")
-            for level in ("translation", "orientation"):
-                a = filter_activity(rec, level) if rec is not None else None
-                if a is not None:
-                    activity[f"{case} {level}"] = tuple(a)
         rms = math.sqrt(float(np.mean([x * x for p in rel.values() for x in p])))
         d = paper_distance(metrics, ends, activity)
         cells = [scheme] + [f"{e[0]:+.2f} / {e[1]:+.2f}" if (e := rel.get(f"{c} {m}")) else DASH
@@ -519,7 +506,7 @@ def pattern_checks(exp: Experiment, scheme: str = "stack") -> list[tuple[str, bo
     Returns:
         (pattern, holds (None when the runs are missing), the numbers) per pattern.
     """
-    metrics, _ = _case_metrics(exp, scheme)
+    metrics = _case_metrics(exp, scheme)[0]
     out: list[tuple[str, bool | None, str]] = []
     for c1, c2, sign in ((1, 2, "≈"), (3, 4, "=")):
         name = f"cases {c1} {sign} {c2} (LI and DI of E→A and D→F)"

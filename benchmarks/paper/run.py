@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import time
 import traceback
+from pathlib import Path
 
 from tqdm import tqdm
 
@@ -30,6 +31,7 @@ from .scenario import (
 
 QUICK_SEQUENCE = ("E", "A")
 """``--quick``: rest → E, then the single movement E→A."""
+
 
 def prepare_output(out: str) -> None:
     """Create the output folders and check they can be written.
@@ -111,12 +113,13 @@ def run_experiment(out: str, settings: Settings | None = None, scenario: Scenari
         from .figures import write_animations
 
         _guard(exp, "animations", lambda: write_animations(exp))
-    _guard(exp, "settings.json", lambda: _write_text(os.path.join(out, "settings.json"),
-                                                      settings.to_json() + "\n"))
+    _guard(exp, "settings.json", lambda: Path(out, "settings.json").write_text(
+        settings.to_json() + "\n", encoding="utf-8"))
     exp.elapsed = time.perf_counter() - start
     from .report import render
 
-    _guard(exp, "report.md", lambda: _write_text(os.path.join(out, "report.md"), render(exp)))
+    _guard(exp, "report.md", lambda: Path(out, "report.md").write_text(render(exp),
+                                                                        encoding="utf-8"))
     return exp
 
 
@@ -164,11 +167,6 @@ def _guard(exp: Experiment, what: str, fn) -> None:
         exp.problems.append(f"could not write {what}: {exc}")
     except Exception as exc:  # a plotting bug must not lose the data and report
         exp.problems.append(f"{what} failed: {type(exc).__name__}: {exc}")
-
-
-def _write_text(path: str, text: str) -> None:
-    with open(path, "w", encoding="utf-8") as f:
-        f.write(text)
 
 
 __all__ = ["Experiment", "RunResult", "prepare_output", "run_experiment"]

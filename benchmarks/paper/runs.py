@@ -286,12 +286,11 @@ def movements(robot: hqp.Robot, q_rest: np.ndarray, scenario: Scenario, tasks: T
     """Rest → first point, then the sequence, as reach movements."""
     start, look = rest_pose(robot, q_rest, scenario)
     names = sequence if sequence is not None else scenario.sequence
-    moves = reach_sequence(start, [scenario.waypoint(n) for n in names],
-                           translation=tasks.translation, orientation=tasks.orientation,
-                           gaze=tasks.gaze, gaze_from=look, steps_per_cm=settings.steps_per_cm,
-                           time_law=settings.time_law, gaze_lead=settings.gaze_lead,
-                           first_steps=settings.first_steps)
-    return moves
+    return reach_sequence(start, [scenario.waypoint(n) for n in names],
+                          translation=tasks.translation, orientation=tasks.orientation,
+                          gaze=tasks.gaze, gaze_from=look, steps_per_cm=settings.steps_per_cm,
+                          time_law=settings.time_law, gaze_lead=settings.gaze_lead,
+                          first_steps=settings.first_steps)
 
 
 def run_one(spec: RunSpec, robot: hqp.Robot, q_rest: np.ndarray, scenario: Scenario,

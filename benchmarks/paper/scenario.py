@@ -157,10 +157,6 @@ class Scenario:
         return Waypoint(name, self.placement.to_world(X, Y),
                         self.hand.rotation(self.placement.yaw_to_world(theta)))
 
-    def waypoints(self) -> list[Waypoint]:
-        """The sequence as world hand poses, in order."""
-        return [self.waypoint(n) for n in self.sequence]
-
     def table_points(self) -> dict[str, np.ndarray]:
         """Paper (X, Y) [cm] of every point."""
         return {n: np.array(v[:2]) for n, v in self.points.items()}
