@@ -76,7 +76,7 @@ def _moves(exp: Experiment) -> list[str]:
     return [f"{a}→{b}" for a, b in zip(exp.sequence[:-1], exp.sequence[1:], strict=True)]
 
 
-def _status_cell(r, move: str) -> str:
+def _status_cell(r) -> str:
     """The cell of a run without a value: why it has none."""
     return r.status if r.status in ("unavailable", "failed") else "not run"
 
@@ -366,9 +366,9 @@ def _deviation_table(exp: Experiment, move: str) -> list[str]:
         order = ("(no priorities)" if scheme == "global" else
                  order_code(case) if case else DASH)
         rows.append([r.spec.label, order, percent(sim[0]) if sim else DASH,
-                     percent(d.li) if d else _status_cell(r, move),
+                     percent(d.li) if d else _status_cell(r),
                      percent(sim[1]) if sim else DASH,
-                     percent(d.di) if d else _status_cell(r, move),
+                     percent(d.di) if d else _status_cell(r),
                      f"{math.degrees(d.dr_max):.2f}°" if d else DASH,
                      _end_error(end_error(r.recording, exp.scenario, move)) if d else DASH])
     return table(["run", "order", "LI paper (sim.)", "LI ours", "DI paper (sim.)", "DI ours",
@@ -381,12 +381,11 @@ def _all_movements(exp: Experiment) -> list[str]:
     for r in exp.results:
         cells = [r.spec.label]
         for m in moves:
-            done = r.status == "ok" or (r.movement is not None and m != r.movement
-                                        and moves.index(m) < moves.index(r.movement)
-                                        if r.movement in moves else False)
+            done = r.status == "ok" or (r.movement in moves
+                                        and moves.index(m) < moves.index(r.movement))
             d = movement_metrics(r.recording, m) if (r.recording is not None and done) else None
             if d is None:
-                cells.append(_status_cell(r, m))
+                cells.append(_status_cell(r))
                 continue
             a, b = m.split("→")
             same = exp.scenario.points[a][2] == exp.scenario.points[b][2]
@@ -403,7 +402,7 @@ def _table_vii(exp: Experiment) -> list[str]:
             ["simulated (paper)"] + [str(published.START_STEPS_SIMULATED[n]) for n in names]]
     for r in exp.results:
         if r.recording is None:
-            rows.append([r.spec.label] + [_status_cell(r, n) for n in names])
+            rows.append([r.spec.label] + [_status_cell(r)] * len(names))
             continue
         starts = start_steps(r.recording)
         rows.append([_label(r)] + [DASH if (n == "end" and r.status != "ok") or n not in starts
@@ -607,7 +606,7 @@ def _violations(exp: Experiment) -> list[str]:
     rows, robot = [], exp.robot
     for r in exp.results:
         if r.recording is None:
-            rows.append([r.spec.label, _status_cell(r, ""), DASH, DASH, DASH])
+            rows.append([r.spec.label, _status_cell(r), DASH, DASH, DASH])
             continue
         v = hqp.human.metrics.joint_limit_violations(r.recording.q, robot.lower, robot.upper)
         rows.append([_label(r), str(v.count), str(v.steps), f"{math.degrees(v.worst):.2f}",
