@@ -170,11 +170,13 @@ class _Workspace:
     geometries (one ``pinocchio.updateGeometryPlacements``); distances are
     then computed on demand, each pair at most once per update, in one
     ``pinocchio.computeDistances`` (C++) per request over the pairs not yet
-    computed (the others are deactivated in the data for that call). A task
-    that only needs the pairs closer than some ``activation`` first drops,
+    computed (the others are deactivated in the data for that call), and
+    their witness points and normals read in the same pass. A task that
+    only needs the pairs closer than some ``activation`` first drops,
     without calling coal, every pair whose distance is provably that large
-    (:meth:`lower_bounds`, :meth:`near`). The robot's own ``collision_model``
-    pair list and ``collision_data`` are left to the user.
+    (:meth:`lower_bounds`, :meth:`near`). The robot's own
+    ``collision_model`` pair list and ``collision_data`` are left to the
+    user.
     """
 
     def __init__(self, robot: Robot):
@@ -187,19 +189,28 @@ class _Workspace:
         self.placed_at = -1  # the robot's update_count at the last refresh
         self.first = np.zeros(0, dtype=int)  # geometry 1 of each stored pair (i < j)
         self.second = np.zeros(0, dtype=int)
+        self.ends = np.zeros((0, 2), dtype=int)  # both geometries of each stored pair
+        self.cell = np.zeros(0, dtype=int)  # each pair's entry in a flat (ngeoms, ngeoms) array
+        self.reach = np.zeros(0)  # both spheres' radii and the bound's slack, per pair [m]
         self.computed = np.zeros(0, dtype=bool)  # pair distance current at this update
+        self.witnessed = np.zeros(0, dtype=bool)  # pair witness read at this update
+        self._results: list = []  # the data's distance results, one Python handle each
         self.centres_local, self.radii = bounding_spheres(self.geometry)
-        self._centres: np.ndarray | None = None  # world centres at this update (ngeoms, 3)
-        self._rotations: np.ndarray | None = None  # world rotations at this update (ngeoms, 3, 3)
+        # World pose of every geometry at this update, (ngeoms, 12): its sphere's centre
+        # [m], then its rotation's rows; and the centres' pairwise distances [m].
+        self._poses: np.ndarray | None = None
+        self._gaps: np.ndarray | None = None
         self._reset_pairs(0)
         self.support = _support_mask(robot.model)
 
     def _reset_pairs(self, count: int) -> None:
-        """Forget every pair's last distance (``count`` pairs)."""
+        """Forget every pair's last distance and witness (``count`` pairs)."""
         self.distance = np.full(count, np.nan)  # each pair's last distance computed [m]
-        # where each pair's geometries were when it was: sphere centres, rotations
-        self.seen_centres = np.zeros((count, 2, 3))
-        self.seen_rotations = np.zeros((count, 2, 3, 3))
+        self.points1 = np.zeros((count, 3))  # its witness points [m] and unit normal,
+        self.points2 = np.zeros((count, 3))  # from the stored first geometry to the second
+        self.normals = np.zeros((count, 3))
+        # where each pair's two geometries were when it was computed (poses as _poses)
+        self.seen = np.zeros((count, 2, 12))
 
     def register(self, pairs: Sequence[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
         """Pair indices in the working model of ``pairs`` (index pairs), added if new.
@@ -220,9 +231,16 @@ class _Workspace:
             self.data = self.geometry.createData()
             for request in self.data.distanceRequests:
                 request.gjk_tolerance = GJK_TOLERANCE
+            # handles made once: they read the results in place, and indexing pinocchio's
+            # vector costs as much per element as reading the result
+            self._results = list(self.data.distanceResults)
             stored = np.array(list(self.index), dtype=int).reshape(-1, 2)
             self.first, self.second = stored[:, 0].copy(), stored[:, 1].copy()
+            self.ends = stored
+            self.cell = self.first * self.geometry.ngeoms + self.second
+            self.reach = self.radii[self.first] + self.radii[self.second] + COLLISION_BOUND_SLACK
             self.computed = np.zeros(len(self.index), dtype=bool)
+            self.witnessed = np.zeros(len(self.index), dtype=bool)
             self._reset_pairs(len(self.index))
             self.version += 1
             self.placed_at = -1
@@ -238,20 +256,32 @@ class _Workspace:
             return
         pin.updateGeometryPlacements(robot.model, robot.data, self.geometry, self.data)
         self.computed[:] = False
-        self._centres = self._rotations = None
+        self.witnessed[:] = False
+        self._poses = self._gaps = None
         self.placed_at = robot.update_count
 
-    def _placed(self) -> tuple[np.ndarray, np.ndarray]:
-        """World sphere centres (ngeoms, 3) [m] and rotations (ngeoms, 3, 3) at this update."""
-        if self._centres is None:
+    def _placed(self) -> np.ndarray:
+        """World poses (ngeoms, 12) at this update: sphere centre [m], rotation rows."""
+        if self._poses is None:
             # tolist(): one conversion of the vector, then plain Python objects (iterating
             # pinocchio's vector itself costs ~3x as much per element)
             H = np.array([M.homogeneous for M in self.data.oMg.tolist()],
                          dtype=float).reshape(-1, 4, 4)
-            self._rotations = H[:, :3, :3]
-            self._centres = (np.einsum("gij,gj->gi", self._rotations, self.centres_local)
-                             + H[:, :3, 3])
-        return self._centres, self._rotations
+            rotations = H[:, :3, :3]
+            poses = np.empty((H.shape[0], 12))
+            poses[:, :3] = np.einsum("gij,gj->gi", rotations, self.centres_local) + H[:, :3, 3]
+            poses[:, 3:] = rotations.reshape(-1, 9)
+            self._poses = poses
+        return self._poses
+
+    def _centre_gaps(self) -> np.ndarray:
+        """Distances [m] between every two geometries' sphere centres, flat (ngeoms²,)."""
+        if self._gaps is None:
+            # every pair of geometries at once (ngeoms² entries, in C): faster here than
+            # gathering the watched pairs' centres, which outnumber the geometries
+            centres = np.ascontiguousarray(self._placed()[:, :3])
+            self._gaps = _cdist()(centres, centres).reshape(-1)
+        return self._gaps
 
     def compute(self, rows: np.ndarray) -> None:
         """Make the distances of pairs ``rows`` (indices) current (after :meth:`refresh`)."""
@@ -263,12 +293,27 @@ class _Workspace:
         self.data.setActiveCollisionPairs(self.geometry, mask, True)
         pin.computeDistances(self.geometry, self.data)
         self.computed[todo] = True
-        results = self.data.distanceResults
+        results = self._results
         self.distance[todo] = [results[k].min_distance for k in todo.tolist()]
-        centres, rotations = self._placed()
-        a, b = self.first[todo], self.second[todo]
-        self.seen_centres[todo, 0], self.seen_centres[todo, 1] = centres[a], centres[b]
-        self.seen_rotations[todo, 0], self.seen_rotations[todo, 1] = rotations[a], rotations[b]
+        self.seen[todo] = self._placed()[self.ends[todo]]
+
+    def witness(self, rows: np.ndarray) -> None:
+        """Make the witness points and normals of pairs ``rows`` current (after :meth:`compute`)."""
+        todo = rows[~self.witnessed[rows]]
+        if todo.size == 0:
+            return
+        results = self._results
+        p1, p2, n = [], [], []
+        for k in todo.tolist():
+            res = results[k]
+            p1.append(res.getNearestPoint1())
+            p2.append(res.getNearestPoint2())
+            n.append(res.normal)
+        self.witnessed[todo] = True
+        p1 = np.array(p1, dtype=float).reshape(-1, 3)
+        p2 = np.array(p2, dtype=float).reshape(-1, 3)
+        self.points1[todo], self.points2[todo] = p1, p2
+        self.normals[todo] = _unit_normals(p1, p2, np.array(n, dtype=float).reshape(-1, 3))
 
     def lower_bounds(self, rows: np.ndarray) -> np.ndarray:
         """Lower bounds [m] of the distances of pairs ``rows`` at this update.
@@ -283,28 +328,25 @@ class _Workspace:
           the two shapes' points moved since, and a point of a shape within
           ``r`` of its sphere's centre moved at most ``|Δc| + r ‖ΔR‖₂``
           (the centre's displacement, the rotation's change on a lever of
-          at most ``r``; ``‖ΔR‖₂ = ‖ΔR‖_F / √2`` for the difference of two
+          at most ``r``; ``‖ΔR‖₂ ≤ ‖ΔR‖_F / √2`` for the difference of two
           rotations).
         """
         return self._bounds(rows, np.inf)
 
     def _bounds(self, rows: np.ndarray, below: float) -> np.ndarray:
         """:meth:`lower_bounds`; the second bound only where the first is under ``below``."""
-        centres, rotations = self._placed()
-        a, b = self.first[rows], self.second[rows]
-        gap = centres[a] - centres[b]
-        bound = (np.sqrt(np.einsum("ij,ij->i", gap, gap)) - self.radii[a] - self.radii[b]
-                 - COLLISION_BOUND_SLACK)
+        bound = self._centre_gaps()[self.cell[rows]] - self.reach[rows]
         last = self.distance[rows]
-        pick = np.flatnonzero(np.isfinite(last) & (bound < below))
+        pick = np.flatnonzero((bound < below) & np.isfinite(last))
         if pick.size:
-            at, moved = rows[pick], last[pick] - COLLISION_BOUND_SLACK
-            for end, g in ((0, a[pick]), (1, b[pick])):
-                shift = centres[g] - self.seen_centres[at, end]
-                turn = (rotations[g] - self.seen_rotations[at, end]).reshape(-1, 9)
-                moved -= (np.sqrt(np.einsum("ij,ij->i", shift, shift)) + self.radii[g]
-                          * np.sqrt(0.5 * np.einsum("ij,ij->i", turn, turn)))
-            bound[pick] = np.maximum(bound[pick], moved)
+            at = rows[pick]
+            ends = self.ends[at]
+            change = self._placed()[ends] - self.seen[at]  # (picked, 2, 12)
+            shift = np.einsum("pek,pek->pe", change[:, :, :3], change[:, :, :3])
+            turn = np.einsum("pek,pek->pe", change[:, :, 3:], change[:, :, 3:])
+            moved = np.sqrt(shift) + self.radii[ends] * np.sqrt(0.5 * turn)
+            bound[pick] = np.maximum(bound[pick], last[pick] - COLLISION_BOUND_SLACK
+                                     - moved[:, 0] - moved[:, 1])
         return bound
 
     def near(self, rows: np.ndarray, activation: float) -> np.ndarray:
@@ -317,6 +359,32 @@ class _Workspace:
         self.compute(rows[candidates])
         d = self.distance[rows[candidates]]
         return candidates[d < activation]
+
+
+def _cdist():
+    """The function ``scipy.spatial.distance.cdist``, imported at its first use (~0.3 s)."""
+    from scipy.spatial.distance import cdist
+
+    return cdist
+
+
+def _unit_normals(points1: np.ndarray, points2: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Unit normals (m, 3) from coal's; where coal left one unset, the witness points' gap.
+
+    coal leaves the normal unset (zero) for some shape pairs; the direction from
+    the first witness point to the second replaces it (+z when they coincide).
+    """
+    norms = np.linalg.norm(normals, axis=1)
+    unset = ~(norms > 0.5)
+    if unset.any():
+        gap = points2[unset] - points1[unset]
+        size = np.linalg.norm(gap, axis=1)
+        fallback = np.tile([0.0, 0.0, 1.0], (gap.shape[0], 1))
+        apart = size > 0
+        fallback[apart] = gap[apart] / size[apart, None]
+        normals[unset] = fallback
+        norms[unset] = 1.0
+    return normals / norms[:, None]
 
 
 def _support_mask(model: pin.Model) -> np.ndarray:
@@ -463,15 +531,8 @@ class PairSet:
 
     def witness(self, robot: Robot, k: int) -> Witness:
         """Pair ``k``'s :class:`Witness` at the robot's last update."""
-        ws = self._ready(robot)
-        row = int(self._rows[k])
-        if not ws.computed[row]:
-            ws.compute(self._rows[int(k):int(k) + 1])
-        w = _witness(ws.data.distanceResults[row])
-        if self._flipped[k]:  # stored as (j, i): report from i to j
-            return Witness(w.distance, w.point2, w.point1, -w.normal)
-        return w
-
+        d, p1, p2, n = self.witnesses(robot, [k])
+        return Witness(float(d[0]), p1[0], p2[0], n[0])
 
     def witnesses(self, robot: Robot, ks: Sequence[int]
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -486,30 +547,13 @@ class PairSet:
         ks = np.asarray(ks, dtype=int).reshape(-1)
         rows = self._rows[ks]
         ws.compute(rows)
-        m = ks.size
-        p1, p2, n = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
-        results = ws.data.distanceResults
-        for row, k in enumerate(rows.tolist()):
-            res = results[k]
-            p1[row] = res.getNearestPoint1()
-            p2[row] = res.getNearestPoint2()
-            n[row] = res.normal
-        norms = np.linalg.norm(n, axis=1)
-        unset = ~(norms > 0.5)  # coal leaves the normal unset for some shape pairs
-        if unset.any():
-            gap = p2[unset] - p1[unset]
-            size = np.linalg.norm(gap, axis=1)
-            fallback = np.tile([0.0, 0.0, 1.0], (gap.shape[0], 1))
-            apart = size > 0
-            fallback[apart] = gap[apart] / size[apart, None]
-            n[unset] = fallback
-            norms[unset] = 1.0
-        n /= norms[:, None]
+        ws.witness(rows)
+        p1, p2, n = ws.points1[rows], ws.points2[rows], ws.normals[rows]
         flipped = self._flipped[ks]
         if flipped.any():  # stored as (j, i): report from i to j
-            p1[flipped], p2[flipped] = p2[flipped].copy(), p1[flipped].copy()
+            p1[flipped], p2[flipped] = p2[flipped], p1[flipped]
             n[flipped] *= -1.0
-        return ws.distance[rows].copy(), p1, p2, n
+        return ws.distance[rows], p1, p2, n
 
 
 def _witness(res) -> Witness:
@@ -651,11 +695,16 @@ def witness_jacobians(robot: Robot, joints: np.ndarray, points1: np.ndarray,
     joints = np.asarray(joints, dtype=int).reshape(m, 2)
     support = _workspace(robot).support
     # Both ends of every pair as one list: geometry 2 adds, geometry 1 subtracts.
-    normal = np.concatenate([normals, -normals])
     lever = np.empty((2 * m, 6))
-    lever[:, :3] = normal
-    lever[:, 3:] = np.cross(np.concatenate([points2, points1]), normal)
-    rows = (lever @ robot.data.J) * support[np.concatenate([joints[:, 1], joints[:, 0]])]
+    normal, moment = lever[:, :3], lever[:, 3:]
+    normal[:m], normal[m:] = normals, -normals
+    point = np.concatenate([points2, points1])
+    # w × n, written out: np.cross costs more than the product that follows on these sizes
+    moment[:, 0] = point[:, 1] * normal[:, 2] - point[:, 2] * normal[:, 1]
+    moment[:, 1] = point[:, 2] * normal[:, 0] - point[:, 0] * normal[:, 2]
+    moment[:, 2] = point[:, 0] * normal[:, 1] - point[:, 1] * normal[:, 0]
+    rows = lever @ robot.data.J
+    rows *= support[np.concatenate([joints[:, 1], joints[:, 0]])]
     np.add(rows[:m], rows[m:], out=out)
     return out
 
