@@ -187,6 +187,8 @@ class _Workspace:
         self.data = self.geometry.createData()
         self.version = 0
         self.placed_at = -1  # the robot's update_count at the last refresh
+        self._placed_q: np.ndarray | None = None  # the configuration the geometries are at
+        self.placement = 0  # counts the placements (a new q each)
         self.first = np.zeros(0, dtype=int)  # geometry 1 of each stored pair (i < j)
         self.second = np.zeros(0, dtype=int)
         self.ends = np.zeros((0, 2), dtype=int)  # both geometries of each stored pair
@@ -209,8 +211,11 @@ class _Workspace:
         self.points1 = np.zeros((count, 3))  # its witness points [m] and unit normal,
         self.points2 = np.zeros((count, 3))  # from the stored first geometry to the second
         self.normals = np.zeros((count, 3))
-        # where each pair's two geometries were when it was computed (poses as _poses)
-        self.seen = np.zeros((count, 2, 12))
+        # each pair's distance lower bound [m] at the poses _bound_poses (of placement
+        # _bound_at); -inf: none known yet
+        self.bound = np.full(count, -np.inf)
+        self._bound_poses: np.ndarray | None = None
+        self._bound_at = -1
 
     def register(self, pairs: Sequence[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
         """Pair indices in the working model of ``pairs`` (index pairs), added if new.
@@ -244,6 +249,7 @@ class _Workspace:
             self._reset_pairs(len(self.index))
             self.version += 1
             self.placed_at = -1
+            self._placed_q = None
         flipped = np.array([i > j for i, j in pairs], dtype=bool)
         return np.array([self.index[p] for p in keys], dtype=int), flipped
 
@@ -254,11 +260,15 @@ class _Workspace:
                                      "yet; update the robot at the step's q first")
         if self.placed_at == robot.update_count:
             return
+        self.placed_at = robot.update_count
+        if self._placed_q is not None and np.array_equal(self._placed_q, robot._q):
+            return  # updated again at the same q: same placements, distances and witnesses
         pin.updateGeometryPlacements(robot.model, robot.data, self.geometry, self.data)
         self.computed[:] = False
         self.witnessed[:] = False
         self._poses = self._gaps = None
-        self.placed_at = robot.update_count
+        self._placed_q = robot._q.copy()
+        self.placement += 1
 
     def _placed(self) -> np.ndarray:
         """World poses (ngeoms, 12) at this update: sphere centre [m], rotation rows."""
@@ -294,8 +304,10 @@ class _Workspace:
         pin.computeDistances(self.geometry, self.data)
         self.computed[todo] = True
         results = self._results
+        self._advance()  # the bounds at this update, which the new distances then raise
         self.distance[todo] = [results[k].min_distance for k in todo.tolist()]
-        self.seen[todo] = self._placed()[self.ends[todo]]
+        self.bound[todo] = np.maximum(self.bound[todo],
+                                      self.distance[todo] - COLLISION_BOUND_SLACK)
 
     def witness(self, rows: np.ndarray) -> None:
         """Make the witness points and normals of pairs ``rows`` current (after :meth:`compute`)."""
@@ -318,36 +330,41 @@ class _Workspace:
     def lower_bounds(self, rows: np.ndarray) -> np.ndarray:
         """Lower bounds [m] of the distances of pairs ``rows`` at this update.
 
-        The larger of two bounds, each exact as a bound (not as a distance,
-        and possibly negative), less :data:`COLLISION_BOUND_SLACK`:
+        Each pair's bound is the larger of two, each exact as a bound (not
+        as a distance, and possibly negative), less
+        :data:`COLLISION_BOUND_SLACK`:
 
         * the spheres: a shape lies inside its bounding sphere, so no point
           of one is closer to a point of the other than the centres' gap
           minus both radii;
-        * the last distance computed: a distance changes by at most how far
-          the two shapes' points moved since, and a point of a shape within
-          ``r`` of its sphere's centre moved at most ``|Δc| + r ‖ΔR‖₂``
-          (the centre's displacement, the rotation's change on a lever of
-          at most ``r``; ``‖ΔR‖₂ ≤ ‖ΔR‖_F / √2`` for the difference of two
-          rotations).
+        * the bound of the last update it was asked at (its distance, when
+          it was computed then) less how far the two shapes' points can
+          have moved since: a point of a shape within ``r`` of its sphere's
+          centre moved at most ``|Δc| + r ‖ΔR‖₂`` (the centre's
+          displacement, the rotation's change on a lever of at most ``r``;
+          ``‖ΔR‖₂ ≤ ‖ΔR‖_F / √2`` for the difference of two rotations).
+          Carried from update to update, the moves add up (the triangle
+          inequality), so the bound stays one.
         """
-        return self._bounds(rows, np.inf)
+        self._advance()
+        return self.bound[rows].copy()
 
-    def _bounds(self, rows: np.ndarray, below: float) -> np.ndarray:
-        """:meth:`lower_bounds`; the second bound only where the first is under ``below``."""
-        bound = self._centre_gaps()[self.cell[rows]] - self.reach[rows]
-        last = self.distance[rows]
-        pick = np.flatnonzero((bound < below) & np.isfinite(last))
-        if pick.size:
-            at = rows[pick]
-            ends = self.ends[at]
-            change = self._placed()[ends] - self.seen[at]  # (picked, 2, 12)
-            shift = np.einsum("pek,pek->pe", change[:, :, :3], change[:, :, :3])
-            turn = np.einsum("pek,pek->pe", change[:, :, 3:], change[:, :, 3:])
-            moved = np.sqrt(shift) + self.radii[ends] * np.sqrt(0.5 * turn)
-            bound[pick] = np.maximum(bound[pick], last[pick] - COLLISION_BOUND_SLACK
-                                     - moved[:, 0] - moved[:, 1])
-        return bound
+    def _advance(self) -> None:
+        """Carry every pair's bound to this update (once per update; :meth:`lower_bounds`)."""
+        if self._bound_at == self.placement:
+            return
+        poses = self._placed()
+        sphere = self._centre_gaps()[self.cell] - self.reach
+        if self._bound_poses is None:
+            self.bound = sphere
+        else:
+            change = poses - self._bound_poses
+            shift = np.einsum("gk,gk->g", change[:, :3], change[:, :3])
+            turn = np.einsum("gk,gk->g", change[:, 3:], change[:, 3:])
+            moved = np.sqrt(shift) + self.radii * np.sqrt(0.5 * turn)  # per geometry [m]
+            self.bound = np.maximum(sphere, self.bound - moved[self.first] - moved[self.second])
+        self._bound_poses = poses
+        self._bound_at = self.placement
 
     def near(self, rows: np.ndarray, activation: float) -> np.ndarray:
         """Positions in ``rows`` of the pairs closer than ``activation`` [m], distances current.
@@ -355,7 +372,8 @@ class _Workspace:
         Pairs whose distance is provably ``activation`` or more
         (:meth:`lower_bounds`) are not given to coal.
         """
-        candidates = np.flatnonzero(self._bounds(rows, activation) < activation)
+        self._advance()
+        candidates = np.flatnonzero(self.bound[rows] < activation)
         self.compute(rows[candidates])
         d = self.distance[rows[candidates]]
         return candidates[d < activation]
@@ -374,7 +392,7 @@ def _unit_normals(points1: np.ndarray, points2: np.ndarray, normals: np.ndarray)
     coal leaves the normal unset (zero) for some shape pairs; the direction from
     the first witness point to the second replaces it (+z when they coincide).
     """
-    norms = np.linalg.norm(normals, axis=1)
+    norms = np.sqrt(np.add.reduce(normals * normals, axis=1))  # np.linalg.norm's sum
     unset = ~(norms > 0.5)
     if unset.any():
         gap = points2[unset] - points1[unset]
@@ -504,6 +522,15 @@ class PairSet:
         ws = _workspace(robot)
         self._rows, self._flipped = ws.register(self.pairs)
         self._ws, self._version = ws, ws.version
+
+    def placement(self, robot: Robot) -> tuple:
+        """What the pairs' distances are a function of at the robot's last update.
+
+        Equal for two updates at the same configuration (bitwise), so a task
+        may keep what it computed from them: ``(workspace, placement count)``.
+        """
+        ws = self._ready(robot)
+        return ws, ws.placement
 
     def distances(self, robot: Robot) -> np.ndarray:
         """Every pair's signed distance [m] at the robot's last update, (pairs,)."""

@@ -215,14 +215,16 @@ class SelfCollision(hqp.Task):
         """Every watched pair's distance at the robot's current update (once per update)."""
         if self._robot is not robot or self._set is None:
             self.bind(robot)
-        q = robot._q
-        stamp = self._stamp
-        if stamp is not None and stamp[0] is q and stamp[1] is robot.data:
+        # the same placement (an update at the same q) gives the same rows: the holding's
+        # last check and the next step's start, a user's update at an unchanged q
+        stamp = (*self._set.placement(robot), robot.data)
+        old = self._stamp
+        if (old is not None and old[0] is stamp[0] and old[1] == stamp[1]
+                and old[2] is stamp[2]):
             return
         active, self._active_distances = self._set.near(robot, self.activation)
         self._active = active.tolist()
-        # q is replaced (not written into) by every update: identity says "same update".
-        self._stamp = (q, robot.data)
+        self._stamp = stamp
 
     def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
         """Errors ``d − min_distance``, ``∂d/∂q`` rows and bounds ``0 ≤ J δq − δX ≤ +inf``."""
