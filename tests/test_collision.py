@@ -735,6 +735,111 @@ def test_broad_phase_skips_only_pairs_beyond_activation(name, request):
     assert skipped > 0.7 * 40 * len(pairs)  # and most pairs never reach coal
 
 
+def _robot_and_srdf(name, request):
+    """(robot, start configuration, SRDF) of a humanoid fixture or the Panda."""
+    if name == "panda":
+        return request.getfixturevalue("panda"), READY.copy(), request.getfixturevalue("srdf")
+    return request.getfixturevalue(name)
+
+
+def _random_walk(robot, q0, rng, steps):
+    """A walk from ``q0`` for any robot: small steps (the carried bound decides), a jump
+    every fifth (the spheres decide: 0.3 rad on a free-flyer, a random configuration of
+    an arm), kept inside the joint limits; a free-flyer's quaternion kept unit."""
+    free_flyer = robot.model.joints[1].shortname() == "JointModelFreeFlyer"
+    q = q0.copy()
+    for k in range(steps):
+        if k % 5 == 4 and not free_flyer:
+            q = robot.random_configuration(rng, margin=0.05)
+            yield q
+            continue
+        scale = 0.3 if k % 5 == 4 else rng.choice([1e-3, 0.02])
+        q = np.clip(robot.integrate(q, rng.normal(scale=scale, size=robot.nv)),
+                    robot.lower, robot.upper)
+        if free_flyer:
+            q[3:7] /= np.linalg.norm(q[3:7])
+        yield q
+
+
+@pytest.mark.parametrize("name", ["talos", "romeo", "panda"])
+def test_rows_equal_the_one_pair_path_from_coal_results(name, request):
+    """Two humanoids (convex hulls, free-flyer) and the Panda (spheres, cylinders), every SRDF
+    pair, 30 configurations of a walk with jumps (activation 5 cm; 15 cm on the Panda, whose
+    random postures seldom come closer): the rows are exactly the pairs the fresh
+    distances put within activation, and each row equals what the one-pair path makes of
+    coal's own result for that pair (read from pinocchio's GeometryData, not from hqp's
+    arrays; turned into a Witness, reported from i to j, its row by ``distance_jacobian``
+    with one ``getJointJacobian`` per joint) to 1e-12."""
+    robot, q0, srdf = _robot_and_srdf(name, request)
+    activation = 0.15 if name == "panda" else ACTIVATION
+    task = hqp.make_task("self_collision", min_distance=MIN_DISTANCE, activation=activation,
+                         srdf=srdf)
+    task.bind(robot)
+    pairs = collision.self_collision_pairs(robot, srdf)
+    names = collision.pair_names(robot, pairs)
+    objects = robot.collision_model.geometryObjects
+    ws = collision._workspace(robot)
+    rng = np.random.default_rng(5)
+    rows = 0
+    for q in _random_walk(robot, q0, rng, 30):
+        robot.update(q)
+        term = task.compute(robot)
+        near = np.flatnonzero(tight_distances(robot, q, pairs) < activation)
+        assert task.active_pairs == [names[k] for k in near]
+        for row, k in enumerate(near):
+            i, j = pairs[k]
+            stored = ws.index[(i, j)]
+            w = collision._witness(ws.data.distanceResults[stored])
+            if (int(ws.first[stored]), int(ws.second[stored])) != (i, j):
+                w = collision.Witness(w.distance, w.point2, w.point1, -w.normal)
+            assert term.error[row] == w.distance - MIN_DISTANCE
+            one = collision.distance_jacobian(robot, objects[i].parentJoint,
+                                              objects[j].parentJoint, w)
+            np.testing.assert_allclose(term.jacobian[row], one, rtol=0, atol=1e-12)
+        rows += len(near)
+    assert rows > 30  # the walk brings pairs within activation
+
+
+def test_an_update_at_the_same_q_reuses_the_evaluation(talos, monkeypatch):
+    """Talos: a second ``robot.update`` at a bitwise-equal q (a copy) places no geometry,
+    asks coal for nothing and gives the same rows; a different q does both again."""
+    robot, q0, srdf = talos
+    task = hqp.make_task("self_collision", min_distance=MIN_DISTANCE, activation=ACTIVATION,
+                         srdf=srdf)
+    task.bind(robot)
+    calls = {"placements": 0, "distances": 0}
+    place, distances = pin.updateGeometryPlacements, pin.computeDistances
+
+    def counting_place(*args):
+        calls["placements"] += 1
+        return place(*args)
+
+    def counting_distances(*args):
+        calls["distances"] += 1
+        return distances(*args)
+
+    monkeypatch.setattr(collision.pin, "updateGeometryPlacements", counting_place)
+    monkeypatch.setattr(collision.pin, "computeDistances", counting_distances)
+    q = q0.copy()
+    q[7:] += np.random.default_rng(2).uniform(-0.2, 0.2, robot.nv - 6)
+    robot.update(q)
+    first = task.compute(robot)
+    assert calls["placements"] == 1 and calls["distances"] >= 1
+    assert first.error.size > 0  # the posture brings pairs within activation
+    before = dict(calls)
+    robot.update(q.copy())
+    again = task.compute(robot)
+    assert calls == before
+    np.testing.assert_array_equal(again.error, first.error)
+    np.testing.assert_array_equal(again.jacobian, first.jacobian)
+    moved = q.copy()
+    moved[7:] += 1e-3
+    robot.update(moved)
+    task.compute(robot)
+    assert calls["placements"] == before["placements"] + 1
+    assert calls["distances"] == before["distances"] + 1
+
+
 def test_linearity_check_does_not_evaluate_inequality_tasks(panda, srdf):
     """Large default steps (the check runs at q ⊕ δq): the self_collision rows are computed
     for the assemble and the holding, never inside the check, and the check still runs and
