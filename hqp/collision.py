@@ -11,12 +11,15 @@ collision geometry (:attr:`hqp.Robot.collision_model`, a pinocchio
   that asks runs one ``pinocchio.updateGeometryPlacements``
   (:func:`update_geometry`), and each pair's distance is computed at most
   once per update, when a task asks, by ``pinocchio.computeDistances``
-  (coal, in C++) over the pairs asked for; a stack without collision tasks
-  never pays for it. :meth:`PairSet.near` is the broad phase: pairs whose
-  distance is provably ``activation`` or more are not given to coal, by
-  their bounding spheres (:func:`bounding_spheres`) or by their last
-  distance computed less how far their shapes have moved since (so the
-  small corrections of a step's holding recompute only the near pairs);
+  (coal, in C++) over the pairs asked for, its witness points read only
+  when a task asks for its rows; a stack without collision tasks never
+  pays for it, and an update at a bitwise-equal configuration keeps it
+  all. :meth:`PairSet.near` is the broad phase: pairs whose distance is
+  provably ``activation`` or more are not given to coal, by their
+  bounding spheres (:func:`bounding_spheres`) or by a lower bound carried
+  from placement to placement (their last distance less how far their
+  shapes have moved since, so the small corrections of a step's holding
+  recompute only the near pairs);
 * :func:`convex_hulls` replaces meshes by their convex hulls (what
   :meth:`hqp.Robot.from_urdf` does by default);
 * :class:`PairDistance` computes one pair's distance straight with coal (at

@@ -39,11 +39,13 @@ class SelfCollision(hqp.Task):
     computed distance, less how far its two shapes have moved since, is
     that large; coal is not asked for their distances, the others are
     computed exactly (:meth:`hqp.collision.PairSet.near`). On the standing
-    Talos (883 SRDF pairs, convex hulls) that leaves about 50 pairs for coal
-    after a step and about 20 after a holding correction. The witness
-    points are read in one pass and their Jacobians are one product with
-    the robot's world Jacobian (:func:`hqp.collision.witness_jacobians`).
-    The task keeps the robot it was bound to for that.
+    Talos (883 SRDF pairs, convex hulls) reaching out, that leaves about 25
+    pairs for coal per evaluation, 19 of them within activation. The
+    witness points are read in one pass and their Jacobians are one product
+    with the robot's world Jacobian (:func:`hqp.collision.witness_jacobians`).
+    The rows are kept for the placement they were computed at: an update at
+    a bitwise-equal configuration (the holding's last check and the next
+    step's start) reuses them. The task keeps the robot it was bound to.
 
     Geometry: :meth:`hqp.Robot.from_urdf` replaces each collision mesh by
     its convex hull by default (``collision="convex"``; a hull contains its
