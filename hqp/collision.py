@@ -729,14 +729,16 @@ def witness_jacobians(robot: Robot, joints: np.ndarray, points1: np.ndarray,
     normal, moment = lever[:, :3], lever[:, 3:]
     normal[:m], normal[m:] = normals, -normals
     point = np.concatenate([points2, points1])
-    # w × n, written out: np.cross costs more than the product that follows on these sizes
-    moment[:, 0] = point[:, 1] * normal[:, 2] - point[:, 2] * normal[:, 1]
-    moment[:, 1] = point[:, 2] * normal[:, 0] - point[:, 0] * normal[:, 2]
-    moment[:, 2] = point[:, 0] * normal[:, 1] - point[:, 1] * normal[:, 0]
+    # w × n by rolled columns: np.cross costs more than the product that follows here
+    np.subtract(point[:, _NEXT] * normal[:, _AFTER], point[:, _AFTER] * normal[:, _NEXT],
+                out=moment)
     rows = lever @ robot.data.J
     rows *= support[np.concatenate([joints[:, 1], joints[:, 0]])]
     np.add(rows[:m], rows[m:], out=out)
     return out
+
+
+_NEXT, _AFTER = [1, 2, 0], [2, 0, 1]  # (a × b)_k = a_{k+1} b_{k+2} − a_{k+2} b_{k+1}
 
 
 def _skew(v: np.ndarray) -> np.ndarray:

@@ -217,12 +217,15 @@ class SelfCollision(hqp.Task):
         """Every watched pair's distance at the robot's current update (once per update)."""
         if self._robot is not robot or self._set is None:
             self.bind(robot)
+        old = self._stamp
+        if old is not None and old[3] == robot.update_count and old[2] is robot.data:
+            return  # asked again at this update (the step reads dim, then the rows)
         # the same placement (an update at the same q) gives the same rows: the holding's
         # last check and the next step's start, a user's update at an unchanged q
-        stamp = (*self._set.placement(robot), robot.data)
-        old = self._stamp
+        stamp = (*self._set.placement(robot), robot.data, robot.update_count)
         if (old is not None and old[0] is stamp[0] and old[1] == stamp[1]
                 and old[2] is stamp[2]):
+            self._stamp = (*old[:3], stamp[3])
             return
         active, self._active_distances = self._set.near(robot, self.activation)
         self._active = active.tolist()
@@ -254,7 +257,9 @@ class SelfCollision(hqp.Task):
         """
         self._refresh(robot)
         rows = self._rows
-        if rows is not None and rows[0] is self._stamp and rows[1] == self.min_distance:
+        stamp = self._stamp
+        if (rows is not None and rows[0][0] is stamp[0] and rows[0][1] == stamp[1]
+                and rows[0][2] is stamp[2] and rows[1] == self.min_distance):
             return rows[2], rows[3]
         m = len(self._active)
         J = np.empty((m, robot.nv))
