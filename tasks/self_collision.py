@@ -39,11 +39,13 @@ class SelfCollision(hqp.Task):
     computed distance, less how far its two shapes have moved since, is
     that large; coal is not asked for their distances, the others are
     computed exactly (:meth:`hqp.collision.PairSet.near`). On the standing
-    Talos (883 SRDF pairs, convex hulls) that leaves about 50 pairs for coal
-    after a step and about 20 after a holding correction. The witness
-    points are read in one pass and their Jacobians are one product with
-    the robot's world Jacobian (:func:`hqp.collision.witness_jacobians`).
-    The task keeps the robot it was bound to for that.
+    Talos (883 SRDF pairs, convex hulls) reaching out, that leaves about 25
+    pairs for coal per evaluation, 19 of them within activation. The
+    witness points are read in one pass and their Jacobians are one product
+    with the robot's world Jacobian (:func:`hqp.collision.witness_jacobians`).
+    The rows are kept for the placement they were computed at: an update at
+    a bitwise-equal configuration (the holding's last check and the next
+    step's start) reuses them. The task keeps the robot it was bound to.
 
     Geometry: :meth:`hqp.Robot.from_urdf` replaces each collision mesh by
     its convex hull by default (``collision="convex"``; a hull contains its
@@ -215,14 +217,19 @@ class SelfCollision(hqp.Task):
         """Every watched pair's distance at the robot's current update (once per update)."""
         if self._robot is not robot or self._set is None:
             self.bind(robot)
-        q = robot._q
-        stamp = self._stamp
-        if stamp is not None and stamp[0] is q and stamp[1] is robot.data:
+        old = self._stamp
+        if old is not None and old[3] == robot.update_count and old[2] is robot.data:
+            return  # asked again at this update (the step reads dim, then the rows)
+        # the same placement (an update at the same q) gives the same rows: the holding's
+        # last check and the next step's start, a user's update at an unchanged q
+        stamp = (*self._set.placement(robot), robot.data, robot.update_count)
+        if (old is not None and old[0] is stamp[0] and old[1] == stamp[1]
+                and old[2] is stamp[2]):
+            self._stamp = (*old[:3], stamp[3])
             return
         active, self._active_distances = self._set.near(robot, self.activation)
         self._active = active.tolist()
-        # q is replaced (not written into) by every update: identity says "same update".
-        self._stamp = (q, robot.data)
+        self._stamp = stamp
 
     def compute(self, robot: hqp.Robot) -> hqp.TaskTerm:
         """Errors ``d − min_distance``, ``∂d/∂q`` rows and bounds ``0 ≤ J δq − δX ≤ +inf``."""
@@ -250,7 +257,9 @@ class SelfCollision(hqp.Task):
         """
         self._refresh(robot)
         rows = self._rows
-        if rows is not None and rows[0] is self._stamp and rows[1] == self.min_distance:
+        stamp = self._stamp
+        if (rows is not None and rows[0][0] is stamp[0] and rows[0][1] == stamp[1]
+                and rows[0][2] is stamp[2] and rows[1] == self.min_distance):
             return rows[2], rows[3]
         m = len(self._active)
         J = np.empty((m, robot.nv))
