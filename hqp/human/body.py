@@ -73,6 +73,20 @@ hands')
     name sorts after ``right_shoulder_flexion``, so q lists the right arm
     first.
 
+Shoulder girdle (opt-in, ``girdle=True``; 27 dof, :data:`GIRDLE_JOINT_NAMES`)
+    Per side a sternoclavicular joint pair between the thorax and the
+    shoulder: ``<side>_clavicle_protraction`` about the thorax vertical, then
+    ``<side>_clavicle_elevation`` about the clavicle's antero-posterior axis
+    (> 0 moves the shoulder centre forward / up, both sides), so that the
+    shoulder joint centre can follow the person's acromion. The SC joint
+    centre is the shoulder centre minus the clavicle vector (``clavicle=``,
+    default 0.012 H lateral of the midline, the clavicle 20° behind the
+    frontal plane and rising 6°); at zero girdle angles every frame sits
+    where the 23-dof manikin has it. Ranges: elevation 45°, depression 10°,
+    protraction and retraction 30° (Neumann 2010, ch. 5). The girdle's
+    rotation turns the shoulder's joint axes with it, so the shoulder angles
+    are then gleno-humeral (relative to the clavicle), not thoraco-humeral.
+
 Dimensions (H = stature)
     Drillis & Contini (1966) ratios as tabulated in Winter, *Biomechanics and
     Motor Control of Human Movement*, Fig. 4.1: trunk hip -> shoulder
@@ -139,10 +153,12 @@ from hqp.robot import Robot
 
 __all__ = [
     "FRAME_NAMES",
+    "GIRDLE_JOINT_NAMES",
     "JOINT_NAMES",
     "REST_POSTURE",
     "SEGMENT_LENGTHS",
     "segment_lengths",
+    "default_clavicle",
     "default_mass",
     "manikin",
     "manikin_urdf",
@@ -172,6 +188,12 @@ JOINT_NAMES: tuple[str, ...] = _SPINE_JOINTS + tuple(
 )
 """The 23 joint names, in model (q-vector) order."""
 
+GIRDLE_JOINT_NAMES: tuple[str, ...] = _SPINE_JOINTS + tuple(
+    f"{side}_{motion}" for side in _SIDES
+    for motion in ("clavicle_protraction", "clavicle_elevation") + _ARM_MOTIONS
+)
+"""The 27 joint names of ``manikin(girdle=True)``, in model (q-vector) order."""
+
 FRAME_NAMES: tuple[str, ...] = ("pelvis", "abdomen", "thorax", "head") + tuple(
     f"{side}_{segment}"
     for side in _SIDES
@@ -193,6 +215,13 @@ _HAND = 0.108  # wrist -> fingertip
 _EYE_ABOVE_SHOULDER = 0.936 - 0.818
 _VERTEX_ABOVE_SHOULDER = 1.0 - 0.818
 _EYE_FORWARD = 0.05  # assumption: no table gives it
+# Sternoclavicular joint centre 0.012 H lateral of the midline (an assumption:
+# the joints flank the jugular notch, about 2 cm each side). The default
+# clavicle (SC joint -> shoulder centre) runs 20° behind the frontal plane and
+# rises 6° (the clavicle's resting orientation, Neumann 2010 ch. 5).
+_SC_LATERAL = 0.012
+_CLAVICLE_RETRACTION = math.radians(20.0)
+_CLAVICLE_SLOPE = math.radians(6.0)
 
 #: Lengths :func:`manikin_urdf` accepts as overrides (``lengths=``) [m], and
 #: their default as a fraction of stature: ``trunk`` hip -> shoulder height,
@@ -312,6 +341,19 @@ _RIGHT_ARM_SPECS: dict[str, _JointSpec] = {
     "wrist_deviation": _JointSpec(_Y, (-20.0, 30.0), 10.0, 15.0),
 }
 
+# The shoulder girdle (opt-in, ``girdle=True``): the sternoclavicular joint as
+# protraction about the thorax vertical, then elevation about the clavicle's
+# antero-posterior axis (the Y-X order of the ISB clavicle sequence, Wu et al.
+# 2005). Ranges: clavicle elevation 45°, depression 10°, protraction and
+# retraction 15-30° each (Neumann 2010, Kinesiology of the Musculoskeletal
+# System, 2nd ed., ch. 5); the upper ends are taken.
+_RIGHT_GIRDLE_SPECS: dict[str, _JointSpec] = {
+    # protraction about +z swings the right clavicle's lateral end (at -y) forward.
+    "clavicle_protraction": _JointSpec(_Z, (-30.0, 30.0), 3.0, 50.0),
+    # elevation about -x raises the right clavicle's lateral end.
+    "clavicle_elevation": _JointSpec(_MINUS_X, (-10.0, 45.0), 3.0, 50.0),
+}
+
 # Rotation (world-aligned link -> hand frame) at q = 0: columns are the hand
 # axes x (distal = down), y = z x x, z (volar = medial).
 _HAND_ROTATION = {
@@ -354,6 +396,8 @@ def manikin_urdf(
     lengths: Mapping[str, float] | None = None,
     carrying_angle: float = 0.0,
     fingertips: Mapping[str, Sequence[float]] | None = None,
+    girdle: bool = False,
+    clavicle: Sequence[float] | None = None,
 ) -> str:
     """Generate the manikin as URDF text.
 
@@ -382,6 +426,22 @@ def manikin_urdf(
             becomes a massless frame ``<side>_fingertip`` fixed to the hand,
             as OpenSim attaches markers to bodies. None (default): no such
             frame.
+        girdle: Add a shoulder girdle (27 dof, :data:`GIRDLE_JOINT_NAMES`):
+            per side a sternoclavicular joint pair between the thorax and the
+            shoulder, ``<side>_clavicle_protraction`` (about the thorax
+            vertical; > 0 moves the shoulder forward) then
+            ``<side>_clavicle_elevation`` (about the clavicle's
+            antero-posterior axis; > 0 raises the shoulder), links
+            ``<side>_clavicle`` (massless), and ``<side>_shoulder`` becomes
+            the shoulder centre carried by the clavicle. At zero girdle
+            angles every frame the 23-dof manikin has is where it has it.
+            False (default): the paper's 23-dof manikin, unchanged.
+        clavicle: With ``girdle``, the right side's vector from the
+            sternoclavicular joint centre to the shoulder joint centre in
+            thorax axes [m] (mirrored for the left), e.g. measured on a
+            static trial (:func:`hqp.human.scaling.measure_clavicle`);
+            default: the SC joint 0.012 H lateral of the midline and a
+            clavicle 20° behind the frontal plane rising 6°.
 
     Returns:
         The URDF document (a ``str``), robot name ``hqp_manikin``.
@@ -391,21 +451,70 @@ def manikin_urdf(
             unknown sex, an unknown joint name in ``ranges``, or a range that
             is not two finite numbers with lower < upper; an unknown key or a
             non-positive value in ``lengths``; a ``fingertips`` side that is
-            not "right"/"left" or a point that is not 3 finite numbers.
+            not "right"/"left" or a point that is not 3 finite numbers; a
+            ``clavicle`` without ``girdle``, or one that is not 3 finite
+            numbers pointing laterally (y < 0) with a length of 0.05-0.4 m.
     """
     stature = _stature(stature)
     mass = default_mass(stature) if mass is None else _positive_finite(
         "mass", mass, "kg", "or pass mass=None for the default BMI-23 mass"
     )
     table = _de_leva_table(sex)
-    limits = _joint_limits(ranges)
+    if not isinstance(girdle, bool | np.bool_):
+        raise InvalidInputError(f"girdle must be True or False, got {girdle!r}")
+    limits = _joint_limits(ranges, bool(girdle))
     if isinstance(carrying_angle, bool) or not isinstance(
             carrying_angle, int | float | np.integer | np.floating) or not (
             0.0 <= float(carrying_angle) < 0.7):
         raise InvalidInputError(f"carrying_angle must be a number in [0, 0.7) rad, got "
                                 f"{carrying_angle!r} (people's are 0.1-0.4 rad)")
-    return _Builder(stature, mass, table, limits, segment_lengths(stature, lengths),
-                    float(carrying_angle), _fingertips(fingertips)).build()
+    lengths_m = segment_lengths(stature, lengths)
+    vector = _clavicle(clavicle, bool(girdle), stature, lengths_m["biacromial"])
+    return _Builder(stature, mass, table, limits, lengths_m, float(carrying_angle),
+                    _fingertips(fingertips), vector).build()
+
+
+def default_clavicle(stature: float = 1.75, biacromial: float | None = None) -> np.ndarray:
+    """The default right clavicle (SC joint -> shoulder centre), thorax axes [m], shape (3,).
+
+    Args:
+        stature: Standing height H [m].
+        biacromial: Distance between the shoulder centres [m]; default its
+            stature ratio.
+
+    Returns:
+        ``(-t tan 20°, -t, t tan 6°)`` with ``t = biacromial / 2 - 0.012 H``
+        the clavicle's lateral extent (see :func:`manikin_urdf`).
+    """
+    stature = _stature(stature)
+    width = _BIACROMIAL * stature if biacromial is None else float(biacromial)
+    lateral = width / 2 - _SC_LATERAL * stature
+    return np.array([-lateral * math.tan(_CLAVICLE_RETRACTION), -lateral,
+                     lateral * math.tan(_CLAVICLE_SLOPE)])
+
+
+def _clavicle(vector: Sequence[float] | None, girdle: bool, stature: float,
+              biacromial: float) -> np.ndarray | None:
+    """Validate ``clavicle`` of :func:`manikin_urdf`; None without a girdle."""
+    if not girdle:
+        if vector is not None:
+            raise InvalidInputError("clavicle= is the shoulder girdle's; pass girdle=True with it")
+        return None
+    if vector is None:
+        return default_clavicle(stature, biacromial)
+    try:
+        v = np.asarray(vector, dtype=float)
+    except (TypeError, ValueError):
+        v = np.empty(0)
+    if v.shape != (3,) or not np.isfinite(v).all():
+        raise InvalidInputError(f"clavicle must be 3 finite numbers [m] (right SC joint -> "
+                                f"shoulder centre, thorax axes), got {vector!r}")
+    length = float(np.linalg.norm(v))
+    if v[1] >= 0.0 or not 0.05 <= length <= 0.4:
+        raise InvalidInputError(
+            f"clavicle {vector!r} must point to the right shoulder (y < 0) and be 0.05-0.4 m "
+            f"long (got {length:.3f} m); give the right side's vector in metres")
+    return v
 
 
 def _fingertips(points: Mapping[str, Sequence[float]] | None) -> dict[str, np.ndarray]:
@@ -472,6 +581,8 @@ def manikin(
     lengths: Mapping[str, float] | None = None,
     carrying_angle: float = 0.0,
     fingertips: Mapping[str, Sequence[float]] | None = None,
+    girdle: bool = False,
+    clavicle: Sequence[float] | None = None,
 ) -> Robot:
     """Build the manikin as a :class:`~hqp.robot.Robot`.
 
@@ -483,13 +594,17 @@ def manikin(
         lengths: Segment-length overrides [m] (:data:`SEGMENT_LENGTHS` keys).
         carrying_angle: The elbow's carrying angle [rad] (see :func:`manikin_urdf`).
         fingertips: Fingertip frames by side [m] (see :func:`manikin_urdf`).
+        girdle: Add the shoulder girdle (27 dof; see :func:`manikin_urdf`).
+        clavicle: The girdle's right clavicle vector [m] (see :func:`manikin_urdf`).
 
     Returns:
-        A robot with nq = nv = 23 whose ``urdf`` attribute holds the URDF text
-        (see :func:`manikin_urdf` for the arguments and errors).
+        A robot with nq = nv = 23 (27 with ``girdle``) whose ``urdf``
+        attribute holds the URDF text (see :func:`manikin_urdf` for the
+        arguments and errors).
     """
     text = manikin_urdf(stature=stature, mass=mass, sex=sex, ranges=ranges, lengths=lengths,
-                        carrying_angle=carrying_angle, fingertips=fingertips)
+                        carrying_angle=carrying_angle, fingertips=fingertips, girdle=girdle,
+                        clavicle=clavicle)
     return Robot.from_urdf_string(text, source="<hqp manikin>")
 
 
@@ -592,11 +707,12 @@ def _de_leva_table(sex: str) -> dict[str, _SegmentParameters]:
     return _DE_LEVA[key]
 
 
-def _joint_specs() -> dict[str, _JointSpec]:
+def _joint_specs(girdle: bool = False) -> dict[str, _JointSpec]:
     """Axis and default limits of every joint, in model order."""
     specs = dict(_SPINE_SPECS)
+    arm = {**_RIGHT_GIRDLE_SPECS, **_RIGHT_ARM_SPECS} if girdle else _RIGHT_ARM_SPECS
     for side in _SIDES:
-        for motion, spec in _RIGHT_ARM_SPECS.items():
+        for motion, spec in arm.items():
             axis = spec.axis if side == "right" else _mirror_axis(spec.axis)
             specs[f"{side}_{motion}"] = _JointSpec(axis, spec.range_deg, spec.velocity,
                                                    spec.effort)
@@ -614,13 +730,14 @@ def _mirror_axis(axis: tuple[float, float, float]) -> tuple[float, float, float]
 
 
 def _joint_limits(
-    ranges: Mapping[str, tuple[float, float]] | None,
+    ranges: Mapping[str, tuple[float, float]] | None, girdle: bool = False,
 ) -> dict[str, tuple[float, float]]:
     """Default limits [rad] by joint name, with ``ranges`` overriding them."""
     limits = {
         name: (math.radians(spec.range_deg[0]), math.radians(spec.range_deg[1]))
-        for name, spec in _joint_specs().items()
+        for name, spec in _joint_specs(girdle).items()
     }
+    names = GIRDLE_JOINT_NAMES if girdle else JOINT_NAMES
     if ranges is None:
         return limits
     if not isinstance(ranges, Mapping):
@@ -630,11 +747,11 @@ def _joint_limits(
         )
     for name, bounds in ranges.items():
         if name not in limits:
-            close = closest_names(str(name), JOINT_NAMES)
+            close = closest_names(str(name), names)
             hint = f" (did you mean {', '.join(close)}?)" if close else ""
             raise InvalidInputError(
                 f"ranges names unknown joint {name!r}{hint}; the manikin's joints are: "
-                f"{', '.join(JOINT_NAMES)}"
+                f"{', '.join(names)}"
             )
         limits[name] = _check_range(name, bounds)
     return limits
@@ -720,7 +837,8 @@ class _Builder:
 
     def __init__(self, stature: float, mass: float, table: dict[str, _SegmentParameters],
                  limits: dict[str, tuple[float, float]], lengths: dict[str, float],
-                 carrying_angle: float = 0.0, fingertips: dict[str, np.ndarray] | None = None):
+                 carrying_angle: float = 0.0, fingertips: dict[str, np.ndarray] | None = None,
+                 clavicle: np.ndarray | None = None):
         self.h = stature
         self.fingertips = fingertips or {}
         self.len = lengths
@@ -728,7 +846,8 @@ class _Builder:
         self.mass = mass
         self.table = table
         self.limits = limits
-        self.specs = _joint_specs()
+        self.clavicle = clavicle  # right SC joint -> shoulder centre [m], None: no girdle
+        self.specs = _joint_specs(girdle=clavicle is not None)
         self.lines: list[str] = []
 
     # ------------------------------------------------------------ skeleton
@@ -762,7 +881,9 @@ class _Builder:
         # fixed joint whose name sorts after "right_shoulder_flexion", so that
         # q lists the right arm first. The right arm gets the same (leaf)
         # shoulder frame for symmetry.
-        if side == "right":
+        if self.clavicle is not None:
+            mount, origin = self._girdle(side, np.asarray(shoulder)), (0.0, 0.0, 0.0)
+        elif side == "right":
             self._fixed("right_shoulder", "thorax", shoulder, joint="right_shoulder_fixed")
             mount, origin = "thorax", shoulder
         else:
@@ -787,6 +908,27 @@ class _Builder:
         self._fixed(f"{side}_palm", f"{side}_hand", (_PALM_DISTAL * hand, 0.0, _PALM_VOLAR * hand))
         if side in self.fingertips:
             self._fixed(f"{side}_fingertip", f"{side}_hand", tuple(self.fingertips[side]))
+
+    def _girdle(self, side: str, shoulder: np.ndarray) -> str:
+        """Emit one side's sternoclavicular pair; return the shoulder-centre link.
+
+        The SC joint sits at ``shoulder - clavicle`` (mirrored for the left),
+        so at zero girdle angles the shoulder centre is where the manikin
+        without a girdle has it. Same naming trick as the arm: the left side
+        hangs from a fixed link whose joint name sorts after ``right_*``.
+        """
+        mirror = np.array([1.0, -1.0, 1.0]) if side == "left" else np.ones(3)
+        clavicle = mirror * self.clavicle
+        sc = tuple(shoulder - clavicle)
+        if side == "right":
+            mount, origin = "thorax", sc
+        else:
+            self._fixed("left_sternoclavicular", "thorax", sc, joint="thorax_to_left_girdle")
+            mount, origin = "left_sternoclavicular", (0.0, 0.0, 0.0)
+        # The clavicle and scapula masses stay in de Leva's upper trunk.
+        self._chain(f"{side}_clavicle", mount, f"{side}_clavicle", origin, None)
+        self._fixed(f"{side}_shoulder", f"{side}_clavicle", tuple(clavicle))
+        return f"{side}_shoulder"
 
     def _chain(self, prefix: str, parent: str, child: str, xyz: tuple[float, float, float],
                inertial: _Inertial | None, rotation: np.ndarray | None = None,

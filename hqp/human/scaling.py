@@ -32,6 +32,14 @@ markers): it keeps its stature ratio. Both arms get one length per segment,
 the mean of the sides measured; the per-side values are kept in
 :attr:`SegmentScaling.per_side`.
 
+The shoulder girdle (``girdle=True``, :func:`measure_clavicle`): the
+clavicle vector, sternoclavicular joint centre -> shoulder centre, is
+measured in the static thorax axes (the play-back's: y from the right to the
+left shoulder cluster, z the lab vertical) from STRN to SGTH, the SC joint
+taken 0.012 H lateral of STRN (no marker of this set locates it; the joints
+flank the jugular notch); the manikin gets the mean of the two sides (left
+mirrored) and each side's distance from it is its residual.
+
 Residuals (:func:`scaling_residuals`): the scaled manikin, put in the static
 trial's played-back posture, against the static landmarks in the subject
 world (the static thorax frame), each relative to its shoulder centre (the
@@ -55,6 +63,8 @@ from hqp.robot import Robot
 
 __all__ = [
     "MARKER_PAIRS",
+    "ClavicleScaling",
+    "measure_clavicle",
     "SegmentScaling",
     "fingertip_point",
     "fingertip_in_hand",
@@ -99,6 +109,7 @@ class SegmentScaling:
     unmeasured: tuple[str, ...]
     stature: float
     carrying_angle: float | None = None
+    clavicle: ClavicleScaling | None = None
 
     def table(self) -> list[str]:
         """Markdown table rows: length, per side, used, stature ratio, factor."""
@@ -117,6 +128,48 @@ class SegmentScaling:
         if self.carrying_angle is not None:
             rows.append(f"| carrying angle [deg] | | | {np.degrees(self.carrying_angle):.1f} | "
                         "0 | |")
+        if self.clavicle is not None:
+            rows += self.clavicle.rows()
+        return rows
+
+
+@dataclass(frozen=True)
+class ClavicleScaling:
+    """The shoulder girdle's clavicle measured on a static trial.
+
+    Attributes:
+        vector: The right clavicle (SC joint centre -> shoulder centre) in
+            thorax axes [m], shape (3,): the mean of the sides measured, the
+            left mirrored (``clavicle`` of :func:`hqp.human.body.manikin_urdf`).
+        per_side: Side ("R"/"L") -> that side's vector, mirrored to the right [m].
+        residual: Side -> distance of its vector from ``vector`` [m].
+        default: The stature-ratio clavicle it replaces [m]
+            (:func:`hqp.human.body.default_clavicle`).
+        sc_lateral: The SC joint's assumed offset lateral of STRN [m].
+    """
+
+    vector: np.ndarray
+    per_side: dict[str, np.ndarray]
+    residual: dict[str, float]
+    default: np.ndarray
+    sc_lateral: float
+
+    def rows(self) -> list[str]:
+        """Markdown table rows (same columns as :meth:`SegmentScaling.table`)."""
+        def length(s):
+            return f"{1e3 * np.linalg.norm(self.per_side[s]):.1f}" if s in self.per_side else "–"
+
+        def vec(v):
+            return "(" + ", ".join(f"{1e3 * c:.0f}" for c in v) + ")"
+
+        rows = [f"| clavicle SC–shoulder centre | {length('R')} | {length('L')} | "
+                f"{1e3 * np.linalg.norm(self.vector):.1f} | "
+                f"{1e3 * np.linalg.norm(self.default):.1f} | "
+                f"{np.linalg.norm(self.vector) / np.linalg.norm(self.default):.3f} |"]
+        sides = [f"{vec(self.per_side[s])}, residual {1e3 * self.residual[s]:.1f}"
+                 if s in self.per_side else "–" for s in ("R", "L")]
+        rows.append(f"| clavicle vector (x fwd, y left, z up) [mm] | {sides[0]} | {sides[1]} | "
+                    f"{vec(self.vector)} | {vec(self.default)} | |")
         return rows
 
 
@@ -185,6 +238,58 @@ def measure_segments(static: MarkerData, stature: float,
                           unmeasured=unmeasured, stature=float(stature))
 
 
+def measure_clavicle(static: MarkerData, stature: float,
+                     sides: Sequence[str] = ("R", "L"),
+                     biacromial: float | None = None) -> ClavicleScaling:
+    """The clavicle vector (SC joint centre -> shoulder centre) from a static trial.
+
+    Both points in the static thorax axes of :mod:`hqp.human.playback.segments`
+    (origin STRN): the shoulder centre is SGTH (as everywhere in the
+    play-back), the SC joint centre STRN moved 0.012 H laterally (the
+    manikin's default SC offset; see the module docstring).
+
+    Args:
+        static: The static calibration trial (STRN, both shoulder clusters,
+            SGTH of each side in ``sides``).
+        stature: The subject's stature [m] (the SC offset and the default).
+        sides: Sides measured; the result is their mean (left mirrored).
+        biacromial: Shoulder-centre distance for the default clavicle [m];
+            default its stature ratio.
+
+    Returns:
+        The :class:`ClavicleScaling`.
+
+    Raises:
+        MarkerMissingError: STRN, a shoulder cluster or an SGTH is not seen.
+        InvalidInputError: No or an unknown side.
+    """
+    from hqp.human.body import _SC_LATERAL, default_clavicle
+    from hqp.human.playback.segments import AnatomicalFrames
+
+    sides = tuple(sides)
+    if not sides or any(s not in _SIDE_NAMES for s in sides) or len(set(sides)) != len(sides):
+        raise InvalidInputError(f"sides must be distinct 'R'/'L' letters, got {sides!r}")
+    frames = AnatomicalFrames.from_static(static, "R", ("thorax",))
+    if frames.subject_rotation is None:
+        raise MarkerMissingError("the clavicle needs STRN and both shoulder clusters in the "
+                                 "static trial", path=static.path)
+    axes, origin = frames.subject_rotation, frames.subject_origin
+    lateral = _SC_LATERAL * float(stature)
+    mirror = np.array([1.0, -1.0, 1.0])
+    per_side = {}
+    for s in sides:
+        gth = axes.T @ (_point(static, ("{s}GTH",), s) - origin)
+        sign = -1.0 if s == "R" else 1.0
+        vector = gth - np.array([0.0, sign * lateral, 0.0])
+        per_side[s] = vector if s == "R" else mirror * vector
+    mean = np.mean(list(per_side.values()), axis=0)
+    return ClavicleScaling(vector=mean, per_side=per_side,
+                           residual={s: float(np.linalg.norm(v - mean))
+                                     for s, v in per_side.items()},
+                           default=default_clavicle(float(stature), biacromial),
+                           sc_lateral=lateral)
+
+
 def measure_carrying_angle(static: MarkerData, sides: Sequence[str] = ("R", "L")
                            ) -> dict[str, float]:
     """The elbow's carrying angle [rad] in the static trial, per side.
@@ -232,7 +337,7 @@ def fingertip_in_hand(static: MarkerData, side: str) -> np.ndarray:
 
 def scaled_manikin(static: MarkerData, info: Mapping[str, object] | None = None,
                    stature: float | None = None, sides: Sequence[str] = ("R", "L"),
-                   carrying: bool = True, fingertips: bool = True,
+                   carrying: bool = True, fingertips: bool = True, girdle: bool = False,
                    **kwargs) -> tuple[Robot, SegmentScaling]:
     """The manikin with the segment lengths of a static trial.
 
@@ -252,7 +357,12 @@ def scaled_manikin(static: MarkerData, info: Mapping[str, object] | None = None,
             manikin's hand (:func:`fingertip_in_hand`; frames
             ``<side>_fingertip``, which :func:`fingertip_point` then uses;
             default); False leaves the hand without them.
-        **kwargs: Passed on to :func:`hqp.human.manikin` (not ``lengths``).
+        girdle: Also give the manikin a shoulder girdle whose clavicle is
+            measured on the static trial (:func:`measure_clavicle`, mean of
+            ``sides``; stored in ``scaling.clavicle``); False (default): the
+            23-dof manikin.
+        **kwargs: Passed on to :func:`hqp.human.manikin` (not ``lengths``
+            nor ``clavicle``).
 
     Returns:
         ``(robot, scaling)``.
@@ -263,9 +373,10 @@ def scaled_manikin(static: MarkerData, info: Mapping[str, object] | None = None,
     """
     from hqp.human.playback.adapt import manikin_for_subject
 
-    if "lengths" in kwargs:
-        raise InvalidInputError("scaled_manikin measures the lengths itself; call "
-                                "hqp.human.manikin(lengths=...) to give them")
+    for given in ("lengths", "clavicle"):
+        if given in kwargs:
+            raise InvalidInputError(f"scaled_manikin measures {given} itself; call "
+                                    f"hqp.human.manikin({given}=...) to give it")
     height = stature if stature is not None else (info or {}).get("height")
     if height is None:
         raise InvalidInputError("no stature: pass stature=... [m] or info with a 'height' [m]")
@@ -276,6 +387,11 @@ def scaled_manikin(static: MarkerData, info: Mapping[str, object] | None = None,
         kwargs["carrying_angle"] = scaling.carrying_angle
     if fingertips:
         kwargs["fingertips"] = {_SIDE_NAMES[s]: fingertip_in_hand(static, s) for s in sides}
+    if girdle:
+        clavicle = measure_clavicle(static, float(height), sides,
+                                    biacromial=scaling.lengths.get("biacromial"))
+        scaling = replace(scaling, clavicle=clavicle)
+        kwargs["girdle"], kwargs["clavicle"] = True, clavicle.vector
     robot = manikin_for_subject(info, stature=float(height), lengths=scaling.lengths, **kwargs)
     return robot, scaling
 
