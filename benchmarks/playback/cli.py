@@ -27,6 +27,11 @@ first participant's ``--detail`` trials (default FR1, AR1, DR1 when present):
    beside a closed-loop stack-of-tasks simulation of the same start and end
    (straight line and geodesic on a minimum-jerk law, same duration).
 
+With ``--girdle`` (implies ``--scaled``) every trial is also played back on
+the scaled manikin with a shoulder girdle whose shoulder centre follows the
+person's (:mod:`hqp_benchmarks.playback.girdle`): fingertip paths, lab angles
+and joints at a limit without and with it, in a section of its own.
+
 Writes ``playback.md`` and PNG figures into the results directory.
 """
 
@@ -58,6 +63,7 @@ from .figures import (
     figure_paths,
     figure_residuals,
 )
+from .girdle import GirdleTrial, girdle_section, girdle_trial
 from .report import conventions_section, report
 from .run import TrialPlayback, analyse_reach, play_trial
 from .scaling import palm_to_fingertip_mm, scaled_section
@@ -90,6 +96,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scaled", action="store_true",
                         help="manikin scaled to the person from the static trial's markers "
                              "(hqp.human.scaling), not from stature alone")
+    parser.add_argument("--girdle", action="store_true",
+                        help="also play every trial back with the shoulder girdle (implies "
+                        "--scaled) and report both")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
 
@@ -127,6 +136,8 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser, raw: list[str
     scaled_distances: dict[str, dict[str, float]] = {}
     stature_distances: dict[str, dict[str, float]] = {}
     skipped: list[tuple[str, str]] = []  # (subject + code, reason)
+    girdles: list[GirdleTrial] = []
+    args.scaled = args.scaled or args.girdle
     robot = info = None
     for subject in subjects:
         try:
@@ -134,9 +145,12 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser, raw: list[str
             s_robot = manikin_for_subject(s_info, stature=args.stature)
             if args.scaled:
                 stature_robot = s_robot
-                s_robot, scalings[subject] = scaled_manikin(
-                    read_vicon_csv(args.data / subject / f"{subject}_static.csv"), s_info,
-                    stature=args.stature)
+                static = read_vicon_csv(args.data / subject / f"{subject}_static.csv")
+                s_robot, scalings[subject] = scaled_manikin(static, s_info,
+                                                            stature=args.stature)
+                if args.girdle:
+                    girdle_robot, scalings[subject] = scaled_manikin(
+                        static, s_info, stature=args.stature, girdle=True)
         except hqp.errors.HqpError as exc:
             skipped.append((subject, f"no manikin for the participant: {exc}"))
             continue
@@ -177,6 +191,9 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser, raw: list[str
                     stature_distances.setdefault(subject, {})[code] = palm_to_fingertip_mm(
                         stature_robot, tp, adapt(stature_robot, tp.orientations,
                                                  scheme=args.scheme).q)
+                if args.girdle:
+                    girdles.append(girdle_trial(args.data, tp, s_robot, girdle_robot,
+                                                args.scheme))
             if code in detail:
                 trials[code] = tp
             print(f"playback: {subject} {code} done in {time.perf_counter() - start:.1f} s",
@@ -213,6 +230,9 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser, raw: list[str
         text = text.replace("## Residual orientation error", "\n".join(
             scaled_section(scalings, scaled_distances, stature_distances))
             + "\n## Residual orientation error", 1)
+    if args.girdle and girdles:
+        text = text.replace("## Residual orientation error", "\n".join(
+            girdle_section(girdles)) + "\n## Residual orientation error", 1)
     if skipped:
         text += "\n## Skipped\n\n" + "".join(f"- {what}: {why}\n" for what, why in skipped)
     (args.out / "playback.md").write_text(text, encoding="utf-8")

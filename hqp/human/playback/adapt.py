@@ -304,6 +304,10 @@ class PlaybackResult:
         rate: Frame rate [Hz], or None when unknown.
         side: "right" or "left".
         scheme: The scheme name.
+        shoulder_target: The girdle level's shoulder-centre targets in the
+            thorax frame [m], shape (k, 3), or None (no ``shoulder_centre``).
+        shoulder_residual: The played-back shoulder centre's distance from
+            them [m], shape (k,) (NaN where the target is), or None.
     """
 
     q: np.ndarray
@@ -320,6 +324,8 @@ class PlaybackResult:
     rate: float | None = None
     side: str = "right"
     scheme: str = "stack"
+    shoulder_target: np.ndarray | None = None
+    shoulder_residual: np.ndarray | None = None
 
     @property
     def n_frames(self) -> int:
@@ -547,6 +553,7 @@ def adapt(
     world: np.ndarray | None = None,
     initial: np.ndarray | None = None,
     extra_levels: Sequence[Task | Sequence[Task]] = (),
+    shoulder_centre: np.ndarray | None = None,
 ) -> PlaybackResult:
     """Play captured segment orientations back on the manikin (paper §IV.B).
 
@@ -595,6 +602,18 @@ def adapt(
             Such a level may use any freedom the segments leave, including
             the thorax level's lumbar/thoracic counter-rotations (they move
             the head): put a posture task on the spine above it to keep them.
+        shoulder_centre: For a manikin with a shoulder girdle
+            (``manikin(girdle=True)``): the shoulder centre's displacement
+            relative to the thorax since the static trial, thorax axes [m],
+            shape (k, 3), NaN where unknown
+            (:func:`hqp.human.playback.girdle.shoulder_centre_displacement`).
+            It becomes a level ``"shoulder"`` right below the trunk segments:
+            the ``<side>_shoulder`` frame's position in the ``thorax`` frame
+            (a ``relative_frame`` translation task) held at its zero-girdle
+            position plus the displacement. The girdle's 2 joints cannot
+            follow a change of the clavicle's length: what they leave is in
+            :attr:`PlaybackResult.shoulder_residual`. None (default): no such
+            level (the girdle joints then follow the arm levels freely).
 
     Returns:
         The :class:`PlaybackResult`.
@@ -628,20 +647,28 @@ def adapt(
     targets = {s: w @ rots[s] @ offsets[s] for s in order}  # NaN stays NaN
     extra = [lv if isinstance(lv, Level) else Level(lv) for lv in extra_levels]
     tasks = {s: make_task("orientation", frames[s], label=s) for s in order}
+    missing = {s: ~np.isfinite(targets[s]).all(axis=(1, 2)) for s in order}
+    levels = tuple(order)
+    centre = None
+    if shoulder_centre is not None:
+        centre, tasks[_SHOULDER] = _shoulder_level(robot, shoulder_centre, k, side, q0)
+        missing[_SHOULDER] = ~np.isfinite(centre).all(axis=1)
+        below = next((i for i, s in enumerate(order) if s not in _TRUNK), len(order))
+        levels = tuple(order[:below]) + (_SHOULDER,) + tuple(order[below:])
     player = _Player(robot, tasks, extra, scheme, filter, W)
-    player.schemes(tuple(order))  # build (and so validate) the full stack up front
+    player.schemes(levels)  # build (and so validate) the full stack up front
 
     q_traj = np.empty((k, robot.nq))
     iterations = np.zeros(k, dtype=int)
     converged = np.zeros(k, dtype=bool)
-    missing = {s: ~np.isfinite(targets[s]).all(axis=(1, 2)) for s in order}
     skipped = np.all([missing[s] for s in order], axis=0)
     q = q0
     for t in range(k):
-        present = tuple(s for s in order if not missing[s][t])
-        if present:
+        present = tuple(s for s in levels if not missing[s][t])
+        if any(s != _SHOULDER for s in present):
             for s in present:
-                tasks[s].set_target(targets[s][t])
+                tasks[s].set_target(pin.SE3(np.eye(3), centre[t]) if s == _SHOULDER
+                                    else targets[s][t])
             try:
                 q, iterations[t], converged[t] = player.solve(present, q, max_iterations,
                                                               tolerance)
@@ -651,13 +678,55 @@ def adapt(
                 raise
         q_traj[t] = q
     residual = _residuals(robot, q_traj, ids, targets, missing)
+    shoulder_residual = None
+    if centre is not None:
+        shoulder_residual = _shoulder_residual(robot, q_traj, side, centre)
+        missing.pop(_SHOULDER)
     return PlaybackResult(
         q=q_traj, segments=order, frames=frames, targets=targets, offsets=offsets,
         residual=residual, missing=missing, skipped=skipped, iterations=iterations,
         converged=converged,
         limit_violations=joint_limit_violations(q_traj, robot.lower, robot.upper),
-        rate=rate, side=side, scheme=scheme,
+        rate=rate, side=side, scheme=scheme, shoulder_target=centre,
+        shoulder_residual=shoulder_residual,
     )
+
+
+_SHOULDER = "shoulder"
+
+
+def _shoulder_level(robot: Robot, displacement, k: int, side: str, q0: np.ndarray
+                    ) -> tuple[np.ndarray, Task]:
+    """Targets (k, 3) [m] and task of the girdle's shoulder-centre level."""
+    frame = f"{side}_shoulder"
+    if not robot.model.existFrame(f"{side}_clavicle"):
+        raise InvalidInputError(
+            "shoulder_centre needs a manikin with a shoulder girdle (hqp.human.manikin("
+            f"girdle=True)); this robot has no {side}_clavicle frame")
+    d = np.asarray(displacement, dtype=float)
+    if d.shape != (k, 3):
+        raise ShapeError(f"shoulder_centre must be (k, 3) = ({k}, 3) [m], got {d.shape}")
+    if np.isinf(d).any():
+        raise InvalidInputError("shoulder_centre holds infinite values; use NaN for unknown "
+                                "frames")
+    zero = q0.copy()
+    for name in (f"{side}_clavicle_protraction", f"{side}_clavicle_elevation"):
+        zero[robot.joint_index_v(name)] = 0.0
+    rest = robot.frame_pose(zero, "thorax").actInv(robot.frame_pose(zero, frame)).translation
+    task = make_task("relative_frame", frame, "thorax", part="translation", label=_SHOULDER)
+    return rest + d, task
+
+
+def _shoulder_residual(robot: Robot, q_traj: np.ndarray, side: str, centre: np.ndarray
+                       ) -> np.ndarray:
+    """Distance [m] of the played-back shoulder centre from its target, (k,), NaN if none."""
+    out = np.full(len(q_traj), np.nan)
+    for t, q in enumerate(q_traj):
+        if np.isfinite(centre[t]).all():
+            p = robot.frame_pose(q, "thorax").actInv(
+                robot.frame_pose(q, f"{side}_shoulder")).translation
+            out[t] = float(np.linalg.norm(p - centre[t]))
+    return out
 
 
 class _Player:
