@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import hqp
-from hqp.errors import InvalidInputError
+from hqp.errors import InvalidInputError, ShapeError
 from hqp.human.body import (
     FRAME_NAMES,
     GIRDLE_JOINT_NAMES,
@@ -18,7 +18,8 @@ from hqp.human.body import (
     manikin_urdf,
     rest_configuration,
 )
-from hqp.human.playback import MarkerData
+from hqp.human.playback import MarkerData, adapt, segment_rotations
+from hqp.human.playback.girdle import shoulder_centre_displacement, thoracohumeral_angles
 from hqp.human.scaling import measure_clavicle, scaled_manikin
 
 H = 1.75
@@ -225,3 +226,133 @@ def test_scaling_bad_input():
         measure_clavicle(lost, H)
     with pytest.raises(InvalidInputError, match="clavicle"):
         scaled_manikin(static, stature=H, clavicle=(0.0, -0.1, 0.0))
+
+
+# -------------------------------------------------------------- play-back
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_thoracohumeral_angles_are_the_plain_shoulder_joints(plain, side):
+    rng = np.random.default_rng(11)
+    j = plain.joint_names.index(f"{side}_shoulder_flexion")
+    q = np.tile(rest_configuration(plain), (20, 1))
+    q[:, j] = rng.uniform(-0.8, 2.0, 20)
+    q[:, j + 1] = rng.uniform(-0.6, 1.3, 20)
+    q[:, j + 2] = rng.uniform(-1.4, 1.1, 20)
+    q[:, :6] = rng.uniform(-0.2, 0.2, (20, 6))  # the spine moves the thorax too
+    np.testing.assert_allclose(thoracohumeral_angles(plain, q, side), q[:, j:j + 3],
+                               atol=1e-10)
+    np.testing.assert_allclose(thoracohumeral_angles(plain, q[3], side), q[3, j:j + 3],
+                               atol=1e-10)
+
+
+def _girdle_trajectory(robot: hqp.Robot, side: str, frames: int = 12) -> np.ndarray:
+    """Rest posture with the girdle, shoulder, elbow and wrist of ``side`` moving."""
+    t = np.linspace(0.0, 1.0, frames)[:, None]
+    q = np.tile(rest_configuration(robot), (frames, 1))
+    names = [f"{side}_{m}" for m in ("clavicle_protraction", "clavicle_elevation",
+                                     "shoulder_flexion", "shoulder_abduction",
+                                     "shoulder_rotation", "elbow_flexion",
+                                     "forearm_pronation", "wrist_flexion")]
+    cols = [robot.joint_names.index(n) for n in names]
+    start = q[0, cols]
+    change = np.array([0.25, 0.15, 0.5, 0.2, -0.3, -0.4, 0.3, 0.2])
+    q[:, cols] = start + t * change
+    return q
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_playback_with_the_girdle_recovers_a_known_girdle_motion(girdle, side):
+    """Orientations and the shoulder centre of a girdle motion play back onto that motion."""
+    q_true = _girdle_trajectory(girdle, side)
+    segs = ("thorax", "upper_arm", "forearm", "hand")
+    rots = segment_rotations(girdle, q_true, segs, side)
+    zero = q_true[0].copy()
+    i = girdle.joint_names.index(f"{side}_clavicle_protraction")
+    zero[i:i + 2] = 0.0
+
+    def rel(q):
+        return girdle.frame_pose(q, "thorax").actInv(
+            girdle.frame_pose(q, f"{side}_shoulder")).translation
+
+    centre = np.array([rel(q) for q in q_true]) - rel(zero)
+    played = adapt(girdle, rots, side=side, shoulder_centre=centre, initial=zero)
+    np.testing.assert_allclose(played.q, q_true, atol=1e-6)
+    assert np.nanmax(played.shoulder_residual) < 1e-8
+    assert played.segments == segs and "shoulder" not in played.missing
+    # without the shoulder level the orientations are still met, but the upper-arm
+    # level spreads its rotation over the girdle too: only the shoulder level pins it
+    free = adapt(girdle, rots, side=side, initial=zero)
+    assert max(np.nanmax(r) for r in free.residual.values()) < 1e-8
+    assert np.abs(free.q[:, i:i + 2] - q_true[:, i:i + 2]).max() > 1e-2
+    assert free.shoulder_residual is None
+
+
+def test_playback_girdle_level_drops_unknown_frames(girdle):
+    q_true = _girdle_trajectory(girdle, "right", frames=6)
+    rots = segment_rotations(girdle, q_true, ("thorax", "upper_arm"), "right")
+    centre = np.zeros((6, 3))
+    centre[2] = np.nan
+    played = adapt(girdle, rots, shoulder_centre=centre)
+    assert np.isnan(played.shoulder_residual[2])
+    assert np.isfinite(played.shoulder_residual[[0, 1, 3, 4, 5]]).all()
+    assert np.isfinite(played.q).all()
+
+
+def test_playback_girdle_bad_input(plain, girdle):
+    rots = segment_rotations(girdle, _girdle_trajectory(girdle, "right", 4), ("upper_arm",))
+    with pytest.raises(InvalidInputError, match="girdle=True"):
+        adapt(plain, rots, shoulder_centre=np.zeros((4, 3)))
+    with pytest.raises(ShapeError, match=r"\(4, 3\)"):
+        adapt(girdle, rots, shoulder_centre=np.zeros((3, 3)))
+    with pytest.raises(InvalidInputError, match="infinite"):
+        adapt(girdle, rots, shoulder_centre=np.full((4, 3), np.inf))
+
+
+def _shoulder_markers(yaw: float = 0.4) -> MarkerData:
+    """STRN, both acromion clusters and both SGTH, turned by ``yaw`` in the lab."""
+    pts = {"STRN": np.array([0.03, 0.0, 1.2])}
+    for s, y in (("R", -1.0), ("L", 1.0)):
+        c = np.array([-0.05, 0.15 * y, 1.23])
+        pts[f"{s}GTH"] = c + np.array([0.04, 0.04 * y, 0.0])
+        for k, off in enumerate(([0.02, 0, 0.01], [-0.02, 0, 0.01], [0, 0.02, 0.02],
+                                 [0, -0.02, 0.0]), start=1):
+            pts[f"{s}SHO{k}"] = c + np.array(off)
+    c_, s_ = math.cos(yaw), math.sin(yaw)
+    turn = np.array([[c_, -s_, 0.0], [s_, c_, 0.0], [0.0, 0.0, 1.0]])
+    names = list(pts)
+    pos = np.array([turn @ pts[n] for n in names])
+    return MarkerData(rate=100.0, frames=np.arange(4), names=names, subject="",
+                      positions=np.repeat(pos[None], 4, axis=0))
+
+
+def test_shoulder_centre_displacement_carries_the_tubercle_with_the_acromion_cluster():
+    from scipy.spatial.transform import Rotation
+
+    static = _shoulder_markers()
+    trial = MarkerData(rate=100.0, frames=static.frames, names=list(static.names),
+                       subject="", positions=static.positions.copy())
+    names = trial.names
+    cluster = [names.index(f"RSHO{k}") for k in range(1, 5)]
+    gth = static.positions[0, names.index("RGTH")]
+    centroid = static.positions[0, cluster].mean(axis=0)
+    turn = Rotation.from_rotvec([0.0, 0.0, 0.4]).as_matrix()  # the static thorax yaw
+    # frame 1: the cluster shifted 20 mm forward in the thorax; frame 2: turned 0.3 rad
+    # about the thorax vertical through its centroid; frame 3: unseen
+    trial.positions[1, cluster] += turn @ np.array([0.02, 0.0, 0.0])
+    spin = Rotation.from_rotvec([0.0, 0.0, 0.3]).as_matrix()
+    trial.positions[2, cluster] = (trial.positions[2, cluster] - centroid) @ spin.T + centroid
+    trial.positions[3, cluster] = np.nan
+    d = shoulder_centre_displacement(static, trial, "R")
+    np.testing.assert_allclose(d[0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(d[1], [0.02, 0.0, 0.0], atol=1e-12)
+    local = turn.T @ (gth - centroid)
+    np.testing.assert_allclose(d[2], spin @ local - local, atol=1e-12)
+    assert np.isnan(d[3]).all()
+    # the left side did not move
+    np.testing.assert_allclose(shoulder_centre_displacement(static, trial, "L")[:3], 0.0,
+                               atol=1e-12)
+    with pytest.raises(InvalidInputError):
+        shoulder_centre_displacement(static, trial, "X")
+    with pytest.raises(InvalidInputError):
+        shoulder_centre_displacement(static, trial, "R", thorax="moving")
