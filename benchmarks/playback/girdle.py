@@ -33,7 +33,11 @@ from hqp.human.playback import (
     read_vicon_csv,
     segment_orientations,
 )
-from hqp.human.playback.girdle import shoulder_centre_displacement, thoracohumeral_angles
+from hqp.human.playback.girdle import (
+    shoulder_centre_displacement,
+    shoulder_sequence_angles,
+    thoracohumeral_angles,
+)
 from hqp.human.scaling import fingertip_point
 
 from ..human.capture import joints_at_limits
@@ -208,6 +212,22 @@ def girdle_trial(data_dir: Path, tp: TrialPlayback, plain: hqp.Robot, girdle: hq
                 ours, zero = np.degrees(qc[frames, j]), float(np.degrees(qs0[j]))
             out.conventions[label][column] = compare_convention(
                 conv, joint, ours, tp.lab[column][: len(ours)], zero)
+    # The capture's own humerus relative to the acromion cluster (no manikin).
+    so_static = segment_orientations(static, static, side=tp.side, world="subject",
+                                     thorax="still", segments=("thorax", "shoulder",
+                                                               "upper_arm"))
+    acromion = shoulder_sequence_angles(tp.orientations.relative("shoulder", "upper_arm"),
+                                        side)
+    acromion_zero = np.nanmedian(shoulder_sequence_angles(
+        so_static.relative("shoulder", "upper_arm"), side), axis=0)
+    out.conventions["acromion"] = {}
+    for column, k in _SHOULDER_COLUMNS.items():
+        if column in tp.lab:
+            conv = UE_ADL_ANGLES[column]
+            ours = np.degrees(acromion[frames, k])
+            out.conventions["acromion"][column] = compare_convention(
+                conv, f"capture humerus in acromion cluster, {conv.joint}", ours,
+                tp.lab[column][: len(ours)], float(np.degrees(acromion_zero[k])))
     for column in _SCAP_COLUMNS:
         if column not in tp.lab:
             continue
@@ -309,10 +329,14 @@ def girdle_section(trials: Sequence[GirdleTrial]) -> list[str]:
               "lab. *girdle*: the shoulder columns from the thoraco-humeral angles (upper arm "
               "relative to the thorax in the shoulder's joint sequence); *girdle, GH joints*: "
               "from the manikin's gleno-humeral joints.", "",
-              "| participant | lab column | r plain | r girdle | r girdle, GH joints | RMS "
-              "plain [deg] | RMS girdle [deg] | RMS girdle, GH joints [deg] | mean diff plain "
-              "[deg] | mean diff girdle | mean diff girdle, GH joints |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "*capture, acromion*: no manikin, the capture's humerus relative to the acromion "
+              "cluster's segment (instead of the thorax) split in the same sequence, "
+              "static-referred (shoulder columns only).", "",
+              "| participant | lab column | r plain | r girdle | r girdle, GH joints | r capture, "
+              "acromion | RMS plain [deg] | RMS girdle [deg] | RMS girdle, GH joints [deg] | "
+              "RMS capture, acromion [deg] | mean diff plain [deg] | mean diff girdle | mean "
+              "diff girdle, GH joints | mean diff capture, acromion |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     columns = list(UE_ADL_ANGLES)
     for name, ts in groups:
         for column in columns:
@@ -321,16 +345,14 @@ def girdle_section(trials: Sequence[GirdleTrial]) -> list[str]:
                 continue
 
             def vals(label, attr, got=got, column=column):
-                return [getattr(t.conventions[label][column], attr) for t in got]
+                return [getattr(t.conventions[label][column], attr) for t in got
+                        if column in t.conventions.get(label, {})]
 
-            lines.append(
-                f"| {name} | {column} | {_med_r(vals('plain', 'correlation'))} | "
-                f"{_med_r(vals('girdle', 'correlation'))} | "
-                f"{_med_r(vals('girdle-gh', 'correlation'))} | "
-                f"{_med(vals('plain', 'rms'))} | {_med(vals('girdle', 'rms'))} | "
-                f"{_med(vals('girdle-gh', 'rms'))} | {_med(vals('plain', 'mean_difference'))} "
-                f"| {_med(vals('girdle', 'mean_difference'))} | "
-                f"{_med(vals('girdle-gh', 'mean_difference'))} |")
+            labels = ("plain", "girdle", "girdle-gh", "acromion")
+            cells = ([_med_r(vals(la, "correlation")) for la in labels]
+                     + [_med(vals(la, "rms")) for la in labels]
+                     + [_med(vals(la, "mean_difference")) for la in labels])
+            lines.append(f"| {name} | {column} | " + " | ".join(cells) + " |")
     scap = [(c, j) for c in _SCAP_COLUMNS for j in _GIRDLE_JOINTS]
     if any(key in t.scap for t in trials for key in scap):
         lines += ["", "The lab's scapular columns against the girdle's joints (Pearson r over "

@@ -32,7 +32,7 @@ from hqp.human.playback.segments import AnatomicalFrames
 from hqp.human.playback.vicon import MarkerData
 from hqp.robot import Robot
 
-__all__ = ["shoulder_centre_displacement", "thoracohumeral_angles"]
+__all__ = ["shoulder_centre_displacement", "shoulder_sequence_angles", "thoracohumeral_angles"]
 
 _SIDES = {"R": "R", "L": "L", "right": "R", "left": "L"}
 
@@ -90,15 +90,47 @@ def shoulder_centre_displacement(static: MarkerData, trial: MarkerData, side: st
     return _relative_centre(frames, trial, local, thorax, max_gap) - rest
 
 
+def shoulder_sequence_angles(relative: np.ndarray, side: str = "right") -> np.ndarray:
+    """A humerus rotation split in the manikin's shoulder joint sequence [rad].
+
+    Flexion about −y, then abduction about −x, then internal rotation about z
+    (right arm; the left arm's axes mirrored), i.e. ``R = R_y(−f) R_x(−a)
+    R_z(r)`` on the right. Abduction is taken in (−90°, 90°) (the Euler
+    sequence's middle angle).
+
+    Args:
+        relative: Rotations of the upper arm in its parent's frame (the
+            thorax, or the acromion cluster's "shoulder" segment), shape
+            (k, 3, 3) or (3, 3), in the manikin's axis convention.
+        side: "right" or "left" (or "R"/"L").
+
+    Returns:
+        (flexion, abduction, rotation) [rad], shape (k, 3) (or (3,)); NaN
+        where ``relative`` is.
+
+    Raises:
+        InvalidInputError: Unknown side.
+    """
+    if side not in _SIDES:
+        raise InvalidInputError(f"side must be 'right' or 'left', got {side!r}")
+    rel = np.asarray(relative, dtype=float)
+    single = rel.ndim == 2
+    rel = rel.reshape(-1, 3, 3)
+    out = np.full((len(rel), 3), np.nan)
+    ok = np.isfinite(rel).all(axis=(1, 2))
+    if ok.any():
+        a, b, c = Rotation.from_matrix(rel[ok]).as_euler("YXZ").T
+        out[ok] = np.column_stack([-a, -b, c] if _SIDES[side] == "R" else [-a, b, -c])
+    return out[0] if single else out
+
+
 def thoracohumeral_angles(robot: Robot, q: np.ndarray, side: str = "right") -> np.ndarray:
     """The upper arm relative to the thorax, in the shoulder's joint sequence [rad].
 
     The rotation ``R_thoraxᵀ R_upper_arm`` split as the manikin's shoulder
-    chain (flexion about −y, then abduction about −x, then internal rotation
-    about z, for the right arm; mirrored for the left): on the 23-dof manikin
-    these are its shoulder joints' values; on the girdle manikin they add the
-    clavicle's rotation. Abduction is taken in (−90°, 90°) (the Euler
-    sequence's middle angle).
+    chain (:func:`shoulder_sequence_angles`): on the 23-dof manikin these are
+    its shoulder joints' values; on the girdle manikin they add the clavicle's
+    rotation.
 
     Args:
         robot: A manikin (with or without the girdle).
@@ -120,6 +152,5 @@ def thoracohumeral_angles(robot: Robot, q: np.ndarray, side: str = "right") -> n
     qs = q.reshape(1, -1) if single else q
     rel = np.array([robot.frame_pose(qk, "thorax").rotation.T
                     @ robot.frame_pose(qk, f"{name}_upper_arm").rotation for qk in qs])
-    a, b, c = Rotation.from_matrix(rel).as_euler("YXZ").T
-    out = np.column_stack([-a, -b, c] if name == "right" else [-a, b, -c])
+    out = shoulder_sequence_angles(rel, name)
     return out[0] if single else out
