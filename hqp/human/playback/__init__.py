@@ -8,6 +8,10 @@
 * :mod:`hqp.human.playback.segments`: anatomical segment frames from marker
   clusters calibrated on a static trial (:func:`segment_orientations`), in
   the axis convention of the manikin (documented there).
+* :mod:`hqp.human.playback.girdle`: the shoulder centre carried by the
+  acromion cluster, for a manikin with a shoulder girdle
+  (:func:`shoulder_centre_displacement`, ``adapt(shoulder_centre=...)``), and
+  shoulder angles in the manikin's joint sequence.
 """
 
 from hqp.human.playback.adapt import (
@@ -26,6 +30,11 @@ from hqp.human.playback.adapt import (
 )
 from hqp.human.playback.bvh import BVH_CHANNELS, BvhMotion, bvh_from_rotations, read_bvh, write_bvh
 from hqp.human.playback.conventions import UE_ADL_ANGLES, LabAngle, lab_angle
+from hqp.human.playback.girdle import (
+    shoulder_centre_displacement,
+    shoulder_sequence_angles,
+    thoracohumeral_angles,
+)
 from hqp.human.playback.segments import (
     HQP_TO_ISB,
     SEGMENTS,
@@ -84,6 +93,9 @@ __all__ = [
     "read_vicon_csv",
     "rigid_fit",
     "segment_orientations",
+    "shoulder_centre_displacement",
+    "shoulder_sequence_angles",
+    "thoracohumeral_angles",
     "write_bvh",
     "UE_ADL_ANGLES",
     "LabAngle",

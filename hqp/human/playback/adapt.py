@@ -95,8 +95,8 @@ PLAYBACK_SEGMENTS = ("abdomen", "thorax", "head", "upper_arm", "forearm", "hand"
 
 _TRUNK = ("abdomen", "thorax", "head")
 
-#: Capture segments the manikin has no joints for; a SegmentOrientations's
-#: entries for them are left out (the manikin has no shoulder girdle).
+#: Capture segments not played back by orientation; a SegmentOrientations's
+#: entries for them are left out (the girdle follows the shoulder centre).
 _NOT_ON_MANIKIN = ("shoulder",)
 
 #: Default per-level filter: damping only near a singularity (σ < 0.1 rad/rad,
@@ -570,8 +570,9 @@ def adapt(
         orientations: Segment -> world rotations (k, 3, 3), columns the
             segment axes in the manikin's convention, NaN where untracked; or
             a :class:`~hqp.human.playback.SegmentOrientations` (its side and rate
-            are used, its ``shoulder`` entry is left out: the manikin has no
-            shoulder girdle). Use ``world="subject"`` there so the capture's
+            are used, its ``shoulder`` entry is left out: a shoulder girdle is
+            played back from the shoulder centre, ``shoulder_centre``, not
+            from the acromion cluster's orientation). Use ``world="subject"`` there so the capture's
             world is the manikin's.
         order: Segment levels, highest priority first; default the segments
             given, trunk outwards (:data:`PLAYBACK_SEGMENTS` order).
