@@ -356,3 +356,32 @@ def test_shoulder_centre_displacement_carries_the_tubercle_with_the_acromion_clu
         shoulder_centre_displacement(static, trial, "X")
     with pytest.raises(InvalidInputError):
         shoulder_centre_displacement(static, trial, "R", thorax="moving")
+
+
+def test_girdle_section_reports_both_bodies_and_pools_the_limits():
+    from hqp_benchmarks.playback.girdle import GirdleTrial, girdle_section
+    from hqp_benchmarks.playback.run import ConventionComparison
+
+    def conv(r, rms, diff):
+        return {"Shoulder flexion-extension": ConventionComparison(
+            "Shoulder flexion-extension", "x", r, rms, diff, 5.0, 50)}
+
+    trials = [GirdleTrial(
+        subject=s, trial=t, side=t[1], fingertip_mm={"plain": 50.0 + k, "girdle": 38.0 + k},
+        palm_mm={"plain": 41.0, "girdle": 28.0}, relative_mm={"plain": 37.0, "girdle": 36.0},
+        shoulder_residual_mm=20.0,
+        shoulder_travel_mm={"target": 37.0, "girdle": 33.0, "plain": 0.0},
+        girdle_range_deg={"clavicle_protraction": (-6.0, 3.0),
+                          "clavicle_elevation": (-7.0, -1.0)},
+        at_limits={"plain": {f"{'right' if t[1] == 'R' else 'left'}_forearm_pronation":
+                             "lower"}, "girdle": {}},
+        conventions={"plain": conv(1.0, 23.0, -23.0), "girdle": conv(1.0, 23.0, -23.0),
+                     "girdle-gh": conv(1.0, 22.0, -22.0), "acromion": conv(0.99, 3.0, -1.5)},
+        scap={("Scap_X", "clavicle_protraction"): 0.9})
+        for k, (s, t) in enumerate((("A", "FR1"), ("A", "FL1"), ("B", "FR1")))]
+    text = "\n".join(girdle_section(trials))
+    assert "| A | 2 | 50.5 (50.0 .. 51.0) | 38.5 (38.0 .. 39.0) |" in text
+    assert "| all | 3 | 51.0 (50.0 .. 52.0) | 39.0 (38.0 .. 40.0) |" in text
+    assert "plain forearm_pronation 3; girdle none." in text
+    assert "-1.5 (-1.5 .. -1.5) |" in text  # the acromion-referred mean difference
+    assert "Scap_X ~ protraction" in text
