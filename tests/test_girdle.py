@@ -307,6 +307,8 @@ def test_playback_girdle_bad_input(plain, girdle):
         adapt(girdle, rots, shoulder_centre=np.zeros((3, 3)))
     with pytest.raises(InvalidInputError, match="infinite"):
         adapt(girdle, rots, shoulder_centre=np.full((4, 3), np.inf))
+    with pytest.raises(InvalidInputError, match="array"):
+        adapt(girdle, rots, shoulder_centre=[["a", 1, 2]] * 4)
 
 
 def _shoulder_markers(yaw: float = 0.4) -> MarkerData:

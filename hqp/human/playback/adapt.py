@@ -572,8 +572,8 @@ def adapt(
             a :class:`~hqp.human.playback.SegmentOrientations` (its side and rate
             are used, its ``shoulder`` entry is left out: a shoulder girdle is
             played back from the shoulder centre, ``shoulder_centre``, not
-            from the acromion cluster's orientation). Use ``world="subject"`` there so the capture's
-            world is the manikin's.
+            from the acromion cluster's orientation). Use ``world="subject"``
+            there so the capture's world is the manikin's.
         order: Segment levels, highest priority first; default the segments
             given, trunk outwards (:data:`PLAYBACK_SEGMENTS` order).
         side: "right"/"left" (or "R"/"L"): which manikin arm the arm
@@ -704,7 +704,11 @@ def _shoulder_level(robot: Robot, displacement, k: int, side: str, q0: np.ndarra
         raise InvalidInputError(
             "shoulder_centre needs a manikin with a shoulder girdle (hqp.human.manikin("
             f"girdle=True)); this robot has no {side}_clavicle frame")
-    d = np.asarray(displacement, dtype=float)
+    try:
+        d = np.asarray(displacement, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"shoulder_centre must be a (k, 3) = ({k}, 3) array [m], got "
+                                f"{type(displacement).__name__}") from None
     if d.shape != (k, 3):
         raise ShapeError(f"shoulder_centre must be (k, 3) = ({k}, 3) [m], got {d.shape}")
     if np.isinf(d).any():
