@@ -12,9 +12,13 @@ weighting (:func:`hqp.assemble.weigh`), the step bounds
 status, reports and warm start, the rows differing by rounding only.
 
 Which path a step took is in ``result.executor``: ``"native (fused step)"``,
-``"native (fused step; holding in Python)"`` when the step holds tasks (the
-Newton projection of :mod:`hqp.holding` then runs in Python on the fused
-step's problem), and the pipeline's own text otherwise (``"native"``, ...).
+``"native (fused step; held)"`` when the step holds tasks (the Newton
+projection of :mod:`hqp.holding`, run inside the same call by
+``hqp_native/holding.hpp``), ``"native (fused step; holding in Python)"``
+when that projection handed the step to :mod:`hqp.holding` (a projection's
+level at the active set's cap, which the QP back-ends then solve, or rows
+that fail at a candidate, which Python raises as it always does), and the
+pipeline's own text otherwise (``"native"``, ...).
 Whether a scheme can take the fused path is decided when its layout or step
 limits change (:meth:`FusedStep.of`), and says why not in
 :attr:`FusedStep.reason`; per step, the fused call hands the step back to
@@ -34,14 +38,26 @@ import numpy as np
 from hqp.errors import HqpError
 from hqp.executors import constants as c
 from hqp.executors.native.run import NativeWarmStart, _Reports
-from hqp.holding import HOLD_MIN_STEP, degraded
+from hqp.filtering import NO_FILTER
+from hqp.holding import HOLD_MIN_STEP, PIN_ROUNDS, HoldReport, degraded, describe
 from hqp.problem import StepBoundsAt, StepProblem, StepResult
 
 EXECUTOR = "native (fused step)"
 """``result.executor`` of a step the fused call computed whole."""
 
-EXECUTOR_HELD = "native (fused step; holding in Python)"
+EXECUTOR_HELD = "native (fused step; held)"
+"""``result.executor`` of a fused step whose held tasks the native call projected."""
+
+EXECUTOR_HELD_IN_PYTHON = "native (fused step; holding in Python)"
 """``result.executor`` of a fused step whose held tasks :mod:`hqp.holding` projected."""
+
+_HELD = 1
+"""``Step.last_hold()`` code: the native call held the step."""
+
+_HOLD_TOLERANCES = [c.TIE_BREAK, c.HOLD_TOLERANCE, c.HOLD_ROW_BAND, c.FEASIBILITY_TOLERANCE,
+                    c.HOLD_ROW_TOLERANCE, c.HOLD_KKT_TOLERANCE, c.ACTIVE_BOUND_TOLERANCE,
+                    c.EXACT_DUAL_TOLERANCE]
+"""The holding's tolerances in the order ``Step.set_holding`` takes them."""
 
 _NO_VECTOR = np.zeros(0)
 _NO_MATRIX = np.zeros((0, 0))
@@ -97,6 +113,8 @@ class FusedStep:
                                            model=kinematics.NativeModel(robot), handle=handle)
         self._layout = layout
         self._row_lower, self._row_upper = _row_bounds(layout)
+        self._W = _NO_MATRIX if scheme._W is None else np.ascontiguousarray(scheme._W, dtype=float)
+        self._hold_iterations = None  # hold_iterations as last handed to the native holding
 
     @staticmethod
     def _key_of(scheme) -> tuple:
@@ -159,6 +177,11 @@ class FusedStep:
         """
         rows = self._rows
         rows._send_all()
+        if scheme.hold_iterations != self._hold_iterations:
+            rows._rows.set_holding(self._W, NO_FILTER.spec.compiled_code, NO_FILTER.threshold,
+                                   NO_FILTER.max_damping, _HOLD_TOLERANCES, PIN_ROUNDS,
+                                   scheme.hold_iterations)
+            self._hold_iterations = scheme.hold_iterations
         prev = scheme._dq_prev
         (fallback, _code, _task, errors, J, _dx0, dx, lower, upper, dq, reals, ints, scales,
          gave_up, _checked, held, _q_next) = rows._rows.run(*self.arguments(scheme, q))
@@ -189,12 +212,41 @@ class FusedStep:
                                      f"linearity check gave up at level {gave_up + 1} (task "
                                      f"error grows; level scales {shown})")
         if held:
-            result = scheme._held(q, result, None)
-            if "hold" in result.extras:
-                result.executor = EXECUTOR_HELD
+            code, total, q_held, hold_errors, iterations, stopped = rows._rows.last_hold()
+            if code == _HELD:
+                self._held(scheme, result, held, total, q_held, hold_errors, iterations, stopped)
+            else:
+                result = scheme._held(q, result, None)
+                if "hold" in result.extras:
+                    result.executor = EXECUTOR_HELD_IN_PYTHON
         scheme.warm = result.warm
         scheme._dq_prev = result.dq
         return result
+
+    def _held(self, scheme, result: StepResult, held: list[int], total: np.ndarray,
+              q_held: np.ndarray, errors: list[float], iterations: int, stopped: bool) -> None:
+        """Fold the native holding into ``result`` as :meth:`hqp.Scheme._hold_step` does.
+
+        ``total`` (nv,) is the displacement from ``q`` to the held configuration
+        ``q_held`` (nq,); ``errors`` the held tasks' errors there, in the order of
+        ``held``. The robot is left at ``q_held`` (its kinematics computed at their
+        first read), where the Python holding leaves it.
+        """
+        tasks = self._layout.tasks
+        labels = tuple(tasks[i].label for i in held)
+        tolerance = c.HOLD_TOLERANCE
+        report = HoldReport(labels, dict(zip(labels, errors, strict=True)), iterations,
+                            tuple(label for label, e in zip(labels, errors, strict=True)
+                                  if e > tolerance), "iterations" if stopped else "")
+        robot = scheme.robot
+        robot._defer_update(q_held)
+        scheme._left_at = (robot.update_count, robot._q)
+        result.extras["step_dq"] = result.dq
+        result.dq = total
+        result.extras["hold"] = report
+        result.executor = EXECUTOR_HELD
+        if report.not_held:
+            result.status = degraded(result.status, describe(report))
 
 
 def _row_bounds(layout) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -242,4 +294,4 @@ def _ineligible(scheme) -> str:
     return ""
 
 
-__all__ = ["EXECUTOR", "EXECUTOR_HELD", "FusedStep"]
+__all__ = ["EXECUTOR", "EXECUTOR_HELD", "EXECUTOR_HELD_IN_PYTHON", "FusedStep"]

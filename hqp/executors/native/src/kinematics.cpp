@@ -392,7 +392,8 @@ NB_MODULE(_kinematics, m) {
            },
            nb::arg("q"), nb::arg("e").noconvert(), nb::arg("J").noconvert(), nb::arg("dx").noconvert().none(), nb::arg("repeats"));
 
-  nb::class_<StepHandle>(m, "Step")
+  auto step_class = nb::class_<StepHandle>(m, "Step");
+  step_class
       .def("__init__",
            [](StepHandle* self, const ModelHandle& model, const std::vector<SpecTuple>& specs,
               const std::vector<Index>& offsets, const std::vector<int>& profile,
@@ -483,4 +484,46 @@ NB_MODULE(_kinematics, m) {
            "One fused step: (fallback, rows code, rows task, e, J, dx as weighed, dx solved, "
            "lower, upper, dq, reals, ints, level scales, gave-up level, checked, held tasks, "
            "q ⊕ dq); see hqp/executors/native/step.py.");
+
+  // The holding of met tasks inside the fused step (hqp_native/holding.hpp).
+  step_class
+      .def("set_holding",
+           [](StepHandle& h, const Eigen::MatrixXd& W, int profile, double threshold,
+              double max_damping, const std::vector<double>& tolerances, int pin_rounds,
+              int iterations) {
+             const Index n = h.kin.model.nv;
+             if (!(W.size() == 0 || (W.rows() == n && W.cols() == n)))
+               throw std::invalid_argument("metric (nv, nv) or empty");
+             if (tolerances.size() != 8 || pin_rounds < 0 || iterations < 0)
+               throw std::invalid_argument("8 tolerances, pin_rounds and iterations >= 0");
+             HoldSpec spec;
+             spec.W = W;
+             spec.no_filter = {profile, threshold, max_damping};
+             const auto& T = tolerances;
+             spec.tie_break = T[0];
+             spec.tolerance = T[1];
+             spec.row_band = T[2];
+             spec.feasibility = T[3];
+             spec.row_tolerance = T[4];
+             spec.kkt = T[5];
+             spec.active = T[6];
+             spec.dual = T[7];
+             spec.pin_rounds = pin_rounds;
+             spec.iterations = iterations;
+             std::lock_guard<std::mutex> lock(h.busy);
+             h.step.set_holding(std::move(spec));
+           },
+           "The holding's constants (TIE_BREAK, HOLD_TOLERANCE, HOLD_ROW_BAND, "
+           "FEASIBILITY_TOLERANCE, HOLD_ROW_TOLERANCE, HOLD_KKT_TOLERANCE, "
+           "ACTIVE_BOUND_TOLERANCE, EXACT_DUAL_TOLERANCE), PIN_ROUNDS and hold_iterations.")
+      .def("last_hold",
+           [](StepHandle& h) {
+             std::lock_guard<std::mutex> lock(h.busy);
+             const HoldOutput& o = h.step.last_hold();
+             return nb::make_tuple(o.code, Vec(o.total), VectorX(o.q_held), o.errors,
+                                   o.iterations, o.stopped_by_iterations);
+           },
+           "The last run's holding: (code 0 none / 1 held / 2 the Python holding must take "
+           "the step, total dq, q ⊕ dq, the held tasks' errors, iterations, stopped by "
+           "hold_iterations).");
 }

@@ -1,11 +1,11 @@
 // The whole hqp step in one call: kinematics and the built-in tasks' rows at
 // q, their weighting, the joint step bounds, the cascade, the linearity check
 // (rows at q ⊕ δq, the levels below a disagreeing task halved), the detection
-// of the tasks the step holds, and q ⊕ δq.
+// of the tasks the step holds, their holding (holding.hpp), and q ⊕ δq.
 //
 // The Python pipeline it replaces is hqp/schemes/base.py (Scheme.step,
 // _linearity_checked, _disagreeing_level), hqp/assemble.py, hqp/limits.py
-// (StepBounds) and hqp/holding.py (held_tasks); hqp/executors/native/step.py
+// (StepBounds) and hqp/holding.py; hqp/executors/native/step.py
 // decides when this step applies and builds the result from its numbers.
 #pragma once
 
@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "hqp_native/cascade.hpp"
+#include "hqp_native/holding.hpp"
 #include "hqp_native/kernels.hpp"
 #include "hqp_native/task_rows.hpp"
 
@@ -94,7 +95,8 @@ inline double scaled_norm(const Eigen::Ref<const Vec>& v) {
 class FusedStep {
  public:
   FusedStep(Kinematics& kin, TaskRows& rows, StepSpec spec)
-      : kin_(kin), rows_(rows), spec_(std::move(spec)) {
+      : kin_(kin), rows_(rows), spec_(std::move(spec)),
+        holding_(kin_, rows_, spec_.task_start, spec_.task_level, spec_.S, spec_.tol) {
     // The rows' bounds on J δq − δX: 0 for the equalities, [0, +inf) for the
     // inequality tasks' rows (hqp.assemble; √weight leaves 0 and inf as they are).
     const Index m = rows_.rows();
@@ -111,6 +113,14 @@ class FusedStep {
   TaskRows& rows() { return rows_; }
   const StepSpec& spec() const { return spec_; }
 
+  /// The holding's constants; until set, held steps are held by the Python holding.
+  void set_holding(HoldSpec spec) {
+    hold_spec_ = std::move(spec);
+    hold_spec_.ready = true;
+  }
+  /// What the holding did in the last run (code NONE: it did not run).
+  const HoldOutput& last_hold() const { return hold_; }
+
   /// One step at q (nq, finite and valid: checked by the caller), from the
   /// previous step dq_prev (n, or empty: none) and the warm start `guess`.
   void run(const Eigen::Ref<const VectorX>& q, const Vec& dq_prev,
@@ -119,6 +129,7 @@ class FusedStep {
     const Index n = model.nv, m = rows_.rows();
     const Index k = static_cast<Index>(spec_.filters.size());
     out = StepOutput{};
+    hold_ = HoldOutput{};
     out.e.resize(m);
     out.J.resize(m, n);
     out.dx0.resize(m);
@@ -159,6 +170,8 @@ class FusedStep {
       }
     }
     if (set.hold) held_tasks(out);
+    if (set.hold && hold_spec_.ready && !out.held.empty())
+      holding_.run(hold_spec_, q, out.sol.dq, out.J, out.held, out.lb, out.ub, set.mu, hold_);
     out.q_next.resize(model.nq);
     pinocchio::integrate(model, q, out.sol.dq, out.q_next);
   }
@@ -273,6 +286,9 @@ class FusedStep {
   Vec row_lower_, row_upper_;
   Vec e1_, predicted_;
   RowMatrix J1_;
+  HoldSpec hold_spec_;
+  HoldOutput hold_;
+  Holding holding_;
 };
 
 }  // namespace hqp_native
