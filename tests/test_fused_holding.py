@@ -160,23 +160,27 @@ def test_native_holding_equals_the_python_holding(name, target, max_joint_step):
 
 def test_hold_iterations_and_a_hold_it_cannot_make():
     """``hold_iterations`` changed between steps reaches the native holding: at 0 no
-    projection runs and the feet's second-order drift is named in the status
-    ("degraded: not held: ..."), as the Python holding names it; back at 6 they hold."""
+    projection runs and the first step's second-order foot drift is named in the status
+    ("degraded: not held: ..."), as the Python holding names it (the feet, 3 mm off, are
+    then not met, so not held, until their own level brings them back); at 6 again, every
+    held task is held."""
     def change(schemes, k):
         for s in schemes:
             s.hold_iterations = 0 if k < 4 else 6
 
-    results, _ = _closed_loop("talos", TARGETS["far"], steps=10, change=change)
+    results, _ = _closed_loop("talos", TARGETS["far"], steps=12, change=change)
     for k, (a, b) in enumerate(results):
         _same_held_step(a, b, f"step {k}")
-    degraded = [a for a, _ in results[:4] if "hold" in a.extras]
-    assert degraded and all("not held: left_sole_link" in a.status for a in degraded)
-    assert all(a.extras["hold"].stopped_by == "iterations" for a in degraded)
-    assert all(a.extras["hold"].iterations == 0 for a in degraded)
-    for a, _ in results[6:]:
-        if "hold" in a.extras:
-            assert not a.extras["hold"].not_held
-            assert max(a.extras["hold"].errors.values()) <= HOLD_TOLERANCE
+    first = results[0][0]
+    assert first.status.startswith("degraded: not held: left_sole_link"), first.status
+    assert "right_sole_link" in first.status
+    report = first.extras["hold"]
+    assert (report.iterations, report.stopped_by) == (0, "iterations")
+    assert min(report.errors[f] for f in ROBOTS["talos"][2]) > 1e-3  # the drift, unrestored
+    held = [a for a, _ in results[4:] if "hold" in a.extras]
+    assert held and all(not a.extras["hold"].not_held for a in held)
+    assert all(max(a.extras["hold"].errors.values()) <= HOLD_TOLERANCE for a in held)
+    assert any(a.extras["hold"].iterations > 0 for a in held)
 
 
 def test_held_configuration_is_where_the_robot_is_left():
