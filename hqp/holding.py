@@ -31,6 +31,12 @@ displacement ``(q ⊕ δq ⊕ c) ⊖ q`` becomes ``result.dq``: the caller's
 ``robot.integrate(q, result.dq)`` lands on the held configuration. A held
 task still off after that (a conflict, a joint limit, the budget) is named
 in ``result.status`` (``"degraded: not held: ..."``).
+
+A stack the fused native step runs (:mod:`hqp.executors.native.step`) is
+held inside that call by the same algorithm with the same constants
+(``hqp_native/holding.hpp``); this module holds every other stack (the
+pipeline: ``self_collision``, plugin tasks, ``time_budget``...) and the
+fused steps the native holding hands back.
 """
 
 from __future__ import annotations
