@@ -140,8 +140,7 @@ class Holding {
   struct Block {
     int task;
     bool kept;  ///< a task not held: J c = 0 with the Jacobian at q
-    std::vector<Index> rows;  ///< inequality rows near their bounds (all: empty + whole)
-    bool whole = true;
+    std::vector<Index> rows;  ///< an inequality task's rows near their bounds
   };
 
   // _projection: the problem at the rows e_, J_ (unweighted, at the candidate), and
@@ -154,7 +153,6 @@ class Holding {
     std::vector<std::vector<Block>> equalities(static_cast<size_t>(last_level) + 1),
         inequalities(static_cast<size_t>(last_level) + 1);
     double worst = 0.0;
-    bool any_error = false;
     for (int t = 0; t < tasks; ++t) {
       const int level = task_level_[static_cast<size_t>(t)];
       if (level > last_level) break;
@@ -167,20 +165,17 @@ class Holding {
           if (held) {
             errors_[static_cast<size_t>(t)] = b > a ? std::max((-e).maxCoeff(), 0.0) : 0.0;
             worst = std::max(worst, errors_[static_cast<size_t>(t)]);
-            any_error = true;
           }
-          if (b > a) inequalities[static_cast<size_t>(level)].push_back({t, false, {}, true});
+          if (b > a) inequalities[static_cast<size_t>(level)].push_back({t, false, {}});
         } else {
           errors_[static_cast<size_t>(t)] = e.norm();
           worst = std::max(worst, errors_[static_cast<size_t>(t)]);
-          any_error = true;
-          equalities[static_cast<size_t>(level)].push_back({t, false, {}, true});
+          equalities[static_cast<size_t>(level)].push_back({t, false, {}});
         }
       } else {
-        equalities[static_cast<size_t>(level)].push_back({t, true, {}, true});
+        equalities[static_cast<size_t>(level)].push_back({t, true, {}});
       }
     }
-    (void)any_error;
     // Rows far inside their bounds stay out of the QP (the next iterate's check sees them).
     const double band = spec.row_band * std::max(worst, spec.tolerance);
     for (auto& group : inequalities) {
@@ -193,7 +188,6 @@ class Holding {
         for (Index r = a; r < b; ++r)
           if ((e_[r] * s) / s < band) keep.push_back(r);
         if (keep.empty()) continue;
-        blk.whole = static_cast<Index>(keep.size()) == b - a;
         blk.rows = std::move(keep);
         near.push_back(std::move(blk));
       }
