@@ -6,13 +6,17 @@ at its own configuration, and returns their results in order. Each scheme
 must be independent of the others: its own robot (:meth:`hqp.Robot.copy`),
 its own tasks and its own QP back-end instance.
 
-The schemes are split into ``threads`` contiguous shares, one per worker
-thread. A step of an hqp scheme on built-in tasks is one native call with
-the GIL released (the fused step, :mod:`hqp.executors.native.step`), so the
-workers' native work runs in parallel, and their Python work (checks,
-targets, the result) takes turns on the GIL. Each scheme's step is exactly
-:meth:`hqp.Scheme.step`: the results, warm starts and next configurations
-are bit-identical to stepping the schemes one after the other.
+When every scheme takes the fused native step (an hqp scheme on built-in
+tasks, :mod:`hqp.executors.native.step`), the Python before the native call
+(checks, targets handed over) runs for every scheme, then one native call
+runs all the steps on ``threads`` threads with the GIL released
+(``_kinematics.run_steps``, contiguous shares), then each result is built
+in order. Otherwise the schemes are split into ``threads`` contiguous
+shares, one per worker thread calling :meth:`hqp.Scheme.step`, whose native
+calls release the GIL while their Python takes turns on it. Either way each
+scheme's step is exactly :meth:`hqp.Scheme.step`: the results, warm starts
+and next configurations are bit-identical to stepping the schemes one
+after the other.
 """
 
 from __future__ import annotations
@@ -23,7 +27,9 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from hqp.concurrency import _scheme_guards, release_all, take_all
 from hqp.errors import ConcurrentUseError, InvalidInputError
+from hqp.executors.native import _kinematics
 from hqp.problem import StepResult
 
 _pools: dict[int, ThreadPoolExecutor] = {}
@@ -38,7 +44,10 @@ def step_batch(schemes: Sequence, qs: Sequence[np.ndarray] | np.ndarray,
     raises and leaves every scheme as it was. A step that fails afterwards
     (a task or solver error) raises the error of the first failing scheme
     in list order once every worker has finished; the schemes before it in
-    its share have stepped (their warm starts moved on), as in a serial loop.
+    its share have stepped (their warm starts moved on), as in a serial loop
+    (every scheme but the failing ones, when all took one native call; a
+    task refused while the targets are handed over, such as one without a
+    target, then raises before any scheme steps).
 
     Args:
         schemes: The schemes (:func:`hqp.make_scheme`), each on its own robot.
@@ -86,6 +95,9 @@ def step_batch(schemes: Sequence, qs: Sequence[np.ndarray] | np.ndarray,
     threads = min(int(threads), len(schemes))
     if threads <= 1:
         return [scheme.step(q) for scheme, q in zip(schemes, checked, strict=True)]
+    results = _fused_batch(schemes, checked, threads)
+    if results is not None:
+        return results
     shares = np.array_split(np.arange(len(schemes)), threads)
     pool = _pool(threads)
     futures = [pool.submit(_step_share, [schemes[i] for i in share],
@@ -100,6 +112,39 @@ def step_batch(schemes: Sequence, qs: Sequence[np.ndarray] | np.ndarray,
     if error is not None:
         raise error
     return results
+
+
+def _fused_batch(schemes: list, qs: list[np.ndarray], threads: int) -> list[StepResult] | None:
+    """Every step in one native call when every scheme takes the fused step, else None.
+
+    The steps' guards (:func:`hqp.concurrency.exclusive_step`'s) are held from
+    the first scheme's targets to the last result.
+    """
+    taken = []
+    try:
+        for scheme in schemes:
+            taken.append(take_all(*_scheme_guards(scheme)))
+        fused = [scheme._fused_step() for scheme in schemes]
+        if any(f is None for f in fused):
+            return None
+        handles = [f.prepared() for f in fused]
+        arguments = [f.arguments(scheme, q) for f, scheme, q in zip(fused, schemes, qs,
+                                                                    strict=True)]
+        outputs = _kinematics.run_steps(handles, arguments, threads)
+        results: list[StepResult] = []
+        error: BaseException | None = None
+        for f, scheme, q, output in zip(fused, schemes, qs, outputs, strict=True):
+            try:
+                result = f.finish(scheme, q, output)
+                results.append(scheme._pipeline_step(q) if result is None else result)
+            except Exception as exc:  # raised once every scheme has stepped
+                error = exc if error is None else error
+        if error is not None:
+            raise error
+        return results
+    finally:
+        for locks in reversed(taken):
+            release_all(locks)
 
 
 def _step_share(schemes: list, qs: list[np.ndarray]) -> tuple[list[StepResult],

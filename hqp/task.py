@@ -128,6 +128,9 @@ class Task:
     """Attributes shown by ``repr`` before gain and weight."""
 
     _target: Any = None
+    _version: int = 0
+    """Counts the changes of target, gain, weight and max_step through their setters
+    (see :attr:`version`)."""
 
     def __init__(self, *, gain: float = 1.0, weight: float = 1.0, label: str | None = None,
                  max_step: float | None = None):
@@ -156,6 +159,7 @@ class Task:
                 "a gain of 1 asks for the whole error to be removed in one step"
             )
         self._gain = value
+        self._version += 1
 
     @property
     def weight(self) -> float:
@@ -169,6 +173,7 @@ class Task:
             raise TaskDefinitionError(f"{type(self).__name__}: weight must be finite and > 0, "
                                       f"got {value!r}")
         self._weight = value
+        self._version += 1
 
     @property
     def max_step(self) -> float:
@@ -180,14 +185,14 @@ class Task:
 
     @max_step.setter
     def max_step(self, value: float | None) -> None:
-        if value is None:
-            self._max_step = None
-            return
-        value = float(value)
-        if not value > 0:  # NaN fails too
-            raise TaskDefinitionError(f"{type(self).__name__}: max_step must be > 0 (math.inf "
-                                      f"for no clamp, None for the default), got {value!r}")
+        if value is not None:
+            value = float(value)
+            if not value > 0:  # NaN fails too
+                raise TaskDefinitionError(f"{type(self).__name__}: max_step must be > 0 "
+                                          "(math.inf for no clamp, None for the default), "
+                                          f"got {value!r}")
         self._max_step = value
+        self._version += 1
 
     # ---------------------------------------------------------------- target
     @property
@@ -201,6 +206,7 @@ class Task:
         # A plugin that does not declare check_target keeps its own target.
         if type(self).check_target is Task.check_target:
             self._target = value
+            self._version += 1
         else:
             self.set_target(value)
 
@@ -217,6 +223,18 @@ class Task:
     def set_target(self, value: Any) -> None:
         """Set the target, checked by :meth:`check_target` (and copied)."""
         self._target = self.check_target(value)
+        self._version += 1
+
+    @property
+    def version(self) -> int:
+        """A number that changes whenever the target, gain, weight or max_step is set.
+
+        A consumer that copies these settings elsewhere (the native step's
+        task rows) re-reads them only when the number moved. A target
+        edited in place (``task.target`` is a copy; the stored array is
+        replaced by every setter) is not seen: set it again.
+        """
+        return self._version
 
     def check_target(self, value: Any) -> Any:
         """The target ``value`` validated and copied; a plugin with targets overrides it.

@@ -32,6 +32,7 @@ from hqp.holding import (
 from hqp.limits import (
     DEFAULT_LIMIT_GAIN,
     DEFAULT_MAX_JOINT_STEP,
+    SANE_CONFIGURATION,
     StepBounds,
     check_sane_configuration,
 )
@@ -353,8 +354,15 @@ class Scheme(abc.ABC):
         if self.robot is None:
             raise InvalidInputError(f"this {self.name!r} scheme was built for matrices (no "
                                     "robot); call solve(problem) or build it with a robot")
+        robot = self.robot
+        if (type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (robot.nq,)
+                and not robot._quaternions and not robot._complexes
+                and float(q @ q) <= SANE_CONFIGURATION * SANE_CONFIGURATION):
+            # What the two checks below accept, in one dot product: the robot's length,
+            # no unit-norm pairs to check, every entry finite and |q_j| ≤ ‖q‖ sane.
+            return q
         try:
-            arr = self.robot.check_configuration(q)
+            arr = robot.check_configuration(q)
         except NonFiniteError:
             check_sane_configuration(self.robot, np.asarray(q, dtype=float))  # names the joint
             raise
@@ -422,6 +430,10 @@ class Scheme(abc.ABC):
             result = fused.step(self, q)
             if result is not None:
                 return result
+        return self._pipeline_step(q)
+
+    def _pipeline_step(self, q: np.ndarray) -> StepResult:
+        """:meth:`step` by the Python pipeline at the checked ``q`` (guards held by the caller)."""
         timer = self.timer
         deadline = (None if self.time_budget is None
                     else time.perf_counter() + float(self.time_budget))

@@ -284,6 +284,7 @@ class NativeRows:
         self.tasks = tasks
         self.rows = int(self._rows.rows)
         self._dims = tuple(task.dim for task in tasks)
+        # What was last handed over per task: (version, roll), or the geometry's key.
         self._sent: list[tuple | None] = [None] * len(tasks)
         # A pose target's 12 numbers (rotation row by row, translation), written in
         # place at each send; None: the target's own array is sent.
@@ -336,18 +337,17 @@ class NativeRows:
     def _send(self, i: int, task: Task) -> None:
         """Hand the task's target, gain, weight, max_step (and roll) to C++ when they changed.
 
-        The check reads the task's stored values (no property calls: this runs
-        for every task at every evaluation); the target is compared by
-        identity (:meth:`hqp.Task.set_target` stores a new array each time).
+        A change is seen by the task's :attr:`~hqp.Task.version` (moved by
+        every setter of those four) and, for a gaze, by the value of its
+        ``roll`` (a plain attribute).
         """
         if self._geometry[i]:
             self._send_geometry(i, task)
             return
         roll = task.roll if self._gaze[i] else 0.0
-        target, gain, weight, max_step = task._target, task._gain, task._weight, task._max_step
+        version = task._version
         sent = self._sent[i]
-        if (sent is not None and sent[0] is target and sent[1] == gain and sent[2] == weight
-                and sent[3] == max_step and sent[4] == roll):
+        if sent is not None and sent[0] == version and sent[1] == roll:
             return
         target = task.required_target()
         if task.dim != self._dims[i]:
@@ -361,10 +361,8 @@ class NativeRows:
             values[9:] = target.translation
         else:  # an Orientation's rotation (3, 3); the translation part stays 0
             values[:9] = target.reshape(9)
-        # the built-in classes' own max_step property (NATIVE_TASKS are exact classes)
-        self._rows.set_task(i, gain, weight, task.max_step if max_step is None else max_step,
-                            values, roll)
-        self._sent[i] = (target, gain, weight, max_step, roll)
+        self._rows.set_task(i, task._gain, task._weight, task.max_step, values, roll)
+        self._sent[i] = (version, roll)
 
     def _send_all(self) -> None:
         """:meth:`_send` for every task (the targets that changed since the last send)."""

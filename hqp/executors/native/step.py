@@ -157,13 +157,24 @@ class FusedStep:
         :meth:`hqp.Robot._defer_update`; at the held configuration after a
         hold, as the pipeline leaves them).
         """
-        rows = self._rows
-        rows._send_all()
-        prev = scheme._dq_prev
+        native = self.prepared()
+        return self.finish(scheme, q, native.run(*self.arguments(scheme, q)))
+
+    def finish(self, scheme, q: np.ndarray, output: tuple) -> StepResult | None:
+        """The step at ``q`` from the native call's ``output``, or None: the pipeline takes it.
+
+        Args:
+            scheme: The scheme this was built for.
+            q: The configuration of :meth:`arguments`.
+            output: ``prepared().run(*arguments(scheme, q))`` (or its entry of
+                ``_kinematics.run_steps``), made before the scheme's state
+                moved on.
+        """
         (fallback, _code, _task, errors, J, _dx0, dx, lower, upper, dq, reals, ints, scales,
-         gave_up, _checked, held, _q_next) = rows._rows.run(*self.arguments(scheme, q))
+         gave_up, _checked, held, _q_next) = output
         if fallback:
             return None
+        prev = scheme._dq_prev
         scheme._refresh(q, deferred=True)
         layout = self._layout
         problem = StepProblem(J, dx, errors, layout.offsets, layout.names, layout.filters,
@@ -179,10 +190,8 @@ class FusedStep:
                             problem, "ok", EXECUTOR,
                             NativeWarmStart(ints[at + k1:], ints[at: at + k1]),
                             StepBoundsAt(scheme.step_bounds, q, prev))
-        for t in scales:
-            if t != 1.0:
-                result.extras["linearity_scale"] = tuple(scales)
-                break
+        if scales.count(1.0) != len(scales):
+            result.extras["linearity_scale"] = tuple(scales)
         if gave_up >= 0:
             shown = ", ".join(f"{t:g}" for t in scales)
             result.status = degraded(result.status,

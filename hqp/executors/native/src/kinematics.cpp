@@ -13,8 +13,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <exception>
 #include <mutex>
 #include <optional>
+#include <thread>
 #include <tuple>
 
 #include "hqp_native/model.hpp"
@@ -259,6 +261,25 @@ std::vector<TaskSpec> make_specs(const ModelHandle& model, const std::vector<Spe
   return tasks;
 }
 
+// A numpy array that owns `v` (moved into a capsule): no copy, where nanobind's Eigen
+// caster copies an array under 1 kB through Python (numpy.copy).
+template <typename T>
+nb::ndarray<nb::numpy, T, nb::ndim<1>> owned(Eigen::Matrix<T, Eigen::Dynamic, 1>&& v) {
+  using V = Eigen::Matrix<T, Eigen::Dynamic, 1>;
+  V* held = new V(std::move(v));
+  nb::capsule owner(held, [](void* p) noexcept { delete static_cast<V*>(p); });
+  const size_t shape[1] = {static_cast<size_t>(held->size())};
+  return nb::ndarray<nb::numpy, T, nb::ndim<1>>(held->data(), 1, shape, owner);
+}
+
+// The same for a row-major matrix (m, n).
+nb::ndarray<nb::numpy, double, nb::ndim<2>> owned(RowMatrix&& M) {
+  RowMatrix* held = new RowMatrix(std::move(M));
+  nb::capsule owner(held, [](void* p) noexcept { delete static_cast<RowMatrix*>(p); });
+  const size_t shape[2] = {static_cast<size_t>(held->rows()), static_cast<size_t>(held->cols())};
+  return nb::ndarray<nb::numpy, double, nb::ndim<2>>(held->data(), 2, shape, owner);
+}
+
 // A fused step (hqp_native/step.hpp) on its own copy of the model and task rows.
 struct StepHandle {
   Kinematics kin;
@@ -269,6 +290,49 @@ struct StepHandle {
   StepHandle(const ModelHandle& m, std::vector<TaskSpec> tasks, StepSpec spec)
       : kin(PinModel(m.kin.model)), rows(kin, std::move(tasks)), step(kin, rows, std::move(spec)) {}
 };
+
+// One step's inputs, checked, as Step.run takes them.
+struct StepInput {
+  VectorX q, dq_prev;
+  std::vector<Sides> guess;
+  StepSettings set;
+};
+
+StepInput step_input(const StepHandle& h, VectorX q, VectorX dq_prev, const IntVec& working,
+                     const IntVec& lengths, double mu, bool check, double ratio, double min_step,
+                     int tries, bool hold) {
+  const auto& model = h.kin.model;
+  if (q.size() != model.nq || (dq_prev.size() != 0 && dq_prev.size() != model.nv))
+    throw std::invalid_argument("q (nq,) and dq_prev (nv,) or empty");
+  const Index k = static_cast<Index>(h.step.spec().filters.size());
+  return {std::move(q), std::move(dq_prev), guess_of(working, lengths, k),
+          StepSettings{mu, check, ratio, min_step, std::max(tries, 0), hold}};
+}
+
+// The step on `h` (GIL released by the caller); Busy when another thread runs it.
+void run_step(StepHandle& h, const StepInput& in, StepOutput& out) {
+  std::unique_lock<std::mutex> lock(h.busy, std::try_to_lock);
+  if (!lock.owns_lock()) {
+    out.fallback = FALLBACK_ROWS;
+    out.rows_code = RowsStatus::Busy;
+  } else {
+    h.step.run(in.q, in.dq_prev, in.guess, in.set, out);
+  }
+}
+
+// Step.run's tuple; every array owns its buffer (moved out of `out`).
+nb::tuple step_tuple(StepOutput& out) {
+  auto [reals, ints] = pack(out.sol);
+  return nb::make_tuple(
+      out.fallback, out.rows_code, out.rows_task, owned(std::move(out.e)),
+      owned(std::move(out.J)), owned(std::move(out.dx0)), owned(std::move(out.dx)),
+      owned(std::move(out.lb)), owned(std::move(out.ub)), owned(std::move(out.sol.dq)),
+      owned(std::move(reals)), owned(std::move(ints)), out.scales, out.gave_up, out.checked,
+      out.held, owned(std::move(out.q_next)));
+}
+
+using StepArgs = std::tuple<VectorX, VectorX, IntVec, IntVec, double, bool, double, double, int,
+                            bool>;
 
 }  // namespace
 
@@ -453,34 +517,67 @@ NB_MODULE(_kinematics, m) {
              set_task(h.rows, i, gain, weight, max_step, values, roll);
            })
       .def("run",
-           [](StepHandle& h, const VectorX& q, const VectorX& dq_prev, const IntVec& working,
+           [](StepHandle& h, VectorX q, VectorX dq_prev, const IntVec& working,
               const IntVec& lengths, double mu, bool check, double ratio, double min_step,
               int tries, bool hold) {
-             const auto& model = h.kin.model;
-             if (q.size() != model.nq || (dq_prev.size() != 0 && dq_prev.size() != model.nv))
-               throw std::invalid_argument("q (nq,) and dq_prev (nv,) or empty");
-             const Index k = static_cast<Index>(h.step.spec().filters.size());
-             const std::vector<Sides> guess = guess_of(working, lengths, k);
-             const StepSettings set{mu, check, ratio, min_step, std::max(tries, 0), hold};
+             const StepInput in = step_input(h, std::move(q), std::move(dq_prev), working,
+                                             lengths, mu, check, ratio, min_step, tries, hold);
              StepOutput out;
              {
                nb::gil_scoped_release release;
-               std::unique_lock<std::mutex> lock(h.busy, std::try_to_lock);
-               if (!lock.owns_lock()) {
-                 out.fallback = FALLBACK_ROWS;
-                 out.rows_code = RowsStatus::Busy;
-               } else {
-                 h.step.run(q, dq_prev, guess, set, out);
-               }
+               run_step(h, in, out);
              }
-             auto [reals, ints] = pack(out.sol);
-             return nb::make_tuple(
-                 out.fallback, out.rows_code, out.rows_task, std::move(out.e), std::move(out.J),
-                 std::move(out.dx0), std::move(out.dx), std::move(out.lb), std::move(out.ub),
-                 std::move(out.sol.dq), std::move(reals), std::move(ints), out.scales,
-                 out.gave_up, out.checked, out.held, std::move(out.q_next));
+             return step_tuple(out);
            },
            "One fused step: (fallback, rows code, rows task, e, J, dx as weighed, dx solved, "
            "lower, upper, dq, reals, ints, level scales, gave-up level, checked, held tasks, "
            "q ⊕ dq); see hqp/executors/native/step.py.");
+
+  m.def("run_steps",
+        [](const std::vector<StepHandle*>& steps, std::vector<StepArgs> args, int threads) {
+          // Many independent steps in one call: contiguous shares on `threads` threads
+          // (the calling one included), the GIL released for all of them.
+          const size_t n = steps.size();
+          if (args.size() != n || threads < 1)
+            throw std::invalid_argument("one argument tuple per step and threads >= 1");
+          for (size_t i = 0; i < n; ++i) {
+            if (steps[i] == nullptr) throw std::invalid_argument("a step is None");
+            for (size_t j = 0; j < i; ++j)
+              if (steps[j] == steps[i]) throw std::invalid_argument("a step appears twice");
+          }
+          std::vector<StepInput> ins;
+          ins.reserve(n);
+          for (size_t i = 0; i < n; ++i) {
+            auto& [q, prev, working, lengths, mu, check, ratio, min_step, tries, hold] = args[i];
+            ins.push_back(step_input(*steps[i], std::move(q), std::move(prev), working, lengths,
+                                     mu, check, ratio, min_step, tries, hold));
+          }
+          std::vector<StepOutput> outs(n);
+          std::vector<std::exception_ptr> failed(n);
+          const size_t shares = std::min(n, static_cast<size_t>(threads));
+          {
+            nb::gil_scoped_release release;
+            auto share = [&](size_t s) {
+              for (size_t i = s * n / shares; i < (s + 1) * n / shares; ++i) {
+                try {
+                  run_step(*steps[i], ins[i], outs[i]);
+                } catch (...) {
+                  failed[i] = std::current_exception();
+                }
+              }
+            };
+            std::vector<std::thread> pool;
+            for (size_t s = 1; s < shares; ++s) pool.emplace_back(share, s);
+            if (shares > 0) share(0);
+            for (auto& t : pool) t.join();
+          }
+          for (const auto& e : failed)
+            if (e) std::rethrow_exception(e);
+          nb::list out;
+          for (auto& o : outs) out.append(step_tuple(o));
+          return out;
+        },
+        nb::arg("steps"), nb::arg("args"), nb::arg("threads"),
+        "Step.run of many independent steps in one call, on `threads` threads with the GIL "
+        "released; a list of Step.run's tuples, in order (hqp/batch.py).");
 }

@@ -1,0 +1,213 @@
+"""What the fused native step keeps between steps, and what it must not.
+
+The fused step hands a task's settings to C++ only when they changed (the
+task's :attr:`hqp.Task.version`), and its outputs are numpy arrays owning
+the core's buffers. These tests check, through the public API, that a
+target, gain, weight, clamp or gaze roll set between steps is the one the
+next step uses (against the Python pipeline of a twin scheme, which reads
+the tasks afresh), that a result kept by the caller is not changed by the
+steps after it, and that a step does not depend on whether the scheme is
+warm: a fresh scheme started from the same warm start gives the same step.
+"""
+
+from __future__ import annotations
+
+import copy
+import pickle
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from test_fused_step import TOL, _erd, _same_step
+
+import hqp
+import hqp.human
+from hqp.errors import ConfigurationError, NonFiniteError
+from hqp.executors.native.step import EXECUTOR, EXECUTOR_HELD
+
+
+def _stack(robot, q):
+    palm = robot.frame_pose(q, "right_palm").translation
+    T = hqp.make_task("translation", "right_palm", target=palm, gain=0.5)
+    O = hqp.make_task("orientation", "right_hand",
+                      target=robot.frame_pose(q, "right_hand").rotation)
+    G = hqp.make_task("gaze", "head", target=palm + [0.3, 0.0, 0.0])
+    P = hqp.make_task("posture", target=q.copy(), weight=0.1)
+    return [[T], [O], [G, P]], (T, O, G, P)
+
+
+def _settings(tasks, k):
+    """Change one setting every few steps, and nothing on the other steps."""
+    T, O, G, P = tasks
+    if k % 7 == 0:
+        T.set_target(np.array([0.45, -0.15, 0.2]) + 0.03 * np.array(
+            [np.sin(k / 5.0), np.cos(k / 3.0), 0.0]))
+    if k % 11 == 3:
+        O.set_target(pin.exp3(np.array([0.8 * np.sin(k / 9.0), 0.3, 0.1])))
+    if k % 13 == 5:
+        G.set_target(np.array([0.8, 0.1 * np.sin(k), 0.3]))
+    if k % 17 == 2:
+        T.gain = 0.3 if T.gain > 0.5 else 0.9
+    if k % 19 == 4:
+        O.weight = 3.0 if O.weight < 2.0 else 1.0
+    if k % 23 == 6:
+        G.max_step = 0.02 if G.max_step > 0.5 else 1.0
+    if k % 29 == 8:
+        G.roll = 0.2 if G.roll == 0.0 else 0.0  # a plain attribute, no setter
+    if k == 40:
+        P.target = P.target + 0.05  # the property setter (a checked copy)
+
+
+def test_settings_changed_between_steps_are_used(manikin):
+    """Fused and pipeline twins, settings changed on some steps only: same steps."""
+    twin = manikin.copy()
+    q = hqp.human.rest_configuration(manikin)
+    stack_f, tasks_f = _stack(manikin, q)
+    stack_p, tasks_p = _stack(twin, q)
+    fused = hqp.make_scheme("hqp", manikin, stack_f)
+    pipeline = hqp.make_scheme("hqp", twin, stack_p)
+    pipeline.timer = hqp.StepTimer()
+    for k in range(120):
+        _settings(tasks_f, k)
+        _settings(tasks_p, k)
+        a, b = fused.step(q), pipeline.step(q)
+        assert a.executor in (EXECUTOR, EXECUTOR_HELD), (k, a.executor)
+        _same_step(a, b, f"step {k}")
+        q = manikin.integrate(q, a.dq)
+
+
+def test_a_target_moved_and_set_back_is_sent_both_times(manikin):
+    """A target moved away and set back (new arrays, equal values) takes effect both times."""
+    q = hqp.human.rest_configuration(manikin)
+    stack, (T, _, _, _) = _stack(manikin, q)
+    scheme = hqp.make_scheme("hqp", manikin, stack, hold=False)
+    home = T.target
+    first = scheme.step(q).dq
+    T.set_target(home + [0.0, 0.2, 0.0])
+    moved = scheme.step(q).dq
+    assert np.max(np.abs(moved - first)) > 1e-3
+    T.set_target(home.copy())
+    np.testing.assert_allclose(scheme.step(q).dq, first, rtol=0, atol=TOL)
+
+
+def _snapshot(result) -> dict:
+    p = result.problem
+    return {
+        "dq": result.dq.copy(), "J": p.J.copy(), "dx": p.dx.copy(), "errors": p.errors.copy(),
+        "lower": p.lower.copy(), "upper": p.upper.copy(), "status": result.status,
+        "working": result.warm.working.copy(), "lengths": result.warm.lengths.copy(),
+        "levels": [(lv.rank, lv.residual, lv.singular_values.copy(), lv.damping.copy(),
+                    lv.active_bounds, lv.status) for lv in result.levels],
+        "regularization": copy.deepcopy(result.extras["regularization"]),
+        "bound_kind": result.bound_kind(),
+    }
+
+
+def _same_snapshot(a: dict, b: dict, where: str) -> None:
+    for name in ("dq", "J", "dx", "errors", "lower", "upper", "working", "lengths"):
+        np.testing.assert_array_equal(a[name], b[name], err_msg=f"{where}: {name}")
+    assert a["status"] == b["status"], where
+    assert a["bound_kind"] == b["bound_kind"], where
+    for i, (x, y) in enumerate(zip(a["levels"], b["levels"], strict=True)):
+        assert (x[0], x[1], x[4], x[5]) == (y[0], y[1], y[4], y[5]), (where, i)
+        np.testing.assert_array_equal(x[2], y[2], err_msg=f"{where}: level {i} σ")
+        np.testing.assert_array_equal(x[3], y[3], err_msg=f"{where}: level {i} damping")
+    ra, rb = a["regularization"], b["regularization"]
+    assert (ra.rank, ra.residual, ra.status) == (rb.rank, rb.residual, rb.status), where
+
+
+@pytest.mark.parametrize("robot_name", ["manikin", "panda"])
+def test_kept_results_are_not_changed_by_later_steps(robot_name, manikin):
+    """Results kept by the caller read the same after 30 more steps (levels read late)."""
+    if robot_name == "manikin":
+        robot = manikin
+        q = hqp.human.rest_configuration(robot)
+        stack, tasks = _stack(robot, q)
+        frame = "right_palm"
+    else:
+        robot = _erd("panda_description/urdf/panda.urdf",
+                     locked_joints=["panda_finger_joint1", "panda_finger_joint2"])
+        q = pin.neutral(robot.model)
+        frame = "panda_hand_tcp"
+        T = hqp.make_task("translation", frame, target=robot.frame_pose(q, frame).translation)
+        P = hqp.make_task("posture", target=q.copy())
+        stack, tasks = [[T], [P]], (T, P)
+    scheme = hqp.make_scheme("hqp", robot, stack, hold=False)
+    kept, early = [], []
+    start = robot.frame_pose(q, frame).translation
+    for k in range(40):
+        tasks[0].set_target(start + 0.3 * np.array([np.sin(k / 6.0), np.cos(k / 4.0) - 1, 0.1]))
+        result = scheme.step(q)
+        assert result.executor == EXECUTOR
+        if k % 10 == 0:
+            kept.append(result)
+            early.append(_snapshot(result))
+        q = robot.integrate(q, result.dq)
+    for i, (result, snap) in enumerate(zip(kept, early, strict=True)):
+        _same_snapshot(_snapshot(result), snap, f"kept result {i}")
+    # the arrays of different steps are different buffers
+    assert len({id(r.dq) for r in kept}) == len(kept)
+    assert not np.shares_memory(kept[0].problem.J, kept[1].problem.J)
+
+
+def test_warm_and_cold_give_the_same_step(manikin):
+    """A copy of the scheme (pickled: its own robot, tasks and C++ step) steps exactly as the
+    scheme; the copy started cold (no warm start) agrees to rounding."""
+    q = hqp.human.rest_configuration(manikin)
+    stack, tasks = _stack(manikin, q)
+    scheme = hqp.make_scheme("hqp", manikin, stack, hold=False)
+    for k in range(60):
+        _settings(tasks, k)
+        if k % 15 == 14:
+            warm = pickle.loads(pickle.dumps(scheme))
+            cold = pickle.loads(pickle.dumps(scheme))
+            cold.warm = None
+            result = scheme.step(q)
+            again, fresh = warm.step(q), cold.step(q)
+            assert result.executor == again.executor == fresh.executor == EXECUTOR
+            np.testing.assert_array_equal(again.dq, result.dq)
+            np.testing.assert_allclose(fresh.dq, result.dq, rtol=0, atol=TOL)
+        else:
+            result = scheme.step(q)
+        q = manikin.integrate(q, result.dq)
+
+
+def test_task_version_moves_with_every_setter(manikin):
+    q = hqp.human.rest_configuration(manikin)
+    _, (T, O, G, P) = _stack(manikin, q)
+    for task, change in [(T, lambda t: t.set_target(t.target)),
+                         (T, lambda t: setattr(t, "gain", 0.7)),
+                         (O, lambda t: setattr(t, "weight", 2.0)),
+                         (G, lambda t: setattr(t, "max_step", 0.1)),
+                         (G, lambda t: setattr(t, "max_step", None)),
+                         (P, lambda t: setattr(t, "target", t.target))]:
+        before = task.version
+        change(task)
+        assert task.version != before
+    before = T.version
+    with pytest.raises(hqp.errors.TaskDefinitionError):
+        T.gain = 2.0
+    assert T.version == before  # a refused setting changes nothing
+
+
+@pytest.mark.parametrize("bad, error", [
+    (lambda q: np.where(np.arange(q.size) == 3, np.nan, q), NonFiniteError),
+    (lambda q: np.where(np.arange(q.size) == 3, 1e7, q), ConfigurationError),
+    (lambda q: q[:-1], ConfigurationError),
+    (lambda q: np.full_like(q, np.inf), NonFiniteError),
+    (lambda q: list(q[:-1]), ConfigurationError),
+])
+def test_bad_configurations_are_refused_before_the_fused_call(manikin, bad, error):
+    q = hqp.human.rest_configuration(manikin)
+    stack, _ = _stack(manikin, q)
+    scheme = hqp.make_scheme("hqp", manikin, stack)
+    scheme.step(q)
+    warm, prev = scheme.warm, scheme.dq_prev.copy()
+    with pytest.raises(error):
+        scheme.step(bad(q))
+    assert scheme.warm is warm
+    np.testing.assert_array_equal(scheme.dq_prev, prev)
+    # a list of floats of the right length is accepted and steps as the array does
+    same = hqp.make_scheme("hqp", manikin.copy(), _stack(manikin, q)[0])
+    same.warm, same.dq_prev = warm, prev
+    np.testing.assert_array_equal(same.step(list(q)).dq, scheme.step(q).dq)
