@@ -10,8 +10,8 @@ When every scheme takes the fused native step (an hqp scheme on built-in
 tasks, :mod:`hqp.executors.native.step`), the Python before the native call
 (checks, targets handed over) runs for every scheme, then one native call
 runs all the steps on ``threads`` threads with the GIL released
-(``_kinematics.run_steps``, contiguous shares), then each result is built
-in order. Otherwise the schemes are split into ``threads`` contiguous
+(``_kinematics.run_steps``: each thread takes the next step not yet taken),
+then each result is built in order. Otherwise the schemes are split into ``threads`` contiguous
 shares, one per worker thread calling :meth:`hqp.Scheme.step`, whose native
 calls release the GIL while their Python takes turns on it. Either way each
 scheme's step is exactly :meth:`hqp.Scheme.step`: the results, warm starts

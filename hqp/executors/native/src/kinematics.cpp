@@ -12,6 +12,7 @@
 #include <nanobind/stl/vector.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <exception>
 #include <mutex>
@@ -535,8 +536,10 @@ NB_MODULE(_kinematics, m) {
 
   m.def("run_steps",
         [](const std::vector<StepHandle*>& steps, std::vector<StepArgs> args, int threads) {
-          // Many independent steps in one call: contiguous shares on `threads` threads
-          // (the calling one included), the GIL released for all of them.
+          // Many independent steps in one call on `threads` threads (the calling one
+          // included), the GIL released for all of them. Each thread takes the next step
+          // not yet taken, so a thread the OS starts late takes fewer (a step's answer
+          // does not depend on the thread that runs it).
           const size_t n = steps.size();
           if (args.size() != n || threads < 1)
             throw std::invalid_argument("one argument tuple per step and threads >= 1");
@@ -554,11 +557,12 @@ NB_MODULE(_kinematics, m) {
           }
           std::vector<StepOutput> outs(n);
           std::vector<std::exception_ptr> failed(n);
-          const size_t shares = std::min(n, static_cast<size_t>(threads));
+          const size_t workers = std::min(n, static_cast<size_t>(threads));
           {
             nb::gil_scoped_release release;
-            auto share = [&](size_t s) {
-              for (size_t i = s * n / shares; i < (s + 1) * n / shares; ++i) {
+            std::atomic<size_t> next{0};
+            auto work = [&]() {
+              for (size_t i = next++; i < n; i = next++) {
                 try {
                   run_step(*steps[i], ins[i], outs[i]);
                 } catch (...) {
@@ -567,8 +571,8 @@ NB_MODULE(_kinematics, m) {
               }
             };
             std::vector<std::thread> pool;
-            for (size_t s = 1; s < shares; ++s) pool.emplace_back(share, s);
-            if (shares > 0) share(0);
+            for (size_t w = 1; w < workers; ++w) pool.emplace_back(work);
+            work();
             for (auto& t : pool) t.join();
           }
           for (const auto& e : failed)
