@@ -150,7 +150,7 @@ class FusedStep:
         """The native call's arguments for a step at ``q`` (the targets already sent).
 
         For timing the native call alone (the speed benchmark's floor):
-        ``self.prepared().run(*self.arguments(scheme, q))`` is the step's C++ work.
+        ``self.prepared(scheme).run(*self.arguments(scheme, q))`` is the step's C++ work.
         """
         warm = scheme.warm
         prev = scheme._dq_prev
@@ -161,10 +161,20 @@ class FusedStep:
                 1.0 if ratio is None else ratio, float(scheme.linearity_min_step),
                 int(scheme.linearity_tries), scheme.hold)
 
-    def prepared(self):
-        """The C++ step object (``run(*arguments)``), the tasks' current targets handed over."""
-        self._rows._send_all()
-        return self._rows._rows
+    def prepared(self, scheme):
+        """The C++ step object (``run(*arguments)``), the tasks' current targets handed over.
+
+        The holding's settings follow ``scheme.hold_iterations`` (handed over
+        again when it changed since the last step).
+        """
+        rows = self._rows
+        rows._send_all()
+        if scheme.hold_iterations != self._hold_iterations:
+            rows._rows.set_holding(self._W, NO_FILTER.spec.compiled_code, NO_FILTER.threshold,
+                                   NO_FILTER.max_damping, _HOLD_TOLERANCES, PIN_ROUNDS,
+                                   scheme.hold_iterations)
+            self._hold_iterations = scheme.hold_iterations
+        return rows._rows
 
     def step(self, scheme, q: np.ndarray) -> StepResult | None:
         """The step at ``q`` (validated, (nq,)), or None: the pipeline takes it.
@@ -175,18 +185,24 @@ class FusedStep:
         :meth:`hqp.Robot._defer_update`; at the held configuration after a
         hold, as the pipeline leaves them).
         """
-        rows = self._rows
-        rows._send_all()
-        if scheme.hold_iterations != self._hold_iterations:
-            rows._rows.set_holding(self._W, NO_FILTER.spec.compiled_code, NO_FILTER.threshold,
-                                   NO_FILTER.max_damping, _HOLD_TOLERANCES, PIN_ROUNDS,
-                                   scheme.hold_iterations)
-            self._hold_iterations = scheme.hold_iterations
-        prev = scheme._dq_prev
+        native = self.prepared(scheme)
+        return self.finish(scheme, q, native.run(*self.arguments(scheme, q)))
+
+    def finish(self, scheme, q: np.ndarray, output: tuple) -> StepResult | None:
+        """The step at ``q`` from the native call's ``output``, or None: the pipeline takes it.
+
+        Args:
+            scheme: The scheme this was built for.
+            q: The configuration of :meth:`arguments`.
+            output: ``prepared(scheme).run(*arguments(scheme, q))`` (or its entry of
+                ``_kinematics.run_steps``), made before the scheme's state
+                moved on.
+        """
         (fallback, _code, _task, errors, J, _dx0, dx, lower, upper, dq, reals, ints, scales,
-         gave_up, _checked, held, _q_next) = rows._rows.run(*self.arguments(scheme, q))
+         gave_up, _checked, held, _q_next) = output
         if fallback:
             return None
+        prev = scheme._dq_prev
         scheme._refresh(q, deferred=True)
         layout = self._layout
         problem = StepProblem(J, dx, errors, layout.offsets, layout.names, layout.filters,
@@ -202,17 +218,15 @@ class FusedStep:
                             problem, "ok", EXECUTOR,
                             NativeWarmStart(ints[at + k1:], ints[at: at + k1]),
                             StepBoundsAt(scheme.step_bounds, q, prev))
-        for t in scales:
-            if t != 1.0:
-                result.extras["linearity_scale"] = tuple(scales)
-                break
+        if scales.count(1.0) != len(scales):
+            result.extras["linearity_scale"] = tuple(scales)
         if gave_up >= 0:
             shown = ", ".join(f"{t:g}" for t in scales)
             result.status = degraded(result.status,
                                      f"linearity check gave up at level {gave_up + 1} (task "
                                      f"error grows; level scales {shown})")
         if held:
-            code, total, q_held, hold_errors, iterations, stopped = rows._rows.last_hold()
+            code, total, q_held, hold_errors, iterations, stopped = self._rows._rows.last_hold()
             if code == _HELD:
                 self._held(scheme, result, held, total, q_held, hold_errors, iterations, stopped)
             else:
