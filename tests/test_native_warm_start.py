@@ -81,3 +81,76 @@ def test_a_warm_start_of_another_problem_is_ignored(manikin, rng):
         for warm in (other.warm, forged):
             a = solve_hqp(problem, chain, mu, warm, True, "native")
             assert np.array_equal(a.dq, b.dq)
+
+
+def _level_with_free_inequality_directions(seed, shift=0.0):
+    """(levels, lower, upper) of a seeded two-level matrix hierarchy whose first level mixes
+    equality and inequality rows under tight joint bounds: its optimum is not unique (the
+    damped directions exclude the inequality rows), so which optimal point it returns
+    decides what the damped level below measures its step from. ``shift`` moves the
+    targets, as the next step of a loop would."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(6, 10))
+    m_e, m_i = int(rng.integers(1, 3)), int(rng.integers(2, 4))
+    J = rng.normal(size=(m_e + m_i, n))
+    dx = rng.normal(size=m_e + m_i)
+    lo = np.concatenate([np.zeros(m_e), -rng.uniform(0.0, 1.0, m_i)])
+    hi = np.concatenate([np.zeros(m_e), rng.uniform(0.0, 1.0, m_i)])
+    m2 = int(rng.integers(2, 4))
+    J2, dx2 = rng.normal(size=(m2, n)), 2.0 * rng.normal(size=m2)
+    b = np.where(rng.random(n) < 0.4, rng.uniform(0.02, 0.1, n), rng.uniform(0.5, 1.0, n))
+    moved = np.random.default_rng(seed + 10_000)
+    dx = dx + shift * moved.normal(size=dx.size)
+    dx2 = dx2 + shift * moved.normal(size=m2)
+    return [hqp.LevelProblem(J, dx, lower=lo, upper=hi), hqp.LevelProblem(J2, dx2)], -b, b
+
+
+def test_a_warm_start_does_not_choose_among_optimal_points():
+    """Seed 41, warm-started from the step before: the first level's subspace optimum for
+    the guessed rows is a KKT point but not the point the cold active set reaches (the
+    level's optimum is not unique); kept, it moved the damped second level by 3.8e-6 rad.
+    The warm step must be the cold step, which is the reference executor's."""
+    levels, lb, ub = _level_with_free_inequality_directions(41)
+    before = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub)
+    levels, lb, ub = _level_with_free_inequality_directions(41, 0.05)
+    cold = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub)
+    warm = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub, warm=before.warm)
+    exact = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub, executor="reference")
+    assert cold.levels[0].iterations > 1  # the first level's QP ran
+    np.testing.assert_allclose(cold.dq, exact.dq, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(warm.dq, cold.dq, rtol=0, atol=1e-12)
+
+
+def _negated(warm: NativeWarmStart) -> NativeWarmStart:
+    return NativeWarmStart(-warm.working, warm.lengths)
+
+
+def test_warm_starts_pay_and_never_change_the_step():
+    """120 seeded hierarchies, each solved from the working sets of the same problem, of the
+    problem one step before, of that one negated, and of random sides: every one gives the
+    cold δq to 1e-9 (which equals the reference's on a sample). The right guesses take fewer
+    KKT systems than cold starts; the negated ones more (a wrong guess is detected, paid
+    for, and changes nothing)."""
+    rng = np.random.default_rng(7)
+    own = previous = negated = cold_total = 0
+    for seed in range(120):
+        levels, lb, ub = _level_with_free_inequality_directions(seed)
+        before = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub)
+        levels, lb, ub = _level_with_free_inequality_directions(seed, 0.05)
+        cold = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub)
+        if seed % 20 == 0:
+            exact = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub,
+                                     executor="reference")
+            np.testing.assert_allclose(cold.dq, exact.dq, rtol=0, atol=1e-9)
+        random = NativeWarmStart(rng.integers(-1, 2, cold.warm.working.size).astype(np.int32),
+                                 cold.warm.lengths)
+        counts = []
+        for guess in (cold.warm, before.warm, _negated(cold.warm), random):
+            warm = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub, warm=guess)
+            np.testing.assert_allclose(warm.dq, cold.dq, rtol=0, atol=1e-9,
+                                       err_msg=f"seed {seed}")
+            counts.append(_iterations(warm))
+        cold_total += _iterations(cold)
+        own, previous, negated = own + counts[0], previous + counts[1], negated + counts[2]
+    assert own < cold_total and previous < cold_total, (own, previous, cold_total)
+    assert negated > cold_total, (negated, cold_total)

@@ -6,6 +6,12 @@ gaze | posture), at the scheme's defaults. Each step is solved twice at the
 same configuration and previous step: warm (as a control loop runs it) and
 with the warm start dropped; the cold answer is also checked against the
 numpy reference executor.
+
+The support-polygon and self-collision rows of the first level leave it
+optimal points to choose from (its free-motion damping excludes inequality
+rows); a warm start that chose one by its guessed working set moved the
+damped levels below by up to 1.7e-5 rad. The warm start must leave that
+choice to the cold iteration.
 """
 
 from __future__ import annotations
@@ -18,11 +24,6 @@ import hqp
 wholebody = pytest.importorskip("hqp_benchmarks.robustness.wholebody")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known defect: on the third and fourth step the warm step's hand level ends 1.6e-7 above "
-    "its optimum (reported 'optimal'), δq 1.7e-5 rad from the cold and reference answers on "
-    "the same problem; the native core's solve_hqp alone on that problem reproduces it with "
-    "the step's warm start (suspect: the warm point's KKT acceptance in active_set.hpp)"))
 def test_warm_and_cold_steps_agree_on_a_standing_talos():
     spec = wholebody.ROBOTS["talos"]
     loaded = wholebody.load(spec)
@@ -35,9 +36,9 @@ def test_warm_and_cold_steps_agree_on_a_standing_talos():
     levels, _hand = wholebody.stack(robot, spec, srdf, q0, target, kind, check.excluded)
     scheme = hqp.make_scheme("hqp", robot, levels)
     reference = hqp.make_scheme("hqp", robot, levels, executor="reference")
-    q, worst = q0.copy(), []
+    q, worst, warm_qps = q0.copy(), [], 0
     for _ in range(4):
-        prev = scheme.dq_prev
+        prev, started = scheme.dq_prev, scheme.warm is not None
         warm = scheme.step(q)
         warm_next = scheme.warm
         scheme.dq_prev, scheme.warm = prev, None
@@ -46,6 +47,11 @@ def test_warm_and_cold_steps_agree_on_a_standing_talos():
         exact = reference.step(q)
         assert np.max(np.abs(cold.dq - exact.dq)) < 1e-9
         worst.append(float(np.max(np.abs(warm.dq - cold.dq))))
+        assert warm.status == cold.status
+        assert [lv.residual for lv in warm.levels] == pytest.approx(
+            [lv.residual for lv in cold.levels], abs=1e-12)
+        warm_qps += started and any(not lv.qp_skipped for lv in warm.levels)
         scheme.dq_prev, scheme.warm = warm.dq, warm_next
         q = robot.integrate(q, warm.dq)
+    assert warm_qps >= 2  # the warm start had QPs to start
     assert max(worst) < 1e-9, worst

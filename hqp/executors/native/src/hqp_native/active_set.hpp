@@ -40,8 +40,17 @@ using Sides = std::vector<std::int8_t>;
 
 /// The optimum of min ½‖R x − b‖² with the rows `work` of G held at their
 /// sides (minimum-norm in the subspace they leave), if it is a KKT point of
-/// the whole QP: every other row within its bounds, no held inequality
-/// pulling away from its bound. False (x unset) otherwise or for dependent rows.
+/// the whole QP (every other row within its bounds, no held inequality
+/// pulling away from its bound) and the QP's only optimum. False (x unset)
+/// otherwise or for dependent rows.
+///
+/// Uniqueness: R has full column rank on the kernel of the rows held with a
+/// nonzero multiplier (and the equality rows). Then every feasible direction
+/// either leaves a row whose multiplier makes the cost grow or has curvature.
+/// Where the optimum is not unique (a level's inequality rows leave directions
+/// of zero cost), the point chosen decides what the levels below measure their
+/// damped step from, so only the cold iteration may choose it: a warm start
+/// must not change the answer.
 inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, const Vec& hi,
                        const std::vector<Index>& work, const std::vector<int>& side,
                        const std::vector<bool>& equality, const Tolerances& tol,
@@ -59,11 +68,13 @@ inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, 
   // Gw = U s Vᵀ with full row rank: x_p = V s⁻¹ Uᵀ t meets the held rows.
   Vec xw = f.V * (f.U.transpose() * t).cwiseQuotient(f.s);
   const Mat Y = complement(f.V);
-  if (Y.cols() && R.rows()) {
+  if (Y.cols()) {
+    if (!R.rows()) return false;  // every free direction is flat
     // A rank-revealing QR, not an SVD: the KKT test below accepts or rejects the point,
     // so this solve need not match the cold path's rounding, only be a least-squares one.
     Eigen::CompleteOrthogonalDecomposition<Mat> cod(R * Y);
     cod.setThreshold(tol.lstsq_rcond);
+    if (cod.rank() < Y.cols()) return false;  // flat directions: not the only optimum
     xw += Y * cod.solve(b - R * xw);
   }
   // The rows it does not hold must be met exactly, as the cold iterates meet them: the
@@ -77,9 +88,22 @@ inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, 
   const Vec lam = f.U * (f.V.transpose() * -grad).cwiseQuotient(f.s);
   // Stationarity over the whole space (the held rows' span must hold −grad).
   if ((Gw.transpose() * lam + grad).norm() > tol.dual * dual_scale) return false;
+  std::vector<Index> strict;  // held rows whose multiplier is not zero, and the equalities
   for (Index k = 0; k < w; ++k) {
     const Index j = work[k];
     if (!equality[j] && side[j] * lam[k] < -tol.dual * dual_scale) return false;
+    if (equality[j] || side[j] * lam[k] > tol.dual * dual_scale) strict.push_back(j);
+  }
+  if (static_cast<Index>(strict.size()) < w) {
+    // A held row with a zero multiplier may be left at no first-order cost: the optimum
+    // is unique only if R has full column rank on the kernel of the other held rows.
+    const Mat Ys = complement(thin_svd(take_rows(G, strict)).V);
+    if (Ys.cols()) {
+      if (!R.rows()) return false;
+      Eigen::CompleteOrthogonalDecomposition<Mat> cod(R * Ys);
+      cod.setThreshold(tol.lstsq_rcond);
+      if (cod.rank() < Ys.cols()) return false;
+    }
   }
   x = xw;
   return true;
@@ -93,8 +117,9 @@ inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, 
 /// `guess` (one side per row of G, or empty) is a warm start: the rows it
 /// holds, with the equality rows, are tried first as the working set, and the
 /// point they give is returned only if it meets the KKT conditions (primal
-/// and dual feasible: a global optimum of the convex QP); otherwise the
-/// method starts cold from x0. That attempt counts as one iteration.
+/// and dual feasible: a global optimum of the convex QP) and is the QP's only
+/// optimum (warm_point); otherwise the method starts cold from x0. That
+/// attempt counts as one iteration.
 inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const Vec& lo_in,
                               const Vec& hi_in, const Vec& x0, const Tolerances& tol,
                               const Sides& guess = {}) {
