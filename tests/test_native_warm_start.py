@@ -106,10 +106,10 @@ def _level_with_free_inequality_directions(seed, shift=0.0):
 
 
 def test_a_warm_start_does_not_choose_among_optimal_points():
-    """Seed 41, warm-started from the step before: the first level's subspace optimum for
-    the guessed rows is a KKT point but not the point the cold active set reaches (the
-    level's optimum is not unique); kept, it moved the damped second level by 3.8e-6 rad.
-    The warm step must be the cold step, which is the reference executor's."""
+    """Seed 41, warm-started from the step before: the first level's optimum is not unique
+    and the guessed rows give another optimum than the cold iteration's; the native core
+    kept it and the damped second level moved by 3.8e-6 rad. Warm and cold must both give
+    the level's least-norm optimum (the reference executor's rule), hence one step."""
     levels, lb, ub = _level_with_free_inequality_directions(41)
     before = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub)
     levels, lb, ub = _level_with_free_inequality_directions(41, 0.05)
@@ -128,7 +128,7 @@ def _negated(warm: NativeWarmStart) -> NativeWarmStart:
 def test_warm_starts_pay_and_never_change_the_step():
     """120 seeded hierarchies, each solved from the working sets of the same problem, of the
     problem one step before, of that one negated, and of random sides: every one gives the
-    cold δq to 1e-9 (which equals the reference's on a sample). The right guesses take fewer
+    cold δq to 1e-9 (which equals the reference's on every fifth). The right guesses take fewer
     KKT systems than cold starts; the negated ones more (a wrong guess is detected, paid
     for, and changes nothing)."""
     rng = np.random.default_rng(7)
@@ -138,7 +138,7 @@ def test_warm_starts_pay_and_never_change_the_step():
         before = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub)
         levels, lb, ub = _level_with_free_inequality_directions(seed, 0.05)
         cold = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub)
-        if seed % 20 == 0:
+        if seed % 5 == 0:
             exact = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub,
                                      executor="reference")
             np.testing.assert_allclose(cold.dq, exact.dq, rtol=0, atol=1e-9)
@@ -154,3 +154,40 @@ def test_warm_starts_pay_and_never_change_the_step():
         own, previous, negated = own + counts[0], previous + counts[1], negated + counts[2]
     assert own < cold_total and previous < cold_total, (own, previous, cold_total)
     assert negated > cold_total, (negated, cold_total)
+
+
+def _undamped_level_above_a_filtered_one(seed, shift=0.0):
+    """(levels, lower, upper): an equality level with a kernel under tight joint bounds
+    above a near-singular level whose filter damps; with ``null_damping=0`` the first
+    level's optimum is a set (its kernel is free) and the filter below acts on the step
+    from the point chosen. ``shift`` moves the targets as a loop's next step would."""
+    rng = np.random.default_rng(seed)
+    n, m1, m2 = int(rng.integers(5, 9)), int(rng.integers(1, 4)), int(rng.integers(2, 4))
+    J, dx = rng.normal(size=(m1, n)), 2.0 * rng.normal(size=m1)
+    J2, dx2 = rng.normal(size=(m2, n)), 2.0 * rng.normal(size=m2)
+    J2[-1] = J2[0] + 1e-2 * rng.normal(size=n)
+    b = np.where(rng.random(n) < 0.4, rng.uniform(0.02, 0.1, n), rng.uniform(0.3, 0.6, n))
+    moved = np.random.default_rng(seed + 10_000)
+    dx = dx + shift * moved.normal(size=m1)
+    dx2 = dx2 + shift * moved.normal(size=m2)
+    return [hqp.LevelProblem(J, dx),
+            hqp.LevelProblem(J2, dx2, filter=hqp.Filter(0.3, 0.1))], -b, b
+
+
+def test_without_damping_a_warm_start_does_not_choose_in_a_kernel():
+    """Seeds 83 and 91 (μ = 0): the warm point of the first level was an optimum, not the
+    only one, and the filtered level below moved by 4.8e-6 and 1.3e-2 rad. A warm point is
+    kept only where it is the QP's only optimum; the step is the cold one, the
+    reference's."""
+    for seed in (83, 91):
+        levels, lb, ub = _undamped_level_above_a_filtered_one(seed)
+        before = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub, null_damping=0.0)
+        levels, lb, ub = _undamped_level_above_a_filtered_one(seed, 0.05)
+        cold = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub, null_damping=0.0)
+        warm = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub, null_damping=0.0,
+                                warm=before.warm)
+        exact = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub, null_damping=0.0,
+                                 executor="reference")
+        assert cold.levels[0].iterations > 1, seed  # the first level's QP ran
+        np.testing.assert_allclose(cold.dq, exact.dq, rtol=0, atol=1e-9, err_msg=str(seed))
+        np.testing.assert_allclose(warm.dq, cold.dq, rtol=0, atol=1e-12, err_msg=str(seed))

@@ -7,11 +7,11 @@ same configuration and previous step: warm (as a control loop runs it) and
 with the warm start dropped; the cold answer is also checked against the
 numpy reference executor.
 
-The support-polygon and self-collision rows of the first level leave it
-optimal points to choose from (its free-motion damping excludes inequality
-rows); a warm start that chose one by its guessed working set moved the
-damped levels below by up to 1.7e-5 rad. The warm start must leave that
-choice to the cold iteration.
+The support-polygon and self-collision rows of the first level leave it a
+set of optimal points (its free-motion damping excludes inequality rows); the
+levels below damp their own step from the point chosen. A warm start that
+kept the optimum its guessed working set gave moved them by up to 1.7e-5 rad:
+both starts must end on the level's least-norm optimum.
 """
 
 from __future__ import annotations

@@ -54,7 +54,7 @@ using Sides = std::vector<std::int8_t>;
 inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, const Vec& hi,
                        const std::vector<Index>& work, const std::vector<int>& side,
                        const std::vector<bool>& equality, const Tolerances& tol,
-                       double dual_scale, Vec& x) {
+                       double dual_scale, bool any_optimum, Vec& x) {
   const Index nv = G.cols(), w = static_cast<Index>(work.size());
   if (w > nv) return false;
   const Mat Gw = take_rows(G, work);
@@ -68,13 +68,13 @@ inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, 
   // Gw = U s Vᵀ with full row rank: x_p = V s⁻¹ Uᵀ t meets the held rows.
   Vec xw = f.V * (f.U.transpose() * t).cwiseQuotient(f.s);
   const Mat Y = complement(f.V);
-  if (Y.cols()) {
-    if (!R.rows()) return false;  // every free direction is flat
+  if (Y.cols() && !R.rows() && !any_optimum) return false;  // every free direction is flat
+  if (Y.cols() && R.rows()) {
     // A rank-revealing QR, not an SVD: the KKT test below accepts or rejects the point,
     // so this solve need not match the cold path's rounding, only be a least-squares one.
     Eigen::CompleteOrthogonalDecomposition<Mat> cod(R * Y);
     cod.setThreshold(tol.lstsq_rcond);
-    if (cod.rank() < Y.cols()) return false;  // flat directions: not the only optimum
+    if (!any_optimum && cod.rank() < Y.cols()) return false;  // flat: not the only optimum
     xw += Y * cod.solve(b - R * xw);
   }
   // The rows it does not hold must be met exactly, as the cold iterates meet them: the
@@ -94,7 +94,7 @@ inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, 
     if (!equality[j] && side[j] * lam[k] < -tol.dual * dual_scale) return false;
     if (equality[j] || side[j] * lam[k] > tol.dual * dual_scale) strict.push_back(j);
   }
-  if (static_cast<Index>(strict.size()) < w) {
+  if (!any_optimum && static_cast<Index>(strict.size()) < w) {
     // A held row with a zero multiplier may be left at no first-order cost: the optimum
     // is unique only if R has full column rank on the kernel of the other held rows.
     const Mat Ys = complement(thin_svd(take_rows(G, strict)).V);
@@ -118,11 +118,12 @@ inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, 
 /// holds, with the equality rows, are tried first as the working set, and the
 /// point they give is returned only if it meets the KKT conditions (primal
 /// and dual feasible: a global optimum of the convex QP) and is the QP's only
-/// optimum (warm_point); otherwise the method starts cold from x0. That
-/// attempt counts as one iteration.
+/// optimum (warm_point; any optimum with `any_optimum`, for a caller that
+/// then chooses among the optima by a rule of its own); otherwise the method
+/// starts cold from x0. That attempt counts as one iteration.
 inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const Vec& lo_in,
                               const Vec& hi_in, const Vec& x0, const Tolerances& tol,
-                              const Sides& guess = {}) {
+                              const Sides& guess = {}, bool any_optimum = false) {
   const Index nv = x0.size();
   Vec x = x0;
   const double inf = std::numeric_limits<double>::infinity();
@@ -195,7 +196,8 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
     if (trial.size() > work.size()) {
       spent = 1;
       Vec x_w;
-      if (warm_point(R, b, G, lo, hi, trial, trial_side, equality, tol, dual_scale, x_w))
+      if (warm_point(R, b, G, lo, hi, trial, trial_side, equality, tol, dual_scale,
+                     any_optimum, x_w))
         return {x_w, OPTIMAL, 1, working_of(trial_side)};
     }
   }

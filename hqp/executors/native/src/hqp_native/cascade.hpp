@@ -163,8 +163,9 @@ class Cascade {
         }
       Mat R_u = d.asDiagonal() * f.V.leftCols(p).transpose();
       Vec b_u = target;
+      Mat N(r, 0);
       if (P_.mu > 0.0) {
-        const Mat N = kernel(vstack(A, M_I), tol_.rank);
+        N = kernel(vstack(A, M_I), tol_.rank);
         R_u = vstack(R_u, std::sqrt(P_.mu) * N.transpose());
         b_u = concat(b_u, Vec::Zero(N.cols()));
       }
@@ -183,13 +184,17 @@ class Cascade {
       Vec x0(r + m_I);
       x0.head(r) = u0;
       for (Index k = 0; k < m_I; ++k) x0[r + k] = v0[k] - std::clamp(v0[k], lo_I[k], hi_I[k]);
+      // With inequality rows the level's optimum is not unique; least_norm_point picks
+      // one by a rule of the problem's, so the warm start may stop at any optimum.
       QpResult qp = active_set_qp(Rm, bm, GG, concat(lo, lo_I), concat(hi, hi_I), x0, tol_,
-                                  guess(i));
+                                  guess(i), m_I > 0);
       working = std::move(qp.working);
       u = qp.x.head(r);
       w = qp.x.tail(m_I);
       status = qp.status;
       iters = qp.iterations;
+      if (m_I) iters += least_norm_point(G, lo, hi, f.V.leftCols(rank).transpose(), N, M_I,
+                                         lo_I, hi_I, u, w);
     } else if (!r && m_I) {
       for (Index k = 0; k < m_I; ++k) w[k] = -std::clamp(0.0, lo_I[k], hi_I[k]);
     }
@@ -215,6 +220,26 @@ class Cascade {
     out.working.push_back(std::move(working));
     out.sides.row(i) = bound_sides(to_dq(y_), P_.lb, P_.ub, tol_.active);
     return true;
+  }
+
+  /// The least-norm step among a level's optima, from one optimum u (the reference's
+  /// _least_norm_point): its optimal set is {u feasible : Vfᵀu = Vfᵀu*, Nᵀu = Nᵀu*,
+  /// excess of M_I u = w*} (the frozen coordinates, the μ-damped ones and the slacks are
+  /// unique); the level's point is the least-norm u in it, so that the levels below (whose
+  /// filter and μ act on their own step from this point) do not depend on how the QP was
+  /// solved. Sets u and w; returns the iterations.
+  int least_norm_point(const Mat& G, const Vec& lo, const Vec& hi, const Mat& Vf, const Mat& N,
+                       const Mat& M_I, const Vec& lo_I, const Vec& hi_I, Vec& u, Vec& w) const {
+    const Index r = u.size(), m_I = M_I.rows();
+    const Vec v = M_I * u;
+    for (Index k = 0; k < m_I; ++k) w[k] = v[k] - std::clamp(v[k], lo_I[k], hi_I[k]);
+    const Mat fixed = vstack(Vf, N.transpose());
+    const Vec f = fixed * u;
+    const Mat G2 = vstack(vstack(G, fixed), M_I);
+    const Vec lo2 = concat(concat(lo, f), lo_I + w), hi2 = concat(concat(hi, f), hi_I + w);
+    QpResult qp = active_set_qp(Mat::Identity(r, r), Vec::Zero(r), G2, lo2, hi2, u, tol_);
+    u = qp.x;
+    return qp.iterations;
   }
 
   /// The last level, min ½‖y‖² over what remains.
