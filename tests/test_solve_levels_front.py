@@ -61,9 +61,10 @@ def test_options_of_another_type_are_another_solver(rng):
     """``null_damping=0`` and ``null_damping=1e-3`` are two solvers; ``0`` and ``0.0`` the
     same step."""
     levels = _levels(rng)
-    lower, upper = -np.full(6, 0.05), np.full(6, 0.05)
+    # Bounds that bind some joints, not all: at a vertex of the box μ changes nothing.
+    lower, upper = -np.full(6, 0.2), np.full(6, 0.2)
     exact = hqp.solve_levels(levels, "hqp", lower=lower, upper=upper, null_damping=0)
     again = hqp.solve_levels(levels, "hqp", lower=lower, upper=upper, null_damping=0.0)
     damped = hqp.solve_levels(levels, "hqp", lower=lower, upper=upper, null_damping=1e-3)
     np.testing.assert_array_equal(exact.dq, again.dq)
-    assert not np.array_equal(exact.dq, damped.dq)
+    assert np.max(np.abs(exact.dq - damped.dq)) > 1e-6
