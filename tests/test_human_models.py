@@ -8,6 +8,7 @@ from scipy.optimize import minimize
 import hqp
 import hqp.errors
 import hqp.human
+from hqp.human.body import rest_configuration
 from hqp.human.geometry import minimum_jerk
 from hqp.human.models import (
     HumanModel,
@@ -286,3 +287,82 @@ def test_composite_fit_improves_the_score_on_a_vendored_reach():
     assert after == pytest.approx(min(scores)) and after <= before
     assert before == pytest.approx(scores[-1])  # the starting weights were scored too
     assert max(scores) > min(scores)  # the weights matter on a real reach
+
+
+# ------------------------------------------------------------ grouped composite
+def two_pendula() -> hqp.Robot:
+    """Two bars hinged on the base, swinging in vertical planes: dynamically decoupled.
+
+    ``right_shoulder_flexion`` (2 kg at 0.2 m) is a proximal joint of the
+    grouped composite, ``right_wrist_flexion`` (0.5 kg at 0.05 m) a distal one.
+    """
+    urdf = ('<robot name="p"><link name="base"/>'
+            + _joint("right_shoulder_flexion", "base", "upper", (0, 0, 0), "0 1 0")
+            + _link("upper", 2.0, (0.2, 0, 0), 0.01)
+            + _joint("right_wrist_flexion", "base", "hand", (0, 0.5, 0), "0 1 0")
+            + _link("hand", 0.5, (0.05, 0, 0), 0.001) + "</robot>")
+    return hqp.Robot.from_urdf_string(urdf)
+
+
+def test_grouped_composite_is_torque_change_proximal_and_minimum_jerk_distal():
+    """On decoupled joints the cost separates: the proximal joint follows the minimum torque
+    change of its pendulum alone, the distal one the minimum-jerk quintic (not its own torque
+    change, which gravity bends), whatever the weights."""
+    robot = two_pendula()
+    p = _problem(robot, [-0.3, -0.3], [1.2, 1.2], duration=0.7, dt=0.01)
+    model = get_model("grouped")
+    q = model(p)
+    alone = solve_optimal_control(
+        _problem(robot, [-0.3, -0.3], [1.2, 1.2], duration=0.7, dt=0.01,
+                 joints=["right_shoulder_flexion"]), {"torque_change": 1.0}).q
+    mj = minimum_jerk_trajectory(p)
+    assert np.abs(q[:, 0] - alone[:, 0]).max() < 1e-5
+    assert np.abs(q[:, 1] - mj[:, 1]).max() < 1e-6
+    assert np.abs(alone[:, 0] - mj[:, 0]).max() > 1e-2  # gravity bends the proximal path
+    # torque change on the distal joint would bend it too: the grouping is what keeps it
+    both = get_model("torque-change")(p)
+    assert np.abs(both[:, 1] - mj[:, 1]).max() > 1e-2
+    q_other = model(p, w_proximal_torque_change=0.75, w_distal_jerk=0.25)
+    assert np.abs(q_other - q).max() < 1e-5
+
+
+def test_grouped_costs_are_reported_per_group_and_bad_groups_raise():
+    robot = two_pendula()
+    p = _problem(robot, [-0.3, -0.3], [1.2, 1.2], duration=0.7, dt=0.01)
+    groups = {"proximal": ["right_shoulder_flexion"], "distal": ["right_wrist_flexion"]}
+    res = solve_optimal_control(p, {("torque_change", "proximal"): 1.0, ("jerk", "distal"): 1.0},
+                                groups=groups)
+    # the whole arm's jerk is the distal joint's plus the proximal joint's
+    jerk_distal = res.costs[("jerk", "distal")]
+    assert 0 < jerk_distal < res.costs["jerk"]
+    assert res.costs[("torque_change", "proximal")] < res.costs_minimum_jerk[
+        ("torque_change", "proximal")]
+    for weights, kw, match in (
+            ({("jerk", "hand"): 1.0}, {"groups": groups}, "unknown joint group"),
+            ({("jerk", "distal"): 1.0}, {"groups": {"distal": ["left_elbow"]}}, "joint group"),
+            ({("pull", "distal"): 1.0}, {"groups": groups}, "unknown cost term"),
+            ({("jerk", "distal"): -1.0}, {"groups": groups}, ">= 0")):
+        with pytest.raises(hqp.errors.InvalidInputError, match=match):
+            solve_optimal_control(p, weights, **kw)
+
+
+def test_grouped_composite_lifts_the_hand_like_torque_change_on_the_manikin(manikin):
+    """On the manikin (gravity, de Leva masses) the proximal torque change lifts the palm above
+    the chord of a forward reach as minimum torque change does, while joint minimum jerk sags."""
+    robot = manikin
+    q0 = rest_configuration(robot)
+    q1 = q0.copy()
+    for name, value in (("right_shoulder_flexion", 0.9), ("right_elbow_flexion", -0.6),
+                        ("right_wrist_flexion", 0.3), ("right_forearm_pronation", 0.2)):
+        i = robot.joint_index_v(name)
+        q1[i] = np.clip(q0[i] + value, robot.lower[i] + 1e-3, robot.upper[i] - 1e-3)
+    p = ReachProblem(robot=robot, q0=q0, duration=0.8, dt=0.02, q1=q1)
+
+    def lift(q):  # largest height of the palm above its chord [m]
+        x = np.array([robot.frame_pose(qk, "right_palm").translation for qk in q])
+        s = np.linspace(0, 1, len(x))[:, None]
+        return float(np.max((x - (x[0] + s * (x[-1] - x[0])))[:, 2]))
+
+    grouped, tc = get_model("grouped")(p), get_model("torque-change")(p)
+    assert lift(grouped) > 0.5 * lift(tc) > 0
+    assert lift(grouped) > lift(minimum_jerk_trajectory(p)) + 0.005

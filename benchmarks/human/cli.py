@@ -27,6 +27,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 import hqp
 
 from ..common.parallel import make_executor, run_parallel
@@ -80,7 +82,7 @@ def run(data: Path, subjects: list[str] | None, executor: cf.Executor | None = N
                 kept.append(s)
         specs = kept
     names = models or available_models()
-    variants = [(n, n, {}) for n in names]
+    variants = [(n, n, {}) for n in names if not MODELS[n].trained]
     fitted = [MODELS[n] for n in names if MODELS[n].grid] if fit else []
     variants += fit_variants(fitted)
     results = run_parallel(evaluate_trial, [(s, str(data), variants) for s in specs],
@@ -95,9 +97,55 @@ def run(data: Path, subjects: list[str] | None, executor: cf.Executor | None = N
     subjects_run = sorted({t["subject"] for t in done})
     folds = [[s] for s in subjects_run] if len(subjects_run) > 1 else []
     cv = [fold for m in fitted for fold in cross_validate(m, done, folds)]
+    trained = [n for n, m in MODELS.items() if m.trained and (models is None or n in models)]
+    priors = []
+    if fit and folds and trained:
+        priors = _run_trained(trained, done, specs, data, folds, workers=workers,
+                              scheduler=scheduler, executor=executor, progress=progress)
+        names = [*names, *[n for n in trained if n not in names]]
+    else:
+        names = [n for n in names if not MODELS[n].trained]
     return {"subjects": subjects_run, "models": names, "trials": done,
             "skipped": [s.as_dict() for s in skipped], "fit": cv, "fit_models":
-            [m.name for m in fitted], "elapsed_s": time.perf_counter() - start}
+            [m.name for m in fitted], "posture_priors": priors,
+            "elapsed_s": time.perf_counter() - start}
+
+
+def _run_trained(names: list[str], done: list[dict], specs: list, data: Path,
+                 folds: list[list[str]], **parallel) -> list[dict]:
+    """Run the trained models (posture-prior) on each fold's test subjects, in ``done``.
+
+    Each fold's posture prior is fitted on its training subjects' played-back
+    end postures (``end_posture_rad`` of each trial); the test trials are
+    simulated again with it (one more sweep) and their entries merged into
+    ``done``. Returns the priors (per fold: train, test, per task the mean
+    and spread [deg] by joint).
+    """
+    from hqp.human.models.end_posture import PosturePrior
+
+    by_key = {(t["subject"], t["trial"]): t for t in done}
+    jobs, out = [], []
+    for train in folds:
+        rows = [t for t in done if t["subject"] in train]
+        joints = list(rows[0]["end_posture_rad"])
+        prior = PosturePrior.from_postures(
+            [[t["end_posture_rad"][j] for j in joints] for t in rows],
+            [t["task"] for t in rows], joints)
+        test = sorted({t["subject"] for t in done} - set(train))
+        out.append({"train": list(train), "test": test, "joints": joints,
+                    "mean_deg": {k: np.degrees(v).round(2).tolist() for k, v in prior.mean.items()},
+                    "spread_deg": {k: np.degrees(v).round(2).tolist()
+                                   for k, v in prior.spread.items()}})
+        variants = [(n, n, {"prior": prior}) for n in names]
+        jobs += [(s, str(data), variants) for s in specs
+                 if s.subject in test and (s.subject, s.trial) in by_key]
+    for r in run_parallel(evaluate_trial, jobs, desc="human, trained on the other", **parallel):
+        t = by_key[(r["subject"], r["trial"])]
+        for key in ("simulated", "errors", "paths"):
+            t[key].update({k: v for k, v in r.get(key, {}).items() if k in names})
+        if "error" in r:
+            t["errors"].update({n: r["error"] for n in names})
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:

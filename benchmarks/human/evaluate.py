@@ -240,7 +240,9 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
     Returns:
         ``{"subject", "trial", "hand", "task", "onset", "offset", "captured",
         "playback" (the play-back's own metrics, :func:`playback_as_simulated`),
-        "start", "simulated": {label: metrics}, "errors": {label: message},
+        "start", "end_posture_rad" (the reaching arm's played-back end posture,
+        unsided joint name -> angle), "simulated": {label: metrics},
+        "errors": {label: message},
         "paths": {"fingertip", "played-back", label: (n, 3) list} }``;
         ``"error"`` instead of the rest when the capture itself fails.
     """
@@ -263,8 +265,11 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
                 "fingertip_peak_speed": finite(reach.fingertip_peak_speed),
                 "fingertip_backtrack_mm": finite(backtrack_mm(reach.fingertip))}
     start = start_report(robot, reach)
+    arm = [n for n in robot.joint_names if n.startswith(f"{spec.hand}_")]
     out: dict[str, Any] = {**head, "onset": reach.onset_frame, "offset": reach.offset_frame,
                            "captured": captured, "playback": playback, "start": start,
+                           "end_posture_rad": {n.split("_", 1)[1]: float(reach.q[-1][
+                               robot.joint_index_v(n)]) for n in arm},
                            "simulated": {},
                            "errors": {}, "paths": {}}
     if paths:

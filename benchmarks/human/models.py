@@ -39,6 +39,12 @@ path, the hand orientations and the joint trajectory. The registry
   composite's weights on the simplex) is fitted and cross-validated like the
   grids above.
 
+``posture-prior`` (:attr:`Model.trained`) is fitted on a training
+participant and not otherwise: the end posture closest to the prior of that
+participant's played-back end postures (per task) that reaches the end hand
+pose, joint minimum jerk to it; with ``--fit`` on two or more participants
+the sweep runs it on each test participant with the other's prior.
+
 No ranked model reads the played-back end posture ``reach.q[-1]``: the
 end hand pose comes from ``reach.palm[-1]`` and ``reach.palm_rotation[-1]``.
 The *oracles* (``oracle-joint-mj``, ``oracle-geodesic``,
@@ -105,6 +111,8 @@ class Model:
         oracle: The model reads the played-back end posture (an upper
             bound on its path model, not a prediction): reported, never
             ranked.
+        trained: The model only runs with parameters fitted on training
+            participants (given by the sweep; no default run).
     """
 
     name: str
@@ -115,6 +123,7 @@ class Model:
         default_factory=dict)
     requires: str | None = None
     oracle: bool = False
+    trained: bool = False
 
     @property
     def available(self) -> bool:
@@ -251,6 +260,24 @@ def _joint_minimum_jerk(robot: hqp.Robot, r: CapturedReach, given_end: bool = Fa
     return Simulated(pos, rot, q)
 
 
+def _posture_prior(robot: hqp.Robot, r: CapturedReach, *, prior: Any = None) -> Simulated:
+    from hqp.human.models import ReachProblem, minimum_jerk_trajectory
+    from hqp.human.models.end_posture import predict_end_posture
+
+    if prior is None:
+        raise hqp.errors.InvalidInputError(
+            "posture-prior needs a prior fitted on training participants: run the benchmark "
+            "with --fit on two or more participants")
+    problem = ReachProblem(robot=robot, q0=r.q[0], duration=r.steps / r.rate, dt=1.0 / r.rate,
+                           hand=r.spec.hand, position=r.palm[-1], rotation=r.palm_rotation[-1],
+                           task=r.spec.task)
+    q = minimum_jerk_trajectory(problem, predict_end_posture(problem, "prior", prior))
+    palm, hand = PALM.format(side=r.spec.hand), HAND.format(side=r.spec.hand)
+    pos = np.array([robot.frame_pose(qk, palm).translation for qk in q])
+    rot = np.array([robot.frame_pose(qk, hand).rotation for qk in q])
+    return Simulated(pos, rot, q)
+
+
 def _comfort(robot: hqp.Robot, r: CapturedReach, *, gain: float) -> Simulated:
     s = load_settings("capture")
     tasks = make_tasks(r.spec.hand, r.target)
@@ -292,6 +319,10 @@ def _registry() -> dict[str, Model]:
                            "(gain free)", _comfort, params={"gain": 0.05},
                            grid={"gain": (0.01, 0.05, 0.2, 0.5)})
     out.update(_plugin_models())
+    out["posture-prior"] = Model(
+        "posture-prior", "end posture from the posture prior fitted on the training "
+        "participant's played-back end postures (per task), joint minimum jerk to it",
+        _posture_prior, params={"prior": None}, trained=True)
     out["oracle-joint-mj"] = Model(
         "oracle-joint-mj", "oracle (not ranked): joint-space minimum jerk to the played-back "
         "end posture", lambda robot, r: _joint_minimum_jerk(robot, r, given_end=True),
@@ -352,8 +383,12 @@ def get_model(name: str) -> Model:
 
 
 def available_models() -> list[str]:
-    """Names of the models that can run here (placo only when installed)."""
-    return [n for n, m in MODELS.items() if m.available]
+    """Names of the models that run by default here (placo only when installed).
+
+    The :attr:`Model.trained` ones are left out: the sweep adds them when it
+    fits across participants.
+    """
+    return [n for n, m in MODELS.items() if m.available and not m.trained]
 
 
 def grid_points(model: Model) -> list[dict[str, Any]]:

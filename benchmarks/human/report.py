@@ -168,7 +168,7 @@ def _cv_pairs(result: dict[str, Any]) -> tuple[dict[str, list], bool]:
     """Per model, (trial, entry) with each reach's cross-validated variant; and whether CV ran."""
     trials = result["trials"]
     folds = result.get("fit", [])
-    cv = bool(folds)
+    cv = bool(folds) or bool(result.get("posture_priors"))
     out = {}
     for m in result["models"]:
         labels = cross_validated_labels(m, folds, trials)
@@ -184,7 +184,8 @@ def _oracle(name: str) -> bool:
 
 def _ranking(pairs_by_model: dict[str, list], cv: bool, n_subjects: int) -> list[str]:
     how = ("cross-validated: each reach simulated with the parameters fitted on the other "
-           "participant (models without free parameters: their defaults)") if cv else (
+           "participant (posture-prior: the prior of the other participant's end postures; models "
+           "without free parameters: their defaults)") if cv else (
         "in-sample, default parameters (no cross-validation: run with --fit on two or more "
         f"participants; this run has {n_subjects})")
     lines = [f"Score = mean over the four measures of (median over the valid reaches) / goal "
@@ -327,9 +328,12 @@ def markdown(doc: dict[str, Any], result: dict[str, Any], figures: list[str], co
         "hand pose at offset, in the captured duration with the capture's time step (10 ms: "
         "the `hqp` and `placo` schemes hold the manikin's joint speed limits), no settle "
         "phase. **End posture**: a model that needs one (joint-mj, geodesic, torque-change, "
-        "composite) gets it predicted from the end hand pose by the end-posture model's "
+        "composite, grouped) gets it predicted from the end hand pose by the end-posture model's "
         "criterion (least kinetic-energy displacement from the onset posture, within the "
-        "limits); the *oracle-* rows are those models given the played-back end posture "
+        "limits); *posture-prior* predicts it as the posture closest to the other "
+        "participant's played-back end postures of the same task (mean and spread per joint, "
+        "fitted on the training participant only) that reaches the end hand pose; the "
+        "*oracle-* rows are those models given the played-back end posture "
         "instead, shown for comparison and never ranked. **The point compared**: the "
         "manikin's fingertip point (the person's fingertip marker registered in the hand "
         "frame from the static trial and carried by the manikin's hand, as OpenSim attaches "

@@ -63,21 +63,44 @@ class PosturePrior:
         """
         if not problems:
             raise InvalidInputError("fit needs at least one training reach")
-        rows: dict[str, list[np.ndarray]] = {"": []}
-        names = None
+        names = [n.split("_", 1)[1] for n in problems[0].joints]
+        rows = []
         for p in problems:
-            q1 = p.end_posture()
             unsided = [n.split("_", 1)[1] for n in p.joints]
-            if names is None:
-                names = unsided
-            elif unsided != names:
+            if unsided != names:
                 raise InvalidInputError(f"training reaches move different joints: {names} "
                                         f"and {unsided}")
-            rows.setdefault(p.task, []).append(q1[p.indices])
-            rows[""].append(q1[p.indices])
+            rows.append(p.end_posture()[p.indices])
+        return cls.from_postures(rows, [p.task for p in problems], names)
+
+    @classmethod
+    def from_postures(cls, postures: list[np.ndarray], tasks: list[str],
+                      joints: list[str]) -> PosturePrior:
+        """Fit on end postures given directly.
+
+        Args:
+            postures: One (|J|,) [rad] end posture per training reach, in
+                ``joints`` order.
+            tasks: The task of each reach.
+            joints: Unsided joint names (e.g. "elbow_flexion").
+
+        Raises:
+            InvalidInputError: No posture, mismatched lengths or shapes.
+        """
+        if not postures or len(postures) != len(tasks):
+            raise InvalidInputError(f"fit needs one task per posture and at least one posture, "
+                                    f"got {len(postures)} postures and {len(tasks)} tasks")
+        rows: dict[str, list[np.ndarray]] = {"": []}
+        for q, task in zip(postures, tasks, strict=True):
+            q = np.asarray(q, dtype=float)
+            if q.shape != (len(joints),) or not np.isfinite(q).all():
+                raise InvalidInputError(f"each posture must be a finite ({len(joints)},) "
+                                        f"array [rad] over {joints}, got shape {q.shape}")
+            rows.setdefault(task, []).append(q)
+            rows[""].append(q)
         mean = {t: np.mean(r, axis=0) for t, r in rows.items()}
         spread = {t: np.maximum(np.std(r, axis=0), _MIN_SPREAD) for t, r in rows.items()}
-        return cls(mean, spread, names or [])
+        return cls(mean, spread, list(joints))
 
     def of(self, problem: ReachProblem) -> tuple[np.ndarray, np.ndarray]:
         """(mean, spread) for the problem's task (pooled when unseen)."""

@@ -30,7 +30,7 @@ by the joint limits, so the whole spline stays inside them (convex hull).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +47,11 @@ __all__ = ["TERMS", "OptimalControlResult", "solve_optimal_control"]
 #: Cost terms, in a fixed order.
 TERMS = ("jerk", "torque_change", "effort", "energy")
 
+#: A cost key: a term over every moved joint, or (term, joint group).
+Key = str | tuple[str, str]
+#: A cost part: a term and the columns (moved-joint positions) it covers.
+Part = tuple[str, np.ndarray]
+
 _DEGREE = 5
 _NODES = 5  # Gauss-Legendre nodes per knot span
 
@@ -57,8 +62,9 @@ class OptimalControlResult:
 
     Attributes:
         q: Joint trajectory at the problem's sample times (k, nq) [rad].
-        costs: Term -> value of the raw (unnormalised) integral at the optimum.
-        costs_minimum_jerk: Term -> its value along joint minimum jerk.
+        costs: Term (over every moved joint) and each ``(term, group)`` key
+            weighted -> value of the raw (unnormalised) integral at the optimum.
+        costs_minimum_jerk: The same keys -> their value along joint minimum jerk.
         success: Whether scipy reported convergence.
         message: scipy's message.
         evaluations: Cost evaluations.
@@ -66,8 +72,8 @@ class OptimalControlResult:
     """
 
     q: np.ndarray
-    costs: dict[str, float]
-    costs_minimum_jerk: dict[str, float]
+    costs: dict[Key, float]
+    costs_minimum_jerk: dict[Key, float]
     success: bool
     message: str
     evaluations: int
@@ -131,26 +137,33 @@ class _Transcription:
         c = self.control(x)
         return [b @ c for b in self.basis]
 
-    def residuals(self, x: np.ndarray, terms: tuple[str, ...]) -> dict[str, np.ndarray]:
-        """Each term's residual vector r with ∫ term dt = |r|²."""
+    def residuals(self, x: np.ndarray, parts: Sequence[Part]) -> list[np.ndarray]:
+        """Each part's residual vector r with ∫ term over its joints dt = |r|²."""
         q, v, a, j = self.states(x)
-        rows: dict[str, list[np.ndarray]] = {name: [] for name in terms}
+        rows: list[list[np.ndarray]] = [[] for _ in parts]
+        terms = {term for term, _ in parts}
         model, data = self.model, self.data
         for i in range(len(self.t)):
             sw = self.sqrt_w[i]
-            if "jerk" in rows:
-                rows["jerk"].append(sw * j[i])
-            if "torque_change" in rows:
+            full: dict[str, np.ndarray] = {}
+            if "jerk" in terms:
+                full["jerk"] = j[i]
+            if "torque_change" in terms:
                 pin.computeRNEADerivatives(model, data, q[i], v[i], a[i])
                 M = self._symmetric(data.M)
-                rows["torque_change"].append(sw * (data.dtau_dq @ v[i] + data.dtau_dv @ a[i]
-                                                   + M @ j[i]))
-            if "effort" in rows:
-                rows["effort"].append(sw * pin.rnea(model, data, q[i], v[i], a[i]))
-            if "energy" in rows:
+                full["torque_change"] = data.dtau_dq @ v[i] + data.dtau_dv @ a[i] + M @ j[i]
+            if "effort" in terms:
+                full["effort"] = pin.rnea(model, data, q[i], v[i], a[i])
+            if "energy" in terms:
                 M = self._symmetric(pin.crba(model, data, q[i]))
-                rows["energy"].append(sw * (np.linalg.cholesky(M).T @ v[i]))
-        return {n: np.concatenate(r) for n, r in rows.items()}
+            for k, (term, cols) in enumerate(parts):
+                if term == "energy":
+                    # A group's own kinetic energy: ½ v_Gᵀ M_GG v_G (the others still).
+                    rows[k].append(sw * (np.linalg.cholesky(M[np.ix_(cols, cols)]).T
+                                         @ v[i][cols]))
+                else:
+                    rows[k].append(sw * full[term][cols])
+        return [np.concatenate(r) for r in rows]
 
     def trajectory(self, x: np.ndarray) -> np.ndarray:
         q = minimum_jerk_trajectory(self.p)
@@ -158,41 +171,78 @@ class _Transcription:
         return q
 
 
-def solve_optimal_control(problem: ReachProblem, weights: Mapping[str, float],
+def _parts(problem: ReachProblem, weights: Mapping[Key, float],
+           groups: Mapping[str, Sequence[str]] | None
+           ) -> tuple[list[Key], list[Part], list[float]]:
+    """The weighted parts (key, (term, columns of the moved joints), weight) of a cost."""
+    groups = dict(groups or {})
+    moved = list(problem.joints or [])
+    cols: dict[str, np.ndarray] = {}
+    for name, joints in groups.items():
+        unknown = [n for n in joints if n not in moved]
+        if unknown or not joints:
+            raise InvalidInputError(f"joint group {name!r} lists {unknown or 'no joints'}; the "
+                                    f"moved joints are {', '.join(moved)}")
+        cols[name] = np.array([moved.index(n) for n in joints], dtype=int)
+    keys, parts, w = [], [], []
+    for key, value in weights.items():
+        term, group = (key, None) if isinstance(key, str) else tuple(key)
+        if term not in TERMS:
+            raise InvalidInputError(f"unknown cost term {term!r}; known: {', '.join(TERMS)}")
+        if group is not None and group not in cols:
+            raise InvalidInputError(f"unknown joint group {group!r} in {key!r}; groups: "
+                                    f"{sorted(cols) or 'none given'}")
+        value = float(value)
+        if not np.isfinite(value) or value < 0:
+            raise InvalidInputError(f"weights must be finite and >= 0, got {key!r}: {value}")
+        keys.append(key)
+        parts.append((term, cols[group] if group is not None else np.arange(len(moved))))
+        w.append(value)
+    if sum(w) <= 0:
+        raise InvalidInputError(f"the weights must not all be 0, got {dict(weights)}")
+    return keys, parts, w
+
+
+def solve_optimal_control(problem: ReachProblem, weights: Mapping[Key, float],
                           knots: int = 4, initial: np.ndarray | None = None,
-                          max_evaluations: int = 2000) -> OptimalControlResult:
+                          max_evaluations: int = 2000,
+                          groups: Mapping[str, Sequence[str]] | None = None
+                          ) -> OptimalControlResult:
     """Minimise the weighted cost (see the module docstring) for one reach.
 
     Args:
         problem: The reach; needs ``q1``.
-        weights: Term (:data:`TERMS`) -> weight >= 0 of its normalised value;
-            missing terms weigh 0.
+        weights: Key -> weight >= 0 of its normalised value; a key is a term
+            (:data:`TERMS`, over every moved joint) or ``(term, group)``
+            (the term over the joints of ``groups[group]`` only: their rows
+            of q⃛, τ̇ or τ, or their own kinetic energy ½ q̇_Gᵀ M_GG q̇_G).
+            Missing keys weigh 0.
         knots: Interior control points per joint (>= 1).
         initial: Free control points to start from, shape (knots, |J|) [rad];
             default the minimum-jerk quintic.
         max_evaluations: Cost evaluations allowed to scipy.
+        groups: Group name -> joint names (a subset of ``problem.joints``),
+            for the ``(term, group)`` keys.
 
     Returns:
         The :class:`OptimalControlResult` (finite even when scipy stops
         early: ``success`` says whether it converged).
 
     Raises:
-        InvalidInputError: Unknown term, negative or all-zero weights, bad
-            knots or initial shape, no end posture.
+        InvalidInputError: Unknown term or group, negative or all-zero
+            weights, bad knots or initial shape, no end posture.
     """
-    unknown = sorted(set(weights) - set(TERMS))
-    if unknown:
-        raise InvalidInputError(f"unknown cost terms {unknown}; known: {', '.join(TERMS)}")
-    w = {n: float(weights.get(n, 0.0)) for n in TERMS}
-    if any(not np.isfinite(v) or v < 0 for v in w.values()) or sum(w.values()) <= 0:
-        raise InvalidInputError(f"weights must be finite, >= 0 and not all 0, got {w}")
+    keys, parts, w = _parts(problem, weights, groups)
     if not (isinstance(knots, int | np.integer) and knots >= 1):
         raise InvalidInputError(f"knots must be an int >= 1, got {knots!r}")
     tr = _Transcription(problem, int(knots))
-    active = tuple(n for n in TERMS if w[n] > 0)
+    every = [(t, np.arange(len(tr.J))) for t in TERMS]
     x_mj = tr.initial()
-    ref = {n: float(r @ r) for n, r in tr.residuals(x_mj, TERMS).items()}
-    scale = {n: np.sqrt(w[n] / ref[n]) if ref[n] > 0 else np.sqrt(w[n]) for n in active}
+    ref_parts = [float(r @ r) for r in tr.residuals(x_mj, parts)]
+    active = [k for k, wk in enumerate(w) if wk > 0]
+    scale = [np.sqrt(w[k] / ref_parts[k]) if ref_parts[k] > 0 else np.sqrt(w[k])
+             for k in active]
+    active_parts = [parts[k] for k in active]
 
     n_free = (tr.n_ctrl - 6) * len(tr.J)
     if initial is None:
@@ -208,13 +258,20 @@ def solve_optimal_control(problem: ReachProblem, weights: Mapping[str, float],
     x0 = np.clip(x0, lo + margin, hi - margin)  # least_squares needs a strictly inside start
 
     def fun(x: np.ndarray) -> np.ndarray:
-        res = tr.residuals(x, active)
-        return np.concatenate([scale[n] * res[n] for n in active])
+        return np.concatenate([c * r for c, r in zip(scale, tr.residuals(x, active_parts),
+                                                     strict=True)])
 
     sol = least_squares(fun, x0, bounds=(lo, hi), method="trf", x_scale="jac",
                         ftol=OPTIMAL_CONTROL_TOLERANCE, xtol=OPTIMAL_CONTROL_TOLERANCE,
                         gtol=OPTIMAL_CONTROL_TOLERANCE, max_nfev=max_evaluations)
-    costs = {n: float(r @ r) for n, r in tr.residuals(sol.x, TERMS).items()}
+    costs = dict(zip(TERMS, (float(r @ r) for r in tr.residuals(sol.x, every)), strict=True))
+    ref = dict(zip(TERMS, (float(r @ r) for r in tr.residuals(x_mj, every)), strict=True))
+    grouped = [k for k in keys if not isinstance(k, str)]
+    if grouped:
+        idx = [keys.index(k) for k in grouped]
+        costs.update(zip(grouped, (float(r @ r) for r in tr.residuals(
+            sol.x, [parts[i] for i in idx])), strict=True))
+        ref.update((k, ref_parts[i]) for k, i in zip(grouped, idx, strict=True))
     return OptimalControlResult(q=tr.trajectory(sol.x), costs=costs, costs_minimum_jerk=ref,
                                 success=bool(sol.status > 0), message=str(sol.message),
                                 evaluations=int(sol.nfev), knots=int(knots))

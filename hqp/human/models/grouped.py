@@ -1,0 +1,87 @@
+"""A composite cost whose terms act per joint group: torque change proximal, smoothness distal.
+
+The rest-to-rest trajectory from q0 to q1 minimising a weighted sum of
+normalised terms of :mod:`hqp.human.models.transcription`, each over one
+joint group of the reaching arm:
+
+* proximal (shoulder flexion, abduction, rotation; elbow flexion): torque
+  change ∫|τ̇_P|² dt and kinetic energy ∫ q̇_Pᵀ M_PP q̇_P dt, τ from the
+  manikin's segment masses with gravity;
+* distal (forearm pronation; wrist flexion, deviation): angle jerk
+  ∫|q⃛_D|² dt and kinetic energy ∫ q̇_Dᵀ M_DD q̇_D dt.
+
+Why the split: minimum torque change with gravity lifts the hand over the
+chord the way people do (the heavy segments work against gravity), but
+over the light distal joints it turns the hand far more than people do;
+a single weight vector over every joint trades one against the other.
+Here the torque-change term is the proximal joints' rows of τ̇ only
+(Uno, Kawato & Suzuki 1989 for the arm; the wrist's own torques are small
+and follow smoothness, as in the minimum-jerk account of Flash & Hogan
+1985). Each term is divided by its value along joint minimum jerk; the
+weights are normalised to sum 1. Their inverse-optimal-control fit
+(Berret et al. 2011) is the benchmark's grid search over :attr:`grid`,
+trained on one participant and tested on the other.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hqp.human.models import ReachProblem, _check_params
+from hqp.human.models.transcription import solve_optimal_control
+
+__all__ = ["DISTAL", "PROXIMAL", "GroupedComposite"]
+
+#: The proximal joints (unsided names): shoulder and elbow.
+PROXIMAL = ("shoulder_flexion", "shoulder_abduction", "shoulder_rotation", "elbow_flexion")
+#: The distal joints (unsided names): forearm and wrist.
+DISTAL = ("forearm_pronation", "wrist_flexion", "wrist_deviation")
+
+#: Parameter -> (term, group) of the cost.
+_KEYS = {"w_proximal_torque_change": ("torque_change", "proximal"),
+         "w_proximal_energy": ("energy", "proximal"),
+         "w_distal_jerk": ("jerk", "distal"),
+         "w_distal_energy": ("energy", "distal")}
+
+
+class GroupedComposite:
+    """Per-joint-group composite between the end postures (see the module docstring).
+
+    Parameters (``params``): the weights of :data:`_KEYS` (>= 0, not all 0;
+    normalised to sum 1) and ``knots`` (interior spline control points).
+    """
+
+    name = "grouped"
+    #: Whether the model reads ``problem.q1`` (the end posture).
+    needs_end_posture = True
+    description = ("per-joint-group composite: torque change (and kinetic energy) on the "
+                   "shoulder and elbow, angle jerk (and kinetic energy) on the forearm and "
+                   "wrist, weights fitted by inverse optimal control")
+
+    def __init__(self) -> None:
+        self.params: dict[str, float] = {"w_proximal_torque_change": 0.5,
+                                         "w_proximal_energy": 0.0,
+                                         "w_distal_jerk": 0.5, "w_distal_energy": 0.0,
+                                         "knots": 4.0}
+        #: The weight vectors the benchmark's fit tries: the proximal share
+        #: (1/2 or 3/4 of the total), a quarter of it on kinetic energy or
+        #: none, and the distal share on angle jerk, energy or half each.
+        self.grid: tuple[dict[str, float], ...] = tuple(
+            {"w_proximal_torque_change": share * (1 - pe), "w_proximal_energy": share * pe,
+             "w_distal_jerk": (1 - share) * dj, "w_distal_energy": (1 - share) * (1 - dj)}
+            for share in (0.5, 0.75) for pe in (0.0, 0.25) for dj in (1.0, 0.5, 0.0))
+
+    def groups(self, problem: ReachProblem) -> dict[str, list[str]]:
+        """Group name -> the problem's moved joints in it (sided names)."""
+        side = problem.hand
+        out = {"proximal": [f"{side}_{n}" for n in PROXIMAL],
+               "distal": [f"{side}_{n}" for n in DISTAL]}
+        return {g: [n for n in names if n in (problem.joints or [])] for g, names in out.items()}
+
+    def __call__(self, problem: ReachProblem, **params: float) -> np.ndarray:
+        """Joint trajectory (k, nq) [rad]; needs ``problem.q1``."""
+        p = _check_params(self, params)
+        groups = self.groups(problem)
+        weights = {_KEYS[k]: p[k] for k in _KEYS if groups[_KEYS[k][1]]}
+        groups = {g: j for g, j in groups.items() if j}
+        return solve_optimal_control(problem, weights, knots=int(p["knots"]), groups=groups).q
