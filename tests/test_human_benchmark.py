@@ -514,3 +514,82 @@ def test_shoulder_free_rms_removes_a_shoulder_translation_the_manikin_lacks(synt
     # untracked: no number rather than a wrong one
     lost = capture.CapturedReach(**{**person.__dict__, "acromion": None})
     assert evaluate.shoulder_free_rms_mm(robot, lost, tip, reach.q, thorax) is None
+
+
+# ------------------------------------------------------- fitted on the training participant
+def test_posture_prior_model_reaches_the_hand_pose_at_the_prior_and_needs_one(synthetic):
+    from hqp.human.models.end_posture import PosturePrior
+
+    robot, reach = synthetic
+    arm = [n for n in robot.joint_names if n.startswith("right_")]
+    q1 = reach.q[-1][[robot.joint_index_v(n) for n in arm]]
+    prior = PosturePrior.from_postures([q1] * 3, ["forward"] * 3,
+                                       [n.split("_", 1)[1] for n in arm])
+    sim = models.get_model("posture-prior").simulate(robot, reach, prior=prior)
+    # the played-back end posture is the prior's mean and reaches the hand pose: it is the answer
+    assert np.abs(sim.q[-1] - reach.q[-1]).max() < 1e-4
+    assert np.array_equal(sim.q[0], reach.q[0])
+    with pytest.raises(hqp.errors.InvalidInputError, match="--fit on two or more"):
+        models.get_model("posture-prior").simulate(robot, reach)
+    assert "posture-prior" not in models.available_models()  # no default run
+
+
+def test_the_posture_prior_of_a_test_participant_comes_from_the_other_only(monkeypatch):
+    """The second sweep fits each fold's prior on its training participant's end postures and
+    merges the test participant's entries; nothing of the test participant enters its prior."""
+    joints = ["shoulder_flexion", "elbow_flexion"]
+    done = [{"subject": s, "trial": f"FR{k}", "task": "forward", "simulated": {},
+             "errors": {}, "paths": {},
+             "end_posture_rad": dict(zip(joints, [base + 0.1 * k, -base], strict=True))}
+            for s, base in (("A", 0.2), ("B", 1.0)) for k in (1, 2, 3)]
+    specs = [trials.TrialSpec(t["subject"], t["trial"], "right", "forward",
+                              Path(f"{t['subject']}{t['trial']}.csv"), Path("static.csv"))
+             for t in done]
+    seen = {}
+
+    def fake_evaluate(spec, data, variants):
+        (label, name, params), = variants
+        seen[spec.subject] = params["prior"]
+        return {"subject": spec.subject, "trial": spec.trial,
+                "simulated": {label: {"valid": True}}, "errors": {}, "paths": {}}
+
+    monkeypatch.setattr(cli, "evaluate_trial", fake_evaluate)
+    priors = cli._run_trained(["posture-prior"], done, specs, Path("."), [["A"], ["B"]],
+                              workers=1)
+    for test, train_base in (("B", 0.2), ("A", 1.0)):
+        np.testing.assert_allclose(seen[test].mean["forward"], [train_base + 0.2, -train_base])
+    assert [p["test"] for p in priors] == [["B"], ["A"]]
+    assert all(t["simulated"]["posture-prior"] == {"valid": True} for t in done)
+
+
+@needs_vendored
+def test_the_grouped_fit_lowers_the_training_score_on_vendored_reaches():
+    """The grouped composite's inverse-optimal-control fit (grid search, fit.cross_validate):
+    the fitted weights score the training reaches at the grid's minimum, below the defaults'
+    whenever a grid point beats them, and the weights matter. Two vendored reaches stand for
+    two participants."""
+    import dataclasses
+
+    grid = ({"w_proximal_torque_change": 0.5, "w_proximal_energy": 0.0, "w_distal_jerk": 0.5,
+             "w_distal_energy": 0.0},
+            {"w_proximal_torque_change": 0.25, "w_proximal_energy": 0.25,
+             "w_distal_jerk": 0.0, "w_distal_energy": 0.5},
+            {"w_proximal_torque_change": 0.0, "w_proximal_energy": 0.5, "w_distal_jerk": 0.5,
+             "w_distal_energy": 0.0})
+    model = dataclasses.replace(models.get_model("grouped"), grid=grid)
+    variants = [(label, "grouped", p) for label, _, p in fit.fit_variants([model])]
+    done = []
+    for code, subject in (("FR1", "A"), ("AL1", "B")):
+        spec = next(s for s in trials.list_trials(VENDORED, ["ADL001"]) if s.trial == code)
+        out = evaluate.evaluate_trial(spec, VENDORED, [("grouped", "grouped", {}), *variants],
+                                      paths=False)
+        assert not out["errors"], out["errors"]
+        done.append({**out, "subject": subject})
+    folds = fit.cross_validate(model, done, [["A"], ["B"]])
+    for f in folds:
+        scores = [g["train_score"] for g in f["grid"]]
+        assert f["train_score"] == min(scores)
+        default = fit.score(fit.entries([t for t in done if t["subject"] in f["train"]],
+                                        "grouped"))
+        assert f["train_score"] <= default
+        assert max(scores) > min(scores)  # the weights matter on a real reach
