@@ -24,6 +24,9 @@ Built in (see each module for the formulation and the discretisation):
 * ``composite``: a weighted sum of angle jerk, torque change, effort and
   kinetic energy, its weights fitted by inverse optimal control (Berret et
   al. 2011);
+* ``grouped``: the composite with its terms per joint group, minimum torque
+  change on the shoulder and elbow, angle jerk and kinetic energy on the
+  forearm and wrist (:mod:`hqp.human.models.grouped`);
 * ``end-posture``: the end posture predicted from the hand's end pose (the
   smallest displacement in the inertia metric, or the closest posture to a
   prior fitted on training reaches), reached by joint minimum jerk.

@@ -5,8 +5,11 @@ normalised terms of :mod:`hqp.human.models.transcription`, each over one
 joint group of the reaching arm:
 
 * proximal (shoulder flexion, abduction, rotation; elbow flexion): torque
-  change ∫|τ̇_P|² dt and kinetic energy ∫ q̇_Pᵀ M_PP q̇_P dt, τ from the
-  manikin's segment masses with gravity;
+  change ∫|τ̇_P|² dt and kinetic energy ∫ q̇_Pᵀ M_PP q̇_P dt, τ the inverse
+  dynamics with gravity on the scaled manikin's segments (masses, centres
+  of mass and radii of gyration of de Leva 1996, by sex, times the
+  participant's mass: upper arm 2.71 / 2.55 %, forearm 1.62 / 1.38 %, hand
+  0.61 / 0.56 % of body mass, male / female; :mod:`hqp.human.body`);
 * distal (forearm pronation; wrist flexion, deviation): angle jerk
   ∫|q⃛_D|² dt and kinetic energy ∫ q̇_Dᵀ M_DD q̇_D dt.
 
