@@ -214,8 +214,8 @@ def _ranking(pairs_by_model: dict[str, list], cv: bool, n_subjects: int) -> list
         lines += ["", "*oracle* rows are given the played-back end posture (default "
                   "parameters): they bound what the path model does once the end posture is "
                   "right, and are not ranked. Every ranked model predicts the end posture from "
-                  "the end hand pose (the end-posture model's inertia criterion) or does not "
-                  "use one."]
+                  "the end hand pose (the end-posture model's inertia criterion; posture-prior: "
+                  "the prior fitted on the other participant) or does not use one."]
     best = next((m for m in order if scored[m] is not None), None)
     lines.append("")
     if best is None:
