@@ -532,6 +532,13 @@ def test_posture_prior_model_reaches_the_hand_pose_at_the_prior_and_needs_one(sy
     with pytest.raises(hqp.errors.InvalidInputError, match="--fit on two or more"):
         models.get_model("posture-prior").simulate(robot, reach)
     assert "posture-prior" not in models.available_models()  # no default run
+    # grouped-prior is the grouped path to that end posture: here the played-back one
+    grouped = models.get_model("grouped-prior").simulate(robot, reach, prior=prior)
+    oracle = models.get_model("oracle-grouped").simulate(robot, reach)
+    assert np.abs(grouped.q[-1] - reach.q[-1]).max() < 1e-4
+    assert np.abs(grouped.q - oracle.q).max() < 1e-3
+    with pytest.raises(hqp.errors.InvalidInputError, match="--fit on two or more"):
+        models.get_model("grouped-prior").simulate(robot, reach)
 
 
 def test_the_posture_prior_of_a_test_participant_comes_from_the_other_only(monkeypatch):

@@ -43,7 +43,8 @@ path, the hand orientations and the joint trajectory. The registry
 participant and not otherwise: the end posture closest to the prior of that
 participant's played-back end postures (per task) that reaches the end hand
 pose, joint minimum jerk to it; with ``--fit`` on two or more participants
-the sweep runs it on each test participant with the other's prior.
+the sweep runs it on each test participant with the other's prior;
+``grouped-prior`` is the ``grouped`` plugin's path to that end posture.
 
 No ranked model reads the played-back end posture ``reach.q[-1]``: the
 end hand pose comes from ``reach.palm[-1]`` and ``reach.palm_rotation[-1]``.
@@ -334,11 +335,16 @@ def _plugin_models() -> dict[str, Model]:
     """The models registered under ``hqp.human_models``, wrapped for a captured reach."""
     from hqp.human.models import ReachProblem, load_models
 
-    def wrap(model, given_end: bool = False) -> Callable[..., Simulated]:
+    def wrap(model, given_end: bool = False, prior_end: bool = False
+             ) -> Callable[..., Simulated]:
         needs = bool(getattr(model, "needs_end_posture", True))
 
-        def run(robot: hqp.Robot, r: CapturedReach, **params: float) -> Simulated:
-            q1 = (r.q[-1] if given_end else predicted_end_posture(robot, r)) if needs else None
+        def run(robot: hqp.Robot, r: CapturedReach, **params: Any) -> Simulated:
+            if prior_end:  # the end posture of the posture-prior model
+                q1 = _posture_prior(robot, r, prior=params.pop("prior")).q[-1]
+            else:
+                q1 = (r.q[-1] if given_end else predicted_end_posture(robot, r)) if needs \
+                    else None
             problem = ReachProblem(robot=robot, q0=r.q[0], duration=r.steps / r.rate,
                                    dt=1.0 / r.rate, hand=r.spec.hand, q1=q1,
                                    position=r.palm[-1], rotation=r.palm_rotation[-1],
@@ -364,6 +370,12 @@ def _plugin_models() -> dict[str, Model]:
                 f"oracle-{name}", f"oracle (not ranked): {model.description}, given the "
                 "played-back end posture", wrap(model, given_end=True),
                 params=dict(model.params), oracle=True)
+    if "grouped" in out:
+        model = load_models()["grouped"]
+        out["grouped-prior"] = Model(
+            "grouped-prior", f"{model.description}, to the end posture of posture-prior (the "
+            "training participant's prior), default weights", wrap(model, prior_end=True),
+            params={**model.params, "prior": None}, trained=True)
     return out
 
 
