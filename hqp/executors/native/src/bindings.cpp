@@ -13,12 +13,14 @@
 #include <cstdint>
 #include <thread>
 
+#include "owned_arrays.hpp"
 #include "hqp_native/cascade.hpp"
 #include "hqp_native/kernels.hpp"
 #include "hqp_native/packing.hpp"
 
 namespace nb = nanobind;
 using namespace hqp_native;
+using hqp_bindings::owned;
 
 namespace {
 
@@ -55,17 +57,6 @@ Problem make_problem(const MatIn& J, const VecIn& dx, const std::vector<Index>& 
 /// The warm start: `lengths` (k + 1) working-set sizes, `working` their sides in a row.
 void set_guess(Problem& P, const IntIn& working, const IntIn& lengths) {
   P.guess = guess_of(working, lengths, static_cast<Index>(P.filters.size()));
-}
-
-/// A numpy array that owns `v` (moved into a capsule): no copy, where nanobind's Eigen
-/// caster copies an array under 1 kB through Python.
-template <typename T>
-nb::ndarray<nb::numpy, T, nb::ndim<1>> owned(Eigen::Matrix<T, Eigen::Dynamic, 1>&& v) {
-  using V = Eigen::Matrix<T, Eigen::Dynamic, 1>;
-  V* held = new V(std::move(v));
-  nb::capsule owner(held, [](void* p) noexcept { delete static_cast<V*>(p); });
-  const size_t shape[1] = {static_cast<size_t>(held->size())};
-  return nb::ndarray<nb::numpy, T, nb::ndim<1>>(held->data(), 1, shape, owner);
 }
 
 /// (error, message, dq, reals, ints), reals and ints as `pack` lays them out

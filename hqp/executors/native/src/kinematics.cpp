@@ -20,6 +20,7 @@
 #include <thread>
 #include <tuple>
 
+#include "owned_arrays.hpp"
 #include "hqp_native/model.hpp"
 #include "hqp_native/packing.hpp"
 #include "hqp_native/step.hpp"
@@ -27,6 +28,7 @@
 
 namespace nb = nanobind;
 using namespace hqp_native;
+using hqp_bindings::owned;
 
 namespace {
 
@@ -260,25 +262,6 @@ std::vector<TaskSpec> make_specs(const ModelHandle& model, const std::vector<Spe
                               model.kin.model.nv, model.kin.model.njoints));
   }
   return tasks;
-}
-
-// A numpy array that owns `v` (moved into a capsule): no copy, where nanobind's Eigen
-// caster copies an array under 1 kB through Python (numpy.copy).
-template <typename T>
-nb::ndarray<nb::numpy, T, nb::ndim<1>> owned(Eigen::Matrix<T, Eigen::Dynamic, 1>&& v) {
-  using V = Eigen::Matrix<T, Eigen::Dynamic, 1>;
-  V* held = new V(std::move(v));
-  nb::capsule owner(held, [](void* p) noexcept { delete static_cast<V*>(p); });
-  const size_t shape[1] = {static_cast<size_t>(held->size())};
-  return nb::ndarray<nb::numpy, T, nb::ndim<1>>(held->data(), 1, shape, owner);
-}
-
-// The same for a row-major matrix (m, n).
-nb::ndarray<nb::numpy, double, nb::ndim<2>> owned(RowMatrix&& M) {
-  RowMatrix* held = new RowMatrix(std::move(M));
-  nb::capsule owner(held, [](void* p) noexcept { delete static_cast<RowMatrix*>(p); });
-  const size_t shape[2] = {static_cast<size_t>(held->rows()), static_cast<size_t>(held->cols())};
-  return nb::ndarray<nb::numpy, double, nb::ndim<2>>(held->data(), 2, shape, owner);
 }
 
 // A fused step (hqp_native/step.hpp) on its own copy of the model and task rows.
