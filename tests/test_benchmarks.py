@@ -97,6 +97,15 @@ def test_an_unknown_settings_name_says_which_names_exist():
     assert "paper" in str(info.value) and "capture" in str(info.value)
 
 
+def test_an_unknown_filter_profile_is_refused_where_the_settings_are_read(tmp_path):
+    """A settings file naming an unregistered profile: InvalidInputError at load, naming it."""
+    path = tmp_path / "bogus.json"
+    path.write_text(json.dumps({"orientation": {"threshold": 0.3, "max_damping": 1.0,
+                                                "profile": "bogus"}}), encoding="utf-8")
+    with pytest.raises(hqp.errors.InvalidInputError, match="'bogus'.*continuous"):
+        load_settings(str(path))
+
+
 def test_the_settings_files_ship_with_the_package():
     """The installed distribution carries every benchmarks/settings/*.json as
     hqp_benchmarks/settings/ (its RECORD, editable or not)."""

@@ -26,6 +26,7 @@ import numpy as np
 
 import hqp
 import hqp.human
+import hqp.plugins
 from hqp.human.simulate import Movement, Recording, reach_sequence, simulate
 
 from . import published
@@ -49,6 +50,14 @@ class FilterSetting:
     threshold: float = 0.0
     max_damping: float = 0.0
     profile: str = "continuous"
+
+    def __post_init__(self):
+        # refused where the settings are read, not at the first run that builds the filter
+        known = hqp.plugins.available("filter_profile")
+        if self.profile not in known:
+            raise hqp.errors.InvalidInputError(
+                f"filter profile {self.profile!r} in the settings is not registered; "
+                f"registered: {', '.join(known)}")
 
     def build(self) -> hqp.Filter | None:
         """The :class:`hqp.Filter`, or None for no filtering."""
