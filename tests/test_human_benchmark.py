@@ -18,6 +18,7 @@ import hqp.human.metrics
 from hqp.human.body import rest_configuration
 from hqp_benchmarks.human import capture, cli, compare, evaluate, fit, models, report, trials
 from hqp_benchmarks.playback import movement_window
+from hqp_benchmarks.playback.capture import joints_at_limits
 
 ROOT = Path(__file__).resolve().parents[1]
 VENDORED = ROOT / "benchmarks" / "data" / "ue-adl"
@@ -342,8 +343,8 @@ def test_joints_at_a_limit_are_reported(synthetic):
     q = reach.q[0].copy()
     j = robot.joint_index_v("cervical_flexion")
     q[j] = robot.upper[j]
-    assert capture.joints_at_limits(robot, q) == {
-        **capture.joints_at_limits(robot, reach.q[0]), "cervical_flexion": "upper"}
+    assert joints_at_limits(robot, q) == {
+        **joints_at_limits(robot, reach.q[0]), "cervical_flexion": "upper"}
     assert evaluate.outside_limits(robot, q) == evaluate.outside_limits(robot, reach.q[0])
 
 

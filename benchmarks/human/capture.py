@@ -49,8 +49,6 @@ from .trials import DataNotFound, TrialSpec
 PALM, HAND = "{side}_palm", "{side}_hand"
 #: The gaze sight axis in the head frame: the paper benchmark's (eyes 30° down).
 SIGHT_AXIS = Scenario().sight_axis
-#: Distance [rad] to a joint limit within which a joint counts as *at* the limit.
-AT_LIMIT = 1e-6
 
 
 def gaze_task(target: np.ndarray, label: str | None = None) -> hqp.Task:
@@ -74,20 +72,6 @@ def aim_residual_deg(robot: hqp.Robot, q: np.ndarray, target: np.ndarray) -> flo
     d = np.asarray(target, float) - head.translation
     c = float(axis @ d) / max(float(np.linalg.norm(d)), 1e-12)
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
-
-
-def joints_at_limits(robot: hqp.Robot, q: np.ndarray, tol: float = AT_LIMIT) -> dict[str, str]:
-    """Joints of ``q`` (nq,) [rad] at or outside a limit: name -> ``"lower"``/``"upper"``.
-
-    Only joints with one q per dof (the manikin's) are checked.
-    """
-    out = {}
-    for i, name in enumerate(robot.joint_names):
-        if q[i] <= robot.lower[i] + tol:
-            out[name] = "lower"
-        elif q[i] >= robot.upper[i] - tol:
-            out[name] = "upper"
-    return out
 
 
 _LOCAL = threading.local()

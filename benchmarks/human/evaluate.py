@@ -39,11 +39,11 @@ import hqp
 from hqp.human import metrics
 from hqp.human.scaling import fingertip_point
 
+from ..playback.capture import joints_at_limits
 from .capture import (
     CapturedReach,
     aim_residual_deg,
     capture_reach,
-    joints_at_limits,
     subject_robot,
 )
 from .compare import arm_joints, in_frame, joint_rms_deg, path_distance, resample_arc_length

@@ -35,6 +35,23 @@ CUTOFF = 10.0  # [Hz] the lab's low-pass (4th-order Butterworth)
 SPINE = tuple(f"{a}_{b}" for a in ("lumbar", "thoracic") for b in ("flexion", "lateral",
                                                                     "rotation"))
 
+#: Distance [rad] to a joint limit within which a joint counts as *at* the limit.
+AT_LIMIT = 1e-6
+
+
+def joints_at_limits(robot: hqp.Robot, q: np.ndarray, tol: float = AT_LIMIT) -> dict[str, str]:
+    """Joints of ``q`` (nq,) [rad] at or outside a limit: name -> ``"lower"``/``"upper"``.
+
+    Only joints with one q per dof (the manikin's) are checked.
+    """
+    out = {}
+    for i, name in enumerate(robot.joint_names):
+        if q[i] <= robot.lower[i] + tol:
+            out[name] = "lower"
+        elif q[i] >= robot.upper[i] - tol:
+            out[name] = "upper"
+    return out
+
 
 def trial_side(code: str) -> str:
     """The moving hand of a UE-ADL trial code: "R" or "L".

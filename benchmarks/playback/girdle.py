@@ -41,6 +41,7 @@ from hqp.human.playback.girdle import (
 from hqp.human.scaling import fingertip_point
 
 from ..human.compare import path_distance
+from .capture import joints_at_limits
 from .run import ConventionComparison, TrialPlayback, compare_convention
 
 __all__ = ["GirdleTrial", "girdle_section", "girdle_trial"]
@@ -89,22 +90,6 @@ class GirdleTrial:
     at_limits: dict[str, dict[str, str]]
     conventions: dict[str, dict[str, ConventionComparison]] = field(default_factory=dict)
     scap: dict[tuple[str, str], float] = field(default_factory=dict)
-
-
-#: [rad] A joint this close to a limit is "at" it (the human study's margin;
-#: hqp_benchmarks.human.capture imports this package, so it is not imported here).
-_AT_LIMIT = 1e-6
-
-
-def _at_limits(robot: hqp.Robot, q: np.ndarray) -> dict[str, str]:
-    """Joints of ``q`` (nq,) at or outside a limit: name -> "lower" / "upper"."""
-    out = {}
-    for i, name in enumerate(robot.joint_names):
-        if q[i] <= robot.lower[i] + _AT_LIMIT:
-            out[name] = "lower"
-        elif q[i] >= robot.upper[i] - _AT_LIMIT:
-            out[name] = "upper"
-    return out
 
 
 def _path_mm(robot: hqp.Robot, q: np.ndarray, tp: TrialPlayback, frame: str | None) -> float:
@@ -204,8 +189,8 @@ def girdle_trial(data_dir: Path, tp: TrialPlayback, plain: hqp.Robot, girdle: hq
                             "girdle": _shoulder_travel(girdle, q, side, a, b),
                             "plain": _shoulder_travel(plain, tp.playback.q, side, a, b)},
         girdle_range_deg=ranges,
-        at_limits={"plain": _at_limits(plain, tp.playback.q[a]),
-                   "girdle": _at_limits(girdle, q[a])},
+        at_limits={"plain": joints_at_limits(plain, tp.playback.q[a]),
+                   "girdle": joints_at_limits(girdle, q[a])},
     )
     frames = tp.lab_frames
     out.conventions["plain"] = dict(tp.conventions)
