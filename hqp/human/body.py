@@ -493,6 +493,15 @@ def default_clavicle(stature: float = 1.75, biacromial: float | None = None) -> 
                      lateral * math.tan(_CLAVICLE_SLOPE)])
 
 
+def _finite_3(value: object) -> np.ndarray | None:
+    """``value`` as a float array (3,) if it is 3 finite numbers, else None."""
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    return v if v.shape == (3,) and np.isfinite(v).all() else None
+
+
 def _clavicle(vector: Sequence[float] | None, girdle: bool, stature: float,
               biacromial: float) -> np.ndarray | None:
     """Validate ``clavicle`` of :func:`manikin_urdf`; None without a girdle."""
@@ -502,11 +511,8 @@ def _clavicle(vector: Sequence[float] | None, girdle: bool, stature: float,
         return None
     if vector is None:
         return default_clavicle(stature, biacromial)
-    try:
-        v = np.asarray(vector, dtype=float)
-    except (TypeError, ValueError):
-        v = np.empty(0)
-    if v.shape != (3,) or not np.isfinite(v).all():
+    v = _finite_3(vector)
+    if v is None:
         raise InvalidInputError(f"clavicle must be 3 finite numbers [m] (right SC joint -> "
                                 f"shoulder centre, thorax axes), got {vector!r}")
     length = float(np.linalg.norm(v))
@@ -528,11 +534,8 @@ def _fingertips(points: Mapping[str, Sequence[float]] | None) -> dict[str, np.nd
     for side, point in points.items():
         if side not in _SIDES:
             raise InvalidInputError(f"fingertips: unknown side {side!r}; use 'right' or 'left'")
-        try:
-            p = np.asarray(point, dtype=float)
-        except (TypeError, ValueError):
-            p = np.empty(0)
-        if p.shape != (3,) or not np.isfinite(p).all():
+        p = _finite_3(point)
+        if p is None:
             raise InvalidInputError(f"fingertips[{side!r}] must be 3 finite numbers [m] in the "
                                     f"hand frame, got {point!r}")
         out[side] = p
