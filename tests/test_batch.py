@@ -48,13 +48,13 @@ def _panda_scheme(robot, q, rng):
     return hqp.make_scheme("hqp", robot, [[T], [O], [P]]), (T, O, P)
 
 
-def _fleet(seed: int):
-    """Eight schemes (four manikins, four pandas), each on its own robot, and their q."""
+def _fleet(seed: int, n: int = 8, panda=_panda, panda_scheme=_panda_scheme):
+    """``n`` schemes (manikins and pandas in turn), each on its own robot, and their q."""
     rng = np.random.default_rng(seed)
-    manikin, panda = hqp.human.manikin(), _panda()
+    manikin, arm = hqp.human.manikin(), panda()
     schemes, tasks, qs = [], [], []
-    for i in range(8):
-        base, make = (manikin, _manikin_scheme) if i % 2 == 0 else (panda, _panda_scheme)
+    for i in range(n):
+        base, make = (manikin, _manikin_scheme) if i % 2 == 0 else (arm, panda_scheme)
         robot = base.copy()
         q = (hqp.human.rest_configuration(robot) if base is manikin
              else np.clip(pin.neutral(robot.model), robot.lower + 0.3, robot.upper - 0.3))

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from test_batch import _manikin_scheme
+from test_batch import _fleet as fleet
 
 import hqp
 import hqp.batch
@@ -44,19 +44,8 @@ def _panda_scheme(robot, q, rng):
 
 
 def _fleet(seed: int, n: int = 7):
-    rng = np.random.default_rng(seed)
-    manikin, panda = hqp.human.manikin(), _panda()
-    schemes, tasks, qs = [], [], []
-    for i in range(n):
-        base, make = (manikin, _manikin_scheme) if i % 2 == 0 else (panda, _panda_scheme)
-        robot = base.copy()
-        q = (hqp.human.rest_configuration(robot) if base is manikin
-             else np.clip(pin.neutral(robot.model), robot.lower + 0.3, robot.upper - 0.3))
-        scheme, ts = make(robot, q, rng)
-        schemes.append(scheme)
-        tasks.append(ts)
-        qs.append(q)
-    return schemes, tasks, qs
+    """``n`` schemes (manikins and pandas without fingers in turn) that all fuse, and their q."""
+    return fleet(seed, n, _panda, _panda_scheme)
 
 
 class _Counting:
