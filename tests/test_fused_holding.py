@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from test_holding import foot_drift
 
 import hqp
 from hqp.executors.constants import HOLD_TOLERANCE
@@ -86,17 +87,6 @@ def _aim(reach, gaze, start: pin.SE3, offset, k: int) -> None:
     gaze.set_target(point)
 
 
-def _foot_drift(robot: hqp.Robot, q: np.ndarray, feet, start) -> tuple[float, float]:
-    data = robot.model.createData()
-    pin.framesForwardKinematics(robot.model, data, q)
-    lin = ang = 0.0
-    for f, pose in zip(feet, start, strict=True):
-        now = data.oMf[robot.model.getFrameId(f)]
-        lin = max(lin, float(np.linalg.norm(now.translation - pose.translation)))
-        ang = max(ang, float(np.linalg.norm(pin.log3(pose.rotation.T @ now.rotation))))
-    return lin, ang
-
-
 def _closed_loop(name: str, offset, steps: int = STEPS, change=None, **options):
     """The fused scheme drives the loop; its pipeline twin steps from the same q.
 
@@ -120,7 +110,7 @@ def _closed_loop(name: str, offset, steps: int = STEPS, change=None, **options):
         a, b = fused.step(q), pipeline.step(q)
         out.append((a, b))
         q = robot.integrate(q, a.dq)
-        drift = np.maximum(drift, _foot_drift(robot, q, feet, feet_start))
+        drift = np.maximum(drift, foot_drift(robot, q, feet, feet_start))
     assert pipeline.timer.steps == steps  # the twin never took the fused path
     return out, drift
 
