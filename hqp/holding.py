@@ -47,6 +47,7 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg import solve_triangular
 
 from hqp.executors.constants import (
     ACTIVE_BOUND_TOLERANCE,
@@ -57,6 +58,7 @@ from hqp.executors.constants import (
     HOLD_ROW_BAND,
     HOLD_ROW_TOLERANCE,
     HOLD_TOLERANCE,
+    RANK_TOLERANCE,
 )
 from hqp.filtering import NO_FILTER
 from hqp.problem import StepProblem, StepResult, TaskRows
@@ -72,6 +74,12 @@ PIN_ROUNDS = 3
 """Rounds at most of the holding projection's pinned-row solves (:func:`_solve`):
 rows a correction takes out of their bounds are pinned there and the equality
 problem solved again; then the projection's QP."""
+
+BOUND_ROUNDS = 8
+"""Rounds at most of the direct projection's joint-bound active set
+(:func:`_least_norm`): violated bounds are fixed, bounds whose multiplier has
+the wrong sign released; a far reach's projection fixes 2–6 bounds in 1–3
+rounds. At the cap the projection is solved by the cascade (:func:`_solve`)."""
 
 HOLD_MIN_STEP = 3e-4
 """Steps with ``‖δq‖ ≤`` this [rad] are not checked (a cost choice): their
@@ -275,11 +283,18 @@ def _solve(scheme, proj: StepProblem, warms: dict | None = None) -> np.ndarray:
     3. Otherwise (a conflict, a bound, a sign) the whole problem is solved
        (the QP back-end path).
 
+    Before all of these, :func:`_direct` tries the same pinned-row scheme as
+    one small least-norm problem (no cascade); a correction it returns carries
+    its own KKT certificate, so it is the one the steps above would find.
+
     Step 2 is what a support row on its margin needs (the feet's correction
     moves the CoM to first order): two compiled calls instead of the QP.
 
     ``warms``: the step's warm starts by projection shape (:func:`_projected`).
     """
+    direct = _direct(proj)
+    if direct is not None:
+        return direct
     warms = {} if warms is None else warms
     if proj.row_lower is None:
         return _projected(scheme, proj, warms)
@@ -312,6 +327,127 @@ def _solve(scheme, proj: StepProblem, warms: dict | None = None) -> np.ndarray:
             pinned[int(watched[j])] = float(lo[j] if below[j] else hi[j])
             free[j] = False
     return _projected(scheme, proj, warms)
+
+
+def _least_norm(A: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray):
+    """``min ½‖c‖²`` subject to ``A c = b`` and ``lower ≤ c ≤ upper`` (a joint-bound active set).
+
+    Each round solves the rows for the least-norm ``c`` on the free joints (a
+    QR factorisation of their columns, transposed), the fixed ones at their
+    bound; violated bounds are then fixed, and otherwise the fixed bound whose
+    multiplier ``ν = c − Aᵀλ`` has the wrong sign (< 0 at a lower bound,
+    > 0 at an upper one) is released. At most :data:`BOUND_ROUNDS` rounds.
+
+    Args:
+        A: The rows (m, n), m ≤ n.
+        b: Their targets (m,).
+        lower: The lower joint bounds on ``c`` (n,), −inf for none.
+        upper: The upper joint bounds (n,), +inf for none.
+
+    Returns:
+        ``(c, λ, fixed)`` (n,), (m,), (n,) bool — ``λ`` the rows' multipliers
+        (``c = Aᵀλ`` on the free joints) — or None when no round ended
+        optimal (rows dependent on the free joints — a diagonal of the
+        factor at or below :data:`~hqp.executors.constants.RANK_TOLERANCE` —,
+        a cycle, the cap).
+    """
+    m, n = A.shape
+    fixed = np.zeros(n, dtype=bool)
+    c = np.zeros(n)
+    for _ in range(BOUND_ROUNDS + 1):
+        free = ~fixed
+        if int(free.sum()) < m:
+            return None
+        r = b - A[:, fixed] @ c[fixed]
+        if m:
+            Q, R = np.linalg.qr(A[:, free].T)
+            if float(np.abs(np.diag(R)).min()) <= RANK_TOLERANCE:
+                return None  # rows (nearly) dependent on the free joints: the cascade's case
+            t = solve_triangular(R, r, trans="T")
+            lam = solve_triangular(R, t)
+            c[free] = Q @ t
+        else:
+            lam = np.zeros(0)
+            c[free] = 0.0
+        if not (np.all(np.isfinite(c)) and np.all(np.isfinite(lam))):
+            return None
+        below = free & (c < lower - ACTIVE_BOUND_TOLERANCE)
+        above = free & (c > upper + ACTIVE_BOUND_TOLERANCE)
+        if below.any() or above.any():
+            c[below], c[above] = lower[below], upper[above]
+            fixed |= below | above
+            continue
+        nu = np.where(fixed, c - A.T @ lam, 0.0)
+        sign = np.where(lower == upper, 0.0, np.where(c == lower, 1.0, -1.0))
+        big = max(float(np.abs(lam).max(initial=0.0)), float(np.abs(nu).max(initial=0.0)))
+        wrong = fixed & (sign * nu < -EXACT_DUAL_TOLERANCE * big)
+        if not wrong.any():
+            return c, lam, fixed
+        fixed[int(np.argmax(np.where(wrong, np.abs(nu), -1.0)))] = False
+    return None
+
+
+def _direct(proj: StepProblem) -> np.ndarray | None:
+    """The projection's correction as one small least-norm problem, or None.
+
+    Without a metric, the projection's optimum, when every level of it is met
+    (the usual case: the held rows, the kept rows and the rows pinned at
+    their bounds are independent and the joints can move), is the
+    ``min ½‖c‖²`` over those rows as equalities, the other inequality rows
+    inside their bounds and the joint bounds: :func:`_solve`'s pinned-row
+    scheme with :func:`_least_norm` for the cascade. A correction is returned
+    only with its certificate: every row met to
+    :data:`~hqp.executors.constants.HOLD_ROW_TOLERANCE`, every other watched
+    row inside its bounds (to
+    :data:`~hqp.executors.constants.FEASIBILITY_TOLERANCE`), stationarity
+    ``c = Aᵀλ + ν`` (``ν`` on the fixed joints) to
+    :data:`~hqp.executors.constants.HOLD_KKT_TOLERANCE` relative, and every
+    pinned row's and fixed bound's multiplier of the sign that holds it: the
+    strictly convex QP's unique optimum, so the lexicographic one. None (the
+    cascade decides) otherwise, or with a metric.
+    """
+    if proj.metric is not None:
+        return None
+    n = proj.nv
+    lower = np.full(n, -np.inf) if proj.lower is None else proj.lower
+    upper = np.full(n, np.inf) if proj.upper is None else proj.upper
+    equality = np.ones(proj.J.shape[0], dtype=bool)
+    for i in range(proj.k):
+        if not proj.level_equality(i):
+            equality[proj.offsets[i]:proj.offsets[i + 1]] = False
+    rows_eq, watched = np.flatnonzero(equality), np.flatnonzero(~equality)
+    pinned: dict[int, float] = {}  # row → the bound it is held at
+    for round_ in range(PIN_ROUNDS + 1):
+        order = sorted(pinned)
+        rows = np.concatenate([rows_eq, np.array(order, dtype=int)])
+        A = proj.J[rows]
+        b = np.concatenate([proj.dx[rows_eq], [pinned[r] + proj.dx[r] for r in order]])
+        found = _least_norm(A, b, lower, upper)
+        if found is None:
+            return None
+        c, lam, fixed = found
+        if np.any(np.abs(A @ c - b) > HOLD_ROW_TOLERANCE):
+            return None
+        free_c = c[~fixed] - A[:, ~fixed].T @ lam
+        if np.linalg.norm(free_c) > HOLD_KKT_TOLERANCE * np.linalg.norm(c):
+            return None
+        open_ = np.array([r not in pinned for r in watched], dtype=bool)
+        w = watched[open_]
+        v = proj.J[w] @ c - proj.dx[w]  # e + J c of the open watched rows
+        below = v < proj.row_lower[w] - FEASIBILITY_TOLERANCE if w.size else np.zeros(0, bool)
+        above = v > proj.row_upper[w] + FEASIBILITY_TOLERANCE if w.size else np.zeros(0, bool)
+        if not (below.any() or above.any()):
+            signs = np.array([1.0 if pinned[r] == proj.row_lower[r] else -1.0 for r in order])
+            held_lam = lam[rows_eq.size:]
+            big = float(np.abs(lam).max(initial=0.0))
+            if np.any(signs * held_lam < -EXACT_DUAL_TOLERANCE * big):
+                return None
+            return c
+        if round_ == PIN_ROUNDS:
+            return None
+        for j in np.flatnonzero(below | above):
+            pinned[int(w[j])] = float(proj.row_lower[w[j]] if below[j] else proj.row_upper[w[j]])
+    return None
 
 
 def _refined(scheme, sub: StepProblem, c: np.ndarray, warms: dict) -> np.ndarray:

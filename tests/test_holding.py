@@ -318,10 +318,12 @@ def test_feet_hold_on_a_held_out_humanoid(offset):
     assert lin < 1e-6 and ang < 1e-6, f"G1 feet drift {lin:.2e} m, {ang:.2e} rad"
 
 
-def test_pinned_projection_is_the_projections_qp_optimum(monkeypatch):
+@pytest.mark.parametrize("direct", [True, False], ids=["direct", "cascade"])
+def test_pinned_projection_is_the_projections_qp_optimum(monkeypatch, direct):
     """Talos under a 0.05 rad trust region, its support row on the margin: the projections the
     holding settles without the QP (the rows the equality correction takes out pinned at their
-    bound, accepted on a KKT check) are as good as the projection's QP on its own terms: inside
+    bound, accepted on a KKT check; by the direct least-norm solve, or with it off by the
+    cascade's equality solves) are as good as the projection's QP on its own terms: inside
     every inequality row and the joint bounds, the held rows met as well, a correction as small
     (to 1e-3 of its squared norm) and the same one to 1e-3 of its size (measured 1e-4: the
     support row is nearly dependent on the feet's, the QP meets rows to its own tolerance);
@@ -349,6 +351,8 @@ def test_pinned_projection_is_the_projections_qp_optimum(monkeypatch):
         return c
 
     monkeypatch.setattr(hqp.holding, "_solve", recording)
+    if not direct:
+        monkeypatch.setattr(hqp.holding, "_direct", lambda proj: None)
     for _ in run(robot, scheme, q, soles, steps=8):
         pass
     with_rows = [(p, c, qp) for p, c, qp in seen if p.row_lower is not None]
@@ -449,6 +453,8 @@ def test_warm_projections_give_the_cold_corrections(monkeypatch):
         steps = []
         with monkeypatch.context() as patch:
             patch.setattr(type(scheme), "solve_projection", counted)
+            # the cascade's path, whose warm starts this pins (the direct solve has none)
+            patch.setattr(hqp.holding, "_direct", lambda proj: None)
             for _ in range(8):
                 result = scheme.step(q)
                 steps.append((result.dq.copy(), result.status))

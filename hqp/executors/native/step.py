@@ -39,7 +39,7 @@ from hqp.errors import HqpError
 from hqp.executors import constants as c
 from hqp.executors.native.run import NativeWarmStart, _Reports
 from hqp.filtering import NO_FILTER
-from hqp.holding import HOLD_MIN_STEP, PIN_ROUNDS, HoldReport, degraded, describe
+from hqp.holding import BOUND_ROUNDS, HOLD_MIN_STEP, PIN_ROUNDS, HoldReport, degraded, describe
 from hqp.problem import StepBoundsAt, StepProblem, StepResult
 
 EXECUTOR = "native (fused step)"
@@ -172,7 +172,7 @@ class FusedStep:
         if scheme.hold_iterations != self._hold_iterations:
             rows._rows.set_holding(self._W, NO_FILTER.spec.compiled_code, NO_FILTER.threshold,
                                    NO_FILTER.max_damping, _HOLD_TOLERANCES, PIN_ROUNDS,
-                                   scheme.hold_iterations)
+                                   BOUND_ROUNDS, scheme.hold_iterations)
             self._hold_iterations = scheme.hold_iterations
         return rows._rows
 

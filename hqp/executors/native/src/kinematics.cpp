@@ -523,12 +523,13 @@ NB_MODULE(_kinematics, m) {
       .def("set_holding",
            [](StepHandle& h, const Eigen::MatrixXd& W, int profile, double threshold,
               double max_damping, const std::vector<double>& tolerances, int pin_rounds,
-              int iterations) {
+              int bound_rounds, int iterations) {
              const Index n = h.kin.model.nv;
              if (!(W.size() == 0 || (W.rows() == n && W.cols() == n)))
                throw std::invalid_argument("metric (nv, nv) or empty");
-             if (tolerances.size() != 8 || pin_rounds < 0 || iterations < 0)
-               throw std::invalid_argument("8 tolerances, pin_rounds and iterations >= 0");
+             if (tolerances.size() != 8 || pin_rounds < 0 || bound_rounds < 0 || iterations < 0)
+               throw std::invalid_argument(
+                   "8 tolerances, pin_rounds, bound_rounds and iterations >= 0");
              HoldSpec spec;
              spec.W = W;
              spec.no_filter = {profile, threshold, max_damping};
@@ -542,13 +543,15 @@ NB_MODULE(_kinematics, m) {
              spec.active = T[6];
              spec.dual = T[7];
              spec.pin_rounds = pin_rounds;
+             spec.bound_rounds = bound_rounds;
              spec.iterations = iterations;
              std::lock_guard<std::mutex> lock(h.busy);
              h.step.set_holding(std::move(spec));
            },
            "The holding's constants (TIE_BREAK, HOLD_TOLERANCE, HOLD_ROW_BAND, "
            "FEASIBILITY_TOLERANCE, HOLD_ROW_TOLERANCE, HOLD_KKT_TOLERANCE, "
-           "ACTIVE_BOUND_TOLERANCE, EXACT_DUAL_TOLERANCE), PIN_ROUNDS and hold_iterations.")
+           "ACTIVE_BOUND_TOLERANCE, EXACT_DUAL_TOLERANCE), PIN_ROUNDS, BOUND_ROUNDS and "
+           "hold_iterations.")
       .def("last_hold",
            [](StepHandle& h) {
              std::lock_guard<std::mutex> lock(h.busy);

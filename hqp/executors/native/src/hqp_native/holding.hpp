@@ -1,6 +1,6 @@
 // The holding of met tasks inside the fused step: hqp/holding.py's Newton
-// projection (`hold`, `_projection`, `_solve`, `_pinned`, `_refined`,
-// `_optimal`), line for line, on the fused step's rows and cascade. Its
+// projection (`hold`, `_projection`, `_solve`, `_direct`, `_least_norm`,
+// `_pinned`, `_refined`, `_optimal`), line for line, on the fused step's rows and cascade. Its
 // module docstring is the algorithm; every tolerance is handed over from
 // hqp/executors/constants.py (HoldSpec).
 #pragma once
@@ -12,6 +12,7 @@
 #include <utility>
 #include <vector>
 
+#include <Eigen/QR>
 #include <Eigen/SVD>
 
 #include "hqp_native/cascade.hpp"
@@ -33,6 +34,7 @@ struct HoldSpec {
   double active = 0.0;       ///< ACTIVE_BOUND_TOLERANCE
   double dual = 0.0;         ///< EXACT_DUAL_TOLERANCE
   int pin_rounds = 0;        ///< hqp.holding.PIN_ROUNDS
+  int bound_rounds = 0;      ///< hqp.holding.BOUND_ROUNDS
   int iterations = 0;        ///< the scheme's hold_iterations
 };
 
@@ -73,10 +75,13 @@ class Holding {
         tol_(tol) {}
 
   /// hqp.holding.hold for the step dq from q (held: the held tasks, in task order; e0, J0
-  /// the weighted rows at q; lb, ub the step bounds; mu the scheme's null damping).
+  /// the weighted rows at q; lb, ub the step bounds; mu the scheme's null damping;
+  /// e_at, J_at: the rows already evaluated at q ⊕ dq — the linearity check's last
+  /// evaluation, hold's `at_candidate` — or null).
   void run(const HoldSpec& spec, const Eigen::Ref<const VectorX>& q, const Vec& dq,
            const RowMatrix& J0, const std::vector<int>& held, const Vec& lb, const Vec& ub,
-           double mu, HoldOutput& out) {
+           double mu, HoldOutput& out, const VectorX* e_at = nullptr,
+           const RowMatrix* J_at = nullptr) {
     const PinModel& model = kin_.model;
     const Index n = model.nv, m = rows_.rows();
     spec_ = &spec;
@@ -99,8 +104,13 @@ class Holding {
     bool stopped = false;
     Projection proj;
     Vec c;
+    bool fresh = e_at != nullptr && J_at != nullptr;  // the rows at qc are given
     while (true) {
-      if (rows_.evaluate(qc, e_, J_, nullptr).code != RowsStatus::Ok) {
+      if (fresh) {
+        e_ = *e_at;
+        J_ = *J_at;
+        fresh = false;
+      } else if (rows_.evaluate(qc, e_, J_, nullptr).code != RowsStatus::Ok) {
         out.code = HoldOutput::HAND_BACK;
         return;
       }
@@ -338,6 +348,135 @@ class Holding {
     return 0;
   }
 
+  // _least_norm: min ½‖c‖² s.t. A c = b, lb ≤ c ≤ ub by a joint-bound active set; false
+  // when no round ends optimal. lam: the rows' multipliers; fixed: the joints at a bound.
+  bool least_norm(const Mat& A, const Vec& b, const Vec& lb, const Vec& ub, Vec& c, Vec& lam,
+                  std::vector<bool>& fixed) const {
+    const HoldSpec& spec = *spec_;
+    const Index m = A.rows(), n = A.cols();
+    fixed.assign(static_cast<size_t>(n), false);
+    c = Vec::Zero(n);
+    std::vector<Index> free_idx;
+    for (int round = 0; round <= spec.bound_rounds; ++round) {
+      free_idx.clear();
+      for (Index j = 0; j < n; ++j)
+        if (!fixed[static_cast<size_t>(j)]) free_idx.push_back(j);
+      const Index nf = static_cast<Index>(free_idx.size());
+      if (nf < m) return false;
+      Vec r = b;
+      for (Index j = 0; j < n; ++j)
+        if (fixed[static_cast<size_t>(j)]) r -= A.col(j) * c[j];
+      if (m) {
+        Mat At(nf, m);
+        for (Index k = 0; k < nf; ++k) At.row(k) = A.col(free_idx[static_cast<size_t>(k)]).transpose();
+        Eigen::HouseholderQR<Mat> qr(At);
+        const auto R = qr.matrixQR().topRows(m).template triangularView<Eigen::Upper>();
+        if (qr.matrixQR().topRows(m).diagonal().cwiseAbs().minCoeff() <= tol_.rank)
+          return false;  // rows (nearly) dependent on the free joints: the cascade's case
+        const Vec t = R.transpose().solve(r);
+        lam = R.solve(t);
+        Mat Q = qr.householderQ() * Mat::Identity(nf, m);
+        const Vec x = Q * t;
+        for (Index k = 0; k < nf; ++k) c[free_idx[static_cast<size_t>(k)]] = x[k];
+      } else {
+        lam.resize(0);
+        for (Index j : free_idx) c[j] = 0.0;
+      }
+      if (!c.allFinite() || !lam.allFinite()) return false;
+      bool violated = false;
+      for (Index j : free_idx) {
+        if (c[j] < lb[j] - spec.active) {
+          c[j] = lb[j];
+          fixed[static_cast<size_t>(j)] = violated = true;
+        } else if (c[j] > ub[j] + spec.active) {
+          c[j] = ub[j];
+          fixed[static_cast<size_t>(j)] = violated = true;
+        }
+      }
+      if (violated) continue;
+      Vec nu = Vec::Zero(n);
+      const Vec Atl = m ? Vec(A.transpose() * lam) : Vec(Vec::Zero(n));
+      for (Index j = 0; j < n; ++j)
+        if (fixed[static_cast<size_t>(j)]) nu[j] = c[j] - Atl[j];
+      const double big = std::max(lam.size() ? lam.cwiseAbs().maxCoeff() : 0.0,
+                                  nu.cwiseAbs().maxCoeff());
+      Index worst = -1;
+      double worst_abs = -1.0;
+      for (Index j = 0; j < n; ++j) {
+        if (!fixed[static_cast<size_t>(j)]) continue;
+        const double sign = lb[j] == ub[j] ? 0.0 : (c[j] == lb[j] ? 1.0 : -1.0);
+        if (sign * nu[j] < -spec.dual * big && std::abs(nu[j]) > worst_abs) {
+          worst = j;
+          worst_abs = std::abs(nu[j]);
+        }
+      }
+      if (worst < 0) return true;
+      fixed[static_cast<size_t>(worst)] = false;
+    }
+    return false;
+  }
+
+  // _direct: the projection as one least-norm problem with its pinned rows, accepted only
+  // with its KKT certificate; false: the cascade decides.
+  bool direct(const Projection& proj, Vec& c) const {
+    const HoldSpec& spec = *spec_;
+    if (S_.size() != 0) return false;
+    const Index n = proj.J.cols();
+    std::vector<Index> rows_eq, watched;
+    for (Index i = 0; i < proj.levels(); ++i)
+      for (Index r = proj.offsets[static_cast<size_t>(i)]; r < proj.offsets[static_cast<size_t>(i) + 1]; ++r)
+        (proj.inequality(i) ? watched : rows_eq).push_back(r);
+    std::map<Index, double> pinned;
+    Vec lam;
+    std::vector<bool> fixed;
+    for (int round = 0; round <= spec.pin_rounds; ++round) {
+      const Index m = static_cast<Index>(rows_eq.size() + pinned.size());
+      Mat A(m, n);
+      Vec b(m);
+      Index at = 0;
+      for (Index r : rows_eq) {
+        A.row(at) = proj.J.row(r);
+        b[at++] = proj.dx[r];
+      }
+      for (const auto& [r, bound] : pinned) {
+        A.row(at) = proj.J.row(r);
+        b[at++] = bound + proj.dx[r];
+      }
+      if (!least_norm(A, b, proj.lb, proj.ub, c, lam, fixed)) return false;
+      if (m && ((A * c - b).cwiseAbs().array() > spec.row_tolerance).any()) return false;
+      double stationarity = 0.0;
+      const Vec Atl = m ? Vec(A.transpose() * lam) : Vec(Vec::Zero(n));
+      for (Index j = 0; j < n; ++j)
+        if (!fixed[static_cast<size_t>(j)]) stationarity += (c[j] - Atl[j]) * (c[j] - Atl[j]);
+      if (std::sqrt(stationarity) > spec.kkt * c.norm()) return false;
+      std::vector<Index> out;
+      std::vector<bool> below;
+      for (Index r : watched) {
+        if (pinned.count(r)) continue;
+        const double v = proj.J.row(r).dot(c) - proj.dx[r];
+        const bool lo = v < proj.row_lower[r] - spec.feasibility;
+        const bool hi = v > proj.row_upper[r] + spec.feasibility;
+        if (lo || hi) {
+          out.push_back(r);
+          below.push_back(lo);
+        }
+      }
+      if (out.empty()) {
+        const double big = lam.size() ? lam.cwiseAbs().maxCoeff() : 0.0;
+        Index k = static_cast<Index>(rows_eq.size());
+        for (const auto& [r, bound] : pinned) {
+          const double sign = bound == proj.row_lower[r] ? 1.0 : -1.0;
+          if (sign * lam[k++] < -spec.dual * big) return false;
+        }
+        return true;
+      }
+      if (round == spec.pin_rounds) return false;
+      for (size_t i = 0; i < out.size(); ++i)
+        pinned[out[i]] = below[i] ? proj.row_lower[out[i]] : proj.row_upper[out[i]];
+    }
+    return false;
+  }
+
   // _optimal: c satisfies the KKT conditions of min ½ cᵀWc under sub's rows (pinned
   // rows and the joint bounds c lies on active, of the sign that holds them).
   bool optimal(const Projection& proj, const Projection& sub, const Vec& c,
@@ -388,6 +527,7 @@ class Holding {
   int solve(const Projection& proj, Vec& c) {
     const HoldSpec& spec = *spec_;
     const Index n = kin_.model.nv;
+    if (direct(proj, c)) return 0;
     if (proj.row_lower.size() == 0) return projected(proj, c);
     std::vector<Index> watched;
     for (Index i = 0; i < proj.levels(); ++i)

@@ -171,7 +171,9 @@ class FusedStep {
     }
     if (set.hold) held_tasks(out);
     if (set.hold && hold_spec_.ready && !out.held.empty())
-      holding_.run(hold_spec_, q, out.sol.dq, out.J, out.held, out.lb, out.ub, set.mu, hold_);
+      // the linearity check's last evaluation is at q ⊕ δq: the holding's first
+      holding_.run(hold_spec_, q, out.sol.dq, out.J, out.held, out.lb, out.ub, set.mu, hold_,
+                   out.checked ? &e1_ : nullptr, out.checked ? &J1_ : nullptr);
     out.q_next.resize(model.nq);
     pinocchio::integrate(model, q, out.sol.dq, out.q_next);
   }
