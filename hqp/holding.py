@@ -47,7 +47,7 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import solve_triangular
+from scipy.linalg.lapack import dtrtrs
 
 from hqp.executors.constants import (
     ACTIVE_BOUND_TOLERANCE,
@@ -363,8 +363,8 @@ def _least_norm(A: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarr
             Q, R = np.linalg.qr(A[:, free].T)
             if float(np.abs(np.diag(R)).min()) <= RANK_TOLERANCE:
                 return None  # rows (nearly) dependent on the free joints: the cascade's case
-            t = solve_triangular(R, r, trans="T")
-            lam = solve_triangular(R, t)
+            t, _ = dtrtrs(R, r, lower=0, trans=1)  # Rᵀ t = r
+            lam, _ = dtrtrs(R, t, lower=0)
             c[free] = Q @ t
         else:
             lam = np.zeros(0)
