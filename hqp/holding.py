@@ -14,7 +14,7 @@ clearance) leaves its bound by as much. Holding removes that drift. The
   not held: a higher level needed it).
 
 At the candidate ``q ⊕ δq`` a Newton projection solves the levels down to the
-lowest held one, with the scheme's own solver and the levels' priorities,
+lowest held one, with the levels' priorities,
 undamped (no filter: the corrections are small, and a damped level would
 leave a share of its error at every iterate), each level's equality rows
 before its inequality rows so that the equalities are solved exactly: a
@@ -24,7 +24,11 @@ held task asks for ``J c = −e`` (back to its target), every inequality task of
 the next iterate watching them), a task that is not held for ``J c = 0`` (its
 step is kept), and the regularisation makes ``c`` the smallest correction, so
 the step of the levels below is kept in the held levels' null space. The joint step bounds
-of the step apply to the total ``δq + c``. The projection repeats (the error
+of the step apply to the total ``δq + c``. When every level of that problem can be met
+(the usual case) its optimum is one small least-norm problem — the held, kept and
+pinned rows as equalities under the joint bounds — solved directly and kept only with
+its KKT certificate (:func:`_direct`); the scheme's cascade solves the projection
+otherwise (a conflict, dependent rows, a metric). The projection repeats (the error
 falls quadratically) until every held task is within
 :data:`HOLD_TOLERANCE`, at most ``hold_iterations`` times, and the total
 displacement ``(q ⊕ δq ⊕ c) ⊖ q`` becomes ``result.dq``: the caller's

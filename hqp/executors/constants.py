@@ -179,9 +179,10 @@ rows of a 0.05 rad Talos step."""
 
 HOLD_KKT_TOLERANCE = 1e-9
 """Relative stationarity residual ``‖W c − Aᵀλ‖ / ‖W c‖`` below which a holding
-correction found with its violated inequality rows pinned to their bounds is
-accepted as the projection's optimum (:func:`hqp.holding.hold`); above it, or
-with a multiplier of the wrong sign, the projection's QP is solved."""
+correction found with its violated inequality rows pinned to their bounds (by
+the direct least-norm solve or the cascade's equality solves) is accepted as the
+projection's optimum (:func:`hqp.holding.hold`); above it, or with a multiplier
+of the wrong sign, the next way of solving it is tried, the projection's QP last."""
 
 COLLISION_BOUND_SLACK = 1e-6
 """Margin [m] taken off every distance lower bound of the collision broad phase
