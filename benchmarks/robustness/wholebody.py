@@ -3,10 +3,12 @@
 Each robot of :data:`ROBOTS` stands in its SRDF's ``half_sitting`` posture with the
 README's stack (:func:`stack`: feet, support and self-collision | hand | gaze | posture,
 public API only) and reaches near and out-of-reach targets at the scheme's defaults and
-with ``max_joint_step`` 0.1 and 0.02 rad. After every step, :class:`Checker` measures
-with pinocchio alone the feet's drift, the support and clearance slacks and the
-joint-limit excess (:func:`markdown` says how). Only ``scheme.step`` is timed; the
-benchmark adds no projection or correction of its own, and asserts nothing.
+with ``max_joint_step`` 0.1 and 0.02 rad; then the same without ``self_collision``
+(robot ``"<name> w/o self_collision"``: every task then in the fused native step).
+After every step, :class:`Checker` measures with pinocchio alone the feet's drift,
+the support and clearance slacks and the joint-limit excess (:func:`markdown` says
+how). Only ``scheme.step`` is timed; the benchmark adds no projection or correction of
+its own, and asserts nothing.
 """
 
 from __future__ import annotations
@@ -41,6 +43,9 @@ STEP_LIMITS = (None, 0.1, 0.02)
 GOAL = {"foot_m": 1e-6, "foot_rad": 1e-6, "bound": -1e-6, "limit": 0.0, "p99_ms": 10.0}
 """What the defaults should reach: feet drift, support and clearance slack, limit excess,
 p99 step time."""
+WITHOUT_COLLISION = " w/o self_collision"
+"""Suffix of the robot name of the runs whose stack has no ``self_collision`` (their
+clearance is measured, not a goal)."""
 FULL = {"steps": 80, "near": 3, "far": 2}
 """Steps per episode and targets per robot of the full run."""
 QUICK = {"steps": 10, "near": 1, "far": 1}
@@ -132,17 +137,18 @@ class Checker:
 
 
 def stack(robot: hqp.Robot, spec: WholeBodyRobot, srdf: str, q0: np.ndarray,
-          target: np.ndarray, kind: str, exclude: Sequence[tuple[str, str]] = ()
-          ) -> tuple[hqp.Stack, hqp.Task]:
+          target: np.ndarray, kind: str, exclude: Sequence[tuple[str, str]] = (),
+          collision: bool = True) -> tuple[hqp.Stack, hqp.Task]:
     """The four levels (module doc) and the hand task, for a hand target (3,) [m].
 
-    ``exclude``: geometry-name pairs the self-collision task does not watch.
+    ``exclude``: geometry-name pairs the self-collision task does not watch;
+    ``collision``: False leaves the self-collision task out.
     """
     feet = [hqp.make_task("frame", f, target=robot.frame_pose(q0, f), label=f)
             for f in spec.feet]
     support = hqp.make_task("com_support", list(spec.feet), np.array(spec.sole),
                             margin=spec.margin, q=q0)
-    collision = hqp.make_task("self_collision", min_distance=MIN_DISTANCE,
+    clearance = hqp.make_task("self_collision", min_distance=MIN_DISTANCE,
                               activation=ACTIVATION, srdf=srdf, exclude=exclude)
     if kind == "near":
         pose = pin.SE3(robot.frame_pose(q0, spec.hand))
@@ -152,17 +158,19 @@ def stack(robot: hqp.Robot, spec: WholeBodyRobot, srdf: str, q0: np.ndarray,
         hand = hqp.make_task("translation", spec.hand, target=target, gain=0.5, label="hand")
     gaze = hqp.make_task("gaze", spec.head, target=target, gain=0.5, label="gaze")
     posture = hqp.make_task("posture", target=q0, gain=0.1)
-    return hqp.Stack([feet + [support, collision], [hand], [gaze], [posture]]), hand
+    first = feet + [support, clearance] if collision else feet + [support]
+    return hqp.Stack([first, [hand], [gaze], [posture]]), hand
 
 
 def episode(robot: hqp.Robot, spec: WholeBodyRobot, srdf: str, q0: np.ndarray,
             check: Checker, target: np.ndarray, kind: str, limit: float | None,
-            steps: int) -> Episode:
+            steps: int, collision: bool = True) -> Episode:
     """One reach from ``q0``: ``steps`` steps of the hqp scheme, checked after each."""
-    levels, hand = stack(robot, spec, srdf, q0, target, kind, check.excluded)
+    levels, hand = stack(robot, spec, srdf, q0, target, kind, check.excluded, collision)
     options = {} if limit is None else {"max_joint_step": limit}
     scheme = hqp.make_scheme("hqp", robot, levels, **options)
-    out = Episode(spec.name, limit, kind, start_support=check.support(q0),
+    name = spec.name if collision else spec.name + WITHOUT_COLLISION
+    out = Episode(name, limit, kind, start_support=check.support(q0),
                   start_clearance=check.clearance(q0))
     robot.update(q0)
     out.hand_start = out.hand_end = float(np.linalg.norm(hand.compute(robot).error[:3]))
@@ -218,14 +226,18 @@ def run(names: Sequence[str] = tuple(ROBOTS), *, steps: int, near: int, far: int
         check = Checker(robot, spec, srdf, q0)
         pairs[name] = (check.pairs, len(check.excluded))
         rng = np.random.default_rng(seed)
-        for kind, target in targets(robot, spec, q0, near, far, rng):
-            for limit in STEP_LIMITS:
-                episodes.append(episode(robot, spec, srdf, q0, check, target, kind, limit, steps))
-                if progress:
-                    e = episodes[-1]
-                    print(f"wholebody: {name} {kind} max_joint_step={limit}: {e.steps} steps, "
-                          f"feet {e.foot_m:.1e} m, support {e.support:+.1e}, clearance "
-                          f"{e.clearance:+.1e}, p50 {_ms(e.times, 50):.2f} ms", file=sys.stderr)
+        reaches = targets(robot, spec, q0, near, far, rng)
+        for collision in (True, False):
+            for kind, target in reaches:
+                for limit in STEP_LIMITS:
+                    episodes.append(episode(robot, spec, srdf, q0, check, target, kind, limit,
+                                            steps, collision))
+                    if progress:
+                        e = episodes[-1]
+                        print(f"wholebody: {e.robot} {kind} max_joint_step={limit}: {e.steps} "
+                              f"steps, feet {e.foot_m:.1e} m, support {e.support:+.1e}, "
+                              f"clearance {e.clearance:+.1e}, p50 {_ms(e.times, 50):.2f} ms",
+                              file=sys.stderr)
     return episodes, pairs
 
 
@@ -266,7 +278,8 @@ def summarize(episodes: Sequence[Episode]) -> pd.DataFrame:
         near_end=lambda d: d.hand_end.where(d.kind == "near"),
         far_end=lambda d: d.hand_end.where(d.kind == "far"))
     rows = frame.groupby(["robot", "limit"], sort=False).agg(**SUMMARY).reset_index()
-    rows["goal"] = [goal(r) if r.limit == "default" else "—" for r in rows.itertuples()]
+    rows["goal"] = [goal(r) if r.limit == "default" and not r.robot.endswith(WITHOUT_COLLISION)
+                    else "—" for r in rows.itertuples()]
     return rows
 
 
@@ -316,8 +329,11 @@ def markdown(rows: pd.DataFrame, steps: int,
              "closer than the clearance in `half_sitting` are excluded (`exclude=`) from the "
              "task and the check. The "
              "goal at the defaults: feet within 1e-6 m and 1e-6 rad, slacks ≥ −1e-6 m, no "
-             "limit excess, p99 ≤ 10 ms.", "", *markdown_table(cells(rows))]
-    starts = {r.robot: (r.start_support, r.start_clearance) for r in rows.itertuples()}
+             "limit excess, p99 ≤ 10 ms. Rows \"<robot>" + WITHOUT_COLLISION + "\": the same "
+             "reaches without the `self_collision` task (every task then in the fused native "
+             "step; clearance measured, not a goal).", "", *markdown_table(cells(rows))]
+    starts = {r.robot: (r.start_support, r.start_clearance) for r in rows.itertuples()
+              if not r.robot.endswith(WITHOUT_COLLISION)}
     lines += ["", "Start slacks (support, clearance) [m]: " + "; ".join(
         f"{k} {s:+.3f}, {c:+.3f}" for k, (s, c) in starts.items()) + "."]
     if pairs:
