@@ -128,10 +128,15 @@ def test_fixed_trust_region_ends_in_a_cycle(hr, talos):
     assert np.abs(np.diff(fixed.qs[-3:], axis=0)).max() > 0.04
 
 
-def test_adaptive_run_settles(runs):
-    """With the adaptive trust region no joint moves more than 1.1e-3 rad in the last steps."""
+def test_adaptive_run_settles(hr, runs):
+    """With the adaptive trust region no joint moves more than twice the region's floor
+    (``MIN_JOINT_STEP``, 1e-3 rad) in the last steps, against the whole 0.05 rad of the fixed
+    region's cycle. The region ends at its floor or one halving above it (1e-3 / 1.56e-3 rad
+    measured on the reachable run): a lower level's joints still turn back by the region's
+    size without turning the whole step back, which is what halves it, so which of the two
+    depends on rounding-level differences of the held corrections."""
     for run in runs.values():
-        assert np.abs(np.diff(run.qs[-3:], axis=0)).max() < 1.1e-3
+        assert np.abs(np.diff(run.qs[-3:], axis=0)).max() < 2 * hr.MIN_JOINT_STEP + 1e-12
         assert run.radius.max() <= 0.05 + 1e-12
 
 
