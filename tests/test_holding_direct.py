@@ -63,8 +63,8 @@ def test_least_norm_is_the_reference_least_norm_step():
         assert np.all(c >= lower) and np.all(c <= upper)
         assert float(np.abs(A @ c - b).max()) <= HOLD_ROW_TOLERANCE
         np.testing.assert_allclose(c[~fixed], (A.T @ lam)[~fixed], rtol=0, atol=1e-12)
-    assert answered >= 270, answered
-    assert bound >= 100, bound  # the bounds' active set is exercised
+    assert answered >= 290, answered  # measured 299
+    assert bound >= 140, bound  # the bounds' active set is exercised (measured 153)
 
 
 def test_least_norm_leaves_dependent_and_infeasible_rows_to_the_cascade():
@@ -119,8 +119,8 @@ def test_direct_projection_is_the_reference_projection():
         np.testing.assert_allclose(c, ref, rtol=0, atol=TOL)
         assert np.all(J_in @ c + e_in >= -1e-10)
         assert float(np.abs(J_eq @ c - dx_eq).max()) <= HOLD_ROW_TOLERANCE
-    assert answered >= 120, answered
-    assert pinned >= 30, pinned
+    assert answered >= 185, answered  # measured 196
+    assert pinned >= 95, pinned  # measured 105
 
 
 @pytest.mark.parametrize("metric", [np.diag(np.linspace(1.0, 2.0, 8))])
