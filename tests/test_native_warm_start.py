@@ -191,3 +191,47 @@ def test_without_damping_a_warm_start_does_not_choose_in_a_kernel():
         assert cold.levels[0].iterations > 1, seed  # the first level's QP ran
         np.testing.assert_allclose(cold.dq, exact.dq, rtol=0, atol=1e-9, err_msg=str(seed))
         np.testing.assert_allclose(warm.dq, cold.dq, rtol=0, atol=1e-12, err_msg=str(seed))
+
+
+def _undamped_hierarchy(seed, shift=0.0):
+    """(levels, lower, upper): two to four levels of equality and inequality rows under
+    joint bounds, no filter (with ``null_damping=0`` no level damps its step), so that a
+    level's optimum is a set wherever its rows leave directions free. ``shift`` moves the
+    targets as a loop's next step would."""
+    rng = np.random.default_rng(seed)
+    moved = np.random.default_rng(seed + 10_000)
+    n = int(rng.integers(4, 10))
+    levels = []
+    for _ in range(int(rng.integers(2, 5))):
+        m = int(rng.integers(1, 4))
+        J, dx = rng.normal(size=(m, n)), rng.normal(size=m) + shift * moved.normal(size=m)
+        equality = rng.random(m) < 0.3
+        lo, hi = -rng.uniform(0.0, 0.5, m), rng.uniform(0.0, 0.5, m)
+        lo[equality] = hi[equality] = 0.0
+        levels.append(hqp.LevelProblem(J, dx, lower=lo, upper=hi))
+    b = rng.uniform(0.05, 0.5, n)
+    return levels, -b, b
+
+
+def test_without_damping_any_optimum_of_a_level_gives_the_step():
+    """μ = 0 and no filter: no level's QP depends on the point the level above returned
+    (only on the set it leaves), so the core takes any optimum there (no least-norm
+    choice, warm points kept). 150 seeded hierarchies, warm-started from the step before,
+    from their own working sets and from random sides: every step is the cold one and the
+    reference's to 1e-9."""
+    rng = np.random.default_rng(3)
+    for seed in range(150):
+        levels, lb, ub = _undamped_hierarchy(seed)
+        before = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub, null_damping=0.0)
+        levels, lb, ub = _undamped_hierarchy(seed, 0.05)
+        cold = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub, null_damping=0.0)
+        exact = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub, null_damping=0.0,
+                                 executor="reference")
+        assert cold.executor == "native", seed
+        np.testing.assert_allclose(cold.dq, exact.dq, rtol=0, atol=1e-9, err_msg=str(seed))
+        random = NativeWarmStart(rng.integers(-1, 2, cold.warm.working.size).astype(np.int32),
+                                 cold.warm.lengths)
+        for guess in (before.warm, cold.warm, random):
+            warm = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub,
+                                    null_damping=0.0, warm=guess)
+            np.testing.assert_allclose(warm.dq, cold.dq, rtol=0, atol=1e-9, err_msg=str(seed))

@@ -109,6 +109,67 @@ inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, 
   return true;
 }
 
+/// The factors of one working set of the active set: a column-pivoted QR of Gwᵀ, whose
+/// Q's trailing columns Y span the kernel of the working rows Gw, and a complete orthogonal
+/// decomposition of R Y. Y is never formed: R Y is R Q's trailing columns and a step in the
+/// kernel is Q applied to (0, v) (the reflectors on one vector, not an r × r product).
+struct WorkingFactors {
+  Mat Gw;
+  Eigen::ColPivHouseholderQR<Mat> qr;
+  Eigen::CompleteOrthogonalDecomposition<Mat> cod;
+  Index rank = 0;  ///< of Gw (pivots |R_ii| > working_rank, non-increasing under the pivoting)
+
+  void factor(const Mat& G, const std::vector<Index>& work, const Mat& R, bool identity,
+              const Tolerances& tol) {
+    const Index nv = G.cols(), w = static_cast<Index>(work.size());
+    Gw = take_rows(G, work);
+    rank = 0;
+    if (w) {
+      qr.compute(Gw.transpose());
+      const Mat& QR = qr.matrixQR();
+      for (Index i = 0; i < std::min(w, nv); ++i) rank += std::abs(QR(i, i)) > tol.working_rank;
+    }
+    if (!identity && rank < nv && R.rows()) {
+      cod.setThreshold(tol.lstsq_rcond);
+      if (w) {
+        Mat RQ = R;
+        RQ.applyOnTheRight(qr.householderQ());
+        cod.compute(RQ.rightCols(nv - rank));
+      } else {
+        cod.compute(R);
+      }
+    }
+  }
+
+  /// The minimum-norm step p = Y (R Y)⁺ (b − R x) in the kernel (Y Yᵀ (b − x) for R = I).
+  Vec step(const Mat& R, const Vec& b, const Vec& x, bool identity) const {
+    const Index nv = x.size(), w = Gw.rows();
+    if (rank == nv || !R.rows()) return Vec::Zero(nv);
+    Vec t(nv);
+    if (identity) {
+      t = b - x;
+      if (!w) return t;
+      t.applyOnTheLeft(qr.householderQ().adjoint());
+      t.head(rank).setZero();
+    } else {
+      const Vec v = cod.solve(b - R * x);
+      if (!w) return v;
+      t.head(rank).setZero();
+      t.tail(nv - rank) = v;
+    }
+    t.applyOnTheLeft(qr.householderQ());
+    return t;
+  }
+
+  /// The multipliers λ = (Gwᵀ)⁺ g: from the QR of Gwᵀ when the rows are independent (the
+  /// active set keeps them so), else the minimum-norm least-squares solution.
+  Vec multipliers(const Vec& g, const Tolerances& tol) const {
+    const Index w = Gw.rows();
+    if (rank == w && qr.rank() == w) return qr.solve(g);
+    return min_norm_solve(Gw.transpose(), g, tol.lstsq_rcond);
+  }
+};
+
 /// The primal active-set method of the reference executor
 /// (hqp/executors/reference/lexicographic.py, active_set_qp), step for step:
 /// minimum-norm subspace steps (the Hessian RᵀR is only semi-definite),
@@ -201,26 +262,30 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
         return {x_w, OPTIMAL, 1, working_of(trial_side)};
     }
   }
+  // The identity cost (the regularisation, the least-norm QPs): the step is the
+  // projection of b − x on the working rows' kernel, with no least-squares solve.
+  const bool identity = R.rows() == nv && R.cols() == nv && R.isIdentity(0.0);
+  // The working rows' factors, kept while the working set does not change (a full step
+  // is followed by a zero one at the same rows).
+  WorkingFactors F;
+  bool factored = false;
   for (int it = 1 + spent; it <= max_iter + spent; ++it) {
     x_scale = 1.0 + x.norm() + bound_max;
     dual_scale = 1.0 + r_norm * (r_norm * x_scale + b_norm);
-    Mat Gw(0, nv), Y;
-    if (!work.empty()) {
-      Gw = take_rows(G, work);
-      Y = null_space_of_rows(Gw, tol.working_rank);
-    } else {
-      Y = Mat::Identity(nv, nv);
+    if (!factored) {
+      F.factor(G, work, R, identity, tol);
+      factored = true;
     }
-    Vec p = Vec::Zero(nv);
-    if (Y.cols() && R.rows()) p = Y * min_norm_solve(R * Y, b - R * x, tol.lstsq_rcond);
+    const Mat& Gw = F.Gw;
+    const Vec p = F.step(R, b, x, identity);
     const double p_norm = p.norm();
     // A step that changes the cost by no more than its rounding is zero too: along a tiny
     // singular value of R Y the least-squares step is rounding noise divided by it.
     if (p_norm <= tol.step * x_scale ||
         (R.rows() && (R * p).norm() <= tol.step * (r_norm * x_scale + b_norm))) {
       if (work.empty()) return {x, OPTIMAL, it, working_of(side)};
-      const Vec grad = R.transpose() * (R * x - b);
-      const Vec lam = min_norm_solve(Gw.transpose(), -grad, tol.lstsq_rcond);
+      const Vec grad = identity ? Vec(x - b) : Vec(R.transpose() * (R * x - b));
+      const Vec lam = F.multipliers(-grad, tol);
       Index leaving = -1;
       for (size_t w = 0; w < work.size(); ++w) {
         const Index j = work[w];
@@ -232,6 +297,7 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
       work.erase(std::find(work.begin(), work.end(), leaving));
       in_work[leaving] = false;
       side[leaving] = 0;
+      factored = false;
       continue;
     }
     const Vec Gp = G * p, Gx = G * x;
@@ -259,6 +325,7 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
     work.push_back(j);
     in_work[j] = true;
     side[j] = dir[j];
+    factored = false;
   }
   return {x, ITERATION_LIMIT, max_iter + spent, working_of(side)};
 }

@@ -2,6 +2,7 @@
 // analytic stack of tasks, on a problem handed over as arrays.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -19,6 +20,11 @@ struct LevelFilter {
   double threshold;
   double max_damping;
 };
+
+/// Whether the filter can give some singular value a nonzero α² (a damped step).
+inline bool can_damp(const LevelFilter& f) {
+  return f.profile != NONE && f.threshold > 0.0 && f.max_damping != 0.0;
+}
 
 /// α² of each singular value (hqp.filtering's built-in profiles).
 inline Vec damping(const Vec& s, const LevelFilter& f) {
@@ -106,6 +112,16 @@ class Cascade {
       if (std::isfinite(P.ub[j])) finite_max = std::max(finite_max, std::abs(P.ub[j]));
     }
     box_scale_ = 1.0 + finite_max;
+    // A level's QP objective is a function of the point alone, not of the step from the
+    // point above it, unless it damps the step (μ, or a filter's α²). Below a level whose
+    // optimum is a set, the levels' search set is the same whichever optimum it returns
+    // (its frozen coordinates and slacks are unique), so the point it returns matters only
+    // if some lower level damps: the regularisation (min ‖y‖²) is a function of that set.
+    const Index k = static_cast<Index>(P.filters.size());
+    point_matters_.assign(static_cast<size_t>(k), false);
+    for (Index i = k - 2; i >= 0; --i)
+      point_matters_[static_cast<size_t>(i)] =
+          point_matters_[static_cast<size_t>(i + 1)] || P.mu > 0.0 || can_damp(P.filters[i + 1]);
   }
 
   Vec to_dq(const Vec& y) const { return metric_ ? Vec(P_.S * y) : y; }
@@ -185,16 +201,21 @@ class Cascade {
       x0.head(r) = u0;
       for (Index k = 0; k < m_I; ++k) x0[r + k] = v0[k] - std::clamp(v0[k], lo_I[k], hi_I[k]);
       // With inequality rows the level's optimum is not unique; least_norm_point picks
-      // one by a rule of the problem's, so the warm start may stop at any optimum.
+      // one by a rule of the problem's where the point matters below, and elsewhere any
+      // optimum gives the same step: either way the warm start may stop at any optimum.
+      const bool matters = point_matters_[static_cast<size_t>(i)];
       QpResult qp = active_set_qp(Rm, bm, GG, concat(lo, lo_I), concat(hi, hi_I), x0, tol_,
-                                  guess(i), m_I > 0);
+                                  guess(i), m_I > 0 || !matters);
       working = std::move(qp.working);
       u = qp.x.head(r);
       w = qp.x.tail(m_I);
       status = qp.status;
       iters = qp.iterations;
-      if (m_I) iters += least_norm_point(G, lo, hi, f.V.leftCols(rank).transpose(), N, M_I,
-                                         lo_I, hi_I, u, w);
+      if (m_I && matters)
+        iters += least_norm_point(G, lo, hi, f.V.leftCols(rank).transpose(), N, M_I, lo_I,
+                                  hi_I, u, w);
+      else if (m_I)
+        w = excess(M_I * u, lo_I, hi_I);
     } else if (!r && m_I) {
       for (Index k = 0; k < m_I; ++k) w[k] = -std::clamp(0.0, lo_I[k], hi_I[k]);
     }
@@ -230,9 +251,8 @@ class Cascade {
   /// solved. Sets u and w; returns the iterations.
   int least_norm_point(const Mat& G, const Vec& lo, const Vec& hi, const Mat& Vf, const Mat& N,
                        const Mat& M_I, const Vec& lo_I, const Vec& hi_I, Vec& u, Vec& w) const {
-    const Index r = u.size(), m_I = M_I.rows();
-    const Vec v = M_I * u;
-    for (Index k = 0; k < m_I; ++k) w[k] = v[k] - std::clamp(v[k], lo_I[k], hi_I[k]);
+    const Index r = u.size();
+    w = excess(M_I * u, lo_I, hi_I);
     const Mat fixed = vstack(Vf, N.transpose());
     const Vec f = fixed * u;
     const Mat G2 = vstack(vstack(G, fixed), M_I);
@@ -290,6 +310,13 @@ class Cascade {
   }
 
  private:
+  /// v − clamp(v, lo, hi): how far each row lies outside its bounds (its slack).
+  static Vec excess(const Vec& v, const Vec& lo, const Vec& hi) {
+    Vec w(v.size());
+    for (Index k = 0; k < v.size(); ++k) w[k] = v[k] - std::clamp(v[k], lo[k], hi[k]);
+    return w;
+  }
+
   /// The warm start of QP `i` (a level, or the regularisation at k), or none.
   const Sides& guess(Index i) const {
     static const Sides none;
@@ -389,6 +416,7 @@ class Cascade {
   Mat Z_, C_;
   Vec c_lo_, c_hi_;
   bool started_ = false;
+  std::vector<bool> point_matters_;  ///< per level: a level below damps its step
   double box_scale_ = 1.0;
   double row_scale_ = 0.0;  ///< set by row_bounds
 };

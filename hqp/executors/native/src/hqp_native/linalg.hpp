@@ -73,22 +73,6 @@ inline Mat kernel(const Mat& A, double tol) {
   return complement(f.V.leftCols(count_above(f.s, tol)));
 }
 
-/// An orthonormal basis (r, r − rank) of the kernel of the rows of A (w, r), from a
-/// column-pivoted Householder QR of Aᵀ: rank counts |R_ii| > tol (non-increasing
-/// under the pivoting), Q's trailing columns are the kernel. One QR, where an SVD
-/// and a second QR for the complement cost 3–6× as much on the active set's rows.
-inline Mat null_space_of_rows(const Mat& A, double tol) {
-  const Index w = A.rows(), r = A.cols();
-  if (w == 0) return Mat::Identity(r, r);
-  Eigen::ColPivHouseholderQR<Mat> qr(A.transpose());
-  const Mat& QR = qr.matrixQR();
-  Index rank = 0;
-  for (Index i = 0; i < std::min(w, r); ++i) rank += std::abs(QR(i, i)) > tol;
-  Mat Y = Mat::Identity(r, r).rightCols(r - rank);
-  Y.applyOnTheLeft(qr.householderQ());
-  return Y;
-}
-
 /// The minimum-norm least-squares solution of A x ≈ b by a complete orthogonal
 /// decomposition; pivots |R_ii| of its column-pivoted QR at or below rcond · the
 /// largest count as zero (LAPACK gelsd's relative cut, on the pivots instead of σ).
