@@ -385,6 +385,16 @@ class StepResult:
             from (opaque; see :meth:`hqp.Scheme.solve`).
         step_bounds: The step bounds of a robot step and where they were
             computed (:meth:`bound_kind` reads them), or None.
+        q_next: The configuration the step leads to, ``q ⊕ dq`` (nq,): equal
+            to ``robot.integrate(q, result.dq)``, computed by the step itself
+            (a closed loop sets ``q = result.q_next`` and pays no second
+            integration); None for a step solved from matrices
+            (:meth:`hqp.Scheme.solve`).
+
+    An executor may hand over :attr:`levels`, :attr:`problem` and
+    :attr:`extras` as one :class:`DeferredStep` (:meth:`deferred`): each is
+    then built from the executor's arrays at its first read, and a step whose
+    caller reads only ``dq`` or ``q_next`` pays for none of them.
     """
 
     dq: np.ndarray
@@ -396,6 +406,28 @@ class StepResult:
     executor: str = ""
     warm: object = None
     step_bounds: StepBoundsAt | None = field(default=None, repr=False)
+    q_next: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def deferred(cls, dq: np.ndarray, source: DeferredStep, scheme: str, executor: str,
+                 warm: object, step_bounds: StepBoundsAt | None,
+                 q_next: np.ndarray | None) -> StepResult:
+        """A result whose levels, problem and extras ``source`` builds at their first read.
+
+        The status is ``"ok"``. Arguments as the attributes of the same names.
+        """
+        result = cls.__new__(cls)
+        result.__dict__.update(dq=dq, _levels=source, scheme=scheme, _extras=source,
+                               _problem=source, status="ok", executor=executor, warm=warm,
+                               step_bounds=step_bounds, q_next=q_next)
+        return result
+
+    def __getstate__(self) -> dict:
+        # A copy or pickle holds the built objects, not the executor's deferred source.
+        state = self.__dict__.copy()
+        state["_levels"], state["_problem"], state["_extras"] = (self.levels, self.problem,
+                                                                 self.extras)
+        return state
 
     def bound_kind(self) -> tuple[list[str], list[str]] | None:
         """Which rule set each step bound: ``(lower kinds, upper kinds)``, (nv,) each.
@@ -479,6 +511,24 @@ class DeferredReports(ABC):
         """The level reports, highest priority first."""
 
 
+class DeferredStep(DeferredReports):
+    """A step's level reports, problem and extras, built from an executor's arrays on read.
+
+    Passed to :meth:`StepResult.deferred`; each of the three is built once, at
+    its first read through the result.
+    """
+
+    __slots__ = ()
+
+    @abstractmethod
+    def problem(self) -> StepProblem:
+        """The step's problem."""
+
+    @abstractmethod
+    def extras(self) -> dict:
+        """The step's ``extras`` (a new dict: the result owns it)."""
+
+
 def _levels(self: StepResult) -> list[LevelReport]:
     levels = self.__dict__["_levels"]
     if type(levels) is not list and isinstance(levels, DeferredReports):
@@ -490,10 +540,37 @@ def _set_levels(self: StepResult, levels: list[LevelReport] | DeferredReports) -
     self.__dict__["_levels"] = levels
 
 
-# A property over the dataclass field (set after the class is built, so that the dataclass
-# does not take it for the field's default): the reports are built at the first read.
+def _problem(self: StepResult) -> StepProblem | None:
+    problem = self.__dict__["_problem"]
+    if problem is not None and type(problem) is not StepProblem \
+            and isinstance(problem, DeferredStep):
+        problem = self.__dict__["_problem"] = problem.problem()
+    return problem
+
+
+def _set_problem(self: StepResult, problem: StepProblem | None) -> None:
+    self.__dict__["_problem"] = problem
+
+
+def _extras(self: StepResult) -> dict:
+    extras = self.__dict__["_extras"]
+    if type(extras) is not dict and isinstance(extras, DeferredStep):
+        extras = self.__dict__["_extras"] = extras.extras()
+    return extras
+
+
+def _set_extras(self: StepResult, extras: dict) -> None:
+    self.__dict__["_extras"] = extras
+
+
+# Properties over the dataclass fields (set after the class is built, so that the dataclass
+# does not take them for the fields' defaults): a deferred source is built at the first read.
 StepResult.levels = property(_levels, _set_levels, doc="One report per priority level, "
                              "highest priority first (built at the first read).")
+StepResult.problem = property(_problem, _set_problem, doc="The StepProblem this step solved "
+                              "(built at the first read).")
+StepResult.extras = property(_extras, _set_extras, doc="Scheme-specific diagnostics (built "
+                             "at the first read).")
 
 
 def check_levels(levels: list[LevelProblem], nv: int | None = None) -> int:

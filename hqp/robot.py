@@ -399,7 +399,7 @@ class Robot:
             )
         # q·q is finite when every entry is (one BLAS call, the step loop's
         # common case); entries ≳ 1e154 overflow it, hence the exact test.
-        if not math.isfinite(arr @ arr) and not np.all(np.isfinite(arr)):
+        if not math.isfinite(arr.dot(arr)) and not np.all(np.isfinite(arr)):
             bad = np.flatnonzero(~np.isfinite(arr)).tolist()
             raise NonFiniteError(f"{name} has non-finite entries at indices {bad}")
         for i, jid in self._quaternions:
@@ -429,7 +429,7 @@ class Robot:
             raise ConfigurationError(
                 f"{name} has shape {arr.shape}, expected ({self.nv},) (nv={self.nv})"
             )
-        if not math.isfinite(arr @ arr) and not np.all(np.isfinite(arr)):
+        if not math.isfinite(arr.dot(arr)) and not np.all(np.isfinite(arr)):
             raise NonFiniteError(f"{name} has non-finite entries at "
                                  f"{np.flatnonzero(~np.isfinite(arr)).tolist()}")
         return arr

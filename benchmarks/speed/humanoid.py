@@ -230,9 +230,9 @@ class HumanoidHqpRunner(Runner):
         self.gaze.set_target(self.problem.gazes[self.k])
 
     def advance(self) -> None:
-        """``scheme.step`` + ``integrate`` (+ up to 3 Newton projections of the feet)."""
+        """``scheme.step``, ``q = result.q_next`` (+ up to 3 Newton projections of the feet)."""
         result = self.scheme.step(self.q)
-        self.q = self.robot.integrate(self.q, result.dq)
+        self.q = result.q_next
         self.result = result
         if self.projector is None:
             return

@@ -1,7 +1,8 @@
 """Where the step of an hqp scheme goes: per phase, and cProfile's top functions.
 
 The phase times come from the scheme's timing hook (``scheme.timer =
-hqp.StepTimer()``, see :mod:`hqp.timing`); the runner adds ``robot.integrate``.
+hqp.StepTimer()``, see :mod:`hqp.timing`); the step's own ``q ⊕ δq`` (``result.q_next``)
+is part of the rest of the step.
 cProfile gives the fine-grained view, per function.
 """
 
@@ -26,12 +27,11 @@ PHASES = (
     ("limits", "limits: the step bounds (hqp) or the null-space term (global, stack)"),
     ("solve", "solve: the scheme's solve of the assembled problem, QP calls excluded"),
     ("qp", "qp: QP back-end calls made during the solve"),
-    ("integrate", "integrate: robot.integrate (timed by the benchmark's runner)"),
-)
-"""(phase, meaning) in step order: the hook's phases (:data:`hqp.timing.PHASES`), then
-the runner's ``integrate``."""
 
-REST = "rest of the step: input checks, result, finiteness check, clock reads"
+)
+"""(phase, meaning) in step order: the hook's phases (:data:`hqp.timing.PHASES`)."""
+
+REST = "rest of the step: input checks, result, q ⊕ δq, finiteness check, clock reads"
 """Meaning of the time of a timed step outside its phases."""
 
 _OWN_PACKAGE = Path(__file__).resolve().parents[1].name

@@ -140,7 +140,10 @@ class Runner(abc.ABC):
 
 
 class HqpRunner(Runner):
-    """An hqp scheme: ``scheme.step(q)`` then ``robot.integrate``.
+    """An hqp scheme: ``scheme.step(q)``, then ``q = result.q_next`` as the README does.
+
+    The step computes ``q ⊕ δq`` itself (``result.q_next``), as placo's
+    ``solve(True)`` integrates inside its solve.
 
     Args:
         problem: The problem.
@@ -189,14 +192,9 @@ class HqpRunner(Runner):
             self.profiler.enable()
 
     def advance(self) -> None:
-        """``scheme.step(q)`` and ``robot.integrate``."""
+        """``scheme.step(q)``; the next q is the step's ``q_next``."""
         self.result = self.scheme.step(self.q)
-        if self.timer is None:
-            self.q = self.robot.integrate(self.q, self.result.dq)
-            return
-        t0 = time.perf_counter_ns()
-        self.q = self.robot.integrate(self.q, self.result.dq)
-        self.timer.add("integrate", time.perf_counter_ns() - t0)
+        self.q = self.result.q_next
 
     def finish(self) -> None:
         """Count the steps in which a QP ran."""

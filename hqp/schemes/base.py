@@ -15,6 +15,7 @@ from collections.abc import Callable, Mapping
 from typing import ClassVar
 
 import numpy as np
+import pinocchio as pin
 
 from hqp.assemble import assemble, layout_of
 from hqp.concurrency import exclusive_step
@@ -357,7 +358,7 @@ class Scheme(abc.ABC):
         robot = self.robot
         if (type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (robot.nq,)
                 and not robot._quaternions and not robot._complexes
-                and float(q @ q) <= SANE_CONFIGURATION * SANE_CONFIGURATION):
+                and float(q.dot(q)) <= SANE_CONFIGURATION * SANE_CONFIGURATION):
             # What the two checks below accept, in one dot product: the robot's length,
             # no unit-norm pairs to check, every entry finite and |q_j| ≤ ‖q‖ sane.
             return q
@@ -482,6 +483,7 @@ class Scheme(abc.ABC):
         if self.takes_bounds and self.step_bounds is not None:
             # Which rule set each active bound, computed only if a report asks.
             result.step_bounds = StepBoundsAt(self.step_bounds, q, self.dq_prev)
+        result.q_next = pin.integrate(self.robot.model, q, dq)  # q checked, dq finite (nv,)
         self.warm = result.warm
         self._dq_prev = dq  # finite and (nv,): the setter's checks are for user input
         return result

@@ -355,20 +355,27 @@ class NativeRows:
                                       "NativeRows was built; build a new NativeRows")
         values = self._values[i]
         if values is None:
-            values = np.asarray(target, dtype=float)
+            values = target if type(target) is np.ndarray and target.dtype == np.float64 \
+                else np.asarray(target, dtype=float)
         elif isinstance(target, pin.SE3):
             values[:9] = target.rotation.reshape(9)
             values[9:] = target.translation
         else:  # an Orientation's rotation (3, 3); the translation part stays 0
             values[:9] = target.reshape(9)
-        self._rows.set_task(i, task._gain, task._weight, task.max_step, values, roll)
+        max_step = task._max_step
+        self._rows.set_task(i, task._gain, task._weight,
+                            task.max_step if max_step is None else max_step, values, roll)
         self._sent[i] = (version, roll)
 
     def _send_all(self) -> None:
         """:meth:`_send` for every task (the targets that changed since the last send)."""
-        send = self._send
+        sent, send, gaze, geometry = self._sent, self._send, self._gaze, self._geometry
         for i, task in enumerate(self.tasks):
-            send(i, task)
+            # _send's test inlined for a target task whose settings did not move.
+            last = sent[i]
+            if (geometry[i] or last is None or last[0] != task._version
+                    or (gaze[i] and last[1] != task.roll)):
+                send(i, task)
 
     def _send_geometry(self, i: int, task: Task) -> None:
         """Hand an inequality task's geometry, gain, weight and max_step to C++ when changed.

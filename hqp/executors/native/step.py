@@ -34,13 +34,14 @@ self_collision and plugin tasks run the pipeline.
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from hqp.errors import HqpError
 from hqp.executors import constants as c
 from hqp.executors.native.run import NativeWarmStart, _Reports
 from hqp.filtering import NO_FILTER
 from hqp.holding import HOLD_MIN_STEP, PIN_ROUNDS, HoldReport, degraded, describe
-from hqp.problem import StepBoundsAt, StepProblem, StepResult
+from hqp.problem import DeferredStep, StepBoundsAt, StepProblem, StepResult
 
 EXECUTOR = "native (fused step)"
 """``result.executor`` of a step the fused call computed whole."""
@@ -114,6 +115,9 @@ class FusedStep:
         self._layout = layout
         self._row_lower, self._row_upper = _row_bounds(layout)
         self._W = _NO_MATRIX if scheme._W is None else np.ascontiguousarray(scheme._W, dtype=float)
+        self._metric, self._metric_factor = scheme._W, scheme._S  # as the problem shows them
+        self._k1 = len(layout.offsets)  # the levels and the regularisation
+        self._warm_at = 4 * self._k1 + self._k1 * robot.nv  # the working sets in the ints
         self._hold_iterations = None  # hold_iterations as last handed to the native holding
 
     @staticmethod
@@ -198,28 +202,17 @@ class FusedStep:
                 ``_kinematics.run_steps``), made before the scheme's state
                 moved on.
         """
-        (fallback, _code, _task, errors, J, _dx0, dx, lower, upper, dq, reals, ints, scales,
-         gave_up, _checked, held, _q_next) = output
-        if fallback:
+        if output[0]:  # handed back
             return None
+        (_, _code, _task, errors, J, _dx0, dx, lower, upper, dq, reals, ints, scales,
+         gave_up, _checked, held, q_next) = output
         prev = scheme._dq_prev
         scheme._refresh(q, deferred=True)
-        layout = self._layout
-        problem = StepProblem(J, dx, errors, layout.offsets, layout.names, layout.filters,
-                              layout.task_rows, self._row_lower, self._row_upper, lower, upper,
-                              scheme._W, scheme._S,
-                              None, layout.joint_names, q)
-        k1 = len(layout.offsets)  # the levels and the regularisation
-        at = 4 * k1 + k1 * J.shape[1]
-        reports = _Reports(problem, reals, ints, ints[: 4 * k1].tolist())
-        result = StepResult(dq, reports, "hqp",
-                            {"regularization": reports.report(k1 - 1),
-                             "lower": lower, "upper": upper},
-                            problem, "ok", EXECUTOR,
-                            NativeWarmStart(ints[at + k1:], ints[at: at + k1]),
-                            StepBoundsAt(scheme.step_bounds, q, prev))
-        if scales.count(1.0) != len(scales):
-            result.extras["linearity_scale"] = tuple(scales)
+        at = self._warm_at
+        result = StepResult.deferred(
+            dq, _FusedOutput(self, q, errors, J, dx, lower, upper, reals, ints, scales), "hqp",
+            EXECUTOR, NativeWarmStart(ints[at + self._k1:], ints[at: at + self._k1]),
+            StepBoundsAt(scheme.step_bounds, q, prev), q_next)
         if gave_up >= 0:
             shown = ", ".join(f"{t:g}" for t in scales)
             result.status = degraded(result.status,
@@ -233,6 +226,8 @@ class FusedStep:
                 result = scheme._held(q, result, None)
                 if "hold" in result.extras:
                     result.executor = EXECUTOR_HELD_IN_PYTHON
+            if result.dq is not dq:  # held: q ⊕ the held displacement
+                result.q_next = pin.integrate(scheme.robot.model, q, result.dq)
         scheme.warm = result.warm
         scheme._dq_prev = result.dq
         return result
@@ -261,6 +256,57 @@ class FusedStep:
         result.executor = EXECUTOR_HELD
         if report.not_held:
             result.status = degraded(result.status, describe(report))
+
+
+class _FusedOutput(DeferredStep):
+    """A fused step's problem, level reports and extras, from the native call's arrays.
+
+    Built at the first read of the result's ``problem``, ``levels`` or
+    ``extras``; the three share one :class:`StepProblem` and one set of
+    reports.
+    """
+
+    __slots__ = ("fused", "q", "errors", "J", "dx", "lower", "upper", "reals", "ints", "scales",
+                 "_problem", "_reports")
+
+    def __init__(self, fused: FusedStep, q: np.ndarray, errors: np.ndarray, J: np.ndarray,
+                 dx: np.ndarray, lower: np.ndarray, upper: np.ndarray, reals: np.ndarray,
+                 ints: np.ndarray, scales: list[float]):
+        self.fused, self.q, self.errors, self.J, self.dx = fused, q, errors, J, dx
+        self.lower, self.upper, self.reals, self.ints, self.scales = lower, upper, reals, ints, \
+            scales
+        self._problem = self._reports = None
+
+    def problem(self) -> StepProblem:
+        """See :meth:`hqp.problem.DeferredStep.problem`."""
+        if self._problem is None:
+            fused = self.fused
+            layout = fused._layout
+            self._problem = StepProblem(
+                self.J, self.dx, self.errors, layout.offsets, layout.names, layout.filters,
+                layout.task_rows, fused._row_lower, fused._row_upper, self.lower, self.upper,
+                fused._metric, fused._metric_factor, None, layout.joint_names, self.q)
+        return self._problem
+
+    def _native_reports(self) -> _Reports:
+        if self._reports is None:
+            k1 = self.fused._k1
+            self._reports = _Reports(self.problem(), self.reals, self.ints,
+                                     self.ints[: 4 * k1].tolist())
+        return self._reports
+
+    def reports(self) -> list:
+        """See :meth:`hqp.problem.DeferredReports.reports`."""
+        return self._native_reports().reports()
+
+    def extras(self) -> dict:
+        """See :meth:`hqp.problem.DeferredStep.extras`."""
+        extras = {"regularization": self._native_reports().report(self.fused._k1 - 1),
+                  "lower": self.lower, "upper": self.upper}
+        scales = self.scales
+        if scales.count(1.0) != len(scales):
+            extras["linearity_scale"] = tuple(scales)
+        return extras
 
 
 def _row_bounds(layout) -> tuple[np.ndarray | None, np.ndarray | None]:
