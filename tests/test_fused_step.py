@@ -118,8 +118,11 @@ def _loop(robot, make_stack, targets, steps=STEPS, q0=None, dq_tol=TOL, **option
         a = fused.step(q)
         b = pipeline.step(q)
         _same_step(a, b, f"step {k}", kinds="a_max" not in options, dq_tol=dq_tol)
+        for r in (a, b):  # the step's own q ⊕ δq is the caller's integrate, to the bit
+            np.testing.assert_array_equal(r.q_next, robot.integrate(q, r.dq),
+                                          err_msg=f"step {k}: {r.executor}")
         results.append(a)
-        q = robot.integrate(q, a.dq)
+        q = a.q_next
     assert pipeline.timer.steps == steps  # the twin never took the fused path
     return results
 

@@ -211,3 +211,48 @@ def test_bad_configurations_are_refused_before_the_fused_call(manikin, bad, erro
     same = hqp.make_scheme("hqp", manikin.copy(), _stack(manikin, q)[0])
     same.warm, same.dq_prev = warm, prev
     np.testing.assert_array_equal(same.step(list(q)).dq, scheme.step(q).dq)
+
+
+def test_results_read_late_equal_results_read_at_once(manikin):
+    """A result's problem, levels and extras are built at their first read: read after 30
+    more steps (or first through a pickle) they are, to the bit, those of a twin scheme's
+    result read at its step."""
+    twin = manikin.copy()
+    q = hqp.human.rest_configuration(manikin)
+    stack_a, tasks_a = _stack(manikin, q)
+    stack_b, tasks_b = _stack(twin, q)
+    late_scheme = hqp.make_scheme("hqp", manikin, stack_a, hold=False)
+    now_scheme = hqp.make_scheme("hqp", twin, stack_b, hold=False)
+    unread, snapshots = [], []
+    for k in range(40):
+        _settings(tasks_a, k)
+        _settings(tasks_b, k)
+        late, now = late_scheme.step(q), now_scheme.step(q)
+        assert late.executor == now.executor == EXECUTOR
+        np.testing.assert_array_equal(late.dq, now.dq)
+        if k % 5 == 0:
+            unread.append(late)
+            snapshots.append(_snapshot(now))
+        q = late.q_next
+    for i, (result, snap) in enumerate(zip(unread, snapshots, strict=True)):
+        if i % 2:
+            result = pickle.loads(pickle.dumps(result))  # built by the pickle, not by a read
+        _same_snapshot(_snapshot(result), snap, f"result {i} read late")
+        assert result.extras["lower"] is result.problem.lower
+        assert result.problem.J.shape == (result.problem.offsets[-1], manikin.nv)
+
+
+@pytest.mark.parametrize("options", [{"scheme": "hqp", "executor": "reference"},
+                                     {"scheme": "stack"}, {"scheme": "hqp", "hold": True}])
+def test_q_next_of_pipeline_steps_and_matrix_solves(manikin, options):
+    """Every robot step carries q ⊕ δq; a solve from matrices has none."""
+    options = dict(options)
+    q = hqp.human.rest_configuration(manikin)
+    stack, tasks = _stack(manikin, q)
+    scheme = hqp.make_scheme(options.pop("scheme"), manikin, stack, **options)
+    for k in range(15):
+        _settings(tasks, k)
+        result = scheme.step(q)
+        np.testing.assert_array_equal(result.q_next, manikin.integrate(q, result.dq))
+        q = result.q_next
+    assert scheme.solve(result.problem).q_next is None

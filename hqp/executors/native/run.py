@@ -17,7 +17,7 @@ import numpy as np
 from hqp.errors import InvalidInputError, NoSolutionFound
 from hqp.executors import constants as c
 from hqp.executors.native import _core
-from hqp.problem import DeferredReports, LevelReport, StepProblem, StepResult
+from hqp.problem import DeferredReports, DeferredStep, LevelReport, StepProblem, StepResult
 from hqp.qp import QpBackend
 
 STATUSES = ("unconstrained", "optimal", "no freedom", "iteration limit")
@@ -195,8 +195,8 @@ def _hqp_result(problem: StepProblem, raw: tuple, null_damping: float,
                 backends: Sequence[QpBackend], on_failure: str) -> StepResult:
     """The StepResult of the core's numbers ``raw`` for ``problem``.
 
-    The levels' reports are built at their first read (:class:`_Reports`); the
-    regularisation's, in ``extras``, now.
+    The levels' reports and ``extras`` (the regularisation's report) are built
+    at their first read (:class:`_Solved`).
     """
     error, message, dq, reals, ints = raw
     if error:
@@ -208,12 +208,9 @@ def _hqp_result(problem: StepProblem, raw: tuple, null_damping: float,
         return _on_backends(problem, backends, null_damping, on_failure, capped)
     at = 4 * k1 + k1 * n
     warm = NativeWarmStart(ints[at + k1:], ints[at: at + k1])
-    reports = _Reports(problem, reals, ints, counts)
     # The core's arrays are new for every call: the reports and the warm start share them.
-    return StepResult(dq, reports, "hqp",
-                      {"regularization": reports.report(problem.k), "lower": problem.lower,
-                       "upper": problem.upper},
-                      problem, "ok", "native", warm)
+    return StepResult.deferred(dq, _Solved(problem, reals, ints, counts), "hqp", "native", warm,
+                               None, None)
 
 
 class _Reports(DeferredReports):
@@ -271,6 +268,31 @@ class _Reports(DeferredReports):
             float(reals[i]), reals[a:b], rank, reals[a + shift: b + shift],
             0.0 if last else problem.filters[i].threshold, active, word, counts[2 * k1 + i],
             0.0, word == "unconstrained")
+
+
+class _Solved(DeferredStep):
+    """A native hqp solve's level reports and extras (built on read) for its problem."""
+
+    __slots__ = ("_step", "_reports")
+
+    def __init__(self, problem: StepProblem, reals: np.ndarray, ints: np.ndarray,
+                 counts: list[int]):
+        self._step = problem
+        self._reports = _Reports(problem, reals, ints, counts)
+
+    def problem(self) -> StepProblem:
+        """See :meth:`hqp.problem.DeferredStep.problem`."""
+        return self._step
+
+    def reports(self) -> list[LevelReport]:
+        """See :meth:`hqp.problem.DeferredReports.reports`."""
+        return self._reports.reports()
+
+    def extras(self) -> dict:
+        """See :meth:`hqp.problem.DeferredStep.extras`."""
+        problem = self._step
+        return {"regularization": self._reports.report(problem.k), "lower": problem.lower,
+                "upper": problem.upper}
 
 
 def _on_backends(problem: StepProblem, backends: Sequence[QpBackend], null_damping: float,
