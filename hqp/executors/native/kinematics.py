@@ -60,7 +60,7 @@ NATIVE_TASKS: tuple[type[Task], ...] = (Translation, Orientation, Frame, Relativ
 a :class:`~hqp_tasks.distance.Distance` between two spheres only)."""
 
 _GEOMETRY_TASKS = (CoMSupport, HalfSpace, Distance)
-"""The inequality tasks: no target; their geometry is handed over (:meth:`NativeRows._send`)."""
+"""The inequality tasks: no target; their geometry is handed over (:meth:`NativeRows._setting`)."""
 
 # Evaluation status codes of hqp_native/task_rows.hpp (RowsStatus).
 _STATUS_NON_FINITE, _STATUS_GAZE_AT_EYE, _STATUS_BUSY, _STATUS_COINCIDENT = 1, 2, 3, 4
@@ -334,21 +334,22 @@ class NativeRows:
             return (_DISTANCE, 1, 0, 0, joints, geometry + radii)
         return (_POSTURE, task.dim, 0, 0, [int(i) for i in task._selected_rows(robot)], [])
 
-    def _send(self, i: int, task: Task) -> None:
-        """Hand the task's target, gain, weight, max_step (and roll) to C++ when they changed.
+    def _setting(self, i: int, task: Task) -> tuple | None:
+        """Task ``i``'s ``(setting, key)`` for C++ when its settings changed, else None.
 
-        A change is seen by the task's :attr:`~hqp.Task.version` (moved by
-        every setter of those four) and, for a gaze, by the value of its
-        ``roll`` (a plain attribute).
+        ``setting`` is what ``set_tasks`` takes: ``(i, gain, weight, max_step,
+        values, roll)``; ``key`` what :attr:`_sent` keeps to see the next
+        change. A target task's change is seen by its :attr:`~hqp.Task.version`
+        (moved by every setter of target, gain, weight and max_step) and, for a
+        gaze, by the value of its ``roll`` (a plain attribute).
         """
         if self._geometry[i]:
-            self._send_geometry(i, task)
-            return
+            return self._geometry_setting(i, task)
         roll = task.roll if self._gaze[i] else 0.0
         version = task._version
         sent = self._sent[i]
         if sent is not None and sent[0] == version and sent[1] == roll:
-            return
+            return None
         target = task.required_target()
         if task.dim != self._dims[i]:
             raise TaskDefinitionError(f"{task!r} has {task.dim} rows now, {self._dims[i]} when "
@@ -357,28 +358,37 @@ class NativeRows:
         if values is None:
             values = target if type(target) is np.ndarray and target.dtype == np.float64 \
                 else np.asarray(target, dtype=float)
-        elif isinstance(target, pin.SE3):
+        elif isinstance(target, pin.SE3):  # written in place: C++ copies them at the send
             values[:9] = target.rotation.reshape(9)
             values[9:] = target.translation
         else:  # an Orientation's rotation (3, 3); the translation part stays 0
             values[:9] = target.reshape(9)
         max_step = task._max_step
-        self._rows.set_task(i, task._gain, task._weight,
-                            task.max_step if max_step is None else max_step, values, roll)
-        self._sent[i] = (version, roll)
+        return ((i, task._gain, task._weight, task.max_step if max_step is None else max_step,
+                 values, roll), (version, roll))
 
     def _send_all(self) -> None:
-        """:meth:`_send` for every task (the targets that changed since the last send)."""
-        sent, send, gaze, geometry = self._sent, self._send, self._gaze, self._geometry
+        """Hand the settings of every task that changed since the last send to C++, in one call."""
+        sent, gaze, geometry = self._sent, self._gaze, self._geometry
+        changed = None
         for i, task in enumerate(self.tasks):
-            # _send's test inlined for a target task whose settings did not move.
+            # _setting's test inlined for a target task whose settings did not move.
             last = sent[i]
             if (geometry[i] or last is None or last[0] != task._version
                     or (gaze[i] and last[1] != task.roll)):
-                send(i, task)
+                setting = self._setting(i, task)
+                if setting is not None:
+                    if changed is None:
+                        changed = []
+                    changed.append(setting)
+        if changed is None:
+            return
+        self._rows.set_tasks([setting for setting, _ in changed])
+        for setting, key in changed:
+            sent[setting[0]] = key
 
-    def _send_geometry(self, i: int, task: Task) -> None:
-        """Hand an inequality task's geometry, gain, weight and max_step to C++ when changed.
+    def _geometry_setting(self, i: int, task: Task) -> tuple | None:
+        """:meth:`_setting` of an inequality task: its geometry, gain, weight and max_step.
 
         Arrays are compared by identity (each is replaced, not edited, by the
         task's methods: a new polygon, a moved plane), numbers by value.
@@ -394,7 +404,7 @@ class NativeRows:
         sent = self._sent[i]
         if sent is not None and all(a is b or (type(a) is float and a == b)
                                     for a, b in zip(sent, key, strict=True)):
-            return
+            return None
         if task.dim != self._dims[i]:
             raise TaskDefinitionError(f"{task!r} has {task.dim} rows now, {self._dims[i]} when "
                                       "NativeRows was built; build a new NativeRows")
@@ -406,8 +416,7 @@ class NativeRows:
                                      [task.margin]]).astype(float)
         else:
             values = np.array([task.min_distance], dtype=float)
-        self._rows.set_task(i, task.gain, task.weight, task.max_step, values, 0.0)
-        self._sent[i] = key
+        return (i, task.gain, task.weight, task.max_step, values, 0.0), key
 
     def evaluate(self, q: np.ndarray, errors: np.ndarray, J: np.ndarray,
                  dx: np.ndarray | None = None) -> None:

@@ -188,7 +188,7 @@ TaskSpec make_spec(int kind, int dim, int frame, int reference, const std::vecto
   return t;
 }
 
-// A task's target, gain, weight, max_step and gaze roll (NativeRows._send);
+// A task's target, gain, weight, max_step and gaze roll (NativeRows._setting);
 // for the inequality tasks, `values` is their geometry: com_support the
 // edge normals (2k, row by row), offsets (k) and margin; half_space the
 // normal (3), plane point (3), frame point (3) and margin; distance the
@@ -247,6 +247,16 @@ void set_task(TaskRows& rows, int i, double gain, double weight, double max_step
   t.weight = weight;
   t.max_step = max_step;
   t.roll = roll;
+}
+
+// (task, gain, weight, max_step, values, roll): one task's settings, as set_task takes them.
+using TaskSetting = std::tuple<int, double, double, double, VectorX, double>;
+
+// set_task for each of `settings` in order (NativeRows._send_all: the changed tasks in one
+// call). A setting refused by set_task throws, with the ones before it applied.
+void set_tasks(TaskRows& rows, const std::vector<TaskSetting>& settings) {
+  for (const auto& [i, gain, weight, max_step, values, roll] : settings)
+    set_task(rows, i, gain, weight, max_step, values, roll);
 }
 
 using SpecTuple = std::tuple<int, int, int, int, std::vector<int>, std::vector<double>>;
@@ -388,6 +398,12 @@ NB_MODULE(_kinematics, m) {
              std::lock_guard<std::mutex> lock(h.busy);
              set_task(h.rows, i, gain, weight, max_step, values, roll);
            })
+      .def("set_tasks",
+           [](RowsHandle& h, const std::vector<TaskSetting>& settings) {
+             std::lock_guard<std::mutex> lock(h.busy);
+             set_tasks(h.rows, settings);
+           },
+           "set_task for each (task, gain, weight, max_step, values, roll), in order.")
       .def("evaluate",
            [](RowsHandle& h, In1 q, Out1 e, Out2 J, std::optional<Out1> dx) {
              const auto& model = h.kin.model;
@@ -501,6 +517,12 @@ NB_MODULE(_kinematics, m) {
              std::lock_guard<std::mutex> lock(h.busy);
              set_task(h.rows, i, gain, weight, max_step, values, roll);
            })
+      .def("set_tasks",
+           [](StepHandle& h, const std::vector<TaskSetting>& settings) {
+             std::lock_guard<std::mutex> lock(h.busy);
+             set_tasks(h.rows, settings);
+           },
+           "set_task for each (task, gain, weight, max_step, values, roll), in order.")
       .def("run",
            [](StepHandle& h, VectorX q, VectorX dq_prev, const IntVec& working,
               const IntVec& lengths, double mu, bool check, double ratio, double min_step,
