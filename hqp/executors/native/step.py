@@ -250,9 +250,12 @@ class FusedStep:
         robot = scheme.robot
         robot._defer_update(q_held)
         scheme._left_at = (robot.update_count, robot._q)
-        result.extras["step_dq"] = result.dq
+        # Into the deferred extras (built at their first read), or the built dict.
+        extras = result.__dict__["_extras"]
+        extras = extras.added if type(extras) is _FusedOutput else result.extras
+        extras["step_dq"] = result.dq
+        extras["hold"] = report
         result.dq = total
-        result.extras["hold"] = report
         result.executor = EXECUTOR_HELD
         if report.not_held:
             result.status = degraded(result.status, describe(report))
@@ -267,7 +270,7 @@ class _FusedOutput(DeferredStep):
     """
 
     __slots__ = ("fused", "q", "errors", "J", "dx", "lower", "upper", "reals", "ints", "scales",
-                 "_problem", "_reports")
+                 "added", "_problem", "_reports")
 
     def __init__(self, fused: FusedStep, q: np.ndarray, errors: np.ndarray, J: np.ndarray,
                  dx: np.ndarray, lower: np.ndarray, upper: np.ndarray, reals: np.ndarray,
@@ -275,6 +278,7 @@ class _FusedOutput(DeferredStep):
         self.fused, self.q, self.errors, self.J, self.dx = fused, q, errors, J, dx
         self.lower, self.upper, self.reals, self.ints, self.scales = lower, upper, reals, ints, \
             scales
+        self.added: dict = {}  # extras known at the step (the holding's), after the others
         self._problem = self._reports = None
 
     def problem(self) -> StepProblem:
@@ -306,6 +310,7 @@ class _FusedOutput(DeferredStep):
         scales = self.scales
         if scales.count(1.0) != len(scales):
             extras["linearity_scale"] = tuple(scales)
+        extras.update(self.added)
         return extras
 
 
