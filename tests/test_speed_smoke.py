@@ -93,30 +93,32 @@ def test_floor_times_the_native_step_and_its_cascade():
 
 
 def test_profile_phases_come_from_the_schemes_timing_hook():
-    """A short profile of stack: the hook's phases (and the runner's integrate), all timed."""
+    """A short profile of stack: the hook's phases, all timed (q ⊕ δq is the step's own)."""
     problem = problems.manikin_problem(40).with_levels(3)
     prof = profile.profile_scheme("stack", solvers.stack_factory(problem), steps=10, warmup=5,
                                   top=5)
     keys = [key for key, _text in profile.PHASES]
-    assert set(hqp.timing.PHASES) <= set(keys) and "integrate" in keys
+    assert set(hqp.timing.PHASES) <= set(keys) and "integrate" not in keys
     assert list(prof.phases) == [k for k in keys if k in prof.phases]  # step order
-    for phase in ("kinematics", "assemble", "limits", "solve", "integrate"):
+    for phase in ("kinematics", "assemble", "limits", "solve"):
         assert prof.phases[phase] > 0, phase
     assert prof.phases["qp"] == 0.0  # stack solves no QP
     assert prof.timed_mean > 0 and prof.plain_mean > 0 and prof.steps == 10
     assert prof.qp_fraction == 0.0 and len(prof.top) == 5
 
 
-def test_runner_times_integrate_and_sets_only_the_scheme_timer():
+def test_runner_sets_only_the_scheme_timer_and_moves_to_q_next():
     problem = problems.manikin_problem(20).with_levels(3)
     runner = solvers.hqp_factory(problem)()
     timer = hqp.StepTimer()
     runner.time_phases(timer)
     assert runner.scheme.timer is timer
     for _ in range(3):
+        q = runner.q
         runner.step()
-    assert timer.steps == 3 and timer.calls["integrate"] == 3
-    assert set(timer.total_ns) >= {*hqp.timing.PHASES, "integrate"}
+        np.testing.assert_array_equal(runner.q, runner.robot.integrate(q, runner.result.dq))
+    assert timer.steps == 3 and "integrate" not in timer.calls
+    assert set(timer.total_ns) >= set(hqp.timing.PHASES)
     assert timer.total_ns["assemble"] > 0 and timer.total_ns["solve"] > 0
     runner.time_phases(None)
     runner.step()

@@ -3,7 +3,7 @@
 ``SCHEMES`` runners of the manikin free reach (three levels), each on its own
 robot, all along the same targets; per batch step every runner's targets
 are set (untimed), the batch is stepped in one ``hqp.step_batch`` call
-(timed, wall clock) and every configuration integrated (untimed). The
+(timed, wall clock) and every runner moves to its ``result.q_next`` (untimed). The
 thread counts take turns in blocks, as the solvers of the main table do.
 Steps per second: schemes × batch steps / the timed wall time.
 """
@@ -75,7 +75,7 @@ def run_batch(problem: Problem, batch_steps: int, warmup: int, rounds: int,
                     wall += time.perf_counter() - t0
                     for runner, result in zip(group, results, strict=True):
                         runner.result = result
-                        runner.q = runner.robot.integrate(runner.q, result.dq)
+                        runner.q = result.q_next
                         runner.k += 1
                         out.executors.add(result.executor)
                 out.wall_s.setdefault(threads, []).append(wall)
