@@ -78,3 +78,43 @@ if(NOT MSVC)
   target_compile_options(_kinematics PRIVATE -O2)
 endif()
 install(TARGETS _kinematics LIBRARY DESTINATION hqp/executors/native)
+
+# The self-collision rows on coal (src/collision.cpp): coal is a compiled
+# library of the pin wheels (libcoal.so, its soname without a version), so
+# this one part is linked to it, in a shared library of its own that the
+# kinematics module opens (dlopen) only after Python has checked that the
+# runtime coal is the version recorded here (HQP_COAL_VERSION); the rest of
+# the native core never depends on libcoal.
+find_path(HQP_COAL_INCLUDE coal/distance.h
+          PATHS ${HQP_CMEEL_PREFIXES} PATH_SUFFIXES include NO_DEFAULT_PATH)
+find_library(HQP_COAL_LIBRARY NAMES coal
+             PATHS ${HQP_CMEEL_PREFIXES} PATH_SUFFIXES lib NO_DEFAULT_PATH)
+if(NOT HQP_COAL_INCLUDE OR NOT HQP_COAL_LIBRARY)
+  message(FATAL_ERROR
+    "coal's C++ headers or library (libcoal) were not found under ${HQP_CMEEL_PREFIXES}: "
+    "the build needs the `pin` wheel, which brings the `libcoal` wheel (with "
+    "--no-build-isolation install `pin` first).")
+endif()
+file(STRINGS "${HQP_COAL_INCLUDE}/coal/config.hh" HQP_COAL_VERSION_LINE
+     REGEX "define COAL_VERSION \"")
+string(REGEX REPLACE ".*COAL_VERSION \"([^\"]*)\".*" "\\1" HQP_COAL_VERSION
+       "${HQP_COAL_VERSION_LINE}")
+get_filename_component(HQP_COAL_LIBDIR "${HQP_COAL_LIBRARY}" DIRECTORY)
+message(STATUS "hqp: self-collision rows on coal ${HQP_COAL_VERSION} (${HQP_COAL_LIBRARY})")
+add_library(hqp_collision SHARED "${HQP_SRC}/collision.cpp")
+target_include_directories(hqp_collision PRIVATE "${HQP_SRC}")
+target_include_directories(hqp_collision SYSTEM PRIVATE "${HQP_COAL_INCLUDE}"
+                           "${HQP_BOOST_INCLUDE}")
+target_link_libraries(hqp_collision PRIVATE Eigen3::Eigen "${HQP_COAL_LIBRARY}")
+set_target_properties(hqp_collision PROPERTIES
+  CXX_VISIBILITY_PRESET hidden
+  # installed in <site-packages>/hqp/executors/native, libcoal in <site-packages>/cmeel.prefix/lib
+  INSTALL_RPATH "$ORIGIN/../../../cmeel.prefix/lib"
+  BUILD_RPATH "${HQP_COAL_LIBDIR}")
+if(NOT MSVC)
+  target_compile_options(hqp_collision PRIVATE -O2)
+  target_link_options(hqp_collision PRIVATE "-Wl,-rpath-link,${HQP_COAL_LIBDIR}")
+endif()
+target_compile_definitions(_kinematics PRIVATE HQP_COAL_VERSION="${HQP_COAL_VERSION}")
+target_link_libraries(_kinematics PRIVATE ${CMAKE_DL_LIBS})
+install(TARGETS hqp_collision LIBRARY DESTINATION hqp/executors/native)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Iterable
 
 import numpy as np
@@ -40,9 +41,17 @@ class SelfCollision(hqp.Task):
     that large; coal is not asked for their distances, the others are
     computed exactly (:meth:`hqp.collision.PairSet.near`). On the standing
     Talos (883 SRDF pairs, convex hulls) reaching out, that leaves about 25
-    pairs for coal per evaluation, 19 of them within activation. The
-    witness points are read in one pass and their Jacobians are one product
-    with the robot's world Jacobian (:func:`hqp.collision.witness_jacobians`).
+    pairs for coal per evaluation, 19 of them within activation.
+
+    The evaluation is one C++ call where it can be
+    (:class:`hqp.executors.native.collision.NativeSelfCollision`: the
+    kinematics, that broad phase, coal's distances, the witness points and
+    the rows, with the GIL released). It cannot when the runtime coal is not
+    the one hqp was built against, or a watched geometry is a mesh
+    (``collision="mesh"``): the task then runs the same evaluation in Python
+    (pinocchio's ``computeDistances``, :func:`hqp.collision.witness_jacobians`),
+    says why in :attr:`native_reason` and warns once
+    (:class:`hqp.errors.SlowPathWarning`).
     The rows are kept for the placement they were computed at: an update at
     a bitwise-equal configuration (the holding's last check and the next
     step's start) reuses them. The task keeps the robot it was bound to.
@@ -114,11 +123,20 @@ class SelfCollision(hqp.Task):
         self._active_distances = np.zeros(0)
         self._active: list[int] = []
         self._rows: tuple | None = None  # (stamp, min_distance, e, J) of the last rows computed
+        self._native = None  # the C++ evaluator (NativeSelfCollision), None: the Python path
+        self.native_reason: str | None = None
+        """Why the rows are evaluated in Python (None: in C++, or not bound yet)."""
+        self._native_at: tuple | None = None  # (update_count, q, activation) of _native_rows
+        self._native_rows: tuple | None = None  # the last evaluation: (d, J) of the active pairs
+        self._coal_pairs = 0  # pairs the last C++ evaluation gave to coal (the broad phase's)
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_stamp"] = None
         state["_rows"] = None
+        # the C++ evaluator is rebuilt by the next bind (an unpickled task rebinds at first use)
+        state["_set"] = None
+        state["_native"] = state["_native_at"] = state["_native_rows"] = None
         return state
 
     # ------------------------------------------------------------------ setup
@@ -176,6 +194,22 @@ class SelfCollision(hqp.Task):
         self._set.bind(robot)
         self._stamp = None
         self._active = list(range(len(self._pairs))) if self.activation == math.inf else []
+        self._bind_native(robot)
+
+    def _bind_native(self, robot: hqp.Robot) -> None:
+        """Build the C++ evaluator of the pairs, or say why the Python path runs."""
+        from hqp.executors.native.collision import NativeSelfCollision
+
+        self._native = self._native_at = self._native_rows = None
+        self.native_reason = None
+        if not self._pairs:
+            return
+        try:
+            self._native = NativeSelfCollision(robot, self._pairs)
+        except hqp.errors.UnsupportedTaskError as exc:
+            self.native_reason = str(exc)
+            warnings.warn(f"self_collision evaluates its rows in Python: {exc}",
+                          hqp.errors.SlowPathWarning, stacklevel=3)
 
     @property
     def pairs(self) -> list[tuple[str, str]]:
@@ -217,6 +251,9 @@ class SelfCollision(hqp.Task):
         """Every watched pair's distance at the robot's current update (once per update)."""
         if self._robot is not robot or self._set is None:
             self.bind(robot)
+        if self._native is not None:
+            self._refresh_native(robot)
+            return
         old = self._stamp
         if old is not None and old[3] == robot.update_count and old[2] is robot.data:
             return  # asked again at this update (the step reads dim, then the rows)
@@ -256,6 +293,9 @@ class SelfCollision(hqp.Task):
         again (witness points and their Jacobians are most of the cost).
         """
         self._refresh(robot)
+        if self._native is not None:
+            d, J = self._native_rows
+            return d - self.min_distance, J
         rows = self._rows
         stamp = self._stamp
         if (rows is not None and rows[0][0] is stamp[0] and rows[0][1] == stamp[1]
@@ -268,6 +308,29 @@ class SelfCollision(hqp.Task):
         collision.witness_jacobians(robot, self._joints[self._active], p1, p2, n, J)
         self._rows = (self._stamp, self.min_distance, e, J)
         return e, J
+
+    def _refresh_native(self, robot: hqp.Robot) -> None:
+        """The active pairs and their rows by one C++ call, once per configuration.
+
+        An update at a bitwise-equal configuration (the holding's last check
+        and the next step's start) keeps them.
+        """
+        at = self._native_at
+        if at is not None and at[2] == self.activation:
+            if at[0] == robot.update_count:
+                return
+            if np.array_equal(at[1], robot._q):
+                self._native_at = (robot.update_count, at[1], at[2])
+                return
+        if robot._q is None:
+            raise hqp.errors.ConfigurationError("self_collision: robot.update(q) has not been "
+                                                "called yet; update the robot at q first")
+        q = robot._q.copy()
+        active, d, _, _, _, J, self._coal_pairs = self._native.evaluate(q, self.activation)
+        self._active = active.tolist()
+        self._active_distances = d
+        self._native_rows = (d, J)
+        self._native_at = (robot.update_count, q, self.activation)
 
     def _params(self) -> str:
         return (f"min_distance={self.min_distance:g}, activation={self.activation:g}, "

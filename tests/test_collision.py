@@ -611,14 +611,14 @@ def test_broad_phase_keeps_exactly_the_pairs_within_activation(talos):
     assert len(pairs) > 800
     rng = np.random.default_rng(3)
     computed, rows = [], 0
-    ws = collision._workspace(robot)
+    assert task._native is not None  # the broad phase that runs is the C++ one
     for _ in range(20):
         q = q0.copy()
         q[7:] += rng.uniform(-0.3, 0.3, robot.nv - 6)
         q = np.clip(q, robot.lower, robot.upper)
         robot.update(q)
         term = task.compute(robot)
-        computed.append(int(ws.computed.sum()))
+        computed.append(task._coal_pairs)
         ref = pinocchio_distances(robot, q, pairs)
         near = np.flatnonzero(ref < ACTIVATION)
         assert task.active_pairs == [names[k] for k in near]
@@ -708,6 +708,7 @@ def test_broad_phase_skips_only_pairs_beyond_activation(name, request):
     task = hqp.make_task("self_collision", min_distance=MIN_DISTANCE, activation=ACTIVATION,
                          srdf=srdf)
     task.bind(robot)
+    task._native = None  # the Python path (a different coal, meshes); tests/test_native_collision
     pairs = collision.self_collision_pairs(robot, srdf)
     names = collision.pair_names(robot, pairs)
     ws = collision._workspace(robot)
@@ -775,6 +776,7 @@ def test_rows_equal_the_one_pair_path_from_coal_results(name, request):
     task = hqp.make_task("self_collision", min_distance=MIN_DISTANCE, activation=activation,
                          srdf=srdf)
     task.bind(robot)
+    task._native = None  # the Python path (a different coal, meshes); tests/test_native_collision
     pairs = collision.self_collision_pairs(robot, srdf)
     names = collision.pair_names(robot, pairs)
     objects = robot.collision_model.geometryObjects
@@ -800,26 +802,41 @@ def test_rows_equal_the_one_pair_path_from_coal_results(name, request):
     assert rows > 30  # the walk brings pairs within activation
 
 
-def test_an_update_at_the_same_q_reuses_the_evaluation(talos, monkeypatch):
+@pytest.mark.parametrize("path", ["native", "python"])
+def test_an_update_at_the_same_q_reuses_the_evaluation(talos, monkeypatch, path):
     """Talos: a second ``robot.update`` at a bitwise-equal q (a copy) places no geometry,
-    asks coal for nothing and gives the same rows; a different q does both again."""
+    asks coal for nothing and gives the same rows; a different q does both again. On the
+    C++ path one call evaluates everything; on the Python path it is one placement and
+    one ``computeDistances``."""
     robot, q0, srdf = talos
     task = hqp.make_task("self_collision", min_distance=MIN_DISTANCE, activation=ACTIVATION,
                          srdf=srdf)
     task.bind(robot)
     calls = {"placements": 0, "distances": 0}
-    place, distances = pin.updateGeometryPlacements, pin.computeDistances
+    if path == "python":
+        task._native = None
+        place, distances = pin.updateGeometryPlacements, pin.computeDistances
 
-    def counting_place(*args):
-        calls["placements"] += 1
-        return place(*args)
+        def counting_place(*args):
+            calls["placements"] += 1
+            return place(*args)
 
-    def counting_distances(*args):
-        calls["distances"] += 1
-        return distances(*args)
+        def counting_distances(*args):
+            calls["distances"] += 1
+            return distances(*args)
 
-    monkeypatch.setattr(collision.pin, "updateGeometryPlacements", counting_place)
-    monkeypatch.setattr(collision.pin, "computeDistances", counting_distances)
+        monkeypatch.setattr(collision.pin, "updateGeometryPlacements", counting_place)
+        monkeypatch.setattr(collision.pin, "computeDistances", counting_distances)
+    else:
+        native = task._native
+
+        class Counting:
+            def evaluate(self, q, activation):
+                calls["placements"] += 1
+                calls["distances"] += 1
+                return native.evaluate(q, activation)
+
+        task._native = Counting()
     q = q0.copy()
     q[7:] += np.random.default_rng(2).uniform(-0.2, 0.2, robot.nv - 6)
     robot.update(q)

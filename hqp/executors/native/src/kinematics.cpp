@@ -20,7 +20,12 @@
 #include <thread>
 #include <tuple>
 
+#if !defined(_WIN32)
+#include <dlfcn.h>
+#endif
+
 #include "owned_arrays.hpp"
+#include "hqp_native/collision.hpp"
 #include "hqp_native/model.hpp"
 #include "hqp_native/packing.hpp"
 #include "hqp_native/step.hpp"
@@ -318,6 +323,53 @@ nb::tuple step_tuple(StepOutput& out) {
 using StepArgs = std::tuple<VectorX, VectorX, IntVec, IntVec, double, bool, double, double, int,
                             bool>;
 
+// The self-collision rows (hqp_native/collision.hpp) on its own copy of the
+// model: the kinematics here, the coal part in libhqp_collision, opened
+// from `library` (Python checked its coal version first). The library stays
+// loaded for the process (dlopen counts references; nothing is unloaded).
+struct CollisionHandle {
+  Kinematics kin;
+  std::unique_ptr<SelfCollisionEvaluator> evaluator;
+  std::vector<double> poses;  // the joints' world placements, njoints × 12
+  std::mutex busy;
+
+  CollisionHandle(const ModelHandle& m, const std::string& library, SelfCollisionSpec spec)
+      : kin(PinModel(m.kin.model)) {
+#if defined(_WIN32)
+    (void)library;
+    throw std::runtime_error("the coal self-collision rows are built on POSIX systems only");
+#else
+    void* handle = dlopen(library.c_str(), RTLD_NOW | RTLD_LOCAL);
+    if (handle == nullptr) throw std::runtime_error(std::string("dlopen: ") + dlerror());
+    auto make = reinterpret_cast<MakeSelfCollision>(dlsym(handle, kMakeSelfCollision));
+    auto version = reinterpret_cast<CoalVersion>(dlsym(handle, kCoalVersion));
+    if (make == nullptr || version == nullptr)
+      throw std::runtime_error(library + " lacks hqp's entry points");
+    if (std::string(version()) != HQP_COAL_VERSION)
+      throw std::runtime_error(library + " was built on coal " + version() +
+                               ", the kinematics module on coal " HQP_COAL_VERSION);
+    const auto& model = kin.model;
+    spec.njoints = model.njoints;
+    spec.nv = model.nv;
+    spec.support.assign(static_cast<size_t>(model.njoints) * static_cast<size_t>(model.nv), 0);
+    for (int j = 1; j < model.njoints; ++j)
+      for (auto s : model.supports[static_cast<size_t>(j)]) {
+        if (s == 0) continue;
+        const int a = model.idx_vs[s], n = model.nvs[s];
+        for (int c = a; c < a + n; ++c)
+          spec.support[static_cast<size_t>(j) * static_cast<size_t>(model.nv) +
+                       static_cast<size_t>(c)] = 1;
+      }
+    std::string error;
+    evaluator.reset(make(&spec, &error));
+    if (!evaluator) throw std::invalid_argument(error);
+    poses.assign(12 * static_cast<size_t>(model.njoints), 0.0);
+#endif
+  }
+};
+
+using ShapeTuple = std::tuple<int, std::vector<double>, std::vector<int>, std::vector<double>>;
+
 }  // namespace
 
 NB_MODULE(_kinematics, m) {
@@ -609,4 +661,63 @@ NB_MODULE(_kinematics, m) {
         nb::arg("steps"), nb::arg("args"), nb::arg("threads"),
         "Step.run of many independent steps in one call, on `threads` threads with the GIL "
         "released; a list of Step.run's tuples, in order (hqp/batch.py).");
+  m.attr("COAL_VERSION") = HQP_COAL_VERSION;
+  nb::class_<CollisionHandle>(m, "SelfCollision")
+      .def("__init__",
+           [](CollisionHandle* self, const ModelHandle& model, const std::string& library,
+              const std::vector<ShapeTuple>& shapes, const std::vector<int>& parents,
+              const std::vector<double>& placements, const std::vector<double>& centres,
+              const std::vector<double>& radii, const std::vector<int>& first,
+              const std::vector<int>& second, double gjk_tolerance, double bound_slack) {
+             SelfCollisionSpec spec;
+             for (const auto& [kind, points, triangles, sizes] : shapes)
+               spec.shapes.push_back({kind, points, triangles, sizes});
+             spec.parents = parents;
+             spec.placements = placements;
+             spec.centres = centres;
+             spec.radii = radii;
+             spec.first = first;
+             spec.second = second;
+             spec.gjk_tolerance = gjk_tolerance;
+             spec.bound_slack = bound_slack;
+             new (self) CollisionHandle(model, library, std::move(spec));
+           })
+      .def("evaluate",
+           [](CollisionHandle& h, In1 q, double activation) {
+             const auto& model = h.kin.model;
+             if (q.shape(0) != static_cast<size_t>(model.nq))
+               throw std::invalid_argument("q must have nq entries");
+             Eigen::Map<const VectorX> qm(q.data(), model.nq);
+             Eigen::VectorXi active;
+             VectorX distance;
+             RowMatrix p1, p2, n, J;
+             int computed = 0;
+             {
+               nb::gil_scoped_release release;
+               std::lock_guard<std::mutex> lock(h.busy);
+               pinocchio::computeJointJacobians(model, h.kin.data, qm);
+               for (int j = 0; j < model.njoints; ++j) {
+                 const SE3& T = h.kin.data.oMi[static_cast<size_t>(j)];
+                 double* pose = h.poses.data() + 12 * static_cast<size_t>(j);
+                 for (int a = 0; a < 3; ++a) {
+                   for (int b = 0; b < 3; ++b) pose[3 * a + b] = T.rotation()(a, b);
+                   pose[9 + a] = T.translation()[a];
+                 }
+               }
+               const SelfCollisionRows& rows =
+                   h.evaluator->evaluate(h.poses.data(), h.kin.data.J.data(), activation);
+               active = Eigen::Map<const Eigen::VectorXi>(
+                   rows.active.data(), static_cast<Eigen::Index>(rows.active.size()));
+               distance = rows.distance;
+               p1 = rows.point1;
+               p2 = rows.point2;
+               n = rows.normal;
+               J = rows.jacobian;
+               computed = rows.computed;
+             }
+             return nb::make_tuple(owned(std::move(active)), owned(std::move(distance)),
+                                   owned(std::move(p1)), owned(std::move(p2)),
+                                   owned(std::move(n)), owned(std::move(J)), computed);
+           },
+           nb::arg("q"), nb::arg("activation"));
 }

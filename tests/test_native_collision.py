@@ -1,0 +1,233 @@
+"""The self-collision rows in C++ on coal (hqp.executors.native.collision) against an
+independent evaluation: coal's distance of every pair on fresh objects, pinocchio's
+Jacobians, several robots with an SRDF (Talos, Romeo on free-flyers; the Panda)."""
+
+from __future__ import annotations
+
+import pickle
+import warnings
+
+import coal
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import hqp
+from hqp import collision
+from hqp.executors.native import collision as native_collision
+from hqp.robot import example_robot_urdf
+
+MIN_DISTANCE = 0.01
+ACTIVATION = 0.05
+TOLERANCE = 1e-9
+"""Rows against the independent evaluation [m, m/rad]: both run coal's GJK at 1e-10 on
+the same hulls, from fresh solvers."""
+
+
+def _standing(urdf: str, srdf: str):
+    path, srdf_path = example_robot_urdf(urdf), example_robot_urdf(srdf)
+    if path is None or srdf_path is None:
+        pytest.skip("example-robot-data is not installed")
+    robot = hqp.Robot.from_urdf(path, floating_base=True)
+    pin.loadReferenceConfigurations(robot.model, srdf_path, False)
+    return robot, np.array(robot.model.referenceConfigurations["half_sitting"]), srdf_path
+
+
+@pytest.fixture(scope="module")
+def talos():
+    return _standing("talos_data/robots/talos_reduced.urdf", "talos_data/srdf/talos.srdf")
+
+
+@pytest.fixture(scope="module")
+def romeo():
+    return _standing("romeo_description/urdf/romeo_small.urdf",
+                     "romeo_description/srdf/romeo_small.srdf")
+
+
+@pytest.fixture(scope="module")
+def panda_arm():
+    path = example_robot_urdf("panda_description/urdf/panda.urdf")
+    srdf = example_robot_urdf("panda_description/srdf/panda.srdf")
+    if path is None or srdf is None:
+        pytest.skip("example-robot-data is not installed")
+    robot = hqp.Robot.from_urdf(path)
+    q0 = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.02, 0.02])
+    return robot, q0, srdf
+
+
+def _walk(robot, q0, rng, steps):
+    """Configurations of a random walk from ``q0`` inside the limits (base included), the
+    steps large enough to bring pairs within activation and away again."""
+    free_flyer = robot.model.joints[1].shortname() == "JointModelFreeFlyer"
+    q = q0.copy()
+    for k in range(steps):
+        scale = 0.3 if k % 6 == 5 else rng.choice([1e-3, 0.03, 0.1])
+        q = np.clip(robot.integrate(q, rng.normal(scale=scale, size=robot.nv)),
+                    robot.lower, robot.upper)
+        if free_flyer:
+            q[3:7] /= np.linalg.norm(q[3:7])
+        yield q
+
+
+def reference_rows(robot: hqp.Robot, q: np.ndarray, pairs, activation: float):
+    """Every pair's distance by coal on fresh requests and results at pinocchio's placements
+    (fresh data), and the rows of those closer than ``activation`` from pinocchio's
+    one-joint Jacobians: (near positions, distances, witnesses, J)."""
+    model, geometry = robot.model, robot.collision_model
+    data, gdata = model.createData(), geometry.createData()
+    pin.computeJointJacobians(model, data, q)
+    pin.updateGeometryPlacements(model, data, geometry, gdata)
+    objects = geometry.geometryObjects
+    distances, witnesses = [], []
+    for i, j in pairs:
+        request = coal.DistanceRequest()
+        request.enable_signed_distance = True
+        request.gjk_tolerance = collision.GJK_TOLERANCE
+        result = coal.DistanceResult()
+        coal.distance(objects[i].geometry, gdata.oMg[i], objects[j].geometry, gdata.oMg[j],
+                      request, result)
+        p1, p2 = np.array(result.getNearestPoint1()), np.array(result.getNearestPoint2())
+        n = np.array(result.normal)
+        distances.append(result.min_distance)
+        witnesses.append(collision.Witness(result.min_distance, p1, p2, n / np.linalg.norm(n)))
+    distances = np.array(distances)
+    near = np.flatnonzero(distances < activation)
+    robot.update(q)
+    J = np.array([collision.distance_jacobian(robot, objects[pairs[k][0]].parentJoint,
+                                              objects[pairs[k][1]].parentJoint, witnesses[k])
+                  for k in near]).reshape(-1, robot.nv)
+    return near, distances, [witnesses[k] for k in near], J
+
+
+def lever(robot: hqp.Robot, joint: int, point: np.ndarray) -> float:
+    """Smallest speed [m per unit joint velocity] of a point fixed to ``joint`` over the
+    joint's own dofs (0 on a revolute joint's axis)."""
+    if joint == 0:
+        return np.inf
+    jm = robot.model.joints[joint]
+    J6 = pin.getJointJacobian(robot.model, robot.data, joint, pin.LOCAL_WORLD_ALIGNED)
+    cols = J6[:, jm.idx_v:jm.idx_v + jm.nv]
+    r = point - robot.data.oMi[joint].translation
+    return float(np.linalg.norm(cols[:3] + np.cross(cols[3:].T, r).T, axis=0).min())
+
+
+@pytest.mark.parametrize("name", ["talos", "romeo", "panda_arm"])
+def test_native_rows_equal_an_independent_evaluation(name, request):
+    """Every SRDF pair, 36 configurations of a walk: the task's rows (one C++ call) are
+    exactly the pairs coal finds closer than activation, their errors, witness points and
+    Jacobians within 1e-9 of coal and pinocchio evaluated separately; most rows have both
+    witness points off their joints' axes (a point on an axis would hide a wrong lever)."""
+    robot, q0, srdf = request.getfixturevalue(name)
+    task = hqp.make_task("self_collision", min_distance=MIN_DISTANCE, activation=ACTIVATION,
+                         srdf=srdf)
+    task.bind(robot)
+    assert task.native_reason is None and task._native is not None
+    pairs = task._pairs
+    objects = robot.collision_model.geometryObjects
+    rng = np.random.default_rng(5)
+    rows = off_axis = 0
+    for q in _walk(robot, q0, rng, 36):
+        robot.update(q)
+        term = task.compute(robot)
+        near, distances, witnesses, J = reference_rows(robot, q, pairs, ACTIVATION)
+        assert task.active_pairs == [task.pairs[k] for k in near]
+        np.testing.assert_allclose(term.error, distances[near] - MIN_DISTANCE, rtol=0,
+                                   atol=TOLERANCE)
+        np.testing.assert_allclose(term.jacobian, J, rtol=0, atol=TOLERANCE)
+        _, _, p1, p2, normals, _, _ = task._native.evaluate(q, ACTIVATION)
+        for row, (k, w) in enumerate(zip(near, witnesses, strict=True)):
+            np.testing.assert_allclose(p1[row], w.point1, rtol=0, atol=TOLERANCE)
+            np.testing.assert_allclose(p2[row], w.point2, rtol=0, atol=TOLERANCE)
+            np.testing.assert_allclose(normals[row], w.normal, rtol=0, atol=TOLERANCE)
+            i, j = pairs[k]
+            if min(lever(robot, objects[i].parentJoint, w.point1),
+                   lever(robot, objects[j].parentJoint, w.point2)) > 0.02:
+                off_axis += 1
+        rows += len(near)
+    assert rows >= 20
+    assert off_axis >= rows // 2
+
+
+def test_same_configuration_same_rows(talos):
+    """The rows are a function of the configuration: the same q after other queries (the
+    carried bound moved, coal asked about other placements) and on a fresh task give the
+    same rows to the bit."""
+    robot, q0, srdf = talos
+    rng = np.random.default_rng(3)
+    walk = list(_walk(robot, q0, rng, 12))
+    first = hqp.make_task("self_collision", MIN_DISTANCE, ACTIVATION, srdf=srdf)
+    first.bind(robot)
+    seen = [first._native.evaluate(q, ACTIVATION) for q in walk]
+    again = [first._native.evaluate(q, ACTIVATION) for q in reversed(walk)][::-1]
+    fresh = hqp.make_task("self_collision", MIN_DISTANCE, ACTIVATION, srdf=srdf)
+    fresh.bind(robot)
+    for q, a, b in zip(walk, seen, again, strict=True):
+        c = fresh._native.evaluate(q, ACTIVATION)
+        for x, y, z in zip(a[:6], b[:6], c[:6], strict=True):
+            assert np.array_equal(x, y) and np.array_equal(x, z)
+    assert sum(len(a[0]) for a in seen) > 0
+
+
+def test_the_broad_phase_leaves_most_pairs_out(talos):
+    """Along small steps the carried bound sends only the near pairs to coal."""
+    robot, q0, srdf = talos
+    task = hqp.make_task("self_collision", MIN_DISTANCE, ACTIVATION, srdf=srdf)
+    task.bind(robot)
+    rng = np.random.default_rng(8)
+    q = q0.copy()
+    task._native.evaluate(q, ACTIVATION)
+    computed = []
+    for _ in range(10):
+        q = robot.integrate(q, rng.normal(scale=1e-3, size=robot.nv))
+        q[3:7] /= np.linalg.norm(q[3:7])
+        computed.append(task._native.evaluate(q, ACTIVATION)[6])
+    assert max(computed) < 0.1 * len(task._pairs)
+
+
+def test_another_coal_takes_the_python_path_and_says_so(romeo, monkeypatch):
+    """A runtime coal other than the build's: the task warns, names both versions in
+    native_reason, and its rows (Python path) are the same pairs and distances."""
+    robot, q0, srdf = romeo
+    monkeypatch.setattr(coal, "__version__", "99.0.0")
+    task = hqp.make_task("self_collision", MIN_DISTANCE, ACTIVATION, srdf=srdf)
+    with pytest.warns(hqp.errors.SlowPathWarning, match="99.0.0"):
+        task.bind(robot)
+    assert task._native is None
+    assert "99.0.0" in task.native_reason
+    assert native_collision.BUILT_COAL_VERSION in task.native_reason
+    q = next(_walk(robot, q0, np.random.default_rng(1), 1))
+    robot.update(q)
+    term = task.compute(robot)
+    near, distances, _, _ = reference_rows(robot, q, task._pairs, ACTIVATION)
+    assert task.active_pairs == [task.pairs[k] for k in near]
+    np.testing.assert_allclose(term.error, distances[near] - MIN_DISTANCE, atol=1e-6)
+
+
+def test_meshes_take_the_python_path_and_say_so(panda_arm):
+    """Exact meshes (collision="mesh") are not rebuilt in C++: the reason names the mesh."""
+    _, q0, srdf = panda_arm
+    robot = hqp.Robot.from_urdf(example_robot_urdf("panda_description/urdf/panda.urdf"),
+                                collision="mesh")
+    task = hqp.make_task("self_collision", MIN_DISTANCE, ACTIVATION, srdf=srdf)
+    with pytest.warns(hqp.errors.SlowPathWarning, match="BVHModel"):
+        task.bind(robot)
+    assert "BVHModel" in task.native_reason
+    robot.update(q0)
+    assert task.dim == len(task.active_pairs)
+
+
+def test_a_pickled_task_evaluates_natively_again(romeo):
+    robot, q0, srdf = romeo
+    task = hqp.make_task("self_collision", MIN_DISTANCE, ACTIVATION, srdf=srdf)
+    task.bind(robot)
+    q = next(_walk(robot, q0, np.random.default_rng(2), 1))
+    robot.update(q)
+    term = task.compute(robot)
+    copy_robot, copy_task = pickle.loads(pickle.dumps((robot, task)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", hqp.errors.SlowPathWarning)
+        copy_robot.update(q)
+        again = copy_task.compute(copy_robot)
+    assert copy_task._native is not None
+    assert np.array_equal(term.error, again.error)
+    assert np.array_equal(term.jacobian, again.jacobian)
