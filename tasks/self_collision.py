@@ -200,6 +200,7 @@ class SelfCollision(hqp.Task):
         """Build the C++ evaluator of the pairs, or say why the Python path runs."""
         from hqp.executors.native.collision import NativeSelfCollision
 
+        previous = self.native_reason
         self._native = self._native_at = self._native_rows = None
         self.native_reason = None
         if not self._pairs:
@@ -208,8 +209,9 @@ class SelfCollision(hqp.Task):
             self._native = NativeSelfCollision(robot, self._pairs)
         except hqp.errors.UnsupportedTaskError as exc:
             self.native_reason = str(exc)
-            warnings.warn(f"self_collision evaluates its rows in Python: {exc}",
-                          hqp.errors.SlowPathWarning, stacklevel=3)
+            if self.native_reason != previous:  # once per reason, not at every rebind
+                warnings.warn(f"self_collision evaluates its rows in Python: {exc}",
+                              hqp.errors.SlowPathWarning, stacklevel=3)
 
     @property
     def pairs(self) -> list[tuple[str, str]]:

@@ -201,6 +201,10 @@ def test_another_coal_takes_the_python_path_and_says_so(romeo, monkeypatch):
     near, distances, _, _ = reference_rows(robot, q, task._pairs, ACTIVATION)
     assert task.active_pairs == [task.pairs[k] for k in near]
     np.testing.assert_allclose(term.error, distances[near] - MIN_DISTANCE, atol=1e-6)
+    scheme = hqp.make_scheme("hqp", robot, [[task], [hqp.make_task("posture", target=q0)]])
+    result = scheme.step(q)
+    assert np.all(np.isfinite(result.dq))
+    assert "99.0.0" in scheme._fused.reason  # the scheme's reason for its path says it too
 
 
 def test_meshes_take_the_python_path_and_say_so(panda_arm):

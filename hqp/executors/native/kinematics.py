@@ -258,7 +258,7 @@ class NativeRows:
     def __init__(self, robot: Robot, tasks: Sequence[Task], *,
                  model: NativeModel | None = None, handle=None):
         tasks = tuple(tasks)
-        refused = [f"{i}: {task!r}" for i, task in enumerate(tasks)
+        refused = [f"{i}: {task!r}" + _python_rows_reason(task) for i, task in enumerate(tasks)
                    if type(task) not in NATIVE_TASKS
                    or type(task).desired_step is not Task.desired_step]
         if refused:
@@ -461,6 +461,12 @@ class NativeRows:
             raise ConcurrentUseError(
                 "another thread is evaluating these NativeRows; give each thread its own")
         raise AssertionError(f"unknown status {code}")  # a code the C++ core does not return
+
+
+def _python_rows_reason(task: Task) -> str:
+    """Why a task's own rows run in Python (self_collision's ``native_reason``), or ""."""
+    reason = getattr(task, "native_reason", None)
+    return f" (its rows are evaluated in Python: {reason})" if reason else ""
 
 
 def _shape_names(robot: Robot, task: Distance) -> tuple[str, ...]:
