@@ -2,7 +2,9 @@
 
 The collision tasks (``distance``, ``self_collision``) read the robot's
 collision geometry (:attr:`hqp.Robot.collision_model`, a pinocchio
-``GeometryModel`` of coal shapes) through this module:
+``GeometryModel`` of coal shapes) through this module (``self_collision``
+evaluates the same broad phase, distances and rows in one C++ call where it
+can, :mod:`hqp.executors.native.collision`; this module is its Python path):
 
 * :class:`PairSet` reads the signed distances and witness points
   (:class:`Witness`) of a task's pairs at the robot's last
