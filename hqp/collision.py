@@ -840,6 +840,22 @@ def self_collision_pairs(robot: Robot, srdf: str | os.PathLike | None = None, *,
     return sorted(set(pairs))
 
 
+def native_self_collision(robot: Robot, pairs: Sequence[tuple[int, int]]):
+    """The C++ evaluator of ``pairs`` (i < j) on ``robot``: broad phase, distances and rows.
+
+    See :class:`hqp.executors.native.collision.NativeSelfCollision`.
+
+    Raises:
+        UnsupportedTaskError: The rows cannot run in C++ here (another coal
+            than the build's, a mesh, ...); the message says why.
+    """
+    # the native core's kinematics module loads the built-in task rows, which import this
+    # module: loaded when a task binds, not at import
+    from hqp.executors.native.collision import NativeSelfCollision
+
+    return NativeSelfCollision(robot, pairs)
+
+
 def pair_names(robot: Robot, pairs: Sequence[tuple[int, int]]) -> list[tuple[str, str]]:
     """Geometry names of index pairs."""
     objects = robot.collision_model.geometryObjects
@@ -849,5 +865,5 @@ def pair_names(robot: Robot, pairs: Sequence[tuple[int, int]]) -> list[tuple[str
 __all__ = ["GJK_TOLERANCE", "GeometryNotFound", "LinkNotFound", "PairDistance", "PairSet",
            "Witness", "adjacent_joints", "bounding_spheres", "check_srdf_links", "convex_hulls",
            "distance_jacobian", "distance_jacobians", "geometry_id", "has_collision_geometry",
-           "pair_names", "point_jacobian", "require_geometry", "self_collision_pairs",
-           "update_geometry", "witness_jacobians"]
+           "native_self_collision", "pair_names", "point_jacobian", "require_geometry",
+           "self_collision_pairs", "update_geometry", "witness_jacobians"]

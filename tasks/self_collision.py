@@ -44,7 +44,7 @@ class SelfCollision(hqp.Task):
     pairs for coal per evaluation, 19 of them within activation.
 
     The evaluation is one C++ call where it can be
-    (:class:`hqp.executors.native.collision.NativeSelfCollision`: the
+    (:func:`hqp.collision.native_self_collision`: the
     kinematics, that broad phase, coal's distances, the witness points and
     the rows, with the GIL released). It cannot when the runtime coal is not
     the one hqp was built against, or a watched geometry is a mesh
@@ -198,15 +198,13 @@ class SelfCollision(hqp.Task):
 
     def _bind_native(self, robot: hqp.Robot) -> None:
         """Build the C++ evaluator of the pairs, or say why the Python path runs."""
-        from hqp.executors.native.collision import NativeSelfCollision
-
         previous = self.native_reason
         self._native = self._native_at = self._native_rows = None
         self.native_reason = None
         if not self._pairs:
             return
         try:
-            self._native = NativeSelfCollision(robot, self._pairs)
+            self._native = collision.native_self_collision(robot, self._pairs)
         except hqp.errors.UnsupportedTaskError as exc:
             self.native_reason = str(exc)
             if self.native_reason != previous:  # once per reason, not at every rebind

@@ -29,6 +29,8 @@ DEFERRED = {
     ("hqp_benchmarks.human", "hqp_benchmarks.human.cli"): "the command line loads on main()",
     ("hqp.executors.native.step", "hqp.executors.native.kinematics"):
         "the built-in task rows (hqp_tasks) load at the first fused step",
+    ("hqp.collision", "hqp.executors.native.collision"):
+        "the C++ self-collision rows (with the native kinematics) load when a task binds",
 }
 """Function-level imports that close a cycle on purpose (edge → why); every other cycle,
 through a function-level import or not, fails the function-level test below."""
