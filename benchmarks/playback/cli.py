@@ -27,6 +27,10 @@ first participant's ``--detail`` trials (default FR1, AR1, DR1 when present):
    beside a closed-loop stack-of-tasks simulation of the same start and end
    (straight line and geodesic on a minimum-jerk law, same duration).
 
+With ``--follow`` (implies ``--scaled``) every trial also gets the hand's
+error budget and the play-back's position options
+(:mod:`hqp_benchmarks.playback.follow`).
+
 With ``--girdle`` (implies ``--scaled``) every trial is also played back on
 the scaled manikin with a shoulder girdle whose shoulder centre follows the
 person's (:mod:`hqp_benchmarks.playback.girdle`): fingertip paths, lab angles
@@ -63,6 +67,7 @@ from .figures import (
     figure_paths,
     figure_residuals,
 )
+from .follow import FollowTrial, follow_section, follow_trial
 from .girdle import GirdleTrial, girdle_section, girdle_trial
 from .report import conventions_section, report
 from .run import TrialPlayback, analyse_reach, play_trial
@@ -99,6 +104,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--girdle", action="store_true",
                         help="also play every trial back with the shoulder girdle (implies "
                         "--scaled) and report both")
+    parser.add_argument("--follow", action="store_true",
+                        help="also report the hand's error budget and the play-back's "
+                             "position options (trunk translation, girdle, joint centres; "
+                             "implies --scaled)")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
 
@@ -137,7 +146,8 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser, raw: list[str
     stature_distances: dict[str, dict[str, float]] = {}
     skipped: list[tuple[str, str]] = []  # (subject + code, reason)
     girdles: list[GirdleTrial] = []
-    args.scaled = args.scaled or args.girdle
+    follows: list[FollowTrial] = []
+    args.scaled = args.scaled or args.girdle or args.follow
     robot = info = None
     for subject in subjects:
         try:
@@ -148,7 +158,7 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser, raw: list[str
                 static = read_vicon_csv(args.data / subject / f"{subject}_static.csv")
                 s_robot, scalings[subject] = scaled_manikin(static, s_info,
                                                             stature=args.stature)
-                if args.girdle:
+                if args.girdle or args.follow:
                     girdle_robot, scalings[subject] = scaled_manikin(
                         static, s_info, stature=args.stature, girdle=True)
         except hqp.errors.HqpError as exc:
@@ -194,6 +204,13 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser, raw: list[str
                 if args.girdle:
                     girdles.append(girdle_trial(args.data, tp, s_robot, girdle_robot,
                                                 args.scheme))
+                if args.follow:
+                    try:
+                        follows.append(follow_trial(args.data, tp, s_robot, girdle_robot,
+                                                    args.scheme))
+                    except hqp.errors.HqpError as exc:
+                        skipped.append((f"{subject}{code} (--follow)",
+                                        f"{type(exc).__name__}: {exc}"))
             if code in detail:
                 trials[code] = tp
             print(f"playback: {subject} {code} done in {time.perf_counter() - start:.1f} s",
@@ -233,6 +250,9 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser, raw: list[str
     if args.girdle and girdles:
         text = text.replace("## Residual orientation error", "\n".join(
             girdle_section(girdles)) + "\n## Residual orientation error", 1)
+    if args.follow and follows:
+        text = text.replace("## Residual orientation error", "\n".join(
+            follow_section(follows)) + "\n## Residual orientation error", 1)
     if skipped:
         text += "\n## Skipped\n\n" + "".join(f"- {what}: {why}\n" for what, why in skipped)
     (args.out / "playback.md").write_text(text, encoding="utf-8")

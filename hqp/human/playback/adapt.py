@@ -53,7 +53,7 @@ marker misplacement:
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -308,6 +308,11 @@ class PlaybackResult:
             thorax frame [m], shape (k, 3), or None (no ``shoulder_centre``).
         shoulder_residual: The played-back shoulder centre's distance from
             them [m], shape (k,) (NaN where the target is), or None.
+        position_target: Position level (``"thorax_translation"``: world
+            frame; a ``joint_centres`` frame: thorax frame) -> its targets
+            [m], shape (k, 3); empty without such levels.
+        position_residual: The same levels -> the played-back point's
+            distance from its target [m], shape (k,), NaN where the target is.
     """
 
     q: np.ndarray
@@ -326,6 +331,8 @@ class PlaybackResult:
     scheme: str = "stack"
     shoulder_target: np.ndarray | None = None
     shoulder_residual: np.ndarray | None = None
+    position_target: dict[str, np.ndarray] = field(default_factory=dict)
+    position_residual: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def n_frames(self) -> int:
@@ -554,6 +561,8 @@ def adapt(
     initial: np.ndarray | None = None,
     extra_levels: Sequence[Task | Sequence[Task]] = (),
     shoulder_centre: np.ndarray | None = None,
+    thorax_translation: np.ndarray | None = None,
+    joint_centres: Mapping[str, np.ndarray] | None = None,
 ) -> PlaybackResult:
     """Play captured segment orientations back on the manikin (paper §IV.B).
 
@@ -615,6 +624,26 @@ def adapt(
             follow a change of the clavicle's length: what they leave is in
             :attr:`PlaybackResult.shoulder_residual`. None (default): no such
             level (the girdle joints then follow the arm levels freely).
+        thorax_translation: The thorax's displacement in the world since the
+            static trial [m], shape (k, 3), NaN where unknown (e.g. the
+            sternum marker's, :func:`hqp.human.playback.centres.sternum_displacement`):
+            a level ``"thorax_translation"`` right below the trunk segments
+            holds the ``thorax`` frame's origin at its zero-spine position
+            plus the displacement. The root stays fixed: the spine's
+            lumbar/thoracic pair, which the thorax orientation leaves free,
+            carries the thorax. Needs ``"thorax"`` in the segments. None
+            (default): no such level (the thorax origin goes where the spine
+            orientations put it).
+        joint_centres: Manikin frame -> its origin's position in the ``thorax``
+            frame [m], shape (k, 3), NaN where unknown (e.g. the person's
+            elbow, wrist and fingertip, :func:`hqp.human.playback.centres.joint_centre_targets`):
+            one ``relative_frame`` translation level per frame, in the
+            mapping's order, below the trunk (and shoulder) levels and above
+            the arm's orientation levels, which then keep what the positions
+            leave (the humerus's axial rotation, the hand's roll). A length
+            the manikin's segment lacks stays as that level's residual
+            (:attr:`PlaybackResult.position_residual`). None (default): no
+            position level.
 
     Returns:
         The :class:`PlaybackResult`.
@@ -651,11 +680,27 @@ def adapt(
     missing = {s: ~np.isfinite(targets[s]).all(axis=(1, 2)) for s in order}
     levels = tuple(order)
     centre = None
+    below = next((i for i, s in enumerate(order) if s not in _TRUNK), len(order))
+    inserted: list[str] = []
+    positions: dict[str, np.ndarray] = {}  # level -> (k, 3) targets [m]
+    if thorax_translation is not None:
+        if "thorax" not in order:
+            raise InvalidInputError("thorax_translation needs the 'thorax' segment among the "
+                                    f"orientations (given: {', '.join(order)})")
+        positions[_THORAX_T], tasks[_THORAX_T] = _thorax_level(robot, thorax_translation, k)
+        inserted.append(_THORAX_T)
     if shoulder_centre is not None:
         centre, tasks[_SHOULDER] = _shoulder_level(robot, shoulder_centre, k, side, q0)
         missing[_SHOULDER] = ~np.isfinite(centre).all(axis=1)
-        below = next((i for i, s in enumerate(order) if s not in _TRUNK), len(order))
-        levels = tuple(order[:below]) + (_SHOULDER,) + tuple(order[below:])
+        inserted.append(_SHOULDER)
+    for frame, target in _joint_centres(robot, joint_centres, k, set(order) | set(inserted)):
+        positions[frame] = target
+        tasks[frame] = make_task("relative_frame", frame, "thorax", part="translation",
+                                 label=frame)
+        inserted.append(frame)
+    for name, target in positions.items():
+        missing[name] = ~np.isfinite(target).all(axis=1)
+    levels = tuple(order[:below]) + tuple(inserted) + tuple(order[below:])
     player = _Player(robot, tasks, extra, scheme, filter, W)
     player.schemes(levels)  # build (and so validate) the full stack up front
 
@@ -666,10 +711,16 @@ def adapt(
     q = q0
     for t in range(k):
         present = tuple(s for s in levels if not missing[s][t])
-        if any(s != _SHOULDER for s in present):
+        if any(s in targets for s in present):
             for s in present:
-                tasks[s].set_target(pin.SE3(np.eye(3), centre[t]) if s == _SHOULDER
-                                    else targets[s][t])
+                if s == _SHOULDER:
+                    tasks[s].set_target(pin.SE3(np.eye(3), centre[t]))
+                elif s == _THORAX_T:
+                    tasks[s].set_target(positions[s][t])
+                elif s in positions:
+                    tasks[s].set_target(pin.SE3(np.eye(3), positions[s][t]))
+                else:
+                    tasks[s].set_target(targets[s][t])
             try:
                 q, iterations[t], converged[t] = player.solve(present, q, max_iterations,
                                                               tolerance)
@@ -683,17 +734,76 @@ def adapt(
     if centre is not None:
         shoulder_residual = _shoulder_residual(robot, q_traj, side, centre)
         missing.pop(_SHOULDER)
+    position_residual = {name: _position_residual(robot, q_traj, name, target)
+                         for name, target in positions.items()}
+    for name in positions:
+        missing.pop(name)
     return PlaybackResult(
         q=q_traj, segments=order, frames=frames, targets=targets, offsets=offsets,
         residual=residual, missing=missing, skipped=skipped, iterations=iterations,
         converged=converged,
         limit_violations=joint_limit_violations(q_traj, robot.lower, robot.upper),
         rate=rate, side=side, scheme=scheme, shoulder_target=centre,
-        shoulder_residual=shoulder_residual,
+        shoulder_residual=shoulder_residual, position_target=positions,
+        position_residual=position_residual,
     )
 
 
 _SHOULDER = "shoulder"
+_THORAX_T = "thorax_translation"
+
+
+def _positions(value, k: int, what: str) -> np.ndarray:
+    """A (k, 3) array of positions [m], NaN allowed, inf refused."""
+    try:
+        d = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{what} must be a (k, 3) = ({k}, 3) array [m], got "
+                                f"{type(value).__name__}") from None
+    if d.shape != (k, 3):
+        raise ShapeError(f"{what} must be (k, 3) = ({k}, 3) [m], got {d.shape}")
+    if np.isinf(d).any():
+        raise InvalidInputError(f"{what} holds infinite values; use NaN for unknown frames")
+    return d
+
+
+def _thorax_level(robot: Robot, displacement, k: int) -> tuple[np.ndarray, Task]:
+    """World targets (k, 3) [m] and task of the thorax-translation level."""
+    d = _positions(displacement, k, "thorax_translation")
+    rest = robot.frame_pose(robot.neutral(), "thorax").translation
+    return rest + d, make_task("translation", "thorax", label=_THORAX_T)
+
+
+def _joint_centres(robot: Robot, centres, k: int, taken: set[str]
+                   ) -> list[tuple[str, np.ndarray]]:
+    """Validated ``joint_centres`` of :func:`adapt`: (frame, (k, 3) targets [m]) pairs."""
+    if centres is None:
+        return []
+    if not isinstance(centres, Mapping):
+        raise InvalidInputError("joint_centres must be a mapping manikin frame -> (k, 3) "
+                                f"positions in the thorax frame [m], got {type(centres).__name__}")
+    out = []
+    for frame, target in centres.items():
+        if not isinstance(frame, str) or frame == "thorax" or frame in taken:
+            raise InvalidInputError(f"joint_centres: {frame!r} cannot be a position level (a "
+                                    "frame other than 'thorax' and the segment level names)")
+        robot.frame_id(frame)  # FrameNotFound before any work
+        out.append((frame, _positions(target, k, f"joint_centres[{frame!r}]")))
+    return out
+
+
+def _position_residual(robot: Robot, q_traj: np.ndarray, level: str, target: np.ndarray
+                       ) -> np.ndarray:
+    """Distance [m] of a position level's point from its target, (k,), NaN if none."""
+    out = np.full(len(q_traj), np.nan)
+    for t, q in enumerate(q_traj):
+        if np.isfinite(target[t]).all():
+            if level == _THORAX_T:
+                p = robot.frame_pose(q, "thorax").translation
+            else:
+                p = robot.frame_pose(q, "thorax").actInv(robot.frame_pose(q, level)).translation
+            out[t] = float(np.linalg.norm(p - target[t]))
+    return out
 
 
 def _shoulder_level(robot: Robot, displacement, k: int, side: str, q0: np.ndarray
