@@ -12,6 +12,9 @@
   acromion cluster, for a manikin with a shoulder girdle
   (:func:`shoulder_centre_displacement`, ``adapt(shoulder_centre=...)``), and
   shoulder angles in the manikin's joint sequence.
+* :mod:`hqp.human.playback.centres`: the sternum's displacement and the
+  person's joint centres and fingertip as position targets
+  (``adapt(thorax_translation=..., joint_centres=...)``).
 """
 
 from hqp.human.playback.adapt import (
@@ -29,6 +32,11 @@ from hqp.human.playback.adapt import (
     segment_rotations,
 )
 from hqp.human.playback.bvh import BVH_CHANNELS, BvhMotion, bvh_from_rotations, read_bvh, write_bvh
+from hqp.human.playback.centres import (
+    JOINT_CENTRE_FRAMES,
+    joint_centre_targets,
+    sternum_displacement,
+)
 from hqp.human.playback.conventions import UE_ADL_ANGLES, LabAngle, lab_angle
 from hqp.human.playback.girdle import (
     shoulder_centre_displacement,
@@ -97,6 +105,9 @@ __all__ = [
     "shoulder_sequence_angles",
     "thoracohumeral_angles",
     "write_bvh",
+    "JOINT_CENTRE_FRAMES",
+    "joint_centre_targets",
+    "sternum_displacement",
     "UE_ADL_ANGLES",
     "LabAngle",
     "lab_angle",
