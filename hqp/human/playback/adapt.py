@@ -2,11 +2,15 @@
 
 Paper §IV.B: the manikin mimics a capture through a stack of orientation
 tasks, one level per body from the trunk outwards (thorax, head, upper arm,
-forearm, hand), iterated frame by frame to the least-error posture. Only
-orientations are matched, never positions, so a subject taller or shorter
-than the manikin (or with other segment proportions) plays back without
-conflict: every manikin frame's orientation depends on q alone, not on the
-stature.
+forearm, hand), iterated frame by frame to the least-error posture. By
+default only orientations are matched, never positions, so a subject taller
+or shorter than the manikin (or with other segment proportions) plays back
+without conflict: every manikin frame's orientation depends on q alone, not
+on the stature. Options add position levels where orientations alone leave
+the hand elsewhere than the person's: the girdle's shoulder centre
+(``shoulder_centre``), the thorax's translation (``thorax_translation``) and
+joint centres or markers on the arm (``joint_centres``), each with its
+residual in the result.
 
 Per frame ``t`` (warm-started from frame ``t - 1``)::
 
