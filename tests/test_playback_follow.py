@@ -199,11 +199,13 @@ def test_follow_section_pools_the_participants_and_lists_every_option():
     from hqp_benchmarks.playback.run import ConventionComparison
 
     trials = []
-    for subject, scale in (("P1", 1.0), ("P2", 2.0)):
-        ft = FollowTrial(subject, "FR1", {k: scale * (i + 1) for i, k in enumerate(BUDGET)})
+    for subject, scale, trial in (("P1", 1.0, "FR1"), ("P2", 2.0, "AL1")):
+        ft = FollowTrial(subject, trial, {k: scale * (i + 1) for i, k in enumerate(BUDGET)})
         for j, label in enumerate(VARIANTS):
             ft.fingertip_mm[label], ft.palm_mm[label] = scale * (10 - j), scale * (20 - j)
             ft.residual_mm[label] = {"thorax_translation": 0.5} if j else {}
+            if j == 3:  # one participant's level only: pooled over those that have it
+                ft.residual_mm[label]["fingertip" if scale == 1.0 else "shoulder"] = 3.0
             ft.converged[label] = 1.0
             ft.conventions[label] = {"elbow flexion-extension": ConventionComparison(
                 "elbow flexion-extension", "right_elbow_flexion", 0.9 + 0.01 * j, 4.0 + j,
@@ -215,3 +217,4 @@ def test_follow_section_pools_the_participants_and_lists_every_option():
     assert "| P2 | 1 | 2.0 (2.0 .. 2.0) |" in text  # the budget's baseline of P2
     assert "| all | 2 | 1.5 (1.0 .. 2.0) |" in text  # pooled median
     assert "+0.93 (+0.93 .. +0.93)" in text and "thorax_translation 0.5" in text
+    assert "fingertip 3.0, shoulder 3.0" in text

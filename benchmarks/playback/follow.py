@@ -53,7 +53,11 @@ from hqp.human.playback import (
     segment_orientations,
     shoulder_centre_displacement,
 )
-from hqp.human.playback.centres import joint_centre_targets, sternum_displacement
+from hqp.human.playback.centres import (
+    JOINT_CENTRE_FRAMES,
+    joint_centre_targets,
+    sternum_displacement,
+)
 from hqp.human.playback.girdle import thoracohumeral_angles
 from hqp.human.scaling import fingertip_point
 
@@ -214,7 +218,7 @@ def follow_trial(data_dir: Path, tp: TrialPlayback, plain: hqp.Robot, girdle: hq
         palm = _points(robot, q, f"{side}_palm")
         out.fingertip_mm[label] = path_distance(ft - ft[0], tip - tip[0])[0]
         out.palm_mm[label] = path_distance(palm - palm[0], tip - tip[0])[0]
-        out.residual_mm[label] = {k: float(1e3 * np.nanmedian(v[a:b + 1]))
+        out.residual_mm[label] = {_level_name(k, side): float(1e3 * np.nanmedian(v[a:b + 1]))
                                   for k, v in played.position_residual.items()}
         if played.shoulder_residual is not None:
             out.residual_mm[label]["shoulder"] = float(
@@ -238,6 +242,14 @@ def follow_trial(data_dir: Path, tp: TrialPlayback, plain: hqp.Robot, girdle: hq
             out.conventions[label][column] = compare_convention(
                 conv, joint, ours, tp.lab[column][: len(ours)], zero)
     return out
+
+
+def _level_name(level: str, side: str) -> str:
+    """A position level's name without its side, so that both arms pool: "fingertip"."""
+    for centre, template in JOINT_CENTRE_FRAMES.items():
+        if level == template.format(side=side):
+            return centre
+    return level
 
 
 def _stat(values) -> str:
@@ -298,8 +310,9 @@ def follow_section(trials: list[FollowTrial]) -> list[str]:
     for name, group in groups.items():
         for label in labels:
             keys = sorted({k for ft in group for k in ft.residual_mm[label]})
-            res = ", ".join(f"{k} {np.median([ft.residual_mm[label][k] for ft in group]):.1f}"
-                            for k in keys) or "–"
+            medians = {k: np.median([ft.residual_mm[label][k] for ft in group
+                                     if k in ft.residual_mm[label]]) for k in keys}
+            res = ", ".join(f"{k} {v:.1f}" for k, v in medians.items()) or "–"
             lines.append(f"| {name} | {label} | "
                          f"{_stat([ft.fingertip_mm[label] for ft in group])} | "
                          f"{_stat([ft.palm_mm[label] for ft in group])} | {res} | "
