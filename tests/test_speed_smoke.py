@@ -86,7 +86,9 @@ def test_floor_times_the_native_step_and_its_cascade():
         pytest.skip("example-robot-data is not installed")
     floor = speed_floor.measure_floor(solvers.hqp_factory(problem), steps=5, warmup=3)
     assert floor.reason == "" and len(floor.step_ns) == 5 and len(floor.cascade_ns) == 5
-    assert 0 < floor.median("cascade") < floor.median("step")
+    # Both measured (no comparison of the two: they are separate calls, and on a loaded
+    # machine either can take longer).
+    assert floor.median("cascade") > 0 and floor.median("step") > 0
     pipeline = speed_floor.measure_floor(
         lambda: solvers.HqpRunner(problem, "hqp", "hqp", time_budget=1e9), steps=2, warmup=1)
     assert pipeline.reason and not pipeline.step_ns  # no fused step: no floor
