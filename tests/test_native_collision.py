@@ -11,6 +11,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 import pytest
+from test_collision import point_lever
 
 import hqp
 from hqp import collision
@@ -99,18 +100,6 @@ def reference_rows(robot: hqp.Robot, q: np.ndarray, pairs, activation: float):
     return near, distances, [witnesses[k] for k in near], J
 
 
-def lever(robot: hqp.Robot, joint: int, point: np.ndarray) -> float:
-    """Smallest speed [m per unit joint velocity] of a point fixed to ``joint`` over the
-    joint's own dofs (0 on a revolute joint's axis)."""
-    if joint == 0:
-        return np.inf
-    jm = robot.model.joints[joint]
-    J6 = pin.getJointJacobian(robot.model, robot.data, joint, pin.LOCAL_WORLD_ALIGNED)
-    cols = J6[:, jm.idx_v:jm.idx_v + jm.nv]
-    r = point - robot.data.oMi[joint].translation
-    return float(np.linalg.norm(cols[:3] + np.cross(cols[3:].T, r).T, axis=0).min())
-
-
 @pytest.mark.parametrize("name", ["talos", "romeo", "panda_arm"])
 def test_native_rows_equal_an_independent_evaluation(name, request):
     """Every SRDF pair, 36 configurations of a walk: the task's rows (one C++ call) are
@@ -140,8 +129,8 @@ def test_native_rows_equal_an_independent_evaluation(name, request):
             np.testing.assert_allclose(p2[row], w.point2, rtol=0, atol=TOLERANCE)
             np.testing.assert_allclose(normals[row], w.normal, rtol=0, atol=TOLERANCE)
             i, j = pairs[k]
-            if min(lever(robot, objects[i].parentJoint, w.point1),
-                   lever(robot, objects[j].parentJoint, w.point2)) > 0.02:
+            if min(point_lever(robot, objects[i].parentJoint, w.point1),
+                   point_lever(robot, objects[j].parentJoint, w.point2)) > 0.02:
                 off_axis += 1
         rows += len(near)
     assert rows >= 20

@@ -818,16 +818,7 @@ def _shoulder_level(robot: Robot, displacement, k: int, side: str, q0: np.ndarra
         raise InvalidInputError(
             "shoulder_centre needs a manikin with a shoulder girdle (hqp.human.manikin("
             f"girdle=True)); this robot has no {side}_clavicle frame")
-    try:
-        d = np.asarray(displacement, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"shoulder_centre must be a (k, 3) = ({k}, 3) array [m], got "
-                                f"{type(displacement).__name__}") from None
-    if d.shape != (k, 3):
-        raise ShapeError(f"shoulder_centre must be (k, 3) = ({k}, 3) [m], got {d.shape}")
-    if np.isinf(d).any():
-        raise InvalidInputError("shoulder_centre holds infinite values; use NaN for unknown "
-                                "frames")
+    d = _positions(displacement, k, "shoulder_centre")
     zero = q0.copy()
     for name in (f"{side}_clavicle_protraction", f"{side}_clavicle_elevation"):
         zero[robot.joint_index_v(name)] = 0.0
