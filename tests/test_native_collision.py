@@ -11,6 +11,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 import pytest
+import test_collision
 from test_collision import point_lever
 
 import hqp
@@ -25,24 +26,8 @@ TOLERANCE = 1e-9
 the same hulls, from fresh solvers."""
 
 
-def _standing(urdf: str, srdf: str):
-    path, srdf_path = example_robot_urdf(urdf), example_robot_urdf(srdf)
-    if path is None or srdf_path is None:
-        pytest.skip("example-robot-data is not installed")
-    robot = hqp.Robot.from_urdf(path, floating_base=True)
-    pin.loadReferenceConfigurations(robot.model, srdf_path, False)
-    return robot, np.array(robot.model.referenceConfigurations["half_sitting"]), srdf_path
-
-
-@pytest.fixture(scope="module")
-def talos():
-    return _standing("talos_data/robots/talos_reduced.urdf", "talos_data/srdf/talos.srdf")
-
-
-@pytest.fixture(scope="module")
-def romeo():
-    return _standing("romeo_description/urdf/romeo_small.urdf",
-                     "romeo_description/srdf/romeo_small.srdf")
+talos = test_collision.talos  # the same standing robots as the Python path's tests
+romeo = test_collision.romeo
 
 
 @pytest.fixture(scope="module")
