@@ -417,9 +417,9 @@ class StepResult:
         The status is ``"ok"``. Arguments as the attributes of the same names.
         """
         result = cls.__new__(cls)
-        result.__dict__.update(dq=dq, _levels=source, scheme=scheme, _extras=source,
-                               _problem=source, status="ok", executor=executor, warm=warm,
-                               step_bounds=step_bounds, q_next=q_next)
+        result.__dict__ = {"dq": dq, "_levels": source, "scheme": scheme, "_extras": source,
+                           "_problem": source, "status": "ok", "executor": executor,
+                           "warm": warm, "step_bounds": step_bounds, "q_next": q_next}
         return result
 
     def __getstate__(self) -> dict:

@@ -21,6 +21,7 @@ from hqp.assemble import assemble, layout_of
 from hqp.concurrency import exclusive_step
 from hqp.errors import InvalidInputError, NoDegreesOfFreedomError, NonFiniteError, ShapeError
 from hqp.executors import check_executor
+from hqp.executors.constants import UNIT_NORM_TOLERANCE
 from hqp.filtering import NO_FILTER, Filter, metric_root_inverse
 from hqp.holding import (
     HOLD_ITERATIONS,
@@ -356,11 +357,11 @@ class Scheme(abc.ABC):
             raise InvalidInputError(f"this {self.name!r} scheme was built for matrices (no "
                                     "robot); call solve(problem) or build it with a robot")
         robot = self.robot
-        if (type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (robot.nq,)
-                and not robot._quaternions and not robot._complexes
-                and float(q.dot(q)) <= SANE_CONFIGURATION * SANE_CONFIGURATION):
-            # What the two checks below accept, in one dot product: the robot's length,
-            # no unit-norm pairs to check, every entry finite and |q_j| ≤ ‖q‖ sane.
+        if (type(q) is np.ndarray and q.dtype is _FLOAT64 and q.shape == (robot.nq,)
+                and float(q.dot(q)) <= SANE_CONFIGURATION * SANE_CONFIGURATION
+                and _unit_norms(q, robot)):
+            # What the two checks below accept, in one dot product and the unit-norm
+            # tests: the robot's length, every entry finite and |q_j| ≤ ‖q‖ sane.
             return q
         try:
             arr = robot.check_configuration(q)
@@ -425,7 +426,10 @@ class Scheme(abc.ABC):
                 each on its own robot: ``robot.copy()``).
             HqpError: A task or the solver failed (see the subclass).
         """
-        q = self._checked(q)
+        return self._step_checked(self._checked(q))
+
+    def _step_checked(self, q: np.ndarray) -> StepResult:
+        """:meth:`step` at the checked ``q`` (guards held by the caller): fused or pipeline."""
         fused = self._fused_step()
         if fused is not None:
             result = fused.step(self, q)
@@ -620,7 +624,7 @@ class Scheme(abc.ABC):
         left, self._left_at = self._left_at, None
         robot = self.robot
         if (left is not None and left[0] == robot.update_count and robot._q is not None
-                and np.array_equal(robot._q, q)):
+                and robot._q.shape == q.shape and bool((robot._q == q).all())):
             return
         if deferred:
             robot._defer_update(q)
@@ -770,6 +774,28 @@ class Scheme(abc.ABC):
         if self.robot is None:
             return f"{type(self).__name__}(matrices)"
         return f"{type(self).__name__}({len(self.stack)} levels, robot nv={self.robot.nv})"
+
+
+_FLOAT64 = np.dtype(np.float64)
+"""The dtype of the configurations the fast check of :meth:`Scheme._checked` takes."""
+
+
+def _unit_norms(q: np.ndarray, robot: Robot) -> bool:
+    """Whether every quaternion and (cos θ, sin θ) pair of ``q`` is of unit norm.
+
+    The test of :meth:`hqp.Robot.check_configuration`, summed in the same order
+    (so the same answer to the bit); False sends ``q`` to that check, which
+    names the joint.
+    """
+    for i, _ in robot._quaternions:
+        x, y, z, w = q[i:i + 4].tolist()
+        if abs(x * x + y * y + z * z + w * w - 1.0) > UNIT_NORM_TOLERANCE:
+            return False
+    for i, _ in robot._complexes:
+        c, s = q[i:i + 2].tolist()
+        if abs(c * c + s * s - 1.0) > UNIT_NORM_TOLERANCE:
+            return False
+    return True
 
 
 def _checked_bounds(bounds: StepBounds, robot: Robot) -> StepBounds:

@@ -345,6 +345,19 @@ class HqpScheme(Scheme):
         state["_fused"] = None  # C++ state: rebuilt at the copy's first step
         return state
 
+    def step(self, q: np.ndarray) -> StepResult:
+        """See :meth:`hqp.Scheme.step` (same contract, same errors).
+
+        Once the scheme has a fused step (:mod:`hqp.executors.native.step`),
+        its :meth:`~hqp.executors.native.step.FusedStep.guarded_step` takes the
+        step whole: the same guards, checks and result as ``Scheme.step``,
+        without the pipeline's dispatch around the native call.
+        """
+        fused = self._fused
+        if fused is None or fused.reason:
+            return Scheme.step(self, q)
+        return fused.guarded_step(self, q)
+
     def _fused_step(self) -> FusedStep | None:
         """The fused native step (:mod:`hqp.executors.native.step`) when this step may take it.
 

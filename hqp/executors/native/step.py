@@ -36,11 +36,13 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from hqp.concurrency import _scheme_guards, release_all, take_all
 from hqp.errors import HqpError
 from hqp.executors import constants as c
 from hqp.executors.native.run import NativeWarmStart, _Reports
 from hqp.filtering import NO_FILTER
 from hqp.holding import BOUND_ROUNDS, HOLD_MIN_STEP, PIN_ROUNDS, HoldReport, degraded, describe
+from hqp.limits import SANE_CONFIGURATION
 from hqp.problem import DeferredStep, StepBoundsAt, StepProblem, StepResult
 
 EXECUTOR = "native (fused step)"
@@ -119,6 +121,20 @@ class FusedStep:
         self._k1 = len(layout.offsets)  # the levels and the regularisation
         self._warm_at = 4 * self._k1 + self._k1 * robot.nv  # the working sets in the ints
         self._hold_iterations = None  # hold_iterations as last handed to the native holding
+        self._q_shape = (robot.nq,)
+        self._plain_q = not robot._quaternions and not robot._complexes  # no unit-norm pairs
+        self._default_max_step: list[float | None] = [None] * len(layout.tasks)
+        rows = self._rows
+        # What _send reads per target task: (index, task, its pose buffer's rotation as
+        # (3, 3) or None, whether it is a gaze); the inequality tasks' geometry goes
+        # through NativeRows._setting.
+        self._targets = tuple(
+            (i, task, None if values is None else values[:9].reshape(3, 3), gaze)
+            for i, (task, values, gaze, geometry) in enumerate(zip(
+                rows.tasks, rows._values, rows._gaze, rows._geometry, strict=True))
+            if not geometry)
+        self._geometries = tuple((i, task) for i, (task, geometry) in enumerate(zip(
+            rows.tasks, rows._geometry, strict=True)) if geometry)
 
     @staticmethod
     def _key_of(scheme) -> tuple:
@@ -172,13 +188,98 @@ class FusedStep:
         again when it changed since the last step).
         """
         rows = self._rows
-        rows._send_all()
+        self._send()
         if scheme.hold_iterations != self._hold_iterations:
             rows._rows.set_holding(self._W, NO_FILTER.spec.compiled_code, NO_FILTER.threshold,
                                    NO_FILTER.max_damping, _HOLD_TOLERANCES, PIN_ROUNDS,
                                    BOUND_ROUNDS, scheme.hold_iterations)
             self._hold_iterations = scheme.hold_iterations
         return rows._rows
+
+    def guarded_step(self, scheme, q) -> StepResult:
+        """:meth:`hqp.Scheme.step` of the scheme this was built for: its guards, check and step.
+
+        What ``Scheme.step`` does, in the order it does it, with nothing the
+        fused call does not need: the scheme's guards
+        (:func:`hqp.concurrency.exclusive_step`'s), the check of ``q`` (the same
+        typed errors, before the core is entered), the test that this fused step
+        is still the scheme's (:meth:`current`), the native call, the result.
+        A step the native call hands back, and a scheme whose settings changed
+        since this was built, take ``Scheme._step_checked`` (the pipeline, or a
+        new fused step).
+        """
+        taken = take_all(*_scheme_guards(scheme))
+        try:
+            # Scheme._checked's fast test for a robot without unit-norm pairs, on the
+            # length read when this was built; anything else takes Scheme._checked.
+            if not (self._plain_q and type(q) is np.ndarray and q.dtype is _FLOAT64
+                    and q.shape == self._q_shape and float(q.dot(q)) <= _SANE_SQUARED):
+                q = scheme._checked(q)
+            if (scheme.timer is not None or scheme.time_budget is not None
+                    or not self.current(scheme)):
+                return scheme._step_checked(q)
+            result = self.finish(scheme, q, self.prepared(scheme).run(*self.arguments(scheme, q)))
+            return scheme._pipeline_step(q) if result is None else result
+        finally:
+            release_all(taken)
+
+    def _send(self) -> None:
+        """Hand over the settings of the tasks that changed since the last send, in one call.
+
+        ``NativeRows._send_all`` with its common case inlined: a target task whose
+        :attr:`~hqp.Task.version` (and gaze roll) did not move costs two
+        comparisons; one whose target moved writes it into its buffer (a pose)
+        or hands its own checked array over (a point, a configuration).
+        Anything else (no target yet, rows changed, a geometry) takes
+        ``NativeRows._setting``, which raises what the pipeline would.
+        """
+        rows = self._rows
+        sent, dims = rows._sent, rows._dims
+        changed = None
+        for i, task, rotation, gaze in self._targets:
+            last = sent[i]
+            version = task._version
+            roll = task.roll if gaze else 0.0
+            if last is not None and last[0] == version and last[1] == roll:
+                continue
+            target = task._target
+            if target is None or task.dim != dims[i]:
+                setting = rows._setting(i, task)
+            else:
+                if rotation is None:
+                    values = (target if type(target) is np.ndarray
+                              and target.dtype == np.float64
+                              else np.asarray(target, dtype=float))
+                elif type(target) is np.ndarray:  # an Orientation's rotation (3, 3)
+                    rotation[...] = target
+                    values = rows._values[i]
+                else:  # a pose (pin.SE3): rotation row by row, then translation
+                    rotation[...] = target.rotation
+                    values = rows._values[i]
+                    values[9:] = target.translation
+                max_step = task._max_step
+                if max_step is None:  # the kind's default, a function of its rows (checked)
+                    max_step = self._default_max_step[i]
+                    if max_step is None:
+                        max_step = self._default_max_step[i] = task.max_step
+                setting = ((i, task._gain, task._weight, max_step, values, roll),
+                           (version, roll))
+            if changed is None:
+                changed = [setting]
+            else:
+                changed.append(setting)
+        for i, task in self._geometries:
+            setting = rows._setting(i, task)
+            if setting is not None:
+                if changed is None:
+                    changed = [setting]
+                else:
+                    changed.append(setting)
+        if changed is None:
+            return
+        rows._rows.set_tasks([setting for setting, _ in changed])
+        for setting, key in changed:
+            sent[setting[0]] = key
 
     def step(self, scheme, q: np.ndarray) -> StepResult | None:
         """The step at ``q`` (validated, (nq,)), or None: the pipeline takes it.
@@ -204,17 +305,19 @@ class FusedStep:
         """
         if output[0]:  # handed back
             return None
-        (_, _code, _task, errors, J, _dx0, dx, lower, upper, dq, reals, ints, scales,
-         gave_up, _checked, held, q_next) = output
+        dq, ints, gave_up, held, q_next = output[9], output[11], output[13], output[15], output[16]
         prev = scheme._dq_prev
-        scheme._refresh(q, deferred=True)
-        at = self._warm_at
-        result = StepResult.deferred(
-            dq, _FusedOutput(self, q, errors, J, dx, lower, upper, reals, ints, scales), "hqp",
-            EXECUTOR, NativeWarmStart(ints[at + self._k1:], ints[at: at + self._k1]),
-            StepBoundsAt(scheme.step_bounds, q, prev), q_next)
+        robot = scheme.robot
+        if scheme._left_at is None:  # Scheme._refresh(q, deferred=True) without a hold to keep
+            robot._defer_update(q)
+        else:
+            scheme._refresh(q, deferred=True)
+        at, k1 = self._warm_at, self._k1
+        warm = NativeWarmStart(ints[at + k1:], ints[at: at + k1])
+        result = StepResult.deferred(dq, _FusedOutput(self, q, output), "hqp", EXECUTOR, warm,
+                                     StepBoundsAt(scheme.step_bounds, q, prev), q_next)
         if gave_up >= 0:
-            shown = ", ".join(f"{t:g}" for t in scales)
+            shown = ", ".join(f"{t:g}" for t in output[12])
             result.status = degraded(result.status,
                                      f"linearity check gave up at level {gave_up + 1} (task "
                                      f"error grows; level scales {shown})")
@@ -227,8 +330,9 @@ class FusedStep:
                 if "hold" in result.extras:
                     result.executor = EXECUTOR_HELD_IN_PYTHON
             if result.dq is not dq:  # held: q ⊕ the held displacement
-                result.q_next = pin.integrate(scheme.robot.model, q, result.dq)
-        scheme.warm = result.warm
+                result.q_next = pin.integrate(robot.model, q, result.dq)
+            warm = result.warm
+        scheme.warm = warm
         scheme._dq_prev = result.dq
         return result
 
@@ -261,6 +365,10 @@ class FusedStep:
             result.status = degraded(result.status, describe(report))
 
 
+_FLOAT64 = np.dtype(np.float64)
+_SANE_SQUARED = SANE_CONFIGURATION * SANE_CONFIGURATION
+
+
 class _FusedOutput(DeferredStep):
     """A fused step's problem, level reports and extras, from the native call's arrays.
 
@@ -269,34 +377,30 @@ class _FusedOutput(DeferredStep):
     reports.
     """
 
-    __slots__ = ("fused", "q", "errors", "J", "dx", "lower", "upper", "reals", "ints", "scales",
-                 "added", "_problem", "_reports")
+    __slots__ = ("fused", "q", "output", "added", "_problem", "_reports")
 
-    def __init__(self, fused: FusedStep, q: np.ndarray, errors: np.ndarray, J: np.ndarray,
-                 dx: np.ndarray, lower: np.ndarray, upper: np.ndarray, reals: np.ndarray,
-                 ints: np.ndarray, scales: list[float]):
-        self.fused, self.q, self.errors, self.J, self.dx = fused, q, errors, J, dx
-        self.lower, self.upper, self.reals, self.ints, self.scales = lower, upper, reals, ints, \
-            scales
+    def __init__(self, fused: FusedStep, q: np.ndarray, output: tuple):
+        self.fused, self.q, self.output = fused, q, output  # output: the native call's tuple
         self.added: dict = {}  # extras known at the step (the holding's), after the others
         self._problem = self._reports = None
 
     def problem(self) -> StepProblem:
         """See :meth:`hqp.problem.DeferredStep.problem`."""
         if self._problem is None:
-            fused = self.fused
+            fused, output = self.fused, self.output
             layout = fused._layout
             self._problem = StepProblem(
-                self.J, self.dx, self.errors, layout.offsets, layout.names, layout.filters,
-                layout.task_rows, fused._row_lower, fused._row_upper, self.lower, self.upper,
+                output[4], output[6], output[3], layout.offsets, layout.names, layout.filters,
+                layout.task_rows, fused._row_lower, fused._row_upper, output[7], output[8],
                 fused._metric, fused._metric_factor, None, layout.joint_names, self.q)
         return self._problem
 
     def _native_reports(self) -> _Reports:
         if self._reports is None:
             k1 = self.fused._k1
-            self._reports = _Reports(self.problem(), self.reals, self.ints,
-                                     self.ints[: 4 * k1].tolist())
+            ints = self.output[11]
+            self._reports = _Reports(self.problem(), self.output[10], ints,
+                                     ints[: 4 * k1].tolist())
         return self._reports
 
     def reports(self) -> list:
@@ -306,8 +410,8 @@ class _FusedOutput(DeferredStep):
     def extras(self) -> dict:
         """See :meth:`hqp.problem.DeferredStep.extras`."""
         extras = {"regularization": self._native_reports().report(self.fused._k1 - 1),
-                  "lower": self.lower, "upper": self.upper}
-        scales = self.scales
+                  "lower": self.output[7], "upper": self.output[8]}
+        scales = self.output[12]
         if scales.count(1.0) != len(scales):
             extras["linearity_scale"] = tuple(scales)
         extras.update(self.added)
