@@ -28,12 +28,16 @@ build one by name.
 
 Rules, the same for every kind:
 
-* the entry-point group is read again whenever ``sys.path`` or the
-  modification time of one of its folders changed since the last look-up
-  (installing a distribution creates its ``.dist-info`` folder there), so a
-  plugin installed while a process runs is found; otherwise the last reading
-  is reused (reading every distribution's metadata costs about 0.1 s, which
-  a scheme built per solve would pay each time);
+* the entry-point group is read again whenever ``sys.path`` changed, the
+  modification time of one of its folders that hold distributions changed
+  (installing a distribution creates its ``.dist-info`` folder there), or
+  :func:`importlib.invalidate_caches` ran since the last look-up, so a plugin
+  installed while a process runs is found (into a folder that held no
+  distribution before, such as a new ``--target`` folder already on
+  ``sys.path``: after ``importlib.invalidate_caches()``, as Python's own
+  imports ask); otherwise the last reading is reused (reading every
+  distribution's metadata costs about 0.1 s, which a scheme built per solve
+  would pay each time);
 * an explicit registration wins over an entry point of the same name;
 * a loaded entry point is cached under its value (``"module:attr"``), so a
   name that comes to point elsewhere is loaded anew;
@@ -79,15 +83,73 @@ _REGISTRATIONS = [0]
 """How many explicit registrations and removals this process has made (any kind)."""
 
 
+_WATCHED: list = [None, ()]
+"""[the ``sys.path`` (a tuple) the watched folders were chosen for, the watched folders]."""
+
+_INVALIDATIONS = [0]
+"""How many times :func:`importlib.invalidate_caches` ran since this module loaded."""
+
+
+class _InvalidationHook:
+    """A meta-path finder that finds nothing: it hears :func:`importlib.invalidate_caches`.
+
+    Python's rule for code that appears while the interpreter runs is to call
+    ``importlib.invalidate_caches()``; this makes that call also choose the
+    watched folders of :func:`_path_state` again (a folder that held no
+    distribution when they were chosen is watched from then on).
+    """
+
+    @staticmethod
+    def find_spec(name, path=None, target=None):
+        return None
+
+    @staticmethod
+    def invalidate_caches() -> None:
+        _INVALIDATIONS[0] += 1
+        _WATCHED[0] = None
+
+
+if not any(finder is _InvalidationHook for finder in sys.meta_path):
+    sys.meta_path.append(_InvalidationHook)
+
+
+def _holds_distributions(entry: str) -> bool:
+    """Whether a ``sys.path`` entry may hold entry points now.
+
+    A zip file, or a folder with a ``.dist-info`` or ``.egg-info`` in it (where
+    :mod:`importlib.metadata` finds them).
+    """
+    folder = entry or "."
+    if os.path.isfile(folder):
+        return True
+    try:
+        with os.scandir(folder) as names:
+            return any(n.name.endswith((".dist-info", ".egg-info")) for n in names)
+    except OSError:
+        return False
+
+
 def _path_state() -> tuple:
-    """``sys.path`` with each folder's modification time (ns; None when missing)."""
-    state = []
-    for entry in sys.path:
+    """``sys.path``, the invalidations so far, and each watched folder's modification time.
+
+    The watched folders are the ``sys.path`` entries that held a distribution when
+    ``sys.path`` last changed (or :func:`importlib.invalidate_caches` last ran):
+    installing a distribution creates its ``.dist-info`` folder in one of them,
+    which changes its modification time. One ``os.stat`` per watched folder (a
+    ``stat`` costs several µs here, the step-free :func:`hqp.solve_levels` reads
+    this at every call), not per ``sys.path`` entry.
+    """
+    path = tuple(sys.path)
+    if _WATCHED[0] != path:
+        _WATCHED[1] = tuple(entry for entry in path if _holds_distributions(entry))
+        _WATCHED[0] = path
+    times = []
+    for entry in _WATCHED[1]:
         try:
-            state.append((entry, os.stat(entry or ".").st_mtime_ns))
+            times.append(os.stat(entry or ".").st_mtime_ns)
         except OSError:
-            state.append((entry, None))
-    return tuple(state)
+            times.append(None)
+    return path, _INVALIDATIONS[0], tuple(times)
 
 
 def _entry_points(group: str) -> dict[str, metadata.EntryPoint]:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import importlib
+import sys
+
 import numpy as np
 import pytest
 from conftest import REPO, installed_example
@@ -66,3 +69,41 @@ def test_builtin_tasks_use_only_public_api():
                       for w in path.read_text().split() if w.startswith("hqp.")])
     missing = [name for name in used if not hasattr(hqp, name.rstrip(":,)"))]
     assert not missing
+
+
+def _write_distribution(folder, name: str) -> None:
+    """A minimal installed distribution in ``folder`` with one ``hqp.tasks`` entry point."""
+    info = folder / f"{name}-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {name}\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text(f"[hqp.tasks]\n{name} = hqp_tasks.posture:Posture\n")
+
+
+def test_distribution_installed_while_running_is_found(tmp_path):
+    """A distribution appearing in a sys.path folder that holds distributions is found at
+    the next look-up; in a folder that held none, after importlib.invalidate_caches()
+    (Python's own rule for code installed while it runs); a new sys.path entry at once."""
+    with_one, empty, added = tmp_path / "with_one", tmp_path / "empty", tmp_path / "added"
+    for folder in (with_one, empty, added):
+        folder.mkdir()
+    _write_distribution(with_one, "hqp_first_test")
+    sys.path[:0] = [str(with_one), str(empty)]
+    try:
+        assert "hqp_first_test" in hqp.plugins.available("task")
+        _write_distribution(with_one, "hqp_second_test")
+        assert "hqp_second_test" in hqp.plugins.available("task")
+        _write_distribution(empty, "hqp_third_test")
+        importlib.invalidate_caches()
+        assert "hqp_third_test" in hqp.plugins.available("task")
+        assert hqp.plugins.get("task", "hqp_third_test").__name__ == "Posture"
+        _write_distribution(empty, "hqp_fifth_test")  # a folder with distributions now
+        assert "hqp_fifth_test" in hqp.plugins.available("task")
+        _write_distribution(added, "hqp_fourth_test")
+        sys.path.insert(0, str(added))
+        assert "hqp_fourth_test" in hqp.plugins.available("task")
+    finally:
+        for folder in (with_one, empty, added):
+            if str(folder) in sys.path:
+                sys.path.remove(str(folder))
+        importlib.invalidate_caches()
+    assert "hqp_first_test" not in hqp.plugins.available("task")
