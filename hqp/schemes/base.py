@@ -359,7 +359,7 @@ class Scheme(abc.ABC):
         robot = self.robot
         if (type(q) is np.ndarray and q.dtype is _FLOAT64 and q.shape == (robot.nq,)
                 and float(q.dot(q)) <= SANE_CONFIGURATION * SANE_CONFIGURATION
-                and _unit_norms(q, robot)):
+                and (not robot._quaternions and not robot._complexes or _unit_norms(q, robot))):
             # What the two checks below accept, in one dot product and the unit-norm
             # tests: the robot's length, every entry finite and |q_j| ≤ ‖q‖ sane.
             return q
@@ -624,7 +624,7 @@ class Scheme(abc.ABC):
         left, self._left_at = self._left_at, None
         robot = self.robot
         if (left is not None and left[0] == robot.update_count and robot._q is not None
-                and robot._q.shape == q.shape and bool((robot._q == q).all())):
+                and robot._q.tolist() == q.tolist()):  # q is checked: finite, (nq,)
             return
         if deferred:
             robot._defer_update(q)
