@@ -346,23 +346,35 @@ class FusedStep:
         first read), where the Python holding leaves it.
         """
         tasks = self._layout.tasks
-        labels = tuple(tasks[i].label for i in held)
-        tolerance = c.HOLD_TOLERANCE
-        report = HoldReport(labels, dict(zip(labels, errors, strict=True)), iterations,
-                            tuple(label for label, e in zip(labels, errors, strict=True)
-                                  if e > tolerance), "iterations" if stopped else "")
+        labels = tuple([tasks[i].label for i in held])
         robot = scheme.robot
         robot._defer_update(q_held)
         scheme._left_at = (robot.update_count, robot._q)
-        # Into the deferred extras (built at their first read), or the built dict.
+        stopped_by = "iterations" if stopped else ""
         extras = result.__dict__["_extras"]
-        extras = extras.added if type(extras) is _FusedOutput else result.extras
-        extras["step_dq"] = result.dq
-        extras["hold"] = report
+        if type(extras) is _FusedOutput and max(errors, default=0.0) <= c.HOLD_TOLERANCE:
+            # Every held task held: the report is built with the other extras, when read.
+            extras.hold = (labels, errors, iterations, stopped_by)
+            extras.added["step_dq"] = result.dq
+        else:
+            report = _hold_report(labels, errors, iterations, stopped_by)
+            # Into the deferred extras (built at their first read), or the built dict.
+            extras = extras.added if type(extras) is _FusedOutput else result.extras
+            extras["step_dq"] = result.dq
+            extras["hold"] = report
+            if report.not_held:
+                result.status = degraded(result.status, describe(report))
         result.dq = total
         result.executor = EXECUTOR_HELD
-        if report.not_held:
-            result.status = degraded(result.status, describe(report))
+
+
+def _hold_report(labels: tuple[str, ...], errors: list[float], iterations: int,
+                 stopped_by: str) -> HoldReport:
+    """The :class:`hqp.holding.HoldReport` of a native holding (errors in the order of labels)."""
+    tolerance = c.HOLD_TOLERANCE
+    return HoldReport(labels, dict(zip(labels, errors, strict=True)), iterations,
+                      tuple(label for label, e in zip(labels, errors, strict=True)
+                            if e > tolerance), stopped_by)
 
 
 _FLOAT64 = np.dtype(np.float64)
@@ -377,11 +389,14 @@ class _FusedOutput(DeferredStep):
     reports.
     """
 
-    __slots__ = ("fused", "q", "output", "added", "_problem", "_reports")
+    __slots__ = ("fused", "q", "output", "added", "hold", "_problem", "_reports")
 
     def __init__(self, fused: FusedStep, q: np.ndarray, output: tuple):
         self.fused, self.q, self.output = fused, q, output  # output: the native call's tuple
         self.added: dict = {}  # extras known at the step (the holding's), after the others
+        # A native holding that held every task: (labels, errors, iterations, stopped_by)
+        # of its report, built with the extras (_hold_report).
+        self.hold: tuple | None = None
         self._problem = self._reports = None
 
     def problem(self) -> StepProblem:
@@ -414,7 +429,11 @@ class _FusedOutput(DeferredStep):
         scales = self.output[12]
         if scales.count(1.0) != len(scales):
             extras["linearity_scale"] = tuple(scales)
-        extras.update(self.added)
+        added = self.added
+        if self.hold is not None:  # in the order the holding adds them: step_dq, hold
+            extras["step_dq"] = added["step_dq"]
+            extras["hold"] = _hold_report(*self.hold)
+        extras.update(added)
         return extras
 
 
