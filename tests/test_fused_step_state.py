@@ -24,6 +24,7 @@ import hqp
 import hqp.human
 from hqp.errors import ConfigurationError, NonFiniteError
 from hqp.executors.native.step import EXECUTOR, EXECUTOR_HELD
+from hqp.robot import example_robot_urdf
 
 
 def _stack(robot, q):
@@ -256,3 +257,75 @@ def test_q_next_of_pipeline_steps_and_matrix_solves(manikin, options):
         np.testing.assert_array_equal(result.q_next, manikin.integrate(q, result.dq))
         q = result.q_next
     assert scheme.solve(result.problem).q_next is None
+
+
+def test_settings_changed_after_the_fused_step_was_built(manikin):
+    """A fused scheme whose executor, time budget or joint limits change steps as a fresh
+    scheme with those settings does (the pipeline, or a rebuilt fused step), and back."""
+    q = hqp.human.rest_configuration(manikin)
+    stack, _ = _stack(manikin, q)
+    scheme = hqp.make_scheme("hqp", manikin, stack)
+    assert scheme.step(q).executor in (EXECUTOR, EXECUTOR_HELD)
+    scheme.time_budget = 10.0
+    assert scheme.step(q).executor == "native"
+    scheme.time_budget = None
+    scheme.executor = "reference"
+    assert scheme.step(q).executor.startswith("reference")
+    scheme.executor = "native"
+    scheme.active_set = False
+    assert scheme.step(q).executor.startswith("native → QP back-ends")
+    scheme.active_set = True
+    scheme.warm, scheme.dq_prev = None, None
+    again = scheme.step(q)
+    assert again.executor in (EXECUTOR, EXECUTOR_HELD)
+    fresh = hqp.make_scheme("hqp", manikin.copy(), _stack(manikin, q)[0])
+    np.testing.assert_array_equal(again.dq, fresh.step(q).dq)
+
+
+def _solo12() -> hqp.Robot:
+    return _erd("solo_description/robots/solo12.urdf", floating_base=True)
+
+
+def _tiago() -> hqp.Robot:
+    path = example_robot_urdf("tiago_description/robots/tiago_no_hand.urdf")
+    if path is None:
+        pytest.skip("example-robot-data is not installed")
+    return hqp.Robot.from_model(pin.buildModelFromUrdf(path, pin.JointModelPlanar()))
+
+
+@pytest.mark.parametrize("make", [_solo12, _tiago], ids=["solo12 free-flyer",
+                                                         "tiago planar base"])
+def test_unit_norm_pairs_are_checked_on_the_fused_path(make):
+    """A free-flyer's quaternion or a continuous joint's (cos θ, sin θ) off unit norm is
+    refused with the pipeline's ConfigurationError naming the joint, scheme untouched; one
+    within the tolerance steps as the pipeline does."""
+    robot = make()
+    robot_path = make.__name__
+    q = pin.neutral(robot.model)
+    frame = robot.model.frames[robot.model.nframes - 1].name
+    reach = hqp.make_task("translation", frame,
+                          target=robot.frame_pose(q, frame).translation + [0.02, 0.0, 0.01])
+    scheme = hqp.make_scheme("hqp", robot, [[reach]])
+    assert scheme.step(q).executor in (EXECUTOR, EXECUTOR_HELD)
+    pairs = robot._quaternions + robot._complexes
+    assert pairs, robot_path
+    i, joint = pairs[0]
+    warm, prev = scheme.warm, scheme.dq_prev.copy()
+    bad = q.copy()
+    bad[i] *= 1.01
+    bad[i + 1] += 0.02
+    with pytest.raises(ConfigurationError) as fused_error:
+        scheme.step(bad)
+    with pytest.raises(ConfigurationError) as robot_error:
+        robot.check_configuration(bad)
+    assert str(fused_error.value) == str(robot_error.value)
+    assert robot.model.names[joint] in str(fused_error.value)
+    assert scheme.warm is warm
+    np.testing.assert_array_equal(scheme.dq_prev, prev)
+    near = q.copy()
+    near[i] += 1e-8 * (1.0 if near[i] >= 0 else -1.0)  # within UNIT_NORM_TOLERANCE
+    pipeline = hqp.make_scheme("hqp", robot.copy(), [[reach]])
+    pipeline.timer = hqp.StepTimer()
+    pipeline.warm, pipeline.dq_prev = warm, prev
+    fused = scheme.step(near)
+    _same_step(fused, pipeline.step(near), robot_path)
