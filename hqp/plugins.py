@@ -83,8 +83,9 @@ _REGISTRATIONS = [0]
 """How many explicit registrations and removals this process has made (any kind)."""
 
 
-_WATCHED: list = [None, ()]
-"""[the ``sys.path`` (a tuple) the watched folders were chosen for, the watched folders]."""
+_WATCHED: list = [None]
+"""[(the ``sys.path`` tuple the watched folders were chosen for, the watched folders)], or
+[None]: choose them again (one assignment, so a thread never sees one without the other)."""
 
 _INVALIDATIONS = [0]
 """How many times :func:`importlib.invalidate_caches` ran since this module loaded."""
@@ -140,11 +141,12 @@ def _path_state() -> tuple:
     this at every call), not per ``sys.path`` entry.
     """
     path = tuple(sys.path)
-    if _WATCHED[0] != path:
-        _WATCHED[1] = tuple(entry for entry in path if _holds_distributions(entry))
-        _WATCHED[0] = path
+    watched = _WATCHED[0]
+    if watched is None or watched[0] != path:
+        watched = _WATCHED[0] = (path, tuple(entry for entry in path
+                                             if _holds_distributions(entry)))
     times = []
-    for entry in _WATCHED[1]:
+    for entry in watched[1]:
         try:
             times.append(os.stat(entry or ".").st_mtime_ns)
         except OSError:
@@ -171,7 +173,7 @@ def state() -> tuple:
     The explicit registrations made so far and the ``sys.path`` state the entry
     points are read at: while it is unchanged, every :func:`get` returns what it
     returned before, so a caller may keep what it built from the plugins (one
-    ``os.stat`` per ``sys.path`` entry, against one per entry and look-up).
+    ``os.stat`` per folder :func:`_path_state` watches).
     """
     return _REGISTRATIONS[0], _path_state()
 
