@@ -313,9 +313,12 @@ class FusedStep:
         else:
             scheme._refresh(q, deferred=True)
         at, k1 = self._warm_at, self._k1
-        warm = NativeWarmStart(ints[at + k1:], ints[at: at + k1])
+        # The two named tuples made by tuple.__new__: the same objects, without the
+        # Python frame of their generated __new__ (~0.8 µs each).
+        warm = _tuple_new(NativeWarmStart, (ints[at + k1:], ints[at: at + k1]))
         result = StepResult.deferred(dq, _FusedOutput(self, q, output), "hqp", EXECUTOR, warm,
-                                     StepBoundsAt(scheme.step_bounds, q, prev), q_next)
+                                     _tuple_new(StepBoundsAt, (scheme.step_bounds, q, prev)),
+                                     q_next)
         if gave_up >= 0:
             shown = ", ".join(f"{t:g}" for t in output[12])
             result.status = degraded(result.status,
@@ -378,6 +381,7 @@ def _hold_report(labels: tuple[str, ...], errors: list[float], iterations: int,
 
 
 _FLOAT64 = np.dtype(np.float64)
+_tuple_new = tuple.__new__
 _SANE_SQUARED = SANE_CONFIGURATION * SANE_CONFIGURATION
 
 
