@@ -41,8 +41,8 @@ using Sides = std::vector<std::int8_t>;
 /// The optimum of min ½‖R x − b‖² with the rows `work` of G held at their
 /// sides (minimum-norm in the subspace they leave), if it is a KKT point of
 /// the whole QP (every other row within its bounds, no held inequality
-/// pulling away from its bound) and the QP's only optimum. False (x unset)
-/// otherwise or for dependent rows.
+/// pulling away from its bound) and the QP's only optimum; false otherwise
+/// or for dependent rows.
 ///
 /// Uniqueness: R has full column rank on the kernel of the rows held with a
 /// nonzero multiplier (and the equality rows). Then every feasible direction
@@ -51,11 +51,16 @@ using Sides = std::vector<std::int8_t>;
 /// of zero cost), the point chosen decides what the levels below measure their
 /// damped step from, so only the cold iteration may choose it: a warm start
 /// must not change the answer.
+///
+/// Where the rows are independent, x is set to the point that holds them (optimal or not);
+/// `feasible` says whether it meets every other row: then it is a start from which the
+/// active set may drop the held rows whose multipliers have the wrong sign.
 inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, const Vec& hi,
                        const std::vector<Index>& work, const std::vector<int>& side,
                        const std::vector<bool>& equality, const Tolerances& tol,
-                       double dual_scale, bool any_optimum, Vec& x) {
+                       double dual_scale, bool any_optimum, Vec& x, bool& feasible) {
   const Index nv = G.cols(), w = static_cast<Index>(work.size());
+  feasible = false;
   if (w > nv) return false;
   const Mat Gw = take_rows(G, work);
   Svd f = thin_svd(Gw);
@@ -82,8 +87,10 @@ inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, 
   const Vec Gx = G * xw;
   std::vector<bool> held(static_cast<size_t>(G.rows()), false);
   for (Index j : work) held[static_cast<size_t>(j)] = true;
+  x = xw;
   for (Index j = 0; j < G.rows(); ++j)
     if (!held[static_cast<size_t>(j)] && !(Gx[j] >= lo[j] && Gx[j] <= hi[j])) return false;
+  feasible = true;
   const Vec grad = R.transpose() * (R * xw - b);
   const Vec lam = f.U * (f.V.transpose() * -grad).cwiseQuotient(f.s);
   // Stationarity over the whole space (the held rows' span must hold −grad).
@@ -105,8 +112,53 @@ inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, 
       if (cod.rank() < Ys.cols()) return false;
     }
   }
-  x = xw;
   return true;
+}
+
+/// Whether min ½‖R x − b‖² is strictly convex (R has full column rank, at the rank cut of
+/// the least-squares solves): then the QP has one optimum and every start reaches it.
+inline bool strictly_convex(const Mat& R, bool identity, const Tolerances& tol) {
+  if (identity) return true;
+  if (R.rows() < R.cols()) return false;
+  Eigen::CompleteOrthogonalDecomposition<Mat> cod(R);
+  cod.setThreshold(tol.lstsq_rcond);
+  return cod.rank() == R.cols();
+}
+
+/// The rows of `candidates` (in order) that x holds at their side, kept where independent of
+/// `work` and of those kept before them, appended to `work`: the residual of a row's
+/// projection off the span so far is the pivot the working factors' QR measures rank by.
+inline void add_held_rows(const Mat& G, const Vec& lo, const Vec& hi, const Vec& x,
+                          const std::vector<std::pair<Index, int>>& candidates, double slack,
+                          const Tolerances& tol, std::vector<Index>& work,
+                          std::vector<int>& side, std::vector<bool>& in_work) {
+  const Index nv = G.cols();
+  Mat basis(nv, nv);  // orthonormal span of the working rows
+  Index filled = 0;
+  auto residual = [&](Index j) {
+    Vec v = G.row(j).transpose();
+    for (int pass = 0; pass < 2; ++pass)  // twice: Gram–Schmidt keeps its orthogonality
+      if (filled) v -= basis.leftCols(filled) * (basis.leftCols(filled).transpose() * v);
+    return v;
+  };
+  for (Index j : work) {
+    Vec v = residual(j);
+    const double nrm = v.norm();
+    if (nrm > tol.working_rank && filled < nv) basis.col(filled++) = v / nrm;
+  }
+  const Vec Gx = G * x;
+  for (const auto& [j, s] : candidates) {
+    if (filled == nv) break;
+    const double target = s > 0 ? hi[j] : lo[j];
+    if (!(std::abs(Gx[j] - target) <= slack)) continue;  // x does not hold it
+    Vec v = residual(j);
+    const double nrm = v.norm();
+    if (!(nrm > tol.working_rank)) continue;
+    basis.col(filled++) = v / nrm;
+    work.push_back(j);
+    side[j] = s;
+    in_work[j] = true;
+  }
 }
 
 /// The factors of one working set of the active set: a column-pivoted QR of Gwᵀ, whose
@@ -180,8 +232,14 @@ struct WorkingFactors {
 /// point they give is returned only if it meets the KKT conditions (primal
 /// and dual feasible: a global optimum of the convex QP) and is the QP's only
 /// optimum (warm_point; any optimum with `any_optimum`, for a caller that
-/// then chooses among the optima by a rule of its own); otherwise the method
-/// starts cold from x0. That attempt counts as one iteration.
+/// then chooses among the optima by a rule of its own). Otherwise, where that
+/// choice cannot change the answer (any optimum will do, or the cost is strictly
+/// convex: one optimum), the method starts from the part of the guess it can
+/// hold: the guessed point with its rows held when it meets every other row,
+/// else x0 with the guessed rows x0 already holds, and removes the rows of wrong
+/// multiplier sign one at a time as a cold start does. Elsewhere it starts cold
+/// from x0 (the cold iteration chooses among the optima). The attempt counts as
+/// one iteration.
 inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const Vec& lo_in,
                               const Vec& hi_in, const Vec& x0, const Tolerances& tol,
                               const Sides& guess = {}, bool any_optimum = false) {
@@ -244,27 +302,42 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
       if (!equality[k]) out[static_cast<size_t>(kept[k])] = static_cast<std::int8_t>(sd[k]);
     return out;
   };
+  // The identity cost (the regularisation, the least-norm QPs): the step is the
+  // projection of b − x on the working rows' kernel, with no least-squares solve.
+  const bool identity = R.rows() == nv && R.cols() == nv && R.isIdentity(0.0);
   int spent = 0;
   if (static_cast<Index>(guess.size()) == G_in.rows()) {
     std::vector<Index> trial = work;
     std::vector<int> trial_side = side;
+    std::vector<std::pair<Index, int>> guessed;
     for (Index k = 0; k < c; ++k) {
       const int g = guess[static_cast<size_t>(kept[k])];
       if (equality[k] || g == 0 || !(g > 0 ? finite_hi[k] : finite_lo[k])) continue;
       trial.push_back(k);
       trial_side[k] = g;
+      guessed.emplace_back(k, g);
     }
     if (trial.size() > work.size()) {
       spent = 1;
       Vec x_w;
+      bool feasible = false;
       if (warm_point(R, b, G, lo, hi, trial, trial_side, equality, tol, dual_scale,
-                     any_optimum, x_w))
+                     any_optimum, x_w, feasible))
         return {x_w, OPTIMAL, 1, working_of(trial_side)};
+      if (any_optimum || strictly_convex(R, identity, tol)) {
+        if (feasible) {
+          x = x_w;
+          work = trial;
+          side = trial_side;
+          for (Index k : trial) in_work[k] = true;
+        } else {
+          // x0 meets its rows to rounding: a row it holds within that is held.
+          const double slack = tol.feasibility * (1.0 + x.norm() + bound_max);
+          add_held_rows(G, lo, hi, x, guessed, slack, tol, work, side, in_work);
+        }
+      }
     }
   }
-  // The identity cost (the regularisation, the least-norm QPs): the step is the
-  // projection of b − x on the working rows' kernel, with no least-squares solve.
-  const bool identity = R.rows() == nv && R.cols() == nv && R.isIdentity(0.0);
   // The working rows' factors, kept while the working set does not change (a full step
   // is followed by a zero one at the same rows).
   WorkingFactors F;
