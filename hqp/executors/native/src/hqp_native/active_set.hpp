@@ -38,6 +38,73 @@ struct QpResult {
 
 using Sides = std::vector<std::int8_t>;
 
+/// The factors of one working set of the active set: a column-pivoted QR of Gwᵀ, whose
+/// Q's trailing columns Y span the kernel of the working rows Gw, and a complete orthogonal
+/// decomposition of R Y. Y is never formed: R Y is R Q's trailing columns and a step in the
+/// kernel is Q applied to (0, v) (the reflectors on one vector, not an r × r product).
+struct WorkingFactors {
+  Mat Gw;
+  Eigen::ColPivHouseholderQR<Mat> qr;
+  Eigen::CompleteOrthogonalDecomposition<Mat> cod;
+  Index rank = 0;  ///< of Gw (pivots |R_ii| > working_rank, non-increasing under the pivoting)
+
+  void factor(const Mat& G, const std::vector<Index>& work, const Mat& R, bool identity,
+              const Tolerances& tol) {
+    const Index nv = G.cols(), w = static_cast<Index>(work.size());
+    Gw = take_rows(G, work);
+    rank = 0;
+    if (w) {
+      qr.compute(Gw.transpose());
+      const Mat& QR = qr.matrixQR();
+      for (Index i = 0; i < std::min(w, nv); ++i) rank += std::abs(QR(i, i)) > tol.working_rank;
+    }
+    if (!identity && rank < nv && R.rows()) {
+      cod.setThreshold(tol.lstsq_rcond);
+      if (w) {
+        Mat RQ = R;
+        RQ.applyOnTheRight(qr.householderQ());
+        cod.compute(RQ.rightCols(nv - rank));
+      } else {
+        cod.compute(R);
+      }
+    }
+  }
+
+  /// The minimum-norm step t = Y (R Y)⁺ (b − R x) in the kernel (Y Yᵀ (b − x) for R = I),
+  /// into t (nv,); `residual` is scratch of R's rows.
+  void step(const Mat& R, const Vec& b, const Vec& x, bool identity, Vec& t,
+            Vec& residual) const {
+    const Index nv = x.size(), w = Gw.rows();
+    if (rank == nv || !R.rows()) {
+      t.setZero();
+      return;
+    }
+    if (identity) {
+      t = b - x;
+      if (!w) return;
+      t.applyOnTheLeft(qr.householderQ().adjoint());
+      t.head(rank).setZero();
+    } else {
+      residual.noalias() = b - R * x;
+      if (!w) {
+        t = cod.solve(residual);
+        return;
+      }
+      t.head(rank).setZero();
+      t.tail(nv - rank) = cod.solve(residual);
+    }
+    t.applyOnTheLeft(qr.householderQ());
+  }
+
+  /// The multipliers λ = (Gwᵀ)⁺ g: from the QR of Gwᵀ when the rows are independent (the
+  /// active set keeps them so), else the minimum-norm least-squares solution.
+  Vec multipliers(const Vec& g, const Tolerances& tol) const {
+    const Index w = Gw.rows();
+    if (rank == w && qr.rank() == w) return qr.solve(g);
+    return min_norm_solve(Gw.transpose(), g, tol.lstsq_rcond);
+  }
+};
+
 /// The optimum of min ½‖R x − b‖² with the rows `work` of G held at their
 /// sides (minimum-norm in the subspace they leave), if it is a KKT point of
 /// the whole QP (every other row within its bounds, no held inequality
@@ -52,35 +119,42 @@ using Sides = std::vector<std::int8_t>;
 /// damped step from, so only the cold iteration may choose it: a warm start
 /// must not change the answer.
 ///
-/// Where the rows are independent, x is set to the point that holds them (optimal or not);
-/// `feasible` says whether it meets every other row: then it is a start from which the
-/// active set may drop the held rows whose multipliers have the wrong sign.
+/// Where the rows are independent, x is set to the point that holds them (optimal or not)
+/// and F to their factors; `feasible` says whether x meets every other row: then it is a
+/// start from which the active set may drop the held rows whose multipliers have the wrong
+/// sign.
 inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, const Vec& hi,
                        const std::vector<Index>& work, const std::vector<int>& side,
                        const std::vector<bool>& equality, const Tolerances& tol,
-                       double dual_scale, bool any_optimum, Vec& x, bool& feasible) {
+                       double dual_scale, bool any_optimum, bool identity, WorkingFactors& F,
+                       Vec& x, bool& feasible) {
   const Index nv = G.cols(), w = static_cast<Index>(work.size());
   feasible = false;
   if (w > nv) return false;
-  const Mat Gw = take_rows(G, work);
-  Svd f = thin_svd(Gw);
-  if (f.s.size() < w || f.s.minCoeff() <= tol.independent_row) return false;
+  // The working factors of the held rows (F keeps them for the iteration that may follow).
+  F.factor(G, work, R, identity, tol);
+  if (F.rank < w) return false;
+  const auto R1 = F.qr.matrixQR().topLeftCorner(w, w);
+  if (R1.diagonal().cwiseAbs().minCoeff() <= tol.independent_row) return false;
   Vec t(w);
   for (Index k = 0; k < w; ++k) {
     const Index j = work[k];
     t[k] = side[j] > 0 ? hi[j] : lo[j];
   }
-  // Gw = U s Vᵀ with full row rank: x_p = V s⁻¹ Uᵀ t meets the held rows.
-  Vec xw = f.V * (f.U.transpose() * t).cwiseQuotient(f.s);
-  const Mat Y = complement(f.V);
-  if (Y.cols() && !R.rows() && !any_optimum) return false;  // every free direction is flat
-  if (Y.cols() && R.rows()) {
-    // A rank-revealing QR, not an SVD: the KKT test below accepts or rejects the point,
-    // so this solve need not match the cold path's rounding, only be a least-squares one.
-    Eigen::CompleteOrthogonalDecomposition<Mat> cod(R * Y);
-    cod.setThreshold(tol.lstsq_rcond);
-    if (!any_optimum && cod.rank() < Y.cols()) return false;  // flat: not the only optimum
-    xw += Y * cod.solve(b - R * xw);
+  // Gwᵀ P = Q R: the least-norm x with Gw x = t is Q (R₁⁻ᵀ Pᵀ t, 0).
+  Vec xw = Vec::Zero(nv);
+  xw.head(w) = R1.transpose().triangularView<Eigen::Lower>().solve(
+      F.qr.colsPermutation().transpose() * t);
+  xw.applyOnTheLeft(F.qr.householderQ());
+  const bool flat_kernel = w < nv && !identity &&
+                           (!R.rows() || F.cod.rank() < nv - w);  // free directions of no cost
+  if (flat_kernel && !any_optimum) return false;  // not the only optimum
+  if (w < nv && R.rows()) {
+    // The cost's minimum-norm optimum in the held rows' kernel: the KKT test below accepts
+    // or rejects the point, so it need not match the cold path's rounding.
+    Vec p(nv), residual(R.rows());
+    F.step(R, b, xw, identity, p, residual);
+    xw += p;
   }
   // The rows it does not hold must be met exactly, as the cold iterates meet them: the
   // levels below start from this point and accept only rounding on the rows they carry.
@@ -91,17 +165,17 @@ inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, 
   for (Index j = 0; j < G.rows(); ++j)
     if (!held[static_cast<size_t>(j)] && !(Gx[j] >= lo[j] && Gx[j] <= hi[j])) return false;
   feasible = true;
-  const Vec grad = R.transpose() * (R * xw - b);
-  const Vec lam = f.U * (f.V.transpose() * -grad).cwiseQuotient(f.s);
+  const Vec grad = identity ? Vec(xw - b) : Vec(R.transpose() * (R * xw - b));
+  const Vec lam = F.multipliers(-grad, tol);
   // Stationarity over the whole space (the held rows' span must hold −grad).
-  if ((Gw.transpose() * lam + grad).norm() > tol.dual * dual_scale) return false;
+  if ((F.Gw.transpose() * lam + grad).norm() > tol.dual * dual_scale) return false;
   std::vector<Index> strict;  // held rows whose multiplier is not zero, and the equalities
   for (Index k = 0; k < w; ++k) {
     const Index j = work[k];
     if (!equality[j] && side[j] * lam[k] < -tol.dual * dual_scale) return false;
     if (equality[j] || side[j] * lam[k] > tol.dual * dual_scale) strict.push_back(j);
   }
-  if (!any_optimum && static_cast<Index>(strict.size()) < w) {
+  if (!any_optimum && !identity && static_cast<Index>(strict.size()) < w) {
     // A held row with a zero multiplier may be left at no first-order cost: the optimum
     // is unique only if R has full column rank on the kernel of the other held rows.
     const Mat Ys = complement(thin_svd(take_rows(G, strict)).V);
@@ -161,66 +235,6 @@ inline void add_held_rows(const Mat& G, const Vec& lo, const Vec& hi, const Vec&
   }
 }
 
-/// The factors of one working set of the active set: a column-pivoted QR of Gwᵀ, whose
-/// Q's trailing columns Y span the kernel of the working rows Gw, and a complete orthogonal
-/// decomposition of R Y. Y is never formed: R Y is R Q's trailing columns and a step in the
-/// kernel is Q applied to (0, v) (the reflectors on one vector, not an r × r product).
-struct WorkingFactors {
-  Mat Gw;
-  Eigen::ColPivHouseholderQR<Mat> qr;
-  Eigen::CompleteOrthogonalDecomposition<Mat> cod;
-  Index rank = 0;  ///< of Gw (pivots |R_ii| > working_rank, non-increasing under the pivoting)
-
-  void factor(const Mat& G, const std::vector<Index>& work, const Mat& R, bool identity,
-              const Tolerances& tol) {
-    const Index nv = G.cols(), w = static_cast<Index>(work.size());
-    Gw = take_rows(G, work);
-    rank = 0;
-    if (w) {
-      qr.compute(Gw.transpose());
-      const Mat& QR = qr.matrixQR();
-      for (Index i = 0; i < std::min(w, nv); ++i) rank += std::abs(QR(i, i)) > tol.working_rank;
-    }
-    if (!identity && rank < nv && R.rows()) {
-      cod.setThreshold(tol.lstsq_rcond);
-      if (w) {
-        Mat RQ = R;
-        RQ.applyOnTheRight(qr.householderQ());
-        cod.compute(RQ.rightCols(nv - rank));
-      } else {
-        cod.compute(R);
-      }
-    }
-  }
-
-  /// The minimum-norm step p = Y (R Y)⁺ (b − R x) in the kernel (Y Yᵀ (b − x) for R = I).
-  Vec step(const Mat& R, const Vec& b, const Vec& x, bool identity) const {
-    const Index nv = x.size(), w = Gw.rows();
-    if (rank == nv || !R.rows()) return Vec::Zero(nv);
-    Vec t(nv);
-    if (identity) {
-      t = b - x;
-      if (!w) return t;
-      t.applyOnTheLeft(qr.householderQ().adjoint());
-      t.head(rank).setZero();
-    } else {
-      const Vec v = cod.solve(b - R * x);
-      if (!w) return v;
-      t.head(rank).setZero();
-      t.tail(nv - rank) = v;
-    }
-    t.applyOnTheLeft(qr.householderQ());
-    return t;
-  }
-
-  /// The multipliers λ = (Gwᵀ)⁺ g: from the QR of Gwᵀ when the rows are independent (the
-  /// active set keeps them so), else the minimum-norm least-squares solution.
-  Vec multipliers(const Vec& g, const Tolerances& tol) const {
-    const Index w = Gw.rows();
-    if (rank == w && qr.rank() == w) return qr.solve(g);
-    return min_norm_solve(Gw.transpose(), g, tol.lstsq_rcond);
-  }
-};
 
 /// The primal active-set method of the reference executor
 /// (hqp/executors/reference/lexicographic.py, active_set_qp), step for step:
@@ -287,6 +301,12 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
   // Equality rows hold from the start (x0 meets them); keep an independent subset.
   for (Index j = 0; j < c; ++j) {
     if (!equality[j]) continue;
+    if (work.empty()) {  // one row of unit norm: its singular value is 1
+      work.push_back(j);
+      in_work[j] = true;
+      side[j] = 1;
+      continue;
+    }
     std::vector<Index> trial_rows = work;
     trial_rows.push_back(j);
     Vec s = singular_values(take_rows(G, trial_rows));
@@ -305,6 +325,10 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
   // The identity cost (the regularisation, the least-norm QPs): the step is the
   // projection of b − x on the working rows' kernel, with no least-squares solve.
   const bool identity = R.rows() == nv && R.cols() == nv && R.isIdentity(0.0);
+  // The working rows' factors, kept while the working set does not change (a full step
+  // is followed by a zero one at the same rows).
+  WorkingFactors F;
+  bool factored = false;
   int spent = 0;
   if (static_cast<Index>(guess.size()) == G_in.rows()) {
     std::vector<Index> trial = work;
@@ -322,7 +346,7 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
       Vec x_w;
       bool feasible = false;
       if (warm_point(R, b, G, lo, hi, trial, trial_side, equality, tol, dual_scale,
-                     any_optimum, x_w, feasible))
+                     any_optimum, identity, F, x_w, feasible))
         return {x_w, OPTIMAL, 1, working_of(trial_side)};
       if (any_optimum || strictly_convex(R, identity, tol)) {
         if (feasible) {
@@ -330,6 +354,7 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
           work = trial;
           side = trial_side;
           for (Index k : trial) in_work[k] = true;
+          factored = true;  // F holds these rows' factors
         } else {
           // x0 meets its rows to rounding: a row it holds within that is held.
           const double slack = tol.feasibility * (1.0 + x.norm() + bound_max);
@@ -338,10 +363,9 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
       }
     }
   }
-  // The working rows' factors, kept while the working set does not change (a full step
-  // is followed by a zero one at the same rows).
-  WorkingFactors F;
-  bool factored = false;
+  // The iteration's vectors, sized once.
+  Vec p(nv), residual(R.rows()), Rp(R.rows()), grad(nv), Gp(c), Gx(c), ratio(c);
+  std::vector<int> dir(static_cast<size_t>(c));
   for (int it = 1 + spent; it <= max_iter + spent; ++it) {
     x_scale = 1.0 + x.norm() + bound_max;
     dual_scale = 1.0 + r_norm * (r_norm * x_scale + b_norm);
@@ -349,16 +373,21 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
       F.factor(G, work, R, identity, tol);
       factored = true;
     }
-    const Mat& Gw = F.Gw;
-    const Vec p = F.step(R, b, x, identity);
+    F.step(R, b, x, identity, p, residual);
     const double p_norm = p.norm();
+    if (R.rows()) Rp.noalias() = R * p;
     // A step that changes the cost by no more than its rounding is zero too: along a tiny
     // singular value of R Y the least-squares step is rounding noise divided by it.
     if (p_norm <= tol.step * x_scale ||
-        (R.rows() && (R * p).norm() <= tol.step * (r_norm * x_scale + b_norm))) {
+        (R.rows() && Rp.norm() <= tol.step * (r_norm * x_scale + b_norm))) {
       if (work.empty()) return {x, OPTIMAL, it, working_of(side)};
-      const Vec grad = identity ? Vec(x - b) : Vec(R.transpose() * (R * x - b));
-      const Vec lam = F.multipliers(-grad, tol);
+      if (identity) {
+        grad = b - x;  // −∇
+      } else {
+        residual.noalias() = b - R * x;
+        grad.noalias() = R.transpose() * residual;
+      }
+      const Vec lam = F.multipliers(grad, tol);
       Index leaving = -1;
       for (size_t w = 0; w < work.size(); ++w) {
         const Index j = work[w];
@@ -373,10 +402,11 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
       factored = false;
       continue;
     }
-    const Vec Gp = G * p, Gx = G * x;
+    Gp.noalias() = G * p;
+    Gx.noalias() = G * x;
     const double tol_dir = tol.direction * p_norm;
-    Vec ratio = Vec::Constant(c, inf);
-    std::vector<int> dir(c, 0);
+    ratio.setConstant(inf);
+    std::fill(dir.begin(), dir.end(), 0);
     for (Index j = 0; j < c; ++j) {
       if (in_work[j]) continue;
       if (finite_hi[j] && Gp[j] > tol_dir) {
