@@ -298,10 +298,23 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
   std::vector<Index> work;
   std::vector<int> side(c, 0);  // −1 held at lo, +1 held at hi
   std::vector<bool> in_work(c, false);
-  // Equality rows hold from the start (x0 meets them); keep an independent subset.
+  // Equality rows hold from the start (x0 meets them); keep an independent subset: each
+  // row in turn where the rows kept with it have σ_min > independent_row. Where all of
+  // them have it (E Eᵀ − independent_row·I positive definite: σ_min > 1e-5, far above the
+  // Cholesky's rounding), every prefix has it too (interlacing): all are kept, no SVDs.
+  std::vector<Index> eq_rows;
+  for (Index j = 0; j < c; ++j)
+    if (equality[j]) eq_rows.push_back(j);
+  bool all_independent = eq_rows.size() <= 1;
+  if (!all_independent && static_cast<Index>(eq_rows.size()) <= nv) {
+    const Mat E = take_rows(G, eq_rows);
+    Mat gram = E * E.transpose();
+    gram.diagonal().array() -= tol.independent_row;
+    all_independent = Eigen::LLT<Mat>(gram).info() == Eigen::Success;
+  }
   for (Index j = 0; j < c; ++j) {
     if (!equality[j]) continue;
-    if (work.empty()) {  // one row of unit norm: its singular value is 1
+    if (all_independent || work.empty()) {  // a single row has unit norm: σ = 1
       work.push_back(j);
       in_work[j] = true;
       side[j] = 1;
