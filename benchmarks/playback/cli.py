@@ -101,6 +101,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scaled", action="store_true",
                         help="manikin scaled to the person from the static trial's markers "
                              "(hqp.human.scaling), not from stature alone")
+    parser.add_argument("--per-side", action="store_true",
+                        help="with the scaled manikin: each arm its own segment lengths and "
+                             "carrying angle from the static trial (default: the mean of the "
+                             "sides)")
     parser.add_argument("--girdle", action="store_true",
                         help="also play every trial back with the shoulder girdle (implies "
                         "--scaled) and report both")
@@ -157,10 +161,12 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser, raw: list[str
                 stature_robot = s_robot
                 static = read_vicon_csv(args.data / subject / f"{subject}_static.csv")
                 s_robot, scalings[subject] = scaled_manikin(static, s_info,
-                                                            stature=args.stature)
+                                                            stature=args.stature,
+                                                            per_side=args.per_side)
                 if args.girdle or args.follow:
                     girdle_robot, scalings[subject] = scaled_manikin(
-                        static, s_info, stature=args.stature, girdle=True)
+                        static, s_info, stature=args.stature, girdle=True,
+                        per_side=args.per_side)
         except hqp.errors.HqpError as exc:
             skipped.append((subject, f"no manikin for the participant: {exc}"))
             continue

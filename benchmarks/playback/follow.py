@@ -64,7 +64,7 @@ from hqp.human.scaling import fingertip_point
 from ..human.compare import path_distance
 from .run import ConventionComparison, TrialPlayback, compare_convention
 
-__all__ = ["FollowTrial", "VARIANTS", "follow_section", "follow_trial"]
+__all__ = ["FollowTrial", "VARIANTS", "follow_section", "follow_trial", "person_point"]
 
 #: Variant label -> (girdle manikin, trunk translation, joint centres in level order).
 VARIANTS = {
@@ -88,6 +88,9 @@ class FollowTrial:
         budget: Row of :data:`BUDGET` -> RMS [mm].
         fingertip_mm: Variant -> fingertip frame vs marker RMS [mm].
         palm_mm: Variant -> palm frame vs marker RMS [mm].
+        person_palm_mm: Variant -> palm frame vs the person's palm RMS [mm]:
+            the same point of the hand, the manikin's palm offset carried by
+            the person's hand frame (:func:`person_point`).
         residual_mm: Variant -> position level -> median residual over the
             first movement [mm].
         converged: Variant -> fraction of the first movement's frames converged.
@@ -99,6 +102,7 @@ class FollowTrial:
     budget: dict[str, float]
     fingertip_mm: dict[str, float] = field(default_factory=dict)
     palm_mm: dict[str, float] = field(default_factory=dict)
+    person_palm_mm: dict[str, float] = field(default_factory=dict)
     residual_mm: dict[str, dict[str, float]] = field(default_factory=dict)
     converged: dict[str, float] = field(default_factory=dict)
     conventions: dict[str, dict[str, ConventionComparison]] = field(default_factory=dict)
@@ -106,6 +110,33 @@ class FollowTrial:
 
 def _points(robot: hqp.Robot, q: np.ndarray, frame: str) -> np.ndarray:
     return np.array([robot.frame_pose(qk, frame).translation for qk in q])
+
+
+def person_point(tp: TrialPlayback, robot: hqp.Robot, frame: str) -> np.ndarray:
+    """A manikin hand point on the person's hand: the captured path of the same point [m].
+
+    The point's offset in the manikin's hand frame (constant: the hand is
+    rigid) is carried by the person's hand frame (origin WJC, axes from the
+    hand markers, the frame the manikin's hand is matched to), as the
+    fingertip marker is registered the other way round
+    (:func:`hqp.human.scaling.fingertip_in_hand`). The palm has no marker:
+    against the fingertip marker its path differs by the hand's rotation
+    times the 10-20 cm between the two points, whatever the posture.
+
+    Args:
+        tp: The played-back trial (its ``orientations``: the person's frames).
+        robot: The manikin, with ``frame`` fixed to ``<side>_hand``.
+        frame: A frame of the hand, e.g. ``"right_palm"``.
+
+    Returns:
+        The point's path in the play-back's subject world [m], shape (k, 3).
+    """
+    side = "right" if tp.side == "R" else "left"
+    q0 = robot.neutral()
+    hand = robot.frame_pose(q0, f"{side}_hand")
+    local = hand.rotation.T @ (robot.frame_pose(q0, frame).translation - hand.translation)
+    so = tp.orientations
+    return so.origins["hand"] + np.einsum("kij,j->ki", so.rotations["hand"], local)
 
 
 def _budget(robot: hqp.Robot, tp: TrialPlayback) -> dict[str, float]:
@@ -218,6 +249,8 @@ def follow_trial(data_dir: Path, tp: TrialPlayback, plain: hqp.Robot, girdle: hq
         palm = _points(robot, q, f"{side}_palm")
         out.fingertip_mm[label] = path_distance(ft - ft[0], tip - tip[0])[0]
         out.palm_mm[label] = path_distance(palm - palm[0], tip - tip[0])[0]
+        own = person_point(tp, robot, f"{side}_palm")[a:b + 1]
+        out.person_palm_mm[label] = path_distance(palm - palm[0], own - own[0])[0]
         out.residual_mm[label] = {_level_name(k, side): float(1e3 * np.nanmedian(v[a:b + 1]))
                                   for k, v in played.position_residual.items()}
         if played.shoulder_residual is not None:
@@ -304,9 +337,14 @@ def follow_section(trials: list[FollowTrial]) -> list[str]:
               "wrist centre, then the fingertip marker, relative to the still thorax and moved "
               "so the static shoulders coincide, as position levels above the arm's "
               "orientation levels. *converged*: frames of the first movement whose iteration "
-              "reached the tolerance within 50 steps.", "",
-              "| participant | variant | fingertip [mm] | palm [mm] | position residuals, "
-              "median [mm] | converged |", "|---|---|---|---|---|---|"]
+              "reached the tolerance within 50 steps. *palm* is the manikin's palm against the "
+              "fingertip marker (two points of the hand: a turning hand separates their "
+              "paths); *palm vs person's palm* against the same point on the person's hand "
+              "(the manikin's palm offset carried by the person's hand frame, WJC and the "
+              "hand markers).", "",
+              "| participant | variant | fingertip [mm] | palm [mm] | palm vs person's palm "
+              "[mm] | position residuals, median [mm] | converged |",
+              "|---|---|---|---|---|---|---|"]
     for name, group in groups.items():
         for label in labels:
             keys = sorted({k for ft in group for k in ft.residual_mm[label]})
@@ -315,14 +353,16 @@ def follow_section(trials: list[FollowTrial]) -> list[str]:
             res = ", ".join(f"{k} {v:.1f}" for k, v in medians.items()) or "–"
             lines.append(f"| {name} | {label} | "
                          f"{_stat([ft.fingertip_mm[label] for ft in group])} | "
-                         f"{_stat([ft.palm_mm[label] for ft in group])} | {res} | "
+                         f"{_stat([ft.palm_mm[label] for ft in group])} | "
+                         f"{_stat([ft.person_palm_mm[label] for ft in group])} | {res} | "
                          f"{np.mean([ft.converged[label] for ft in group]):.2f} |")
-    lines += ["", "Per trial, fingertip / palm [mm]:", "",
+    lines += ["", "Per trial, fingertip / palm / palm vs person's palm [mm]:", "",
               "| participant | trial | " + " | ".join(labels) + " |",
               "|---|---|" + "---|" * len(labels)]
     for ft in trials:
         lines.append(f"| {ft.subject} | {ft.trial} | " + " | ".join(
-            f"{ft.fingertip_mm[v]:.1f} / {ft.palm_mm[v]:.1f}" for v in labels) + " |")
+            f"{ft.fingertip_mm[v]:.1f} / {ft.palm_mm[v]:.1f} / {ft.person_palm_mm[v]:.1f}"
+            for v in labels) + " |")
     columns = [c for c in UE_ADL_ANGLES if any(c in ft.conventions[labels[0]] for ft in trials)]
     lines += ["", "### Lab angles per option", "",
               "r and RMS [deg] of each converted angle against the lab's (`UE_ADL_ANGLES`), "

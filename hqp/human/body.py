@@ -156,6 +156,7 @@ __all__ = [
     "GIRDLE_JOINT_NAMES",
     "JOINT_NAMES",
     "REST_POSTURE",
+    "ARM_SEGMENTS",
     "SEGMENT_LENGTHS",
     "segment_lengths",
     "default_clavicle",
@@ -231,6 +232,10 @@ _CLAVICLE_SLOPE = math.radians(6.0)
 SEGMENT_LENGTHS: dict[str, float] = {"trunk": _TRUNK, "biacromial": _BIACROMIAL,
                                      "upper_arm": _UPPER_ARM, "forearm": _FOREARM,
                                      "hand": _HAND}
+#: Arm segments whose length may differ between the sides: ``lengths=`` also
+#: accepts ``"right_<segment>"`` / ``"left_<segment>"`` for these, which
+#: override the common key on that side only.
+ARM_SEGMENTS = ("upper_arm", "forearm", "hand")
 # TCP in the hand frame, as fractions of the hand length.
 _PALM_DISTAL = 0.4
 _PALM_VOLAR = 0.1
@@ -394,7 +399,7 @@ def manikin_urdf(
     sex: str = "male",
     ranges: Mapping[str, tuple[float, float]] | None = None,
     lengths: Mapping[str, float] | None = None,
-    carrying_angle: float = 0.0,
+    carrying_angle: float | Mapping[str, float] = 0.0,
     fingertips: Mapping[str, Sequence[float]] | None = None,
     girdle: bool = False,
     clavicle: Sequence[float] | None = None,
@@ -411,9 +416,12 @@ def manikin_urdf(
             [rad]; the other joints keep the AAOS defaults.
         lengths: Segment lengths to override [m], by :data:`SEGMENT_LENGTHS`
             key (e.g. measured on a subject, :mod:`hqp.human.scaling`); the
-            others keep their stature ratios. Both arms get the same lengths;
-            the de Leva centre-of-mass and gyration fractions apply to them.
-        carrying_angle: The elbow's carrying angle [rad], >= 0 and < 0.7: the
+            others keep their stature ratios. Both arms get the same lengths
+            unless a per-side key (``"left_upper_arm"``, ... of
+            :data:`ARM_SEGMENTS`) gives one side its own; the de Leva
+            centre-of-mass and gyration fractions apply to them.
+        carrying_angle: The elbow's carrying angle [rad], >= 0 and < 0.7, or
+            ``{"right": a, "left": b}``, one per elbow: the
             forearm's long axis (and the pronation axis along it) deviates
             laterally from the upper arm's by this angle about the forearm's
             anterior axis, after elbow flexion (the elbow's Z-X-Y sequence of
@@ -463,15 +471,27 @@ def manikin_urdf(
     if not isinstance(girdle, bool | np.bool_):
         raise InvalidInputError(f"girdle must be True or False, got {girdle!r}")
     limits = _joint_limits(ranges, bool(girdle))
-    if isinstance(carrying_angle, bool) or not isinstance(
-            carrying_angle, int | float | np.integer | np.floating) or not (
-            0.0 <= float(carrying_angle) < 0.7):
-        raise InvalidInputError(f"carrying_angle must be a number in [0, 0.7) rad, got "
-                                f"{carrying_angle!r} (people's are 0.1-0.4 rad)")
+    carrying = _carrying_angles(carrying_angle)
     lengths_m = segment_lengths(stature, lengths)
     vector = _clavicle(clavicle, bool(girdle), stature, lengths_m["biacromial"])
-    return _Builder(stature, mass, table, limits, lengths_m, float(carrying_angle),
+    return _Builder(stature, mass, table, limits, lengths_m, carrying,
                     _fingertips(fingertips), vector).build()
+
+
+def _carrying_angles(value: object) -> dict[str, float]:
+    """Validate ``carrying_angle`` of :func:`manikin_urdf`: side -> angle [rad]."""
+    per_side = value if isinstance(value, Mapping) else dict.fromkeys(_SIDES, value)
+    unknown = [side for side in per_side if side not in _SIDES]
+    if unknown or len(per_side) != len(_SIDES):
+        raise InvalidInputError(f"carrying_angle per side needs exactly the keys 'right' and "
+                                f"'left', got {list(per_side)!r}")
+    for side, angle in per_side.items():
+        if isinstance(angle, bool) or not isinstance(
+                angle, int | float | np.integer | np.floating) or not (0.0 <= float(angle) < 0.7):
+            raise InvalidInputError(f"carrying_angle must be a number in [0, 0.7) rad (or a dict "
+                                    f"of two, by side), got {angle!r} for the {side} elbow "
+                                    "(people's are 0.1-0.4 rad)")
+    return {side: float(per_side[side]) for side in _SIDES}
 
 
 def default_clavicle(stature: float = 1.75, biacromial: float | None = None) -> np.ndarray:
@@ -548,10 +568,13 @@ def segment_lengths(stature: float = 1.75,
 
     Args:
         stature: Standing height H [m].
-        lengths: Overrides by :data:`SEGMENT_LENGTHS` key [m].
+        lengths: Overrides by :data:`SEGMENT_LENGTHS` key [m]; for the arm
+            (:data:`ARM_SEGMENTS`) also ``"right_<segment>"`` /
+            ``"left_<segment>"``, one side's length.
 
     Returns:
-        Every :data:`SEGMENT_LENGTHS` key -> length [m].
+        Every :data:`SEGMENT_LENGTHS` key -> length [m], plus the per-side
+        keys given.
 
     Raises:
         InvalidInputError: Bad stature, unknown key or non-positive length.
@@ -563,12 +586,13 @@ def segment_lengths(stature: float = 1.75,
     if not isinstance(lengths, Mapping):
         raise InvalidInputError(f"lengths must be a dict {{segment: length}} in m, got "
                                 f"{type(lengths).__name__}")
+    known = (*SEGMENT_LENGTHS, *(f"{side}_{k}" for side in _SIDES for k in ARM_SEGMENTS))
     for key, value in lengths.items():
-        if key not in out:
-            close = closest_names(str(key), tuple(SEGMENT_LENGTHS))
+        if key not in known:
+            close = closest_names(str(key), known)
             hint = f" (did you mean {', '.join(close)}?)" if close else ""
             raise InvalidInputError(f"lengths names unknown segment {key!r}{hint}; known: "
-                                    f"{', '.join(SEGMENT_LENGTHS)}")
+                                    f"{', '.join(known)}")
         out[key] = _positive_finite(f"lengths[{key!r}]", value, "m", "give a length in metres")
         if out[key] > _MAX_STATURE:
             raise InvalidInputError(f"lengths[{key!r}] is in metres, got {value!r}; convert it "
@@ -582,7 +606,7 @@ def manikin(
     sex: str = "male",
     ranges: Mapping[str, tuple[float, float]] | None = None,
     lengths: Mapping[str, float] | None = None,
-    carrying_angle: float = 0.0,
+    carrying_angle: float | Mapping[str, float] = 0.0,
     fingertips: Mapping[str, Sequence[float]] | None = None,
     girdle: bool = False,
     clavicle: Sequence[float] | None = None,
@@ -840,12 +864,13 @@ class _Builder:
 
     def __init__(self, stature: float, mass: float, table: dict[str, _SegmentParameters],
                  limits: dict[str, tuple[float, float]], lengths: dict[str, float],
-                 carrying_angle: float = 0.0, fingertips: dict[str, np.ndarray] | None = None,
+                 carrying_angle: Mapping[str, float] | None = None,
+                 fingertips: dict[str, np.ndarray] | None = None,
                  clavicle: np.ndarray | None = None):
         self.h = stature
         self.fingertips = fingertips or {}
         self.len = lengths
-        self.carrying = carrying_angle
+        self.carrying = dict(carrying_angle or dict.fromkeys(_SIDES, 0.0))
         self.mass = mass
         self.table = table
         self.limits = limits
@@ -893,24 +918,28 @@ class _Builder:
             self._fixed("left_shoulder", "thorax", shoulder, joint="thorax_to_left_shoulder")
             mount, origin = "left_shoulder", (0.0, 0.0, 0.0)
         self._chain(f"{side}_shoulder", mount, f"{side}_upper_arm", origin,
-                    inertials["upper_arm"])
+                    inertials[f"{side}_upper_arm"])
         self._chain(f"{side}_elbow", f"{side}_upper_arm", f"{side}_elbow_flexion_link",
-                    (0.0, 0.0, -self.len["upper_arm"]), None)
+                    (0.0, 0.0, -self._arm_length(side, "upper_arm")), None)
         # Valgus: the right forearm's distal end swings to -y (lateral), the
         # left one's to +y, about the forearm's anterior x axis.
-        angle = -self.carrying if side == "right" else self.carrying
+        angle = -self.carrying[side] if side == "right" else self.carrying[side]
         tilt = np.array([[1.0, 0.0, 0.0], [0.0, math.cos(angle), -math.sin(angle)],
                          [0.0, math.sin(angle), math.cos(angle)]])
         self._chain(f"{side}_forearm", f"{side}_elbow_flexion_link", f"{side}_forearm",
-                    (0.0, 0.0, 0.0), inertials["forearm"],
-                    tilt=tilt if self.carrying else None)
+                    (0.0, 0.0, 0.0), inertials[f"{side}_forearm"],
+                    tilt=tilt if self.carrying[side] else None)
         self._chain(f"{side}_wrist", f"{side}_forearm", f"{side}_hand",
-                    (0.0, 0.0, -self.len["forearm"]), inertials["hand"],
+                    (0.0, 0.0, -self._arm_length(side, "forearm")), inertials[f"{side}_hand"],
                     rotation=_HAND_ROTATION[side])
-        hand = self.len["hand"]
+        hand = self._arm_length(side, "hand")
         self._fixed(f"{side}_palm", f"{side}_hand", (_PALM_DISTAL * hand, 0.0, _PALM_VOLAR * hand))
         if side in self.fingertips:
             self._fixed(f"{side}_fingertip", f"{side}_hand", tuple(self.fingertips[side]))
+
+    def _arm_length(self, side: str, segment: str) -> float:
+        """One side's arm segment length [m]: its per-side override, else the common one."""
+        return self.len.get(f"{side}_{segment}", self.len[segment])
 
     def _girdle(self, side: str, shoulder: np.ndarray) -> str:
         """Emit one side's sternoclavicular pair; return the shoulder-centre link.
@@ -986,19 +1015,23 @@ class _Builder:
         head_l = _VERTEX_ABOVE_SHOULDER * h
         head = _segment_inertial(t["head"], m, head_l, (0, 0, (1 - t["head"].com) * head_l),
                                  _SAGITTAL_X)
-        ua, fa, hd = self.len["upper_arm"], self.len["forearm"], self.len["hand"]
-        upper_arm = _segment_inertial(t["upper_arm"], m, ua, (0, 0, -t["upper_arm"].com * ua),
-                                      _SAGITTAL_X)
-        forearm = _segment_inertial(t["forearm"], m, fa, (0, 0, -t["forearm"].com * fa),
-                                    _SAGITTAL_Y)
-        hand = _segment_inertial(t["hand"], m, hd, (t["hand"].com * hd, 0, 0), _HAND_AXES)
+        arms: dict[str, _Inertial] = {}
+        for side in _SIDES:
+            ua, fa, hd = (self._arm_length(side, k) for k in ARM_SEGMENTS)
+            arms[f"{side}_upper_arm"] = _segment_inertial(
+                t["upper_arm"], m, ua, (0, 0, -t["upper_arm"].com * ua), _SAGITTAL_X)
+            arms[f"{side}_forearm"] = _segment_inertial(
+                t["forearm"], m, fa, (0, 0, -t["forearm"].com * fa), _SAGITTAL_Y)
+            arms[f"{side}_hand"] = _segment_inertial(t["hand"], m, hd, (t["hand"].com * hd, 0, 0),
+                                                     _HAND_AXES)
+        # de Leva's mass fractions do not depend on the lengths: both arms weigh the same.
         modelled = (lower.mass + middle.mass + upper.mass + head.mass
-                    + 2 * (upper_arm.mass + forearm.mass + hand.mass))
+                    + 2 * sum(arms[f"right_{k}"].mass for k in ARM_SEGMENTS))
         legs_mass = m - modelled  # > 0: the tables' upper body is ~60 % of the mass
         legs = _Inertial(legs_mass, np.array(_LEGS_COM) * h,
                          legs_mass * (_LEGS_RADIUS * h) ** 2 * np.eye(3))
         return {"pelvis": legs, "abdomen": lower, "thorax": _combine([middle, upper]),
-                "head_neck": head, "upper_arm": upper_arm, "forearm": forearm, "hand": hand}
+                "head_neck": head, **arms}
 
     # ------------------------------------------------------------- emitters
     def _link(self, name: str, inertial: _Inertial | None) -> None:

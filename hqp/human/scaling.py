@@ -28,9 +28,12 @@ The greater tubercle stands in for the gleno-humeral centre, as in the
 segment frames (this marker set cannot locate it; the tubercle lies 2-3 cm
 lateral to it, so the biacromial width is too large by about that much on
 each side). The trunk (hip -> shoulder) has no marker pair (no pelvis
-markers): it keeps its stature ratio. Both arms get one length per segment,
-the mean of the sides measured; the per-side values are kept in
-:attr:`SegmentScaling.per_side`.
+markers): it keeps its stature ratio. By default both arms get one length
+per segment, the mean of the sides measured; ``per_side=True`` gives each arm
+its own (``"right_upper_arm"``, ... of :func:`hqp.human.body.manikin_urdf`),
+since a person's sides can differ by more than the marker error (ADL002's
+upper arm: 257 mm right, 214 mm left). The per-side values are kept in
+:attr:`SegmentScaling.per_side` either way.
 
 The shoulder girdle (``girdle=True``, :func:`measure_clavicle`): the
 clavicle vector, sternoclavicular joint centre -> shoulder centre, is
@@ -100,6 +103,11 @@ class SegmentScaling:
         stature: The stature the ratios used [m].
         carrying_angle: The carrying angle given to the manikin [rad], or
             None (not measured; the manikin's is 0).
+        clavicle: The girdle's clavicle, or None (no girdle).
+        carrying_per_side: Side ("R"/"L") -> carrying angle measured on it
+            [rad] (empty when not measured).
+        sides_apart: Each arm got its own lengths (``per_side`` of
+            :func:`scaled_manikin`); False: both got ``lengths``.
     """
 
     lengths: dict[str, float]
@@ -110,24 +118,57 @@ class SegmentScaling:
     stature: float
     carrying_angle: float | None = None
     clavicle: ClavicleScaling | None = None
+    sides_apart: bool = False
+    carrying_per_side: dict[str, float] = field(default_factory=dict)
+
+    def manikin_lengths(self) -> dict[str, float]:
+        """The ``lengths`` to build the manikin with [m].
+
+        The common keys, and with :attr:`sides_apart` each measured side's arm
+        segments.
+        """
+        out = dict(self.lengths)
+        if self.sides_apart:
+            for s, values in self.per_side.items():
+                out.update({f"{_SIDE_NAMES[s]}_{k}": v for k, v in values.items()})
+        return out
+
+    def manikin_carrying_angle(self) -> float | dict[str, float]:
+        """The ``carrying_angle`` to build the manikin with [rad].
+
+        The mean, or with :attr:`sides_apart` one per elbow (an unmeasured
+        side takes the mean).
+        """
+        if self.carrying_angle is None:
+            return 0.0
+        if not self.sides_apart:
+            return self.carrying_angle
+        return {name: self.carrying_per_side.get(s, self.carrying_angle)
+                for s, name in _SIDE_NAMES.items()}
 
     def table(self) -> list[str]:
         """Markdown table rows: length, per side, used, stature ratio, factor."""
-        rows = ["| length | right [mm] | left [mm] | used [mm] | from stature [mm] | factor |",
+        used = "used per side [mm]" if self.sides_apart else "used [mm]"
+        rows = [f"| length | right [mm] | left [mm] | {used} | from stature [mm] | factor |",
                 "|---|---|---|---|---|---|"]
         for key in SEGMENT_LENGTHS:
             if key in self.lengths:
                 side = [f"{1e3 * self.per_side[s][key]:.1f}" if key in self.per_side.get(s, {})
                         else "–" for s in ("R", "L")]
-                rows.append(f"| {key} | {side[0]} | {side[1]} | {1e3 * self.lengths[key]:.1f} | "
+                value = (" / ".join(side) if self.sides_apart and key in MARKER_PAIRS
+                         else f"{1e3 * self.lengths[key]:.1f}")
+                rows.append(f"| {key} | {side[0]} | {side[1]} | {value} | "
                             f"{1e3 * self.stature_lengths[key]:.1f} | "
                             f"{self.scale_factors[key]:.3f} |")
             else:
                 rows.append(f"| {key} | – | – | {1e3 * self.stature_lengths[key]:.1f} "
                             f"(not measured) | {1e3 * self.stature_lengths[key]:.1f} | 1 |")
         if self.carrying_angle is not None:
-            rows.append(f"| carrying angle [deg] | | | {np.degrees(self.carrying_angle):.1f} | "
-                        "0 | |")
+            side = [f"{np.degrees(self.carrying_per_side[s]):.1f}"
+                    if s in self.carrying_per_side else "–" for s in ("R", "L")]
+            value = (" / ".join(side) if self.sides_apart
+                     else f"{np.degrees(self.carrying_angle):.1f}")
+            rows.append(f"| carrying angle [deg] | {side[0]} | {side[1]} | {value} | 0 | |")
         if self.clavicle is not None:
             rows += self.clavicle.rows()
         return rows
@@ -338,7 +379,7 @@ def fingertip_in_hand(static: MarkerData, side: str) -> np.ndarray:
 def scaled_manikin(static: MarkerData, info: Mapping[str, object] | None = None,
                    stature: float | None = None, sides: Sequence[str] = ("R", "L"),
                    carrying: bool = True, fingertips: bool = True, girdle: bool = False,
-                   **kwargs) -> tuple[Robot, SegmentScaling]:
+                   per_side: bool = False, **kwargs) -> tuple[Robot, SegmentScaling]:
     """The manikin with the segment lengths of a static trial.
 
     Args:
@@ -349,7 +390,8 @@ def scaled_manikin(static: MarkerData, info: Mapping[str, object] | None = None,
         stature: Stature [m]; overrides ``info["height"]``.
         sides: Arms measured (see :func:`measure_segments`).
         carrying: Also give the manikin the static trial's carrying angle
-            (:func:`measure_carrying_angle`, mean of ``sides``; default), so
+            (:func:`measure_carrying_angle`, mean of ``sides``, or one per
+            elbow with ``per_side``; default), so
             that its forearm can follow the captured one's deviation from the
             upper arm (stored in ``scaling.carrying_angle``); False keeps the
             manikin's straight elbow.
@@ -361,6 +403,10 @@ def scaled_manikin(static: MarkerData, info: Mapping[str, object] | None = None,
             measured on the static trial (:func:`measure_clavicle`, mean of
             ``sides``; stored in ``scaling.clavicle``); False (default): the
             23-dof manikin.
+        per_side: Give each measured arm its own segment lengths and
+            carrying angle (:meth:`SegmentScaling.manikin_lengths`,
+            :meth:`SegmentScaling.manikin_carrying_angle`); False (default):
+            both arms get the mean of ``sides``.
         **kwargs: Passed on to :func:`hqp.human.manikin` (not ``lengths``
             nor ``clavicle``).
 
@@ -380,11 +426,14 @@ def scaled_manikin(static: MarkerData, info: Mapping[str, object] | None = None,
     height = stature if stature is not None else (info or {}).get("height")
     if height is None:
         raise InvalidInputError("no stature: pass stature=... [m] or info with a 'height' [m]")
-    scaling = measure_segments(static, float(height), sides)
+    if not isinstance(per_side, bool | np.bool_):
+        raise InvalidInputError(f"per_side must be True or False, got {per_side!r}")
+    scaling = replace(measure_segments(static, float(height), sides), sides_apart=bool(per_side))
     if carrying:
         angles = measure_carrying_angle(static, sides)
-        scaling = replace(scaling, carrying_angle=float(np.mean(list(angles.values()))))
-        kwargs["carrying_angle"] = scaling.carrying_angle
+        scaling = replace(scaling, carrying_angle=float(np.mean(list(angles.values()))),
+                          carrying_per_side=angles)
+        kwargs["carrying_angle"] = scaling.manikin_carrying_angle()
     if fingertips:
         kwargs["fingertips"] = {_SIDE_NAMES[s]: fingertip_in_hand(static, s) for s in sides}
     if girdle:
@@ -392,7 +441,8 @@ def scaled_manikin(static: MarkerData, info: Mapping[str, object] | None = None,
                                     biacromial=scaling.lengths.get("biacromial"))
         scaling = replace(scaling, clavicle=clavicle)
         kwargs["girdle"], kwargs["clavicle"] = True, clavicle.vector
-    robot = manikin_for_subject(info, stature=float(height), lengths=scaling.lengths, **kwargs)
+    robot = manikin_for_subject(info, stature=float(height), lengths=scaling.manikin_lengths(),
+                                **kwargs)
     return robot, scaling
 
 
