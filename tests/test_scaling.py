@@ -210,3 +210,103 @@ def test_fingertips_bad_input_raises():
                 [("right", (0.1, 0, 0))], {"right": "tip"}):
         with pytest.raises(hqp.errors.InvalidInputError):
             hqp.human.manikin(1.75, fingertips=bad)
+
+
+SIDES_APART = {"right_upper_arm": 0.257, "left_upper_arm": 0.214, "right_forearm": 0.226,
+               "left_forearm": 0.233, "right_hand": 0.150, "left_hand": 0.171}
+
+
+@pytest.mark.parametrize("posture", ["neutral", "rest"])
+def test_scaling_recovers_known_per_side_lengths(posture):
+    """Synthetic markers on a manikin whose arms differ give each side back (ADL002-like)."""
+    truth = hqp.human.manikin(1.64, lengths={"biacromial": 0.33, **SIDES_APART})
+    q = truth.neutral() if posture == "neutral" else hqp.human.rest_configuration(truth)
+    rng = np.random.default_rng(20)
+    q[7:] += rng.uniform(-0.2, 0.2, truth.model.nq - 7)  # arms off their neutral
+    q = np.clip(q, truth.lower, truth.upper)
+    static = _synthetic_static(truth, q)
+    scaling = measure_segments(static, stature=1.64)
+    for s, side in (("R", "right"), ("L", "left")):
+        for key in ("upper_arm", "forearm", "hand"):
+            assert scaling.per_side[s][key] == pytest.approx(SIDES_APART[f"{side}_{key}"],
+                                                             abs=1e-12)
+    mean, apart = (scaled_manikin(static, {"height": 1.64}, carrying=False, per_side=flag)
+                   for flag in (False, True))
+    assert apart[1].manikin_lengths() == pytest.approx(
+        {**mean[1].lengths, **SIDES_APART}, abs=1e-12)
+    for s in ("R", "L"):
+        fitted = scaling_residuals(apart[0], static, q, s, np.eye(3))
+        assert max(fitted.distance.values()) < 1e-9
+        # one length for both arms misses the elbow by the sides' half difference
+        averaged = scaling_residuals(mean[0], static, q, s, np.eye(3))
+        assert averaged.distance["elbow"] == pytest.approx((0.257 - 0.214) / 2, abs=1e-9)
+    assert "used per side" in apart[1].table()[0] and "257.0 / 214.0" in "".join(
+        apart[1].table())
+
+
+def test_per_side_carrying_angles_read_back_per_elbow():
+    from hqp.human.playback import elbow_angles, segment_rotations
+
+    robot = hqp.human.manikin(1.7, carrying_angle={"right": 0.45, "left": 0.30})
+    q = robot.neutral()
+    for side, angle in (("right", 0.45), ("left", 0.30)):
+        q[robot.joint_index_v(f"{side}_elbow_flexion")] = 0.6
+        rots = segment_rotations(robot, q[None], ["upper_arm", "forearm"], side)
+        got = elbow_angles(rots["upper_arm"][0], rots["forearm"][0], side[0].upper())
+        assert got == pytest.approx([0.6, angle, 0.0], abs=1e-12)
+
+
+def test_per_side_scaling_of_the_vendored_static():
+    """Each elbow gets its own measured carrying angle, each arm its own lengths."""
+    from hqp.human.scaling import measure_carrying_angle
+
+    static = read_vicon_csv(DATA / "ADL001" / "ADL001_static.csv")
+    info = {"height": 1.702, "mass": 96.0, "gender": "F"}
+    robot, scaling = scaled_manikin(static, info, per_side=True)
+    measured = measure_carrying_angle(static)
+    assert scaling.manikin_carrying_angle() == pytest.approx(
+        {"right": measured["R"], "left": measured["L"]})
+    assert abs(measured["R"] - measured["L"]) > np.radians(2)  # the sides differ here
+    q = robot.neutral()
+    for s, side in (("R", "right"), ("L", "left")):
+        e = robot.frame_pose(q, f"{side}_forearm").translation
+        w = robot.frame_pose(q, f"{side}_hand").translation
+        assert np.linalg.norm(w - e) == pytest.approx(scaling.per_side[s]["forearm"])
+    _, mean = scaled_manikin(static, info)
+    assert mean.manikin_carrying_angle() == pytest.approx(np.mean(list(measured.values())))
+
+
+def test_per_side_lengths_keep_the_default_manikin_and_the_masses():
+    """Per-side keys only move that side; both arms weigh the same (de Leva fractions)."""
+    base = hqp.human.manikin(1.75)
+    both = hqp.human.manikin(1.75, lengths={"upper_arm": 0.30})
+    left = hqp.human.manikin(1.75, lengths={"upper_arm": 0.30, "left_upper_arm": 0.25})
+    q = base.neutral()
+
+    def upper(robot, side):
+        return np.linalg.norm(robot.frame_pose(q, f"{side}_forearm").translation
+                              - robot.frame_pose(q, f"{side}_upper_arm").translation)
+
+    assert upper(left, "right") == pytest.approx(0.30) and upper(left, "left") == \
+        pytest.approx(0.25)
+    assert upper(both, "left") == pytest.approx(0.30)
+    masses = [sum(i.mass for i in r.model.inertias) for r in (base, both, left)]
+    assert masses == pytest.approx([masses[0]] * 3, abs=1e-9)
+    # the shorter left upper arm carries its mass closer to the shoulder (de Leva CoM fraction)
+    com = {side: left.model.inertias[left.model.getJointId(f"{side}_shoulder_rotation")].lever
+           for side in ("right", "left")}
+    assert np.linalg.norm(com["left"]) == pytest.approx(np.linalg.norm(com["right"]) * 25 / 30)
+
+
+@pytest.mark.parametrize("bad", [{"middle_upper_arm": 0.3}, {"left_upper_arm": -0.2},
+                                 {"right_trunk": 0.5}])
+def test_bad_per_side_lengths_raise(bad):
+    with pytest.raises(hqp.errors.InvalidInputError):
+        hqp.human.manikin(1.75, lengths=bad)
+
+
+@pytest.mark.parametrize("bad", [{"right": 0.3}, {"right": 0.3, "left": 0.9},
+                                 {"right": 0.3, "middle": 0.2}, {"right": 0.3, "left": True}])
+def test_bad_per_side_carrying_angles_raise(bad):
+    with pytest.raises(hqp.errors.InvalidInputError, match="carrying_angle"):
+        hqp.human.manikin(1.75, carrying_angle=bad)
