@@ -555,7 +555,7 @@ def test_the_posture_prior_of_a_test_participant_comes_from_the_other_only(monke
              for t in done]
     seen = {}
 
-    def fake_evaluate(spec, data, variants):
+    def fake_evaluate(spec, data, variants, paths=True, reach=None, keep_reach=False):
         (label, name, params), = variants
         seen[spec.subject] = params["prior"]
         return {"subject": spec.subject, "trial": spec.trial,
@@ -601,3 +601,41 @@ def test_the_grouped_fit_lowers_the_training_score_on_vendored_reaches():
                                         "grouped"))
         assert f["train_score"] <= default
         assert max(scores) > min(scores)  # the weights matter on a real reach
+
+
+@needs_vendored
+def test_the_cheaper_sweep_gives_the_old_entries_exactly():
+    """A default variant and the grid point at its defaults share one simulation, and a
+    capture handed over from an earlier call gives what capturing again gives."""
+    spec = next(s for s in trials.list_trials(VENDORED, ["ADL001"]) if s.trial == "FR1")
+    grid = [(fit.variant_label("pull", {"gain": 0.05}), "pull", {"gain": 0.05}),
+            (fit.variant_label("pull", {"gain": 0.2}), "pull", {"gain": 0.2})]
+    assert evaluate.simulation_key("pull", {}) == evaluate.simulation_key("pull", grid[0][2])
+    assert evaluate.simulation_key("pull", {}) != evaluate.simulation_key("pull", grid[1][2])
+    assert evaluate.simulation_key("posture-prior", {"prior": object()}) is None
+    shared = evaluate.evaluate_trial(spec, VENDORED, [("pull", "pull", {}), *grid],
+                                     keep_reach=True)
+    reach = shared.pop("reach")
+    alone = {label: evaluate.evaluate_trial(spec, VENDORED, [(label, name, p)])
+             for label, name, p in [("pull", "pull", {}), *grid]}
+    for label, out in alone.items():
+        assert shared["simulated"][label] == out["simulated"][label]
+        assert shared["paths"][label] == out["paths"][label]
+    assert shared["simulated"]["pull"] is not shared["simulated"][grid[0][0]]
+    again = evaluate.evaluate_trial(spec, VENDORED, [("pull", "pull", {}), *grid], reach=reach)
+    assert again == shared
+
+
+def test_the_sweep_pool_has_one_blas_thread_per_worker_and_restores_the_environment(
+        monkeypatch):
+    for name in cli.BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    with cli.sweep_executor(None, 2, None) as ex:
+        import os
+
+        seen = ex.submit(os.getenv, "OPENBLAS_NUM_THREADS").result()
+    assert seen == "1"
+    assert "OPENBLAS_NUM_THREADS" not in os.environ and os.environ["OMP_NUM_THREADS"] == "3"
+    with cli.sweep_executor(None, 1, None) as ex:
+        assert ex is None

@@ -9,7 +9,13 @@ Usage::
 Every trial (one job: its capture, then every model variant) runs through
 :func:`hqp_benchmarks.common.parallel.run_parallel`: a local process pool
 (``--workers``, default 2; 1 runs in this process) or, with ``--scheduler
-ADDR``, a dask.distributed cluster, with a progress bar. Exit status
+ADDR``, a dask.distributed cluster, with a progress bar. The local pool's
+workers are spawned with one BLAS thread each (:data:`BLAS_THREAD_VARIABLES`):
+the optimal-control models' least-squares solver takes an SVD per iteration,
+and two workers each threading it over two cores spent a third of a
+composite-cost simulation waiting on each other. A trial is captured once:
+the sweep of the trained models (``--fit``) gets the first sweep's captures.
+Exit status
 (:func:`hqp_benchmarks.common.status.exit_status`): 0 when everything ran,
 1 when some model failed on some trial (reported), 2 for missing data or a
 bad argument, ``100 + n`` when n reaching trials (or participants) were
@@ -22,6 +28,8 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures as cf
+import contextlib
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -46,7 +54,43 @@ ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_DATA = default_data_dir()
 DEFAULT_OUT = ROOT / "benchmarks" / "results" / "human"
 
-__all__ = ["build_parser", "main", "make_executor", "run"]
+__all__ = ["BLAS_THREAD_VARIABLES", "build_parser", "main", "make_executor", "run"]
+
+#: Environment variables that give a spawned worker's BLAS one thread.
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def sweep_executor(executor: cf.Executor | None, workers: int, scheduler: str | None):
+    """The executor both sweeps of :func:`run` share.
+
+    The given ``executor``; a dask cluster's (``scheduler``); None (serial)
+    for ``workers`` <= 1; else a local pool of ``workers`` spawned processes
+    with one BLAS thread each (:data:`BLAS_THREAD_VARIABLES`, read when a
+    worker loads numpy; set in this process while the pool lives, then
+    restored).
+    """
+    if executor is not None:
+        yield executor
+        return
+    if scheduler is not None:
+        with make_executor(scheduler) as ex:
+            yield ex
+        return
+    if workers <= 1:
+        yield None
+        return
+    saved = {k: os.environ.get(k) for k in BLAS_THREAD_VARIABLES}
+    os.environ.update(dict.fromkeys(BLAS_THREAD_VARIABLES, "1"))
+    try:
+        with make_executor(None, workers, context="spawn") as ex:
+            yield ex
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def run(data: Path, subjects: list[str] | None, executor: cf.Executor | None = None, *,
@@ -85,26 +129,29 @@ def run(data: Path, subjects: list[str] | None, executor: cf.Executor | None = N
     variants = [(n, n, {}) for n in names if not MODELS[n].trained]
     fitted = [MODELS[n] for n in names if MODELS[n].grid] if fit else []
     variants += fit_variants(fitted)
-    results = run_parallel(evaluate_trial, [(s, str(data), variants) for s in specs],
-                           workers=workers, scheduler=scheduler, executor=executor,
-                           progress=progress, desc="human")
-    done = []
-    for r in results:
-        if "error" in r:
-            skipped.append(Skipped(r["subject"], r["trial"], r["error"]))
-        else:
-            done.append(r)
-    subjects_run = sorted({t["subject"] for t in done})
-    folds = [[s] for s in subjects_run] if len(subjects_run) > 1 else []
-    cv = [fold for m in fitted for fold in cross_validate(m, done, folds)]
     trained = [n for n, m in MODELS.items() if m.trained and (models is None or n in models)]
-    priors = []
-    if fit and folds and trained:
-        priors = _run_trained(trained, done, specs, data, folds, workers=workers,
-                              scheduler=scheduler, executor=executor, progress=progress)
-        names = [*names, *[n for n in trained if n not in names]]
-    else:
-        names = [n for n in names if not MODELS[n].trained]
+    keep = bool(fit and trained)  # the trained models' sweep reuses the captures
+    with sweep_executor(executor, workers, scheduler) as ex:
+        results = run_parallel(evaluate_trial, [(s, str(data), variants, True, None, keep)
+                                                for s in specs],
+                               workers=workers, executor=ex, progress=progress, desc="human")
+        reaches = {(r["subject"], r["trial"]): r.pop("reach") for r in results if "reach" in r}
+        done = []
+        for r in results:
+            if "error" in r:
+                skipped.append(Skipped(r["subject"], r["trial"], r["error"]))
+            else:
+                done.append(r)
+        subjects_run = sorted({t["subject"] for t in done})
+        folds = [[s] for s in subjects_run] if len(subjects_run) > 1 else []
+        cv = [fold for m in fitted for fold in cross_validate(m, done, folds)]
+        priors = []
+        if fit and folds and trained:
+            priors = _run_trained(trained, done, specs, data, folds, reaches, workers=workers,
+                                  executor=ex, progress=progress)
+            names = [*names, *[n for n in trained if n not in names]]
+        else:
+            names = [n for n in names if not MODELS[n].trained]
     return {"subjects": subjects_run, "models": names, "trials": done,
             "skipped": [s.as_dict() for s in skipped], "fit": cv, "fit_models":
             [m.name for m in fitted], "posture_priors": priors,
@@ -112,13 +159,15 @@ def run(data: Path, subjects: list[str] | None, executor: cf.Executor | None = N
 
 
 def _run_trained(names: list[str], done: list[dict], specs: list, data: Path,
-                 folds: list[list[str]], **parallel) -> list[dict]:
+                 folds: list[list[str]], reaches: dict | None = None, **parallel
+                 ) -> list[dict]:
     """Run the trained models (posture-prior) on each fold's test subjects, in ``done``.
 
     Each fold's posture prior is fitted on its training subjects' played-back
     end postures (``end_posture_rad`` of each trial); the test trials are
-    simulated again with it (one more sweep) and their entries merged into
-    ``done``. Returns the priors (per fold: train, test, per task the mean
+    simulated again with it (one more sweep, on the first sweep's captures
+    ``reaches``, (subject, trial) -> :class:`CapturedReach`, where given) and
+    their entries merged into ``done``. Returns the priors (per fold: train, test, per task the mean
     and spread [deg] by joint).
     """
     from hqp.human.models.end_posture import PosturePrior
@@ -137,8 +186,8 @@ def _run_trained(names: list[str], done: list[dict], specs: list, data: Path,
                     "spread_deg": {k: np.degrees(v).round(2).tolist()
                                    for k, v in prior.spread.items()}})
         variants = [(n, n, {"prior": prior}) for n in names]
-        jobs += [(s, str(data), variants) for s in specs
-                 if s.subject in test and (s.subject, s.trial) in by_key]
+        jobs += [(s, str(data), variants, True, (reaches or {}).get((s.subject, s.trial)))
+                 for s in specs if s.subject in test and (s.subject, s.trial) in by_key]
     for r in run_parallel(evaluate_trial, jobs, desc="human, trained on the other", **parallel):
         t = by_key[(r["subject"], r["trial"])]
         for key in ("simulated", "errors", "paths"):

@@ -227,15 +227,36 @@ def explain_failure(exc: hqp.errors.HqpError, name: str, start: dict[str, Any]) 
     return msg
 
 
+def simulation_key(name: str, params: dict[str, Any]) -> str | None:
+    """What a variant simulates: the model and its full parameters, or None.
+
+    Two labels with the same key run the same deterministic simulation (a
+    model's default variant and the grid point at its defaults), so
+    :func:`evaluate_trial` runs it once. None (never shared) when a
+    parameter is not a plain number (a fitted prior).
+    """
+    full = {**get_model(name).params, **params}
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in full.values()):
+        return None
+    return name + repr(sorted((k, float(v)) for k, v in full.items()))
+
+
 def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
-                   paths: bool = True) -> dict[str, Any]:
+                   paths: bool = True, reach: CapturedReach | None = None,
+                   keep_reach: bool = False) -> dict[str, Any]:
     """Capture one trial and simulate it with every variant.
 
     Args:
         spec: The trial.
         data: The data folder.
-        variants: (label, model, parameters) to simulate.
+        variants: (label, model, parameters) to simulate; labels whose model
+            and parameters coincide (:func:`simulation_key`) share one
+            simulation.
         paths: Also return the paths (resampled, thorax frame, mm) for figures.
+        reach: The trial's capture when already made (``keep_reach`` of an
+            earlier call): not captured again.
+        keep_reach: Also return the capture as ``"reach"`` (for a later call;
+            not JSON: the caller removes it).
 
     Returns:
         ``{"subject", "trial", "hand", "task", "onset", "offset", "captured",
@@ -248,7 +269,7 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
     """
     head = {"subject": spec.subject, "trial": spec.trial, "hand": spec.hand, "task": spec.task}
     try:
-        reach = capture_reach(spec, Path(data))
+        reach = reach if reach is not None else capture_reach(spec, Path(data))
         robot = subject_robot(str(data), spec.subject)
     except hqp.errors.HqpError as exc:
         return {**head, "error": f"capture failed: {type(exc).__name__}: {exc}"}
@@ -276,7 +297,18 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
         out["paths"]["fingertip"] = _path(reach.fingertip, thorax)
         out["paths"]["played-back"] = _path(
             fingertip_path(robot, reach.q, spec.hand), thorax)
+    done: dict[str, str] = {}  # simulation key -> the label that ran it
     for label, name, params in variants:
+        key = simulation_key(name, params)
+        if key is not None and key in done:
+            first = done[key]
+            for part in ("simulated", "errors", "paths"):
+                if first in out[part]:
+                    entry = out[part][first]
+                    out[part][label] = dict(entry) if isinstance(entry, dict) else entry
+            continue
+        if key is not None:
+            done[key] = label
         try:
             sim = get_model(name).simulate(robot, reach, **params)
         except hqp.errors.HqpError as exc:
@@ -285,6 +317,8 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
         out["simulated"][label] = simulated_metrics(robot, reach, sim, thorax)
         if paths:
             out["paths"][label] = _path(fingertip_path(robot, sim.q, spec.hand), thorax)
+    if keep_reach:
+        out["reach"] = reach
     return out
 
 
