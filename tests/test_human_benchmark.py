@@ -125,7 +125,8 @@ def synthetic():
         dr_max=capture.orientation_deviation(rot)[1],
         look=np.array([capture.look_point(robot, x, palm[-1]) for x in q]),
         sternum=np.array([robot.frame_pose(x, "thorax").translation for x in q]),
-        acromion=np.array([robot.frame_pose(x, "right_upper_arm").translation for x in q]))
+        acromion=np.array([robot.frame_pose(x, "right_upper_arm").translation for x in q]),
+        person_palm=palm.copy())
     return robot, reach
 
 
@@ -138,6 +139,7 @@ def _trial_result(robot, reach, names) -> dict:
                                       thorax)
     captured = {**reach.captured(), "playback_rms_mm": back["fingertip_rms_mm"],
                 "playback_max_mm": back["fingertip_max_mm"], "playback_palm_rms_mm": 0.0,
+                "playback_person_palm_rms_mm": evaluate.person_palm_rms_mm(reach, thorax),
                 "fingertip_peak_speed": reach.fingertip_peak_speed,
                 "fingertip_backtrack_mm": evaluate.backtrack_mm(reach.fingertip),
                 "sternum_travel_mm": evaluate.travel_mm(reach.sternum),
@@ -431,6 +433,14 @@ def test_a_model_that_replays_the_played_back_path_scores_the_played_back_row(
     palm_rms, _ = compare.path_distance(compare.in_frame(reach.palm, thorax),
                                         compare.in_frame(reach.fingertip, thorax))
     assert out["captured"]["playback_palm_rms_mm"] == pytest.approx(palm_rms, abs=1e-9)
+    # the same point on the person's hand: the manikin's palm offset in the hand frame
+    local = reach.palm_rotation[0].T @ (reach.palm[0] - robot.frame_pose(
+        reach.q[0], f"{spec.hand}_hand").translation)
+    assert np.linalg.norm(local) > 0.03
+    assert np.isfinite(reach.person_palm).all()
+    assert out["captured"]["playback_person_palm_rms_mm"] == pytest.approx(
+        compare.path_distance(compare.in_frame(reach.palm, thorax),
+                              compare.in_frame(reach.person_palm, thorax))[0], abs=1e-9)
     # a straight-line model is scored on the same point: its LI is that of its fingertip
     sim = models.get_model("stack-2").simulate(robot, reach)
     tip_sim = evaluate.fingertip_path(robot, sim.q, spec.hand)
@@ -639,3 +649,23 @@ def test_the_sweep_pool_has_one_blas_thread_per_worker_and_restores_the_environm
     assert "OPENBLAS_NUM_THREADS" not in os.environ and os.environ["OMP_NUM_THREADS"] == "3"
     with cli.sweep_executor(None, 1, None) as ex:
         assert ex is None
+
+
+def test_the_palm_is_compared_with_the_same_point_of_the_persons_hand(synthetic):
+    """A hand turning about the wrist: the palm parts from the fingertip marker's path but not
+    from the person's palm; a lost hand cluster gives no number."""
+    robot, reach = synthetic
+    thorax = robot.frame_pose(reach.q[0], "thorax").rotation
+    assert evaluate.person_palm_rms_mm(reach, thorax) == pytest.approx(0.0, abs=1e-9)
+    shifted = capture.CapturedReach(**{**reach.__dict__,
+                                       "person_palm": reach.person_palm + [0.02, -0.01, 0.03]})
+    assert evaluate.person_palm_rms_mm(shifted, thorax) == pytest.approx(0.0, abs=1e-9)
+    bent = reach.person_palm.copy()
+    bent[:, 2] += 0.03 * np.sin(np.linspace(0.0, np.pi, len(bent)))
+    assert evaluate.person_palm_rms_mm(capture.CapturedReach(
+        **{**reach.__dict__, "person_palm": bent}), thorax) > 5.0
+    lost = reach.person_palm.copy()
+    lost[3] = np.nan
+    for gone in (None, lost):
+        assert evaluate.person_palm_rms_mm(capture.CapturedReach(
+            **{**reach.__dict__, "person_palm": gone}), thorax) is None

@@ -139,6 +139,12 @@ class CapturedReach:
             [m], (k, 3), likewise. The manikin has no shoulder girdle and a
             fixed pelvis: only orientations are played back, so these
             translations of the person's trunk and shoulder are not.
+        person_palm: The person's palm [m], (k, 3), subject world: the
+            manikin's palm offset in its hand frame carried by the person's
+            hand frame (WJC and the hand markers, the frame the manikin's
+            hand is matched to), NaN where untracked; None when not made.
+            The palm has no marker: this is the same point of the hand as
+            the played-back ``palm``, where the fingertip marker is not.
     """
 
     spec: TrialSpec
@@ -159,6 +165,7 @@ class CapturedReach:
     look: np.ndarray
     sternum: np.ndarray | None = None
     acromion: np.ndarray | None = None
+    person_palm: np.ndarray | None = None
 
     @property
     def gaze_start(self) -> np.ndarray:
@@ -249,6 +256,11 @@ def capture_reach(spec: TrialSpec, data: Path) -> CapturedReach:
     palm = np.array([robot.frame_pose(qk, frame).translation for qk in q])
     palm_rot = np.array([robot.frame_pose(qk, HAND.format(side=spec.hand)).rotation for qk in q])
     di, dr_max = orientation_deviation(so.rotations["hand"][a:b + 1])
+    rest = robot.neutral()
+    hand = robot.frame_pose(rest, HAND.format(side=spec.hand))
+    local = hand.rotation.T @ (robot.frame_pose(rest, frame).translation - hand.translation)
+    person_palm = so.origins["hand"][a:b + 1] + np.einsum(
+        "kij,j->ki", so.rotations["hand"][a:b + 1], local)
     frames = np.asarray(trial.frames)
     return CapturedReach(
         spec=spec, onset=a, offset=b, onset_frame=int(frames[a]), offset_frame=int(frames[b]),
@@ -256,4 +268,5 @@ def capture_reach(spec: TrialSpec, data: Path) -> CapturedReach:
         q=q, palm=palm, palm_rotation=palm_rot, target=target,
         li=float(metrics.linearity_index(tip[a:b + 1])), di=di, dr_max=dr_max,
         look=np.array([look_point(robot, qk, target) for qk in q]),
-        sternum=so.origins["thorax"][a:b + 1], acromion=so.origins["shoulder"][a:b + 1])
+        sternum=so.origins["thorax"][a:b + 1], acromion=so.origins["shoulder"][a:b + 1],
+        person_palm=person_palm)

@@ -281,6 +281,7 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
                 "playback_rms_mm": playback["fingertip_rms_mm"],
                 "playback_max_mm": playback["fingertip_max_mm"],
                 "playback_palm_rms_mm": finite(palm[0]),
+                "playback_person_palm_rms_mm": person_palm_rms_mm(reach, thorax),
                 "sternum_travel_mm": travel_mm(reach.sternum),
                 "acromion_travel_mm": travel_mm(reach.acromion),
                 "fingertip_peak_speed": finite(reach.fingertip_peak_speed),
@@ -320,6 +321,18 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
     if keep_reach:
         out["reach"] = reach
     return out
+
+
+def person_palm_rms_mm(reach: CapturedReach, thorax: np.ndarray) -> float | None:
+    """Path RMS [mm] of the played-back palm against the person's palm (the same point).
+
+    As :func:`path_distance` in the onset thorax frame; None without a fully
+    tracked ``reach.person_palm``.
+    """
+    if reach.person_palm is None or not np.isfinite(reach.person_palm).all():
+        return None
+    return finite(path_distance(in_frame(reach.palm, thorax),
+                                in_frame(reach.person_palm, thorax))[0])
 
 
 def travel_mm(path: np.ndarray | None) -> float | None:

@@ -8,6 +8,7 @@
                  "captured": {"li", "di", "dr_max_deg", "duration_s",
                               "fingertip_peak_speed", "fingertip_backtrack_mm",
                               "playback_rms_mm", "playback_palm_rms_mm",
+                              "playback_person_palm_rms_mm",
                               "sternum_travel_mm", "acromion_travel_mm"},
                  "playback": {<as a simulated entry>},
                  "start": {"aim_onset_deg", "aim_offset_deg", "gaze_start_mm",
@@ -24,7 +25,11 @@
 ``captured.playback_rms_mm`` is ``playback.fingertip_rms_mm``: the play-back
 measured as every simulation is (the manikin's fingertip point against the
 fingertip marker); ``playback_palm_rms_mm`` the played-back palm against the
-marker; ``sternum_travel_mm`` and ``acromion_travel_mm`` how far the person's
+marker (two points of the hand: a turning hand parts their paths);
+``playback_person_palm_rms_mm`` the played-back palm against the person's
+palm, the same point carried by the person's hand frame
+(:attr:`~.capture.CapturedReach.person_palm`; null where the hand cluster is
+lost); ``sternum_travel_mm`` and ``acromion_travel_mm`` how far the person's
 sternum marker and acromion cluster move from their onset positions (the
 manikin's pelvis is fixed and it has no shoulder girdle: these translations
 are not played back) and ``fingertip_shoulder_free_rms_mm`` the fingertip path
@@ -55,7 +60,7 @@ from .models import MODELS
 
 CAPTURED_KEYS = ("li", "di", "dr_max_deg", "duration_s", "fingertip_peak_speed",
                  "fingertip_backtrack_mm", "playback_rms_mm", "playback_palm_rms_mm",
-                 "sternum_travel_mm", "acromion_travel_mm")
+                 "playback_person_palm_rms_mm", "sternum_travel_mm", "acromion_travel_mm")
 START_KEYS = ("aim_onset_deg", "aim_offset_deg", "gaze_start_mm", "at_limits", "outside_limits")
 SIMULATED_KEYS = ("li", "di", "dr_max_deg", "path_rms_mm", "path_max_mm", "fingertip_rms_mm",
                   "fingertip_shoulder_free_rms_mm",
@@ -242,24 +247,29 @@ def _body_section(trials: list[dict[str, Any]]) -> list[str]:
     lines = ["RMS distance [mm] to the person's fingertip marker path (thorax frame, relative "
              "to the start, equal arc length) of the played-back manikin's fingertip point "
              "(what the models are scored on) and of its palm (the translation task's point, "
-             "on the hand's axis, short of the fingertip); how far the person's sternum marker "
+             "on the hand's axis, short of the fingertip); the palm against the person's palm "
+             "(the same point of the hand, carried by the person's hand frame: a turning hand "
+             "parts the palm's path from the fingertip marker's, whatever the posture); how far "
+             "the person's sternum marker "
              "and acromion (shoulder) cluster move from their onset positions (the manikin's "
              "pelvis is fixed and it has no shoulder girdle: only orientations are played back, "
              "so these translations are not), and the fingertip point's RMS with each body's "
              "shoulder translation removed (marker relative to the acromion cluster's centroid, "
              "the manikin's point relative to its shoulder joint):", "",
-             "| participant | reaches | fingertip point [mm] | palm [mm] | sternum travel [mm] "
-             "| acromion travel [mm] | fingertip point, shoulder translation removed [mm] |",
-             "|---|---|---|---|---|---|---|"]
+             "| participant | reaches | fingertip point [mm] | palm [mm] | palm vs the person's "
+             "palm [mm] | sternum travel [mm] | acromion travel [mm] | fingertip point, shoulder "
+             "translation removed [mm] |",
+             "|---|---|---|---|---|---|---|---|"]
     for subject in sorted({t["subject"] for t in trials}) + [None]:
         some = [t for t in trials if subject is None or t["subject"] == subject]
         tip = [t["captured"]["playback_rms_mm"] for t in some]
         palm = [t["captured"].get("playback_palm_rms_mm") for t in some]
+        own = [t["captured"].get("playback_person_palm_rms_mm") for t in some]
         travel = [t["captured"].get("sternum_travel_mm") for t in some]
         acromion = [t["captured"].get("acromion_travel_mm") for t in some]
         free = [t["playback"].get("fingertip_shoulder_free_rms_mm") for t in some]
         lines.append(f"| {subject or 'all'} | {len(some)} | {_ci(tip)} | {_ci(palm)} | "
-                     f"{_ci(travel)} | {_ci(acromion)} | {_ci(free)} |")
+                     f"{_ci(own)} | {_ci(travel)} | {_ci(acromion)} | {_ci(free)} |")
     return lines
 
 
