@@ -29,7 +29,11 @@ first participant's ``--detail`` trials (default FR1, AR1, DR1 when present):
 
 With ``--follow`` (implies ``--scaled``) every trial also gets the hand's
 error budget and the play-back's position options
-(:mod:`hqp_benchmarks.playback.follow`).
+(:mod:`hqp_benchmarks.playback.follow`), the palm compared with the fingertip
+marker and with the person's palm (the same point of the hand). With
+``--per-side`` the scaled manikin gives each arm its own segment lengths and
+carrying angle (``scaled_manikin(per_side=True)``; default: the mean of the
+sides).
 
 With ``--girdle`` (implies ``--scaled``) every trial is also played back on
 the scaled manikin with a shoulder girdle whose shoulder centre follows the
