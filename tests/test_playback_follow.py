@@ -203,6 +203,7 @@ def test_follow_section_pools_the_participants_and_lists_every_option():
         ft = FollowTrial(subject, trial, {k: scale * (i + 1) for i, k in enumerate(BUDGET)})
         for j, label in enumerate(VARIANTS):
             ft.fingertip_mm[label], ft.palm_mm[label] = scale * (10 - j), scale * (20 - j)
+            ft.person_palm_mm[label] = scale * (5 - j)
             ft.residual_mm[label] = {"thorax_translation": 0.5} if j else {}
             if j == 3:  # one participant's level only: pooled over those that have it
                 ft.residual_mm[label]["fingertip" if scale == 1.0 else "shoulder"] = 3.0
@@ -218,3 +219,26 @@ def test_follow_section_pools_the_participants_and_lists_every_option():
     assert "| all | 2 | 1.5 (1.0 .. 2.0) |" in text  # pooled median
     assert "+0.93 (+0.93 .. +0.93)" in text and "thorax_translation 0.5" in text
     assert "fingertip 3.0, shoulder 3.0" in text
+    assert "palm vs person's palm" in text
+    # P1's last option: fingertip 7, palm vs the marker 17, vs the person's palm 2
+    assert "| P1 | FR1 |" in text and "7.0 / 17.0 / 2.0 |" in text
+
+
+def test_the_persons_palm_is_the_manikins_palm_point_on_the_persons_hand():
+    """Carried by hand frames that are the manikin's own, the person's palm is its palm."""
+    from types import SimpleNamespace
+
+    import hqp.human
+    from hqp_benchmarks.playback.follow import person_point
+
+    robot = hqp.human.manikin(1.7, carrying_angle=0.4)
+    rng = np.random.default_rng(3)
+    q = np.clip(robot.neutral() + rng.uniform(-0.8, 0.8, (6, robot.model.nq)), robot.lower,
+                robot.upper)
+    for side, letter in (("right", "R"), ("left", "L")):
+        hands = [robot.frame_pose(qk, f"{side}_hand") for qk in q]
+        tp = SimpleNamespace(side=letter, orientations=SimpleNamespace(
+            origins={"hand": np.array([h.translation for h in hands])},
+            rotations={"hand": np.array([h.rotation for h in hands])}))
+        palm = np.array([robot.frame_pose(qk, f"{side}_palm").translation for qk in q])
+        np.testing.assert_allclose(person_point(tp, robot, f"{side}_palm"), palm, atol=1e-12)
