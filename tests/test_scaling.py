@@ -310,3 +310,23 @@ def test_bad_per_side_lengths_raise(bad):
 def test_bad_per_side_carrying_angles_raise(bad):
     with pytest.raises(hqp.errors.InvalidInputError, match="carrying_angle"):
         hqp.human.manikin(1.75, carrying_angle=bad)
+
+
+def test_per_side_with_one_side_measured_and_bad_flag():
+    truth = hqp.human.manikin(1.64, lengths={"biacromial": 0.33, **SIDES_APART})
+    static = _synthetic_static(truth, truth.neutral())
+    robot, scaling = scaled_manikin(static, {"height": 1.64}, sides=("L",), carrying=False,
+                                    per_side=True)
+    lengths = scaling.manikin_lengths()
+    assert lengths["left_upper_arm"] == pytest.approx(0.214)
+    assert "right_upper_arm" not in lengths  # the unmeasured right arm takes the common length
+    assert lengths["upper_arm"] == pytest.approx(0.214)
+    assert scaling.manikin_carrying_angle() == 0.0  # not measured
+    q = robot.neutral()
+    for side in ("right", "left"):
+        assert np.linalg.norm(robot.frame_pose(q, f"{side}_forearm").translation
+                              - robot.frame_pose(q, f"{side}_upper_arm").translation) == \
+            pytest.approx(0.214)
+    for bad in ("yes", 1, None):
+        with pytest.raises(hqp.errors.InvalidInputError, match="per_side"):
+            scaled_manikin(static, {"height": 1.64}, per_side=bad)
