@@ -618,8 +618,10 @@ def manikin(
         mass: Body mass [kg]; :func:`default_mass` of the stature when None.
         sex: ``"male"`` or ``"female"`` (de Leva table).
         ranges: Joint-limit overrides ``{joint_name: (lower, upper)}`` [rad].
-        lengths: Segment-length overrides [m] (:data:`SEGMENT_LENGTHS` keys).
-        carrying_angle: The elbow's carrying angle [rad] (see :func:`manikin_urdf`).
+        lengths: Segment-length overrides [m] (:data:`SEGMENT_LENGTHS` keys, and
+            per-side arm keys such as ``"left_upper_arm"``; see :func:`manikin_urdf`).
+        carrying_angle: The elbow's carrying angle [rad], or one per side (see
+            :func:`manikin_urdf`).
         fingertips: Fingertip frames by side [m] (see :func:`manikin_urdf`).
         girdle: Add the shoulder girdle (27 dof; see :func:`manikin_urdf`).
         clavicle: The girdle's right clavicle vector [m] (see :func:`manikin_urdf`).
