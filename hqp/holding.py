@@ -39,8 +39,8 @@ in ``result.status`` (``"degraded: not held: ..."``).
 A stack the fused native step runs (:mod:`hqp.executors.native.step`) is
 held inside that call by the same algorithm with the same constants
 (``hqp_native/holding.hpp``); this module holds every other stack (the
-pipeline: ``self_collision``, plugin tasks, ``time_budget``...) and the
-fused steps the native holding hands back.
+pipeline: plugin tasks, ``time_budget``, a ``self_collision`` on its Python
+path...) and the fused steps the native holding hands back.
 """
 
 from __future__ import annotations

@@ -178,6 +178,7 @@ def test_another_coal_takes_the_python_path_and_says_so(romeo, monkeypatch):
     scheme = hqp.make_scheme("hqp", robot, [[task], [hqp.make_task("posture", target=q0)]])
     result = scheme.step(q)
     assert np.all(np.isfinite(result.dq))
+    assert result.executor == "native"  # the pipeline (the fused step takes native rows only)
     assert "99.0.0" in scheme._fused.reason  # the scheme's reason for its path says it too
 
 

@@ -237,8 +237,7 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
                "interleaved with the other solvers' (colder caches). `hqp − floor`: the "
                "Python around the native call (checks, targets handed over, the result, "
                "integrate) and the cost of cold caches. The standing humanoid has no floor "
-               "here: its step holds the contacts in Python after the native call, and with "
-               "self_collision runs the Python pipeline.", ""]
+               "here: its step holds the contacts in Python after the native call.", ""]
         md += table(FLOOR_HEADER, floors) + [""]
     if batch is not None:
         md += ["## Batches (`hqp.step_batch`)", "",

@@ -135,10 +135,13 @@ class NativeSelfCollision:
                                                obj.placement.translation]) for obj in objects],
                               dtype=float).reshape(-1)
         centres, radii = bounding_spheres(geometry)
-        self._handle = _kinematics.SelfCollision(
-            model._model, str(_library()), shapes, [int(obj.parentJoint) for obj in objects],
-            placements.tolist(), centres.reshape(-1).tolist(), radii.tolist(),
-            [i for i, _ in pairs], [j for _, j in pairs], GJK_TOLERANCE, COLLISION_BOUND_SLACK)
+        self.arguments = (str(_library()), shapes, [int(obj.parentJoint) for obj in objects],
+                          placements.tolist(), centres.reshape(-1).tolist(), radii.tolist(),
+                          [i for i, _ in pairs], [j for _, j in pairs], GJK_TOLERANCE,
+                          COLLISION_BOUND_SLACK)
+        """What the C++ evaluator is built from after the model (the fused step
+        builds its own: ``Step.attach_self_collision(task, *arguments)``)."""
+        self._handle = _kinematics.SelfCollision(model._model, *self.arguments)
         self.robot = robot
         self.pairs = pairs
 

@@ -42,6 +42,7 @@ from hqp_tasks.half_space import HalfSpace
 from hqp_tasks.orientation import Orientation
 from hqp_tasks.posture import Posture
 from hqp_tasks.relative_frame import PARTS, RelativeFrame
+from hqp_tasks.self_collision import SelfCollision
 from hqp_tasks.translation import Translation
 
 JOINT_KINDS: tuple[str, ...] = tuple(_kinematics.JOINT_KINDS)
@@ -53,17 +54,18 @@ _UNALIGNED = frozenset({"JointModelRevoluteUnaligned", "JointModelRevoluteUnboun
 
 # Task kind codes of hqp_native/task_rows.hpp (TaskKind).
 (_TRANSLATION, _ORIENTATION, _FRAME_WORLD, _FRAME_LOCAL, _RELATIVE, _GAZE, _COM, _POSTURE,
- _COM_SUPPORT, _HALF_SPACE, _DISTANCE) = range(11)
+ _COM_SUPPORT, _HALF_SPACE, _DISTANCE, _SELF_COLLISION) = range(12)
 NATIVE_TASKS: tuple[type[Task], ...] = (Translation, Orientation, Frame, RelativeFrame, Gaze,
                                         CoM, Posture, CoMSupport, HalfSpace, Distance)
 """The task classes :class:`NativeRows` evaluates in C++ (exactly these, not subclasses;
 a :class:`~hqp_tasks.distance.Distance` between two spheres only)."""
 
-_GEOMETRY_TASKS = (CoMSupport, HalfSpace, Distance)
+_GEOMETRY_TASKS = (CoMSupport, HalfSpace, Distance, SelfCollision)
 """The inequality tasks: no target; their geometry is handed over (:meth:`NativeRows._setting`)."""
 
 # Evaluation status codes of hqp_native/task_rows.hpp (RowsStatus).
 _STATUS_NON_FINITE, _STATUS_GAZE_AT_EYE, _STATUS_BUSY, _STATUS_COINCIDENT = 1, 2, 3, 4
+_STATUS_NO_EVALUATOR = 5
 
 
 def _pose12(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
@@ -236,18 +238,24 @@ class NativeRows:
         handle: What builds the C++ object from ``(model, specs)`` (default
             the rows alone; :class:`hqp.executors.native.step.FusedStep`
             passes the fused step's).
+        variable_rows: Also take self_collision tasks whose pairs run in C++
+            (the fused step's, whose layout follows their row count at each
+            evaluation; the handle then attaches each one's pairs with
+            ``attach_self_collision``).
 
     The inequality tasks' geometry (com_support's polygon and margin,
-    half_space's plane, point and margin, distance's minimum distance) is
+    half_space's plane, point and margin, distance's minimum distance,
+    self_collision's minimum and activation distances) is
     handed over when it changes: the polygon when
     :meth:`~hqp_tasks.com_support.CoMSupport.set_support_from_configuration`
     (or the first update) computes it, compared by identity as targets are.
 
     Raises:
         UnsupportedTaskError: Some tasks are not built-in tasks the core
-            evaluates (self_collision, a distance between geometries other
-            than two spheres, user plugins, or subclasses of the built-in
-            ones); the message lists them all.
+            evaluates (self_collision without ``variable_rows`` or on its
+            Python path, a distance between geometries other than two
+            spheres, user plugins, or subclasses of the built-in ones); the
+            message lists them all.
         ModelError: The robot has a joint kind :class:`NativeModel` does not build.
 
     Attributes:
@@ -256,10 +264,14 @@ class NativeRows:
     """
 
     def __init__(self, robot: Robot, tasks: Sequence[Task], *,
-                 model: NativeModel | None = None, handle=None):
+                 model: NativeModel | None = None, handle=None, variable_rows: bool = False):
         tasks = tuple(tasks)
+        for task in tasks:
+            if type(task) is SelfCollision and variable_rows and not _bound(task, robot):
+                task.bind(robot)  # its C++ evaluator, or native_reason
         refused = [f"{i}: {task!r}" + _python_rows_reason(task) for i, task in enumerate(tasks)
-                   if type(task) not in NATIVE_TASKS
+                   if not (type(task) in NATIVE_TASKS or (
+                       variable_rows and type(task) is SelfCollision and task._native is not None))
                    or type(task).desired_step is not Task.desired_step]
         if refused:
             raise UnsupportedTaskError(
@@ -267,7 +279,8 @@ class NativeRows:
                 f"{', '.join(t.name for t in NATIVE_TASKS)} only; not these: "
                 f"{'; '.join(refused)}. Evaluate them in Python (hqp.assemble.evaluate_tasks)")
         for task in tasks:
-            task.bind(robot)
+            if not (type(task) is SelfCollision and _bound(task, robot)):
+                task.bind(robot)  # (a bound self_collision keeps its pairs and evaluator)
         refused = [f"{i}: {task!r} (geometries {', '.join(kinds)})"
                    for i, task in enumerate(tasks) if type(task) is Distance
                    for kinds in [_shape_names(robot, task)] if kinds != ("Sphere", "Sphere")]
@@ -283,7 +296,8 @@ class NativeRows:
         self.robot = robot
         self.tasks = tasks
         self.rows = int(self._rows.rows)
-        self._dims = tuple(task.dim for task in tasks)
+        # the row counts a task must keep (-1: self_collision's change with q)
+        self._dims = tuple(-1 if type(task) is SelfCollision else task.dim for task in tasks)
         # What was last handed over per task: (version, roll), or the geometry's key.
         self._sent: list[tuple | None] = [None] * len(tasks)
         # A pose target's 12 numbers (rotation row by row, translation), written in
@@ -320,6 +334,9 @@ class NativeRows:
             return (_COM_SUPPORT, task.dim, 0, 0, [], [])
         if kind is HalfSpace:
             return (_HALF_SPACE, 1, robot.frame_id(task.frame), 0, [], [])
+        if kind is SelfCollision:
+            # no rows until the first evaluation (its pairs within activation there)
+            return (_SELF_COLLISION, 0, 0, 0, [], [])
         if kind is Distance:
             # In the order of the geometry ids, whichever way round the task names them:
             # the distance and its gradient are symmetric, and distance(a, b) then equals
@@ -398,6 +415,8 @@ class NativeRows:
             key = (task._normals, task._offsets, task.margin)
         elif kind is HalfSpace:
             key = (task.normal, task.plane_point, task.point.offset, task.margin)
+        elif kind is SelfCollision:
+            key = (task.min_distance, task.activation)
         else:
             key = (task.min_distance,)
         key = (*key, task._gain, task._weight, task._max_step)
@@ -405,7 +424,7 @@ class NativeRows:
         if sent is not None and all(a is b or (type(a) is float and a == b)
                                     for a, b in zip(sent, key, strict=True)):
             return None
-        if task.dim != self._dims[i]:
+        if self._dims[i] >= 0 and task.dim != self._dims[i]:
             raise TaskDefinitionError(f"{task!r} has {task.dim} rows now, {self._dims[i]} when "
                                       "NativeRows was built; build a new NativeRows")
         if kind is CoMSupport:
@@ -414,6 +433,8 @@ class NativeRows:
         elif kind is HalfSpace:
             values = np.concatenate([task.normal, task.plane_point, task.point.offset,
                                      [task.margin]]).astype(float)
+        elif kind is SelfCollision:
+            values = np.array([task.min_distance, task.activation], dtype=float)
         else:
             values = np.array([task.min_distance], dtype=float)
         return (i, task.gain, task.weight, task.max_step, values, 0.0), key
@@ -473,10 +494,22 @@ class NativeRows:
             raise TaskDefinitionError(
                 f"{self.tasks[which]!r}: the two spheres' centres coincide, so the distance "
                 "has no direction; move the configuration or the geometries apart")
+        if code == _STATUS_NO_EVALUATOR:  # only a fused step has self_collision rows
+            raise AssertionError("self_collision rows outside a fused step")
         if code == _STATUS_BUSY:
             raise ConcurrentUseError(
                 "another thread is evaluating these NativeRows; give each thread its own")
         raise AssertionError(f"unknown status {code}")  # a code the C++ core does not return
+
+
+def is_variable(task: Task) -> bool:
+    """Whether a task's row count in :class:`NativeRows` follows ``q`` (self_collision)."""
+    return type(task) is SelfCollision
+
+
+def _bound(task: SelfCollision, robot: Robot) -> bool:
+    """Whether a self_collision task is bound to ``robot`` already (its pairs selected)."""
+    return task._robot is robot and task._set is not None
 
 
 def _python_rows_reason(task: Task) -> str:

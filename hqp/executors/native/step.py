@@ -26,9 +26,16 @@ the pipeline (which then raises or falls back exactly as it always does)
 when a task's rows fail, when the cascade reports an error, or when a level
 hits the active set's iteration cap (the QP back-ends solve it).
 
-The inequality tasks com_support, half_space and distance (between two
-spheres) are rows of the fused call too (bounds ``0 ≤ J δq − δX``);
-self_collision and plugin tasks run the pipeline.
+The inequality tasks com_support, half_space, distance (between two
+spheres) and self_collision are rows of the fused call too (bounds
+``0 ≤ J δq − δX``); plugin tasks run the pipeline, and so does a
+self_collision whose pairs run in Python (its ``native_reason``: another
+coal than the build's, meshes). A self_collision task has a row per pair
+within its activation distance at ``q``, so the fused call lays its rows
+out at each step (the level offsets and the rows' bounds follow), the
+linearity check leaves its pairs out at ``q ⊕ δq`` (the check skips
+inequality tasks), and the holding evaluates them at every candidate;
+the problem of a step carries the layout of that step.
 """
 
 from __future__ import annotations
@@ -41,7 +48,7 @@ from hqp.executors import constants as c
 from hqp.executors.native.run import NativeWarmStart, _Reports
 from hqp.filtering import NO_FILTER
 from hqp.holding import BOUND_ROUNDS, HOLD_MIN_STEP, PIN_ROUNDS, HoldReport, degraded, describe
-from hqp.problem import DeferredStep, StepBoundsAt, StepProblem, StepResult
+from hqp.problem import DeferredStep, StepBoundsAt, StepProblem, StepResult, TaskRows
 
 EXECUTOR = "native (fused step)"
 """``result.executor`` of a step the fused call computed whole."""
@@ -86,6 +93,7 @@ class FusedStep:
         self._key = self._key_of(scheme)
         self.reason = reason
         self._rows = None  # the NativeRows whose C++ object is the fused step
+        self._variable = False  # a task's row count changes with q (self_collision)
         if reason:
             return
         # Loaded at the first fused step: the task rows know the built-in task
@@ -94,16 +102,21 @@ class FusedStep:
 
         robot, layout, bounds = scheme.robot, scheme._layout, scheme.step_bounds
         S = _NO_MATRIX if scheme._S is None else np.ascontiguousarray(scheme._S, dtype=float)
-        task_start, task_level = [0], []
-        for rows in layout.task_rows:
-            task_start.append(rows.stop)
+        # self_collision tasks go over with no rows: C++ lays them out at each evaluation
+        variable = [kinematics.is_variable(task) for task in layout.tasks]
+        task_start, task_level, offsets = [0], [], [0] * len(layout.offsets)
+        for rows, var in zip(layout.task_rows, variable, strict=True):
+            task_start.append(task_start[-1] + (0 if var else rows.stop - rows.start))
             task_level.append(rows.level)
+            offsets[rows.level + 1] = task_start[-1]
+        for i in range(1, len(offsets)):
+            offsets[i] = max(offsets[i], offsets[i - 1])
         filters = layout.filters
         q_index = [int(j) for j in bounds.q_index]
 
         def handle(model, specs):
             return kinematics._kinematics.Step(
-                model, specs, list(layout.offsets), [f.spec.compiled_code for f in filters],
+                model, specs, offsets, [f.spec.compiled_code for f in filters],
                 [f.threshold for f in filters], [f.max_damping for f in filters],
                 task_start, task_level, S, q_index, bounds.q_min, bounds.q_max,
                 bounds.step_max, bounds.accel_max, bounds.brake_decel, bounds.limit_gain,
@@ -111,9 +124,16 @@ class FusedStep:
                 [*gates, c.HOLD_MET_TOLERANCE, HOLD_MIN_STEP])
 
         self._rows = kinematics.NativeRows(robot, layout.tasks,
-                                           model=kinematics.NativeModel(robot), handle=handle)
+                                           model=kinematics.NativeModel(robot), handle=handle,
+                                           variable_rows=True)
+        self._variable_tasks = tuple(variable)  # the self_collision tasks
+        self._variable = any(variable)
+        for i, (task, var) in enumerate(zip(layout.tasks, variable, strict=True)):
+            if var:
+                self._rows._rows.attach_self_collision(i, *task._native.arguments)
         self._layout = layout
         self._row_lower, self._row_upper = _row_bounds(layout)
+        self._layouts: dict[tuple, tuple] = {}  # with self_collision: the layouts seen, by rows
         self._W = _NO_MATRIX if scheme._W is None else np.ascontiguousarray(scheme._W, dtype=float)
         self._metric, self._metric_factor = scheme._W, scheme._S  # as the problem shows them
         self._k1 = len(layout.offsets)  # the levels and the regularisation
@@ -127,9 +147,15 @@ class FusedStep:
                 scheme.active_set, scheme._S)
 
     def current(self, scheme) -> bool:
-        """Whether this was built for the scheme's layout, limits and settings as they are."""
+        """Whether this was built for the scheme's layout, limits and settings as they are.
+
+        A layout that differs only in a self_collision task's row count (the
+        pipeline's, after a step it took) is the same fused step.
+        """
         layout, bounds, executor, limits, active, S = self._key
-        return (scheme._layout is layout and scheme.step_bounds is bounds and scheme._S is S
+        return ((scheme._layout is layout or (self._variable and _same_structure(
+                    scheme._layout, layout, self._variable_tasks)))
+                and scheme.step_bounds is bounds and scheme._S is S
                 and scheme.executor == executor and scheme.joint_limits == limits
                 and scheme.active_set == active)
 
@@ -205,12 +231,14 @@ class FusedStep:
         if output[0]:  # handed back
             return None
         (_, _code, _task, errors, J, _dx0, dx, lower, upper, dq, reals, ints, scales,
-         gave_up, _checked, held, q_next) = output
+         gave_up, _checked, held, q_next, starts) = output
         prev = scheme._dq_prev
         scheme._refresh(q, deferred=True)
         at = self._warm_at
+        rows = self._layout_at(starts) if self._variable else None
         result = StepResult.deferred(
-            dq, _FusedOutput(self, q, errors, J, dx, lower, upper, reals, ints, scales), "hqp",
+            dq, _FusedOutput(self, q, errors, J, dx, lower, upper, reals, ints, scales, rows),
+            "hqp",
             EXECUTOR, NativeWarmStart(ints[at + self._k1:], ints[at: at + self._k1]),
             StepBoundsAt(scheme.step_bounds, q, prev), q_next)
         if gave_up >= 0:
@@ -231,6 +259,26 @@ class FusedStep:
         scheme.warm = result.warm
         scheme._dq_prev = result.dq
         return result
+
+    def _layout_at(self, starts: list[int]) -> tuple:
+        """(layout, row_lower, row_upper) of a step whose tasks start at rows ``starts``."""
+        key = tuple(starts)
+        found = self._layouts.get(key)
+        if found is None:
+            layout = self._layout
+            k = len(layout.offsets) - 1
+            offsets = [0] * (k + 1)
+            task_rows = []
+            for i, rows in enumerate(layout.task_rows):
+                task_rows.append(TaskRows(rows.label, rows.level, starts[i], starts[i + 1]))
+                offsets[rows.level + 1] = starts[i + 1]
+            for i in range(1, k + 1):
+                offsets[i] = max(offsets[i], offsets[i - 1])
+            dims = tuple(b - a for a, b in zip(starts, starts[1:], strict=False))
+            shaped = layout._replace(dims=dims, offsets=tuple(offsets),
+                                     task_rows=tuple(task_rows))
+            found = self._layouts[key] = (shaped, *_row_bounds(shaped))
+        return found
 
     def _held(self, scheme, result: StepResult, held: list[int], total: np.ndarray,
               q_held: np.ndarray, errors: list[float], iterations: int, stopped: bool) -> None:
@@ -270,14 +318,15 @@ class _FusedOutput(DeferredStep):
     """
 
     __slots__ = ("fused", "q", "errors", "J", "dx", "lower", "upper", "reals", "ints", "scales",
-                 "added", "_problem", "_reports")
+                 "rows", "added", "_problem", "_reports")
 
     def __init__(self, fused: FusedStep, q: np.ndarray, errors: np.ndarray, J: np.ndarray,
                  dx: np.ndarray, lower: np.ndarray, upper: np.ndarray, reals: np.ndarray,
-                 ints: np.ndarray, scales: list[float]):
+                 ints: np.ndarray, scales: list[float], rows: tuple | None = None):
         self.fused, self.q, self.errors, self.J, self.dx = fused, q, errors, J, dx
         self.lower, self.upper, self.reals, self.ints, self.scales = lower, upper, reals, ints, \
             scales
+        self.rows = rows  # (layout, row_lower, row_upper) of this step, None: the fused step's
         self.added: dict = {}  # extras known at the step (the holding's), after the others
         self._problem = self._reports = None
 
@@ -285,10 +334,11 @@ class _FusedOutput(DeferredStep):
         """See :meth:`hqp.problem.DeferredStep.problem`."""
         if self._problem is None:
             fused = self.fused
-            layout = fused._layout
+            layout, row_lower, row_upper = self.rows or (fused._layout, fused._row_lower,
+                                                         fused._row_upper)
             self._problem = StepProblem(
                 self.J, self.dx, self.errors, layout.offsets, layout.names, layout.filters,
-                layout.task_rows, fused._row_lower, fused._row_upper, self.lower, self.upper,
+                layout.task_rows, row_lower, row_upper, self.lower, self.upper,
                 fused._metric, fused._metric_factor, None, layout.joint_names, self.q)
         return self._problem
 
@@ -332,6 +382,13 @@ def _row_bounds(layout) -> tuple[np.ndarray | None, np.ndarray | None]:
         upper[a:b] = np.inf
     lower.flags.writeable = upper.flags.writeable = False
     return lower, upper
+
+
+def _same_structure(a, b, variable: tuple[bool, ...]) -> bool:
+    """Whether layouts ``a`` and ``b`` differ at most in the row counts of tasks ``variable``."""
+    if a is None or a.tasks != b.tasks or a.filters != b.filters or a.names != b.names:
+        return False
+    return all(x == y or v for v, x, y in zip(variable, a.dims, b.dims, strict=True))
 
 
 def _ineligible(scheme) -> str:

@@ -121,7 +121,7 @@ TaskSpec make_spec(int kind, int dim, int frame, int reference, const std::vecto
   // The row count follows from the kind and the selection; `dim` must agree
   // (the caller's Task.dim), so a task can never write outside its rows.
   TaskSpec t;
-  if (kind < 0 || kind > static_cast<int>(TaskKind::Distance))
+  if (kind < 0 || kind > static_cast<int>(TaskKind::SelfCollision))
     throw std::invalid_argument("unknown task kind code " + std::to_string(kind));
   t.kind = static_cast<TaskKind>(kind);
   t.frame = frame;
@@ -183,6 +183,12 @@ TaskSpec make_spec(int kind, int dim, int frame, int reference, const std::vecto
       t.radius1 = geometry[6];
       t.radius2 = geometry[7];
       expected = 1;
+      break;
+    case TaskKind::SelfCollision:
+      // its pairs within activation at the last evaluation; the evaluator comes after
+      // (Step.attach_self_collision)
+      if (dim < 0) throw std::invalid_argument("self_collision: row count >= 0");
+      expected = dim;
       break;
   }
   if (dim != expected)
@@ -247,6 +253,12 @@ void set_task(TaskRows& rows, int i, double gain, double weight, double max_step
       if (values.size() != 1) throw std::invalid_argument("distance: min_distance (1,)");
       t.margin = values[0];
       break;
+    case TaskKind::SelfCollision:
+      if (values.size() != 2)
+        throw std::invalid_argument("self_collision: min_distance, activation (2,)");
+      t.margin = values[0];
+      t.activation = values[1];
+      break;
   }
   t.gain = gain;
   t.weight = weight;
@@ -284,6 +296,7 @@ struct StepHandle {
   Kinematics kin;
   TaskRows rows;
   FusedStep step;
+  std::vector<std::unique_ptr<SelfCollisionEvaluator>> collisions;  // the tasks' evaluators
   std::mutex busy;
 
   StepHandle(const ModelHandle& m, std::vector<TaskSpec> tasks, StepSpec spec)
@@ -327,16 +340,53 @@ nb::tuple step_tuple(StepOutput& out) {
       owned(std::move(out.J)), owned(std::move(out.dx0)), owned(std::move(out.dx)),
       owned(std::move(out.lb)), owned(std::move(out.ub)), owned(std::move(out.sol.dq)),
       owned(std::move(reals)), owned(std::move(ints)), out.scales, out.gave_up, out.checked,
-      out.held, owned(std::move(out.q_next)));
+      out.held, owned(std::move(out.q_next)), out.task_start);
 }
 
 using StepArgs = std::tuple<VectorX, VectorX, IntVec, IntVec, double, bool, double, double, int,
                             bool>;
 
-// The self-collision rows (hqp_native/collision.hpp) on its own copy of the
-// model: the kinematics here, the coal part in libhqp_collision, opened
-// from `library` (Python checked its coal version first). The library stays
-// loaded for the process (dlopen counts references; nothing is unloaded).
+// A self-collision evaluator (hqp_native/collision.hpp) for `model`: the coal
+// part in libhqp_collision, opened from `library` (Python checked its coal
+// version first). The library stays loaded for the process (dlopen counts
+// references; nothing is unloaded).
+std::unique_ptr<SelfCollisionEvaluator> open_self_collision(const PinModel& model,
+                                                            const std::string& library,
+                                                            SelfCollisionSpec spec) {
+#if defined(_WIN32)
+  (void)model;
+  (void)library;
+  (void)spec;
+  throw std::runtime_error("the coal self-collision rows are built on POSIX systems only");
+#else
+  void* handle = dlopen(library.c_str(), RTLD_NOW | RTLD_LOCAL);
+  if (handle == nullptr) throw std::runtime_error(std::string("dlopen: ") + dlerror());
+  auto make = reinterpret_cast<MakeSelfCollision>(dlsym(handle, kMakeSelfCollision));
+  auto version = reinterpret_cast<CoalVersion>(dlsym(handle, kCoalVersion));
+  if (make == nullptr || version == nullptr)
+    throw std::runtime_error(library + " lacks hqp's entry points");
+  if (std::string(version()) != HQP_COAL_VERSION)
+    throw std::runtime_error(library + " was built on coal " + version() +
+                             ", the kinematics module on coal " HQP_COAL_VERSION);
+  spec.njoints = model.njoints;
+  spec.nv = model.nv;
+  spec.support.assign(static_cast<size_t>(model.njoints) * static_cast<size_t>(model.nv), 0);
+  for (int j = 1; j < model.njoints; ++j)
+    for (auto s : model.supports[static_cast<size_t>(j)]) {
+      if (s == 0) continue;
+      const int a = model.idx_vs[s], n = model.nvs[s];
+      for (int c = a; c < a + n; ++c)
+        spec.support[static_cast<size_t>(j) * static_cast<size_t>(model.nv) +
+                     static_cast<size_t>(c)] = 1;
+    }
+  std::string error;
+  std::unique_ptr<SelfCollisionEvaluator> evaluator(make(&spec, &error));
+  if (!evaluator) throw std::invalid_argument(error);
+  return evaluator;
+#endif
+}
+
+// The self-collision rows on their own copy of the model (the kinematics here).
 struct CollisionHandle {
   Kinematics kin;
   std::unique_ptr<SelfCollisionEvaluator> evaluator;
@@ -344,41 +394,35 @@ struct CollisionHandle {
   std::mutex busy;
 
   CollisionHandle(const ModelHandle& m, const std::string& library, SelfCollisionSpec spec)
-      : kin(PinModel(m.kin.model)) {
-#if defined(_WIN32)
-    (void)library;
-    throw std::runtime_error("the coal self-collision rows are built on POSIX systems only");
-#else
-    void* handle = dlopen(library.c_str(), RTLD_NOW | RTLD_LOCAL);
-    if (handle == nullptr) throw std::runtime_error(std::string("dlopen: ") + dlerror());
-    auto make = reinterpret_cast<MakeSelfCollision>(dlsym(handle, kMakeSelfCollision));
-    auto version = reinterpret_cast<CoalVersion>(dlsym(handle, kCoalVersion));
-    if (make == nullptr || version == nullptr)
-      throw std::runtime_error(library + " lacks hqp's entry points");
-    if (std::string(version()) != HQP_COAL_VERSION)
-      throw std::runtime_error(library + " was built on coal " + version() +
-                               ", the kinematics module on coal " HQP_COAL_VERSION);
-    const auto& model = kin.model;
-    spec.njoints = model.njoints;
-    spec.nv = model.nv;
-    spec.support.assign(static_cast<size_t>(model.njoints) * static_cast<size_t>(model.nv), 0);
-    for (int j = 1; j < model.njoints; ++j)
-      for (auto s : model.supports[static_cast<size_t>(j)]) {
-        if (s == 0) continue;
-        const int a = model.idx_vs[s], n = model.nvs[s];
-        for (int c = a; c < a + n; ++c)
-          spec.support[static_cast<size_t>(j) * static_cast<size_t>(model.nv) +
-                       static_cast<size_t>(c)] = 1;
-      }
-    std::string error;
-    evaluator.reset(make(&spec, &error));
-    if (!evaluator) throw std::invalid_argument(error);
-    poses.assign(12 * static_cast<size_t>(model.njoints), 0.0);
-#endif
-  }
+      : kin(PinModel(m.kin.model)),
+        evaluator(open_self_collision(kin.model, library, std::move(spec))),
+        poses(12 * static_cast<size_t>(kin.model.njoints), 0.0) {}
 };
 
 using ShapeTuple = std::tuple<int, std::vector<double>, std::vector<int>, std::vector<double>>;
+
+// The SelfCollisionSpec of SelfCollision.__init__'s arguments.
+SelfCollisionSpec collision_spec(const std::vector<ShapeTuple>& shapes,
+                                 const std::vector<int>& parents,
+                                 const std::vector<double>& placements,
+                                 const std::vector<double>& centres,
+                                 const std::vector<double>& radii, const std::vector<int>& first,
+                                 const std::vector<int>& second, double gjk_tolerance,
+                                 double bound_slack) {
+  SelfCollisionSpec spec;
+  for (const auto& [kind, points, triangles, sizes] : shapes)
+    spec.shapes.push_back({kind, points, triangles, sizes});
+  spec.parents = parents;
+  spec.placements = placements;
+  spec.centres = centres;
+  spec.radii = radii;
+  spec.first = first;
+  spec.second = second;
+  spec.gjk_tolerance = gjk_tolerance;
+  spec.bound_slack = bound_slack;
+  return spec;
+}
+
 
 }  // namespace
 
@@ -575,6 +619,27 @@ NB_MODULE(_kinematics, m) {
              set_tasks(h.rows, settings);
            },
            "set_task for each (task, gain, weight, max_step, values, roll), in order.")
+      .def("attach_self_collision",
+           [](StepHandle& h, int i, const std::string& library,
+              const std::vector<ShapeTuple>& shapes, const std::vector<int>& parents,
+              const std::vector<double>& placements, const std::vector<double>& centres,
+              const std::vector<double>& radii, const std::vector<int>& first,
+              const std::vector<int>& second, double gjk_tolerance, double bound_slack) {
+             // Task i's pairs on an evaluator of the step's own (its broad phase's state
+             // is the step's), built from SelfCollision.__init__'s arguments.
+             std::lock_guard<std::mutex> lock(h.busy);
+             if (i < 0 || i >= h.rows.size() ||
+                 h.rows.task(i).kind != TaskKind::SelfCollision)
+               throw std::invalid_argument("task " + std::to_string(i) +
+                                           " is not a self_collision task");
+             h.collisions.push_back(open_self_collision(
+                 h.kin.model, library,
+                 collision_spec(shapes, parents, placements, centres, radii, first, second,
+                                gjk_tolerance, bound_slack)));
+             h.rows.task(i).collision = h.collisions.back().get();
+           },
+           "Hand task i (a self_collision) its pairs: SelfCollision's arguments after the "
+           "model.")
       .def("run",
            [](StepHandle& h, VectorX q, VectorX dq_prev, const IntVec& working,
               const IntVec& lengths, double mu, bool check, double ratio, double min_step,
@@ -694,18 +759,10 @@ NB_MODULE(_kinematics, m) {
               const std::vector<double>& placements, const std::vector<double>& centres,
               const std::vector<double>& radii, const std::vector<int>& first,
               const std::vector<int>& second, double gjk_tolerance, double bound_slack) {
-             SelfCollisionSpec spec;
-             for (const auto& [kind, points, triangles, sizes] : shapes)
-               spec.shapes.push_back({kind, points, triangles, sizes});
-             spec.parents = parents;
-             spec.placements = placements;
-             spec.centres = centres;
-             spec.radii = radii;
-             spec.first = first;
-             spec.second = second;
-             spec.gjk_tolerance = gjk_tolerance;
-             spec.bound_slack = bound_slack;
-             new (self) CollisionHandle(model, library, std::move(spec));
+             new (self) CollisionHandle(model, library,
+                                        collision_spec(shapes, parents, placements, centres,
+                                                       radii, first, second, gjk_tolerance,
+                                                       bound_slack));
            })
       .def("evaluate",
            [](CollisionHandle& h, In1 q, double activation) {

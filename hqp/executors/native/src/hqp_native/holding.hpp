@@ -69,22 +69,24 @@ struct Projection {
 /// The Newton projection of the held tasks of one fused step.
 class Holding {
  public:
-  Holding(Kinematics& kin, TaskRows& rows, const std::vector<int>& task_start,
-          const std::vector<int>& task_level, const Mat& S, const Tolerances& tol)
-      : kin_(kin), rows_(rows), task_start_(task_start), task_level_(task_level), S_(S),
-        tol_(tol) {}
+  Holding(Kinematics& kin, TaskRows& rows, const std::vector<int>& task_level, const Mat& S,
+          const Tolerances& tol)
+      : kin_(kin), rows_(rows), task_level_(task_level), S_(S), tol_(tol) {}
 
-  /// hqp.holding.hold for the step dq from q (held: the held tasks, in task order; e0, J0
-  /// the weighted rows at q; lb, ub the step bounds; mu the scheme's null damping;
+  /// hqp.holding.hold for the step dq from q (held: the held tasks, in task order; J0
+  /// the weighted rows at q, laid out by task_start (tasks + 1: a self_collision
+  /// task's rows at each candidate are its pairs within activation there, as
+  /// hqp.holding._projection reads task.dim); lb, ub the step bounds; mu the scheme's null damping;
   /// e_at, J_at: the rows already evaluated at q ⊕ dq — the linearity check's last
   /// evaluation, hold's `at_candidate` — or null).
   void run(const HoldSpec& spec, const Eigen::Ref<const VectorX>& q, const Vec& dq,
-           const RowMatrix& J0, const std::vector<int>& held, const Vec& lb, const Vec& ub,
-           double mu, HoldOutput& out, const VectorX* e_at = nullptr,
-           const RowMatrix* J_at = nullptr) {
+           const RowMatrix& J0, const std::vector<int>& task_start, const std::vector<int>& held,
+           const Vec& lb, const Vec& ub, double mu, HoldOutput& out,
+           const VectorX* e_at = nullptr, const RowMatrix* J_at = nullptr) {
     const PinModel& model = kin_.model;
-    const Index n = model.nv, m = rows_.rows();
+    const Index n = model.nv;
     spec_ = &spec;
+    start0_ = &task_start;
     mu_ = std::min(mu, spec.tie_break);
     warms_.clear();
     out = HoldOutput{};
@@ -98,8 +100,6 @@ class Holding {
     Vec total = dq;
     VectorX qc(model.nq), q1(model.nq);
     pinocchio::integrate(model, q, total, qc);
-    e_.resize(m);
-    J_.resize(m, n);
     int corrections = 0;
     bool stopped = false;
     Projection proj;
@@ -110,7 +110,7 @@ class Holding {
         e_ = *e_at;
         J_ = *J_at;
         fresh = false;
-      } else if (rows_.evaluate(qc, e_, J_, nullptr).code != RowsStatus::Ok) {
+      } else if (rows_.evaluate_resized(qc, e_, J_, nullptr).code != RowsStatus::Ok) {
         out.code = HoldOutput::HAND_BACK;
         return;
       }
@@ -160,13 +160,14 @@ class Holding {
     const HoldSpec& spec = *spec_;
     const Index n = kin_.model.nv;
     const int tasks = rows_.size();
+    const std::vector<int>& start1 = rows_.starts();  // the rows e_, J_ at the candidate
     std::vector<std::vector<Block>> equalities(static_cast<size_t>(last_level) + 1),
         inequalities(static_cast<size_t>(last_level) + 1);
     double worst = 0.0;
     for (int t = 0; t < tasks; ++t) {
       const int level = task_level_[static_cast<size_t>(t)];
       if (level > last_level) break;
-      const Index a = task_start_[static_cast<size_t>(t)], b = task_start_[static_cast<size_t>(t) + 1];
+      const Index a = start1[static_cast<size_t>(t)], b = start1[static_cast<size_t>(t) + 1];
       const bool inequality = is_inequality(rows_.task(t).kind);
       const bool held = held_[static_cast<size_t>(t)];
       if (held || inequality) {
@@ -191,8 +192,8 @@ class Holding {
     for (auto& group : inequalities) {
       std::vector<Block> near;
       for (Block& blk : group) {
-        const Index a = task_start_[static_cast<size_t>(blk.task)],
-                    b = task_start_[static_cast<size_t>(blk.task) + 1];
+        const Index a = start1[static_cast<size_t>(blk.task)],
+                    b = start1[static_cast<size_t>(blk.task) + 1];
         const double s = scale(blk.task);
         std::vector<Index> keep;
         for (Index r = a; r < b; ++r)
@@ -206,7 +207,7 @@ class Holding {
     Index rows = 0;
     for (int level = 0; level <= last_level; ++level) {
       for (const Block& blk : equalities[static_cast<size_t>(level)])
-        rows += task_start_[static_cast<size_t>(blk.task) + 1] - task_start_[static_cast<size_t>(blk.task)];
+        rows += start1[static_cast<size_t>(blk.task) + 1] - start1[static_cast<size_t>(blk.task)];
       for (const Block& blk : inequalities[static_cast<size_t>(level)])
         rows += static_cast<Index>(blk.rows.size());
     }
@@ -227,10 +228,10 @@ class Holding {
     for (int level = 0; level <= last_level; ++level) {
       if (!equalities[static_cast<size_t>(level)].empty()) {
         for (const Block& blk : equalities[static_cast<size_t>(level)]) {
-          const Index a = task_start_[static_cast<size_t>(blk.task)],
-                      b = task_start_[static_cast<size_t>(blk.task) + 1];
-          if (blk.kept) {
-            proj.J.middleRows(at, b - a) = J0.middleRows(a, b - a);
+          const Index a = start1[static_cast<size_t>(blk.task)],
+                      b = start1[static_cast<size_t>(blk.task) + 1];
+          if (blk.kept) {  // an equality task: the same row count at q
+            proj.J.middleRows(at, b - a) = J0.middleRows((*start0_)[static_cast<size_t>(blk.task)], b - a);
             proj.dx.segment(at, b - a).setZero();
           } else {
             const double s = scale(blk.task);
@@ -576,7 +577,7 @@ class Holding {
 
   Kinematics& kin_;
   TaskRows& rows_;
-  const std::vector<int>& task_start_;
+  const std::vector<int>* start0_ = nullptr;  // each task's first row at q (J0's layout)
   const std::vector<int>& task_level_;
   const Mat& S_;
   const Tolerances& tol_;

@@ -7,6 +7,11 @@
 // _linearity_checked, _disagreeing_level), hqp/assemble.py, hqp/limits.py
 // (StepBounds) and hqp/holding.py; hqp/executors/native/step.py
 // decides when this step applies and builds the result from its numbers.
+//
+// A self_collision task has a row per pair within its activation distance,
+// so the rows' layout (each task's first row, the level offsets, the rows'
+// bounds) is the one at q of each step (StepOutput::task_start), and the
+// holding reads it again at each candidate.
 #pragma once
 
 #include <cmath>
@@ -35,9 +40,9 @@ struct BoundsSpec {
 /// What a fused step is asked for, beyond the tasks: fixed while the scheme's
 /// layout and step limits are.
 struct StepSpec {
-  std::vector<Index> offsets;        ///< level row ranges (k + 1)
+  std::vector<Index> offsets;        ///< level row ranges (k + 1) at construction
   std::vector<LevelFilter> filters;  ///< per level
-  std::vector<int> task_start;       ///< first row of each task (tasks + 1 entries)
+  std::vector<int> task_start;       ///< first row of each task (tasks + 1) at construction
   std::vector<int> task_level;       ///< level of each task
   Mat S;                             ///< metric factor (n, n), or 0×0 for the identity
   BoundsSpec bounds;
@@ -82,6 +87,7 @@ struct StepOutput {
   bool checked = false;        ///< the linearity check ran
   std::vector<int> held;       ///< tasks the step holds (with settings.hold)
   Vec q_next;                  ///< q ⊕ δq (nq,)
+  std::vector<int> task_start; ///< first row of each task at q (tasks + 1): the layout
 };
 
 /// ‖v‖ for the check's comparisons (math.hypot in Python: scaled, no overflow).
@@ -96,18 +102,8 @@ class FusedStep {
  public:
   FusedStep(Kinematics& kin, TaskRows& rows, StepSpec spec)
       : kin_(kin), rows_(rows), spec_(std::move(spec)),
-        holding_(kin_, rows_, spec_.task_start, spec_.task_level, spec_.S, spec_.tol) {
-    // The rows' bounds on J δq − δX: 0 for the equalities, [0, +inf) for the
-    // inequality tasks' rows (hqp.assemble; √weight leaves 0 and inf as they are).
-    const Index m = rows_.rows();
-    row_lower_ = Vec::Zero(m);
-    row_upper_ = Vec::Zero(m);
-    for (int t = 0; t < rows_.size(); ++t)
-      if (is_inequality(rows_.task(t).kind)) {
-        const Index a = spec_.task_start[static_cast<size_t>(t)],
-                    b = spec_.task_start[static_cast<size_t>(t) + 1];
-        row_upper_.segment(a, b - a).setConstant(std::numeric_limits<double>::infinity());
-      }
+        holding_(kin_, rows_, spec_.task_level, spec_.S, spec_.tol) {
+    layout(spec_.task_start);
   }
 
   TaskRows& rows() { return rows_; }
@@ -126,22 +122,22 @@ class FusedStep {
   void run(const Eigen::Ref<const VectorX>& q, const Vec& dq_prev,
            const std::vector<Sides>& guess, const StepSettings& set, StepOutput& out) {
     const PinModel& model = kin_.model;
-    const Index n = model.nv, m = rows_.rows();
     const Index k = static_cast<Index>(spec_.filters.size());
     out = StepOutput{};
     hold_ = HoldOutput{};
-    out.e.resize(m);
-    out.J.resize(m, n);
-    out.dx0.resize(m);
-    RowsStatus status = rows_.evaluate(q, out.e, out.J, out.dx0.data());
+    RowsStatus status = rows_.evaluate_resized(q, out.e, out.J, &out.dx0);
     if (status.code != RowsStatus::Ok) {
       out.fallback = FALLBACK_ROWS;
       out.rows_code = status.code;
       out.rows_task = status.task;
       return;
     }
+    // a self_collision task's rows are the pairs within activation at q: the layout is q's
+    out.task_start = rows_.starts();
+    if (rows_.variable()) layout(out.task_start);
+    const Index m = rows_.rows();
     bounds(q, dq_prev, out.lb, out.ub);
-    Problem P{Mat(out.J), out.dx0, spec_.offsets, row_lower_, row_upper_, spec_.filters,
+    Problem P{Mat(out.J), out.dx0, offsets_, row_lower_, row_upper_, spec_.filters,
               out.lb, out.ub, spec_.S, Vec(), set.mu, guess};
     if (!solve(P, out)) return;
     out.dx = out.dx0;
@@ -161,8 +157,7 @@ class FusedStep {
         const Index first = level + 1 < k ? level + 1 : level;
         for (Index i = first; i < k; ++i) out.scales[static_cast<size_t>(i)] *= 0.5;
         for (Index i = 0; i < k; ++i) {
-          const Index a = spec_.offsets[static_cast<size_t>(i)],
-                      b = spec_.offsets[static_cast<size_t>(i) + 1];
+          const Index a = offsets_[static_cast<size_t>(i)], b = offsets_[static_cast<size_t>(i) + 1];
           out.dx.segment(a, b - a) = out.dx0.segment(a, b - a) * out.scales[static_cast<size_t>(i)];
         }
         P.dx = out.dx;
@@ -170,10 +165,13 @@ class FusedStep {
       }
     }
     if (set.hold) held_tasks(out);
-    if (set.hold && hold_spec_.ready && !out.held.empty())
-      // the linearity check's last evaluation is at q ⊕ δq: the holding's first
-      holding_.run(hold_spec_, q, out.sol.dq, out.J, out.held, out.lb, out.ub, set.mu, hold_,
-                   out.checked ? &e1_ : nullptr, out.checked ? &J1_ : nullptr);
+    if (set.hold && hold_spec_.ready && !out.held.empty()) {
+      // the linearity check's last evaluation is at q ⊕ δq: the holding's first (not
+      // with self_collision rows, which the check leaves out)
+      const bool at = out.checked && !rows_.variable();
+      holding_.run(hold_spec_, q, out.sol.dq, out.J, out.task_start, out.held, out.lb, out.ub,
+                   set.mu, hold_, at ? &e1_ : nullptr, at ? &J1_ : nullptr);
+    }
     out.q_next.resize(model.nq);
     pinocchio::integrate(model, q, out.sol.dq, out.q_next);
   }
@@ -195,6 +193,26 @@ class FusedStep {
     return true;
   }
 
+  // The level offsets and the rows' bounds on J δq − δX of the task layout
+  // `start`: 0 for the equalities, [0, +inf) for the inequality tasks' rows
+  // (hqp.assemble; √weight leaves 0 and inf as they are).
+  void layout(const std::vector<int>& start) {
+    const size_t k = spec_.filters.size();
+    offsets_.assign(k + 1, 0);
+    for (int t = 0; t < rows_.size(); ++t)
+      offsets_[static_cast<size_t>(spec_.task_level[static_cast<size_t>(t)]) + 1] =
+          start[static_cast<size_t>(t) + 1];
+    for (size_t i = 0; i < k; ++i) offsets_[i + 1] = std::max(offsets_[i + 1], offsets_[i]);
+    const Index m = start.back();
+    row_lower_ = Vec::Zero(m);
+    row_upper_ = Vec::Zero(m);
+    for (int t = 0; t < rows_.size(); ++t)
+      if (is_inequality(rows_.task(t).kind)) {
+        const Index a = start[static_cast<size_t>(t)], b = start[static_cast<size_t>(t) + 1];
+        row_upper_.segment(a, b - a).setConstant(std::numeric_limits<double>::infinity());
+      }
+  }
+
   void bounds(const Eigen::Ref<const VectorX>& q, const Vec& dq_prev, Vec& lb, Vec& ub) const {
     const BoundsSpec& b = spec_.bounds;
     const std::int64_t n = static_cast<std::int64_t>(b.q_index.size());
@@ -213,10 +231,8 @@ class FusedStep {
   // error decrease at q1 = q ⊕ δq is below (1 − ρ) of the predicted one, or
   // −1 in `level`; false when the rows at q1 fail.
   bool disagreeing_level(const VectorX& q1, StepOutput& out, double ratio, int& level) {
-    const Index m = rows_.rows();
-    e1_.resize(m);
-    J1_.resize(m, kin_.model.nv);
-    const RowsStatus status = rows_.evaluate(q1, e1_, J1_, nullptr);
+    // self_collision's pairs are not evaluated at q1: the check skips inequality tasks
+    const RowsStatus status = rows_.evaluate_resized(q1, e1_, J1_, nullptr, false);
     if (status.code != RowsStatus::Ok) {
       out.fallback = FALLBACK_CANDIDATE;
       out.rows_code = status.code;
@@ -226,12 +242,15 @@ class FusedStep {
     predicted_.noalias() = out.J * out.sol.dq;
     level = -1;
     const int tasks = rows_.size();
+    const std::vector<int>& start1 = rows_.starts();  // the rows at q1
     for (int t = 0; t < tasks; ++t) {
-      const Index a = spec_.task_start[static_cast<size_t>(t)],
-                  b = spec_.task_start[static_cast<size_t>(t) + 1];
+      const Index a = out.task_start[static_cast<size_t>(t)],
+                  b = out.task_start[static_cast<size_t>(t) + 1];
       const double w = rows_.task(t).weight;
       const double scale = w == 1.0 ? 1.0 : 1.0 / std::sqrt(w);
-      const auto e1 = e1_.segment(a, b - a);
+      const Index a1 = start1[static_cast<size_t>(t)];
+      if (start1[static_cast<size_t>(t) + 1] - a1 != b - a) continue;  // self_collision at q1
+      const auto e1 = e1_.segment(a1, b - a);
       if (!e1.allFinite()) {
         level = spec_.task_level[static_cast<size_t>(t)];
         return true;
@@ -261,8 +280,8 @@ class FusedStep {
     predicted_.noalias() = out.J * dq;
     const int tasks = rows_.size();
     for (int t = 0; t < tasks; ++t) {
-      const Index a = spec_.task_start[static_cast<size_t>(t)],
-                  b = spec_.task_start[static_cast<size_t>(t) + 1];
+      const Index a = out.task_start[static_cast<size_t>(t)],
+                  b = out.task_start[static_cast<size_t>(t) + 1];
       const bool inequality = is_inequality(rows_.task(t).kind);
       if (b == a) {
         if (inequality) out.held.push_back(t);
@@ -285,6 +304,7 @@ class FusedStep {
   Kinematics& kin_;
   TaskRows& rows_;
   StepSpec spec_;
+  std::vector<Index> offsets_;  // level row ranges (k + 1) of the last step's layout
   Vec row_lower_, row_upper_;
   Vec e1_, predicted_;
   RowMatrix J1_;

@@ -13,6 +13,7 @@
 #include <limits>
 #include <vector>
 
+#include "hqp_native/collision.hpp"
 #include "hqp_native/model.hpp"
 
 namespace hqp_native {
@@ -31,12 +32,13 @@ enum class TaskKind : int {
   CoMSupport = 8,  // inequality rows from here on
   HalfSpace = 9,
   Distance = 10,
+  SelfCollision = 11,  // a row per watched pair closer than its activation distance
 };
 
 // Whether a task kind's rows are inequalities (0 ≤ J δq − δX ≤ +inf).
 inline bool is_inequality(TaskKind kind) {
   return kind == TaskKind::CoMSupport || kind == TaskKind::HalfSpace ||
-         kind == TaskKind::Distance;
+         kind == TaskKind::Distance || kind == TaskKind::SelfCollision;
 }
 
 // One task: what it reads (frames, rows), its fixed geometry and its target.
@@ -67,6 +69,11 @@ struct TaskSpec {
   int joint1 = 0, joint2 = 0;
   Vector3 centre1 = Vector3::Zero(), centre2 = Vector3::Zero();
   double radius1 = 0.0, radius2 = 0.0;
+  // self_collision: its pairs' evaluator (collision.hpp, owned by the caller)
+  // and the activation distance [m]; `margin` is the minimum distance. Its
+  // row count (dim) is the pairs within activation at the last evaluation.
+  SelfCollisionEvaluator* collision = nullptr;
+  double activation = 0.0;
   // Weighting (hqp.assemble.weigh): δX = −gain e, ‖δX‖ ≤ max_step, × √weight.
   double gain = 1.0;
   double weight = 1.0;
@@ -81,6 +88,7 @@ struct RowsStatus {
     GazeTargetAtEye = 2,
     Busy = 3,
     CoincidentSpheres = 4,  // a distance task's sphere centres coincide (no normal)
+    NoEvaluator = 5,        // a self_collision task without its evaluator (task: which)
   };
   int code = Ok;
   int task = -1;  // the task concerned, for GazeTargetAtEye and CoincidentSpheres
@@ -115,15 +123,41 @@ class TaskRows {
       m_ += t.dim;
       const bool com = t.kind == TaskKind::CoM || t.kind == TaskKind::CoMSupport;
       needs_com_ = needs_com_ || com;
-      if (!com && t.kind != TaskKind::Posture && t.kind != TaskKind::Distance)
+      if (!com && t.kind != TaskKind::Posture && t.kind != TaskKind::Distance &&
+          t.kind != TaskKind::SelfCollision)
         add_frame(t.frame);
       if (t.kind == TaskKind::RelativeFrame) add_frame(t.reference);
+      variable_ = variable_ || t.kind == TaskKind::SelfCollision;
     }
+    starts_.assign(tasks_.size() + 1, 0);
+    for (size_t i = 0; i < tasks_.size(); ++i) starts_[i + 1] = starts_[i] + tasks_[i].dim;
+    if (variable_) poses_.assign(12 * static_cast<size_t>(kin_.model.njoints), 0.0);
   }
 
+  // m, the stacked row count at the last evaluation (fixed without self_collision).
   int rows() const { return m_; }
   int size() const { return static_cast<int>(tasks_.size()); }
   TaskSpec& task(int i) { return tasks_.at(static_cast<size_t>(i)); }
+  // Whether the row count may change between evaluations (a self_collision task).
+  bool variable() const { return variable_; }
+  // The first row of each task at the last evaluation (tasks + 1 entries).
+  const std::vector<int>& starts() const { return starts_; }
+
+  // evaluate() into outputs resized to the rows at q (a self_collision task's
+  // row count is known only there). With collision false, self_collision
+  // tasks are left out (0 rows) and their pairs not evaluated: the linearity
+  // check, which does not compare inequality tasks.
+  RowsStatus evaluate_resized(const Eigen::Ref<const VectorX>& q, VectorX& e, RowMatrix& J,
+                              VectorX* dx, bool collision = true) {
+    if (!q.allFinite()) return {RowsStatus::NonFiniteConfiguration, -1};
+    kinematics(q);
+    const RowsStatus status = collide(collision);
+    if (status.code != RowsStatus::Ok) return status;
+    e.resize(m_);
+    J.resize(m_, kin_.model.nv);
+    if (dx != nullptr) dx->resize(m_);
+    return write_all(q, e, J, dx != nullptr ? dx->data() : nullptr);
+  }
 
   // Kinematics at q, every task's error into e (m,) and Jacobian into J
   // (m, nv); with dx (non-null) also δX into dx (m,) and the √weight scaling
@@ -131,29 +165,91 @@ class TaskRows {
   RowsStatus evaluate(const Eigen::Ref<const VectorX>& q, Eigen::Ref<VectorX> e,
                       Eigen::Ref<RowMatrix> J, double* dx) {
     if (!q.allFinite()) return {RowsStatus::NonFiniteConfiguration, -1};
-    // The joint Jacobians, and the placements of the frames the tasks read
-    // only (a model has tens to hundreds of frames; each is one SE3 product).
+    kinematics(q);
+    if (variable_) {  // rows of a count known only now: evaluate_resized's job
+      const RowsStatus status = collide(true);
+      if (status.code != RowsStatus::Ok) return status;
+      if (e.size() != m_ || J.rows() != m_) return {RowsStatus::NoEvaluator, -1};
+    }
+    return write_all(q, e, J, dx);
+  }
+
+ private:
+  // The joint Jacobians, and the placements of the frames the tasks read
+  // only (a model has tens to hundreds of frames; each is one SE3 product).
+  void kinematics(const Eigen::Ref<const VectorX>& q) {
     pinocchio::computeJointJacobians(kin_.model, kin_.data, q);
     for (int f : frames_)
       pinocchio::updateFramePlacement(kin_.model, kin_.data,
                                       static_cast<pinocchio::FrameIndex>(f));
     if (needs_com_) kin_.update_com();
+  }
+
+  // Each self_collision task's pairs within activation at the kinematics
+  // just computed (its rows kept in collision_rows_), and the row layout.
+  RowsStatus collide(bool collision) {
+    if (!variable_) return {};
+    const auto& data = kin_.data;
+    bool posed = false;
+    collision_rows_.assign(tasks_.size(), nullptr);
+    for (size_t i = 0; i < tasks_.size(); ++i) {
+      TaskSpec& t = tasks_[i];
+      if (t.kind != TaskKind::SelfCollision) continue;
+      if (!collision) {
+        t.dim = 0;
+        continue;
+      }
+      if (t.collision == nullptr) return {RowsStatus::NoEvaluator, static_cast<int>(i)};
+      if (!posed) {
+        for (int j = 0; j < kin_.model.njoints; ++j) {
+          const SE3& T = data.oMi[static_cast<size_t>(j)];
+          double* pose = poses_.data() + 12 * static_cast<size_t>(j);
+          for (int a = 0; a < 3; ++a) {
+            for (int b = 0; b < 3; ++b) pose[3 * a + b] = T.rotation()(a, b);
+            pose[9 + a] = T.translation()[a];
+          }
+        }
+        posed = true;
+      }
+      const SelfCollisionRows& r = t.collision->evaluate(poses_.data(), data.J.data(),
+                                                         t.activation);
+      collision_rows_[i] = &r;
+      t.dim = static_cast<int>(r.active.size());
+    }
+    m_ = 0;
+    for (size_t i = 0; i < tasks_.size(); ++i) {
+      starts_[i] = m_;
+      m_ += tasks_[i].dim;
+    }
+    starts_.back() = m_;
+    return {};
+  }
+
+  RowsStatus write_all(const Eigen::Ref<const VectorX>& q, Eigen::Ref<VectorX> e,
+                       Eigen::Ref<RowMatrix> J, double* dx) {
     int a = 0;
     for (int i = 0; i < size(); ++i) {
       const TaskSpec& t = tasks_[static_cast<size_t>(i)];
       auto ei = e.segment(a, t.dim);
       auto Ji = J.middleRows(a, t.dim);
-      if (!write(t, q, ei, Ji))
+      if (t.kind == TaskKind::SelfCollision) {
+        // e = d − min_distance, ∂d/∂q (tasks/self_collision.py)
+        const SelfCollisionRows* r = collision_rows_[static_cast<size_t>(i)];
+        if (t.dim > 0) {
+          ei = r->distance.array() - t.margin;
+          Ji = r->jacobian;
+        }
+      } else if (!write(t, q, ei, Ji)) {
         return {t.kind == TaskKind::Distance ? RowsStatus::CoincidentSpheres
                                              : RowsStatus::GazeTargetAtEye,
                 i};
+      }
       if (dx != nullptr) weigh(t, ei, Ji, dx + a);
       a += t.dim;
     }
     return {};
   }
 
- private:
   void add_frame(int f) {
     if (std::find(frames_.begin(), frames_.end(), f) == frames_.end()) frames_.push_back(f);
   }
@@ -388,6 +484,10 @@ class TaskRows {
   std::vector<TaskSpec> tasks_;
   int m_ = 0;
   bool needs_com_ = false;
+  bool variable_ = false;       // a self_collision task: rows change between evaluations
+  std::vector<int> starts_;     // each task's first row at the last evaluation
+  std::vector<double> poses_;   // the joints' world placements (njoints × 12) for coal
+  std::vector<const SelfCollisionRows*> collision_rows_;  // per task, at the last evaluation
   std::vector<int> frames_;  // the frames the tasks read
   Matrix6x J6_, J6b_;
   Eigen::Matrix<double, 3, Eigen::Dynamic> dv_;

@@ -1,0 +1,127 @@
+"""self_collision inside the fused native step, against the Python pipeline.
+
+A whole-body stack with ``self_collision`` (feet + ``com_support`` + ``self_collision`` |
+hand ``frame`` | ``gaze`` | ``posture``, as the README builds it) takes the fused path:
+its rows are the pairs within activation at each step's ``q``, so the step's layout
+follows them. The same scheme with a :class:`hqp.StepTimer` runs the pipeline; both step
+from the same ``q`` and give the same step (δq, status, reports, problem, warm start).
+Talos and Romeo (free-flyers, every SRDF pair, convex hulls), the hand driven across the
+body so that pairs enter and leave the activation band, at two step limits.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import test_collision
+from test_fused_step import WHOLE_BODY_TOL, _same_step
+
+import hqp
+from hqp.executors.native.step import EXECUTOR, EXECUTOR_HELD
+from hqp_benchmarks.common.robots import WHOLE_BODY
+
+talos = test_collision.talos  # the standing robots with hulls and their SRDFs
+romeo = test_collision.romeo
+
+MIN_DISTANCE = 0.01
+ACTIVATION = 0.05
+REACH = {"talos": (0.05, 0.25, -0.35), "romeo": (0.05, 0.15, -0.2)}
+"""Where the hand goes from its start [m]: across the body and down, by the hip."""
+
+
+def _whole_body(name, robot, q, srdf):
+    """(stack, (hand, gaze, self_collision)) as the README writes a whole-body stack (the
+    feet, soles, margin, hand and head of the whole-body benchmark's robots)."""
+    spec = WHOLE_BODY[name]
+    start = robot.frame_pose(q, spec.hand)
+    feet = [hqp.make_task("frame", f, target=robot.frame_pose(q, f), label=f)
+            for f in spec.feet]
+    support = hqp.make_task("com_support", list(spec.feet), spec.sole, margin=spec.margin, q=q)
+    collision = hqp.make_task("self_collision", MIN_DISTANCE, ACTIVATION, srdf=srdf)
+    reach = hqp.make_task("frame", spec.hand, target=start, label="hand")
+    gaze = hqp.make_task("gaze", spec.head, target=start.translation + [0.5, 0, 0])
+    posture = hqp.make_task("posture", target=q.copy(), gain=0.1)
+    return [[*feet, support, collision], [reach], [gaze], [posture]], (reach, gaze, collision)
+
+
+DIFFERENCES: list[float] = []
+"""Every compared step's largest |δq| difference (for the measurement in the docs)."""
+
+
+def _closed_loop(name, robot, q0, srdf, steps, dq_tol=WHOLE_BODY_TOL, **options):
+    """The fused scheme drives the loop; the pipeline twin steps from the same q each step.
+
+    Returns the fused results and the self_collision rows' count at each step.
+    """
+    twin = robot.copy()
+    start = robot.frame_pose(q0, WHOLE_BODY[name].hand)
+    stack_f, tasks_f = _whole_body(name, robot, q0, srdf)
+    stack_p, tasks_p = _whole_body(name, twin, q0, srdf)
+    fused = hqp.make_scheme("hqp", robot, stack_f, **options)
+    pipeline = hqp.make_scheme("hqp", twin, stack_p, **options)
+    pipeline.timer = hqp.StepTimer()
+    goal = np.array(REACH[name])
+    q, results, counts = q0.copy(), [], []
+    for k in range(steps):
+        # to the goal and back (pairs enter the band, then leave it), with a small wobble
+        a = min(k, steps - k) / (steps / 2)
+        point = start.translation + a * goal + 0.02 * np.array([0, np.sin(k / 5), 0])
+        for reach, gaze, _ in (tasks_f, tasks_p):
+            reach.set_target(pin.SE3(start.rotation, point))
+            gaze.set_target(point)
+        r_f = fused.step(q)
+        r_p = pipeline.step(q)
+        assert r_f.executor in (EXECUTOR, EXECUTOR_HELD), (k, r_f.executor, fused._fused.reason)
+        rows = next(t for t in r_f.problem.tasks if t.label == tasks_f[2].label)
+        assert r_f.problem.tasks == r_p.problem.tasks, k  # the same layout at q
+        for name_ in ("J", "errors", "dx"):  # the pairs' rows to the bit
+            np.testing.assert_array_equal(getattr(r_f.problem, name_)[rows.start:rows.stop],
+                                          getattr(r_p.problem, name_)[rows.start:rows.stop])
+        DIFFERENCES.append(float(np.abs(r_f.dq - r_p.dq).max()))
+        _same_step(r_f, r_p, f"{name} step {k}", dq_tol=dq_tol)
+        counts.append(rows.stop - rows.start)
+        np.testing.assert_array_equal(r_f.q_next, robot.integrate(q, r_f.dq))
+        results.append(r_f)
+        q = r_f.q_next
+    assert pipeline.timer.steps == steps  # the twin never took the fused path
+    return results, counts
+
+
+@pytest.mark.parametrize("robot_name", ["talos", "romeo"])
+@pytest.mark.parametrize("max_joint_step", [0.05, None])
+def test_whole_body_with_self_collision_equals_the_pipeline(robot_name, max_joint_step,
+                                                            request):
+    """Every step fused (held natively where the feet, support or clearance are held) and
+    equal to the pipeline's; the self_collision rows change in count between steps (pairs
+    entering and leaving the band), and the clearance holds at its bound."""
+    robot, q0, srdf = request.getfixturevalue(robot_name)
+    options = {} if max_joint_step is None else {"max_joint_step": max_joint_step}
+    results, counts = _closed_loop(robot_name, robot, q0, srdf, 60, **options)
+    assert len(set(counts)) >= 3, counts  # the layout changed from step to step
+    assert any(b < a for a, b in zip(counts, counts[1:], strict=False)), counts  # pairs left
+    assert any(b > a for a, b in zip(counts, counts[1:], strict=False)), counts  # and came
+    assert sum(r.executor == EXECUTOR_HELD for r in results) >= 10
+    for r in results:  # where held, the clearance is back inside its bound
+        if "hold" in r.extras:
+            assert not r.extras["hold"].not_held, r.status
+
+
+def test_a_row_count_change_keeps_the_fused_step(talos):
+    """The pipeline's layout after a step it took (a self_collision count of its own) is the
+    fused step's structure: the next fused step reuses the C++ step, not a rebuilt one."""
+    robot, q0, srdf = talos
+    stack, (reach, _, collision) = _whole_body("talos", robot, q0, srdf)
+    scheme = hqp.make_scheme("hqp", robot, stack, max_joint_step=0.05)
+    first = scheme.step(q0)
+    assert first.executor in (EXECUTOR, EXECUTOR_HELD)
+    built = scheme._fused
+    scheme.timer = hqp.StepTimer()  # one pipeline step, at a q with other pairs near
+    q = robot.integrate(q0, np.r_[np.zeros(6), 0.2 * np.ones(robot.nv - 6)])
+    q = np.clip(q, robot.lower, robot.upper)
+    q[3:7] = q0[3:7]
+    scheme.step(q)
+    assert scheme._layout.dims != built._layout.dims
+    scheme.timer = None
+    assert scheme.step(q).executor in (EXECUTOR, EXECUTOR_HELD)
+    assert scheme._fused is built
