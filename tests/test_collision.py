@@ -858,15 +858,17 @@ def test_an_update_at_the_same_q_reuses_the_evaluation(talos, monkeypatch, path)
 
 
 def test_linearity_check_does_not_evaluate_inequality_tasks(panda, srdf):
-    """Large default steps (the check runs at q ⊕ δq): the self_collision rows are computed
-    for the assemble and the holding, never inside the check, and the check still runs and
-    evaluates the equality tasks there."""
+    """Large default steps (the check runs at q ⊕ δq): on the pipeline (a timer keeps the
+    scheme on it; the fused step's check leaves the pairs out the same way), the
+    self_collision rows are computed for the assemble and the holding, never inside the
+    check, and the check still runs and evaluates the equality tasks there."""
     collision_task = hqp.make_task("self_collision", min_distance=MIN_DISTANCE,
                                    activation=ACTIVATION, srdf=srdf)
     hand = hqp.make_task("translation", HAND, target=np.array(REACHES["beside the shoulder"]))
     scheme = hqp.make_scheme("hqp", panda, [[collision_task], [hand],
                                             [hqp.make_task("posture", target=READY,
                                                            gain=0.1)]])
+    scheme.timer = hqp.StepTimer()
     inside, calls = [False], {"check": 0, "collision in check": 0, "hand in check": 0,
                               "collision": 0, "hand": 0}
     check = scheme._disagreeing_level

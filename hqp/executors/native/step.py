@@ -134,6 +134,7 @@ class FusedStep:
         self._layout = layout
         self._row_lower, self._row_upper = _row_bounds(layout)
         self._layouts: dict[tuple, tuple] = {}  # with self_collision: the layouts seen, by rows
+        self._shown = None  # the layout of the last step, kept as the scheme's (as the pipeline)
         self._W = _NO_MATRIX if scheme._W is None else np.ascontiguousarray(scheme._W, dtype=float)
         self._metric, self._metric_factor = scheme._W, scheme._S  # as the problem shows them
         self._k1 = len(layout.offsets)  # the levels and the regularisation
@@ -153,8 +154,9 @@ class FusedStep:
         pipeline's, after a step it took) is the same fused step.
         """
         layout, bounds, executor, limits, active, S = self._key
-        return ((scheme._layout is layout or (self._variable and _same_structure(
-                    scheme._layout, layout, self._variable_tasks)))
+        kept = scheme._layout
+        return ((kept is layout or (self._variable and (kept is self._shown or _same_structure(
+                    kept, layout, self._variable_tasks))))
                 and scheme.step_bounds is bounds and scheme._S is S
                 and scheme.executor == executor and scheme.joint_limits == limits
                 and scheme.active_set == active)
@@ -235,7 +237,10 @@ class FusedStep:
         prev = scheme._dq_prev
         scheme._refresh(q, deferred=True)
         at = self._warm_at
-        rows = self._layout_at(starts) if self._variable else None
+        rows = None
+        if self._variable:  # the scheme keeps the step's layout, as the pipeline does
+            rows = self._layout_at(starts)
+            self._shown = scheme._layout = rows[0]
         result = StepResult.deferred(
             dq, _FusedOutput(self, q, errors, J, dx, lower, upper, reals, ints, scales, rows),
             "hqp",
