@@ -162,3 +162,33 @@ def test_a_row_count_change_keeps_the_fused_step(talos):
     scheme.timer = None
     assert scheme.step(q).executor in (EXECUTOR, EXECUTOR_HELD)
     assert scheme._fused is built
+
+
+def test_a_batch_of_whole_body_steps_with_self_collision_equals_serial_steps(talos):
+    """hqp.step_batch on two threads steps self_collision stacks as serial steps do, to the
+    bit (each fused step has its own pairs' evaluator)."""
+    robot, q0, srdf = talos
+    rng = np.random.default_rng(7)
+    qs = []
+    for _ in range(3):
+        q = robot.integrate(q0, np.r_[np.zeros(6), rng.normal(scale=0.05, size=robot.nv - 6)])
+        qs.append(np.clip(q, robot.lower, robot.upper))
+        qs[-1][3:7] = q0[3:7]
+
+    def schemes():
+        out = []
+        for q in qs:
+            copy = robot.copy()
+            stack, _ = _whole_body("talos", copy, q, srdf)
+            out.append(hqp.make_scheme("hqp", copy, stack, max_joint_step=0.05))
+        return out
+
+    serial, batched = schemes(), schemes()
+    for _ in range(3):
+        expected = [s.step(q) for s, q in zip(serial, qs, strict=True)]
+        got = hqp.step_batch(batched, qs, threads=2)
+        for a, b in zip(got, expected, strict=True):
+            assert a.executor == b.executor and a.executor in (EXECUTOR, EXECUTOR_HELD)
+            np.testing.assert_array_equal(a.dq, b.dq)
+            assert a.status == b.status
+        qs = [r.q_next for r in expected]
