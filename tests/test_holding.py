@@ -393,6 +393,7 @@ def test_reused_evaluations_change_no_number(monkeypatch):
         pin.loadReferenceConfigurations(robot.model, srdf, False)
         q = np.array(robot.model.referenceConfigurations["half_sitting"])
         scheme = whole_body(robot, srdf, soles, hand, head, q, TARGETS["unreachable"])
+        scheme.timer = hqp.StepTimer()  # the pipeline's reuses (the fused step is one call)
         collision = scheme.stack.tasks[3]
         handed_on = []  # at_candidate of every hold
         with monkeypatch.context() as patch:
@@ -442,6 +443,7 @@ def test_warm_projections_give_the_cold_corrections(monkeypatch):
         q = np.array(robot.model.referenceConfigurations["half_sitting"])
         scheme = whole_body(robot, srdf, soles, hand, head, q, TARGETS["reachable"],
                             max_joint_step=0.05)
+        scheme.timer = hqp.StepTimer()  # the Python holding's projections (hqp.holding)
         iterations = []
         project = type(scheme).solve_projection
 
