@@ -167,8 +167,8 @@ def test_a_row_count_change_keeps_the_fused_step(talos):
 def test_a_batch_of_whole_body_steps_with_self_collision_equals_serial_steps(talos):
     """hqp.step_batch on two threads steps self_collision stacks as serial steps do (each
     fused step has its own pairs' evaluator): the same statuses, δq to 1e-15 — not to the
-    bit: one entry of one step differed by 5e-29 in one run of this file and not in others
-    (not found: docs/decisions.md)."""
+    bit: one entry of one step differs by 5e-29 on the first schemes built in a fresh process,
+    with one thread too (not found: docs/decisions.md)."""
     robot, q0, srdf = talos
     rng = np.random.default_rng(7)
     qs = []
