@@ -155,6 +155,7 @@ class Robot:
         state.pop("_data", None)
         state.pop("_stale", None)
         state.pop("_hqp_use_guard", None)
+        state.pop("_native_model", None)  # C++ (hqp.executors.native.NativeModel.of): rebuilt
         state["_collision_data"] = None
         if state.get("collision_model") is not None and state.get("_recipe") is not None:
             geom = state.pop("collision_model")

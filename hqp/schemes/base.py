@@ -568,10 +568,17 @@ class Scheme(abc.ABC):
                                                     problem.joint_names)
         return result
 
-    def _disagreeing_level(self, q: np.ndarray, result: StepResult, tasks) -> int | None:
-        """The highest level with a task whose achieved error change disagrees, or None.
+    def _disagreeing_level(self, q: np.ndarray, result: StepResult,
+                           tasks) -> tuple[int, int, float] | None:
+        """The first task of the highest level whose achieved error change disagrees, or None.
 
         Updates the robot's kinematics at ``q ⊕ δq`` (the caller restores it).
+
+        Returns:
+            ``(level, task, shortfall)``: the task's level and index in ``tasks``,
+            and how far its achieved decrease falls short of ``(1 − ρ)`` of the
+            predicted one [task units] (inf when its error is not finite); None
+            when every checked task agrees.
         """
         problem, dq = result.problem, result.dq
         robot = self.robot
@@ -580,7 +587,7 @@ class Scheme(abc.ABC):
         e1 = np.empty(m)
         predicted = problem.J @ dq
         rho = self.linearity_ratio
-        for task, rows in zip(tasks, problem.tasks, strict=True):
+        for index, (task, rows) in enumerate(zip(tasks, problem.tasks, strict=True)):
             if task.is_inequality:
                 # Not evaluated: its δX shifts a bound and the bound's own rows keep it;
                 # the holding evaluates the met ones at the step's end (self_collision:
@@ -593,7 +600,7 @@ class Scheme(abc.ABC):
             scale = 1.0 if task.weight == 1.0 else 1.0 / math.sqrt(task.weight)
             pred = predicted[a:b] * scale  # J is scaled by sqrt(weight), errors are not
             if not np.all(np.isfinite(e1[a:b])):
-                return rows.level
+                return rows.level, index, math.inf
             e0 = problem.errors[a:b]
             # math.hypot scales internally: a 1e300 error does not overflow to inf
             before = math.hypot(*e0)
@@ -605,7 +612,7 @@ class Scheme(abc.ABC):
                 continue
             achieved_decrease = before - math.hypot(*e1[a:b])
             if achieved_decrease < (1.0 - rho) * predicted_decrease:
-                return rows.level
+                return rows.level, index, (1.0 - rho) * predicted_decrease - achieved_decrease
         return None
 
     def _refresh(self, q: np.ndarray, deferred: bool = False) -> None:
@@ -697,20 +704,48 @@ class Scheme(abc.ABC):
         for task, rows in zip(tasks, problem.tasks, strict=True):
             if task.is_inequality:
                 equality[rows.start:rows.stop] = False  # their δX shifts a bound: kept
+
+        def solve_at(factors: list[float], warm: object) -> StepResult:
+            dx = problem.dx.copy()
+            for i in range(k):
+                a, b = problem.offsets[i], problem.offsets[i + 1]
+                dx[a:b] = np.where(equality[a:b], problem.dx[a:b] * factors[i], dx[a:b])
+            scaled = problem._replace(dx=dx)
+            # warm: the unscaled solve's working sets (the scaled problem's levels are the same)
+            out = self.solve(scaled, warm)
+            if not self.takes_bounds and self.step_bounds is not None:
+                out = self._limit_analytic(q, scaled, out)
+            return out
+
         scales = [1.0] * k
+        last = None  # (level, task, shortfall) of the previous disagreement
+        probed = False  # the levels below were tried at rest
         gave_up = None  # (level, why) when the check stops before the tasks agree
         kept = False
         try:
             for attempt in range(self.linearity_tries + 1):
-                level = self._disagreeing_level(q, result, tasks)
-                if level is None:
+                found = self._disagreeing_level(q, result, tasks)
+                if found is None:
                     break
+                level = found[0]
                 if attempt == self.linearity_tries:
                     gave_up = (level, "gave up")
                     break
                 if deadline is not None and time.perf_counter() > deadline:
                     gave_up = (level, "budget")
                     break
+                if not probed and level + 1 < k and _halving_fell_short(last, found):
+                    # Would any halving below help? The levels below at rest say
+                    # (one solve; not counted as a try).
+                    probed = True
+                    rest = scales[:level + 1] + [0.0] * (k - level - 1)
+                    at_rest = solve_at(rest, result.warm)
+                    still = self._disagreeing_level(q, at_rest, tasks)
+                    if still is not None and still[0] <= level:
+                        result, scales = at_rest, rest
+                        gave_up = (still[0], "gave up")
+                        break
+                last = found
                 # The levels below give way (their motion in the failing level's
                 # null space is second order for it); the failing level itself
                 # only when it is the lowest. Halving a met level for the drift
@@ -718,15 +753,7 @@ class Scheme(abc.ABC):
                 first = level + 1 if level + 1 < k else level
                 for i in range(first, k):
                     scales[i] *= 0.5
-                dx = problem.dx.copy()
-                for i in range(k):
-                    a, b = problem.offsets[i], problem.offsets[i + 1]
-                    dx[a:b] = np.where(equality[a:b], problem.dx[a:b] * scales[i], dx[a:b])
-                scaled = problem._replace(dx=dx)
-                # the unscaled solve's working sets: the scaled problem's levels are the same
-                result = self.solve(scaled, result.warm)
-                if not self.takes_bounds and self.step_bounds is not None:
-                    result = self._limit_analytic(q, scaled, result)
+                result = solve_at(scales, result.warm)
             kept = keep_candidate
         finally:
             if kept:  # at q ⊕ result.dq, evaluated there: the holding starts from it
@@ -770,6 +797,27 @@ class Scheme(abc.ABC):
         if self.robot is None:
             return f"{type(self).__name__}(matrices)"
         return f"{type(self).__name__}({len(self.stack)} levels, robot nv={self.robot.nv})"
+
+
+def _halving_fell_short(last: tuple[int, int, float] | None,
+                        found: tuple[int, int, float]) -> bool:
+    """Whether one halving of the levels below removed less than half the failing task's shortfall.
+
+    ``last`` and ``found`` are :meth:`Scheme._disagreeing_level`'s answers before
+    and after one halving of the levels below the failing one. Were the
+    shortfall a quadratic in the scale ``s`` of the levels below,
+    ``g(s) = g0 + b s + c s²`` with ``c ≥ 0``, then ``g0 ≥ 2 g(½) − g(1)``: the
+    levels below at rest would not remove it either, and further halvings are
+    re-solves that cannot help (an arm at the edge of its workspace, its own
+    step overshooting). Joint bounds break the model (a near-singular level's
+    step, clipped by the trust region, does not halve with its δX), so this only
+    says when :meth:`Scheme._linearity_checked` should try the levels below at
+    rest. Shortfalls of different tasks, or non-finite ones, are not compared.
+    """
+    if last is None or last[0] != found[0] or last[1] != found[1]:
+        return False
+    before, after = last[2], found[2]
+    return math.isfinite(before) and math.isfinite(after) and 2.0 * after > before
 
 
 def _checked_bounds(bounds: StepBounds, robot: Robot) -> StepBounds:

@@ -147,6 +147,29 @@ class NativeModel:
         self.nq = int(self._model.nq)
         self.nv = int(self._model.nv)
 
+    @classmethod
+    def of(cls, robot: Robot) -> NativeModel:
+        """The robot's :class:`NativeModel`, built at the first call for its model.
+
+        Reading the model is most of a fused step's one-time work (~4 ms on
+        Talos: 34 joints, 121 frames), so every scheme and task row set on one
+        robot shares one build. Those that use it copy the C++ model (each
+        keeps its own pinocchio data), so sharing it shares no state. A
+        :class:`hqp.Robot` reads its model's limits once, at construction;
+        this reads the rest once: assigning another model to ``robot.model``
+        rebuilds it, changing a model in place is not seen (build a new Robot).
+
+        Raises:
+            ModelError: As the constructor.
+        """
+        # On the robot (not pickled, hqp.Robot.__getstate__): (the model read, its build)
+        cached = robot.__dict__.get("_native_model")
+        if cached is not None and cached[0] is robot.model:
+            return cached[1]
+        built = cls(robot)
+        robot._native_model = (robot.model, built)
+        return built
+
     @staticmethod
     def _build(model, kinds, parents, placements, axes, names, inertias, frames):
         """The C++ model of the joint and frame data read by :meth:`__init__`."""

@@ -111,7 +111,7 @@ class FusedStep:
                 [*gates, c.HOLD_MET_TOLERANCE, HOLD_MIN_STEP])
 
         self._rows = kinematics.NativeRows(robot, layout.tasks,
-                                           model=kinematics.NativeModel(robot), handle=handle)
+                                           model=kinematics.NativeModel.of(robot), handle=handle)
         self._layout = layout
         self._row_lower, self._row_upper = _row_bounds(layout)
         self._W = _NO_MATRIX if scheme._W is None else np.ascontiguousarray(scheme._W, dtype=float)

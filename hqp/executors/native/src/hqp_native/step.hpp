@@ -1,6 +1,7 @@
 // The whole hqp step in one call: kinematics and the built-in tasks' rows at
 // q, their weighting, the joint step bounds, the cascade, the linearity check
-// (rows at q ⊕ δq, the levels below a disagreeing task halved), the detection
+// (rows at q ⊕ δq, the levels below a disagreeing task halved until that
+// cannot help), the detection
 // of the tasks the step holds, their holding (holding.hpp), and q ⊕ δq.
 //
 // The Python pipeline it replaces is hqp/schemes/base.py (Scheme.step,
@@ -91,6 +92,23 @@ inline double scaled_norm(const Eigen::Ref<const Vec>& v) {
   return big * (v / big).norm();
 }
 
+/// A task the linearity check found disagreeing (Scheme._disagreeing_level's tuple).
+struct Disagreement {
+  int level = -1;  ///< its level, or −1: every checked task agrees
+  int task = -1;   ///< its index in the task list
+  double shortfall = 0.0;  ///< (1 − ρ) predicted − achieved decrease (inf: non-finite error)
+};
+
+/// hqp.schemes.base._halving_fell_short: one halving of the levels below the
+/// failing level removed less than half its task's shortfall (under a
+/// quadratic model the levels below at rest would not remove it either; joint
+/// bounds break the model, so the check then tries them at rest).
+inline bool halving_fell_short(const Disagreement& last, const Disagreement& found) {
+  if (last.level < 0 || last.level != found.level || last.task != found.task) return false;
+  return std::isfinite(last.shortfall) && std::isfinite(found.shortfall) &&
+         2.0 * found.shortfall > last.shortfall;
+}
+
 /// The fused step on one kinematics workspace and one task list.
 class FusedStep {
  public:
@@ -149,22 +167,40 @@ class FusedStep {
     if (set.check && m > 0 && out.sol.dq.cwiseAbs().maxCoeff() > set.min_step) {
       out.checked = true;
       VectorX q1(model.nq);
+      Disagreement last;    // the previous attempt's
+      bool probed = false;  // the levels below were tried at rest
       for (int attempt = 0; attempt <= set.tries; ++attempt) {
         pinocchio::integrate(model, q, out.sol.dq, q1);
-        int level = -1;
-        if (!disagreeing_level(q1, out, set.ratio, level)) return;
+        Disagreement found;
+        if (!disagreeing_level(q1, out, set.ratio, found)) return;
+        const int level = found.level;
         if (level < 0) break;
         if (attempt == set.tries) {
           out.gave_up = level;
           break;
         }
+        if (!probed && level + 1 < k && halving_fell_short(last, found)) {
+          // Would any halving below help? The levels below at rest say (one
+          // solve; not counted as a try).
+          probed = true;
+          std::vector<double> rest(out.scales);
+          for (Index i = level + 1; i < k; ++i) rest[static_cast<size_t>(i)] = 0.0;
+          scaled_dx(rest, out.dx0, out.dx);
+          P.dx = out.dx;
+          if (!solve(P, out)) return;
+          pinocchio::integrate(model, q, out.sol.dq, q1);
+          Disagreement still;
+          if (!disagreeing_level(q1, out, set.ratio, still)) return;
+          if (still.level >= 0 && still.level <= level) {
+            out.scales = rest;
+            out.gave_up = still.level;
+            break;
+          }
+        }
+        last = found;
         const Index first = level + 1 < k ? level + 1 : level;
         for (Index i = first; i < k; ++i) out.scales[static_cast<size_t>(i)] *= 0.5;
-        for (Index i = 0; i < k; ++i) {
-          const Index a = spec_.offsets[static_cast<size_t>(i)],
-                      b = spec_.offsets[static_cast<size_t>(i) + 1];
-          out.dx.segment(a, b - a) = out.dx0.segment(a, b - a) * out.scales[static_cast<size_t>(i)];
-        }
+        scaled_dx(out.scales, out.dx0, out.dx);
         P.dx = out.dx;
         if (!solve(P, out)) return;
       }
@@ -179,6 +215,16 @@ class FusedStep {
   }
 
  private:
+  // dx = dx0 with each level's factor (k).
+  void scaled_dx(const std::vector<double>& factors, const Vec& dx0, Vec& dx) const {
+    const Index k = static_cast<Index>(spec_.filters.size());
+    for (Index i = 0; i < k; ++i) {
+      const Index a = spec_.offsets[static_cast<size_t>(i)],
+                  b = spec_.offsets[static_cast<size_t>(i) + 1];
+      dx.segment(a, b - a) = dx0.segment(a, b - a) * factors[static_cast<size_t>(i)];
+    }
+  }
+
   // The cascade on P into out.sol; false (and out.fallback set) when the
   // Python pipeline must take the step over.
   bool solve(const Problem& P, StepOutput& out) {
@@ -209,10 +255,11 @@ class FusedStep {
                 lb.data(), ub.data());
   }
 
-  // Scheme._disagreeing_level: the highest level with a task whose achieved
-  // error decrease at q1 = q ⊕ δq is below (1 − ρ) of the predicted one, or
-  // −1 in `level`; false when the rows at q1 fail.
-  bool disagreeing_level(const VectorX& q1, StepOutput& out, double ratio, int& level) {
+  // Scheme._disagreeing_level: the first task of the highest level whose
+  // achieved error decrease at q1 = q ⊕ δq is below (1 − ρ) of the predicted
+  // one, with its shortfall (inf: non-finite error), or level −1 in `found`;
+  // false when the rows at q1 fail.
+  bool disagreeing_level(const VectorX& q1, StepOutput& out, double ratio, Disagreement& found) {
     const Index m = rows_.rows();
     e1_.resize(m);
     J1_.resize(m, kin_.model.nv);
@@ -224,7 +271,7 @@ class FusedStep {
       return false;
     }
     predicted_.noalias() = out.J * out.sol.dq;
-    level = -1;
+    found = Disagreement{};
     const int tasks = rows_.size();
     for (int t = 0; t < tasks; ++t) {
       const Index a = spec_.task_start[static_cast<size_t>(t)],
@@ -233,7 +280,8 @@ class FusedStep {
       const double scale = w == 1.0 ? 1.0 : 1.0 / std::sqrt(w);
       const auto e1 = e1_.segment(a, b - a);
       if (!e1.allFinite()) {
-        level = spec_.task_level[static_cast<size_t>(t)];
+        found = {spec_.task_level[static_cast<size_t>(t)], t,
+                 std::numeric_limits<double>::infinity()};
         return true;
       }
       if (is_inequality(rows_.task(t).kind)) continue;  // its bound's rows keep it
@@ -244,7 +292,8 @@ class FusedStep {
       if (predicted_decrease <= spec_.linearity_floor + spec_.linearity_share * before) continue;
       const double achieved_decrease = before - scaled_norm(e1);
       if (achieved_decrease < (1.0 - ratio) * predicted_decrease) {
-        level = spec_.task_level[static_cast<size_t>(t)];
+        found = {spec_.task_level[static_cast<size_t>(t)], t,
+                 (1.0 - ratio) * predicted_decrease - achieved_decrease};
         return true;
       }
     }
