@@ -78,7 +78,14 @@ would otherwise fail the test at every step (an out-of-reach hand under its
 gaze: the hand level halved to 1/16 at every step)."""
 
 LINEARITY_TRIES = 4
-"""Halvings of δX at most per step (down to 1/16) by the predicted-vs-achieved check."""
+"""Halvings of δX at most per step (down to 1/16) by the predicted-vs-achieved check.
+
+A halving that removes less than half the failing task's shortfall (the amount
+its achieved error decrease falls short of the test) is followed by one solve
+with the levels below at rest, not counted here; when the task still fails
+there, the check gives up at once: no halving below can help (an arm at the
+edge of its workspace, its own step overshooting). On Talos reaching out of
+reach this cuts such a step from 4 re-solves and 5 evaluations to 2 and 3."""
 
 LINEARITY_MIN_STEP = 0.1
 """Steps whose largest joint step ``max |δq_i|`` is at most this [rad] skip the
@@ -177,7 +184,10 @@ class Scheme(abc.ABC):
     below its level is halved (their motion in its null space is what its
     linearisation misses; its own δX only when it is the lowest level), and
     the step solved again, at most :data:`LINEARITY_TRIES` times: a trust
-    region on the task error; the levels above keep their full δX. Then
+    region on the task error; the levels above keep their full δX. When a
+    halving removes less than half the task's shortfall, the levels below
+    are tried at rest (scale 0) once, and the check gives up there if the
+    task still disagrees: no halving below could help. Then
     ``result.extras["linearity_scale"]`` holds each level's factor and
     ``result.problem.dx`` is the scaled request. A task reached exactly
     ends no checked step farther from its target (ρ = 1; closer by a share

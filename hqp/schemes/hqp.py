@@ -269,10 +269,13 @@ class HqpScheme(Scheme):
             None: no check (saves two kinematics updates and one task
             evaluation per checked step). Off with ``joint_limits=False``
             (then hqp equals stack).
-        linearity_tries: Re-solves of that check per step at most
-            (:data:`hqp.schemes.base.LINEARITY_TRIES`); when the tasks still
-            disagree after them, ``result.status`` is ``"degraded: linearity
-            check gave up ..."`` with each level's scale.
+        linearity_tries: Halvings of that check per step at most
+            (:data:`hqp.schemes.base.LINEARITY_TRIES`); when one halving
+            removes less than half a task's shortfall, the levels below are
+            tried once at rest (scale 0) before the next, and the check stops
+            there if that does not help either. When the tasks still disagree,
+            ``result.status`` is ``"degraded: linearity check gave up ..."``
+            with each level's scale.
         hold: Hold the tasks the step kept met (default True): after the
             step, a Newton projection restores every task that was met before
             it and that the step kept met to first order (the feet, a contact,

@@ -127,7 +127,7 @@ class NativeSelfCollision:
         used = {g for pair in pairs for g in pair}
         shapes = [_shape(obj, g in used) for g, obj in enumerate(objects)]
         try:
-            model = NativeModel(robot)
+            model = NativeModel.of(robot)  # the robot's one build (copied by the C++ rows)
         except ModelError as exc:
             raise UnsupportedTaskError(f"the native self-collision rows need the native "
                                        f"kinematics: {exc}") from None

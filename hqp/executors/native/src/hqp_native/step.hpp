@@ -187,6 +187,7 @@ class FusedStep {
           for (Index i = level + 1; i < k; ++i) rest[static_cast<size_t>(i)] = 0.0;
           scaled_dx(rest, out.dx0, out.dx);
           P.dx = out.dx;
+          P.guess = out.sol.working;  // as the pipeline: from the last solve's working sets
           if (!solve(P, out)) return;
           pinocchio::integrate(model, q, out.sol.dq, q1);
           Disagreement still;
@@ -202,6 +203,9 @@ class FusedStep {
         for (Index i = first; i < k; ++i) out.scales[static_cast<size_t>(i)] *= 0.5;
         scaled_dx(out.scales, out.dx0, out.dx);
         P.dx = out.dx;
+        // From the last solve's working sets, as the pipeline (Scheme._linearity_checked):
+        // the levels down to the failing one are the same problems, their sets optimal.
+        P.guess = out.sol.working;
         if (!solve(P, out)) return;
       }
     }
