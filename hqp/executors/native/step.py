@@ -126,7 +126,7 @@ class FusedStep:
                 [*gates, c.HOLD_MET_TOLERANCE, HOLD_MIN_STEP])
 
         self._rows = kinematics.NativeRows(robot, layout.tasks,
-                                           model=kinematics.NativeModel(robot), handle=handle,
+                                           model=kinematics.NativeModel.of(robot), handle=handle,
                                            variable_rows=True)
         self._variable_tasks = tuple(variable)  # the self_collision tasks
         self._variable = any(variable)

@@ -1,6 +1,7 @@
 // The whole hqp step in one call: kinematics and the built-in tasks' rows at
 // q, their weighting, the joint step bounds, the cascade, the linearity check
-// (rows at q ⊕ δq, the levels below a disagreeing task halved), the detection
+// (rows at q ⊕ δq, the levels below a disagreeing task halved until that
+// cannot help), the detection
 // of the tasks the step holds, their holding (holding.hpp), and q ⊕ δq.
 //
 // The Python pipeline it replaces is hqp/schemes/base.py (Scheme.step,
@@ -97,6 +98,23 @@ inline double scaled_norm(const Eigen::Ref<const Vec>& v) {
   return big * (v / big).norm();
 }
 
+/// A task the linearity check found disagreeing (Scheme._disagreeing_level's tuple).
+struct Disagreement {
+  int level = -1;  ///< its level, or −1: every checked task agrees
+  int task = -1;   ///< its index in the task list
+  double shortfall = 0.0;  ///< (1 − ρ) predicted − achieved decrease (inf: non-finite error)
+};
+
+/// hqp.schemes.base._halving_fell_short: one halving of the levels below the
+/// failing level removed less than half its task's shortfall (under a
+/// quadratic model the levels below at rest would not remove it either; joint
+/// bounds break the model, so the check then tries them at rest).
+inline bool halving_fell_short(const Disagreement& last, const Disagreement& found) {
+  if (last.level < 0 || last.level != found.level || last.task != found.task) return false;
+  return std::isfinite(last.shortfall) && std::isfinite(found.shortfall) &&
+         2.0 * found.shortfall > last.shortfall;
+}
+
 /// The fused step on one kinematics workspace and one task list.
 class FusedStep {
  public:
@@ -145,22 +163,45 @@ class FusedStep {
     if (set.check && m > 0 && out.sol.dq.cwiseAbs().maxCoeff() > set.min_step) {
       out.checked = true;
       VectorX q1(model.nq);
+      Disagreement last;    // the previous attempt's
+      bool probed = false;  // the levels below were tried at rest
       for (int attempt = 0; attempt <= set.tries; ++attempt) {
         pinocchio::integrate(model, q, out.sol.dq, q1);
-        int level = -1;
-        if (!disagreeing_level(q1, out, set.ratio, level)) return;
+        Disagreement found;
+        if (!disagreeing_level(q1, out, set.ratio, found)) return;
+        const int level = found.level;
         if (level < 0) break;
         if (attempt == set.tries) {
           out.gave_up = level;
           break;
         }
+        if (!probed && level + 1 < k && halving_fell_short(last, found)) {
+          // Would any halving below help? The levels below at rest say (one
+          // solve; not counted as a try).
+          probed = true;
+          std::vector<double> rest(out.scales);
+          for (Index i = level + 1; i < k; ++i) rest[static_cast<size_t>(i)] = 0.0;
+          scaled_dx(rest, out.dx0, out.dx);
+          P.dx = out.dx;
+          P.guess = out.sol.working;  // as the pipeline: from the last solve's working sets
+          if (!solve(P, out)) return;
+          pinocchio::integrate(model, q, out.sol.dq, q1);
+          Disagreement still;
+          if (!disagreeing_level(q1, out, set.ratio, still)) return;
+          if (still.level >= 0 && still.level <= level) {
+            out.scales = rest;
+            out.gave_up = still.level;
+            break;
+          }
+        }
+        last = found;
         const Index first = level + 1 < k ? level + 1 : level;
         for (Index i = first; i < k; ++i) out.scales[static_cast<size_t>(i)] *= 0.5;
-        for (Index i = 0; i < k; ++i) {
-          const Index a = offsets_[static_cast<size_t>(i)], b = offsets_[static_cast<size_t>(i) + 1];
-          out.dx.segment(a, b - a) = out.dx0.segment(a, b - a) * out.scales[static_cast<size_t>(i)];
-        }
+        scaled_dx(out.scales, out.dx0, out.dx);
         P.dx = out.dx;
+        // From the last solve's working sets, as the pipeline (Scheme._linearity_checked):
+        // the levels down to the failing one are the same problems, their sets optimal.
+        P.guess = out.sol.working;
         if (!solve(P, out)) return;
       }
     }
@@ -177,6 +218,15 @@ class FusedStep {
   }
 
  private:
+  // dx = dx0 with each level's factor (k).
+  void scaled_dx(const std::vector<double>& factors, const Vec& dx0, Vec& dx) const {
+    const Index k = static_cast<Index>(spec_.filters.size());
+    for (Index i = 0; i < k; ++i) {
+      const Index a = offsets_[static_cast<size_t>(i)], b = offsets_[static_cast<size_t>(i) + 1];
+      dx.segment(a, b - a) = dx0.segment(a, b - a) * factors[static_cast<size_t>(i)];
+    }
+  }
+
   // The cascade on P into out.sol; false (and out.fallback set) when the
   // Python pipeline must take the step over.
   bool solve(const Problem& P, StepOutput& out) {
@@ -227,10 +277,11 @@ class FusedStep {
                 lb.data(), ub.data());
   }
 
-  // Scheme._disagreeing_level: the highest level with a task whose achieved
-  // error decrease at q1 = q ⊕ δq is below (1 − ρ) of the predicted one, or
-  // −1 in `level`; false when the rows at q1 fail.
-  bool disagreeing_level(const VectorX& q1, StepOutput& out, double ratio, int& level) {
+  // Scheme._disagreeing_level: the first task of the highest level whose
+  // achieved error decrease at q1 = q ⊕ δq is below (1 − ρ) of the predicted
+  // one, with its shortfall (inf: non-finite error), or level −1 in `found`;
+  // false when the rows at q1 fail.
+  bool disagreeing_level(const VectorX& q1, StepOutput& out, double ratio, Disagreement& found) {
     // self_collision's pairs are not evaluated at q1: the check skips inequality tasks
     const RowsStatus status = rows_.evaluate_resized(q1, e1_, J1_, nullptr, false);
     if (status.code != RowsStatus::Ok) {
@@ -240,7 +291,7 @@ class FusedStep {
       return false;
     }
     predicted_.noalias() = out.J * out.sol.dq;
-    level = -1;
+    found = Disagreement{};
     const int tasks = rows_.size();
     const std::vector<int>& start1 = rows_.starts();  // the rows at q1
     for (int t = 0; t < tasks; ++t) {
@@ -252,7 +303,8 @@ class FusedStep {
       if (start1[static_cast<size_t>(t) + 1] - a1 != b - a) continue;  // self_collision at q1
       const auto e1 = e1_.segment(a1, b - a);
       if (!e1.allFinite()) {
-        level = spec_.task_level[static_cast<size_t>(t)];
+        found = {spec_.task_level[static_cast<size_t>(t)], t,
+                 std::numeric_limits<double>::infinity()};
         return true;
       }
       if (is_inequality(rows_.task(t).kind)) continue;  // its bound's rows keep it
@@ -263,7 +315,8 @@ class FusedStep {
       if (predicted_decrease <= spec_.linearity_floor + spec_.linearity_share * before) continue;
       const double achieved_decrease = before - scaled_norm(e1);
       if (achieved_decrease < (1.0 - ratio) * predicted_decrease) {
-        level = spec_.task_level[static_cast<size_t>(t)];
+        found = {spec_.task_level[static_cast<size_t>(t)], t,
+                 (1.0 - ratio) * predicted_decrease - achieved_decrease};
         return true;
       }
     }
