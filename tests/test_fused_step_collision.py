@@ -127,9 +127,9 @@ def test_talos_whole_body_with_self_collision_equals_the_pipeline(max_joint_step
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    "not deterministic: the same Romeo closed loop gives different δq in different processes, "
-    "on the pipeline path too and on main's core (docs/decisions.md, 'Integration of the third "
-    "round'); the fused δq then drifts from the cascade's on its own problem by up to 4e-9"))
+    "not deterministic: a warm native solve of one Romeo problem, repeated, gives different δq "
+    "(uninitialised reads in the native core; docs/decisions.md, 'Integration of the third "
+    "round'), so the closed loop drifts from the cascade's answer by up to 4e-9"))
 @pytest.mark.parametrize("max_joint_step", [0.05, None])
 def test_romeo_whole_body_with_self_collision_has_the_pipelines_rows(max_joint_step, romeo):
     """Romeo: the same layout, rows, statuses and held tasks as the pipeline at every step,
