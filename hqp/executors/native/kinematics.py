@@ -421,9 +421,16 @@ class NativeRows:
                     if changed is None:
                         changed = []
                     changed.append(setting)
-        if changed is None:
-            return
+        if changed is not None:
+            self._hand_over(changed)
+
+    def _hand_over(self, changed: list[tuple]) -> None:
+        """Send ``changed`` to C++ in one call and remember each task's key as sent.
+
+        ``changed``: the ``(setting, key)`` pairs of :meth:`_setting`.
+        """
         self._rows.set_tasks([setting for setting, _ in changed])
+        sent = self._sent
         for setting, key in changed:
             sent[setting[0]] = key
 

@@ -303,11 +303,8 @@ class FusedStep:
                     changed = [setting]
                 else:
                     changed.append(setting)
-        if changed is None:
-            return
-        rows._rows.set_tasks([setting for setting, _ in changed])
-        for setting, key in changed:
-            sent[setting[0]] = key
+        if changed is not None:
+            rows._hand_over(changed)
 
     def step(self, scheme, q: np.ndarray) -> StepResult | None:
         """The step at ``q`` (validated, (nq,)), or None: the pipeline takes it.
