@@ -126,10 +126,6 @@ def test_talos_whole_body_with_self_collision_equals_the_pipeline(max_joint_step
         assert "not held" not in r.status, r.status
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "not deterministic: a warm native solve of one Romeo problem, repeated, gives different δq "
-    "(uninitialised reads in the native core; docs/decisions.md, 'Integration of the third "
-    "round'), so the closed loop drifts from the cascade's answer by up to 4e-9"))
 @pytest.mark.parametrize("max_joint_step", [0.05, None])
 def test_romeo_whole_body_with_self_collision_has_the_pipelines_rows(max_joint_step, romeo):
     """Romeo: the same layout, rows, statuses and held tasks as the pipeline at every step,
@@ -195,6 +191,6 @@ def test_a_batch_of_whole_body_steps_with_self_collision_equals_serial_steps(tal
         got = hqp.step_batch(batched, qs, threads=2)
         for a, b in zip(got, expected, strict=True):
             assert a.executor == b.executor and a.executor in (EXECUTOR, EXECUTOR_HELD)
-            np.testing.assert_allclose(a.dq, b.dq, rtol=0, atol=1e-15)
+            np.testing.assert_array_equal(a.dq, b.dq)
             assert a.status == b.status
         qs = [r.q_next for r in expected]

@@ -9,6 +9,8 @@ iterations when the bounds bind from step to step.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 
@@ -235,3 +237,30 @@ def test_without_damping_any_optimum_of_a_level_gives_the_step():
             warm = hqp.solve_levels(levels, scheme="hqp", lower=lb, upper=ub,
                                     null_damping=0.0, warm=guess)
             np.testing.assert_allclose(warm.dq, cold.dq, rtol=0, atol=1e-9, err_msg=str(seed))
+
+
+def _captured_whole_body_step():
+    """(StepProblem, NativeWarmStart) of step 10 of a Romeo whole-body loop (feet,
+    com_support and self_collision on level 1, a hand frame, gaze, posture): its hand
+    level's QP meets dependent working rows, whose multipliers are a least-squares solve."""
+    data = np.load(Path(__file__).parent / "data" / "romeo_whole_body_step.npz")
+    o = data["offsets"]
+    levels = [hqp.LevelProblem(data["J"][a:b], data["dx"][a:b],
+                               filter=hqp.Filter(float(t), float(d)),
+                               lower=data["row_lower"][a:b], upper=data["row_upper"][a:b])
+              for a, b, t, d in zip(o[:-1], o[1:], data["threshold"], data["max_damping"],
+                                    strict=True)]
+    problem = hqp.StepProblem.from_levels(levels, lower=data["lower"], upper=data["upper"])
+    return problem, NativeWarmStart(data["working"], data["lengths"])
+
+
+def test_a_warm_solve_repeated_gives_one_answer_bit_for_bit():
+    """The same problem from the same warm start, solved 30 times in one process, gives one
+    δq to the bit: no solve may read memory another left behind (a rank-revealing
+    factorisation whose cut-off is set after it was computed reads reflectors it never
+    wrote)."""
+    problem, warm = _captured_whole_body_step()
+    answers = {solve_hqp(problem, warm=warm).dq.tobytes() for _ in range(30)}
+    cold = solve_hqp(problem)
+    assert len(answers) == 1
+    np.testing.assert_allclose(np.frombuffer(answers.pop()), cold.dq, rtol=0, atol=1e-9)

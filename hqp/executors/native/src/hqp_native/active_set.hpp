@@ -72,8 +72,7 @@ inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, 
   if (Y.cols() && R.rows()) {
     // A rank-revealing QR, not an SVD: the KKT test below accepts or rejects the point,
     // so this solve need not match the cold path's rounding, only be a least-squares one.
-    Eigen::CompleteOrthogonalDecomposition<Mat> cod(R * Y);
-    cod.setThreshold(tol.lstsq_rcond);
+    const auto cod = cod_of(R * Y, tol.lstsq_rcond);
     if (!any_optimum && cod.rank() < Y.cols()) return false;  // flat: not the only optimum
     xw += Y * cod.solve(b - R * xw);
   }
@@ -100,8 +99,7 @@ inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, 
     const Mat Ys = complement(thin_svd(take_rows(G, strict)).V);
     if (Ys.cols()) {
       if (!R.rows()) return false;
-      Eigen::CompleteOrthogonalDecomposition<Mat> cod(R * Ys);
-      cod.setThreshold(tol.lstsq_rcond);
+      const auto cod = cod_of(R * Ys, tol.lstsq_rcond);
       if (cod.rank() < Ys.cols()) return false;
     }
   }

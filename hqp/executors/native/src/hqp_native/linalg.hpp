@@ -73,14 +73,24 @@ inline Mat kernel(const Mat& A, double tol) {
   return complement(f.V.leftCols(count_above(f.s, tol)));
 }
 
+/// The complete orthogonal decomposition of A with the relative pivot cut-off `rcond`.
+///
+/// The threshold is set before the factorisation: Eigen builds the Z reflectors for the
+/// rank of the threshold at compute() time, and solve() applies as many as rank() says
+/// at call time, so a threshold set afterwards can read reflectors never written.
+inline Eigen::CompleteOrthogonalDecomposition<Mat> cod_of(const Mat& A, double rcond) {
+  Eigen::CompleteOrthogonalDecomposition<Mat> cod(A.rows(), A.cols());
+  cod.setThreshold(rcond);
+  cod.compute(A);
+  return cod;
+}
+
 /// The minimum-norm least-squares solution of A x ≈ b by a complete orthogonal
 /// decomposition; pivots |R_ii| of its column-pivoted QR at or below rcond · the
 /// largest count as zero (LAPACK gelsd's relative cut, on the pivots instead of σ).
 inline Vec min_norm_solve(const Mat& A, const Vec& b, double rcond) {
   if (A.rows() == 0 || A.cols() == 0) return Vec::Zero(A.cols());
-  Eigen::CompleteOrthogonalDecomposition<Mat> cod(A);
-  cod.setThreshold(rcond);
-  return cod.solve(b);
+  return cod_of(A, rcond).solve(b);
 }
 
 /// Rows `rows` of A, in order.
