@@ -264,3 +264,62 @@ def test_a_warm_solve_repeated_gives_one_answer_bit_for_bit():
     cold = solve_hqp(problem)
     assert len(answers) == 1
     np.testing.assert_allclose(np.frombuffer(answers.pop()), cold.dq, rtol=0, atol=1e-9)
+def _reach_loop(seed, steps):
+    """(levels, lower, upper) per step of a closed loop toward targets out of reach: two
+    task levels and a posture level on n joints whose ranges the task drives them into, so
+    that the joints at their limits change from step to step."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(8, 16))
+    J1, J2 = rng.normal(size=(3, n)), rng.normal(size=(2, n))
+    t1, t2 = 3.0 * rng.normal(size=3), 3.0 * rng.normal(size=2)
+    q_min, q_max = -rng.uniform(0.1, 0.6, n), rng.uniform(0.1, 0.6, n)
+    q, out = np.zeros(n), []
+    for k in range(steps):
+        drift = 1.0 + 0.02 * np.sin(k / 3.0)
+        levels = [hqp.LevelProblem(J1 * drift, t1 - J1 @ q),
+                  hqp.LevelProblem(J2, t2 - J2 @ q),
+                  hqp.LevelProblem(np.eye(n), -q)]
+        lower, upper = np.maximum(q_min - q, -0.05), np.minimum(q_max - q, 0.05)
+        out.append((levels, lower, upper))
+        q = q + hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper,
+                                 executor="reference").dq
+    return out
+
+
+def _sides(warm: NativeWarmStart, i: int) -> np.ndarray:
+    """QP ``i``'s working set in a warm start."""
+    a = int(warm.lengths[:i].sum())
+    return warm.working[a: a + int(warm.lengths[i])]
+
+
+def test_a_partly_right_warm_start_pays_and_never_changes_the_step():
+    """Closed loops toward unreachable targets (the joints at their limits change from step
+    to step, μ > 0: every level's QP has one optimum). Where a QP's working set changed
+    since the step before, the previous one is not its optimum; the active set then starts
+    from the part of it the start can hold and drops wrong rows one at a time: on those QPs
+    the warm starts take fewer iterations than cold ones in total, and every warm step is
+    the cold step and the reference's to 1e-9."""
+    changed_warm = changed_cold = changed = 0
+    for seed in range(12):
+        warm = None
+        for levels, lower, upper in _reach_loop(seed, 15):
+            w = hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper, warm=warm)
+            c = hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper)
+            exact = hqp.solve_levels(levels, scheme="hqp", lower=lower, upper=upper,
+                                     executor="reference")
+            assert w.executor == c.executor == "native"
+            np.testing.assert_allclose(w.dq, c.dq, rtol=0, atol=1e-9, err_msg=str(seed))
+            np.testing.assert_allclose(c.dq, exact.dq, rtol=0, atol=1e-9, err_msg=str(seed))
+            if warm is not None:
+                reports = [*w.levels, w.extras["regularization"]]
+                cold_reports = [*c.levels, c.extras["regularization"]]
+                for i, (rw, rc) in enumerate(zip(reports, cold_reports, strict=True)):
+                    before, after = _sides(warm, i), _sides(w.warm, i)
+                    if before.size and before.size == after.size and \
+                            not np.array_equal(before, after):
+                        changed += 1
+                        changed_warm += rw.iterations
+                        changed_cold += rc.iterations
+            warm = w.warm
+    assert changed >= 20, changed  # the working sets did change: the partial start ran
+    assert changed_warm < changed_cold, (changed_warm, changed_cold)

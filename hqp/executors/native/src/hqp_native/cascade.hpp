@@ -213,7 +213,7 @@ class Cascade {
       iters = qp.iterations;
       if (m_I && matters)
         iters += least_norm_point(G, lo, hi, f.V.leftCols(rank).transpose(), N, M_I, lo_I,
-                                  hi_I, u, w);
+                                  hi_I, working, u, w);
       else if (m_I)
         w = excess(M_I * u, lo_I, hi_I);
     } else if (!r && m_I) {
@@ -248,16 +248,26 @@ class Cascade {
   /// excess of M_I u = w*} (the frozen coordinates, the μ-damped ones and the slacks are
   /// unique); the level's point is the least-norm u in it, so that the levels below (whose
   /// filter and μ act on their own step from this point) do not depend on how the QP was
-  /// solved. Sets u and w; returns the iterations.
+  /// solved. Sets u and w; returns the iterations. `held` (the level QP's working set, one
+  /// side per row of G and then of M_I) is its warm start: u holds those rows, and the QP
+  /// (strictly convex) has one optimum whichever rows it starts from.
   int least_norm_point(const Mat& G, const Vec& lo, const Vec& hi, const Mat& Vf, const Mat& N,
-                       const Mat& M_I, const Vec& lo_I, const Vec& hi_I, Vec& u, Vec& w) const {
-    const Index r = u.size();
+                       const Mat& M_I, const Vec& lo_I, const Vec& hi_I, const Sides& held,
+                       Vec& u, Vec& w) const {
+    const Index r = u.size(), nG = G.rows(), nf = Vf.rows() + N.cols(), m_I = M_I.rows();
     w = excess(M_I * u, lo_I, hi_I);
     const Mat fixed = vstack(Vf, N.transpose());
     const Vec f = fixed * u;
     const Mat G2 = vstack(vstack(G, fixed), M_I);
     const Vec lo2 = concat(concat(lo, f), lo_I + w), hi2 = concat(concat(hi, f), hi_I + w);
-    QpResult qp = active_set_qp(Mat::Identity(r, r), Vec::Zero(r), G2, lo2, hi2, u, tol_);
+    Sides guess;
+    if (static_cast<Index>(held.size()) == nG + m_I) {
+      guess.assign(static_cast<size_t>(nG + nf + m_I), 0);
+      std::copy(held.begin(), held.begin() + nG, guess.begin());
+      std::copy(held.begin() + nG, held.end(), guess.begin() + nG + nf);
+    }
+    QpResult qp = active_set_qp(Mat::Identity(r, r), Vec::Zero(r), G2, lo2, hi2, u, tol_,
+                                guess);
     u = qp.x;
     return qp.iterations;
   }
