@@ -12,10 +12,13 @@
 #include <coal/shape/geometric_shapes.h>
 
 #include <cmath>
+#include <cstring>
 #include <exception>
 #include <limits>
 #include <memory>
+#include <mutex>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "hqp_native/collision.hpp"
@@ -82,6 +85,52 @@ std::shared_ptr<coal::CollisionGeometry> make_shape(const ShapeSpec& s, int inde
                               std::to_string(s.kind));
 }
 
+template <typename T>
+bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
+  return a.size() == b.size() &&
+         (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
+}
+
+// Bit for bit (−0.0 is not 0.0): a shared shape must be the one the data would build.
+bool same_shape(const ShapeSpec& a, const ShapeSpec& b) {
+  return a.kind == b.kind && same_bits(a.sizes, b.sizes) && same_bits(a.points, b.points) &&
+         same_bits(a.triangles, b.triangles);
+}
+
+// The shapes of every evaluator alive, by their data: an evaluator built from
+// the same geometry (a robot's task and its fused step, the next scheme on
+// the robot) shares them instead of building them again, since building the
+// hulls is most of a humanoid fused step's first call. A distance query only
+// reads a shape, so evaluators on other threads may share it.
+class ShapeCache {
+ public:
+  std::shared_ptr<coal::CollisionGeometry> shape(const ShapeSpec& s, int index) {
+    {
+      std::lock_guard<std::mutex> hold(lock_);
+      for (const auto& [spec, built] : entries_)
+        if (same_shape(spec, s))
+          if (auto shared = built.lock()) return shared;
+    }
+    std::shared_ptr<coal::CollisionGeometry> made = make_shape(s, index);
+    std::lock_guard<std::mutex> hold(lock_);
+    std::vector<std::pair<ShapeSpec, std::weak_ptr<coal::CollisionGeometry>>> alive;
+    for (auto& entry : entries_)
+      if (!entry.second.expired()) alive.push_back(std::move(entry));
+    alive.emplace_back(s, made);
+    entries_ = std::move(alive);
+    return made;
+  }
+
+ private:
+  std::mutex lock_;
+  std::vector<std::pair<ShapeSpec, std::weak_ptr<coal::CollisionGeometry>>> entries_;
+};
+
+ShapeCache& shape_cache() {
+  static ShapeCache cache;
+  return cache;
+}
+
 class Evaluator final : public hqp_native::SelfCollisionEvaluator {
  public:
   explicit Evaluator(const SelfCollisionSpec& spec) : spec_(spec) {
@@ -94,7 +143,7 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
     for (size_t i = 0; i < g; ++i) {
       if (spec.parents[i] < 0 || spec.parents[i] >= spec.njoints)
         throw std::out_of_range("geometry parent joint out of range");
-      shapes_.push_back(make_shape(spec.shapes[i], static_cast<int>(i)));
+      shapes_.push_back(shape_cache().shape(spec.shapes[i], static_cast<int>(i)));
     }
     for (size_t k = 0; k < pairs; ++k)
       if (spec.first[k] < 0 || spec.second[k] < 0 || static_cast<size_t>(spec.first[k]) >= g ||
