@@ -210,3 +210,48 @@ def test_a_pickled_task_evaluates_natively_again(romeo):
     assert copy_task._native is not None
     assert np.array_equal(term.error, again.error)
     assert np.array_equal(term.jacobian, again.jacobian)
+
+
+def _romeo_with_box(size: float):
+    """Romeo loaded afresh with geometry 0 of its first near pair at half-sitting replaced
+    by a box of half side ``size`` [m]; the robot, q0, the SRDF, the geometry's index."""
+    path = example_robot_urdf("romeo_description/urdf/romeo_small.urdf")
+    srdf = example_robot_urdf("romeo_description/srdf/romeo_small.srdf")
+    robot = hqp.Robot.from_urdf(path, floating_base=True)
+    pin.loadReferenceConfigurations(robot.model, srdf, False)
+    q0 = np.array(robot.model.referenceConfigurations["half_sitting"])
+    pairs = collision.self_collision_pairs(robot, srdf)
+    near, _, _, _ = reference_rows(robot, q0, pairs, ACTIVATION)
+    g = pairs[int(near[0])][0]
+    robot.collision_model.geometryObjects[g].geometry = coal.Box(2 * size, 2 * size, 2 * size)
+    return robot, q0, srdf, g
+
+
+def test_evaluators_share_only_the_shapes_of_the_same_data(romeo):
+    """The C++ evaluators share coal shapes built from the same data: two robots whose
+    one watched geometry differs only in a box's size each evaluate their own box (rows
+    equal to coal on each robot, 1e-9; the pairs of that box differ between them), and a
+    robot loaded again from the same URDF gives the first one's rows to the bit."""
+    if example_robot_urdf("romeo_description/urdf/romeo_small.urdf") is None:
+        pytest.skip("example-robot-data is not installed")
+    small, q0, srdf, g = _romeo_with_box(0.03)
+    large, _, _, g_large = _romeo_with_box(0.06)
+    again, _, _, _ = _romeo_with_box(0.03)
+    assert g == g_large
+    pairs = collision.self_collision_pairs(small, srdf)
+    evaluators = [native_collision.NativeSelfCollision(r, pairs) for r in (small, large, again)]
+    watched = [k for k, pair in enumerate(pairs) if g in pair]
+    rng = np.random.default_rng(4)
+    differ = 0
+    for q in [q0, *_walk(small, q0, rng, 8)]:
+        rows = [e.evaluate(q, 1.0) for e in evaluators]  # every pair within 1 m: all rows
+        for robot, (active, d, *_rest) in zip((small, large), rows, strict=False):
+            near, distances, _, _ = reference_rows(robot, q, pairs, 1.0)
+            assert np.array_equal(active, near)
+            np.testing.assert_allclose(d, distances[near], rtol=0, atol=TOLERANCE)
+        for x, y in zip(rows[0][:6], rows[2][:6], strict=True):
+            assert np.array_equal(x, y)
+        by_pair = [dict(zip(r[0].tolist(), r[1].tolist(), strict=True)) for r in rows[:2]]
+        differ += sum(abs(by_pair[0][k] - by_pair[1][k]) > 1e-3 for k in watched
+                      if k in by_pair[0] and k in by_pair[1])
+    assert differ >= len(watched)
