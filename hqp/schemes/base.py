@@ -86,7 +86,10 @@ its achieved error decrease falls short of the test) is followed by one solve
 with the levels below at rest, not counted here; when the task still fails
 there, the check gives up at once: no halving below can help (an arm at the
 edge of its workspace, its own step overshooting). On Talos reaching out of
-reach this cuts such a step from 4 re-solves and 5 evaluations to 2 and 3."""
+reach this cuts such a step from 4 re-solves and 5 evaluations to 2 and 3.
+When every task agrees at rest, one more halving is tried, and if it does not
+agree either, the step at rest is taken (an agreeing step: 3 re-solves at
+most, where halving on to 1/16 took 5 and often still disagreed)."""
 
 LINEARITY_MIN_STEP = 0.1
 """Steps whose largest joint step ``max |δq_i|`` is at most this [rad] skip the
@@ -188,7 +191,9 @@ class Scheme(abc.ABC):
     region on the task error; the levels above keep their full δX. When a
     halving removes less than half the task's shortfall, the levels below
     are tried at rest (scale 0) once, and the check gives up there if the
-    task still disagrees: no halving below could help. Then
+    task still disagrees: no halving below could help; if every task agrees
+    at rest, one more halving is tried, and the step at rest is taken when
+    that one does not agree either. Then
     ``result.extras["linearity_scale"]`` holds each level's factor and
     ``result.problem.dx`` is the scaled request. A task reached exactly
     ends no checked step farther from its target (ρ = 1; closer by a share
@@ -734,12 +739,20 @@ class Scheme(abc.ABC):
         scales = [1.0] * k
         last = None  # (level, task, shortfall) of the previous disagreement
         probed = False  # the levels below were tried at rest
+        rested = None  # (result, scales) of the levels below at rest, when every task agreed
         gave_up = None  # (level, why) when the check stops before the tasks agree
         kept = False
         try:
             for attempt in range(self.linearity_tries + 1):
                 found = self._disagreeing_level(q, result, tasks)
                 if found is None:
+                    break
+                if rested is not None:
+                    # One halving after an agreeing rest did not agree either: the
+                    # rest is taken (halving on would stop, at best, a few sixteenths
+                    # of the levels below away from it, at a solve each).
+                    result, scales = rested
+                    self._disagreeing_level(q, result, tasks)  # its candidate, as the others
                     break
                 level = found[0]
                 if attempt == self.linearity_tries:
@@ -759,6 +772,8 @@ class Scheme(abc.ABC):
                         result, scales = at_rest, rest
                         gave_up = (still[0], "gave up")
                         break
+                    if still is None:
+                        rested = (at_rest, rest)
                 last = found
                 # The levels below give way (their motion in the failing level's
                 # null space is second order for it); the failing level itself

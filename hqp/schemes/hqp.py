@@ -273,7 +273,8 @@ class HqpScheme(Scheme):
             (:data:`hqp.schemes.base.LINEARITY_TRIES`); when one halving
             removes less than half a task's shortfall, the levels below are
             tried once at rest (scale 0) before the next, and the check stops
-            there if that does not help either. When the tasks still disagree,
+            there if that does not help either (if it does, and the next
+            halving does not, the step at rest is the answer). When the tasks still disagree,
             ``result.status`` is ``"degraded: linearity check gave up ..."``
             with each level's scale.
         hold: Hold the tasks the step kept met (default True): after the

@@ -1,7 +1,7 @@
 // The whole hqp step in one call: kinematics and the built-in tasks' rows at
 // q, their weighting, the joint step bounds, the cascade, the linearity check
 // (rows at q ⊕ δq, the levels below a disagreeing task halved until that
-// cannot help), the detection
+// cannot help, or at rest once halving stops helping), the detection
 // of the tasks the step holds, their holding (holding.hpp), and q ⊕ δq.
 //
 // The Python pipeline it replaces is hqp/schemes/base.py (Scheme.step,
@@ -165,12 +165,23 @@ class FusedStep {
       VectorX q1(model.nq);
       Disagreement last;    // the previous attempt's
       bool probed = false;  // the levels below were tried at rest
+      bool rested = false;  // ... and every task agreed there (rest_*: that step)
       for (int attempt = 0; attempt <= set.tries; ++attempt) {
         pinocchio::integrate(model, q, out.sol.dq, q1);
         Disagreement found;
         if (!disagreeing_level(q1, out, set.ratio, found)) return;
         const int level = found.level;
         if (level < 0) break;
+        if (rested) {
+          // One halving after an agreeing rest did not agree either: the rest
+          // is taken, with its evaluation at its candidate (the holding's first).
+          out.sol = std::move(rest_sol_);
+          out.scales = rest_scales_;
+          scaled_dx(out.scales, out.dx0, out.dx);
+          e1_.swap(rest_e1_);
+          J1_.swap(rest_J1_);
+          break;
+        }
         if (attempt == set.tries) {
           out.gave_up = level;
           break;
@@ -192,6 +203,13 @@ class FusedStep {
             out.scales = rest;
             out.gave_up = still.level;
             break;
+          }
+          if (still.level < 0) {
+            rested = true;
+            rest_sol_ = out.sol;
+            rest_scales_ = rest;
+            rest_e1_ = e1_;
+            rest_J1_ = J1_;
           }
         }
         last = found;
@@ -361,6 +379,12 @@ class FusedStep {
   Vec row_lower_, row_upper_;
   Vec e1_, predicted_;
   RowMatrix J1_;
+  // The linearity check's agreeing step with the levels below at rest: its
+  // solution, scales and rows at its candidate.
+  Solution rest_sol_;
+  std::vector<double> rest_scales_;
+  Vec rest_e1_;
+  RowMatrix rest_J1_;
   HoldSpec hold_spec_;
   HoldOutput hold_;
   Holding holding_;
