@@ -26,12 +26,21 @@ SOLE = np.array([[0.1, 0.05, 0.0], [0.1, -0.05, 0.0], [-0.1, 0.05, 0.0], [-0.1, 
 HAND, HEAD = "gripper_right_base_link", "rgbd_link"
 FAR = np.array([1.2, 0.0, 0.2])
 """The out-of-reach hand target, from the hand's start [m] (the benchmark's second)."""
+NEAR = np.array([0.0525, -0.0467, 0.0195])
+"""A hand target 7 cm from the hand's start [m] (the whole-body benchmark's second near one)."""
 
 
-def _stack(robot, q0, target):
+def _stack(robot, q0, target, pose: bool = False):
+    """The stack toward ``target`` (3,) [m]; ``pose``: the hand a ``frame`` task keeping its
+    start orientation (the benchmark's near reaches), else a ``translation``."""
     feet = [hqp.make_task("frame", f, target=robot.frame_pose(q0, f), label=f) for f in SOLES]
     support = hqp.make_task("com_support", list(SOLES), SOLE, margin=0.02, q=q0)
-    hand = hqp.make_task("translation", HAND, target=target, gain=0.5, label="hand")
+    if pose:
+        goal = pin.SE3(robot.frame_pose(q0, HAND))
+        goal.translation = target
+        hand = hqp.make_task("frame", HAND, target=goal, gain=0.5, label="hand")
+    else:
+        hand = hqp.make_task("translation", HAND, target=target, gain=0.5, label="hand")
     gaze = hqp.make_task("gaze", HEAD, target=target, gain=0.5)
     posture = hqp.make_task("posture", target=q0, gain=0.1)
     return [[*feet, support], [hand], [gaze], [posture]]
@@ -72,7 +81,9 @@ def test_an_out_of_reach_hand_gives_up_after_the_levels_below_at_rest():
         b = pipeline.step(q)
         _same_step(a, b, f"step {k}", kinds=False, dq_tol=WHOLE_BODY_TOL)
         scales = a.extras.get("linearity_scale")
-        if scales is not None and scales[-1] == 0.0:
+        if scales is not None and scales[-1] == 0.0 and "gave up" not in a.status:
+            assert calls[0] - before == 4, (k, calls[0] - before)  # an agreeing rest, taken
+        elif scales is not None and scales[-1] == 0.0:
             at_rest.append(k)
             assert a.status.startswith("degraded: linearity check gave up at level "), a.status
             level = int(a.status.split("gave up at level ")[1].split()[0])  # 1-based
@@ -87,6 +98,44 @@ def test_an_out_of_reach_hand_gives_up_after_the_levels_below_at_rest():
                 assert np.linalg.norm(moved - target) > np.linalg.norm(start - target), k
         q = a.q_next
     assert len(at_rest) >= 3, at_rest
+
+
+def test_an_agreeing_rest_is_taken_after_one_more_halving():
+    """40 steps toward a target 7 cm away: where one halving of the levels below fell short
+    and every task agreed with them at rest, the check halves once more and, that failing
+    too, takes the step at rest: scales 1 down to the hand's level and 0 below, no
+    "gave up" in the status, four solves (the step, one halving, the rest, one more
+    halving), and the hand no farther from its target after the step than before (the
+    check's test at ρ = 1). The fused native step takes the same steps as the pipeline."""
+    robot, q0 = talos_half_sitting()
+    target = robot.frame_pose(q0, HAND).translation + NEAR
+    fused = hqp.make_scheme("hqp", robot, _stack(robot, q0, target, pose=True))
+    pipeline_robot = robot.copy()
+    stack = _stack(pipeline_robot, q0, target, pose=True)
+    hand = stack[1][0]
+    pipeline = hqp.make_scheme("hqp", pipeline_robot, stack)
+    pipeline.timer = hqp.StepTimer()
+    calls = _counting_solves(pipeline)
+    q = q0.copy()
+    taken = []
+    for k in range(40):
+        a = fused.step(q)
+        before = calls[0]
+        b = pipeline.step(q)
+        _same_step(a, b, f"step {k}", kinds=False, dq_tol=WHOLE_BODY_TOL)
+        scales = b.extras.get("linearity_scale")
+        if scales is not None and scales[-1] == 0.0:
+            assert "linearity check" not in b.status, (k, b.status)
+            assert scales == (1.0, 1.0, 0.0, 0.0), (k, scales)
+            assert calls[0] - before == 4, (k, calls[0] - before)
+            rows = b.problem.tasks[3]  # the hand's
+            step = b.extras["step_dq"] if "step_dq" in b.extras else b.dq
+            e0 = np.linalg.norm(b.problem.errors[rows.start:rows.stop])
+            pipeline_robot.update(pipeline_robot.integrate(q, step))
+            assert np.linalg.norm(hand.compute(pipeline_robot).error) <= e0, k
+            taken.append(k)
+        q = a.q_next
+    assert len(taken) >= 5, taken
 
 
 def test_the_levels_below_are_tried_at_rest_only_to_save_halvings():
