@@ -106,15 +106,37 @@ class Holding {
     Vec c;
     bool fresh = e_at != nullptr && J_at != nullptr;  // the rows at qc are given
     while (true) {
+      // A self_collision task's rows at the candidate: its pairs within `cover`
+      // of their bound, twice the band the projection reads (the held tasks'
+      // errors without the pairs first; a pair's violation is inside any
+      // cover, and when it widens the band, the rows are evaluated again).
+      double cover = std::numeric_limits<double>::infinity();
       if (fresh) {
         e_ = *e_at;
         J_ = *J_at;
         fresh = false;
-      } else if (rows_.evaluate_resized(qc, e_, J_, nullptr).code != RowsStatus::Ok) {
-        out.code = HoldOutput::HAND_BACK;
-        return;
+      } else {
+        if (rows_.variable()) {
+          if (rows_.evaluate_resized(qc, e_, J_, nullptr, false).code != RowsStatus::Ok) {
+            out.code = HoldOutput::HAND_BACK;
+            return;
+          }
+          cover = 2.0 * spec.row_band * std::max(held_worst(), spec.tolerance);
+        }
+        if (rows_.evaluate_resized(qc, e_, J_, nullptr, true, cover).code != RowsStatus::Ok) {
+          out.code = HoldOutput::HAND_BACK;
+          return;
+        }
       }
-      const double worst = projection(J0, last_level, lb - total, ub - total, proj);
+      double worst = projection(J0, last_level, lb - total, ub - total, proj);
+      while (2.0 * spec.row_band * std::max(worst, spec.tolerance) > cover) {
+        cover = 2.0 * spec.row_band * std::max(worst, spec.tolerance);
+        if (rows_.evaluate_resized(qc, e_, J_, nullptr, true, cover).code != RowsStatus::Ok) {
+          out.code = HoldOutput::HAND_BACK;
+          return;
+        }
+        worst = projection(J0, last_level, lb - total, ub - total, proj);
+      }
       if (worst <= spec.tolerance) break;
       if (corrections >= spec.iterations) {
         stopped = true;
@@ -266,6 +288,20 @@ class Holding {
         proj.offsets.push_back(at);
         proj.tags.push_back(2 * level + 1);
       }
+    }
+    return worst;
+  }
+
+  // The largest error of the held tasks at the rows e_ (projection's errors).
+  double held_worst() {
+    const std::vector<int>& start = rows_.starts();
+    double worst = 0.0;
+    for (int t = 0; t < rows_.size(); ++t) {
+      const Index a = start[static_cast<size_t>(t)], b = start[static_cast<size_t>(t) + 1];
+      if (!held_[static_cast<size_t>(t)] || b == a) continue;
+      const auto e = e_.segment(a, b - a);
+      worst = std::max(worst, is_inequality(rows_.task(t).kind) ? std::max((-e).maxCoeff(), 0.0)
+                                                                 : e.norm());
     }
     return worst;
   }

@@ -146,12 +146,16 @@ class TaskRows {
   // evaluate() into outputs resized to the rows at q (a self_collision task's
   // row count is known only there). With collision false, self_collision
   // tasks are left out (0 rows) and their pairs not evaluated: the linearity
-  // check, which does not compare inequality tasks.
+  // check, which does not compare inequality tasks. With a finite `band`, a
+  // self_collision task has rows only for its pairs closer than its minimum
+  // distance + band (within activation): for a caller that reads no row
+  // farther from its bound (the holding's candidates) [m].
   RowsStatus evaluate_resized(const Eigen::Ref<const VectorX>& q, VectorX& e, RowMatrix& J,
-                              VectorX* dx, bool collision = true) {
+                              VectorX* dx, bool collision = true,
+                              double band = std::numeric_limits<double>::infinity()) {
     if (!q.allFinite()) return {RowsStatus::NonFiniteConfiguration, -1};
     kinematics(q);
-    const RowsStatus status = collide(collision);
+    const RowsStatus status = collide(collision, band);
     if (status.code != RowsStatus::Ok) return status;
     e.resize(m_);
     J.resize(m_, kin_.model.nv);
@@ -187,7 +191,8 @@ class TaskRows {
 
   // Each self_collision task's pairs within activation at the kinematics
   // just computed (its rows kept in collision_rows_), and the row layout.
-  RowsStatus collide(bool collision) {
+  RowsStatus collide(bool collision,
+                     double band = std::numeric_limits<double>::infinity()) {
     if (!variable_) return {};
     const auto& data = kin_.data;
     bool posed = false;
@@ -211,8 +216,8 @@ class TaskRows {
         }
         posed = true;
       }
-      const SelfCollisionRows& r = t.collision->evaluate(poses_.data(), data.J.data(),
-                                                         t.activation);
+      const SelfCollisionRows& r = t.collision->evaluate(
+          poses_.data(), data.J.data(), std::min(t.activation, t.margin + band));
       collision_rows_[i] = &r;
       t.dim = static_cast<int>(r.active.size());
     }
