@@ -88,8 +88,9 @@ there, the check gives up at once: no halving below can help (an arm at the
 edge of its workspace, its own step overshooting). On Talos reaching out of
 reach this cuts such a step from 4 re-solves and 5 evaluations to 2 and 3.
 When every task agrees at rest, one more halving is tried, and if it does not
-agree either, the step at rest is taken (an agreeing step: 3 re-solves at
-most, where halving on to 1/16 took 5 and often still disagreed)."""
+agree either, the step at rest is taken (an agreeing step, one re-solve after
+the rest, where halving on to 1/16 took up to three and often still
+disagreed)."""
 
 LINEARITY_MIN_STEP = 0.1
 """Steps whose largest joint step ``max |δq_i|`` is at most this [rad] skip the

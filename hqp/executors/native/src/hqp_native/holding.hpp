@@ -2,7 +2,10 @@
 // projection (`hold`, `_projection`, `_solve`, `_direct`, `_least_norm`,
 // `_pinned`, `_refined`, `_optimal`), line for line, on the fused step's rows and cascade. Its
 // module docstring is the algorithm; every tolerance is handed over from
-// hqp/executors/constants.py (HoldSpec).
+// hqp/executors/constants.py (HoldSpec). One difference, in work only: at a
+// candidate a self_collision task gets rows only for the pairs the projection
+// can read (within twice its row band of their bound), where Python evaluates
+// every pair within activation; the rows read, and so every number, are the same.
 #pragma once
 
 #include <algorithm>
