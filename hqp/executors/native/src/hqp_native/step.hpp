@@ -177,7 +177,7 @@ class FusedStep {
           // is taken, with its evaluation at its candidate (the holding's first).
           out.sol = std::move(rest_sol_);
           out.scales = rest_scales_;
-          scaled_dx(out.scales, out.dx0, out.dx);
+          scaled_dx(out.scales, out.task_start, out.dx0, out.dx);
           e1_.swap(rest_e1_);
           J1_.swap(rest_J1_);
           break;
@@ -192,7 +192,7 @@ class FusedStep {
           probed = true;
           std::vector<double> rest(out.scales);
           for (Index i = level + 1; i < k; ++i) rest[static_cast<size_t>(i)] = 0.0;
-          scaled_dx(rest, out.dx0, out.dx);
+          scaled_dx(rest, out.task_start, out.dx0, out.dx);
           P.dx = out.dx;
           P.guess = out.sol.working;  // as the pipeline: from the last solve's working sets
           if (!solve(P, out)) return;
@@ -215,7 +215,7 @@ class FusedStep {
         last = found;
         const Index first = level + 1 < k ? level + 1 : level;
         for (Index i = first; i < k; ++i) out.scales[static_cast<size_t>(i)] *= 0.5;
-        scaled_dx(out.scales, out.dx0, out.dx);
+        scaled_dx(out.scales, out.task_start, out.dx0, out.dx);
         P.dx = out.dx;
         // From the last solve's working sets, as the pipeline (Scheme._linearity_checked):
         // the levels down to the failing one are the same problems, their sets optimal.
@@ -236,12 +236,16 @@ class FusedStep {
   }
 
  private:
-  // dx = dx0 with each level's factor (k).
-  void scaled_dx(const std::vector<double>& factors, const Vec& dx0, Vec& dx) const {
-    const Index k = static_cast<Index>(spec_.filters.size());
-    for (Index i = 0; i < k; ++i) {
-      const Index a = offsets_[static_cast<size_t>(i)], b = offsets_[static_cast<size_t>(i) + 1];
-      dx.segment(a, b - a) = dx0.segment(a, b - a) * factors[static_cast<size_t>(i)];
+  // dx = dx0 with each level's factor (k) on its equality tasks' rows (task layout
+  // `start`): an inequality task's δX is its bound, kept (Scheme._linearity_checked).
+  void scaled_dx(const std::vector<double>& factors, const std::vector<int>& start,
+                 const Vec& dx0, Vec& dx) const {
+    dx = dx0;
+    for (int t = 0; t < rows_.size(); ++t) {
+      if (is_inequality(rows_.task(t).kind)) continue;
+      const Index a = start[static_cast<size_t>(t)], b = start[static_cast<size_t>(t) + 1];
+      const int level = spec_.task_level[static_cast<size_t>(t)];
+      dx.segment(a, b - a) = dx0.segment(a, b - a) * factors[static_cast<size_t>(level)];
     }
   }
 
