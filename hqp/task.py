@@ -131,6 +131,9 @@ class Task:
     _version: int = 0
     """Counts the changes of target, gain, weight and max_step through their setters
     (see :attr:`version`)."""
+    _shared: np.ndarray | None = None
+    """The settings block a native step reads (:meth:`_shared_settings`), once one asked;
+    every setter of target, gain, weight, max_step (and a gaze's roll) writes into it."""
 
     def __init__(self, *, gain: float = 1.0, weight: float = 1.0, label: str | None = None,
                  max_step: float | None = None):
@@ -160,6 +163,8 @@ class Task:
             )
         self._gain = value
         self._version += 1
+        if self._shared is not None:
+            self._shared[1] = value
 
     @property
     def weight(self) -> float:
@@ -174,12 +179,18 @@ class Task:
                                       f"got {value!r}")
         self._weight = value
         self._version += 1
+        if self._shared is not None:
+            self._shared[2] = value
 
     @property
     def max_step(self) -> float:
         """Largest ``‖δX‖`` per step, in task units (``inf``: no clamp)."""
         if self._max_step is not None:
             return self._max_step
+        return self._kind_max_step()
+
+    def _kind_max_step(self) -> float:
+        """The kind's ``max_step`` for this task's rows (:attr:`max_step` when None is set)."""
         default = type(self).default_max_step
         return DEFAULT_MAX_TASK_STEP * math.sqrt(self.dim) if default is None else default
 
@@ -193,6 +204,8 @@ class Task:
                                           f"got {value!r}")
         self._max_step = value
         self._version += 1
+        if self._shared is not None:
+            self._shared[3] = math.nan if value is None else value
 
     # ---------------------------------------------------------------- target
     @property
@@ -224,6 +237,70 @@ class Task:
         """Set the target, checked by :meth:`check_target` (and copied)."""
         self._target = self.check_target(value)
         self._version += 1
+        if self._shared is not None:
+            self._share_target()
+
+    def _shared_settings(self, size: int) -> np.ndarray:
+        """The task's settings as one float64 block of ``5 + size`` numbers, kept current.
+
+        ``[state, gain, weight, max_step, roll, target...]``: state 1 when the
+        target is set (0 not yet, -1 the task gave the block up: a later target
+        of another size); max_step NaN for the kind's default; roll a gaze's
+        (0 otherwise); the target's ``size`` numbers: a point (3), a pose's
+        rotation row by row then its translation (12; an orientation's
+        translation 0), a configuration (nq). Made at the first call for a
+        size and written by every setter from then on, so a native step that
+        holds it reads the task's settings without a hand-over. A copy or
+        pickle of the task makes its own block when asked.
+
+        Args:
+            size: The target's number count the reader expects.
+        """
+        block = self._shared
+        if block is None or block.shape[0] != 5 + size:
+            if block is not None:
+                block[0] = -1.0
+            max_step = self._max_step
+            block = np.zeros(5 + size)
+            block[1:5] = (self._gain, self._weight, math.nan if max_step is None else max_step,
+                          getattr(self, "roll", 0.0))
+            self._shared = block
+            self._share_target()
+        return block
+
+    def _share_target(self) -> None:
+        """Write the target into :attr:`_shared` (see :meth:`_shared_settings`)."""
+        block, target = self._shared, self._target
+        if target is None:
+            block[0] = 0.0
+            return
+        numbers = block[5:]
+        if type(target) is np.ndarray:
+            if target.ndim == 2 and numbers.shape[0] == 12:  # a rotation (3, 3)
+                numbers[:9].reshape(3, 3)[...] = target
+                numbers[9:] = 0.0
+                block[0] = 1.0
+                return
+            if target.shape == numbers.shape:
+                numbers[...] = target
+                block[0] = 1.0
+                return
+        elif numbers.shape[0] == 12:  # a pose (pin.SE3)
+            numbers[:9].reshape(3, 3)[...] = target.rotation
+            numbers[9:] = target.translation
+            block[0] = 1.0
+            return
+        # A target of another size than the block's (a posture of another robot): the
+        # readers of this block hand their steps to the pipeline from now on.
+        block[0] = -1.0
+        self._shared = None
+
+    def __getstate__(self) -> dict:
+        # A copy or pickle makes its own settings block when a native step asks for one
+        # (a shared block would carry one task's settings into the other's steps).
+        state = self.__dict__.copy()
+        state.pop("_shared", None)
+        return state
 
     @property
     def version(self) -> int:

@@ -65,11 +65,9 @@ class Gaze(hqp.Task):
         if np.linalg.norm(u) < 1e-6:
             raise hqp.errors.TaskDefinitionError("Gaze: up_axis must not be parallel to sight_axis")
         u = u / np.linalg.norm(u)
-        if not (np.isfinite(roll) and -1.0 <= roll <= 1.0):
-            raise hqp.errors.TaskDefinitionError(f"Gaze: roll must be in [-1, 1], got {roll!r}")
         self.frame = frame
         self.mode = mode
-        self.roll = float(roll)
+        self.roll = roll
         self.sight_axis, self.up_axis = a, u
         self.lateral_axis = np.cross(u, a)
         self._basis = np.vstack([self.lateral_axis, self.up_axis])  # (2, 3)
@@ -77,6 +75,20 @@ class Gaze(hqp.Task):
         self._placement = FramePlacement()
         if target is not None:
             self.set_target(target)
+
+    @property
+    def roll(self) -> float:
+        """``roll*``, the target height of the unit lateral axis, in [-1, 1]."""
+        return self._roll
+
+    @roll.setter
+    def roll(self, value: float) -> None:
+        if not (isinstance(value, int | float | np.floating | np.integer)
+                and np.isfinite(value) and -1.0 <= value <= 1.0):
+            raise hqp.errors.TaskDefinitionError(f"Gaze: roll must be in [-1, 1], got {value!r}")
+        self._roll = value = float(value)
+        if self._shared is not None:
+            self._shared[4] = value
 
     @property
     def dim(self) -> int:
@@ -99,7 +111,8 @@ class Gaze(hqp.Task):
         """Put the target 1 m along the sight axis at ``q`` and keep its roll."""
         pose = robot.frame_pose(q, self.frame)
         self.set_target(pose.translation + pose.rotation @ self.sight_axis)
-        self.roll = float((pose.rotation @ self.lateral_axis)[2])
+        # |R l| = 1: clipped to the roll's range, which rounding can leave by an ulp
+        self.roll = min(1.0, max(-1.0, float((pose.rotation @ self.lateral_axis)[2])))
 
     def bind(self, robot: hqp.Robot) -> None:
         """Resolve the frame."""

@@ -1,8 +1,8 @@
 """What the fused native step keeps between steps, and what it must not.
 
-The fused step hands a task's settings to C++ only when they changed (the
-task's :attr:`hqp.Task.version`), and its outputs are numpy arrays owning
-the core's buffers. These tests check, through the public API, that a
+The fused step reads the target tasks' settings from blocks the tasks write
+(``Task._shared_settings``), and its outputs are views of one numpy block
+owning the core's buffer. These tests check, through the public API, that a
 target, gain, weight, clamp or gaze roll set between steps is the one the
 next step uses (against the Python pipeline of a twin scheme, which reads
 the tasks afresh), that a result kept by the caller is not changed by the
@@ -54,7 +54,7 @@ def _settings(tasks, k):
     if k % 23 == 6:
         G.max_step = 0.02 if G.max_step > 0.5 else 1.0
     if k % 29 == 8:
-        G.roll = 0.2 if G.roll == 0.0 else 0.0  # a plain attribute, no setter
+        G.roll = 0.2 if G.roll == 0.0 else 0.0
     if k == 40:
         P.target = P.target + 0.05  # the property setter (a checked copy)
 
@@ -329,3 +329,136 @@ def test_unit_norm_pairs_are_checked_on_the_fused_path(make):
     pipeline.warm, pipeline.dq_prev = warm, prev
     fused = scheme.step(near)
     _same_step(fused, pipeline.step(near), robot_path)
+
+
+def _twins(manikin, **options):
+    """A fused scheme and its pipeline twin (a robot copy) on the same stack at rest."""
+    twin = manikin.copy()
+    q = hqp.human.rest_configuration(manikin)
+    stack_f, tasks_f = _stack(manikin, q)
+    stack_p, tasks_p = _stack(twin, q)
+    fused = hqp.make_scheme("hqp", manikin, stack_f, **options)
+    pipeline = hqp.make_scheme("hqp", twin, stack_p, **options)
+    pipeline.timer = hqp.StepTimer()
+    return q, (fused, tasks_f), (pipeline, tasks_p)
+
+
+_BAD_SETTINGS = [
+    ("T", lambda t: t.set_target([np.nan, 0.0, 0.0]), NonFiniteError),
+    ("T", lambda t: t.set_target([0.1, 0.2]), hqp.errors.ShapeError),
+    ("O", lambda t: t.set_target(np.ones((3, 3))), hqp.errors.HqpError),
+    ("O", lambda t: t.set_target(np.full((3, 3), np.inf)), hqp.errors.HqpError),
+    ("G", lambda t: t.set_target(np.array([0.3, np.inf, 0.1])), NonFiniteError),
+    ("G", lambda t: setattr(t, "roll", np.nan), hqp.errors.TaskDefinitionError),
+    ("G", lambda t: setattr(t, "roll", 1.5), hqp.errors.TaskDefinitionError),
+    ("P", lambda t: t.set_target(np.zeros(3)), hqp.errors.ShapeError),
+    ("T", lambda t: setattr(t, "gain", np.nan), hqp.errors.TaskDefinitionError),
+    ("O", lambda t: setattr(t, "weight", 0.0), hqp.errors.TaskDefinitionError),
+    ("G", lambda t: setattr(t, "max_step", -1.0), hqp.errors.TaskDefinitionError),
+]
+
+
+@pytest.mark.parametrize("which, change, error", _BAD_SETTINGS)
+def test_a_refused_setting_leaves_the_next_fused_step_unchanged(manikin, which, change, error):
+    """A bad target, roll, gain, weight or clamp is refused by its setter with a typed error;
+    the task keeps what it had, and the next fused step is the pipeline twin's, which was
+    never given the bad value."""
+    q, (fused, tasks_f), (pipeline, tasks_p) = _twins(manikin, hold=False)
+    for k in range(3):
+        _settings(tasks_f, k)
+        _settings(tasks_p, k)
+        _same_step(fused.step(q), pipeline.step(q), f"step {k}")
+    task = dict(zip("TOGP", tasks_f, strict=True))[which]
+    before = (task.version, task.gain, task.weight, task.max_step, task.target)
+    with pytest.raises(error):
+        change(task)
+    after = (task.version, task.gain, task.weight, task.max_step, task.target)
+    assert after[:4] == before[:4]
+    np.testing.assert_array_equal(np.asarray(after[4]), np.asarray(before[4]))
+    if which == "G":
+        assert tasks_f[2].roll == tasks_p[2].roll
+    _same_step(fused.step(q), pipeline.step(q), "after the refused setting")
+
+
+def test_copied_tasks_keep_their_own_settings(manikin):
+    """A task copied (copy, deepcopy, pickle) after a fused step read its settings has its
+    own: setting the copy's target, gain and roll leaves the original's steps as the
+    pipeline twin's, and a scheme of the copies steps by the copies' settings."""
+    q, (fused, tasks_f), (pipeline, tasks_p) = _twins(manikin, hold=False)
+    _same_step(fused.step(q), pipeline.step(q), "first step")
+    T, O, G, P = tasks_f
+    for copier in (copy.copy, copy.deepcopy, lambda t: pickle.loads(pickle.dumps(t))):
+        T2, G2 = copier(T), copier(G)
+        T2.set_target(T.target + [0.0, 0.3, 0.1])
+        T2.gain = 0.2
+        G2.roll = 0.4
+        G2.set_target(G.target + [0.0, -0.2, 0.0])
+        _same_step(fused.step(q), pipeline.step(q), f"original after {copier}")
+        own = hqp.make_scheme("hqp", manikin.copy(), [[T2], [copier(O)], [G2, copier(P)]],
+                              hold=False)
+        twin = hqp.make_scheme("hqp", manikin.copy(), [[T2], [copier(O)], [G2, copier(P)]],
+                               hold=False)
+        twin.timer = hqp.StepTimer()
+        _same_step(own.step(q), twin.step(q), f"the copies' scheme, {copier}")
+
+
+def test_a_task_in_two_fused_schemes_is_seen_by_both(manikin):
+    """One task object in two fused schemes: a target set between their steps is the one
+    each scheme's next step uses."""
+    q = hqp.human.rest_configuration(manikin)
+    stack, (T, O, G, P) = _stack(manikin, q)
+    other = manikin.copy()
+    a = hqp.make_scheme("hqp", manikin, stack, hold=False)
+    b = hqp.make_scheme("hqp", other, [[T], [O]], hold=False)
+    a.step(q)
+    b.step(q)
+    T.set_target(T.target + [0.05, 0.1, 0.0])
+    ra, rb = a.step(q), b.step(q)
+    assert ra.executor == rb.executor == EXECUTOR
+    twin = hqp.make_scheme("hqp", manikin.copy(), [[copy.deepcopy(T)], [copy.deepcopy(O)]],
+                           hold=False)
+    twin.warm, twin.dq_prev = None, None
+    fresh_b = hqp.make_scheme("hqp", other.copy(), [[copy.deepcopy(T)], [copy.deepcopy(O)]],
+                              hold=False)
+    fresh_b.step(q)
+    np.testing.assert_allclose(rb.dq, fresh_b.step(q).dq, rtol=0, atol=TOL)
+    np.testing.assert_allclose(rb.problem.errors[:3], b.robot.frame_pose(
+        q, "right_palm").translation - T.target, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ra.problem.errors[:3], rb.problem.errors[:3], rtol=0,
+                               atol=1e-12)
+
+
+def test_a_target_not_set_is_refused_as_by_the_pipeline_then_fused(manikin):
+    """A task without a target: the fused scheme raises the pipeline's TargetNotSet (same
+    message), warm start untouched; once the target is set, the step is fused."""
+    q = hqp.human.rest_configuration(manikin)
+    palm = manikin.frame_pose(q, "right_palm").translation
+
+    def scheme(robot):
+        T = hqp.make_task("translation", "right_palm", target=palm)
+        G = hqp.make_task("gaze", "head")
+        return hqp.make_scheme("hqp", robot, [[T], [G]], hold=False), G
+
+    fused, G = scheme(manikin)
+    pipeline, G2 = scheme(manikin.copy())
+    pipeline.timer = hqp.StepTimer()
+    for attempt in range(2):
+        with pytest.raises(hqp.errors.TargetNotSet) as a:
+            fused.step(q)
+        with pytest.raises(hqp.errors.TargetNotSet) as b:
+            pipeline.step(q)
+        assert str(a.value) == str(b.value), attempt
+        assert fused.warm is None and fused.dq_prev is None
+    G.set_target(palm + [0.3, 0.0, 0.0])
+    G2.set_target(palm + [0.3, 0.0, 0.0])
+    _same_step(fused.step(q), pipeline.step(q), "after the target was set")
+
+
+def test_gaze_roll_is_a_checked_float(manikin):
+    """The roll set from a configuration is in [-1, 1]; one set as an int is kept a float."""
+    q = hqp.human.rest_configuration(manikin)
+    G = hqp.make_task("gaze", "head")
+    G.set_target_from_configuration(manikin, q)
+    assert -1.0 <= G.roll <= 1.0
+    G.roll = 1
+    assert G.roll == 1.0 and type(G.roll) is float

@@ -144,16 +144,19 @@ class FusedStep:
         self._hold_iterations = None  # hold_iterations as last handed to the native holding
         self._q_shape = (robot.nq,)
         self._plain_q = not robot._quaternions and not robot._complexes  # no unit-norm pairs
-        self._default_max_step: list[float | None] = [None] * len(layout.tasks)
+        self._nv, self._nq, self._k = robot.nv, robot.nq, self._k1 - 1
         rows = self._rows
-        # What _send reads per target task: (index, task, its pose buffer's rotation as
-        # (3, 3) or None, whether it is a gaze); the inequality tasks' geometry goes
-        # through NativeRows._setting.
-        self._targets = tuple(
-            (i, task, None if values is None else values[:9].reshape(3, 3), gaze)
-            for i, (task, values, gaze, geometry) in enumerate(zip(
-                rows.tasks, rows._values, rows._gaze, rows._geometry, strict=True))
-            if not geometry)
+        # The target tasks' settings: C++ reads each task's own block at every run
+        # (Task._shared_settings, written by the task's setters), so a step hands
+        # nothing over for them; the inequality tasks' geometry goes through
+        # NativeRows._setting when it changed.
+        for i, (task, values, geometry) in enumerate(zip(rows.tasks, rows._values,
+                                                         rows._geometry, strict=True)):
+            if not geometry:
+                size = (12 if values is not None else robot.nq
+                        if type(task) is kinematics.Posture else 3)
+                rows._rows.share_settings(i, task._shared_settings(size),
+                                          task._kind_max_step())
         self._geometries = tuple((i, task) for i, (task, geometry) in enumerate(zip(
             rows.tasks, rows._geometry, strict=True)) if geometry)
 
@@ -195,7 +198,7 @@ class FusedStep:
             return cls(scheme, reason=str(exc))
 
     def arguments(self, scheme, q: np.ndarray) -> tuple:
-        """The native call's arguments for a step at ``q`` (the targets already sent).
+        """The native call's arguments for a step at ``q`` (the geometry already sent).
 
         For timing the native call alone (the speed benchmark's floor):
         ``self.prepared(scheme).run(*self.arguments(scheme, q))`` is the step's C++ work.
@@ -210,7 +213,10 @@ class FusedStep:
                 int(scheme.linearity_tries), scheme.hold)
 
     def prepared(self, scheme):
-        """The C++ step object (``run(*arguments)``), the tasks' current targets handed over.
+        """The C++ step object (``run(*arguments)``), the inequality tasks' geometry handed over.
+
+        The target tasks' settings need no hand-over: ``run`` reads them from
+        the tasks' own blocks (:meth:`hqp.Task._shared_settings`).
 
         The holding's settings follow ``scheme.hold_iterations`` (handed over
         again when it changed since the last step).
@@ -252,50 +258,15 @@ class FusedStep:
             release_all(taken)
 
     def _send(self) -> None:
-        """Hand over the settings of the tasks that changed since the last send, in one call.
+        """Hand over the inequality tasks' geometry where it changed, in one call.
 
-        ``NativeRows._send_all`` with its common case inlined: a target task whose
-        :attr:`~hqp.Task.version` (and gaze roll) did not move costs two
-        comparisons; one whose target moved writes it into its buffer (a pose)
-        or hands its own checked array over (a point, a configuration).
-        Anything else (no target yet, rows changed, a geometry) takes
-        ``NativeRows._setting``, which raises what the pipeline would.
+        The target tasks hand nothing over: C++ reads their settings blocks
+        (:meth:`hqp.Task._shared_settings`) at every run, and hands the step
+        back to the pipeline (which raises what it raises) when a target is not
+        set. A geometry goes through ``NativeRows._setting``.
         """
         rows = self._rows
-        sent, dims = rows._sent, rows._dims
         changed = None
-        for i, task, rotation, gaze in self._targets:
-            last = sent[i]
-            version = task._version
-            roll = task.roll if gaze else 0.0
-            if last is not None and last[0] == version and last[1] == roll:
-                continue
-            target = task._target
-            if target is None or task.dim != dims[i]:
-                setting = rows._setting(i, task)
-            else:
-                if rotation is None:
-                    values = (target if type(target) is np.ndarray
-                              and target.dtype == np.float64
-                              else np.asarray(target, dtype=float))
-                elif type(target) is np.ndarray:  # an Orientation's rotation (3, 3)
-                    rotation[...] = target
-                    values = rows._values[i]
-                else:  # a pose (pin.SE3): rotation row by row, then translation
-                    rotation[...] = target.rotation
-                    values = rows._values[i]
-                    values[9:] = target.translation
-                max_step = task._max_step
-                if max_step is None:  # the kind's default, a function of its rows (checked)
-                    max_step = self._default_max_step[i]
-                    if max_step is None:
-                        max_step = self._default_max_step[i] = task.max_step
-                setting = ((i, task._gain, task._weight, max_step, values, roll),
-                           (version, roll))
-            if changed is None:
-                changed = [setting]
-            else:
-                changed.append(setting)
         for i, task in self._geometries:
             setting = rows._setting(i, task)
             if setting is not None:
@@ -330,7 +301,9 @@ class FusedStep:
         """
         if output[0]:  # handed back
             return None
-        dq, ints, gave_up, held, q_next = output[9], output[11], output[13], output[15], output[16]
+        reals, ints, gave_up, held = output[3], output[4], output[5], output[7]
+        n = self._nv
+        dq, q_next = reals[:n], reals[n: n + self._nq]  # views of the step's one block
         prev = scheme._dq_prev
         robot = scheme.robot
         if scheme._left_at is None:  # Scheme._refresh(q, deferred=True) without a hold to keep
@@ -339,7 +312,7 @@ class FusedStep:
             scheme._refresh(q, deferred=True)
         rows = None
         if self._variable:  # the scheme keeps the step's layout, as the pipeline does
-            rows = self._layout_at(output[17])
+            rows = self._layout_at(output[8])
             self._shown = scheme._layout = rows[0]
         at, k1 = self._warm_at, self._k1
         # The two named tuples made by tuple.__new__: the same objects, without the
@@ -349,7 +322,8 @@ class FusedStep:
                                      warm, _tuple_new(StepBoundsAt, (scheme.step_bounds, q, prev)),
                                      q_next)
         if gave_up >= 0:
-            shown = ", ".join(f"{t:g}" for t in output[12])
+            at = n + self._nq
+            shown = ", ".join(f"{t:g}" for t in reals[at: at + self._k].tolist())
             result.status = degraded(result.status,
                                      f"linearity check gave up at level {gave_up + 1} (task "
                                      f"error grows; level scales {shown})")
@@ -442,7 +416,8 @@ class _FusedOutput(DeferredStep):
     reports.
     """
 
-    __slots__ = ("fused", "q", "output", "rows", "added", "hold", "_problem", "_reports")
+    __slots__ = ("fused", "q", "output", "rows", "added", "hold", "_problem", "_reports",
+                 "_arrays")
 
     def __init__(self, fused: FusedStep, q: np.ndarray, output: tuple,
                  rows: tuple | None = None):
@@ -452,25 +427,41 @@ class _FusedOutput(DeferredStep):
         # A native holding that held every task: (labels, errors, iterations, stopped_by)
         # of its report, built with the extras (_hold_report).
         self.hold: tuple | None = None
-        self._problem = self._reports = None
+        self._problem = self._reports = self._arrays = None
+
+    def arrays(self) -> tuple:
+        """The native call's arrays, views of its one block of reals.
+
+        ``(scales, e, J, dx as weighed, dx solved, lower, upper, report reals)``,
+        laid out by ``step_tuple`` in kinematics.cpp.
+        """
+        if self._arrays is None:
+            fused, output = self.fused, self.output
+            reals, n = output[3], fused._nv
+            m = output[8][-1]  # the step's rows (its task starts' last)
+            cuts = np.cumsum([n + fused._nq, fused._k, m, m * n, m, m, n, n]).tolist()
+            scales, e, J, dx0, dx, lower, upper, report = np.split(reals, cuts)[1:]
+            self._arrays = (scales, e, J.reshape(m, n), dx0, dx, lower, upper, report)
+        return self._arrays
 
     def problem(self) -> StepProblem:
         """See :meth:`hqp.problem.DeferredStep.problem`."""
         if self._problem is None:
-            fused, output = self.fused, self.output
+            fused = self.fused
             layout, row_lower, row_upper = self.rows or (fused._layout, fused._row_lower,
                                                          fused._row_upper)
+            _, e, J, _, dx, lower, upper, _ = self.arrays()
             self._problem = StepProblem(
-                output[4], output[6], output[3], layout.offsets, layout.names, layout.filters,
-                layout.task_rows, row_lower, row_upper, output[7], output[8],
+                J, dx, e, layout.offsets, layout.names, layout.filters,
+                layout.task_rows, row_lower, row_upper, lower, upper,
                 fused._metric, fused._metric_factor, None, layout.joint_names, self.q)
         return self._problem
 
     def _native_reports(self) -> _Reports:
         if self._reports is None:
             k1 = self.fused._k1
-            ints = self.output[11]
-            self._reports = _Reports(self.problem(), self.output[10], ints,
+            ints = self.output[4]
+            self._reports = _Reports(self.problem(), self.arrays()[7], ints,
                                      ints[: 4 * k1].tolist())
         return self._reports
 
@@ -480,9 +471,10 @@ class _FusedOutput(DeferredStep):
 
     def extras(self) -> dict:
         """See :meth:`hqp.problem.DeferredStep.extras`."""
+        arrays = self.arrays()
         extras = {"regularization": self._native_reports().report(self.fused._k1 - 1),
-                  "lower": self.output[7], "upper": self.output[8]}
-        scales = self.output[12]
+                  "lower": arrays[5], "upper": arrays[6]}
+        scales = arrays[0].tolist()
         if scales.count(1.0) != len(scales):
             extras["linearity_scale"] = tuple(scales)
         added = self.added

@@ -12,6 +12,7 @@
 #include <nanobind/stl/vector.h>
 
 #include <algorithm>
+#include <cmath>
 #include <atomic>
 #include <chrono>
 #include <exception>
@@ -205,7 +206,7 @@ TaskSpec make_spec(int kind, int dim, int frame, int reference, const std::vecto
 // normal (3), plane point (3), frame point (3) and margin; distance the
 // minimum distance.
 void set_task(TaskRows& rows, int i, double gain, double weight, double max_step,
-              const VectorX& values, double roll) {
+              const Eigen::Ref<const VectorX>& values, double roll) {
   if (i < 0 || i >= rows.size()) throw std::out_of_range("task index");
   TaskSpec& t = rows.task(i);
   switch (t.kind) {
@@ -291,12 +292,45 @@ std::vector<TaskSpec> make_specs(const ModelHandle& model, const std::vector<Spe
   return tasks;
 }
 
+// A target task's settings as the task keeps them (hqp.Task._shared_settings): one
+// float64 block [state, gain, weight, max_step, roll, the target's numbers], written by
+// the task's setters and read at every step. state 1: the target is set; 0: not yet; -1:
+// the task gave this block up (a target of another size). max_step NaN: the kind's default.
+using SettingsBlock = nb::ndarray<double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+constexpr Index kSettingsHead = 5;  // the numbers before the target's
+
+struct SharedSettings {
+  int task;                 // its index in the rows
+  SettingsBlock block;      // a reference to the task's array (kept alive)
+  double default_max_step;  // the kind's max_step for this task's rows
+};
+
+// The target's size in a block of task kind `t` (0: a kind without a target).
+Index target_size(const TaskSpec& t) {
+  switch (t.kind) {
+    case TaskKind::Translation:
+    case TaskKind::Gaze:
+    case TaskKind::CoM:
+      return 3;
+    case TaskKind::Orientation:
+    case TaskKind::FrameWorld:
+    case TaskKind::FrameLocal:
+    case TaskKind::RelativeFrame:
+      return 12;
+    case TaskKind::Posture:
+      return t.target_q.size();
+    default:
+      return 0;
+  }
+}
+
 // A fused step (hqp_native/step.hpp) on its own copy of the model and task rows.
 struct StepHandle {
   Kinematics kin;
   TaskRows rows;
   FusedStep step;
   std::vector<std::unique_ptr<SelfCollisionEvaluator>> collisions;  // the tasks' evaluators
+  std::vector<SharedSettings> shared;  // the target tasks' settings blocks
   std::mutex busy;
 
   StepHandle(const ModelHandle& m, std::vector<TaskSpec> tasks, StepSpec spec)
@@ -321,26 +355,75 @@ StepInput step_input(const StepHandle& h, VectorX q, VectorX dq_prev, const IntV
           StepSettings{mu, check, ratio, min_step, std::max(tries, 0), hold}};
 }
 
-// The step on `h` (GIL released by the caller); Busy when another thread runs it.
+// Read every shared settings block into the rows (the GIL held: a setter writes a block
+// under the GIL, so none is read half-written). Returns -1, or the first task whose block
+// the step cannot use (its target not set or given up, or a non-finite number there): the
+// step is then handed back, and the pipeline raises or steps as it does.
+int read_settings(StepHandle& h) {
+  for (const SharedSettings& s : h.shared) {
+    const double* p = s.block.data();
+    const Index n = static_cast<Index>(s.block.shape(0)) - kSettingsHead;
+    if (p[0] != 1.0) return s.task;
+    const Eigen::Map<const VectorX> target(p + kSettingsHead, n);
+    if (!target.allFinite()) return s.task;
+    set_task(h.rows, s.task, p[1], p[2], std::isnan(p[3]) ? s.default_max_step : p[3], target,
+             p[4]);
+  }
+  return -1;
+}
+
+// The step's settings read and the step run on `h`, the GIL held at entry and released for
+// the step itself; Busy when another thread runs it.
 void run_step(StepHandle& h, const StepInput& in, StepOutput& out) {
   std::unique_lock<std::mutex> lock(h.busy, std::try_to_lock);
   if (!lock.owns_lock()) {
     out.fallback = FALLBACK_ROWS;
     out.rows_code = RowsStatus::Busy;
-  } else {
-    h.step.run(in.q, in.dq_prev, in.guess, in.set, out);
+    return;
   }
+  const int unread = read_settings(h);
+  if (unread >= 0) {
+    out.fallback = FALLBACK_ROWS;
+    out.rows_task = unread;
+    return;
+  }
+  nb::gil_scoped_release release;
+  h.step.run(in.q, in.dq_prev, in.guess, in.set, out);
 }
 
-// Step.run's tuple; every array owns its buffer (moved out of `out`).
+// Step.run's tuple: (fallback, rows code, rows task, reals, ints, gave-up level, checked,
+// held tasks, task starts), two arrays that own their buffers. reals: dq (n), q ⊕ dq (nq),
+// the level scales (k), e (m), J (m × n, row-major), dx as weighed (m), dx solved (m),
+// lower (n), upper (n), then pack's reals; ints: pack's. A handed-back step's are empty.
 nb::tuple step_tuple(StepOutput& out) {
-  auto [reals, ints] = pack(out.sol);
-  return nb::make_tuple(
-      out.fallback, out.rows_code, out.rows_task, owned(std::move(out.e)),
-      owned(std::move(out.J)), owned(std::move(out.dx0)), owned(std::move(out.dx)),
-      owned(std::move(out.lb)), owned(std::move(out.ub)), owned(std::move(out.sol.dq)),
-      owned(std::move(reals)), owned(std::move(ints)), out.scales, out.gave_up, out.checked,
-      out.held, owned(std::move(out.q_next)), out.task_start);
+  auto [report, ints] = pack(out.sol);
+  Vec reals;
+  if (out.fallback == FALLBACK_NONE) {
+    const Index n = out.sol.dq.size(), m = out.e.size();
+    if (out.J.rows() != m || out.J.cols() != n || out.dx0.size() != m || out.dx.size() != m ||
+        out.lb.size() != n || out.ub.size() != n)
+      throw std::logic_error("fused step output of inconsistent sizes");
+    const Index k = static_cast<Index>(out.scales.size());
+    reals.resize(3 * n + out.q_next.size() + k + 3 * m + m * n + report.size());
+    Index at = 0;
+    auto put = [&](const double* p, Index size) {
+      std::copy(p, p + size, reals.data() + at);
+      at += size;
+    };
+    put(out.sol.dq.data(), n);
+    put(out.q_next.data(), out.q_next.size());
+    put(out.scales.data(), k);
+    put(out.e.data(), m);
+    put(out.J.data(), m * n);
+    put(out.dx0.data(), m);
+    put(out.dx.data(), m);
+    put(out.lb.data(), n);
+    put(out.ub.data(), n);
+    put(report.data(), report.size());
+  }
+  return nb::make_tuple(out.fallback, out.rows_code, out.rows_task, owned(std::move(reals)),
+                        owned(std::move(ints)), out.gave_up, out.checked, out.held,
+                        out.task_start);
 }
 
 using StepArgs = std::tuple<VectorX, VectorX, IntVec, IntVec, double, bool, double, double, int,
@@ -640,6 +723,29 @@ NB_MODULE(_kinematics, m) {
            },
            "Hand task i (a self_collision) its pairs: SelfCollision's arguments after the "
            "model.")
+      .def("share_settings",
+           [](StepHandle& h, int i, SettingsBlock block, double default_max_step) {
+             // Task i's settings are read from `block` at every run (it replaces what
+             // set_task gave; a later block for the same task replaces this one).
+             std::lock_guard<std::mutex> lock(h.busy);
+             if (i < 0 || i >= h.rows.size()) throw std::out_of_range("task index");
+             const Index n = target_size(h.rows.task(i));
+             if (n == 0) throw std::invalid_argument("task " + std::to_string(i) +
+                                                     " has no target");
+             if (static_cast<Index>(block.shape(0)) != kSettingsHead + n)
+               throw std::invalid_argument("settings block of task " + std::to_string(i) +
+                                           ": (" + std::to_string(kSettingsHead + n) + ",)");
+             for (SharedSettings& s : h.shared)
+               if (s.task == i) {
+                 s.block = block;
+                 s.default_max_step = default_max_step;
+                 return;
+               }
+             h.shared.push_back({i, block, default_max_step});
+           },
+           nb::arg("task"), nb::arg("block").noconvert(), nb::arg("default_max_step"),
+           "Read task i's settings from `block` (state, gain, weight, max_step or NaN, roll, "
+           "target) at every run.")
       .def("run",
            [](StepHandle& h, VectorX q, VectorX dq_prev, const IntVec& working,
               const IntVec& lengths, double mu, bool check, double ratio, double min_step,
@@ -647,15 +753,12 @@ NB_MODULE(_kinematics, m) {
              const StepInput in = step_input(h, std::move(q), std::move(dq_prev), working,
                                              lengths, mu, check, ratio, min_step, tries, hold);
              StepOutput out;
-             {
-               nb::gil_scoped_release release;
-               run_step(h, in, out);
-             }
+             run_step(h, in, out);
              return step_tuple(out);
            },
-           "One fused step: (fallback, rows code, rows task, e, J, dx as weighed, dx solved, "
-           "lower, upper, dq, reals, ints, level scales, gave-up level, checked, held tasks, "
-           "q ⊕ dq); see hqp/executors/native/step.py.");
+           "One fused step: (fallback, rows code, rows task, reals, ints, gave-up level, "
+           "checked, held tasks, task starts); see step_tuple and "
+           "hqp/executors/native/step.py.");
 
   // The holding of met tasks inside the fused step (hqp_native/holding.hpp).
   step_class
@@ -725,13 +828,32 @@ NB_MODULE(_kinematics, m) {
           std::vector<StepOutput> outs(n);
           std::vector<std::exception_ptr> failed(n);
           const size_t workers = std::min(n, static_cast<size_t>(threads));
+          // Each step's settings are read under the GIL and its lock kept until every
+          // step has run (as run_step does for one).
+          std::vector<std::unique_lock<std::mutex>> locks;
+          std::vector<char> ready(n, 0);
+          locks.reserve(n);
+          for (size_t i = 0; i < n; ++i) {
+            locks.emplace_back(steps[i]->busy, std::try_to_lock);
+            if (!locks.back().owns_lock()) {
+              outs[i].fallback = FALLBACK_ROWS;
+              outs[i].rows_code = RowsStatus::Busy;
+            } else if (const int unread = read_settings(*steps[i]); unread >= 0) {
+              outs[i].fallback = FALLBACK_ROWS;
+              outs[i].rows_task = unread;
+            } else {
+              ready[i] = 1;
+            }
+          }
           {
             nb::gil_scoped_release release;
             std::atomic<size_t> next{0};
             auto work = [&]() {
               for (size_t i = next++; i < n; i = next++) {
+                if (!ready[i]) continue;
                 try {
-                  run_step(*steps[i], ins[i], outs[i]);
+                  steps[i]->step.run(ins[i].q, ins[i].dq_prev, ins[i].guess, ins[i].set,
+                                     outs[i]);
                 } catch (...) {
                   failed[i] = std::current_exception();
                 }
