@@ -265,6 +265,11 @@ class Task:
             block[1:5] = (self._gain, self._weight, math.nan if max_step is None else max_step,
                           getattr(self, "roll", 0.0))
             self._shared = block
+            # The views a target is written through: the numbers, and for a pose its
+            # rotation (3, 3) and translation (3,).
+            numbers = block[5:]
+            self._shared_views = ((numbers, numbers[:9].reshape(3, 3), numbers[9:])
+                                  if size == 12 else (numbers, None, None))
             self._share_target()
         return block
 
@@ -274,20 +279,19 @@ class Task:
         if target is None:
             block[0] = 0.0
             return
-        numbers = block[5:]
+        numbers, rotation, translation = self._shared_views
         if type(target) is np.ndarray:
-            if target.ndim == 2 and numbers.shape[0] == 12:  # a rotation (3, 3)
-                numbers[:9].reshape(3, 3)[...] = target
-                numbers[9:] = 0.0
+            if rotation is not None and target.shape == (3, 3):  # an orientation's
+                rotation[...] = target
                 block[0] = 1.0
                 return
             if target.shape == numbers.shape:
                 numbers[...] = target
                 block[0] = 1.0
                 return
-        elif numbers.shape[0] == 12:  # a pose (pin.SE3)
-            numbers[:9].reshape(3, 3)[...] = target.rotation
-            numbers[9:] = target.translation
+        elif rotation is not None:  # a pose (pin.SE3)
+            rotation[...] = target.rotation
+            translation[...] = target.translation
             block[0] = 1.0
             return
         # A target of another size than the block's (a posture of another robot): the
@@ -300,6 +304,7 @@ class Task:
         # (a shared block would carry one task's settings into the other's steps).
         state = self.__dict__.copy()
         state.pop("_shared", None)
+        state.pop("_shared_views", None)
         return state
 
     @property
@@ -494,9 +499,19 @@ def as_vector(value, size: int, what: str, owner: str) -> np.ndarray:
     if arr is None or arr.shape != (size,):
         shape = np.shape(value)
         raise ShapeError(f"{owner}: {what} has shape {shape}, expected ({size},)")
-    if not np.all(np.isfinite(arr)):
+    if not _all_finite(arr):
         raise NonFiniteError(f"{owner}: {what} has non-finite entries: {arr}")
     return arr
+
+
+def _all_finite(arr: np.ndarray) -> bool:
+    """Whether every entry of the float64 vector ``arr`` is finite.
+
+    A finite ``arr · arr`` says so at once; an infinite one is NaN, ±inf or an
+    overflow of the squares, which the entries then tell apart. (numpy's
+    reductions, ``np.isfinite(arr).all()``, cost several µs per call.)
+    """
+    return math.isfinite(arr.dot(arr)) or all(map(math.isfinite, arr.tolist()))
 
 
 def as_rotation(value, what: str, owner: str) -> np.ndarray:
@@ -505,13 +520,19 @@ def as_rotation(value, what: str, owner: str) -> np.ndarray:
     arr = np.array(rot, dtype=float, order="C")
     if arr.shape != (3, 3):
         raise ShapeError(f"{owner}: {what} has shape {arr.shape}, expected a (3, 3) rotation")
-    if not np.all(np.isfinite(arr)):
+    if not _all_finite(arr.reshape(9)):
         raise NonFiniteError(f"{owner}: {what} has non-finite entries")
-    err = np.abs(arr.T @ arr - np.eye(3)).max()
-    if err > 1e-6 or np.linalg.det(arr) < 0:
+    # |RᵀR − I| and det R on the nine numbers (numpy's reductions and det cost tens of µs
+    # per call on 3 × 3)
+    (a, b, c), (d, e, f), (g, h, i) = arr.tolist()
+    err = max(abs(a * a + d * d + g * g - 1.0), abs(b * b + e * e + h * h - 1.0),
+              abs(c * c + f * f + i * i - 1.0), abs(a * b + d * e + g * h),
+              abs(a * c + d * f + g * i), abs(b * c + e * f + h * i))
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if not (err <= 1e-6) or det < 0:
         raise TaskDefinitionError(
             f"{owner}: {what} is not a rotation (|RᵀR − I| = {err:.1e}, det = "
-            f"{np.linalg.det(arr):.3f}); re-orthonormalise it, e.g. with "
+            f"{det:.3f}); re-orthonormalise it, e.g. with "
             "scipy.spatial.transform.Rotation.from_matrix(R).as_matrix()"
         )
     return arr

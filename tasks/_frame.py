@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -113,10 +115,12 @@ def as_pose(value, what: str, owner: str) -> pin.SE3:
         if arr.shape != (4, 4):
             raise hqp.errors.ShapeError(f"{owner}: {what} has shape {arr.shape}, expected a "
                                         "pin.SE3 or a homogeneous (4, 4) transform")
-    if not np.all(np.isfinite(arr)):
+    numbers = arr.tolist()
+    if not all(map(math.isfinite, numbers[0] + numbers[1] + numbers[2] + numbers[3])):
         raise hqp.errors.NonFiniteError(f"{owner}: {what} has non-finite entries")
-    if np.abs(arr[3] - [0.0, 0.0, 0.0, 1.0]).max() > 1e-12:
-        raise hqp.errors.TaskDefinitionError(f"{owner}: {what} has last row {arr[3].tolist()}, "
+    x, y, z, w = numbers[3]
+    if max(abs(x), abs(y), abs(z), abs(w - 1.0)) > 1e-12:
+        raise hqp.errors.TaskDefinitionError(f"{owner}: {what} has last row {numbers[3]}, "
                                              "expected [0, 0, 0, 1] (a homogeneous transform)")
     rotation = hqp.as_rotation(arr[:3, :3], f"{what}'s rotation", owner)
     return pin.SE3(rotation, arr[:3, 3].copy())
