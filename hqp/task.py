@@ -244,8 +244,9 @@ class Task:
         """The task's settings as one float64 block of ``5 + size`` numbers, kept current.
 
         ``[state, gain, weight, max_step, roll, target...]``: state 1 when the
-        target is set (0 not yet, -1 the task gave the block up: a later target
-        of another size); max_step NaN for the kind's default; roll a gaze's
+        target is set (0 not yet or being written, -1 the task gave the block
+        up: a later target of another size); max_step NaN for the kind's
+        default; roll a gaze's
         (0 otherwise); the target's ``size`` numbers: a point (3), a pose's
         rotation row by row then its translation (12; an orientation's
         translation 0), a configuration (nq). Made at the first call for a
@@ -276,8 +277,11 @@ class Task:
     def _share_target(self) -> None:
         """Write the target into :attr:`_shared` (see :meth:`_shared_settings`)."""
         block, target = self._shared, self._target
+        # 0 while the numbers are written: a step that reads the block then (another
+        # thread's) finds no target there and hands itself to the pipeline, which
+        # reads self._target, already the new one.
+        block[0] = 0.0
         if target is None:
-            block[0] = 0.0
             return
         numbers, rotation, translation = self._shared_views
         if type(target) is np.ndarray:

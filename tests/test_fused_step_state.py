@@ -462,3 +462,18 @@ def test_gaze_roll_is_a_checked_float(manikin):
     assert -1.0 <= G.roll <= 1.0
     G.roll = 1
     assert G.roll == 1.0 and type(G.roll) is float
+
+
+def test_a_block_being_written_hands_the_step_to_the_pipeline(manikin):
+    """A step that finds a target task's block mid-write (state 0: another thread's setter
+    between its writes) takes the pipeline, which reads the task's target itself: the same
+    step as a fused twin's; the next step, the block complete, is fused again."""
+    q, (fused, tasks_f), (pipeline, tasks_p) = _twins(manikin, hold=False)
+    _same_step(fused.step(q), pipeline.step(q), "first step")
+    T = tasks_f[0]
+    T._shared[0] = 0.0  # what a reader sees between a setter's writes
+    a = fused.step(q)
+    assert a.executor == "native"
+    np.testing.assert_allclose(a.dq, pipeline.step(q).dq, rtol=0, atol=TOL)
+    T.set_target(T.target)  # the setter completes the block
+    _same_step(fused.step(q), pipeline.step(q), "block complete")

@@ -381,7 +381,7 @@ class NativeRows:
         values, roll)``; ``key`` what :attr:`_sent` keeps to see the next
         change. A target task's change is seen by its :attr:`~hqp.Task.version`
         (moved by every setter of target, gain, weight and max_step) and, for a
-        gaze, by the value of its ``roll`` (a plain attribute).
+        gaze, by the value of its ``roll``.
         """
         if self._geometry[i]:
             return self._geometry_setting(i, task)

@@ -294,8 +294,9 @@ std::vector<TaskSpec> make_specs(const ModelHandle& model, const std::vector<Spe
 
 // A target task's settings as the task keeps them (hqp.Task._shared_settings): one
 // float64 block [state, gain, weight, max_step, roll, the target's numbers], written by
-// the task's setters and read at every step. state 1: the target is set; 0: not yet; -1:
-// the task gave this block up (a target of another size). max_step NaN: the kind's default.
+// the task's setters and read at every step (under the GIL). state 1: the target is set;
+// 0: not yet, or being written; -1: the task gave this block up (a target of another
+// size). max_step NaN: the kind's default.
 using SettingsBlock = nb::ndarray<double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 constexpr Index kSettingsHead = 5;  // the numbers before the target's
 
