@@ -274,6 +274,17 @@ class Task:
             self._share_target()
         return block
 
+    def _give_up_shared(self) -> None:
+        """Give the settings block up (state -1), for a change of the task's rows.
+
+        The block's readers hand their steps to the pipeline from then on (which
+        lays the rows out again); the next :meth:`_shared_settings` makes a new one.
+        """
+        block = self._shared
+        if block is not None:
+            block[0] = -1.0
+            self._shared = None
+
     def _share_target(self) -> None:
         """Write the target into :attr:`_shared` (see :meth:`_shared_settings`)."""
         block, target = self._shared, self._target
@@ -298,10 +309,8 @@ class Task:
             translation[...] = target.translation
             block[0] = 1.0
             return
-        # A target of another size than the block's (a posture of another robot): the
-        # readers of this block hand their steps to the pipeline from now on.
-        block[0] = -1.0
-        self._shared = None
+        # A target of another size than the block's (a posture of another robot).
+        self._give_up_shared()
 
     def __getstate__(self) -> dict:
         # A copy or pickle makes its own settings block when a native step asks for one

@@ -77,6 +77,22 @@ class Gaze(hqp.Task):
             self.set_target(target)
 
     @property
+    def mode(self) -> str:
+        """``"look_at"`` (3 rows) or ``"axis"`` (2 rows)."""
+        return self._mode
+
+    @mode.setter
+    def mode(self, value: str) -> None:
+        if value not in _MODES:
+            raise hqp.errors.TaskDefinitionError(
+                f"Gaze: unknown mode {value!r}; expected one of {_MODES}")
+        if value != self.__dict__.get("_mode", value):
+            # Another row count: a native step that read this task's settings block
+            # hands its steps to the pipeline, which lays the rows out again.
+            self._give_up_shared()
+        self._mode = value
+
+    @property
     def roll(self) -> float:
         """``roll*``, the target height of the unit lateral axis, in [-1, 1]."""
         return self._roll

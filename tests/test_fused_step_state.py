@@ -477,3 +477,22 @@ def test_a_block_being_written_hands_the_step_to_the_pipeline(manikin):
     np.testing.assert_allclose(a.dq, pipeline.step(q).dq, rtol=0, atol=TOL)
     T.set_target(T.target)  # the setter completes the block
     _same_step(fused.step(q), pipeline.step(q), "block complete")
+
+
+def test_a_gaze_mode_changed_between_steps_is_laid_out_again(manikin):
+    """A gaze switched from look_at (3 rows) to axis (2 rows) and back between fused steps:
+    each step has the pipeline twin's rows and step, and the fused path resumes."""
+    q, (fused, tasks_f), (pipeline, tasks_p) = _twins(manikin, hold=False)
+    executors = []
+    for k, mode in enumerate(["look_at", "look_at", "axis", "axis", "axis", "look_at", "look_at"]):
+        tasks_f[2].mode = tasks_p[2].mode = mode
+        a, b = fused.step(q), pipeline.step(q)
+        assert a.problem.J.shape == b.problem.J.shape, k
+        np.testing.assert_allclose(a.dq, b.dq, rtol=0, atol=TOL, err_msg=f"step {k}")
+        np.testing.assert_allclose(a.problem.J, b.problem.J, rtol=0, atol=TOL)
+        executors.append(a.executor)
+        q = a.q_next
+    assert executors[1] == executors[4] == executors[6] == EXECUTOR, executors
+    with pytest.raises(hqp.errors.TaskDefinitionError):
+        tasks_f[2].mode = "stare"
+    assert tasks_f[2].mode == "look_at"
