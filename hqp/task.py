@@ -324,8 +324,10 @@ class Task:
     def version(self) -> int:
         """A number that changes whenever the target, gain, weight or max_step is set.
 
-        A consumer that copies these settings elsewhere (the native step's
-        task rows) re-reads them only when the number moved. A target
+        A consumer that copies these settings elsewhere (the native task rows,
+        :class:`~hqp.executors.native.kinematics.NativeRows`) re-reads them only
+        when the number moved; the fused step reads the task's settings block
+        (:meth:`_shared_settings`) instead. A target
         edited in place (``task.target`` is a copy; the stored array is
         replaced by every setter) is not seen: set it again.
         """
