@@ -131,6 +131,9 @@ class Task:
     _version: int = 0
     """Counts the changes of target, gain, weight and max_step through their setters
     (see :attr:`version`)."""
+    _shared: np.ndarray | None = None
+    """The settings block a native step reads (:meth:`_shared_settings`), once one asked;
+    every setter of target, gain, weight, max_step (and a gaze's roll) writes into it."""
 
     def __init__(self, *, gain: float = 1.0, weight: float = 1.0, label: str | None = None,
                  max_step: float | None = None):
@@ -160,6 +163,8 @@ class Task:
             )
         self._gain = value
         self._version += 1
+        if self._shared is not None:
+            self._shared[1] = value
 
     @property
     def weight(self) -> float:
@@ -174,12 +179,18 @@ class Task:
                                       f"got {value!r}")
         self._weight = value
         self._version += 1
+        if self._shared is not None:
+            self._shared[2] = value
 
     @property
     def max_step(self) -> float:
         """Largest ``‖δX‖`` per step, in task units (``inf``: no clamp)."""
         if self._max_step is not None:
             return self._max_step
+        return self._kind_max_step()
+
+    def _kind_max_step(self) -> float:
+        """The kind's ``max_step`` for this task's rows (:attr:`max_step` when None is set)."""
         default = type(self).default_max_step
         return DEFAULT_MAX_TASK_STEP * math.sqrt(self.dim) if default is None else default
 
@@ -193,6 +204,8 @@ class Task:
                                           f"got {value!r}")
         self._max_step = value
         self._version += 1
+        if self._shared is not None:
+            self._shared[3] = math.nan if value is None else value
 
     # ---------------------------------------------------------------- target
     @property
@@ -224,13 +237,97 @@ class Task:
         """Set the target, checked by :meth:`check_target` (and copied)."""
         self._target = self.check_target(value)
         self._version += 1
+        if self._shared is not None:
+            self._share_target()
+
+    def _shared_settings(self, size: int) -> np.ndarray:
+        """The task's settings as one float64 block of ``5 + size`` numbers, kept current.
+
+        ``[state, gain, weight, max_step, roll, target...]``: state 1 when the
+        target is set (0 not yet or being written, -1 the task gave the block
+        up: a later target of another size); max_step NaN for the kind's
+        default; roll a gaze's
+        (0 otherwise); the target's ``size`` numbers: a point (3), a pose's
+        rotation row by row then its translation (12; an orientation's
+        translation 0), a configuration (nq). Made at the first call for a
+        size and written by every setter from then on, so a native step that
+        holds it reads the task's settings without a hand-over. A copy or
+        pickle of the task makes its own block when asked.
+
+        Args:
+            size: The target's number count the reader expects.
+        """
+        block = self._shared
+        if block is None or block.shape[0] != 5 + size:
+            if block is not None:
+                block[0] = -1.0
+            max_step = self._max_step
+            block = np.zeros(5 + size)
+            block[1:5] = (self._gain, self._weight, math.nan if max_step is None else max_step,
+                          getattr(self, "roll", 0.0))
+            self._shared = block
+            # The views a target is written through: the numbers, and for a pose its
+            # rotation (3, 3) and translation (3,).
+            numbers = block[5:]
+            self._shared_views = ((numbers, numbers[:9].reshape(3, 3), numbers[9:])
+                                  if size == 12 else (numbers, None, None))
+            self._share_target()
+        return block
+
+    def _give_up_shared(self) -> None:
+        """Give the settings block up (state -1), for a change of the task's rows.
+
+        The block's readers hand their steps to the pipeline from then on (which
+        lays the rows out again); the next :meth:`_shared_settings` makes a new one.
+        """
+        block = self._shared
+        if block is not None:
+            block[0] = -1.0
+            self._shared = None
+
+    def _share_target(self) -> None:
+        """Write the target into :attr:`_shared` (see :meth:`_shared_settings`)."""
+        block, target = self._shared, self._target
+        # 0 while the numbers are written: a step that reads the block then (another
+        # thread's) finds no target there and hands itself to the pipeline, which
+        # reads self._target, already the new one.
+        block[0] = 0.0
+        if target is None:
+            return
+        numbers, rotation, translation = self._shared_views
+        if type(target) is np.ndarray:
+            if rotation is not None and target.shape == (3, 3):  # an orientation's
+                rotation[...] = target
+                block[0] = 1.0
+                return
+            if target.shape == numbers.shape:
+                numbers[...] = target
+                block[0] = 1.0
+                return
+        elif rotation is not None:  # a pose (pin.SE3)
+            rotation[...] = target.rotation
+            translation[...] = target.translation
+            block[0] = 1.0
+            return
+        # A target of another size than the block's (a posture of another robot).
+        self._give_up_shared()
+
+    def __getstate__(self) -> dict:
+        # A copy or pickle makes its own settings block when a native step asks for one
+        # (a shared block would carry one task's settings into the other's steps).
+        state = self.__dict__.copy()
+        state.pop("_shared", None)
+        state.pop("_shared_views", None)
+        return state
 
     @property
     def version(self) -> int:
         """A number that changes whenever the target, gain, weight or max_step is set.
 
-        A consumer that copies these settings elsewhere (the native step's
-        task rows) re-reads them only when the number moved. A target
+        A consumer that copies these settings elsewhere (the native task rows,
+        :class:`~hqp.executors.native.kinematics.NativeRows`) re-reads them only
+        when the number moved; the fused step reads the task's settings block
+        (:meth:`_shared_settings`) instead. A target
         edited in place (``task.target`` is a copy; the stored array is
         replaced by every setter) is not seen: set it again.
         """
@@ -417,9 +514,19 @@ def as_vector(value, size: int, what: str, owner: str) -> np.ndarray:
     if arr is None or arr.shape != (size,):
         shape = np.shape(value)
         raise ShapeError(f"{owner}: {what} has shape {shape}, expected ({size},)")
-    if not np.all(np.isfinite(arr)):
+    if not _all_finite(arr):
         raise NonFiniteError(f"{owner}: {what} has non-finite entries: {arr}")
     return arr
+
+
+def _all_finite(arr: np.ndarray) -> bool:
+    """Whether every entry of the float64 vector ``arr`` is finite.
+
+    A finite ``arr · arr`` says so at once; an infinite one is NaN, ±inf or an
+    overflow of the squares, which the entries then tell apart. (numpy's
+    reductions, ``np.isfinite(arr).all()``, cost several µs per call.)
+    """
+    return math.isfinite(arr.dot(arr)) or all(map(math.isfinite, arr.tolist()))
 
 
 def as_rotation(value, what: str, owner: str) -> np.ndarray:
@@ -428,13 +535,19 @@ def as_rotation(value, what: str, owner: str) -> np.ndarray:
     arr = np.array(rot, dtype=float, order="C")
     if arr.shape != (3, 3):
         raise ShapeError(f"{owner}: {what} has shape {arr.shape}, expected a (3, 3) rotation")
-    if not np.all(np.isfinite(arr)):
+    if not _all_finite(arr.reshape(9)):
         raise NonFiniteError(f"{owner}: {what} has non-finite entries")
-    err = np.abs(arr.T @ arr - np.eye(3)).max()
-    if err > 1e-6 or np.linalg.det(arr) < 0:
+    # |RᵀR − I| and det R on the nine numbers (numpy's reductions and det cost tens of µs
+    # per call on 3 × 3)
+    (a, b, c), (d, e, f), (g, h, i) = arr.tolist()
+    err = max(abs(a * a + d * d + g * g - 1.0), abs(b * b + e * e + h * h - 1.0),
+              abs(c * c + f * f + i * i - 1.0), abs(a * b + d * e + g * h),
+              abs(a * c + d * f + g * i), abs(b * c + e * f + h * i))
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if not (err <= 1e-6) or det < 0:
         raise TaskDefinitionError(
             f"{owner}: {what} is not a rotation (|RᵀR − I| = {err:.1e}, det = "
-            f"{np.linalg.det(arr):.3f}); re-orthonormalise it, e.g. with "
+            f"{det:.3f}); re-orthonormalise it, e.g. with "
             "scipy.spatial.transform.Rotation.from_matrix(R).as_matrix()"
         )
     return arr
