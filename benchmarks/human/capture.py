@@ -8,11 +8,23 @@ fingertip low-passed at 10 Hz as the lab did). Captured metrics:
 * DI and dr_max of the hand cluster's orientation (the ``hand`` segment);
 * duration (offset − onset) / rate [s].
 
-The play-back (:func:`hqp.human.playback.adapt`, thorax held still, every path in
-the subject world, i.e. the static thorax frame: x forward, y left, z up)
-gives the simulation its start posture (at onset) and its end hand pose
-(at offset), with the head aimed at the reach target (the capture has no
-head markers) by a gaze level under a held spine. The gaze's sight axis is
+The play-back (:func:`hqp.human.playback.adapt`, thorax orientation held
+still, every path in the subject world, i.e. the static thorax frame: x
+forward, y left, z up) gives the simulation its start posture (at onset) and
+its end hand pose (at offset). Two play-backs (:data:`PLAYBACKS`):
+
+* ``"follow"`` (default), for hand paths: the 27-dof manikin with the shoulder
+  girdle; below the trunk's orientation, position levels for the sternum
+  marker's translation, the shoulder centre carried by the acromion cluster,
+  the person's wrist centre and the fingertip marker (:func:`follow_options`),
+  then the arm's orientation levels, which keep what the positions leave (the
+  humerus's axial rotation, the hand's roll). The played-back fingertip is
+  the person's within a few millimetres.
+* ``"orientations"``: the 23-dof manikin, segment orientations only; the
+  lab-angle tables stand on this one (the position levels bend the elbow).
+
+On either, the head is aimed at the reach target (the capture has no head
+markers) by a gaze level under a held spine. The gaze's sight axis is
 the paper benchmark's (:data:`SIGHT_AXIS`: the eyes look 30° below the
 head's x axis): the targets lie 55-70° below the eyes, beyond the neck's
 45° flexion with the head's own x axis. The play-back runs the ``hqp``
@@ -21,12 +33,17 @@ limits. What the played-back head does is measured, not assumed:
 :attr:`CapturedReach.look` is the point it looks at over the window, and
 :attr:`CapturedReach.aim_residual_deg` its angle to the target; the
 simulations' gaze starts at ``look[0]``.
+
+The models move the joints :func:`arm_joint_names` gives (``arm``: the
+reaching arm's 7, or ``"arm+girdle"``, default: with the girdle's 2 of that
+side): with the girdle held at its onset angles no posture of the 7 reaches
+the played-back end hand pose, whose shoulder the person's girdle has moved.
 """
 
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -35,9 +52,16 @@ import hqp
 import hqp.human
 from hqp.human import metrics
 from hqp.human.playback import (
+    PlaybackResult,
     adapt,
     read_subject_info,
     read_vicon_csv,
+    shoulder_centre_displacement,
+)
+from hqp.human.playback.centres import (
+    JOINT_CENTRE_FRAMES,
+    joint_centre_targets,
+    sternum_displacement,
 )
 from hqp.human.scaling import scaled_manikin
 
@@ -49,6 +73,59 @@ from .trials import DataNotFound, TrialSpec
 PALM, HAND = "{side}_palm", "{side}_hand"
 #: The gaze sight axis in the head frame: the paper benchmark's (eyes 30° down).
 SIGHT_AXIS = Scenario().sight_axis
+#: The play-backs a study can stand on (:func:`capture_reach`): ``"follow"`` (default)
+#: and ``"orientations"``.
+PLAYBACKS = ("follow", "orientations")
+#: The follow play-back's position levels, in level order: the person's wrist
+#: centre, then the fingertip marker (which only aims the hand).
+FOLLOW_CENTRES = ("wrist", "fingertip")
+#: The joints the models move (:func:`arm_joint_names`): ``"arm"``, the reaching
+#: arm's seven (shoulder, elbow, forearm, wrist), or ``"arm+girdle"``, those and
+#: the girdle manikin's two clavicle joints of that side.
+ARMS = ("arm", "arm+girdle")
+#: The girdle's joints of a side, ``side`` filled in.
+GIRDLE_JOINTS = ("{side}_clavicle_protraction", "{side}_clavicle_elevation")
+
+
+def check_arm(arm: str) -> str:
+    """``arm`` if it is one of :data:`ARMS`.
+
+    Raises:
+        hqp.errors.InvalidInputError: Anything else.
+    """
+    if arm not in ARMS:
+        raise hqp.errors.InvalidInputError(f"arm must be one of {list(ARMS)}, got {arm!r}")
+    return arm
+
+
+def arm_joint_names(robot: hqp.Robot, hand: str, arm: str = "arm+girdle") -> tuple[str, ...]:
+    """The joints the models move, in the robot's order.
+
+    Args:
+        robot: The manikin.
+        hand: "right" or "left".
+        arm: One of :data:`ARMS`; ``"arm+girdle"`` on a manikin without a
+            girdle is the seven arm joints.
+
+    Raises:
+        hqp.errors.InvalidInputError: Unknown ``arm``.
+    """
+    check_arm(arm)
+    girdle = {g.format(side=hand) for g in GIRDLE_JOINTS}
+    return tuple(n for n in robot.joint_names if n.startswith(f"{hand}_")
+                 and (arm == "arm+girdle" or n not in girdle))
+
+
+def check_playback(playback: str) -> str:
+    """``playback`` if it is one of :data:`PLAYBACKS`.
+
+    Raises:
+        hqp.errors.InvalidInputError: Anything else.
+    """
+    if playback not in PLAYBACKS:
+        raise hqp.errors.InvalidInputError(
+            f"playback must be one of {list(PLAYBACKS)}, got {playback!r}")
+    return playback
 
 
 def gaze_task(target: np.ndarray, label: str | None = None) -> hqp.Task:
@@ -77,27 +154,31 @@ def aim_residual_deg(robot: hqp.Robot, q: np.ndarray, target: np.ndarray) -> flo
 _LOCAL = threading.local()
 
 
-def subject_robot(data: str, subject: str) -> hqp.Robot:
-    """The manikin scaled to a subject (cached per thread).
+def subject_robot(data: str, subject: str, playback: str = "follow") -> hqp.Robot:
+    """The manikin scaled to a subject, for ``playback`` (cached per thread).
 
     Segment lengths and the elbow's carrying angle from the subject's static
     trial (:func:`hqp.human.scaling.scaled_manikin`, marker pairs as
     OpenSim's scale tool), the trunk and the masses from the stature and mass
-    of ``<data>/ADLinfo.xlsx``.
+    of ``<data>/ADLinfo.xlsx``. For the ``"follow"`` play-back the 27-dof
+    manikin with the shoulder girdle (clavicle measured on the static trial),
+    for ``"orientations"`` the 23-dof one.
 
     A robot holds its kinematic state, so each thread (a dask worker runs
     several) gets its own.
 
     Raises:
         DataNotFound: No ADLinfo.xlsx in ``data``.
+        hqp.errors.InvalidInputError: Unknown ``playback``.
     """
+    key = (data, subject, check_playback(playback))
     cache = _LOCAL.__dict__.setdefault("robots", {})
-    if (data, subject) not in cache:
-        cache[(data, subject)] = _subject_robot(data, subject)
-    return cache[(data, subject)]
+    if key not in cache:
+        cache[key] = _subject_robot(data, subject, girdle=playback == "follow")
+    return cache[key]
 
 
-def _subject_robot(data: str, subject: str) -> hqp.Robot:
+def _subject_robot(data: str, subject: str, girdle: bool) -> hqp.Robot:
     info_path = Path(data) / "ADLinfo.xlsx"
     if not info_path.is_file():
         raise DataNotFound(f"no participant sheet at {str(info_path)!r}: the data folder must "
@@ -107,7 +188,7 @@ def _subject_robot(data: str, subject: str) -> hqp.Robot:
     if not static.is_file():
         raise DataNotFound(f"no static trial at {str(static)!r}: the scaling needs "
                            "<subject>/<subject>_static.csv (database layout)")
-    return scaled_manikin(read_vicon_csv(static), info)[0]
+    return scaled_manikin(read_vicon_csv(static), info, girdle=girdle)[0]
 
 
 @dataclass
@@ -145,6 +226,13 @@ class CapturedReach:
             hand is matched to), NaN where untracked; None when not made.
             The palm has no marker: this is the same point of the hand as
             the played-back ``palm``, where the fingertip marker is not.
+        playback: Which play-back (:data:`PLAYBACKS`).
+        arm: The joints the models move (:func:`arm_joint_names`).
+        position_residual_mm: The play-back's position levels (trunk, shoulder
+            centre, wrist, fingertip) -> median residual over the window [mm];
+            empty for ``"orientations"``.
+        converged: Fraction of the window's frames whose iteration reached
+            the play-back's tolerance.
     """
 
     spec: TrialSpec
@@ -166,6 +254,10 @@ class CapturedReach:
     sternum: np.ndarray | None = None
     acromion: np.ndarray | None = None
     person_palm: np.ndarray | None = None
+    playback: str = "follow"
+    arm: tuple[str, ...] = ()
+    position_residual_mm: dict[str, float] = field(default_factory=dict)
+    converged: float = 1.0
 
     @property
     def gaze_start(self) -> np.ndarray:
@@ -218,41 +310,95 @@ def orientation_deviation(rotations: np.ndarray) -> tuple[float, float]:
 
 
 def _aim(robot: hqp.Robot, rots: dict[str, np.ndarray], side: str, rate: float,
-         q_start: np.ndarray, frame: str) -> tuple[np.ndarray, np.ndarray]:
+         q_start: np.ndarray, frame: str, options: dict) -> tuple[PlaybackResult, np.ndarray]:
     """Replay a window with the spine held and the head on the final palm position."""
-    palm = robot.frame_pose(q_start, frame).translation  # placeholder, replaced below
-    target = np.asarray(palm, float)
+    target = np.asarray(robot.frame_pose(q_start, frame).translation, float)
     for _ in range(2):  # target from the un-aimed end posture, then from the aimed one
         hold = hqp.make_task("posture", target=q_start, joints=list(SPINE))
         gaze = gaze_task(target)
-        q = adapt(robot, rots, side=side, rate=rate, initial=q_start,
-                  extra_levels=[[hold], [gaze]], scheme="hqp").q
-        new = robot.frame_pose(q[-1], frame).translation
+        played = adapt(robot, rots, side=side, rate=rate, initial=q_start,
+                       extra_levels=[[hold], [gaze]], scheme="hqp", **options)
+        new = robot.frame_pose(played.q[-1], frame).translation
         if np.linalg.norm(new - target) < 1e-6:
             break
         target = np.asarray(new, float)
-    return q, target
+    return played, target
 
 
-def capture_reach(spec: TrialSpec, data: Path) -> CapturedReach:
+def follow_options(robot: hqp.Robot, static, trial, side: str, onset: int, offset: int
+                   ) -> dict:
+    """The follow play-back's ``adapt`` options over a window (onset..offset, inclusive).
+
+    The sternum marker's translation (``thorax_translation``, from the trial's
+    first frame), the shoulder centre carried by the acromion cluster
+    (``shoulder_centre``, for the girdle manikin) and the person's wrist
+    centre then fingertip marker (``joint_centres``, :data:`FOLLOW_CENTRES`),
+    each cut to the window.
+
+    Args:
+        robot: The girdle manikin with fingertip frames (:func:`subject_robot`).
+        static: The static trial's markers.
+        trial: The trial's markers.
+        side: "R" or "L".
+        onset: First frame of the window.
+        offset: Its last frame.
+
+    Raises:
+        hqp.errors.MarkerMissingError: A marker an option needs is missing.
+    """
+    window = slice(onset, offset + 1)
+    centres = joint_centre_targets(robot, static, trial, side, FOLLOW_CENTRES)
+    return {"thorax_translation": sternum_displacement(static, trial, side)[window],
+            "shoulder_centre": shoulder_centre_displacement(static, trial, side)[window],
+            "joint_centres": {f: v[window] for f, v in centres.items()}}
+
+
+def _first_frame(options: dict) -> dict:
+    return {k: ({f: v[:1] for f, v in o.items()} if isinstance(o, dict) else o[:1])
+            for k, o in options.items()}
+
+
+def capture_reach(spec: TrialSpec, data: Path, playback: str = "follow",
+                  arm: str = "arm+girdle") -> CapturedReach:
     """Read, play back and measure one reach (see the module docstring).
 
     Args:
         spec: The trial (:func:`hqp_benchmarks.human.trials.list_trials`).
         data: The data folder (for ADLinfo.xlsx).
+        playback: ``"follow"`` (default: the girdle manikin, the trunk's and
+            the shoulder centre's translations, the wrist centre and the
+            fingertip marker as position levels above the segment
+            orientations) or ``"orientations"`` (the 23-dof manikin, segment
+            orientations only).
+        arm: The joints the models move (:data:`ARMS`, :func:`arm_joint_names`).
 
     Returns:
         The :class:`CapturedReach`.
 
     Raises:
-        hqp.errors.HqpError: Unreadable files, untracked markers, no movement.
+        hqp.errors.HqpError: Unreadable files, untracked markers, no movement,
+            an unknown ``playback``.
     """
-    robot = subject_robot(str(data), spec.subject)
+    check_arm(arm)
+    robot = subject_robot(str(data), spec.subject, playback)
+    moved = arm_joint_names(robot, spec.hand, arm)
     trial, so, tip, a, b, rots = first_movement(spec)
-    first = adapt(robot, {s: r[:1] for s, r in rots.items()}, side=spec.hand, rate=trial.rate,
-                  scheme="hqp")
+    options = {}
+    if playback == "follow":
+        options = follow_options(robot, read_vicon_csv(spec.static), trial, spec.side, a, b)
+    first_rots = {s: r[:1] for s, r in rots.items()}
+    # The position levels alone admit a flipped wrist far from the rest posture:
+    # start them where the trunk and girdle levels put the first frame.
+    plain = {k: v for k, v in options.items() if k != "joint_centres"}
+    first = adapt(robot, first_rots, side=spec.hand, rate=trial.rate, scheme="hqp",
+                  **_first_frame(plain))
+    q_start = first.q[0]
+    if "joint_centres" in options:
+        q_start = adapt(robot, first_rots, side=spec.hand, rate=trial.rate, scheme="hqp",
+                        initial=q_start, **_first_frame(options)).q[0]
     frame = PALM.format(side=spec.hand)
-    q, target = _aim(robot, rots, spec.hand, trial.rate, first.q[0], frame)
+    played, target = _aim(robot, rots, spec.hand, trial.rate, q_start, frame, options)
+    q = played.q
     palm = np.array([robot.frame_pose(qk, frame).translation for qk in q])
     palm_rot = np.array([robot.frame_pose(qk, HAND.format(side=spec.hand)).rotation for qk in q])
     di, dr_max = orientation_deviation(so.rotations["hand"][a:b + 1])
@@ -269,4 +415,17 @@ def capture_reach(spec: TrialSpec, data: Path) -> CapturedReach:
         li=float(metrics.linearity_index(tip[a:b + 1])), di=di, dr_max=dr_max,
         look=np.array([look_point(robot, qk, target) for qk in q]),
         sternum=so.origins["thorax"][a:b + 1], acromion=so.origins["shoulder"][a:b + 1],
-        person_palm=person_palm)
+        person_palm=person_palm, playback=playback, arm=moved,
+        position_residual_mm={_level(k, spec.hand): float(1e3 * np.nanmedian(v))
+                              for k, v in played.position_residual.items()}
+        | ({} if played.shoulder_residual is None
+           else {"shoulder": float(1e3 * np.nanmedian(played.shoulder_residual))}),
+        converged=float(np.mean(played.converged)))
+
+
+def _level(frame: str, hand: str) -> str:
+    """A position level's name without its side: "right_hand" -> "wrist"."""
+    for centre, template in JOINT_CENTRE_FRAMES.items():
+        if frame == template.format(side=hand):
+            return centre
+    return frame

@@ -42,6 +42,7 @@ import hqp
 from ..common.parallel import make_executor, run_parallel
 from ..common.status import exit_status
 from ..data import default_data_dir
+from .capture import ARMS, PLAYBACKS, check_arm, check_playback
 from .evaluate import evaluate_trial
 from .fit import cross_validate, fit_variants
 from .models import MODELS, available_models
@@ -96,7 +97,7 @@ def sweep_executor(executor: cf.Executor | None, workers: int, scheduler: str | 
 def run(data: Path, subjects: list[str] | None, executor: cf.Executor | None = None, *,
         models: list[str] | None = None, fit: bool = False, quick: bool = False,
         trials: list[str] | None = None, workers: int = 1, scheduler: str | None = None,
-        progress: bool = True) -> dict:
+        progress: bool = True, playback: str = "follow", arm: str = "arm+girdle") -> dict:
     """Evaluate every trial (and the fit grid), then cross-validate the fits.
 
     Args:
@@ -111,12 +112,16 @@ def run(data: Path, subjects: list[str] | None, executor: cf.Executor | None = N
         workers: Local processes when no executor is given.
         scheduler: A dask.distributed address when no executor is given.
         progress: A progress bar on stderr.
+        playback: The play-back the reaches stand on (:data:`.capture.PLAYBACKS`).
+        arm: The joints the models move (:data:`.capture.ARMS`).
 
     Returns:
         ``{"subjects", "models", "trials": [evaluate_trial results],
         "skipped": [{"subject", "trial", "reason"}], "fit": [...], "elapsed_s"}``.
     """
     start = time.perf_counter()
+    check_playback(playback)
+    check_arm(arm)
     specs, skipped = survey_trials(data, subjects, trials)
     if quick:  # one forward and one across reach per subject
         seen, kept = set(), []
@@ -132,8 +137,8 @@ def run(data: Path, subjects: list[str] | None, executor: cf.Executor | None = N
     trained = [n for n, m in MODELS.items() if m.trained and (models is None or n in models)]
     keep = bool(fit and trained)  # the trained models' sweep reuses the captures
     with sweep_executor(executor, workers, scheduler) as ex:
-        results = run_parallel(evaluate_trial, [(s, str(data), variants, True, None, keep)
-                                                for s in specs],
+        results = run_parallel(evaluate_trial, [(s, str(data), variants, True, None, keep,
+                                                 playback, arm) for s in specs],
                                workers=workers, executor=ex, progress=progress, desc="human")
         reaches = {(r["subject"], r["trial"]): r.pop("reach") for r in results if "reach" in r}
         done = []
@@ -147,19 +152,22 @@ def run(data: Path, subjects: list[str] | None, executor: cf.Executor | None = N
         cv = [fold for m in fitted for fold in cross_validate(m, done, folds)]
         priors = []
         if fit and folds and trained:
-            priors = _run_trained(trained, done, specs, data, folds, reaches, workers=workers,
+            priors = _run_trained(trained, done, specs, data, folds, reaches, playback, arm,
+                                  workers=workers,
                                   executor=ex, progress=progress)
             names = [*names, *[n for n in trained if n not in names]]
         else:
             names = [n for n in names if not MODELS[n].trained]
-    return {"subjects": subjects_run, "models": names, "trials": done,
+    return {"subjects": subjects_run, "models": names, "trials": done, "playback": playback,
+            "arm": arm,
             "skipped": [s.as_dict() for s in skipped], "fit": cv, "fit_models":
             [m.name for m in fitted], "posture_priors": priors,
             "elapsed_s": time.perf_counter() - start}
 
 
 def _run_trained(names: list[str], done: list[dict], specs: list, data: Path,
-                 folds: list[list[str]], reaches: dict | None = None, **parallel
+                 folds: list[list[str]], reaches: dict | None = None,
+                 playback: str = "follow", arm: str = "arm+girdle", **parallel
                  ) -> list[dict]:
     """Run the trained models (posture-prior) on each fold's test subjects, in ``done``.
 
@@ -186,7 +194,8 @@ def _run_trained(names: list[str], done: list[dict], specs: list, data: Path,
                     "spread_deg": {k: np.degrees(v).round(2).tolist()
                                    for k, v in prior.spread.items()}})
         variants = [(n, n, {"prior": prior}) for n in names]
-        jobs += [(s, str(data), variants, True, (reaches or {}).get((s.subject, s.trial)))
+        jobs += [(s, str(data), variants, True, (reaches or {}).get((s.subject, s.trial)),
+                  False, playback, arm)
                  for s in specs if s.subject in test and (s.subject, s.trial) in by_key]
     for r in run_parallel(evaluate_trial, jobs, desc="human, trained on the other", **parallel):
         t = by_key[(r["subject"], r["trial"])]
@@ -218,6 +227,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="one forward and one across reach per subject")
     p.add_argument("--fit", action="store_true",
                    help="fit the free parameters on each subject, test on the others")
+    p.add_argument("--playback", choices=PLAYBACKS, default="follow",
+                   help="the play-back the reaches stand on: follow (default: the girdle "
+                        "manikin, the trunk's and shoulder's translations, the wrist centre and "
+                        "the fingertip marker as position levels) or orientations (the 23-dof "
+                        "manikin, segment orientations only)")
+    p.add_argument("--arm", choices=ARMS, default="arm+girdle",
+                   help="the joints the models move: the arm's 7, or with the girdle's 2 "
+                        "(default arm+girdle; the same as arm on the 23-dof manikin)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
@@ -236,7 +253,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         result = run(args.data, args.subjects, models=args.models, fit=args.fit,
                      quick=args.quick, trials=args.trials, workers=args.workers,
-                     scheduler=args.scheduler, progress=not args.quiet)
+                     scheduler=args.scheduler, progress=not args.quiet,
+                     playback=args.playback, arm=args.arm)
     except hqp.errors.HqpError as exc:
         print(f"human: error: {exc}", file=sys.stderr)
         return 2

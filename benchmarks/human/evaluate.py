@@ -41,12 +41,14 @@ from hqp.human.scaling import fingertip_point
 
 from ..playback.capture import joints_at_limits
 from .capture import (
+    GIRDLE_JOINTS,
     CapturedReach,
     aim_residual_deg,
+    arm_joint_names,
     capture_reach,
     subject_robot,
 )
-from .compare import arm_joints, in_frame, joint_rms_deg, path_distance, resample_arc_length
+from .compare import in_frame, joint_rms_deg, path_distance, resample_arc_length
 from .models import Simulated, get_model
 from .trials import TrialSpec
 
@@ -167,6 +169,7 @@ def simulated_metrics(robot: hqp.Robot, reach: CapturedReach, sim: Simulated,
         thorax: Thorax rotation (3, 3) at onset: the comparison frame.
     """
     tip = fingertip_path(robot, sim.q, reach.spec.hand)
+    arm, girdle = end_posture_joints(robot, reach.spec.hand)
     dev = metrics.path_deviation(tip, sim.rotation)
     rms, mx = path_distance(in_frame(sim.position, thorax), in_frame(reach.palm, thorax))
     tip_rms, tip_max = path_distance(in_frame(tip, thorax), in_frame(reach.fingertip, thorax))
@@ -180,8 +183,9 @@ def simulated_metrics(robot: hqp.Robot, reach: CapturedReach, sim: Simulated,
             "fingertip_rms_mm": finite(tip_rms), "fingertip_max_mm": finite(tip_max),
             "fingertip_shoulder_free_rms_mm": shoulder_free_rms_mm(robot, reach, tip, sim.q,
                                                                    thorax),
-            "end_joint_rms_deg": finite(joint_rms_deg(sim.q[-1], reach.q[-1],
-                                                      arm_joints(robot, reach.spec.hand))),
+            "end_joint_rms_deg": finite(joint_rms_deg(sim.q[-1], reach.q[-1], arm)),
+            "end_girdle_rms_deg": finite(joint_rms_deg(sim.q[-1], reach.q[-1], girdle))
+            if girdle else None,
             "li_rel_error": _relative(li, 100.0 * reach.li),
             "di_rel_error": _relative(di, 100.0 * reach.di),
             "end_error_mm": finite(e_mm), "end_error_deg": finite(e_deg), "reached": reached,
@@ -189,6 +193,19 @@ def simulated_metrics(robot: hqp.Robot, reach: CapturedReach, sim: Simulated,
             "step_speed_ratio": finite(guard["step_speed_ratio"]),
             "backtrack_mm": finite(guard["backtrack_mm"]), "jump": guard["jump"],
             "valid": bool(reached and not guard["jump"])}
+
+
+def end_posture_joints(robot: hqp.Robot, hand: str) -> tuple[list[int], list[int]]:
+    """Velocity indices of the reaching arm's seven joints and of its girdle's (maybe none).
+
+    The end-posture RMS is taken over the seven, whichever joints the
+    models move, so that it compares across manikins; the girdle's two
+    (on the girdle manikin) have their own.
+    """
+    names = set(robot.joint_names)
+    girdle = [robot.joint_index_v(g.format(side=hand)) for g in GIRDLE_JOINTS
+              if g.format(side=hand) in names]
+    return [robot.joint_index_v(n) for n in arm_joint_names(robot, hand, "arm")], girdle
 
 
 def outside_limits(robot: hqp.Robot, q: np.ndarray, tol: float = 1e-9) -> list[str]:
@@ -243,7 +260,8 @@ def simulation_key(name: str, params: dict[str, Any]) -> str | None:
 
 def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
                    paths: bool = True, reach: CapturedReach | None = None,
-                   keep_reach: bool = False) -> dict[str, Any]:
+                   keep_reach: bool = False, playback: str = "follow",
+                   arm: str = "arm+girdle") -> dict[str, Any]:
     """Capture one trial and simulate it with every variant.
 
     Args:
@@ -257,6 +275,12 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
             earlier call): not captured again.
         keep_reach: Also return the capture as ``"reach"`` (for a later call;
             not JSON: the caller removes it).
+        playback: The play-back the reach stands on
+            (:func:`~hqp_benchmarks.human.capture.capture_reach`); a given
+            ``reach`` keeps its own.
+        arm: The joints the models move
+            (:data:`~hqp_benchmarks.human.capture.ARMS`); a given ``reach``
+            keeps its own.
 
     Returns:
         ``{"subject", "trial", "hand", "task", "onset", "offset", "captured",
@@ -269,8 +293,8 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
     """
     head = {"subject": spec.subject, "trial": spec.trial, "hand": spec.hand, "task": spec.task}
     try:
-        reach = reach if reach is not None else capture_reach(spec, Path(data))
-        robot = subject_robot(str(data), spec.subject)
+        reach = reach if reach is not None else capture_reach(spec, Path(data), playback, arm)
+        robot = subject_robot(str(data), spec.subject, reach.playback)
     except hqp.errors.HqpError as exc:
         return {**head, "error": f"capture failed: {type(exc).__name__}: {exc}"}
     thorax = robot.frame_pose(reach.q[0], "thorax").rotation
@@ -285,10 +309,13 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
                 "sternum_travel_mm": travel_mm(reach.sternum),
                 "acromion_travel_mm": travel_mm(reach.acromion),
                 "fingertip_peak_speed": finite(reach.fingertip_peak_speed),
-                "fingertip_backtrack_mm": finite(backtrack_mm(reach.fingertip))}
+                "fingertip_backtrack_mm": finite(backtrack_mm(reach.fingertip)),
+                "playback_position_residual_mm": dict(reach.position_residual_mm),
+                "playback_converged": reach.converged}
     start = start_report(robot, reach)
-    arm = [n for n in robot.joint_names if n.startswith(f"{spec.hand}_")]
-    out: dict[str, Any] = {**head, "onset": reach.onset_frame, "offset": reach.offset_frame,
+    arm = reach.arm
+    out: dict[str, Any] = {**head, "playback_kind": reach.playback, "moved_joints": list(arm),
+                           "onset": reach.onset_frame, "offset": reach.offset_frame,
                            "captured": captured, "playback": playback, "start": start,
                            "end_posture_rad": {n.split("_", 1)[1]: float(reach.q[-1][
                                robot.joint_index_v(n)]) for n in arm},

@@ -184,13 +184,14 @@ def predicted_end_posture(robot: hqp.Robot, r: CapturedReach) -> np.ndarray:
 
     key = b"".join(np.ascontiguousarray(a, float).tobytes() for a in (
         r.q[0], r.palm[-1], r.palm_rotation[-1], robot.lower, robot.upper)) + \
-        r.spec.hand.encode()
+        r.spec.hand.encode() + ",".join(r.arm).encode()
     if key not in _PREDICTED:
         if len(_PREDICTED) > 64:  # one worker sees one reach at a time
             _PREDICTED.clear()
         problem = ReachProblem(robot=robot, q0=r.q[0], duration=r.steps / r.rate,
                                dt=1.0 / r.rate, hand=r.spec.hand, position=r.palm[-1],
-                               rotation=r.palm_rotation[-1], task=r.spec.task)
+                               rotation=r.palm_rotation[-1], task=r.spec.task,
+                               joints=list(r.arm) or None)
         _PREDICTED[key] = predict_end_posture(problem, "inertia")
     return _PREDICTED[key].copy()
 
@@ -271,7 +272,7 @@ def _posture_prior(robot: hqp.Robot, r: CapturedReach, *, prior: Any = None) -> 
             "with --fit on two or more participants")
     problem = ReachProblem(robot=robot, q0=r.q[0], duration=r.steps / r.rate, dt=1.0 / r.rate,
                            hand=r.spec.hand, position=r.palm[-1], rotation=r.palm_rotation[-1],
-                           task=r.spec.task)
+                           task=r.spec.task, joints=list(r.arm) or None)
     q = minimum_jerk_trajectory(problem, predict_end_posture(problem, "prior", prior))
     palm, hand = PALM.format(side=r.spec.hand), HAND.format(side=r.spec.hand)
     pos = np.array([robot.frame_pose(qk, palm).translation for qk in q])
@@ -348,7 +349,7 @@ def _plugin_models() -> dict[str, Model]:
             problem = ReachProblem(robot=robot, q0=r.q[0], duration=r.steps / r.rate,
                                    dt=1.0 / r.rate, hand=r.spec.hand, q1=q1,
                                    position=r.palm[-1], rotation=r.palm_rotation[-1],
-                                   task=r.spec.task)
+                                   task=r.spec.task, joints=list(r.arm) or None)
             q = model(problem, **params)
             palm, hand = PALM.format(side=r.spec.hand), HAND.format(side=r.spec.hand)
             pos = np.array([robot.frame_pose(qk, palm).translation for qk in q])

@@ -16,8 +16,8 @@
                  "simulated": {"<model>": {"li", "di", "dr_max_deg", "path_rms_mm",
                                            "path_max_mm", "fingertip_rms_mm",
                                            "fingertip_shoulder_free_rms_mm",
-                                           "end_joint_rms_deg", "li_rel_error",
-                                           "di_rel_error", "end_error_mm",
+                                           "end_joint_rms_deg", "end_girdle_rms_deg",
+                                           "li_rel_error", "di_rel_error", "end_error_mm",
                                            "end_error_deg", "reached", "max_step_mm",
                                            "step_speed_ratio", "backtrack_mm", "jump",
                                            "valid"}}}]}
@@ -60,11 +60,13 @@ from .models import MODELS
 
 CAPTURED_KEYS = ("li", "di", "dr_max_deg", "duration_s", "fingertip_peak_speed",
                  "fingertip_backtrack_mm", "playback_rms_mm", "playback_palm_rms_mm",
-                 "playback_person_palm_rms_mm", "sternum_travel_mm", "acromion_travel_mm")
+                 "playback_person_palm_rms_mm", "sternum_travel_mm", "acromion_travel_mm",
+                 "playback_position_residual_mm", "playback_converged")
 START_KEYS = ("aim_onset_deg", "aim_offset_deg", "gaze_start_mm", "at_limits", "outside_limits")
 SIMULATED_KEYS = ("li", "di", "dr_max_deg", "path_rms_mm", "path_max_mm", "fingertip_rms_mm",
                   "fingertip_shoulder_free_rms_mm",
-                  "end_joint_rms_deg", "li_rel_error", "di_rel_error", "end_error_mm",
+                  "end_joint_rms_deg", "end_girdle_rms_deg", "li_rel_error", "di_rel_error",
+                  "end_error_mm",
                   "end_error_deg", "reached", "max_step_mm", "step_speed_ratio",
                   "backtrack_mm", "jump", "valid")
 TRIAL_KEYS = ("subject", "trial", "hand", "task", "onset", "offset", "captured", "playback",
@@ -85,10 +87,11 @@ def human_json(result: dict[str, Any]) -> dict[str, Any]:
         trials.append({
             "subject": t["subject"], "trial": t["trial"], "hand": t["hand"], "task": t["task"],
             "onset": int(t["onset"]), "offset": int(t["offset"]),
-            "captured": {k: t["captured"][k] for k in CAPTURED_KEYS},
-            "playback": {k: t["playback"][k] for k in SIMULATED_KEYS},
+            "playback_kind": t.get("playback_kind"), "moved_joints": t.get("moved_joints"),
+            "captured": {k: t["captured"].get(k) for k in CAPTURED_KEYS},
+            "playback": {k: t["playback"].get(k) for k in SIMULATED_KEYS},
             "start": {k: t["start"][k] for k in START_KEYS},
-            "simulated": {m: {k: t["simulated"][m][k] for k in SIMULATED_KEYS}
+            "simulated": {m: {k: t["simulated"][m].get(k) for k in SIMULATED_KEYS}
                           for m in models if m in t["simulated"]}})
     return {"subjects": list(result["subjects"]), "models": models,
             "skipped": list(result.get("skipped", [])), "trials": trials}
