@@ -126,7 +126,8 @@ def synthetic():
         look=np.array([capture.look_point(robot, x, palm[-1]) for x in q]),
         sternum=np.array([robot.frame_pose(x, "thorax").translation for x in q]),
         acromion=np.array([robot.frame_pose(x, "right_upper_arm").translation for x in q]),
-        person_palm=palm.copy())
+        person_palm=palm.copy(), playback="orientations",
+        arm=capture.arm_joint_names(robot, "right"))
     return robot, reach
 
 
@@ -143,8 +144,11 @@ def _trial_result(robot, reach, names) -> dict:
                 "fingertip_peak_speed": reach.fingertip_peak_speed,
                 "fingertip_backtrack_mm": evaluate.backtrack_mm(reach.fingertip),
                 "sternum_travel_mm": evaluate.travel_mm(reach.sternum),
-                "acromion_travel_mm": evaluate.travel_mm(reach.acromion)}
+                "acromion_travel_mm": evaluate.travel_mm(reach.acromion),
+                "playback_converged": reach.converged}
     return {"subject": "SYN", "trial": "FR1", "hand": "right", "task": "forward",
+            "playback_kind": reach.playback, "moved_joints": list(reach.arm),
+            "playback_residual_mm": dict(reach.position_residual_mm),
             "onset": 1, "offset": 41, "captured": captured, "playback": back,
             "start": evaluate.start_report(robot, reach), "simulated": sim,
             "errors": {}, "paths": {}}
@@ -162,6 +166,7 @@ def test_every_model_simulates_a_reach_with_finite_metrics(synthetic, name):
     m = evaluate.simulated_metrics(robot, reach, sim, thorax)
     # the schema's keys, and the fingertip max distance that only human.md-side code uses
     assert set(m) == set(report.SIMULATED_KEYS) | {"fingertip_max_mm"}
+    assert m.pop("end_girdle_rms_deg") is None  # the 23-dof manikin has no girdle
     assert all(v is not None and np.isfinite(v) for v in m.values()), m
     # from a consistent start (the gaze where the head looks) no trajectory-following model
     # moves the hand faster than the capture allows (pull, at gain 0.5, jumps by design)
@@ -565,7 +570,8 @@ def test_the_posture_prior_of_a_test_participant_comes_from_the_other_only(monke
              for t in done]
     seen = {}
 
-    def fake_evaluate(spec, data, variants, paths=True, reach=None, keep_reach=False):
+    def fake_evaluate(spec, data, variants, paths=True, reach=None, keep_reach=False,
+                      playback="follow", arm="arm+girdle"):
         (label, name, params), = variants
         seen[spec.subject] = params["prior"]
         return {"subject": spec.subject, "trial": spec.trial,
@@ -605,11 +611,13 @@ def test_the_grouped_fit_lowers_the_training_score_on_vendored_reaches():
         done.append({**out, "subject": subject})
     folds = fit.cross_validate(model, done, [["A"], ["B"]])
     for f in folds:
-        scores = [g["train_score"] for g in f["grid"]]
+        # a grid point whose reach is not valid (not reached, or a jump) has no score
+        scores = [g["train_score"] for g in f["grid"] if g["train_score"] is not None]
+        assert len(scores) >= 2, f["grid"]
         assert f["train_score"] == min(scores)
         default = fit.score(fit.entries([t for t in done if t["subject"] in f["train"]],
                                         "grouped"))
-        assert f["train_score"] <= default
+        assert default is None or f["train_score"] <= default
         assert max(scores) > min(scores)  # the weights matter on a real reach
 
 

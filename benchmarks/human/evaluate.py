@@ -283,7 +283,8 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
             keeps its own.
 
     Returns:
-        ``{"subject", "trial", "hand", "task", "onset", "offset", "captured",
+        ``{"subject", "trial", "hand", "task", "playback_kind", "moved_joints",
+        "playback_residual_mm", "onset", "offset", "captured",
         "playback" (the play-back's own metrics, :func:`playback_as_simulated`),
         "start", "end_posture_rad" (the reaching arm's played-back end posture,
         unsided joint name -> angle), "simulated": {label: metrics},
@@ -310,11 +311,11 @@ def evaluate_trial(spec: TrialSpec, data: str | Path, variants: list[Variant],
                 "acromion_travel_mm": travel_mm(reach.acromion),
                 "fingertip_peak_speed": finite(reach.fingertip_peak_speed),
                 "fingertip_backtrack_mm": finite(backtrack_mm(reach.fingertip)),
-                "playback_position_residual_mm": dict(reach.position_residual_mm),
-                "playback_converged": reach.converged}
+                "playback_converged": finite(reach.converged)}
     start = start_report(robot, reach)
     arm = reach.arm
     out: dict[str, Any] = {**head, "playback_kind": reach.playback, "moved_joints": list(arm),
+                           "playback_residual_mm": dict(reach.position_residual_mm),
                            "onset": reach.onset_frame, "offset": reach.offset_frame,
                            "captured": captured, "playback": playback, "start": start,
                            "end_posture_rad": {n.split("_", 1)[1]: float(reach.q[-1][

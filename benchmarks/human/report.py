@@ -4,12 +4,14 @@
 
     {"subjects": [...], "models": [...],
      "skipped": [{"subject", "trial", "reason", "covered"}],
-     "trials": [{"subject", "trial", "hand", "task", "onset", "offset",
+     "trials": [{"subject", "trial", "hand", "task", "playback_kind", "moved_joints",
+                 "playback_residual_mm", "onset", "offset",
                  "captured": {"li", "di", "dr_max_deg", "duration_s",
                               "fingertip_peak_speed", "fingertip_backtrack_mm",
                               "playback_rms_mm", "playback_palm_rms_mm",
                               "playback_person_palm_rms_mm",
-                              "sternum_travel_mm", "acromion_travel_mm"},
+                              "sternum_travel_mm", "acromion_travel_mm",
+                              "playback_converged"},
                  "playback": {<as a simulated entry>},
                  "start": {"aim_onset_deg", "aim_offset_deg", "gaze_start_mm",
                            "at_limits", "outside_limits"},
@@ -30,11 +32,17 @@ marker (two points of the hand: a turning hand parts their paths);
 palm, the same point carried by the person's hand frame
 (:attr:`~.capture.CapturedReach.person_palm`; null where the hand cluster is
 lost); ``sternum_travel_mm`` and ``acromion_travel_mm`` how far the person's
-sternum marker and acromion cluster move from their onset positions (the
-manikin's pelvis is fixed and it has no shoulder girdle: these translations
-are not played back) and ``fingertip_shoulder_free_rms_mm`` the fingertip path
+sternum marker and acromion cluster move from their onset positions (played
+back as position levels by the ``follow`` play-back, not by ``orientations``)
+and ``fingertip_shoulder_free_rms_mm`` the fingertip path
 RMS with each body's shoulder translation removed (marker relative to the
-acromion cluster, the manikin's point relative to its shoulder joint). LI and DI
+acromion cluster, the manikin's point relative to its shoulder joint).
+``playback_kind`` names the play-back (:data:`.capture.PLAYBACKS`),
+``moved_joints`` the joints the models move, ``playback_residual_mm`` the
+play-back's position levels' median residuals (empty for ``orientations``)
+and ``captured.playback_converged`` its share of converged frames;
+``end_joint_rms_deg`` is over the reaching arm's 7 joints on either manikin,
+``end_girdle_rms_deg`` over its 2 girdle joints (null without a girdle). LI and DI
 in percent; onset/offset are frame numbers of the CSV; a value
 that could not be computed is null; the guards are defined in
 :mod:`.evaluate`. The fit (cross-validation) goes to ``human_fit.json``.
@@ -61,7 +69,7 @@ from .models import MODELS
 CAPTURED_KEYS = ("li", "di", "dr_max_deg", "duration_s", "fingertip_peak_speed",
                  "fingertip_backtrack_mm", "playback_rms_mm", "playback_palm_rms_mm",
                  "playback_person_palm_rms_mm", "sternum_travel_mm", "acromion_travel_mm",
-                 "playback_position_residual_mm", "playback_converged")
+                 "playback_converged")
 START_KEYS = ("aim_onset_deg", "aim_offset_deg", "gaze_start_mm", "at_limits", "outside_limits")
 SIMULATED_KEYS = ("li", "di", "dr_max_deg", "path_rms_mm", "path_max_mm", "fingertip_rms_mm",
                   "fingertip_shoulder_free_rms_mm",
@@ -69,8 +77,9 @@ SIMULATED_KEYS = ("li", "di", "dr_max_deg", "path_rms_mm", "path_max_mm", "finge
                   "end_error_mm",
                   "end_error_deg", "reached", "max_step_mm", "step_speed_ratio",
                   "backtrack_mm", "jump", "valid")
-TRIAL_KEYS = ("subject", "trial", "hand", "task", "onset", "offset", "captured", "playback",
-              "start", "simulated")
+TRIAL_KEYS = ("subject", "trial", "hand", "task", "playback_kind", "moved_joints",
+              "playback_residual_mm", "onset", "offset", "captured", "playback", "start",
+              "simulated")
 #: Bootstrap resamples of the confidence intervals, and their seed.
 BOOTSTRAP, SEED = 2000, 0
 #: The groups of the per-task, per-hand tables.
@@ -87,11 +96,12 @@ def human_json(result: dict[str, Any]) -> dict[str, Any]:
         trials.append({
             "subject": t["subject"], "trial": t["trial"], "hand": t["hand"], "task": t["task"],
             "onset": int(t["onset"]), "offset": int(t["offset"]),
-            "playback_kind": t.get("playback_kind"), "moved_joints": t.get("moved_joints"),
-            "captured": {k: t["captured"].get(k) for k in CAPTURED_KEYS},
-            "playback": {k: t["playback"].get(k) for k in SIMULATED_KEYS},
+            "playback_kind": t["playback_kind"], "moved_joints": list(t["moved_joints"]),
+            "playback_residual_mm": dict(t["playback_residual_mm"]),
+            "captured": {k: t["captured"][k] for k in CAPTURED_KEYS},
+            "playback": {k: t["playback"][k] for k in SIMULATED_KEYS},
             "start": {k: t["start"][k] for k in START_KEYS},
-            "simulated": {m: {k: t["simulated"][m].get(k) for k in SIMULATED_KEYS}
+            "simulated": {m: {k: t["simulated"][m][k] for k in SIMULATED_KEYS}
                           for m in models if m in t["simulated"]}})
     return {"subjects": list(result["subjects"]), "models": models,
             "skipped": list(result.get("skipped", [])), "trials": trials}
@@ -254,9 +264,9 @@ def _body_section(trials: list[dict[str, Any]]) -> list[str]:
              "(the same point of the hand, carried by the person's hand frame: a turning hand "
              "parts the palm's path from the fingertip marker's, whatever the posture); how far "
              "the person's sternum marker "
-             "and acromion (shoulder) cluster move from their onset positions (the manikin's "
-             "pelvis is fixed and it has no shoulder girdle: only orientations are played back, "
-             "so these translations are not), and the fingertip point's RMS with each body's "
+             "and acromion (shoulder) cluster move from their onset positions (the *follow* "
+             "play-back follows both with position levels, *orientations* neither), and the "
+             "fingertip point's RMS with each body's "
              "shoulder translation removed (marker relative to the acromion cluster's centroid, "
              "the manikin's point relative to its shoulder joint):", "",
              "| participant | reaches | fingertip point [mm] | palm [mm] | palm vs the person's "
@@ -273,7 +283,23 @@ def _body_section(trials: list[dict[str, Any]]) -> list[str]:
         free = [t["playback"].get("fingertip_shoulder_free_rms_mm") for t in some]
         lines.append(f"| {subject or 'all'} | {len(some)} | {_ci(tip)} | {_ci(palm)} | "
                      f"{_ci(own)} | {_ci(travel)} | {_ci(acromion)} | {_ci(free)} |")
-    return lines
+    return lines + [""] + _playback_lines(trials)
+
+
+def _playback_lines(trials: list[dict[str, Any]]) -> list[str]:
+    """Which play-back, its position levels' residuals and converged share, the moved joints."""
+    kinds = sorted({t["playback_kind"] for t in trials})
+    levels = sorted({k for t in trials for k in t["playback_residual_mm"]})
+    res = ", ".join(f"{k} {_ci([t['playback_residual_mm'].get(k) for t in trials])}"
+                    for k in levels)
+    moved = sorted({", ".join(n.split("_", 1)[1] for n in t["moved_joints"]) for t in trials})
+    return [f"Play-back: {', '.join(kinds)} (`--playback`; *follow*: the girdle manikin, "
+            "position levels for the sternum marker, the shoulder centre, the wrist centre and "
+            "the fingertip marker above the arm's orientation levels; *orientations*: the "
+            "23-dof manikin, segment orientations only). Position levels' median residual per "
+            f"reach [mm]: {res or 'none'}; converged frames "
+            f"{_ci([t['captured']['playback_converged'] for t in trials], 2)}. The models move "
+            f"the reaching arm's {' / '.join(moved)} (`--arm`)."]
 
 
 def _start_section(trials: list[dict[str, Any]]) -> list[str]:
@@ -335,8 +361,9 @@ def markdown(doc: dict[str, Any], result: dict[str, Any], figures: list[str], co
         "Each forward and across reach, either hand, from onset to offset at 3 % of the peak "
         "fingertip speed (fingertip low-passed at 10 Hz). **Captured**: fingertip marker LI, "
         "hand-cluster DI and dr_max. **Simulated**: the same reach on the manikin scaled to "
-        "the subject (segment lengths and the carrying angle from the static trial's "
-        "markers, trunk and masses from ADLinfo.xlsx), from the played-back posture at onset "
+        "the subject (segment lengths, the carrying angle and, for the *follow* play-back, the "
+        "clavicle from the static trial's markers, trunk and masses from ADLinfo.xlsx), from "
+        "the played-back posture at onset "
         "to the played-back "
         "hand pose at offset, in the captured duration with the capture's time step (10 ms: "
         "the `hqp` and `placo` schemes hold the manikin's joint speed limits), no settle "
@@ -357,9 +384,10 @@ def markdown(doc: dict[str, Any], result: dict[str, Any], figures: list[str], co
         "distance for the play-back (the body mismatch every model inherits); the "
         "*play-back* row is the played-back joint path scored as a model is (a model that "
         "reproduces it scores exactly that row). **End "
-        "posture**: RMS over the 7 joints of the reaching arm, simulated − played-back at "
-        "offset. |ΔLI|/LI, |ΔDI|/DI: per reach, relative to the captured value. LI, DI in "
-        "percent; median [bootstrap 95 % CI] (2000 resamples, seed 0).", "",
+        "posture**: RMS over the 7 joints of the reaching arm (shoulder, elbow, forearm, wrist; "
+        "the girdle's 2 apart), simulated − played-back at offset. |ΔLI|/LI, |ΔDI|/DI: per "
+        "reach, relative to the captured value. LI, DI in percent; median [bootstrap 95 % "
+        "CI] (2000 resamples, seed 0).", "",
         "## Models", "", "| model | description |", "|---|---|"]
     lines += [f"| {m} | {MODELS[m].description} |" for m in models]
     lines += ["", "## The body: the play-back against the person", ""] + _body_section(trials)
