@@ -677,3 +677,82 @@ def test_the_palm_is_compared_with_the_same_point_of_the_persons_hand(synthetic)
     for gone in (None, lost):
         assert evaluate.person_palm_rms_mm(capture.CapturedReach(
             **{**reach.__dict__, "person_palm": gone}), thorax) is None
+
+
+# ------------------------------------------------------- the body the study stands on
+def test_the_models_move_the_arm_or_the_arm_and_its_girdle():
+    girdle, plain = hqp.human.manikin(girdle=True), hqp.human.manikin()
+    seven = capture.arm_joint_names(girdle, "left", "arm")
+    nine = capture.arm_joint_names(girdle, "left", "arm+girdle")
+    assert len(seven) == 7 and all(n.startswith("left_") for n in seven)
+    assert not any("clavicle" in n for n in seven)
+    assert set(nine) - set(seven) == {"left_clavicle_protraction", "left_clavicle_elevation"}
+    assert list(nine) == [n for n in girdle.joint_names if n in nine]  # the model's order
+    # without a girdle both are the arm's seven
+    assert capture.arm_joint_names(plain, "left", "arm+girdle") == \
+        capture.arm_joint_names(plain, "left", "arm")
+    for bad in ("legs", "", None):
+        with pytest.raises(hqp.errors.InvalidInputError, match="arm must be one of"):
+            capture.arm_joint_names(girdle, "left", bad)
+
+
+def test_an_unknown_playback_or_arm_is_refused_before_any_work(tmp_path):
+    spec = trials.TrialSpec("X", "FR1", "right", "forward", tmp_path / "XFR1.csv",
+                            tmp_path / "X_static.csv")  # no files: the check comes first
+    with pytest.raises(hqp.errors.InvalidInputError, match="playback must be one of"):
+        capture.capture_reach(spec, tmp_path, playback="markers")
+    with pytest.raises(hqp.errors.InvalidInputError, match="arm must be one of"):
+        capture.capture_reach(spec, tmp_path, arm="7")
+    with pytest.raises(hqp.errors.InvalidInputError, match="playback must be one of"):
+        cli.run(tmp_path, None, playback="markers", progress=False)
+    with pytest.raises(SystemExit) as exc:
+        cli.build_parser().parse_args(["--playback", "markers"])
+    assert exc.value.code == 2
+
+
+@needs_vendored
+def test_the_follow_playback_puts_the_fingertip_on_the_persons():
+    """On the girdle manikin with the trunk, shoulder, wrist and fingertip levels the
+    played-back fingertip follows the marker within the issue's 15 mm goal, where the
+    orientation play-back on the 23-dof manikin does not; the start stays in the limits."""
+    spec = next(s for s in trials.list_trials(VENDORED, ["ADL001"]) if s.trial == "FR1")
+    rms = {}
+    for playback in capture.PLAYBACKS:
+        reach = capture.capture_reach(spec, VENDORED, playback)
+        robot = capture.subject_robot(str(VENDORED), "ADL001", playback)
+        assert reach.q.shape[1] == robot.nq == (27 if playback == "follow" else 23)
+        assert not evaluate.outside_limits(robot, reach.q[0])
+        thorax = robot.frame_pose(reach.q[0], "thorax").rotation
+        sim = evaluate.simulated_metrics(robot, reach,
+                                         evaluate.playback_as_simulated(robot, reach), thorax)
+        rms[playback] = (sim["fingertip_rms_mm"], evaluate.person_palm_rms_mm(reach, thorax))
+        if playback == "follow":
+            assert set(reach.position_residual_mm) == {"thorax_translation", "shoulder",
+                                                       "wrist", "fingertip"}
+            assert len(reach.arm) == 9 and sim["end_girdle_rms_deg"] == 0.0
+        else:
+            assert reach.position_residual_mm == {} and len(reach.arm) == 7
+            assert sim["end_girdle_rms_deg"] is None
+    assert rms["follow"][0] <= 15.0 < rms["orientations"][0], rms
+    assert rms["follow"][1] < rms["orientations"][1], rms
+
+
+@needs_vendored
+def test_without_its_girdle_the_arm_cannot_reach_the_played_back_end_hand_pose():
+    """The person's girdle moves the shoulder in a reach: held at its onset angles, no
+    posture of the seven arm joints reaches the played-back end hand pose; with the girdle's
+    two the predicted end posture does, and moves no joint outside the nine."""
+    from hqp.human.models import ModelFailed
+
+    spec = next(s for s in trials.list_trials(VENDORED, ["ADL001"]) if s.trial == "FR1")
+    robot = capture.subject_robot(str(VENDORED), "ADL001", "follow")
+    nine = capture.capture_reach(spec, VENDORED, "follow", "arm+girdle")
+    q1 = models.predicted_end_posture(robot, nine)
+    moved = [robot.joint_index_v(n) for n in nine.arm]
+    rest = np.setdiff1d(np.arange(robot.nv), moved)
+    np.testing.assert_array_equal(q1[rest], nine.q[0][rest])
+    assert np.linalg.norm(robot.frame_pose(q1, "right_palm").translation
+                          - nine.palm[-1]) < 1e-5
+    seven = capture.capture_reach(spec, VENDORED, "follow", "arm")
+    with pytest.raises(ModelFailed, match="no end posture reaches"):
+        models.predicted_end_posture(robot, seven)
