@@ -39,7 +39,11 @@ ADL001 ADL002 --trials all``, ``benchmarks/results/playback/playback.md``):
 * wrist: the lab's wrist angles are compared with the manikin's wrist joints
   for completeness; their sign is not consistent across trials and sides
   (the hand frame of the lab is not documented), so no convention here
-  matches them like for like (see the report).
+  matches them like for like (see the report). Nor does any constant axis:
+  the axis of the forearm -> hand rotation that best correlates with a lab
+  wrist column on one participant (r 0.93-0.94 there) gives r 0.30-0.80 on
+  the other, and in a reach every angle moves with every other, so a high r
+  does not single out an axis.
 
 The sign is the same for both sides: the manikin's left joints are mirrored
 so that a positive angle means the same anatomical motion on either side, and
