@@ -5,6 +5,7 @@ Usage::
     python -m hqp_benchmarks human [--data DIR] [--subjects ID ...] [--trials CODE ...]
                                    [--out DIR] [--workers N] [--scheduler ADDR]
                                    [--models NAME ...] [--quick] [--fit]
+                                   [--playback {follow,orientations}] [--arm {arm,arm+girdle}]
 
 Every trial (one job: its capture, then every model variant) runs through
 :func:`hqp_benchmarks.common.parallel.run_parallel`: a local process pool
