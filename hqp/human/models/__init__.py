@@ -89,9 +89,10 @@ class ReachProblem:
         position: End position of the ``<hand>_palm`` frame [m] (3,), or None.
         rotation: End rotation of the ``<hand>_hand`` frame (3, 3), or None.
         task: Free label of the task (e.g. "forward"), for posture priors.
-        joints: Joints the model moves (names); default the reaching arm's
-            seven. The others follow joint minimum jerk from q0 to q1 (held
-            at q0 without q1).
+        joints: Joints the model moves (names); default every joint named
+            ``<hand>_...``: the reaching arm's seven, nine on the girdle
+            manikin (with its clavicle pair). The others follow joint minimum
+            jerk from q0 to q1 (held at q0 without q1).
         reference: The captured (played-back) joint trajectory (k', nq)
             [rad], for fitting a model on training reaches only; no model
             reads it to predict.
