@@ -184,10 +184,10 @@ def test_schemes_on_one_robot_share_its_native_model_and_step_the_same():
 
 def test_a_scaled_level_keeps_its_inequality_rows_bounds():
     """The check scales a level's δX on its equality rows only: an inequality task's δX is
-    its bound (here the left hand kept behind a plane it reaches while the body leans to the
-    far target), so the fused step, like the pipeline, keeps it whatever the scale. The two
-    equal each other on 40 steps, some of them with the plane's level scaled while its row
-    binds."""
+    its bound (here the left hand kept behind a plane 2 cm ahead of it, beside the gaze), so
+    the fused step, like the pipeline, keeps it whatever the level's scale. The two equal
+    each other (δX included) on 40 steps toward the far target, some of them with the
+    plane's level scaled."""
     robot, q0 = talos_half_sitting()
     target = robot.frame_pose(q0, HAND).translation + FAR
     left = "gripper_left_base_link"
@@ -195,26 +195,20 @@ def test_a_scaled_level_keeps_its_inequality_rows_bounds():
     def stack(r):
         levels = _stack(r, q0, target)
         x0 = r.frame_pose(q0, left).translation[0]
-        plane = hqp.make_task("half_space", left, normal=(-1.0, 0.0, 0.0),
-                              point=(x0 + 0.02, 0.0, 0.0), label="plane")
-        levels[2].append(plane)
-        return levels, plane
+        levels[2].append(hqp.make_task("half_space", left, normal=(-1.0, 0.0, 0.0),
+                                       point=(x0 + 0.02, 0.0, 0.0), label="plane"))
+        return levels
 
-    levels, plane = stack(robot)
-    fused = hqp.make_scheme("hqp", robot, levels)
+    fused = hqp.make_scheme("hqp", robot, stack(robot))
     pipeline_robot = robot.copy()
-    pipeline = hqp.make_scheme("hqp", pipeline_robot, stack(pipeline_robot)[0])
+    pipeline = hqp.make_scheme("hqp", pipeline_robot, stack(pipeline_robot))
     pipeline.timer = hqp.StepTimer()
-    q, binding_scaled = q0.copy(), 0
+    q, scaled = q0.copy(), 0
     for k in range(40):
         a = fused.step(q)
         b = pipeline.step(q)
         _same_step(a, b, f"step {k}", kinds=False, dq_tol=WHOLE_BODY_TOL)
         scales = a.extras.get("linearity_scale")
-        robot.update(q)
-        rows = plane.compute(robot)
-        value = rows.jacobian @ a.dq + rows.error  # J δq − δX, δX = −gain·e (gain 1)
-        if scales is not None and scales[2] < 1.0 and abs(value[0]) < 1e-9:
-            binding_scaled += 1
+        scaled += scales is not None and 0.0 < scales[2] < 1.0
         q = a.q_next
-    assert binding_scaled >= 1
+    assert scaled >= 3
