@@ -46,6 +46,17 @@ def _stack(robot, q0, target, pose: bool = False):
     return [[*feet, support], [hand], [gaze], [posture]]
 
 
+def _twins(robot, stack):
+    """(fused, pipeline, pipeline's stack): one stack, ``stack(robot)``, on ``robot`` (the
+    fused native step) and on a copy of it run by the Python pipeline (a timed scheme)."""
+    fused = hqp.make_scheme("hqp", robot, stack(robot))
+    pipeline_robot = robot.copy()
+    levels = stack(pipeline_robot)
+    pipeline = hqp.make_scheme("hqp", pipeline_robot, levels)
+    pipeline.timer = hqp.StepTimer()  # a timed scheme runs the Python pipeline
+    return fused, pipeline, levels
+
+
 def _counting_solves(scheme):
     """Wrap ``scheme.solve`` (the main solve and the check's re-solves; not the holding's
     projections, which go through ``solve_projection``); returns the call counter."""
@@ -68,10 +79,7 @@ def test_an_out_of_reach_hand_gives_up_after_the_levels_below_at_rest():
     started (what the status says)."""
     robot, q0 = talos_half_sitting()
     target = robot.frame_pose(q0, HAND).translation + FAR
-    fused = hqp.make_scheme("hqp", robot, _stack(robot, q0, target))
-    pipeline_robot = robot.copy()
-    pipeline = hqp.make_scheme("hqp", pipeline_robot, _stack(pipeline_robot, q0, target))
-    pipeline.timer = hqp.StepTimer()  # a timed scheme runs the Python pipeline
+    fused, pipeline, _ = _twins(robot, lambda r: _stack(r, q0, target))
     calls = _counting_solves(pipeline)
     q = q0.copy()
     at_rest = []
@@ -109,12 +117,8 @@ def test_an_agreeing_rest_is_taken_after_one_more_halving():
     check's test at ρ = 1). The fused native step takes the same steps as the pipeline."""
     robot, q0 = talos_half_sitting()
     target = robot.frame_pose(q0, HAND).translation + NEAR
-    fused = hqp.make_scheme("hqp", robot, _stack(robot, q0, target, pose=True))
-    pipeline_robot = robot.copy()
-    stack = _stack(pipeline_robot, q0, target, pose=True)
+    fused, pipeline, stack = _twins(robot, lambda r: _stack(r, q0, target, pose=True))
     hand = stack[1][0]
-    pipeline = hqp.make_scheme("hqp", pipeline_robot, stack)
-    pipeline.timer = hqp.StepTimer()
     calls = _counting_solves(pipeline)
     q = q0.copy()
     taken = []
@@ -131,8 +135,8 @@ def test_an_agreeing_rest_is_taken_after_one_more_halving():
             rows = b.problem.tasks[3]  # the hand's
             step = b.extras["step_dq"] if "step_dq" in b.extras else b.dq
             e0 = np.linalg.norm(b.problem.errors[rows.start:rows.stop])
-            pipeline_robot.update(pipeline_robot.integrate(q, step))
-            assert np.linalg.norm(hand.compute(pipeline_robot).error) <= e0, k
+            pipeline.robot.update(pipeline.robot.integrate(q, step))
+            assert np.linalg.norm(hand.compute(pipeline.robot).error) <= e0, k
             taken.append(k)
         q = a.q_next
     assert len(taken) >= 5, taken
@@ -199,10 +203,7 @@ def test_a_scaled_level_keeps_its_inequality_rows_bounds():
                                        point=(x0 + 0.02, 0.0, 0.0), label="plane"))
         return levels
 
-    fused = hqp.make_scheme("hqp", robot, stack(robot))
-    pipeline_robot = robot.copy()
-    pipeline = hqp.make_scheme("hqp", pipeline_robot, stack(pipeline_robot))
-    pipeline.timer = hqp.StepTimer()
+    fused, pipeline, _ = _twins(robot, stack)
     q, scaled = q0.copy(), 0
     for k in range(40):
         a = fused.step(q)
