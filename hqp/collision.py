@@ -46,7 +46,7 @@ Jacobian of a Panda cylinder pair is within ~4e-5 of finite differences,
 not 1e-6), and flat caps make their distance non-smooth where faces align.
 
 Distances are computed by coal through pinocchio with GJK's tolerance
-tightened to :data:`GJK_TOLERANCE` (pinocchio's default request stops at
+tightened to :data:`~hqp.executors.constants.GJK_TOLERANCE` (pinocchio's default request stops at
 1e-6 m).
 """
 
@@ -62,15 +62,10 @@ import numpy as np
 import pinocchio as pin
 
 from hqp.errors import ConfigurationError, InvalidInputError, ModelError, NameNotFound
-from hqp.executors.constants import COLLISION_BOUND_SLACK
+from hqp.executors.constants import COLLISION_BOUND_SLACK, GJK_TOLERANCE
 
 if TYPE_CHECKING:
     from hqp.robot import Robot
-
-GJK_TOLERANCE = 1e-10
-"""Convergence tolerance of coal's GJK [m] for the pair distances. coal's
-default (1e-6) leaves distances noisy at 1e-7 m, which a finite-difference
-check of the Jacobian (and a 1e-4 m clearance test) would see."""
 
 _WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED
 

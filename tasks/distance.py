@@ -29,7 +29,7 @@ class Distance(hqp.Task):
     The Jacobian is exact where the distance is differentiable (shapes apart
     with a unique nearest pair of points). Pairs of curved convex shapes
     other than spheres and capsules go through coal's GJK, whose distance is
-    accurate to about 1e-9 m (:data:`hqp.collision.GJK_TOLERANCE`).
+    accurate to about 1e-9 m (:data:`hqp.executors.constants.GJK_TOLERANCE`).
 
     Args:
         geometry1: Name of a collision geometry of the robot.

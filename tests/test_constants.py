@@ -47,7 +47,7 @@ def test_the_step_tolerances_live_in_constants():
     for name in ("RANK_TOLERANCE", "FEASIBILITY_TOLERANCE", "CLIP_TOLERANCE",
                  "ACTIVE_BOUND_TOLERANCE", "MET_TOLERANCE", "DIAGNOSIS_ACTIVE_TOLERANCE",
                  "EXACT_FEASIBILITY_TOLERANCE", "EXACT_CLIP_TOLERANCE",
-                 "JACOBIAN_TOLERANCE", "TARGET_TOLERANCE"):
+                 "JACOBIAN_TOLERANCE", "TARGET_TOLERANCE", "GJK_TOLERANCE"):
         assert where[name] == [constants], (name, where[name])
 
 

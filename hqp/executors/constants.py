@@ -204,3 +204,8 @@ stops."""
 END_POSTURE_TOLERANCE = 1e-6
 """Hand-pose error (m, rad) the end-posture prediction
 (:mod:`hqp.human.models.end_posture`) must reach to count as solved."""
+
+GJK_TOLERANCE = 1e-10
+"""Convergence tolerance of coal's GJK [m] for the pair distances (``hqp.collision``
+and the native step's pairs). coal's default (1e-6) leaves distances noisy at 1e-7 m,
+which a finite-difference check of the Jacobian (and a 1e-4 m clearance test) would see."""
