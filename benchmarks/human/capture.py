@@ -87,15 +87,20 @@ ARMS = ("arm", "arm+girdle")
 GIRDLE_JOINTS = ("{side}_clavicle_protraction", "{side}_clavicle_elevation")
 
 
+def _one_of(value: str, choices: tuple[str, ...], what: str) -> str:
+    """``value`` if it is one of ``choices``, else an InvalidInputError naming ``what``."""
+    if value not in choices:
+        raise hqp.errors.InvalidInputError(f"{what} must be one of {list(choices)}, got {value!r}")
+    return value
+
+
 def check_arm(arm: str) -> str:
     """``arm`` if it is one of :data:`ARMS`.
 
     Raises:
         hqp.errors.InvalidInputError: Anything else.
     """
-    if arm not in ARMS:
-        raise hqp.errors.InvalidInputError(f"arm must be one of {list(ARMS)}, got {arm!r}")
-    return arm
+    return _one_of(arm, ARMS, "arm")
 
 
 def arm_joint_names(robot: hqp.Robot, hand: str, arm: str = "arm+girdle") -> tuple[str, ...]:
@@ -122,10 +127,7 @@ def check_playback(playback: str) -> str:
     Raises:
         hqp.errors.InvalidInputError: Anything else.
     """
-    if playback not in PLAYBACKS:
-        raise hqp.errors.InvalidInputError(
-            f"playback must be one of {list(PLAYBACKS)}, got {playback!r}")
-    return playback
+    return _one_of(playback, PLAYBACKS, "playback")
 
 
 def gaze_task(target: np.ndarray, label: str | None = None) -> hqp.Task:
