@@ -8,10 +8,11 @@ its own tasks and its own QP back-end instance.
 
 When every scheme takes the fused native step (an hqp scheme on built-in
 tasks, :mod:`hqp.executors.native.step`), the Python before the native call
-(checks, targets handed over) runs for every scheme, then one native call
-runs all the steps on ``threads`` threads with the GIL released
-(``_kinematics.run_steps``: each thread takes the next step not yet taken),
-then each result is built in order. Otherwise the schemes are split into ``threads`` contiguous
+(checks, targets handed over) runs for every scheme and each step is
+queued (``_kinematics.StepBatch``); ``threads - 1`` native worker threads
+run the queued steps with the GIL released while the calling thread builds
+the results in order, running a queued step itself when the next result
+is not ready. Otherwise the schemes are split into ``threads`` contiguous
 shares, one per worker thread calling :meth:`hqp.Scheme.step`, whose native
 calls release the GIL while their Python takes turns on it. Either way each
 scheme's step is exactly :meth:`hqp.Scheme.step`: the results, warm starts
@@ -130,15 +131,21 @@ def _fused_batch(schemes: list, qs: list[np.ndarray], threads: int) -> list[Step
         handles = [f.prepared(scheme) for f, scheme in zip(fused, schemes, strict=True)]
         arguments = [f.arguments(scheme, q) for f, scheme, q in zip(fused, schemes, qs,
                                                                     strict=True)]
-        outputs = _kinematics.run_steps(handles, arguments, threads)
-        results: list[StepResult] = []
-        error: BaseException | None = None
-        for f, scheme, q, output in zip(fused, schemes, qs, outputs, strict=True):
-            try:
-                result = f.finish(scheme, q, output)
-                results.append(scheme._pipeline_step(q) if result is None else result)
-            except Exception as exc:  # raised once every scheme has stepped
-                error = exc if error is None else error
+        batch = _kinematics.StepBatch(threads - 1)
+        try:
+            for handle, args in zip(handles, arguments, strict=True):
+                batch.submit(handle, args)
+            results: list[StepResult] = []
+            error: BaseException | None = None
+            for i, (f, scheme, q) in enumerate(zip(fused, schemes, qs, strict=True)):
+                # While this result is built, the workers run the steps after it.
+                try:
+                    result = f.finish(scheme, q, batch.wait(i))
+                    results.append(scheme._pipeline_step(q) if result is None else result)
+                except Exception as exc:  # raised once every scheme has stepped
+                    error = exc if error is None else error
+        finally:
+            batch.stop()
         if error is not None:
             raise error
         return results
@@ -163,25 +170,29 @@ def _check_independent(schemes: list) -> None:
     """Refuse two entries that share a scheme, robot, task or back-end instance."""
     from hqp.qp.base import QpBackend
 
-    owner: dict[int, tuple[int, str]] = {}
+    owner: dict[int, int] = {}
     for i, scheme in enumerate(schemes):
-        parts = [(scheme, "scheme"), (scheme.robot, "robot")]
-        parts += [(task, f"task {task!r}") for task in scheme.stack.tasks]
         backends = [getattr(scheme, "backend", None), *getattr(scheme, "backends", ())]
-        parts += [(b, "QP back-end instance") for b in backends if isinstance(b, QpBackend)]
-        seen_here = set()
-        for obj, what in parts:
-            key = id(obj)
-            if key in seen_here:
-                continue
-            seen_here.add(key)
-            if key in owner and owner[key][0] != i:
-                j = owner[key][0]
+        parts = (scheme, scheme.robot, *scheme.stack.tasks,
+                 *(b for b in backends if isinstance(b, QpBackend)))
+        for obj in parts:
+            j = owner.setdefault(id(obj), i)
+            if j != i:
                 raise ConcurrentUseError(
-                    f"schemes[{j}] and schemes[{i}] share a {what}: step_batch steps "
-                    "independent schemes only; build each on its own robot and tasks "
-                    "(robot.copy(), new tasks) and back-end instance")
-            owner[key] = (i, what)
+                    f"schemes[{j}] and schemes[{i}] share a {_part_name(scheme, obj)}: "
+                    "step_batch steps independent schemes only; build each on its own robot "
+                    "and tasks (robot.copy(), new tasks) and back-end instance")
+
+
+def _part_name(scheme, obj) -> str:
+    """What ``obj`` is to ``scheme``, for a message (its repr only when it is a task)."""
+    if obj is scheme:
+        return "scheme"
+    if obj is scheme.robot:
+        return "robot"
+    if any(obj is task for task in scheme.stack.tasks):
+        return f"task {obj!r}"
+    return "QP back-end instance"
 
 
 def _pool(threads: int) -> ThreadPoolExecutor:

@@ -1,11 +1,12 @@
-"""hqp.step_batch when every scheme takes the fused step: one native call for the batch.
+"""hqp.step_batch when every scheme takes the fused step: one native batch of steps.
 
-The Python before each native call runs for every scheme, one call of the
-native module steps them all on several threads with the GIL released, and
-the results are built in order. The results must be the serial steps bit for
-bit; a scheme whose fused step hands the step back to the pipeline (a gaze
-target at the eye) raises as its own step would, after the others stepped;
-a batch with a scheme that runs the pipeline takes the per-thread path.
+The Python before each native call runs for every scheme, the steps are
+queued on one native batch whose threads run them with the GIL released,
+and the results are built in order while the later steps run. The results
+must be the serial steps bit for bit; a scheme whose fused step hands the
+step back to the pipeline (a gaze target at the eye) raises as its own step
+would, after the others stepped; a batch with a scheme that runs the
+pipeline takes the per-thread path.
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ def _fleet(seed: int, n: int = 7):
 
 
 class _Counting:
-    """Counts the calls of the native batch entry (which path the batch took)."""
+    """Counts the native batches made (which path the batch took)."""
 
     def __init__(self, run):
         self.run, self.calls = run, 0
@@ -75,8 +76,8 @@ def _run(threads: int, monkeypatch=None, seed: int = 4):
 
 @pytest.mark.parametrize("threads", [2, 3, 7])
 def test_one_native_call_gives_the_serial_results_bit_for_bit(threads, monkeypatch):
-    counting = _Counting(hqp.batch._kinematics.run_steps)
-    monkeypatch.setattr(hqp.batch._kinematics, "run_steps", counting)
+    counting = _Counting(hqp.batch._kinematics.StepBatch)
+    monkeypatch.setattr(hqp.batch._kinematics, "StepBatch", counting)
     _, serial = _run(1)
     assert counting.calls == 0
     _, batched = _run(threads)
@@ -98,8 +99,8 @@ def test_one_native_call_gives_the_serial_results_bit_for_bit(threads, monkeypat
 
 
 def test_a_pipeline_scheme_sends_the_batch_to_the_threads(monkeypatch):
-    counting = _Counting(hqp.batch._kinematics.run_steps)
-    monkeypatch.setattr(hqp.batch._kinematics, "run_steps", counting)
+    counting = _Counting(hqp.batch._kinematics.StepBatch)
+    monkeypatch.setattr(hqp.batch._kinematics, "StepBatch", counting)
     schemes, _, qs = _fleet(6, n=4)
     twins, _, _ = _fleet(6, n=4)
     schemes[1].timer = twins[1].timer = hqp.StepTimer()  # the pipeline, timed
@@ -129,3 +130,38 @@ def test_a_step_handed_back_to_the_pipeline_raises_after_the_others_stepped():
         ts[2].set_target(eye + [1.0, 0.0, 0.0])
     again = hqp.step_batch(schemes, qs, threads=2)
     assert np.array_equal(again[2].dq, twins[2].step(qs[2]).dq)
+
+
+def test_the_native_batch_refuses_a_second_read_and_another_thread():
+    """Misuse of the native batch raises (no crash, no deadlock) and frees the handles."""
+    import threading
+
+    from hqp.executors.native import _kinematics
+
+    schemes, _, qs = _fleet(3, n=2)
+    schemes[0].step(qs[0])  # builds the fused step
+    fused = schemes[0]._fused_step()
+    handle = fused.prepared(schemes[0])
+    batch = _kinematics.StepBatch(1)
+    index = batch.submit(handle, fused.arguments(schemes[0], qs[0]))
+    with pytest.raises(ValueError, match="appears twice"):
+        batch.submit(handle, fused.arguments(schemes[0], qs[0]))
+    failed = []
+
+    def other_thread():
+        try:
+            batch.wait(index)
+        except RuntimeError as exc:
+            failed.append(str(exc))
+
+    worker = threading.Thread(target=other_thread)
+    worker.start()
+    worker.join()
+    assert failed and "thread that made it" in failed[0]
+    assert batch.wait(index)[0] == 0  # run, not handed back
+    with pytest.raises(RuntimeError, match="read once"):
+        batch.wait(index)
+    with pytest.raises(IndexError):
+        batch.wait(index + 1)
+    batch.stop()
+    schemes[0].step(qs[0])  # the handle is free again: the scheme steps

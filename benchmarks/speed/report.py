@@ -252,12 +252,13 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
         md += table(["threads", "scheme steps / s", "× 1 thread"],
                     [[str(t), fmt(r, 0), fmt(ratio(r, rates[THREADS[0]]), 2)]
                      for t, r in rates.items()]) + [""]
-        md += ["The native call of each step releases the GIL; the Python work of a step "
-               "(checks, targets, the result) holds it, so two threads overlap one scheme's "
-               "native work with another's Python work, and the gain is bounded by the "
-               "Python share of a step (the floor table above); a ratio below 1 means the "
-               "threads lose more to taking turns on the GIL (and to the other processes "
-               "of the machine, see the load averages) than they overlap.", ""]
+        md += ["With 2 threads the steps are queued on one native batch: a native worker "
+               "thread runs them with the GIL released while the calling thread builds the "
+               "results in order and runs a queued step itself when the next result is not "
+               "ready. The Python work of a step (checks, targets, the result) runs on the "
+               "calling thread only, so the gain is bounded by the Python share of a step "
+               "(the floor table above) and by the other processes of the machine (see the "
+               "load averages).", ""]
     md += humanoid_lines(humanoid_cases)
     md += list(hierarchy_lines)
     not_run = failures([*main_cases, *level_cases, *dof_cases, *humanoid_cases])

@@ -296,7 +296,7 @@ class FusedStep:
             scheme: The scheme this was built for.
             q: The configuration of :meth:`arguments`.
             output: ``prepared(scheme).run(*arguments(scheme, q))`` (or its entry of
-                ``_kinematics.run_steps``), made before the scheme's state
+                ``_kinematics.StepBatch.wait``), made before the scheme's state
                 moved on.
         """
         if output[0]:  # handed back

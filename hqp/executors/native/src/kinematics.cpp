@@ -15,6 +15,8 @@
 #include <cmath>
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
+#include <deque>
 #include <exception>
 #include <mutex>
 #include <optional>
@@ -430,6 +432,165 @@ nb::tuple step_tuple(StepOutput& out) {
 using StepArgs = std::tuple<VectorX, VectorX, IntVec, IntVec, double, bool, double, double, int,
                             bool>;
 
+// Many independent steps, run while the caller builds the results of those already done
+// (hqp/batch.py). The caller — one Python thread, the GIL held — submits every step, then
+// waits for each in order and builds its result; `workers` threads run the submitted steps
+// without the GIL, and a waiting caller runs a queued step itself rather than sleep. A step's
+// answer does not depend on the thread that runs it. Each step's handle stays locked (its
+// `busy` mutex, taken by the caller at submit) until the caller has its output.
+class StepBatch {
+ public:
+  explicit StepBatch(int workers) : owner_(std::this_thread::get_id()) {
+    if (workers < 0) throw std::invalid_argument("workers >= 0");
+    for (int w = 0; w < workers; ++w) pool_.emplace_back([this] { work(); });
+  }
+  StepBatch(const StepBatch&) = delete;
+  StepBatch& operator=(const StepBatch&) = delete;
+  ~StepBatch() { stop(); }
+
+  // Lock `h`, read its settings (the GIL held) and queue its step; its index in the batch.
+  // A handle that is busy or whose settings cannot be read is done at once (handed back).
+  size_t submit(StepHandle& h, StepArgs args) {
+    own();
+    auto& [q, prev, working, lengths, mu, check, ratio, min_step, tries, hold] = args;
+    Entry e;
+    e.h = &h;
+    e.in = step_input(h, std::move(q), std::move(prev), working, lengths, mu, check, ratio,
+                      min_step, tries, hold);
+    {
+      std::lock_guard<std::mutex> g(m_);
+      if (stopping_) throw std::logic_error("the batch is closed");
+      for (const Entry& other : entries_)
+        if (other.h == &h) throw std::invalid_argument("a step appears twice");
+    }
+    e.lock = std::unique_lock<std::mutex>(h.busy, std::try_to_lock);
+    e.state = kReady;
+    if (!e.lock.owns_lock()) {
+      e.out.fallback = FALLBACK_ROWS;
+      e.out.rows_code = RowsStatus::Busy;
+      e.state = kDone;
+    } else if (const int unread = read_settings(h); unread >= 0) {
+      e.out.fallback = FALLBACK_ROWS;
+      e.out.rows_task = unread;
+      e.state = kDone;
+    }
+    const bool ready = e.state == kReady;
+    size_t i;
+    {
+      std::lock_guard<std::mutex> g(m_);
+      entries_.push_back(std::move(e));  // a deque: the entries already queued stay put
+      i = entries_.size() - 1;
+    }
+    if (ready) cv_.notify_one();
+    return i;
+  }
+
+  // Step i's output (Step.run's tuple), once it has run; the GIL is released while waiting.
+  nb::tuple wait(size_t i) {
+    own();
+    Entry* e;
+    {
+      std::lock_guard<std::mutex> g(m_);
+      if (i >= entries_.size()) throw std::out_of_range("no such step in the batch");
+      e = &entries_[i];
+      if (e->waited) throw std::logic_error("a step's output is read once");
+    }
+    {
+      nb::gil_scoped_release release;
+      std::unique_lock<std::mutex> g(m_);
+      while (e->state != kDone) {
+        Entry* job = e->state == kReady ? e : next_ready();
+        if (job == nullptr) {
+          cv_.wait(g);
+          continue;
+        }
+        job->state = kRunning;
+        g.unlock();
+        run(*job);
+        g.lock();
+        job->state = kDone;
+        cv_.notify_all();
+      }
+      e->waited = true;
+    }
+    e->lock = {};  // the handle is free again
+    if (e->failed) std::rethrow_exception(e->failed);
+    return step_tuple(e->out);
+  }
+
+  // Stop the workers once the steps they are running end; queued steps that no one waited
+  // for are not run, and their handles are unlocked (call it from the thread that made the
+  // batch: a mutex is unlocked by the thread that locked it).
+  void stop() {
+    {
+      std::lock_guard<std::mutex> g(m_);
+      if (stopping_ && pool_.empty()) return;
+      stopping_ = true;
+    }
+    cv_.notify_all();
+    for (auto& t : pool_) t.join();
+    pool_.clear();
+    entries_.clear();  // the handles of steps no one waited for are free again
+  }
+
+ private:
+  enum State { kReady, kRunning, kDone };
+  struct Entry {
+    StepHandle* h = nullptr;
+    StepInput in;
+    StepOutput out;
+    std::unique_lock<std::mutex> lock;
+    std::exception_ptr failed;
+    State state = kDone;
+    bool waited = false;
+  };
+
+  void own() const {
+    if (std::this_thread::get_id() != owner_)
+      throw std::logic_error("a StepBatch is used by the thread that made it");
+  }
+
+  // The first queued step not yet taken (m_ held), or nullptr.
+  Entry* next_ready() {
+    while (next_ < entries_.size() && entries_[next_].state != kReady) ++next_;
+    return next_ < entries_.size() ? &entries_[next_] : nullptr;
+  }
+
+  static void run(Entry& e) {
+    try {
+      e.h->step.run(e.in.q, e.in.dq_prev, e.in.guess, e.in.set, e.out);
+    } catch (...) {
+      e.failed = std::current_exception();
+    }
+  }
+
+  void work() {
+    std::unique_lock<std::mutex> g(m_);
+    for (;;) {
+      Entry* job = stopping_ ? nullptr : next_ready();
+      if (job == nullptr) {
+        if (stopping_) return;
+        cv_.wait(g);
+        continue;
+      }
+      job->state = kRunning;
+      g.unlock();
+      run(*job);
+      g.lock();
+      job->state = kDone;
+      cv_.notify_all();
+    }
+  }
+
+  const std::thread::id owner_;
+  std::mutex m_;
+  std::condition_variable cv_;
+  std::deque<Entry> entries_;
+  size_t next_ = 0;
+  bool stopping_ = false;
+  std::vector<std::thread> pool_;
+};
+
 // A self-collision evaluator (hqp_native/collision.hpp) for `model`: the coal
 // part in libhqp_collision, opened from `library` (Python checked its coal
 // version first). The library stays loaded for the process (dlopen counts
@@ -805,75 +966,21 @@ NB_MODULE(_kinematics, m) {
            "The last run's holding: (code 0 none / 1 held / 2 the Python holding must take "
            "the step, total dq, q ⊕ dq, the held tasks' errors, iterations, stopped by "
            "hold_iterations).");
-  m.def("run_steps",
-        [](const std::vector<StepHandle*>& steps, std::vector<StepArgs> args, int threads) {
-          // Many independent steps in one call on `threads` threads (the calling one
-          // included), the GIL released for all of them. Each thread takes the next step
-          // not yet taken, so a thread the OS starts late takes fewer (a step's answer
-          // does not depend on the thread that runs it).
-          const size_t n = steps.size();
-          if (args.size() != n || threads < 1)
-            throw std::invalid_argument("one argument tuple per step and threads >= 1");
-          for (size_t i = 0; i < n; ++i) {
-            if (steps[i] == nullptr) throw std::invalid_argument("a step is None");
-            for (size_t j = 0; j < i; ++j)
-              if (steps[j] == steps[i]) throw std::invalid_argument("a step appears twice");
-          }
-          std::vector<StepInput> ins;
-          ins.reserve(n);
-          for (size_t i = 0; i < n; ++i) {
-            auto& [q, prev, working, lengths, mu, check, ratio, min_step, tries, hold] = args[i];
-            ins.push_back(step_input(*steps[i], std::move(q), std::move(prev), working, lengths,
-                                     mu, check, ratio, min_step, tries, hold));
-          }
-          std::vector<StepOutput> outs(n);
-          std::vector<std::exception_ptr> failed(n);
-          const size_t workers = std::min(n, static_cast<size_t>(threads));
-          // Each step's settings are read under the GIL and its lock kept until every
-          // step has run (as run_step does for one).
-          std::vector<std::unique_lock<std::mutex>> locks;
-          std::vector<char> ready(n, 0);
-          locks.reserve(n);
-          for (size_t i = 0; i < n; ++i) {
-            locks.emplace_back(steps[i]->busy, std::try_to_lock);
-            if (!locks.back().owns_lock()) {
-              outs[i].fallback = FALLBACK_ROWS;
-              outs[i].rows_code = RowsStatus::Busy;
-            } else if (const int unread = read_settings(*steps[i]); unread >= 0) {
-              outs[i].fallback = FALLBACK_ROWS;
-              outs[i].rows_task = unread;
-            } else {
-              ready[i] = 1;
-            }
-          }
-          {
-            nb::gil_scoped_release release;
-            std::atomic<size_t> next{0};
-            auto work = [&]() {
-              for (size_t i = next++; i < n; i = next++) {
-                if (!ready[i]) continue;
-                try {
-                  steps[i]->step.run(ins[i].q, ins[i].dq_prev, ins[i].guess, ins[i].set,
-                                     outs[i]);
-                } catch (...) {
-                  failed[i] = std::current_exception();
-                }
-              }
-            };
-            std::vector<std::thread> pool;
-            for (size_t w = 1; w < workers; ++w) pool.emplace_back(work);
-            work();
-            for (auto& t : pool) t.join();
-          }
-          for (const auto& e : failed)
-            if (e) std::rethrow_exception(e);
-          nb::list out;
-          for (auto& o : outs) out.append(step_tuple(o));
-          return out;
-        },
-        nb::arg("steps"), nb::arg("args"), nb::arg("threads"),
-        "Step.run of many independent steps in one call, on `threads` threads with the GIL "
-        "released; a list of Step.run's tuples, in order (hqp/batch.py).");
+  nb::class_<StepBatch>(m, "StepBatch",
+                        "Many independent steps: submit each, then wait for each in order "
+                        "(hqp/batch.py); `workers` threads run them with the GIL released.")
+      .def(nb::init<int>(), nb::arg("workers"))
+      .def("submit", &StepBatch::submit, nb::arg("step"), nb::arg("args"),
+           "Lock the step, read its settings and queue Step.run(*args); its index.")
+      .def("wait", &StepBatch::wait, nb::arg("index"),
+           "Step.run's tuple of the step at `index`, once run (the caller runs queued steps "
+           "while it waits).")
+      .def("stop",
+           [](StepBatch& batch) {
+             nb::gil_scoped_release release;
+             batch.stop();
+           },
+           "Stop the worker threads; queued steps not waited for are not run.");
   m.attr("COAL_VERSION") = HQP_COAL_VERSION;
   nb::class_<CollisionHandle>(m, "SelfCollision")
       .def("__init__",
