@@ -198,7 +198,7 @@ class _StepGuards:
 def _scheme_guards(scheme) -> tuple[tuple[tuple[object, str, UseGuard], ...], tuple]:
     """What a scheme's step takes: scheme, robot, tasks, back-end, and their locks (cached)."""
     d = scheme.__dict__
-    robot, stack = d.get("robot"), d.get("stack")
+    robot, stack = d.get("_robot"), d.get("_stack")
     cached = d.get("_hqp_step_guards")
     if cached is not None and cached.robot is robot and cached.stack is stack and cached.items:
         return cached.items, cached.locks

@@ -281,3 +281,22 @@ def test_srdf_naming_unknown_links(panda, tmp_path):
     task = hqp.make_task("self_collision", srdf=srdf)
     with pytest.raises(hqp.errors.HqpError, match="unknown link 'panda_lnk2'.*panda_link2"):
         hqp.make_scheme("hqp", panda, [[task]])
+
+
+@pytest.mark.parametrize("name", ["hqp", "stack", "global"])
+def test_replacing_a_schemes_robot_or_stack_refused(setup, name):
+    """A scheme's robot and stack are fixed: assigning either raises and changes no step."""
+    robot, q, T, G = setup
+    scheme = hqp.make_scheme(name, robot, [[T], [G]])
+    twin = hqp.make_scheme(name, hqp.human.manikin(stature=1.75), [
+        [hqp.make_task("translation", "right_palm", target=T.target)],
+        [hqp.make_task("gaze", "head", target=G.target)]])
+    scheme.step(q)
+    twin.step(q)
+    other = hqp.make_task("translation", "right_palm", target=[0.3, -0.4, 0.5])
+    with pytest.raises(hqp.errors.InvalidInputError, match="stack is fixed.*make_scheme"):
+        scheme.stack = hqp.Stack([[other]])
+    with pytest.raises(hqp.errors.InvalidInputError, match="robot is fixed.*make_scheme"):
+        scheme.robot = hqp.human.manikin(stature=1.5)
+    assert scheme.stack.tasks == [T, G] and scheme.robot is robot
+    assert np.array_equal(scheme.step(q).dq, twin.step(q).dq)

@@ -257,13 +257,11 @@ class Scheme(abc.ABC):
         if robot is not None and robot.nv == 0:  # a model changed behind the robot's back
             raise NoDegreesOfFreedomError("a scheme needs a robot with at least one degree of "
                                           "freedom; this one has nv = 0")
-        self.robot = robot
-        if robot is None:
-            self.stack = None
-        else:
-            if stack is None:
-                raise InvalidInputError("a scheme on a robot needs a stack of tasks")
-            self.stack = stack if isinstance(stack, Stack) else Stack(stack)
+        if robot is not None and stack is None:
+            raise InvalidInputError("a scheme on a robot needs a stack of tasks")
+        self._robot = robot
+        self._stack = None if robot is None else (
+            stack if isinstance(stack, Stack) else Stack(stack))
         if filter is not None and not isinstance(filter, Filter):
             raise InvalidInputError(f"filter must be an hqp.Filter, got {type(filter).__name__}")
         self.default_filter = filter or NO_FILTER
@@ -294,6 +292,24 @@ class Scheme(abc.ABC):
                 task.bind(robot)
             if all(getattr(t, "dim_known", True) for t in self.stack.tasks):
                 self._layout = layout_of(robot, self.stack, self.default_filter)
+
+    @property
+    def robot(self) -> Robot | None:
+        """The robot the scheme steps (None: a scheme on matrices); fixed when built."""
+        return self._robot
+
+    @robot.setter
+    def robot(self, value) -> None:
+        _refuse_replacing("robot", value)
+
+    @property
+    def stack(self) -> Stack | None:
+        """The stack of tasks the scheme steps (None without a robot); fixed when built."""
+        return self._stack
+
+    @stack.setter
+    def stack(self, value) -> None:
+        _refuse_replacing("stack", value)
 
     @property
     def dq_prev(self) -> np.ndarray | None:
@@ -880,6 +896,15 @@ def _checked_bounds(bounds: StepBounds, robot: Robot) -> StepBounds:
                          f"nv={robot.nv}: set the limits with scheme.set_step_limits(...)")
     return bounds
 
+
+
+def _refuse_replacing(what: str, value) -> None:
+    """Refuse an assignment of a scheme's robot or stack (their state is the scheme's)."""
+    raise InvalidInputError(
+        f"a scheme's {what} is fixed when the scheme is built (its layout, step bounds, "
+        f"metric and warm start are derived from it); got an assignment of "
+        f"{type(value).__name__}: build a new scheme instead, "
+        f"hqp.make_scheme(name, robot, stack)")
 
 __all__ = ["LINEARITY_FLOOR", "LINEARITY_MIN_STEP", "LINEARITY_RATIO", "LINEARITY_SHARE",
            "LINEARITY_TRIES",
