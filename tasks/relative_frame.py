@@ -54,14 +54,27 @@ class RelativeFrame(hqp.Task):
             raise hqp.errors.TaskDefinitionError(
                 f"RelativeFrame: part must be one of {list(PARTS)}, "
                                           f"got {part!r}")
-        self.frame = frame
-        self.reference = reference
-        self.part = part
+        self._frame, self._reference, self._part = frame, reference, part
         self._rows = PARTS[part]
         self.frame_id: int | None = None
         self.reference_id: int | None = None
         if target is not None:
             self.set_target(target)
+
+    @property
+    def frame(self) -> str:
+        """The moving frame's name (fixed: make a new task for another)."""
+        return self._frame
+
+    @property
+    def reference(self) -> str:
+        """The reference frame's name (fixed: make a new task for another)."""
+        return self._reference
+
+    @property
+    def part(self) -> str:
+        """``"pose"``, ``"translation"`` or ``"orientation"`` (fixed: it sets the row count)."""
+        return self._part
 
     @property
     def dim(self) -> int:

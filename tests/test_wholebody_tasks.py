@@ -202,3 +202,13 @@ def test_analytic_schemes_on_floating_base(scheme_name, talos, standing):
         assert np.abs(f.evaluate(talos).error).max() < 1e-3
     with pytest.raises(hqp.errors.HqpError):
         hqp.make_scheme(scheme_name, talos, hqp.Stack([feet + [support], [hand]])).step(q)
+
+
+def test_a_relative_frames_frames_and_part_are_fixed():
+    """frame, reference and part set the task's rows: none is assignable after construction."""
+    task = hqp.make_task("relative_frame", "right_palm", "head", part="translation")
+    for name, value in (("frame", "left_palm"), ("reference", "torso"), ("part", "pose")):
+        with pytest.raises(AttributeError):
+            setattr(task, name, value)
+    assert (task.frame, task.reference, task.part, task.dim) == (
+        "right_palm", "head", "translation", 3)
