@@ -243,13 +243,13 @@ class Task:
     def _shared_settings(self, size: int) -> np.ndarray:
         """The task's settings as one float64 block of ``5 + size`` numbers, kept current.
 
-        ``[state, gain, weight, max_step, roll, target...]``: state 1 when the
+        ``[state, gain, weight, max_step, extra, target...]``: state 1 when the
         target is set (0 not yet or being written, -1 the task gave the block
         up: a later target of another size); max_step NaN for the kind's
-        default; roll a gaze's
-        (0 otherwise); the target's ``size`` numbers: a point (3), a pose's
-        rotation row by row then its translation (12; an orientation's
-        translation 0), a configuration (nq). Made at the first call for a
+        default; extra :meth:`_settings_extra` (a gaze's roll); the
+        target's ``size`` numbers: a point (3), a pose's rotation row by row
+        then its translation (12; an orientation's translation 0), a
+        configuration (nq). Made at the first call for a
         size and written by every setter from then on, so a native step that
         holds it reads the task's settings without a hand-over. A copy or
         pickle of the task makes its own block when asked.
@@ -264,7 +264,7 @@ class Task:
             max_step = self._max_step
             block = np.zeros(5 + size)
             block[1:5] = (self._gain, self._weight, math.nan if max_step is None else max_step,
-                          getattr(self, "roll", 0.0))
+                          self._settings_extra())
             self._shared = block
             # The views a target is written through: the numbers, and for a pose its
             # rotation (3, 3) and translation (3,).
@@ -273,6 +273,14 @@ class Task:
                                   if size == 12 else (numbers, None, None))
             self._share_target()
         return block
+
+    def _settings_extra(self) -> float:
+        """The kind's one extra setting in :meth:`_shared_settings`'s block (0: none).
+
+        A kind with one (a gaze's roll) returns it here and writes
+        ``self._shared[4]`` in its setter.
+        """
+        return 0.0
 
     def _give_up_shared(self) -> None:
         """Give the settings block up (state -1), for a change of the task's rows.

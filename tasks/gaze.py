@@ -106,6 +106,10 @@ class Gaze(hqp.Task):
         if self._shared is not None:
             self._shared[4] = value
 
+    def _settings_extra(self) -> float:
+        """The roll, for the block a native step reads (:meth:`hqp.Task._shared_settings`)."""
+        return self._roll
+
     @property
     def dim(self) -> int:
         """3 rows in ``look_at`` mode, 2 in ``axis`` mode."""
