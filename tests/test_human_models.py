@@ -366,3 +366,58 @@ def test_grouped_composite_lifts_the_hand_like_torque_change_on_the_manikin(mani
     grouped, tc = get_model("grouped")(p), get_model("torque-change")(p)
     assert lift(grouped) > 0.5 * lift(tc) > 0
     assert lift(grouped) > lift(minimum_jerk_trajectory(p)) + 0.005
+
+
+# ------------------------------------------------------------ clearance (a surface)
+def test_clearance_keeps_the_hand_above_the_floor_through_its_rest_heights():
+    """A 2-link arm in the vertical x-z plane (links of 0.3 m along x, turning about y: the palm
+    is at z = −0.3 (sin q₁ + sin(q₁ + q₂))). With the elbow at 1.2 rad and the shoulder from
+    0.2 to π − 1.4 both rest heights are −0.6 sin(0.8) cos(0.6) (a floor through them), and the
+    minimum-jerk path swings the palm to −0.6 cos(0.6), 14 cm below it. The clearance term keeps
+    it on the floor within a few millimetres, its reported penetration is the depth computed by
+    hand, and a floor the path never reaches changes nothing."""
+    robot = planar_arm(0.15, "0 1 0")
+    q0, q1 = [0.2, 1.2], [np.pi - 1.4, 1.2]
+    floor = -0.6 * np.sin(0.8) * np.cos(0.6)
+
+    def height(q):  # the palm's height by hand
+        return -0.3 * (np.sin(q[:, 0]) + np.sin(q[:, 0] + q[:, 1]))
+
+    p = _problem(robot, q0, q1)
+    assert height(np.array([q0, q1])) == pytest.approx([floor, floor], abs=1e-12)
+    palm = np.array([robot.frame_pose(qk, "right_palm").translation[2]
+                     for qk in np.array([q0, q1])])
+    assert palm == pytest.approx([floor, floor], abs=1e-12)
+    free = solve_optimal_control(p, {"jerk": 1.0})
+    assert free.penetration == 0.0
+    assert floor - height(free.q).min() == pytest.approx(floor + 0.6 * np.cos(0.6), abs=1e-3)
+    held = solve_optimal_control(p, {"jerk": 1.0}, clearance=["right_palm"])
+    depth = max(0.0, float(np.max(floor - height(held.q))))
+    assert held.penetration == pytest.approx(depth, abs=1e-12)
+    assert depth < 5e-3
+    assert np.abs(held.q[[0, -1]] - np.array([q0, q1])).max() < 1e-12
+    # a reach whose palm descends monotonically to its end height never passes below the
+    # floor: the term is inactive and the optimum is the unconstrained one
+    low = _problem(robot, [0.2, 1.2], [0.5, 1.2])
+    assert np.abs(solve_optimal_control(low, {"jerk": 1.0}, clearance=["right_palm"]).q
+                  - solve_optimal_control(low, {"jerk": 1.0}).q).max() < 1e-9
+    with pytest.raises(hqp.errors.InvalidInputError, match="clearance frames"):
+        solve_optimal_control(p, {"jerk": 1.0}, clearance=["right_toe"])
+
+
+def test_grouped_composite_puts_the_girdle_with_the_proximal_joints_and_clears_the_table():
+    """On the girdle manikin the clavicle pair is proximal (it carries the arm's weight); the
+    surface frames are the fingertip point where the manikin has one, else the palm, and the
+    wrist."""
+    robot = hqp.human.manikin(girdle=True, fingertips={"right": (0.17, 0.0, 0.0)})
+    q0 = rest_configuration(robot)
+    p = ReachProblem(robot=robot, q0=q0, duration=0.5, dt=0.05, q1=q0)
+    model = get_model("grouped")
+    groups = model.groups(p)
+    assert groups["proximal"][:2] == ["right_clavicle_protraction", "right_clavicle_elevation"]
+    assert set(groups["proximal"]) | set(groups["distal"]) == set(p.joints)
+    assert model.clearance(p) == ("right_fingertip", "right_hand")
+    plain = ReachProblem(robot=hqp.human.manikin(), q0=rest_configuration(hqp.human.manikin()),
+                         duration=0.5, dt=0.05)
+    assert model.clearance(plain) == ("right_palm", "right_hand")
+    assert "right_clavicle_protraction" not in model.groups(plain)["proximal"]

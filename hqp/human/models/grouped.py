@@ -4,7 +4,8 @@ The rest-to-rest trajectory from q0 to q1 minimising a weighted sum of
 normalised terms of :mod:`hqp.human.models.transcription`, each over one
 joint group of the reaching arm:
 
-* proximal (shoulder flexion, abduction, rotation; elbow flexion): torque
+* proximal (the clavicle's protraction and elevation where the manikin has a
+  shoulder girdle; shoulder flexion, abduction, rotation; elbow flexion): torque
   change ∫|τ̇_P|² dt and kinetic energy ∫ q̇_Pᵀ M_PP q̇_P dt, τ the inverse
   dynamics with gravity on the scaled manikin's segments (masses, centres
   of mass and radii of gyration of de Leva 1996, by sex, times the
@@ -12,6 +13,19 @@ joint group of the reaching arm:
   0.61 / 0.56 % of body mass, male / female; :mod:`hqp.human.body`);
 * distal (forearm pronation; wrist flexion, deviation): angle jerk
   ∫|q⃛_D|² dt and kinetic energy ∫ q̇_Dᵀ M_DD q̇_D dt.
+
+The clavicle joints are proximal: they carry the whole arm, so their torques
+(and its changes) are the arm's weight about the sternoclavicular joint; left
+out of every group they would cost nothing, and the solver would swing the
+girdle to lower the shoulder's torque change.
+
+The hand leaves a surface and lands on one (``table`` = 1, the default): the
+fingertip point (``<hand>_fingertip`` where the manikin has it, else the
+palm) and the wrist (``<hand>_hand``'s origin) stay above the horizontal
+floor through the lower of their rest heights
+(:func:`~hqp.human.models.transcription.solve_optimal_control`'s
+``clearance``): a path that sags below the chord of a reach over a table
+goes through the table.
 
 Why the split: minimum torque change with gravity lifts the hand over the
 chord the way people do (the heavy segments work against gravity), but
@@ -35,8 +49,9 @@ from hqp.human.models.transcription import solve_optimal_control
 
 __all__ = ["DISTAL", "PROXIMAL", "GroupedComposite"]
 
-#: The proximal joints (unsided names): shoulder and elbow.
-PROXIMAL = ("shoulder_flexion", "shoulder_abduction", "shoulder_rotation", "elbow_flexion")
+#: The proximal joints (unsided names): the girdle (where the manikin has one), shoulder, elbow.
+PROXIMAL = ("clavicle_protraction", "clavicle_elevation", "shoulder_flexion",
+            "shoulder_abduction", "shoulder_rotation", "elbow_flexion")
 #: The distal joints (unsided names): forearm and wrist.
 DISTAL = ("forearm_pronation", "wrist_flexion", "wrist_deviation")
 
@@ -51,7 +66,9 @@ class GroupedComposite:
     """Per-joint-group composite between the end postures (see the module docstring).
 
     Parameters (``params``): the weights of :data:`_KEYS` (>= 0, not all 0;
-    normalised to sum 1) and ``knots`` (interior spline control points).
+    normalised to sum 1), ``knots`` (interior spline control points) and
+    ``table`` (1: the hand's points stay above the surface of its rest
+    points; 0: no surface).
     """
 
     name = "grouped"
@@ -65,7 +82,7 @@ class GroupedComposite:
         self.params: dict[str, float] = {"w_proximal_torque_change": 0.5,
                                          "w_proximal_energy": 0.0,
                                          "w_distal_jerk": 0.5, "w_distal_energy": 0.0,
-                                         "knots": 4.0}
+                                         "knots": 4.0, "table": 1.0}
         #: The weight vectors the benchmark's fit tries: the proximal share
         #: (1/2 or 3/4 of the total), a quarter of it on kinetic energy or
         #: none, and the distal share on angle jerk, energy or half each.
@@ -87,4 +104,13 @@ class GroupedComposite:
         groups = self.groups(problem)
         weights = {_KEYS[k]: p[k] for k in _KEYS if groups[_KEYS[k][1]]}
         groups = {g: j for g, j in groups.items() if j}
-        return solve_optimal_control(problem, weights, knots=int(p["knots"]), groups=groups).q
+        return solve_optimal_control(problem, weights, knots=int(p["knots"]), groups=groups,
+                                     clearance=self.clearance(problem) if p["table"] >= 0.5
+                                     else ()).q
+
+    def clearance(self, problem: ReachProblem) -> tuple[str, ...]:
+        """The frames kept above the surface: the fingertip point (or palm) and the wrist."""
+        side, robot = problem.hand, problem.robot
+        tip = f"{side}_fingertip" if robot.model.existFrame(f"{side}_fingertip") \
+            else f"{side}_palm"
+        return tip, f"{side}_hand"

@@ -21,7 +21,19 @@ quadrature (5 nodes per knot span, exact for the jerk term):
 * ``effort``: ∫ |τ_J|² dt;
 * ``energy``: ∫ q̇ᵀ M(q) q̇ dt (twice the kinetic energy);
 
-τ = RNEA(q, q̇, q̈) with gravity, on the arm model. Each term is divided by
+τ = RNEA(q, q̇, q̈) with gravity, on the arm model.
+
+``clearance`` names frames (e.g. the fingertip and the wrist) that must not
+pass below the surface the hand leaves and lands on: each frame's height
+(world z, against gravity) stays at or above the lower of its heights at q0
+and q1, a horizontal floor through the rest points, as a table is. It is a
+penalty, ∫ (max(0, floor − z) / CLEARANCE_SCALE)² dt / T at the quadrature
+nodes, added to the normalised cost: 1 mm below the floor over the whole
+reach costs as much as joint minimum jerk's whole normalised cost, so the
+surface holds to a few millimetres (:attr:`OptimalControlResult.penetration`
+reports the depth along the trajectory).
+
+Each term is divided by
 its value along joint minimum jerk, so that the weights are dimensionless
 and comparable across reaches. The problem is solved with scipy's ``least_squares`` (trust-region
 reflective, finite-difference Jacobian); the free control points are bounded
@@ -39,7 +51,7 @@ from scipy.interpolate import BSpline
 from scipy.optimize import least_squares
 
 from hqp.errors import InvalidInputError
-from hqp.executors.constants import OPTIMAL_CONTROL_TOLERANCE
+from hqp.executors.constants import CLEARANCE_SCALE, OPTIMAL_CONTROL_TOLERANCE
 from hqp.human.models import ReachProblem, minimum_jerk_trajectory
 
 __all__ = ["TERMS", "OptimalControlResult", "solve_optimal_control"]
@@ -69,6 +81,8 @@ class OptimalControlResult:
         message: scipy's message.
         evaluations: Cost evaluations.
         knots: Interior control points per joint.
+        penetration: Largest depth [m] of a ``clearance`` frame below its
+            floor at the problem's sample times (0 without clearance).
     """
 
     q: np.ndarray
@@ -78,12 +92,14 @@ class OptimalControlResult:
     message: str
     evaluations: int
     knots: int
+    penetration: float = 0.0
 
 
 class _Transcription:
     """The spline, quadrature and residuals of one problem."""
 
-    def __init__(self, problem: ReachProblem, knots: int) -> None:
+    def __init__(self, problem: ReachProblem, knots: int,
+                 clearance: Sequence[str] = ()) -> None:
         self.p = problem
         self.robot = problem.robot
         self.model, _ = problem.arm_model()
@@ -106,6 +122,29 @@ class _Transcription:
         # Basis values of q, q̇, q̈, q⃛ at the nodes: (n_nodes, n_ctrl) each.
         self.basis = [unit(self.t)] + [unit.derivative(k)(self.t) for k in (1, 2, 3)]
         self.lower_index = np.tril_indices(len(self.J), -1)
+        unknown = [f for f in clearance if not self.model.existFrame(f)]
+        if unknown:
+            raise InvalidInputError(f"clearance frames {unknown} are not frames of the robot")
+        self.clear_ids = [self.model.getFrameId(f) for f in clearance]
+        self.floors = np.minimum(self.heights(self.q0[self.J]), self.heights(self.q1[self.J]))
+
+    def heights(self, q: np.ndarray) -> np.ndarray:
+        """World heights [m] of the clearance frames at the moved joints' ``q`` (|J|,)."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return np.array([self.data.oMf[f].translation[2] for f in self.clear_ids])
+
+    def clearance_residual(self, x: np.ndarray) -> np.ndarray:
+        """Depths below the floors at the nodes, as the penalty's residual (module docstring)."""
+        q = self.basis[0] @ self.control(x)
+        depth = np.array([np.maximum(self.floors - self.heights(qi), 0.0) for qi in q])
+        return (self.sqrt_w[:, None] * depth).ravel() / (
+            CLEARANCE_SCALE * np.sqrt(self.p.duration))
+
+    def penetration(self, q: np.ndarray) -> float:
+        """Largest depth [m] below the floors along a trajectory (k, nq) (0 if none)."""
+        if not self.clear_ids:
+            return 0.0
+        return float(max(0.0, max(np.max(self.floors - self.heights(qk[self.J])) for qk in q)))
 
     def _symmetric(self, upper: np.ndarray) -> np.ndarray:
         """The symmetric matrix of pinocchio's upper-triangular M."""
@@ -206,8 +245,8 @@ def _parts(problem: ReachProblem, weights: Mapping[Key, float],
 def solve_optimal_control(problem: ReachProblem, weights: Mapping[Key, float],
                           knots: int = 4, initial: np.ndarray | None = None,
                           max_evaluations: int = 2000,
-                          groups: Mapping[str, Sequence[str]] | None = None
-                          ) -> OptimalControlResult:
+                          groups: Mapping[str, Sequence[str]] | None = None,
+                          clearance: Sequence[str] = ()) -> OptimalControlResult:
     """Minimise the weighted cost (see the module docstring) for one reach.
 
     Args:
@@ -223,6 +262,8 @@ def solve_optimal_control(problem: ReachProblem, weights: Mapping[Key, float],
         max_evaluations: Cost evaluations allowed to scipy.
         groups: Group name -> joint names (a subset of ``problem.joints``),
             for the ``(term, group)`` keys.
+        clearance: Frames that stay above the floor through their rest
+            heights (module docstring); none by default.
 
     Returns:
         The :class:`OptimalControlResult` (finite even when scipy stops
@@ -230,12 +271,13 @@ def solve_optimal_control(problem: ReachProblem, weights: Mapping[Key, float],
 
     Raises:
         InvalidInputError: Unknown term or group, negative or all-zero
-            weights, bad knots or initial shape, no end posture.
+            weights, bad knots or initial shape, no end posture, a
+            clearance frame the robot does not have.
     """
     keys, parts, w = _parts(problem, weights, groups)
     if not (isinstance(knots, int | np.integer) and knots >= 1):
         raise InvalidInputError(f"knots must be an int >= 1, got {knots!r}")
-    tr = _Transcription(problem, int(knots))
+    tr = _Transcription(problem, int(knots), tuple(clearance))
     every = [(t, np.arange(len(tr.J))) for t in TERMS]
     x_mj = tr.initial()
     ref_parts = [float(r @ r) for r in tr.residuals(x_mj, parts)]
@@ -258,8 +300,10 @@ def solve_optimal_control(problem: ReachProblem, weights: Mapping[Key, float],
     x0 = np.clip(x0, lo + margin, hi - margin)  # least_squares needs a strictly inside start
 
     def fun(x: np.ndarray) -> np.ndarray:
-        return np.concatenate([c * r for c, r in zip(scale, tr.residuals(x, active_parts),
-                                                     strict=True)])
+        r = [c * r for c, r in zip(scale, tr.residuals(x, active_parts), strict=True)]
+        if tr.clear_ids:
+            r.append(tr.clearance_residual(x))
+        return np.concatenate(r)
 
     sol = least_squares(fun, x0, bounds=(lo, hi), method="trf", x_scale="jac",
                         ftol=OPTIMAL_CONTROL_TOLERANCE, xtol=OPTIMAL_CONTROL_TOLERANCE,
@@ -272,6 +316,8 @@ def solve_optimal_control(problem: ReachProblem, weights: Mapping[Key, float],
         costs.update(zip(grouped, (float(r @ r) for r in tr.residuals(
             sol.x, [parts[i] for i in idx])), strict=True))
         ref.update((k, ref_parts[i]) for k, i in zip(grouped, idx, strict=True))
-    return OptimalControlResult(q=tr.trajectory(sol.x), costs=costs, costs_minimum_jerk=ref,
+    q = tr.trajectory(sol.x)
+    return OptimalControlResult(q=q, costs=costs, costs_minimum_jerk=ref,
                                 success=bool(sol.status > 0), message=str(sol.message),
-                                evaluations=int(sol.nfev), knots=int(knots))
+                                evaluations=int(sol.nfev), knots=int(knots),
+                                penetration=tr.penetration(q))
