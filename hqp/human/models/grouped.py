@@ -75,8 +75,9 @@ class GroupedComposite:
     #: Whether the model reads ``problem.q1`` (the end posture).
     needs_end_posture = True
     description = ("per-joint-group composite: torque change (and kinetic energy) on the "
-                   "shoulder and elbow, angle jerk (and kinetic energy) on the forearm and "
-                   "wrist, weights fitted by inverse optimal control")
+                   "girdle, shoulder and elbow, angle jerk (and kinetic energy) on the forearm "
+                   "and wrist, the fingertip and wrist kept above the table, weights fitted by "
+                   "inverse optimal control")
 
     def __init__(self) -> None:
         self.params: dict[str, float] = {"w_proximal_torque_change": 0.5,
