@@ -311,7 +311,9 @@ def test_grouped_composite_is_torque_change_proximal_and_minimum_jerk_distal():
     robot = two_pendula()
     p = _problem(robot, [-0.3, -0.3], [1.2, 1.2], duration=0.7, dt=0.01)
     model = get_model("grouped")
-    q = model(p)
+    with pytest.raises(hqp.errors.InvalidInputError, match="table=0"):
+        model(p)  # the pendula have no hand to keep above a table
+    q = model(p, table=0.0)
     alone = solve_optimal_control(
         _problem(robot, [-0.3, -0.3], [1.2, 1.2], duration=0.7, dt=0.01,
                  joints=["right_shoulder_flexion"]), {"torque_change": 1.0}).q
@@ -322,7 +324,7 @@ def test_grouped_composite_is_torque_change_proximal_and_minimum_jerk_distal():
     # torque change on the distal joint would bend it too: the grouping is what keeps it
     both = get_model("torque-change")(p)
     assert np.abs(both[:, 1] - mj[:, 1]).max() > 1e-2
-    q_other = model(p, w_proximal_torque_change=0.75, w_distal_jerk=0.25)
+    q_other = model(p, w_proximal_torque_change=0.75, w_distal_jerk=0.25, table=0.0)
     assert np.abs(q_other - q).max() < 1e-5
 
 

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hqp.errors import InvalidInputError
 from hqp.human.models import ReachProblem, _check_params
 from hqp.human.models.transcription import solve_optimal_control
 
@@ -114,4 +115,10 @@ class GroupedComposite:
         side, robot = problem.hand, problem.robot
         tip = f"{side}_fingertip" if robot.model.existFrame(f"{side}_fingertip") \
             else f"{side}_palm"
-        return tip, f"{side}_hand"
+        frames = (tip, f"{side}_hand")
+        missing = [f for f in frames if not robot.model.existFrame(f)]
+        if missing:
+            raise InvalidInputError(f"the grouped model's table term keeps {list(frames)} above "
+                                    f"the surface, and the robot has no {missing}; pass "
+                                    "table=0 for a robot without a hand")
+        return frames
