@@ -405,6 +405,8 @@ def test_clearance_keeps_the_hand_above_the_floor_through_its_rest_heights():
                   - solve_optimal_control(low, {"jerk": 1.0}).q).max() < 1e-9
     with pytest.raises(hqp.errors.InvalidInputError, match="clearance frames"):
         solve_optimal_control(p, {"jerk": 1.0}, clearance=["right_toe"])
+    with pytest.raises(hqp.errors.InvalidInputError, match="sequence of frame names"):
+        solve_optimal_control(p, {"jerk": 1.0}, clearance="right_palm")
 
 
 def test_grouped_composite_puts_the_girdle_with_the_proximal_joints_and_clears_the_table():

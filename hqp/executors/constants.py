@@ -203,9 +203,9 @@ stops."""
 
 CLEARANCE_SCALE = 1e-3
 """Penetration [m] below a surface that the optimal-control transcription's clearance
-penalty (:mod:`hqp.human.models.transcription`, ``clearance=``) prices like the whole
-normalised cost of joint minimum jerk (1): the surface is a near-hard bound, a few
-millimetres of penetration at most."""
+penalty (:mod:`hqp.human.models.transcription`, ``clearance=``) prices, held over the
+whole reach, like a cost term of weight 1 along joint minimum jerk (1): the surface is a
+near-hard bound, a few millimetres of penetration at most."""
 
 END_POSTURE_TOLERANCE = 1e-6
 """Hand-pose error (m, rad) the end-posture prediction

@@ -29,8 +29,8 @@ pass below the surface the hand leaves and lands on: each frame's height
 and q1, a horizontal floor through the rest points, as a table is. It is a
 penalty, ∫ (max(0, floor − z) / CLEARANCE_SCALE)² dt / T at the quadrature
 nodes, added to the normalised cost: 1 mm below the floor over the whole
-reach costs as much as joint minimum jerk's whole normalised cost, so the
-surface holds to a few millimetres (:attr:`OptimalControlResult.penetration`
+reach costs 1, what a term of weight 1 costs along joint minimum jerk, so
+the surface holds to a few millimetres (:attr:`OptimalControlResult.penetration`
 reports the depth along the trajectory).
 
 Each term is divided by
@@ -124,7 +124,8 @@ class _Transcription:
         self.lower_index = np.tril_indices(len(self.J), -1)
         unknown = [f for f in clearance if not self.model.existFrame(f)]
         if unknown:
-            raise InvalidInputError(f"clearance frames {unknown} are not frames of the robot")
+            raise InvalidInputError(f"clearance frames {unknown} are not frames of the robot; "
+                                    f"give frames of problem.robot (e.g. '{self.p.hand}_palm')")
         self.clear_ids = [self.model.getFrameId(f) for f in clearance]
         self.floors = np.minimum(self.heights(self.q0[self.J]), self.heights(self.q1[self.J]))
 
@@ -277,6 +278,9 @@ def solve_optimal_control(problem: ReachProblem, weights: Mapping[Key, float],
     keys, parts, w = _parts(problem, weights, groups)
     if not (isinstance(knots, int | np.integer) and knots >= 1):
         raise InvalidInputError(f"knots must be an int >= 1, got {knots!r}")
+    if isinstance(clearance, str):
+        raise InvalidInputError(f"clearance must be a sequence of frame names, got the string "
+                                f"{clearance!r}; pass [{clearance!r}]")
     tr = _Transcription(problem, int(knots), tuple(clearance))
     every = [(t, np.arange(len(tr.J))) for t in TERMS]
     x_mj = tr.initial()
