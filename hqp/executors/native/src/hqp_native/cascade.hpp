@@ -140,7 +140,7 @@ class Cascade {
     const Mat Jt_e = take_rows(Jt, eq), Jt_I = take_rows(Jt, ineq);
     const Mat A = Jt_e * Z_;
     const Vec r_e = take(dx, eq) - Jt_e * y_;
-    Svd f = thin_svd(A);
+    const LevelSvd f(A);
     const Index p = f.s.size();
     const Vec& s = f.s;
     const Vec a2 = damping(s, P_.filters[i]);
@@ -149,8 +149,8 @@ class Cascade {
     std::vector<bool> frozen(p);
     for (Index k = 0; k < p; ++k) frozen[k] = s[k] > tol_.rank;
     const Vec g = gains(s, a2, tol_.rank);
-    const Vec cvec = f.U.leftCols(p).transpose() * r_e;
-    Vec u = f.V.leftCols(p) * g.cwiseProduct(cvec);
+    const Vec cvec = f.U.transpose() * r_e;
+    Vec u = f.V_times(g.cwiseProduct(cvec));
     const Mat M_I = Jt_I * Z_;
     const Index m_I = static_cast<Index>(ineq.size());
     const Vec r_I = take(dx, ineq) - Jt_I * y_;
@@ -177,11 +177,12 @@ class Cascade {
           d[k] = std::sqrt(d2[k]);
           target[k] = s[k] * cvec[k] / d[k];
         }
-      Mat R_u = d.asDiagonal() * f.V.leftCols(p).transpose();
+      Mat R_u = d.asDiagonal() * f.V(p).transpose();
       Vec b_u = target;
       Mat N(r, 0);
       if (P_.mu > 0.0) {
-        N = kernel(vstack(A, M_I), tol_.rank);
+        // The kernel of (A; M_I); without inequality rows, that of A: V's complement.
+        N = m_I ? kernel(vstack(A, M_I), tol_.rank) : f.complement(rank);
         R_u = vstack(R_u, std::sqrt(P_.mu) * N.transpose());
         b_u = concat(b_u, Vec::Zero(N.cols()));
       }
@@ -212,7 +213,7 @@ class Cascade {
       status = qp.status;
       iters = qp.iterations;
       if (m_I && matters)
-        iters += least_norm_point(G, lo, hi, f.V.leftCols(rank).transpose(), N, M_I, lo_I,
+        iters += least_norm_point(G, lo, hi, f.V(rank).transpose(), N, M_I, lo_I,
                                   hi_I, working, u, w);
       else if (m_I)
         w = excess(M_I * u, lo_I, hi_I);
@@ -232,7 +233,7 @@ class Cascade {
       c_hi_ = concat(c_hi_, add_hi);
     }
     // The frozen directions are the first `rank` (σ descending): Z keeps the rest.
-    Z_ = shrink(Z_, f.V.leftCols(rank));
+    Z_ = f.shrink(Z_, rank);
     out.sigma.push_back(s);
     out.alpha2.push_back(a2);
     out.rank.push_back(static_cast<int>(rank));

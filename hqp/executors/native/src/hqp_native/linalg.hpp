@@ -67,6 +67,94 @@ inline Mat shrink(const Mat& Z, const Mat& Vk) {
   return ZQ.rightCols(r - k);
 }
 
+/// The SVD of a level's A (m, r), A = U diag(s) Vᵀ (s descending, p = min(m, r)), kept in
+/// the form the cascade's null-space update uses: for a wide A (m < r) the Householder QR
+/// Aᵀ = Q (R; 0) and the SVD Rᵀ = U diag(s) Wᵀ (m × m), so V = Q (W; 0) and the complement
+/// of V's first k columns is Q (W's last m − k columns ⊕ I): one QR gives both the point's
+/// step and the new basis. For a tall A (m ≥ r), V = W (r × r, orthogonal), whose last
+/// r − k columns are that complement.
+class LevelSvd {
+ public:
+  Mat U;  ///< (m, p)
+  Vec s;  ///< (p,)
+
+  explicit LevelSvd(const Mat& A) : m_(A.rows()), r_(A.cols()), wide_(A.rows() < A.cols()) {
+    if (m_ == 0 || r_ == 0) {
+      U = Mat::Zero(m_, 0);
+      s = Vec::Zero(0);
+      W_ = Mat::Zero(wide_ ? 0 : r_, 0);
+      return;
+    }
+    if (wide_) {
+      qr_.compute(A.transpose());
+      const Mat Rt = qr_.matrixQR().topRows(m_).triangularView<Eigen::Upper>().transpose();
+      Eigen::JacobiSVD<Mat, Eigen::NoQRPreconditioner> svd(Rt, Eigen::ComputeFullU |
+                                                                   Eigen::ComputeFullV);
+      U = svd.matrixU();
+      s = svd.singularValues();
+      W_ = svd.matrixV();
+    } else {
+      Eigen::JacobiSVD<Mat> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
+      U = svd.matrixU();
+      s = svd.singularValues();
+      W_ = svd.matrixV();
+    }
+  }
+
+  /// V x for x (p,): (r,).
+  Vec V_times(const Vec& x) const {
+    if (!wide_) return W_ * x;
+    Vec v = Vec::Zero(r_);
+    if (m_ == 0) return v;
+    v.head(m_).noalias() = W_ * x;
+    v.applyOnTheLeft(qr_.householderQ());
+    return v;
+  }
+
+  /// V's first k columns (r, k).
+  Mat V(Index k) const {
+    if (!wide_) return W_.leftCols(k);
+    Mat v = Mat::Zero(r_, k);
+    if (k == 0) return v;
+    v.topRows(m_) = W_.leftCols(k);
+    v.applyOnTheLeft(qr_.householderQ());
+    return v;
+  }
+
+  /// An orthonormal basis (r, r − k) of the complement of V's first k columns.
+  Mat complement(Index k) const {
+    if (!wide_) return W_.rightCols(r_ - k);
+    if (m_ == 0) return Mat::Identity(r_, r_);
+    Mat c = Mat::Zero(r_, r_ - k);
+    c.topLeftCorner(m_, m_ - k) = W_.rightCols(m_ - k);
+    c.bottomRightCorner(r_ - m_, r_ - m_).setIdentity();
+    c.applyOnTheLeft(qr_.householderQ());
+    return c;
+  }
+
+  /// Z · complement(k) (n, r − k) for Z (n, r).
+  Mat shrink(const Mat& Z, Index k) const {
+    if (!wide_) {
+      Mat out(Z.rows(), r_ - k);
+      out.noalias() = Z * W_.rightCols(r_ - k);
+      return out;
+    }
+    if (m_ == 0) return Z;
+    Mat ZQ = Z;
+    ZQ.applyOnTheRight(qr_.householderQ());
+    Mat out(Z.rows(), r_ - k);
+    out.leftCols(m_ - k).noalias() = ZQ.leftCols(m_) * W_.rightCols(m_ - k);
+    out.rightCols(r_ - m_) = ZQ.rightCols(r_ - m_);
+    return out;
+  }
+
+ private:
+  Index m_, r_;
+  bool wide_;
+  Eigen::HouseholderQR<Mat> qr_;  ///< of Aᵀ (wide A)
+  Mat W_;                         ///< (m, m) for a wide A, V (r, r) for a tall one
+};
+
 /// Orthonormal basis (r, r − rank) of the kernel of A (rank: σ > tol).
 inline Mat kernel(const Mat& A, double tol) {
   Svd f = thin_svd(A);
