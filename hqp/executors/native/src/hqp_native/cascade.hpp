@@ -131,13 +131,20 @@ class Cascade {
   /// the constraints (a bug), with out.error set.
   bool level(Index i, Solution& out) {
     const Index a = P_.offsets[i], b = P_.offsets[i + 1], m = b - a, r = Z_.cols();
-    const Mat J = P_.J.middleRows(a, m);
-    const Vec dx = P_.dx.segment(a, m);
-    const Mat Jt = metric_ ? Mat(J * P_.S) : J;
+    const auto J = P_.J.middleRows(a, m);
+    const auto dx = P_.dx.segment(a, m);
     std::vector<Index> eq, ineq;
     for (Index k = 0; k < m; ++k)
       (P_.row_lower[a + k] == 0.0 && P_.row_upper[a + k] == 0.0 ? eq : ineq).push_back(k);
-    const Mat Jt_e = take_rows(Jt, eq), Jt_I = take_rows(Jt, ineq);
+    Mat Jt_e, Jt_I;
+    if (metric_) {
+      const Mat Jt = J * P_.S;
+      Jt_e = take_rows(Jt, eq);
+      Jt_I = take_rows(Jt, ineq);
+    } else {
+      Jt_e = take_rows(J, eq);
+      Jt_I = take_rows(J, ineq);
+    }
     const Mat A = Jt_e * Z_;
     const Vec r_e = take(dx, eq) - Jt_e * y_;
     const LevelSvd f(A);
@@ -149,7 +156,7 @@ class Cascade {
     std::vector<bool> frozen(p);
     for (Index k = 0; k < p; ++k) frozen[k] = s[k] > tol_.rank;
     const Vec g = gains(s, a2, tol_.rank);
-    const Vec cvec = f.U.transpose() * r_e;
+    const Vec cvec = f.Ut_times(r_e);
     Vec u = f.V_times(g.cwiseProduct(cvec));
     const Mat M_I = Jt_I * Z_;
     const Index m_I = static_cast<Index>(ineq.size());

@@ -71,16 +71,16 @@ inline Mat shrink(const Mat& Z, const Mat& Vk) {
 /// the form the cascade's null-space update uses: for a wide A (m < r) the Householder QR
 /// Aᵀ = Q (R; 0) and the SVD Rᵀ = U diag(s) Wᵀ (m × m), so V = Q (W; 0) and the complement
 /// of V's first k columns is Q (W's last m − k columns ⊕ I): one QR gives both the point's
-/// step and the new basis. For a tall A (m ≥ r), V = W (r × r, orthogonal), whose last
-/// r − k columns are that complement.
+/// step and the new basis. For a tall A (m ≥ r), A = Q (R; 0) and R = U_R diag(s) Wᵀ, so
+/// U = Q (U_R; 0) and V = W (r × r, orthogonal), whose last r − k columns are that
+/// complement.
 class LevelSvd {
  public:
-  Mat U;  ///< (m, p)
   Vec s;  ///< (p,)
 
   explicit LevelSvd(const Mat& A) : m_(A.rows()), r_(A.cols()), wide_(A.rows() < A.cols()) {
     if (m_ == 0 || r_ == 0) {
-      U = Mat::Zero(m_, 0);
+      U_ = Mat::Zero(m_, 0);
       s = Vec::Zero(0);
       W_ = Mat::Zero(wide_ ? 0 : r_, 0);
       return;
@@ -90,15 +90,26 @@ class LevelSvd {
       const Mat Rt = qr_.matrixQR().topRows(m_).triangularView<Eigen::Upper>().transpose();
       Eigen::JacobiSVD<Mat, Eigen::NoQRPreconditioner> svd(Rt, Eigen::ComputeFullU |
                                                                    Eigen::ComputeFullV);
-      U = svd.matrixU();
+      U_ = svd.matrixU();
       s = svd.singularValues();
       W_ = svd.matrixV();
     } else {
-      Eigen::JacobiSVD<Mat> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
-      U = svd.matrixU();
+      qr_.compute(A);
+      const Mat R = qr_.matrixQR().topRows(r_).triangularView<Eigen::Upper>();
+      Eigen::JacobiSVD<Mat, Eigen::NoQRPreconditioner> svd(R, Eigen::ComputeFullU |
+                                                                  Eigen::ComputeFullV);
+      U_ = svd.matrixU();
       s = svd.singularValues();
       W_ = svd.matrixV();
     }
+  }
+
+  /// Uᵀ v for v (m,): (p,). For a tall A, U = Q (U_R; 0) is never formed.
+  Vec Ut_times(const Vec& v) const {
+    if (wide_ || r_ == 0) return U_.transpose() * v;
+    Vec t = v;
+    t.applyOnTheLeft(qr_.householderQ().adjoint());
+    return U_.transpose() * t.head(r_);
   }
 
   /// V x for x (p,): (r,).
@@ -151,7 +162,8 @@ class LevelSvd {
  private:
   Index m_, r_;
   bool wide_;
-  Eigen::HouseholderQR<Mat> qr_;  ///< of Aᵀ (wide A)
+  Eigen::HouseholderQR<Mat> qr_;  ///< of Aᵀ (wide A) or of A (tall A)
+  Mat U_;                         ///< U (m, m) for a wide A, U_R (r, r) for a tall one
   Mat W_;                         ///< (m, m) for a wide A, V (r, r) for a tall one
 };
 
@@ -182,13 +194,15 @@ inline Vec min_norm_solve(const Mat& A, const Vec& b, double rcond) {
 }
 
 /// Rows `rows` of A, in order.
-inline Mat take_rows(const Mat& A, const std::vector<Index>& rows) {
+template <typename M>
+Mat take_rows(const Eigen::MatrixBase<M>& A, const std::vector<Index>& rows) {
   Mat out(static_cast<Index>(rows.size()), A.cols());
   for (size_t i = 0; i < rows.size(); ++i) out.row(static_cast<Index>(i)) = A.row(rows[i]);
   return out;
 }
 
-inline Vec take(const Vec& v, const std::vector<Index>& rows) {
+template <typename V>
+Vec take(const Eigen::MatrixBase<V>& v, const std::vector<Index>& rows) {
   Vec out(static_cast<Index>(rows.size()));
   for (size_t i = 0; i < rows.size(); ++i) out[static_cast<Index>(i)] = v[rows[i]];
   return out;
