@@ -56,6 +56,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from hqp.concurrency import exclusive_step
 from hqp.errors import BackendNotFound, InvalidInputError
 from hqp.executors import check_executor
 from hqp.executors.constants import NULL_DAMPING, TIE_BREAK
@@ -342,12 +343,51 @@ class HqpScheme(Scheme):
             raise InvalidInputError(f"time_budget must be > 0 [s] (or None for none), got "
                                     f"{time_budget!r}")
         self.time_budget = None if time_budget is None else float(time_budget)
-        self._fused: FusedStep | None = None  # built at the first step (_fused_step)
+        self._fused: FusedStep | None = None  # built by prepare(), or at the first step
+        if (robot is not None and self.time_budget is None
+                and FusedStep.evaluates(self)):
+            self.prepare()
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_fused"] = None  # C++ state: rebuilt at the copy's first step
         return state
+
+    @exclusive_step  # the fused step's C++ state is the scheme's (hqp.concurrency)
+    def prepare(self) -> str:
+        """Build the scheme's fused native step now, so that no :meth:`step` builds it.
+
+        The fused step (:mod:`hqp.executors.native.step`: the C++ step object,
+        its copy of the robot's model, the self_collision pairs' evaluator, the
+        holding's settings) is one-time work of a few milliseconds on a
+        humanoid. The constructor calls this when the stack is one the fused
+        step evaluates and no :attr:`time_budget` is set (telling so builds
+        nothing: :meth:`FusedStep.evaluates`); for any other stack the
+        constructor builds nothing, and the first step finds out as before.
+        The fused step is built for the layout, the step limits, ``executor``,
+        ``joint_limits``, ``active_set`` and the metric as they are: after a
+        change to one of them (e.g. :meth:`set_step_limits`), or on a copy or
+        unpickled scheme, the next step builds it again unless this is called
+        first. When it is built changes no step's numbers.
+
+        Returns:
+            "" when the steps may take the fused path; otherwise why they run
+            the Python pipeline (a task or filter the core does not evaluate,
+            the settings; the steps of a scheme with a :attr:`~hqp.Scheme.timer`
+            or a :attr:`time_budget` always run it).
+
+        Raises:
+            ConcurrentUseError: The scheme is in use in another thread.
+        """
+        if self.robot is None:
+            return "no robot (the scheme solves matrices only)"
+        fused = self._fused
+        if fused is None or not fused.current(self):
+            fused = self._fused = FusedStep.of(self, LINEARITY_FLOOR, LINEARITY_SHARE)
+        if fused.reason:
+            return fused.reason
+        fused.prepared(self)  # the holding's settings and the geometry, as a step hands them
+        return ""
 
     def step(self, q: np.ndarray) -> StepResult:
         """See :meth:`hqp.Scheme.step` (same contract, same errors).

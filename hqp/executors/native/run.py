@@ -133,6 +133,58 @@ def solve_hqp(problem: StepProblem, null_damping: float,
     return _hqp_result(problem, raw, null_damping, backends, on_failure)
 
 
+def solve_hqp_again(problem: StepProblem, dx: np.ndarray, from_level: int,
+                    null_damping: float, warm: NativeWarmStart = NO_WARM_START) -> StepResult:
+    """``problem`` solved, then solved again with δX ``dx`` from level ``from_level`` on.
+
+    The fused step's linearity check re-solves this way
+    (``hqp_native::ResumableHqp``): the levels before ``from_level`` keep the
+    first solve's point, basis and reports, and the levels from there on
+    start from the first solve's working sets. The result is that of
+    :func:`solve_hqp` on ``problem`` with ``dx``, warm-started from the first
+    solve's ``result.warm``, up to rounding; this entry lets the two be compared.
+
+    Args:
+        problem: The first problem (a compiled filter profile on every level).
+        dx: The second problem's δX (m,), equal to ``problem.dx`` on every row
+            of the levels before ``from_level``.
+        from_level: The first level (0-based) whose δX may differ; 0 solves
+            the whole cascade again.
+        null_damping: μ ≥ 0 of both solves.
+        warm: The first solve's warm start.
+
+    Returns:
+        The second solve's step (its levels' reports, warm start and
+        regularisation report, as :func:`solve_hqp`'s).
+
+    Raises:
+        InvalidInputError: ``dx`` has another shape, differs on the levels
+            before ``from_level``, ``from_level`` is not a level, or a
+            level's filter profile has no compiled form.
+        NoSolutionFound: The core found its own iterate infeasible (a bug).
+    """
+    dx = np.ascontiguousarray(dx, dtype=float)
+    if dx.shape != problem.dx.shape:
+        raise InvalidInputError(f"dx must have shape {problem.dx.shape}, got {dx.shape}")
+    if isinstance(from_level, bool) or not isinstance(from_level, int | np.integer) or not (
+            0 <= from_level < problem.k):
+        raise InvalidInputError(f"from_level must be a level in 0..{problem.k - 1}, got "
+                                f"{from_level!r}")
+    above = problem.offsets[int(from_level)]
+    if not np.array_equal(dx[:above], problem.dx[:above]):
+        raise InvalidInputError(f"dx differs from problem.dx before level {from_level} (rows "
+                                f"0..{above - 1}): re-solve from the first level that changed")
+    args = _hqp_arguments(problem)
+    if args is None:
+        raise InvalidInputError("a filter profile has no compiled form: the native cascade "
+                                "does not solve this problem")
+    if not isinstance(warm, NativeWarmStart):
+        warm = NO_WARM_START
+    raw = _core.resolve_hqp(*args, warm.working, warm.lengths, float(null_damping), TOLERANCES,
+                            dx, int(from_level))
+    return _hqp_result(problem._replace(dx=dx), raw, null_damping, (), "degrade")
+
+
 def solve_hqp_batch(problems: Sequence[StepProblem], null_damping: float,
                     threads: int | None = None, backends: Sequence[QpBackend] = (),
                     on_failure: str = "degrade") -> list[StepResult]:

@@ -197,6 +197,37 @@ class FusedStep:
         except HqpError as exc:  # a task or joint the native core does not evaluate
             return cls(scheme, reason=str(exc))
 
+    @staticmethod
+    def evaluates(scheme) -> bool:
+        """Whether :meth:`of` would build a fused step for ``scheme``, told without building.
+
+        Its settings allow one (no reason of :func:`_ineligible`) and every task
+        is one :class:`~hqp.executors.native.kinematics.NativeRows` evaluates:
+        a built-in task class itself (a ``distance`` between two spheres), or a
+        ``self_collision`` whose pairs run in C++ (``native_reason`` empty), none
+        with its own ``desired_step``. False on anything else, where :meth:`of`
+        would say why after trying (the same rules, checked again there).
+        """
+        if _ineligible(scheme):
+            return False
+        from hqp.executors.native import kinematics
+        from hqp.task import Task
+
+        robot = scheme.robot
+        for task in scheme._layout.tasks:
+            kind = type(task)
+            if kind.desired_step is not Task.desired_step:
+                return False
+            if kinematics.is_variable(task):
+                if task._native is None or not kinematics._bound(task, robot):
+                    return False
+            elif kind not in kinematics.NATIVE_TASKS:
+                return False
+            elif (kind is kinematics.Distance
+                  and kinematics._shape_names(robot, task) != ("Sphere", "Sphere")):
+                return False
+        return True
+
     def arguments(self, scheme, q: np.ndarray) -> tuple:
         """The native call's arguments for a step at ``q`` (the geometry already sent).
 

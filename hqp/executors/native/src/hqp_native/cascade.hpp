@@ -458,6 +458,69 @@ inline Solution solve_hqp(const Problem& P, const Tolerances& tol) {
   return out;
 }
 
+/// solve_hqp that can solve the same problem again from a level on.
+///
+/// Level i of the cascade reads only its own rows (J, δX, row bounds, filter,
+/// warm start), μ, the joint bounds and the cascade the levels above it left
+/// (point, free basis, carried rows). So when a problem differs from the last
+/// one solved only in the δX and warm start of levels ≥ `from`, the cascade
+/// before level `from` is the last solve's: resolve() starts there, and the
+/// levels above keep their numbers (and their SVDs and QPs are not run again).
+/// The linearity check's re-solves (step.hpp) scale only the levels below the
+/// failing one.
+class ResumableHqp {
+ public:
+  /// solve_hqp(P, tol), keeping the cascade before each level.
+  Solution solve(const Problem& P, const Tolerances& tol) { return resolve(P, tol, 0, nullptr); }
+
+  /// P solved again from level `from`. `last` is the solution of the last call
+  /// on this same Problem object, whose J, row bounds, filters, joint bounds,
+  /// metric and μ are unchanged since, and δX changed only in levels ≥ from;
+  /// from = 0 (or no usable last solve) solves the whole cascade.
+  Solution resolve(const Problem& P, const Tolerances& tol, Index from, const Solution* last) {
+    const Index k = static_cast<Index>(P.filters.size()), n = P.J.cols();
+    Solution out;
+    const size_t f = static_cast<size_t>(from);
+    const bool resume = from > 0 && from < k && last != nullptr && &P == problem_ &&
+                        &tol == tol_ && f < before_.size() && !last->error &&
+                        last->working.size() >= f && last->sigma.size() >= f &&
+                        last->sides.rows() == k + 1 && last->sides.cols() == n;
+    if (resume) {
+      while (before_.size() > f + 1) before_.pop_back();  // those before levels <= from hold
+      auto head = [f](const auto& v) { return std::vector(v.begin(), v.begin() + f); };
+      out.sigma = head(last->sigma);
+      out.alpha2 = head(last->alpha2);
+      out.rank = head(last->rank);
+      out.status = head(last->status);
+      out.iterations = head(last->iterations);
+      out.working = head(last->working);
+      out.sides = last->sides;
+    } else {
+      from = 0;
+      before_.clear();
+      before_.emplace_back(P, tol);
+      problem_ = &P;
+      tol_ = &tol;
+      out.sides = decltype(out.sides)::Zero(k + 1, n);
+    }
+    Cascade cascade(before_[static_cast<size_t>(from)]);
+    for (Index i = from; i < k; ++i) {
+      if (static_cast<Index>(before_.size()) == i) before_.push_back(cascade);
+      if (!cascade.level(i, out)) return out;
+    }
+    if (!cascade.regularize(out) || !cascade.finish(out)) return out;
+    for (Index i = 0; i < k; ++i) out.residual.push_back(level_residual(P, i, out.dq));
+    out.residual.push_back(cascade.y().norm());
+    out.sides.row(k) = bound_sides(out.dq, P.lb, P.ub, tol.active);
+    return out;
+  }
+
+ private:
+  std::vector<Cascade> before_;  ///< the cascade before level i of the last solve
+  const Problem* problem_ = nullptr;
+  const Tolerances* tol_ = nullptr;
+};
+
 /// The corrected algorithm 6 (hqp/executors/reference/stack.py, _cascade), and
 /// z projected into the null space of the whole stack.
 inline Solution solve_stack(const Problem& P, const Tolerances& tol) {
