@@ -174,6 +174,7 @@ def test_the_whole_body_summary_takes_the_worst_of_each_check():
     d = rows.iloc[0]
     assert (d.episodes, d.steps, d.foot_m, d.support, d.clearance) == (2, 5, 2e-6, -0.5, 0.01)
     assert d.p50_ms == pytest.approx(2.0) and d.max_ms == pytest.approx(4.0)
+    assert d.cpu_max_ms == pytest.approx(2.0)  # the CPU time's max, not the wall clock's
     assert d.near_end_cm == pytest.approx(2.0) and d.far_end_cm == pytest.approx(30.0)
     assert d.statuses == "degraded 1, ok 4"
     assert d.goal == "missed: feet m, support"

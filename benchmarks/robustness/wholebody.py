@@ -258,6 +258,7 @@ SUMMARY = {
     "p50_ms": _times(50), "p99_ms": _times(99),
     "max_ms": ("times", lambda s: 1e3 * max((t for e in s for t in e), default=np.nan)),
     "cpu_p50_ms": _times(50, "cpu"), "cpu_p99_ms": _times(99, "cpu"),
+    "cpu_max_ms": ("cpu", lambda s: 1e3 * max((t for e in s for t in e), default=np.nan)),
     "near_end_cm": ("near_end", lambda s: 100 * s.max()),
     "far_end_cm": ("far_end", lambda s: 100 * s.min()),
     "statuses": ("statuses", lambda s: ", ".join(
@@ -295,10 +296,11 @@ def goal(row) -> str:
 
 HEADER = ["robot", "max_joint_step", "episodes", "steps", "feet drift m", "feet drift rad",
           "support slack m", "clearance slack m", "limit excess", "p50 ms", "p99 ms", "max ms",
-          "CPU p50 ms", "CPU p99 ms",
+          "CPU p50 ms", "CPU p99 ms", "CPU max ms",
           "near: worst hand error cm", "far: best hand error cm", "statuses", "goal"]
 FORMATS = ["{}", "{}", "{}", "{}", "{:.1e}", "{:.1e}", "{:+.1e}", "{:+.1e}", "{:.1e}",
-           "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.1f}", "{}", "{}"]
+           "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.1f}", "{}",
+           "{}"]
 """The cells of :data:`HEADER`, from the columns of :func:`summarize` in that order."""
 
 
@@ -325,7 +327,8 @@ def markdown(rows: pd.DataFrame, steps: int,
              "start poses, the CoM's slack to the support polygon less the margin, the "
              "smallest SRDF pair distance less the clearance (`pin.computeDistances`), the "
              "joint-limit excess. Slack < 0 is a violation. Only `scheme.step` is timed "
-             "(wall clock, and the thread's CPU time: the machine is shared). Pairs already "
+             "(wall clock, and the thread's CPU time: the machine is shared; of 400 steps the "
+             "max is the p99.9). Pairs already "
              "closer than the clearance in `half_sitting` are excluded (`exclude=`) from the "
              "task and the check. The "
              "goal at the defaults: feet within 1e-6 m and 1e-6 rad, slacks ≥ −1e-6 m, no "
