@@ -346,7 +346,7 @@ class HqpScheme(Scheme):
         self._fused: FusedStep | None = None  # built by prepare(), or at the first step
         if (robot is not None and self.time_budget is None
                 and FusedStep.evaluates(self)):
-            self.prepare()
+            self._prepare()  # unguarded: the scheme is not shared yet, as the binding above
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
@@ -377,8 +377,12 @@ class HqpScheme(Scheme):
             or a :attr:`time_budget` always run it).
 
         Raises:
-            ConcurrentUseError: The scheme is in use in another thread.
+            ConcurrentUseError: The scheme, its robot or a task is in use in another thread.
         """
+        return self._prepare()
+
+    def _prepare(self) -> str:
+        """:meth:`prepare` without the guards (the caller holds them, or owns the scheme)."""
         if self.robot is None:
             return "no robot (the scheme solves matrices only)"
         fused = self._fused

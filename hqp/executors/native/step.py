@@ -19,9 +19,10 @@ when that projection handed the step to :mod:`hqp.holding` (a projection's
 level at the active set's cap, which the QP back-ends then solve, or rows
 that fail at a candidate, which Python raises as it always does), and the
 pipeline's own text otherwise (``"native"``, ...).
-Whether a scheme can take the fused path is decided when its layout or step
-limits change (:meth:`FusedStep.of`), and says why not in
-:attr:`FusedStep.reason`; per step, the fused call hands the step back to
+A scheme builds its fused step at construction when :meth:`FusedStep.evaluates`
+says it can take the fused path (:meth:`hqp.schemes.hqp.HqpScheme.prepare`), and
+again at the step after its layout or step limits change (:meth:`FusedStep.of`),
+which says why not in :attr:`FusedStep.reason`; per step, the fused call hands the step back to
 the pipeline (which then raises or falls back exactly as it always does)
 when a task's rows fail, when the cascade reports an error, or when a level
 hits the active set's iteration cap (the QP back-ends solve it).
