@@ -1,15 +1,13 @@
 """The native cascade solved again from a level on equals a whole new solve.
 
-The fused step's linearity check re-solves a step with the δX of the levels below a
-disagreeing task scaled; ``hqp_native::ResumableHqp`` keeps the levels above as the
-first solve left them and runs the cascade from the first scaled level only.
+A linearity check re-solves a step with the δX of the levels below a disagreeing task
+scaled; ``hqp_native::ResumableHqp`` keeps the levels above as the first solve left
+them and runs the cascade from the first scaled level only.
 :func:`hqp.executors.native.run.solve_hqp_again` runs that entry: on seeded random
 problems (equality and inequality rows, rank-deficient levels, active joint bounds,
 filters, μ > 0, metrics) its step is :func:`~hqp.executors.native.run.solve_hqp`'s on
 the changed problem from the same warm start to 1e-12, and the reference executor's to
-1e-9; the levels' reports agree. A whole-body step (Talos reaching out of reach, where
-the check re-solves) stays the Python pipeline's, which re-solves every level:
-``tests/test_linearity_check.py``.
+1e-9; the levels' reports agree.
 """
 
 from __future__ import annotations

@@ -137,10 +137,10 @@ def solve_hqp_again(problem: StepProblem, dx: np.ndarray, from_level: int,
                     null_damping: float, warm: NativeWarmStart = NO_WARM_START) -> StepResult:
     """``problem`` solved, then solved again with δX ``dx`` from level ``from_level`` on.
 
-    The fused step's linearity check re-solves this way
-    (``hqp_native::ResumableHqp``): the levels before ``from_level`` keep the
-    first solve's point, basis and reports, and the levels from there on
-    start from the first solve's working sets. The result is that of
+    ``hqp_native::ResumableHqp``: the levels before ``from_level`` keep the
+    first solve's point, basis and reports (they are not solved again), and
+    the levels from there on start from the first solve's working sets, as a
+    linearity check's re-solve would. The result is that of
     :func:`solve_hqp` on ``problem`` with ``dx``, warm-started from the first
     solve's ``result.warm``, up to rounding; this entry lets the two be compared.
 

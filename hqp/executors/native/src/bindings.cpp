@@ -150,8 +150,8 @@ NB_MODULE(_core, m) {
         return as_tuple(std::move(s));
       },
       "solve_hqp's arguments, then the same problem with dx_again (equal to dx on the "
-      "levels before `from`) solved again from level `from` as the fused step's linearity "
-      "check does (ResumableHqp, warm-started from the first solve's working sets): "
+      "levels before `from`) solved again from level `from` (ResumableHqp, warm-started "
+      "from the first solve's working sets): "
       "solve_hqp's tuple of the second solve.");
 
   m.def(

@@ -466,27 +466,46 @@ inline Solution solve_hqp(const Problem& P, const Tolerances& tol) {
 /// one solved only in the δX and warm start of levels ≥ `from`, the cascade
 /// before level `from` is the last solve's: resolve() starts there, and the
 /// levels above keep their numbers (and their SVDs and QPs are not run again).
-/// The linearity check's re-solves (step.hpp) scale only the levels below the
-/// failing one.
+/// A linearity check's re-solve (the δX of the levels below a failing task
+/// scaled) is such a problem. The result equals a whole re-solve up to
+/// rounding, which a near-singular level below can amplify (2e-10 on a
+/// stretched arm): the fused step, held to the Python pipeline's whole
+/// re-solves to 1e-12, does not call it.
 class ResumableHqp {
  public:
-  /// solve_hqp(P, tol), keeping the cascade before each level.
-  Solution solve(const Problem& P, const Tolerances& tol) { return resolve(P, tol, 0, nullptr); }
+  /// solve_hqp(P, tol); with `keep`, keeping the cascade before each level
+  /// below the first, which resolve() starts from.
+  Solution solve(const Problem& P, const Tolerances& tol, bool keep = true) {
+    before_.clear();
+    problem_ = keep ? &P : nullptr;
+    tol_ = &tol;
+    return run(P, tol, 0, nullptr, keep);
+  }
 
   /// P solved again from level `from`. `last` is the solution of the last call
   /// on this same Problem object, whose J, row bounds, filters, joint bounds,
   /// metric and μ are unchanged since, and δX changed only in levels ≥ from;
   /// from = 0 (or no usable last solve) solves the whole cascade.
   Solution resolve(const Problem& P, const Tolerances& tol, Index from, const Solution* last) {
+    const Index k = static_cast<Index>(P.filters.size());
+    // before_[i - 1] is the cascade before level i (i >= 1)
+    const bool resume = from > 0 && from < k && last != nullptr && &P == problem_ &&
+                        &tol == tol_ && static_cast<Index>(before_.size()) >= from &&
+                        !last->error && static_cast<Index>(last->working.size()) >= from &&
+                        static_cast<Index>(last->sigma.size()) >= from &&
+                        last->sides.rows() == k + 1 && last->sides.cols() == P.J.cols();
+    if (!resume) return solve(P, tol);
+    while (static_cast<Index>(before_.size()) > from) before_.pop_back();  // levels < from hold
+    return run(P, tol, from, last, true);
+  }
+
+ private:
+  Solution run(const Problem& P, const Tolerances& tol, Index from, const Solution* last,
+               bool keep) {
     const Index k = static_cast<Index>(P.filters.size()), n = P.J.cols();
     Solution out;
-    const size_t f = static_cast<size_t>(from);
-    const bool resume = from > 0 && from < k && last != nullptr && &P == problem_ &&
-                        &tol == tol_ && f < before_.size() && !last->error &&
-                        last->working.size() >= f && last->sigma.size() >= f &&
-                        last->sides.rows() == k + 1 && last->sides.cols() == n;
-    if (resume) {
-      while (before_.size() > f + 1) before_.pop_back();  // those before levels <= from hold
+    if (from > 0) {
+      const size_t f = static_cast<size_t>(from);
       auto head = [f](const auto& v) { return std::vector(v.begin(), v.begin() + f); };
       out.sigma = head(last->sigma);
       out.alpha2 = head(last->alpha2);
@@ -496,16 +515,11 @@ class ResumableHqp {
       out.working = head(last->working);
       out.sides = last->sides;
     } else {
-      from = 0;
-      before_.clear();
-      before_.emplace_back(P, tol);
-      problem_ = &P;
-      tol_ = &tol;
       out.sides = decltype(out.sides)::Zero(k + 1, n);
     }
-    Cascade cascade(before_[static_cast<size_t>(from)]);
+    Cascade cascade = from > 0 ? before_.back() : Cascade(P, tol);
     for (Index i = from; i < k; ++i) {
-      if (static_cast<Index>(before_.size()) == i) before_.push_back(cascade);
+      if (keep && i > from) before_.push_back(cascade);  // the cascade before level i
       if (!cascade.level(i, out)) return out;
     }
     if (!cascade.regularize(out) || !cascade.finish(out)) return out;
@@ -515,9 +529,8 @@ class ResumableHqp {
     return out;
   }
 
- private:
-  std::vector<Cascade> before_;  ///< the cascade before level i of the last solve
-  const Problem* problem_ = nullptr;
+  std::vector<Cascade> before_;  ///< before_[i - 1]: the cascade before level i of the last solve
+  const Problem* problem_ = nullptr;  ///< the problem they are of (none: not kept)
   const Tolerances* tol_ = nullptr;
 };
 

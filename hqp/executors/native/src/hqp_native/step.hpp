@@ -27,6 +27,9 @@
 
 namespace hqp_native {
 
+/// The one place the fused step calls the cascade (its top-level entry).
+inline Solution run_cascade(const Problem& P, const Tolerances& tol) { return solve_hqp(P, tol); }
+
 /// hqp.StepBounds as numbers (per tangent coordinate; q_index −1: no position bound).
 struct BoundsSpec {
   std::vector<std::int64_t> q_index;
@@ -154,9 +157,9 @@ class FusedStep {
     bounds(q, dq_prev, out.lb, out.ub);
     Problem P{Mat(out.J), out.dx0, offsets_, row_lower_, row_upper_, spec_.filters,
               out.lb, out.ub, spec_.S, Vec(), set.mu, guess};
-    out.scales.assign(static_cast<size_t>(k), 1.0);
-    if (!solve(P, out, out.scales, true)) return;
+    if (!solve(P, out)) return;
     out.dx = out.dx0;
+    out.scales.assign(static_cast<size_t>(k), 1.0);
     if (set.check && m > 0 && out.sol.dq.cwiseAbs().maxCoeff() > set.min_step) {
       out.checked = true;
       VectorX q1(model.nq);
@@ -192,7 +195,7 @@ class FusedStep {
           scaled_dx(rest, out.task_start, out.dx0, out.dx);
           P.dx = out.dx;
           P.guess = out.sol.working;  // as the pipeline: from the last solve's working sets
-          if (!solve(P, out, rest)) return;
+          if (!solve(P, out)) return;
           pinocchio::integrate(model, q, out.sol.dq, q1);
           Disagreement still;
           if (!disagreeing_level(q1, out, set.ratio, still)) return;
@@ -217,7 +220,7 @@ class FusedStep {
         // From the last solve's working sets, as the pipeline (Scheme._linearity_checked):
         // the levels down to the failing one are the same problems, their sets optimal.
         P.guess = out.sol.working;
-        if (!solve(P, out, out.scales)) return;
+        if (!solve(P, out)) return;
       }
     }
     if (set.hold) held_tasks(out);
@@ -246,23 +249,10 @@ class FusedStep {
     }
   }
 
-  // The cascade on P, its δX scaled by level `scales`, into out.sol; false (and
-  // out.fallback set) when the Python pipeline must take the step over. A
-  // re-solve (not `first`) starts at the first level whose scale differs from
-  // the last solve's: the levels above it are the same problems (ResumableHqp).
-  bool solve(const Problem& P, StepOutput& out, const std::vector<double>& scales,
-             bool first = false) {
-    Index from = 0;
-    if (!first) {
-      const Index k = static_cast<Index>(scales.size());
-      while (from < k && scales[static_cast<size_t>(from)] ==
-                             solved_scales_[static_cast<size_t>(from)])
-        ++from;
-      if (from == k) from = 0;
-    }
-    out.sol = first ? cascade_.solve(P, spec_.tol)
-                    : cascade_.resolve(P, spec_.tol, from, &out.sol);
-    solved_scales_ = scales;
+  // The cascade on P into out.sol; false (and out.fallback set) when the
+  // Python pipeline must take the step over.
+  bool solve(const Problem& P, StepOutput& out) {
+    out.sol = run_cascade(P, spec_.tol);
     if (out.sol.error) {
       out.fallback = FALLBACK_CASCADE;
       return false;
@@ -393,8 +383,6 @@ class FusedStep {
   Vec row_lower_, row_upper_;
   Vec e1_, predicted_;
   RowMatrix J1_;
-  ResumableHqp cascade_;               // the step's cascade, kept level by level
-  std::vector<double> solved_scales_;  // the level scales of its last solve
   // The linearity check's agreeing step with the levels below at rest: its
   // solution, scales and rows at its candidate.
   Solution rest_sol_;
