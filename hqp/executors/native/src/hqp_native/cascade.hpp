@@ -466,6 +466,82 @@ inline Solution solve_hqp(const Problem& P, const Tolerances& tol) {
   return out;
 }
 
+/// solve_hqp that can solve the same problem again from a level on.
+///
+/// Level i of the cascade reads only its own rows (J, δX, row bounds, filter,
+/// warm start), μ, the joint bounds and the cascade the levels above it left
+/// (point, free basis, carried rows). So when a problem differs from the last
+/// one solved only in the δX and warm start of levels ≥ `from`, the cascade
+/// before level `from` is the last solve's: resolve() starts there, and the
+/// levels above keep their numbers (and their SVDs and QPs are not run again).
+/// A linearity check's re-solve (the δX of the levels below a failing task
+/// scaled) is such a problem. The result equals a whole re-solve up to
+/// rounding, which a near-singular level below can amplify (2e-10 on a
+/// stretched arm): the fused step, held to the Python pipeline's whole
+/// re-solves to 1e-12, does not call it.
+class ResumableHqp {
+ public:
+  /// solve_hqp(P, tol); with `keep`, keeping the cascade before each level
+  /// below the first, which resolve() starts from.
+  Solution solve(const Problem& P, const Tolerances& tol, bool keep = true) {
+    before_.clear();
+    problem_ = keep ? &P : nullptr;
+    tol_ = &tol;
+    return run(P, tol, 0, nullptr, keep);
+  }
+
+  /// P solved again from level `from`. `last` is the solution of the last call
+  /// on this same Problem object, whose J, row bounds, filters, joint bounds,
+  /// metric and μ are unchanged since, and δX changed only in levels ≥ from;
+  /// from = 0 (or no usable last solve) solves the whole cascade.
+  Solution resolve(const Problem& P, const Tolerances& tol, Index from, const Solution* last) {
+    const Index k = static_cast<Index>(P.filters.size());
+    // before_[i - 1] is the cascade before level i (i >= 1)
+    const bool resume = from > 0 && from < k && last != nullptr && &P == problem_ &&
+                        &tol == tol_ && static_cast<Index>(before_.size()) >= from &&
+                        !last->error && static_cast<Index>(last->working.size()) >= from &&
+                        static_cast<Index>(last->sigma.size()) >= from &&
+                        last->sides.rows() == k + 1 && last->sides.cols() == P.J.cols();
+    if (!resume) return solve(P, tol);
+    while (static_cast<Index>(before_.size()) > from) before_.pop_back();  // levels < from hold
+    return run(P, tol, from, last, true);
+  }
+
+ private:
+  Solution run(const Problem& P, const Tolerances& tol, Index from, const Solution* last,
+               bool keep) {
+    const Index k = static_cast<Index>(P.filters.size()), n = P.J.cols();
+    Solution out;
+    if (from > 0) {
+      const size_t f = static_cast<size_t>(from);
+      auto head = [f](const auto& v) { return std::vector(v.begin(), v.begin() + f); };
+      out.sigma = head(last->sigma);
+      out.alpha2 = head(last->alpha2);
+      out.rank = head(last->rank);
+      out.status = head(last->status);
+      out.iterations = head(last->iterations);
+      out.working = head(last->working);
+      out.sides = last->sides;
+    } else {
+      out.sides = decltype(out.sides)::Zero(k + 1, n);
+    }
+    Cascade cascade = from > 0 ? before_.back() : Cascade(P, tol);
+    for (Index i = from; i < k; ++i) {
+      if (keep && i > from) before_.push_back(cascade);  // the cascade before level i
+      if (!cascade.level(i, out)) return out;
+    }
+    if (!cascade.regularize(out) || !cascade.finish(out)) return out;
+    for (Index i = 0; i < k; ++i) out.residual.push_back(level_residual(P, i, out.dq));
+    out.residual.push_back(cascade.y().norm());
+    out.sides.row(k) = bound_sides(out.dq, P.lb, P.ub, tol.active);
+    return out;
+  }
+
+  std::vector<Cascade> before_;  ///< before_[i - 1]: the cascade before level i of the last solve
+  const Problem* problem_ = nullptr;  ///< the problem they are of (none: not kept)
+  const Tolerances* tol_ = nullptr;
+};
+
 /// The corrected algorithm 6 (hqp/executors/reference/stack.py, _cascade), and
 /// z projected into the null space of the whole stack.
 inline Solution solve_stack(const Problem& P, const Tolerances& tol) {
