@@ -451,6 +451,17 @@ inline double level_residual(const Problem& P, Index i, const Vec& dq) {
   return std::sqrt(sum);
 }
 
+/// After the cascade's last level: the regularisation, δq, the residuals and the
+/// joint bounds' sides, into `out` (a failure leaves its error there).
+inline void close_hqp(Cascade& cascade, const Problem& P, const Tolerances& tol,
+                      Solution& out) {
+  const Index k = static_cast<Index>(P.filters.size());
+  if (!cascade.regularize(out) || !cascade.finish(out)) return;
+  for (Index i = 0; i < k; ++i) out.residual.push_back(level_residual(P, i, out.dq));
+  out.residual.push_back(cascade.y().norm());
+  out.sides.row(k) = bound_sides(out.dq, P.lb, P.ub, tol.active);
+}
+
 /// One hqp step, exactly (the reference executor's mathematics).
 inline Solution solve_hqp(const Problem& P, const Tolerances& tol) {
   const Index k = static_cast<Index>(P.filters.size()), n = P.J.cols();
@@ -459,10 +470,7 @@ inline Solution solve_hqp(const Problem& P, const Tolerances& tol) {
   Cascade cascade(P, tol);
   for (Index i = 0; i < k; ++i)
     if (!cascade.level(i, out)) return out;
-  if (!cascade.regularize(out) || !cascade.finish(out)) return out;
-  for (Index i = 0; i < k; ++i) out.residual.push_back(level_residual(P, i, out.dq));
-  out.residual.push_back(cascade.y().norm());
-  out.sides.row(k) = bound_sides(out.dq, P.lb, P.ub, tol.active);
+  close_hqp(cascade, P, tol, out);
   return out;
 }
 
@@ -530,10 +538,7 @@ class ResumableHqp {
       if (keep && i > from) before_.push_back(cascade);  // the cascade before level i
       if (!cascade.level(i, out)) return out;
     }
-    if (!cascade.regularize(out) || !cascade.finish(out)) return out;
-    for (Index i = 0; i < k; ++i) out.residual.push_back(level_residual(P, i, out.dq));
-    out.residual.push_back(cascade.y().norm());
-    out.sides.row(k) = bound_sides(out.dq, P.lb, P.ub, tol.active);
+    close_hqp(cascade, P, tol, out);
     return out;
   }
 
