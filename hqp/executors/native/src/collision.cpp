@@ -8,6 +8,8 @@
 // collision.hpp for why.
 #include <coal/collision_data.h>
 #include <coal/distance.h>
+#include <coal/distance_func_matrix.h>
+#include <coal/narrowphase/narrowphase.h>
 #include <coal/shape/convex.h>
 #include <coal/shape/geometric_shapes.h>
 
@@ -22,6 +24,36 @@
 #include <vector>
 
 #include "hqp_native/collision.hpp"
+
+#ifdef HQP_COLLISION_PROFILE
+#include <ctime>
+#include <cstdio>
+#include <map>
+namespace {
+struct Profile {
+  double place = 0, coal = 0, rows = 0;
+  long evaluations = 0, banded = 0, computed = 0, stopped = 0, active = 0, negative = 0;
+  double negative_ns = 0, stopped_ns = 0;
+  std::map<int, std::pair<long, double>> by_size;  // vertices (both) / 200 -> count, ns
+  ~Profile() {
+    std::fprintf(stderr, "PROFILE evaluations %ld banded %ld computed %ld stopped %ld active %ld\n",
+                 evaluations, banded, computed, stopped, active);
+    std::fprintf(stderr, "PROFILE negative %ld ns %.0f stopped ns %.0f\n", negative, negative_ns,
+                 stopped_ns);
+    std::fprintf(stderr, "PROFILE ns place+bounds %.0f coal %.0f rows %.0f\n", place, coal, rows);
+    for (auto& [k, v] : by_size)
+      std::fprintf(stderr, "PROFILE vertices %d-%d pairs %ld mean us %.2f\n", 200 * k,
+                   200 * k + 199, v.first, 1e-3 * v.second / v.first);
+  }
+};
+Profile profile;
+double now() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return 1e9 * static_cast<double>(ts.tv_sec) + static_cast<double>(ts.tv_nsec);
+}
+}  // namespace
+#endif
 
 namespace {
 
@@ -162,24 +194,83 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
     normal_.resize(pairs);
     request_ = coal::DistanceRequest(true, true, 0.0, 0.0);
     request_.gjk_tolerance = spec.gjk_tolerance;
+#ifdef HQP_GJK_NESTEROV
+    request_.gjk_variant = coal::GJKVariant::NesterovAcceleration;
+#endif
+#ifdef HQP_GJK_BV
+    request_.gjk_initial_guess = coal::GJKInitialGuess::BoundingVolumeGuess;
+    for (auto& sh : shapes_) const_cast<coal::CollisionGeometry*>(sh.get())->computeLocalAABB();
+#endif
+#ifdef HQP_GJK_DUALITY
+    request_.gjk_convergence_criterion = coal::GJKConvergenceCriterion::DualityGap;
+    request_.gjk_convergence_criterion_type = coal::GJKConvergenceCriterionType::Absolute;
+#endif
+    for (size_t k = 0; k < pairs; ++k) {
+      const coal::CollisionGeometry* a = shapes_[static_cast<size_t>(spec.first[k])].get();
+      const coal::CollisionGeometry* b = shapes_[static_cast<size_t>(spec.second[k])].get();
+      if (a->getObjectType() != coal::OT_GEOM || b->getObjectType() != coal::OT_GEOM ||
+          table_.distance_matrix[a->getNodeType()][b->getNodeType()] == nullptr)
+        throw std::invalid_argument("self-collision pair " + std::to_string(k) +
+                                    ": coal has no distance between its two shapes");
+    }
   }
 
   const SelfCollisionRows& evaluate(const double* joint_poses, const double* J,
                                     double activation) override {
+#ifdef HQP_COLLISION_PROFILE
+    double t0 = now();
+    ++profile.evaluations;
+    if (activation < 0.0499) ++profile.banded;
+#endif
     place(joint_poses);
     carry_bounds();
+#ifdef HQP_COLLISION_PROFILE
+    profile.place += now() - t0;
+#endif
     const size_t pairs = spec_.first.size();
     std::vector<int>& active = out_.active;
     active.clear();
     out_.computed = 0;
+    // GJK stops on a pair once its separating plane proves the distance above
+    // `beyond` (it returns that lower bound): such a pair is not active, and a
+    // pair closer than `beyond` runs every iteration as without the early stop.
+    const double beyond = activation + spec_.bound_slack;
     for (size_t k = 0; k < pairs; ++k) {
       if (!(bound_[k] < activation)) continue;
-      distance_[k] = compute(k);
+      bool proven_beyond = false;
+#ifdef HQP_COLLISION_PROFILE
+      const double t1 = now();
+#endif
+      distance_[k] = compute(k, beyond, proven_beyond);
+#ifdef HQP_COLLISION_PROFILE
+      const double dt = now() - t1;
+      profile.coal += dt;
+      ++profile.computed;
+      profile.stopped += proven_beyond;
+      if (proven_beyond) profile.stopped_ns += dt;
+      if (distance_[k] < 0) {
+        ++profile.negative;
+        profile.negative_ns += dt;
+      }
+      const auto* ca = dynamic_cast<const coal::ConvexBase*>(shapes_[spec_.first[k]].get());
+      const auto* cb = dynamic_cast<const coal::ConvexBase*>(shapes_[spec_.second[k]].get());
+      const int v = (ca ? ca->num_points : 0) + (cb ? cb->num_points : 0);
+      auto& bucket = profile.by_size[v / 200];
+      ++bucket.first;
+      bucket.second += dt;
+#endif
       ++out_.computed;
       bound_[k] = std::max(bound_[k], distance_[k] - spec_.bound_slack);
-      if (distance_[k] < activation) active.push_back(static_cast<int>(k));
+      if (!proven_beyond && distance_[k] < activation) active.push_back(static_cast<int>(k));
     }
+#ifdef HQP_COLLISION_PROFILE
+    const double t2 = now();
+#endif
     write_rows(J);
+#ifdef HQP_COLLISION_PROFILE
+    profile.rows += now() - t2;
+    profile.active += static_cast<long>(active.size());
+#endif
     return out_;
   }
 
@@ -223,20 +314,31 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
     placed_ = true;
   }
 
-  // One pair's distance, by coal's stateless entry point (a fresh GJK solver
-  // each call: the witness points do not depend on earlier queries).
-  double compute(size_t k) {
+  // One pair's distance by coal's distance function for its two shapes (the
+  // table coal::distance reads) on this evaluator's solver, reset before each
+  // pair to what a fresh solver starts from (the default GJK guess, no
+  // support hint): the witness points do not depend on earlier queries, and
+  // no solver is built per pair. `proven_beyond`: GJK stopped early, the
+  // distance returned is a lower bound above `beyond` [m].
+  double compute(size_t k, double beyond, bool& proven_beyond) {
     const size_t a = static_cast<size_t>(spec_.first[k]);
     const size_t b = static_cast<size_t>(spec_.second[k]);
+    const coal::CollisionGeometry* sa = shapes_[a].get();
+    const coal::CollisionGeometry* sb = shapes_[b].get();
+    solver_.set(request_);
+    solver_.cached_guess = coal::Vec3s(1, 0, 0);
+    solver_.support_func_cached_guess = coal::support_func_guess_t::Zero();
+    solver_.distance_upper_bound = beyond;
     coal::DistanceResult& res = result_;
     res.clear();
-    coal::distance(shapes_[a].get(), coal::Transform3s(rotation_[a], translation_[a]),
-                   shapes_[b].get(), coal::Transform3s(rotation_[b], translation_[b]), request_,
-                   res);
+    const double d = table_.distance_matrix[sa->getNodeType()][sb->getNodeType()](
+        sa, coal::Transform3s(rotation_[a], translation_[a]), sb,
+        coal::Transform3s(rotation_[b], translation_[b]), &solver_, request_, res);
+    proven_beyond = solver_.gjk.status == coal::details::GJK::NoCollisionEarlyStopped;
     witness1_[k] = res.nearest_points[0];
     witness2_[k] = res.nearest_points[1];
     normal_[k] = res.normal;
-    return res.min_distance;
+    return proven_beyond ? d : res.min_distance;
   }
 
   // hqp.collision.witness_jacobians and _unit_normals on the active pairs.
@@ -292,6 +394,8 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
   bool placed_ = false;
   coal::DistanceRequest request_;
   coal::DistanceResult result_;
+  coal::DistanceFunctionMatrix table_;  // coal's distance function per pair of shape kinds
+  coal::GJKSolver solver_;
   SelfCollisionRows out_;
 };
 

@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -163,6 +164,26 @@ class TaskRows {
     return write_all(q, e, J, dx != nullptr ? dx->data() : nullptr);
   }
 
+  // evaluate_resized(q, e, J, nullptr, true, band) right after an evaluation
+  // at the same q (bit for bit) with nothing evaluated in between: the
+  // self_collision pairs and every row on that evaluation's kinematics, not
+  // computed again (the holding's candidate: its rows without the pairs
+  // first, then with the pairs its held errors ask for). At another q the
+  // kinematics are computed as evaluate_resized does.
+  RowsStatus evaluate_pairs_resized(const Eigen::Ref<const VectorX>& q, VectorX& e, RowMatrix& J,
+                                    double band) {
+    if (!q.allFinite()) return {RowsStatus::NonFiniteConfiguration, -1};
+    const bool same = kinematics_at_.size() == q.size() &&
+                      std::memcmp(kinematics_at_.data(), q.data(),
+                                  static_cast<size_t>(q.size()) * sizeof(double)) == 0;
+    if (!same) kinematics(q);
+    const RowsStatus status = collide(true, band);
+    if (status.code != RowsStatus::Ok) return status;
+    e.resize(m_);
+    J.resize(m_, kin_.model.nv);
+    return write_all(q, e, J, nullptr);
+  }
+
   // Kinematics at q, every task's error into e (m,) and Jacobian into J
   // (m, nv); with dx (non-null) also δX into dx (m,) and the √weight scaling
   // of J and dx, as hqp.assemble.weigh.
@@ -187,6 +208,7 @@ class TaskRows {
       pinocchio::updateFramePlacement(kin_.model, kin_.data,
                                       static_cast<pinocchio::FrameIndex>(f));
     if (needs_com_) kin_.update_com();
+    if (variable_) kinematics_at_ = q;  // evaluate_pairs_resized reuses them at this q
   }
 
   // Each self_collision task's pairs within activation at the kinematics
@@ -492,6 +514,7 @@ class TaskRows {
   bool variable_ = false;       // a self_collision task: rows change between evaluations
   std::vector<int> starts_;     // each task's first row at the last evaluation
   std::vector<double> poses_;   // the joints' world placements (njoints × 12) for coal
+  VectorX kinematics_at_;       // with self_collision: the q of the last kinematics
   std::vector<const SelfCollisionRows*> collision_rows_;  // per task, at the last evaluation
   std::vector<int> frames_;  // the frames the tasks read
   Matrix6x J6_, J6b_;
