@@ -10,6 +10,7 @@
 #include <coal/distance.h>
 #include <coal/distance_func_matrix.h>
 #include <coal/narrowphase/narrowphase.h>
+#include <coal/narrowphase/support_functions.h>
 #include <coal/shape/convex.h>
 #include <coal/shape/geometric_shapes.h>
 
@@ -33,11 +34,15 @@ namespace {
 struct Profile {
   double place = 0, coal = 0, rows = 0;
   long evaluations = 0, banded = 0, computed = 0, stopped = 0, active = 0, negative = 0;
+  long axis_tests = 0, axis_skips = 0;
+  double axis_ns = 0;
   double negative_ns = 0, stopped_ns = 0;
   std::map<int, std::pair<long, double>> by_size;  // vertices (both) / 200 -> count, ns
   ~Profile() {
     std::fprintf(stderr, "PROFILE evaluations %ld banded %ld computed %ld stopped %ld active %ld\n",
                  evaluations, banded, computed, stopped, active);
+    std::fprintf(stderr, "PROFILE axis tests %ld skips %ld ns %.0f\n", axis_tests, axis_skips,
+                 axis_ns);
     std::fprintf(stderr, "PROFILE negative %ld ns %.0f stopped ns %.0f\n", negative, negative_ns,
                  stopped_ns);
     std::fprintf(stderr, "PROFILE ns place+bounds %.0f coal %.0f rows %.0f\n", place, coal, rows);
@@ -190,6 +195,9 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
     bound_.assign(pairs, -std::numeric_limits<double>::infinity());
     distance_.assign(pairs, std::numeric_limits<double>::quiet_NaN());
     witness1_.resize(pairs);
+    axis_.resize(pairs);
+    has_axis_.assign(pairs, 0);
+    hints_.assign(2 * pairs, 0);
     witness2_.resize(pairs);
     normal_.resize(pairs);
     request_ = coal::DistanceRequest(true, true, 0.0, 0.0);
@@ -237,10 +245,26 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
     const double beyond = activation + spec_.bound_slack;
     for (size_t k = 0; k < pairs; ++k) {
       if (!(bound_[k] < activation)) continue;
-      bool proven_beyond = false;
 #ifdef HQP_COLLISION_PROFILE
       const double t1 = now();
 #endif
+      // The gap along the pair's last separating direction bounds its distance
+      // from below (any unit axis does): a pair it puts beyond activation is not
+      // active, and GJK is not run on it.
+      if (has_axis_[k]) {
+        bound_[k] = std::max(bound_[k], separation(k) - spec_.bound_slack);
+#ifdef HQP_COLLISION_PROFILE
+        profile.axis_ns += now() - t1;
+        ++profile.axis_tests;
+#endif
+        if (!(bound_[k] < activation)) {
+#ifdef HQP_COLLISION_PROFILE
+          ++profile.axis_skips;
+#endif
+          continue;
+        }
+      }
+      bool proven_beyond = false;
       distance_[k] = compute(k, beyond, proven_beyond);
 #ifdef HQP_COLLISION_PROFILE
       const double dt = now() - t1;
@@ -338,7 +362,32 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
     witness1_[k] = res.nearest_points[0];
     witness2_[k] = res.nearest_points[1];
     normal_[k] = res.normal;
+    // The next evaluations' axis, in the first geometry's frame: the unit
+    // normal from the first to the second, or where GJK stopped early its
+    // direction then (the ray, the Minkowski difference's point closest to the
+    // origin in that frame, points from the second to the first).
+    Vector3 axis = proven_beyond ? Vector3(-solver_.gjk.ray) : Vector3(rotation_[a].transpose() * res.normal);
+    const double size = axis.norm();
+    has_axis_[k] = std::isfinite(size) && size > 0.0;
+    if (has_axis_[k]) axis_[k] = axis / size;
     return proven_beyond ? d : res.min_distance;
+  }
+
+  // A lower bound of pair k's distance at the current placements: the gap
+  // between its two geometries along its axis (support values, coal's
+  // support functions; the value does not depend on the start vertex) [m].
+  double separation(size_t k) {
+    const size_t a = static_cast<size_t>(spec_.first[k]);
+    const size_t b = static_cast<size_t>(spec_.second[k]);
+    const Vector3 u = rotation_[a] * axis_[k];  // world, from the first toward the second
+    const Vector3 ua = axis_[k];
+    const Vector3 ub = -(rotation_[b].transpose() * u);
+    const auto* sa = static_cast<const coal::ShapeBase*>(shapes_[a].get());
+    const auto* sb = static_cast<const coal::ShapeBase*>(shapes_[b].get());
+    const Vector3 far_a = coal::details::getSupport<0>(sa, ua, hints_[2 * k]);
+    const Vector3 near_b = coal::details::getSupport<0>(sb, ub, hints_[2 * k + 1]);
+    return u.dot(rotation_[b] * near_b + translation_[b]) -
+           u.dot(rotation_[a] * far_a + translation_[a]);
   }
 
   // hqp.collision.witness_jacobians and _unit_normals on the active pairs.
@@ -390,6 +439,9 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
   std::vector<Matrix3> rotation_, last_rotation_;
   std::vector<Vector3> translation_, centre_, last_centre_;
   std::vector<double> moved_, bound_, distance_;
+  std::vector<Vector3> axis_;          // per pair: its last separating direction (first's frame)
+  std::vector<unsigned char> has_axis_;
+  std::vector<int> hints_;             // per pair and side: the support search's start vertex
   std::vector<Vector3> witness1_, witness2_, normal_;  // per pair, from its last distance
   bool placed_ = false;
   coal::DistanceRequest request_;
