@@ -126,10 +126,7 @@ class Holding {
           }
           cover = 2.0 * spec.row_band * std::max(held_worst(), spec.tolerance);
         }
-        const RowsStatus status =
-            rows_.variable() ? rows_.evaluate_pairs_resized(qc, e_, J_, cover)
-                             : rows_.evaluate_resized(qc, e_, J_, nullptr, true, cover);
-        if (status.code != RowsStatus::Ok) {
+        if (rows_.evaluate_resized(qc, e_, J_, nullptr, true, cover).code != RowsStatus::Ok) {
           out.code = HoldOutput::HAND_BACK;
           return;
         }
@@ -137,7 +134,7 @@ class Holding {
       double worst = projection(J0, last_level, lb - total, ub - total, proj);
       while (2.0 * spec.row_band * std::max(worst, spec.tolerance) > cover) {
         cover = 2.0 * spec.row_band * std::max(worst, spec.tolerance);
-        if (rows_.evaluate_pairs_resized(qc, e_, J_, cover).code != RowsStatus::Ok) {
+        if (rows_.evaluate_resized(qc, e_, J_, nullptr, true, cover).code != RowsStatus::Ok) {
           out.code = HoldOutput::HAND_BACK;
           return;
         }

@@ -133,6 +133,7 @@ class TaskRows {
     starts_.assign(tasks_.size() + 1, 0);
     for (size_t i = 0; i < tasks_.size(); ++i) starts_[i + 1] = starts_[i] + tasks_[i].dim;
     if (variable_) poses_.assign(12 * static_cast<size_t>(kin_.model.njoints), 0.0);
+    kinematics_at_.setZero(kin_.model.nq);
   }
 
   // m, the stacked row count at the last evaluation (fixed without self_collision).
@@ -164,26 +165,6 @@ class TaskRows {
     return write_all(q, e, J, dx != nullptr ? dx->data() : nullptr);
   }
 
-  // evaluate_resized(q, e, J, nullptr, true, band) right after an evaluation
-  // at the same q (bit for bit) with nothing evaluated in between: the
-  // self_collision pairs and every row on that evaluation's kinematics, not
-  // computed again (the holding's candidate: its rows without the pairs
-  // first, then with the pairs its held errors ask for). At another q the
-  // kinematics are computed as evaluate_resized does.
-  RowsStatus evaluate_pairs_resized(const Eigen::Ref<const VectorX>& q, VectorX& e, RowMatrix& J,
-                                    double band) {
-    if (!q.allFinite()) return {RowsStatus::NonFiniteConfiguration, -1};
-    const bool same = kinematics_at_.size() == q.size() &&
-                      std::memcmp(kinematics_at_.data(), q.data(),
-                                  static_cast<size_t>(q.size()) * sizeof(double)) == 0;
-    if (!same) kinematics(q);
-    const RowsStatus status = collide(true, band);
-    if (status.code != RowsStatus::Ok) return status;
-    e.resize(m_);
-    J.resize(m_, kin_.model.nv);
-    return write_all(q, e, J, nullptr);
-  }
-
   // Kinematics at q, every task's error into e (m,) and Jacobian into J
   // (m, nv); with dx (non-null) also δX into dx (m,) and the √weight scaling
   // of J and dx, as hqp.assemble.weigh.
@@ -202,13 +183,24 @@ class TaskRows {
  private:
   // The joint Jacobians, and the placements of the frames the tasks read
   // only (a model has tens to hundreds of frames; each is one SE3 product).
+  // Not computed again at the q of the last call, bit for bit: these rows are
+  // the only writer of the kinematics' data, which are a function of q (the
+  // holding's candidate evaluated without the pairs and then with them, the
+  // linearity check's candidate taken as the holding's first, the next step
+  // from q_next).
   void kinematics(const Eigen::Ref<const VectorX>& q) {
+    const size_t bytes = static_cast<size_t>(q.size()) * sizeof(double);
+    if (kinematics_known_ && kinematics_at_.size() == q.size() &&
+        std::memcmp(kinematics_at_.data(), q.data(), bytes) == 0)
+      return;
+    kinematics_known_ = false;  // the data are in between while they are computed
     pinocchio::computeJointJacobians(kin_.model, kin_.data, q);
     for (int f : frames_)
       pinocchio::updateFramePlacement(kin_.model, kin_.data,
                                       static_cast<pinocchio::FrameIndex>(f));
     if (needs_com_) kin_.update_com();
-    if (variable_) kinematics_at_ = q;  // evaluate_pairs_resized reuses them at this q
+    kinematics_at_ = q;
+    kinematics_known_ = true;
   }
 
   // Each self_collision task's pairs within activation at the kinematics
@@ -514,7 +506,8 @@ class TaskRows {
   bool variable_ = false;       // a self_collision task: rows change between evaluations
   std::vector<int> starts_;     // each task's first row at the last evaluation
   std::vector<double> poses_;   // the joints' world placements (njoints × 12) for coal
-  VectorX kinematics_at_;       // with self_collision: the q of the last kinematics
+  VectorX kinematics_at_;       // the q of the kinematics in kin_.data
+  bool kinematics_known_ = false;  // kinematics_at_ holds it
   std::vector<const SelfCollisionRows*> collision_rows_;  // per task, at the last evaluation
   std::vector<int> frames_;  // the frames the tasks read
   Matrix6x J6_, J6b_;
