@@ -1,8 +1,12 @@
 // The self-collision evaluator on coal (hqp_native/collision.hpp): the
 // geometries rebuilt from data once, then per call their placements, the
 // broad phase of hqp.collision (bounding spheres and the bound carried from
-// the last call), coal's distances of the pairs left, the witness points and
-// the rows nᵀ (J(w₂) − J(w₁)) from pinocchio's world Jacobian.
+// the last call), a per-pair lower bound (the gap along the pair's last
+// separating direction), coal's distances of the pairs left (GJK stopped
+// once it proves a pair beyond activation), the witness points and the rows
+// nᵀ (J(w₂) − J(w₁)) from pinocchio's world Jacobian. Every bound is a lower
+// bound of the distance, so the pairs and rows returned are a function of the
+// configuration alone; the carried state only decides how much GJK runs.
 //
 // Built as its own shared library linked to the pin wheels' libcoal; see
 // collision.hpp for why.
@@ -26,39 +30,6 @@
 
 #include "hqp_native/collision.hpp"
 
-#ifdef HQP_COLLISION_PROFILE
-#include <ctime>
-#include <cstdio>
-#include <map>
-namespace {
-struct Profile {
-  double place = 0, coal = 0, rows = 0;
-  long evaluations = 0, banded = 0, computed = 0, stopped = 0, active = 0, negative = 0;
-  long axis_tests = 0, axis_skips = 0;
-  double axis_ns = 0;
-  double negative_ns = 0, stopped_ns = 0;
-  std::map<int, std::pair<long, double>> by_size;  // vertices (both) / 200 -> count, ns
-  ~Profile() {
-    std::fprintf(stderr, "PROFILE evaluations %ld banded %ld computed %ld stopped %ld active %ld\n",
-                 evaluations, banded, computed, stopped, active);
-    std::fprintf(stderr, "PROFILE axis tests %ld skips %ld ns %.0f\n", axis_tests, axis_skips,
-                 axis_ns);
-    std::fprintf(stderr, "PROFILE negative %ld ns %.0f stopped ns %.0f\n", negative, negative_ns,
-                 stopped_ns);
-    std::fprintf(stderr, "PROFILE ns place+bounds %.0f coal %.0f rows %.0f\n", place, coal, rows);
-    for (auto& [k, v] : by_size)
-      std::fprintf(stderr, "PROFILE vertices %d-%d pairs %ld mean us %.2f\n", 200 * k,
-                   200 * k + 199, v.first, 1e-3 * v.second / v.first);
-  }
-};
-Profile profile;
-double now() {
-  timespec ts;
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return 1e9 * static_cast<double>(ts.tv_sec) + static_cast<double>(ts.tv_nsec);
-}
-}  // namespace
-#endif
 
 namespace {
 
@@ -202,17 +173,6 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
     normal_.resize(pairs);
     request_ = coal::DistanceRequest(true, true, 0.0, 0.0);
     request_.gjk_tolerance = spec.gjk_tolerance;
-#ifdef HQP_GJK_NESTEROV
-    request_.gjk_variant = coal::GJKVariant::NesterovAcceleration;
-#endif
-#ifdef HQP_GJK_BV
-    request_.gjk_initial_guess = coal::GJKInitialGuess::BoundingVolumeGuess;
-    for (auto& sh : shapes_) const_cast<coal::CollisionGeometry*>(sh.get())->computeLocalAABB();
-#endif
-#ifdef HQP_GJK_DUALITY
-    request_.gjk_convergence_criterion = coal::GJKConvergenceCriterion::DualityGap;
-    request_.gjk_convergence_criterion_type = coal::GJKConvergenceCriterionType::Absolute;
-#endif
     for (size_t k = 0; k < pairs; ++k) {
       const coal::CollisionGeometry* a = shapes_[static_cast<size_t>(spec.first[k])].get();
       const coal::CollisionGeometry* b = shapes_[static_cast<size_t>(spec.second[k])].get();
@@ -225,16 +185,8 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
 
   const SelfCollisionRows& evaluate(const double* joint_poses, const double* J,
                                     double activation) override {
-#ifdef HQP_COLLISION_PROFILE
-    double t0 = now();
-    ++profile.evaluations;
-    if (activation < 0.0499) ++profile.banded;
-#endif
     place(joint_poses);
     carry_bounds();
-#ifdef HQP_COLLISION_PROFILE
-    profile.place += now() - t0;
-#endif
     const size_t pairs = spec_.first.size();
     std::vector<int>& active = out_.active;
     active.clear();
@@ -245,56 +197,20 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
     const double beyond = activation + spec_.bound_slack;
     for (size_t k = 0; k < pairs; ++k) {
       if (!(bound_[k] < activation)) continue;
-#ifdef HQP_COLLISION_PROFILE
-      const double t1 = now();
-#endif
       // The gap along the pair's last separating direction bounds its distance
       // from below (any unit axis does): a pair it puts beyond activation is not
       // active, and GJK is not run on it.
       if (has_axis_[k]) {
         bound_[k] = std::max(bound_[k], separation(k) - spec_.bound_slack);
-#ifdef HQP_COLLISION_PROFILE
-        profile.axis_ns += now() - t1;
-        ++profile.axis_tests;
-#endif
-        if (!(bound_[k] < activation)) {
-#ifdef HQP_COLLISION_PROFILE
-          ++profile.axis_skips;
-#endif
-          continue;
-        }
+        if (!(bound_[k] < activation)) continue;
       }
       bool proven_beyond = false;
       distance_[k] = compute(k, beyond, proven_beyond);
-#ifdef HQP_COLLISION_PROFILE
-      const double dt = now() - t1;
-      profile.coal += dt;
-      ++profile.computed;
-      profile.stopped += proven_beyond;
-      if (proven_beyond) profile.stopped_ns += dt;
-      if (distance_[k] < 0) {
-        ++profile.negative;
-        profile.negative_ns += dt;
-      }
-      const auto* ca = dynamic_cast<const coal::ConvexBase*>(shapes_[spec_.first[k]].get());
-      const auto* cb = dynamic_cast<const coal::ConvexBase*>(shapes_[spec_.second[k]].get());
-      const int v = (ca ? ca->num_points : 0) + (cb ? cb->num_points : 0);
-      auto& bucket = profile.by_size[v / 200];
-      ++bucket.first;
-      bucket.second += dt;
-#endif
       ++out_.computed;
       bound_[k] = std::max(bound_[k], distance_[k] - spec_.bound_slack);
       if (!proven_beyond && distance_[k] < activation) active.push_back(static_cast<int>(k));
     }
-#ifdef HQP_COLLISION_PROFILE
-    const double t2 = now();
-#endif
     write_rows(J);
-#ifdef HQP_COLLISION_PROFILE
-    profile.rows += now() - t2;
-    profile.active += static_cast<long>(active.size());
-#endif
     return out_;
   }
 
@@ -366,7 +282,8 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
     // normal from the first to the second, or where GJK stopped early its
     // direction then (the ray, the Minkowski difference's point closest to the
     // origin in that frame, points from the second to the first).
-    Vector3 axis = proven_beyond ? Vector3(-solver_.gjk.ray) : Vector3(rotation_[a].transpose() * res.normal);
+    const Vector3 axis = proven_beyond ? Vector3(-solver_.gjk.ray)
+                                       : Vector3(rotation_[a].transpose() * res.normal);
     const double size = axis.norm();
     has_axis_[k] = std::isfinite(size) && size > 0.0;
     if (has_axis_[k]) axis_[k] = axis / size;
