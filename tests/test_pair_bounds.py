@@ -17,10 +17,12 @@ import numpy as np
 import pytest
 import test_collision
 import test_native_collision
+from test_fused_step import _same_step
 from test_native_collision import TOLERANCE, reference_rows
 
 import hqp
 from hqp.executors.native.collision import NativeSelfCollision
+from hqp.executors.native.step import EXECUTOR_HELD
 
 talos = test_collision.talos
 romeo = test_collision.romeo
@@ -115,3 +117,50 @@ def test_the_separating_axes_spare_coal_the_pairs_just_beyond(talos):
         spheres += NativeSelfCollision(robot, task._pairs).evaluate(q, ACTIVATION)[6]
     assert active > 0
     assert computed - active < 0.25 * (spheres - active)
+
+
+def test_an_arm_steps_fused_on_one_kinematics_per_configuration_as_the_pipeline(panda_arm):
+    """A fixed-base arm with self_collision (the Panda, its SRDF's pairs, hulls): the fused
+    step, which computes the kinematics once per configuration (a holding candidate's rows
+    without and then with the pairs, the linearity check's candidate taken as the holding's
+    first, the next step from ``q_next``), equals the pipeline twin, which computes them at
+    every evaluation: the pairs' rows to the bit, every number of the step to 1e-12."""
+    robot, q0, srdf = panda_arm
+    pairs_probe = hqp.make_task("self_collision", MIN_DISTANCE, ACTIVATION, srdf=srdf)
+    pairs_probe.bind(robot)
+    q = _start(robot, q0, pairs_probe._pairs, np.random.default_rng(21))
+    twin = robot.copy()
+    hand = "panda_hand"
+    start = robot.frame_pose(q, hand)
+
+    def stack():
+        collision = hqp.make_task("self_collision", MIN_DISTANCE, ACTIVATION, srdf=srdf)
+        reach = hqp.make_task("translation", hand, target=start.translation, label="hand")
+        posture = hqp.make_task("posture", target=q.copy(), gain=0.1)
+        return [[collision], [reach], [posture]], reach, collision
+
+    stack_f, reach_f, collision_f = stack()
+    stack_p, reach_p, _ = stack()
+    fused = hqp.make_scheme("hqp", robot, stack_f, max_joint_step=0.05)
+    pipeline = hqp.make_scheme("hqp", twin, stack_p, max_joint_step=0.05)
+    pipeline.timer = hqp.StepTimer()
+    rows_seen = held = 0
+    for k in range(30):
+        point = start.translation + (k / 30) * np.array([-0.15, 0.1, -0.2])
+        reach_f.set_target(point)
+        reach_p.set_target(point)
+        r_f, r_p = fused.step(q), pipeline.step(q)
+        where = f"panda step {k}"
+        rows = next(t for t in r_f.problem.tasks if t.label == collision_f.label)
+        assert r_f.problem.tasks == r_p.problem.tasks, where
+        for part in ("J", "errors", "dx"):
+            np.testing.assert_array_equal(getattr(r_f.problem, part)[rows.start:rows.stop],
+                                          getattr(r_p.problem, part)[rows.start:rows.stop],
+                                          err_msg=where)
+        _same_step(r_f, r_p, where)
+        rows_seen += rows.stop - rows.start
+        held += r_f.executor == EXECUTOR_HELD
+        q = r_f.q_next
+    assert pipeline.timer.steps == 30
+    assert rows_seen > 0
+    assert held >= 10  # the holding's candidates, evaluated natively
