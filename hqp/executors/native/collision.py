@@ -7,11 +7,16 @@ boxes as their sizes), the watched pairs and their bounding spheres
 :meth:`~NativeSelfCollision.evaluate` then computes, with the GIL released,
 the kinematics at ``q``, the geometries' placements, the broad phase of
 :meth:`hqp.collision.PairSet.near` (the spheres' gap and the bound carried
-from the last call), coal's signed distance of every pair left (coal's
-stateless ``coal::distance``: a fresh GJK solver per pair, so the witness
-points do not depend on earlier queries), and the rows
+from the last call) and, per pair, the gap along its last separating
+direction (a lower bound of its distance from two support points), coal's
+signed distance of every pair left (coal's distance function for the two
+shapes on one GJK solver reset before each pair to a fresh solver's start,
+so the witness points do not depend on earlier queries; GJK stops on a pair
+once its separating plane proves it beyond activation), and the rows
 ``nᵀ (J(w₂) − J(w₁))`` of the pairs closer than the activation distance
-(:func:`hqp.collision.witness_jacobians`).
+(:func:`hqp.collision.witness_jacobians`). Every bound is a lower bound of
+the distance: the carried state decides how much GJK runs, never which
+pairs or rows come out.
 
 coal is a compiled library of the pin wheels (``libcoal.so``, whose soname
 carries no version): the coal part is a shared library of its own

@@ -2,9 +2,8 @@
 // geometries rebuilt from data once, then per call their placements, the
 // broad phase of hqp.collision (bounding spheres and the bound carried from
 // the last call), a per-pair lower bound (the gap along the pair's last
-// separating direction), coal's distances of the pairs left (GJK stopped
-// once it proves a pair beyond activation), the witness points and the rows
-// nᵀ (J(w₂) − J(w₁)) from pinocchio's world Jacobian. Every bound is a lower
+// normal), coal's distances of the pairs left, the witness points and the
+// rows nᵀ (J(w₂) − J(w₁)) from pinocchio's world Jacobian. Every bound is a lower
 // bound of the distance, so the pairs and rows returned are a function of the
 // configuration alone; the carried state only decides how much GJK runs.
 //
@@ -191,10 +190,6 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
     std::vector<int>& active = out_.active;
     active.clear();
     out_.computed = 0;
-    // GJK stops on a pair once its separating plane proves the distance above
-    // `beyond` (it returns that lower bound): such a pair is not active, and a
-    // pair closer than `beyond` runs every iteration as without the early stop.
-    const double beyond = activation + spec_.bound_slack;
     for (size_t k = 0; k < pairs; ++k) {
       if (!(bound_[k] < activation)) continue;
       // The gap along the pair's last separating direction bounds its distance
@@ -204,11 +199,10 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
         bound_[k] = std::max(bound_[k], separation(k) - spec_.bound_slack);
         if (!(bound_[k] < activation)) continue;
       }
-      bool proven_beyond = false;
-      distance_[k] = compute(k, beyond, proven_beyond);
+      distance_[k] = compute(k);
       ++out_.computed;
       bound_[k] = std::max(bound_[k], distance_[k] - spec_.bound_slack);
-      if (!proven_beyond && distance_[k] < activation) active.push_back(static_cast<int>(k));
+      if (distance_[k] < activation) active.push_back(static_cast<int>(k));
     }
     write_rows(J);
     return out_;
@@ -258,9 +252,9 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
   // table coal::distance reads) on this evaluator's solver, reset before each
   // pair to what a fresh solver starts from (the default GJK guess, no
   // support hint): the witness points do not depend on earlier queries, and
-  // no solver is built per pair. `proven_beyond`: GJK stopped early, the
-  // distance returned is a lower bound above `beyond` [m].
-  double compute(size_t k, double beyond, bool& proven_beyond) {
+  // no solver is built per pair. GJK runs to convergence (no early stop
+  // beyond activation): its normal is the next evaluations' axis.
+  double compute(size_t k) {
     const size_t a = static_cast<size_t>(spec_.first[k]);
     const size_t b = static_cast<size_t>(spec_.second[k]);
     const coal::CollisionGeometry* sa = shapes_[a].get();
@@ -268,26 +262,21 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
     solver_.set(request_);
     solver_.cached_guess = coal::Vec3s(1, 0, 0);
     solver_.support_func_cached_guess = coal::support_func_guess_t::Zero();
-    solver_.distance_upper_bound = beyond;
     coal::DistanceResult& res = result_;
     res.clear();
-    const double d = table_.distance_matrix[sa->getNodeType()][sb->getNodeType()](
+    table_.distance_matrix[sa->getNodeType()][sb->getNodeType()](
         sa, coal::Transform3s(rotation_[a], translation_[a]), sb,
         coal::Transform3s(rotation_[b], translation_[b]), &solver_, request_, res);
-    proven_beyond = solver_.gjk.status == coal::details::GJK::NoCollisionEarlyStopped;
     witness1_[k] = res.nearest_points[0];
     witness2_[k] = res.nearest_points[1];
     normal_[k] = res.normal;
-    // The next evaluations' axis, in the first geometry's frame: the unit
-    // normal from the first to the second, or where GJK stopped early its
-    // direction then (the ray, the Minkowski difference's point closest to the
-    // origin in that frame, points from the second to the first).
-    const Vector3 axis = proven_beyond ? Vector3(-solver_.gjk.ray)
-                                       : Vector3(rotation_[a].transpose() * res.normal);
+    // The next evaluations' axis: the unit normal from the first geometry to
+    // the second, in the first's frame (it turns with that geometry).
+    const Vector3 axis = rotation_[a].transpose() * res.normal;
     const double size = axis.norm();
     has_axis_[k] = std::isfinite(size) && size > 0.0;
     if (has_axis_[k]) axis_[k] = axis / size;
-    return proven_beyond ? d : res.min_distance;
+    return res.min_distance;
   }
 
   // A lower bound of pair k's distance at the current placements: the gap
