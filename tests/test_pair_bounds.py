@@ -8,7 +8,8 @@ of these decides only how much GJK runs: along a walk (small steps and jumps) th
 a long-lived evaluator are bitwise those of a fresh one at the same configuration, and its
 pairs are exactly those an independent evaluation (coal on fresh objects at pinocchio's
 placements) puts within activation, their rows within 1e-9 of it. Talos and Romeo
-(free-flyers, every SRDF pair, convex hulls) and the Panda (a fixed-base arm).
+(free-flyers, every SRDF pair, convex hulls) and the Panda (a fixed-base arm, on hulls and
+on its spheres and cylinders).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from test_native_collision import TOLERANCE, reference_rows
 import hqp
 from hqp.executors.native.collision import NativeSelfCollision
 from hqp.executors.native.step import EXECUTOR_HELD
+from hqp.robot import example_robot_urdf
 
 talos = test_collision.talos
 romeo = test_collision.romeo
@@ -59,7 +61,17 @@ def _start(robot, q0, pairs, rng):
     raise AssertionError("no sample with pairs within activation")
 
 
-@pytest.mark.parametrize("name", ["talos", "romeo", "panda_arm"])
+@pytest.fixture(scope="module")
+def panda_primitives(panda):
+    """The Panda on its spheres and cylinders (coal keeps a sphere's radius out of its
+    support point unless asked: the axis bound must count it), its SRDF."""
+    srdf = example_robot_urdf("panda_description/srdf/panda.srdf")
+    if srdf is None:
+        pytest.skip("example-robot-data is not installed")
+    return panda, np.zeros(panda.nq), srdf
+
+
+@pytest.mark.parametrize("name", ["talos", "romeo", "panda_arm", "panda_primitives"])
 def test_pairs_left_out_are_beyond_activation(name, request):
     """A long-lived evaluator (its bounds, axes and GJK solver carried across calls) gives
     at every configuration and activation distance the rows of a fresh evaluator to the bit,

@@ -290,8 +290,11 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
     const Vector3 ub = -(rotation_[b].transpose() * u);
     const auto* sa = static_cast<const coal::ShapeBase*>(shapes_[a].get());
     const auto* sb = static_cast<const coal::ShapeBase*>(shapes_[b].get());
-    const Vector3 far_a = coal::details::getSupport<0>(sa, ua, hints_[2 * k]);
-    const Vector3 near_b = coal::details::getSupport<0>(sb, ub, hints_[2 * k + 1]);
+    // With the swept sphere: coal keeps a sphere's and a capsule's radius out of
+    // their support points otherwise (GJK adds it at the end).
+    constexpr int kWhole = coal::details::SupportOptions::WithSweptSphere;
+    const Vector3 far_a = coal::details::getSupport<kWhole>(sa, ua, hints_[2 * k]);
+    const Vector3 near_b = coal::details::getSupport<kWhole>(sb, ub, hints_[2 * k + 1]);
     return u.dot(rotation_[b] * near_b + translation_[b]) -
            u.dot(rotation_[a] * far_a + translation_[a]);
   }
