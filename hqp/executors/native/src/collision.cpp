@@ -3,9 +3,9 @@
 // broad phase of hqp.collision (bounding spheres and the bound carried from
 // the last call), a per-pair lower bound (the gap along the pair's last
 // normal), coal's distances of the pairs left, the witness points and the
-// rows nᵀ (J(w₂) − J(w₁)) from pinocchio's world Jacobian. Every bound is a lower
-// bound of the distance, so the pairs and rows returned are a function of the
-// configuration alone; the carried state only decides how much GJK runs.
+// rows nᵀ (J(w₂) − J(w₁)) from pinocchio's world Jacobian. Every bound is a
+// lower bound of the distance, so the pairs and rows returned are a function
+// of the configuration alone; the carried state only decides how much GJK runs.
 //
 // Built as its own shared library linked to the pin wheels' libcoal; see
 // collision.hpp for why.
@@ -28,7 +28,6 @@
 #include <vector>
 
 #include "hqp_native/collision.hpp"
-
 
 namespace {
 
