@@ -1,13 +1,19 @@
 // The self-collision evaluator on coal (hqp_native/collision.hpp): the
 // geometries rebuilt from data once, then per call their placements, the
 // broad phase of hqp.collision (bounding spheres and the bound carried from
-// the last call), coal's distances of the pairs left, the witness points and
-// the rows nᵀ (J(w₂) − J(w₁)) from pinocchio's world Jacobian.
+// the last call), a per-pair lower bound (the gap along the pair's last
+// normal), coal's distances of the pairs left, the witness points and the
+// rows nᵀ (J(w₂) − J(w₁)) from pinocchio's world Jacobian. Every bound is a
+// lower bound of the distance, so the pairs and rows returned are a function
+// of the configuration alone; the carried state only decides how much GJK runs.
 //
 // Built as its own shared library linked to the pin wheels' libcoal; see
 // collision.hpp for why.
 #include <coal/collision_data.h>
 #include <coal/distance.h>
+#include <coal/distance_func_matrix.h>
+#include <coal/narrowphase/narrowphase.h>
+#include <coal/narrowphase/support_functions.h>
 #include <coal/shape/convex.h>
 #include <coal/shape/geometric_shapes.h>
 
@@ -158,10 +164,21 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
     bound_.assign(pairs, -std::numeric_limits<double>::infinity());
     distance_.assign(pairs, std::numeric_limits<double>::quiet_NaN());
     witness1_.resize(pairs);
+    axis_.resize(pairs);
+    has_axis_.assign(pairs, 0);
+    hints_.assign(2 * pairs, 0);
     witness2_.resize(pairs);
     normal_.resize(pairs);
     request_ = coal::DistanceRequest(true, true, 0.0, 0.0);
     request_.gjk_tolerance = spec.gjk_tolerance;
+    for (size_t k = 0; k < pairs; ++k) {
+      const coal::CollisionGeometry* a = shapes_[static_cast<size_t>(spec.first[k])].get();
+      const coal::CollisionGeometry* b = shapes_[static_cast<size_t>(spec.second[k])].get();
+      if (a->getObjectType() != coal::OT_GEOM || b->getObjectType() != coal::OT_GEOM ||
+          table_.distance_matrix[a->getNodeType()][b->getNodeType()] == nullptr)
+        throw std::invalid_argument("self-collision pair " + std::to_string(k) +
+                                    ": coal has no distance between its two shapes");
+    }
   }
 
   const SelfCollisionRows& evaluate(const double* joint_poses, const double* J,
@@ -174,6 +191,13 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
     out_.computed = 0;
     for (size_t k = 0; k < pairs; ++k) {
       if (!(bound_[k] < activation)) continue;
+      // The gap along the pair's last separating direction bounds its distance
+      // from below (any unit axis does): a pair it puts beyond activation is not
+      // active, and GJK is not run on it.
+      if (has_axis_[k]) {
+        bound_[k] = std::max(bound_[k], separation(k) - spec_.bound_slack);
+        if (!(bound_[k] < activation)) continue;
+      }
       distance_[k] = compute(k);
       ++out_.computed;
       bound_[k] = std::max(bound_[k], distance_[k] - spec_.bound_slack);
@@ -223,20 +247,55 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
     placed_ = true;
   }
 
-  // One pair's distance, by coal's stateless entry point (a fresh GJK solver
-  // each call: the witness points do not depend on earlier queries).
+  // One pair's distance by coal's distance function for its two shapes (the
+  // table coal::distance reads) on this evaluator's solver, reset before each
+  // pair to what a fresh solver starts from (the default GJK guess, no
+  // support hint): the witness points do not depend on earlier queries, and
+  // no solver is built per pair. GJK runs to convergence (no early stop
+  // beyond activation): its normal is the next evaluations' axis.
   double compute(size_t k) {
     const size_t a = static_cast<size_t>(spec_.first[k]);
     const size_t b = static_cast<size_t>(spec_.second[k]);
+    const coal::CollisionGeometry* sa = shapes_[a].get();
+    const coal::CollisionGeometry* sb = shapes_[b].get();
+    solver_.set(request_);
+    solver_.cached_guess = coal::Vec3s(1, 0, 0);
+    solver_.support_func_cached_guess = coal::support_func_guess_t::Zero();
     coal::DistanceResult& res = result_;
     res.clear();
-    coal::distance(shapes_[a].get(), coal::Transform3s(rotation_[a], translation_[a]),
-                   shapes_[b].get(), coal::Transform3s(rotation_[b], translation_[b]), request_,
-                   res);
+    table_.distance_matrix[sa->getNodeType()][sb->getNodeType()](
+        sa, coal::Transform3s(rotation_[a], translation_[a]), sb,
+        coal::Transform3s(rotation_[b], translation_[b]), &solver_, request_, res);
     witness1_[k] = res.nearest_points[0];
     witness2_[k] = res.nearest_points[1];
     normal_[k] = res.normal;
+    // The next evaluations' axis: the unit normal from the first geometry to
+    // the second, in the first's frame (it turns with that geometry).
+    const Vector3 axis = rotation_[a].transpose() * res.normal;
+    const double size = axis.norm();
+    has_axis_[k] = std::isfinite(size) && size > 0.0;
+    if (has_axis_[k]) axis_[k] = axis / size;
     return res.min_distance;
+  }
+
+  // A lower bound of pair k's distance at the current placements: the gap
+  // between its two geometries along its axis (support values, coal's
+  // support functions; the value does not depend on the start vertex) [m].
+  double separation(size_t k) {
+    const size_t a = static_cast<size_t>(spec_.first[k]);
+    const size_t b = static_cast<size_t>(spec_.second[k]);
+    const Vector3 u = rotation_[a] * axis_[k];  // world, from the first toward the second
+    const Vector3 ua = axis_[k];
+    const Vector3 ub = -(rotation_[b].transpose() * u);
+    const auto* sa = static_cast<const coal::ShapeBase*>(shapes_[a].get());
+    const auto* sb = static_cast<const coal::ShapeBase*>(shapes_[b].get());
+    // With the swept sphere: coal keeps a sphere's and a capsule's radius out of
+    // their support points otherwise (GJK adds it at the end).
+    constexpr int kWhole = coal::details::SupportOptions::WithSweptSphere;
+    const Vector3 far_a = coal::details::getSupport<kWhole>(sa, ua, hints_[2 * k]);
+    const Vector3 near_b = coal::details::getSupport<kWhole>(sb, ub, hints_[2 * k + 1]);
+    return u.dot(rotation_[b] * near_b + translation_[b]) -
+           u.dot(rotation_[a] * far_a + translation_[a]);
   }
 
   // hqp.collision.witness_jacobians and _unit_normals on the active pairs.
@@ -288,10 +347,15 @@ class Evaluator final : public hqp_native::SelfCollisionEvaluator {
   std::vector<Matrix3> rotation_, last_rotation_;
   std::vector<Vector3> translation_, centre_, last_centre_;
   std::vector<double> moved_, bound_, distance_;
+  std::vector<Vector3> axis_;          // per pair: its last separating direction (first's frame)
+  std::vector<unsigned char> has_axis_;
+  std::vector<int> hints_;             // per pair and side: the support search's start vertex
   std::vector<Vector3> witness1_, witness2_, normal_;  // per pair, from its last distance
   bool placed_ = false;
   coal::DistanceRequest request_;
   coal::DistanceResult result_;
+  coal::DistanceFunctionMatrix table_;  // coal's distance function per pair of shape kinds
+  coal::GJKSolver solver_;
   SelfCollisionRows out_;
 };
 
