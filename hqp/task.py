@@ -530,11 +530,14 @@ def as_vector(value, size: int, what: str, owner: str) -> np.ndarray:
 def _all_finite(arr: np.ndarray) -> bool:
     """Whether every entry of the float64 vector ``arr`` is finite.
 
-    A finite ``arr · arr`` says so at once; an infinite one is NaN, ±inf or an
-    overflow of the squares, which the entries then tell apart. (numpy's
-    reductions, ``np.isfinite(arr).all()``, cost several µs per call.)
+    A finite sum of the entries says so at once (a NaN or an infinity makes it
+    NaN or infinite); one that is not is NaN, ±inf or an overflow of the sum,
+    which the entries then tell apart. Python's float sum overflows silently,
+    where numpy's ``dot`` or ``sum`` would warn; numpy's reductions,
+    ``np.isfinite(arr).all()``, cost several µs per call.
     """
-    return math.isfinite(arr.dot(arr)) or all(map(math.isfinite, arr.tolist()))
+    numbers = arr.tolist()
+    return math.isfinite(sum(numbers)) or all(map(math.isfinite, numbers))
 
 
 def as_rotation(value, what: str, owner: str) -> np.ndarray:
