@@ -44,6 +44,9 @@ the first steps of very large ones. ``math.inf`` (or None) disables it."""
 SANE_CONFIGURATION = 1e6
 """Largest ``|q_j|`` [rad or m] accepted for a one-dof joint (:func:`check_sane_configuration`)."""
 
+FLOAT64 = np.dtype(np.float64)
+"""The dtype of the configurations a step's fast check takes as they are (no copy)."""
+
 
 class NonFiniteConfigurationError(ConfigurationError, NonFiniteError):
     """A configuration entry is NaN or infinite (the joint is named)."""

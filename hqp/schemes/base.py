@@ -34,6 +34,7 @@ from hqp.holding import (
 from hqp.limits import (
     DEFAULT_LIMIT_GAIN,
     DEFAULT_MAX_JOINT_STEP,
+    FLOAT64,
     SANE_CONFIGURATION,
     StepBounds,
     check_sane_configuration,
@@ -389,7 +390,7 @@ class Scheme(abc.ABC):
             raise InvalidInputError(f"this {self.name!r} scheme was built for matrices (no "
                                     "robot); call solve(problem) or build it with a robot")
         robot = self.robot
-        if (type(q) is np.ndarray and q.dtype is _FLOAT64 and q.shape == (robot.nq,)
+        if (type(q) is np.ndarray and q.dtype is FLOAT64 and q.shape == (robot.nq,)
                 and float(q.dot(q)) <= SANE_CONFIGURATION * SANE_CONFIGURATION
                 and (not robot._quaternions and not robot._complexes or _unit_norms(q, robot))):
             # What the two checks below accept, in one dot product and the unit-norm
@@ -843,10 +844,6 @@ class Scheme(abc.ABC):
         if self.robot is None:
             return f"{type(self).__name__}(matrices)"
         return f"{type(self).__name__}({len(self.stack)} levels, robot nv={self.robot.nv})"
-
-
-_FLOAT64 = np.dtype(np.float64)
-"""The dtype of the configurations the fast check of :meth:`Scheme._checked` takes."""
 
 
 def _unit_norms(q: np.ndarray, robot: Robot) -> bool:

@@ -50,7 +50,7 @@ from hqp.executors import constants as c
 from hqp.executors.native.run import NativeWarmStart, _Reports
 from hqp.filtering import NO_FILTER
 from hqp.holding import BOUND_ROUNDS, HOLD_MIN_STEP, PIN_ROUNDS, HoldReport, degraded, describe
-from hqp.limits import SANE_CONFIGURATION
+from hqp.limits import FLOAT64, SANE_CONFIGURATION
 from hqp.problem import DeferredStep, StepBoundsAt, StepProblem, StepResult, TaskRows
 
 EXECUTOR = "native (fused step)"
@@ -278,7 +278,7 @@ class FusedStep:
         try:
             # Scheme._checked's fast test for a robot without unit-norm pairs, on the
             # length read when this was built; anything else takes Scheme._checked.
-            if not (self._plain_q and type(q) is np.ndarray and q.dtype is _FLOAT64
+            if not (self._plain_q and type(q) is np.ndarray and q.dtype is FLOAT64
                     and q.shape == self._q_shape and float(q.dot(q)) <= _SANE_SQUARED):
                 q = scheme._checked(q)
             if (scheme.timer is not None or scheme.time_budget is not None
@@ -435,7 +435,6 @@ def _hold_report(labels: tuple[str, ...], errors: list[float], iterations: int,
                             if e > tolerance), stopped_by)
 
 
-_FLOAT64 = np.dtype(np.float64)
 _tuple_new = tuple.__new__
 _SANE_SQUARED = SANE_CONFIGURATION * SANE_CONFIGURATION
 
