@@ -45,13 +45,13 @@ path...) and the fused steps the native holding hands back.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dtrtrs
 
 from hqp.executors.constants import (
     ACTIVE_BOUND_TOLERANCE,
@@ -114,6 +114,18 @@ class HoldReport(NamedTuple):
     not_held: tuple[str, ...]
     stopped_by: str
 
+
+
+@functools.cache
+def _triangular_solve():
+    """LAPACK's ``dtrtrs`` (scipy), imported at the first holding that needs it.
+
+    Importing ``scipy.linalg`` takes ~0.3 s, which a scheme whose holdings all
+    run in the native step never needs to pay.
+    """
+    from scipy.linalg.lapack import dtrtrs
+
+    return dtrtrs
 
 def _violation(e: np.ndarray, lower, upper) -> float:
     """Largest error component (lower is None: equality) or distance outside the bounds."""
@@ -367,6 +379,7 @@ def _least_norm(A: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarr
             Q, R = np.linalg.qr(A[:, free].T)
             if float(np.abs(np.diag(R)).min()) <= RANK_TOLERANCE:
                 return None  # rows (nearly) dependent on the free joints: the cascade's case
+            dtrtrs = _triangular_solve()
             t, _ = dtrtrs(R, r, lower=0, trans=1)  # Rᵀ t = r
             lam, _ = dtrtrs(R, t, lower=0)
             c[free] = Q @ t
