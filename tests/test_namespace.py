@@ -35,8 +35,9 @@ def test_import_hqp_loads_no_study_module_nor_the_native_core():
 
 def test_no_scheme_loads_numba_nor_the_back_end_path_until_needed():
     """Building and stepping a scheme, on either executor, never imports numba (there is no
-    JIT); an hqp step loads the QP back-end path only with ``active_set=False`` (UR5 from
-    example-robot-data, a translation task: the numpy task rows)."""
+    JIT), nor scipy on the native executor; an hqp step loads the QP back-end path only
+    with ``active_set=False`` (UR5 from example-robot-data, a translation task: the numpy
+    task rows)."""
     urdf = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
     if urdf is None:
         pytest.skip("example-robot-data is not installed (pip install example-robot-data)")
@@ -52,6 +53,8 @@ def test_no_scheme_loads_numba_nor_the_back_end_path_until_needed():
             modules = _modules_after(code.format(urdf, scheme, executor, ""))
             assert not _loaded(modules, "numba"), (scheme, executor)
             assert not _loaded(modules, backend_path), (scheme, executor)
+            if executor == "native":  # scipy (≈ 0.3 s to import): the reference's LAPACK
+                assert not _loaded(modules, "scipy"), scheme
     modules = _modules_after(code.format(urdf, "hqp", "native", ", active_set=False"))
     assert _loaded(modules, backend_path) and not _loaded(modules, "numba")
 

@@ -22,7 +22,6 @@ from __future__ import annotations
 from hqp.errors import UnsupportedTaskError
 from hqp.executors import check_executor
 from hqp.executors.native import solve_stack as _native
-from hqp.executors.reference.stack import solve_stack as _reference
 from hqp.problem import StepProblem, StepResult
 from hqp.schemes.base import Scheme
 
@@ -55,6 +54,13 @@ def solve_stack(problem: StepProblem, literal: bool = False,
     if executor != "reference":
         result.executor = "reference (literal=True has no compiled form)"
     return result
+
+
+def _reference(problem: StepProblem, literal: bool = False) -> StepResult:
+    """The reference executor's step, imported at its first use (it loads scipy, ~0.3 s)."""
+    from hqp.executors.reference.stack import solve_stack
+
+    return solve_stack(problem, literal)
 
 
 def _require_equalities(problem: StepProblem) -> None:
