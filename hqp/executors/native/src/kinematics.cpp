@@ -500,16 +500,10 @@ class StepBatch {
       std::unique_lock<std::mutex> g(m_);
       while (e->state != kDone) {
         Entry* job = e->state == kReady ? e : next_ready();
-        if (job == nullptr) {
+        if (job == nullptr)
           cv_.wait(g);
-          continue;
-        }
-        job->state = kRunning;
-        g.unlock();
-        run(*job);
-        g.lock();
-        job->state = kDone;
-        cv_.notify_all();
+        else
+          take(*job, g);
       }
       e->waited = true;
     }
@@ -556,29 +550,30 @@ class StepBatch {
     return next_ < entries_.size() ? &entries_[next_] : nullptr;
   }
 
-  static void run(Entry& e) {
+  // Run a ready step: taken under the lock `g` holds, run without it, marked done under it.
+  void take(Entry& e, std::unique_lock<std::mutex>& g) {
+    e.state = kRunning;
+    g.unlock();
     try {
       e.h->step.run(e.in.q, e.in.dq_prev, e.in.guess, e.in.set, e.out);
     } catch (...) {
       e.failed = std::current_exception();
     }
+    g.lock();
+    e.state = kDone;
+    cv_.notify_all();
   }
 
   void work() {
     std::unique_lock<std::mutex> g(m_);
     for (;;) {
       Entry* job = stopping_ ? nullptr : next_ready();
-      if (job == nullptr) {
-        if (stopping_) return;
+      if (job != nullptr)
+        take(*job, g);
+      else if (stopping_)
+        return;
+      else
         cv_.wait(g);
-        continue;
-      }
-      job->state = kRunning;
-      g.unlock();
-      run(*job);
-      g.lock();
-      job->state = kDone;
-      cv_.notify_all();
     }
   }
 
