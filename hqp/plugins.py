@@ -168,14 +168,18 @@ def _entry_points(group: str) -> dict[str, metadata.EntryPoint]:
 
 
 def state() -> tuple:
-    """A value that changes whenever a look-up of any kind could answer differently.
+    """A value that changes whenever a plugin is registered or removed, or code may have appeared.
 
-    The explicit registrations made so far and the ``sys.path`` state the entry
-    points are read at: while it is unchanged, every :func:`get` returns what it
-    returned before, so a caller may keep what it built from the plugins (one
-    ``os.stat`` per folder :func:`_path_state` watches).
+    The explicit registrations made so far, ``sys.path`` and the
+    :func:`importlib.invalidate_caches` calls so far (Python's rule for code
+    installed while the interpreter runs): while it is unchanged, a caller may
+    keep what it built from the plugins (:func:`hqp.solve_levels` keeps its
+    built-in solvers). No file system access, so that a per-call check costs
+    well under a µs; a distribution written into a ``sys.path`` folder without
+    that call changes it at the next :func:`importlib.invalidate_caches`, while
+    :func:`get` and :func:`available` find it at once (they look at the folders).
     """
-    return _REGISTRATIONS[0], _path_state()
+    return _REGISTRATIONS[0], tuple(sys.path), _INVALIDATIONS[0]
 
 
 def _resolve(ref: type | str | None) -> type | None:

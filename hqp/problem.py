@@ -262,39 +262,94 @@ class StepProblem(NamedTuple):
         """:meth:`from_levels` for levels :func:`check_levels` accepted (``nv = n``).
 
         Each level was validated when it was built; this checks the bounds, z
-        and the names, and stacks the levels' arrays (one concatenation each).
+        and the names (:func:`check_step_arguments`), and stacks the levels'
+        arrays (:meth:`stacked`).
 
         Raises:
             InvalidInputError, ShapeError, NonFiniteError, BoundsError: Bad input.
         """
-        lb, ub = check_bounds(lower, upper, n)
-        if z is not None:
-            z = np.asarray(z, dtype=float)
-            if z.shape != (n,):
-                raise ShapeError(f"z has shape {z.shape}, expected ({n},)")
-            if not np.all(np.isfinite(z)):
-                raise NonFiniteError("z has non-finite entries")
-        if joint_names is None:
-            joint_names = _index_names(n)
-        elif len(joint_names) != n:
-            raise ShapeError(f"{len(joint_names)} joint names for {n} columns")
-        offsets = [0]
-        for lv in levels:
-            offsets.append(offsets[-1] + lv.J.shape[0])
-        J = np.ascontiguousarray(np.concatenate([lv.J for lv in levels]))
-        dx = np.concatenate([lv.dx for lv in levels])
-        row_lower = row_upper = None
-        if any(lv.lower is not None for lv in levels):
-            row_lower = np.concatenate([np.zeros(lv.dim) if lv.lower is None else lv.lower
-                                        for lv in levels])
-            row_upper = np.concatenate([np.zeros(lv.dim) if lv.upper is None else lv.upper
-                                        for lv in levels])
-        names = tuple(lv.name or f"level {i}" for i, lv in enumerate(levels, start=1))
-        return cls(J, dx, dx.copy(), tuple(offsets), names, tuple(lv.filter for lv in levels),
+        return cls.stacked(levels, n, W, *check_step_arguments(n, lower, upper, z, joint_names))
+
+    @classmethod
+    def stacked(cls, levels: list[LevelProblem], n: int, W: np.ndarray | None,
+                lower: np.ndarray | None, upper: np.ndarray | None, z: np.ndarray | None,
+                joint_names: tuple[str, ...]) -> StepProblem:
+        """The problem of checked levels and checked arguments (:func:`check_step_arguments`).
+
+        One concatenation per stacked array (:func:`stack_levels`).
+
+        Raises:
+            InvalidInputError: W is not positive definite.
+        """
+        J, dx, offsets, row_lower, row_upper = stack_levels(levels)
+        names = level_names([lv.name for lv in levels])
+        return cls.of_stacked(J, dx, offsets, names, tuple(lv.filter for lv in levels),
+                              row_lower, row_upper, lower, upper, W,
+                              metric_root_inverse(W, n), z, joint_names)
+
+    @classmethod
+    def of_stacked(cls, J: np.ndarray, dx: np.ndarray, offsets: tuple[int, ...],
+                   names: tuple[str, ...], filters: tuple[Filter, ...],
+                   row_lower: np.ndarray | None, row_upper: np.ndarray | None,
+                   lower: np.ndarray | None, upper: np.ndarray | None, W: np.ndarray | None,
+                   metric_factor: np.ndarray | None, z: np.ndarray | None,
+                   joint_names: tuple[str, ...]) -> StepProblem:
+        """The problem of levels already stacked (:func:`stack_levels`), one task per level."""
+        return cls(J, dx, dx.copy(), offsets, names, filters,
                    tuple(TaskRows(names[i], i, offsets[i], offsets[i + 1])
-                         for i in range(len(levels))),
-                   row_lower, row_upper, lb, ub, W, metric_root_inverse(W, n), z,
-                   tuple(joint_names))
+                         for i in range(len(names))),
+                   row_lower, row_upper, lower, upper, W, metric_factor, z, joint_names)
+
+
+def check_step_arguments(n: int, lower, upper, z, joint_names) -> tuple:
+    """Validate the step bounds, z and the joint names of an ``n``-column problem.
+
+    Returns:
+        ``(lower, upper, z, joint_names)``: the bounds as float arrays (n,) or
+        None, z as a float array (n,) or None, the names as a tuple (the
+        indices when None).
+
+    Raises:
+        ShapeError, NonFiniteError, BoundsError: Bad input.
+    """
+    lb, ub = check_bounds(lower, upper, n)
+    if z is not None:
+        z = np.asarray(z, dtype=float)
+        if z.shape != (n,):
+            raise ShapeError(f"z has shape {z.shape}, expected ({n},)")
+        if not np.all(np.isfinite(z)):
+            raise NonFiniteError("z has non-finite entries")
+    if joint_names is None:
+        joint_names = _index_names(n)
+    elif len(joint_names) != n:
+        raise ShapeError(f"{len(joint_names)} joint names for {n} columns")
+    return lb, ub, z, tuple(joint_names)
+
+
+def stack_levels(levels: list[LevelProblem]) -> tuple:
+    """The levels' arrays stacked: ``(J, dx, offsets, row_lower, row_upper)``.
+
+    ``J`` (m, nv) C-contiguous and ``dx`` (m,) are new arrays; ``offsets`` the
+    levels' row ranges (k + 1,); the row bounds (m,) (0 on the rows of a level
+    without bounds), or None when no level has any.
+    """
+    offsets = [0]
+    for lv in levels:
+        offsets.append(offsets[-1] + lv.J.shape[0])
+    J = np.ascontiguousarray(np.concatenate([lv.J for lv in levels]))
+    dx = np.concatenate([lv.dx for lv in levels])
+    row_lower = row_upper = None
+    if any(lv.lower is not None for lv in levels):
+        row_lower = np.concatenate([np.zeros(lv.dim) if lv.lower is None else lv.lower
+                                    for lv in levels])
+        row_upper = np.concatenate([np.zeros(lv.dim) if lv.upper is None else lv.upper
+                                    for lv in levels])
+    return J, dx, tuple(offsets), row_lower, row_upper
+
+
+def level_names(names: list[str]) -> tuple[str, ...]:
+    """The report labels of levels named ``names``: ``"level i"`` (1-based) where empty."""
+    return tuple(name or f"level {i}" for i, name in enumerate(names, start=1))
 
 
 @cache

@@ -11,7 +11,13 @@ import numpy as np
 from hqp import plugins
 from hqp.errors import InvalidInputError
 from hqp.plugins import SCHEMES
-from hqp.problem import LevelProblem, StepProblem, StepResult, check_levels
+from hqp.problem import (
+    LevelProblem,
+    StepProblem,
+    StepResult,
+    check_levels,
+    check_step_arguments,
+)
 from hqp.robot import resolve_metric
 
 _BUILT_IN = ("hqp.schemes.hqp", "hqp.schemes.stack", "hqp.schemes.global_")
@@ -36,6 +42,9 @@ def solve_levels(levels: Sequence[LevelProblem], scheme: str = "stack", W=None,
     :class:`~hqp.StepProblem` of ``levels``. A built-in scheme built with the
     same options is reused while no plugin was registered or installed since
     (:func:`hqp.plugins.state`): its ``solve`` depends on its arguments only.
+    The hqp scheme on the native executor solves the levels without building
+    the problem first (:meth:`~hqp.schemes.hqp.HqpScheme.solve_checked_levels`,
+    the same numbers): ``result.problem`` is built at its first read.
 
     Args:
         levels: :class:`hqp.LevelProblem` per priority level, highest first.
@@ -68,15 +77,22 @@ def solve_levels(levels: Sequence[LevelProblem], scheme: str = "stack", W=None,
                                 "scheme='hqp' for bounds")
     if z is not None and not cls.takes_null_space:
         raise InvalidInputError(f"scheme {scheme!r} takes no z; add a posture level instead")
-    problem = StepProblem.from_checked_levels(levels, n, resolve_metric(W, n), lower, upper, z,
-                                              joint_names)
+    metric = resolve_metric(W, n)
+    checked = check_step_arguments(n, lower, upper, z, joint_names)
+    built_in = cls.__module__ in _BUILT_IN
     if solver is None:
         solver = _build(scheme, cls, options)
-        if key is not None and cls.__module__ in _BUILT_IN:
+        if key is not None and built_in:
             if len(_SOLVERS) >= _KEPT:
                 del _SOLVERS[next(iter(_SOLVERS))]
             _SOLVERS[key] = (state, cls, solver)
-    return solver.solve(problem, warm)
+    if built_in and metric is None and checked[2] is None and \
+            hasattr(solver, "solve_checked_levels"):
+        lb, ub, _, names = checked
+        result = solver.solve_checked_levels(levels, lb, ub, names, warm)
+        if result is not None:
+            return result
+    return solver.solve(StepProblem.stacked(levels, n, metric, *checked), warm)
 
 
 def _options_key(scheme: str, options: dict) -> tuple | None:

@@ -68,3 +68,74 @@ def test_options_of_another_type_are_another_solver(rng):
     damped = hqp.solve_levels(levels, "hqp", lower=lower, upper=upper, null_damping=1e-3)
     np.testing.assert_array_equal(exact.dq, again.dq)
     assert np.max(np.abs(exact.dq - damped.dq)) > 1e-6
+
+
+def _assert_same_result(a, b):
+    """Two results equal in every number, report and problem field."""
+    np.testing.assert_array_equal(a.dq, b.dq)
+    assert (a.scheme, a.executor, a.status) == (b.scheme, b.executor, b.status)
+    assert repr(a.levels) == repr(b.levels)
+    assert repr(a.extras) == repr(b.extras)
+    np.testing.assert_array_equal(a.warm.working, b.warm.working)
+    np.testing.assert_array_equal(a.warm.lengths, b.warm.lengths)
+    for name in hqp.StepProblem._fields:
+        x, y = getattr(a.problem, name), getattr(b.problem, name)
+        if isinstance(x, np.ndarray):
+            np.testing.assert_array_equal(x, y, err_msg=name)
+        else:
+            assert x == y, name
+
+
+def test_levels_solved_without_the_problem_equal_the_scheme_on_the_problem(rng):
+    """``solve_levels``' hqp path (the problem built at its first read) gives what the scheme
+    gives on ``StepProblem.from_levels``: with and without step bounds, joint names, a warm
+    start, an equality-only hierarchy, the reports read before and after the problem."""
+    from hqp_benchmarks.speed.hierarchies import FAMILIES, random_hierarchy
+
+    scheme = HqpScheme(None, None, null_damping=0.0)
+    for family in FAMILIES:
+        for i in range(6):
+            levels = random_hierarchy(rng, family)
+            n = levels[0].J.shape[1]
+            bounds = {} if i % 2 else {"lower": -np.full(n, 0.5), "upper": np.full(n, 0.5)}
+            names = None if i % 3 else [f"j{j}" for j in range(n)]
+            by_hand = scheme.solve(hqp.StepProblem.from_levels(levels, joint_names=names,
+                                                               **bounds))
+            fast = hqp.solve_levels(levels, "hqp", null_damping=0.0, joint_names=names,
+                                    **bounds)
+            # This path builds no StepProblem in the call: it is built at the first read.
+            assert not isinstance(fast.__dict__["_problem"], hqp.StepProblem)
+            if i % 2:
+                fast.problem  # noqa: B018 (the problem read first, the reports after)
+            _assert_same_result(fast, by_hand)
+            warm = hqp.solve_levels(levels, "hqp", null_damping=0.0, joint_names=names,
+                                    warm=fast.warm, **bounds)
+            _assert_same_result(warm, scheme.solve(hqp.StepProblem.from_levels(
+                levels, joint_names=names, **bounds), by_hand.warm))
+    equalities = [hqp.LevelProblem(rng.normal(size=(2, 5)), rng.normal(size=2)),
+                  hqp.LevelProblem(np.eye(5), np.zeros(5))]
+    _assert_same_result(hqp.solve_levels(equalities, "hqp", null_damping=0.0),
+                        scheme.solve(hqp.StepProblem.from_levels(equalities)))
+
+
+def test_plugin_state_changes_on_what_may_change_a_look_up(tmp_path):
+    """``hqp.plugins.state()`` (what a kept solver is checked against) changes on a
+    registration, a removal, a change of ``sys.path`` and ``importlib.invalidate_caches()``."""
+    import importlib
+    import sys
+
+    before = hqp.plugins.state()
+    assert hqp.plugins.state() == before
+    hqp.plugins.register("scheme", "hqp_state_test", TaggedHqp)
+    registered = hqp.plugins.state()
+    hqp.plugins.unregister("scheme", "hqp_state_test")
+    assert len({before, registered, hqp.plugins.state()}) == 3
+    removed = hqp.plugins.state()
+    sys.path.append(str(tmp_path))
+    try:
+        assert hqp.plugins.state() != removed
+    finally:
+        sys.path.remove(str(tmp_path))
+    assert hqp.plugins.state() == removed
+    importlib.invalidate_caches()
+    assert hqp.plugins.state() != removed

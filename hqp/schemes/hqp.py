@@ -62,6 +62,7 @@ from hqp.executors import check_executor
 from hqp.executors.constants import NULL_DAMPING, TIE_BREAK
 from hqp.executors.native import NativeWarmStart
 from hqp.executors.native import solve_hqp as _native
+from hqp.executors.native.run import solve_hqp_levels as _native_levels
 from hqp.executors.native.run import solve_on_backends as _native_backends
 from hqp.executors.native.step import FusedStep
 from hqp.executors.reference.hqp import solve_hqp as _reference
@@ -69,7 +70,7 @@ from hqp.filtering import Filter
 from hqp.holding import HOLD_ITERATIONS
 from hqp.limits import DEFAULT_LIMIT_GAIN, DEFAULT_MAX_JOINT_STEP
 from hqp.plugins import make_backend
-from hqp.problem import StepProblem, StepResult
+from hqp.problem import LevelProblem, StepProblem, StepResult
 from hqp.qp import QpBackend
 from hqp.schemes.base import (
     LINEARITY_FLOOR,
@@ -449,6 +450,26 @@ class HqpScheme(Scheme):
             warm = None  # the other executors' projections start cold
         return solve_hqp(problem, self.backends, min(self.null_damping, TIE_BREAK), warm,
                          self.active_set, self.executor, on_failure=self.on_failure)
+
+    def solve_checked_levels(self, levels: list[LevelProblem], lower: np.ndarray | None,
+                             upper: np.ndarray | None, joint_names: tuple[str, ...],
+                             warm: object = None) -> StepResult | None:
+        """:meth:`solve` of the levels' problem, that problem built at its first read.
+
+        For :func:`hqp.solve_levels`: the identity metric, the arguments checked
+        (:func:`hqp.problem.check_levels`, :func:`hqp.problem.check_step_arguments`).
+        The result is :meth:`solve`'s on ``StepProblem.from_levels(levels,
+        lower=lower, upper=upper, joint_names=joint_names)``, bit for bit.
+
+        Returns:
+            The step, or None where :meth:`solve` takes another path (the
+            reference executor, ``active_set=False``, a filter profile without
+            a compiled form): the caller builds the problem and calls :meth:`solve`.
+        """
+        if self.executor != "native" or not self.active_set:
+            return None
+        return _native_levels(levels, lower, upper, joint_names, self.null_damping,
+                              self.backends, self.on_failure, warm)
 
     def solve(self, problem: StepProblem, warm: object = None) -> StepResult:
         """The step of ``problem`` from the warm start ``warm`` (a previous ``result.warm``)."""

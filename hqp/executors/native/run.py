@@ -17,7 +17,16 @@ import numpy as np
 from hqp.errors import InvalidInputError, NoSolutionFound
 from hqp.executors import constants as c
 from hqp.executors.native import _core
-from hqp.problem import DeferredReports, DeferredStep, LevelReport, StepProblem, StepResult
+from hqp.problem import (
+    DeferredReports,
+    DeferredStep,
+    LevelProblem,
+    LevelReport,
+    StepProblem,
+    StepResult,
+    level_names,
+    stack_levels,
+)
 from hqp.qp import QpBackend
 
 STATUSES = ("unconstrained", "optimal", "no freedom", "iteration limit")
@@ -133,6 +142,53 @@ def solve_hqp(problem: StepProblem, null_damping: float,
     return _hqp_result(problem, raw, null_damping, backends, on_failure)
 
 
+def solve_hqp_levels(levels: list[LevelProblem], lower: np.ndarray | None,
+                     upper: np.ndarray | None, joint_names: tuple[str, ...],
+                     null_damping: float, backends: Sequence[QpBackend] = (),
+                     on_failure: str = "degrade",
+                     warm: NativeWarmStart = NO_WARM_START) -> StepResult | None:
+    """:func:`solve_hqp` of the levels' problem, the problem built at its first read.
+
+    The result is that of ``solve_hqp(StepProblem.stacked(levels, n, None, lower,
+    upper, None, joint_names), ...)``, bit for bit (the same arrays reach the
+    core); its :attr:`~hqp.StepResult.problem` is built from the arrays stacked
+    here when it is read. The identity metric; no z.
+
+    Args:
+        levels: Levels :func:`hqp.problem.check_levels` accepted.
+        lower: Checked joint step bounds (nv,) or None (``check_step_arguments``).
+        upper: As ``lower``.
+        joint_names: Checked names, one per column.
+        null_damping: μ ≥ 0, checked.
+        backends: As :func:`solve_hqp`.
+        on_failure: As :func:`solve_hqp`.
+        warm: As :func:`solve_hqp`.
+
+    Returns:
+        The step, or None for a custom filter profile (the caller takes the
+        general path).
+
+    Raises:
+        NoSolutionFound: The core found its own iterate infeasible (a bug).
+    """
+    filters = tuple([lv.filter for lv in levels])
+    codes = [f.spec.compiled_code for f in filters]
+    if None in codes:
+        return None
+    J, dx, offsets, row_lower, row_upper = stack_levels(levels)
+    if not isinstance(warm, NativeWarmStart):
+        warm = NO_WARM_START
+    raw = _core.solve_hqp(
+        J, dx, offsets, _NO_VECTOR if row_lower is None else row_lower,
+        _NO_VECTOR if row_upper is None else row_upper, codes,
+        [f.threshold for f in filters], [f.max_damping for f in filters],
+        _NO_VECTOR if lower is None else lower, _NO_VECTOR if upper is None else upper,
+        _NO_MATRIX, warm.working, warm.lengths, float(null_damping), TOLERANCES)
+    stacked = (J, dx, offsets, [lv.name for lv in levels], filters, row_lower, row_upper,
+               lower, upper, joint_names)
+    return _hqp_result(stacked, raw, null_damping, backends, on_failure)
+
+
 def solve_hqp_again(problem: StepProblem, dx: np.ndarray, from_level: int,
                     null_damping: float, warm: NativeWarmStart = NO_WARM_START) -> StepResult:
     """``problem`` solved, then solved again with δX ``dx`` from level ``from_level`` on.
@@ -243,26 +299,37 @@ def _hqp_arguments(problem: StepProblem) -> tuple | None:
     return (problem.J, problem.dx, problem.offsets, row_lower, row_upper, *filters, lb, ub, S)
 
 
-def _hqp_result(problem: StepProblem, raw: tuple, null_damping: float,
+def _hqp_result(problem: StepProblem | tuple, raw: tuple, null_damping: float,
                 backends: Sequence[QpBackend], on_failure: str) -> StepResult:
     """The StepResult of the core's numbers ``raw`` for ``problem``.
 
-    The levels' reports and ``extras`` (the regularisation's report) are built
-    at their first read (:class:`_Solved`).
+    ``problem``: the step, or the pieces :func:`solve_hqp_levels` stacked
+    (:func:`_problem_of`). The levels' reports, the problem and ``extras``
+    (the regularisation's report) are built at their first read (:class:`_Solved`).
     """
     error, message, dq, reals, ints = raw
     if error:
         raise NoSolutionFound(message, level=0, status=_ERRORS[error])
-    k1, n = problem.k + 1, problem.nv
+    stacked = type(problem) is tuple
+    k1 = len(problem[2]) if stacked else problem.k + 1
+    n = dq.shape[0]
     counts = ints[: 4 * k1].tolist()
     if _ITERATION_LIMIT in counts[k1: 2 * k1]:
         capped = counts[k1: 2 * k1].index(_ITERATION_LIMIT)
-        return _on_backends(problem, backends, null_damping, on_failure, capped)
+        return _on_backends(_problem_of(problem) if stacked else problem, backends,
+                            null_damping, on_failure, capped)
     at = 4 * k1 + k1 * n
     warm = NativeWarmStart(ints[at + k1:], ints[at: at + k1])
     # The core's arrays are new for every call: the reports and the warm start share them.
     return StepResult.deferred(dq, _Solved(problem, reals, ints, counts), "hqp", "native", warm,
                                None, None)
+
+
+def _problem_of(stacked: tuple) -> StepProblem:
+    """The StepProblem of :func:`solve_hqp_levels`' pieces (the identity metric, no z)."""
+    J, dx, offsets, names, filters, row_lower, row_upper, lower, upper, joint_names = stacked
+    return StepProblem.of_stacked(J, dx, offsets, level_names(names), filters, row_lower,
+                                  row_upper, lower, upper, None, None, None, joint_names)
 
 
 class _Reports(DeferredReports):
@@ -323,27 +390,41 @@ class _Reports(DeferredReports):
 
 
 class _Solved(DeferredStep):
-    """A native hqp solve's level reports and extras (built on read) for its problem."""
+    """A native hqp solve's level reports, problem and extras (built on read).
 
-    __slots__ = ("_step", "_reports")
+    Args:
+        problem: The step, or :func:`solve_hqp_levels`' pieces of it (the
+            StepProblem is then built at the first read of any of the three).
+        reals: The core's reals (:class:`_Reports`).
+        ints: The core's ints.
+        counts: ``ints[:4 (k + 1)]`` as a list.
+    """
 
-    def __init__(self, problem: StepProblem, reals: np.ndarray, ints: np.ndarray,
+    __slots__ = ("_step", "_numbers")
+
+    def __init__(self, problem: StepProblem | tuple, reals: np.ndarray, ints: np.ndarray,
                  counts: list[int]):
         self._step = problem
-        self._reports = _Reports(problem, reals, ints, counts)
+        self._numbers = (reals, ints, counts)
 
     def problem(self) -> StepProblem:
         """See :meth:`hqp.problem.DeferredStep.problem`."""
-        return self._step
+        step = self._step
+        if type(step) is tuple:
+            step = self._step = _problem_of(step)
+        return step
+
+    def _reports(self) -> _Reports:
+        return _Reports(self.problem(), *self._numbers)
 
     def reports(self) -> list[LevelReport]:
         """See :meth:`hqp.problem.DeferredReports.reports`."""
-        return self._reports.reports()
+        return self._reports().reports()
 
     def extras(self) -> dict:
         """See :meth:`hqp.problem.DeferredStep.extras`."""
-        problem = self._step
-        return {"regularization": self._reports.report(problem.k), "lower": problem.lower,
+        problem = self.problem()
+        return {"regularization": self._reports().report(problem.k), "lower": problem.lower,
                 "upper": problem.upper}
 
 
