@@ -329,22 +329,23 @@ def check_step_arguments(n: int, lower, upper, z, joint_names) -> tuple:
 def stack_levels(levels: list[LevelProblem]) -> tuple:
     """The levels' arrays stacked: ``(J, dx, offsets, row_lower, row_upper)``.
 
-    ``J`` (m, nv) C-contiguous and ``dx`` (m,) are new arrays; ``offsets`` the
-    levels' row ranges (k + 1,); the row bounds (m,) (0 on the rows of a level
-    without bounds), or None when no level has any.
+    ``J`` (m, nv) C-contiguous and ``dx`` (m,) are new arrays (``dx`` and the
+    row bounds views of one); ``offsets`` the levels' row ranges (k + 1,); the
+    row bounds (m,) (0 on the rows of a level without bounds), or None when no
+    level has any.
     """
     offsets = [0]
     for lv in levels:
         offsets.append(offsets[-1] + lv.J.shape[0])
     J = np.ascontiguousarray(np.concatenate([lv.J for lv in levels]))
-    dx = np.concatenate([lv.dx for lv in levels])
-    row_lower = row_upper = None
-    if any(lv.lower is not None for lv in levels):
-        row_lower = np.concatenate([np.zeros(lv.dim) if lv.lower is None else lv.lower
-                                    for lv in levels])
-        row_upper = np.concatenate([np.zeros(lv.dim) if lv.upper is None else lv.upper
-                                    for lv in levels])
-    return J, dx, tuple(offsets), row_lower, row_upper
+    if all(lv.lower is None for lv in levels):
+        return J, np.concatenate([lv.dx for lv in levels]), tuple(offsets), None, None
+    # δX and the row bounds in one concatenation (each numpy call costs µs here), then views.
+    m = offsets[-1]
+    rows = np.concatenate([lv.dx for lv in levels]
+                          + [np.zeros(lv.dim) if lv.lower is None else lv.lower for lv in levels]
+                          + [np.zeros(lv.dim) if lv.upper is None else lv.upper for lv in levels])
+    return J, rows[:m], tuple(offsets), rows[m:2 * m], rows[2 * m:]
 
 
 def level_names(names: list[str]) -> tuple[str, ...]:

@@ -18,6 +18,8 @@ import numpy as np
 
 import hqp
 from hqp.errors import HqpError
+from hqp.executors.native import _core
+from hqp.executors.native.run import NO_WARM_START, TOLERANCES, _hqp_arguments
 
 from ..common.tables import frame, table, write_csv
 from .timing import gc_off, stat_us
@@ -121,6 +123,11 @@ class FamilyRun:
         problems: Problems solved.
         times_ns: Wall time of every timed call [ns].
         cpu_ns: This thread's CPU time of the same calls [ns].
+        core_ns: Wall time of the native core's call alone on the same problem, after each
+            timed call (``_core.solve_hqp`` on the arguments the call gives it: the binding's
+            conversions, the cascade, the packed result) [ns].
+        cascade_ns: Wall time of the cascade alone, timed in C++ after each core call
+            (``_core.time_hqp``: no argument conversion, no result) [ns].
         worst_gap: Largest ``|gap|`` of any level against the reference.
         below: Largest amount by which a level beat the reference (a reference defect).
         fallbacks: Problems the native core handed to the QP back-ends (its active set hit
@@ -132,14 +139,24 @@ class FamilyRun:
     problems: int = 0
     times_ns: list[int] = field(default_factory=list)
     cpu_ns: list[int] = field(default_factory=list)
+    core_ns: list[int] = field(default_factory=list)
+    cascade_ns: list[int] = field(default_factory=list)
     worst_gap: float = 0.0
     below: float = 0.0
     fallbacks: int = 0
     errors: list[str] = field(default_factory=list)
 
     def stat(self, name: str, clock: str = "wall") -> float:
-        """``median`` or ``p95`` of the call time [µs]."""
-        return stat_us(self.times_ns if clock == "wall" else self.cpu_ns, name)
+        """``median`` or ``p95`` of the call time [µs].
+
+        Args:
+            name: The statistic.
+            clock: ``"wall"``, ``"cpu"`` (this thread's CPU time), ``"core"`` (the core's
+                call alone) or ``"cascade"`` (the cascade alone).
+        """
+        data = {"wall": self.times_ns, "cpu": self.cpu_ns, "core": self.core_ns,
+                "cascade": self.cascade_ns}[clock]
+        return stat_us(data, name)
 
 
 def run_family(family: Family, count: int, repeats: int, seed: int) -> FamilyRun:
@@ -169,20 +186,38 @@ def run_family(family: Family, count: int, repeats: int, seed: int) -> FamilyRun
         gaps = level_gaps(levels, result, reference)
         run.worst_gap = max(run.worst_gap, float(np.abs(gaps).max()))
         run.below = max(run.below, float(-gaps.min()))
+    # The core's arguments of each call, as the call hands them over (built untimed).
+    arguments = [_hqp_arguments(hqp.StepProblem.from_levels(levels)) for levels in timed]
+    cold = (NO_WARM_START.working, NO_WARM_START.lengths, 0.0, TOLERANCES)
     with gc_off():
         for _ in range(repeats):
+            # Three passes over the problems, so that each timed call follows another
+            # problem's (the same caches for the three).
             for levels in timed:
                 t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
                 hqp.solve_levels(levels, scheme="hqp", null_damping=0.0)
                 c1, t1 = time.thread_time_ns(), time.perf_counter_ns()
                 run.times_ns.append(t1 - t0)
                 run.cpu_ns.append(c1 - c0)
+            for args in arguments:
+                t0 = time.perf_counter_ns()
+                _core.solve_hqp(*args, *cold)
+                run.core_ns.append(time.perf_counter_ns() - t0)
+            run.cascade_ns += [int(_core.time_hqp(*args, *cold, 1)[0]) for args in arguments]
     return run
 
 
 HEADER = ["family", "n", "levels (+ x = 0)", "rows per level", "problems", "median µs",
           "p95 µs", "CPU median µs", "CPU p95 µs", "max gap to the reference",
           "native → back-ends", "errors", "published"]
+
+SPLIT_HEADER = ["family", "whole call µs", "core call alone µs", "cascade alone µs",
+                "Python µs", "binding µs", "cascade share", "published", "cascade ÷ published"]
+"""Where a call's time goes: medians of the three timed calls, Python = whole − core call,
+binding = core call − cascade (differences of medians)."""
+
+_PUBLISHED_US = {"small": 11.0, "large": 163.0}
+"""hlq's published times of the families that have one [µs] (:data:`FAMILIES`)."""
 
 
 def _rows(runs: Sequence[FamilyRun]) -> list[list[str]]:
@@ -194,6 +229,18 @@ def _rows(runs: Sequence[FamilyRun]) -> list[list[str]]:
                     + [f"{r.stat(s, c):.1f}" for c in ("wall", "cpu") for s in ("median", "p95")]
                     + [f"{r.worst_gap:.1e}", str(r.fallbacks), str(len(r.errors)),
                        f.published or "—"])
+    return rows
+
+
+def _split_rows(runs: Sequence[FamilyRun]) -> list[list[str]]:
+    rows = []
+    for r in runs:
+        whole, core, cascade = (r.stat("median", c) for c in ("wall", "core", "cascade"))
+        published = _PUBLISHED_US.get(r.family.name)
+        rows.append([r.family.name, f"{whole:.1f}", f"{core:.1f}", f"{cascade:.1f}",
+                     f"{whole - core:.1f}", f"{core - cascade:.1f}", f"{cascade / whole:.0%}",
+                     "—" if published is None else f"hlq {published:g} µs",
+                     "—" if published is None else f"{cascade / published:.1f}×"])
     return rows
 
 
@@ -217,6 +264,16 @@ def report_lines(runs: Sequence[FamilyRun], command: str) -> list[str]:
              "raised on (left out of the times). The published times were measured on "
              "another machine, cold, setup included (peers.md).", ""]
     lines += table(HEADER, _rows(runs)) + [""]
+    lines += ["Where the time goes. After each timed call the same problem is solved by the "
+              "native core's binding alone (`_core.solve_hqp` on the arguments the call hands "
+              "it: argument conversion, the cascade, the packed result) and then by the "
+              "cascade alone, timed in C++ (`_core.time_hqp`: the problem built once, no "
+              "conversion, no result). Medians of wall times; *Python* = whole call − core "
+              "call (validation, stacking, dispatch, the deferred result), *binding* = core "
+              "call − cascade. *cascade ÷ published*: how far the cascade alone is from "
+              "the published time of the family, which no Python or binding work can close.",
+              ""]
+    lines += table(SPLIT_HEADER, _split_rows(runs)) + [""]
     errors = [f"- {r.family.name}: {e}" for r in runs for e in r.errors[:3]]
     if errors:
         lines += ["Errors (the first three per family):", ""] + errors + [""]

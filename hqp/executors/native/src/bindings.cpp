@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <thread>
@@ -122,6 +123,33 @@ NB_MODULE(_core, m) {
       "One exact hqp step, warm-started from the working sets (working, lengths) of a "
       "previous step's ints (empty: cold): (error, message, dq, reals, ints), packed as "
       "hqp/executors/native/run.py reads them; the last level is the regularisation.");
+
+  m.def(
+      "time_hqp",
+      [](const MatIn& J, const VecIn& dx, const std::vector<Index>& offsets,
+         const VecIn& row_lower, const VecIn& row_upper, const std::vector<int>& profile,
+         const std::vector<double>& threshold, const std::vector<double>& max_damping,
+         const VecIn& lb, const VecIn& ub, const MatIn& S, const IntIn& working,
+         const IntIn& lengths, double mu, const Tolerances& tol, int repeats) {
+        if (repeats < 1) throw nb::value_error("repeats must be >= 1");
+        Problem P = make_problem(J, dx, offsets, row_lower, row_upper, profile, threshold,
+                                 max_damping, lb, ub, S, Vec(), mu);
+        set_guess(P, working, lengths);
+        std::vector<std::int64_t> ns(static_cast<size_t>(repeats));
+        {
+          nb::gil_scoped_release release;
+          for (auto& t : ns) {
+            const auto t0 = std::chrono::steady_clock::now();
+            const Solution s = solve_hqp(P, tol);
+            const auto t1 = std::chrono::steady_clock::now();
+            t = std::chrono::duration_cast<std::chrono::nanoseconds>(t1 - t0).count();
+          }
+        }
+        return ns;
+      },
+      "solve_hqp's arguments and a count: the wall time [ns] of each of `repeats` runs of "
+      "the cascade alone (hqp_native::solve_hqp on the Problem built once, no argument "
+      "conversion, no result packing): what a call costs below the binding.");
 
   m.def(
       "resolve_hqp",
