@@ -170,3 +170,26 @@ def test_look_at_task_jacobian_matches_finite_differences():
     fd = np.column_stack([(task.compute_error(at(q + h * e)) - task.compute_error(at(q - h * e)))
                           / (2 * h) for e in np.eye(robot.nv)])
     assert np.allclose(J, fd, atol=1e-6)
+
+
+def test_hierarchies_section_splits_each_call():
+    """The hierarchies section times the whole call, the core's call alone and the cascade
+    alone (``_core.time_hqp``) for every timed call, and reports the split."""
+    from hqp.executors.native import _core
+    from hqp_benchmarks.speed import hierarchies
+
+    run = hierarchies.run_family(hierarchies.FAMILIES[0], count=3, repeats=2, seed=5)
+    assert run.problems == 3 and not run.errors and run.worst_gap < 1e-9
+    assert len(run.times_ns) == len(run.core_ns) == len(run.cascade_ns) == 6
+    assert min(run.core_ns) > 0 and min(run.cascade_ns) > 0
+    lines = "\n".join(hierarchies.report_lines([run], "test"))
+    assert "| family | whole call µs | core call alone µs | cascade alone µs |" in lines
+    assert "| small | " in lines.split("Where the time goes")[1]
+    args = (*hierarchies._hqp_arguments(hqp.StepProblem.from_levels(
+        hierarchies.random_hierarchy(np.random.default_rng(1), hierarchies.FAMILIES[0]))),
+        hierarchies.NO_WARM_START.working, hierarchies.NO_WARM_START.lengths, 0.0,
+        hierarchies.TOLERANCES)
+    times = _core.time_hqp(*args, 3)
+    assert len(times) == 3 and min(times) > 0
+    with pytest.raises(ValueError, match="repeats"):
+        _core.time_hqp(*args, 0)
