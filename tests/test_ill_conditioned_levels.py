@@ -91,3 +91,23 @@ def test_native_first_level_is_exact_when_ill_conditioned():
         gap = (result.levels[0].residual - best) / _scale(levels[0], result.dq)
         assert result.executor == "native", (trial, result.executor)  # no back-end hand-over
         assert abs(gap) <= TOL, (trial, result.levels[0].residual, best, result.executor)
+
+
+def test_native_every_level_matches_the_reference_when_one_is_ill_conditioned():
+    """The speed report's ill-conditioned families (any one level's smallest singular value
+    shrunk by 10^−U(1, 6), not only the first): the native core leaves no level above the
+    reference executor's exact optimum by more than 1e-9 (relative to the level's scale),
+    and hands no level to the QP back-ends."""
+    from hqp_benchmarks.speed.hierarchies import level_gaps
+
+    rng = np.random.default_rng(21)
+    for family, count in ((FAMILIES[1], 60), (FAMILIES[4], 8)):
+        assert family.ill_conditioned
+        for trial in range(count):
+            levels = random_hierarchy(rng, family)
+            native = hqp.solve_levels(levels, scheme="hqp", null_damping=0.0)
+            reference = hqp.solve_levels(levels, scheme="hqp", null_damping=0.0,
+                                         executor="reference")
+            assert native.executor == "native", (family.name, trial, native.executor)
+            gaps = level_gaps(levels, native, reference)
+            assert np.abs(gaps).max() <= TOL, (family.name, trial, gaps)
