@@ -58,16 +58,19 @@ def _twins(robot, stack):
 
 
 def _counting_solves(scheme):
-    """Wrap ``scheme.solve`` (the main solve and the check's re-solves; not the holding's
-    projections, which go through ``solve_projection``); returns the call counter."""
+    """Count the pipeline's main solve and the check's re-solves (``_solve_step``,
+    ``_solve_again``; not the holding's projections, which go through
+    ``solve_projection``); returns the call counter."""
     calls = [0]
-    solve = scheme.solve
 
-    def counted(*args, **kwargs):
-        calls[0] += 1
-        return solve(*args, **kwargs)
+    def counting(method):
+        def counted(*args, **kwargs):
+            calls[0] += 1
+            return method(*args, **kwargs)
+        return counted
 
-    scheme.solve = counted
+    scheme._solve_step = counting(scheme._solve_step)
+    scheme._solve_again = counting(scheme._solve_again)
     return calls
 
 

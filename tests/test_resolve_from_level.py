@@ -122,3 +122,32 @@ def test_a_re_solve_that_changes_a_level_above_is_refused():
         run.solve_hqp_again(problem, problem.dx, problem.k, 0.0)
     with pytest.raises(InvalidInputError, match="shape"):
         run.solve_hqp_again(problem, problem.dx[:-1], 0, 0.0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_kept_step_re_solves_as_a_linearity_check_does(seed):
+    """KeptHqp (the pipeline's linearity check): its solve is solve_hqp's bit for bit; each
+    re-solve, from the first level whose factor changed since the last, is a whole solve
+    of the scaled problem from the last solve's warm start (1e-12) and the reference's."""
+    rng = np.random.default_rng(2000 + seed)
+    for trial in range(30):
+        problem = _problem(rng)
+        mu = float(rng.choice([0.0, 1e-3]))
+        kept = run.KeptHqp.of(problem, mu, (), "degrade", run.NO_WARM_START)
+        first = kept.solve()
+        plain = run.solve_hqp(problem, mu)
+        np.testing.assert_array_equal(first.dq, plain.dq)
+        last, factors = first, np.ones(problem.k)
+        for attempt in range(3):  # halvings below a level, then the levels below at rest
+            level = int(rng.integers(0, problem.k))
+            factors = factors.copy()
+            factors[level:] *= 0.0 if attempt == 2 else 0.5
+            scaled = problem._replace(dx=_scaled(problem, 0, factors))
+            again = kept.again(scaled, factors.tolist(), last.warm)
+            whole = run.solve_hqp(scaled, mu, warm=last.warm)
+            where = f"seed {seed}, trial {trial}, attempt {attempt}, from level {level + 1}"
+            np.testing.assert_allclose(again.dq, whole.dq, rtol=0, atol=EXACT, err_msg=where)
+            _same_levels(again, whole, EXACT, where)
+            np.testing.assert_allclose(again.dq, reference(scaled, mu).dq, rtol=0,
+                                       atol=REFERENCE, err_msg=where)
+            last = again

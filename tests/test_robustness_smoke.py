@@ -175,6 +175,14 @@ def test_the_whole_body_summary_takes_the_worst_of_each_check():
     assert (d.episodes, d.steps, d.foot_m, d.support, d.clearance) == (2, 5, 2e-6, -0.5, 0.01)
     assert d.p50_ms == pytest.approx(2.0) and d.max_ms == pytest.approx(4.0)
     assert d.cpu_max_ms == pytest.approx(2.0)  # the CPU time's max, not the wall clock's
+    assert d.p999_ms == pytest.approx(np.percentile([1.0, 2.0, 4.0], 99.9))
+    assert rows.iloc[1].p999_ms == pytest.approx(20.0)  # one step: its time
+    # two slow steps of 1,000: the p99 meets the goal, the p99.9 does not
+    tail = summarize([ep(None, "near", steps=1000, support=0.01, clearance=0.01,
+                         times=[1e-3] * 998 + [0.05] * 2, cpu=[1e-3] * 1000,
+                         statuses=Counter(ok=1000))]).iloc[0]
+    assert tail.p99_ms == pytest.approx(1.0) and tail.p999_ms > 10.0
+    assert tail.goal == "missed: p99.9"
     assert d.near_end_cm == pytest.approx(2.0) and d.far_end_cm == pytest.approx(30.0)
     assert d.statuses == "degraded 1, ok 4"
     assert d.goal == "missed: feet m, support"

@@ -40,19 +40,21 @@ ACTIVATION = 0.05
 """Pairs closer than this get a self-collision row [m]."""
 STEP_LIMITS = (None, 0.1, 0.02)
 """``max_joint_step`` of the runs [rad]; None: the scheme's default."""
-GOAL = {"foot_m": 1e-6, "foot_rad": 1e-6, "bound": -1e-6, "limit": 0.0, "p99_ms": 10.0}
+GOAL = {"foot_m": 1e-6, "foot_rad": 1e-6, "bound": -1e-6, "limit": 0.0, "p99_ms": 10.0,
+        "p999_ms": 10.0}
 """What the defaults should reach: feet drift, support and clearance slack, limit excess,
-p99 step time."""
+p99 and p99.9 step time (wall clock)."""
 WITHOUT_COLLISION = " w/o self_collision"
 """Suffix of the robot name of the runs whose stack has no ``self_collision`` (their
 clearance is measured, not a goal)."""
-FULL = {"steps": 80, "near": 3, "far": 2}
+FULL = {"steps": 100, "near": 6, "far": 4}
 """Steps per episode and targets per robot of the full run."""
 QUICK = {"steps": 10, "near": 1, "far": 1}
 """The same for ``--quick``."""
 NEAR_BOX = (np.array([0.05, -0.25, -0.3]), np.array([0.2, 0.0, 0.05]))
 """Near hand targets: offsets [m] from the hand's start, uniform in this world box."""
-FAR_OFFSETS = (np.array([0.3, -1.2, -0.5]), np.array([1.2, 0.0, 0.2]))
+FAR_OFFSETS = (np.array([0.3, -1.2, -0.5]), np.array([1.2, 0.0, 0.2]),
+               np.array([-0.2, -1.0, 0.6]), np.array([0.8, -0.8, -0.9]))
 """Out-of-reach hand targets: offsets [m] from the hand's start."""
 
 
@@ -255,9 +257,10 @@ SUMMARY = {
     "foot_rad": ("foot_rad", "max"), "support": ("support", "min"),
     "clearance": ("clearance", "min"), "start_support": ("start_support", "min"),
     "start_clearance": ("start_clearance", "min"), "limit_excess": ("limit_excess", "max"),
-    "p50_ms": _times(50), "p99_ms": _times(99),
+    "p50_ms": _times(50), "p99_ms": _times(99), "p999_ms": _times(99.9),
     "max_ms": ("times", lambda s: 1e3 * max((t for e in s for t in e), default=np.nan)),
     "cpu_p50_ms": _times(50, "cpu"), "cpu_p99_ms": _times(99, "cpu"),
+    "cpu_p999_ms": _times(99.9, "cpu"),
     "cpu_max_ms": ("cpu", lambda s: 1e3 * max((t for e in s for t in e), default=np.nan)),
     "near_end_cm": ("near_end", lambda s: 100 * s.max()),
     "far_end_cm": ("far_end", lambda s: 100 * s.min()),
@@ -289,18 +292,19 @@ def goal(row) -> str:
     missed = [name for name, ok in (
         ("feet m", row.foot_m <= GOAL["foot_m"]), ("feet rad", row.foot_rad <= GOAL["foot_rad"]),
         ("support", row.support >= GOAL["bound"]), ("clearance", row.clearance >= GOAL["bound"]),
-        ("limits", row.limit_excess <= GOAL["limit"]), ("p99", row.p99_ms <= GOAL["p99_ms"]))
+        ("limits", row.limit_excess <= GOAL["limit"]), ("p99", row.p99_ms <= GOAL["p99_ms"]),
+        ("p99.9", row.p999_ms <= GOAL["p999_ms"]))
         if not ok]
     return "met" if not missed else "missed: " + ", ".join(missed)
 
 
 HEADER = ["robot", "max_joint_step", "episodes", "steps", "feet drift m", "feet drift rad",
-          "support slack m", "clearance slack m", "limit excess", "p50 ms", "p99 ms", "max ms",
-          "CPU p50 ms", "CPU p99 ms", "CPU max ms",
+          "support slack m", "clearance slack m", "limit excess", "p50 ms", "p99 ms", "p99.9 ms",
+          "max ms", "CPU p50 ms", "CPU p99 ms", "CPU p99.9 ms", "CPU max ms",
           "near: worst hand error cm", "far: best hand error cm", "statuses", "goal"]
 FORMATS = ["{}", "{}", "{}", "{}", "{:.1e}", "{:.1e}", "{:+.1e}", "{:+.1e}", "{:.1e}",
-           "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.1f}", "{}",
-           "{}"]
+           "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}", "{:.2f}",
+           "{:.2f}", "{:.1f}", "{}", "{}"]
 """The cells of :data:`HEADER`, from the columns of :func:`summarize` in that order."""
 
 
@@ -327,12 +331,13 @@ def markdown(rows: pd.DataFrame, steps: int,
              "start poses, the CoM's slack to the support polygon less the margin, the "
              "smallest SRDF pair distance less the clearance (`pin.computeDistances`), the "
              "joint-limit excess. Slack < 0 is a violation. Only `scheme.step` is timed "
-             "(wall clock, and the thread's CPU time: the machine is shared; of 400 steps the "
-             "max is the p99.9). Pairs already "
+             "(wall clock, and the thread's CPU time: the machine is shared; percentiles "
+             "over every step of a row's episodes). Pairs already "
              "closer than the clearance in `half_sitting` are excluded (`exclude=`) from the "
              "task and the check. The "
              "goal at the defaults: feet within 1e-6 m and 1e-6 rad, slacks ≥ −1e-6 m, no "
-             "limit excess, p99 ≤ 10 ms. Rows \"<robot>" + WITHOUT_COLLISION + "\": the same "
+             "limit excess, wall-clock p99 and p99.9 ≤ 10 ms. Rows \"<robot>" + WITHOUT_COLLISION
+             + "\": the same "
              "reaches without the `self_collision` task (every task then in the fused native "
              "step; clearance measured, not a goal).", "", *markdown_table(cells(rows))]
     starts = {r.robot: (r.start_support, r.start_clearance) for r in rows.itertuples()

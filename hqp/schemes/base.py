@@ -479,7 +479,7 @@ class Scheme(abc.ABC):
             self._refresh(q)
             lower, upper = self.bounds(q)
             problem = self._assemble(q, lower, upper, self._null_space_term(q))
-            result = self.solve(problem, self.warm)
+            result = self._solve_step(problem, self.warm)
         else:
             t0 = time.perf_counter_ns()
             self._refresh(q)
@@ -489,7 +489,7 @@ class Scheme(abc.ABC):
             t2 = time.perf_counter_ns()
             problem = self._assemble(q, lower, upper, z)
             t3 = time.perf_counter_ns()
-            result = self.solve(problem, self.warm)
+            result = self._solve_step(problem, self.warm)
             t4 = time.perf_counter_ns()
             qp_ns = int(sum(lv.solve_time for lv in result.levels) * 1e9)
             timer.add("kinematics", t1 - t0)
@@ -749,7 +749,7 @@ class Scheme(abc.ABC):
                 dx[a:b] = np.where(equality[a:b], problem.dx[a:b] * factors[i], dx[a:b])
             scaled = problem._replace(dx=dx)
             # warm: the unscaled solve's working sets (the scaled problem's levels are the same)
-            out = self.solve(scaled, warm)
+            out = self._solve_again(problem, scaled, factors, warm)
             if not self.takes_bounds and self.step_bounds is not None:
                 out = self._limit_analytic(q, scaled, out)
             return out
@@ -818,6 +818,23 @@ class Scheme(abc.ABC):
                     f"{shown})")
             result.status = degraded(result.status, what)
         return result
+
+    def _solve_step(self, problem: StepProblem, warm: object) -> StepResult:
+        """The pipeline's solve of a step's problem: :meth:`solve`.
+
+        A scheme whose re-solves can start below the levels they leave
+        unchanged keeps here what :meth:`_solve_again` needs (the hqp scheme).
+        """
+        return self.solve(problem, warm)
+
+    def _solve_again(self, problem: StepProblem, scaled: StepProblem, factors: list[float],
+                     warm: object) -> StepResult:
+        """A linearity-check re-solve: ``scaled`` is ``problem`` with its levels' δX × ``factors``.
+
+        ``warm`` is the last solve's ``result.warm``. The default solves
+        ``scaled`` whole (:meth:`solve`).
+        """
+        return self.solve(scaled, warm)
 
     def solve_projection(self, problem: StepProblem, warm: object = None) -> StepResult:
         """Solve one holding projection (:mod:`hqp.holding`): :meth:`solve` from ``warm``.

@@ -61,6 +61,7 @@ from hqp.errors import BackendNotFound, InvalidInputError
 from hqp.executors import check_executor
 from hqp.executors.constants import NULL_DAMPING, TIE_BREAK
 from hqp.executors.native import NativeWarmStart
+from hqp.executors.native import run as native_run
 from hqp.executors.native import solve_hqp as _native
 from hqp.executors.native.run import solve_on_backends as _native_backends
 from hqp.executors.native.step import FusedStep
@@ -344,6 +345,7 @@ class HqpScheme(Scheme):
                                     f"{time_budget!r}")
         self.time_budget = None if time_budget is None else float(time_budget)
         self._fused: FusedStep | None = None  # built by prepare(), or at the first step
+        self._kept: native_run.KeptHqp | None = None  # the pipeline step's cascade
         if (robot is not None and self.time_budget is None
                 and FusedStep.evaluates(self)):
             self._prepare()  # unguarded: the scheme is not shared yet, as the binding above
@@ -351,6 +353,7 @@ class HqpScheme(Scheme):
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_fused"] = None  # C++ state: rebuilt at the copy's first step
+        state["_kept"] = None  # the last pipeline step's, of no use to another
         return state
 
     @exclusive_step  # the fused step's C++ state is the scheme's (hqp.concurrency)
@@ -449,6 +452,32 @@ class HqpScheme(Scheme):
             warm = None  # the other executors' projections start cold
         return solve_hqp(problem, self.backends, min(self.null_damping, TIE_BREAK), warm,
                          self.active_set, self.executor, on_failure=self.on_failure)
+
+    def _solve_step(self, problem: StepProblem, warm: object) -> StepResult:
+        """:meth:`solve`, kept for the linearity check's re-solves when it may run.
+
+        The native cascade is kept (:class:`hqp.executors.native.run.KeptHqp`):
+        a re-solve starts at the first level whose δX changed, as the fused
+        step's does, so the pipeline and the fused step agree to rounding.
+        """
+        self._kept = None
+        if (self.linearity_ratio is None or self.executor != "native" or not self.active_set
+                or problem.q is None):
+            return self.solve(problem, warm)
+        kept = native_run.KeptHqp.of(problem, self.null_damping, self.backends,
+                                     self.on_failure, warm)
+        if kept is None:  # a filter profile without a compiled form
+            return self.solve(problem, warm)
+        self._kept = kept
+        return kept.solve()
+
+    def _solve_again(self, problem: StepProblem, scaled: StepProblem, factors: list[float],
+                     warm: object) -> StepResult:
+        """A re-solve of the kept step (:meth:`_solve_step`) from the first level it changes."""
+        kept = self._kept
+        if kept is None or kept.problem is not problem:
+            return self.solve(scaled, warm)
+        return kept.again(scaled, factors, warm)
 
     def solve(self, problem: StepProblem, warm: object = None) -> StepResult:
         """The step of ``problem`` from the warm start ``warm`` (a previous ``result.warm``)."""

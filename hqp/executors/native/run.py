@@ -133,6 +133,74 @@ def solve_hqp(problem: StepProblem, null_damping: float,
     return _hqp_result(problem, raw, null_damping, backends, on_failure)
 
 
+class KeptHqp:
+    """One native hqp step kept for the linearity check's re-solves (``_core.KeptHqp``).
+
+    :meth:`solve` is :func:`solve_hqp`, bit for bit, and keeps the cascade
+    before each level; :meth:`again` solves the problem with the δX factors of
+    its levels changed, from the first level whose factor changed, as the
+    fused step's check does (``hqp_native::FusedStep::resolve``): the two paths
+    then agree to rounding where re-solving every level would part them by
+    what a near-singular level below amplifies. A step that leaves the core
+    (a level at its iteration cap, the back-end chain) is not kept: its
+    re-solves are whole ones.
+
+    Args:
+        problem: The step (a compiled filter profile on every level).
+        null_damping: μ ≥ 0.
+        backends: The back-end chain (:func:`solve_hqp`'s).
+        on_failure: :func:`solve_hqp`'s.
+        warm: The previous step's warm start.
+    """
+
+    def __init__(self, problem: StepProblem, null_damping: float,
+                 backends: Sequence[QpBackend], on_failure: str, warm: NativeWarmStart):
+        args = _hqp_arguments(problem)
+        if not isinstance(warm, NativeWarmStart):
+            warm = NO_WARM_START
+        self.problem = problem
+        self._args = (null_damping, backends, on_failure)
+        self._core = _core.KeptHqp(*args, warm.working, warm.lengths, float(null_damping),
+                                   TOLERANCES)
+        self._factors: list[float] | None = None
+
+    @classmethod
+    def of(cls, problem: StepProblem, null_damping: float, backends: Sequence[QpBackend],
+           on_failure: str, warm: object) -> KeptHqp | None:
+        """The kept step of ``problem``, or None for a filter profile without a compiled form."""
+        if _filters(problem) is None:
+            return None
+        return cls(problem, null_damping, backends, on_failure, warm)
+
+    def solve(self) -> StepResult:
+        """The step (:func:`solve_hqp`'s result); the levels' factors are 1."""
+        result = _hqp_result(self.problem, self._core.solve(), *self._args)
+        self._factors = [1.0] * self.problem.k if _in_core(result) else None
+        return result
+
+    def again(self, scaled: StepProblem, factors: list[float], warm: object) -> StepResult:
+        """``scaled`` (this problem with its levels' δX times ``factors``) solved again.
+
+        From the first level whose factor changed since the last solve, from
+        the last solve's working sets (``warm`` is that solve's ``result.warm``,
+        used when the last solve was not kept).
+        """
+        null_damping, backends, on_failure = self._args
+        if self._factors is None:
+            return solve_hqp(scaled, null_damping, backends, on_failure, warm)
+        start = 0
+        while start < len(factors) and factors[start] == self._factors[start]:
+            start += 1
+        result = _hqp_result(scaled, self._core.resolve(scaled.dx, start), *self._args)
+        self._factors = list(factors) if _in_core(result) else None
+        return result
+
+
+def _in_core(result: StepResult) -> bool:
+    """Whether the core's own cascade gave ``result`` (not the back-end chain)."""
+    return type(result.warm) is NativeWarmStart
+
+
 def solve_hqp_again(problem: StepProblem, dx: np.ndarray, from_level: int,
                     null_damping: float, warm: NativeWarmStart = NO_WARM_START) -> StepResult:
     """``problem`` solved, then solved again with δX ``dx`` from level ``from_level`` on.

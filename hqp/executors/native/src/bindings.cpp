@@ -80,6 +80,38 @@ View1<T> view1(const A& a, std::int64_t size, const char* name) {
   return {static_cast<T*>(a.data()), static_cast<std::int64_t>(a.stride(0)), size};
 }
 
+/// One hqp problem solved and kept for re-solves with δX changed from a level
+/// on (ResumableHqp): the Python pipeline's linearity check re-solves as the
+/// fused step does (hqp_native::FusedStep::resolve).
+class KeptHqp {
+ public:
+  KeptHqp(Problem P, const Tolerances& tol) : P_(std::move(P)), tol_(tol) {}
+
+  /// The whole cascade, the states before each level kept.
+  Solution solve() {
+    last_ = cascade_.solve(P_, tol_);
+    return last_;
+  }
+
+  /// Solved again with δX `dx` (equal to the last solve's before level `from`),
+  /// from the last solve's working sets; from the first level when there is no
+  /// usable last solve.
+  Solution resolve(Vec dx, Index from) {
+    P_.dx = std::move(dx);
+    P_.guess = last_.working;
+    last_ = cascade_.resolve(P_, tol_, from, &last_);
+    return last_;
+  }
+
+  Index rows() const { return P_.dx.size(); }
+
+ private:
+  Problem P_;
+  Tolerances tol_;
+  ResumableHqp cascade_;
+  Solution last_;
+};
+
 }  // namespace
 
 NB_MODULE(_core, m) {
@@ -122,6 +154,46 @@ NB_MODULE(_core, m) {
       "One exact hqp step, warm-started from the working sets (working, lengths) of a "
       "previous step's ints (empty: cold): (error, message, dq, reals, ints), packed as "
       "hqp/executors/native/run.py reads them; the last level is the regularisation.");
+
+  nb::class_<KeptHqp>(m, "KeptHqp")
+      .def(
+          "__init__",
+          [](KeptHqp* self, const MatIn& J, const VecIn& dx, const std::vector<Index>& offsets,
+             const VecIn& row_lower, const VecIn& row_upper, const std::vector<int>& profile,
+             const std::vector<double>& threshold, const std::vector<double>& max_damping,
+             const VecIn& lb, const VecIn& ub, const MatIn& S, const IntIn& working,
+             const IntIn& lengths, double mu, const Tolerances& tol) {
+            Problem P = make_problem(J, dx, offsets, row_lower, row_upper, profile, threshold,
+                                     max_damping, lb, ub, S, Vec(), mu);
+            set_guess(P, working, lengths);
+            new (self) KeptHqp(std::move(P), tol);
+          },
+          "solve_hqp's arguments: the problem, kept with its tolerances.")
+      .def(
+          "solve",
+          [](KeptHqp& self) {
+            Solution s;
+            {
+              nb::gil_scoped_release release;
+              s = self.solve();
+            }
+            return as_tuple(std::move(s));
+          },
+          "solve_hqp's tuple, the cascade kept for resolve().")
+      .def(
+          "resolve",
+          [](KeptHqp& self, const VecIn& dx, Index from) {
+            if (from < 0) throw nb::value_error("from: a level index >= 0");
+            if (dx.size() != self.rows()) throw nb::value_error("dx: one entry per row");
+            Solution s;
+            {
+              nb::gil_scoped_release release;
+              s = self.resolve(Vec(dx), from);
+            }
+            return as_tuple(std::move(s));
+          },
+          "The problem with δX `dx` (unchanged before level `from`) solved again from level "
+          "`from`, from the last solve's working sets: solve_hqp's tuple.");
 
   m.def(
       "resolve_hqp",

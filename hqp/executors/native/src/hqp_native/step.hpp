@@ -157,10 +157,12 @@ class FusedStep {
     bounds(q, dq_prev, out.lb, out.ub);
     Problem P{Mat(out.J), out.dx0, offsets_, row_lower_, row_upper_, spec_.filters,
               out.lb, out.ub, spec_.S, Vec(), set.mu, guess};
-    if (!solve(P, out)) return;
     out.dx = out.dx0;
     out.scales.assign(static_cast<size_t>(k), 1.0);
-    if (set.check && m > 0 && out.sol.dq.cwiseAbs().maxCoeff() > set.min_step) {
+    // with the check on, the cascade is kept for its re-solves (resolve)
+    const bool check = set.check && m > 0;
+    if (!solve(P, out, check ? &out.scales : nullptr)) return;
+    if (check && out.sol.dq.cwiseAbs().maxCoeff() > set.min_step) {
       out.checked = true;
       VectorX q1(model.nq);
       Disagreement last;    // the previous attempt's
@@ -195,7 +197,7 @@ class FusedStep {
           scaled_dx(rest, out.task_start, out.dx0, out.dx);
           P.dx = out.dx;
           P.guess = out.sol.working;  // as the pipeline: from the last solve's working sets
-          if (!solve(P, out)) return;
+          if (!resolve(P, rest, out)) return;
           pinocchio::integrate(model, q, out.sol.dq, q1);
           Disagreement still;
           if (!disagreeing_level(q1, out, set.ratio, still)) return;
@@ -220,7 +222,7 @@ class FusedStep {
         // From the last solve's working sets, as the pipeline (Scheme._linearity_checked):
         // the levels down to the failing one are the same problems, their sets optimal.
         P.guess = out.sol.working;
-        if (!solve(P, out)) return;
+        if (!resolve(P, out.scales, out)) return;
       }
     }
     if (set.hold) held_tasks(out);
@@ -250,9 +252,34 @@ class FusedStep {
   }
 
   // The cascade on P into out.sol; false (and out.fallback set) when the
-  // Python pipeline must take the step over.
-  bool solve(const Problem& P, StepOutput& out) {
-    out.sol = run_cascade(P, spec_.tol);
+  // Python pipeline must take the step over. With `scales` (the levels' δX
+  // factors of P), the cascade before each level is kept for resolve().
+  bool solve(const Problem& P, StepOutput& out, const std::vector<double>* scales) {
+    if (scales != nullptr) {
+      out.sol = kept_.solve(P, spec_.tol);
+      kept_scales_ = *scales;
+    } else {
+      out.sol = run_cascade(P, spec_.tol);
+    }
+    return accepted(out);
+  }
+
+  // P solved again after a change of its δX factors to `scales` (the linearity
+  // check's re-solves, as Scheme._linearity_checked's): from the first level
+  // whose factor changed since the last solve, the levels above keep their
+  // numbers (ResumableHqp). The Python pipeline re-solves from the same level
+  // (hqp.executors.native.run.KeptHqp), so the two agree to rounding.
+  bool resolve(const Problem& P, const std::vector<double>& scales, StepOutput& out) {
+    Index from = 0;
+    while (from < static_cast<Index>(scales.size()) &&
+           scales[static_cast<size_t>(from)] == kept_scales_[static_cast<size_t>(from)])
+      ++from;
+    out.sol = kept_.resolve(P, spec_.tol, from, &out.sol);
+    kept_scales_ = scales;
+    return accepted(out);
+  }
+
+  bool accepted(StepOutput& out) {
     if (out.sol.error) {
       out.fallback = FALLBACK_CASCADE;
       return false;
@@ -387,6 +414,8 @@ class FusedStep {
   // solution, scales and rows at its candidate.
   Solution rest_sol_;
   std::vector<double> rest_scales_;
+  ResumableHqp kept_;                ///< the step's cascade, kept for its re-solves
+  std::vector<double> kept_scales_;  ///< the δX factors of its last solve
   Vec rest_e1_;
   RowMatrix rest_J1_;
   HoldSpec hold_spec_;
