@@ -23,7 +23,7 @@ COLUMNS = (
     "bound_violation_steps", "outside_starts", "recovery_worst_increase_rad",
     "recovery_increase_episodes", "still_outside_episodes", "tangent_excess_max",
     "tangent_excess_steps", "failures",
-    "step_time_median_ms", "step_time_p99_ms",
+    "step_time_median_ms", "step_time_p99_ms", "step_time_p999_ms", "step_time_max_ms",
 )
 """The columns of ``robustness.csv``, in order."""
 
@@ -59,6 +59,8 @@ AGGREGATES = {
     "tangent_excess_steps": ("tangent_excess_steps", "sum"),
     "step_time_median_ms": ("step_times", lambda t: _percentile_ms(t, 50.0)),
     "step_time_p99_ms": ("step_times", lambda t: _percentile_ms(t, 99.0)),
+    "step_time_p999_ms": ("step_times", lambda t: _percentile_ms(t, 99.9)),
+    "step_time_max_ms": ("step_times", lambda t: _percentile_ms(t, 100.0)),
 }
 """Column of :data:`COLUMNS` -> (column of the episode frame, reduction over a group).
 
@@ -144,7 +146,8 @@ def write_csv(path: Path, rows: pd.DataFrame) -> None:
     out = rows.astype(object)
     for c in FLOATS:
         out[c] = rows[c].map("{:.3g}".format)
-    for c in ("step_time_median_ms", "step_time_p99_ms"):
+    for c in ("step_time_median_ms", "step_time_p99_ms", "step_time_p999_ms",
+              "step_time_max_ms"):
         out[c] = rows[c].map("{:.3f}".format)
     write_frame(out, path)
 
@@ -160,7 +163,8 @@ def _cells(r) -> list[object]:
             f"{r.recovery_worst_increase_rad:.3g} ({r.recovery_increase_episodes}) "
             f"/ {r.outside_starts} starts", r.still_outside_episodes,
             f"{r.tangent_excess_max:.3g} ({r.tangent_excess_steps})",
-            f"{r.step_time_median_ms:.3f}", f"{r.step_time_p99_ms:.3f}"]
+            f"{r.step_time_median_ms:.3f}", f"{r.step_time_p99_ms:.3f}",
+            f"{r.step_time_p999_ms:.3f}", f"{r.step_time_max_ms:.3f}"]
 
 
 def write_markdown(path: Path, rows: pd.DataFrame, *, command: str, machine: dict[str, str],
@@ -194,7 +198,8 @@ def write_markdown(path: Path, rows: pd.DataFrame, *, command: str, machine: dic
     header = ["robot", "episodes", "steps", "exceptions (by type)", "ended", "degraded",
               "fallbacks", "retried", "NaN", "bound viol. max [rad] (steps)",
               "outward recovery max [rad] (episodes)", "still outside",
-              "tangent excess max [rad] (steps)", "median [ms]", "p99 [ms]"]
+              "tangent excess max [rad] (steps)", "median [ms]", "p99 [ms]",
+              "p99.9 [ms]", "max [ms]"]
     for backend, group in rows.groupby("backend", sort=False):
         lines += ["", f"## `{backend}`", ""]
         lines += table(header, [_cells(r) for r in group.itertuples()])
