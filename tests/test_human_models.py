@@ -425,3 +425,98 @@ def test_grouped_composite_puts_the_girdle_with_the_proximal_joints_and_clears_t
                          duration=0.5, dt=0.05)
     assert model.clearance(plain) == ("right_palm", "right_hand")
     assert "right_clavicle_protraction" not in model.groups(plain)["proximal"]
+
+
+# ------------------------------------------------- commanded torque change (strengths)
+def test_commanded_torque_change_of_a_constant_inertia_is_minimum_jerk_at_the_hand_cost():
+    """A 2-link arm turning about the vertical with the forearm's centre of mass on the elbow
+    axis has a constant, coupled inertia and no velocity terms: τ = M q̈, by hand
+    M₁₁ = I₁ + m₁c₁² + I₂ + m₂l₁² = 0.02 + 2·0.15² + 0.015 + 1.5·0.3² = 0.215,
+    M₁₂ = M₂₂ = I₂ = 0.015. The commanded torque change ∫ |S⁻¹ M q⃛|² dt is then a constant
+    quadratic form of the jerk, so its optimum is minimum jerk, where it is worth
+    720/T⁵ · Δᵀ M S⁻² M Δ (∫ s‴² = 720/T⁵ for the quintic s of unit amplitude)."""
+    robot = planar_arm(0.0)
+    M = np.array([[0.215, 0.015], [0.015, 0.015]])
+    data = robot.model.createData()
+    for q in ([0.0, 0.0], [0.7, -1.1]):
+        assert pin.crba(robot.model, data, np.array(q)) == pytest.approx(M, abs=1e-12)
+    q0, q1, T = [0.1, 0.4], [0.9, 1.4], 0.8
+    strengths = {"right_shoulder": 50.0, "right_elbow": 5.0}
+    p = _problem(robot, q0, q1, duration=T, dt=0.01)
+    start = np.array([[0.8, 0.2], [-0.3, 1.0], [0.2, 0.0], [0.6, 1.9]])
+    res = solve_optimal_control(p, {"commanded_torque_change": 1.0}, initial=start,
+                                strengths=strengths)
+    assert res.success
+    assert np.abs(res.q - minimum_jerk_trajectory(p)).max() < 1e-6
+    delta = np.subtract(q1, q0)
+    s_inv = np.diag([1 / 50.0, 1 / 5.0])
+    by_hand = 720 / T**5 * delta @ M @ s_inv @ s_inv @ M @ delta
+    assert res.costs_minimum_jerk["commanded_torque_change"] == pytest.approx(by_hand, rel=1e-10)
+    assert res.costs["commanded_torque_change"] == pytest.approx(by_hand, rel=1e-8)
+    # the unscaled torque change of the same path: the same form without S
+    assert res.costs["torque_change"] == pytest.approx(
+        720 / T**5 * delta @ M @ M @ delta, rel=1e-8)
+
+
+def test_strengths_weigh_the_joints_under_gravity_and_only_their_ratios_count():
+    """In a vertical plane (gravity, coupled links) equal strengths give minimum torque change;
+    a weak elbow bends the path away from it; scaling every strength changes nothing."""
+    robot = planar_arm(0.15, "0 1 0")
+    p = _problem(robot, [0.2, 1.2], [1.0, 0.4], duration=0.7, dt=0.01)
+    tc = solve_optimal_control(p, {"torque_change": 1.0}).q
+    equal = solve_optimal_control(p, {"commanded_torque_change": 1.0},
+                                  strengths={"right_shoulder": 3.0, "right_elbow": 3.0}).q
+    assert np.abs(equal - tc).max() < 1e-6
+    weak = solve_optimal_control(p, {"commanded_torque_change": 1.0},
+                                 strengths={"right_shoulder": 60.0, "right_elbow": 6.0}).q
+    assert np.abs(weak - tc).max() > 1e-2
+    scaled = solve_optimal_control(p, {"commanded_torque_change": 1.0},
+                                   strengths={"right_shoulder": 600.0, "right_elbow": 60.0}).q
+    assert np.abs(scaled - weak).max() < 1e-6
+
+
+def test_strength_table_and_bad_strengths():
+    from hqp.human.models.grouped import DISTAL, PROXIMAL
+    from hqp.human.strength import JOINT_STRENGTH, joint_strengths
+
+    assert joint_strengths(["right_elbow_flexion", "left_wrist_flexion"]) == pytest.approx(
+        [60.0, 9.65])
+    assert set(PROXIMAL + DISTAL) == set(JOINT_STRENGTH)  # every joint the models move
+    robot = planar_arm(0.15)
+    p = _problem(robot, [0, 0], [1, 1])
+    with pytest.raises(hqp.errors.InvalidInputError, match="strengths="):
+        solve_optimal_control(p, {"commanded_torque_change": 1.0})  # not the manikin's joints
+    with pytest.raises(hqp.errors.InvalidInputError, match="right_elbow"):
+        solve_optimal_control(p, {"commanded_torque_change": 1.0},
+                              strengths={"right_shoulder": 1.0})
+    with pytest.raises(hqp.errors.InvalidInputError, match="> 0"):
+        solve_optimal_control(p, {"commanded_torque_change": 1.0},
+                              strengths={"right_shoulder": 1.0, "right_elbow": -2.0})
+    # without the term the strengths are not read, and the term is not reported
+    assert "commanded_torque_change" not in solve_optimal_control(p, {"jerk": 1.0}).costs
+
+
+def test_commanded_torque_change_on_the_manikin_differs_from_torque_change(manikin):
+    """The plugin runs on the manikin's strength table; the wrist's small strength (a tenth of
+    the shoulder's) changes the optimum; the table term needs a hand."""
+    q0 = rest_configuration(manikin)
+    q1 = q0.copy()
+    for name, value in (("right_shoulder_flexion", 0.9), ("right_elbow_flexion", -0.6),
+                        ("right_wrist_flexion", 0.3)):
+        i = manikin.joint_index_v(name)
+        q1[i] = np.clip(q0[i] + value, manikin.lower[i] + 1e-3, manikin.upper[i] - 1e-3)
+    reach = ReachProblem(robot=manikin, q0=q0, duration=0.6, dt=0.05, q1=q1)
+    ctc = get_model("commanded-torque-change")(reach, table=0.0)
+    tc = get_model("torque-change")(reach)
+    assert ctc[-1] == pytest.approx(q1, abs=1e-12)
+    assert np.abs(ctc - tc).max() > 1e-2
+    with pytest.raises(hqp.errors.InvalidInputError, match="table=0"):
+        get_model("commanded-torque-change")(_problem(two_pendula(), [0, 0], [1, 1]))
+
+
+def test_benchmark_runs_the_path_models_to_the_posture_prior():
+    from hqp_benchmarks.human.models import MODELS
+
+    for name in ("grouped-prior", "commanded-torque-change-prior"):
+        assert MODELS[name].trained
+    assert "oracle-commanded-torque-change" in MODELS

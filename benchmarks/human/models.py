@@ -44,7 +44,8 @@ participant and not otherwise: the end posture closest to the prior of that
 participant's played-back end postures (per task) that reaches the end hand
 pose, joint minimum jerk to it; with ``--fit`` on two or more participants
 the sweep runs it on each test participant with the other's prior;
-``grouped-prior`` is the ``grouped`` plugin's path to that end posture.
+``grouped-prior`` (``commanded-torque-change-prior``) is the ``grouped``
+(``commanded-torque-change``) plugin's path to that end posture.
 
 No ranked model reads the played-back end posture ``reach.q[-1]``: the
 end hand pose comes from ``reach.palm[-1]`` and ``reach.palm_rotation[-1]``.
@@ -371,13 +372,19 @@ def _plugin_models() -> dict[str, Model]:
                 f"oracle-{name}", f"oracle (not ranked): {model.description}, given the "
                 "played-back end posture", wrap(model, given_end=True),
                 params=dict(model.params), oracle=True)
-    if "grouped" in out:
-        model = load_models()["grouped"]
-        out["grouped-prior"] = Model(
-            "grouped-prior", f"{model.description}, to the end posture of posture-prior (the "
-            "training participant's prior), default weights", wrap(model, prior_end=True),
-            params={**model.params, "prior": None}, trained=True)
+    for name in _PRIOR_PATHS:
+        if name in out:
+            model = load_models()[name]
+            out[f"{name}-prior"] = Model(
+                f"{name}-prior", f"{model.description}, to the end posture of posture-prior "
+                "(the training participant's prior), default weights",
+                wrap(model, prior_end=True), params={**model.params, "prior": None},
+                trained=True)
     return out
+
+
+#: The plugins whose path also runs to posture-prior's end posture (``<name>-prior``).
+_PRIOR_PATHS = ("grouped", "commanded-torque-change")
 
 
 #: Every model by name (see the module docstring).

@@ -48,7 +48,7 @@ from hqp.errors import InvalidInputError
 from hqp.human.models import ReachProblem, _check_params
 from hqp.human.models.transcription import solve_optimal_control
 
-__all__ = ["DISTAL", "PROXIMAL", "GroupedComposite"]
+__all__ = ["DISTAL", "PROXIMAL", "GroupedComposite", "hand_clearance"]
 
 #: The proximal joints (unsided names): the girdle (where the manikin has one), shoulder, elbow.
 PROXIMAL = ("clavicle_protraction", "clavicle_elevation", "shoulder_flexion",
@@ -112,13 +112,25 @@ class GroupedComposite:
 
     def clearance(self, problem: ReachProblem) -> tuple[str, ...]:
         """The frames kept above the surface: the fingertip point (or palm) and the wrist."""
-        side, robot = problem.hand, problem.robot
-        tip = f"{side}_fingertip" if robot.model.existFrame(f"{side}_fingertip") \
-            else f"{side}_palm"
-        frames = (tip, f"{side}_hand")
-        missing = [f for f in frames if not robot.model.existFrame(f)]
-        if missing:
-            raise InvalidInputError(f"the grouped model's table term keeps {list(frames)} above "
-                                    f"the surface, and the robot has no {missing}; pass "
-                                    "table=0 for a robot without a hand")
-        return frames
+        return hand_clearance(problem, self.name)
+
+
+def hand_clearance(problem: ReachProblem, model: str) -> tuple[str, ...]:
+    """The frames a model's table term keeps above the surface (``model`` names it in errors).
+
+    The fingertip point (``<hand>_fingertip`` where the manikin has it, else
+    the palm) and the wrist (``<hand>_hand``).
+
+    Raises:
+        InvalidInputError: The robot has no such frames (pass ``table=0``).
+    """
+    side, robot = problem.hand, problem.robot
+    tip = f"{side}_fingertip" if robot.model.existFrame(f"{side}_fingertip") \
+        else f"{side}_palm"
+    frames = (tip, f"{side}_hand")
+    missing = [f for f in frames if not robot.model.existFrame(f)]
+    if missing:
+        raise InvalidInputError(f"the {model} model's table term keeps {list(frames)} above "
+                                f"the surface, and the robot has no {missing}; pass "
+                                "table=0 for a robot without a hand")
+    return frames

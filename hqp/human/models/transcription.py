@@ -18,6 +18,9 @@ quadrature (5 nodes per knot span, exact for the jerk term):
 * ``torque_change``: ∫ |τ̇_J|² dt, τ̇ = ∂τ/∂q q̇ + ∂τ/∂v q̈ + M(q) q⃛
   (pinocchio's RNEA derivatives; exact for the spline, no finite difference
   in time);
+* ``commanded_torque_change``: ∫ |S_J⁻¹ τ̇_J|² dt, each joint's torque rate
+  over its strength S (Wada et al. 2001's commanded torque change on the
+  muscles' scale; :mod:`hqp.human.strength` by default, or ``strengths``);
 * ``effort``: ∫ |τ_J|² dt;
 * ``energy``: ∫ q̇ᵀ M(q) q̇ dt (twice the kinetic energy);
 
@@ -53,11 +56,14 @@ from scipy.optimize import least_squares
 from hqp.errors import InvalidInputError
 from hqp.executors.constants import CLEARANCE_SCALE, OPTIMAL_CONTROL_TOLERANCE
 from hqp.human.models import ReachProblem, minimum_jerk_trajectory
+from hqp.human.strength import joint_strengths
 
-__all__ = ["TERMS", "OptimalControlResult", "solve_optimal_control"]
+__all__ = ["SCALED_TERMS", "TERMS", "OptimalControlResult", "solve_optimal_control"]
 
-#: Cost terms, in a fixed order.
+#: Cost terms, in a fixed order (each reported by every solve).
 TERMS = ("jerk", "torque_change", "effort", "energy")
+#: The terms that need joint strengths (reported where strengths were read).
+SCALED_TERMS = ("commanded_torque_change",)
 
 #: A cost key: a term over every moved joint, or (term, joint group).
 Key = str | tuple[str, str]
@@ -74,7 +80,8 @@ class OptimalControlResult:
 
     Attributes:
         q: Joint trajectory at the problem's sample times (k, nq) [rad].
-        costs: Term (over every moved joint) and each ``(term, group)`` key
+        costs: Term (over every moved joint; ``commanded_torque_change``
+            only where strengths were read) and each ``(term, group)`` key
             weighted -> value of the raw (unnormalised) integral at the optimum.
         costs_minimum_jerk: The same keys -> their value along joint minimum jerk.
         success: Whether scipy reported convergence.
@@ -99,8 +106,11 @@ class _Transcription:
     """The spline, quadrature and residuals of one problem."""
 
     def __init__(self, problem: ReachProblem, knots: int,
-                 clearance: Sequence[str] = ()) -> None:
+                 clearance: Sequence[str] = (),
+                 strength: np.ndarray | None = None) -> None:
         self.p = problem
+        #: The moved joints' strengths [N m] (|J|,), None without a scaled term.
+        self.strength = strength
         self.robot = problem.robot
         self.model, _ = problem.arm_model()
         self.data = self.model.createData()
@@ -188,10 +198,12 @@ class _Transcription:
             full: dict[str, np.ndarray] = {}
             if "jerk" in terms:
                 full["jerk"] = j[i]
-            if "torque_change" in terms:
+            if "torque_change" in terms or "commanded_torque_change" in terms:
                 pin.computeRNEADerivatives(model, data, q[i], v[i], a[i])
                 M = self._symmetric(data.M)
                 full["torque_change"] = data.dtau_dq @ v[i] + data.dtau_dv @ a[i] + M @ j[i]
+                if self.strength is not None:
+                    full["commanded_torque_change"] = full["torque_change"] / self.strength
             if "effort" in terms:
                 full["effort"] = pin.rnea(model, data, q[i], v[i], a[i])
             if "energy" in terms:
@@ -227,8 +239,9 @@ def _parts(problem: ReachProblem, weights: Mapping[Key, float],
     keys, parts, w = [], [], []
     for key, value in weights.items():
         term, group = (key, None) if isinstance(key, str) else tuple(key)
-        if term not in TERMS:
-            raise InvalidInputError(f"unknown cost term {term!r}; known: {', '.join(TERMS)}")
+        if term not in TERMS + SCALED_TERMS:
+            raise InvalidInputError(f"unknown cost term {term!r}; known: "
+                                    f"{', '.join(TERMS + SCALED_TERMS)}")
         if group is not None and group not in cols:
             raise InvalidInputError(f"unknown joint group {group!r} in {key!r}; groups: "
                                     f"{sorted(cols) or 'none given'}")
@@ -243,19 +256,38 @@ def _parts(problem: ReachProblem, weights: Mapping[Key, float],
     return keys, parts, w
 
 
+def _strengths(problem: ReachProblem, strengths: Mapping[str, float] | None) -> np.ndarray:
+    """The moved joints' strengths [N m] (|J|,): given, or the manikin's table."""
+    moved = list(problem.joints or [])
+    if strengths is None:
+        return joint_strengths(moved)
+    missing = [n for n in moved if n not in strengths]
+    if missing:
+        raise InvalidInputError(f"strengths has no entry for the moved joints {missing}; give "
+                                f"one per moved joint ({', '.join(moved)}) [N m]")
+    out = np.array([float(strengths[n]) for n in moved])
+    if not (np.isfinite(out).all() and (out > 0).all()):
+        raise InvalidInputError(f"strengths must be finite and > 0 [N m], got "
+                                f"{dict(zip(moved, out.tolist(), strict=True))}")
+    return out
+
+
 def solve_optimal_control(problem: ReachProblem, weights: Mapping[Key, float],
                           knots: int = 4, initial: np.ndarray | None = None,
                           max_evaluations: int = 2000,
                           groups: Mapping[str, Sequence[str]] | None = None,
-                          clearance: Sequence[str] = ()) -> OptimalControlResult:
+                          clearance: Sequence[str] = (),
+                          strengths: Mapping[str, float] | None = None
+                          ) -> OptimalControlResult:
     """Minimise the weighted cost (see the module docstring) for one reach.
 
     Args:
         problem: The reach; needs ``q1``.
         weights: Key -> weight >= 0 of its normalised value; a key is a term
-            (:data:`TERMS`, over every moved joint) or ``(term, group)``
-            (the term over the joints of ``groups[group]`` only: their rows
-            of q⃛, τ̇ or τ, or their own kinetic energy ½ q̇_Gᵀ M_GG q̇_G).
+            (:data:`TERMS` or :data:`SCALED_TERMS`, over every moved joint)
+            or ``(term, group)`` (the term over the joints of
+            ``groups[group]`` only: their rows of q⃛, τ̇, S⁻¹τ̇ or τ, or their
+            own kinetic energy ½ q̇_Gᵀ M_GG q̇_G).
             Missing keys weigh 0.
         knots: Interior control points per joint (>= 1).
         initial: Free control points to start from, shape (knots, |J|) [rad];
@@ -265,6 +297,10 @@ def solve_optimal_control(problem: ReachProblem, weights: Mapping[Key, float],
             for the ``(term, group)`` keys.
         clearance: Frames that stay above the floor through their rest
             heights (module docstring); none by default.
+        strengths: Moved joint name -> strength [N m] (> 0) for
+            ``commanded_torque_change``; default the table of
+            :mod:`hqp.human.strength` (the manikin's arm). Read only when
+            that term is weighted or strengths are given.
 
     Returns:
         The :class:`OptimalControlResult` (finite even when scipy stops
@@ -273,16 +309,21 @@ def solve_optimal_control(problem: ReachProblem, weights: Mapping[Key, float],
     Raises:
         InvalidInputError: Unknown term or group, negative or all-zero
             weights, bad knots or initial shape, no end posture, a
-            clearance frame the robot does not have.
+            clearance frame the robot does not have, strengths missing for
+            a moved joint or not > 0.
     """
     keys, parts, w = _parts(problem, weights, groups)
+    scaled = strengths is not None or any(parts[k][0] in SCALED_TERMS
+                                          for k in range(len(w)) if w[k] > 0)
+    strength = _strengths(problem, strengths) if scaled else None
     if not (isinstance(knots, int | np.integer) and knots >= 1):
         raise InvalidInputError(f"knots must be an int >= 1, got {knots!r}")
     if isinstance(clearance, str):
         raise InvalidInputError(f"clearance must be a sequence of frame names, got the string "
                                 f"{clearance!r}; pass [{clearance!r}]")
-    tr = _Transcription(problem, int(knots), tuple(clearance))
-    every = [(t, np.arange(len(tr.J))) for t in TERMS]
+    tr = _Transcription(problem, int(knots), tuple(clearance), strength)
+    reported = [*TERMS, *(SCALED_TERMS if strength is not None else ())]
+    every = [(t, np.arange(len(tr.J))) for t in reported]
     x_mj = tr.initial()
     ref_parts = [float(r @ r) for r in tr.residuals(x_mj, parts)]
     active = [k for k, wk in enumerate(w) if wk > 0]
@@ -312,8 +353,8 @@ def solve_optimal_control(problem: ReachProblem, weights: Mapping[Key, float],
     sol = least_squares(fun, x0, bounds=(lo, hi), method="trf", x_scale="jac",
                         ftol=OPTIMAL_CONTROL_TOLERANCE, xtol=OPTIMAL_CONTROL_TOLERANCE,
                         gtol=OPTIMAL_CONTROL_TOLERANCE, max_nfev=max_evaluations)
-    costs = dict(zip(TERMS, (float(r @ r) for r in tr.residuals(sol.x, every)), strict=True))
-    ref = dict(zip(TERMS, (float(r @ r) for r in tr.residuals(x_mj, every)), strict=True))
+    costs = dict(zip(reported, (float(r @ r) for r in tr.residuals(sol.x, every)), strict=True))
+    ref = dict(zip(reported, (float(r @ r) for r in tr.residuals(x_mj, every)), strict=True))
     grouped = [k for k in keys if not isinstance(k, str)]
     if grouped:
         idx = [keys.index(k) for k in grouped]
