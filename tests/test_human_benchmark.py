@@ -555,6 +555,11 @@ def test_posture_prior_model_reaches_the_hand_pose_at_the_prior_and_needs_one(sy
     assert np.abs(grouped.q - oracle.q).max() < 1e-3
     with pytest.raises(hqp.errors.InvalidInputError, match="--fit on two or more"):
         models.get_model("grouped-prior").simulate(robot, reach)
+    # and so is commanded-torque-change-prior the commanded torque change path to it
+    commanded = models.get_model("commanded-torque-change-prior").simulate(robot, reach,
+                                                                          prior=prior)
+    oracle = models.get_model("oracle-commanded-torque-change").simulate(robot, reach)
+    assert np.abs(commanded.q - oracle.q).max() < 1e-3
 
 
 def test_the_posture_prior_of_a_test_participant_comes_from_the_other_only(monkeypatch):

@@ -21,6 +21,9 @@ Built in (see each module for the formulation and the discretisation):
 * ``geodesic``: the kinetic-energy geodesic between the end postures, timed by
   minimum jerk (Biess, Liebermann & Flash 2007);
 * ``torque-change``: minimum torque change (Uno, Kawato & Suzuki 1989);
+* ``commanded-torque-change``: minimum commanded torque change (Wada et al.
+  2001), each joint's torque rate over its strength
+  (:mod:`hqp.human.strength`), the hand kept above the table;
 * ``composite``: a weighted sum of angle jerk, torque change, effort and
   kinetic energy, its weights fitted by inverse optimal control (Berret et
   al. 2011);
