@@ -180,7 +180,8 @@ NB_MODULE(_core, m) {
           // the results are those of a serial loop, bit for bit.
           std::atomic<size_t> next{0};
           auto work = [&] {
-            for (size_t i = next++; i < count; i = next++) solutions[i] = solve_hqp(problems[i], tol);
+            HqpWorkspace ws;  // this thread's
+            for (size_t i = next++; i < count; i = next++) solve_hqp(problems[i], tol, ws, solutions[i]);
           };
           const size_t n_threads = std::max<size_t>(1, std::min<size_t>(threads, count));
           std::vector<std::thread> pool;

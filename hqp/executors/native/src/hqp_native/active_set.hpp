@@ -42,16 +42,20 @@ using Sides = std::vector<std::int8_t>;
 /// Q's trailing columns Y span the kernel of the working rows Gw, and a complete orthogonal
 /// decomposition of R Y. Y is never formed: R Y is R Q's trailing columns and a step in the
 /// kernel is Q applied to (0, v) (the reflectors on one vector, not an r × r product).
+/// Refactoring rows of the shape of the last ones allocates nothing.
 struct WorkingFactors {
   Mat Gw;
   Eigen::ColPivHouseholderQR<Mat> qr;
   Eigen::CompleteOrthogonalDecomposition<Mat> cod;
+  Eigen::CompleteOrthogonalDecomposition<Mat> dependent;  ///< of Gwᵀ, for dependent rows
   Index rank = 0;  ///< of Gw (pivots |R_ii| > working_rank, non-increasing under the pivoting)
 
+  /// RQ and work are the caller's scratch.
   void factor(const Mat& G, const std::vector<Index>& work, const Mat& R, bool identity,
-              const Tolerances& tol) {
+              const Tolerances& tol, Mat& RQ, Scratch& scratch) {
     const Index nv = G.cols(), w = static_cast<Index>(work.size());
-    Gw = take_rows(G, work);
+    Gw.resize(w, nv);
+    for (Index k = 0; k < w; ++k) Gw.row(k) = G.row(work[static_cast<size_t>(k)]);
     rank = 0;
     if (w) {
       qr.compute(Gw.transpose());
@@ -61,8 +65,8 @@ struct WorkingFactors {
     if (!identity && rank < nv && R.rows()) {
       cod.setThreshold(tol.lstsq_rcond);
       if (w) {
-        Mat RQ = R;
-        RQ.applyOnTheRight(qr.householderQ());
+        RQ = R;
+        apply_right(qr.householderQ(), RQ, scratch);
         cod.compute(RQ.rightCols(nv - rank));
       } else {
         cod.compute(R);
@@ -71,9 +75,9 @@ struct WorkingFactors {
   }
 
   /// The minimum-norm step t = Y (R Y)⁺ (b − R x) in the kernel (Y Yᵀ (b − x) for R = I),
-  /// into t (nv,); `residual` is scratch of R's rows.
-  void step(const Mat& R, const Vec& b, const Vec& x, bool identity, Vec& t,
-            Vec& residual) const {
+  /// into t (nv,); `residual` (R's rows), c and y are scratch.
+  void step(const Mat& R, const Vec& b, const Vec& x, bool identity, Vec& t, Vec& residual,
+            Vec& c, Vec& y) const {
     const Index nv = x.size(), w = Gw.rows();
     if (rank == nv || !R.rows()) {
       t.setZero();
@@ -82,26 +86,62 @@ struct WorkingFactors {
     if (identity) {
       t = b - x;
       if (!w) return;
-      t.applyOnTheLeft(qr.householderQ().adjoint());
+      apply_q(qr, true, t);
       t.head(rank).setZero();
     } else {
       residual.noalias() = b - R * x;
       if (!w) {
-        t = cod.solve(residual);
+        cod_solve(cod, residual, t, c, y);
         return;
       }
       t.head(rank).setZero();
-      t.tail(nv - rank) = cod.solve(residual);
+      cod_solve(cod, residual, t.tail(nv - rank), c, y);
     }
-    t.applyOnTheLeft(qr.householderQ());
+    apply_q(qr, false, t);
   }
 
-  /// The multipliers λ = (Gwᵀ)⁺ g: from the QR of Gwᵀ when the rows are independent (the
-  /// active set keeps them so), else the minimum-norm least-squares solution.
-  Vec multipliers(const Vec& g, const Tolerances& tol) const {
+  /// The multipliers λ = (Gwᵀ)⁺ g into lam (w,): from the QR of Gwᵀ when the rows are
+  /// independent (the active set keeps them so), else the minimum-norm least-squares
+  /// solution. c and y are scratch.
+  void multipliers(const Vec& g, const Tolerances& tol, Vec& lam, Vec& c, Vec& y) {
     const Index w = Gw.rows();
-    if (rank == w && qr.rank() == w) return qr.solve(g);
-    return min_norm_solve(Gw.transpose(), g, tol.lstsq_rcond);
+    lam.resize(w);
+    if (rank == w && qr.rank() == w) {
+      qr_solve(qr, g, lam, c);
+      return;
+    }
+    if (w == 0 || Gw.cols() == 0) {
+      lam.setZero();
+      return;
+    }
+    dependent.setThreshold(tol.lstsq_rcond);
+    dependent.compute(Gw.transpose());
+    cod_solve(dependent, g, lam, c, y);
+  }
+};
+
+/// The scratch of one active_set_qp call site, reused from call to call: sized at its
+/// first use, it allocates nothing on a problem of the shape of the last one. The working
+/// factors are kept per working-set size, so an iteration that adds or drops a row
+/// refactors into arrays of the right shape.
+struct ActiveSetWork {
+  Vec norms, lo, hi, x, p, residual, Rp, grad, Gp, Gx, ratio, lam, c, y, xw, t, v, coef, proj;
+  Mat G, E, gram, RQ, basis;
+  Eigen::LLT<Mat> llt;
+  Eigen::CompleteOrthogonalDecomposition<Mat> convex;
+  std::vector<Index> kept, work, eq_rows, trial, strict;
+  std::vector<int> side, trial_side, dir;
+  std::vector<bool> equality, finite_lo, finite_hi, in_work, held;
+  std::vector<std::pair<Index, int>> guessed;
+  std::vector<WorkingFactors> factors;  ///< factors[w]: of a working set of w rows
+  Scratch scratch;
+
+  /// The factors of a working set of w rows (nv: the QP's variables, w ≤ nv); sized for
+  /// every w at once, so that the references stay valid.
+  WorkingFactors& factors_of(size_t w, Index nv) {
+    const size_t size = std::max(w, static_cast<size_t>(nv)) + 1;
+    if (factors.size() < size) factors.resize(size);
+    return factors[w];
   }
 };
 
@@ -122,54 +162,71 @@ struct WorkingFactors {
 /// Where the rows are independent, x is set to the point that holds them (optimal or not)
 /// and F to their factors; `feasible` says whether x meets every other row: then it is a
 /// start from which the active set may drop the held rows whose multipliers have the wrong
-/// sign.
+/// sign. W is the call site's scratch.
 inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, const Vec& hi,
                        const std::vector<Index>& work, const std::vector<int>& side,
                        const std::vector<bool>& equality, const Tolerances& tol,
                        double dual_scale, bool any_optimum, bool identity, WorkingFactors& F,
-                       Vec& x, bool& feasible) {
+                       ActiveSetWork& W, Vec& x, bool& feasible) {
   const Index nv = G.cols(), w = static_cast<Index>(work.size());
   feasible = false;
   if (w > nv) return false;
   // The working factors of the held rows (F keeps them for the iteration that may follow).
-  F.factor(G, work, R, identity, tol);
+  F.factor(G, work, R, identity, tol, W.RQ, W.scratch);
   if (F.rank < w) return false;
   const auto R1 = F.qr.matrixQR().topLeftCorner(w, w);
   if (R1.diagonal().cwiseAbs().minCoeff() <= tol.independent_row) return false;
-  Vec t(w);
+  Vec& t = W.t;
+  t.resize(w);
   for (Index k = 0; k < w; ++k) {
     const Index j = work[k];
     t[k] = side[j] > 0 ? hi[j] : lo[j];
   }
   // Gwᵀ P = Q R: the least-norm x with Gw x = t is Q (R₁⁻ᵀ Pᵀ t, 0).
-  Vec xw = Vec::Zero(nv);
-  xw.head(w) = R1.transpose().triangularView<Eigen::Lower>().solve(
-      F.qr.colsPermutation().transpose() * t);
-  xw.applyOnTheLeft(F.qr.householderQ());
+  Vec& xw = W.xw;
+  xw.setZero(nv);
+  const auto& perm = F.qr.colsPermutation().indices();
+  for (Index k = 0; k < w; ++k) xw[k] = t[perm.coeff(k)];
+  R1.transpose().triangularView<Eigen::Lower>().solveInPlace(xw.head(w));
+  apply_q(F.qr, false, xw);
   const bool flat_kernel = w < nv && !identity &&
                            (!R.rows() || F.cod.rank() < nv - w);  // free directions of no cost
   if (flat_kernel && !any_optimum) return false;  // not the only optimum
   if (w < nv && R.rows()) {
     // The cost's minimum-norm optimum in the held rows' kernel: the KKT test below accepts
     // or rejects the point, so it need not match the cold path's rounding.
-    Vec p(nv), residual(R.rows());
-    F.step(R, b, xw, identity, p, residual);
-    xw += p;
+    W.p.resize(nv);
+    W.residual.resize(R.rows());
+    F.step(R, b, xw, identity, W.p, W.residual, W.c, W.y);
+    xw += W.p;
   }
   // The rows it does not hold must be met exactly, as the cold iterates meet them: the
   // levels below start from this point and accept only rounding on the rows they carry.
-  const Vec Gx = G * xw;
-  std::vector<bool> held(static_cast<size_t>(G.rows()), false);
-  for (Index j : work) held[static_cast<size_t>(j)] = true;
+  Vec& Gx = W.Gx;
+  Gx.noalias() = G * xw;
+  W.held.assign(static_cast<size_t>(G.rows()), false);
+  for (Index j : work) W.held[static_cast<size_t>(j)] = true;
   x = xw;
   for (Index j = 0; j < G.rows(); ++j)
-    if (!held[static_cast<size_t>(j)] && !(Gx[j] >= lo[j] && Gx[j] <= hi[j])) return false;
+    if (!W.held[static_cast<size_t>(j)] && !(Gx[j] >= lo[j] && Gx[j] <= hi[j])) return false;
   feasible = true;
-  const Vec grad = identity ? Vec(xw - b) : Vec(R.transpose() * (R * xw - b));
-  const Vec lam = F.multipliers(-grad, tol);
+  Vec& grad = W.grad;
+  if (identity) {
+    grad = xw - b;
+  } else {
+    W.Rp.noalias() = R * xw;
+    W.Rp -= b;
+    grad.noalias() = R.transpose() * W.Rp;
+  }
+  W.v = -grad;
+  F.multipliers(W.v, tol, W.lam, W.c, W.y);
+  const Vec& lam = W.lam;
   // Stationarity over the whole space (the held rows' span must hold −grad).
-  if ((F.Gw.transpose() * lam + grad).norm() > tol.dual * dual_scale) return false;
-  std::vector<Index> strict;  // held rows whose multiplier is not zero, and the equalities
+  W.proj.noalias() = F.Gw.transpose() * lam;
+  W.proj += grad;
+  if (W.proj.norm() > tol.dual * dual_scale) return false;
+  std::vector<Index>& strict = W.strict;  // held rows whose multiplier is not zero, and the equalities
+  strict.clear();
   for (Index k = 0; k < w; ++k) {
     const Index j = work[k];
     if (!equality[j] && side[j] * lam[k] < -tol.dual * dual_scale) return false;
@@ -189,10 +246,15 @@ inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, 
 
 /// Whether min ½‖R x − b‖² is strictly convex (R has full column rank, at the rank cut of
 /// the least-squares solves): then the QP has one optimum and every start reaches it.
-inline bool strictly_convex(const Mat& R, bool identity, const Tolerances& tol) {
+/// `cod` is the caller's.
+inline bool strictly_convex(const Mat& R, bool identity, const Tolerances& tol,
+                            Eigen::CompleteOrthogonalDecomposition<Mat>& cod) {
   if (identity) return true;
   if (R.rows() < R.cols()) return false;
-  return cod_of(R, tol.lstsq_rcond).rank() == R.cols();
+  if (R.rows() == 0 || R.cols() == 0) return R.cols() == 0;
+  cod.setThreshold(tol.lstsq_rcond);
+  cod.compute(R);
+  return cod.rank() == R.cols();
 }
 
 /// The rows of `candidates` (in order) that x holds at their side, kept where independent of
@@ -200,28 +262,34 @@ inline bool strictly_convex(const Mat& R, bool identity, const Tolerances& tol) 
 /// projection off the span so far is the pivot the working factors' QR measures rank by.
 inline void add_held_rows(const Mat& G, const Vec& lo, const Vec& hi, const Vec& x,
                           const std::vector<std::pair<Index, int>>& candidates, double slack,
-                          const Tolerances& tol, std::vector<Index>& work,
+                          const Tolerances& tol, ActiveSetWork& W, std::vector<Index>& work,
                           std::vector<int>& side, std::vector<bool>& in_work) {
   const Index nv = G.cols();
-  Mat basis(nv, nv);  // orthonormal span of the working rows
+  Mat& basis = W.basis;  // orthonormal span of the working rows
+  basis.resize(nv, nv);
   Index filled = 0;
+  Vec& v = W.v;
   auto residual = [&](Index j) {
-    Vec v = G.row(j).transpose();
+    v = G.row(j).transpose();
     for (int pass = 0; pass < 2; ++pass)  // twice: Gram–Schmidt keeps its orthogonality
-      if (filled) v -= basis.leftCols(filled) * (basis.leftCols(filled).transpose() * v);
-    return v;
+      if (filled) {
+        W.coef.noalias() = basis.leftCols(filled).transpose() * v;
+        W.proj.noalias() = basis.leftCols(filled) * W.coef;
+        v -= W.proj;
+      }
   };
   for (Index j : work) {
-    Vec v = residual(j);
+    residual(j);
     const double nrm = v.norm();
     if (nrm > tol.working_rank && filled < nv) basis.col(filled++) = v / nrm;
   }
-  const Vec Gx = G * x;
+  Vec& Gx = W.Gx;
+  Gx.noalias() = G * x;
   for (const auto& [j, s] : candidates) {
     if (filled == nv) break;
     const double target = s > 0 ? hi[j] : lo[j];
     if (!(std::abs(Gx[j] - target) <= slack)) continue;  // x does not hold it
-    Vec v = residual(j);
+    residual(j);
     const double nrm = v.norm();
     if (!(nrm > tol.working_rank)) continue;
     basis.col(filled++) = v / nrm;
@@ -250,15 +318,24 @@ inline void add_held_rows(const Mat& G, const Vec& lo, const Vec& hi, const Vec&
 /// multiplier sign one at a time as a cold start does. Elsewhere it starts cold
 /// from x0 (the cold iteration chooses among the optima). The attempt counts as
 /// one iteration.
-inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const Vec& lo_in,
-                              const Vec& hi_in, const Vec& x0, const Tolerances& tol,
-                              const Sides& guess = {}, bool any_optimum = false) {
+///
+/// The answer goes into `out` and every intermediate into W (the call site's scratch): a
+/// call on a problem of the shape of the last one on W allocates nothing where it ends
+/// at the warm point or in working sets of sizes W has seen.
+inline void active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const Vec& lo_in,
+                          const Vec& hi_in, const Vec& x0, const Tolerances& tol,
+                          const Sides& guess, bool any_optimum, ActiveSetWork& W,
+                          QpResult& out) {
   const Index nv = x0.size();
-  Vec x = x0;
+  Vec& x = W.x;
+  x = x0;
   const double inf = std::numeric_limits<double>::infinity();
-  Vec norms = G_in.rows() ? Vec(G_in.rowwise().norm()) : Vec::Zero(0);
+  Vec& norms = W.norms;
+  norms.resize(G_in.rows());
+  if (G_in.rows()) norms = G_in.rowwise().norm();
   const double big = std::max(1.0, norms.size() ? norms.maxCoeff() : 0.0);
-  std::vector<Index> kept;
+  std::vector<Index>& kept = W.kept;
+  kept.clear();
   for (Index i = 0; i < G_in.rows(); ++i)
     if (norms[i] > tol.zero_row * big && (std::isfinite(lo_in[i]) || std::isfinite(hi_in[i])))
       kept.push_back(i);
@@ -270,8 +347,11 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
     if (std::isfinite(lo_in[i])) bound_max = std::max(bound_max, std::abs(lo_in[i]));
     if (std::isfinite(hi_in[i])) bound_max = std::max(bound_max, std::abs(hi_in[i]));
   }
-  Mat G(c, nv);
-  Vec lo(c), hi(c);
+  Mat& G = W.G;
+  Vec &lo = W.lo, &hi = W.hi;
+  G.resize(c, nv);
+  lo.resize(c);
+  hi.resize(c);
   for (Index k = 0; k < c; ++k) {
     const Index i = kept[k];
     G.row(k) = G_in.row(i) / norms[i];
@@ -279,7 +359,10 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
     hi[k] = hi_in[i] / norms[i];
   }
   const int max_iter = tol.iterations_per_row * static_cast<int>(c + nv) + 100;
-  std::vector<bool> equality(c), finite_lo(c), finite_hi(c);
+  std::vector<bool> &equality = W.equality, &finite_lo = W.finite_lo, &finite_hi = W.finite_hi;
+  equality.assign(static_cast<size_t>(c), false);
+  finite_lo.assign(static_cast<size_t>(c), false);
+  finite_hi.assign(static_cast<size_t>(c), false);
   for (Index k = 0; k < c; ++k) {
     equality[k] = lo[k] == hi[k];
     finite_lo[k] = std::isfinite(lo[k]);
@@ -291,22 +374,29 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
   // 1e5 from it, where the rounding of p and of the multipliers grows with |x|.
   double x_scale = 1.0 + x.norm() + bound_max;
   double dual_scale = 1.0 + r_norm * (r_norm * x_scale + b_norm);
-  std::vector<Index> work;
-  std::vector<int> side(c, 0);  // −1 held at lo, +1 held at hi
-  std::vector<bool> in_work(c, false);
+  std::vector<Index>& work = W.work;
+  work.clear();
+  std::vector<int>& side = W.side;  // −1 held at lo, +1 held at hi
+  side.assign(static_cast<size_t>(c), 0);
+  std::vector<bool>& in_work = W.in_work;
+  in_work.assign(static_cast<size_t>(c), false);
   // Equality rows hold from the start (x0 meets them); keep an independent subset: each
   // row in turn where the rows kept with it have σ_min > independent_row. Where all of
   // them have it (E Eᵀ − independent_row·I positive definite: σ_min > 1e-5, far above the
   // Cholesky's rounding), every prefix has it too (interlacing): all are kept, no SVDs.
-  std::vector<Index> eq_rows;
+  std::vector<Index>& eq_rows = W.eq_rows;
+  eq_rows.clear();
   for (Index j = 0; j < c; ++j)
     if (equality[j]) eq_rows.push_back(j);
   bool all_independent = eq_rows.size() <= 1;
   if (!all_independent && static_cast<Index>(eq_rows.size()) <= nv) {
-    const Mat E = take_rows(G, eq_rows);
-    Mat gram = E * E.transpose();
-    gram.diagonal().array() -= tol.independent_row;
-    all_independent = Eigen::LLT<Mat>(gram).info() == Eigen::Success;
+    const Index ne = static_cast<Index>(eq_rows.size());
+    W.E.resize(ne, nv);
+    for (Index k = 0; k < ne; ++k) W.E.row(k) = G.row(eq_rows[static_cast<size_t>(k)]);
+    W.gram.resize(ne, ne);
+    W.gram.noalias() = W.E * W.E.transpose();
+    W.gram.diagonal().array() -= tol.independent_row;
+    all_independent = W.llt.compute(W.gram).info() == Eigen::Success;
   }
   for (Index j = 0; j < c; ++j) {
     if (!equality[j]) continue;
@@ -325,24 +415,28 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
       side[j] = 1;
     }
   }
-  auto working_of = [&](const std::vector<int>& sd) {
-    Sides out(static_cast<size_t>(G_in.rows()), 0);
+  auto finish = [&](Status status, int iterations, const std::vector<int>& sd) {
+    out.x = x;
+    out.status = status;
+    out.iterations = iterations;
+    out.working.assign(static_cast<size_t>(G_in.rows()), 0);
     for (Index k = 0; k < c; ++k)
-      if (!equality[k]) out[static_cast<size_t>(kept[k])] = static_cast<std::int8_t>(sd[k]);
-    return out;
+      if (!equality[k]) out.working[static_cast<size_t>(kept[k])] = static_cast<std::int8_t>(sd[k]);
   };
   // The identity cost (the regularisation, the least-norm QPs): the step is the
   // projection of b − x on the working rows' kernel, with no least-squares solve.
   const bool identity = R.rows() == nv && R.cols() == nv && R.isIdentity(0.0);
   // The working rows' factors, kept while the working set does not change (a full step
   // is followed by a zero one at the same rows).
-  WorkingFactors F;
   bool factored = false;
   int spent = 0;
   if (static_cast<Index>(guess.size()) == G_in.rows()) {
-    std::vector<Index> trial = work;
-    std::vector<int> trial_side = side;
-    std::vector<std::pair<Index, int>> guessed;
+    std::vector<Index>& trial = W.trial;
+    trial = work;
+    std::vector<int>& trial_side = W.trial_side;
+    trial_side = side;
+    std::vector<std::pair<Index, int>>& guessed = W.guessed;
+    guessed.clear();
     for (Index k = 0; k < c; ++k) {
       const int g = guess[static_cast<size_t>(kept[k])];
       if (equality[k] || g == 0 || !(g > 0 ? finite_hi[k] : finite_lo[k])) continue;
@@ -352,14 +446,17 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
     }
     if (trial.size() > work.size()) {
       spent = 1;
-      Vec x_w;
       bool feasible = false;
+      WorkingFactors& F = W.factors_of(trial.size(), nv);
       if (warm_point(R, b, G, lo, hi, trial, trial_side, equality, tol, dual_scale,
-                     any_optimum, identity, F, x_w, feasible))
-        return {x_w, OPTIMAL, 1, working_of(trial_side)};
-      if (any_optimum || strictly_convex(R, identity, tol)) {
+                     any_optimum, identity, F, W, out.x, feasible)) {
+        x = out.x;
+        finish(OPTIMAL, 1, trial_side);
+        return;
+      }
+      if (any_optimum || strictly_convex(R, identity, tol, W.convex)) {
         if (feasible) {
-          x = x_w;
+          x = out.x;
           work = trial;
           side = trial_side;
           for (Index k : trial) in_work[k] = true;
@@ -367,36 +464,47 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
         } else {
           // x0 meets its rows to rounding: a row it holds within that is held.
           const double slack = tol.feasibility * (1.0 + x.norm() + bound_max);
-          add_held_rows(G, lo, hi, x, guessed, slack, tol, work, side, in_work);
+          add_held_rows(G, lo, hi, x, guessed, slack, tol, W, work, side, in_work);
         }
       }
     }
   }
   // The iteration's vectors, sized once.
-  Vec p(nv), residual(R.rows()), Rp(R.rows()), grad(nv), Gp(c), Gx(c), ratio(c);
-  std::vector<int> dir(static_cast<size_t>(c));
+  Vec &p = W.p, &residual = W.residual, &Rp = W.Rp, &grad = W.grad, &Gp = W.Gp, &Gx = W.Gx,
+      &ratio = W.ratio;
+  p.resize(nv);
+  residual.resize(R.rows());
+  Rp.resize(R.rows());
+  grad.resize(nv);
+  Gp.resize(c);
+  Gx.resize(c);
+  ratio.resize(c);
+  std::vector<int>& dir = W.dir;
+  dir.assign(static_cast<size_t>(c), 0);
   for (int it = 1 + spent; it <= max_iter + spent; ++it) {
     x_scale = 1.0 + x.norm() + bound_max;
     dual_scale = 1.0 + r_norm * (r_norm * x_scale + b_norm);
+    WorkingFactors& F = W.factors_of(work.size(), nv);
     if (!factored) {
-      F.factor(G, work, R, identity, tol);
+      F.factor(G, work, R, identity, tol, W.RQ, W.scratch);
       factored = true;
     }
-    F.step(R, b, x, identity, p, residual);
+    F.step(R, b, x, identity, p, residual, W.c, W.y);
     const double p_norm = p.norm();
     if (R.rows()) Rp.noalias() = R * p;
     // A step that changes the cost by no more than its rounding is zero too: along a tiny
     // singular value of R Y the least-squares step is rounding noise divided by it.
     if (p_norm <= tol.step * x_scale ||
         (R.rows() && Rp.norm() <= tol.step * (r_norm * x_scale + b_norm))) {
-      if (work.empty()) return {x, OPTIMAL, it, working_of(side)};
+      if (work.empty()) return finish(OPTIMAL, it, side);
       if (identity) {
         grad = b - x;  // −∇
       } else {
         residual.noalias() = b - R * x;
         grad.noalias() = R.transpose() * residual;
       }
-      const Vec lam = F.multipliers(grad, tol);
+      F.multipliers(grad, tol, W.lam, W.c, W.y);
+      const Vec& lam = W.lam;
       Index leaving = -1;
       for (size_t w = 0; w < work.size(); ++w) {
         const Index j = work[w];
@@ -404,7 +512,7 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
         if (!equality[j] && nu < -tol.dual * dual_scale && (leaving < 0 || j < leaving))
           leaving = j;  // Bland: the smallest index
       }
-      if (leaving < 0) return {x, OPTIMAL, it, working_of(side)};
+      if (leaving < 0) return finish(OPTIMAL, it, side);
       work.erase(std::find(work.begin(), work.end(), leaving));
       in_work[leaving] = false;
       side[leaving] = 0;
@@ -439,7 +547,17 @@ inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const
     side[j] = dir[j];
     factored = false;
   }
-  return {x, ITERATION_LIMIT, max_iter + spent, working_of(side)};
+  finish(ITERATION_LIMIT, max_iter + spent, side);
+}
+
+/// active_set_qp on scratch of its own (a one-off call: it allocates as it goes).
+inline QpResult active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const Vec& lo_in,
+                              const Vec& hi_in, const Vec& x0, const Tolerances& tol,
+                              const Sides& guess = {}, bool any_optimum = false) {
+  ActiveSetWork W;
+  QpResult out;
+  active_set_qp(R, b, G_in, lo_in, hi_in, x0, tol, guess, any_optimum, W, out);
+  return out;
 }
 
 }  // namespace hqp_native

@@ -26,9 +26,9 @@ inline bool can_damp(const LevelFilter& f) {
   return f.profile != NONE && f.threshold > 0.0 && f.max_damping != 0.0;
 }
 
-/// α² of each singular value (hqp.filtering's built-in profiles).
-inline Vec damping(const Vec& s, const LevelFilter& f) {
-  Vec a2 = Vec::Zero(s.size());
+/// α² of each singular value (hqp.filtering's built-in profiles), into a2.
+inline void damping(const Vec& s, const LevelFilter& f, Vec& a2) {
+  a2.setZero(s.size());
   const double lam2 = f.max_damping * f.max_damping;
   for (Index i = 0; i < s.size(); ++i) {
     if (f.profile == CONTINUOUS) {
@@ -40,16 +40,27 @@ inline Vec damping(const Vec& s, const LevelFilter& f) {
       a2[i] = s[i] < f.threshold ? lam2 : 0.0;
     }
   }
+}
+
+inline Vec damping(const Vec& s, const LevelFilter& f) {
+  Vec a2;
+  damping(s, f, a2);
   return a2;
 }
 
-/// The filtered inverse's gains σ/(σ² + α²); zero for an undamped σ ≤ rank tolerance.
-inline Vec gains(const Vec& s, const Vec& a2, double rank_tol) {
-  Vec g = Vec::Zero(s.size());
+/// The filtered inverse's gains σ/(σ² + α²) into g; zero for an undamped σ ≤ rank
+/// tolerance.
+inline void gains(const Vec& s, const Vec& a2, double rank_tol, Vec& g) {
+  g.setZero(s.size());
   for (Index i = 0; i < s.size(); ++i) {
     const double d2 = s[i] * s[i] + a2[i];
     if (d2 > rank_tol * rank_tol && !(s[i] <= rank_tol && a2[i] == 0.0)) g[i] = s[i] / d2;
   }
+}
+
+inline Vec gains(const Vec& s, const Vec& a2, double rank_tol) {
+  Vec g;
+  gains(s, a2, rank_tol, g);
   return g;
 }
 
@@ -81,31 +92,105 @@ struct Solution {
   std::vector<double> residual;
   std::vector<Sides> working;  ///< per level and the regularisation (empty: no QP ran)
   Eigen::Matrix<std::int8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> sides;
+
+  /// Ready for a cascade of k levels on n variables: no error, every per-level entry
+  /// there (k + 1) and the arrays kept, so that a solve of the last one's shape into it
+  /// allocates nothing.
+  void reset(Index k, Index n) {
+    const size_t k1 = static_cast<size_t>(k) + 1;
+    error = 0;
+    message.clear();
+    sigma.resize(k1);
+    alpha2.resize(k1);
+    rank.assign(k1, 0);
+    status.assign(k1, 0);
+    iterations.assign(k1, 0);
+    residual.assign(k1, 0.0);
+    working.resize(k1);
+    for (Sides& w : working) w.clear();
+    sides.setZero(static_cast<Index>(k1), n);
+  }
+
+  /// The entries of the first `levels` QPs only, no residuals: a cascade that stopped.
+  void truncate(size_t levels) {
+    sigma.resize(levels);
+    alpha2.resize(levels);
+    rank.resize(levels);
+    status.resize(levels);
+    iterations.resize(levels);
+    working.resize(levels);
+    residual.clear();
+    dq.resize(0);
+  }
 };
 
-inline Eigen::Matrix<std::int8_t, 1, Eigen::Dynamic> bound_sides(const Vec& dq, const Vec& lb,
-                                                                 const Vec& ub, double tol) {
-  Eigen::Matrix<std::int8_t, 1, Eigen::Dynamic> out =
-      Eigen::Matrix<std::int8_t, 1, Eigen::Dynamic>::Zero(dq.size());
+/// The sides of the joint bounds dq is at (−1 lower, +1 upper, 0 neither), into row.
+template <typename Row>
+void write_sides(const Vec& dq, const Vec& lb, const Vec& ub, double tol, Row&& row) {
   for (Index j = 0; j < dq.size(); ++j) {
-    if (std::isfinite(lb[j]) && dq[j] <= lb[j] + tol) out[j] = -1;
-    if (std::isfinite(ub[j]) && dq[j] >= ub[j] - tol) out[j] = 1;
+    std::int8_t v = 0;
+    if (std::isfinite(lb[j]) && dq[j] <= lb[j] + tol) v = -1;
+    if (std::isfinite(ub[j]) && dq[j] >= ub[j] - tol) v = 1;
+    row[j] = v;
   }
-  return out;
 }
+
+/// The scratch of one cascade level (or the regularisation), reused from solve to solve:
+/// sized at its first use, it is not resized again while the level keeps its shape.
+struct LevelWork {
+  std::vector<Index> eq, ineq;
+  std::vector<bool> frozen;
+  Mat Jt, Jt_e, Jt_I, A, M_I, G, Vp, Vr, Vk, N, AM, AMt, Nfull, Rm, GG, fixed, G2, I, Znext,
+      ZQ, absJ;
+  Vec r_e, a2, d2, g, cvec, gc, u, r_I, lo_I, hi_I, w, lo, hi, d, target, bm, x0, v0, u0, glo,
+      ghi, t, Mu, rv, absy, absI, fu, lo2, hi2, zero, b, Zu;
+  Sides guess;
+  LevelSvd svd;
+  Eigen::JacobiSVD<Mat> kernel_svd;
+  Eigen::HouseholderQR<Mat> kernel_qr;
+  ActiveSetWork qp, least_norm;
+  QpResult qp_out, least_norm_out;
+};
+
+/// The scratch of the cascade as a whole: one LevelWork per level and the regularisation,
+/// and the arrays the levels share one after another.
+struct CascadeScratch {
+  std::vector<LevelWork> levels;
+  Vec dq0, du, shift, absd, absCd, Zu, v;
+  Mat SZ, absC;
+  Scratch householder;
+};
 
 /// The lexicographic cascade of the reference executor
 /// (hqp/executors/reference/lexicographic.py, _Cascade): point y, free basis Z,
 /// the inequality rows carried down with the slack their level needed.
+///
+/// Its state (y, Z, the carried rows) is kept in arrays sized once per problem shape
+/// (Z in the leading columns of an n × n array, the carried rows in the leading rows of
+/// one with a row per problem row), and every intermediate in a CascadeScratch of the
+/// caller's: a copy (ResumableHqp's) shares the scratch, not the state.
 class Cascade {
  public:
-  Cascade(const Problem& P, const Tolerances& tol)
-      : P_(P), tol_(tol), n_(P.J.cols()), metric_(P.S.size() != 0) {
+  explicit Cascade(CascadeScratch* ws) : ws_(ws) {}
+
+  /// Ready for the first level of P.
+  void reset(const Problem& P, const Tolerances& tol) {
+    P_ = &P;
+    tol_ = &tol;
+    n_ = P.J.cols();
+    metric_ = P.S.size() != 0;
+    boxed_.clear();
     for (Index j = 0; j < n_; ++j)
       if (std::isfinite(P.lb[j]) || std::isfinite(P.ub[j])) boxed_.push_back(j);
-    y_ = Vec::Zero(n_);
-    Z_ = Mat::Identity(n_, n_);
-    C_ = Mat::Zero(0, n_);
+    y_.setZero(n_);
+    Z_.setIdentity(n_, n_);
+    r_ = n_;
+    C_.resize(P.J.rows(), n_);  // at most every row is carried
+    c_lo_.resize(P.J.rows());
+    c_hi_.resize(P.J.rows());
+    nc_ = 0;
+    started_ = false;
+    row_scale_ = 0.0;
     double finite_max = 0.0;
     for (Index j = 0; j < n_; ++j) {
       if (std::isfinite(P.lb[j])) finite_max = std::max(finite_max, std::abs(P.lb[j]));
@@ -122,132 +207,199 @@ class Cascade {
     for (Index i = k - 2; i >= 0; --i)
       point_matters_[static_cast<size_t>(i)] =
           point_matters_[static_cast<size_t>(i + 1)] || P.mu > 0.0 || can_damp(P.filters[i + 1]);
+    if (ws_->levels.size() < static_cast<size_t>(k) + 1) ws_->levels.resize(static_cast<size_t>(k) + 1);
   }
 
-  Vec to_dq(const Vec& y) const { return metric_ ? Vec(P_.S * y) : y; }
   const Vec& y() const { return y_; }
 
-  /// Level i; appends its numbers to `out`. Returns false on a start outside
-  /// the constraints (a bug), with out.error set.
+  /// Level i; writes its numbers into entry i of `out` (reset for this problem). Returns
+  /// false on a start outside the constraints (a bug), with out.error set.
   bool level(Index i, Solution& out) {
-    const Index a = P_.offsets[i], b = P_.offsets[i + 1], m = b - a, r = Z_.cols();
-    const auto J = P_.J.middleRows(a, m);
-    const auto dx = P_.dx.segment(a, m);
-    std::vector<Index> eq, ineq;
+    const Problem& P = *P_;
+    const Tolerances& tol = *tol_;
+    LevelWork& L = ws_->levels[static_cast<size_t>(i)];
+    Scratch& hh = ws_->householder;
+    const Index a = P.offsets[i], b = P.offsets[i + 1], m = b - a, r = r_;
+    const auto J = P.J.middleRows(a, m);
+    const auto dx = P.dx.segment(a, m);
+    const auto Z = Z_.leftCols(r);
+    std::vector<Index>&eq = L.eq, &ineq = L.ineq;
+    eq.clear();
+    ineq.clear();
     for (Index k = 0; k < m; ++k)
-      (P_.row_lower[a + k] == 0.0 && P_.row_upper[a + k] == 0.0 ? eq : ineq).push_back(k);
-    Mat Jt_e, Jt_I;
+      (P.row_lower[a + k] == 0.0 && P.row_upper[a + k] == 0.0 ? eq : ineq).push_back(k);
+    const Index m_e = static_cast<Index>(eq.size()), m_I = static_cast<Index>(ineq.size());
+    L.Jt_e.resize(m_e, n_);
+    L.Jt_I.resize(m_I, n_);
     if (metric_) {
-      const Mat Jt = J * P_.S;
-      Jt_e = take_rows(Jt, eq);
-      Jt_I = take_rows(Jt, ineq);
+      L.Jt.resize(m, n_);
+      L.Jt.noalias() = J * P.S;
+      for (Index k = 0; k < m_e; ++k) L.Jt_e.row(k) = L.Jt.row(eq[static_cast<size_t>(k)]);
+      for (Index k = 0; k < m_I; ++k) L.Jt_I.row(k) = L.Jt.row(ineq[static_cast<size_t>(k)]);
     } else {
-      Jt_e = take_rows(J, eq);
-      Jt_I = take_rows(J, ineq);
+      for (Index k = 0; k < m_e; ++k) L.Jt_e.row(k) = J.row(eq[static_cast<size_t>(k)]);
+      for (Index k = 0; k < m_I; ++k) L.Jt_I.row(k) = J.row(ineq[static_cast<size_t>(k)]);
     }
-    const Mat A = Jt_e * Z_;
-    const Vec r_e = take(dx, eq) - Jt_e * y_;
-    const LevelSvd f(A);
+    const Mat &Jt_e = L.Jt_e, &Jt_I = L.Jt_I;
+    L.A.resize(m_e, r);
+    L.A.noalias() = Jt_e * Z;
+    const Mat& A = L.A;
+    L.r_e.resize(m_e);
+    for (Index k = 0; k < m_e; ++k) L.r_e[k] = dx[eq[static_cast<size_t>(k)]];
+    L.r_e.noalias() -= Jt_e * y_;
+    L.svd.compute(A);
+    const LevelSvd& f = L.svd;
     const Index p = f.s.size();
     const Vec& s = f.s;
-    const Vec a2 = damping(s, P_.filters[i]);
-    const Index rank = count_above(s, tol_.rank);
-    const Vec d2 = s.cwiseProduct(s) + a2;
-    std::vector<bool> frozen(p);
-    for (Index k = 0; k < p; ++k) frozen[k] = s[k] > tol_.rank;
-    const Vec g = gains(s, a2, tol_.rank);
-    const Vec cvec = f.Ut_times(r_e);
-    Vec u = f.V_times(g.cwiseProduct(cvec));
-    const Mat M_I = Jt_I * Z_;
-    const Index m_I = static_cast<Index>(ineq.size());
-    const Vec r_I = take(dx, ineq) - Jt_I * y_;
-    Vec lo_I(m_I), hi_I(m_I);
+    damping(s, P.filters[i], L.a2);
+    const Vec& a2 = L.a2;
+    const Index rank = count_above(s, tol.rank);
+    L.d2 = s.cwiseProduct(s) + a2;
+    std::vector<bool>& frozen = L.frozen;
+    frozen.assign(static_cast<size_t>(p), false);
+    for (Index k = 0; k < p; ++k) frozen[k] = s[k] > tol.rank;
+    gains(s, a2, tol.rank, L.g);
+    f.Ut_times(L.r_e, L.cvec, L.t);
+    const Vec& cvec = L.cvec;
+    L.gc = L.g.cwiseProduct(cvec);
+    Vec& u = L.u;
+    f.V_times(L.gc, u);
+    L.M_I.resize(m_I, r);
+    L.M_I.noalias() = Jt_I * Z;
+    const Mat& M_I = L.M_I;
+    L.r_I.resize(m_I);
+    for (Index k = 0; k < m_I; ++k) L.r_I[k] = dx[ineq[static_cast<size_t>(k)]];
+    L.r_I.noalias() -= Jt_I * y_;
+    Vec &lo_I = L.lo_I, &hi_I = L.hi_I;
+    lo_I.resize(m_I);
+    hi_I.resize(m_I);
     for (Index k = 0; k < m_I; ++k) {
-      lo_I[k] = P_.row_lower[a + ineq[k]] + r_I[k];
-      hi_I[k] = P_.row_upper[a + ineq[k]] + r_I[k];
+      lo_I[k] = P.row_lower[a + ineq[k]] + L.r_I[k];
+      hi_I[k] = P.row_upper[a + ineq[k]] + L.r_I[k];
     }
-    Vec w = Vec::Zero(m_I);
+    Vec& w = L.w;
+    w.setZero(m_I);
     Status status = r ? UNCONSTRAINED : NO_FREEDOM;
     int iters = 0;
-    Sides working;
-    Vec lo, hi;
+    bool qp_ran = false;
+    Vec &lo = L.lo, &hi = L.hi;
     row_bounds(lo, hi);
-    const double level_scale =
-        std::max({finite_abs_max(take(dx, ineq)), finite_abs_max(Jt_I.cwiseAbs() * y_.cwiseAbs()),
-                  finite_abs_max(lo_I), finite_abs_max(hi_I)});
-    if (r && !(meets(row_values(u), lo, hi, row_scale_) && meets(M_I * u, lo_I, hi_I, level_scale))) {
-      const Mat G = row_matrix();
+    double dx_max = 0.0;  // the largest finite |δX| of the inequality rows
+    for (Index k = 0; k < m_I; ++k) {
+      const double v = dx[ineq[static_cast<size_t>(k)]];
+      if (std::isfinite(v)) dx_max = std::max(dx_max, std::abs(v));
+    }
+    L.absJ = Jt_I.cwiseAbs();
+    L.absy = y_.cwiseAbs();
+    L.absI.resize(m_I);
+    L.absI.noalias() = L.absJ * L.absy;
+    const double level_scale = std::max({dx_max, finite_abs_max(L.absI), finite_abs_max(lo_I),
+                                         finite_abs_max(hi_I)});
+    auto analytic_point_meets = [&] {
+      row_values(u, L.rv);
+      if (!meets(L.rv, lo, hi, row_scale_)) return false;
+      L.Mu.noalias() = M_I * u;
+      return meets(L.Mu, lo_I, hi_I, level_scale);
+    };
+    if (r && !analytic_point_meets()) {
+      row_matrix(L.G);
+      const Mat& G = L.G;
+      const Index nG = G.rows();
       // The level's QP in x = (u, w).
-      Vec d = Vec::Zero(p), target = Vec::Zero(p);
+      L.d.setZero(p);
+      L.target.setZero(p);
       for (Index k = 0; k < p; ++k)
         if (frozen[k]) {
-          d[k] = std::sqrt(d2[k]);
-          target[k] = s[k] * cvec[k] / d[k];
+          L.d[k] = std::sqrt(L.d2[k]);
+          L.target[k] = s[k] * cvec[k] / L.d[k];
         }
-      Mat R_u = d.asDiagonal() * f.V(p).transpose();
-      Vec b_u = target;
-      Mat N(r, 0);
-      if (P_.mu > 0.0) {
+      f.V(p, L.Vp, hh);
+      Mat& N = L.N;
+      N.resize(r, 0);
+      if (P.mu > 0.0) {
         // The kernel of (A; M_I); without inequality rows, that of A: V's complement.
-        N = m_I ? kernel(vstack(A, M_I), tol_.rank) : f.complement(rank);
-        R_u = vstack(R_u, std::sqrt(P_.mu) * N.transpose());
-        b_u = concat(b_u, Vec::Zero(N.cols()));
+        if (m_I) {
+          L.AM.resize(m_e + m_I, r);
+          L.AM.topRows(m_e) = A;
+          L.AM.bottomRows(m_I) = M_I;
+          kernel_of_stack(L, r, tol.rank);
+        } else {
+          f.complement(rank, N, hh);
+        }
       }
-      const Index q = R_u.rows();
-      Mat Rm = Mat::Zero(q + m_I, r + m_I);
-      Rm.topLeftCorner(q, r) = R_u;
+      const Index q = p + N.cols();
+      Mat& Rm = L.Rm;
+      Rm.setZero(q + m_I, r + m_I);
+      Rm.topLeftCorner(p, r) = L.d.asDiagonal() * L.Vp.transpose();
+      if (N.cols()) Rm.block(p, 0, N.cols(), r) = std::sqrt(P.mu) * N.transpose();
       Rm.bottomRightCorner(m_I, m_I).setIdentity();
-      const Vec bm = concat(b_u, Vec::Zero(m_I));
-      Mat GG = Mat::Zero(G.rows() + m_I, r + m_I);
-      GG.topLeftCorner(G.rows(), r) = G;
+      L.bm.setZero(q + m_I);
+      L.bm.head(p) = L.target;
+      Mat& GG = L.GG;
+      GG.setZero(nG + m_I, r + m_I);
+      GG.topLeftCorner(nG, r) = G;
       GG.bottomLeftCorner(m_I, r) = M_I;
       GG.bottomRightCorner(m_I, m_I) = -Mat::Identity(m_I, m_I);
-      Vec u0;
-      if (!start(G, lo, hi, u0, out)) return false;
-      const Vec v0 = M_I * u0;
-      Vec x0(r + m_I);
-      x0.head(r) = u0;
-      for (Index k = 0; k < m_I; ++k) x0[r + k] = v0[k] - std::clamp(v0[k], lo_I[k], hi_I[k]);
+      Vec& u0 = L.u0;
+      if (!start(lo, hi, u0, out)) return false;
+      L.v0.noalias() = M_I * u0;
+      L.x0.resize(r + m_I);
+      L.x0.head(r) = u0;
+      for (Index k = 0; k < m_I; ++k)
+        L.x0[r + k] = L.v0[k] - std::clamp(L.v0[k], lo_I[k], hi_I[k]);
+      L.glo.resize(nG + m_I);
+      L.ghi.resize(nG + m_I);
+      L.glo.head(nG) = lo;
+      L.glo.tail(m_I) = lo_I;
+      L.ghi.head(nG) = hi;
+      L.ghi.tail(m_I) = hi_I;
       // With inequality rows the level's optimum is not unique; least_norm_point picks
       // one by a rule of the problem's where the point matters below, and elsewhere any
       // optimum gives the same step: either way the warm start may stop at any optimum.
       const bool matters = point_matters_[static_cast<size_t>(i)];
-      QpResult qp = active_set_qp(Rm, bm, GG, concat(lo, lo_I), concat(hi, hi_I), x0, tol_,
-                                  guess(i), m_I > 0 || !matters);
-      working = std::move(qp.working);
+      active_set_qp(Rm, L.bm, GG, L.glo, L.ghi, L.x0, tol, guess(i), m_I > 0 || !matters, L.qp,
+                    L.qp_out);
+      const QpResult& qp = L.qp_out;
+      qp_ran = true;
       u = qp.x.head(r);
       w = qp.x.tail(m_I);
       status = qp.status;
       iters = qp.iterations;
-      if (m_I && matters)
-        iters += least_norm_point(G, lo, hi, f.V(rank).transpose(), N, M_I, lo_I,
-                                  hi_I, working, u, w);
-      else if (m_I)
-        w = excess(M_I * u, lo_I, hi_I);
+      if (m_I && matters) {
+        f.V(rank, L.Vr, hh);
+        iters += least_norm_point(L, qp.working);
+      } else if (m_I) {
+        L.Mu.noalias() = M_I * u;
+        excess(L.Mu, lo_I, hi_I, w);
+      }
     } else if (!r && m_I) {
       for (Index k = 0; k < m_I; ++k) w[k] = -std::clamp(0.0, lo_I[k], hi_I[k]);
     }
-    y_ += Z_ * u;
+    L.Zu.noalias() = Z * u;
+    y_ += L.Zu;
     started_ = true;
     if (m_I) {
-      C_ = vstack(C_, take_rows(J, ineq));
-      Vec add_lo(m_I), add_hi(m_I);
       for (Index k = 0; k < m_I; ++k) {
-        add_lo[k] = P_.row_lower[a + ineq[k]] + dx[ineq[k]] + w[k];
-        add_hi[k] = P_.row_upper[a + ineq[k]] + dx[ineq[k]] + w[k];
+        const Index row = ineq[static_cast<size_t>(k)];
+        C_.row(nc_ + k) = J.row(row);
+        c_lo_[nc_ + k] = P.row_lower[a + row] + dx[row] + w[k];
+        c_hi_[nc_ + k] = P.row_upper[a + row] + dx[row] + w[k];
       }
-      c_lo_ = concat(c_lo_, add_lo);
-      c_hi_ = concat(c_hi_, add_hi);
+      nc_ += m_I;
     }
     // The frozen directions are the first `rank` (σ descending): Z keeps the rest.
-    Z_ = f.shrink(Z_, rank);
-    out.sigma.push_back(s);
-    out.alpha2.push_back(a2);
-    out.rank.push_back(static_cast<int>(rank));
-    out.status.push_back(status);
-    out.iterations.push_back(iters);
-    out.working.push_back(std::move(working));
-    out.sides.row(i) = bound_sides(to_dq(y_), P_.lb, P_.ub, tol_.active);
+    f.shrink(Z, rank, L.Znext, L.ZQ, hh);
+    r_ = L.Znext.cols();
+    Z_.leftCols(r_) = L.Znext;
+    const size_t at = static_cast<size_t>(i);
+    out.sigma[at] = s;
+    out.alpha2[at] = a2;
+    out.rank[at] = static_cast<int>(rank);
+    out.status[at] = status;
+    out.iterations[at] = iters;
+    if (qp_ran) out.working[at] = L.qp_out.working;
+    else out.working[at].clear();
+    write_sides(to_dq(y_), P.lb, P.ub, tol.active, out.sides.row(i));
     return true;
   }
 
@@ -256,89 +408,154 @@ class Cascade {
   /// excess of M_I u = w*} (the frozen coordinates, the μ-damped ones and the slacks are
   /// unique); the level's point is the least-norm u in it, so that the levels below (whose
   /// filter and μ act on their own step from this point) do not depend on how the QP was
-  /// solved. Sets u and w; returns the iterations. `held` (the level QP's working set, one
-  /// side per row of G and then of M_I) is its warm start: u holds those rows, and the QP
-  /// (strictly convex) has one optimum whichever rows it starts from.
-  int least_norm_point(const Mat& G, const Vec& lo, const Vec& hi, const Mat& Vf, const Mat& N,
-                       const Mat& M_I, const Vec& lo_I, const Vec& hi_I, const Sides& held,
-                       Vec& u, Vec& w) const {
-    const Index r = u.size(), nG = G.rows(), nf = Vf.rows() + N.cols(), m_I = M_I.rows();
-    w = excess(M_I * u, lo_I, hi_I);
-    const Mat fixed = vstack(Vf, N.transpose());
-    const Vec f = fixed * u;
-    const Mat G2 = vstack(vstack(G, fixed), M_I);
-    const Vec lo2 = concat(concat(lo, f), lo_I + w), hi2 = concat(concat(hi, f), hi_I + w);
-    Sides guess;
+  /// solved. Reads the level's G, lo, hi, Vr (Vf = Vrᵀ), N, M_I, lo_I, hi_I from L and sets
+  /// its u and w; returns the iterations. `held` (the level QP's working set, one side per
+  /// row of G and then of M_I) is its warm start: u holds those rows, and the QP (strictly
+  /// convex) has one optimum whichever rows it starts from.
+  int least_norm_point(LevelWork& L, const Sides& held) const {
+    const Mat &G = L.G, &M_I = L.M_I, &N = L.N;
+    Vec &u = L.u, &w = L.w;
+    const Index r = u.size(), nG = G.rows(), nr = L.Vr.cols(), nf = nr + N.cols(),
+                m_I = M_I.rows();
+    L.Mu.noalias() = M_I * u;
+    excess(L.Mu, L.lo_I, L.hi_I, w);
+    Mat& fixed = L.fixed;
+    fixed.resize(nf, r);
+    fixed.topRows(nr) = L.Vr.transpose();
+    fixed.bottomRows(N.cols()) = N.transpose();
+    L.fu.noalias() = fixed * u;
+    Mat& G2 = L.G2;
+    G2.resize(nG + nf + m_I, r);
+    G2.topRows(nG) = G;
+    G2.middleRows(nG, nf) = fixed;
+    G2.bottomRows(m_I) = M_I;
+    L.lo2.resize(nG + nf + m_I);
+    L.hi2.resize(nG + nf + m_I);
+    L.lo2.head(nG) = L.lo;
+    L.hi2.head(nG) = L.hi;
+    L.lo2.segment(nG, nf) = L.fu;
+    L.hi2.segment(nG, nf) = L.fu;
+    L.lo2.tail(m_I) = L.lo_I + w;
+    L.hi2.tail(m_I) = L.hi_I + w;
+    Sides& guess = L.guess;
+    guess.clear();
     if (static_cast<Index>(held.size()) == nG + m_I) {
       guess.assign(static_cast<size_t>(nG + nf + m_I), 0);
       std::copy(held.begin(), held.begin() + nG, guess.begin());
       std::copy(held.begin() + nG, held.end(), guess.begin() + nG + nf);
     }
-    QpResult qp = active_set_qp(Mat::Identity(r, r), Vec::Zero(r), G2, lo2, hi2, u, tol_,
-                                guess);
-    u = qp.x;
-    return qp.iterations;
+    L.I.setIdentity(r, r);
+    L.zero.setZero(r);
+    active_set_qp(L.I, L.zero, G2, L.lo2, L.hi2, u, *tol_, guess, false, L.least_norm,
+                  L.least_norm_out);
+    u = L.least_norm_out.x;
+    return L.least_norm_out.iterations;
   }
 
-  /// The last level, min ½‖y‖² over what remains.
+  /// The last level, min ½‖y‖² over what remains (entry k of `out`).
   bool regularize(Solution& out) {
-    const Index r = Z_.cols();
-    Vec u = -Z_.transpose() * y_;
+    const Problem& P = *P_;
+    const Index k = static_cast<Index>(P.filters.size()), r = r_;
+    LevelWork& L = ws_->levels[static_cast<size_t>(k)];
+    const auto Z = Z_.leftCols(r);
+    Vec& u = L.u;
+    u.resize(r);
+    u.noalias() = -Z.transpose() * y_;
     Status status = r ? UNCONSTRAINED : NO_FREEDOM;
     int iters = 0;
-    Sides working;
-    Vec lo, hi;
+    bool qp_ran = false;
+    Vec &lo = L.lo, &hi = L.hi;
     row_bounds(lo, hi);
-    if (r && !meets(row_values(u), lo, hi, row_scale_)) {
-      const Mat G = row_matrix();
-      Vec u0;
-      if (!start(G, lo, hi, u0, out)) return false;
-      QpResult qp = active_set_qp(Mat::Identity(r, r), -Z_.transpose() * y_, G, lo, hi, u0, tol_,
-                                  guess(static_cast<Index>(P_.filters.size())));
-      working = std::move(qp.working);
-      u = qp.x;
-      status = qp.status;
-      iters = qp.iterations;
+    if (r) row_values(u, L.rv);
+    if (r && !meets(L.rv, lo, hi, row_scale_)) {
+      row_matrix(L.G);
+      if (!start(lo, hi, L.u0, out)) return false;
+      L.I.setIdentity(r, r);
+      L.b.resize(r);
+      L.b.noalias() = -Z.transpose() * y_;
+      active_set_qp(L.I, L.b, L.G, lo, hi, L.u0, *tol_, guess(k), false, L.qp, L.qp_out);
+      qp_ran = true;
+      u = L.qp_out.x;
+      status = L.qp_out.status;
+      iters = L.qp_out.iterations;
     }
-    y_ += Z_ * u;
+    L.Zu.noalias() = Z * u;
+    y_ += L.Zu;
     started_ = true;
-    out.sigma.push_back(Vec::Ones(r));
-    out.alpha2.push_back(Vec::Zero(r));
-    out.rank.push_back(static_cast<int>(r));
-    out.status.push_back(status);
-    out.iterations.push_back(iters);
-    out.working.push_back(std::move(working));
+    const size_t at = static_cast<size_t>(k);
+    out.sigma[at].setOnes(r);
+    out.alpha2[at].setZero(r);
+    out.rank[at] = static_cast<int>(r);
+    out.status[at] = status;
+    out.iterations[at] = iters;
+    if (qp_ran) out.working[at] = L.qp_out.working;
+    else out.working[at].clear();
     return true;
   }
 
   /// The final δq, rounding noise clipped off the box.
   bool finish(Solution& out) {
-    Vec dq = to_dq(y_);
+    const Problem& P = *P_;
+    const Vec& dq = to_dq(y_);
     double excess = 0.0;
     for (Index j = 0; j < n_; ++j)
-      excess = std::max(excess, std::max(P_.lb[j] - dq[j], dq[j] - P_.ub[j]));
-    if (excess > tol_.clip * box_scale_) {
+      excess = std::max(excess, std::max(P.lb[j] - dq[j], dq[j] - P.ub[j]));
+    if (excess > tol_->clip * box_scale_) {
       out.error = 2;
       out.message = "the step leaves its bounds by " + std::to_string(excess) +
                     " (a bug: every iterate is feasible)";
       return false;
     }
-    out.dq = dq.cwiseMax(P_.lb).cwiseMin(P_.ub);
+    out.dq = dq.cwiseMax(P.lb).cwiseMin(P.ub);
     return true;
   }
 
  private:
-  /// v − clamp(v, lo, hi): how far each row lies outside its bounds (its slack).
-  static Vec excess(const Vec& v, const Vec& lo, const Vec& hi) {
-    Vec w(v.size());
-    for (Index k = 0; k < v.size(); ++k) w[k] = v[k] - std::clamp(v[k], lo[k], hi[k]);
-    return w;
+  /// out = v − clamp(v, lo, hi): how far each row lies outside its bounds (its slack).
+  static void excess(const Vec& v, const Vec& lo, const Vec& hi, Vec& out) {
+    out.resize(v.size());
+    for (Index k = 0; k < v.size(); ++k) out[k] = v[k] - std::clamp(v[k], lo[k], hi[k]);
+  }
+
+  /// L.N: an orthonormal basis (r, r − rank) of the kernel of L.AM (rank: σ > tol), as
+  /// linalg.hpp's kernel(L.AM, tol) computes it.
+  void kernel_of_stack(LevelWork& L, Index r, double tol) {
+    if (L.AM.rows() == 0 || r == 0) {
+      L.N.setIdentity(r, r);
+      return;
+    }
+    const unsigned thin = Eigen::ComputeThinU | Eigen::ComputeThinV;
+    const bool tall = L.AM.rows() >= r;
+    if (tall) {
+      L.kernel_svd.compute(L.AM, thin);
+    } else {
+      L.AMt = L.AM.transpose();
+      L.kernel_svd.compute(L.AMt, thin);
+    }
+    const Index k = count_above(L.kernel_svd.singularValues(), tol);
+    if (k == 0) {
+      L.N.setIdentity(r, r);
+      return;
+    }
+    L.Vk = (tall ? L.kernel_svd.matrixV() : L.kernel_svd.matrixU()).leftCols(k);
+    L.kernel_qr.compute(L.Vk);
+    L.Nfull.setIdentity(r, r);
+    apply_left(L.kernel_qr.householderQ(), L.Nfull, ws_->householder, true);
+    L.N = L.Nfull.rightCols(r - k);
+  }
+
+  /// S y (the metric's δq of y), or y itself: into the cascade's scratch.
+  const Vec& to_dq(const Vec& y) const {
+    if (!metric_) return y;
+    ws_->dq0.resize(n_);
+    ws_->dq0.noalias() = P_->S * y;
+    return ws_->dq0;
   }
 
   /// The warm start of QP `i` (a level, or the regularisation at k), or none.
   const Sides& guess(Index i) const {
     static const Sides none;
-    return i < static_cast<Index>(P_.guess.size()) ? P_.guess[i] : none;
+    return i < static_cast<Index>(P_->guess.size()) ? P_->guess[i] : none;
   }
 
   /// Bounds of the box and carried rows on u: lo ≤ G u ≤ hi around the current point.
@@ -346,52 +563,74 @@ class Cascade {
   /// Also sets row_scale_, the size of the terms lo and hi are differences of (their
   /// rounding grows with it): |C| |δq0| for the carried rows, not C δq0.
   void row_bounds(Vec& lo, Vec& hi) {
-    const Vec dq0 = to_dq(y_);
-    const Index nb = static_cast<Index>(boxed_.size()), nc = C_.rows();
+    const Problem& P = *P_;
+    const Vec& dq0 = to_dq(y_);
+    const Index nb = static_cast<Index>(boxed_.size()), nc = nc_;
     lo.resize(nb + nc);
     hi.resize(nb + nc);
     for (Index k = 0; k < nb; ++k) {
       const Index j = boxed_[k];
-      lo[k] = P_.lb[j] - dq0[j];
-      hi[k] = P_.ub[j] - dq0[j];
+      lo[k] = P.lb[j] - dq0[j];
+      hi[k] = P.ub[j] - dq0[j];
     }
     double scale = 0.0;
     for (Index k = 0; k < nb; ++k) scale = std::max(scale, std::abs(dq0[boxed_[k]]));
     if (nc) {
-      const Vec shift = C_ * dq0;
-      lo.tail(nc) = c_lo_ - shift;
-      hi.tail(nc) = c_hi_ - shift;
-      scale = std::max({scale, finite_abs_max(C_.cwiseAbs() * dq0.cwiseAbs()),
-                        finite_abs_max(c_lo_), finite_abs_max(c_hi_)});
+      const auto C = C_.topRows(nc);
+      ws_->shift.resize(nc);
+      ws_->shift.noalias() = C * dq0;
+      lo.tail(nc) = c_lo_.head(nc) - ws_->shift;
+      hi.tail(nc) = c_hi_.head(nc) - ws_->shift;
+      ws_->absC = C.cwiseAbs();
+      ws_->absd = dq0.cwiseAbs();
+      ws_->absCd.resize(nc);
+      ws_->absCd.noalias() = ws_->absC * ws_->absd;
+      scale = std::max({scale, finite_abs_max(ws_->absCd), finite_abs_max(c_lo_.head(nc)),
+                        finite_abs_max(c_hi_.head(nc))});
     }
     row_scale_ = scale;
   }
 
-  /// G of the box and carried rows (nb + nc, r): only built where a QP runs.
-  Mat row_matrix() const {
-    const Mat SZ = metric_ ? Mat(P_.S * Z_) : Z_;
-    const Index nb = static_cast<Index>(boxed_.size()), nc = C_.rows();
-    Mat G(nb + nc, Z_.cols());
+  /// G of the box and carried rows (nb + nc, r), into G: only built where a QP runs.
+  void row_matrix(Mat& G) const {
+    const auto Z = Z_.leftCols(r_);
+    Mat& SZ = ws_->SZ;
+    if (metric_) {
+      SZ.resize(n_, r_);
+      SZ.noalias() = P_->S * Z;
+    } else {
+      SZ = Z;
+    }
+    const Index nb = static_cast<Index>(boxed_.size()), nc = nc_;
+    G.resize(nb + nc, r_);
     for (Index k = 0; k < nb; ++k) G.row(k) = SZ.row(boxed_[k]);
-    if (nc) G.bottomRows(nc) = C_ * SZ;
-    return G;
+    if (nc) G.bottomRows(nc).noalias() = C_.topRows(nc) * SZ;
   }
 
-  /// G u without G: the box rows of S Z u, then the carried rows C S Z u.
-  Vec row_values(const Vec& u) const {
-    const Vec du = to_dq(Z_ * u);
-    const Index nb = static_cast<Index>(boxed_.size()), nc = C_.rows();
-    Vec v(nb + nc);
+  /// G u without G, into v: the box rows of S Z u, then the carried rows C S Z u.
+  void row_values(const Vec& u, Vec& v) const {
+    ws_->Zu.resize(n_);
+    ws_->Zu.noalias() = Z_.leftCols(r_) * u;
+    const Vec& du = to_dq(ws_->Zu);
+    const Index nb = static_cast<Index>(boxed_.size()), nc = nc_;
+    v.resize(nb + nc);
     for (Index k = 0; k < nb; ++k) v[k] = du[boxed_[k]];
-    if (nc) v.tail(nc) = C_ * du;
-    return v;
+    if (nc) v.tail(nc).noalias() = C_.topRows(nc) * du;
   }
 
   /// Whether lo ≤ v ≤ hi up to rounding (scale: the size of the bounds' terms).
   bool meets(const Vec& v, const Vec& lo, const Vec& hi, double scale) const {
-    const double t = tol_.feasibility * (box_scale_ + abs_max(v) + scale);
+    const double t = tol_->feasibility * (box_scale_ + abs_max(v) + scale);
     for (Index k = 0; k < v.size(); ++k)
       if (!(v[k] >= lo[k] - t && v[k] <= hi[k] + t)) return false;
+    return true;
+  }
+
+  /// meets(0, lo, hi, scale).
+  bool meets_zero(const Vec& lo, const Vec& hi, double scale) const {
+    const double t = tol_->feasibility * (box_scale_ + scale);
+    for (Index k = 0; k < lo.size(); ++k)
+      if (!(0.0 >= lo[k] - t && 0.0 <= hi[k] + t)) return false;
     return true;
   }
 
@@ -399,7 +638,7 @@ class Cascade {
   /// rounding of a level's accepted point (S Z u against S y, up to 7e-12 with an
   /// inertia metric), which the QP's start absorbs.
   bool within_rounding(const Vec& lo, const Vec& hi) const {
-    const double t = tol_.clip * (box_scale_ + row_scale_);
+    const double t = tol_->clip * (box_scale_ + row_scale_);
     for (Index k = 0; k < lo.size(); ++k)
       if (!(lo[k] <= t && hi[k] >= -t)) return false;
     return true;
@@ -407,42 +646,61 @@ class Cascade {
 
   /// A feasible u: 0 when the current point is feasible (up to rounding), else
   /// (before any level moved, nothing carried) the box projection of y = 0.
-  bool start(const Mat& G, const Vec& lo, const Vec& hi, Vec& u0, Solution& out) const {
-    const Index r = Z_.cols();
-    if (meets(Vec::Zero(G.rows()), lo, hi, row_scale_) ||
-        (started_ && within_rounding(lo, hi))) {
-      u0 = Vec::Zero(r);
+  bool start(const Vec& lo, const Vec& hi, Vec& u0, Solution& out) const {
+    const Index r = r_;
+    if (meets_zero(lo, hi, row_scale_) || (started_ && within_rounding(lo, hi))) {
+      u0.setZero(r);
       return true;
     }
-    if (started_ || C_.rows() || r != n_) {
+    if (started_ || nc_ || r != n_) {
       out.error = 1;
       out.message = "the point the levels above reached violates their constraints (a bug)";
       return false;
     }
-    const Vec dq = to_dq(y_).cwiseMax(P_.lb).cwiseMin(P_.ub);
-    const Vec y = metric_ ? Vec(P_.S.partialPivLu().solve(dq)) : dq;
-    u0 = Z_.transpose() * (y - y_);
+    const Problem& P = *P_;
+    const Vec dq = to_dq(y_).cwiseMax(P.lb).cwiseMin(P.ub);
+    const Vec y = metric_ ? Vec(P.S.partialPivLu().solve(dq)) : dq;
+    u0 = Z_.leftCols(r).transpose() * (y - y_);
     return true;
   }
 
-  const Problem& P_;
-  const Tolerances& tol_;
-  Index n_;
-  bool metric_;
+  CascadeScratch* ws_;
+  const Problem* P_ = nullptr;
+  const Tolerances* tol_ = nullptr;
+  Index n_ = 0;
+  bool metric_ = false;
   std::vector<Index> boxed_;
   Vec y_;
-  Mat Z_, C_;
+  Mat Z_;       ///< the free basis in its first r_ columns
+  Index r_ = 0;
+  Mat C_;       ///< the carried rows in its first nc_ rows
   Vec c_lo_, c_hi_;
+  Index nc_ = 0;
   bool started_ = false;
   std::vector<bool> point_matters_;  ///< per level: a level below damps its step
   double box_scale_ = 1.0;
   double row_scale_ = 0.0;  ///< set by row_bounds
 };
 
-/// ‖(J_e δq − δX_e, excess_I)‖ of level i at δq.
-inline double level_residual(const Problem& P, Index i, const Vec& dq) {
+/// The arrays of hqp solves, reused from solve to solve: a solve of the last one's shape
+/// allocates nothing where its QPs end in working sets of sizes solved before. It belongs
+/// to one caller (a fused step, a binding call, a thread of a batch), never shared between
+/// threads; a copy is a fresh one (the arrays are scratch, not state).
+struct HqpWorkspace {
+  CascadeScratch scratch;
+  Cascade cascade{&scratch};
+
+  HqpWorkspace() = default;
+  HqpWorkspace(const HqpWorkspace&) {}
+  HqpWorkspace& operator=(const HqpWorkspace&) { return *this; }
+};
+
+/// ‖(J_e δq − δX_e, excess_I)‖ of level i at δq; v is scratch.
+inline double level_residual(const Problem& P, Index i, const Vec& dq, Vec& v) {
   const Index a = P.offsets[i], m = P.offsets[i + 1] - a;
-  const Vec v = P.J.middleRows(a, m) * dq - P.dx.segment(a, m);
+  v.resize(m);
+  v.noalias() = P.J.middleRows(a, m) * dq;
+  v -= P.dx.segment(a, m);
   double sum = 0.0;
   for (Index k = 0; k < m; ++k) {
     const double e = std::max(std::max(P.row_lower[a + k] - v[k], v[k] - P.row_upper[a + k]), 0.0);
@@ -454,23 +712,43 @@ inline double level_residual(const Problem& P, Index i, const Vec& dq) {
 /// After the cascade's last level: the regularisation, δq, the residuals and the
 /// joint bounds' sides, into `out` (a failure leaves its error there).
 inline void close_hqp(Cascade& cascade, const Problem& P, const Tolerances& tol,
-                      Solution& out) {
+                      CascadeScratch& ws, Solution& out) {
   const Index k = static_cast<Index>(P.filters.size());
-  if (!cascade.regularize(out) || !cascade.finish(out)) return;
-  for (Index i = 0; i < k; ++i) out.residual.push_back(level_residual(P, i, out.dq));
-  out.residual.push_back(cascade.y().norm());
-  out.sides.row(k) = bound_sides(out.dq, P.lb, P.ub, tol.active);
+  if (!cascade.regularize(out)) {
+    out.truncate(static_cast<size_t>(k));
+    return;
+  }
+  if (!cascade.finish(out)) {
+    out.truncate(static_cast<size_t>(k) + 1);
+    return;
+  }
+  for (Index i = 0; i < k; ++i)
+    out.residual[static_cast<size_t>(i)] = level_residual(P, i, out.dq, ws.v);
+  out.residual[static_cast<size_t>(k)] = cascade.y().norm();
+  write_sides(out.dq, P.lb, P.ub, tol.active, out.sides.row(k));
 }
 
-/// One hqp step, exactly (the reference executor's mathematics).
-inline Solution solve_hqp(const Problem& P, const Tolerances& tol) {
+/// One hqp step, exactly (the reference executor's mathematics), into `out`, on the
+/// arrays of `ws`.
+inline void solve_hqp(const Problem& P, const Tolerances& tol, HqpWorkspace& ws,
+                      Solution& out) {
   const Index k = static_cast<Index>(P.filters.size()), n = P.J.cols();
-  Solution out;
-  out.sides = decltype(out.sides)::Zero(k + 1, n);
-  Cascade cascade(P, tol);
+  out.reset(k, n);
+  Cascade& cascade = ws.cascade;
+  cascade.reset(P, tol);
   for (Index i = 0; i < k; ++i)
-    if (!cascade.level(i, out)) return out;
-  close_hqp(cascade, P, tol, out);
+    if (!cascade.level(i, out)) {
+      out.truncate(static_cast<size_t>(i));
+      return;
+    }
+  close_hqp(cascade, P, tol, ws.scratch, out);
+}
+
+/// One hqp step on arrays of its own (a one-off call).
+inline Solution solve_hqp(const Problem& P, const Tolerances& tol) {
+  HqpWorkspace ws;
+  Solution out;
+  solve_hqp(P, tol, ws, out);
   return out;
 }
 
@@ -520,28 +798,33 @@ class ResumableHqp {
                bool keep) {
     const Index k = static_cast<Index>(P.filters.size()), n = P.J.cols();
     Solution out;
+    out.reset(k, n);
     if (from > 0) {
-      const size_t f = static_cast<size_t>(from);
-      auto head = [f](const auto& v) { return std::vector(v.begin(), v.begin() + f); };
-      out.sigma = head(last->sigma);
-      out.alpha2 = head(last->alpha2);
-      out.rank = head(last->rank);
-      out.status = head(last->status);
-      out.iterations = head(last->iterations);
-      out.working = head(last->working);
+      for (size_t i = 0; i < static_cast<size_t>(from); ++i) {
+        out.sigma[i] = last->sigma[i];
+        out.alpha2[i] = last->alpha2[i];
+        out.rank[i] = last->rank[i];
+        out.status[i] = last->status[i];
+        out.iterations[i] = last->iterations[i];
+        out.working[i] = last->working[i];
+      }
       out.sides = last->sides;
-    } else {
-      out.sides = decltype(out.sides)::Zero(k + 1, n);
     }
-    Cascade cascade = from > 0 ? before_.back() : Cascade(P, tol);
+    Cascade& cascade = ws_.cascade;
+    if (from > 0) cascade = before_.back();
+    else cascade.reset(P, tol);
     for (Index i = from; i < k; ++i) {
       if (keep && i > from) before_.push_back(cascade);  // the cascade before level i
-      if (!cascade.level(i, out)) return out;
+      if (!cascade.level(i, out)) {
+        out.truncate(static_cast<size_t>(i));
+        return out;
+      }
     }
-    close_hqp(cascade, P, tol, out);
+    close_hqp(cascade, P, tol, ws_.scratch, out);
     return out;
   }
 
+  HqpWorkspace ws_;
   std::vector<Cascade> before_;  ///< before_[i - 1]: the cascade before level i of the last solve
   const Problem* problem_ = nullptr;  ///< the problem they are of (none: not kept)
   const Tolerances* tol_ = nullptr;

@@ -327,12 +327,13 @@ class Holding {
               p.lb, p.ub, S_, Vec(), mu_, {}};
     auto found = warms_.find(key);
     if (found != warms_.end()) P.guess = found->second;
-    Solution s = solve_hqp(P, tol_);
+    Solution& s = solution_;
+    solve_hqp(P, tol_, cascade_, s);
     if (s.error) return -1;
     for (int status : s.status)
       if (status == ITERATION_LIMIT) return -1;
-    warms_[key] = std::move(s.working);
-    c = std::move(s.dq);
+    warms_[key] = s.working;
+    c = s.dq;
     return 0;
   }
 
@@ -623,6 +624,8 @@ class Holding {
   const HoldSpec* spec_ = nullptr;
   double mu_ = 0.0;
   std::map<std::vector<Index>, std::vector<Sides>> warms_;
+  HqpWorkspace cascade_;  // the projections' cascade arrays (this holding's alone)
+  Solution solution_;
   std::vector<bool> held_;
   std::vector<double> errors_;
   VectorX e_;

@@ -67,6 +67,120 @@ inline Mat shrink(const Mat& Z, const Mat& Vk) {
   return ZQ.rightCols(r - k);
 }
 
+/// Scratch whose resize only grows: the workspace of the Householder applications to a
+/// matrix (Eigen's applyOnTheLeft / applyOnTheRight allocate theirs at every call).
+class Scratch {
+ public:
+  void resize(Index n) {
+    if (n > buf_.size()) buf_.resize(n);
+  }
+  double* data() { return buf_.data(); }
+
+ private:
+  Vec buf_;
+};
+
+/// h dst (dst a matrix), the reflectors applied one by one with `work` as scratch;
+/// `identity`: dst is the identity (Eigen's HouseholderSequence × Identity).
+template <typename H, typename D>
+void apply_left(const H& h, D& dst, Scratch& work, bool identity = false) {
+  h.applyThisOnTheLeft(dst, work, identity);
+}
+
+/// dst h (dst a matrix), with `work` as scratch.
+template <typename H, typename D>
+void apply_right(const H& h, D& dst, Scratch& work) {
+  h.applyThisOnTheRight(dst, work);
+}
+
+/// v ← Q v (transpose: Qᵀ v) for Q = H_0 ⋯ H_{len−1}, the Householder reflectors of a QR
+/// (`vectors`: its matrixQR, below the diagonal; `coeffs`: its hCoeffs), each reflector as
+/// Eigen's applyHouseholderOnTheLeft applies it to a vector, without the temporary its
+/// rank-one update allocates.
+template <typename V>
+void apply_reflectors(const Mat& vectors, const Vec& coeffs, Index len, bool transpose, V&& v) {
+  const Index rows = vectors.rows();
+  for (Index i = 0; i < len; ++i) {
+    const Index k = transpose ? i : len - 1 - i;
+    const Index n = rows - k;
+    auto dst = v.tail(n);
+    const double tau = coeffs.coeff(k);
+    if (n == 1) {
+      dst *= 1.0 - tau;
+    } else if (tau != 0.0) {
+      const auto essential = vectors.col(k).tail(n - 1);
+      auto bottom = dst.tail(n - 1);
+      double tmp = (essential.adjoint() * bottom).value();
+      tmp += dst.coeff(0);
+      dst.coeffRef(0) -= tau * tmp;
+      bottom -= (tau * essential) * tmp;
+    }
+  }
+}
+
+/// v ← Q v (transpose: Qᵀ v) for the Q of a QR (HouseholderQR, ColPivHouseholderQR),
+/// its first `len` reflectors (−1: all).
+template <typename QR, typename V>
+void apply_q(const QR& qr, bool transpose, V&& v, Index len = -1) {
+  apply_reflectors(qr.matrixQR(), qr.hCoeffs(), len < 0 ? qr.hCoeffs().size() : len, transpose,
+                   v);
+}
+
+/// x = P v for a permutation P (Eigen's `P * v` into a distinct x).
+template <typename Perm, typename V, typename X>
+void permute(const Perm& P, const V& v, X& x) {
+  for (Index i = 0; i < v.size(); ++i) x[P.indices().coeff(i)] = v[i];
+}
+
+/// cod.solve(rhs) into dst (cod.cols(),), step for step as Eigen's
+/// CompleteOrthogonalDecomposition::_solve_impl, with `c` (rhs's size) and `y` (dst's)
+/// as scratch instead of temporaries.
+template <typename Rhs, typename Dst>
+void cod_solve(const Eigen::CompleteOrthogonalDecomposition<Mat>& cod, const Rhs& rhs, Dst&& dst,
+               Vec& c, Vec& y) {
+  const Index rank = cod.rank(), cols = cod.cols();
+  if (rank == 0) {
+    dst.setZero();
+    return;
+  }
+  c = rhs;
+  apply_reflectors(cod.matrixQTZ(), cod.hCoeffs(), rank, true, c);
+  y.resize(cols);
+  y.head(rank) = cod.matrixT().topLeftCorner(rank, rank).template triangularView<Eigen::Upper>()
+                     .solve(c.head(rank));
+  if (rank < cols) {
+    // Zᴴ (z; 0): applyZAdjointOnTheLeftInPlace
+    y.tail(cols - rank).setZero();
+    double work = 0.0;
+    for (Index k = 0; k < rank; ++k) {
+      if (k != rank - 1) std::swap(y[k], y[rank - 1]);
+      y.segment(rank - 1, cols - rank + 1)
+          .applyHouseholderOnTheLeft(cod.matrixQTZ().row(k).tail(cols - rank).adjoint(),
+                                     cod.zCoeffs()(k), &work);
+      if (k != rank - 1) std::swap(y[k], y[rank - 1]);
+    }
+  }
+  permute(cod.colsPermutation(), y, dst);
+}
+
+/// qr.solve(rhs) into dst (qr.cols(),), step for step as Eigen's
+/// ColPivHouseholderQR::_solve_impl, with `c` (rhs's size) as scratch.
+template <typename Rhs, typename Dst>
+void qr_solve(const Eigen::ColPivHouseholderQR<Mat>& qr, const Rhs& rhs, Dst&& dst, Vec& c) {
+  const Index nz = qr.nonzeroPivots();
+  if (nz == 0) {
+    dst.setZero();
+    return;
+  }
+  c = rhs;
+  apply_q(qr, true, c, nz);
+  qr.matrixQR().topLeftCorner(nz, nz).template triangularView<Eigen::Upper>().solveInPlace(
+      c.head(nz));
+  const auto& perm = qr.colsPermutation().indices();
+  for (Index i = 0; i < nz; ++i) dst[perm.coeff(i)] = c[i];
+  for (Index i = nz; i < qr.cols(); ++i) dst[perm.coeff(i)] = 0.0;
+}
+
 /// The SVD of a level's A (m, r), A = U diag(s) Vᵀ (s descending, p = min(m, r)), kept in
 /// the form the cascade's null-space update uses: for a wide A (m < r) the Householder QR
 /// Aᵀ = Q (R; 0) and the SVD Rᵀ = U diag(s) Wᵀ (m × m), so V = Q (W; 0) and the complement
@@ -74,97 +188,124 @@ inline Mat shrink(const Mat& Z, const Mat& Vk) {
 /// step and the new basis. For a tall A (m ≥ r), A = Q (R; 0) and R = U_R diag(s) Wᵀ, so
 /// U = Q (U_R; 0) and V = W (r × r, orthogonal), whose last r − k columns are that
 /// complement.
+///
+/// Reusable: compute() on an A of the shape of the last one allocates nothing, and the
+/// products write into the caller's arrays.
 class LevelSvd {
  public:
   Vec s;  ///< (p,)
 
-  explicit LevelSvd(const Mat& A) : m_(A.rows()), r_(A.cols()), wide_(A.rows() < A.cols()) {
-    if (m_ == 0 || r_ == 0) {
-      U_ = Mat::Zero(m_, 0);
-      s = Vec::Zero(0);
-      W_ = Mat::Zero(wide_ ? 0 : r_, 0);
+  void compute(const Eigen::Ref<const Mat>& A) {
+    m_ = A.rows();
+    r_ = A.cols();
+    wide_ = m_ < r_;
+    empty_ = m_ == 0 || r_ == 0;
+    if (empty_) {
+      s.resize(0);
+      return;
+    }
+    const Index p = wide_ ? m_ : r_;
+    if (wide_) {
+      qr_.compute(A.transpose());
+      R_ = qr_.matrixQR().topRows(m_).triangularView<Eigen::Upper>().transpose();
+    } else {
+      qr_.compute(A);
+      R_ = qr_.matrixQR().topRows(r_).triangularView<Eigen::Upper>();
+    }
+    svd_.compute(R_, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    s.resize(p);
+    s = svd_.singularValues();
+  }
+
+  /// Uᵀ v (p,) for v (m,), into out; `t` is scratch. For a tall A, U = Q (U_R; 0) is never
+  /// formed.
+  void Ut_times(const Vec& v, Vec& out, Vec& t) const {
+    if (empty_) {
+      out.resize(0);
       return;
     }
     if (wide_) {
-      qr_.compute(A.transpose());
-      const Mat Rt = qr_.matrixQR().topRows(m_).triangularView<Eigen::Upper>().transpose();
-      Eigen::JacobiSVD<Mat, Eigen::NoQRPreconditioner> svd(Rt, Eigen::ComputeFullU |
-                                                                   Eigen::ComputeFullV);
-      U_ = svd.matrixU();
-      s = svd.singularValues();
-      W_ = svd.matrixV();
-    } else {
-      qr_.compute(A);
-      const Mat R = qr_.matrixQR().topRows(r_).triangularView<Eigen::Upper>();
-      Eigen::JacobiSVD<Mat, Eigen::NoQRPreconditioner> svd(R, Eigen::ComputeFullU |
-                                                                  Eigen::ComputeFullV);
-      U_ = svd.matrixU();
-      s = svd.singularValues();
-      W_ = svd.matrixV();
+      out.noalias() = U().transpose() * v;
+      return;
     }
+    t = v;
+    apply_q(qr_, true, t);
+    out.noalias() = U().transpose() * t.head(r_);
   }
 
-  /// Uᵀ v for v (m,): (p,). For a tall A, U = Q (U_R; 0) is never formed.
-  Vec Ut_times(const Vec& v) const {
-    if (wide_ || r_ == 0) return U_.transpose() * v;
-    Vec t = v;
-    t.applyOnTheLeft(qr_.householderQ().adjoint());
-    return U_.transpose() * t.head(r_);
-  }
-
-  /// V x for x (p,): (r,).
-  Vec V_times(const Vec& x) const {
-    if (!wide_) return W_ * x;
-    Vec v = Vec::Zero(r_);
-    if (m_ == 0) return v;
-    v.head(m_).noalias() = W_ * x;
-    v.applyOnTheLeft(qr_.householderQ());
-    return v;
-  }
-
-  /// V's first k columns (r, k).
-  Mat V(Index k) const {
-    if (!wide_) return W_.leftCols(k);
-    Mat v = Mat::Zero(r_, k);
-    if (k == 0) return v;
-    v.topRows(m_) = W_.leftCols(k);
-    v.applyOnTheLeft(qr_.householderQ());
-    return v;
-  }
-
-  /// An orthonormal basis (r, r − k) of the complement of V's first k columns.
-  Mat complement(Index k) const {
-    if (!wide_) return W_.rightCols(r_ - k);
-    if (m_ == 0) return Mat::Identity(r_, r_);
-    Mat c = Mat::Zero(r_, r_ - k);
-    c.topLeftCorner(m_, m_ - k) = W_.rightCols(m_ - k);
-    c.bottomRightCorner(r_ - m_, r_ - m_).setIdentity();
-    c.applyOnTheLeft(qr_.householderQ());
-    return c;
-  }
-
-  /// Z · complement(k) (n, r − k) for Z (n, r).
-  Mat shrink(const Mat& Z, Index k) const {
+  /// V x (r,) for x (p,), into out.
+  void V_times(const Vec& x, Vec& out) const {
+    if (empty_) {
+      out.setZero(r_);
+      return;
+    }
     if (!wide_) {
-      Mat out(Z.rows(), r_ - k);
-      out.noalias() = Z * W_.rightCols(r_ - k);
-      return out;
+      out.noalias() = W() * x;
+      return;
     }
-    if (m_ == 0) return Z;
-    Mat ZQ = Z;
-    ZQ.applyOnTheRight(qr_.householderQ());
-    Mat out(Z.rows(), r_ - k);
-    out.leftCols(m_ - k).noalias() = ZQ.leftCols(m_) * W_.rightCols(m_ - k);
+    out.setZero(r_);
+    out.head(m_).noalias() = W() * x;
+    apply_q(qr_, false, out);
+  }
+
+  /// V's first k columns (r, k), into out.
+  void V(Index k, Mat& out, Scratch& work) const {
+    if (!wide_ && !empty_) {
+      out = W().leftCols(k);
+      return;
+    }
+    out.setZero(r_, k);
+    if (k == 0 || empty_) return;
+    out.topRows(m_) = W().leftCols(k);
+    apply_left(qr_.householderQ(), out, work);
+  }
+
+  /// An orthonormal basis (r, r − k) of the complement of V's first k columns, into out.
+  void complement(Index k, Mat& out, Scratch& work) const {
+    if (empty_) {
+      if (wide_ || r_ == 0) out.setIdentity(r_, r_);
+      else out.resize(r_, 0);
+      return;
+    }
+    if (!wide_) {
+      out = W().rightCols(r_ - k);
+      return;
+    }
+    out.setZero(r_, r_ - k);
+    out.topLeftCorner(m_, m_ - k) = W().rightCols(m_ - k);
+    out.bottomRightCorner(r_ - m_, r_ - m_).setIdentity();
+    apply_left(qr_.householderQ(), out, work);
+  }
+
+  /// Z · complement(k) (n, r − k) for Z (n, r), into out (not Z's storage); ZQ is scratch.
+  void shrink(const Eigen::Ref<const Mat>& Z, Index k, Mat& out, Mat& ZQ, Scratch& work) const {
+    if (empty_) {
+      if (wide_ || r_ == 0) out = Z;
+      else out.resize(Z.rows(), 0);
+      return;
+    }
+    out.resize(Z.rows(), r_ - k);
+    if (!wide_) {
+      out.noalias() = Z * W().rightCols(r_ - k);
+      return;
+    }
+    ZQ = Z;
+    apply_right(qr_.householderQ(), ZQ, work);
+    out.leftCols(m_ - k).noalias() = ZQ.leftCols(m_) * W().rightCols(m_ - k);
     out.rightCols(r_ - m_) = ZQ.rightCols(r_ - m_);
-    return out;
   }
 
  private:
-  Index m_, r_;
-  bool wide_;
+  /// U (m, m) for a wide A, U_R (r, r) for a tall one.
+  const Mat& U() const { return svd_.matrixU(); }
+  /// (m, m) for a wide A, V (r, r) for a tall one.
+  const Mat& W() const { return svd_.matrixV(); }
+
+  Index m_ = 0, r_ = 0;
+  bool wide_ = false, empty_ = true;
   Eigen::HouseholderQR<Mat> qr_;  ///< of Aᵀ (wide A) or of A (tall A)
-  Mat U_;                         ///< U (m, m) for a wide A, U_R (r, r) for a tall one
-  Mat W_;                         ///< (m, m) for a wide A, V (r, r) for a tall one
+  Mat R_;                         ///< Rᵀ (m, m) for a wide A, R (r, r) for a tall one
+  Eigen::JacobiSVD<Mat, Eigen::NoQRPreconditioner> svd_;
 };
 
 /// Orthonormal basis (r, r − rank) of the kernel of A (rank: σ > tol).
@@ -223,10 +364,14 @@ inline Vec concat(const Vec& a, const Vec& b) {
 }
 
 /// max |v_i| (0 for an empty v).
-inline double abs_max(const Vec& v) { return v.size() ? v.cwiseAbs().maxCoeff() : 0.0; }
+template <typename V>
+double abs_max(const Eigen::MatrixBase<V>& v) {
+  return v.size() ? v.cwiseAbs().maxCoeff() : 0.0;
+}
 
 /// The largest finite |v_i| (0 for none): the size of the terms a bound is made of.
-inline double finite_abs_max(const Vec& v) {
+template <typename V>
+double finite_abs_max(const Eigen::MatrixBase<V>& v) {
   double m = 0.0;
   for (Index k = 0; k < v.size(); ++k)
     if (std::isfinite(v[k])) m = std::max(m, std::abs(v[k]));

@@ -27,8 +27,12 @@
 
 namespace hqp_native {
 
-/// The one place the fused step calls the cascade (its top-level entry).
-inline Solution run_cascade(const Problem& P, const Tolerances& tol) { return solve_hqp(P, tol); }
+/// The one place the fused step calls the cascade (its top-level entry), into `out` on
+/// the step's own arrays.
+inline void run_cascade(const Problem& P, const Tolerances& tol, HqpWorkspace& ws,
+                        Solution& out) {
+  solve_hqp(P, tol, ws, out);
+}
 
 /// hqp.StepBounds as numbers (per tangent coordinate; q_index −1: no position bound).
 struct BoundsSpec {
@@ -155,8 +159,19 @@ class FusedStep {
     if (rows_.variable()) layout(out.task_start);
     const Index m = rows_.rows();
     bounds(q, dq_prev, out.lb, out.ub);
-    Problem P{Mat(out.J), out.dx0, offsets_, row_lower_, row_upper_, spec_.filters,
-              out.lb, out.ub, spec_.S, Vec(), set.mu, guess};
+    Problem& P = problem_;  // assigned in place: the arrays of the last step's are kept
+    P.J = out.J;
+    P.dx = out.dx0;
+    P.offsets = offsets_;
+    P.row_lower = row_lower_;
+    P.row_upper = row_upper_;
+    P.filters = spec_.filters;
+    P.lb = out.lb;
+    P.ub = out.ub;
+    P.S = spec_.S;
+    P.z.resize(0);
+    P.mu = set.mu;
+    P.guess = guess;
     if (!solve(P, out)) return;
     out.dx = out.dx0;
     out.scales.assign(static_cast<size_t>(k), 1.0);
@@ -252,7 +267,7 @@ class FusedStep {
   // The cascade on P into out.sol; false (and out.fallback set) when the
   // Python pipeline must take the step over.
   bool solve(const Problem& P, StepOutput& out) {
-    out.sol = run_cascade(P, spec_.tol);
+    run_cascade(P, spec_.tol, cascade_, out.sol);
     if (out.sol.error) {
       out.fallback = FALLBACK_CASCADE;
       return false;
@@ -392,6 +407,8 @@ class FusedStep {
   HoldSpec hold_spec_;
   HoldOutput hold_;
   Holding holding_;
+  HqpWorkspace cascade_;  // the cascade's arrays, this step's alone (one thread at a time)
+  Problem problem_;       // the cascade's problem of the last run
 };
 
 }  // namespace hqp_native
