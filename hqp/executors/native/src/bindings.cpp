@@ -11,6 +11,8 @@
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <memory>
+#include <mutex>
 #include <thread>
 
 #include "owned_arrays.hpp"
@@ -68,6 +70,47 @@ auto as_tuple(Solution&& s) {
                          owned(std::move(reals)), owned(std::move(ints)));
 }
 
+// The workspaces of the binding's calls. A call leases one for its duration (a new one when
+// none is free) and returns it, so each serves one call at a time, never two threads at
+// once, and a call reuses the arrays of an earlier one of its shape.
+class WorkspacePool {
+ public:
+  class Lease {
+   public:
+    explicit Lease(WorkspacePool& pool) : pool_(pool), ws_(pool.take()) {}
+    ~Lease() { pool_.give(std::move(ws_)); }
+    Lease(const Lease&) = delete;
+    Lease& operator=(const Lease&) = delete;
+    HqpWorkspace& operator*() { return *ws_; }
+
+   private:
+    WorkspacePool& pool_;
+    std::unique_ptr<HqpWorkspace> ws_;
+  };
+
+ private:
+  std::unique_ptr<HqpWorkspace> take() {
+    std::lock_guard<std::mutex> guard(mutex_);
+    if (free_.empty()) return std::make_unique<HqpWorkspace>();
+    std::unique_ptr<HqpWorkspace> ws = std::move(free_.back());
+    free_.pop_back();
+    return ws;
+  }
+  void give(std::unique_ptr<HqpWorkspace> ws) {
+    std::lock_guard<std::mutex> guard(mutex_);
+    if (free_.size() < kKept) free_.push_back(std::move(ws));
+  }
+
+  static constexpr size_t kKept = 8;  // more free ones than threads that call at once: freed
+  std::mutex mutex_;
+  std::vector<std::unique_ptr<HqpWorkspace>> free_;
+};
+
+WorkspacePool& workspaces() {
+  static WorkspacePool pool;
+  return pool;
+}
+
 // Strided float64 / int64 arrays of the kernels.
 using In1 = nb::ndarray<const double, nb::ndim<1>, nb::device::cpu>;
 using Idx1 = nb::ndarray<const std::int64_t, nb::ndim<1>, nb::device::cpu>;
@@ -115,7 +158,8 @@ NB_MODULE(_core, m) {
         Solution s;
         {
           nb::gil_scoped_release release;
-          s = solve_hqp(P, tol);
+          WorkspacePool::Lease ws(workspaces());
+          solve_hqp(P, tol, *ws, s);
         }
         return as_tuple(std::move(s));
       },
@@ -180,8 +224,8 @@ NB_MODULE(_core, m) {
           // the results are those of a serial loop, bit for bit.
           std::atomic<size_t> next{0};
           auto work = [&] {
-            HqpWorkspace ws;  // this thread's
-            for (size_t i = next++; i < count; i = next++) solve_hqp(problems[i], tol, ws, solutions[i]);
+            WorkspacePool::Lease ws(workspaces());  // this thread's
+            for (size_t i = next++; i < count; i = next++) solve_hqp(problems[i], tol, *ws, solutions[i]);
           };
           const size_t n_threads = std::max<size_t>(1, std::min<size_t>(threads, count));
           std::vector<std::thread> pool;
