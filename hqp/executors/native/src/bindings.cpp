@@ -101,7 +101,7 @@ class WorkspacePool {
     if (free_.size() < kKept) free_.push_back(std::move(ws));
   }
 
-  static constexpr size_t kKept = 8;  // more free ones than threads that call at once: freed
+  static constexpr size_t kKept = 8;  // free workspaces kept; one returned beyond them is freed
   std::mutex mutex_;
   std::vector<std::unique_ptr<HqpWorkspace>> free_;
 };

@@ -50,7 +50,7 @@ struct WorkingFactors {
   Eigen::CompleteOrthogonalDecomposition<Mat> dependent;  ///< of Gwᵀ, for dependent rows
   Index rank = 0;  ///< of Gw (pivots |R_ii| > working_rank, non-increasing under the pivoting)
 
-  /// RQ and work are the caller's scratch.
+  /// RQ and scratch are the caller's.
   void factor(const Mat& G, const std::vector<Index>& work, const Mat& R, bool identity,
               const Tolerances& tol, Mat& RQ, Scratch& scratch) {
     const Index nv = G.cols(), w = static_cast<Index>(work.size());
