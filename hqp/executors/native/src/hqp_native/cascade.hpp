@@ -770,7 +770,7 @@ class ResumableHqp {
   /// solve_hqp(P, tol); with `keep`, keeping the cascade before each level
   /// below the first, which resolve() starts from.
   Solution solve(const Problem& P, const Tolerances& tol, bool keep = true) {
-    before_.clear();
+    saved_ = 0;
     problem_ = keep ? &P : nullptr;
     tol_ = &tol;
     return run(P, tol, 0, nullptr, keep);
@@ -784,12 +784,12 @@ class ResumableHqp {
     const Index k = static_cast<Index>(P.filters.size());
     // before_[i - 1] is the cascade before level i (i >= 1)
     const bool resume = from > 0 && from < k && last != nullptr && &P == problem_ &&
-                        &tol == tol_ && static_cast<Index>(before_.size()) >= from &&
+                        &tol == tol_ && static_cast<Index>(saved_) >= from &&
                         !last->error && static_cast<Index>(last->working.size()) >= from &&
                         static_cast<Index>(last->sigma.size()) >= from &&
                         last->sides.rows() == k + 1 && last->sides.cols() == P.J.cols();
     if (!resume) return solve(P, tol);
-    while (static_cast<Index>(before_.size()) > from) before_.pop_back();  // levels < from hold
+    saved_ = static_cast<size_t>(from);  // the cascades before the levels < from hold
     return run(P, tol, from, last, true);
   }
 
@@ -811,10 +811,10 @@ class ResumableHqp {
       out.sides = last->sides;
     }
     Cascade& cascade = ws_.cascade;
-    if (from > 0) cascade = before_.back();
+    if (from > 0) cascade = before_[saved_ - 1];
     else cascade.reset(P, tol);
     for (Index i = from; i < k; ++i) {
-      if (keep && i > from) before_.push_back(cascade);  // the cascade before level i
+      if (keep && i > from) save(cascade);  // the cascade before level i
       if (!cascade.level(i, out)) {
         out.truncate(static_cast<size_t>(i));
         return out;
@@ -824,8 +824,18 @@ class ResumableHqp {
     return out;
   }
 
+  /// The next saved cascade: copied into the arrays of an earlier solve's where there is one.
+  void save(const Cascade& cascade) {
+    if (before_.size() > saved_) before_[saved_] = cascade;
+    else before_.push_back(cascade);
+    ++saved_;
+  }
+
   HqpWorkspace ws_;
-  std::vector<Cascade> before_;  ///< before_[i - 1]: the cascade before level i of the last solve
+  /// before_[i - 1], i ≤ saved_: the cascade before level i of the last solve (the entries
+  /// beyond saved_ are arrays kept for the next solves).
+  std::vector<Cascade> before_;
+  size_t saved_ = 0;
   const Problem* problem_ = nullptr;  ///< the problem they are of (none: not kept)
   const Tolerances* tol_ = nullptr;
 };
