@@ -12,6 +12,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <memory>
+#include <mutex>
 #include <thread>
 
 #include "owned_arrays.hpp"
@@ -67,6 +69,47 @@ auto as_tuple(Solution&& s) {
   if (s.error) ints.resize(0);
   return std::make_tuple(s.error, std::move(s.message), owned(std::move(s.dq)),
                          owned(std::move(reals)), owned(std::move(ints)));
+}
+
+// The workspaces of the binding's calls. A call leases one for its duration (a new one when
+// none is free) and returns it, so each serves one call at a time, never two threads at
+// once, and a call reuses the arrays of an earlier one of its shape.
+class WorkspacePool {
+ public:
+  class Lease {
+   public:
+    explicit Lease(WorkspacePool& pool) : pool_(pool), ws_(pool.take()) {}
+    ~Lease() { pool_.give(std::move(ws_)); }
+    Lease(const Lease&) = delete;
+    Lease& operator=(const Lease&) = delete;
+    HqpWorkspace& operator*() { return *ws_; }
+
+   private:
+    WorkspacePool& pool_;
+    std::unique_ptr<HqpWorkspace> ws_;
+  };
+
+ private:
+  std::unique_ptr<HqpWorkspace> take() {
+    std::lock_guard<std::mutex> guard(mutex_);
+    if (free_.empty()) return std::make_unique<HqpWorkspace>();
+    std::unique_ptr<HqpWorkspace> ws = std::move(free_.back());
+    free_.pop_back();
+    return ws;
+  }
+  void give(std::unique_ptr<HqpWorkspace> ws) {
+    std::lock_guard<std::mutex> guard(mutex_);
+    if (free_.size() < kKept) free_.push_back(std::move(ws));
+  }
+
+  static constexpr size_t kKept = 8;  // free workspaces kept; one returned beyond them is freed
+  std::mutex mutex_;
+  std::vector<std::unique_ptr<HqpWorkspace>> free_;
+};
+
+WorkspacePool& workspaces() {
+  static WorkspacePool pool;
+  return pool;
 }
 
 // Strided float64 / int64 arrays of the kernels.
@@ -148,7 +191,8 @@ NB_MODULE(_core, m) {
         Solution s;
         {
           nb::gil_scoped_release release;
-          s = solve_hqp(P, tol);
+          WorkspacePool::Lease ws(workspaces());
+          solve_hqp(P, tol, *ws, s);
         }
         return as_tuple(std::move(s));
       },
@@ -280,7 +324,8 @@ NB_MODULE(_core, m) {
           // the results are those of a serial loop, bit for bit.
           std::atomic<size_t> next{0};
           auto work = [&] {
-            for (size_t i = next++; i < count; i = next++) solutions[i] = solve_hqp(problems[i], tol);
+            WorkspacePool::Lease ws(workspaces());  // this thread's
+            for (size_t i = next++; i < count; i = next++) solve_hqp(problems[i], tol, *ws, solutions[i]);
           };
           const size_t n_threads = std::max<size_t>(1, std::min<size_t>(threads, count));
           std::vector<std::thread> pool;
