@@ -911,7 +911,6 @@ def _checked_bounds(bounds: StepBounds, robot: Robot) -> StepBounds:
     return bounds
 
 
-
 def _refuse_replacing(what: str, value) -> None:
     """Refuse an assignment of a scheme's robot or stack (their state is the scheme's)."""
     raise InvalidInputError(
@@ -919,6 +918,7 @@ def _refuse_replacing(what: str, value) -> None:
         f"metric and warm start are derived from it); got an assignment of "
         f"{type(value).__name__}: build a new scheme instead, "
         f"hqp.make_scheme(name, robot, stack)")
+
 
 __all__ = ["LINEARITY_FLOOR", "LINEARITY_MIN_STEP", "LINEARITY_RATIO", "LINEARITY_SHARE",
            "LINEARITY_TRIES",

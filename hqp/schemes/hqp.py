@@ -473,12 +473,13 @@ class HqpScheme(Scheme):
             return None
         return _native_levels(levels, lower, upper, joint_names, self.null_damping,
                               self.backends, self.on_failure, warm)
+
     def _solve_step(self, problem: StepProblem, warm: object) -> StepResult:
         """:meth:`solve`, kept for the linearity check's re-solves when it may run.
 
         The native cascade is kept (:class:`hqp.executors.native.run.KeptHqp`):
-        a re-solve starts at the first level whose δX changed, as the fused
-        step's does, so the pipeline and the fused step agree to rounding.
+        a re-solve starts at the first level whose δX factor changed, as the
+        fused step's does, so the pipeline and the fused step agree to rounding.
         """
         self._kept = None
         if (self.linearity_ratio is None or self.executor != "native" or not self.active_set

@@ -187,6 +187,8 @@ def solve_hqp_levels(levels: list[LevelProblem], lower: np.ndarray | None,
     stacked = (J, dx, offsets, [lv.name for lv in levels], filters, row_lower, row_upper,
                lower, upper, joint_names)
     return _hqp_result(stacked, raw, null_damping, backends, on_failure)
+
+
 class KeptHqp:
     """One native hqp step kept for the linearity check's re-solves (``_core.KeptHqp``).
 
@@ -259,7 +261,7 @@ def solve_hqp_again(problem: StepProblem, dx: np.ndarray, from_level: int,
                     null_damping: float, warm: NativeWarmStart = NO_WARM_START) -> StepResult:
     """``problem`` solved, then solved again with δX ``dx`` from level ``from_level`` on.
 
-    ``hqp_native::ResumableHqp``: the levels before ``from_level`` keep the
+    ``_core.KeptHqp`` (``hqp_native::ResumableHqp``): the levels before ``from_level`` keep the
     first solve's point, basis and reports (they are not solved again), and
     the levels from there on start from the first solve's working sets, as a
     linearity check's re-solve would. The result is that of
@@ -302,8 +304,10 @@ def solve_hqp_again(problem: StepProblem, dx: np.ndarray, from_level: int,
                                 "does not solve this problem")
     if not isinstance(warm, NativeWarmStart):
         warm = NO_WARM_START
-    raw = _core.resolve_hqp(*args, warm.working, warm.lengths, float(null_damping), TOLERANCES,
-                            dx, int(from_level))
+    kept = _core.KeptHqp(*args, warm.working, warm.lengths, float(null_damping), TOLERANCES)
+    raw = kept.solve()
+    if not raw[0]:  # the first solve's error is the answer
+        raw = kept.resolve(dx, int(from_level))
     return _hqp_result(problem._replace(dx=dx), raw, null_damping, (), "degrade")
 
 

@@ -268,37 +268,6 @@ NB_MODULE(_core, m) {
       "conversion, no result packing): what a call costs below the binding.");
 
   m.def(
-      "resolve_hqp",
-      [](const MatIn& J, const VecIn& dx, const std::vector<Index>& offsets,
-         const VecIn& row_lower, const VecIn& row_upper, const std::vector<int>& profile,
-         const std::vector<double>& threshold, const std::vector<double>& max_damping,
-         const VecIn& lb, const VecIn& ub, const MatIn& S, const IntIn& working,
-         const IntIn& lengths, double mu, const Tolerances& tol, const VecIn& dx_again,
-         Index from) {
-        Problem P = make_problem(J, dx, offsets, row_lower, row_upper, profile, threshold,
-                                 max_damping, lb, ub, S, Vec(), mu);
-        set_guess(P, working, lengths);
-        Solution s;
-        {
-          nb::gil_scoped_release release;
-          ResumableHqp cascade;
-          Solution first = cascade.solve(P, tol);
-          if (first.error) {
-            s = std::move(first);
-          } else {
-            P.dx = dx_again;
-            P.guess = first.working;
-            s = cascade.resolve(P, tol, from, &first);
-          }
-        }
-        return as_tuple(std::move(s));
-      },
-      "solve_hqp's arguments, then the same problem with dx_again (equal to dx on the "
-      "levels before `from`) solved again from level `from` (ResumableHqp, warm-started "
-      "from the first solve's working sets): "
-      "solve_hqp's tuple of the second solve.");
-
-  m.def(
       "solve_hqp_batch",
       [](const std::vector<RowMat>& J, const std::vector<Vec>& dx,
          const std::vector<std::vector<Index>>& offsets, const std::vector<Vec>& row_lower,

@@ -763,8 +763,8 @@ inline Solution solve_hqp(const Problem& P, const Tolerances& tol) {
 /// A linearity check's re-solve (the δX of the levels below a failing task
 /// scaled) is such a problem. The result equals a whole re-solve up to
 /// rounding, which a near-singular level below can amplify (2e-10 on a
-/// stretched arm): the fused step, held to the Python pipeline's whole
-/// re-solves to 1e-12, does not call it.
+/// stretched arm): the fused step (FusedStep::resolve) and the Python
+/// pipeline (bindings' KeptHqp) both re-solve through it, so they agree.
 class ResumableHqp {
  public:
   /// solve_hqp(P, tol); with `keep`, keeping the cascade before each level
