@@ -9,10 +9,11 @@ its own tasks and its own QP back-end instance.
 When every scheme takes the fused native step (an hqp scheme on built-in
 tasks, :mod:`hqp.executors.native.step`), the Python before the native call
 (checks, targets handed over) runs for every scheme and each step is
-queued (``_kinematics.StepBatch``); ``threads - 1`` native worker threads
-run the queued steps with the GIL released while the calling thread builds
-the results in order, running a queued step itself when the next result
-is not ready. Otherwise the schemes are split into ``threads`` contiguous
+queued (``_kinematics.StepBatch``); ``threads - 1`` threads of the
+process's native pool (started at the first batch that needs them and kept,
+idle, for the next ones) run the queued steps with the GIL released while
+the calling thread builds the results in order, running a queued step
+itself when the next result is not ready. Otherwise the schemes are split into ``threads`` contiguous
 shares, one per worker thread calling :meth:`hqp.Scheme.step`, whose native
 calls release the GIL while their Python takes turns on it. Either way each
 scheme's step is exactly :meth:`hqp.Scheme.step`: the results, warm starts

@@ -44,7 +44,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from hqp.concurrency import _scheme_guards, release_all, take_all
+from hqp.concurrency import _scheme_guards, take_all
 from hqp.errors import HqpError
 from hqp.executors import constants as c
 from hqp.executors.native.run import NativeWarmStart, _Reports
@@ -129,6 +129,9 @@ class FusedStep:
         self._rows = kinematics.NativeRows(robot, layout.tasks,
                                            model=kinematics.NativeModel.of(robot), handle=handle,
                                            variable_rows=True)
+        # run hands back a q outside Scheme._checked's fast test before reading anything
+        self._rows._rows.set_q_limit(_SANE_SQUARED)
+        self._q_refused = kinematics._kinematics.FALLBACK_Q
         self._variable_tasks = tuple(variable)  # the self_collision tasks
         self._variable = any(variable)
         for i, (task, var) in enumerate(zip(layout.tasks, variable, strict=True)):
@@ -142,10 +145,12 @@ class FusedStep:
         self._metric, self._metric_factor = scheme._W, scheme._S  # as the problem shows them
         self._k1 = len(layout.offsets)  # the levels and the regularisation
         self._warm_at = 4 * self._k1 + self._k1 * robot.nv  # the working sets in the ints
+        self._lengths_end = self._warm_at + self._k1  # the working sets' lengths before
         self._hold_iterations = None  # hold_iterations as last handed to the native holding
         self._q_shape = (robot.nq,)
         self._plain_q = not robot._quaternions and not robot._complexes  # no unit-norm pairs
         self._nv, self._nq, self._k = robot.nv, robot.nq, self._k1 - 1
+        self._q_end = robot.nv + robot.nq  # q ⊕ δq ends there in the reals
         rows = self._rows
         # The target tasks' settings: C++ reads each task's own block at every run
         # (Task._shared_settings, written by the task's setters), so a step hands
@@ -268,26 +273,41 @@ class FusedStep:
         What ``Scheme.step`` does, in the order it does it, with nothing the
         fused call does not need: the scheme's guards
         (:func:`hqp.concurrency.exclusive_step`'s), the check of ``q`` (the same
-        typed errors, before the core is entered), the test that this fused step
+        typed errors, raised before any step is computed: the native call hands a
+        ``q`` beyond ``SANE_CONFIGURATION`` or non-finite back before it reads
+        anything, and ``Scheme._checked`` raises), the test that this fused step
         is still the scheme's (:meth:`current`), the native call, the result.
         A step the native call hands back, and a scheme whose settings changed
         since this was built, take ``Scheme._step_checked`` (the pipeline, or a
         new fused step).
         """
-        taken = take_all(*_scheme_guards(scheme))
+        items, locks = _scheme_guards(scheme)
+        for i, lock in enumerate(locks):  # take_all's loop, without its call
+            if not lock.acquire(False):
+                for held in reversed(locks[:i]):
+                    held.release()
+                # Raises the ConcurrentUseError naming the object (or takes them all,
+                # when the other thread let go in between).
+                take_all(items, locks)
+                break
         try:
             # Scheme._checked's fast test for a robot without unit-norm pairs, on the
-            # length read when this was built; anything else takes Scheme._checked.
+            # length read when this was built; its |q|² ≤ SANE_CONFIGURATION² is the
+            # native call's first test (set_q_limit). Anything else takes Scheme._checked.
             if not (self._plain_q and type(q) is np.ndarray and q.dtype is FLOAT64
-                    and q.shape == self._q_shape and float(q.dot(q)) <= _SANE_SQUARED):
+                    and q.shape == self._q_shape):
                 q = scheme._checked(q)
             if (scheme.timer is not None or scheme.time_budget is not None
                     or not self.current(scheme)):
-                return scheme._step_checked(q)
-            result = self.finish(scheme, q, self.prepared(scheme).run(*self.arguments(scheme, q)))
+                return scheme._step_checked(scheme._checked(q))
+            output = self.prepared(scheme).run(*self.arguments(scheme, q))
+            if output[0] == self._q_refused:  # Scheme._checked raises what is wrong with q
+                return scheme._step_checked(scheme._checked(q))
+            result = self.finish(scheme, q, output)
             return scheme._pipeline_step(q) if result is None else result
         finally:
-            release_all(taken)
+            for lock in reversed(locks):
+                lock.release()
 
     def _send(self) -> None:
         """Hand over the inequality tasks' geometry where it changed, in one call.
@@ -334,28 +354,26 @@ class FusedStep:
         if output[0]:  # handed back
             return None
         reals, ints, gave_up, held = output[3], output[4], output[5], output[7]
-        n = self._nv
-        dq, q_next = reals[:n], reals[n: n + self._nq]  # views of the step's one block
+        n, end = self._nv, self._q_end
+        dq, q_next = reals[:n], reals[n:end]  # views of the step's one block
         prev = scheme._dq_prev
-        robot = scheme.robot
         if scheme._left_at is None:  # Scheme._refresh(q, deferred=True) without a hold to keep
-            robot._defer_update(q)
+            scheme.robot._defer_update(q)
         else:
             scheme._refresh(q, deferred=True)
         rows = None
         if self._variable:  # the scheme keeps the step's layout, as the pipeline does
             rows = self._layout_at(output[8])
             self._shown = scheme._layout = rows[0]
-        at, k1 = self._warm_at, self._k1
+        at, lengths_end = self._warm_at, self._lengths_end
         # The two named tuples made by tuple.__new__: the same objects, without the
-        # Python frame of their generated __new__ (~0.8 µs each).
-        warm = _tuple_new(NativeWarmStart, (ints[at + k1:], ints[at: at + k1]))
+        # Python frame of their generated __new__.
+        warm = _tuple_new(NativeWarmStart, (ints[lengths_end:], ints[at:lengths_end]))
         result = StepResult.deferred(dq, _FusedOutput(self, q, output, rows), "hqp", EXECUTOR,
                                      warm, _tuple_new(StepBoundsAt, (scheme.step_bounds, q, prev)),
                                      q_next)
         if gave_up >= 0:
-            at = n + self._nq
-            shown = ", ".join(f"{t:g}" for t in reals[at: at + self._k].tolist())
+            shown = ", ".join(f"{t:g}" for t in reals[end: end + self._k].tolist())
             result.status = degraded(result.status,
                                      f"linearity check gave up at level {gave_up + 1} (task "
                                      f"error grows; level scales {shown})")
@@ -368,7 +386,7 @@ class FusedStep:
                 if "hold" in result.extras:
                     result.executor = EXECUTOR_HELD_IN_PYTHON
             if result.dq is not dq:  # held: q ⊕ the held displacement
-                result.q_next = pin.integrate(robot.model, q, result.dq)
+                result.q_next = pin.integrate(scheme.robot.model, q, result.dq)
             warm = result.warm
         scheme.warm = warm
         scheme._dq_prev = result.dq
@@ -413,11 +431,16 @@ class FusedStep:
         if type(extras) is _FusedOutput and max(errors, default=0.0) <= c.HOLD_TOLERANCE:
             # Every held task held: the report is built with the other extras, when read.
             extras.hold = (labels, errors, iterations, stopped_by)
-            extras.added["step_dq"] = result.dq
+            extras.added = {"step_dq": result.dq}
         else:
             report = _hold_report(labels, errors, iterations, stopped_by)
             # Into the deferred extras (built at their first read), or the built dict.
-            extras = extras.added if type(extras) is _FusedOutput else result.extras
+            if type(extras) is _FusedOutput:
+                if extras.added is None:
+                    extras.added = {}
+                extras = extras.added
+            else:
+                extras = result.extras
             extras["step_dq"] = result.dq
             extras["hold"] = report
             if report.not_held:
@@ -454,7 +477,8 @@ class _FusedOutput(DeferredStep):
                  rows: tuple | None = None):
         self.fused, self.q, self.output = fused, q, output  # output: the native call's tuple
         self.rows = rows  # (layout, row_lower, row_upper) of this step, None: the fused step's
-        self.added: dict = {}  # extras known at the step (the holding's), after the others
+        # Extras known at the step (the holding's), after the others; None: none.
+        self.added: dict | None = None
         # A native holding that held every task: (labels, errors, iterations, stopped_by)
         # of its report, built with the extras (_hold_report).
         self.hold: tuple | None = None
@@ -512,7 +536,8 @@ class _FusedOutput(DeferredStep):
         if self.hold is not None:  # in the order the holding adds them: step_dq, hold
             extras["step_dq"] = added["step_dq"]
             extras["hold"] = _hold_report(*self.hold)
-        extras.update(added)
+        if added is not None:
+            extras.update(added)
         return extras
 
 

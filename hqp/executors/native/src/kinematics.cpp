@@ -18,6 +18,8 @@
 #include <condition_variable>
 #include <deque>
 #include <exception>
+#include <functional>
+#include <limits>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -334,11 +336,16 @@ struct StepHandle {
   FusedStep step;
   std::vector<std::unique_ptr<SelfCollisionEvaluator>> collisions;  // the tasks' evaluators
   std::vector<SharedSettings> shared;  // the target tasks' settings blocks
+  double q_limit2 = std::numeric_limits<double>::infinity();  // largest |q|^2 run takes
   std::mutex busy;
 
   StepHandle(const ModelHandle& m, std::vector<TaskSpec> tasks, StepSpec spec)
       : kin(PinModel(m.kin.model)), rows(kin, std::move(tasks)), step(kin, rows, std::move(spec)) {}
 };
+
+// Step.run's fallback for a q outside set_q_limit (or of the wrong length): the caller's
+// checks raise what is wrong with it (hqp/executors/native/step.py).
+constexpr int FALLBACK_Q = 100;
 
 // One step's inputs, checked, as Step.run takes them.
 struct StepInput {
@@ -432,17 +439,67 @@ nb::tuple step_tuple(StepOutput& out) {
 using StepArgs = std::tuple<VectorX, VectorX, IntVec, IntVec, double, bool, double, double, int,
                             bool>;
 
+class StepBatch;
+
+// The process's batch workers: started at the first batch that asks for them and kept,
+// idle on a condition variable, for the batches after it (starting and joining threads at
+// every batch cost more than a batch of small steps gains). One mutex guards the pool and
+// every batch's queue. Never destroyed: the threads are detached and end with the process.
+struct BatchPool {
+  std::mutex m;
+  std::condition_variable work;  // a worker waits here for a queued step
+  std::condition_variable done;  // a caller waits here for a step to end
+  std::vector<StepBatch*> active;  // the batches whose queued steps workers may take
+  std::atomic<unsigned> queued{0};  // steps queued so far, read by spinning workers
+  int threads = 0;
+
+  void grow(int n);  // at least n worker threads (m held)
+};
+
+// Wait up to kSpin for `counter` to move from `seen`, without the pool's mutex (`g`
+// released meanwhile, taken again at return): a thread put to sleep on a condition
+// variable takes tens of microseconds to wake on a virtual machine, a large share of a
+// batch of small steps.
+constexpr auto kSpin = std::chrono::microseconds(100);
+
+// Whether it moved (false: the time ran out).
+bool spin_on(const std::atomic<unsigned>& counter, unsigned seen,
+             std::unique_lock<std::mutex>& g) {
+  g.unlock();
+  const auto until = std::chrono::steady_clock::now() + kSpin;
+  bool moved = true;
+  for (unsigned k = 1; counter.load(std::memory_order_acquire) == seen; ++k) {
+    std::this_thread::yield();  // the core goes to a thread that can run (a loaded machine)
+    if (k % 16 == 0 && std::chrono::steady_clock::now() > until) {
+      moved = false;
+      break;
+    }
+  }
+  g.lock();
+  return moved;
+}
+
+BatchPool& batch_pool() {
+  static BatchPool* pool = new BatchPool;  // leaked on purpose: see BatchPool
+  return *pool;
+}
+
 // Many independent steps, run while the caller builds the results of those already done
 // (hqp/batch.py). The caller — one Python thread, the GIL held — submits every step, then
-// waits for each in order and builds its result; `workers` threads run the submitted steps
-// without the GIL, and a waiting caller runs a queued step itself rather than sleep. A step's
-// answer does not depend on the thread that runs it. Each step's handle stays locked (its
-// `busy` mutex, taken by the caller at submit) until the caller has its output.
+// waits for each in order and builds its result; up to `workers` threads of the process's
+// pool run the submitted steps without the GIL, and a waiting caller runs a queued step
+// itself rather than sleep. A step's answer does not depend on the thread that runs it.
+// Each step's handle stays locked (its `busy` mutex, taken by the caller at submit) until
+// the caller has its output.
 class StepBatch {
  public:
-  explicit StepBatch(int workers) : owner_(std::this_thread::get_id()) {
+  explicit StepBatch(int workers) : owner_(std::this_thread::get_id()), workers_(workers) {
     if (workers < 0) throw std::invalid_argument("workers >= 0");
-    for (int w = 0; w < workers; ++w) pool_.emplace_back([this] { work(); });
+    if (workers == 0) return;
+    BatchPool& p = batch_pool();
+    std::lock_guard<std::mutex> g(p.m);
+    p.grow(workers);
+    p.active.push_back(this);
   }
   StepBatch(const StepBatch&) = delete;
   StepBatch& operator=(const StepBatch&) = delete;
@@ -457,8 +514,9 @@ class StepBatch {
     e.h = &h;
     e.in = step_input(h, std::move(q), std::move(prev), working, lengths, mu, check, ratio,
                       min_step, tries, hold);
+    BatchPool& p = batch_pool();
     {
-      std::lock_guard<std::mutex> g(m_);
+      std::lock_guard<std::mutex> g(p.m);
       if (stopping_) throw std::logic_error("the batch is closed");
       for (const Entry& other : entries_)
         if (other.h == &h) throw std::invalid_argument("a step appears twice");
@@ -477,33 +535,41 @@ class StepBatch {
     const bool ready = e.state == kReady;
     size_t i;
     {
-      std::lock_guard<std::mutex> g(m_);
+      std::lock_guard<std::mutex> g(p.m);
       entries_.push_back(std::move(e));  // a deque: the entries already queued stay put
       i = entries_.size() - 1;
     }
-    if (ready) cv_.notify_one();
+    if (ready && workers_ > 0) {
+      p.queued.fetch_add(1, std::memory_order_release);
+      p.work.notify_one();
+    }
     return i;
   }
 
   // Step i's output (Step.run's tuple), once it has run; the GIL is released while waiting.
   nb::tuple wait(size_t i) {
     own();
+    BatchPool& p = batch_pool();
     Entry* e;
     {
-      std::lock_guard<std::mutex> g(m_);
+      std::lock_guard<std::mutex> g(p.m);
       if (i >= entries_.size()) throw std::out_of_range("no such step in the batch");
       e = &entries_[i];
       if (e->waited) throw std::logic_error("a step's output is read once");
     }
     {
       nb::gil_scoped_release release;
-      std::unique_lock<std::mutex> g(m_);
+      std::unique_lock<std::mutex> g(p.m);
+      bool spun = false;
       while (e->state != kDone) {
         Entry* job = e->state == kReady ? e : next_ready();
-        if (job == nullptr)
-          cv_.wait(g);
-        else
-          take(*job, g);
+        if (job != nullptr) {
+          take(*job, g, false);
+        } else if (!spun) {  // step i runs on a worker: it ends soon
+          spun = !spin_on(finished_, finished_.load(std::memory_order_relaxed), g);
+        } else {
+          p.done.wait(g);
+        }
       }
       e->waited = true;
     }
@@ -512,19 +578,44 @@ class StepBatch {
     return step_tuple(e->out);
   }
 
-  // Stop the workers once the steps they are running end; queued steps that no one waited
-  // for are not run, and their handles are unlocked (call it from the thread that made the
-  // batch: a mutex is unlocked by the thread that locked it).
+  // Close the batch once the steps the workers are running end; queued steps that no one
+  // waited for are not run, and their handles are unlocked (call it from the thread that
+  // made the batch: a mutex is unlocked by the thread that locked it).
   void stop() {
-    {
-      std::lock_guard<std::mutex> g(m_);
-      if (stopping_ && pool_.empty()) return;
-      stopping_ = true;
-    }
-    cv_.notify_all();
-    for (auto& t : pool_) t.join();
-    pool_.clear();
+    BatchPool& p = batch_pool();
+    std::unique_lock<std::mutex> g(p.m);
+    if (stopping_) return;
+    stopping_ = true;
+    p.active.erase(std::remove(p.active.begin(), p.active.end(), this), p.active.end());
+    p.done.wait(g, [this] { return running_ == 0; });
     entries_.clear();  // the handles of steps no one waited for are free again
+  }
+
+  // A pool thread: run the queued steps of the open batches, sleep when there are none.
+  static void work(BatchPool& p) {
+    std::unique_lock<std::mutex> g(p.m);
+    bool spun = false;
+    for (;;) {
+      Entry* job = nullptr;
+      StepBatch* from = nullptr;
+      for (StepBatch* b : p.active)
+        if (b->running_ < b->workers_ && (job = b->next_ready()) != nullptr) {
+          from = b;
+          break;
+        }
+      if (job == nullptr) {
+        if (spun) {
+          p.work.wait(g);
+          spun = false;
+        } else {  // the next batch usually follows at once
+          spun = !spin_on(p.queued, p.queued.load(std::memory_order_relaxed), g);
+        }
+        continue;
+      }
+      spun = false;
+      ++from->running_;
+      from->take(*job, g, true);
+    }
   }
 
  private:
@@ -544,14 +635,15 @@ class StepBatch {
       throw std::logic_error("a StepBatch is used by the thread that made it");
   }
 
-  // The first queued step not yet taken (m_ held), or nullptr.
+  // The first queued step not yet taken (the pool's mutex held), or nullptr.
   Entry* next_ready() {
     while (next_ < entries_.size() && entries_[next_].state != kReady) ++next_;
     return next_ < entries_.size() ? &entries_[next_] : nullptr;
   }
 
-  // Run a ready step: taken under the lock `g` holds, run without it, marked done under it.
-  void take(Entry& e, std::unique_lock<std::mutex>& g) {
+  // Run a ready step: taken under the lock `g` holds, run without it, marked done under it
+  // (by a pool worker: `worker`, which running_ counted).
+  void take(Entry& e, std::unique_lock<std::mutex>& g, bool worker) {
     e.state = kRunning;
     g.unlock();
     try {
@@ -561,30 +653,23 @@ class StepBatch {
     }
     g.lock();
     e.state = kDone;
-    cv_.notify_all();
-  }
-
-  void work() {
-    std::unique_lock<std::mutex> g(m_);
-    for (;;) {
-      Entry* job = stopping_ ? nullptr : next_ready();
-      if (job != nullptr)
-        take(*job, g);
-      else if (stopping_)
-        return;
-      else
-        cv_.wait(g);
-    }
+    if (worker) --running_;
+    finished_.fetch_add(1, std::memory_order_release);
+    batch_pool().done.notify_all();
   }
 
   const std::thread::id owner_;
-  std::mutex m_;
-  std::condition_variable cv_;
+  const int workers_;
+  int running_ = 0;  // pool workers running one of this batch's steps
+  std::atomic<unsigned> finished_{0};  // steps run to their end, read by a spinning caller
   std::deque<Entry> entries_;
   size_t next_ = 0;
   bool stopping_ = false;
-  std::vector<std::thread> pool_;
 };
+
+void BatchPool::grow(int n) {
+  for (; threads < n; ++threads) std::thread(StepBatch::work, std::ref(*this)).detach();
+}
 
 // A self-collision evaluator (hqp_native/collision.hpp) for `model`: the coal
 // part in libhqp_collision, opened from `library` (Python checked its coal
@@ -903,10 +988,23 @@ NB_MODULE(_kinematics, m) {
            nb::arg("task"), nb::arg("block").noconvert(), nb::arg("default_max_step"),
            "Read task i's settings from `block` (state, gain, weight, max_step or NaN, roll, "
            "target) at every run.")
+      .def("set_q_limit",
+           [](StepHandle& h, double limit2) {
+             std::lock_guard<std::mutex> lock(h.busy);
+             h.q_limit2 = limit2;
+           },
+           nb::arg("limit_squared"),
+           "The largest |q|^2 run steps from; run hands a longer, non-finite or "
+           "wrong-length q back (fallback FALLBACK_Q) before anything is read.")
       .def("run",
            [](StepHandle& h, VectorX q, VectorX dq_prev, const IntVec& working,
               const IntVec& lengths, double mu, bool check, double ratio, double min_step,
               int tries, bool hold) {
+             if (q.size() != h.kin.model.nq || !(q.squaredNorm() <= h.q_limit2)) {
+               StepOutput out;  // Python's checks say what is wrong with q
+               out.fallback = FALLBACK_Q;
+               return step_tuple(out);
+             }
              const StepInput in = step_input(h, std::move(q), std::move(dq_prev), working,
                                              lengths, mu, check, ratio, min_step, tries, hold);
              StepOutput out;
@@ -963,7 +1061,8 @@ NB_MODULE(_kinematics, m) {
            "hold_iterations).");
   nb::class_<StepBatch>(m, "StepBatch",
                         "Many independent steps: submit each, then wait for each in order "
-                        "(hqp/batch.py); `workers` threads run them with the GIL released.")
+                        "(hqp/batch.py); up to `workers` threads of the process's pool run them "
+                        "with the GIL released.")
       .def(nb::init<int>(), nb::arg("workers"))
       .def("submit", &StepBatch::submit, nb::arg("step"), nb::arg("args"),
            "Lock the step, read its settings and queue Step.run(*args); its index.")
@@ -975,7 +1074,9 @@ NB_MODULE(_kinematics, m) {
              nb::gil_scoped_release release;
              batch.stop();
            },
-           "Stop the worker threads; queued steps not waited for are not run.");
+           "Close the batch once the pool's workers end its running steps; queued steps "
+           "not waited for are not run.");
+  m.attr("FALLBACK_Q") = FALLBACK_Q;
   m.attr("COAL_VERSION") = HQP_COAL_VERSION;
   nb::class_<CollisionHandle>(m, "SelfCollision")
       .def("__init__",
