@@ -13,9 +13,10 @@ queued (``_kinematics.StepBatch``); ``threads - 1`` threads of the
 process's native pool (started at the first batch that needs them and kept,
 idle, for the next ones) run the queued steps with the GIL released while
 the calling thread builds the results in order, running a queued step
-itself when the next result is not ready. Otherwise the schemes are split into ``threads`` contiguous
-shares, one per worker thread calling :meth:`hqp.Scheme.step`, whose native
-calls release the GIL while their Python takes turns on it. Either way each
+itself when the next result is not ready. Otherwise the schemes are split
+into ``threads`` contiguous shares, one per worker thread calling
+:meth:`hqp.Scheme.step`, whose native calls release the GIL while their
+Python takes turns on it. Either way each
 scheme's step is exactly :meth:`hqp.Scheme.step`: the results, warm starts
 and next configurations are bit-identical to stepping the schemes one
 after the other.

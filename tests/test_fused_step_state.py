@@ -214,6 +214,26 @@ def test_bad_configurations_are_refused_before_the_fused_call(manikin, bad, erro
     np.testing.assert_array_equal(same.step(list(q)).dq, scheme.step(q).dq)
 
 
+def test_a_long_configuration_of_sane_joints_steps_by_the_pipeline(manikin):
+    """|q| beyond SANE_CONFIGURATION with every |q_j| within it passes Scheme._checked: the
+    native call hands it back before it reads anything, and the pipeline steps it."""
+    from hqp.limits import SANE_CONFIGURATION
+
+    q = hqp.human.rest_configuration(manikin)
+    scheme = hqp.make_scheme("hqp", manikin, _stack(manikin, q)[0])
+    twin = hqp.make_scheme("hqp", manikin.copy(), _stack(manikin, q)[0])
+    twin.timer = hqp.StepTimer()  # the pipeline
+    assert scheme.step(q).executor.startswith("native (fused step")
+    twin.step(q)
+    far = np.full_like(q, 0.9 * SANE_CONFIGURATION)
+    assert float(far @ far) > SANE_CONFIGURATION ** 2
+    result, expected = scheme.step(far), twin.step(far)
+    assert result.executor == expected.executor == "native"
+    np.testing.assert_array_equal(result.dq, expected.dq)
+    # the next step from a sane q takes the fused path again
+    assert scheme.step(q).executor.startswith("native (fused step")
+
+
 def test_results_read_late_equal_results_read_at_once(manikin):
     """A result's problem, levels and extras are built at their first read: read after 30
     more steps (or first through a pickle) they are, to the bit, those of a twin scheme's

@@ -300,7 +300,12 @@ class FusedStep:
             if (scheme.timer is not None or scheme.time_budget is not None
                     or not self.current(scheme)):
                 return scheme._step_checked(scheme._checked(q))
-            output = self.prepared(scheme).run(*self.arguments(scheme, q))
+            try:
+                native = self.prepared(scheme)
+            except HqpError:  # a bad q's error comes first, as in Scheme.step
+                scheme._checked(q)
+                raise
+            output = native.run(*self.arguments(scheme, q))
             if output[0] == self._q_refused:  # Scheme._checked raises what is wrong with q
                 return scheme._step_checked(scheme._checked(q))
             result = self.finish(scheme, q, output)
