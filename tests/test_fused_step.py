@@ -61,7 +61,8 @@ def _same_report(a, b, where: str) -> None:
     np.testing.assert_allclose(a.damping, b.damping, rtol=0, atol=TOL, err_msg=where)
 
 
-def _same_step(fused, pipeline, where: str, kinds: bool = True, dq_tol: float = TOL) -> None:
+def _same_step(fused, pipeline, where: str, kinds: bool = True, dq_tol: float = TOL,
+               held_tol: float = HELD_TOL) -> None:
     """The fused result equals the pipeline's (every number the result carries).
 
     The warm start's working sets are compared in size only: a working set may differ
@@ -70,14 +71,15 @@ def _same_step(fused, pipeline, where: str, kinds: bool = True, dq_tol: float = 
     comparisons check. ``kinds``: compare which rule set each bound (not with an
     acceleration bound: its kind is found by exact equality with ``dq_prev ± a_max dt²``,
     and the two schemes' previous steps differ by rounding). ``dq_tol``: the step's
-    tolerance (:data:`WHOLE_BODY_TOL` for the whole-body stack).
+    tolerance (:data:`WHOLE_BODY_TOL` for the whole-body stack); ``held_tol``: a held
+    step's (:data:`HELD_TOL`).
     """
     assert fused.executor in (EXECUTOR, EXECUTOR_HELD), (where, fused.executor)
     assert pipeline.executor == "native", (where, pipeline.executor)
     if fused.executor == EXECUTOR_HELD:
         np.testing.assert_allclose(fused.extras["step_dq"], pipeline.extras["step_dq"], rtol=0,
                                    atol=dq_tol, err_msg=where)
-        np.testing.assert_allclose(fused.dq, pipeline.dq, rtol=0, atol=HELD_TOL, err_msg=where)
+        np.testing.assert_allclose(fused.dq, pipeline.dq, rtol=0, atol=held_tol, err_msg=where)
     else:
         np.testing.assert_allclose(fused.dq, pipeline.dq, rtol=0, atol=dq_tol, err_msg=where)
     assert fused.status == pipeline.status, where
@@ -98,7 +100,8 @@ def _same_step(fused, pipeline, where: str, kinds: bool = True, dq_tol: float = 
         assert fused.bound_kind() == pipeline.bound_kind(), where
 
 
-def _loop(robot, make_stack, targets, steps=STEPS, q0=None, dq_tol=TOL, **options):
+def _loop(robot, make_stack, targets, steps=STEPS, q0=None, dq_tol=TOL, held_tol=HELD_TOL,
+          **options):
     """Closed loop driven by the fused scheme; the pipeline steps from the same q each step.
 
     ``make_stack(robot, q0)`` builds (stack, tasks); ``targets(tasks, k)`` changes the
@@ -117,7 +120,8 @@ def _loop(robot, make_stack, targets, steps=STEPS, q0=None, dq_tol=TOL, **option
         targets(tasks_p, k)
         a = fused.step(q)
         b = pipeline.step(q)
-        _same_step(a, b, f"step {k}", kinds="a_max" not in options, dq_tol=dq_tol)
+        _same_step(a, b, f"step {k}", kinds="a_max" not in options, dq_tol=dq_tol,
+                   held_tol=held_tol)
         for r in (a, b):  # the step's own q ⊕ δq is the caller's integrate, to the bit
             np.testing.assert_array_equal(r.q_next, robot.integrate(q, r.dq),
                                           err_msg=f"step {k}: {r.executor}")
@@ -370,8 +374,9 @@ def test_tiago_planar_base_and_continuous_wheels():
 
 
 def test_other_stacks_and_settings_run_the_pipeline(manikin):
-    """A plugin task, W='inertia', a timer or a time budget: the pipeline runs (executor
-    "native"), with the same answer it always gave."""
+    """A plugin task, a timer or a time budget: the pipeline runs (executor "native"), with
+    the same answer it always gave; W='inertia' takes the fused step
+    (tests/test_fused_step_inertia.py)."""
 
     class Plane(type(hqp.make_task("half_space", "right_palm"))):
         pass
@@ -380,9 +385,9 @@ def test_other_stacks_and_settings_run_the_pipeline(manikin):
     hand = hqp.make_task("translation", "right_palm", target=[0.45, -0.15, 0.2])
     plane = Plane("right_palm", normal=[0, 0, 1], point=[0, 0, -0.1])
     for scheme in (hqp.make_scheme("hqp", manikin, [[plane], [hand]]),
-                   hqp.make_scheme("hqp", manikin, [[hand]], W="inertia"),
                    hqp.make_scheme("hqp", manikin, [[hand]], time_budget=10.0)):
         assert scheme.step(q).executor == "native"
+    assert hqp.make_scheme("hqp", manikin, [[hand]], W="inertia").step(q).executor == EXECUTOR
     scheme = hqp.make_scheme("hqp", manikin, [[hand]])
     assert scheme.step(q).executor == EXECUTOR
     scheme.timer = hqp.StepTimer()

@@ -138,8 +138,9 @@ class _Height(hqp.Task):
 
 
 def test_a_stack_the_fused_step_cannot_run_builds_nothing_at_construction(ur5, manikin):
-    """A plugin task, the inertia metric, a time budget: make_scheme builds no fused step
-    (nor the robot's native model); prepare() says why; the steps run the pipeline."""
+    """A plugin task, a time budget: make_scheme builds no fused step (nor the robot's
+    native model); prepare() says why; the steps run the pipeline. The inertia metric is
+    fused (built at construction)."""
     q0 = np.array([0.0, -1.2, 1.4, -0.4, 1.2, 0.1])
     robot = ur5.copy()  # a copy: no native model built on it yet
     target = robot.frame_pose(q0, "tool0").translation + [0.1, 0.0, 0.0]
@@ -152,8 +153,8 @@ def test_a_stack_the_fused_step_cannot_run_builds_nothing_at_construction(ur5, m
 
     inertia = hqp.make_scheme("hqp", manikin, _arm("right_palm")(
         manikin, hqp.human.rest_configuration(manikin)), W="inertia")
-    assert inertia._fused is None
-    assert "inertia" in inertia.prepare()
+    assert inertia._fused is not None
+    assert inertia.prepare() == ""
 
     budget = hqp.make_scheme("hqp", ur5, _arm("tool0")(ur5, q0), time_budget=0.5)
     assert budget._fused is None

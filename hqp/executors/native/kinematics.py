@@ -189,7 +189,8 @@ class NativeModel:
             [int(f.type) for f in frames],
             np.array(model.lowerPositionLimit, dtype=float),
             np.array(model.upperPositionLimit, dtype=float),
-            np.array(model.velocityLimit, dtype=float), np.array(model.effortLimit, dtype=float))
+            np.array(model.velocityLimit, dtype=float), np.array(model.effortLimit, dtype=float),
+            np.array(model.armature, dtype=float))  # CRBA adds it to M(q)
 
     def update(self, q: np.ndarray) -> None:
         """Kinematics at ``q`` (nq,): placements, Jacobians and centre of mass.

@@ -37,6 +37,15 @@ out at each step (the level offsets and the rows' bounds follow), the
 linearity check leaves its pairs out at ``q ⊕ δq`` (the check skips
 inequality tasks), and the holding evaluates them at every candidate;
 the problem of a step carries the layout of that step.
+
+With ``W="inertia"`` the fused call computes the step's metric M(q) (pinocchio's
+CRBA on the native model, which carries the model's armature), its Cholesky
+factor and ``S = L⁻ᵀ``, and uses them in the cascade, the linearity check's
+re-solves and the holding (every projection at the step's M(q), as
+:mod:`hqp.holding`); an M(q) that is not positive definite hands the step back
+(the pipeline raises its :class:`~hqp.errors.InvalidInputError`). The
+problem of such a step computes its W and S in Python when first read
+(``Robot.mass_matrix``, :func:`hqp.filtering.metric_root_inverse`).
 """
 
 from __future__ import annotations
@@ -48,7 +57,7 @@ from hqp.concurrency import _scheme_guards, release_all, take_all
 from hqp.errors import HqpError
 from hqp.executors import constants as c
 from hqp.executors.native.run import NativeWarmStart, _Reports
-from hqp.filtering import NO_FILTER
+from hqp.filtering import NO_FILTER, metric_root_inverse
 from hqp.holding import BOUND_ROUNDS, HOLD_MIN_STEP, PIN_ROUNDS, HoldReport, degraded, describe
 from hqp.limits import FLOAT64, SANE_CONFIGURATION
 from hqp.problem import DeferredStep, StepBoundsAt, StepProblem, StepResult, TaskRows
@@ -124,7 +133,7 @@ class FusedStep:
                 task_start, task_level, S, q_index, bounds.q_min, bounds.q_max,
                 bounds.step_max, bounds.accel_max, bounds.brake_decel, bounds.limit_gain,
                 not bounds._no_accel, _TOLERANCES, c.EXACT_ITERATIONS_PER_ROW,
-                [*gates, c.HOLD_MET_TOLERANCE, HOLD_MIN_STEP])
+                [*gates, c.HOLD_MET_TOLERANCE, HOLD_MIN_STEP], scheme._inertia)
 
         self._rows = kinematics.NativeRows(robot, layout.tasks,
                                            model=kinematics.NativeModel.of(robot), handle=handle,
@@ -140,6 +149,7 @@ class FusedStep:
         self._shown = None  # the layout of the last step, kept as the scheme's (as the pipeline)
         self._W = _NO_MATRIX if scheme._W is None else np.ascontiguousarray(scheme._W, dtype=float)
         self._metric, self._metric_factor = scheme._W, scheme._S  # as the problem shows them
+        self._inertia = scheme._inertia  # W = M(q): the problem's metric is its step's
         self._k1 = len(layout.offsets)  # the levels and the regularisation
         self._warm_at = 4 * self._k1 + self._k1 * robot.nv  # the working sets in the ints
         self._hold_iterations = None  # hold_iterations as last handed to the native holding
@@ -482,10 +492,15 @@ class _FusedOutput(DeferredStep):
             layout, row_lower, row_upper = self.rows or (fused._layout, fused._row_lower,
                                                          fused._row_upper)
             _, e, J, _, dx, lower, upper, _ = self.arrays()
+            W, S = fused._metric, fused._metric_factor
+            if fused._inertia:  # the step's M(q) and factor, as the pipeline's _assemble
+                robot = fused._rows.robot
+                W = robot.mass_matrix(self.q)
+                S = metric_root_inverse(W, robot.nv)
             self._problem = StepProblem(
                 J, dx, e, layout.offsets, layout.names, layout.filters,
                 layout.task_rows, row_lower, row_upper, lower, upper,
-                fused._metric, fused._metric_factor, None, layout.joint_names, self.q)
+                W, S, None, layout.joint_names, self.q)
         return self._problem
 
     def _native_reports(self) -> _Reports:
@@ -551,8 +566,6 @@ def _ineligible(scheme) -> str:
         return "joint_limits=False (the analytic stack's treatment)"
     if not scheme.active_set:
         return "active_set=False (every level QP on the back-ends)"
-    if scheme._inertia:
-        return "W='inertia' (the metric changes with q)"
     if scheme.null_space is not None:
         return "a null_space term"
     if scheme.step_bounds is None or scheme._layout is None:

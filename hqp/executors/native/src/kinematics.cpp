@@ -64,7 +64,7 @@ Kinematics make_kinematics(const std::vector<int>& kinds, const std::vector<int>
                            const RowMatrix& frame_placements,
                            const std::vector<int>& frame_types, const VectorX& lower,
                            const VectorX& upper, const VectorX& velocity,
-                           const VectorX& effort) {
+                           const VectorX& effort, const VectorX& armature) {
   const size_t nj = kinds.size();
   if (parents.size() != nj || names.size() != nj || placements.rows() != Eigen::Index(nj) ||
       axes.rows() != Eigen::Index(nj) || inertias.rows() != Eigen::Index(nj + 1) ||
@@ -91,7 +91,8 @@ Kinematics make_kinematics(const std::vector<int>& kinds, const std::vector<int>
   for (size_t f = 0; f < nf; ++f)
     frames.push_back({frame_names[f], frame_joints[f], frame_parents[f],
                       se3_of(frame_placements, Eigen::Index(f)), frame_types[f]});
-  return Kinematics(build_model(joints, frames, inertia_of(0), lower, upper, velocity, effort));
+  return Kinematics(
+      build_model(joints, frames, inertia_of(0), lower, upper, velocity, effort, armature));
 }
 
 // A model with its own data, for reading kinematics (tests, inspection).
@@ -698,6 +699,15 @@ NB_MODULE(_kinematics, m) {
            })
       .def("com", [](ModelHandle& h) { return Vector3(h.kin.data.com[0]); })
       .def("com_jacobian", [](ModelHandle& h) { return Eigen::MatrixXd(h.kin.data.Jcom); })
+      .def("mass_matrix",
+           [](ModelHandle& h, const VectorX& q) {
+             h.check_q(q);
+             PinData data(h.kin.model);
+             Eigen::MatrixXd M;
+             hqp_native::mass_matrix(h.kin.model, data, q, M);
+             return M;
+           },
+           "M(q) (nv, nv), as the fused step's W = 'inertia' computes it.")
       .def("integrate",
            [](ModelHandle& h, const VectorX& q, const VectorX& v) {
              h.check_q(q);
@@ -714,11 +724,11 @@ NB_MODULE(_kinematics, m) {
            const std::vector<std::string>& frame_names, const std::vector<int>& frame_joints,
            const std::vector<int>& frame_parents, const RowMatrix& frame_placements,
            const std::vector<int>& frame_types, const VectorX& lower, const VectorX& upper,
-           const VectorX& velocity, const VectorX& effort) {
+           const VectorX& velocity, const VectorX& effort, const VectorX& armature) {
           return new ModelHandle(make_kinematics(kinds, parents, placements, axes, names,
                                                  inertias, frame_names, frame_joints,
                                                  frame_parents, frame_placements, frame_types,
-                                                 lower, upper, velocity, effort));
+                                                 lower, upper, velocity, effort, armature));
         },
         nb::rv_policy::take_ownership);
 
@@ -803,7 +813,7 @@ NB_MODULE(_kinematics, m) {
               const VectorX& q_min, const VectorX& q_max, const VectorX& step_max,
               const VectorX& accel_max, const VectorX& brake_decel, double gain, bool accel,
               const std::vector<double>& tolerances, int iterations_per_row,
-              const std::vector<double>& gates) {
+              const std::vector<double>& gates, bool inertia) {
              const int nq = model.kin.model.nq, nv = model.kin.model.nv;
              std::vector<TaskSpec> tasks = make_specs(model, specs);
              const size_t k = profile.size();
@@ -822,6 +832,8 @@ NB_MODULE(_kinematics, m) {
                if (offsets[i] > offsets[i + 1]) throw std::invalid_argument("offsets decrease");
              if (!(S.size() == 0 || (S.rows() == nv && S.cols() == nv)))
                throw std::invalid_argument("metric factor (nv, nv) or empty");
+             if (inertia && S.size() != 0)
+               throw std::invalid_argument("W = M(q) (inertia) takes no constant metric factor");
              if (q_index.size() != size_t(nv) || q_min.size() != nv || q_max.size() != nv ||
                  step_max.size() != nv || accel_max.size() != nv || brake_decel.size() != nv)
                throw std::invalid_argument("bound arrays (nv,)");
@@ -844,6 +856,7 @@ NB_MODULE(_kinematics, m) {
              spec.linearity_share = gates[1];
              spec.hold_met = gates[2];
              spec.hold_min_step = gates[3];
+             spec.inertia = inertia;
              new (self) StepHandle(model, std::move(tasks), std::move(spec));
            })
       .def_prop_ro("rows", [](StepHandle& h) { return h.rows.rows(); })

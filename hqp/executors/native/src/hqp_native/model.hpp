@@ -7,6 +7,7 @@
 #pragma once
 
 #include <pinocchio/algorithm/center-of-mass.hpp>
+#include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
@@ -90,13 +91,14 @@ inline pinocchio::JointModel make_joint(int kind, const Vector3& axis) {
 }
 
 // The model of `joints` (joints 1.., in order) and `frames` (frames 1..), with
-// the body inertias of joints 0.. (`universe_inertia` for joint 0) and the
-// position, velocity and effort limits (nq, nv, nv).
+// the body inertias of joints 0.. (`universe_inertia` for joint 0), the
+// position, velocity and effort limits (nq, nv, nv) and the armature (nv, or
+// empty: none), which pinocchio's CRBA adds to the mass matrix's diagonal.
 inline PinModel build_model(const std::vector<JointSpec>& joints,
                             const std::vector<FrameSpec>& frames,
                             const pinocchio::Inertia& universe_inertia, const VectorX& lower,
                             const VectorX& upper, const VectorX& velocity,
-                            const VectorX& effort) {
+                            const VectorX& effort, const VectorX& armature = VectorX()) {
   PinModel model;
   for (const JointSpec& j : joints) {
     if (j.parent < 0 || j.parent >= model.njoints)
@@ -123,6 +125,11 @@ inline PinModel build_model(const std::vector<JointSpec>& joints,
   model.upperPositionLimit = upper;
   model.velocityLimit = velocity;
   model.effortLimit = effort;
+  if (armature.size() != 0) {
+    if (armature.size() != model.nv)
+      throw std::invalid_argument("the armature does not match the model's nv");
+    model.armature = armature;
+  }
   return model;
 }
 
@@ -152,5 +159,15 @@ struct Kinematics {
     pinocchio::getFrameJacobian(model, data, frame, reference, J);
   }
 };
+
+// The joint-space inertia matrix M(q) (nv, nv) into `M`: pinocchio's CRBA on `data`
+// (its own workspace: CRBA moves the joint placements), symmetrised from the upper
+// triangle CRBA fills, as hqp.Robot.mass_matrix does.
+inline void mass_matrix(const PinModel& model, PinData& data, const Eigen::Ref<const VectorX>& q,
+                        Eigen::MatrixXd& M) {
+  pinocchio::crba(model, data, q);
+  M = data.M;
+  M.triangularView<Eigen::StrictlyLower>() = data.M.transpose();
+}
 
 }  // namespace hqp_native

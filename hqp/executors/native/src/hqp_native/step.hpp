@@ -13,12 +13,20 @@
 // so the rows' layout (each task's first row, the level offsets, the rows'
 // bounds) is the one at q of each step (StepOutput::task_start), and the
 // holding reads it again at each candidate.
+//
+// With W = "inertia" (StepSpec::inertia) the metric is M(q) at the step's q:
+// its Cholesky factor gives S = L⁻ᵀ (hqp.filtering.metric_root_inverse) for
+// the cascade, the linearity check's re-solves and the holding, whose every
+// projection keeps the step's W and S (hqp.holding: the problem's metric, at q).
 #pragma once
 
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <vector>
+
+#include <Eigen/Cholesky>
 
 #include "hqp_native/cascade.hpp"
 #include "hqp_native/holding.hpp"
@@ -56,6 +64,7 @@ struct StepSpec {
   double linearity_share = 0.0;   ///< hqp.schemes.base.LINEARITY_SHARE
   double hold_met = 0.0;          ///< hqp.executors.constants.HOLD_MET_TOLERANCE
   double hold_min_step = 0.0;     ///< hqp.holding.HOLD_MIN_STEP
+  bool inertia = false;  ///< W = M(q) at each step (S then empty: the step's own)
 };
 
 /// The per-step settings a user may change between steps.
@@ -75,6 +84,7 @@ enum StepFallback : int {
   FALLBACK_CASCADE = 2,    ///< the cascade reported an error (Python raises it)
   FALLBACK_CAPPED = 3,     ///< a level hit the active set's cap (the QP back-ends solve it)
   FALLBACK_CANDIDATE = 4,  ///< the rows at q ⊕ δq failed (Python raises what it raises)
+  FALLBACK_METRIC = 5,     ///< M(q) is not positive definite (Python raises it)
 };
 
 /// Everything a fused step computed.
@@ -123,9 +133,10 @@ inline bool halving_fell_short(const Disagreement& last, const Disagreement& fou
 class FusedStep {
  public:
   FusedStep(Kinematics& kin, TaskRows& rows, StepSpec spec)
-      : kin_(kin), rows_(rows), spec_(std::move(spec)),
-        holding_(kin_, rows_, spec_.task_level, spec_.S, spec_.tol) {
+      : kin_(kin), rows_(rows), spec_(std::move(spec)), S_(spec_.S),
+        holding_(kin_, rows_, spec_.task_level, S_, spec_.tol) {
     layout(spec_.task_start);
+    if (spec_.inertia) mass_data_ = std::make_unique<PinData>(kin_.model);
   }
 
   TaskRows& rows() { return rows_; }
@@ -147,6 +158,10 @@ class FusedStep {
     const Index k = static_cast<Index>(spec_.filters.size());
     out = StepOutput{};
     hold_ = HoldOutput{};
+    if (spec_.inertia && !metric(q)) {
+      out.fallback = FALLBACK_METRIC;
+      return;
+    }
     RowsStatus status = rows_.evaluate_resized(q, out.e, out.J, &out.dx0);
     if (status.code != RowsStatus::Ok) {
       out.fallback = FALLBACK_ROWS;
@@ -168,7 +183,7 @@ class FusedStep {
     P.filters = spec_.filters;
     P.lb = out.lb;
     P.ub = out.ub;
-    P.S = spec_.S;
+    P.S = S_;
     P.z.resize(0);
     P.mu = set.mu;
     P.guess = guess;
@@ -242,6 +257,7 @@ class FusedStep {
     }
     if (set.hold) held_tasks(out);
     if (set.hold && hold_spec_.ready && !out.held.empty()) {
+      if (spec_.inertia) hold_spec_.W = M_;  // the projections' metric: the step's, at q
       // the linearity check's last evaluation is at q ⊕ δq: the holding's first (not
       // with self_collision rows, which the check leaves out)
       const bool at = out.checked && !rows_.variable();
@@ -253,6 +269,18 @@ class FusedStep {
   }
 
  private:
+  // W = M(q) into M_ and its factor S = L⁻ᵀ (M = L Lᵀ) into S_; false when M(q) is not
+  // positive definite (Cholesky fails, as numpy.linalg.cholesky does in the pipeline).
+  bool metric(const Eigen::Ref<const VectorX>& q) {
+    mass_matrix(kin_.model, *mass_data_, q, M_);
+    llt_.compute(M_);
+    if (llt_.info() != Eigen::Success) return false;
+    S_.setIdentity(M_.rows(), M_.cols());
+    llt_.matrixL().solveInPlace(S_);
+    S_.transposeInPlace();
+    return S_.allFinite();
+  }
+
   // dx = dx0 with each level's factor (k) on its equality tasks' rows (task layout
   // `start`): an inequality task's δX is its bound, kept (Scheme._linearity_checked).
   void scaled_dx(const std::vector<double>& factors, const std::vector<int>& start,
@@ -421,6 +449,10 @@ class FusedStep {
   Kinematics& kin_;
   TaskRows& rows_;
   StepSpec spec_;
+  Mat S_;  // the metric factor of this step (spec_.S, or M(q)'s with spec_.inertia)
+  Mat M_;  // with spec_.inertia: M(q) of this step
+  Eigen::LLT<Mat> llt_;
+  std::unique_ptr<PinData> mass_data_;  // with spec_.inertia: CRBA's workspace
   std::vector<Index> offsets_;  // level row ranges (k + 1) of the last step's layout
   Vec row_lower_, row_upper_;
   Vec e1_, predicted_;
