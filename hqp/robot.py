@@ -117,6 +117,7 @@ class Robot:
         self._geometry_at = -1
         self._mass_q: np.ndarray | None = None
         self._mass: np.ndarray | None = None
+        self._mass_data: tuple | None = None  # (model, Data) of mass_matrix's CRBA
 
     @property
     def floating_base(self) -> bool:
@@ -156,6 +157,7 @@ class Robot:
         state.pop("_stale", None)
         state.pop("_hqp_use_guard", None)
         state.pop("_native_model", None)  # C++ (hqp.executors.native.NativeModel.of): rebuilt
+        state["_mass_data"] = None  # mass_matrix's Data: rebuilt at its next call
         state["_collision_data"] = None
         if state.get("collision_model") is not None and state.get("_recipe") is not None:
             geom = state.pop("collision_model")
@@ -620,8 +622,17 @@ class Robot:
         q = self.check_configuration(q)
         if self._mass_q is not None and np.array_equal(q, self._mass_q):
             return self._mass
-        data = self.model.createData()
-        m = np.array(pin.crba(self.model, data, q))
+        # A Data of its own, kept (building one is most of the call): CRBA writes every
+        # entry of M's upper triangle it reads, except the += of mimic joints.
+        model = self.model
+        kept = self.__dict__.get("_mass_data")  # absent from an older pickle
+        if kept is not None and kept[0] is model:
+            data = kept[1]
+        else:
+            data = model.createData()
+            if not len(model.mimicking_joints):
+                self._mass_data = (model, data)
+        m = np.array(pin.crba(model, data, q))
         m = np.triu(m) + np.triu(m, 1).T
         self._mass_q, self._mass = q.copy(), m
         return m

@@ -80,6 +80,20 @@ def test_native_mass_matrix_is_pinocchios(name, manikin):
                                atol=M_TOL * np.abs(M).max())
 
 
+def test_robot_mass_matrix_keeps_its_data_and_the_answer(manikin):
+    """``Robot.mass_matrix`` runs CRBA on a Data it keeps: at a sequence of configurations it
+    is pinocchio's CRBA on fresh data (symmetrised) to the bit, and a copy keeps its own."""
+    robot = manikin.copy()
+    for _ in range(20):
+        q = pin.randomConfiguration(robot.model, -np.ones(robot.nq), np.ones(robot.nq))
+        fresh = np.array(pin.crba(robot.model, robot.model.createData(), q))
+        np.testing.assert_array_equal(robot.mass_matrix(q), np.triu(fresh) + np.triu(fresh, 1).T)
+    clone = robot.copy()
+    q = pin.randomConfiguration(robot.model, -np.ones(robot.nq), np.ones(robot.nq))
+    np.testing.assert_array_equal(clone.mass_matrix(q), robot.mass_matrix(q))
+    assert clone._mass_data[1] is not robot._mass_data[1]
+
+
 def test_manikin_inertia_closed_loop_equals_the_pipeline(manikin):
     """120 manikin steps with W='inertia' (translation / orientation / gaze, limits
     binding, an unreachable target, gains, weights and clamps changed): every step is one
