@@ -108,8 +108,8 @@ def test_manikin_inertia_closed_loop_equals_the_pipeline(manikin):
 
 def test_panda_inertia_half_space_distances_and_filter():
     """A 7-dof arm with W='inertia': a half_space and sphere distances (binding), a reach
-    under the step profile filter, a posture, joint step bounds active: the fused step is
-    the pipeline's."""
+    under the step profile filter, a posture, joint step bounds active, the inequalities held
+    inside the fused call: the fused step is the pipeline's."""
     path = example_robot_urdf("panda_description/urdf/panda_collision.urdf")
     if path is None:
         pytest.skip("example-robot-data is not installed")
@@ -140,6 +140,7 @@ def test_panda_inertia_half_space_distances_and_filter():
     results = _loop(robot, stack, targets, steps=80, q0=q0, max_joint_step=0.1,
                     dq_tol=INERTIA_TOL, held_tol=INERTIA_HELD_TOL, W="inertia")
     assert all(r.executor in (EXECUTOR, EXECUTOR_HELD) for r in results)
+    assert sum(r.executor == EXECUTOR_HELD for r in results) >= 10  # the plane held natively
     rows = results[0].problem.tasks
     values = np.array([r.problem.errors[rows[0].start] for r in results])
     assert values.min() < 1e-3 and values.min() > -1e-6  # the plane binds, and holds
