@@ -27,6 +27,7 @@
 
 #if !defined(_WIN32)
 #include <dlfcn.h>
+#include <pthread.h>
 #endif
 
 #include "owned_arrays.hpp"
@@ -480,9 +481,20 @@ bool spin_on(const std::atomic<unsigned>& counter, unsigned seen,
   return moved;
 }
 
+// The process's pool; a forked child starts an empty one of its own at its first batch (its
+// parent's workers are not in it, and the parent's mutex may have been held at the fork).
+BatchPool* g_batch_pool = nullptr;  // leaked on purpose: see BatchPool
+
 BatchPool& batch_pool() {
-  static BatchPool* pool = new BatchPool;  // leaked on purpose: see BatchPool
-  return *pool;
+  static const bool registered = [] {
+#if !defined(_WIN32)
+    pthread_atfork(nullptr, nullptr, [] { g_batch_pool = nullptr; });
+#endif
+    return true;
+  }();
+  (void)registered;
+  if (g_batch_pool == nullptr) g_batch_pool = new BatchPool;
+  return *g_batch_pool;
 }
 
 // Many independent steps, run while the caller builds the results of those already done
