@@ -133,7 +133,7 @@ class KeptHqp {
 
   /// The whole cascade, the states before each level kept.
   Solution solve() {
-    last_ = cascade_.solve(P_, tol_);
+    cascade_.solve(P_, tol_, last_);
     return last_;
   }
 
@@ -143,7 +143,7 @@ class KeptHqp {
   Solution resolve(Vec dx, Index from) {
     P_.dx = std::move(dx);
     P_.guess = last_.working;
-    last_ = cascade_.resolve(P_, tol_, from, &last_);
+    cascade_.resolve(P_, tol_, from, last_);
     return last_;
   }
 

@@ -45,14 +45,14 @@ using Sides = std::vector<std::int8_t>;
 /// Refactoring rows of the shape of the last ones allocates nothing.
 struct WorkingFactors {
   Mat Gw;
-  Eigen::ColPivHouseholderQR<Mat> qr;
-  Eigen::CompleteOrthogonalDecomposition<Mat> cod;
-  Eigen::CompleteOrthogonalDecomposition<Mat> dependent;  ///< of Gwᵀ, for dependent rows
+  SmallColPivQr qr;
+  SmallCod cod;
+  SmallCod dependent;  ///< of Gwᵀ, for dependent rows
   Index rank = 0;  ///< of Gw (pivots |R_ii| > working_rank, non-increasing under the pivoting)
 
-  /// RQ and scratch are the caller's.
+  /// RQ is the caller's scratch.
   void factor(const Mat& G, const std::vector<Index>& work, const Mat& R, bool identity,
-              const Tolerances& tol, Mat& RQ, Scratch& scratch) {
+              const Tolerances& tol, Mat& RQ) {
     const Index nv = G.cols(), w = static_cast<Index>(work.size());
     Gw.resize(w, nv);
     for (Index k = 0; k < w; ++k) Gw.row(k) = G.row(work[static_cast<size_t>(k)]);
@@ -66,7 +66,7 @@ struct WorkingFactors {
       cod.setThreshold(tol.lstsq_rcond);
       if (w) {
         RQ = R;
-        apply_right(qr.householderQ(), RQ, scratch);
+        apply_reflectors_right(qr.matrixQR(), qr.hCoeffs(), qr.hCoeffs().size(), RQ);
         cod.compute(RQ.rightCols(nv - rank));
       } else {
         cod.compute(R);
@@ -128,7 +128,7 @@ struct ActiveSetWork {
   Vec norms, lo, hi, x, p, residual, Rp, grad, Gp, Gx, ratio, lam, c, y, xw, t, v, coef, proj;
   Mat G, E, gram, RQ, basis;
   Eigen::LLT<Mat> llt;
-  Eigen::CompleteOrthogonalDecomposition<Mat> convex;
+  SmallCod convex;
   std::vector<Index> kept, work, eq_rows, trial, strict;
   std::vector<int> side, trial_side, dir;
   std::vector<bool> equality, finite_lo, finite_hi, in_work, held;
@@ -172,7 +172,7 @@ inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, 
   feasible = false;
   if (w > nv) return false;
   // The working factors of the held rows (F keeps them for the iteration that may follow).
-  F.factor(G, work, R, identity, tol, W.RQ, W.scratch);
+  F.factor(G, work, R, identity, tol, W.RQ);
   if (F.rank < w) return false;
   const auto R1 = F.qr.matrixQR().topLeftCorner(w, w);
   if (R1.diagonal().cwiseAbs().minCoeff() <= tol.independent_row) return false;
@@ -248,7 +248,7 @@ inline bool warm_point(const Mat& R, const Vec& b, const Mat& G, const Vec& lo, 
 /// the least-squares solves): then the QP has one optimum and every start reaches it.
 /// `cod` is the caller's.
 inline bool strictly_convex(const Mat& R, bool identity, const Tolerances& tol,
-                            Eigen::CompleteOrthogonalDecomposition<Mat>& cod) {
+                            SmallCod& cod) {
   if (identity) return true;
   if (R.rows() < R.cols()) return false;
   if (R.rows() == 0 || R.cols() == 0) return R.cols() == 0;
@@ -486,7 +486,7 @@ inline void active_set_qp(const Mat& R, const Vec& b, const Mat& G_in, const Vec
     dual_scale = 1.0 + r_norm * (r_norm * x_scale + b_norm);
     WorkingFactors& F = W.factors_of(work.size(), nv);
     if (!factored) {
-      F.factor(G, work, R, identity, tol, W.RQ, W.scratch);
+      F.factor(G, work, R, identity, tol, W.RQ);
       factored = true;
     }
     F.step(R, b, x, identity, p, residual, W.c, W.y);

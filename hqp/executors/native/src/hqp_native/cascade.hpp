@@ -111,6 +111,29 @@ struct Solution {
     sides.setZero(static_cast<Index>(k1), n);
   }
 
+  /// reset(k, n) for a re-solve from level `from`: the entries of the levels above it kept,
+  /// the others cleared, no array reallocated.
+  void reset_from(Index from, Index k, Index n) {
+    const size_t k1 = static_cast<size_t>(k) + 1, at = static_cast<size_t>(from);
+    error = 0;
+    message.clear();
+    sigma.resize(k1);
+    alpha2.resize(k1);
+    rank.resize(k1);
+    status.resize(k1);
+    iterations.resize(k1);
+    working.resize(k1);
+    for (size_t i = at; i < k1; ++i) {
+      rank[i] = status[i] = iterations[i] = 0;
+      working[i].clear();
+    }
+    residual.assign(k1, 0.0);
+    if (sides.rows() != static_cast<Index>(k1) || sides.cols() != n)
+      sides.setZero(static_cast<Index>(k1), n);
+    else
+      sides.bottomRows(static_cast<Index>(k1 - at)).setZero();
+  }
+
   /// The entries of the first `levels` QPs only, no residuals: a cascade that stopped.
   void truncate(size_t levels) {
     sigma.resize(levels);
@@ -140,14 +163,13 @@ void write_sides(const Vec& dq, const Vec& lb, const Vec& ub, double tol, Row&& 
 struct LevelWork {
   std::vector<Index> eq, ineq;
   std::vector<bool> frozen;
-  Mat Jt, Jt_e, Jt_I, A, M_I, G, Vp, Vr, Vk, N, AM, AMt, Nfull, Rm, GG, fixed, G2, I, Znext,
-      ZQ, absJ;
+  Mat Jt, JeT, JIT, At, M_I, G, Vp, Vr, Vk, N, AM, AMt, Nfull, Rm, GG, fixed, G2, I, Znext;
   Vec r_e, a2, d2, g, cvec, gc, u, r_I, lo_I, hi_I, w, lo, hi, d, target, bm, x0, v0, u0, glo,
       ghi, t, Mu, rv, absy, absI, fu, lo2, hi2, zero, b, Zu;
   Sides guess;
   LevelSvd svd;
   Eigen::JacobiSVD<Mat> kernel_svd;
-  Eigen::HouseholderQR<Mat> kernel_qr;
+  SmallQr kernel_qr;
   ActiveSetWork qp, least_norm;
   QpResult qp_out, least_norm_out;
 };
@@ -159,6 +181,17 @@ struct CascadeScratch {
   Vec dq0, du, shift, absd, absCd, Zu, v;
   Mat SZ, absC;
   Scratch householder;
+};
+
+/// What the cascade carries from one level to the next: its point, free basis and carried
+/// rows (a re-solve from a level resumes from it). Assigned in place: a state of the shape
+/// of the last one saved into it allocates nothing.
+struct CascadeState {
+  Vec y;
+  Mat Z;  ///< (n, r)
+  Mat C;  ///< (nc, n)
+  Vec c_lo, c_hi;
+  bool started = false;
 };
 
 /// The lexicographic cascade of the reference executor
@@ -212,6 +245,28 @@ class Cascade {
 
   const Vec& y() const { return y_; }
 
+  /// The state before the next level, into s.
+  void save(CascadeState& s) const {
+    s.y = y_;
+    s.Z = Z_.leftCols(r_);
+    s.C = C_.topRows(nc_);
+    s.c_lo = c_lo_.head(nc_);
+    s.c_hi = c_hi_.head(nc_);
+    s.started = started_;
+  }
+
+  /// Back to a state saved on the problem of the last reset().
+  void restore(const CascadeState& s) {
+    y_ = s.y;
+    r_ = s.Z.cols();
+    Z_.leftCols(r_) = s.Z;
+    nc_ = s.C.rows();
+    C_.topRows(nc_) = s.C;
+    c_lo_.head(nc_) = s.c_lo;
+    c_hi_.head(nc_) = s.c_hi;
+    started_ = s.started;
+  }
+
   /// Level i; writes its numbers into entry i of `out` (reset for this problem). Returns
   /// false on a start outside the constraints (a bug), with out.error set.
   bool level(Index i, Solution& out) {
@@ -229,25 +284,25 @@ class Cascade {
     for (Index k = 0; k < m; ++k)
       (P.row_lower[a + k] == 0.0 && P.row_upper[a + k] == 0.0 ? eq : ineq).push_back(k);
     const Index m_e = static_cast<Index>(eq.size()), m_I = static_cast<Index>(ineq.size());
-    L.Jt_e.resize(m_e, n_);
-    L.Jt_I.resize(m_I, n_);
+    // The level's rows as columns (n, m_e) and (n, m_I): their products with the free basis
+    // and the point are dot products of contiguous columns.
+    L.JeT.resize(n_, m_e);
+    L.JIT.resize(n_, m_I);
     if (metric_) {
       L.Jt.resize(m, n_);
       L.Jt.noalias() = J * P.S;
-      for (Index k = 0; k < m_e; ++k) L.Jt_e.row(k) = L.Jt.row(eq[static_cast<size_t>(k)]);
-      for (Index k = 0; k < m_I; ++k) L.Jt_I.row(k) = L.Jt.row(ineq[static_cast<size_t>(k)]);
+      for (Index k = 0; k < m_e; ++k) L.JeT.col(k) = L.Jt.row(eq[static_cast<size_t>(k)]);
+      for (Index k = 0; k < m_I; ++k) L.JIT.col(k) = L.Jt.row(ineq[static_cast<size_t>(k)]);
     } else {
-      for (Index k = 0; k < m_e; ++k) L.Jt_e.row(k) = J.row(eq[static_cast<size_t>(k)]);
-      for (Index k = 0; k < m_I; ++k) L.Jt_I.row(k) = J.row(ineq[static_cast<size_t>(k)]);
+      for (Index k = 0; k < m_e; ++k) L.JeT.col(k) = J.row(eq[static_cast<size_t>(k)]);
+      for (Index k = 0; k < m_I; ++k) L.JIT.col(k) = J.row(ineq[static_cast<size_t>(k)]);
     }
-    const Mat &Jt_e = L.Jt_e, &Jt_I = L.Jt_I;
-    L.A.resize(m_e, r);
-    L.A.noalias() = Jt_e * Z;
-    const Mat& A = L.A;
+    const Mat &JeT = L.JeT, &JIT = L.JIT;
+    L.At.resize(r, m_e);
+    product_tn(Z, JeT, L.At);
     L.r_e.resize(m_e);
-    for (Index k = 0; k < m_e; ++k) L.r_e[k] = dx[eq[static_cast<size_t>(k)]];
-    L.r_e.noalias() -= Jt_e * y_;
-    L.svd.compute(A);
+    for (Index k = 0; k < m_e; ++k) L.r_e[k] = dx[eq[static_cast<size_t>(k)]] - JeT.col(k).dot(y_);
+    L.svd.compute_transposed(L.At);
     const LevelSvd& f = L.svd;
     const Index p = f.s.size();
     const Vec& s = f.s;
@@ -265,11 +320,11 @@ class Cascade {
     Vec& u = L.u;
     f.V_times(L.gc, u);
     L.M_I.resize(m_I, r);
-    L.M_I.noalias() = Jt_I * Z;
+    product_tn(JIT, Z, L.M_I);
     const Mat& M_I = L.M_I;
     L.r_I.resize(m_I);
-    for (Index k = 0; k < m_I; ++k) L.r_I[k] = dx[ineq[static_cast<size_t>(k)]];
-    L.r_I.noalias() -= Jt_I * y_;
+    for (Index k = 0; k < m_I; ++k)
+      L.r_I[k] = dx[ineq[static_cast<size_t>(k)]] - JIT.col(k).dot(y_);
     Vec &lo_I = L.lo_I, &hi_I = L.hi_I;
     lo_I.resize(m_I);
     hi_I.resize(m_I);
@@ -289,10 +344,9 @@ class Cascade {
       const double v = dx[ineq[static_cast<size_t>(k)]];
       if (std::isfinite(v)) dx_max = std::max(dx_max, std::abs(v));
     }
-    L.absJ = Jt_I.cwiseAbs();
     L.absy = y_.cwiseAbs();
     L.absI.resize(m_I);
-    L.absI.noalias() = L.absJ * L.absy;
+    for (Index k = 0; k < m_I; ++k) L.absI[k] = JIT.col(k).cwiseAbs().dot(L.absy);
     const double level_scale = std::max({dx_max, finite_abs_max(L.absI), finite_abs_max(lo_I),
                                          finite_abs_max(hi_I)});
     auto analytic_point_meets = [&] {
@@ -301,7 +355,9 @@ class Cascade {
       L.Mu.noalias() = M_I * u;
       return meets(L.Mu, lo_I, hi_I, level_scale);
     };
-    if (r && !analytic_point_meets()) {
+    // met: row_values left Z u of this u in ws_->Zu
+    const bool met = r && analytic_point_meets();
+    if (r && !met) {
       row_matrix(L.G);
       const Mat& G = L.G;
       const Index nG = G.rows();
@@ -320,7 +376,7 @@ class Cascade {
         // The kernel of (A; M_I); without inequality rows, that of A: V's complement.
         if (m_I) {
           L.AM.resize(m_e + m_I, r);
-          L.AM.topRows(m_e) = A;
+          L.AM.topRows(m_e) = L.At.transpose();
           L.AM.bottomRows(m_I) = M_I;
           kernel_of_stack(L, r, tol.rank);
         } else {
@@ -375,8 +431,12 @@ class Cascade {
     } else if (!r && m_I) {
       for (Index k = 0; k < m_I; ++k) w[k] = -std::clamp(0.0, lo_I[k], hi_I[k]);
     }
-    L.Zu.noalias() = Z * u;
-    y_ += L.Zu;
+    if (met) {
+      y_ += ws_->Zu;
+    } else {
+      L.Zu.noalias() = Z * u;
+      y_ += L.Zu;
+    }
     started_ = true;
     if (m_I) {
       for (Index k = 0; k < m_I; ++k) {
@@ -388,9 +448,7 @@ class Cascade {
       nc_ += m_I;
     }
     // The frozen directions are the first `rank` (σ descending): Z keeps the rest.
-    f.shrink(Z, rank, L.Znext, L.ZQ, hh);
-    r_ = L.Znext.cols();
-    Z_.leftCols(r_) = L.Znext;
+    r_ = f.shrink_in_place(Z_, rank, L.Znext);
     const size_t at = static_cast<size_t>(i);
     out.sigma[at] = s;
     out.alpha2[at] = a2;
@@ -467,7 +525,8 @@ class Cascade {
     Vec &lo = L.lo, &hi = L.hi;
     row_bounds(lo, hi);
     if (r) row_values(u, L.rv);
-    if (r && !meets(L.rv, lo, hi, row_scale_)) {
+    const bool met = r && meets(L.rv, lo, hi, row_scale_);  // ws_->Zu: Z u of this u
+    if (r && !met) {
       row_matrix(L.G);
       if (!start(lo, hi, L.u0, out)) return false;
       L.I.setIdentity(r, r);
@@ -479,8 +538,12 @@ class Cascade {
       status = L.qp_out.status;
       iters = L.qp_out.iterations;
     }
-    L.Zu.noalias() = Z * u;
-    y_ += L.Zu;
+    if (met) {
+      y_ += ws_->Zu;
+    } else {
+      L.Zu.noalias() = Z * u;
+      y_ += L.Zu;
+    }
     started_ = true;
     const size_t at = static_cast<size_t>(k);
     out.sigma[at].setOnes(r);
@@ -540,7 +603,8 @@ class Cascade {
     L.Vk = (tall ? L.kernel_svd.matrixV() : L.kernel_svd.matrixU()).leftCols(k);
     L.kernel_qr.compute(L.Vk);
     L.Nfull.setIdentity(r, r);
-    apply_left(L.kernel_qr.householderQ(), L.Nfull, ws_->householder, true);
+    apply_reflectors_left(L.kernel_qr.matrixQR(), L.kernel_qr.hCoeffs(),
+                          L.kernel_qr.hCoeffs().size(), false, L.Nfull);
     L.N = L.Nfull.rightCols(r - k);
   }
 
@@ -767,74 +831,65 @@ inline Solution solve_hqp(const Problem& P, const Tolerances& tol) {
 /// pipeline (bindings' KeptHqp) both re-solve through it, so they agree.
 class ResumableHqp {
  public:
-  /// solve_hqp(P, tol); with `keep`, keeping the cascade before each level
-  /// below the first, which resolve() starts from.
-  Solution solve(const Problem& P, const Tolerances& tol, bool keep = true) {
+  /// solve_hqp(P, tol) into `out`; with `keep`, keeping the cascade's state before each
+  /// level below the first, which resolve() starts from.
+  void solve(const Problem& P, const Tolerances& tol, Solution& out, bool keep = true) {
     saved_ = 0;
     problem_ = keep ? &P : nullptr;
     tol_ = &tol;
-    return run(P, tol, 0, nullptr, keep);
+    run(P, tol, 0, out, keep);
   }
 
-  /// P solved again from level `from`. `last` is the solution of the last call
-  /// on this same Problem object, whose J, row bounds, filters, joint bounds,
-  /// metric and μ are unchanged since, and δX changed only in levels ≥ from;
-  /// from = 0 (or no usable last solve) solves the whole cascade.
-  Solution resolve(const Problem& P, const Tolerances& tol, Index from, const Solution* last) {
+  /// P solved again from level `from`, into `out`, which holds the solution of the last
+  /// call on this same Problem object, whose J, row bounds, filters, joint bounds, metric
+  /// and μ are unchanged since, and δX changed only in levels ≥ from: the entries of the
+  /// levels above `from` are kept, the others replaced. from = 0 (or no usable last solve)
+  /// solves the whole cascade.
+  void resolve(const Problem& P, const Tolerances& tol, Index from, Solution& out) {
     const Index k = static_cast<Index>(P.filters.size());
-    // before_[i - 1] is the cascade before level i (i >= 1)
-    const bool resume = from > 0 && from < k && last != nullptr && &P == problem_ &&
-                        &tol == tol_ && static_cast<Index>(saved_) >= from &&
-                        !last->error && static_cast<Index>(last->working.size()) >= from &&
-                        static_cast<Index>(last->sigma.size()) >= from &&
-                        last->sides.rows() == k + 1 && last->sides.cols() == P.J.cols();
-    if (!resume) return solve(P, tol);
-    saved_ = static_cast<size_t>(from);  // the cascades before the levels < from hold
-    return run(P, tol, from, last, true);
+    // states_[i - 1] is the cascade before level i (i >= 1)
+    const bool resume = from > 0 && from < k && &P == problem_ && &tol == tol_ &&
+                        static_cast<Index>(saved_) >= from && !out.error &&
+                        static_cast<Index>(out.working.size()) >= from &&
+                        static_cast<Index>(out.sigma.size()) >= from &&
+                        out.sides.rows() == k + 1 && out.sides.cols() == P.J.cols();
+    if (!resume) return solve(P, tol, out);
+    saved_ = static_cast<size_t>(from);  // the states before the levels < from hold
+    run(P, tol, from, out, true);
   }
 
  private:
-  Solution run(const Problem& P, const Tolerances& tol, Index from, const Solution* last,
-               bool keep) {
+  void run(const Problem& P, const Tolerances& tol, Index from, Solution& out, bool keep) {
     const Index k = static_cast<Index>(P.filters.size()), n = P.J.cols();
-    Solution out;
-    out.reset(k, n);
-    if (from > 0) {
-      for (size_t i = 0; i < static_cast<size_t>(from); ++i) {
-        out.sigma[i] = last->sigma[i];
-        out.alpha2[i] = last->alpha2[i];
-        out.rank[i] = last->rank[i];
-        out.status[i] = last->status[i];
-        out.iterations[i] = last->iterations[i];
-        out.working[i] = last->working[i];
-      }
-      out.sides = last->sides;
-    }
     Cascade& cascade = ws_.cascade;
-    if (from > 0) cascade = before_[saved_ - 1];
-    else cascade.reset(P, tol);
+    if (from > 0) {
+      out.reset_from(from, k, n);
+      cascade.restore(states_[saved_ - 1]);
+    } else {
+      out.reset(k, n);
+      cascade.reset(P, tol);
+    }
     for (Index i = from; i < k; ++i) {
-      if (keep && i > from) save(cascade);  // the cascade before level i
+      if (keep && i > from) save(cascade);  // the state before level i
       if (!cascade.level(i, out)) {
         out.truncate(static_cast<size_t>(i));
-        return out;
+        return;
       }
     }
     close_hqp(cascade, P, tol, ws_.scratch, out);
-    return out;
   }
 
-  /// The next saved cascade: copied into the arrays of an earlier solve's where there is one.
+  /// The next saved state: into the arrays of an earlier solve's where there is one.
   void save(const Cascade& cascade) {
-    if (before_.size() > saved_) before_[saved_] = cascade;
-    else before_.push_back(cascade);
+    if (states_.size() <= saved_) states_.resize(saved_ + 1);
+    cascade.save(states_[saved_]);
     ++saved_;
   }
 
   HqpWorkspace ws_;
-  /// before_[i - 1], i ≤ saved_: the cascade before level i of the last solve (the entries
-  /// beyond saved_ are arrays kept for the next solves).
-  std::vector<Cascade> before_;
+  /// states_[i - 1], i ≤ saved_: the cascade's state before level i of the last solve (the
+  /// entries beyond saved_ are arrays kept for the next solves).
+  std::vector<CascadeState> states_;
   size_t saved_ = 0;
   const Problem* problem_ = nullptr;  ///< the problem they are of (none: not kept)
   const Tolerances* tol_ = nullptr;

@@ -271,7 +271,7 @@ class FusedStep {
   // factors of P), the cascade before each level is kept for resolve().
   bool solve(const Problem& P, StepOutput& out, const std::vector<double>* scales) {
     if (scales != nullptr) {
-      out.sol = kept_.solve(P, spec_.tol);
+      kept_.solve(P, spec_.tol, out.sol);
       kept_scales_ = *scales;
     } else {
       run_cascade(P, spec_.tol, cascade_, out.sol);
@@ -289,7 +289,7 @@ class FusedStep {
     while (from < static_cast<Index>(scales.size()) &&
            scales[static_cast<size_t>(from)] == kept_scales_[static_cast<size_t>(from)])
       ++from;
-    out.sol = kept_.resolve(P, spec_.tol, from, &out.sol);
+    kept_.resolve(P, spec_.tol, from, out.sol);
     kept_scales_ = scales;
     return accepted(out);
   }
