@@ -371,7 +371,7 @@ class Cascade {
         }
       f.V(p, L.Vp, hh);
       Mat& N = L.N;
-      N.resize(r, 0);
+      if (P.mu == 0.0) N.resize(r, 0);  // (not resized to 0 and back where μ > 0)
       if (P.mu > 0.0) {
         // The kernel of (A; M_I); without inequality rows, that of A: V's complement.
         if (m_I) {
@@ -658,17 +658,18 @@ class Cascade {
   /// G of the box and carried rows (nb + nc, r), into G: only built where a QP runs.
   void row_matrix(Mat& G) const {
     const auto Z = Z_.leftCols(r_);
-    Mat& SZ = ws_->SZ;
-    if (metric_) {
-      SZ.resize(n_, r_);
-      SZ.noalias() = P_->S * Z;
-    } else {
-      SZ = Z;
-    }
     const Index nb = static_cast<Index>(boxed_.size()), nc = nc_;
     G.resize(nb + nc, r_);
-    for (Index k = 0; k < nb; ++k) G.row(k) = SZ.row(boxed_[k]);
-    if (nc) G.bottomRows(nc).noalias() = C_.topRows(nc) * SZ;
+    auto fill = [&](const auto& SZ) {
+      for (Index k = 0; k < nb; ++k) G.row(k) = SZ.row(boxed_[k]);
+      if (nc) G.bottomRows(nc).noalias() = C_.topRows(nc) * SZ;
+    };
+    if (!metric_) return fill(Z);
+    Mat& SZ = ws_->SZ;  // n × n, its first r_ columns used: levels of other r share it
+    if (SZ.rows() != n_ || SZ.cols() != n_) SZ.resize(n_, n_);
+    auto SZr = SZ.leftCols(r_);
+    SZr.noalias() = P_->S * Z;
+    fill(SZr);
   }
 
   /// G u without G, into v: the box rows of S Z u, then the carried rows C S Z u.
@@ -762,12 +763,13 @@ struct HqpWorkspace {
 /// ‖(J_e δq − δX_e, excess_I)‖ of level i at δq; v is scratch.
 inline double level_residual(const Problem& P, Index i, const Vec& dq, Vec& v) {
   const Index a = P.offsets[i], m = P.offsets[i + 1] - a;
-  v.resize(m);
-  v.noalias() = P.J.middleRows(a, m) * dq;
-  v -= P.dx.segment(a, m);
+  if (v.size() < m) v.resize(m);  // levels of other sizes share it: grown only
+  auto r = v.head(m);
+  r.noalias() = P.J.middleRows(a, m) * dq;
+  r -= P.dx.segment(a, m);
   double sum = 0.0;
   for (Index k = 0; k < m; ++k) {
-    const double e = std::max(std::max(P.row_lower[a + k] - v[k], v[k] - P.row_upper[a + k]), 0.0);
+    const double e = std::max(std::max(P.row_lower[a + k] - r[k], r[k] - P.row_upper[a + k]), 0.0);
     sum += e * e;
   }
   return std::sqrt(sum);

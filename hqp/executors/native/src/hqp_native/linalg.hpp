@@ -143,7 +143,7 @@ void apply_reflectors_right(const Mat& vectors, const Vec& coeffs, Index len, M&
   using Eigen::internal::psub;
   using Eigen::internal::pstoreu;
   using Packet = Eigen::internal::packet_traits<double>::type;
-  constexpr Index P = Eigen::internal::unpacket_traits<Packet>::size;
+  constexpr Index P = Eigen::internal::packet_traits<double>::size;
   const Index rows = vectors.rows(), n = m.rows(), ld = m.outerStride();
   for (Index k = 0; k < len; ++k) {
     const Index nk = rows - k;
@@ -416,29 +416,33 @@ void permute(const Perm& P, const V& v, X& x) {
 /// as scratch instead of temporaries.
 template <typename Cod, typename Rhs, typename Dst>
 void cod_solve(const Cod& cod, const Rhs& rhs, Dst&& dst, Vec& c, Vec& y) {
-  const Index rank = cod.rank(), cols = cod.cols();
+  const Index rank = cod.rank(), cols = cod.cols(), nr = rhs.size();
   if (rank == 0) {
     dst.setZero();
     return;
   }
-  c = rhs;
-  apply_reflectors(cod.matrixQTZ(), cod.hCoeffs(), rank, true, c);
-  y.resize(cols);
-  y.head(rank) = cod.matrixT().topLeftCorner(rank, rank).template triangularView<Eigen::Upper>()
-                     .solve(c.head(rank));
+  // c and y serve solves of other sizes: grown only, their heads used
+  if (c.size() < nr) c.resize(nr);
+  if (y.size() < cols) y.resize(cols);
+  auto cc = c.head(nr);
+  cc = rhs;
+  apply_reflectors(cod.matrixQTZ(), cod.hCoeffs(), rank, true, cc);
+  auto yy = y.head(cols);
+  yy.head(rank) = cod.matrixT().topLeftCorner(rank, rank).template triangularView<Eigen::Upper>()
+                     .solve(cc.head(rank));
   if (rank < cols) {
     // Zᴴ (z; 0): applyZAdjointOnTheLeftInPlace
-    y.tail(cols - rank).setZero();
+    yy.tail(cols - rank).setZero();
     double work = 0.0;
     for (Index k = 0; k < rank; ++k) {
-      if (k != rank - 1) std::swap(y[k], y[rank - 1]);
-      y.segment(rank - 1, cols - rank + 1)
+      if (k != rank - 1) std::swap(yy[k], yy[rank - 1]);
+      yy.segment(rank - 1, cols - rank + 1)
           .applyHouseholderOnTheLeft(cod.matrixQTZ().row(k).tail(cols - rank).adjoint(),
                                      cod.zCoeffs()(k), &work);
-      if (k != rank - 1) std::swap(y[k], y[rank - 1]);
+      if (k != rank - 1) std::swap(yy[k], yy[rank - 1]);
     }
   }
-  permute(cod.colsPermutation(), y, dst);
+  permute(cod.colsPermutation(), yy, dst);
 }
 
 /// qr.solve(rhs) into dst (qr.cols(),), step for step as Eigen's
@@ -450,12 +454,14 @@ void qr_solve(const QR& qr, const Rhs& rhs, Dst&& dst, Vec& c) {
     dst.setZero();
     return;
   }
-  c = rhs;
-  apply_q(qr, true, c, nz);
+  if (c.size() < rhs.size()) c.resize(rhs.size());  // grown only, its head used
+  auto cc = c.head(rhs.size());
+  cc = rhs;
+  apply_q(qr, true, cc, nz);
   qr.matrixQR().topLeftCorner(nz, nz).template triangularView<Eigen::Upper>().solveInPlace(
-      c.head(nz));
+      cc.head(nz));
   const auto& perm = qr.colsPermutation().indices();
-  for (Index i = 0; i < nz; ++i) dst[perm.coeff(i)] = c[i];
+  for (Index i = 0; i < nz; ++i) dst[perm.coeff(i)] = cc[i];
   for (Index i = nz; i < qr.cols(); ++i) dst[perm.coeff(i)] = 0.0;
 }
 
