@@ -134,7 +134,6 @@ struct ActiveSetWork {
   std::vector<bool> equality, finite_lo, finite_hi, in_work, held;
   std::vector<std::pair<Index, int>> guessed;
   std::vector<WorkingFactors> factors;  ///< factors[w]: of a working set of w rows
-  Scratch scratch;
 
   /// The factors of a working set of w rows (nv: the QP's variables, w ≤ nv); sized for
   /// every w at once, so that the references stay valid.

@@ -180,7 +180,6 @@ struct CascadeScratch {
   std::vector<LevelWork> levels;
   Vec dq0, du, shift, absd, absCd, Zu, v;
   Mat SZ, absC;
-  Scratch householder;
 };
 
 /// What the cascade carries from one level to the next: its point, free basis and carried
@@ -273,7 +272,6 @@ class Cascade {
     const Problem& P = *P_;
     const Tolerances& tol = *tol_;
     LevelWork& L = ws_->levels[static_cast<size_t>(i)];
-    Scratch& hh = ws_->householder;
     const Index a = P.offsets[i], b = P.offsets[i + 1], m = b - a, r = r_;
     const auto J = P.J.middleRows(a, m);
     const auto dx = P.dx.segment(a, m);
@@ -369,7 +367,7 @@ class Cascade {
           L.d[k] = std::sqrt(L.d2[k]);
           L.target[k] = s[k] * cvec[k] / L.d[k];
         }
-      f.V(p, L.Vp, hh);
+      f.V(p, L.Vp);
       Mat& N = L.N;
       if (P.mu == 0.0) N.resize(r, 0);  // (not resized to 0 and back where μ > 0)
       if (P.mu > 0.0) {
@@ -380,7 +378,7 @@ class Cascade {
           L.AM.bottomRows(m_I) = M_I;
           kernel_of_stack(L, r, tol.rank);
         } else {
-          f.complement(rank, N, hh);
+          f.complement(rank, N);
         }
       }
       const Index q = p + N.cols();
@@ -422,7 +420,7 @@ class Cascade {
       status = qp.status;
       iters = qp.iterations;
       if (m_I && matters) {
-        f.V(rank, L.Vr, hh);
+        f.V(rank, L.Vr);
         iters += least_norm_point(L, qp.working);
       } else if (m_I) {
         L.Mu.noalias() = M_I * u;

@@ -68,32 +68,6 @@ inline Mat shrink(const Mat& Z, const Mat& Vk) {
   return ZQ.rightCols(r - k);
 }
 
-/// Scratch whose resize only grows: the workspace of the Householder applications to a
-/// matrix (Eigen's applyOnTheLeft / applyOnTheRight allocate theirs at every call).
-class Scratch {
- public:
-  void resize(Index n) {
-    if (n > buf_.size()) buf_.resize(n);
-  }
-  double* data() { return buf_.data(); }
-
- private:
-  Vec buf_;
-};
-
-/// h dst (dst a matrix), the reflectors applied one by one with `work` as scratch;
-/// `identity`: dst is the identity (Eigen's HouseholderSequence × Identity).
-template <typename H, typename D>
-void apply_left(const H& h, D& dst, Scratch& work, bool identity = false) {
-  h.applyThisOnTheLeft(dst, work, identity);
-}
-
-/// dst h (dst a matrix), with `work` as scratch.
-template <typename H, typename D>
-void apply_right(const H& h, D& dst, Scratch& work) {
-  h.applyThisOnTheRight(dst, work);
-}
-
 /// x (n,) ← (I − τ v vᵀ) x for v = (1, ess), ess (n − 1,): Eigen's applyHouseholderOnTheLeft
 /// on one contiguous vector, on raw arrays (no expression dispatch at these sizes).
 inline void reflect(const double* ess, double tau, Index n, double* x) {
@@ -540,7 +514,7 @@ class LevelSvd {
   }
 
   /// V's first k columns (r, k), into out.
-  void V(Index k, Mat& out, Scratch&) const {
+  void V(Index k, Mat& out) const {
     if (!wide_ && !empty_) {
       out = W().leftCols(k);
       return;
@@ -552,7 +526,7 @@ class LevelSvd {
   }
 
   /// An orthonormal basis (r, r − k) of the complement of V's first k columns, into out.
-  void complement(Index k, Mat& out, Scratch&) const {
+  void complement(Index k, Mat& out) const {
     if (empty_) {
       if (wide_ || r_ == 0) out.setIdentity(r_, r_);
       else out.resize(r_, 0);
