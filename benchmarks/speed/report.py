@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..common.tables import frame, table, write_csv
-from .batch import THREADS, BatchRun
+from .batch import CONTROL_PRODUCTS, THREADS, BatchRun
 from .floor import REPEATS
 from .humanoid import report_lines as humanoid_lines
 from .humanoid import write_csv as write_humanoid_csv
@@ -249,11 +249,20 @@ def write_report(out: Path, info: dict[str, str], args: argparse.Namespace,
                "run at once). Steps the schemes took: "
                f"{', '.join(sorted(batch.executors))}.", ""]
         rates = {t: batch.rate(t) for t in THREADS}
-        md += table(["threads", "scheme steps / s", "× 1 thread"],
-                    [[str(t), fmt(r, 0), fmt(ratio(r, rates[THREADS[0]]), 2)]
-                     for t, r in rates.items()]) + [""]
-        md += ["With 2 threads the steps are queued on one native batch: a native worker "
-               "thread runs them with the GIL released while the calling thread builds the "
+        md += table(["threads", "scheme steps / s", "× 1 thread", "process CPU ÷ wall"],
+                    [[str(t), fmt(r, 0), fmt(ratio(r, rates[THREADS[0]]), 2),
+                      fmt(batch.busy(t), 2)] for t, r in rates.items()]) + [""]
+        control = np.array(batch.control)
+        md += [f"Control, once per round: {CONTROL_PRODUCTS} products of two 200 × 200 "
+               "matrices per thread (numpy, BLAS on one thread, the GIL released), run "
+               "serially and on two threads: × "
+               f"{fmt(float(np.median(control)), 2)} median (min {fmt(float(control.min()), 2)}, "
+               f"max {fmt(float(control.max()), 2)}) — what this machine gave two threads "
+               "during the run. `process CPU ÷ wall` near 1 on two threads: the second "
+               "thread mostly waited.", ""]
+        md += ["With 2 threads the steps are queued on one native batch: a thread of the "
+               "process's native pool (started once, kept idle between batches) runs them "
+               "with the GIL released while the calling thread builds the "
                "results in order and runs a queued step itself when the next result is not "
                "ready. The Python work of a step (checks, targets, the result) runs on the "
                "calling thread only, so the gain is bounded by the Python share of a step "

@@ -460,9 +460,10 @@ struct BatchPool {
 
 // Wait up to kSpin for `counter` to move from `seen`, without the pool's mutex (`g`
 // released meanwhile, taken again at return): a thread put to sleep on a condition
-// variable takes tens of microseconds to wake on a virtual machine, a large share of a
-// batch of small steps.
-constexpr auto kSpin = std::chrono::microseconds(100);
+// variable can take a large share of a batch of small steps to wake on a virtual machine
+// (its idle vCPU is descheduled), so a worker that slept between the batches of a loop
+// missed most of the next batch's steps; 2 ms covers the Python between two batches.
+constexpr auto kSpin = std::chrono::microseconds(2000);
 
 // Whether it moved (false: the time ran out).
 bool spin_on(const std::atomic<unsigned>& counter, unsigned seen,
