@@ -68,6 +68,23 @@ inline Mat shrink(const Mat& Z, const Mat& Vk) {
   return ZQ.rightCols(r - k);
 }
 
+/// The Householder reflector of the column c (n,), Eigen's makeHouseholderInPlace on raw
+/// arrays: c becomes (β, ess) with (I − τ v vᵀ) c = β e₁ for v = (1, ess); returns τ.
+inline double make_reflector(double* c, Index n) {
+  Eigen::Map<Vec> tail(c + 1, n - 1);
+  const double tail_sq = n == 1 ? 0.0 : tail.squaredNorm();
+  const double c0 = c[0];
+  if (tail_sq <= std::numeric_limits<double>::min()) {
+    tail.setZero();
+    return 0.0;
+  }
+  double beta = std::sqrt(c0 * c0 + tail_sq);
+  if (c0 >= 0.0) beta = -beta;
+  tail /= c0 - beta;
+  c[0] = beta;
+  return (beta - c0) / beta;
+}
+
 /// x (n,) ← (I − τ v vᵀ) x for v = (1, ess), ess (n − 1,): Eigen's applyHouseholderOnTheLeft
 /// on one contiguous vector, on raw arrays (no expression dispatch at these sizes).
 inline void reflect(const double* ess, double tau, Index n, double* x) {
@@ -178,22 +195,8 @@ class SmallQr {
     for (Index k = 0; k < size; ++k) {
       const Index rem = rows - k;
       double* c = qr_.data() + k * rows + k;
-      Eigen::Map<Vec> tail(c + 1, rem - 1);
-      const double tail_sq = rem == 1 ? 0.0 : tail.squaredNorm();
-      const double c0 = c[0];
-      double tau, beta;
-      if (tail_sq <= std::numeric_limits<double>::min()) {
-        tau = 0.0;
-        beta = c0;
-        tail.setZero();
-      } else {
-        beta = std::sqrt(c0 * c0 + tail_sq);
-        if (c0 >= 0.0) beta = -beta;
-        tail /= c0 - beta;
-        tau = (beta - c0) / beta;
-      }
+      const double tau = make_reflector(c, rem);
       h_[k] = tau;
-      c[0] = beta;
       for (Index j = k + 1; j < cols; ++j) reflect(c + 1, tau, rem, qr_.data() + j * rows + k);
     }
   }
@@ -269,22 +272,9 @@ class SmallColPivQr {
       }
       const Index rem = rows - k;
       double* c = qr_.data() + k * rows + k;
-      Eigen::Map<Vec> tail(c + 1, rem - 1);
-      const double tail_sq = rem == 1 ? 0.0 : tail.squaredNorm();
-      const double c0 = c[0];
-      double tau, beta;
-      if (tail_sq <= std::numeric_limits<double>::min()) {
-        tau = 0.0;
-        beta = c0;
-        tail.setZero();
-      } else {
-        beta = std::sqrt(c0 * c0 + tail_sq);
-        if (c0 >= 0.0) beta = -beta;
-        tail /= c0 - beta;
-        tau = (beta - c0) / beta;
-      }
+      const double tau = make_reflector(c, rem);
+      const double beta = c[0];
       h_[k] = tau;
-      c[0] = beta;
       if (std::abs(beta) > max_pivot_) max_pivot_ = std::abs(beta);
       for (Index j = k + 1; j < cols; ++j) reflect(c + 1, tau, rem, qr_.data() + j * rows + k);
       for (Index j = k + 1; j < cols; ++j) {
