@@ -242,14 +242,13 @@ SOLE = ((0.1, 0.05, 0.0), (0.1, -0.05, 0.0), (-0.1, 0.05, 0.0), (-0.1, -0.05, 0.
 """Talos' sole corners in each sole frame [m]."""
 
 
-@pytest.mark.parametrize("max_joint_step", [0.05, None])
-def test_talos_whole_body_stack_with_com_support(max_joint_step):
-    """The README's whole-body stack without self_collision (feet + com_support 3 cm | hand
-    frame | gaze | posture) from half-sitting, the hand driven low and far to the right (the
-    CoM pushed onto its margin): every step is one fused call (holding in Python when the
-    feet and support are held) and equals the pipeline's; the support rows are active on
-    some steps, and the polygon is bound at the first step (no q given)."""
-    robot, q0 = talos_half_sitting()
+def _talos_reach(robot, q0, ramp: int):
+    """The README's whole-body stack without self_collision on Talos, for :func:`_loop`.
+
+    ``(stack, targets)``: feet + com_support 3 cm | right hand frame | gaze | posture from
+    ``q0``; the hand target glides over ``ramp`` steps low and far to the right (the CoM
+    onto its margin), then circles there, the gaze on it.
+    """
     soles = ("left_sole_link", "right_sole_link")
     hand = "gripper_right_base_link"
     start = robot.frame_pose(q0, hand)
@@ -260,16 +259,28 @@ def test_talos_whole_body_stack_with_com_support(max_joint_step):
         reach = hqp.make_task("frame", hand, target=start, label="hand")
         gaze = hqp.make_task("gaze", "rgbd_link", target=start.translation + [0.5, 0, 0])
         posture = hqp.make_task("posture", target=q.copy(), gain=0.1)
-        return [[*feet, support], [reach], [gaze], [posture]], (reach, gaze, support)
+        return [[*feet, support], [reach], [gaze], [posture]], (reach, gaze)
 
     def targets(tasks, k):
-        reach, gaze, _ = tasks
-        a = min(k / 60.0, 1.0)
+        reach, gaze = tasks
+        a = min(k / ramp, 1.0)
         point = start.translation + a * np.array([0.35, -0.45, -0.45]) + 0.05 * np.array(
             [0.0, np.sin(k / 6.0), np.cos(k / 8.0)])
         reach.set_target(pin.SE3(start.rotation, point))
         gaze.set_target(point)
 
+    return stack, targets
+
+
+@pytest.mark.parametrize("max_joint_step", [0.05, None])
+def test_talos_whole_body_stack_with_com_support(max_joint_step):
+    """The README's whole-body stack without self_collision (feet + com_support 3 cm | hand
+    frame | gaze | posture) from half-sitting, the hand driven low and far to the right (the
+    CoM pushed onto its margin): every step is one fused call (holding in Python when the
+    feet and support are held) and equals the pipeline's; the support rows are active on
+    some steps, and the polygon is bound at the first step (no q given)."""
+    robot, q0 = talos_half_sitting()
+    stack, targets = _talos_reach(robot, q0, ramp=60)
     options = {} if max_joint_step is None else {"max_joint_step": max_joint_step}
     results = _loop(robot, stack, targets, steps=120, q0=q0, dq_tol=WHOLE_BODY_TOL, **options)
     assert all(r.executor in (EXECUTOR, EXECUTOR_HELD) for r in results)

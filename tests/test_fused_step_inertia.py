@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import talos_half_sitting
-from test_fused_step import SOLE, _loop, _manikin_stack, _manikin_targets
+from test_fused_step import _loop, _manikin_stack, _manikin_targets, _talos_reach
 
 import hqp
 import hqp.human
@@ -154,26 +154,7 @@ def test_talos_inertia_whole_body_held_natively():
     rad steps: the feet and support are held inside the fused call with the step's M(q)
     (executor "native (fused step; held)") and the steps equal the pipeline's."""
     robot, q0 = talos_half_sitting()
-    soles = ("left_sole_link", "right_sole_link")
-    hand = "gripper_right_base_link"
-    start = robot.frame_pose(q0, hand)
-
-    def stack(robot, q):
-        feet = [hqp.make_task("frame", f, target=robot.frame_pose(q, f), label=f) for f in soles]
-        support = hqp.make_task("com_support", list(soles), SOLE, margin=0.03, q=q)
-        reach = hqp.make_task("frame", hand, target=start, label="hand")
-        gaze = hqp.make_task("gaze", "rgbd_link", target=start.translation + [0.5, 0, 0])
-        posture = hqp.make_task("posture", target=q.copy(), gain=0.1)
-        return [[*feet, support], [reach], [gaze], [posture]], (reach, gaze)
-
-    def targets(tasks, k):
-        reach, gaze = tasks
-        a = min(k / 40.0, 1.0)
-        point = start.translation + a * np.array([0.35, -0.45, -0.45]) + 0.05 * np.array(
-            [0.0, np.sin(k / 6.0), np.cos(k / 8.0)])
-        reach.set_target(pin.SE3(start.rotation, point))
-        gaze.set_target(point)
-
+    stack, targets = _talos_reach(robot, q0, ramp=40)
     results = _loop(robot, stack, targets, steps=60, q0=q0, dq_tol=INERTIA_TOL,
                     held_tol=INERTIA_HELD_TOL, max_joint_step=0.05, W="inertia")
     assert all(r.executor in (EXECUTOR, EXECUTOR_HELD) for r in results)
